@@ -1,0 +1,159 @@
+"""Offline engine: the closed (or open) loop of road, plant and controller without ROS.
+
+The loop at sample k (t_k = k / rate):
+
+1. the road gives z_r(t_k) and dz_r/dt(t_k) for every contact;
+2. the actuator force f_k is the command computed from the measurement of step
+   k - actuator_delay_steps (zero before the first command exists);
+3. the plant returns the outputs y_k at t_k (with the inputs of step k) and advances;
+4. the controller reads its sensors from y_k and computes the command for step
+   k + actuator_delay_steps.
+
+The co-simulation's plant and controller nodes call the same ``Plant.step`` and
+``Controller.update`` with the same values in the same order (see ``ride_sim.cosim``), so the two
+agree by construction. ``actuator_delay_steps`` is at least 1: with 0, the measured acceleration
+would depend on the command it produces (an algebraic loop), which no real hardware has.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from ride_controller.base import Controller, PassiveController
+
+from . import __version__
+from .errors import ConfigError
+from .model import Model
+from .plant import Plant
+
+
+@dataclass
+class SimResult:
+    """One run: time, every named input and every named output, sample by sample."""
+
+    t_s: np.ndarray
+    input_names: list[str]
+    inputs: np.ndarray  # (n_samples, n_inputs), the inputs that acted (forces after limits)
+    output_names: list[str]
+    outputs: np.ndarray  # (n_samples, n_outputs)
+    rate_hz: float
+    meta: dict = field(default_factory=dict)
+
+    def input(self, name: str) -> np.ndarray:
+        return self.inputs[:, self.input_names.index(name)]
+
+    def output(self, name: str) -> np.ndarray:
+        try:
+            return self.outputs[:, self.output_names.index(name)]
+        except ValueError:
+            raise KeyError(f"no output '{name}'") from None
+
+    def signals(self) -> dict[str, np.ndarray]:
+        out = {"t": self.t_s}
+        out.update({n: self.inputs[:, i] for i, n in enumerate(self.input_names)})
+        out.update({n: self.outputs[:, i] for i, n in enumerate(self.output_names)})
+        return out
+
+    def save_npz(self, path: str | Path) -> Path:
+        """Write ``t``, one array per input and output name, the name lists and the run metadata."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(path, **self.signals(), input_names=np.array(self.input_names),
+                            output_names=np.array(self.output_names),
+                            meta=np.array(json.dumps(self.meta, default=str)))
+        return path
+
+
+def road_inputs(model: Model, road: Any, t_s: np.ndarray) -> np.ndarray:
+    """Road part of the input matrix, (n_samples, 2 n_contacts): z for every contact, then dz/dt."""
+    z, vz = road.sample(t_s, model.contacts)
+    return np.ascontiguousarray(np.vstack([z, vz]).T)
+
+
+def actuator_columns(model: Model, controller: Controller) -> list[int]:
+    """Input columns of the forces a controller commands (its actuator names, in order)."""
+    return [model.input_index(f"actuator.{name}.force") for name in controller.actuator_names]
+
+
+def sensor_columns(model: Model, controller: Controller) -> list[int]:
+    return [model.output_index(name) for name in controller.sensor_names]
+
+
+def time_vector(duration_s: float, rate_hz: float) -> np.ndarray:
+    if not duration_s > 0:
+        raise ConfigError(f"must be positive, got {duration_s!r}", key="duration")
+    if not rate_hz > 0:
+        raise ConfigError(f"must be positive, got {rate_hz!r}", key="rate")
+    n = int(round(duration_s * rate_hz))
+    return np.arange(n) / rate_hz
+
+
+def simulate(model: Model, road: Any, controller: Controller | None = None, *, duration_s: float,
+             rate_hz: float, actuator_delay_steps: int = 1, tyre_lift_off: bool = False,
+             bump_stops: bool = False, meta: dict | None = None) -> SimResult:
+    """Run the loop for ``duration_s`` at ``rate_hz`` (see the module docstring)."""
+    controller = controller or PassiveController()
+    if actuator_delay_steps < 1:
+        raise ConfigError(f"must be >= 1 (got {actuator_delay_steps})", key="actuator_delay_steps")
+    t = time_vector(duration_s, rate_hz)
+    plant = Plant(model, rate_hz, tyre_lift_off=tyre_lift_off, bump_stops=bump_stops)
+    U = np.zeros((t.size, plant.n_input))
+    U[:, : 2 * len(model.contacts)] = road_inputs(model, road, t)
+    Y = np.zeros((t.size, plant.n_output))
+    act_cols = actuator_columns(model, controller)
+    sens_cols = sensor_columns(model, controller)
+    controller.reset()
+    stepper = LoopStepper(plant, act_cols, sens_cols, controller, actuator_delay_steps)
+    for k in range(t.size):
+        Y[k] = stepper.step(U[k])
+        U[k, plant._force_slice] = plant._previous_forces
+    info = {
+        "model": model.name,
+        "model_source": model.source,
+        "road": getattr(road, "description", type(road).__name__),
+        "controller": getattr(controller, "name", type(controller).__name__),
+        "rate_hz": rate_hz,
+        "duration_s": duration_s,
+        "actuator_delay_steps": actuator_delay_steps,
+        "tyre_lift_off": tyre_lift_off,
+        "bump_stops": bump_stops,
+        "limited_samples": plant.limited_samples,
+        "mode_changes": plant.mode_changes,
+        "ride_sim_version": __version__,
+    }
+    info.update(meta or {})
+    return SimResult(t, list(model.input_names), U, list(model.output_names), Y, rate_hz, info)
+
+
+class LoopStepper:
+    """One sample of the closed loop; shared by the offline engine and the tests of the nodes.
+
+    Keeps the queue of commands in flight between the controller and the actuators.
+    """
+
+    def __init__(self, plant: Plant, actuator_cols: Sequence[int], sensor_cols: Sequence[int],
+                 controller: Controller, actuator_delay_steps: int = 1):
+        self.plant = plant
+        self.controller = controller
+        self.actuator_cols = np.asarray(actuator_cols, dtype=int)
+        self.sensor_cols = np.asarray(sensor_cols, dtype=int)
+        zero = np.zeros(len(actuator_cols))
+        self.pending: deque[np.ndarray] = deque(zero.copy() for _ in range(actuator_delay_steps))
+        self._u = np.zeros(plant.n_input)
+
+    def step(self, inputs: np.ndarray) -> np.ndarray:
+        u = self._u
+        u[:] = inputs
+        if self.actuator_cols.size:
+            u[self.actuator_cols] = self.pending.popleft()
+        y = self.plant.step(u)
+        if self.actuator_cols.size:
+            command = np.asarray(self.controller.update(y[self.sensor_cols]), dtype=float)
+            self.pending.append(command.copy())
+        return y

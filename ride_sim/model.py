@@ -1,0 +1,689 @@
+"""Declarative vehicle + seated-human models: YAML description -> M, C, K and a state space.
+
+One schema describes every model ride_sim ships (see ``config/models/`` and the README):
+
+``bodies``
+    ``name: {mass_kg: m}`` is a point mass with one vertical DOF ``name.z``. Adding
+    ``pitch_inertia_kg_m2`` (and ``roll_inertia_kg_m2``) makes it a rigid body with DOFs
+    ``name.pitch`` (and ``name.roll``); its reference point is its centre of gravity.
+``contacts``
+    ``name: {x_m, y_m}``: tyre contact points, where the road displacement enters.
+``links``
+    ``name: {lower: POINT, upper: POINT, stiffness_n_m, damping_n_s_m, kind}``: a linear
+    spring and viscous damper in parallel. A POINT is a body name (its reference point), a
+    mapping ``{body: name, x_m: .., y_m: ..}`` (an offset point on a rigid body) or
+    ``road.<contact>``. ``kind`` is ``tyre`` (lower end on a road contact), ``suspension``,
+    ``seat``, ``human`` or ``other``; a link may carry a ``bump_stop``.
+``actuators``
+    ``name: {lower: POINT, upper: POINT, force_limit_n, rate_limit_n_s}``: a force between two
+    points, positive pushing them apart (upper up, lower down).
+``outputs``
+    ``name: {point: POINT}``: an extra named point whose displacement, velocity and
+    acceleration are outputs (for example the floor under the seat).
+``parameters``
+    ``name: value``: numbers that ``"${name}"`` strings anywhere else refer to (the seat
+    position of the half car, for example). ``include`` lists part files merged in first.
+
+Kinematics (small angles): a point at (x, y) on a rigid body moves by z + x*pitch + y*roll,
+x positive forward, y positive left, pitch positive nose-up, roll positive left side up.
+
+States are deviations from static equilibrium under gravity: x = [q, dq/dt]. Inputs are
+``road.<contact>.z`` (m), ``road.<contact>.vz`` (m/s) and ``actuator.<name>.force`` (N). Output
+names are listed by :attr:`Model.output_names`; see :func:`output_names_doc`.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from ride_road.contacts import Contact
+
+from . import config as cfg
+from .errors import ConfigError
+
+GRAVITY_M_S2 = 9.80665
+LINK_KINDS = ("tyre", "suspension", "seat", "human", "other")
+BODY_GROUPS = ("vehicle", "wheel", "seat", "human")
+_PARAM_RE = re.compile(r"^\$\{([A-Za-z_][A-Za-z0-9_]*)\}$")
+
+
+# ----------------------------------------------------------------------------------------------
+# Description objects (the parsed YAML)
+
+
+@dataclass(frozen=True)
+class Body:
+    name: str
+    mass_kg: float
+    pitch_inertia_kg_m2: float | None
+    roll_inertia_kg_m2: float | None
+    group: str
+    label: str
+
+    @property
+    def coordinates(self) -> tuple[str, ...]:
+        coords = ["z"]
+        if self.pitch_inertia_kg_m2 is not None:
+            coords.append("pitch")
+        if self.roll_inertia_kg_m2 is not None:
+            coords.append("roll")
+        return tuple(coords)
+
+
+@dataclass(frozen=True)
+class Point:
+    """A body reference point, an offset point on a rigid body, or a road contact."""
+
+    body: str | None
+    contact: str | None
+    x_m: float = 0.0
+    y_m: float = 0.0
+
+    def describe(self) -> str:
+        if self.contact is not None:
+            return f"road.{self.contact}"
+        if self.x_m or self.y_m:
+            return f"{self.body}@(x={self.x_m:g}, y={self.y_m:g})"
+        return str(self.body)
+
+
+@dataclass(frozen=True)
+class BumpStop:
+    """A stiff spring that engages beyond a clearance from the static position.
+
+    Compression stop engages when the link shortens by more than ``compression_clearance_m``
+    from static, rebound stop when it lengthens by more than ``rebound_clearance_m``.
+    """
+
+    compression_clearance_m: float
+    rebound_clearance_m: float
+    stiffness_n_m: float
+
+
+@dataclass(frozen=True)
+class Link:
+    name: str
+    lower: Point
+    upper: Point
+    stiffness_n_m: float
+    damping_n_s_m: float
+    kind: str
+    bump_stop: BumpStop | None = None
+
+
+@dataclass(frozen=True)
+class Actuator:
+    name: str
+    lower: Point
+    upper: Point
+    force_limit_n: float
+    rate_limit_n_s: float
+
+
+# ----------------------------------------------------------------------------------------------
+# Parsing
+
+
+def _substitute(value: Any, parameters: Mapping[str, float], source: str, key: str) -> Any:
+    if isinstance(value, str):
+        match = _PARAM_RE.match(value.strip())
+        if match:
+            name = match.group(1)
+            if name not in parameters:
+                raise ConfigError(f"refers to unknown parameter '{name}'", source=source, key=key)
+            return parameters[name]
+        return value
+    if isinstance(value, Mapping):
+        return {k: _substitute(v, parameters, source, f"{key}.{k}" if key else str(k)) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_substitute(v, parameters, source, f"{key}[{i}]") for i, v in enumerate(value)]
+    return value
+
+
+def _merge_part(target: dict, part: Mapping, source: str) -> None:
+    for section, content in part.items():
+        if section in ("name", "description"):
+            continue
+        if section not in target:
+            target[section] = copy.deepcopy(content)
+            continue
+        if isinstance(content, Mapping) and isinstance(target[section], Mapping):
+            for name, entry in content.items():
+                if name in target[section]:
+                    raise ConfigError(f"'{name}' is defined twice (again in {source})", source=source,
+                                      key=f"{section}.{name}")
+                target[section][name] = copy.deepcopy(entry)
+        else:
+            raise ConfigError("cannot merge this section from an included part", source=source, key=section)
+
+
+def _expand_includes(data: dict, path: Path | None, depth: int = 0) -> dict:
+    includes = data.get("include") or []
+    if not includes:
+        return data
+    source = str(path) if path else "model"
+    if depth > 8:
+        raise ConfigError("include nesting deeper than 8 (a cycle?)", source=source, key="include")
+    if not isinstance(includes, list) or not all(isinstance(i, str) for i in includes):
+        raise ConfigError("expected a list of part file paths", source=source, key="include")
+    merged: dict = {}
+    for rel in includes:
+        part_path = (path.parent / rel) if path is not None else Path(rel)
+        if not part_path.is_file():
+            raise ConfigError(f"included part '{rel}' not found", source=source, key="include")
+        part = _expand_includes(cfg.load_yaml(part_path), part_path, depth + 1)
+        part.pop("include", None)
+        _merge_part(merged, part, str(part_path))
+    own = {k: v for k, v in data.items() if k != "include"}
+    # The including file may override parameters of its parts; other sections are merged.
+    params = dict(merged.pop("parameters", {}) or {})
+    params.update(own.pop("parameters", {}) or {})
+    _merge_part(merged, own, source)
+    if params:
+        merged["parameters"] = params
+    for key in ("name", "description"):
+        if key in data:
+            merged[key] = data[key]
+    return merged
+
+
+def apply_overrides(data: dict, overrides: Mapping[str, Any] | None, source: str = "override") -> dict:
+    """Set dotted keys (``links.seat.stiffness_n_m``) in a description; the key must exist."""
+    if not overrides:
+        return data
+    data = copy.deepcopy(data)
+    for dotted, value in overrides.items():
+        parts = dotted.split(".")
+        node = data
+        for i, part in enumerate(parts[:-1]):
+            if not isinstance(node, dict) or part not in node:
+                raise ConfigError(f"no such key '{'.'.join(parts[: i + 1])}' to override", source=source, key=dotted)
+            node = node[part]
+        if not isinstance(node, dict) or (parts[-1] not in node and parts[0] != "parameters"):
+            raise ConfigError("no such key to override", source=source, key=dotted)
+        node[parts[-1]] = value
+    return data
+
+
+class _Parser:
+    def __init__(self, data: dict, source: str):
+        self.source = source
+        root = cfg.Section(data, source=source)
+        self.name = root.string("name", Path(source).stem)
+        self.description = root.string("description", "")
+        params = root.section("parameters", {})
+        self.parameters = {str(p): params.number(str(p)) for p in params.data}
+        resolved = _substitute({k: v for k, v in data.items() if k != "parameters"}, self.parameters, source, "")
+        root = cfg.Section(resolved, source=source)
+        for key in ("name", "description", "include"):
+            root.raw(key, None)
+        self.bodies = self._bodies(root)
+        self.contacts = self._contacts(root)
+        self.links = self._links(root)
+        self.actuators = self._actuators(root)
+        self.point_outputs = self._outputs(root)
+        root.finish()
+
+    # -- sections ------------------------------------------------------------------------------
+    def _bodies(self, root: cfg.Section) -> list[Body]:
+        bodies = []
+        entries = root.sections("bodies")
+        if not entries:
+            raise root.error("bodies", "at least one body is needed")
+        for name, s in entries.items():
+            mass = s.positive("mass_kg")
+            pitch = s.positive("pitch_inertia_kg_m2") if s.has("pitch_inertia_kg_m2") else None
+            roll = s.positive("roll_inertia_kg_m2") if s.has("roll_inertia_kg_m2") else None
+            group = s.string("group", "vehicle", choices=BODY_GROUPS)
+            label = s.string("label", name.replace("_", " "))
+            s.finish()
+            bodies.append(Body(name, mass, pitch, roll, group, label))
+        return bodies
+
+    def _contacts(self, root: cfg.Section) -> list[Contact]:
+        contacts = []
+        for name, s in root.sections("contacts", {}).items():
+            contacts.append(Contact(name=name, x_m=s.number("x_m", 0.0), y_m=s.number("y_m", 0.0)))
+            s.finish()
+        return contacts
+
+    def _point(self, s: cfg.Section, key: str) -> Point:
+        value = s.raw(key)
+        body_names = {b.name: b for b in self.bodies}
+        contact_names = {c.name for c in self.contacts}
+        if isinstance(value, str):
+            if value.startswith("road."):
+                contact = value[len("road."):]
+                if contact not in contact_names:
+                    raise s.error(key, f"unknown road contact '{contact}' (contacts: {', '.join(sorted(contact_names)) or 'none'})")
+                return Point(None, contact)
+            if value not in body_names:
+                raise s.error(key, f"unknown body '{value}' (bodies: {', '.join(body_names)})")
+            return Point(value, None)
+        ps = s.section(key)
+        body = ps.string("body")
+        if body not in body_names:
+            raise ps.error("body", f"unknown body '{body}' (bodies: {', '.join(body_names)})")
+        x = ps.number("x_m", 0.0)
+        y = ps.number("y_m", 0.0)
+        ps.finish()
+        b = body_names[body]
+        if x and b.pitch_inertia_kg_m2 is None:
+            raise ps.error("x_m", f"body '{body}' has no pitch DOF, so a longitudinal offset has no effect; remove it or give the body pitch_inertia_kg_m2")
+        if y and b.roll_inertia_kg_m2 is None:
+            raise ps.error("y_m", f"body '{body}' has no roll DOF, so a lateral offset has no effect; remove it or give the body roll_inertia_kg_m2")
+        return Point(body, None, x, y)
+
+    def _links(self, root: cfg.Section) -> list[Link]:
+        links = []
+        entries = root.sections("links")
+        for name, s in entries.items():
+            lower = self._point(s, "lower")
+            upper = self._point(s, "upper")
+            k = s.positive("stiffness_n_m")
+            c = s.non_negative("damping_n_s_m")
+            kind = s.string("kind", "other", choices=LINK_KINDS)
+            stop = None
+            if s.has("bump_stop"):
+                bs = s.section("bump_stop")
+                stop = BumpStop(bs.positive("compression_clearance_m"), bs.positive("rebound_clearance_m"),
+                                bs.positive("stiffness_n_m"))
+                bs.finish()
+            s.finish()
+            if upper.contact is not None:
+                raise s.error("upper", "a road contact can only be the lower end of a link")
+            if kind == "tyre" and lower.contact is None:
+                raise s.error("lower", "a tyre link must have a road contact (road.<name>) as its lower end")
+            if lower.contact is None and lower.body == upper.body:
+                raise s.error("upper", "a link must join two different bodies")
+            links.append(Link(name, lower, upper, k, c, kind, stop))
+        return links
+
+    def _actuators(self, root: cfg.Section) -> list[Actuator]:
+        actuators = []
+        for name, s in root.sections("actuators", {}).items():
+            lower = self._point(s, "lower")
+            upper = self._point(s, "upper")
+            limit = s.positive("force_limit_n")
+            rate = s.positive("rate_limit_n_s", math.inf) if s.has("rate_limit_n_s") else math.inf
+            s.finish()
+            if lower.contact is not None or upper.contact is not None:
+                raise s.error("lower", "an actuator acts between two bodies, not on the road")
+            actuators.append(Actuator(name, lower, upper, limit, rate))
+        return actuators
+
+    def _outputs(self, root: cfg.Section) -> dict[str, Point]:
+        outputs = {}
+        for name, s in root.sections("outputs", {}).items():
+            outputs[name] = self._point(s, "point")
+            s.finish()
+        return outputs
+
+
+# ----------------------------------------------------------------------------------------------
+# The assembled model
+
+
+@dataclass
+class Matrices:
+    """Continuous-time matrices of one contact/bump-stop mode (see :class:`Model.assemble`)."""
+
+    A: np.ndarray
+    B: np.ndarray  # columns: inputs, then one bias column (constant 1)
+    C: np.ndarray
+    D: np.ndarray  # columns as B
+
+
+@dataclass
+class Model:
+    """An assembled linear model. Build it with :func:`load_model` or :func:`build_model`."""
+
+    name: str
+    description: str
+    source: str
+    bodies: list[Body]
+    contacts: list[Contact]
+    links: list[Link]
+    actuators: list[Actuator]
+    point_outputs: dict[str, Point]
+    spec: dict
+    dof_names: list[str] = field(init=False)
+    M: np.ndarray = field(init=False)
+    K: np.ndarray = field(init=False)
+    C: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.dof_names = [f"{b.name}.{c}" for b in self.bodies for c in b.coordinates]
+        self._dof_index = {n: i for i, n in enumerate(self.dof_names)}
+        self._contact_index = {c.name: i for i, c in enumerate(self.contacts)}
+        n = len(self.dof_names)
+        self.M = np.zeros((n, n))
+        for b in self.bodies:
+            self.M[self._dof_index[f"{b.name}.z"], self._dof_index[f"{b.name}.z"]] = b.mass_kg
+            if b.pitch_inertia_kg_m2 is not None:
+                i = self._dof_index[f"{b.name}.pitch"]
+                self.M[i, i] = b.pitch_inertia_kg_m2
+            if b.roll_inertia_kg_m2 is not None:
+                i = self._dof_index[f"{b.name}.roll"]
+                self.M[i, i] = b.roll_inertia_kg_m2
+        self._link_rows = [(self._jac(l.upper) - self._jac(l.lower), self._road_row(l.lower)) for l in self.links]
+        self._act_rows = [self._jac(a.upper) - self._jac(a.lower) for a in self.actuators]
+        self.K, self.C = self._stiffness_damping(self.links)
+        self._check_connected()
+        self.static_link_forces_n = self._static_forces()
+        self._matrices_cache: dict[tuple, Matrices] = {}
+        self.input_names = ([f"road.{c.name}.z" for c in self.contacts]
+                            + [f"road.{c.name}.vz" for c in self.contacts]
+                            + [f"actuator.{a.name}.force" for a in self.actuators])
+        self.state_names = [f"{d}.pos" for d in self.dof_names] + [f"{d}.vel" for d in self.dof_names]
+        self.output_names = self._output_names()
+
+    # -- kinematics ----------------------------------------------------------------------------
+    def _jac(self, point: Point) -> np.ndarray:
+        """Row mapping q to the vertical displacement of a point (zero for a road contact)."""
+        row = np.zeros(len(self.dof_names))
+        if point.body is None:
+            return row
+        row[self._dof_index[f"{point.body}.z"]] = 1.0
+        if point.x_m:
+            row[self._dof_index[f"{point.body}.pitch"]] = point.x_m
+        if point.y_m:
+            row[self._dof_index[f"{point.body}.roll"]] = point.y_m
+        return row
+
+    def _road_row(self, point: Point) -> np.ndarray:
+        """Row mapping road displacements to a link's lower end (−1 marks the contact)."""
+        row = np.zeros(len(self.contacts))
+        if point.contact is not None:
+            row[self._contact_index[point.contact]] = 1.0
+        return row
+
+    def _stiffness_damping(self, links: Sequence[Link]) -> tuple[np.ndarray, np.ndarray]:
+        n = len(self.dof_names)
+        K = np.zeros((n, n))
+        C = np.zeros((n, n))
+        for link in links:
+            G, _ = self._link_rows[self.links.index(link)]
+            K += link.stiffness_n_m * np.outer(G, G)
+            C += link.damping_n_s_m * np.outer(G, G)
+        return K, C
+
+    def _check_connected(self) -> None:
+        """Every body must be tied, through links, to the road: else K is singular."""
+        reached = set()
+        frontier = {l.upper.body for l in self.links if l.lower.contact is not None}
+        edges = [(l.lower.body, l.upper.body) for l in self.links if l.lower.body is not None]
+        while frontier:
+            reached |= frontier
+            frontier = {b for a, c in edges for b in (a, c) if (a in reached or c in reached)} - reached
+        for b in self.bodies:
+            if b.name not in reached:
+                raise ConfigError(f"body '{b.name}' is not connected to the road through any chain of links",
+                                  source=self.source, key=f"bodies.{b.name}")
+        eig = np.linalg.eigvalsh(self.K)
+        if eig[0] <= 1e-9 * max(eig[-1], 1.0):
+            raise ConfigError("the links leave a rigid-body motion unrestrained (e.g. a pitch or roll DOF "
+                              "with every link at the same point)", source=self.source, key="links")
+
+    # -- statics -------------------------------------------------------------------------------
+    @property
+    def gravity_force_n(self) -> np.ndarray:
+        """Generalised gravity force (N on z DOFs, N m on rotations; CGs are body references)."""
+        f = np.zeros(len(self.dof_names))
+        for b in self.bodies:
+            f[self._dof_index[f"{b.name}.z"]] = -b.mass_kg * GRAVITY_M_S2
+        return f
+
+    def _static_forces(self) -> np.ndarray:
+        """Compressive force in every link at static equilibrium on a flat road (N)."""
+        q_static = np.linalg.solve(self.K, self.gravity_force_n)
+        forces = []
+        for link, (G, _) in zip(self.links, self._link_rows):
+            forces.append(-link.stiffness_n_m * float(G @ q_static))
+        return np.array(forces)
+
+    @property
+    def static_deflection_m(self) -> np.ndarray:
+        """Static displacement of every DOF from the unloaded position (m or rad)."""
+        return np.linalg.solve(self.K, self.gravity_force_n)
+
+    @property
+    def total_weight_n(self) -> float:
+        return sum(b.mass_kg for b in self.bodies) * GRAVITY_M_S2
+
+    @property
+    def tyre_links(self) -> list[Link]:
+        return [l for l in self.links if l.kind == "tyre"]
+
+    def static_tyre_load_n(self, link_name: str) -> float:
+        return float(self.static_link_forces_n[[l.name for l in self.links].index(link_name)])
+
+    # -- modes (nonlinear elements) -------------------------------------------------------------
+    def mode_elements(self, *, tyre_lift_off: bool, bump_stops: bool) -> list[tuple[str, int, str]]:
+        """The piecewise-linear elements active under these options: (kind, link index, side)."""
+        elements = []
+        for i, link in enumerate(self.links):
+            if tyre_lift_off and link.kind == "tyre":
+                elements.append(("lift_off", i, ""))
+            if bump_stops and link.bump_stop is not None:
+                elements.append(("stop", i, "compression"))
+                elements.append(("stop", i, "rebound"))
+        return elements
+
+    def assemble(self, mode: tuple[tuple[tuple[str, int, str], bool], ...] = ()) -> Matrices:
+        """Continuous state space for one mode: each element (lifted tyre / engaged stop) flag.
+
+        x' = A x + B [u, 1];  y = C x + D [u, 1]. The last input column is a constant 1 that
+        carries the force offsets of lifted tyres and engaged stops.
+        """
+        if mode in self._matrices_cache:
+            return self._matrices_cache[mode]
+        n = len(self.dof_names)
+        nc = len(self.contacts)
+        na = len(self.actuators)
+        nu = 2 * nc + na
+        lifted = {i for (kind, i, _), on in mode if on and kind == "lift_off"}
+        stops = [(i, side) for (kind, i, side), on in mode if on and kind == "stop"]
+
+        K = np.zeros((n, n))
+        C = np.zeros((n, n))
+        Kr = np.zeros((n, nc))  # generalised force per unit road displacement
+        Cr = np.zeros((n, nc))
+        bias = np.zeros(n)
+        for i, (link, (G, E)) in enumerate(zip(self.links, self._link_rows)):
+            if i in lifted:
+                # A lifted tyre carries no force: its dynamic force is minus the static load.
+                bias -= G * self.static_link_forces_n[i]
+                continue
+            K += link.stiffness_n_m * np.outer(G, G)
+            C += link.damping_n_s_m * np.outer(G, G)
+            # deflection = G q - E r (the road lifts the lower end)
+            Kr -= link.stiffness_n_m * np.outer(G, E)
+            Cr -= link.damping_n_s_m * np.outer(G, E)
+        for i, side in stops:
+            link = self.links[i]
+            G, E = self._link_rows[i]
+            stop = link.bump_stop
+            clearance = -stop.compression_clearance_m if side == "compression" else stop.rebound_clearance_m
+            # extra force on the upper end: -k_stop * (deflection - clearance)
+            K += stop.stiffness_n_m * np.outer(G, G)
+            Kr -= stop.stiffness_n_m * np.outer(G, E)
+            bias += stop.stiffness_n_m * clearance * G
+        Fa = np.array(self._act_rows).T if na else np.zeros((n, 0))
+        Minv = np.linalg.inv(self.M)
+
+        A = np.zeros((2 * n, 2 * n))
+        A[:n, n:] = np.eye(n)
+        A[n:, :n] = -Minv @ K
+        A[n:, n:] = -Minv @ C
+        B = np.zeros((2 * n, nu + 1))
+        B[n:, :nc] = -Minv @ Kr
+        B[n:, nc:2 * nc] = -Minv @ Cr
+        B[n:, 2 * nc:nu] = Minv @ Fa
+        B[n:, nu] = Minv @ bias
+        Cm, Dm = self._outputs(A, B, lifted, stops)
+        mats = Matrices(A, B, Cm, Dm)
+        self._matrices_cache[mode] = mats
+        return mats
+
+    # -- outputs -------------------------------------------------------------------------------
+    def _output_names(self) -> list[str]:
+        names = []
+        for d in self.dof_names:
+            names += [f"{d}.pos", f"{d}.vel", f"{d}.acc"]
+        for p in self.point_outputs:
+            names += [f"{p}.pos", f"{p}.vel", f"{p}.acc"]
+        for link in self.links:
+            names += [f"{link.name}.deflection", f"{link.name}.deflection_rate", f"{link.name}.force"]
+            if link.kind == "tyre":
+                names.append(f"{link.name}.load_ratio")
+        for a in self.actuators:
+            names += [f"actuator.{a.name}.force", f"actuator.{a.name}.stroke", f"actuator.{a.name}.stroke_rate"]
+        return names
+
+    def _outputs(self, A: np.ndarray, B: np.ndarray, lifted: set, stops: list) -> tuple[np.ndarray, np.ndarray]:
+        n = len(self.dof_names)
+        nc = len(self.contacts)
+        nu = B.shape[1]
+        rows_C: list[np.ndarray] = []
+        rows_D: list[np.ndarray] = []
+
+        def add(c: np.ndarray, d: np.ndarray | None = None) -> None:
+            rows_C.append(c)
+            rows_D.append(np.zeros(nu) if d is None else d)
+
+        def point_rows(J: np.ndarray) -> None:
+            z = np.zeros(2 * n)
+            z[:n] = J
+            v = np.zeros(2 * n)
+            v[n:] = J
+            add(z)
+            add(v)
+            add(J @ A[n:], J @ B[n:])
+
+        for i in range(n):
+            J = np.zeros(n)
+            J[i] = 1.0
+            point_rows(J)
+        for point in self.point_outputs.values():
+            point_rows(self._jac(point))
+        for i, (link, (G, E)) in enumerate(zip(self.links, self._link_rows)):
+            defl_c = np.concatenate([G, np.zeros(n)])
+            defl_d = np.zeros(nu)
+            defl_d[:nc] = -E
+            rate_c = np.concatenate([np.zeros(n), G])
+            rate_d = np.zeros(nu)
+            rate_d[nc:2 * nc] = -E
+            add(defl_c, defl_d)
+            add(rate_c, rate_d)
+            if i in lifted:
+                force_c = np.zeros(2 * n)
+                force_d = np.zeros(nu)
+                force_d[-1] = -self.static_link_forces_n[i]
+            else:
+                force_c = -(link.stiffness_n_m * defl_c + link.damping_n_s_m * rate_c)
+                force_d = -(link.stiffness_n_m * defl_d + link.damping_n_s_m * rate_d)
+            add(force_c, force_d)
+            if link.kind == "tyre":
+                add(force_c / self.static_link_forces_n[i], force_d / self.static_link_forces_n[i])
+        for j, (act, G) in enumerate(zip(self.actuators, self._act_rows)):
+            d = np.zeros(nu)
+            d[2 * nc + j] = 1.0
+            add(np.zeros(2 * n), d)
+            add(np.concatenate([G, np.zeros(n)]))
+            add(np.concatenate([np.zeros(n), G]))
+        return np.array(rows_C), np.array(rows_D)
+
+    # -- conveniences --------------------------------------------------------------------------
+    def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The linear (all contacts on, no stops) continuous system (A, B, C, D) without bias."""
+        m = self.assemble(())
+        return m.A, m.B[:, :-1], m.C, m.D[:, :-1]
+
+    def output_index(self, name: str) -> int:
+        try:
+            return self.output_names.index(name)
+        except ValueError:
+            raise ConfigError(f"unknown plant output '{name}' (see `ride-sim model info {self.name} --outputs`)") from None
+
+    def input_index(self, name: str) -> int:
+        try:
+            return self.input_names.index(name)
+        except ValueError:
+            raise ConfigError(f"unknown plant input '{name}' (inputs: {', '.join(self.input_names)})") from None
+
+    @property
+    def n_dof(self) -> int:
+        return len(self.dof_names)
+
+    def natural_frequencies_hz(self) -> np.ndarray:
+        """Undamped natural frequencies (Hz) of the linear model: K phi = w^2 M phi, ascending."""
+        import scipy.linalg
+
+        w2 = scipy.linalg.eigh(self.K, self.M, eigvals_only=True)
+        return np.sqrt(np.clip(w2, 0.0, None)) / (2 * np.pi)
+
+    def poles(self) -> list[tuple[float, float]]:
+        """Damped modes as (natural frequency Hz, damping ratio), ascending in frequency.
+
+        A complex pair gives one entry; an overdamped mode gives its real poles, each as
+        (|pole| / 2 pi, 1.0) so every entry reads as a frequency scale and a damping ratio.
+        """
+        A = self.state_space()[0]
+        eig = np.linalg.eigvals(A)
+        entries = []
+        for lam in eig:
+            if lam.imag < -1e-9 * abs(lam):
+                continue
+            wn = abs(lam)
+            if abs(lam.imag) <= 1e-9 * wn:
+                entries.append((wn / (2 * np.pi), 1.0))
+            else:
+                entries.append((wn / (2 * np.pi), -lam.real / wn))
+        return sorted(entries)
+
+    def segment_bodies(self) -> list[Body]:
+        """Bodies whose vertical acceleration ride comfort is judged on (seat and human)."""
+        return [b for b in self.bodies if b.group in ("seat", "human")]
+
+    def human_bodies(self) -> list[Body]:
+        return [b for b in self.bodies if b.group == "human"]
+
+
+def build_model(data: dict, *, source: str = "model", path: Path | None = None,
+                overrides: Mapping[str, Any] | None = None) -> Model:
+    """Assemble a model from a description mapping (``include`` resolved relative to ``path``)."""
+    data = _expand_includes(dict(data), path)
+    data = apply_overrides(data, overrides, source)
+    parsed = _Parser(data, source)
+    if not parsed.links:
+        raise ConfigError("at least one link is needed", source=source, key="links")
+    return Model(parsed.name, parsed.description, source, parsed.bodies, parsed.contacts, parsed.links,
+                 parsed.actuators, parsed.point_outputs, data)
+
+
+def load_model(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None) -> Model:
+    """A shipped model by name (``quarter_car``) or a model file by path."""
+    data, path = cfg.load("models", name_or_path)
+    return build_model(data, source=str(path), path=path, overrides=overrides)
+
+
+def shipped_models() -> list[str]:
+    return cfg.shipped_names("models")
+
+
+def output_names_doc() -> str:
+    """How output names are formed (for the README and ``--help``)."""
+    return (
+        "<body>.z|pitch|roll.pos|vel|acc  displacement (m, rad), velocity, absolute acceleration of every DOF; "
+        "<point>.pos|vel|acc  named points; <link>.deflection|deflection_rate  upper minus lower end (m, m/s; "
+        "extension positive); <link>.force  dynamic compressive force (N); <tyre>.load_ratio  dynamic tyre "
+        "force / static load; actuator.<name>.force|stroke|stroke_rate"
+    )
