@@ -1,0 +1,137 @@
+"""What every ride_sim node's ``main`` does: init rclpy, pick an executor, spin until stopped.
+
+rclpy's own SIGINT handler shuts the context down at once, so a node could not drain its
+queues or finalise a bag afterwards. Nodes here init rclpy without signal handlers and install
+:class:`StopFlag` instead: SIGINT/SIGTERM only set a flag that the spin loop checks every
+``timeout_sec`` (0.1 s), then the node finishes its work and shuts down itself.
+
+EventsExecutor trap (measured here): its ``spin()`` and ``spin_once()`` without a timeout keep
+one core at 100 % and ignore signals; always spin it with ``spin_once(timeout_sec=...)``.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+import time
+from collections.abc import Callable, Sequence
+from importlib import import_module
+from typing import Any
+
+import rclpy
+from rclpy.context import Context
+from rclpy.utilities import remove_ros_args
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+from ..errors import ConfigError
+from .environment import die_with_parent
+
+EXECUTORS = ("events", "single")
+
+
+class StopFlag:
+    """Set by SIGINT/SIGTERM (installed from the main thread); ``signal_name`` tells which."""
+
+    def __init__(self, signals: Sequence[int] = (signal.SIGINT, signal.SIGTERM)):
+        self.requested = False
+        self.signal_name: str | None = None
+        self._event = threading.Event()
+        self._previous = {}
+        if threading.current_thread() is threading.main_thread():
+            for sig in signals:
+                self._previous[sig] = signal.signal(sig, self._handle)
+
+    def _handle(self, signum, frame) -> None:
+        if self.requested and signum == signal.SIGINT:
+            raise KeyboardInterrupt  # a second Ctrl-C: give up waiting
+        self.requested = True
+        self.signal_name = signal.Signals(signum).name
+        self._event.set()
+
+    def set(self, reason: str = "requested") -> None:
+        self.requested = True
+        self.signal_name = self.signal_name or reason
+        self._event.set()
+
+    def restore(self) -> None:
+        for sig, previous in self._previous.items():
+            signal.signal(sig, previous)
+        self._previous.clear()
+
+    def __bool__(self) -> bool:
+        return self.requested
+
+
+def init(args: Sequence[str] | None = None, *, domain_id: int | None = None,
+         parent_watch: bool = True) -> tuple[Any, StopFlag, list[str]]:
+    """``rclpy.init`` without rclpy's signal handlers; returns (context, stop flag, non-ROS args).
+
+    With ``parent_watch`` the process asks the kernel to SIGTERM it when its parent dies.
+    """
+    if parent_watch:
+        die_with_parent(signal.SIGTERM)
+    stop = StopFlag()
+    context = Context()
+    rclpy.init(args=args, context=context, domain_id=domain_id,
+               signal_handler_options=SignalHandlerOptions.NO)
+    remaining = remove_ros_args(args=list(args) if args is not None else None)
+    return context, stop, remaining
+
+
+def make_executor(kind: str, context) -> Any:
+    """``"events"`` (rclpy.experimental.EventsExecutor) or ``"single"`` (SingleThreadedExecutor)."""
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=context)
+    if kind == "single":
+        return SingleThreadedExecutor(context=context)
+    raise ConfigError(f"unknown executor '{kind}' (choose from {', '.join(EXECUTORS)})",
+                      source="parameter", key="executor")
+
+
+def spin_until(executor, stop: StopFlag, done: Callable[[], bool] | None = None, *,
+               timeout_sec: float = 0.1, deadline_s: float | None = None) -> bool:
+    """Spin with ``spin_once(timeout_sec)`` until a signal, ``done()`` or the deadline.
+
+    Returns True when ``done()`` became true.
+    """
+    end = None if deadline_s is None else time.monotonic() + deadline_s
+    while not stop.requested:
+        if done is not None and done():
+            return True
+        if end is not None and time.monotonic() >= end:
+            return False
+        executor.spin_once(timeout_sec=timeout_sec)
+    return bool(done is not None and done())
+
+
+def message_class(msgtype: str):
+    """The rclpy message class of ``pkg/msg/Type`` (or ``pkg/Type``); one-line error if unknown."""
+    parts = msgtype.split("/")
+    if len(parts) == 2:
+        parts = [parts[0], "msg", parts[1]]
+    if len(parts) != 3 or not all(parts):
+        raise ConfigError(f"message type must look like pkg/msg/Type, got '{msgtype}'", source="parameter")
+    pkg, sub, name = parts
+    try:
+        module = import_module(f"{pkg}.{sub}")
+        return getattr(module, name)
+    except (ImportError, AttributeError):
+        raise ConfigError(f"unknown message type '{msgtype}' (is the {pkg} package installed?)",
+                          source="parameter") from None
+
+
+def shutdown(context, *nodes) -> None:
+    """Destroy nodes and shut the context down, ignoring what is already gone."""
+    for node in nodes:
+        try:
+            node.destroy_node()
+        except Exception:  # noqa: BLE001 - best effort on the way out
+            pass
+    try:
+        if context.ok():
+            rclpy.shutdown(context=context)
+    except Exception:  # noqa: BLE001
+        pass
