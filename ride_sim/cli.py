@@ -1,0 +1,223 @@
+"""``ride-sim``: one command line with subcommands for every part of ride_sim.
+
+Errors a user can make (a bad file, key, value or argument) print one line
+``ride-sim: error: ...`` and exit with code 2; nothing prints a traceback for them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from . import __version__
+from .errors import EXIT_USAGE, ConfigError, one_line
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with its usage errors as one line and exit code 2."""
+
+    def error(self, message: str) -> None:  # noqa: D401 - argparse API
+        sys.stderr.write(f"ride-sim: error: {self.prog}: {message}\n")
+        raise SystemExit(EXIT_USAGE)
+
+
+def parse_overrides(pairs: Sequence[str] | None) -> dict[str, Any]:
+    """``KEY=VALUE`` pairs (VALUE read as YAML: numbers, booleans, strings) to a dict."""
+    import yaml
+
+    result: dict[str, Any] = {}
+    for pair in pairs or ():
+        if "=" not in pair:
+            raise ConfigError(f"expected KEY=VALUE, got '{pair}'", source="argument", key="--set")
+        key, value = pair.split("=", 1)
+        try:
+            result[key.strip()] = yaml.safe_load(value)
+        except yaml.YAMLError:
+            raise ConfigError(f"cannot read value '{value}'", source="argument", key=f"--set {key}") from None
+    return result
+
+
+def positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got '{text}'") from None
+    if not np.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive number, got '{text}'")
+    return value
+
+
+def add_model_argument(parser: argparse.ArgumentParser, required: bool = True, default: str | None = None) -> None:
+    parser.add_argument("--model", "-m", required=required and default is None, default=default,
+                        help="shipped model name (see `ride-sim model list`) or path to a model YAML")
+    parser.add_argument("--set", action="append", metavar="KEY=VALUE", dest="model_set",
+                        help="override a model value by dotted key, e.g. parameters.seat_x_m=-0.4 "
+                             "or links.seat.stiffness_n_m=20000 (repeatable)")
+
+
+# ----------------------------------------------------------------------------------------------
+# model
+
+
+def _cmd_model_list(args: argparse.Namespace) -> int:
+    from .model import load_model, shipped_models
+
+    for name in shipped_models():
+        model = load_model(name)
+        print(f"{name:30s} {model.n_dof:2d} DOF  {model.description}")
+    return 0
+
+
+def _cmd_model_info(args: argparse.Namespace) -> int:
+    from . import inspection
+    from .model import load_model, output_names_doc
+
+    model = load_model(args.model, parse_overrides(args.model_set))
+    print(inspection.describe(model))
+    if args.outputs:
+        print("  inputs: " + ", ".join(model.input_names))
+        print("  outputs (" + output_names_doc() + "):")
+        for name in model.output_names:
+            print(f"    {name}")
+    if args.plot:
+        if not model.human_bodies():
+            raise ConfigError(f"model '{model.name}' has no human: nothing to plot", key="--plot")
+        inspection.plot(model, args.plot)
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def _add_model(sub: Any) -> None:
+    p = sub.add_parser("model", help="list and inspect models", description="List and inspect vehicle + human models.")
+    msub = p.add_subparsers(dest="model_command", required=True, parser_class=_Parser)
+    pl = msub.add_parser("list", help="the shipped models", description="List the shipped models.")
+    pl.set_defaults(func=_cmd_model_list)
+    pi = msub.add_parser("info", help="DOFs, modes, static loads, rigid-seat human response",
+                         description="Print the DOFs, natural frequencies and damping ratios, static tyre loads, "
+                                     "and for a model with a human the seat-to-segment transmissibility and "
+                                     "apparent-mass peaks on a rigid seat.")
+    pi.add_argument("model", help="shipped model name or path")
+    pi.add_argument("--set", action="append", metavar="KEY=VALUE", dest="model_set", help="override a model value")
+    pi.add_argument("--outputs", action="store_true", help="also list every input and output name")
+    pi.add_argument("--plot", metavar="FILE.png", help="plot transmissibility and apparent mass on a rigid seat")
+    pi.set_defaults(func=_cmd_model_info)
+
+
+# ----------------------------------------------------------------------------------------------
+# simulate
+
+
+def print_peaks(result: Any, model: Any, file: Any = sys.stdout) -> None:
+    """Peak and RMS vertical acceleration of every body (m/s^2)."""
+    print(f"{'body':24s} {'peak |a| m/s^2':>15s} {'RMS a m/s^2':>13s}", file=file)
+    for body in model.bodies:
+        a = result.output(f"{body.name}.z.acc")
+        print(f"{body.label:24s} {np.max(np.abs(a)):15.4g} {np.sqrt(np.mean(a * a)):13.4g}", file=file)
+    for body in model.bodies:
+        for coord in body.coordinates[1:]:
+            a = result.output(f"{body.name}.{coord}.acc")
+            print(f"{body.label + ' ' + coord + ' (rad/s^2)':24s} {np.max(np.abs(a)):15.4g} {np.sqrt(np.mean(a * a)):13.4g}",
+                  file=file)
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .engine import simulate
+    from .model import load_model
+    from .scenario import load_controller_for, load_road_for
+
+    model = load_model(args.model, parse_overrides(args.model_set))
+    road = load_road_for(args.road, seed=args.seed, speed_m_s=args.speed)
+    controller = load_controller_for(args.controller, model, args.rate)
+    result = simulate(model, road, controller, duration_s=args.duration, rate_hz=args.rate,
+                      actuator_delay_steps=args.actuator_delay, tyre_lift_off=args.tyre_lift_off,
+                      bump_stops=args.bump_stops,
+                      meta={"road_spec": getattr(road, "spec", None), "controller_spec": getattr(controller, "spec", None)})
+    print(f"{model.name} on {getattr(road, 'description', args.road)}, controller {args.controller}, "
+          f"{args.duration:g} s at {args.rate:g} Hz")
+    print_peaks(result, model)
+    if result.meta.get("limited_samples"):
+        print(f"actuator force or rate limit reached in {result.meta['limited_samples']} samples")
+    if args.out:
+        path = result.save_npz(args.out)
+        print(f"wrote {path} ({len(result.input_names)} inputs, {len(result.output_names)} outputs, {result.t_s.size} samples)")
+    return 0
+
+
+def add_run_arguments(p: argparse.ArgumentParser, *, default_duration: float = 5.0) -> None:
+    add_model_argument(p)
+    p.add_argument("--road", "-r", required=True, help="shipped road name (e.g. seed_sine_bump, iso8608_C) or path")
+    p.add_argument("--controller", "-c", default="passive", help="shipped controller name (passive, pid_seed, "
+                                                                    "pid_tuned, skyhook, lqr) or path (default passive)")
+    p.add_argument("--duration", type=positive_float, default=default_duration, help="simulated time, s")
+    p.add_argument("--rate", type=positive_float, default=1000.0, help="loop rate, Hz (default 1000)")
+    p.add_argument("--seed", type=int, default=None, help="random road realisation (overrides the road's seed)")
+    p.add_argument("--speed", type=positive_float, default=None, help="vehicle speed, m/s (overrides the road's)")
+    p.add_argument("--actuator-delay", type=int, default=1, metavar="STEPS",
+                   help="samples between a measurement and the step its command acts in (>= 1, default 1)")
+    p.add_argument("--tyre-lift-off", action="store_true", help="tyres cannot pull on the road (nonlinear)")
+    p.add_argument("--bump-stops", action="store_true", help="engage the links' bump stops (nonlinear)")
+
+
+def _add_simulate(sub: Any) -> None:
+    p = sub.add_parser("simulate", help="offline run (no ROS) to an .npz file",
+                       description="Run the closed (or open) loop offline, print peak and RMS acceleration per "
+                                   "body, and optionally write every named input and output to an .npz file "
+                                   "(array `t` plus one array per name; see README 'Signal names').")
+    add_run_arguments(p)
+    p.add_argument("--out", "-o", metavar="FILE.npz", help="write the run to this .npz file")
+    p.set_defaults(func=_cmd_simulate)
+
+
+# ----------------------------------------------------------------------------------------------
+# assembling the command line
+
+
+# Subcommand groups that live with their own package: (module, function adding them).
+_EXTERNAL: list[tuple[str, str]] = [
+    ("ride_road.cli", "add_road_commands"),
+    ("ride_controller.tuning", "add_tune_commands"),
+    ("ride_sim.cosim", "add_cosim_commands"),
+    ("ride_sim.report", "add_analysis_commands"),
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="ride-sim", description="Vehicle ride-comfort co-simulation: quarter, half and full car "
+                                                  "with seated humans, roads, controllers, ROS 2 runs, bags, ISO 2631-1.")
+    parser.add_argument("--version", action="version", version=f"ride-sim {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
+    _add_model(sub)
+    _add_simulate(sub)
+    for module_name, function_name in _EXTERNAL:
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as exc:
+            if exc.name and module_name.startswith(exc.name):
+                continue  # that part is not there (yet)
+            raise
+        getattr(module, function_name)(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    func: Callable[[argparse.Namespace], int] = args.func
+    try:
+        return int(func(args) or 0)
+    except ConfigError as exc:
+        sys.stderr.write(f"ride-sim: error: {one_line(exc)}\n")
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        sys.stderr.write("ride-sim: interrupted\n")
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
