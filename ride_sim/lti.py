@@ -1,0 +1,148 @@
+"""Fast simulation of a linear closed loop as one discrete LTI system.
+
+A linear plant under a linear controller (no force or rate limit reached, no nonlinear option)
+is itself a discrete LTI system. Its state is [plant x, controller x_c, commands in flight], its
+input the road (z and dz/dt per contact) and its outputs the plant outputs. Instead of a Python
+loop per sample, the system is diagonalised (A = V diag(lambda) V^-1) and every mode is one
+first-order recursion z[k+1] = lambda z[k] + b[k], run by ``scipy.signal.lfilter`` in C. The
+result equals the per-step loop of :mod:`ride_sim.engine` to round-off (a test checks 1e-9).
+
+The timing is the engine's: the command computed from the measurement at step k acts at step
+k + delay (delay >= 1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+import scipy.linalg
+import scipy.signal
+
+from .model import Model
+from .plant import discretise
+
+
+@dataclass
+class DiscreteLTI:
+    """x[k+1] = A x[k] + B u[k];  y[k] = C x[k] + D u[k], zero initial state."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+
+    def __post_init__(self) -> None:
+        # Balance first (a diagonal similarity; states range from mm to kN): it lowers the
+        # eigenvector condition number by orders of magnitude, and so the round-off.
+        Ab, T = scipy.linalg.matrix_balance(self.A)
+        lam, V = np.linalg.eig(Ab)
+        self.eigenvalues = lam
+        self.condition = float(np.linalg.cond(V))
+        self._triangular = None
+        if self.condition > 1e7:
+            # Nearly defective (e.g. a delay chain): use the complex Schur form, whose unitary
+            # basis is perfectly conditioned, and solve the triangular recursion mode by mode.
+            Tu, Z = scipy.linalg.schur(Ab, output="complex")
+            self._triangular = Tu
+            V = Z
+            self.eigenvalues = np.diag(Tu).copy()
+            self.condition = 1.0
+        self._basis = T @ V  # x = basis @ modal state
+        self._modal_B = np.linalg.solve(V, np.linalg.solve(T, self.B).astype(complex))
+
+    @property
+    def spectral_radius(self) -> float:
+        return float(np.max(np.abs(self.eigenvalues))) if self.eigenvalues.size else 0.0
+
+    def simulate(self, u: np.ndarray, outputs: Sequence[int] | None = None, chunk: int = 64) -> np.ndarray:
+        """Outputs for inputs ``u`` shaped (..., n_samples, n_inputs) -> (..., n_samples, n_outputs).
+
+        ``outputs`` selects output rows (all by default). Leading axes are a batch (road
+        realisations); they are processed ``chunk`` at a time to bound memory.
+        """
+        u = np.asarray(u, dtype=float)
+        batch_shape = u.shape[:-2]
+        n_samples, n_in = u.shape[-2:]
+        flat = u.reshape(-1, n_samples, n_in)
+        rows = np.arange(self.C.shape[0]) if outputs is None else np.asarray(outputs, dtype=int)
+        CV = self.C[rows] @ self._basis
+        D = self.D[rows]
+        lam = self.eigenvalues
+        result = np.empty((flat.shape[0], n_samples, rows.size))
+        b = np.array([0.0, 1.0])
+        for start in range(0, flat.shape[0], chunk):
+            block = flat[start:start + chunk]  # (nb, N, m)
+            drive = np.einsum("im,bkm->bik", self._modal_B, block)  # (nb, n, N) modal inputs
+            modes = np.empty_like(drive)
+            for i in reversed(range(lam.size)):
+                if self._triangular is not None and i + 1 < lam.size:
+                    # coupling to the later (already solved) modes of the triangular form
+                    drive[:, i, :] += np.einsum("j,bjk->bk", self._triangular[i, i + 1:], modes[:, i + 1:, :])
+                modes[:, i, :] = \
+                    scipy.signal.lfilter(b, np.array([1.0, -lam[i]]), drive[:, i, :], axis=-1)
+            y = np.einsum("oi,bik->bko", CV, modes).real
+            y += np.einsum("om,bkm->bko", D, block)
+            result[start:start + chunk] = y
+        return result.reshape(*batch_shape, n_samples, rows.size)
+
+
+def plant_discrete(model: Model, rate_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The linear plant's exact ZOH matrices (Ad, Bd, C, D) at ``rate_hz``."""
+    A, B, C, D = model.state_space()
+    Ad, Bd = discretise(A, B, 1.0 / rate_hz)
+    return Ad, Bd, C, D
+
+
+def closed_loop(model: Model, rate_hz: float, *, controller_ss: tuple | None = None,
+                sensor_cols: Sequence[int] = (), actuator_cols: Sequence[int] = (),
+                delay_steps: int = 1) -> DiscreteLTI:
+    """The closed loop from road inputs [z per contact, dz/dt per contact] to all plant outputs.
+
+    ``controller_ss`` = (Ac, Bc, Cc, Dc), discrete at the same rate, from the sensor values
+    (plant outputs ``sensor_cols``) to the forces on inputs ``actuator_cols``. None means passive.
+    """
+    Ad, Bd, Cp, Dp = plant_discrete(model, rate_hz)
+    nx = Ad.shape[0]
+    nc2 = 2 * len(model.contacts)
+    Br, Dr = Bd[:, :nc2], Dp[:, :nc2]
+    if controller_ss is None or len(actuator_cols) == 0:
+        return DiscreteLTI(Ad, Br, Cp, Dr)
+    if delay_steps < 1:
+        raise ValueError("delay_steps must be >= 1")
+    Ac, Bc, Cc, Dc = (np.atleast_2d(np.asarray(m, dtype=float)) for m in controller_ss)
+    na = len(actuator_cols)
+    nxc = Ac.shape[0] if Ac.size else 0
+    Bf, Df = Bd[:, actuator_cols], Dp[:, actuator_cols]
+    S = np.zeros((len(sensor_cols), Cp.shape[0]))
+    S[np.arange(len(sensor_cols)), sensor_cols] = 1.0
+    # State: [x (nx), xc (nxc), w_1 .. w_d (na each)]; w_1 is the force acting now, w_d the newest.
+    n = nx + nxc + na * delay_steps
+    A = np.zeros((n, n))
+    B = np.zeros((n, nc2))
+    w1 = slice(nx + nxc, nx + nxc + na)
+    # sensors s = S (Cp x + Dr r + Df w1)
+    Sx, Sr, Sw = S @ Cp, S @ Dr, S @ Df
+    A[:nx, :nx] = Ad
+    A[:nx, w1] = Bf
+    B[:nx] = Br
+    if nxc:
+        A[nx:nx + nxc, :nx] = Bc @ Sx
+        A[nx:nx + nxc, nx:nx + nxc] = Ac
+        A[nx:nx + nxc, w1] = Bc @ Sw
+        B[nx:nx + nxc] = Bc @ Sr
+    for j in range(delay_steps - 1):  # shift register: w_j <- w_{j+1}
+        dst = slice(nx + nxc + na * j, nx + nxc + na * (j + 1))
+        src = slice(nx + nxc + na * (j + 1), nx + nxc + na * (j + 2))
+        A[dst, src] = np.eye(na)
+    newest = slice(nx + nxc + na * (delay_steps - 1), n)
+    if nxc:
+        A[newest, nx:nx + nxc] = Cc
+    A[newest, :nx] += Dc @ Sx
+    A[newest, w1] += Dc @ Sw
+    B[newest] = Dc @ Sr
+    C = np.zeros((Cp.shape[0], n))
+    C[:, :nx] = Cp
+    C[:, w1] = Df
+    return DiscreteLTI(A, B, C, Dr)

@@ -1,0 +1,129 @@
+"""The LTI fast path equals the per-step loop (passive and closed loop, with delays)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ride_sim.engine import LoopStepper, road_inputs, simulate, time_vector
+from ride_sim.lti import closed_loop
+from ride_sim.model import load_model
+from ride_sim.plant import Plant
+
+from comparison import max_relative_error
+
+
+class SmoothRoad:
+    """Two sines and a bump on every contact, delayed by contact position (test-only road)."""
+
+    description = "test road"
+
+    def __init__(self, speed=15.0):
+        self.speed = speed
+
+    def sample(self, t, contacts):
+        lead = max(c.x_m for c in contacts)
+        z, vz = [], []
+        for c in contacts:
+            tt = t - (lead - c.x_m) / self.speed
+            w1, w2 = 2 * np.pi * 1.3, 2 * np.pi * 7.1
+            z.append(0.01 * np.sin(w1 * tt) + 0.002 * np.sin(w2 * tt))
+            vz.append(0.01 * w1 * np.cos(w1 * tt) + 0.002 * w2 * np.cos(w2 * tt))
+        return np.array(z), np.array(vz)
+
+
+class FilteredPD:
+    """A linear controller with internal state (test-only): F = -(kp s + kd * filtered ds/dt)."""
+
+    def __init__(self, sensor, actuator, kp, kd, rate, tau=0.005):
+        self.name = "test_pd"
+        self.sensor_names = (sensor,)
+        self.actuator_names = (actuator,)
+        self.kp, self.kd = kp, kd
+        self.alpha = np.exp(-1.0 / (rate * tau))
+        self.rate = rate
+        self.reset()
+
+    def reset(self):
+        self.filtered = 0.0
+        self.previous = 0.0
+
+    def update(self, sensors):
+        s = float(sensors[0])
+        derivative = (s - self.previous) * self.rate
+        self.previous = s
+        self.filtered = self.alpha * self.filtered + (1 - self.alpha) * derivative
+        return np.array([-(self.kp * s + self.kd * self.filtered)])
+
+    def linear_state_space(self):
+        # states: [filtered, previous]; input s
+        a, r = self.alpha, self.rate
+        A = np.array([[a, -(1 - a) * r], [0.0, 0.0]])
+        B = np.array([[(1 - a) * r], [1.0]])
+        C = np.array([[-self.kd * a, self.kd * (1 - a) * r]])
+        D = np.array([[-(self.kp + self.kd * (1 - a) * r)]])
+        return A, B, C, D
+
+
+@pytest.mark.parametrize("name", ["quarter_car", "half_car", "full_car"])
+def test_passive_lti_equals_per_step(name):
+    model = load_model(name)
+    road = SmoothRoad()
+    ref = simulate(model, road, duration_s=2.0, rate_hz=1000.0)
+    system = closed_loop(model, 1000.0)
+    y = system.simulate(road_inputs(model, road, ref.t_s))
+    assert max_relative_error(model, y, ref.outputs) < 1e-9
+
+
+@pytest.mark.parametrize("delay", [1, 3])
+def test_closed_loop_lti_equals_per_step(delay):
+    model = load_model("quarter_car")
+    rate = 1000.0
+    road = SmoothRoad()
+    ctrl = FilteredPD("body.z.vel", "suspension", kp=0.0, kd=800.0, rate=rate)
+    ref = simulate(model, road, ctrl, duration_s=2.0, rate_hz=rate, actuator_delay_steps=delay)
+    assert ref.meta["limited_samples"] == 0
+    system = closed_loop(model, rate, controller_ss=ctrl.linear_state_space(),
+                         sensor_cols=[model.output_index("body.z.vel")],
+                         actuator_cols=[model.input_index("actuator.suspension.force")], delay_steps=delay)
+    y = system.simulate(road_inputs(model, road, ref.t_s))
+    assert max_relative_error(model, y, ref.outputs) < 1e-9
+    # the controller did something (the comparison can fail)
+    passive = simulate(model, road, duration_s=2.0, rate_hz=rate)
+    body = model.output_index("body.z.acc")
+    assert abs(np.std(passive.outputs[:, body]) - np.std(ref.outputs[:, body])) > 0.01 * np.std(passive.outputs[:, body])
+
+
+def test_batch_axis_is_independent_realisations():
+    model = load_model("quarter_car")
+    system = closed_loop(model, 500.0)
+    t = time_vector(1.0, 500.0)
+    roads = [SmoothRoad(speed) for speed in (10.0, 20.0, 30.0)]
+    u = np.stack([road_inputs(model, r, t) for r in roads])
+    batch = system.simulate(u, outputs=[model.output_index("head.z.acc")], chunk=2)
+    for i, r in enumerate(roads):
+        one = simulate(model, r, duration_s=1.0, rate_hz=500.0).output("head.z.acc")
+        np.testing.assert_allclose(batch[i, :, 0], one, rtol=0, atol=1e-9 * np.abs(one).max())
+
+
+def test_loop_stepper_delays_commands():
+    model = load_model("quarter_car_2dof")
+    plant = Plant(model, 1000.0)
+
+    class Echo:
+        name = "echo"
+        sensor_names = ("body.z.pos",)
+        actuator_names = ("suspension",)
+        calls = 0
+
+        def reset(self):
+            pass
+
+        def update(self, s):
+            Echo.calls += 1
+            return np.array([float(Echo.calls)])
+
+    stepper = LoopStepper(plant, [model.input_index("actuator.suspension.force")],
+                          [model.output_index("body.z.pos")], Echo(), actuator_delay_steps=2)
+    applied = [stepper.step(np.zeros(plant.n_input))[model.output_index("actuator.suspension.force")] for _ in range(5)]
+    assert applied == [0.0, 0.0, 1.0, 2.0, 3.0]
