@@ -1,0 +1,152 @@
+"""Measured road profiles read from a CSV file of distance and elevation.
+
+File format: one ``distance_m, elevation_m`` pair per line (comma separated; spaces around values
+are ignored). A header line naming the columns is optional; when present it must name
+``distance_m`` and ``elevation_m`` (other columns are then ignored). ``#`` starts a comment (a
+whole line or the rest of a line); blank lines are skipped. Distances must be finite and strictly
+increasing, elevations finite; at least two points. Any bad line is refused with its line number.
+
+Description keys (``type: measured``), defaults in brackets:
+
+- ``file``: the CSV; a relative path is relative to the folder of the description file (or the
+  current folder when the description has no file);
+- ``distance_offset_m`` [0]: the file distance that lies under the lead contact at t = 0, i.e.
+  road distance d = file distance - offset;
+- ``beyond_ends`` [hold]: elevation outside the measured range: ``hold`` the first / last value
+  (no artificial step when the record does not end at 0) or ``zero``;
+- ``sha256`` [not checked]: when given, the file must have this SHA-256 (``spec`` records it, so
+  a rebuilt road is known to use the same data).
+
+Between points the elevation is interpolated linearly; dz/dd is the slope of the segment (the
+one ahead at a point exactly on a sample), 0 beyond the ends. Left and right wheels see the same
+profile.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ride_sim.config import Section
+from ride_sim.errors import ConfigError
+
+from .common import Common
+from .profile import RoadProfile
+
+BEYOND = ("hold", "zero")
+
+
+def read_profile_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """(distance_m, elevation_m) arrays of a profile CSV; ConfigError naming the line on errors."""
+    path = Path(path)
+    where = str(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"cannot read ({exc.strerror})", source=where) from None
+    columns: tuple[int, int] | None = None
+    width: int | None = None
+    distance: list[float] = []
+    elevation: list[float] = []
+    for number, line in enumerate(text.splitlines(), start=1):
+        content = line.split("#", 1)[0].strip()
+        if not content:
+            continue
+        fields = [f.strip() for f in content.split(",")]
+        if columns is None and not distance:
+            if not _looks_numeric(fields[0]):
+                names = [f.lower() for f in fields]
+                missing = [n for n in ("distance_m", "elevation_m") if n not in names]
+                if missing:
+                    raise ConfigError(f"line {number}: header must name distance_m and elevation_m "
+                                      f"(got {', '.join(fields)})", source=where)
+                columns = (names.index("distance_m"), names.index("elevation_m"))
+                width = len(fields)
+                continue
+            columns, width = (0, 1), 2
+        if width is not None and len(fields) != width:
+            raise ConfigError(f"line {number}: expected {width} values, got {len(fields)} ({content!r})",
+                              source=where)
+        values = []
+        for name, col in zip(("distance", "elevation"), columns):
+            try:
+                value = float(fields[col])
+            except ValueError:
+                raise ConfigError(f"line {number}: {name} {fields[col]!r} is not a number", source=where) from None
+            if not math.isfinite(value):
+                raise ConfigError(f"line {number}: {name} {fields[col]} is not finite", source=where)
+            values.append(value)
+        if distance and values[0] <= distance[-1]:
+            raise ConfigError(f"line {number}: distance {values[0]:g} is not greater than the previous "
+                              f"{distance[-1]:g}", source=where)
+        distance.append(values[0])
+        elevation.append(values[1])
+    if len(distance) < 2:
+        raise ConfigError(f"need at least two profile points, found {len(distance)}", source=where)
+    return np.array(distance), np.array(elevation)
+
+
+def _looks_numeric(field: str) -> bool:
+    try:
+        float(field)
+    except ValueError:
+        return False
+    return True
+
+
+def file_sha256(path: str | Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+class MeasuredProfile(RoadProfile):
+    """A profile from data: linear interpolation of (distance, elevation) points."""
+
+    kind = "measured"
+
+    def __init__(self, *, distance_m: np.ndarray, elevation_m: np.ndarray, offset_m: float, beyond: str,
+                 **kwargs):
+        super().__init__(**kwargs)
+        self.points_distance_m = distance_m - offset_m
+        self.points_elevation_m = elevation_m
+        self.beyond = beyond
+        self._slopes = np.diff(elevation_m) / np.diff(self.points_distance_m)
+
+    def _elevation(self, d, contact):
+        x, y = self.points_distance_m, self.points_elevation_m
+        z = np.interp(d, x, y)
+        segment = np.searchsorted(x, d, side="right") - 1
+        inside = (segment >= 0) & (segment < x.size - 1)
+        slope = np.where(inside, self._slopes[np.clip(segment, 0, x.size - 2)], 0.0)
+        if self.beyond == "zero":
+            z = np.where((d < x[0]) | (d > x[-1]), 0.0, z)
+        return z, slope
+
+
+def build_measured(sec: Section, common: Common) -> RoadProfile:
+    raw_file = sec.string("file")
+    path = Path(raw_file).expanduser()
+    if not path.is_absolute():
+        base = Path(common.source).parent if Path(common.source).is_file() else Path.cwd()
+        path = base / path
+    path = path.resolve()
+    if not path.is_file():
+        raise sec.error("file", f"no such file '{path}'")
+    offset = sec.number("distance_offset_m", 0.0)
+    beyond = sec.string("beyond_ends", "hold", choices=BEYOND)
+    digest = file_sha256(path)
+    if sec.has("sha256"):
+        expected = sec.string("sha256").lower()
+        if expected != digest:
+            raise sec.error("sha256", f"{path} has SHA-256 {digest}, not the recorded {expected}")
+    distance, elevation = read_profile_csv(path)
+    params = {"file": str(path), "distance_offset_m": offset, "beyond_ends": beyond, "sha256": digest}
+    auto = (f"measured profile {path.name}: {distance.size} points over {distance[0]:g}-{distance[-1]:g} m "
+            f"(offset {offset:g} m, {beyond} beyond the ends) at {common.speed.nominal_m_s:g} m/s")
+    return MeasuredProfile(distance_m=distance, elevation_m=elevation, offset_m=offset, beyond=beyond,
+                           spec=common.spec(params), speed=common.speed, description=common.describe(auto))
+
+
+BUILDERS = {"measured": build_measured}
