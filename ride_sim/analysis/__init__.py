@@ -1,6 +1,7 @@
 """Ride-comfort analysis: ISO 2631-1 frequency weightings and metrics (no ROS dependency).
 
-``iso2631`` holds the weightings (analog definition, SOS and FFT implementations).
+``iso2631`` holds the weightings (analog definition, SOS and FFT implementations), ``metrics``
+the clause 6 evaluation quantities, the seed's transient measures and a per-segment report.
 """
 
 from .iso2631 import (
@@ -18,9 +19,71 @@ from .iso2631 import (
     sos_error_above_range,
     weight,
 )
+from .metrics import (
+    COMFORT_BANDS,
+    COMFORT_FACTORS,
+    CREST_FACTOR_LIMIT,
+    HEALTH_FACTORS,
+    MTVV_RATIO_LIMIT,
+    REPORT_KEYS,
+    SETTLING_FLOOR_M_S2,
+    SETTLING_REL_BAND,
+    VDV_RATIO_LIMIT,
+    acceleration_psd,
+    additional_methods_advised,
+    comfort_reaction,
+    crest_factor,
+    max_overshoot,
+    mtvv,
+    mtvv_ratio,
+    peak_abs,
+    rms,
+    running_rms,
+    segment_report,
+    settling_time,
+    vdv,
+    vdv_ratio,
+    vibration_total_value,
+    weighted_rms,
+)
 
 __all__ = [
-    "METHODS", "SOS_TOLERANCE", "SOS_TOLERANCE_ABOVE", "WEIGHTINGS", "Weighting",
-    "analog_response", "auto_method", "default_fft_pad_s", "discrete_response",
-    "sos_coefficients", "sos_error", "sos_error_above_range", "weight",
+    "COMFORT_BANDS",
+    "COMFORT_FACTORS",
+    "CREST_FACTOR_LIMIT",
+    "HEALTH_FACTORS",
+    "METHODS",
+    "MTVV_RATIO_LIMIT",
+    "REPORT_KEYS",
+    "SETTLING_FLOOR_M_S2",
+    "SETTLING_REL_BAND",
+    "SOS_TOLERANCE",
+    "SOS_TOLERANCE_ABOVE",
+    "VDV_RATIO_LIMIT",
+    "WEIGHTINGS",
+    "Weighting",
+    "acceleration_psd",
+    "additional_methods_advised",
+    "analog_response",
+    "auto_method",
+    "comfort_reaction",
+    "crest_factor",
+    "default_fft_pad_s",
+    "discrete_response",
+    "max_overshoot",
+    "mtvv",
+    "mtvv_ratio",
+    "peak_abs",
+    "rms",
+    "running_rms",
+    "segment_report",
+    "settling_time",
+    "sos_coefficients",
+    "sos_error",
+    "sos_error_above_range",
+    "vdv",
+    "vdv_ratio",
+    "vibration_total_value",
+    "weight",
+    "weighted_rms",
 ]
