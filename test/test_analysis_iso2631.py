@@ -289,3 +289,20 @@ def test_weight_rejects_bad_input():
         weight(np.zeros(10), 1000, "wk")
     with pytest.raises(ConfigError, match="fft_pad_s"):
         weight(np.zeros(10), 1000, "Wk", method="fft", fft_pad_s=-1)
+
+
+@pytest.mark.parametrize("fs", [50.0, 300.0, 10_000.0, 48_000.0])
+def test_design_is_robust_outside_the_usual_rates(fs):
+    """Poles crowd towards z = 1 at high rates; low rates put 80 Hz near or above Nyquist."""
+    for name in TABLE:
+        sos = sos_coefficients(name, fs)
+        poles = np.concatenate([np.roots(sec[3:]) for sec in sos])
+        assert np.abs(poles).max() < 1.0
+        method = auto_method(name, fs)
+        if fs >= 10_000:
+            assert method == "sos"
+            assert iso2631.sos_error(name, fs) < 1e-4
+        if fs <= 300 and name != "Wf":
+            assert method == "fft"
+        y = weight(np.random.default_rng(0).standard_normal(round(fs)), fs, name)
+        assert np.all(np.isfinite(y))

@@ -23,17 +23,20 @@ Discrete implementations, ``weight(x, fs_hz, weighting, method)``:
     - Hh (0.4 Hz, or 0.08 Hz for Wf): bilinear transform pre-warped at f1. It keeps the double
       zero exactly at z = 1 (the weighted signal has no DC), and warping is negligible that far
       below the sampling rate.
-    - Hl, Ht, Hs: poles mapped exactly (matched z: z = exp(p / fs)), numerator fitted by weighted
-      linear least squares to the analog stage's complex response (relative error) over the
-      weighting's frequency range (0.2-100 Hz for the 0.5-80 Hz weightings, capped at
-      0.45 fs). The numerator starts with 3 taps (a biquad) and gets up to 5 taps (two extra zeros,
-      one extra FIR section) only while the stage misses 1e-4 relative error. The extra taps
-      remove what a plain bilinear cannot: the frequency warping that makes bilinear filters read
-      low near 80 Hz at 0.5-1 kHz sampling.
+    - Hl, Ht, Hs: the plain bilinear transform when it already meets 1e-4 relative error over
+      the fit band (0.2-100 Hz for the 0.5-80 Hz weightings, capped at 0.45 fs; that is the case
+      for every stage of Wf and at high rates). Otherwise poles mapped exactly (matched z:
+      z = exp(p / fs)) and the numerator fitted by weighted linear least squares to the analog
+      stage's complex response (relative error) over the fit band, starting with 3 taps (a
+      biquad) and growing to at most 5 (two extra zeros, one extra FIR section) while the stage
+      misses 1e-4. The fit is kept only if it beats the bilinear stage and its zeros factor
+      accurately. The extra taps remove what a bilinear filter cannot: the frequency warping that
+      makes it read low near 80 Hz at 0.5-1 kHz sampling.
 
-    All zeros and poles are then paired into second-order sections (``scipy.signal.zpk2sos``),
-    and the design is checked against the stage-by-stage rational response. Phase is matched
-    together with magnitude (the error below is the complex relative error |Hd/Ha - 1|).
+    All zeros and poles are then paired into second-order sections (``scipy.signal.zpk2sos``).
+    Phase is matched together with magnitude (the errors below are complex: |Hd/Ha - 1|).
+    Coefficient rounding in the sections is below 1e-7 up to 48 kHz; ``sos_error`` measures the
+    sections' own response against the analog one, so ``"auto"`` notices if it ever matters.
 
 ``"fft"``
     The spectrum of the zero-padded record is multiplied by the analog H at the FFT bin
@@ -65,7 +68,7 @@ fs Hz   0.5    1      4      8      16     31.5   63     80     worst  above
 500     0.023  0.040  0.145  0.240  0.266  0.115  0.727  0.336  0.727  2.0
 1000    0.001  0.002  0.006  0.011  0.012  0.005  0.040  0.021  0.040  0.25
 2000    0.000  0.000  0.001  0.001  0.001  0.003  0.008  0.012  0.012  0.02
-5000    0.000  0.000  0.000  0.000  0.000  0.000  0.001  0.002  0.002  0.00
+5000    0.000  0.000  0.000  0.000  0.000  0.001  0.001  0.002  0.002  0.00
 ======= ====== ====== ====== ====== ====== ====== ====== ====== ====== ======
 
 Wd, Wc, We: the same within a factor 1.2 at 500 Hz and 1 kHz (worst 0.73 % and 0.044 %), smaller
@@ -271,12 +274,27 @@ def _bilinear_stage(stage: Stage, fs: float, prewarp_hz: float | None):
     return signal.bilinear_zpk(z, p, k, half_k)
 
 
-def _fit_stage(stage: Stage, fs: float, f_lo: float, f_hi: float):
-    """Matched poles and a least-squares numerator: zeros, poles, gain, achieved error."""
-    poles_s = np.roots(stage.den)
-    poles_z = np.exp(poles_s / fs)
+def _zpk_response(z, p, k, zinv: np.ndarray) -> np.ndarray:
+    """k prod(1 - z_i/z) / prod(1 - p_j/z): the causal form (at least as many zeros as poles)."""
+    assert len(z) >= len(p)
+    h = k * np.prod(1.0 - np.outer(zinv, z), axis=1)
+    return h / np.prod(1.0 - np.outer(zinv, p), axis=1)
+
+
+def _stage_error(stage: Stage, zpk, fs: float, f: np.ndarray) -> float:
+    h = _zpk_response(*zpk, np.exp(-2j * np.pi * f / fs))
+    return float(np.max(np.abs(h / stage.response(2j * np.pi * f) - 1.0)))
+
+
+def _fit_stage(stage: Stage, fs: float, f: np.ndarray):
+    """Matched poles and a least-squares numerator (3 to 5 taps): (zeros, poles, gain) or None.
+
+    None when factoring the fitted numerator into zeros loses accuracy (poles and zeros crowd
+    towards z = 1 at sampling rates far above the stage's frequencies, where the bilinear
+    transform is accurate anyway).
+    """
+    poles_z = np.exp(np.roots(stage.den) / fs)
     a = np.real(np.poly(poles_z))  # 1 + a1 z^-1 + a2 z^-2
-    f = np.geomspace(f_lo, f_hi, _FIT_POINTS)
     e = np.exp(-2j * np.pi * f / fs)  # z^-1 on the unit circle
     target = stage.response(2j * np.pi * f) * np.polyval(a[::-1], e)  # what B(z) must be
     wt = 1.0 / np.abs(target)  # relative error
@@ -291,9 +309,12 @@ def _fit_stage(stage: Stage, fs: float, f_lo: float, f_hi: float):
             best = (b, err)
         if err <= _FIT_STAGE_TARGET:
             break
-    b, err = best
-    zeros = np.roots(b)  # b0 z^n + b1 z^(n-1) + ... : the zeros in z
-    return zeros, poles_z, float(b[0]), err
+    b, _ = best
+    zpk = (np.roots(b), poles_z, float(b[0]))  # b0 z^n + b1 z^(n-1) + ...: the zeros in z
+    h_poly = np.polyval(b[::-1], e) / np.polyval(a[::-1], e)
+    if not np.allclose(_zpk_response(*zpk, e), h_poly, rtol=1e-9, atol=0.0):
+        return None
+    return zpk
 
 
 def _fit_band(w: Weighting, fs: float) -> tuple[float, float]:
@@ -301,34 +322,35 @@ def _fit_band(w: Weighting, fs: float) -> tuple[float, float]:
     return lo / 2.5, min(hi * 1.25, 0.45 * fs)
 
 
+def _stage_zpk(stage: Stage, fs: float, design: str, f_lo: float, f_hi: float):
+    if design == "bilinear":
+        return _bilinear_stage(stage, fs, None)
+    if stage.name == "Hh":
+        return _bilinear_stage(stage, fs, stage_hz(stage))
+    plain = _bilinear_stage(stage, fs, None)
+    if f_hi <= f_lo:
+        return plain
+    f = np.geomspace(f_lo, f_hi, _FIT_POINTS)
+    plain_error = _stage_error(stage, plain, fs, f)
+    if plain_error <= _FIT_STAGE_TARGET:
+        return plain  # the simplest design that meets the stage target
+    fitted = _fit_stage(stage, fs, f)
+    if fitted is None or _stage_error(stage, fitted, fs, f) >= plain_error:
+        return plain
+    return fitted
+
+
 @functools.lru_cache(maxsize=128)
 def _design(name: str, fs: float, design: str) -> np.ndarray:
     w = WEIGHTINGS[name]
-    zs, ps, gain = [], [], 1.0
     f_lo, f_hi = _fit_band(w, fs)
-    for stage in w.stages:
-        if design == "bilinear":
-            z, p, k = _bilinear_stage(stage, fs, None)
-        elif stage.name == "Hh" or f_hi <= f_lo:
-            z, p, k = _bilinear_stage(stage, fs, stage_hz(stage) if stage.name == "Hh" else None)
-        else:
-            z, p, k, _ = _fit_stage(stage, fs, f_lo, f_hi)
-        zs.append(z)
-        ps.append(p)
-        gain *= k
-    sos = signal.zpk2sos(np.concatenate(zs), np.concatenate(ps), gain)
-    # The pairing must not change the filter: compare with the stage-by-stage rational form.
-    f = np.geomspace(max(f_lo, 1e-3), max(f_hi, 2e-3), 64)
-    _, h_sos = signal.sosfreqz(sos, worN=f, fs=fs)
-    zinv = np.exp(-2j * np.pi * f / fs)
-    h_zpk = gain * np.ones_like(zinv)
-    for z, p in zip(zs, ps):
-        h_zpk *= np.prod(1.0 - np.outer(zinv, z), axis=1) if len(z) else 1.0
-        h_zpk /= np.prod(1.0 - np.outer(zinv, p), axis=1)
-        if len(z) < len(p):
-            h_zpk *= zinv ** (len(p) - len(z))  # zeros at the origin
-    if not np.allclose(h_sos, h_zpk, rtol=1e-7, atol=0.0):
-        raise RuntimeError(f"SOS pairing changed the {name} filter at fs = {fs} Hz")
+    stages = [_stage_zpk(stage, fs, design, f_lo, f_hi) for stage in w.stages]
+    zeros = np.concatenate([z for z, _, _ in stages])
+    poles = np.concatenate([p for _, p, _ in stages])
+    gain = math.prod(k for _, _, k in stages)
+    # Pairing into sections does not change the filter; rounding the section coefficients does,
+    # a little (1e-7 at 48 kHz), and much at extreme rates (Wf at 96 kHz): sos_error measures it.
+    sos = signal.zpk2sos(zeros, poles, gain)
     sos.setflags(write=False)
     return sos
 
