@@ -110,7 +110,7 @@ class DomainLease:
             finally:
                 handle.close()
 
-    def __enter__(self) -> "DomainLease":
+    def __enter__(self) -> DomainLease:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -381,7 +381,7 @@ def _tail(path: Path | None, max_bytes: int = 16_000, max_lines: int = 60) -> st
     return "\n".join(lines[-max_lines:])
 
 
-_live: set["NodeProcess"] = set()
+_live: set[NodeProcess] = set()
 _live_lock = threading.RLock()
 _hooks_installed = False
 _previous_handlers: dict[int, Any] = {}
@@ -424,7 +424,7 @@ def stop_all_children(*, sigint_timeout_s: float = 3.0, sigterm_timeout_s: float
         stop_processes(procs, sigint_timeout_s=sigint_timeout_s, sigterm_timeout_s=sigterm_timeout_s)
 
 
-def _wait_exited(procs: Sequence["NodeProcess"], deadline: float) -> list["NodeProcess"]:
+def _wait_exited(procs: Sequence[NodeProcess], deadline: float) -> list[NodeProcess]:
     """Wait (without reaping) until all have exited or the deadline passes; returns the living."""
     pending = [p for p in procs if not p._exited_unreaped()]
     while pending and time.monotonic() < deadline:
@@ -433,7 +433,7 @@ def _wait_exited(procs: Sequence["NodeProcess"], deadline: float) -> list["NodeP
     return pending
 
 
-def stop_processes(procs: Sequence["NodeProcess"], *, sigint_timeout_s: float = 5.0,
+def stop_processes(procs: Sequence[NodeProcess], *, sigint_timeout_s: float = 5.0,
                    sigterm_timeout_s: float = 2.0) -> list[ProcessResult]:
     """Stop several processes at once: SIGINT all, wait, SIGTERM the rest, wait, SIGKILL.
 
@@ -478,7 +478,7 @@ class NodeProcess:
         self._stopped_with: str | None = None
         self._result: ProcessResult | None = None
 
-    def start(self) -> "NodeProcess":
+    def start(self) -> NodeProcess:
         import subprocess
 
         if self._popen is not None:
@@ -714,7 +714,7 @@ class ProcessGroup:
                 self._lease.release()
         return self.results
 
-    def __enter__(self) -> "ProcessGroup":
+    def __enter__(self) -> ProcessGroup:
         return self
 
     def __exit__(self, *exc) -> None:

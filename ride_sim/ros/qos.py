@@ -1,28 +1,33 @@
 """The QoS profiles every ride_sim node uses, so publishers and subscribers always match.
 
-* :data:`STREAM_QOS` - reliable, volatile, keep-last :data:`STREAM_DEPTH`: lockstep streams
-  (state, command, road) and anything recorded. Reliable delivery with a history deep enough that
-  a subscriber briefly busier than the stream never loses a sample. A reliable subscriber does
-  not match a best-effort publisher: every ride_sim publisher uses this profile.
+* :data:`STREAM_QOS` - reliable, volatile, KEEP_ALL: lockstep streams (state, command, road)
+  and everything the recorder subscribes to. Measured here (JointState, 2 processes): with
+  reliable KEEP_LAST 1000 a burst faster than the reader loses messages silently as soon as the
+  reader is 1000 behind, whichever side keeps only 1000 (a 20,000-message burst: 6,000-17,000
+  arrived). With KEEP_ALL on both sides nothing is lost: the writer blocks until the reader
+  catches up (back-pressure), and after Fast DDS's max_blocking_time (100 ms) ``publish`` raises
+  ``RCLError: cannot publish data`` for that one message; :func:`ride_sim.ros.runtime.publish`
+  retries it. At lockstep rates (a few thousand per second) neither ever happens.
 * :data:`LATCHED_QOS` - reliable, transient-local, keep-last 1: the run configuration. A late
   joiner (the recorder, a controller started later) still receives the last message. A
   transient-local subscriber only matches a transient-local publisher, so subscribe to the
   configuration topic with this profile too.
 
-:func:`to_rosbags_qos` converts a profile for the bag metadata (``offered_qos_profiles``), so a
-player can re-offer the same QoS.
+A reliable subscriber does not match a best-effort publisher: every ride_sim publisher uses
+these profiles. :func:`to_rosbags_qos` converts a profile for the bag metadata
+(``offered_qos_profiles``), so a player can re-offer the same QoS.
 """
 
 from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-#: History depth of stream topics. At 1 kHz this is one second of slack for a slow reader.
-STREAM_DEPTH = 1000
 
-
-def stream_qos(depth: int = STREAM_DEPTH) -> QoSProfile:
-    """Reliable, volatile, keep-last ``depth``."""
+def stream_qos(depth: int | None = None) -> QoSProfile:
+    """Reliable, volatile, KEEP_ALL (``depth=None``) or keep-last ``depth``."""
+    if depth is None:
+        return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
@@ -39,7 +44,14 @@ LATCHED_QOS = latched_qos()
 
 def to_rosbags_qos(profile: QoSProfile):
     """The same profile as a ``rosbags.interfaces.Qos`` (for bag metadata)."""
-    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
 
     def time_of(duration) -> QosTime:
         ns = duration.nanoseconds

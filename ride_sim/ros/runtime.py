@@ -20,9 +20,9 @@ from typing import Any
 
 import rclpy
 from rclpy.context import Context
-from rclpy.utilities import remove_ros_args
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
 
 from ..errors import ConfigError
 from .environment import die_with_parent
@@ -105,6 +105,27 @@ def spin_until(executor, stop: StopFlag, done: Callable[[], bool] | None = None,
             return False
         executor.spin_once(timeout_sec=timeout_sec)
     return bool(done is not None and done())
+
+
+def publish(publisher, msg, *, timeout_s: float = 10.0) -> None:
+    """Publish, retrying while a KEEP_ALL reliable writer is blocked by a slow reader.
+
+    Fast DDS gives up after max_blocking_time (100 ms) with ``RCLError: cannot publish data``
+    and the message is not sent; this tries again until ``timeout_s``, then raises TimeoutError.
+    """
+    from rclpy.impl.implementation_singleton import rclpy_implementation
+
+    RCLError = rclpy_implementation.RCLError
+
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            publisher.publish(msg)
+            return
+        except RCLError:
+            if time.monotonic() >= deadline:
+                raise TimeoutError(f"could not publish on {publisher.topic_name} for {timeout_s:g} s "
+                                   "(a reliable subscriber is not taking messages)") from None
 
 
 def message_class(msgtype: str):
