@@ -157,3 +157,62 @@ class LoopStepper:
             command = np.asarray(self.controller.update(y[self.sensor_cols]), dtype=float)
             self.pending.append(command.copy())
         return y
+
+
+@dataclass
+class BatchResult:
+    """Many road realisations of one linear run: outputs (n_realisations, n_samples, n_selected)."""
+
+    t_s: np.ndarray
+    output_names: list[str]
+    outputs: np.ndarray
+    seeds: list[int]
+
+    def output(self, name: str) -> np.ndarray:
+        return self.outputs[..., self.output_names.index(name)]
+
+
+def linear_controller_ss(controller: Controller, rate_hz: float) -> tuple | None:
+    """The controller's discrete (Ac, Bc, Cc, Dc) at the loop rate, or None if it has none."""
+    if isinstance(controller, PassiveController) or not controller.actuator_names:
+        return None
+    getter = getattr(controller, "linear_state_space", None)
+    if getter is None:
+        raise ConfigError(f"controller '{controller.name}' is not linear: it has no state-space form for a batch run")
+    return getter(1.0 / rate_hz)
+
+
+def simulate_batch(model: Model, road: Any, n_realisations: int, *, seed: int = 0, duration_s: float,
+                   rate_hz: float, controller: Controller | None = None, actuator_delay_steps: int = 1,
+                   outputs: Sequence[str] | None = None, chunk: int = 64) -> BatchResult:
+    """Run ``n_realisations`` road realisations at once through the linear closed loop.
+
+    Vectorised: the loop is one discrete LTI system (:mod:`ride_sim.lti`), so no Python loop
+    runs per sample. Realisation i uses the road's realisation i for ``seed`` (see the road's
+    ``sample_batch``). Valid while no actuator limit is reached: the forces are checked
+    afterwards and a run that would have saturated is refused (use :func:`simulate` instead).
+    """
+    from .lti import closed_loop
+
+    controller = controller or PassiveController()
+    t = time_vector(duration_s, rate_hz)
+    z, vz = road.sample_batch(t, model.contacts, n_realisations, seed)
+    u = np.concatenate([z, vz], axis=1).transpose(0, 2, 1)  # (n, N, 2 nc)
+    ss = linear_controller_ss(controller, rate_hz)
+    system = closed_loop(model, rate_hz, controller_ss=ss, sensor_cols=sensor_columns(model, controller),
+                         actuator_cols=actuator_columns(model, controller), delay_steps=actuator_delay_steps)
+    names = list(outputs) if outputs is not None else list(model.output_names)
+    rows = [model.output_index(n) for n in names]
+    force_names = [f"actuator.{a}.force" for a in controller.actuator_names]
+    check = [model.output_index(n) for n in force_names if n not in names]
+    y = system.simulate(u, rows + check, chunk=chunk)
+    if controller.actuator_names:
+        limits = np.array([model.actuators[[a.name for a in model.actuators].index(n)].force_limit_n
+                           for n in controller.actuator_names])
+        force_rows = [(rows + check).index(model.output_index(n)) for n in force_names]
+        peak = np.abs(y[..., force_rows]).max(axis=(0, 1))
+        if np.any(peak > limits):
+            i = int(np.argmax(peak / limits))
+            raise ConfigError(f"the batch would reach the force limit of actuator '{controller.actuator_names[i]}' "
+                              f"({peak[i]:.0f} N > {limits[i]:.0f} N): the loop is not linear; use simulate()")
+    return BatchResult(t, names, y[..., : len(rows)], list(range(seed, seed + n_realisations)))

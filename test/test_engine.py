@@ -1,0 +1,85 @@
+"""The offline engine: what it writes, and agreement with independent simulators."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.signal
+
+from ride_road import load_road
+from ride_sim.engine import simulate, simulate_batch
+from ride_sim.model import load_model
+
+from comparison import max_relative_error
+
+
+def test_npz_holds_time_every_input_and_output(tmp_path):
+    model = load_model("quarter_car")
+    road = load_road("seed_sine_bump")
+    result = simulate(model, road, duration_s=2.0, rate_hz=1000.0)
+    path = result.save_npz(tmp_path / "run.npz")
+    data = np.load(path)
+    assert data["t"].shape == (2000,)
+    for name in model.input_names + model.output_names:
+        assert data[name].shape == (2000,), name
+    assert list(data["output_names"]) == model.output_names
+    # the road input is the road's own sample
+    z, vz = road.sample(data["t"], model.contacts)
+    np.testing.assert_array_equal(data["road.wheel.z"], z[0])
+    np.testing.assert_array_equal(data["road.wheel.vz"], vz[0])
+
+
+def test_passive_run_matches_scipy_lsim():
+    # scipy.signal.lsim with interp=False holds the input over each sample (ZOH), like the plant.
+    model = load_model("quarter_car")
+    road = load_road("seed_sine_bump")
+    rate = 1000.0
+    result = simulate(model, road, duration_s=3.0, rate_hz=rate)
+    A, B, C, D = model.state_space()
+    nc = len(model.contacts)
+    u = result.inputs[:, : 2 * nc]
+    _, y, _ = scipy.signal.lsim((A, B[:, : 2 * nc], C, D[:, : 2 * nc]), u, result.t_s, interp=False)
+    assert max_relative_error(model, result.outputs, y) < 1e-9
+
+
+def test_acceleration_output_is_derivative_of_velocity():
+    model = load_model("half_car")
+    result = simulate(model, load_road("iso8608_C"), duration_s=2.0, rate_hz=2000.0)
+    for name in ("head.z", "body.pitch", "front_axle.z"):
+        vel = result.output(f"{name}.vel")
+        acc = result.output(f"{name}.acc")
+        fd = np.gradient(vel, result.t_s)
+        inner = slice(10, -10)
+        assert np.abs(fd[inner] - acc[inner]).max() < 0.03 * np.abs(acc).max(), name
+
+
+def test_rear_wheel_sees_the_front_track_later():
+    model = load_model("half_car")
+    road = load_road("seed_sine_bump")
+    result = simulate(model, road, duration_s=2.0, rate_hz=1000.0)
+    front = result.input("road.front.z")
+    rear = result.input("road.rear.z")
+    delay = (1.098 + 1.468) / road.speed_m_s
+    first_front = result.t_s[np.argmax(front > 0)]
+    first_rear = result.t_s[np.argmax(rear > 0)]
+    assert abs((first_rear - first_front) - delay) <= 1.0 / 1000.0
+
+
+def test_batch_equals_single_runs():
+    model = load_model("quarter_car")
+    road = load_road("iso8608_C")
+    batch = simulate_batch(model, road, 3, seed=11, duration_s=1.0, rate_hz=1000.0,
+                           outputs=["head.z.acc", "suspension.deflection"])
+    assert batch.outputs.shape == (3, 1000, 2)
+    for i in range(3):
+        single = simulate(model, load_road("iso8608_C", seed=11 + i), duration_s=1.0, rate_hz=1000.0)
+        head = single.output("head.z.acc")
+        np.testing.assert_allclose(batch.output("head.z.acc")[i], head, rtol=0, atol=1e-9 * np.abs(head).max())
+    assert not np.allclose(batch.output("head.z.acc")[0], batch.output("head.z.acc")[1])
+
+
+def test_actuator_delay_below_one_is_refused():
+    from ride_sim.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="actuator_delay_steps"):
+        simulate(load_model("quarter_car"), load_road("flat"), duration_s=0.1, rate_hz=100.0, actuator_delay_steps=0)
