@@ -457,7 +457,8 @@ class BagReader:
     """Read a rosbag2 bag folder (or a single .mcap / .db3 file) written by anybody.
 
     Opens at once; use as a context manager or call :meth:`close`. See the module docstring
-    for ``salvage``. ``typestore`` defaults to rosbags' ROS 2 Kilted store.
+    for ``salvage``: with it, the bag is also checked record by record (one extra pass), so a
+    bag whose index is intact but whose data is not is read as far as it is sound. ``typestore`` defaults to rosbags' ROS 2 Kilted store.
     """
 
     def __init__(self, path: str | os.PathLike, *, salvage: bool = False, typestore=None):
@@ -485,10 +486,16 @@ class BagReader:
         self.storage = _STORAGE_SUFFIX.get(files[0].suffix, "unknown") if files else "unknown"
 
         problem = self._open_rosbags()
-        if problem is None:
+        if problem is None and not salvage:
             return
         salvaged = _salvage(self.path)
-        problems = [problem, *salvaged.problems]
+        if problem is None:
+            if not salvaged.problems:
+                return  # intact: read with rosbags
+            self.close()
+            problems = salvaged.problems
+        else:
+            problems = [problem, *salvaged.problems]
         if not salvage:
             raise BagDamagedError(self.path, problems, salvaged.counts())
         self.complete = False
@@ -564,8 +571,8 @@ class BagReader:
             except Exception as exc:  # noqa: BLE001 - rosbags/apsw errors on corrupt data
                 salvaged = _salvage(self.path)
                 raise BagDamagedError(
-                    self.path, [f"{' '.join(str(exc).split())} (after {yielded} messages)", *salvaged.problems],
-                    salvaged.counts()) from None
+                    self.path, [f"reading stopped after {yielded} messages ({' '.join(str(exc).split())})",
+                                *salvaged.problems], salvaged.counts()) from None
         else:
             conns = self._salvaged.connections
             for raw in self._salvaged.messages:
