@@ -1,0 +1,220 @@
+"""LQR full-state feedback on the suspension (or seat) actuators, designed at the loop rate.
+
+Cost (discrete, at the loop rate):  J = sum_k [ z_k' Q z_k + c_k' R c_k ]  with z the weighted
+plant outputs (body acceleration, suspension travel, tyre deflection, any output by name),
+Q = diag(weights), c the force commands and R = diag(force weight).
+
+Design on the exact ZOH plant (Ad, Bd) at the loop rate with
+``scipy.linalg.solve_discrete_are``, i.e. a discrete design on the sampled cost (the cost is
+evaluated at the samples, which is how every figure of the project is computed), not a
+continuous ARE discretised afterwards.
+
+Acceleration in the cost makes it depend on the force: z = Cz x + Dz f (body acceleration has a
+direct feedthrough from the actuator force). Expanding, z'Qz = x'(Cz'QCz)x + 2 x'(Cz'QDz) f +
+f'(Dz'QDz) f: a state weight, a cross weight N = Cz'QDz and an addition to R. They are all kept:
+
+* ``design_delay_steps`` = d >= 1 (default: the loop's actuator delay, 1): the command computed
+  at step k acts from step k + d. The design augments the state with the d commands in flight,
+  X = [x, p1 .. pd], p1 the force acting now. z_k = Cz x_k + Dz p1_k involves states only, so the
+  cross term lands in the off-diagonal block of the augmented state weight
+  Qa = [Cz Dz 0]' Q [Cz Dz 0]; the decision c_k gets R. The controller knows p1 .. pd (they are
+  its own previous commands, after the same limits the plant applies) and feeds them back
+  too: c_k = -Kx x_k - Kp [p1 .. pd]. This is the exact optimum for the delayed loop.
+* ``design_delay_steps: 0``: the textbook design that assumes the force acts in the same step;
+  DARE with cross weight s = N and R + Dz'QDz, c_k = -K x_k. In the delayed loop that is not
+  optimal (and may even be unstable at low rates); kept for comparison.
+
+The controller's sensors are the full state as plant outputs (every DOF's ``.pos`` and ``.vel``,
+i.e. ``model.state_names``), so it runs through the same sensor interface as any controller.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from typing import Mapping, Sequence
+
+import numpy as np
+import scipy.linalg
+
+from ride_sim.errors import ConfigError
+from ride_sim.model import Model
+
+from .closed_loop import DiscretePlant, discrete_plant
+from .common import ActuatorLimits
+
+
+# Semantic weight groups: name -> function(model) -> output names
+def _vehicle_acc(model: Model, coord: str) -> list[str]:
+    return [f"{b.name}.{coord}.acc" for b in model.bodies if b.group == "vehicle" and coord in b.coordinates]
+
+
+WEIGHT_GROUPS = {
+    "body_acceleration": lambda m: _vehicle_acc(m, "z"),
+    "body_pitch_acceleration": lambda m: _vehicle_acc(m, "pitch"),
+    "body_roll_acceleration": lambda m: _vehicle_acc(m, "roll"),
+    "seat_acceleration": lambda m: [f"{b.name}.z.acc" for b in m.bodies if b.group == "seat"],
+    "suspension_travel": lambda m: [f"{l.name}.deflection" for l in m.links if l.kind == "suspension"],
+    "tyre_deflection": lambda m: [f"{l.name}.deflection" for l in m.links if l.kind == "tyre"],
+}
+
+
+def expand_weights(model: Model, weights: Mapping[str, float]) -> dict[str, float]:
+    """Group names and output names -> {output name: weight} (weights add).
+
+    A group is "every such output of the model" and may be empty (a pitch group on a quarter
+    car), so one file serves every model; an output name must exist.
+    """
+    out: dict[str, float] = {}
+    for key, w in weights.items():
+        if key in WEIGHT_GROUPS:
+            names = WEIGHT_GROUPS[key](model)
+        elif key in model.output_names:
+            names = [key]
+        else:
+            raise ConfigError(f"'{key}' is neither a weight group ({', '.join(WEIGHT_GROUPS)}) nor an output of "
+                              f"model '{model.name}'")
+        for n in names:
+            out[n] = out.get(n, 0.0) + float(w)
+    out = {k: v for k, v in out.items() if v != 0.0}
+    if not out:
+        raise ConfigError(f"no weight applies to model '{model.name}'")
+    return out
+
+
+@dataclass
+class LQRDesign:
+    """The gain and the matrices it came from (augmented with the commands in flight when d >= 1)."""
+
+    K: np.ndarray          # (n_act, n_x + d n_act): c = -K [x, p1 .. pd]
+    P: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
+    N: np.ndarray
+    delay_steps: int
+    n_state: int
+
+    @property
+    def closed_loop_eigenvalues(self) -> np.ndarray:
+        return np.linalg.eigvals(self.A - self.B @ self.K)
+
+
+def design_lqr(plant: DiscretePlant, actuator_names: Sequence[str], output_weights: Mapping[str, float],
+               force_weight: Sequence[float] | float, delay_steps: int = 1) -> LQRDesign:
+    """Solve the discrete LQR of the module docstring. ``output_weights``: {output name: weight}."""
+    model = plant.model
+    nx = plant.Ad.shape[0]
+    f_cols = [model.input_index(f"actuator.{a}.force") for a in actuator_names]
+    na = len(f_cols)
+    if na == 0:
+        raise ConfigError("LQR needs at least one actuator")
+    rows = [model.output_index(n) for n in output_weights]
+    Qz = np.diag([float(w) for w in output_weights.values()])
+    Cz = plant.C[rows]
+    Dz = plant.D[rows][:, f_cols]
+    R = np.diag(np.broadcast_to(np.asarray(force_weight, dtype=float), (na,)).copy())
+    if np.any(np.diag(R) <= 0):
+        raise ConfigError("force_weight must be positive (the Riccati equation needs R > 0)")
+    Bf = plant.Bd[:, f_cols]
+    if delay_steps == 0:
+        A, B = plant.Ad, Bf
+        Q = Cz.T @ Qz @ Cz
+        N = Cz.T @ Qz @ Dz
+        Rt = R + Dz.T @ Qz @ Dz
+        P = scipy.linalg.solve_discrete_are(A, B, Q, Rt, s=N)
+        K = np.linalg.solve(Rt + B.T @ P @ B, B.T @ P @ A + N.T)
+        return LQRDesign(K, P, A, B, Q, Rt, N, 0, nx)
+    d = int(delay_steps)
+    n = nx + d * na
+    A = np.zeros((n, n))
+    A[:nx, :nx] = plant.Ad
+    A[:nx, nx:nx + na] = Bf
+    for j in range(d - 1):
+        A[nx + j * na:nx + (j + 1) * na, nx + (j + 1) * na:nx + (j + 2) * na] = np.eye(na)
+    B = np.zeros((n, na))
+    B[nx + (d - 1) * na:] = np.eye(na)
+    H = np.zeros((len(rows), n))
+    H[:, :nx] = Cz
+    H[:, nx:nx + na] = Dz
+    Q = H.T @ Qz @ H
+    N = np.zeros((n, na))
+    P = scipy.linalg.solve_discrete_are(A, B, Q, R)
+    K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+    return LQRDesign(K, P, A, B, Q, R, N, d, nx)
+
+
+class LQRController:
+    """c_k = -Kx x_k - Kp [p1 .. pd] with x read from the state outputs (see module docstring)."""
+
+    def __init__(self, model: Model, design: LQRDesign, actuator_names: Sequence[str], limits: ActuatorLimits,
+                 name: str = "lqr", spec: dict | None = None):
+        self.name = name
+        self.design = design
+        self.sensor_names = tuple(model.state_names)
+        self.actuator_names = tuple(actuator_names)
+        self.limits = limits
+        nx = design.n_state
+        self.Kx = design.K[:, :nx]
+        self.Kp = design.K[:, nx:]
+        self._d = design.delay_steps
+        na = len(self.actuator_names)
+        self._pending: deque[np.ndarray] = deque()
+        self._prev = np.zeros(na)
+        self._spec = spec or {"type": "lqr"}
+        self.saturated_samples = 0
+        self.reset()
+
+    def reset(self) -> None:
+        na = len(self.actuator_names)
+        self._pending = deque(np.zeros(na) for _ in range(self._d))
+        self._prev = np.zeros(na)
+        self.saturated_samples = 0
+
+    def update(self, sensors: np.ndarray) -> np.ndarray:
+        c = -self.Kx @ np.asarray(sensors, dtype=float)
+        if self._d:
+            c = c - self.Kp @ np.concatenate(self._pending)
+        lo, hi = self.limits.bounds(self._prev)
+        cs = np.clip(c, lo, hi)
+        if np.any(cs != c):
+            self.saturated_samples += 1
+        self._prev = cs
+        if self._d:
+            self._pending.popleft()
+            self._pending.append(cs.copy())
+        return cs
+
+    def linear_state_space(self, dt: float | None = None):
+        """xc = [p1 .. pd] (the commands in flight); valid at the design rate only."""
+        na = len(self.actuator_names)
+        ns = len(self.sensor_names)
+        d = self._d
+        if d == 0:
+            return np.zeros((0, 0)), np.zeros((0, ns)), np.zeros((na, 0)), -self.Kx.copy()
+        n = d * na
+        A = np.zeros((n, n))
+        for j in range(d - 1):
+            A[j * na:(j + 1) * na, (j + 1) * na:(j + 2) * na] = np.eye(na)
+        A[(d - 1) * na:] -= self.Kp
+        B = np.zeros((n, ns))
+        B[(d - 1) * na:] = -self.Kx
+        return A, B, -self.Kp.copy(), -self.Kx.copy()
+
+    def linear_initial_state(self, sensors0: np.ndarray) -> np.ndarray:
+        return np.zeros((self._d * len(self.actuator_names),) + np.shape(sensors0)[1:])
+
+    def spec(self) -> dict:
+        return dict(self._spec)
+
+    def describe(self) -> str:
+        return f"LQR on {', '.join(self.actuator_names)} (delay {self._d})"
+
+
+def lqr_controller(model: Model, rate_hz: float, actuator_names: Sequence[str], weights: Mapping[str, float],
+                   force_weight: Sequence[float] | float, *, delay_steps: int = 1, limits: ActuatorLimits,
+                   name: str = "lqr", spec: dict | None = None, plant: DiscretePlant | None = None) -> LQRController:
+    plant = plant or discrete_plant(model, rate_hz)
+    design = design_lqr(plant, actuator_names, expand_weights(model, weights), force_weight, delay_steps)
+    return LQRController(model, design, actuator_names, limits, name, spec)

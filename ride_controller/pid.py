@@ -1,0 +1,376 @@
+"""Discrete PID loops on measured plant outputs, driving suspension or seat actuators.
+
+Each loop measures one signal m (a plant output or a linear combination of outputs, see
+:mod:`ride_controller.signals`), forms the error and computes a loop output v; the loop's
+actuator factors turn v into forces. Several loops may share actuators (bounce and pitch loops
+allocated to the front and rear actuators of a half car); their forces add.
+
+Error and sign convention
+    e = R - m (negative feedback), R the loop's reference, 0 by default: regulate the measured
+    signal to its value at static equilibrium (every output is a deviation from it). Forces
+    follow the model's actuator convention: positive pushes the actuator's two points apart,
+    its upper point (the body or the seat) UP. So with e = R - m and positive gains, measuring
+    the body's upward velocity gives a force pushing the body down while it moves up: a
+    stabilising, skyhook-like loop. The seed prints e = Y - R; with the same gains that is the
+    same loop with every gain's sign flipped (or, equivalently, a force positive downward).
+
+Continuous law (parallel form, the seed's): v = Kp e + Ki int(e) dt + Kd de/dt.
+
+Discretisation at the loop period dt (sample k):
+
+* Integral, ``integral: backward_euler`` (default): I_k = I_{k-1} + Ki dt e_k (the new error is
+  used at once, no extra delay). ``tustin``: I_k = I_{k-1} + Ki dt (e_k + e_{k-1}) / 2.
+  The integrator is stored in newtons (it integrates Ki e, not e), so changing Ki online
+  never makes the output jump.
+* Derivative, filtered by a first-order lag of time constant Tf (``derivative_filter_s``, or
+  ``derivative_filter_n``: Tf = Td / N with Td = Kd / Kp): the transfer function
+  Kd s / (Tf s + 1) discretised exactly for a piecewise-constant input (step invariant, the
+  same ZOH the plant uses): D_k = a D_{k-1} + (Kd / Tf)(d_k - d_{k-1}), a = exp(-dt / Tf).
+  Tf = 0 gives the plain backward difference D_k = Kd (d_k - d_{k-1}) / dt. The
+  differentiated signal d is the error (``derivative_on: error``) or minus the measurement
+  (``measurement``, the default: a change of R never kicks the output; with a constant R the
+  two are the same).
+* Output v_k = Kp e_k + I_k + D_k; forces F = G v (G the loops' actuator factors).
+
+Saturation and anti-windup
+    The forces are limited to the actuators' force limits and, with ``limit_rate`` (default),
+    to their slew rates, exactly as the plant limits them, so the controller knows the force
+    that really acts. ``anti_windup: conditional`` (default) is conditional integration
+    (clamping): a loop's integrator does not take this sample's increment when that increment
+    would push a saturated actuator further into its limit. It needs no tuning parameter, the
+    integrator can never grow while saturated, and recovery starts the moment the error changes
+    sign. ``back_calculation`` instead feeds the saturation excess back into the integrator with
+    tracking time Tt (``tracking_time_s``; default sqrt(Ti Td), or Ti without a D term, after
+    Astrom and Hagglund); ``none`` disables anti-windup (for comparison only).
+
+Reset and bumpless start
+    ``reset()`` clears the integrators and marks the next sample as the first: the derivative
+    memory then starts at that sample's value, so the first output has no derivative kick (the
+    signal is taken as having been constant before the controller started).
+    ``reset(forces)`` also preloads the integrators so that the first output equals ``forces``
+    (bumpless hand-over from another controller); ``set_gains`` changes a loop's gains online
+    and moves its integrator so the output does not jump.
+
+LTI form
+    While no limit is reached the controller is linear and time invariant (for R = 0):
+    :meth:`PIDController.linear_state_space` gives discrete (Ac, Bc, Cc, Dc) from the sensor
+    vector to the forces, xc_{k+1} = Ac xc_k + Bc s_k, F_k = Cc xc_k + Dc s_k, with
+    xc_0 = :meth:`linear_initial_state` (s_0) reproducing the bumpless start.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from ride_sim.errors import ConfigError
+
+from .common import ActuatorLimits
+from .signals import describe, sensor_matrix
+
+INTEGRAL_METHODS = {"backward_euler": 1.0, "tustin": 0.5}
+ANTI_WINDUP = ("conditional", "back_calculation", "none")
+DERIVATIVE_ON = ("measurement", "error")
+# [A] The Simulink PID block's default derivative filter coefficient N = 100 rad/s, i.e. a
+# first-order filter of 10 ms; the seed built its loop in Simulink.
+DEFAULT_DERIVATIVE_FILTER_S = 0.01
+
+
+@dataclass(frozen=True)
+class PIDGains:
+    """Parallel-form gains: force per unit error (p), per unit error-second (i), per unit error rate (d)."""
+
+    p: float
+    i: float = 0.0
+    d: float = 0.0
+
+    def as_dict(self) -> dict[str, float]:
+        return {"p": self.p, "i": self.i, "d": self.d}
+
+    def __str__(self) -> str:
+        return f"P={self.p:.6g} I={self.i:.6g} D={self.d:.6g}"
+
+
+@dataclass
+class PIDLoop:
+    """One loop: measurement terms {output: weight}, gains, actuator factors {actuator: factor}."""
+
+    name: str
+    terms: Mapping[str, float]
+    gains: PIDGains
+    actuators: Mapping[str, float]
+    reference: float = 0.0
+    integral: str = "backward_euler"
+    derivative_filter_s: float | None = DEFAULT_DERIVATIVE_FILTER_S
+    derivative_filter_n: float | None = None
+    derivative_on: str = "measurement"
+    tracking_time_s: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.integral not in INTEGRAL_METHODS:
+            raise ConfigError(f"unknown integral method '{self.integral}' ({', '.join(INTEGRAL_METHODS)})")
+        if self.derivative_on not in DERIVATIVE_ON:
+            raise ConfigError(f"unknown derivative_on '{self.derivative_on}' ({', '.join(DERIVATIVE_ON)})")
+        for k in ("p", "i", "d"):
+            if not math.isfinite(getattr(self.gains, k)):
+                raise ConfigError(f"gain {k} of loop '{self.name}' must be finite")
+
+    @property
+    def filter_time_s(self) -> float:
+        """Tf of the derivative filter (0: backward difference)."""
+        if self.derivative_filter_n is not None:
+            if self.gains.d == 0.0:
+                return 0.0
+            if self.gains.p == 0.0:
+                raise ConfigError(f"loop '{self.name}': derivative_filter_n needs Td = Kd/Kp, but Kp = 0; "
+                                  "give derivative_filter_s instead")
+            return abs(self.gains.d / self.gains.p) / self.derivative_filter_n
+        return float(self.derivative_filter_s or 0.0)
+
+    def default_tracking_time_s(self, dt: float) -> float:
+        g = self.gains
+        if self.tracking_time_s is not None:
+            return self.tracking_time_s
+        if g.p != 0.0 and g.i != 0.0:
+            ti = abs(g.p / g.i)
+            td = abs(g.d / g.p)
+            return max(math.sqrt(ti * td) if td > 0 else ti, dt)
+        return max(10 * dt, dt)
+
+    def measurement_text(self) -> str:
+        return describe(self.terms)
+
+
+@dataclass
+class _Coefficients:
+    kp: np.ndarray
+    ki_dt: np.ndarray
+    beta: np.ndarray
+    gd: np.ndarray      # Kd / Tf, or Kd / dt for a backward difference
+    a: np.ndarray       # derivative filter pole
+    has_i: np.ndarray
+    has_d: np.ndarray
+
+
+class PIDController:
+    """Discrete PID loops as a :class:`ride_controller.base.Controller` (see the module docstring).
+
+    ``force_limit_n`` and ``rate_limit_n_s`` map actuator names to limits (missing: unlimited);
+    :func:`ride_controller.loader.build_controller` fills them from the model.
+    """
+
+    def __init__(self, loops: Sequence[PIDLoop], *, rate_hz: float, name: str = "pid",
+                 force_limit_n: Mapping[str, float] | None = None,
+                 rate_limit_n_s: Mapping[str, float] | None = None, limit_rate: bool = True,
+                 anti_windup: str = "conditional", actuator_order: Sequence[str] | None = None):
+        if not loops:
+            raise ConfigError("a PID controller needs at least one loop")
+        if anti_windup not in ANTI_WINDUP:
+            raise ConfigError(f"unknown anti_windup '{anti_windup}' ({', '.join(ANTI_WINDUP)})")
+        if not rate_hz > 0:
+            raise ConfigError(f"rate_hz must be positive, got {rate_hz!r}")
+        self.name = name
+        self.loops = list(loops)
+        self.rate_hz = float(rate_hz)
+        self.dt = 1.0 / self.rate_hz
+        self.anti_windup = anti_windup
+        names, self.W = sensor_matrix([lp.terms for lp in self.loops])
+        self.sensor_names: tuple[str, ...] = tuple(names)
+        acts: list[str] = []
+        for lp in self.loops:
+            for a in lp.actuators:
+                if a not in acts:
+                    acts.append(a)
+        if actuator_order is not None:
+            acts = [a for a in actuator_order if a in acts] + [a for a in acts if a not in actuator_order]
+        self.actuator_names: tuple[str, ...] = tuple(acts)
+        self.G = np.zeros((len(acts), len(self.loops)))
+        for j, lp in enumerate(self.loops):
+            for a, c in lp.actuators.items():
+                self.G[acts.index(a), j] += float(c)
+        self._G_pinv = np.linalg.pinv(self.G)
+        fl = force_limit_n or {}
+        rl = rate_limit_n_s or {}
+        self.limits = ActuatorLimits(np.array([fl.get(a, math.inf) for a in acts], dtype=float),
+                                     np.array([rl.get(a, math.inf) for a in acts], dtype=float),
+                                     self.dt, limit_rate)
+        self.reference = np.array([lp.reference for lp in self.loops], dtype=float)
+        self._on_measurement = np.array([lp.derivative_on == "measurement" for lp in self.loops])
+        self._c = self._coefficients(self.dt)
+        self._tt = np.array([lp.default_tracking_time_s(self.dt) for lp in self.loops])
+        n = len(self.loops)
+        self._xi = np.zeros(n)
+        self._xf = np.zeros(n)
+        self._prev = np.zeros(len(acts))
+        self._first = True
+        self._preload: np.ndarray | None = None
+        self._last_e = np.zeros(n)
+        self.saturated_samples = 0
+
+    # -- coefficients --------------------------------------------------------------------------
+    def _coefficients(self, dt: float) -> _Coefficients:
+        kp, ki_dt, beta, gd, a = [], [], [], [], []
+        for lp in self.loops:
+            g = lp.gains
+            kp.append(g.p)
+            ki_dt.append(g.i * dt)
+            beta.append(INTEGRAL_METHODS[lp.integral])
+            tf = lp.filter_time_s
+            if g.d == 0.0:
+                gd.append(0.0)
+                a.append(0.0)
+            elif tf > 0.0:
+                gd.append(g.d / tf)
+                a.append(math.exp(-dt / tf))
+            else:
+                gd.append(g.d / dt)
+                a.append(0.0)
+        kp_a = np.array(kp)
+        return _Coefficients(kp_a, np.array(ki_dt), np.array(beta), np.array(gd), np.array(a),
+                             np.array([lp.gains.i != 0.0 for lp in self.loops]),
+                             np.array([lp.gains.d != 0.0 for lp in self.loops]))
+
+    # -- Controller protocol -------------------------------------------------------------------
+    def reset(self, forces: Sequence[float] | None = None) -> None:
+        """Initial state; ``forces`` (one per actuator) preloads the integrators (bumpless)."""
+        self._xi[:] = 0.0
+        self._xf[:] = 0.0
+        self._first = True
+        self._last_e[:] = 0.0
+        self.saturated_samples = 0
+        if forces is None:
+            self._prev[:] = 0.0
+            self._preload = None
+        else:
+            f = np.asarray(forces, dtype=float)
+            if f.shape != self._prev.shape:
+                raise ConfigError(f"reset expects {len(self.actuator_names)} forces ({', '.join(self.actuator_names)}), "
+                                  f"got shape {f.shape}")
+            self._prev[:] = f
+            self._preload = f.copy()
+
+    def update(self, sensors: np.ndarray) -> np.ndarray:
+        c = self._c
+        m = self.W @ np.asarray(sensors, dtype=float)
+        e = self.reference - m
+        d = np.where(self._on_measurement, -m, e)
+        if self._first:
+            self._xf[:] = d
+            self._first = False
+            if self._preload is not None:
+                want = self._G_pinv @ self._preload
+                self._xi[:] = np.where(c.has_i, want - (c.kp + c.beta * c.ki_dt) * e, 0.0)
+                self._preload = None
+        v = c.kp * e + self._xi + c.beta * c.ki_dt * e + c.gd * (d - self._xf)
+        F = self.G @ v
+        lo, hi = self.limits.bounds(self._prev)
+        Fs = np.clip(F, lo, hi)
+        high = F > hi
+        low = F < lo
+        if high.any() or low.any():
+            self.saturated_samples += 1
+        di = c.ki_dt * e
+        if self.anti_windup == "conditional":
+            push = self.G * di[np.newaxis, :]
+            blocked = (((push > 0) & high[:, np.newaxis]) | ((push < 0) & low[:, np.newaxis])).any(axis=0)
+            di = np.where(blocked, 0.0, di)
+        elif self.anti_windup == "back_calculation":
+            di = di + np.where(c.has_i, (self.dt / self._tt) * (self._G_pinv @ (Fs - F)), 0.0)
+        self._xi += di
+        self._xf = c.a * self._xf + (1.0 - c.a) * d
+        self._prev[:] = Fs
+        self._last_e[:] = e
+        return Fs.copy()
+
+    # -- online changes ------------------------------------------------------------------------
+    def set_gains(self, loop: str | int, gains: PIDGains, bumpless: bool = True) -> None:
+        """Change one loop's gains between samples; with ``bumpless`` the integrator absorbs
+        the change of the proportional term at the last error, so the output does not jump."""
+        j = loop if isinstance(loop, int) else [lp.name for lp in self.loops].index(loop)
+        old = self._c
+        self.loops[j] = replace(self.loops[j], gains=gains)
+        self._c = self._coefficients(self.dt)
+        self._tt[j] = self.loops[j].default_tracking_time_s(self.dt)
+        if bumpless and not self._first:
+            e = self._last_e[j]
+            self._xi[j] += (old.kp[j] + old.beta[j] * old.ki_dt[j] - self._c.kp[j] - self._c.beta[j] * self._c.ki_dt[j]) * e
+
+    @property
+    def integrator_n(self) -> np.ndarray:
+        """The integrator state of every loop (N of loop output)."""
+        return self._xi.copy()
+
+    # -- linear form ---------------------------------------------------------------------------
+    def _check_linear(self) -> None:
+        if np.any(self.reference != 0.0):
+            raise ConfigError("the LTI form needs every loop's reference at 0 (a nonzero reference adds a constant input)")
+
+    def linear_state_space(self, dt: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Discrete (Ac, Bc, Cc, Dc), sensors -> forces, valid while no limit is reached.
+
+        States per loop: the integrator (when Ki != 0) and the derivative memory (when Kd != 0).
+        ``dt`` defaults to the controller's own period.
+        """
+        self._check_linear()
+        dt = self.dt if dt is None else float(dt)
+        c = self._coefficients(dt)
+        ns = len(self.sensor_names)
+        rows_a, rows_b, cols_c = [], [], []
+        D = np.zeros((len(self.actuator_names), ns))
+        for j in range(len(self.loops)):
+            w = self.W[j]
+            g = self.G[:, j]
+            # v = -(kp + beta ki dt + gd) w.s + xI - gd xf
+            D += np.outer(g, -(c.kp[j] + c.beta[j] * c.ki_dt[j] + c.gd[j]) * w)
+            if c.has_i[j]:
+                rows_a.append(("i", j))
+                rows_b.append(-c.ki_dt[j] * w)
+                cols_c.append(g)
+            if c.has_d[j]:
+                rows_a.append(("d", j))
+                rows_b.append(-(1.0 - c.a[j]) * w)
+                cols_c.append(-c.gd[j] * g)
+        nx = len(rows_a)
+        A = np.zeros((nx, nx))
+        for r, (kind, j) in enumerate(rows_a):
+            A[r, r] = 1.0 if kind == "i" else c.a[j]
+        B = np.array(rows_b).reshape(nx, ns)
+        C = np.array(cols_c).T.reshape(len(self.actuator_names), nx)
+        return A, B, C, D
+
+    def linear_initial_state(self, sensors0: np.ndarray) -> np.ndarray:
+        """xc_0 matching the bumpless start for first sensors s_0 (a vector, or columns)."""
+        self._check_linear()
+        s0 = np.asarray(sensors0, dtype=float)
+        m0 = self.W @ s0
+        rows = []
+        for j in range(len(self.loops)):
+            if self._c.has_i[j]:
+                rows.append(np.zeros_like(m0[j]))
+            if self._c.has_d[j]:
+                rows.append(-m0[j])
+        if not rows:
+            return np.zeros((0,) + s0.shape[1:])
+        return np.array(rows)
+
+    # -- description ---------------------------------------------------------------------------
+    def spec(self) -> dict:
+        loops = {}
+        for lp in self.loops:
+            entry = {"measure": lp.measurement_text(), "gains": lp.gains.as_dict(),
+                     "actuators": dict(lp.actuators), "reference": lp.reference, "integral": lp.integral,
+                     "derivative_on": lp.derivative_on}
+            if lp.derivative_filter_n is not None:
+                entry["derivative_filter_n"] = lp.derivative_filter_n
+            else:
+                entry["derivative_filter_s"] = lp.filter_time_s
+            loops[lp.name] = entry
+        return {"type": "pid", "name": self.name, "anti_windup": self.anti_windup,
+                "limit_rate": self.limits.limit_rate, "loops": loops}
+
+    def describe(self) -> str:
+        return "; ".join(f"{lp.name}: {lp.gains} on {lp.measurement_text()} -> "
+                         + ", ".join(f"{c:g}*{a}" for a, c in lp.actuators.items()) for lp in self.loops)
