@@ -1,0 +1,100 @@
+"""The controller node: sensor signals in, actuator force commands out, one per measurement.
+
+``ros2 run ride_sim controller --ros-args --params-file config/run/default.yaml``
+
+Subscribes to ``/ride_sim/sensors`` only (sensor_msgs/JointState, values in ``position``),
+picks the signals its controller needs by name, and answers every measurement with one
+``/ride_sim/actuator/commands`` message (sensor_msgs/JointState: name = actuators, effort =
+force in N) carrying the stamp of the measurement it answers. It is purely reactive: no timers,
+so it runs the same in lockstep and realtime, and a real actuator driver or another controller
+can take its place on the same two topics.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from typing import Sequence
+
+import numpy as np
+from rclpy.duration import Duration
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from ride_sim.errors import ConfigError, one_line
+from ride_sim.ros import interfaces as itf
+from ride_sim.ros import runtime
+from ride_sim.ros.params import declare_run_parameters
+from ride_sim.ros.qos import STREAM_QOS
+
+
+class ControllerNode(Node):
+    def __init__(self, *, context=None, **kwargs):
+        super().__init__("controller", context=context, **kwargs)
+        self.config, self.extra = declare_run_parameters(self)
+        self.model = self.config.build_model()
+        self.controller = self.config.build_controller(self.model)
+        self.controller.reset()
+        self.pub = self.create_publisher(JointState, itf.COMMANDS.name, STREAM_QOS)
+        self.sub = self.create_subscription(JointState, itf.SENSORS.name, self.on_sensors, STREAM_QOS)
+        self.msg = JointState(name=list(self.controller.actuator_names))
+        self._names: list[str] | None = None
+        self._index = np.zeros(0, dtype=int)
+        self.count = 0
+        self.error: str | None = None
+
+    def _map(self, names: list[str]) -> None:
+        missing = [n for n in self.controller.sensor_names if n not in names]
+        if missing:
+            raise ConfigError(f"the sensor topic does not carry {missing[0]} (it carries: {', '.join(names)})",
+                              source="controller", key="sensors")
+        self._names = names
+        self._index = np.array([names.index(n) for n in self.controller.sensor_names], dtype=int)
+
+    def on_sensors(self, msg: JointState) -> None:
+        if self.error:
+            return
+        names = list(msg.name)
+        if names != self._names:
+            try:
+                self._map(names)
+            except ConfigError as exc:
+                self.error = one_line(exc)
+                return
+        values = itf.as_numpy(msg.position)
+        if values.size != len(names):
+            return
+        forces = np.asarray(self.controller.update(values[self._index]), dtype=float)
+        m = self.msg
+        m.header.stamp = msg.header.stamp
+        m.effort = itf.float_array(forces)
+        self.pub.publish(m)
+        self.count += 1
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv if args is None else args)
+    context, stop, _ = runtime.init(argv)
+    node = None
+    try:
+        node = ControllerNode(context=context)
+        executor = runtime.make_executor(node.config.executor, context)
+        executor.add_node(node)
+        runtime.spin_until(executor, stop, lambda: node.error is not None)
+        node.pub.wait_for_all_acked(Duration(seconds=10.0))
+        print(json.dumps({"node": "controller", "counts": {itf.COMMANDS.name: node.count},
+                          "stopped_by": stop.signal_name, "error": node.error}), flush=True)
+        if node.error:
+            print(f"controller: error: {node.error}", file=sys.stderr, flush=True)
+            return 2
+        return 0
+    except ConfigError as exc:
+        print(f"controller: error: {one_line(exc)}", file=sys.stderr, flush=True)
+        return 2
+    finally:
+        stop.restore()
+        runtime.shutdown(context, *([node] if node else []))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

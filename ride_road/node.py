@@ -1,0 +1,118 @@
+"""The road node: publishes every contact's elevation and vertical velocity, ahead of the plant.
+
+``ros2 run ride_sim road --ros-args --params-file config/run/default.yaml``
+
+It evaluates the run's road (the ``road`` parameter, with ``road_seed`` and ``road_speed_m_s``)
+for the model's contacts at t_k = k / rate and publishes ``/ride_sim/road``
+(sensor_msgs/JointState: name = contacts, position = z in m, velocity = dz/dt in m/s, stamp
+t_k). It follows the plant's ``/clock`` and stays at most ``road_ahead_samples`` samples ahead of
+it, so the plant never waits for the road and the road never floods the plant. Samples are
+computed in chunks; a road profile is a pure function of t, so the values equal the offline
+engine's bit for bit.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from typing import Sequence
+
+import numpy as np
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+
+from ride_sim.errors import ConfigError, one_line
+from ride_sim.plant_loop import stamp_ns, step_of
+from ride_sim.ros import interfaces as itf
+from ride_sim.ros import runtime
+from ride_sim.ros.params import declare_run_parameters
+from ride_sim.ros.qos import STREAM_QOS
+
+CHUNK = 1000
+
+
+class RoadNode(Node):
+    def __init__(self, *, context=None, **kwargs):
+        super().__init__("road", context=context, **kwargs)
+        self.config, self.extra = declare_run_parameters(self, {"expect_recorder": True, "startup_timeout_s": 30.0})
+        self.model = self.config.build_model()
+        self.road = self.config.build_road()
+        self.contacts = self.model.contacts
+        self.rate = self.config.rate_hz
+        self.n_steps = self.config.n_steps
+        self.ahead = self.config.road_ahead_samples
+        self.pub = self.create_publisher(JointState, itf.ROAD.name, STREAM_QOS)
+        self.sub = self.create_subscription(ClockMsg, itf.CLOCK.name, self.on_clock, STREAM_QOS)
+        self.msg = JointState(name=[c.name for c in self.contacts])
+        self.next_step = 0
+        self.plant_step = -1
+        self.count = 0
+        self._chunk_start = 0
+        self._z = np.zeros((len(self.contacts), 0))
+        self._vz = self._z
+
+    def peers_ready(self) -> bool:
+        return self.pub.get_subscription_count() >= 1 + (1 if self.extra["expect_recorder"] else 0)
+
+    def _sample(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        i = k - self._chunk_start
+        if i < 0 or i >= self._z.shape[1]:
+            self._chunk_start = k
+            t = np.arange(k, min(k + CHUNK, self.n_steps)) / self.rate
+            self._z, self._vz = self.road.sample(t, self.contacts)
+            i = 0
+        return self._z[:, i], self._vz[:, i]
+
+    def publish_ahead(self) -> None:
+        limit = min(self.n_steps, self.plant_step + 1 + self.ahead)
+        m = self.msg
+        while self.next_step < limit:
+            k = self.next_step
+            z, vz = self._sample(k)
+            itf.set_stamp(m.header.stamp, stamp_ns(k, self.rate))
+            m.position = itf.float_array(z)
+            m.velocity = itf.float_array(vz)
+            self.pub.publish(m)
+            self.count += 1
+            self.next_step += 1
+
+    def on_clock(self, msg: ClockMsg) -> None:
+        self.plant_step = max(self.plant_step, step_of(itf.stamp_to_ns(msg.clock), self.rate))
+        self.publish_ahead()
+
+    @property
+    def done(self) -> bool:
+        return self.next_step >= self.n_steps and self.plant_step >= self.n_steps - 1
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv if args is None else args)
+    context, stop, _ = runtime.init(argv)
+    node = None
+    try:
+        node = RoadNode(context=context)
+        executor = runtime.make_executor(node.config.executor, context)
+        executor.add_node(node)
+        if not runtime.spin_until(executor, stop, node.peers_ready, timeout_sec=0.01,
+                                  deadline_s=float(node.extra["startup_timeout_s"])):
+            if stop.requested:
+                return 130
+            raise ConfigError("the plant (and recorder) did not subscribe in time", source="road")
+        node.publish_ahead()
+        runtime.spin_until(executor, stop, lambda: node.done)
+        node.pub.wait_for_all_acked(Duration(seconds=10.0))
+        print(json.dumps({"node": "road", "counts": {itf.ROAD.name: node.count}, "stopped_by": stop.signal_name}),
+              flush=True)
+        return 0
+    except ConfigError as exc:
+        print(f"road: error: {one_line(exc)}", file=sys.stderr, flush=True)
+        return 2
+    finally:
+        stop.restore()
+        runtime.shutdown(context, *([node] if node else []))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,146 @@
+"""A recorded run, read back from its bag alone: the configuration and every signal by name.
+
+Signal names are the plant's output names (``head.z.acc``, ``suspension.deflection``, ...) and
+input names (``road.wheel.z``, ``actuator.suspension.force``): the same as the offline engine's
+:class:`~ride_sim.engine.SimResult`, so a bag and an .npz compare name by name.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..bags import BagDamagedError, BagReader
+from ..errors import ConfigError
+from ..runconfig import load_document
+
+STATE = "/ride_sim/state"
+OUTPUTS = "/ride_sim/outputs"
+SENSORS = "/ride_sim/sensors"
+COMMANDS = "/ride_sim/actuator/commands"
+ROAD = "/ride_sim/road"
+DIAGNOSTICS = "/ride_sim/diagnostics"
+RUN_CONFIG = "/ride_sim/run_config"
+REQUIRED = (RUN_CONFIG, STATE, OUTPUTS)
+
+
+@dataclass
+class RunData:
+    bag: Path
+    document: dict
+    t_s: np.ndarray
+    signals: dict[str, np.ndarray]
+    rate_hz: float
+    diagnostics: list[dict] = field(default_factory=list)
+    problems: list[str] = field(default_factory=list)  # what could not be read (damaged bag)
+    commands: dict[str, np.ndarray] = field(default_factory=dict)  # by actuator, with stamps
+
+    def output(self, name: str) -> np.ndarray:
+        try:
+            return self.signals[name]
+        except KeyError:
+            raise ConfigError(f"the bag has no signal '{name}'", source=str(self.bag)) from None
+
+    @property
+    def label(self) -> str:
+        return str(self.document.get("controller_name") or self.document["run"].get("controller"))
+
+    @property
+    def model_name(self) -> str:
+        return str(self.document.get("model_name"))
+
+    def model(self):
+        """The model rebuilt from the specification stored in the bag."""
+        from ..model import build_model
+
+        return build_model(self.document["model_spec"], source=f"{self.bag} (stored model)")
+
+    @property
+    def summary(self) -> dict:
+        for d in reversed(self.diagnostics):
+            if d.get("name") == "ride_sim/plant/summary":
+                return d.get("values", {})
+        return {}
+
+    def output_matrix(self, names) -> np.ndarray:
+        return np.column_stack([self.output(n) for n in names])
+
+
+def load_run(path: str | os.PathLike, *, salvage: bool = True) -> RunData:
+    """Read a ride_sim bag; a damaged bag is read as far as it is sound (``problems`` says what is missing)."""
+    import json
+
+    path = Path(path)
+    problems: list[str] = []
+    try:
+        reader = BagReader(path)
+    except BagDamagedError as exc:
+        if not salvage:
+            raise
+        reader = BagReader(path, salvage=True)
+        problems.extend(exc.problems)
+    with reader:
+        topics = reader.topics
+        missing = [t for t in REQUIRED if t not in topics or topics[t].count == 0]
+        if missing:
+            have = ", ".join(sorted(topics)) or "no topics"
+            raise ConfigError(f"not a ride_sim run: missing {', '.join(missing)} (the bag has {have})", source=str(path))
+        doc_text = None
+        for msg in reader.messages([RUN_CONFIG], raw=False):
+            doc_text = msg.data.data
+        document = load_document(doc_text, source=f"{path}:{RUN_CONFIG}")
+        rate = float(document["run"]["rate_hz"])
+        state = reader.read_joint_states(STATE)
+        outputs = reader.read_joint_states(OUTPUTS)
+        signals: dict[str, np.ndarray] = {}
+        t = state.stamps_s
+        for j, dof in enumerate(state.names):
+            signals[f"{dof}.pos"] = state.position[:, j]
+            signals[f"{dof}.vel"] = state.velocity[:, j]
+            signals[f"{dof}.acc"] = state.effort[:, j]
+        if outputs.stamps_s.size != t.size or not np.array_equal(outputs.stamps_s, t):
+            t, signals = _align(t, signals, outputs)
+        else:
+            for j, name in enumerate(outputs.names):
+                signals[name] = outputs.position[:, j]
+        commands = {}
+        if COMMANDS in topics and topics[COMMANDS].count:
+            cmd = reader.read_joint_states(COMMANDS)
+            commands["stamp_s"] = cmd.stamps_s
+            for j, name in enumerate(cmd.names):
+                commands[name] = cmd.effort[:, j]
+        diagnostics = []
+        if DIAGNOSTICS in topics:
+            for msg in reader.messages([DIAGNOSTICS], raw=False):
+                for status in msg.data.status:
+                    values = {}
+                    for kv in status.values:
+                        try:
+                            values[kv.key] = json.loads(kv.value)
+                        except (ValueError, TypeError):
+                            values[kv.key] = kv.value
+                    diagnostics.append({"stamp_ns": msg.timestamp_ns, "name": status.name, "message": status.message,
+                                        "level": int(status.level), "values": values})
+        problems.extend(reader.problems)
+    expected = int(document["run"].get("duration_s", 0) * rate + 0.5)
+    if t.size < expected:
+        problems.append(f"{t.size} of {expected} steps recorded")
+    if t.size > 1:
+        gaps = np.flatnonzero(np.diff(np.round(t * rate).astype(np.int64)) != 1)
+        if gaps.size:
+            problems.append(f"{gaps.size} gaps in the state stream (first after t = {t[gaps[0]]:.4f} s)")
+    return RunData(path, document, t, signals, rate, diagnostics, problems, commands)
+
+
+def _align(t: np.ndarray, signals: dict, outputs) -> tuple[np.ndarray, dict]:
+    """Keep the steps present in both the state and the outputs streams (a damaged bag)."""
+    steps_state = np.round(t * 1e9).astype(np.int64)
+    steps_out = np.round(outputs.stamps_s * 1e9).astype(np.int64)
+    common, i_state, i_out = np.intersect1d(steps_state, steps_out, return_indices=True)
+    aligned = {k: v[i_state] for k, v in signals.items()}
+    for j, name in enumerate(outputs.names):
+        aligned[name] = outputs.position[i_out, j]
+    return t[i_state], aligned

@@ -1,0 +1,95 @@
+"""The co-simulation's topics: names, standard message types, units, field order.
+
+Only standard message types are used, so a bag opens in any ROS 2 tool without this package.
+Named arrays travel as sensor_msgs/JointState (a header with the sim-time stamp, names, and
+parallel float64 arrays). The README's topic table is generated from :data:`TOPICS`.
+"""
+
+from __future__ import annotations
+
+import array
+from dataclasses import dataclass
+
+import numpy as np
+
+NS_PER_S = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class Topic:
+    name: str
+    msgtype: str
+    publisher: str
+    content: str
+    latched: bool = False
+
+    @property
+    def spec(self) -> str:
+        """``name|type[|latched]``, the recorder's topic parameter format."""
+        return f"{self.name}|{self.msgtype}" + ("|latched" if self.latched else "")
+
+
+CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", "plant",
+              "sim time t_k = k / rate of the step just taken")
+ROAD = Topic("/ride_sim/road", "sensor_msgs/msg/JointState", "road",
+             "stamp t_k; name = contacts (model order); position = road elevation z (m, up); "
+             "velocity = dz/dt (m/s); published ahead of the plant")
+SENSORS = Topic("/ride_sim/sensors", "sensor_msgs/msg/JointState", "plant",
+                "stamp t_k; name = sensor signals (plant output names, e.g. body.z.acc); position = "
+                "measured values in SI units (m, m/s, m/s^2, rad, rad/s, N); the only topic the controller reads")
+COMMANDS = Topic("/ride_sim/actuator/commands", "sensor_msgs/msg/JointState", "controller",
+                 "stamp = the stamp of the measurement it answers; name = actuators; effort = force (N), "
+                 "positive pushing the actuator's two points apart; what an actuator driver subscribes to")
+STATE = Topic("/ride_sim/state", "sensor_msgs/msg/JointState", "plant",
+              "stamp t_k; name = DOFs (body.z, body.pitch, ...); position = displacement from static "
+              "equilibrium (m or rad); velocity (m/s or rad/s); effort = absolute acceleration "
+              "(m/s^2 or rad/s^2, not a force)")
+OUTPUTS = Topic("/ride_sim/outputs", "sensor_msgs/msg/JointState", "plant",
+                "stamp t_k; name = every other plant output (link deflections and forces, tyre load "
+                "ratios, named points, actuator force and stroke) then the inputs that acted "
+                "(road.<contact>.z, road.<contact>.vz); position = value (SI)")
+DIAGNOSTICS = Topic("/ride_sim/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "plant",
+                    "stamp t_k; faults as they happen (watchdog, rejected commands, road gaps) and the "
+                    "run summary at the end (counts, deadline misses, latency)")
+RUN_CONFIG = Topic("/ride_sim/run_config", "std_msgs/msg/String", "plant",
+                   "YAML of the whole resolved run configuration (model, road, controller, parameters, "
+                   "software version); latched (transient local); no stamp (std_msgs/String has none)",
+                   latched=True)
+
+TOPICS = (CLOCK, ROAD, SENSORS, COMMANDS, STATE, OUTPUTS, DIAGNOSTICS, RUN_CONFIG)
+
+
+def stamp_to_ns(stamp) -> int:
+    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+
+
+def set_stamp(stamp, ns: int) -> None:
+    stamp.sec, stamp.nanosec = divmod(int(ns), NS_PER_S)
+
+
+def float_array(values: np.ndarray) -> array.array:
+    """A float64 sequence field value without a per-element Python check."""
+    out = array.array("d")
+    out.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
+    return out
+
+
+def as_numpy(field) -> np.ndarray:
+    """A float64 sequence field as a numpy array (no copy for array.array)."""
+    if isinstance(field, array.array):
+        return np.frombuffer(field, dtype=np.float64) if len(field) else np.zeros(0)
+    return np.asarray(field, dtype=np.float64)
+
+
+def outputs_topic_names(model) -> list[str]:
+    """The names on the outputs topic: plant outputs that are not DOF states, then the inputs."""
+    dof = {f"{d}.{q}" for d in model.dof_names for q in ("pos", "vel", "acc")}
+    names = [n for n in model.output_names if n not in dof]
+    return names + [n for n in model.input_names if n.startswith("road.")]
+
+
+def markdown_table() -> str:
+    rows = ["| topic | type | published by | content |", "|---|---|---|---|"]
+    for t in TOPICS:
+        rows.append(f"| `{t.name}` | `{t.msgtype}` | {t.publisher} | {t.content} |")
+    return "\n".join(rows)

@@ -1,0 +1,346 @@
+"""The plant node: steps the vehicle + human model and publishes what it measures.
+
+``ros2 run ride_sim plant --ros-args --params-file config/run/default.yaml``
+
+Subscribes to the road (``/ride_sim/road``) and the actuator commands
+(``/ride_sim/actuator/commands``); publishes ``/clock``, the sensor signals, the full state, every
+other output, diagnostics and (latched) the run configuration. All the loop rules (which
+command acts when, the watchdog, road gaps) live in :class:`ride_sim.plant_loop.PlantLoop`; this
+node only moves messages in and out. See :mod:`ride_sim.ros.interfaces` for the topics.
+
+lockstep: the node waits until every peer is connected (road, controller, recorder), then
+steps whenever the road sample and the command for the next step are in.
+realtime: a wall-clock loop at the rate; late commands are held (ZOH), deadline misses and
+measurement-to-command latency are counted and reported.
+
+At the end it publishes the run summary on the diagnostics topic, waits until every subscriber
+has acknowledged every message, prints the summary as one JSON line and exits 0.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from typing import Sequence
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+
+from ..errors import ConfigError, one_line
+from ..plant_loop import PlantLoop, stamp_ns, step_of
+from ..runconfig import RunConfig, dump_document
+from . import interfaces as itf
+from . import runtime
+from .params import declare_run_parameters
+from .qos import LATCHED_QOS, STREAM_QOS
+
+EXTRA_PARAMETERS = {
+    "expect_recorder": True,  # wait for a recorder to subscribe before the first step
+    "expect_controller": True,  # wait for a controller (ignored for a passive run)
+    "startup_timeout_s": 30.0,  # give up if the peers do not connect within this
+    "progress_period_s": 1.0,  # print progress to stderr this often (0: never)
+}
+
+
+def percentile(values: Sequence[float], q: float) -> float:
+    return float(np.percentile(values, q)) if len(values) else float("nan")
+
+
+class PlantNode(Node):
+    def __init__(self, *, context=None, **kwargs):
+        super().__init__("plant", context=context, **kwargs)
+        self.config, extra = declare_run_parameters(self, EXTRA_PARAMETERS)
+        self.extra = extra
+        cfg = self.config
+        self.model = cfg.build_model()
+        road = cfg.build_road()
+        controller = cfg.build_controller(self.model)
+        self.actuators = list(controller.actuator_names)
+        self.sensor_names = cfg.sensor_names(self.model, controller)
+        self.document = cfg.document(self.model, road, controller)
+        self.plant = cfg.build_plant(self.model)
+        self.loop = PlantLoop(self.model, self.plant, actuator_names=self.actuators, n_steps=cfg.n_steps,
+                              actuator_delay_steps=cfg.actuator_delay_steps,
+                              watchdog_timeout_s=cfg.watchdog_s)
+        self.realtime = cfg.mode == "realtime"
+        self.rate = cfg.rate_hz
+        out_names = self.model.output_names
+        self.sensor_cols = np.array([self.model.output_index(n) for n in self.sensor_names], dtype=int)
+        self.dof_pos = np.array([out_names.index(f"{d}.pos") for d in self.model.dof_names], dtype=int)
+        self.dof_vel = self.dof_pos + 1
+        self.dof_acc = self.dof_pos + 2
+        outputs_names = itf.outputs_topic_names(self.model)
+        self.outputs_cols = np.array([out_names.index(x) for x in outputs_names if x in out_names], dtype=int)
+        self.outputs_road = np.array([self.model.input_names.index(x) for x in outputs_names if x.startswith("road.")],
+                                     dtype=int)
+
+        # publishers (sensors first: it is on the loop's critical path)
+        self.pub_sensors = self.create_publisher(JointState, itf.SENSORS.name, STREAM_QOS)
+        self.pub_clock = self.create_publisher(ClockMsg, itf.CLOCK.name, STREAM_QOS)
+        self.pub_state = self.create_publisher(JointState, itf.STATE.name, STREAM_QOS)
+        self.pub_outputs = self.create_publisher(JointState, itf.OUTPUTS.name, STREAM_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, itf.DIAGNOSTICS.name, STREAM_QOS)
+        self.pub_config = self.create_publisher(String, itf.RUN_CONFIG.name, LATCHED_QOS)
+        self.publishers_ = [self.pub_sensors, self.pub_clock, self.pub_state, self.pub_outputs, self.pub_diag,
+                            self.pub_config]
+        self.counts = {itf.SENSORS.name: 0, itf.CLOCK.name: 0, itf.STATE.name: 0, itf.OUTPUTS.name: 0,
+                       itf.DIAGNOSTICS.name: 0, itf.RUN_CONFIG.name: 0}
+        self.sub_road = self.create_subscription(JointState, itf.ROAD.name, self.on_road, STREAM_QOS)
+        self.sub_cmd = self.create_subscription(JointState, itf.COMMANDS.name, self.on_command, STREAM_QOS)
+
+        # reusable messages
+        self.msg_sensors = JointState(name=self.sensor_names)
+        self.msg_state = JointState(name=list(self.model.dof_names))
+        self.msg_outputs = JointState(name=outputs_names)
+        self.msg_clock = ClockMsg()
+
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.started = False
+        self.finished = False
+        self.faults_sent = 0
+        # realtime measurements
+        self.sensor_wall: dict[int, float] = {}
+        self.latencies_s: list[float] = []
+        self.lateness_s: list[float] = []
+        self.deadline_misses = 0
+        self.commands_not_in_time = 0
+        self.wall_start = 0.0
+        self.wall_end = 0.0
+        self.error: str | None = None
+        if not self.realtime:
+            # the watchdog must act even when no message arrives at all
+            self.create_timer(max(cfg.watchdog_s / 4, 0.001), self.try_step, clock=self.steady)
+
+    # -- start-up ------------------------------------------------------------------------------
+    def peers_ready(self) -> bool:
+        rec = 1 if self.extra["expect_recorder"] else 0
+        ctl = 1 if (self.actuators and self.extra["expect_controller"]) else 0
+        if self.pub_sensors.get_subscription_count() < rec + ctl:
+            return False
+        for pub in (self.pub_clock, self.pub_state, self.pub_outputs, self.pub_diag):
+            if pub.get_subscription_count() < rec + (1 if pub is self.pub_clock else 0):  # road follows /clock
+                return False
+        # matched endpoints, not just graph entries: a message sent before the match is lost
+        if self.sub_road.get_publisher_count() < 1:
+            return False
+        if ctl and self.sub_cmd.get_publisher_count() < 1:
+            return False
+        return True
+
+    def start(self) -> None:
+        msg = String(data=dump_document(self.document))
+        self.pub_config.publish(msg)
+        self.counts[itf.RUN_CONFIG.name] += 1
+        self.started = True
+        self.wall_start = time.perf_counter()
+        self.loop.started_wall_s = self.wall_start
+
+    # -- callbacks -----------------------------------------------------------------------------
+    def on_road(self, msg: JointState) -> None:
+        self.loop.on_road(step_of(itf.stamp_to_ns(msg.header.stamp), self.rate), msg.name, msg.position, msg.velocity)
+        if not self.realtime:
+            self.try_step()
+
+    def on_command(self, msg: JointState) -> None:
+        now = time.perf_counter()
+        answered = step_of(itf.stamp_to_ns(msg.header.stamp), self.rate)
+        self.loop.on_command(answered, msg.name, msg.effort, now)
+        if self.realtime:
+            sent = self.sensor_wall.pop(answered, None)
+            if sent is not None:
+                self.latencies_s.append(now - sent)
+        else:
+            self.try_step()
+
+    def try_step(self) -> None:
+        if not self.started or self.finished:
+            return
+        loop = self.loop
+        while not loop.done and loop.lockstep_ready(time.perf_counter()):
+            self.do_step(time.perf_counter())
+        if loop.done:
+            self.finish()
+
+    # -- one step ------------------------------------------------------------------------------
+    def do_step(self, wall_s: float) -> None:
+        k = self.loop.k
+        y = self.loop.step(wall_s, realtime=self.realtime)
+        ns = stamp_ns(k, self.rate)
+        sec, nsec = divmod(ns, 1_000_000_000)
+        m = self.msg_sensors
+        m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
+        m.position = itf.float_array(y[self.sensor_cols])
+        if self.realtime:
+            self.sensor_wall[k] = time.perf_counter()
+        self.pub_sensors.publish(m)
+        c = self.msg_clock
+        c.clock.sec, c.clock.nanosec = sec, nsec
+        self.pub_clock.publish(c)
+        s = self.msg_state
+        s.header.stamp.sec, s.header.stamp.nanosec = sec, nsec
+        s.position = itf.float_array(y[self.dof_pos])
+        s.velocity = itf.float_array(y[self.dof_vel])
+        s.effort = itf.float_array(y[self.dof_acc])
+        self.pub_state.publish(s)
+        o = self.msg_outputs
+        o.header.stamp.sec, o.header.stamp.nanosec = sec, nsec
+        o.position = itf.float_array(np.concatenate([y[self.outputs_cols], self.loop._u[self.outputs_road]]))
+        self.pub_outputs.publish(o)
+        for topic in (itf.SENSORS.name, itf.CLOCK.name, itf.STATE.name, itf.OUTPUTS.name):
+            self.counts[topic] += 1
+        if not np.all(np.isfinite(y)):
+            self.error = f"non-finite plant output at step {k}"
+        if len(self.loop.counters.faults) > self.faults_sent:
+            self.publish_faults(ns)
+
+    def publish_faults(self, ns: int) -> None:
+        new = self.loop.counters.faults[self.faults_sent:]
+        self.faults_sent = len(self.loop.counters.faults)
+        msg = DiagnosticArray()
+        itf.set_stamp(msg.header.stamp, ns)
+        for fault in new:
+            level = DiagnosticStatus.OK if fault.kind.endswith("recovered") else DiagnosticStatus.WARN
+            msg.status.append(DiagnosticStatus(level=level, name="ride_sim/plant", message=fault.kind,
+                                               hardware_id=self.model.name,
+                                               values=[KeyValue(key="step", value=str(fault.step)),
+                                                       KeyValue(key="detail", value=fault.detail)]))
+        self.pub_diag.publish(msg)
+        self.counts[itf.DIAGNOSTICS.name] += 1
+
+    # -- realtime ------------------------------------------------------------------------------
+    def run_realtime(self, executor, stop) -> None:
+        period = 1.0 / self.rate
+        start = time.perf_counter()
+        self.wall_start = start
+        self.loop.started_wall_s = start
+        k = 0
+        while not self.loop.done and not stop.requested:
+            deadline = start + k * period
+            while True:
+                now = time.perf_counter()
+                remaining = deadline - now
+                if remaining <= 0:
+                    break
+                executor.spin_once(timeout_sec=min(remaining, 0.002) if remaining > 0.0002 else 0.0)
+            late = time.perf_counter() - deadline
+            self.lateness_s.append(late)
+            if late > period:
+                self.deadline_misses += 1
+            # the command answering measurement k - delay should be here by now
+            if self.actuators and k >= self.config.actuator_delay_steps and not self.loop.command_ready():
+                self.commands_not_in_time += 1
+            self.do_step(time.perf_counter())
+            k += 1
+            # drain what arrived meanwhile, without waiting
+            executor.spin_once(timeout_sec=0.0)
+        self.finish()
+
+    # -- end -----------------------------------------------------------------------------------
+    def summary(self) -> dict:
+        c = self.loop.counters
+        lat = np.array(self.latencies_s) * 1e3
+        summary = {
+            "node": "plant", "mode": self.config.mode, "steps": c.steps, "n_steps": self.config.n_steps,
+            "counts": dict(self.counts), "commands_received": c.commands_received, "commands_used": c.commands_used,
+            "commands_rejected": c.commands_rejected, "commands_late": c.commands_late,
+            "failsafe_steps": c.failsafe_steps, "road_held_steps": c.road_held_steps,
+            "actuator_limited_samples": self.plant.limited_samples,
+            "faults": [f"{f.kind}@{f.step}: {f.detail}" for f in c.faults],
+            "wall_s": round(self.wall_end - self.wall_start, 6),
+            "steps_per_s": round(c.steps / (self.wall_end - self.wall_start), 1) if self.wall_end > self.wall_start else None,
+            "error": self.error,
+        }
+        if self.realtime:
+            late = np.array(self.lateness_s) * 1e3
+            summary.update({
+                "deadline_misses": self.deadline_misses,
+                "deadline_miss_fraction": self.deadline_misses / max(c.steps, 1),
+                "commands_not_in_time": self.commands_not_in_time,
+                "commands_not_in_time_fraction": self.commands_not_in_time / max(c.steps, 1),
+                "latency_ms_p50": percentile(lat, 50), "latency_ms_p99": percentile(lat, 99),
+                "latency_ms_max": float(lat.max()) if lat.size else float("nan"),
+                "tick_lateness_ms_p50": percentile(late, 50), "tick_lateness_ms_p99": percentile(late, 99),
+                "tick_lateness_ms_max": float(late.max()) if late.size else float("nan"),
+                "latency_samples": int(lat.size),
+            })
+        return summary
+
+    def finish(self) -> None:
+        if self.finished:
+            return
+        self.finished = True
+        self.wall_end = time.perf_counter()
+        summary = self.summary()
+        self.counts[itf.DIAGNOSTICS.name] += 1
+        summary["counts"] = dict(self.counts)
+        msg = DiagnosticArray()
+        itf.set_stamp(msg.header.stamp, stamp_ns(self.loop.k, self.rate))
+        values = [KeyValue(key=k, value=json.dumps(v) if not isinstance(v, str) else v) for k, v in summary.items()]
+        msg.status.append(DiagnosticStatus(level=DiagnosticStatus.OK if not self.error else DiagnosticStatus.ERROR,
+                                           name="ride_sim/plant/summary", message="finished",
+                                           hardware_id=self.model.name, values=values))
+        self.pub_diag.publish(msg)
+        self.summary_ = summary
+
+    def wait_acknowledged(self, timeout_s: float = 10.0) -> bool:
+        ok = True
+        for pub in self.publishers_:
+            ok = pub.wait_for_all_acked(Duration(seconds=timeout_s)) and ok
+        return ok
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv if args is None else args)
+    context, stop, _ = runtime.init(argv)
+    node = None
+    try:
+        node = PlantNode(context=context)
+        executor = runtime.make_executor(node.config.executor, context)
+        executor.add_node(node)
+        ready = runtime.spin_until(executor, stop, node.peers_ready, timeout_sec=0.01,
+                                   deadline_s=float(node.extra["startup_timeout_s"]))
+        if not ready:
+            if stop.requested:
+                raise KeyboardInterrupt
+            raise ConfigError(f"peers did not connect within {node.extra['startup_timeout_s']} s "
+                              "(road, controller and recorder running in the same ROS domain?)", source="plant")
+        node.start()
+        progress_period = float(node.extra["progress_period_s"])
+        next_progress = time.monotonic() + progress_period
+        if node.realtime:
+            node.run_realtime(executor, stop)
+        else:
+            node.try_step()
+            while not stop.requested and not node.finished:
+                executor.spin_once(timeout_sec=0.1)
+                if progress_period > 0 and time.monotonic() >= next_progress:
+                    next_progress += progress_period
+                    print(json.dumps({"progress": node.loop.k / node.config.n_steps}), file=sys.stderr, flush=True)
+        if not node.finished:
+            node.finish()
+            node.summary_["stopped_by"] = stop.signal_name
+        acked = node.wait_acknowledged()
+        node.summary_["all_acknowledged"] = acked
+        print(json.dumps(node.summary_), flush=True)
+        if stop.requested and node.loop.k < node.config.n_steps:
+            return 1
+        return 0 if not node.error else 1
+    except ConfigError as exc:
+        print(f"plant: error: {one_line(exc)}", file=sys.stderr, flush=True)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        stop.restore()
+        runtime.shutdown(context, *([node] if node else []))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,213 @@
+"""The run configuration: one set of parameters shared by every node and the offline engine.
+
+It is read from ROS 2 parameters (``--ros-args --params-file config/run/default.yaml``), from
+the command line, or from a bag, and builds the model, road, controller and plant of a run.
+:meth:`RunConfig.document` is the full resolved configuration (model, road and controller
+specifications included, software version) that the plant publishes on the run-config topic,
+so that a bag alone is enough to analyse and to reproduce the run.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any, Mapping
+
+import yaml
+
+from . import __version__
+from .errors import ConfigError
+
+MODES = ("lockstep", "realtime")
+
+
+@dataclass
+class RunConfig:
+    model: str = "quarter_car"
+    model_set: list[str] = field(default_factory=list)  # KEY=VALUE overrides of the model
+    road: str = "seed_sine_bump"
+    road_seed: int = -1  # -1: the road's own seed
+    road_speed_m_s: float = 0.0  # 0: the road's own speed
+    controller: str = "passive"
+    rate_hz: float = 1000.0
+    duration_s: float = 5.0
+    mode: str = "lockstep"
+    actuator_delay_steps: int = 1
+    tyre_lift_off: bool = False
+    bump_stops: bool = False
+    sensors: list[str] = field(default_factory=list)  # empty: default_sensors(model) + the controller's
+    watchdog_timeout_s: float = 0.0  # fail-safe passive after this long without a command (0: auto)
+    road_ahead_samples: int = 200  # how far the road node publishes ahead of the plant
+    executor: str = "events"
+    run_id: str = ""
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    # -- checks --------------------------------------------------------------------------------
+    def validate(self, source: str = "run") -> None:
+        def bad(key: str, message: str) -> ConfigError:
+            return ConfigError(message, source=source, key=key)
+
+        if not isinstance(self.watchdog_timeout_s, (int, float)) or not self.watchdog_timeout_s >= 0:
+            raise bad("watchdog_timeout_s", f"must be >= 0 (0: automatic), got {self.watchdog_timeout_s!r}")
+        for name in ("rate_hz", "duration_s"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+                raise bad(name, f"must be a positive number, got {value!r}")
+        if not isinstance(self.road_speed_m_s, (int, float)) or not math.isfinite(self.road_speed_m_s) or self.road_speed_m_s < 0:
+            raise bad("road_speed_m_s", f"must be >= 0 (0: the road's own), got {self.road_speed_m_s!r}")
+        if self.mode not in MODES:
+            raise bad("mode", f"unknown mode '{self.mode}' (choose from {', '.join(MODES)})")
+        if not isinstance(self.actuator_delay_steps, int) or self.actuator_delay_steps < 1:
+            raise bad("actuator_delay_steps", f"must be a whole number >= 1, got {self.actuator_delay_steps!r}")
+        if not isinstance(self.road_ahead_samples, int) or self.road_ahead_samples < 1:
+            raise bad("road_ahead_samples", f"must be a whole number >= 1, got {self.road_ahead_samples!r}")
+        if self.executor not in ("events", "single"):
+            raise bad("executor", f"unknown executor '{self.executor}' (choose from events, single)")
+        if round(self.duration_s * self.rate_hz) < 1:
+            raise bad("duration_s", f"{self.duration_s} s at {self.rate_hz} Hz is not one step")
+
+    @property
+    def watchdog_s(self) -> float:
+        """The watchdog timeout in force: as set, or automatic (0): five periods in realtime;
+        one second of wall time in lockstep, where no wall-clock rate exists and a busy machine
+        must not be mistaken for a lost controller."""
+        if self.watchdog_timeout_s > 0:
+            return float(self.watchdog_timeout_s)
+        return 5.0 / self.rate_hz if self.mode == "realtime" else 1.0
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.duration_s * self.rate_hz))
+
+    @property
+    def seed(self) -> int | None:
+        return None if self.road_seed < 0 else int(self.road_seed)
+
+    @property
+    def speed(self) -> float | None:
+        return None if self.road_speed_m_s <= 0 else float(self.road_speed_m_s)
+
+    # -- conversions ---------------------------------------------------------------------------
+    @classmethod
+    def names(cls) -> list[str]:
+        return [f.name for f in fields(cls)]
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any], source: str = "run", *, strict: bool = True) -> "RunConfig":
+        known = set(cls.names())
+        unknown = [k for k in data if k not in known]
+        if strict and unknown:
+            raise ConfigError(f"unknown key (allowed: {', '.join(sorted(known))})", source=source, key=unknown[0])
+        values = {k: v for k, v in data.items() if k in known}
+        defaults = cls.__dataclass_fields__
+        for key, value in list(values.items()):
+            default = defaults[key].default
+            if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+                values[key] = float(value)
+            if key in ("model_set", "sensors"):
+                if value in (None, ""):
+                    values[key] = []
+                elif not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+                    raise ConfigError(f"expected a list of strings, got {value!r}", source=source, key=key)
+                else:
+                    values[key] = [v for v in value if v]
+        try:
+            config = cls(**values)
+        except TypeError as exc:
+            raise ConfigError(str(exc), source=source) from None
+        config.validate(source)
+        return config
+
+    def to_mapping(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def ros_parameters(self) -> dict[str, Any]:
+        """As ROS parameters (empty lists become [''] so the parameter type stays string array)."""
+        params = self.to_mapping()
+        for key in ("model_set", "sensors"):
+            params[key] = list(params[key]) or [""]
+        return params
+
+    # -- building ------------------------------------------------------------------------------
+    def build_model(self):
+        from .cli import parse_overrides
+        from .model import load_model
+
+        return load_model(self.model, parse_overrides(self.model_set))
+
+    def build_road(self):
+        from .scenario import load_road_for
+
+        return load_road_for(self.road, seed=self.seed, speed_m_s=self.speed)
+
+    def build_controller(self, model):
+        from .scenario import load_controller_for
+
+        return load_controller_for(self.controller, model, self.rate_hz)
+
+    def build_plant(self, model):
+        from .plant import Plant
+
+        return Plant(model, self.rate_hz, tyre_lift_off=self.tyre_lift_off, bump_stops=self.bump_stops)
+
+    def sensor_names(self, model, controller) -> list[str]:
+        names = list(self.sensors) if self.sensors else default_sensors(model)
+        for name in controller.sensor_names:
+            if name not in names:
+                names.append(name)
+        for name in names:
+            model.output_index(name)  # refuse unknown names here, with the list to choose from
+        return names
+
+    def document(self, model=None, road=None, controller=None) -> dict[str, Any]:
+        """Everything about the run, resolved: enough to analyse and reproduce it from a bag."""
+        model = model or self.build_model()
+        road = road or self.build_road()
+        controller = controller or self.build_controller(model)
+        spec = getattr(controller, "spec", None)
+        return {
+            "ride_sim_version": __version__,
+            "run": self.to_mapping(),
+            "model_spec": model.spec,
+            "model_name": model.name,
+            "road_spec": getattr(road, "spec", None),
+            "road_description": getattr(road, "description", ""),
+            "controller_spec": spec() if callable(spec) else spec,
+            "controller_name": getattr(controller, "name", self.controller),
+            "sensors": self.sensor_names(model, controller),
+            "actuators": list(controller.actuator_names),
+            "contacts": [c.name for c in model.contacts],
+            "dof_names": model.dof_names,
+            "output_names": model.output_names,
+            "input_names": model.input_names,
+        }
+
+
+def default_sensors(model) -> list[str]:
+    """What a test vehicle carries: an accelerometer on every body, a gyro per rotation, a
+    travel sensor on every suspension and seat link."""
+    names = []
+    for body in model.bodies:
+        names.append(f"{body.name}.z.acc")
+        for coord in body.coordinates[1:]:
+            names.append(f"{body.name}.{coord}.vel")
+    for link in model.links:
+        if link.kind in ("suspension", "seat"):
+            names.append(f"{link.name}.deflection")
+    return names
+
+
+def dump_document(document: Mapping[str, Any]) -> str:
+    return yaml.safe_dump(dict(document), sort_keys=False, default_flow_style=None, width=120)
+
+
+def load_document(text: str, source: str = "run_config") -> dict[str, Any]:
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError:
+        raise ConfigError("the run configuration is not valid YAML", source=source) from None
+    if not isinstance(data, dict) or "run" not in data:
+        raise ConfigError("not a ride_sim run configuration", source=source)
+    return data
