@@ -83,7 +83,7 @@ class HalfSineBump(EventProfile):
 
     def shape(self, d):
         u = (d - self.start_m) / self.length_m
-        inside = (u >= 0.0) & (u < 1.0)
+        inside = (d >= self.start_m) & (d < self.start_m + self.length_m)
         a = self.amplitude_m
         z = np.where(inside, a * np.sin(np.pi * u), 0.0)
         slope = np.where(inside, a * np.pi / self.length_m * np.cos(np.pi * u), 0.0)
@@ -99,7 +99,7 @@ class HaversineBump(EventProfile):
 
     def shape(self, d):
         u = (d - self.start_m) / self.length_m
-        inside = (u > 0.0) & (u < 1.0)
+        inside = (d > self.start_m) & (d < self.start_m + self.length_m)
         a = self.sign * self.amplitude_m
         z = np.where(inside, 0.5 * a * (1.0 - np.cos(2.0 * np.pi * u)), 0.0)
         slope = np.where(inside, a * np.pi / self.length_m * np.sin(2.0 * np.pi * u), 0.0)
@@ -183,7 +183,7 @@ class SineSweep(EventProfile):
     def shape(self, d):
         v_nom = self.speed_m_s
         tau = (d - self.start_m) / v_nom
-        inside = (tau >= 0.0) & (tau < self.duration_s)
+        inside = (d >= self.start_m) & (d < self.start_m + v_nom * self.duration_s)
         tau_in = np.where(inside, tau, 0.0)
         f, df, psi = self.frequency_hz(tau_in)
         if self.velocity_amplitude_m_s is not None:

@@ -45,7 +45,8 @@ continuing as n^-2 beyond 2.83 cycles/m up to the grid's Nyquist limit 1 / (2 dx
 extended on demand in both directions (forward from z_0 and backward, the reversed recursion
 being the same stationary Gauss-Markov process) in fixed blocks, each block drawn from its own
 seeded generator, so values never depend on the order of requests. Between grid points the
-elevation is interpolated linearly and dz/dd is the slope of the segment (times V gives dz/dt):
+elevation is interpolated linearly and dz/dd is the slope of the segment (times V gives dz/dt;
+at a node, and within 1e-6 cell of it, the slope of the segment ahead):
 with dx = 0.01 m that is 35 grid points per wavelength at 2.83 cycles/m. Since the continuous
 process is not differentiable, its velocity content above 2.83 cycles/m depends on dx.
 """
@@ -74,6 +75,7 @@ LATERAL_MODES = ("identical", "independent")
 
 _BLOCK_ELEMENTS = 1 << 18          # work-array size of the harmonic evaluation (points x harmonics)
 _GRID_BLOCK = 4096                 # grid points generated per block by the filtered noise
+_NODE_SNAP = 1e-6                  # cells: distance to a grid node treated as on it
 
 
 def class_gd_n0(name: str) -> float:
@@ -344,8 +346,10 @@ class FilteredNoiseTrack:
 
     def evaluate(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         u = d / self.dx
-        g = np.floor(u)
-        frac = u - g
+        # A point within 1e-6 of a cell (rounding of V t) counts as on the node, so a node always
+        # gets the slope of the segment ahead, never a rounding-dependent pick of either side.
+        g = np.floor(u + _NODE_SNAP)
+        frac = np.maximum(u - g, 0.0)
         g = g.astype(np.int64)
         z_lo = self.grid(g)
         z_hi = self.grid(g + 1)

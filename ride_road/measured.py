@@ -18,7 +18,8 @@ Description keys (``type: measured``), defaults in brackets:
   a rebuilt road is known to use the same data).
 
 Between points the elevation is interpolated linearly; dz/dd is the slope of the segment (the
-one ahead at a point exactly on a sample), 0 beyond the ends. Left and right wheels see the same
+one ahead at a point on a sample, or within 1 nm before it, so that rounding in V t cannot pick
+either side at random), 0 beyond the ends. Left and right wheels see the same
 profile.
 """
 
@@ -37,6 +38,7 @@ from .common import Common
 from .profile import RoadProfile
 
 BEYOND = ("hold", "zero")
+_NODE_SNAP_M = 1e-9
 
 
 def read_profile_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
@@ -117,7 +119,8 @@ class MeasuredProfile(RoadProfile):
     def _elevation(self, d, contact):
         x, y = self.points_distance_m, self.points_elevation_m
         z = np.interp(d, x, y)
-        segment = np.searchsorted(x, d, side="right") - 1
+        # within 1 nm before a point counts as on it: a point always gets the slope ahead
+        segment = np.searchsorted(x, d + _NODE_SNAP_M, side="right") - 1
         inside = (segment >= 0) & (segment < x.size - 1)
         slope = np.where(inside, self._slopes[np.clip(segment, 0, x.size - 2)], 0.0)
         if self.beyond == "zero":

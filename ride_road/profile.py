@@ -164,8 +164,9 @@ def cosine_ramp(d: np.ndarray, start_m: float, length_m: float) -> tuple[np.ndar
     """
     if length_m == 0.0:
         return np.where(d >= start_m, 1.0, 0.0), np.zeros_like(d)
+    end_m = start_m + length_m
     u = (d - start_m) / length_m
-    inside = (u > 0.0) & (u < 1.0)
-    r = np.where(u >= 1.0, 1.0, np.where(inside, 0.5 * (1.0 - np.cos(np.pi * u)), 0.0))
+    inside = (d > start_m) & (d < end_m)
+    r = np.where(d >= end_m, 1.0, np.where(inside, 0.5 * (1.0 - np.cos(np.pi * u)), 0.0))
     dr = np.where(inside, 0.5 * np.pi / length_m * np.sin(np.pi * u), 0.0)
     return r, dr

@@ -3,7 +3,7 @@
 # sigma^2 = pi n0^2 Gd(n0) / (2 n00) (19.1 mm for class C). PSD Gd(n0) n0^2 / (n00^2 + n^2):
 # ISO's n^-2 above about 7 n00, flat below n00, n^-2 continuing above the classification band.
 type: iso8608
-generator: filtered_noise
+generator: filtered_noise  # [L] first-order filtered white noise (standards.md), the alternative to the seed's sum of sines
 class: C                 # [L] Gd(n0) = 256e-6 m^3, the class geometric mean (n form)
 waviness: 2.0            # [L] the only waviness this generator produces
 cutoff_cycles_m: 0.011   # [L] n00, the lower end of the ISO 8608 classification band
