@@ -74,7 +74,7 @@ def sample_times(duration_s: float, rate_hz: float) -> np.ndarray:
     for key, value in (("--duration", duration_s), ("--rate", rate_hz)):
         if not math.isfinite(value) or value <= 0:
             raise ConfigError(f"must be a finite number > 0, got {value:g}", source="argument", key=key)
-    count = int(math.floor(duration_s * rate_hz + 1e-9)) + 1
+    count = math.floor(duration_s * rate_hz + 1e-9) + 1
     if count > 50_000_000:
         raise ConfigError(f"{count} samples is too many", source="argument", key="--rate")
     return np.arange(count) / rate_hz
@@ -175,6 +175,10 @@ def plot_road(road: RoadProfile, contacts: list[Contact], t_s: np.ndarray, out: 
             for value in (lower, upper):
                 if 0 < value < math.inf:
                     ax_n.loglog(band, iso8608.gd(band, value, w), "k:", lw=1.0)
+    # keep the decades that matter: from below class A at the band top to above the data
+    tops = [line.get_ydata().max() for line in ax_n.get_lines() if line.get_label().endswith("(Welch)")]
+    top = max(tops + [float(iso8608.gd(lo, gd_n0 if gd_n0 is not None else iso8608.class_gd_n0("C")))])
+    ax_n.set_ylim(float(iso8608.gd(hi, iso8608.class_gd_n0("A"))) / 1e3, top * 10.0)
     ax_n.axvspan(lo, hi, color="0.9", zorder=0)
     ax_n.set_xlabel("spatial frequency n (cycles/m)")
     ax_n.set_ylabel("displacement PSD Gd(n) (m^3)")

@@ -277,7 +277,7 @@ def build_pothole(sec: Section, common: Common) -> RoadProfile:
         raise sec.error("edge_length_m", "only applies to shape: flat")
     params.update(start_m=start, side=side)
     auto = f"pothole {_mm(depth)} deep, {length:g} m long ({shape}) from {start:g} m ({_where(side)}) at {v:g} m/s"
-    common_kwargs = dict(spec=common.spec(params), speed=common.speed, description=common.describe(auto), side=side)
+    common_kwargs = {"spec": common.spec(params), "speed": common.speed, "description": common.describe(auto), "side": side}
     if shape == "flat":
         return FlatPothole(depth_m=depth, length_m=length, edge_length_m=params["edge_length_m"],
                            start_m=start, **common_kwargs)

@@ -54,7 +54,7 @@ process is not differentiable, its velocity content above 2.83 cycles/m depends 
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from scipy.signal import lfilter
@@ -63,7 +63,13 @@ from ride_sim.config import Section
 
 from .common import Common
 from .contacts import Contact
-from .profile import RoadProfile, check_contacts, check_realisations, check_times, cosine_ramp
+from .profile import (
+    RoadProfile,
+    check_contacts,
+    check_realisations,
+    check_times,
+    cosine_ramp,
+)
 
 N0_CYCLES_M = 0.1
 CLASS_NAMES = "ABCDEFGH"
@@ -124,7 +130,7 @@ class RandomRoad(RoadProfile):
         """Which track a contact runs on: 0 for all (identical) or one per y in mm (independent)."""
         if self.lateral == "identical":
             return 0
-        mm = int(round(float(contact.y_m) * 1000.0))
+        mm = round(float(contact.y_m) * 1000.0)
         return 0 if mm == 0 else 1 + _zigzag(mm)
 
     def _elevation(self, d, contact):
@@ -423,7 +429,7 @@ def build_iso8608(sec: Section, common: Common) -> RoadProfile:
         params["class"] = cls
     params.update(gd_n0_m3=gd_n0_m3, waviness=waviness)
     name = f"ISO 8608 class {cls}" if cls is not None else "ISO 8608 road"
-    shared = dict(seed=seed, lateral=lateral, fade_in_m=fade, speed=common.speed)
+    shared = {"seed": seed, "lateral": lateral, "fade_in_m": fade, "speed": common.speed}
     v = common.speed.nominal_m_s
     if generator == "harmonic":
         band = _band(sec)

@@ -25,7 +25,7 @@ an offline engine sampling the whole run see the same road.
 from __future__ import annotations
 
 import copy
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

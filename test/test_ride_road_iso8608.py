@@ -57,25 +57,25 @@ def filtered_psd(n, gd0):
     return gd0 * N0 ** 2 / (N00 ** 2 + n ** 2)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def ensemble(generator: str, cls: str):
     """Elevation of an ensemble along RECORD_M of track, shape (realisations, points)."""
     road = build_road({"type": "iso8608", "generator": generator, "class": cls, "speed_m_s": SPEED})
     dx = STEP_M[generator]
-    d = np.arange(int(round(RECORD_M / dx))) * dx
+    d = np.arange(round(RECORD_M / dx)) * dx
     # a seed range of its own per class and generator: every case is an independent ensemble
     seed = 10_000 * (1 + CLASSES.index(cls)) + (0 if generator == "harmonic" else 5_000)
     z, _ = road.sample_batch(d / SPEED, [Contact("wheel")], REALISATIONS[generator], seed=seed)
     return z[:, 0, :], dx
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def ensemble_psd(generator: str, cls: str):
     """(n, G) merged from a 100 m Welch below 0.5 cycles/m and a 20 m Welch above."""
     z, dx = ensemble(generator, cls)
     parts = []
     for seg_m, lo, hi in ((100.0, 0.0, 0.5), (20.0, 0.5, np.inf)):
-        n, g = welch(z, fs=1.0 / dx, window="hann", nperseg=int(round(seg_m / dx)), axis=-1)
+        n, g = welch(z, fs=1.0 / dx, window="hann", nperseg=round(seg_m / dx), axis=-1)
         g = g.mean(axis=0)
         keep = (n >= lo) & (n < hi) & (n > 0)
         parts.append((n[keep], g[keep]))
@@ -112,7 +112,7 @@ def test_filtered_noise_psd_matches_its_first_order_closed_form(cls):
 
 def test_filtered_noise_level_is_not_doubled():
     """The w(t) = eps / sqrt(dt) convention doubles the PSD; the band-mean ratio must be 1."""
-    n, err = relative_errors("filtered_noise", "C", iso_psd, 0.1, 2.5)
+    _n, err = relative_errors("filtered_noise", "C", iso_psd, 0.1, 2.5)
     ratio = float(np.mean(err + 1.0))
     assert abs(ratio - 1.0) < 0.03, ratio
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -63,7 +65,7 @@ def test_chunked_sampling_is_bit_identical_for_every_shipped_road(name):
     whole_z, whole_zd = road.sample(t, FULL_CAR)
     rng = np.random.default_rng(3)
     cuts = np.unique(np.concatenate([[0, 1, 2, 3, 997], rng.integers(0, t.size, 15), [t.size]]))
-    parts = [road.sample(t[a:b], FULL_CAR) for a, b in zip(cuts[:-1], cuts[1:])]
+    parts = [road.sample(t[a:b], FULL_CAR) for a, b in itertools.pairwise(cuts)]
     assert np.array_equal(np.concatenate([p[0] for p in parts], axis=1), whole_z)
     assert np.array_equal(np.concatenate([p[1] for p in parts], axis=1), whole_zd)
     # one sample at a time (a lockstep ROS node), on a stretch
