@@ -62,6 +62,9 @@ class EventProfile(RoadProfile):
             return np.zeros_like(d), np.zeros_like(d)
         return self.shape(d)
 
+    def _track_key(self, contact: Contact):
+        return on_side(self.side, contact)
+
     def shape(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """z(d) and dz/dd for the side(s) the event lies under."""
         raise NotImplementedError

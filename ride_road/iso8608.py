@@ -133,6 +133,9 @@ class RandomRoad(RoadProfile):
         mm = round(float(contact.y_m) * 1000.0)
         return 0 if mm == 0 else 1 + _zigzag(mm)
 
+    def _track_key(self, contact):
+        return self.lateral_id(contact)
+
     def _elevation(self, d, contact):
         key = (self.seed, self.lateral_id(contact))
         track = self._tracks.get(key)

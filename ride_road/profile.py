@@ -115,7 +115,16 @@ class RoadProfile:
         v = self._speed.speed(t)
         z = np.empty_like(d)
         zdot = np.empty_like(d)
+        done: dict = {}
         for i, contact in enumerate(contacts):
+            # contacts at the same x on the same track (left and right wheels of an axle on an
+            # identical road) have identical values: evaluate once
+            key = (float(contact.x_m), self._track_key(contact))
+            if key in done:
+                j = done[key]
+                z[i], zdot[i] = z[j], zdot[j]
+                continue
+            done[key] = i
             zi, slope = self._elevation(d[i], contact)
             z[i] = zi
             zdot[i] = slope * v
@@ -135,6 +144,10 @@ class RoadProfile:
     def _elevation(self, d: np.ndarray, contact: Contact) -> tuple[np.ndarray, np.ndarray]:
         """z(d) and dz/dd(d) of the track under ``contact``; d is 1-D."""
         raise NotImplementedError
+
+    def _track_key(self, contact: Contact):
+        """Contacts with equal keys run on the same track (default: one track for all)."""
+        return
 
 
 def check_realisations(n_realisations, seed) -> int:
