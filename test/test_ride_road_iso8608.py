@@ -74,8 +74,9 @@ def ensemble_psd(generator: str, cls: str):
     """(n, G) merged from a 100 m Welch below 0.5 cycles/m and a 20 m Welch above."""
     z, dx = ensemble(generator, cls)
     parts = []
-    for seg_m, lo, hi in ((100.0, 0.0, 0.5), (20.0, 0.5, np.inf)):
-        n, g = welch(z, fs=1.0 / dx, window="hann", nperseg=round(seg_m / dx), axis=-1)
+    # above 0.5 cycles/m 64 realisations of 20 m segments (64 x 69 averages) are plenty
+    for seg_m, lo, hi, records in ((100.0, 0.0, 0.5, z), (20.0, 0.5, np.inf, z[:64])):
+        n, g = welch(records, fs=1.0 / dx, window="hann", nperseg=round(seg_m / dx), axis=-1)
         g = g.mean(axis=0)
         keep = (n >= lo) & (n < hi) & (n > 0)
         parts.append((n[keep], g[keep]))
