@@ -7,13 +7,15 @@ picks the signals its controller needs by name, and answers every measurement wi
 ``/ride_sim/actuator/commands`` message (sensor_msgs/JointState: name = actuators, effort =
 force in N) carrying the stamp of the measurement it answers. It is purely reactive: no timers,
 so it runs the same in lockstep and realtime, and a real actuator driver or another controller
-can take its place on the same two topics.
+can take its place on the same two topics. In realtime mode it keeps only the newest
+measurement (queue depth 1), as a hardware controller would.
 """
 
 from __future__ import annotations
 
 import json
 import sys
+import time
 from typing import Sequence
 
 import numpy as np
@@ -25,23 +27,27 @@ from ride_sim.errors import ConfigError, one_line
 from ride_sim.ros import interfaces as itf
 from ride_sim.ros import runtime
 from ride_sim.ros.params import declare_run_parameters
-from ride_sim.ros.qos import STREAM_QOS
+from ride_sim.ros.qos import STREAM_QOS, stream_qos
 
 
 class ControllerNode(Node):
     def __init__(self, *, context=None, **kwargs):
         super().__init__("controller", context=context, **kwargs)
-        self.config, self.extra = declare_run_parameters(self)
+        self.config, self.extra = declare_run_parameters(self, {"expect_recorder": True, "startup_timeout_s": 30.0})
         self.model = self.config.build_model()
         self.controller = self.config.build_controller(self.model)
         self.controller.reset()
         self.pub = self.create_publisher(JointState, itf.COMMANDS.name, STREAM_QOS)
-        self.sub = self.create_subscription(JointState, itf.SENSORS.name, self.on_sensors, STREAM_QOS)
+        # lockstep: every measurement, none lost; realtime: only the newest (a controller that
+        # falls behind skips stale samples instead of answering an ever older backlog)
+        qos = stream_qos(1) if self.config.mode == "realtime" else STREAM_QOS
+        self.sub = self.create_subscription(JointState, itf.SENSORS.name, self.on_sensors, qos)
         self.msg = JointState(name=list(self.controller.actuator_names))
         self._names: list[str] | None = None
         self._index = np.zeros(0, dtype=int)
         self.count = 0
         self.error: str | None = None
+        self._ready = False
 
     def _map(self, names: list[str]) -> None:
         missing = [n for n in self.controller.sensor_names if n not in names]
@@ -51,9 +57,32 @@ class ControllerNode(Node):
         self._names = names
         self._index = np.array([names.index(n) for n in self.controller.sensor_names], dtype=int)
 
+    def subscribers_ready(self) -> bool:
+        return self.pub.get_subscription_count() >= 1 + (1 if self.extra["expect_recorder"] else 0)
+
+    def wait_for_subscribers(self) -> None:
+        """Hold the first answer until this side has matched the plant and the recorder too.
+
+        Discovery is not symmetric: the plant may see this publisher before it sees the plant's
+        subscription, and a command sent before that match would be lost. Discovery runs in the
+        middleware's own threads, so waiting here (in a callback) does not stall it.
+        """
+        deadline = time.monotonic() + float(self.extra["startup_timeout_s"])
+        while not self.subscribers_ready():
+            if time.monotonic() > deadline:
+                raise ConfigError("the plant (and recorder) never subscribed to the commands", source="controller")
+            time.sleep(0.001)
+        self._ready = True
+
     def on_sensors(self, msg: JointState) -> None:
         if self.error:
             return
+        if not self._ready:
+            try:
+                self.wait_for_subscribers()
+            except ConfigError as exc:
+                self.error = one_line(exc)
+                return
         names = list(msg.name)
         if names != self._names:
             try:

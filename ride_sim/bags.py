@@ -729,55 +729,59 @@ def _parse_joint_state(buf: bytes) -> tuple[_Layout, np.ndarray, np.ndarray, np.
 def decode_joint_states(raws: Sequence[bytes], *, source: str = "message") -> JointStates:
     """Decode many sensor_msgs/msg/JointState CDR messages into arrays (see :class:`JointStates`).
 
-    Fast path: messages with the first message's byte layout (same length, names and array
-    sizes; little-endian) are decoded together with numpy; any other message is parsed on its
-    own. A message whose names differ from the first one's is refused (ConfigError).
+    Fast path: messages are grouped by length; within a group, those with the group's first
+    message's byte layout (names, frame_id, array sizes; little-endian) are decoded together
+    with numpy. Any other message is parsed on its own. Names must not change (ConfigError).
     """
     n = len(raws)
     if n == 0:
         empty = np.zeros((0, 0))
         return JointStates(np.zeros(0), [], empty, empty.copy(), empty.copy())
-    try:
-        first, *_ = _parse_joint_state(raws[0])
-    except (ValueError, struct.error) as exc:
-        raise ConfigError(f"message 0 is not a JointState: {exc}", source=source) from None
-    names = first.names
+
+    def parse(i: int):
+        try:
+            return _parse_joint_state(raws[i])
+        except (ValueError, struct.error) as exc:
+            raise ConfigError(f"message {i} is not a JointState: {exc}", source=source) from None
+
+    names = parse(0)[0].names
     k = len(names)
     stamps = np.empty(n, dtype=np.float64)
     out = [np.full((n, k), np.nan) for _ in range(3)]
-
-    length = len(raws[0])
-    lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=n)
-    same = np.flatnonzero(lengths == length)
-    fast_ok = raws[0][1] == 1 and all(c in (0, k) for _, c in first.arrays)
     done = np.zeros(n, dtype=bool)
-    if fast_ok and same.size:
-        block = np.frombuffer(b"".join(raws[i] for i in same) if same.size < n else b"".join(raws),
-                              dtype=np.uint8).reshape(same.size, length)
-        template = np.frombuffer(raws[0], dtype=np.uint8)
-        match = (block[:, first.fixed] == template[first.fixed]).all(axis=1)
-        rows = same[match]
-        good = block[match]
-        stamp_bytes = np.ascontiguousarray(good[:, 4:12])
-        sec = stamp_bytes[:, 0:4].copy().view("<i4")[:, 0]
-        nsec = stamp_bytes[:, 4:8].copy().view("<u4")[:, 0]
+
+    def check(i: int, layout: _Layout) -> None:
+        if layout.names != names:
+            raise ConfigError(f"joint names change at message {i}: {layout.names} after {names}", source=source)
+        for j, (_offset, count) in enumerate(layout.arrays):
+            if count not in (0, k):
+                raise ConfigError(f"message {i}: {('position', 'velocity', 'effort')[j]} has {count} "
+                                  f"values for {k} joints", source=source)
+
+    lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=n)
+    unique, first_of = np.unique(lengths, return_index=True)
+    for length, first in zip(unique.tolist(), first_of.tolist()):
+        layout, *_ = parse(first)
+        check(first, layout)
+        if raws[first][1] != 1:  # big-endian: the slow path below
+            continue
+        rows = np.flatnonzero(lengths == length)
+        block = np.frombuffer(b"".join([raws[i] for i in rows]), dtype=np.uint8).reshape(rows.size, length)
+        template = block[rows.searchsorted(first)]
+        match = (block[:, layout.fixed] == template[layout.fixed]).all(axis=1)
+        rows, good = rows[match], block[match]
+        sec = np.ascontiguousarray(good[:, 4:8]).view("<i4")[:, 0]
+        nsec = np.ascontiguousarray(good[:, 8:12]).view("<u4")[:, 0]
         stamps[rows] = sec.astype(np.float64) + nsec.astype(np.float64) * 1e-9
-        for j, (offset, count) in enumerate(first.arrays):
+        for j, (offset, count) in enumerate(layout.arrays):
             if count:
                 out[j][rows] = np.ascontiguousarray(good[:, offset:offset + 8 * count]).view("<f8")
         done[rows] = True
-    for i in np.flatnonzero(~done):
-        try:
-            layout, *values = _parse_joint_state(raws[i])
-        except (ValueError, struct.error) as exc:
-            raise ConfigError(f"message {i} is not a JointState: {exc}", source=source) from None
-        if layout.names != names:
-            raise ConfigError(f"joint names change at message {i}: {layout.names} after {names}", source=source)
+    for i in np.flatnonzero(~done).tolist():
+        layout, *values = parse(i)
+        check(i, layout)
         stamps[i] = layout.sec + layout.nanosec * 1e-9
         for j, vals in enumerate(values):
-            if vals.size == k:
+            if vals.size:
                 out[j][i] = vals
-            elif vals.size:
-                raise ConfigError(f"message {i}: {('position', 'velocity', 'effort')[j]} has {vals.size} "
-                                  f"values for {k} joints", source=source)
     return JointStates(stamps, list(names), out[0], out[1], out[2])

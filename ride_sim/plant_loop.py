@@ -72,11 +72,13 @@ class PlantLoop:
 
     def __init__(self, model: Model, plant: Plant, *, actuator_names: Sequence[str], n_steps: int,
                  actuator_delay_steps: int = 1, watchdog_timeout_s: float = 0.05,
-                 road_timeout_s: float = 1.0, max_road_ahead: int = 100_000):
+                 road_timeout_s: float = 1.0, max_road_ahead: int = 100_000, realtime: bool = False):
         if actuator_delay_steps < 1:
             raise ValueError("actuator_delay_steps must be >= 1")
         self.model = model
         self.plant = plant
+        self.realtime = realtime
+        self._latest_answered = -1  # realtime: the newest command's measurement step
         self.rate_hz = plant.rate_hz
         self.n_steps = int(n_steps)
         self.delay = int(actuator_delay_steps)
@@ -128,8 +130,16 @@ class PlantLoop:
             self._fault("command_rejected", reason)
             return False
         self.last_command_wall_s = wall_s  # the controller is alive, even if this one is late
-        if answered_step + self.delay < self.k:
+        late = answered_step + self.delay < self.k
+        if late:
             self.counters.commands_late += 1
+        if self.realtime:
+            # zero-order hold on the newest command, late or not
+            if answered_step > self._latest_answered:
+                self._latest_answered = answered_step
+                self._commands = {answered_step: values}
+            return True
+        if late:
             return False
         self._commands[answered_step] = values
         return True
@@ -165,7 +175,7 @@ class PlantLoop:
         # back (even a late one) resets it, and the plant waits for the proper command again.
         return self.command_ready() or self.watchdog_expired(wall_s)
 
-    def step(self, wall_s: float, *, realtime: bool = False) -> np.ndarray:
+    def step(self, wall_s: float) -> np.ndarray:
         """Run step k with what is there; returns the plant outputs at t_k (plant's buffer)."""
         if self.started_wall_s is None:
             self.started_wall_s = wall_s
@@ -185,26 +195,23 @@ class PlantLoop:
         u[:] = 0.0
         u[: self._held_road.size] = self._held_road
         if self.actuator_names:
-            forces = self._choose_forces(k, wall_s, realtime)
+            forces = self._choose_forces(k, wall_s)
             u[self.actuator_cols] = forces
         y = self.plant.step(u)
         self.k += 1
         self.counters.steps += 1
         return y
 
-    def _choose_forces(self, k: int, wall_s: float, realtime: bool) -> np.ndarray:
+    def _choose_forces(self, k: int, wall_s: float) -> np.ndarray:
         wanted = k - self.delay
         if wanted < 0:
             return np.zeros(len(self.actuator_names))
-        command = self._commands.pop(wanted, None)
-        if realtime:
-            # newest command received (ZOH), whichever measurement it answered
-            newer = [s for s in self._commands if s <= wanted]
-            if newer:
-                newest = max(newer)
-                command = self._commands[newest] if command is None else command
-                for s in newer:
-                    self._commands.pop(s, None)
+        if self.realtime:
+            # the newest command that answers a measurement old enough to act now
+            ready = [s for s in self._commands if s <= wanted]
+            command = self._commands.pop(ready[0]) if ready else None
+        else:
+            command = self._commands.pop(wanted, None)
         if command is not None:
             self._held_forces = command
             self.counters.commands_used += 1
@@ -221,13 +228,6 @@ class PlantLoop:
 
     def _fault(self, kind: str, detail: str) -> None:
         self.counters.faults.append(Fault(self.k, kind, detail))
-
-    def sensor_values(self, outputs: np.ndarray, sensor_cols: np.ndarray) -> np.ndarray:
-        return outputs[sensor_cols]
-
-    @staticmethod
-    def finite(values: np.ndarray) -> bool:
-        return bool(np.all(np.isfinite(values)))
 
 
 def duration_steps(duration_s: float, rate_hz: float) -> int:

@@ -3,33 +3,12 @@
 from __future__ import annotations
 
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[1]
 EXECUTABLES = ("plant", "road", "controller", "recorder", "player", "ride-sim")
-
-
-@pytest.fixture(scope="session")
-def colcon_install(tmp_path_factory):
-    """A colcon build of a copy of the package, as a ROS 2 workspace would hold it."""
-    colcon = Path(sys.executable).parent / "colcon"
-    if not colcon.exists():
-        pytest.fail("colcon is not installed in the test environment (make setup installs it)")
-    ws = tmp_path_factory.mktemp("ws")
-    src = ws / "src" / "ride_sim"
-    ignore = shutil.ignore_patterns(".venv", ".git", "out", "build", "install", "log", "__pycache__",
-                                    "*.egg-info", ".pytest_cache", ".hypothesis")
-    shutil.copytree(ROOT, src, ignore=ignore)
-    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
-    proc = subprocess.run([str(colcon), "build", "--base-paths", "src"], cwd=ws, env=env,
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    return ws / "install"
 
 
 def test_colcon_install_tree_has_executables_and_ament_marker(colcon_install):

@@ -313,7 +313,7 @@ def die_with_parent(sig: int = signal.SIGTERM) -> bool:
     signal comes when the *thread* that started the child exits, so start nodes from a thread
     that lives as long as the run (normally the main thread).
     """
-    expected = os.environ.get(PARENT_PID_ENV)
+    expected = os.environ.pop(PARENT_PID_ENV, None)  # not for our own children: their parent is us
     try:
         libc = ctypes.CDLL(None, use_errno=True)
         if libc.prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0) != 0:

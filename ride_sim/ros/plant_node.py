@@ -68,7 +68,7 @@ class PlantNode(Node):
         self.plant = cfg.build_plant(self.model)
         self.loop = PlantLoop(self.model, self.plant, actuator_names=self.actuators, n_steps=cfg.n_steps,
                               actuator_delay_steps=cfg.actuator_delay_steps,
-                              watchdog_timeout_s=cfg.watchdog_s)
+                              watchdog_timeout_s=cfg.watchdog_s, realtime=cfg.mode == "realtime")
         self.realtime = cfg.mode == "realtime"
         self.rate = cfg.rate_hz
         out_names = self.model.output_names
@@ -171,7 +171,7 @@ class PlantNode(Node):
     # -- one step ------------------------------------------------------------------------------
     def do_step(self, wall_s: float) -> None:
         k = self.loop.k
-        y = self.loop.step(wall_s, realtime=self.realtime)
+        y = self.loop.step(wall_s)
         ns = stamp_ns(k, self.rate)
         sec, nsec = divmod(ns, 1_000_000_000)
         m = self.msg_sensors
@@ -311,6 +311,9 @@ def main(args: Sequence[str] | None = None) -> int:
                 raise KeyboardInterrupt
             raise ConfigError(f"peers did not connect within {node.extra['startup_timeout_s']} s "
                               "(road, controller and recorder running in the same ROS domain?)", source="plant")
+        if node.realtime:
+            # the wall clock starts once the first road sample is in
+            runtime.spin_until(executor, stop, node.loop.road_ready, timeout_sec=0.01, deadline_s=10.0)
         node.start()
         progress_period = float(node.extra["progress_period_s"])
         next_progress = time.monotonic() + progress_period

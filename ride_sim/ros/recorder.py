@@ -267,12 +267,18 @@ def _drain(executor, node: RecorderNode, *, quiet_s: float = 0.15, limit_s: floa
 def _declare(node: Node) -> dict:
     from rcl_interfaces.msg import ParameterDescriptor
 
+    from rclpy.exceptions import InvalidParameterTypeException, ParameterUninitializedException
+
     def declare(name: str, default, description: str, ptype=None):
-        if ptype is not None:
-            node.declare_parameter(name, ptype, ParameterDescriptor(description=description))
-        else:
-            node.declare_parameter(name, default, ParameterDescriptor(description=description))
-        value = node.get_parameter(name).value
+        try:
+            node.declare_parameter(name, default if ptype is None else ptype,
+                                   ParameterDescriptor(description=description))
+            value = node.get_parameter(name).value
+        except ParameterUninitializedException:
+            return default
+        except InvalidParameterTypeException:
+            kind = "a string array like \"['/t|pkg/msg/Type']\"" if ptype is not None else f"a {type(default).__name__}"
+            raise ConfigError(f"expected {kind}", source="parameter", key=name) from None
         return default if value is None else value
 
     return {

@@ -1,0 +1,295 @@
+"""Integration: real road, plant, controller and recorder processes over DDS, recorded to bags.
+
+Every run here uses a ROS domain of its own with discovery limited to this machine
+(``ride_sim.ros.environment``); the network-namespace test builds its own two hosts.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ride_sim import cosim
+from ride_sim.analysis.rundata import load_run
+from ride_sim.bags import BagReader
+from ride_sim.engine import simulate
+from ride_sim.ros import interfaces as itf
+from ride_sim.runconfig import RunConfig
+
+from comparison import max_relative_error
+
+pytestmark = pytest.mark.ros
+
+
+def offline(config: RunConfig):
+    model = config.build_model()
+    result = simulate(model, config.build_road(), config.build_controller(model), duration_s=config.duration_s,
+                      rate_hz=config.rate_hz, actuator_delay_steps=config.actuator_delay_steps,
+                      tyre_lift_off=config.tyre_lift_off, bump_stops=config.bump_stops)
+    return model, result
+
+
+def recorded_outputs(run, model) -> np.ndarray:
+    return np.column_stack([run.output(n) for n in model.output_names])
+
+
+@pytest.fixture(scope="module")
+def lockstep_run(tmp_path_factory):
+    config = RunConfig(model="quarter_car", road="seed_sine_bump", controller="pid_seed", duration_s=1.5)
+    bag = tmp_path_factory.mktemp("cosim") / "lockstep"
+    outcome = cosim.run(config, bag, progress=False)
+    return config, outcome
+
+
+def test_lockstep_run_equals_offline_engine(lockstep_run):
+    config, outcome = lockstep_run
+    assert outcome.complete, outcome.problems
+    model, expected = offline(config)
+    run = load_run(outcome.bag)
+    assert run.t_s.size == config.n_steps and not run.problems
+    np.testing.assert_array_equal(np.round(run.t_s * config.rate_hz), np.arange(config.n_steps))
+    np.testing.assert_allclose(run.t_s, expected.t_s, rtol=0, atol=1e-12)
+    assert max_relative_error(model, recorded_outputs(run, model), expected.outputs) < 1e-9
+    # the controller acted (this is not a passive run in disguise)
+    force = run.output("actuator.suspension.force")
+    assert np.abs(force).max() > 1.0
+    np.testing.assert_allclose(force, expected.output("actuator.suspension.force"), rtol=0, atol=1e-9)
+
+
+def test_every_published_message_is_recorded(lockstep_run):
+    config, outcome = lockstep_run
+    n = config.n_steps
+    assert outcome.published[itf.SENSORS.name] == n
+    assert outcome.published[itf.ROAD.name] == n
+    assert outcome.published[itf.COMMANDS.name] == n  # one answer per measurement
+    assert outcome.published == {t: outcome.recorded[t] for t in outcome.published}
+    with BagReader(outcome.bag) as bag:
+        counts = {name: info.count for name, info in bag.topics.items()}
+    assert counts == outcome.recorded
+
+
+def test_commands_carry_the_stamp_of_the_measurement_they_answer(lockstep_run):
+    _, outcome = lockstep_run
+    run = load_run(outcome.bag)
+    np.testing.assert_array_equal(run.commands["stamp_s"], run.t_s)  # both decoded from header stamps
+
+
+def test_bag_readable_by_rosbags_and_independently_by_mcap(lockstep_run):
+    _, outcome = lockstep_run
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_KILTED if hasattr(Stores, "ROS2_KILTED") else Stores.LATEST)
+    per_topic: dict[str, int] = {}
+    with Reader(outcome.bag) as reader:
+        for conn, _stamp, raw in reader.messages():
+            msg = store.deserialize_cdr(raw, conn.msgtype)
+            per_topic[conn.topic] = per_topic.get(conn.topic, 0) + 1
+            if conn.topic == itf.STATE.name:
+                assert len(msg.position) == len(msg.name)
+    assert per_topic == outcome.recorded
+    mcap_files = list(Path(outcome.bag).glob("*.mcap"))
+    assert len(mcap_files) == 1
+    seen: dict[str, int] = {}
+    with open(mcap_files[0], "rb") as f:
+        for _schema, channel, _message, decoded in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            seen[channel.topic] = seen.get(channel.topic, 0) + 1
+            if channel.topic == itf.RUN_CONFIG.name:
+                assert "model_spec" in decoded.data
+    assert seen == outcome.recorded
+    # and rclpy reads the bytes too
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    with Reader(outcome.bag) as reader:
+        conn = [c for c in reader.connections if c.topic == itf.SENSORS.name]
+        _, _, raw = next(reader.messages(connections=conn))
+        assert list(deserialize_message(raw, JointState).name)
+
+
+def test_bag_alone_reproduces_the_run(lockstep_run):
+    _, outcome = lockstep_run
+    run = load_run(outcome.bag)
+    config = RunConfig.from_mapping(run.document["run"])
+    model = run.model()  # rebuilt from the stored specification, not from config/
+    result = simulate(model, config.build_road(), config.build_controller(model), duration_s=config.duration_s,
+                      rate_hz=config.rate_hz)
+    assert max_relative_error(model, recorded_outputs(run, model), result.outputs) < 1e-9
+
+
+def test_half_car_two_loops_lockstep_equals_offline(tmp_path):
+    config = RunConfig(model="half_car", road="seed_sine_bump", controller="pid_seed", duration_s=0.8)
+    outcome = cosim.run(config, tmp_path / "half", storage="sqlite3", progress=False)
+    assert outcome.complete, outcome.problems
+    assert list(Path(outcome.bag).glob("*.db3"))
+    model, expected = offline(config)
+    run = load_run(outcome.bag)
+    assert max_relative_error(model, recorded_outputs(run, model), expected.outputs) < 1e-9
+
+
+def test_realtime_run_reports_sane_latency_and_misses(tmp_path):
+    config = RunConfig(model="quarter_car", road="seed_sine_bump", controller="pid_seed", duration_s=3.0,
+                       mode="realtime")
+    outcome = cosim.run(config, tmp_path / "rt", progress=False)
+    p = outcome.plant
+    assert p["steps"] == config.n_steps
+    assert p["latency_samples"] > 0.9 * config.n_steps
+    assert 0.0 < p["latency_ms_p50"] < 10.0  # generous: CI shares 2 cores; bench/RESULTS.md has the figures
+    assert p["latency_ms_p50"] <= p["latency_ms_p99"] <= p["latency_ms_max"]
+    assert 0.0 <= p["deadline_miss_fraction"] < 0.1
+    assert abs(p["wall_s"] - config.duration_s) < 0.5  # it ran at the wall-clock rate
+    run = load_run(outcome.bag)
+    summary = run.summary
+    assert summary["deadline_misses"] == p["deadline_misses"]  # recorded in the bag too
+
+
+def test_existing_bag_is_not_overwritten(tmp_path):
+    from ride_sim.errors import ConfigError
+
+    bag = tmp_path / "keep"
+    bag.mkdir()
+    (bag / "metadata.yaml").write_text("precious")
+    with pytest.raises(ConfigError, match="--overwrite"):
+        cosim.run(RunConfig(duration_s=0.1), bag, progress=False)
+    assert (bag / "metadata.yaml").read_text() == "precious"
+
+
+# ----------------------------------------------------------------------------------------------
+# ros2 run: the executables resolved through the ament index of a colcon install tree
+
+
+def ros2_run_path(package: str, executable: str, env: dict) -> Path:
+    """What `ros2 run PACKAGE EXECUTABLE` runs: PREFIX/lib/PACKAGE/EXECUTABLE, PREFIX from the
+    ament index (share/ament_index/resource_index/packages/PACKAGE) on AMENT_PREFIX_PATH."""
+    code = ("import sys; from ament_index_python.packages import get_package_prefix; "
+            "print(get_package_prefix(sys.argv[1]))")
+    prefix = subprocess.run([sys.executable, "-c", code, package], env=env, capture_output=True, text=True,
+                            check=True).stdout.strip()
+    path = Path(prefix) / "lib" / package / executable
+    assert path.is_file() and os.access(path, os.X_OK), path
+    return path
+
+
+def test_ros2_run_resolution_runs_every_node(colcon_install, tmp_path):
+    from ride_sim.ros.environment import ProcessGroup
+
+    env = dict(os.environ, AMENT_PREFIX_PATH=str(colcon_install / "ride_sim"))
+    exes = {name: ros2_run_path("ride_sim", name, env) for name in ("plant", "road", "controller", "recorder")}
+    config = RunConfig(controller="pid_seed", duration_s=0.5)
+    params = cosim.write_params_file(config, tmp_path / "params.yaml", {"expect_recorder": True})
+    bag = tmp_path / "bag"
+    site = next((colcon_install / "ride_sim" / "lib").glob("python3*/site-packages"))
+    with ProcessGroup(log_dir=tmp_path / "logs") as group:
+        group_env = {"AMENT_PREFIX_PATH": env["AMENT_PREFIX_PATH"], "PYTHONPATH": str(site)}
+        topics = "[" + ", ".join(f"'{t.spec}'" for t in itf.TOPICS) + "]"
+        group.start("recorder", [str(exes["recorder"]), "--ros-args", "-p", f"bag:={bag}", "-p", f"topics:={topics}"],
+                    env_overrides=group_env)
+        for name in ("controller", "road", "plant"):
+            group.start(name, [str(exes[name]), "--ros-args", "--params-file", str(params)], env_overrides=group_env)
+        results = group.wait(["plant"], timeout_s=120)
+        assert results["plant"].returncode == 0, group["plant"].stderr_tail()
+        group.stop(["controller", "road"])
+        group.stop(["recorder"])
+    run = load_run(bag)
+    assert run.t_s.size == config.n_steps and not run.problems
+    summary = json.loads(group["plant"].stdout_tail().strip().splitlines()[-1])
+    assert summary["failsafe_steps"] == 0 and summary["commands_used"] == config.n_steps - 1
+
+
+# ----------------------------------------------------------------------------------------------
+# the controller on another host: two network namespaces joined by a veth pair
+
+
+def _ip(*args, check=True):
+    return subprocess.run(["ip", *args], capture_output=True, text=True, check=check)
+
+
+@pytest.fixture
+def two_hosts():
+    """Two network namespaces (only lo and one veth end each) on a private /30 of their own."""
+    if shutil.which("ip") is None:
+        pytest.skip("no `ip` command (iproute2): network namespaces cannot be created here")
+    tag = uuid.uuid4().hex[:6]
+    a, b = f"rsA{tag}", f"rsB{tag}"
+    va, vb = f"va{tag}", f"vb{tag}"
+    probe = _ip("netns", "add", a, check=False)
+    if probe.returncode != 0:
+        pytest.skip(f"cannot create a network namespace here: {probe.stderr.strip()}")
+    try:
+        _ip("netns", "add", b)
+        _ip("link", "add", va, "type", "veth", "peer", "name", vb)
+        _ip("link", "set", va, "netns", a)
+        _ip("link", "set", vb, "netns", b)
+        for ns, dev, addr in ((a, va, "10.213.0.1/30"), (b, vb, "10.213.0.2/30")):
+            _ip("-n", ns, "addr", "add", addr, "dev", dev)
+            _ip("-n", ns, "link", "set", "lo", "up")
+            _ip("-n", ns, "link", "set", dev, "up")
+            _ip("-n", ns, "route", "add", "224.0.0.0/4", "dev", dev)  # DDS discovery multicast stays on the veth
+        yield a, b, va
+    finally:
+        for ns in (a, b):
+            _ip("netns", "del", ns, check=False)
+
+
+def test_controller_on_its_own_network_host_closes_the_loop(two_hosts, tmp_path):
+    host_a, host_b, veth_a = two_hosts
+    config = RunConfig(controller="pid_seed", duration_s=0.5)
+    params = cosim.write_params_file(config, tmp_path / "params.yaml", {"expect_recorder": True})
+    bag = tmp_path / "bag"
+    env = dict(os.environ)
+    env.update({
+        "ROS_DOMAIN_ID": "42",
+        # inside these namespaces the only interfaces are lo and the veth: SUBNET cannot leave them
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET",
+        "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4",  # no shared memory: the samples must cross the veth
+        "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp",
+        "PYTHONPATH": str(Path(__file__).resolve().parents[1]),
+        "PYTHONUNBUFFERED": "1",
+    })
+    for var in ("ROS_STATIC_PEERS", "ROS_DISCOVERY_SERVER"):
+        env.pop(var, None)
+    before = int(_ip("-n", host_a, "-s", "-j", "link", "show", veth_a).stdout.split('"rx":{"bytes":')[1].split(",")[0])
+    topics = "[" + ", ".join(f"'{t.spec}'" for t in itf.TOPICS) + "]"
+    procs = {}
+    logs = {}
+
+    def start(name, ns, argv):
+        logs[name] = open(tmp_path / f"{name}.log", "w")
+        procs[name] = subprocess.Popen(["ip", "netns", "exec", ns, *argv], env=env, stdout=logs[name],
+                                       stderr=subprocess.STDOUT, start_new_session=True)
+
+    py = sys.executable
+    try:
+        start("recorder", host_a, [py, "-m", "ride_sim.ros.recorder", "--ros-args", "-p", f"bag:={bag}", "-p",
+                                   f"topics:={topics}"])
+        start("controller", host_b, [py, "-m", "ride_controller.node", "--ros-args", "--params-file", str(params)])
+        start("road", host_a, [py, "-m", "ride_road.node", "--ros-args", "--params-file", str(params)])
+        start("plant", host_a, [py, "-m", "ride_sim.ros.plant_node", "--ros-args", "--params-file", str(params)])
+        assert procs["plant"].wait(timeout=120) == 0, (tmp_path / "plant.log").read_text()[-2000:]
+        for name in ("controller", "road", "recorder"):
+            procs[name].send_signal(2)
+            procs[name].wait(timeout=30)
+    finally:
+        for proc in procs.values():
+            if proc.poll() is None:
+                os.killpg(proc.pid, 9)
+                proc.wait()
+        for f in logs.values():
+            f.close()
+    after = int(_ip("-n", host_a, "-s", "-j", "link", "show", veth_a).stdout.split('"rx":{"bytes":')[1].split(",")[0])
+    assert after - before > 100_000  # the commands really crossed the link
+    run = load_run(bag)
+    model, expected = offline(config)
+    assert max_relative_error(model, recorded_outputs(run, model), expected.outputs) < 1e-9
+    assert np.abs(run.output("actuator.suspension.force")).max() > 1.0
