@@ -384,6 +384,12 @@ class Model:
                             + [f"actuator.{a.name}.force" for a in self.actuators])
         self.state_names = [f"{d}.pos" for d in self.dof_names] + [f"{d}.vel" for d in self.dof_names]
         self.output_names = self._output_names()
+        seen: set[str] = set()
+        for name in self.output_names:
+            if name in seen:
+                raise ConfigError(f"two parts of the model give the output '{name}': rename one",
+                                  source=self.source, key=name.rsplit(".", 1)[0])
+            seen.add(name)
 
     # -- kinematics ----------------------------------------------------------------------------
     def _jac(self, point: Point) -> np.ndarray:
