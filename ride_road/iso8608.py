@@ -57,7 +57,6 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.signal import lfilter
 
 from ride_sim.config import Section
 
@@ -332,6 +331,8 @@ class FilteredNoiseTrack:
             block = (have - 1 if direction == self.FORWARD else have) // _GRID_BLOCK
             eps = self._rng(direction, block).standard_normal(_GRID_BLOCK)
             # z_{k+1} = phi z_k + gain eps_k, continued from the last value
+            from scipy.signal import lfilter  # here: importing scipy.signal costs ~1 s at node start
+
             new, _ = lfilter([self.gain], [1.0, -self.phi], eps, zi=[self.phi * last])
             parts.append(new)
             have += _GRID_BLOCK
