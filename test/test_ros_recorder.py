@@ -237,6 +237,7 @@ def test_recorder_refuses_bad_parameters_in_one_line(tmp_path):
         lines = [line for line in res.stderr_tail.splitlines() if line.startswith("recorder: error:")]
         assert len(lines) == 1 and text in lines[0], (name, res.stderr_tail)
     assert procs
+    assert not any((tmp_path / d).exists() for d in "abcd")  # a refused run leaves no bag folder
 
 
 if __name__ == "__main__":

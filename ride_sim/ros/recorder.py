@@ -116,21 +116,26 @@ class RecorderNode(Node):
         self.error: str | None = None
         self.clamped_stamps = 0
         self._counts: dict[str, int] = {}
-        self._bag = BagWriter(self.bag_path, storage, overwrite=overwrite)
-        self._subscriptions = []
-        seen = set()
+        # Check every topic before the bag folder exists, so a mistake leaves nothing behind.
+        planned = []
         for spec in specs:
             name = self.resolve_topic_name(spec.name)
-            if name in seen:
+            if any(p[0] == name for p in planned):
                 raise ConfigError(f"topic '{name}' listed twice", source="parameter", key="topics")
-            seen.add(name)
             cls = runtime.message_class(spec.msgtype)
             msgtype = spec.msgtype if spec.msgtype.count("/") == 2 else spec.msgtype.replace("/", "/msg/", 1)
-            qos = LATCHED_QOS if spec.latched else STREAM_QOS
-            self._bag.add_topic(name, msgtype, qos=to_rosbags_qos(qos))
-            self._counts[name] = 0
-            callback = self._make_callback(name, msgtype, self.stamp == "header" and _has_header(cls))
-            self._subscriptions.append(self.create_subscription(cls, name, callback, qos, raw=True))
+            planned.append((name, msgtype, cls, LATCHED_QOS if spec.latched else STREAM_QOS))
+        self._bag = BagWriter(self.bag_path, storage, overwrite=overwrite)
+        self._subscriptions = []
+        try:
+            for name, msgtype, cls, qos in planned:
+                self._bag.add_topic(name, msgtype, qos=to_rosbags_qos(qos))
+                self._counts[name] = 0
+                callback = self._make_callback(name, msgtype, self.stamp == "header" and _has_header(cls))
+                self._subscriptions.append(self.create_subscription(cls, name, callback, qos, raw=True))
+        except BaseException:
+            self._bag.close()
+            raise
         self.topics = list(self._counts)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._status_pub = self.create_publisher(_status_class(), "~/status", LATCHED_QOS)
