@@ -28,6 +28,7 @@ from ride_sim.ros.environment import (
     isolated_ros_env,
     module_command,
     reserve_domain,
+    isolate_this_process,
     ros_args,
 )
 
@@ -78,6 +79,17 @@ def no_dds_probe(monkeypatch):
     from ride_sim.ros import environment
 
     monkeypatch.setattr(environment, "_domain_looks_busy", lambda domain_id: False)
+
+
+def test_isolate_this_process_sets_os_environ(monkeypatch):
+    monkeypatch.setenv("ROS_STATIC_PEERS", "192.0.2.1")
+    monkeypatch.delenv("ROS_AUTOMATIC_DISCOVERY_RANGE", raising=False)
+    monkeypatch.delenv("RMW_IMPLEMENTATION", raising=False)  # restored afterwards
+    monkeypatch.setenv("ROS_DOMAIN_ID", "0")
+    domain = isolate_this_process(domain_id=42)
+    assert domain == 42 and os.environ["ROS_DOMAIN_ID"] == "42"
+    assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and "ROS_STATIC_PEERS" not in os.environ
+    check_isolated(os.environ)
 
 
 def test_reserved_domains_differ_and_are_released(tmp_path, no_dds_probe):

@@ -209,6 +209,20 @@ def isolated_ros_env(base_env: Mapping[str, str] | None = None, domain_id: int |
     return env
 
 
+def isolate_this_process(domain_id: int | None = None) -> int:
+    """Apply :func:`isolated_ros_env` to ``os.environ`` (before rclpy.init) for in-process nodes.
+
+    The middleware reads these variables when the context and nodes are created, so call this
+    before ``rclpy.init`` and pass the returned domain id to it (``rclpy.init(domain_id=...)``).
+    """
+    env = isolated_ros_env(domain_id=domain_id)
+    for name in _STRIPPED_VARIABLES:
+        os.environ.pop(name, None)
+    for name in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID", "RMW_IMPLEMENTATION"):
+        os.environ[name] = env[name]
+    return int(env["ROS_DOMAIN_ID"])
+
+
 def check_isolated(env: Mapping[str, str]) -> None:
     """Refuse an environment that would let DDS discovery leave this machine."""
     problems = []
