@@ -189,7 +189,9 @@ def _build_pid(s: Section, model: Model, rate_hz: float, name: str) -> PIDContro
         settings = _filter_settings(ls, defaults)
         ls.finish()
         try:
-            loop = PIDLoop(loop_name, terms, gains, acts, reference, **settings)
+            raw_measure = ls.data.get("measure")
+            loop = PIDLoop(loop_name, terms, gains, acts, reference, **settings,
+                           measure_text=raw_measure if isinstance(raw_measure, str) else None)
             loop.filter_time_s  # noqa: B018 - validates derivative_filter_n against Kp
         except ConfigError as exc:
             raise ls.error(None, exc.detail) from None

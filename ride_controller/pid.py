@@ -108,6 +108,7 @@ class PIDLoop:
     derivative_filter_n: float | None = None
     derivative_on: str = "measurement"
     tracking_time_s: float | None = None
+    measure_text: str | None = None     # the measurement as written (kept when a file is written back)
 
     def __post_init__(self) -> None:
         if self.integral not in INTEGRAL_METHODS:
@@ -141,7 +142,7 @@ class PIDLoop:
         return max(10 * dt, dt)
 
     def measurement_text(self) -> str:
-        return describe(self.terms)
+        return self.measure_text or describe(self.terms)
 
 
 @dataclass

@@ -1,0 +1,1066 @@
+"""Tuning: Ziegler-Nichols from the discrete closed loop, and ride-comfort optimisation.
+
+Ziegler-Nichols (:func:`ziegler_nichols`)
+    The loop is the one that runs: the plant's exact ZOH at the loop rate, the actuator delay
+    (one sample by default) and P-only control on the chosen measurement (every loop of the
+    base controller gets the same P, or one loop alone with ``loop=``). Its stability is read
+    from the closed-loop eigenvalues, not from trial simulations: the spectral radius rho(Kp)
+    is scanned on a logarithmic grid for the first crossing of 1, which is then bisected. The
+    ultimate gain Ku is that crossing; the ultimate period is Tu = 2 pi dt / angle of the
+    critical eigenvalue. When rho stays below 1 over the range, or the crossing eigenvalue is
+    real and positive (a non-oscillatory loss of stability, Tu infinite), there is no ZN
+    tuning and the result says so. Table (classic, parallel gains):
+    P: Kp = 0.5 Ku;  PI: Kp = 0.45 Ku, Ki = Kp / (Tu / 1.2);  PID: Kp = 0.6 Ku, Ki = Kp / (Tu / 2),
+    Kd = Kp Tu / 8.
+
+Optimisation (:func:`optimise_pid`, :func:`optimise_passive`)
+    Minimise the ISO 2631-1 Wk-weighted r.m.s. acceleration of a target (head by default, seat
+    as an option, or any output) over a set of ISO 8608 road realisations, subject to limits
+    (defaults [A] in :class:`Limits`): peak and r.m.s. suspension travel, r.m.s. dynamic tyre
+    load ratio, peak actuator force and slew rate. The last two keep the actuators inside
+    their limits, which is also what makes the fast linear evaluation exact: each candidate is
+    simulated as ONE discrete LTI system (plant ZOH + delay + the controller's LTI form,
+    :mod:`ride_controller.closed_loop`) for all realisations at once, never by the per-sample
+    Python loop. The best candidate is then re-run through :func:`ride_sim.engine.simulate`
+    and the two are compared. Constraints enter as penalties,
+    J = a_w / a_w,passive + 10 sum v_i + 100 sum v_i^2, v_i = max(0, g_i / limit_i - 1), and
+    a closed loop with spectral radius >= 1 (over its non-neutral modes) is refused outright.
+    Nelder-Mead from a few starts, on asinh-scaled gains (sign-preserving, logarithmic for
+    large values). The same machinery tunes passive parameters (seat stiffness and damping,
+    suspension damping; the seed's "optimal seat suspension design") through model overrides.
+
+Every run is seeded: realisation i of the road is its seed ``seed + i``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import sys
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+import scipy.optimize
+
+from ride_sim import config as cfg
+from ride_sim.errors import ConfigError
+from ride_sim.model import Model, build_model
+
+from .closed_loop import (DiscretePlant, build_closed_loop, check_stable, discrete_plant, integrating_loops,
+                          stability)
+from .loader import build_controller, family_key
+from .pid import PIDController, PIDGains, PIDLoop
+
+Weighting = Callable[[np.ndarray, float], np.ndarray]
+
+
+def wk_weighting() -> Weighting:
+    """ISO 2631-1 Wk along the last axis, from :mod:`ride_sim.analysis.iso2631`."""
+    try:
+        from ride_sim.analysis.iso2631 import weight
+    except ModuleNotFoundError as exc:  # pragma: no cover - depends on the checkout
+        raise ConfigError("ride_sim.analysis.iso2631 is not available; pass weighting= explicitly") from exc
+    return lambda x, fs: weight(x, fs, "Wk")
+
+
+# ----------------------------------------------------------------------------------------------
+# Ziegler-Nichols
+
+
+@dataclass
+class ZNResult:
+    """Ultimate gain and period of the discrete loop, and the classic table."""
+
+    model: str
+    rate_hz: float
+    delay_steps: int
+    loops: list[str]
+    measurement: str
+    ku: float | None
+    tu_s: float | None
+    critical_eigenvalue: complex | None
+    rho_below: float | None = None
+    rho_above: float | None = None
+    note: str = ""
+    table: dict[str, PIDGains] = field(default_factory=dict)
+    table_rho: dict[str, float] = field(default_factory=dict)
+
+    def lines(self) -> list[str]:
+        out = [f"Ziegler-Nichols, {self.model} at {self.rate_hz:g} Hz, actuator delay {self.delay_steps} sample(s), "
+               f"P-only on {self.measurement}"]
+        if self.ku is None:
+            out.append(f"  no ultimate gain: {self.note}")
+            return out
+        out.append(f"  Ku = {self.ku:.6g} (spectral radius {self.rho_below:.9f} at 0.999 999 Ku, "
+                   f"{self.rho_above:.9f} at 1.000 001 Ku)")
+        lam = self.critical_eigenvalue
+        out.append(f"  critical eigenvalue {lam.real:.6f}{lam.imag:+.6f}j, |z| = {abs(lam):.9f}, "
+                   f"angle {abs(np.angle(lam)):.6f} rad")
+        if self.tu_s is None:
+            out.append(f"  no ultimate period: {self.note}")
+            return out
+        out.append(f"  Tu = {self.tu_s:.6g} s ({1.0 / self.tu_s:.4g} Hz)")
+        for kind, g in self.table.items():
+            rho = self.table_rho.get(kind)
+            verdict = "" if rho is None else (f"  closed loop rho {rho:.6f}" + ("" if rho < 1 else "  UNSTABLE"))
+            out.append(f"  {kind:4s} {g}{verdict}")
+        return out
+
+
+def _p_only(base: PIDController, kp: float, loops: Sequence[int]) -> PIDController:
+    chosen = [replace(base.loops[j], gains=PIDGains(kp, 0.0, 0.0)) for j in loops]
+    return PIDController(chosen, rate_hz=base.rate_hz, name="p_only", anti_windup="none",
+                         force_limit_n=dict(zip(base.actuator_names, base.limits.force_limit_n)),
+                         rate_limit_n_s=dict(zip(base.actuator_names, base.limits.rate_limit_n_s)))
+
+
+def _with_gains(base: PIDController, gains: Sequence[PIDGains], loops: Sequence[int] | None = None,
+                name: str | None = None) -> PIDController:
+    loops = range(len(base.loops)) if loops is None else loops
+    chosen = [replace(base.loops[j], gains=g) for j, g in zip(loops, gains)]
+    return PIDController(chosen, rate_hz=base.rate_hz, name=name or base.name, anti_windup=base.anti_windup,
+                         force_limit_n=dict(zip(base.actuator_names, base.limits.force_limit_n)),
+                         rate_limit_n_s=dict(zip(base.actuator_names, base.limits.rate_limit_n_s)),
+                         limit_rate=base.limits.limit_rate)
+
+
+def ziegler_nichols(model: Model, base: PIDController, *, loop: str | None = None, actuator_delay_steps: int = 1,
+                    k_range: tuple[float, float] = (1e-3, 1e9), sign: float = 1.0,
+                    plant: DiscretePlant | None = None) -> ZNResult:
+    """Ku, Tu and the ZN table for P-only control on ``base``'s loops (all, or ``loop``)."""
+    plant = plant or discrete_plant(model, base.rate_hz)
+    dt = 1.0 / base.rate_hz
+    names = [lp.name for lp in base.loops]
+    if loop is not None and loop not in names:
+        raise ConfigError(f"no loop '{loop}' (loops: {', '.join(names)})", source="argument", key="--loop")
+    idx = [names.index(loop)] if loop is not None else list(range(len(names)))
+    measurement = "; ".join(f"{base.loops[j].name}: {base.loops[j].measurement_text()}" for j in idx)
+
+    def loop_at(k: float):
+        return build_closed_loop(plant, _p_only(base, sign * k, idx), actuator_delay_steps=actuator_delay_steps)
+
+    def rho(k: float) -> float:
+        return stability(loop_at(k))[0]
+
+    result = ZNResult(model.name, base.rate_hz, actuator_delay_steps, [names[j] for j in idx], measurement,
+                      None, None, None)
+    lo, hi = k_range
+    grid = np.logspace(math.log10(lo), math.log10(hi), 241)
+    values = np.array([rho(k) for k in grid])
+    if values[0] >= 1.0:
+        result.note = f"already unstable at Kp = {sign * lo:g} (spectral radius {values[0]:.6f})"
+        return result
+    above = np.nonzero(values >= 1.0)[0]
+    if not above.size:
+        result.note = (f"the spectral radius stays below 1 for {sign * lo:g} <= Kp <= {sign * hi:g} "
+                       f"(largest {values.max():.9f}): no finite ultimate gain in this range")
+        return result
+    k_hi = grid[above[0]]
+    k_lo = grid[above[0] - 1]
+    for _ in range(200):
+        mid = math.sqrt(k_lo * k_hi)
+        if rho(mid) >= 1.0:
+            k_hi = mid
+        else:
+            k_lo = mid
+        if k_hi / k_lo - 1.0 < 1e-13:
+            break
+    ku = math.sqrt(k_lo * k_hi)
+    eig = loop_at(ku).eigenvalues()
+    crit = complex(eig[np.argmax(np.abs(eig))])
+    result.ku = sign * ku
+    result.critical_eigenvalue = crit
+    result.rho_below = rho(ku * (1 - 1e-6))
+    result.rho_above = rho(ku * (1 + 1e-6))
+    angle = abs(float(np.angle(crit)))
+    if angle < 1e-9:
+        result.note = "the critical eigenvalue is real and positive (non-oscillatory instability); Tu is infinite"
+        return result
+    result.tu_s = 2.0 * math.pi * dt / angle
+    ku_s, tu = result.ku, result.tu_s
+    result.table = {
+        "P": PIDGains(0.5 * ku_s, 0.0, 0.0),
+        "PI": PIDGains(0.45 * ku_s, 0.45 * ku_s / (tu / 1.2), 0.0),
+        "PID": PIDGains(0.6 * ku_s, 0.6 * ku_s / (tu / 2.0), 0.6 * ku_s * tu / 8.0),
+    }
+    for kind, g in result.table.items():
+        ctl = _with_gains(base, [g] * len(idx), idx)
+        result.table_rho[kind] = stability(build_closed_loop(plant, ctl, actuator_delay_steps=actuator_delay_steps),
+                                           integrating_loops(ctl))[0]
+    return result
+
+
+# ----------------------------------------------------------------------------------------------
+# Evaluation scenario
+
+
+@dataclass
+class Limits:
+    """Constraint limits of the optimisation; None = not constrained. Defaults [A]:
+
+    - peak suspension travel 80 mm: the compression clearance to the bump stop of the shipped models;
+    - r.m.s. suspension travel 80 / 3 = 26.7 mm: three sigma inside that clearance;
+    - r.m.s. dynamic tyre load ratio 1/3: three sigma before a tyre unloads (lift-off);
+    - peak actuator force and slew rate: the actuators' own limits (None here = from the model),
+      which also keeps the linear evaluation exact;
+    - peak dynamic seat travel (seat link deflection): off by default; ``tune passive`` sets
+      50 mm, a typical suspension-seat stroke, since a seat softened without it "isolates" by
+      travelling (and sagging statically) far more than any seat can.
+    """
+
+    travel_peak_m: float | None = 0.08
+    travel_rms_m: float | None = 0.08 / 3.0
+    tyre_load_rms: float | None = 1.0 / 3.0
+    force_peak_n: float | None = None
+    force_rate_n_s: float | None = None
+    seat_travel_peak_m: float | None = None
+
+
+LIMIT_LABELS = {
+    "travel_peak_m": ("peak suspension travel", "m"),
+    "travel_rms_m": ("RMS suspension travel", "m"),
+    "tyre_load_rms": ("RMS dynamic tyre load ratio", ""),
+    "force_peak_n": ("peak actuator force", "N"),
+    "force_rate_n_s": ("peak actuator slew rate", "N/s"),
+    "seat_travel_peak_m": ("peak seat travel", "m"),
+}
+
+
+def target_output(model: Model, target: str) -> str:
+    """``head`` / ``seat`` / a body name / an output name -> the output whose Wk a_w is minimised."""
+    if target in model.output_names:
+        return target
+    bodies = {b.name: b for b in model.bodies}
+    if target in bodies:
+        return f"{target}.z.acc"
+    if target == "seat":
+        seats = [b.name for b in model.bodies if b.group == "seat"]
+        if seats:
+            return f"{seats[0]}.z.acc"
+    raise ConfigError(f"unknown target '{target}' (a body: {', '.join(bodies)}; or an output name)",
+                      source="argument", key="--target")
+
+
+@dataclass
+class Scenario:
+    """Roads, rate, delay, target and limits shared by every candidate of one optimisation."""
+
+    model: Model
+    rate_hz: float
+    duration_s: float
+    road: np.ndarray                # (n_real, 2 n_contacts, n_t): z then dz/dt
+    road_description: str
+    target: str
+    limits: Limits
+    weighting: Weighting
+    actuator_delay_steps: int = 1
+    seeds: tuple[int, ...] = ()
+
+    @property
+    def t_s(self) -> np.ndarray:
+        return np.arange(self.road.shape[-1]) / self.rate_hz
+
+    def describe(self) -> str:
+        seeds = f"seeds {self.seeds[0]}..{self.seeds[-1]}" if self.seeds else ""
+        return (f"{self.road_description}, {self.road.shape[0]} realisation(s) x {self.duration_s:g} s {seeds}, "
+                f"{self.rate_hz:g} Hz, actuator delay {self.actuator_delay_steps}")
+
+
+def road_batch(road: Any, t_s: np.ndarray, model: Model, n_realisations: int, seed: int) -> np.ndarray:
+    """(n_real, 2 n_contacts, n_t) road input for ``model``'s contacts."""
+    if hasattr(road, "sample_batch"):
+        z, vz = road.sample_batch(t_s, model.contacts, n_realisations, seed)
+    else:
+        z, vz = road.sample(t_s, model.contacts)
+        z = np.repeat(z[np.newaxis], n_realisations, axis=0)
+        vz = np.repeat(vz[np.newaxis], n_realisations, axis=0)
+    return np.concatenate([z, vz], axis=1)
+
+
+def load_road_with_fade(name_or_path: str, *, fade_in_m: float | None, speed_m_s: float | None) -> Any:
+    """A road by name or path; ``fade_in_m`` overrides a random road's fade-in (ISO 8608 roads)."""
+    from ride_road import build_road
+
+    data, path = cfg.load("roads", name_or_path)
+    if fade_in_m is not None and data.get("type") == "iso8608":
+        data = dict(data)
+        data["fade_in_m"] = float(fade_in_m)
+    return build_road(data, source=str(path), speed_m_s=speed_m_s)
+
+
+def make_scenario(model: Model, *, road: str | Any = "iso8608_C", rate_hz: float = 1000.0, duration_s: float = 10.0,
+                  n_realisations: int = 4, seed: int = 0, target: str = "head", limits: Limits | None = None,
+                  weighting: Weighting | None = None, actuator_delay_steps: int = 1, fade_in_m: float | None = 20.0,
+                  speed_m_s: float | None = None) -> Scenario:
+    """Defaults [A]: ISO 8608 class C (shipped ``iso8608_C``, 20 m/s) with a 20 m fade-in (so the
+    plant, which starts at rest on z = 0, is not kicked by the road's random initial elevation),
+    4 realisations x 10 s (seeds 0..3), 1 kHz, one-sample actuator delay, target the head."""
+    if isinstance(road, str):
+        desc = f"{road}"
+        road_obj = load_road_with_fade(road, fade_in_m=fade_in_m, speed_m_s=speed_m_s)
+    else:
+        road_obj = road
+        desc = getattr(road, "description", type(road).__name__)
+    n_t = int(round(duration_s * rate_hz))
+    t = np.arange(n_t) / rate_hz
+    r = road_batch(road_obj, t, model, n_realisations, seed)
+    limits = limits or Limits()
+    if fade_in_m and isinstance(road, str):
+        desc += f" (fade-in {fade_in_m:g} m)"
+    return Scenario(model, float(rate_hz), float(duration_s), r, desc, target_output(model, target), limits,
+                    weighting or wk_weighting(), actuator_delay_steps, tuple(range(seed, seed + n_realisations)))
+
+
+@dataclass
+class Figures:
+    """What one candidate achieves on a scenario (combined over the realisations)."""
+
+    target_aw: float              # Wk r.m.s. of the target, m/s^2: sqrt(mean over realisations of a_w^2)
+    target_peak: float            # peak |a| of the target (unweighted), m/s^2
+    seat_aw: float | None
+    body_aw: float | None
+    travel_peak_m: float
+    travel_rms_m: float
+    tyre_load_rms: float
+    force_peak_n: float
+    force_rate_n_s: float
+    spectral_radius: float
+    per_realisation_aw: np.ndarray
+    seat_travel_peak_m: float = 0.0
+
+    def violations(self, limits: Limits, model: Model, actuators: Sequence[str]) -> dict[str, float]:
+        """v = max(0, value / limit - 1) for every active limit."""
+        out = {}
+        for key in LIMIT_LABELS:
+            lim = effective_limit(limits, key, model, actuators)
+            if lim is None:
+                continue
+            value = getattr(self, key)
+            out[key] = max(0.0, value / lim - 1.0) if lim > 0 else (0.0 if value == 0 else math.inf)
+        return out
+
+
+def effective_limit(limits: Limits, key: str, model: Model, actuators: Sequence[str]) -> float | None:
+    value = getattr(limits, key)
+    if value is not None or key not in ("force_peak_n", "force_rate_n_s"):
+        return value
+    if not actuators:
+        return None
+    acts = {a.name: a for a in model.actuators}
+    if key == "force_peak_n":
+        return min(acts[a].force_limit_n for a in actuators)
+    return min(acts[a].rate_limit_n_s for a in actuators)
+
+
+def _metric_outputs(model: Model, target: str, actuators: Sequence[str]) -> dict[str, list[str]]:
+    seats = [f"{b.name}.z.acc" for b in model.bodies if b.group == "seat"]
+    body = [f"{b.name}.z.acc" for b in model.bodies if b.group == "vehicle"]
+    return {
+        "target": [target],
+        "seat": seats[:1],
+        "body": body[:1],
+        "travel": [f"{l.name}.deflection" for l in model.links if l.kind == "suspension"],
+        "tyre": [f"{l.name}.load_ratio" for l in model.links if l.kind == "tyre"],
+        "force": [f"actuator.{a}.force" for a in actuators],
+        "seat_travel": [f"{l.name}.deflection" for l in model.links if l.kind == "seat"],
+    }
+
+
+def figures_from_outputs(scenario: Scenario, groups: Mapping[str, list[str]], y: Mapping[str, np.ndarray],
+                         rho: float) -> Figures:
+    """Figures from output arrays y[name] shaped (n_real, n_t)."""
+    fs = scenario.rate_hz
+    w = scenario.weighting
+
+    def aw(name: str) -> tuple[float, np.ndarray]:
+        a = w(y[name], fs)
+        per = np.sqrt(np.mean(a * a, axis=-1))
+        return float(np.sqrt(np.mean(per ** 2))), per
+
+    target_aw, per = aw(groups["target"][0])
+    seat_aw = aw(groups["seat"][0])[0] if groups["seat"] else None
+    body_aw = aw(groups["body"][0])[0] if groups["body"] else None
+
+    def peak(names: list[str]) -> float:
+        return max((float(np.max(np.abs(y[n]))) for n in names), default=0.0)
+
+    def rms(names: list[str]) -> float:
+        return max((float(np.sqrt(np.mean(y[n] ** 2))) for n in names), default=0.0)
+
+    forces = [y[n] for n in groups["force"]]
+    rate = max((float(np.max(np.abs(np.diff(f, axis=-1)))) * fs for f in forces), default=0.0)
+    return Figures(target_aw, peak(groups["target"]), seat_aw, body_aw, peak(groups["travel"]), rms(groups["travel"]),
+                   rms(groups["tyre"]), peak(groups["force"]), rate, rho, per, peak(groups["seat_travel"]))
+
+
+def evaluate_linear(scenario: Scenario, controller: Any = None, *, plant: DiscretePlant | None = None,
+                    model: Model | None = None) -> Figures:
+    """Figures of a linear controller (or passive) from ONE batched LTI simulation of the loop.
+
+    Raises ConfigError when the closed loop is unstable.
+    """
+    model = model or scenario.model
+    plant = plant or discrete_plant(model, scenario.rate_hz)
+    loop = build_closed_loop(plant, controller, actuator_delay_steps=scenario.actuator_delay_steps)
+    rho = check_stable(loop) if controller is not None and getattr(controller, "actuator_names", ()) else \
+        stability(loop)[0]
+    actuators = list(getattr(controller, "actuator_names", ()) or ())
+    groups = _metric_outputs(model, scenario.target, actuators)
+    names = list(dict.fromkeys(n for g in groups.values() for n in g))
+    out = loop.simulate(scenario.road, outputs=names, method="loop")
+    y = {n: out[:, i, :] for i, n in enumerate(names)}
+    return figures_from_outputs(scenario, groups, y, rho)
+
+
+def evaluate_engine(scenario: Scenario, controller: Any = None, *, model: Model | None = None) -> Figures:
+    """The same figures from :func:`ride_sim.engine.simulate`, one realisation at a time (the check)."""
+    from ride_sim.engine import simulate
+
+    model = model or scenario.model
+    actuators = list(getattr(controller, "actuator_names", ()) or ())
+    groups = _metric_outputs(model, scenario.target, actuators)
+    names = list(dict.fromkeys(n for g in groups.values() for n in g))
+    nc = len(model.contacts)
+    collected: dict[str, list[np.ndarray]] = {n: [] for n in names}
+    limited = 0
+    for r in range(scenario.road.shape[0]):
+        road = _ArrayRoad(scenario.road[r, :nc], scenario.road[r, nc:])
+        res = simulate(model, road, controller, duration_s=scenario.duration_s, rate_hz=scenario.rate_hz,
+                       actuator_delay_steps=scenario.actuator_delay_steps)
+        limited += res.meta["limited_samples"]
+        for n in names:
+            collected[n].append(res.output(n))
+    y = {n: np.array(v) for n, v in collected.items()}
+    loop = build_closed_loop(model, controller, rate_hz=scenario.rate_hz, actuator_delay_steps=scenario.actuator_delay_steps)
+    fig = figures_from_outputs(scenario, groups, y, stability(loop, integrating_loops(controller))[0])
+    fig.limited_samples = limited  # type: ignore[attr-defined]
+    return fig
+
+
+class _ArrayRoad:
+    """A pre-sampled road (the scenario's arrays) behind the ``sample`` interface of the engine."""
+
+    description = "scenario road"
+
+    def __init__(self, z: np.ndarray, vz: np.ndarray):
+        self.z, self.vz = z, vz
+
+    def sample(self, t_s: np.ndarray, contacts: Sequence[Any]) -> tuple[np.ndarray, np.ndarray]:
+        n = np.asarray(t_s).size
+        return self.z[:, :n], self.vz[:, :n]
+
+
+# ----------------------------------------------------------------------------------------------
+# Optimisation
+
+
+def penalty_cost(fig: Figures, passive: Figures, limits: Limits, model: Model, actuators: Sequence[str]) -> float:
+    v = np.array(list(fig.violations(limits, model, actuators).values()) or [0.0])
+    return fig.target_aw / passive.target_aw + 10.0 * float(v.sum()) + 100.0 * float((v ** 2).sum())
+
+
+@dataclass
+class OptimisationResult:
+    kind: str                      # "pid" or "passive"
+    scenario: Scenario
+    passive: Figures
+    best: Figures
+    engine: Figures | None
+    parameters: dict[str, float]   # flat names -> values
+    controller: Any = None
+    evaluations: int = 0
+    elapsed_s: float = 0.0
+    start_cost: dict[str, float] = field(default_factory=dict)
+    reference: Figures | None = None   # e.g. the base (seed) controller
+    reference_label: str = ""
+
+    @property
+    def feasible(self) -> bool:
+        acts = list(getattr(self.controller, "actuator_names", ()) or ())
+        return not any(v > 1e-9 for v in self.best.violations(self.scenario.limits, self.scenario.model, acts).values())
+
+    def lines(self) -> list[str]:
+        sc = self.scenario
+        acts = list(getattr(self.controller, "actuator_names", ()) or ())
+        out = [f"{self.kind} optimisation on {sc.model.name}: minimise Wk a_w of {sc.target}",
+               f"  road {sc.describe()}",
+               f"  {self.evaluations} evaluations in {self.elapsed_s:.1f} s (batched linear loop)"]
+        out.append("  parameters: " + ", ".join(f"{k} = {v:.6g}" for k, v in self.parameters.items()))
+        cols = [("passive", self.passive)]
+        if self.reference is not None:
+            cols.append((self.reference_label, self.reference))
+        cols.append(("tuned", self.best))
+        if self.engine is not None:
+            cols.append(("tuned (engine)", self.engine))
+        head = f"  {'figure':32s}" + "".join(f"{c:>16s}" for c, _ in cols) + f"{'limit':>12s}"
+        out.append(head)
+
+        def row(label: str, key: str, scale: float = 1.0, unit: str = "", lim_key: str | None = None) -> None:
+            vals = []
+            for _, f in cols:
+                v = getattr(f, key)
+                vals.append(f"{v * scale:16.4g}" if v is not None else f"{'-':>16s}")
+            lim = effective_limit(sc.limits, lim_key, sc.model, acts) if lim_key else None
+            out.append(f"  {label + (' ' + unit if unit else ''):32s}" + "".join(vals)
+                       + (f"{lim * scale:12.4g}" if lim is not None else f"{'':12s}"))
+
+        row(f"Wk a_w {sc.target}", "target_aw", unit="m/s^2")
+        row(f"peak |a| {sc.target}", "target_peak", unit="m/s^2")
+        row("Wk a_w seat", "seat_aw", unit="m/s^2")
+        row("Wk a_w body", "body_aw", unit="m/s^2")
+        row("peak suspension travel", "travel_peak_m", 1000.0, "mm", "travel_peak_m")
+        row("RMS suspension travel", "travel_rms_m", 1000.0, "mm", "travel_rms_m")
+        row("RMS dynamic tyre load ratio", "tyre_load_rms", 1.0, "", "tyre_load_rms")
+        row("peak actuator force", "force_peak_n", 1.0, "N", "force_peak_n")
+        row("peak actuator slew rate", "force_rate_n_s", 1e-3, "kN/s", "force_rate_n_s")
+        row("peak seat travel", "seat_travel_peak_m", 1000.0, "mm", "seat_travel_peak_m")
+        row("spectral radius", "spectral_radius")
+        change = 100.0 * (self.best.target_aw / self.passive.target_aw - 1.0)
+        out.append(f"  Wk a_w of {sc.target}: {self.best.target_aw:.4g} m/s^2 vs passive {self.passive.target_aw:.4g} "
+                   f"({change:+.1f} %); constraints {'met' if self.feasible else 'NOT met'}")
+        if self.engine is not None:
+            dev = abs(self.engine.target_aw / self.best.target_aw - 1.0)
+            lim = getattr(self.engine, "limited_samples", 0)
+            out.append(f"  engine.simulate check: a_w differs by {dev:.2e} (relative); limited samples {lim}")
+        return out
+
+
+def _asinh(x: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    return np.arcsinh(np.asarray(x) / scale)
+
+
+def _sinh(u: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    return np.sinh(np.asarray(u)) * scale
+
+
+def optimise_pid(scenario: Scenario, base: PIDController, *, starts: Sequence[Sequence[PIDGains]] | None = None,
+                 tie_loops: bool = False, max_evaluations: int = 400, verify: bool = True,
+                 name: str = "pid_tuned", progress: Callable[[str], None] | None = None) -> OptimisationResult:
+    """Tune every loop's P, I, D of ``base`` (same measurements and actuators) on ``scenario``."""
+    t0 = time.time()
+    model = scenario.model
+    plant = discrete_plant(model, scenario.rate_hz)
+    passive = evaluate_linear(scenario, None, plant=plant)
+    n_loops = len(base.loops)
+    groups = 1 if tie_loops else n_loops
+    actuators = list(base.actuator_names)
+    scale = np.ones(3 * groups)  # asinh scale: 1 N per unit; log-like above ~3
+    evaluations = 0
+    best: dict[str, Any] = {"cost": math.inf}
+
+    def gains_of(u: np.ndarray) -> list[PIDGains]:
+        g = _sinh(u, scale).reshape(groups, 3)
+        per = [PIDGains(*map(float, g[0 if tie_loops else j])) for j in range(n_loops)]
+        return per
+
+    def cost(u: np.ndarray) -> float:
+        nonlocal evaluations
+        evaluations += 1
+        gains = gains_of(u)
+        ctl = _with_gains(base, gains, name=name)
+        try:
+            fig = evaluate_linear(scenario, ctl, plant=plant)
+        except ConfigError:
+            return 1e3
+        c = penalty_cost(fig, passive, scenario.limits, model, actuators)
+        if c < best["cost"]:
+            best.update(cost=c, gains=gains, fig=fig, ctl=ctl)
+        return c
+
+    if starts is None:
+        seed_gains = [lp.gains for lp in base.loops]
+        starts = [seed_gains,
+                  [PIDGains(1000.0, 10.0, 10.0)] * n_loops,
+                  [PIDGains(3000.0, 100.0, 1.0)] * n_loops]
+    start_cost = {}
+    per_start = max(50, max_evaluations // max(1, len(starts)))
+    for i, s in enumerate(starts):
+        s = list(s)[:groups] if tie_loops else list(s)
+        u0 = _asinh(np.array([[g.p, g.i, g.d] for g in s]).ravel(), scale)
+        c0 = cost(u0)
+        start_cost[f"start {i}: " + "; ".join(str(g) for g in s)] = c0
+        simplex = np.vstack([u0] + [u0 + np.eye(u0.size)[k] * 1.0 for k in range(u0.size)])
+        scipy.optimize.minimize(cost, u0, method="Nelder-Mead",
+                                options={"maxfev": per_start, "initial_simplex": simplex, "xatol": 1e-3, "fatol": 1e-6})
+        if progress:
+            progress(f"start {i}: best cost so far {best['cost']:.6f} after {evaluations} evaluations")
+    # polish from the best point
+    u_best = _asinh(np.array([[g.p, g.i, g.d] for g in best["gains"][:groups]]).ravel(), scale)
+    scipy.optimize.minimize(cost, u_best, method="Nelder-Mead",
+                            options={"maxfev": per_start, "xatol": 1e-4, "fatol": 1e-7,
+                                     "initial_simplex": np.vstack([u_best] + [u_best + np.eye(u_best.size)[k] * 0.2
+                                                                              for k in range(u_best.size)])})
+    ctl = best["ctl"]
+    reference = evaluate_linear(scenario, base, plant=plant)
+    engine = evaluate_engine(scenario, ctl) if verify else None
+    params = {}
+    for lp, g in zip(base.loops, best["gains"]):
+        params.update({f"{lp.name}.p": g.p, f"{lp.name}.i": g.i, f"{lp.name}.d": g.d})
+    return OptimisationResult("pid", scenario, passive, best["fig"], engine, params, ctl, evaluations,
+                              time.time() - t0, start_cost, reference, base.name)
+
+
+MAX_SEAT_SAG_M = 0.10
+
+
+def default_passive_parameters(model: Model) -> dict[str, tuple[float, float]]:
+    """[A] The seat link's stiffness and damping and every suspension link's damping, each between
+    0.2x and 5x its value in the model; the seat stiffness also at least the one that lets the
+    seat sag MAX_SEAT_SAG_M (100 mm) under its static load (a softer seat "isolates" by sagging
+    further than any seat can)."""
+    out = {}
+    for i, link in enumerate(model.links):
+        if link.kind == "seat":
+            k_sag = float(model.static_link_forces_n[i]) / MAX_SEAT_SAG_M
+            lo = max(0.2 * link.stiffness_n_m, k_sag)
+            out[f"links.{link.name}.stiffness_n_m"] = (min(lo, link.stiffness_n_m), 5.0 * link.stiffness_n_m)
+            out[f"links.{link.name}.damping_n_s_m"] = (0.2 * link.damping_n_s_m, 5.0 * link.damping_n_s_m)
+    for link in model.links:
+        if link.kind == "suspension":
+            out[f"links.{link.name}.damping_n_s_m"] = (0.2 * link.damping_n_s_m, 5.0 * link.damping_n_s_m)
+    return out
+
+
+def current_value(model: Model, dotted: str) -> float:
+    node: Any = model.spec
+    for part in dotted.split("."):
+        if not isinstance(node, Mapping) or part not in node:
+            raise ConfigError(f"no such model key '{dotted}'", source="argument", key="--param")
+        node = node[part]
+    if isinstance(node, bool) or not isinstance(node, (int, float)):
+        raise ConfigError(f"model key '{dotted}' is not a number ({node!r})", source="argument", key="--param")
+    return float(node)
+
+
+def optimise_passive(scenario: Scenario, model_name: str, *, parameters: Mapping[str, tuple[float, float]] | None = None,
+                     base_overrides: Mapping[str, Any] | None = None, controller_spec: Mapping | None = None,
+                     max_evaluations: int = 300, verify: bool = True,
+                     progress: Callable[[str], None] | None = None) -> OptimisationResult:
+    """Tune passive model parameters (``{dotted key: (low, high)}``) on ``scenario``.
+
+    ``controller_spec`` (a controller description) keeps a controller in the loop while the
+    passive parameters change (it is rebuilt for every candidate model); None: passive.
+    """
+    t0 = time.time()
+    data, path = cfg.load("models", model_name)
+    base_model = build_model(data, source=str(path), path=path, overrides=base_overrides)
+    parameters = dict(parameters or default_passive_parameters(base_model))
+    if not parameters:
+        raise ConfigError(f"model '{base_model.name}' has no seat or suspension link to tune; give --param",
+                          source="argument", key="--param")
+    keys = list(parameters)
+    lo = np.log(np.array([parameters[k][0] for k in keys], dtype=float))
+    hi = np.log(np.array([parameters[k][1] for k in keys], dtype=float))
+    x_nominal = np.array([current_value(base_model, k) for k in keys])
+    if np.any(~np.isfinite(lo)) or np.any(hi <= lo):
+        raise ConfigError("every --param range must be LOW:HIGH with 0 < LOW < HIGH", source="argument", key="--param")
+    evaluations = 0
+    best: dict[str, Any] = {"cost": math.inf}
+
+    def candidate(values: np.ndarray) -> tuple[Model, Any]:
+        ov = dict(base_overrides or {})
+        ov.update({k: float(v) for k, v in zip(keys, values)})
+        m = build_model(data, source=str(path), path=path, overrides=ov)
+        ctl = None
+        if controller_spec is not None:
+            ctl = build_controller(controller_spec, m, scenario.rate_hz, source="controller",
+                                   actuator_delay_steps=scenario.actuator_delay_steps, check_stability=False)
+        return m, ctl
+
+    def evaluate(values: np.ndarray) -> Figures:
+        m, ctl = candidate(values)
+        return evaluate_linear(scenario, ctl, model=m)
+
+    passive_fig = evaluate(x_nominal)
+    acts = []
+    if controller_spec is not None:
+        acts = list(getattr(candidate(x_nominal)[1], "actuator_names", ()))
+
+    def cost(u: np.ndarray) -> float:
+        nonlocal evaluations
+        evaluations += 1
+        values = np.exp(np.clip(u, lo, hi))
+        try:
+            fig = evaluate(values)
+        except ConfigError:
+            return 1e3
+        c = penalty_cost(fig, passive_fig, scenario.limits, scenario.model, acts)
+        c += 10.0 * float(np.sum((u - np.clip(u, lo, hi)) ** 2))  # keep the simplex inside the box
+        if c < best["cost"]:
+            best.update(cost=c, values=values, fig=fig)
+        return c
+
+    u0 = np.clip(np.log(x_nominal), lo, hi)
+    simplex = np.vstack([u0] + [u0 + np.eye(u0.size)[k] * 0.5 for k in range(u0.size)])
+    scipy.optimize.minimize(cost, u0, method="Nelder-Mead",
+                            options={"maxfev": max_evaluations, "initial_simplex": simplex, "xatol": 1e-3, "fatol": 1e-6})
+    if progress:
+        progress(f"best cost {best['cost']:.6f} after {evaluations} evaluations")
+    params = {k: float(v) for k, v in zip(keys, best["values"])}
+    engine = None
+    m_best, ctl_best = candidate(best["values"])
+    if verify:
+        engine = evaluate_engine(replace(scenario, model=m_best), ctl_best, model=m_best)
+    res = OptimisationResult("passive", scenario, passive_fig, best["fig"], engine, params, ctl_best, evaluations,
+                             time.time() - t0, {}, None, "")
+    res.nominal = {k: float(v) for k, v in zip(keys, x_nominal)}  # type: ignore[attr-defined]
+    return res
+
+
+# ----------------------------------------------------------------------------------------------
+# Writing a tuned controller
+
+
+_BLOCK_RE = re.compile(r"^  # === (?P<family>[A-Za-z0-9_]+):")
+
+
+def pid_yaml_block(family: str, controller: PIDController, comments: Sequence[str]) -> str:
+    """One ``models:`` entry of a controller file (indented two spaces), with comment lines."""
+    lines = [f"  # === {family}: written by `ride-sim tune optimise` ==="]
+    lines += [f"  # {c}" if c else "  #" for c in comments]
+    lines.append(f"  {family}:")
+    lines.append("    type: pid")
+    lines.append(f"    anti_windup: {controller.anti_windup}")
+    lines.append(f"    limit_rate: {'true' if controller.limits.limit_rate else 'false'}")
+    lines.append("    loops:")
+    for lp in controller.loops:
+        lines.append(f"      {lp.name}:")
+        lines.append(f"        measure: \"{lp.measurement_text()}\"")
+        g = lp.gains
+        lines.append(f"        gains: {{p: {_num(g.p)}, i: {_num(g.i)}, d: {_num(g.d)}}}")
+        acts = ", ".join(f"{a}: {_num(c)}" for a, c in lp.actuators.items())
+        lines.append(f"        actuators: {{{acts}}}")
+        lines.append(f"        integral: {lp.integral}")
+        if lp.derivative_filter_n is not None:
+            lines.append(f"        derivative_filter_n: {_num(lp.derivative_filter_n)}")
+        else:
+            lines.append(f"        derivative_filter_s: {_num(lp.filter_time_s)}")
+        lines.append(f"        derivative_on: {lp.derivative_on}")
+        if lp.reference:
+            lines.append(f"        reference: {_num(lp.reference)}")
+    return "\n".join(lines) + "\n"
+
+
+def _num(x: float) -> str:
+    """A float that YAML 1.1 reads back as the same float (shortest round-trip repr, with the
+    dot and signed exponent PyYAML needs)."""
+    text = repr(float(x))
+    if "e" in text:
+        mant, exp = text.split("e")
+        if "." not in mant:
+            mant += ".0"
+        sign = "-" if exp.startswith("-") else "+"
+        text = f"{mant}e{sign}{exp.lstrip('+-').lstrip('0') or '0'}"
+    elif "." not in text and "inf" not in text and "nan" not in text:
+        text += ".0"
+    return text
+
+
+def write_controller_block(path: str | Path, family: str, block: str, *, name: str, description: str) -> Path:
+    """Put ``block`` into the ``models:`` map of ``path`` (created if missing), replacing an earlier
+    block for the same family and keeping the others."""
+    path = Path(path)
+    header = (f"# Controller gains written by `ride-sim tune optimise` (ride_controller.tuning); each model\n"
+              f"# family's block records how its gains were found and what they achieve.\n"
+              f"name: {name}\ndescription: {description}\nmodels:\n")
+    blocks: dict[str, str] = {}
+    if path.exists():
+        text = path.read_text()
+        if "\nmodels:\n" not in text and not text.startswith("models:\n"):
+            raise ConfigError("not a file written by the tuner (no 'models:' map); choose another path",
+                              source=str(path))
+        head, body = text.split("models:\n", 1)
+        header = head + "models:\n"
+        current: str | None = None
+        for line in body.splitlines(keepends=True):
+            m = _BLOCK_RE.match(line)
+            if m:
+                current = m.group("family")
+                blocks[current] = ""
+            if current is None:
+                if line.strip():
+                    raise ConfigError("cannot merge: the models: map has entries the tuner did not write; "
+                                      "choose another path", source=str(path))
+                continue
+            blocks[current] += line
+    blocks[family] = block
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(header + "".join(blocks.values()))
+    return path
+
+
+def result_comments(res: OptimisationResult, base_label: str) -> list[str]:
+    sc = res.scenario
+    acts = list(getattr(res.controller, "actuator_names", ()) or ())
+    b, p = res.best, res.passive
+    out = [f"model {sc.model.name}; road {sc.describe()}",
+           f"objective: Wk a_w of {sc.target}; structure (measurements, actuators) from {base_label}",
+           f"achieved (batched LTI loop): a_w {sc.target} {b.target_aw:.4f} m/s^2 vs passive {p.target_aw:.4f} "
+           f"({100 * (b.target_aw / p.target_aw - 1):+.1f} %)"]
+    if b.seat_aw is not None:
+        out.append(f"  seat a_w {b.seat_aw:.4f} (passive {p.seat_aw:.4f}); body a_w {b.body_aw:.4f} (passive {p.body_aw:.4f}) m/s^2")
+    for key, (label, unit) in LIMIT_LABELS.items():
+        lim = effective_limit(sc.limits, key, sc.model, acts)
+        val = getattr(b, key)
+        pv = getattr(p, key)
+        u = f" {unit}" if unit else ""
+        out.append(f"  {label}: {val:.4g}{u} (passive {pv:.4g}; limit {'none' if lim is None else f'{lim:.4g}'})")
+    out.append(f"  closed-loop spectral radius {b.spectral_radius:.6f}")
+    if res.engine is not None:
+        out.append(f"engine.simulate check: a_w {res.engine.target_aw:.4f} m/s^2, limited samples "
+                   f"{getattr(res.engine, 'limited_samples', 0)}")
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# Command line
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got '{text}'") from None
+    if not math.isfinite(v) or v <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive number, got '{text}'")
+    return v
+
+
+def _limit(text: str) -> float | None:
+    if text.lower() in ("none", "off"):
+        return None
+    return _positive_float(text)
+
+
+def _model_from_args(args: argparse.Namespace) -> Model:
+    from ride_sim.model import load_model
+
+    overrides = {}
+    for pair in getattr(args, "model_set", None) or ():
+        if "=" not in pair:
+            raise ConfigError(f"expected KEY=VALUE, got '{pair}'", source="argument", key="--set")
+        import yaml
+
+        k, v = pair.split("=", 1)
+        overrides[k.strip()] = yaml.safe_load(v)
+    return load_model(args.model, overrides or None)
+
+
+def _base_pid(args: argparse.Namespace, model: Model) -> PIDController:
+    if getattr(args, "measure", None) or getattr(args, "actuator", None):
+        if not (args.measure and args.actuator):
+            raise ConfigError("--measure and --actuator go together", source="argument", key="--measure")
+        spec = {"type": "pid", "loops": {"loop": {"measure": args.measure, "gains": {"p": 1.0},
+                                                  "actuators": args.actuator}}}
+        return build_controller(spec, model, args.rate, source="argument", check_stability=False)
+    data, path = cfg.load("controllers", args.base)
+    ctl = build_controller(data, model, args.rate, source=str(path), check_stability=False)
+    if not isinstance(ctl, PIDController):
+        raise ConfigError(f"the base controller must be a PID (got {type(ctl).__name__})", source=str(path), key="type")
+    return ctl
+
+
+def _common_model_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--model", "-m", required=True, help="shipped model name or path to a model YAML")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="model_set",
+                   help="override a model value by dotted key (repeatable)")
+    p.add_argument("--rate", type=_positive_float, default=1000.0, help="loop rate, Hz (default 1000)")
+    p.add_argument("--actuator-delay", type=int, default=1, metavar="STEPS",
+                   help="samples between a measurement and the step its command acts in (>= 1, default 1)")
+
+
+def _scenario_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--road", "-r", default="iso8608_C", help="road name or path (default iso8608_C)")
+    p.add_argument("--realisations", type=int, default=4, help="road realisations (default 4)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first realisation (default 0; then +1, +2 ...)")
+    p.add_argument("--duration", type=_positive_float, default=10.0, help="seconds per realisation (default 10)")
+    p.add_argument("--speed", type=_positive_float, default=None, help="vehicle speed, m/s (default: the road's)")
+    p.add_argument("--fade-in", type=float, default=20.0, metavar="M",
+                   help="fade-in of a random road, m (default 20: no kick at t = 0); 0 = none")
+    p.add_argument("--target", default="head", help="body (head, seat, ...) or output whose Wk a_w is minimised "
+                                                    "(default head)")
+    p.add_argument("--max-travel-peak", type=_limit, default=0.08, metavar="M",
+                   help="peak suspension travel limit, m (default 0.08: the bump-stop clearance; 'none' = off)")
+    p.add_argument("--max-travel-rms", type=_limit, default=0.08 / 3, metavar="M",
+                   help="RMS suspension travel limit, m (default 0.0267 = 0.08/3; 'none' = off)")
+    p.add_argument("--max-tyre-load-rms", type=_limit, default=1.0 / 3, metavar="RATIO",
+                   help="RMS dynamic tyre load / static load limit (default 1/3; 'none' = off)")
+    p.add_argument("--max-force", type=_limit, default=None, metavar="N",
+                   help="peak actuator force limit, N (default: the actuators' force limit)")
+    p.add_argument("--max-seat-travel", type=_limit, default=None, metavar="M",
+                   help="peak dynamic seat travel limit, m (default: none for optimise, 0.05 for passive)")
+    p.add_argument("--max-evaluations", type=int, default=400, help="budget of candidate evaluations (default 400)")
+    p.add_argument("--no-verify", action="store_true", help="skip the engine.simulate check of the result")
+
+
+def _scenario_from_args(args: argparse.Namespace, model: Model) -> Scenario:
+    if args.realisations < 1:
+        raise ConfigError("must be >= 1", source="argument", key="--realisations")
+    if args.actuator_delay < 1:
+        raise ConfigError("must be >= 1", source="argument", key="--actuator-delay")
+    limits = Limits(args.max_travel_peak, args.max_travel_rms, args.max_tyre_load_rms, args.max_force,
+                    seat_travel_peak_m=args.max_seat_travel)
+    return make_scenario(model, road=args.road, rate_hz=args.rate, duration_s=args.duration,
+                         n_realisations=args.realisations, seed=args.seed, target=args.target, limits=limits,
+                         actuator_delay_steps=args.actuator_delay, fade_in_m=args.fade_in or None,
+                         speed_m_s=args.speed)
+
+
+def _cmd_zn(args: argparse.Namespace) -> int:
+    model = _model_from_args(args)
+    base = _base_pid(args, model)
+    res = ziegler_nichols(model, base, loop=args.loop, actuator_delay_steps=args.actuator_delay,
+                          k_range=(args.k_min, args.k_max), sign=-1.0 if args.negative else 1.0)
+    print("\n".join(res.lines()))
+    return 0
+
+
+def _progress(quiet: bool) -> Callable[[str], None] | None:
+    return None if quiet else (lambda msg: print(f"  ... {msg}", file=sys.stderr))
+
+
+def _command_line(args: argparse.Namespace) -> str:
+    """The tune command that reproduces a result (the options that change it)."""
+    parts = ["ride-sim tune", args.tune_command, "--model", str(args.model)]
+    for k in ("base", "measure", "actuator", "road", "realisations", "seed", "duration", "speed", "fade_in", "target",
+              "max_travel_peak", "max_travel_rms", "max_tyre_load_rms", "max_force", "max_seat_travel",
+              "max_evaluations", "rate",
+              "actuator_delay"):
+        v = getattr(args, k, None)
+        if v is not None and v is not False:
+            parts += [f"--{k.replace('_', '-')}", f"{v:g}" if isinstance(v, float) else str(v)]
+    if getattr(args, "tie_loops", False):
+        parts.append("--tie-loops")
+    for pair in getattr(args, "model_set", None) or ():
+        parts += ["--set", pair]
+    return " ".join(parts)
+
+
+def _cmd_optimise(args: argparse.Namespace) -> int:
+    model = _model_from_args(args)
+    base = _base_pid(args, model)
+    scenario = _scenario_from_args(args, model)
+    res = optimise_pid(scenario, base, tie_loops=args.tie_loops, max_evaluations=args.max_evaluations,
+                       verify=not args.no_verify, name=args.name, progress=_progress(args.quiet))
+    print("\n".join(res.lines()))
+    if args.write:
+        family = args.family or model.name
+        comments = [f"command: {_command_line(args)}"]
+        comments += result_comments(res, args.base if not args.measure else "--measure")
+        block = pid_yaml_block(family, res.controller, comments)
+        path = write_controller_block(args.write, family, block, name=args.name,
+                                      description="PID gains tuned for ride comfort (Wk head a_w) under limits")
+        # the written file must load back and be the same controller
+        check = build_controller(cfg.load_yaml(path), model, args.rate, source=str(path),
+                                 actuator_delay_steps=args.actuator_delay)
+        print(f"wrote {path} ({family}); it loads back as: {check.describe()}")
+    return 0
+
+
+def _parse_params(pairs: Sequence[str] | None, model: Model) -> dict[str, tuple[float, float]] | None:
+    if not pairs:
+        return None
+    out = {}
+    for pair in pairs:
+        m = re.fullmatch(r"\s*([^=]+?)\s*=\s*([^:]+):([^:]+)\s*", pair)
+        if not m:
+            raise ConfigError(f"expected KEY=LOW:HIGH, got '{pair}'", source="argument", key="--param")
+        try:
+            lo, hi = float(m.group(2)), float(m.group(3))
+        except ValueError:
+            raise ConfigError(f"LOW and HIGH must be numbers in '{pair}'", source="argument", key="--param") from None
+        if not (0 < lo < hi):
+            raise ConfigError(f"need 0 < LOW < HIGH in '{pair}'", source="argument", key="--param")
+        current_value(model, m.group(1))
+        out[m.group(1)] = (lo, hi)
+    return out
+
+
+def _cmd_passive(args: argparse.Namespace) -> int:
+    model = _model_from_args(args)
+    scenario = _scenario_from_args(args, model)
+    controller_spec = None
+    if args.controller not in (None, "passive"):
+        controller_spec, _ = cfg.load("controllers", args.controller)
+    params = _parse_params(args.param, model)
+    overrides = {}
+    for pair in args.model_set or ():
+        import yaml
+
+        k, v = pair.split("=", 1)
+        overrides[k.strip()] = yaml.safe_load(v)
+    res = optimise_passive(scenario, args.model, parameters=params, base_overrides=overrides or None,
+                           controller_spec=controller_spec, max_evaluations=args.max_evaluations,
+                           verify=not args.no_verify, progress=_progress(args.quiet))
+    print("\n".join(res.lines()))
+    nominal = getattr(res, "nominal", {})
+    for k, v in res.parameters.items():
+        print(f"  {k}: {nominal.get(k, float('nan')):.6g} -> {v:.6g}")
+    print("  use with: " + " ".join(f"--set {k}={v:.6g}" for k, v in res.parameters.items()))
+    if args.write:
+        import yaml
+
+        path = Path(args.write)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        lines = [f"# Passive parameters tuned by `ride-sim tune passive` for {model.name}", *[f"# {c}" for c in
+                 result_comments(res, args.controller or "passive")],
+                 yaml.safe_dump({"model": args.model, "overrides": res.parameters}, sort_keys=False)]
+        path.write_text("\n".join(lines))
+        print(f"wrote {path}")
+    return 0
+
+
+def add_tune_commands(subparsers: Any) -> None:
+    """Add ``tune zn | optimise | passive`` to an argparse subparsers object."""
+    p = subparsers.add_parser("tune", help="tune controllers and passive parameters",
+                              description="Ziegler-Nichols from the discrete closed loop's eigenvalues, and "
+                                          "ride-comfort optimisation of PID gains or passive parameters.")
+    sub = p.add_subparsers(dest="tune_command", required=True, parser_class=type(p))
+
+    pz = sub.add_parser("zn", help="Ziegler-Nichols ultimate gain/period from closed-loop eigenvalues",
+                        description="Ultimate gain Ku and period Tu of the discrete loop (plant ZOH at the loop "
+                                    "rate, actuator delay, P-only control on the base controller's measurements), "
+                                    "from the spectral radius of the closed loop, and the classic ZN P/PI/PID table.")
+    _common_model_args(pz)
+    pz.add_argument("--base", default="pid_seed", help="controller whose loops (measurement, actuators) are used "
+                                                       "(default pid_seed)")
+    pz.add_argument("--loop", default=None, help="one loop of the base controller only (default: all loops, same P)")
+    pz.add_argument("--measure", default=None, help="instead of --base: the measured output or expression")
+    pz.add_argument("--actuator", default=None, help="instead of --base: the actuator driven")
+    pz.add_argument("--k-min", type=_positive_float, default=1e-3, help="smallest P gain scanned (default 1e-3)")
+    pz.add_argument("--k-max", type=_positive_float, default=1e9, help="largest P gain scanned (default 1e9)")
+    pz.add_argument("--negative", action="store_true", help="scan negative P gains (positive feedback) instead")
+    pz.set_defaults(func=_cmd_zn)
+
+    po = sub.add_parser("optimise", aliases=["optimize"], help="tune PID gains for ride comfort under limits",
+                        description="Minimise the Wk-weighted RMS acceleration of the target over ISO 8608 road "
+                                    "realisations, subject to suspension-travel, tyre-load and actuator limits, "
+                                    "with a batched linear closed-loop simulation; then check with engine.simulate.")
+    _common_model_args(po)
+    po.add_argument("--base", default="pid_seed", help="controller whose loop structure is tuned (default pid_seed)")
+    po.add_argument("--measure", default=None, help="instead of --base: the measured output or expression")
+    po.add_argument("--actuator", default=None, help="instead of --base: the actuator driven")
+    po.add_argument("--tie-loops", action="store_true", help="one set of gains for every loop")
+    _scenario_args(po)
+    po.add_argument("--write", metavar="FILE.yaml", help="write (or update) a controller file with the tuned gains")
+    po.add_argument("--family", default=None, help="models: key to write (default the model name)")
+    po.add_argument("--name", default="pid_tuned", help="controller name in the written file (default pid_tuned)")
+    po.add_argument("--quiet", "-q", action="store_true", help="no progress lines")
+    po.set_defaults(func=_cmd_optimise)
+
+    pp = sub.add_parser("passive", help="tune passive seat/suspension parameters for ride comfort",
+                        description="Minimise the Wk-weighted RMS acceleration of the target by changing passive "
+                                    "model parameters (default: seat stiffness and damping, suspension damping, "
+                                    "0.2x-5x), under the same limits as `tune optimise`.")
+    _common_model_args(pp)
+    pp.add_argument("--param", action="append", metavar="KEY=LOW:HIGH",
+                    help="a model value to tune and its range, e.g. links.seat.stiffness_n_m=5000:100000 (repeatable)")
+    pp.add_argument("--controller", default="passive", help="controller kept in the loop (default passive)")
+    _scenario_args(pp)
+    pp.add_argument("--write", metavar="FILE.yaml", help="write the tuned overrides to a YAML file")
+    pp.add_argument("--quiet", "-q", action="store_true", help="no progress lines")
+    pp.set_defaults(func=_cmd_passive, max_evaluations=300, max_seat_travel=0.05)
