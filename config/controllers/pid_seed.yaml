@@ -23,9 +23,20 @@
 # - half car: "two of the outputs" read as one loop per axle: front body velocity -> front
 #   actuator, rear body velocity -> rear actuator.
 #
-# What the seed gains do (ride-sim, this reading): with P ~ 100 N s/m against the 475 N s/m
-# passive damper (quarter car) the loop is very weak; see the report printed by
-# `ride-sim tune passive` / the ride_controller tests for the figures.
+# What the seed gains do (this reading, 1 kHz, one-sample delay, engine.simulate) [measured]:
+# they are very weak. P = 94 N s/m adds a fifth to the 475 N s/m passive damper (quarter car)
+# and P = 152 N s/m is a seventh of the 1150 / 970 N s/m half-car dampers; the I term (16 or
+# 69 N/m) is a spring next to 15-18 kN/m, the D term (51 or 20 kg) a small added mass. Peak
+# forces stay near 100-250 N of the 3 kN available.
+#   quarter_car, seed_sine_bump: peak body acc 5.06 -> 4.61 m/s^2, head 1.84 -> 1.67 (-9 %)
+#   quarter_car, iso8608_C (seed 1, 10 s): head Wk a_w 0.451 -> 0.393 m/s^2 (-13 %)
+#   half_car, seed_sine_bump: peak body acc 6.76 -> 6.65, head 1.31 -> 1.18 m/s^2 (-10 %)
+#   half_car, iso8608_C: head Wk a_w 0.670 -> 0.590 m/s^2 (-12 %)
+# Nothing like the seed's Tables 4-6 (head peak 111.5 -> 9.45 m/s^2, -92 %). Read as a
+# displacement feedback instead, the same gains change almost nothing (< 1 %). The same loop's
+# Ziegler-Nichols ultimate gain is Ku = 3.8e5 N s/m, Tu = 6 ms (set by the sample delay, the
+# body acting as a free 375 kg mass: Ku ~ m / dt), so these gains are not ZN gains of this
+# loop either. pid_tuned.yaml has gains tuned by ride_controller.tuning for comparison.
 name: pid_seed
 description: seed PID gains as printed (section IV.B), body velocity feedback to the suspension actuator(s)
 models:
