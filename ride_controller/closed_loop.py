@@ -246,7 +246,7 @@ def describe_controller(controller: Any) -> str:
 def check_stable(loop: ClosedLoop, what: str | None = None, *, source: str | None = None, key: str | None = None) -> float:
     """The spectral radius over the non-neutral modes (see :func:`stability`); a one-line
     ConfigError naming the gains when it is >= 1."""
-    rho, neutral = stability(loop, integrating_loops(loop.controller))
+    rho, _ = stability(loop, integrating_loops(loop.controller))
     if not rho < 1.0:
         label = what or describe_controller(loop.controller)
         raise ConfigError(f"unstable closed loop with {label} on {loop.plant.model.name} at {loop.plant.rate_hz:g} Hz, "

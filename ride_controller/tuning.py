@@ -52,8 +52,8 @@ from ride_sim.model import Model, build_model
 
 from .closed_loop import (DiscretePlant, build_closed_loop, check_stable, discrete_plant, integrating_loops,
                           stability)
-from .loader import build_controller, family_key
-from .pid import PIDController, PIDGains, PIDLoop
+from .loader import build_controller
+from .pid import PIDController, PIDGains
 
 Weighting = Callable[[np.ndarray, float], np.ndarray]
 

@@ -172,3 +172,14 @@ def test_skyhook_and_groundhook_laws(quarter):
     assert sky.update(np.array([10.0]))[0] == pytest.approx(-300.0)
     out = [sky.update(np.array([10.0]))[0] for _ in range(20)]
     assert min(out) == pytest.approx(-3000.0) and math.isclose(out[-1], -3000.0)
+
+
+@pytest.mark.parametrize("name", ["pid_seed", "pid_tuned", "skyhook", "groundhook", "lqr"])
+def test_spec_rebuilds_the_same_controller(name, half):
+    import json
+
+    ctl = load_controller(name, half, 1000.0)
+    again = build_controller(json.loads(json.dumps(ctl.spec())), half, 1000.0)   # as stored in a bag
+    assert again.sensor_names == ctl.sensor_names and again.actuator_names == ctl.actuator_names
+    for a, b in zip(ctl.linear_state_space(), again.linear_state_space()):
+        np.testing.assert_array_equal(a, b)
