@@ -48,6 +48,7 @@ class ControllerNode(Node):
         self.count = 0
         self.error: str | None = None
         self._ready = False
+        self.recorder = runtime.RecorderWatch(self) if self.extra["expect_recorder"] else None
 
     def _map(self, names: list[str]) -> None:
         missing = [n for n in self.controller.sensor_names if n not in names]
@@ -97,7 +98,7 @@ class ControllerNode(Node):
         m = self.msg
         m.header.stamp = msg.header.stamp
         m.effort = itf.float_array(forces)
-        self.pub.publish(m)
+        runtime.publish(self.pub, m)
         self.count += 1
 
 
@@ -110,7 +111,10 @@ def main(args: Sequence[str] | None = None) -> int:
         executor = runtime.make_executor(node.config.executor, context)
         executor.add_node(node)
         runtime.spin_until(executor, stop, lambda: node.error is not None)
-        node.pub.wait_for_all_acked(Duration(seconds=10.0))
+        if node.recorder is not None:
+            node.recorder.wait(executor, None, {itf.COMMANDS.name: node.count})
+        else:
+            node.pub.wait_for_all_acked(Duration(seconds=10.0))
         print(json.dumps({"node": "controller", "counts": {itf.COMMANDS.name: node.count},
                           "stopped_by": stop.signal_name, "error": node.error}), flush=True)
         if node.error:

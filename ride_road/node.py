@@ -46,6 +46,7 @@ class RoadNode(Node):
         self.pub = self.create_publisher(JointState, itf.ROAD.name, STREAM_QOS)
         self.sub = self.create_subscription(ClockMsg, itf.CLOCK.name, self.on_clock, STREAM_QOS)
         self.msg = JointState(name=[c.name for c in self.contacts])
+        self.recorder = runtime.RecorderWatch(self) if self.extra["expect_recorder"] else None
         self.next_step = 0
         self.plant_step = -1
         self.count = 0
@@ -74,7 +75,7 @@ class RoadNode(Node):
             itf.set_stamp(m.header.stamp, stamp_ns(k, self.rate))
             m.position = itf.float_array(z)
             m.velocity = itf.float_array(vz)
-            self.pub.publish(m)
+            runtime.publish(self.pub, m)
             self.count += 1
             self.next_step += 1
 
@@ -102,7 +103,10 @@ def main(args: Sequence[str] | None = None) -> int:
             raise ConfigError("the plant (and recorder) did not subscribe in time", source="road")
         node.publish_ahead()
         runtime.spin_until(executor, stop, lambda: node.done)
-        node.pub.wait_for_all_acked(Duration(seconds=10.0))
+        if node.recorder is not None:
+            node.recorder.wait(executor, None, {itf.ROAD.name: node.count})
+        else:
+            node.pub.wait_for_all_acked(Duration(seconds=10.0))
         print(json.dumps({"node": "road", "counts": {itf.ROAD.name: node.count}, "stopped_by": stop.signal_name}),
               flush=True)
         return 0

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
@@ -18,6 +19,7 @@ import yaml
 from .errors import ConfigError
 
 KINDS = ("models", "roads", "controllers", "run")
+_YAML11_FLOAT = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
 
 
 def config_root() -> Path:
@@ -129,6 +131,8 @@ class Section:
     def number(self, name: str, default: Any = ..., *, minimum: float | None = None,
                exclusive_minimum: float | None = None, maximum: float | None = None) -> float:
         value = self.raw(name, default)
+        if isinstance(value, str) and _YAML11_FLOAT.match(value.strip()):
+            value = float(value)  # PyYAML (YAML 1.1) reads 1.1e3 as a string; it is a number
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.error(name, f"expected a number, got {value!r}")
         value = float(value)

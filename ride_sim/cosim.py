@@ -144,7 +144,8 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
         others = [n for n in ("controller", "road") if n in group.processes]
         results = group.stop(others)
         for name in others:
-            if results[name].returncode not in (0, None):
+            # -2: SIGINT reached it in its last moments, after its own handler was gone
+            if results[name].returncode not in (0, None, -signal.SIGINT):
                 problems.append(f"{name} exited with code {results[name].returncode}: {_stderr_line(group[name])}")
         rec = group.stop(["recorder"])["recorder"]
         if rec.returncode != 0:

@@ -145,7 +145,7 @@ class RunConfig:
     def build_controller(self, model):
         from .scenario import load_controller_for
 
-        return load_controller_for(self.controller, model, self.rate_hz)
+        return load_controller_for(self.controller, model, self.rate_hz, self.actuator_delay_steps)
 
     def build_plant(self, model):
         from .plant import Plant

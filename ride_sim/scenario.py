@@ -19,9 +19,9 @@ def load_road_for(name_or_path: str, *, seed: int | None = None, speed_m_s: floa
     return load_road(name_or_path, seed=seed, speed_m_s=speed_m_s)
 
 
-def load_controller_for(name_or_path: str | None, model: Model, rate_hz: float) -> Any:
+def load_controller_for(name_or_path: str | None, model: Model, rate_hz: float, actuator_delay_steps: int = 1) -> Any:
     if name_or_path in (None, "", "passive", "none"):
         return PassiveController()
     from ride_controller import load_controller
 
-    return load_controller(name_or_path, model, rate_hz)
+    return load_controller(name_or_path, model, rate_hz, actuator_delay_steps=actuator_delay_steps)

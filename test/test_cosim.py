@@ -147,7 +147,8 @@ def test_realtime_run_reports_sane_latency_and_misses(tmp_path):
     assert p["latency_samples"] > 0.9 * config.n_steps
     assert 0.0 < p["latency_ms_p50"] < 10.0  # generous: CI shares 2 cores; bench/RESULTS.md has the figures
     assert p["latency_ms_p50"] <= p["latency_ms_p99"] <= p["latency_ms_max"]
-    assert 0.0 <= p["deadline_miss_fraction"] < 0.1
+    # sane, not fast: these run beside other tests on 2 cores (bench/RESULTS.md has the real figures)
+    assert 0.0 <= p["deadline_miss_fraction"] < 0.25
     assert abs(p["wall_s"] - config.duration_s) < 0.5  # it ran at the wall-clock rate
     run = load_run(outcome.bag)
     summary = run.summary
@@ -244,7 +245,7 @@ def two_hosts():
 
 def test_controller_on_its_own_network_host_closes_the_loop(two_hosts, tmp_path):
     host_a, host_b, veth_a = two_hosts
-    config = RunConfig(controller="pid_seed", duration_s=0.5)
+    config = RunConfig(controller="pid_seed", duration_s=1.0)  # the bump starts at 0.5 s
     params = cosim.write_params_file(config, tmp_path / "params.yaml", {"expect_recorder": True})
     bag = tmp_path / "bag"
     env = dict(os.environ)

@@ -94,6 +94,7 @@ class PlantNode(Node):
                        itf.DIAGNOSTICS.name: 0, itf.RUN_CONFIG.name: 0}
         self.sub_road = self.create_subscription(JointState, itf.ROAD.name, self.on_road, STREAM_QOS)
         self.sub_cmd = self.create_subscription(JointState, itf.COMMANDS.name, self.on_command, STREAM_QOS)
+        self.recorder = runtime.RecorderWatch(self) if self.extra["expect_recorder"] else None
 
         # reusable messages
         self.msg_sensors = JointState(name=self.sensor_names)
@@ -136,7 +137,7 @@ class PlantNode(Node):
 
     def start(self) -> None:
         msg = String(data=dump_document(self.document))
-        self.pub_config.publish(msg)
+        runtime.publish(self.pub_config, msg)
         self.counts[itf.RUN_CONFIG.name] += 1
         self.started = True
         self.wall_start = time.perf_counter()
@@ -179,20 +180,20 @@ class PlantNode(Node):
         m.position = itf.float_array(y[self.sensor_cols])
         if self.realtime:
             self.sensor_wall[k] = time.perf_counter()
-        self.pub_sensors.publish(m)
+        runtime.publish(self.pub_sensors, m)
         c = self.msg_clock
         c.clock.sec, c.clock.nanosec = sec, nsec
-        self.pub_clock.publish(c)
+        runtime.publish(self.pub_clock, c)
         s = self.msg_state
         s.header.stamp.sec, s.header.stamp.nanosec = sec, nsec
         s.position = itf.float_array(y[self.dof_pos])
         s.velocity = itf.float_array(y[self.dof_vel])
         s.effort = itf.float_array(y[self.dof_acc])
-        self.pub_state.publish(s)
+        runtime.publish(self.pub_state, s)
         o = self.msg_outputs
         o.header.stamp.sec, o.header.stamp.nanosec = sec, nsec
         o.position = itf.float_array(np.concatenate([y[self.outputs_cols], self.loop._u[self.outputs_road]]))
-        self.pub_outputs.publish(o)
+        runtime.publish(self.pub_outputs, o)
         for topic in (itf.SENSORS.name, itf.CLOCK.name, itf.STATE.name, itf.OUTPUTS.name):
             self.counts[topic] += 1
         if not np.all(np.isfinite(y)):
@@ -211,7 +212,7 @@ class PlantNode(Node):
                                                hardware_id=self.model.name,
                                                values=[KeyValue(key="step", value=str(fault.step)),
                                                        KeyValue(key="detail", value=fault.detail)]))
-        self.pub_diag.publish(msg)
+        runtime.publish(self.pub_diag, msg)
         self.counts[itf.DIAGNOSTICS.name] += 1
 
     # -- realtime ------------------------------------------------------------------------------
@@ -286,10 +287,13 @@ class PlantNode(Node):
         msg.status.append(DiagnosticStatus(level=DiagnosticStatus.OK if not self.error else DiagnosticStatus.ERROR,
                                            name="ride_sim/plant/summary", message="finished",
                                            hardware_id=self.model.name, values=values))
-        self.pub_diag.publish(msg)
+        runtime.publish(self.pub_diag, msg)
         self.summary_ = summary
 
-    def wait_acknowledged(self, timeout_s: float = 10.0) -> bool:
+    def wait_delivered(self, executor, stop, timeout_s: float = 15.0) -> bool:
+        """Until the recorder holds every message published here (or every subscriber acked)."""
+        if self.recorder is not None:
+            return self.recorder.wait(executor, stop, self.counts, timeout_s)
         ok = True
         for pub in self.publishers_:
             ok = pub.wait_for_all_acked(Duration(seconds=timeout_s)) and ok
@@ -329,8 +333,7 @@ def main(args: Sequence[str] | None = None) -> int:
         if not node.finished:
             node.finish()
             node.summary_["stopped_by"] = stop.signal_name
-        acked = node.wait_acknowledged()
-        node.summary_["all_acknowledged"] = acked
+        node.summary_["all_delivered"] = node.wait_delivered(executor, stop)
         print(json.dumps(node.summary_), flush=True)
         if stop.requested and node.loop.k < node.config.n_steps:
             return 1

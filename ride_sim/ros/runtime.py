@@ -156,3 +156,36 @@ def shutdown(context, *nodes) -> None:
             rclpy.shutdown(context=context)
     except Exception:  # noqa: BLE001
         pass
+
+
+class RecorderWatch:
+    """What the recorder says it has recorded, from its latched ``/recorder/status``.
+
+    A node that is done waits with :meth:`wait` until the recorder holds everything it
+    published, then exits. (``Publisher.wait_for_all_acked`` also works but can take one
+    heartbeat period, about 3 s, even when all has arrived.)
+    """
+
+    def __init__(self, node, topic: str = "/recorder/status"):
+        from diagnostic_msgs.msg import DiagnosticStatus
+
+        from .qos import LATCHED_QOS
+        from .recorder import counts_from_status
+
+        self.counts: dict[str, int] = {}
+
+        def on_status(msg) -> None:
+            self.counts = counts_from_status(msg)
+
+        self._sub = node.create_subscription(DiagnosticStatus, topic, on_status, LATCHED_QOS)
+
+    def has(self, published: dict[str, int]) -> bool:
+        return all(self.counts.get(topic, 0) >= n for topic, n in published.items())
+
+    def wait(self, executor, stop: StopFlag | None, published: dict[str, int], timeout_s: float = 15.0) -> bool:
+        end = time.monotonic() + timeout_s
+        while not self.has(published):
+            if time.monotonic() >= end or (stop is not None and stop.requested and stop.signal_name == "SIGKILL"):
+                return False
+            executor.spin_once(timeout_sec=0.02)
+        return True
