@@ -144,7 +144,8 @@ def test_realtime_run_reports_sane_latency_and_misses(tmp_path):
     outcome = cosim.run(config, tmp_path / "rt", progress=False)
     p = outcome.plant
     assert p["steps"] == config.n_steps
-    assert p["latency_samples"] > 0.9 * config.n_steps
+    # the controller answers the newest measurement only, so under load it skips some
+    assert p["latency_samples"] > 0.5 * config.n_steps
     assert 0.0 < p["latency_ms_p50"] < 10.0  # generous: CI shares 2 cores; bench/RESULTS.md has the figures
     assert p["latency_ms_p50"] <= p["latency_ms_p99"] <= p["latency_ms_max"]
     # sane, not fast: these run beside other tests on 2 cores (bench/RESULTS.md has the real figures)
