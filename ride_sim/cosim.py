@@ -107,8 +107,12 @@ def check_run(config: RunConfig) -> None:
 
 def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", overwrite: bool = False,
         log_dir: str | os.PathLike | None = None, progress: bool = True, startup_timeout_s: float = 60.0,
-        stream=None) -> RunOutcome:
-    """One co-simulation run (see the module docstring)."""
+        stream=None, on_started=None) -> RunOutcome:
+    """One co-simulation run (see the module docstring).
+
+    ``on_started(group)`` is called once every node process is started (tests use it to inject
+    faults into the running processes).
+    """
     from .ros import interfaces as itf
     from .ros.environment import ProcessGroup, module_command
 
@@ -121,7 +125,7 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
     active = config.controller not in ("passive", "none", "")
     params = write_params_file(config, logs / "params.yaml",
                                {"expect_recorder": True, "expect_controller": active,
-                                "startup_timeout_s": float(startup_timeout_s)})
+                                "startup_timeout_s": float(startup_timeout_s), "progress_period_s": 0.2})
     ros_params = ["--ros-args", "--params-file", str(params)]
     topics = [t.spec for t in itf.TOPICS]
     group = ProcessGroup(log_dir=logs, sigint_timeout_s=10.0, sigterm_timeout_s=3.0)
@@ -140,10 +144,15 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
             group.start("controller", [sys.executable, "-m", NODE_MODULES["controller"], *ros_params])
         group.start("road", [sys.executable, "-m", NODE_MODULES["road"], *ros_params])
         plant = group.start("plant", [sys.executable, "-m", NODE_MODULES["plant"], *ros_params])
-        _wait_for_plant(group, plant, config, progress, stream, startup_timeout_s)
+        if on_started is not None:
+            on_started(group)
+        _wait_for_plant(group, plant, config, progress, stream, startup_timeout_s, problems)
         others = [n for n in ("controller", "road") if n in group.processes]
+        already = {n for n in others if group[n].returncode is not None}
         results = group.stop(others)
         for name in others:
+            if name in already:
+                continue
             # -2: SIGINT reached it in its last moments, after its own handler was gone
             if results[name].returncode not in (0, None, -signal.SIGINT):
                 problems.append(f"{name} exited with code {results[name].returncode}: {_stderr_line(group[name])}")
@@ -170,6 +179,10 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
             problems.append(f"{topic}: published {n}, recorded {recorded.get(topic, 0)}")
     if plant_summary.get("error"):
         problems.append(f"plant: {plant_summary['error']}")
+    if plant_summary.get("failsafe_steps"):
+        problems.append(f"{plant_summary['failsafe_steps']} steps ran fail-safe passive (no command in time)")
+    if plant_summary.get("road_held_steps") and config.mode == "lockstep":
+        problems.append(f"{plant_summary['road_held_steps']} steps ran on a held road sample")
     return RunOutcome(bag, config, plant_summary, recorded, published, logs, problems)
 
 
@@ -193,19 +206,29 @@ def _stop_in_order(group) -> None:
             group.stop(["recorder"])
 
 
-def _wait_for_plant(group, plant, config: RunConfig, progress: bool, stream, startup_timeout_s: float) -> None:
+def _wait_for_plant(group, plant, config: RunConfig, progress: bool, stream, startup_timeout_s: float,
+                    problems: list[str]) -> None:
+    """Until the plant has finished. A lost controller or road is a fault the plant rides
+    through (fail-safe passive, held road sample): noted in ``problems``, the run goes on. A lost
+    recorder or plant ends the run."""
     started = time.monotonic()
     last_print = 0.0
     long_run = config.duration_s >= 2.0
+    noted: set[str] = set()
     while True:
         for name, proc in group.processes.items():
             code = proc.returncode
-            if code is not None and (name != "plant" and name != "recorder") and code != 0:
-                _stop_in_order(group)
-                raise RunInterrupted(f"the {name} node stopped (exit code {code}: {_stderr_line(proc)})")
-            if code is not None and name == "recorder":
+            if code is None or name == "plant" or name in noted or (code == 0 and name == "road"):
+                continue  # (the road exits 0 by itself once the plant has every sample)
+            if name == "recorder":
                 _stop_in_order(group)
                 raise RunInterrupted(f"the recorder stopped (exit code {code}: {_stderr_line(proc)})")
+            noted.add(name)
+            what = "fail-safe passive (zero actuator force)" if name == "controller" else "on the last road sample"
+            problems.append(f"the {name} node died (exit code {code}) during the run; the plant went on {what}")
+            if progress:
+                print(f"\nride-sim: warning: the {name} node died (exit code {code}); the plant goes on {what}",
+                      file=stream, flush=True)
         code = plant.returncode
         if code is not None:
             if code != 0:

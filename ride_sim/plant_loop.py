@@ -13,6 +13,8 @@ lockstep
     step k runs once the road sample k and the command answering step k - delay are there.
     If that command does not come within ``watchdog_timeout_s`` (wall clock), the step runs
     fail-safe passive (zero force) and a fault is recorded; the run never hangs.
+    Without road samples for ``road_timeout_s`` the plant holds the last one and goes on;
+    a fault is recorded (and another when samples return).
 realtime
     step k runs on the wall-clock tick; the newest command received is held (zero-order hold)
     and the road sample k is used, or the last one held if it is missing.
@@ -99,10 +101,14 @@ class PlantLoop:
         self.watchdog_tripped = False
         self.road_missing = False
         self.last_command_wall_s: float | None = None
+        self.last_road_wall_s: float | None = None
+        self._last_reject_step: int | None = None
+        self._last_limit_step: int | None = None
         self.started_wall_s: float | None = None
 
     # -- messages ------------------------------------------------------------------------------
-    def on_road(self, step: int, names: Sequence[str], z: Sequence[float], vz: Sequence[float]) -> bool:
+    def on_road(self, step: int, names: Sequence[str], z: Sequence[float], vz: Sequence[float],
+                wall_s: float | None = None) -> bool:
         """A road sample for step ``step``; False (ignored) when it does not fit the model."""
         nc = len(self.contact_names)
         if list(names) != self.contact_names or len(z) != nc or len(vz) != nc:
@@ -111,6 +117,8 @@ class PlantLoop:
         if not np.all(np.isfinite(values)) or step < self.k or step > self.k + self.max_road_ahead:
             return False
         self._road[step] = values
+        if wall_s is not None:
+            self.last_road_wall_s = wall_s
         return True
 
     def on_command(self, answered_step: int, names: Sequence[str], forces: Sequence[float], wall_s: float) -> bool:
@@ -127,7 +135,10 @@ class PlantLoop:
                 reason = "non-finite force"
         if reason is not None:
             self.counters.commands_rejected += 1
-            self._fault("command_rejected", reason)
+            # one fault record per second of sim time at most, so a broken controller cannot flood
+            if self._last_reject_step is None or self.k - self._last_reject_step >= self.rate_hz:
+                self._last_reject_step = self.k
+                self._fault("command_rejected", f"{reason} ({self.counters.commands_rejected} rejected so far)")
             return False
         self.last_command_wall_s = wall_s  # the controller is alive, even if this one is late
         late = answered_step + self.delay < self.k
@@ -165,11 +176,17 @@ class PlantLoop:
         reference = self.last_command_wall_s if self.last_command_wall_s is not None else self.started_wall_s
         return reference is not None and wall_s - reference > self.watchdog_timeout_s
 
+    def road_expired(self, wall_s: float) -> bool:
+        """No road sample for longer than ``road_timeout_s`` (the road node is lost)."""
+        reference = self.last_road_wall_s if self.last_road_wall_s is not None else self.started_wall_s
+        return reference is not None and wall_s - reference > self.road_timeout_s
+
     def lockstep_ready(self, wall_s: float) -> bool:
-        """Whether step k may run now in lockstep (it also may once the watchdog has expired)."""
+        """Whether step k may run now in lockstep (it also may once the watchdog has expired,
+        and without its road sample once the road has been silent for ``road_timeout_s``)."""
         if self.started_wall_s is None:
             self.started_wall_s = wall_s
-        if not self.road_ready():
+        if not self.road_ready() and not self.road_expired(wall_s):
             return False
         # Once the watchdog has expired every step runs fail-safe at once; any command coming
         # back (even a late one) resets it, and the plant waits for the proper command again.
@@ -197,7 +214,13 @@ class PlantLoop:
         if self.actuator_names:
             forces = self._choose_forces(k, wall_s)
             u[self.actuator_cols] = forces
+        limited_before = self.plant.limited_samples
         y = self.plant.step(u)
+        if self.plant.limited_samples != limited_before and (
+                self._last_limit_step is None or k - self._last_limit_step >= self.rate_hz):
+            self._last_limit_step = k
+            self._fault("actuator_limited", f"commanded force beyond the actuator's force or rate limit: clamped "
+                                            f"({self.plant.limited_samples} samples so far)")
         self.k += 1
         self.counters.steps += 1
         return y

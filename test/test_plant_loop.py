@@ -49,7 +49,8 @@ def test_invalid_commands_are_rejected_and_counted():
     assert not loop.on_command(0, ["suspension"], [1.0, 2.0], 0.0)
     assert not loop.on_command(0, ["seat"], [1.0], 0.0)
     assert loop.counters.commands_rejected == 4
-    assert [f.kind for f in loop.counters.faults] == ["command_rejected"] * 4
+    # recorded once per second of sim time at most: a broken controller cannot flood the bag
+    assert [f.kind for f in loop.counters.faults] == ["command_rejected"]
 
 
 def test_forces_beyond_the_actuator_limit_are_clamped_by_the_plant():
@@ -63,6 +64,23 @@ def test_forces_beyond_the_actuator_limit_are_clamped_by_the_plant():
         applied.append(loop.step(0.0)[out])
     assert max(applied) == 3000.0 and plant.limited_samples > 0
     assert np.all(np.isfinite(plant.state))
+    assert [f.kind for f in loop.counters.faults] == ["actuator_limited"]
+
+
+def test_lockstep_goes_on_with_the_last_road_sample_when_the_road_is_lost():
+    model, plant, loop = make_loop(road_timeout_s=0.5, n_steps=20)
+    for k in range(5):
+        loop.on_road(k, ["wheel"], [0.01], [0.0], wall_s=0.01 * k)
+        if k:
+            loop.on_command(k - 1, ["suspension"], [0.0], wall_s=0.01 * k)
+        loop.step(0.01 * k)
+    loop.on_command(4, ["suspension"], [0.0], wall_s=0.05)
+    assert not loop.lockstep_ready(0.3)  # waiting for road sample 5
+    assert loop.lockstep_ready(0.6)  # the road is lost: hold the last sample
+    loop.step(0.6)
+    assert loop.counters.road_held_steps == 1
+    assert loop._u[0] == 0.01
+    assert [f.kind for f in loop.counters.faults] == ["road_missing"]
 
 
 def test_lockstep_watchdog_trips_fail_safe_and_recovers():

@@ -145,7 +145,8 @@ class PlantNode(Node):
 
     # -- callbacks -----------------------------------------------------------------------------
     def on_road(self, msg: JointState) -> None:
-        self.loop.on_road(step_of(itf.stamp_to_ns(msg.header.stamp), self.rate), msg.name, msg.position, msg.velocity)
+        self.loop.on_road(step_of(itf.stamp_to_ns(msg.header.stamp), self.rate), msg.name, msg.position, msg.velocity,
+                          time.perf_counter())
         if not self.realtime:
             self.try_step()
 

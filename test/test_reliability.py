@@ -1,0 +1,164 @@
+"""Faults with the real node processes: lost, hung or crashing nodes, signals, nothing lost."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ride_sim import cosim
+from ride_sim.analysis.rundata import load_run
+from ride_sim.runconfig import RunConfig
+
+pytestmark = pytest.mark.ros
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def progress_of(group) -> float:
+    path = group["plant"]._stderr_path
+    if path is None or not path.exists():
+        return 0.0
+    lines = [json.loads(l) for l in path.read_text().splitlines() if l.startswith('{"progress"')]
+    return lines[-1]["progress"] if lines else 0.0
+
+
+def when_progress(fraction, action):
+    """An on_started hook: run ``action(group)`` in a thread once the plant is that far."""
+    def hook(group):
+        def wait_and_act():
+            end = time.monotonic() + 120
+            while progress_of(group) < fraction and time.monotonic() < end:
+                time.sleep(0.02)
+            action(group)
+        threading.Thread(target=wait_and_act, daemon=True).start()
+    return hook
+
+
+def fault_kinds(run):
+    return [d["message"] for d in run.diagnostics if d["name"] == "ride_sim/plant"]
+
+
+def assert_no_gap(run, config):
+    steps = np.round(run.t_s * config.rate_hz).astype(int)
+    np.testing.assert_array_equal(steps, np.arange(config.n_steps))
+
+
+def test_killed_controller_plant_goes_on_fail_safe_and_the_bag_shows_it(tmp_path):
+    config = RunConfig(controller="pid_seed", duration_s=3.0)
+    outcome = cosim.run(config, tmp_path / "bag", progress=False,
+                        on_started=when_progress(0.3, lambda g: g["controller"].send_signal(signal.SIGKILL)))
+    assert any("controller node died" in p for p in outcome.problems)
+    run = load_run(outcome.bag)
+    assert_no_gap(run, config)  # plant data with no gap
+    kinds = fault_kinds(run)
+    assert "watchdog_tripped" in kinds
+    trip = next(d for d in run.diagnostics if d["message"] == "watchdog_tripped")
+    trip_step = int(trip["values"]["step"])
+    force = run.output("actuator.suspension.force")
+    assert np.abs(force[:trip_step]).max() > 1.0  # active before
+    assert np.all(force[trip_step:] == 0.0)  # the passive segment
+    assert trip_step < config.n_steps - 100
+    # every message the plant published is in the bag
+    assert all(outcome.recorded[t] == n for t, n in outcome.plant["counts"].items())
+
+
+def test_hung_controller_trips_the_watchdog_and_control_resumes(tmp_path):
+    config = RunConfig(controller="pid_seed", duration_s=3.0, watchdog_timeout_s=0.3)
+
+    def hang_then_resume(group):
+        group["controller"].send_signal(signal.SIGSTOP)
+        time.sleep(1.0)
+        group["controller"].send_signal(signal.SIGCONT)
+
+    outcome = cosim.run(config, tmp_path / "bag", progress=False, on_started=when_progress(0.2, hang_then_resume))
+    run = load_run(outcome.bag)
+    assert_no_gap(run, config)
+    kinds = fault_kinds(run)
+    assert kinds.index("watchdog_tripped") < kinds.index("watchdog_recovered")
+    recovered = int(next(d for d in run.diagnostics if d["message"] == "watchdog_recovered")["values"]["step"])
+    force = run.output("actuator.suspension.force")
+    assert np.abs(force[recovered:]).max() > 0.0  # active control is back
+    assert outcome.plant["failsafe_steps"] > 0
+
+
+def test_killed_road_plant_holds_the_last_sample_and_reports(tmp_path):
+    config = RunConfig(controller="passive", duration_s=3.0, road="iso8608_C")
+    outcome = cosim.run(config, tmp_path / "bag", progress=False,
+                        on_started=when_progress(0.3, lambda g: g["road"].send_signal(signal.SIGKILL)))
+    assert any("road node died" in p for p in outcome.problems)
+    assert any("held road sample" in p for p in outcome.problems)
+    run = load_run(outcome.bag)
+    assert_no_gap(run, config)
+    assert "road_missing" in fault_kinds(run)
+    z = run.output("road.wheel.z")
+    held = outcome.plant["road_held_steps"]
+    assert held > 100 and np.all(z[-held:] == z[-held])  # the last sample, held
+
+
+def run_cli_and_signal(tmp_path, sig, after_s=4.0, extra=()):
+    bag = tmp_path / "bag"
+    logs = tmp_path / "logs"
+    cmd = [str(Path(sys.executable).parent / "ride-sim"), "run", "--model", "quarter_car", "--road", "seed_sine_bump",
+           "--controller", "pid_seed", "--duration", "30", "--bag", str(bag), "--log-dir", str(logs), "--quiet", *extra]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:  # wait until the plant steps
+        plant_err = list(logs.glob("*/plant.stderr.log")) + list(logs.glob("plant.stderr.log"))
+        if plant_err and '"progress"' in plant_err[0].read_text():
+            break
+        time.sleep(0.05)
+    time.sleep(after_s - 3.0 if after_s > 3.0 else 0.0)
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=60)
+    return proc.returncode, out, err, bag, logs
+
+
+def no_process_left(logs: Path) -> bool:
+    found = subprocess.run(["pgrep", "-f", str(logs)], capture_output=True, text=True).stdout.strip()
+    return found == ""
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_signal_to_ride_sim_run_stops_everything_and_finalises_the_bag(tmp_path, sig):
+    code, out, err, bag, logs = run_cli_and_signal(tmp_path, sig)
+    assert code != 0
+    lines = [l for l in err.strip().splitlines() if l.strip()]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert "stopped" in lines[0] or "interrupted" in lines[0]
+    assert no_process_left(logs)
+    run = load_run(bag)  # opens and analyses
+    assert 0 < run.t_s.size < 30_000
+    assert any("steps recorded" in p for p in run.problems)
+
+
+def test_crashed_plant_stops_every_node_and_the_run_fails(tmp_path):
+    config = RunConfig(controller="pid_seed", duration_s=20.0)
+    with pytest.raises(cosim.RunInterrupted, match="plant node stopped"):
+        cosim.run(config, tmp_path / "bag", progress=False, log_dir=tmp_path / "logs",
+                  on_started=when_progress(0.02, lambda g: g["plant"].send_signal(signal.SIGKILL)))
+    assert no_process_left(tmp_path / "logs")
+    run = load_run(tmp_path / "bag")
+    assert run.t_s.size > 0
+
+
+def test_existing_bag_needs_overwrite_on_the_command_line(tmp_path):
+    bag = tmp_path / "bag"
+    cmd = [str(Path(sys.executable).parent / "ride-sim"), "run", "--model", "quarter_car", "--road", "flat",
+           "--duration", "0.2", "--bag", str(bag), "--quiet"]
+    first = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    assert first.returncode == 0, first.stderr
+    before = sorted(p.name for p in bag.iterdir())
+    second = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    assert second.returncode == 2 and "--overwrite" in second.stderr and len(second.stderr.strip().splitlines()) == 1
+    assert sorted(p.name for p in bag.iterdir()) == before
+    third = subprocess.run(cmd + ["--overwrite"], capture_output=True, text=True, cwd=ROOT)
+    assert third.returncode == 0, third.stderr
