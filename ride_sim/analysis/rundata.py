@@ -87,7 +87,10 @@ def load_run(path: str | os.PathLike, *, salvage: bool = True) -> RunData:
         missing = [t for t in REQUIRED if t not in topics or topics[t].count == 0]
         if missing:
             have = ", ".join(sorted(topics)) or "no topics"
-            raise ConfigError(f"not a ride_sim run: missing {', '.join(missing)} (the bag has {have})", source=str(path))
+            damage = f"; the bag is damaged: {'; '.join(dict.fromkeys(problems + list(reader.problems)))}" \
+                if problems or reader.problems else ""
+            raise ConfigError(f"not a ride_sim run: missing {', '.join(missing)} (the bag has {have}){damage}",
+                              source=str(path))
         doc_text = None
         for msg in reader.messages([RUN_CONFIG], raw=False):
             doc_text = msg.data.data
@@ -132,6 +135,7 @@ def load_run(path: str | os.PathLike, *, salvage: bool = True) -> RunData:
         gaps = np.flatnonzero(np.diff(np.round(t * rate).astype(np.int64)) != 1)
         if gaps.size:
             problems.append(f"{gaps.size} gaps in the state stream (first after t = {t[gaps[0]]:.4f} s)")
+    problems = list(dict.fromkeys(problems))  # the open error and the salvage reader report the same damage
     return RunData(path, document, t, signals, rate, diagnostics, problems, commands)
 
 
