@@ -16,9 +16,10 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 from .errors import ConfigError
 
@@ -151,7 +152,13 @@ def _cmd_report_seed(args: argparse.Namespace) -> int:
         options.random_road = f"iso8608_{args.random_class.upper()}"
     if args.controllers:
         options.controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
-    result = report_seed(args.out, options, reuse=args.reuse, progress=not args.quiet)
+    from .cosim import RunInterrupted
+
+    try:
+        result = report_seed(args.out, options, reuse=args.reuse, progress=not args.quiet)
+    except RunInterrupted as exc:
+        sys.stderr.write(f"ride-sim: error: report seed: {' '.join(str(exc).split())}\n")
+        return 1
     print(result.summary)
     return 0 if result.ok else 1
 

@@ -14,8 +14,8 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -155,12 +155,12 @@ def transfer_sets(analyses: Sequence[RunAnalysis], f: np.ndarray, notes: list[st
             seen.add(key)
             try:
                 models.append((a.label, i, rt.run_model_transmissibility(a.run, a.model, f)))
-            except Exception as exc:  # a non-linear or unreadable controller: no transfer function
+            except Exception as exc:  # noqa: BLE001 - a non-linear or unreadable controller: no transfer function
                 notes.append(f"{a.label}: no transfer function ({' '.join(str(exc).split())})")
         if rt.is_sweep(a.run):
             try:
                 measured.append((a.label, i, rt.sweep_transmissibility(a.run, a.model)))
-            except Exception as exc:
+            except Exception as exc:  # noqa: BLE001 - report it, never stop the analysis
                 notes.append(f"{a.label}: no sweep estimate ({' '.join(str(exc).split())})")
     return models, measured
 
@@ -207,8 +207,8 @@ def transmissibility(analyses: Sequence[RunAnalysis], folder: Path) -> tuple[lis
         fig.tight_layout()
         path = folder / f"transmissibility_{kind}.png"
         _save(fig, path)
-        out.append((path, f"Transmissibility {title} against frequency: model transfer functions (lines) "
-                          "and sine-sweep estimates (markers, shaded band = where the sweep is valid)"))
+        out.append((path, (f"Transmissibility {title} against frequency: model transfer functions (lines) "
+                          "and sine-sweep estimates (markers, shaded band = where the sweep is valid)")))
     return out, notes
 
 
@@ -245,8 +245,8 @@ def comfort_bars(analyses: Sequence[RunAnalysis], folder: Path) -> list[tuple[Pa
     fig.tight_layout()
     path = folder / "comfort.png"
     _save(fig, path)
-    return [(path, "Weighted r.m.s. acceleration a_w of the seat and the human segments, per controller, "
-                   "against the ISO 2631-1 Annex C comfort bands")]
+    return [(path, ("Weighted r.m.s. acceleration a_w of the seat and the human segments, per controller, "
+                   "against the ISO 2631-1 Annex C comfort bands"))]
 
 
 def transmissibility_table(analyses: Sequence[RunAnalysis]) -> Table | None:
@@ -263,7 +263,7 @@ def transmissibility_table(analyses: Sequence[RunAnalysis]) -> Table | None:
         a = sweeps[i]
         try:
             ref = rt.run_model_transmissibility(a.run, a.model, tr.f_hz)
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001 - report it, never stop the analysis
             notes.append(f"{label}: no transfer function ({' '.join(str(exc).split())})")
             continue
         errors = rt.compare(tr, ref)

@@ -29,8 +29,9 @@ tables, see :data:`DEFINITIONS`):
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -45,22 +46,22 @@ SETTLE_FLOOR = mt.SETTLING_FLOOR_M_S2
 ROTATIONS = ("pitch", "roll", "yaw")
 
 DEFINITIONS = [
-    "Segments: vertical acceleration <body>.z.acc in m/s^2; rotational rows (pitch, roll) in rad/s^2. "
+    ("Segments: vertical acceleration <body>.z.acc in m/s^2; rotational rows (pitch, roll) in rad/s^2. "
     "ISO 2631-1 weighting Wk vertical, Wd horizontal, We rotational. a_w, VDV (m/s^1.75), MTVV (1 s "
     "linear running r.m.s., maximum) and crest factor (peak |a_w| / a_w) are of the weighted signal; "
     "peak |a| and RMS a of the raw signal. Comfort: ISO 2631-1 Annex C label of a_w (translational only). "
-    "The weightings are defined for the seated person; on the wheel and body they are for comparison only.",
-    f"Settling time: from the start of the excitation (first sample with a non-zero road input) until |a| "
+    "The weightings are defined for the seated person; on the wheel and body they are for comparison only."),
+    (f"Settling time: from the start of the excitation (first sample with a non-zero road input) until |a| "
     f"stays inside the band max({100 * SETTLE_REL_BAND:g} % of peak |a|, {SETTLE_FLOOR:g} m/s^2 or rad/s^2) "
-    "for good (last crossing, linear interpolation); 'not settled' if the record ends outside the band.",
-    "Maximum overshoot: max |a(t) - a_final| with a_final = 0 (static equilibrium, where every run starts "
-    "and ends): the seed's 'maximum overshoot', equal to the peak |a|.",
-    "Travel: link deflection from static (upper minus lower end, extension positive), m. Tyres: load ratio = "
+    "for good (last crossing, linear interpolation); 'not settled' if the record ends outside the band."),
+    ("Maximum overshoot: max |a(t) - a_final| with a_final = 0 (static equilibrium, where every run starts "
+    "and ends): the seed's 'maximum overshoot', equal to the peak |a|."),
+    ("Travel: link deflection from static (upper minus lower end, extension positive), m. Tyres: load ratio = "
     "dynamic force / static load; total force = static load * (1 + ratio); lift-off event = a run of "
-    "consecutive samples with total force <= 0.",
-    "Actuators: applied force (after limits), N; P = F * stroke rate, W, positive when the actuator does "
+    "consecutive samples with total force <= 0."),
+    ("Actuators: applied force (after limits), N; P = F * stroke rate, W, positive when the actuator does "
     "work on the vehicle. 'mean P' is the NET mean (negative = absorbed); 'mean P+' is the mean of the "
-    "positive part max(P, 0), the power a non-regenerative actuator must supply.",
+    "positive part max(P, 0), the power a non-regenerative actuator must supply."),
 ]
 
 
@@ -119,7 +120,7 @@ def excitation_start(run: RunData) -> float:
     t = run.t_s
     first = t.size
     for name, values in run.signals.items():
-        if name.startswith("road.") and (name.endswith(".z") or name.endswith(".vz")):
+        if name.startswith("road.") and name.endswith((".z", ".vz")):
             nz = np.flatnonzero(values != 0.0)
             if nz.size:
                 first = min(first, int(nz[0]))
@@ -236,6 +237,9 @@ def analyse_run(run: RunData, label: str | None = None) -> RunAnalysis:
                       for d in run.diagnostics if d.get("name") == "ride_sim/plant"]
     if not out.summary:
         out.problems.append("no run summary on the diagnostics topic (the run did not finish, or the bag is cut)")
+    elif active and int(out.summary.get("failsafe_steps") or 0) > 0:
+        out.problems.append(f"the controller did not act in {out.summary['failsafe_steps']} of "
+                            f"{out.summary.get('steps')} steps (watchdog fail-safe: zero force)")
     if missing:
         out.problems.append(f"signals missing from the bag: {', '.join(missing)}")
     return out
@@ -279,7 +283,11 @@ def run_tables(analyses: Sequence[RunAnalysis]) -> list[Table]:
     seg = Table("segments", "Body segments", ["run", "segment", "unit", "weighting", "peak |a|", "RMS a", "a_w",
                                               "VDV m/s^1.75", "MTVV", "crest factor", "comfort (Annex C)",
                                               "settling time s", "max overshoot"], inf_text="not settled")
-    seg.notes = DEFINITIONS[:3]
+    seg.notes = [(f"Weighted metrics per the Definitions; settling band max({100 * SETTLE_REL_BAND:g} % of peak |a|, "
+                 f"{SETTLE_FLOOR:g}) from the excitation start; max overshoot = peak |a - 0|.")]
+    if any((a.road_spec.get("type") or "") in ("iso8608", "measured", "sine", "sine_sweep") for a in analyses):
+        seg.notes.append("Settling time and overshoot are transient measures: on a random road, a sine or a sweep "
+                         "the excitation lasts the whole record, so 'not settled' is expected there.")
     advised = []
     for a in analyses:
         for s in a.segments:
@@ -299,9 +307,11 @@ def run_tables(analyses: Sequence[RunAnalysis]) -> list[Table]:
     ang = Table("angular", "Pitch and roll", ["run", "axis", "peak |angle| rad", "RMS angle rad", "peak |rate| rad/s",
                                               "RMS rate rad/s", "peak |acc| rad/s^2", "RMS acc rad/s^2",
                                               "We a_w rad/s^2"])
-    links.notes = [DEFINITIONS[3].split(" Tyres:")[0]]
-    tyres.notes = ["Tyres:" + DEFINITIONS[3].split(" Tyres:")[1]]
-    acts.notes = [DEFINITIONS[4]]
+    tyres.notes = ["Lift-off: total tyre force = static load * (1 + load ratio) <= 0."]
+    if any(not a.document.get("run", {}).get("tyre_lift_off") for a in analyses):
+        tyres.notes.append("Runs without the tyre_lift_off option keep the tyre linear (it can pull on the road): "
+                           "a lift-off event there marks where a real tyre would have left the road.")
+    acts.notes = ["mean P = net mean of F * stroke rate; mean P+ = mean of its positive part (see Definitions)."]
     for a in analyses:
         for x in a.links:
             links.add(a.label, x["key"], x["kind"], x["peak"], x["rms"], x["max_extension"], x["max_compression"])
