@@ -51,6 +51,7 @@ class DiscreteLTI:
             self.condition = 1.0
         self._basis = T @ V  # x = basis @ modal state
         self._modal_B = np.linalg.solve(V, np.linalg.solve(T, self.B).astype(complex))
+        self._pairs = None if self._triangular is not None else _conjugate_pairs(self.eigenvalues)
 
     @property
     def spectral_radius(self) -> float:
@@ -69,6 +70,8 @@ class DiscreteLTI:
         rows = np.arange(self.C.shape[0]) if outputs is None else np.asarray(outputs, dtype=int)
         CV = self.C[rows] @ self._basis
         D = self.D[rows]
+        if self._pairs is not None:
+            return self._simulate_diagonal(flat, CV, D, chunk).reshape(*batch_shape, n_samples, rows.size)
         lam = self.eigenvalues
         result = np.empty((flat.shape[0], n_samples, rows.size))
         b = np.array([0.0, 1.0])
@@ -86,6 +89,63 @@ class DiscreteLTI:
             y += np.einsum("om,bkm->bko", D, block)
             result[start:start + chunk] = y
         return result.reshape(*batch_shape, n_samples, rows.size)
+
+    def _simulate_diagonal(self, flat: np.ndarray, CV: np.ndarray, D: np.ndarray, chunk: int) -> np.ndarray:
+        """The diagonal case in real arithmetic where it can be, with one BLAS product for the outputs.
+
+        A is real, so its complex modes come in conjugate pairs whose contributions to y are
+        conjugates: one of each pair is filtered and counted twice (2 Re), a real mode is filtered
+        in real arithmetic. The features [inputs, real modes, Re and Im of the paired modes] are
+        rows of one array (each row contiguous, so lfilter reads and writes it in place); the
+        outputs are that array, transposed, times one weight matrix: a single matrix product that
+        BLAS does without copying (einsum over complex operands was 80 % of the time before).
+        """
+        real_idx, pair_idx = self._pairs
+        lam = self.eigenvalues
+        nr, npair = real_idx.size, pair_idx.size
+        n_batch, n_samples, m = flat.shape
+        B_real = self._modal_B[real_idx].real
+        B_pair = self._modal_B[pair_idx]
+        # y = D u + C_r z_r + 2 Re(C_p z_p) = W^T [u; z_r; Re z_p; Im z_p]
+        W = np.vstack([D.T, CV[:, real_idx].real.T, 2.0 * CV[:, pair_idx].real.T, -2.0 * CV[:, pair_idx].imag.T])
+        result = np.empty((n_batch, n_samples, CV.shape[0]))
+        b = np.array([0.0, 1.0])
+        for start in range(0, n_batch, chunk):
+            block = flat[start:start + chunk]  # (nb, N, m)
+            nb = block.shape[0]
+            Z = np.empty((m + nr + 2 * npair, nb, n_samples))
+            Z[:m] = block.transpose(2, 0, 1)
+            u = Z[:m].reshape(m, nb * n_samples)
+            if nr:
+                drive = (B_real @ u).reshape(nr, nb, n_samples)
+                for j, i in enumerate(real_idx):
+                    Z[m + j] = scipy.signal.lfilter(b, np.array([1.0, -lam[i].real]), drive[j], axis=-1)
+            if npair:
+                drive = (B_pair.real @ u + 1j * (B_pair.imag @ u)).reshape(npair, nb, n_samples)
+                for j, i in enumerate(pair_idx):
+                    z = scipy.signal.lfilter(b, np.array([1.0, -lam[i]]), drive[j], axis=-1)
+                    Z[m + nr + j] = z.real
+                    Z[m + nr + npair + j] = z.imag
+            np.matmul(Z.reshape(Z.shape[0], nb * n_samples).T, W,
+                      out=result[start:start + nb].reshape(nb * n_samples, -1))
+        return result
+
+
+def _conjugate_pairs(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """(indices of real eigenvalues, index of the first of each conjugate pair), or None when the
+    eigenvalues are not in LAPACK's real-matrix order (real, or pairs a + bi, a - bi adjacent)."""
+    real_idx, pair_idx = [], []
+    i = 0
+    while i < lam.size:
+        if lam[i].imag == 0.0:
+            real_idx.append(i)
+            i += 1
+        elif i + 1 < lam.size and lam[i + 1] == np.conj(lam[i]):
+            pair_idx.append(i)
+            i += 2
+        else:
+            return None
+    return np.array(real_idx, dtype=int), np.array(pair_idx, dtype=int)
 
 
 def plant_discrete(model: Model, rate_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
