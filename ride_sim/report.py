@@ -98,6 +98,8 @@ def analyse_bags(bags: Sequence[str | Path], out: str | Path | None = None, *, f
         folder = Path(out)
         folder.mkdir(parents=True, exist_ok=True)
         if figures:
+            for stale in (folder / "figures").glob("*.png"):  # an earlier analysis in this folder
+                stale.unlink()
             figs = make_figures(analyses, folder / "figures", problems)
         files += write_csvs(tables, folder)
     md = [f"# {title}", "", "Bags: " + ", ".join(str(a.run.bag) for a in analyses), "",

@@ -207,8 +207,12 @@ def transmissibility(analyses: Sequence[RunAnalysis], folder: Path) -> tuple[lis
         fig.tight_layout()
         path = folder / f"transmissibility_{kind}.png"
         _save(fig, path)
-        out.append((path, (f"Transmissibility {title} against frequency: model transfer functions (lines) "
-                          "and sine-sweep estimates (markers, shaded band = where the sweep is valid)")))
+        cap = (f"Transmissibility {title} against frequency: model transfer functions (lines) and sine-sweep "
+               "estimates (markers, shaded band = where the sweep is valid)")
+        if kind == "seat":
+            cap += ("; the humans hang on the seat only, so a suspension controller cannot change these ratios "
+                    "(only a seat actuator could)")
+        out.append((path, cap))
     return out, notes
 
 
