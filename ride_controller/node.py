@@ -27,7 +27,7 @@ from ride_sim.errors import ConfigError, one_line
 from ride_sim.ros import interfaces as itf
 from ride_sim.ros import runtime
 from ride_sim.ros.params import declare_run_parameters
-from ride_sim.ros.qos import STREAM_QOS, stream_qos
+from ride_sim.ros.qos import STREAM_QOS, controller_input_qos
 
 
 class ControllerNode(Node):
@@ -38,9 +38,10 @@ class ControllerNode(Node):
         self.controller = self.config.build_controller(self.model)
         self.controller.reset()
         self.pub = self.create_publisher(JointState, itf.COMMANDS.name, STREAM_QOS)
-        # lockstep: every measurement, none lost; realtime: only the newest (a controller that
-        # falls behind skips stale samples instead of answering an ever older backlog)
-        qos = stream_qos(1) if self.config.mode == "realtime" else STREAM_QOS
+        # best effort, so that a hung controller cannot block the plant (see controller_input_qos);
+        # lockstep: a deep queue, every measurement answered; realtime: only the newest (a
+        # controller that falls behind skips stale samples instead of answering a backlog)
+        qos = controller_input_qos(1 if self.config.mode == "realtime" else 10_000)
         self.sub = self.create_subscription(JointState, itf.SENSORS.name, self.on_sensors, qos)
         self.msg = JointState(name=list(self.controller.actuator_names))
         self._names: list[str] | None = None

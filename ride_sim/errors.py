@@ -19,8 +19,14 @@ class ConfigError(ValueError):
         self.source = source
         self.key = key
         self.detail = message
-        where = ": ".join(part for part in (source, key) if part)
-        super().__init__(f"{where}: {message}" if where else message)
+        where = ": ".join(_printable(part) for part in (source, key) if part)
+        text = f"{where}: {message}" if where else message
+        super().__init__(" ".join(text.split()))  # always one line, whatever a key holds
+
+
+def _printable(part: str) -> str:
+    part = str(part)
+    return part if part.isprintable() else repr(part)
 
 
 def one_line(error: BaseException) -> str:

@@ -146,7 +146,9 @@ def test_realtime_run_reports_sane_latency_and_misses(tmp_path):
     assert p["steps"] == config.n_steps
     # the controller answers the newest measurement only, so under load it skips some
     assert p["latency_samples"] > 0.5 * config.n_steps
-    assert 0.0 < p["latency_ms_p50"] < 10.0  # generous: CI shares 2 cores; bench/RESULTS.md has the figures
+    # sane, not fast (other tests share the 2 cores; bench/RESULTS.md has the real figures): a
+    # backlog that grew without bound would reach seconds within this run
+    assert 0.0 < p["latency_ms_p50"] < 100.0
     assert p["latency_ms_p50"] <= p["latency_ms_p99"] <= p["latency_ms_max"]
     # sane, not fast: these run beside other tests on 2 cores (bench/RESULTS.md has the real figures)
     assert 0.0 <= p["deadline_miss_fraction"] < 0.25

@@ -38,6 +38,19 @@ def latched_qos() -> QoSProfile:
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
+def controller_input_qos(depth: int) -> QoSProfile:
+    """What the controller subscribes to the sensors with: best effort, keep-last ``depth``.
+
+    A reliable writer waits for every reliable reader to acknowledge before it frees its
+    history; a hung controller with a reliable reader would fill the plant's history and block
+    the plant itself, and the watchdog could never act. Matched with the plant's reliable writer,
+    a best-effort reader is served without holding the writer back. In lockstep only one sample
+    is in flight per step, so nothing is dropped in practice; if one were, the watchdog covers it.
+    """
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
 STREAM_QOS = stream_qos()
 LATCHED_QOS = latched_qos()
 
