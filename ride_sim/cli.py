@@ -132,6 +132,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     model = load_model(args.model, parse_overrides(args.model_set))
     road = load_road_for(args.road, seed=args.seed, speed_m_s=args.speed)
     controller = load_controller_for(args.controller, model, args.rate, args.actuator_delay)
+    from .stability import check_closed_loop
+
+    check_closed_loop(model, controller, args.rate, args.actuator_delay)
     result = simulate(model, road, controller, duration_s=args.duration, rate_hz=args.rate,
                       actuator_delay_steps=args.actuator_delay, tyre_lift_off=args.tyre_lift_off,
                       bump_stops=args.bump_stops,
