@@ -291,3 +291,19 @@ def test_truncated_bag_is_reported_not_crashed_on(bags, tmp_path, capsys):
     mcap.write_bytes(data[:5000])
     line = one_line_error(capsys, ["analyse", str(cut)])
     assert "the bag is damaged" in line and "cut off" in line
+
+
+def test_corrupt_bag_is_read_as_far_as_it_is_sound(bags, tmp_path, capsys):
+    bad = tmp_path / "corrupt"
+    shutil.copytree(bags["pid"], bad)
+    (mcap,) = bad.glob("*.mcap")
+    data = bytearray(mcap.read_bytes())
+    middle = len(data) // 2
+    data[middle:middle + 4000] = b"\xab" * 4000  # garbage over part of a chunk
+    mcap.write_bytes(bytes(data))
+    assert cli.main(["analyse", str(bad), "--out", str(tmp_path / "out")]) == 0
+    captured = capsys.readouterr()
+    run = load_run(bad)
+    assert run.problems and 0 < run.t_s.size < 2000
+    assert "warning" in captured.err and (tmp_path / "out" / "analysis.html").exists()
+

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..bags import BagDamagedError, BagReader
+from ..bags import BagDamagedError, BagReader, JointStates, decode_joint_states
 from ..errors import ConfigError
 from ..runconfig import load_document
 
@@ -71,8 +71,6 @@ class RunData:
 
 def load_run(path: str | os.PathLike, *, salvage: bool = True) -> RunData:
     """Read a ride_sim bag; a damaged bag is read as far as it is sound (``problems`` says what is missing)."""
-    import json
-
     path = Path(path)
     problems: list[str] = []
     try:
@@ -82,6 +80,19 @@ def load_run(path: str | os.PathLike, *, salvage: bool = True) -> RunData:
             raise
         reader = BagReader(path, salvage=True)
         problems.extend(exc.problems)
+    try:
+        return _load(path, reader, problems)
+    except BagDamagedError as exc:
+        # damage found only while reading (a corrupt record inside the file): read what is sound
+        if not salvage or not reader.complete:  # already salvaging: nothing more to try
+            raise
+        problems.extend(exc.problems)
+        return _load(path, BagReader(path, salvage=True), problems)
+
+
+def _load(path: Path, reader: BagReader, problems: list[str]) -> RunData:
+    import json
+
     with reader:
         topics = reader.topics
         missing = [t for t in REQUIRED if t not in topics or topics[t].count == 0]
@@ -96,8 +107,8 @@ def load_run(path: str | os.PathLike, *, salvage: bool = True) -> RunData:
             doc_text = msg.data.data
         document = load_document(doc_text, source=f"{path}:{RUN_CONFIG}")
         rate = float(document["run"]["rate_hz"])
-        state = reader.read_joint_states(STATE)
-        outputs = reader.read_joint_states(OUTPUTS)
+        state = _joint_states(reader, STATE, problems)
+        outputs = _joint_states(reader, OUTPUTS, problems)
         signals: dict[str, np.ndarray] = {}
         t = state.stamps_s
         for j, dof in enumerate(state.names):
@@ -111,7 +122,7 @@ def load_run(path: str | os.PathLike, *, salvage: bool = True) -> RunData:
                 signals[name] = outputs.position[:, j]
         commands = {}
         if COMMANDS in topics and topics[COMMANDS].count:
-            cmd = reader.read_joint_states(COMMANDS)
+            cmd = _joint_states(reader, COMMANDS, problems)
             commands["stamp_s"] = cmd.stamps_s
             for j, name in enumerate(cmd.names):
                 commands[name] = cmd.effort[:, j]
@@ -137,6 +148,30 @@ def load_run(path: str | os.PathLike, *, salvage: bool = True) -> RunData:
             problems.append(f"{gaps.size} gaps in the state stream (first after t = {t[gaps[0]]:.4f} s)")
     problems = list(dict.fromkeys(problems))  # the open error and the salvage reader report the same damage
     return RunData(path, document, t, signals, rate, diagnostics, problems, commands)
+
+
+def _joint_states(reader: BagReader, topic: str, problems: list[str]) -> JointStates:
+    """The topic's JointStates; messages whose bytes are corrupt are left out (and counted in problems)."""
+    try:
+        return reader.read_joint_states(topic)
+    except BagDamagedError:
+        raise
+    except ConfigError as exc:
+        first_error = exc
+    raws = [m.data for m in reader.raw_messages([topic])]
+    good: list[JointStates] = []
+    for raw in raws:
+        try:
+            js = decode_joint_states([raw])
+        except ConfigError:
+            continue
+        if not good or js.names == good[0].names:
+            good.append(js)
+    if not good:
+        raise first_error
+    problems.append(f"{topic}: {len(raws) - len(good)} of {len(raws)} messages corrupt, left out")
+    return JointStates(np.concatenate([g.stamps_s for g in good]), good[0].names,
+                       *(np.concatenate([getattr(g, a) for g in good]) for a in ("position", "velocity", "effort")))
 
 
 def _align(t: np.ndarray, signals: dict, outputs) -> tuple[np.ndarray, dict]:
