@@ -139,7 +139,9 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
     problems: list[str] = []
     try:
         group.start("recorder", module_command(NODE_MODULES["recorder"], {
-            "bag": str(bag), "storage": storage, "topics": topics, "use_sim_time": False}))
+            # sim time: messages without a stamp of their own (the run configuration) get bag
+            # time on the same time base as the streams
+            "bag": str(bag), "storage": storage, "topics": topics, "use_sim_time": True}))
         if active:
             group.start("controller", [sys.executable, "-m", NODE_MODULES["controller"], *ros_params])
         group.start("road", [sys.executable, "-m", NODE_MODULES["road"], *ros_params])

@@ -297,3 +297,32 @@ def test_controller_on_its_own_network_host_closes_the_loop(two_hosts, tmp_path)
     model, expected = offline(config)
     assert max_relative_error(model, recorded_outputs(run, model), expected.outputs) < 1e-9
     assert np.abs(run.output("actuator.suspension.force")).max() > 1.0
+
+
+def test_play_republishes_the_bag_with_its_timing(lockstep_run, tmp_path):
+    from ride_sim.ros.environment import ProcessGroup
+
+    _, outcome = lockstep_run
+    replay = tmp_path / "replay"
+    topics = "[" + ", ".join(f"'{t.spec}'" for t in itf.TOPICS) + "]"
+    with ProcessGroup(log_dir=tmp_path / "logs") as group:
+        group.start("recorder", [sys.executable, "-m", "ride_sim.ros.recorder", "--ros-args", "-p", f"bag:={replay}",
+                                 "-p", f"topics:={topics}"])
+        time.sleep(2.0)  # let the recorder come up and be discovered
+        started = time.monotonic()
+        player = group.start("player", [str(Path(sys.executable).parent / "ride-sim"), "play", str(outcome.bag),
+                                        "--rate-factor", "3", "--domain-id", str(group.domain_id)])
+        assert player.wait(timeout_s=60).returncode == 0, player.stderr_tail()
+        elapsed = time.monotonic() - started
+        time.sleep(0.5)
+        group.stop(["recorder"])
+    original = load_run(outcome.bag)
+    again = load_run(replay)
+    # same messages, same stamps, same values
+    np.testing.assert_array_equal(again.t_s, original.t_s)
+    np.testing.assert_array_equal(again.output("head.z.acc"), original.output("head.z.acc"))
+    with BagReader(replay) as bag:
+        counts = {name: info.count for name, info in bag.topics.items()}
+    assert counts == outcome.recorded
+    # original timing, three times as fast: 1.5 s of bag time takes about 0.5 s
+    assert elapsed > 1.5 / 3

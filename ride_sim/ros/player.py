@@ -50,11 +50,16 @@ def play(bag: str, *, rate_factor: float = 1.0, topics: Sequence[str] | None = N
         runtime.spin_until(executor, stop, deadline_s=wait_for_subscribers_s)
         start_wall = time.monotonic()
         first_ns = None
+        last_ns = None
         for msg in reader.raw_messages(chosen):
             if stop.requested:
                 break
             if first_ns is None:
                 first_ns = msg.timestamp_ns
+            # a bag from another tool may mix time bases: never wait more than 1 s for a jump
+            if last_ns is not None and msg.timestamp_ns - last_ns > 1_000_000_000:
+                first_ns += msg.timestamp_ns - last_ns - 1_000_000_000
+            last_ns = msg.timestamp_ns
             due = start_wall + (msg.timestamp_ns - first_ns) * 1e-9 / rate_factor
             delay = due - time.monotonic()
             if delay > 0:

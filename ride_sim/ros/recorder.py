@@ -88,9 +88,12 @@ def _as_spec(item) -> TopicSpec:
 
 
 def _has_header(msg_class) -> bool:
+    """Whether the CDR bytes start with a stamp: a std_msgs/Header, or a builtin_interfaces/Time
+    as the first field (rosgraph_msgs/Clock): both put sec, nanosec at byte 4."""
     fields = msg_class.get_fields_and_field_types()
     first = next(iter(fields.items()), None)
-    return first is not None and first[1] in ("std_msgs/Header", "std_msgs/msg/Header")
+    return first is not None and first[1] in ("std_msgs/Header", "std_msgs/msg/Header", "builtin_interfaces/Time",
+                                               "builtin_interfaces/msg/Time")
 
 
 class RecorderNode(Node):
