@@ -19,7 +19,6 @@ import time
 from typing import Sequence
 
 import numpy as np
-from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -49,6 +48,7 @@ class ControllerNode(Node):
         self.count = 0
         self.error: str | None = None
         self._ready = False
+        self._answered: tuple[int, int] | None = None  # stamp of the last measurement answered
         self.recorder = runtime.RecorderWatch(self) if self.extra["expect_recorder"] else None
 
     def _map(self, names: list[str]) -> None:
@@ -95,39 +95,31 @@ class ControllerNode(Node):
         values = itf.as_numpy(msg.position)
         if values.size != len(names):
             return
-        forces = np.asarray(self.controller.update(values[self._index]), dtype=float)
         m = self.msg
-        m.header.stamp = msg.header.stamp
-        m.effort = itf.float_array(forces)
+        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        if stamp != self._answered:
+            # a repeated stamp is the plant asking again: answer it again, without stepping
+            forces = np.asarray(self.controller.update(values[self._index]), dtype=float)
+            m.header.stamp = msg.header.stamp
+            m.effort = itf.float_array(forces)
+            self._answered = stamp
         runtime.publish(self.pub, m)
         self.count += 1
 
 
-def main(args: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv if args is None else args)
-    context, stop, _ = runtime.init(argv)
-    node = None
-    try:
-        node = ControllerNode(context=context)
-        executor = runtime.make_executor(node.config.executor, context)
-        executor.add_node(node)
-        runtime.spin_until(executor, stop, lambda: node.error is not None)
-        if node.recorder is not None:
-            node.recorder.wait(executor, None, {itf.COMMANDS.name: node.count})
-        else:
-            node.pub.wait_for_all_acked(Duration(seconds=10.0))
-        print(json.dumps({"node": "controller", "counts": {itf.COMMANDS.name: node.count},
-                          "stopped_by": stop.signal_name, "error": node.error}), flush=True)
-        if node.error:
-            print(f"controller: error: {node.error}", file=sys.stderr, flush=True)
-            return 2
-        return 0
-    except ConfigError as exc:
-        print(f"controller: error: {one_line(exc)}", file=sys.stderr, flush=True)
+def _run(node: ControllerNode, executor, stop) -> int:
+    runtime.spin_until(executor, stop, lambda: node.error is not None)
+    runtime.deliver(executor, node.recorder, [node.pub], {itf.COMMANDS.name: node.count})
+    print(json.dumps({"node": "controller", "counts": {itf.COMMANDS.name: node.count},
+                      "stopped_by": stop.signal_name, "error": node.error}), flush=True)
+    if node.error:
+        print(f"controller: error: {node.error}", file=sys.stderr, flush=True)
         return 2
-    finally:
-        stop.restore()
-        runtime.shutdown(context, *([node] if node else []))
+    return 0
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    return runtime.node_main("controller", lambda context: ControllerNode(context=context), _run, args)
 
 
 if __name__ == "__main__":

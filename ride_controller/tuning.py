@@ -821,13 +821,9 @@ def result_comments(res: OptimisationResult, base_label: str) -> list[str]:
 
 
 def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got '{text}'") from None
-    if not math.isfinite(v) or v <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive number, got '{text}'")
-    return v
+    from ride_sim.cli import positive_float
+
+    return positive_float(text)
 
 
 def _limit(text: str) -> float | None:

@@ -18,12 +18,11 @@ import sys
 from typing import Sequence
 
 import numpy as np
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from ride_sim.errors import ConfigError, one_line
+from ride_sim.errors import ConfigError
 from ride_sim.plant_loop import stamp_ns, step_of
 from ride_sim.ros import interfaces as itf
 from ride_sim.ros import runtime
@@ -88,34 +87,22 @@ class RoadNode(Node):
         return self.next_step >= self.n_steps and self.plant_step >= self.n_steps - 1
 
 
+def _run(node: RoadNode, executor, stop) -> int:
+    if not runtime.spin_until(executor, stop, node.peers_ready, timeout_sec=0.01,
+                              deadline_s=float(node.extra["startup_timeout_s"])):
+        if stop.requested:
+            return 130
+        raise ConfigError("the plant (and recorder) did not subscribe in time", source="road")
+    node.publish_ahead()
+    runtime.spin_until(executor, stop, lambda: node.done)
+    runtime.deliver(executor, node.recorder, [node.pub], {itf.ROAD.name: node.count})
+    print(json.dumps({"node": "road", "counts": {itf.ROAD.name: node.count}, "stopped_by": stop.signal_name}),
+          flush=True)
+    return 0
+
+
 def main(args: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv if args is None else args)
-    context, stop, _ = runtime.init(argv)
-    node = None
-    try:
-        node = RoadNode(context=context)
-        executor = runtime.make_executor(node.config.executor, context)
-        executor.add_node(node)
-        if not runtime.spin_until(executor, stop, node.peers_ready, timeout_sec=0.01,
-                                  deadline_s=float(node.extra["startup_timeout_s"])):
-            if stop.requested:
-                return 130
-            raise ConfigError("the plant (and recorder) did not subscribe in time", source="road")
-        node.publish_ahead()
-        runtime.spin_until(executor, stop, lambda: node.done)
-        if node.recorder is not None:
-            node.recorder.wait(executor, None, {itf.ROAD.name: node.count})
-        else:
-            node.pub.wait_for_all_acked(Duration(seconds=10.0))
-        print(json.dumps({"node": "road", "counts": {itf.ROAD.name: node.count}, "stopped_by": stop.signal_name}),
-              flush=True)
-        return 0
-    except ConfigError as exc:
-        print(f"road: error: {one_line(exc)}", file=sys.stderr, flush=True)
-        return 2
-    finally:
-        stop.restore()
-        runtime.shutdown(context, *([node] if node else []))
+    return runtime.node_main("road", lambda context: RoadNode(context=context), _run, args)
 
 
 if __name__ == "__main__":

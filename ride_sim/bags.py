@@ -294,7 +294,7 @@ class _Salvage:
 
     def counts(self) -> dict[str, int]:
         out: dict[str, int] = defaultdict(int)
-        for cid, (topic, _t, _d) in self.connections.items():
+        for topic, _t, _d in self.connections.values():
             out.setdefault(topic, 0)
         for m in self.messages:
             if m.conn_id in self.connections:

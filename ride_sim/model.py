@@ -599,7 +599,7 @@ class Model:
             add(force_c, force_d)
             if link.kind == "tyre":
                 add(force_c / self.static_link_forces_n[i], force_d / self.static_link_forces_n[i])
-        for j, (act, G) in enumerate(zip(self.actuators, self._act_rows)):
+        for j, G in enumerate(self._act_rows):
             d = np.zeros(nu)
             d[2 * nc + j] = 1.0
             add(np.zeros(2 * n), d)

@@ -71,11 +71,12 @@ class RunConfig:
     @property
     def watchdog_s(self) -> float:
         """The watchdog timeout in force: as set, or automatic (0): five periods in realtime;
-        one second of wall time in lockstep, where no wall-clock rate exists and a busy machine
-        must not be mistaken for a lost controller."""
+        five seconds of wall time in lockstep, where no wall-clock rate exists and a busy machine
+        (stalls over 1 s were seen on a loaded 2-core one) must not be mistaken for a lost
+        controller: lockstep is about determinism."""
         if self.watchdog_timeout_s > 0:
             return float(self.watchdog_timeout_s)
-        return 5.0 / self.rate_hz if self.mode == "realtime" else 1.0
+        return 5.0 / self.rate_hz if self.mode == "realtime" else 5.0
 
     @property
     def n_steps(self) -> int:

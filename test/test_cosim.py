@@ -68,9 +68,10 @@ def test_lockstep_run_equals_offline_engine(lockstep_run):
 def test_every_published_message_is_recorded(lockstep_run):
     config, outcome = lockstep_run
     n = config.n_steps
-    assert outcome.published[itf.SENSORS.name] == n
+    resent = outcome.plant["measurements_resent"]  # a lost best-effort sample is asked for again
+    assert outcome.published[itf.SENSORS.name] == n + resent
     assert outcome.published[itf.ROAD.name] == n
-    assert outcome.published[itf.COMMANDS.name] == n  # one answer per measurement
+    assert outcome.published[itf.COMMANDS.name] == n + resent  # one answer per measurement sent
     assert outcome.published == {t: outcome.recorded[t] for t in outcome.published}
     with BagReader(outcome.bag) as bag:
         counts = {name: info.count for name, info in bag.topics.items()}
@@ -80,7 +81,8 @@ def test_every_published_message_is_recorded(lockstep_run):
 def test_commands_carry_the_stamp_of_the_measurement_they_answer(lockstep_run):
     _, outcome = lockstep_run
     run = load_run(outcome.bag)
-    np.testing.assert_array_equal(run.commands["stamp_s"], run.t_s)  # both decoded from header stamps
+    # both decoded from header stamps; a re-sent measurement is answered again, same stamp
+    np.testing.assert_array_equal(np.unique(run.commands["stamp_s"]), run.t_s)
 
 
 def test_bag_readable_by_rosbags_and_independently_by_mcap(lockstep_run):
@@ -209,6 +211,8 @@ def test_ros2_run_resolution_runs_every_node(colcon_install, tmp_path):
     assert run.t_s.size == config.n_steps and not run.problems
     summary = json.loads(group["plant"].stdout_tail().strip().splitlines()[-1])
     assert summary["failsafe_steps"] == 0 and summary["commands_used"] == config.n_steps - 1
+    model, expected = offline(config)
+    assert max_relative_error(model, recorded_outputs(run, model), expected.outputs) < 1e-9
 
 
 # ----------------------------------------------------------------------------------------------

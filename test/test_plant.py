@@ -100,7 +100,7 @@ def test_zoh_plant_matches_fine_rk45(name):
     worst = 0.0
     scale = np.abs(np.array(states)).max(axis=0) + 1e-30
     for k, u in enumerate(held):
-        sol = solve_ivp(lambda _t, y: A @ y + B @ u, (0.0, dt), x, method="RK45", rtol=1e-11, atol=1e-14)
+        sol = solve_ivp(lambda _t, y, u=u: A @ y + B @ u, (0.0, dt), x, method="RK45", rtol=1e-11, atol=1e-14)
         x = sol.y[:, -1]
         worst = max(worst, float(np.max(np.abs(x - states[k + 1]) / scale)))
     assert worst < 1e-6

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from ride_sim.model import load_model
 from ride_sim.plant import Plant

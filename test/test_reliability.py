@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -53,7 +52,7 @@ def assert_no_gap(run, config):
 
 
 def test_killed_controller_plant_goes_on_fail_safe_and_the_bag_shows_it(tmp_path):
-    config = RunConfig(controller="pid_seed", duration_s=3.0)
+    config = RunConfig(controller="pid_seed", duration_s=3.0, watchdog_timeout_s=1.0)
     outcome = cosim.run(config, tmp_path / "bag", progress=False,
                         on_started=when_progress(0.3, lambda g: g["controller"].send_signal(signal.SIGKILL)))
     assert any("controller node died" in p for p in outcome.problems)
@@ -104,19 +103,20 @@ def test_killed_road_plant_holds_the_last_sample_and_reports(tmp_path):
     assert held > 100 and np.all(z[-held:] == z[-held])  # the last sample, held
 
 
-def run_cli_and_signal(tmp_path, sig, after_s=4.0, extra=()):
+def run_cli_and_signal(tmp_path, sig, extra=()):
     bag = tmp_path / "bag"
     logs = tmp_path / "logs"
     cmd = [str(Path(sys.executable).parent / "ride-sim"), "run", "--model", "quarter_car", "--road", "seed_sine_bump",
            "--controller", "pid_seed", "--duration", "30", "--bag", str(bag), "--log-dir", str(logs), "--quiet", *extra]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:  # wait until the plant steps
+    while time.monotonic() < deadline:  # wait until the plant has stepped a while
         plant_err = list(logs.glob("*/plant.stderr.log")) + list(logs.glob("plant.stderr.log"))
-        if plant_err and '"progress"' in plant_err[0].read_text():
+        progress = [json.loads(line)["progress"] for line in (plant_err[0].read_text().splitlines() if plant_err else [])
+                    if line.startswith('{"progress"')]
+        if progress and progress[-1] > 0.02:
             break
         time.sleep(0.05)
-    time.sleep(after_s - 3.0 if after_s > 3.0 else 0.0)
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=60)
     return proc.returncode, out, err, bag, logs

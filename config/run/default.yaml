@@ -17,7 +17,7 @@
     bump_stops: false
     sensors: [""]               # empty: an accelerometer per body, gyros, travel sensors, + the controller's
     watchdog_timeout_s: 0.0     # fail-safe passive after this long without a command; 0: 5 periods
-                                # in realtime, 1 s of wall time in lockstep
+                                # in realtime, 5 s of wall time in lockstep
     road_ahead_samples: 200     # how far the road node publishes ahead of the plant
     executor: events            # events (rclpy EventsExecutor) | single
     run_id: ""

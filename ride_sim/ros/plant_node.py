@@ -27,15 +27,14 @@ from typing import Sequence
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from ..errors import ConfigError, one_line
+from ..errors import ConfigError
 from ..plant_loop import PlantLoop, stamp_ns, step_of
-from ..runconfig import RunConfig, dump_document
+from ..runconfig import dump_document
 from . import interfaces as itf
 from . import runtime
 from .params import declare_run_parameters
@@ -47,6 +46,7 @@ EXTRA_PARAMETERS = {
     "startup_timeout_s": 30.0,  # give up if the peers do not connect within this
     "progress_period_s": 1.0,  # print progress to stderr this often (0: never)
 }
+RESEND_AFTER_S = 0.05  # lockstep: send a measurement again when its answer is this late
 
 
 def percentile(values: Sequence[float], q: float) -> float:
@@ -68,7 +68,8 @@ class PlantNode(Node):
         self.plant = cfg.build_plant(self.model)
         self.loop = PlantLoop(self.model, self.plant, actuator_names=self.actuators, n_steps=cfg.n_steps,
                               actuator_delay_steps=cfg.actuator_delay_steps,
-                              watchdog_timeout_s=cfg.watchdog_s, realtime=cfg.mode == "realtime")
+                              watchdog_timeout_s=cfg.watchdog_s, realtime=cfg.mode == "realtime",
+                              road_timeout_s=max(cfg.watchdog_s, 5.0))
         self.realtime = cfg.mode == "realtime"
         self.rate = cfg.rate_hz
         out_names = self.model.output_names
@@ -117,7 +118,9 @@ class PlantNode(Node):
         self.error: str | None = None
         if not self.realtime:
             # the watchdog must act even when no message arrives at all
-            self.create_timer(max(cfg.watchdog_s / 4, 0.001), self.try_step, clock=self.steady)
+            self.create_timer(min(max(cfg.watchdog_s / 4, 0.001), RESEND_AFTER_S), self.on_timer, clock=self.steady)
+        self.sensors_sent_wall = 0.0
+        self.resent = 0
 
     # -- start-up ------------------------------------------------------------------------------
     def peers_ready(self) -> bool:
@@ -161,6 +164,26 @@ class PlantNode(Node):
         else:
             self.try_step()
 
+    def on_timer(self) -> None:
+        """Watchdog tick (lockstep): step if a timeout allows it, re-send an unanswered measurement.
+
+        The controller reads the sensors best effort, so a sample can be lost, most likely the
+        very first one, sent the moment this side sees the controller, which may not see this
+        side yet. The same measurement (same stamp) is sent again while its answer is overdue; the
+        controller answers a repeated stamp with its previous command, without stepping its state.
+        """
+        if not self.started or self.finished:
+            return
+        loop = self.loop
+        now = time.perf_counter()
+        if (self.actuators and loop.k > 0 and loop.road_ready() and not loop.command_ready()
+                and now - self.sensors_sent_wall > RESEND_AFTER_S and not loop.watchdog_expired(now)):
+            runtime.publish(self.pub_sensors, self.msg_sensors)
+            self.counts[itf.SENSORS.name] += 1
+            self.resent += 1
+            self.sensors_sent_wall = now
+        self.try_step()
+
     def try_step(self) -> None:
         if not self.started or self.finished:
             return
@@ -182,6 +205,7 @@ class PlantNode(Node):
         if self.realtime:
             self.sensor_wall[k] = time.perf_counter()
         runtime.publish(self.pub_sensors, m)
+        self.sensors_sent_wall = time.perf_counter()
         c = self.msg_clock
         c.clock.sec, c.clock.nanosec = sec, nsec
         runtime.publish(self.pub_clock, c)
@@ -253,6 +277,7 @@ class PlantNode(Node):
             "counts": dict(self.counts), "commands_received": c.commands_received, "commands_used": c.commands_used,
             "commands_rejected": c.commands_rejected, "commands_late": c.commands_late,
             "failsafe_steps": c.failsafe_steps, "road_held_steps": c.road_held_steps,
+            "measurements_resent": self.resent,
             "actuator_limited_samples": self.plant.limited_samples,
             "faults": [f"{f.kind}@{f.step}: {f.detail}" for f in c.faults],
             "wall_s": round(self.wall_end - self.wall_start, 6),
@@ -291,62 +316,42 @@ class PlantNode(Node):
         runtime.publish(self.pub_diag, msg)
         self.summary_ = summary
 
-    def wait_delivered(self, executor, stop, timeout_s: float = 15.0) -> bool:
-        """Until the recorder holds every message published here (or every subscriber acked)."""
-        if self.recorder is not None:
-            return self.recorder.wait(executor, stop, self.counts, timeout_s)
-        ok = True
-        for pub in self.publishers_:
-            ok = pub.wait_for_all_acked(Duration(seconds=timeout_s)) and ok
-        return ok
+
+def _run(node: PlantNode, executor, stop) -> int:
+    ready = runtime.spin_until(executor, stop, node.peers_ready, timeout_sec=0.01,
+                               deadline_s=float(node.extra["startup_timeout_s"]))
+    if not ready:
+        if stop.requested:
+            return 130
+        raise ConfigError(f"peers did not connect within {node.extra['startup_timeout_s']} s "
+                          "(road, controller and recorder running in the same ROS domain?)", source="plant")
+    if node.realtime:
+        # the wall clock starts once the first road sample is in
+        runtime.spin_until(executor, stop, node.loop.road_ready, timeout_sec=0.01, deadline_s=10.0)
+    node.start()
+    progress_period = float(node.extra["progress_period_s"])
+    next_progress = time.monotonic() + progress_period
+    if node.realtime:
+        node.run_realtime(executor, stop)
+    else:
+        node.try_step()
+        while not stop.requested and not node.finished:
+            executor.spin_once(timeout_sec=0.1)
+            if progress_period > 0 and time.monotonic() >= next_progress:
+                next_progress += progress_period
+                print(json.dumps({"progress": node.loop.k / node.config.n_steps}), file=sys.stderr, flush=True)
+    if not node.finished:
+        node.finish()
+        node.summary_["stopped_by"] = stop.signal_name
+    node.summary_["all_delivered"] = runtime.deliver(executor, node.recorder, node.publishers_, node.counts)
+    print(json.dumps(node.summary_), flush=True)
+    if stop.requested and node.loop.k < node.config.n_steps:
+        return 1
+    return 0 if not node.error else 1
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv if args is None else args)
-    context, stop, _ = runtime.init(argv)
-    node = None
-    try:
-        node = PlantNode(context=context)
-        executor = runtime.make_executor(node.config.executor, context)
-        executor.add_node(node)
-        ready = runtime.spin_until(executor, stop, node.peers_ready, timeout_sec=0.01,
-                                   deadline_s=float(node.extra["startup_timeout_s"]))
-        if not ready:
-            if stop.requested:
-                raise KeyboardInterrupt
-            raise ConfigError(f"peers did not connect within {node.extra['startup_timeout_s']} s "
-                              "(road, controller and recorder running in the same ROS domain?)", source="plant")
-        if node.realtime:
-            # the wall clock starts once the first road sample is in
-            runtime.spin_until(executor, stop, node.loop.road_ready, timeout_sec=0.01, deadline_s=10.0)
-        node.start()
-        progress_period = float(node.extra["progress_period_s"])
-        next_progress = time.monotonic() + progress_period
-        if node.realtime:
-            node.run_realtime(executor, stop)
-        else:
-            node.try_step()
-            while not stop.requested and not node.finished:
-                executor.spin_once(timeout_sec=0.1)
-                if progress_period > 0 and time.monotonic() >= next_progress:
-                    next_progress += progress_period
-                    print(json.dumps({"progress": node.loop.k / node.config.n_steps}), file=sys.stderr, flush=True)
-        if not node.finished:
-            node.finish()
-            node.summary_["stopped_by"] = stop.signal_name
-        node.summary_["all_delivered"] = node.wait_delivered(executor, stop)
-        print(json.dumps(node.summary_), flush=True)
-        if stop.requested and node.loop.k < node.config.n_steps:
-            return 1
-        return 0 if not node.error else 1
-    except ConfigError as exc:
-        print(f"plant: error: {one_line(exc)}", file=sys.stderr, flush=True)
-        return 2
-    except KeyboardInterrupt:
-        return 130
-    finally:
-        stop.restore()
-        runtime.shutdown(context, *([node] if node else []))
+    return runtime.node_main("plant", lambda context: PlantNode(context=context), _run, args)
 
 
 if __name__ == "__main__":

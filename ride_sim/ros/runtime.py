@@ -189,3 +189,41 @@ class RecorderWatch:
                 return False
             executor.spin_once(timeout_sec=0.02)
         return True
+
+
+def node_main(name: str, make_node: Callable[[Any], Any], body: Callable[[Any, Any, StopFlag], int],
+              args: Sequence[str] | None = None) -> int:
+    """What every ride_sim node's ``main`` does around its own ``body(node, executor, stop)``:
+    init rclpy without its signal handlers, build the node, add it to its executor, turn a
+    ConfigError into one line and exit code 2, and always shut down."""
+    import sys
+
+    from ..errors import one_line
+
+    argv = list(sys.argv if args is None else args)
+    context, stop, _ = init(argv)
+    node = None
+    try:
+        node = make_node(context)
+        executor = make_executor(node.config.executor, context)
+        executor.add_node(node)
+        return int(body(node, executor, stop))
+    except ConfigError as exc:
+        print(f"{name}: error: {one_line(exc)}", file=sys.stderr, flush=True)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        stop.restore()
+        shutdown(context, *([node] if node else []))
+
+
+def deliver(executor, recorder: RecorderWatch | None, publishers: Sequence[Any], published: dict[str, int],
+            timeout_s: float = 15.0) -> bool:
+    """Before exiting: wait until the recorder holds what was published (or, without a
+    recorder, until every subscriber acknowledged it)."""
+    if recorder is not None:
+        return recorder.wait(executor, None, published, timeout_s)
+    from rclpy.duration import Duration
+
+    return all([pub.wait_for_all_acked(Duration(seconds=timeout_s)) for pub in publishers])
