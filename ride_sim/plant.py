@@ -83,6 +83,9 @@ class Plant:
         self._previous_forces = np.zeros(len(model.actuators))
         self._force_lo = np.zeros(len(model.actuators))
         self._force_hi = np.zeros(len(model.actuators))
+        self._rate_step_n = self.rate_limit_n_s * self.dt  # largest force change in one sample
+        self._outside = np.zeros(len(model.actuators), dtype=bool)
+        self._x_start = np.zeros(nx)
         self._elements = model.mode_elements(tyre_lift_off=tyre_lift_off, bump_stops=bump_stops)
         self._discrete_cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
         self._guards = self._guard_matrix() if self._elements else None
@@ -176,11 +179,15 @@ class Plant:
         forces = self._forces
         if not forces.size:
             return
-        np.subtract(self._previous_forces, self.rate_limit_n_s * self.dt, out=self._force_lo)
+        np.subtract(self._previous_forces, self._rate_step_n, out=self._force_lo)
         np.maximum(self._force_lo, -self.force_limit_n, out=self._force_lo)
-        np.add(self._previous_forces, self.rate_limit_n_s * self.dt, out=self._force_hi)
+        np.add(self._previous_forces, self._rate_step_n, out=self._force_hi)
         np.minimum(self._force_hi, self.force_limit_n, out=self._force_hi)
-        limited = bool(((forces < self._force_lo) | (forces > self._force_hi)).any())
+        np.less(forces, self._force_lo, out=self._outside)
+        limited = bool(self._outside.any())
+        if not limited:
+            np.greater(forces, self._force_hi, out=self._outside)
+            limited = bool(self._outside.any())
         if limited:
             np.clip(forces, self._force_lo, self._force_hi, out=forces)
             self.limited_samples += 1
@@ -211,12 +218,12 @@ class Plant:
         step_matrix, output_matrix = self._mode_matrices(mode, self.dt)
         np.dot(output_matrix, z, out=self._y)
         np.dot(step_matrix, z, out=self._x_next)
-        start = self._x.copy()
+        self._x_start[:] = self._x
         self._x[:] = self._x_next
         end_mode = self._mode_of(z)
         if end_mode != mode:
             # An event inside the step: redo it in sub-steps, each in the mode of its start.
-            self._x[:] = start
+            self._x[:] = self._x_start
             sub_dt = self.dt / self.substeps
             for _ in range(self.substeps):
                 sub_mode = self._mode_of(z)
