@@ -1,0 +1,249 @@
+"""2. Batch: 1,000 ISO 8608 class C realisations x 10 s at 1 kHz through quarter_car (pid_seed).
+
+Each realisation runs through ``engine.simulate_batch`` (road ``sample_batch``, then the linear
+closed loop as one discrete LTI system) and gets every metric: per body segment (body, seat,
+pelvis, torso, viscera, head) the Wk-weighted r.m.s. a_w, VDV, MTVV and crest factor, the
+suspension travel (peak and r.m.s. deflection) and the tyre load ratio (peak |dynamic / static|,
+minimum). The realisations are split in tasks over two worker processes (one per core, BLAS
+single-threaded in each: lfilter holds the GIL, and two BLAS threads per process on two cores
+only fight); the same pipeline in one worker is the reference.
+
+The road's harmonic superposition (2,000 harmonics per sample, a matrix product) is timed apart
+from the loop through a pass-through wrapper on the road, so both parts come from the same run.
+Correctness: a few realisations are run again through the per-step ``engine.simulate`` with the
+road built for that realisation's seed; their outputs must equal the batch's to 1e-9 (test
+suite's scale rule) and their metrics, from ``segment_report``, the batch's to 1e-9 relative.
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+
+import numpy as np
+
+from .common import Figure, check, check_close, fmt_time, load_note
+
+SEGMENTS = ("body", "seat", "pelvis", "torso", "viscera", "head")
+EXTRA = ("suspension.deflection", "tyre.load_ratio")
+SEED0 = 1000
+RATE = 1000.0
+TARGET_S = 5.0
+CONTROLLER = "pid_seed"
+METRIC_KEYS = ("a_w", "vdv", "mtvv", "crest")
+
+_W: dict = {}
+
+
+class TimedRoad:
+    """Passes every call to the road; adds the time spent in ``sample_batch``."""
+
+    def __init__(self, road):
+        self.road = road
+        self.seconds = 0.0
+
+    def sample_batch(self, *args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return self.road.sample_batch(*args, **kwargs)
+        finally:
+            self.seconds += time.perf_counter() - t0
+
+    def __getattr__(self, name):
+        return getattr(self.road, name)
+
+
+def _init(duration_s: float) -> None:
+    from ride_controller import load_controller
+    from ride_road import load_road
+    from ride_sim.model import load_model
+
+    model = load_model("quarter_car")
+    _W.update(model=model, road=load_road("iso8608_C"), controller=load_controller(CONTROLLER, model, RATE),
+              duration=duration_s,
+              outputs=[f"{s}.z.acc" for s in SEGMENTS] + list(EXTRA))
+    # warm up (imports of scipy.signal and friends, first calls): part of starting a worker
+    from ride_sim import engine
+
+    warm = engine.simulate_batch(model, _W["road"], 2, seed=0, duration_s=0.05, rate_hz=RATE,
+                                 controller=_W["controller"], outputs=_W["outputs"])
+    metrics_of(warm.outputs, RATE)
+
+
+def _ready(_=None) -> int:
+    time.sleep(0.2)  # long enough that every worker takes one
+    return os.getpid()
+
+
+def metrics_of(y: np.ndarray, fs: float, sub: int = 25) -> dict[str, np.ndarray]:
+    """Every metric of a batch of outputs y (n, N, len(SEGMENTS) + 2), ``sub`` realisations at a time."""
+    from ride_sim.analysis import iso2631, metrics
+
+    n = y.shape[0]
+    ns = len(SEGMENTS)
+    out = {k: np.empty((n, ns)) for k in METRIC_KEYS}
+    for k in ("travel_peak", "travel_rms", "load_ratio_peak", "load_ratio_min"):
+        out[k] = np.empty(n)
+    for s in range(0, n, sub):
+        block = y[s:s + sub]
+        acc = np.ascontiguousarray(block[..., :ns].transpose(0, 2, 1))  # (b, segments, N)
+        aw = iso2631.weight(acc, fs, "Wk")
+        a_w = metrics.rms(aw)
+        out["a_w"][s:s + sub] = a_w
+        out["vdv"][s:s + sub] = metrics.vdv(aw, fs, weighting=None)
+        out["mtvv"][s:s + sub] = metrics.mtvv(aw, fs, weighting=None)
+        out["crest"][s:s + sub] = metrics.peak_abs(aw) / a_w
+        travel = block[..., ns]
+        out["travel_peak"][s:s + sub] = np.abs(travel).max(axis=-1)
+        out["travel_rms"][s:s + sub] = metrics.rms(travel)
+        lr = block[..., ns + 1]
+        out["load_ratio_peak"][s:s + sub] = np.abs(lr).max(axis=-1)
+        out["load_ratio_min"][s:s + sub] = lr.min(axis=-1)
+    return out
+
+
+def _task(args) -> dict:
+    from ride_sim import engine
+
+    start, count, keep = args
+    road = TimedRoad(_W["road"])
+    t0 = time.perf_counter()
+    batch = engine.simulate_batch(_W["model"], road, count, seed=SEED0 + start, duration_s=_W["duration"],
+                                  rate_hz=RATE, controller=_W["controller"], outputs=_W["outputs"], chunk=4)
+    t1 = time.perf_counter()
+    m = metrics_of(batch.outputs, RATE)
+    t2 = time.perf_counter()
+    raw = {i: batch.outputs[i - start].copy() for i in keep if start <= i < start + count}
+    return {"start": start, "count": count, "metrics": m, "raw": raw, "road_s": road.seconds,
+            "loop_s": t1 - t0 - road.seconds, "metrics_s": t2 - t1,
+            "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, "pid": os.getpid()}
+
+
+def run_pool(n: int, workers: int, duration_s: float, keep: list[int], task_size: int) -> dict:
+    """All n realisations through ``workers`` spawned processes; wall times and merged results."""
+    env_keys = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+    saved = {k: os.environ.get(k) for k in env_keys}
+    for k in env_keys:
+        os.environ[k] = "1"
+    try:
+        t0 = time.perf_counter()
+        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=_init,
+                                 initargs=(duration_s,)) as pool:
+            pids = set(pool.map(_ready, range(workers)))
+            t_ready = time.perf_counter()
+            tasks = [(s, min(task_size, n - s), keep) for s in range(0, n, task_size)]
+            results = list(pool.map(_task, tasks))
+            t_done = time.perf_counter()
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    merged = {k: np.concatenate([r["metrics"][k] for r in results]) for k in results[0]["metrics"]}
+    raw = {}
+    for r in results:
+        raw.update(r["raw"])
+    rss: dict[int, float] = {}
+    for r in results:
+        rss[r["pid"]] = max(rss.get(r["pid"], 0.0), r["maxrss_mb"])
+    return {"total_s": t_done - t0, "startup_s": t_ready - t0, "compute_s": t_done - t_ready,
+            "road_cpu_s": sum(r["road_s"] for r in results), "loop_cpu_s": sum(r["loop_s"] for r in results),
+            "metrics_cpu_s": sum(r["metrics_s"] for r in results), "metrics": merged, "raw": raw,
+            "worker_rss_mb": rss, "workers_seen": len(pids | set(rss))}
+
+
+def _check(results: dict, keep: list[int], duration_s: float) -> float:
+    """Batch outputs and metrics of the kept realisations against the per-step engine."""
+    from ride_controller import load_controller
+    from ride_road import load_road
+    from ride_sim import engine
+    from ride_sim.analysis.metrics import segment_report
+    from ride_sim.model import load_model
+
+    model = load_model("quarter_car")
+    controller = load_controller(CONTROLLER, model, RATE)
+    names = [f"{s}.z.acc" for s in SEGMENTS] + list(EXTRA)
+    cols = [model.output_index(nm) for nm in names]
+    worst = 0.0
+    m = results["metrics"]
+    for i in keep:
+        controller.reset()
+        ref = engine.simulate(model, load_road("iso8608_C", seed=SEED0 + i), controller, duration_s=duration_s, rate_hz=RATE)
+        check(ref.meta["limited_samples"] == 0, f"realisation {i} reached an actuator limit in the per-step run")
+        worst = max(worst, check_close(model, f"batch realisation {i} vs engine.simulate", results["raw"][i],
+                                       ref.outputs, columns=cols))
+        report = segment_report({s: ref.output(f"{s}.z.acc") for s in SEGMENTS}, RATE)
+        for j, s in enumerate(SEGMENTS):
+            for key, rk in (("a_w", "weighted_rms_m_s2"), ("vdv", "vdv_m_s1_75"), ("mtvv", "mtvv_m_s2"),
+                            ("crest", "crest_factor")):
+                got, want = m[key][i, j], report[s][rk]
+                check(abs(got - want) <= 1e-9 * abs(want), f"realisation {i} {s} {key}: batch {got!r} vs segment_report {want!r}")
+        travel = ref.output("suspension.deflection")
+        check(abs(m["travel_peak"][i] - np.abs(travel).max()) <= 1e-9 * np.abs(travel).max(), f"realisation {i} travel")
+        lr = ref.output("tyre.load_ratio")
+        check(abs(m["load_ratio_peak"][i] - np.abs(lr).max()) <= 1e-9 * np.abs(lr).max(), f"realisation {i} load ratio")
+    # the realisations are different roads (not one road repeated)
+    check(np.unique(np.round(m["a_w"][:, 0], 12)).size == m["a_w"].shape[0], "realisations are not distinct")
+    return worst
+
+
+def run(ctx) -> list[Figure]:
+    quick = ctx.quick
+    n = 40 if quick else 1000
+    duration = 2.0 if quick else 10.0
+    task_size = 20 if quick else 125
+    keep = sorted({0, 1, n // 2, n - 1})
+    sec = "2 batch"
+    res2, probe2, att2 = ctx.measure("batch, 2 workers", lambda: run_pool(n, 2, duration, keep, task_size))
+    worst = _check(res2, keep, duration)
+    res1, probe1, att1 = ctx.measure("batch, 1 worker (reference)", lambda: run_pool(n, 1, duration, keep, task_size),
+                                     retries=0 if quick else 1)
+    for key in res2["metrics"]:
+        check(np.array_equal(res1["metrics"][key], res2["metrics"][key]), f"1-worker and 2-worker {key} differ")
+    # per-step reference for one realisation, to scale
+    from ride_controller import load_controller
+    from ride_road import load_road
+    from ride_sim import engine
+    from ride_sim.model import load_model
+
+    model = load_model("quarter_car")
+    ctl = load_controller(CONTROLLER, model, RATE)
+    t0 = time.perf_counter()
+    engine.simulate(model, load_road("iso8608_C", seed=SEED0), ctl, duration_s=duration, rate_hz=RATE)
+    per_step = time.perf_counter() - t0
+
+    cpu = res2["road_cpu_s"] + res2["loop_cpu_s"] + res2["metrics_cpu_s"]
+    share = {k: res2[f"{k}_cpu_s"] / cpu for k in ("road", "loop", "metrics")}
+    rss = res2["worker_rss_mb"]
+    parent_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    dominant = max(share, key=share.get)
+    label = f"{n:,} realisations x {duration:g} s at 1 kHz, quarter_car + {CONTROLLER}, every metric"
+    figs = [
+        Figure(sec, f"{label}, 2 worker processes",
+               f"**{res2['total_s']:.2f} s** wall ({res2['startup_s']:.2f} s starting the workers, "
+               f"{res2['compute_s']:.2f} s computing)",
+               f"1 worker: {res1['total_s']:.2f} s ({res1['compute_s']:.2f} s computing); per-step engine.simulate "
+               f"{fmt_time(per_step)} per realisation = {per_step * n:.0f} s for {n:,}",
+               f"<= {TARGET_S:g} s on 2 cores", res2["total_s"] <= TARGET_S, load_note(probe2, att2),
+               f"checked realisations {keep} against engine.simulate: outputs to {worst:.1e}, metrics to 1e-9; "
+               f"1 and 2 workers give identical metrics"),
+        Figure(sec, "where the time goes (CPU seconds summed over the workers)",
+               f"road generation {res2['road_cpu_s']:.2f} s ({100 * share['road']:.0f} %), closed loop "
+               f"{res2['loop_cpu_s']:.2f} s ({100 * share['loop']:.0f} %), metrics {res2['metrics_cpu_s']:.2f} s "
+               f"({100 * share['metrics']:.0f} %)",
+               f"1 worker: road {res1['road_cpu_s']:.2f} s, loop {res1['loop_cpu_s']:.2f} s, metrics "
+               f"{res1['metrics_cpu_s']:.2f} s", "", None, load_note(probe2, att2),
+               f"the {'road generation' if dominant == 'road' else dominant} dominates"
+               + (" (harmonic superposition: a (samples x 4,050) by (4,050 x 2 realisations) matrix product "
+                  "per block, 1.6e11 flop for the whole batch)" if dominant == "road" else "")),
+        Figure(sec, "peak memory (max RSS)",
+               ", ".join(f"worker {i + 1}: {v:.0f} MB" for i, v in enumerate(rss.values()))
+               + f"; parent {parent_rss:.0f} MB",
+               f"1 worker: {max(res1['worker_rss_mb'].values()):.0f} MB", "", None, load_note(probe2, att2),
+               f"tasks of {task_size} realisations; the outputs of one task are {task_size * int(duration * RATE) * 8 * 8 / 2**20:.0f} MB"),
+    ]
+    return figs
