@@ -14,6 +14,7 @@ measurement (queue depth 1), as a hardware controller would.
 from __future__ import annotations
 
 import json
+import struct
 import sys
 import time
 from typing import Sequence
@@ -23,6 +24,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from ride_sim.errors import ConfigError, one_line
+from ride_sim.ros import cdr
 from ride_sim.ros import interfaces as itf
 from ride_sim.ros import runtime
 from ride_sim.ros.params import declare_run_parameters
@@ -41,14 +43,17 @@ class ControllerNode(Node):
         # lockstep: a deep queue, every measurement answered; realtime: only the newest (a
         # controller that falls behind skips stale samples instead of answering a backlog)
         qos = controller_input_qos(1 if self.config.mode == "realtime" else 10_000)
-        self.sub = self.create_subscription(JointState, itf.SENSORS.name, self.on_sensors, qos)
-        self.msg = JointState(name=list(self.controller.actuator_names))
+        # raw: read by cdr.JointStateDecoder; commands sent as exact CDR bytes (see ride_sim.ros.cdr)
+        self.sub = self.create_subscription(JointState, itf.SENSORS.name, self.on_sensors, qos, raw=True)
+        self.decoder = cdr.JointStateDecoder()
+        self.encoder = cdr.JointStateEncoder(list(self.controller.actuator_names), ("effort",))
+        self.msg = b""
         self._names: list[str] | None = None
         self._index = np.zeros(0, dtype=int)
         self.count = 0
         self.error: str | None = None
         self._ready = False
-        self._answered: tuple[int, int] | None = None  # stamp of the last measurement answered
+        self._answered: int | None = None  # stamp (ns) of the last measurement answered
         self.recorder = runtime.RecorderWatch(self) if self.extra["expect_recorder"] else None
 
     def _map(self, names: list[str]) -> None:
@@ -76,8 +81,12 @@ class ControllerNode(Node):
             time.sleep(0.001)
         self._ready = True
 
-    def on_sensors(self, msg: JointState) -> None:
+    def on_sensors(self, raw: bytes) -> None:
         if self.error:
+            return
+        try:
+            msg = self.decoder.decode(raw)
+        except (ValueError, struct.error):  # not a JointState: dropped, as rclpy would
             return
         if not self._ready:
             try:
@@ -85,25 +94,23 @@ class ControllerNode(Node):
             except ConfigError as exc:
                 self.error = one_line(exc)
                 return
-        names = list(msg.name)
-        if names != self._names:
+        names = msg.names
+        if names is not self._names and names != self._names:
             try:
                 self._map(names)
             except ConfigError as exc:
                 self.error = one_line(exc)
                 return
-        values = itf.as_numpy(msg.position)
+        values = msg.position
         if values.size != len(names):
             return
-        m = self.msg
-        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        stamp = msg.stamp_ns
         if stamp != self._answered:
             # a repeated stamp is the plant asking again: answer it again, without stepping
             forces = np.asarray(self.controller.update(values[self._index]), dtype=float)
-            m.header.stamp = msg.header.stamp
-            m.effort = itf.float_array(forces)
+            self.msg = self.encoder.encode(stamp, forces)
             self._answered = stamp
-        runtime.publish(self.pub, m)
+        runtime.publish(self.pub, self.msg)
         self.count += 1
 
 

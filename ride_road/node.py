@@ -14,6 +14,7 @@ engine's bit for bit.
 from __future__ import annotations
 
 import json
+import struct
 import sys
 from typing import Sequence
 
@@ -24,6 +25,7 @@ from sensor_msgs.msg import JointState
 
 from ride_sim.errors import ConfigError
 from ride_sim.plant_loop import stamp_ns, step_of
+from ride_sim.ros import cdr
 from ride_sim.ros import interfaces as itf
 from ride_sim.ros import runtime
 from ride_sim.ros.params import declare_run_parameters
@@ -43,8 +45,9 @@ class RoadNode(Node):
         self.n_steps = self.config.n_steps
         self.ahead = self.config.road_ahead_samples
         self.pub = self.create_publisher(JointState, itf.ROAD.name, STREAM_QOS)
-        self.sub = self.create_subscription(ClockMsg, itf.CLOCK.name, self.on_clock, STREAM_QOS)
-        self.msg = JointState(name=[c.name for c in self.contacts])
+        # raw clock in, exact CDR bytes out (see ride_sim.ros.cdr)
+        self.sub = self.create_subscription(ClockMsg, itf.CLOCK.name, self.on_clock, STREAM_QOS, raw=True)
+        self.encoder = cdr.JointStateEncoder([c.name for c in self.contacts], ("position", "velocity"))
         self.recorder = runtime.RecorderWatch(self) if self.extra["expect_recorder"] else None
         self.next_step = 0
         self.plant_step = -1
@@ -67,19 +70,19 @@ class RoadNode(Node):
 
     def publish_ahead(self) -> None:
         limit = min(self.n_steps, self.plant_step + 1 + self.ahead)
-        m = self.msg
         while self.next_step < limit:
             k = self.next_step
             z, vz = self._sample(k)
-            itf.set_stamp(m.header.stamp, stamp_ns(k, self.rate))
-            m.position = itf.float_array(z)
-            m.velocity = itf.float_array(vz)
-            runtime.publish(self.pub, m)
+            runtime.publish(self.pub, self.encoder.encode(stamp_ns(k, self.rate), z, vz))
             self.count += 1
             self.next_step += 1
 
-    def on_clock(self, msg: ClockMsg) -> None:
-        self.plant_step = max(self.plant_step, step_of(itf.stamp_to_ns(msg.clock), self.rate))
+    def on_clock(self, raw: bytes) -> None:
+        try:
+            ns = cdr.clock_stamp_ns(raw)
+        except (ValueError, struct.error):  # not a Clock: dropped, as rclpy would
+            return
+        self.plant_step = max(self.plant_step, step_of(ns, self.rate))
         self.publish_ahead()
 
     @property

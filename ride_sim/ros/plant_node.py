@@ -20,6 +20,7 @@ has acknowledged every message, prints the summary as one JSON line and exits 0.
 from __future__ import annotations
 
 import json
+import struct
 import sys
 import time
 from typing import Sequence
@@ -35,6 +36,7 @@ from std_msgs.msg import String
 from ..errors import ConfigError
 from ..plant_loop import PlantLoop, stamp_ns, step_of
 from ..runconfig import dump_document
+from . import cdr
 from . import interfaces as itf
 from . import runtime
 from .params import declare_run_parameters
@@ -93,15 +95,17 @@ class PlantNode(Node):
                             self.pub_config]
         self.counts = {itf.SENSORS.name: 0, itf.CLOCK.name: 0, itf.STATE.name: 0, itf.OUTPUTS.name: 0,
                        itf.DIAGNOSTICS.name: 0, itf.RUN_CONFIG.name: 0}
-        self.sub_road = self.create_subscription(JointState, itf.ROAD.name, self.on_road, STREAM_QOS)
-        self.sub_cmd = self.create_subscription(JointState, itf.COMMANDS.name, self.on_command, STREAM_QOS)
+        # raw: the bytes are read by cdr.JointStateDecoder, not turned into Python messages by rclpy
+        self.sub_road = self.create_subscription(JointState, itf.ROAD.name, self.on_road, STREAM_QOS, raw=True)
+        self.sub_cmd = self.create_subscription(JointState, itf.COMMANDS.name, self.on_command, STREAM_QOS, raw=True)
         self.recorder = runtime.RecorderWatch(self) if self.extra["expect_recorder"] else None
 
-        # reusable messages
-        self.msg_sensors = JointState(name=self.sensor_names)
-        self.msg_state = JointState(name=list(self.model.dof_names))
-        self.msg_outputs = JointState(name=outputs_names)
-        self.msg_clock = ClockMsg()
+        # the streams as exact CDR bytes, names serialised once (see ride_sim.ros.cdr)
+        self.enc_sensors = cdr.JointStateEncoder(self.sensor_names, ("position",))
+        self.enc_state = cdr.JointStateEncoder(list(self.model.dof_names), ("position", "velocity", "effort"))
+        self.enc_outputs = cdr.JointStateEncoder(outputs_names, ("position",))
+        self.decoder = cdr.JointStateDecoder()
+        self.last_sensors = b""
 
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.started = False
@@ -147,16 +151,27 @@ class PlantNode(Node):
         self.loop.started_wall_s = self.wall_start
 
     # -- callbacks -----------------------------------------------------------------------------
-    def on_road(self, msg: JointState) -> None:
-        self.loop.on_road(step_of(itf.stamp_to_ns(msg.header.stamp), self.rate), msg.name, msg.position, msg.velocity,
-                          time.perf_counter())
+    def _decode(self, raw: bytes):
+        try:
+            return self.decoder.decode(raw)
+        except (ValueError, struct.error):  # not a JointState: dropped, as rclpy would
+            return None
+
+    def on_road(self, raw: bytes) -> None:
+        msg = self._decode(raw)
+        if msg is None:
+            return
+        self.loop.on_road(step_of(msg.stamp_ns, self.rate), msg.names, msg.position, msg.velocity, time.perf_counter())
         if not self.realtime:
             self.try_step()
 
-    def on_command(self, msg: JointState) -> None:
+    def on_command(self, raw: bytes) -> None:
         now = time.perf_counter()
-        answered = step_of(itf.stamp_to_ns(msg.header.stamp), self.rate)
-        self.loop.on_command(answered, msg.name, msg.effort, now)
+        msg = self._decode(raw)
+        if msg is None:
+            return
+        answered = step_of(msg.stamp_ns, self.rate)
+        self.loop.on_command(answered, msg.names, msg.effort, now)
         if self.realtime:
             sent = self.sensor_wall.pop(answered, None)
             if sent is not None:
@@ -178,7 +193,7 @@ class PlantNode(Node):
         now = time.perf_counter()
         if (self.actuators and loop.k > 0 and loop.road_ready() and not loop.command_ready()
                 and now - self.sensors_sent_wall > RESEND_AFTER_S and not loop.watchdog_expired(now)):
-            runtime.publish(self.pub_sensors, self.msg_sensors)
+            runtime.publish(self.pub_sensors, self.last_sensors)
             self.counts[itf.SENSORS.name] += 1
             self.resent += 1
             self.sensors_sent_wall = now
@@ -198,27 +213,15 @@ class PlantNode(Node):
         k = self.loop.k
         y = self.loop.step(wall_s)
         ns = stamp_ns(k, self.rate)
-        sec, nsec = divmod(ns, 1_000_000_000)
-        m = self.msg_sensors
-        m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
-        m.position = itf.float_array(y[self.sensor_cols])
+        self.last_sensors = self.enc_sensors.encode(ns, y[self.sensor_cols])
         if self.realtime:
             self.sensor_wall[k] = time.perf_counter()
-        runtime.publish(self.pub_sensors, m)
+        runtime.publish(self.pub_sensors, self.last_sensors)
         self.sensors_sent_wall = time.perf_counter()
-        c = self.msg_clock
-        c.clock.sec, c.clock.nanosec = sec, nsec
-        runtime.publish(self.pub_clock, c)
-        s = self.msg_state
-        s.header.stamp.sec, s.header.stamp.nanosec = sec, nsec
-        s.position = itf.float_array(y[self.dof_pos])
-        s.velocity = itf.float_array(y[self.dof_vel])
-        s.effort = itf.float_array(y[self.dof_acc])
-        runtime.publish(self.pub_state, s)
-        o = self.msg_outputs
-        o.header.stamp.sec, o.header.stamp.nanosec = sec, nsec
-        o.position = itf.float_array(np.concatenate([y[self.outputs_cols], self.loop._u[self.outputs_road]]))
-        runtime.publish(self.pub_outputs, o)
+        runtime.publish(self.pub_clock, cdr.clock_cdr(ns))
+        runtime.publish(self.pub_state, self.enc_state.encode(ns, y[self.dof_pos], y[self.dof_vel], y[self.dof_acc]))
+        runtime.publish(self.pub_outputs, self.enc_outputs.encode(
+            ns, np.concatenate([y[self.outputs_cols], self.loop._u[self.outputs_road]])))
         for topic in (itf.SENSORS.name, itf.CLOCK.name, itf.STATE.name, itf.OUTPUTS.name):
             self.counts[topic] += 1
         if not np.all(np.isfinite(y)):

@@ -1,0 +1,175 @@
+"""sensor_msgs/JointState and rosgraph_msgs/Clock as exact CDR bytes, both ways, without rclpy.
+
+Why: per message, rclpy converts a Python message to C (one Python string per joint name,
+every time) and serialises it, and a subscription does the mirror image. Measured here (2 cores,
+EventsExecutor, JointState of 5 names): receiving costs about 33 us of CPU per message raw and
+78 us deserialised; publishing 8-10 us from bytes and 20-30 us from a message object. A lockstep
+step moves six such messages through the plant, controller and road. Their names never change,
+so :class:`JointStateEncoder` serialises the names once and per message writes only the stamp and
+the arrays (rclpy publishes ``bytes`` as they are), and :class:`JointStateDecoder` reads raw
+messages of a layout it has seen with ``np.frombuffer``, anything else with the careful parser of
+:mod:`ride_sim.bags`. The messages on the wire are the same standard messages.
+
+Format: XCDR1 little-endian (encapsulation 00 01 00 00), alignment relative to the byte after
+the 4-byte encapsulation header, strings as uint32 length (with the terminating NUL) + bytes +
+NUL, sequences as uint32 count + elements, float64 elements aligned to 8, no trailing padding:
+the exact message (byte for byte what rosbags serialises; bench/lockstep.py checks it), which
+rclpy, rosbags and the mcap library read (test/test_cosim.py reads the bags all three ways).
+"""
+
+from __future__ import annotations
+
+import struct
+from typing import NamedTuple, Sequence
+
+import numpy as np
+
+_HEADER = b"\x00\x01\x00\x00"
+_STAMP = struct.Struct("<iI")
+_U32 = struct.Struct("<I")
+_EMPTY = np.zeros(0)
+
+
+def _string(text: str, pos: int) -> tuple[bytes, int]:
+    """A CDR string at payload offset ``pos`` (aligned to 4 first)."""
+    data = text.encode() + b"\x00"
+    pad = (-pos) % 4
+    out = b"\x00" * pad + _U32.pack(len(data)) + data
+    return out, pos + len(out)
+
+
+class JointStateEncoder:
+    """JointState CDR bytes for fixed names; ``fields`` says which of position, velocity, effort are filled."""
+
+    def __init__(self, names: Sequence[str], fields: Sequence[str] = ("position",), frame_id: str = ""):
+        unknown = set(fields) - {"position", "velocity", "effort"}
+        if unknown:
+            raise ValueError(f"unknown JointState fields {sorted(unknown)}")
+        self.names = list(names)
+        self.fields = tuple(f for f in ("position", "velocity", "effort") if f in fields)
+        n = len(self.names)
+        pos = 8  # after the stamp (payload offsets)
+        body, pos = _string(frame_id, pos)
+        pad = (-pos) % 4
+        body += b"\x00" * pad + _U32.pack(n)
+        pos += pad + 4
+        for name in self.names:
+            s, pos = _string(name, pos)
+            body += s
+        # constant pieces between the arrays: [count (+ padding to 8)] for each of the three
+        self._pieces: list[bytes] = []
+        self._sizes: list[int] = []
+        piece = body
+        for f in ("position", "velocity", "effort"):
+            count = n if f in self.fields else 0
+            pad = (-pos) % 4
+            piece += b"\x00" * pad + _U32.pack(count)
+            pos += pad + 4
+            if count:
+                pad = (-pos) % 8
+                piece += b"\x00" * pad
+                pos += pad
+                self._pieces.append(piece)
+                self._sizes.append(count)
+                piece = b""
+                pos += 8 * count
+        self._tail = piece
+        self.size = 4 + pos
+
+    def encode(self, stamp_ns: int, *arrays: np.ndarray) -> bytes:
+        """The message with stamp ``stamp_ns`` and one float64 array per field, in ``fields`` order."""
+        if len(arrays) != len(self.fields):
+            raise ValueError(f"{len(arrays)} arrays for fields {self.fields}")
+        sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+        parts = [_HEADER, _STAMP.pack(sec, nsec)]
+        for piece, size, values in zip(self._pieces, self._sizes, arrays):
+            data = np.ascontiguousarray(values, dtype="<f8")
+            if data.size != size:
+                raise ValueError(f"{data.size} values for {size} names")
+            parts.append(piece)
+            parts.append(data.tobytes())
+        parts.append(self._tail)
+        return b"".join(parts)
+
+
+def clock_cdr(stamp_ns: int) -> bytes:
+    """rosgraph_msgs/Clock with ``clock`` = stamp_ns."""
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    return _HEADER + _STAMP.pack(sec, nsec)
+
+
+def clock_stamp_ns(raw: bytes) -> int:
+    """The stamp of a rosgraph_msgs/Clock CDR message (either byte order)."""
+    if len(raw) < 12 or raw[0] != 0 or raw[1] not in (0, 1):
+        raise ValueError("not a Clock CDR message")
+    sec, nsec = struct.unpack_from("<iI" if raw[1] == 1 else ">iI", raw, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+class Decoded(NamedTuple):
+    stamp_ns: int
+    names: list[str]
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+
+class _Known(NamedTuple):
+    prefix: bytes  # frame_id and names: the bytes from offset 12 to the end of the names
+    counts: tuple[tuple[int, bytes], ...]  # (offset, packed count) of the three arrays
+    arrays: tuple[tuple[int, int], ...]  # (offset, count)
+    names: list[str]
+
+
+class JointStateDecoder:
+    """Reads JointState CDR messages; a layout seen before (same length, names and counts) is
+    read with three ``np.frombuffer`` calls, anything else by ``ride_sim.bags``' parser, which
+    raises ValueError (or struct.error) for bytes that are not a JointState.
+
+    The arrays returned are read-only (views of the message bytes for a known layout).
+    """
+
+    def __init__(self):
+        self._known: dict[int, _Known] = {}
+
+    def decode(self, raw: bytes) -> Decoded:
+        known = self._known.get(len(raw))
+        if known is not None and raw[1] == 1 and raw[12:12 + len(known.prefix)] == known.prefix \
+                and all(raw[o:o + 4] == c for o, c in known.counts):
+            sec, nsec = _STAMP.unpack_from(raw, 4)
+            values = [np.frombuffer(raw, "<f8", count, offset) if count else _EMPTY for offset, count in known.arrays]
+            return Decoded(sec * 1_000_000_000 + nsec, known.names, *values)
+        return self._learn(raw)
+
+    def _learn(self, raw: bytes) -> Decoded:
+        from ..bags import _parse_joint_state
+
+        layout, position, velocity, effort = _parse_joint_state(raw)
+        for values in (position, velocity, effort):
+            values.flags.writeable = False
+        if raw[1] == 1:
+            pos = _after_names(raw)
+            prefix = bytes(raw[12:pos])
+            counts = []
+            for offset, count in layout.arrays:
+                pos += (-(pos - 4)) % 4  # the count (then, for a non-empty array, padding to 8)
+                counts.append((pos, bytes(raw[pos:pos + 4])))
+                pos = offset + 8 * count
+            self._known[len(raw)] = _Known(prefix, tuple(counts), layout.arrays, layout.names)
+        return Decoded(layout.sec * 1_000_000_000 + layout.nanosec, layout.names, position, velocity, effort)
+
+
+def _after_names(raw: bytes) -> int:
+    """Offset just after the frame_id and the names of a little-endian JointState message."""
+
+    def u32(pos: int) -> tuple[int, int]:
+        pos += (-(pos - 4)) % 4
+        return _U32.unpack_from(raw, pos)[0], pos + 4
+
+    length, pos = u32(12)  # frame_id
+    pos += length
+    count, pos = u32(pos)
+    for _ in range(count):
+        length, pos = u32(pos)
+        pos += length
+    return pos
