@@ -329,7 +329,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_play(args: argparse.Namespace) -> int:
     from .ros.player import play
 
-    return play(args.bag, rate_factor=args.rate_factor, topics=args.topic, domain_id=args.domain_id)
+    return play(args.bag, rate_factor=args.rate_factor, topics=args.topic, domain_id=args.domain_id,
+                wait_for_subscribers=args.wait_for_subscribers)
 
 
 def add_cosim_commands(sub: Any) -> None:
@@ -365,4 +366,6 @@ def add_cosim_commands(sub: Any) -> None:
     q.add_argument("--rate-factor", type=positive_float, default=1.0, help="playback speed (2 = twice as fast)")
     q.add_argument("--topic", action="append", help="only this topic (repeatable; default all)")
     q.add_argument("--domain-id", type=int, default=None, help="ROS domain to publish in (default ROS_DOMAIN_ID)")
+    q.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
+                   help="start once every topic has N subscribers (default: after 0.5 s of discovery)")
     q.set_defaults(func=_cmd_play)

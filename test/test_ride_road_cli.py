@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import sys
 import types
 
@@ -117,11 +116,6 @@ def test_help_texts(capsys):
     assert "--model" in text and "--out" in text and "PSD" in text
 
 
-real_model = pytest.mark.skipif(importlib.util.find_spec("ride_sim.model") is None,
-                                reason="ride_sim.model is not written yet")
-
-
-@real_model
 def test_export_against_the_real_half_car_model(tmp_path):
     from ride_sim.model import load_model
 

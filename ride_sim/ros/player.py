@@ -20,7 +20,10 @@ from .qos import LATCHED_QOS, STREAM_QOS
 
 
 def play(bag: str, *, rate_factor: float = 1.0, topics: Sequence[str] | None = None,
-         domain_id: int | None = None, wait_for_subscribers_s: float = 0.5) -> int:
+         domain_id: int | None = None, wait_for_subscribers: int = 0, wait_timeout_s: float = 30.0) -> int:
+    """Play ``bag``. With ``wait_for_subscribers`` N, start only once every topic has N matched
+    subscribers (a message published before a subscriber matched never reaches it); else after
+    0.5 s for discovery."""
     import os
 
     from rclpy.node import Node
@@ -47,7 +50,15 @@ def play(bag: str, *, rate_factor: float = 1.0, topics: Sequence[str] | None = N
             pubs[name] = node.create_publisher(cls, name, qos)
         executor = runtime.make_executor("single", context)
         executor.add_node(node)
-        runtime.spin_until(executor, stop, deadline_s=wait_for_subscribers_s)
+        if wait_for_subscribers > 0:
+            def matched() -> bool:
+                return all(p.get_subscription_count() >= wait_for_subscribers for p in pubs.values())
+
+            if not runtime.spin_until(executor, stop, matched, timeout_sec=0.01, deadline_s=wait_timeout_s):
+                raise ConfigError(f"not every topic had {wait_for_subscribers} subscriber(s) within {wait_timeout_s:g} s",
+                                  source="play", key="--wait-for-subscribers")
+        else:
+            runtime.spin_until(executor, stop, deadline_s=0.5)
         start_wall = time.monotonic()
         first_ns = None
         last_ns = None
