@@ -47,6 +47,7 @@ EXTRA_PARAMETERS = {
     "expect_controller": True,  # wait for a controller (ignored for a passive run)
     "startup_timeout_s": 30.0,  # give up if the peers do not connect within this
     "progress_period_s": 1.0,  # print progress to stderr this often (0: never)
+    "realtime_priority": 50,  # realtime mode: SCHED_FIFO priority of the loop (0: normal scheduling)
 }
 RESEND_AFTER_S = 0.05  # lockstep: send a measurement again when its answer is this late
 
@@ -329,6 +330,9 @@ def _run(node: PlantNode, executor, stop) -> int:
         raise ConfigError(f"peers did not connect within {node.extra['startup_timeout_s']} s "
                           "(road, controller and recorder running in the same ROS domain?)", source="plant")
     if node.realtime:
+        why = runtime.realtime_priority(int(node.extra["realtime_priority"]))
+        if why:
+            node.get_logger().warning(why)
         # the wall clock starts once the first road sample is in
         runtime.spin_until(executor, stop, node.loop.road_ready, timeout_sec=0.01, deadline_s=10.0)
     node.start()

@@ -227,3 +227,17 @@ def deliver(executor, recorder: RecorderWatch | None, publishers: Sequence[Any],
     from rclpy.duration import Duration
 
     return all([pub.wait_for_all_acked(Duration(seconds=timeout_s)) for pub in publishers])
+
+
+def realtime_priority(priority: int) -> str | None:
+    """Run this process under SCHED_FIFO at ``priority`` (1-99), as real-time loops on hardware
+    do; returns why it could not (not root, no such policy) or None. 0 leaves it alone."""
+    import os
+
+    if priority <= 0:
+        return None
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
+    except (AttributeError, PermissionError, OSError) as exc:
+        return f"SCHED_FIFO {priority} not available ({exc.__class__.__name__}); running at normal priority"
+    return None
