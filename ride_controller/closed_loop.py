@@ -167,38 +167,15 @@ def build_closed_loop(plant: DiscretePlant | Model, controller: Any = None, *, r
                           None, None)
     if not hasattr(controller, "linear_state_space"):
         raise ConfigError(f"controller '{getattr(controller, 'name', controller)}' has no LTI form")
-    Ac, Bc, Cc, Dc = controller.linear_state_space(1.0 / plant.rate_hz)
+    from ride_sim.lti import assemble_closed_loop
+
+    ss = controller.linear_state_space(1.0 / plant.rate_hz)
     f_cols = [model.input_index(f"actuator.{a}.force") for a in controller.actuator_names]
     s_rows = [model.output_index(n) for n in controller.sensor_names]
-    Bdf, Df = plant.Bd[:, f_cols], plant.D[:, f_cols]
-    Cs, Dsr, Dsf = plant.C[s_rows], Dr[s_rows], Df[s_rows]
-    nc, na, d = Ac.shape[0], len(f_cols), actuator_delay_steps
-    N = nx + nc + d * na
-    ix = slice(0, nx)
-    ic = slice(nx, nx + nc)
-
-    def ip(j: int) -> slice:  # p_{j+1}, j = 0 .. d-1
-        return slice(nx + nc + j * na, nx + nc + (j + 1) * na)
-
-    A = np.zeros((N, N))
-    B = np.zeros((N, nr))
-    A[ix, ix] = plant.Ad
-    A[ix, ip(0)] = Bdf
-    B[ix] = Bdr
-    A[ic, ix] = Bc @ Cs
-    A[ic, ic] = Ac
-    A[ic, ip(0)] += Bc @ Dsf
-    B[ic] = Bc @ Dsr
-    for j in range(d - 1):
-        A[ip(j), ip(j + 1)] = np.eye(na)
-    last = ip(d - 1)
-    A[last, ix] = Dc @ Cs
-    A[last, ic] = Cc
-    A[last, ip(0)] += Dc @ Dsf
-    B[last] = Dc @ Dsr
-    Cy = np.zeros((plant.C.shape[0], N))
-    Cy[:, ix] = plant.C
-    Cy[:, ip(0)] = Df
+    A, B, Cy, _ = assemble_closed_loop((plant.Ad, plant.Bd, plant.C, plant.D), model, controller_ss=ss,
+                                       sensor_cols=s_rows, actuator_cols=f_cols, delay_steps=actuator_delay_steps)
+    nc, d = np.atleast_2d(ss[0]).shape[0] if np.size(ss[0]) else 0, actuator_delay_steps
+    Dsr = Dr[s_rows]
     return ClosedLoop(plant, A, B, Cy, Dr.copy(), nx, nc, d, controller, Dsr)
 
 
