@@ -200,3 +200,22 @@ def test_bad_model_refused_naming_file_and_key(mutate, key, words):
 def test_minimal_model_builds():
     model = build_model(copy.deepcopy(MINIMAL), source="ok.yaml")
     assert model.dof_names == ["m.z", "n.z"]
+
+
+def test_every_shipped_model_value_carries_a_provenance_tag():
+    """A line of config/models that sets a number says where it comes from: [S], [L], [A]
+    (shared/reference/models.md); values given as ${parameter} inherit the parameter's tag."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "config" / "models"
+    number = re.compile(r":\s*-?\d|[{,]\s*\w+:\s*-?\d")
+    missing = []
+    for path in sorted(root.rglob("*.yaml")):
+        for i, line in enumerate(path.read_text().splitlines(), 1):
+            code = line.split("#", 1)[0]
+            if code.lstrip().startswith(("description:", "name:")):
+                continue
+            if number.search(code) and not re.search(r"\[(S|L|A)\]", line):
+                missing.append(f"{path.relative_to(root)}:{i}: {line.strip()}")
+    assert not missing, "\n".join(missing)

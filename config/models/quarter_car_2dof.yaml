@@ -2,7 +2,7 @@
 name: quarter_car_2dof
 description: 2-DOF quarter car of the seed (Table 1), no seat or human
 contacts:
-  wheel: {x_m: 0.0}
+  wheel: {x_m: 0.0}   # [A] the reference point: one tyre contact
 bodies:
   wheel: {mass_kg: 60.0, group: wheel}                          # [S] m1
   body: {mass_kg: 375.0, group: vehicle, label: vehicle body}   # [S] m2

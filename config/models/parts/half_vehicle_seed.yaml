@@ -3,12 +3,12 @@
 # Sign convention: x positive forward from the body CG; pitch positive nose-up; a point at x
 # moves by z + x * pitch.
 parameters:
-  wheelbase_front_m: 1.098    # [S] CG to front axle, a
-  wheelbase_rear_m: 1.468     # [S] CG to rear axle, b
+  front_axle_x_m: 1.098       # [S] CG to front axle, a
+  rear_axle_x_m: -1.468       # [S] CG to rear axle, -b
   seat_x_m: -0.20             # [A] seat 0.20 m behind the CG, toward the rear axle (not in the seed); worth sweeping
 contacts:
-  front: {x_m: 1.098}         # [S] a
-  rear: {x_m: -1.468}         # [S] -b
+  front: {x_m: "${front_axle_x_m}"}
+  rear: {x_m: "${rear_axle_x_m}"}
 bodies:
   body: {mass_kg: 505.1, pitch_inertia_kg_m2: 651.0, group: vehicle, label: vehicle body}  # [S]
   front_axle: {mass_kg: 28.58, group: wheel, label: front wheel}   # [S] m2
@@ -23,14 +23,14 @@ links:
   front_suspension:
     kind: suspension
     lower: front_axle
-    upper: {body: body, x_m: 1.098}
+    upper: {body: body, x_m: "${front_axle_x_m}"}
     stiffness_n_m: 18000.0    # [A]
     damping_n_s_m: 1150.0     # [A]
     bump_stop: {compression_clearance_m: 0.08, rebound_clearance_m: 0.10, stiffness_n_m: 500000.0}  # [A]
   rear_suspension:
     kind: suspension
     lower: rear_axle
-    upper: {body: body, x_m: -1.468}
+    upper: {body: body, x_m: "${rear_axle_x_m}"}
     stiffness_n_m: 17000.0    # [A]
     damping_n_s_m: 970.0      # [A]
     bump_stop: {compression_clearance_m: 0.08, rebound_clearance_m: 0.10, stiffness_n_m: 500000.0}  # [A]
@@ -41,10 +41,10 @@ links:
     stiffness_n_m: 15000.0    # [S] K3
     damping_n_s_m: 150.0      # [S] C3
 actuators:
-  front: {lower: front_axle, upper: {body: body, x_m: 1.098}, force_limit_n: 3000.0, rate_limit_n_s: 300000.0}   # [A] as the quarter car
-  rear: {lower: rear_axle, upper: {body: body, x_m: -1.468}, force_limit_n: 3000.0, rate_limit_n_s: 300000.0}    # [A]
+  front: {lower: front_axle, upper: {body: body, x_m: "${front_axle_x_m}"}, force_limit_n: 3000.0, rate_limit_n_s: 300000.0}   # [A] as the quarter car
+  rear: {lower: rear_axle, upper: {body: body, x_m: "${rear_axle_x_m}"}, force_limit_n: 3000.0, rate_limit_n_s: 300000.0}    # [A]
   seat: {lower: {body: body, x_m: "${seat_x_m}"}, upper: seat, force_limit_n: 1000.0, rate_limit_n_s: 100000.0}  # [A]
 outputs:
   floor_at_seat: {point: {body: body, x_m: "${seat_x_m}"}}   # body floor under the seat
-  body_front: {point: {body: body, x_m: 1.098}}              # body above the front axle
-  body_rear: {point: {body: body, x_m: -1.468}}              # body above the rear axle
+  body_front: {point: {body: body, x_m: "${front_axle_x_m}"}}              # body above the front axle
+  body_rear: {point: {body: body, x_m: "${rear_axle_x_m}"}}              # body above the rear axle

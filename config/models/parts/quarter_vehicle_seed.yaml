@@ -1,7 +1,7 @@
 # Quarter-car vehicle of the seed (Table 1) with its seat, ready for a human part on `seat`.
 # Provenance: [S] seed Table 1; [L] literature; [A] assumption with its reasoning.
 contacts:
-  wheel: {x_m: 0.0}                       # one tyre contact point
+  wheel: {x_m: 0.0}                       # [A] the reference point: one tyre contact
 bodies:
   wheel: {mass_kg: 60.0, group: wheel, label: wheel}          # [S] m1, unsprung mass
   body: {mass_kg: 375.0, group: vehicle, label: vehicle body} # [S] m2, sprung mass
