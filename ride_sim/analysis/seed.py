@@ -206,20 +206,29 @@ def run_experiments(out: Path, options: SeedOptions, *, reuse: bool = False, pro
 # assumptions read from the bags
 
 
-def _point_text(p: Any) -> str:
+def _point_text(p: Any, parameters: dict | None = None) -> str:
     if isinstance(p, str):
         return p
     if isinstance(p, dict):
-        off = ", ".join(f"{k[0]}={v:g} m" for k, v in p.items() if k in ("x_m", "y_m") and v)
+        def value(v: Any) -> Any:  # "${name}" refers to a model parameter
+            if isinstance(v, str) and v.startswith("${") and v.endswith("}"):
+                return (parameters or {}).get(v[2:-1], v)
+            return v
+
+        off = ", ".join(f"{k[0]}={value(v):g} m" for k, v in p.items()
+                        if k in ("x_m", "y_m") and isinstance(value(v), (int, float)) and value(v))
         return f"{p.get('body')}" + (f" at {off}" if off else "")
     return str(p)
 
 
 def _actuator_location(doc: dict, name: str) -> str:
-    act = (doc.get("model_spec", {}).get("actuators") or {}).get(name, {})
+    spec = doc.get("model_spec", {}) or {}
+    act = (spec.get("actuators") or {}).get(name, {})
     if not act:
         return name
-    return f"'{name}' between {_point_text(act.get('lower'))} (lower) and {_point_text(act.get('upper'))} (upper)"
+    params = spec.get("parameters") or {}
+    return (f"'{name}' between {_point_text(act.get('lower'), params)} (lower) and "
+            f"{_point_text(act.get('upper'), params)} (upper)")
 
 
 def controller_assumptions(doc: dict) -> list[str]:
