@@ -25,11 +25,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import REPO, Figure, check, check_close, fmt_rate, load_note, run_json
+from .common import CLK_TCK, REPO, Figure, check, check_close, fmt_rate, load_note, run_json
 
 TARGET_STEPS = 3000.0
 TARGET_FRACTION = 0.60
 TRANSPORTS = {"default": None, "shm": "SHM", "udp": "UDPv4"}
+NODES = {"ride_sim.ros.plant_node": "plant", "ride_controller.node": "controller", "ride_road.node": "road",
+         "ride_sim.ros.recorder": "recorder"}
 
 
 def pingpong(executors=("events", "single"), n: int = 5000, msg: str = "joint_state") -> dict[str, dict]:
@@ -50,33 +52,35 @@ def config(duration_s: float, executor: str = "events", **kw):
     return RunConfig(**values)
 
 
-class transport_env:
-    """Set FASTDDS_BUILTIN_TRANSPORTS for the node processes started inside (None: Fast DDS's default)."""
+class environ:
+    """Set (value) or unset (None) environment variables for the node processes started inside."""
 
-    def __init__(self, value: str | None):
-        self.value = value
+    def __init__(self, **values: str | None):
+        self.values = values
 
     def __enter__(self):
-        self.saved = os.environ.get("FASTDDS_BUILTIN_TRANSPORTS")
-        if self.value is None:
-            os.environ.pop("FASTDDS_BUILTIN_TRANSPORTS", None)
-        else:
-            os.environ["FASTDDS_BUILTIN_TRANSPORTS"] = self.value
+        self.saved = {k: os.environ.get(k) for k in self.values}
+        for k, v in self.values.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
         return self
 
     def __exit__(self, *exc):
-        if self.saved is None:
-            os.environ.pop("FASTDDS_BUILTIN_TRANSPORTS", None)
-        else:
-            os.environ["FASTDDS_BUILTIN_TRANSPORTS"] = self.saved
+        for k, v in self.saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
-def run_cosim(cfg, bag: Path, transport: str | None = None):
+def run_cosim(cfg, bag: Path, transport: str | None = None, publication_mode: str | None = None):
     from ride_sim import cosim
 
     if bag.exists():
         shutil.rmtree(bag)
-    with transport_env(transport):
+    with environ(FASTDDS_BUILTIN_TRANSPORTS=transport, RMW_FASTRTPS_PUBLICATION_MODE=publication_mode):
         t0 = time.perf_counter()
         outcome = cosim.run(cfg, bag, progress=False, log_dir=bag.parent / f"{bag.name}.logs")
         wall = time.perf_counter() - t0
@@ -132,6 +136,67 @@ def _children_matching(text: str) -> list[int]:
         if text in cmd:
             out.append(int(entry.name))
     return out
+
+
+class CpuSampler(threading.Thread):
+    """Samples the CPU time (user + system) of this process's node children every ``period_s``."""
+
+    def __init__(self, period_s: float = 0.2):
+        super().__init__(daemon=True)
+        self.period_s = period_s
+        self.series: dict[str, list[tuple[float, float]]] = collections.defaultdict(list)
+        self._halt = threading.Event()
+        self._names: dict[int, str] = {}
+
+    def run(self) -> None:
+        while not self._halt.is_set():
+            now = time.monotonic()
+            for pid in _children_matching(""):
+                name = self._names.get(pid)
+                if name is None:
+                    try:
+                        cmd = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+                    except OSError:
+                        continue
+                    name = next((v for k, v in NODES.items() if k in cmd), "")
+                    self._names[pid] = name
+                if not name:
+                    continue
+                try:
+                    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+                except (OSError, IndexError):
+                    continue
+                self.series[name].append((now, (int(fields[11]) + int(fields[12])) / CLK_TCK))
+            self._halt.wait(self.period_s)
+
+    def stop(self) -> None:
+        self._halt.set()
+        self.join()
+
+    def per_step_us(self, stepping_s: float, steps: int) -> dict[str, float]:
+        """CPU per step of each node over the window of ``stepping_s`` in which the plant used the
+        most CPU (the stepping phase, without start-up, discovery and shutdown)."""
+        plant = self.series.get("plant", [])
+        if len(plant) < 3 or steps <= 0:
+            return {}
+        best = None
+        for i, (t0, c0) in enumerate(plant):
+            j = next((j for j in range(i + 1, len(plant)) if plant[j][0] - t0 >= stepping_s * 0.8), None)
+            if j is None:
+                break
+            rate = (plant[j][1] - c0) / (plant[j][0] - t0)
+            if best is None or rate > best[0]:
+                best = (rate, t0, plant[j][0])
+        if best is None:
+            return {}
+        _, start, end = best
+        frac_steps = steps * (end - start) / stepping_s
+        out = {}
+        for name, series in self.series.items():
+            inside = [(t, c) for t, c in series if start - 1e-3 <= t <= end + 1e-3]
+            if len(inside) >= 2:
+                out[name] = 1e6 * (inside[-1][1] - inside[0][1]) / frac_steps * ((end - start) / (inside[-1][0] - inside[0][0]))
+        return out
 
 
 def py_spy_path() -> str | None:
@@ -219,20 +284,33 @@ def run(ctx) -> list[Figure]:
     model, expected = offline_reference(base_cfg)
 
     runs = {}
-    levers = [("events", "default"), ("single", "default"), ("events", "shm"), ("events", "udp")]
+    levers = [("events", "default", None), ("single", "default", None), ("events", "shm", None),
+              ("events", "udp", None), ("events", "default", "ASYNCHRONOUS")]
     if quick:
         levers = levers[:2]
-    for executor, transport in levers:
+    cpu = {}
+    for executor, transport, mode in levers:
         cfg = config(duration, executor=executor)
-        label = f"{executor}/{transport}"
+        label = f"{executor}/{transport}" + (f"/{mode.lower()}" if mode else "")
 
-        def one(cfg=cfg, transport=transport, label=label):
-            outcome, wall = run_cosim(cfg, ctx.work / f"lockstep_{label.replace('/', '_')}", TRANSPORTS[transport])
+        def one(cfg=cfg, transport=transport, label=label, mode=mode):
+            sampler = CpuSampler() if label == "events/default" else None
+            if sampler:
+                sampler.start()
+            try:
+                outcome, wall = run_cosim(cfg, ctx.work / f"lockstep_{label.replace('/', '_')}", TRANSPORTS[transport],
+                                          mode)
+            finally:
+                if sampler:
+                    sampler.stop()
             err = check_outcome(outcome, cfg, expected, model)
-            return outcome, wall, err
+            per_step = sampler.per_step_us(float(outcome.plant["wall_s"]), cfg.n_steps) if sampler else {}
+            return outcome, wall, err, per_step
 
-        (outcome, wall, err), probe, att = ctx.measure(f"cosim lockstep {label}", one, retries=1)
+        (outcome, wall, err, per_step), probe, att = ctx.measure(f"cosim lockstep {label}", one, retries=1)
         runs[label] = (outcome, wall, err, probe, att)
+        if per_step:
+            cpu = per_step
         ctx.log(f"      {label}: {outcome.plant.get('steps_per_s')} steps/s")
 
     pp_after, probe_pp2, _ = ctx.measure("ping-pong (after)", lambda: pingpong(n=n_pp), retries=0)
@@ -251,14 +329,29 @@ def run(ctx) -> list[Figure]:
         rate >= TARGET_STEPS and frac >= TARGET_FRACTION, load_note(probe, att),
         f"whole run {wall:.1f} s wall (start-up, discovery, shutdown, bag finalised); bag equals the offline "
         f"engine to {err:.1e}"))
+    if cpu:
+        total = sum(cpu.values())
+        figs.append(Figure(
+            sec, "CPU per lockstep step, per node process (events/default run, stepping phase)",
+            ", ".join(f"{k} {v:.0f} us" for k, v in sorted(cpu.items(), key=lambda kv: -kv[1]))
+            + f"; **total {total:.0f} us**",
+            f"2 cores give at most {2e6 / total:,.0f} steps/s at this cost; the plant's and controller's own Python "
+            "per step (loop bookkeeping, Plant.step, PID, encoding) is about 40 + 30 us",
+            "", None, load_note(probe, att), "from /proc/<pid>/stat sampled every 0.2 s"))
     for label, (o, _wall, e, p, a) in runs.items():
         if label == "events/default":
             continue
-        executor = label.split("/")[0]
+        executor, transport = label.split("/")[:2]
+        mode = label.split("/")[2] if label.count("/") == 2 else None
         r = float(o.plant["steps_per_s"])
+        env = []
+        if TRANSPORTS[transport]:
+            env.append(f"FASTDDS_BUILTIN_TRANSPORTS={TRANSPORTS[transport]}")
+        if mode:
+            env.append(f"RMW_FASTRTPS_PUBLICATION_MODE={mode.upper()}")
         figs.append(Figure(
-            sec, f"lever: executor {executor}, transport {label.split('/')[1]}"
-                 + (f" (FASTDDS_BUILTIN_TRANSPORTS={TRANSPORTS[label.split('/')[1]]})" if TRANSPORTS[label.split('/')[1]] else ""),
+            sec, f"lever: executor {executor}, transport {transport}" + (f", {mode} publication" if mode else "")
+                 + (f" ({', '.join(env)})" if env else ""),
             f"{fmt_rate(r)} ({100 * r / ceiling[executor]:.0f} % of its ping-pong)",
             f"ping-pong {executor}: {fmt_rate(ceiling[executor], 'trips/s')}; events/default run: {fmt_rate(rate)}",
             "", None, load_note(p, a), f"bag equals the offline engine to {e:.1e}"))
@@ -276,3 +369,33 @@ def run(ctx) -> list[Figure]:
         if text:
             ctx.artifacts["lockstep:text"] = text
     return figs
+
+
+NOTES = """
+Why the targets are not met. The ping-pong moves two messages per round trip between two
+processes. A lockstep step moves six publications and ten deliveries between four processes:
+the plant publishes sensors, /clock, state and outputs (the recorder takes all four, the
+controller the sensors, the road /clock), the controller publishes a command (plant and
+recorder), the road a sample (plant and recorder). The CPU-per-step row above shows the cost:
+the four processes together spend well over a millisecond of CPU per step, so two cores cannot
+exceed about 1,400-1,700 steps/s, whatever the latency. Almost all of it is the middleware and
+the kernel, not ride_sim: the plant's and controller's own Python per step (PlantLoop, Plant.step,
+the PID, encoding and decoding) is about 70 us (measured without ROS while developing); perf on
+the controller while developing showed about 40 % of its CPU in the kernel's task switching
+(each delivery wakes the DDS receive thread, then the executor's thread, on a 2-vCPU virtual
+machine) and 11 % in Fast DDS.
+
+Levers, measured above: the EventsExecutor is the right default (the SingleThreadedExecutor's
+per-message Python costs about 5x more); shared memory only or UDPv4 only are within noise of Fast
+DDS's default (both); asynchronous publication adds a thread hop per message and is slower. Less
+Python work per message in the nodes (done, ride_sim/ros/cdr.py): the plant, controller and road
+used to build and parse rclpy messages every step (a deserialised JointState costs about 78 us of
+CPU to receive against 33 us raw, a publish from a message object 20-30 us against 8-10 us from
+bytes, measured while developing); they now publish pre-serialised CDR bytes and read raw bytes
+with numpy. On the loaded machine that raised lockstep from 880-890 to 1,090-1,160 steps/s
+(A/B, same load). Pinning processes to cores, busy-polling the executor and publishing the whole
+road ahead were tried while developing and made no difference beyond noise. What would reach
+3,000 steps/s is fewer messages per step or fewer processes: for example one plant message per
+step carrying what sensors, state, outputs and /clock carry now, or the recorder and the road in
+the plant's process (intra-process); both change the node interfaces, so they are not done here.
+"""

@@ -1,26 +1,26 @@
 """1. Offline engine: 10 s at 1 kHz of quarter_car, passive and under pid_seed.
 
-What is compared, on the same system and the same input (the ISO 8608 class C road, seed 1,
-sampled once at t_k = k / 1 kHz; z and dz/dt of the wheel's contact):
+Same system, same input for every simulator: the ISO 8608 class C road (seed 1) sampled once at
+t_k = k / 1 kHz, z and dz/dt of the wheel's contact; every one of the 49 outputs is compared.
 
-passive
-    fast path ``lti.closed_loop(model, rate).simulate(u)`` (the exact ZOH discretisation,
-    diagonalised, one lfilter per mode), timed from the model to all 49 outputs, against
-    ``scipy.signal.lsim`` on the continuous (A, B, C, D) with ``interp=False`` (scipy's
-    zero-order hold; the default, True, is a first-order hold) and python-control's
-    ``forced_response`` of ``c2d(ss, dt, 'zoh')`` (its continuous-time path interpolates the
-    input linearly, a first-order hold, so it is not the same system).
-pid_seed
-    lsim cannot hold a discrete controller, so the references are discrete systems: scipy's
-    ``dlsim`` on the closed loop's (A, B, C, D) from ``lti.closed_loop`` (same matrices, another
-    simulator), and python-control's ``forced_response`` on a loop *built independently* by
-    ``control.interconnect``: the plant ``c2d(ss(A, B, C, D), dt, 'zoh')`` with every input,
-    the controller's (Ac, Bc, Cc, Dc) from ``PIDController.linear_state_space(dt)`` and a
-    one-sample delay z^-1 from command to actuator, connected by signal name. The per-step
-    ``engine.simulate`` (Plant.step + PIDController.update, the nodes' calls) is the third.
+Passive: the fast path ``lti.closed_loop(model, rate).simulate(u)`` (exact ZOH discretisation,
+diagonalised, one first-order recursion per mode), timed from the model to all outputs, against
+``scipy.signal.lsim`` on the continuous (A, B, C, D) with ``interp=False``, which is scipy's
+zero-order hold (the default ``interp=True`` is a first-order hold, another system), and
+against python-control's ``forced_response`` of ``c2d(ss, dt, 'zoh')`` (its continuous-time path
+also interpolates the input linearly, so the discretised system is what matches).
 
-Equality: every output within 1e-9 of the reference on its own scale, link deflections on the
-scale of their ends' motion (the rule of test/comparison.py, imported from there).
+pid_seed: lsim cannot hold a discrete controller, so the references are discrete systems:
+scipy's ``dlsim`` on the closed loop's (A, B, C, D) from ``lti.closed_loop`` (same matrices,
+another simulator), and python-control's ``forced_response`` on a loop built independently with
+``control.interconnect`` from the plant ``c2d(ss(A, B, C, D), dt, 'zoh')`` with every input, the
+controller's (Ac, Bc, Cc, Dc) from ``PIDController.linear_state_space(dt)`` and a one-sample
+delay z^-1 from command to actuator force, connected by signal name. The per-step
+``engine.simulate`` (Plant.step + PIDController.update, the calls the nodes make) is checked too.
+
+Equality: every output within 1e-9 of each reference on its own scale, link deflections on the
+scale of their ends' motion: the rule of test/comparison.py, imported from there, not copied.
+Timings are the minimum over interleaved repetitions (fast, lsim, control, fast, ...).
 """
 
 from __future__ import annotations
@@ -265,3 +265,27 @@ def _check_nonlinear(model, nl, lin) -> None:
     lr = nl.output("tyre.load_ratio")
     check(lr.min() >= -1.0 - 1e-9, f"the tyre pulled on the road with lift-off on (load ratio {lr.min():.6f})")
     check(np.all(np.isfinite(nl.outputs)), "non-finite output with the nonlinear options")
+
+
+NOTES = """
+Why the 20x target is not met. scipy's lsim with interp=False is a Python loop over the samples
+(two small matrix products per sample, about 2.3 us each on this machine), so 10,000 samples cost
+about 23 ms. The fast path costs about 0.2-0.3 us per sample, a ratio of about 8-12x, and that
+ratio does not grow with the duration (see section 6: 50,000 samples cost 5x what 10,000 do).
+Per sample it runs one first-order recursion per mode (6 complex pairs and 2 real modes for the
+passive quarter car, 6 + 5 with pid_seed) in scipy's filter loops at 4-8 ns per sample and mode,
+then one product of 16 modal features by 49 outputs; at 10,000 samples the fixed costs (exact
+discretisation and diagonalisation of the loop, about 0.3 ms; one Python call per mode) weigh as
+well. Reaching 20x would need a compiled recursion over all modes at once, or fewer outputs
+(lsim computes every output too, so the comparison keeps all 49).
+
+Changed to get here (ride_sim/lti.py): the complex einsums that were 80 % of the fast path's
+time became real BLAS products with conjugate pairs filtered once; complex modes go through
+sosfilt (the same recursion, bit-identical results, 1.7x faster than lfilter's loop). Before:
+25-34 ms for this case, slower than lsim.
+
+The per-step path (engine.simulate) pays Python per sample: Plant.step (two matrix-vector
+products) and, with pid_seed, PIDController.update (about 20 us of small numpy operations). With
+tyre lift-off and bump stops on, a step checks its guards, and a step in which the mode changes
+is redone in 32 sub-steps, so an event-rich road (iso8608_E) costs about twice a smooth one.
+"""

@@ -46,7 +46,7 @@ def run(ctx) -> list[Figure]:
         pp = pingpong(executors=("events",), n=1000 if quick else 3000)
     ref = pp["events"]
     ref_text = f"ping-pong round trip p50 {ref['p50_us']:.0f} us, p99 {ref['p99_us']:.0f} us, max {ref['max_us'] / 1e3:.1f} ms"
-    for rate, duration in ((1000.0, 5.0 if quick else 60.0), (2000.0, 3.0 if quick else 20.0)):
+    for rate, duration in ((1000.0, 5.0 if quick else 60.0), (2000.0, 3.0 if quick else 10.0)):
         cfg = config(duration, mode="realtime", rate_hz=rate)
 
         def one(cfg=cfg, rate=rate):
@@ -63,7 +63,7 @@ def run(ctx) -> list[Figure]:
             return outcome, wall, err
 
         (outcome, wall, err), probe, att = ctx.measure(f"realtime {rate:g} Hz, {duration:g} s", one,
-                                                       retries=0 if (quick or rate == 1000.0) else 1)
+                                                       retries=0)
         p = outcome.plant
         frac = float(p["deadline_miss_fraction"])
         p50, p99, pmax = (float(p[k]) for k in ("latency_ms_p50", "latency_ms_p99", "latency_ms_max"))
@@ -81,3 +81,17 @@ def run(ctx) -> list[Figure]:
             ctx.artifacts["bag_60s"] = (outcome.bag, cfg)
     return figs
 
+
+
+NOTES = """
+Why the targets are not met. Realtime runs the same four processes and the same messages per
+tick as lockstep; section 3 measures over a millisecond of CPU per step across them on two
+cores, so a 1 kHz loop keeps the machine 60-70 % busy on average and any burst (a road chunk,
+a bag flush, another process, the executor's queue) delays ticks by tens of milliseconds, which
+then show as deadline misses, commands not in time, fail-safe steps and the latency tail. At
+2 kHz the loop needs more CPU than two cores have, so the plant falls behind from the start. The
+plant loop and the controller run under SCHED_FIFO where permitted (they do here, as root), but
+only their Python threads: the DDS threads that deliver the commands do not, and raising those
+too (tried while developing with chrt) starved the road instead. A p99 under 1 ms needs the
+per-step cost of section 3 to fall several-fold first.
+"""

@@ -106,10 +106,15 @@ def render(machine: dict, results: dict, texts: dict, errors: dict, args, starte
                 cells = [f.name, f.measured, f.reference, f.target, f.status, f.load, f.note]
                 lines.append("| " + " | ".join(c.replace("|", "/").replace("\n", " ") for c in cells) + " |")
             lines.append("")
-        text = getattr(_module(name), "NOTES", "")
+        mod = _module(name)
+        doc = (mod.__doc__ or "").strip().split("\n", 1)
+        if len(doc) > 1 and doc[1].strip():
+            paragraphs = [" ".join(p.split()) for p in doc[1].strip().split("\n\n")]
+            lines += ["How it is measured. " + paragraphs[0], ""] + [p + "\n" for p in paragraphs[1:]]
+        notes = getattr(mod, "NOTES", "")
+        if notes:
+            lines += [" ".join(p.split()) + "\n" for p in notes.strip().split("\n\n")]
         extra = texts.get(name)
-        if text:
-            lines += [text.strip(), ""]
         if extra:
             lines += [extra.strip(), ""]
     return "\n".join(lines).rstrip() + "\n"
