@@ -1,15 +1,15 @@
 """2. Batch: 1,000 ISO 8608 class C realisations x 10 s at 1 kHz through quarter_car (pid_seed).
 
-Each realisation runs through ``engine.simulate_batch`` (road ``sample_batch``, then the linear
-closed loop as one discrete LTI system) and gets every metric: per body segment (body, seat,
-pelvis, torso, viscera, head) the Wk-weighted r.m.s. a_w, VDV, MTVV and crest factor, the
+Each worker generates the road of its realisations with one ``sample_batch`` call of the
+shipped iso8608_C road (realisation i is seed 1000 + i), runs them through
+``engine.simulate_batch`` (the linear closed loop as one discrete LTI system; it is handed the
+generated road, 50 realisations per call) and computes every metric: per body segment (body,
+seat, pelvis, torso, viscera, head) the Wk-weighted r.m.s. a_w, VDV, MTVV and crest factor, the
 suspension travel (peak and r.m.s. deflection) and the tyre load ratio (peak |dynamic / static|,
-minimum). The realisations are split in tasks over two worker processes (one per core, BLAS
-single-threaded in each: lfilter holds the GIL, and two BLAS threads per process on two cores
-only fight); the same pipeline in one worker is the reference.
-
-The road's harmonic superposition (2,000 harmonics per sample, a matrix product) is timed apart
-from the loop through a pass-through wrapper on the road, so both parts come from the same run.
+minimum). Two worker processes, one per core, forked from a process with single-threaded BLAS
+(scipy's filters hold the GIL, and two BLAS threads per process on two cores only fight); the
+same pipeline with one worker is the reference. Road generation, loop and metrics are timed
+apart inside the workers.
 Correctness: a few realisations are run again through the per-step ``engine.simulate`` with the
 road built for that realisation's seed; their outputs must equal the batch's to 1e-9 (test
 suite's scale rule) and their metrics, from ``segment_report``, the batch's to 1e-9 relative.
@@ -39,26 +39,9 @@ RATE = 1000.0
 TARGET_S = 5.0
 CONTROLLER = "pid_seed"
 METRIC_KEYS = ("a_w", "vdv", "mtvv", "crest")
+SUB_BATCH = 50  # realisations per simulate_batch call inside a task
 
 _W: dict = {}
-
-
-class TimedRoad:
-    """Passes every call to the road; adds the time spent in ``sample_batch``."""
-
-    def __init__(self, road):
-        self.road = road
-        self.seconds = 0.0
-
-    def sample_batch(self, *args, **kwargs):
-        t0 = time.perf_counter()
-        try:
-            return self.road.sample_batch(*args, **kwargs)
-        finally:
-            self.seconds += time.perf_counter() - t0
-
-    def __getattr__(self, name):
-        return getattr(self.road, name)
 
 
 def _init(duration_s: float) -> None:
@@ -105,20 +88,50 @@ def metrics_of(y: np.ndarray, fs: float, sub: int = 10) -> dict[str, np.ndarray]
     return out
 
 
+class Generated:
+    """Realisations ``seed`` .. ``seed + n - 1`` of a road, generated once by ``sample_batch``;
+    hands ``simulate_batch`` the slice it asks for (same realisation numbers, same values)."""
+
+    def __init__(self, z: np.ndarray, vz: np.ndarray, seed: int):
+        self.z, self.vz, self.seed = z, vz, seed
+
+    def sample_batch(self, t_s, contacts, n_realisations: int, seed: int):
+        i = seed - self.seed
+        if i < 0 or i + n_realisations > self.z.shape[0] or self.z.shape[-1] != len(t_s):
+            raise ValueError(f"realisations {seed}..{seed + n_realisations - 1} were not generated")
+        return self.z[i:i + n_realisations], self.vz[i:i + n_realisations]
+
+
 def _task(args) -> dict:
+    """One task: the road of ``count`` realisations in one ``sample_batch`` call (its phasors are
+    shared by all of them), then ``simulate_batch`` and the metrics ``SUB_BATCH`` realisations at
+    a time (smaller arrays: less fresh memory to fault in, which is slow in this VM)."""
     from ride_sim import engine
 
     start, count, keep = args
-    road = TimedRoad(_W["road"])
+    model = _W["model"]
+    t = engine.time_vector(_W["duration"], RATE)
     t0 = time.perf_counter()
-    batch = engine.simulate_batch(_W["model"], road, count, seed=SEED0 + start, duration_s=_W["duration"],
-                                  rate_hz=RATE, controller=_W["controller"], outputs=_W["outputs"], chunk=4)
+    z, vz = _W["road"].sample_batch(t, model.contacts, count, SEED0 + start)
     t1 = time.perf_counter()
-    m = metrics_of(batch.outputs, RATE)
-    t2 = time.perf_counter()
-    raw = {i: batch.outputs[i - start].copy() for i in keep if start <= i < start + count}
-    return {"start": start, "count": count, "metrics": m, "raw": raw, "road_s": road.seconds,
-            "loop_s": t1 - t0 - road.seconds, "metrics_s": t2 - t1,
+    loop_s = metrics_s = 0.0
+    parts = []
+    raw = {}
+    road = Generated(z, vz, SEED0 + start)
+    for s in range(0, count, SUB_BATCH):
+        n_sub = min(SUB_BATCH, count - s)
+        ta = time.perf_counter()
+        batch = engine.simulate_batch(model, road, n_sub, seed=SEED0 + start + s, duration_s=_W["duration"],
+                                      rate_hz=RATE, controller=_W["controller"], outputs=_W["outputs"], chunk=4)
+        tb = time.perf_counter()
+        parts.append(metrics_of(batch.outputs, RATE))
+        tc = time.perf_counter()
+        loop_s += tb - ta
+        metrics_s += tc - tb
+        raw.update({i: batch.outputs[i - start - s].copy() for i in keep if start + s <= i < start + s + n_sub})
+    m = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    return {"start": start, "count": count, "metrics": m, "raw": raw, "road_s": t1 - t0,
+            "loop_s": loop_s, "metrics_s": metrics_s,
             "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, "pid": os.getpid()}
 
 
@@ -207,7 +220,7 @@ def run(ctx) -> list[Figure]:
     quick = ctx.quick
     n = 40 if quick else 1000
     duration = 2.0 if quick else 10.0
-    task_size = 20 if quick else 250
+    task_size = 20 if quick else 500  # one task per worker: the road's phasors once per worker
     keep = sorted({0, 1, n // 2, n - 1})
     sec = "2 batch"
     res2, probe2, att2 = ctx.measure("batch, 2 workers", lambda: run_child(n, 2, duration, keep, task_size, ctx.work))
