@@ -25,9 +25,14 @@ Timings are the minimum over interleaved repetitions (fast, lsim, control, fast,
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+
 import numpy as np
 
-from .common import Figure, check, check_close, fmt_rate, fmt_time, load_note, race, timeit
+from .common import REPO, Figure, check, check_close, fmt_rate, fmt_time, load_note, race, timeit
 
 RATE = 1000.0
 DURATION = 10.0
@@ -187,6 +192,16 @@ def run(ctx) -> list[Figure]:
         f"max relative error vs dlsim {e_dlsim:.1e}, vs python-control's own loop {e_ctl:.1e}, vs per-step {e_step:.1e}",
         {"fast_s": res["fast"][0], "dlsim_s": res["dlsim"][0], "control_s": res["control"][0], "speedup_dlsim": speed_dlsim}))
 
+    # ---- the same with single-threaded BLAS (a fresh process) -------------------------------------
+    one, probe_1, att_1 = ctx.measure("single-threaded BLAS", lambda: single_blas_race(duration, reps))
+    figures.append(Figure(
+        sec, "lever: the same two races in a process with single-threaded BLAS (OPENBLAS_NUM_THREADS=1)",
+        f"passive {fmt_time(one['fast'])}, pid_seed {fmt_time(one['fast_pid'])}",
+        f"lsim {fmt_time(one['lsim'])}: **{one['lsim'] / one['fast']:.1f}x**; dlsim {fmt_time(one['dlsim'])}: "
+        f"**{one['dlsim'] / one['fast_pid']:.1f}x**", "", None, load_note(probe_1, att_1),
+        "whether OpenBLAS's second thread (used for the one large product per call) helps or hurts when "
+        "calls come one at a time; equality checked as above"))
+
     # ---- the vectorised entry point, road generation included ----------------------------------
     def batch_one():
         return engine.simulate_batch(model, road, 1, seed=1, duration_s=duration, rate_hz=RATE, controller=ctl)
@@ -232,6 +247,44 @@ def run(ctx) -> list[Figure]:
         "checked: bit-identical to the linear run up to the sample where the linear run first violates a "
         "nonlinearity, different from there on, the tyre never pulls (load ratio >= -1)"))
     return figures
+
+
+def single_blas_race(duration: float, reps: int) -> dict:
+    """The passive and pid_seed races again in a fresh process whose BLAS is single-threaded."""
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    proc = subprocess.run([sys.executable, "-m", "bench.offline", "--race", str(duration), str(reps)], cwd=REPO,
+                          env=env, capture_output=True, text=True, timeout=600)
+    if proc.returncode != 0:
+        raise RuntimeError(f"single-BLAS race failed: {proc.stderr.strip()[-1500:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def _race_main(duration: float, reps: int) -> dict:
+    import scipy.signal
+
+    from ride_controller import load_controller
+    from ride_sim import engine, lti
+
+    model, _road, t, u = _setup(duration)
+    A, B, C, D = model.state_space()
+    nc2 = 2 * len(model.contacts)
+    ctl = load_controller("pid_seed", model, RATE)
+    sens, act = engine.sensor_columns(model, ctl), engine.actuator_columns(model, ctl)
+
+    def fast_pid():
+        return lti.closed_loop(model, RATE, controller_ss=engine.linear_controller_ss(ctl, RATE), sensor_cols=sens,
+                               actuator_cols=act, delay_steps=1).simulate(u)
+
+    system = lti.closed_loop(model, RATE, controller_ss=engine.linear_controller_ss(ctl, RATE), sensor_cols=sens,
+                             actuator_cols=act, delay_steps=1)
+    res = race({"fast": lambda: lti.closed_loop(model, RATE).simulate(u),
+                "lsim": lambda: scipy.signal.lsim((A, B[:, :nc2], C, D[:, :nc2]), u, t, interp=False)[1],
+                "fast_pid": fast_pid,
+                "dlsim": lambda: scipy.signal.dlsim((system.A, system.B, system.C, system.D, 1.0 / RATE), u, t=t)[1]},
+               reps)
+    check_close(model, "single-BLAS fast path vs lsim", res["fast"][2], res["lsim"][2])
+    check_close(model, "single-BLAS pid fast path vs dlsim", res["fast_pid"][2], res["dlsim"][2])
+    return {k: v[0] for k, v in res.items()}
 
 
 def res_fast_passive(figures) -> float:
@@ -289,3 +342,10 @@ products) and, with pid_seed, PIDController.update (about 20 us of small numpy o
 tyre lift-off and bump stops on, a step checks its guards, and a step in which the mode changes
 is redone in 32 sub-steps, so an event-rich road (iso8608_E) costs about twice a smooth one.
 """
+
+
+if __name__ == "__main__":  # python -m bench.offline --race DURATION REPS (see single_blas_race)
+    if len(sys.argv) == 4 and sys.argv[1] == "--race":
+        print(json.dumps(_race_main(float(sys.argv[2]), int(sys.argv[3]))))
+    else:
+        sys.exit("usage: python -m bench.offline --race DURATION REPS")
