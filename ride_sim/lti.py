@@ -23,6 +23,12 @@ import scipy.signal
 from .model import Model
 from .plant import discretise
 
+#: Products in simulate() are split in blocks of at most this many multiply-adds, OpenBLAS's
+#: threshold (65536 x 4) below which it computes on the calling thread. Measured on the 2-core
+#: machine: with its worker thread woken for the one large product of every call (and spinning
+#: after it), a single 10 s run took 2-16 ms from one call to the next; in blocks, 1.4-4 ms.
+_ONE_THREAD_MNK = 1 << 18
+
 
 @dataclass
 class DiscreteLTI:
@@ -91,14 +97,15 @@ class DiscreteLTI:
         return result.reshape(*batch_shape, n_samples, rows.size)
 
     def _simulate_diagonal(self, flat: np.ndarray, CV: np.ndarray, D: np.ndarray, chunk: int) -> np.ndarray:
-        """The diagonal case in real arithmetic where it can be, with one BLAS product for the outputs.
+        """The diagonal case in real arithmetic where it can be, the outputs as one product (in blocks).
 
         A is real, so its complex modes come in conjugate pairs whose contributions to y are
         conjugates: one of each pair is filtered and counted twice (2 Re), a real mode is filtered
         in real arithmetic. The features [inputs, real modes, Re and Im of the paired modes] are
         rows of one array (each row contiguous, so lfilter reads and writes it in place); the
-        outputs are that array, transposed, times one weight matrix: a single matrix product that
-        BLAS does without copying (einsum over complex operands was 80 % of the time before).
+        outputs are that array, transposed, times one weight matrix, a product that BLAS does
+        without copying (einsum over complex operands was 80 % of the time before), in blocks
+        small enough to stay on the calling thread (``_ONE_THREAD_MNK``).
         """
         real_idx, pair_idx = self._pairs
         lam = self.eigenvalues
@@ -117,11 +124,11 @@ class DiscreteLTI:
             Z[:m] = block.transpose(2, 0, 1)
             u = Z[:m].reshape(m, nb * n_samples)
             if nr:
-                drive = (B_real @ u).reshape(nr, nb, n_samples)
+                drive = _product(B_real, u).reshape(nr, nb, n_samples)
                 for j, i in enumerate(real_idx):
                     Z[m + j] = scipy.signal.lfilter(b, np.array([1.0, -lam[i].real]), drive[j], axis=-1)
             if npair:
-                drive = (B_pair @ u.astype(complex)).reshape(npair, nb, n_samples)
+                drive = _product(B_pair, u.astype(complex)).reshape(npair, nb, n_samples)
                 for j, i in enumerate(pair_idx):
                     # the same first-order recursion as lfilter(b, [1, -lam]) (a section with
                     # b = [0, 1, 0], a = [1, -lam, 0]); sosfilt's complex loop is 1.7x faster
@@ -129,9 +136,21 @@ class DiscreteLTI:
                     z = scipy.signal.sosfilt(sos, drive[j], axis=-1)
                     Z[m + nr + j] = z.real
                     Z[m + nr + npair + j] = z.imag
-            np.matmul(Z.reshape(Z.shape[0], nb * n_samples).T, W,
-                      out=result[start:start + nb].reshape(nb * n_samples, -1))
+            features = Z.reshape(Z.shape[0], nb * n_samples)
+            out = result[start:start + nb].reshape(nb * n_samples, -1)
+            step = max(1, _ONE_THREAD_MNK // (W.shape[0] * W.shape[1]))
+            for r0 in range(0, nb * n_samples, step):
+                np.matmul(features[:, r0:r0 + step].T, W, out=out[r0:r0 + step])
         return result
+
+
+def _product(A: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """A @ X for a small A and a wide X, in column blocks that OpenBLAS runs on the calling thread."""
+    out = np.empty((A.shape[0], X.shape[1]), dtype=np.result_type(A, X))
+    step = max(1, _ONE_THREAD_MNK // max(1, A.shape[0] * A.shape[1]))
+    for c0 in range(0, X.shape[1], step):
+        np.matmul(A, X[:, c0:c0 + step], out=out[:, c0:c0 + step])
+    return out
 
 
 def _conjugate_pairs(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
