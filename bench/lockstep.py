@@ -4,12 +4,15 @@
 (10,000 lockstep steps), next to the practical ceiling measured in the same run: the bare
 rclpy ping-pong of ``bench/pingpong.py`` (two processes, sensor_msgs/JointState, reliable
 KEEP_ALL, the executor of the run) before and after the runs. The levers are measured one by
-one, each a full run: the executor (``RunConfig.executor``: events, single) and the Fast DDS
+one, each a full run: the executor (``RunConfig.executor``: events, single), the Fast DDS
 transport (``FASTDDS_BUILTIN_TRANSPORTS``: the default UDPv4 + shared memory, shared memory
-only, UDPv4 only). Every run is checked: complete (every published message recorded), no
-fail-safe step, no held road sample, and the recorded outputs equal the offline engine's to
-1e-9 (test suite's scale rule). With py-spy installed, a separate run is profiled and the
-plant node's top frames are listed.
+only, UDPv4 only) and rmw_fastrtps' publication mode (``RMW_FASTRTPS_PUBLICATION_MODE``). During
+the main run the CPU time of each node process is sampled from /proc, giving the CPU per step.
+Every run is checked: complete (every published message recorded), no fail-safe step, no held
+road sample, and the recorded outputs equal the offline engine's to 1e-9 (test suite's scale
+rule). With py-spy installed, a separate run is profiled and the plant node's top frames are
+listed (wall-clock samples of the running thread: time in ``Publisher.publish`` includes Fast
+DDS writing to each reader and waking it, and being preempted by the woken reader).
 """
 
 from __future__ import annotations
@@ -259,9 +262,9 @@ def summarise_profile(text: str, title: str, top: int = 12) -> str:
         return ""
     rows = [f"py-spy profile of the {title} during a lockstep run ({total} samples; functions, "
             "self time and time including callees):", "", "| function | self | inclusive |", "|---|---|---|"]
-    names = [f for f, _ in own.most_common(top)]
+    names = [f for f, _ in own.most_common(top) if not f.startswith("__")]
     for f, _ in inclusive.most_common(3 * top):
-        if f not in names and not f.startswith(("<module>", "_run_", "main ")):
+        if f not in names and not f.startswith(("<module>", "_run_", "main ", "__")):
             names.append(f)
         if len(names) >= 2 * top:
             break

@@ -6,14 +6,20 @@ offline fast path (closed loop built and simulated, every output, 10 s), the per
 (``engine.simulate``) and the co-simulation in lockstep (``cosim.run``, every topic recorded).
 Per rate (quarter_car, 500 Hz to 5 kHz): the same three. Each fast-path result is checked against
 the per-step engine (1e-9, test suite's scale rule); each co-simulation run for completeness.
-The exponents are least-squares slopes of log(time) on log(size).
+The exponents are least-squares slopes of log(time) on log(size). The offline cases run in a
+fresh process with single-threaded BLAS (see ``offline_child``).
 """
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+
 import numpy as np
 
-from .common import Figure, check_close, fmt_rate, fmt_time, load_note, timeit
+from .common import REPO, Figure, check_close, fmt_rate, fmt_time, load_note, timeit
 from .lockstep import check_outcome, config, run_cosim
 
 MODELS = ("quarter_car_2dof", "quarter_car", "half_car", "full_car")
@@ -48,8 +54,31 @@ def offline_case(model_name: str, rate: float, duration: float, per_step_duratio
     ps_min, _, ref = timeit(per_step, 1)
     err = check_close(model, f"{model_name} at {rate:g} Hz: fast path vs per-step", y, ref.outputs)
     states = lti.closed_loop(model, rate, controller_ss=ss, sensor_cols=sens, actuator_cols=act).A.shape[0]
-    return {"fast_s": fast_min, "per_step_steps_s": t.size / ps_min, "n": t.size, "states": states,
+    return {"fast_s": fast_min, "per_step_steps_s": t.size / ps_min, "n": int(t.size), "states": int(states),
             "outputs": len(model.output_names), "err": err, "n_ps": n_ps}
+
+
+def offline_all(duration: float, reps: int) -> dict:
+    """Every offline case, in this process (see :func:`offline_child`)."""
+    out = {"models": {}, "rates": {}}
+    for name in MODELS:
+        out["models"][name] = offline_case(name, 1000.0, duration, duration, reps)
+    for rate in RATES:
+        out["rates"][str(rate)] = (out["models"]["quarter_car"] if rate == 1000.0
+                                   else offline_case("quarter_car", rate, duration, duration, reps))
+    return out
+
+
+def offline_child(duration: float, reps: int) -> dict:
+    """The offline cases in a fresh process with single-threaded BLAS: OpenBLAS's worker thread,
+    woken and spinning around the calls, made the same case vary 3x from call to call here, which
+    hides the complexity (section 1 measures both ways)."""
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    proc = subprocess.run([sys.executable, "-m", "bench.scaling", "--offline", str(duration), str(reps)], cwd=REPO,
+                          env=env, capture_output=True, text=True, timeout=900)
+    if proc.returncode != 0:
+        raise RuntimeError(f"offline scaling failed: {proc.stderr.strip()[-1500:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
 def cosim_case(ctx, model_name: str, rate: float, steps: int):
@@ -74,20 +103,18 @@ def run(ctx) -> list[Figure]:
     steps = 1000 if quick else 3000
     reps = 3 if quick else 7
     figs = []
+    offline, probe, att = ctx.measure("offline cases (single-threaded BLAS)", lambda: offline_child(duration, reps))
     by_model = {}
     for name in MODELS:
-        res, probe, att = ctx.measure(f"offline {name}", lambda name=name: offline_case(name, 1000.0, duration, duration, reps))
         rate, probe_c, att_c = cosim_case(ctx, name, 1000.0, steps)
-        by_model[name] = (res, probe, att, rate, probe_c, att_c)
+        by_model[name] = (offline["models"][name], probe, att, rate, probe_c, att_c)
     by_rate = {}
     for rate in RATES:
         if rate == 1000.0:
-            res, probe, att, c_rate, probe_c, att_c = by_model["quarter_car"]
+            res, probe_r, att_r, c_rate, probe_c, att_c = by_model["quarter_car"]
         else:
-            res, probe, att = ctx.measure(f"offline quarter_car {rate:g} Hz",
-                                          lambda rate=rate: offline_case("quarter_car", rate, duration, duration, reps))
             c_rate, probe_c, att_c = cosim_case(ctx, "quarter_car", rate, steps)
-        by_rate[rate] = (res, probe, att, c_rate, probe_c, att_c)
+        by_rate[rate] = (offline["rates"][str(rate)], probe, att, c_rate, probe_c, att_c)
 
     for name, (res, probe, att, c_rate, probe_c, att_c) in by_model.items():
         figs.append(Figure(
@@ -114,22 +141,41 @@ def run(ctx) -> list[Figure]:
     ps_r = [by_rate[r][0]["per_step_steps_s"] for r in RATES]
     co_r = [by_rate[r][3] for r in RATES]
     work = [s * (s + o) for s, o in zip(states, outputs)]
+    a_n = slope(ns, fast_r)
+    a_s = slope(states, fast_m)
+    a_w = slope(work, fast_m)
+    per_sample = [f / n for f, n in zip(fast_r, ns)]
+
+    def reading(a: float) -> str:
+        if 0.85 <= a <= 1.15:
+            return "about linear"
+        return "sub-linear over this range (fixed costs still weigh)" if a < 0.85 else "super-linear over this range"
+
     text = [
-        "Observed complexity (log-log least-squares slopes over the rows above):", "",
-        f"- offline fast path against samples N (rate): time ~ N^{slope(ns, fast_r):.2f}, i.e. linear in the "
-        f"number of samples (one first-order recursion per mode and one product per output, per sample);",
-        f"- offline fast path against model size: time ~ n^{slope(states, fast_m):.2f} in closed-loop states n "
-        f"({states[0]}..{states[-1]}); against n (n + outputs), the modal work per sample, "
-        f"~ ^{slope(work, fast_m):.2f}: small models are dominated by the fixed cost per mode "
-        f"(an lfilter call), large ones by the output product;",
-        f"- per-step engine: {ps_m[0]:,.0f} steps/s ({MODELS[0]}) to {ps_m[-1]:,.0f} ({MODELS[-1]}), "
-        f"slope {slope(states, ps_m):.2f} in n: a constant Python cost per step (Plant.step, "
-        f"Controller.update) dominates the matrix-vector products; independent of the rate "
-        f"({min(ps_r):,.0f}-{max(ps_r):,.0f} steps/s from 500 Hz to 5 kHz), so time ~ N;",
-        f"- co-simulation: {co_m[0]:,.0f} steps/s ({MODELS[0]}) to {co_m[-1]:,.0f} ({MODELS[-1]}) and "
-        f"{min(co_r):,.0f}-{max(co_r):,.0f} steps/s from 500 Hz to 5 kHz: the cost is per message, "
-        "not per state or per unit of simulated time, so wall time ~ N steps; a larger model costs only "
-        "through longer messages (more names and values on the outputs and state topics).",
+        "Observed complexity (log-log least-squares slopes over the rows above; the offline cases in a "
+        "process with single-threaded BLAS, see offline_child):", "",
+        f"- offline fast path against the number of samples N (quarter_car, 500 Hz to 5 kHz for 10 s): time ~ "
+        f"N^{a_n:.2f}, {reading(a_n)}; {1e6 * per_sample[0]:.2f} us per sample at 500 Hz, "
+        f"{1e6 * per_sample[-1]:.2f} us at 5 kHz. Per sample the work is one first-order recursion per mode and "
+        "one product of the modal features by the outputs, so O(N n (1 + outputs / n)); the fixed part (exact "
+        "discretisation, diagonalisation, one call per mode) is O(n^3) and O(n);",
+        f"- offline fast path against model size at 1 kHz: time ~ n^{a_s:.2f} in closed-loop states n "
+        f"({states[0]}..{states[-1]}), ~ (n (n + outputs))^{a_w:.2f} in the per-sample modal work;",
+        f"- per-step engine: {ps_m[0]:,.0f} steps/s ({MODELS[0]}) to {ps_m[-1]:,.0f} ({MODELS[-1]}), slope "
+        f"{slope(states, ps_m):.2f} in n: the Python cost per step (Plant.step, Controller.update) dominates the "
+        f"matrix-vector products, and it does not depend on the rate ({min(ps_r):,.0f}-{max(ps_r):,.0f} steps/s "
+        "from 500 Hz to 5 kHz), so time ~ N steps;",
+        f"- co-simulation: {co_m[0]:,.0f} steps/s ({MODELS[0]}) to {co_m[-1]:,.0f} ({MODELS[-1]}), "
+        f"{min(co_r):,.0f}-{max(co_r):,.0f} steps/s from 500 Hz to 5 kHz: the cost is per message, not per "
+        "state or per unit of simulated time, so wall time ~ N steps whatever the model and the rate (a larger "
+        "model only makes the messages longer).",
     ]
     ctx.artifacts["scaling:text"] = "\n".join(text)
     return figs
+
+
+if __name__ == "__main__":  # python -m bench.scaling --offline DURATION REPS (see offline_child)
+    if len(sys.argv) == 4 and sys.argv[1] == "--offline":
+        print(json.dumps(offline_all(float(sys.argv[2]), int(sys.argv[3]))))
+    else:
+        sys.exit("usage: python -m bench.scaling --offline DURATION REPS")
