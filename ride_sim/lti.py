@@ -4,7 +4,8 @@ A linear plant under a linear controller (no force or rate limit reached, no non
 is itself a discrete LTI system. Its state is [plant x, controller x_c, commands in flight], its
 input the road (z and dz/dt per contact) and its outputs the plant outputs. Instead of a Python
 loop per sample, the system is diagonalised (A = V diag(lambda) V^-1) and every mode is one
-first-order recursion z[k+1] = lambda z[k] + b[k], run by ``scipy.signal.lfilter`` in C. The
+first-order recursion z[k+1] = lambda z[k] + b[k], run in C by scipy's filters (``lfilter``
+for a real mode, ``sosfilt`` for one of each complex-conjugate pair, counted twice). The
 result equals the per-step loop of :mod:`ride_sim.engine` to round-off (a test checks 1e-9).
 
 The timing is the engine's: the command computed from the measurement at step k acts at step
