@@ -334,8 +334,15 @@ well. Reaching 20x would need a compiled recursion over all modes at once, or fe
 
 Changed to get here (ride_sim/lti.py): the complex einsums that were 80 % of the fast path's
 time became real BLAS products with conjugate pairs filtered once; complex modes go through
-sosfilt (the same recursion, bit-identical results, 1.7x faster than lfilter's loop). Before:
-25-34 ms for this case, slower than lsim.
+sosfilt (the same recursion, bit-identical results, 1.7x faster than lfilter's loop); the
+products run in blocks that OpenBLAS keeps on the calling thread. Before: 25-34 ms for this
+case, slower than lsim.
+
+BLAS threads. On this 2-core machine OpenBLAS's worker threads (numpy's and scipy's libraries
+each have their own), woken by a large product and spinning after it, slow whatever runs next;
+the same fast-path call varied 2-16 ms from one call to the next in a default process. The
+lever row gives the same races in a process with OPENBLAS_NUM_THREADS=1; section 6 measures
+its offline cases that way.
 
 The per-step path (engine.simulate) pays Python per sample: Plant.step (two matrix-vector
 products) and, with pid_seed, PIDController.update (about 20 us of small numpy operations). With
