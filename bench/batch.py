@@ -271,7 +271,9 @@ def run(ctx) -> list[Figure]:
                ", ".join(f"worker {i + 1}: {v:.0f} MB" for i, v in enumerate(rss.values()))
                + f"; parent {parent_rss:.0f} MB",
                f"1 worker: {max(res1['worker_rss_mb'].values()):.0f} MB", "", None, load_note(probe2, att2),
-               f"tasks of {task_size} realisations; the outputs of one task are {task_size * int(duration * RATE) * 8 * 8 / 2**20:.0f} MB"),
+               f"a task is {task_size} realisations: their road {2 * task_size * int(duration * RATE) * 8 / 2**20:.0f} MB, "
+               f"then outputs {SUB_BATCH} realisations at a time "
+               f"({SUB_BATCH * int(duration * RATE) * (len(SEGMENTS) + len(EXTRA) + 1) * 8 / 2**20:.0f} MB)"),
     ]
     return figs
 

@@ -254,10 +254,12 @@ class Context:
                 result = fn()
             foreign = probe.foreign_cores
             self.log(f"    {label}: {probe.wall_s:.2f} s ({probe.describe()})")
-            score = foreign if np.isfinite(foreign) else probe.load_end[0]
+            # under 0.2 s /proc/stat is too coarse to tell (and the load average lags by a minute):
+            # such a measurement is taken as it is
+            score = foreign if np.isfinite(foreign) else 0.0
             if best is None or score < best[2]:
                 best = (result, probe, score)
-            high = score > max_foreign if np.isfinite(foreign) else probe.load_end[0] > N_CPU
+            high = score > max_foreign
             if not high or attempts > retries or time.monotonic() > self.deadline:
                 break
             self.log(f"    {label}: the machine was busy, measuring again")

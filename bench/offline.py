@@ -128,7 +128,8 @@ def run(ctx) -> list[Figure]:
     speed_ctl = res["control"][0] / res["fast"][0]
     figures.append(Figure(
         sec, f"passive {case}: fast LTI path (model to outputs)",
-        f"{fmt_time(res['fast'][0])} (median {fmt_time(res['fast'][1])}); simulate alone {fmt_time(so_min)}",
+        f"{fmt_time(res['fast'][0])} = **{speed_lsim:.1f}x lsim** (median {fmt_time(res['fast'][1])}); simulate "
+        f"alone {fmt_time(so_min)}",
         f"scipy.signal.lsim(interp=False) {fmt_time(res['lsim'][0])}: **{speed_lsim:.1f}x**; "
         f"python-control forced_response(c2d zoh) {fmt_time(res['control'][0])}: {speed_ctl:.1f}x",
         f">= {SPEEDUP_TARGET:g}x lsim, equal to 1e-9", speed_lsim >= SPEEDUP_TARGET, load_note(probe, attempts),
@@ -184,7 +185,7 @@ def run(ctx) -> list[Figure]:
     speed_lsim = res["lsim"][0] / res["fast"][0]
     figures.append(Figure(
         sec, f"pid_seed {case}: fast LTI path (model + controller to outputs, 17 states)",
-        f"{fmt_time(res['fast'][0])} (median {fmt_time(res['fast'][1])})",
+        f"{fmt_time(res['fast'][0])} = **{speed_dlsim:.1f}x dlsim** (median {fmt_time(res['fast'][1])})",
         f"scipy.signal.dlsim on the closed loop {fmt_time(res['dlsim'][0])}: **{speed_dlsim:.1f}x**; "
         f"python-control interconnect + forced_response {fmt_time(res['control'][0])}: "
         f"{res['control'][0] / res['fast'][0]:.1f}x; lsim of the open-loop plant {fmt_time(res['lsim'][0])}: {speed_lsim:.1f}x",
