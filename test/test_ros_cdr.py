@@ -1,0 +1,56 @@
+"""The hand-written CDR codec against rosbags' and rclpy's own serialisation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from rosbags.typesys import Stores, get_typestore
+
+from ride_sim.ros.cdr import JointStateDecoder, JointStateEncoder, clock_cdr, clock_stamp_ns
+
+STORE = get_typestore(Stores.ROS2_KILTED if hasattr(Stores, "ROS2_KILTED") else Stores.LATEST)
+JS = "sensor_msgs/msg/JointState"
+
+
+def rosbags_joint_state(names, stamp_ns, position=(), velocity=(), effort=()):
+    T = STORE.types
+    msg = T[JS](header=T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](
+        sec=stamp_ns // 10**9, nanosec=stamp_ns % 10**9), frame_id=""), name=list(names),
+        position=np.asarray(position, dtype=float), velocity=np.asarray(velocity, dtype=float),
+        effort=np.asarray(effort, dtype=float))
+    return bytes(STORE.serialize_cdr(msg, JS))
+
+
+@pytest.mark.parametrize("names", [["wheel"], ["front", "rear"], ["body.z.acc", "seat.z.acc", "a", "bc", "def"]])
+@pytest.mark.parametrize("fields", [("position",), ("position", "velocity"), ("position", "velocity", "effort"),
+                                    ("effort",)])
+def test_encoder_bytes_equal_rosbags_serialisation(names, fields):
+    rng = np.random.default_rng(len(names) + len(fields))
+    arrays = [rng.normal(size=len(names)) for _ in fields]
+    stamp = 1_234_567_891_011
+    got = JointStateEncoder(names, fields).encode(stamp, *arrays)
+    expected = rosbags_joint_state(names, stamp, **dict(zip(fields, arrays)))
+    assert got == expected
+
+
+def test_decoder_reads_rclpy_serialised_messages_and_its_own():
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    msg = JointState(name=["front", "rear"], position=[0.1, -0.2], velocity=[1.5, 2.5])
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 345_000_000
+    decoder = JointStateDecoder()
+    for raw in (serialize_message(msg), rosbags_joint_state(["front", "rear"], 12_345_000_000, [0.1, -0.2], [1.5, 2.5])):
+        d = decoder.decode(raw)
+        assert d.stamp_ns == 12_345_000_000 and list(d.names) == ["front", "rear"]
+        np.testing.assert_array_equal(d.position, [0.1, -0.2])
+        np.testing.assert_array_equal(d.velocity, [1.5, 2.5])
+        assert len(d.effort) == 0
+
+
+def test_clock_round_trip_against_rosbags():
+    T = STORE.types
+    stamp = 98_765_432_100
+    msg = T["rosgraph_msgs/msg/Clock"](clock=T["builtin_interfaces/msg/Time"](sec=98, nanosec=765_432_100))
+    assert clock_cdr(stamp) == bytes(STORE.serialize_cdr(msg, "rosgraph_msgs/msg/Clock"))
+    assert clock_stamp_ns(clock_cdr(stamp)) == stamp
