@@ -71,14 +71,16 @@ def test_killed_controller_plant_goes_on_fail_safe_and_the_bag_shows_it(tmp_path
 
 
 def test_hung_controller_trips_the_watchdog_and_control_resumes(tmp_path):
-    config = RunConfig(controller="pid_seed", duration_s=3.0, watchdog_timeout_s=0.3)
+    # long enough that the steps run fail-safe (at full speed, nothing to wait for) while the
+    # controller hangs do not reach the end of the run before it comes back
+    config = RunConfig(controller="pid_seed", duration_s=10.0, watchdog_timeout_s=0.3)
 
     def hang_then_resume(group):
         group["controller"].send_signal(signal.SIGSTOP)
-        time.sleep(1.0)
+        time.sleep(0.6)
         group["controller"].send_signal(signal.SIGCONT)
 
-    outcome = cosim.run(config, tmp_path / "bag", progress=False, on_started=when_progress(0.2, hang_then_resume))
+    outcome = cosim.run(config, tmp_path / "bag", progress=False, on_started=when_progress(0.1, hang_then_resume))
     run = load_run(outcome.bag)
     assert_no_gap(run, config)
     kinds = fault_kinds(run)
