@@ -4,8 +4,8 @@ A linear plant under a linear controller (no force or rate limit reached, no non
 is itself a discrete LTI system. Its state is [plant x, controller x_c, commands in flight], its
 input the road (z and dz/dt per contact) and its outputs the plant outputs. Instead of a Python
 loop per sample, the system is diagonalised (A = V diag(lambda) V^-1) and every mode is one
-first-order recursion z[k+1] = lambda z[k] + b[k], run in C by scipy's filters (``lfilter``
-for a real mode, ``sosfilt`` for one of each complex-conjugate pair, counted twice). The
+first-order recursion z[k+1] = lambda z[k] + b[k], run in place by scipy's compiled ``sosfilt``
+loop (real for a real mode, complex for one of each conjugate pair, counted twice). The
 result equals the per-step loop of :mod:`ride_sim.engine` to round-off (a test checks 1e-9).
 
 The timing is the engine's: the command computed from the measurement at step k acts at step
@@ -14,6 +14,8 @@ k + delay (delay >= 1).
 
 from __future__ import annotations
 
+import threading
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -26,9 +28,12 @@ from .plant import discretise
 
 #: Products in simulate() are split in blocks of at most this many multiply-adds, OpenBLAS's
 #: threshold (65536 x 4) below which it computes on the calling thread. Measured on the 2-core
-#: machine: with its worker thread woken for the one large product of every call (and spinning
-#: after it), a single 10 s run took 2-16 ms from one call to the next; in blocks, 1.4-4 ms.
+#: machine: a woken worker thread spins after the product and competes with the caller (and with
+#: scipy's own OpenBLAS pool), and a single 10 s run took 2-16 ms from one call to the next; in
+#: blocks, with real products only (a complex product woke the pool at any size), 0.9-1.3 ms.
 _ONE_THREAD_MNK = 1 << 18
+#: Work arrays up to this size are kept between calls (see _DiagonalPlan.workspace).
+_KEEP_BYTES = 16 << 20
 
 
 @dataclass
@@ -59,6 +64,7 @@ class DiscreteLTI:
         self._basis = T @ V  # x = basis @ modal state
         self._modal_B = np.linalg.solve(V, np.linalg.solve(T, self.B).astype(complex))
         self._pairs = None if self._triangular is not None else _conjugate_pairs(self.eigenvalues)
+        self._plans: dict = {}
 
     @property
     def spectral_radius(self) -> float:
@@ -75,10 +81,11 @@ class DiscreteLTI:
         n_samples, n_in = u.shape[-2:]
         flat = u.reshape(-1, n_samples, n_in)
         rows = np.arange(self.C.shape[0]) if outputs is None else np.asarray(outputs, dtype=int)
+        if self._pairs is not None:
+            return self._simulate_diagonal(flat, None if outputs is None else rows, chunk).reshape(
+                *batch_shape, n_samples, rows.size)
         CV = self.C[rows] @ self._basis
         D = self.D[rows]
-        if self._pairs is not None:
-            return self._simulate_diagonal(flat, CV, D, chunk).reshape(*batch_shape, n_samples, rows.size)
         lam = self.eigenvalues
         result = np.empty((flat.shape[0], n_samples, rows.size))
         b = np.array([0.0, 1.0])
@@ -97,57 +104,126 @@ class DiscreteLTI:
             result[start:start + chunk] = y
         return result.reshape(*batch_shape, n_samples, rows.size)
 
-    def _simulate_diagonal(self, flat: np.ndarray, CV: np.ndarray, D: np.ndarray, chunk: int) -> np.ndarray:
+    def _plan(self, rows: np.ndarray | None) -> "_DiagonalPlan":
+        """The diagonal case's matrices for output ``rows`` (None: all), built once and kept."""
+        key = None if rows is None else tuple(int(r) for r in rows)
+        plan = self._plans.get(key)
+        if plan is None:
+            C = self.C if rows is None else self.C[np.asarray(rows, dtype=int)]
+            D = self.D if rows is None else self.D[np.asarray(rows, dtype=int)]
+            plan = _DiagonalPlan(self.eigenvalues, self._pairs, self._modal_B, C @ self._basis, D)
+            if len(self._plans) < 16:
+                self._plans[key] = plan
+        return plan
+
+    def _simulate_diagonal(self, flat: np.ndarray, rows: np.ndarray | None, chunk: int) -> np.ndarray:
         """The diagonal case in real arithmetic where it can be, the outputs as one product (in blocks).
 
         A is real, so its complex modes come in conjugate pairs whose contributions to y are
         conjugates: one of each pair is filtered and counted twice (2 Re), a real mode is filtered
         in real arithmetic. The features [inputs, real modes, Re and Im of the paired modes] are
-        rows of one array (each row contiguous, so lfilter reads and writes it in place); the
-        outputs are that array, transposed, times one weight matrix, a product that BLAS does
-        without copying (einsum over complex operands was 80 % of the time before), in blocks
-        small enough to stay on the calling thread (``_ONE_THREAD_MNK``).
+        rows of one array (each row contiguous); the outputs are that array, transposed, times one
+        weight matrix, a product that BLAS does without copying, in blocks small enough to stay on
+        the calling thread (``_ONE_THREAD_MNK``).
         """
-        real_idx, pair_idx = self._pairs
-        lam = self.eigenvalues
-        nr, npair = real_idx.size, pair_idx.size
+        plan = self._plan(rows)
+        nr, npair = plan.n_real, plan.n_pair
         n_batch, n_samples, m = flat.shape
-        B_real = self._modal_B[real_idx].real
-        B_pair = self._modal_B[pair_idx]
-        # y = D u + C_r z_r + 2 Re(C_p z_p) = W^T [u; z_r; Re z_p; Im z_p]
-        W = np.vstack([D.T, CV[:, real_idx].real.T, 2.0 * CV[:, pair_idx].real.T, -2.0 * CV[:, pair_idx].imag.T])
-        result = np.empty((n_batch, n_samples, CV.shape[0]))
-        b = np.array([0.0, 1.0])
+        W = plan.W
+        result = np.empty((n_batch, n_samples, W.shape[1]))
+        step = max(1, _ONE_THREAD_MNK // (W.shape[0] * W.shape[1]))
         for start in range(0, n_batch, chunk):
             block = flat[start:start + chunk]  # (nb, N, m)
             nb = block.shape[0]
-            Z = np.empty((m + nr + 2 * npair, nb, n_samples))
-            Z[:m] = block.transpose(2, 0, 1)
-            u = Z[:m].reshape(m, nb * n_samples)
-            if nr:
-                drive = _product(B_real, u).reshape(nr, nb, n_samples)
-                for j, i in enumerate(real_idx):
-                    Z[m + j] = scipy.signal.lfilter(b, np.array([1.0, -lam[i].real]), drive[j], axis=-1)
-            if npair:
-                drive = _product(B_pair, u.astype(complex)).reshape(npair, nb, n_samples)
-                for j, i in enumerate(pair_idx):
-                    # the same first-order recursion as lfilter(b, [1, -lam]) (a section with
-                    # b = [0, 1, 0], a = [1, -lam, 0]); sosfilt's complex loop is 1.7x faster
-                    sos = np.array([[0.0, 1.0, 0.0, 1.0, -lam[i], 0.0]], dtype=complex)
-                    z = scipy.signal.sosfilt(sos, drive[j], axis=-1)
-                    Z[m + nr + j] = z.real
-                    Z[m + nr + npair + j] = z.imag
-            features = Z.reshape(Z.shape[0], nb * n_samples)
-            out = result[start:start + nb].reshape(nb * n_samples, -1)
-            step = max(1, _ONE_THREAD_MNK // (W.shape[0] * W.shape[1]))
-            for r0 in range(0, nb * n_samples, step):
-                np.matmul(features[:, r0:r0 + step].T, W, out=out[r0:r0 + step])
+            with _workspace(m + nr + 2 * npair, nr + 2 * npair, npair, nb, n_samples) as (Z, drive, P):
+                Z[:m] = block.transpose(2, 0, 1)
+                # modal drive of every mode, real and imaginary parts as real rows
+                _product(plan.B_in, Z[:m].reshape(m, nb * n_samples), out=drive.reshape(-1, nb * n_samples))
+                for j in range(nr):
+                    Z[m + j] = drive[j]
+                    _first_order(plan.sos_real[j], Z[m + j])
+                if npair:
+                    P.real = drive[nr:nr + npair]
+                    P.imag = drive[nr + npair:]
+                    for j in range(npair):
+                        _first_order(plan.sos_pair[j], P[j])
+                    Z[m + nr:m + nr + npair] = P.real
+                    Z[m + nr + npair:] = P.imag
+                features_T = Z.reshape(Z.shape[0], nb * n_samples).T
+                out = result[start:start + nb].reshape(nb * n_samples, -1)
+                for r0 in range(0, nb * n_samples, step):
+                    np.matmul(features_T[r0:r0 + step], W, out=out[r0:r0 + step])
         return result
 
 
-def _product(A: np.ndarray, X: np.ndarray) -> np.ndarray:
+class _DiagonalPlan:
+    """What _simulate_diagonal needs, computed once per system and output selection.
+
+    y = W^T [u; z_r; Re z_p; Im z_p] with z_r the real modes and z_p one of each conjugate pair.
+    """
+
+    def __init__(self, lam: np.ndarray, pairs: tuple, modal_B: np.ndarray, CV: np.ndarray, D: np.ndarray):
+        real_idx, pair_idx = pairs
+        self.n_real, self.n_pair = real_idx.size, pair_idx.size
+        self.W = np.ascontiguousarray(np.vstack([D.T, CV[:, real_idx].real.T, 2.0 * CV[:, pair_idx].real.T,
+                                                 -2.0 * CV[:, pair_idx].imag.T]))
+        # rows: real modes, Re of the paired modes, Im of the paired modes
+        self.B_in = np.ascontiguousarray(np.vstack([modal_B[real_idx].real, modal_B[pair_idx].real,
+                                                    modal_B[pair_idx].imag]))
+        # z[k+1] = lam z[k] + drive[k] is the section b = [0, 1, 0], a = [1, -lam, 0]
+        self.sos_real = [np.array([[0.0, 1.0, 0.0, 1.0, -lam[i].real, 0.0]]) for i in real_idx]
+        self.sos_pair = [np.array([[0.0, 1.0, 0.0, 1.0, -lam[i], 0.0]], dtype=complex) for i in pair_idx]
+
+
+_kept_workspace: tuple | None = None
+_workspace_lock = threading.Lock()
+
+
+@contextmanager
+def _workspace(n_features: int, n_drive: int, n_pair: int, n_batch: int, n_samples: int):
+    """(features Z, modal drive, paired modes P) for one block, reused from the previous call.
+
+    A fresh array of a few MB costs a page fault per 4 kB page whenever the allocator has given
+    the memory back to the system in between, which another large computation (scipy's lsim,
+    say) makes it do: on the 2-core VM that was 1.4 ms of a 2.3 ms call. One set is kept, for
+    single-realisation sizes (at most _KEEP_BYTES); a concurrent caller gets its own.
+    """
+    global _kept_workspace
+    shapes = ((n_features, n_batch, n_samples), (n_drive, n_batch, n_samples), (n_pair, n_batch, n_samples))
+    with _workspace_lock:
+        kept, _kept_workspace = _kept_workspace, None
+    if kept is not None and kept[0] == shapes:
+        arrays = kept[1]
+    else:
+        arrays = (np.empty(shapes[0]), np.empty(shapes[1]), np.empty(shapes[2], dtype=complex))
+    yield arrays
+    if sum(x.nbytes for x in arrays) <= _KEEP_BYTES:
+        _kept_workspace = (shapes, arrays)
+
+
+def _first_order_public(sos: np.ndarray, x: np.ndarray) -> None:
+    x[...] = scipy.signal.sosfilt(sos, x, axis=-1)
+
+
+try:  # scipy's compiled loop behind sosfilt, in place, without sosfilt's per-call checks (~15 us)
+    from scipy.signal._sosfilt import _sosfilt as _sosfilt_inplace
+
+    def _first_order(sos: np.ndarray, x: np.ndarray) -> None:
+        """x <- the first-order section ``sos`` applied along the last axis of x (2-D, C-contiguous), in place."""
+        _sosfilt_inplace(sos, x, np.zeros((x.shape[0], 1, 2), dtype=x.dtype))
+
+    _probe = np.array([[1.0, 2.0, 3.0]])
+    _first_order(np.array([[0.0, 1.0, 0.0, 1.0, -0.5, 0.0]]), _probe)
+    if not np.array_equal(_probe, [[0.0, 1.0, 2.5]]):
+        raise ImportError("scipy's _sosfilt behaves differently")
+except (ImportError, TypeError, ValueError):  # another scipy: the public function (same loop)
+    _first_order = _first_order_public
+
+
+def _product(A: np.ndarray, X: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """A @ X for a small A and a wide X, in column blocks that OpenBLAS runs on the calling thread."""
-    out = np.empty((A.shape[0], X.shape[1]), dtype=np.result_type(A, X))
+    if out is None:
+        out = np.empty((A.shape[0], X.shape[1]), dtype=np.result_type(A, X))
     step = max(1, _ONE_THREAD_MNK // max(1, A.shape[0] * A.shape[1]))
     for c0 in range(0, X.shape[1], step):
         np.matmul(A, X[:, c0:c0 + step], out=out[:, c0:c0 + step])

@@ -127,3 +127,37 @@ def test_loop_stepper_delays_commands():
                           [model.output_index("body.z.pos")], Echo(), actuator_delay_steps=2)
     applied = [stepper.step(np.zeros(plant.n_input))[model.output_index("actuator.suspension.force")] for _ in range(5)]
     assert applied == [0.0, 0.0, 1.0, 2.0, 3.0]
+
+
+def test_first_order_section_in_place_equals_scipy_sosfilt():
+    """The in-place call behind the fast path is scipy's sosfilt loop: equal bit for bit, real and complex."""
+    import scipy.signal
+
+    from ride_sim import lti
+
+    rng = np.random.default_rng(3)
+    for lam, dtype in ((0.93, float), (0.9 + 0.2j, complex)):
+        x = rng.standard_normal((3, 500)).astype(dtype)
+        if dtype is complex:
+            x += 1j * rng.standard_normal((3, 500))
+        sos = np.array([[0.0, 1.0, 0.0, 1.0, -lam, 0.0]], dtype=dtype)
+        expected = scipy.signal.sosfilt(sos, x, axis=-1)
+        # and the recursion itself: z[k+1] = lam z[k] + x[k], z[0] = 0
+        direct = np.zeros_like(x)
+        for k in range(1, x.shape[1]):
+            direct[:, k] = lam * direct[:, k - 1] + x[:, k - 1]
+        for fn in (lti._first_order, lti._first_order_public):
+            y = x.copy()
+            fn(sos, y)
+            np.testing.assert_array_equal(y, expected)
+        np.testing.assert_allclose(expected, direct, rtol=1e-12, atol=1e-12)
+
+
+def test_output_selection_equals_the_full_output():
+    model = load_model("half_car")
+    system = closed_loop(model, 500.0)
+    u = road_inputs(model, SmoothRoad(), time_vector(1.0, 500.0))
+    full = system.simulate(u)
+    rows = [model.output_index("head.z.acc"), 0, model.output_index("seat.z.acc")]
+    for _ in range(2):  # the second call uses the kept plan
+        np.testing.assert_allclose(system.simulate(u, outputs=rows), full[:, rows], rtol=0, atol=1e-12 * np.abs(full).max())
