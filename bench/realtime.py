@@ -11,9 +11,11 @@ timing did, the physics in the bag is right.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
-from .common import Figure, check, check_close, load_note
+from .common import REPO, Figure, check, check_close, load_note, python, run_json
 from .lockstep import config, pingpong, run_cosim
 
 MISS_TARGET = 0.005
@@ -48,6 +50,11 @@ def run(ctx) -> list[Figure]:
     ref_text = f"ping-pong round trip p50 {ref['p50_us']:.0f} us, p99 {ref['p99_us']:.0f} us, max {ref['max_us'] / 1e3:.1f} ms"
     for rate, duration in ((1000.0, 5.0 if quick else 60.0), (2000.0, 3.0 if quick else 10.0)):
         cfg = config(duration, mode="realtime", rate_hz=rate)
+        floor = {mode: timer_loop(rate, min(duration, 20.0), mode) for mode in ("sleep", "spin")}
+        floor_text = "; ".join(
+            f"trivial {rate:g} Hz loop without ROS ({'SCHED_FIFO, ' if f['fifo'] else ''}{'sleeping' if m == 'sleep' else 'busy-waiting'}"
+            f" to each deadline, {f['ticks']:,} ticks): misses {100 * f['miss_fraction']:.3f} %, lateness p99 "
+            f"{f['lateness_ms_p99']:.3f} ms, max {f['lateness_ms_max']:.1f} ms" for m, f in floor.items())
 
         def one(cfg=cfg, rate=rate):
             outcome, wall = run_cosim(cfg, ctx.work / f"realtime_{int(rate)}")
@@ -72,7 +79,7 @@ def run(ctx) -> list[Figure]:
             sec, f"realtime {rate:g} Hz, {duration:g} s ({cfg.n_steps:,} ticks), quarter_car + pid_seed, 4 processes",
             f"deadline misses **{100 * frac:.3f} %** ({p['deadline_misses']}); latency p50 {p50:.3f} ms, "
             f"**p99 {p99:.3f} ms**, max {pmax:.2f} ms",
-            ref_text, f"misses < {100 * MISS_TARGET:g} %, p99 < {P99_TARGET_MS:g} ms", met, load_note(probe, att),
+            f"{ref_text}; {floor_text}", f"misses < {100 * MISS_TARGET:g} %, p99 < {P99_TARGET_MS:g} ms", met, load_note(probe, att),
             f"measurements answered {100 * p.get('latency_samples', 0) / cfg.n_steps:.1f} % (the controller skips stale "
             f"ones by design); commands not in time {p.get('commands_not_in_time')} ({100 * float(p.get('commands_not_in_time_fraction', 0)):.2f} %), "
             f"fail-safe steps {p.get('failsafe_steps', 0)}, held road {p.get('road_held_steps', 0)}; tick lateness p99 "
@@ -80,6 +87,12 @@ def run(ctx) -> list[Figure]:
         if rate == 1000.0:
             ctx.artifacts["bag_60s"] = (outcome.bag, cfg)
     return figs
+
+
+def timer_loop(rate_hz: float, duration_s: float, mode: str) -> dict:
+    """bench/timerloop.py in its own process (SCHED_FIFO must not stay on the benchmark)."""
+    return run_json([python(), "-m", "bench.timerloop", str(rate_hz), str(duration_s), mode],
+                    timeout_s=duration_s + 60.0, env=dict(os.environ, PYTHONPATH=str(REPO)))
 
 
 

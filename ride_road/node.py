@@ -37,7 +37,8 @@ CHUNK = 1000
 class RoadNode(Node):
     def __init__(self, *, context=None, **kwargs):
         super().__init__("road", context=context, **kwargs)
-        self.config, self.extra = declare_run_parameters(self, {"expect_recorder": True, "startup_timeout_s": 30.0})
+        self.config, self.extra = declare_run_parameters(self, {"expect_recorder": True, "startup_timeout_s": 30.0,
+                                                                "realtime_priority": 48})
         self.model = self.config.build_model()
         self.road = self.config.build_road()
         self.contacts = self.model.contacts
@@ -91,6 +92,12 @@ class RoadNode(Node):
 
 
 def _run(node: RoadNode, executor, stop) -> int:
+    if node.config.mode == "realtime":
+        # below the plant (50) and the controller (49): the plant holds the last sample if the
+        # road is late, but a road starved by them would be late all the time
+        why = runtime.realtime_priority(int(node.extra["realtime_priority"]))
+        if why:
+            node.get_logger().warning(why)
     if not runtime.spin_until(executor, stop, node.peers_ready, timeout_sec=0.01,
                               deadline_s=float(node.extra["startup_timeout_s"])):
         if stop.requested:

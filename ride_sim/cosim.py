@@ -34,6 +34,9 @@ NODE_MODULES = {
     "road": "ride_road.node",
     "plant": "ride_sim.ros.plant_node",
 }
+#: realtime mode: SCHED_FIFO priorities (where permitted): plant 50, controller 49, road 48 (their
+#: ``realtime_priority`` parameters), recorder this
+REALTIME_RECORDER_PRIORITY = 40
 
 
 class RunInterrupted(Exception):
@@ -141,7 +144,10 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
         group.start("recorder", module_command(NODE_MODULES["recorder"], {
             # sim time: messages without a stamp of their own (the run configuration) get bag
             # time on the same time base as the streams
-            "bag": str(bag), "storage": storage, "topics": topics, "use_sim_time": True}))
+            "bag": str(bag), "storage": storage, "topics": topics, "use_sim_time": True,
+            # realtime: below the loop's nodes, but above everything else on the machine, so that
+            # it keeps up and its reliable streams never hold the plant back
+            "realtime_priority": REALTIME_RECORDER_PRIORITY if config.mode == "realtime" else 0}))
         if active:
             group.start("controller", [sys.executable, "-m", NODE_MODULES["controller"], *ros_params])
         group.start("road", [sys.executable, "-m", NODE_MODULES["road"], *ros_params])

@@ -258,7 +258,9 @@ class PlantNode(Node):
                 remaining = deadline - now
                 if remaining <= 0:
                     break
-                executor.spin_once(timeout_sec=min(remaining, 0.002) if remaining > 0.0002 else 0.0)
+                # block until a message or the deadline: under SCHED_FIFO a busy wait would
+                # starve the other threads on this core
+                executor.spin_once(timeout_sec=min(remaining, 0.002))
             late = time.perf_counter() - deadline
             self.lateness_s.append(late)
             if late > period:

@@ -23,7 +23,9 @@ Parameters (ROS):
     sim-time run pass ``use_sim_time:=true`` (and publish /clock) to keep one time base.
 ``executor`` (``events`` | ``single``, default ``events``), ``flush_period_s`` (1.0: data is on
 disk at most this old if the recorder is killed hard), ``status_period_s`` (0.2),
-``duration_s`` (0: until SIGINT/SIGTERM).
+``duration_s`` (0: until SIGINT/SIGTERM), ``realtime_priority`` (0: normal scheduling; 1-99:
+SCHED_FIFO for every thread, below the loop's nodes, as ``ride-sim run`` does in realtime mode so
+that a recorder that falls behind does not hold the plant back through its reliable streams).
 
 While recording, the node publishes ``~/status`` (diagnostic_msgs/msg/DiagnosticStatus,
 latched): ``message`` is ``recording`` or ``closed``, ``values`` holds ``bag`` and one
@@ -299,6 +301,7 @@ def _declare(node: Node) -> dict:
         "flush_period_s": declare("flush_period_s", 1.0, "flush the bag this often (0: never)"),
         "status_period_s": declare("status_period_s", 0.2, "publish ~/status at most this often"),
         "duration_s": declare("duration_s", 0.0, "stop after this long (0: until a signal)"),
+        "realtime_priority": declare("realtime_priority", 0, "SCHED_FIFO priority, all threads (0: normal)"),
     }
 
 
@@ -331,6 +334,9 @@ def main(args: Sequence[str] | None = None) -> int:
             automatically_declare_parameters_from_overrides=True)
         executor = runtime.make_executor(params["executor"], context)
         executor.add_node(node)
+        why = runtime.realtime_priority(int(params["realtime_priority"]))
+        if why:
+            node.get_logger().warning(why)
         duration_s = float(params["duration_s"])
         runtime.spin_until(executor, stop, lambda: node.error is not None,
                            deadline_s=duration_s if duration_s > 0 else None)

@@ -200,7 +200,12 @@ def node_main(name: str, make_node: Callable[[Any], Any], body: Callable[[Any, A
 
     from ..errors import one_line
 
+    from .. import blas
+
     argv = list(sys.argv if args is None else args)
+    # the node's products are small; OpenBLAS workers spinning after one would take a core from
+    # the middleware (see ride_sim.blas)
+    blas.limit_threads(1)
     context, stop, _ = init(argv)
     node = None
     try:
@@ -229,15 +234,33 @@ def deliver(executor, recorder: RecorderWatch | None, publishers: Sequence[Any],
     return all([pub.wait_for_all_acked(Duration(seconds=timeout_s)) for pub in publishers])
 
 
-def realtime_priority(priority: int) -> str | None:
+def realtime_priority(priority: int, *, all_threads: bool = True) -> str | None:
     """Run this process under SCHED_FIFO at ``priority`` (1-99), as real-time loops on hardware
-    do; returns why it could not (not root, no such policy) or None. 0 leaves it alone."""
+    do; returns why it could not (not root, no such policy) or None. 0 leaves it alone.
+
+    ``all_threads``: every thread of the process, the middleware's too (Fast DDS's receive and
+    event threads deliver the messages the loop waits for; at normal priority any other process
+    delays them), and threads they start later inherit it. The loop must then never busy-wait
+    for long: a SCHED_FIFO thread that does not block starves everything else on its core
+    (the kernel's RT throttling leaves others 5 %).
+    """
     import os
 
     if priority <= 0:
         return None
+    param = os.sched_param(int(priority))
     try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
+        os.sched_setscheduler(0, os.SCHED_FIFO, param)
     except (AttributeError, PermissionError, OSError) as exc:
         return f"SCHED_FIFO {priority} not available ({exc.__class__.__name__}); running at normal priority"
+    if all_threads:
+        try:
+            tids = [int(t) for t in os.listdir("/proc/self/task")]
+        except OSError:
+            tids = []
+        for tid in tids:
+            try:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, param)
+            except OSError:  # a thread that ended meanwhile
+                pass
     return None
