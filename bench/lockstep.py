@@ -287,14 +287,19 @@ def run(ctx) -> list[Figure]:
     model, expected = offline_reference(base_cfg)
 
     runs = {}
-    levers = [("events", "default", None), ("single", "default", None), ("events", "shm", None),
-              ("events", "udp", None), ("events", "default", "ASYNCHRONOUS")]
+    # (executor, transport, publication mode, run-configuration changes)
+    levers = [("events", "default", None, {}), ("single", "default", None, {}), ("events", "shm", None, {}),
+              ("events", "udp", None, {}), ("events", "default", "ASYNCHRONOUS", {}),
+              ("events", "default", None, {"clock_period_steps": 10})]
     if quick:
         levers = levers[:2]
     cpu = {}
-    for executor, transport, mode in levers:
-        cfg = config(duration, executor=executor)
-        label = f"{executor}/{transport}" + (f"/{mode.lower()}" if mode else "")
+    meta = {}
+    for executor, transport, mode, changes in levers:
+        cfg = config(duration, executor=executor, **changes)
+        label = f"{executor}/{transport}" + (f"/{mode.lower()}" if mode else "") + "".join(
+            f"/{k}={v}" for k, v in changes.items())
+        meta[label] = (executor, transport, mode, changes)
 
         def one(cfg=cfg, transport=transport, label=label, mode=mode):
             sampler = CpuSampler() if label == "events/default" else None
@@ -344,8 +349,7 @@ def run(ctx) -> list[Figure]:
     for label, (o, _wall, e, p, a) in runs.items():
         if label == "events/default":
             continue
-        executor, transport = label.split("/")[:2]
-        mode = label.split("/")[2] if label.count("/") == 2 else None
+        executor, transport, mode, changes = meta[label]
         r = float(o.plant["steps_per_s"])
         env = []
         if TRANSPORTS[transport]:
@@ -353,8 +357,9 @@ def run(ctx) -> list[Figure]:
         if mode:
             env.append(f"RMW_FASTRTPS_PUBLICATION_MODE={mode.upper()}")
         figs.append(Figure(
-            sec, f"lever: executor {executor}, transport {transport}" + (f", {mode} publication" if mode else "")
-                 + (f" ({', '.join(env)})" if env else ""),
+            sec, f"lever: executor {executor}, transport {transport}" + (f", {mode.lower()} publication" if mode else "")
+                 + (f" ({', '.join(env)})" if env else "")
+                 + "".join(f", {k}: {v}" for k, v in changes.items()),
             f"{fmt_rate(r)} ({100 * r / ceiling[executor]:.0f} % of its ping-pong)",
             f"ping-pong {executor}: {fmt_rate(ceiling[executor], 'trips/s')}; events/default run: {fmt_rate(rate)}",
             "", None, load_note(p, a), f"bag equals the offline engine to {e:.1e}"))

@@ -275,7 +275,7 @@ def config_from_args(args: argparse.Namespace, controller: str | None = None) ->
         "road_seed": args.seed, "road_speed_m_s": args.speed, "controller": controller or args.controller,
         "rate_hz": args.rate, "duration_s": args.duration, "mode": getattr(args, "mode", None),
         "actuator_delay_steps": args.actuator_delay, "tyre_lift_off": args.tyre_lift_off or None,
-        "bump_stops": args.bump_stops or None,
+        "bump_stops": args.bump_stops or None, "clock_period_steps": getattr(args, "clock_period_steps", None),
     }
     for key, value in given.items():
         if value is not None:
@@ -348,6 +348,8 @@ def add_cosim_commands(sub: Any) -> None:
                                    "finalise the bag and print where it is. With --compare, run each controller "
                                    "back to back and print the comparison.")
     add_run_arguments(p)
+    p.add_argument("--clock-period", type=int, default=None, metavar="STEPS", dest="clock_period_steps",
+                   help="publish /clock after every STEPS steps (default 1: every step; fewer messages per step)")
     p.add_argument("--mode", choices=("lockstep", "realtime"), default=None,
                    help="lockstep: deterministic, as fast as possible (default); realtime: wall-clock rate")
     p.add_argument("--bag", "-b", required=True, help="bag folder to write (with --compare: one sub-folder each)")

@@ -38,6 +38,7 @@ class RunConfig:
     sensors: list[str] = field(default_factory=list)  # empty: default_sensors(model) + the controller's
     watchdog_timeout_s: float = 0.0  # fail-safe passive after this long without a command (0: auto)
     road_ahead_samples: int = 200  # how far the road node publishes ahead of the plant
+    clock_period_steps: int = 1  # publish /clock after every this many steps (and after the last)
     executor: str = "events"
     run_id: str = ""
 
@@ -63,6 +64,14 @@ class RunConfig:
             raise bad("actuator_delay_steps", f"must be a whole number >= 1, got {self.actuator_delay_steps!r}")
         if not isinstance(self.road_ahead_samples, int) or self.road_ahead_samples < 1:
             raise bad("road_ahead_samples", f"must be a whole number >= 1, got {self.road_ahead_samples!r}")
+        if isinstance(self.clock_period_steps, bool) or not isinstance(self.clock_period_steps, int) \
+                or self.clock_period_steps < 1:
+            raise bad("clock_period_steps", f"must be a whole number >= 1, got {self.clock_period_steps!r}")
+        if self.clock_period_steps > self.road_ahead_samples:
+            # the road follows /clock: between two clock messages the plant takes clock_period_steps
+            # steps, all of whose road samples must already be out
+            raise bad("clock_period_steps", f"{self.clock_period_steps} is more than road_ahead_samples "
+                                            f"({self.road_ahead_samples}): the plant would wait for the road")
         if self.executor not in ("events", "single"):
             raise bad("executor", f"unknown executor '{self.executor}' (choose from events, single)")
         if round(self.duration_s * self.rate_hz) < 1:
@@ -77,6 +86,10 @@ class RunConfig:
         if self.watchdog_timeout_s > 0:
             return float(self.watchdog_timeout_s)
         return 5.0 / self.rate_hz if self.mode == "realtime" else 5.0
+
+    def clock_due(self, k: int) -> bool:
+        """Whether /clock is published after step k (0-based): every ``clock_period_steps`` steps and after the last."""
+        return (k + 1) % self.clock_period_steps == 0 or k + 1 >= self.n_steps
 
     @property
     def n_steps(self) -> int:

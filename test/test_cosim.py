@@ -22,6 +22,7 @@ from ride_sim import cosim
 from ride_sim.analysis.rundata import load_run
 from ride_sim.bags import BagReader
 from ride_sim.engine import simulate
+from ride_sim.plant_loop import stamp_ns
 from ride_sim.ros import interfaces as itf
 from ride_sim.runconfig import RunConfig
 
@@ -139,6 +140,28 @@ def test_half_car_two_loops_lockstep_equals_offline(tmp_path):
     model, expected = offline(config)
     run = load_run(outcome.bag)
     assert max_relative_error(model, recorded_outputs(run, model), expected.outputs) < 1e-9
+
+
+def test_clock_every_n_steps_leaves_the_physics_unchanged(tmp_path):
+    # 7 does not divide the 800 steps: /clock after steps 6, 13, ..., 797 and after the last (799)
+    config = RunConfig(model="quarter_car", road="seed_sine_bump", controller="pid_seed", duration_s=0.8,
+                       clock_period_steps=7)
+    outcome = cosim.run(config, tmp_path / "clock7", progress=False)
+    assert outcome.complete, outcome.problems
+    expected_steps = [k for k in range(config.n_steps) if (k + 1) % 7 == 0] + [config.n_steps - 1]
+    assert outcome.published[itf.CLOCK.name] == len(expected_steps) == outcome.recorded[itf.CLOCK.name]
+    with BagReader(outcome.bag) as bag:
+        clock = [cdr_clock_ns(msg.data) for msg in bag.messages([itf.CLOCK.name])]
+    assert clock == [stamp_ns(k, config.rate_hz) for k in expected_steps]
+    model, expected = offline(config)
+    run = load_run(outcome.bag)
+    assert max_relative_error(model, recorded_outputs(run, model), expected.outputs) < 1e-9
+
+
+def cdr_clock_ns(raw: bytes) -> int:
+    from ride_sim.ros import cdr
+
+    return cdr.clock_stamp_ns(raw)
 
 
 def test_realtime_run_reports_sane_latency_and_misses(tmp_path):

@@ -19,5 +19,7 @@
     watchdog_timeout_s: 0.0     # fail-safe passive after this long without a command; 0: 5 periods
                                 # in realtime, 5 s of wall time in lockstep
     road_ahead_samples: 200     # how far the road node publishes ahead of the plant
+    clock_period_steps: 1       # /clock after every step; N: after every N steps and the last
+                                # (fewer messages per step; must be <= road_ahead_samples)
     executor: events            # events (rclpy EventsExecutor) | single
     run_id: ""

@@ -30,7 +30,8 @@ class Topic:
 
 
 CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", "plant",
-              "sim time t_k = k / rate of the step just taken")
+              "sim time t_k = k / rate of the step just taken; after every step, or every "
+              "clock_period_steps steps (and after the last)")
 ROAD = Topic("/ride_sim/road", "sensor_msgs/msg/JointState", "road",
              "stamp t_k; name = contacts (model order); position = road elevation z (m, up); "
              "velocity = dz/dt (m/s); published ahead of the plant")

@@ -219,11 +219,13 @@ class PlantNode(Node):
             self.sensor_wall[k] = time.perf_counter()
         runtime.publish(self.pub_sensors, self.last_sensors)
         self.sensors_sent_wall = time.perf_counter()
-        runtime.publish(self.pub_clock, cdr.clock_cdr(ns))
+        if self.config.clock_due(k):
+            runtime.publish(self.pub_clock, cdr.clock_cdr(ns))
+            self.counts[itf.CLOCK.name] += 1
         runtime.publish(self.pub_state, self.enc_state.encode(ns, y[self.dof_pos], y[self.dof_vel], y[self.dof_acc]))
         runtime.publish(self.pub_outputs, self.enc_outputs.encode(
             ns, np.concatenate([y[self.outputs_cols], self.loop._u[self.outputs_road]])))
-        for topic in (itf.SENSORS.name, itf.CLOCK.name, itf.STATE.name, itf.OUTPUTS.name):
+        for topic in (itf.SENSORS.name, itf.STATE.name, itf.OUTPUTS.name):
             self.counts[topic] += 1
         if not np.all(np.isfinite(y)):
             self.error = f"non-finite plant output at step {k}"
