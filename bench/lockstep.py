@@ -386,24 +386,28 @@ the plant publishes sensors, /clock, state and outputs (the recorder takes all f
 controller the sensors, the road /clock), the controller publishes a command (plant and
 recorder), the road a sample (plant and recorder). The CPU-per-step row above shows the cost:
 the four processes together spend well over a millisecond of CPU per step, so two cores cannot
-exceed about 1,400-1,700 steps/s, whatever the latency. Almost all of it is the middleware and
-the kernel, not ride_sim: the plant's and controller's own Python per step (PlantLoop, Plant.step,
+exceed about 1,500-1,800 steps/s, whatever the latency; 3,000 steps/s would be about 90 % of the
+ping-pong itself, with four times its messages. Almost all of it is the middleware and the
+kernel, not ride_sim: the plant's and controller's own Python per step (PlantLoop, Plant.step,
 the PID, encoding and decoding) is about 70 us (measured without ROS while developing); perf on
 the controller while developing showed about 40 % of its CPU in the kernel's task switching
 (each delivery wakes the DDS receive thread, then the executor's thread, on a 2-vCPU virtual
-machine) and 11 % in Fast DDS.
+machine) and 11 % in Fast DDS. A publication or delivery costs about 70 us of CPU here.
 
 Levers, measured above: the EventsExecutor is the right default (the SingleThreadedExecutor's
 per-message Python costs about 5x more); shared memory only or UDPv4 only are within noise of Fast
-DDS's default (both); asynchronous publication adds a thread hop per message and is slower. Less
-Python work per message in the nodes (done, ride_sim/ros/cdr.py): the plant, controller and road
-used to build and parse rclpy messages every step (a deserialised JointState costs about 78 us of
-CPU to receive against 33 us raw, a publish from a message object 20-30 us against 8-10 us from
-bytes, measured while developing); they now publish pre-serialised CDR bytes and read raw bytes
-with numpy. On the loaded machine that raised lockstep from 880-890 to 1,090-1,160 steps/s
-(A/B, same load). Pinning processes to cores, busy-polling the executor and publishing the whole
-road ahead were tried while developing and made no difference beyond noise. What would reach
-3,000 steps/s is fewer messages per step or fewer processes: for example one plant message per
-step carrying what sensors, state, outputs and /clock carry now, or the recorder and the road in
-the plant's process (intra-process); both change the node interfaces, so they are not done here.
+DDS's default (both); asynchronous publication adds a thread hop per message and is slower.
+Fewer messages per step is the lever that works: ``clock_period_steps: 10`` (/clock after every
+10th step and the last; the road follows it within its window, the physics is unchanged and a
+test checks it) removes 2.7 of the 16 message events per step. It is not the default, so that
+every step's sim time reaches any ROS tool. Less Python work per message in the nodes (done
+before, ride_sim/ros/cdr.py): the nodes publish pre-serialised CDR bytes and read raw bytes with
+numpy (a deserialised JointState costs about 78 us of CPU to receive against 33 us raw). The
+nodes' OpenBLAS pools are set to one thread (the road's chunk product used to wake a worker that
+then spun on a core). Pinning processes to cores, busy-polling the executor and publishing the
+whole road ahead were tried while developing and made no difference beyond noise. What would
+reach 3,000 steps/s is far fewer messages per step or fewer processes: for example one plant
+message per step carrying what sensors, state and outputs carry now, or the recorder and the road
+in the plant's process (intra-process); both change the node interfaces and what a standard ROS
+tool sees, so they are not done.
 """

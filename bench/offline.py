@@ -197,9 +197,12 @@ def run(ctx) -> list[Figure]:
     one, probe_1, att_1 = ctx.measure("single-threaded BLAS", lambda: single_blas_race(duration, reps))
     figures.append(Figure(
         sec, "lever: the same two races in a process with single-threaded BLAS (OPENBLAS_NUM_THREADS=1)",
-        f"passive {fmt_time(one['fast'])}, pid_seed {fmt_time(one['fast_pid'])}",
+        f"passive {fmt_time(one['fast'])}, pid_seed {fmt_time(one['fast_pid'])}; warm (each called again and "
+        f"again): passive {fmt_time(one['fast_warm'])}, pid_seed {fmt_time(one['fast_pid_warm'])}",
         f"lsim {fmt_time(one['lsim'])}: **{one['lsim'] / one['fast']:.1f}x**; dlsim {fmt_time(one['dlsim'])}: "
-        f"**{one['dlsim'] / one['fast_pid']:.1f}x**", "", None, load_note(probe_1, att_1),
+        f"**{one['dlsim'] / one['fast_pid']:.1f}x**; warm: lsim {fmt_time(one['lsim_warm'])}: "
+        f"**{one['lsim_warm'] / one['fast_warm']:.1f}x**, dlsim {fmt_time(one['dlsim_warm'])}: "
+        f"**{one['dlsim_warm'] / one['fast_pid_warm']:.1f}x**", "", None, load_note(probe_1, att_1),
         "whether OpenBLAS's second thread (used for the one large product per call) helps or hurts when "
         "calls come one at a time; equality checked as above"))
 
@@ -285,7 +288,15 @@ def _race_main(duration: float, reps: int) -> dict:
                reps)
     check_close(model, "single-BLAS fast path vs lsim", res["fast"][2], res["lsim"][2])
     check_close(model, "single-BLAS pid fast path vs dlsim", res["fast_pid"][2], res["dlsim"][2])
-    return {k: v[0] for k, v in res.items()}
+    out = {k: v[0] for k, v in res.items()}
+    # warm: each called again and again (timeit style), as in a parameter sweep
+    for name in ("fast", "lsim", "fast_pid", "dlsim"):
+        fn = {"fast": lambda: lti.closed_loop(model, RATE).simulate(u),
+              "lsim": lambda: scipy.signal.lsim((A, B[:, :nc2], C, D[:, :nc2]), u, t, interp=False)[1],
+              "fast_pid": fast_pid,
+              "dlsim": lambda: scipy.signal.dlsim((system.A, system.B, system.C, system.D, 1.0 / RATE), u, t=t)[1]}[name]
+        out[f"{name}_warm"] = timeit(fn, max(3, reps // 3) if name in ("lsim", "dlsim") else 3 * reps)[0]
+    return out
 
 
 def res_fast_passive(figures) -> float:
@@ -323,27 +334,32 @@ def _check_nonlinear(model, nl, lin) -> None:
 
 NOTES = """
 Why the 20x target is not met. scipy's lsim with interp=False is a Python loop over the samples
-(two small matrix products per sample, about 2.3 us each on this machine), so 10,000 samples cost
-about 23 ms. The fast path costs about 0.2-0.3 us per sample, a ratio of about 8-12x, and that
-ratio does not grow with the duration (see section 6: 50,000 samples cost 5x what 10,000 do).
-Per sample it runs one first-order recursion per mode (6 complex pairs and 2 real modes for the
-passive quarter car, 6 + 5 with pid_seed) in scipy's filter loops at 4-8 ns per sample and mode,
-then one product of 16 modal features by 49 outputs; at 10,000 samples the fixed costs (exact
-discretisation and diagonalisation of the loop, about 0.3 ms; one Python call per mode) weigh as
-well. Reaching 20x would need a compiled recursion over all modes at once, or fewer outputs
-(lsim computes every output too, so the comparison keeps all 49).
+(two small matrix products per sample, about 2 us each on this machine), so 10,000 samples cost
+about 20 ms. The fast path is no Python loop at all: per sample it runs one first-order recursion
+per mode (6 complex pairs and 2 real modes for the passive quarter car, 17 states with pid_seed)
+in scipy's compiled sosfilt loop, about 5 ns per sample and complex mode (0.3 ms for the six
+pairs), then one product of 16 modal features by 49 outputs (0.3 ms, about 50 Gflop/s, near this
+core's peak), plus the exact discretisation and diagonalisation of the loop (0.2 ms warm,
+0.4-0.5 ms right after another library's large call has evicted the caches). Warm, called again
+and again (the lever row's warm figures), it costs less than in the interleaved race above,
+where each call follows lsim and pays cold caches. What is left is compiled inner loops (sosfilt's is a general biquad,
+about 5x the arithmetic a first-order complex recursion needs) and one BLAS product that lsim
+computes too (every output is compared, so the comparison keeps all 49). 20x would need a
+compiled first-order recursion over all modes at once, which numpy and scipy do not provide.
 
-Changed to get here (ride_sim/lti.py): the complex einsums that were 80 % of the fast path's
-time became real BLAS products with conjugate pairs filtered once; complex modes go through
-sosfilt (the same recursion, bit-identical results, 1.7x faster than lfilter's loop); the
-products run in blocks that OpenBLAS keeps on the calling thread. Before: 25-34 ms for this
-case, slower than lsim.
+Changed in this session (ride_sim/lti.py): the matrices of the diagonal form are built once per
+system and output selection and kept; the recursion runs in place in sosfilt's compiled loop
+without its per-call checks (a test checks it equals scipy.signal.sosfilt bit for bit, and a
+fallback uses the public function if the private one changes); the modal drive is a real product
+(the complex one woke OpenBLAS's worker pool at any size); the work arrays are reused between
+calls (fresh multi-MB temporaries page-faulted after lsim had made the allocator give memory
+back: 1.4 ms of a 2.3 ms call). Passive 10 s: 3.95 ms (6.0x) before, in the same race layout.
 
-BLAS threads. On this 2-core machine OpenBLAS's worker threads (numpy's and scipy's libraries
-each have their own), woken by a large product and spinning after it, slow whatever runs next;
-the same fast-path call varied 2-16 ms from one call to the next in a default process. The
-lever row gives the same races in a process with OPENBLAS_NUM_THREADS=1; section 6 measures
-its offline cases that way.
+BLAS threads. numpy and scipy each bundle an OpenBLAS with its own worker pool; after a
+threaded call (lsim wakes both) the workers spin for a while, and on two cores two spinning
+workers leave the caller half a core: the same call then takes 2-5 ms instead of 1.1. The lever
+row gives the same races in a process with OPENBLAS_NUM_THREADS=1; ride_sim's node processes
+set their pools to one thread (ride_sim.blas); section 6 measures its offline cases that way.
 
 The per-step path (engine.simulate) pays Python per sample: Plant.step (two matrix-vector
 products) and, with pid_seed, PIDController.update (about 20 us of small numpy operations). With

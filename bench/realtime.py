@@ -97,14 +97,25 @@ def timer_loop(rate_hz: float, duration_s: float, mode: str) -> dict:
 
 
 NOTES = """
-Why the targets are not met. Realtime runs the same four processes and the same messages per
-tick as lockstep; section 3 measures over a millisecond of CPU per step across them on two
-cores, so a 1 kHz loop keeps the machine 60-70 % busy on average and any burst (a road chunk,
-a bag flush, another process, the executor's queue) delays ticks by tens of milliseconds, which
-then show as deadline misses, commands not in time, fail-safe steps and the latency tail. At
-2 kHz the loop needs more CPU than two cores have, so the plant falls behind from the start. The
-plant loop and the controller run under SCHED_FIFO where permitted (they do here, as root), but
-only their Python threads: the DDS threads that deliver the commands do not, and raising those
-too (tried while developing with chrt) starved the road instead. A p99 under 1 ms needs the
-per-step cost of section 3 to fall several-fold first.
+Why the targets are not met. The machine itself cannot hold them: the trivial loops in the
+reference column (no ROS, no work; one sleeping to each deadline under SCHED_FIFO, one
+busy-waiting) miss a comparable share of their deadlines, by tens of milliseconds, because this
+2-vCPU virtual machine loses its CPUs to the host for that long every few hundred milliseconds (a
+busy-waiting loop sees the same gaps, so it is not the guest's scheduler or timers; the gaps come
+and go from one minute to the next). A deadline-miss target of 0.5 % at 1 kHz needs a machine
+whose own timer loop meets it first (an isolated core, a PREEMPT_RT kernel).
+
+On top of that floor, realtime runs the same four processes and messages per tick as lockstep
+(section 3: over a millisecond of CPU per step), so a 1 kHz loop keeps the two cores 70-80 %
+busy; at 2 kHz the loop needs more CPU than two cores have and falls behind from the start.
+
+Changed in this session: every thread of the plant (SCHED_FIFO 50), controller (49), road (48)
+and recorder (40) runs under SCHED_FIFO where permitted, the middleware's threads included, and
+the plant loop blocks until each deadline instead of busy-polling its last 0.2 ms. Measured A/B
+(three 20 s runs each at 1 kHz, same hour): with only the loops' main threads under SCHED_FIFO
+(before) the latency p99 was 25-46 ms and 761-863 steps ran fail-safe; with every thread, p99
+1.2-1.4 ms and 143-247 fail-safe steps; deadline misses were 5-8 % in both, set by the floor.
+Before, the plant's sensor publications also blocked for up to 100 ms at times: the recorder
+subscribes reliably, and a recorder (or road) starved by the loop's processes held the writer
+back; at SCHED_FIFO below the loop it keeps up.
 """
