@@ -97,25 +97,32 @@ def timer_loop(rate_hz: float, duration_s: float, mode: str) -> dict:
 
 
 NOTES = """
-Why the targets are not met. The machine itself cannot hold them: the trivial loops in the
-reference column (no ROS, no work; one sleeping to each deadline under SCHED_FIFO, one
-busy-waiting) miss a comparable share of their deadlines, by tens of milliseconds, because this
-2-vCPU virtual machine loses its CPUs to the host for that long every few hundred milliseconds (a
-busy-waiting loop sees the same gaps, so it is not the guest's scheduler or timers; the gaps come
-and go from one minute to the next). A deadline-miss target of 0.5 % at 1 kHz needs a machine
-whose own timer loop meets it first (an isolated core, a PREEMPT_RT kernel).
+How far the machine itself is from the targets: the reference column measures, in the same run,
+two trivial loops at the same rate (no ROS, no work; one sleeping to each deadline under
+SCHED_FIFO, one busy-waiting). On this 2-vCPU virtual machine the vCPUs are now and then not
+run by the host for tens of milliseconds, and a vCPU that idles (the sleeping loop) is woken
+late more often than one that never idles; how often changes from one minute to the next (while
+developing: the sleeping loop missed 0.2-7 % of its 1 kHz deadlines, the busy-waiting one
+0.02-5 %, with lateness maxima of 3-165 ms). A loop that does work and talks to three other
+processes cannot do better than the sleeping loop of the same minute.
 
 On top of that floor, realtime runs the same four processes and messages per tick as lockstep
-(section 3: over a millisecond of CPU per step), so a 1 kHz loop keeps the two cores 70-80 %
-busy; at 2 kHz the loop needs more CPU than two cores have and falls behind from the start.
+(section 3: about a millisecond of CPU per step), so a 1 kHz loop keeps the two cores 60-75 %
+busy; at 2 kHz the loop needs more CPU than two cores have, falls behind from the start, and the
+lowest-priority process (the road) is starved: its samples are held.
 
-Changed in this session: every thread of the plant (SCHED_FIFO 50), controller (49), road (48)
-and recorder (40) runs under SCHED_FIFO where permitted, the middleware's threads included, and
-the plant loop blocks until each deadline instead of busy-polling its last 0.2 ms. Measured A/B
-(three 20 s runs each at 1 kHz, same hour): with only the loops' main threads under SCHED_FIFO
-(before) the latency p99 was 25-46 ms and 761-863 steps ran fail-safe; with every thread, p99
-1.2-1.4 ms and 143-247 fail-safe steps; deadline misses were 5-8 % in both, set by the floor.
-Before, the plant's sensor publications also blocked for up to 100 ms at times: the recorder
-subscribes reliably, and a recorder (or road) starved by the loop's processes held the writer
-back; at SCHED_FIFO below the loop it keeps up.
+Changed in this session (measured while developing, 20-60 s runs at 1 kHz, same hour):
+every thread of the plant, controller, recorder and road runs under SCHED_FIFO where permitted
+(50, 49, 48, 47), the middleware's threads included. Before, only the loops' Python threads
+were: the latency p99 was 7-46 ms and 525-863 steps per run ran fail-safe, because the threads
+that deliver the commands waited behind everything else; with every thread, p99 0.7-1.5 ms and
+4-92 fail-safe steps per run. The recorder ranks above the road: its streams are
+reliable, so a starved recorder held the plant's and controller's publications back (with the
+recorder lowest, an overloaded 2 kHz run ended with the controller unable to publish for 10 s);
+the road works road_ahead_samples ahead and can wait. The plant loop blocks until each deadline
+instead of busy-polling its last 0.2 ms (a FIFO thread must not spin), and takes every message
+that has arrived after each step (taking one per tick let a late loop's queue grow without
+bound: an overloaded 2 kHz run ended 30 s behind). Deadline misses with these changes were
+0.2-1.7 % at 1 kHz, against 1.6-8 % before, on the same machine in the same hour, each time
+close to the sleeping trivial loop's share of that minute.
 """

@@ -38,7 +38,7 @@ class RoadNode(Node):
     def __init__(self, *, context=None, **kwargs):
         super().__init__("road", context=context, **kwargs)
         self.config, self.extra = declare_run_parameters(self, {"expect_recorder": True, "startup_timeout_s": 30.0,
-                                                                "realtime_priority": 48})
+                                                                "realtime_priority": 47})
         self.model = self.config.build_model()
         self.road = self.config.build_road()
         self.contacts = self.model.contacts
@@ -93,8 +93,9 @@ class RoadNode(Node):
 
 def _run(node: RoadNode, executor, stop) -> int:
     if node.config.mode == "realtime":
-        # below the plant (50) and the controller (49): the plant holds the last sample if the
-        # road is late, but a road starved by them would be late all the time
+        # the lowest of the loop's processes (see ride_sim.cosim.REALTIME_RECORDER_PRIORITY): it
+        # works road_ahead_samples ahead, so it can wait; at normal priority the loop would
+        # starve it
         why = runtime.realtime_priority(int(node.extra["realtime_priority"]))
         if why:
             node.get_logger().warning(why)

@@ -126,6 +126,7 @@ class PlantNode(Node):
             self.create_timer(min(max(cfg.watchdog_s / 4, 0.001), RESEND_AFTER_S), self.on_timer, clock=self.steady)
         self.sensors_sent_wall = 0.0
         self.resent = 0
+        self.messages_in = 0  # road samples and commands taken (drain() stops when none came)
 
     # -- start-up ------------------------------------------------------------------------------
     def peers_ready(self) -> bool:
@@ -159,6 +160,7 @@ class PlantNode(Node):
             return None
 
     def on_road(self, raw: bytes) -> None:
+        self.messages_in += 1
         msg = self._decode(raw)
         if msg is None:
             return
@@ -167,6 +169,7 @@ class PlantNode(Node):
             self.try_step()
 
     def on_command(self, raw: bytes) -> None:
+        self.messages_in += 1
         now = time.perf_counter()
         msg = self._decode(raw)
         if msg is None:
@@ -272,9 +275,21 @@ class PlantNode(Node):
                 self.commands_not_in_time += 1
             self.do_step(time.perf_counter())
             k += 1
-            # drain what arrived meanwhile, without waiting
-            executor.spin_once(timeout_sec=0.0)
+            self.drain(executor)
         self.finish()
+
+    def drain(self, executor, limit: int = 64) -> None:
+        """Handle every message that has arrived, without waiting.
+
+        ``spin_once`` handles one; a loop that runs late (no wait before its next tick) and took
+        only one per tick would let the road samples and commands (two or more per tick) pile up
+        in its own queue, and fall further behind on them every tick.
+        """
+        for _ in range(limit):
+            before = self.messages_in
+            executor.spin_once(timeout_sec=0.0)
+            if self.messages_in == before:
+                return
 
     # -- end -----------------------------------------------------------------------------------
     def summary(self) -> dict:

@@ -24,8 +24,9 @@ Parameters (ROS):
 ``executor`` (``events`` | ``single``, default ``events``), ``flush_period_s`` (1.0: data is on
 disk at most this old if the recorder is killed hard), ``status_period_s`` (0.2),
 ``duration_s`` (0: until SIGINT/SIGTERM), ``realtime_priority`` (0: normal scheduling; 1-99:
-SCHED_FIFO for every thread, below the loop's nodes, as ``ride-sim run`` does in realtime mode so
-that a recorder that falls behind does not hold the plant back through its reliable streams).
+SCHED_FIFO for every thread; ``ride-sim run`` puts it just below the plant and controller in
+realtime mode, because a recorder that cannot run holds every writer back through its reliable
+streams).
 
 While recording, the node publishes ``~/status`` (diagnostic_msgs/msg/DiagnosticStatus,
 latched): ``message`` is ``recording`` or ``closed``, ``values`` holds ``bag`` and one

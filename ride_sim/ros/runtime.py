@@ -107,11 +107,15 @@ def spin_until(executor, stop: StopFlag, done: Callable[[], bool] | None = None,
     return bool(done is not None and done())
 
 
+class PublishTimeout(TimeoutError):
+    """A reliable KEEP_ALL writer stayed blocked by a reader that does not take messages."""
+
+
 def publish(publisher, msg, *, timeout_s: float = 10.0) -> None:
     """Publish, retrying while a KEEP_ALL reliable writer is blocked by a slow reader.
 
     Fast DDS gives up after max_blocking_time (100 ms) with ``RCLError: cannot publish data``
-    and the message is not sent; this tries again until ``timeout_s``, then raises TimeoutError.
+    and the message is not sent; this tries again until ``timeout_s``, then raises PublishTimeout.
     """
     from rclpy.impl.implementation_singleton import rclpy_implementation
 
@@ -124,7 +128,7 @@ def publish(publisher, msg, *, timeout_s: float = 10.0) -> None:
             return
         except RCLError:
             if time.monotonic() >= deadline:
-                raise TimeoutError(f"could not publish on {publisher.topic_name} for {timeout_s:g} s "
+                raise PublishTimeout(f"could not publish on {publisher.topic_name} for {timeout_s:g} s "
                                    "(a reliable subscriber is not taking messages)") from None
 
 
@@ -216,6 +220,9 @@ def node_main(name: str, make_node: Callable[[Any], Any], body: Callable[[Any, A
     except ConfigError as exc:
         print(f"{name}: error: {one_line(exc)}", file=sys.stderr, flush=True)
         return 2
+    except PublishTimeout as exc:  # a reliable reader stopped taking messages: this node cannot go on
+        print(f"{name}: error: {one_line(exc)}", file=sys.stderr, flush=True)
+        return 1
     except KeyboardInterrupt:
         return 130
     finally:
