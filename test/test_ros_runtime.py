@@ -1,0 +1,99 @@
+"""ride_sim.ros.runtime: publish retries, and what a node's main does with a publish that cannot go out."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+from ride_sim.ros import runtime
+from ride_sim.ros.environment import isolated_ros_env
+
+pytestmark = pytest.mark.ros
+
+
+class BlockedPublisher:
+    """Stands for a KEEP_ALL reliable writer whose reader does not take messages."""
+
+    topic_name = "/ride_sim/blocked"
+
+    def __init__(self, succeed_after: int | None = None):
+        self.calls = 0
+        self.succeed_after = succeed_after
+
+    def publish(self, msg) -> None:
+        from rclpy.impl.implementation_singleton import rclpy_implementation
+
+        self.calls += 1
+        if self.succeed_after is None or self.calls <= self.succeed_after:
+            raise rclpy_implementation.RCLError("cannot publish data")
+
+
+def test_publish_retries_until_the_reader_takes_it():
+    pub = BlockedPublisher(succeed_after=3)
+    runtime.publish(pub, b"x", timeout_s=5.0)
+    assert pub.calls == 4
+
+
+def test_publish_gives_up_after_the_timeout_naming_the_topic():
+    pub = BlockedPublisher()
+    t0 = time.monotonic()
+    with pytest.raises(runtime.PublishTimeout, match="/ride_sim/blocked") as err:
+        runtime.publish(pub, b"x", timeout_s=0.05)
+    assert isinstance(err.value, TimeoutError)
+    assert 0.05 <= time.monotonic() - t0 < 5.0
+
+
+def test_node_main_ends_a_node_whose_publish_times_out_with_one_line_and_exit_1():
+    code = textwrap.dedent("""
+        import sys
+        from types import SimpleNamespace
+        from rclpy.node import Node
+        from ride_sim.ros import runtime
+
+        def make(context):
+            node = Node("blocked_node", context=context)
+            node.config = SimpleNamespace(executor="events")
+            return node
+
+        def body(node, executor, stop):
+            raise runtime.PublishTimeout("could not publish on /x for 10 s (a reliable subscriber is not taking messages)")
+
+        sys.exit(runtime.node_main("blocked", make, body, ["blocked"]))
+    """)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                          env=isolated_ros_env())
+    assert proc.returncode == 1, proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert lines == ["blocked: error: could not publish on /x for 10 s (a reliable subscriber is not taking messages)"]
+
+
+def test_realtime_priority_covers_every_thread_and_the_threads_started_later():
+    code = textwrap.dedent("""
+        import json, os, threading, time
+        from ride_sim.ros import runtime
+
+        stop = threading.Event()
+        early = threading.Thread(target=stop.wait, daemon=True)
+        early.start()  # stands for a middleware thread that exists before
+        why = runtime.realtime_priority(7)
+        late = threading.Thread(target=stop.wait, daemon=True)
+        late.start()  # started afterwards by a thread that is now FIFO: inherits it
+        time.sleep(0.05)
+        policies = {tid: [os.sched_getscheduler(int(tid)), os.sched_getparam(int(tid)).sched_priority]
+                    for tid in os.listdir("/proc/self/task")}
+        print(json.dumps({"why": why, "policies": policies, "fifo": os.SCHED_FIFO}))
+        stop.set()
+    """)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    import json
+
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    if result["why"] is not None:  # not permitted here (not root): said in one line, nothing changed
+        assert "SCHED_FIFO 7 not available" in result["why"]
+        return
+    assert len(result["policies"]) >= 3
+    assert all(p == [result["fifo"], 7] for p in result["policies"].values()), result["policies"]
