@@ -335,25 +335,27 @@ def _check_nonlinear(model, nl, lin) -> None:
 NOTES = """
 Why the 20x target is not met. scipy's lsim with interp=False is a Python loop over the samples
 (two small matrix products per sample, about 2 us each on this machine), so 10,000 samples cost
-about 20 ms. The fast path is no Python loop at all: per sample it runs one first-order recursion
-per mode (6 complex pairs and 2 real modes for the passive quarter car, 17 states with pid_seed)
-in scipy's compiled sosfilt loop, about 5 ns per sample and complex mode (0.3 ms for the six
-pairs), then one product of 16 modal features by 49 outputs (0.3 ms, about 50 Gflop/s, near this
-core's peak), plus the exact discretisation and diagonalisation of the loop (0.2 ms warm,
-0.4-0.5 ms right after another library's large call has evicted the caches). Warm, called again
-and again (the lever row's warm figures), it costs less than in the interleaved race above,
-where each call follows lsim and pays cold caches. What is left is compiled inner loops (sosfilt's is a general biquad,
-about 5x the arithmetic a first-order complex recursion needs) and one BLAS product that lsim
-computes too (every output is compared, so the comparison keeps all 49). 20x would need a
-compiled first-order recursion over all modes at once, which numpy and scipy do not provide.
+about 20 ms. The fast path has no Python loop per sample: the loop's modes are recursions from
+block to block of 4 samples (2,500 steps per mode in scipy's compiled sosfilt loop, about 5 ns
+per step and complex mode), and every output of every block is one product of 22 features (the
+modal state at the block's start and the block's 8 inputs) by a 22 x 196 weight matrix (about
+0.35 ms for all 49 outputs; lsim computes them too, so the comparison keeps all 49). That is
+0.55-0.6 ms for the simulation itself; the exact discretisation and diagonalisation of the loop
+and the weights cost 0.2 ms more when called again and again, twice that right after another
+library's large call has evicted the caches, which is what the interleaved race measures. Warm,
+with single-threaded BLAS, the lever row shows the ratio near or above 20x; in the race, in a
+default process, it is lower. Further speed would need compiled code of our own (a recursion over
+all modes at once), which the stack (numpy and scipy) does not provide.
 
-Changed in this session (ride_sim/lti.py): the matrices of the diagonal form are built once per
-system and output selection and kept; the recursion runs in place in sosfilt's compiled loop
-without its per-call checks (a test checks it equals scipy.signal.sosfilt bit for bit, and a
-fallback uses the public function if the private one changes); the modal drive is a real product
-(the complex one woke OpenBLAS's worker pool at any size); the work arrays are reused between
-calls (fresh multi-MB temporaries page-faulted after lsim had made the allocator give memory
-back: 1.4 ms of a 2.3 ms call). Passive 10 s: 3.95 ms (6.0x) before, in the same race layout.
+Changed in this session (ride_sim/lti.py): the lifted (block) form above (blocks of 1, 2, 3, 4,
+6, 8 samples measured: 0.95, 0.65, 0.60, 0.52, 0.57, 0.59 ms for the simulation; a test checks
+any block length against a direct recursion); the matrices are built once per system and output
+selection; the recursion runs in place in sosfilt's compiled loop without its per-call checks (a
+test checks it equals scipy.signal.sosfilt bit for bit; a fallback uses the public function if
+the private one changes); the modal drive is a real product (the complex one woke OpenBLAS's
+worker pool at any size); the work arrays are reused between calls (fresh multi-MB temporaries
+page-faulted after lsim had made the allocator give memory back: 1.4 ms of a 2.3 ms call).
+Passive 10 s in the same race layout: 3.95 ms (6.0x lsim) at the start of the session.
 
 BLAS threads. numpy and scipy each bundle an OpenBLAS with its own worker pool; after a
 threaded call (lsim wakes both) the workers spin for a while, and on two cores two spinning

@@ -3,10 +3,13 @@
 A linear plant under a linear controller (no force or rate limit reached, no nonlinear option)
 is itself a discrete LTI system. Its state is [plant x, controller x_c, commands in flight], its
 input the road (z and dz/dt per contact) and its outputs the plant outputs. Instead of a Python
-loop per sample, the system is diagonalised (A = V diag(lambda) V^-1) and every mode is one
-first-order recursion z[k+1] = lambda z[k] + b[k], run in place by scipy's compiled ``sosfilt``
-loop (real for a real mode, complex for one of each conjugate pair, counted twice). The
-result equals the per-step loop of :mod:`ride_sim.engine` to round-off (a test checks 1e-9).
+loop per sample, the system is diagonalised (A = V diag(lambda) V^-1) and lifted to blocks of a
+few samples: every mode is one first-order recursion from block to block, run in place by
+scipy's compiled ``sosfilt`` loop (real for a real mode, complex for one of each conjugate pair,
+counted twice), and every output of every block is one BLAS product of the modal state at the
+block's start and the block's inputs (see ``DiscreteLTI._simulate_diagonal``). A nearly
+defective loop (a delay chain) goes through the complex Schur form instead. The result equals
+the per-step loop of :mod:`ride_sim.engine` to round-off (a test checks 1e-9).
 
 The timing is the engine's: the command computed from the measurement at step k acts at step
 k + delay (delay >= 1).
@@ -32,8 +35,12 @@ from .plant import discretise
 #: scipy's own OpenBLAS pool), and a single 10 s run took 2-16 ms from one call to the next; in
 #: blocks, with real products only (a complex product woke the pool at any size), 0.9-1.3 ms.
 _ONE_THREAD_MNK = 1 << 18
-#: Work arrays up to this size are kept between calls (see _DiagonalPlan.workspace).
+#: Work arrays up to this size are kept between calls (see _workspace).
 _KEEP_BYTES = 16 << 20
+#: Samples per block of the lifted form in _simulate_diagonal. Measured on the 2-core machine (10 s
+#: at 1 kHz of quarter_car): 1 (a recursion per sample and mode) 0.95 ms; 2: 0.65; 3: 0.60;
+#: 4: 0.52; 6: 0.57; 8: 0.59 (fewer sequential steps, a larger product).
+_BLOCK = 4
 
 
 @dataclass
@@ -111,68 +118,105 @@ class DiscreteLTI:
         if plan is None:
             C = self.C if rows is None else self.C[np.asarray(rows, dtype=int)]
             D = self.D if rows is None else self.D[np.asarray(rows, dtype=int)]
-            plan = _DiagonalPlan(self.eigenvalues, self._pairs, self._modal_B, C @ self._basis, D)
+            plan = _DiagonalPlan(self.eigenvalues, self._pairs, self._modal_B, C @ self._basis, self.A, self.B, C, D,
+                                 _BLOCK)
             if len(self._plans) < 16:
                 self._plans[key] = plan
         return plan
 
     def _simulate_diagonal(self, flat: np.ndarray, rows: np.ndarray | None, chunk: int) -> np.ndarray:
-        """The diagonal case in real arithmetic where it can be, the outputs as one product (in blocks).
+        """The diagonal case: modal recursions at block boundaries, the rest one BLAS product.
 
-        A is real, so its complex modes come in conjugate pairs whose contributions to y are
-        conjugates: one of each pair is filtered and counted twice (2 Re), a real mode is filtered
-        in real arithmetic. The features [inputs, real modes, Re and Im of the paired modes] are
-        rows of one array (each row contiguous); the outputs are that array, transposed, times one
-        weight matrix, a product that BLAS does without copying, in blocks small enough to stay on
-        the calling thread (``_ONE_THREAD_MNK``).
+        Lifted (block) form with L = ``_BLOCK`` samples per block: the state at the start of block
+        b, in modal coordinates, follows z[b+1] = lambda^L z[b] + (the block's L inputs, weighted),
+        one first-order recursion per mode over N / L blocks (the only sequential part, run by
+        scipy's compiled sosfilt loop). Every output of the block is then linear in that state
+        and the block's inputs: y[bL + j] = C A^j x[b] + sum_{i<j} C A^(j-1-i) B u[bL + i] + D u[bL + j],
+        all blocks at once as one product of [modal state; inputs] (one row per block) by one
+        weight matrix, in blocks of rows small enough to stay on the calling thread
+        (``_ONE_THREAD_MNK``). A is real, so complex modes come in conjugate pairs: one of each
+        is filtered and its real and imaginary parts are features (2 Re(c z)). Only positive
+        powers lambda^j, j <= L, appear: no error grows with the block.
         """
         plan = self._plan(rows)
-        nr, npair = plan.n_real, plan.n_pair
+        nr, npair, L = plan.n_real, plan.n_pair, plan.block
         n_batch, n_samples, m = flat.shape
         W = plan.W
-        result = np.empty((n_batch, n_samples, W.shape[1]))
+        n_out = W.shape[1] // L
+        nblk = -(-n_samples // L)
+        if nblk * L != n_samples:  # zero inputs after the end: the outputs before it are causal
+            padded = np.zeros((n_batch, nblk * L, m))
+            padded[:, :n_samples] = flat
+            flat = padded
+        result = np.empty((n_batch, nblk * L, n_out))
         step = max(1, _ONE_THREAD_MNK // (W.shape[0] * W.shape[1]))
+        nm = nr + 2 * npair
         for start in range(0, n_batch, chunk):
-            block = flat[start:start + chunk]  # (nb, N, m)
+            block = flat[start:start + chunk].reshape(-1, nblk, L * m)  # (nb, blocks, L m): a view
             nb = block.shape[0]
-            with _workspace(m + nr + 2 * npair, nr + 2 * npair, npair, nb, n_samples) as (Z, drive, P):
-                Z[:m] = block.transpose(2, 0, 1)
-                # modal drive of every mode, real and imaginary parts as real rows
-                _product(plan.B_in, Z[:m].reshape(m, nb * n_samples), out=drive.reshape(-1, nb * n_samples))
+            with _workspace(nm + L * m, nm, npair, nb, nblk) as (F, drive, P):
+                F[nm:] = block.transpose(2, 0, 1)
+                _product(plan.B_in, F[nm:].reshape(L * m, nb * nblk), out=drive.reshape(nm, nb * nblk))
                 for j in range(nr):
-                    Z[m + j] = drive[j]
-                    _first_order(plan.sos_real[j], Z[m + j])
+                    F[j] = drive[j]
+                    _first_order(plan.sos_real[j], F[j])
                 if npair:
                     P.real = drive[nr:nr + npair]
                     P.imag = drive[nr + npair:]
                     for j in range(npair):
                         _first_order(plan.sos_pair[j], P[j])
-                    Z[m + nr:m + nr + npair] = P.real
-                    Z[m + nr + npair:] = P.imag
-                features_T = Z.reshape(Z.shape[0], nb * n_samples).T
-                out = result[start:start + nb].reshape(nb * n_samples, -1)
-                for r0 in range(0, nb * n_samples, step):
+                    F[nr:nr + npair] = P.real
+                    F[nr + npair:nm] = P.imag
+                features_T = F.reshape(F.shape[0], nb * nblk).T
+                out = result[start:start + nb].reshape(nb * nblk, L * n_out)
+                for r0 in range(0, nb * nblk, step):
                     np.matmul(features_T[r0:r0 + step], W, out=out[r0:r0 + step])
-        return result
+        return result[:, :n_samples] if nblk * L != n_samples else result
 
 
 class _DiagonalPlan:
-    """What _simulate_diagonal needs, computed once per system and output selection.
+    """What _simulate_diagonal needs for one system and output selection, computed once.
 
-    y = W^T [u; z_r; Re z_p; Im z_p] with z_r the real modes and z_p one of each conjugate pair.
+    Features of block b: [z_r[b]; Re z_p[b]; Im z_p[b]; u[bL], ..., u[bL + L - 1]] (z_r the real
+    modes, z_p one of each conjugate pair, at the block's start); outputs of the block, row-wise
+    [y[bL]; ...; y[bL + L - 1]], = features^T W.
     """
 
-    def __init__(self, lam: np.ndarray, pairs: tuple, modal_B: np.ndarray, CV: np.ndarray, D: np.ndarray):
+    def __init__(self, lam: np.ndarray, pairs: tuple, modal_B: np.ndarray, CV: np.ndarray, A: np.ndarray,
+                 B: np.ndarray, C: np.ndarray, D: np.ndarray, block: int):
         real_idx, pair_idx = pairs
-        self.n_real, self.n_pair = real_idx.size, pair_idx.size
-        self.W = np.ascontiguousarray(np.vstack([D.T, CV[:, real_idx].real.T, 2.0 * CV[:, pair_idx].real.T,
-                                                 -2.0 * CV[:, pair_idx].imag.T]))
-        # rows: real modes, Re of the paired modes, Im of the paired modes
-        self.B_in = np.ascontiguousarray(np.vstack([modal_B[real_idx].real, modal_B[pair_idx].real,
-                                                    modal_B[pair_idx].imag]))
-        # z[k+1] = lam z[k] + drive[k] is the section b = [0, 1, 0], a = [1, -lam, 0]
-        self.sos_real = [np.array([[0.0, 1.0, 0.0, 1.0, -lam[i].real, 0.0]]) for i in real_idx]
-        self.sos_pair = [np.array([[0.0, 1.0, 0.0, 1.0, -lam[i], 0.0]], dtype=complex) for i in pair_idx]
+        L = self.block = int(block)
+        nr, npair = self.n_real, self.n_pair = real_idx.size, pair_idx.size
+        n_out, m = D.shape
+        lam_r, lam_p = lam[real_idx].real, lam[pair_idx]
+        # boundary drive: z[b+1] = lam^L z[b] + sum_i lam^(L-1-i) beta u[bL+i]; rows: real modes,
+        # Re and Im of the paired modes; columns: the block's inputs (sample i, input c)
+        back = np.arange(L - 1, -1, -1)
+        g_r = (lam_r[:, None] ** back[None, :])[:, :, None] * modal_B[real_idx].real[:, None, :]
+        g_p = (lam_p[:, None] ** back[None, :])[:, :, None] * modal_B[pair_idx][:, None, :]
+        self.B_in = np.ascontiguousarray(np.vstack([g_r.reshape(nr, L * m), g_p.real.reshape(npair, L * m),
+                                                    g_p.imag.reshape(npair, L * m)]))
+        # weights: modal state -> y[bL + j] through C A^j (= CV lam^j), inputs -> through the
+        # Markov parameters (D at i = j, C A^(j-1-i) B before, nothing after)
+        W = np.zeros((nr + 2 * npair + L * m, L, n_out))
+        ahead = np.arange(L)
+        W[:nr] = (CV[:, real_idx].real.T[:, None, :] * (lam_r[:, None] ** ahead[None, :])[:, :, None])
+        cp = CV[:, pair_idx].T[:, None, :] * (lam_p[:, None] ** ahead[None, :])[:, :, None]
+        W[nr:nr + npair] = 2.0 * cp.real
+        W[nr + npair:nr + 2 * npair] = -2.0 * cp.imag
+        markov = [D]
+        CA = C
+        for _ in range(L - 1):
+            markov.append(CA @ B)
+            CA = CA @ A
+        T = W[nr + 2 * npair:].reshape(L, m, L, n_out)
+        for i in range(L):
+            for j in range(i, L):
+                T[i, :, j, :] = markov[j - i].T
+        self.W = np.ascontiguousarray(W.reshape(W.shape[0], L * n_out))
+        # z[k+1] = a z[k] + drive[k] is the section b = [0, 1, 0], a = [1, -a, 0], here a = lam^L
+        self.sos_real = [np.array([[0.0, 1.0, 0.0, 1.0, -(lam_r[j] ** L), 0.0]]) for j in range(nr)]
+        self.sos_pair = [np.array([[0.0, 1.0, 0.0, 1.0, -(lam_p[j] ** L), 0.0]], dtype=complex) for j in range(npair)]
 
 
 _kept_workspace: tuple | None = None
@@ -181,7 +225,7 @@ _workspace_lock = threading.Lock()
 
 @contextmanager
 def _workspace(n_features: int, n_drive: int, n_pair: int, n_batch: int, n_samples: int):
-    """(features Z, modal drive, paired modes P) for one block, reused from the previous call.
+    """(features F, modal drive, paired modes P) for one chunk, reused from the previous call.
 
     A fresh array of a few MB costs a page fault per 4 kB page whenever the allocator has given
     the memory back to the system in between, which another large computation (scipy's lsim,

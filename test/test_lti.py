@@ -161,3 +161,35 @@ def test_output_selection_equals_the_full_output():
     rows = [model.output_index("head.z.acc"), 0, model.output_index("seat.z.acc")]
     for _ in range(2):  # the second call uses the kept plan
         np.testing.assert_allclose(system.simulate(u, outputs=rows), full[:, rows], rtol=0, atol=1e-12 * np.abs(full).max())
+
+
+@pytest.mark.parametrize("block", [1, 3, 4, 7])
+@pytest.mark.parametrize("n_samples", [1, 5, 1001])
+def test_block_form_equals_the_per_sample_recursion_for_any_block_and_length(monkeypatch, block, n_samples):
+    """Any block length, and a sample count that is not a multiple of it, give the same outputs
+    as a direct x[k+1] = A x[k] + B u[k] loop (an independent computation), batch axis included.
+    Each output is compared on its scale over the whole (long) input: a few samples of it are too
+    short to set one."""
+    from ride_sim import lti
+
+    monkeypatch.setattr(lti, "_BLOCK", block)
+    model = load_model("quarter_car")
+    system = closed_loop(model, 1000.0)
+    u_long = road_inputs(model, SmoothRoad(), time_vector(2.0, 1000.0))
+    u = np.stack([u_long[:n_samples], u_long[500:500 + n_samples]])
+    got = system.simulate(u)
+    assert got.shape == (2, n_samples, system.C.shape[0])
+
+    def direct(inputs):
+        x = np.zeros(system.A.shape[0])
+        y = np.empty((inputs.shape[0], system.C.shape[0]))
+        for k in range(inputs.shape[0]):
+            y[k] = system.C @ x + system.D @ inputs[k]
+            x = system.A @ x + system.B @ inputs[k]
+        return y
+
+    from comparison import output_scales
+
+    scales = output_scales(model, direct(u_long))
+    for r in range(2):
+        assert np.max(np.abs(got[r] - direct(u[r])) / scales) < 1e-9
