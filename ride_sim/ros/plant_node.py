@@ -134,10 +134,12 @@ class PlantNode(Node):
         ctl = 1 if (self.actuators and self.extra["expect_controller"]) else 0
         if self.pub_sensors.get_subscription_count() < rec + ctl:
             return False
-        for pub in (self.pub_clock, self.pub_state, self.pub_outputs, self.pub_diag):
+        # matched endpoints, not just graph entries: a message sent before the match is lost (the
+        # latched run configuration too: a late match gets it only after a heartbeat, seconds
+        # later, and a run stopped before that had a bag without it)
+        for pub in (self.pub_clock, self.pub_state, self.pub_outputs, self.pub_diag, self.pub_config):
             if pub.get_subscription_count() < rec + (1 if pub is self.pub_clock else 0):  # road follows /clock
                 return False
-        # matched endpoints, not just graph entries: a message sent before the match is lost
         if self.sub_road.get_publisher_count() < 1:
             return False
         if ctl and self.sub_cmd.get_publisher_count() < 1:
