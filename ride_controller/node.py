@@ -34,8 +34,7 @@ from ride_sim.ros.qos import STREAM_QOS, controller_input_qos
 class ControllerNode(Node):
     def __init__(self, *, context=None, **kwargs):
         super().__init__("controller", context=context, **kwargs)
-        self.config, self.extra = declare_run_parameters(self, {"expect_recorder": True, "startup_timeout_s": 30.0,
-                                                                "realtime_priority": 49})
+        self.config, self.extra = declare_run_parameters(self, {"expect_recorder": True, "startup_timeout_s": 30.0})
         self.model = self.config.build_model()
         self.controller = self.config.build_controller(self.model)
         self.controller.reset()
@@ -117,7 +116,7 @@ class ControllerNode(Node):
 
 def _run(node: ControllerNode, executor, stop) -> int:
     if node.config.mode == "realtime":
-        why = runtime.realtime_priority(int(node.extra["realtime_priority"]))
+        why = runtime.realtime_priority(node.config.priority_of("controller"))
         if why:
             node.get_logger().warning(why)
     runtime.spin_until(executor, stop, lambda: node.error is not None)

@@ -37,8 +37,7 @@ CHUNK = 1000
 class RoadNode(Node):
     def __init__(self, *, context=None, **kwargs):
         super().__init__("road", context=context, **kwargs)
-        self.config, self.extra = declare_run_parameters(self, {"expect_recorder": True, "startup_timeout_s": 30.0,
-                                                                "realtime_priority": 47})
+        self.config, self.extra = declare_run_parameters(self, {"expect_recorder": True, "startup_timeout_s": 30.0})
         self.model = self.config.build_model()
         self.road = self.config.build_road()
         self.contacts = self.model.contacts
@@ -93,10 +92,9 @@ class RoadNode(Node):
 
 def _run(node: RoadNode, executor, stop) -> int:
     if node.config.mode == "realtime":
-        # the lowest of the loop's processes (see ride_sim.cosim.REALTIME_RECORDER_PRIORITY): it
-        # works road_ahead_samples ahead, so it can wait; at normal priority the loop would
-        # starve it
-        why = runtime.realtime_priority(int(node.extra["realtime_priority"]))
+        # the lowest of the loop's processes (RunConfig.priority_of): it works road_ahead_samples
+        # ahead, so it can wait; at normal priority the loop would starve it
+        why = runtime.realtime_priority(node.config.priority_of("road"))
         if why:
             node.get_logger().warning(why)
     if not runtime.spin_until(executor, stop, node.peers_ready, timeout_sec=0.01,

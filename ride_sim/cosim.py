@@ -34,12 +34,6 @@ NODE_MODULES = {
     "road": "ride_road.node",
     "plant": "ride_sim.ros.plant_node",
 }
-#: realtime mode: SCHED_FIFO priorities (where permitted, every thread): plant 50, controller 49
-#: (the loop), recorder this, road 47 (their ``realtime_priority`` parameters). The recorder's
-#: streams are reliable, so a recorder that cannot run holds the plant and controller back in
-#: publish (measured: with it lowest, an overloaded 2 kHz run starved it until the controller gave
-#: up publishing); the road is the one that can wait: it publishes ``road_ahead_samples`` ahead.
-REALTIME_RECORDER_PRIORITY = 48
 
 
 class RunInterrupted(Exception):
@@ -148,8 +142,8 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
             # sim time: messages without a stamp of their own (the run configuration) get bag
             # time on the same time base as the streams
             "bag": str(bag), "storage": storage, "topics": topics, "use_sim_time": True,
-            # realtime: above the loop's nodes, so that its reliable streams never hold them back
-            "realtime_priority": REALTIME_RECORDER_PRIORITY if config.mode == "realtime" else 0}))
+            # realtime: SCHED_FIFO just below the loop's nodes (RunConfig.priority_of)
+            "realtime_priority": config.priority_of("recorder")}))
         if active:
             group.start("controller", [sys.executable, "-m", NODE_MODULES["controller"], *ros_params])
         group.start("road", [sys.executable, "-m", NODE_MODULES["road"], *ros_params])

@@ -39,6 +39,7 @@ class RunConfig:
     watchdog_timeout_s: float = 0.0  # fail-safe passive after this long without a command (0: auto)
     road_ahead_samples: int = 200  # how far the road node publishes ahead of the plant
     clock_period_steps: int = 1  # publish /clock after every this many steps (and after the last)
+    realtime_priority: int = 50  # realtime mode: SCHED_FIFO of the plant; controller -1, recorder -2, road -3 (0: off)
     executor: str = "events"
     run_id: str = ""
 
@@ -72,6 +73,9 @@ class RunConfig:
             # steps, all of whose road samples must already be out
             raise bad("clock_period_steps", f"{self.clock_period_steps} is more than road_ahead_samples "
                                             f"({self.road_ahead_samples}): the plant would wait for the road")
+        if isinstance(self.realtime_priority, bool) or not isinstance(self.realtime_priority, int) \
+                or not (self.realtime_priority == 0 or 4 <= self.realtime_priority <= 99):
+            raise bad("realtime_priority", f"must be 0 (normal scheduling) or 4-99, got {self.realtime_priority!r}")
         if self.executor not in ("events", "single"):
             raise bad("executor", f"unknown executor '{self.executor}' (choose from events, single)")
         if round(self.duration_s * self.rate_hz) < 1:
@@ -86,6 +90,21 @@ class RunConfig:
         if self.watchdog_timeout_s > 0:
             return float(self.watchdog_timeout_s)
         return 5.0 / self.rate_hz if self.mode == "realtime" else 5.0
+
+    def priority_of(self, node: str) -> int:
+        """SCHED_FIFO priority of a node's threads in realtime mode (0: normal scheduling).
+
+        Every thread of the node, the middleware's included. The plant (the loop) highest, then
+        the controller that answers it, the recorder (its streams are reliable: a recorder that
+        cannot run holds every writer back; with it lowest, an overloaded 2 kHz run starved it
+        until the controller could not publish for 10 s), and the road, which works
+        ``road_ahead_samples`` ahead and can wait. Lockstep: 0 (measured: SCHED_FIFO made
+        lockstep slower, 1,520 against 1,630 steps/s). While such a run lasts, the machine's
+        other processes get what the loop leaves (about a quarter of two cores at 1 kHz).
+        """
+        if self.mode != "realtime" or self.realtime_priority <= 0:
+            return 0
+        return self.realtime_priority - {"plant": 0, "controller": 1, "recorder": 2, "road": 3}[node]
 
     def clock_due(self, k: int) -> bool:
         """Whether /clock is published after step k (0-based): every ``clock_period_steps`` steps and after the last."""

@@ -165,10 +165,16 @@ def cdr_clock_ns(raw: bytes) -> int:
 
 
 def test_realtime_run_reports_sane_latency_and_misses(tmp_path):
+    # under pytest-xdist other tests run beside this one: a loop under SCHED_FIFO would leave
+    # their processes about a quarter of the two cores and break their timing, so the priority
+    # is off there (test_ros_runtime checks the priority itself; make test runs this serially)
+    parallel = "PYTEST_XDIST_WORKER" in os.environ
     config = RunConfig(model="quarter_car", road="seed_sine_bump", controller="pid_seed", duration_s=3.0,
-                       mode="realtime")
-    outcome = cosim.run(config, tmp_path / "rt", progress=False)
+                       mode="realtime", realtime_priority=0 if parallel else 50)
+    outcome = cosim.run(config, tmp_path / "rt", progress=False, log_dir=tmp_path / "logs")
     p = outcome.plant
+    if not parallel and os.geteuid() == 0:  # permitted here: no warning, the loop ran under SCHED_FIFO
+        assert "SCHED_FIFO" not in (tmp_path / "logs" / "plant.stderr.log").read_text()
     assert p["steps"] == config.n_steps
     # the controller answers the newest measurement only, so under load it skips some
     assert p["latency_samples"] > 0.5 * config.n_steps

@@ -26,3 +26,17 @@ def test_clock_due_every_n_steps_and_after_the_last():
     assert [k for k in range(config.n_steps) if config.clock_due(k)] == [3, 7, 9]
     every = RunConfig(duration_s=0.01, rate_hz=1000.0)
     assert all(every.clock_due(k) for k in range(every.n_steps))
+
+
+@pytest.mark.parametrize("value", [-1, 1, 3, 100, 2.0, True])
+def test_realtime_priority_is_off_or_leaves_room_for_the_four_nodes(value):
+    with pytest.raises(ConfigError, match="realtime_priority"):
+        RunConfig.from_mapping({"realtime_priority": value})
+
+
+def test_priorities_in_realtime_order_the_loop_first_and_lockstep_has_none():
+    rt = RunConfig(mode="realtime", realtime_priority=60)
+    order = [rt.priority_of(n) for n in ("plant", "controller", "recorder", "road")]
+    assert order == [60, 59, 58, 57]
+    assert RunConfig(mode="realtime", realtime_priority=0).priority_of("plant") == 0
+    assert all(RunConfig(mode="lockstep").priority_of(n) == 0 for n in ("plant", "controller", "recorder", "road"))

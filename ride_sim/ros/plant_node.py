@@ -47,7 +47,6 @@ EXTRA_PARAMETERS = {
     "expect_controller": True,  # wait for a controller (ignored for a passive run)
     "startup_timeout_s": 30.0,  # give up if the peers do not connect within this
     "progress_period_s": 1.0,  # print progress to stderr this often (0: never)
-    "realtime_priority": 50,  # realtime mode: SCHED_FIFO priority of the loop (0: normal scheduling)
 }
 RESEND_AFTER_S = 0.05  # lockstep: send a measurement again when its answer is this late
 
@@ -351,7 +350,7 @@ def _run(node: PlantNode, executor, stop) -> int:
         raise ConfigError(f"peers did not connect within {node.extra['startup_timeout_s']} s "
                           "(road, controller and recorder running in the same ROS domain?)", source="plant")
     if node.realtime:
-        why = runtime.realtime_priority(int(node.extra["realtime_priority"]))
+        why = runtime.realtime_priority(node.config.priority_of("plant"))
         if why:
             node.get_logger().warning(why)
         # the wall clock starts once the first road sample is in

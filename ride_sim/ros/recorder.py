@@ -25,8 +25,7 @@ Parameters (ROS):
 disk at most this old if the recorder is killed hard), ``status_period_s`` (0.2),
 ``duration_s`` (0: until SIGINT/SIGTERM), ``realtime_priority`` (0: normal scheduling; 1-99:
 SCHED_FIFO for every thread; ``ride-sim run`` puts it just below the plant and controller in
-realtime mode, because a recorder that cannot run holds every writer back through its reliable
-streams).
+realtime mode, see ``RunConfig.priority_of``).
 
 While recording, the node publishes ``~/status`` (diagnostic_msgs/msg/DiagnosticStatus,
 latched): ``message`` is ``recording`` or ``closed``, ``values`` holds ``bag`` and one
