@@ -109,7 +109,10 @@ processes cannot do better than the sleeping loop of the same minute.
 On top of that floor, realtime runs the same four processes and messages per tick as lockstep
 (section 3: about a millisecond of CPU per step), so a 1 kHz loop keeps the two cores 60-75 %
 busy; at 2 kHz the loop needs more CPU than two cores have, falls behind from the start, and the
-lowest-priority process (the road) is starved: its samples are held.
+lowest-priority process (the road) is starved: its samples are held. In a minute when the trivial
+loops miss almost nothing, the loop's remaining misses come in bursts (compare the tick lateness
+p99 with the latency maximum) that this benchmark does not attribute further; during them the
+road, lowest in priority, is the one whose samples are held.
 
 Changed in this session (measured while developing, 20-60 s runs at 1 kHz, same hour):
 every thread of the plant, controller, recorder and road runs under SCHED_FIFO where permitted
