@@ -342,7 +342,7 @@ block to block of 4 samples (2,500 steps per mode in scipy's compiled sosfilt lo
 per step and complex mode), and every output of every block is one product of 22 features (the
 modal state at the block's start and the block's 8 inputs) by a 22 x 196 weight matrix (about
 0.35 ms for all 49 outputs; lsim computes them too, so the comparison keeps all 49). That is
-0.55-0.6 ms for the simulation itself; the exact discretisation and diagonalisation of the loop
+0.5-0.65 ms for the simulation itself; the exact discretisation and diagonalisation of the loop
 and the weights cost 0.2 ms more when called again and again, twice that right after another
 library's large call has evicted the caches, which is what the interleaved race measures. Warm,
 with single-threaded BLAS, the lever row shows the ratio near or above 20x; in the race, in a

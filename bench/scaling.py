@@ -156,9 +156,10 @@ def run(ctx) -> list[Figure]:
         "process with single-threaded BLAS, see offline_child):", "",
         f"- offline fast path against the number of samples N (quarter_car, 500 Hz to 5 kHz for 10 s): time ~ "
         f"N^{a_n:.2f}, {reading(a_n)}; {1e6 * per_sample[0]:.2f} us per sample at 500 Hz, "
-        f"{1e6 * per_sample[-1]:.2f} us at 5 kHz. Per sample the work is one first-order recursion per mode and "
-        "one product of the modal features by the outputs, so O(N n (1 + outputs / n)); the fixed part (exact "
-        "discretisation, diagonalisation, one call per mode) is O(n^3) and O(n);",
+        f"{1e6 * per_sample[-1]:.2f} us at 5 kHz. The work is one first-order recursion per mode from block to "
+        "block (N / L steps, L = 4 samples per block) and one product of each block's features (n modal states "
+        "and L inputs per input channel) by the block's L x outputs weights, so O(N (n / L + (n + L m) outputs)); "
+        "the fixed part (exact discretisation, diagonalisation, the weights) is O(n^3 + L n outputs);",
         f"- offline fast path against model size at 1 kHz: time ~ n^{a_s:.2f} in closed-loop states n "
         f"({states[0]}..{states[-1]}), ~ (n (n + outputs))^{a_w:.2f} in the per-sample modal work;",
         f"- per-step engine: {ps_m[0]:,.0f} steps/s ({MODELS[0]}) to {ps_m[-1]:,.0f} ({MODELS[-1]}), slope "

@@ -44,7 +44,8 @@ class ControllerNode(Node):
         # controller that falls behind skips stale samples instead of answering a backlog)
         qos = controller_input_qos(1 if self.config.mode == "realtime" else 10_000)
         # raw: read by cdr.JointStateDecoder; commands sent as exact CDR bytes (see ride_sim.ros.cdr)
-        self.sub = self.create_subscription(JointState, itf.SENSORS.name, self.on_sensors, qos, raw=True)
+        self.sub = self.create_subscription(JointState, itf.SENSORS.name, runtime.guarded(self.on_sensors), qos,
+                                            raw=True)
         self.decoder = cdr.JointStateDecoder()
         self.encoder = cdr.JointStateEncoder(list(self.controller.actuator_names), ("effort",))
         self.msg = b""

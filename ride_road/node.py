@@ -46,7 +46,8 @@ class RoadNode(Node):
         self.ahead = self.config.road_ahead_samples
         self.pub = self.create_publisher(JointState, itf.ROAD.name, STREAM_QOS)
         # raw clock in, exact CDR bytes out (see ride_sim.ros.cdr)
-        self.sub = self.create_subscription(ClockMsg, itf.CLOCK.name, self.on_clock, STREAM_QOS, raw=True)
+        self.sub = self.create_subscription(ClockMsg, itf.CLOCK.name, runtime.guarded(self.on_clock), STREAM_QOS,
+                                            raw=True)
         self.encoder = cdr.JointStateEncoder([c.name for c in self.contacts], ("position", "velocity"))
         self.recorder = runtime.RecorderWatch(self) if self.extra["expect_recorder"] else None
         self.next_step = 0

@@ -21,9 +21,9 @@ def loaded_openblas() -> list[str]:
     try:
         with open("/proc/self/maps") as maps:
             for line in maps:
-                parts = line.split()
-                if len(parts) >= 6 and "openblas" in parts[-1].lower() and parts[-1] not in paths:
-                    paths.append(parts[-1])
+                parts = line.rstrip("\n").split(maxsplit=5)  # the path (field 6) may hold spaces
+                if len(parts) == 6 and "openblas" in parts[5].lower() and parts[5] not in paths:
+                    paths.append(parts[5])
     except OSError:
         return []
     return paths

@@ -143,7 +143,7 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
             # time on the same time base as the streams
             "bag": str(bag), "storage": storage, "topics": topics, "use_sim_time": True,
             # realtime: SCHED_FIFO just below the loop's nodes (RunConfig.priority_of)
-            "realtime_priority": config.priority_of("recorder")}))
+            "sched_fifo_priority": config.priority_of("recorder")}))
         if active:
             group.start("controller", [sys.executable, "-m", NODE_MODULES["controller"], *ros_params])
         group.start("road", [sys.executable, "-m", NODE_MODULES["road"], *ros_params])

@@ -33,7 +33,8 @@ from .plant import discretise
 #: threshold (65536 x 4) below which it computes on the calling thread. Measured on the 2-core
 #: machine: a woken worker thread spins after the product and competes with the caller (and with
 #: scipy's own OpenBLAS pool), and a single 10 s run took 2-16 ms from one call to the next; in
-#: blocks, with real products only (a complex product woke the pool at any size), 0.9-1.3 ms.
+#: blocks, with real products only (a complex product woke the pool at any size), 0.9-1.3 ms
+#: (per-sample recursion; the lifted form's simulation is now about 0.5-0.65 ms).
 _ONE_THREAD_MNK = 1 << 18
 #: Work arrays up to this size are kept between calls (see _workspace).
 _KEEP_BYTES = 16 << 20
@@ -87,7 +88,7 @@ class DiscreteLTI:
         batch_shape = u.shape[:-2]
         n_samples, n_in = u.shape[-2:]
         flat = u.reshape(-1, n_samples, n_in)
-        rows = np.arange(self.C.shape[0]) if outputs is None else np.asarray(outputs, dtype=int)
+        rows = np.arange(self.C.shape[0]) if outputs is None else np.atleast_1d(np.asarray(outputs, dtype=int))
         if self._pairs is not None:
             return self._simulate_diagonal(flat, None if outputs is None else rows, chunk).reshape(
                 *batch_shape, n_samples, rows.size)
@@ -113,11 +114,11 @@ class DiscreteLTI:
 
     def _plan(self, rows: np.ndarray | None) -> "_DiagonalPlan":
         """The diagonal case's matrices for output ``rows`` (None: all), built once and kept."""
-        key = None if rows is None else tuple(int(r) for r in rows)
+        key = (_BLOCK, None if rows is None else tuple(int(r) for r in np.atleast_1d(rows)))
         plan = self._plans.get(key)
         if plan is None:
-            C = self.C if rows is None else self.C[np.asarray(rows, dtype=int)]
-            D = self.D if rows is None else self.D[np.asarray(rows, dtype=int)]
+            C = self.C if rows is None else self.C[np.atleast_1d(np.asarray(rows, dtype=int))]
+            D = self.D if rows is None else self.D[np.atleast_1d(np.asarray(rows, dtype=int))]
             plan = _DiagonalPlan(self.eigenvalues, self._pairs, self._modal_B, C @ self._basis, self.A, self.B, C, D,
                                  _BLOCK)
             if len(self._plans) < 16:
@@ -224,7 +225,7 @@ _workspace_lock = threading.Lock()
 
 
 @contextmanager
-def _workspace(n_features: int, n_drive: int, n_pair: int, n_batch: int, n_samples: int):
+def _workspace(n_features: int, n_drive: int, n_pair: int, n_batch: int, n_steps: int):
     """(features F, modal drive, paired modes P) for one chunk, reused from the previous call.
 
     A fresh array of a few MB costs a page fault per 4 kB page whenever the allocator has given
@@ -233,7 +234,7 @@ def _workspace(n_features: int, n_drive: int, n_pair: int, n_batch: int, n_sampl
     single-realisation sizes (at most _KEEP_BYTES); a concurrent caller gets its own.
     """
     global _kept_workspace
-    shapes = ((n_features, n_batch, n_samples), (n_drive, n_batch, n_samples), (n_pair, n_batch, n_samples))
+    shapes = ((n_features, n_batch, n_steps), (n_drive, n_batch, n_steps), (n_pair, n_batch, n_steps))
     with _workspace_lock:
         kept, _kept_workspace = _kept_workspace, None
     if kept is not None and kept[0] == shapes:
@@ -256,11 +257,13 @@ try:  # scipy's compiled loop behind sosfilt, in place, without sosfilt's per-ca
         """x <- the first-order section ``sos`` applied along the last axis of x (2-D, C-contiguous), in place."""
         _sosfilt_inplace(sos, x, np.zeros((x.shape[0], 1, 2), dtype=x.dtype))
 
-    _probe = np.array([[1.0, 2.0, 3.0]])
-    _first_order(np.array([[0.0, 1.0, 0.0, 1.0, -0.5, 0.0]]), _probe)
-    if not np.array_equal(_probe, [[0.0, 1.0, 2.5]]):
-        raise ImportError("scipy's _sosfilt behaves differently")
-except (ImportError, TypeError, ValueError):  # another scipy: the public function (same loop)
+    for _dtype, _lam in ((float, 0.5), (complex, 0.5 + 0.5j)):  # what the fast path calls it with
+        _probe = np.array([[1.0, 2.0, 3.0]], dtype=_dtype)
+        _first_order(np.array([[0.0, 1.0, 0.0, 1.0, -_lam, 0.0]], dtype=_dtype), _probe)
+        if not np.allclose(_probe, [[0.0, 1.0, 2.0 + _lam]], rtol=0, atol=1e-15):
+            raise ImportError("scipy's _sosfilt behaves differently")
+    del _probe, _dtype, _lam
+except Exception:  # noqa: BLE001 - another scipy, whatever changed: the public function (same loop)
     _first_order = _first_order_public
 
 

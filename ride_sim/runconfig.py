@@ -61,9 +61,11 @@ class RunConfig:
             raise bad("road_speed_m_s", f"must be >= 0 (0: the road's own), got {self.road_speed_m_s!r}")
         if self.mode not in MODES:
             raise bad("mode", f"unknown mode '{self.mode}' (choose from {', '.join(MODES)})")
-        if not isinstance(self.actuator_delay_steps, int) or self.actuator_delay_steps < 1:
+        if isinstance(self.actuator_delay_steps, bool) or not isinstance(self.actuator_delay_steps, int) \
+                or self.actuator_delay_steps < 1:
             raise bad("actuator_delay_steps", f"must be a whole number >= 1, got {self.actuator_delay_steps!r}")
-        if not isinstance(self.road_ahead_samples, int) or self.road_ahead_samples < 1:
+        if isinstance(self.road_ahead_samples, bool) or not isinstance(self.road_ahead_samples, int) \
+                or self.road_ahead_samples < 1:
             raise bad("road_ahead_samples", f"must be a whole number >= 1, got {self.road_ahead_samples!r}")
         if isinstance(self.clock_period_steps, bool) or not isinstance(self.clock_period_steps, int) \
                 or self.clock_period_steps < 1:

@@ -40,7 +40,7 @@ def test_limit_threads_sets_every_loaded_pool_and_products_stay_on_the_calling_t
         after = cpu_by_thread()
         me = str(__import__("threading").get_native_id())
         others = sum(after[t] - before.get(t, 0) for t in after if t != me)
-        print(json.dumps({"changed": changed, "threads": getters, "others_ticks": others,
+        print(json.dumps({"changed": changed, "loaded": blas.loaded_openblas(), "threads": getters, "others_ticks": others,
                           "mine_ticks": after[me] - before[me]}))
     """)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
@@ -48,8 +48,8 @@ def test_limit_threads_sets_every_loaded_pool_and_products_stay_on_the_calling_t
 
     result = json.loads(out.stdout.strip().splitlines()[-1])
     assert result["changed"], "no OpenBLAS found in a numpy + scipy process"
-    assert len(result["changed"]) == len(blas.loaded_openblas()) or len(result["changed"]) >= 1
-    assert result["threads"] and all(n == 1 for n in result["threads"])
+    assert sorted(result["changed"]) == sorted(result["loaded"])  # numpy's and scipy's pools, each once
+    assert len(result["threads"]) == len(result["changed"]) and all(n == 1 for n in result["threads"])
     # the 20 products ran on the calling thread: no other thread did measurable work
     assert result["mine_ticks"] > 0
     assert result["others_ticks"] <= 2, result

@@ -8,6 +8,7 @@ used as a known-good function.
 from __future__ import annotations
 
 import csv
+import os
 import re
 import shutil
 from pathlib import Path
@@ -58,8 +59,10 @@ def bags(tmp_path_factory):
                            **common),
         # realtime, for the deadline and latency diagnostics; on a busy machine some steps may run
         # fail-safe, which the analysis must then report (checked below)
+        # (SCHED_FIFO off under pytest-xdist, as in test_cosim's realtime test: tests run beside it)
         "half": RunConfig(model="half_car", road="seed_sine_bump", controller="skyhook", duration_s=1.0,
-                          mode="realtime", rate_hz=1000.0, watchdog_timeout_s=0.05),
+                          mode="realtime", rate_hz=1000.0, watchdog_timeout_s=0.05,
+                          realtime_priority=0 if "PYTEST_XDIST_WORKER" in os.environ else 50),
     }
     out = {}
     for name, config in configs.items():

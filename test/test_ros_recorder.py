@@ -225,19 +225,20 @@ def test_recorder_refuses_bad_parameters_in_one_line(tmp_path):
         "bad_type": {"bag": str(tmp_path / "c"), "topics": ["/x|nope_msgs/msg/Nope"]},
         "not_a_list": {"bag": str(tmp_path / "d"), "topics": "/x|std_msgs/msg/Float64"},
         "exists": {"bag": str(tmp_path / "exists"), "topics": ["/x|std_msgs/msg/Float64"]},
+        "bad_fifo": {"bag": str(tmp_path / "e"), "topics": ["/x|std_msgs/msg/Float64"], "sched_fifo_priority": 200},
     }
     with ProcessGroup() as group:
         procs = {name: group.start_module(name, "ride_sim.ros.recorder", params) for name, params in cases.items()}
         results = group.wait(timeout_s=30)
     expect = {"no_topics": "topics", "not_a_list": "expected a string array", "bad_topic": "TOPIC|pkg/msg/Type", "bad_type": "unknown message type",
-              "exists": "exists already"}
+              "exists": "exists already", "bad_fifo": "sched_fifo_priority"}
     for name, text in expect.items():
         res = results[name]
         assert res.returncode == 2, (name, res.stderr_tail)
         lines = [line for line in res.stderr_tail.splitlines() if line.startswith("recorder: error:")]
         assert len(lines) == 1 and text in lines[0], (name, res.stderr_tail)
     assert procs
-    assert not any((tmp_path / d).exists() for d in "abcd")  # a refused run leaves no bag folder
+    assert not any((tmp_path / d).exists() for d in "abcde")  # a refused run leaves no bag folder
 
 
 if __name__ == "__main__":

@@ -97,3 +97,39 @@ def test_realtime_priority_covers_every_thread_and_the_threads_started_later():
         return
     assert len(result["policies"]) >= 3
     assert all(p == [result["fifo"], 7] for p in result["policies"].values()), result["policies"]
+
+
+def test_a_guarded_callback_that_cannot_publish_stops_the_node_with_one_line():
+    # the EventsExecutor would log an exception out of a callback as FATAL, with its stack
+    code = textwrap.dedent("""
+        import sys
+        from types import SimpleNamespace
+        from rclpy.node import Node
+        from ride_sim.ros import runtime
+
+        calls = []
+
+        def make(context):
+            node = Node("blocked_node", context=context)
+            node.config = SimpleNamespace(executor="events")
+
+            def tick():
+                calls.append(1)
+                raise runtime.PublishTimeout("could not publish on /y for 10 s (a reliable subscriber is not taking messages)")
+
+            node.create_timer(0.01, runtime.guarded(tick))
+            return node
+
+        def body(node, executor, stop):
+            runtime.spin_until(executor, stop, timeout_sec=0.02, deadline_s=20.0)
+            print("stopped by", stop.signal_name, "after", len(calls), "call(s)")
+            return 0
+
+        sys.exit(runtime.node_main("blocked", make, body, ["blocked"]))
+    """)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                          env=isolated_ros_env())
+    assert proc.returncode == 1, proc.stderr
+    assert [ln for ln in proc.stderr.splitlines() if ln.strip()] == [
+        "blocked: error: could not publish on /y for 10 s (a reliable subscriber is not taking messages)"]
+    assert "stopped by publish timeout after 1 call(s)" in proc.stdout

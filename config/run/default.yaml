@@ -21,7 +21,7 @@
     road_ahead_samples: 200     # how far the road node publishes ahead of the plant
     clock_period_steps: 1       # /clock after every step; N: after every N steps and the last
                                 # (fewer messages per step; must be <= road_ahead_samples)
-    realtime_priority: 50       # realtime mode: SCHED_FIFO of the plant's threads; controller 49,
-                                # recorder 48, road 47 (0: normal scheduling; needs root or CAP_SYS_NICE)
+    realtime_priority: 50       # realtime mode: SCHED_FIFO p of the plant's threads; controller p-1,
+                                # recorder p-2, road p-3 (0: normal scheduling; needs root or CAP_SYS_NICE)
     executor: events            # events (rclpy EventsExecutor) | single
     run_id: ""

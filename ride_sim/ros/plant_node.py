@@ -96,8 +96,10 @@ class PlantNode(Node):
         self.counts = {itf.SENSORS.name: 0, itf.CLOCK.name: 0, itf.STATE.name: 0, itf.OUTPUTS.name: 0,
                        itf.DIAGNOSTICS.name: 0, itf.RUN_CONFIG.name: 0}
         # raw: the bytes are read by cdr.JointStateDecoder, not turned into Python messages by rclpy
-        self.sub_road = self.create_subscription(JointState, itf.ROAD.name, self.on_road, STREAM_QOS, raw=True)
-        self.sub_cmd = self.create_subscription(JointState, itf.COMMANDS.name, self.on_command, STREAM_QOS, raw=True)
+        self.sub_road = self.create_subscription(JointState, itf.ROAD.name, runtime.guarded(self.on_road), STREAM_QOS,
+                                                 raw=True)
+        self.sub_cmd = self.create_subscription(JointState, itf.COMMANDS.name, runtime.guarded(self.on_command),
+                                                STREAM_QOS, raw=True)
         self.recorder = runtime.RecorderWatch(self) if self.extra["expect_recorder"] else None
 
         # the streams as exact CDR bytes, names serialised once (see ride_sim.ros.cdr)
@@ -122,7 +124,8 @@ class PlantNode(Node):
         self.error: str | None = None
         if not self.realtime:
             # the watchdog must act even when no message arrives at all
-            self.create_timer(min(max(cfg.watchdog_s / 4, 0.001), RESEND_AFTER_S), self.on_timer, clock=self.steady)
+            self.create_timer(min(max(cfg.watchdog_s / 4, 0.001), RESEND_AFTER_S), runtime.guarded(self.on_timer),
+                              clock=self.steady)
         self.sensors_sent_wall = 0.0
         self.resent = 0
         self.messages_in = 0  # road samples and commands taken (drain() stops when none came)
@@ -286,10 +289,14 @@ class PlantNode(Node):
         only one per tick would let the road samples and commands (two or more per tick) pile up
         in its own queue, and fall further behind on them every tick.
         """
+        idle = 0
         for _ in range(limit):
             before = self.messages_in
             executor.spin_once(timeout_sec=0.0)
-            if self.messages_in == before:
+            # two calls in a row without a road sample or command: none left (one may have been
+            # another callback, e.g. the recorder's status)
+            idle = idle + 1 if self.messages_in == before else 0
+            if idle >= 2:
                 return
 
     # -- end -----------------------------------------------------------------------------------

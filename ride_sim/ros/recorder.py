@@ -23,7 +23,7 @@ Parameters (ROS):
     sim-time run pass ``use_sim_time:=true`` (and publish /clock) to keep one time base.
 ``executor`` (``events`` | ``single``, default ``events``), ``flush_period_s`` (1.0: data is on
 disk at most this old if the recorder is killed hard), ``status_period_s`` (0.2),
-``duration_s`` (0: until SIGINT/SIGTERM), ``realtime_priority`` (0: normal scheduling; 1-99:
+``duration_s`` (0: until SIGINT/SIGTERM), ``sched_fifo_priority`` (0: normal scheduling; 1-99:
 SCHED_FIFO for every thread; ``ride-sim run`` puts it just below the plant and controller in
 realtime mode, see ``RunConfig.priority_of``).
 
@@ -301,13 +301,17 @@ def _declare(node: Node) -> dict:
         "flush_period_s": declare("flush_period_s", 1.0, "flush the bag this often (0: never)"),
         "status_period_s": declare("status_period_s", 0.2, "publish ~/status at most this often"),
         "duration_s": declare("duration_s", 0.0, "stop after this long (0: until a signal)"),
-        "realtime_priority": declare("realtime_priority", 0, "SCHED_FIFO priority, all threads (0: normal)"),
+        # not "realtime_priority": that run parameter (the plant's) is in the same parameter files
+        "sched_fifo_priority": declare("sched_fifo_priority", 0, "SCHED_FIFO priority, all threads (0: normal)"),
     }
 
 
 def main(args: Sequence[str] | None = None) -> int:
     """Entry point of ``python -m ride_sim.ros.recorder --ros-args -p bag:=DIR -p topics:=[...]``."""
+    from .. import blas
+
     argv = list(sys.argv if args is None else args)
+    blas.limit_threads(1)  # as every node (see ride_sim.ros.runtime.node_main)
     context, stop, _rest = runtime.init(argv)
     node = None
     started = time.monotonic()
@@ -324,6 +328,10 @@ def main(args: Sequence[str] | None = None) -> int:
             raise ConfigError("missing (give -p bag:=DIR)", source="parameter", key="bag")
         if not params["topics"]:
             raise ConfigError("missing (give -p \"topics:=['/t|pkg/msg/Type']\")", source="parameter", key="topics")
+        fifo = params["sched_fifo_priority"]
+        if isinstance(fifo, bool) or not isinstance(fifo, int) or not 0 <= fifo <= 99:
+            raise ConfigError(f"must be a whole number 0-99 (0: normal scheduling), got {fifo!r}",
+                              source="parameter", key="sched_fifo_priority")
         if params["storage"] not in STORAGES:
             raise ConfigError(f"unknown storage '{params['storage']}' (choose from {', '.join(STORAGES)})",
                               source="parameter", key="storage")
@@ -334,7 +342,7 @@ def main(args: Sequence[str] | None = None) -> int:
             automatically_declare_parameters_from_overrides=True)
         executor = runtime.make_executor(params["executor"], context)
         executor.add_node(node)
-        why = runtime.realtime_priority(int(params["realtime_priority"]))
+        why = runtime.realtime_priority(int(params["sched_fifo_priority"]))
         if why:
             node.get_logger().warning(why)
         duration_s = float(params["duration_s"])

@@ -11,6 +11,7 @@ one core at 100 % and ignore signals; always spin it with ``spin_once(timeout_se
 
 from __future__ import annotations
 
+import functools
 import signal
 import threading
 import time
@@ -63,15 +64,47 @@ class StopFlag:
         return self.requested
 
 
+_current_stop: StopFlag | None = None  # the process's stop flag (one node per process)
+_fatal: list[str] = []  # why a guarded callback gave up (see guarded)
+
+
+def guarded(callback: Callable[..., Any]) -> Callable[..., Any]:
+    """``callback`` for a subscription or timer, made to end the node cleanly when it cannot publish.
+
+    An exception out of a callback makes rclpy's EventsExecutor log it as FATAL with its stack;
+    a :class:`PublishTimeout` instead stops the node: the reason is kept, the stop flag set, later
+    calls do nothing, and :func:`node_main` prints the one line and exits 1.
+    """
+    # wraps: rclpy reads the callback's signature (a timer callback that takes a parameter gets
+    # the TimerInfo), and inspect.signature follows __wrapped__ to the callback's own
+    @functools.wraps(callback)
+    def wrapper(*args):
+        if _fatal:
+            return None
+        try:
+            return callback(*args)
+        except PublishTimeout as exc:
+            from ..errors import one_line
+
+            _fatal.append(one_line(exc))
+            if _current_stop is not None:
+                _current_stop.set("publish timeout")
+            return None
+
+    return wrapper
+
+
 def init(args: Sequence[str] | None = None, *, domain_id: int | None = None,
          parent_watch: bool = True) -> tuple[Any, StopFlag, list[str]]:
     """``rclpy.init`` without rclpy's signal handlers; returns (context, stop flag, non-ROS args).
 
     With ``parent_watch`` the process asks the kernel to SIGTERM it when its parent dies.
     """
+    global _current_stop
     if parent_watch:
         die_with_parent(signal.SIGTERM)
     stop = StopFlag()
+    _current_stop = stop
     context = Context()
     rclpy.init(args=args, context=context, domain_id=domain_id,
                signal_handler_options=SignalHandlerOptions.NO)
@@ -199,7 +232,9 @@ def node_main(name: str, make_node: Callable[[Any], Any], body: Callable[[Any, A
               args: Sequence[str] | None = None) -> int:
     """What every ride_sim node's ``main`` does around its own ``body(node, executor, stop)``:
     init rclpy without its signal handlers, build the node, add it to its executor, turn a
-    ConfigError into one line and exit code 2, and always shut down."""
+    ConfigError into one line and exit code 2, a publication that a reliable reader blocked for
+    too long (:class:`PublishTimeout`, in the body or a :func:`guarded` callback) into one line and
+    exit code 1, and always shut down."""
     import sys
 
     from ..errors import one_line
@@ -216,7 +251,11 @@ def node_main(name: str, make_node: Callable[[Any], Any], body: Callable[[Any, A
         node = make_node(context)
         executor = make_executor(node.config.executor, context)
         executor.add_node(node)
-        return int(body(node, executor, stop))
+        code = int(body(node, executor, stop))
+        if _fatal:
+            print(f"{name}: error: {_fatal[0]}", file=sys.stderr, flush=True)
+            return 1
+        return code
     except ConfigError as exc:
         print(f"{name}: error: {one_line(exc)}", file=sys.stderr, flush=True)
         return 2
@@ -255,8 +294,8 @@ def realtime_priority(priority: int, *, all_threads: bool = True) -> str | None:
 
     if priority <= 0:
         return None
-    param = os.sched_param(int(priority))
     try:
+        param = os.sched_param(int(priority))
         os.sched_setscheduler(0, os.SCHED_FIFO, param)
     except (AttributeError, PermissionError, OSError) as exc:
         return f"SCHED_FIFO {priority} not available ({exc.__class__.__name__}); running at normal priority"
@@ -265,9 +304,14 @@ def realtime_priority(priority: int, *, all_threads: bool = True) -> str | None:
             tids = [int(t) for t in os.listdir("/proc/self/task")]
         except OSError:
             tids = []
+        refused = 0
         for tid in tids:
             try:
                 os.sched_setscheduler(tid, os.SCHED_FIFO, param)
-            except OSError:  # a thread that ended meanwhile
+            except ProcessLookupError:  # a thread that ended meanwhile
                 pass
+            except OSError:
+                refused += 1
+        if refused:
+            return f"SCHED_FIFO {priority} refused for {refused} of {len(tids)} threads; those run at normal priority"
     return None
