@@ -131,22 +131,29 @@ class PlantNode(Node):
         self.messages_in = 0  # road samples and commands taken (drain() stops when none came)
 
     # -- start-up ------------------------------------------------------------------------------
-    def peers_ready(self) -> bool:
+    def missing_peers(self) -> list[str]:
+        """What the plant still waits for before its first step (empty: ready)."""
         rec = 1 if self.extra["expect_recorder"] else 0
         ctl = 1 if (self.actuators and self.extra["expect_controller"]) else 0
-        if self.pub_sensors.get_subscription_count() < rec + ctl:
-            return False
+        missing = []
         # matched endpoints, not just graph entries: a message sent before the match is lost (the
         # latched run configuration too: a late match gets it only after a heartbeat, seconds
         # later, and a run stopped before that had a bag without it)
-        for pub in (self.pub_clock, self.pub_state, self.pub_outputs, self.pub_diag, self.pub_config):
-            if pub.get_subscription_count() < rec + (1 if pub is self.pub_clock else 0):  # road follows /clock
-                return False
+        wanted = [(self.pub_sensors, rec + ctl, "recorder and controller"), (self.pub_clock, rec + 1, "recorder and road"),
+                  (self.pub_state, rec, "recorder"), (self.pub_outputs, rec, "recorder"), (self.pub_diag, rec, "recorder"),
+                  (self.pub_config, rec, "recorder")]
+        for pub, n, who in wanted:
+            got = pub.get_subscription_count()
+            if got < n:
+                missing.append(f"{pub.topic_name} has {got} of {n} subscribers ({who})")
         if self.sub_road.get_publisher_count() < 1:
-            return False
+            missing.append(f"no publisher on {self.sub_road.topic_name} (road)")
         if ctl and self.sub_cmd.get_publisher_count() < 1:
-            return False
-        return True
+            missing.append(f"no publisher on {self.sub_cmd.topic_name} (controller)")
+        return missing
+
+    def peers_ready(self) -> bool:
+        return not self.missing_peers()
 
     def start(self) -> None:
         msg = String(data=dump_document(self.document))
@@ -355,7 +362,8 @@ def _run(node: PlantNode, executor, stop) -> int:
         if stop.requested:
             return 130
         raise ConfigError(f"peers did not connect within {node.extra['startup_timeout_s']} s "
-                          "(road, controller and recorder running in the same ROS domain?)", source="plant")
+                          f"({'; '.join(node.missing_peers()) or 'they came just now'}; road, controller and recorder "
+                          "running in the same ROS domain?)", source="plant")
     if node.realtime:
         why = runtime.realtime_priority(node.config.priority_of("plant"))
         if why:
