@@ -181,7 +181,7 @@ def test_half_car_pitch_table_and_realtime_diagnostics(bags, tmp_path):
     diag = {r["item"]: r["value"] for r in read_csv(tmp_path / "diagnostics.csv")}
     summary = run.summary
     assert diag["mode"] == "realtime" and int(diag["deadline misses"]) == summary["deadline_misses"]
-    assert float(diag["latency p99 ms"]) == pytest.approx(summary["latency_ms_p99"], rel=1e-6)
+    assert float(diag["latency p99 ms"]) == pytest.approx(summary["latency_ms_p99"], rel=1e-6, nan_ok=True)  # NaN: none answered
     assert diag["watchdog trips"] == str(sum(f.startswith("watchdog_tripped") for f in summary["faults"]))
     assert {x["key"] for x in a.actuators} == {"front", "rear"}
     if summary["failsafe_steps"]:

@@ -308,10 +308,12 @@ def _declare(node: Node) -> dict:
 
 def main(args: Sequence[str] | None = None) -> int:
     """Entry point of ``python -m ride_sim.ros.recorder --ros-args -p bag:=DIR -p topics:=[...]``."""
-    from .. import blas
-
     argv = list(sys.argv if args is None else args)
-    blas.limit_threads(1)  # as every node (see ride_sim.ros.runtime.node_main)
+    # no blas.limit_threads here, unlike the nodes: the recorder does no numerics, and importing
+    # numpy and scipy first delayed its start enough that, under load, the plant's /clock
+    # writer then matched neither the recorder nor the road for 60 s (seen in 3 parallel test
+    # runs and 1 serial one with that import, in none of 3 without; the cause inside the
+    # middleware was not found)
     context, stop, _rest = runtime.init(argv)
     node = None
     started = time.monotonic()
