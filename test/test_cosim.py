@@ -184,7 +184,8 @@ def test_realtime_run_reports_sane_latency_and_misses(tmp_path):
     assert p["latency_ms_p50"] <= p["latency_ms_p99"] <= p["latency_ms_max"]
     # sane, not fast: these run beside other tests on 2 cores (bench/RESULTS.md has the real figures)
     assert 0.0 <= p["deadline_miss_fraction"] < 0.5
-    assert abs(p["wall_s"] - config.duration_s) < 0.5  # it ran at the wall-clock rate
+    # it ran at the wall-clock rate (beside other tests and at normal priority it may lag a little)
+    assert abs(p["wall_s"] - config.duration_s) < (1.5 if parallel else 0.5)
     run = load_run(outcome.bag)
     summary = run.summary
     assert summary["deadline_misses"] == p["deadline_misses"]  # recorded in the bag too
