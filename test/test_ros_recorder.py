@@ -91,7 +91,9 @@ def publisher_main(argv) -> int:
         if stop.requested:
             break
     if args.wait_recorded:
-        want = {"/joint_states": args.n, **({"/commands": args.n} if cmd else {})}
+        # the latched configuration too: a late-joining recorder gets it only after a heartbeat
+        want = {"/joint_states": args.n, **({"/commands": args.n} if cmd else {}),
+                **({"/run_config": 1} if args.config else {})}
         done = runtime.spin_until(executor, stop, lambda: all(recorded.get(t, 0) >= n for t, n in want.items()),
                                   deadline_s=30, timeout_sec=0.02)
         if not done:
