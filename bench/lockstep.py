@@ -385,8 +385,9 @@ processes. A lockstep step moves six publications and ten deliveries between fou
 the plant publishes sensors, /clock, state and outputs (the recorder takes all four, the
 controller the sensors, the road /clock), the controller publishes a command (plant and
 recorder), the road a sample (plant and recorder). The CPU-per-step row above shows the cost:
-the four processes together spend well over a millisecond of CPU per step, so two cores cannot
-exceed about 1,500-1,800 steps/s, whatever the latency; 3,000 steps/s would be about 90 % of the
+the four processes together spend about a millisecond of CPU per step or more (1.0-1.5 ms in
+this session's runs, more when the host is busy), so two cores cannot exceed about 1,300-1,900
+steps/s, whatever the latency; 3,000 steps/s would be about 90 % of the
 ping-pong itself, with four times its messages. Almost all of it is the middleware and the
 kernel, not ride_sim: the plant's and controller's own Python per step (PlantLoop, Plant.step,
 the PID, encoding and decoding) is about 70 us (measured without ROS while developing); perf on

@@ -334,7 +334,7 @@ def _check_nonlinear(model, nl, lin) -> None:
 
 NOTES = """
 Why the 20x target is not met reliably. In this session's runs the passive ratio (against lsim)
-was 11-16x and the pid_seed one (against dlsim, a slower Python loop) 15-22x. scipy's lsim with
+was 10-16x and the pid_seed one (against dlsim, a slower Python loop) 15-22x. scipy's lsim with
 interp=False is a Python loop over the samples
 (two small matrix products per sample, about 2 us each on this machine), so 10,000 samples cost
 about 20 ms. The fast path has no Python loop per sample: the loop's modes are recursions from

@@ -126,6 +126,6 @@ the road works road_ahead_samples ahead and can wait. The plant loop blocks unti
 instead of busy-polling its last 0.2 ms (a FIFO thread must not spin), and takes every message
 that has arrived after each step (taking one per tick let a late loop's queue grow without
 bound: an overloaded 2 kHz run ended 30 s behind). Deadline misses with these changes were
-0.2-1.7 % at 1 kHz, against 1.6-8 % before, on the same machine in the same hour, each time
-close to the sleeping trivial loop's share of that minute.
+0.2-1.7 % at 1 kHz, against 1.6-8 % before, on the same machine in the same hour; in a noisy
+hour of the host (the trivial sleeping loop missing 6.5 %) the loop missed 14.8 %.
 """
