@@ -102,8 +102,8 @@ two trivial loops at the same rate (no ROS, no work; one sleeping to each deadli
 SCHED_FIFO, one busy-waiting). On this 2-vCPU virtual machine the vCPUs are now and then not
 run by the host for tens of milliseconds, and a vCPU that idles (the sleeping loop) is woken
 late more often than one that never idles; how often changes from one minute to the next (while
-developing: the sleeping loop missed 0.2-7 % of its 1 kHz deadlines, the busy-waiting one
-0.02-5 %, with lateness maxima of 3-165 ms). A loop that does work and talks to three other
+developing and in make bench: the sleeping loop missed 0.015-7.8 % of its 1 kHz deadlines, the
+busy-waiting one 0-5.5 %, with lateness maxima of 3-176 ms). A loop that does work and talks to three other
 processes cannot do better than the sleeping loop of the same minute.
 
 On top of that floor, realtime runs the same four processes and messages per tick as lockstep
