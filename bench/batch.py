@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import REPO, Figure, check, check_close, fmt_time, load_note
+from .common import REPO, Figure, check, check_close, fmt_time, load_note, single_blas_env
 
 SEGMENTS = ("body", "seat", "pelvis", "torso", "viscera", "head")
 EXTRA = ("suspension.deflection", "tyre.load_ratio")
@@ -166,7 +166,7 @@ def run_child(n: int, workers: int, duration_s: float, keep: list[int], task_siz
     """:func:`run_pool` in a fresh Python process with single-threaded BLAS (one process per core;
     two BLAS threads per process on two cores would only fight), results through a pickle."""
     out = work / f"batch_{workers}.pkl"
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    env = single_blas_env()
     cmd = [sys.executable, "-m", "bench.batch", "--n", str(n), "--workers", str(workers),
            "--duration", str(duration_s), "--keep", ",".join(map(str, keep)), "--task-size", str(task_size),
            "--out", str(out)]

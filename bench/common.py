@@ -313,9 +313,15 @@ def fmt_rate(per_s: float, unit: str = "steps/s") -> str:
     return f"{per_s:,.0f} {unit}"
 
 
-def run_json(cmd: list[str], *, timeout_s: float, env: dict | None = None) -> Any:
-    """Run a command, parse the last stdout line as JSON; raise with its stderr on failure."""
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s, env=env)
+def single_blas_env() -> dict[str, str]:
+    """This environment with single-threaded BLAS, for a child process (must be set before numpy loads)."""
+    return dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+
+
+def run_json(cmd: list[str], *, timeout_s: float, env: dict | None = None, cwd: Path | None = REPO) -> Any:
+    """Run a command (from the repository, so ``-m bench.x`` works), parse the JSON that ends its
+    stdout; raise with its stderr on failure."""
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s, env=env, cwd=cwd)
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd[:3])} ... exited {proc.returncode}: {proc.stderr.strip()[-2000:]}")
     lines = [ln for ln in proc.stdout.strip().splitlines() if ln.strip()]

@@ -26,13 +26,11 @@ Timings are the minimum over interleaved repetitions (fast, lsim, control, fast,
 from __future__ import annotations
 
 import json
-import os
-import subprocess
 import sys
 
 import numpy as np
 
-from .common import REPO, Figure, check, check_close, fmt_rate, fmt_time, load_note, race, timeit
+from .common import Figure, check, check_close, fmt_rate, fmt_time, load_note, python, race, run_json, single_blas_env, timeit
 
 RATE = 1000.0
 DURATION = 10.0
@@ -255,12 +253,8 @@ def run(ctx) -> list[Figure]:
 
 def single_blas_race(duration: float, reps: int) -> dict:
     """The passive and pid_seed races again in a fresh process whose BLAS is single-threaded."""
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    proc = subprocess.run([sys.executable, "-m", "bench.offline", "--race", str(duration), str(reps)], cwd=REPO,
-                          env=env, capture_output=True, text=True, timeout=600)
-    if proc.returncode != 0:
-        raise RuntimeError(f"single-BLAS race failed: {proc.stderr.strip()[-1500:]}")
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    return run_json([python(), "-m", "bench.offline", "--race", str(duration), str(reps)], timeout_s=600,
+                    env=single_blas_env())
 
 
 def _race_main(duration: float, reps: int) -> dict:

@@ -11,11 +11,10 @@ timing did, the physics in the bag is right.
 
 from __future__ import annotations
 
-import os
 
 import numpy as np
 
-from .common import REPO, Figure, check, check_close, load_note, python, run_json
+from .common import Figure, check, check_close, load_note, python, run_json
 from .lockstep import config, pingpong, run_cosim
 
 MISS_TARGET = 0.005
@@ -92,7 +91,7 @@ def run(ctx) -> list[Figure]:
 def timer_loop(rate_hz: float, duration_s: float, mode: str) -> dict:
     """bench/timerloop.py in its own process (SCHED_FIFO must not stay on the benchmark)."""
     return run_json([python(), "-m", "bench.timerloop", str(rate_hz), str(duration_s), mode],
-                    timeout_s=duration_s + 60.0, env=dict(os.environ, PYTHONPATH=str(REPO)))
+                    timeout_s=duration_s + 60.0)
 
 
 

@@ -13,13 +13,11 @@ fresh process with single-threaded BLAS (see ``offline_child``).
 from __future__ import annotations
 
 import json
-import os
-import subprocess
 import sys
 
 import numpy as np
 
-from .common import REPO, Figure, check_close, fmt_rate, fmt_time, load_note, timeit
+from .common import Figure, check_close, fmt_rate, fmt_time, load_note, python, run_json, single_blas_env, timeit
 from .lockstep import check_outcome, config, run_cosim
 
 MODELS = ("quarter_car_2dof", "quarter_car", "half_car", "full_car")
@@ -73,12 +71,8 @@ def offline_child(duration: float, reps: int) -> dict:
     """The offline cases in a fresh process with single-threaded BLAS: OpenBLAS's worker thread,
     woken and spinning around the calls, made the same case vary 3x from call to call here, which
     hides the complexity (section 1 measures both ways)."""
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    proc = subprocess.run([sys.executable, "-m", "bench.scaling", "--offline", str(duration), str(reps)], cwd=REPO,
-                          env=env, capture_output=True, text=True, timeout=900)
-    if proc.returncode != 0:
-        raise RuntimeError(f"offline scaling failed: {proc.stderr.strip()[-1500:]}")
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    return run_json([python(), "-m", "bench.scaling", "--offline", str(duration), str(reps)], timeout_s=900,
+                    env=single_blas_env())
 
 
 def cosim_case(ctx, model_name: str, rate: float, steps: int):

@@ -72,7 +72,7 @@ def test_delay_aware_lqr_matches_riccati_iteration_and_closed_loop_poles(model):
 
 
 def test_no_delay_design_with_cross_term_matches_python_control(model):
-    control = pytest.importorskip("control")
+    import control  # python-control: requirements-dev.txt (make test installs it)
     ctl = build_controller({"type": "lqr", "weights": WEIGHTS, "force_weight": R_FORCE, "design_delay_steps": 0},
                            model, RATE)
     A, Bf, Cz, Dz, Qz = performance_matrices(model)

@@ -296,14 +296,12 @@ class PlantNode(Node):
         only one per tick would let the road samples and commands (two or more per tick) pile up
         in its own queue, and fall further behind on them every tick.
         """
-        idle = 0
         for _ in range(limit):
             before = self.messages_in
             executor.spin_once(timeout_sec=0.0)
-            # two calls in a row without a road sample or command: none left (one may have been
-            # another callback, e.g. the recorder's status)
-            idle = idle + 1 if self.messages_in == before else 0
-            if idle >= 2:
+            # nothing, or another callback (the recorder's status, 5 per second): stop here; what
+            # is still queued then waits one tick, not every tick
+            if self.messages_in == before:
                 return
 
     # -- end -----------------------------------------------------------------------------------
