@@ -296,13 +296,40 @@ def test_truncated_bag_is_reported_not_crashed_on(bags, tmp_path, capsys):
     assert "the bag is damaged" in line and "cut off" in line
 
 
+def middle_chunk_records(data: bytes) -> tuple[int, int]:
+    """Byte range of the records inside the middle Chunk record of an mcap file (the mcap spec:
+    8-byte magic, then records of opcode u8, length u64; a Chunk, opcode 0x06, is start and end
+    time u64, uncompressed size u64, CRC u32, compression string (u32 length), records length u64,
+    records)."""
+    import struct
+
+    chunks, i = [], 8
+    while i + 9 <= len(data):
+        opcode, length = data[i], struct.unpack_from("<Q", data, i + 1)[0]
+        if opcode == 0x06:
+            body = i + 9
+            name_len = struct.unpack_from("<I", data, body + 28)[0]
+            records = body + 32 + name_len + 8
+            chunks.append((records, records + struct.unpack_from("<Q", data, records - 8)[0]))
+        if opcode == 0x02:  # footer
+            break
+        i += 9 + length
+    assert chunks, "no chunk in the bag"
+    start, end = chunks[len(chunks) // 2]
+    assert end - start > 8000, (start, end)
+    return start, end
+
+
 def test_corrupt_bag_is_read_as_far_as_it_is_sound(bags, tmp_path, capsys):
     bad = tmp_path / "corrupt"
     shutil.copytree(bags["pid"], bad)
     (mcap,) = bad.glob("*.mcap")
     data = bytearray(mcap.read_bytes())
-    middle = len(data) // 2
-    data[middle:middle + 4000] = b"\xab" * 4000  # garbage over part of a chunk
+    # garbage over the middle of the records of the middle chunk: where the file's middle falls
+    # depends on the run (it can be the message indexes between chunks, which a reader need not use)
+    start, end = middle_chunk_records(data)
+    middle = (start + end) // 2
+    data[middle:middle + 4000] = b"\xab" * 4000
     mcap.write_bytes(bytes(data))
     assert cli.main(["analyse", str(bad), "--out", str(tmp_path / "out")]) == 0
     captured = capsys.readouterr()
