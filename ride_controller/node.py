@@ -5,10 +5,12 @@
 Subscribes to ``/ride_sim/sensors`` only (sensor_msgs/JointState, values in ``position``),
 picks the signals its controller needs by name, and answers every measurement with one
 ``/ride_sim/actuator/commands`` message (sensor_msgs/JointState: name = actuators, effort =
-force in N) carrying the stamp of the measurement it answers. It is purely reactive: no timers,
+force in N) carrying the header (stamp and frame_id, the run's token) of the measurement it
+answers (docs/CONTROLLER_INTERFACE.md). It is purely reactive: no timers,
 so it runs the same in lockstep and realtime, and a real actuator driver or another controller
 can take its place on the same two topics. In realtime mode it keeps only the newest
-measurement (queue depth 1), as a hardware controller would.
+measurement (queue depth 1), as a hardware controller would. It exits by itself once it has
+answered the run's last measurement, or once the plant has left.
 """
 
 from __future__ import annotations
@@ -24,17 +26,25 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from ride_sim.errors import ConfigError, one_line
+from ride_sim.plant_loop import stamp_ns
 from ride_sim.ros import cdr
 from ride_sim.ros import interfaces as itf
 from ride_sim.ros import runtime
-from ride_sim.ros.params import declare_run_parameters
+from ride_sim.nodeparams import CONTROLLER as PARAMETERS
+from ride_sim.ros.params import declare_run_parameters, usage
 from ride_sim.ros.qos import STREAM_QOS, controller_input_qos
+
+SUMMARY = "The controller: sensor signals in, actuator force commands out, one per measurement."
 
 
 class ControllerNode(Node):
     def __init__(self, *, context=None, **kwargs):
         super().__init__("controller", context=context, **kwargs)
-        self.config, self.extra = declare_run_parameters(self, {"expect_recorder": True, "startup_timeout_s": 30.0})
+        self.config, self.extra = declare_run_parameters(self, PARAMETERS)
+        if self.config.external_controller or not self.config.has_controller:
+            raise ConfigError(f"controller '{self.config.controller}' is not one this node runs (external: start "
+                              "your own; passive: start none)", source=f"parameters of node {self.get_name()}",
+                              key="controller")
         self.model = self.config.build_model()
         self.controller = self.config.build_controller(self.model)
         self.controller.reset()
@@ -47,7 +57,7 @@ class ControllerNode(Node):
         self.sub = self.create_subscription(JointState, itf.SENSORS.name, runtime.guarded(self.on_sensors), qos,
                                             raw=True)
         self.decoder = cdr.JointStateDecoder()
-        self.encoder = cdr.JointStateEncoder(list(self.controller.actuator_names), ("effort",))
+        self.encoder: cdr.JointStateEncoder | None = None  # made for the frame_id (token) of the measurements
         self.msg = b""
         self._names: list[str] | None = None
         self._index = np.zeros(0, dtype=int)
@@ -55,6 +65,8 @@ class ControllerNode(Node):
         self.error: str | None = None
         self._ready = False
         self._answered: int | None = None  # stamp (ns) of the last measurement answered
+        self.last_stamp_ns = stamp_ns(self.config.n_steps - 1, self.config.rate_hz)
+        self.seen_plant = False
         self.recorder = runtime.RecorderWatch(self) if self.extra["expect_recorder"] else None
 
     def _map(self, names: list[str]) -> None:
@@ -109,10 +121,19 @@ class ControllerNode(Node):
         if stamp != self._answered:
             # a repeated stamp is the plant asking again: answer it again, without stepping
             forces = np.asarray(self.controller.update(values[self._index]), dtype=float)
+            if self.encoder is None or self.encoder.frame_id != msg.frame_id:
+                self.encoder = cdr.JointStateEncoder(list(self.controller.actuator_names), ("effort",),
+                                                     frame_id=msg.frame_id)
             self.msg = self.encoder.encode(stamp, forces)
             self._answered = stamp
         runtime.publish(self.pub, self.msg)
         self.count += 1
+        self.seen_plant = True
+
+    @property
+    def run_over(self) -> bool:
+        """The last measurement is answered, or the plant has left after the run started."""
+        return self._answered == self.last_stamp_ns or (self.seen_plant and self.sub.get_publisher_count() == 0)
 
 
 def _run(node: ControllerNode, executor, stop) -> int:
@@ -120,7 +141,7 @@ def _run(node: ControllerNode, executor, stop) -> int:
         why = runtime.realtime_priority(node.config.priority_of("controller"))
         if why:
             node.get_logger().warning(why)
-    runtime.spin_until(executor, stop, lambda: node.error is not None)
+    runtime.spin_until(executor, stop, lambda: node.error is not None or node.run_over)
     runtime.deliver(executor, node.recorder, [node.pub], {itf.COMMANDS.name: node.count})
     print(json.dumps({"node": "controller", "counts": {itf.COMMANDS.name: node.count},
                       "stopped_by": stop.signal_name, "error": node.error}), flush=True)
@@ -131,7 +152,8 @@ def _run(node: ControllerNode, executor, stop) -> int:
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    return runtime.node_main("controller", lambda context: ControllerNode(context=context), _run, args)
+    return runtime.node_main("controller", lambda context: ControllerNode(context=context), _run, args,
+                             usage=lambda: usage("controller", SUMMARY, PARAMETERS))
 
 
 if __name__ == "__main__":

@@ -28,16 +28,18 @@ from ride_sim.plant_loop import stamp_ns, step_of
 from ride_sim.ros import cdr
 from ride_sim.ros import interfaces as itf
 from ride_sim.ros import runtime
-from ride_sim.ros.params import declare_run_parameters
+from ride_sim.nodeparams import ROAD as PARAMETERS
+from ride_sim.ros.params import declare_run_parameters, usage
 from ride_sim.ros.qos import STREAM_QOS
 
 CHUNK = 1000
+SUMMARY = "The road: publishes every contact's elevation and vertical velocity, ahead of the plant."
 
 
 class RoadNode(Node):
     def __init__(self, *, context=None, **kwargs):
         super().__init__("road", context=context, **kwargs)
-        self.config, self.extra = declare_run_parameters(self, {"expect_recorder": True, "startup_timeout_s": 30.0})
+        self.config, self.extra = declare_run_parameters(self, PARAMETERS)
         self.model = self.config.build_model()
         self.road = self.config.build_road()
         self.contacts = self.model.contacts
@@ -88,7 +90,10 @@ class RoadNode(Node):
 
     @property
     def done(self) -> bool:
-        return self.next_step >= self.n_steps and self.plant_step >= self.n_steps - 1
+        """Every sample is out and the plant has taken its last step, or the plant has left."""
+        if self.next_step >= self.n_steps and self.plant_step >= self.n_steps - 1:
+            return True
+        return self.plant_step >= 0 and self.sub.get_publisher_count() == 0
 
 
 def _run(node: RoadNode, executor, stop) -> int:
@@ -112,7 +117,8 @@ def _run(node: RoadNode, executor, stop) -> int:
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    return runtime.node_main("road", lambda context: RoadNode(context=context), _run, args)
+    return runtime.node_main("road", lambda context: RoadNode(context=context), _run, args,
+                             usage=lambda: usage("road", SUMMARY, PARAMETERS))
 
 
 if __name__ == "__main__":

@@ -25,6 +25,7 @@ from typing import Any
 
 import yaml
 
+from . import console
 from .errors import ConfigError
 from .runconfig import RunConfig
 
@@ -76,11 +77,13 @@ def _last_json(path: Path | None, key: str | None = None) -> dict | None:
     return lines[-1] if lines else None
 
 
-def write_params_file(config: RunConfig, path: Path, extra: dict | None = None) -> Path:
-    """The ROS 2 parameter file every node of the run reads (``/**`` applies to all nodes)."""
-    params = config.ros_parameters()
-    params.update(extra or {})
-    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}, sort_keys=False))
+def write_params_file(config: RunConfig, path: Path, node_params: dict[str, dict] | None = None) -> Path:
+    """The ROS 2 parameter file every node of the run reads: the run parameters in ``/**`` (all
+    nodes), each node's own in the section named after it."""
+    document = {"/**": {"ros__parameters": config.ros_parameters()}}
+    for node, params in (node_params or {}).items():
+        document[node] = {"ros__parameters": dict(params)}
+    path.write_text(yaml.safe_dump(document, sort_keys=False))
     return path
 
 
@@ -94,24 +97,65 @@ def prepare_bag_path(bag: Path, overwrite: bool) -> None:
     bag.parent.mkdir(parents=True, exist_ok=True)
 
 
-def check_run(config: RunConfig) -> None:
-    """Build everything once here, so that configuration errors are one line before any node starts."""
+def check_run(config: RunConfig, *, budget=None, bag: str | os.PathLike | None = None, storage: str = "mcap",
+              reserved: float = 0.0) -> float:
+    """Build everything once here, so that configuration errors are one line before any node starts.
+
+    Limits (:mod:`ride_sim.limits`), before anything large is built: always what the machine
+    allows (an actuator delay within the run, memory for the loop's check); with ``budget`` (the
+    command line) also the budget; with ``bag`` the bag's estimated size against the budget and
+    the free disk at its folder (``reserved``: bytes earlier runs of the same command take
+    there). Returns the bag estimate in bytes (0 without ``bag``).
+    """
+    from . import limits
     from .stability import check_closed_loop
 
+    lifted = limits.Budget(allow_large=True)
+    steps = limits.check_steps(config.duration_s, config.rate_hz, lifted)  # countable at all
     model = config.build_model()
+    limits.check_delay_for_model(model, config.controller if config.has_controller else None,
+                                 config.actuator_delay_steps, steps, budget or lifted, hard_only=budget is None)
     config.build_road()
     controller = config.build_controller(model)
-    config.sensor_names(model, controller)
-    check_closed_loop(model, controller, config.rate_hz, config.actuator_delay_steps)
+    sensors = config.sensor_names(model, controller)
+    estimate = 0.0
+    if bag is not None:
+        from .ros.interfaces import outputs_topic_names
+
+        topics = limits.stream_topics(
+            dof_names=list(model.dof_names), outputs_names=outputs_topic_names(model), sensor_names=sensors,
+            contact_names=[c.name for c in model.contacts],
+            actuator_names=list(getattr(controller, "actuator_names", ()) or ()) if config.has_controller else [],
+            clock_period_steps=config.clock_period_steps)
+        estimate = limits.check_bag(steps, topics, bag, storage=storage, budget=budget or lifted, reserved=reserved)
+        per_step = limits.bag_bytes_per_step(topics, storage)
+    else:
+        per_step = None
+    if budget is not None:
+        limits.check_steps(config.duration_s, config.rate_hz, budget, per_step_bytes=per_step, what="of bag")
+    if not config.external_controller:  # an external controller's law is not known here
+        check_closed_loop(model, controller, config.rate_hz, config.actuator_delay_steps)
+    return estimate
+
+
+def attach_lines(config: RunConfig, domain_id: int, params_file: Path) -> list[str]:
+    """How to attach an external controller to a run in ``domain_id``: the exact shell lines."""
+    from .ros import interfaces as itf
+
+    return [f"export ROS_DOMAIN_ID={domain_id} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST",
+            f"# subscribe {itf.SENSORS.name}, publish {itf.COMMANDS.name} (docs/CONTROLLER_INTERFACE.md), e.g.:",
+            f"python examples/external_controller.py --ros-args --params-file {params_file}"]
 
 
 def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", overwrite: bool = False,
         log_dir: str | os.PathLike | None = None, progress: bool = True, startup_timeout_s: float = 60.0,
-        stream=None, on_started=None) -> RunOutcome:
+        stream=None, on_started=None, domain_id: int | None = None) -> RunOutcome:
     """One co-simulation run (see the module docstring).
 
     ``on_started(group)`` is called once every node process is started (tests use it to inject
-    faults into the running processes).
+    faults into the running processes). ``domain_id``: join this ROS domain instead of reserving
+    a free one (an external controller waits there). With ``controller: external`` no
+    controller is started: the plant waits ``startup_timeout_s`` for one.
     """
     from .ros import interfaces as itf
     from .ros.environment import ProcessGroup, module_command
@@ -122,13 +166,21 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
     prepare_bag_path(bag, overwrite)
     logs = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix="ride_sim_run_"))
     logs.mkdir(parents=True, exist_ok=True)
-    active = config.controller not in ("passive", "none", "")
-    params = write_params_file(config, logs / "params.yaml",
-                               {"expect_recorder": True, "expect_controller": active,
-                                "startup_timeout_s": float(startup_timeout_s), "progress_period_s": 0.2})
+    start_controller = config.has_controller and not config.external_controller
+    peers = {"expect_recorder": True, "startup_timeout_s": float(startup_timeout_s)}
+    params = write_params_file(config, logs / "params.yaml", {
+        "plant": {**peers, "expect_controller": config.has_controller, "progress_period_s": 0.2},
+        "road": peers, "controller": peers})
     ros_params = ["--ros-args", "--params-file", str(params)]
     topics = [t.spec for t in itf.TOPICS]
-    group = ProcessGroup(log_dir=logs, sigint_timeout_s=10.0, sigterm_timeout_s=3.0)
+    group = ProcessGroup(log_dir=logs, sigint_timeout_s=10.0, sigterm_timeout_s=3.0, domain_id=domain_id)
+    if config.external_controller:
+        print(f"ride-sim: external controller: the run waits {startup_timeout_s:g} s for it in ROS domain "
+              f"{group.domain_id}; attach it with:", file=stream, flush=True)
+        for line in attach_lines(config, group.domain_id, params):
+            print(f"    {line}", file=stream, flush=True)
+    elif progress:
+        print(f"ride-sim: ROS domain {group.domain_id} (localhost discovery)", file=stream, flush=True)
     interrupted: list[str] = []
 
     def on_sigterm(signum, frame):
@@ -144,7 +196,7 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
             "bag": str(bag), "storage": storage, "topics": topics, "use_sim_time": True,
             # realtime: SCHED_FIFO just below the loop's nodes (RunConfig.priority_of)
             "sched_fifo_priority": config.priority_of("recorder")}))
-        if active:
+        if start_controller:
             group.start("controller", [sys.executable, "-m", NODE_MODULES["controller"], *ros_params])
         group.start("road", [sys.executable, "-m", NODE_MODULES["road"], *ros_params])
         plant = group.start("plant", [sys.executable, "-m", NODE_MODULES["plant"], *ros_params])
@@ -231,23 +283,23 @@ def _wait_for_plant(group, plant, config: RunConfig, progress: bool, stream, sta
             what = "fail-safe passive (zero actuator force)" if name == "controller" else "on the last road sample"
             problems.append(f"the {name} node died (exit code {code}) during the run; the plant went on {what}")
             if progress:
-                print(f"\nride-sim: warning: the {name} node died (exit code {code}); the plant goes on {what}",
-                      file=stream, flush=True)
+                console.warning(f"the {name} node died (exit code {code}); the plant goes on {what}", stream)
         code = plant.returncode
         if code is not None:
             if code != 0:
                 _stop_in_order(group)
                 raise RunInterrupted(f"the plant node stopped (exit code {code}: {_stderr_line(plant)})")
             if progress and long_run:
-                print(f"\r  {config.duration_s:7.2f} / {config.duration_s:g} s simulated", file=stream, flush=True)
+                console.progress(f"  {config.duration_s:7.2f} / {config.duration_s:g} s simulated", stream)
+            console.fresh_line()
             return
         now = time.monotonic()
         if progress and long_run and now - last_print >= 1.0:
             last_print = now
             info = _last_json(plant._stderr_path, "progress")
-            if info is not None:
-                print(f"\r  {info['progress'] * config.duration_s:7.2f} / {config.duration_s:g} s simulated",
-                      end="", file=stream, flush=True)
+            if info is not None:  # rewritten in place; console.fresh_line() ends it before any other line
+                console.progress(f"  {info['progress'] * config.duration_s:7.2f} / {config.duration_s:g} s simulated",
+                                 stream)
         if now - started > startup_timeout_s + 10.0 * config.duration_s + 600.0:
             _stop_in_order(group)
             raise RunInterrupted("the run took far longer than expected; stopped")
@@ -292,28 +344,70 @@ def print_outcome(outcome: RunOutcome, file=sys.stdout) -> None:
     if p.get("faults"):
         print(f"  faults: {'; '.join(p['faults'][:5])}" + (" ..." if len(p["faults"]) > 5 else ""), file=file)
     total = sum(outcome.recorded.values())
-    print(f"  bag: {outcome.bag} ({total} messages, every published message recorded: "
-          f"{'yes' if outcome.complete else 'NO'})", file=file)
+    # only what the line says: the counts of the nodes against the recorder's; any other
+    # problem (fail-safe steps, a held road, a node lost) is a line of its own below
+    if not outcome.published:
+        recorded = "unknown (the nodes reported no counts)"
+    else:
+        short = [t for t, n in outcome.published.items() if outcome.recorded.get(t, 0) != n]
+        recorded = "yes" if not short else f"NO ({len(short)} topic{'s' if len(short) > 1 else ''} short)"
+    print(f"  bag: {outcome.bag} ({total} messages, every published message recorded: {recorded})", file=file)
     for problem in outcome.problems:
         print(f"  problem: {problem}", file=file)
 
 
+def compare_list(text: str | None, default: str) -> list[str]:
+    """The controllers of ``--compare C1,C2,...`` (refused: an empty name, one given twice)."""
+    if text is None:
+        return [default]
+    names = [c.strip() for c in text.split(",")]
+    if not any(names):
+        raise ConfigError(f"'{text}' names no controller (give C1,C2,...)", source="argument", key="--compare")
+    if not all(names):
+        raise ConfigError(f"'{text}' has an empty controller name", source="argument", key="--compare")
+    folders = [bag_name(c) for c in names]
+    twice = sorted({f for f in folders if folders.count(f) > 1})
+    if twice:
+        raise ConfigError(f"'{text}' gives '{twice[0]}' twice (each controller gets a bag folder of that name)",
+                          source="argument", key="--compare")
+    return names
+
+
+def bag_name(controller: str) -> str:
+    """The sub-folder of a --compare run: the controller's name (a path: its file name without .yaml)."""
+    return Path(controller).stem if controller.endswith((".yaml", ".yml")) or os.sep in controller else controller
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
+    from . import console, limits
+    from .paths import bag_folder, output_folder
     from .report import comparison_table
 
-    controllers = [c.strip() for c in args.compare.split(",") if c.strip()] if args.compare else [args.controller]
+    controllers = compare_list(args.compare, args.controller)
     configs = [config_from_args(args, c) for c in controllers]
     bag_root = Path(args.bag)
+    several = len(configs) > 1
+    bags = [bag_root / bag_name(c) if several else bag_root for c in controllers]
+    logs = [Path(args.log_dir) / bag_name(c) for c in controllers] if args.log_dir else [None] * len(controllers)
+    # every path, the budget and the disk, for every run, before the first starts
+    budget = limits.Budget(allow_large=args.allow_large)
+    if args.log_dir:
+        output_folder(args.log_dir, option="--log-dir", create=False)
+    reserved = 0.0
+    for config, bag, log in zip(configs, bags, logs):
+        bag_folder(bag, option="--bag", overwrite=args.overwrite)
+        if log is not None:
+            output_folder(log, option="--log-dir", create=False)
+        reserved += check_run(config, budget=budget, bag=bag, storage=args.storage, reserved=reserved)
     outcomes = []
-    for config in configs:
-        bag = bag_root / config.controller if len(configs) > 1 else bag_root
-        if len(configs) > 1:
+    for config, bag, log in zip(configs, bags, logs):
+        if several:
             print(f"running {config.controller} ...", flush=True)
         try:
             outcome = run(config, bag, storage=args.storage, overwrite=args.overwrite, progress=not args.quiet,
-                          log_dir=args.log_dir and Path(args.log_dir) / config.controller)
+                          log_dir=log, domain_id=getattr(args, "domain_id", None))
         except RunInterrupted as exc:
-            sys.stderr.write(f"ride-sim: error: run: {exc}\n")
+            console.error(f"run: {exc}")
             return 1
         print_outcome(outcome)
         outcomes.append(outcome)
@@ -322,15 +416,22 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print()
         print(comparison_table([o.bag for o in outcomes]))
     if bad:
-        sys.stderr.write(f"ride-sim: error: run: {len(bad)} run(s) incomplete: {bad[0].problems[0]}\n")
+        console.error(f"run: {len(bad)} run(s) incomplete: {bad[0].problems[0]}")
         return 1
     print(f"bag{'s' if len(outcomes) > 1 else ''}: " + ", ".join(str(o.bag) for o in outcomes))
     return 0
 
 
 def _cmd_play(args: argparse.Namespace) -> int:
+    from .paths import input_path
     from .ros.player import play
 
+    input_path(args.bag, option="BAG")
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        raise ConfigError(f"must be 0-232, got {args.domain_id}", source="argument", key="--domain-id")
+    if args.wait_for_subscribers < 0:
+        raise ConfigError(f"must be >= 0, got {args.wait_for_subscribers}", source="argument",
+                          key="--wait-for-subscribers")
     return play(args.bag, rate_factor=args.rate_factor, topics=args.topic, domain_id=args.domain_id,
                 wait_for_subscribers=args.wait_for_subscribers)
 
@@ -348,13 +449,19 @@ def add_cosim_commands(sub: Any) -> None:
                    help="publish /clock after every STEPS steps (default 1: every step; fewer messages per step)")
     p.add_argument("--mode", choices=("lockstep", "realtime"), default=None,
                    help="lockstep: deterministic, as fast as possible (default); realtime: wall-clock rate")
-    p.add_argument("--bag", "-b", required=True, help="bag folder to write (with --compare: one sub-folder each)")
+    p.add_argument("--bag", "-b", required=True, help="bag folder to write, created with its parents (with --compare: "
+                                                      "one sub-folder each); the disk space it needs is checked "
+                                                      "first")
     p.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag storage (default mcap)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing bag folder")
-    p.add_argument("--compare", metavar="C1,C2,...", help="run these controllers back to back and compare")
+    p.add_argument("--compare", metavar="C1,C2,...", help="run these controllers back to back and compare (each "
+                                                          "once; every bag and limit is checked before the first)")
     p.add_argument("--params-file", metavar="FILE.yaml", help="ROS 2 parameter file with run parameters "
                                                               "(command-line options override it)")
     p.add_argument("--log-dir", help="keep the nodes' logs here (default: a temporary folder)")
+    p.add_argument("--domain-id", type=int, default=None, metavar="N",
+                   help="run in this ROS domain (default: a free one, printed at the start); with --controller "
+                        "external, where your controller waits")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress")
     p.set_defaults(func=_cmd_run, model_default=None)
     # the model and road have defaults when a params file gives them

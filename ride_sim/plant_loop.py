@@ -66,15 +66,52 @@ class LoopCounters:
     commands_late: int = 0  # arrived after the step they were for had run
     failsafe_steps: int = 0  # steps run with zero force because the watchdog had tripped
     road_held_steps: int = 0
+    rejected_by_reason: dict[str, int] = field(default_factory=dict)  # REJECT_* -> count
     faults: list[Fault] = field(default_factory=list)
 
 
-class PlantLoop:
-    """Bookkeeping of one co-simulation run on the plant side (see the module docstring)."""
+# Why a command was rejected (the keys of LoopCounters.rejected_by_reason).
+REJECT_MALFORMED = "malformed"  # unknown actuator name, a name twice, wrong length, non-finite force
+REJECT_STAMP = "stamp"  # not the stamp of a measurement the plant has published
+REJECT_TOKEN = "token"  # header.frame_id is not this run's token (a replayed bag, another run)
+REJECT_SOURCE = "source"  # from a second command publisher (see PlantLoop.on_command)
+REJECT_NO_CONTROLLER = "no_controller"  # the run has no controller (passive)
 
-    def __init__(self, model: Model, plant: Plant, *, actuator_names: Sequence[str], n_steps: int,
+
+def measurement_step(ns: int, rate_hz: float) -> int | None:
+    """The step whose measurement carries stamp ``ns``, or None when ``ns`` is no step's stamp."""
+    if ns < 0:
+        return None
+    k = step_of(ns, rate_hz)
+    return k if stamp_ns(k, rate_hz) == ns else None
+
+
+class PlantLoop:
+    """Bookkeeping of one co-simulation run on the plant side (see the module docstring).
+
+    The actuators are the model's: a command may name any subset of them, in any order, and an
+    actuator that a command does not name gets zero force from it. ``expect_commands`` says
+    whether the run has a controller at all (False: a passive run, every command is rejected).
+
+    A command is accepted only when all of these hold, else it is rejected, counted by reason
+    (:data:`LoopCounters.rejected_by_reason`) and recorded as a ``command_rejected`` fault (one
+    record per reason and second of sim time at most, with the running count):
+
+    * it names actuators of the model, each once, with one finite force each;
+    * its stamp is the stamp of a measurement the plant has already published (step 0 to
+      k - 1, on the step grid): a command from the future or off the grid is no answer;
+    * its token (``header.frame_id``) equals ``token``, when the loop has one;
+    * it comes from the command source the loop is locked to: the first source whose command
+      passed the checks above; :meth:`release_source` unlocks it (its publisher left).
+
+    ``first_command_timeout_s`` (lockstep): how long the plant waits for the very first command
+    before the watchdog may trip; a controller that is still connecting is not a lost one.
+    """
+
+    def __init__(self, model: Model, plant: Plant, *, n_steps: int, expect_commands: bool = True,
                  actuator_delay_steps: int = 1, watchdog_timeout_s: float = 0.05,
-                 road_timeout_s: float = 1.0, max_road_ahead: int = 100_000, realtime: bool = False):
+                 first_command_timeout_s: float | None = None, road_timeout_s: float = 1.0,
+                 max_road_ahead: int = 100_000, realtime: bool = False, token: str | None = None):
         if actuator_delay_steps < 1:
             raise ValueError("actuator_delay_steps must be >= 1")
         self.model = model
@@ -85,8 +122,14 @@ class PlantLoop:
         self.n_steps = int(n_steps)
         self.delay = int(actuator_delay_steps)
         self.watchdog_timeout_s = float(watchdog_timeout_s)
+        self.first_command_timeout_s = float(first_command_timeout_s if first_command_timeout_s is not None
+                                             else watchdog_timeout_s)
         self.road_timeout_s = float(road_timeout_s)
-        self.actuator_names = list(actuator_names)
+        self.actuator_names = [a.name for a in model.actuators]
+        self._actuator_index = {name: i for i, name in enumerate(self.actuator_names)}
+        self.expect_commands = bool(expect_commands) and bool(self.actuator_names)
+        self.token = token
+        self.source: object | None = None  # the command source the loop is locked to
         self.actuator_cols = np.array([model.input_index(f"actuator.{a}.force") for a in self.actuator_names], dtype=int)
         self.contact_names = [c.name for c in model.contacts]
         nc = len(self.contact_names)
@@ -102,9 +145,19 @@ class PlantLoop:
         self.road_missing = False
         self.last_command_wall_s: float | None = None
         self.last_road_wall_s: float | None = None
-        self._last_reject_step: int | None = None
+        self._last_reject_step: dict[str, int] = {}
         self._last_limit_step: int | None = None
         self.started_wall_s: float | None = None
+        self._road_wait_since: float | None = None  # lockstep: since when step k waits for its road sample
+        self._command_wait_since: float | None = None  # lockstep: since when step k waits for its command
+        self._controller_back = False  # lockstep: a command came while the watchdog was tripped
+
+    @property
+    def inputs(self) -> np.ndarray:
+        """The inputs of the last step taken: road z and dz/dt, then the actuator forces (read-only view)."""
+        view = self._u.view()
+        view.flags.writeable = False
+        return view
 
     # -- messages ------------------------------------------------------------------------------
     def on_road(self, step: int, names: Sequence[str], z: Sequence[float], vz: Sequence[float],
@@ -121,26 +174,51 @@ class PlantLoop:
             self.last_road_wall_s = wall_s
         return True
 
-    def on_command(self, answered_step: int, names: Sequence[str], forces: Sequence[float], wall_s: float) -> bool:
-        """A command answering the measurement of ``answered_step``; False when rejected."""
+    def check_command(self, answered_step: int | None, names: Sequence[str], forces: Sequence[float],
+                      token: str | None = None, source: object | None = None) -> tuple[str, str] | None:
+        """Why a command would be rejected, as (REJECT_* reason, detail), or None if acceptable."""
+        if not self.expect_commands:
+            return REJECT_NO_CONTROLLER, "this run has no controller (passive): commands are not taken"
+        if self.token is not None and token != self.token:
+            return REJECT_TOKEN, (f"header.frame_id '{str(token)[:40]}' is not this run's token "
+                                  "(a replayed bag or a process of another run?)")
+        if answered_step is None:
+            return REJECT_STAMP, "stamp is not the stamp of any measurement (off the step grid, or negative)"
+        if answered_step > self.k - 1:
+            return REJECT_STAMP, (f"stamp of step {answered_step}, whose measurement is not published yet "
+                                  f"(the newest is step {self.k - 1})")
+        names = list(names)
+        unknown = [n for n in names if n not in self._actuator_index]
+        if unknown:
+            return REJECT_MALFORMED, f"unknown actuator '{unknown[0]}' (the model has: {', '.join(self.actuator_names)})"
+        if len(set(names)) != len(names):
+            return REJECT_MALFORMED, f"an actuator named twice in {names}"
+        if len(forces) != len(names):
+            return REJECT_MALFORMED, f"{len(forces)} forces for {len(names)} actuator names"
+        if not np.all(np.isfinite(np.asarray(forces, dtype=float))):
+            return REJECT_MALFORMED, "non-finite force"
+        if self.source is not None and source != self.source:
+            return REJECT_SOURCE, "from a second command publisher (the loop takes commands from the first only)"
+        return None
+
+    def on_command(self, answered_step: int | None, names: Sequence[str], forces: Sequence[float], wall_s: float,
+                   *, token: str | None = None, source: object | None = None) -> bool:
+        """A command answering the measurement of ``answered_step`` (None: its stamp is no step's);
+        False when rejected (see the class docstring)."""
         self.counters.commands_received += 1
-        reason = None
-        if list(names) != self.actuator_names:
-            reason = f"actuator names {list(names)} != {self.actuator_names}"
-        elif len(forces) != len(self.actuator_names):
-            reason = f"{len(forces)} forces for {len(self.actuator_names)} actuators"
-        else:
-            values = np.asarray(forces, dtype=float)
-            if not np.all(np.isfinite(values)):
-                reason = "non-finite force"
-        if reason is not None:
-            self.counters.commands_rejected += 1
-            # one fault record per second of sim time at most, so a broken controller cannot flood
-            if self._last_reject_step is None or self.k - self._last_reject_step >= self.rate_hz:
-                self._last_reject_step = self.k
-                self._fault("command_rejected", f"{reason} ({self.counters.commands_rejected} rejected so far)")
+        why = self.check_command(answered_step, names, forces, token, source)
+        if why is not None:
+            self._reject(*why)
             return False
+        if self.source is None:
+            self.source = source
+        values = np.zeros(len(self.actuator_names))
+        values[[self._actuator_index[n] for n in names]] = np.asarray(forces, dtype=float)
         self.last_command_wall_s = wall_s  # the controller is alive, even if this one is late
+        if self.watchdog_tripped and not self.realtime:
+            # lockstep: it is back; wait for its proper command again (up to the timeout)
+            self._controller_back = True
+            self._command_wait_since = None
         late = answered_step + self.delay < self.k
         if late:
             self.counters.commands_late += 1
@@ -155,6 +233,24 @@ class PlantLoop:
         self._commands[answered_step] = values
         return True
 
+    def release_source(self) -> object | None:
+        """Unlock the command source (its publisher has left); the next valid command's source
+        becomes the new one. Returns the source that was released."""
+        previous, self.source = self.source, None
+        return previous
+
+    def _reject(self, reason: str, detail: str) -> None:
+        c = self.counters
+        c.commands_rejected += 1
+        c.rejected_by_reason[reason] = c.rejected_by_reason.get(reason, 0) + 1
+        # one fault record per reason and second of sim time at most, so a broken or hostile
+        # publisher cannot flood the bag; the counts are complete (and in the run summary)
+        last = self._last_reject_step.get(reason)
+        if last is None or self.k - last >= self.rate_hz:
+            self._last_reject_step[reason] = self.k
+            self.record("command_rejected", f"{reason}: {detail} ({c.rejected_by_reason[reason]} rejected for this "
+                                            f"reason so far)")
+
     # -- stepping ------------------------------------------------------------------------------
     @property
     def done(self) -> bool:
@@ -164,33 +260,59 @@ class PlantLoop:
         return self.k in self._road
 
     def command_needed(self) -> bool:
-        return bool(self.actuator_names) and self.k - self.delay >= 0
+        return self.expect_commands and self.k - self.delay >= 0
+
+    def has_answer(self, step: int) -> bool:
+        """Whether a command answering the measurement of ``step`` (or, in realtime, a newer one) is in."""
+        return step in self._commands or (self.realtime and self._latest_answered >= step)
 
     def command_ready(self) -> bool:
         return not self.command_needed() or (self.k - self.delay) in self._commands
 
+    def _command_timeout(self) -> float:
+        return self.watchdog_timeout_s if self.last_command_wall_s is not None else self.first_command_timeout_s
+
     def watchdog_expired(self, wall_s: float) -> bool:
-        """No valid command for longer than the timeout (counted from the start when none came)."""
+        """Whether the command for step k is overdue.
+
+        realtime: no valid command for longer than the timeout (before the first command:
+        ``first_command_timeout_s`` since the start). lockstep: the plant has waited longer than
+        the timeout for this step's command; a wait for the road before it does not count, so a
+        stall elsewhere is never taken for a lost controller.
+        """
         if not self.command_needed():
             return False
-        reference = self.last_command_wall_s if self.last_command_wall_s is not None else self.started_wall_s
-        return reference is not None and wall_s - reference > self.watchdog_timeout_s
+        if self.realtime:
+            reference = self.last_command_wall_s if self.last_command_wall_s is not None else self.started_wall_s
+            return reference is not None and wall_s - reference > self._command_timeout()
+        since = self._command_wait_since
+        return since is not None and wall_s - since > self._command_timeout()
 
     def road_expired(self, wall_s: float) -> bool:
-        """No road sample for longer than ``road_timeout_s`` (the road node is lost)."""
-        reference = self.last_road_wall_s if self.last_road_wall_s is not None else self.started_wall_s
-        return reference is not None and wall_s - reference > self.road_timeout_s
+        """lockstep: the road is lost (declared earlier, or the plant has waited longer than
+        ``road_timeout_s`` for this step's sample; a wait for a command does not count)."""
+        if self.road_missing:
+            return True
+        since = self._road_wait_since
+        return since is not None and wall_s - since > self.road_timeout_s
 
     def lockstep_ready(self, wall_s: float) -> bool:
-        """Whether step k may run now in lockstep (it also may once the watchdog has expired,
-        and without its road sample once the road has been silent for ``road_timeout_s``)."""
+        """Whether step k may run now in lockstep: its road sample and the command answering
+        step k - delay are in; or the road is lost (the step runs on the last sample held); or
+        the command is overdue (the watchdog trips and the step runs fail-safe, as every step
+        after it does at once until a command comes back)."""
         if self.started_wall_s is None:
             self.started_wall_s = wall_s
-        if not self.road_ready() and not self.road_expired(wall_s):
-            return False
-        # Once the watchdog has expired every step runs fail-safe at once; any command coming
-        # back (even a late one) resets it, and the plant waits for the proper command again.
-        return self.command_ready() or self.watchdog_expired(wall_s)
+        if not self.road_ready():
+            if self._road_wait_since is None:
+                self._road_wait_since = wall_s
+            if not self.road_expired(wall_s):
+                return False
+        if self.command_ready() or (self.watchdog_tripped and not self._controller_back):
+            return True
+        if self._command_wait_since is None:
+            self._command_wait_since = wall_s
+        return self.watchdog_expired(wall_s)
 
     def step(self, wall_s: float) -> np.ndarray:
         """Run step k with what is there; returns the plant outputs at t_k (plant's buffer)."""
@@ -202,32 +324,32 @@ class PlantLoop:
             self.counters.road_held_steps += 1
             if not self.road_missing:
                 self.road_missing = True
-                self._fault("road_missing", f"no road sample for step {k}: holding the last one")
+                self.record("road_missing", f"no road sample for step {k}: holding the last one")
         else:
             if self.road_missing:
                 self.road_missing = False
-                self._fault("road_recovered", f"road samples back at step {k}")
+                self.record("road_recovered", f"road samples back at step {k}")
             self._held_road = road
         u = self._u
         u[:] = 0.0
         u[: self._held_road.size] = self._held_road
         if self.actuator_names:
-            forces = self._choose_forces(k, wall_s)
-            u[self.actuator_cols] = forces
+            u[self.actuator_cols] = self._choose_forces(k, wall_s)
         limited_before = self.plant.limited_samples
         y = self.plant.step(u)
         if self.plant.limited_samples != limited_before and (
                 self._last_limit_step is None or k - self._last_limit_step >= self.rate_hz):
             self._last_limit_step = k
-            self._fault("actuator_limited", f"commanded force beyond the actuator's force or rate limit: clamped "
+            self.record("actuator_limited", f"commanded force beyond the actuator's force or rate limit: clamped "
                                             f"({self.plant.limited_samples} samples so far)")
         self.k += 1
         self.counters.steps += 1
+        self._road_wait_since = self._command_wait_since = None
         return y
 
     def _choose_forces(self, k: int, wall_s: float) -> np.ndarray:
         wanted = k - self.delay
-        if wanted < 0:
+        if not self.expect_commands or wanted < 0:
             return np.zeros(len(self.actuator_names))
         if self.realtime:
             # the newest command that answers a measurement old enough to act now
@@ -238,18 +360,21 @@ class PlantLoop:
         if command is not None:
             self._held_forces = command
             self.counters.commands_used += 1
+            self._controller_back = False
             if self.watchdog_tripped:
                 self.watchdog_tripped = False
-                self._fault("watchdog_recovered", f"commands back at step {k}: active control resumed")
-        elif self.watchdog_expired(wall_s) and not self.watchdog_tripped:
+                self.record("watchdog_recovered", f"commands back at step {k}: active control resumed")
+        elif not self.watchdog_tripped and (not self.realtime or self.watchdog_expired(wall_s)):
+            # (lockstep: a step runs without its command only once the wait for it expired)
             self.watchdog_tripped = True
-            self._fault("watchdog_tripped", f"no command for {self.watchdog_timeout_s:g} s: actuator forces set to zero")
+            self.record("watchdog_tripped", f"no command for {self._command_timeout():g} s: actuator forces set to zero")
         if self.watchdog_tripped:
             self.counters.failsafe_steps += 1
             return np.zeros(len(self.actuator_names))
         return self._held_forces
 
-    def _fault(self, kind: str, detail: str) -> None:
+    def record(self, kind: str, detail: str) -> None:
+        """Record a fault or event at the current step (published on the diagnostics topic)."""
         self.counters.faults.append(Fault(self.k, kind, detail))
 
 

@@ -19,6 +19,37 @@ from . import __version__
 from .errors import ConfigError
 
 MODES = ("lockstep", "realtime")
+EXTERNAL = "external"  # the controller value for a controller that ride_sim does not start
+PASSIVE_NAMES = ("passive", "none", "")
+
+# What each run parameter means (the descriptors' descriptions, --help, the README and the comments of
+# config/run/default.yaml all come from here; test/test_runconfig.py checks that they agree).
+RUN_PARAMETER_DOCS = {
+    "model": "shipped model name (config/models) or path to a model YAML",
+    "model_set": "KEY=VALUE model overrides by dotted key, e.g. 'parameters.seat_x_m=-0.4' ([''] for none)",
+    "road": "shipped road name (config/roads) or path to a road YAML",
+    "road_seed": "random-road seed; -1: the road file's own seed",
+    "road_speed_m_s": "vehicle speed over the road (m/s); 0: the road file's own speed",
+    "controller": "passive, pid_seed, pid_tuned, skyhook, groundhook, lqr, a controller YAML path, or external "
+                  "(no ride_sim controller: one of your own publishes the commands)",
+    "rate_hz": "loop rate (Hz): one plant step, one measurement and one command per period",
+    "duration_s": "simulated time of the run (s)",
+    "mode": "lockstep (deterministic, as fast as the loop answers) or realtime (wall-clock rate)",
+    "actuator_delay_steps": "the command answering measurement k acts in step k + this (>= 1)",
+    "tyre_lift_off": "tyres may leave the road (unilateral contact); false: linear tyre",
+    "bump_stops": "suspension bump stops (stiff end stops beyond the free travel)",
+    "sensors": "plant outputs published on /ride_sim/sensors; [''] : the default set (ride-sim model info M "
+               "--sensors) plus what the controller reads",
+    "watchdog_timeout_s": "fail-safe passive (zero actuator force) after this long without a command (s); 0: "
+                          "5 periods in realtime, 5 s of wall time in lockstep",
+    "road_ahead_samples": "how many samples the road node publishes ahead of the plant",
+    "clock_period_steps": "/clock after every this many steps, and after the last (<= road_ahead_samples)",
+    "realtime_priority": "realtime mode: SCHED_FIFO priority of the plant's threads; controller -1, recorder "
+                         "-2, road -3 (0: normal scheduling; needs root or CAP_SYS_NICE)",
+    "executor": "rclpy executor of the nodes: events (EventsExecutor) or single (SingleThreadedExecutor); a plant "
+                "that takes commands always runs single (it reads each command's publisher, which events cannot)",
+    "run_id": "a name for the run, recorded in the bag ('' : none)",
+}
 
 
 @dataclass
@@ -82,6 +113,16 @@ class RunConfig:
             raise bad("executor", f"unknown executor '{self.executor}' (choose from events, single)")
         if round(self.duration_s * self.rate_hz) < 1:
             raise bad("duration_s", f"{self.duration_s} s at {self.rate_hz} Hz is not one step")
+
+    @property
+    def has_controller(self) -> bool:
+        """Whether commands are expected: a shipped or file controller, or an external one."""
+        return self.controller not in PASSIVE_NAMES
+
+    @property
+    def external_controller(self) -> bool:
+        """``controller: external``: ride_sim starts no controller; another process sends the commands."""
+        return self.controller == EXTERNAL
 
     @property
     def watchdog_s(self) -> float:
@@ -180,6 +221,8 @@ class RunConfig:
     def build_controller(self, model):
         from .scenario import load_controller_for
 
+        if self.external_controller:
+            return ExternalController(model)
         return load_controller_for(self.controller, model, self.rate_hz, self.actuator_delay_steps)
 
     def build_plant(self, model):
@@ -218,6 +261,26 @@ class RunConfig:
             "output_names": model.output_names,
             "input_names": model.input_names,
         }
+
+
+class ExternalController:
+    """What the plant knows of an external controller: it may drive any of the model's actuators
+    and reads the default sensors (plus the run's ``sensors``); ride_sim never calls it."""
+
+    name = EXTERNAL
+    sensor_names: tuple[str, ...] = ()
+
+    def __init__(self, model):
+        self.actuator_names = tuple(a.name for a in model.actuators)
+
+    def reset(self) -> None:
+        pass
+
+    def update(self, sensors):
+        raise RuntimeError("an external controller runs in its own process")
+
+    def spec(self) -> dict:
+        return {"type": EXTERNAL}
 
 
 def default_sensors(model) -> list[str]:

@@ -225,7 +225,7 @@ def test_ros2_run_resolution_runs_every_node(colcon_install, tmp_path):
     env = dict(os.environ, AMENT_PREFIX_PATH=str(colcon_install / "ride_sim"))
     exes = {name: ros2_run_path("ride_sim", name, env) for name in ("plant", "road", "controller", "recorder")}
     config = RunConfig(controller="pid_seed", duration_s=0.5)
-    params = cosim.write_params_file(config, tmp_path / "params.yaml", {"expect_recorder": True})
+    params = cosim.write_params_file(config, tmp_path / "params.yaml")
     bag = tmp_path / "bag"
     site = next((colcon_install / "ride_sim" / "lib").glob("python3*/site-packages"))
     with ProcessGroup(log_dir=tmp_path / "logs") as group:
@@ -285,7 +285,7 @@ def two_hosts():
 def test_controller_on_its_own_network_host_closes_the_loop(two_hosts, tmp_path):
     host_a, host_b, veth_a = two_hosts
     config = RunConfig(controller="pid_seed", duration_s=1.0)  # the bump starts at 0.5 s
-    params = cosim.write_params_file(config, tmp_path / "params.yaml", {"expect_recorder": True})
+    params = cosim.write_params_file(config, tmp_path / "params.yaml")
     bag = tmp_path / "bag"
     env = dict(os.environ)
     env.update({

@@ -12,7 +12,7 @@ from ride_sim.plant_loop import PlantLoop, stamp_ns, step_of
 def make_loop(**kwargs):
     model = load_model("quarter_car_2dof")
     plant = Plant(model, 1000.0)
-    loop = PlantLoop(model, plant, actuator_names=["suspension"], n_steps=kwargs.pop("n_steps", 50), **kwargs)
+    loop = PlantLoop(model, plant, n_steps=kwargs.pop("n_steps", 50), **kwargs)
     return model, plant, loop
 
 
@@ -43,13 +43,108 @@ def test_lockstep_waits_for_road_and_command_then_applies_command_one_step_later
 
 def test_invalid_commands_are_rejected_and_counted():
     _, _, loop = make_loop()
+    road(loop, 0)
+    loop.step(0.0)
     assert not loop.on_command(0, ["suspension"], [float("nan")], 0.0)
     assert not loop.on_command(0, ["suspension"], [float("inf")], 0.0)
     assert not loop.on_command(0, ["suspension"], [1.0, 2.0], 0.0)
     assert not loop.on_command(0, ["seat"], [1.0], 0.0)
-    assert loop.counters.commands_rejected == 4
-    # recorded once per second of sim time at most: a broken controller cannot flood the bag
+    assert not loop.on_command(0, ["suspension", "suspension"], [1.0, 1.0], 0.0)
+    assert loop.counters.commands_rejected == 5
+    assert loop.counters.rejected_by_reason == {"malformed": 5}
+    # recorded once per reason and second of sim time at most: a broken controller cannot flood the bag
     assert [f.kind for f in loop.counters.faults] == ["command_rejected"]
+    assert "(5 rejected" not in loop.counters.faults[0].detail  # the record says how many so far
+    assert "1 rejected" in loop.counters.faults[0].detail
+
+
+def test_commands_from_the_future_or_off_the_step_grid_are_rejected():
+    _, _, loop = make_loop(realtime=True)
+    road(loop, 0)
+    loop.step(0.0)  # measurement 0 is out, measurement 1 is not
+    assert not loop.on_command(1, ["suspension"], [5.0], 0.0)
+    assert not loop.on_command(10 ** 9, ["suspension"], [5.0], 0.0)  # the "sec = 10^6" freeze
+    assert not loop.on_command(None, ["suspension"], [5.0], 0.0)  # measurement_step() found no step
+    assert loop.counters.rejected_by_reason == {"stamp": 3}
+    # the newest-command hold was not moved by them: a real answer to measurement 0 still acts
+    assert loop.on_command(0, ["suspension"], [7.0], 0.0)
+    road(loop, 1)
+    assert loop.step(0.001)[loop.model.output_index("actuator.suspension.force")] == 7.0
+
+
+def test_measurement_step_accepts_only_stamps_on_the_grid():
+    from ride_sim.plant_loop import measurement_step
+
+    assert measurement_step(stamp_ns(42, 1000.0), 1000.0) == 42
+    assert measurement_step(stamp_ns(42, 1000.0) + 1, 1000.0) is None
+    assert measurement_step(-1_000_000, 1000.0) is None
+
+
+def test_token_and_source_lock():
+    _, _, loop = make_loop(token="abc")
+    road(loop, 0)
+    loop.step(0.0)
+    assert not loop.on_command(0, ["suspension"], [1.0], 0.0, token="old-run", source="A")
+    assert loop.source is None  # a rejected command does not take the lock
+    assert loop.on_command(0, ["suspension"], [1.0], 0.0, token="abc", source="A")
+    assert loop.source == "A"
+    assert not loop.on_command(0, ["suspension"], [2.0], 0.0, token="abc", source="B")
+    assert loop.counters.rejected_by_reason == {"token": 1, "source": 1}
+    assert loop.release_source() == "A"
+    assert loop.on_command(0, ["suspension"], [3.0], 0.0, token="abc", source="B")
+    assert loop.source == "B"
+
+
+def test_a_passive_run_takes_no_commands_and_never_waits():
+    model, _, loop = make_loop(expect_commands=False)
+    for k in range(5):
+        road(loop, k)
+        assert loop.lockstep_ready(100.0 * k)  # never waits, the watchdog never trips
+        if k:
+            assert not loop.on_command(k - 1, ["suspension"], [9.0], 0.0)
+        assert loop.step(100.0 * k)[model.output_index("actuator.suspension.force")] == 0.0
+    assert loop.counters.rejected_by_reason == {"no_controller": 4}
+    assert not loop.watchdog_tripped
+
+
+def test_commands_may_name_any_subset_of_the_actuators_in_any_order():
+    model = load_model("half_car")
+    names = [a.name for a in model.actuators]
+    assert len(names) == 3  # front, rear, seat
+    plant = Plant(model, 1000.0)
+    loop = PlantLoop(model, plant, n_steps=10)
+    contacts = [c.name for c in model.contacts]
+    zero = [0.0] * len(contacts)
+    cols = [model.output_index(f"actuator.{a}.force") for a in names]
+    loop.on_road(0, contacts, zero, zero)
+    loop.step(0.0)
+    assert loop.on_command(0, [names[1], names[0]], [20.0, 10.0], 0.0)  # reversed order
+    loop.on_road(1, contacts, zero, zero)
+    y = loop.step(0.0)
+    assert [y[c] for c in cols] == [10.0, 20.0, 0.0]  # the one not named is unforced
+    assert loop.on_command(1, [names[2], names[1]], [30.0, 40.0], 0.0)
+    loop.on_road(2, contacts, zero, zero)
+    y = loop.step(0.0)
+    assert [y[c] for c in cols] == [0.0, 40.0, 30.0]
+
+
+def test_the_first_command_may_take_longer_than_the_watchdog():
+    # a controller that is still connecting is not a lost one: before the first command the
+    # plant waits first_command_timeout_s, afterwards watchdog_timeout_s
+    _, _, loop = make_loop(watchdog_timeout_s=0.5, first_command_timeout_s=30.0)
+    road(loop, 0)
+    assert loop.lockstep_ready(0.0)
+    loop.step(0.0)
+    road(loop, 1)
+    assert not loop.lockstep_ready(5.0)  # (waiting since 5 s)
+    assert not loop.lockstep_ready(34.0)
+    assert loop.lockstep_ready(35.1)  # still, it does not wait for ever
+    loop.on_command(0, ["suspension"], [1.0], 35.1)
+    loop.step(35.1)
+    road(loop, 2)
+    assert not loop.lockstep_ready(35.1)
+    assert not loop.lockstep_ready(35.5)
+    assert loop.lockstep_ready(35.7)
 
 
 def test_forces_beyond_the_actuator_limit_are_clamped_by_the_plant():
@@ -74,9 +169,10 @@ def test_lockstep_goes_on_with_the_last_road_sample_when_the_road_is_lost():
             loop.on_command(k - 1, ["suspension"], [0.0], wall_s=0.01 * k)
         loop.step(0.01 * k)
     loop.on_command(4, ["suspension"], [0.0], wall_s=0.05)
-    assert not loop.lockstep_ready(0.3)  # waiting for road sample 5
-    assert loop.lockstep_ready(0.6)  # the road is lost: hold the last sample
-    loop.step(0.6)
+    assert not loop.lockstep_ready(0.3)  # waiting for road sample 5 (since 0.3 s)
+    assert not loop.lockstep_ready(0.7)
+    assert loop.lockstep_ready(0.9)  # the road is lost: hold the last sample
+    loop.step(0.9)
     assert loop.counters.road_held_steps == 1
     assert loop._u[0] == 0.01
     assert [f.kind for f in loop.counters.faults] == ["road_missing"]
@@ -92,10 +188,10 @@ def test_lockstep_watchdog_trips_fail_safe_and_recovers():
         loop.step(float(k) * 0.01)
     # the controller dies after answering measurement 9: step 10 waits ...
     road(loop, 10)
-    assert not loop.lockstep_ready(0.2)
+    assert not loop.lockstep_ready(0.2)  # (waiting since 0.2 s)
     # ... until the timeout, then runs fail-safe without waiting
-    assert loop.lockstep_ready(0.7)
-    assert loop.step(0.7)[out] == 0.0
+    assert loop.lockstep_ready(0.75)
+    assert loop.step(0.75)[out] == 0.0
     assert loop.watchdog_tripped
     for k in range(11, 20):
         road(loop, k)
@@ -142,3 +238,26 @@ def test_road_samples_that_do_not_fit_are_ignored():
     assert not loop.on_road(0, ["wheel"], [float("nan")], [0.0])
     assert not loop.on_road(0, ["wheel"], [0.0, 1.0], [0.0])
     assert not loop.on_road(-1, ["wheel"], [0.0], [0.0])
+
+
+def test_a_wait_for_one_peer_never_counts_against_the_other():
+    # the controller lost for 5 s stalls the plant, so the road (paced by /clock) sends nothing
+    # meanwhile: that silence is no road loss; and a slow road is no lost controller
+    model, plant, loop = make_loop(watchdog_timeout_s=5.0, road_timeout_s=5.0, n_steps=100)
+    road(loop, 0)
+    loop.step(0.0)
+    loop.on_command(0, ["suspension"], [1.0], 0.0)
+    assert not loop.lockstep_ready(0.0)  # step 1 waits for its road sample
+    road(loop, 1)
+    assert loop.lockstep_ready(9.0)  # came late (9 s): the command answering step 0 is old, yet valid
+    loop.step(9.0)
+    road(loop, 2)
+    assert not loop.lockstep_ready(9.0)  # waits for the command answering step 1 ...
+    assert loop.lockstep_ready(14.1)  # ... for 5 s, then fail-safe
+    loop.step(14.1)
+    assert loop.watchdog_tripped and not loop.road_missing
+    assert not loop.lockstep_ready(14.1)  # road sample 3 is not there: the road was idle, not lost
+    road(loop, 3)
+    assert loop.lockstep_ready(14.2)
+    loop.step(14.2)
+    assert loop.counters.road_held_steps == 0

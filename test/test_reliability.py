@@ -164,3 +164,68 @@ def test_existing_bag_needs_overwrite_on_the_command_line(tmp_path):
     assert sorted(p.name for p in bag.iterdir()) == before
     third = subprocess.run(cmd + ["--overwrite"], capture_output=True, text=True, cwd=ROOT)
     assert third.returncode == 0, third.stderr
+
+
+class PassiveFrom:
+    """The offline counterpart of a controller lost mid-run: its commands up to the step where
+    the plant's watchdog tripped, zero force from that step on."""
+
+    def __init__(self, controller, trip_step: int, delay: int):
+        self.inner = controller
+        self.name = controller.name
+        self.sensor_names = controller.sensor_names
+        self.actuator_names = controller.actuator_names
+        self.trip_step = trip_step
+        self.delay = delay
+        self.k = 0
+
+    def reset(self):
+        self.inner.reset()
+        self.k = 0
+
+    def update(self, sensors):
+        forces = self.inner.update(sensors)
+        acts_at = self.k + self.delay
+        self.k += 1
+        return forces if acts_at < self.trip_step else np.zeros(len(self.actuator_names))
+
+
+def test_long_run_controller_killed_equals_offline_run_turning_passive(tmp_path):
+    # the issue's case: 30 s, a 5 s watchdog, the controller killed at 10 s; the road must go on
+    # (not one held sample) and the bag must equal an offline run that turns passive at the trip
+    from ride_sim.engine import simulate
+
+    from comparison import max_relative_error
+
+    config = RunConfig(model="quarter_car", road="iso8608_C", controller="pid_tuned", duration_s=30.0,
+                       watchdog_timeout_s=5.0)
+    outcome = cosim.run(config, tmp_path / "bag", progress=False, log_dir=tmp_path / "logs",
+                        on_started=when_progress(1 / 3, lambda g: g["controller"].send_signal(signal.SIGKILL)))
+    assert any("controller node died" in p for p in outcome.problems)
+    assert outcome.plant["steps"] == config.n_steps and outcome.plant["road_held_steps"] == 0
+    run = load_run(outcome.bag)
+    assert_no_gap(run, config)
+    trip = next(d for d in run.diagnostics if d["message"] == "watchdog_tripped")
+    trip_step = int(trip["values"]["step"])
+    assert 0.25 * config.n_steps < trip_step < 0.6 * config.n_steps
+    model = config.build_model()
+    controller = PassiveFrom(config.build_controller(model), trip_step, config.actuator_delay_steps)
+    expected = simulate(model, config.build_road(), controller, duration_s=config.duration_s, rate_hz=config.rate_hz,
+                        actuator_delay_steps=config.actuator_delay_steps)
+    recorded = np.column_stack([run.output(n) for n in model.output_names])
+    assert max_relative_error(model, recorded, expected.outputs) < 1e-9
+    assert all(outcome.recorded[t] == n for t, n in outcome.plant["counts"].items())
+
+
+def test_long_run_road_killed_plant_holds_the_last_sample_to_the_end(tmp_path):
+    # the plant must not die of a blocked /clock publish (the dead road's reader stays matched
+    # for a while): it rides the rest of the run on the held sample, as the README says
+    config = RunConfig(model="quarter_car", road="iso8608_C", controller="pid_tuned", duration_s=30.0)
+    outcome = cosim.run(config, tmp_path / "bag", progress=False, log_dir=tmp_path / "logs",
+                        on_started=when_progress(1 / 3, lambda g: g["road"].send_signal(signal.SIGKILL)))
+    assert any("road node died" in p for p in outcome.problems)
+    assert outcome.plant["steps"] == config.n_steps
+    run = load_run(outcome.bag)
+    assert_no_gap(run, config)
+    assert "road_missing" in fault_kinds(run)
+    assert all(outcome.recorded[t] == n for t, n in outcome.plant["counts"].items())

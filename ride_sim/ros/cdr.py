@@ -46,6 +46,7 @@ class JointStateEncoder:
         if unknown:
             raise ValueError(f"unknown JointState fields {sorted(unknown)}")
         self.names = list(names)
+        self.frame_id = frame_id
         self.fields = tuple(f for f in ("position", "velocity", "effort") if f in fields)
         n = len(self.names)
         pos = 8  # after the stamp (payload offsets)
@@ -112,6 +113,7 @@ class Decoded(NamedTuple):
     position: np.ndarray
     velocity: np.ndarray
     effort: np.ndarray
+    frame_id: str = ""
 
 
 class _Known(NamedTuple):
@@ -119,6 +121,17 @@ class _Known(NamedTuple):
     counts: tuple[tuple[int, bytes], ...]  # (offset, packed count) of the three arrays
     arrays: tuple[tuple[int, int], ...]  # (offset, count)
     names: list[str]
+    frame_id: str
+
+
+def header_frame_id(raw: bytes) -> str:
+    """``header.frame_id`` of a CDR message that starts with a std_msgs/Header (either byte order)."""
+    if len(raw) < 16 or raw[0] != 0 or raw[1] not in (0, 1):
+        raise ValueError("not a CDR message with a header")
+    (length,) = struct.unpack_from("<I" if raw[1] == 1 else ">I", raw, 12)
+    if length == 0 or 16 + length > len(raw):
+        raise ValueError("bad frame_id length")
+    return bytes(raw[16:16 + length - 1]).decode()
 
 
 class JointStateDecoder:
@@ -138,7 +151,7 @@ class JointStateDecoder:
                 and all(raw[o:o + 4] == c for o, c in known.counts):
             sec, nsec = _STAMP.unpack_from(raw, 4)
             values = [np.frombuffer(raw, "<f8", count, offset) if count else _EMPTY for offset, count in known.arrays]
-            return Decoded(sec * 1_000_000_000 + nsec, known.names, *values)
+            return Decoded(sec * 1_000_000_000 + nsec, known.names, *values, known.frame_id)
         return self._learn(raw)
 
     def _learn(self, raw: bytes) -> Decoded:
@@ -147,6 +160,7 @@ class JointStateDecoder:
         layout, position, velocity, effort = _parse_joint_state(raw)
         for values in (position, velocity, effort):
             values.flags.writeable = False
+        frame_id = header_frame_id(raw)
         if raw[1] == 1:
             pos = _after_names(raw)
             prefix = bytes(raw[12:pos])
@@ -155,8 +169,9 @@ class JointStateDecoder:
                 pos += (-(pos - 4)) % 4  # the count (then, for a non-empty array, padding to 8)
                 counts.append((pos, bytes(raw[pos:pos + 4])))
                 pos = offset + 8 * count
-            self._known[len(raw)] = _Known(prefix, tuple(counts), layout.arrays, layout.names)
-        return Decoded(layout.sec * 1_000_000_000 + layout.nanosec, layout.names, position, velocity, effort)
+            self._known[len(raw)] = _Known(prefix, tuple(counts), layout.arrays, layout.names, frame_id)
+        return Decoded(layout.sec * 1_000_000_000 + layout.nanosec, layout.names, position, velocity, effort,
+                       frame_id)
 
 
 def _after_names(raw: bytes) -> int:

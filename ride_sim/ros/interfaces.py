@@ -36,11 +36,13 @@ ROAD = Topic("/ride_sim/road", "sensor_msgs/msg/JointState", "road",
              "stamp t_k; name = contacts (model order); position = road elevation z (m, up); "
              "velocity = dz/dt (m/s); published ahead of the plant")
 SENSORS = Topic("/ride_sim/sensors", "sensor_msgs/msg/JointState", "plant",
-                "stamp t_k; name = sensor signals (plant output names, e.g. body.z.acc); position = "
-                "measured values in SI units (m, m/s, m/s^2, rad, rad/s, N); the only topic the controller reads")
+                "stamp t_k; frame_id = the run's token; name = sensor signals (plant output names, e.g. "
+                "body.z.acc); position = measured values in SI units (m, m/s, m/s^2, rad, rad/s, N); the only "
+                "topic the controller reads")
 COMMANDS = Topic("/ride_sim/actuator/commands", "sensor_msgs/msg/JointState", "controller",
-                 "stamp = the stamp of the measurement it answers; name = actuators; effort = force (N), "
-                 "positive pushing the actuator's two points apart; what an actuator driver subscribes to")
+                 "header = the header (stamp and token) of the measurement it answers; name = any of the "
+                 "model's actuators; effort = force (N), positive pushing the actuator's two points apart; what an "
+                 "actuator driver subscribes to")
 STATE = Topic("/ride_sim/state", "sensor_msgs/msg/JointState", "plant",
               "stamp t_k; name = DOFs (body.z, body.pitch, ...); position = displacement from static "
               "equilibrium (m or rad); velocity (m/s or rad/s); effort = absolute acceleration "
@@ -50,8 +52,8 @@ OUTPUTS = Topic("/ride_sim/outputs", "sensor_msgs/msg/JointState", "plant",
                 "ratios, named points, actuator force and stroke) then the inputs that acted "
                 "(road.<contact>.z, road.<contact>.vz); position = value (SI)")
 DIAGNOSTICS = Topic("/ride_sim/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "plant",
-                    "stamp t_k; faults as they happen (watchdog, rejected commands, road gaps) and the "
-                    "run summary at the end (counts, deadline misses, latency)")
+                    "stamp t_k; faults and events as they happen (command source, watchdog, rejected "
+                    "commands, road gaps) and the run summary at the end (counts, deadline misses, latency)")
 RUN_CONFIG = Topic("/ride_sim/run_config", "std_msgs/msg/String", "plant",
                    "YAML of the whole resolved run configuration (model, road, controller, parameters, "
                    "software version); latched (transient local); no stamp (std_msgs/String has none)",

@@ -1,34 +1,131 @@
-"""Run parameters on a node: declared from :class:`~ride_sim.runconfig.RunConfig`, read back checked.
+"""Node parameters: one typed, described descriptor each, read back checked; typos refused.
 
-Every node of a run declares the same parameters, so one ROS 2 parameter file (``/**:``
-section, see ``config/run/default.yaml``) configures them all.
+Every node of a run declares the run parameters (:class:`~ride_sim.runconfig.RunConfig`,
+described in :data:`~ride_sim.runconfig.RUN_PARAMETER_DOCS`), so one ROS 2 parameter file
+(``/**:`` section, see ``config/run/default.yaml``) configures them all, plus its own
+(:class:`NodeParameter`, in the file's section named after the node).
+
+* Each parameter gets a descriptor of its own (``ros2 param describe`` reads its name, type
+  and description from it), statically typed; an integer given for a floating-point parameter
+  (``rate_hz:=2000``) is taken as that number.
+* Parameters fixed for the run (all the run parameters, and what a node cannot change while
+  it runs) are read-only: ``ros2 param set`` on one is refused.
+* A parameter in the file or on the command line that no node of ride_sim declares (a typo
+  such as ``modle``) stops the node with one line naming it and the nearest known name
+  (:func:`refuse_unknown_parameters`, exit code 2). ROS's own parameters (``use_sim_time``,
+  ``qos_overrides.*``, ...) are allowed.
 """
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+import difflib
+from typing import Any, Iterable, Mapping, Sequence
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from ..errors import ConfigError
+from ..nodeparams import NodeParameter, run_parameters
 from ..runconfig import RunConfig
 
+# Parameters every rclpy node has, or that ROS tools set on any node.
+ROS_OWN_PARAMETERS = ("use_sim_time", "start_type_description_service", "start_parameter_event_publisher")
+ROS_OWN_PREFIXES = ("qos_overrides.",)
 
-def declare_run_parameters(node: Node, extra: Mapping[str, Any] | None = None) -> tuple[RunConfig, dict[str, Any]]:
-    """Declare the run parameters (and ``extra`` node-specific ones); return their values."""
-    defaults = RunConfig().ros_parameters()
-    # dynamic typing: `rate_hz:=1000` (an int) is as good as 1000.0; RunConfig checks the values
-    loose = ParameterDescriptor(dynamic_typing=True)
-    for name, default in {**defaults, **(extra or {})}.items():
-        node.declare_parameter(name, default, loose)
-    values = {name: node.get_parameter(name).value for name in defaults}
+
+def _kind(value: Any) -> str:
+    if isinstance(value, bool):
+        return "bool"
+    if isinstance(value, int):
+        return "integer"
+    if isinstance(value, float):
+        return "double"
+    if isinstance(value, str):
+        return "string"
+    if isinstance(value, (list, tuple)):
+        return "string array"
+    return type(value).__name__
+
+
+def coerce(parameter: NodeParameter, given: Any, source: str) -> Any:
+    """``given`` as a value of the parameter's type, or a one-line ConfigError naming it."""
+    default = parameter.default
+    want = _kind(default)
+    if want == "double" and isinstance(given, int) and not isinstance(given, bool):
+        return float(given)
+    if want == "string array":
+        if isinstance(given, (list, tuple)) and all(isinstance(v, str) for v in given):
+            return list(given) or [""]
+        if given in ("", None):
+            return [""]
+    elif _kind(given) == want:
+        return given
+    raise ConfigError(f"expected a {want}, got {given!r} ({_kind(given)})", source=source, key=parameter.name)
+
+
+def declare(node: Node, parameters: Iterable[NodeParameter]) -> dict[str, Any]:
+    """Declare ``parameters`` on ``node`` (each with its own descriptor) from the node's overrides
+    (parameter files, ``-p``); returns their values."""
+    overrides: Mapping[str, Parameter] = getattr(node, "_parameter_overrides", {})  # rclpy has no public getter
     source = f"parameters of node {node.get_name()}"
+    values: dict[str, Any] = {}
+    for p in parameters:
+        value = coerce(p, overrides[p.name].value, source) if p.name in overrides else p.default
+        descriptor = ParameterDescriptor(name=p.name, description=p.description, read_only=p.read_only,
+                                         type=Parameter.Type.from_parameter_value(p.default).value)
+        node.declare_parameter(p.name, value, descriptor, ignore_override=True)
+        values[p.name] = value if not (isinstance(value, list) and value == [""]) else []
+    return values
+
+
+def known_to_ros(name: str) -> bool:
+    return name in ROS_OWN_PARAMETERS or name.startswith(ROS_OWN_PREFIXES)
+
+
+def refuse_unknown_parameters(node: Node, declared: Iterable[str]) -> None:
+    """A ConfigError for the first override that is neither declared, a run parameter nor ROS's own."""
+    overrides = getattr(node, "_parameter_overrides", {})
+    known = set(declared) | set(RunConfig.names())
+    for name in overrides:
+        if name in known or known_to_ros(name):
+            continue
+        near = difflib.get_close_matches(name, sorted(known), n=1)
+        hint = f" (did you mean '{near[0]}'?)" if near else ""
+        own = sorted(set(declared))
+        raise ConfigError(f"unknown parameter{hint}; besides the run parameters (config/run/default.yaml) node "
+                          f"{node.get_name()} takes: {', '.join(own) or 'none'}",
+                          source=f"parameters of node {node.get_name()}", key=name)
+
+
+def declare_run_parameters(node: Node, extra: Sequence[NodeParameter] = ()) -> tuple[RunConfig, dict[str, Any]]:
+    """Declare the run parameters and ``extra`` node-specific ones; return the run
+    configuration and the extras' values. Unknown parameters are refused."""
+    run = run_parameters()
+    values = declare(node, [*run, *extra])
+    refuse_unknown_parameters(node, [p.name for p in extra])
+    source = f"parameters of node {node.get_name()}"
+    run_values = {p.name: values[p.name] for p in run}
     try:
-        config = RunConfig.from_mapping(values, source=source)
+        config = RunConfig.from_mapping(run_values, source=source)
     except ConfigError:
         raise
     except (TypeError, ValueError) as exc:
         raise ConfigError(str(exc), source=source) from None
-    extras = {name: node.get_parameter(name).value for name in (extra or {})}
-    return config, extras
+    return config, {p.name: values[p.name] for p in extra}
+
+
+def usage(node_name: str, summary: str, extra: Sequence[NodeParameter] = (), run: bool = True) -> str:
+    """``--help`` text of a node: how to start it and every parameter it takes."""
+    lines = [f"usage: ros2 run ride_sim {node_name} [--help] [--ros-args --params-file FILE.yaml "
+             "[-p NAME:=VALUE ...]]", "", summary.strip(), ""]
+    if extra:
+        lines.append(f"parameters of {node_name} (section '{node_name}:' of the parameter file):")
+        lines += [f"  {p.name} ({_kind(p.default)}, default {p.default!r}): {p.description}" for p in extra]
+        lines.append("")
+    if run:
+        lines.append("run parameters (section '/**:' of the parameter file, shared by every node; read-only):")
+        lines += [f"  {p.name} ({_kind(p.default)}, default {p.default!r}): {p.description}" for p in run_parameters()]
+        lines.append("")
+    lines.append("config/run/default.yaml (installed as share/ride_sim/config/run/default.yaml) lists them all.")
+    return "\n".join(lines)

@@ -10,8 +10,15 @@ node only moves messages in and out. See :mod:`ride_sim.ros.interfaces` for the 
 
 lockstep: the node waits until every peer is connected (road, controller, recorder), then
 steps whenever the road sample and the command for the next step are in.
-realtime: a wall-clock loop at the rate; late commands are held (ZOH), deadline misses and
-measurement-to-command latency are counted and reported.
+realtime: the plant takes step 0 and waits for its answer (the loop is closed before the wall
+clock starts), then runs a wall-clock loop at the rate; late commands are held (ZOH), deadline
+misses and measurement-to-command latency are counted and reported.
+
+Commands (docs/CONTROLLER_INTERFACE.md): taken from one publisher only (the first whose command
+is valid), only with this run's token in ``header.frame_id`` (the plant sends it in every
+measurement's header; a controller copies the header of the measurement it answers) and only
+with the stamp of a measurement already published. Every rejection is counted by reason and
+recorded on the diagnostics topic, naming the publishing node.
 
 At the end it publishes the run summary on the diagnostics topic, waits until every subscriber
 has acknowledged every message, prints the summary as one JSON line and exits 0.
@@ -20,6 +27,7 @@ has acknowledged every message, prints the summary as one JSON line and exits 0.
 from __future__ import annotations
 
 import json
+import secrets
 import struct
 import sys
 import time
@@ -34,21 +42,24 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from ..errors import ConfigError
-from ..plant_loop import PlantLoop, stamp_ns, step_of
+from ..plant_loop import REJECT_SOURCE, PlantLoop, measurement_step, stamp_ns, step_of
 from ..runconfig import dump_document
 from . import cdr
 from . import interfaces as itf
 from . import runtime
-from .params import declare_run_parameters
-from .qos import LATCHED_QOS, STREAM_QOS
+from ..nodeparams import PLANT as PARAMETERS
+from .params import declare_run_parameters, usage
+from .qos import LATCHED_QOS, PEER_STREAM_QOS, STREAM_QOS, describe
 
-EXTRA_PARAMETERS = {
-    "expect_recorder": True,  # wait for a recorder to subscribe before the first step
-    "expect_controller": True,  # wait for a controller (ignored for a passive run)
-    "startup_timeout_s": 30.0,  # give up if the peers do not connect within this
-    "progress_period_s": 1.0,  # print progress to stderr this often (0: never)
-}
 RESEND_AFTER_S = 0.05  # lockstep: send a measurement again when its answer is this late
+SUMMARY = "The plant: steps the vehicle + human model, publishes what it measures, takes actuator commands."
+
+
+def gid_key(gid) -> bytes:
+    """A publisher GID (MessageInfo's dict or TopicEndpointInfo's list of ints) as bytes."""
+    if isinstance(gid, dict):
+        gid = gid.get("data", b"")
+    return bytes(gid)[:16]
 
 
 def percentile(values: Sequence[float], q: float) -> float:
@@ -58,21 +69,34 @@ def percentile(values: Sequence[float], q: float) -> float:
 class PlantNode(Node):
     def __init__(self, *, context=None, **kwargs):
         super().__init__("plant", context=context, **kwargs)
-        self.config, extra = declare_run_parameters(self, EXTRA_PARAMETERS)
+        self.config, extra = declare_run_parameters(self, PARAMETERS)
         self.extra = extra
         cfg = self.config
         self.model = cfg.build_model()
         road = cfg.build_road()
         controller = cfg.build_controller(self.model)
-        self.actuators = list(controller.actuator_names)
+        self.expect_commands = cfg.has_controller and bool(self.model.actuators)
+        self.actuators = [a.name for a in self.model.actuators] if self.expect_commands else []
         self.sensor_names = cfg.sensor_names(self.model, controller)
+        # run-unique: a measurement carries it in header.frame_id, a command must carry it back
+        self.token = secrets.token_hex(8)
         self.document = cfg.document(self.model, road, controller)
+        self.document["run_token"] = self.token
         self.plant = cfg.build_plant(self.model)
-        self.loop = PlantLoop(self.model, self.plant, actuator_names=self.actuators, n_steps=cfg.n_steps,
-                              actuator_delay_steps=cfg.actuator_delay_steps,
-                              watchdog_timeout_s=cfg.watchdog_s, realtime=cfg.mode == "realtime",
-                              road_timeout_s=max(cfg.watchdog_s, 5.0))
         self.realtime = cfg.mode == "realtime"
+        startup = float(extra["startup_timeout_s"])
+        self.loop = PlantLoop(self.model, self.plant, n_steps=cfg.n_steps, expect_commands=self.expect_commands,
+                              actuator_delay_steps=cfg.actuator_delay_steps,
+                              watchdog_timeout_s=cfg.watchdog_s, realtime=self.realtime,
+                              first_command_timeout_s=cfg.watchdog_s if self.realtime else max(startup, cfg.watchdog_s),
+                              road_timeout_s=max(cfg.watchdog_s, 5.0), token=self.token)
+        # rclpy's EventsExecutor cannot hand a callback its MessageInfo (it fails with "null
+        # argument to internal routine"), and the publisher's GID is what tells two command
+        # publishers apart: a plant that takes commands runs the single-threaded executor
+        self.executor_kind = "single" if self.expect_commands else cfg.executor
+        self.command_source_name: str | None = None
+        self.command_publishers: dict[bytes, str] = {}  # gid -> node name (from the graph)
+        self.noted_sources: set[bytes] = set()  # second publishers already named in a diagnostic
         self.rate = cfg.rate_hz
         out_names = self.model.output_names
         self.sensor_cols = np.array([self.model.output_index(n) for n in self.sensor_names], dtype=int)
@@ -84,9 +108,10 @@ class PlantNode(Node):
         self.outputs_road = np.array([self.model.input_names.index(x) for x in outputs_names if x.startswith("road.")],
                                      dtype=int)
 
-        # publishers (sensors first: it is on the loop's critical path)
-        self.pub_sensors = self.create_publisher(JointState, itf.SENSORS.name, STREAM_QOS)
-        self.pub_clock = self.create_publisher(ClockMsg, itf.CLOCK.name, STREAM_QOS)
+        # publishers (sensors first: it is on the loop's critical path); the two streams that
+        # nodes other than the recorder read never block on them (see qos.PEER_STREAM_QOS)
+        self.pub_sensors = self.create_publisher(JointState, itf.SENSORS.name, PEER_STREAM_QOS)
+        self.pub_clock = self.create_publisher(ClockMsg, itf.CLOCK.name, PEER_STREAM_QOS)
         self.pub_state = self.create_publisher(JointState, itf.STATE.name, STREAM_QOS)
         self.pub_outputs = self.create_publisher(JointState, itf.OUTPUTS.name, STREAM_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, itf.DIAGNOSTICS.name, STREAM_QOS)
@@ -98,12 +123,13 @@ class PlantNode(Node):
         # raw: the bytes are read by cdr.JointStateDecoder, not turned into Python messages by rclpy
         self.sub_road = self.create_subscription(JointState, itf.ROAD.name, runtime.guarded(self.on_road), STREAM_QOS,
                                                  raw=True)
-        self.sub_cmd = self.create_subscription(JointState, itf.COMMANDS.name, runtime.guarded(self.on_command),
-                                                STREAM_QOS, raw=True)
+        # with MessageInfo (the publisher's GID): commands are taken from one publisher only
+        self.sub_cmd = self.create_subscription(JointState, itf.COMMANDS.name,
+                                                runtime.guarded(self.on_command_with_info), STREAM_QOS, raw=True)
         self.recorder = runtime.RecorderWatch(self) if self.extra["expect_recorder"] else None
 
         # the streams as exact CDR bytes, names serialised once (see ride_sim.ros.cdr)
-        self.enc_sensors = cdr.JointStateEncoder(self.sensor_names, ("position",))
+        self.enc_sensors = cdr.JointStateEncoder(self.sensor_names, ("position",), frame_id=self.token)
         self.enc_state = cdr.JointStateEncoder(list(self.model.dof_names), ("position", "velocity", "effort"))
         self.enc_outputs = cdr.JointStateEncoder(outputs_names, ("position",))
         self.decoder = cdr.JointStateDecoder()
@@ -134,7 +160,7 @@ class PlantNode(Node):
     def missing_peers(self) -> list[str]:
         """What the plant still waits for before its first step (empty: ready)."""
         rec = 1 if self.extra["expect_recorder"] else 0
-        ctl = 1 if (self.actuators and self.extra["expect_controller"]) else 0
+        ctl = 1 if (self.expect_commands and self.extra["expect_controller"]) else 0
         missing = []
         # matched endpoints, not just graph entries: a message sent before the match is lost (the
         # latched run configuration too: a late match gets it only after a heartbeat, seconds
@@ -151,6 +177,18 @@ class PlantNode(Node):
         if ctl and self.sub_cmd.get_publisher_count() < 1:
             missing.append(f"no publisher on {self.sub_cmd.topic_name} (controller)")
         return missing
+
+    def startup_lines(self) -> list[str]:
+        """What the plant tells a user at start-up: the sensors, and how to attach a controller."""
+        lines = [f"sensors on {itf.SENSORS.name} ({itf.SENSORS.msgtype}, position, SI units): "
+                 + ", ".join(self.sensor_names)]
+        if self.expect_commands:
+            lines.append(f"waiting for commands on {itf.COMMANDS.name} ({itf.COMMANDS.msgtype}, effort = force in N; "
+                         f"QoS {describe(STREAM_QOS)}; actuators: {', '.join(self.actuators)}; header copied from "
+                         f"the measurement answered; see docs/CONTROLLER_INTERFACE.md)")
+        else:
+            lines.append("passive run: no commands are taken")
+        return lines
 
     def peers_ready(self) -> bool:
         return not self.missing_peers()
@@ -179,14 +217,46 @@ class PlantNode(Node):
         if not self.realtime:
             self.try_step()
 
-    def on_command(self, raw: bytes) -> None:
+    def on_command_with_info(self, raw: bytes, info) -> None:
+        self.on_command(raw, info)
+
+    def source_name(self, gid: bytes) -> str:
+        """The node that owns publisher ``gid`` (asked of the ROS graph once per new publisher)."""
+        if gid not in self.command_publishers:
+            for endpoint in self.get_publishers_info_by_topic(itf.COMMANDS.name):
+                ns = endpoint.node_namespace.rstrip("/")
+                self.command_publishers[gid_key(endpoint.endpoint_gid)] = f"{ns}/{endpoint.node_name}"
+        return self.command_publishers.get(gid, f"an unknown node (gid {gid.hex()})")
+
+    def _source_present(self, gid: bytes) -> bool:
+        return any(gid_key(e.endpoint_gid) == gid for e in self.get_publishers_info_by_topic(itf.COMMANDS.name))
+
+    def on_command(self, raw: bytes, info=None) -> None:
         self.messages_in += 1
         now = time.perf_counter()
         msg = self._decode(raw)
         if msg is None:
             return
-        answered = step_of(msg.stamp_ns, self.rate)
-        self.loop.on_command(answered, msg.names, msg.effort, now)
+        loop = self.loop
+        source = gid_key(info["publisher_gid"]) if info and info.get("publisher_gid") else None
+        answered = measurement_step(msg.stamp_ns, self.rate)
+        if source is not None and loop.source is not None and source != loop.source \
+                and not self._source_present(loop.source):
+            # the first publisher has left (a controller restarted): the next valid one takes over
+            old = loop.release_source()
+            loop.record("command_source_lost", f"{self.source_name(old)} no longer publishes commands")
+        before = loop.counters.rejected_by_reason.get(REJECT_SOURCE, 0)
+        had_source = loop.source is not None
+        accepted = loop.on_command(answered, msg.names, msg.effort, now, token=msg.frame_id, source=source)
+        if accepted and not had_source:
+            self.command_source_name = self.source_name(source) if source is not None else "unknown"
+            loop.record("command_source", f"commands taken from {self.command_source_name}"
+                        + ("" if source is None else f" (publisher gid {source.hex()})"))
+        elif loop.counters.rejected_by_reason.get(REJECT_SOURCE, 0) > before and source not in self.noted_sources:
+            # the first command of a second publisher: name both
+            self.noted_sources.add(source)
+            loop.record("second_command_publisher", f"{self.source_name(source)} also publishes commands: rejected; "
+                        f"commands are taken from {self.command_source_name}")
         if self.realtime:
             sent = self.sensor_wall.pop(answered, None)
             if sent is not None:
@@ -206,7 +276,7 @@ class PlantNode(Node):
             return
         loop = self.loop
         now = time.perf_counter()
-        if (self.actuators and loop.k > 0 and loop.road_ready() and not loop.command_ready()
+        if (self.expect_commands and loop.k > 0 and loop.road_ready() and not loop.command_ready()
                 and now - self.sensors_sent_wall > RESEND_AFTER_S and not loop.watchdog_expired(now)):
             runtime.publish(self.pub_sensors, self.last_sensors)
             self.counts[itf.SENSORS.name] += 1
@@ -238,7 +308,7 @@ class PlantNode(Node):
             self.counts[itf.CLOCK.name] += 1
         runtime.publish(self.pub_state, self.enc_state.encode(ns, y[self.dof_pos], y[self.dof_vel], y[self.dof_acc]))
         runtime.publish(self.pub_outputs, self.enc_outputs.encode(
-            ns, np.concatenate([y[self.outputs_cols], self.loop._u[self.outputs_road]])))
+            ns, np.concatenate([y[self.outputs_cols], self.loop.inputs[self.outputs_road]])))
         for topic in (itf.SENSORS.name, itf.STATE.name, itf.OUTPUTS.name):
             self.counts[topic] += 1
         if not np.all(np.isfinite(y)):
@@ -263,12 +333,15 @@ class PlantNode(Node):
     # -- realtime ------------------------------------------------------------------------------
     def run_realtime(self, executor, stop) -> None:
         period = 1.0 / self.rate
+        if not self.close_loop(executor, stop):
+            return
+        # step 0 is taken: the clock starts now, with step 1 due at once
         start = time.perf_counter()
-        self.wall_start = start
+        self.wall_start = start - period
         self.loop.started_wall_s = start
-        k = 0
+        k = 1
         while not self.loop.done and not stop.requested:
-            deadline = start + k * period
+            deadline = start + (k - 1) * period
             while True:
                 now = time.perf_counter()
                 remaining = deadline - now
@@ -288,6 +361,36 @@ class PlantNode(Node):
             k += 1
             self.drain(executor)
         self.finish()
+
+    def close_loop(self, executor, stop) -> bool:
+        """Realtime start: take step 0, then wait until the controller has answered it.
+
+        Discovery and the controller's first update take an unknown time; a wall clock started
+        before the loop is closed would run its first steps fail-safe (the watchdog is a few
+        periods). Measurement 0 is sent again every RESEND_AFTER_S (the controller reads best
+        effort); no answer within ``startup_timeout_s`` is an error (exit 2).
+        """
+        self.loop.started_wall_s = time.perf_counter()
+        self.do_step(time.perf_counter())
+        if not self.expect_commands:
+            return True
+        timeout = float(self.extra["startup_timeout_s"])
+        end = time.monotonic() + timeout
+        sent = time.monotonic()
+        while not self.loop.has_answer(0):
+            if stop.requested:
+                return False
+            if time.monotonic() > end:
+                raise ConfigError(f"no answer to the first measurement on {itf.COMMANDS.name} within {timeout:g} s "
+                                  f"(is the controller running, and does it copy the measurement's header?)",
+                                  source="plant")
+            if time.monotonic() - sent > RESEND_AFTER_S:
+                runtime.publish(self.pub_sensors, self.last_sensors)
+                self.counts[itf.SENSORS.name] += 1
+                self.resent += 1
+                sent = time.monotonic()
+            executor.spin_once(timeout_sec=0.005)
+        return True
 
     def drain(self, executor, limit: int = 64) -> None:
         """Handle every message that has arrived, without waiting.
@@ -311,7 +414,8 @@ class PlantNode(Node):
         summary = {
             "node": "plant", "mode": self.config.mode, "steps": c.steps, "n_steps": self.config.n_steps,
             "counts": dict(self.counts), "commands_received": c.commands_received, "commands_used": c.commands_used,
-            "commands_rejected": c.commands_rejected, "commands_late": c.commands_late,
+            "commands_rejected": c.commands_rejected, "commands_rejected_by_reason": dict(c.rejected_by_reason),
+            "command_source": self.command_source_name, "commands_late": c.commands_late,
             "failsafe_steps": c.failsafe_steps, "road_held_steps": c.road_held_steps,
             "measurements_resent": self.resent,
             "actuator_limited_samples": self.plant.limited_samples,
@@ -354,6 +458,8 @@ class PlantNode(Node):
 
 
 def _run(node: PlantNode, executor, stop) -> int:
+    for line in node.startup_lines():
+        node.get_logger().info(line)
     ready = runtime.spin_until(executor, stop, node.peers_ready, timeout_sec=0.01,
                                deadline_s=float(node.extra["startup_timeout_s"]))
     if not ready:
@@ -391,7 +497,8 @@ def _run(node: PlantNode, executor, stop) -> int:
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    return runtime.node_main("plant", lambda context: PlantNode(context=context), _run, args)
+    return runtime.node_main("plant", lambda context: PlantNode(context=context), _run, args,
+                             usage=lambda: usage("plant", SUMMARY, PARAMETERS))
 
 
 if __name__ == "__main__":

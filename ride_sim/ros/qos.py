@@ -8,6 +8,13 @@
   catches up (back-pressure), and after Fast DDS's max_blocking_time (100 ms) ``publish`` raises
   ``RCLError: cannot publish data`` for that one message; :func:`ride_sim.ros.runtime.publish`
   retries it. At lockstep rates (a few thousand per second) neither ever happens.
+* :data:`PEER_STREAM_QOS` - reliable, volatile, keep-last :data:`PEER_STREAM_DEPTH`: the
+  streams that nodes outside the recorder read (/ride_sim/sensors, /clock). A KEEP_ALL writer
+  waits for every reliable reader, so one controller or road node that hangs or is killed
+  (a dead reader stays matched until its lease runs out) would block the plant itself; a
+  keep-last writer drops its oldest sample for a reader that far behind instead, and never
+  blocks. The recorder, a reliable reader that keeps up, still gets every message (the run
+  checks the counts).
 * :data:`LATCHED_QOS` - reliable, transient-local, keep-last 1: the run configuration. A late
   joiner (the recorder, a controller started later) still receives the last message. A
   transient-local subscriber only matches a transient-local publisher, so subscribe to the
@@ -51,8 +58,18 @@ def controller_input_qos(depth: int) -> QoSProfile:
                       durability=DurabilityPolicy.VOLATILE)
 
 
+PEER_STREAM_DEPTH = 10_000  # ten seconds of a 1 kHz loop
+
+
 STREAM_QOS = stream_qos()
+PEER_STREAM_QOS = stream_qos(PEER_STREAM_DEPTH)
 LATCHED_QOS = latched_qos()
+
+
+def describe(profile: QoSProfile) -> str:
+    """A profile in a few words (for start-up messages and docs)."""
+    history = "keep-all" if profile.history == HistoryPolicy.KEEP_ALL else f"keep-last {profile.depth}"
+    return f"{profile.reliability.name.lower().replace('_', ' ')}, {profile.durability.name.lower().replace('_', ' ')}, {history}"
 
 
 def to_rosbags_qos(profile: QoSProfile):

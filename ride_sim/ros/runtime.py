@@ -228,8 +228,16 @@ class RecorderWatch:
         return True
 
 
+def wants_help(argv: Sequence[str]) -> bool:
+    """``--help`` or ``-h`` among the arguments before ``--ros-args``."""
+    before = list(argv[1:])
+    if "--ros-args" in before:
+        before = before[: before.index("--ros-args")]
+    return "--help" in before or "-h" in before
+
+
 def node_main(name: str, make_node: Callable[[Any], Any], body: Callable[[Any, Any, StopFlag], int],
-              args: Sequence[str] | None = None) -> int:
+              args: Sequence[str] | None = None, usage: str | Callable[[], str] | None = None) -> int:
     """What every ride_sim node's ``main`` does around its own ``body(node, executor, stop)``:
     init rclpy without its signal handlers, build the node, add it to its executor, turn a
     ConfigError into one line and exit code 2, a publication that a reliable reader blocked for
@@ -242,6 +250,9 @@ def node_main(name: str, make_node: Callable[[Any], Any], body: Callable[[Any, A
     from .. import blas
 
     argv = list(sys.argv if args is None else args)
+    if wants_help(argv):
+        print(usage() if callable(usage) else (usage or f"usage: ros2 run ride_sim {name} [--ros-args ...]"))
+        return 0
     # the node's products are small; OpenBLAS workers spinning after one would take a core from
     # the middleware (see ride_sim.blas)
     blas.limit_threads(1)
@@ -249,7 +260,8 @@ def node_main(name: str, make_node: Callable[[Any], Any], body: Callable[[Any, A
     node = None
     try:
         node = make_node(context)
-        executor = make_executor(node.config.executor, context)
+        # a node may need a particular executor (the plant reads MessageInfo: see PlantNode.executor_kind)
+        executor = make_executor(getattr(node, "executor_kind", node.config.executor), context)
         executor.add_node(node)
         code = int(body(node, executor, stop))
         if _fatal:

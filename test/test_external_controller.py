@@ -1,0 +1,163 @@
+"""Outside controllers: the documented example takes the place of ride_sim's controller, and a
+second or forged command publisher cannot drive the actuators (real node processes)."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ride_sim import cosim
+from ride_sim.analysis.rundata import load_run
+from ride_sim.engine import simulate
+from ride_sim.runconfig import RunConfig
+
+from comparison import max_relative_error
+
+pytestmark = pytest.mark.ros
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "external_controller.py"
+
+
+def example_module():
+    spec = importlib.util.spec_from_file_location("external_controller_example", EXAMPLE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+class ExampleLaw:
+    """The example's control law as a ride_sim controller, for the offline engine."""
+
+    name = "example_skyhook"
+    sensor_names = ("body.z.vel",)
+    actuator_names = ("suspension",)
+
+    def __init__(self, gain: float):
+        self.gain = gain
+        self.law = example_module().skyhook_force
+
+    def reset(self):
+        pass
+
+    def update(self, sensors):
+        return np.array([self.law(float(sensors[0]), self.gain)])
+
+
+def start_example(group, mode: str, gain: float = 3000.0, name: str = "external"):
+    group.start(name, [sys.executable, str(EXAMPLE), "--ros-args", "-p", f"gain_n_s_m:={gain}", "-p", f"mode:={mode}"])
+
+
+def diagnostics(run, message):
+    return [d for d in run.diagnostics if d["message"] == message]
+
+
+def test_the_example_controller_in_lockstep_equals_the_offline_engine(tmp_path):
+    config = RunConfig(model="quarter_car", road="seed_sine_bump", controller="external", duration_s=1.5)
+    outcome = cosim.run(config, tmp_path / "bag", progress=False, log_dir=tmp_path / "logs",
+                        on_started=lambda g: start_example(g, "lockstep"))
+    assert outcome.complete, outcome.problems
+    run = load_run(outcome.bag)
+    assert run.document["run"]["controller"] == "external"
+    source = diagnostics(run, "command_source")
+    assert len(source) == 1 and "/external_skyhook" in source[0]["values"]["detail"]
+    assert outcome.plant["command_source"] == "/external_skyhook"
+    assert outcome.plant["commands_rejected"] == 0 and outcome.plant["failsafe_steps"] == 0
+    model = config.build_model()
+    expected = simulate(model, config.build_road(), ExampleLaw(3000.0), duration_s=config.duration_s,
+                        rate_hz=config.rate_hz)
+    recorded = np.column_stack([run.output(n) for n in model.output_names])
+    assert max_relative_error(model, recorded, expected.outputs) < 1e-9
+    assert np.abs(run.output("actuator.suspension.force")).max() > 1.0  # it really drove the actuator
+    assert np.all(run.output("actuator.seat.force") == 0.0)  # the actuator it did not name
+
+
+def test_the_example_controller_in_realtime(tmp_path):
+    config = RunConfig(model="quarter_car", road="seed_sine_bump", controller="external", duration_s=2.0,
+                       mode="realtime")
+    outcome = cosim.run(config, tmp_path / "bag", progress=False, log_dir=tmp_path / "logs",
+                        on_started=lambda g: start_example(g, "realtime"))
+    p = outcome.plant
+    assert p["steps"] == config.n_steps
+    assert p["command_source"] == "/external_skyhook" and p["commands_rejected"] == 0
+    assert p["commands_used"] > 0
+    run = load_run(outcome.bag)
+    # it starts closed: the plant waited for the answer to measurement 0 before the clock ran
+    assert not any(d["message"] == "watchdog_tripped" and int(d["values"]["step"]) < 5 for d in run.diagnostics)
+    assert np.abs(run.output("actuator.suspension.force")).max() > 1.0
+
+
+def test_a_second_controller_is_named_and_rejected_and_the_physics_stays_right(tmp_path):
+    config = RunConfig(model="quarter_car", road="seed_sine_bump", controller="pid_seed", duration_s=1.5)
+
+    def second(group):
+        # the common lab mistake: the same controller started twice (another node name)
+        group.start("controller2", [sys.executable, "-m", "ride_controller.node", "--ros-args", "--params-file",
+                                    str(tmp_path / "logs" / "params.yaml"), "-r", "__node:=controller2"])
+
+    outcome = cosim.run(config, tmp_path / "bag", progress=False, log_dir=tmp_path / "logs", on_started=second)
+    p = outcome.plant
+    assert p["steps"] == config.n_steps
+    run = load_run(outcome.bag)
+    both = diagnostics(run, "second_command_publisher")
+    assert len(both) == 1
+    detail = both[0]["values"]["detail"]
+    assert "/controller" in detail and "/controller2" in detail
+    assert p["commands_rejected_by_reason"].get("source", 0) > 0
+    model = config.build_model()
+    expected = simulate(model, config.build_road(), config.build_controller(model), duration_s=config.duration_s,
+                        rate_hz=config.rate_hz)
+    recorded = np.column_stack([run.output(n) for n in model.output_names])
+    assert max_relative_error(model, recorded, expected.outputs) < 1e-9
+
+
+ROGUE = r'''
+import sys, rclpy
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
+from sensor_msgs.msg import JointState
+rclpy.init()
+node = Node("rogue")
+pub = node.create_publisher(JointState, "/ride_sim/actuator/commands",
+                            QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE))
+seen = []
+def on_sensors(msg):
+    seen.append(1)
+    forged = JointState(header=msg.header, name=["suspension"], effort=[1e9])  # the live stamp and token
+    pub.publish(forged)
+    future = JointState(header=msg.header, name=["suspension"], effort=[500.0])
+    future.header.stamp.sec = 10 ** 6
+    pub.publish(future)
+    stale = JointState(name=["suspension"], effort=[500.0])  # no token: a replayed or stale command
+    stale.header.stamp = msg.header.stamp
+    stale.header.frame_id = "0123456789abcdef"
+    pub.publish(stale)
+node.create_subscription(JointState, "/ride_sim/sensors", on_sensors,
+                         QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
+while rclpy.ok() and (not seen or node.count_publishers("/ride_sim/sensors") > 0):
+    rclpy.spin_once(node, timeout_sec=0.1)
+'''
+
+
+def test_forged_commands_are_rejected_counted_and_recorded(tmp_path):
+    config = RunConfig(model="quarter_car", road="seed_sine_bump", controller="pid_seed", duration_s=1.5)
+    outcome = cosim.run(config, tmp_path / "bag", progress=False, log_dir=tmp_path / "logs",
+                        on_started=lambda g: g.start("rogue", [sys.executable, "-c", ROGUE]))
+    p = outcome.plant
+    assert p["steps"] == config.n_steps
+    rejected = p["commands_rejected_by_reason"]
+    assert rejected.get("token", 0) > 0  # the stale ones
+    assert rejected.get("source", 0) + rejected.get("stamp", 0) > 0  # the forged and future ones
+    assert p["command_source"] == "/controller"
+    run = load_run(outcome.bag)
+    assert any(d["message"] == "command_rejected" for d in run.diagnostics)
+    model = config.build_model()
+    expected = simulate(model, config.build_road(), config.build_controller(model), duration_s=config.duration_s,
+                        rate_hz=config.rate_hz)
+    recorded = np.column_stack([run.output(n) for n in model.output_names])
+    assert max_relative_error(model, recorded, expected.outputs) < 1e-9
+    assert np.abs(run.output("actuator.suspension.force")).max() < 2999.0  # never driven to its limit

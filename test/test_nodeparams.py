@@ -1,0 +1,47 @@
+"""Every node parameter in one table: the shipped parameter file and the README agree with it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+from ride_sim.nodeparams import NODE_PARAMETERS, markdown_table, parameter_file_text, run_parameters
+from ride_sim.runconfig import RUN_PARAMETER_DOCS, RunConfig
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_every_run_parameter_is_described():
+    assert set(RUN_PARAMETER_DOCS) == set(RunConfig.names())
+    assert all(text.strip() for text in RUN_PARAMETER_DOCS.values())
+
+
+def test_the_shipped_parameter_file_is_the_generated_one():
+    shipped = (ROOT / "config" / "run" / "default.yaml").read_text()
+    assert shipped == parameter_file_text(), "regenerate: python -m ride_sim.nodeparams --write"
+
+
+def test_the_shipped_file_lists_every_parameter_of_every_node_with_its_default_and_a_comment():
+    text = (ROOT / "config" / "run" / "default.yaml").read_text()
+    data = yaml.safe_load(text)
+    assert data["/**"]["ros__parameters"] == {p.name: p.default for p in run_parameters()}
+    for node, params in NODE_PARAMETERS.items():
+        assert data[node]["ros__parameters"] == {p.name: p.default for p in params}, node
+    for line in text.splitlines():
+        if line.startswith("    ") and ":" in line:
+            assert "  # " in line, f"no comment: {line}"
+    # and RunConfig reads the shared section as it is
+    RunConfig.from_mapping(data["/**"]["ros__parameters"], source="default.yaml")
+
+
+def test_the_readme_table_is_the_generated_one():
+    readme = (ROOT / "README.md").read_text()
+    assert markdown_table() in readme
+
+
+def test_each_node_parameter_once_per_node():
+    for node, params in NODE_PARAMETERS.items():
+        names = [p.name for p in params]
+        assert len(names) == len(set(names)), node
+        assert not set(names) & set(RunConfig.names()), node
