@@ -48,7 +48,7 @@ setup(
     ] + config_files(),
     # numpy etc. only: rclpy and the messages come from the ROS distro (or, off a distro, from
     # the PyPI wheels in requirements-ros.txt).
-    install_requires=["numpy", "scipy", "matplotlib", "PyYAML", "rosbags>=0.10"],
+    install_requires=["numpy", "scipy", "matplotlib", "PyYAML", "rosbags>=0.11.9,<0.12", "mcap>=1.6,<2"],
     python_requires=">=3.10",
     zip_safe=True,
     maintainer="ride_sim developers",

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from ride_sim.bags import (
+    RESERVE_NAME,
     BagDamagedError,
     BagReader,
     BagWriter,
@@ -275,6 +276,26 @@ def test_killed_writer_keeps_what_it_flushed(tmp_path, storage):
         assert bag.count("/joint_states") == 300
         js = bag.read_joint_states("/joint_states")
         np.testing.assert_array_equal(js.position[:, 0], np.arange(300))
+
+
+def test_flush_puts_messages_on_disk_with_the_pinned_rosbags(tmp_path):
+    """rosbags has no public flush: BagWriter.flush calls its storage writers' own methods, and
+    setup.py pins rosbags to the range where they exist. This says so when an upgrade breaks it."""
+    from rosbags.rosbag2.storage_mcap import McapWriter
+    from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
+
+    assert callable(getattr(McapWriter, "close_chunk", None))
+    for storage in ("mcap", "sqlite3"):
+        path = tmp_path / storage
+        bag = BagWriter(path, storage)
+        assert isinstance(bag._writer.storage, McapWriter if storage == "mcap" else Sqlite3Writer)
+        for i in range(50):
+            bag.write("/joint_states", JS, i, cdr(joint_state(i)))
+        bag.flush()
+        with BagReader(path, salvage=True) as reader:  # another reader, the writer still open
+            assert reader.count("/joint_states") == 50
+        bag.close()
+        assert bag.finalised and not (path / RESERVE_NAME).exists()
 
 
 def test_read_60k_joint_states_fast(tmp_path):

@@ -1,0 +1,42 @@
+"""``ride-sim bag ...``: commands on bag folders (``repair``)."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+
+def _cmd_bag_repair(args: argparse.Namespace) -> int:
+    from .bags import repair
+
+    code = 0
+    for bag in args.bag:
+        result = repair(bag, dry_run=args.dry_run)
+        if args.dry_run:
+            todo = "; ".join(result.actions) if result.actions else "nothing"
+            state = "opens as it is" if result.was_readable else f"would {todo}"
+            print(f"{result.path}: {state}" + (f"; {'; '.join(result.problems)}" if result.problems else ""))
+            if not result.was_readable:
+                code = max(code, 1)
+            continue
+        print(result.line())
+        if not result.readable:
+            code = max(code, 1)
+    return code
+
+
+def add_bag_commands(sub: Any) -> None:
+    p = sub.add_parser("bag", help="bag folders: repair one whose recorder was stopped",
+                       description="Commands on rosbag2 bag folders.")
+    bsub = p.add_subparsers(dest="bag_command", required=True, metavar="COMMAND", parser_class=type(p))
+    r = bsub.add_parser(
+        "repair", help="rebuild metadata.yaml (and an MCAP file's footer) of a bag whose writer was killed",
+        description="Make a bag that was started open again, like `ros2 bag reindex`: a recorder killed "
+                    "with SIGKILL or stopped by a full disk leaves no metadata.yaml and an MCAP file without "
+                    "its footer. MCAP: the torn tail (a record cut off) is dropped and the file closed; SQLite3: "
+                    "the unfinished transaction is rolled back. Then metadata.yaml is written from what the "
+                    "storage holds. A bag that opens already is left alone. Exit code 0 when every bag opens "
+                    "afterwards, 1 when one does not.")
+    r.add_argument("bag", nargs="+", help="bag folder(s)")
+    r.add_argument("--dry-run", action="store_true", help="only say what would be done (exit 1 if a bag needs it)")
+    r.set_defaults(func=_cmd_bag_repair)

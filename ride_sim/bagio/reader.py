@@ -1,0 +1,260 @@
+"""Read rosbag2 bags (a folder, or one .mcap / .db3 file) written by anybody, with rosbags.
+
+Damaged bags: see :class:`BagDamagedError` and ``BagReader(path, salvage=True)``
+(:mod:`ride_sim.bagio.salvage`); :func:`ride_sim.bagio.repair.repair` makes a bag whose writer
+was killed open again.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from ..errors import ConfigError
+from .joint_states import JOINT_STATE, JointStates, decode_joint_states
+from .salvage import Salvage, storage_files
+from .salvage import salvage as salvage_bag
+from .typestore import default_typestore, new_typestore
+from .writer import STORAGE_SUFFIX
+
+
+class TopicInfo(NamedTuple):
+    name: str
+    msgtype: str
+    count: int
+
+
+class BagMessage(NamedTuple):
+    topic: str
+    msgtype: str
+    timestamp_ns: int
+    #: exact CDR bytes (raw=True) or the rosbags message object (raw=False)
+    data: Any
+
+
+class BagDamagedError(ConfigError):
+    """A bag that cannot be read completely. ``counts``: messages per topic that are readable."""
+
+    def __init__(self, path: Path, problems: Sequence[str], counts: Mapping[str, int]):
+        self.path = Path(path)
+        self.problems = list(problems)
+        self.counts = dict(counts)
+        total = sum(self.counts.values())
+        readable = (f"{total} messages on {len(self.counts)} topics readable" if total
+                    else "no messages readable")
+        super().__init__(f"damaged bag: {self.problems[0] if self.problems else 'unreadable'}; "
+                         f"{readable} (`ride-sim bag repair` rebuilds a bag whose writer was stopped; "
+                         "BagReader(path, salvage=True) reads them)", source=str(path))
+
+
+class BagReader:
+    """Read a rosbag2 bag folder (or a single .mcap / .db3 file) written by anybody.
+
+    Opens at once; use as a context manager or call :meth:`close`. See the module docstring
+    for ``salvage``: with it, the bag is also checked record by record (one extra pass), so a
+    bag whose index is intact but whose data is not is read as far as it is sound. ``typestore`` defaults to rosbags' ROS 2 Kilted store.
+    """
+
+    def __init__(self, path: str | os.PathLike, *, salvage: bool = False, typestore=None):
+        self.path = Path(path)
+        self.complete = True
+        self.problems: list[str] = []
+        self._reader = None
+        self._salvaged: Salvage | None = None
+        self._typestore = typestore or default_typestore()
+        self._own_typestore = typestore is not None
+        self._registered: set[str] = set()
+
+        if not self.path.exists():
+            raise ConfigError("no such bag", source=str(self.path))
+        if self.path.is_file():
+            if self.path.suffix not in STORAGE_SUFFIX:
+                raise ConfigError("not a rosbag2 bag (expected a bag folder, a .mcap or a .db3 file)",
+                                  source=str(self.path))
+        else:
+            has_meta = (self.path / "metadata.yaml").is_file()
+            if not has_meta and not storage_files(self.path):
+                raise ConfigError("not a rosbag2 bag (no metadata.yaml, no .mcap or .db3 file)",
+                                  source=str(self.path))
+        files = storage_files(self.path)
+        self.storage = STORAGE_SUFFIX.get(files[0].suffix, "unknown") if files else "unknown"
+
+        problem = self._open_rosbags()
+        if problem is None and not salvage:
+            return
+        salvaged = salvage_bag(self.path)
+        if problem is None:
+            if not salvaged.problems:
+                return  # intact: read with rosbags
+            self.close()
+            problems = salvaged.problems
+        else:
+            problems = [problem, *salvaged.problems]
+        if not salvage:
+            raise BagDamagedError(self.path, problems, salvaged.counts())
+        self.complete = False
+        self.problems = problems
+        self._salvaged = salvaged
+
+    def _open_rosbags(self) -> str | None:
+        """Open with rosbags; the problem as a sentence when the bag is not intact."""
+        from rosbags.rosbag2 import Reader, ReaderError
+
+        target = self.path
+        if target.is_dir() and not (target / "metadata.yaml").is_file():
+            return "no metadata.yaml (the writer did not finish)"
+        try:
+            reader = Reader(target)
+            reader.open()
+        except (ReaderError, OSError, KeyError, ValueError, TypeError) as exc:
+            text = " ".join(str(exc).split()) or type(exc).__name__
+            return f"{type(exc).__name__}: {text}" if not isinstance(exc, ReaderError) else text
+        except Exception as exc:  # noqa: BLE001 - e.g. apsw errors from a corrupt database
+            return " ".join(str(exc).split()) or type(exc).__name__
+        self._reader = reader
+        return None
+
+    # -- metadata ------------------------------------------------------------------------------
+    @property
+    def topics(self) -> dict[str, TopicInfo]:
+        """{topic: TopicInfo(name, msgtype, count)} in name order."""
+        out: dict[str, TopicInfo] = {}
+        if self._reader is not None:
+            for conn in self._reader.connections:
+                prev = out.get(conn.topic)
+                out[conn.topic] = TopicInfo(conn.topic, conn.msgtype, conn.msgcount + (prev.count if prev else 0))
+        else:
+            counts = self._salvaged.counts()
+            for topic, msgtype, _def in self._salvaged.connections.values():
+                out[topic] = TopicInfo(topic, msgtype, counts.get(topic, 0))
+        return dict(sorted(out.items()))
+
+    def count(self, topic: str) -> int:
+        return self._topic(topic).count
+
+    def msgtype(self, topic: str) -> str:
+        return self._topic(topic).msgtype
+
+    @property
+    def message_count(self) -> int:
+        return sum(t.count for t in self.topics.values())
+
+    def _topic(self, topic: str) -> TopicInfo:
+        topics = self.topics
+        if topic not in topics:
+            raise ConfigError(f"no topic '{topic}' in the bag (topics: {', '.join(topics) or 'none'})",
+                              source=str(self.path))
+        return topics[topic]
+
+    # -- messages ------------------------------------------------------------------------------
+    def raw_messages(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
+        """Messages in bag-time order (file order for a salvaged MCAP), data as exact CDR bytes."""
+        wanted = None if topics is None else set(topics)
+        if wanted is not None:
+            for t in wanted:
+                self._topic(t)
+        if self._reader is not None:
+            conns = [c for c in self._reader.connections if wanted is None or c.topic in wanted]
+            if not conns:
+                return
+            yielded = 0
+            try:
+                for conn, timestamp, data in self._reader.messages(connections=conns):
+                    yield BagMessage(conn.topic, conn.msgtype, timestamp, data)
+                    yielded += 1
+            except Exception as exc:  # noqa: BLE001 - rosbags/apsw errors on corrupt data
+                salvaged = salvage_bag(self.path)
+                raise BagDamagedError(
+                    self.path, [f"reading stopped after {yielded} messages ({' '.join(str(exc).split())})",
+                                *salvaged.problems], salvaged.counts()) from None
+        else:
+            conns = self._salvaged.connections
+            for raw in self._salvaged.messages:
+                conn = conns.get(raw.conn_id)
+                if conn is not None and (wanted is None or conn[0] in wanted):
+                    yield BagMessage(conn[0], conn[1], raw.timestamp_ns, raw.data)
+
+    def messages(self, topics: Iterable[str] | None = None, *, raw: bool = True) -> Iterator[BagMessage]:
+        """Messages of ``topics`` (default all); ``raw=False`` deserialises them (rosbags)."""
+        if raw:
+            yield from self.raw_messages(topics)
+            return
+        for msg in self.raw_messages(topics):
+            yield msg._replace(data=self.deserialize(msg.data, msg.msgtype))
+
+    def deserialize(self, raw_bytes: bytes, msgtype: str):
+        """One CDR message as a rosbags message object."""
+        if msgtype not in self._typestore.types:
+            self._register(msgtype)
+        try:
+            return self._typestore.deserialize_cdr(raw_bytes, msgtype)
+        except Exception as exc:  # noqa: BLE001 - rosbags raises several types for bad CDR
+            raise ConfigError(f"cannot deserialise a {msgtype} message: {' '.join(str(exc).split())}",
+                              source=str(self.path)) from None
+
+    def _register(self, msgtype: str) -> None:
+        from rosbags.typesys import get_types_from_msg
+
+        msgdef = ""
+        if self._reader is not None:
+            for conn in self._reader.connections:
+                if conn.msgtype == msgtype and conn.msgdef.data:
+                    msgdef = conn.msgdef.data
+        else:
+            for _topic, ctype, cdef in self._salvaged.connections.values():
+                if ctype == msgtype and cdef:
+                    msgdef = cdef
+        if not msgdef or msgdef.startswith("=" * 80 + "\nIDL: "):
+            raise ConfigError(f"message type '{msgtype}' is unknown and the bag has no .msg definition for it",
+                              source=str(self.path))
+        if not self._own_typestore:
+            self._typestore = new_typestore()
+            self._own_typestore = True
+        self._typestore.register(get_types_from_msg(msgdef, msgtype))
+
+    def read_joint_states(self, topic: str, *, stamps: str = "header") -> JointStates:
+        """A sensor_msgs/msg/JointState topic as arrays, decoded straight from the CDR bytes.
+
+        ``stamps="header"``: header.stamp in s (sim time in ride_sim); ``"bag"``: bag time in s.
+        Joint names must be the same in every message.
+        """
+        info = self._topic(topic)
+        if info.msgtype != JOINT_STATE:
+            raise ConfigError(f"topic '{topic}' is {info.msgtype}, not {JOINT_STATE}", source=str(self.path))
+        if stamps not in ("header", "bag"):
+            raise ConfigError(f"stamps must be 'header' or 'bag', got '{stamps}'", source="argument")
+        raws: list[bytes] = []
+        times: list[int] = []
+        for msg in self.raw_messages([topic]):
+            raws.append(msg.data)
+            times.append(msg.timestamp_ns)
+        result = decode_joint_states(raws, source=f"{self.path}:{topic}")
+        if stamps == "bag":
+            result = result._replace(stamps_s=np.asarray(times, dtype=np.int64) * 1e-9)
+        return result
+
+    # -- lifetime ------------------------------------------------------------------------------
+    def close(self) -> None:
+        reader, self._reader = self._reader, None
+        if reader is not None:
+            reader.close()
+
+    def __enter__(self) -> BagReader:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        state = "complete" if self.complete else "salvaged"
+        return f"BagReader({str(self.path)!r}, {self.storage}, {self.message_count} messages, {state})"
+
+
+def read_joint_states(path: str | os.PathLike, topic: str, *, stamps: str = "header") -> JointStates:
+    """:meth:`BagReader.read_joint_states` of one bag, opened and closed here."""
+    with BagReader(path) as bag:
+        return bag.read_joint_states(topic, stamps=stamps)

@@ -1,0 +1,310 @@
+"""ride_sim.bags.repair and the writer's full-disk path: every bag that was started opens again.
+
+No ROS processes here (test_ros_recorder.py kills and starves a real recorder). The full disk is
+a small tmpfs mounted for the test where that is permitted (root), and a storage whose writes
+raise ENOSPC / SQLITE_FULL everywhere.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import shutil
+import sqlite3
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ride_sim import cli
+from ride_sim.bags import (
+    RESERVE_NAME,
+    BagDamagedError,
+    BagReader,
+    BagWriteError,
+    BagWriter,
+    ensure_bag_readable,
+    repair,
+)
+from ride_sim.errors import ConfigError
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from test_bags import JS, cdr, joint_state  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+KILLED_WRITER = textwrap.dedent("""
+    import os, sys
+    sys.path.insert(0, {root!r})
+    sys.path.insert(0, {test_dir!r})
+    from test_bags import cdr, joint_state, JS
+    from ride_sim.bags import BagWriter
+    bag = BagWriter({path!r}, {storage!r})
+    for i in range({flushed}):
+        bag.write("/joint_states", JS, i, cdr(joint_state(i)))
+        if i % 10 == 0:
+            bag.write("/config", "std_msgs/msg/String", i, b"\\x00\\x01\\x00\\x00\\x03\\x00\\x00\\x00ab\\x00")
+    bag.flush()
+    for i in range({flushed}, {flushed} + 100):
+        bag.write("/joint_states", JS, i, cdr(joint_state(i)))
+    if {torn}:  # a chunk on its way out, cut short, as by a kill in the middle of write()
+        storage = bag._writer.storage
+        before = storage.bio.tell()
+        storage.close_chunk()
+        storage.bio.flush()
+        os.truncate(storage.path, before + (storage.bio.tell() - before) // 3)
+    os._exit(9)  # killed: no close, no metadata.yaml
+""")
+
+
+def killed_bag(tmp_path, storage, *, flushed=300, torn=False) -> Path:
+    path = tmp_path / f"killed_{storage}"
+    code = KILLED_WRITER.format(root=str(ROOT), test_dir=str(ROOT / "test"), path=str(path), storage=storage,
+                                flushed=flushed, torn=torn)
+    assert subprocess.run([sys.executable, "-c", code], timeout=120).returncode == 9
+    assert not (path / "metadata.yaml").exists()
+    return path
+
+
+def assert_prefix(path: Path, n: int) -> None:
+    """The bag holds messages 0 .. n-1 of /joint_states, in order, none missing, and the mcap
+    library reads the same (for an MCAP bag)."""
+    with BagReader(path) as bag:
+        assert bag.complete and bag.count("/joint_states") == n
+        js = bag.read_joint_states("/joint_states")
+        assert sum(1 for _ in bag.messages(raw=False)) == bag.message_count
+    np.testing.assert_array_equal(js.position[:, 0], np.arange(n))
+    for mcap_file in path.glob("*.mcap"):
+        from mcap.reader import make_reader
+
+        with open(mcap_file, "rb") as handle:
+            got = sum(1 for _ in make_reader(handle).iter_messages(topics=["/joint_states"]))
+        assert got == n
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_repair_rebuilds_a_killed_writers_bag(tmp_path, storage):
+    path = killed_bag(tmp_path, storage)
+    assert (path / RESERVE_NAME).exists()  # the writer's disk reserve, left behind by the kill
+    with pytest.raises(BagDamagedError, match="no metadata.yaml.*ride-sim bag repair"):
+        BagReader(path)
+    dry = repair(path, dry_run=True)
+    assert not dry.was_readable and "write metadata.yaml" in dry.actions
+    assert not (path / "metadata.yaml").exists()  # a dry run changes nothing
+
+    result = repair(path)
+    assert result.repaired and result.readable and not result.was_readable
+    assert result.counts == {"/joint_states": 300, "/config": 30}
+    assert "wrote metadata.yaml" in result.actions
+    assert "\n" not in result.line() and "repaired: 330 messages on 2 topics readable" in result.line()
+    assert not (path / RESERVE_NAME).exists()
+    assert_prefix(path, 300)
+    meta = (path / "metadata.yaml").read_text()
+    assert "version: 9" in meta and f"storage_identifier: {storage}" in meta and "RIHS01_" in meta
+    # rosbags reads the stored QoS back from the rebuilt metadata
+    from rosbags.rosbag2 import Reader
+
+    with Reader(path) as reader:
+        assert {c.topic: c.msgcount for c in reader.connections} == {"/joint_states": 300, "/config": 30}
+
+    again = repair(path)
+    assert again.was_readable and not again.repaired and "nothing to repair" in again.line()
+    assert ensure_bag_readable(path) == (False, "finalised")
+
+
+def test_repair_drops_a_torn_mcap_tail(tmp_path):
+    path = killed_bag(tmp_path, "mcap", flushed=2000, torn=True)
+    result = repair(path)
+    assert result.readable and result.counts["/joint_states"] == 2000
+    assert any("dropped a torn tail" in a for a in result.actions), result.actions
+    assert_prefix(path, 2000)
+
+
+def test_repair_of_a_truncated_copy_keeps_every_complete_chunk(tmp_path):
+    path = tmp_path / "bag"
+    names = tuple(f"joint_{k}" for k in range(60))  # 1.5 kB messages: 1 MiB chunks of about 700
+    with BagWriter(path) as bag:
+        for i in range(4000):
+            bag.write("/joint_states", JS, i * 1_000_000, cdr(joint_state(i, names)))
+    (mcap_file,) = path.glob("*.mcap")
+    for fraction in (0.8, 0.7):  # the second cut goes into a repaired file
+        os.truncate(mcap_file, int(mcap_file.stat().st_size * fraction))
+        with pytest.raises(BagDamagedError) as err:
+            BagReader(path)
+        readable = err.value.counts["/joint_states"]
+        result = repair(path)
+        assert result.readable and result.counts == {"/joint_states": readable}
+        assert 0 < readable < 4000
+        assert_prefix(path, readable)
+
+
+def test_ensure_bag_readable_reports_in_one_line(tmp_path):
+    assert ensure_bag_readable(tmp_path / "never") == (False, f"no bag at {tmp_path / 'never'} (the recorder did "
+                                                               "not create it)")
+    path = killed_bag(tmp_path, "mcap")
+    repaired, detail = ensure_bag_readable(path)
+    assert repaired and "\n" not in detail and "330 messages on 2 topics readable" in detail
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    repaired, detail = ensure_bag_readable(empty)
+    assert not repaired and detail.startswith("cannot be made readable") and "no .mcap or .db3" in detail
+
+
+def test_repair_command_line(tmp_path, capsys):
+    path = killed_bag(tmp_path, "sqlite3")
+    assert cli.main(["bag", "repair", "--dry-run", str(path)]) == 1
+    dry = capsys.readouterr().out
+    assert "would roll back the unfinished transaction" in dry and "write metadata.yaml" in dry
+    assert cli.main(["bag", "repair", str(path)]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert len(out) == 1 and "repaired: 330 messages on 2 topics readable" in out[0]
+    assert cli.main(["bag", "repair", str(path)]) == 0
+    assert "nothing to repair" in capsys.readouterr().out
+    for bad, text in ((tmp_path / "missing", "no such bag"), (tmp_path, "not a rosbag2 bag")):
+        assert cli.main(["bag", "repair", str(bad)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and text in err[0] and str(bad) in err[0]
+
+
+def test_damage_inside_a_file_is_reported_not_hidden(tmp_path):
+    import struct
+
+    path = tmp_path / "bag"
+    with BagWriter(path) as bag:
+        for i in range(12_000):
+            bag.write("/joint_states", JS, i, cdr(joint_state(i)))
+    shutil.rmtree(path / "metadata.yaml", ignore_errors=True)
+    (path / "metadata.yaml").unlink()
+    (mcap_file,) = path.glob("*.mcap")
+    data = bytearray(mcap_file.read_bytes())
+    pos, chunks = 8, []
+    while data[pos] != 0x0F:  # until DataEnd
+        (length,) = struct.unpack_from("<Q", data, pos + 1)
+        if data[pos] == 0x06:
+            chunks.append(pos)
+        pos += 9 + length
+    first_record = chunks[1] + 9 + 40
+    data[first_record + 1:first_record + 9] = struct.pack("<Q", 2**40)
+    mcap_file.write_bytes(bytes(data))
+    result = repair(path)
+    assert result.repaired and any("cut off" in p for p in result.problems), result.problems
+    assert "\n" not in result.line()
+
+
+# --------------------------------------------------------------------------------------------
+# Full disk
+# --------------------------------------------------------------------------------------------
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 4 MiB tmpfs (root only): a disk that really fills up."""
+    mount = tmp_path / "disk"
+    mount.mkdir()
+    if os.geteuid() != 0 or shutil.which("mount") is None:
+        pytest.skip("mounting a tmpfs needs root (the ENOSPC tests below cover the same path)")
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=4m,mode=0755", "tmpfs", str(mount)],
+                          capture_output=True, text=True)
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.strip()}")
+    try:
+        yield mount
+    finally:
+        if subprocess.run(["umount", str(mount)]).returncode != 0:
+            subprocess.run(["umount", "-l", str(mount)])
+
+
+def fill(bag: BagWriter, flush_every: int = 2000, start: int = 0) -> tuple[int, BagWriteError]:
+    """Write messages start, start + 1, ... until the bag fails; (messages accepted, the error)."""
+    accepted = 0
+    for i in range(start, 10**7):
+        try:
+            bag.write("/joint_states", JS, i, cdr(joint_state(i)))
+            accepted += 1
+            if i % flush_every == flush_every - 1:
+                bag.flush()
+        except BagWriteError as exc:
+            return accepted, exc
+    raise AssertionError("the disk never filled up")
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_full_disk_stops_the_bag_and_keeps_what_was_written_readable(small_disk, storage):
+    path = small_disk / "bag"
+    bag = BagWriter(path, storage)
+    written, err = fill(bag)
+    message = str(err)
+    assert "\n" not in message and "disk full" in message and str(path) in message, message
+    assert err.readable and bag.readable and not bag.finalised and bag.failed
+    kept = err.counts["/joint_states"]
+    assert 0 < kept <= written and bag.counts == err.counts
+    with pytest.raises(BagWriteError):  # stopped: nothing more goes in, close says why again
+        bag.write("/joint_states", JS, 0, cdr(joint_state(0)))
+    with pytest.raises(BagWriteError):
+        bag.close()
+    assert not (path / RESERVE_NAME).exists()
+    assert_prefix(path, kept)  # what was written before stays readable, without gaps
+
+
+def test_too_little_space_to_start_a_bag_is_one_line(small_disk):
+    (small_disk / "ballast").write_bytes(b"\0" * (3 * 2**20 + 512 * 1024))
+    with pytest.raises(ConfigError, match="cannot create bag .*disk full") as err:
+        BagWriter(small_disk / "bag", "mcap")
+    assert "\n" not in str(err.value) and not (small_disk / "bag").exists()
+
+
+class _FullFile:
+    """A file object whose writes fail with ENOSPC once ``limit`` bytes have gone through."""
+
+    def __init__(self, real, limit: int):
+        self._real, self._left = real, limit
+
+    def write(self, data):
+        if len(data) > self._left:
+            self._real.write(bytes(data)[:self._left])  # a partial write, as a full disk gives
+            self._left = 0
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        self._left -= len(data)
+        return self._real.write(data)
+
+    def __getattr__(self, name):
+        return getattr(self._real, name)
+
+
+class _FullCursor:
+    def __init__(self, real, inserts: int):
+        self._real, self._left = real, inserts
+
+    def execute(self, sql, *args):
+        if sql.startswith("INSERT INTO messages"):
+            if self._left <= 0:
+                raise sqlite3.OperationalError("database or disk is full")
+            self._left -= 1
+        return self._real.execute(sql, *args)
+
+    def __getattr__(self, name):
+        return getattr(self._real, name)
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_enospc_from_the_storage_stops_the_bag_cleanly(tmp_path, storage):
+    """The same path without a real full disk: the storage's writes raise what a full disk raises."""
+    path = tmp_path / "bag"
+    bag = BagWriter(path, storage)
+    for i in range(1000):
+        bag.write("/joint_states", JS, i, cdr(joint_state(i)))
+    bag.flush()
+    written = 1000
+    storage_writer = bag._writer.storage  # rosbags' storage writer (what a full disk hits)
+    if storage == "mcap":
+        storage_writer.bio = _FullFile(storage_writer.bio, 300_000)
+    else:
+        storage_writer.cursor = _FullCursor(storage_writer.cursor, 1500)
+    more, err = fill(bag, flush_every=500, start=1000)
+    written += more
+    assert "disk full" in str(err) and err.readable
+    kept = err.counts["/joint_states"]
+    assert 1000 <= kept <= written
+    assert_prefix(path, kept)
