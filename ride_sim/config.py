@@ -51,7 +51,10 @@ def resolve(kind: str, name_or_path: str | os.PathLike) -> Path:
     path = Path(text).expanduser()
     if path.suffix in (".yaml", ".yml") or os.sep in text or path.exists():
         if not path.is_file():
-            raise ConfigError(f"no such file '{text}'", source=kind[:-1] if kind.endswith("s") else kind)
+            what = ("is a folder, not a file" if path.is_dir() else "is not a regular file") if path.exists() \
+                else "no such file"
+            raise ConfigError(f"'{text}' {what}" if path.exists() else f"{what} '{text}'",
+                              source=kind[:-1] if kind.endswith("s") else kind)
         return path
     shipped = config_root() / kind / f"{text}.yaml"
     if shipped.is_file():
@@ -69,20 +72,157 @@ def unwrap_ros_parameters(data: Any) -> Any:
     return data
 
 
-def load_yaml(path: str | os.PathLike) -> dict:
-    """Read a YAML mapping (plain or ROS parameter file); one-line error on any problem."""
+# Limits of the YAML a user gives (files, --set values, a bag's run configuration): an alias bomb
+# (9 aliases of 9 aliases ... expands to 9^9 nodes from a few hundred bytes) or 5,000 nested
+# brackets must be a one-line error in milliseconds, not minutes of work and MemoryError or
+# RecursionError. The shipped configuration uses no aliases at all and nests 7 levels deep.
+MAX_YAML_BYTES = 1024 * 1024
+MAX_YAML_DEPTH = 100
+MAX_YAML_ALIASES = 100
+MAX_YAML_NODES = 100_000  # after expanding every alias
+
+
+def read_text_file(path: str | os.PathLike, *, max_bytes: int = MAX_YAML_BYTES, what: str = "file") -> str:
+    """The UTF-8 text of a regular file of at most ``max_bytes``; one-line ConfigError naming the
+    file when it cannot be read, is not a regular file, is too large, is binary or not UTF-8."""
+    import stat
+
     path = Path(path)
+    source = str(path)
     try:
-        text = path.read_text()
+        info = os.stat(path)  # before opening: opening a FIFO would wait for a writer
+        if stat.S_ISDIR(info.st_mode):
+            raise ConfigError(f"is a folder, not a {what}", source=source)
+        if not stat.S_ISREG(info.st_mode):
+            raise ConfigError(f"not a regular file (a {what} must be one)", source=source)
+        if info.st_size > max_bytes:
+            raise ConfigError(f"is {info.st_size:,} bytes: a {what} may have at most {max_bytes:,}", source=source)
+        with open(path, "rb") as f:
+            data = f.read(max_bytes + 1)
+    except FileNotFoundError:
+        raise ConfigError(f"no such {what}", source=source) from None
+    except IsADirectoryError:
+        raise ConfigError(f"is a folder, not a {what}", source=source) from None
     except OSError as exc:
-        raise ConfigError(f"cannot read ({exc.strerror})", source=str(path)) from None
+        raise ConfigError(f"cannot read ({exc.strerror or exc})", source=source) from None
+    if len(data) > max_bytes:
+        raise ConfigError(f"is more than {max_bytes:,} bytes: a {what} may have at most {max_bytes:,}", source=source)
+    if b"\x00" in data:
+        raise ConfigError(f"binary data (a NUL byte at offset {data.index(bytes(1))}), not a text {what}",
+                          source=source)
     try:
-        data = yaml.safe_load(text)
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise ConfigError(f"line {line}: byte {exc.start} is not UTF-8 text (a binary file?)", source=source) from None
+    return text
+
+
+class _LimitedLoader(yaml.SafeLoader):
+    """PyYAML's safe loader that refuses deep nesting and too many aliases while composing."""
+
+    def __init__(self, stream: str, source: str):
+        super().__init__(stream)
+        self._source = source
+        self._depth = 0
+        self._aliases = 0
+
+    def _refuse(self, message: str) -> ConfigError:
+        mark = self.peek_event().start_mark if self.check_event() else None
+        where = f"line {mark.line + 1}: " if mark is not None else ""
+        return ConfigError(f"{where}{message}", source=self._source)
+
+    def fetch_flow_collection_start(self, TokenClass):  # noqa: N803 - PyYAML API
+        # the scanner's work per token grows with the open brackets: refuse them as they are read
+        if self.flow_level >= MAX_YAML_DEPTH:
+            raise ConfigError(f"line {self.line + 1}: nested more than {MAX_YAML_DEPTH} levels deep: refused",
+                              source=self._source)
+        super().fetch_flow_collection_start(TokenClass)
+
+    def compose_node(self, parent, index):  # noqa: D401 - PyYAML API
+        if self.check_event(yaml.AliasEvent):
+            self._aliases += 1
+            if self._aliases > MAX_YAML_ALIASES:
+                raise self._refuse(f"more than {MAX_YAML_ALIASES} aliases (*name): refused")
+            return super().compose_node(parent, index)
+        self._depth += 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                raise self._refuse(f"nested more than {MAX_YAML_DEPTH} levels deep: refused")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+
+def _check_expansion(root: yaml.Node, source: str) -> None:
+    """Refuse a document whose aliases expand to more than MAX_YAML_NODES nodes, or that refers to itself."""
+    sizes: dict[int, int] = {}
+    on_path: set[int] = set()
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        key = id(node)
+        if done:
+            on_path.discard(key)
+            children = _children(node)
+            sizes[key] = 1 + sum(sizes[id(c)] for c in children)
+            if sizes[key] > MAX_YAML_NODES:
+                raise ConfigError(f"line {node.start_mark.line + 1}: its aliases expand to more than "
+                                  f"{MAX_YAML_NODES:,} values (an alias bomb?): refused", source=source)
+            continue
+        if key in sizes:
+            continue
+        if key in on_path:
+            raise ConfigError(f"line {node.start_mark.line + 1}: an alias refers to the collection it is in: "
+                              f"refused", source=source)
+        on_path.add(key)
+        stack.append((node, True))
+        stack.extend((c, False) for c in _children(node) if id(c) not in sizes)
+
+
+def _children(node: yaml.Node) -> list[yaml.Node]:
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    if isinstance(node, yaml.MappingNode):
+        return [part for pair in node.value for part in pair]
+    return []
+
+
+def safe_load_text(text: str, source: str) -> Any:
+    """``yaml.safe_load`` with limits (size, depth, aliases, expansion); one-line ConfigError naming ``source``."""
+    if len(text) > MAX_YAML_BYTES:
+        raise ConfigError(f"{len(text):,} characters of YAML: at most {MAX_YAML_BYTES:,} are read", source=source)
+    try:
+        loader = _LimitedLoader(text, source)
+    except yaml.reader.ReaderError as exc:  # a control character anywhere in the text
+        line = text[:exc.position].count("\n") + 1
+        raise ConfigError(f"line {line}: character {exc.character:#04x}: {exc.reason}", source=source) from None
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _check_expansion(node, source)
+        return loader.construct_document(node)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}: " if mark is not None else ""
-        problem = getattr(exc, "problem", None) or "invalid YAML"
-        raise ConfigError(f"{where}{problem}", source=str(path)) from None
+        problem = getattr(exc, "problem", None) or getattr(exc, "reason", None) or "invalid YAML"
+        raise ConfigError(f"{where}{problem}", source=source) from None
+    except RecursionError:  # should not happen below MAX_YAML_DEPTH; never a traceback
+        raise ConfigError(f"nested too deeply (more than {MAX_YAML_DEPTH} levels)", source=source) from None
+    finally:
+        loader.dispose()
+
+
+def load_yaml(path: str | os.PathLike) -> dict:
+    """Read a YAML mapping (plain or ROS parameter file); one-line error on any problem.
+
+    Refused with the file named: a file that cannot be read, is not a regular file, is larger
+    than 1 MiB, is binary or not UTF-8; YAML nested more than 100 levels, with more than 100
+    aliases, whose aliases expand to more than 100,000 values, or that refers to itself.
+    """
+    path = Path(path)
+    data = safe_load_text(read_text_file(path, what="YAML file"), str(path))
     data = unwrap_ros_parameters(data)
     if not isinstance(data, dict):
         raise ConfigError("expected a YAML mapping at the top level", source=str(path))

@@ -1,0 +1,124 @@
+"""ride_sim.config: the one YAML loader every user file goes through, safe against hostile input."""
+
+from __future__ import annotations
+
+import os
+import time
+
+import pytest
+import yaml
+
+from ride_sim import config
+from ride_sim.errors import ConfigError
+
+
+def alias_bomb(levels: int = 9, width: int = 9) -> str:
+    """The billion-laughs document: each level is ``width`` aliases of the one before (9^9 values)."""
+    lines = [f"a0: &a0 [{', '.join(['lol'] * width)}]"]
+    for i in range(1, levels):
+        lines.append(f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * width)}]")
+    return "\n".join(lines) + "\n"
+
+
+def write(tmp_path, name, data):
+    path = tmp_path / name
+    (path.write_bytes if isinstance(data, bytes) else path.write_text)(data)
+    return path
+
+
+def test_every_shipped_file_loads_as_plain_pyyaml_reads_it():
+    files = sorted(config.config_root().rglob("*.yaml"))
+    assert len(files) > 20
+    for path in files:
+        assert config.load_yaml(path) == config.unwrap_ros_parameters(yaml.safe_load(path.read_text())), path
+
+
+def test_alias_bomb_is_refused_in_milliseconds(tmp_path):
+    path = write(tmp_path, "bomb.yaml", alias_bomb())
+    started = time.perf_counter()
+    with pytest.raises(ConfigError) as err:
+        config.load_yaml(path)
+    assert time.perf_counter() - started < 0.5
+    assert str(path) in str(err.value) and "alias" in str(err.value) and "\n" not in str(err.value)
+
+
+def test_a_few_aliases_are_fine_and_too_many_are_refused(tmp_path):
+    ok = config.load_yaml(write(tmp_path, "ok.yaml", "base: &b {mass_kg: 3}\nwheel: *b\nbody: *b\n"))
+    assert ok["wheel"] == ok["body"] == {"mass_kg": 3}
+    many = "x: &x 1\ny: [" + ", ".join(["*x"] * (config.MAX_YAML_ALIASES + 1)) + "]\n"
+    with pytest.raises(ConfigError, match="more than 100 aliases"):
+        config.load_yaml(write(tmp_path, "many.yaml", many))
+
+
+def test_recursive_alias_is_refused(tmp_path):
+    with pytest.raises(ConfigError, match="refers to the collection it is in"):
+        config.load_yaml(write(tmp_path, "self.yaml", "a: &a [1, *a]\n"))
+
+
+@pytest.mark.parametrize("text", ["[" * 5000 + "]" * 5000, "{a: " * 5000 + "1" + "}" * 5000,
+                                  "".join("  " * i + f"k{i}:\n" for i in range(150)) + "  " * 150 + "v\n"])
+def test_deep_nesting_is_refused_quickly(tmp_path, text):
+    path = write(tmp_path, "deep.yaml", text)
+    started = time.perf_counter()
+    with pytest.raises(ConfigError) as err:
+        config.load_yaml(path)
+    assert time.perf_counter() - started < 0.5
+    assert str(path) in str(err.value) and "nested more than 100 levels" in str(err.value)
+
+
+def test_nesting_up_to_the_limit_loads(tmp_path):
+    data = config.safe_load_text("a: " + "[" * 90 + "]" * 90, "x")
+    assert isinstance(data["a"], list)
+
+
+@pytest.mark.parametrize("data, words", [
+    (bytes(range(256)) * 4, ["binary data", "NUL byte"]),
+    (b"bodies:\n  w: {mass_kg: 3}\n\xff\xfe\n", ["line 3", "not UTF-8"]),
+    ("a: \x07bell\n", ["special characters"]),
+])
+def test_binary_or_undecodable_files_are_one_line(tmp_path, data, words):
+    path = write(tmp_path, "m.yaml", data)
+    with pytest.raises(ConfigError) as err:
+        config.load_yaml(path)
+    text = str(err.value)
+    assert text.startswith(str(path)) and "\n" not in text
+    for word in words:
+        assert word in text
+
+
+def test_files_too_large_folders_and_fifos_are_refused_without_reading(tmp_path):
+    big = write(tmp_path, "big.yaml", "a: " + "x" * config.MAX_YAML_BYTES + "\n")
+    with pytest.raises(ConfigError, match="at most 1,048,576"):
+        config.load_yaml(big)
+    with pytest.raises(ConfigError, match="is a folder"):
+        config.load_yaml(tmp_path)
+    fifo = tmp_path / "pipe.yaml"
+    os.mkfifo(fifo)
+    with pytest.raises(ConfigError, match="not a regular file"):  # and does not wait for a writer
+        config.load_yaml(fifo)
+    with pytest.raises(ConfigError, match="not a regular file"):
+        config.resolve("models", str(fifo))
+    with pytest.raises(ConfigError, match="is a folder, not a file"):
+        config.resolve("models", str(tmp_path))
+
+
+def test_unreadable_file_is_one_line(tmp_path, monkeypatch):
+    path = write(tmp_path, "m.yaml", "a: 1\n")
+    real_open = open
+
+    def deny(file, *args, **kwargs):
+        if os.fspath(file) == str(path):
+            raise PermissionError(13, "Permission denied", str(path))
+        return real_open(file, *args, **kwargs)
+
+    monkeypatch.setattr("builtins.open", deny)
+    with pytest.raises(ConfigError, match=r"m\.yaml: cannot read \(Permission denied\)"):
+        config.load_yaml(path)
+
+
+def test_text_values_go_through_the_same_limits():
+    assert config.safe_load_text("[1, 2]", "argument") == [1, 2]
+    with pytest.raises(ConfigError, match="argument: --set x: .*alias"):
+        config.safe_load_text(alias_bomb().replace("\n", ", ").join("{}"), "argument: --set x")
+    with pytest.raises(ConfigError, match="found undefined alias"):
+        config.safe_load_text("*nothing", "argument")
