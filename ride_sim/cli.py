@@ -1,43 +1,48 @@
 """``ride-sim``: one command line with subcommands for every part of ride_sim.
 
 Errors a user can make (a bad file, key, value or argument) print one line
-``ride-sim: error: ...`` and exit with code 2; nothing prints a traceback for them.
+``ride-sim: error: ...`` and exit with code 2; nothing prints a traceback for them. Output paths
+are checked before any work (:mod:`ride_sim.paths`), and so are the steps, memory and disk a run
+needs (:mod:`ride_sim.limits`; ``--allow-large`` lifts the budget, never what the machine has).
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import sys
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from . import __version__
+from . import __version__, console
 from .errors import EXIT_USAGE, ConfigError, one_line
+
+# what matplotlib writes by suffix (``model info --plot``)
+PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg", ".eps", ".ps", ".tif", ".tiff", ".webp")
 
 
 class _Parser(argparse.ArgumentParser):
     """argparse, with its usage errors as one line and exit code 2."""
 
     def error(self, message: str) -> None:  # noqa: D401 - argparse API
-        sys.stderr.write(f"ride-sim: error: {self.prog}: {message}\n")
+        console.error(f"{self.prog}: {message}")
         raise SystemExit(EXIT_USAGE)
 
 
 def parse_overrides(pairs: Sequence[str] | None) -> dict[str, Any]:
     """``KEY=VALUE`` pairs (VALUE read as YAML: numbers, booleans, strings) to a dict."""
-    import yaml
+    from .config import safe_load_text
 
     result: dict[str, Any] = {}
     for pair in pairs or ():
         if "=" not in pair:
             raise ConfigError(f"expected KEY=VALUE, got '{pair}'", source="argument", key="--set")
         key, value = pair.split("=", 1)
-        try:
-            result[key.strip()] = yaml.safe_load(value)
-        except yaml.YAMLError:
-            raise ConfigError(f"cannot read value '{value}'", source="argument", key=f"--set {key}") from None
+        if not key.strip():
+            raise ConfigError(f"empty KEY in '{pair}'", source="argument", key="--set")
+        result[key.strip()] = safe_load_text(value, f"argument: --set {key.strip()}")
     return result
 
 
@@ -83,11 +88,24 @@ def _cmd_model_info(args: argparse.Namespace) -> int:
         print("  outputs (" + output_names_doc() + "):")
         for name in model.output_names:
             print(f"    {name}")
+    if args.sensors:
+        from .runconfig import default_sensors
+
+        print("  default sensors (/ride_sim/sensors; the run's `sensors` parameter adds more): "
+              + ", ".join(default_sensors(model)))
+        print("  actuators (/ride_sim/actuator/commands, effort = force in N): "
+              + ", ".join(a.name for a in model.actuators))
     if args.plot:
+        from .paths import output_file, write_error
+
         if not model.human_bodies():
             raise ConfigError(f"model '{model.name}' has no human: nothing to plot", key="--plot")
-        inspection.plot(model, args.plot)
-        print(f"wrote {args.plot}")
+        path = output_file(args.plot, option="--plot", overwrite=args.overwrite, suffixes=PLOT_SUFFIXES)
+        try:
+            inspection.plot(model, str(path))
+        except OSError as exc:
+            raise write_error(path, exc) from None
+        print(f"wrote {path}")
     return 0
 
 
@@ -103,7 +121,11 @@ def _add_model(sub: Any) -> None:
     pi.add_argument("model", help="shipped model name or path")
     pi.add_argument("--set", action="append", metavar="KEY=VALUE", dest="model_set", help="override a model value")
     pi.add_argument("--outputs", action="store_true", help="also list every input and output name")
-    pi.add_argument("--plot", metavar="FILE.png", help="plot transmissibility and apparent mass on a rigid seat")
+    pi.add_argument("--sensors", action="store_true",
+                    help="also list the default sensor set and the actuators (what a controller sees and drives)")
+    pi.add_argument("--plot", metavar="FILE.png", help="plot transmissibility and apparent mass on a rigid seat "
+                                                      "(.png, .pdf, .svg, ...; in a folder that exists)")
+    pi.add_argument("--overwrite", action="store_true", help="replace an existing --plot file")
     pi.set_defaults(func=_cmd_model_info)
 
 
@@ -111,25 +133,47 @@ def _add_model(sub: Any) -> None:
 # simulate
 
 
+def _rms(a: np.ndarray) -> float:
+    """RMS, scaled by the peak first: huge finite values must not overflow in a * a."""
+    peak = float(np.max(np.abs(a))) if a.size else 0.0
+    if peak == 0.0 or not np.isfinite(peak):
+        return peak
+    return peak * float(np.sqrt(np.mean((a / peak) ** 2)))
+
+
 def print_peaks(result: Any, model: Any, file: Any = sys.stdout) -> None:
     """Peak and RMS vertical acceleration of every body (m/s^2)."""
     print(f"{'body':24s} {'peak |a| m/s^2':>15s} {'RMS a m/s^2':>13s}", file=file)
     for body in model.bodies:
         a = result.output(f"{body.name}.z.acc")
-        print(f"{body.label:24s} {np.max(np.abs(a)):15.4g} {np.sqrt(np.mean(a * a)):13.4g}", file=file)
+        print(f"{body.label:24s} {np.max(np.abs(a)):15.4g} {_rms(a):13.4g}", file=file)
     for body in model.bodies:
         for coord in body.coordinates[1:]:
             a = result.output(f"{body.name}.{coord}.acc")
-            print(f"{body.label + ' ' + coord + ' (rad/s^2)':24s} {np.max(np.abs(a)):15.4g} {np.sqrt(np.mean(a * a)):13.4g}",
+            print(f"{body.label + ' ' + coord + ' (rad/s^2)':24s} {np.max(np.abs(a)):15.4g} {_rms(a):13.4g}",
                   file=file)
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    from . import limits
     from .engine import simulate
     from .model import load_model
+    from .paths import output_file, write_error
     from .scenario import load_controller_for, load_road_for
 
+    budget = limits.Budget(allow_large=args.allow_large)
+    limits.check_steps(args.duration, args.rate, limits.Budget(allow_large=True))  # countable at all
+    if args.actuator_delay < 1:
+        raise ConfigError(f"must be >= 1 (got {args.actuator_delay})", key="actuator_delay_steps")
+    out = None
+    if args.out:  # the path first: a bad one is known before any work
+        out = output_file(args.out, option="--out", overwrite=args.overwrite, suffixes=(".npz",))
     model = load_model(args.model, parse_overrides(args.model_set))
+    steps = limits.check_simulate(args.duration, args.rate, n_inputs=len(model.input_names),
+                                  n_outputs=len(model.output_names), n_contacts=len(model.contacts),
+                                  n_actuators=len(model.actuators), delay_steps=args.actuator_delay, out=out,
+                                  budget=budget)
+    limits.check_delay_for_model(model, args.controller, args.actuator_delay, steps, budget)
     road = load_road_for(args.road, seed=args.seed, speed_m_s=args.speed)
     controller = load_controller_for(args.controller, model, args.rate, args.actuator_delay)
     from .stability import check_closed_loop
@@ -141,11 +185,20 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                       meta={"road_spec": getattr(road, "spec", None), "controller_spec": getattr(controller, "spec", None)})
     print(f"{model.name} on {getattr(road, 'description', args.road)}, controller {args.controller}, "
           f"{args.duration:g} s at {args.rate:g} Hz")
+    bad = result.first_non_finite()
+    if bad is not None:
+        t_s, name = bad
+        console.error(f"simulate: the run's values are not finite from t = {t_s:g} s (first: {name}): the loop "
+                      f"diverged or an input is out of range{'; nothing written' if out is not None else ''}")
+        return 1
     print_peaks(result, model)
     if result.meta.get("limited_samples"):
         print(f"actuator force or rate limit reached in {result.meta['limited_samples']} samples")
-    if args.out:
-        path = result.save_npz(args.out)
+    if out is not None:
+        try:
+            path = result.save_npz(out)
+        except OSError as exc:
+            raise write_error(out, exc) from None
         print(f"wrote {path} ({len(result.input_names)} inputs, {len(result.output_names)} outputs, {result.t_s.size} samples)")
     return 0
 
@@ -163,6 +216,10 @@ def add_run_arguments(p: argparse.ArgumentParser, *, default_duration: float = 5
                    help="samples between a measurement and the step its command acts in (>= 1, default 1)")
     p.add_argument("--tyre-lift-off", action="store_true", help="tyres cannot pull on the road (nonlinear)")
     p.add_argument("--bump-stops", action="store_true", help="engage the links' bump stops (nonlinear)")
+    p.add_argument("--allow-large", action="store_true",
+                   help="lift the budget checked before the run starts (10 million steps, 2 GB of memory for "
+                        "simulate, a 10 GB bag for run, a closed loop of 1,000 states for the actuator delay); "
+                        "the memory and disk the machine has are always checked")
 
 
 def _add_simulate(sub: Any) -> None:
@@ -171,7 +228,9 @@ def _add_simulate(sub: Any) -> None:
                                    "body, and optionally write every named input and output to an .npz file "
                                    "(array `t` plus one array per name; see README 'Signal names').")
     add_run_arguments(p)
-    p.add_argument("--out", "-o", metavar="FILE.npz", help="write the run to this .npz file")
+    p.add_argument("--out", "-o", metavar="FILE.npz", help="write the run to this .npz file (in a folder "
+                                                           "that exists)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     p.set_defaults(func=_cmd_simulate)
 
 
@@ -185,6 +244,7 @@ _EXTERNAL: list[tuple[str, str]] = [
     ("ride_controller.tuning", "add_tune_commands"),
     ("ride_sim.cosim", "add_cosim_commands"),
     ("ride_sim.report", "add_analysis_commands"),
+    ("ride_sim.bag_cli", "add_bag_commands"),
 ]
 
 
@@ -206,6 +266,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# OSErrors about a path the user gave (exit 2 like any bad argument); others (a full disk, an
+# I/O error) exit 1. Both are one line naming the path.
+_PATH_ERRNOS = {errno.ENOENT, errno.ENOTDIR, errno.EISDIR, errno.EEXIST, errno.EACCES, errno.EPERM, errno.EROFS,
+                errno.ENAMETOOLONG, errno.ELOOP}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -213,13 +279,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(func(args) or 0)
     except ConfigError as exc:
-        sys.stderr.write(f"ride-sim: error: {one_line(exc)}\n")
+        console.error(one_line(exc))
         return EXIT_USAGE
     except KeyboardInterrupt:
+        console.fresh_line()
         sys.stderr.write("ride-sim: interrupted\n")
         return 130
     except BrokenPipeError:
         return 0
+    except OSError as exc:  # not checked up front (a race, a full disk): still one line naming the path
+        where = f"{exc.filename}: " if exc.filename else ""
+        console.error(f"{where}{exc.strerror or exc}")
+        return EXIT_USAGE if exc.errno in _PATH_ERRNOS else 1
+    except MemoryError:
+        console.error("out of memory (see --allow-large in --help: the limits checked before a run)")
+        return 1
 
 
 if __name__ == "__main__":

@@ -274,13 +274,13 @@ def _wait_for_plant(group, plant, config: RunConfig, progress: bool, stream, sta
     while True:
         for name, proc in group.processes.items():
             code = proc.returncode
-            if code is None or name == "plant" or name in noted or (code == 0 and name == "road"):
-                continue  # (the road exits 0 by itself once the plant has every sample)
+            if code is None or name == "plant" or name in noted or code == 0:
+                continue  # (road and controller exit 0 by themselves once their part of the run is done)
             if name == "recorder":
                 _stop_in_order(group)
                 raise RunInterrupted(f"the recorder stopped (exit code {code}: {_stderr_line(proc)})")
             noted.add(name)
-            what = "fail-safe passive (zero actuator force)" if name == "controller" else "on the last road sample"
+            what = "on the last road sample" if name == "road" else "fail-safe passive (zero actuator force)"
             problems.append(f"the {name} node died (exit code {code}) during the run; the plant went on {what}")
             if progress:
                 console.warning(f"the {name} node died (exit code {code}); the plant goes on {what}", stream)
@@ -379,7 +379,7 @@ def bag_name(controller: str) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from . import console, limits
+    from . import limits
     from .paths import bag_folder, output_folder
     from .report import comparison_table
 

@@ -38,16 +38,15 @@ RUN_PARAMETER_DOCS = {
     "actuator_delay_steps": "the command answering measurement k acts in step k + this (>= 1)",
     "tyre_lift_off": "tyres may leave the road (unilateral contact); false: linear tyre",
     "bump_stops": "suspension bump stops (stiff end stops beyond the free travel)",
-    "sensors": "plant outputs published on /ride_sim/sensors; [''] : the default set (ride-sim model info M "
-               "--sensors) plus what the controller reads",
+    "sensors": "plant outputs published on /ride_sim/sensors besides the default set (ride-sim model info M "
+               "--sensors) and what the controller reads, e.g. ['body.z.vel'] ([''] for none)",
     "watchdog_timeout_s": "fail-safe passive (zero actuator force) after this long without a command (s); 0: "
                           "5 periods in realtime, 5 s of wall time in lockstep",
     "road_ahead_samples": "how many samples the road node publishes ahead of the plant",
     "clock_period_steps": "/clock after every this many steps, and after the last (<= road_ahead_samples)",
     "realtime_priority": "realtime mode: SCHED_FIFO priority of the plant's threads; controller -1, recorder "
                          "-2, road -3 (0: normal scheduling; needs root or CAP_SYS_NICE)",
-    "executor": "rclpy executor of the nodes: events (EventsExecutor) or single (SingleThreadedExecutor); a plant "
-                "that takes commands always runs single (it reads each command's publisher, which events cannot)",
+    "executor": "rclpy executor of the nodes: events (EventsExecutor) or single (SingleThreadedExecutor)",
     "run_id": "a name for the run, recorded in the bag ('' : none)",
 }
 
@@ -66,7 +65,7 @@ class RunConfig:
     actuator_delay_steps: int = 1
     tyre_lift_off: bool = False
     bump_stops: bool = False
-    sensors: list[str] = field(default_factory=list)  # empty: default_sensors(model) + the controller's
+    sensors: list[str] = field(default_factory=list)  # published besides default_sensors(model) and the controller's
     watchdog_timeout_s: float = 0.0  # fail-safe passive after this long without a command (0: auto)
     road_ahead_samples: int = 200  # how far the road node publishes ahead of the plant
     clock_period_steps: int = 1  # publish /clock after every this many steps (and after the last)
@@ -231,8 +230,8 @@ class RunConfig:
         return Plant(model, self.rate_hz, tyre_lift_off=self.tyre_lift_off, bump_stops=self.bump_stops)
 
     def sensor_names(self, model, controller) -> list[str]:
-        names = list(self.sensors) if self.sensors else default_sensors(model)
-        for name in controller.sensor_names:
+        names = default_sensors(model)
+        for name in [*self.sensors, *controller.sensor_names]:
             if name not in names:
                 names.append(name)
         for name in names:

@@ -57,7 +57,8 @@ def diagnostics(run, message):
 
 
 def test_the_example_controller_in_lockstep_equals_the_offline_engine(tmp_path):
-    config = RunConfig(model="quarter_car", road="seed_sine_bump", controller="external", duration_s=1.5)
+    config = RunConfig(model="quarter_car", road="seed_sine_bump", controller="external", duration_s=1.5,
+                       sensors=["body.z.vel"])
     outcome = cosim.run(config, tmp_path / "bag", progress=False, log_dir=tmp_path / "logs",
                         on_started=lambda g: start_example(g, "lockstep"))
     assert outcome.complete, outcome.problems
@@ -78,7 +79,7 @@ def test_the_example_controller_in_lockstep_equals_the_offline_engine(tmp_path):
 
 def test_the_example_controller_in_realtime(tmp_path):
     config = RunConfig(model="quarter_car", road="seed_sine_bump", controller="external", duration_s=2.0,
-                       mode="realtime")
+                       mode="realtime", sensors=["body.z.vel"])
     outcome = cosim.run(config, tmp_path / "bag", progress=False, log_dir=tmp_path / "logs",
                         on_started=lambda g: start_example(g, "realtime"))
     p = outcome.plant
@@ -143,8 +144,9 @@ while rclpy.ok() and (not seen or node.count_publishers("/ride_sim/sensors") > 0
 '''
 
 
-def test_forged_commands_are_rejected_counted_and_recorded(tmp_path):
-    config = RunConfig(model="quarter_car", road="seed_sine_bump", controller="pid_seed", duration_s=1.5)
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_forged_commands_are_rejected_counted_and_recorded(tmp_path, mode):
+    config = RunConfig(model="quarter_car", road="seed_sine_bump", controller="pid_seed", duration_s=1.5, mode=mode)
     outcome = cosim.run(config, tmp_path / "bag", progress=False, log_dir=tmp_path / "logs",
                         on_started=lambda g: g.start("rogue", [sys.executable, "-c", ROGUE]))
     p = outcome.plant
@@ -155,9 +157,13 @@ def test_forged_commands_are_rejected_counted_and_recorded(tmp_path):
     assert p["command_source"] == "/controller"
     run = load_run(outcome.bag)
     assert any(d["message"] == "command_rejected" for d in run.diagnostics)
+    force = run.output("actuator.suspension.force")
+    assert np.abs(force).max() < 2999.0  # never driven to its limit by the 1e9 N
+    assert not np.any(force == 500.0)  # the future-stamped (and the stale) command never acted
+    if mode == "realtime":  # (how much the real controller's commands acted depends on the machine's load)
+        return
     model = config.build_model()
     expected = simulate(model, config.build_road(), config.build_controller(model), duration_s=config.duration_s,
                         rate_hz=config.rate_hz)
     recorded = np.column_stack([run.output(n) for n in model.output_names])
     assert max_relative_error(model, recorded, expected.outputs) < 1e-9
-    assert np.abs(run.output("actuator.suspension.force")).max() < 2999.0  # never driven to its limit

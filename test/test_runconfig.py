@@ -40,3 +40,25 @@ def test_priorities_in_realtime_order_the_loop_first_and_lockstep_has_none():
     assert order == [60, 59, 58, 57]
     assert RunConfig(mode="realtime", realtime_priority=0).priority_of("plant") == 0
     assert all(RunConfig(mode="lockstep").priority_of(n) == 0 for n in ("plant", "controller", "recorder", "road"))
+
+
+def test_sensors_add_to_the_default_set_and_model_info_lists_it(capsys):
+    from ride_sim.cli import main
+    from ride_sim.runconfig import default_sensors
+
+    config = RunConfig(model="quarter_car", controller="passive", sensors=["body.z.vel"])
+    model = config.build_model()
+    names = config.sensor_names(model, config.build_controller(model))
+    assert names == default_sensors(model) + ["body.z.vel"]
+    assert main(["model", "info", "quarter_car", "--sensors"]) == 0
+    out = capsys.readouterr().out
+    assert ", ".join(default_sensors(model)) in out and "actuators (/ride_sim/actuator/commands" in out
+
+
+def test_external_controller_drives_any_actuator_and_reads_the_default_sensors():
+    config = RunConfig(model="half_car", controller="external")
+    model = config.build_model()
+    controller = config.build_controller(model)
+    assert config.has_controller and config.external_controller
+    assert list(controller.actuator_names) == [a.name for a in model.actuators]
+    assert config.document(model)["controller_name"] == "external"

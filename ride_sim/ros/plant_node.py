@@ -90,10 +90,6 @@ class PlantNode(Node):
                               watchdog_timeout_s=cfg.watchdog_s, realtime=self.realtime,
                               first_command_timeout_s=cfg.watchdog_s if self.realtime else max(startup, cfg.watchdog_s),
                               road_timeout_s=max(cfg.watchdog_s, 5.0), token=self.token)
-        # rclpy's EventsExecutor cannot hand a callback its MessageInfo (it fails with "null
-        # argument to internal routine"), and the publisher's GID is what tells two command
-        # publishers apart: a plant that takes commands runs the single-threaded executor
-        self.executor_kind = "single" if self.expect_commands else cfg.executor
         self.command_source_name: str | None = None
         self.command_publishers: dict[bytes, str] = {}  # gid -> node name (from the graph)
         self.noted_sources: set[bytes] = set()  # second publishers already named in a diagnostic
@@ -124,8 +120,8 @@ class PlantNode(Node):
         self.sub_road = self.create_subscription(JointState, itf.ROAD.name, runtime.guarded(self.on_road), STREAM_QOS,
                                                  raw=True)
         # with MessageInfo (the publisher's GID): commands are taken from one publisher only
-        self.sub_cmd = self.create_subscription(JointState, itf.COMMANDS.name,
-                                                runtime.guarded(self.on_command_with_info), STREAM_QOS, raw=True)
+        self.sub_cmd = runtime.MessageInfoSubscription(self, JointState, itf.COMMANDS.name, STREAM_QOS,
+                                                       runtime.guarded(self.on_command_with_info))
         self.recorder = runtime.RecorderWatch(self) if self.extra["expect_recorder"] else None
 
         # the streams as exact CDR bytes, names serialised once (see ride_sim.ros.cdr)
@@ -219,6 +215,10 @@ class PlantNode(Node):
 
     def on_command_with_info(self, raw: bytes, info) -> None:
         self.on_command(raw, info)
+
+    def destroy_node(self):
+        self.sub_cmd.close()
+        return super().destroy_node()
 
     def source_name(self, gid: bytes) -> str:
         """The node that owns publisher ``gid`` (asked of the ROS graph once per new publisher)."""

@@ -327,3 +327,77 @@ def realtime_priority(priority: int, *, all_threads: bool = True) -> str | None:
         if refused:
             return f"SCHED_FIFO {priority} refused for {refused} of {len(tids)} threads; those run at normal priority"
     return None
+
+
+class MessageInfoSubscription:
+    """A raw subscription whose callback receives ``(bytes, MessageInfo)``, with any executor.
+
+    rclpy's EventsExecutor cannot hand a callback its MessageInfo (a two-argument callback fails
+    there with "null argument to internal routine"), and the publisher's GID in it is the only
+    thing that tells two publishers of one topic apart. This subscription is not one of the
+    executor's: a watcher thread blocks in an rcl wait set on it and, when messages are in, hands
+    :meth:`take_all` to the node's executor as a task (``Executor.create_task``, which both
+    executors accept from any thread and which wakes them; the EventsExecutor has no guard
+    conditions). The executor runs it in its own thread: it takes every message with its
+    MessageInfo and calls ``callback`` for each. The watcher waits until they are taken before
+    it waits again.
+    """
+
+    def __init__(self, node, msg_type, topic: str, qos, callback: Callable[[bytes, dict], None]):
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+        self._rclpy = _rclpy
+        self._node = node
+        self._msg_type = msg_type
+        self._callback = callback
+        with node.handle:
+            self.handle = _rclpy.Subscription(node.handle, msg_type, topic, qos.get_c_qos_profile(), None)
+        self.topic_name = self.handle.get_topic_name()
+        self._taken = threading.Event()
+        self._closed = threading.Event()
+        self._thread = threading.Thread(target=self._watch, name=f"info-watch {self.topic_name}", daemon=True)
+        self._thread.start()
+
+    def get_publisher_count(self) -> int:
+        return self.handle.get_publisher_count()
+
+    def take_all(self) -> None:
+        """Take every message that is in and call the callback with each (the executor's thread)."""
+        try:
+            while not self._closed.is_set():
+                taken = self.handle.take_message(self._msg_type, True)
+                if taken is None:
+                    return
+                self._callback(taken[0], taken[1])
+        finally:
+            self._taken.set()
+
+    def _watch(self) -> None:
+        context = self._node.context
+        try:
+            wait_set = self._rclpy.WaitSet(1, 0, 0, 0, 0, 0, context.handle)
+            while not self._closed.is_set() and context.ok():
+                wait_set.clear_entities()
+                wait_set.add_subscription(self.handle)
+                wait_set.wait(100_000_000)  # 0.1 s, to notice close()
+                if self._closed.is_set() or not wait_set.get_ready_entities("subscription"):
+                    continue
+                executor = self._node.executor
+                if executor is None:  # not spun yet: look again shortly
+                    self._closed.wait(0.01)
+                    continue
+                self._taken.clear()
+                executor.create_task(self.take_all)
+                while not self._taken.wait(0.1):
+                    if self._closed.is_set() or not context.ok():
+                        return
+        except Exception:  # noqa: BLE001 - the context went away under the watcher: nothing to watch
+            return
+
+    def close(self) -> None:
+        self._closed.set()
+        self._thread.join(timeout=1.0)
+        try:
+            self.handle.destroy_when_not_in_use()
+        except Exception:  # noqa: BLE001 - best effort on the way out
+            pass

@@ -1,0 +1,109 @@
+"""Node parameters as a ROS user meets them: declared as documented, typed, described, read-only,
+typos refused (in-process nodes in a domain of their own)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from ride_sim.errors import ConfigError
+from ride_sim.nodeparams import NODE_PARAMETERS, run_parameters
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture(scope="module")
+def context():
+    import rclpy
+    from rclpy.context import Context
+
+    from ride_sim.ros.environment import isolate_this_process
+
+    domain = isolate_this_process()
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    yield ctx
+    rclpy.shutdown(context=ctx)
+
+
+def make(node_name, context, **overrides):
+    from rclpy.parameter import Parameter
+
+    from ride_controller.node import ControllerNode
+    from ride_road.node import RoadNode
+    from ride_sim.ros.plant_node import PlantNode
+
+    cls = {"plant": PlantNode, "road": RoadNode, "controller": ControllerNode}[node_name]
+    overrides.setdefault("controller", "pid_seed")
+    params = [Parameter(k, value=v) for k, v in overrides.items()]
+    return cls(context=context, parameter_overrides=params)
+
+
+@pytest.mark.parametrize("node_name", ["plant", "road", "controller"])
+def test_each_node_declares_what_the_table_says_with_its_own_descriptor(context, node_name):
+    from rcl_interfaces.msg import ParameterType
+
+    node = make(node_name, context)
+    try:
+        declared = {name for name in node._parameters if name not in ("use_sim_time", "start_type_description_service")}
+        expected = {p.name for p in run_parameters()} | {p.name for p in NODE_PARAMETERS[node_name]}
+        assert declared == expected
+        for p in [*run_parameters(), *NODE_PARAMETERS[node_name]]:
+            d = node.describe_parameter(p.name)
+            assert d.name == p.name  # its own descriptor: `ros2 param describe` shows the right name
+            assert d.description == p.description and d.read_only == p.read_only
+            assert d.type != ParameterType.PARAMETER_NOT_SET and not d.dynamic_typing
+    finally:
+        node.destroy_node()
+
+
+def test_run_parameters_are_read_only(context):
+    from rclpy.parameter import Parameter
+
+    node = make("road", context)
+    try:
+        result = node.set_parameters([Parameter("rate_hz", value=10.0)])[0]
+        assert not result.successful and "read-only" in result.reason.lower()
+        assert node.get_parameter("rate_hz").value == 1000.0
+    finally:
+        node.destroy_node()
+
+
+def test_an_integer_is_taken_for_a_double_and_a_wrong_type_refused(context):
+    node = make("road", context, rate_hz=2000)
+    try:
+        assert node.config.rate_hz == 2000.0 and node.get_parameter("rate_hz").value == 2000.0
+    finally:
+        node.destroy_node()
+    with pytest.raises(ConfigError, match="rate_hz.*expected a double"):
+        make("road", context, rate_hz="fast")
+
+
+def test_a_typo_is_refused_naming_the_nearest_and_ros_own_parameters_pass(context):
+    with pytest.raises(ConfigError, match=r"modle: unknown parameter \(did you mean 'model'\?\)"):
+        make("road", context, modle="quarter_car")
+    node = make("road", context, use_sim_time=False)
+    node.destroy_node()
+
+
+def test_a_typo_in_the_parameter_file_exits_2_with_one_line(tmp_path):
+    from ride_sim.ros.environment import isolated_ros_env, reserve_domain
+
+    params = tmp_path / "params.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    modle: half_car\n")
+    with reserve_domain() as lease:
+        proc = subprocess.run([sys.executable, "-m", "ride_road.node", "--ros-args", "--params-file", str(params)],
+                              capture_output=True, text=True, timeout=60,
+                              env=isolated_ros_env(domain_id=lease.domain_id))
+    assert proc.returncode == 2
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "modle" in lines[0] and "'model'" in lines[0] and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("module", ["ride_sim.ros.plant_node", "ride_road.node", "ride_controller.node"])
+def test_help_prints_usage_and_starts_no_node(module):
+    proc = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0
+    assert proc.stdout.startswith("usage: ros2 run ride_sim") and "rate_hz" in proc.stdout
