@@ -149,6 +149,9 @@ def ziegler_nichols(model: Model, base: PIDController, *, loop: str | None = Non
     result = ZNResult(model.name, base.rate_hz, actuator_delay_steps, [names[j] for j in idx], measurement,
                       None, None, None)
     lo, hi = k_range
+    if not (0 < lo < hi < math.inf):
+        raise ConfigError(f"need 0 < k_min < k_max, got k_min {lo:g}, k_max {hi:g}", source="argument",
+                          key="--k-min/--k-max")
     grid = np.logspace(math.log10(lo), math.log10(hi), 241)
     values = np.array([rho(k) for k in grid])
     if values[0] >= 1.0:
@@ -537,10 +540,19 @@ def _sinh(u: np.ndarray, scale: np.ndarray) -> np.ndarray:
     return np.sinh(np.asarray(u)) * scale
 
 
+def check_evaluations(max_evaluations: Any) -> int:
+    """A budget of candidate evaluations is a whole number >= 1."""
+    if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, (int, np.integer)) or max_evaluations < 1:
+        raise ConfigError(f"must be a whole number >= 1, got {max_evaluations!r}", source="argument",
+                          key="--max-evaluations")
+    return int(max_evaluations)
+
+
 def optimise_pid(scenario: Scenario, base: PIDController, *, starts: Sequence[Sequence[PIDGains]] | None = None,
                  tie_loops: bool = False, max_evaluations: int = 400, verify: bool = True,
                  name: str = "pid_tuned", progress: Callable[[str], None] | None = None) -> OptimisationResult:
     """Tune every loop's P, I, D of ``base`` (same measurements and actuators) on ``scenario``."""
+    check_evaluations(max_evaluations)
     t0 = time.time()
     model = scenario.model
     plant = discrete_plant(model, scenario.rate_hz)
@@ -645,6 +657,7 @@ def optimise_passive(scenario: Scenario, model_name: str, *, parameters: Mapping
     ``controller_spec`` (a controller description) keeps a controller in the loop while the
     passive parameters change (it is rebuilt for every candidate model); None: passive.
     """
+    check_evaluations(max_evaluations)
     t0 = time.time()
     data, path = cfg.load("models", model_name)
     base_model = build_model(data, source=str(path), path=path, overrides=base_overrides)
@@ -833,17 +846,17 @@ def _limit(text: str) -> float | None:
 
 
 def _model_from_args(args: argparse.Namespace) -> Model:
+    from ride_sim.cli import parse_overrides
+    from ride_sim.limits import Budget, check_delay_for_model
     from ride_sim.model import load_model
 
-    overrides = {}
-    for pair in getattr(args, "model_set", None) or ():
-        if "=" not in pair:
-            raise ConfigError(f"expected KEY=VALUE, got '{pair}'", source="argument", key="--set")
-        import yaml
-
-        k, v = pair.split("=", 1)
-        overrides[k.strip()] = yaml.safe_load(v)
-    return load_model(args.model, overrides or None)
+    model = load_model(args.model, parse_overrides(getattr(args, "model_set", None)) or None)
+    delay = getattr(args, "actuator_delay", 1)
+    if delay < 1:
+        raise ConfigError("must be >= 1", source="argument", key="--actuator-delay")
+    # the loops tuned are built with the delay: refuse one too large before building any
+    check_delay_for_model(model, "pid", delay, math.inf, Budget(allow_large=args.allow_large))
+    return model
 
 
 def _base_pid(args: argparse.Namespace, model: Model) -> PIDController:
@@ -867,6 +880,8 @@ def _common_model_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rate", type=_positive_float, default=1000.0, help="loop rate, Hz (default 1000)")
     p.add_argument("--actuator-delay", type=int, default=1, metavar="STEPS",
                    help="samples between a measurement and the step its command acts in (>= 1, default 1)")
+    p.add_argument("--allow-large", action="store_true",
+                   help="lift the budget on the closed loop's size (1,000 states with the actuator delay)")
 
 
 def _scenario_args(p: argparse.ArgumentParser) -> None:
@@ -889,7 +904,8 @@ def _scenario_args(p: argparse.ArgumentParser) -> None:
                    help="peak actuator force limit, N (default: the actuators' force limit)")
     p.add_argument("--max-seat-travel", type=_limit, default=None, metavar="M",
                    help="peak dynamic seat travel limit, m (default: none for optimise, 0.05 for passive)")
-    p.add_argument("--max-evaluations", type=int, default=400, help="budget of candidate evaluations (default 400)")
+    p.add_argument("--max-evaluations", type=int, default=400, help="budget of candidate evaluations (>= 1, default "
+                                                                    "400)")
     p.add_argument("--no-verify", action="store_true", help="skip the engine.simulate check of the result")
 
 
@@ -898,6 +914,17 @@ def _scenario_from_args(args: argparse.Namespace, model: Model) -> Scenario:
         raise ConfigError("must be >= 1", source="argument", key="--realisations")
     if args.actuator_delay < 1:
         raise ConfigError("must be >= 1", source="argument", key="--actuator-delay")
+    if not (math.isfinite(args.fade_in) and args.fade_in >= 0):
+        raise ConfigError(f"must be >= 0, got {args.fade_in:g}", source="argument", key="--fade-in")
+    from ride_sim import limits as budget_limits
+
+    # the road realisations are sampled up front and simulated at once: their memory first
+    steps = budget_limits.check_steps(args.duration, args.rate, budget_limits.Budget(allow_large=True))
+    per_step = 8.0 * (6 * len(model.contacts) + 2 * len(model.output_names) + 8)
+    budget_limits.check_memory(args.realisations * steps * per_step, budget_limits.Budget(allow_large=args.allow_large),
+                               key=f"--duration {args.duration:g} s x --realisations {args.realisations} at "
+                                   f"--rate {args.rate:g} Hz",
+                               what=f"the tuning scenario ({args.realisations * steps:,.0f} samples)")
     limits = Limits(args.max_travel_peak, args.max_travel_rms, args.max_tyre_load_rms, args.max_force,
                     seat_travel_peak_m=args.max_seat_travel)
     return make_scenario(model, road=args.road, rate_hz=args.rate, duration_s=args.duration,
@@ -907,6 +934,9 @@ def _scenario_from_args(args: argparse.Namespace, model: Model) -> Scenario:
 
 
 def _cmd_zn(args: argparse.Namespace) -> int:
+    if not args.k_min < args.k_max:
+        raise ConfigError(f"--k-min {args.k_min:g} must be less than --k-max {args.k_max:g}", source="argument",
+                          key="--k-min")
     model = _model_from_args(args)
     base = _base_pid(args, model)
     res = ziegler_nichols(model, base, loop=args.loop, actuator_delay_steps=args.actuator_delay,
@@ -936,20 +966,50 @@ def _command_line(args: argparse.Namespace) -> str:
     return " ".join(parts)
 
 
+def _write_target(args: argparse.Namespace, family: str | None = None) -> Path | None:
+    """The --write file, checked before the (long) tuning: a .yaml in a folder that exists,
+    writable; ``tune passive`` does not replace a file without --overwrite; ``tune optimise``
+    adds its block to a file the tuner wrote and replaces an earlier block for the same model
+    family only with --overwrite."""
+    if not args.write:
+        return None
+    from ride_sim.paths import output_file
+
+    path = output_file(args.write, option="--write", overwrite=args.overwrite, suffixes=(".yaml", ".yml"),
+                       replaceable=family is not None)
+    if family is not None and path.exists():
+        text = cfg.read_text_file(path, what="controller file")
+        if "\nmodels:\n" not in text and not text.startswith("models:\n"):
+            raise ConfigError("not a file written by the tuner (no 'models:' map); choose another path",
+                              source=str(path))
+        families = {m.group("family") for m in map(_BLOCK_RE.match, text.split("models:\n", 1)[1].splitlines()) if m}
+        if family in families and not args.overwrite:
+            raise ConfigError(f"'{args.write}' holds tuned gains for '{family}' already (use --overwrite to replace "
+                              f"them)", source="argument", key="--write")
+    return path
+
+
 def _cmd_optimise(args: argparse.Namespace) -> int:
+    check_evaluations(args.max_evaluations)
     model = _model_from_args(args)
+    write = _write_target(args, args.family or model.name)
     base = _base_pid(args, model)
     scenario = _scenario_from_args(args, model)
     res = optimise_pid(scenario, base, tie_loops=args.tie_loops, max_evaluations=args.max_evaluations,
                        verify=not args.no_verify, name=args.name, progress=_progress(args.quiet))
     print("\n".join(res.lines()))
-    if args.write:
+    if write is not None:
+        from ride_sim.paths import write_error
+
         family = args.family or model.name
         comments = [f"command: {_command_line(args)}"]
         comments += result_comments(res, args.base if not args.measure else "--measure")
         block = pid_yaml_block(family, res.controller, comments)
-        path = write_controller_block(args.write, family, block, name=args.name,
-                                      description="PID gains tuned for ride comfort (Wk head a_w) under limits")
+        try:
+            path = write_controller_block(write, family, block, name=args.name,
+                                          description="PID gains tuned for ride comfort (Wk head a_w) under limits")
+        except OSError as exc:
+            raise write_error(write, exc) from None
         # the written file must load back and be the same controller
         check = build_controller(cfg.load_yaml(path), model, args.rate, source=str(path),
                                  actuator_delay_steps=args.actuator_delay)
@@ -977,18 +1037,17 @@ def _parse_params(pairs: Sequence[str] | None, model: Model) -> dict[str, tuple[
 
 
 def _cmd_passive(args: argparse.Namespace) -> int:
+    check_evaluations(args.max_evaluations)
     model = _model_from_args(args)
+    write = _write_target(args)
     scenario = _scenario_from_args(args, model)
     controller_spec = None
     if args.controller not in (None, "passive"):
         controller_spec, _ = cfg.load("controllers", args.controller)
     params = _parse_params(args.param, model)
-    overrides = {}
-    for pair in args.model_set or ():
-        import yaml
+    from ride_sim.cli import parse_overrides
 
-        k, v = pair.split("=", 1)
-        overrides[k.strip()] = yaml.safe_load(v)
+    overrides = parse_overrides(args.model_set)
     res = optimise_passive(scenario, args.model, parameters=params, base_overrides=overrides or None,
                            controller_spec=controller_spec, max_evaluations=args.max_evaluations,
                            verify=not args.no_verify, progress=_progress(args.quiet))
@@ -997,16 +1056,19 @@ def _cmd_passive(args: argparse.Namespace) -> int:
     for k, v in res.parameters.items():
         print(f"  {k}: {nominal.get(k, float('nan')):.6g} -> {v:.6g}")
     print("  use with: " + " ".join(f"--set {k}={v:.6g}" for k, v in res.parameters.items()))
-    if args.write:
+    if write is not None:
         import yaml
 
-        path = Path(args.write)
-        path.parent.mkdir(parents=True, exist_ok=True)
+        from ride_sim.paths import write_error
+
         lines = [f"# Passive parameters tuned by `ride-sim tune passive` for {model.name}", *[f"# {c}" for c in
                  result_comments(res, args.controller or "passive")],
                  yaml.safe_dump({"model": args.model, "overrides": res.parameters}, sort_keys=False)]
-        path.write_text("\n".join(lines))
-        print(f"wrote {path}")
+        try:
+            write.write_text("\n".join(lines))
+        except OSError as exc:
+            raise write_error(write, exc) from None
+        print(f"wrote {write}")
     return 0
 
 
@@ -1042,7 +1104,10 @@ def add_tune_commands(subparsers: Any) -> None:
     po.add_argument("--actuator", default=None, help="instead of --base: the actuator driven")
     po.add_argument("--tie-loops", action="store_true", help="one set of gains for every loop")
     _scenario_args(po)
-    po.add_argument("--write", metavar="FILE.yaml", help="write (or update) a controller file with the tuned gains")
+    po.add_argument("--write", metavar="FILE.yaml", help="write (or update) a controller file with the tuned gains "
+                                                         "(in a folder that exists)")
+    po.add_argument("--overwrite", action="store_true", help="replace the --write file's earlier gains for this "
+                                                             "model family")
     po.add_argument("--family", default=None, help="models: key to write (default the model name)")
     po.add_argument("--name", default="pid_tuned", help="controller name in the written file (default pid_tuned)")
     po.add_argument("--quiet", "-q", action="store_true", help="no progress lines")
@@ -1057,6 +1122,8 @@ def add_tune_commands(subparsers: Any) -> None:
                     help="a model value to tune and its range, e.g. links.seat.stiffness_n_m=5000:100000 (repeatable)")
     pp.add_argument("--controller", default="passive", help="controller kept in the loop (default passive)")
     _scenario_args(pp)
-    pp.add_argument("--write", metavar="FILE.yaml", help="write the tuned overrides to a YAML file")
+    pp.add_argument("--write", metavar="FILE.yaml", help="write the tuned overrides to a YAML file (in a folder that "
+                                                         "exists)")
+    pp.add_argument("--overwrite", action="store_true", help="replace an existing --write file")
     pp.add_argument("--quiet", "-q", action="store_true", help="no progress lines")
     pp.set_defaults(func=_cmd_passive, max_evaluations=300, max_seat_travel=0.05)

@@ -33,7 +33,8 @@ def add_road_commands(subparsers) -> argparse.ArgumentParser:
                     "row 't,<contact>,...': time in s, then the elevation in m (up positive) under "
                     "each contact.")
     _common_arguments(export)
-    export.add_argument("--out", required=True, metavar="FILE.csv", help="CSV file to write")
+    export.add_argument("--out", required=True, metavar="FILE.csv", help="CSV file to write (in a folder that exists)")
+    export.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     export.set_defaults(func=run_export)
 
     show = commands.add_parser(
@@ -42,7 +43,9 @@ def add_road_commands(subparsers) -> argparse.ArgumentParser:
                     "displacement PSD in spatial frequency (Welch, one-sided, m^3) on log-log axes "
                     "with the ISO 8608 class limits and the class geometric-mean line.")
     _common_arguments(show)
-    show.add_argument("--out", required=True, metavar="FILE.png", help="image file to write (PNG)")
+    show.add_argument("--out", required=True, metavar="FILE.png", help="image file to write (PNG, in a folder that "
+                                                                      "exists)")
+    show.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     show.set_defaults(func=run_show)
     return road
 
@@ -86,13 +89,12 @@ def _prepare(args) -> tuple[RoadProfile, list[Contact], np.ndarray]:
     return road, contacts, sample_times(args.duration, args.rate)
 
 
-def _output(path: str, suffix: str) -> Path:
-    out = Path(path)
-    if out.suffix.lower() != suffix:
-        raise ConfigError(f"expected a {suffix} file, got '{path}'", source="argument", key="--out")
-    if not out.parent.is_dir():
-        raise ConfigError(f"folder '{out.parent}' does not exist", source="argument", key="--out")
-    return out
+def _output(path: str, suffix: str, overwrite: bool = False) -> Path:
+    """The --out file, checked before any work (ride_sim.paths: existing folder, writable, not
+    replaced without --overwrite)."""
+    from ride_sim.paths import output_file
+
+    return output_file(path, option="--out", overwrite=overwrite, suffixes=(suffix,))
 
 
 def export_csv(road: RoadProfile, contacts: list[Contact], t_s: np.ndarray, out: Path) -> None:
@@ -110,7 +112,7 @@ def export_csv(road: RoadProfile, contacts: list[Contact], t_s: np.ndarray, out:
 
 def run_export(args) -> int:
     """``road export``: CSV of t and the elevation under each contact."""
-    out = _output(args.out, ".csv")
+    out = _output(args.out, ".csv", getattr(args, "overwrite", False))
     road, contacts, t = _prepare(args)
     export_csv(road, contacts, t, out)
     print(f"wrote {out}: {t.size} samples x {len(contacts)} contacts ({road.description})")
@@ -196,7 +198,7 @@ def plot_road(road: RoadProfile, contacts: list[Contact], t_s: np.ndarray, out: 
 
 def run_show(args) -> int:
     """``road show``: plot of the profile per contact and its spatial PSD."""
-    out = _output(args.out, ".png")
+    out = _output(args.out, ".png", getattr(args, "overwrite", False))
     road, contacts, t = _prepare(args)
     plot_road(road, contacts, t, out)
     print(f"wrote {out} ({road.description})")

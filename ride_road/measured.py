@@ -5,6 +5,9 @@ are ignored). A header line naming the columns is optional; when present it must
 ``distance_m`` and ``elevation_m`` (other columns are then ignored). ``#`` starts a comment (a
 whole line or the rest of a line); blank lines are skipped. Distances must be finite and strictly
 increasing, elevations finite; at least two points. Any bad line is refused with its line number.
+So that the road and its slope stay finite numbers a simulation can use, an elevation must lie
+within +-1 km (:data:`MAX_ELEVATION_M`), a distance within +-1e9 m, and two points must be at
+least 1 um apart (:data:`MIN_SPACING_M`). The file must be UTF-8 text of at most 100 MB.
 
 Description keys (``type: measured``), defaults in brackets:
 
@@ -39,16 +42,19 @@ from .profile import RoadProfile
 
 BEYOND = ("hold", "zero")
 _NODE_SNAP_M = 1e-9
+MAX_ELEVATION_M = 1000.0  # beyond: not a road profile in metres (and z * k soon overflows)
+MAX_DISTANCE_M = 1e9
+MIN_SPACING_M = 1e-6  # closer points give slopes (dz/dt) of no physical meaning
+MAX_CSV_BYTES = 100 * 1000**2
 
 
 def read_profile_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """(distance_m, elevation_m) arrays of a profile CSV; ConfigError naming the line on errors."""
+    from ride_sim.config import read_text_file
+
     path = Path(path)
     where = str(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ConfigError(f"cannot read ({exc.strerror})", source=where) from None
+    text = read_text_file(path, max_bytes=MAX_CSV_BYTES, what="profile CSV")
     columns: tuple[int, int] | None = None
     width: int | None = None
     distance: list[float] = []
@@ -80,10 +86,18 @@ def read_profile_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
                 raise ConfigError(f"line {number}: {name} {fields[col]!r} is not a number", source=where) from None
             if not math.isfinite(value):
                 raise ConfigError(f"line {number}: {name} {fields[col]} is not finite", source=where)
+            limit = MAX_ELEVATION_M if name == "elevation" else MAX_DISTANCE_M
+            if abs(value) > limit:
+                raise ConfigError(f"line {number}: {name} {fields[col]} m is not plausible (a road profile in "
+                                  f"metres has |{name}| <= {limit:g} m)", source=where)
             values.append(value)
         if distance and values[0] <= distance[-1]:
             raise ConfigError(f"line {number}: distance {values[0]:g} is not greater than the previous "
                               f"{distance[-1]:g}", source=where)
+        if distance and values[0] - distance[-1] < MIN_SPACING_M:
+            raise ConfigError(f"line {number}: distance {values[0]:.12g} is only {values[0] - distance[-1]:.3g} m "
+                              f"after the previous point (at least {MIN_SPACING_M:g} m apart, or the slope is "
+                              f"meaningless)", source=where)
         distance.append(values[0])
         elevation.append(values[1])
     if len(distance) < 2:
@@ -139,12 +153,15 @@ def build_measured(sec: Section, common: Common) -> RoadProfile:
         raise sec.error("file", f"no such file '{path}'")
     offset = sec.number("distance_offset_m", 0.0)
     beyond = sec.string("beyond_ends", "hold", choices=BEYOND)
-    digest = file_sha256(path)
+    distance, elevation = read_profile_csv(path)  # first: it refuses an unreadable, huge or binary file
+    try:
+        digest = file_sha256(path)
+    except OSError as exc:
+        raise ConfigError(f"cannot read ({exc.strerror or exc})", source=str(path)) from None
     if sec.has("sha256"):
         expected = sec.string("sha256").lower()
         if expected != digest:
             raise sec.error("sha256", f"{path} has SHA-256 {digest}, not the recorded {expected}")
-    distance, elevation = read_profile_csv(path)
     params = {"file": str(path), "distance_offset_m": offset, "beyond_ends": beyond, "sha256": digest}
     auto = (f"measured profile {path.name}: {distance.size} points over {distance[0]:g}-{distance[-1]:g} m "
             f"(offset {offset:g} m, {beyond} beyond the ends) at {common.speed.nominal_m_s:g} m/s")

@@ -60,6 +60,20 @@ class SimResult:
         out.update({n: self.outputs[:, i] for i, n in enumerate(self.output_names)})
         return out
 
+    def first_non_finite(self) -> tuple[float, str] | None:
+        """(t, name) of the first sample that is inf or NaN (inputs before outputs), or None."""
+        first: tuple[int, str] | None = None
+        for names, values in ((self.input_names, self.inputs), (self.output_names, self.outputs)):
+            bad = ~np.isfinite(values)
+            if not bad.any():
+                continue
+            row = int(np.argmax(bad.any(axis=1)))
+            if first is None or row < first[0]:
+                first = (row, names[int(np.argmax(bad[row]))])
+        if first is None:
+            return None
+        return float(self.t_s[first[0]]), first[1]
+
     def save_npz(self, path: str | Path) -> Path:
         """Write ``t``, one array per input and output name, the name lists and the run metadata."""
         path = Path(path)

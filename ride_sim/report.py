@@ -14,13 +14,13 @@ writes the comparison with the seed's Tables 4-6 (:mod:`ride_sim.analysis.seed`)
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from . import console
 from .errors import ConfigError
 
 
@@ -129,16 +129,42 @@ def analyse_bags(bags: Sequence[str | Path], out: str | Path | None = None, *, f
 # command line
 
 
+ANALYSIS_FILES = ("analysis.md", "analysis.html")
+
+
+def check_analysis_out(out: str | Path, overwrite: bool) -> Path:
+    """The ``--out`` folder of an analysis: a writable folder (created), not holding an earlier
+    analysis unless ``overwrite``."""
+    from .paths import output_folder
+
+    folder = Path(out)
+    if folder.is_dir() and not overwrite:
+        earlier = [name for name in ANALYSIS_FILES if (folder / name).exists()]
+        if earlier:
+            raise ConfigError(f"'{out}' holds an analysis already ({earlier[0]}; use --overwrite to replace it)",
+                              source="argument", key="--out")
+    return output_folder(out, option="--out")
+
+
 def _cmd_analyse(args: argparse.Namespace) -> int:
+    from .paths import input_path, write_error
+
     started = time.perf_counter()
-    result = analyse_bags(args.bags, args.out, figures=not args.no_figures)
+    for bag in args.bags:
+        input_path(bag, option="BAG")
+    if args.out:
+        check_analysis_out(args.out, args.overwrite)
+    try:
+        result = analyse_bags(args.bags, args.out, figures=not args.no_figures)
+    except OSError as exc:  # a write refused after the check (a full disk, a race)
+        raise write_error(exc.filename or args.out, exc) from None
     print(result.markdown)
     if args.out:
         print(f"\nwrote {len(result.files)} files to {args.out} (analysis.md, analysis.html, CSVs, "
               f"{len(result.figures)} figures) in {time.perf_counter() - started:.1f} s")
     damaged = [a for a in result.analyses if a.problems]
     for a in damaged:
-        sys.stderr.write(f"ride-sim: warning: {a.run.bag}: {'; '.join(a.problems)}\n")
+        console.warning(f"{a.run.bag}: {'; '.join(a.problems)}")
     return 0
 
 
@@ -155,11 +181,13 @@ def _cmd_report_seed(args: argparse.Namespace) -> int:
     if args.controllers:
         options.controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
     from .cosim import RunInterrupted
+    from .paths import output_folder
 
+    output_folder(args.out, option="--out")
     try:
         result = report_seed(args.out, options, reuse=args.reuse, progress=not args.quiet)
     except RunInterrupted as exc:
-        sys.stderr.write(f"ride-sim: error: report seed: {' '.join(str(exc).split())}\n")
+        console.error(f"report seed: {exc}")
         return 1
     print(result.summary)
     return 0 if result.ok else 1
@@ -175,7 +203,9 @@ def add_analysis_commands(sub: Any) -> None:
                                    "diagnostics. Several bags: side-by-side tables with the % decrease against the "
                                    "first. --out writes Markdown, CSV, PNG figures and an HTML report.")
     p.add_argument("bags", nargs="+", metavar="BAG", help="bag folder(s) written by ride-sim run (first = reference)")
-    p.add_argument("--out", "-o", metavar="DIR", help="write analysis.md, analysis.html, *.csv and figures/*.png here")
+    p.add_argument("--out", "-o", metavar="DIR", help="write analysis.md, analysis.html, *.csv and figures/*.png here "
+                                                      "(created if missing)")
+    p.add_argument("--overwrite", action="store_true", help="replace an earlier analysis in the --out folder")
     p.add_argument("--no-figures", action="store_true", help="with --out: tables only, no figures")
     p.set_defaults(func=_cmd_analyse)
 

@@ -84,3 +84,311 @@ def test_rate_too_low_for_the_fastest_mode_warns_with_the_frequency():
     proc = cli("simulate", "--model", "quarter_car", "--road", "flat", "--duration", "1", "--rate", "200")
     assert proc.returncode == 0, proc.stderr
     assert "warning" in proc.stderr and "118" in proc.stderr and "Hz" in proc.stderr
+
+
+# ----------------------------------------------------------------------------------------------
+# issue 13, items 6-8: hostile files, output paths, limits, silent acceptance. In-process through
+# ride_sim.cli.main (the console script's function) so that each case takes a fraction of a
+# second; a few go through the `ride-sim` executable as well.
+
+import time  # noqa: E402
+
+from readonly_fs import read_only_folder  # noqa: E402
+
+from ride_sim import limits  # noqa: E402
+from ride_sim.cli import main  # noqa: E402
+from test_config import alias_bomb  # noqa: E402
+
+
+def refused(capsys, argv, *words, code=2):
+    """main(argv) exits ``code`` with one line ``ride-sim: error: ...`` holding every word."""
+    try:
+        rc = main([str(a) for a in argv])
+    except SystemExit as exc:  # argparse
+        rc = exc.code
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip() and not line.startswith("ride-sim: warning")]
+    assert rc == code, (rc, err)
+    assert len(lines) == 1 and lines[0].startswith("ride-sim: error: ") and "Traceback" not in err, err
+    for word in words:
+        assert str(word) in lines[0], (word, lines[0])
+    return lines[0]
+
+
+@pytest.fixture
+def files(tmp_path):
+    a_file = tmp_path / "a_file"
+    a_file.write_text("not a folder\n")
+    return tmp_path, a_file
+
+
+HOSTILE_YAML = {
+    "binary": (bytes(range(256)) * 8, "binary data"),
+    "latin1": ("bodies:\n  w: {label: Stra\xdfe}\n".encode("latin-1"), "not UTF-8"),
+    "brackets": ("[" * 5000 + "]" * 5000, "nested more than 100 levels"),
+    "bomb": (alias_bomb(), "alias"),
+    "recursive": ("a: &a [1, *a]\n", "refers to the collection"),
+    "huge": ("a: " + "x" * (1 << 20) + "\n", "at most"),
+}
+
+
+@pytest.fixture(scope="module")
+def warm():
+    """Import what the commands import once, so that the timed cases time the refusal only."""
+    import contextlib
+    import io
+
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        main(["model", "info", "quarter_car_2dof"])
+        main(["simulate", "-m", "quarter_car_2dof", "-r", "flat", "--duration", "0.01"])
+
+
+@pytest.mark.parametrize("case", sorted(HOSTILE_YAML))
+@pytest.mark.parametrize("kind", ["model", "road", "controller", "params"])
+def test_hostile_yaml_files_are_one_line_in_well_under_a_second(capsys, tmp_path, warm, case, kind):
+    data, words = HOSTILE_YAML[case]
+    path = tmp_path / f"{kind}.yaml"
+    (path.write_bytes if isinstance(data, bytes) else path.write_text)(data)
+    argv = {"model": ["model", "info", path],
+            "road": ["simulate", "-m", "quarter_car_2dof", "-r", path, "--duration", "0.1"],
+            "controller": ["simulate", "-m", "quarter_car_2dof", "-r", "flat", "-c", path, "--duration", "0.1"],
+            "params": ["run", "--params-file", path, "--bag", tmp_path / "bag"]}[kind]
+    started = time.perf_counter()
+    refused(capsys, argv, path, words)
+    assert time.perf_counter() - started < 1.0
+    assert not (tmp_path / "bag").exists()
+
+
+def test_alias_bomb_through_the_console_script(tmp_path):
+    path = tmp_path / "bomb.yaml"
+    path.write_text(alias_bomb())
+    proc = cli("model", "info", str(path))
+    assert_one_line_exit_2(proc, str(path), "alias")
+
+
+def test_alias_bomb_in_a_set_value(capsys):
+    value = "{" + alias_bomb().replace("\n", ", ") + "}"
+    refused(capsys, ["model", "info", "quarter_car", "--set", f"parameters.x={value}"], "--set parameters.x", "alias")
+
+
+def test_unreadable_bag_folder(capsys, tmp_path, monkeypatch):
+    import os
+
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    real = os.listdir
+
+    def deny(p="."):  # root reads any folder, so the denial is simulated
+        if os.fspath(p) == str(bag):
+            raise PermissionError(13, "Permission denied", str(bag))
+        return real(p)
+
+    monkeypatch.setattr(os, "listdir", deny)
+    refused(capsys, ["analyse", bag], bag, "Permission denied")
+    refused(capsys, ["play", bag], bag, "Permission denied")
+
+
+def test_bag_folders_that_are_no_bags(capsys, tmp_path):
+    odd = tmp_path / "odd"
+    (odd / "metadata.yaml").mkdir(parents=True)
+    refused(capsys, ["analyse", odd], odd)
+    garbage = tmp_path / "garbage"
+    garbage.mkdir()
+    (garbage / "metadata.yaml").write_bytes(bytes(range(256)) * 4)
+    refused(capsys, ["analyse", garbage], garbage)
+
+
+# -- output paths: a file, a missing folder, a read-only file system -----------------------------
+
+def output_cases(tmp_path, a_file, ro):
+    """(argv, path named) for every output option, each pointing at a bad place."""
+    sim = ["simulate", "-m", "quarter_car_2dof", "-r", "flat", "--duration", "0.1"]
+    info = ["model", "info", "half_car"]
+    tune = ["tune", "optimise", "-m", "quarter_car_2dof", "--measure", "body.z.vel", "--actuator", "suspension",
+            "--realisations", "1", "--duration", "0.5", "--max-evaluations", "1", "--target", "body", "-q"]
+    run = ["run", "-m", "quarter_car_2dof", "-r", "flat", "--duration", "0.1"]
+    road = ["road", "export", "flat", "--model", "quarter_car_2dof", "--duration", "1", "--rate", "10"]
+    bag = tmp_path / "no_bag"
+    bag.mkdir(exist_ok=True)
+    cases = []
+    for where, name in ((a_file / "x", "file"), (tmp_path / "missing" / "x", "missing"), (ro / "x", "read-only")):
+        cases += [
+            (sim + ["--out", f"{where}.npz"], f"{where}.npz", name),
+            (info + ["--plot", f"{where}.png"], f"{where}.png", name),
+            (tune + ["--write", f"{where}.yaml"], f"{where}.yaml", name),
+            (road + ["--out", f"{where}.csv"], f"{where}.csv", name),
+            (["analyse", bag, "--out", where], where, name),
+            (run + ["--bag", where], where, name),
+            (run + ["--bag", tmp_path / "b", "--log-dir", where], where, name),
+        ]
+    return [c for c in cases if not (c[2] == "missing" and c[0][0] in ("run", "analyse"))]  # folders: created
+
+
+def test_every_output_option_pointing_at_a_bad_place(capsys, files, monkeypatch):
+    tmp_path, a_file = files
+    with read_only_folder(tmp_path, monkeypatch) as (ro, _real):
+        for argv, path, why in output_cases(tmp_path, a_file, ro):
+            words = {"file": "is a file, not a folder", "missing": "does not exist",
+                     "read-only": "read-only file system"}[why]
+            refused(capsys, argv, path, words)
+    assert not (tmp_path / "b").exists() and not (tmp_path / "missing").exists()
+
+
+def test_read_only_out_through_the_console_script(tmp_path, monkeypatch):
+    with read_only_folder(tmp_path, monkeypatch) as (ro, real):
+        if not real:
+            pytest.skip("no read-only mount here (the in-process test covers it with a stand-in)")
+        proc = cli("simulate", "-m", "quarter_car_2dof", "-r", "flat", "--duration", "0.1", "--out", str(ro / "x.npz"))
+        assert_one_line_exit_2(proc, str(ro / "x.npz"), "read-only file system")
+
+
+def test_outputs_of_the_wrong_kind(capsys, files):
+    tmp_path, a_file = files
+    refused(capsys, ["simulate", "-m", "quarter_car_2dof", "-r", "flat", "--out", tmp_path], "--out", "expected a .npz")
+    refused(capsys, ["simulate", "-m", "quarter_car_2dof", "-r", "flat", "--out", tmp_path / "run"], ".npz")
+    refused(capsys, ["model", "info", "half_car", "--plot", tmp_path / "plot"], "--plot", ".png")
+    refused(capsys, ["analyse", tmp_path, "--out", a_file], "--out", "is a file, not a folder")
+    refused(capsys, ["run", "-m", "quarter_car_2dof", "-r", "flat", "--bag", a_file], "--bag", "is a file")
+
+
+# -- nothing is overwritten without --overwrite ------------------------------------------------
+
+def test_simulate_and_road_export_do_not_overwrite_without_the_flag(capsys, tmp_path):
+    npz = tmp_path / "run.npz"
+    sim = ["simulate", "-m", "quarter_car_2dof", "-r", "flat", "--duration", "0.1", "--out", npz]
+    assert main([str(a) for a in sim]) == 0
+    first = npz.read_bytes()
+    refused(capsys, sim, npz, "exists (use --overwrite")
+    assert npz.read_bytes() == first
+    assert main([str(a) for a in sim + ["--duration", "0.2", "--overwrite"]]) == 0
+    assert npz.read_bytes() != first
+
+    csv = tmp_path / "road.csv"
+    csv.write_text("mine\n")
+    road = ["road", "export", "flat", "--model", "quarter_car_2dof", "--duration", "1", "--rate", "10", "--out", csv]
+    refused(capsys, road, csv, "--overwrite")
+    assert csv.read_text() == "mine\n"
+    assert main([str(a) for a in road + ["--overwrite"]]) == 0 and csv.read_text().startswith("t,")
+
+
+def test_plot_analysis_and_tuned_gains_are_not_overwritten_without_the_flag(capsys, tmp_path):
+    import shutil
+
+    from ride_sim.config import config_root
+
+    png = tmp_path / "p.png"
+    png.write_bytes(b"mine")
+    refused(capsys, ["model", "info", "half_car", "--plot", png], png, "--overwrite")
+    out = tmp_path / "analysis"
+    out.mkdir()
+    (out / "analysis.md").write_text("an earlier analysis")
+    refused(capsys, ["analyse", tmp_path, "--out", out], out, "holds an analysis already", "--overwrite")
+    tuned = tmp_path / "pid_tuned.yaml"
+    shutil.copy(config_root() / "controllers" / "pid_tuned.yaml", tuned)
+    refused(capsys, ["tune", "optimise", "-m", "quarter_car", "--write", tuned, "--max-evaluations", "1", "-q"],
+            tuned, "quarter_car", "--overwrite")
+    passive = tmp_path / "passive.yaml"
+    passive.write_text("mine\n")
+    refused(capsys, ["tune", "passive", "-m", "quarter_car", "--write", passive, "-q"], passive, "--overwrite")
+    assert passive.read_text() == "mine\n" and png.read_bytes() == b"mine"
+
+
+# -- silent acceptance --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("argv, words", [
+    (["tune", "zn", "-m", "quarter_car", "--k-min", "10", "--k-max", "1"], ["--k-min 10", "--k-max 1"]),
+    (["tune", "optimise", "-m", "quarter_car", "--max-evaluations", "0"], ["--max-evaluations", "0"]),
+    (["tune", "optimise", "-m", "quarter_car", "--max-evaluations", "-5"], ["--max-evaluations", "-5"]),
+    (["tune", "passive", "-m", "quarter_car", "--max-evaluations", "0"], ["--max-evaluations", "0"]),
+    (["tune", "optimise", "-m", "quarter_car", "--fade-in", "-3"], ["--fade-in", "-3"]),
+    (["run", "-m", "quarter_car", "-r", "flat", "--bag", "b", "--compare", ","], ["--compare", "','"]),
+    (["run", "-m", "quarter_car", "-r", "flat", "--bag", "b", "--compare", ",,"], ["--compare"]),
+    (["run", "-m", "quarter_car", "-r", "flat", "--bag", "b", "--compare", "passive,"], ["--compare", "empty"]),
+    (["run", "-m", "quarter_car", "-r", "flat", "--bag", "b", "--compare", "lqr,lqr"], ["--compare", "'lqr' twice"]),
+    (["play", "nowhere"], ["BAG", "nowhere"]),
+])
+def test_arguments_that_used_to_run_anyway(capsys, argv, words):
+    refused(capsys, argv, *words)
+
+
+def test_road_csv_with_an_absurd_elevation(capsys, tmp_path):
+    csv = tmp_path / "profile.csv"
+    csv.write_text("distance_m,elevation_m\n0,0\n1,0.01\n2,1e300\n3,0\n")
+    road = tmp_path / "road.yaml"
+    road.write_text(f"type: measured\nfile: {csv}\n")
+    for argv in (["simulate", "-m", "quarter_car", "-r", road, "--duration", "1"],
+                 ["road", "export", road, "--model", "quarter_car", "--duration", "1", "--rate", "10",
+                  "--out", tmp_path / "x.csv"],
+                 ["run", "-m", "quarter_car", "-r", road, "--duration", "1", "--bag", tmp_path / "bag"]):
+        refused(capsys, argv, csv, "line 4", "1e300")
+    assert not (tmp_path / "bag").exists() and not (tmp_path / "x.csv").exists()
+    csv.write_text("0,0\n1,0.01\n1.0000000001,0\n")
+    refused(capsys, ["simulate", "-m", "quarter_car", "-r", road, "--duration", "1"], csv, "line 3", "apart")
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered", "ignore:invalid value encountered")
+def test_simulate_that_goes_non_finite_fails_with_one_line(capsys, tmp_path, warm):
+    road = tmp_path / "sine.yaml"
+    road.write_text("type: sine\nspeed_m_s: 20\namplitude_m: 1.0e307\nwavelength_m: 10\nstart_m: 0\n")
+    out = tmp_path / "x.npz"
+    line = refused(capsys, ["simulate", "-m", "quarter_car", "-r", road, "--duration", "0.2", "--out", out],
+                   "not finite", "t = ", "nothing written", code=1)
+    assert "inf" not in line.split("(first")[0]
+    assert not out.exists()
+
+
+# -- limits before work starts ------------------------------------------------------------------
+
+@pytest.mark.parametrize("argv, words", [
+    (["simulate", "--duration", "1e9"], ["--duration 1e+09 s", "--rate 1000 Hz", "memory"]),
+    (["simulate", "--rate", "1e7"], ["--rate 1e+07 Hz", "50,000,000 steps", "GB of memory"]),
+    (["simulate", "--actuator-delay", "1000000", "-c", "pid_seed"], ["--actuator-delay 1000000", "longer than the run"]),
+    (["simulate", "--actuator-delay", "1000000", "-c", "pid_seed", "--duration", "2000"],
+     ["--actuator-delay 1000000", "states", "memory"]),
+    (["simulate", "--actuator-delay", "5000", "-c", "lqr", "--duration", "20"],
+     ["--actuator-delay 5000", "10,014 states", "--allow-large"]),  # two actuators: 14 + 2 x 5000
+    (["run", "--duration", "1e9", "--bag", "{tmp}/bag"], ["--bag", "1e+12 steps", "free in"]),
+    (["run", "--rate", "1e7", "--bag", "{tmp}/bag"], ["--bag", "50,000,000 steps"]),
+    (["run", "--duration", "1e5", "--bag", "{tmp}/bag", "--allow-large"], ["--bag", "100,000,000 steps", "free in"]),
+    (["tune", "optimise", "--duration", "1e6", "--realisations", "100"], ["--duration 1e+06 s x --realisations 100"]),
+])
+def test_unbounded_work_is_refused_before_it_starts(capsys, tmp_path, warm, argv, words):
+    head = 2 if argv[0] == "tune" else 1
+    base = ["-m", "quarter_car"] + ([] if argv[0] == "tune" else ["-r", "flat"])
+    argv = [*argv[:head], *base, *(a.replace("{tmp}", str(tmp_path)) for a in argv[head:])]
+    started = time.perf_counter()
+    refused(capsys, argv, *words)
+    assert time.perf_counter() - started < 2.0
+    assert not (tmp_path / "bag").exists()
+
+
+def test_run_refuses_a_bag_larger_than_the_free_disk(capsys, tmp_path, monkeypatch):
+    from collections import namedtuple
+
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(limits.shutil, "disk_usage", lambda p: usage(10**9, 10**9 - 10**8, 10**8))
+    refused(capsys, ["run", "-m", "quarter_car", "-r", "flat", "--duration", "60", "--bag", tmp_path / "bag"],
+            "--bag", "MB free in", str(tmp_path))
+    refused(capsys, ["run", "-m", "quarter_car", "-r", "flat", "--duration", "10", "--bag", tmp_path / "cmp",
+                     "--compare", "passive,pid_seed"], "runs before it")
+
+
+def test_allow_large_lifts_the_budget(capsys, tmp_path, monkeypatch):
+    monkeypatch.setattr(limits, "MAX_STEPS", 100)
+    sim = ["simulate", "-m", "quarter_car_2dof", "-r", "flat", "--duration", "0.5"]
+    refused(capsys, sim, "500 steps", "limit of 100 steps", "--allow-large")
+    assert main(sim + ["--allow-large"]) == 0
+
+    import ride_sim.cosim as cosim
+
+    calls = []
+
+    def fake_run(config, bag, **kwargs):
+        calls.append(bag)
+        return cosim.RunOutcome(Path(bag), config, {"steps": config.n_steps}, {"/clock": 1}, {"/clock": 1}, tmp_path)
+
+    monkeypatch.setattr(cosim, "run", fake_run)
+    run = ["run", "-m", "quarter_car_2dof", "-r", "flat", "--duration", "0.5", "--bag", str(tmp_path / "bag")]
+    refused(capsys, run, "500 steps", "--allow-large")
+    assert not calls
+    assert main(run + ["--allow-large"]) == 0 and calls == [tmp_path / "bag"]

@@ -95,16 +95,33 @@ def _load(path: Path, reader: BagReader, problems: list[str]) -> RunData:
 
     with reader:
         topics = reader.topics
-        missing = [t for t in REQUIRED if t not in topics or topics[t].count == 0]
-        if missing:
-            have = ", ".join(sorted(topics)) or "no topics"
+        absent = [t for t in REQUIRED if t not in topics]
+        empty = [t for t in REQUIRED if t in topics and topics[t].count == 0]
+        doc_text = None
+        if RUN_CONFIG in empty:  # a count of 0 in the metadata: look in the storage itself
+            for msg in reader.messages([RUN_CONFIG], raw=False):
+                doc_text = msg.data.data
+            if doc_text is not None:
+                empty.remove(RUN_CONFIG)
+        if absent or empty:
+            # a topic can be in the bag with no message (a recorder stopped before the latched
+            # run configuration arrived): say so, rather than "missing" next to its name
+            have = ", ".join(f"{t} ({topics[t].count} messages)" for t in sorted(topics)) or "no topics"
             damage = f"; the bag is damaged: {'; '.join(dict.fromkeys(problems + list(reader.problems)))}" \
                 if problems or reader.problems else ""
-            raise ConfigError(f"not a ride_sim run: missing {', '.join(missing)} (the bag has {have}){damage}",
+            what = ([f"missing {', '.join(absent)}"] if absent else []) + \
+                   ([f"no message on {', '.join(empty)}"] if empty else [])
+            kind = "not a ride_sim run" if absent else "cannot analyse this run"
+            raise ConfigError(f"{kind}: {'; '.join(what)} (the bag has {have}){damage}",
                               source=str(path))
-        doc_text = None
-        for msg in reader.messages([RUN_CONFIG], raw=False):
-            doc_text = msg.data.data
+        if doc_text is None:
+            for msg in reader.messages([RUN_CONFIG], raw=False):
+                doc_text = msg.data.data
+        if doc_text is None:
+            damage = f" ({'; '.join(dict.fromkeys(problems + list(reader.problems)))})" \
+                if problems or reader.problems else ""
+            raise ConfigError(f"cannot analyse this run: the message on {RUN_CONFIG} listed in the bag's "
+                              f"metadata could not be read{damage}", source=str(path))
         document = load_document(doc_text, source=f"{path}:{RUN_CONFIG}")
         rate = float(document["run"]["rate_hz"])
         state = _joint_states(reader, STATE, problems)

@@ -1,0 +1,96 @@
+"""The command-line side of ``ride-sim run`` (ride_sim.cosim): messages that say what is wrong.
+
+No node is started: ``cosim.run`` is replaced where a run would start.
+"""
+
+from __future__ import annotations
+
+import io
+
+import pytest
+
+import ride_sim.cosim as cosim
+from ride_sim import console
+from ride_sim.cli import main
+from ride_sim.runconfig import RunConfig
+
+
+def outcome(tmp_path, problems=(), published=None, recorded=None):
+    published = {"/clock": 100, "/ride_sim/state": 100} if published is None else published
+    recorded = dict(published) if recorded is None else recorded
+    return cosim.RunOutcome(tmp_path / "bag", RunConfig(controller="pid_seed"), {"steps": 100, "wall_s": 1.0},
+                            recorded, published, tmp_path, list(problems))
+
+
+def test_fail_safe_steps_are_not_reported_as_lost_messages(tmp_path):
+    out = io.StringIO()
+    cosim.print_outcome(outcome(tmp_path, ["3 steps ran fail-safe passive (no command in time)"]), file=out)
+    text = out.getvalue()
+    assert "every published message recorded: yes" in text
+    assert "  problem: 3 steps ran fail-safe passive (no command in time)" in text
+
+
+def test_lost_messages_are_reported_as_such(tmp_path):
+    out = io.StringIO()
+    cosim.print_outcome(outcome(tmp_path, ["/ride_sim/state: published 100, recorded 97"],
+                                recorded={"/clock": 100, "/ride_sim/state": 97}), file=out)
+    assert "every published message recorded: NO (1 topic short)" in out.getvalue()
+    out = io.StringIO()
+    cosim.print_outcome(outcome(tmp_path, ["plant: could not publish"], published={}, recorded={}), file=out)
+    assert "recorded: unknown" in out.getvalue()
+
+
+def test_an_error_after_the_progress_line_starts_on_a_line_of_its_own(capsys, monkeypatch, tmp_path):
+    def interrupted_run(config, bag, **kwargs):
+        console.progress("   12.00 / 30 s simulated")  # what _wait_for_plant prints, on stderr
+        raise cosim.RunInterrupted("the plant node stopped (exit code 1: boom)")
+
+    monkeypatch.setattr(cosim, "run", interrupted_run)
+    rc = main(["run", "-m", "quarter_car_2dof", "-r", "flat", "--duration", "0.5", "--bag", str(tmp_path / "b")])
+    err = capsys.readouterr().err
+    assert rc == 1
+    assert "simulated\nride-sim: error: run: the plant node stopped" in err
+    assert err.splitlines()[-1].startswith("ride-sim: error: run:")
+
+
+def test_compare_checks_every_bag_before_the_first_run(capsys, monkeypatch, tmp_path):
+    calls = []
+    monkeypatch.setattr(cosim, "run", lambda config, bag, **kw: calls.append(bag))
+    (tmp_path / "cmp" / "pid_seed").mkdir(parents=True)
+    (tmp_path / "cmp" / "pid_seed" / "metadata.yaml").write_text("x")
+    rc = main(["run", "-m", "quarter_car", "-r", "flat", "--duration", "0.5", "--bag", str(tmp_path / "cmp"),
+               "--compare", "passive,pid_seed"])
+    err = capsys.readouterr().err
+    assert rc == 2 and not calls  # the second bag exists: refused before passive ran
+    assert "pid_seed' exists (use --overwrite" in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("text, names", [("passive,pid_seed", ["passive", "pid_seed"]),
+                                         (" passive , lqr ", ["passive", "lqr"])])
+def test_compare_list(text, names):
+    assert cosim.compare_list(text, "x") == names
+    assert cosim.compare_list(None, "lqr") == ["lqr"]
+
+
+def test_compare_bag_names_of_controller_files():
+    assert cosim.bag_name("config/controllers/lqr.yaml") == "lqr"
+    assert cosim.bag_name("pid_seed") == "pid_seed"
+
+
+def test_play_arguments(capsys, tmp_path):
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    for argv, words in ((["play", str(tmp_path / "none")], "no such bag"),
+                        (["play", str(bag), "--domain-id", "300"], "--domain-id"),
+                        (["play", str(bag), "--wait-for-subscribers", "-1"], "--wait-for-subscribers")):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert len(err.strip().splitlines()) == 1 and words in err
+
+
+def test_check_run_alone_checks_only_what_the_machine_cannot_do():
+    # a library call (no budget): 2e7 steps is allowed, a delay longer than the run is not
+    assert cosim.check_run(RunConfig(model="quarter_car_2dof", road="flat", duration_s=0.5)) == 0.0
+    with pytest.raises(Exception, match="longer than the run"):
+        cosim.check_run(RunConfig(model="quarter_car_2dof", road="flat", duration_s=0.01, actuator_delay_steps=50,
+                                  controller="pid_seed"))
