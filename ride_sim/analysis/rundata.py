@@ -106,7 +106,8 @@ def _load(path: Path, reader: BagReader, problems: list[str]) -> RunData:
         if absent or empty:
             # a topic can be in the bag with no message (a recorder stopped before the latched
             # run configuration arrived): say so, rather than "missing" next to its name
-            have = ", ".join(f"{t} ({topics[t].count} messages)" for t in sorted(topics)) or "no topics"
+            have = ", ".join(f"{t} ({topics[t].count} message{'' if topics[t].count == 1 else 's'})"
+                             for t in sorted(topics)) or "no topics"
             damage = f"; the bag is damaged: {'; '.join(dict.fromkeys(problems + list(reader.problems)))}" \
                 if problems or reader.problems else ""
             what = ([f"missing {', '.join(absent)}"] if absent else []) + \
