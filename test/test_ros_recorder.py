@@ -1,12 +1,21 @@
-"""ride_sim.ros.recorder with real processes in an isolated domain: nothing lost, bags anyone reads.
+"""ride_sim.ros.recorder with real processes in an isolated domain: nothing lost, bags anyone reads,
+the end of a run found by itself, every bag that was started opens.
 
-This file is also the publisher the tests start (``python test/test_ros_recorder.py publish``).
+This file is also the publishers the tests start::
+
+    python test/test_ros_recorder.py publish -n N [--rate HZ] [--commands] [--config] [--wait-recorded]
+    python test/test_ros_recorder.py plant -n N [--rate HZ] [--joints K]      # a stand-in plant
+    python test/test_ros_recorder.py controller -n N                          # publishes, then idles
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import shutil
 import signal
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -18,11 +27,17 @@ ROOT = Path(__file__).resolve().parents[1]
 if __name__ == "__main__":
     sys.path.insert(0, str(ROOT))
 
-from ride_sim.bags import BagReader  # noqa: E402
+from ride_sim.bags import BagReader, ensure_bag_readable  # noqa: E402
 from ride_sim.ros.environment import ProcessGroup  # noqa: E402
+
+pytestmark = pytest.mark.ros
 
 JS = "sensor_msgs/msg/JointState"
 NAMES = [f"j{k}" for k in range(7)]
+STATE = "/ride_sim/state"
+DIAGNOSTICS = "/ride_sim/diagnostics"
+RUN_CONFIG = "/ride_sim/run_config"
+COMMANDS = "/ride_sim/actuator/commands"
 
 
 def expected_position(i: int) -> list[float]:
@@ -30,8 +45,30 @@ def expected_position(i: int) -> list[float]:
 
 
 # --------------------------------------------------------------------------------------------
-# The publisher process
+# The publisher processes
 # --------------------------------------------------------------------------------------------
+
+def _start_node(name: str, ros):
+    from ride_sim.ros import runtime
+
+    context, stop, _ = runtime.init([sys.argv[0], *ros])
+    node = runtime.rclpy.create_node(name, context=context)
+    executor = runtime.make_executor("single", context)
+    executor.add_node(node)
+    return runtime, context, stop, node, executor
+
+
+def _recorder_watch(node):
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    from ride_sim.ros.qos import LATCHED_QOS
+    from ride_sim.ros.recorder import counts_from_status
+
+    recorded: dict[str, int] = {}
+    node.create_subscription(DiagnosticStatus, "/recorder/status", lambda m: recorded.update(counts_from_status(m)),
+                             LATCHED_QOS)
+    return recorded
+
 
 def publisher_main(argv) -> int:
     parser = argparse.ArgumentParser()
@@ -42,31 +79,23 @@ def publisher_main(argv) -> int:
     parser.add_argument("--wait-recorded", action="store_true", help="exit once the recorder has all")
     args, ros = parser.parse_known_args(argv)
 
-    from diagnostic_msgs.msg import DiagnosticStatus
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray, String
 
-    from ride_sim.ros import runtime
     from ride_sim.ros.qos import LATCHED_QOS, STREAM_QOS
-    from ride_sim.ros.recorder import counts_from_status
 
-    context, stop, _ = runtime.init([sys.argv[0], *ros])
-    node = runtime.rclpy.create_node("test_publisher", context=context)
-    executor = runtime.make_executor("single", context)
-    executor.add_node(node)
+    runtime, context, stop, node, executor = _start_node("test_publisher", ros)
     if args.config:
         config = node.create_publisher(String, "/run_config", LATCHED_QOS)
         config.publish(String(data="model: quarter_car\nduration_s: 2.0\n"))
     pub = node.create_publisher(JointState, "/joint_states", STREAM_QOS)
     cmd = node.create_publisher(Float64MultiArray, "/commands", STREAM_QOS) if args.commands else None
-    recorded: dict[str, int] = {}
-    node.create_subscription(DiagnosticStatus, "/recorder/status",
-                             lambda m: recorded.update(counts_from_status(m)), LATCHED_QOS)
+    recorded = _recorder_watch(node)
     # Every topic must be matched before the first message: discovery is per topic, and a
     # volatile message published before its subscriber matched is gone for that subscriber.
     publishers = [p for p in (pub, cmd) if p is not None]
     if not runtime.spin_until(executor, stop, lambda: all(p.get_subscription_count() > 0 for p in publishers),
-                              deadline_s=20):
+                              deadline_s=30):
         print("publisher: no subscriber", file=sys.stderr)
         return 3
     print("publishing", flush=True)
@@ -95,7 +124,7 @@ def publisher_main(argv) -> int:
         want = {"/joint_states": args.n, **({"/commands": args.n} if cmd else {}),
                 **({"/run_config": 1} if args.config else {})}
         done = runtime.spin_until(executor, stop, lambda: all(recorded.get(t, 0) >= n for t, n in want.items()),
-                                  deadline_s=30, timeout_sec=0.02)
+                                  deadline_s=60, timeout_sec=0.02)
         if not done:
             print(f"publisher: the recorder reports {recorded}, wanted {want}", file=sys.stderr)
             return 4
@@ -104,20 +133,115 @@ def publisher_main(argv) -> int:
     return 0
 
 
+def plant_main(argv) -> int:
+    """What the recorder sees of a plant: run configuration, a stream, the summary at the end;
+    then it waits (as the plant does) until the recorder holds everything, and exits."""
+    parser = argparse.ArgumentParser()
+    parser.add_argument("-n", type=int, required=True)
+    parser.add_argument("--rate", type=float, default=0.0, help="steps/s (0: as fast as possible)")
+    parser.add_argument("--joints", type=int, default=len(NAMES), help="joints per message (bigger messages)")
+    parser.add_argument("--wait-s", type=float, default=60.0, help="how long to wait for the recorder at the end")
+    args, ros = parser.parse_known_args(argv)
+
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+
+    from ride_sim.ros.qos import LATCHED_QOS, STREAM_QOS
+
+    runtime, context, stop, node, executor = _start_node("plant", ros)
+    config = node.create_publisher(String, RUN_CONFIG, LATCHED_QOS)
+    state = node.create_publisher(JointState, STATE, STREAM_QOS)
+    diag = node.create_publisher(DiagnosticArray, DIAGNOSTICS, STREAM_QOS)
+    recorded = _recorder_watch(node)
+    config.publish(String(data="model: stand_in\n"))
+    print("up", flush=True)
+    if not runtime.spin_until(executor, stop, lambda: state.get_subscription_count() > 0 and
+                              diag.get_subscription_count() > 0, deadline_s=60):
+        print("plant: no recorder", file=sys.stderr)
+        return 3
+    names = [f"j{k}" for k in range(args.joints)]
+    print("publishing", flush=True)
+    start = time.perf_counter()
+    sent = 0
+    for i in range(args.n):
+        msg = JointState()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(i * 1_000_000, 1_000_000_000)
+        msg.name = names
+        msg.position = [i + 0.125 * k for k in range(args.joints)]
+        runtime.publish(state, msg)
+        sent += 1
+        if args.rate:
+            executor.spin_once(timeout_sec=0)
+            delay = start + (i + 1) / args.rate - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+        if stop.requested:
+            break
+    counts = {STATE: sent, RUN_CONFIG: 1, DIAGNOSTICS: 1}
+    summary = DiagnosticArray()
+    summary.header.stamp.sec, summary.header.stamp.nanosec = divmod(sent * 1_000_000, 1_000_000_000)
+    summary.status.append(DiagnosticStatus(name="ride_sim/plant/summary", message="finished", values=[
+        KeyValue(key="steps", value=str(sent)), KeyValue(key="counts", value=json.dumps(counts))]))
+    runtime.publish(diag, summary)
+    print(f"published {sent}, summary out", flush=True)
+    done = runtime.spin_until(executor, stop, lambda: all(recorded.get(t, 0) >= n for t, n in counts.items()),
+                              deadline_s=args.wait_s, timeout_sec=0.02)
+    print(json.dumps({"node": "plant", "counts": counts, "all_delivered": done}), flush=True)
+    runtime.shutdown(context, node)
+    return 0
+
+
+def controller_main(argv) -> int:
+    """Publishes ``-n`` commands once the recorder is there, then idles until stopped (a
+    controller that does not exit at the end of the run)."""
+    parser = argparse.ArgumentParser()
+    parser.add_argument("-n", type=int, required=True)
+    args, ros = parser.parse_known_args(argv)
+
+    from sensor_msgs.msg import JointState
+
+    from ride_sim.ros.qos import STREAM_QOS
+
+    runtime, context, stop, node, executor = _start_node("controller", ros)
+    pub = node.create_publisher(JointState, COMMANDS, STREAM_QOS)
+    if not runtime.spin_until(executor, stop, lambda: pub.get_subscription_count() > 0, deadline_s=60):
+        return 3
+    for i in range(args.n):
+        msg = JointState(name=["suspension"], effort=[float(i)])
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(i * 1_000_000, 1_000_000_000)
+        runtime.publish(pub, msg)
+    print("commands out", flush=True)
+    runtime.spin_until(executor, stop)  # until SIGINT/SIGTERM
+    runtime.shutdown(context, node)
+    return 0
+
+
 # --------------------------------------------------------------------------------------------
-# Tests
+# Helpers
 # --------------------------------------------------------------------------------------------
+
+def start_script(group: ProcessGroup, name: str, mode: str, *args, cwd=None):
+    return group.start(name, [sys.executable, str(Path(__file__).resolve()), mode, *map(str, args), "--ros-args"],
+                       cwd=cwd)
+
 
 def start_publisher(group: ProcessGroup, *args):
-    return group.start("publisher", [sys.executable, str(Path(__file__).resolve()), "publish", *map(str, args),
-                                     "--ros-args"])
+    return start_script(group, "publisher", "publish", *args)
 
 
-def start_recorder(group: ProcessGroup, bag: Path, topics, **params):
-    return group.start_module("recorder", "ride_sim.ros.recorder", {"bag": str(bag), "topics": topics, **params})
+def start_recorder(group: ProcessGroup, bag: Path | None, topics=None, *, cwd=None, params_file=None, **params):
+    argv = [sys.executable, "-m", "ride_sim.ros.recorder"]
+    from ride_sim.ros.environment import ros_args
+
+    params = {**({"bag": str(bag)} if bag is not None else {}), **({"topics": topics} if topics else {}), **params}
+    ros = ros_args(params)
+    if params_file is not None:
+        ros[1:1] = ["--params-file", str(params_file)]
+    return group.start("recorder", argv + ros, cwd=cwd)
 
 
-def finish(group, publisher, recorder, timeout_s=60):
+def finish(group, publisher, recorder, timeout_s=90):
     pub = publisher.wait(timeout_s=timeout_s)
     assert pub.returncode == 0, pub.stderr_tail + "\n--- recorder:\n" + recorder.stderr_tail()
     rec = recorder.stop()
@@ -126,6 +250,23 @@ def finish(group, publisher, recorder, timeout_s=60):
 
     return summary_from_output(rec.stdout_tail)
 
+
+def wait_for(predicate, what: str, timeout_s: float = 60.0, poll_s: float = 0.05):
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(poll_s)
+
+
+def error_lines(stderr: str, node: str = "recorder") -> list[str]:
+    """The one-line errors of a node: ``node: error: ...`` or the ROS logger's ``[ERROR] ... [node]: ...``."""
+    return [line for line in stderr.splitlines()
+            if line.startswith(f"{node}: error:") or (line.startswith("[ERROR]") and f"[{node}]" in line)]
+
+
+# --------------------------------------------------------------------------------------------
+# Tests: recording
+# --------------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("storage,executor", [("mcap", "events"), ("sqlite3", "single")])
 def test_recorder_loses_nothing_and_its_bag_reads_everywhere(tmp_path, storage, executor):
@@ -140,6 +281,7 @@ def test_recorder_loses_nothing_and_its_bag_reads_everywhere(tmp_path, storage, 
                                   storage=storage, executor=executor)
         summary = finish(group, publisher, recorder)
     assert summary["counts"] == {"/joint_states": k, "/commands": k, "/run_config": 1}
+    assert summary["finalised"] is True and summary["stopped_by"] == "SIGINT"
     wall_ns = time.time_ns()
 
     with BagReader(bag) as reader:
@@ -197,19 +339,17 @@ def test_sigterm_mid_stream_leaves_a_bag_that_opens(tmp_path):
     with ProcessGroup() as group:
         recorder = start_recorder(group, bag, ["/joint_states|sensor_msgs/msg/JointState"])
         publisher = start_publisher(group, "-n", 20_000, "--rate", 2000)
-        deadline = time.monotonic() + 20
-        while "publishing" not in publisher.stdout_tail():
-            assert time.monotonic() < deadline and recorder.running, recorder.stderr_tail()
-            time.sleep(0.05)
+        wait_for(lambda: "publishing" in publisher.stdout_tail() or not recorder.running, "the publisher")
+        assert recorder.running, recorder.stderr_tail()
         time.sleep(1.0)  # mid-stream: about 2000 messages out
         recorder.send_signal(signal.SIGTERM)
-        result = recorder.wait(timeout_s=10)
+        result = recorder.wait(timeout_s=30)
         assert publisher.running  # it really was mid-stream
     assert result.returncode == 0, result.stderr_tail
     from ride_sim.ros.recorder import summary_from_output
 
     summary = summary_from_output(result.stdout_tail)
-    assert summary["stopped_by"] == "SIGTERM"
+    assert summary["stopped_by"] == "SIGTERM" and summary["finalised"] is True
     n = summary["counts"]["/joint_states"]
     assert 0 < n < 20_000
     with BagReader(bag) as reader:
@@ -218,32 +358,211 @@ def test_sigterm_mid_stream_leaves_a_bag_that_opens(tmp_path):
     np.testing.assert_array_equal(js.position[:, 0], np.arange(n))  # the first n, none missing
 
 
+# --------------------------------------------------------------------------------------------
+# Tests: as a ROS user runs it, and the end of a run
+# --------------------------------------------------------------------------------------------
+
+def test_from_the_run_parameter_file_alone_it_records_the_run_and_exits_by_itself(tmp_path):
+    """ros2 run ride_sim recorder --ros-args --params-file config/run/default.yaml: a new timestamped
+    bag of the whole topic table, finalised once the plant's last step is in. The file's run
+    duration (0.5 s) is the run's, not the recorder's: 3 s of realtime publishing all arrive.
+    A controller that never exits does not keep it waiting."""
+    import yaml
+
+    document = yaml.safe_load((ROOT / "config" / "run" / "default.yaml").read_text())
+    document["/**"]["ros__parameters"]["duration_s"] = 0.5
+    params = tmp_path / "params.yaml"
+    params.write_text(yaml.safe_dump(document))
+    work = tmp_path / "work"
+    work.mkdir()
+    (work / "ride_sim_2000_01_01-00_00_00").mkdir()  # an older bag folder stays as it is
+    n = 3000
+    with ProcessGroup() as group:
+        recorder = start_recorder(group, None, cwd=work, params_file=params)
+        controller = start_script(group, "controller", "controller", "-n", 25)
+        plant = start_script(group, "plant", "plant", "-n", n, "--rate", 1000)
+        result = recorder.wait(timeout_s=120)
+        assert controller.running  # it never exited: the recorder did not wait for it
+        assert plant.wait(timeout_s=60).returncode == 0
+    assert result.returncode == 0 and result.stopped_with is None, result.stderr_tail
+    from ride_sim.ros.recorder import summary_from_output
+
+    summary = summary_from_output(result.stdout_tail)
+    assert summary["stopped_by"] == "run end" and summary["finalised"] is True and summary["missing"] == {}
+    bags = sorted(p for p in work.iterdir() if p.name != "ride_sim_2000_01_01-00_00_00")
+    assert len(bags) == 1 and bags[0].name.startswith("ride_sim_20") and summary["bag"].endswith(bags[0].name)
+    assert not any((work / "ride_sim_2000_01_01-00_00_00").iterdir())
+    assert summary["counts"][STATE] == n and summary["counts"][COMMANDS] == 25
+    assert summary["expected"] == {STATE: n, RUN_CONFIG: 1, DIAGNOSTICS: 1}
+    with BagReader(bags[0]) as reader:
+        from ride_sim.ros import interfaces as itf
+
+        assert set(reader.topics) == {t.name for t in itf.TOPICS}  # the whole table, recorded or not
+        assert {t: i.count for t, i in reader.topics.items() if i.count} == {
+            STATE: n, RUN_CONFIG: 1, DIAGNOSTICS: 1, COMMANDS: 25}
+        js = reader.read_joint_states(STATE)
+    np.testing.assert_array_equal(js.position[:, 0], np.arange(n))
+    assert "[INFO]" in result.stderr_tail and "[recorder]" in result.stderr_tail  # through the ROS logger
+
+
+def test_plain_topic_names_take_their_type_from_the_table_or_the_graph(tmp_path):
+    bag = tmp_path / "bag"
+    with ProcessGroup() as group:
+        recorder = start_recorder(group, bag, [STATE, "/joint_states", RUN_CONFIG, DIAGNOSTICS])
+        wait_for(lambda: "recording to" in recorder.stderr_tail() or not recorder.running, "the recorder")
+        publisher = start_publisher(group, "-n", 500, "--wait-recorded")  # /joint_states: from the graph
+        wait_for(lambda: "published" in publisher.stdout_tail() or not publisher.running, "the publisher")
+        plant = start_script(group, "plant", "plant", "-n", 200)
+        result = recorder.wait(timeout_s=120)
+        assert publisher.wait(timeout_s=60).returncode == 0 and plant.wait(timeout_s=60).returncode == 0
+    from ride_sim.ros.recorder import summary_from_output
+
+    summary = summary_from_output(result.stdout_tail)
+    assert result.returncode == 0 and summary["stopped_by"] == "run end", result.stderr_tail
+    assert summary["counts"] == {STATE: 200, RUN_CONFIG: 1, DIAGNOSTICS: 1, "/joint_states": 500}
+    with BagReader(bag) as reader:
+        assert reader.msgtype("/joint_states") == JS and reader.count("/joint_states") == 500
+
+
 def test_recorder_refuses_bad_parameters_in_one_line(tmp_path):
     (tmp_path / "exists").mkdir()
     (tmp_path / "exists" / "metadata.yaml").write_text("x")
+    good = ["/x|std_msgs/msg/Float64"]
     cases = {
-        "no_topics": {"bag": str(tmp_path / "a")},
-        "bad_topic": {"bag": str(tmp_path / "b"), "topics": ["/x"]},
-        "bad_type": {"bag": str(tmp_path / "c"), "topics": ["/x|nope_msgs/msg/Nope"]},
-        "not_a_list": {"bag": str(tmp_path / "d"), "topics": "/x|std_msgs/msg/Float64"},
-        "exists": {"bag": str(tmp_path / "exists"), "topics": ["/x|std_msgs/msg/Float64"]},
-        "bad_fifo": {"bag": str(tmp_path / "e"), "topics": ["/x|std_msgs/msg/Float64"], "sched_fifo_priority": 200},
+        "bad_topic": ({"bag": str(tmp_path / "b"), "topics": ["/x|std_msgs/msg/Float64|sometimes"]}, "TOPIC|pkg/msg/Type"),
+        "bad_type": ({"bag": str(tmp_path / "c"), "topics": ["/x|nope_msgs/msg/Nope"]}, "unknown message type"),
+        "not_a_list": ({"bag": str(tmp_path / "d"), "topics": "/x|std_msgs/msg/Float64"}, "expected a string array"),
+        "exists": ({"bag": str(tmp_path / "exists"), "topics": good}, "exists already"),
+        "bad_fifo": ({"bag": str(tmp_path / "e"), "topics": good, "sched_fifo_priority": 200}, "sched_fifo_priority"),
+        "typo": ({"bag": str(tmp_path / "f"), "topcs": good}, "topcs: unknown parameter (did you mean 'topics'?)"),
+        "old_cap": ({"bag": str(tmp_path / "g"), "max_wall_time_s": -1.0}, "max_wall_time_s: must be >= 0"),
+        "storage": ({"bag": str(tmp_path / "h"), "storage": "rosbag1"}, "unknown storage 'rosbag1'"),
+        "double_as_int": ({"bag": str(tmp_path / "i"), "flush_period_s": "often"}, "flush_period_s: expected a double"),
     }
     with ProcessGroup() as group:
-        procs = {name: group.start_module(name, "ride_sim.ros.recorder", params) for name, params in cases.items()}
-        results = group.wait(timeout_s=30)
-    expect = {"no_topics": "topics", "not_a_list": "expected a string array", "bad_topic": "TOPIC|pkg/msg/Type", "bad_type": "unknown message type",
-              "exists": "exists already", "bad_fifo": "sched_fifo_priority"}
-    for name, text in expect.items():
+        for name, (params, _) in cases.items():
+            group.start_module(name, "ride_sim.ros.recorder", params)
+        results = group.wait(timeout_s=90)
+    for name, (_, text) in cases.items():
         res = results[name]
         assert res.returncode == 2, (name, res.stderr_tail)
-        lines = [line for line in res.stderr_tail.splitlines() if line.startswith("recorder: error:")]
-        assert len(lines) == 1 and text in lines[0], (name, res.stderr_tail)
-    assert procs
-    assert not any((tmp_path / d).exists() for d in "abcde")  # a refused run leaves no bag folder
+        lines = [line for line in res.stderr_tail.splitlines() if line.strip()]
+        assert len(lines) == 1 and lines[0].startswith("recorder: error:") and text in lines[0], (name, res.stderr_tail)
+        assert "Traceback" not in res.stderr_tail
+    assert not any((tmp_path / d).exists() for d in "bcdefghi")  # a refused start leaves no bag folder
+
+
+def test_help_prints_usage_and_starts_no_node(tmp_path):
+    for module in ("ride_sim.ros.recorder", "ride_sim.ros.player"):
+        proc = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True, timeout=60,
+                              cwd=tmp_path)
+        assert proc.returncode == 0 and proc.stdout.startswith("usage: ros2 run ride_sim"), proc.stderr
+        assert "rate_factor" in proc.stdout if module.endswith("player") else "max_wall_time_s" in proc.stdout
+        assert proc.stderr == "" and not list(tmp_path.iterdir())  # no node, no bag
+
+
+def test_every_parameter_has_its_own_read_only_descriptor():
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+
+    from ride_sim.bag_parameters import RECORDER
+    from ride_sim.ros.environment import isolate_this_process
+    from ride_sim.ros.recorder import RecorderNode
+
+    domain = isolate_this_process()
+    context = Context()
+    rclpy.init(context=context, domain_id=domain)
+    try:
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as tmp:
+            node = RecorderNode(context=context, parameter_overrides=[
+                Parameter("bag", value=str(Path(tmp) / "bag")), Parameter("model", value="half_car")])
+            try:
+                for p in [*RECORDER]:
+                    d = node.describe_parameter(p.name)
+                    assert d.name == p.name and d.description == p.description and d.read_only
+                    assert d.type != 0 and not d.dynamic_typing
+                result = node.set_parameters([Parameter("storage", value="sqlite3")])[0]
+                assert not result.successful and "read-only" in result.reason.lower()
+                assert not node.has_parameter("model")  # a run parameter: tolerated, not used
+                assert node.get_parameter("executor").value == "events"
+            finally:
+                node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+
+
+# --------------------------------------------------------------------------------------------
+# Tests: every bag that was started opens
+# --------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_a_recorder_killed_with_sigkill_leaves_a_bag_that_repair_opens(tmp_path, storage):
+    bag = tmp_path / "bag"
+    with ProcessGroup() as group:
+        recorder = start_recorder(group, bag, ["/joint_states|sensor_msgs/msg/JointState"], storage=storage,
+                                  flush_period_s=0.2)
+        publisher = start_publisher(group, "-n", 20_000, "--rate", 2000)
+        wait_for(lambda: "publishing" in publisher.stdout_tail() or not recorder.running, "the publisher")
+        time.sleep(1.5)
+        recorder.send_signal(signal.SIGKILL)
+        assert recorder.wait(timeout_s=30).returncode == -signal.SIGKILL
+    assert not (bag / "metadata.yaml").exists()
+    repaired, detail = ensure_bag_readable(bag)
+    assert repaired and "\n" not in detail and "repaired" in detail, detail
+    with BagReader(bag) as reader:
+        n = reader.count("/joint_states")
+        js = reader.read_joint_states("/joint_states")
+    assert n > 0
+    np.testing.assert_array_equal(js.position[:, 0], np.arange(n))  # what was flushed, in order, no gap
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 4 MiB tmpfs (root only): a disk that really fills up."""
+    mount = tmp_path / "disk"
+    mount.mkdir()
+    if os.geteuid() != 0 or shutil.which("mount") is None:
+        pytest.skip("mounting a tmpfs needs root (test_bag_repair covers the full-disk path with ENOSPC)")
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=4m,mode=0755", "tmpfs", str(mount)],
+                          capture_output=True, text=True)
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.strip()}")
+    try:
+        yield mount
+    finally:
+        if subprocess.run(["umount", str(mount)]).returncode != 0:
+            subprocess.run(["umount", "-l", str(mount)])
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_a_full_disk_stops_the_recorder_in_one_line_and_the_bag_stays_readable(small_disk, storage):
+    bag = small_disk / "bag"
+    with ProcessGroup() as group:
+        recorder = start_recorder(group, bag, [STATE, RUN_CONFIG, DIAGNOSTICS], storage=storage, flush_period_s=0.2)
+        plant = start_script(group, "plant", "plant", "-n", 50_000, "--rate", 5000, "--joints", 100, "--wait-s", 1)
+        result = recorder.wait(timeout_s=120)
+        plant.stop()
+    from ride_sim.ros.recorder import summary_from_output
+
+    assert result.returncode == 1, result.stderr_tail
+    assert "Traceback" not in result.stderr_tail
+    errors = error_lines(result.stderr_tail)
+    assert len(errors) == 1 and "disk full" in errors[0] and str(bag) in errors[0], result.stderr_tail
+    summary = summary_from_output(result.stdout_tail)
+    assert summary["finalised"] is False and summary["readable"] is True and summary["stopped_by"] == "error"
+    n = summary["counts"][STATE]
+    assert n > 0
+    with BagReader(bag) as reader:  # what was written before stays readable, without gaps
+        assert reader.complete and reader.count(STATE) == n
+        js = reader.read_joint_states(STATE)
+    np.testing.assert_array_equal(js.position[:, 0], np.arange(n))
 
 
 if __name__ == "__main__":
-    if sys.argv[1:2] == ["publish"]:
-        sys.exit(publisher_main(sys.argv[2:]))
-    sys.exit(f"usage: {sys.argv[0]} publish -n N [--rate HZ] [--commands] [--config] [--wait-recorded]")
+    modes = {"publish": publisher_main, "plant": plant_main, "controller": controller_main}
+    if sys.argv[1:2] and sys.argv[1] in modes:
+        sys.exit(modes[sys.argv[1]](sys.argv[2:]))
+    sys.exit(f"usage: {sys.argv[0]} publish|plant|controller -n N ...")

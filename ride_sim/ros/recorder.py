@@ -1,38 +1,51 @@
-"""Generic recorder node: subscribes to topics raw and writes the exact CDR bytes to a bag.
+"""Recorder node: subscribes to topics raw and writes the exact CDR bytes to a rosbag2 bag.
 
-Run it as a process::
+As a ROS 2 user runs it, with nothing but the run's parameter file::
 
-    python -m ride_sim.ros.recorder --ros-args -p bag:=out/run1 \\
-        -p "topics:=['/joint_states|sensor_msgs/msg/JointState', '/run_config|std_msgs/msg/String|latched']"
+    ros2 run ride_sim recorder --ros-args --params-file config/run/default.yaml
 
-Parameters (ROS):
+it records ride_sim's whole topic table into a new folder ``ride_sim_YYYY_MM_DD-HH_MM_SS``
+(like ``ros2 bag record``) and exits by itself once the run has ended. Its parameters
+(:data:`ride_sim.bag_parameters.RECORDER`, ``--help`` lists them) come from the file's
+``recorder:`` section or ``-p NAME:=VALUE``; the run parameters of the ``/**`` section are
+tolerated (it reads only ``executor``).
 
-``bag`` (string, required)
-    bag folder to create (refused if it exists, unless ``overwrite:=true``).
-``topics`` (string array, required)
-    ``"TOPIC|pkg/msg/Type"`` or ``"TOPIC|pkg/msg/Type|latched"``; latched topics are
-    subscribed transient-local (:data:`~ride_sim.ros.qos.LATCHED_QOS`), the others with
-    :data:`~ride_sim.ros.qos.STREAM_QOS` (reliable). Relative names are resolved in the node's
-    namespace.
-``storage`` (``mcap`` | ``sqlite3``, default ``mcap``), ``overwrite`` (bool, false).
-``stamp`` (``header`` | ``receive``, default ``header``)
-    bag time of each message. ``header``: ``header.stamp`` for types whose first field is a
-    std_msgs/Header (in ride_sim: sim time, exactly the step the message belongs to, however
-    late it was received); other types get the receive time. ``receive``: receive time for
-    every message (what ``ros2 bag record`` does). Receive time is the node clock, so in a
-    sim-time run pass ``use_sim_time:=true`` (and publish /clock) to keep one time base.
-``executor`` (``events`` | ``single``, default ``events``), ``flush_period_s`` (1.0: data is on
-disk at most this old if the recorder is killed hard), ``status_period_s`` (0.2),
-``duration_s`` (0: until SIGINT/SIGTERM), ``sched_fifo_priority`` (0: normal scheduling; 1-99:
-SCHED_FIFO for every thread; ``ride-sim run`` puts it just below the plant and controller in
-realtime mode, see ``RunConfig.priority_of``).
+``topics``: plain names take their type from the topic table
+(:data:`ride_sim.ros.interfaces.TOPICS`) or, for other names, from the first publisher that
+appears in the graph (its QoS is matched: transient-local and best-effort publishers too).
+``"TOPIC|pkg/msg/Type"`` and ``"TOPIC|pkg/msg/Type|latched"`` name the type themselves. Latched
+topics are subscribed transient-local (:data:`~ride_sim.ros.qos.LATCHED_QOS`), the others with
+:data:`~ride_sim.ros.qos.STREAM_QOS` (reliable, keep-all).
 
-While recording, the node publishes ``~/status`` (diagnostic_msgs/msg/DiagnosticStatus,
-latched): ``message`` is ``recording`` or ``closed``, ``values`` holds ``bag`` and one
-``TOPIC -> count`` pair per topic (:func:`counts_from_status` reads it). On SIGINT or SIGTERM it
-stops taking new work, drains what the middleware already holds, finalises the bag, publishes
-the final status and prints one JSON line ``{"bag": ..., "counts": {...}, ...}`` on stdout
-(:func:`summary_from_output` reads it), then exits 0.
+``stamp`` (``header`` | ``receive``): bag time of each message. ``header``: ``header.stamp`` for
+types whose first field is a std_msgs/Header (in ride_sim: sim time, exactly the step the message
+belongs to, however late it was received); other types get the receive time. ``receive``: receive
+time for every message (what ``ros2 bag record`` does). Receive time is the node clock, so in a
+sim-time run pass ``use_sim_time:=true`` (and publish /clock) to keep one time base.
+
+**End of the run** (``exit_at_run_end``): the plant publishes its summary on
+/ride_sim/diagnostics at its end (a DiagnosticStatus named :data:`RUN_END_STATUS`, message
+``finished``, with a ``counts`` value: JSON of what it published per topic; any status named
+``.../summary`` with counts adds to those). Once that is in, a topic is complete when it holds
+what a summary says was published, or when no publisher is left on it, or (a topic no summary
+counts, like the commands) when the plant has left the graph and nothing came on it for
+``end_idle_s``; ``end_timeout_s`` after the plant left, the recorder stops waiting and says what
+is short. With every topic complete it drains what the middleware holds, finalises the bag and
+exits 0. So it never stops before the plant's last step, whatever the wall clock says; a
+wall-clock cap is ``max_wall_time_s`` (off by default). SIGINT or SIGTERM finalise the bag too.
+
+While recording, the node publishes ``~/status`` (diagnostic_msgs/msg/DiagnosticStatus, latched):
+``message`` is ``recording`` or ``closed``, ``values`` holds ``bag``, one ``TOPIC -> count`` pair
+per topic (:func:`counts_from_status` reads them) and, once closed, ``finalised``. At the end it
+prints one JSON line on stdout (:func:`summary_from_output` reads it)::
+
+    {"bag", "storage", "counts", "expected", "short", "stopped_by", "finalised", "readable", "error", ...}
+
+``finalised`` is true only when the bag was closed normally (index, metadata.yaml). A write that
+fails (a full disk) stops the recording at once: the error is logged in one line, the bag keeps
+(readable) what reached the disk before (:class:`~ride_sim.bags.BagWriteError`), ``finalised`` is
+false, and the exit code is 1. Messages go to the ROS logger (console and /rosout); a mistake in
+the parameters is one line ``recorder: error: ...`` and exit code 2.
 """
 
 from __future__ import annotations
@@ -42,40 +55,71 @@ import struct
 import sys
 import time
 from collections.abc import Mapping, Sequence
+from datetime import datetime
 from pathlib import Path
 from typing import NamedTuple
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from ..bags import STORAGES, BagWriter
+from ..bag_parameters import RECORDER
+from ..bags import STORAGES, BagWriteError, BagWriter
 from ..errors import ConfigError, one_line
+from ..nodeparams import run_parameters
+from . import interfaces as itf
+from . import params as node_params
 from . import runtime
 from .qos import LATCHED_QOS, STREAM_QOS, to_rosbags_qos
 
 STAMPS = ("header", "receive")
 STATUS_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
+#: The status the plant publishes on the diagnostics topic when its last step is done.
+RUN_END_STATUS = "ride_sim/plant/summary"
+#: Where run summaries come (ride_sim's diagnostics topic).
+RUN_END_TOPIC = itf.DIAGNOSTICS.name
+EXECUTOR = next(p for p in run_parameters() if p.name == "executor")  # the run's: one name, one meaning
+
+SUMMARY = """\
+Record topics to a rosbag2 bag (mcap or sqlite3), as the exact bytes received. By default: ride_sim's
+whole topic table, into a new folder ride_sim_YYYY_MM_DD-HH_MM_SS here, until the run has ended (the
+plant's summary is in and every topic holds what was published); SIGINT/SIGTERM also finalise the bag.
+Prints one JSON line at the end ("finalised": whether the bag was closed normally)."""
 
 _STAMP_LE = struct.Struct("<iI")
 _STAMP_BE = struct.Struct(">iI")
 
 
 class TopicSpec(NamedTuple):
+    """A topic to record. ``msgtype`` None: a plain name whose type comes from the graph."""
+
     name: str
-    msgtype: str
+    msgtype: str | None
     latched: bool = False
 
     def format(self) -> str:
+        if self.msgtype is None:
+            return self.name
         return f"{self.name}|{self.msgtype}" + ("|latched" if self.latched else "")
 
 
+_TABLE = {t.name: t for t in itf.TOPICS}
+
+
 def parse_topic_spec(text: str) -> TopicSpec:
-    """``"TOPIC|pkg/msg/Type"`` or ``"TOPIC|pkg/msg/Type|latched"``."""
+    """``"TOPIC"``, ``"TOPIC|pkg/msg/Type"`` or ``"TOPIC|pkg/msg/Type|latched"``.
+
+    A plain name of ride_sim's topic table gets the table's type (and latching); any other
+    plain name gets its type from the graph once a publisher appears.
+    """
     parts = [p.strip() for p in text.split("|")]
-    if len(parts) not in (2, 3) or not parts[0] or not parts[1] or (len(parts) == 3 and parts[2] != "latched"):
-        raise ConfigError(f"expected 'TOPIC|pkg/msg/Type' or 'TOPIC|pkg/msg/Type|latched', got '{text}'",
+    if not parts[0] or len(parts) > 3 or (len(parts) >= 2 and not parts[1]) or (len(parts) == 3 and parts[2] != "latched"):
+        raise ConfigError(f"expected 'TOPIC', 'TOPIC|pkg/msg/Type' or 'TOPIC|pkg/msg/Type|latched', got '{text}'",
                           source="parameter", key="topics")
+    if len(parts) == 1:
+        known = _TABLE.get(parts[0])
+        return TopicSpec(parts[0], known.msgtype, known.latched) if known else TopicSpec(parts[0], None)
     return TopicSpec(parts[0], parts[1], len(parts) == 3)
 
 
@@ -89,6 +133,23 @@ def _as_spec(item) -> TopicSpec:
     raise ConfigError(f"cannot use {item!r} as a topic (name, msgtype[, latched])", source="argument", key="topics")
 
 
+def default_topics() -> list[TopicSpec]:
+    """ride_sim's whole topic table."""
+    return [TopicSpec(t.name, t.msgtype, t.latched) for t in itf.TOPICS]
+
+
+def default_bag_path(folder: str | Path = ".", now: datetime | None = None) -> Path:
+    """``ride_sim_YYYY_MM_DD-HH_MM_SS`` in ``folder`` (as ``ros2 bag record`` names its bags);
+    ``_2``, ``_3``, ... appended when that exists, so nothing is ever replaced."""
+    stamp = (now or datetime.now()).strftime("%Y_%m_%d-%H_%M_%S")
+    base = Path(folder) / f"ride_sim_{stamp}"
+    path, n = base, 1
+    while path.exists() or path.is_symlink():
+        n += 1
+        path = base.with_name(f"{base.name}_{n}")
+    return path
+
+
 def _has_header(msg_class) -> bool:
     """Whether the CDR bytes start with a stamp: a std_msgs/Header, or a builtin_interfaces/Time
     as the first field (rosgraph_msgs/Clock): both put sec, nanosec at byte 4."""
@@ -98,67 +159,136 @@ def _has_header(msg_class) -> bool:
                                                "builtin_interfaces/msg/Time")
 
 
-class RecorderNode(Node):
-    """Records ``topics`` [(name, msgtype) or (name, msgtype, latched) or "name|type[|latched]"].
+def _full_type(msgtype: str) -> str:
+    return msgtype if msgtype.count("/") == 2 else msgtype.replace("/", "/msg/", 1)
 
-    Every message is written as the exact CDR bytes received (``raw=True`` subscription).
-    ``counts`` / :meth:`recorded` tell how many were recorded; :meth:`close` finalises the bag.
+
+def _matching_qos(infos) -> QoSProfile:
+    """A reader QoS that matches every publisher in ``infos`` (TopicEndpointInfo), keeping all."""
+    reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+    transient = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+    return QoSProfile(history=HistoryPolicy.KEEP_ALL,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE)
+
+
+class RecorderNode(Node):
+    """The recorder (see the module docstring): reads its parameters, creates the bag, subscribes.
+
+    Give parameters as a ROS user does (a parameter file, ``-p``) or, in Python, as
+    ``parameter_overrides=[Parameter("bag", value="out/run1"), ...]``. ``counts`` /
+    :meth:`recorded` tell how many messages were recorded; :meth:`run_complete` whether the run
+    has ended and everything is in; :meth:`close` finalises the bag.
     """
 
-    def __init__(self, topics: Sequence, bag_path: str | Path, storage: str = "mcap", *,
-                 node_name: str = "recorder", context=None, stamp: str = "header",
-                 overwrite: bool = False, flush_period_s: float = 1.0, status_period_s: float = 0.2,
+    def __init__(self, *, node_name: str = "recorder", context=None,
                  parameter_overrides: Sequence[Parameter] | None = None, **node_kwargs):
-        super().__init__(node_name, context=context, parameter_overrides=parameter_overrides, **node_kwargs)
-        specs = [_as_spec(t) for t in topics]
-        if not specs:
-            raise ConfigError("no topics to record", source="parameter", key="topics")
-        if stamp not in STAMPS:
-            raise ConfigError(f"unknown stamp '{stamp}' (choose from {', '.join(STAMPS)})",
-                              source="parameter", key="stamp")
-        self.stamp = stamp
-        self.bag_path = Path(bag_path)
+        super().__init__(node_name, context=context, parameter_overrides=parameter_overrides,
+                         automatically_declare_parameters_from_overrides=False, **node_kwargs)
         self.error: str | None = None
         self.clamped_stamps = 0
+        self.closed = False
+        self._bag: BagWriter | None = None
         self._counts: dict[str, int] = {}
+        self._subs = []
+        self._own_timers = []
+        p = self._read_parameters()
+        self.settings = p
+        self.stamp = p["stamp"]
+        self.executor_kind = p["executor"]
         # Check every topic before the bag folder exists, so a mistake leaves nothing behind.
-        planned = []
+        specs = [_as_spec(t) for t in p["topics"]] if p["topics"] else default_topics()
+        planned, self._pending = [], []
+        seen: set[str] = set()
         for spec in specs:
             name = self.resolve_topic_name(spec.name)
-            if any(p[0] == name for p in planned):
+            if name in seen:
                 raise ConfigError(f"topic '{name}' listed twice", source="parameter", key="topics")
-            cls = runtime.message_class(spec.msgtype)
-            msgtype = spec.msgtype if spec.msgtype.count("/") == 2 else spec.msgtype.replace("/", "/msg/", 1)
-            planned.append((name, msgtype, cls, LATCHED_QOS if spec.latched else STREAM_QOS))
-        self._bag = BagWriter(self.bag_path, storage, overwrite=overwrite)
-        self._subscriptions = []
+            seen.add(name)
+            if spec.msgtype is None and name in _TABLE:
+                spec = TopicSpec(name, _TABLE[name].msgtype, _TABLE[name].latched)
+            if spec.msgtype is None:
+                self._pending.append(name)
+                continue
+            try:
+                cls = runtime.message_class(spec.msgtype)
+            except ConfigError as exc:
+                raise ConfigError(exc.detail, source="parameter", key="topics") from None
+            planned.append((name, _full_type(spec.msgtype), cls, LATCHED_QOS if spec.latched else STREAM_QOS))
+        self.bag_path = Path(p["bag"]) if p["bag"] else default_bag_path()
+        self._bag = BagWriter(self.bag_path, p["storage"], overwrite=bool(p["overwrite"]))
+        # the end of the run: expected counts from the summaries, and when things happened
+        self._expected: dict[str, int] = {}
+        self._run_end_at: float | None = None
+        self._plant_gone_at: float | None = None
+        self._last_rx: dict[str, float] = {}
+        self._next_check = 0.0
+        self.short: dict[str, str] = {}
         try:
             for name, msgtype, cls, qos in planned:
-                self._bag.add_topic(name, msgtype, qos=to_rosbags_qos(qos))
-                self._counts[name] = 0
-                callback = self._make_callback(name, msgtype, self.stamp == "header" and _has_header(cls))
-                self._subscriptions.append(self.create_subscription(cls, name, callback, qos, raw=True))
+                self._subscribe(name, msgtype, cls, qos)
+            if RUN_END_TOPIC not in self._counts:  # not recorded: watched all the same
+                from diagnostic_msgs.msg import DiagnosticArray
+
+                self._subs.append(self.create_subscription(
+                    DiagnosticArray, RUN_END_TOPIC, self._on_diagnostics, STREAM_QOS))
         except BaseException:
             self._bag.close()
             raise
-        self.topics = list(self._counts)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._status_pub = self.create_publisher(_status_class(), "~/status", LATCHED_QOS)
         self._status_sent: tuple | None = None
-        self._status_timer = self.create_timer(status_period_s, self._publish_status, clock=steady)
-        self._flush_timer = (self.create_timer(flush_period_s, self._flush, clock=steady)
-                             if flush_period_s > 0 else None)
-        self.closed = False
+        self._own_timers.append(self.create_timer(p["status_period_s"], self._publish_status, clock=steady))
+        if p["flush_period_s"] > 0:
+            self._own_timers.append(self.create_timer(p["flush_period_s"], self._flush, clock=steady))
+        if self._pending:
+            self._own_timers.append(self.create_timer(0.2, self._discover, clock=steady))
         self._publish_status()
+        what = ", ".join(list(self._counts) + [f"{n} (type from the graph)" for n in self._pending])
+        self.get_logger().info(f"recording to {self.bag_path} ({p['storage']}): {what}")
+
+    # -- parameters ----------------------------------------------------------------------------
+    def _read_parameters(self) -> dict:
+        own = [*RECORDER, EXECUTOR]
+        values = node_params.declare(self, own)
+        node_params.refuse_unknown_parameters(self, [q.name for q in own])
+        where = "parameter"
+        if values["storage"] not in STORAGES:
+            raise ConfigError(f"unknown storage '{values['storage']}' (choose from {', '.join(STORAGES)})",
+                              source=where, key="storage")
+        if values["stamp"] not in STAMPS:
+            raise ConfigError(f"unknown stamp '{values['stamp']}' (choose from {', '.join(STAMPS)})",
+                              source=where, key="stamp")
+        if values["executor"] not in runtime.EXECUTORS:
+            raise ConfigError(f"unknown executor '{values['executor']}' (choose from {', '.join(runtime.EXECUTORS)})",
+                              source=where, key="executor")
+        fifo = values["sched_fifo_priority"]
+        if not 0 <= fifo <= 99:
+            raise ConfigError(f"must be a whole number 0-99 (0: normal scheduling), got {fifo!r}",
+                              source=where, key="sched_fifo_priority")
+        for name in ("flush_period_s", "end_idle_s", "end_timeout_s", "max_wall_time_s"):
+            if not values[name] >= 0:
+                raise ConfigError(f"must be >= 0, got {values[name]!r}", source=where, key=name)
+        if not values["status_period_s"] > 0:
+            raise ConfigError(f"must be > 0, got {values['status_period_s']!r}", source=where, key="status_period_s")
+        return values
 
     # -- recording -----------------------------------------------------------------------------
+    def _subscribe(self, name: str, msgtype: str, cls, qos) -> None:
+        self._bag.add_topic(name, msgtype, qos=to_rosbags_qos(qos))
+        self._counts[name] = 0
+        callback = self._make_callback(name, msgtype, self.stamp == "header" and _has_header(cls))
+        self._subs.append(self.create_subscription(cls, name, callback, qos, raw=True))
+
     def _make_callback(self, topic: str, msgtype: str, header: bool):
         write = self._bag.write
         counts = self._counts
         clock = self.get_clock()
+        last_rx = self._last_rx
+        watch = self._on_diagnostics_raw if topic == RUN_END_TOPIC else None
 
         def on_message(raw: bytes) -> None:
-            if self.closed:
+            if self.closed or self.error is not None:
                 return
             if header and len(raw) >= 12:
                 sec, nsec = (_STAMP_LE if raw[1] == 1 else _STAMP_BE).unpack_from(raw, 4)
@@ -171,18 +301,121 @@ class RecorderNode(Node):
             try:
                 write(topic, msgtype, stamp_ns, raw)
             except Exception as exc:  # noqa: BLE001 - a disk error must stop the recording
-                if self.error is None:
-                    self.error = f"writing {topic}: {one_line(exc)}"
-                    self.get_logger().error(self.error)
+                self._stop_on(exc, f"writing {topic}")
                 return
             counts[topic] += 1
+            last_rx[topic] = time.monotonic()
+            if watch is not None:
+                watch(raw)
 
         return on_message
 
+    def _stop_on(self, exc: BaseException, what: str) -> None:
+        if self.error is None:
+            self.error = one_line(exc) if isinstance(exc, BagWriteError) else f"{what}: {one_line(exc)}"
+            self.get_logger().error(self.error)
+
+    def _discover(self) -> None:
+        """Subscribe to plain-named topics once a publisher shows their type (as ros2 bag record)."""
+        for name in list(self._pending):
+            infos = self.get_publishers_info_by_topic(name)
+            if not infos:
+                continue
+            types = sorted({i.topic_type for i in infos})
+            self._pending.remove(name)
+            if len(types) > 1:
+                self.get_logger().warning(f"{name} is published with several types ({', '.join(types)}); "
+                                          f"recording {types[0]}")
+            try:
+                cls = runtime.message_class(types[0])
+                self._subscribe(name, _full_type(types[0]), cls, _matching_qos(infos))
+            except ConfigError as exc:
+                self.get_logger().warning(f"not recording {name}: {exc.detail}")
+                continue
+            except Exception as exc:  # noqa: BLE001 - e.g. the disk is full
+                self._stop_on(exc, f"adding {name}")
+                return
+            self.get_logger().info(f"recording {name} ({types[0]})")
+
+    # -- the end of the run --------------------------------------------------------------------
+    def _on_diagnostics_raw(self, raw: bytes) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.serialization import deserialize_message
+
+        try:
+            self._on_diagnostics(deserialize_message(raw, DiagnosticArray))
+        except Exception as exc:  # noqa: BLE001 - a foreign message must not stop the recording
+            self.get_logger().warning(f"unreadable message on {RUN_END_TOPIC}: {one_line(exc)}")
+
+    def _on_diagnostics(self, msg) -> None:
+        for status in msg.status:
+            if not status.name.endswith("/summary"):
+                continue
+            values = {kv.key: kv.value for kv in status.values}
+            try:
+                counts = json.loads(values.get("counts", "{}"))
+                counts = {str(t): int(n) for t, n in counts.items()}
+            except (ValueError, TypeError, AttributeError):
+                self.get_logger().warning(f"{status.name}: counts unreadable ({values.get('counts')!r})")
+                counts = {}
+            for topic, n in counts.items():
+                self._expected[topic] = max(self._expected.get(topic, 0), n)
+            if status.name == RUN_END_STATUS and status.message == "finished" and self._run_end_at is None:
+                self._run_end_at = time.monotonic()
+                self.get_logger().info("the run has ended (plant summary received); recording until every "
+                                       "topic is complete")
+
+    @property
+    def run_ended(self) -> bool:
+        return self._run_end_at is not None
+
+    def run_complete(self) -> bool:
+        """True once the run has ended and every topic is complete (see the module docstring)."""
+        if self._run_end_at is None:
+            return False
+        now = time.monotonic()
+        if now < self._next_check:
+            return False
+        self._next_check = now + 0.05
+        if self.count_publishers(RUN_END_TOPIC) == 0:
+            self._plant_gone_at = self._plant_gone_at or now
+        else:
+            self._plant_gone_at = None
+        gone_for = None if self._plant_gone_at is None else now - self._plant_gone_at
+        idle_s, timeout_s = self.settings["end_idle_s"], self.settings["end_timeout_s"]
+        waiting = False
+        for topic in [*self._counts, *self._pending]:
+            expected = self._expected.get(topic)
+            if expected is not None and self._counts.get(topic, 0) >= expected:
+                continue
+            if self.count_publishers(topic) == 0:
+                continue
+            if gone_for is not None:
+                if expected is None and gone_for >= idle_s and \
+                        now - self._last_rx.get(topic, self._run_end_at) >= idle_s:
+                    continue
+                if timeout_s > 0 and gone_for >= timeout_s:
+                    self.short[topic] = "still published" if expected is None else \
+                        f"{self._counts.get(topic, 0)} of {expected} recorded"
+                    continue
+            waiting = True
+        return not waiting
+
+    def missing(self) -> dict[str, int]:
+        """Topics holding fewer messages than the summaries say were published: {topic: missing}."""
+        return {t: n - self._counts.get(t, 0) for t, n in self._expected.items()
+                if t in self._counts and self._counts.get(t, 0) < n}
+
+    # -- state ---------------------------------------------------------------------------------
     @property
     def counts(self) -> dict[str, int]:
         """Messages recorded per topic (resolved names)."""
         return dict(self._counts)
+
+    @property
+    def expected(self) -> dict[str, int]:
+        """What the run summaries say was published, per recorded topic."""
+        return {t: n for t, n in self._expected.items() if t in self._counts}
 
     def recorded(self, topic: str) -> int:
         """How many messages of ``topic`` are in the bag so far."""
@@ -195,12 +428,21 @@ class RecorderNode(Node):
     def total(self) -> int:
         return sum(self._counts.values())
 
+    @property
+    def finalised(self) -> bool:
+        return self._bag is not None and self._bag.finalised
+
+    @property
+    def readable(self) -> bool:
+        """The bag opens (finalised, or rebuilt after a failed write)."""
+        return self.finalised or bool(self._bag is not None and self._bag.readable)
+
     def _flush(self) -> None:
-        if not self.closed:
+        if not self.closed and self.error is None:
             try:
                 self._bag.flush()
             except Exception as exc:  # noqa: BLE001
-                self.error = self.error or f"flushing: {one_line(exc)}"
+                self._stop_on(exc, "flushing")
 
     def _publish_status(self, force: bool = False) -> None:
         state = "closed" if self.closed else "recording"
@@ -208,22 +450,28 @@ class RecorderNode(Node):
         if not force and key == self._status_sent:
             return
         self._status_sent = key
-        self._status_pub.publish(make_status(self.get_name(), state, self.bag_path, self._counts, self.error))
+        extra = {"finalised": str(self.finalised).lower()} if self.closed else {}
+        self._status_pub.publish(make_status(self.get_name(), state, self.bag_path, self._counts, self.error, extra))
 
     def close(self) -> dict[str, int]:
         """Stop recording and finalise the bag; returns the counts. Safe to call twice."""
         if not self.closed:
             self.closed = True
-            for timer in (self._status_timer, self._flush_timer):
-                if timer is not None:
-                    timer.cancel()
-            self._bag.close()
+            for timer in self._own_timers:
+                timer.cancel()
+            try:
+                self._bag.close()
+            except Exception as exc:  # noqa: BLE001 - a full disk at the very end
+                self._stop_on(exc, "finalising the bag")
+            if self._bag.failed:
+                self._counts.update(self._bag.counts)
             self._publish_status(force=True)
         return self.counts
 
     def destroy_node(self) -> None:
         try:
-            self.close()
+            if self._bag is not None:
+                self.close()
         finally:
             super().destroy_node()
 
@@ -234,7 +482,8 @@ def _status_class():
     return DiagnosticStatus
 
 
-def make_status(node_name: str, state: str, bag_path, counts: Mapping[str, int], error: str | None = None):
+def make_status(node_name: str, state: str, bag_path, counts: Mapping[str, int], error: str | None = None,
+                extra: Mapping[str, str] | None = None):
     from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
     status = DiagnosticStatus()
@@ -243,7 +492,8 @@ def make_status(node_name: str, state: str, bag_path, counts: Mapping[str, int],
     status.message = state if not error else f"{state}: {error}"
     status.hardware_id = "ride_sim"
     status.values = [KeyValue(key="bag", value=str(bag_path))] + [
-        KeyValue(key=topic, value=str(count)) for topic, count in counts.items()]
+        KeyValue(key=topic, value=str(count)) for topic, count in counts.items()] + [
+        KeyValue(key=k, value=v) for k, v in (extra or {}).items()]
     return status
 
 
@@ -265,7 +515,7 @@ def _drain(executor, node: RecorderNode, *, quiet_s: float = 0.15, limit_s: floa
     """Take what the middleware already holds: spin until no message came for ``quiet_s``."""
     end = time.monotonic() + limit_s
     last_total, last_change = node.total, time.monotonic()
-    while time.monotonic() < end:
+    while time.monotonic() < end and node.error is None:
         executor.spin_once(timeout_sec=0.02)
         now = time.monotonic()
         if node.total != last_total:
@@ -274,94 +524,77 @@ def _drain(executor, node: RecorderNode, *, quiet_s: float = 0.15, limit_s: floa
             return
 
 
-def _declare(node: Node) -> dict:
-    from rcl_interfaces.msg import ParameterDescriptor
+def usage() -> str:
+    return node_params.usage("recorder", SUMMARY, RECORDER, run=False) + (
+        f"\nOf the run parameters (the file's '/**:' section) the recorder reads {EXECUTOR.name} ({EXECUTOR.description}); "
+        "the others (model, road, rate_hz, ...) are accepted and not used.")
 
-    from rclpy.exceptions import InvalidParameterTypeException, ParameterUninitializedException
 
-    def declare(name: str, default, description: str, ptype=None):
-        try:
-            node.declare_parameter(name, default if ptype is None else ptype,
-                                   ParameterDescriptor(description=description))
-            value = node.get_parameter(name).value
-        except ParameterUninitializedException:
-            return default
-        except InvalidParameterTypeException:
-            kind = "a string array like \"['/t|pkg/msg/Type']\"" if ptype is not None else f"a {type(default).__name__}"
-            raise ConfigError(f"expected {kind}", source="parameter", key=name) from None
-        return default if value is None else value
+def _extra_arguments(argv: Sequence[str]) -> list[str]:
+    from rclpy.utilities import remove_ros_args
 
-    return {
-        "bag": declare("bag", "", "bag folder to create"),
-        "topics": declare("topics", None, "'TOPIC|pkg/msg/Type[|latched]' entries", Parameter.Type.STRING_ARRAY),
-        "storage": declare("storage", "mcap", "mcap or sqlite3"),
-        "overwrite": declare("overwrite", False, "replace an existing bag folder"),
-        "stamp": declare("stamp", "header", "header or receive"),
-        "executor": declare("executor", "events", "events or single"),
-        "flush_period_s": declare("flush_period_s", 1.0, "flush the bag this often (0: never)"),
-        "status_period_s": declare("status_period_s", 0.2, "publish ~/status at most this often"),
-        "duration_s": declare("duration_s", 0.0, "stop after this long (0: until a signal)"),
-        # not "realtime_priority": that run parameter (the plant's) is in the same parameter files
-        "sched_fifo_priority": declare("sched_fifo_priority", 0, "SCHED_FIFO priority, all threads (0: normal)"),
-    }
+    return remove_ros_args(args=list(argv))[1:]
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """Entry point of ``python -m ride_sim.ros.recorder --ros-args -p bag:=DIR -p topics:=[...]``."""
+    """Entry point of ``ros2 run ride_sim recorder [--ros-args ...]`` (and ``python -m ride_sim.ros.recorder``)."""
     argv = list(sys.argv if args is None else args)
-    # no blas.limit_threads here, unlike the nodes: the recorder does no numerics, and importing
-    # numpy and scipy first delayed its start enough that, under load, the plant's /clock
-    # writer then matched neither the recorder nor the road for 60 s (seen in 3 parallel test
-    # runs and 1 serial one with that import, in none of 3 without; the cause inside the
-    # middleware was not found)
+    if runtime.wants_help(argv):
+        print(usage())
+        return 0
+    extra = _extra_arguments(argv)
+    if extra:
+        print(f"recorder: error: unexpected argument '{extra[0]}' (parameters go after --ros-args as -p NAME:=VALUE; "
+              "see --help)", file=sys.stderr, flush=True)
+        return 2
+    # no blas.limit_threads here, unlike the nodes: the recorder does no numerics and imports no
+    # numpy before rclpy.init (a slow start delayed its discovery under load)
     context, stop, _rest = runtime.init(argv)
     node = None
     started = time.monotonic()
     try:
-        # A bare node reads the parameters; the recorder itself is created with the values.
-        probe = Node("recorder", context=context, automatically_declare_parameters_from_overrides=False)
-        try:
-            params = _declare(probe)
-            name = probe.get_name()
-            namespace = probe.get_namespace()
-        finally:
-            probe.destroy_node()
-        if not params["bag"]:
-            raise ConfigError("missing (give -p bag:=DIR)", source="parameter", key="bag")
-        if not params["topics"]:
-            raise ConfigError("missing (give -p \"topics:=['/t|pkg/msg/Type']\")", source="parameter", key="topics")
-        fifo = params["sched_fifo_priority"]
-        if isinstance(fifo, bool) or not isinstance(fifo, int) or not 0 <= fifo <= 99:
-            raise ConfigError(f"must be a whole number 0-99 (0: normal scheduling), got {fifo!r}",
-                              source="parameter", key="sched_fifo_priority")
-        if params["storage"] not in STORAGES:
-            raise ConfigError(f"unknown storage '{params['storage']}' (choose from {', '.join(STORAGES)})",
-                              source="parameter", key="storage")
-        node = RecorderNode(
-            list(params["topics"]), params["bag"], params["storage"], node_name=name, namespace=namespace,
-            context=context, stamp=params["stamp"], overwrite=bool(params["overwrite"]),
-            flush_period_s=float(params["flush_period_s"]), status_period_s=float(params["status_period_s"]),
-            automatically_declare_parameters_from_overrides=True)
-        executor = runtime.make_executor(params["executor"], context)
+        node = RecorderNode(context=context)
+        executor = runtime.make_executor(node.executor_kind, context)
         executor.add_node(node)
-        why = runtime.realtime_priority(int(params["sched_fifo_priority"]))
+        why = runtime.realtime_priority(int(node.settings["sched_fifo_priority"]))
         if why:
             node.get_logger().warning(why)
-        duration_s = float(params["duration_s"])
-        runtime.spin_until(executor, stop, lambda: node.error is not None,
-                           deadline_s=duration_s if duration_s > 0 else None)
+        cap = float(node.settings["max_wall_time_s"])
+        at_end = bool(node.settings["exit_at_run_end"])
+        complete = runtime.spin_until(executor, stop, lambda: node.error is not None or (at_end and node.run_complete()),
+                                      deadline_s=cap if cap > 0 else None)
+        if node.error is not None:
+            stopped_by = "error"
+        elif stop.requested:
+            stopped_by = stop.signal_name
+        elif complete:
+            stopped_by = "run end"
+        else:
+            stopped_by = "max_wall_time_s"
+            node.get_logger().warning(f"max_wall_time_s ({cap:g} s) reached: stopping"
+                                      + ("" if node.run_ended else " before the run has ended"))
         _drain(executor, node)
         counts = node.close()
         executor.spin_once(timeout_sec=0.05)  # let the final status go out
+        missing = node.missing()
+        for topic, n in missing.items():
+            node.get_logger().warning(f"{topic}: {n} of {node.expected[topic]} published messages not recorded")
+        for topic, why in node.short.items():
+            node.get_logger().warning(f"{topic}: stopped waiting {node.settings['end_timeout_s']:g} s after the plant "
+                                      f"left ({why})")
+        if node.finalised:
+            node.get_logger().info(f"bag {node.bag_path} finalised: {sum(counts.values())} messages")
         print(json.dumps({
-            "bag": str(node.bag_path), "storage": params["storage"], "counts": counts,
-            "stopped_by": stop.signal_name or ("duration" if duration_s > 0 else None),
-            "error": node.error, "clamped_stamps": node.clamped_stamps,
-            "elapsed_s": round(time.monotonic() - started, 3)}), flush=True)
+            "node": "recorder", "bag": str(node.bag_path), "storage": node.settings["storage"], "counts": counts,
+            "expected": node.expected, "missing": missing, "short": node.short, "stopped_by": stopped_by,
+            "finalised": node.finalised, "readable": node.readable, "error": node.error,
+            "clamped_stamps": node.clamped_stamps, "elapsed_s": round(time.monotonic() - started, 3)}), flush=True)
         return 1 if node.error else 0
     except ConfigError as exc:
         print(f"recorder: error: {one_line(exc)}", file=sys.stderr, flush=True)
         return 2
+    except KeyboardInterrupt:
+        return 130
     finally:
         runtime.shutdown(context, *(n for n in (node,) if n is not None))
         stop.restore()
