@@ -41,10 +41,14 @@ class ControllerNode(Node):
     def __init__(self, *, context=None, **kwargs):
         super().__init__("controller", context=context, **kwargs)
         self.config, self.extra = declare_run_parameters(self, PARAMETERS)
-        if self.config.external_controller or not self.config.has_controller:
-            raise ConfigError(f"controller '{self.config.controller}' is not one this node runs (external: start "
-                              "your own; passive: start none)", source=f"parameters of node {self.get_name()}",
+        if self.config.external_controller:
+            raise ConfigError("'external' means a controller of your own takes this node's place: start that one "
+                              "instead (docs/CONTROLLER_INTERFACE.md)", source=f"parameters of node {self.get_name()}",
                               key="controller")
+        # a passive run has nothing to control: the node says so and exits 0 (see _run)
+        self.idle = not self.config.has_controller
+        if self.idle:
+            return
         self.model = self.config.build_model()
         self.controller = self.config.build_controller(self.model)
         self.controller.reset()
@@ -137,6 +141,10 @@ class ControllerNode(Node):
 
 
 def _run(node: ControllerNode, executor, stop) -> int:
+    if node.idle:
+        node.get_logger().info(f"controller '{node.config.controller}': a passive run has no controller to run; "
+                               "exiting (set controller to pid_seed, pid_tuned, skyhook, ... for an active run)")
+        return 0
     if node.config.mode == "realtime":
         why = runtime.realtime_priority(node.config.priority_of("controller"))
         if why:

@@ -37,6 +37,17 @@ NODE_MODULES = {
 }
 
 
+NODES_EXIT_S = 10.0  # how long road and controller get to exit by themselves after the plant
+RECORDER_EXIT_S = 45.0  # how long the recorder gets to exit by itself (its end_timeout_s is 30 s)
+
+
+def _wait_quietly(group, names, timeout_s: float) -> None:
+    try:
+        group.wait(names, timeout_s=timeout_s)
+    except TimeoutError:
+        pass
+
+
 class RunInterrupted(Exception):
     """Ctrl-C, SIGTERM, or a node that crashed: the run stopped before its end."""
 
@@ -139,11 +150,18 @@ def check_run(config: RunConfig, *, budget=None, bag: str | os.PathLike | None =
 
 
 def attach_lines(config: RunConfig, domain_id: int, params_file: Path) -> list[str]:
-    """How to attach an external controller to a run in ``domain_id``: the exact shell lines."""
+    """How to attach an external controller to a run in ``domain_id``: what it reads and writes,
+    and the exact shell lines."""
     from .ros import interfaces as itf
+    from .ros.qos import STREAM_QOS, describe
 
-    return [f"export ROS_DOMAIN_ID={domain_id} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST",
-            f"# subscribe {itf.SENSORS.name}, publish {itf.COMMANDS.name} (docs/CONTROLLER_INTERFACE.md), e.g.:",
+    model = config.build_model()
+    sensors = config.sensor_names(model, config.build_controller(model))
+    return [f"read  {itf.SENSORS.name} ({itf.SENSORS.msgtype}, best effort): {', '.join(sensors)}",
+            f"write {itf.COMMANDS.name} ({itf.COMMANDS.msgtype}, {describe(STREAM_QOS)}; effort = force in N) "
+            f"for any of: {', '.join(a.name for a in model.actuators)}; copy the header of the measurement answered",
+            "contract: docs/CONTROLLER_INTERFACE.md; an example:",
+            f"export ROS_DOMAIN_ID={domain_id} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST",
             f"python examples/external_controller.py --ros-args --params-file {params_file}"]
 
 
@@ -203,22 +221,27 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
         if on_started is not None:
             on_started(group)
         _wait_for_plant(group, plant, config, progress, stream, startup_timeout_s, problems)
-        others = [n for n in ("controller", "road") if n in group.processes]
+        # every node exits by itself once the run is over (the recorder once it holds everything):
+        # give them the time to, then stop what is left
+        others = [n for n in group.processes if n not in ("plant", "recorder")]
         already = {n for n in others if group[n].returncode is not None}
+        _wait_quietly(group, others, NODES_EXIT_S)
         results = group.stop(others)
-        for name in others:
-            if name in already:
+        for name in ("controller", "road"):
+            if name not in others or name in already:
                 continue
             # -2: SIGINT reached it in its last moments, after its own handler was gone
             if results[name].returncode not in (0, None, -signal.SIGINT):
                 problems.append(f"{name} exited with code {results[name].returncode}: {_stderr_line(group[name])}")
+        _wait_quietly(group, ["recorder"], RECORDER_EXIT_S)
         rec = group.stop(["recorder"])["recorder"]
         if rec.returncode != 0:
-            problems.append(f"recorder exited with code {rec.returncode}: {_stderr_line(group['recorder'])}")
+            problems.append(f"recorder exited with code {rec.returncode}: {_stderr_line(group['recorder'])}; "
+                            f"{_bag_state(bag)}")
     except (KeyboardInterrupt, RunInterrupted) as exc:
         reason = "interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt) else str(exc)
         _stop_in_order(group)
-        raise RunInterrupted(f"{reason}; the nodes were stopped and the bag at {bag} finalised") from None
+        raise RunInterrupted(f"{reason}; the nodes were stopped and {_bag_state(bag)}") from None
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
@@ -240,6 +263,19 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
     if plant_summary.get("road_held_steps") and config.mode == "lockstep":
         problems.append(f"{plant_summary['road_held_steps']} steps ran on a held road sample")
     return RunOutcome(bag, config, plant_summary, recorded, published, logs, problems)
+
+
+def _bag_state(bag: Path) -> str:
+    """What became of the bag of a run that ended badly, in words; a bag whose recorder died is
+    repaired first (metadata rebuilt from the storage file, as ``ros2 bag reindex`` does)."""
+    from .bagio.repair import ensure_bag_readable
+
+    repaired, detail = ensure_bag_readable(bag)
+    if detail == "finalised":
+        return f"the bag at {bag} finalised"
+    if repaired:
+        return f"the bag at {bag} repaired ({detail})"
+    return f"the bag at {bag} cannot be opened ({detail})"
 
 
 def _main_thread() -> bool:

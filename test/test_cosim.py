@@ -221,30 +221,34 @@ def ros2_run_path(package: str, executable: str, env: dict) -> Path:
     return path
 
 
-def test_ros2_run_resolution_runs_every_node(colcon_install, tmp_path):
+@pytest.mark.parametrize("controller", ["passive", "pid_seed"])
+def test_ros2_run_as_the_readme_says_records_a_complete_bag(colcon_install, tmp_path, controller):
+    # the README's lines: every node from the installed parameter file, nothing else (an active
+    # run sets its controller with the same -p for every node); each exits by itself
     from ride_sim.ros.environment import ProcessGroup
 
     env = dict(os.environ, AMENT_PREFIX_PATH=str(colcon_install / "ride_sim"))
     exes = {name: ros2_run_path("ride_sim", name, env) for name in ("plant", "road", "controller", "recorder")}
-    config = RunConfig(controller="pid_seed", duration_s=0.5)
-    params = cosim.write_params_file(config, tmp_path / "params.yaml")
-    bag = tmp_path / "bag"
+    params = colcon_install / "ride_sim" / "share" / "ride_sim" / "config" / "run" / "default.yaml"
+    extra = [] if controller == "passive" else ["-p", f"controller:={controller}"]
     site = next((colcon_install / "ride_sim" / "lib").glob("python3*/site-packages"))
+    work = tmp_path / "work"
+    work.mkdir()
     with ProcessGroup(log_dir=tmp_path / "logs") as group:
         group_env = {"AMENT_PREFIX_PATH": env["AMENT_PREFIX_PATH"], "PYTHONPATH": str(site)}
-        topics = "[" + ", ".join(f"'{t.spec}'" for t in itf.TOPICS) + "]"
-        group.start("recorder", [str(exes["recorder"]), "--ros-args", "-p", f"bag:={bag}", "-p", f"topics:={topics}"],
-                    env_overrides=group_env)
-        for name in ("controller", "road", "plant"):
-            group.start(name, [str(exes[name]), "--ros-args", "--params-file", str(params)], env_overrides=group_env)
-        results = group.wait(["plant"], timeout_s=120)
-        assert results["plant"].returncode == 0, group["plant"].stderr_tail()
-        group.stop(["controller", "road"])
-        group.stop(["recorder"])
-    run = load_run(bag)
+        for name in ("recorder", "controller", "road", "plant"):
+            group.start(name, [str(exes[name]), "--ros-args", "--params-file", str(params), *extra],
+                        env_overrides=group_env, cwd=work)
+        results = group.wait(timeout_s=180)  # all of them, by themselves
+    for name, result in results.items():
+        assert result.returncode == 0, (name, group[name].stderr_tail())
+    bags = [p for p in work.iterdir() if (p / "metadata.yaml").exists()]
+    assert len(bags) == 1 and bags[0].name.startswith("ride_sim_")
+    config = RunConfig(controller=controller)  # the file's defaults
+    run = load_run(bags[0])
     assert run.t_s.size == config.n_steps and not run.problems
     summary = json.loads(group["plant"].stdout_tail().strip().splitlines()[-1])
-    assert summary["failsafe_steps"] == 0 and summary["commands_used"] == config.n_steps - 1
+    assert summary["failsafe_steps"] == 0 and summary["all_delivered"]
     model, expected = offline(config)
     assert max_relative_error(model, recorded_outputs(run, model), expected.outputs) < 1e-9
 

@@ -229,3 +229,16 @@ def test_long_run_road_killed_plant_holds_the_last_sample_to_the_end(tmp_path):
     assert_no_gap(run, config)
     assert "road_missing" in fault_kinds(run)
     assert all(outcome.recorded[t] == n for t, n in outcome.plant["counts"].items())
+
+
+def test_killed_recorder_ends_the_run_and_its_bag_is_repaired_so_it_opens(tmp_path):
+    # kill -9 leaves no metadata.yaml: the parent rebuilds it from the storage file, and says so
+    config = RunConfig(controller="pid_seed", duration_s=20.0)
+    with pytest.raises(cosim.RunInterrupted) as info:
+        cosim.run(config, tmp_path / "bag", progress=False, log_dir=tmp_path / "logs",
+                  on_started=when_progress(0.1, lambda g: g["recorder"].send_signal(signal.SIGKILL)))
+    message = str(info.value)
+    assert "recorder stopped" in message and "repaired" in message and "finalised" not in message
+    assert no_process_left(tmp_path / "logs")
+    run = load_run(tmp_path / "bag")  # opens with rosbags
+    assert 0 < run.t_s.size < config.n_steps

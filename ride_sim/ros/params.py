@@ -79,6 +79,27 @@ def declare(node: Node, parameters: Iterable[NodeParameter]) -> dict[str, Any]:
     return values
 
 
+def _edit_distance(a: str, b: str) -> int:
+    """Optimal string alignment distance: insertions, deletions, substitutions, adjacent swaps."""
+    d = [[max(i, j) if i == 0 or j == 0 else 0 for j in range(len(b) + 1)] for i in range(len(a) + 1)]
+    for i in range(1, len(a) + 1):
+        for j in range(1, len(b) + 1):
+            cost = a[i - 1] != b[j - 1]
+            d[i][j] = min(d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + cost)
+            if i > 1 and j > 1 and a[i - 1] == b[j - 2] and a[i - 2] == b[j - 1]:
+                d[i][j] = min(d[i][j], d[i - 2][j - 2] + 1)
+    return d[-1][-1]
+
+
+def nearest(name: str, known: Iterable[str]) -> str | None:
+    """The known name a typo most likely meant (a swap counts as one edit; ties: the same length)."""
+    ranked = sorted(known, key=lambda k: (_edit_distance(name, k), abs(len(k) - len(name)),
+                                          -difflib.SequenceMatcher(None, name, k).ratio()))
+    if ranked and _edit_distance(name, ranked[0]) <= max(2, len(name) // 3):
+        return ranked[0]
+    return None
+
+
 def known_to_ros(name: str) -> bool:
     return name in ROS_OWN_PARAMETERS or name.startswith(ROS_OWN_PREFIXES)
 
@@ -90,8 +111,8 @@ def refuse_unknown_parameters(node: Node, declared: Iterable[str]) -> None:
     for name in overrides:
         if name in known or known_to_ros(name):
             continue
-        near = difflib.get_close_matches(name, sorted(known), n=1)
-        hint = f" (did you mean '{near[0]}'?)" if near else ""
+        near = nearest(name, known)
+        hint = f" (did you mean '{near}'?)" if near else ""
         own = sorted(set(declared))
         raise ConfigError(f"unknown parameter{hint}; besides the run parameters (config/run/default.yaml) node "
                           f"{node.get_name()} takes: {', '.join(own) or 'none'}",

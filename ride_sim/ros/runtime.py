@@ -265,20 +265,42 @@ def node_main(name: str, make_node: Callable[[Any], Any], body: Callable[[Any, A
         executor.add_node(node)
         code = int(body(node, executor, stop))
         if _fatal:
-            print(f"{name}: error: {_fatal[0]}", file=sys.stderr, flush=True)
+            report_error(name, node, _fatal[0])
             return 1
         return code
     except ConfigError as exc:
-        print(f"{name}: error: {one_line(exc)}", file=sys.stderr, flush=True)
+        report_error(name, node, one_line(exc))
         return 2
     except PublishTimeout as exc:  # a reliable reader stopped taking messages: this node cannot go on
-        print(f"{name}: error: {one_line(exc)}", file=sys.stderr, flush=True)
+        report_error(name, node, one_line(exc))
         return 1
     except KeyboardInterrupt:
         return 130
     finally:
         stop.restore()
         shutdown(context, *([node] if node else []))
+
+
+def report_error(name: str, node, message: str) -> None:
+    """The node's last word: one line ``NAME: error: MESSAGE`` on the console, and the same as an
+    ERROR on /rosout (when the node exists), so ROS tools see why it stopped. (The node's logger
+    would print a second, differently formatted line on the console.)"""
+    import sys
+
+    print(f"{name}: error: {message}", file=sys.stderr, flush=True)
+    if node is None:
+        return
+    try:
+        from rcl_interfaces.msg import Log
+        from rclpy.qos import DurabilityPolicy, QoSProfile
+
+        pub = node.create_publisher(Log, "/rosout", QoSProfile(depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        log = Log(level=Log.ERROR, name=node.get_logger().name, msg=message, file="", function="", line=0)
+        log.stamp = node.get_clock().now().to_msg()
+        pub.publish(log)
+        time.sleep(0.05)  # a moment for a matched /rosout reader to take it
+    except Exception:  # noqa: BLE001 - the console line is the one that matters
+        pass
 
 
 def deliver(executor, recorder: RecorderWatch | None, publishers: Sequence[Any], published: dict[str, int],
