@@ -112,7 +112,12 @@ def test_repair_rebuilds_a_killed_writers_bag(tmp_path, storage):
 
     again = repair(path)
     assert again.was_readable and not again.repaired and "nothing to repair" in again.line()
-    assert ensure_bag_readable(path) == (False, "finalised")
+    repaired, detail = ensure_bag_readable(path)  # "finalised" is kept for what its writer closed
+    assert repaired and "rebuilt from its storage" in detail and "330 messages on 2 topics" in detail
+    write_bag_ok = path.parent / "closed"
+    with BagWriter(write_bag_ok, storage) as bag:
+        bag.write("/joint_states", JS, 0, cdr(joint_state(0)))
+    assert ensure_bag_readable(write_bag_ok) == (False, "finalised")
 
 
 def test_repair_drops_a_torn_mcap_tail(tmp_path):
@@ -246,6 +251,8 @@ def test_full_disk_stops_the_bag_and_keeps_what_was_written_readable(small_disk,
         bag.close()
     assert not (path / RESERVE_NAME).exists()
     assert_prefix(path, kept)  # what was written before stays readable, without gaps
+    repaired, detail = ensure_bag_readable(path)
+    assert repaired and detail != "finalised" and "rebuilt" in detail
 
 
 def test_too_little_space_to_start_a_bag_is_one_line(small_disk):

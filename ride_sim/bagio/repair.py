@@ -30,6 +30,9 @@ from .salvage import MCAP_MAGIC, scan_mcap, settle_sqlite, storage_files
 from .typestore import default_typestore
 from .writer import RESERVE_NAME, STORAGE_SUFFIX, remove_reserve
 
+#: The custom_data key of a metadata.yaml that :func:`repair` wrote.
+REPAIRED_KEY = "ride_sim.repaired"
+
 
 @dataclass
 class RepairResult:
@@ -240,7 +243,7 @@ def repair(path: str | os.PathLike, *, dry_run: bool = False) -> RepairResult:
         "topics_with_message_count": list(topics.values()),
         "compression_format": "", "compression_mode": "",
         "files": file_infos,
-        "custom_data": {"ride_sim.repaired": "metadata.yaml rebuilt from the storage by ride-sim bag repair"},
+        "custom_data": {REPAIRED_KEY: "metadata.yaml rebuilt from the storage by ride-sim bag repair"},
         "ros_distro": "rosbags",
     }}
     _write_metadata(path, metadata)
@@ -251,6 +254,17 @@ def repair(path: str | os.PathLike, *, dry_run: bool = False) -> RepairResult:
     if not result.readable:
         result.problems.append("rosbags still does not open it")
     return result
+
+
+def _rebuilt(path: Path) -> bool:
+    """Whether metadata.yaml was written by :func:`repair` (not by the bag's writer)."""
+    import yaml
+
+    try:
+        info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        return REPAIRED_KEY in (info.get("custom_data") or {})
+    except Exception:  # noqa: BLE001 - unreadable metadata: not ours
+        return False
 
 
 def _type_hash(msgtype: str) -> str:
@@ -278,16 +292,20 @@ def _write_metadata(path: Path, metadata: dict) -> None:
 def ensure_bag_readable(bag: str | os.PathLike) -> tuple[bool, str]:
     """For a run whose recorder died: make its bag open again. Returns (repaired, detail).
 
-    ``repaired`` is True when files were changed; ``detail`` is one line: "finalised" for a bag
-    that opens as it is, what was repaired, or why the bag cannot be made readable (then
-    ``repaired`` is False). Never raises for a damaged or missing bag.
+    ``repaired`` is True when the bag opens thanks to a repair: done now, or by the writer itself
+    after a failed write (a full disk). ``detail`` is one line: exactly ``"finalised"`` for a bag
+    its writer closed normally, else what was repaired, or why the bag cannot be made readable
+    (then ``repaired`` is False). Never raises for a damaged or missing bag.
     """
     path = Path(bag)
     if not path.is_dir():
         return False, f"no bag at {path} (the recorder did not create it)"
-    opens, _ = _opens(path)
+    opens, counts = _opens(path)
     if opens and not (path / RESERVE_NAME).exists():
-        return False, "finalised"
+        if not _rebuilt(path):
+            return False, "finalised"
+        return True, (f"{path}: readable, rebuilt from its storage when the writer stopped "
+                      f"({sum(counts.values())} messages on {len(counts)} topics)")
     try:
         result = repair(path)
     except ConfigError as exc:

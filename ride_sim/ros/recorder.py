@@ -577,11 +577,12 @@ def main(args: Sequence[str] | None = None) -> int:
         counts = node.close()
         executor.spin_once(timeout_sec=0.05)  # let the final status go out
         missing = node.missing()
-        for topic, n in missing.items():
-            node.get_logger().warning(f"{topic}: {n} of {node.expected[topic]} published messages not recorded")
-        for topic, why in node.short.items():
-            node.get_logger().warning(f"{topic}: stopped waiting {node.settings['end_timeout_s']:g} s after the plant "
-                                      f"left ({why})")
+        if node.error is None:  # (after an error, its line stays the last: the reason the run gives)
+            for topic, n in missing.items():
+                node.get_logger().warning(f"{topic}: {n} of {node.expected[topic]} published messages not recorded")
+            for topic, why in node.short.items():
+                node.get_logger().warning(f"{topic}: stopped waiting {node.settings['end_timeout_s']:g} s after the "
+                                          f"plant left ({why})")
         if node.finalised:
             node.get_logger().info(f"bag {node.bag_path} finalised: {sum(counts.values())} messages")
         print(json.dumps({
