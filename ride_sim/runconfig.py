@@ -301,10 +301,10 @@ def dump_document(document: Mapping[str, Any]) -> str:
 
 
 def load_document(text: str, source: str = "run_config") -> dict[str, Any]:
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError:
-        raise ConfigError("the run configuration is not valid YAML", source=source) from None
+    from .config import safe_load_text
+
+    # a bag is input: its run configuration gets the same limits as any file (aliases, depth, size)
+    data = safe_load_text(text, source)
     if not isinstance(data, dict) or "run" not in data:
         raise ConfigError("not a ride_sim run configuration", source=source)
     return data

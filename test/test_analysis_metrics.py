@@ -7,7 +7,6 @@ a sine with whole periods in a window has mean sin^2 = 1/2 and mean sin^4 = 3/8 
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -356,11 +355,10 @@ def test_segment_report_matches_the_functions():
         segment_report({"seat": np.zeros((2, 10))}, FS)
 
 
-def test_speed_seven_signals_of_sixty_seconds():
+def test_seven_signals_of_sixty_seconds_each_get_a_full_report():
+    # (how fast: bench/, not a timed test that a loaded machine would fail)
     rng = np.random.default_rng(1)
     accel = {name: rng.standard_normal(round(60 * FS)) for name in SEGMENTS}
-    start = time.perf_counter()
     report = segment_report(accel, FS)
-    elapsed = time.perf_counter() - start
-    assert len(report) == 7
-    assert elapsed < 1.0, f"segment_report took {elapsed:.3f} s"
+    assert set(report) == set(SEGMENTS)
+    assert all(np.isfinite(r["weighted_rms_m_s2"]) and r["weighted_rms_m_s2"] > 0 for r in report.values())

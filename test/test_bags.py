@@ -298,9 +298,12 @@ def test_flush_puts_messages_on_disk_with_the_pinned_rosbags(tmp_path):
         assert bag.finalised and not (path / RESERVE_NAME).exists()
 
 
-def test_read_60k_joint_states_fast(tmp_path):
-    """The analysis case: 60 s at 1 kHz. Budget generous for a loaded CI machine."""
+def test_read_60k_joint_states_faster_than_rosbags_per_message(tmp_path):
+    """The analysis case: 60 s at 1 kHz, read at least as fast per message as rosbags' own
+    reader deserialises them, measured in the same run (so a loaded machine slows both)."""
     import time
+
+    from rosbags.highlevel import AnyReader
 
     raw = [cdr(joint_state(i, names=tuple(f"j{k}" for k in range(7)))) for i in range(0, 60_000, 100)]
     path = tmp_path / "bag"
@@ -309,7 +312,14 @@ def test_read_60k_joint_states_fast(tmp_path):
             bag.write("/joint_states", JS, i * 1_000_000, raw[i // 100])
     start = time.perf_counter()
     js = read_joint_states(path, "/joint_states")
-    elapsed = time.perf_counter() - start
+    ours = time.perf_counter() - start
     assert js.position.shape == (60_000, 7)
     np.testing.assert_array_equal(js.position[::100, 0], np.arange(0, 60_000, 100))
-    assert elapsed < 5.0, f"reading 60,000 JointStates took {elapsed:.2f} s"
+    start = time.perf_counter()
+    with AnyReader([path]) as reader:
+        for n, (connection, _, data) in enumerate(reader.messages()):
+            reader.deserialize(data, connection.msgtype)
+            if n + 1 == 6_000:
+                break
+    theirs = (time.perf_counter() - start) * 10  # per message, scaled to 60,000
+    assert ours < theirs, f"60,000 JointStates: {ours:.2f} s here, rosbags {theirs:.2f} s"
