@@ -147,8 +147,7 @@ def test_repair_of_a_truncated_copy_keeps_every_complete_chunk(tmp_path):
 
 
 def test_ensure_bag_readable_reports_in_one_line(tmp_path):
-    assert ensure_bag_readable(tmp_path / "never") == (False, f"no bag at {tmp_path / 'never'} (the recorder did "
-                                                               "not create it)")
+    assert ensure_bag_readable(tmp_path / "never") == (False, "no bag folder (the recorder did not create it)")
     path = killed_bag(tmp_path, "mcap")
     repaired, detail = ensure_bag_readable(path)
     assert repaired and "\n" not in detail and "330 messages on 2 topics readable" in detail

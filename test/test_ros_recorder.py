@@ -511,7 +511,7 @@ def test_a_recorder_killed_with_sigkill_leaves_a_bag_that_repair_opens(tmp_path,
         assert recorder.wait(timeout_s=30).returncode == -signal.SIGKILL
     assert not (bag / "metadata.yaml").exists()
     repaired, detail = ensure_bag_readable(bag)
-    assert repaired and "\n" not in detail and "repaired" in detail, detail
+    assert repaired and "\n" not in detail and "messages on 1 topics readable" in detail, detail
     with BagReader(bag) as reader:
         n = reader.count("/joint_states")
         js = reader.read_joint_states("/joint_states")

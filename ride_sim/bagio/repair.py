@@ -56,16 +56,20 @@ class RepairResult:
         return sum(self.counts.values())
 
     def line(self) -> str:
-        """One line for a person."""
+        """One line for a person, starting with the bag's path."""
+        return f"{self.path}: {self.summary()}"
+
+    def summary(self, verb: bool = True) -> str:
+        """:meth:`line` without the path (``verb=False``: without 'repaired:' either)."""
         what = f"{self.message_count} messages on {len(self.counts)} topics"
         if self.was_readable:
             head = f"opens already ({what}); nothing to repair"
         elif self.readable:
-            head = f"repaired: {what} readable"
+            head = f"repaired: {what} readable" if verb else f"{what} readable"
         else:
             head = f"could not be made readable ({what} found)"
         details = self.actions + self.problems
-        return f"{self.path}: {head}" + (f"; {'; '.join(details)}" if details else "")
+        return head + (f"; {'; '.join(details)}" if details else "")
 
 
 def _opens(path: Path) -> tuple[bool, dict[str, int]]:
@@ -175,8 +179,8 @@ def repair(path: str | os.PathLike, *, dry_run: bool = False) -> RepairResult:
             if not scan.complete:
                 result.problems.extend(p for p in scan.problems if "did not finish" not in p)
                 dropped = scan.size - scan.data_end
-                what = (f"drop a torn tail of {_size(dropped)} and close {file.name}" if dropped
-                        else f"close {file.name} (footer)")
+                what = (f"drop a torn tail of {_size(dropped)} and close {file.name} with a footer" if dropped
+                        else f"close {file.name} with a footer")
                 if not dry_run:
                     _close_mcap(file, scan.data_end)
                 result.actions.append(what if dry_run else what.replace("drop", "dropped", 1)
@@ -293,18 +297,18 @@ def ensure_bag_readable(bag: str | os.PathLike) -> tuple[bool, str]:
     """For a run whose recorder died: make its bag open again. Returns (repaired, detail).
 
     ``repaired`` is True when the bag opens thanks to a repair: done now, or by the writer itself
-    after a failed write (a full disk). ``detail`` is one line: exactly ``"finalised"`` for a bag
-    its writer closed normally, else what was repaired, or why the bag cannot be made readable
-    (then ``repaired`` is False). Never raises for a damaged or missing bag.
+    after a failed write (a full disk). ``detail`` is one line without the bag's path: exactly
+    ``"finalised"`` for a bag its writer closed normally, else what was repaired, or why the bag
+    cannot be made readable (then ``repaired`` is False). Never raises for a damaged or missing bag.
     """
     path = Path(bag)
     if not path.is_dir():
-        return False, f"no bag at {path} (the recorder did not create it)"
+        return False, "no bag folder (the recorder did not create it)"
     opens, counts = _opens(path)
     if opens and not (path / RESERVE_NAME).exists():
         if not _rebuilt(path):
             return False, "finalised"
-        return True, (f"{path}: readable, rebuilt from its storage when the writer stopped "
+        return True, (f"readable, rebuilt from its storage when its writer stopped "
                       f"({sum(counts.values())} messages on {len(counts)} topics)")
     try:
         result = repair(path)
@@ -314,6 +318,4 @@ def ensure_bag_readable(bag: str | os.PathLike) -> tuple[bool, str]:
         return False, f"cannot be made readable: {type(exc).__name__}: {one_line(exc)}"
     if result.was_readable:
         return False, "finalised"
-    if not result.readable:
-        return False, result.line()
-    return True, result.line()
+    return result.readable, result.summary(verb=False)
