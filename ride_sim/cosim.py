@@ -268,7 +268,7 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
 def _bag_state(bag: Path) -> str:
     """What became of the bag of a run that ended badly, in words; a bag whose recorder died is
     repaired first (metadata rebuilt from the storage file, as ``ros2 bag reindex`` does)."""
-    from .bagio.repair import ensure_bag_readable
+    from .bags import ensure_bag_readable
 
     repaired, detail = ensure_bag_readable(bag)
     if detail == "finalised":

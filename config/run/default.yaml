@@ -1,30 +1,48 @@
-# Run parameters shared by every node of a co-simulation (ROS 2 parameter file):
-#   ros2 run ride_sim plant --ros-args --params-file config/run/default.yaml
-#   ride-sim run --params-file config/run/default.yaml --bag out/bags/x
+# Every parameter of every ride_sim node, with its default (generated from ride_sim/nodeparams.py;
+# test/test_nodeparams.py checks that this file is what it generates). One file for the whole run:
+#   ros2 run ride_sim plant --ros-args --params-file config/run/default.yaml   (and road, controller,
+#   recorder, player), or ride-sim run --params-file config/run/default.yaml --bag out/bags/x
+# '/**' holds the run parameters, which every node reads (read-only); each node's own follow in
+# the section named after it.
+
 /**:
   ros__parameters:
-    model: quarter_car          # shipped model name or path
-    model_set: [""]             # KEY=VALUE model overrides, e.g. "parameters.seat_x_m=-0.4"
-    road: seed_sine_bump        # shipped road name or path
-    road_seed: -1               # -1: the road's own seed
-    road_speed_m_s: 0.0         # 0: the road's own speed
-    controller: passive         # passive, pid_seed, pid_tuned, skyhook, groundhook, lqr, or a path
-    rate_hz: 1000.0             # loop rate
-    duration_s: 5.0
-    mode: lockstep              # lockstep | realtime
-    actuator_delay_steps: 1     # the command answering measurement k acts in step k + 1
-    tyre_lift_off: false
-    bump_stops: false
-    sensors: [""]               # empty: an accelerometer per body, gyros, travel sensors, + the controller's
-    watchdog_timeout_s: 0.0     # fail-safe passive after this long without a command; 0: 5 periods
-                                # in realtime, 5 s of wall time in lockstep
-    road_ahead_samples: 200     # how far the road node publishes ahead of the plant
-    clock_period_steps: 1       # /clock after every step; N: after every N steps and the last
-                                # (fewer messages per step; must be <= road_ahead_samples)
-    realtime_priority: 50       # realtime mode: SCHED_FIFO p of the plant's threads; controller p-1,
-                                # recorder p-2, road p-3 (0: normal scheduling; needs root or CAP_SYS_NICE)
-    executor: events            # events (rclpy EventsExecutor) | single
-    run_id: ""
+    model: quarter_car       # shipped model name (config/models) or path to a model YAML
+    model_set: ['']          # KEY=VALUE model overrides by dotted key, e.g. 'parameters.seat_x_m=-0.4' ([''] for none)
+    road: seed_sine_bump     # shipped road name (config/roads) or path to a road YAML
+    road_seed: -1            # random-road seed; -1: the road file's own seed
+    road_speed_m_s: 0.0      # vehicle speed over the road (m/s); 0: the road file's own speed
+    controller: passive      # passive, pid_seed, pid_tuned, skyhook, groundhook, lqr, a controller YAML path, or external (no ride_sim controller: one of your own publishes the commands)
+    rate_hz: 1000.0          # loop rate (Hz): one plant step, one measurement and one command per period
+    duration_s: 5.0          # simulated time of the run (s)
+    mode: lockstep           # lockstep (deterministic, as fast as the loop answers) or realtime (wall-clock rate)
+    actuator_delay_steps: 1  # the command answering measurement k acts in step k + this (>= 1)
+    tyre_lift_off: false     # tyres may leave the road (unilateral contact); false: linear tyre
+    bump_stops: false        # suspension bump stops (stiff end stops beyond the free travel)
+    sensors: ['']            # plant outputs published on /ride_sim/sensors besides the default set (ride-sim model info M --sensors) and what the controller reads, e.g. ['body.z.vel'] ([''] for none)
+    watchdog_timeout_s: 0.0  # fail-safe passive (zero actuator force) after this long without a command (s); 0: 5 periods in realtime, 5 s of wall time in lockstep
+    road_ahead_samples: 200  # how many samples the road node publishes ahead of the plant
+    clock_period_steps: 1    # /clock after every this many steps, and after the last (<= road_ahead_samples)
+    realtime_priority: 50    # realtime mode: SCHED_FIFO priority of the plant's threads; controller -1, recorder -2, road -3 (0: normal scheduling; needs root or CAP_SYS_NICE)
+    executor: events         # rclpy executor of the nodes: events (EventsExecutor) or single (SingleThreadedExecutor)
+    run_id: ''               # a name for the run, recorded in the bag ('' : none)
+
+plant:
+  ros__parameters:
+    expect_recorder: true    # wait until a recorder subscribes to every topic before the first step, and until it holds everything before exiting
+    expect_controller: true  # wait for a publisher on the commands topic before the first step (only when the run has a controller)
+    startup_timeout_s: 30.0  # give up (exit 2, naming what is missing) if the peers do not connect within this (s); also how long the first command may take
+    progress_period_s: 1.0   # print {"progress": fraction} to stderr this often (s; 0: never)
+
+road:
+  ros__parameters:
+    expect_recorder: true    # wait for a recorder before publishing, and until it holds every road sample before exiting
+    startup_timeout_s: 30.0  # give up if the plant (and recorder) do not subscribe within this (s)
+
+controller:
+  ros__parameters:
+    expect_recorder: true    # before exiting, wait until a recorder holds every command sent
+    startup_timeout_s: 30.0  # give up if the plant (and recorder) do not subscribe to the commands within this (s)
 
 recorder:
   ros__parameters:

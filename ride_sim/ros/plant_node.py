@@ -52,6 +52,7 @@ from .params import declare_run_parameters, usage
 from .qos import LATCHED_QOS, PEER_STREAM_QOS, STREAM_QOS, describe
 
 RESEND_AFTER_S = 0.05  # lockstep: send a measurement again when its answer is this late
+SOURCE_CHECK_S = 0.5  # how often a second publisher's command makes the plant look for the first in the graph
 SUMMARY = "The plant: steps the vehicle + human model, publishes what it measures, takes actuator commands."
 
 
@@ -93,6 +94,8 @@ class PlantNode(Node):
         self.command_source_name: str | None = None
         self.command_publishers: dict[bytes, str] = {}  # gid -> node name (from the graph)
         self.noted_sources: set[bytes] = set()  # second publishers already named in a diagnostic
+        self._source_checked_at = -1e9
+        self._source_seen = True
         self.rate = cfg.rate_hz
         out_names = self.model.output_names
         self.sensor_cols = np.array([self.model.output_index(n) for n in self.sensor_names], dtype=int)
@@ -228,8 +231,14 @@ class PlantNode(Node):
                 self.command_publishers[gid_key(endpoint.endpoint_gid)] = f"{ns}/{endpoint.node_name}"
         return self.command_publishers.get(gid, f"an unknown node (gid {gid.hex()})")
 
-    def _source_present(self, gid: bytes) -> bool:
-        return any(gid_key(e.endpoint_gid) == gid for e in self.get_publishers_info_by_topic(itf.COMMANDS.name))
+    def _source_present(self, gid: bytes, now: float) -> bool:
+        """Whether publisher ``gid`` is still in the graph (asked at most every SOURCE_CHECK_S: a
+        second publisher's commands, each of which asks, must not load the loop)."""
+        if now - self._source_checked_at >= SOURCE_CHECK_S:
+            self._source_checked_at = now
+            self._source_seen = any(gid_key(e.endpoint_gid) == gid
+                                    for e in self.get_publishers_info_by_topic(itf.COMMANDS.name))
+        return self._source_seen
 
     def on_command(self, raw: bytes, info=None) -> None:
         self.messages_in += 1
@@ -241,7 +250,7 @@ class PlantNode(Node):
         source = gid_key(info["publisher_gid"]) if info and info.get("publisher_gid") else None
         answered = measurement_step(msg.stamp_ns, self.rate)
         if source is not None and loop.source is not None and source != loop.source \
-                and not self._source_present(loop.source):
+                and not self._source_present(loop.source, now):
             # the first publisher has left (a controller restarted): the next valid one takes over
             old = loop.release_source()
             loop.record("command_source_lost", f"{self.source_name(old)} no longer publishes commands")
@@ -258,7 +267,7 @@ class PlantNode(Node):
             loop.record("second_command_publisher", f"{self.source_name(source)} also publishes commands: rejected; "
                         f"commands are taken from {self.command_source_name}")
         if self.realtime:
-            sent = self.sensor_wall.pop(answered, None)
+            sent = self.sensor_wall.pop(answered, None) if accepted else None
             if sent is not None:
                 self.latencies_s.append(now - sent)
         else:
@@ -301,6 +310,8 @@ class PlantNode(Node):
         self.last_sensors = self.enc_sensors.encode(ns, y[self.sensor_cols])
         if self.realtime:
             self.sensor_wall[k] = time.perf_counter()
+            if len(self.sensor_wall) > self.rate:  # measurements a second old are never answered now
+                del self.sensor_wall[next(iter(self.sensor_wall))]
         runtime.publish(self.pub_sensors, self.last_sensors)
         self.sensors_sent_wall = time.perf_counter()
         if self.config.clock_due(k):
