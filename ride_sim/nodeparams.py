@@ -96,6 +96,12 @@ PLAYER = (
                                       "plant node or a run_config publisher) is refused with exit code 2"),
 )
 
+#: ROS's own parameters that the shipped file sets for a node (value, why)
+ROS_PARAMETERS_IN_FILE: dict[str, dict[str, tuple[Any, str]]] = {
+    "recorder": {"use_sim_time": (True, "ROS's own: bag time of the messages without a header stamp (the run "
+                                        "configuration) on the run's sim time, as every stream's")},
+}
+
 #: node name -> its own parameters (besides the run parameters)
 NODE_PARAMETERS: dict[str, tuple[NodeParameter, ...]] = {
     "plant": PLANT, "road": ROAD, "controller": CONTROLLER, "recorder": RECORDER, "player": PLAYER}
@@ -129,6 +135,8 @@ def _yaml_value(value: Any) -> str:
 def _section(lines: list[str], header: str, params) -> None:
     lines.append(header)
     lines.append("  ros__parameters:")
+    ros_own = ROS_PARAMETERS_IN_FILE.get(header.rstrip(":"), {})
+    params = [*params, *(NodeParameter(name, value, why) for name, (value, why) in ros_own.items())]
     width = max(len(f"{p.name}: {_yaml_value(p.default)}") for p in params)
     for p in params:
         entry = f"{p.name}: {_yaml_value(p.default)}"

@@ -245,6 +245,10 @@ def test_ros2_run_as_the_readme_says_records_a_complete_bag(colcon_install, tmp_
     bags = [p for p in work.iterdir() if (p / "metadata.yaml").exists()]
     assert len(bags) == 1 and bags[0].name.startswith("ride_sim_")
     config = RunConfig(controller=controller)  # the file's defaults
+    from rosbags.rosbag2 import Reader
+
+    with Reader(bags[0]) as reader:  # one time base: the run configuration is on sim time too
+        assert reader.start_time == 0 and reader.duration <= config.duration_s * 1e9 + 1  # (the summary at t_n)
     run = load_run(bags[0])
     assert run.t_s.size == config.n_steps and not run.problems
     summary = json.loads(group["plant"].stdout_tail().strip().splitlines()[-1])

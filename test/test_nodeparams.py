@@ -6,7 +6,13 @@ from pathlib import Path
 
 import yaml
 
-from ride_sim.nodeparams import NODE_PARAMETERS, markdown_table, parameter_file_text, run_parameters
+from ride_sim.nodeparams import (
+    NODE_PARAMETERS,
+    ROS_PARAMETERS_IN_FILE,
+    markdown_table,
+    parameter_file_text,
+    run_parameters,
+)
 from ride_sim.runconfig import RUN_PARAMETER_DOCS, RunConfig
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -27,7 +33,8 @@ def test_the_shipped_file_lists_every_parameter_of_every_node_with_its_default_a
     data = yaml.safe_load(text)
     assert data["/**"]["ros__parameters"] == {p.name: p.default for p in run_parameters()}
     for node, params in NODE_PARAMETERS.items():
-        assert data[node]["ros__parameters"] == {p.name: p.default for p in params}, node
+        ros_own = {name: value for name, (value, _) in ROS_PARAMETERS_IN_FILE.get(node, {}).items()}
+        assert data[node]["ros__parameters"] == {**{p.name: p.default for p in params}, **ros_own}, node
     for line in text.splitlines():
         if line.startswith("    ") and ":" in line:
             assert "  # " in line, f"no comment: {line}"

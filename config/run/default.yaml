@@ -58,6 +58,7 @@ recorder:
     end_timeout_s: 30.0     # after the run's end, finalise at the latest this long after the plant has left, s, naming what is short (0: until every publisher has left)
     max_wall_time_s: 0.0    # stop recording after this much wall-clock time, s (a cap, not the run's duration; 0: no cap)
     sched_fifo_priority: 0  # SCHED_FIFO priority of every thread of the recorder, 1-99 (0: normal scheduling; ride-sim run sets it in realtime mode)
+    use_sim_time: true      # ROS's own: bag time of the messages without a header stamp (the run configuration) on the run's sim time, as every stream's
 
 player:
   ros__parameters:
