@@ -48,7 +48,11 @@ setup(
     ] + config_files(),
     # numpy etc. only: rclpy and the messages come from the ROS distro (or, off a distro, from
     # the PyPI wheels in requirements-ros.txt).
-    install_requires=["numpy", "scipy", "matplotlib", "PyYAML", "rosbags>=0.11.9,<0.12", "mcap>=1.6,<2"],
+    # dask/distributed/pyarrow/bokeh: `ride-sim sweep` (tested with dask and distributed 2026.11.0,
+    # pyarrow 26.0.1, bokeh 3.9.2; bokeh serves the Dask dashboard).
+    install_requires=["numpy", "scipy", "matplotlib", "PyYAML", "rosbags>=0.11.9,<0.12", "mcap>=1.6,<2",
+                      "dask>=2026.11.0,<2027", "distributed>=2026.11.0,<2027", "pyarrow>=26,<27",
+                      "bokeh>=3.1,<4"],
     python_requires=">=3.10",
     zip_safe=True,
     maintainer="ride_sim developers",

@@ -245,6 +245,7 @@ _EXTERNAL: list[tuple[str, str]] = [
     ("ride_sim.cosim", "add_cosim_commands"),
     ("ride_sim.report", "add_analysis_commands"),
     ("ride_sim.bag_cli", "add_bag_commands"),
+    ("ride_sim.sweep.cli", "add_sweep_commands"),
 ]
 
 

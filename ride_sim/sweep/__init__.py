@@ -1,0 +1,15 @@
+"""Design studies: ``ride-sim sweep`` over models, roads, speeds, controllers and parameters.
+
+- :mod:`ride_sim.sweep.spec`: the sweep file (YAML) -> a checked :class:`SweepSpec` and its cases;
+- :mod:`ride_sim.sweep.evaluate`: one chunk of cases, run where it lands (a Dask worker or this
+  process), roads generated there;
+- :mod:`ride_sim.sweep.results`: the Parquet result, written incrementally and keyed by case;
+- :mod:`ride_sim.sweep.runner`: the run on Dask (``distributed.LocalCluster`` or a scheduler);
+- :mod:`ride_sim.sweep.cli`: ``ride-sim sweep run``.
+
+The format is documented in ``docs/SWEEPS.md``.
+"""
+
+from .spec import Case, SweepSpec, load_sweep
+
+__all__ = ["Case", "SweepSpec", "load_sweep"]

@@ -1,0 +1,89 @@
+"""``ride-sim sweep ...``: design studies from a sweep file (docs/SWEEPS.md)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from ..errors import ConfigError
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from .spec import load_sweep
+
+    spec = load_sweep(args.file)
+    axes = ", ".join(f"{a.key} ({len(a.values) if a.values is not None else 'range'})" for a in spec.axes)
+    print(f"{args.file}: sweep '{spec.name}' is valid: {spec.n_cases:,} cases = {spec.n_designs:,} designs x "
+          f"{spec.realisations} road realisation(s); sampling {spec.method}; axes {axes}")
+    return 0
+
+
+def _check_scheduler(text: str) -> str:
+    if "://" not in text or not text.split("://", 1)[1]:
+        raise ConfigError(f"expected a scheduler address like tcp://127.0.0.1:8786, got '{text}'", key="--scheduler")
+    return text
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from ..paths import output_file
+    from .runner import run_sweep
+    from .spec import load_sweep
+
+    if args.serial and (args.scheduler or args.workers):
+        raise ConfigError("--serial runs in this process: no --scheduler or --workers with it", key="--serial")
+    if args.scheduler and args.workers:
+        raise ConfigError("--workers is for the local cluster; an existing cluster has its own", key="--workers")
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"must be >= 1, got {args.workers}", key="--workers")
+    if args.chunk_size is not None and args.chunk_size < 1:
+        raise ConfigError(f"must be >= 1, got {args.chunk_size}", key="--chunk-size")
+    if args.resume and args.overwrite:
+        raise ConfigError("--resume completes the result, --overwrite replaces it: give one", key="--resume")
+    scheduler = _check_scheduler(args.scheduler) if args.scheduler else None
+    out = output_file(args.out, option="--out", overwrite=args.overwrite, suffixes=[".parquet"],
+                      replaceable=args.resume)
+    spec = load_sweep(args.file)  # every problem with the file: one line, exit 2, before any work
+    summary = run_sweep(spec, Path(out), scheduler=scheduler, n_workers=args.workers, serial=args.serial,
+                        chunk_size=args.chunk_size, resume=args.resume, overwrite=args.overwrite,
+                        stream=None if args.quiet else sys.stderr)
+    statuses = ", ".join(f"{n:,} {s}" for s, n in sorted(summary.statuses.items())) or "none"
+    print(f"{out}: {summary.rows:,} of {summary.total:,} cases; this run computed {summary.computed:,} "
+          f"({statuses}) in {summary.wall_s:.1f} s ({summary.cases_per_s:.1f} cases/s, {summary.where})")
+    if summary.lost:
+        for reason in summary.lost_reasons[:5]:
+            sys.stderr.write(f"ride-sim: warning: lost {reason}\n")
+        sys.stderr.write(f"ride-sim: error: {summary.lost:,} cases were lost: rerun with --resume\n")
+        return 1
+    return 0
+
+
+def add_sweep_commands(sub: Any) -> None:
+    p = sub.add_parser("sweep", help="design studies over models, roads, speeds, controllers and parameters",
+                       description="Design studies from a sweep file (docs/SWEEPS.md), on Dask.")
+    ssub = p.add_subparsers(dest="sweep_command", required=True, metavar="COMMAND", parser_class=type(p))
+    c = ssub.add_parser("check", help="check a sweep file and count its cases (no work)",
+                        description="Parse and check a sweep file as `sweep run` does before any work: "
+                                    "every axis value is applied to the base scenario and its closed loop "
+                                    "checked for stability.")
+    c.add_argument("file", help="sweep file (YAML)")
+    c.set_defaults(func=_cmd_check)
+    r = ssub.add_parser(
+        "run", help="run a sweep on Dask into one Parquet file",
+        description="Run every case of a sweep file: on a distributed.LocalCluster on 127.0.0.1 (one worker "
+                    "per core, one thread each, single-threaded BLAS) by default, or on an existing Dask "
+                    "cluster with --scheduler. One Parquet row per case, written chunk by chunk; an "
+                    "interrupted run is completed with --resume. Exit 0 when every case has a row, 1 when "
+                    "cases were lost (rerun with --resume), 2 for a bad file or option.")
+    r.add_argument("file", help="sweep file (YAML)")
+    r.add_argument("--out", "-o", required=True, metavar="RESULT.parquet", help="the result file")
+    r.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler")
+    r.add_argument("--workers", type=int, metavar="N", help="local cluster: N worker processes (default: one per core)")
+    r.add_argument("--serial", action="store_true", help="no Dask: every chunk in this process, one after another")
+    r.add_argument("--chunk-size", type=int, metavar="N",
+                   help="cases per task (default: 16, rounded up to whole designs)")
+    r.add_argument("--resume", action="store_true", help="complete an interrupted run: compute only the missing cases")
+    r.add_argument("--overwrite", action="store_true", help="replace an existing result")
+    r.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    r.set_defaults(func=_cmd_run)

@@ -1,0 +1,286 @@
+"""Run a chunk of sweep cases where it lands (a Dask worker or this process); one row per case.
+
+Models, controllers and road descriptions are built here and kept for the life of the process
+(a worker meets the same few designs many times). The road of every realisation is generated
+here too, so only case descriptions travel to a worker and only rows come back.
+
+Cases of a chunk that share one closed loop (everything but the road seed) are run together:
+one ``sample_batch`` call generates their roads, then
+
+- a linear loop (no tyre lift-off, no bump stops) goes through ``engine.simulate_batch`` (the
+  vectorised LTI engine); if the batch reaches an actuator's force or slew-rate limit the loop
+  was not linear after all, and those cases are rerun per step (``engine`` column ``per_step``);
+- a nonlinear loop (tyre lift-off, bump stops) and a controller without a state-space form go
+  through the per-step ``engine.simulate``, on the same generated road.
+
+Columns of a row (``None`` where a case has no value):
+
+- ``case_id``, every axis value, ``realisation``, ``road_seed``;
+- per body ``b`` (its vertical acceleration ``b.z.acc``, from :func:`segment_report`):
+  ``seg.b.peak_m_s2`` (raw peak), ``seg.b.a_w_m_s2`` (Wk r.m.s.), ``seg.b.vdv_m_s1_75``,
+  ``seg.b.mtvv_m_s2``, ``seg.b.comfort`` (ISO 2631-1 Annex C label);
+- per suspension or seat link: ``link.<name>.travel_peak_m`` (peak |deflection| from static);
+- per tyre: ``tyre.<name>.load_ratio_peak`` (peak |dynamic / static load|),
+  ``tyre.<name>.liftoff_s`` (time with total tyre force <= 0);
+- per actuator: ``actuator.<name>.force_peak_n`` (peak |applied force|) and
+  ``actuator.<name>.power_peak_w`` (peak |force x stroke rate|);
+- summaries: ``head_a_w_m_s2`` (the head's a_w, else the last body's), ``suspension_travel_peak_m``
+  (over suspension links), ``tyre_load_ratio_peak`` and ``liftoff_s`` (worst tyre),
+  ``actuator_force_peak_n`` and ``actuator_power_peak_w`` (over actuators; 0 when passive);
+- ``status``: ``ok``; ``unstable`` (closed-loop spectral radius >= 1: not simulated);
+  ``non_finite`` (the run diverged); ``error`` (``message`` says why); plus ``engine``
+  (``batch`` or ``per_step``), ``spectral_radius``, and the CPU split ``road_s``, ``loop_s``,
+  ``metrics_s`` (s per case; a group's time shared equally).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..errors import ConfigError, one_line
+from .spec import Case, Scenario
+
+_CACHE: dict[Any, Any] = {}
+_BLAS_LIMITED: list[bool] = []
+
+
+@dataclass
+class System:
+    """A model and controller built for one scenario, with what the sweep reads from them."""
+
+    model: Any
+    controller: Any
+    spectral_radius: float | None
+    outputs: list[str]
+    bodies: list[str]
+    travel_links: list[str]
+    suspension_links: list[str]
+    tyres: list[str]
+    actuators: list[str]
+    linear_controller: bool
+
+
+def build_system(scn: Scenario) -> System:
+    """The model and controller of ``scn`` (kept per process); ConfigError for a bad key or name."""
+    key = ("system", scn.model, scn.model_set, scn.controller, scn.controller_set, scn.rate_hz,
+           scn.actuator_delay_steps)
+    hit = _CACHE.get(key)
+    if hit is not None:
+        return hit
+    from ride_controller.loader import build_controller
+
+    from .. import config as cfg
+    from ..engine import linear_controller_ss
+    from ..model import apply_overrides, load_model
+    from ..stability import closed_loop_spectral_radius
+
+    model = load_model(scn.model, overrides=dict(scn.model_set) or None)
+    data, path = cfg.load("controllers", scn.controller)
+    data = apply_overrides(data, dict(scn.controller_set) or None, source=str(path))
+    controller = build_controller(data, model, scn.rate_hz, source=str(path),
+                                  actuator_delay_steps=scn.actuator_delay_steps, check_stability=False)
+    try:
+        linear_controller_ss(controller, scn.rate_hz)
+        linear = True
+    except ConfigError:
+        linear = False
+    radius = closed_loop_spectral_radius(model, controller, scn.rate_hz, scn.actuator_delay_steps)
+    bodies = [b.name for b in model.bodies]
+    travel = [lk.name for lk in model.links if lk.kind in ("suspension", "seat")]
+    suspension = [lk.name for lk in model.links if lk.kind == "suspension"]
+    tyres = [lk.name for lk in model.links if lk.kind == "tyre"]
+    actuators = [a.name for a in model.actuators]
+    outputs = ([f"{b}.z.acc" for b in bodies] + [f"{n}.deflection" for n in travel]
+               + [f"{n}.load_ratio" for n in tyres]
+               + [f"actuator.{a}.{q}" for a in actuators for q in ("force", "stroke_rate")])
+    system = System(model, controller, radius, outputs, bodies, travel, suspension, tyres, actuators, linear)
+    if len(_CACHE) > 256:
+        _CACHE.clear()
+    _CACHE[key] = system
+    return system
+
+
+def build_road(scn: Scenario) -> Any:
+    """The road description of ``scn`` (kept per process; realisations come from its seeds)."""
+    key = ("road", scn.road, scn.speed_m_s)
+    road = _CACHE.get(key)
+    if road is None:
+        from ride_road import load_road
+
+        road = _CACHE[key] = load_road(scn.road, speed_m_s=scn.speed_m_s)
+    return road
+
+
+class _Generated:
+    """Road realisations generated once; hands the engine the one (``sample``) or the run
+    (``sample_batch``) of realisations it asks for."""
+
+    def __init__(self, road: Any, z: np.ndarray, vz: np.ndarray, seed0: int):
+        self.road, self.z, self.vz, self.seed0 = road, z, vz, seed0
+        self.index = 0
+        self.description = getattr(road, "description", "road")
+
+    def sample(self, t_s: np.ndarray, contacts: Sequence) -> tuple[np.ndarray, np.ndarray]:
+        return self.z[self.index], self.vz[self.index]
+
+    def sample_batch(self, t_s: np.ndarray, contacts: Sequence, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+        i = seed - self.seed0
+        return self.z[i:i + n], self.vz[i:i + n]
+
+
+def _limit_threads() -> None:
+    """Single-threaded BLAS in this process, once: one worker per core, threads only fight."""
+    if not _BLAS_LIMITED:
+        from ..blas import limit_threads
+
+        limit_threads(1)
+        _BLAS_LIMITED.append(True)
+
+
+def _metrics(system: System, y: np.ndarray, rate_hz: float) -> dict[str, Any]:
+    """The metric columns of one case from its outputs ``y`` (n_samples, len(system.outputs))."""
+    from ..analysis.metrics import segment_report
+
+    col = {name: i for i, name in enumerate(system.outputs)}
+    report = segment_report({b: y[:, col[f"{b}.z.acc"]] for b in system.bodies}, rate_hz)
+    row: dict[str, Any] = {}
+    for b, r in report.items():
+        row[f"seg.{b}.peak_m_s2"] = r["peak_m_s2"]
+        row[f"seg.{b}.a_w_m_s2"] = r["weighted_rms_m_s2"]
+        row[f"seg.{b}.vdv_m_s1_75"] = r["vdv_m_s1_75"]
+        row[f"seg.{b}.mtvv_m_s2"] = r["mtvv_m_s2"]
+        row[f"seg.{b}.comfort"] = r["comfort"]
+    head = "head" if "head" in report else system.bodies[-1]
+    row["head_a_w_m_s2"] = report[head]["weighted_rms_m_s2"]
+    for n in system.travel_links:
+        row[f"link.{n}.travel_peak_m"] = float(np.abs(y[:, col[f"{n}.deflection"]]).max())
+    row["suspension_travel_peak_m"] = max((row[f"link.{n}.travel_peak_m"] for n in system.suspension_links),
+                                          default=None)
+    for n in system.tyres:
+        ratio = y[:, col[f"{n}.load_ratio"]]
+        row[f"tyre.{n}.load_ratio_peak"] = float(np.abs(ratio).max())
+        # total force = static (1 + ratio) <= 0, as ride-sim analyse counts lift-off
+        row[f"tyre.{n}.liftoff_s"] = float(np.count_nonzero(ratio <= -1.0) / rate_hz)
+    row["tyre_load_ratio_peak"] = max((row[f"tyre.{n}.load_ratio_peak"] for n in system.tyres), default=None)
+    row["liftoff_s"] = max((row[f"tyre.{n}.liftoff_s"] for n in system.tyres), default=None)
+    for a in system.actuators:
+        f = y[:, col[f"actuator.{a}.force"]]
+        v = y[:, col[f"actuator.{a}.stroke_rate"]]
+        row[f"actuator.{a}.force_peak_n"] = float(np.abs(f).max())
+        row[f"actuator.{a}.power_peak_w"] = float(np.abs(f * v).max())
+    row["actuator_force_peak_n"] = max((row[f"actuator.{a}.force_peak_n"] for a in system.actuators), default=0.0)
+    row["actuator_power_peak_w"] = max((row[f"actuator.{a}.power_peak_w"] for a in system.actuators), default=0.0)
+    return row
+
+
+def _within_limits(system: System, y: np.ndarray, rate_hz: float) -> bool:
+    """True when no actuator reached its force or slew-rate limit (the batch was exactly linear)."""
+    col = {name: i for i, name in enumerate(system.outputs)}
+    for act in system.model.actuators:
+        f = y[..., col[f"actuator.{act.name}.force"]]
+        if np.abs(f).max() >= act.force_limit_n * (1 - 1e-9):
+            return False
+        if math.isfinite(act.rate_limit_n_s) and f.shape[-1] > 1 and \
+                np.abs(np.diff(f, axis=-1)).max() * rate_hz >= act.rate_limit_n_s * (1 - 1e-9):
+            return False
+    return True
+
+
+def _base_row(case: Case) -> dict[str, Any]:
+    return {"case_id": case.case_id, **case.values, "road_seed": case.scenario.road_seed}
+
+
+def _run_group(cases: list[Case]) -> list[dict[str, Any]]:
+    """Cases that share one closed loop, sorted by road seed."""
+    from .. import engine
+
+    scn = cases[0].scenario
+    rows = [_base_row(c) for c in cases]
+    try:
+        system = build_system(scn)
+    except ConfigError as exc:  # a combination the per-axis check could not see
+        return [{**r, "status": "error", "message": one_line(exc)} for r in rows]
+    for r in rows:
+        r["spectral_radius"] = system.spectral_radius
+    if system.spectral_radius is not None and not system.spectral_radius < 1.0:
+        return [{**r, "status": "unstable",
+                 "message": f"closed-loop spectral radius {system.spectral_radius:.6f} >= 1"} for r in rows]
+    t = engine.time_vector(scn.duration_s, scn.rate_hz)
+    seeds = [c.scenario.road_seed for c in cases]
+    t0 = time.perf_counter()
+    road = build_road(scn)
+    # one call for the group: realisation i of sample_batch(seed0) is the road with seed seed0 + i
+    seed0 = min(seeds)
+    z, vz = road.sample_batch(t, system.model.contacts, max(seeds) - seed0 + 1, seed0)
+    generated = _Generated(road, z, vz, seed0)
+    road_s = time.perf_counter() - t0
+    outputs: list[np.ndarray | None] = [None] * len(cases)
+    engines = ["per_step"] * len(cases)
+    t1 = time.perf_counter()
+    if not scn.nonlinear and system.linear_controller:
+        contiguous = seeds == list(range(seed0, seed0 + len(seeds)))
+        runs = [(seed0, len(seeds), 0)] if contiguous else [(s, 1, i) for i, s in enumerate(seeds)]
+        for s, n, first in runs:
+            try:
+                batch = engine.simulate_batch(system.model, generated, n, seed=s, duration_s=scn.duration_s,
+                                              rate_hz=scn.rate_hz, controller=system.controller,
+                                              actuator_delay_steps=scn.actuator_delay_steps,
+                                              outputs=system.outputs, chunk=4)
+            except ConfigError:  # reached a force limit: not linear, per step below
+                continue
+            for j in range(n):
+                y = batch.outputs[j]
+                if _within_limits(system, y, scn.rate_hz):
+                    outputs[first + j] = y
+                    engines[first + j] = "batch"
+    cols = [system.model.output_index(n) for n in system.outputs]
+    for i, case in enumerate(cases):
+        if outputs[i] is not None:
+            continue
+        generated.index = case.scenario.road_seed - seed0
+        result = engine.simulate(system.model, generated, system.controller, duration_s=scn.duration_s,
+                                 rate_hz=scn.rate_hz, actuator_delay_steps=scn.actuator_delay_steps,
+                                 tyre_lift_off=scn.tyre_lift_off, bump_stops=scn.bump_stops)
+        outputs[i] = result.outputs[:, cols]
+    loop_s = time.perf_counter() - t1
+    t2 = time.perf_counter()
+    for i, r in enumerate(rows):
+        y = outputs[i]
+        r["engine"] = engines[i]
+        if not np.all(np.isfinite(y)):
+            r.update(status="non_finite", message="the run turned non-finite (diverged)")
+            continue
+        r.update(_metrics(system, y, scn.rate_hz))
+        r["status"] = "ok"
+    metrics_s = time.perf_counter() - t2
+    n = len(cases)
+    for r in rows:
+        r.update(road_s=road_s / n, loop_s=loop_s / n, metrics_s=metrics_s / n)
+    return rows
+
+
+def run_chunk(cases: Sequence[Case]) -> list[dict[str, Any]]:
+    """Rows (dicts, see the module docstring) for ``cases``, in the order given.
+
+    Never raises for a case: anything that goes wrong in one group of cases is that group's
+    ``status`` ``error`` with the one-line ``message``.
+    """
+    _limit_threads()
+    groups: dict[Any, list[Case]] = {}
+    for c in cases:
+        groups.setdefault(c.scenario.system_key, []).append(c)
+    rows: dict[int, dict[str, Any]] = {}
+    for members in groups.values():
+        members.sort(key=lambda c: c.scenario.road_seed)
+        try:
+            group_rows = _run_group(members)
+        except Exception as exc:  # noqa: BLE001 - recorded per case, the sweep carries on
+            group_rows = [{**_base_row(c), "status": "error", "message": f"{type(exc).__name__}: {one_line(exc)}"}
+                          for c in members]
+        rows.update({r["case_id"]: r for r in group_rows})
+    return [rows[c.case_id] for c in cases]
