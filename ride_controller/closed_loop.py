@@ -156,8 +156,8 @@ def build_closed_loop(plant: DiscretePlant | Model, controller: Any = None, *, r
         if rate_hz is None:
             raise ConfigError("build_closed_loop needs rate_hz with a Model")
         plant = discrete_plant(plant, rate_hz)
-    if actuator_delay_steps < 1:
-        raise ConfigError(f"must be >= 1 (got {actuator_delay_steps})", key="actuator_delay_steps")
+    if actuator_delay_steps < 0:
+        raise ConfigError(f"must be >= 0 (got {actuator_delay_steps})", key="actuator_delay_steps")
     model = plant.model
     nx = plant.Ad.shape[0]
     nr = plant.n_road
@@ -169,14 +169,20 @@ def build_closed_loop(plant: DiscretePlant | Model, controller: Any = None, *, r
         raise ConfigError(f"controller '{getattr(controller, 'name', controller)}' has no LTI form")
     from ride_sim.lti import assemble_closed_loop
 
+    if actuator_delay_steps == 0:
+        from ride_sim.engine import zero_delay_refusal
+
+        reason = zero_delay_refusal(model, controller, plant.rate_hz)
+        if reason is not None:
+            raise ConfigError(reason, key="actuator_delay_steps")
     ss = controller.linear_state_space(1.0 / plant.rate_hz)
     f_cols = [model.input_index(f"actuator.{a}.force") for a in controller.actuator_names]
     s_rows = [model.output_index(n) for n in controller.sensor_names]
-    A, B, Cy, _ = assemble_closed_loop((plant.Ad, plant.Bd, plant.C, plant.D), model, controller_ss=ss,
+    A, B, Cy, Dy = assemble_closed_loop((plant.Ad, plant.Bd, plant.C, plant.D), model, controller_ss=ss,
                                        sensor_cols=s_rows, actuator_cols=f_cols, delay_steps=actuator_delay_steps)
     nc, d = np.atleast_2d(ss[0]).shape[0] if np.size(ss[0]) else 0, actuator_delay_steps
     Dsr = Dr[s_rows]
-    return ClosedLoop(plant, A, B, Cy, Dr.copy(), nx, nc, d, controller, Dsr)
+    return ClosedLoop(plant, A, B, Cy, Dy, nx, nc, d, controller, Dsr)
 
 
 NEUTRAL_TOLERANCE = 1e-8

@@ -12,12 +12,18 @@ Types and their keys (defaults in brackets):
 - ``half_sine_bump`` (the seed's isolated irregularity): ``amplitude_m`` [0.05],
   ``length_m`` [1.0], ``start_m`` [10]. z = A sin(pi (d - d0) / l) for d0 <= d < d0 + l, else 0;
   at speed V the lead wheel sees omega = pi V / l for l / V seconds. The slope jumps at both ends
-  (velocity steps of +-A pi V / l); dz/dd is the one-sided value that holds just after d.
+  (velocity steps of +-A pi V / l); at both edges dz/dd is the bump's own (inside) value,
+  +A pi / l at d0 and -A pi / l at d0 + l (the closed interval), so the samples of dz/dt are
+  antisymmetric over the bump and sum to its net rise, zero, as z does (with the open interval
+  the trailing sample held 0 and left a net velocity pulse of A pi V / l for one sample).
 - ``haversine_bump``: ``amplitude_m`` [0.05], ``length_m`` [1.0], ``start_m`` [10].
   z = A (1 - cos(2 pi (d - d0) / l)) / 2 on [d0, d0 + l]: continuous slope, peak A at the middle.
 - ``step``: ``height_m`` [0.05] (negative for a step down), ``rise_length_m`` [0: ideal],
   ``start_m`` [10]. The rise is a half-cosine ramp (continuous slope). An ideal step
-  (rise 0) jumps at d0; its infinite rate is not represented (dz/dt = 0 there).
+  (rise 0) jumps at d0. Sampled with ``hold_s`` (the offline engine passes 1 / rate), the sample
+  whose hold interval holds the jump carries dz/dt = height / hold_s, so a damped tyre receives
+  the impulse c * height; without ``hold_s`` dz/dt = 0 there and that impulse is lost (the
+  engine warns when a damped tyre meets a jump).
 - ``pothole``: ``depth_m`` [0.05] (positive, the hole goes down), ``length_m`` [0.5],
   ``shape`` [haversine] and ``start_m`` [10]. ``haversine``: z = -D (1 - cos(2 pi u)) / 2, deepest
   (-D) at the middle. ``flat``: a flat bottom at -D with half-cosine edges of
@@ -65,6 +71,9 @@ class EventProfile(RoadProfile):
     def _track_key(self, contact: Contact):
         return on_side(self.side, contact)
 
+    def _jump_under(self, contact: Contact) -> bool:
+        return on_side(self.side, contact)
+
     def shape(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """z(d) and dz/dd for the side(s) the event lies under."""
         raise NotImplementedError
@@ -86,9 +95,9 @@ class HalfSineBump(EventProfile):
 
     def shape(self, d):
         u = (d - self.start_m) / self.length_m
-        inside = (d >= self.start_m) & (d < self.start_m + self.length_m)
+        inside = (d >= self.start_m) & (d <= self.start_m + self.length_m)
         a = self.amplitude_m
-        z = np.where(inside, a * np.sin(np.pi * u), 0.0)
+        z = np.where(inside & (u < 1.0), a * np.sin(np.pi * u), 0.0)
         slope = np.where(inside, a * np.pi / self.length_m * np.cos(np.pi * u), 0.0)
         return z, slope
 
@@ -120,6 +129,9 @@ class Step(EventProfile):
         r, dr = cosine_ramp(d, self.start_m, self.rise_length_m)
         return self.height_m * r, self.height_m * dr
 
+    def jumps_m(self):
+        return [(self.start_m, self.height_m)] if self.rise_length_m == 0.0 and self.height_m else []
+
 
 class FlatPothole(EventProfile):
     kind = "pothole"
@@ -136,6 +148,11 @@ class FlatPothole(EventProfile):
         z = np.where(inside, -self.depth_m * (down - up), 0.0)
         slope = np.where(inside, -self.depth_m * (ddown - dup), 0.0)
         return z, slope
+
+    def jumps_m(self):
+        if self.edge_length_m or not self.depth_m:
+            return []
+        return [(self.start_m, -self.depth_m), (self.start_m + self.length_m, self.depth_m)]
 
 
 class HaversinePothole(HaversineBump):

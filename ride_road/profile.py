@@ -107,12 +107,26 @@ class RoadProfile:
         return np.stack([s + (float(c.x_m) - lead) for c in contacts])
 
     # -- sampling ----------------------------------------------------------------------------
-    def sample(self, t_s, contacts: Sequence[Contact]) -> tuple[np.ndarray, np.ndarray]:
-        """Elevation z (m) and dz/dt (m/s) at each contact, each shape (n_contacts, n_t)."""
+    def sample(self, t_s, contacts: Sequence[Contact], hold_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Elevation z (m) and dz/dt (m/s) at each contact, each shape (n_contacts, n_t).
+
+        ``hold_s``: the samples drive a zero-order hold of this period (the loop's 1 / rate).
+        A jump of the road (an ideal step, a sharp pothole edge: :meth:`jumps_m`) then adds
+        jump / hold_s to dz/dt of the sample whose hold interval [t, t + hold_s) holds it (the
+        ground distance d(t) <= d_jump < d(t + hold_s)), so the integral of the held velocity
+        over that interval is the jump and a damped tyre passes on its impulse c * jump. Without
+        ``hold_s`` a jump has dz/dt = 0 (its infinite rate is not represented). Still a pure,
+        element-wise function of t for a given ``hold_s``.
+        """
         t = check_times(t_s)
         contacts = check_contacts(contacts)
         d = self.contact_distances(t, contacts)
         v = self._speed.speed(t)
+        jumps = self.jumps_m() if hold_s is not None else []
+        if jumps:
+            if not (hold_s > 0 and np.isfinite(hold_s)):
+                raise ValueError(f"hold_s must be positive and finite, got {hold_s!r}")
+            d_next = self.contact_distances(t + hold_s, contacts)
         z = np.empty_like(d)
         zdot = np.empty_like(d)
         done: dict = {}
@@ -128,7 +142,20 @@ class RoadProfile:
             zi, slope = self._elevation(d[i], contact)
             z[i] = zi
             zdot[i] = slope * v
+            for d_jump, rise_m in jumps:
+                if not self._jump_under(contact):
+                    continue
+                inside = (d[i] <= d_jump) & (d_jump < d_next[i])
+                zdot[i] = np.where(inside, zdot[i] + rise_m / hold_s, zdot[i])
         return z, zdot
+
+    def jumps_m(self) -> list[tuple[float, float]]:
+        """Where the track jumps: (ground distance m, rise m) pairs; none for a continuous road."""
+        return []
+
+    def _jump_under(self, contact: Contact) -> bool:
+        """Whether the jumps lie under ``contact`` (events restricted to one side say no)."""
+        return True
 
     def sample_batch(self, t_s, contacts: Sequence[Contact], n_realisations: int,
                      seed: int) -> tuple[np.ndarray, np.ndarray]:

@@ -154,6 +154,12 @@ def print_peaks(result: Any, model: Any, file: Any = sys.stdout) -> None:
                   file=file)
 
 
+def _spec_of(obj) -> object:
+    """A road's or controller's ``spec``, a property or a method alike."""
+    spec = getattr(obj, "spec", None)
+    return spec() if callable(spec) else spec
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from . import limits
     from .engine import simulate
@@ -163,8 +169,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     budget = limits.Budget(allow_large=args.allow_large)
     limits.check_steps(args.duration, args.rate, limits.Budget(allow_large=True))  # countable at all
-    if args.actuator_delay < 1:
-        raise ConfigError(f"must be >= 1 (got {args.actuator_delay})", key="actuator_delay_steps")
+    if args.actuator_delay < 0:  # 0 is checked for an algebraic loop once the controller exists
+        raise ConfigError(f"must be >= 0 (got {args.actuator_delay})", key="actuator_delay_steps")
     out = None
     if args.out:  # the path first: a bad one is known before any work
         out = output_file(args.out, option="--out", overwrite=args.overwrite, suffixes=(".npz",))
@@ -178,11 +184,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     controller = load_controller_for(args.controller, model, args.rate, args.actuator_delay)
     from .stability import check_closed_loop
 
+    from .engine import check_delay
+
+    check_delay(model, controller, args.rate, args.actuator_delay)
     check_closed_loop(model, controller, args.rate, args.actuator_delay)
     result = simulate(model, road, controller, duration_s=args.duration, rate_hz=args.rate,
                       actuator_delay_steps=args.actuator_delay, tyre_lift_off=args.tyre_lift_off,
                       bump_stops=args.bump_stops,
-                      meta={"road_spec": getattr(road, "spec", None), "controller_spec": getattr(controller, "spec", None)})
+                      meta={"road_spec": getattr(road, "spec", None), "controller_spec": _spec_of(controller)})
     print(f"{model.name} on {getattr(road, 'description', args.road)}, controller {args.controller}, "
           f"{args.duration:g} s at {args.rate:g} Hz")
     bad = result.first_non_finite()
@@ -213,7 +222,8 @@ def add_run_arguments(p: argparse.ArgumentParser, *, default_duration: float = 5
     p.add_argument("--seed", type=int, default=None, help="random road realisation (overrides the road's seed)")
     p.add_argument("--speed", type=positive_float, default=None, help="vehicle speed, m/s (overrides the road's)")
     p.add_argument("--actuator-delay", type=int, default=1, metavar="STEPS",
-                   help="samples between a measurement and the step its command acts in (>= 1, default 1)")
+                   help="samples between a measurement and the step its command acts in (default 1; `run` needs >= 1, "
+                        "`simulate` also takes 0 where the loop has no algebraic loop)")
     p.add_argument("--tyre-lift-off", action="store_true", help="tyres cannot pull on the road (nonlinear)")
     p.add_argument("--bump-stops", action="store_true", help="engage the links' bump stops (nonlinear)")
     p.add_argument("--allow-large", action="store_true",

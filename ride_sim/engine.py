@@ -11,8 +11,19 @@ The loop at sample k (t_k = k / rate):
 
 The co-simulation's plant and controller nodes call the same ``Plant.step`` and
 ``Controller.update`` with the same values in the same order (see ``ride_sim.cosim``), so the two
-agree by construction. ``actuator_delay_steps`` is at least 1: with 0, the measured acceleration
-would depend on the command it produces (an algebraic loop), which no real hardware has.
+agree by construction.
+
+``actuator_delay_steps: 0`` (the command answering measurement k acts in step k, as in a
+continuous-time textbook loop) is allowed where it makes no algebraic loop: the controller's
+feedthrough times the plant's feedthrough from the forces to the measured outputs is zero (a
+loop on displacements or velocities; not on an acceleration the force itself changes). Then the
+controller reads y_k before the plant steps (``Plant.outputs``) and its command acts in the
+same step. Otherwise it is refused with one line (:func:`zero_delay_refusal`). The ROS 2
+co-simulation always runs with at least one sample of delay.
+
+The road is sampled with ``hold_s`` = 1 / rate (see ``RoadProfile.sample``): an ideal step (a
+jump of the road) puts its rise into the road velocity of the sample whose hold interval holds
+the jump, so the impulse b * dz a damped tyre passes on is kept.
 """
 
 from __future__ import annotations
@@ -84,10 +95,62 @@ class SimResult:
         return path
 
 
-def road_inputs(model: Model, road: Any, t_s: np.ndarray) -> np.ndarray:
-    """Road part of the input matrix, (n_samples, 2 n_contacts): z for every contact, then dz/dt."""
-    z, vz = road.sample(t_s, model.contacts)
+def road_inputs(model: Model, road: Any, t_s: np.ndarray, rate_hz: float | None = None) -> np.ndarray:
+    """Road part of the input matrix, (n_samples, 2 n_contacts): z for every contact, then dz/dt.
+
+    With ``rate_hz`` the road is sampled for a zero-order hold of 1 / rate (a road that supports
+    ``hold_s`` keeps the rise of an ideal step as a one-sample velocity pulse).
+    """
+    if rate_hz is not None and _takes_hold(road):
+        z, vz = road.sample(t_s, model.contacts, hold_s=1.0 / rate_hz)
+    else:
+        z, vz = road.sample(t_s, model.contacts)
     return np.ascontiguousarray(np.vstack([z, vz]).T)
+
+
+def _takes_hold(road: Any) -> bool:
+    import inspect
+
+    try:
+        return "hold_s" in inspect.signature(road.sample).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def ideal_step_warning(model: Model, road: Any) -> str | None:
+    """A sentence when a damped tyre meets a road jump (ideal step, sharp pothole), else None."""
+    jumps = getattr(road, "jumps_m", None)
+    if not callable(jumps) or not jumps():
+        return None
+    damped = [link.name for link in model.tyre_links if link.damping_n_s_m > 0]
+    if not damped:
+        return None
+    return (f"the road has an ideal jump and tyre '{damped[0]}' is damped: its impulse (damping x jump) is "
+            f"applied as a road-velocity pulse of jump / dt over the one sample that holds the jump (exact "
+            f"impulse, timing to one sample); the ROS road node keeps it only if it samples with hold_s")
+
+
+def zero_delay_refusal(model: Model, controller: Controller, rate_hz: float) -> str | None:
+    """Why ``actuator_delay_steps: 0`` would make an algebraic loop, or None when it does not.
+
+    The loop is algebraic when the controller's direct feedthrough Dc times the plant's
+    feedthrough from the commanded forces to the measured outputs (Sw) is not zero. A controller
+    without a state-space form counts as feeding through, so it needs Sw = 0.
+    """
+    if not controller.actuator_names:
+        return None
+    _, _, _, D = model.state_space()
+    Sw = D[np.ix_(sensor_columns(model, controller), actuator_columns(model, controller))]
+    if not np.any(Sw):
+        return None
+    ss = linear_controller_ss(controller, rate_hz) if hasattr(controller, "linear_state_space") else None
+    if ss is not None:
+        Dc = np.atleast_2d(np.asarray(ss[3], dtype=float))
+        if not np.any(Dc @ Sw):
+            return None
+    row, col = np.argwhere(Sw != 0)[0]
+    return (f"0 would make an algebraic loop: the measured '{controller.sensor_names[row]}' depends on the force "
+            f"of actuator '{controller.actuator_names[col]}' in the same step; use 1 or more")
 
 
 def actuator_columns(model: Model, controller: Controller) -> list[int]:
@@ -113,12 +176,16 @@ def simulate(model: Model, road: Any, controller: Controller | None = None, *, d
              bump_stops: bool = False, meta: dict | None = None) -> SimResult:
     """Run the loop for ``duration_s`` at ``rate_hz`` (see the module docstring)."""
     controller = controller or PassiveController()
-    if actuator_delay_steps < 1:
-        raise ConfigError(f"must be >= 1 (got {actuator_delay_steps})", key="actuator_delay_steps")
+    check_delay(model, controller, rate_hz, actuator_delay_steps)
     t = time_vector(duration_s, rate_hz)
     plant = Plant(model, rate_hz, tyre_lift_off=tyre_lift_off, bump_stops=bump_stops)
+    warning = ideal_step_warning(model, road)
+    if warning is not None:
+        import sys
+
+        sys.stderr.write(f"ride-sim: warning: {warning}\n")
     U = np.zeros((t.size, plant.n_input))
-    U[:, : 2 * len(model.contacts)] = road_inputs(model, road, t)
+    U[:, : 2 * len(model.contacts)] = road_inputs(model, road, t, rate_hz)
     Y = np.zeros((t.size, plant.n_output))
     act_cols = actuator_columns(model, controller)
     sens_cols = sensor_columns(model, controller)
@@ -132,6 +199,7 @@ def simulate(model: Model, road: Any, controller: Controller | None = None, *, d
         "model_source": model.source,
         "road": getattr(road, "description", type(road).__name__),
         "controller": getattr(controller, "name", type(controller).__name__),
+        "controller_spec": _spec_of(controller),
         "rate_hz": rate_hz,
         "duration_s": duration_s,
         "actuator_delay_steps": actuator_delay_steps,
@@ -141,8 +209,24 @@ def simulate(model: Model, road: Any, controller: Controller | None = None, *, d
         "mode_changes": plant.mode_changes,
         "ride_sim_version": __version__,
     }
-    info.update(meta or {})
+    info.update({k: (v() if callable(v) else v) for k, v in (meta or {}).items()})
     return SimResult(t, list(model.input_names), U, list(model.output_names), Y, rate_hz, info)
+
+
+def _spec_of(controller: Any) -> Any:
+    spec = getattr(controller, "spec", None)
+    return spec() if callable(spec) else spec
+
+
+def check_delay(model: Model, controller: Controller, rate_hz: float, actuator_delay_steps: int) -> None:
+    """ConfigError (one line) for a negative delay, or 0 where it makes an algebraic loop."""
+    if isinstance(actuator_delay_steps, bool) or int(actuator_delay_steps) != actuator_delay_steps \
+            or actuator_delay_steps < 0:
+        raise ConfigError(f"must be a whole number >= 0 (got {actuator_delay_steps})", key="actuator_delay_steps")
+    if actuator_delay_steps == 0:
+        reason = zero_delay_refusal(model, controller, rate_hz)
+        if reason is not None:
+            raise ConfigError(reason, key="actuator_delay_steps")
 
 
 class LoopStepper:
@@ -158,12 +242,20 @@ class LoopStepper:
         self.actuator_cols = np.asarray(actuator_cols, dtype=int)
         self.sensor_cols = np.asarray(sensor_cols, dtype=int)
         zero = np.zeros(len(actuator_cols))
+        self.delay = int(actuator_delay_steps)
         self.pending: deque[np.ndarray] = deque(zero.copy() for _ in range(actuator_delay_steps))
         self._u = np.zeros(plant.n_input)
+        # delay 0: do the measured outputs depend on the forces (then the command is found on a
+        # copy of the controller first; see zero_delay_refusal for when that is exact)
+        D = plant.feedthrough
+        self._sensors_see_forces = bool(self.delay == 0 and self.actuator_cols.size
+                                        and np.any(D[np.ix_(self.sensor_cols, self.actuator_cols)]))
 
     def step(self, inputs: np.ndarray) -> np.ndarray:
         u = self._u
         u[:] = inputs
+        if self.delay == 0 and self.actuator_cols.size:
+            return self._step_now(u)
         if self.actuator_cols.size:
             u[self.actuator_cols] = self.pending.popleft()
         y = self.plant.step(u)
@@ -171,6 +263,20 @@ class LoopStepper:
             command = np.asarray(self.controller.update(y[self.sensor_cols]), dtype=float)
             self.pending.append(command.copy())
         return y
+
+    def _step_now(self, u: np.ndarray) -> np.ndarray:
+        """No delay: measure y_k (forces not yet known), command, apply in the same step."""
+        u[self.actuator_cols] = 0.0
+        sensors = self.plant.outputs(u)[self.sensor_cols].copy()
+        if self._sensors_see_forces:
+            # Dc Sw = 0: the command does not depend on the force's share of the sensors, but the
+            # controller's state does; find the command on a copy, then feed the true sensors.
+            import copy
+
+            u[self.actuator_cols] = np.asarray(copy.deepcopy(self.controller).update(sensors), dtype=float)
+            sensors = self.plant.outputs(u)[self.sensor_cols].copy()
+        u[self.actuator_cols] = np.asarray(self.controller.update(sensors), dtype=float)
+        return self.plant.step(u)
 
 
 @dataclass
@@ -209,6 +315,7 @@ def simulate_batch(model: Model, road: Any, n_realisations: int, *, seed: int = 
     from .lti import closed_loop
 
     controller = controller or PassiveController()
+    check_delay(model, controller, rate_hz, actuator_delay_steps)
     t = time_vector(duration_s, rate_hz)
     z, vz = road.sample_batch(t, model.contacts, n_realisations, seed)
     u = np.concatenate([z, vz], axis=1).transpose(0, 2, 1)  # (n, N, 2 nc)

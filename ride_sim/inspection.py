@@ -18,7 +18,7 @@ import numpy as np
 import scipy.linalg
 
 from .errors import ConfigError
-from .model import Model
+from .model import Mode, Model
 
 
 @dataclass
@@ -64,6 +64,21 @@ def rigid_seat_response(model: Model, f_hz: np.ndarray | None = None, seat_body:
     return RigidSeatResponse(f, [b.name for b in humans], T, am, float(masses.sum()), np.sqrt(wn2) / (2 * np.pi))
 
 
+def _sig4(x: float) -> str:
+    """x to 4 significant digits, without an exponent for the magnitudes a vehicle has."""
+    return f"{x:#.4g}".rstrip(".") if x != 0 else "0"
+
+
+def mode_line(mode: Mode) -> str:
+    """One pole as ``model info`` prints it, every number to 4 significant digits."""
+    lam = mode.pole
+    if mode.real:
+        return (f"{_sig4(lam.real):>10s}            real pole: undamped {_sig4(mode.undamped_hz)} Hz, "
+                f"zeta {_sig4(1.0)} (overdamped)")
+    return (f"{_sig4(lam.real):>10s} ± {_sig4(abs(lam.imag))}j  damped {_sig4(mode.damped_hz)} Hz, "
+            f"undamped {_sig4(mode.undamped_hz)} Hz, zeta {_sig4(mode.zeta)}")
+
+
 def describe(model: Model) -> str:
     """The text of ``ride-sim model info``."""
     lines = [f"model {model.name}: {model.description}", f"  source: {model.source}",
@@ -73,9 +88,9 @@ def describe(model: Model) -> str:
              f"  total weight {model.total_weight_n:.1f} N; static tyre loads: "
              + ", ".join(f"{l.name} {model.static_tyre_load_n(l.name):.1f} N" for l in model.tyre_links),
              "  undamped natural frequencies (Hz): " + ", ".join(f"{f:.3g}" for f in model.natural_frequencies_hz()),
-             "  damped modes (frequency Hz, damping ratio):"]
-    for fn, zeta in model.poles():
-        lines.append(f"    {fn:9.3f} Hz  zeta {zeta:.3f}" + ("  (overdamped, real pole)" if zeta >= 1.0 else ""))
+             "  poles (1/s; one of each conjugate pair), damped and undamped frequency (Hz), damping ratio:"]
+    for mode in model.modes():
+        lines.append("    " + mode_line(mode))
     if model.human_bodies():
         r = rigid_seat_response(model)
         lines.append("  human on a rigid seat:")

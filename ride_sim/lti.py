@@ -12,7 +12,7 @@ defective loop (a delay chain) goes through the complex Schur form instead. The 
 the per-step loop of :mod:`ride_sim.engine` to round-off (a test checks 1e-9).
 
 The timing is the engine's: the command computed from the measurement at step k acts at step
-k + delay (delay >= 1).
+k + delay (delay >= 0; 0 only without an algebraic loop, see :func:`ride_sim.engine.zero_delay_refusal`).
 """
 
 from __future__ import annotations
@@ -331,14 +331,16 @@ def assemble_closed_loop(plant: tuple, model: Model, *, controller_ss: tuple | N
     Br, Dr = Bd[:, :nc2], Dp[:, :nc2]
     if controller_ss is None or len(actuator_cols) == 0:
         return Ad.copy(), Br.copy(), Cp.copy(), Dr.copy()
-    if delay_steps < 1:
-        raise ValueError("delay_steps must be >= 1")
+    if delay_steps < 0:
+        raise ValueError("delay_steps must be >= 0")
     Ac, Bc, Cc, Dc = (np.atleast_2d(np.asarray(m, dtype=float)) for m in controller_ss)
     na = len(actuator_cols)
     nxc = Ac.shape[0] if Ac.size else 0
     Bf, Df = Bd[:, list(actuator_cols)], Dp[:, list(actuator_cols)]
     S = np.zeros((len(sensor_cols), Cp.shape[0]))
     S[np.arange(len(sensor_cols)), list(sensor_cols)] = 1.0
+    if delay_steps == 0:
+        return _assemble_zero_delay(Ad, Br, Bf, Cp, Dr, Df, S, Ac, Bc, Cc, Dc, nxc)
     n = nx + nxc + na * delay_steps
     A = np.zeros((n, n))
     B = np.zeros((n, nc2))
@@ -366,3 +368,36 @@ def assemble_closed_loop(plant: tuple, model: Model, *, controller_ss: tuple | N
     C[:, :nx] = Cp
     C[:, w1] = Df
     return A, B, C, Dr.copy()
+
+
+def _assemble_zero_delay(Ad, Br, Bf, Cp, Dr, Df, S, Ac, Bc, Cc, Dc, nxc):
+    """The loop in which the command answering measurement k acts in step k (no delay).
+
+    f_k = Cc xc_k + Dc s_k with s_k = Sx x_k + Sr r_k + Sw f_k. Without an algebraic loop
+    (Dc Sw = 0, checked here) f_k = Cc xc_k + Dc (Sx x_k + Sr r_k), and the state is [x, xc]:
+        x_{k+1}  = (Ad + Bf Dc Sx) x + Bf Cc xc + (Br + Bf Dc Sr) r
+        xc_{k+1} = Ac xc + Bc (Sx x + Sr r + Sw f_k)
+        y_k      = Cp x + Dr r + Df f_k
+    """
+    Sx, Sr, Sw = S @ Cp, S @ Dr, S @ Df
+    if np.any(Dc @ Sw != 0.0):
+        raise ValueError("delay_steps 0: the controller's feedthrough times the plant's (Dc Sw) is not zero: "
+                         "an algebraic loop")
+    nx = Ad.shape[0]
+    n = nx + nxc
+    # f_k = Fx x + Fc xc + Fr r
+    Fx, Fr = Dc @ Sx, Dc @ Sr
+    Fc = Cc if nxc else np.zeros((Dc.shape[0], 0))
+    A = np.zeros((n, n))
+    B = np.zeros((n, Br.shape[1]))
+    A[:nx, :nx] = Ad + Bf @ Fx
+    A[:nx, nx:] = Bf @ Fc
+    B[:nx] = Br + Bf @ Fr
+    if nxc:
+        A[nx:, :nx] = Bc @ (Sx + Sw @ Fx)
+        A[nx:, nx:] = Ac + Bc @ Sw @ Fc
+        B[nx:] = Bc @ (Sr + Sw @ Fr)
+    C = np.zeros((Cp.shape[0], n))
+    C[:, :nx] = Cp + Df @ Fx
+    C[:, nx:] = Df @ Fc
+    return A, B, C, Dr + Df @ Fr

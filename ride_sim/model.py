@@ -331,6 +331,34 @@ class _Parser:
 # The assembled model
 
 
+@dataclass(frozen=True)
+class Mode:
+    """One pole lambda = -zeta w_n + i w_d of the continuous model (the upper one of a pair).
+
+    w_n = |lambda| (undamped natural frequency), zeta = -Re(lambda) / |lambda|, w_d = |Im lambda|
+    (damped frequency, zero for a real pole).
+    """
+
+    pole: complex
+
+    @property
+    def undamped_hz(self) -> float:
+        return abs(self.pole) / (2 * math.pi)
+
+    @property
+    def damped_hz(self) -> float:
+        return abs(self.pole.imag) / (2 * math.pi)
+
+    @property
+    def zeta(self) -> float:
+        wn = abs(self.pole)
+        return -self.pole.real / wn if wn > 0 else 1.0
+
+    @property
+    def real(self) -> bool:
+        return self.pole.imag == 0.0
+
+
 @dataclass
 class Matrices:
     """Continuous-time matrices of one contact/bump-stop mode (see :class:`Model.assemble`)."""
@@ -637,23 +665,25 @@ class Model:
         return np.sqrt(np.clip(w2, 0.0, None)) / (2 * np.pi)
 
     def poles(self) -> list[tuple[float, float]]:
-        """Damped modes as (natural frequency Hz, damping ratio), ascending in frequency.
+        """Modes as (undamped natural frequency |lambda| / 2 pi in Hz, damping ratio), ascending.
 
         A complex pair gives one entry; an overdamped mode gives its real poles, each as
         (|pole| / 2 pi, 1.0) so every entry reads as a frequency scale and a damping ratio.
+        :meth:`modes` gives the poles themselves and the damped frequencies.
         """
+        return sorted((m.undamped_hz, m.zeta) for m in self.modes())
+
+    def modes(self) -> list["Mode"]:
+        """Every pole of the linear model (one entry per conjugate pair), ascending in |pole|."""
         A = self.state_space()[0]
-        eig = np.linalg.eigvals(A)
         entries = []
-        for lam in eig:
+        for lam in np.linalg.eigvals(A):
             if lam.imag < -1e-9 * abs(lam):
                 continue
-            wn = abs(lam)
-            if abs(lam.imag) <= 1e-9 * wn:
-                entries.append((wn / (2 * np.pi), 1.0))
-            else:
-                entries.append((wn / (2 * np.pi), -lam.real / wn))
-        return sorted(entries)
+            if abs(lam.imag) <= 1e-9 * abs(lam):
+                lam = complex(lam.real, 0.0)
+            entries.append(Mode(complex(lam)))
+        return sorted(entries, key=lambda m: (abs(m.pole), m.pole.imag))
 
     def segment_bodies(self) -> list[Body]:
         """Bodies whose vertical acceleration ride comfort is judged on (seat and human)."""

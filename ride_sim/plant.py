@@ -193,6 +193,28 @@ class Plant:
             self.limited_samples += 1
         self._previous_forces[:] = forces
 
+    @property
+    def feedthrough(self) -> np.ndarray:
+        """D of the linear model: outputs per unit input in the same sample (inputs order)."""
+        return self.model.state_space()[3]
+
+    def outputs(self, inputs: np.ndarray) -> np.ndarray:
+        """The outputs at the step's start for ``inputs``, without stepping (a new array).
+
+        The forces are limited as :meth:`step` would limit them, but nothing is counted or
+        remembered: the loop without delay reads its sensors here before it commands.
+        """
+        z = self._z.copy()
+        u = z[self.n_state:self.n_state + self.n_input]
+        u[:] = inputs
+        forces = u[self._force_slice]
+        if forces.size:
+            lo = np.maximum(self._previous_forces - self._rate_step_n, -self.force_limit_n)
+            hi = np.minimum(self._previous_forces + self._rate_step_n, self.force_limit_n)
+            np.clip(forces, lo, hi, out=forces)
+        mode = self._mode_of(z) if self._elements else self.mode
+        return self._mode_matrices(mode, self.dt)[1] @ z
+
     def step(self, inputs: np.ndarray) -> np.ndarray:
         """Apply ``inputs`` for one sample; return the outputs at the step's start.
 

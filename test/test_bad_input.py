@@ -74,10 +74,18 @@ def test_run_parameter_file_with_an_unknown_key_and_a_bad_value(tmp_path):
     (["simulate", "--model", "quarter_car", "--road", "flat", "--set", "links.tyre.stiffness_n_m=-1"],
      ["links.tyre.stiffness_n_m"]),
     (["simulate", "--model", "quarter_car", "--road", "flat", "--set", "links.nothing.k=1"], ["links.nothing"]),
-    (["simulate", "--model", "quarter_car", "--road", "flat", "--actuator-delay", "0"], ["actuator_delay"]),
+    (["simulate", "--model", "quarter_car", "--road", "flat", "--actuator-delay", "-1"], ["actuator_delay"]),
 ])
 def test_bad_command_line_arguments(args, words):
     assert_one_line_exit_2(cli(*args), *words)
+
+
+def test_zero_delay_with_an_algebraic_loop(tmp_path):
+    """0 only without an algebraic loop: a body accelerometer feels the actuator's force at once."""
+    path = write(tmp_path, "acc.yaml", "name: acc\ntype: pid\nloops:\n  b:\n    measure: body.z.acc\n"
+                 "    gains: {p: 50.0, i: 0.0, d: 0.0}\n    actuators: suspension\n")
+    assert_one_line_exit_2(cli("simulate", "--model", "quarter_car_2dof", "--road", "flat", "--actuator-delay", "0",
+                               "--controller", str(path)), "actuator_delay", "algebraic loop")
 
 
 def test_rate_too_low_for_the_fastest_mode_warns_with_the_frequency():

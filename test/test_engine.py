@@ -78,8 +78,37 @@ def test_batch_equals_single_runs():
     assert not np.allclose(batch.output("head.z.acc")[0], batch.output("head.z.acc")[1])
 
 
-def test_actuator_delay_below_one_is_refused():
+def test_negative_actuator_delay_is_refused():
     from ride_sim.errors import ConfigError
 
-    with pytest.raises(ConfigError, match="actuator_delay_steps"):
-        simulate(load_model("quarter_car"), load_road("flat"), duration_s=0.1, rate_hz=100.0, actuator_delay_steps=0)
+    with pytest.raises(ConfigError, match="actuator_delay_steps.*>= 0"):
+        simulate(load_model("quarter_car"), load_road("flat"), duration_s=0.1, rate_hz=100.0, actuator_delay_steps=-1)
+
+
+def test_zero_delay_velocity_feedback_acts_in_the_same_step():
+    """Skyhook on body velocity (no feedthrough from the force): delay 0 allowed; the force at
+    step k is -c v_k of the same sample, exactly."""
+    from ride_controller.loader import load_controller
+
+    model = load_model("quarter_car_2dof")
+    ctl = load_controller("skyhook", model, 1000.0, actuator_delay_steps=0)
+    res = simulate(model, load_road("seed_sine_bump"), ctl, duration_s=1.0, rate_hz=1000.0, actuator_delay_steps=0)
+    force = res.input("actuator.suspension.force")
+    v = res.output("body.z.vel")  # the actuator's upper point is the body's reference point
+    c = ctl.spec()["actuators"]["suspension"]["damping_n_s_m"]
+    assert res.meta["limited_samples"] == 0
+    assert np.abs(force).max() > 10.0
+    np.testing.assert_allclose(force, -c * v, rtol=0, atol=1e-9 * np.abs(force).max())
+
+
+def test_zero_delay_refused_with_one_line_on_an_acceleration_sensor():
+    from ride_controller.loader import build_controller
+    from ride_sim.errors import ConfigError
+
+    model = load_model("quarter_car_2dof")
+    ctl = build_controller({"name": "acc", "type": "pid", "loops": {"b": {
+        "measure": "body.z.acc", "gains": {"p": 50.0, "i": 0.0, "d": 0.0}, "actuators": "suspension"}}},
+        model, 1000.0)
+    with pytest.raises(ConfigError) as err:
+        simulate(model, load_road("flat"), ctl, duration_s=0.1, rate_hz=1000.0, actuator_delay_steps=0)
+    assert "\n" not in str(err.value) and "algebraic loop" in str(err.value)

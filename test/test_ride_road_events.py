@@ -34,7 +34,9 @@ def test_bump_is_exactly_zero_outside_and_reaches_its_peak(spec, begin, end, pea
     d = np.concatenate([np.linspace(begin - 5.0, begin, 501), np.linspace(end, end + 5.0, 501)])
     z, zdot = profile_on(spec, d)
     assert np.all(z == 0.0), "not exactly zero outside the extent (ends included)"
-    assert np.all(zdot[d < begin] == 0.0) and np.all(zdot[d >= end] == 0.0)
+    # the slope is zero off the closed extent; the half-sine bump's edges carry its own slope
+    # (+-A pi / l: see test_half_sine_bump_velocity_samples_sum_to_its_net_rise)
+    assert np.all(zdot[d < begin] == 0.0) and np.all(zdot[d > end] == 0.0)
     inside = np.linspace(begin, end, 100001)[1:-1]
     z, _ = profile_on(spec, inside)
     extreme = z.max() if peak > 0 else z.min()
@@ -171,3 +173,38 @@ def test_bad_event_descriptions_name_the_key(spec, key):
         build_road(spec, source="bad.yaml")
     assert info.value.key == key
     assert str(info.value).startswith(f"bad.yaml: {key}: ")
+
+
+def test_ideal_step_with_hold_carries_its_rise_in_one_sample():
+    """Sum of dz/dt * hold over the run = the jump (the held velocity integrates to z)."""
+    from ride_road.build import build_road
+    from ride_road.contacts import Contact
+
+    road = build_road({"type": "step", "height_m": 0.04, "rise_length_m": 0.0, "start_m": 1.0005, "speed_m_s": 10.0})
+    t = np.arange(400) / 1000.0
+    c = [Contact("w", 0.0, 0.0)]
+    z, vz = road.sample(t, c, hold_s=1e-3)
+    k = np.flatnonzero(vz[0])
+    assert k.tolist() == [100]                      # d(t_100) = 1.000 <= 1.0005 < d(t_101) = 1.010
+    assert vz[0, 100] * 1e-3 == pytest.approx(0.04, rel=1e-12)
+    assert z[0, 100] == 0.0 and z[0, 101] == 0.04  # the jump lies inside interval 100
+    z0, vz0 = road.sample(t, c)                     # without a hold: the rate is not represented
+    assert not vz0.any() and np.array_equal(z0, z)
+    halves = np.hstack([road.sample(t[:137], c, hold_s=1e-3)[1], road.sample(t[137:], c, hold_s=1e-3)[1]])
+    assert np.array_equal(halves, vz)               # still element-wise in t
+
+
+def test_half_sine_bump_velocity_samples_sum_to_its_net_rise():
+    """Both edges carry the bump's own slope (+-A pi V / l), so sum(dz/dt) dt = 0 = net rise."""
+    from ride_road.build import build_road
+    from ride_road.contacts import Contact
+
+    a, length, v = 0.05, 1.0, 20.0
+    road = build_road({"type": "half_sine_bump", "amplitude_m": a, "length_m": length, "start_m": 10.0,
+                       "speed_m_s": v})
+    t = np.arange(1000) / 1000.0
+    _, vz = road.sample(t, [Contact("w", 0.0, 0.0)])
+    assert vz[0, 500] == pytest.approx(a * np.pi * v / length, rel=1e-12)
+    assert vz[0, 550] == pytest.approx(-a * np.pi * v / length, rel=1e-12)
+    assert vz[0, 551] == 0.0
+    assert abs(vz[0].sum() * 1e-3) < 1e-12

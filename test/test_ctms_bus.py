@@ -1,0 +1,140 @@
+"""The CTMS bus suspension example, reproduced at 1 kHz against its continuous-time solution.
+
+University of Michigan / Carnegie Mellon "Control Tutorials for MATLAB and Simulink" (CTMS),
+"Suspension: System Modeling" and "Suspension: PID Controller Design": body m1 = 2500 kg, wheel
+m2 = 320 kg, suspension k1 = 80 000 N/m, b1 = 350 N s/m, tyre k2 = 500 000 N/m, b2 = 15 020 N s/m;
+a force U between body and wheel from a PID on Y = X1 - X2 (Kd = 208 025, Kp = 832 100,
+Ki = 624 075), U = -C(s) Y; a 0.1 m road step W. The continuous reference here is computed
+independently (scipy.signal on the equations of motion, the step's W' handled as the impulse it
+is), not copied: the issue quotes poles -23.9758 +- 35.1869j and -0.1098 +- 5.2504j, a peak of
+9.62 mm and 5.05 mm with doubled gains.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.signal
+
+from ride_controller.loader import build_controller
+from ride_sim.engine import simulate
+from ride_sim.errors import ConfigError
+from ride_sim.model import build_model
+from ride_road.build import build_road
+
+M1, M2, K1, B1, K2, B2 = 2500.0, 320.0, 80_000.0, 350.0, 500_000.0, 15_020.0
+KD, KP, KI = 208_025.0, 832_100.0, 624_075.0
+STEP_M = 0.1
+RATE_HZ = 1000.0
+
+
+def bus_model():
+    return build_model({
+        "name": "ctms_bus",
+        "contacts": {"wheel": {"x_m": 0.0}},
+        "bodies": {"wheel": {"mass_kg": M2, "group": "wheel"}, "body": {"mass_kg": M1}},
+        "links": {"tyre": {"kind": "tyre", "lower": "road.wheel", "upper": "wheel", "stiffness_n_m": K2,
+                           "damping_n_s_m": B2},
+                  "suspension": {"kind": "suspension", "lower": "wheel", "upper": "body", "stiffness_n_m": K1,
+                                 "damping_n_s_m": B1}},
+        "actuators": {"suspension": {"lower": "wheel", "upper": "body", "force_limit_n": 1e12}},
+    })
+
+
+def pid(model, scale: float):
+    """The CTMS PID. Its ideal derivative Kd Y' is Kd times the measured deflection rate (a plant
+    output, so exact); P and I act on the deflection (backward-Euler integral). A backward-
+    difference derivative of the deflection instead gives 9.64 and 5.35 mm at 1 kHz (+0.2 % and
+    +6 %; 9.624 and 5.052 mm at 10 kHz): the half-sample lag of the difference, not the plant."""
+    return build_controller({
+        "name": "ctms_pid", "type": "pid", "anti_windup": "none", "integral": "backward_euler",
+        "derivative_filter_s": 0.0,
+        "loops": {"y": {"measure": "suspension.deflection", "gains": {"p": scale * KP, "i": scale * KI, "d": 0.0},
+                        "actuators": "suspension"},
+                  "y_rate": {"measure": "suspension.deflection_rate", "gains": {"p": scale * KD, "i": 0.0, "d": 0.0},
+                             "actuators": "suspension"}},
+    }, model, RATE_HZ, actuator_delay_steps=0)
+
+
+def continuous_peak_m(scale: float) -> float:
+    """Peak |Y| of the continuous loop for the 0.1 m step (states X1, X2, V1, V2, integral of Y)."""
+    kp, ki, kd = scale * KP, scale * KI, scale * KD
+    A = np.zeros((5, 5))
+    A[0, 2] = A[1, 3] = 1.0
+    A[4, 0], A[4, 1] = 1.0, -1.0
+    # U = -(kp Y + ki I + kd Y'),  Y = X1 - X2
+    u_x = np.array([-kp, kp, -kd, kd, -ki])
+    A[2] = (np.array([-K1, K1, -B1, B1, 0.0]) + u_x) / M1
+    A[3] = (np.array([K1, -(K1 + K2), B1, -(B1 + B2), 0.0]) - u_x) / M2
+    Bw = np.zeros((5, 1))
+    Bw[3, 0] = K2 / M2             # W enters through k2 ...
+    Bwd = np.zeros((5, 1))
+    Bwd[3, 0] = B2 / M2            # ... and W' through b2: for a step, an impulse
+    C = np.array([[1.0, -1.0, 0.0, 0.0, 0.0]])
+    t = np.linspace(0.0, 3.0, 60_001)  # 50 us: the peak to 1e-5
+    _, y_step = scipy.signal.step((A, Bw, C, np.zeros((1, 1))), T=t)
+    _, y_imp = scipy.signal.impulse((A, Bwd, C, np.zeros((1, 1))), T=t)
+    return float(np.max(np.abs(STEP_M * (y_step + y_imp))))
+
+
+def test_open_loop_poles_are_the_ctms_ones():
+    got = [m.pole for m in bus_model().modes()]  # ascending |pole|, upper of each pair
+    assert got[0] == pytest.approx(-0.1098 + 5.2504j, abs=5e-4)
+    assert got[1] == pytest.approx(-23.9758 + 35.1869j, abs=5e-4)
+
+
+@pytest.mark.parametrize("scale, quoted_mm", [(1.0, 9.62), (2.0, 5.05)])
+def test_step_peak_within_one_percent_at_1khz(scale, quoted_mm):
+    reference = continuous_peak_m(scale)
+    assert reference * 1e3 == pytest.approx(quoted_mm, abs=0.006)  # our own solution gives the quoted figure
+    model = bus_model()
+    road = build_road({"type": "step", "height_m": STEP_M, "rise_length_m": 0.0, "start_m": 0.0, "speed_m_s": 20.0})
+    res = simulate(model, road, pid(model, scale), duration_s=3.0, rate_hz=RATE_HZ, actuator_delay_steps=0)
+    peak = float(np.max(np.abs(res.output("suspension.deflection"))))
+    assert peak == pytest.approx(reference, rel=0.01)
+
+
+def test_ideal_step_without_its_impulse_is_11_percent_low():
+    """What the issue measured: dropping the b2 * step impulse (no hold) gives about 8.57 mm."""
+    model = bus_model()
+    road = build_road({"type": "step", "height_m": STEP_M, "rise_length_m": 0.0, "start_m": 0.0, "speed_m_s": 20.0})
+    from ride_sim.engine import LoopStepper, actuator_columns, sensor_columns
+    from ride_sim.plant import Plant
+
+    t = np.arange(3000) / RATE_HZ
+    z, vz = road.sample(t, model.contacts)  # no hold_s: dz/dt = 0 at the jump
+    assert not vz.any()
+    plant = Plant(model, RATE_HZ)
+    ctl = pid(model, 1.0)
+    stepper = LoopStepper(plant, actuator_columns(model, ctl), sensor_columns(model, ctl), ctl, 0)
+    row = model.output_index("suspension.deflection")
+    peak = max(abs(stepper.step(np.array([z[0, k], 0.0, 0.0]))[row]) for k in range(t.size))
+    assert peak / continuous_peak_m(1.0) == pytest.approx(0.891, abs=0.01)
+
+
+def test_zero_delay_refused_on_an_acceleration_loop():
+    model = bus_model()
+    ctl = build_controller({"name": "acc", "type": "pid", "anti_windup": "none", "derivative_filter_s": 0.0,
+                            "loops": {"y": {"measure": "body.z.acc", "gains": {"p": 100.0, "i": 0.0, "d": 0.0},
+                                            "actuators": "suspension"}}},
+                           model, RATE_HZ, actuator_delay_steps=1)
+    road = build_road({"type": "flat"})
+    with pytest.raises(ConfigError, match="algebraic loop: the measured 'body.z.acc' depends on the force"):
+        simulate(model, road, ctl, duration_s=0.01, rate_hz=RATE_HZ, actuator_delay_steps=0)
+
+
+def test_zero_delay_batch_equals_the_per_step_loop():
+    """The LTI path without delay (state [x, xc]) against the engine's per-step loop."""
+    from ride_sim.engine import simulate_batch
+
+    model = bus_model()
+    road = build_road({"type": "haversine_bump", "amplitude_m": 0.05, "length_m": 2.0, "start_m": 2.0,
+                       "speed_m_s": 10.0})
+    ctl = pid(model, 1.0)
+    ref = simulate(model, road, ctl, duration_s=1.0, rate_hz=RATE_HZ, actuator_delay_steps=0)
+    batch = simulate_batch(model, road, 1, duration_s=1.0, rate_hz=RATE_HZ, controller=ctl, actuator_delay_steps=0,
+                           outputs=["suspension.deflection", "actuator.suspension.force"])
+    for name in ("suspension.deflection", "actuator.suspension.force"):
+        scale = np.abs(ref.output(name)).max()
+        assert scale > 0
+        assert np.abs(batch.output(name)[0] - ref.output(name)).max() <= 1e-9 * scale
