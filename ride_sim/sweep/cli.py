@@ -42,8 +42,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.resume and args.overwrite:
         raise ConfigError("--resume completes the result, --overwrite replaces it: give one", key="--resume")
     scheduler = _check_scheduler(args.scheduler) if args.scheduler else None
-    out = output_file(args.out, option="--out", overwrite=args.overwrite, suffixes=[".parquet"],
-                      replaceable=args.resume)
+    # an existing result is refused by run_sweep unless --resume or --overwrite (it says which)
+    out = output_file(args.out, option="--out", overwrite=args.overwrite, suffixes=[".parquet"], replaceable=True)
     spec = load_sweep(args.file)  # every problem with the file: one line, exit 2, before any work
     summary = run_sweep(spec, Path(out), scheduler=scheduler, n_workers=args.workers, serial=args.serial,
                         chunk_size=args.chunk_size, resume=args.resume, overwrite=args.overwrite,

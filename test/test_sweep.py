@@ -1,0 +1,243 @@
+"""ride-sim sweep: the sweep file, its cases, the rows, the result file and --resume (serial, fast).
+
+The Dask runs (a real scheduler and workers as OS processes) are in test_sweep_distributed.py.
+"""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from ride_sim import __version__
+from ride_sim.cli import main
+from ride_sim.errors import ConfigError
+from ride_sim.sweep import load_sweep
+from ride_sim.sweep.evaluate import run_chunk
+from ride_sim.sweep.results import TIMING_COLUMNS, parts_folder, read_metadata
+from ride_sim.sweep.runner import run_sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: 2 s at 500 Hz of the 2-DOF quarter car: a case costs milliseconds.
+BASE = "base: {model: quarter_car_2dof, road: iso8608_C, controller: skyhook, duration_s: 2.0, rate_hz: 500}"
+
+#: Each value alone is stable on the base (skyhook 2500 N s/m, body 375 kg); the combination
+#: 60 kN s/m with a 100 kg body is not (spectral radius 1.089): recorded, not refused.
+UNSTABLE_COMBINATION = f"""
+name: combo
+{BASE}
+realisations: 2
+axes:
+  controller.damping_n_s_m: [1000, 60000]
+  bodies.body.mass_kg: [375, 100]
+"""
+
+
+def write(tmp_path: Path, text: str, name: str = "sweep.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+def comparable(table) -> list[dict]:
+    """Rows without the timing columns (which differ from run to run)."""
+    return table.drop_columns(list(TIMING_COLUMNS)).to_pylist()
+
+
+BAD = {
+    "unknown model key": ("axes:\n  links.seat.stiffness_n_m: [1000, 2000]", "axes.links.seat.stiffness_n_m"),
+    "empty list": ("axes:\n  speed_m_s: []", "empty list"),
+    "unstable value": ("axes:\n  controller.damping_n_s_m: [1000, 1.0e6]", "unstable"),
+    "unknown controller": ("axes:\n  controller: [skyhook, no_such_controller]", "no_such_controller"),
+    "gain key a controller lacks": ("axes:\n  controller: [skyhook, passive]\n  controller.damping_n_s_m: [1000]",
+                                    "axes.controller.damping_n_s_m"),
+    "unknown road": ("axes:\n  road: [C, Q]", "unknown road 'Q'"),
+    "negative speed": ("axes:\n  speed_m_s: [10, -5]", "speeds must be positive"),
+    "range on a grid without count": ("axes:\n  bodies.body.mass_kg: {min: 300, max: 400}", "needs count"),
+    "sobol not a power of 2": ("sampling: {method: sobol, samples: 10}\naxes:\n  bodies.body.mass_kg: {min: 300, max: 400}",
+                               "power of 2"),
+    "lhs without a range": ("sampling: {method: lhs, samples: 8}\naxes:\n  speed_m_s: [10, 20]", "range axis"),
+    "unknown top-level key": ("realisation: 3\naxes:\n  speed_m_s: [10]", "realisation: unknown key"),
+    "no axes": ("axes: {}", "no axes"),
+    "string for a number": ("axes:\n  bodies.body.mass_kg: [300, heavy]", "finite numbers"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_sweep_files_are_one_line_exit_2_before_any_work(case, tmp_path, capsys):
+    body, words = BAD[case]
+    path = write(tmp_path, f"{BASE}\n{body}\n")
+    out = tmp_path / "r.parquet"
+    assert main(["sweep", "run", str(path), "--out", str(out), "--serial"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and err.startswith("ride-sim: error:"), err
+    assert str(path) in err and words in err, err
+    assert not out.exists() and not parts_folder(out).exists()
+
+
+def test_check_counts_the_cases_of_the_shipped_examples(capsys):
+    expected = {"seat_grid": 36, "controllers_roads": 108, "skyhook_lhs": 64, "liftoff_sobol": 32}
+    for name, n in expected.items():
+        assert main(["sweep", "check", str(ROOT / "config" / "sweeps" / f"{name}.yaml")]) == 0
+        assert f"{n:,} cases" in capsys.readouterr().out
+
+
+def test_grid_order_realisations_innermost_and_seeds(tmp_path):
+    spec = load_sweep(write(tmp_path, f"""
+        {BASE}
+        realisations: 3
+        axes:
+          speed_m_s: [10, 20]
+          road: [B, iso8608_D]
+        """))
+    cases = list(spec.iter_cases())
+    assert spec.n_cases == len(cases) == 12
+    assert [c.case_id for c in cases] == list(range(12))
+    assert [(c.values["speed_m_s"], c.values["road"], c.values["realisation"]) for c in cases[:4]] == [
+        (10.0, "iso8608_B", 0), (10.0, "iso8608_B", 1), (10.0, "iso8608_B", 2), (10.0, "iso8608_D", 0)]
+    assert [c.scenario.road_seed for c in cases[:3]] == [1, 2, 3]  # base road_seed 1 + realisation
+    assert cases[-1].scenario.speed_m_s == 20.0 and cases[-1].scenario.road == "iso8608_D"
+
+
+def test_lhs_is_seeded_stratified_and_in_range(tmp_path):
+    text = f"""
+        {BASE}
+        sampling: {{method: lhs, samples: 16, seed: SEED}}
+        axes:
+          controller.damping_n_s_m: {{min: 500, max: 5000, scale: log}}
+          bodies.body.mass_kg: {{min: 300, max: 450}}
+          speed_m_s: [10, 20]
+        """
+    a = load_sweep(write(tmp_path, text.replace("SEED", "4"), "a.yaml"), check=False)
+    b = load_sweep(write(tmp_path, text.replace("SEED", "4"), "b.yaml"), check=False)
+    c = load_sweep(write(tmp_path, text.replace("SEED", "5"), "c.yaml"), check=False)
+    pa_, pb, pc = a.sampled_points(), b.sampled_points(), c.sampled_points()
+    assert a.n_cases == 32 and pa_.shape == (16, 2)
+    assert np.array_equal(pa_, pb) and not np.allclose(pa_, pc)
+    assert a.digest == b.digest != c.digest
+    mass_bins = np.floor((pa_[:, 1] - 300) / 150 * 16).astype(int)
+    damp_bins = np.floor(np.log(pa_[:, 0] / 500) / np.log(10) * 16).astype(int)
+    assert sorted(mass_bins) == list(range(16)) and sorted(damp_bins) == list(range(16))  # one per stratum
+    ids = [(cs.values["speed_m_s"], cs.values["controller.damping_n_s_m"]) for cs in a.iter_cases()]
+    assert len(set(ids)) == 32  # every sampled design at every listed speed
+
+
+def test_a_row_equals_the_per_step_engine_and_segment_report(tmp_path):
+    """The sweep's numbers are the engine's: one case recomputed by hand."""
+    from ride_controller import load_controller
+    from ride_road import load_road
+    from ride_sim import engine
+    from ride_sim.analysis.metrics import segment_report
+    from ride_sim.model import load_model
+
+    spec = load_sweep(write(tmp_path, f"""
+        {BASE}
+        realisations: 2
+        axes:
+          controller.damping_n_s_m: [1500]
+          speed_m_s: [15]
+        """))
+    rows = run_chunk(list(spec.iter_cases()))
+    assert [r["engine"] for r in rows] == ["batch", "batch"] and [r["status"] for r in rows] == ["ok", "ok"]
+    model = load_model("quarter_car_2dof")
+    ctl_yaml = write(tmp_path, "type: skyhook\ndamping_n_s_m: 1500\n", "sky.yaml")
+    ctl = load_controller(str(ctl_yaml), model, 500.0)
+    for row in rows:
+        road = load_road("iso8608_C", seed=row["road_seed"], speed_m_s=15.0)
+        ref = engine.simulate(model, road, ctl, duration_s=2.0, rate_hz=500.0)
+        rep = segment_report({"body": ref.output("body.z.acc"), "wheel": ref.output("wheel.z.acc")}, 500.0)
+        for seg in ("body", "wheel"):
+            assert row[f"seg.{seg}.a_w_m_s2"] == pytest.approx(rep[seg]["weighted_rms_m_s2"], rel=1e-9)
+            assert row[f"seg.{seg}.vdv_m_s1_75"] == pytest.approx(rep[seg]["vdv_m_s1_75"], rel=1e-9)
+            assert row[f"seg.{seg}.mtvv_m_s2"] == pytest.approx(rep[seg]["mtvv_m_s2"], rel=1e-9)
+            assert row[f"seg.{seg}.peak_m_s2"] == pytest.approx(rep[seg]["peak_m_s2"], rel=1e-9)
+            assert row[f"seg.{seg}.comfort"] == rep[seg]["comfort"]
+        travel = np.abs(ref.output("suspension.deflection")).max()
+        assert row["suspension_travel_peak_m"] == pytest.approx(travel, rel=1e-9)
+        assert row["tyre_load_ratio_peak"] == pytest.approx(np.abs(ref.output("tyre.load_ratio")).max(), rel=1e-9)
+        f, v = ref.output("actuator.suspension.force"), ref.output("actuator.suspension.stroke_rate")
+        assert row["actuator_force_peak_n"] == pytest.approx(np.abs(f).max(), rel=1e-9) and row["actuator_force_peak_n"] > 0
+        assert row["actuator_power_peak_w"] == pytest.approx(np.abs(f * v).max(), rel=1e-9)
+    assert rows[0]["seg.body.a_w_m_s2"] != rows[1]["seg.body.a_w_m_s2"]  # two different roads
+
+
+def test_nonlinear_cases_run_per_step_and_lift_off_is_timed(tmp_path):
+    spec = load_sweep(write(tmp_path, """
+        base: {model: quarter_car_2dof, road: iso8608_F, controller: passive, duration_s: 2.0, rate_hz: 500,
+               tyre_lift_off: true}
+        axes:
+          speed_m_s: [30]
+        """))
+    (row,) = run_chunk(list(spec.iter_cases()))
+    assert row["status"] == "ok" and row["engine"] == "per_step"
+    assert row["liftoff_s"] > 0 and row["tyre.tyre.liftoff_s"] == row["liftoff_s"]
+
+
+def test_unstable_combination_is_recorded_not_raised(tmp_path):
+    path = write(tmp_path, UNSTABLE_COMBINATION)
+    out = tmp_path / "r.parquet"
+    assert main(["sweep", "run", str(path), "--out", str(out), "--serial", "--quiet"]) == 0
+    rows = pq.read_table(out).to_pylist()
+    assert len(rows) == 8
+    bad = [r for r in rows if r["status"] == "unstable"]
+    assert {(r["controller.damping_n_s_m"], r["bodies.body.mass_kg"]) for r in bad} == {(60000.0, 100.0)}
+    assert len(bad) == 2 and all(r["spectral_radius"] > 1 and r["head_a_w_m_s2"] is None for r in bad)
+    assert all(r["status"] == "ok" and r["head_a_w_m_s2"] > 0 for r in rows if r not in bad)
+
+
+def test_metadata_and_refusing_to_overwrite(tmp_path, capsys):
+    path = write(tmp_path, UNSTABLE_COMBINATION)
+    out = tmp_path / "r.parquet"
+    assert main(["sweep", "run", str(path), "--out", str(out), "--serial", "--quiet"]) == 0
+    meta = read_metadata(out)
+    assert meta["ride_sim.sweep"] == path.read_text() and meta["ride_sim.version"] == __version__
+    assert '"cpus"' in meta["ride_sim.machine"] and meta["ride_sim.sweep_source"] == str(path)
+    capsys.readouterr()
+    assert main(["sweep", "run", str(path), "--out", str(out), "--serial"]) == 2
+    assert "--resume" in capsys.readouterr().err
+    other = write(tmp_path, UNSTABLE_COMBINATION.replace("realisations: 2", "realisations: 3"), "other.yaml")
+    assert main(["sweep", "run", str(other), "--out", str(out), "--serial", "--resume"]) == 2
+    assert "another sweep" in capsys.readouterr().err
+
+
+class Interrupt(Exception):
+    pass
+
+
+def test_resume_after_an_interruption_computes_only_the_missing_cases(tmp_path):
+    spec = load_sweep(write(tmp_path, f"""
+        {BASE}
+        realisations: 2
+        axes:
+          controller.damping_n_s_m: [800, 1600, 3200]
+          speed_m_s: [10, 25]
+        """))
+    reference = tmp_path / "ref.parquet"
+    run_sweep(spec, reference, serial=True, chunk_size=2, stream=None)
+    out = tmp_path / "r.parquet"
+    written = []
+
+    def stop_after_two(n: int) -> None:
+        written.append(n)
+        if len(written) == 2:
+            raise Interrupt
+
+    with pytest.raises(Interrupt):
+        run_sweep(spec, out, serial=True, chunk_size=2, stream=None, on_part=stop_after_two)
+    assert not out.exists() and len(list(parts_folder(out).glob("part-*.parquet"))) == 2
+    with pytest.raises(ConfigError, match="--resume"):
+        run_sweep(spec, out, serial=True, chunk_size=2, stream=None)
+    summary = run_sweep(spec, out, serial=True, chunk_size=2, stream=None, resume=True)
+    assert summary.already_done == 4 and summary.computed == spec.n_cases - 4 == 8
+    assert not parts_folder(out).exists()
+    table = pq.read_table(out)
+    assert table.column("case_id").to_pylist() == list(range(12))
+    assert comparable(table) == comparable(pq.read_table(reference))
+    # a second resume of a complete result computes nothing and keeps every row
+    again = run_sweep(spec, out, serial=True, stream=None, resume=True)
+    assert again.computed == 0 and again.rows == 12
+    assert comparable(pq.read_table(out)) == comparable(table)
