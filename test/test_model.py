@@ -219,3 +219,24 @@ def test_every_shipped_model_value_carries_a_provenance_tag():
             if number.search(code) and not re.search(r"\[(S|L|A)\]", line):
                 missing.append(f"{path.relative_to(root)}:{i}: {line.strip()}")
     assert not missing, "\n".join(missing)
+
+
+def test_modes_are_the_closed_form_poles_and_model_info_prints_four_digits():
+    """1-DOF m, k, c on the road: lambda = -zeta wn +- i wn sqrt(1 - zeta^2), wn = sqrt(k/m)."""
+    from ride_sim.inspection import describe
+
+    m, k, c = 12.0, 4800.0, 30.0
+    model = build_model({"name": "one", "contacts": {"w": {}}, "bodies": {"b": {"mass_kg": m}},
+                         "links": {"t": {"kind": "tyre", "lower": "road.w", "upper": "b", "stiffness_n_m": k,
+                                         "damping_n_s_m": c}}})
+    wn = math.sqrt(k / m)
+    zeta = c / (2 * math.sqrt(k * m))
+    (mode,) = model.modes()
+    assert mode.pole.real == pytest.approx(-zeta * wn, rel=1e-12)
+    assert mode.pole.imag == pytest.approx(wn * math.sqrt(1 - zeta**2), rel=1e-12)
+    assert mode.undamped_hz == pytest.approx(wn / (2 * math.pi), rel=1e-12)
+    assert mode.damped_hz == pytest.approx(wn * math.sqrt(1 - zeta**2) / (2 * math.pi), rel=1e-12)
+    assert mode.zeta == pytest.approx(zeta, rel=1e-12)
+    text = describe(model)
+    # -1.25 +- 19.96j; damped 3.177 Hz, undamped 3.183 Hz, zeta 0.06250
+    assert "-1.250 ± 19.96j  damped 3.177 Hz, undamped 3.183 Hz, zeta 0.06250" in text
