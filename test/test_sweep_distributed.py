@@ -1,0 +1,152 @@
+"""ride-sim sweep on a real Dask cluster: ``dask scheduler`` and two ``dask worker`` processes.
+
+Everything listens on 127.0.0.1 only, on free ports picked by the operating system.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from ride_sim.cli import main
+from ride_sim.sweep import load_sweep
+from ride_sim.sweep.results import TIMING_COLUMNS
+from ride_sim.sweep.runner import run_sweep
+
+DASK = Path(sys.executable).parent / "dask"
+
+SWEEP = """
+name: distributed
+base: {model: quarter_car_2dof, road: iso8608_C, controller: skyhook, duration_s: 2.0, rate_hz: 500}
+realisations: 3
+axes:
+  controller.damping_n_s_m: [800, 3200]
+  speed_m_s: [10, 20]
+"""
+N_CASES = 12
+
+
+class Cluster:
+    """A scheduler and ``n`` workers (no nanny: a worker is one process that can be killed)."""
+
+    def __init__(self, tmp: Path, n_workers: int = 2):
+        self.tmp = tmp
+        self.procs: list[subprocess.Popen] = []
+        env = dict(os.environ, DASK_DISTRIBUTED__WORKER__DAEMON="False")
+        info = tmp / "scheduler.json"
+        self.logs = []
+        self.scheduler = self._start([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", "0",
+                                      "--dashboard-address", "127.0.0.1:0", "--scheduler-file", str(info)],
+                                     env, "scheduler")
+        deadline = time.monotonic() + 60
+        while not info.exists() or not info.read_text().strip():
+            if time.monotonic() > deadline or self.scheduler.poll() is not None:
+                raise RuntimeError(f"dask scheduler did not start: {self.log_text()}")
+            time.sleep(0.1)
+        time.sleep(0.2)
+        self.address = json.loads(info.read_text())["address"]
+        assert self.address.startswith("tcp://127.0.0.1:"), self.address
+        self.workers = [self._start([str(DASK), "worker", self.address, "--host", "127.0.0.1", "--nthreads", "1",
+                                     "--no-nanny", "--no-dashboard", "--name", f"w{i}"], env, f"worker{i}")
+                        for i in range(n_workers)]
+        from distributed import Client
+
+        with Client(self.address, timeout="30s") as client:
+            client.wait_for_workers(n_workers, timeout=90)
+
+    def _start(self, cmd: list[str], env: dict, name: str) -> subprocess.Popen:
+        log = (self.tmp / f"{name}.log").open("w")
+        self.logs.append(log)
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env, cwd=self.tmp)
+        self.procs.append(proc)
+        return proc
+
+    def log_text(self) -> str:
+        return "\n".join(p.read_text()[-2000:] for p in sorted(self.tmp.glob("*.log")))
+
+    def close(self) -> None:
+        """Workers killed (they hold nothing), then the scheduler stopped."""
+        for p in self.workers:
+            if p.poll() is None:
+                p.kill()
+            p.wait()
+        self.scheduler.terminate()
+        try:
+            self.scheduler.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.scheduler.kill()
+            self.scheduler.wait()
+        for log in self.logs:
+            log.close()
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    """One cluster for the module; the worker-kill test, last, takes one of its workers."""
+    c = Cluster(tmp_path_factory.mktemp("cluster"))
+    yield c
+    c.close()
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("sweep") / "s.yaml"
+    path.write_text(textwrap.dedent(SWEEP))
+    return path
+
+
+@pytest.fixture(scope="module")
+def serial_rows(sweep) -> list[dict]:
+    """The reference: the same sweep run serially in this process, without Dask."""
+    out = sweep.parent / "serial.parquet"
+    run_sweep(load_sweep(sweep), out, serial=True, stream=None)
+    return rows(out)
+
+
+def rows(path: Path) -> list[dict]:
+    return pq.read_table(path).drop_columns(list(TIMING_COLUMNS)).to_pylist()
+
+
+def test_sweep_through_the_scheduler_equals_the_serial_run(cluster, sweep, serial_rows, tmp_path, capsys):
+    dist = tmp_path / "dist.parquet"
+    assert main(["sweep", "run", str(sweep), "--out", str(dist), "--scheduler", cluster.address,
+                 "--chunk-size", "2"]) == 0
+    captured = capsys.readouterr()
+    assert "Dask dashboard: http://127.0.0.1:" in captured.err and "ETA" in captured.err
+    assert f"scheduler {cluster.address}" in captured.out
+    got = rows(dist)
+    assert len(serial_rows) == N_CASES and [r["case_id"] for r in got] == list(range(N_CASES))
+    assert got == serial_rows  # bit for bit: the same arithmetic, wherever it ran
+    assert all(r["status"] == "ok" for r in got)
+    assert '"threads": 2' in pq.read_schema(dist).metadata[b"ride_sim.run"].decode()  # both workers
+
+
+def test_a_worker_killed_mid_sweep_every_case_exactly_once(cluster, sweep, serial_rows, tmp_path):
+    spec = load_sweep(sweep)
+    victim = cluster.workers[0]
+    parts_seen: list[int] = []
+
+    def kill_after_first_part(n: int) -> None:
+        parts_seen.append(n)
+        if len(parts_seen) == 1:
+            victim.send_signal(signal.SIGKILL)
+            victim.wait(timeout=10)
+
+    out = tmp_path / "dist.parquet"
+    # one case per task, at most 6 tasks in flight: 6 of the 12 are submitted after the kill
+    summary = run_sweep(spec, out, scheduler=cluster.address, chunk_size=1, stream=None,
+                        on_part=kill_after_first_part)
+    assert victim.returncode == -signal.SIGKILL
+    assert len(parts_seen) == N_CASES and summary.computed == N_CASES and summary.lost == 0, summary.lost_reasons
+    got = rows(out)
+    assert [r["case_id"] for r in got] == list(range(N_CASES))  # every case exactly once
+    assert got == serial_rows
