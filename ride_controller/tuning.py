@@ -480,6 +480,7 @@ class OptimisationResult:
     start_cost: dict[str, float] = field(default_factory=dict)
     reference: Figures | None = None   # e.g. the base (seed) controller
     reference_label: str = ""
+    held_out: "HeldOutCheck | None" = None  # the constraints on realisations not tuned on
 
     @property
     def feasible(self) -> bool:
@@ -529,7 +530,69 @@ class OptimisationResult:
             dev = abs(self.engine.target_aw / self.best.target_aw - 1.0)
             lim = getattr(self.engine, "limited_samples", 0)
             out.append(f"  engine.simulate check: a_w differs by {dev:.2e} (relative); limited samples {lim}")
+        if self.held_out is not None:
+            out += ["  " + line for line in self.held_out.lines()]
         return out
+
+
+@dataclass
+class HeldOutCheck:
+    """The tuned controller on road realisations it was not tuned on, one at a time.
+
+    A constraint met on the tuning set (combined over its realisations) may fail on another
+    realisation of the same road class: the figures here are per realisation, and every
+    constraint reports its range and its worst excess over the limit.
+    """
+
+    scenario: Scenario                 # the held-out realisations (seeds after the tuning set)
+    per_realisation: list[Figures]
+    actuators: list[str]
+
+    def excess(self) -> dict[str, float]:
+        """Worst value / limit - 1 over the held-out realisations, per active constraint (<= 0: met)."""
+        out = {}
+        for key in LIMIT_LABELS:
+            lim = effective_limit(self.scenario.limits, key, self.scenario.model, self.actuators)
+            if lim is None or not lim > 0:
+                continue
+            out[key] = max(getattr(f, key) for f in self.per_realisation) / lim - 1.0
+        return out
+
+    @property
+    def met(self) -> bool:
+        return all(v <= 1e-9 for v in self.excess().values())
+
+    def lines(self) -> list[str]:
+        sc = self.scenario
+        seeds = f"seeds {sc.seeds[0]}..{sc.seeds[-1]}" if sc.seeds else ""
+        aw = [f.target_aw for f in self.per_realisation]
+        out = [f"held out: {len(self.per_realisation)} realisation(s) not tuned on ({seeds}); Wk a_w {sc.target} "
+               f"{min(aw):.4g}..{max(aw):.4g} m/s^2"]
+        for key, worst in self.excess().items():
+            label, unit = LIMIT_LABELS[key]
+            lim = effective_limit(sc.limits, key, sc.model, self.actuators)
+            vals = [getattr(f, key) for f in self.per_realisation]
+            u = f" {unit}" if unit else ""
+            verdict = "met" if worst <= 1e-9 else f"NOT met, worst {100 * worst:+.1f} % over the limit"
+            out.append(f"  {label}: {min(vals):.4g}..{max(vals):.4g}{u} (limit {lim:.4g}): {verdict}")
+        out.append("held-out constraints " + ("met" if self.met else "NOT met"))
+        return out
+
+
+def held_out_check(scenario: Scenario, controller: Any, model: Model | None = None) -> HeldOutCheck:
+    """Figures of ``controller`` on each realisation of ``scenario`` separately (batched LTI loop);
+    ``model`` replaces the scenario's (a tuned passive model)."""
+    from dataclasses import replace
+
+    if model is not None:
+        scenario = replace(scenario, model=model)
+    figures = []
+    plant = discrete_plant(scenario.model, scenario.rate_hz)
+    for r in range(scenario.road.shape[0]):
+        one = replace(scenario, road=scenario.road[r:r + 1],
+                      seeds=scenario.seeds[r:r + 1] if scenario.seeds else ())
+        figures.append(evaluate_linear(one, controller, plant=plant))
+    return HeldOutCheck(scenario, figures, list(getattr(controller, "actuator_names", ()) or ()))
 
 
 def _asinh(x: np.ndarray, scale: np.ndarray) -> np.ndarray:
@@ -550,8 +613,10 @@ def check_evaluations(max_evaluations: Any) -> int:
 
 def optimise_pid(scenario: Scenario, base: PIDController, *, starts: Sequence[Sequence[PIDGains]] | None = None,
                  tie_loops: bool = False, max_evaluations: int = 400, verify: bool = True,
-                 name: str = "pid_tuned", progress: Callable[[str], None] | None = None) -> OptimisationResult:
-    """Tune every loop's P, I, D of ``base`` (same measurements and actuators) on ``scenario``."""
+                 name: str = "pid_tuned", progress: Callable[[str], None] | None = None,
+                 held_out: Scenario | None = None) -> OptimisationResult:
+    """Tune every loop's P, I, D of ``base`` (same measurements and actuators) on ``scenario``;
+    with ``held_out``, check the constraints on those realisations too (see :class:`HeldOutCheck`)."""
     check_evaluations(max_evaluations)
     t0 = time.time()
     model = scenario.model
@@ -612,8 +677,9 @@ def optimise_pid(scenario: Scenario, base: PIDController, *, starts: Sequence[Se
     params = {}
     for lp, g in zip(base.loops, best["gains"]):
         params.update({f"{lp.name}.p": g.p, f"{lp.name}.i": g.i, f"{lp.name}.d": g.d})
+    check = held_out_check(held_out, ctl) if held_out is not None else None
     return OptimisationResult("pid", scenario, passive, best["fig"], engine, params, ctl, evaluations,
-                              time.time() - t0, start_cost, reference, base.name)
+                              time.time() - t0, start_cost, reference, base.name, check)
 
 
 MAX_SEAT_SAG_M = 0.10
@@ -651,7 +717,8 @@ def current_value(model: Model, dotted: str) -> float:
 def optimise_passive(scenario: Scenario, model_name: str, *, parameters: Mapping[str, tuple[float, float]] | None = None,
                      base_overrides: Mapping[str, Any] | None = None, controller_spec: Mapping | None = None,
                      max_evaluations: int = 300, verify: bool = True,
-                     progress: Callable[[str], None] | None = None) -> OptimisationResult:
+                     progress: Callable[[str], None] | None = None,
+                     held_out: Scenario | None = None) -> OptimisationResult:
     """Tune passive model parameters (``{dotted key: (low, high)}``) on ``scenario``.
 
     ``controller_spec`` (a controller description) keeps a controller in the loop while the
@@ -718,8 +785,9 @@ def optimise_passive(scenario: Scenario, model_name: str, *, parameters: Mapping
     m_best, ctl_best = candidate(best["values"])
     if verify:
         engine = evaluate_engine(replace(scenario, model=m_best), ctl_best, model=m_best)
+    check = held_out_check(held_out, ctl_best, m_best) if held_out is not None else None
     res = OptimisationResult("passive", scenario, passive_fig, best["fig"], engine, params, ctl_best, evaluations,
-                             time.time() - t0, {}, None, "")
+                             time.time() - t0, {}, None, "", check)
     res.nominal = {k: float(v) for k, v in zip(keys, x_nominal)}  # type: ignore[attr-defined]
     return res
 
@@ -826,6 +894,8 @@ def result_comments(res: OptimisationResult, base_label: str) -> list[str]:
     if res.engine is not None:
         out.append(f"engine.simulate check: a_w {res.engine.target_aw:.4f} m/s^2, limited samples "
                    f"{getattr(res.engine, 'limited_samples', 0)}")
+    if res.held_out is not None:
+        out += res.held_out.lines()
     return out
 
 
@@ -907,6 +977,9 @@ def _scenario_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-evaluations", type=int, default=400, help="budget of candidate evaluations (>= 1, default "
                                                                     "400)")
     p.add_argument("--no-verify", action="store_true", help="skip the engine.simulate check of the result")
+    p.add_argument("--held-out", type=int, default=8, metavar="N",
+                   help="check the constraints on N more realisations, seeds after the tuning set, each on its own "
+                        "(default 8; 0 = none)")
 
 
 def _scenario_from_args(args: argparse.Namespace, model: Model) -> Scenario:
@@ -933,6 +1006,18 @@ def _scenario_from_args(args: argparse.Namespace, model: Model) -> Scenario:
                          speed_m_s=args.speed)
 
 
+def _held_out_from_args(args: argparse.Namespace, model: Model, scenario: Scenario) -> Scenario | None:
+    n = getattr(args, "held_out", 0)
+    if n < 0:
+        raise ConfigError("must be >= 0", source="argument", key="--held-out")
+    if not n:
+        return None
+    return make_scenario(model, road=args.road, rate_hz=args.rate, duration_s=args.duration, n_realisations=n,
+                         seed=args.seed + args.realisations, target=args.target, limits=scenario.limits,
+                         actuator_delay_steps=args.actuator_delay, fade_in_m=args.fade_in or None,
+                         speed_m_s=args.speed)
+
+
 def _cmd_zn(args: argparse.Namespace) -> int:
     if not args.k_min < args.k_max:
         raise ConfigError(f"--k-min {args.k_min:g} must be less than --k-max {args.k_max:g}", source="argument",
@@ -954,7 +1039,7 @@ def _command_line(args: argparse.Namespace) -> str:
     parts = ["ride-sim tune", args.tune_command, "--model", str(args.model)]
     for k in ("base", "measure", "actuator", "road", "realisations", "seed", "duration", "speed", "fade_in", "target",
               "max_travel_peak", "max_travel_rms", "max_tyre_load_rms", "max_force", "max_seat_travel",
-              "max_evaluations", "rate",
+              "max_evaluations", "held_out", "rate",
               "actuator_delay"):
         v = getattr(args, k, None)
         if v is not None and v is not False:
@@ -995,8 +1080,10 @@ def _cmd_optimise(args: argparse.Namespace) -> int:
     write = _write_target(args, args.family or model.name)
     base = _base_pid(args, model)
     scenario = _scenario_from_args(args, model)
+    held_out = _held_out_from_args(args, model, scenario)
     res = optimise_pid(scenario, base, tie_loops=args.tie_loops, max_evaluations=args.max_evaluations,
-                       verify=not args.no_verify, name=args.name, progress=_progress(args.quiet))
+                       verify=not args.no_verify, name=args.name, progress=_progress(args.quiet),
+                       held_out=held_out)
     print("\n".join(res.lines()))
     if write is not None:
         from ride_sim.paths import write_error
@@ -1050,7 +1137,8 @@ def _cmd_passive(args: argparse.Namespace) -> int:
     overrides = parse_overrides(args.model_set)
     res = optimise_passive(scenario, args.model, parameters=params, base_overrides=overrides or None,
                            controller_spec=controller_spec, max_evaluations=args.max_evaluations,
-                           verify=not args.no_verify, progress=_progress(args.quiet))
+                           verify=not args.no_verify, progress=_progress(args.quiet),
+                           held_out=_held_out_from_args(args, model, scenario))
     print("\n".join(res.lines()))
     nominal = getattr(res, "nominal", {})
     for k, v in res.parameters.items():

@@ -229,3 +229,25 @@ def test_cli_subcommands_have_help_and_zn_runs(capsys):
     assert args.func(args) == 0
     out = capsys.readouterr().out
     assert "Ku =" in out and "Tu =" in out and "PID" in out
+
+
+def test_held_out_check_is_per_realisation_and_says_by_how_much_a_limit_fails():
+    """Each held-out figure equals a plain engine run on that seed; the verdict follows the limit."""
+    from ride_controller.tuning import held_out_check
+
+    model = load_model("quarter_car")
+    ctl = load_controller("pid_tuned", model, 1000.0)
+    limits = Limits(tyre_load_rms=0.30)
+    sc = make_scenario(model, n_realisations=2, seed=9, duration_s=4.0, limits=limits)
+    check = held_out_check(sc, ctl)
+    data, _ = cfg.load("roads", "iso8608_C")
+    for i, seed in enumerate((9, 10)):
+        road = build_road({**data, "seed": seed, "fade_in_m": 20.0})
+        res = simulate(model, road, ctl, duration_s=4.0, rate_hz=1000.0)
+        ratio = res.output("tyre.load_ratio")
+        assert check.per_realisation[i].tyre_load_rms == pytest.approx(np.sqrt(np.mean(ratio ** 2)), rel=1e-9)
+    worst = max(f.tyre_load_rms for f in check.per_realisation)
+    assert check.excess()["tyre_load_rms"] == pytest.approx(worst / 0.30 - 1.0, rel=1e-12)
+    assert check.met == (worst <= 0.30)
+    text = "\n".join(check.lines())
+    assert ("NOT met, worst" in text) == (worst > 0.30)

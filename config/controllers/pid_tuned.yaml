@@ -17,6 +17,13 @@ models:
   #   peak seat travel: 0.0005982 m (passive 0.005031; limit none)
   #   closed-loop spectral radius 0.999067
   # engine.simulate check: a_w 0.1625 m/s^2, limited samples 0
+  # What these gains are (read off, not tuned): P = 16 029 N s/m on the body velocity with I = -1.0 and
+  # D = 3.6 next to it is in effect a skyhook damper of 16.0 kN s/m, 3.38x the body's critical
+  # damping 2 sqrt(15 000 x 375) = 4743 N s/m; the shipped skyhook has 2.5 kN s/m (0.53x).
+  # Held out (ride_controller.tuning.held_out_check, added after these gains were written; 8 more
+  # realisations, seeds 4..11, each on its own, 10 s, fade-in 20 m): the RMS dynamic tyre load ratio is
+  # 0.2971..0.3462 against the limit 0.3333, NOT met (worst +3.8 %); on the tuning seeds 0..3 one at a
+  # time it is 0.3002..0.3732 (the limit holds only for the four pooled). The other limits are met.
   quarter_car:
     type: pid
     anti_windup: conditional
@@ -43,6 +50,8 @@ models:
   #   peak seat travel: 0.003398 m (passive 0.01985; limit none)
   #   closed-loop spectral radius 0.999396
   # engine.simulate check: a_w 0.1177 m/s^2, limited samples 0
+  # Held out (held_out_check, added later; seeds 4..11, each on its own): RMS dynamic tyre load ratio
+  # 0.3052..0.3806 against 0.3333, NOT met (worst +14.2 %); the other limits are met.
   half_car:
     type: pid
     anti_windup: conditional

@@ -4,4 +4,6 @@
 name: skyhook
 description: skyhook damping on the suspension actuators
 type: skyhook
-damping_n_s_m: 2500.0     # [A] about 1.5x critical for the 375 kg quarter-car body on 15 kN/m
+# [A] 2500 N s/m: 0.53x the critical damping of the quarter-car body on its suspension,
+# 2 sqrt(k m) = 2 sqrt(15 000 N/m x 375 kg) = 4743 N s/m (seed Table 1: K2, m2)
+damping_n_s_m: 2500.0

@@ -10,4 +10,7 @@ harmonics: 2000       # [A] dn = 1.41e-3 cycles/m: the pattern repeats every 1 /
 seed: 1               # [A] any fixed seed; override with --seed / seed= for other realisations
 lateral: identical    # [A] left and right wheels on the same track (pure bounce/pitch input)
 fade_in_m: 0.0        # [S] no fade: the road starts at its random elevation, as in the seed
+# fade_in_m > 0 ramps the elevation in over the first metres (half-cosine), so a plant at rest on
+# z = 0 is not kicked at t = 0: iso8608_C_fade_in (20 m, what `ride-sim tune` uses). The README's
+# and the seed report's class C figures use this file, without fade-in.
 speed_m_s: 20.0       # [A] 72 km/h, as the seed bump
