@@ -265,10 +265,46 @@ class HarmonicIso8608(RandomRoad):
         return HarmonicTrack(self.basis, self.amplitude, self.phases(seed, lateral_id))
 
     def sample_batch(self, t_s, contacts, n_realisations, seed):
-        """Vectorised over realisations: the phasors exp(i k d) once, then a matrix product.
+        """Vectorised over realisations; equal to ``sample`` of seed + i to rounding, not bit for bit.
 
-        Equal to ``sample`` of seed + i to rounding (about 1e-15 relative), not bit for bit.
+        At constant speed on uniformly spaced times the contacts' distances are uniform grids
+        d_k = d_0 + k D, and on the uniform wavenumber grid k_j = k_0 + j dk the sum is
+        exp(i k_0 k D) sum_j c_j exp(i (dk D) j k), c_j = w_j exp(i k_j d_0): a chirp z-transform,
+        evaluated in O((N + H) log(N + H)) by Bluestein's FFT convolution (:func:`chirp_sum`)
+        instead of O(N H) (2,000 harmonics x 10,000 samples). Otherwise (a speed profile,
+        uneven times) the direct sum, :meth:`sample_batch_direct`.
         """
+        n = check_realisations(n_realisations, seed)
+        t = check_times(t_s)
+        contacts = check_contacts(contacts)
+        step = _uniform_step(t)
+        if step is None or not self._speed.is_constant:
+            return self.sample_batch_direct(t, contacts, n, seed)
+        d = self.contact_distances(t, contacts)
+        v = self._speed.speed(t)
+        spacing = self._speed.nominal_m_s * step           # D, m between samples
+        k = 2.0 * np.pi * self.n                           # k_j, rad/m (unpadded)
+        theta = 2.0 * np.pi * self.dn * spacing            # dk D
+        carrier = np.exp(1j * (k[0] * spacing) * np.arange(t.size))   # exp(i k_0 k D)
+        z = np.empty((n,) + d.shape)
+        zdot = np.empty_like(z)
+        weights = {}
+        for i, contact in enumerate(contacts):
+            lid = self.lateral_id(contact)
+            if lid not in weights:
+                weights[lid] = np.stack([self.amplitude * np.exp(1j * self.phases(int(seed) + r, lid))
+                                         for r in range(n)])               # (n, H): w_j
+            c = weights[lid] * np.exp(1j * k * d[i, 0])                    # (n, H): c_j
+            sums = chirp_sum(np.concatenate([c, c * k]), theta, t.size) * carrier
+            # z = Re sum w exp(i k d); dz/dd = Re sum i k w exp(i k d) = -Im sum k w exp(i k d)
+            zi, slope = self._fade(d[i], sums[:n].real, -sums[n:].imag)
+            z[:, i] = zi
+            zdot[:, i] = slope * v
+        return z, zdot
+
+    def sample_batch_direct(self, t_s, contacts, n_realisations, seed):
+        """:meth:`sample_batch` as the direct sum: the phasors exp(i k d) of every sample, then a
+        matrix product by the realisations' weights (any times, any speed profile)."""
         n = check_realisations(n_realisations, seed)
         t = check_times(t_s)
         contacts = check_contacts(contacts)
@@ -297,6 +333,43 @@ class HarmonicIso8608(RandomRoad):
                 z[:, i, sl] = zi
                 zdot[:, i, sl] = slope * v[sl]
         return z, zdot
+
+
+def _uniform_step(t: np.ndarray) -> float | None:
+    """The step of evenly spaced times (within 1e-9 of a step), else None."""
+    if t.size < 2:
+        return None
+    step = (float(t[-1]) - float(t[0])) / (t.size - 1)
+    if not step > 0:
+        return None
+    grid = float(t[0]) + step * np.arange(t.size)
+    return step if float(np.max(np.abs(t - grid))) <= 1e-9 * step else None
+
+
+def chirp_sum(x: np.ndarray, theta: float, m: int) -> np.ndarray:
+    """y[..., k] = sum_j x[..., j] exp(i theta j k) for k = 0 .. m - 1 (Bluestein's algorithm).
+
+    With j k = (j^2 + k^2 - (k - j)^2) / 2 the sum is exp(i theta k^2 / 2) times the convolution
+    of x_j exp(i theta j^2 / 2) with exp(-i theta l^2 / 2), l = k - j, done by FFTs of a length
+    >= len(x) + m - 1. The chirps are computed from the exact integers j^2 (no powers of a
+    rounded exp(i theta), which drift off the unit circle), so the error stays at rounding:
+    about 1e-16 times theta m^2 in phase.
+    """
+    import scipy.fft
+
+    h = x.shape[-1]
+    length = scipy.fft.next_fast_len(h + m - 1)
+    j = np.arange(h, dtype=np.int64)
+    kk = np.arange(m, dtype=np.int64)
+    a = x * np.exp(0.5j * theta * (j * j).astype(float))
+    lags = np.arange(-(h - 1), m, dtype=np.int64)
+    b = np.exp(-0.5j * theta * (lags * lags).astype(float))
+    kernel = np.zeros(length, dtype=complex)
+    kernel[:m] = b[h - 1:]                     # lags 0 .. m - 1
+    if h > 1:
+        kernel[length - (h - 1):] = b[:h - 1]  # lags -(h - 1) .. -1, wrapped
+    conv = scipy.fft.ifft(scipy.fft.fft(a, length, axis=-1) * scipy.fft.fft(kernel), axis=-1)[..., :m]
+    return np.exp(0.5j * theta * (kk * kk).astype(float)) * conv
 
 
 # -- filtered white noise ------------------------------------------------------------------------
