@@ -125,7 +125,14 @@ class _Generated:
         self.index = 0
         self.description = getattr(road, "description", "road")
 
-    def sample(self, t_s: np.ndarray, contacts: Sequence) -> tuple[np.ndarray, np.ndarray]:
+    def sample(self, t_s: np.ndarray, contacts: Sequence, hold_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Realisation ``index``; a deterministic road sampled for a hold (``hold_s``, the per-step
+        engine's zero-order hold: an ideal step's rise as a velocity pulse) is the road's own
+        ``sample``, as ``engine.simulate`` would call it (it does not depend on the seed)."""
+        from ride_road.iso8608 import RandomRoad
+
+        if hold_s is not None and not isinstance(self.road, RandomRoad):
+            return self.road.sample(t_s, contacts, hold_s=hold_s)
         return self.z[self.index], self.vz[self.index]
 
     def sample_batch(self, t_s: np.ndarray, contacts: Sequence, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
