@@ -15,8 +15,14 @@ One schema describes every model ride_sim ships (see ``config/models/`` and the 
     ``road.<contact>``. ``kind`` is ``tyre`` (lower end on a road contact), ``suspension``,
     ``seat``, ``human`` or ``other``; a link may carry a ``bump_stop``.
 ``actuators``
-    ``name: {lower: POINT, upper: POINT, force_limit_n, rate_limit_n_s}``: a force between two
-    points, positive pushing them apart (upper up, lower down).
+    ``name: {lower: POINT, upper: POINT, force_limit_n, rate_limit_n_s, dynamics}``: a force between
+    two points, positive pushing them apart (upper up, lower down). The limits act on the command.
+    ``dynamics`` (default ``ideal``: the command acts at once) puts a lag between the commanded and
+    the applied force, as states of the model (so of the exact ZOH plant): a preset
+    (``hydraulic``, ``electromagnetic``: :data:`ACTUATOR_PRESETS`) or ``{type: first_order,
+    time_constant_s}`` or ``{type: second_order, bandwidth_hz, damping_ratio}``. Then
+    ``actuator.<name>.force`` is the applied force (a state), ``actuator.<name>.command`` the
+    command, and a second-order lag adds ``actuator.<name>.force_rate``.
 ``outputs``
     ``name: {point: POINT}``: an extra named point whose displacement, velocity and
     acceleration are outputs (for example the floor under the seat).
@@ -119,12 +125,60 @@ class Link:
 
 
 @dataclass(frozen=True)
+class ActuatorDynamics:
+    """Between the commanded force F_c and the applied force F (states of the plant).
+
+    ``first_order``: tau dF/dt = F_c - F (time constant ``time_constant_s``).
+    ``second_order``: d2F/dt2 = w^2 (F_c - F) - 2 zeta w dF/dt, w = 2 pi ``bandwidth_hz``
+    (the undamped natural frequency), ``damping_ratio`` zeta.
+    """
+
+    kind: str
+    time_constant_s: float | None = None
+    bandwidth_hz: float | None = None
+    damping_ratio: float | None = None
+    preset: str | None = None
+
+    @property
+    def order(self) -> int:
+        return 1 if self.kind == "first_order" else 2
+
+
+#: Actuator dynamics presets ([A]: the literature gives classes, not one value; the reasoning is
+#: written next to each). ``hydraulic``: a valve-controlled cylinder under a force loop, second
+#: order at 10 Hz, zeta 0.7 - at the wheel-hop frequency of a passenger car (the seed's quarter
+#: car: 9.5 Hz), the "high-bandwidth" class of fully active hydraulic suspensions (Sharp & Crolla,
+#: Vehicle System Dynamics 16 (1987) 167-192, review; Shen & Peng, IAVSD 2003, on the force
+#: loop's low usable bandwidth) [A, not re-read]. ``electromagnetic``: a tubular permanent-magnet
+#: linear motor whose force follows its coil current, first order with the electrical time
+#: constant L/R = 2 ms (80 Hz) of a current loop around a coil of a few mH and ohms (Gysen et
+#: al., IEEE Trans. Veh. Technol. 59 (2010) 1156-1163, for the actuator type) [A, not re-read].
+ACTUATOR_PRESETS = {
+    "hydraulic": ActuatorDynamics("second_order", bandwidth_hz=10.0, damping_ratio=0.7, preset="hydraulic"),
+    "electromagnetic": ActuatorDynamics("first_order", time_constant_s=0.002, preset="electromagnetic"),
+}
+DYNAMICS_KINDS = ("ideal", "first_order", "second_order")
+#: actuator keys an override (--set actuators.NAME.KEY=...) may add to a model that lacks them
+OPTIONAL_ACTUATOR_KEYS = ("dynamics",)
+
+
+@dataclass(frozen=True)
 class Actuator:
     name: str
     lower: Point
     upper: Point
     force_limit_n: float
     rate_limit_n_s: float
+    dynamics: ActuatorDynamics | None = None   # None: the commanded force acts at once
+
+    @property
+    def state_names(self) -> list[str]:
+        if self.dynamics is None:
+            return []
+        names = [f"actuator.{self.name}.force"]
+        if self.dynamics.order == 2:
+            names.append(f"actuator.{self.name}.force_rate")
+        return names
 
 
 # ----------------------------------------------------------------------------------------------
@@ -206,7 +260,9 @@ def apply_overrides(data: dict, overrides: Mapping[str, Any] | None, source: str
             if not isinstance(node, dict) or part not in node:
                 raise ConfigError(f"no such key '{'.'.join(parts[: i + 1])}' to override", source=source, key=dotted)
             node = node[part]
-        if not isinstance(node, dict) or (parts[-1] not in node and parts[0] != "parameters"):
+        optional = parts[0] == "parameters" or (parts[0] == "actuators" and len(parts) == 3
+                                                 and parts[-1] in OPTIONAL_ACTUATOR_KEYS)
+        if not isinstance(node, dict) or (parts[-1] not in node and not optional):
             raise ConfigError("no such key to override", source=source, key=dotted)
         node[parts[-1]] = value
     return data
@@ -313,11 +369,34 @@ class _Parser:
             upper = self._point(s, "upper")
             limit = s.positive("force_limit_n")
             rate = s.positive("rate_limit_n_s", math.inf) if s.has("rate_limit_n_s") else math.inf
+            dynamics = self._dynamics(s) if s.has("dynamics") else None
             s.finish()
             if lower.contact is not None or upper.contact is not None:
                 raise s.error("lower", "an actuator acts between two bodies, not on the road")
-            actuators.append(Actuator(name, lower, upper, limit, rate))
+            actuators.append(Actuator(name, lower, upper, limit, rate, dynamics))
         return actuators
+
+    def _dynamics(self, s: cfg.Section) -> ActuatorDynamics | None:
+        value = s.raw("dynamics")
+        if isinstance(value, str):
+            if value == "ideal":
+                return None
+            if value not in ACTUATOR_PRESETS:
+                raise s.error("dynamics", f"unknown preset '{value}' (presets: ideal, {', '.join(ACTUATOR_PRESETS)}; "
+                                          "or a mapping with type first_order or second_order)")
+            return ACTUATOR_PRESETS[value]
+        d = s.section("dynamics")
+        kind = d.string("type", choices=DYNAMICS_KINDS)
+        if kind == "ideal":
+            d.finish()
+            return None
+        if kind == "first_order":
+            out = ActuatorDynamics(kind, time_constant_s=d.positive("time_constant_s"))
+        else:
+            out = ActuatorDynamics(kind, bandwidth_hz=d.positive("bandwidth_hz"),
+                                   damping_ratio=d.positive("damping_ratio"))
+        d.finish()
+        return out
 
     def _outputs(self, root: cfg.Section) -> dict[str, Point]:
         outputs = {}
@@ -410,7 +489,9 @@ class Model:
         self.input_names = ([f"road.{c.name}.z" for c in self.contacts]
                             + [f"road.{c.name}.vz" for c in self.contacts]
                             + [f"actuator.{a.name}.force" for a in self.actuators])
-        self.state_names = [f"{d}.pos" for d in self.dof_names] + [f"{d}.vel" for d in self.dof_names]
+        self.state_names = ([f"{d}.pos" for d in self.dof_names] + [f"{d}.vel" for d in self.dof_names]
+                            + [n for a in self.actuators for n in a.state_names])
+        self.n_state = len(self.state_names)
         self.output_names = self._output_names()
         seen: set[str] = set()
         for name in self.output_names:
@@ -553,15 +634,33 @@ class Model:
         Fa = np.array(self._act_rows).T if na else np.zeros((n, 0))
         Minv = np.linalg.inv(self.M)
 
-        A = np.zeros((2 * n, 2 * n))
-        A[:n, n:] = np.eye(n)
-        A[n:, :n] = -Minv @ K
-        A[n:, n:] = -Minv @ C
-        B = np.zeros((2 * n, nu + 1))
-        B[n:, :nc] = -Minv @ Kr
-        B[n:, nc:2 * nc] = -Minv @ Cr
-        B[n:, 2 * nc:nu] = Minv @ Fa
-        B[n:, nu] = Minv @ bias
+        ns = self.n_state
+        A = np.zeros((ns, ns))
+        A[:n, n:2 * n] = np.eye(n)
+        A[n:2 * n, :n] = -Minv @ K
+        A[n:2 * n, n:2 * n] = -Minv @ C
+        B = np.zeros((ns, nu + 1))
+        B[n:2 * n, :nc] = -Minv @ Kr
+        B[n:2 * n, nc:2 * nc] = -Minv @ Cr
+        B[n:2 * n, nu] = Minv @ bias
+        row = 2 * n
+        for j, act in enumerate(self.actuators):
+            fa = Minv @ Fa[:, j]
+            dyn = act.dynamics
+            if dyn is None:  # the commanded force acts at once
+                B[n:2 * n, 2 * nc + j] = fa
+                continue
+            A[n:2 * n, row] = fa  # the applied force is the state
+            if dyn.order == 1:
+                A[row, row] = -1.0 / dyn.time_constant_s
+                B[row, 2 * nc + j] = 1.0 / dyn.time_constant_s
+            else:
+                w = 2.0 * math.pi * dyn.bandwidth_hz
+                A[row, row + 1] = 1.0
+                A[row + 1, row] = -w * w
+                A[row + 1, row + 1] = -2.0 * dyn.damping_ratio * w
+                B[row + 1, 2 * nc + j] = w * w
+            row += dyn.order
         Cm, Dm = self._outputs(A, B, lifted, stops)
         mats = Matrices(A, B, Cm, Dm)
         self._matrices_cache[mode] = mats
@@ -580,16 +679,23 @@ class Model:
                 names.append(f"{link.name}.load_ratio")
         for a in self.actuators:
             names += [f"actuator.{a.name}.force", f"actuator.{a.name}.stroke", f"actuator.{a.name}.stroke_rate"]
+            if a.dynamics is not None:
+                names.append(f"actuator.{a.name}.command")
+                if a.dynamics.order == 2:
+                    names.append(f"actuator.{a.name}.force_rate")
         return names
 
     def _outputs(self, A: np.ndarray, B: np.ndarray, lifted: set, stops: list) -> tuple[np.ndarray, np.ndarray]:
         n = len(self.dof_names)
         nc = len(self.contacts)
         nu = B.shape[1]
+        ns = A.shape[0]
         rows_C: list[np.ndarray] = []
         rows_D: list[np.ndarray] = []
 
         def add(c: np.ndarray, d: np.ndarray | None = None) -> None:
+            if c.size < ns:  # rows written on [q, dq/dt]: no weight on the actuator states
+                c = np.concatenate([c, np.zeros(ns - c.size)])
             rows_C.append(c)
             rows_D.append(np.zeros(nu) if d is None else d)
 
@@ -600,7 +706,7 @@ class Model:
             v[n:] = J
             add(z)
             add(v)
-            add(J @ A[n:], J @ B[n:])
+            add(J @ A[n:2 * n], J @ B[n:2 * n])
 
         for i in range(n):
             J = np.zeros(n)
@@ -627,12 +733,25 @@ class Model:
             add(force_c, force_d)
             if link.kind == "tyre":
                 add(force_c / self.static_link_forces_n[i], force_d / self.static_link_forces_n[i])
-        for j, G in enumerate(self._act_rows):
+        row = 2 * n
+        for j, (G, act) in enumerate(zip(self._act_rows, self.actuators)):
             d = np.zeros(nu)
             d[2 * nc + j] = 1.0
-            add(np.zeros(2 * n), d)
+            if act.dynamics is None:
+                add(np.zeros(2 * n), d)
+            else:
+                force = np.zeros(ns)
+                force[row] = 1.0
+                add(force)  # the applied force, a state
             add(np.concatenate([G, np.zeros(n)]))
             add(np.concatenate([np.zeros(n), G]))
+            if act.dynamics is not None:
+                add(np.zeros(ns), d)  # the command
+                if act.dynamics.order == 2:
+                    rate = np.zeros(ns)
+                    rate[row + 1] = 1.0
+                    add(rate)
+                row += act.dynamics.order
         return np.array(rows_C), np.array(rows_D)
 
     # -- conveniences --------------------------------------------------------------------------

@@ -64,7 +64,7 @@ class Plant:
         self.substeps = int(substeps)
         self.tyre_lift_off = tyre_lift_off
         self.bump_stops = bump_stops
-        nx = 2 * model.n_dof
+        nx = model.n_state  # [q, dq/dt] and the actuators' force states (dynamics)
         self.n_state = nx
         self.n_input = len(model.input_names)
         self.n_output = len(model.output_names)
@@ -140,7 +140,7 @@ class Plant:
     # -- state ---------------------------------------------------------------------------------
     @property
     def state(self) -> np.ndarray:
-        """The state x = [q, dq/dt] (deviations from static equilibrium), a read-only view."""
+        """The state x = [q, dq/dt, actuator force states] (``model.state_names``), a read-only view."""
         view = self._x.view()
         view.flags.writeable = False
         return view
