@@ -241,3 +241,40 @@ def test_resume_after_an_interruption_computes_only_the_missing_cases(tmp_path):
     again = run_sweep(spec, out, serial=True, stream=None, resume=True)
     assert again.computed == 0 and again.rows == 12
     assert comparable(pq.read_table(out)) == comparable(table)
+
+
+def test_report_pareto_front_effects_and_best_designs(tmp_path, capsys):
+    path = write(tmp_path, f"""
+        {BASE}
+        realisations: 2
+        axes:
+          controller.damping_n_s_m: [500, 1500, 4000]
+          links.suspension.damping_n_s_m: [300, 1200]
+        limits: {{suspension_travel_peak_m: 1.0}}
+        """)
+    result, out = tmp_path / "r.parquet", tmp_path / "rep"
+    assert main(["sweep", "run", str(path), "--out", str(result), "--serial", "--quiet"]) == 0
+    assert main(["sweep", "report", str(result), "--out", str(out), "--limit", "tyre_load_ratio_peak=0.6"]) == 0
+    assert "6 designs" in capsys.readouterr().out
+    for name in ("report.html", "pareto.png", "effects.png", "designs.csv"):
+        assert (out / name).stat().st_size > 0
+    import csv
+
+    designs = list(csv.DictReader((out / "designs.csv").open()))
+    table = pq.read_table(result).to_pylist()
+    assert len(designs) == 6 and all(d["cases"] == "2" for d in designs)
+    for d in designs:  # head a_w: the mean of the two roads; tyre load: the worse of the two
+        mine = [r for r in table if r["controller.damping_n_s_m"] == float(d["controller.damping_n_s_m"])
+                and r["links.suspension.damping_n_s_m"] == float(d["links.suspension.damping_n_s_m"])]
+        assert float(d["head_a_w_m_s2"]) == pytest.approx(np.mean([r["head_a_w_m_s2"] for r in mine]), rel=1e-12)
+        assert float(d["tyre_load_ratio_peak"]) == max(r["tyre_load_ratio_peak"] for r in mine)
+        assert (d["within_limits"] == "True") == (float(d["tyre_load_ratio_peak"]) <= 0.6)
+    pts = np.array([[float(d[k]) for k in ("head_a_w_m_s2", "tyre_load_ratio_peak", "suspension_travel_peak_m")]
+                    for d in designs])
+    for i, d in enumerate(designs):  # on the front exactly when no other design is at least as good on all three
+        dominated = any(np.all(pts[j] <= pts[i]) and np.any(pts[j] < pts[i]) for j in range(6) if j != i)
+        assert (d["pareto"] == "True") == (not dominated)
+    html_text = (out / "report.html").read_text()
+    assert "tyre_load_ratio_peak &lt;= 0.6" in html_text and "Pareto front" in html_text
+    assert main(["sweep", "report", str(result), "--out", str(out)]) == 2  # no silent replacement
+    assert "--overwrite" in capsys.readouterr().err

@@ -59,6 +59,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    from ..paths import input_path, output_folder
+    from .report import write_report
+
+    result = input_path(args.result, option="RESULT", what="file")
+    out = output_folder(args.out, option="--out")
+    summary = write_report(Path(result), Path(out), limit_pairs=args.limit or (), overwrite=args.overwrite)
+    limits = ", ".join(f"{k} <= {v:g}" for k, v in summary["limits"].items()) or "none"
+    print(f"{out}: report.html, pareto.png, effects.png, designs.csv: {summary['designs']:,} designs, "
+          f"{summary['pareto']} on the Pareto front, {summary['within_limits']:,} within the limits ({limits})")
+    return 0
+
+
 def add_sweep_commands(sub: Any) -> None:
     p = sub.add_parser("sweep", help="design studies over models, roads, speeds, controllers and parameters",
                        description="Design studies from a sweep file (docs/SWEEPS.md), on Dask.")
@@ -87,3 +100,14 @@ def add_sweep_commands(sub: Any) -> None:
     r.add_argument("--overwrite", action="store_true", help="replace an existing result")
     r.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     r.set_defaults(func=_cmd_run)
+    rep = ssub.add_parser(
+        "report", help="Pareto front, each axis's effect and the best designs of a sweep's result",
+        description="From a sweep's result: the Pareto front of head a_w against tyre load ratio and suspension "
+                    "travel, each axis's effect, the best designs under the limits (the sweep file's limits:, "
+                    "and --limit), as PNG figures, a CSV of the designs and one HTML page in DIR.")
+    rep.add_argument("result", metavar="RESULT", help="a sweep result (.parquet)")
+    rep.add_argument("--out", "-o", required=True, metavar="DIR", help="folder for the report (created)")
+    rep.add_argument("--limit", action="append", metavar="KEY=VALUE",
+                     help="a limit on a design's worst road, e.g. suspension_travel_peak_m=0.08 (repeatable)")
+    rep.add_argument("--overwrite", action="store_true", help="replace an earlier report in DIR")
+    rep.set_defaults(func=_cmd_report)

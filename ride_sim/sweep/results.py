@@ -102,7 +102,10 @@ def read_metadata(path: Path) -> dict[str, str]:
     """The ``ride_sim.*`` key-value metadata of a result file."""
     import pyarrow.parquet as pq
 
-    meta = pq.read_schema(path).metadata or {}
+    try:
+        meta = pq.read_schema(path).metadata or {}
+    except (OSError, ValueError) as exc:  # pyarrow's ArrowInvalid is a ValueError
+        raise ConfigError(f"'{path}' is not a readable Parquet file ({' '.join(str(exc).split())[:200]})") from None
     return {k.decode(): v.decode() for k, v in meta.items() if k.startswith(b"ride_sim.")}
 
 
