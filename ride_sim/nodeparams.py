@@ -44,6 +44,9 @@ PLANT = (
     NodeParameter("startup_timeout_s", 30.0, "give up (exit 2, naming what is missing) if the peers do not connect "
                                              "within this (s); also how long the first command may take"),
     NodeParameter("progress_period_s", 1.0, 'print {"progress": fraction} to stderr this often (s; 0: never)'),
+    NodeParameter("command_node", "", "fully qualified name of the node whose commands are taken, e.g. "
+                                      "/my_controller ('': /controller for a ride_sim controller; for an external "
+                                      "one, the first publisher whose command is valid)"),
 )
 ROAD = (
     NodeParameter("expect_recorder", True, "wait for a recorder before publishing, and until it holds every road "

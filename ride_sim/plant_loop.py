@@ -66,6 +66,7 @@ class LoopCounters:
     commands_late: int = 0  # arrived after the step they were for had run
     failsafe_steps: int = 0  # steps run with zero force because the watchdog had tripped
     road_held_steps: int = 0
+    road_rejected: int = 0  # road samples from a second road publisher, or a second sample for a step
     rejected_by_reason: dict[str, int] = field(default_factory=dict)  # REJECT_* -> count
     faults: list[Fault] = field(default_factory=list)
 
@@ -101,8 +102,8 @@ class PlantLoop:
     * its stamp is the stamp of a measurement the plant has already published (step 0 to
       k - 1, on the step grid): a command from the future or off the grid is no answer;
     * its token (``header.frame_id``) equals ``token``, when the loop has one;
-    * it comes from the command source the loop is locked to: the first source whose command
-      passed the checks above; :meth:`release_source` unlocks it (its publisher left).
+    * it comes from the command source the loop is locked to: the first allowed source whose
+      command passed the checks above; :meth:`release_source` unlocks it (its publisher left).
 
     ``first_command_timeout_s`` (lockstep): how long the plant waits for the very first command
     before the watchdog may trip; a controller that is still connecting is not a lost one.
@@ -130,6 +131,8 @@ class PlantLoop:
         self.expect_commands = bool(expect_commands) and bool(self.actuator_names)
         self.token = token
         self.source: object | None = None  # the command source the loop is locked to
+        self.road_source: object | None = None  # the road publisher the loop is locked to
+        self._last_road_reject_step: int | None = None
         self.actuator_cols = np.array([model.input_index(f"actuator.{a}.force") for a in self.actuator_names], dtype=int)
         self.contact_names = [c.name for c in model.contacts]
         nc = len(self.contact_names)
@@ -161,13 +164,30 @@ class PlantLoop:
 
     # -- messages ------------------------------------------------------------------------------
     def on_road(self, step: int, names: Sequence[str], z: Sequence[float], vz: Sequence[float],
-                wall_s: float | None = None) -> bool:
-        """A road sample for step ``step``; False (ignored) when it does not fit the model."""
+                wall_s: float | None = None, *, source: object | None = None) -> bool:
+        """A road sample for step ``step``; False (ignored) when it does not fit the model.
+
+        Like commands, road samples are taken from one publisher (``source``): the first whose
+        sample fits; a sample of another publisher, or a second one for a step, is rejected,
+        counted (``road_rejected``) and recorded (``road_rejected`` fault, once a second at most).
+        """
         nc = len(self.contact_names)
         if list(names) != self.contact_names or len(z) != nc or len(vz) != nc:
             return False
         values = np.concatenate([np.asarray(z, dtype=float), np.asarray(vz, dtype=float)])
-        if not np.all(np.isfinite(values)) or step < self.k or step > self.k + self.max_road_ahead:
+        if not np.all(np.isfinite(values)):
+            return False
+        second = self.road_source is not None and source != self.road_source
+        if not second and (step < self.k or step > self.k + self.max_road_ahead):
+            return False
+        if self.road_source is None:
+            self.road_source = source
+        elif second or step in self._road:
+            self.counters.road_rejected += 1
+            if self._last_road_reject_step is None or self.k - self._last_road_reject_step >= self.rate_hz:
+                self._last_road_reject_step = self.k
+                why = "from a second road publisher" if source != self.road_source else f"a second sample for step {step}"
+                self.record("road_rejected", f"road sample {why} ({self.counters.road_rejected} rejected so far)")
             return False
         self._road[step] = values
         if wall_s is not None:
@@ -175,7 +195,8 @@ class PlantLoop:
         return True
 
     def check_command(self, answered_step: int | None, names: Sequence[str], forces: Sequence[float],
-                      token: str | None = None, source: object | None = None) -> tuple[str, str] | None:
+                      token: str | None = None, source: object | None = None,
+                      source_allowed: bool = True) -> tuple[str, str] | None:
         """Why a command would be rejected, as (REJECT_* reason, detail), or None if acceptable."""
         if not self.expect_commands:
             return REJECT_NO_CONTROLLER, "this run has no controller (passive): commands are not taken"
@@ -197,16 +218,19 @@ class PlantLoop:
             return REJECT_MALFORMED, f"{len(forces)} forces for {len(names)} actuator names"
         if not np.all(np.isfinite(np.asarray(forces, dtype=float))):
             return REJECT_MALFORMED, "non-finite force"
+        if not source_allowed:
+            return REJECT_SOURCE, "from a node that is not the run's controller"
         if self.source is not None and source != self.source:
             return REJECT_SOURCE, "from a second command publisher (the loop takes commands from the first only)"
         return None
 
     def on_command(self, answered_step: int | None, names: Sequence[str], forces: Sequence[float], wall_s: float,
-                   *, token: str | None = None, source: object | None = None) -> bool:
+                   *, token: str | None = None, source: object | None = None, source_allowed: bool = True) -> bool:
         """A command answering the measurement of ``answered_step`` (None: its stamp is no step's);
-        False when rejected (see the class docstring)."""
+        False when rejected (see the class docstring). ``source_allowed``: False for a publisher
+        that is known not to be the run's controller (another node name)."""
         self.counters.commands_received += 1
-        why = self.check_command(answered_step, names, forces, token, source)
+        why = self.check_command(answered_step, names, forces, token, source, source_allowed)
         if why is not None:
             self._reject(*why)
             return False

@@ -4,6 +4,8 @@ second or forged command publisher cannot drive the actuators (real node process
 from __future__ import annotations
 
 import importlib.util
+import os
+import shutil
 import sys
 from pathlib import Path
 
@@ -49,7 +51,11 @@ class ExampleLaw:
 
 
 def start_example(group, mode: str, gain: float = 3000.0, name: str = "external"):
-    group.start(name, [sys.executable, str(EXAMPLE), "--ros-args", "-p", f"gain_n_s_m:={gain}", "-p", f"mode:={mode}"])
+    argv = [sys.executable, str(EXAMPLE), "--ros-args", "-p", f"gain_n_s_m:={gain}", "-p", f"mode:={mode}"]
+    if mode == "realtime" and shutil.which("chrt") and os.geteuid() == 0:
+        # as the contract says: in realtime, a controller runs real-time, just below the plant
+        argv = ["chrt", "-f", "49", *argv]
+    group.start(name, argv)
 
 
 def diagnostics(run, message):
@@ -84,12 +90,13 @@ def test_the_example_controller_in_realtime(tmp_path):
                         on_started=lambda g: start_example(g, "realtime"))
     p = outcome.plant
     assert p["steps"] == config.n_steps
+    # what load does not change (how many answers arrive in time is the machine's: bench/)
     assert p["command_source"] == "/external_skyhook" and p["commands_rejected"] == 0
-    assert p["commands_used"] > 0
+    assert p["commands_used"] >= 1  # at least the answer to measurement 0, before the clock started
     run = load_run(outcome.bag)
-    # it starts closed: the plant waited for the answer to measurement 0 before the clock ran
-    assert not any(d["message"] == "watchdog_tripped" and int(d["values"]["step"]) < 5 for d in run.diagnostics)
-    assert np.abs(run.output("actuator.suspension.force")).max() > 1.0
+    assert run.document["run"]["controller"] == "external"
+    source = diagnostics(run, "command_source")
+    assert len(source) == 1 and int(source[0]["values"]["step"]) <= 1  # the loop was closed at the start
 
 
 def test_a_second_controller_is_named_and_rejected_and_the_physics_stays_right(tmp_path):
@@ -137,6 +144,17 @@ def on_sensors(msg):
     stale.header.stamp = msg.header.stamp
     stale.header.frame_id = "0123456789abcdef"
     pub.publish(stale)
+road = node.create_publisher(JointState, "/ride_sim/road",
+                             QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE))
+def forge_road(msg):
+    # a forged road sample for the coming steps (a 1 m step): must never reach the plant's inputs
+    for ahead in (1, 2, 3):
+        fake = JointState(name=["wheel"], position=[1.0], velocity=[0.0])
+        ns = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec + ahead * 1_000_000
+        fake.header.stamp.sec, fake.header.stamp.nanosec = divmod(ns, 10 ** 9)
+        road.publish(fake)
+node.create_subscription(JointState, "/ride_sim/sensors", forge_road,
+                         QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
 node.create_subscription(JointState, "/ride_sim/sensors", on_sensors,
                          QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
 while rclpy.ok() and (not seen or node.count_publishers("/ride_sim/sensors") > 0):
@@ -160,6 +178,8 @@ def test_forged_commands_are_rejected_counted_and_recorded(tmp_path, mode):
     force = run.output("actuator.suspension.force")
     assert np.abs(force).max() < 2999.0  # never driven to its limit by the 1e9 N
     assert not np.any(force == 500.0)  # the future-stamped (and the stale) command never acted
+    assert np.abs(run.output("road.wheel.z")).max() < 0.5  # the forged 1 m road samples never acted
+    assert p["road_rejected"] > 0
     if mode == "realtime":  # (how much the real controller's commands acted depends on the machine's load)
         return
     model = config.build_model()

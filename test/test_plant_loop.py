@@ -261,3 +261,15 @@ def test_a_wait_for_one_peer_never_counts_against_the_other():
     assert loop.lockstep_ready(14.2)
     loop.step(14.2)
     assert loop.counters.road_held_steps == 0
+
+
+def test_road_samples_come_from_one_publisher():
+    _, _, loop = make_loop()
+    assert loop.on_road(0, ["wheel"], [0.01], [0.0], source="road")
+    assert not loop.on_road(1, ["wheel"], [9.0], [0.0], source="rogue")  # a second publisher
+    assert loop.on_road(1, ["wheel"], [0.02], [0.0], source="road")
+    assert not loop.on_road(1, ["wheel"], [9.0], [0.0], source="road")  # a second sample for a step
+    assert loop.counters.road_rejected == 2
+    assert [f.kind for f in loop.counters.faults] == ["road_rejected"]
+    loop.step(0.0)
+    assert loop.inputs[0] == 0.01

@@ -33,6 +33,7 @@ plant:
     expect_controller: true  # wait for a publisher on the commands topic before the first step (only when the run has a controller)
     startup_timeout_s: 30.0  # give up (exit 2, naming what is missing) if the peers do not connect within this (s); also how long the first command may take
     progress_period_s: 1.0   # print {"progress": fraction} to stderr this often (s; 0: never)
+    command_node: ''         # fully qualified name of the node whose commands are taken, e.g. /my_controller ('': /controller for a ride_sim controller; for an external one, the first publisher whose command is valid)
 
 road:
   ros__parameters:

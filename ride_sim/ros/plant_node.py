@@ -52,6 +52,7 @@ from .params import declare_run_parameters, usage
 from .qos import LATCHED_QOS, PEER_STREAM_QOS, STREAM_QOS, describe
 
 RESEND_AFTER_S = 0.05  # lockstep: send a measurement again when its answer is this late
+NAME_WAIT_S = 0.5  # how long the plant waits, once per publisher, for the graph to name its node
 SOURCE_CHECK_S = 0.5  # how often a second publisher's command makes the plant look for the first in the graph
 SUMMARY = "The plant: steps the vehicle + human model, publishes what it measures, takes actuator commands."
 
@@ -94,8 +95,13 @@ class PlantNode(Node):
         self.command_source_name: str | None = None
         self.command_publishers: dict[bytes, str] = {}  # gid -> node name (from the graph)
         self.noted_sources: set[bytes] = set()  # second publishers already named in a diagnostic
-        self._source_checked_at = -1e9
+        self._source_checked_at = self._names_checked_at = -1e9
+        self.clock_running = False  # realtime: the wall-clock loop has started
+        self._unresolved: set[bytes] = set()  # publishers whose node the graph did not name in NAME_WAIT_S
         self._source_seen = True
+        # whose commands are taken: by node name (a ride_sim controller is /controller), else the first
+        name = str(extra["command_node"]).strip()
+        self.command_node: str | None = name or (None if cfg.external_controller else "/controller")
         self.rate = cfg.rate_hz
         out_names = self.model.output_names
         self.sensor_cols = np.array([self.model.output_index(n) for n in self.sensor_names], dtype=int)
@@ -120,8 +126,9 @@ class PlantNode(Node):
         self.counts = {itf.SENSORS.name: 0, itf.CLOCK.name: 0, itf.STATE.name: 0, itf.OUTPUTS.name: 0,
                        itf.DIAGNOSTICS.name: 0, itf.RUN_CONFIG.name: 0}
         # raw: the bytes are read by cdr.JointStateDecoder, not turned into Python messages by rclpy
-        self.sub_road = self.create_subscription(JointState, itf.ROAD.name, runtime.guarded(self.on_road), STREAM_QOS,
-                                                 raw=True)
+        # with MessageInfo too: road samples are taken from one publisher only
+        self.sub_road = runtime.MessageInfoSubscription(self, JointState, itf.ROAD.name, STREAM_QOS,
+                                                        runtime.guarded(self.on_road_with_info))
         # with MessageInfo (the publisher's GID): commands are taken from one publisher only
         self.sub_cmd = runtime.MessageInfoSubscription(self, JointState, itf.COMMANDS.name, STREAM_QOS,
                                                        runtime.guarded(self.on_command_with_info))
@@ -207,12 +214,17 @@ class PlantNode(Node):
         except (ValueError, struct.error):  # not a JointState: dropped, as rclpy would
             return None
 
-    def on_road(self, raw: bytes) -> None:
+    def on_road_with_info(self, raw: bytes, info) -> None:
+        self.on_road(raw, info)
+
+    def on_road(self, raw: bytes, info=None) -> None:
         self.messages_in += 1
         msg = self._decode(raw)
         if msg is None:
             return
-        self.loop.on_road(step_of(msg.stamp_ns, self.rate), msg.names, msg.position, msg.velocity, time.perf_counter())
+        source = gid_key(info["publisher_gid"]) if info and info.get("publisher_gid") else None
+        self.loop.on_road(step_of(msg.stamp_ns, self.rate), msg.names, msg.position, msg.velocity, time.perf_counter(),
+                          source=source)
         if not self.realtime:
             self.try_step()
 
@@ -221,15 +233,43 @@ class PlantNode(Node):
 
     def destroy_node(self):
         self.sub_cmd.close()
+        self.sub_road.close()
         return super().destroy_node()
 
     def source_name(self, gid: bytes) -> str:
-        """The node that owns publisher ``gid`` (asked of the ROS graph once per new publisher)."""
-        if gid not in self.command_publishers:
+        """The node that owns publisher ``gid`` (asked of the ROS graph once per new publisher, and
+        at most every SOURCE_CHECK_S for one the graph does not show yet)."""
+        now = time.perf_counter()
+        if gid not in self.command_publishers and now - self._names_checked_at >= SOURCE_CHECK_S:
+            self._names_checked_at = now
             for endpoint in self.get_publishers_info_by_topic(itf.COMMANDS.name):
+                if endpoint.node_name.startswith("_NODE_"):  # the graph has the endpoint, not yet its node
+                    continue
                 ns = endpoint.node_namespace.rstrip("/")
                 self.command_publishers[gid_key(endpoint.endpoint_gid)] = f"{ns}/{endpoint.node_name}"
         return self.command_publishers.get(gid, f"an unknown node (gid {gid.hex()})")
+
+    def resolve_name(self, gid: bytes, wait_s: float = NAME_WAIT_S) -> str:
+        """``source_name``, waiting up to ``wait_s`` for the graph to show the node of a publisher
+        it does not show yet (its endpoint can come before its node's name). Once per publisher."""
+        if self.realtime and self.clock_running:
+            wait_s = 0.0  # never stall the wall-clock loop: an unnamed publisher is asked again later
+        end = time.perf_counter() + wait_s
+        while gid not in self.command_publishers and time.perf_counter() < end and gid not in self._unresolved:
+            self._names_checked_at = -1e9
+            self.source_name(gid)
+            if gid not in self.command_publishers:
+                time.sleep(0.005)
+        if gid not in self.command_publishers:
+            self._unresolved.add(gid)
+        return self.source_name(gid)
+
+    def source_allowed(self, gid: bytes | None) -> bool:
+        """Whether publisher ``gid`` may be the command source: the node named ``command_node``
+        (for a ride_sim controller, /controller); anyone for an external one without a name."""
+        if self.command_node is None or gid is None:
+            return True
+        return self.resolve_name(gid) == self.command_node
 
     def _source_present(self, gid: bytes, now: float) -> bool:
         """Whether publisher ``gid`` is still in the graph (asked at most every SOURCE_CHECK_S: a
@@ -256,16 +296,18 @@ class PlantNode(Node):
             loop.record("command_source_lost", f"{self.source_name(old)} no longer publishes commands")
         before = loop.counters.rejected_by_reason.get(REJECT_SOURCE, 0)
         had_source = loop.source is not None
-        accepted = loop.on_command(answered, msg.names, msg.effort, now, token=msg.frame_id, source=source)
+        accepted = loop.on_command(answered, msg.names, msg.effort, now, token=msg.frame_id, source=source,
+                                   source_allowed=self.source_allowed(source))
         if accepted and not had_source:
-            self.command_source_name = self.source_name(source) if source is not None else "unknown"
+            self.command_source_name = self.resolve_name(source) if source is not None else "unknown"
             loop.record("command_source", f"commands taken from {self.command_source_name}"
                         + ("" if source is None else f" (publisher gid {source.hex()})"))
         elif loop.counters.rejected_by_reason.get(REJECT_SOURCE, 0) > before and source not in self.noted_sources:
             # the first command of a second publisher: name both
             self.noted_sources.add(source)
+            taken = self.command_source_name or self.command_node
             loop.record("second_command_publisher", f"{self.source_name(source)} also publishes commands: rejected; "
-                        f"commands are taken from {self.command_source_name}")
+                        f"commands are taken from {taken}")
         if self.realtime:
             sent = self.sensor_wall.pop(answered, None) if accepted else None
             if sent is not None:
@@ -347,6 +389,7 @@ class PlantNode(Node):
         if not self.close_loop(executor, stop):
             return
         # step 0 is taken: the clock starts now, with step 1 due at once
+        self.clock_running = True
         start = time.perf_counter()
         self.wall_start = start - period
         self.loop.started_wall_s = start
@@ -421,13 +464,17 @@ class PlantNode(Node):
     # -- end -----------------------------------------------------------------------------------
     def summary(self) -> dict:
         c = self.loop.counters
+        if self.loop.source is not None and isinstance(self.loop.source, bytes):
+            # the name may not have been in the graph yet when the lock was taken
+            self._names_checked_at = -1e9
+            self.command_source_name = self.source_name(self.loop.source)
         lat = np.array(self.latencies_s) * 1e3
         summary = {
             "node": "plant", "mode": self.config.mode, "steps": c.steps, "n_steps": self.config.n_steps,
             "counts": dict(self.counts), "commands_received": c.commands_received, "commands_used": c.commands_used,
             "commands_rejected": c.commands_rejected, "commands_rejected_by_reason": dict(c.rejected_by_reason),
             "command_source": self.command_source_name, "commands_late": c.commands_late,
-            "failsafe_steps": c.failsafe_steps, "road_held_steps": c.road_held_steps,
+            "failsafe_steps": c.failsafe_steps, "road_held_steps": c.road_held_steps, "road_rejected": c.road_rejected,
             "measurements_resent": self.resent,
             "actuator_limited_samples": self.plant.limited_samples,
             "faults": [f"{f.kind}@{f.step}: {f.detail}" for f in c.faults],
