@@ -216,7 +216,9 @@ def add_run_arguments(p: argparse.ArgumentParser, *, default_duration: float = 5
     add_model_argument(p)
     p.add_argument("--road", "-r", required=True, help="shipped road name (e.g. seed_sine_bump, iso8608_C) or path")
     p.add_argument("--controller", "-c", default="passive", help="shipped controller name (passive, pid_seed, "
-                                                                    "pid_tuned, skyhook, lqr) or path (default passive)")
+                                                                    "pid_tuned, skyhook, lqr) or path (default passive); "
+                                                                    "run also takes external: no ride_sim controller, "
+                                                                    "yours attaches (docs/CONTROLLER_INTERFACE.md)")
     p.add_argument("--duration", type=positive_float, default=default_duration, help="simulated time, s")
     p.add_argument("--rate", type=positive_float, default=1000.0, help="loop rate, Hz (default 1000)")
     p.add_argument("--seed", type=int, default=None, help="random road realisation (overrides the road's seed)")

@@ -220,9 +220,10 @@ def test_long_run_controller_killed_equals_offline_run_turning_passive(tmp_path)
 def test_long_run_road_killed_plant_holds_the_last_sample_to_the_end(tmp_path):
     # the plant must not die of a blocked /clock publish (the dead road's reader stays matched
     # for a while): it rides the rest of the run on the held sample, as the README says
-    config = RunConfig(model="quarter_car", road="iso8608_C", controller="pid_tuned", duration_s=30.0)
+    # (killed at 5 s of 20: the plant used to die about 15 s after the kill)
+    config = RunConfig(model="quarter_car", road="iso8608_C", controller="pid_tuned", duration_s=20.0)
     outcome = cosim.run(config, tmp_path / "bag", progress=False, log_dir=tmp_path / "logs",
-                        on_started=when_progress(1 / 3, lambda g: g["road"].send_signal(signal.SIGKILL)))
+                        on_started=when_progress(1 / 4, lambda g: g["road"].send_signal(signal.SIGKILL)))
     assert any("road node died" in p for p in outcome.problems)
     assert outcome.plant["steps"] == config.n_steps
     run = load_run(outcome.bag)
