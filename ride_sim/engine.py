@@ -193,7 +193,7 @@ def simulate(model: Model, road: Any, controller: Controller | None = None, *, d
     stepper = LoopStepper(plant, act_cols, sens_cols, controller, actuator_delay_steps)
     for k in range(t.size):
         Y[k] = stepper.step(U[k])
-        U[k, plant._force_slice] = plant._previous_forces
+        U[k, plant._force_slice] = plant.acted_forces
     info = {
         "model": model.name,
         "model_source": model.source,
@@ -206,6 +206,7 @@ def simulate(model: Model, road: Any, controller: Controller | None = None, *, d
         "tyre_lift_off": tyre_lift_off,
         "bump_stops": bump_stops,
         "limited_samples": plant.limited_samples,
+        "semi_active_clipped": plant.semi_active_clipped,
         "mode_changes": plant.mode_changes,
         "ride_sim_version": __version__,
     }
@@ -316,6 +317,10 @@ def simulate_batch(model: Model, road: Any, n_realisations: int, *, seed: int = 
 
     controller = controller or PassiveController()
     check_delay(model, controller, rate_hz, actuator_delay_steps)
+    semi = [a.name for a in model.actuators if a.semi_active is not None]
+    if semi:
+        raise ConfigError(f"actuator '{semi[0]}' is a semi-active damper (c(t) times the stroke rate): the loop is "
+                          f"not linear; use simulate()")
     t = time_vector(duration_s, rate_hz)
     z, vz = road.sample_batch(t, model.contacts, n_realisations, seed)
     u = np.concatenate([z, vz], axis=1).transpose(0, 2, 1)  # (n, N, 2 nc)

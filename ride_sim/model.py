@@ -159,7 +159,33 @@ ACTUATOR_PRESETS = {
 }
 DYNAMICS_KINDS = ("ideal", "first_order", "second_order")
 #: actuator keys an override (--set actuators.NAME.KEY=...) may add to a model that lacks them
-OPTIONAL_ACTUATOR_KEYS = ("dynamics",)
+OPTIONAL_ACTUATOR_KEYS = ("dynamics", "semi_active")
+
+
+@dataclass(frozen=True)
+class SemiActive:
+    """A semi-active (controllable) damper: F = -c(t) * stroke rate, c_min <= c <= c_max.
+
+    The command is a force; the plant realises the nearest force the damper can give,
+    c_cmd = clip(-F_cmd / stroke rate, c_min, c_max), and c follows c_cmd with the
+    current-to-damping response time (first order) - see :class:`ride_sim.plant.Plant`.
+    """
+
+    c_min_n_s_m: float
+    c_max_n_s_m: float
+    response_time_s: float
+
+
+#: Semi-active damper presets [A]. ``cdc``: a continuously variable valve damper (CDC type) for
+#: the seed's 375 kg quarter car: c from 0.25x to 1.5x critical damping 2 sqrt(15 000 x 375) =
+#: 4743 N s/m (1200-7100 N s/m; a soft-to-firm ratio of about 6), response 10 ms.
+#: ``mr``: a magnetorheological damper, the same range, response 5 ms (coil and fluid). The
+#: response times are the order given for valve and MR dampers in the survey of Tseng & Hrovat,
+#: Vehicle System Dynamics 53 (2015) 1034-1062 [A, not re-read: no single value is quoted here].
+SEMI_ACTIVE_PRESETS = {
+    "cdc": SemiActive(1200.0, 7100.0, 0.010),
+    "mr": SemiActive(1200.0, 7100.0, 0.005),
+}
 
 
 @dataclass(frozen=True)
@@ -170,6 +196,7 @@ class Actuator:
     force_limit_n: float
     rate_limit_n_s: float
     dynamics: ActuatorDynamics | None = None   # None: the commanded force acts at once
+    semi_active: SemiActive | None = None      # a controllable damper instead of a force actuator
 
     @property
     def state_names(self) -> list[str]:
@@ -370,11 +397,33 @@ class _Parser:
             limit = s.positive("force_limit_n")
             rate = s.positive("rate_limit_n_s", math.inf) if s.has("rate_limit_n_s") else math.inf
             dynamics = self._dynamics(s) if s.has("dynamics") else None
+            semi = self._semi_active(s) if s.has("semi_active") else None
+            if semi is not None and dynamics is not None:
+                raise s.error("dynamics", "a semi-active damper has its own response time (semi_active."
+                                          "response_time_s): remove dynamics")
             s.finish()
             if lower.contact is not None or upper.contact is not None:
                 raise s.error("lower", "an actuator acts between two bodies, not on the road")
-            actuators.append(Actuator(name, lower, upper, limit, rate, dynamics))
+            actuators.append(Actuator(name, lower, upper, limit, rate, dynamics, semi))
         return actuators
+
+    def _semi_active(self, s: cfg.Section) -> SemiActive | None:
+        value = s.raw("semi_active")
+        if value is None or value is False:
+            return None
+        if isinstance(value, str):
+            if value not in SEMI_ACTIVE_PRESETS:
+                raise s.error("semi_active", f"unknown preset '{value}' (presets: {', '.join(SEMI_ACTIVE_PRESETS)}; "
+                                             "or a mapping c_min_n_s_m, c_max_n_s_m, response_time_s)")
+            return SEMI_ACTIVE_PRESETS[value]
+        d = s.section("semi_active")
+        lo = d.non_negative("c_min_n_s_m")
+        hi = d.positive("c_max_n_s_m")
+        tau = d.non_negative("response_time_s")
+        d.finish()
+        if not lo <= hi:
+            raise d.error("c_max_n_s_m", f"must be >= c_min_n_s_m ({lo:g}), got {hi:g}")
+        return SemiActive(lo, hi, tau)
 
     def _dynamics(self, s: cfg.Section) -> ActuatorDynamics | None:
         value = s.raw("dynamics")
@@ -592,14 +641,24 @@ class Model:
                 elements.append(("stop", i, "rebound"))
         return elements
 
-    def assemble(self, mode: tuple[tuple[tuple[str, int, str], bool], ...] = ()) -> Matrices:
+    def assemble(self, mode: tuple[tuple[tuple[str, int, str], bool], ...] = (),
+                 damping: tuple[tuple[int, float], ...] = ()) -> Matrices:
         """Continuous state space for one mode: each element (lifted tyre / engaged stop) flag.
 
         x' = A x + B [u, 1];  y = C x + D [u, 1]. The last input column is a constant 1 that
-        carries the force offsets of lifted tyres and engaged stops.
+        carries the force offsets of lifted tyres and engaged stops. ``damping`` = ((actuator
+        index, c N s/m), ...) makes those actuators dampers of coefficient c (semi-active dampers
+        over one sample): their force is -c * stroke rate and their force input has no effect.
         """
-        if mode in self._matrices_cache:
-            return self._matrices_cache[mode]
+        key = (mode, damping)
+        if key in self._matrices_cache:
+            return self._matrices_cache[key]
+        mats = self._assemble(mode, dict(damping))
+        if not damping:  # continuous c: not kept (the plant keeps its own few)
+            self._matrices_cache[key] = mats
+        return mats
+
+    def _assemble(self, mode: tuple, damping: dict[int, float]) -> Matrices:
         n = len(self.dof_names)
         nc = len(self.contacts)
         na = len(self.actuators)
@@ -632,6 +691,9 @@ class Model:
             Kr -= stop.stiffness_n_m * np.outer(G, E)
             bias += stop.stiffness_n_m * clearance * G
         Fa = np.array(self._act_rows).T if na else np.zeros((n, 0))
+        for j, c in damping.items():
+            C += c * np.outer(self._act_rows[j], self._act_rows[j])
+            Fa[:, j] = 0.0
         Minv = np.linalg.inv(self.M)
 
         ns = self.n_state
@@ -661,10 +723,8 @@ class Model:
                 A[row + 1, row + 1] = -2.0 * dyn.damping_ratio * w
                 B[row + 1, 2 * nc + j] = w * w
             row += dyn.order
-        Cm, Dm = self._outputs(A, B, lifted, stops)
-        mats = Matrices(A, B, Cm, Dm)
-        self._matrices_cache[mode] = mats
-        return mats
+        Cm, Dm = self._outputs(A, B, lifted, stops, damping)
+        return Matrices(A, B, Cm, Dm)
 
     # -- outputs -------------------------------------------------------------------------------
     def _output_names(self) -> list[str]:
@@ -685,7 +745,9 @@ class Model:
                     names.append(f"actuator.{a.name}.force_rate")
         return names
 
-    def _outputs(self, A: np.ndarray, B: np.ndarray, lifted: set, stops: list) -> tuple[np.ndarray, np.ndarray]:
+    def _outputs(self, A: np.ndarray, B: np.ndarray, lifted: set, stops: list,
+                 damping: Mapping[int, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        damping = damping or {}
         n = len(self.dof_names)
         nc = len(self.contacts)
         nu = B.shape[1]
@@ -737,7 +799,9 @@ class Model:
         for j, (G, act) in enumerate(zip(self._act_rows, self.actuators)):
             d = np.zeros(nu)
             d[2 * nc + j] = 1.0
-            if act.dynamics is None:
+            if j in damping:
+                add(-damping[j] * np.concatenate([np.zeros(n), G]))  # -c * stroke rate
+            elif act.dynamics is None:
                 add(np.zeros(2 * n), d)
             else:
                 force = np.zeros(ns)

@@ -9,6 +9,16 @@ linear run has no integration error beyond the input hold itself.
 Actuators: commanded forces are limited to the actuator's force limit and slew-rate limit before
 they act (``applied_forces``); the number of limited samples is counted.
 
+Semi-active dampers (actuators with ``semi_active``): the command is a force F_cmd; the damper
+can only give F = -c * v (v the stroke rate at the step's start, c_min <= c <= c_max), so it can
+only dissipate. The plant takes c_cmd = clip(-F_cmd / v, c_min, c_max) (at v = 0 the previous
+c_cmd: any c gives no force); a command it cannot give (one that would feed power in, or beyond
+the range) is clipped and counted (``semi_active_clipped``). The coefficient follows c_cmd
+through the current-to-damping response time tau: c_k = c_cmd + (c_{k-1} - c_cmd) e^(-dt / tau),
+and is held over the sample, during which the damper is a linear damper of coefficient c_k in
+the exact ZOH step (so within the sample too F = -c_k v(t): the power c_k v^2 is never negative).
+It starts at c_min.
+
 Optional nonlinearities (off by default):
 
 * ``tyre_lift_off``: a tyre cannot pull on the road. When the total tyre force (static load
@@ -49,6 +59,7 @@ class PlantSnapshot:
     step: int
     applied_forces: np.ndarray
     mode: tuple
+    damper_c: tuple = ()        # semi-active dampers: (c now, c commanded) per damper
 
 
 class Plant:
@@ -88,6 +99,7 @@ class Plant:
         self._x_start = np.zeros(nx)
         self._elements = model.mode_elements(tyre_lift_off=tyre_lift_off, bump_stops=bump_stops)
         self._discrete_cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+        self._damper_parts: dict[tuple, tuple] = {}
         self._guards = self._guard_matrix() if self._elements else None
         self._guard_values = np.zeros(len(self._elements))
         self.linear_mode: tuple = tuple(False for _ in self._elements)
@@ -96,21 +108,59 @@ class Plant:
         self.steps = 0
         self.limited_samples = 0
         self.mode_changes = 0
+        # semi-active dampers: (actuator index, SemiActive); their stroke-rate rows act on z
+        self._semi = [(j, a.semi_active) for j, a in enumerate(model.actuators) if a.semi_active is not None]
+        self._damping: tuple = ()
+        self._acted = np.zeros(len(model.actuators))
+        self.semi_active_clipped = 0
+        if self._semi:
+            rows = [model.output_index(f"actuator.{model.actuators[j].name}.stroke_rate") for j, _ in self._semi]
+            self._stroke_rows = self._output_matrix[rows].copy()
+            self._c_now = np.array([sa.c_min_n_s_m for _, sa in self._semi])
+            self._c_cmd = self._c_now.copy()
+            self._c_decay = np.array([np.exp(-self.dt / sa.response_time_s) if sa.response_time_s > 0 else 0.0
+                                      for _, sa in self._semi])
+            self._damping = tuple((j, float(c)) for (j, _), c in zip(self._semi, self._c_now))
 
     # -- matrices ------------------------------------------------------------------------------
     def _mode_key(self, mode: tuple) -> tuple:
         return tuple((element, on) for element, on in zip(self._elements, mode) if on)
 
-    def _mode_matrices(self, mode: tuple, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """[Ad Bd] and [C D] acting on z = [x, u, 1] for one mode and step size."""
-        key = (mode, dt)
+    def _mode_matrices(self, mode: tuple, dt: float, damping: tuple = ()) -> tuple[np.ndarray, np.ndarray]:
+        """[Ad Bd] and [C D] acting on z = [x, u, 1] for one mode, step size and set of damper
+        coefficients (semi-active dampers)."""
+        key = (mode, dt, damping)
         if key not in self._discrete_cache:
-            mats = self.model.assemble(self._mode_key(mode))
+            if damping and len(self._discrete_cache) > 256:  # continuous c: keep the mode matrices only
+                for k in [k for k in self._discrete_cache if k[2]]:
+                    del self._discrete_cache[k]
+            mats = self._continuous(mode, damping)
             Ad, Bd = discretise(mats.A, mats.B, dt)
             step = np.ascontiguousarray(np.hstack([Ad, Bd]))
             out = np.ascontiguousarray(np.hstack([mats.C, mats.D]))
             self._discrete_cache[key] = (step, out)
         return self._discrete_cache[key]
+
+    def _continuous(self, mode: tuple, damping: tuple):
+        """The model's continuous matrices; with dampers, A, B, C, D are affine in each c, so they
+        are c = 0 plus c times the change per unit c (both assembled once per mode)."""
+        key = self._mode_key(mode)
+        if not damping:
+            return self.model.assemble(key)
+        parts = self._damper_parts.get(mode)
+        if parts is None:
+            zero = self.model.assemble(key, tuple((j, 0.0) for j, _ in damping))
+            units = []
+            for j, _ in damping:
+                one = self.model.assemble(key, tuple((i, 1.0 if i == j else 0.0) for i, _ in damping))
+                units.append((one.A - zero.A, one.C - zero.C))
+            parts = self._damper_parts[mode] = (zero, units)
+        zero, units = parts
+        A, C = zero.A.copy(), zero.C.copy()
+        for (_, c), (dA, dC) in zip(damping, units):
+            A += c * dA
+            C += c * dC
+        return type(zero)(A, zero.B, C, zero.D)
 
     def _guard_matrix(self) -> np.ndarray:
         """Rows g(z) = H z; element i is active (lifted / engaged) while g_i > 0."""
@@ -151,7 +201,19 @@ class Plant:
 
     @property
     def applied_forces(self) -> np.ndarray:
+        """The commands after the force and slew-rate limits (what the actuators were told)."""
         return self._previous_forces.copy()
+
+    @property
+    def acted_forces(self) -> np.ndarray:
+        """The force each actuator gave at the last step's start: the limited command, or for a
+        semi-active damper -c_k v_k (a view, overwritten by the next step)."""
+        return self._acted
+
+    @property
+    def damper_coefficients_n_s_m(self) -> np.ndarray:
+        """c of every semi-active damper during the last step (model order of those actuators)."""
+        return self._c_now.copy() if self._semi else np.zeros(0)
 
     def reset(self, state: np.ndarray | None = None) -> None:
         """Back to static equilibrium (or ``state``), step 0, actuators at zero force."""
@@ -161,17 +223,27 @@ class Plant:
         self.steps = 0
         self.limited_samples = 0
         self.mode_changes = 0
+        self.semi_active_clipped = 0
+        self._acted[:] = 0.0
+        if self._semi:
+            self._c_now[:] = [sa.c_min_n_s_m for _, sa in self._semi]
+            self._c_cmd[:] = self._c_now
+            self._damping = tuple((j, float(c)) for (j, _), c in zip(self._semi, self._c_now))
         self.mode = self._mode_of(self._z) if self._elements else self.linear_mode
         self._step_matrix, self._output_matrix = self._mode_matrices(self.mode, self.dt)
 
     def snapshot(self) -> PlantSnapshot:
-        return PlantSnapshot(self._x.copy(), self.steps, self._previous_forces.copy(), self.mode)
+        dampers = (self._c_now.copy(), self._c_cmd.copy()) if self._semi else ()
+        return PlantSnapshot(self._x.copy(), self.steps, self._previous_forces.copy(), self.mode, dampers)
 
     def restore(self, snap: PlantSnapshot) -> None:
         self._x[:] = snap.state
         self.steps = snap.step
         self._previous_forces[:] = snap.applied_forces
         self.mode = snap.mode
+        if self._semi and snap.damper_c:
+            self._c_now[:], self._c_cmd[:] = snap.damper_c
+            self._damping = tuple((j, float(c)) for (j, _), c in zip(self._semi, self._c_now))
         self._step_matrix, self._output_matrix = self._mode_matrices(self.mode, self.dt)
 
     # -- stepping ------------------------------------------------------------------------------
@@ -192,6 +264,29 @@ class Plant:
             np.clip(forces, self._force_lo, self._force_hi, out=forces)
             self.limited_samples += 1
         self._previous_forces[:] = forces
+        self._acted[:] = forces
+
+    def _realise_dampers(self, z: np.ndarray) -> None:
+        """Each semi-active damper's c for this step from its command (see the module docstring)."""
+        v = self._stroke_rows @ z
+        clipped = False
+        for i, (j, sa) in enumerate(self._semi):
+            command = self._forces[j]
+            if v[i] != 0.0:
+                wanted = -command / v[i]
+                c = min(max(wanted, sa.c_min_n_s_m), sa.c_max_n_s_m)
+                if c != wanted:
+                    # what it gives differs from the command by more than round-off
+                    clipped = clipped or abs(command + c * v[i]) > 1e-9 * max(1.0, abs(command))
+                self._c_cmd[i] = c
+            elif command != 0.0:
+                clipped = True  # no stroke rate: no force, whatever c
+            a = self._c_decay[i]
+            self._c_now[i] = self._c_cmd[i] + (self._c_now[i] - self._c_cmd[i]) * a
+            self._acted[j] = -self._c_now[i] * v[i]
+        if clipped:
+            self.semi_active_clipped += 1
+        self._damping = tuple((j, float(c)) for (j, _), c in zip(self._semi, self._c_now))
 
     @property
     def feedthrough(self) -> np.ndarray:
@@ -213,7 +308,7 @@ class Plant:
             hi = np.minimum(self._previous_forces + self._rate_step_n, self.force_limit_n)
             np.clip(forces, lo, hi, out=forces)
         mode = self._mode_of(z) if self._elements else self.mode
-        return self._mode_matrices(mode, self.dt)[1] @ z
+        return self._mode_matrices(mode, self.dt, self._damping)[1] @ z
 
     def step(self, inputs: np.ndarray) -> np.ndarray:
         """Apply ``inputs`` for one sample; return the outputs at the step's start.
@@ -224,6 +319,10 @@ class Plant:
         self._u[:] = inputs
         self._limit_forces()
         z = self._z
+        if self._semi:
+            self._realise_dampers(z)
+            if not self._elements:
+                self._step_matrix, self._output_matrix = self._mode_matrices(self.mode, self.dt, self._damping)
         if self._elements:
             self._step_nonlinear(z)
         else:
@@ -237,7 +336,7 @@ class Plant:
         mode = self._mode_of(z)
         if mode != self.mode:
             self.mode_changes += 1
-        step_matrix, output_matrix = self._mode_matrices(mode, self.dt)
+        step_matrix, output_matrix = self._mode_matrices(mode, self.dt, self._damping)
         np.dot(output_matrix, z, out=self._y)
         np.dot(step_matrix, z, out=self._x_next)
         self._x_start[:] = self._x
@@ -249,7 +348,7 @@ class Plant:
             sub_dt = self.dt / self.substeps
             for _ in range(self.substeps):
                 sub_mode = self._mode_of(z)
-                sub_step, _ = self._mode_matrices(sub_mode, sub_dt)
+                sub_step, _ = self._mode_matrices(sub_mode, sub_dt, self._damping)
                 np.dot(sub_step, z, out=self._x_next)
                 self._x[:] = self._x_next
             end_mode = self._mode_of(z)
