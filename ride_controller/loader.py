@@ -51,6 +51,10 @@ contact, ``half_car`` for two, ``full_car`` for four.
     force_weight: 1.0e-7           # per N^2; a number or {actuator: weight}
     design_delay_steps: 1          # default: the loop's actuator delay
     limit_rate: true
+
+Any type but passive also takes ``semi_active: true``: the commands of the model's semi-active
+dampers are clipped to what each can give (semi-active skyhook / groundhook, clipped LQR; see
+:mod:`ride_controller.semi_active`).
 """
 
 from __future__ import annotations
@@ -310,6 +314,9 @@ def build_controller(data: Mapping[str, Any], model: Model, rate_hz: float, *, s
     name = root.string("name", Path(source).stem if source.endswith((".yaml", ".yml")) else source)
     s = _select(root, model)
     kind = s.string("type", choices=TYPES)
+    semi_active = s.raw("semi_active", False) if kind != "passive" else False
+    if not isinstance(semi_active, bool):
+        raise s.error("semi_active", f"expected true or false, got {semi_active!r}")
     if kind == "passive":
         s.finish()
         if s is not root:
@@ -327,6 +334,13 @@ def build_controller(data: Mapping[str, Any], model: Model, rate_hz: float, *, s
         loop = build_closed_loop(model, controller, rate_hz=rate_hz, actuator_delay_steps=actuator_delay_steps)
         check_stable(loop, f"{describe_controller(controller)}", source=source,
                      key=(f"{s.prefix}.loops" if s.prefix else "loops") if kind == "pid" else (s.prefix or None))
+    if semi_active:
+        from .semi_active import SemiActiveClip
+
+        try:
+            controller = SemiActiveClip(controller, model)
+        except ConfigError as exc:
+            raise s.error("semi_active", exc.detail) from None
     return controller
 
 

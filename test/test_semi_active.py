@@ -106,3 +106,29 @@ def test_bad_range_is_one_line():
         load_model("quarter_car_2dof", {"actuators.suspension.semi_active": {
             "c_min_n_s_m": 5000.0, "c_max_n_s_m": 1000.0, "response_time_s": 0.0}})
     assert math.isfinite(C_MAX)
+
+
+def test_semi_active_skyhook_is_karnopps_clipped_law():
+    """skyhook_semi_active with no delay and no response time: F_k = -clip(c_sky v_body / v,
+    c_min, c_max) v at every sample (closed form), so the plant has nothing left to clip."""
+    model = semi_model()
+    ctl = load_controller("skyhook_semi_active", model, RATE_HZ, actuator_delay_steps=0)
+    res = run(model, ctl, delay=0)
+    v = res.output("actuator.suspension.stroke_rate")
+    vb = res.output("body.z.vel")
+    c = np.clip(np.divide(2500.0 * vb, v, out=np.zeros_like(v), where=v != 0), C_MIN, C_MAX)
+    expected = np.where(v != 0, -c * v, 0.0)
+    force = res.output("actuator.suspension.force")
+    moving = v != 0
+    np.testing.assert_allclose(force[moving], expected[moving], rtol=1e-9, atol=1e-12)
+    assert res.meta["semi_active_clipped"] == 0
+    assert ctl.clipped_samples > 100  # the law asked for power, and the controller clipped it
+    assert ctl.spec()["semi_active"] is True
+
+
+@pytest.mark.parametrize("name", ["skyhook_semi_active", "groundhook_semi_active", "lqr_clipped"])
+def test_semi_active_controllers_need_a_semi_active_damper(name):
+    ctl = load_controller(name, semi_model(), RATE_HZ)
+    assert "actuator.suspension.stroke_rate" in ctl.sensor_names
+    with pytest.raises(ConfigError, match="semi_active.*none of the actuators"):
+        load_controller(name, load_model("quarter_car_2dof"), RATE_HZ)
