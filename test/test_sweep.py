@@ -79,6 +79,14 @@ def test_bad_sweep_files_are_one_line_exit_2_before_any_work(case, tmp_path, cap
     assert not out.exists() and not parts_folder(out).exists()
 
 
+def test_an_unstable_base_scenario_is_refused_like_simulate_refuses_it(tmp_path, capsys):
+    path = write(tmp_path, BASE.replace("duration_s: 2.0", "controller_set: {damping_n_s_m: 1.0e6}, duration_s: 2.0")
+                 + "\naxes:\n  speed_m_s: [10]\n")
+    assert main(["sweep", "check", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and f"{path}: base:" in err and "unstable at 500 Hz" in err, err
+
+
 def test_check_counts_the_cases_of_the_shipped_examples(capsys):
     expected = {"seat_grid": 36, "controllers_roads": 108, "skyhook_lhs": 64, "liftoff_sobol": 32}
     for name, n in expected.items():

@@ -50,7 +50,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                         stream=None if args.quiet else sys.stderr)
     statuses = ", ".join(f"{n:,} {s}" for s, n in sorted(summary.statuses.items())) or "none"
     print(f"{out}: {summary.rows:,} of {summary.total:,} cases; this run computed {summary.computed:,} "
-          f"({statuses}) in {summary.wall_s:.1f} s ({summary.cases_per_s:.1f} cases/s, {summary.where})")
+          f"({statuses}) in {summary.wall_s:.1f} s ({summary.startup_s:.1f} s start-up; {summary.cases_per_s:.1f} "
+          f"cases/s after it; {summary.where})")
     if summary.lost:
         for reason in summary.lost_reasons[:5]:
             sys.stderr.write(f"ride-sim: warning: lost {reason}\n")

@@ -99,13 +99,16 @@ class RunSummary:
     lost_reasons: list[str] = field(default_factory=list)
     statuses: Counter = field(default_factory=Counter)
     wall_s: float = 0.0
+    startup_s: float = 0.0  # of wall_s, before the first task: the cluster's start, the workers' wait
     rows: int = 0
     where: str = ""
     dashboard: str | None = None
 
     @property
     def cases_per_s(self) -> float:
-        return self.computed / self.wall_s if self.wall_s > 0 else float("nan")
+        """Cases computed per second from the first task to the merged result (start-up aside)."""
+        busy = self.wall_s - self.startup_s
+        return self.computed / busy if busy > 0 else float("nan")
 
 
 def _note(stream: TextIO | None, text: str) -> None:
@@ -157,6 +160,7 @@ def run_sweep(spec: SweepSpec, out: Path, *, scheduler: str | None = None, n_wor
     finally:
         progress.close()
     summary.wall_s = time.perf_counter() - t0
+    summary.startup_s = max(0.0, progress.start - t0)
     store.run_info.update(wall_s=round(summary.wall_s, 3), computed=summary.computed, lost=summary.lost)
     summary.rows = store.finalise(keep_old=not overwrite)
     return summary

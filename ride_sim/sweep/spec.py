@@ -392,6 +392,7 @@ def validate(spec: SweepSpec) -> None:
     controller of the sweep, and the closed loop must be stable. A combination of values that is
     unstable is not an error: that case is recorded with status ``unstable``.
     """
+    from ..stability import check_closed_loop
     from . import evaluate
 
     def check(values: dict[str, Any], where: str) -> None:
@@ -399,6 +400,8 @@ def validate(spec: SweepSpec) -> None:
         try:
             system = evaluate.build_system(scn)
             evaluate.build_road(scn)
+            if not values:  # the base: refused as `simulate` refuses it (and a too-low rate warned about)
+                check_closed_loop(system.model, system.controller, scn.rate_hz, scn.actuator_delay_steps)
         except ConfigError as exc:
             raise ConfigError(exc.args[0], source=spec.source, key=where) from None
         if system.spectral_radius is not None and not system.spectral_radius < 1.0:
