@@ -32,7 +32,7 @@ import json
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -173,8 +173,15 @@ def time_vector(duration_s: float, rate_hz: float) -> np.ndarray:
 
 def simulate(model: Model, road: Any, controller: Controller | None = None, *, duration_s: float,
              rate_hz: float, actuator_delay_steps: int = 1, tyre_lift_off: bool = False,
-             bump_stops: bool = False, meta: dict | None = None) -> SimResult:
-    """Run the loop for ``duration_s`` at ``rate_hz`` (see the module docstring)."""
+             bump_stops: bool = False, meta: dict | None = None,
+             sensor_models: Mapping[str, Any] | None = None, sensor_seed: int = 0) -> SimResult:
+    """Run the loop for ``duration_s`` at ``rate_hz`` (see the module docstring).
+
+    ``sensor_models`` ({controller sensor name: preset or mapping}, :mod:`ride_sim.sensors`) puts
+    noise, bias, quantisation, a low-pass and a sample rate between the plant outputs and what the
+    controller reads, seeded by ``sensor_seed``; recorded in ``meta['sensor_models']``. None: the
+    controller reads the plant outputs themselves.
+    """
     controller = controller or PassiveController()
     check_delay(model, controller, rate_hz, actuator_delay_steps)
     t = time_vector(duration_s, rate_hz)
@@ -190,7 +197,12 @@ def simulate(model: Model, road: Any, controller: Controller | None = None, *, d
     act_cols = actuator_columns(model, controller)
     sens_cols = sensor_columns(model, controller)
     controller.reset()
-    stepper = LoopStepper(plant, act_cols, sens_cols, controller, actuator_delay_steps)
+    stage = None
+    if sensor_models:
+        from .sensors import SensorStage
+
+        stage = SensorStage(controller.sensor_names, sensor_models, rate_hz, sensor_seed)
+    stepper = LoopStepper(plant, act_cols, sens_cols, controller, actuator_delay_steps, sensors=stage)
     for k in range(t.size):
         Y[k] = stepper.step(U[k])
         U[k, plant._force_slice] = plant.acted_forces
@@ -209,6 +221,7 @@ def simulate(model: Model, road: Any, controller: Controller | None = None, *, d
         "semi_active_clipped": plant.semi_active_clipped,
         "mode_changes": plant.mode_changes,
         "ride_sim_version": __version__,
+        "sensor_models": stage.config() if stage is not None else None,
     }
     info.update({k: (v() if callable(v) else v) for k, v in (meta or {}).items()})
     return SimResult(t, list(model.input_names), U, list(model.output_names), Y, rate_hz, info)
@@ -237,9 +250,10 @@ class LoopStepper:
     """
 
     def __init__(self, plant: Plant, actuator_cols: Sequence[int], sensor_cols: Sequence[int],
-                 controller: Controller, actuator_delay_steps: int = 1):
+                 controller: Controller, actuator_delay_steps: int = 1, sensors: Any = None):
         self.plant = plant
         self.controller = controller
+        self.sensors = sensors if sensors is not None and sensors.active else None  # a SensorStage
         self.actuator_cols = np.asarray(actuator_cols, dtype=int)
         self.sensor_cols = np.asarray(sensor_cols, dtype=int)
         zero = np.zeros(len(actuator_cols))
@@ -261,9 +275,13 @@ class LoopStepper:
             u[self.actuator_cols] = self.pending.popleft()
         y = self.plant.step(u)
         if self.actuator_cols.size:
-            command = np.asarray(self.controller.update(y[self.sensor_cols]), dtype=float)
+            command = np.asarray(self.controller.update(self._read(y[self.sensor_cols])), dtype=float)
             self.pending.append(command.copy())
         return y
+
+    def _read(self, values: np.ndarray) -> np.ndarray:
+        """What the controller reads: the plant outputs through the sensor models, if any."""
+        return values if self.sensors is None else self.sensors.apply(values)
 
     def _step_now(self, u: np.ndarray) -> np.ndarray:
         """No delay: measure y_k (forces not yet known), command, apply in the same step."""
@@ -274,9 +292,11 @@ class LoopStepper:
             # controller's state does; find the command on a copy, then feed the true sensors.
             import copy
 
-            u[self.actuator_cols] = np.asarray(copy.deepcopy(self.controller).update(sensors), dtype=float)
+            trial = copy.deepcopy(self.sensors) if self.sensors is not None else None
+            read = sensors if trial is None else trial.apply(sensors)
+            u[self.actuator_cols] = np.asarray(copy.deepcopy(self.controller).update(read), dtype=float)
             sensors = self.plant.outputs(u)[self.sensor_cols].copy()
-        u[self.actuator_cols] = np.asarray(self.controller.update(sensors), dtype=float)
+        u[self.actuator_cols] = np.asarray(self.controller.update(self._read(sensors)), dtype=float)
         return self.plant.step(u)
 
 

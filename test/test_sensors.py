@@ -1,0 +1,112 @@
+"""Sensor models against closed forms: noise PSD level, low-pass step, hold, quantisation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import scipy.signal
+
+from ride_sim.errors import ConfigError
+from ride_sim.sensors import SENSOR_PRESETS, SensorStage
+
+FS = 1000.0
+
+
+def readings(stage: SensorStage, values: np.ndarray) -> np.ndarray:
+    return np.array([stage.apply(v) for v in values])
+
+
+@pytest.mark.parametrize("density", [1e-3, 2.5e-4])
+def test_white_noise_psd_is_the_density_squared(density):
+    n = 1 << 17
+    stage = SensorStage(["a"], {"a": {"noise_density": density}}, FS, seed=4)
+    x = readings(stage, np.zeros((n, 1)))[:, 0]
+    f, p = scipy.signal.welch(x, fs=FS, nperseg=4096)
+    band = (f > 5) & (f < 480)
+    # one-sided PSD of the white noise: density^2; the mean over ~1900 Welch bins x 63 segments
+    # has a standard error well under 1 %
+    assert np.mean(p[band]) == pytest.approx(density**2, rel=0.02)
+    assert np.std(x) == pytest.approx(density * math.sqrt(FS / 2), rel=0.01)
+
+
+def test_mems_preset_noise_level_and_step():
+    m = SENSOR_PRESETS["mems_accelerometer"]
+    assert m.noise_density == pytest.approx(25e-6 * 9.80665)
+    n = 1 << 16
+    stage = SensorStage(["body.z.acc"], {"body.z.acc": "mems_accelerometer"}, FS, seed=1)
+    x = readings(stage, np.zeros((n, 1)))[:, 0]
+    f, p = scipy.signal.welch(x, fs=FS, nperseg=2048)
+    band = (f > 5) & (f < 480)
+    # white noise plus uniform quantisation noise q^2 / 12 spread over 0..fs/2
+    expected = m.noise_density**2 + m.quantisation**2 / 12 / (FS / 2)
+    assert np.mean(p[band]) == pytest.approx(expected, rel=0.03)
+    assert np.all(np.abs(x / m.quantisation - np.round(x / m.quantisation)) < 1e-6)
+
+
+def test_low_pass_step_is_the_exact_first_order_response():
+    fc = 20.0
+    stage = SensorStage(["s"], {"s": {"lowpass_hz": fc}}, FS)
+    x = np.ones((200, 1))
+    x[0] = 0.0
+    y = readings(stage, x)[:, 0]
+    k = np.arange(200)
+    a = math.exp(-2 * math.pi * fc / FS)
+    expected = np.where(k >= 1, 1.0 - a ** np.maximum(k - 1, 0), 0.0)
+    np.testing.assert_allclose(y, expected, rtol=0, atol=1e-15)
+    # the same as the continuous filter at the samples: 1 - exp(-2 pi fc (t - t_1))
+    np.testing.assert_allclose(y[1:], 1 - np.exp(-2 * math.pi * fc * (k[1:] - 1) / FS), atol=1e-12)
+
+
+def test_sample_rate_holds_and_quantisation_rounds_and_bias_adds():
+    stage = SensorStage(["s"], {"s": {"sample_rate_hz": 250.0, "quantisation": 0.5, "bias": 0.2}}, FS)
+    x = np.arange(12, dtype=float)[:, None] * 0.3
+    y = readings(stage, x)[:, 0]
+    held = np.repeat(x[::4, 0] + 0.2, 4)
+    np.testing.assert_array_equal(y, 0.5 * np.round(held / 0.5))
+
+
+def test_a_sensor_reads_the_same_whatever_the_other_sensors():
+    """Seeded by (seed, name): the offline engine's set and the plant node's larger set agree."""
+    values = np.random.default_rng(0).normal(size=(500, 3))
+    one = SensorStage(["b"], {"b": "lvdt"}, FS, seed=7)
+    three = SensorStage(["a", "b", "c"], {"a": "mems_accelerometer", "b": "lvdt"}, FS, seed=7)
+    np.testing.assert_array_equal(readings(one, values[:, 1:2])[:, 0], readings(three, values)[:, 1])
+    np.testing.assert_array_equal(readings(three, values)[:, 2], values[:, 2])  # no model: untouched
+    three.reset()
+    again = readings(three, values)
+    three.reset()
+    np.testing.assert_array_equal(readings(three, values), again)
+
+
+def test_bad_sensor_models_are_one_line():
+    with pytest.raises(ConfigError, match="unknown sensor preset 'laser'"):
+        SensorStage(["s"], {"s": "laser"}, FS)
+    with pytest.raises(ConfigError, match="does not divide the loop rate"):
+        SensorStage(["s"], {"s": {"sample_rate_hz": 300.0}}, FS)
+    with pytest.raises(ConfigError, match="no sensor 'x'"):
+        SensorStage(["s"], {"x": "lvdt"}, FS)
+
+
+def test_engine_reads_through_the_sensors_and_records_them():
+    from ride_controller.loader import load_controller
+    from ride_road import build_road
+    from ride_sim.engine import simulate
+    from ride_sim.model import load_model
+
+    model = load_model("quarter_car_2dof")
+    ctl = load_controller("skyhook", model, FS)
+    road = build_road({"type": "haversine_bump", "amplitude_m": 0.02, "length_m": 2.0, "start_m": 2.0})
+    noisy = {"body.z.vel": {"noise_density": 1e-3}}
+    clean = simulate(model, road, ctl, duration_s=0.5, rate_hz=FS)
+    a = simulate(model, road, ctl, duration_s=0.5, rate_hz=FS, sensor_models=noisy, sensor_seed=3)
+    b = simulate(model, road, ctl, duration_s=0.5, rate_hz=FS, sensor_models=noisy, sensor_seed=3)
+    assert clean.meta["sensor_models"] is None
+    assert a.meta["sensor_models"] == {"seed": 3, "models": {"body.z.vel": {"noise_density": 1e-3, "bias": 0.0,
+                                                                            "quantisation": 0.0}}}
+    np.testing.assert_array_equal(a.outputs, b.outputs)
+    # the command is -c times the noisy reading of the previous sample: recover the noise
+    force = a.input("actuator.suspension.force")
+    noise = -force[1:] / 2500.0 - a.output("body.z.vel")[:-1]
+    assert np.std(noise) == pytest.approx(1e-3 * math.sqrt(FS / 2), rel=0.1)
