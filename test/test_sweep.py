@@ -286,3 +286,18 @@ def test_report_pareto_front_effects_and_best_designs(tmp_path, capsys):
     assert "tyre_load_ratio_peak &lt;= 0.6" in html_text and "Pareto front" in html_text
     assert main(["sweep", "report", str(result), "--out", str(out)]) == 2  # no silent replacement
     assert "--overwrite" in capsys.readouterr().err
+
+
+def test_a_batch_that_reaches_the_force_limit_is_rerun_per_step(tmp_path):
+    spec = load_sweep(write(tmp_path, f"""
+        {BASE}
+        realisations: 2
+        axes:
+          controller.damping_n_s_m: [20000]
+          road: [F]
+          speed_m_s: [30]
+        """))
+    rows = run_chunk(list(spec.iter_cases()))
+    assert [r["status"] for r in rows] == ["ok", "ok"] and [r["engine"] for r in rows] == ["per_step", "per_step"]
+    limit = 3000.0  # quarter_car_2dof's suspension actuator (N)
+    assert all(r["actuator_force_peak_n"] == pytest.approx(limit, rel=1e-12) for r in rows)
