@@ -81,7 +81,7 @@ class Scenario:
     bump_stops: bool
 
     @property
-    def system_key(self) -> tuple:
+    def system_key(self) -> "Scenario":
         """The scenario without the road seed: cases with the same key share one closed loop."""
         return replace(self, road_seed=0)
 
