@@ -22,7 +22,11 @@ One schema describes every model ride_sim ships (see ``config/models/`` and the 
     (``hydraulic``, ``electromagnetic``: :data:`ACTUATOR_PRESETS`) or ``{type: first_order,
     time_constant_s}`` or ``{type: second_order, bandwidth_hz, damping_ratio}``. Then
     ``actuator.<name>.force`` is the applied force (a state), ``actuator.<name>.command`` the
-    command, and a second-order lag adds ``actuator.<name>.force_rate``.
+    command, and a second-order lag adds ``actuator.<name>.force_rate``. ``semi_active`` (a
+    preset, ``cdc`` or ``mr``: :data:`SEMI_ACTIVE_PRESETS`, or ``{c_min_n_s_m, c_max_n_s_m,
+    response_time_s}``) makes the actuator a controllable damper, F = -c(t) * stroke rate: the
+    linear model (controller design, stability) still sees a force input, and the plant
+    realises the nearest force the damper can give (:class:`ride_sim.plant.Plant`).
 ``outputs``
     ``name: {point: POINT}``: an extra named point whose displacement, velocity and
     acceleration are outputs (for example the floor under the seat).
