@@ -79,12 +79,26 @@ def mode_line(mode: Mode) -> str:
             f"undamped {_sig4(mode.undamped_hz)} Hz, zeta {_sig4(mode.zeta)}")
 
 
+def _actuator_text(a) -> str:
+    text = f"{a.name} (|F| <= {a.force_limit_n:g} N"
+    if a.semi_active is not None:
+        sa = a.semi_active
+        text += (f"; semi-active damper, c {sa.c_min_n_s_m:g}..{sa.c_max_n_s_m:g} N s/m, response "
+                 f"{sa.response_time_s * 1e3:g} ms")
+    elif a.dynamics is not None:
+        d = a.dynamics
+        lag = (f"first-order lag {d.time_constant_s * 1e3:g} ms" if d.order == 1 else
+               f"second-order lag {d.bandwidth_hz:g} Hz, zeta {d.damping_ratio:g}")
+        text += f"; {lag}" + (f" ({d.preset})" if d.preset else "")
+    return text + ")"
+
+
 def describe(model: Model) -> str:
     """The text of ``ride-sim model info``."""
     lines = [f"model {model.name}: {model.description}", f"  source: {model.source}",
              f"  {model.n_dof} DOF: {', '.join(model.dof_names)}",
              f"  contacts: {', '.join(f'{c.name} (x={c.x_m:g} m, y={c.y_m:g} m)' for c in model.contacts)}",
-             f"  actuators: {', '.join(f'{a.name} (|F| <= {a.force_limit_n:g} N)' for a in model.actuators) or 'none'}",
+             f"  actuators: {', '.join(_actuator_text(a) for a in model.actuators) or 'none'}",
              f"  total weight {model.total_weight_n:.1f} N; static tyre loads: "
              + ", ".join(f"{l.name} {model.static_tyre_load_n(l.name):.1f} N" for l in model.tyre_links),
              "  undamped natural frequencies (Hz): " + ", ".join(f"{f:.3g}" for f in model.natural_frequencies_hz()),
