@@ -112,3 +112,17 @@ def test_zero_delay_refused_with_one_line_on_an_acceleration_sensor():
     with pytest.raises(ConfigError) as err:
         simulate(model, load_road("flat"), ctl, duration_s=0.1, rate_hz=1000.0, actuator_delay_steps=0)
     assert "\n" not in str(err.value) and "algebraic loop" in str(err.value)
+
+
+def test_a_damped_tyre_on_an_ideal_step_is_warned_about_and_keeps_its_impulse(capsys):
+    """quarter_car_2dof's tyre has 7 N s/m: the step's sample carries dz/dt = height * rate."""
+    from ride_road import build_road
+
+    road = build_road({"type": "step", "height_m": 0.03, "rise_length_m": 0.0, "start_m": 1.0, "speed_m_s": 10.0})
+    res = simulate(load_model("quarter_car_2dof"), road, duration_s=0.3, rate_hz=1000.0)
+    assert "ideal jump and tyre 'tyre' is damped" in capsys.readouterr().err
+    vz = res.input("road.wheel.vz")
+    assert np.flatnonzero(vz).tolist() == [100] and vz[100] == pytest.approx(30.0, rel=1e-12)
+    smooth = build_road({"type": "step", "height_m": 0.03, "rise_length_m": 0.5, "start_m": 1.0, "speed_m_s": 10.0})
+    simulate(load_model("quarter_car_2dof"), smooth, duration_s=0.3, rate_hz=1000.0)
+    assert "warning" not in capsys.readouterr().err
