@@ -30,7 +30,7 @@ Columns of a row (``None`` where a case has no value):
 - ``status``: ``ok``; ``unstable`` (closed-loop spectral radius >= 1: not simulated);
   ``non_finite`` (the run diverged); ``error`` (``message`` says why); plus ``engine``
   (``batch`` or ``per_step``), ``spectral_radius``, and the CPU split ``road_s``, ``loop_s``,
-  ``metrics_s`` (s per case; a group's time shared equally).
+  ``metrics_s`` (CPU s of the computing thread per case; a group's time shared equally).
 """
 
 from __future__ import annotations
@@ -219,16 +219,16 @@ def _run_group(cases: list[Case]) -> list[dict[str, Any]]:
                  "message": f"closed-loop spectral radius {system.spectral_radius:.6f} >= 1"} for r in rows]
     t = engine.time_vector(scn.duration_s, scn.rate_hz)
     seeds = [c.scenario.road_seed for c in cases]
-    t0 = time.perf_counter()
+    t0 = time.thread_time()  # CPU time of this thread: the split is not inflated by a busy host
     road = build_road(scn)
     # one call for the group: realisation i of sample_batch(seed0) is the road with seed seed0 + i
     seed0 = min(seeds)
     z, vz = road.sample_batch(t, system.model.contacts, max(seeds) - seed0 + 1, seed0)
     generated = _Generated(road, z, vz, seed0)
-    road_s = time.perf_counter() - t0
+    road_s = time.thread_time() - t0
     outputs: list[np.ndarray | None] = [None] * len(cases)
     engines = ["per_step"] * len(cases)
-    t1 = time.perf_counter()
+    t1 = time.thread_time()
     if not scn.nonlinear and system.linear_controller:
         contiguous = seeds == list(range(seed0, seed0 + len(seeds)))
         runs = [(seed0, len(seeds), 0)] if contiguous else [(s, 1, i) for i, s in enumerate(seeds)]
@@ -254,8 +254,8 @@ def _run_group(cases: list[Case]) -> list[dict[str, Any]]:
                                  rate_hz=scn.rate_hz, actuator_delay_steps=scn.actuator_delay_steps,
                                  tyre_lift_off=scn.tyre_lift_off, bump_stops=scn.bump_stops)
         outputs[i] = result.outputs[:, cols]
-    loop_s = time.perf_counter() - t1
-    t2 = time.perf_counter()
+    loop_s = time.thread_time() - t1
+    t2 = time.thread_time()
     for i, r in enumerate(rows):
         y = outputs[i]
         r["engine"] = engines[i]
@@ -264,11 +264,31 @@ def _run_group(cases: list[Case]) -> list[dict[str, Any]]:
             continue
         r.update(_metrics(system, y, scn.rate_hz))
         r["status"] = "ok"
-    metrics_s = time.perf_counter() - t2
+    metrics_s = time.thread_time() - t2
     n = len(cases)
     for r in rows:
         r.update(road_s=road_s / n, loop_s=loop_s / n, metrics_s=metrics_s / n)
     return rows
+
+
+def warm_up() -> float:
+    """Import and first-call everything a chunk needs (a worker's start-up, not its first task's
+    time); returns the seconds it took. Run on every worker before the first task."""
+    t0 = time.perf_counter()
+    _limit_threads()
+    from ride_controller.base import PassiveController
+
+    from .. import engine
+    from ..analysis.metrics import segment_report
+    from ..model import load_model
+
+    model = load_model("quarter_car_2dof")
+    road = build_road(Scenario("quarter_car_2dof", (), "iso8608_C", 1, None, "passive", (), 0.05, 1000.0, 1,
+                               False, False))
+    batch = engine.simulate_batch(model, road, 2, seed=1, duration_s=0.05, rate_hz=1000.0,
+                                  controller=PassiveController(), outputs=["body.z.acc"])
+    segment_report({"body": batch.outputs[0, :, 0]}, 1000.0)
+    return time.perf_counter() - t0
 
 
 def run_chunk(cases: Sequence[Case]) -> list[dict[str, Any]]:

@@ -27,7 +27,7 @@ from typing import Any, Callable, Iterator, TextIO
 
 from .. import console
 from ..errors import ConfigError
-from .evaluate import run_chunk
+from .evaluate import run_chunk, warm_up
 from .results import ResultStore
 from .spec import Case, SweepSpec
 
@@ -192,6 +192,9 @@ def _run_dask(spec: SweepSpec, done: set[int], size: int, scheduler: str | None,
         _note(stream, f"ride-sim: sweep '{spec.name}': {summary.total:,} cases ({summary.already_done:,} done "
                       f"before), {summary.where}; Dask dashboard: {summary.dashboard}")
         client.wait_for_workers(1, timeout=60)
+        # imports and first calls on every worker now, as part of the start-up (a worker that
+        # joins later does them in its first task)
+        client.run(warm_up)
         threads = max(1, sum(client.nthreads().values()))
         window = 2 * threads + 2  # chunks in flight: every worker busy, the next ones queued
         store.run_info = {"mode": "dask", "scheduler": client.scheduler.address, "threads": threads,
