@@ -1,0 +1,32 @@
+"""Integration: the lockstep co-simulation with actuator dynamics and a semi-active damper equals
+the offline engine (the lag's states and the damper's coefficient are internal to Plant.step)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from comparison import max_relative_error
+from ride_sim import cosim
+from ride_sim.analysis.rundata import load_run
+from ride_sim.engine import simulate
+from ride_sim.runconfig import RunConfig
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.mark.parametrize("model_set, controller", [
+    (["actuators.suspension.dynamics=hydraulic"], "lqr"),
+    (["actuators.suspension.semi_active=cdc"], "skyhook_semi_active"),
+])
+def test_lockstep_with_hardware_models_equals_offline(tmp_path, model_set, controller):
+    config = RunConfig(model="quarter_car", road="seed_sine_bump", controller=controller, duration_s=1.0,
+                       model_set=model_set)
+    outcome = cosim.run(config, tmp_path / "bag", progress=False)
+    assert outcome.complete, outcome.problems
+    model = config.build_model()
+    expected = simulate(model, config.build_road(), config.build_controller(model), duration_s=config.duration_s,
+                        rate_hz=config.rate_hz, actuator_delay_steps=config.actuator_delay_steps)
+    run = load_run(outcome.bag)
+    got = [run.output(n) for n in model.output_names]
+    assert max_relative_error(model, np.column_stack(got), expected.outputs) < 1e-9
