@@ -7,8 +7,9 @@ for the model's contacts at t_k = k / rate and publishes ``/ride_sim/road``
 (sensor_msgs/JointState: name = contacts, position = z in m, velocity = dz/dt in m/s, stamp
 t_k). It follows the plant's ``/clock`` and stays at most ``road_ahead_samples`` samples ahead of
 it, so the plant never waits for the road and the road never floods the plant. Samples are
-computed in chunks; a road profile is a pure function of t, so the values equal the offline
-engine's bit for bit.
+computed in chunks with the offline engine's own sampling (:func:`ride_sim.engine.road_inputs`, a
+zero-order hold of 1 / rate), a pure function of t, so the values equal the offline engine's bit
+for bit.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
+from ride_sim.engine import road_inputs
 from ride_sim.errors import ConfigError
 from ride_sim.plant_loop import stamp_ns, step_of
 from ride_sim.ros import cdr
@@ -67,7 +69,11 @@ class RoadNode(Node):
         if i < 0 or i >= self._z.shape[1]:
             self._chunk_start = k
             t = np.arange(k, min(k + CHUNK, self.n_steps)) / self.rate
-            self._z, self._vz = self.road.sample(t, self.contacts)
+            # the engine's own sampling (a zero-order hold of 1 / rate: an ideal step keeps its
+            # tyre-damper impulse), so the samples equal the offline run's bit for bit
+            inputs = road_inputs(self.model, self.road, t, self.rate)
+            nc = len(self.contacts)
+            self._z, self._vz = inputs[:, :nc].T, inputs[:, nc:].T
             i = 0
         return self._z[:, i], self._vz[:, i]
 

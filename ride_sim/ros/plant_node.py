@@ -477,6 +477,7 @@ class PlantNode(Node):
             "failsafe_steps": c.failsafe_steps, "road_held_steps": c.road_held_steps, "road_rejected": c.road_rejected,
             "measurements_resent": self.resent,
             "actuator_limited_samples": self.plant.limited_samples,
+            "semi_active_clipped_samples": getattr(self.plant, "semi_active_clipped", 0),
             "faults": [f"{f.kind}@{f.step}: {f.detail}" for f in c.faults],
             "wall_s": round(self.wall_end - self.wall_start, 6),
             "steps_per_s": round(c.steps / (self.wall_end - self.wall_start), 1) if self.wall_end > self.wall_start else None,
