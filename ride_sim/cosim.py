@@ -129,6 +129,7 @@ def check_run(config: RunConfig, *, budget=None, bag: str | os.PathLike | None =
     config.build_road()
     controller = config.build_controller(model)
     sensors = config.sensor_names(model, controller)
+    config.build_sensor_stage(sensors)  # the sensor models name sensors of this run, with valid settings
     estimate = 0.0
     if bag is not None:
         from .ros.interfaces import outputs_topic_names
@@ -360,6 +361,7 @@ def config_from_args(args: argparse.Namespace, controller: str | None = None) ->
         "rate_hz": args.rate, "duration_s": args.duration, "mode": getattr(args, "mode", None),
         "actuator_delay_steps": args.actuator_delay, "tyre_lift_off": args.tyre_lift_off or None,
         "bump_stops": args.bump_stops or None, "clock_period_steps": getattr(args, "clock_period_steps", None),
+        "sensor_models": getattr(args, "sensor_models", None), "sensor_seed": getattr(args, "sensor_seed", None),
     }
     for key, value in given.items():
         if value is not None:
@@ -495,6 +497,10 @@ def add_cosim_commands(sub: Any) -> None:
     p.add_argument("--params-file", metavar="FILE.yaml", help="ROS 2 parameter file with run parameters "
                                                               "(command-line options override it)")
     p.add_argument("--log-dir", help="keep the nodes' logs here (default: a temporary folder)")
+    p.add_argument("--sensor-model", action="append", dest="sensor_models", metavar="SENSOR=MODEL",
+                   help="a real sensor on a signal: SENSOR=mems_accelerometer|lvdt or SENSOR={noise_density: ..., "
+                        "bias: ..., quantisation: ..., lowpass_hz: ..., sample_rate_hz: ...} (SI; repeatable)")
+    p.add_argument("--sensor-seed", type=int, default=None, metavar="N", help="seed of the sensor noise (default 0)")
     p.add_argument("--domain-id", type=int, default=None, metavar="N",
                    help="run in this ROS domain (default: a free one, printed at the start); with --controller "
                         "external, where your controller waits")

@@ -40,6 +40,10 @@ RUN_PARAMETER_DOCS = {
     "bump_stops": "suspension bump stops (stiff end stops beyond the free travel)",
     "sensors": "plant outputs published on /ride_sim/sensors besides the default set (ride-sim model info M "
                "--sensors) and what the controller reads, e.g. ['body.z.vel'] ([''] for none)",
+    "sensor_models": "sensor models, 'SENSOR=PRESET' (mems_accelerometer, lvdt) or 'SENSOR={noise_density: "
+                     "2e-4, bias: 0.01, quantisation: 0, lowpass_hz: 250, sample_rate_hz: 1000}' (SI units); [''] : "
+                     "ideal sensors",
+    "sensor_seed": "seed of the sensor models' noise (each sensor draws from its own stream)",
     "watchdog_timeout_s": "fail-safe passive (zero actuator force) after this long without a command (s); 0: "
                           "5 periods in realtime, 5 s of wall time in lockstep",
     "road_ahead_samples": "how many samples the road node publishes ahead of the plant",
@@ -66,6 +70,8 @@ class RunConfig:
     tyre_lift_off: bool = False
     bump_stops: bool = False
     sensors: list[str] = field(default_factory=list)  # published besides default_sensors(model) and the controller's
+    sensor_models: list[str] = field(default_factory=list)  # "SENSOR=PRESET" or "SENSOR={yaml mapping}" (ride_sim.sensors)
+    sensor_seed: int = 0  # seed of the sensor models' noise
     watchdog_timeout_s: float = 0.0  # fail-safe passive after this long without a command (0: auto)
     road_ahead_samples: int = 200  # how far the road node publishes ahead of the plant
     clock_period_steps: int = 1  # publish /clock after every this many steps (and after the last)
@@ -108,10 +114,34 @@ class RunConfig:
         if isinstance(self.realtime_priority, bool) or not isinstance(self.realtime_priority, int) \
                 or not (self.realtime_priority == 0 or 4 <= self.realtime_priority <= 99):
             raise bad("realtime_priority", f"must be 0 (normal scheduling) or 4-99, got {self.realtime_priority!r}")
+        if isinstance(self.sensor_seed, bool) or not isinstance(self.sensor_seed, int) or self.sensor_seed < 0:
+            raise bad("sensor_seed", f"must be a whole number >= 0, got {self.sensor_seed!r}")
         if self.executor not in ("events", "single"):
             raise bad("executor", f"unknown executor '{self.executor}' (choose from events, single)")
         if round(self.duration_s * self.rate_hz) < 1:
             raise bad("duration_s", f"{self.duration_s} s at {self.rate_hz} Hz is not one step")
+
+    def sensor_model_map(self) -> dict[str, Any]:
+        """``sensor_models`` as {sensor name: preset name or mapping} (one-line errors)."""
+        from .config import safe_load_text
+
+        models: dict[str, Any] = {}
+        for entry in self.sensor_models:
+            name, sep, spec = entry.partition("=")
+            name, spec = name.strip(), spec.strip()
+            if not sep or not name or not spec:
+                raise ConfigError(f"expected SENSOR=PRESET or SENSOR={{mapping}}, got '{entry}'", source="run",
+                                  key="sensor_models")
+            value = safe_load_text(spec, f"sensor_models {name}") if spec.startswith("{") else spec
+            models[name] = value
+        return models
+
+    def build_sensor_stage(self, sensor_names):
+        """The run's sensor models over ``sensor_names`` (None when every sensor is ideal)."""
+        from .sensors import SensorStage
+
+        models = self.sensor_model_map()
+        return SensorStage(sensor_names, models, self.rate_hz, self.sensor_seed) if models else None
 
     @property
     def has_controller(self) -> bool:
@@ -181,7 +211,7 @@ class RunConfig:
             default = defaults[key].default
             if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
                 values[key] = float(value)
-            if key in ("model_set", "sensors"):
+            if key in ("model_set", "sensors", "sensor_models"):
                 if value in (None, ""):
                     values[key] = []
                 elif not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
@@ -201,7 +231,7 @@ class RunConfig:
     def ros_parameters(self) -> dict[str, Any]:
         """As ROS parameters (empty lists become [''] so the parameter type stays string array)."""
         params = self.to_mapping()
-        for key in ("model_set", "sensors"):
+        for key in ("model_set", "sensors", "sensor_models"):
             params[key] = list(params[key]) or [""]
         return params
 
@@ -254,6 +284,8 @@ class RunConfig:
             "controller_spec": spec() if callable(spec) else spec,
             "controller_name": getattr(controller, "name", self.controller),
             "sensors": self.sensor_names(model, controller),
+            "sensor_models": (lambda st: st.config() if st is not None else None)(
+                self.build_sensor_stage(self.sensor_names(model, controller))),
             "actuators": list(controller.actuator_names),
             "contacts": [c.name for c in model.contacts],
             "dof_names": model.dof_names,

@@ -373,3 +373,29 @@ def test_play_republishes_the_bag_with_its_timing(lockstep_run, tmp_path):
     assert counts == outcome.recorded
     # original timing, three times as fast: 1.5 s of bag time takes about 0.5 s
     assert elapsed > 1.5 / 3
+
+
+def test_lockstep_with_sensor_models_equals_the_offline_engine(tmp_path):
+    # noisy, biased, quantised, filtered sensors: the plant node applies the same seeded stage as
+    # the offline engine, so the loop is still equal bit for bit; the bag holds the readings
+    config = RunConfig(model="quarter_car", road="seed_sine_bump", controller="skyhook", duration_s=1.0,
+                       sensor_models=["body.z.vel={preset: mems_accelerometer, bias: 0.02}"], sensor_seed=7)
+    outcome = cosim.run(config, tmp_path / "bag", progress=False)
+    assert outcome.complete, outcome.problems
+    model = config.build_model()
+    expected = simulate(model, config.build_road(), config.build_controller(model), duration_s=config.duration_s,
+                        rate_hz=config.rate_hz, sensor_models=config.sensor_model_map(),
+                        sensor_seed=config.sensor_seed)
+    run = load_run(outcome.bag)
+    assert max_relative_error(model, recorded_outputs(run, model), expected.outputs) < 1e-9
+    assert run.document["sensor_models"]["seed"] == 7
+    with BagReader(outcome.bag) as bag:
+        from ride_sim.ros.cdr import JointStateDecoder
+
+        decoder = JointStateDecoder()
+        readings = [decoder.decode(m.data) for m in bag.messages([itf.SENSORS.name])]
+    i = readings[0].names.index("body.z.vel")
+    measured = np.array([r.position[i] for r in readings])
+    true = run.output("body.z.vel")
+    assert abs(np.mean(measured - true) - 0.02) < 0.005  # the bias, plus zero-mean noise
+    assert np.std(measured - true) > 0  # and noise

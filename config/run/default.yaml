@@ -20,6 +20,8 @@
     tyre_lift_off: false     # tyres may leave the road (unilateral contact); false: linear tyre
     bump_stops: false        # suspension bump stops (stiff end stops beyond the free travel)
     sensors: ['']            # plant outputs published on /ride_sim/sensors besides the default set (ride-sim model info M --sensors) and what the controller reads, e.g. ['body.z.vel'] ([''] for none)
+    sensor_models: ['']      # sensor models, 'SENSOR=PRESET' (mems_accelerometer, lvdt) or 'SENSOR={noise_density: 2e-4, bias: 0.01, quantisation: 0, lowpass_hz: 250, sample_rate_hz: 1000}' (SI units); [''] : ideal sensors
+    sensor_seed: 0           # seed of the sensor models' noise (each sensor draws from its own stream)
     watchdog_timeout_s: 0.0  # fail-safe passive (zero actuator force) after this long without a command (s); 0: 5 periods in realtime, 5 s of wall time in lockstep
     road_ahead_samples: 200  # how many samples the road node publishes ahead of the plant
     clock_period_steps: 1    # /clock after every this many steps, and after the last (<= road_ahead_samples)

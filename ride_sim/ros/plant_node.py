@@ -80,6 +80,8 @@ class PlantNode(Node):
         self.expect_commands = cfg.has_controller and bool(self.model.actuators)
         self.actuators = [a.name for a in self.model.actuators] if self.expect_commands else []
         self.sensor_names = cfg.sensor_names(self.model, controller)
+        # what real sensors add (noise, bias, quantisation, ...; None: ideal), as the offline engine applies it
+        self.sensor_stage = cfg.build_sensor_stage(self.sensor_names)
         # run-unique: a measurement carries it in header.frame_id, a command must carry it back
         self.token = secrets.token_hex(8)
         self.document = cfg.document(self.model, road, controller)
@@ -349,7 +351,8 @@ class PlantNode(Node):
         k = self.loop.k
         y = self.loop.step(wall_s)
         ns = stamp_ns(k, self.rate)
-        self.last_sensors = self.enc_sensors.encode(ns, y[self.sensor_cols])
+        readings = y[self.sensor_cols] if self.sensor_stage is None else self.sensor_stage.apply(y[self.sensor_cols])
+        self.last_sensors = self.enc_sensors.encode(ns, readings)
         if self.realtime:
             self.sensor_wall[k] = time.perf_counter()
             if len(self.sensor_wall) > self.rate:  # measurements a second old are never answered now
