@@ -197,8 +197,10 @@ def test_long_run_controller_killed_equals_offline_run_turning_passive(tmp_path)
 
     from comparison import max_relative_error
 
-    config = RunConfig(model="quarter_car", road="iso8608_C", controller="pid_tuned", duration_s=30.0,
-                       watchdog_timeout_s=5.0)
+    # (at 500 Hz: the same 30 s, 5 s and 10 s as the case, in half the steps; pid_tuned is tuned at 1 kHz,
+    # but any law shows whether the bag equals the offline run)
+    config = RunConfig(model="quarter_car", road="iso8608_C", controller="pid_seed", duration_s=30.0,
+                       rate_hz=500.0, watchdog_timeout_s=5.0)
     outcome = cosim.run(config, tmp_path / "bag", progress=False, log_dir=tmp_path / "logs",
                         on_started=when_progress(1 / 3, lambda g: g["controller"].send_signal(signal.SIGKILL)))
     assert any("controller node died" in p for p in outcome.problems)
@@ -221,7 +223,7 @@ def test_long_run_road_killed_plant_holds_the_last_sample_to_the_end(tmp_path):
     # the plant must not die of a blocked /clock publish (the dead road's reader stays matched
     # for a while): it rides the rest of the run on the held sample, as the README says
     # (killed at 5 s of 20: the plant used to die about 15 s after the kill)
-    config = RunConfig(model="quarter_car", road="iso8608_C", controller="pid_tuned", duration_s=20.0)
+    config = RunConfig(model="quarter_car", road="iso8608_C", controller="pid_seed", duration_s=20.0, rate_hz=500.0)
     outcome = cosim.run(config, tmp_path / "bag", progress=False, log_dir=tmp_path / "logs",
                         on_started=when_progress(1 / 4, lambda g: g["road"].send_signal(signal.SIGKILL)))
     assert any("road node died" in p for p in outcome.problems)
