@@ -391,6 +391,13 @@ class MessageInfoSubscription:
                 if taken is None:
                     return
                 self._callback(taken[0], taken[1])
+        except Exception as exc:  # noqa: BLE001 - a task's exception would vanish in its future
+            # end the node with one line and exit 1, as an exception out of a callback would
+            from ..errors import one_line
+
+            _fatal.append(f"handling {self.topic_name}: {type(exc).__name__}: {one_line(exc)}")
+            if _current_stop is not None:
+                _current_stop.set("callback error")
         finally:
             self._taken.set()
 
