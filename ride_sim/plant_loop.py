@@ -11,18 +11,21 @@ k + actuator_delay_steps; before any command can exist the force is zero.
 
 lockstep
     step k runs once the road sample k and the command answering step k - delay are there.
-    If that command does not come within ``watchdog_timeout_s`` (wall clock), the step runs
-    fail-safe passive (zero force) and a fault is recorded; the run never hangs.
-    Without road samples for ``road_timeout_s`` the plant holds the last one and goes on;
-    a fault is recorded (and another when samples return).
+    If the plant has waited ``watchdog_timeout_s`` (wall clock) for that command, the step runs
+    fail-safe passive (zero force) and a fault is recorded; the run never hangs. If it has
+    waited ``road_timeout_s`` for the road sample, the road is lost: the plant holds the last
+    sample to the end and a fault is recorded (and another if samples return). A wait counts
+    only while the plant waits for that peer: a stall of one is never taken for the loss of
+    the other. Before the first command the plant waits ``first_command_timeout_s``.
 realtime
     step k runs on the wall-clock tick; the newest command received is held (zero-order hold)
-    and the road sample k is used, or the last one held if it is missing.
+    and the road sample k is used, or the last one held if it is missing. The watchdog trips
+    when no valid command has come for ``watchdog_timeout_s``.
 
-Watchdog (both modes): when no valid command has arrived for ``watchdog_timeout_s``, forces go to
-zero (fail-safe passive) until commands return. Invalid commands (wrong names or length,
-non-finite values) are rejected and counted; forces beyond the actuator limits are clamped by
-the plant's actuator stage and counted there.
+Watchdog (both modes): forces go to zero (fail-safe passive) until commands return. Commands
+are checked (see :class:`PlantLoop`: names, values, stamp window, run token, one source);
+rejected ones are counted by reason. Forces beyond the actuator limits are clamped by the
+plant's actuator stage and counted there.
 """
 
 from __future__ import annotations

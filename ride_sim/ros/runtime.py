@@ -260,7 +260,7 @@ def node_main(name: str, make_node: Callable[[Any], Any], body: Callable[[Any, A
     node = None
     try:
         node = make_node(context)
-        # a node may need a particular executor (the plant reads MessageInfo: see PlantNode.executor_kind)
+        # a node may choose its executor (the recorder: see RecorderNode.executor_kind)
         executor = make_executor(getattr(node, "executor_kind", node.config.executor), context)
         executor.add_node(node)
         code = int(body(node, executor, stop))
