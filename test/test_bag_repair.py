@@ -202,24 +202,6 @@ def test_damage_inside_a_file_is_reported_not_hidden(tmp_path):
 # Full disk
 # --------------------------------------------------------------------------------------------
 
-@pytest.fixture
-def small_disk(tmp_path):
-    """A 4 MiB tmpfs (root only): a disk that really fills up."""
-    mount = tmp_path / "disk"
-    mount.mkdir()
-    if os.geteuid() != 0 or shutil.which("mount") is None:
-        pytest.skip("mounting a tmpfs needs root (the ENOSPC tests below cover the same path)")
-    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=4m,mode=0755", "tmpfs", str(mount)],
-                          capture_output=True, text=True)
-    if done.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.strip()}")
-    try:
-        yield mount
-    finally:
-        if subprocess.run(["umount", str(mount)]).returncode != 0:
-            subprocess.run(["umount", "-l", str(mount)])
-
-
 def fill(bag: BagWriter, flush_every: int = 2000, start: int = 0) -> tuple[int, BagWriteError]:
     """Write messages start, start + 1, ... until the bag fails; (messages accepted, the error)."""
     accepted = 0

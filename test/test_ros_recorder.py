@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -517,24 +515,6 @@ def test_a_recorder_killed_with_sigkill_leaves_a_bag_that_repair_opens(tmp_path,
         js = reader.read_joint_states("/joint_states")
     assert n > 0
     np.testing.assert_array_equal(js.position[:, 0], np.arange(n))  # what was flushed, in order, no gap
-
-
-@pytest.fixture
-def small_disk(tmp_path):
-    """A 4 MiB tmpfs (root only): a disk that really fills up."""
-    mount = tmp_path / "disk"
-    mount.mkdir()
-    if os.geteuid() != 0 or shutil.which("mount") is None:
-        pytest.skip("mounting a tmpfs needs root (test_bag_repair covers the full-disk path with ENOSPC)")
-    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=4m,mode=0755", "tmpfs", str(mount)],
-                          capture_output=True, text=True)
-    if done.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.strip()}")
-    try:
-        yield mount
-    finally:
-        if subprocess.run(["umount", str(mount)]).returncode != 0:
-            subprocess.run(["umount", "-l", str(mount)])
 
 
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])

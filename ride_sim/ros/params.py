@@ -27,25 +27,12 @@ from rclpy.parameter import Parameter
 
 from ..errors import ConfigError
 from ..nodeparams import NodeParameter, run_parameters
+from ..nodeparams import kind as _kind
 from ..runconfig import RunConfig
 
 # Parameters every rclpy node has, or that ROS tools set on any node.
 ROS_OWN_PARAMETERS = ("use_sim_time", "start_type_description_service", "start_parameter_event_publisher")
 ROS_OWN_PREFIXES = ("qos_overrides.",)
-
-
-def _kind(value: Any) -> str:
-    if isinstance(value, bool):
-        return "bool"
-    if isinstance(value, int):
-        return "integer"
-    if isinstance(value, float):
-        return "double"
-    if isinstance(value, str):
-        return "string"
-    if isinstance(value, (list, tuple)):
-        return "string array"
-    return type(value).__name__
 
 
 def coerce(parameter: NodeParameter, given: Any, source: str) -> Any:
