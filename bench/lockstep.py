@@ -81,14 +81,16 @@ class environ:
                 os.environ[k] = v
 
 
-def run_cosim(cfg, bag: Path, transport: str | None = None, publication_mode: str | None = None):
+def run_cosim(cfg, bag: Path, transport: str | None = None, publication_mode: str | None = None,
+              recorder: dict | None = None):
     from ride_sim import cosim
 
     if bag.exists():
         shutil.rmtree(bag)
     with environ(FASTDDS_BUILTIN_TRANSPORTS=transport, RMW_FASTRTPS_PUBLICATION_MODE=publication_mode):
         t0 = time.perf_counter()
-        outcome = cosim.run(cfg, bag, progress=False, log_dir=bag.parent / f"{bag.name}.logs")
+        outcome = cosim.run(cfg, bag, progress=False, log_dir=bag.parent / f"{bag.name}.logs",
+                            recorder_parameters=recorder)
         wall = time.perf_counter() - t0
     return outcome, wall
 
@@ -311,9 +313,11 @@ def run(ctx) -> list[Figure]:
     model, expected = offline_reference(base_cfg)
 
     runs = {}
-    # (executor, transport, publication mode, run-configuration changes)
-    # the defaults first, then one lever changed at a time (each row kept, win or lose)
-    levers = [("events", "default", None, {}), ("events", "default", None, {"state_block_samples": 1}),
+    # (executor, transport, publication mode, run-configuration changes; "recorder.NAME": a
+    # recorder parameter); the defaults first, then one lever changed at a time (each row kept,
+    # win or lose)
+    levers = [("events", "default", None, {}), ("events", "default", None, {"recorder.take_period_s": 0.0}),
+              ("events", "default", None, {"state_block_samples": 1}),
               ("events", "default", None, {"road_block_samples": 1}),
               ("events", "default", None, {"clock_period_steps": 1 if base_cfg.clock_period_steps != 1 else 10}),
               ("events", "default", None, {"road_block_samples": 50, "clock_period_steps": 50,
@@ -327,17 +331,18 @@ def run(ctx) -> list[Figure]:
     wakeups: dict[str, dict[str, float]] = {}
     meta = {}
     for executor, transport, mode, changes in levers:
-        cfg = config(duration, executor=executor, **changes)
+        recorder = {k.split(".", 1)[1]: v for k, v in changes.items() if k.startswith("recorder.")}
+        cfg = config(duration, executor=executor, **{k: v for k, v in changes.items() if not k.startswith("recorder.")})
         label = f"{executor}/{transport}" + (f"/{mode.lower()}" if mode else "") + "".join(
             f"/{k}={v}" for k, v in changes.items())
         meta[label] = (executor, transport, mode, changes)
 
-        def one(cfg=cfg, transport=transport, label=label, mode=mode):
+        def one(cfg=cfg, transport=transport, label=label, mode=mode, recorder=recorder):
             sampler = CpuSampler()
             sampler.start()
             try:
                 outcome, wall = run_cosim(cfg, ctx.work / f"lockstep_{label.replace('/', '_')}", TRANSPORTS[transport],
-                                          mode)
+                                          mode, recorder)
             finally:
                 sampler.stop()
             err = check_outcome(outcome, cfg, expected, model)

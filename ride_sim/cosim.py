@@ -190,8 +190,12 @@ def attach_lines(config: RunConfig, domain_id: int, params_file: Path) -> list[s
 
 def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", overwrite: bool = False,
         log_dir: str | os.PathLike | None = None, progress: bool = True, startup_timeout_s: float = 120.0,
-        stream=None, on_started=None, domain_id: int | None = None) -> RunOutcome:
+        stream=None, on_started=None, domain_id: int | None = None,
+        recorder_parameters: dict | None = None) -> RunOutcome:
     """One co-simulation run (see the module docstring).
+
+    ``recorder_parameters`` sets the recorder's own parameters (ride_sim.nodeparams.RECORDER),
+    e.g. ``{"take_period_s": 0.0}``; bag, storage and topics come from this call.
 
     ``on_started(group)`` is called once every node process is started (tests use it to inject
     faults into the running processes). ``domain_id``: join this ROS domain instead of reserving
@@ -236,7 +240,7 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
             # time on the same time base as the streams
             "bag": str(bag), "storage": storage, "topics": topics, "use_sim_time": True,
             # realtime: SCHED_FIFO just below the loop's nodes (RunConfig.priority_of)
-            "sched_fifo_priority": config.priority_of("recorder")}))
+            "sched_fifo_priority": config.priority_of("recorder"), **(recorder_parameters or {})}))
         if start_controller:
             group.start("controller", [sys.executable, "-m", NODE_MODULES["controller"], *ros_params])
         group.start("road", [sys.executable, "-m", NODE_MODULES["road"], *ros_params])

@@ -73,6 +73,9 @@ RECORDER = (
                                      "receive time for types without one) or receive (receive time for all)"),
     NodeParameter("flush_period_s", 1.0, "put what was recorded on disk this often, s (what a kill -9 can lose; "
                                          "0: only at the end)"),
+    NodeParameter("take_period_s", 0.005, "take the messages that have arrived this often, s, all in one batch "
+                                          "(one wake-up per batch, not per message; a message waits at most this "
+                                          "long in the middleware's queue, nothing is lost); 0: each as it arrives"),
     NodeParameter("status_period_s", 0.2, "publish ~/status (latched: messages recorded per topic) at most this "
                                           "often, s"),
     NodeParameter("exit_at_run_end", True, "finalise the bag and exit 0 once the run has ended: the plant's summary "

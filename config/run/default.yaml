@@ -58,6 +58,7 @@ recorder:
     overwrite: false        # replace the bag folder named by bag if it exists (only a bag folder)
     stamp: header           # bag time of a message: header (its header stamp, the sim time of its step; receive time for types without one) or receive (receive time for all)
     flush_period_s: 1.0     # put what was recorded on disk this often, s (what a kill -9 can lose; 0: only at the end)
+    take_period_s: 0.005    # take the messages that have arrived this often, s, all in one batch (one wake-up per batch, not per message; a message waits at most this long in the middleware's queue, nothing is lost); 0: each as it arrives
     status_period_s: 0.2    # publish ~/status (latched: messages recorded per topic) at most this often, s
     exit_at_run_end: true   # finalise the bag and exit 0 once the run has ended: the plant's summary is in, every node publishing on the diagnostics topic has sent its summary (or left), and every topic holds what the summaries say was published or has no publisher left (false: record until SIGINT/SIGTERM)
     end_idle_s: 1.0         # after the run's end, a topic that no summary counts (an external controller's commands) is complete once the plant has left and nothing came on it for this long, s

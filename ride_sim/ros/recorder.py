@@ -17,11 +17,19 @@ appears in the graph (its QoS is matched: transient-local and best-effort publis
 topics are subscribed transient-local (:data:`~ride_sim.ros.qos.LATCHED_QOS`), the others with
 :data:`~ride_sim.ros.qos.STREAM_QOS` (reliable, keep-all).
 
+``take_period_s``: how the messages are taken from the middleware. With a period (default 5 ms)
+a timer takes every message that has arrived, all topics, in one batch: the recorder's thread
+wakes this often instead of once per message (in lockstep that is most of its CPU: about half of
+what a message costs it, ``bench/RESULTS.md`` section 3). A message waits at most that long in
+the middleware's queue, which holds it (reliable, keep-all): nothing is lost, the bag is the
+same. 0 takes each message as it arrives (a callback per message in the executor).
+
 ``stamp`` (``header`` | ``receive``): bag time of each message. ``header``: ``header.stamp`` for
 types whose first field is a std_msgs/Header (in ride_sim: sim time, exactly the step the message
 belongs to, however late it was received); other types get the receive time. ``receive``: receive
 time for every message (what ``ros2 bag record`` does). Receive time is the node clock, so in a
-sim-time run pass ``use_sim_time:=true`` (and publish /clock) to keep one time base.
+sim-time run pass ``use_sim_time:=true`` (and publish /clock) to keep one time base. With a
+``take_period_s`` the receive time is when the batch was taken (at most that period later).
 
 **End of the run** (``exit_at_run_end``): the plant publishes its summary on
 /ride_sim/diagnostics at its end (a DiagnosticStatus named :data:`RUN_END_STATUS`, message
@@ -205,6 +213,8 @@ class RecorderNode(Node):
         self._own_timers = []
         p = self._read_parameters()
         self.settings = p
+        # take_period_s > 0: the recorded topics are this inbox's, taken in batches by a timer
+        self._inbox = runtime.InfoInbox(self) if p["take_period_s"] > 0 else None
         self.stamp = p["stamp"]
         self.executor_kind = p["executor"]
         # Check every topic before the bag folder exists, so a mistake leaves nothing behind.
@@ -253,6 +263,8 @@ class RecorderNode(Node):
         self._status_pub = self.create_publisher(_status_class(), "~/status", LATCHED_QOS)
         self._status_sent: tuple | None = None
         self._own_timers.append(self.create_timer(p["status_period_s"], self._publish_status, clock=steady))
+        if self._inbox is not None:
+            self._own_timers.append(self.create_timer(p["take_period_s"], self.take, clock=steady))
         if p["flush_period_s"] > 0:
             self._own_timers.append(self.create_timer(p["flush_period_s"], self._flush, clock=steady))
         if self._pending:
@@ -280,7 +292,7 @@ class RecorderNode(Node):
         if not 0 <= fifo <= 99:
             raise ConfigError(f"must be a whole number 0-99 (0: normal scheduling), got {fifo!r}",
                               source=where, key="sched_fifo_priority")
-        for name in ("flush_period_s", "end_idle_s", "end_timeout_s", "max_wall_time_s"):
+        for name in ("flush_period_s", "end_idle_s", "end_timeout_s", "max_wall_time_s", "take_period_s"):
             if not values[name] >= 0:
                 raise ConfigError(f"must be >= 0, got {values[name]!r}", source=where, key=name)
         if not values["status_period_s"] > 0:
@@ -292,7 +304,16 @@ class RecorderNode(Node):
         self._bag.add_topic(name, msgtype, qos=to_rosbags_qos(qos))
         self._counts[name] = 0
         callback = self._make_callback(name, msgtype, self.stamp == "header" and _has_header(cls))
-        self._subs.append(self.create_subscription(cls, name, callback, qos, raw=True))
+        if self._inbox is not None:
+            self._subs.append(self._inbox.subscribe(cls, name, qos, lambda raw, _info: callback(raw)))
+        else:
+            self._subs.append(self.create_subscription(cls, name, callback, qos, raw=True))
+
+    def take(self) -> int:
+        """Record every message that has arrived on the batched subscriptions; how many."""
+        if self._inbox is None or self.closed or self.error is not None:
+            return 0
+        return self._inbox.take_all()
 
     def _make_callback(self, topic: str, msgtype: str, header: bool):
         write = self._bag.write
@@ -504,6 +525,7 @@ class RecorderNode(Node):
     def close(self) -> dict[str, int]:
         """Stop recording and finalise the bag; returns the counts. Safe to call twice."""
         if not self.closed:
+            self.take()
             self.closed = True
             for timer in self._own_timers:
                 timer.cancel()
@@ -521,6 +543,8 @@ class RecorderNode(Node):
             if self._bag is not None:
                 self.close()
         finally:
+            if self._inbox is not None:
+                self._inbox.close()
             super().destroy_node()
 
 
@@ -560,6 +584,7 @@ def _drain(executor, node: RecorderNode, *, quiet_s: float = 0.15, limit_s: floa
     last_total, last_change = node.total, time.monotonic()
     while time.monotonic() < end and node.error is None:
         executor.spin_once(timeout_sec=0.02)
+        node.take()
         now = time.monotonic()
         if node.total != last_total:
             last_total, last_change = node.total, now

@@ -55,8 +55,10 @@ def wait_for_flushed_data(bag: Path, recorder, min_bytes: int = 20_000) -> None:
 # Tests: recording
 # --------------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("storage,executor", [("mcap", "events"), ("sqlite3", "single")])
-def test_recorder_loses_nothing_and_its_bag_reads_everywhere(tmp_path, storage, executor):
+# take_period_s: messages taken in batches (the default, 5 ms) or each as it arrives (0)
+@pytest.mark.parametrize("storage,executor,take_period_s", [("mcap", "events", 0.005), ("sqlite3", "single", 0.005),
+                                                            ("mcap", "events", 0.0)])
+def test_recorder_loses_nothing_and_its_bag_reads_everywhere(tmp_path, storage, executor, take_period_s):
     k = 3000 if storage == "mcap" else 1000
     bag = tmp_path / "bag"
     with ProcessGroup() as group:
@@ -65,7 +67,7 @@ def test_recorder_loses_nothing_and_its_bag_reads_everywhere(tmp_path, storage, 
         recorder = start_recorder(group, bag, ["/joint_states|sensor_msgs/msg/JointState",
                                                "/commands|std_msgs/msg/Float64MultiArray",
                                                "/run_config|std_msgs/msg/String|latched"],
-                                  storage=storage, executor=executor)
+                                  storage=storage, executor=executor, take_period_s=take_period_s)
         summary = finish(group, publisher, recorder)
     assert summary["counts"] == {"/joint_states": k, "/commands": k, "/run_config": 1}
     assert summary["finalised"] is True and summary["stopped_by"] == "SIGINT"
@@ -227,6 +229,7 @@ def test_recorder_refuses_bad_parameters_in_one_line(tmp_path):
         "old_cap": ({"bag": str(tmp_path / "g"), "max_wall_time_s": -1.0}, "max_wall_time_s: must be >= 0"),
         "storage": ({"bag": str(tmp_path / "h"), "storage": "rosbag1"}, "unknown storage 'rosbag1'"),
         "double_as_int": ({"bag": str(tmp_path / "i"), "flush_period_s": "often"}, "flush_period_s: expected a double"),
+        "take": ({"bag": str(tmp_path / "j"), "take_period_s": -0.001}, "take_period_s: must be >= 0"),
     }
     with ProcessGroup() as group:
         for name, (params, _) in cases.items():
@@ -239,7 +242,7 @@ def test_recorder_refuses_bad_parameters_in_one_line(tmp_path):
         lines = [line for line in res.stderr_tail.splitlines() if line.strip()]
         assert len(lines) == 1 and lines[0].startswith("recorder: error:") and text in lines[0], (name, res.stderr_tail)
         assert "Traceback" not in res.stderr_tail
-    assert not any((tmp_path / d).exists() for d in "bcdefghi")  # a refused start leaves no bag folder
+    assert not any((tmp_path / d).exists() for d in "bcdefghij")  # a refused start leaves no bag folder
 
 
 def test_help_prints_usage_and_starts_no_node(tmp_path):
