@@ -210,6 +210,9 @@ class PIDController:
         self._preload: np.ndarray | None = None
         self._last_e = np.zeros(n)
         self.saturated_samples = 0
+        # one loop on one actuator (a quarter car's): update() on Python floats, see _update_one
+        self._one = len(self.loops) == 1 and len(acts) == 1
+        self._scalars = self._scalar_coefficients()
 
     # -- coefficients --------------------------------------------------------------------------
     def _coefficients(self, dt: float) -> _Coefficients:
@@ -253,7 +256,66 @@ class PIDController:
             self._prev[:] = f
             self._preload = f.copy()
 
+    def _scalar_coefficients(self) -> tuple[float, ...]:
+        c = self._c
+        return (float(c.kp[0]), float(c.ki_dt[0]), float(c.beta[0]), float(c.gd[0]), float(c.a[0]),
+                bool(c.has_i[0]), float(self.G[0, 0]), float(self._G_pinv[0, 0]), float(self.reference[0]),
+                bool(self._on_measurement[0]))
+
     def update(self, sensors: np.ndarray) -> np.ndarray:
+        if self._one:
+            return self._update_one(sensors)
+        return self._update_vector(sensors)
+
+    def _update_one(self, sensors: np.ndarray) -> np.ndarray:
+        """:meth:`_update_vector` for one loop on one actuator, on Python floats.
+
+        The same operations in the same order, so the same result to the last bit (a test
+        checks it), at about a fifth of the cost: numpy's per-call overhead on one-element
+        arrays was 50 us of a 1 kHz co-simulation step.
+        """
+        kp, ki_dt, beta, gd, a, has_i, g, g_pinv, reference, on_measurement = self._scalars
+        m = float((self.W @ np.asarray(sensors, dtype=float))[0])
+        e = reference - m
+        d = -m if on_measurement else e
+        if self._first:
+            self._xf[0] = d
+            self._first = False
+            if self._preload is not None:
+                want = g_pinv * float(self._preload[0])
+                self._xi[0] = want - (kp + beta * ki_dt) * e if has_i else 0.0
+                self._preload = None
+        xi = float(self._xi[0])
+        xf = float(self._xf[0])
+        v = kp * e + xi + beta * ki_dt * e + gd * (d - xf)
+        f = g * v
+        limits = self.limits
+        force_limit = float(limits.force_limit_n[0])
+        lo, hi = -force_limit, force_limit
+        if limits.limit_rate:
+            step = float(limits.rate_limit_n_s[0]) * limits.dt
+            prev = float(self._prev[0])
+            lo = max(lo, prev - step)
+            hi = min(hi, prev + step)
+        fs = min(max(f, lo), hi)
+        high = f > hi
+        low = f < lo
+        if high or low:
+            self.saturated_samples += 1
+        di = ki_dt * e
+        if self.anti_windup == "conditional":
+            push = g * di
+            if (push > 0 and high) or (push < 0 and low):
+                di = 0.0
+        elif self.anti_windup == "back_calculation":
+            di = di + ((self.dt / float(self._tt[0])) * (g_pinv * (fs - f)) if has_i else 0.0)
+        self._xi[0] = xi + di
+        self._xf[0] = a * xf + (1.0 - a) * d
+        self._prev[0] = fs
+        self._last_e[0] = e
+        return np.array([fs])
+
+    def _update_vector(self, sensors: np.ndarray) -> np.ndarray:
         c = self._c
         m = self.W @ np.asarray(sensors, dtype=float)
         e = self.reference - m
@@ -294,6 +356,7 @@ class PIDController:
         old = self._c
         self.loops[j] = replace(self.loops[j], gains=gains)
         self._c = self._coefficients(self.dt)
+        self._scalars = self._scalar_coefficients()
         self._tt[j] = self.loops[j].default_tracking_time_s(self.dt)
         if bumpless and not self._first:
             e = self._last_e[j]

@@ -205,3 +205,30 @@ def test_bumpless_reset_with_forces_and_online_gain_change():
     # constant error: without the bumpless correction the output would jump by -15 * 0.3 = -4.5;
     # with it only the integrator's own increment (ki dt e) separates successive outputs
     assert after - before == pytest.approx(5.0 * DT * (-0.3), abs=1e-12)
+
+
+@pytest.mark.parametrize("anti_windup", ["conditional", "back_calculation", "none"])
+@pytest.mark.parametrize("integral, on", [("backward_euler", "measurement"), ("tustin", "error")])
+def test_one_loop_float_path_equals_the_array_path_bit_for_bit(anti_windup, integral, on):
+    """update() of one loop on one actuator runs on Python floats (_update_one); the array code
+    (_update_vector, every other controller) must give the same forces, integrators and
+    saturation counts to the last bit: in and out of force and rate saturation, with a preload
+    and an online gain change."""
+    rng = np.random.default_rng(7)
+    m = 0.02 * np.cumsum(rng.normal(0.0, 0.4, 600))
+    pair = []
+    for use_floats in (True, False):
+        ctl = one_loop(40.0, 30.0, 0.5, tf=0.02, integral=integral, on=on, limit=15.0, rate=5000.0,
+                       anti_windup=anti_windup, reference=0.3)
+        assert ctl._one
+        ctl._one = use_floats
+        ctl.reset(forces=[3.0])
+        out = [ctl.update(np.atleast_1d(x))[0] for x in m[:300]]
+        ctl.set_gains(0, PIDGains(25.0, 15.0, 0.2))
+        out += [ctl.update(np.atleast_1d(x))[0] for x in m[300:]]
+        pair.append((np.array(out), ctl.integrator_n, ctl.saturated_samples))
+    (f1, i1, s1), (f2, i2, s2) = pair
+    assert 50 < s1 < 550  # the run is in and out of saturation
+    assert s1 == s2
+    np.testing.assert_array_equal(f1, f2)
+    np.testing.assert_array_equal(i1, i2)
