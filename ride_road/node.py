@@ -43,7 +43,12 @@ from ride_sim.ros.params import declare_run_parameters, usage
 from ride_sim.ros.qos import STREAM_QOS, loop_stream_qos
 from ride_sim.simtime import stamp_ns, step_of
 
-CHUNK = 1000
+# Samples computed at a time (bit-identical whatever the chunk, see ride_road.iso8608). Small,
+# because a chunk is one burst of work that publishes nothing until it is done: 1,000 samples of
+# the ISO 8608 road (2,000 harmonics) took 17-24 ms, longer than the lead the road keeps at 2 kHz
+# once it is starved, and the plant held the road at every 1,000th step; 100 take 1.4 ms, and
+# cost less per sample too (14 us against 17-24: the work arrays stay in the cache).
+CHUNK = 100
 SUMMARY_STATUS = "ride_sim/road/summary"
 SUMMARY = "The road: publishes every contact's elevation and vertical velocity, ahead of the plant."
 
