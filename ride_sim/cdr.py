@@ -285,45 +285,81 @@ class TrajectoryBlockEncoder:
         body, pos = _header_and_names(frame_id, self.names)
         self._prefix = body
         self._prefix_end = pos  # payload offset after the names (the points' count comes next)
+        self._layouts: dict[int, _BlockLayout] = {}
 
-    def encode(self, stamp_ns: int, offsets_ns: Sequence[int], *arrays: np.ndarray) -> bytes:
-        """The block: one (samples, names) array per field, in ``fields`` order; ``offsets_ns``
-        per sample."""
-        m = len(offsets_ns)
-        if len(arrays) != len(self.fields):
-            raise ValueError(f"{len(arrays)} arrays for fields {self.fields}")
-        data = [np.ascontiguousarray(a, dtype="<f8") for a in arrays]
-        for a in data:
-            if a.shape != (m, self.n):
-                raise ValueError(f"block array of shape {a.shape} for {m} samples of {self.n} names")
-        by_field = dict(zip(self.fields, data))
-        sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
-        parts = [_HEADER, _STAMP.pack(sec, nsec), self._prefix]
+    def _layout(self, m: int) -> "_BlockLayout":
+        """Where everything of an ``m``-point block goes: a template of the message (names, array
+        lengths and padding filled in, values and durations zero) and the indices of the values in
+        its payload as float64 and of the durations as int32 (CDR aligns each float64 array to 8
+        and each Duration to 4 bytes of the payload, so both are whole indices). Made once per
+        block length."""
+        layout = self._layouts.get(m)
+        if layout is not None:
+            return layout
+        n = self.n
+        tail = bytearray()
         pos = self._prefix_end
         pad = (-pos) % 4
-        parts.append(b"\x00" * pad + _U32.pack(m))
+        tail += b"\x00" * pad + _U32.pack(m)
         pos += pad + 4
-        n = self.n
+        values = {f: np.empty((m, n), dtype=np.intp) for f in self.fields}
+        durations = np.empty((m, 2), dtype=np.intp)
         for i in range(m):
             for field in (*TRAJECTORY_FIELDS, "effort"):
-                values = by_field.get(field)
-                count = n if values is not None else 0
+                count = n if field in values else 0
                 pad = (-pos) % 4
-                head = b"\x00" * pad + _U32.pack(count)
+                tail += b"\x00" * pad + _U32.pack(count)
                 pos += pad + 4
                 if count:
                     pad = (-pos) % 8
-                    head += b"\x00" * pad
+                    tail += b"\x00" * pad
                     pos += pad
-                parts.append(head)
-                if count:
-                    parts.append(values[i].tobytes())
+                    values[field][i] = pos // 8 + np.arange(n)
+                    tail += b"\x00" * (8 * n)
                     pos += 8 * n
             pad = (-pos) % 4
-            d_sec, d_nsec = divmod(int(offsets_ns[i]), 1_000_000_000)
-            parts.append(b"\x00" * pad + _DURATION.pack(d_sec, d_nsec))
-            pos += pad + 8
-        return b"".join(parts)
+            tail += b"\x00" * pad
+            pos += pad
+            durations[i] = (pos // 4, pos // 4 + 1)
+            tail += b"\x00" * 8
+            pos += 8
+        template = _HEADER + b"\x00" * _STAMP.size + self._prefix + bytes(tail)
+        layout = _BlockLayout(template, tuple(values[f] for f in self.fields), durations)
+        if len(self._layouts) < 64:  # block lengths are few (the block size and a last one)
+            self._layouts[m] = layout
+        return layout
+
+    def encode(self, stamp_ns: int, offsets_ns: Sequence[int], *arrays: np.ndarray) -> bytes:
+        """The block: one (samples, names) array per field, in ``fields`` order; ``offsets_ns``
+        per sample.
+
+        The bytes are the message's template (:meth:`_layout`) with the values and durations
+        written in by index, so a block costs a few numpy calls whatever its length (the
+        per-point Python loop it replaces was 24 us a step of the plant's CPU)."""
+        m = len(offsets_ns)
+        if len(arrays) != len(self.fields):
+            raise ValueError(f"{len(arrays)} arrays for fields {self.fields}")
+        for a in arrays:
+            if np.shape(a) != (m, self.n):
+                raise ValueError(f"block array of shape {np.shape(a)} for {m} samples of {self.n} names")
+        layout = self._layout(m)
+        out = bytearray(layout.template)
+        payload_f8 = np.frombuffer(out, dtype="<f8", offset=4, count=(len(out) - 4) // 8)
+        for index, a in zip(layout.values, arrays):
+            payload_f8[index] = a
+        offsets = np.asarray(offsets_ns, dtype=np.int64)
+        payload_i4 = np.frombuffer(out, dtype="<i4", offset=4, count=(len(out) - 4) // 4)
+        payload_i4[layout.durations[:, 0]] = offsets // 1_000_000_000
+        payload_i4[layout.durations[:, 1]] = offsets % 1_000_000_000
+        sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+        _STAMP.pack_into(out, 4, sec, nsec)
+        return bytes(out)
+
+
+class _BlockLayout(NamedTuple):
+    template: bytes
+    values: tuple[np.ndarray, ...]  # per field: (points, names) float64 indices into the payload
+    durations: np.ndarray  # (points, 2): int32 indices of each point's sec and nanosec
 
 
 class RoadBlockEncoder(TrajectoryBlockEncoder):

@@ -624,6 +624,7 @@ def main(args: Sequence[str] | None = None) -> int:
         node = RecorderNode(context=context)
         executor = runtime.make_executor(node.executor_kind, context)
         executor.add_node(node)
+        runtime.freeze_startup_objects()
         why = runtime.realtime_priority(int(node.settings["sched_fifo_priority"]))
         if why:
             node.get_logger().warning(why)

@@ -317,6 +317,7 @@ def node_main(name: str, make_node: Callable[[Any], Any], body: Callable[[Any, A
         # a node may choose its executor (the recorder: see RecorderNode.executor_kind)
         executor = make_executor(getattr(node, "executor_kind", node.config.executor), context)
         executor.add_node(node)
+        freeze_startup_objects()
         code = int(body(node, executor, stop))
         if _fatal:
             report_error(name, node, _fatal[0])
@@ -333,6 +334,22 @@ def node_main(name: str, make_node: Callable[[Any], Any], body: Callable[[Any, A
     finally:
         stop.restore()
         shutdown(context, *([node] if node else []))
+
+
+def freeze_startup_objects() -> None:
+    """Move every object made so far (modules, the node, its model) out of the garbage collector's
+    sight (``gc.freeze``), once the node is built and before its loop runs.
+
+    The loop allocates a few hundred objects a step, so a full collection comes every few
+    hundred steps, and without this it walks the hundreds of thousands of objects that rclpy,
+    numpy and scipy made at import: CPU taken from the loop, and a pause in the middle of a
+    realtime tick. Those objects live as long as the process, so nothing is lost by not
+    scanning them; what the loop makes is still collected.
+    """
+    import gc
+
+    gc.collect()
+    gc.freeze()
 
 
 def report_error(name: str, node, message: str) -> None:

@@ -181,3 +181,17 @@ def test_info_inbox_takes_messages_with_their_publisher_gid_in_the_calling_threa
 
     result = json.loads(out.stdout.strip().splitlines()[-1])
     assert result == {"idle": False, "n": 10, "per_gid": [5, 5], "topic": "/inbox_test"}
+
+
+def test_freeze_startup_objects_hides_them_from_the_collector_and_keeps_it_on():
+    import gc
+
+    from ride_sim.ros.runtime import freeze_startup_objects
+
+    try:
+        freeze_startup_objects()
+        assert gc.isenabled()
+        assert gc.get_freeze_count() > 10_000  # the modules imported so far (rclpy, numpy, ...)
+        assert len(gc.get_objects(generation=2)) < gc.get_freeze_count() / 10
+    finally:
+        gc.unfreeze()
