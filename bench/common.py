@@ -108,8 +108,23 @@ def machine() -> dict[str, str]:
         "rosbags": _version("rosbags"),
         "python-control": _version("control"),
         "BLAS": _blas(),
+        "RT throttling": _rt_throttling(),
         "commit": git_commit(),
     }
+
+
+def _rt_throttling() -> str:
+    """The kernel's budget for SCHED_FIFO threads (kernel.sched_rt_runtime_us of
+    sched_rt_period_us): above it every realtime thread of a CPU is stopped for the rest of the
+    period, 50 ms a second by default (section 4)."""
+    try:
+        runtime_us = int(Path("/proc/sys/kernel/sched_rt_runtime_us").read_text())
+        period_us = int(Path("/proc/sys/kernel/sched_rt_period_us").read_text())
+    except (OSError, ValueError):
+        return "unknown"
+    if runtime_us < 0:
+        return "off (sched_rt_runtime_us -1)"
+    return f"{runtime_us / 1e3:g} ms of every {period_us / 1e3:g} ms"
 
 
 def _blas() -> str:

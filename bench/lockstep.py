@@ -324,6 +324,10 @@ def run(ctx) -> list[Figure]:
                                            "state_block_samples": 50}),
               ("events", "shm", None, {}), ("single", "default", None, {}), ("events", "udp", None, {}),
               ("events", "default", "ASYNCHRONOUS", {})]
+    # the defaults twice more, in the middle and at the end: the host's speed drifts by a quarter
+    # within minutes, so the target rows take the median of the three and give the range
+    levers[6:6] = [levers[0]]
+    levers.append(levers[0])
     if quick:
         levers = levers[:2]
     cpu = {}
@@ -335,6 +339,9 @@ def run(ctx) -> list[Figure]:
         cfg = config(duration, executor=executor, **{k: v for k, v in changes.items() if not k.startswith("recorder.")})
         label = f"{executor}/{transport}" + (f"/{mode.lower()}" if mode else "") + "".join(
             f"/{k}={v}" for k, v in changes.items())
+        repeat = sum(1 for known in meta if known.split("#")[0] == label)
+        if repeat:
+            label += f"#{repeat + 1}"
         meta[label] = (executor, transport, mode, changes)
 
         def one(cfg=cfg, transport=transport, label=label, mode=mode, recorder=recorder):
@@ -353,9 +360,24 @@ def run(ctx) -> list[Figure]:
         (outcome, wall, err, per_step), probe, att = ctx.measure(f"cosim lockstep {label}", one, retries=1)
         runs[label] = (outcome, wall, err, probe, att)
         cpus[label] = per_step
-        if label == "events/default":
-            cpu = per_step
         ctx.log(f"      {label}: {outcome.plant.get('steps_per_s')} steps/s")
+
+    # the defaults' median run stands for them (its CPU and wake-ups too); the others give the range
+    default_labels = [lb for lb in runs if lb.split("#")[0] == "events/default"]
+    by_rate = sorted(default_labels, key=lambda lb: float(runs[lb][0].plant["steps_per_s"]))
+    median_label = by_rate[len(by_rate) // 2]
+    default_rates = [float(runs[lb][0].plant["steps_per_s"]) for lb in default_labels]
+    default_cpus = [sum(cpus[lb].values()) for lb in default_labels if cpus.get(lb)]
+    runs["events/default"], cpus["events/default"] = runs[median_label], cpus[median_label]
+    wakeups["events/default"] = wakeups.get(median_label, {})
+    for lb in default_labels:
+        if lb != "events/default":
+            del runs[lb]
+    cpu = cpus["events/default"]
+    spread = (f"; the defaults ran {len(default_rates)} times (start, middle, end): "
+              + ", ".join(fmt_rate(r) for r in default_rates)
+              + (" and " + ", ".join(f"{c:.0f}" for c in default_cpus) + " us of CPU a step" if default_cpus else "")
+              + ", the median run is given") if len(default_rates) > 1 else ""
 
     pp_after, probe_pp2, _ = ctx.measure("ping-pong (after)", lambda: pingpong(n=n_pp), retries=0)
     ceiling = {ex: max(pp_before[ex]["round_trips_per_s"], pp_after[ex]["round_trips_per_s"]) for ex in pp_before}
@@ -372,7 +394,7 @@ def run(ctx) -> list[Figure]:
         f">= {TARGET_STEPS:,.0f} steps/s and >= {100 * TARGET_FRACTION:.0f} % of ping-pong",
         rate >= TARGET_STEPS and frac >= TARGET_FRACTION, load_note(probe, att),
         f"whole run {wall:.1f} s wall (start-up, discovery, shutdown, bag finalised); bag equals the offline "
-        f"engine to {err:.1e}"))
+        f"engine to {err:.1e}{spread}"))
     if cpu:
         total = sum(cpu.values())
         figs.append(Figure(
