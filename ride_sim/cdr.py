@@ -456,10 +456,77 @@ def decode_trajectory_block(raw: bytes) -> TrajectoryBlock:
     return TrajectoryBlock(sec * 1_000_000_000 + nsec, names, offsets, *out)
 
 
-def decode_road_block(raw: bytes) -> RoadBlock:
-    """A road block (:func:`decode_trajectory_block` whose points give one position and one
-    velocity per joint name); ValueError otherwise."""
-    block = decode_trajectory_block(raw)
+class _KnownBlock(NamedTuple):
+    mask: np.ndarray  # the structural bytes: everything but the stamp, the values and the durations
+    structure: np.ndarray  # their values
+    names: list[str]
+    values: tuple[np.ndarray | None, ...]  # per field of TRAJECTORY_FIELDS: float64 indices, or None
+    durations: np.ndarray  # (points, 2): int32 indices of sec and nanosec
+
+
+class TrajectoryBlockDecoder:
+    """:func:`decode_trajectory_block` with a memory of layouts, for a stream of blocks that all
+    look alike (the road's, to the plant).
+
+    A message whose every byte outside its stamp, values and durations equals that of a message
+    read before (the same length, frame_id, names, point count and filled arrays) is read by
+    index: a few numpy calls instead of a Python loop per point (the loop was 120 us a road
+    block of 10 points in the plant). Anything else goes through :func:`decode_trajectory_block`,
+    which raises ValueError for bytes that are not a JointTrajectory. A layout is remembered only
+    when :class:`TrajectoryBlockEncoder` gives exactly the message's bytes for what was decoded,
+    so both paths return the same block.
+    """
+
+    def __init__(self, max_layouts: int = 16):
+        self._known: dict[int, _KnownBlock] = {}
+        self.max_layouts = max_layouts
+
+    def decode(self, raw: bytes) -> TrajectoryBlock:
+        known = self._known.get(len(raw))
+        if known is not None:
+            buf = np.frombuffer(raw, dtype=np.uint8)
+            if np.array_equal(buf[known.mask], known.structure):
+                f8 = np.frombuffer(raw, dtype="<f8", offset=4, count=(len(raw) - 4) // 8)
+                u4 = np.frombuffer(raw, dtype="<u4", offset=4, count=(len(raw) - 4) // 4)
+                sec, nsec = _STAMP.unpack_from(raw, 4)
+                d_sec = u4[known.durations[:, 0]].astype(np.int64)
+                d_sec = np.where(d_sec >= 2**31, d_sec - 2**32, d_sec)  # the int32 seconds
+                offsets = (d_sec * 1_000_000_000 + u4[known.durations[:, 1]]).tolist()
+                arrays = [None if index is None else f8[index] for index in known.values]
+                return TrajectoryBlock(sec * 1_000_000_000 + nsec, known.names, offsets, *arrays)
+        block = decode_trajectory_block(raw)
+        if known is None and len(self._known) < self.max_layouts:
+            self._learn(raw, block)
+        return block
+
+    def _learn(self, raw: bytes, block: TrajectoryBlock) -> None:
+        if raw[1] != 1 or not block.offsets_ns:
+            return
+        present = [(f, a) for f, a in zip(TRAJECTORY_FIELDS, (block.positions, block.velocities,
+                                                               block.accelerations)) if a is not None]
+        try:
+            encoder = TrajectoryBlockEncoder(block.names, [f for f, _ in present], frame_id=header_frame_id(raw))
+        except ValueError:
+            return
+        if encoder.encode(block.stamp_ns, block.offsets_ns, *(a for _, a in present)) != bytes(raw):
+            return  # another serialiser's padding, effort values, ...: always the careful path
+        layout = encoder._layout(len(block.offsets_ns))
+        mask = np.ones(len(raw), dtype=bool)
+        mask[4:4 + _STAMP.size] = False
+        for index in layout.values:
+            for start in 4 + 8 * index.reshape(-1):
+                mask[start:start + 8] = False
+        for start in 4 + 4 * layout.durations.reshape(-1):
+            mask[start:start + 4] = False
+        by_field = dict(zip([f for f, _ in present], layout.values))
+        self._known[len(raw)] = _KnownBlock(mask, np.frombuffer(raw, dtype=np.uint8)[mask].copy(), list(block.names),
+                                            tuple(by_field.get(f) for f in TRAJECTORY_FIELDS), layout.durations)
+
+
+def decode_road_block(raw: bytes, decoder: TrajectoryBlockDecoder | None = None) -> RoadBlock:
+    """A road block (:func:`decode_trajectory_block`, or ``decoder``'s, whose points give one
+    position and one velocity per joint name); ValueError otherwise."""
+    block = decode_trajectory_block(raw) if decoder is None else decoder.decode(raw)
     m, n = len(block.offsets_ns), len(block.names)
     z, vz = block.positions, block.velocities
     if m and n and (z is None or vz is None):

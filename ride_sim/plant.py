@@ -378,6 +378,20 @@ class Plant:
         forces = self._forces
         if not forces.size:
             return
+        if forces.size == 1:  # one actuator (a quarter car): the same operations on Python floats
+            f = float(forces[0])
+            previous = float(self._previous_forces[0])
+            step = float(self._rate_step_n[0])
+            limit = float(self.force_limit_n[0])
+            lo = max(previous - step, -limit)
+            hi = min(previous + step, limit)
+            if f < lo or f > hi:
+                f = min(max(f, lo), hi)
+                forces[0] = f
+                self.limited_samples += 1
+            self._previous_forces[0] = f
+            self._acted[0] = f
+            return
         np.subtract(self._previous_forces, self._rate_step_n, out=self._force_lo)
         np.maximum(self._force_lo, -self.force_limit_n, out=self._force_lo)
         np.add(self._previous_forces, self._rate_step_n, out=self._force_hi)

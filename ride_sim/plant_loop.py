@@ -164,6 +164,7 @@ class PlantLoop:
         self._road_wait_since: float | None = None  # lockstep: since when step k waits for its road sample
         self._command_wait_since: float | None = None  # lockstep: since when step k waits for its command
         self._controller_back = False  # lockstep: a command came while the watchdog was tripped
+        self._command_columns: dict[tuple, np.ndarray] = {}  # names of valid commands -> their force columns
 
     @property
     def inputs(self) -> np.ndarray:
@@ -181,28 +182,44 @@ class PlantLoop:
         sample fits; a sample of another publisher, or a second one for a step, is rejected,
         counted (``road_rejected``) and recorded (``road_rejected`` fault, once a second at most).
         """
+        z = np.asarray(z, dtype=float)
+        vz = np.asarray(vz, dtype=float)
+        if z.ndim != 1 or vz.ndim != 1:
+            return False
+        return self.on_road_block([step], names, z[np.newaxis, :], vz[np.newaxis, :], wall_s, source=source) == 1
+
+    def on_road_block(self, steps: Sequence[int], names: Sequence[str], z: np.ndarray, vz: np.ndarray,
+                      wall_s: float | None = None, *, source: object | None = None) -> int:
+        """Road samples for ``steps`` (z and dz/dt of shape (samples, contacts)), each taken as
+        :meth:`on_road` takes one; how many were taken. The checks that hold for the whole block
+        (its names and shape, which samples are finite) run once, not once per sample."""
         nc = len(self.contact_names)
-        if list(names) != self.contact_names or len(z) != nc or len(vz) != nc:
-            return False
-        values = np.concatenate([np.asarray(z, dtype=float), np.asarray(vz, dtype=float)])
-        if not np.all(np.isfinite(values)):
-            return False
-        second = self.road_source is not None and source != self.road_source
-        if not second and (step < self.k or step > self.k + self.max_road_ahead):
-            return False
-        if self.road_source is None:
-            self.road_source = source
-        elif second or step in self._road or step == self._road_loaded:
-            self.counters.road_rejected += 1
-            if self._last_road_reject_step is None or self.k - self._last_road_reject_step >= self.rate_hz:
-                self._last_road_reject_step = self.k
-                why = "from a second road publisher" if source != self.road_source else f"a second sample for step {step}"
-                self.record("road_rejected", f"road sample {why} ({self.counters.road_rejected} rejected so far)")
-            return False
-        self._road[step] = values
-        if wall_s is not None:
+        m = len(steps)
+        if list(names) != self.contact_names or np.shape(z) != (m, nc) or np.shape(vz) != (m, nc):
+            return 0
+        values = np.concatenate([np.asarray(z, dtype=float), np.asarray(vz, dtype=float)], axis=1)
+        finite = np.isfinite(values).all(axis=1).tolist()
+        taken = 0
+        for i, step in enumerate(steps):
+            if not finite[i]:
+                continue
+            second = self.road_source is not None and source != self.road_source
+            if not second and (step < self.k or step > self.k + self.max_road_ahead):
+                continue
+            if self.road_source is None:
+                self.road_source = source
+            elif second or step in self._road or step == self._road_loaded:
+                self.counters.road_rejected += 1
+                if self._last_road_reject_step is None or self.k - self._last_road_reject_step >= self.rate_hz:
+                    self._last_road_reject_step = self.k
+                    why = "from a second road publisher" if source != self.road_source else f"a second sample for step {step}"
+                    self.record("road_rejected", f"road sample {why} ({self.counters.road_rejected} rejected so far)")
+                continue
+            self._road[step] = values[i]
+            taken += 1
+        if taken and wall_s is not None:
             self.last_road_wall_s = wall_s
-        return True
+        return taken
 
     def check_command(self, answered_step: int | None, names: Sequence[str], forces: Sequence[float],
                       token: str | None = None, source: object | None = None,
@@ -218,15 +235,17 @@ class PlantLoop:
         if answered_step > self.published:
             return REJECT_STAMP, (f"stamp of step {answered_step}, whose measurement is not published yet "
                                   f"(the newest is step {self.published})")
-        names = list(names)
-        unknown = [n for n in names if n not in self._actuator_index]
-        if unknown:
-            return REJECT_MALFORMED, f"unknown actuator '{unknown[0]}' (the model has: {', '.join(self.actuator_names)})"
-        if len(set(names)) != len(names):
-            return REJECT_MALFORMED, f"an actuator named twice in {names}"
-        if len(forces) != len(names):
-            return REJECT_MALFORMED, f"{len(forces)} forces for {len(names)} actuator names"
-        if not np.all(np.isfinite(np.asarray(forces, dtype=float))):
+        key = tuple(names)
+        if key not in self._command_columns:  # names not seen in a valid command before: check them
+            names = list(names)
+            unknown = [n for n in names if n not in self._actuator_index]
+            if unknown:
+                return REJECT_MALFORMED, f"unknown actuator '{unknown[0]}' (the model has: {', '.join(self.actuator_names)})"
+            if len(set(names)) != len(names):
+                return REJECT_MALFORMED, f"an actuator named twice in {names}"
+        if len(forces) != len(key):
+            return REJECT_MALFORMED, f"{len(forces)} forces for {len(key)} actuator names"
+        if not all(math.isfinite(f) for f in forces):
             return REJECT_MALFORMED, "non-finite force"
         if not source_allowed:
             return REJECT_SOURCE, "from a node that is not the run's controller"
@@ -246,8 +265,12 @@ class PlantLoop:
             return False
         if self.source is None:
             self.source = source
+        key = tuple(names)
+        columns = self._command_columns.get(key)
+        if columns is None:  # (checked above: known, distinct actuator names)
+            columns = self._command_columns[key] = np.array([self._actuator_index[n] for n in key], dtype=int)
         values = np.zeros(len(self.actuator_names))
-        values[[self._actuator_index[n] for n in names]] = np.asarray(forces, dtype=float)
+        values[columns] = np.asarray(forces, dtype=float)
         self.last_command_wall_s = wall_s  # the controller is alive, even if this one is late
         if self.watchdog_tripped and not self.realtime:
             # lockstep: it is back; wait for its proper command again (up to the timeout)

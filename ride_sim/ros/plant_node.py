@@ -156,6 +156,7 @@ class PlantNode(Node):
         self.enc_sensors = cdr.JointStateEncoder(self.sensor_names, ("position",), frame_id=self.token)
         self.blocks = StateOutputBlocks(list(self.model.dof_names), outputs_names, cfg.state_block_samples, self.rate)
         self.decoder = cdr.JointStateDecoder()
+        self.road_decoder = cdr.TrajectoryBlockDecoder()
         self.last_sensors = b""
 
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -254,13 +255,13 @@ class PlantNode(Node):
         """A block of road samples (trajectory_msgs/JointTrajectory, see ride_sim.cdr.RoadBlockEncoder)."""
         self.messages_in += 1
         try:
-            block = cdr.decode_road_block(raw)
+            block = cdr.decode_road_block(raw, self.road_decoder)
         except (ValueError, struct.error):  # not a JointTrajectory of the road's layout: dropped
             return
         source = gid_key(info["publisher_gid"]) if info and info.get("publisher_gid") else None
         now = time.perf_counter()
-        for offset, z, vz in zip(block.offsets_ns, block.z, block.vz):
-            self.loop.on_road(step_of(block.stamp_ns + offset, self.rate), block.names, z, vz, now, source=source)
+        steps = [step_of(block.stamp_ns + offset, self.rate) for offset in block.offsets_ns]
+        self.loop.on_road_block(steps, block.names, block.z, block.vz, now, source=source)
         if not self.realtime:
             self.try_step()
 
@@ -430,7 +431,7 @@ class PlantNode(Node):
         if self.loop.done:
             self.publish_block(self.blocks.flush())  # the last, shorter block
         self.counts[itf.SENSORS.name] += 1
-        if not np.all(np.isfinite(y)):
+        if not np.isfinite(y).all():
             self.error = f"non-finite plant output at step {k}"
         if len(self.loop.counters.faults) > self.faults_sent:
             self.publish_faults(ns)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from ride_sim.cdr import (JointStateDecoder, JointStateEncoder, RoadBlockEncoder, TrajectoryBlockEncoder, clock_cdr,
+from ride_sim.cdr import (JointStateDecoder, TrajectoryBlockDecoder, JointStateEncoder, RoadBlockEncoder, TrajectoryBlockEncoder, clock_cdr,
                            clock_stamp_ns, decode_road_block, decode_trajectory_block)
 
 STORE = get_typestore(Stores.ROS2_KILTED if hasattr(Stores, "ROS2_KILTED") else Stores.LATEST)
@@ -147,3 +147,46 @@ def test_trajectory_block_points_must_fill_the_same_arrays():
                                                  frame_id=""), joint_names=["a"], points=[point(1), point(0)])
     with pytest.raises(ValueError, match="other arrays"):
         decode_trajectory_block(bytes(STORE.serialize_cdr(msg, JT)))
+
+
+def _same_block(a, b):
+    assert (a.stamp_ns, a.names, a.offsets_ns) == (b.stamp_ns, b.names, b.offsets_ns)
+    for f in ("positions", "velocities", "accelerations"):
+        x, y = getattr(a, f), getattr(b, f)
+        assert (x is None) == (y is None)
+        if x is not None:
+            np.testing.assert_array_equal(x, y)
+
+
+def test_block_decoder_with_a_memory_reads_what_decode_trajectory_block_reads():
+    """The known-layout path equals the careful one on a stream of blocks (new stamps, values and
+    offsets each time, a negative second too), and anything that differs in its structure (other
+    names of the same length, another serialiser, a corrupt count) goes the careful way."""
+    rng = np.random.default_rng(5)
+    decoder = TrajectoryBlockDecoder()
+    fields = ("positions", "velocities", "accelerations")
+    enc = TrajectoryBlockEncoder(["body.z", "seat.z"], fields)
+    for t in range(20):
+        arrays = [rng.normal(size=(4, 2)) for _ in fields]
+        offsets = [int(x) for x in rng.integers(-3 * 10**9, 3 * 10**9, 4)]
+        raw = enc.encode(int(rng.integers(0, 10**12)), offsets, *arrays)
+        _same_block(decoder.decode(raw), decode_trajectory_block(raw))
+    assert len(decoder._known) == 1
+    # same length, other names: not the known layout
+    other = TrajectoryBlockEncoder(["body.x", "seat.z"], fields).encode(5, [0, 1, 2, 3], *arrays)
+    assert len(other) == len(raw)
+    _same_block(decoder.decode(other), decode_trajectory_block(other))
+    assert decoder.decode(other).names == ["body.x", "seat.z"]
+    # rosbags' bytes (little and big endian) and a road block
+    road = {"positions": rng.normal(size=(3, 2)), "velocities": rng.normal(size=(3, 2))}
+    for big in (False, True):
+        theirs = rosbags_block(["fl", "fr"], 7, [0, 5, 10], road, big_endian=big)
+        _same_block(decoder.decode(theirs), decode_trajectory_block(theirs))
+        block = decode_road_block(theirs, decoder)
+        np.testing.assert_array_equal(block.z, road["positions"])
+    # a corrupt point count, after its layout is known: refused as before
+    bad = bytearray(raw)
+    pos = bytes(raw).index(struct.pack("<I", 4), 40)  # the point count after the names
+    bad[pos:pos + 4] = struct.pack("<I", 40)
+    with pytest.raises((ValueError, struct.error)):
+        decoder.decode(bytes(bad))

@@ -141,6 +141,29 @@ def test_actuator_force_and_rate_limits():
     assert plant.limited_samples == 20
 
 
+def test_one_actuator_limits_follow_the_written_rule_exactly():
+    """The force and rate limits of one actuator (run on Python floats) against the rule written
+    out: F_k = clip(command_k, max(F_{k-1} - r dt, -F_max), min(F_{k-1} + r dt, F_max))."""
+    model = load_model("quarter_car_2dof")
+    plant = Plant(model, 1000.0)
+    col = model.input_names.index("actuator.suspension.force")
+    out = model.output_index("actuator.suspension.force")
+    commands = np.random.default_rng(3).normal(0.0, 2500.0, 400)
+    u = np.zeros(plant.n_input)
+    got, expected, limited, previous = [], [], 0, 0.0
+    for c in commands:
+        u[col] = c
+        got.append(plant.step(u)[out])
+        lo, hi = max(previous - 300.0, -3000.0), min(previous + 300.0, 3000.0)
+        outside = c < lo or c > hi
+        limited += outside
+        previous = min(max(c, lo), hi) if outside else c
+        expected.append(previous)
+    np.testing.assert_array_equal(got, expected)
+    assert 100 < limited < 400
+    assert plant.limited_samples == limited
+
+
 def big_bump_run(model, plant, amplitude, rate=2000.0, duration=1.2):
     t = np.arange(int(duration * rate)) / rate
     length, speed, start = 0.5, 15.0, 0.1

@@ -276,6 +276,30 @@ def test_road_samples_come_from_one_publisher():
     assert loop.inputs[0] == 0.01
 
 
+def test_a_road_block_is_taken_as_its_samples_one_by_one():
+    """on_road_block (what the plant node calls for each message) against on_road per sample:
+    the same samples taken, rejected and counted, with a non-finite sample, a duplicate, a step
+    out of range and a second publisher in the block."""
+    steps = [0, 1, 2, 2, 3, 200_000]  # (the last beyond max_road_ahead)
+    z = np.array([[0.01], [np.nan], [0.03], [0.04], [0.05], [0.06]])
+    vz = np.zeros_like(z)
+    results = []
+    for by_block in (True, False):
+        _, _, loop = make_loop()
+        if by_block:
+            taken = loop.on_road_block(steps, ["wheel"], z, vz, source="road")
+            taken += loop.on_road_block([4], ["wheel"], z[:1], vz[:1], source="rogue")
+        else:
+            taken = sum(loop.on_road(k, ["wheel"], zk, vk, source="road") for k, zk, vk in zip(steps, z, vz))
+            taken += loop.on_road(4, ["wheel"], z[0], vz[0], source="rogue")
+        results.append((taken, loop.counters.road_rejected, sorted(loop._road), [loop._road[k][0] for k in sorted(loop._road)]))
+    assert results[0] == results[1]
+    assert results[0][:3] == (3, 2, [0, 2, 3])
+    _, _, loop = make_loop()
+    assert loop.on_road_block([0], ["front"], z[:1], vz[:1]) == 0  # not the model's contacts
+    assert loop.on_road_block([0, 1], ["wheel"], z[:1], vz[:1]) == 0  # steps and samples differ
+
+
 # -- actuator_delay_steps 0 ------------------------------------------------------------------------
 def test_delay_zero_lockstep_measures_first_then_the_answer_acts_in_the_same_step():
     model, plant, loop = make_loop(actuator_delay_steps=0)
