@@ -277,6 +277,8 @@ def summarise_profile(text: str, title: str, top: int = 12) -> str:
         if not line.strip():
             continue
         stack, _, n = line.rpartition(" ")
+        if not n.isdigit():  # not a "stack count" line (py-spy's own messages)
+            continue
         n = int(n)
         total += n
         frames = [f.split(" (")[0] + " (" + f.split(" (")[1].split(":")[0] + ")" if " (" in f else f
@@ -438,7 +440,10 @@ def run(ctx) -> list[Figure]:
     ctx.artifacts["pingpong"] = pp_before
 
     if not quick:
-        text = profile_plant(ctx, duration_s=8.0, seconds=4)
+        try:  # an aid to reading the figures above, not a figure: its failure does not fail them
+            text = profile_plant(ctx, duration_s=8.0, seconds=4)
+        except Exception as exc:  # noqa: BLE001
+            text = f"py-spy profile not made: {type(exc).__name__}: {exc}"
         if text:
             ctx.artifacts["lockstep:text"] = text
     return figs
