@@ -450,6 +450,12 @@ def run(ctx) -> list[Figure]:
 
 
 NOTES = """
+The defaults run three times, at the start, in the middle and at the end of the section: the
+host's speed drifts by a quarter within minutes, so the target rows give the median run and the
+notes the range. The recorder takes its messages in batches (``take_period_s``, 5 ms): a thread
+woken per message doubled what a message cost it (77-92 against 44-45 us, bench/DESIGN_NOTES.md); the
+lever row ``recorder.take_period_s: 0.0`` wakes it per message again.
+
 Messages per step (issue 17). Before: six publications and ten deliveries per step between four
 processes (the plant's sensors, /clock, state and outputs; the controller's command; the road's
 sample, each road sample a message of its own), and the plant took each command and road sample

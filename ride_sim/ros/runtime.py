@@ -340,11 +340,10 @@ def freeze_startup_objects() -> None:
     """Move every object made so far (modules, the node, its model) out of the garbage collector's
     sight (``gc.freeze``), once the node is built and before its loop runs.
 
-    The loop allocates a few hundred objects a step, so a full collection comes every few
-    hundred steps, and without this it walks the hundreds of thousands of objects that rclpy,
-    numpy and scipy made at import: CPU taken from the loop, and a pause in the middle of a
-    realtime tick. Those objects live as long as the process, so nothing is lost by not
-    scanning them; what the loop makes is still collected.
+    A full collection walks every object the collector tracks: about 70,000 once rclpy, numpy
+    and scipy are imported, 33 ms measured here, a pause in the middle of a realtime tick
+    whenever the loop's own allocations set one off. Those objects live as long as the process,
+    so nothing is lost by not scanning them; what the loop makes is still collected.
     """
     import gc
 
