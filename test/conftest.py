@@ -1,5 +1,6 @@
 import os
 import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -18,6 +19,14 @@ import ride_sim  # noqa: E402,F401
 sys.path.insert(0, str(Path(__file__).parent))
 
 ROOT = Path(__file__).resolve().parents[1]
+
+# A shell without job control starts a background job (`make test &`, a CI step run that way)
+# with SIGINT ignored, and every process the tests start inherits that: a `ride-sim run`, a node,
+# a test's own child would then ignore the SIGINT the tests send to check how they stop (three
+# such tests failed on a clone whose `make test` was started in the background). The tests are
+# about this code's answer to SIGINT, not the shell's, so they run with Python's default.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def pytest_collection_modifyitems(config, items):
