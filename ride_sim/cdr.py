@@ -335,7 +335,8 @@ class TrajectoryBlockEncoder:
 
         The bytes are the message's template (:meth:`_layout`) with the values and durations
         written in by index, so a block costs a few numpy calls whatever its length (the
-        per-point Python loop it replaces was 24 us a step of the plant's CPU)."""
+        per-point Python loop it replaces took 24 us of the plant's step under cProfile; 14 us a
+        block now, measured alone)."""
         m = len(offsets_ns)
         if len(arrays) != len(self.fields):
             raise ValueError(f"{len(arrays)} arrays for fields {self.fields}")
@@ -470,8 +471,8 @@ class TrajectoryBlockDecoder:
 
     A message whose every byte outside its stamp, values and durations equals that of a message
     read before (the same length, frame_id, names, point count and filled arrays) is read by
-    index: a few numpy calls instead of a Python loop per point (the loop was 120 us a road
-    block of 10 points in the plant). Anything else goes through :func:`decode_trajectory_block`,
+    index: a few numpy calls instead of a Python loop per point (20 against 63 us a road block
+    of 10 points, measured alone; about 120 us a block inside the loaded plant). Anything else goes through :func:`decode_trajectory_block`,
     which raises ValueError for bytes that are not a JointTrajectory. A layout is remembered only
     when :class:`TrajectoryBlockEncoder` gives exactly the message's bytes for what was decoded,
     so both paths return the same block.
