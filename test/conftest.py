@@ -3,6 +3,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -81,6 +82,71 @@ def _cpu_lock_paths(config) -> tuple[Path, Path] | None:
 
     base = Path(tempfile.gettempdir()) / f"ride_sim_tests_{workerinput['testrunuid']}"
     return base.with_suffix(".turnstile"), base.with_suffix(".lock")
+
+
+# -- Fast DDS shared memory left by killed nodes ------------------------------------------------
+SHM = Path("/dev/shm")
+
+
+def _shm_in_use() -> set[str]:
+    """Names of the files in /dev/shm that a live process has mapped or open."""
+    names: set[str] = set()
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            for line in (proc / "maps").read_text().splitlines():
+                if "/dev/shm/" in line:
+                    names.add(line.split("/dev/shm/", 1)[1].split(" (deleted)")[0].strip())
+            for fd in (proc / "fd").iterdir():
+                target = os.readlink(fd)
+                if target.startswith("/dev/shm/"):
+                    names.add(target[len("/dev/shm/"):])
+        except OSError:  # gone meanwhile, or not ours to read
+            continue
+    return names
+
+
+def remove_stale_fastdds_shm() -> int:
+    """Remove Fast DDS's shared-memory files (segments, ports, their lock files and mutexes) that
+    no live process has mapped or open; how many.
+
+    The tests kill node processes with SIGKILL on purpose, and a killed participant leaves its
+    files behind. A machine that runs the suite often collects hundreds (408 here on
+    2026-12-23), stale port mutexes among them. Suspected, not shown, in one run where a plant
+    node could send but received nothing for 120 s. Fast DDS's `fastdds shm clean` does the same
+    clean-up; the ROS wheels here do not ship that tool.
+    """
+    if not SHM.is_dir():
+        return 0
+    candidates = [p for p in SHM.iterdir() if p.name.startswith(("fastdds_", "sem.fastdds_"))]
+    if not candidates:
+        return 0
+    in_use = _shm_in_use()
+    removed = 0
+    now = time.time()
+    for path in candidates:
+        if path.name in in_use:
+            continue
+        try:
+            if path.stat().st_mtime > now - 60:  # (a participant starting now has not mapped it yet)
+                continue
+            path.unlink()
+            removed += 1
+        except OSError:
+            pass
+    return removed
+
+
+def pytest_sessionstart(session):
+    if not hasattr(session.config, "workerinput"):  # once, in the controller (or a plain run)
+        remove_stale_fastdds_shm()
+
+
+def pytest_runtest_teardown(item, nextitem):
+    """After the last test of a module (where nodes may have been killed), clear what they left."""
+    if nextitem is None or nextitem.module is not item.module:
+        remove_stale_fastdds_shm()
 
 
 @pytest.hookimpl(hookwrapper=True)
