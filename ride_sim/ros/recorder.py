@@ -313,7 +313,11 @@ class RecorderNode(Node):
         """Record every message that has arrived on the batched subscriptions; how many."""
         if self._inbox is None or self.closed or self.error is not None:
             return 0
-        return self._inbox.take_all()
+        taken = self._inbox.take_all()
+        if runtime._fatal and self.error is None:  # a callback failed (take_all keeps the reason)
+            self.error = runtime._fatal[0]
+            self.get_logger().error(self.error)
+        return taken
 
     def _make_callback(self, topic: str, msgtype: str, header: bool):
         write = self._bag.write

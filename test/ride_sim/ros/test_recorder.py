@@ -287,6 +287,50 @@ def test_every_parameter_has_its_own_read_only_descriptor():
         rclpy.shutdown(context=context)
 
 
+def test_a_failing_batch_callback_stops_the_recorder_with_its_reason(tmp_path):
+    """With batched takes (take_period_s) a message's callback runs inside InfoInbox.take_all,
+    which keeps the reason of an exception instead of raising it: the recorder must turn that
+    into its error (logged, exit code 1), not stop without a word."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float64
+
+    from ride_sim.ros import runtime
+    from ride_sim.ros.domains import isolate_this_process
+    from ride_sim.ros.qos import STREAM_QOS
+    from ride_sim.ros.recorder import RecorderNode
+
+    domain = isolate_this_process()
+    context = Context()
+    rclpy.init(context=context, domain_id=domain)
+    node = pub_node = None
+    try:
+        node = RecorderNode(context=context, parameter_overrides=[
+            Parameter("bag", value=str(tmp_path / "bag")), Parameter("topics", value=["/x|std_msgs/msg/Float64"])])
+        handle, msg_type, _ = node._inbox._entries[0]
+
+        def broken(raw, info):
+            raise ValueError("broken on purpose")
+
+        node._inbox._entries[0] = (handle, msg_type, broken)
+        pub_node = rclpy.create_node("pub", context=context)
+        pub = pub_node.create_publisher(Float64, "/x", STREAM_QOS)
+        deadline = time.monotonic() + 30
+        while node.error is None and time.monotonic() < deadline:
+            pub.publish(Float64(data=1.0))
+            node.take()
+            time.sleep(0.05)
+        assert node.error is not None and "broken on purpose" in node.error
+        assert node.take() == 0  # stopped: nothing more is taken
+    finally:
+        runtime._fatal.clear()
+        for n in (pub_node, node):
+            if n is not None:
+                n.destroy_node()
+        rclpy.shutdown(context=context)
+
+
 # --------------------------------------------------------------------------------------------
 # Tests: every bag that was started opens
 # --------------------------------------------------------------------------------------------
