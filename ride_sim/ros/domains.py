@@ -32,6 +32,7 @@ DOMAIN_MAX = 101
 _DOMAIN_LIMIT = 232
 
 LOCK_DIR_ENV = "RIDE_SIM_DOMAIN_LOCK_DIR"
+_reservations = 0  # reserve_domain calls without a preferred domain in this process so far
 PARENT_PID_ENV = "RIDE_SIM_PARENT_PID"
 
 #: Variables that could send DDS traffic elsewhere or change the middleware; removed.
@@ -119,11 +120,17 @@ def reserve_domain(preferred: int | None = None, *, lock_dir: str | os.PathLike 
         pass
     except OSError as exc:
         raise ConfigError(f"cannot create domain lock folder ({exc.strerror})", source=str(folder)) from None
+    global _reservations
     count = DOMAIN_MAX - DOMAIN_MIN + 1
     if preferred is not None:
         start = _check_domain(preferred) - DOMAIN_MIN
     else:
-        start = (os.getpid() * 2654435761) % count
+        # a slot from the PID, moved on by every reservation of this process: a long-lived process
+        # (a test worker) does not put run after run in one domain, where a participant killed
+        # in the last run can leave shared-memory ports that the next run's participants, with the
+        # same participant ids, open again (suspected in a plant that received nothing for 120 s)
+        start = (os.getpid() * 2654435761 + 37 * _reservations) % count
+        _reservations += 1
     for step in range(count):
         domain_id = DOMAIN_MIN + (start + step) % count
         path = folder / f"{domain_id}.lock"

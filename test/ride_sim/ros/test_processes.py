@@ -132,6 +132,16 @@ def test_concurrent_processes_get_distinct_domains(tmp_path, no_dds_probe):
         assert lease.domain_id == domains[0]
 
 
+def test_one_process_moves_to_another_domain_for_each_run(tmp_path, no_dds_probe):
+    """A long-lived process (a test worker) reserving, releasing and reserving again gets a new
+    domain each time, so one run's killed participants' shared memory is not in the next one's."""
+    seen = []
+    for _ in range(5):
+        with reserve_domain(lock_dir=tmp_path) as lease:
+            seen.append(lease.domain_id)
+    assert len(set(seen)) == 5, seen
+
+
 def test_parameters_on_the_command_line():
     assert format_param(True) == "true" and format_param(3) == "3"
     assert format_param(2.0) == "2.0" and format_param(1e-9) == "1e-09" and format_param(float("inf")) == ".inf"
