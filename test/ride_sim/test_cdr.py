@@ -166,7 +166,7 @@ def test_block_decoder_with_a_memory_reads_what_decode_trajectory_block_reads():
     decoder = TrajectoryBlockDecoder()
     fields = ("positions", "velocities", "accelerations")
     enc = TrajectoryBlockEncoder(["body.z", "seat.z"], fields)
-    for t in range(20):
+    for _ in range(20):
         arrays = [rng.normal(size=(4, 2)) for _ in fields]
         offsets = [int(x) for x in rng.integers(-3 * 10**9, 3 * 10**9, 4)]
         raw = enc.encode(int(rng.integers(0, 10**12)), offsets, *arrays)
