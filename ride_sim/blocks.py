@@ -6,7 +6,9 @@ first step, one point per step with ``time_from_start`` = that step's t_k minus 
 state block's points hold the DOF displacements, velocities and absolute accelerations; the
 outputs block's points hold every other output and the road inputs that acted, as
 ``positions``. The plant node and the offline bag writer both build their blocks here, so a
-co-simulation's bag and an offline one hold the same messages.
+co-simulation's bag and an offline one hold the same messages: :class:`PlantBlocks` takes the
+plant's whole output and input vectors a step and picks the columns of the two messages once
+per block.
 """
 
 from __future__ import annotations
@@ -65,8 +67,71 @@ class StateOutputBlocks:
         if n == 0:
             return None
         self._n = 0
-        first = stamp_ns(self._first, self.rate_hz)
-        offsets = [stamp_ns(self._first + i, self.rate_hz) - first for i in range(n)]
-        return Block(first,
-                     self._state.encode(first, offsets, self._pos[:n], self._vel[:n], self._acc[:n]),
-                     self._outputs.encode(first, offsets, self._out[:n]))
+        return self.encode(self._first, self._pos[:n], self._vel[:n], self._acc[:n], self._out[:n])
+
+    def encode(self, first_step: int, position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
+               outputs: np.ndarray) -> Block:
+        """The block of ``len(position)`` consecutive steps from ``first_step`` (rows: steps)."""
+        first = stamp_ns(first_step, self.rate_hz)
+        offsets = [stamp_ns(first_step + i, self.rate_hz) - first for i in range(len(position))]
+        return Block(first, self._state.encode(first, offsets, position, velocity, acceleration),
+                     self._outputs.encode(first, offsets, outputs))
+
+
+class PlantBlocks:
+    """The plant's blocks built from its output vector y (``model.output_names``) and input
+    vector u (``model.input_names``) of each step.
+
+    A step costs one copy of each vector (:meth:`add`); the columns of the state message (each
+    DOF's ``.pos``, ``.vel``, ``.acc``) and of the outputs message (the other outputs, then the
+    road inputs: :func:`ride_sim.topics.outputs_topic_names`) are picked once per block, when
+    it is encoded, and the block is checked for non-finite outputs then too
+    (:attr:`first_non_finite_step`). The messages are those of :class:`StateOutputBlocks` fed
+    the same rows.
+    """
+
+    def __init__(self, model, samples: int, rate_hz: float):
+        from .topics import outputs_topic_names
+
+        out_names = list(model.output_names)
+        in_names = list(model.input_names)
+        outputs_names = outputs_topic_names(model)
+        self._encoder = StateOutputBlocks(list(model.dof_names), outputs_names, samples, rate_hz)
+        self.samples = self._encoder.samples
+        self._pos = np.array([out_names.index(f"{d}.pos") for d in model.dof_names], dtype=int)
+        self._vel = np.array([out_names.index(f"{d}.vel") for d in model.dof_names], dtype=int)
+        self._acc = np.array([out_names.index(f"{d}.acc") for d in model.dof_names], dtype=int)
+        self._out_cols = np.array([out_names.index(x) for x in outputs_names if x in out_names], dtype=int)
+        self._road_cols = np.array([in_names.index(x) for x in outputs_names if x.startswith("road.")],
+                                   dtype=int)
+        self._y = np.empty((self.samples, len(out_names)))
+        self._u = np.empty((self.samples, len(in_names)))
+        self._n = 0
+        self._first = 0
+        #: the first step whose outputs were not all finite (None: none so far), known once its block is out
+        self.first_non_finite_step: int | None = None
+
+    def add(self, step: int, outputs: np.ndarray, inputs: np.ndarray) -> Block | None:
+        """Step ``step``'s outputs y and inputs u (steps come in order); the block once it is full, else None."""
+        i = self._n
+        if i == 0:
+            self._first = step
+        elif step != self._first + i:
+            raise ValueError(f"step {step} after step {self._first + i - 1}: a block holds consecutive steps")
+        self._y[i] = outputs
+        self._u[i] = inputs
+        self._n = i + 1
+        return self.flush() if self._n == self.samples else None
+
+    def flush(self) -> Block | None:
+        """The block of the steps collected so far (None when there are none)."""
+        n = self._n
+        if n == 0:
+            return None
+        self._n = 0
+        y = self._y[:n]
+        finite = np.isfinite(y).all(axis=1)
+        if self.first_non_finite_step is None and not finite.all():
+            self.first_non_finite_step = self._first + int(np.argmin(finite))
+        outputs = np.concatenate([y[:, self._out_cols], self._u[:n, self._road_cols]], axis=1)
+        return self._encoder.encode(self._first, y[:, self._pos], y[:, self._vel], y[:, self._acc], outputs)

@@ -57,7 +57,7 @@ def write_offline_bag(config: RunConfig, bag: str | os.PathLike, *, storage: str
     from . import engine
     from . import topics as itf
     from .bags import BagWriter, default_typestore
-    from .blocks import StateOutputBlocks
+    from .blocks import PlantBlocks
     from .cdr import JointStateEncoder, RoadBlockEncoder, clock_cdr
     from .simtime import stamp_ns
 
@@ -80,15 +80,10 @@ def write_offline_bag(config: RunConfig, bag: str | os.PathLike, *, storage: str
     controller.reset()
     active = bool(controller.actuator_names)
 
-    out_names = model.output_names
     sensor_names = config.sensor_names(model, controller)
     sensor_cols = np.array([model.output_index(s) for s in sensor_names], dtype=int)
-    dof_pos = np.array([out_names.index(f"{d}.pos") for d in model.dof_names], dtype=int)
-    outputs_names = itf.outputs_topic_names(model)
-    outputs_cols = np.array([out_names.index(x) for x in outputs_names if x in out_names], dtype=int)
-    outputs_road = np.array([model.input_names.index(x) for x in outputs_names if x.startswith("road.")], dtype=int)
     enc_sensors = JointStateEncoder(sensor_names, ("position",), frame_id=TOKEN)
-    blocks = StateOutputBlocks(list(model.dof_names), outputs_names, config.state_block_samples, rate)
+    blocks = PlantBlocks(model, config.state_block_samples, rate)
     enc_road = RoadBlockEncoder([c.name for c in model.contacts])
     road_samples = config.road_block_samples
     enc_cmd = JointStateEncoder(list(controller.actuator_names), ("effort",), frame_id=TOKEN) if active else None
@@ -149,8 +144,7 @@ def write_offline_bag(config: RunConfig, bag: str | os.PathLike, *, storage: str
             if config.clock_due(k):
                 writer.write(itf.CLOCK.name, itf.CLOCK.msgtype, ns, clock_cdr(ns))
                 counts[itf.CLOCK.name] += 1
-            write_block(blocks.add(k, y[dof_pos], y[dof_pos + 1], y[dof_pos + 2],
-                                   np.concatenate([y[outputs_cols], u[outputs_road]])))
+            write_block(blocks.add(k, y, u))
             if enc_cmd is not None:
                 writer.write(itf.COMMANDS.name, js, ns, enc_cmd.encode(ns, stepper.last_command))
         write_block(blocks.flush())

@@ -49,7 +49,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from .. import cdr
 from .. import topics as itf
-from ..blocks import Block, StateOutputBlocks
+from ..blocks import Block, PlantBlocks
 from ..errors import ConfigError
 from ..nodeparams import PLANT as PARAMETERS
 from ..plant_loop import REJECT_SOURCE, PlantLoop
@@ -119,15 +119,7 @@ class PlantNode(Node):
         name = str(extra["command_node"]).strip()
         self.command_node: str | None = name or (None if cfg.external_controller else "/controller")
         self.rate = cfg.rate_hz
-        out_names = self.model.output_names
         self.sensor_cols = np.array([self.model.output_index(n) for n in self.sensor_names], dtype=int)
-        self.dof_pos = np.array([out_names.index(f"{d}.pos") for d in self.model.dof_names], dtype=int)
-        self.dof_vel = self.dof_pos + 1
-        self.dof_acc = self.dof_pos + 2
-        outputs_names = itf.outputs_topic_names(self.model)
-        self.outputs_cols = np.array([out_names.index(x) for x in outputs_names if x in out_names], dtype=int)
-        self.outputs_road = np.array([self.model.input_names.index(x) for x in outputs_names if x.startswith("road.")],
-                                     dtype=int)
 
         # publishers (sensors first: it is on the loop's critical path); the two streams that
         # nodes other than the recorder read never block on them (see qos.PEER_STREAM_QOS)
@@ -154,7 +146,7 @@ class PlantNode(Node):
 
         # the streams as exact CDR bytes, names serialised once (see ride_sim.cdr)
         self.enc_sensors = cdr.JointStateEncoder(self.sensor_names, ("position",), frame_id=self.token)
-        self.blocks = StateOutputBlocks(list(self.model.dof_names), outputs_names, cfg.state_block_samples, self.rate)
+        self.blocks = PlantBlocks(self.model, cfg.state_block_samples, self.rate)
         self.decoder = cdr.JointStateDecoder()
         self.road_decoder = cdr.TrajectoryBlockDecoder()
         self.last_sensors = b""
@@ -426,20 +418,21 @@ class PlantNode(Node):
         if self.config.clock_due(k):
             runtime.publish(self.pub_clock, cdr.clock_cdr(ns))
             self.counts[itf.CLOCK.name] += 1
-        self.publish_block(self.blocks.add(k, y[self.dof_pos], y[self.dof_vel], y[self.dof_acc],
-                                           np.concatenate([y[self.outputs_cols], self.loop.inputs[self.outputs_road]])))
+        self.publish_block(self.blocks.add(k, y, self.loop.inputs))
         if self.loop.done:
             self.publish_block(self.blocks.flush())  # the last, shorter block
         self.counts[itf.SENSORS.name] += 1
-        if not np.isfinite(y).all():
-            self.error = f"non-finite plant output at step {k}"
         if len(self.loop.counters.faults) > self.faults_sent:
             self.publish_faults(ns)
 
     def publish_block(self, block: Block | None) -> None:
-        """A full (or the last) block of state and outputs (ride_sim.blocks)."""
+        """A full (or the last) block of state and outputs (ride_sim.blocks); the blocks are where
+        non-finite outputs are found (once a block, not once a step)."""
         if block is None:
             return
+        bad = self.blocks.first_non_finite_step
+        if bad is not None and self.error is None:
+            self.error = f"non-finite plant output at step {bad}"
         runtime.publish(self.pub_state, block.state)
         runtime.publish(self.pub_outputs, block.outputs)
         self.counts[itf.STATE.name] += 1
