@@ -257,9 +257,13 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
         for name in ("controller", "road"):
             if name not in others or name in already:
                 continue
-            # -2: SIGINT reached it in its last moments, after its own handler was gone
-            if results[name].returncode not in (0, None, -signal.SIGINT):
-                problems.append(f"{name} exited with code {results[name].returncode}: {_stderr_line(group[name])}")
+            problem = _exit_problem(group[name], results[name])
+            if problem is not None:
+                problems.append(problem)
+            elif results[name].stopped_with is not None and results[name].returncode not in (0, -signal.SIGINT) \
+                    and progress:
+                console.warning(f"the {name} node did not exit within {NODES_EXIT_S:g} s of its summary "
+                                f"(ROS teardown); stopped with {results[name].stopped_with}", stream)
         # a node killed by a signal stays in the ROS graph until its DDS lease runs out (about
         # 20 s), and the recorder waits for a node there that owes it a summary; every other node
         # has exited, so what the dead one sent is all the recorder will ever get: it is told to
@@ -328,6 +332,25 @@ def _stop_in_order(group) -> None:
 
 
 PLANT_TEARDOWN_S = 30.0  # how long the plant may take to exit after printing its final summary
+
+
+def _exit_problem(proc, result) -> str | None:
+    """What is wrong with how the road or controller node ended after the plant (None: nothing).
+
+    0 is a clean exit, and -2 a SIGINT that reached it in its last moments, after its own
+    handler was gone. A node that had to be stopped is a problem unless its final summary says
+    everything it published was delivered, without an error: then its part of the run is done,
+    and what did not end is the ROS teardown after it (seen once in a hundred runs after many
+    killed nodes: a controller that printed its summary and hung until SIGTERM).
+    """
+    code = result.returncode
+    if code in (0, None, -signal.SIGINT):
+        return None
+    summary = _last_json(proc.stdout_path, "all_delivered")
+    if result.stopped_with is not None and summary and summary.get("all_delivered") is True \
+            and not summary.get("error"):
+        return None
+    return f"{proc.name} exited with code {code}: {_stderr_line(proc)}"
 
 
 def _wait_for_plant(group, plant, config: RunConfig, progress: bool, stream, startup_timeout_s: float,

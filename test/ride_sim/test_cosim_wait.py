@@ -28,3 +28,43 @@ def test_a_plant_hung_after_its_summary_is_stopped_and_the_wait_ends(tmp_path, m
         waited = time.monotonic() - started
         assert plant.returncode is not None and not problems
     assert waited < 60.0
+
+
+def _node_after_plant(delivered: bool | None, *, exits: bool = False) -> str:
+    summary = "" if delivered is None else \
+        f"print({json.dumps({'node': 'controller', 'counts': {}, 'all_delivered': delivered, 'error': None})!r}, flush=True)"
+    end = "import os; os.kill(os.getpid(), 9)" if exits else "while True:\n    pass"
+    ready = "import sys; print('ready', file=sys.stderr, flush=True)"
+    return f"import signal\nsignal.signal(signal.SIGINT, signal.SIG_IGN)\n{summary}\n{ready}\n{end}\n"
+
+
+def _ended(tmp_path, source: str):
+    with ProcessGroup(log_dir=tmp_path) as group:
+        node = group.start("controller", [sys.executable, "-c", source])
+        deadline = time.monotonic() + 30
+        while "ready" not in node.stderr_tail() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        result = node.stop(sigint_timeout_s=0.5)
+        return cosim._exit_problem(node, result), result
+
+
+def test_a_node_hung_in_teardown_after_a_delivered_summary_is_no_problem(tmp_path):
+    """A controller that printed its summary (everything delivered) and then did not end until
+    SIGTERM: its part of the run is done (seen once in a hundred runs after many killed nodes)."""
+    problem, result = _ended(tmp_path, _node_after_plant(True))
+    assert result.stopped_with == "SIGTERM" and result.returncode == -15
+    assert problem is None
+
+
+def test_a_node_stopped_without_a_delivered_summary_is_a_problem(tmp_path):
+    for delivered in (False, None):
+        problem, result = _ended(tmp_path / str(delivered), _node_after_plant(delivered))
+        assert result.returncode == -15
+        assert problem is not None and problem.startswith("controller exited with code -15")
+
+
+def test_a_node_killed_by_others_after_its_summary_is_a_problem(tmp_path):
+    """Only a stop this side asked for is forgiven: a node that died of a signal by itself is not."""
+    problem, result = _ended(tmp_path, _node_after_plant(True, exits=True))
+    assert result.stopped_with is None and result.returncode == -9
+    assert problem is not None and "code -9" in problem
