@@ -324,11 +324,14 @@ def run(ctx) -> list[Figure]:
               ("events", "default", None, {"clock_period_steps": 1 if base_cfg.clock_period_steps != 1 else 10}),
               ("events", "default", None, {"road_block_samples": 50, "clock_period_steps": 50,
                                            "state_block_samples": 50}),
+              # larger blocks with /clock kept at its default (a sim-time consumer's clock rate)
+              ("events", "default", None, {"road_block_samples": 50, "state_block_samples": 50}),
+              ("events", "default", None, {"road_block_samples": 100, "state_block_samples": 100}),
               ("events", "shm", None, {}), ("single", "default", None, {}), ("events", "udp", None, {}),
               ("events", "default", "ASYNCHRONOUS", {})]
     # the defaults twice more, in the middle and at the end: the host's speed drifts by a quarter
     # within minutes, so the target rows take the median of the three and give the range
-    levers[6:6] = [levers[0]]
+    levers[8:8] = [levers[0]]
     levers.append(levers[0])
     if quick:
         levers = levers[:2]
