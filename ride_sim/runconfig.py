@@ -84,8 +84,8 @@ class RunConfig:
     sensor_seed: int = 0  # seed of the sensor models' noise
     watchdog_timeout_s: float = 0.0  # fail-safe passive after this long without a command (0: auto)
     road_ahead_samples: int = 200  # how far the road node publishes ahead of the plant
-    road_block_samples: int = 10  # road samples per road message
-    state_block_samples: int = 10  # steps per state and outputs message
+    road_block_samples: int = 50  # road samples per road message (bench section 3: blocks of 50 cost less CPU a step than 10)
+    state_block_samples: int = 50  # steps per state and outputs message (likewise)
     clock_period_steps: int = 10  # publish /clock after every this many steps (and after the last)
     overrun_policy: str = "catch_up"  # realtime: skip or catch_up (see RUN_PARAMETER_DOCS)
     realtime_priority: int = 50  # realtime mode: SCHED_FIFO of the plant; controller -1, recorder -2, road -3 (0: off)

@@ -24,8 +24,8 @@
     sensor_seed: 0            # seed of the sensor models' noise (each sensor draws from its own stream)
     watchdog_timeout_s: 0.0   # fail-safe passive (zero actuator force) after this long without a command (s); 0: 5 periods in realtime, 5 s of wall time in lockstep
     road_ahead_samples: 200   # how many samples the road node publishes ahead of the plant
-    road_block_samples: 10    # road samples per /ride_sim/road message (<= road_ahead_samples)
-    state_block_samples: 10   # steps per /ride_sim/state and /ride_sim/outputs message (blocks; fewer messages per step; the last block may be shorter)
+    road_block_samples: 50    # road samples per /ride_sim/road message (<= road_ahead_samples)
+    state_block_samples: 50   # steps per /ride_sim/state and /ride_sim/outputs message (blocks; fewer messages per step; the last block may be shorter)
     clock_period_steps: 10    # /clock after every this many steps, and after the last (clock_period_steps + road_block_samples - 1 <= road_ahead_samples)
     overrun_policy: catch_up  # realtime: what the plant does with ticks whose deadline passed while it was late: skip (take one step now, drop the missed ticks' deadlines and count them; sim time falls behind wall time, and the summary says by how much) or catch_up (take every missed step at once, sim time stays on wall time)
     realtime_priority: 50     # realtime mode: SCHED_FIFO priority of the plant's threads; controller -1, recorder -2, road -3 (0: normal scheduling; needs root or CAP_SYS_NICE)

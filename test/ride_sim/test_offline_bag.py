@@ -33,10 +33,12 @@ def test_the_bag_holds_what_simulate_computes(tmp_path):
     with BagReader(bag) as reader:
         counts = {t: info.count for t, info in reader.topics.items()}
         types = {t: info.msgtype for t, info in reader.topics.items()}
-    # the co-simulation's messages: blocks of 10 steps (road, state, outputs), /clock every 10 steps
-    assert counts == {"/clock": 100, "/ride_sim/actuator/commands": 1000, "/ride_sim/diagnostics": 1,
-                      "/ride_sim/outputs": 100, "/ride_sim/road": 100, "/ride_sim/run_config": 1,
-                      "/ride_sim/sensors": 1000, "/ride_sim/state": 100}
+    # the co-simulation's messages: blocks of road_block_samples and state_block_samples steps,
+    # /clock every clock_period_steps steps; the controller's topics a message a step
+    road, state, clock = config.road_block_samples, config.state_block_samples, config.clock_period_steps
+    assert counts == {"/clock": -(-1000 // clock), "/ride_sim/actuator/commands": 1000, "/ride_sim/diagnostics": 1,
+                      "/ride_sim/outputs": -(-1000 // state), "/ride_sim/road": -(-1000 // road),
+                      "/ride_sim/run_config": 1, "/ride_sim/sensors": 1000, "/ride_sim/state": -(-1000 // state)}
     assert types == {t.name: t.msgtype for t in TOPICS}
 
 

@@ -153,13 +153,15 @@ def test_a_cut_bag_streams_like_the_whole_record_reader(bump_bag, tmp_path):
 def test_iter_joint_states_yields_bounded_chunks_equal_to_the_whole_topic(bump_bag):
     with BagReader(bump_bag) as bag:
         whole = bag.read_joint_states("/ride_sim/outputs")
-        stream = bag.iter_joint_states(["/ride_sim/state", "/ride_sim/outputs"], chunk_messages=128)
+        stream = bag.iter_joint_states(["/ride_sim/state", "/ride_sim/outputs"], chunk_messages=16)
         chunks = list(stream)
     outputs = [c for topic, c in chunks if topic == "/ride_sim/outputs"]
-    blocks = 3000 // 10  # messages of 10 steps each (state_block_samples)
-    assert all(1 <= c.stamps_s.size <= 128 * 10 for _t, c in chunks)
-    assert len(outputs) == math.ceil(blocks / 128) and {t for t, _c in chunks} == {"/ride_sim/state",
-                                                                                    "/ride_sim/outputs"}
+    per_message = RunConfig().state_block_samples  # the bag's blocks: the default's steps each
+    blocks = math.ceil(3000 / per_message)
+    assert blocks > 2 * 16  # several chunks per topic
+    assert all(1 <= c.stamps_s.size <= 16 * per_message for _t, c in chunks)
+    assert len(outputs) == math.ceil(blocks / 16) and {t for t, _c in chunks} == {"/ride_sim/state",
+                                                                                   "/ride_sim/outputs"}
     np.testing.assert_array_equal(np.concatenate([c.position for c in outputs]), whole.position)
     np.testing.assert_array_equal(np.concatenate([c.stamps_s for c in outputs]), whole.stamps_s)
     assert stream.messages == {"/ride_sim/state": blocks, "/ride_sim/outputs": blocks}
