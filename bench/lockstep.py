@@ -324,8 +324,9 @@ def run(ctx) -> list[Figure]:
               ("events", "default", None, {"clock_period_steps": 1 if base_cfg.clock_period_steps != 1 else 10}),
               ("events", "default", None, {"road_block_samples": 50, "clock_period_steps": 50,
                                            "state_block_samples": 50}),
-              # larger blocks with /clock kept at its default (a sim-time consumer's clock rate)
-              ("events", "default", None, {"road_block_samples": 50, "state_block_samples": 50}),
+              # other block lengths with /clock kept at its default (a sim-time consumer's clock
+              # rate): the old default of 10, and 100
+              ("events", "default", None, {"road_block_samples": 10, "state_block_samples": 10}),
               ("events", "default", None, {"road_block_samples": 100, "state_block_samples": 100}),
               ("events", "shm", None, {}), ("single", "default", None, {}), ("events", "udp", None, {}),
               ("events", "default", "ASYNCHRONOUS", {})]
