@@ -31,7 +31,7 @@ import sys
 import time
 from pathlib import Path
 
-from .common import Figure, check, load_note
+from .common import CheckFailed, Figure, check, load_note
 
 #: The last commit whose analysis read whole records (the reference).
 BEFORE_COMMIT = "7c77293"
@@ -165,23 +165,33 @@ def run(ctx) -> list[Figure]:
         res, probe, att = ctx.measure(f"analyse {d:g} s bag", new, retries=0)
         if d == min(durations):
             _check_against_whole_record(bag, tables)
-        ref = None
+        ref, ref_note = None, "before: not measured (no git)"
         if before is not None:
             # run from the old sources' folder: ``python -c`` puts the working directory first on sys.path
             env = dict(os.environ, PYTHONPATH=str(before))
-            ref = measure_child([sys.executable, "-c", "import sys; from ride_sim.cli import main; sys.exit(main())",
-                                 "analyse", str(bag), "--out", str(ctx.work / "before"), "--overwrite",
-                                 "--no-figures"], env=env, cwd=before)
+            try:
+                ref = measure_child([sys.executable, "-c",
+                                     "import sys; from ride_sim.cli import main; sys.exit(main())",
+                                     "analyse", str(bag), "--out", str(ctx.work / "before"), "--overwrite",
+                                     "--no-figures"], env=env, cwd=before)
+            except CheckFailed as exc:
+                # the old sources read one JointState a step; today's bags hold the state and
+                # outputs in JointTrajectory blocks (issue 17), which those sources refuse
+                if "JointTrajectory" not in str(exc):
+                    raise
+                ref_note = ("before it streamed: cannot read this bag (the sources of then read one JointState a "
+                            "step; the state and outputs are now JointTrajectory blocks); the 2026-12-16 run "
+                            "measured it on the bags of then")
         figures = None
         if d == max(durations):  # the figures too (matplotlib): the worst case for memory
             figures = measure_child([exe, "analyse", str(bag), "--out", str(full)])
             check((full / "figures" / "psd.png").exists(), "ride-sim analyse drew no figures")
-        rows.append((d, size_gb, res, ref, figures, load_note(probe, att), wrote_s))
+        rows.append((d, size_gb, res, ref, figures, load_note(probe, att), wrote_s, ref_note))
     figs = []
-    for d, size_gb, res, ref, figures, load, wrote_s in rows:
+    for d, size_gb, res, ref, figures, load, wrote_s, ref_note in rows:
         minutes = d / 60.0
         refs = (f"before it streamed: {ref['peak_mb']:.0f} MB, {ref['cpu_s']:.0f} s CPU, {ref['wall_s']:.0f} s wall"
-                if ref else "before: not measured (no git)")
+                if ref else ref_note)
         if figures:
             refs += (f"; with figures (--out DIR): {figures['peak_mb']:.0f} MB, {figures['cpu_s']:.0f} s CPU, "
                      f"{figures['wall_s']:.0f} s wall")
@@ -197,9 +207,11 @@ def run(ctx) -> list[Figure]:
         before = [r[3]["cpu_s"] / (r[0] / 60.0) for r in rows if r[3]]
         figs.append(Figure(sec, "linearity: CPU s per bag minute, shortest to longest bag",
                            " / ".join(f"{x:.1f}" for x in per_min),
-                           "before it streamed: " + " / ".join(f"{x:.1f}" for x in before)
-                           + "; peak RSS streaming " + " / ".join(f"{r[2]['peak_mb']:.0f}" for r in rows)
-                           + " MB, before " + " / ".join(f"{r[3]['peak_mb']:.0f}" for r in rows if r[3]) + " MB",
+                           ("before it streamed: " + " / ".join(f"{x:.1f}" for x in before) + "; " if before
+                            else "")
+                           + "peak RSS streaming " + " / ".join(f"{r[2]['peak_mb']:.0f}" for r in rows) + " MB"
+                           + (", before " + " / ".join(f"{r[3]['peak_mb']:.0f}" for r in rows if r[3]) + " MB"
+                              if before else ""),
                            "", None, rows[-1][5], "constant per minute = linear in the bag"))
     return figs
 

@@ -465,12 +465,17 @@ processes (the plant's sensors, /clock, state and outputs; the controller's comm
 sample, each road sample a message of its own), and the plant took each command and road sample
 through a watcher thread that handed it to the executor (two more thread wake-ups per message on
 the loop's critical path). Now: the road sends its samples in blocks (``road_block_samples``,
-default 10, one trajectory_msgs/JointTrajectory per block), /clock goes out every
-``clock_period_steps`` (default 10) steps, and the plant takes road blocks and commands with
-their MessageInfo in its own loop (one rcl wait set, no watcher thread, no executor task): 4.2
-publications and 6.4 deliveries per step, 10.6 message events against 16. The lever rows above
-put each change back on its own (``road_block_samples: 1``, ``clock_period_steps: 1``), and one
-row takes blocks and clock further (50).
+one trajectory_msgs/JointTrajectory per block), the plant its state and outputs likewise
+(``state_block_samples``), /clock goes out every ``clock_period_steps`` (default 10) steps, and
+the plant takes road blocks and commands with their MessageInfo in its own loop (one rcl wait
+set, no watcher thread, no executor task): with blocks of 10, 4.2 publications and 6.4
+deliveries per step, 10.6 message events against 16. The lever rows above put each change back
+on its own (``road_block_samples: 1``, ``state_block_samples: 1``, ``clock_period_steps: 1``).
+Blocks are 50 steps by default since 2026-12-23: against 10 (the old default, a lever row) they
+cost less CPU a step (596 against 632 us in the run at 21:07, 640 against 784 us in the run at
+21:29). Blocks of 100 were slower in both runs (each block is a burst of encoding and one large
+message). One row takes /clock to 50 steps too: 20 Hz at 1 kHz, too coarse for sim-time
+consumers (users of Gazebo's 10 Hz default for ROS 2 raise it to 100 Hz), so not the default.
 
 Levers, measured above: the EventsExecutor is the right default (the SingleThreadedExecutor's
 per-message Python costs about 5x more); shared memory only or UDPv4 only are within noise of Fast
