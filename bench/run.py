@@ -13,7 +13,8 @@ the run exits 1). Sections, in order:
     analysis_stream 7. ride-sim analyse of 5-60 min bags: peak memory and time against length
     sweep     8. ride-sim sweep: 10,000 quarter-car cases serially and on a LocalCluster of 1 and 2 workers
 
-    .venv/bin/python bench/run.py --out bench/RESULTS.md           # everything (~6-9 minutes)
+    .venv/bin/python bench/run.py --out bench/RESULTS.md           # everything (about 26 min on 2 AMD EPYC
+                                                                    # cores, section 7's bags written; 1.5 h on a slow host)
     .venv/bin/python bench/run.py --quick                           # smoke check, short runs
     .venv/bin/python bench/run.py --only lockstep,realtime --out /tmp/r.md
 """
