@@ -19,6 +19,7 @@ described in :data:`~ride_sim.runconfig.RUN_PARAMETER_DOCS`), so one ROS 2 param
 from __future__ import annotations
 
 import difflib
+import sys
 from typing import Any, Iterable, Mapping, Sequence
 
 from rcl_interfaces.msg import ParameterDescriptor
@@ -63,7 +64,64 @@ def declare(node: Node, parameters: Iterable[NodeParameter]) -> dict[str, Any]:
                                          type=Parameter.Type.from_parameter_value(p.default).value)
         node.declare_parameter(p.name, value, descriptor, ignore_override=True)
         values[p.name] = value if not (isinstance(value, list) and value == [""]) else []
+    for line in shadowed_command_line_parameters(node.get_name(), overrides, values, sys.argv):
+        node.get_logger().warning(line)
     return values
+
+
+def command_line_parameters(argv: Sequence[str]) -> dict[str, str]:
+    """The ``-p NAME:=VALUE`` (``--param``) rules of the ROS arguments in ``argv`` that name no
+    node, which ROS applies to every node: {NAME: VALUE as written}, the last one of a name."""
+    rules: dict[str, str] = {}
+    in_ros = False
+    i = 0
+    while i < len(argv):
+        arg = argv[i]
+        if arg == "--ros-args":
+            in_ros = True
+        elif arg == "--":
+            in_ros = False
+        elif in_ros and arg in ("-p", "--param") and i + 1 < len(argv):
+            i += 1
+            name, sep, value = argv[i].partition(":=")
+            if sep and ":" not in name:
+                rules[name] = value
+        i += 1
+    return rules
+
+
+def shadowed_command_line_parameters(node_name: str, overrides: Mapping[str, Parameter],
+                                     declared: Mapping[str, Any], argv: Sequence[str]) -> list[str]:
+    """A warning for each ``-p NAME:=VALUE`` in ``argv`` that did not take effect on this node.
+
+    ROS puts a node's own section of a parameter file (``recorder:`` in
+    config/run/default.yaml) over ``-p NAME:=VALUE``, which is for every node, whatever their
+    order on the command line, and a file given after ``-p`` over it too;
+    ``-p NODE:NAME:=VALUE`` after the file names the node and wins. So ``-p bag:=DIR`` with the
+    default parameter file would record to the default folder, without a word.
+    """
+    import yaml
+
+    lines = []
+    for name, text in command_line_parameters(argv).items():
+        if name not in declared or name not in overrides:
+            continue
+        try:
+            wanted = yaml.safe_load(text) if text.strip() else ""
+        except yaml.YAMLError:
+            continue
+        got = overrides[name].value
+        if isinstance(got, (int, float)) and not isinstance(got, bool) and isinstance(wanted, (int, float)) \
+                and not isinstance(wanted, bool):
+            same = float(got) == float(wanted)
+        else:
+            same = (list(got) if isinstance(got, (list, tuple)) else got) == wanted
+        if not same:
+            lines.append(f"-p {name}:={text} does not apply to node {node_name}: a parameter file sets {name} "
+                         f"({got!r}) over it (a node's own section of a file wins over -p NAME:=VALUE, which is for "
+                         f"every node, and so does a file given after it); to set it, put "
+                         f"-p {node_name}:{name}:={text} after --params-file")
+    return lines
 
 
 def _edit_distance(a: str, b: str) -> int:

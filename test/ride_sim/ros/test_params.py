@@ -107,3 +107,48 @@ def test_help_prints_usage_and_starts_no_node(module):
     proc = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0
     assert proc.stdout.startswith("usage: ros2 run ride_sim") and "rate_hz" in proc.stdout
+
+
+def test_command_line_parameters_are_the_rules_for_every_node():
+    from ride_sim.ros.params import command_line_parameters
+
+    argv = ["recorder", "-p", "x:=1", "--ros-args", "--params-file", "f.yaml", "-p", "bag:=/tmp/a",
+            "-p", "recorder:stamp:=bag", "--param", "duration_s:=3.0", "-p", "bag:=/tmp/b", "--", "-p", "y:=2"]
+    assert command_line_parameters(argv) == {"bag": "/tmp/b", "duration_s": "3.0"}
+
+
+def test_a_command_line_parameter_that_a_file_overrides_is_named_with_the_rule_that_works():
+    from rclpy.parameter import Parameter
+
+    from ride_sim.ros.params import shadowed_command_line_parameters
+
+    argv = ["x", "--ros-args", "--params-file", "f.yaml", "-p", "bag:=/tmp/a", "-p", "rate_hz:=1000",
+            "-p", "topics:=[/clock]", "-p", "other:=1"]
+    declared = {"bag": "", "rate_hz": 1000.0, "topics": ["/clock"]}
+    lines = shadowed_command_line_parameters(
+        "recorder", {"bag": Parameter("bag", value=""), "rate_hz": Parameter("rate_hz", value=1000.0),
+                     "topics": Parameter("topics", value=["/clock"])}, declared, argv)
+    assert len(lines) == 1 and lines[0].startswith("-p bag:=/tmp/a does not apply to node recorder")
+    assert "-p recorder:bag:=/tmp/a after --params-file" in lines[0]
+    assert shadowed_command_line_parameters("recorder", {"bag": Parameter("bag", value="/tmp/a")},
+                                            declared, argv) == []
+
+
+def test_the_recorder_warns_when_the_parameter_file_overrides_its_bag_from_the_command_line(tmp_path):
+    """`-p bag:=DIR` after the default parameter file: ROS keeps the file's recorder section, so
+    the recorder says so on its console, naming `-p recorder:bag:=DIR`."""
+    from ride_sim.nodeparams import parameter_file_text
+    from ride_sim.ros.domains import isolated_ros_env, reserve_domain
+
+    params = tmp_path / "default.yaml"
+    params.write_text(parameter_file_text())  # config/run/default.yaml
+    wanted = tmp_path / "wanted_bag"
+    with reserve_domain() as lease:
+        proc = subprocess.run([sys.executable, "-m", "ride_sim.ros.recorder", "--ros-args", "--params-file",
+                               str(params), "-p", f"bag:={wanted}",
+                               "-p", "recorder:max_wall_time_s:=0.5"],
+                              capture_output=True, text=True, timeout=60, cwd=tmp_path,
+                              env=isolated_ros_env(domain_id=lease.domain_id))
+    assert f"-p bag:={wanted} does not apply to node recorder" in proc.stderr, proc.stderr[-2000:]
+    assert f"-p recorder:bag:={wanted} after --params-file" in proc.stderr
+    assert not wanted.exists()
