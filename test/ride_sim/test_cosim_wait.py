@@ -38,13 +38,17 @@ def _node_after_plant(delivered: bool | None, *, exits: bool = False) -> str:
     return f"import signal\nsignal.signal(signal.SIGINT, signal.SIG_IGN)\n{summary}\n{ready}\n{end}\n"
 
 
-def _ended(tmp_path, source: str):
+def _ended(tmp_path, source: str, *, by_itself: bool = False):
+    """Run ``source`` as the controller; stop it once it is ready (or wait for it to end by itself)."""
     with ProcessGroup(log_dir=tmp_path) as group:
         node = group.start("controller", [sys.executable, "-c", source])
-        deadline = time.monotonic() + 30
-        while "ready" not in node.stderr_tail() and time.monotonic() < deadline:
-            time.sleep(0.05)
-        result = node.stop(sigint_timeout_s=0.5)
+        if by_itself:
+            result = node.wait(timeout_s=60)
+        else:
+            deadline = time.monotonic() + 60
+            while "ready" not in node.stderr_tail() and time.monotonic() < deadline:
+                time.sleep(0.05)
+            result = node.stop(sigint_timeout_s=0.5)
         return cosim._exit_problem(node, result), result
 
 
@@ -65,6 +69,6 @@ def test_a_node_stopped_without_a_delivered_summary_is_a_problem(tmp_path):
 
 def test_a_node_killed_by_others_after_its_summary_is_a_problem(tmp_path):
     """Only a stop this side asked for is forgiven: a node that died of a signal by itself is not."""
-    problem, result = _ended(tmp_path, _node_after_plant(True, exits=True))
+    problem, result = _ended(tmp_path, _node_after_plant(True, exits=True), by_itself=True)
     assert result.stopped_with is None and result.returncode == -9
     assert problem is not None and "code -9" in problem
