@@ -111,9 +111,11 @@ def shadowed_command_line_parameters(node_name: str, overrides: Mapping[str, Par
         except yaml.YAMLError:
             continue
         got = overrides[name].value
-        if isinstance(got, (int, float)) and not isinstance(got, bool) and isinstance(wanted, (int, float)) \
-                and not isinstance(wanted, bool):
-            same = float(got) == float(wanted)
+        if isinstance(got, (int, float)) and not isinstance(got, bool):
+            try:  # (rcl reads 1e-3 as a number, YAML 1.1 as a string)
+                same = float(got) == float(wanted)
+            except (TypeError, ValueError):
+                same = False
         else:
             same = (list(got) if isinstance(got, (list, tuple)) else got) == wanted
         if not same:

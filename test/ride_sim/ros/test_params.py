@@ -123,11 +123,12 @@ def test_a_command_line_parameter_that_a_file_overrides_is_named_with_the_rule_t
     from ride_sim.ros.params import shadowed_command_line_parameters
 
     argv = ["x", "--ros-args", "--params-file", "f.yaml", "-p", "bag:=/tmp/a", "-p", "rate_hz:=1000",
-            "-p", "topics:=[/clock]", "-p", "other:=1"]
-    declared = {"bag": "", "rate_hz": 1000.0, "topics": ["/clock"]}
+            "-p", "topics:=[/clock]", "-p", "other:=1", "-p", "take_period_s:=5e-3"]
+    declared = {"bag": "", "rate_hz": 1000.0, "topics": ["/clock"], "take_period_s": 0.005}
     lines = shadowed_command_line_parameters(
         "recorder", {"bag": Parameter("bag", value=""), "rate_hz": Parameter("rate_hz", value=1000.0),
-                     "topics": Parameter("topics", value=["/clock"])}, declared, argv)
+                     "topics": Parameter("topics", value=["/clock"]),
+                     "take_period_s": Parameter("take_period_s", value=0.005)}, declared, argv)
     assert len(lines) == 1 and lines[0].startswith("-p bag:=/tmp/a does not apply to node recorder")
     assert "-p recorder:bag:=/tmp/a after --params-file" in lines[0]
     assert shadowed_command_line_parameters("recorder", {"bag": Parameter("bag", value="/tmp/a")},
