@@ -27,14 +27,45 @@ class Block(NamedTuple):
     outputs: bytes  # the /ride_sim/outputs message (CDR)
 
 
-class StateOutputBlocks:
+class _StepRows:
+    """The bookkeeping of both block builders: rows of consecutive steps, ``samples`` at most."""
+
+    def __init__(self, samples: int):
+        if samples < 1:
+            raise ValueError(f"a block holds at least one step, got {samples}")
+        self.samples = int(samples)
+        self._n = 0
+        self._first = 0
+
+    def _row(self, step: int) -> int:
+        """The row of ``step`` (steps come in order, one block after the other)."""
+        i = self._n
+        if i == 0:
+            self._first = step
+        elif step != self._first + i:
+            raise ValueError(f"step {step} after step {self._first + i - 1}: a block holds consecutive steps")
+        return i
+
+    def _added(self) -> Block | None:
+        """A row is in: the block once it is full, else None."""
+        self._n += 1
+        return self.flush() if self._n == self.samples else None
+
+    def _take(self) -> int:
+        """How many rows are in; the next row starts a new block."""
+        n, self._n = self._n, 0
+        return n
+
+    def flush(self) -> Block | None:
+        raise NotImplementedError
+
+
+class StateOutputBlocks(_StepRows):
     """Collects one row per step and hands back a :class:`Block` whenever ``samples`` steps are in
     (:meth:`add`), or what is left at the end (:meth:`flush`)."""
 
     def __init__(self, dof_names: Sequence[str], outputs_names: Sequence[str], samples: int, rate_hz: float):
-        if samples < 1:
-            raise ValueError(f"a block holds at least one step, got {samples}")
-        self.samples = int(samples)
+        super().__init__(samples)
         self.rate_hz = float(rate_hz)
         self._state = TrajectoryBlockEncoder(list(dof_names), ("positions", "velocities", "accelerations"))
         self._outputs = TrajectoryBlockEncoder(list(outputs_names), ("positions",))
@@ -43,30 +74,22 @@ class StateOutputBlocks:
         self._vel = np.empty((self.samples, n_dof))
         self._acc = np.empty((self.samples, n_dof))
         self._out = np.empty((self.samples, len(outputs_names)))
-        self._n = 0
-        self._first = 0
 
     def add(self, step: int, position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
             outputs: np.ndarray) -> Block | None:
         """Step ``step``'s row (steps come in order); the block once it is full, else None."""
-        i = self._n
-        if i == 0:
-            self._first = step
-        elif step != self._first + i:
-            raise ValueError(f"step {step} after step {self._first + i - 1}: a block holds consecutive steps")
+        i = self._row(step)
         self._pos[i] = position
         self._vel[i] = velocity
         self._acc[i] = acceleration
         self._out[i] = outputs
-        self._n = i + 1
-        return self.flush() if self._n == self.samples else None
+        return self._added()
 
     def flush(self) -> Block | None:
         """The block of the steps collected so far (None when there are none)."""
-        n = self._n
+        n = self._take()
         if n == 0:
             return None
-        self._n = 0
         return self.encode(self._first, self._pos[:n], self._vel[:n], self._acc[:n], self._out[:n])
 
     def encode(self, first_step: int, position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
@@ -78,7 +101,7 @@ class StateOutputBlocks:
                      self._outputs.encode(first, offsets, outputs))
 
 
-class PlantBlocks:
+class PlantBlocks(_StepRows):
     """The plant's blocks built from its output vector y (``model.output_names``) and input
     vector u (``model.input_names``) of each step.
 
@@ -96,8 +119,8 @@ class PlantBlocks:
         out_names = list(model.output_names)
         in_names = list(model.input_names)
         outputs_names = outputs_topic_names(model)
+        super().__init__(samples)
         self._encoder = StateOutputBlocks(list(model.dof_names), outputs_names, samples, rate_hz)
-        self.samples = self._encoder.samples
         self._pos = np.array([out_names.index(f"{d}.pos") for d in model.dof_names], dtype=int)
         self._vel = np.array([out_names.index(f"{d}.vel") for d in model.dof_names], dtype=int)
         self._acc = np.array([out_names.index(f"{d}.acc") for d in model.dof_names], dtype=int)
@@ -106,29 +129,21 @@ class PlantBlocks:
                                    dtype=int)
         self._y = np.empty((self.samples, len(out_names)))
         self._u = np.empty((self.samples, len(in_names)))
-        self._n = 0
-        self._first = 0
         #: the first step whose outputs were not all finite (None: none so far), known once its block is out
         self.first_non_finite_step: int | None = None
 
     def add(self, step: int, outputs: np.ndarray, inputs: np.ndarray) -> Block | None:
         """Step ``step``'s outputs y and inputs u (steps come in order); the block once it is full, else None."""
-        i = self._n
-        if i == 0:
-            self._first = step
-        elif step != self._first + i:
-            raise ValueError(f"step {step} after step {self._first + i - 1}: a block holds consecutive steps")
+        i = self._row(step)
         self._y[i] = outputs
         self._u[i] = inputs
-        self._n = i + 1
-        return self.flush() if self._n == self.samples else None
+        return self._added()
 
     def flush(self) -> Block | None:
         """The block of the steps collected so far (None when there are none)."""
-        n = self._n
+        n = self._take()
         if n == 0:
             return None
-        self._n = 0
         y = self._y[:n]
         finite = np.isfinite(y).all(axis=1)
         if self.first_non_finite_step is None and not finite.all():

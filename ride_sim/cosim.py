@@ -262,8 +262,9 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
                 problems.append(problem)
             elif results[name].stopped_with is not None and results[name].returncode not in (0, -signal.SIGINT) \
                     and progress:
-                console.warning(f"the {name} node did not exit within {NODES_EXIT_S:g} s of its summary "
-                                f"(ROS teardown); stopped with {results[name].stopped_with}", stream)
+                console.warning(f"the {name} node printed its summary but did not exit within "
+                                f"{NODES_EXIT_S:g} s of the plant (ROS teardown); stopped with "
+                                f"{results[name].stopped_with}", stream)
         # a node killed by a signal stays in the ROS graph until its DDS lease runs out (about
         # 20 s), and the recorder waits for a node there that owes it a summary; every other node
         # has exited, so what the dead one sent is all the recorder will ever get: it is told to
