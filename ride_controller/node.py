@@ -83,6 +83,10 @@ class ControllerNode(Node):
         self.last_stamp_ns = stamp_ns(self.config.n_steps - 1, self.config.rate_hz)
         self.seen_plant = False
         self.recorder = runtime.RecorderWatch(self) if self.extra["expect_recorder"] else None
+        # (a ROS user sees it is up, and a test knows when it can be discovered)
+        self.get_logger().info(f"controller '{self.config.controller}': answers {itf.SENSORS.name} "
+                               f"({', '.join(self.controller.sensor_names)}) on {itf.COMMANDS.name} "
+                               f"({', '.join(self.controller.actuator_names)})")
 
     def _map(self, names: list[str]) -> None:
         missing = [n for n in self.controller.sensor_names if n not in names]

@@ -8,6 +8,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,7 @@ from ride_sim.analysis.rundata import load_run
 from ride_sim.comparison import max_relative_error
 from ride_sim.engine import simulate
 from ride_sim.ros.domains import isolated_ros_env, reserve_domain
+from ride_sim.ros.processes import ProcessGroup
 from ride_sim.runconfig import RunConfig
 from timing import LOCKSTEP_WATCHDOG_S
 
@@ -102,17 +104,25 @@ def test_the_example_controller_in_realtime(tmp_path):
 
 
 def test_a_second_controller_is_named_and_rejected_and_the_physics_stays_right(tmp_path):
-    # the plant does not wait for a second controller: the run lasts long enough (4 s of sim) for
-    # one started beside the others to be up and matched before its end on a loaded machine
-    config = RunConfig(model="quarter_car", road="seed_sine_bump", controller="pid_seed", duration_s=4.0,
+    # the common lab mistake: the same controller started twice (another node name). The plant
+    # does not wait for a second controller, so it is up in the run's domain before the run
+    # starts (started beside the run, a 4 s lockstep run, about 2 s of wall time, once ended
+    # before it had imported rclpy on a loaded machine). A participant that was there first is
+    # found by the run's within one of Fast DDS's participant announcement periods (3 s): seen
+    # here at up to 1.7 s into a run. 16 s of sim time is 6-8 s of wall time on a quiet machine,
+    # and more on a loaded one
+    config = RunConfig(model="quarter_car", road="seed_sine_bump", controller="pid_seed", duration_s=16.0,
                        watchdog_timeout_s=LOCKSTEP_WATCHDOG_S)
-
-    def second(group):
-        # the common lab mistake: the same controller started twice (another node name)
-        group.start("controller2", [sys.executable, "-m", "ride_controller.node", "--ros-args", "--params-file",
-                                    str(tmp_path / "logs" / "params.yaml"), "-r", "__node:=controller2"])
-
-    outcome = cosim.run(config, tmp_path / "bag", progress=False, log_dir=tmp_path / "logs", on_started=second)
+    params = cosim.write_params_file(config, tmp_path / "controller2.yaml")
+    with reserve_domain() as lease, ProcessGroup(domain_id=lease.domain_id, log_dir=tmp_path / "early") as early:
+        second = early.start("controller2", [sys.executable, "-m", "ride_controller.node", "--ros-args",
+                                             "--params-file", str(params), "-r", "__node:=controller2"])
+        deadline = time.monotonic() + 120
+        while "answers /ride_sim/sensors" not in second.stderr_tail() and time.monotonic() < deadline:
+            assert second.returncode is None, second.stderr_tail()
+            time.sleep(0.05)
+        outcome = cosim.run(config, tmp_path / "bag", progress=False, log_dir=tmp_path / "logs",
+                            domain_id=lease.domain_id)
     p = outcome.plant
     assert p["steps"] == config.n_steps
     run = load_run(outcome.bag)
