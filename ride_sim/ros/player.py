@@ -279,7 +279,8 @@ def main(args: Sequence[str] | None = None) -> int:
         if stop is not None:
             stop.restore()
         if context is not None:
-            runtime.shutdown(context, *([node] if node else []))
+            with runtime.middleware_watchdog(runtime.TEARDOWN_WATCHDOG_S):
+                runtime.shutdown(context, *([node] if node else []))
 
 
 if __name__ == "__main__":

@@ -625,9 +625,10 @@ def main(args: Sequence[str] | None = None) -> int:
     node = None
     started = time.monotonic()
     try:
-        node = RecorderNode(context=context)
-        executor = runtime.make_executor(node.executor_kind, context)
-        executor.add_node(node)
+        with runtime.middleware_watchdog(runtime.STARTUP_WATCHDOG_S):
+            node = RecorderNode(context=context)
+            executor = runtime.make_executor(node.executor_kind, context)
+            executor.add_node(node)
         runtime.freeze_startup_objects()
         why = runtime.realtime_priority(int(node.settings["sched_fifo_priority"]))
         if why:
@@ -670,7 +671,8 @@ def main(args: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         return 130
     finally:
-        runtime.shutdown(context, *(n for n in (node,) if n is not None))
+        with runtime.middleware_watchdog(runtime.TEARDOWN_WATCHDOG_S):
+            runtime.shutdown(context, *(n for n in (node,) if n is not None))
         stop.restore()
 
 

@@ -11,6 +11,7 @@ one core at 100 % and ignore signals; always spin it with ``spin_once(timeout_se
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import signal
 import threading
@@ -181,6 +182,43 @@ def message_class(msgtype: str):
                           source="parameter") from None
 
 
+#: How long building a node (its publishers, subscriptions, parameters) may take, and how long its
+#: ROS teardown, before :func:`middleware_watchdog` ends the process.
+STARTUP_WATCHDOG_S = 120.0
+TEARDOWN_WATCHDOG_S = 60.0
+
+
+@contextlib.contextmanager
+def middleware_watchdog(seconds: float):
+    """End the process (exit code 1, the stack of every thread on stderr, headed
+    ``Timeout (H:MM:SS)!``) if the block has not finished within ``seconds``.
+
+    For the calls into the middleware that a Fast DDS deadlock can hold for good: creating
+    endpoints and destroying them. Its receive thread, removing the writer of a participant that
+    left, waits for its event thread, which waits for the discovery mutex the receive thread holds
+    (eProsima/Fast-DDS#6502; seen here while a node was being built, in about 1 of 50 processes
+    started together in one domain, one of them leaving, on a loaded machine). rclpy holds the GIL
+    through those calls, so neither a Python thread nor a signal handler (Ctrl-C, SIGTERM) runs any
+    more; only SIGKILL ends such a process. This uses :mod:`faulthandler`'s watchdog, a C thread
+    that needs no GIL. The block's own timeouts, which are shorter, act first whenever the process
+    can still act.
+    """
+    import faulthandler
+    import sys
+
+    armed = seconds > 0 and sys.stderr is not None
+    if armed:
+        try:
+            faulthandler.dump_traceback_later(seconds, exit=True, file=sys.stderr)
+        except (ValueError, OSError, AttributeError):  # a stderr without a file descriptor (embedded use)
+            armed = False
+    try:
+        yield
+    finally:
+        if armed:
+            faulthandler.cancel_dump_traceback_later()
+
+
 def shutdown(context, *nodes) -> None:
     """Destroy nodes and shut the context down, ignoring what is already gone."""
     for node in nodes:
@@ -313,10 +351,11 @@ def node_main(name: str, make_node: Callable[[Any], Any], body: Callable[[Any, A
     context, stop, _ = init(argv)
     node = None
     try:
-        node = make_node(context)
-        # a node may choose its executor (the recorder: see RecorderNode.executor_kind)
-        executor = make_executor(getattr(node, "executor_kind", node.config.executor), context)
-        executor.add_node(node)
+        with middleware_watchdog(STARTUP_WATCHDOG_S):
+            node = make_node(context)
+            # a node may choose its executor (the recorder: see RecorderNode.executor_kind)
+            executor = make_executor(getattr(node, "executor_kind", node.config.executor), context)
+            executor.add_node(node)
         freeze_startup_objects()
         code = int(body(node, executor, stop))
         if _fatal:
@@ -333,7 +372,8 @@ def node_main(name: str, make_node: Callable[[Any], Any], body: Callable[[Any, A
         return 130
     finally:
         stop.restore()
-        shutdown(context, *([node] if node else []))
+        with middleware_watchdog(TEARDOWN_WATCHDOG_S):
+            shutdown(context, *([node] if node else []))
 
 
 def freeze_startup_objects() -> None:

@@ -6,6 +6,7 @@ The publishers these tests start are test/ros_stand_ins.py.
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import subprocess
 import sys
@@ -231,11 +232,20 @@ def test_recorder_refuses_bad_parameters_in_one_line(tmp_path):
         "double_as_int": ({"bag": str(tmp_path / "i"), "flush_period_s": "often"}, "flush_period_s: expected a double"),
         "take": ({"bag": str(tmp_path / "j"), "take_period_s": -0.001}, "take_period_s: must be >= 0"),
     }
-    with ProcessGroup() as group:
+    # Each start in a domain of its own. In one domain, one of these processes leaving while
+    # another was still being built deadlocked the latter inside Fast DDS for good (1 in 50
+    # processes under load: its receive thread removing the leaver's writer waits for the event
+    # thread, which waits for the discovery mutex the receive thread holds; eProsima/Fast-DDS#6502).
+    # A node refusing its parameters must not depend on what other nodes in its domain are doing,
+    # and these starts are independent of each other.
+    with contextlib.ExitStack() as stack:
+        groups = {name: stack.enter_context(ProcessGroup()) for name in cases}
         for name, (params, _) in cases.items():
-            group.start_module(name, "ride_sim.ros.recorder", params)
-        # nine node processes start at once: on a busy machine their imports alone take minutes
-        results = group.wait(timeout_s=300)
+            groups[name].start_module(name, "ride_sim.ros.recorder", params)
+        # ten node processes start at once: on a busy machine their imports alone take minutes
+        deadline = time.monotonic() + 300
+        results = {name: group.wait(timeout_s=max(1.0, deadline - time.monotonic()))[name]
+                   for name, group in groups.items()}
     for name, (_, text) in cases.items():
         res = results[name]
         assert res.returncode == 2, (name, res.stderr_tail)

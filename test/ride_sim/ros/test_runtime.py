@@ -71,6 +71,47 @@ def test_node_main_ends_a_node_whose_publish_times_out_with_one_line_and_exit_1(
     assert lines == ["blocked: error: could not publish on /x for 10 s (a reliable subscriber is not taking messages)"]
 
 
+@pytest.mark.parametrize("phase", ["startup", "teardown"])
+def test_node_main_ends_a_process_stuck_in_the_middleware_holding_the_gil(phase):
+    # what a Fast DDS deadlock does to a node (eProsima/Fast-DDS#6502): a call into the
+    # middleware that never returns, with the GIL held (a libc sleep through ctypes.PyDLL here), so
+    # that no Python thread or signal handler runs any more. The watchdog (a C thread) still ends it.
+    code = textwrap.dedent(f"""
+        import ctypes, sys
+        from types import SimpleNamespace
+        from rclpy.node import Node
+        from ride_sim.ros import runtime
+
+        def hang(*args):
+            ctypes.PyDLL(None).sleep(120)
+
+        runtime.STARTUP_WATCHDOG_S = runtime.TEARDOWN_WATCHDOG_S = 1.0
+        if "{phase}" == "teardown":
+            runtime.shutdown = hang
+
+        def make(context):
+            node = Node("stuck_node", context=context)
+            node.config = SimpleNamespace(executor="events")
+            if "{phase}" == "startup":
+                hang()
+            return node
+
+        def body(node, executor, stop):
+            print("body done", flush=True)
+            return 0
+
+        sys.exit(runtime.node_main("stuck", make, body, ["stuck"]))
+    """)
+    t0 = time.monotonic()
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=100,
+                          env=isolated_ros_env())
+    assert time.monotonic() - t0 < 100
+    assert proc.returncode == 1, proc.stderr
+    assert proc.stderr.startswith("Timeout (0:00:01)!"), proc.stderr
+    assert "in hang" in proc.stderr  # the stack says where it was stuck
+    assert ("body done" in proc.stdout) == (phase == "teardown")
+
+
 def test_realtime_priority_covers_every_thread_and_the_threads_started_later():
     code = textwrap.dedent("""
         import json, os, threading, time
