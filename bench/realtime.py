@@ -135,10 +135,11 @@ On top of that floor, realtime runs the same four processes and messages per tic
 on a quiet machine, so a 1 kHz loop kept the two cores 60-75 % busy and at 2 kHz the loop needed
 more CPU than two cores have, fell behind from the start, and the lowest-priority process (the
 road) was starved: its samples were held, and in a 30 s run the recorder ended before the road's
-late samples (20,765 published, 17,088 recorded). Now the road sends a block of 10 samples per
-message and /clock goes out every 10 ticks (10.6 message events per tick), so the road, which
-works 200 samples ahead, needs a tenth of the deliveries it needed; the runs above check that
-every message published was recorded.
+late samples (20,765 published, 17,088 recorded). Now the road sends a block of 50 samples per
+message, the state and outputs go out in blocks of 50 steps and /clock every 10 ticks (the
+defaults since 2026-12-23; blocks of 10 before), so the road, which works 200 samples ahead,
+needs a fiftieth of the deliveries it needed; the runs above check that every message published
+was recorded.
 
 Overrun policy (``overrun_policy``): with ``catch_up`` (default) a late tick is followed by the
 missed ones back to back until the loop is on its wall-clock schedule again, so sim time stays
