@@ -196,8 +196,8 @@ def middleware_watchdog(seconds: float):
     For the calls into the middleware that a Fast DDS deadlock can hold for good: creating
     endpoints and destroying them. Its receive thread, removing the writer of a participant that
     left, waits for its event thread, which waits for the discovery mutex the receive thread holds
-    (eProsima/Fast-DDS#6502; seen here while a node was being built, in about 1 of 50 processes
-    started together in one domain, one of them leaving, on a loaded machine). rclpy holds the GIL
+    (eProsima/Fast-DDS#6502; seen here in 2 of 300 processes started ten at a time in one domain, the
+    others leaving, on a loaded machine: one while it was being built, one in its teardown). rclpy holds the GIL
     through those calls, so neither a Python thread nor a signal handler (Ctrl-C, SIGTERM) runs any
     more; only SIGKILL ends such a process. This uses :mod:`faulthandler`'s watchdog, a C thread
     that needs no GIL. The block's own timeouts, which are shorter, act first whenever the process

@@ -233,7 +233,7 @@ def test_recorder_refuses_bad_parameters_in_one_line(tmp_path):
         "take": ({"bag": str(tmp_path / "j"), "take_period_s": -0.001}, "take_period_s: must be >= 0"),
     }
     # Each start in a domain of its own. In one domain, one of these processes leaving while
-    # another was still being built deadlocked the latter inside Fast DDS for good (1 in 50
+    # another was still being built deadlocked the latter inside Fast DDS for good (2 in 300
     # processes under load: its receive thread removing the leaver's writer waits for the event
     # thread, which waits for the discovery mutex the receive thread holds; eProsima/Fast-DDS#6502).
     # A node refusing its parameters must not depend on what other nodes in its domain are doing,
