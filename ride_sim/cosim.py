@@ -272,9 +272,12 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
         killed = [n for n in others if results[n].returncode < 0 and results[n].stopped_with is None]
         _wait_quietly(group, ["recorder"], DEAD_PEER_GRACE_S if killed else RECORDER_EXIT_S)
         rec = group.stop(["recorder"])["recorder"]
-        if rec.returncode != 0:
-            problems.append(f"recorder exited with code {rec.returncode}: {_stderr_line(group['recorder'])}; "
-                            f"{_bag_state(bag)}")
+        problem = _recorder_exit_problem(group["recorder"], rec)
+        if problem is not None:
+            problems.append(f"{problem}; {_bag_state(bag)}")
+        elif rec.returncode != 0 and progress:
+            console.warning(f"the recorder finalised the bag with every message but did not exit within "
+                            f"{RECORDER_EXIT_S:g} s (ROS teardown); stopped with {rec.stopped_with}", stream)
     except (KeyboardInterrupt, RunInterrupted) as exc:
         reason = "interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt) else str(exc)
         _stop_in_order(group)
@@ -352,6 +355,25 @@ def _exit_problem(proc, result) -> str | None:
             and not summary.get("error"):
         return None
     return f"{proc.name} exited with code {code}: {_stderr_line(proc)}"
+
+
+def _recorder_exit_problem(proc, result) -> str | None:
+    """What is wrong with how the recorder ended (None: nothing).
+
+    As for the road and controller (:func:`_exit_problem`), a recorder this side had to stop is
+    no problem when its final summary says the bag is finalised and readable, with every
+    message and no error: what did not end is its ROS teardown (a Fast DDS deadlock can hold it
+    for good, eProsima/Fast-DDS#6502; see ride_sim.ros.runtime.middleware_watchdog).
+    """
+    code = result.returncode
+    if code == 0:
+        return None
+    summary = _last_json(proc.stdout_path, "finalised")
+    if result.stopped_with is not None and summary and summary.get("finalised") is True \
+            and summary.get("readable") is not False and not summary.get("missing") \
+            and not summary.get("short") and not summary.get("error"):
+        return None
+    return f"recorder exited with code {code}: {_stderr_line(proc)}"
 
 
 def _wait_for_plant(group, plant, config: RunConfig, progress: bool, stream, startup_timeout_s: float,

@@ -1,5 +1,6 @@
-"""ride_sim.cosim's wait for the plant: a plant that has printed its final summary but never
-exits (rclpy's teardown was seen to spin for good) is stopped, and the run goes on."""
+"""ride_sim.cosim's wait for the nodes: a node that has printed its final summary but never
+exits (rclpy's teardown was seen to spin for good, and a Fast DDS deadlock can hold it) is
+stopped, and the run goes on; one stopped before its summary says so is a problem."""
 
 from __future__ import annotations
 
@@ -72,3 +73,34 @@ def test_a_node_killed_by_others_after_its_summary_is_a_problem(tmp_path):
     problem, result = _ended(tmp_path, _node_after_plant(True, exits=True), by_itself=True)
     assert result.stopped_with is None and result.returncode == -9
     assert problem is not None and "code -9" in problem
+
+
+def _recorder_after_run(**summary) -> str:
+    line = {"node": "recorder", "bag": "b", "counts": {"/x": 3}, "expected": {"/x": 3}, "missing": {},
+            "short": {}, "stopped_by": "run end", "finalised": True, "readable": True, "error": None, **summary}
+    return (f"import signal, sys\nsignal.signal(signal.SIGINT, signal.SIG_IGN)\nprint({json.dumps(line)!r}, flush=True)\n"
+            "print('ready', file=sys.stderr, flush=True)\nwhile True:\n    pass\n")
+
+
+def _recorder_ended(tmp_path, source: str):
+    with ProcessGroup(log_dir=tmp_path) as group:
+        node = group.start("recorder", [sys.executable, "-c", source])
+        deadline = time.monotonic() + 60
+        while "ready" not in node.stderr_tail() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        result = node.stop(sigint_timeout_s=0.5)
+        return cosim._recorder_exit_problem(node, result), result
+
+
+def test_a_recorder_hung_in_teardown_after_a_complete_bag_is_no_problem(tmp_path):
+    problem, result = _recorder_ended(tmp_path, _recorder_after_run())
+    assert result.stopped_with == "SIGTERM" and result.returncode == -15
+    assert problem is None
+
+
+def test_a_recorder_stopped_with_an_incomplete_or_unfinished_bag_is_a_problem(tmp_path):
+    for i, summary in enumerate([{"missing": {"/x": 1}}, {"finalised": False}, {"error": "disk full"},
+                                 {"short": {"/x": "2 of 3 recorded"}}, {"readable": False}]):
+        problem, result = _recorder_ended(tmp_path / str(i), _recorder_after_run(**summary))
+        assert result.returncode == -15
+        assert problem is not None and problem.startswith("recorder exited with code -15"), summary
