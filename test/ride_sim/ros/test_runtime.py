@@ -85,15 +85,19 @@ def test_node_main_ends_a_process_stuck_in_the_middleware_holding_the_gil(phase)
         def hang(*args):
             ctypes.PyDLL(None).sleep(120)
 
-        runtime.STARTUP_WATCHDOG_S = runtime.TEARDOWN_WATCHDOG_S = 1.0
-        if "{phase}" == "teardown":
+        # only the phase under test gets a short watchdog (building a node on a loaded machine
+        # can take a second), and the hang comes first in it
+        if "{phase}" == "startup":
+            runtime.STARTUP_WATCHDOG_S = 1.0
+        else:
+            runtime.TEARDOWN_WATCHDOG_S = 1.0
             runtime.shutdown = hang
 
         def make(context):
-            node = Node("stuck_node", context=context)
-            node.config = SimpleNamespace(executor="events")
             if "{phase}" == "startup":
                 hang()
+            node = Node("stuck_node", context=context)
+            node.config = SimpleNamespace(executor="events")
             return node
 
         def body(node, executor, stop):
@@ -102,10 +106,8 @@ def test_node_main_ends_a_process_stuck_in_the_middleware_holding_the_gil(phase)
 
         sys.exit(runtime.node_main("stuck", make, body, ["stuck"]))
     """)
-    t0 = time.monotonic()
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=100,
-                          env=isolated_ros_env())
-    assert time.monotonic() - t0 < 100
+                          env=isolated_ros_env())  # (the hang alone would last 120 s)
     assert proc.returncode == 1, proc.stderr
     assert proc.stderr.startswith("Timeout (0:00:01)!"), proc.stderr
     assert "in hang" in proc.stderr  # the stack says where it was stuck
