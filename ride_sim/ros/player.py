@@ -253,15 +253,16 @@ def main(args: Sequence[str] | None = None) -> int:
     try:
         domain = _isolate(None)
         context, stop, _ = runtime.init(argv, domain_id=domain)
-        node = Node("player", context=context, automatically_declare_parameters_from_overrides=False)
-        values = node_params.declare(node, PLAYER)
-        node_params.refuse_unknown_parameters(node, [p.name for p in PLAYER])
-        if not values["bag"]:
-            raise ConfigError("missing (give -p bag:=BAG)", source="parameter", key="bag")
-        _check_settings(values["rate_factor"], values["wait_for_subscribers"], values["wait_timeout_s"],
-                        values["discovery_s"])
-        reader = BagReader(values["bag"])
-        chosen = _choose(reader, values["topics"], values["bag"])
+        with runtime.middleware_watchdog(runtime.STARTUP_WATCHDOG_S):
+            node = Node("player", context=context, automatically_declare_parameters_from_overrides=False)
+            values = node_params.declare(node, PLAYER)
+            node_params.refuse_unknown_parameters(node, [p.name for p in PLAYER])
+            if not values["bag"]:
+                raise ConfigError("missing (give -p bag:=BAG)", source="parameter", key="bag")
+            _check_settings(values["rate_factor"], values["wait_for_subscribers"], values["wait_timeout_s"],
+                            values["discovery_s"])
+            reader = BagReader(values["bag"])
+            chosen = _choose(reader, values["topics"], values["bag"])
         return _play(node, context, stop, reader, chosen, domain, rate_factor=values["rate_factor"],
                      wait_for_subscribers=values["wait_for_subscribers"], wait_timeout_s=values["wait_timeout_s"],
                      discovery_s=values["discovery_s"])
