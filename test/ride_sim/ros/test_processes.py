@@ -235,7 +235,8 @@ def test_wait_failure_and_leftover_group_members():
 
 
 PARENT = textwrap.dedent("""
-    import json, os, sys, time
+    import faulthandler, json, os, signal, sys, time
+    faulthandler.register(signal.SIGUSR1)  # a parent that does not end says where it is (see the test)
     sys.path.insert(0, {root!r})
     from ride_sim.ros.processes import ProcessGroup
     with ProcessGroup(sigint_timeout_s=5.0, sigterm_timeout_s=3.0) as group:
@@ -262,6 +263,16 @@ PARENT = textwrap.dedent("""
 """)
 
 
+def _proc_state(pid: int) -> str:
+    """``STATE wchan`` of a process (``gone`` once it has left), for a failure message."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        wchan = Path(f"/proc/{pid}/wchan").read_text().strip()
+    except OSError:
+        return "gone"
+    return f"{state} {wchan}"
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL], ids=lambda s: s.name)
 def test_interrupted_parent_leaves_no_process_behind(tmp_path, sig):
     """The parent gets SIGINT (Ctrl-C), SIGTERM or even SIGKILL: every child goes too.
@@ -281,7 +292,16 @@ def test_interrupted_parent_leaves_no_process_behind(tmp_path, sig):
         assert len(pids) == (2 if sig == signal.SIGKILL else 3)
         assert all(alive(p) for p in pids)
         os.kill(parent.pid, sig)
-        parent.wait(timeout=60)
+        try:
+            parent.wait(timeout=60)
+        except subprocess.TimeoutExpired:  # (seen once, fc21 of 2026-12-24): where is it stuck?
+            os.kill(parent.pid, signal.SIGUSR1)
+            time.sleep(1.0)
+            parent.kill()
+            _, err = parent.communicate(timeout=30)
+            states = {p: _proc_state(p) for p in pids}
+            pytest.fail(f"the parent did not end within 60 s of {sig.name}; its children: {states}; "
+                        f"its stacks:\n{err}")
         assert wait_gone(pids, 30.0) == []
     finally:
         if parent.poll() is None:
