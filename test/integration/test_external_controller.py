@@ -88,8 +88,11 @@ def test_the_example_controller_in_lockstep_equals_the_offline_engine(tmp_path):
 
 
 def test_the_example_controller_in_realtime(tmp_path):
+    # (SCHED_FIFO off under pytest-xdist, as in test_cosim: a FIFO loop would starve the tests
+    # running beside it)
     config = RunConfig(model="quarter_car", road="seed_sine_bump", controller="external", duration_s=2.0,
-                       mode="realtime", sensors=["body.z.vel"])
+                       mode="realtime", sensors=["body.z.vel"],
+                       **({"realtime_priority": 0} if "PYTEST_XDIST_WORKER" in os.environ else {}))
     outcome = cosim.run(config, tmp_path / "bag", progress=False, log_dir=tmp_path / "logs",
                         on_started=lambda g: start_example(g, "realtime"))
     p = outcome.plant

@@ -321,8 +321,11 @@ def test_stalled_node_every_late_message_is_recorded(tmp_path, stalled):
     # plant has exited and longer than the recorder's end_idle_s (1 s) has passed: the recorder
     # must wait for the node's summary and count, not close the bag once its topic was quiet.
     # (the controller the same: its late commands)
+    # (SCHED_FIFO off under pytest-xdist, as in test_cosim: a FIFO loop would starve the tests
+    # running beside it; the stall here is a SIGSTOP, not a priority)
     config = RunConfig(model="quarter_car", road="iso8608_C", controller="passive" if stalled == "road" else "pid_seed",
-                       duration_s=8.0, rate_hz=500.0, mode="realtime")
+                       duration_s=8.0, rate_hz=500.0, mode="realtime",
+                       **({"realtime_priority": 0} if "PYTEST_XDIST_WORKER" in os.environ else {}))
     resumed = threading.Event()
 
     def stall(group):
