@@ -39,10 +39,11 @@ def _node_after_plant(delivered: bool | None, *, exits: bool = False) -> str:
     return f"import signal\nsignal.signal(signal.SIGINT, signal.SIG_IGN)\n{summary}\n{ready}\n{end}\n"
 
 
-def _ended(tmp_path, source: str, *, by_itself: bool = False):
-    """Run ``source`` as the controller; stop it once it is ready (or wait for it to end by itself)."""
+def _ended(tmp_path, source: str, *, by_itself: bool = False, name: str = "controller", judge=cosim._exit_problem):
+    """Run ``source`` as node ``name``; stop it once it is ready (or wait for it to end by itself);
+    returns what ``judge`` says of how it ended, and the result."""
     with ProcessGroup(log_dir=tmp_path) as group:
-        node = group.start("controller", [sys.executable, "-c", source])
+        node = group.start(name, [sys.executable, "-c", source])
         if by_itself:
             result = node.wait(timeout_s=60)
         else:
@@ -50,7 +51,7 @@ def _ended(tmp_path, source: str, *, by_itself: bool = False):
             while "ready" not in node.stderr_tail() and time.monotonic() < deadline:
                 time.sleep(0.05)
             result = node.stop(sigint_timeout_s=0.5)
-        return cosim._exit_problem(node, result), result
+        return judge(node, result), result
 
 
 def test_a_node_hung_in_teardown_after_a_delivered_summary_is_no_problem(tmp_path):
@@ -83,13 +84,7 @@ def _recorder_after_run(**summary) -> str:
 
 
 def _recorder_ended(tmp_path, source: str):
-    with ProcessGroup(log_dir=tmp_path) as group:
-        node = group.start("recorder", [sys.executable, "-c", source])
-        deadline = time.monotonic() + 60
-        while "ready" not in node.stderr_tail() and time.monotonic() < deadline:
-            time.sleep(0.05)
-        result = node.stop(sigint_timeout_s=0.5)
-        return cosim._recorder_exit_problem(node, result), result
+    return _ended(tmp_path, source, name="recorder", judge=cosim._recorder_exit_problem)
 
 
 def test_a_recorder_hung_in_teardown_after_a_complete_bag_is_no_problem(tmp_path):
