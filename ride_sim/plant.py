@@ -192,10 +192,10 @@ class Plant:
         self._x_next = np.zeros(nx)
         self._y = np.zeros(self.n_output)
         self._previous_forces = np.zeros(len(model.actuators))
-        self._force_lo = np.zeros(len(model.actuators))
-        self._force_hi = np.zeros(len(model.actuators))
         self._rate_step_n = self.rate_limit_n_s * self.dt  # largest force change in one sample
-        self._outside = np.zeros(len(model.actuators), dtype=bool)
+        # the same as Python floats, for _limit_forces
+        self._rate_steps_n = self._rate_step_n.tolist()
+        self._force_limits_n = self.force_limit_n.tolist()
         self._x_start = np.zeros(nx)
         self._elements = model.mode_elements(tyre_lift_off=tyre_lift_off, bump_stops=bump_stops)
         self._discrete_cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
@@ -375,37 +375,27 @@ class Plant:
 
     # -- stepping ------------------------------------------------------------------------------
     def _limit_forces(self) -> None:
+        """Clamp the commanded forces to each actuator's rate and force limits (see the module
+        docstring), counting a limited sample. On Python floats, one actuator after the other:
+        a model has a few actuators, and numpy's per-call overhead on arrays that small was most
+        of a co-simulation step's own work."""
         forces = self._forces
         if not forces.size:
             return
-        if forces.size == 1:  # one actuator (a quarter car): the same operations on Python floats
-            f = float(forces[0])
-            previous = float(self._previous_forces[0])
-            step = float(self._rate_step_n[0])
-            limit = float(self.force_limit_n[0])
+        values = forces.tolist()
+        limited = False
+        for i, (f, previous, step, limit) in enumerate(zip(values, self._previous_forces.tolist(),
+                                                           self._rate_steps_n, self._force_limits_n)):
             lo = max(previous - step, -limit)
             hi = min(previous + step, limit)
             if f < lo or f > hi:
-                f = min(max(f, lo), hi)
-                forces[0] = f
-                self.limited_samples += 1
-            self._previous_forces[0] = f
-            self._acted[0] = f
-            return
-        np.subtract(self._previous_forces, self._rate_step_n, out=self._force_lo)
-        np.maximum(self._force_lo, -self.force_limit_n, out=self._force_lo)
-        np.add(self._previous_forces, self._rate_step_n, out=self._force_hi)
-        np.minimum(self._force_hi, self.force_limit_n, out=self._force_hi)
-        np.less(forces, self._force_lo, out=self._outside)
-        limited = bool(self._outside.any())
-        if not limited:
-            np.greater(forces, self._force_hi, out=self._outside)
-            limited = bool(self._outside.any())
+                values[i] = min(max(f, lo), hi)
+                limited = True
         if limited:
-            np.clip(forces, self._force_lo, self._force_hi, out=forces)
+            forces[:] = values
             self.limited_samples += 1
-        self._previous_forces[:] = forces
-        self._acted[:] = forces
+        self._previous_forces[:] = values
+        self._acted[:] = values
 
     def _realise_dampers(self, z: np.ndarray) -> None:
         """Each semi-active damper's c for this step from its command (see the module docstring)."""

@@ -164,6 +164,36 @@ def test_one_actuator_limits_follow_the_written_rule_exactly():
     assert plant.limited_samples == limited
 
 
+def test_limits_of_several_actuators_follow_the_written_rule_exactly():
+    """The same rule for each actuator of a model with two (suspension and seat), each against
+    its own limits, and one limited sample counted for a step in which any of them is clamped."""
+    model = load_model("quarter_car")
+    plant = Plant(model, 1000.0)
+    names = [a.name for a in model.actuators]
+    assert len(names) >= 2
+    cols = [model.input_names.index(f"actuator.{n}.force") for n in names]
+    outs = [model.output_index(f"actuator.{n}.force") for n in names]
+    steps = [a.rate_limit_n_s / 1000.0 for a in model.actuators]
+    limits = [a.force_limit_n for a in model.actuators]
+    commands = np.random.default_rng(4).normal(0.0, 1.0, (400, len(names))) * np.array(limits)
+    u = np.zeros(plant.n_input)
+    previous = [0.0] * len(names)
+    limited = 0
+    for row in commands:
+        u[cols] = row
+        got = plant.step(u)[outs]
+        any_outside = False
+        for i, c in enumerate(row):
+            lo, hi = max(previous[i] - steps[i], -limits[i]), min(previous[i] + steps[i], limits[i])
+            outside = c < lo or c > hi
+            any_outside = any_outside or outside
+            previous[i] = min(max(c, lo), hi) if outside else c
+        limited += any_outside
+        np.testing.assert_array_equal(got, previous)
+    assert 50 < limited < 400
+    assert plant.limited_samples == limited
+
+
 def big_bump_run(model, plant, amplitude, rate=2000.0, duration=1.2):
     t = np.arange(int(duration * rate)) / rate
     length, speed, start = 0.5, 15.0, 0.1
