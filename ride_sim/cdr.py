@@ -126,8 +126,9 @@ class Decoded(NamedTuple):
 
 
 class _Known(NamedTuple):
-    prefix: bytes  # frame_id and names: the bytes from offset 12 to the end of the names
-    counts: tuple[tuple[int, bytes], ...]  # (offset, packed count) of the three arrays
+    #: (start, end, bytes): every byte but the stamp's and the arrays' values, in runs (header,
+    #: frame_id, names, counts, padding), which a message of this layout repeats exactly
+    runs: tuple[tuple[int, int, bytes], ...]
     arrays: tuple[tuple[int, int], ...]  # (offset, count)
     names: list[str]
     frame_id: str
@@ -156,8 +157,10 @@ class JointStateDecoder:
 
     def decode(self, raw: bytes) -> Decoded:
         known = self._known.get(len(raw))
-        if known is not None and raw[1] == 1 and raw[12:12 + len(known.prefix)] == known.prefix \
-                and all(raw[o:o + 4] == c for o, c in known.counts):
+        if known is not None:
+            for start, end, constant in known.runs:
+                if raw[start:end] != constant:
+                    return self._learn(raw)
             sec, nsec = _STAMP.unpack_from(raw, 4)
             values = [np.frombuffer(raw, "<f8", count, offset) if count else _EMPTY for offset, count in known.arrays]
             return Decoded(sec * 1_000_000_000 + nsec, known.names, *values, known.frame_id)
@@ -169,32 +172,18 @@ class JointStateDecoder:
             values.flags.writeable = False
         frame_id = header_frame_id(raw)
         if raw[1] == 1:
-            pos = _after_names(raw)
-            prefix = bytes(raw[12:pos])
-            counts = []
-            for offset, count in layout.arrays:
-                pos += (-(pos - 4)) % 4  # the count (then, for a non-empty array, padding to 8)
-                counts.append((pos, bytes(raw[pos:pos + 4])))
-                pos = offset + 8 * count
-            self._known[len(raw)] = _Known(prefix, tuple(counts), layout.arrays, layout.names, frame_id)
+            # the values' bytes: the stamp and the arrays' doubles; every other byte is the layout's
+            variable = [(4, 12)] + [(offset, offset + 8 * count) for offset, count in layout.arrays if count]
+            runs, pos = [], 0
+            for start, end in variable:
+                if start > pos:
+                    runs.append((pos, start, bytes(raw[pos:start])))
+                pos = end
+            if pos < len(raw):
+                runs.append((pos, len(raw), bytes(raw[pos:])))
+            self._known[len(raw)] = _Known(tuple(runs), layout.arrays, layout.names, frame_id)
         return Decoded(layout.sec * 1_000_000_000 + layout.nanosec, layout.names, position, velocity, effort,
                        frame_id)
-
-
-def _after_names(raw: bytes) -> int:
-    """Offset just after the frame_id and the names of a little-endian JointState message."""
-
-    def u32(pos: int) -> tuple[int, int]:
-        pos += (-(pos - 4)) % 4
-        return _U32.unpack_from(raw, pos)[0], pos + 4
-
-    length, pos = u32(12)  # frame_id
-    pos += length
-    count, pos = u32(pos)
-    for _ in range(count):
-        length, pos = u32(pos)
-        pos += length
-    return pos
 
 
 class JointStateLayout(NamedTuple):

@@ -127,6 +127,7 @@ class PlantLoop:
         # the actuators commands are for (default: every one of the model's); the others get no force
         self.actuator_names = [a.name for a in model.actuators] if actuator_names is None else list(actuator_names)
         self._actuator_index = {name: i for i, name in enumerate(self.actuator_names)}
+        self._actuator_key = tuple(self.actuator_names)
         self.expect_commands = bool(expect_commands) and bool(self.actuator_names)
         self.token = token
         self.source: object | None = None  # the command source the loop is locked to
@@ -245,8 +246,9 @@ class PlantLoop:
                 return REJECT_MALFORMED, f"an actuator named twice in {names}"
         if len(forces) != len(key):
             return REJECT_MALFORMED, f"{len(forces)} forces for {len(key)} actuator names"
-        if not all(math.isfinite(f) for f in forces):
-            return REJECT_MALFORMED, "non-finite force"
+        for f in forces.tolist() if isinstance(forces, np.ndarray) else forces:
+            if not math.isfinite(f):
+                return REJECT_MALFORMED, "non-finite force"
         if not source_allowed:
             return REJECT_SOURCE, "from a node that is not the run's controller"
         if self.source is not None and source != self.source:
@@ -269,8 +271,11 @@ class PlantLoop:
         columns = self._command_columns.get(key)
         if columns is None:  # (checked above: known, distinct actuator names)
             columns = self._command_columns[key] = np.array([self._actuator_index[n] for n in key], dtype=int)
-        values = np.zeros(len(self.actuator_names))
-        values[columns] = np.asarray(forces, dtype=float)
+        if columns.size == self._zero_forces.size and key == self._actuator_key:  # every actuator, in order
+            values = np.array(forces, dtype=float)
+        else:
+            values = np.zeros(len(self.actuator_names))
+            values[columns] = np.asarray(forces, dtype=float)
         self.last_command_wall_s = wall_s  # the controller is alive, even if this one is late
         if self.watchdog_tripped and not self.realtime:
             # lockstep: it is back; wait for its proper command again (up to the timeout)

@@ -136,12 +136,14 @@ class PlantNode(Node):
         # raw: the bytes are read by cdr.JointStateDecoder, not turned into Python messages by rclpy
         # with MessageInfo too: road samples are taken from one publisher only
         # taken by the plant's own loop (self.pump), not by the executor
+        # (the commands first: the inbox takes in this order, and a command a step is on the
+        # loop's critical path, a road block every road_block_samples steps is not)
         self.inbox = runtime.InfoInbox(self)
-        self.sub_road = self.inbox.subscribe(JointTrajectory, itf.ROAD.name, STREAM_QOS,
-                                             runtime.guarded(self.on_road_with_info))
         # with MessageInfo (the publisher's GID): commands are taken from one publisher only
         self.sub_cmd = self.inbox.subscribe(JointState, itf.COMMANDS.name, STREAM_QOS,
                                             runtime.guarded(self.on_command_with_info))
+        self.sub_road = self.inbox.subscribe(JointTrajectory, itf.ROAD.name, STREAM_QOS,
+                                             runtime.guarded(self.on_road_with_info))
         self.recorder = runtime.RecorderWatch(self) if self.extra["expect_recorder"] else None
 
         # the streams as exact CDR bytes, names serialised once (see ride_sim.cdr)
@@ -342,8 +344,10 @@ class PlantNode(Node):
             loop.record("command_source_lost", f"{self.source_name(old)} no longer publishes commands")
         before = loop.counters.rejected_by_reason.get(REJECT_SOURCE, 0)
         had_source = loop.source is not None
+        # (the source the loop is locked to was allowed when it was taken: no graph lookup a step)
+        allowed = (source is not None and source == loop.source) or self.source_allowed(source)
         accepted = loop.on_command(answered, msg.names, msg.effort, now, token=msg.frame_id, source=source,
-                                   source_allowed=self.source_allowed(source))
+                                   source_allowed=allowed)
         if accepted and not had_source:
             self.command_source_name = self.resolve_name(source) if source is not None else "unknown"
             loop.record("command_source", f"commands taken from {self.command_source_name}"

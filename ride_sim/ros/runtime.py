@@ -145,25 +145,33 @@ class PublishTimeout(TimeoutError):
     """A reliable KEEP_ALL writer stayed blocked by a reader that does not take messages."""
 
 
+def _rcl_error() -> type:
+    from rclpy.impl.implementation_singleton import rclpy_implementation
+
+    return rclpy_implementation.RCLError
+
+
 def publish(publisher, msg, *, timeout_s: float = 10.0) -> None:
     """Publish, retrying while a KEEP_ALL reliable writer is blocked by a slow reader.
 
     Fast DDS gives up after max_blocking_time (100 ms) with ``RCLError: cannot publish data``
     and the message is not sent; this tries again until ``timeout_s``, then raises PublishTimeout.
+    (The first attempt costs nothing beyond the publish: it is on the lockstep loop's critical path.)
     """
-    from rclpy.impl.implementation_singleton import rclpy_implementation
-
-    RCLError = rclpy_implementation.RCLError
-
+    try:
+        publisher.publish(msg)
+        return
+    except _rcl_error():
+        pass
     deadline = time.monotonic() + timeout_s
     while True:
         try:
             publisher.publish(msg)
             return
-        except RCLError:
+        except _rcl_error():
             if time.monotonic() >= deadline:
                 raise PublishTimeout(f"could not publish on {publisher.topic_name} for {timeout_s:g} s "
-                                   "(a reliable subscriber is not taking messages)") from None
+                                     "(a reliable subscriber is not taking messages)") from None
 
 
 def message_class(msgtype: str):

@@ -51,6 +51,65 @@ def test_decoder_reads_rclpy_serialised_messages_and_its_own():
         assert len(d.effort) == 0
 
 
+def big_endian_joint_state(names, stamp_ns, position=()):
+    """A JointState in big-endian CDR (no velocity, no effort): what another DDS may send."""
+    out, pos = bytearray(b"\x00\x00\x00\x00"), 0
+
+    def put(fmt, *values):
+        nonlocal pos
+        size = struct.calcsize(fmt)
+        pad = (-pos) % min(size, 8)
+        out.extend(b"\x00" * pad + struct.pack(">" + fmt, *values))
+        pos += pad + size
+
+    def string(text):
+        nonlocal pos
+        put("I", len(text) + 1)
+        out.extend(text.encode() + b"\x00")
+        pos += len(text) + 1
+
+    put("i", stamp_ns // 10**9)
+    put("I", stamp_ns % 10**9)
+    string("")
+    put("I", len(names))
+    for name in names:
+        string(name)
+    put("I", len(position))
+    for value in position:
+        put("d", value)
+    put("I", 0)
+    put("I", 0)
+    return bytes(out)
+
+
+def test_decoder_reads_a_message_of_a_remembered_length_but_another_layout_as_its_own():
+    """The decoder remembers a layout by length; a message of the same length with other names,
+    another frame_id, its values in another array, or the other byte order is read for what it is."""
+    decoder = JointStateDecoder()
+    first = rosbags_joint_state(["front", "rear"], 1_000, position=[1.0, 2.0])
+    assert decoder.decode(first).names == ["front", "rear"]
+    others = {
+        "other names": (rosbags_joint_state(["alpha", "omega"], 2_000, position=[3.0, 4.0]),
+                        ["alpha", "omega"], [3.0, 4.0], []),
+        "values in effort": (rosbags_joint_state(["front", "rear"], 3_000, effort=[5.0, 6.0]),
+                             ["front", "rear"], [], [5.0, 6.0]),
+        "big-endian": (big_endian_joint_state(["front", "rear"], 4_000, [7.0, 8.0]), ["front", "rear"], [7.0, 8.0], []),
+    }
+    for why, (raw, names, position, effort) in others.items():
+        assert len(raw) == len(first), why
+        for _ in range(2):  # learnt, then read as known
+            d = decoder.decode(raw)
+            assert d.names == names, why
+            np.testing.assert_array_equal(d.position, position, err_msg=why)
+            np.testing.assert_array_equal(d.effort, effort, err_msg=why)
+    again = decoder.decode(rosbags_joint_state(["front", "rear"], 5_000, position=[9.0, 10.0]))
+    assert again.stamp_ns == 5_000 and again.names == ["front", "rear"]
+    np.testing.assert_array_equal(again.position, [9.0, 10.0])
+    tagged = JointStateEncoder(["front", "rear"], ("position",), frame_id="xy").encode(6_000, np.array([1.0, 2.0]))
+    other_tag = JointStateEncoder(["front", "rear"], ("position",), frame_id="zw").encode(7_000, np.array([1.0, 2.0]))
+    assert decoder.decode(tagged).frame_id == "xy" and decoder.decode(other_tag).frame_id == "zw"
+
+
 def test_clock_round_trip_against_rosbags():
     T = STORE.types
     stamp = 98_765_432_100
