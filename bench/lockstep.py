@@ -359,8 +359,9 @@ def run(ctx) -> list[Figure]:
             finally:
                 sampler.stop()
             err = check_outcome(outcome, cfg, expected, model)
-            per_step = sampler.per_step_us(float(outcome.plant["wall_s"]), cfg.n_steps)
-            wakeups[label] = sampler.wakeups_per_step(float(outcome.plant["wall_s"]), cfg.n_steps)
+            stepping = float(outcome.plant.get("stepping_s", outcome.plant["wall_s"]))
+            per_step = sampler.per_step_us(stepping, cfg.n_steps)
+            wakeups[label] = sampler.wakeups_per_step(stepping, cfg.n_steps)
             return outcome, wall, err, per_step
 
         (outcome, wall, err, per_step), probe, att = ctx.measure(f"cosim lockstep {label}", one, retries=1)
@@ -380,10 +381,13 @@ def run(ctx) -> list[Figure]:
         if lb != "events/default":
             del runs[lb]
     cpu = cpus["events/default"]
+    default_waits = [float(runs[lb][0].plant.get("first_answer_wait_s", 0.0)) for lb in default_labels]
     spread = (f"; the defaults ran {len(default_rates)} times (start, middle, end): "
               + ", ".join(fmt_rate(r) for r in default_rates)
               + (" and " + ", ".join(f"{c:.0f}" for c in default_cpus) + " us of CPU a step" if default_cpus else "")
-              + ", the median run is given") if len(default_rates) > 1 else ""
+              + ", the median run is given; the first answer came "
+              + ", ".join(f"{w:.2f}" for w in default_waits) + " s after the start (not in steps/s)"
+              ) if len(default_rates) > 1 else ""
 
     pp_after, probe_pp2, _ = ctx.measure("ping-pong (after)", lambda: pingpong(n=n_pp), retries=0)
     ceiling = {ex: max(pp_before[ex]["round_trips_per_s"], pp_after[ex]["round_trips_per_s"]) for ex in pp_before}
@@ -456,7 +460,13 @@ def run(ctx) -> list[Figure]:
 NOTES = """
 The defaults run three times, at the start, in the middle and at the end of the section: the
 host's speed drifts by a quarter within minutes, so the target rows give the median run and the
-notes the range. The recorder takes its messages in batches (``take_period_s``, 5 ms): a thread
+notes the range. Steps/s is the plant summary's ``steps_per_s``: the steps after the
+controller's first answer over the time they took (``stepping_s``), as the ping-pong counts its
+round trips after discovery and a warm-up. The wait for that first answer is in the notes
+(``first_answer_wait_s``): a controller holds its first answer until its command publisher has
+matched the plant and the recorder, and in about one run in ten here one of those matches came
+2.9 s late (discovery, not the loop). Counted into the rate, that wait made such a run look like
+1,400-1,600 steps/s, whatever the loop cost. The recorder takes its messages in batches (``take_period_s``, 5 ms): a thread
 woken per message doubled what a message cost it (77-92 against 44-45 us, bench/DESIGN_NOTES.md); the
 lever row ``recorder.take_period_s: 0.0`` wakes it per message again.
 

@@ -496,7 +496,8 @@ def run_tables(analyses: Sequence[RunAnalysis]) -> list[Table]:
 def diagnostics_table(analyses: Sequence[RunAnalysis]) -> Table:
     t = Table("diagnostics", "Run diagnostics (plant summary)", ["run", "item", "value"])
     keys = [("mode", "mode"), ("steps", "steps"), ("n_steps", "steps planned"), ("wall_s", "wall time s"),
-            ("steps_per_s", "steps per s"), ("commands_received", "commands received"),
+            ("first_answer_wait_s", "wait for the first answer s"), ("stepping_s", "stepping time s"),
+            ("steps_per_s", "steps per s (stepping)"), ("commands_received", "commands received"),
             ("commands_used", "commands used"), ("commands_rejected", "commands rejected"),
             ("commands_late", "commands late"), ("failsafe_steps", "fail-safe (passive) steps"),
             ("road_held_steps", "road samples held"), ("actuator_limited_samples", "actuator limited samples"),

@@ -169,6 +169,9 @@ class PlantNode(Node):
         self.commands_not_in_time = 0
         self.wall_start = 0.0
         self.wall_end = 0.0
+        # lockstep with a controller: when its first answer came, and how many steps had run by then
+        self.loop_closed_wall: float | None = None
+        self.steps_before_loop_closed = 0
         self.error: str | None = None
         # lockstep: the watchdog must act even when no message arrives at all (self.pump calls on_timer)
         self.timer_period_s = min(max(cfg.watchdog_s / 4, 0.001), RESEND_AFTER_S)
@@ -348,6 +351,9 @@ class PlantNode(Node):
         allowed = (source is not None and source == loop.source) or self.source_allowed(source)
         accepted = loop.on_command(answered, msg.names, msg.effort, now, token=msg.frame_id, source=source,
                                    source_allowed=allowed)
+        if accepted and self.loop_closed_wall is None and not self.realtime:
+            # lockstep: the first answer closes the loop (see summary: stepping_s)
+            self.loop_closed_wall, self.steps_before_loop_closed = now, loop.counters.steps
         if accepted and not had_source:
             self.command_source_name = self.resolve_name(source) if source is not None else "unknown"
             loop.record("command_source", f"commands taken from {self.command_source_name}"
@@ -582,6 +588,27 @@ class PlantNode(Node):
         self.inbox.take_all(limit)
 
     # -- end -----------------------------------------------------------------------------------
+    def stepping_figures(self) -> dict:
+        """How fast the loop stepped once it was closed (the summary's ``steps_per_s``).
+
+        ``wall_s`` runs from the start (every peer matched) to the end. In lockstep with a
+        controller the loop is closed by the controller's first answer, which can come seconds
+        later: discovery is not symmetric, and a controller holds its first answer until it has
+        matched the plant and the recorder (in realtime the wall clock starts only then, see
+        :meth:`close_loop`). ``first_answer_wait_s`` is that wait; ``stepping_s`` and
+        ``steps_per_s`` cover the steps after it, the loop's own speed.
+        """
+        c = self.loop.counters
+        start, steps = self.wall_start, c.steps
+        figures: dict = {}
+        if self.loop_closed_wall is not None:
+            figures["first_answer_wait_s"] = round(self.loop_closed_wall - self.wall_start, 6)
+            start, steps = self.loop_closed_wall, c.steps - self.steps_before_loop_closed
+        stepping = self.wall_end - start
+        figures["stepping_s"] = round(stepping, 6)
+        figures["steps_per_s"] = round(steps / stepping, 1) if stepping > 0 else None
+        return figures
+
     def summary(self) -> dict:
         c = self.loop.counters
         if self.loop.source is not None and isinstance(self.loop.source, bytes):
@@ -600,7 +627,7 @@ class PlantNode(Node):
             "semi_active_clipped_samples": getattr(self.plant, "semi_active_clipped", 0),
             "faults": [f"{f.kind}@{f.step}: {f.detail}" for f in c.faults],
             "wall_s": round(self.wall_end - self.wall_start, 6),
-            "steps_per_s": round(c.steps / (self.wall_end - self.wall_start), 1) if self.wall_end > self.wall_start else None,
+            **self.stepping_figures(),
             "error": self.error,
         }
         if self.realtime:

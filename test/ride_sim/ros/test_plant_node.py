@@ -58,3 +58,32 @@ def test_a_command_rejected_after_the_last_step_is_in_the_diagnostics_before_the
     statuses = [s for msg in sent for s in msg.status]
     assert [s.message for s in statuses] == ["command_rejected", "finished"]
     assert statuses[-1].name == "ride_sim/plant/summary"
+
+
+def test_steps_per_s_is_the_rate_after_the_first_answer_and_the_wait_for_it_is_reported(plant):
+    # lockstep: a controller may answer its first measurement seconds after the start (it holds
+    # that answer until it has matched the plant and the recorder); the loop's speed is the
+    # rate of the steps after it, and the wait is reported on its own
+    import time
+
+    import numpy as np
+
+    from ride_sim.cdr import JointStateEncoder
+    from ride_sim.simtime import stamp_ns
+
+    loop = plant.loop
+    for k in range(loop.n_steps):
+        loop.put_road(k, np.zeros(2 * len(loop.contact_names)))
+    plant.wall_start = time.perf_counter() - 3.0  # started 3 s ago: the first answer waited that long
+    plant.try_step()  # step 0 needs no command (actuator delay 1)
+    encoder = JointStateEncoder(["suspension"], ("effort",), frame_id=plant.token)
+    answers = 200
+    for k in range(answers):
+        plant.on_command(encoder.encode(stamp_ns(k, plant.rate), np.array([10.0])))
+    plant.finish()
+    s = plant.summary_
+    assert s["steps"] == answers + 1 and s["failsafe_steps"] == 0
+    assert 3.0 <= s["first_answer_wait_s"] < 3.5
+    assert s["wall_s"] >= s["first_answer_wait_s"] + s["stepping_s"] - 1e-6
+    assert 0 < s["stepping_s"] < 1.0
+    assert s["steps_per_s"] == round(answers / s["stepping_s"], 1)
