@@ -375,13 +375,13 @@ def run(ctx) -> list[Figure]:
     median_label = by_rate[len(by_rate) // 2]
     default_rates = [float(runs[lb][0].plant["steps_per_s"]) for lb in default_labels]
     default_cpus = [sum(cpus[lb].values()) for lb in default_labels if cpus.get(lb)]
+    default_waits = [float(runs[lb][0].plant.get("first_answer_wait_s", 0.0)) for lb in default_labels]
     runs["events/default"], cpus["events/default"] = runs[median_label], cpus[median_label]
     wakeups["events/default"] = wakeups.get(median_label, {})
     for lb in default_labels:
         if lb != "events/default":
             del runs[lb]
     cpu = cpus["events/default"]
-    default_waits = [float(runs[lb][0].plant.get("first_answer_wait_s", 0.0)) for lb in default_labels]
     spread = (f"; the defaults ran {len(default_rates)} times (start, middle, end): "
               + ", ".join(fmt_rate(r) for r in default_rates)
               + (" and " + ", ".join(f"{c:.0f}" for c in default_cpus) + " us of CPU a step" if default_cpus else "")

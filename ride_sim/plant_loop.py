@@ -271,7 +271,7 @@ class PlantLoop:
         columns = self._command_columns.get(key)
         if columns is None:  # (checked above: known, distinct actuator names)
             columns = self._command_columns[key] = np.array([self._actuator_index[n] for n in key], dtype=int)
-        if columns.size == self._zero_forces.size and key == self._actuator_key:  # every actuator, in order
+        if key == self._actuator_key:  # every actuator, in order: one copy
             values = np.array(forces, dtype=float)
         else:
             values = np.zeros(len(self.actuator_names))
