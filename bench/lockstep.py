@@ -509,14 +509,15 @@ load 12-15, one each) the plant's were 22.7 with the watcher thread and 12.2-12.
 and the four processes' summed 36.8 before, 28.0 without the watcher thread, 29.2 with road
 blocks too (with /clock every step) and 23.0 with /clock every 10 steps.
 
-What would close the gap to 0.6 ms and 2,500 steps/s on two cores. The remaining 10.6 message
-events per step cost about 60-100 us of CPU each on a quiet machine (Fast DDS, the kernel's task
-switching between the DDS receive thread and the executor thread of each process, rclpy's
-Python per message); the nodes' own Python per step (PlantLoop, Plant.step, the PID, encoding)
-is about 70 us. Fewer events: state and outputs in one message (one publication and one delivery
-less: both topics are read by the analysis and the player, so the bag format changes; not done
-here), the recorder in the plant's process (intra-process, not a ROS 2 tool any more), or the
-plant's three streams as one message to the recorder. Fewer processes on two cores would also
+Where a step's time goes, and what would give more margin (2026-12-24). A traced step
+(bench/DESIGN_NOTES.md, last entry) took 295 us: about 200 us in the middleware (two publishes of
+about 40 us, two hops of 55-65 us from a publish to the other side's callback or wait, 28 us to
+take the command with its MessageInfo) and about 100 us of the nodes' own Python (plant 57,
+controller 42), which costs 2-4x on the loop's cores what it costs in a quiet process. Fewer
+message events would cut the middleware's share: state and outputs in one message (one
+publication and one delivery less; both topics are read by the analysis and the player, so the
+bag format changes; not done), the recorder in the plant's process (not a ROS 2 tool any more),
+or the plant's streams as one message to the recorder. Fewer processes on two cores would also
 mean fewer context switches per message.
 
 Why ``clock_period_steps: 10`` gave 2,086 steps/s once and no gain later (issue 17). The 2,086
