@@ -43,8 +43,11 @@ def print_outcome(outcome: cosim.RunOutcome, file=None) -> None:
     p = outcome.plant
     file = sys.stdout if file is None else file  # the stdout of the time of the call
     cfg = outcome.config
+    wait = p.get("first_answer_wait_s") or 0.0
+    # (steps/s is the loop's: the steps after the controller's first answer, when that took a while)
+    waited = f"; the first answer came {wait:.1f} s after the start" if wait >= 0.1 else ""
     print(f"{cfg.controller}: {p.get('steps')} steps of {cfg.model} on {cfg.road} in {p.get('wall_s', 0):.2f} s wall "
-          f"({p.get('steps_per_s')} steps/s, {cfg.mode})", file=file)
+          f"({p.get('steps_per_s')} steps/s, {cfg.mode}{waited})", file=file)
     if cfg.mode == "realtime":
         print(f"  deadline misses {p.get('deadline_misses')} ({100 * p.get('deadline_miss_fraction', 0):.3f} %), "
               f"commands not in time {p.get('commands_not_in_time')}, measurement-to-command latency "

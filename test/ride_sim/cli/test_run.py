@@ -5,6 +5,7 @@ No node is started: ``cosim.run`` is replaced where a run would start.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 
 import pytest
@@ -95,3 +96,16 @@ def test_check_run_alone_checks_only_what_the_machine_cannot_do():
     with pytest.raises(Exception, match="longer than the run"):
         cosim.check_run(RunConfig(model="quarter_car_2dof", road="flat", duration_s=0.01, actuator_delay_steps=50,
                                   controller="pid_seed"))
+
+
+def test_the_summary_line_names_a_long_wait_for_the_first_answer(tmp_path):
+    # steps/s is the loop's rate after the first answer; a wall time that holds a long wait for it says so
+    base = outcome(tmp_path, [])
+    quick = io.StringIO()
+    print_outcome(base, file=quick)
+    assert "first answer" not in quick.getvalue()
+    slow = io.StringIO()
+    late = dataclasses.replace(base, plant={**base.plant, "wall_s": 4.0, "first_answer_wait_s": 2.9,
+                                            "stepping_s": 1.1, "steps_per_s": 90.0})
+    print_outcome(late, file=slow)
+    assert "in 4.00 s wall (90.0 steps/s, lockstep; the first answer came 2.9 s after the start)" in slow.getvalue()
