@@ -156,20 +156,18 @@ def publish(publisher, msg, *, timeout_s: float = 10.0) -> None:
 
     Fast DDS gives up after max_blocking_time (100 ms) with ``RCLError: cannot publish data``
     and the message is not sent; this tries again until ``timeout_s``, then raises PublishTimeout.
-    (The first attempt costs nothing beyond the publish: it is on the lockstep loop's critical path.)
+    (A publish that goes through costs nothing more: it is on the lockstep loop's critical path.)
     """
-    try:
-        publisher.publish(msg)
-        return
-    except _rcl_error():
-        pass
-    deadline = time.monotonic() + timeout_s
+    deadline = None  # (set at the first refusal: a publish that goes through reads no clock)
     while True:
         try:
             publisher.publish(msg)
             return
         except _rcl_error():
-            if time.monotonic() >= deadline:
+            now = time.monotonic()
+            if deadline is None:
+                deadline = now + timeout_s
+            elif now >= deadline:
                 raise PublishTimeout(f"could not publish on {publisher.topic_name} for {timeout_s:g} s "
                                      "(a reliable subscriber is not taking messages)") from None
 
