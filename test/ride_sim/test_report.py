@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ride_sim import cli, cosim
+from ride_sim import cli, cosim, topics
 from ride_sim.analysis import report_transfer as rt
 from ride_sim.analysis.iso2631 import weight
 from ride_sim.analysis.report_run import analyse_run
@@ -296,28 +296,42 @@ def test_truncated_bag_is_reported_not_crashed_on(bags, tmp_path, capsys):
     assert "the bag is damaged" in line and "cut off" in line
 
 
-def middle_chunk_records(data: bytes) -> tuple[int, int]:
-    """Byte range of the records inside the middle Chunk record of an mcap file (the mcap spec:
-    8-byte magic, then records of opcode u8, length u64; a Chunk, opcode 0x06, is start and end
-    time u64, uncompressed size u64, CRC u32, compression string (u32 length), records length u64,
-    records)."""
+def middle_state_record(data: bytes, topic: str = topics.STATE.name) -> int:
+    """Byte offset of the middle Message record on ``topic`` inside the Chunk records of an mcap
+    file (the mcap spec: 8-byte magic, then records of opcode u8, length u64; a Channel, opcode
+    0x04, starts id u16, schema id u16, topic string (u32 length); a Message, opcode 0x05, starts
+    channel id u16; a Chunk, opcode 0x06, is start and end time u64, uncompressed size u64, CRC u32,
+    compression string (u32 length), records length u64, records).
+
+    Which chunk holds which messages depends on when the recorder flushed (a wall-clock period),
+    so the damage is aimed at a record of the topic the run's length is read from."""
     import struct
 
-    chunks, i = [], 8
-    while i + 9 <= len(data):
-        opcode, length = data[i], struct.unpack_from("<Q", data, i + 1)[0]
-        if opcode == 0x06:
+    channels: dict[int, str] = {}
+    messages: list[tuple[int, int]] = []  # (offset, channel id) of the Message records in chunks
+
+    def walk(i: int, end: int, in_chunk: bool) -> None:
+        while i + 9 <= end:
+            opcode, length = data[i], struct.unpack_from("<Q", data, i + 1)[0]
             body = i + 9
-            name_len = struct.unpack_from("<I", data, body + 28)[0]
-            records = body + 32 + name_len + 8
-            chunks.append((records, records + struct.unpack_from("<Q", data, records - 8)[0]))
-        if opcode == 0x02:  # footer
-            break
-        i += 9 + length
-    assert chunks, "no chunk in the bag"
-    start, end = chunks[len(chunks) // 2]
-    assert end - start > 8000, (start, end)
-    return start, end
+            if opcode == 0x04:
+                name_len = struct.unpack_from("<I", data, body + 4)[0]
+                channels[struct.unpack_from("<H", data, body)[0]] = data[body + 8:body + 8 + name_len].decode()
+            elif opcode == 0x05 and in_chunk:
+                messages.append((i, struct.unpack_from("<H", data, body)[0]))
+            elif opcode == 0x06:
+                name_len = struct.unpack_from("<I", data, body + 28)[0]
+                assert name_len == 0, "the test expects uncompressed chunks"
+                records = body + 32 + name_len + 8
+                walk(records, records + struct.unpack_from("<Q", data, records - 8)[0], True)
+            elif opcode == 0x02:  # footer
+                return
+            i = body + length
+
+    walk(8, len(data), False)
+    ours = [offset for offset, channel in messages if channels.get(channel) == topic]
+    assert len(ours) >= 3, f"{len(ours)} messages on {topic} in the bag's chunks"
+    return ours[len(ours) // 2]
 
 
 def test_corrupt_bag_is_read_as_far_as_it_is_sound(bags, tmp_path, capsys):
@@ -325,11 +339,10 @@ def test_corrupt_bag_is_read_as_far_as_it_is_sound(bags, tmp_path, capsys):
     shutil.copytree(bags["pid"], bad)
     (mcap,) = bad.glob("*.mcap")
     data = bytearray(mcap.read_bytes())
-    # garbage over the middle of the records of the middle chunk: where the file's middle falls
-    # depends on the run (it can be the message indexes between chunks, which a reader need not use)
-    start, end = middle_chunk_records(data)
-    middle = (start + end) // 2
-    data[middle:middle + 4000] = b"\xab" * 4000
+    # garbage over the head of the middle state record: its length is then nonsense, so that
+    # record and the rest of its chunk cannot be read, while the chunks before it can
+    at = middle_state_record(data)
+    data[at:at + 64] = b"\xab" * 64
     mcap.write_bytes(bytes(data))
     assert cli.main(["analyse", str(bad), "--out", str(tmp_path / "out")]) == 0
     captured = capsys.readouterr()
