@@ -4,10 +4,8 @@
 (10,000 lockstep steps), next to the practical ceiling measured in the same run: the bare
 rclpy ping-pong of ``bench/pingpong.py`` (two processes, sensor_msgs/JointState, reliable
 KEEP_ALL, the executor of the run) before and after the runs. The levers are measured one by
-one, each a full run: the executor (``RunConfig.executor``: events, single), the Fast DDS
-transport (``FASTDDS_BUILTIN_TRANSPORTS``: the default UDPv4 + shared memory, shared memory
-only, UDPv4 only), rmw_fastrtps' publication mode (``RMW_FASTRTPS_PUBLICATION_MODE``) and the
-messages per step (``road_block_samples``, ``clock_period_steps``). During every run the CPU time
+one, each a full run: the executor (``RunConfig.executor``: events, single), rmw_fastrtps'
+publication mode (``RMW_FASTRTPS_PUBLICATION_MODE``) and the messages per step (``road_block_samples``, ``clock_period_steps``). During every run the CPU time
 and the voluntary context switches (wake-ups, all threads) of each node process are sampled from
 /proc, giving the CPU and the wake-ups per step.
 Every run is checked: complete (every published message recorded), no fail-safe step, no held
@@ -328,8 +326,10 @@ def run(ctx) -> list[Figure]:
               # rate): the old default of 10, and 100
               ("events", "default", None, {"road_block_samples": 10, "state_block_samples": 10}),
               ("events", "default", None, {"road_block_samples": 100, "state_block_samples": 100}),
-              ("events", "shm", None, {}), ("single", "default", None, {}), ("events", "udp", None, {}),
-              ("events", "default", "ASYNCHRONOUS", {})]
+              ("single", "default", None, {}), ("events", "default", "ASYNCHRONOUS", {})]
+    # (no transport lever: under ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, which every run here
+    # sets, rmw_fastrtps installs its own shared-memory + UDPv4 transports and
+    # FASTDDS_BUILTIN_TRANSPORTS has no effect; see the Levers paragraph)
     # the defaults twice more, in the middle and at the end: the host's speed drifts by a quarter
     # within minutes, so the target rows take the median of the three and give the range
     levers[8:8] = [levers[0]]
@@ -488,8 +488,13 @@ message). One row takes /clock to 50 steps too: 20 Hz at 1 kHz, too coarse for s
 consumers (users of Gazebo's 10 Hz default for ROS 2 raise it to 100 Hz), so not the default.
 
 Levers, measured above: the EventsExecutor is the right default (the SingleThreadedExecutor's
-per-message Python costs about 5x more); shared memory only or UDPv4 only are within noise of Fast
-DDS's default (both); asynchronous publication adds a thread hop per message and is slower.
+per-message Python costs about 5x more); asynchronous publication adds a thread hop per message
+and is slower. The transport is not a lever here: with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+(every run) rmw_fastrtps turns Fast DDS's builtin transports off and installs its own shared
+memory + UDPv4 pair, so ``FASTDDS_BUILTIN_TRANSPORTS`` is ignored, and the loop's samples go
+through shared memory in every run (a capture on lo during a 12 s realtime run saw about 3,000
+UDP datagrams, discovery only, against more than 24,000 loop messages). The "transport shm" and
+"transport udp" rows of runs before 2026-12-24 measured the default configuration again.
 Fewer messages per step is the lever that works (above). Less Python work per message in the nodes (done
 before, ride_sim/cdr.py): the nodes publish pre-serialised CDR bytes and read raw bytes with
 numpy (a deserialised JointState costs about 78 us of CPU to receive against 33 us raw). The
