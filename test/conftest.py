@@ -177,6 +177,29 @@ def pytest_runtest_protocol(item, nextitem):
         turnstile.close()
 
 
+@pytest.fixture(scope="session", autouse=True)
+def node_logs_in_the_session_temp(tmp_path_factory):
+    """``cosim.run`` and ``ProcessGroup`` keep their node logs in a new folder of the system's temp
+    folder when they are given none (``/tmp/ride_sim_run_*``: a user reads them after a failed
+    run), and a test run makes about a hundred of them. In the tests those folders go under
+    pytest's own base temp folder instead, which pytest prunes (it keeps the last three runs).
+    Only this process's calls change: the nodes the tests start, and the ROS domain locks (not
+    made by mkdtemp), keep the system's temp folder."""
+    import tempfile
+
+    base = tmp_path_factory.mktemp("node_logs")
+    real = tempfile.mkdtemp
+
+    def mkdtemp(suffix=None, prefix=None, dir=None):
+        if dir is None and prefix and prefix.startswith("ride_sim_"):
+            dir = base
+        return real(suffix, prefix, dir)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(tempfile, "mkdtemp", mkdtemp)
+        yield base
+
+
 @pytest.fixture(scope="session")
 def colcon_install(tmp_path_factory):
     """A colcon build of a copy of the package, as a ROS 2 workspace would hold it."""
