@@ -5,7 +5,8 @@
 rclpy ping-pong of ``bench/pingpong.py`` (two processes, sensor_msgs/JointState, reliable
 KEEP_ALL, the executor of the run) before and after the runs. The levers are measured one by
 one, each a full run: the executor (``RunConfig.executor``: events, single), rmw_fastrtps'
-publication mode (``RMW_FASTRTPS_PUBLICATION_MODE``) and the messages per step (``road_block_samples``, ``clock_period_steps``). During every run the CPU time
+publication mode (``RMW_FASTRTPS_PUBLICATION_MODE``) and the messages per step
+(``road_block_samples``, ``clock_period_steps``). During every run the CPU time
 and the voluntary context switches (wake-ups, all threads) of each node process are sampled from
 /proc, giving the CPU and the wake-ups per step.
 Every run is checked: complete (every published message recorded), no fail-safe step, no held
