@@ -192,9 +192,8 @@ class Plant:
         self._x_next = np.zeros(nx)
         self._y = np.zeros(self.n_output)
         self._previous_forces = np.zeros(len(model.actuators))
-        self._rate_step_n = self.rate_limit_n_s * self.dt  # largest force change in one sample
-        # the same as Python floats, for _limit_forces
-        self._rate_steps_n = self._rate_step_n.tolist()
+        # as Python floats, for _limited: the largest force change in one sample, and |F|'s limit
+        self._rate_steps_n = (self.rate_limit_n_s * self.dt).tolist()
         self._force_limits_n = self.force_limit_n.tolist()
         self._x_start = np.zeros(nx)
         self._elements = model.mode_elements(tyre_lift_off=tyre_lift_off, bump_stops=bump_stops)
@@ -374,23 +373,30 @@ class Plant:
         self._step_matrix, self._output_matrix = self._mode_matrices(self.mode, self.dt)
 
     # -- stepping ------------------------------------------------------------------------------
-    def _limit_forces(self) -> None:
-        """Clamp the commanded forces to each actuator's rate and force limits (see the module
-        docstring), counting a limited sample. On Python floats, one actuator after the other:
-        a model has a few actuators, and numpy's per-call overhead on arrays that small was most
-        of a co-simulation step's own work."""
-        forces = self._forces
-        if not forces.size:
-            return
-        values = forces.tolist()
-        limited = False
-        for i, (f, previous, step, limit) in enumerate(zip(values, self._previous_forces.tolist(),
-                                                           self._rate_steps_n, self._force_limits_n)):
+    def _limited(self, values: list[float]) -> tuple[list[float], bool]:
+        """``values`` (the commanded forces, N) clamped to each actuator's rate and force limits
+        from the forces of the previous sample (see the module docstring), and whether any was.
+
+        On Python floats, one actuator after the other: a model has a few actuators, and numpy's
+        per-call overhead on arrays that small was most of a co-simulation step's own work.
+        """
+        out, limited = [], False
+        for f, previous, step, limit in zip(values, self._previous_forces.tolist(), self._rate_steps_n,
+                                            self._force_limits_n):
             lo = max(previous - step, -limit)
             hi = min(previous + step, limit)
             if f < lo or f > hi:
-                values[i] = min(max(f, lo), hi)
+                f = min(max(f, lo), hi)
                 limited = True
+            out.append(f)
+        return out, limited
+
+    def _limit_forces(self) -> None:
+        """Clamp the step's commanded forces (:meth:`_limited`), counting a limited sample."""
+        forces = self._forces
+        if not forces.size:
+            return
+        values, limited = self._limited(forces.tolist())
         if limited:
             forces[:] = values
             self.limited_samples += 1
@@ -435,9 +441,7 @@ class Plant:
         u[:] = inputs
         forces = u[self._force_slice]
         if forces.size:
-            lo = np.maximum(self._previous_forces - self._rate_step_n, -self.force_limit_n)
-            hi = np.minimum(self._previous_forces + self._rate_step_n, self.force_limit_n)
-            np.clip(forces, lo, hi, out=forces)
+            forces[:] = self._limited(forces.tolist())[0]
         mode = self._mode_of(z) if self._elements else self.mode
         return self._mode_matrices(mode, self.dt, self._damping)[1] @ z
 

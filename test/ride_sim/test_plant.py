@@ -166,7 +166,9 @@ def test_one_actuator_limits_follow_the_written_rule_exactly():
 
 def test_limits_of_several_actuators_follow_the_written_rule_exactly():
     """The same rule for each actuator of a model with two (suspension and seat), each against
-    its own limits, and one limited sample counted for a step in which any of them is clamped."""
+    its own limits, and one limited sample counted for a step in which any of them is clamped.
+    ``outputs`` (the sensors read before a command, no step) limits the same way and neither
+    counts nor remembers anything."""
     model = load_model("quarter_car")
     plant = Plant(model, 1000.0)
     names = [a.name for a in model.actuators]
@@ -181,6 +183,7 @@ def test_limits_of_several_actuators_follow_the_written_rule_exactly():
     limited = 0
     for row in commands:
         u[cols] = row
+        peek = plant.outputs(u)[outs]
         got = plant.step(u)[outs]
         any_outside = False
         for i, c in enumerate(row):
@@ -190,6 +193,7 @@ def test_limits_of_several_actuators_follow_the_written_rule_exactly():
             previous[i] = min(max(c, lo), hi) if outside else c
         limited += any_outside
         np.testing.assert_array_equal(got, previous)
+        np.testing.assert_array_equal(peek, previous)
     assert 50 < limited < 400
     assert plant.limited_samples == limited
 
