@@ -360,7 +360,7 @@ def run(ctx) -> list[Figure]:
             finally:
                 sampler.stop()
             err = check_outcome(outcome, cfg, expected, model)
-            stepping = float(outcome.plant.get("stepping_s", outcome.plant["wall_s"]))
+            stepping = float(outcome.plant["stepping_s"])
             per_step = sampler.per_step_us(stepping, cfg.n_steps)
             wakeups[label] = sampler.wakeups_per_step(stepping, cfg.n_steps)
             return outcome, wall, err, per_step
