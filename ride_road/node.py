@@ -84,8 +84,30 @@ class RoadNode(Node):
         self._z = np.zeros((0, len(self.contacts)))
         self._vz = self._z
 
+    def missing_peers(self) -> list[str]:
+        """What the road still waits for before its first block (empty: ready).
+
+        Matched endpoints on both sides: the plant's (and recorder's) readers of the road, and this
+        node's reader of the plant's /clock. Discovery is not symmetric: the plant sees this reader
+        before this reader has matched the plant's writer, and a /clock sent in between is lost
+        (volatile). The road follows /clock, so after its first blocks it would wait for a /clock
+        that never comes while the plant waits for the road. A lockstep run of the test suite
+        ended that way once: the road published its first 4 blocks (200 samples) and no more, and
+        the plant ran the other 1,800 steps on a held road sample after its 30 s watchdog. This
+        wait is the likely cure (the run's logs were gone before the road's /clock count was read).
+        """
+        missing = []
+        wanted = 1 + (1 if self.extra["expect_recorder"] else 0)
+        got = self.pub.get_subscription_count()
+        if got < wanted:
+            missing.append(f"{self.pub.topic_name} has {got} of {wanted} subscribers (plant"
+                           + (" and recorder)" if wanted > 1 else ")"))
+        if self.sub.get_publisher_count() < 1:
+            missing.append(f"no publisher on {self.sub.topic_name} (plant)")
+        return missing
+
     def peers_ready(self) -> bool:
-        return self.pub.get_subscription_count() >= 1 + (1 if self.extra["expect_recorder"] else 0)
+        return not self.missing_peers()
 
     def _samples(self, k: int, m: int) -> tuple[np.ndarray, np.ndarray]:
         """z and dz/dt of samples k .. k + m - 1, shape (m, contacts)."""
@@ -142,7 +164,8 @@ def _run(node: RoadNode, executor, stop) -> int:
                               deadline_s=float(node.extra["startup_timeout_s"])):
         if stop.requested:
             return 130
-        raise ConfigError("the plant (and recorder) did not subscribe in time", source="road")
+        raise ConfigError(f"the plant (and recorder) did not connect in time: {'; '.join(node.missing_peers())}",
+                          source="road")
     node.publish_ahead()
     runtime.spin_until(executor, stop, lambda: node.done)
     # a road that fell behind (starved, stopped) still answers every /clock it has received, so

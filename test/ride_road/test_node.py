@@ -66,3 +66,36 @@ def test_a_road_publishes_nothing_after_its_summary_counts_are_taken(make_node):
     road.on_clock(cdr.clock_cdr(500_000_000))  # half the run later: more samples would be due
     assert road.messages == published
     assert road.clocks_received == 2
+
+
+def test_a_road_starts_only_once_its_clock_reader_has_matched_the_plants_writer(make_node):
+    # the road follows /clock: a /clock the plant sends before this reader has matched is lost,
+    # and the road would then wait for good; its road readers alone are not enough
+    import time
+
+    import rclpy
+    from rosgraph_msgs.msg import Clock
+    from trajectory_msgs.msg import JointTrajectory
+
+    from ride_road.node import RoadNode
+    from ride_sim import topics as itf
+    from ride_sim.ros.qos import PEER_STREAM_QOS, STREAM_QOS
+
+    road = make_node(RoadNode, mode="lockstep")
+    stand_in = rclpy.create_node("plant_stand_in", context=road.context)
+    reader = stand_in.create_subscription(JointTrajectory, itf.ROAD.name, lambda m: None, STREAM_QOS)
+
+    def settle(done):
+        end = time.monotonic() + 10.0
+        while not done() and time.monotonic() < end:
+            time.sleep(0.01)
+        return done()
+
+    assert settle(lambda: road.pub.get_subscription_count() >= 1)  # (expect_recorder false: the plant's alone)
+    assert not road.peers_ready()
+    assert any("/clock" in m and "plant" in m for m in road.missing_peers()), road.missing_peers()
+    clock = stand_in.create_publisher(Clock, itf.CLOCK.name, PEER_STREAM_QOS)
+    assert settle(road.peers_ready), road.missing_peers()
+    stand_in.destroy_publisher(clock)
+    stand_in.destroy_subscription(reader)
+    stand_in.destroy_node()
