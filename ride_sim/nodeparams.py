@@ -51,7 +51,8 @@ PLANT = (
 ROAD = (
     NodeParameter("expect_recorder", True, "wait for a recorder before publishing, and until it holds every road "
                                            "sample before exiting"),
-    NodeParameter("startup_timeout_s", 120.0, "give up if the plant (and recorder) do not subscribe within this (s)"),
+    NodeParameter("startup_timeout_s", 120.0, "give up if the plant (and recorder) do not subscribe to the road, "
+                                             "or the plant's /clock does not reach this node, within this (s)"),
 )
 CONTROLLER = (
     NodeParameter("expect_recorder", True, "before exiting, wait until a recorder holds every command sent"),

@@ -43,7 +43,7 @@ plant:
 road:
   ros__parameters:
     expect_recorder: true     # wait for a recorder before publishing, and until it holds every road sample before exiting
-    startup_timeout_s: 120.0  # give up if the plant (and recorder) do not subscribe within this (s)
+    startup_timeout_s: 120.0  # give up if the plant (and recorder) do not subscribe to the road, or the plant's /clock does not reach this node, within this (s)
 
 controller:
   ros__parameters:
