@@ -47,6 +47,9 @@ PLANT = (
     NodeParameter("command_node", "", "fully qualified name of the node whose commands are taken, e.g. "
                                       "/my_controller ('': /controller for a ride_sim controller; for an external "
                                       "one, the first publisher whose command is valid)"),
+    NodeParameter("road_node", "/road", "fully qualified name of the node whose road samples are taken ('': the "
+                                        "first publisher whose sample fits; any other publisher is rejected, so a "
+                                        "road publisher already in the domain cannot become the run's road)"),
 )
 ROAD = (
     NodeParameter("expect_recorder", True, "wait for a recorder before publishing, and until it holds every road "

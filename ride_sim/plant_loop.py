@@ -176,7 +176,8 @@ class PlantLoop:
 
     # -- messages ------------------------------------------------------------------------------
     def on_road(self, step: int, names: Sequence[str], z: Sequence[float], vz: Sequence[float],
-                wall_s: float | None = None, *, source: object | None = None) -> bool:
+                wall_s: float | None = None, *, source: object | None = None, source_allowed: bool = True,
+                source_name: str | None = None) -> bool:
         """A road sample for step ``step``; False (ignored) when it does not fit the model.
 
         Like commands, road samples are taken from one publisher (``source``): the first whose
@@ -187,16 +188,25 @@ class PlantLoop:
         vz = np.asarray(vz, dtype=float)
         if z.ndim != 1 or vz.ndim != 1:
             return False
-        return self.on_road_block([step], names, z[np.newaxis, :], vz[np.newaxis, :], wall_s, source=source) == 1
+        return self.on_road_block([step], names, z[np.newaxis, :], vz[np.newaxis, :], wall_s, source=source,
+                                  source_allowed=source_allowed, source_name=source_name) == 1
 
     def on_road_block(self, steps: Sequence[int], names: Sequence[str], z: np.ndarray, vz: np.ndarray,
-                      wall_s: float | None = None, *, source: object | None = None) -> int:
+                      wall_s: float | None = None, *, source: object | None = None, source_allowed: bool = True,
+                      source_name: str | None = None) -> int:
         """Road samples for ``steps`` (z and dz/dt of shape (samples, contacts)), each taken as
         :meth:`on_road` takes one; how many were taken. The checks that hold for the whole block
-        (its names and shape, which samples are finite) run once, not once per sample."""
+        (its names and shape, which samples are finite) run once, not once per sample.
+
+        ``source_allowed``: False for a publisher known not to be the run's road node (another
+        node name, ``source_name``): its samples are rejected, counted and recorded, and it never
+        becomes the road source, however early it publishes."""
         nc = len(self.contact_names)
         m = len(steps)
         if list(names) != self.contact_names or np.shape(z) != (m, nc) or np.shape(vz) != (m, nc):
+            return 0
+        if not source_allowed:
+            self._reject_road(m, f"road samples from {source_name or 'a node'}, which is not the run's road node")
             return 0
         values = np.concatenate([np.asarray(z, dtype=float), np.asarray(vz, dtype=float)], axis=1)
         finite = np.isfinite(values).all(axis=1).tolist()
@@ -210,17 +220,21 @@ class PlantLoop:
             if self.road_source is None:
                 self.road_source = source
             elif second or step in self._road or step == self._road_loaded:
-                self.counters.road_rejected += 1
-                if self._last_road_reject_step is None or self.k - self._last_road_reject_step >= self.rate_hz:
-                    self._last_road_reject_step = self.k
-                    why = "from a second road publisher" if source != self.road_source else f"a second sample for step {step}"
-                    self.record("road_rejected", f"road sample {why} ({self.counters.road_rejected} rejected so far)")
+                why = "from a second road publisher" if source != self.road_source else f"a second sample for step {step}"
+                self._reject_road(1, f"road sample {why}")
                 continue
             self._road[step] = values[i]
             taken += 1
         if taken and wall_s is not None:
             self.last_road_wall_s = wall_s
         return taken
+
+    def _reject_road(self, n: int, why: str) -> None:
+        """Count ``n`` rejected road samples; record why (once a second of sim time at most)."""
+        self.counters.road_rejected += n
+        if self._last_road_reject_step is None or self.k - self._last_road_reject_step >= self.rate_hz:
+            self._last_road_reject_step = self.k
+            self.record("road_rejected", f"{why} ({self.counters.road_rejected} rejected so far)")
 
     def check_command(self, answered_step: int | None, names: Sequence[str], forces: Sequence[float],
                       token: str | None = None, source: object | None = None,

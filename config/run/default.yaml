@@ -39,6 +39,7 @@ plant:
     startup_timeout_s: 120.0  # give up (exit 2, naming what is missing) if the peers do not connect within this (s); also how long the first command may take
     progress_period_s: 1.0    # print {"progress": fraction} to stderr this often (s; 0: never)
     command_node: ''          # fully qualified name of the node whose commands are taken, e.g. /my_controller ('': /controller for a ride_sim controller; for an external one, the first publisher whose command is valid)
+    road_node: /road          # fully qualified name of the node whose road samples are taken ('': the first publisher whose sample fits; any other publisher is rejected, so a road publisher already in the domain cannot become the run's road)
 
 road:
   ros__parameters:

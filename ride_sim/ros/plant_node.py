@@ -118,6 +118,8 @@ class PlantNode(Node):
         # whose commands are taken: by node name (a ride_sim controller is /controller), else the first
         name = str(extra["command_node"]).strip()
         self.command_node: str | None = name or (None if cfg.external_controller else "/controller")
+        # whose road samples are taken: by node name (the run's road node is /road), '': the first
+        self.road_node: str | None = str(extra["road_node"]).strip() or None
         self.rate = cfg.rate_hz
         self.sensor_cols = np.array([self.model.output_index(n) for n in self.sensor_names], dtype=int)
 
@@ -230,10 +232,22 @@ class PlantNode(Node):
     def peers_ready(self) -> bool:
         return not self.missing_peers()
 
-    def start(self) -> None:
+    def publish_run_config(self) -> None:
+        """The run's description, latched: the first message of the run, before any step."""
         msg = String(data=dump_document(self.document))
         runtime.publish(self.pub_config, msg)
         self.counts[itf.RUN_CONFIG.name] += 1
+
+    def run_config_recorded(self) -> bool:
+        """Whether the recorder says it holds the run configuration (True without a recorder).
+
+        A matched writer is not enough: DDS matches a writer to a reader and the reader to the
+        writer separately, and a sample sent before the reader's side has matched reaches it
+        only after the writer's next heartbeat, seconds later. A plant that crashed before that
+        left a bag without its run description, which nothing can analyse."""
+        return self.recorder is None or self.recorder.has({itf.RUN_CONFIG.name: 1})
+
+    def start(self) -> None:
         self.started = True
         self.wall_start = time.perf_counter()
         self.loop.started_wall_s = self.wall_start
@@ -256,9 +270,13 @@ class PlantNode(Node):
         except (ValueError, struct.error):  # not a JointTrajectory of the road's layout: dropped
             return
         source = gid_key(info["publisher_gid"]) if info and info.get("publisher_gid") else None
+        # (the source the loop is locked to was allowed when it was taken: no graph lookup a block)
+        allowed = self.road_node is None or source is None or source == self.loop.road_source \
+            or self.resolve_name(source) == self.road_node
         now = time.perf_counter()
         steps = [step_of(block.stamp_ns + offset, self.rate) for offset in block.offsets_ns]
-        self.loop.on_road_block(steps, block.names, block.z, block.vz, now, source=source)
+        self.loop.on_road_block(steps, block.names, block.z, block.vz, now, source=source, source_allowed=allowed,
+                                source_name=None if allowed else self.source_name(source))
         if not self.realtime:
             self.try_step()
 
@@ -293,11 +311,13 @@ class PlantNode(Node):
         now = time.perf_counter()
         if gid not in self.command_publishers and now - self._names_checked_at >= SOURCE_CHECK_S:
             self._names_checked_at = now
-            for endpoint in self.get_publishers_info_by_topic(itf.COMMANDS.name):
-                if endpoint.node_name.startswith("_NODE_"):  # the graph has the endpoint, not yet its node
-                    continue
-                ns = endpoint.node_namespace.rstrip("/")
-                self.command_publishers[gid_key(endpoint.endpoint_gid)] = f"{ns}/{endpoint.node_name}"
+            # (the road's publishers too: GIDs are unique across topics)
+            for topic in (itf.COMMANDS.name, itf.ROAD.name):
+                for endpoint in self.get_publishers_info_by_topic(topic):
+                    if endpoint.node_name.startswith("_NODE_"):  # the graph has the endpoint, not yet its node
+                        continue
+                    ns = endpoint.node_namespace.rstrip("/")
+                    self.command_publishers[gid_key(endpoint.endpoint_gid)] = f"{ns}/{endpoint.node_name}"
         return self.command_publishers.get(gid, f"an unknown node (gid {gid.hex()})")
 
     def resolve_name(self, gid: bytes, wait_s: float = NAME_WAIT_S) -> str:
@@ -689,6 +709,14 @@ def _run(node: PlantNode, executor, stop) -> int:
             node.get_logger().warning(why)
         # the wall clock starts once the first road sample is in
         node.pump_until(executor, stop, node.loop.road_ready, deadline_s=10.0)
+    node.publish_run_config()
+    timeout = float(node.extra["startup_timeout_s"])
+    if not node.pump_until(executor, stop, node.run_config_recorded, deadline_s=timeout):
+        if stop.requested:
+            return 130
+        raise ConfigError(f"the recorder did not confirm {itf.RUN_CONFIG.name} within {timeout:g} s (its status on "
+                          "/recorder/status shows no message on that topic): the run would have no description",
+                          source="plant")
     node.start()
     progress_period = float(node.extra["progress_period_s"])
     next_progress = time.monotonic() + progress_period

@@ -276,6 +276,19 @@ def test_road_samples_come_from_one_publisher():
     assert loop.inputs[0] == 0.01
 
 
+def test_road_samples_of_a_node_that_is_not_the_road_never_become_the_road():
+    """A publisher the node knows is not the run's road node (an earlier road publisher in the
+    domain) is rejected even before the road source is locked, and the real road is taken after it."""
+    _, _, loop = make_loop()
+    assert not loop.on_road(0, ["wheel"], [0.35], [0.0], source="early", source_allowed=False, source_name="/old_road")
+    assert loop.road_source is None and loop.counters.road_rejected == 1
+    assert "/old_road" in loop.counters.faults[0].detail
+    assert loop.on_road(0, ["wheel"], [0.01], [0.0], source="road")
+    assert loop.road_source == "road"
+    loop.step(0.0)
+    assert loop.inputs[0] == 0.01
+
+
 def test_a_road_block_is_taken_as_its_samples_one_by_one():
     """on_road_block (what the plant node calls for each message) against on_road per sample:
     the same samples taken, rejected and counted, with a non-finite sample, a duplicate, a step
