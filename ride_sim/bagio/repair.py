@@ -1,22 +1,27 @@
-"""Make a bag that was started open again: ``ride-sim bag repair BAG`` (like ``ros2 bag reindex``).
+"""Make a bag that was started, or damaged, readable again: ``ride-sim bag repair BAG`` (like ``ros2 bag reindex``).
 
 A recorder killed with SIGKILL, or stopped by a full disk, leaves no metadata.yaml, and an MCAP
-file without its summary and footer (rosbags opens neither). :func:`repair`:
+file without its summary and footer; a copy can be cut short, or damaged anywhere. :func:`repair`:
 
-* MCAP: scans the file with the ``mcap`` library (:func:`~ride_sim.bagio.salvage.scan_mcap`),
-  cuts it after the last complete record of its data section (a torn tail of a record the
-  killed process was writing is dropped) and appends a data-end record and a footer without a
-  summary: a valid MCAP file that readers scan from the start (rosbags, the mcap library,
-  rosbag2 and Foxglove all do).
+* MCAP: maps the file record by record (:func:`~ride_sim.bagio.mcap_map.map_mcap`): damage
+  anywhere is skipped up to the next sound record (or chunk), so everything readable on both
+  sides of it is kept, and each damaged byte range is reported. The file then gets a complete
+  summary (:mod:`~ride_sim.bagio.mcap_rebuild`: chunk indexes, message indexes, statistics),
+  so rosbags, the ``mcap`` library, ``ride-sim play`` and ``ride-sim analyse`` read all of it,
+  in log-time order. When the damage is only at the end (a torn tail), the sound part stays in
+  place and only the tail is written anew (this needs little disk: a full disk's case); the
+  tail's original bytes are kept next to the file first (``<file>.damaged-bytes-A-B``) when
+  anything in it was unreadable. Damage before the end: the file is rewritten under a temporary
+  name, renamed into place only when complete, and the original is kept as
+  ``<file>.damaged-original``.
 * SQLite3: opens the database read-write once, which rolls the unfinished transaction back
   (what was committed, at most one flush period old, stays).
 * Both: opens each storage file with rosbags' public reader, and writes metadata.yaml (rosbag2
-  version 9) from what that reader finds: topics, types, offered QoS, counts, times. The disk
-  reserve the writer kept (:data:`~ride_sim.bagio.layout.RESERVE_NAME`) is removed.
+  version 9) from what that reader finds: topics, types, offered QoS, counts, times; then
+  reads every message with it to check. The disk reserve the writer kept
+  (:data:`~ride_sim.bagio.layout.RESERVE_NAME`) is removed.
 
-A bag that opens already is left as it is. Damage that is not at the end of an MCAP file (a
-corrupt chunk inside it) is reported, not removed: ``BagReader(path, salvage=True)`` reads
-round it.
+A bag that rosbags reads completely (its MCAP files are sound and indexed) is left as it is.
 """
 
 from __future__ import annotations
@@ -27,7 +32,8 @@ from pathlib import Path
 
 from ..errors import ConfigError, one_line
 from .layout import RESERVE_NAME, STORAGE_SUFFIX, remove_reserve
-from .salvage import MCAP_MAGIC, scan_mcap, settle_sqlite, storage_files
+from .mcap_map import describe_damage, map_mcap
+from .salvage import settle_sqlite, storage_files
 from .typestore import default_typestore
 
 #: The custom_data key of a metadata.yaml that :func:`repair` wrote.
@@ -50,6 +56,10 @@ class RepairResult:
     actions: list[str] = field(default_factory=list)
     #: damage found (what was lost, what stays unreadable)
     problems: list[str] = field(default_factory=list)
+    #: damaged byte ranges left out: (file name, start, end) in the original file
+    damaged: list[tuple[str, int, int]] = field(default_factory=list)
+    #: the original bytes that were not kept in the bag, moved aside (files next to the storage file)
+    kept_aside: list[Path] = field(default_factory=list)
 
     @property
     def message_count(self) -> int:
@@ -105,29 +115,6 @@ def _qos_v9(profiles) -> list[dict]:
     } for q in profiles]
 
 
-def _close_mcap(path: Path, data_end: int) -> int:
-    """Cut the file after ``data_end`` and end it with a data-end record and a footer (no
-    summary); returns how many bytes were dropped."""
-    from mcap.data_stream import RecordBuilder
-    from mcap.records import DataEnd, Footer
-
-    size = path.stat().st_size
-    builder = RecordBuilder()
-    DataEnd(data_section_crc=0).write(builder)
-    Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(builder)
-    with open(path, "r+b") as handle:
-        handle.truncate(data_end)
-        handle.seek(data_end)
-        handle.write(builder.end() + MCAP_MAGIC)
-        handle.flush()
-        os.fsync(handle.fileno())
-    return size - data_end
-
-
-def _size(n: int) -> str:
-    return f"{n} bytes" if n < 10_000 else f"{n / 1024:.0f} KiB" if n < 10_000_000 else f"{n / 2**20:.0f} MiB"
-
-
 def repair(path: str | os.PathLike, *, dry_run: bool = False) -> RepairResult:
     """Rebuild what a bag folder needs to open with rosbags (see the module docstring).
 
@@ -155,14 +142,14 @@ def repair(path: str | os.PathLike, *, dry_run: bool = False) -> RepairResult:
 
     opens, counts = _opens(path)
     result = RepairResult(path, storage, was_readable=opens, repaired=False, readable=opens)
-    if opens:
+    maps = {f: map_mcap(f) for f in files} if storage == "mcap" else {}
+    listed = _listed_count(path)
+    if opens and all(m.clean for m in maps.values()):
         result.counts = counts
         if (path / RESERVE_NAME).exists() and not dry_run:
             remove_reserve(path)
-        # an MCAP file without its footer next to a metadata.yaml (unusual) is repaired below
-        if storage != "mcap" or all(scan_mcap(f, chunks=False).complete for f in files):
-            return result
-        result.was_readable = False
+        return result
+    result.was_readable = False
 
     topics: dict[tuple[str, str], dict] = {}
     file_infos = []
@@ -172,21 +159,12 @@ def repair(path: str | os.PathLike, *, dry_run: bool = False) -> RepairResult:
             raise ConfigError("cannot repair: the file is not " + ("readable" if dry_run else "writable"),
                               source=str(file))
         if storage == "mcap":
-            scan = scan_mcap(file)  # chunks too: damage inside one is reported, not hidden
-            if not scan.is_mcap:
-                result.problems.extend(scan.problems)
+            m = maps[file]
+            if not m.is_mcap:
+                result.problems.extend(m.problems)
                 continue
-            if not scan.complete:
-                result.problems.extend(p for p in scan.problems if "did not finish" not in p)
-                dropped = scan.size - scan.data_end
-                what = (f"drop a torn tail of {_size(dropped)} and close {file.name} with a footer" if dropped
-                        else f"close {file.name} with a footer")
-                if not dry_run:
-                    _close_mcap(file, scan.data_end)
-                result.actions.append(what if dry_run else what.replace("drop", "dropped", 1)
-                                      .replace("close", "closed", 1))
-            else:
-                result.problems.extend(scan.problems)
+            if not m.clean:
+                _repair_mcap_file(m, result, dry_run)
         else:
             journal = Path(str(file) + "-journal")
             if dry_run:
@@ -238,6 +216,8 @@ def repair(path: str | os.PathLike, *, dry_run: bool = False) -> RepairResult:
     if not file_infos:
         result.readable = False
         return result
+    custom = _old_custom_data(path)
+    custom[REPAIRED_KEY] = "metadata.yaml rebuilt from the storage by ride-sim bag repair"
     metadata = {"rosbag2_bagfile_information": {
         "version": 9, "storage_identifier": storage,
         "relative_file_paths": [f["path"] for f in file_infos],
@@ -247,7 +227,7 @@ def repair(path: str | os.PathLike, *, dry_run: bool = False) -> RepairResult:
         "topics_with_message_count": list(topics.values()),
         "compression_format": "", "compression_mode": "",
         "files": file_infos,
-        "custom_data": {REPAIRED_KEY: "metadata.yaml rebuilt from the storage by ride-sim bag repair"},
+        "custom_data": custom,
         "ros_distro": "rosbags",
     }}
     _write_metadata(path, metadata)
@@ -257,7 +237,186 @@ def repair(path: str | os.PathLike, *, dry_run: bool = False) -> RepairResult:
     result.readable, result.counts = _opens(path)
     if not result.readable:
         result.problems.append("rosbags still does not open it")
+    else:
+        problem = _reads_fully(path, result.message_count)
+        if problem:
+            result.readable = False
+            result.problems.append(problem)
+    if listed is not None and listed > result.message_count:
+        result.problems.append(f"{listed - result.message_count} of the {listed} messages the old metadata.yaml "
+                               "listed are lost")
     return result
+
+
+def _reads_fully(path: Path, count: int) -> str | None:
+    """Why rosbags' reader does not read every message of the bag, in order (None: it does)."""
+    from rosbags.rosbag2 import Reader
+
+    try:
+        with Reader(path) as reader:
+            n, last = 0, None
+            for _conn, timestamp, _data in reader.messages():
+                if last is not None and timestamp < last:
+                    return "rosbags reads its messages out of time order"
+                n, last = n + 1, timestamp
+    except Exception as exc:  # noqa: BLE001 - whatever rosbags raises, the bag is not readable
+        return f"rosbags stops reading it: {one_line(exc) or type(exc).__name__}"
+    if n != count:
+        return f"rosbags reads {n} of its {count} messages"
+    return None
+
+
+def _listed_count(path: Path) -> int | None:
+    """The message count of the bag's metadata.yaml as it was (None: none, or unreadable)."""
+    import yaml
+
+    try:
+        info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        return int(info["message_count"])
+    except Exception:  # noqa: BLE001 - no count to compare with
+        return None
+
+
+def _old_custom_data(path: Path) -> dict[str, str]:
+    import yaml
+
+    try:
+        info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        return {str(k): str(v) for k, v in (info.get("custom_data") or {}).items()}
+    except Exception:  # noqa: BLE001 - no old metadata: nothing to keep
+        return {}
+
+
+#: The largest tail written anew in place (from memory) when there is no room for a copy.
+IN_PLACE_MAX = 64 << 20
+
+
+def _free_name(path: Path) -> Path:
+    if not path.exists():
+        return path
+    for k in range(1, 1000):
+        candidate = path.with_name(f"{path.name}.{k}")
+        if not candidate.exists():
+            return candidate
+    raise ConfigError("too many earlier copies kept aside", source=str(path))
+
+
+def _repair_mcap_file(m, result: RepairResult, dry_run: bool) -> None:
+    """Give one mapped MCAP file a complete summary, without its damaged bytes (module docstring)."""
+    import errno
+    import mmap
+
+    from .mcap_rebuild import Rebuilder, sound_prefix
+
+    file, name = m.path, m.path.name
+    result.problems.extend(describe_damage(m))
+    result.damaged.extend((name, a, b) for a, b in m.damage)
+    with open(file, "rb") as handle, mmap.mmap(handle.fileno(), 0, access=mmap.ACCESS_READ) as buf:
+        keep, kept_records, schemas, channels = sound_prefix(m, buf)
+        tail_only = all(a >= keep for a, _b in m.damage)
+        if dry_run:
+            result.actions.append(f"rewrite {name} from byte {keep} on with a complete index"
+                                  + (f", leaving out {len(m.damage)} damaged byte range(s)" if m.damage else ""))
+            return
+        records = m.records[kept_records:]
+        tmp = file.with_name(f".{name}.repair-tmp")
+        try:
+            with open(tmp, "wb") as out:
+                out.write(buf[:keep])
+                rebuilt = Rebuilder(m, buf, out, keep, kept_records, schemas, channels)
+                rebuilt.add(records)
+                rebuilt.finish()
+                out.flush()
+                os.fsync(out.fileno())
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            if exc.errno not in (errno.ENOSPC, errno.EDQUOT) or not tail_only or m.size - keep > IN_PLACE_MAX:
+                result.problems.append(f"{name}: cannot be rewritten ({exc.strerror or exc}); left as it was")
+                return
+            _in_place(m, buf, keep, kept_records, schemas, channels, result)
+            return
+        lost = bool(m.damage or rebuilt.orphans)
+        _orphans(name, rebuilt, result)
+        what = f"rewrote {name} from byte {keep} on with a complete index"
+        if lost and tail_only:
+            side = _keep_tail(file, buf, keep, m.size, result)
+            what += f" (its old bytes {keep}-{m.size} are kept in {side.name})" if side else ""
+    if lost and not tail_only:
+        side = _free_name(file.with_name(f"{name}.damaged-original"))
+        try:
+            os.link(file, side)
+        except OSError:
+            os.replace(file, side)
+        result.kept_aside.append(side)
+        what += f" (the original is kept as {side.name})"
+    os.replace(tmp, file)
+    _fsync_dir(file.parent)
+    result.actions.append(what)
+
+
+def _orphans(name: str, rebuilt, result: RepairResult) -> None:
+    for cid, n in sorted(rebuilt.orphans.items()):
+        result.problems.append(f"{name}: {n} messages of channel {cid} left out (its channel or schema record "
+                               "was in the damaged bytes)")
+
+
+def _keep_tail(file: Path, buf, start: int, end: int, result: RepairResult) -> Path | None:
+    """Keep bytes [start, end) of the file next to it (fsynced); None when there is no room."""
+    side = _free_name(file.with_name(f"{file.name}.damaged-bytes-{start}-{end}"))
+    try:
+        with open(side, "wb") as handle:
+            handle.write(buf[start:end])
+            handle.flush()
+            os.fsync(handle.fileno())
+    except OSError as exc:
+        side.unlink(missing_ok=True)
+        result.problems.append(f"{file.name}: its old bytes {start}-{end} could not be kept ({exc.strerror or exc})")
+        return None
+    result.kept_aside.append(side)
+    return side
+
+
+def _in_place(m, buf, keep: int, kept_records: int, schemas, channels, result: RepairResult) -> None:
+    """No room for a copy (a full disk): the sound prefix stays where it is, and only what follows
+    it is written anew (from memory: at most IN_PLACE_MAX), after its old bytes were kept aside."""
+    from io import BytesIO
+
+    from .mcap_rebuild import Rebuilder
+
+    file, name = m.path, m.path.name
+    out = BytesIO()
+    rebuilt = Rebuilder(m, buf, out, keep, kept_records, schemas, channels)
+    rebuilt.add(m.records[kept_records:])
+    rebuilt.finish()
+    _orphans(name, rebuilt, result)
+    what = f"wrote the end of {name} anew from byte {keep} on with a complete index (in place: no room for a copy)"
+    if m.damage or rebuilt.orphans:
+        side = _keep_tail(file, buf, keep, m.size, result)
+        what += f" (its old bytes {keep}-{m.size} are kept in {side.name})" if side else ""
+    with open(file, "r+b") as handle:
+        handle.truncate(keep)
+        handle.seek(keep)
+        handle.write(out.getvalue())
+        handle.flush()
+        os.fsync(handle.fileno())
+    result.actions.append(what)
+
+
+def _fsync_dir(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _size(n: int) -> str:
+    return f"{n} bytes" if n < 10_000 else f"{n / 1024:.0f} KiB" if n < 10_000_000 else f"{n / 2**20:.0f} MiB"
 
 
 def _rebuilt(path: Path) -> bool:

@@ -225,9 +225,10 @@ def test_corrupt_chunk_found_while_reading_and_skipped_in_salvage(tmp_path):
     readable = err.value.counts["/joint_states"]
     assert 0 < readable < 12_000
     with BagReader(path, salvage=True) as bag:
-        assert not bag.complete and any("cut off" in p for p in bag.problems)
-        assert bag.count("/joint_states") == readable  # the damaged chunk is lost
-        assert sum(1 for _ in bag.messages(raw=False)) == readable
+        assert not bag.complete and any("unreadable" in p for p in bag.problems), bag.problems
+        # only the broken record is lost: the rest of its chunk is found again after it
+        assert bag.count("/joint_states") == 11_999 > readable
+        assert sum(1 for _ in bag.messages(raw=False)) == 11_999
 
 
 KILLED_WRITER = textwrap.dedent("""

@@ -119,12 +119,21 @@ def test_repair_rebuilds_a_killed_writers_bag(tmp_path, storage):
     assert ensure_bag_readable(write_bag_ok) == (False, "finalised")
 
 
-def test_repair_drops_a_torn_mcap_tail(tmp_path):
+def test_repair_keeps_the_complete_records_of_a_torn_mcap_chunk(tmp_path):
     path = killed_bag(tmp_path, "mcap", flushed=2000, torn=True)
+    (mcap_file,) = path.glob("*.mcap")
+    size = mcap_file.stat().st_size
     result = repair(path)
-    assert result.readable and result.counts["/joint_states"] == 2000
-    assert any("dropped a torn tail" in a for a in result.actions), result.actions
-    assert_prefix(path, 2000)
+    kept = result.counts["/joint_states"]
+    # the torn chunk held messages 2000-2099, a third of its bytes reached the disk
+    assert result.readable and 2000 + 20 < kept < 2100, result.line()
+    assert any("cut off by the end of the file" in p for p in result.problems), result.problems
+    assert_prefix(path, kept)
+    (name, start, end), = result.damaged
+    assert name == mcap_file.name and end == size and 0 < end - start < 2000
+    (aside,) = result.kept_aside  # the torn chunk's original bytes, next to the file
+    assert aside.parent == path and aside.name.startswith(f"{mcap_file.name}.damaged-bytes-")
+    assert aside.stat().st_size >= end - start
 
 
 def test_repair_of_a_truncated_copy_keeps_every_complete_chunk(tmp_path):
@@ -193,8 +202,10 @@ def test_damage_inside_a_file_is_reported_not_hidden(tmp_path):
     data[first_record + 1:first_record + 9] = struct.pack("<Q", 2**40)
     mcap_file.write_bytes(bytes(data))
     result = repair(path)
-    assert result.repaired and any("cut off" in p for p in result.problems), result.problems
-    assert "\n" not in result.line()
+    assert result.repaired and any("unreadable" in p for p in result.problems), result.problems
+    assert "\n" not in result.line() and result.counts == {"/joint_states": 11_999}  # only the broken record lost
+    (_name, start, end), = result.damaged
+    assert start <= first_record < end
 
 
 # --------------------------------------------------------------------------------------------
