@@ -227,7 +227,7 @@ def test_corrupt_chunk_found_while_reading_and_skipped_in_salvage(tmp_path):
     with BagReader(path, salvage=True) as bag:
         assert not bag.complete and any("unreadable" in p for p in bag.problems), bag.problems
         # only the broken record is lost: the rest of its chunk is found again after it
-        assert bag.count("/joint_states") == 11_999 > readable
+        assert bag.count("/joint_states") == readable == 11_999
         assert sum(1 for _ in bag.messages(raw=False)) == 11_999
 
 
