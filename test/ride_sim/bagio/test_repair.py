@@ -306,3 +306,121 @@ def test_enospc_from_the_storage_stops_the_bag_cleanly(tmp_path, storage):
     kept = err.counts["/joint_states"]
     assert 1000 <= kept <= written
     assert_prefix(path, kept)
+
+
+# --------------------------------------------------------------------------------------------
+# Issue 30: damage in the middle, and every repaired bag read by all four readers
+# --------------------------------------------------------------------------------------------
+
+def read_everywhere(path: Path) -> int:
+    """Every message of the bag, read in full by rosbags' AnyReader (in time order), the mcap
+    library and the strict BagReader: the same count, which is returned."""
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([path]) as reader:
+        times = [t for _c, t, _d in reader.messages()]
+        listed = sum(c.msgcount for c in reader.connections)
+    assert times == sorted(times) and len(times) == listed
+    got = 0
+    for mcap_file in path.glob("*.mcap"):
+        with open(mcap_file, "rb") as handle:
+            got += sum(1 for _ in make_reader(handle).iter_messages())
+    assert got == len(times) or not list(path.glob("*.mcap"))
+    with BagReader(path) as bag:
+        assert bag.complete and sum(1 for _ in bag.raw_messages()) == len(times)
+    return len(times)
+
+
+def analyse_reads(path: Path, capsys) -> None:
+    """`ride-sim analyse` reads the bag with the strict reader (no salvage needed)."""
+    from ride_sim.analysis.rundata import load_run
+
+    assert load_run(path, salvage=False).t_s.size > 0
+    assert cli.main(["analyse", str(path)]) == 0
+    err = capsys.readouterr().err
+    assert "damaged" not in err and "salvage" not in err, err
+
+
+@pytest.fixture(scope="module")
+def run_bag(tmp_path_factory):
+    """An offline run of 8 s at 1 kHz: 10 MB in 10 chunks (and its map)."""
+    from ride_sim.offline_bag import write_offline_bag
+    from ride_sim.runconfig import RunConfig
+
+    path = tmp_path_factory.mktemp("run") / "run"
+    write_offline_bag(RunConfig.from_mapping(dict(model="half_car", road="iso8608_C", controller="passive",
+                                                  duration_s=8.0, rate_hz=1000.0)), path)
+    return path
+
+
+def copy_of(run_bag: Path, dest: Path) -> tuple[Path, Path]:
+    shutil.copytree(run_bag, dest)
+    (mcap_file,) = dest.glob("*.mcap")
+    return dest, mcap_file
+
+
+def test_a_zeroed_megabyte_in_the_middle_loses_only_what_it_hits(run_bag, tmp_path, capsys):
+    from ride_sim.bagio.mcap_map import map_mcap
+
+    path, mcap_file = copy_of(run_bag, tmp_path / "zeroed")
+    size = mcap_file.stat().st_size
+    before = map_mcap(mcap_file)
+    assert before.clean and len(before.chunks()) >= 8
+    total = before.message_count()
+    zero_start, zero_end = int(size * 0.45), int(size * 0.45) + 2**20
+    # messages of the chunks (with their indexes) that lie wholly outside the zeroed bytes must all survive
+    outside = sum(sum(len(v) for v in r.chunk.index.values()) for r in before.chunks()
+                  if r.chunk.index_end <= zero_start or r.start >= zero_end)
+    assert 0 < outside < total
+    with open(mcap_file, "r+b") as handle:
+        handle.seek(zero_start)
+        handle.write(b"\0" * 2**20)
+    with BagReader(path) as bag, pytest.raises(BagDamagedError, match="ride-sim bag repair"):
+        sum(1 for _ in bag.raw_messages())
+
+    result = repair(path)
+    line = result.line()
+    assert result.readable and result.repaired and "\n" not in line, line
+    kept = result.message_count
+    assert outside <= kept < total, (outside, kept, total)
+    # the damaged range covers the zeroed bytes and is reported, with where the original went
+    assert any(a <= zero_start and zero_end <= b for _n, a, b in result.damaged), result.damaged
+    (_n, a, b), = result.damaged
+    assert f"bytes {a}-{b}" in line and f"{total - kept} of the {total} messages" in line
+    (aside,) = result.kept_aside
+    assert aside.name in line and aside.stat().st_size >= zero_end - zero_start
+    assert read_everywhere(path) == kept
+    after = map_mcap(mcap_file)
+    assert after.clean and after.message_count() == kept
+    analyse_reads(path, capsys)
+    again = repair(path)
+    assert again.was_readable and "nothing to repair" in again.line()
+
+
+@pytest.mark.parametrize("metadata", [True, False])
+def test_a_truncated_run_bag_reads_everywhere_after_repair(run_bag, tmp_path, capsys, metadata):
+    path, mcap_file = copy_of(run_bag, tmp_path / "cut")
+    os.truncate(mcap_file, int(mcap_file.stat().st_size * 0.6))
+    if not metadata:
+        (path / "metadata.yaml").unlink()
+    with pytest.raises(BagDamagedError) as err:
+        BagReader(path)
+    readable = sum(err.value.counts.values())
+    result = repair(path)
+    assert result.readable and result.message_count == readable > 0, result.line()
+    assert any("cut off by the end of the file" in p for p in result.problems), result.problems
+    assert read_everywhere(path) == readable
+    analyse_reads(path, capsys)
+    assert repair(path).was_readable
+
+
+def test_a_full_tmpfs_leaves_a_bag_every_reader_reads(small_disk):
+    path = small_disk / "bag"
+    bag = BagWriter(path, "mcap")
+    for i in range(50):  # a second topic, so that the bag is not in log-time order by accident
+        bag.write("/config", "std_msgs/msg/String", 10**9 - i, b"\x00\x01\x00\x00\x03\x00\x00\x00ab\x00")
+    _written, err = fill(bag)
+    assert err.readable
+    assert read_everywhere(path) == sum(err.counts.values())
+    assert repair(path).was_readable
