@@ -53,7 +53,7 @@ class BagDamagedError(ConfigError):
         readable = (f"{total} messages on {len(self.counts)} topics readable" if total
                     else "no messages readable")
         super().__init__(f"damaged bag: {self.problems[0] if self.problems else 'unreadable'}; "
-                         f"{readable} (`ride-sim bag repair` rebuilds a bag whose writer was stopped; "
+                         f"{readable} (`ride-sim bag repair` makes it read in full, keeping all that is readable; "
                          "BagReader(path, salvage=True) reads them)", source=str(path))
 
 

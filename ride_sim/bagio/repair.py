@@ -8,12 +8,13 @@ file without its summary and footer; a copy can be cut short, or damaged anywher
   sides of it is kept, and each damaged byte range is reported. The file then gets a complete
   summary (:mod:`~ride_sim.bagio.mcap_rebuild`: chunk indexes, message indexes, statistics),
   so rosbags, the ``mcap`` library, ``ride-sim play`` and ``ride-sim analyse`` read all of it,
-  in log-time order. When the damage is only at the end (a torn tail), the sound part stays in
-  place and only the tail is written anew (this needs little disk: a full disk's case); the
-  tail's original bytes are kept next to the file first (``<file>.damaged-bytes-A-B``) when
-  anything in it was unreadable. Damage before the end: the file is rewritten under a temporary
-  name, renamed into place only when complete, and the original is kept as
-  ``<file>.damaged-original``.
+  in log-time order. The file is written anew under a temporary name (``.<file>.repair-tmp``:
+  its sound prefix copied, the rest rebuilt) and renamed into place only when complete. When
+  something was unreadable, the original bytes are kept next to the file: those from where the
+  rebuilt part starts (``<file>.damaged-bytes-A-B``) when all damage lies there, else the whole
+  original (``<file>.damaged-original``). Only when there is no room for the copy (a full disk)
+  and the damage is all at the end, the sound prefix stays in place and just the end is written
+  anew, after its old bytes were kept aside (as far as there is room for them).
 * SQLite3: opens the database read-write once, which rolls the unfinished transaction back
   (what was committed, at most one flush period old, stays).
 * Both: opens each storage file with rosbags' public reader, and writes metadata.yaml (rosbag2

@@ -30,13 +30,15 @@ def add_bag_commands(sub: Any) -> None:
                        description="Commands on rosbag2 bag folders.")
     bsub = p.add_subparsers(dest="bag_command", required=True, metavar="COMMAND", parser_class=type(p))
     r = bsub.add_parser(
-        "repair", help="rebuild metadata.yaml (and an MCAP file's footer) of a bag whose writer was killed",
-        description="Make a bag that was started open again, like `ros2 bag reindex`: a recorder killed "
-                    "with SIGKILL or stopped by a full disk leaves no metadata.yaml and an MCAP file without "
-                    "its footer. MCAP: the torn tail (a record cut off) is dropped and the file closed; SQLite3: "
-                    "the unfinished transaction is rolled back. Then metadata.yaml is written from what the "
-                    "storage holds. A bag that opens already is left alone. Exit code 0 when every bag opens "
-                    "afterwards, 1 when one does not.")
+        "repair", help="make a bag whose writer was killed, or that is damaged, fully readable again",
+        description="Make a bag that was started, or damaged, fully readable again, like `ros2 bag reindex`: a "
+                    "recorder killed with SIGKILL or stopped by a full disk leaves no metadata.yaml and an MCAP "
+                    "file without its index. MCAP: damage anywhere is skipped up to the next sound record, so "
+                    "everything readable on both sides is kept and the damaged byte ranges are reported (the "
+                    "original bytes are kept next to the file); the file gets a complete index, written under a "
+                    "temporary name and renamed into place. SQLite3: the unfinished transaction is rolled back. "
+                    "Then metadata.yaml is written from what the storage holds. A bag that rosbags reads in full "
+                    "is left alone. Exit code 0 when every bag reads in full afterwards, 1 when one does not.")
     r.add_argument("bag", nargs="+", help="bag folder(s)")
     r.add_argument("--dry-run", action="store_true", help="only say what would be done (exit 1 if a bag needs it)")
     r.set_defaults(func=_cmd_bag_repair)
