@@ -368,6 +368,7 @@ def test_a_zeroed_megabyte_in_the_middle_loses_only_what_it_hits(run_bag, tmp_pa
     before = map_mcap(mcap_file)
     assert before.clean and len(before.chunks()) >= 8
     total = before.message_count()
+    assert read_everywhere(run_bag) == total  # the writer's own output, as it closed it
     zero_start, zero_end = int(size * 0.45), int(size * 0.45) + 2**20
     # messages of the chunks (with their indexes) that lie wholly outside the zeroed bytes must all survive
     outside = sum(sum(len(v) for v in r.chunk.index.values()) for r in before.chunks()
