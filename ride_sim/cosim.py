@@ -70,12 +70,24 @@ class RunOutcome:
         """Topics whose recorded count differs from the published one: {topic: (published, recorded)}."""
         return short_topics(self.published, self.recorded)
 
+    @property
+    def extra(self) -> dict[str, tuple[int, int]]:
+        """Topics of which the bag holds more than the run's nodes published: {topic: (published, recorded)}."""
+        return extra_topics(self.published, self.recorded)
+
 
 def short_topics(published: dict[str, int], recorded: dict[str, int]) -> dict[str, tuple[int, int]]:
-    """{topic: (published, recorded)} for every topic a node counted that the bag does not hold
-    exactly (the run's completeness check and ``ride-sim run``'s "every published message
-    recorded" line both use it)."""
-    return {t: (n, recorded.get(t, 0)) for t, n in published.items() if recorded.get(t, 0) != n}
+    """{topic: (published, recorded)} for every topic a node counted of which the bag holds fewer
+    messages than the run's nodes published (the run's completeness check and ``ride-sim run``'s
+    "every published message recorded" line both use it). More is not short: see extra_topics."""
+    return {t: (n, recorded.get(t, 0)) for t, n in published.items() if recorded.get(t, 0) < n}
+
+
+def extra_topics(published: dict[str, int], recorded: dict[str, int]) -> dict[str, tuple[int, int]]:
+    """{topic: (published, recorded)} for the topics of which the bag holds more messages than the
+    run's nodes published: another publisher in the domain (its messages are recorded as received;
+    the plant rejects and counts what it does not take)."""
+    return {t: (n, recorded[t]) for t, n in published.items() if recorded.get(t, 0) > n}
 
 
 def published_counts(*summaries: dict) -> dict[str, int]:
@@ -238,7 +250,7 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
         group.start("recorder", module_command(NODE_MODULES["recorder"], {
             # sim time: messages without a stamp of their own (the run configuration) get bag
             # time on the same time base as the streams
-            "bag": str(bag), "storage": storage, "topics": topics, "use_sim_time": True,
+            "bag": str(bag), "storage": storage, "topics": topics, "use_sim_time": True, "mode": config.mode,
             # realtime: SCHED_FIFO just below the loop's nodes (RunConfig.priority_of)
             "sched_fifo_priority": config.priority_of("recorder"), **(recorder_parameters or {})}))
         if start_controller:
@@ -291,15 +303,27 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
     published = published_counts(plant_summary, *(_last_json(group[name].stdout_path, "counts")
                                                    for name in ("road", "controller") if name in group.processes))
     recorded = dict(recorder_summary.get("counts", {}))
-    for topic, (n, got) in short_topics(published, recorded).items():
-        problems.append(f"{topic}: published {n}, recorded {got}")
+    problems.extend(summary_problems(plant_summary, published, recorded, recorder_summary.get("stalls") or ()))
+    return RunOutcome(bag, config, plant_summary, recorded, published, logs, problems)
+
+
+def summary_problems(plant_summary: dict, published: dict[str, int], recorded: dict[str, int],
+                     recorder_stalls=()) -> list[str]:
+    """The faults a finished run reports, one line each, in either mode (``ride-sim analyse``
+    reports the same from the bag, ride_sim.analysis.rundata.bag_problems): messages the bag
+    misses, a plant error, fail-safe steps, steps on a held road sample, a recorder that stalled."""
+    problems = [f"{topic}: published {n}, recorded {got}" for topic, (n, got) in short_topics(published, recorded).items()]
     if plant_summary.get("error"):
         problems.append(f"plant: {plant_summary['error']}")
     if plant_summary.get("failsafe_steps"):
         problems.append(f"{plant_summary['failsafe_steps']} steps ran fail-safe passive (no command in time)")
-    if plant_summary.get("road_held_steps") and config.mode == "lockstep":
-        problems.append(f"{plant_summary['road_held_steps']} steps ran on a held road sample")
-    return RunOutcome(bag, config, plant_summary, recorded, published, logs, problems)
+    if plant_summary.get("road_held_steps"):
+        problems.append(f"{plant_summary['road_held_steps']} steps ran on a held road sample (the road's samples "
+                        "came late or not at all)")
+    for stall in recorder_stalls:
+        problems.append(f"the recorder did not run for {stall['duration_s']:.1f} s (after sim time "
+                        f"{stall['after_stamp_s']:g} s): stopped or starved of CPU")
+    return problems
 
 
 def _bag_state(bag: Path) -> str:
@@ -321,9 +345,26 @@ def _main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
-def _stderr_line(proc) -> str:
-    tail = [line for line in proc.stderr_tail(20).splitlines() if line.strip() and not line.startswith("{")]
-    return tail[-1].strip() if tail else "(no message)"
+#: the start of a log line that says what went wrong (an INFO line says what went right)
+_FAULT_MARKS = ("[ERROR]", "[FATAL]", "[WARN]", "Traceback", "error:", "Error")
+
+
+def _stderr_line(proc, code: int | None = None) -> str:
+    """Why a node ended, in a line: a signal that killed it by name, then its last error or
+    warning line (its last line only if it logged neither, never a routine INFO line)."""
+    tail = [line.strip() for line in proc.stderr_tail(40).splitlines() if line.strip() and not line.startswith("{")]
+    faults = [line for line in tail if any(mark in line for mark in _FAULT_MARKS)]
+    killed = None
+    if code is not None and code < 0:
+        try:
+            killed = f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            killed = f"killed by signal {-code}"
+    if killed:
+        return killed + (f"; its last warning: {faults[-1]}" if faults else "")
+    if faults:
+        return faults[-1]
+    return tail[-1] if tail else "(no message)"
 
 
 def _stop_in_order(group) -> None:
@@ -354,7 +395,7 @@ def _exit_problem(proc, result) -> str | None:
     if result.stopped_with is not None and summary and summary.get("all_delivered") is True \
             and not summary.get("error"):
         return None
-    return f"{proc.name} exited with code {code}: {_stderr_line(proc)}"
+    return f"{proc.name} exited with code {code}: {_stderr_line(proc, code)}"
 
 
 def _recorder_exit_problem(proc, result) -> str | None:
@@ -373,7 +414,7 @@ def _recorder_exit_problem(proc, result) -> str | None:
             and summary.get("readable") is not False and not summary.get("missing") \
             and not summary.get("short") and not summary.get("error"):
         return None
-    return f"recorder exited with code {code}: {_stderr_line(proc)}"
+    return f"recorder exited with code {code}: {_stderr_line(proc, code)}"
 
 
 def _wait_for_plant(group, plant, config: RunConfig, progress: bool, stream, startup_timeout_s: float,
@@ -393,17 +434,18 @@ def _wait_for_plant(group, plant, config: RunConfig, progress: bool, stream, sta
                 continue  # (road and controller exit 0 by themselves once their part of the run is done)
             if name == "recorder":
                 _stop_in_order(group)
-                raise RunInterrupted(f"the recorder stopped (exit code {code}: {_stderr_line(proc)})")
+                raise RunInterrupted(f"the recorder stopped (exit code {code}: {_stderr_line(proc, code)})")
             noted.add(name)
             what = "on the last road sample" if name == "road" else "fail-safe passive (zero actuator force)"
-            problems.append(f"the {name} node died (exit code {code}) during the run; the plant went on {what}")
+            problems.append(f"the {name} node died (exit code {code}: {_stderr_line(proc, code)}) during the run; "
+                            f"the plant went on {what}")
             if progress:
                 console.warning(f"the {name} node died (exit code {code}); the plant goes on {what}", stream)
         code = plant.returncode
         if code is not None:
             if code != 0:
                 _stop_in_order(group)
-                raise RunInterrupted(f"the plant node stopped (exit code {code}: {_stderr_line(plant)})")
+                raise RunInterrupted(f"the plant node stopped (exit code {code}: {_stderr_line(plant, code)})")
             if progress and long_run:
                 console.progress(f"  {config.duration_s:7.2f} / {config.duration_s:g} s simulated", stream)
             console.fresh_line()

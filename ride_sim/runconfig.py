@@ -193,16 +193,17 @@ class RunConfig:
         """SCHED_FIFO priority of a node's threads in realtime mode (0: normal scheduling).
 
         Every thread of the node, the middleware's included. The plant (the loop) highest, then
-        the controller that answers it, the recorder (its streams are reliable: a recorder that
-        cannot run holds every writer back; with it lowest, an overloaded 2 kHz run starved it
-        until the controller could not publish for 10 s), and the road, which works
-        ``road_ahead_samples`` ahead and can wait. Lockstep: 0 (SCHED_FIFO made lockstep
-        slower; bench/DESIGN_NOTES.md). While such a run lasts, the machine's other processes
-        get what the loop leaves.
+        the controller that answers it, the road, which works ``road_ahead_samples`` ahead and
+        can wait a little, and the recorder lowest: in realtime no writer waits for it (keep-last
+        writers, per-step topics read best effort, ride_sim.ros.qos.recorder_qos), and a recorder
+        that catches up on seconds of messages after a stall must not starve the road (measured:
+        above the road, held road samples right after a 10 s recorder stop). Lockstep: 0
+        (SCHED_FIFO made lockstep slower; bench/DESIGN_NOTES.md). While such a run lasts, the
+        machine's other processes get what the loop leaves.
         """
         if self.mode != "realtime" or self.realtime_priority <= 0:
             return 0
-        return self.realtime_priority - {"plant": 0, "controller": 1, "recorder": 2, "road": 3}[node]
+        return self.realtime_priority - {"plant": 0, "controller": 1, "road": 2, "recorder": 3}[node]
 
     def clock_due(self, k: int) -> bool:
         """Whether /clock is published after step k (0-based): every ``clock_period_steps`` steps and after the last."""

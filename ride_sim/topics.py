@@ -22,6 +22,9 @@ class Topic:
     publisher: str
     content: str
     latched: bool = False
+    #: one message a step (the loop's measurement and command): in realtime the recorder reads it
+    #: best effort (see ride_sim.ros.qos.recorder_qos)
+    per_step: bool = False
 
     @property
     def spec(self) -> str:
@@ -39,11 +42,11 @@ ROAD = Topic("/ride_sim/road", "trajectory_msgs/msg/JointTrajectory", "road",
 SENSORS = Topic("/ride_sim/sensors", "sensor_msgs/msg/JointState", "plant",
                 "stamp t_k; frame_id = the run's token; name = sensor signals (plant output names, e.g. "
                 "body.z.acc); position = measured values in SI units (m, m/s, m/s^2, rad, rad/s, N); the only "
-                "topic the controller reads")
+                "topic the controller reads", per_step=True)
 COMMANDS = Topic("/ride_sim/actuator/commands", "sensor_msgs/msg/JointState", "controller",
                  "header = the header (stamp and token) of the measurement it answers; name = any of the "
                  "model's actuators; effort = force (N), positive pushing the actuator's two points apart; what an "
-                 "actuator driver subscribes to")
+                 "actuator driver subscribes to", per_step=True)
 STATE = Topic("/ride_sim/state", "trajectory_msgs/msg/JointTrajectory", "plant",
               "a block of state_block_samples steps (the last may be shorter): stamp = t_k of the first; "
               "joint_names = DOFs (body.z, body.pitch, ...); one point per step: positions = displacement "

@@ -21,8 +21,10 @@ from pathlib import Path
 from typing import Protocol, TypeVar
 
 import numpy as np
+import yaml
 
 from .. import topics
+from ..bagio.layout import RECORDER_STALLS_KEY
 from ..bagio.joint_states import JOINT_TRAJECTORY, concatenate_joint_states
 from ..bagio.reader import CHUNK_MESSAGES
 from ..bags import BagDamagedError, BagReader, JointStates
@@ -206,7 +208,45 @@ def _header(path: Path, reader: BagReader, problems: list[str]) -> tuple[dict, l
                         values[kv.key] = kv.value
                 diagnostics.append({"stamp_ns": msg.timestamp_ns, "name": status.name, "message": status.message,
                                     "level": int(status.level), "values": values})
+    problems.extend(recording_problems(path, reader, diagnostics))
     return document, diagnostics
+
+
+#: the topics only the plant publishes (the diagnostics topic has several publishers)
+_PLANT_TOPICS = tuple(t.name for t in topics.TOPICS if t.publisher == "plant")
+
+
+def recording_problems(path: Path, reader: BagReader, diagnostics: list[dict]) -> list[str]:
+    """The faults of the run that the bag itself shows, as a finished run reports them
+    (ride_sim.cosim.summary_problems): the plant's messages that the bag does not hold, steps on a
+    held road sample, and times the recorder did not run. (Fail-safe steps: see
+    ride_sim.analysis.report_run.)"""
+    out = []
+    summary = next((d["values"] for d in reversed(diagnostics) if d["name"] == "ride_sim/plant/summary"), None)
+    if summary is not None:
+        published = summary.get("counts") if isinstance(summary.get("counts"), dict) else {}
+        held = summary.get("road_held_steps")
+        for topic in _PLANT_TOPICS:
+            n = published.get(topic)
+            got = reader.topics[topic].count if topic in reader.topics else 0
+            if isinstance(n, int) and got < n:
+                out.append(f"{topic}: {n - got} of {n} published messages not in the bag")
+        if isinstance(held, int) and held > 0:
+            out.append(f"{held} steps ran on a held road sample (the road's samples came late or not at all)")
+    for stall in _recorder_stalls(path):
+        out.append(f"the recorder did not run for {stall.get('duration_s', 0):.1f} s (after sim time "
+                   f"{stall.get('after_stamp_s', 0):g} s): messages sent meanwhile may be missing")
+    return out
+
+
+def _recorder_stalls(path: Path) -> list[dict]:
+    """What the recorder wrote under RECORDER_STALLS_KEY in metadata.yaml (none: [])."""
+    try:
+        info = yaml.safe_load((Path(path) / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        stalls = json.loads((info.get("custom_data") or {}).get(RECORDER_STALLS_KEY, "[]"))
+    except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError):
+        return []
+    return [s for s in stalls if isinstance(s, dict)] if isinstance(stalls, list) else []
 
 
 def _corrupt_note(topic: str, left_out: int, messages: int) -> str:

@@ -198,6 +198,11 @@ class BagWriter:
         self._counts[topic] += 1
         self._unflushed += 1
 
+    def set_custom_data(self, key: str, value: str) -> None:
+        """A ``custom_data`` entry of the bag's metadata.yaml (written when the bag is closed)."""
+        self._check_open()
+        self._writer.set_custom_data(str(key), str(value))
+
     def flush(self) -> None:
         """Put everything written so far on disk, so it survives the writer being killed.
 

@@ -64,6 +64,9 @@ def print_outcome(outcome: cosim.RunOutcome, file=None) -> None:
         short = outcome.short
         recorded = "yes" if not short else f"NO ({len(short)} topic{'s' if len(short) > 1 else ''} short)"
     print(f"  bag: {outcome.bag} ({total} messages, every published message recorded: {recorded})", file=file)
+    for topic, (n, got) in outcome.extra.items():
+        print(f"  note: {topic}: {got - n} messages more than the run's nodes published (another publisher in the "
+              "domain)", file=file)
     for problem in outcome.problems:
         print(f"  problem: {problem}", file=file)
 

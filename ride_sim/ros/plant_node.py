@@ -57,7 +57,7 @@ from ..runconfig import dump_document
 from ..simtime import measurement_step, stamp_ns, step_of
 from . import runtime
 from .params import declare_run_parameters, usage
-from .qos import LATCHED_QOS, PEER_STREAM_QOS, STREAM_QOS, describe
+from .qos import LATCHED_QOS, PEER_STREAM_QOS, STREAM_QOS, describe, loop_stream_qos
 
 RESEND_AFTER_S = 0.05  # lockstep: send a measurement again when its answer is this late
 EVENTS = ("command_source", "sim_time_on_time")  # recorded with the faults, but not faults: level OK
@@ -127,9 +127,13 @@ class PlantNode(Node):
         # nodes other than the recorder read never block on them (see qos.PEER_STREAM_QOS)
         self.pub_sensors = self.create_publisher(JointState, itf.SENSORS.name, PEER_STREAM_QOS)
         self.pub_clock = self.create_publisher(ClockMsg, itf.CLOCK.name, PEER_STREAM_QOS)
-        self.pub_state = self.create_publisher(JointTrajectory, itf.STATE.name, STREAM_QOS)
-        self.pub_outputs = self.create_publisher(JointTrajectory, itf.OUTPUTS.name, STREAM_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, itf.DIAGNOSTICS.name, STREAM_QOS)
+        # the recorder's streams: keep-all in lockstep (a slow recorder slows the loop, nothing is
+        # lost), keep-last in realtime (a stalled recorder must never hold the wall-clock loop: it
+        # loses what it missed, and the run reports it, see qos.loop_stream_qos)
+        recorder_qos = loop_stream_qos(cfg.mode)
+        self.pub_state = self.create_publisher(JointTrajectory, itf.STATE.name, recorder_qos)
+        self.pub_outputs = self.create_publisher(JointTrajectory, itf.OUTPUTS.name, recorder_qos)
+        self.pub_diag = self.create_publisher(DiagnosticArray, itf.DIAGNOSTICS.name, recorder_qos)
         self.pub_config = self.create_publisher(String, itf.RUN_CONFIG.name, LATCHED_QOS)
         self.publishers_ = [self.pub_sensors, self.pub_clock, self.pub_state, self.pub_outputs, self.pub_diag,
                             self.pub_config]

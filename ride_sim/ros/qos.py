@@ -80,6 +80,31 @@ def loop_stream_qos(mode: str) -> QoSProfile:
     return PEER_STREAM_QOS if mode == "realtime" else STREAM_QOS
 
 
+#: How many messages of a per-step topic the recorder's best-effort reader keeps (realtime), a
+#: margin for a recorder whose take timer runs late: ten seconds of a 1 kHz loop.
+RECORDER_REALTIME_DEPTH = 10_000
+
+
+def recorder_qos(mode: str, *, latched: bool = False, per_step: bool = False) -> QoSProfile:
+    """What the recorder subscribes to a topic with.
+
+    Latched topics: :data:`LATCHED_QOS`. Lockstep: :data:`STREAM_QOS` (reliable keep-all: nothing
+    is lost; a slow recorder slows the loop). Realtime, a topic with a message a step (the sensors
+    and the commands): best effort, keep-last :data:`RECORDER_REALTIME_DEPTH`. A reliable reader
+    that stopped (SIGSTOP, a starved process) has its writers' histories to catch up on when it
+    runs again: it asks for thousands of samples at once, and the plant's and controller's
+    middleware threads resend them for seconds, at the loop's own priority, while the loop runs
+    late (measured: a 10 s recorder stop in a 1 kHz run gave 800-6,000 held road steps and up to
+    261 fail-safe steps after it came back; best effort, none). What a best-effort recorder misses
+    is lost; the run compares the nodes' published counts with the bag's and reports it.
+    """
+    if latched:
+        return LATCHED_QOS
+    if mode == "realtime" and per_step:
+        return controller_input_qos(RECORDER_REALTIME_DEPTH)
+    return STREAM_QOS
+
+
 def describe(profile: QoSProfile) -> str:
     """A profile in a few words (for start-up messages and docs)."""
     history = "keep-all" if profile.history == HistoryPolicy.KEEP_ALL else f"keep-last {profile.depth}"

@@ -8,7 +8,7 @@ it records ride_sim's whole topic table into a new folder ``ride_sim_YYYY_MM_DD-
 (like ``ros2 bag record``) and exits by itself once the run has ended. Its parameters
 (:data:`ride_sim.bag_parameters.RECORDER`, ``--help`` lists them) come from the file's
 ``recorder:`` section or ``-p NAME:=VALUE``; the run parameters of the ``/**`` section are
-tolerated (it reads only ``executor``).
+tolerated (it reads only ``executor`` and ``mode``).
 
 ``topics``: plain names take their type from the topic table
 (:data:`ride_sim.topics.TOPICS`) or, for other names, from the first publisher that
@@ -86,11 +86,12 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from .. import topics as itf
 from ..bag_parameters import RECORDER
 from ..bags import STORAGES, BagWriteError, BagWriter
+from ..bagio.layout import RECORDER_STALLS_KEY
 from ..errors import ConfigError, one_line
 from ..nodeparams import run_parameters
 from . import params as node_params
 from . import runtime
-from .qos import LATCHED_QOS, STREAM_QOS, to_rosbags_qos
+from .qos import LATCHED_QOS, STREAM_QOS, recorder_qos, to_rosbags_qos
 
 STAMPS = ("header", "receive")
 STATUS_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
@@ -98,7 +99,13 @@ STATUS_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
 RUN_END_STATUS = "ride_sim/plant/summary"
 #: Where run summaries come (ride_sim's diagnostics topic).
 RUN_END_TOPIC = itf.DIAGNOSTICS.name
+#: A recorder that did not run for this long (stopped, starved of CPU) reports it, s: in its
+#: summary, in its log and in the bag's metadata (custom_data STALLS_KEY, JSON), where analyse finds it.
+STALL_REPORT_S = 2.0
+STALL_CHECK_S = 0.1  # how often the recorder looks at its own clock, s
+STALLS_KEY = RECORDER_STALLS_KEY
 EXECUTOR = next(p for p in run_parameters() if p.name == "executor")  # the run's: one name, one meaning
+MODE = next(p for p in run_parameters() if p.name == "mode")  # realtime: per-step topics read best effort
 
 SUMMARY = """\
 Record topics to a rosbag2 bag (mcap or sqlite3), as the exact bytes received. By default: ride_sim's
@@ -206,6 +213,7 @@ class RecorderNode(Node):
                          automatically_declare_parameters_from_overrides=False, **node_kwargs)
         self.error: str | None = None
         self.clamped_stamps = 0
+        self._newest_stamp_ns = 0  # the newest header stamp recorded (where a stall is placed in sim time)
         self.closed = False
         self._bag: BagWriter | None = None
         self._counts: dict[str, int] = {}
@@ -228,6 +236,7 @@ class RecorderNode(Node):
             seen.add(name)
             if spec.msgtype is None and name in _TABLE:
                 spec = TopicSpec(name, _TABLE[name].msgtype, _TABLE[name].latched)
+            per_step = name in _TABLE and _TABLE[name].per_step
             if spec.msgtype is None:
                 self._pending.append(name)
                 continue
@@ -235,7 +244,8 @@ class RecorderNode(Node):
                 cls = runtime.message_class(spec.msgtype)
             except ConfigError as exc:
                 raise ConfigError(exc.detail, source="parameter", key="topics") from None
-            planned.append((name, _full_type(spec.msgtype), cls, LATCHED_QOS if spec.latched else STREAM_QOS))
+            planned.append((name, _full_type(spec.msgtype), cls,
+                            recorder_qos(p["mode"], latched=spec.latched, per_step=per_step)))
         self.bag_path = Path(p["bag"]) if p["bag"] else default_bag_path()
         self._bag = BagWriter(self.bag_path, p["storage"], overwrite=bool(p["overwrite"]))
         # the end of the run: expected counts from the summaries, and when things happened
@@ -263,6 +273,11 @@ class RecorderNode(Node):
         self._status_pub = self.create_publisher(_status_class(), "~/status", LATCHED_QOS)
         self._status_sent: tuple | None = None
         self._own_timers.append(self.create_timer(p["status_period_s"], self._publish_status, clock=steady))
+        #: times it did not run for STALL_REPORT_S or more: {"duration_s", "after_stamp_s"} each
+        self.stalls: list[dict] = []
+        self._alive_at = time.monotonic()
+        self._stamp_at_check = 0
+        self._own_timers.append(self.create_timer(STALL_CHECK_S, self._check_stall, clock=steady))
         if self._inbox is not None:
             self._own_timers.append(self.create_timer(p["take_period_s"], self.take, clock=steady))
         if p["flush_period_s"] > 0:
@@ -275,7 +290,7 @@ class RecorderNode(Node):
 
     # -- parameters ----------------------------------------------------------------------------
     def _read_parameters(self) -> dict:
-        own = [*RECORDER, EXECUTOR]
+        own = [*RECORDER, EXECUTOR, MODE]
         values = node_params.declare(self, own)
         node_params.refuse_unknown_parameters(self, [q.name for q in own])
         where = "parameter"
@@ -285,6 +300,8 @@ class RecorderNode(Node):
         if values["stamp"] not in STAMPS:
             raise ConfigError(f"unknown stamp '{values['stamp']}' (choose from {', '.join(STAMPS)})",
                               source=where, key="stamp")
+        if values["mode"] not in ("lockstep", "realtime"):
+            raise ConfigError(f"unknown mode '{values['mode']}' (choose from lockstep, realtime)", source=where, key="mode")
         if values["executor"] not in runtime.EXECUTORS:
             raise ConfigError(f"unknown executor '{values['executor']}' (choose from {', '.join(runtime.EXECUTORS)})",
                               source=where, key="executor")
@@ -335,6 +352,8 @@ class RecorderNode(Node):
                 if stamp_ns < 0:
                     self.clamped_stamps += 1
                     stamp_ns = 0
+                if stamp_ns > self._newest_stamp_ns:
+                    self._newest_stamp_ns = stamp_ns
             else:
                 stamp_ns = clock.now().nanoseconds
             try:
@@ -526,13 +545,32 @@ class RecorderNode(Node):
             extra["finalised"] = str(self.finalised).lower()
         self._status_pub.publish(make_status(self.get_name(), state, self.bag_path, self._counts, self.error, extra))
 
+    def _check_stall(self) -> None:
+        """Note a time this node did not run (a timer of STALL_CHECK_S that fired that late)."""
+        now = time.monotonic()
+        gap, self._alive_at = now - self._alive_at, now
+        # (the newest stamp as of the last check: what came in after the stall is taken before this)
+        before, self._stamp_at_check = self._stamp_at_check, self._newest_stamp_ns
+        if gap < STALL_REPORT_S:
+            return
+        stall = {"duration_s": round(gap, 3), "after_stamp_s": round(before * 1e-9, 6)}
+        self.stalls.append(stall)
+        self.get_logger().warning(f"did not run for {gap:.1f} s (after sim time {stall['after_stamp_s']:g} s; stopped "
+                                  "or starved of CPU): in realtime the messages sent meanwhile may be lost")
+
     def close(self) -> dict[str, int]:
         """Stop recording and finalise the bag; returns the counts. Safe to call twice."""
         if not self.closed:
             self.take()
+            self._check_stall()
             self.closed = True
             for timer in self._own_timers:
                 timer.cancel()
+            if self.stalls and not self._bag.failed:
+                try:
+                    self._bag.set_custom_data(STALLS_KEY, json.dumps(self.stalls))
+                except Exception:  # noqa: BLE001 - the bag is already broken: its close says why
+                    pass
             try:
                 self._bag.close()
             except Exception as exc:  # noqa: BLE001 - a full disk at the very end
@@ -598,8 +636,10 @@ def _drain(executor, node: RecorderNode, *, quiet_s: float = 0.15, limit_s: floa
 
 def usage() -> str:
     return node_params.usage("recorder", SUMMARY, RECORDER, run=False) + (
-        f"\nOf the run parameters (the file's '/**:' section) the recorder reads {EXECUTOR.name} ({EXECUTOR.description}); "
-        "the others (model, road, rate_hz, ...) are accepted and not used.")
+        f"\nOf the run parameters (the file's '/**:' section) the recorder reads {EXECUTOR.name} ({EXECUTOR.description}) "
+        f"and {MODE.name} (realtime: the per-step topics, sensors and commands, are read best effort, so a stalled "
+        "recorder never holds the loop; what it misses is reported); the others (model, road, rate_hz, ...) are "
+        "accepted and not used.")
 
 
 def _extra_arguments(argv: Sequence[str]) -> list[str]:
@@ -663,7 +703,8 @@ def main(args: Sequence[str] | None = None) -> int:
             "node": "recorder", "bag": str(node.bag_path), "storage": node.settings["storage"], "counts": counts,
             "expected": node.expected, "missing": missing, "short": node.short, "stopped_by": stopped_by,
             "finalised": node.finalised, "readable": node.readable, "error": node.error,
-            "clamped_stamps": node.clamped_stamps, "elapsed_s": round(time.monotonic() - started, 3)}), flush=True)
+            "clamped_stamps": node.clamped_stamps, "stalls": node.stalls,
+            "elapsed_s": round(time.monotonic() - started, 3)}), flush=True)
         return 1 if node.error else 0
     except ConfigError as exc:
         print(f"recorder: error: {one_line(exc)}", file=sys.stderr, flush=True)

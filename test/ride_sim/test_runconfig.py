@@ -52,7 +52,8 @@ def test_realtime_priority_is_off_or_leaves_room_for_the_four_nodes(value):
 
 def test_priorities_in_realtime_order_the_loop_first_and_lockstep_has_none():
     rt = RunConfig(mode="realtime", realtime_priority=60)
-    order = [rt.priority_of(n) for n in ("plant", "controller", "recorder", "road")]
+    # the recorder lowest: in realtime no writer waits for it (ride_sim.ros.qos.recorder_qos)
+    order = [rt.priority_of(n) for n in ("plant", "controller", "road", "recorder")]
     assert order == [60, 59, 58, 57]
     assert RunConfig(mode="realtime", realtime_priority=0).priority_of("plant") == 0
     assert all(RunConfig(mode="lockstep").priority_of(n) == 0 for n in ("plant", "controller", "recorder", "road"))

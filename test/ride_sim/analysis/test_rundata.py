@@ -65,3 +65,39 @@ def test_analyse_names_the_empty_run_config_in_one_line(tmp_path, capsys):
     assert main(["analyse", str(tmp_path / "run")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no message on /ride_sim/run_config" in err[0]
+
+
+def test_analyse_reports_held_road_samples_missing_messages_and_recorder_stalls(tmp_path, monkeypatch):
+    import json
+
+    import yaml
+
+    from ride_sim.analysis import rundata
+    from ride_sim.bagio.layout import RECORDER_STALLS_KEY
+    from ride_sim.offline_bag import write_offline_bag
+    from ride_sim.runconfig import RunConfig
+
+    bag = write_offline_bag(RunConfig(controller="pid_seed", duration_s=0.2), tmp_path / "bag")
+    assert load_run(bag).problems == []  # a complete offline run reports nothing
+    # the same bag as a run whose plant held road samples and published more sensor messages
+    # than the bag holds, and whose recorder stalled
+    original = rundata._header
+
+    def header(path, reader, problems):
+        document, diagnostics = original(path, reader, [])
+        summary = next(d["values"] for d in diagnostics if d["name"] == "ride_sim/plant/summary")
+        summary["road_held_steps"] = 7
+        summary["counts"] = dict(summary["counts"], **{"/ride_sim/sensors": summary["counts"]["/ride_sim/sensors"] + 5})
+        problems.extend(rundata.recording_problems(path, reader, diagnostics))
+        return document, diagnostics
+
+    meta = bag / "metadata.yaml"
+    info = yaml.safe_load(meta.read_text())
+    info["rosbag2_bagfile_information"]["custom_data"] = {
+        RECORDER_STALLS_KEY: json.dumps([{"duration_s": 10.1, "after_stamp_s": 0.05}])}
+    meta.write_text(yaml.safe_dump(info))
+    monkeypatch.setattr(rundata, "_header", header)
+    problems = load_run(bag).problems
+    assert "7 steps ran on a held road sample (the road's samples came late or not at all)" in problems
+    assert "/ride_sim/sensors: 5 of 205 published messages not in the bag" in problems
+    assert any(p.startswith("the recorder did not run for 10.1 s (after sim time 0.05 s)") for p in problems)
