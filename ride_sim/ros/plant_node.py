@@ -58,24 +58,14 @@ from ..simtime import measurement_step, stamp_ns, step_of
 from . import runtime
 from .params import declare_run_parameters, usage
 from .qos import LATCHED_QOS, PEER_STREAM_QOS, STREAM_QOS, describe
+from .sources import NAME_WAIT_S, PublisherNames, gid_key
 
 RESEND_AFTER_S = 0.05  # lockstep: send a measurement again when its answer is this late
 EVENTS = ("command_source", "sim_time_on_time")  # recorded with the faults, but not faults: level OK
-NAME_WAIT_S = 10.0  # how long the plant waits, once per publisher, for the graph to name its node
-# (outside the running realtime loop; the graph can show an endpoint seconds before its node on a
-# loaded machine, and a legitimate controller rejected meanwhile would run steps fail-safe)
-SOURCE_CHECK_S = 0.5  # how often a second publisher's command makes the plant look for the first in the graph
 DRIFT_REPORT_PERIODS = 10  # realtime: sim time this many periods behind wall time is recorded
 SPIN_PERIOD_S = 0.1  # how often the plant's loop lets the executor run (the recorder's status; a spin_once(0)
 # of the EventsExecutor yields the CPU, which a busy machine may not give back for milliseconds), s
 SUMMARY = "The plant: steps the vehicle + human model, publishes what it measures, takes actuator commands."
-
-
-def gid_key(gid) -> bytes:
-    """A publisher GID (MessageInfo's dict or TopicEndpointInfo's list of ints) as bytes."""
-    if isinstance(gid, dict):
-        gid = gid.get("data", b"")
-    return bytes(gid)[:16]
 
 
 def percentile(values: Sequence[float], q: float) -> float:
@@ -109,17 +99,17 @@ class PlantNode(Node):
                               first_command_timeout_s=cfg.watchdog_s if self.realtime else max(startup, cfg.watchdog_s),
                               road_timeout_s=max(cfg.watchdog_s, 5.0), token=self.token)
         self.command_source_name: str | None = None
-        self.command_publishers: dict[bytes, str] = {}  # gid -> node name (from the graph)
         self.noted_sources: set[bytes] = set()  # second publishers already named in a diagnostic
-        self._source_checked_at = self._names_checked_at = -1e9
         self.clock_running = False  # realtime: the wall-clock loop has started
-        self._unresolved: set[bytes] = set()  # publishers whose node the graph did not name in NAME_WAIT_S
-        self._source_seen = True
         # whose commands are taken: by node name (a ride_sim controller is /controller), else the first
         name = str(extra["command_node"]).strip()
         self.command_node: str | None = name or (None if cfg.external_controller else "/controller")
         # whose road samples are taken: by node name (the run's road node is /road), '': the first
         self.road_node: str | None = str(extra["road_node"]).strip() or None
+        # the node of each command (and road) publisher, from the graph (shared with the controller's
+        # sensor check; the road's publishers too: GIDs are unique across topics)
+        self.command_sources = PublisherNames(self, (itf.COMMANDS.name, itf.ROAD.name), self.command_node,
+                                              may_wait=lambda: not (self.realtime and self.clock_running))
         self.rate = cfg.rate_hz
         self.sensor_cols = np.array([self.model.output_index(n) for n in self.sensor_names], dtype=int)
 
@@ -306,50 +296,21 @@ class PlantNode(Node):
                 self.inbox.take_all()
 
     def source_name(self, gid: bytes) -> str:
-        """The node that owns publisher ``gid`` (asked of the ROS graph once per new publisher, and
-        at most every SOURCE_CHECK_S for one the graph does not show yet)."""
-        now = time.perf_counter()
-        if gid not in self.command_publishers and now - self._names_checked_at >= SOURCE_CHECK_S:
-            self._names_checked_at = now
-            # (the road's publishers too: GIDs are unique across topics)
-            for topic in (itf.COMMANDS.name, itf.ROAD.name):
-                for endpoint in self.get_publishers_info_by_topic(topic):
-                    if endpoint.node_name.startswith("_NODE_"):  # the graph has the endpoint, not yet its node
-                        continue
-                    ns = endpoint.node_namespace.rstrip("/")
-                    self.command_publishers[gid_key(endpoint.endpoint_gid)] = f"{ns}/{endpoint.node_name}"
-        return self.command_publishers.get(gid, f"an unknown node (gid {gid.hex()})")
+        """The node that owns publisher ``gid`` (see PublisherNames.name)."""
+        return self.command_sources.name(gid)
 
     def resolve_name(self, gid: bytes, wait_s: float = NAME_WAIT_S) -> str:
-        """``source_name``, waiting up to ``wait_s`` for the graph to show the node of a publisher
-        it does not show yet (its endpoint can come before its node's name). Once per publisher."""
-        if self.realtime and self.clock_running:
-            wait_s = 0.0  # never stall the wall-clock loop: an unnamed publisher is asked again later
-        end = time.perf_counter() + wait_s
-        while gid not in self.command_publishers and time.perf_counter() < end and gid not in self._unresolved:
-            self._names_checked_at = -1e9
-            self.source_name(gid)
-            if gid not in self.command_publishers:
-                time.sleep(0.005)
-        if gid not in self.command_publishers:
-            self._unresolved.add(gid)
-        return self.source_name(gid)
+        """``source_name``, waiting for the graph to name a new publisher (see PublisherNames.resolve)."""
+        return self.command_sources.resolve(gid, wait_s)
 
     def source_allowed(self, gid: bytes | None) -> bool:
         """Whether publisher ``gid`` may be the command source: the node named ``command_node``
         (for a ride_sim controller, /controller); anyone for an external one without a name."""
-        if self.command_node is None or gid is None:
-            return True
-        return self.resolve_name(gid) == self.command_node
+        return self.command_sources.allowed(gid)
 
     def _source_present(self, gid: bytes, now: float) -> bool:
-        """Whether publisher ``gid`` is still in the graph (asked at most every SOURCE_CHECK_S: a
-        second publisher's commands, each of which asks, must not load the loop)."""
-        if now - self._source_checked_at >= SOURCE_CHECK_S:
-            self._source_checked_at = now
-            self._source_seen = any(gid_key(e.endpoint_gid) == gid
-                                    for e in self.get_publishers_info_by_topic(itf.COMMANDS.name))
-        return self._source_seen
+        """Whether publisher ``gid`` is still in the graph (see PublisherNames.present)."""
+        return self.command_sources.present(gid, now)
 
     def on_command(self, raw: bytes, info=None) -> None:
         self.messages_in += 1
@@ -633,7 +594,7 @@ class PlantNode(Node):
         c = self.loop.counters
         if self.loop.source is not None and isinstance(self.loop.source, bytes):
             # the name may not have been in the graph yet when the lock was taken
-            self._names_checked_at = -1e9
+            self.command_sources.ask_again()
             self.command_source_name = self.source_name(self.loop.source)
         lat = np.array(self.latencies_s) * 1e3
         summary = {
