@@ -9,12 +9,24 @@ force in N) carrying the header (stamp and frame_id, the run's token) of the mea
 answers (docs/CONTROLLER_INTERFACE.md). It is purely reactive: no timers,
 so it runs the same in lockstep and realtime, and a real actuator driver or another controller
 can take its place on the same two topics. In realtime mode it keeps only the newest
-measurement (queue depth 1), as a hardware controller would. It exits by itself once it has
-answered the run's last measurement, or once the plant has left, after publishing its summary on
-``/ride_sim/diagnostics`` (status ``ride_sim/controller/summary``: the messages it published per
-topic, see :func:`ride_sim.ros.runtime.node_summary`; the recorder waits for late commands by it)
-and once the recorder holds them. (A controller of your own need not publish a summary: the
-recorder then ends the commands topic by its ``end_idle_s``.)
+measurement (queue depth 1), as a hardware controller would.
+
+It answers only what the plant measured, as the plant takes only what the controller commands
+(:mod:`ride_controller.measurements`): measurements from one publisher (of the node named by
+``plant_node``, /plant by default; the first of its publishers, by GID, from the message's
+MessageInfo and the ROS graph, :class:`ride_sim.ros.sources.PublisherNames` as the plant's
+command check), with the run's token, on the step grid and newer than the last answered, naming
+the run's sensor signals. Anything else is rejected, counted by reason, logged (and recorded on
+the diagnostics topic, status ``ride_sim/controller``, ``measurement_rejected``) at the first of
+each reason, and never answered; a repeated stamp is answered again, with the stored command,
+only for a byte-identical repeat from the plant (its lockstep re-send).
+
+It exits by itself once it has answered the run's last measurement, or once the plant has left,
+after publishing its summary on ``/ride_sim/diagnostics`` (status ``ride_sim/controller/summary``:
+the messages it published per topic, see :func:`ride_sim.ros.runtime.node_summary`, and the
+measurements it rejected, by reason; the recorder waits for late commands by it) and once the
+recorder holds them. (A controller of your own need not publish a summary: the recorder then
+ends the commands topic by its ``end_idle_s``.)
 """
 
 from __future__ import annotations
@@ -26,10 +38,11 @@ import time
 from typing import Sequence
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from ride_controller.measurements import REJECT_MALFORMED, REJECT_SOURCE, MeasurementGate
 from ride_sim import cdr
 from ride_sim import topics as itf
 from ride_sim.errors import ConfigError, one_line
@@ -37,10 +50,13 @@ from ride_sim.nodeparams import CONTROLLER as PARAMETERS
 from ride_sim.ros import runtime
 from ride_sim.ros.params import declare_run_parameters, usage
 from ride_sim.ros.qos import STREAM_QOS, controller_input_qos, loop_stream_qos
-from ride_sim.simtime import stamp_ns
+from ride_sim.ros.sources import PublisherNames, publisher_gid
+from ride_sim.simtime import measurement_step, stamp_ns
 
 SUMMARY = "The controller: sensor signals in, actuator force commands out, one per measurement."
 SUMMARY_STATUS = "ride_sim/controller/summary"
+REJECTED_STATUS = "ride_sim/controller"  # message measurement_rejected: the first rejection of each reason
+SPIN_PERIOD_S = 0.1  # how often the node's loop lets the executor run (the recorder's status), s
 
 
 class ControllerNode(Node):
@@ -65,36 +81,38 @@ class ControllerNode(Node):
         # lockstep: a deep queue, every measurement answered; realtime: only the newest (a
         # controller that falls behind skips stale samples instead of answering a backlog)
         qos = controller_input_qos(1 if self.config.mode == "realtime" else 10_000)
-        # raw: read by cdr.JointStateDecoder; commands sent as exact CDR bytes (see ride_sim.cdr)
-        self.sub = self.create_subscription(JointState, itf.SENSORS.name, runtime.guarded(self.on_sensors), qos,
-                                            raw=True)
+        # raw: read by cdr.JointStateDecoder; commands sent as exact CDR bytes (see ride_sim.cdr).
+        # With MessageInfo (the publisher's GID): measurements are taken from the plant only;
+        # taken by the node's own loop (self.pump), not by the executor (runtime.InfoInbox)
+        self.inbox = runtime.InfoInbox(self)
+        self.sub = self.inbox.subscribe(JointState, itf.SENSORS.name, qos, runtime.guarded(self.on_sensors))
         self.decoder = cdr.JointStateDecoder()
         self.encoder: cdr.JointStateEncoder | None = None  # made for the frame_id (token) of the measurements
         self.msg = b""
-        self._names: list[str] | None = None
-        self._index = np.zeros(0, dtype=int)
+        # whose measurements are answered: the plant's ('' : the first publisher whose measurement is valid)
+        self.plant_node: str | None = str(self.extra["plant_node"]).strip() or None
+        self.sensor_sources = PublisherNames(self, itf.SENSORS.name, self.plant_node)
+        self.source: bytes | None = None  # the sensor publisher (GID) the node is locked to
+        self.source_locked = False
+        self.source_name: str | None = None
+        self.gate = MeasurementGate(signals=self.config.sensor_names(self.model, self.controller),
+                                    needed=self.controller.sensor_names, rate_hz=self.config.rate_hz,
+                                    n_steps=self.config.n_steps)
         self.count = 0
+        self.resent = 0  # answers sent again for a repeated measurement (the plant's re-send)
+        self.diagnostics_sent = 0  # measurement_rejected records (the summary is counted apart)
         self.error: str | None = None
         # set once the summary's counts are taken: a late measurement (the plant has left, its
         # queued samples still arriving while this node delivers) is not answered uncounted
         self.summarised = False
         self._ready = False
-        self._answered: int | None = None  # stamp (ns) of the last measurement answered
-        self.last_stamp_ns = stamp_ns(self.config.n_steps - 1, self.config.rate_hz)
+        self._next_spin = 0.0
         self.seen_plant = False
         self.recorder = runtime.RecorderWatch(self) if self.extra["expect_recorder"] else None
         # (a ROS user sees it is up, and a test knows when it can be discovered)
         self.get_logger().info(f"controller '{self.config.controller}': answers {itf.SENSORS.name} "
                                f"({', '.join(self.controller.sensor_names)}) on {itf.COMMANDS.name} "
                                f"({', '.join(self.controller.actuator_names)})")
-
-    def _map(self, names: list[str]) -> None:
-        missing = [n for n in self.controller.sensor_names if n not in names]
-        if missing:
-            raise ConfigError(f"the sensor topic does not carry {missing[0]} (it carries: {', '.join(names)})",
-                              source="controller", key="sensors")
-        self._names = names
-        self._index = np.array([names.index(n) for n in self.controller.sensor_names], dtype=int)
 
     def subscribers_ready(self) -> bool:
         return self.pub.get_subscription_count() >= 1 + (1 if self.extra["expect_recorder"] else 0)
@@ -113,12 +131,23 @@ class ControllerNode(Node):
             time.sleep(0.001)
         self._ready = True
 
-    def on_sensors(self, raw: bytes) -> None:
+    def on_sensors(self, raw: bytes, info=None) -> None:
+        """One measurement (``info``: its MessageInfo; None only when called in-process)."""
         if self.error or self.summarised:  # after the summary's counts, nothing more is sent
             return
+        gid = publisher_gid(info)
         try:
             msg = self.decoder.decode(raw)
-        except (ValueError, struct.error):  # not a JointState: dropped, as rclpy would
+        except (ValueError, struct.error):  # not a JointState
+            self.reject(REJECT_MALFORMED, f"not a JointState ({len(raw)} bytes)", gid)
+            return
+        stamp = msg.stamp_ns
+        index = self.gate.check(raw, stamp, msg.names, msg.position, msg.frame_id)
+        if isinstance(index, tuple):
+            self.reject(*index, gid)
+            return
+        # (the source the node is locked to was allowed when it was taken: no graph lookup a message)
+        if not (self.source_locked and gid == self.source) and not self.take_source(gid):
             return
         if not self._ready:
             try:
@@ -126,33 +155,90 @@ class ControllerNode(Node):
             except ConfigError as exc:
                 self.error = one_line(exc)
                 return
-        names = msg.names
-        if names is not self._names and names != self._names:
-            try:
-                self._map(names)
-            except ConfigError as exc:
-                self.error = one_line(exc)
-                return
-        values = msg.position
-        if values.size != len(names):
-            return
-        stamp = msg.stamp_ns
-        if stamp != self._answered:
-            # a repeated stamp is the plant asking again: answer it again, without stepping
-            forces = np.asarray(self.controller.update(values[self._index]), dtype=float)
+        if self.gate.is_repeat(stamp):
+            # the plant asking again, byte for byte: the same answer, without stepping the law
+            self.resent += 1
+        else:
+            forces = np.asarray(self.controller.update(msg.position[index]), dtype=float)
             if self.encoder is None or self.encoder.frame_id != msg.frame_id:
                 self.encoder = cdr.JointStateEncoder(list(self.controller.actuator_names), ("effort",),
                                                      frame_id=msg.frame_id)
             self.msg = self.encoder.encode(stamp, forces)
-            self._answered = stamp
+            self.gate.accept(raw, stamp, msg.frame_id)
         runtime.publish(self.pub, self.msg)
         self.count += 1
         self.seen_plant = True
 
+    def take_source(self, gid: bytes | None) -> bool:
+        """Whether a measurement that passed the gate's checks comes from the plant: the first
+        publisher of the node named ``plant_node`` is locked to, any other is rejected."""
+        if self.source_locked:
+            self.reject(REJECT_SOURCE, f"from a second sensor publisher (measurements are taken from "
+                                       f"{self.source_name} only)", gid)
+            return False
+        if not self.sensor_sources.allowed(gid):
+            self.reject(REJECT_SOURCE, f"not from the plant ({self.plant_node})", gid)
+            return False
+        self.source, self.source_locked = gid, True
+        self.source_name = self.sensor_sources.resolve(gid) if gid is not None else "unknown"
+        self.get_logger().info(f"measurements taken from {self.source_name}"
+                               + ("" if gid is None else f" (publisher gid {gid.hex()})"))
+        return True
+
+    def reject(self, reason: str, detail: str, gid: bytes | None) -> None:
+        """Count a rejected measurement; the first of each reason is logged and recorded."""
+        if self.gate.count(reason) > 1:
+            return
+        who = "a message without MessageInfo" if gid is None else self.sensor_sources.name(gid)
+        line = f"measurement rejected ({reason}): {detail}; from {who} (further ones are counted only)"
+        self.get_logger().warning(line)
+        msg = DiagnosticArray()
+        answered = self.gate.answered_ns or 0
+        itf.set_stamp(msg.header.stamp, answered)
+        step = measurement_step(answered, self.config.rate_hz) if self.gate.answered_ns is not None else -1
+        msg.status.append(DiagnosticStatus(level=DiagnosticStatus.WARN, name=REJECTED_STATUS,
+                                           message="measurement_rejected", hardware_id="ride_sim",
+                                           values=[KeyValue(key="reason", value=reason),
+                                                   KeyValue(key="step", value=str(step)),
+                                                   KeyValue(key="detail", value=f"{detail}; from {who}")]))
+        runtime.publish(self.pub_diag, msg)
+        self.diagnostics_sent += 1
+
+    def pump(self, executor, timeout_s: float) -> None:
+        """Wait up to ``timeout_s`` for measurements and handle every one that is in (in this
+        thread); the executor (the recorder's status) gets a turn every SPIN_PERIOD_S."""
+        now = time.monotonic()
+        if now >= self._next_spin:
+            self._next_spin = now + SPIN_PERIOD_S
+            executor.spin_once(timeout_sec=0.0)
+        wait = min(timeout_s, self._next_spin - now)
+        if self.inbox.take_all() == 0 and wait > 0:
+            if self.inbox.wait(wait):
+                self.inbox.take_all()
+
+    def destroy_node(self):
+        if not self.idle:
+            self.inbox.close()
+        return super().destroy_node()
+
     @property
     def run_over(self) -> bool:
-        """The last measurement is answered, or the plant has left after the run started."""
-        return self._answered == self.last_stamp_ns or (self.seen_plant and self.sub.get_publisher_count() == 0)
+        """The last measurement is answered, or the plant has left after the run started (a
+        publisher left on the topic, a forger's, does not keep the node)."""
+        if self.gate.run_answered:
+            return True
+        if not self.seen_plant:
+            return False
+        if self.sub.get_publisher_count() == 0:
+            return True
+        return self.source is not None and not self.sensor_sources.present(self.source, time.perf_counter())
+
+    def summary_values(self) -> dict:
+        """What the summary adds to the counts: the error, and what was rejected and re-sent."""
+        return {"error": self.error or "", "sensor_source": self.source_name or "",
+                "measurements_rejected": self.gate.rejected,
+                "measurements_rejected_by_reason": dict(self.gate.rejected_by_reason),
+                "answers_resent": self.resent}
 
 
 def _run(node: ControllerNode, executor, stop) -> int:
@@ -164,16 +250,17 @@ def _run(node: ControllerNode, executor, stop) -> int:
         why = runtime.realtime_priority(node.config.priority_of("controller"))
         if why:
             node.get_logger().warning(why)
-    runtime.spin_until(executor, stop, lambda: node.error is not None or node.run_over)
+    while not stop.requested and node.error is None and not node.run_over:
+        node.pump(executor, 0.1)
     node.summarised = True
-    counts = {itf.COMMANDS.name: node.count, itf.DIAGNOSTICS.name: 1}
+    counts = {itf.COMMANDS.name: node.count, itf.DIAGNOSTICS.name: node.diagnostics_sent + 1}
     end_ns = stamp_ns(node.config.n_steps, node.config.rate_hz)  # t_n, as the plant's summary
-    runtime.publish(node.pub_diag, runtime.node_summary(node, SUMMARY_STATUS, end_ns, counts,
-                                                        {"error": node.error or ""}))
+    values = node.summary_values()
+    runtime.publish(node.pub_diag, runtime.node_summary(node, SUMMARY_STATUS, end_ns, counts, values))
     delivered = runtime.deliver(executor, node.recorder, [node.pub, node.pub_diag], counts,
                                 summary_of=node.get_fully_qualified_name())
     print(json.dumps({"node": "controller", "counts": counts, "all_delivered": delivered,
-                      "stopped_by": stop.signal_name, "error": node.error}), flush=True)
+                      "stopped_by": stop.signal_name, **values, "error": node.error}), flush=True)
     if node.error:
         print(f"controller: error: {node.error}", file=sys.stderr, flush=True)
         return 2

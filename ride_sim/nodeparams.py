@@ -61,6 +61,8 @@ CONTROLLER = (
     NodeParameter("expect_recorder", True, "before exiting, wait until a recorder holds every command sent"),
     NodeParameter("startup_timeout_s", 120.0, "give up if the plant (and recorder) do not subscribe to the commands "
                                              "within this (s)"),
+    NodeParameter("plant_node", "/plant", "fully qualified name of the node whose measurements are answered (the "
+                                          "run's plant; '': the first publisher whose measurement is valid)"),
 )
 
 # The recorder and the player also read the run parameter ``executor`` (recorder) and tolerate

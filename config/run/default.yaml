@@ -50,6 +50,7 @@ controller:
   ros__parameters:
     expect_recorder: true     # before exiting, wait until a recorder holds every command sent
     startup_timeout_s: 120.0  # give up if the plant (and recorder) do not subscribe to the commands within this (s)
+    plant_node: /plant        # fully qualified name of the node whose measurements are answered (the run's plant; '': the first publisher whose measurement is valid)
 
 recorder:
   ros__parameters:
