@@ -6,6 +6,7 @@ This file is the publishers the tests start::
     python test/ros_stand_ins.py plant -n N [--rate HZ] [--joints K]      # a stand-in plant
     python test/ros_stand_ins.py controller -n N                          # publishes, then idles
     python test/ros_stand_ins.py late -n N [--hang]   # a road that fell behind: N after the plant left
+    python test/ros_stand_ins.py forge-sensors [--token run|foreign] [--every K] [--rename SIGNAL --at K]
 """
 
 from __future__ import annotations
@@ -256,6 +257,73 @@ def late_main(argv) -> int:
     return 0
 
 
+FOREIGN_TOKEN = "feedfacefeedface"
+
+
+def sensor_forger_main(argv) -> int:
+    """Forged measurements on the sensor topic beside a live run (issue 30, item 4): for every
+    ``--every``-th measurement of the plant it sees (stamp of step k), one stamped for step k + 1
+    with the plant's values plus ``--offset`` and the measurement's token (``--token foreign``:
+    another one), published before the plant's own k + 1. ``--rename SIGNAL``: one message only,
+    for the step after ``--at``, with SIGNAL renamed ``forged.signal`` (a name the run does not
+    have, in place of one the controller reads), once the controller and the recorder have
+    matched it. Prints "ready" once up, and at the end (the plant has left) one
+    JSON line ``{"forged": n, "seen": m}``."""
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--token", choices=["run", "foreign"], default="run")
+    parser.add_argument("--every", type=int, default=1)
+    parser.add_argument("--offset", type=float, default=5.0)
+    parser.add_argument("--rename", default=None, metavar="SIGNAL")
+    parser.add_argument("--at", type=int, default=300)
+    parser.add_argument("--rate", type=float, default=1000.0, help="the run's rate_hz (stamps of the steps)")
+    parser.add_argument("--timeout-s", type=float, default=300.0)
+    args, ros = parser.parse_known_args(argv)
+
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    from ride_sim.ros.qos import STREAM_QOS
+    from ride_sim.simtime import measurement_step, stamp_ns
+
+    runtime, context, stop, node, executor = _start_node("forger", ros)
+    pub = node.create_publisher(JointState, STREAM, STREAM_QOS)
+    own: set[tuple] = set()  # what this node published: its own subscription hears it too
+    state = {"forged": 0, "seen": 0}
+
+    def on_sensors(msg) -> None:
+        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if (ns, tuple(msg.position)) in own:
+            return
+        state["seen"] += 1
+        k = measurement_step(ns, args.rate)
+        if k is None:
+            return
+        if args.rename:
+            # once, and only once the controller, the recorder and this node's own reader have matched
+            if state["forged"] or k < args.at or pub.get_subscription_count() < 3:
+                return
+        elif state["seen"] % args.every:
+            return
+        forged = JointState(name=list(msg.name), position=[v + args.offset for v in msg.position])
+        if args.rename:
+            forged.name = ["forged.signal" if n == args.rename else n for n in forged.name]
+        forged.header.frame_id = msg.header.frame_id if args.token == "run" else FOREIGN_TOKEN
+        forged.header.stamp.sec, forged.header.stamp.nanosec = divmod(stamp_ns(k + 1, args.rate), 1_000_000_000)
+        own.add((stamp_ns(k + 1, args.rate), tuple(forged.position)))
+        pub.publish(forged)
+        state["forged"] += 1
+
+    node.create_subscription(JointState, STREAM, on_sensors, QoSProfile(depth=1000,
+                                                                        reliability=ReliabilityPolicy.BEST_EFFORT))
+    print("ready", flush=True)
+    # until the plant has come and gone (this node's own publisher stays on the topic)
+    runtime.spin_until(executor, stop, lambda: state["seen"] > 0 and node.count_publishers(STREAM) <= 1,
+                       deadline_s=args.timeout_s, timeout_sec=0.02)
+    print(json.dumps(state), flush=True)
+    runtime.shutdown(context, node)
+    return 0
+
+
 # --------------------------------------------------------------------------------------------
 # Helpers
 # --------------------------------------------------------------------------------------------
@@ -303,7 +371,8 @@ def error_lines(stderr: str, node: str = "recorder") -> list[str]:
             if line.startswith(f"{node}: error:") or (line.startswith("[ERROR]") and f"[{node}]" in line)]
 
 if __name__ == "__main__":
-    modes = {"publish": publisher_main, "plant": plant_main, "controller": controller_main, "late": late_main}
+    modes = {"publish": publisher_main, "plant": plant_main, "controller": controller_main, "late": late_main,
+             "forge-sensors": sensor_forger_main}
     if sys.argv[1:2] and sys.argv[1] in modes:
         sys.exit(modes[sys.argv[1]](sys.argv[2:]))
-    sys.exit(f"usage: {sys.argv[0]} publish|plant|controller -n N ...")
+    sys.exit(f"usage: {sys.argv[0]} publish|plant|controller|late -n N ... | forge-sensors ...")
