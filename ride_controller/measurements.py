@@ -9,7 +9,8 @@ by reason (``REJECT_*``):
 * ``malformed``: it is a JointState whose names are signals of the run's sensor topic (each
   once, every signal the controller needs among them) with one finite value each;
 * ``token``: its ``header.frame_id`` is the run's token: the one the plant's first measurement
-  carried (the plant makes it; the controller has no other way to learn it);
+  carried (the plant makes it; the latched run configuration has it too, but the controller
+  does not wait for that);
 * ``stamp``: its stamp is a step's (on the step grid, within the run), newer than the last one
   answered; the same stamp again is answered again, with the same command and without stepping
   the control law, only when the message is byte for byte the one answered (the plant's lockstep
