@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Sequence
 
 from ride_sim.errors import ConfigError
+from ride_sim.paths import write_text_atomic
 
 from .optimise import LIMIT_LABELS, OptimisationResult, effective_limit
 from .pid import PIDController
@@ -86,7 +87,7 @@ def write_controller_block(path: str | Path, family: str, block: str, *, name: s
             blocks[current] += line
     blocks[family] = block
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(header + "".join(blocks.values()))
+    write_text_atomic(path, header + "".join(blocks.values()))
     return path
 
 

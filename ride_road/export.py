@@ -11,6 +11,7 @@ import numpy as np
 
 from ride_sim.contact import Contact
 from ride_sim.errors import ConfigError
+from ride_sim.paths import atomic_output
 
 from .profile import RoadProfile
 
@@ -34,7 +35,8 @@ def export_csv(road: RoadProfile, contacts: list[Contact], t_s: np.ndarray, out:
     z, _ = road.sample(t_s, contacts)
     data = np.column_stack([t_s, z.T])
     try:
-        np.savetxt(out, data, delimiter=",", header=",".join(["t", *names]), comments="", fmt="%.10g")
+        with atomic_output(out) as tmp:  # whole or not at all: a full disk leaves no short CSV
+            np.savetxt(tmp, data, delimiter=",", header=",".join(["t", *names]), comments="", fmt="%.10g")
     except OSError as exc:
         raise ConfigError(f"cannot write ({exc.strerror})", source=str(out)) from None
 
@@ -109,7 +111,8 @@ def plot_road(road: RoadProfile, contacts: list[Contact], t_s: np.ndarray, out: 
     ax_n.legend(fontsize=8)
     ax_n.grid(alpha=0.3, which="both")
     try:
-        fig.savefig(out, dpi=110)
+        with atomic_output(out) as tmp:
+            fig.savefig(tmp, dpi=110)
     except OSError as exc:
         raise ConfigError(f"cannot write ({exc.strerror})", source=str(out)) from None
     finally:

@@ -90,10 +90,13 @@ class SimResult:
     def save_npz(self, path: str | Path) -> Path:
         """Write ``t``, one array per input and output name, the name lists and the run metadata."""
         path = Path(path)
+        from .paths import atomic_output
+
         path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(path, **self.signals(), input_names=np.array(self.input_names),
-                            output_names=np.array(self.output_names),
-                            meta=np.array(json.dumps(self.meta, default=str)))
+        with atomic_output(path) as tmp:  # whole or not at all
+            np.savez_compressed(tmp, **self.signals(), input_names=np.array(self.input_names),
+                                output_names=np.array(self.output_names),
+                                meta=np.array(json.dumps(self.meta, default=str)))
         return path
 
 

@@ -35,6 +35,7 @@ from .analysis.seed import (
     seed_comparison_table,
 )
 from .errors import ConfigError, one_line
+from .paths import write_text_atomic
 from .report import analyse_bags
 from .runconfig import RunConfig
 
@@ -259,9 +260,9 @@ def report_seed(out: str | Path, options: SeedOptions | None = None, *, reuse: b
                 doc.bullets(problems)
     doc.links("Per-experiment analyses: ", [(f"{e.key}/analysis.html", e.title) for e in analysed])
     doc.paragraph(f"Report made in {elapsed:.0f} s.")
-    (out / "seed_report.md").write_text(doc.markdown())
+    write_text_atomic(out / "seed_report.md", doc.markdown())
     files += write_csvs(tables + ([hardware] if hardware is not None else []), out)
-    (out / "seed_report.html").write_text(doc.html())
+    write_text_atomic(out / "seed_report.html", doc.html())
     files += [out / "seed_report.md", out / "seed_report.html"]
     summary = "\n\n".join(t.markdown() for t in tables if t.name.endswith("_peak"))
     summary += "\n\nDisagreements:\n" + "\n".join(f"{i}. {s}" for i, s in enumerate(text, 1))

@@ -27,6 +27,7 @@ from typing import Sequence
 import numpy as np
 
 from .analysis.report_tables import Table
+from .paths import write_text_atomic
 
 ROADS = ("iso8608_B", "iso8608_C", "iso8608_D")
 MODEL = "quarter_car"
@@ -195,7 +196,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{args.check_readme}: the hardware comparison block is what the runs give")
     elif args.write_readme:
         path = Path(args.write_readme)
-        path.write_text(replace_readme_block(path.read_text(), block))
+        write_text_atomic(path, replace_readme_block(path.read_text(), block))
     else:
         print(block)
     return 0

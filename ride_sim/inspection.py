@@ -136,5 +136,10 @@ def plot(model: Model, path: str) -> None:
     ax2.set_xlabel("frequency (Hz)")
     ax2.grid(True, alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    from .paths import atomic_output
+
+    try:
+        with atomic_output(path) as tmp:  # whole or not at all
+            fig.savefig(tmp, dpi=110)
+    finally:
+        plt.close(fig)

@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from .paths import write_text_atomic
 from .runconfig import RUN_PARAMETER_DOCS, RunConfig
 
 
@@ -194,7 +195,7 @@ def main(argv=None) -> int:
     text = parameter_file_text()
     if "--write" in args:
         path = Path(__file__).resolve().parents[1] / "config" / "run" / "default.yaml"
-        path.write_text(text)
+        write_text_atomic(path, text)
         print(f"wrote {path}")
     else:
         sys.stdout.write(text)

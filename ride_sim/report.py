@@ -16,6 +16,7 @@ from pathlib import Path
 
 from .analysis.document import Document
 from .errors import ConfigError
+from .paths import write_text_atomic
 
 
 @dataclass
@@ -108,7 +109,7 @@ def analyse_bags(bags: Sequence[str | Path], out: str | Path | None = None, *, f
     markdown = doc.markdown()
     if out is not None:
         folder = Path(out)
-        (folder / "analysis.md").write_text(markdown)
-        (folder / "analysis.html").write_text(doc.html())
+        write_text_atomic(folder / "analysis.md", markdown)
+        write_text_atomic(folder / "analysis.html", doc.html())
         files += [folder / "analysis.md", folder / "analysis.html"] + [p for p, _ in figs]
     return Analysis(analyses, tables, markdown, files, figs, problems)

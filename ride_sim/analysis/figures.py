@@ -42,9 +42,14 @@ def _plt():
 
 
 def _save(fig, path: Path) -> None:
+    from ..paths import atomic_output
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI)
-    _plt().close(fig)
+    try:
+        with atomic_output(path) as tmp:  # whole or not at all
+            fig.savefig(tmp, dpi=DPI)
+    finally:
+        _plt().close(fig)
 
 
 def _safe(text: str) -> str:

@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ..paths import write_text_atomic
+
 
 @dataclass
 class Table:
@@ -126,7 +128,7 @@ def write_csvs(tables: Sequence[Table], folder: Path, prefix: str = "") -> list[
     paths = []
     for t in tables:
         path = folder / f"{prefix}{t.name}.csv"
-        path.write_text(t.csv())
+        write_text_atomic(path, t.csv())
         paths.append(path)
     return paths
 

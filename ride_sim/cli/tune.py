@@ -26,7 +26,7 @@ from ..config import parse_overrides
 from ..errors import ConfigError
 from ..limits import Budget, check_delay_for_model
 from ..model import Model, load_model
-from ..paths import output_file, write_error
+from ..paths import output_file, write_error, write_text_atomic
 from .common import check_cluster_options, positive_float
 
 
@@ -299,7 +299,7 @@ def _cmd_passive(args: argparse.Namespace) -> int:
                  result_comments(res, args.controller or "passive")],
                  yaml.safe_dump({"model": args.model, "overrides": res.parameters}, sort_keys=False)]
         try:
-            write.write_text("\n".join(lines))
+            write_text_atomic(write, "\n".join(lines))
         except OSError as exc:
             raise write_error(write, exc) from None
         print(f"wrote {write}")

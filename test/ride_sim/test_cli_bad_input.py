@@ -403,3 +403,97 @@ def test_allow_large_lifts_the_budget(capsys, tmp_path, monkeypatch):
     refused(capsys, run, "500 steps", "--allow-large")
     assert not calls
     assert main(run + ["--allow-large"]) == 0 and calls == [tmp_path / "bag"]
+
+
+# ----------------------------------------------------------------------------------------------
+# issue 30, item 6: half-written outputs. Every file is written to a temporary name beside it and
+# renamed into place when complete (ride_sim.paths.atomic_output): a full disk leaves the old file
+# (replaced with --overwrite) intact and no partial file.
+
+def _names(folder):
+    return sorted(p.name for p in folder.iterdir())
+
+
+def test_road_export_on_a_full_disk_keeps_the_old_csv_and_leaves_no_partial_one(capsys, small_disk):
+    csv = small_disk / "road.csv"
+    csv.write_text("t,wheel\n0,0\n")
+    # 500,001 rows of about 20 bytes: 10 MB on a 4 MiB disk
+    road = ["road", "export", "seed_sine_bump", "--model", "quarter_car", "--duration", "100", "--rate", "5000",
+            "--out", csv, "--overwrite"]
+    refused(capsys, road, csv, "No space left on device", code=2)
+    assert csv.read_text() == "t,wheel\n0,0\n" and _names(small_disk) == ["road.csv"]
+    (small_disk / "new.csv").unlink(missing_ok=True)
+    refused(capsys, road[:-3] + ["--out", small_disk / "new.csv"], "No space left on device")
+    assert _names(small_disk) == ["road.csv"]  # no partial new.csv either
+
+
+def _enospc_after_half(real):
+    """A writer that writes part of its file, then fails as a full disk does."""
+    import errno
+    import os
+
+    def write(*args, **kwargs):
+        real(*args, **kwargs)
+        target = next(a for a in args if isinstance(a, (str, os.PathLike)))  # Figure.savefig: after self
+        with open(target, "r+b") as f:
+            f.truncate(max(os.path.getsize(target) // 2, 1))
+        raise OSError(errno.ENOSPC, "No space left on device", str(target))
+    return write
+
+
+def test_every_file_writer_failing_part_way_leaves_the_old_file(capsys, tmp_path, monkeypatch):
+    import os
+
+    from matplotlib.figure import Figure
+
+    import ride_road.export as road_export
+    from ride_sim import engine
+
+    old = b"the old file"
+    cases = [
+        ("savefig", Figure, "savefig", ["model", "info", "half_car", "--plot", tmp_path / "m.png", "--overwrite"]),
+        ("savefig", Figure, "savefig", ["road", "show", "seed_sine_bump", "--model", "quarter_car", "--duration", "2",
+                                        "--rate", "100", "--out", tmp_path / "r.png", "--overwrite"]),
+        ("savetxt", road_export.np, "savetxt", ["road", "export", "seed_sine_bump", "--model", "quarter_car",
+                                                "--duration", "2", "--rate", "100", "--out", tmp_path / "r.csv",
+                                                "--overwrite"]),
+        ("savez", engine.np, "savez_compressed", ["simulate", "-m", "quarter_car_2dof", "-r", "flat", "--duration",
+                                                  "0.1", "--out", tmp_path / "s.npz", "--overwrite"]),
+    ]
+    for _, owner, attr, argv in cases:
+        out = argv[argv.index("--overwrite") - 1]
+        out.write_bytes(old)
+        with monkeypatch.context() as m:
+            m.setattr(owner, attr, _enospc_after_half(getattr(owner, attr)))
+            try:
+                rc = main([str(a) for a in argv])
+            except SystemExit as exc:
+                rc = exc.code
+        err = capsys.readouterr().err
+        assert rc in (1, 2) and "No space left on device" in err and "Traceback" not in err, (argv, err)
+        assert out.read_bytes() == old, argv
+    assert _names(tmp_path) == ["m.png", "r.csv", "r.png", "s.npz"]  # nothing partial beside them
+
+
+def test_tuned_passive_parameters_and_the_analysis_are_written_whole(capsys, tmp_path, monkeypatch):
+    import errno
+
+    import ride_sim.paths as paths
+
+    real = paths.os.replace
+
+    def full(src, dst):
+        raise OSError(errno.ENOSPC, "No space left on device", str(dst))
+
+    passive = tmp_path / "passive.yaml"
+    passive.write_text("mine\n")
+    monkeypatch.setattr(paths.os, "replace", full)
+    try:
+        rc = main(["tune", "passive", "-m", "quarter_car", "--write", str(passive), "--overwrite", "-q",
+                   "--max-evaluations", "1", "--no-verify"])
+    except SystemExit as exc:
+        rc = exc.code
+    monkeypatch.setattr(paths.os, "replace", real)
+    err = capsys.readouterr().err
+    assert rc in (1, 2) and "No space left on device" in err, err
+    assert passive.read_text() == "mine\n" and _names(tmp_path) == ["passive.yaml"]
