@@ -153,6 +153,23 @@ class _LimitedLoader(yaml.SafeLoader):
         finally:
             self._depth -= 1
 
+    def compose_mapping_node(self, anchor):  # noqa: D401 - PyYAML API
+        # a key given twice is a mistake (PyYAML keeps the last one silently). Checked as composed,
+        # before merge keys (<<) are expanded: a key may still override one that << brings in.
+        node = super().compose_mapping_node(anchor)
+        seen: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge" or not isinstance(key_node, yaml.ScalarNode):
+                continue
+            key = self.construct_scalar(key_node) if key_node.tag == "tag:yaml.org,2002:str" \
+                else self.construct_object(key_node, deep=False)
+            line = key_node.start_mark.line + 1
+            if key in seen:
+                raise ConfigError(f"line {line}: key '{key_node.value}' given twice (first on line {seen[key]}; "
+                                  "each key once)", source=self._source)
+            seen[key] = line
+        return node
+
 
 def _check_expansion(root: yaml.Node, source: str) -> None:
     """Refuse a document whose aliases expand to more than MAX_YAML_NODES nodes, or that refers to itself."""
@@ -188,8 +205,35 @@ def _children(node: yaml.Node) -> list[yaml.Node]:
     return []
 
 
-def safe_load_text(text: str, source: str) -> Any:
-    """``yaml.safe_load`` with limits (size, depth, aliases, expansion); one-line ConfigError naming ``source``."""
+# numbers of a --set value: plain decimal (16, -0.5, 1.5e3). YAML 1.1 also reads 0x10 (16), 010
+# (8), 0b11, 1_000 and 1:30 (90) as numbers, .inf and .nan as floats: a typo must not become a value.
+_DECIMAL = re.compile(r"^[-+]?(?:(?:0|[1-9]\d*)(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?$")
+_NUMBER_LIKE = re.compile(r"^[-+]?(?:0[xob][0-9a-f_]*|\.?inf(?:inity)?|\.?nan|[0-9][0-9_:]*(?:\.[0-9_]*)?(?:e[-+]?[0-9_]+)?)$",
+                          re.IGNORECASE)
+_NUMBER_TAGS = ("tag:yaml.org,2002:int", "tag:yaml.org,2002:float")
+DECIMAL_FORM = "write numbers in decimal, e.g. 16, -0.5 or 1.5e3"
+
+
+def _check_decimal(node: yaml.Node, source: str) -> None:
+    """Refuse a plain scalar that YAML reads as a number but is not written in decimal (or looks
+    like a number and is not one: 0o17, inf)."""
+    stack = [node]
+    while stack:
+        n = stack.pop()
+        if isinstance(n, yaml.ScalarNode):
+            if n.style is None and (n.tag in _NUMBER_TAGS or _NUMBER_LIKE.match(n.value)) \
+                    and not _DECIMAL.match(n.value):
+                raise ConfigError(f"'{n.value}' is not a decimal number ({DECIMAL_FORM}; quote it for a "
+                                  "string)", source=source)
+        else:
+            stack.extend(_children(n))
+
+
+def safe_load_text(text: str, source: str, *, decimal_only: bool = False) -> Any:
+    """``yaml.safe_load`` with limits (size, depth, aliases, expansion); one-line ConfigError naming ``source``.
+
+    ``decimal_only``: numbers must be written in decimal (``--set`` values; see :data:`DECIMAL_FORM`).
+    """
     if len(text) > MAX_YAML_BYTES:
         raise ConfigError(f"{len(text):,} characters of YAML: at most {MAX_YAML_BYTES:,} are read", source=source)
     try:
@@ -202,6 +246,8 @@ def safe_load_text(text: str, source: str) -> Any:
         if node is None:
             return None
         _check_expansion(node, source)
+        if decimal_only:
+            _check_decimal(node, source)
         return loader.construct_document(node)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
@@ -333,7 +379,11 @@ class Section:
 
 
 def parse_overrides(pairs: Sequence[str] | None) -> dict[str, Any]:
-    """``KEY=VALUE`` pairs (VALUE read as YAML: numbers, booleans, strings) to a dict."""
+    """``KEY=VALUE`` pairs (VALUE read as YAML: numbers, booleans, strings) to a dict.
+
+    Numbers must be decimal (``0x10``, ``010``, ``1_000``, ``.inf`` are refused, naming the key),
+    and a key given twice is refused.
+    """
     result: dict[str, Any] = {}
     for pair in pairs or ():
         if "=" not in pair:
@@ -341,5 +391,7 @@ def parse_overrides(pairs: Sequence[str] | None) -> dict[str, Any]:
         key, value = pair.split("=", 1)
         if not key.strip():
             raise ConfigError(f"empty KEY in '{pair}'", source="argument", key="--set")
-        result[key.strip()] = safe_load_text(value, f"argument: --set {key.strip()}")
+        if key.strip() in result:
+            raise ConfigError(f"'{key.strip()}' given twice (each key once)", source="argument", key="--set")
+        result[key.strip()] = safe_load_text(value, f"argument: --set {key.strip()}", decimal_only=True)
     return result

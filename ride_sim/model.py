@@ -62,6 +62,19 @@ LINK_KINDS = ("tyre", "suspension", "seat", "human", "other")
 BODY_GROUPS = ("vehicle", "wheel", "seat", "human")
 _PARAM_RE = re.compile(r"^\$\{([A-Za-z_][A-Za-z0-9_]*)\}$")
 
+#: The range a model's physical values must lie in (SI, inclusive). Wider than any vehicle or
+#: human model (the shipped ones: masses 4-1,010 kg, stiffnesses 2,900-6.8e6 N/m, damping up to
+#: 4,750 N s/m); a value outside is a typo or a unit mistake, which would otherwise come out later
+#: as a misleading message (a 1e-30 kg body as an unstable passive loop, a 1e30 N/m tyre as a
+#: rigid-body motion left unrestrained, through round-off in the stiffness matrix).
+PLAUSIBLE_RANGES: dict[str, tuple[float, float, str]] = {
+    "mass_kg": (1e-3, 1e6, "kg"),
+    "pitch_inertia_kg_m2": (1e-4, 1e8, "kg m^2"),
+    "roll_inertia_kg_m2": (1e-4, 1e8, "kg m^2"),
+    "stiffness_n_m": (1.0, 1e10, "N/m"),
+    "damping_n_s_m": (0.0, 1e8, "N s/m"),
+}
+
 
 # ----------------------------------------------------------------------------------------------
 # Description objects (the parsed YAML)
@@ -223,6 +236,16 @@ class Actuator:
 # Parsing
 
 
+def _plausible(s: cfg.Section, name: str) -> float:
+    """A physical value of the model within :data:`PLAUSIBLE_RANGES` (one line naming key and value)."""
+    lo, hi, unit = PLAUSIBLE_RANGES[name]
+    value = s.number(name)
+    if not lo <= value <= hi:
+        raise s.error(name, f"{value:g} {unit} is outside the plausible range {lo:g}-{hi:g} {unit} (a typo or a "
+                            "unit mistake?)")
+    return value
+
+
 def _substitute(value: Any, parameters: Mapping[str, float], source: str, key: str) -> Any:
     if isinstance(value, str):
         match = _PARAM_RE.match(value.strip())
@@ -302,6 +325,15 @@ def apply_overrides(data: dict, overrides: Mapping[str, Any] | None, source: str
                                                  and parts[-1] in OPTIONAL_ACTUATOR_KEYS)
         if not isinstance(node, dict) or (parts[-1] not in node and not optional):
             raise ConfigError("no such key to override", source=source, key=dotted)
+        old = node.get(parts[-1])
+        if isinstance(value, Mapping) and isinstance(old, Mapping):
+            # a mapping replaces the whole entry: one that lacks keys would drop them silently
+            missing = [str(k) for k in old if k not in value]
+            if missing:
+                one = next(iter(value), None)
+                hint = f"--set {dotted}.{one}=..." if one is not None else f"--set {dotted}.KEY=VALUE"
+                raise ConfigError(f"a mapping replaces the whole entry, and this one lacks {', '.join(missing)}: "
+                                  f"give every key, or set one key alone ({hint})", source=source, key=f"--set {dotted}")
         node[parts[-1]] = value
     return data
 
@@ -332,9 +364,9 @@ class _Parser:
         if not entries:
             raise root.error("bodies", "at least one body is needed")
         for name, s in entries.items():
-            mass = s.positive("mass_kg")
-            pitch = s.positive("pitch_inertia_kg_m2") if s.has("pitch_inertia_kg_m2") else None
-            roll = s.positive("roll_inertia_kg_m2") if s.has("roll_inertia_kg_m2") else None
+            mass = _plausible(s, "mass_kg")
+            pitch = _plausible(s, "pitch_inertia_kg_m2") if s.has("pitch_inertia_kg_m2") else None
+            roll = _plausible(s, "roll_inertia_kg_m2") if s.has("roll_inertia_kg_m2") else None
             group = s.string("group", "vehicle", choices=BODY_GROUPS)
             label = s.string("label", name.replace("_", " "))
             s.finish()
@@ -381,14 +413,14 @@ class _Parser:
         for name, s in entries.items():
             lower = self._point(s, "lower")
             upper = self._point(s, "upper")
-            k = s.positive("stiffness_n_m")
-            c = s.non_negative("damping_n_s_m")
+            k = _plausible(s, "stiffness_n_m")
+            c = _plausible(s, "damping_n_s_m")
             kind = s.string("kind", "other", choices=LINK_KINDS)
             stop = None
             if s.has("bump_stop"):
                 bs = s.section("bump_stop")
                 stop = BumpStop(bs.positive("compression_clearance_m"), bs.positive("rebound_clearance_m"),
-                                bs.positive("stiffness_n_m"))
+                                _plausible(bs, "stiffness_n_m"))
                 bs.finish()
             s.finish()
             if upper.contact is not None:
@@ -604,8 +636,19 @@ class Model:
                                   source=self.source, key=f"bodies.{b.name}")
         eig = np.linalg.eigvalsh(self.K)
         if eig[0] <= 1e-9 * max(eig[-1], 1.0):
-            raise ConfigError("the links leave a rigid-body motion unrestrained (e.g. a pitch or roll DOF "
-                              "with every link at the same point)", source=self.source, key="links")
+            # the geometry alone (every link 1 N/m) tells a motion no link restrains from stiffnesses
+            # so far apart that the matrix is singular to round-off
+            shape = sum((np.outer(G, G) for G, _ in self._link_rows), np.zeros_like(self.K))
+            geo = np.linalg.eigvalsh(shape)
+            if geo[0] <= 1e-9 * max(geo[-1], 1.0):
+                raise ConfigError("the links leave a rigid-body motion unrestrained (e.g. a pitch or roll DOF "
+                                  "with every link at the same point)", source=self.source, key="links")
+            soft = min(self.links, key=lambda link: link.stiffness_n_m)
+            stiff = max(self.links, key=lambda link: link.stiffness_n_m)
+            raise ConfigError(f"the stiffness matrix is ill-conditioned (smallest eigenvalue {eig[0] / eig[-1]:.1e} of "
+                              f"the largest, limit 1e-09): links.{soft.name}.stiffness_n_m {soft.stiffness_n_m:g} "
+                              f"and links.{stiff.name}.stiffness_n_m {stiff.stiffness_n_m:g} N/m are too far "
+                              "apart to compute with", source=self.source, key="links")
 
     # -- statics -------------------------------------------------------------------------------
     @property

@@ -442,8 +442,6 @@ def _enospc_after_half(real):
 
 
 def test_every_file_writer_failing_part_way_leaves_the_old_file(capsys, tmp_path, monkeypatch):
-    import os
-
     from matplotlib.figure import Figure
 
     import ride_road.export as road_export

@@ -124,3 +124,46 @@ def test_text_values_go_through_the_same_limits():
         config.safe_load_text(alias_bomb().replace("\n", ", ").join("{}"), "argument: --set x")
     with pytest.raises(ConfigError, match="found undefined alias"):
         config.safe_load_text("*nothing", "argument")
+
+
+# -- issue 30, item 8: duplicate keys, numbers that are not decimal ------------------------------
+
+@pytest.mark.parametrize("text, line, first, key", [
+    ("a: 1\nb: 2\na: 3\n", 3, 1, "a"),
+    ("bodies:\n  w: {mass_kg: 1}\n  w: {mass_kg: 2}\n", 3, 2, "w"),
+    ("x: {p: 1, q: 2, p: 3}\n", 1, 1, "p"),
+    ("l:\n  - {k: 1}\n  - k: 1\n    k: 2\n", 4, 3, "k"),
+    ("true: 1\nyes: 2\n", 2, 1, "yes"),  # the same key (True) written twice
+])
+def test_a_key_given_twice_is_refused_naming_it_and_both_lines(tmp_path, text, line, first, key):
+    path = write(tmp_path, "twice.yaml", text)
+    with pytest.raises(ConfigError) as err:
+        config.load_yaml(path)
+    assert str(err.value) == f"{path}: line {line}: key '{key}' given twice (first on line {first}; each key once)"
+    assert yaml.safe_load(text) is not None  # what PyYAML alone accepts (the last one wins)
+
+
+def test_keys_alike_only_in_text_and_merge_overrides_are_not_duplicates(tmp_path):
+    assert config.load_yaml(write(tmp_path, "a.yaml", "1: a\n'1': b\n")) == {1: "a", "1": "b"}
+    merged = "base: &b {m: 1, n: 2}\nnew:\n  <<: *b\n  m: 5\n"
+    assert config.load_yaml(write(tmp_path, "b.yaml", merged))["new"] == {"m": 5, "n": 2}
+
+
+@pytest.mark.parametrize("value", ["0x10", "010", "0o17", "0b11", "1_000", "1:30", ".inf", "-.inf", ".nan", "inf",
+                                   "nan", "Infinity", "{mass_kg: 0x10}", "[1, 0x2]"])
+def test_set_numbers_must_be_decimal(value):
+    with pytest.raises(ConfigError) as err:
+        config.parse_overrides([f"bodies.body.mass_kg={value}"])
+    message = str(err.value)
+    assert message.startswith("argument: --set bodies.body.mass_kg: '") and "is not a decimal number" in message
+    assert "e.g. 16, -0.5 or 1.5e3" in message
+
+
+def test_set_decimal_numbers_strings_and_quoted_values_pass():
+    got = config.parse_overrides(["a=16", "b=-0.5", "c=1.5e3", "d=.5", "e=+2", "f=0", "g=rigid", "h='0x10'",
+                                  "i={x: 1.0e+3}", "j=true"])
+    assert got == {"a": 16, "b": -0.5, "c": "1.5e3", "d": 0.5, "e": 2, "f": 0, "g": "rigid", "h": "0x10",
+                   "i": {"x": 1000.0}, "j": True}
+    assert config.Section({"c": got["c"]}, source="s").number("c") == 1500.0  # 1.5e3 is a number where one is read
+    with pytest.raises(ConfigError, match="'a' given twice"):
+        config.parse_overrides(["a=1", "a=2"])

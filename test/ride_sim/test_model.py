@@ -176,9 +176,17 @@ MINIMAL = {
 @pytest.mark.parametrize("mutate, key, words", [
     (lambda s: s["bodies"]["m"].update(colour="red"), "bodies.m.colour", "unknown key"),
     (lambda s: s["bodies"]["m"].pop("mass_kg"), "bodies.m.mass_kg", "missing"),
-    (lambda s: s["bodies"]["m"].update(mass_kg=0.0), "bodies.m.mass_kg", "> 0"),
-    (lambda s: s["links"]["top"].update(stiffness_n_m=-5.0), "links.top.stiffness_n_m", "> 0"),
-    (lambda s: s["links"]["top"].update(damping_n_s_m=-1.0), "links.top.damping_n_s_m", ">= 0"),
+    (lambda s: s["bodies"]["m"].update(mass_kg=0.0), "bodies.m.mass_kg", "0 kg is outside the plausible range "
+                                                                          "0.001-1e+06 kg"),
+    (lambda s: s["links"]["top"].update(stiffness_n_m=-5.0), "links.top.stiffness_n_m", "-5 N/m is outside"),
+    (lambda s: s["links"]["top"].update(damping_n_s_m=-1.0), "links.top.damping_n_s_m", "range 0-1e+08 N s/m"),
+    # issue 30, item 7: absurd values are refused as such, not as an unstable loop or a free motion
+    (lambda s: s["bodies"]["m"].update(mass_kg=1e-30), "bodies.m.mass_kg", "1e-30 kg is outside"),
+    (lambda s: s["bodies"]["m"].update(mass_kg=2e6), "bodies.m.mass_kg", "2e+06 kg is outside"),
+    (lambda s: s["links"]["tyre"].update(stiffness_n_m=1e30), "links.tyre.stiffness_n_m", "1e+30 N/m is outside "
+                                                                                            "the plausible range 1-1e+10"),
+    (lambda s: s["links"]["top"].update(stiffness_n_m=1.0) or s["links"]["tyre"].update(stiffness_n_m=1e10),
+     "links", "ill-conditioned"),
     (lambda s: s["links"]["top"].update(upper="ghost"), "links.top.upper", "unknown body 'ghost'"),
     (lambda s: s["bodies"].update(island={"mass_kg": 1.0}), "bodies.island", "not connected"),
     (lambda s: s["bodies"]["n"].update(mass_kg=float("nan")), "bodies.n.mass_kg", "finite"),
@@ -240,3 +248,22 @@ def test_modes_are_the_closed_form_poles_and_model_info_prints_four_digits():
     text = describe(model)
     # -1.25 +- 19.96j; damped 3.177 Hz, undamped 3.183 Hz, zeta 0.06250
     assert "-1.250 ± 19.96j  damped 3.177 Hz, undamped 3.183 Hz, zeta 0.06250" in text
+
+
+def test_a_motion_no_link_restrains_is_told_from_stiffnesses_too_far_apart():
+    """The geometry decides: a pitch DOF with every link at the CG is unrestrained whatever the
+    stiffnesses; two links with 1e10 between them are merely ill-conditioned, and the message
+    names the two stiffnesses (issue 30: a 1e30 N/m tyre was reported as a free motion)."""
+    spec = copy.deepcopy(MINIMAL)
+    spec["bodies"]["m"]["pitch_inertia_kg_m2"] = 10.0
+    with pytest.raises(ConfigError, match="rigid-body motion unrestrained"):
+        build_model(spec, source="bad.yaml")
+    spec = copy.deepcopy(MINIMAL)
+    spec["links"]["top"]["stiffness_n_m"] = 1.0
+    spec["links"]["tyre"]["stiffness_n_m"] = 1e10
+    with pytest.raises(ConfigError) as err:
+        build_model(spec, source="bad.yaml")
+    assert "ill-conditioned" in str(err.value) and "links.top.stiffness_n_m 1 " in str(err.value) \
+        and "links.tyre.stiffness_n_m 1e+10" in str(err.value)
+    spec["links"]["tyre"]["stiffness_n_m"] = 1e8  # 1e8 apart: fine
+    build_model(spec, source="ok.yaml")
