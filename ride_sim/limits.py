@@ -9,7 +9,8 @@ or on a full disk. Two kinds of limit:
   actuator and step of delay; eigenvalues cost the cube of that). ``--allow-large`` lifts it;
 - what the machine **has** (hard, never lifted): the memory available now (``MemAvailable``), the
   free space of the file system a bag or file goes to (``shutil.disk_usage``, less a reserve of
-  :data:`DISK_RESERVE_BYTES`), and an actuator delay no longer than the run.
+  :data:`DISK_RESERVE_BYTES`, or a tenth of a smaller file system: :func:`disk_reserve_bytes`), and
+  an actuator delay no longer than the run. A refusal states the free space and the reserve.
 
 Everything here is plain arithmetic on sizes (no model, no ROS), so that the command line can
 check before it builds anything expensive. Each check raises :class:`~ride_sim.errors.ConfigError`
@@ -33,7 +34,9 @@ MAX_STEPS = 10_000_000  # 2.8 h at 1 kHz
 MAX_MEMORY_BYTES = 2_000_000_000
 MAX_BAG_BYTES = 10 * 1000**3
 MAX_LOOP_ORDER = 1000  # eigenvalues of a 1000-state loop: seconds; 10,000 states: an hour and 4.8 GB
-DISK_RESERVE_BYTES = 64 * 1024**2  # left free on the file system after the estimate
+DISK_RESERVE_BYTES = 64 * 1024**2  # left free on the file system after the estimate (at most: disk_reserve_bytes)
+DISK_RESERVE_FRACTION = 0.1  # of a file system smaller than 10 x DISK_RESERVE_BYTES
+RESERVE_RULE = "64 MiB, or a tenth of a smaller file system"
 ALLOW_FLAG = "--allow-large"
 LIFT = f"{ALLOW_FLAG} lifts the limit"
 
@@ -85,13 +88,39 @@ def existing_ancestor(path: str | os.PathLike) -> Path:
 
 def free_disk_bytes(path: str | os.PathLike) -> tuple[int | None, Path]:
     """Free bytes of the file system that ``path`` (or the folder it would be created in) is on."""
+    free, _, where = disk_space(path)
+    return free, where
+
+
+def disk_space(path: str | os.PathLike) -> tuple[int | None, int | None, Path]:
+    """(free bytes, size in bytes, the folder asked) of the file system ``path`` would go to."""
     where = existing_ancestor(path)
     if not where.is_dir():
         where = where.parent
     try:
-        return shutil.disk_usage(where).free, where
+        usage = shutil.disk_usage(where)
     except OSError:
-        return None, where
+        return None, None, where
+    return usage.free, usage.total, where
+
+
+def disk_reserve_bytes(total: int | None) -> int:
+    """What a run leaves free on a file system of ``total`` bytes: :data:`DISK_RESERVE_BYTES`, or a
+    tenth of a file system smaller than ten times that (an 8 MiB tmpfs keeps 0.8 MiB, not 64)."""
+    if total is None or total <= 0:
+        return DISK_RESERVE_BYTES
+    return int(min(DISK_RESERVE_BYTES, DISK_RESERVE_FRACTION * total))
+
+
+def _reserve_text(reserve: int) -> str:
+    return "64 MiB" if reserve == DISK_RESERVE_BYTES else human_bytes(reserve)
+
+
+def _too_little_disk(estimate: float, free: int, reserve: int, where: Path, what: str, before: str = "") -> str:
+    """The refusal of a file or bag larger than the free space less the reserve: both stated."""
+    return (f"{what} would take about {human_bytes(estimate)}{before}, more than can be used: "
+            f"{human_bytes(free)} free in {where}, less a reserve of {_reserve_text(reserve)} kept free "
+            f"({RESERVE_RULE})")
 
 
 @dataclass(frozen=True)
@@ -167,10 +196,10 @@ def check_disk(estimate: float, path: str | os.PathLike, *, key: str, what: str,
                budget: Budget | None = None, soft_limit: float | None = None) -> None:
     """Refuse a file or bag larger than the free space where it goes (hard) or than ``soft_limit``."""
     budget = budget or Budget()
-    free, where = free_disk_bytes(path)
-    if free is not None and estimate + DISK_RESERVE_BYTES > free:
-        raise _refuse(key, f"{what} would take about {human_bytes(estimate)}, more than the "
-                           f"{human_bytes(max(free - DISK_RESERVE_BYTES, 0))} free in {where}", soft=False)
+    free, total, where = disk_space(path)
+    reserve = disk_reserve_bytes(total)
+    if free is not None and estimate + reserve > free:
+        raise _refuse(key, _too_little_disk(estimate, free, reserve, where, what), soft=False)
     if soft_limit is not None and estimate > soft_limit and not budget.allow_large:
         raise _refuse(key, f"{what} would take about {human_bytes(estimate)}, more than the limit of "
                            f"{human_bytes(soft_limit)}", soft=True)
@@ -315,13 +344,12 @@ def check_bag(steps: float, topics: Sequence[StreamTopic], bag: str | os.PathLik
     budget = budget or Budget()
     estimate = bag_bytes(steps, topics, storage)
     key = key or f"--bag {os.fspath(bag)}"
-    free, where = free_disk_bytes(bag)
+    free, total, where = disk_space(bag)
+    reserve = disk_reserve_bytes(total)
     what = f"the bag ({_count(steps)} steps, {human_bytes(bag_bytes_per_step(topics, storage))} per step)"
-    if free is not None and reserved + estimate + DISK_RESERVE_BYTES > free:
+    if free is not None and reserved + estimate + reserve > free:
         before = f" after {human_bytes(reserved)} for the runs before it" if reserved else ""
-        raise _refuse(key, f"{what} would take about {human_bytes(estimate)}, more than the "
-                           f"{human_bytes(max(free - DISK_RESERVE_BYTES - reserved, 0))} free in {where}{before}",
-                      soft=False)
+        raise _refuse(key, _too_little_disk(estimate, free, reserve, where, what, before), soft=False)
     if estimate > budget.max_bag_bytes and not budget.allow_large:
         raise _refuse(key, f"{what} would take about {human_bytes(estimate)}, more than the limit of "
                            f"{human_bytes(budget.max_bag_bytes)}", soft=True)

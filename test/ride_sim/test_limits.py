@@ -153,3 +153,27 @@ def test_existing_ancestor_and_free_disk(tmp_path):
     assert limits.existing_ancestor(tmp_path / "a" / "b" / "c") == tmp_path
     free, where = limits.free_disk_bytes(tmp_path / "a" / "b")
     assert where == tmp_path and free > 0
+
+
+def test_the_disk_reserve_scales_with_a_small_file_system_and_the_refusal_states_it(monkeypatch, tmp_path):
+    """issue 30, item 7: an empty 8 MiB tmpfs was '0 bytes free' (a hidden 64 MiB reserve)."""
+    _, topics = _quarter_car_topics()
+    mib = 1024**2
+    monkeypatch.setattr(limits.shutil, "disk_usage", lambda p: DiskUsage(8 * mib, 0, 8 * mib))
+    assert limits.disk_reserve_bytes(8 * mib) == int(0.8 * mib)
+    assert limits.check_bag(500, topics, tmp_path / "small") < 3e6  # fits: 8 MiB less 0.8 MiB
+    with pytest.raises(ConfigError) as err:
+        limits.check_bag(30_000, topics, tmp_path / "big")
+    text = str(err.value)
+    assert f"8.39 MB free in {tmp_path}, less a reserve of 839 kB kept free" in text and "a tenth" in text
+    monkeypatch.setattr(limits.shutil, "disk_usage", lambda p: DiskUsage(10**12, 10**12 - 50 * mib, 50 * mib))
+    assert limits.disk_reserve_bytes(10**12) == limits.DISK_RESERVE_BYTES
+    with pytest.raises(ConfigError, match=r"52.4 MB free in .*, less a reserve of 64 MiB kept free"):
+        limits.check_bag(500, topics, tmp_path / "small")  # 50 MiB free, all of it in the reserve
+
+
+def test_a_bag_on_a_real_small_disk(small_disk):
+    _, topics = _quarter_car_topics()  # a 4 MiB tmpfs: 0.4 MiB reserve
+    assert limits.check_bag(500, topics, small_disk / "bag") < 3e6
+    with pytest.raises(ConfigError, match="less a reserve of 419 kB kept free"):
+        limits.check_bag(10_000, topics, small_disk / "bag")
