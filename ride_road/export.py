@@ -27,6 +27,20 @@ def sample_times(duration_s: float, rate_hz: float) -> np.ndarray:
     return np.arange(count) / rate_hz
 
 
+#: The fewest samples ``road show`` estimates a PSD from: one Welch segment of 256 points (fewer
+#: give a handful of spectral lines, or none, and a plot that looks like an answer).
+MIN_PSD_SAMPLES = 256
+
+
+def check_psd_samples(duration_s: float, rate_hz: float) -> None:
+    """Refuse a PSD of fewer than :data:`MIN_PSD_SAMPLES` samples, naming both options."""
+    count = math.floor(duration_s * rate_hz + 1e-9) + 1
+    if count < MIN_PSD_SAMPLES:
+        raise ConfigError(f"{count} samples ({duration_s:g} s at {rate_hz:g} Hz) are too few for the PSD: road show "
+                          f"needs at least {MIN_PSD_SAMPLES} (raise --duration or --rate)", source="argument",
+                          key="--duration x --rate")
+
+
 def export_csv(road: RoadProfile, contacts: list[Contact], t_s: np.ndarray, out: Path) -> None:
     names = [c.name for c in contacts]
     if len(set(names)) != len(names) or "t" in names or any("," in n for n in names):
@@ -65,6 +79,9 @@ def plot_road(road: RoadProfile, contacts: list[Contact], t_s: np.ndarray, out: 
 
     from . import iso8608
 
+    if t_s.size < MIN_PSD_SAMPLES:
+        raise ConfigError(f"{t_s.size} samples are too few for the PSD: at least {MIN_PSD_SAMPLES}",
+                          source="argument", key="--duration x --rate")
     z, _ = road.sample(t_s, contacts)
     d = road.contact_distances(t_s, contacts)
     fig, (ax_t, ax_n) = plt.subplots(2, 1, figsize=(9, 9), constrained_layout=True)

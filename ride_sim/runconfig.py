@@ -22,6 +22,7 @@ MODES = ("lockstep", "realtime")
 OVERRUN_POLICIES = ("skip", "catch_up")
 EXTERNAL = "external"  # the controller value for a controller that ride_sim does not start
 PASSIVE_NAMES = ("passive", "none", "")
+INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1  # a ROS 2 integer parameter
 
 # What each run parameter means (the descriptors' descriptions, --help, the README and the comments of
 # config/run/default.yaml all come from here; test/ride_sim/test_runconfig.py checks that they agree).
@@ -142,6 +143,13 @@ class RunConfig:
             raise bad("realtime_priority", f"must be 0 (normal scheduling) or 4-99, got {self.realtime_priority!r}")
         if isinstance(self.sensor_seed, bool) or not isinstance(self.sensor_seed, int) or self.sensor_seed < 0:
             raise bad("sensor_seed", f"must be a whole number >= 0, got {self.sensor_seed!r}")
+        if isinstance(self.road_seed, bool) or not isinstance(self.road_seed, int) or self.road_seed < -1:
+            raise bad("road_seed", f"must be a whole number >= 0 (-1: the road's own seed), got {self.road_seed!r}")
+        for f in fields(self):  # every node reads them as ROS 2 integer parameters: 64-bit
+            value = getattr(self, f.name)
+            if isinstance(value, int) and not isinstance(value, bool) and not INT64_MIN <= value <= INT64_MAX:
+                raise bad(f.name, f"{value} does not fit a 64-bit integer (at most {INT64_MAX:,} = 2^63 - 1, "
+                                  "what a ROS 2 integer parameter holds)")
         if self.executor not in ("events", "single"):
             raise bad("executor", f"unknown executor '{self.executor}' (choose from events, single)")
         if round(self.duration_s * self.rate_hz) < 1:

@@ -18,15 +18,15 @@ ANALYSIS_FILES = ("analysis.md", "analysis.html")
 
 
 def check_analysis_out(out: str | Path, overwrite: bool) -> Path:
-    """The ``--out`` folder of an analysis: a writable folder (created), not holding an earlier
-    analysis unless ``overwrite``."""
+    """The ``--out`` folder of an analysis: a writable folder (or one that can be created: it is,
+    once every bag is read), not holding an earlier analysis unless ``overwrite``."""
     folder = Path(out)
     if folder.is_dir() and not overwrite:
         earlier = [name for name in ANALYSIS_FILES if (folder / name).exists()]
         if earlier:
             raise ConfigError(f"'{out}' holds an analysis already ({earlier[0]}; use --overwrite to replace it)",
                               source="argument", key="--out")
-    return output_folder(out, option="--out")
+    return output_folder(out, option="--out", create=False)  # created once the bags are read (a refused bag: none)
 
 
 def _cmd_analyse(args: argparse.Namespace) -> int:
@@ -49,6 +49,33 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
     return 0
 
 
+def seed_controllers(text: str) -> list[str]:
+    """The controllers of ``report seed --controllers C1,C2,...``: shipped names (each names a bag
+    folder), each once, passive first; refused in one line before anything is created."""
+    from difflib import get_close_matches
+
+    from ..config import shipped_names
+
+    known = shipped_names("controllers")
+    names = [c.strip() for c in text.split(",")]
+    if not any(names):
+        raise ConfigError(f"'{text}' names no controller (give passive,C2,...)", source="argument", key="--controllers")
+    if not all(names):
+        raise ConfigError(f"'{text}' has an empty controller name", source="argument", key="--controllers")
+    for name in names:
+        if name not in known:
+            close = get_close_matches(name, known, n=1)
+            hint = f"did you mean '{close[0]}'? " if close else ""
+            raise ConfigError(f"unknown controller '{name}' ({hint}known: {', '.join(known)})", source="argument",
+                              key="--controllers")
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ConfigError(f"'{text}' gives '{twice[0]}' twice", source="argument", key="--controllers")
+    if names[0] != "passive":
+        raise ConfigError(f"'{text}' must start with passive (the reference)", source="argument", key="--controllers")
+    return names
+
+
 def _cmd_report_seed(args: argparse.Namespace) -> int:
     options = SeedOptions.quick() if args.quick else SeedOptions()
     if args.sine_duration:
@@ -57,9 +84,9 @@ def _cmd_report_seed(args: argparse.Namespace) -> int:
         options.random_duration_s = args.random_duration
     if args.random_class:
         options.random_road = f"iso8608_{args.random_class.upper()}"
-    if args.controllers:
-        options.controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
-    output_folder(args.out, option="--out")
+    if args.controllers is not None:
+        options.controllers = seed_controllers(args.controllers)
+    output_folder(args.out, option="--out", create=False)  # created by report_seed once it runs
     try:
         result = report_seed(args.out, options, reuse=args.reuse, progress=not args.quiet)
     except cosim.RunInterrupted as exc:

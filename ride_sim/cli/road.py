@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ride_road.build import load_road
-from ride_road.export import export_csv, plot_road, sample_times
+from ride_road.export import MIN_PSD_SAMPLES, check_psd_samples, export_csv, plot_road, sample_times
 from ride_road.profile import RoadProfile
 
 from ..contact import Contact
@@ -42,7 +42,8 @@ def add_road_commands(subparsers) -> argparse.ArgumentParser:
         "show", help="plot the profile at each contact and its PSD against the ISO 8608 classes",
         description="Plot the elevation under each contact of model M over time and its "
                     "displacement PSD in spatial frequency (Welch, one-sided, m^3) on log-log axes "
-                    "with the ISO 8608 class limits and the class geometric-mean line.")
+                    "with the ISO 8608 class limits and the class geometric-mean line. The PSD needs at least "
+                    f"{MIN_PSD_SAMPLES} samples (duration x rate).")
     _common_arguments(show)
     show.add_argument("--out", required=True, metavar="FILE.png", help="image file to write (PNG, in a folder that "
                                                                       "exists)")
@@ -93,6 +94,8 @@ def run_export(args) -> int:
 def run_show(args) -> int:
     """``road show``: plot of the profile per contact and its spatial PSD."""
     out = _output(args.out, ".png", getattr(args, "overwrite", False))
+    sample_times(args.duration, args.rate)  # each a number > 0, then enough of them
+    check_psd_samples(args.duration, args.rate)
     road, contacts, t = _prepare(args)
     plot_road(road, contacts, t, out)
     print(f"wrote {out} ({road.description})")

@@ -19,7 +19,10 @@ from ..runconfig import RunConfig
 from .common import add_run_arguments, positive_float
 
 
-def config_from_args(args: argparse.Namespace, controller: str | None = None) -> RunConfig:
+def config_from_args(args: argparse.Namespace, controller: str | None = None,
+                     defaults: list[str] | None = None) -> RunConfig:
+    """The RunConfig of the command line over the ``--params-file``; ``defaults`` gets the names of
+    the model and road taken by default (given by neither)."""
     base: dict[str, Any] = {}
     if getattr(args, "params_file", None):
         data = load_yaml(args.params_file)
@@ -36,6 +39,8 @@ def config_from_args(args: argparse.Namespace, controller: str | None = None) ->
     for key, value in given.items():
         if value is not None:
             values[key] = value
+    if defaults is not None:
+        defaults += [key for key in ("model", "road") if key not in values]
     return RunConfig.from_mapping(values, source="argument")
 
 
@@ -92,7 +97,8 @@ def bag_name(controller: str) -> str:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     controllers = compare_list(args.compare, args.controller)
-    configs = [config_from_args(args, c) for c in controllers]
+    defaults: list[str] = []
+    configs = [config_from_args(args, c, defaults) for c in controllers]
     bag_root = Path(args.bag)
     several = len(configs) > 1
     bags = [bag_root / bag_name(c) if several else bag_root for c in controllers]
@@ -107,6 +113,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if log is not None:
             output_folder(log, option="--log-dir", create=False)
         reserved += cosim.check_run(config, budget=budget, bag=bag, storage=args.storage, reserved=reserved)
+    for key in dict.fromkeys(defaults):  # a run without --road must say which road it drives on
+        print(f"{key}: {getattr(configs[0], key)} (default; --{key} to choose)", flush=True)
     outcomes = []
     for config, bag, log in zip(configs, bags, logs):
         if several:
@@ -180,9 +188,11 @@ def add_run_commands(sub: Any) -> None:
     p.add_argument("--quiet", "-q", action="store_true", help="no progress")
     p.set_defaults(func=_cmd_run, model_default=None)
     # the model and road have defaults when a params file gives them
+    defaults = RunConfig()
     for action in p._actions:
         if action.dest in ("model", "road"):
             action.required = False
+            action.help += f" (default: the --params-file's, else {getattr(defaults, action.dest)}, said at the start)"
     p.set_defaults(model=None, road=None)
 
     q = sub.add_parser("play", help="republish a bag's topics with their original timing",

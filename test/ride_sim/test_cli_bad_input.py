@@ -450,7 +450,7 @@ def test_every_file_writer_failing_part_way_leaves_the_old_file(capsys, tmp_path
     old = b"the old file"
     cases = [
         ("savefig", Figure, "savefig", ["model", "info", "half_car", "--plot", tmp_path / "m.png", "--overwrite"]),
-        ("savefig", Figure, "savefig", ["road", "show", "seed_sine_bump", "--model", "quarter_car", "--duration", "2",
+        ("savefig", Figure, "savefig", ["road", "show", "seed_sine_bump", "--model", "quarter_car", "--duration", "3",
                                         "--rate", "100", "--out", tmp_path / "r.png", "--overwrite"]),
         ("savetxt", road_export.np, "savetxt", ["road", "export", "seed_sine_bump", "--model", "quarter_car",
                                                 "--duration", "2", "--rate", "100", "--out", tmp_path / "r.csv",
