@@ -24,8 +24,10 @@ def config_from_args(args: argparse.Namespace, controller: str | None = None,
     """The RunConfig of the command line over the ``--params-file``; ``defaults`` gets the names of
     the model and road taken by default (given by neither)."""
     base: dict[str, Any] = {}
+    chosen: set[str] = set()  # keys the params file or the command line gives
     if getattr(args, "params_file", None):
         data = load_yaml(args.params_file)
+        chosen |= {str(k) for k in data}
         base.update(RunConfig.from_mapping(data, source=str(args.params_file), strict=True).to_mapping())
     values = dict(base)
     given = {
@@ -39,8 +41,9 @@ def config_from_args(args: argparse.Namespace, controller: str | None = None,
     for key, value in given.items():
         if value is not None:
             values[key] = value
+            chosen.add(key)
     if defaults is not None:
-        defaults += [key for key in ("model", "road") if key not in values]
+        defaults += [key for key in ("model", "road") if key not in chosen]
     return RunConfig.from_mapping(values, source="argument")
 
 

@@ -495,3 +495,127 @@ def test_tuned_passive_parameters_and_the_analysis_are_written_whole(capsys, tmp
     err = capsys.readouterr().err
     assert rc in (1, 2) and "No space left on device" in err, err
     assert passive.read_text() == "mine\n" and _names(tmp_path) == ["passive.yaml"]
+
+
+# ----------------------------------------------------------------------------------------------
+# issue 30, items 7 and 8: messages that mislead and silent acceptance. One line naming the key and
+# value, exit 2, nothing written.
+
+@pytest.mark.parametrize("setting, words", [
+    ("bodies.body.mass_kg=1e-30", ["bodies.body.mass_kg", "1e-30 kg", "plausible range 0.001-1e+06 kg"]),
+    ("links.tyre.stiffness_n_m=1e30", ["links.tyre.stiffness_n_m", "1e+30 N/m", "plausible range 1-1e+10 N/m"]),
+    ("bodies.body.mass_kg=0x10", ["--set bodies.body.mass_kg", "'0x10' is not a decimal number", "e.g. 16"]),
+    ("bodies.body.mass_kg=010", ["--set bodies.body.mass_kg", "'010'"]),
+    ("bodies.body.mass_kg=0b11", ["--set bodies.body.mass_kg", "'0b11'"]),
+    ("bodies.body.mass_kg=0o17", ["--set bodies.body.mass_kg", "'0o17'"]),
+    ("bodies.body.mass_kg=.inf", ["--set bodies.body.mass_kg", "'.inf'"]),
+    ("links.tyre.damping_n_s_m=nan", ["--set links.tyre.damping_n_s_m", "'nan'"]),
+    ("bodies.body={mass_kg: 5}", ["--set bodies.body", "lacks group, label", "--set bodies.body.mass_kg="]),
+])
+def test_set_values_that_used_to_mislead_or_pass(capsys, tmp_path, setting, words):
+    out = tmp_path / "x.npz"
+    line = refused(capsys, ["simulate", "-m", "quarter_car", "-r", "flat", "--duration", "0.1", "--set", setting,
+                            "--out", out], *words)
+    assert "unstable" not in line and "unrestrained" not in line
+    assert not out.exists()
+
+
+def test_a_whole_body_given_by_set_is_taken():
+    from ride_sim.model import load_model
+
+    before = load_model("quarter_car")
+    after = load_model("quarter_car", {"bodies.body": {"mass_kg": 300, "label": "b", "group": "vehicle"}})
+    lighter = next(b.mass_kg for b in before.bodies if b.name == "body") - 300
+    assert after.total_weight_n == pytest.approx(before.total_weight_n - lighter * 9.80665)
+
+
+@pytest.mark.parametrize("kind", ["model", "road", "controller", "params"])
+def test_a_key_given_twice_in_any_file(capsys, tmp_path, kind):
+    text = {"model": "name: m\nbodies:\n  b: {mass_kg: 10}\n  b: {mass_kg: 20}\n",
+            "road": "type: sine\namplitude_m: 0.01\nwavelength_m: 5\nspeed_m_s: 10\nstart_m: 0\namplitude_m: 0.5\n",
+            "controller": "type: skyhook\ndamping_n_s_m: 1000\ndamping_n_s_m: 2000\n",
+            "params": "/**:\n  ros__parameters:\n    duration_s: 1.0\n    duration_s: 2.0\n"}[kind]
+    line, key, first = {"model": (4, "b", 3), "road": (6, "amplitude_m", 2), "controller": (3, "damping_n_s_m", 2),
+                        "params": (4, "duration_s", 3)}[kind]
+    path = tmp_path / f"{kind}.yaml"
+    path.write_text(text)
+    argv = {"model": ["model", "info", path],
+            "road": ["simulate", "-m", "quarter_car_2dof", "-r", path, "--duration", "0.1"],
+            "controller": ["simulate", "-m", "quarter_car_2dof", "-r", "flat", "-c", path, "--duration", "0.1"],
+            "params": ["run", "--params-file", path, "--bag", tmp_path / "bag"]}[kind]
+    refused(capsys, argv, path, f"line {line}: key '{key}' given twice (first on line {first}")
+    assert not (tmp_path / "bag").exists()
+
+
+def test_run_without_road_says_which_road_and_model_it_takes(capsys, tmp_path, monkeypatch):
+    import ride_sim.cosim as cosim
+
+    calls = []
+
+    def fake_run(config, bag, **kwargs):
+        calls.append(config)
+        return cosim.RunOutcome(Path(bag), config, {"steps": config.n_steps}, {"/clock": 1}, {"/clock": 1}, tmp_path)
+
+    monkeypatch.setattr(cosim, "run", fake_run)
+    assert main(["run", "--duration", "0.1", "--bag", str(tmp_path / "bag"), "-q"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[:2] == ["model: quarter_car (default; --model to choose)",
+                       "road: seed_sine_bump (default; --road to choose)"]
+    assert calls[0].road == "seed_sine_bump"
+    assert main(["run", "-m", "quarter_car_2dof", "-r", "flat", "--duration", "0.1", "--bag", str(tmp_path / "b2"),
+                 "-q"]) == 0
+    assert "(default;" not in capsys.readouterr().out
+    params = tmp_path / "p.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    road: flat\n")
+    assert main(["run", "--params-file", str(params), "--duration", "0.1", "--bag", str(tmp_path / "b3"), "-q"]) == 0
+    assert capsys.readouterr().out.splitlines()[0] == "model: quarter_car (default; --model to choose)"
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--seed", str(2**70)], ["road_seed", str(2**70), "64-bit integer"]),
+    (["--seed", "-5"], ["road_seed", "-5"]),
+    (["--sensor-seed", str(2**64)], ["sensor_seed", str(2**64)]),
+    (["--clock-period", str(2**63)], ["clock_period_steps"]),
+])
+def test_bad_run_parameters_are_refused_before_any_node_starts(capsys, tmp_path, monkeypatch, args, words):
+    import ride_sim.cosim as cosim
+
+    def no_nodes(*a, **k):
+        raise AssertionError("a node was started")
+
+    monkeypatch.setattr(cosim, "run", no_nodes)
+    refused(capsys, ["run", "-m", "quarter_car", "-r", "flat", "--duration", "0.1", "--bag", tmp_path / "bag", *args],
+            *words)
+    assert not (tmp_path / "bag").exists()
+
+
+def test_road_show_refuses_a_psd_of_too_few_samples(capsys, tmp_path):
+    out = tmp_path / "r.png"
+    refused(capsys, ["road", "show", "seed_sine_bump", "--model", "quarter_car", "--duration", "1", "--rate", "1",
+                     "--out", out], "2 samples (1 s at 1 Hz)", "at least 256", "--duration", "--rate")
+    refused(capsys, ["road", "show", "seed_sine_bump", "--model", "quarter_car", "--duration", "2.54", "--rate", "100",
+                     "--out", out], "255 samples")
+    assert not out.exists()
+    assert main(["road", "show", "seed_sine_bump", "--model", "quarter_car", "--duration", "2.55", "--rate", "100",
+                 "--out", str(out)]) == 0 and out.stat().st_size > 0
+
+
+@pytest.mark.parametrize("controllers, words", [
+    ("nosuch", ["unknown controller 'nosuch'", "known: ", "pid_seed", "skyhook"]),
+    ("passive,pid_sed", ["unknown controller 'pid_sed'", "did you mean 'pid_seed'?"]),
+    ("passive,pid_seed,passive", ["'passive' twice"]),
+    ("passive,,lqr", ["empty controller name"]),
+    ("skyhook,passive", ["must start with passive"]),
+    ("./lqr.yaml", ["unknown controller './lqr.yaml'"]),
+])
+def test_report_seed_checks_the_controllers_before_creating_its_folder(capsys, tmp_path, controllers, words):
+    out = tmp_path / "report"
+    refused(capsys, ["report", "seed", "--quick", "--out", out, "--controllers", controllers], "--controllers", *words)
+    assert not out.exists()
+
+
+def test_a_refused_analysis_leaves_no_out_folder(capsys, tmp_path):
+    bag = tmp_path / "not_a_bag"
+    bag.mkdir()
+    refused(capsys, ["analyse", bag, "--out", tmp_path / "analysis"], bag, "not a rosbag2 bag")
+    assert not (tmp_path / "analysis").exists()
