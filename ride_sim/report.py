@@ -95,9 +95,10 @@ def analyse_bags(bags: Sequence[str | Path], out: str | Path | None = None, *, f
         folder = Path(out)
         folder.mkdir(parents=True, exist_ok=True)
         if figures:
-            for stale in (folder / "figures").glob("*.png"):  # an earlier analysis in this folder
+            earlier = set((folder / "figures").glob("*.png"))  # an earlier analysis in this folder
+            figs = make_figures(analyses, folder / "figures", problems)  # each replaced whole
+            for stale in earlier - {p for p, _ in figs}:  # removed once the new ones are written
                 stale.unlink()
-            figs = make_figures(analyses, folder / "figures", problems)
         files += write_csvs(tables, folder)
     doc = Document(title).paragraph("Bags: " + ", ".join(str(a.run.bag) for a in analyses))
     doc.heading("Definitions").bullets(DEFINITIONS)
