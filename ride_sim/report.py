@@ -16,6 +16,7 @@ from pathlib import Path
 
 from .analysis.document import Document
 from .errors import ConfigError
+from .paths import write_text_atomic
 
 
 @dataclass
@@ -94,9 +95,10 @@ def analyse_bags(bags: Sequence[str | Path], out: str | Path | None = None, *, f
         folder = Path(out)
         folder.mkdir(parents=True, exist_ok=True)
         if figures:
-            for stale in (folder / "figures").glob("*.png"):  # an earlier analysis in this folder
+            earlier = set((folder / "figures").glob("*.png"))  # an earlier analysis in this folder
+            figs = make_figures(analyses, folder / "figures", problems)  # each replaced whole
+            for stale in earlier - {p for p, _ in figs}:  # removed once the new ones are written
                 stale.unlink()
-            figs = make_figures(analyses, folder / "figures", problems)
         files += write_csvs(tables, folder)
     doc = Document(title).paragraph("Bags: " + ", ".join(str(a.run.bag) for a in analyses))
     doc.heading("Definitions").bullets(DEFINITIONS)
@@ -108,7 +110,7 @@ def analyse_bags(bags: Sequence[str | Path], out: str | Path | None = None, *, f
     markdown = doc.markdown()
     if out is not None:
         folder = Path(out)
-        (folder / "analysis.md").write_text(markdown)
-        (folder / "analysis.html").write_text(doc.html())
+        write_text_atomic(folder / "analysis.md", markdown)
+        write_text_atomic(folder / "analysis.html", doc.html())
         files += [folder / "analysis.md", folder / "analysis.html"] + [p for p, _ in figs]
     return Analysis(analyses, tables, markdown, files, figs, problems)
