@@ -19,6 +19,7 @@ from ride_sim import cosim
 from ride_sim import topics as itf
 from ride_sim.analysis.rundata import load_run
 from ride_sim.bags import BagReader
+from ride_sim.errors import ConfigError
 from ride_sim.ros.domains import isolated_ros_env, reserve_domain
 from ride_sim.runconfig import RunConfig
 
@@ -140,14 +141,44 @@ def test_signal_to_ride_sim_run_stops_everything_and_finalises_the_bag(tmp_path,
     assert any("steps recorded" in p for p in run.problems)
 
 
-def test_crashed_plant_stops_every_node_and_the_run_fails(tmp_path):
+def when_first_command(action):
+    """An on_started hook: run ``action(group)`` in a thread as soon as the plant logs that it took
+    its first command (step 1 of the run: the earliest crash that leaves steps to analyse)."""
+    def hook(group):
+        def wait_and_act():
+            end = time.monotonic() + 120
+            while "command_source" not in group["plant"].stderr_tail() and time.monotonic() < end:
+                time.sleep(0.005)
+            action(group)
+        threading.Thread(target=wait_and_act, daemon=True).start()
+    return hook
+
+
+@pytest.mark.parametrize("when", ["first_command", "2_percent"])
+def test_crashed_plant_stops_every_node_and_the_run_fails(tmp_path, when):
+    # the run's description (latched, sent once before the first step) is in the bag however early
+    # the plant dies: the plant steps only once the recorder says it holds it
     config = RunConfig(controller="pid_seed", duration_s=20.0)
+    kill = (lambda g: g["plant"].send_signal(signal.SIGKILL))
+    hook = when_first_command(kill) if when == "first_command" else when_progress(0.02, kill)
     with pytest.raises(cosim.RunInterrupted, match="plant node stopped"):
-        cosim.run(config, tmp_path / "bag", progress=False, log_dir=tmp_path / "logs",
-                  on_started=when_progress(0.02, lambda g: g["plant"].send_signal(signal.SIGKILL)))
+        cosim.run(config, tmp_path / "bag", progress=False, log_dir=tmp_path / "logs", on_started=hook)
     assert no_process_left(tmp_path / "logs")
-    run = load_run(tmp_path / "bag")
+    with BagReader(tmp_path / "bag") as bag:
+        assert bag.count(itf.RUN_CONFIG.name) == 1  # the run's description, however early it died
+    if when == "first_command":
+        # the steps of a state block the plant had not sent yet died with it: a bag with no state
+        # message yet says so, naming what it lacks, not the run configuration
+        try:
+            run = load_run(tmp_path / "bag")
+        except ConfigError as exc:
+            assert "no message on /ride_sim/state" in str(exc) and itf.RUN_CONFIG.name + " (1 message)" in str(exc)
+            return
+    else:
+        run = load_run(tmp_path / "bag")
+    assert run.document["run"]["controller"] == "pid_seed"
     assert run.t_s.size > 0
+    assert any("steps recorded" in p for p in run.problems)
 
 
 def test_existing_bag_needs_overwrite_on_the_command_line(tmp_path):
