@@ -13,15 +13,20 @@ export RMW_IMPLEMENTATION := rmw_fastrtps_cpp
 setup: $(STAMP)
 
 $(STAMP): setup.py setup.cfg requirements-ros.txt requirements-dev.txt
-	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -r requirements-ros.txt -r requirements-dev.txt
-	$(PY) -m pip install --quiet -e .
+	@test -x $(PY) || { echo "creating $(VENV) with $(PYTHON)"; $(PYTHON) -m venv $(VENV); }
+	@echo "upgrading pip in $(VENV) (1/3) ..."
+	@$(PY) -m pip install --quiet --upgrade pip
+	@echo "installing the ROS 2 wheels and the test tools (2/3): about 3 min and ~900 MB on first use (see README.md) ..."
+	@$(PY) -m pip install --progress-bar on -r requirements-ros.txt -r requirements-dev.txt
+	@echo "installing ride_sim itself (3/3) ..."
+	@$(PY) -m pip install --progress-bar on -e .
 	@touch $(STAMP)
+	@echo "installed in $(VENV)"
 
 run: $(STAMP)
 	$(VENV)/bin/ride-sim run --model quarter_car --road seed_sine_bump --duration 5 --rate 1000 \
 		--compare passive,pid_seed,pid_tuned --bag out/bags/default --overwrite
+	@echo "next: $(VENV)/bin/ride-sim analyse out/bags/default/passive out/bags/default/pid_tuned --out out/analysis --overwrite"
 
 # Two workers (pytest-xdist): most of the suite's wall time is node processes starting, DDS
 # discovery and runs paced by the clock, which overlap; tests sharing a costly fixture stay on one
