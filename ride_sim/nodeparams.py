@@ -1,9 +1,9 @@
 """Every parameter of every ride_sim node, in one place, without ROS.
 
 The nodes declare these (:mod:`ride_sim.ros.params`), ``--help`` lists them, and the shipped
-parameter file ``config/run/default.yaml`` and the README's parameter tables are generated from
+parameter file ``config/run/default.yaml`` and the parameter table of docs/PARAMETERS.md are generated from
 them (:func:`parameter_file_text`, :func:`markdown_table`); ``test/ride_sim/test_nodeparams.py`` checks
-that the shipped file and the README are what these generate.
+that the shipped file and docs/PARAMETERS.md are what these generate.
 
 A ROS 2 parameter file has the run parameters (:data:`~ride_sim.runconfig.RUN_PARAMETER_DOCS`,
 shared by every node) in its ``/**:`` section, and each node's own in a section named after the
@@ -179,7 +179,7 @@ def parameter_file_text(nodes: dict[str, tuple[NodeParameter, ...]] | None = Non
 
 
 def markdown_table(nodes: dict[str, tuple[NodeParameter, ...]] | None = None) -> str:
-    """The README's parameter table: every parameter of every node."""
+    """The parameter table of docs/PARAMETERS.md: every parameter of every node."""
     nodes = NODE_PARAMETERS if nodes is None else nodes
     rows = ["| node | parameter | type | default | meaning |", "|---|---|---|---|---|"]
     for p in run_parameters():

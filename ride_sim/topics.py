@@ -2,7 +2,7 @@
 
 Only standard message types are used, so a bag opens in any ROS 2 tool without this package.
 Named arrays travel as sensor_msgs/JointState (a header with the sim-time stamp, names, and
-parallel float64 arrays). The README's topic table is generated from :data:`TOPICS`.
+parallel float64 arrays). The topic table of docs/USAGE.md is generated from :data:`TOPICS`.
 """
 
 from __future__ import annotations

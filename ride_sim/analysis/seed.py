@@ -1,8 +1,8 @@
 """The seed paper's Tables 4-6 and how our runs are compared with them (no runs here).
 
-The seed (Sandhya Nagamani, Srinivasa Rao, Adinarayana, "Minimization of Human Body Responses
-Due to Automobile Vibrations in Quarter Car and Half Car Models Using PID Controller"; text in
-``shared/seed/000_17bd344f704fed4d.txt``) reports three experiments in its Tables 4-6: the quarter
+The seed (M.V.V.K. Sandhya Nagamani, S. Srinivasa Rao, S. Adinarayana, "Minimization of Human Body
+Responses Due to Automobile Vibrations in Quarter Car and Half Car Models Using PID Controller";
+cited in CITATION.cff, its text is not part of the repository) reports three experiments in its Tables 4-6: the quarter
 car on a sinusoidal irregularity, the quarter car on a random road, and the half car on the
 sinusoidal irregularity, each passive and "with PID". This module holds the seed's numbers, the
 assumptions read from the specifications stored in bags, the side-by-side tables and the
@@ -24,7 +24,9 @@ import yaml
 
 from .report_tables import Table, percent_decrease
 
-SEED_SOURCE = "shared/seed/000_17bd344f704fed4d.txt"
+# how the report names the seed: the paper itself (CITATION.cff), not where a copy of its text is kept
+SEED_SOURCE = ("Sandhya Nagamani, Srinivasa Rao, Adinarayana, \"Minimization of Human Body Responses Due to "
+               "Automobile Vibrations in Quarter Car and Half Car Models Using PID Controller\"")
 
 # The seed's Tables 4-6 (rows: component as printed, our segment key, without PID, with PID,
 # "% Decrease" as printed) and its PID gains (P, I, D per model), as data: ride_sim/data/seed_tables.yaml.

@@ -4,7 +4,7 @@
 # pitch acceleration, rad/s^2). Read by ride_sim/analysis/seed.py.
 source: M.V.V.K. Sandhya Nagamani, S. Srinivasa Rao, S. Adinarayana, "Minimization of Human Body Responses
   Due to Automobile Vibrations in Quarter Car and Half Car Models Using PID Controller", Tables 4, 5 and
-  6 (shared/seed/000_17bd344f704fed4d.txt)
+  6 (cited in CITATION.cff)
 columns: [component as printed, our segment, without PID, with PID, '% Decrease as printed']
 tables:
   table_4:

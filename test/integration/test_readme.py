@@ -1,10 +1,12 @@
-"""The README documents what the code does (topics, commands)."""
+"""The README and the docs document what the code does (topics, commands)."""
 
 from pathlib import Path
 
 from ride_sim.topics import markdown_table
 
-README = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+ROOT = Path(__file__).resolve().parents[2]
+README = (ROOT / "README.md").read_text()
+USAGE = (ROOT / "docs" / "USAGE.md").read_text()
 
 
 def test_readme_starts_with_the_two_commands():
@@ -13,5 +15,15 @@ def test_readme_starts_with_the_two_commands():
     assert any(line.strip().startswith("make test") for line in head)
 
 
-def test_readme_topic_table_is_the_code_table():
-    assert markdown_table() in README
+def test_usage_topic_table_is_the_code_table():
+    assert markdown_table() in USAGE
+
+
+def test_readme_links_into_docs_exist():
+    # every docs/... file and picture the README names is in the repository
+    import re
+
+    named = set(re.findall(r"\((docs/[^)\s]+)\)", README)) | set(re.findall(r"`(docs/[^`\s]+)`", README))
+    assert named, "the README names no docs file"
+    for path in sorted(named):
+        assert (ROOT / path).exists(), path

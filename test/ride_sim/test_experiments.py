@@ -71,7 +71,7 @@ def test_seed_tables_next_to_ours(report):
 def test_seed_data_are_the_seed_text():
     """Every number copied from the seed appears in its Tables 4-6 as printed."""
     if not SEED_TEXT.exists():
-        pytest.skip(f"the seed paper is not at {SEED_TEXT}: shared/ is not beside this checkout")
+        pytest.skip(f"the seed paper's text (cited in CITATION.cff, not part of the repository) is not at {SEED_TEXT}")
     text = SEED_TEXT.read_text()
     tables = text[text.index("Table 4: Percentage"):]
     for table, rows_ in (("Table 4", seed.SEED_TABLE_4), ("Table 5", seed.SEED_TABLE_5), ("Table 6", seed.SEED_TABLE_6)):

@@ -141,7 +141,7 @@ def test_seat_position_is_a_parameter():
 
 
 def test_rigid_seat_human_matches_reference_checks():
-    # shared/reference/models.md: Wan & Schimmels rigid-seat modes about 4.4, 12.4, 19.4, 34.0 Hz
+    # docs/MODELS.md, "Provenance": Wan & Schimmels rigid-seat modes about 4.4, 12.4, 19.4, 34.0 Hz
     r = rigid_seat_response(load_model("half_car_wan_schimmels"))
     np.testing.assert_allclose(r.natural_frequencies_hz, [4.4, 12.4, 19.4, 34.0], rtol=0.02)
     head = r.segments.index("head")
@@ -212,7 +212,7 @@ def test_minimal_model_builds():
 
 def test_every_shipped_model_value_carries_a_provenance_tag():
     """A line of config/models that sets a number says where it comes from: [S], [L], [A]
-    (shared/reference/models.md); values given as ${parameter} inherit the parameter's tag."""
+    (docs/MODELS.md, "Provenance"); values given as ${parameter} inherit the parameter's tag."""
     import re
     from pathlib import Path
 

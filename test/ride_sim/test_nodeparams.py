@@ -1,4 +1,4 @@
-"""Every node parameter in one table: the shipped parameter file and the README agree with it."""
+"""Every node parameter in one table: the shipped parameter file and docs/PARAMETERS.md agree with it."""
 
 from __future__ import annotations
 
@@ -42,9 +42,9 @@ def test_the_shipped_file_lists_every_parameter_of_every_node_with_its_default_a
     RunConfig.from_mapping(data["/**"]["ros__parameters"], source="default.yaml")
 
 
-def test_the_readme_table_is_the_generated_one():
-    readme = (ROOT / "README.md").read_text()
-    assert markdown_table() in readme
+def test_the_docs_table_is_the_generated_one():
+    doc = (ROOT / "docs" / "PARAMETERS.md").read_text()
+    assert markdown_table() in doc
 
 
 def test_each_node_parameter_once_per_node():

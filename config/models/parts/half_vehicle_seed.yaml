@@ -19,7 +19,7 @@ links:
   rear_tyre: {kind: tyre, lower: road.rear, upper: rear_axle, stiffness_n_m: 155900.0, damping_n_s_m: 0.0}     # [S] K1, C1
   # Suspension values are not in the seed [A]: from ride frequencies 1.2 Hz front and 1.35 Hz
   # rear (flat-ride rule), tyre in series, damping ratio 0.25; static body load 289.0 kg front
-  # and 216.1 kg rear (shared/reference/models.md section 2).
+  # and 216.1 kg rear (docs/MODELS.md, "Provenance").
   front_suspension:
     kind: suspension
     lower: front_axle
