@@ -16,7 +16,7 @@ $(STAMP): setup.py setup.cfg requirements-ros.txt requirements-dev.txt
 	@test -x $(PY) || { echo "creating $(VENV) with $(PYTHON)"; $(PYTHON) -m venv $(VENV); }
 	@echo "upgrading pip in $(VENV) (1/3) ..."
 	@$(PY) -m pip install --quiet --upgrade pip
-	@echo "installing the ROS 2 wheels and the test tools (2/3): about 2-3 min and ~900 MB on first use ..."
+	@echo "installing the ROS 2 wheels and the test tools (2/3): about 1.5-3 min and ~900 MB on first use ..."
 	@$(PY) -m pip install --progress-bar on -r requirements-ros.txt -r requirements-dev.txt
 	@echo "installing ride_sim itself (3/3) ..."
 	@$(PY) -m pip install --progress-bar on -e .
