@@ -2,17 +2,23 @@
 
 Per sensor (a plant output name), in this order, once per loop sample k (rate f_s, dt = 1/f_s):
 
-1. low-pass (``lowpass_hz`` f_c, first order; None: none): the true signal held over the sample
-   (the plant's ZOH) filtered exactly, l_k+1 = a l_k + (1 - a) x_k, a = exp(-2 pi f_c dt);
-2. bias (``bias``, in the output's SI unit) and white noise of one-sided power spectral density
-   ``noise_density``^2 (``noise_density`` in unit/sqrt(Hz)): a Gaussian sample of standard
-   deviation noise_density * sqrt(f_s / 2) per loop sample (white up to f_s / 2);
-3. sample and hold at ``sample_rate_hz`` (None: every loop sample; it must divide the loop rate):
+1. white noise of one-sided power spectral density ``noise_density``^2 (``noise_density`` in
+   unit/sqrt(Hz)), added to the true signal *before* the low-pass, as in a real sensor whose
+   conditioner filters its own noise;
+2. low-pass (``lowpass_hz`` f_c, first order; None: none): the true signal held over the sample
+   (the plant's ZOH) filtered exactly, l_k+1 = a l_k + (1 - a) x_k, a = exp(-2 pi f_c dt), and the
+   noise as continuous white noise through the same filter, sampled exactly: n_k+1 = a n_k + w_k,
+   w_k Gaussian of variance s^2 (1 - a^2), so n is stationary (it starts so) with
+   s = noise_density * sqrt(pi f_c / 2), the r.m.s. over the filter's noise bandwidth pi f_c / 2,
+   whatever the loop rate. Without a low-pass the noise is a Gaussian sample of standard deviation
+   noise_density * sqrt(f_s / 2) per loop sample (white up to f_s / 2);
+3. bias (``bias``, in the output's SI unit);
+4. sample and hold at ``sample_rate_hz`` (None: every loop sample; it must divide the loop rate):
    the reading changes only every f_s / sample_rate_hz loop samples;
-4. quantisation (``quantisation``: the step, unit; 0: none): round to the nearest multiple.
+5. quantisation (``quantisation``: the step, unit; 0: none): round to the nearest multiple.
 
 Every sensor draws its noise from a stream of its own, seeded by (``seed``, its name), one draw
-per loop sample whatever the other sensors are: a sensor's readings do not depend on which other
+per loop sample (a filtered noise: one more for its start) whatever the other sensors are: a sensor's readings do not depend on which other
 sensors a run has, so the offline engine and the plant node, calling :meth:`SensorStage.apply`
 with the same values in the same order, read the same numbers. Defaults are off: without a
 sensor model a reading is the plant output itself, bit for bit.
@@ -61,12 +67,14 @@ class SensorModel:
 #: https://www.automation.com/article/the-difference-between-lvdt-resolution-and-repeata);
 #: [L] a monolithic conditioner (AD698, Analog Devices data sheet Rev. B) is linear to 0.05 % of
 #: full scale (not modelled: a static gain error). [A] the numbers: a 16-bit converter over
-#: +-100 mm (3.05 um per step), noise 0.01 % of full scale in a 250 Hz band (10 um rms: density
-#: 1e-5 / sqrt(250) = 6.3e-7 m/sqrt(Hz)), the conditioner's 250 Hz low-pass.
+#: +-100 mm (3.05 um per step), noise 0.01 % of full scale = 10 um rms at the output of the
+#: conditioner's 250 Hz first-order low-pass (density 1e-5 / sqrt(pi 250 / 2) = 5.05e-7 m/sqrt(Hz)
+#: over its noise bandwidth of 393 Hz; with the 3.05 um steps a reading's noise is 10.04 um rms).
+LVDT_NOISE_RMS_M = 1e-5  # [A] 0.01 % of 100 mm, r.m.s. after the 250 Hz low-pass
 SENSOR_PRESETS = {
     "mems_accelerometer": SensorModel(noise_density=75e-6 * G_M_S2, quantisation=G_M_S2 / 51_200,
                                       lowpass_hz=250.0, sample_rate_hz=1000.0, preset="mems_accelerometer"),
-    "lvdt": SensorModel(noise_density=1e-5 / math.sqrt(250.0), quantisation=0.2 / 2**16, lowpass_hz=250.0,
+    "lvdt": SensorModel(noise_density=LVDT_NOISE_RMS_M / math.sqrt(math.pi * 250.0 / 2.0), quantisation=0.2 / 2**16, lowpass_hz=250.0,
                         preset="lvdt"),
 }
 _KEYS = ("noise_density", "bias", "quantisation", "lowpass_hz", "sample_rate_hz")
@@ -102,6 +110,17 @@ def parse_sensor_model(value: Any, key: str = "sensors") -> SensorModel:
     return replace(base, **changes)
 
 
+def noise_rms(model: SensorModel) -> float:
+    """The r.m.s. of a sensor's noise at its low-pass output, noise_density * sqrt(pi f_c / 2)
+    (continuous white noise through the first-order filter); without a low-pass it depends on
+    the loop rate (noise_density * sqrt(f_s / 2)) and this is inf (unbounded band)."""
+    if not model.noise_density:
+        return 0.0
+    if not model.lowpass_hz:
+        return math.inf
+    return model.noise_density * math.sqrt(math.pi * model.lowpass_hz / 2.0)
+
+
 class SensorStage:
     """The sensor models of one run, applied to the sensor values in ``sensor_names`` order."""
 
@@ -130,8 +149,12 @@ class SensorStage:
                     raise ConfigError(f"{m.sample_rate_hz:g} Hz does not divide the loop rate {self.rate_hz:g} Hz",
                                       key=f"sensor_models.{name}.sample_rate_hz")
             a = math.exp(-2.0 * math.pi * m.lowpass_hz * dt) if m.lowpass_hz else None
-            sigma = m.noise_density * math.sqrt(self.rate_hz / 2.0)
-            self._entries.append([i, name, m, a, sigma, hold])
+            if a is None:
+                sigma = start = m.noise_density * math.sqrt(self.rate_hz / 2.0)  # white to f_s / 2
+            else:  # filtered noise (module docstring): stationary s, innovation s sqrt(1 - a^2)
+                start = noise_rms(m)
+                sigma = start * math.sqrt(1.0 - a * a)
+            self._entries.append([i, name, m, a, sigma, hold, start])
         self.reset()
 
     @property
@@ -144,22 +167,25 @@ class SensorStage:
         for entry in self._entries:
             name = entry[1]
             rng = np.random.default_rng([self.seed, zlib.crc32(name.encode())])
-            self._state[name] = {"rng": rng, "filtered": None, "held": 0.0}
+            self._state[name] = {"rng": rng, "filtered": None, "noise": None, "held": 0.0}
 
     def apply(self, values: np.ndarray) -> np.ndarray:
         """The readings for one loop sample (a new array; ``values`` is not changed)."""
         out = np.array(values, dtype=float, copy=True)
-        for i, name, m, a, sigma, hold in self._entries:
+        for i, name, m, a, sigma, hold, start in self._entries:
             st = self._state[name]
             x = out[i]
             if a is not None:
                 if st["filtered"] is None:
                     st["filtered"] = x  # starts settled on the first value (at rest: 0)
-                reading = st["filtered"]
+                    st["noise"] = start * st["rng"].standard_normal() if sigma else 0.0  # stationary
+                reading = st["filtered"] + st["noise"]
                 st["filtered"] = a * st["filtered"] + (1.0 - a) * x
+                if sigma:
+                    st["noise"] = a * st["noise"] + sigma * st["rng"].standard_normal()
             else:
-                reading = x
-            reading = reading + m.bias + (sigma * st["rng"].standard_normal() if sigma else 0.0)
+                reading = x + (sigma * st["rng"].standard_normal() if sigma else 0.0)
+            reading = reading + m.bias
             if self._k % hold == 0:
                 st["held"] = reading
             reading = st["held"]

@@ -9,7 +9,7 @@ import pytest
 import scipy.signal
 
 from ride_sim.errors import ConfigError
-from ride_sim.sensors import SENSOR_PRESETS, SensorStage
+from ride_sim.sensors import LVDT_NOISE_RMS_M, SENSOR_PRESETS, SensorStage, noise_rms
 
 FS = 1000.0
 
@@ -31,6 +31,11 @@ def test_white_noise_psd_is_the_density_squared(density):
     assert np.std(x) == pytest.approx(density * math.sqrt(FS / 2), rel=0.01)
 
 
+def filtered_noise_psd(f: np.ndarray, rms: float, a: float) -> np.ndarray:
+    """One-sided PSD of the stationary AR(1) n_k+1 = a n_k + w_k of variance rms^2 at FS."""
+    return 2.0 / FS * rms**2 * (1 - a * a) / np.abs(1 - a * np.exp(-2j * np.pi * f / FS)) ** 2
+
+
 def test_mems_preset_noise_level_and_step():
     m = SENSOR_PRESETS["mems_accelerometer"]
     assert m.noise_density == pytest.approx(75e-6 * 9.80665)  # ADXL357 data sheet: 75 ug/sqrt(Hz)
@@ -40,10 +45,38 @@ def test_mems_preset_noise_level_and_step():
     x = readings(stage, np.zeros((n, 1)))[:, 0]
     f, p = scipy.signal.welch(x, fs=FS, nperseg=2048)
     band = (f > 5) & (f < 480)
-    # white noise plus uniform quantisation noise q^2 / 12 spread over 0..fs/2
-    expected = m.noise_density**2 + m.quantisation**2 / 12 / (FS / 2)
-    assert np.mean(p[band]) == pytest.approx(expected, rel=0.03)
+    # the noise goes through the 250 Hz low-pass (the sampled continuous filter), plus uniform
+    # quantisation noise q^2 / 12 spread over 0..fs/2
+    a = math.exp(-2 * math.pi * m.lowpass_hz / FS)
+    expected = filtered_noise_psd(f[band], noise_rms(m), a) + m.quantisation**2 / 12 / (FS / 2)
+    assert np.mean(p[band] / expected) == pytest.approx(1.0, rel=0.03)
+    # its r.m.s.: the density over the filter's noise bandwidth pi f_c / 2 (1.49 mg), plus q^2 / 12
+    assert noise_rms(m) == pytest.approx(m.noise_density * math.sqrt(math.pi * 250.0 / 2))
+    assert np.std(x) == pytest.approx(math.sqrt(noise_rms(m) ** 2 + m.quantisation**2 / 12), rel=0.02)
+    # well below the corner the first-order filter sampled at 4 f_c reads 1.2 x the density^2:
+    # the filtered noise above f_s / 2 aliases down (docs/HARDWARE_PRESETS.md)
+    low = (f > 5) & (f < 20)
+    assert np.mean(p[low]) / m.noise_density**2 == pytest.approx(
+        math.pi * m.lowpass_hz / FS * (1 + a) / (1 - a), rel=0.05)
     assert np.all(np.abs(x / m.quantisation - np.round(x / m.quantisation)) < 1e-6)
+
+
+@pytest.mark.parametrize("rate_hz", [1000.0, 4000.0])
+def test_lvdt_preset_reads_its_documented_rms_at_any_loop_rate(rate_hz):
+    """docs/HARDWARE_PRESETS.md: 10 um rms at the output of the 250 Hz low-pass (10.04 um with the
+    3.05 um converter steps), on zero input. The tolerance is 4 standard errors of the variance
+    estimate of n samples of the AR(1) noise: var(s^2) = 2 sigma^4 / n (1 + a^2) / (1 - a^2)."""
+    m = SENSOR_PRESETS["lvdt"]
+    assert noise_rms(m) == pytest.approx(LVDT_NOISE_RMS_M, rel=1e-12) and LVDT_NOISE_RMS_M == 1e-5
+    assert m.quantisation == pytest.approx(0.2 / 2**16)
+    n = 1 << 15
+    stage = SensorStage(["suspension.deflection"], {"suspension.deflection": "lvdt"}, rate_hz, seed=3)
+    x = readings(stage, np.zeros((n, 1)))[:, 0]
+    a = math.exp(-2 * math.pi * m.lowpass_hz / rate_hz)
+    documented = math.sqrt(LVDT_NOISE_RMS_M**2 + m.quantisation**2 / 12)
+    assert documented * 1e6 == pytest.approx(10.04, abs=0.005)
+    standard_error = math.sqrt(2.0 / n * (1 + a * a) / (1 - a * a)) * documented**2
+    assert abs(np.mean(x**2) - documented**2) < 4 * standard_error
 
 
 def test_low_pass_step_is_the_exact_first_order_response():
