@@ -172,6 +172,8 @@ class ActuatorDynamics:
 #: doi:10.1177/1045389X21991237 [L, for an actuator of another type: no figure was found for a
 #: linear-motor or tubular permanent-magnet actuator such as Gysen et al.'s, IEEE Trans. Veh.
 #: Technol. 59(3) (2010), doi:10.1109/TVT.2009.2038706].
+#: The lag acts after the actuator's ``rate_limit_n_s`` on the command: with the shipped models'
+#: 3e5 N/s a 1 kN step reaches 63 % after 3.21 ms at 1 kHz, not 1.73 ms (docs/HARDWARE_PRESETS.md).
 ELECTROMAGNETIC_BANDWIDTH_HZ = 92.0
 ACTUATOR_PRESETS = {
     "hydraulic": ActuatorDynamics("first_order", time_constant_s=1.0 / 60.0, preset="hydraulic"),

@@ -103,3 +103,47 @@ def test_lqr_and_batch_runs_take_the_actuator_states():
         scale = np.abs(ref.output(name)).max()
         assert scale > 0
         assert np.abs(batch.output(name)[0] - ref.output(name)).max() <= 1e-9 * scale
+
+
+def staircase_lag(t: np.ndarray, levels: list[float], dt: float, tau: float) -> np.ndarray:
+    """Closed form: a first-order lag driven by a command that takes ``levels[k]`` from k dt on."""
+    steps = np.diff([0.0] + levels)
+    return sum(d * np.where(t > k * dt, 1.0 - np.exp(-(t - k * dt) / tau), 0.0) for k, d in enumerate(steps))
+
+
+def time_to_63_percent(levels: list[float], dt: float, tau: float) -> float:
+    import scipy.optimize
+
+    final = levels[-1]
+    return scipy.optimize.brentq(lambda t: staircase_lag(np.array([t]), levels, dt, tau)[0] - (1 - math.exp(-1)) * final,
+                                 1e-9, 0.1)
+
+
+@pytest.mark.parametrize("rate_limit, t63_ms", [(3e5, 3.21), (3.1e6, 1.73)])
+def test_electromagnetic_step_with_the_slew_limit_takes_the_time_the_docs_state(rate_limit, t63_ms):
+    """docs/HARDWARE_PRESETS.md: the 1.73 ms is the lag alone; with the shipped models' command slew
+    limit of 3e5 N/s a 1 kN step reaches 63 % after 3.21 ms at 1 kHz (the command rises 300 N a
+    sample), with 3.1e6 N/s (F_peak / tau of East et al.'s actuator) at the lag itself."""
+    tau = 1.0 / (2 * math.pi * 92.0)
+    model = load_model("quarter_car_2dof", {"actuators.suspension.rate_limit_n_s": rate_limit,
+                                            "actuators.suspension.dynamics": "electromagnetic"})
+    assert model.actuators[0].rate_limit_n_s == rate_limit
+    force, command = step_force(model, 1000.0, 30)
+    dt = 1.0 / RATE_HZ
+    levels = [min(1000.0, rate_limit * dt * (k + 1)) for k in range(30)]
+    np.testing.assert_allclose(command, levels, rtol=0, atol=1e-9)  # the slew-limited command
+    t = np.arange(30) * dt
+    np.testing.assert_allclose(force, staircase_lag(t, levels, dt, tau), rtol=0, atol=1e-9)
+    assert time_to_63_percent(levels, dt, tau) * 1e3 == pytest.approx(t63_ms, abs=0.005)
+
+
+def test_electromagnetic_lag_under_the_shipped_slew_limit_as_a_continuous_ramp():
+    """As the loop rate grows the 3e5 N/s command becomes a ramp: 63 % of 1 kN after 3.66 ms."""
+    tau = 1.0 / (2 * math.pi * 92.0)
+    ramp_s = 1000.0 / 3e5
+    # ramp of slope R to F over T, then held: y(t > T) = F - R tau e^(-t/tau) (e^(T/tau) - 1)
+    t63 = -tau * math.log((1 - (1 - math.exp(-1))) * 1000.0 / (3e5 * tau * (math.exp(ramp_s / tau) - 1)))
+    assert t63 * 1e3 == pytest.approx(3.66, abs=0.005)
+    dt = 1e-6
+    levels = [min(1000.0, 3e5 * dt * (k + 1)) for k in range(int(ramp_s / dt) + 2)]
+    assert time_to_63_percent(levels, dt, tau) == pytest.approx(t63, rel=1e-3)
