@@ -51,9 +51,11 @@ STEP_ROAD = {"type": "step", "height_m": STEP_M, "rise_length_m": 0.0, "start_m"
 
 def pid(model, scale: float):
     """The CTMS PID. Its ideal derivative Kd Y' is Kd times the measured deflection rate (a plant
-    output, so exact); P and I act on the deflection (backward-Euler integral). A backward-
-    difference derivative of the deflection instead gives 9.64 and 5.35 mm at 1 kHz (+0.2 % and
-    +6 %; 9.624 and 5.052 mm at 10 kHz): the half-sample lag of the difference, not the plant."""
+    output, so exact); P and I act on the deflection (backward-Euler integral). The "within 1 %"
+    holds only so (measured: 9.665 and 5.078 mm at 1 kHz, +0.45 % and +0.53 %). A backward-
+    difference derivative of the deflection instead gives 9.642 and 5.349 mm at 1 kHz (+0.20 % and
+    +5.90 %; 9.624 and 5.052 mm at 10 kHz): the half-sample lag of the difference, not the plant
+    (:func:`test_backward_difference_derivative_is_not_within_one_percent_at_doubled_gains`)."""
     return build_controller(pid_spec(scale), model, RATE_HZ, actuator_delay_steps=0)
 
 
@@ -97,6 +99,8 @@ def test_open_loop_poles_are_the_ctms_ones():
 
 @pytest.mark.parametrize("scale, quoted_mm", [(1.0, 9.62), (2.0, 5.05)])
 def test_step_peak_within_one_percent_at_1khz(scale, quoted_mm):
+    """Within 1 % with the derivative taken from the measured deflection rate (:func:`pid`): +0.45 %
+    and +0.53 %; not with a backward-difference derivative (+5.9 % at doubled gains)."""
     reference = continuous_peak_m(scale)
     assert reference * 1e3 == pytest.approx(quoted_mm, abs=0.006)  # our own solution gives the quoted figure
     model = bus_model()
@@ -104,6 +108,28 @@ def test_step_peak_within_one_percent_at_1khz(scale, quoted_mm):
     res = simulate(model, road, pid(model, scale), duration_s=3.0, rate_hz=RATE_HZ, actuator_delay_steps=0)
     peak = float(np.max(np.abs(res.output("suspension.deflection"))))
     assert peak == pytest.approx(reference, rel=0.01)
+
+
+def backward_difference_pid(model, scale: float, rate_hz: float = RATE_HZ):
+    """The same PID with its derivative the backward difference of the deflection (no filter)."""
+    spec = {"name": "ctms_pid_bd", "type": "pid", "anti_windup": "none", "integral": "backward_euler",
+            "derivative_filter_s": 0.0,
+            "loops": {"y": {"measure": "suspension.deflection",
+                            "gains": {"p": scale * KP, "i": scale * KI, "d": scale * KD}, "actuators": "suspension"}}}
+    return build_controller(spec, model, rate_hz, actuator_delay_steps=0)
+
+
+@pytest.mark.parametrize("scale, rate_hz, error_percent", [(1.0, RATE_HZ, 0.20), (2.0, RATE_HZ, 5.90),
+                                                           (2.0, 10 * RATE_HZ, 0.02)])
+def test_backward_difference_derivative_is_not_within_one_percent_at_doubled_gains(scale, rate_hz, error_percent):
+    """The condition of the README's "within 1 %": the derivative from the measured deflection rate.
+    A backward-difference derivative misses by +5.9 % at doubled gains at 1 kHz (its half-sample
+    lag), and is within 1 % again at 10 kHz."""
+    model = bus_model()
+    res = simulate(model, build_road(STEP_ROAD), backward_difference_pid(model, scale, rate_hz), duration_s=3.0,
+                   rate_hz=rate_hz, actuator_delay_steps=0)
+    peak = float(np.max(np.abs(res.output("suspension.deflection"))))
+    assert 100 * (peak / continuous_peak_m(scale) - 1) == pytest.approx(error_percent, abs=0.02)
 
 
 def test_ideal_step_without_its_impulse_is_11_percent_low():
@@ -155,7 +181,8 @@ def test_zero_delay_batch_equals_the_per_step_loop():
 @pytest.mark.ros
 def test_doubled_gains_without_delay_in_lockstep_equal_the_offline_engine(tmp_path):
     """actuator_delay_steps 0 in the co-simulation: the plant sends measurement k before step k and
-    waits for its answer; the run equals the offline engine bit for bit, peak within 1 %."""
+    waits for its answer; the run equals the offline engine bit for bit, peak within 1 % (derivative from
+    the measured deflection rate)."""
     import yaml
 
     from ride_sim.comparison import max_relative_error
