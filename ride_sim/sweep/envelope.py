@@ -45,8 +45,16 @@ the passive values and F0 the actuator's force limit; rho = 1e-6 makes the force
 bound is of the ride, not of the effort). ``scipy.linalg.solve_discrete_are`` gives the gain,
 ``scipy.linalg.solve_discrete_lyapunov`` the stationary covariance. Full state means the
 controller knows every state, the road height and tyre deflection included. For
-a Gaussian road the LQ optimum is the optimum over every causal controller, linear or not, so
-the bound holds for semi-active designs too (on this road model).
+a Gaussian road the LQ optimum is the optimum over every causal controller, linear or not, of
+that class: what the envelope bounds (on this road model, in stationary r.m.s.) is any force
+across the suspension that is a function of the past states, held over each sample (ZOH) and
+acting d steps after it is decided, with the small force cost rho (c / F0)^2 counted (a design
+whose forces are far above F0 could pass the ride-only bound by up to rho times its mean
+(c / F0)^2). It is *not* a strict bound for a semi-active damper: its force -c_k v(t) follows the
+stroke rate within the sample and acts in the sample its c is set, which that class does not
+include (its c's response time aside), so a damper's r.m.s. values could in principle lie below
+the envelope; the shipped ``skyhook_semi_active`` lies well above it (README table), which is a
+measurement, not a guarantee.
 
 A design's distance from the envelope (:func:`envelope_gap`): the lowest head a_w any full-state
 controller reaches with tyre load and travel r.m.s. no larger than the design's, found exactly by
