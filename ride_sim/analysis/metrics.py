@@ -345,3 +345,58 @@ def segment_report(accel: Mapping[str, object], fs_hz: float, *,
             "overshoot_m_s2": float(max_overshoot(x)),
         }
     return report
+
+
+# --------------------------------------------------------------------------- tyre tension
+
+
+class TyreTension:
+    """How long a linear tyre pulled the wheel to the road: total tyre force < 0.
+
+    The total force is static load * (1 + load ratio) (``<tyre>.load_ratio`` is the dynamic /
+    static load, as ``ride-sim analyse`` reads it). A real tyre cannot pull: where the linear one
+    does the run is outside its validity (``--tyre-lift-off`` lets the wheel leave the road
+    instead). Fed chunk by chunk (:meth:`add`), so a bag streams through it.
+    """
+
+    def __init__(self, tyre: str, static_n: float, rate_hz: float):
+        self.tyre = tyre
+        self.static_n = float(static_n)
+        self.rate_hz = float(rate_hz)
+        self.samples = 0
+        self.in_tension = 0
+        self.min_total_n = math.inf
+
+    def add(self, load_ratio) -> None:
+        total = self.static_n * (1.0 + np.asarray(load_ratio, dtype=float))
+        if total.size:
+            self.samples += total.size
+            self.in_tension += int(np.count_nonzero(total < 0.0))
+            self.min_total_n = min(self.min_total_n, float(total.min()))
+
+    @property
+    def seconds(self) -> float:
+        return self.in_tension / self.rate_hz
+
+    @property
+    def percent(self) -> float:
+        return 100.0 * self.in_tension / self.samples if self.samples else 0.0
+
+    def warning(self) -> str | None:
+        """One line when the tyre was in tension, else None."""
+        if not self.in_tension:
+            return None
+        return (f"linear tyre '{self.tyre}' in tension (total force < 0: it pulls the wheel to the road) "
+                f"for {self.seconds:.3g} s ({self.percent:.3g} % of the run), down to {self.min_total_n / 1e3:.3g} kN; "
+                "a real tyre would have left the road there (--tyre-lift-off models that)")
+
+
+def tyre_tensions(model, load_ratios: Mapping[str, object], rate_hz: float) -> list[TyreTension]:
+    """A :class:`TyreTension` per tyre link of ``model`` whose load ratio is given (name -> array)."""
+    out = []
+    for link in model.links:
+        if link.kind == "tyre" and link.name in load_ratios:
+            t = TyreTension(link.name, model.static_tyre_load_n(link.name), rate_hz)
+            t.add(load_ratios[link.name])
+            out.append(t)
+    return out

@@ -91,6 +91,8 @@ class RunAnalysis:
     summary: dict = field(default_factory=dict)
     faults: list[str] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)
+    #: validity warnings (:mod:`ride_sim.analysis.validity`: a linear tyre in tension)
+    warnings: list[str] = field(default_factory=list)
     #: for the figures: signal name -> (t, y) decimated (:class:`~ride_sim.analysis.stream.Trace`)
     traces: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     #: for the figures: segment key -> (f, PSD) of its acceleration
@@ -204,6 +206,7 @@ class RunAnalyser:
         self.segments: dict[str, SegmentStream] = {}
         self.moments: dict[str, Moments] = {}
         self.tyres: dict[str, _Tyre] = {}
+        self.tensions: dict[str, mt.TyreTension] = {}
         self.actuators: dict[str, _Actuator] = {}
         self.traces: dict[str, Trace] = {}
         self.welch: dict[str, WelchStream] = {}
@@ -231,6 +234,7 @@ class RunAnalyser:
                 self.moments[f"{link.name}.deflection"] = Moments()
             if link.kind == "tyre" and f"{link.name}.load_ratio" in names:
                 self.tyres[link.name] = _Tyre(model.static_tyre_load_n(link.name))
+                self.tensions[link.name] = mt.TyreTension(link.name, model.static_tyre_load_n(link.name), self.fs)
         for act in model.actuators:
             if f"actuator.{act.name}.force" in names:
                 self.actuators[act.name] = _Actuator(float(act.force_limit_n))
@@ -268,6 +272,7 @@ class RunAnalyser:
             mom.add(sig[name])
         for name, tyre in self.tyres.items():
             tyre.add(sig[f"{name}.load_ratio"])
+            self.tensions[name].add(sig[f"{name}.load_ratio"])
         for name, act in self.actuators.items():
             act.add(sig[f"actuator.{name}.force"], sig.get(f"actuator.{name}.stroke_rate"))
         for name, trace in self.traces.items():
@@ -325,9 +330,13 @@ class RunAnalyser:
                 if not have(f"{link.name}.load_ratio"):
                     continue
                 ty = self.tyres[link.name]
+                tension = self.tensions[link.name]
                 out.tyres.append({"key": link.name, "static_n": ty.static, "ratio_rms": ty.ratio.rms,
                                   "ratio_peak": ty.ratio.peak, "min_total_n": ty.min_total,
-                                  "liftoff_events": ty.events, "liftoff_s": float(ty.lifted / fs)})
+                                  "liftoff_events": ty.events, "liftoff_s": float(ty.lifted / fs),
+                                  "tension_s": tension.seconds, "tension_percent": tension.percent})
+                if not (run.document.get("run") or {}).get("tyre_lift_off") and tension.warning():
+                    out.warnings.append(tension.warning())
         active = set(run.document.get("actuators") or ())
         for act in model.actuators:
             acc = self.actuators.get(act.name)

@@ -43,6 +43,9 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
     if args.out:
         print(f"\nwrote {len(result.files)} files to {args.out} (analysis.md, analysis.html, CSVs, "
               f"{len(result.figures)} figures) in {time.perf_counter() - started:.1f} s")
+    from ..analysis.validity import warn_analysed  # a linear tyre in tension: a validity warning
+
+    warn_analysed(result.analyses)
     damaged = [a for a in result.analyses if a.problems]
     for a in damaged:
         console.warning(f"{a.run.bag}: {'; '.join(a.problems)}")

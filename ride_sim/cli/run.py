@@ -132,6 +132,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
             console.error(f"run: {exc}")
             return 1
         print_outcome(outcome)
+        from ..analysis.validity import print_recorded  # a linear tyre in tension: a validity warning
+
+        print_recorded(outcome.bag)
         outcomes.append(outcome)
     bad = [o for o in outcomes if not o.complete]
     if len(outcomes) > 1 or args.compare:

@@ -81,6 +81,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                       f"diverged or an input is out of range{'; nothing written' if out is not None else ''}")
         return 1
     print_peaks(result, model)
+    from ..analysis.validity import print_simulated  # a linear tyre in tension: a validity warning
+
+    print_simulated(result, model, tyre_lift_off=args.tyre_lift_off)
     if result.meta.get("limited_samples"):
         print(f"actuator force or rate limit reached in {result.meta['limited_samples']} samples")
     if out is not None:
