@@ -14,7 +14,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .analysis.document import Document
 from .errors import ConfigError
 from .paths import write_text_atomic
 
@@ -74,7 +73,8 @@ def make_figures(analyses, folder: Path, problems: list[str]) -> list[tuple[Path
 def analyse_bags(bags: Sequence[str | Path], out: str | Path | None = None, *, figures: bool = True,
                  title: str = "ride-sim analysis") -> Analysis:
     from .analysis.figures import transmissibility_table
-    from .analysis.report_run import DEFINITIONS, all_tables
+    from .analysis.report_run import all_tables
+    from .analysis.report_summary import analysis_document
     from .analysis.report_tables import write_csvs
 
     if not bags:
@@ -100,13 +100,7 @@ def analyse_bags(bags: Sequence[str | Path], out: str | Path | None = None, *, f
             for stale in earlier - {p for p, _ in figs}:  # removed once the new ones are written
                 stale.unlink()
         files += write_csvs(tables, folder)
-    doc = Document(title).paragraph("Bags: " + ", ".join(str(a.run.bag) for a in analyses))
-    doc.heading("Definitions").bullets(DEFINITIONS)
-    for t in tables:
-        doc.table(t)
-    doc.section("Problems", problems)
-    if figs:
-        doc.heading("Figures").figures([(f"figures/{p.name}", cap) for p, cap in figs])
+    doc = analysis_document(analyses, tables, figs, problems, title)  # summary first, data in the appendix
     markdown = doc.markdown()
     if out is not None:
         folder = Path(out)

@@ -102,7 +102,8 @@ class Table:
             for row in self.rows:
                 cells = []
                 for i, v in enumerate(row):
-                    cls = "" if i == 0 else ' class="num"'
+                    numeric = isinstance(v, (int, float)) and not isinstance(v, bool)
+                    cls = ' class="num"' if i and numeric else ""  # words read from the left
                     cells.append(f"<td{cls}>{html.escape(self.text(v))}</td>")
                 out.append("<tr>" + "".join(cells) + "</tr>")
             out.append("</table>")
