@@ -94,6 +94,16 @@ class MeasurementGate:
               token: str) -> tuple[str, str] | np.ndarray:
         """Why the measurement must not be answered, as (REJECT_* reason, detail), or the columns of
         the needed signals in ``values`` (then :attr:`is_repeat` says whether to answer it again)."""
+        # the layout first: a message that is not a measurement of this run is malformed, whatever
+        # its stamp or token, and the reason does not depend on when it arrived
+        index = self.columns(names)
+        if isinstance(index, str):
+            return REJECT_MALFORMED, index
+        if values.size != len(names):
+            return REJECT_MALFORMED, f"{values.size} values for {len(names)} signal names"
+        for v in values.tolist():
+            if not math.isfinite(v):
+                return REJECT_MALFORMED, "a non-finite value"
         if self.token is not None and token != self.token:
             return REJECT_TOKEN, (f"header.frame_id '{str(token)[:40]}' is not this run's token "
                                   "(a replayed bag, a process of another run, or a forger?)")
@@ -108,14 +118,6 @@ class MeasurementGate:
                                       f"{measurement_step(self.answered_ns, self.rate_hz)} already answered")
             if stamp == self.answered_ns and raw != self._answered_raw:
                 return REJECT_STAMP, f"a second, different measurement for step {step}, already answered"
-        index = self.columns(names)
-        if isinstance(index, str):
-            return REJECT_MALFORMED, index
-        if values.size != len(names):
-            return REJECT_MALFORMED, f"{values.size} values for {len(names)} signal names"
-        for v in values.tolist():
-            if not math.isfinite(v):
-                return REJECT_MALFORMED, "a non-finite value"
         return index
 
     def is_repeat(self, stamp: int) -> bool:

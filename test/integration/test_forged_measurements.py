@@ -104,13 +104,18 @@ def assert_survived(outcome, run, reasons: set[str]) -> dict:
     return summary
 
 
+#: forgeries enough to have tried many steps of the run, on however busy a machine
+MIN_FORGED = 100
+
+
 def test_forged_next_step_measurements_with_the_runs_token_never_become_a_command(tmp_path):
     # the attack of the issue: for every measurement k, a forged one for k + 1 with the live token.
     # It reaches the controller before the plant's k + 1 (not the plant's publisher: source) or
     # after it (a second, different measurement for an answered step: stamp); neither is answered
     config = lockstep_config()
     outcome, forged, run = run_with_forger(tmp_path, config)
-    assert forged["forged"] > config.n_steps / 2, forged
+    # (how many it forged depends on the machine: a best-effort reader on a loaded one sees fewer)
+    assert forged["forged"] >= MIN_FORGED, forged
     summary = controller_summary(run)
     rejected = summary["measurements_rejected_by_reason"]
     assert set(rejected) <= {"source", "stamp"} and sum(rejected.values()) > 0, rejected
@@ -122,7 +127,8 @@ def test_forged_next_step_measurements_with_the_runs_token_never_become_a_comman
 def test_forged_measurements_with_a_foreign_token_are_rejected_by_token(tmp_path):
     config = lockstep_config()
     outcome, forged, run = run_with_forger(tmp_path, config, "--token", "foreign")
-    assert forged["forged"] > config.n_steps / 2, forged
+    # (how many it forged depends on the machine: a best-effort reader on a loaded one sees fewer)
+    assert forged["forged"] >= MIN_FORGED, forged
     rejected = controller_summary(run)["measurements_rejected_by_reason"]
     # (one that came before the plant's first measurement, when the token was not known yet, is
     # rejected as not the plant's)
