@@ -12,6 +12,7 @@ the run exits 1). Sections, in order:
     scaling   6. steps/s and offline time against model size and rate
     analysis_stream 7. ride-sim analyse of 5-60 min bags: peak memory and time against length
     sweep     8. ride-sim sweep: 10,000 quarter-car cases serially and on a LocalCluster of 1 and 2 workers
+    cli       9. ride-sim start-up: --help, every subcommand's --help and model list against python -c pass
 
     .venv/bin/python bench/run.py --out bench/RESULTS.md           # everything (about 26 min on 2 AMD EPYC
                                                                     # cores, section 7's bags written; 1.5 h on a slow host)
@@ -41,7 +42,7 @@ elif str(_HERE.parent) not in sys.path:
 
 from bench import common  # noqa: E402
 
-SECTIONS = ("offline", "batch", "lockstep", "realtime", "bags", "scaling", "analysis_stream", "sweep")
+SECTIONS = ("offline", "batch", "lockstep", "realtime", "bags", "scaling", "analysis_stream", "sweep", "cli")
 TITLES = {
     "offline": "1. Offline engine (quarter_car, 10 s at 1 kHz)",
     "batch": "2. Batch: 1,000 ISO 8608 class C realisations with every metric",
@@ -51,13 +52,14 @@ TITLES = {
     "scaling": "6. Scaling with model size and rate",
     "analysis_stream": "7. Analysis that streams: memory and time against the bag's length",
     "sweep": "8. Sweep: 10,000 quarter-car cases, serial and on Dask",
+    "cli": "9. Command line start-up",
 }
 
 
 def _module(name: str):
     import importlib
 
-    return importlib.import_module(f"bench.{ {'bags': 'bagio'}.get(name, name) }")
+    return importlib.import_module(f"bench.{ {'bags': 'bagio', 'cli': 'cli_startup'}.get(name, name) }")
 
 
 def _parse(argv):

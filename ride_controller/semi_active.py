@@ -35,9 +35,12 @@ class SemiActiveClip:
         self._semi = [(i, acts[a].semi_active) for i, a in enumerate(self.actuator_names)
                       if acts[a].semi_active is not None]
         if not self._semi:
-            raise ConfigError(f"semi_active: none of the actuators {', '.join(self.actuator_names)} of "
-                              f"{model.name} is a semi-active damper (give the model's actuator semi_active)",
-                              key="semi_active")
+            from ride_sim.model import SEMI_ACTIVE_PRESETS
+
+            raise ConfigError(f"a semi-active controller needs a semi-active damper, and none of the actuators it "
+                              f"drives on {model.name} ({', '.join(self.actuator_names)}) is one: give one, e.g. "
+                              f"--set actuators.{self.actuator_names[0]}.semi_active=cdc (presets: "
+                              f"{', '.join(SEMI_ACTIVE_PRESETS)})", key="semi_active")
         self._n_inner = len(inner.sensor_names)
         self.sensor_names = tuple(inner.sensor_names) + tuple(
             f"actuator.{self.actuator_names[i]}.stroke_rate" for i, _ in self._semi)

@@ -59,8 +59,13 @@ def resolve(kind: str, name_or_path: str | os.PathLike) -> Path:
     shipped = config_root() / kind / f"{text}.yaml"
     if shipped.is_file():
         return shipped
-    names = ", ".join(shipped_names(kind)) or "none"
-    raise ConfigError(f"unknown {kind[:-1]} '{text}' (shipped: {names}; or give a path to a .yaml file)")
+    from difflib import get_close_matches
+
+    known = shipped_names(kind)
+    close = get_close_matches(text, known, n=1)
+    hint = f": did you mean '{close[0]}'?" if close else ""
+    raise ConfigError(f"unknown {kind[:-1]} '{text}'{hint} (shipped: {', '.join(known) or 'none'}; or give a path "
+                      "to a .yaml file)")
 
 
 def unwrap_ros_parameters(data: Any) -> Any:

@@ -1,8 +1,9 @@
 """``ride-sim``: one command line with subcommands for every part of ride_sim.
 
 Every command lives in this package, one module per group (``model``, ``simulate``, ``run`` and
-``play``, ``analyse`` and ``report``, ``road``, ``tune``, ``bag``, ``sweep``); the libraries below
-know nothing of argparse.
+``play``, ``analyse`` and ``report``, ``road``, ``controller``, ``tune``, ``bag``, ``sweep``); the
+libraries below know nothing of argparse. The modules import nothing heavy until a command runs
+(:mod:`ride_sim.cli.common`), so ``--help`` and the listings answer at once.
 
 Errors a user can make (a bad file, key, value or argument) print one line
 ``ride-sim: error: ...`` and exit with code 2; nothing prints a traceback for them. Output paths
@@ -19,7 +20,7 @@ from typing import Callable, Sequence
 
 from .. import __version__, console
 from ..errors import EXIT_USAGE, ConfigError, one_line
-from . import analyse, bag, model, road, run, simulate, sweep, tune
+from . import analyse, bag, controller, model, road, run, simulate, sweep, tune
 from .common import Parser
 
 
@@ -31,6 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     model.add_model_commands(sub)
     simulate.add_simulate_commands(sub)
     road.add_road_commands(sub)
+    controller.add_controller_commands(sub)
     tune.add_tune_commands(sub)
     run.add_run_commands(sub)
     analyse.add_analysis_commands(sub)

@@ -8,11 +8,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .. import console, cosim, report
+from .. import console
 from ..errors import ConfigError
-from ..experiments import SeedOptions, report_seed
 from ..paths import input_path, output_folder, write_error
-from .common import positive_float
+from .common import close_names, positive_float, shipped
 
 ANALYSIS_FILES = ("analysis.md", "analysis.html")
 
@@ -30,6 +29,8 @@ def check_analysis_out(out: str | Path, overwrite: bool) -> Path:
 
 
 def _cmd_analyse(args: argparse.Namespace) -> int:
+    from .. import report
+
     started = time.perf_counter()
     for bag in args.bags:
         input_path(bag, option="BAG")
@@ -52,11 +53,7 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
 def seed_controllers(text: str) -> list[str]:
     """The controllers of ``report seed --controllers C1,C2,...``: shipped names (each names a bag
     folder), each once, passive first; refused in one line before anything is created."""
-    from difflib import get_close_matches
-
-    from ..config import shipped_names
-
-    known = shipped_names("controllers")
+    known = shipped("controllers")
     names = [c.strip() for c in text.split(",")]
     if not any(names):
         raise ConfigError(f"'{text}' names no controller (give passive,C2,...)", source="argument", key="--controllers")
@@ -64,9 +61,7 @@ def seed_controllers(text: str) -> list[str]:
         raise ConfigError(f"'{text}' has an empty controller name", source="argument", key="--controllers")
     for name in names:
         if name not in known:
-            close = get_close_matches(name, known, n=1)
-            hint = f"did you mean '{close[0]}'? " if close else ""
-            raise ConfigError(f"unknown controller '{name}' ({hint}known: {', '.join(known)})", source="argument",
+            raise ConfigError(f"unknown controller '{name}' ({close_names(name, known)}known: {', '.join(known)})", source="argument",
                               key="--controllers")
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:
@@ -77,6 +72,9 @@ def seed_controllers(text: str) -> list[str]:
 
 
 def _cmd_report_seed(args: argparse.Namespace) -> int:
+    from .. import cosim
+    from ..experiments import SeedOptions, report_seed
+
     options = SeedOptions.quick() if args.quick else SeedOptions()
     if args.sine_duration:
         options.sine_duration_s = args.sine_duration

@@ -1,10 +1,16 @@
-"""What the commands share: the parser class, argument types and the common argument groups."""
+"""What the commands share: the parser class, argument types and the common argument groups.
+
+This module, and every command module at import time, loads nothing heavy (no numpy, scipy,
+matplotlib, rclpy, rosbags, dask, pandas): ``ride-sim --help`` answers at once. The commands
+import what they need inside their functions (test/ride_sim/test_cli.py checks it).
+"""
 
 from __future__ import annotations
 
 import argparse
-
-import numpy as np
+import math
+import re
+from typing import Callable
 
 from .. import console
 from ..errors import EXIT_USAGE, ConfigError
@@ -12,28 +18,82 @@ from ..errors import EXIT_USAGE, ConfigError
 # what matplotlib writes by suffix (``model info --plot``)
 PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg", ".eps", ".ps", ".tif", ".tiff", ".webp")
 
+# argparse's own messages for a value its type refused, rewritten to say the expected form
+_ARGUMENT = re.compile(r"^argument (?P<option>[^:/ ]+)(?:/[^: ]+)*: ")
+_INVALID = re.compile(r"invalid (?P<type>int|float) value: (?P<value>.*)$")
+_EXPECTED = {"int": "expected a whole number, e.g. 3", "float": "expected a number, e.g. 2.5"}
+
 
 class Parser(argparse.ArgumentParser):
     """argparse, with its usage errors as one line and exit code 2."""
 
     def error(self, message: str) -> None:  # noqa: D401 - argparse API
-        console.error(f"{self.prog}: {message}")
+        console.error(f"{self.prog.removeprefix('ride-sim ')}: {usage_message(message)}")
         raise SystemExit(EXIT_USAGE)
 
 
-def positive_float(text: str) -> float:
+def usage_message(message: str) -> str:
+    """argparse's ``argument --rate/-r: ...`` as ``--rate: ...``, and its "invalid int value: 'x'"
+    as the form expected."""
+    message = _ARGUMENT.sub(lambda m: f"{m.group('option')}: ", message)
+    return _INVALID.sub(lambda m: f"{_EXPECTED[m.group('type')]}; got {m.group('value')}", message)
+
+
+def number(unit: str, example: str, *, positive: bool = True) -> Callable[[str], float]:
+    """An argparse type: a finite number (> 0 when ``positive``), refused as
+    "expected a number in Hz, e.g. 1000 or 2.5e3; got '1k'"."""
+    what = f"a positive number {unit}" if positive else f"a number {unit}"
+
+    def convert(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, e.g. {example}; got '{text}'") from None
+        if not math.isfinite(value) or (positive and value <= 0):
+            raise argparse.ArgumentTypeError(f"expected {what}, e.g. {example}; got '{text}'")
+        return value
+
+    convert.__name__ = "number"
+    return convert
+
+
+def whole_number(text: str) -> int:
+    """An argparse type: a whole number, refused as "expected a whole number, e.g. 3; got 'x'"."""
     try:
-        value = float(text)
+        return int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got '{text}'") from None
-    if not np.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive number, got '{text}'")
-    return value
+        raise argparse.ArgumentTypeError(f"expected a whole number, e.g. 3; got '{text}'") from None
+
+
+positive_float = number("", "2 or 0.5")
+seconds = number("in s", "5 or 0.5")
+hertz = number("in Hz", "1000 or 2.5e3")
+metres_per_second = number("in m/s", "20 or 13.9")
+
+
+def shipped(kind: str) -> list[str]:
+    """The shipped names of ``kind`` (``models``, ``roads``, ``controllers``): the files in config/<kind>/."""
+    from ..config import shipped_names
+
+    return shipped_names(kind)
+
+
+def names_help(kind: str) -> str:
+    """"one of: a, b, c" of every shipped name of ``kind`` (generated, so it cannot fall behind)."""
+    return "one of: " + ", ".join(shipped(kind))
+
+
+def close_names(name: str, known: list[str]) -> str:
+    """"did you mean 'x'? " for a misspelt ``name`` (difflib), else ""."""
+    from difflib import get_close_matches
+
+    close = get_close_matches(name, known, n=1)
+    return f"did you mean '{close[0]}'? " if close else ""
 
 
 def add_model_argument(parser: argparse.ArgumentParser, required: bool = True, default: str | None = None) -> None:
     parser.add_argument("--model", "-m", required=required and default is None, default=default,
-                        help="shipped model name (see `ride-sim model list`) or path to a model YAML")
+                        help=f"shipped model ({names_help('models')}) or path to a model YAML")
     parser.add_argument("--set", action="append", metavar="KEY=VALUE", dest="model_set",
                         help="override a model value by dotted key, e.g. parameters.seat_x_m=-0.4 "
                              "or links.seat.stiffness_n_m=20000 (repeatable)")
@@ -41,16 +101,17 @@ def add_model_argument(parser: argparse.ArgumentParser, required: bool = True, d
 
 def add_run_arguments(p: argparse.ArgumentParser, *, default_duration: float = 5.0) -> None:
     add_model_argument(p)
-    p.add_argument("--road", "-r", required=True, help="shipped road name (e.g. seed_sine_bump, iso8608_C) or path")
-    p.add_argument("--controller", "-c", default="passive", help="shipped controller name (passive, pid_seed, "
-                                                                    "pid_tuned, skyhook, lqr) or path (default passive); "
-                                                                    "run also takes external: no ride_sim controller, "
-                                                                    "yours attaches (docs/CONTROLLER_INTERFACE.md)")
-    p.add_argument("--duration", type=positive_float, default=default_duration, help="simulated time, s")
-    p.add_argument("--rate", type=positive_float, default=1000.0, help="loop rate, Hz (default 1000)")
-    p.add_argument("--seed", type=int, default=None, help="random road realisation (overrides the road's seed)")
-    p.add_argument("--speed", type=positive_float, default=None, help="vehicle speed, m/s (overrides the road's)")
-    p.add_argument("--actuator-delay", type=int, default=1, metavar="STEPS",
+    p.add_argument("--road", "-r", required=True, help=f"shipped road ({names_help('roads')}) or path to a road YAML")
+    p.add_argument("--controller", "-c", default="passive",
+                   help=f"shipped controller ({names_help('controllers')}) or path to a controller YAML (default "
+                        "passive); run also takes external: no ride_sim controller, yours attaches "
+                        "(docs/CONTROLLER_INTERFACE.md)")
+    p.add_argument("--duration", type=seconds, default=default_duration, help="simulated time, s")
+    p.add_argument("--rate", type=hertz, default=1000.0, help="loop rate, Hz (default 1000)")
+    p.add_argument("--seed", type=whole_number, default=None, help="random road realisation (overrides the road's "
+                                                                   "seed)")
+    p.add_argument("--speed", type=metres_per_second, default=None, help="vehicle speed, m/s (overrides the road's)")
+    p.add_argument("--actuator-delay", type=whole_number, default=1, metavar="STEPS",
                    help="samples between a measurement and the step its command acts in (default 1; `run` needs >= 1, "
                         "`simulate` also takes 0 where the loop has no algebraic loop)")
     p.add_argument("--tyre-lift-off", action="store_true", help="tyres cannot pull on the road (nonlinear)")

@@ -8,21 +8,25 @@ import math
 import os
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from .. import console, cosim, limits
-from ..config import load_yaml
+from .. import console
 from ..errors import ConfigError
 from ..paths import bag_folder, input_path, output_folder
-from ..report import comparison_table
-from ..runconfig import RunConfig
-from .common import add_run_arguments, positive_float
+from .common import add_run_arguments, number, positive_float, whole_number
+
+if TYPE_CHECKING:  # imported by the commands when they run: `ride-sim --help` loads none of them
+    from .. import cosim
+    from ..runconfig import RunConfig
 
 
 def config_from_args(args: argparse.Namespace, controller: str | None = None,
                      defaults: list[str] | None = None) -> RunConfig:
     """The RunConfig of the command line over the ``--params-file``; ``defaults`` gets the names of
     the model and road taken by default (given by neither)."""
+    from ..config import load_yaml
+    from ..runconfig import RunConfig
+
     base: dict[str, Any] = {}
     chosen: set[str] = set()  # keys the params file or the command line gives
     if getattr(args, "params_file", None):
@@ -102,6 +106,9 @@ def bag_name(controller: str) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from .. import cosim, limits
+    from ..report import comparison_table
+
     controllers = compare_list(args.compare, args.controller)
     defaults: list[str] = []
     configs = [config_from_args(args, c, defaults) for c in controllers]
@@ -170,7 +177,7 @@ def add_run_commands(sub: Any) -> None:
                                    "finalise the bag and print where it is. With --compare, run each controller "
                                    "back to back and print the comparison.")
     add_run_arguments(p)
-    p.add_argument("--clock-period", type=int, default=None, metavar="STEPS", dest="clock_period_steps",
+    p.add_argument("--clock-period", type=whole_number, default=None, metavar="STEPS", dest="clock_period_steps",
                    help="publish /clock after every STEPS steps (default 10, and after the last step; 1: every step)")
     p.add_argument("--mode", choices=("lockstep", "realtime"), default=None,
                    help="lockstep: deterministic, as fast as possible (default); realtime: wall-clock rate")
@@ -187,13 +194,15 @@ def add_run_commands(sub: Any) -> None:
     p.add_argument("--sensor-model", action="append", dest="sensor_models", metavar="SENSOR=MODEL",
                    help="a real sensor on a signal: SENSOR=mems_accelerometer|lvdt or SENSOR={noise_density: ..., "
                         "bias: ..., quantisation: ..., lowpass_hz: ..., sample_rate_hz: ...} (SI; repeatable)")
-    p.add_argument("--sensor-seed", type=int, default=None, metavar="N", help="seed of the sensor noise (default 0)")
-    p.add_argument("--domain-id", type=int, default=None, metavar="N",
+    p.add_argument("--sensor-seed", type=whole_number, default=None, metavar="N", help="seed of the sensor noise (default 0)")
+    p.add_argument("--domain-id", type=whole_number, default=None, metavar="N",
                    help="run in this ROS domain (default: a free one, printed at the start); with --controller "
                         "external, where your controller waits")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress")
     p.set_defaults(func=_cmd_run, model_default=None)
     # the model and road have defaults when a params file gives them
+    from ..runconfig import RunConfig
+
     defaults = RunConfig()
     for action in p._actions:
         if action.dest in ("model", "road"):
@@ -207,14 +216,14 @@ def add_run_commands(sub: Any) -> None:
     q.add_argument("bag", help="bag folder")
     q.add_argument("--rate-factor", type=positive_float, default=1.0, help="playback speed (2 = twice as fast)")
     q.add_argument("--topic", action="append", help="only this topic (repeatable; default all)")
-    q.add_argument("--domain-id", type=int, default=None, help="ROS domain to publish in (default ROS_DOMAIN_ID)")
-    q.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
+    q.add_argument("--domain-id", type=whole_number, default=None, help="ROS domain to publish in (default ROS_DOMAIN_ID)")
+    q.add_argument("--wait-for-subscribers", type=whole_number, default=0, metavar="N",
                    help="start once every topic has N subscribers (default: half a second after the publishers "
                         "exist)")
-    q.add_argument("--wait-timeout-s", type=float, default=30.0, metavar="S",
+    q.add_argument("--wait-timeout-s", type=number("in s", "30 or 2.5", positive=False), default=30.0, metavar="S",
                    help="give up (exit 2) when the --wait-for-subscribers subscribers have not come within S "
                         "seconds; also how long the last messages may take to be acknowledged (default 30)")
-    q.add_argument("--discovery-s", type=float, default=2.0, metavar="S",
+    q.add_argument("--discovery-s", type=number("in s", "2 or 0.5", positive=False), default=2.0, metavar="S",
                    help="look at the ROS graph for S seconds before publishing, and refuse a domain with a live "
                         "run (default 2; a busy machine may need longer to discover a run's nodes)")
     q.set_defaults(func=_cmd_play)

@@ -4,18 +4,21 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from .. import console
 from ..config import parse_overrides
 from ..errors import ConfigError
 from .common import add_run_arguments
 
+if TYPE_CHECKING:
+    import numpy as np
+
 
 def _rms(a: np.ndarray) -> float:
     """RMS, scaled by the peak first: huge finite values must not overflow in a * a."""
+    import numpy as np
+
     peak = float(np.max(np.abs(a))) if a.size else 0.0
     if peak == 0.0 or not np.isfinite(peak):
         return peak
@@ -24,6 +27,8 @@ def _rms(a: np.ndarray) -> float:
 
 def print_peaks(result: Any, model: Any, file: Any = sys.stdout) -> None:
     """Peak and RMS vertical acceleration of every body (m/s^2)."""
+    import numpy as np
+
     print(f"{'body':24s} {'peak |a| m/s^2':>15s} {'RMS a m/s^2':>13s}", file=file)
     for body in model.bodies:
         a = result.output(f"{body.name}.z.acc")

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
-from .common import check_cluster_options
+from .common import check_cluster_options, hertz, metres_per_second, names_help, seconds, shipped, whole_number
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
@@ -129,9 +129,9 @@ def add_sweep_commands(sub: Any) -> None:
     r.add_argument("file", help="sweep file (YAML)")
     r.add_argument("--out", "-o", required=True, metavar="RESULT.parquet", help="the result file")
     r.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler")
-    r.add_argument("--workers", type=int, metavar="N", help="local cluster: N worker processes (default: one per core)")
+    r.add_argument("--workers", type=whole_number, metavar="N", help="local cluster: N worker processes (default: one per core)")
     r.add_argument("--serial", action="store_true", help="no Dask: every chunk in this process, one after another")
-    r.add_argument("--chunk-size", type=int, metavar="N",
+    r.add_argument("--chunk-size", type=whole_number, metavar="N",
                    help="cases per task (default: up to 64, at least 16 chunks, rounded up to whole designs)")
     r.add_argument("--resume", action="store_true", help="complete an interrupted run: compute only the missing cases")
     r.add_argument("--overwrite", action="store_true", help="replace an existing result")
@@ -147,9 +147,9 @@ def add_sweep_commands(sub: Any) -> None:
     rep.add_argument("--limit", action="append", metavar="KEY=VALUE",
                      help="a limit on a design's worst road, e.g. suspension_travel_peak_m=0.08 (repeatable)")
     rep.add_argument("--overwrite", action="store_true", help="replace an earlier report in DIR")
-    rep.add_argument("--envelope", type=int, default=5, metavar="N",
+    rep.add_argument("--envelope", type=whole_number, default=5, metavar="N",
                      help="compare the N Pareto-front designs of lowest head a_w with the LQ envelope (default 5; 0: none)")
-    rep.add_argument("--verify", type=int, metavar="K",
+    rep.add_argument("--verify", type=whole_number, metavar="K",
                      help="rerun the K cases of lowest head a_w through the ROS co-simulation (lockstep) and check "
                           "that the bag's metrics equal the sweep's to 1e-9 (exit 1 if not)")
     rep.set_defaults(func=_cmd_report)
@@ -160,12 +160,17 @@ def add_sweep_commands(sub: Any) -> None:
                     "a_w, tyre load ratio, travel and force on that road (Lyapunov; simulated when the loop is not "
                     "linear), the lowest head a_w of any controller with no more tyre load, travel and force r.m.s. "
                     "(force: at least a third of the limit), and 1 - that / its own a_w. A Markdown table.")
-    e.add_argument("--model", default="quarter_car", help="a one-contact model (default quarter_car)")
-    e.add_argument("--road", default="C", help="ISO 8608 class letter or ISO road name (default C)")
-    e.add_argument("--speed", type=float, default=20.0, help="m/s (default 20)")
-    e.add_argument("--rate", type=float, default=1000.0, help="loop rate, Hz (default 1000)")
-    e.add_argument("--controller", action="append", metavar="NAME", help="repeatable (default: the linear shipped ones)")
+    e.add_argument("--model", default="quarter_car", help=f"a model with one contact: shipped ({names_help('models')}"
+                                                          "; the one-contact ones) or a path (default quarter_car)")
+    iso = [name for name in shipped("roads") if name.startswith("iso8608_")]
+    e.add_argument("--road", default="C", help=f"ISO 8608 class letter (A-H) or ISO road name (one of: {', '.join(iso)}"
+                                               "; default C)")
+    e.add_argument("--speed", type=metres_per_second, default=20.0, help="m/s (default 20)")
+    e.add_argument("--rate", type=hertz, default=1000.0, help="loop rate, Hz (default 1000)")
+    e.add_argument("--controller", action="append", metavar="NAME",
+                   help=f"shipped controller ({names_help('controllers')}) or path; repeatable (default: the linear "
+                        "shipped ones)")
     e.add_argument("--set", action="append", metavar="KEY=VALUE", help="model override for the designs, e.g. "
                    "actuators.suspension.semi_active=cdc")
-    e.add_argument("--simulate-s", type=float, default=120.0, help="length of a simulated run (default 120 s)")
+    e.add_argument("--simulate-s", type=seconds, default=120.0, help="length of a simulated run (default 120 s)")
     e.set_defaults(func=_cmd_envelope)

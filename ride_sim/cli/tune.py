@@ -9,25 +9,18 @@ import math
 import re
 import sys
 from pathlib import Path
-from typing import Any, Callable, Iterator, Sequence
-
-import yaml
-
-from ride_controller.controller_file import BLOCK_RE, pid_yaml_block, result_comments, write_controller_block
-from ride_controller.loader import build_controller
-from ride_controller.optimise import (Limits, Scenario, check_evaluations, current_value, make_scenario,
-                                      optimise_passive, optimise_pid, passive_problem)
-from ride_controller.pid import PIDController
-from ride_controller.ziegler_nichols import ziegler_nichols
+from typing import TYPE_CHECKING, Any, Callable, Iterator, Sequence
 
 from .. import config as cfg
-from .. import limits as budget_limits
 from ..config import parse_overrides
 from ..errors import ConfigError
-from ..limits import Budget, check_delay_for_model
-from ..model import Model, load_model
-from ..paths import output_file, write_error, write_text_atomic
-from .common import check_cluster_options, positive_float
+from .common import check_cluster_options, hertz, metres_per_second, names_help, positive_float, seconds, whole_number
+
+if TYPE_CHECKING:  # the commands import them when they run (ride_controller loads scipy): `--help` needs none
+    from ride_controller.optimise import Scenario
+    from ride_controller.pid import PIDController
+
+    from ..model import Model
 
 
 def _limit(text: str) -> float | None:
@@ -38,6 +31,9 @@ def _limit(text: str) -> float | None:
 
 def _tuned_model(args: argparse.Namespace) -> Model:
     """The model of ``--model`` and ``--set``, with the actuator delay checked for it."""
+    from ..limits import Budget, check_delay_for_model
+    from ..model import load_model
+
     model = load_model(args.model, parse_overrides(args.model_set) or None)
     if args.actuator_delay < 1:
         raise ConfigError("must be >= 1", source="argument", key="--actuator-delay")
@@ -47,6 +43,9 @@ def _tuned_model(args: argparse.Namespace) -> Model:
 
 
 def _base_pid(args: argparse.Namespace, model: Model) -> PIDController:
+    from ride_controller.loader import build_controller
+    from ride_controller.pid import PIDController
+
     if getattr(args, "measure", None) or getattr(args, "actuator", None):
         if not (args.measure and args.actuator):
             raise ConfigError("--measure and --actuator go together", source="argument", key="--measure")
@@ -61,22 +60,24 @@ def _base_pid(args: argparse.Namespace, model: Model) -> PIDController:
 
 
 def _common_model_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--model", "-m", required=True, help="shipped model name or path to a model YAML")
+    p.add_argument("--model", "-m", required=True, help=f"shipped model ({names_help('models')}) or path to a "
+                                                        "model YAML")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="model_set",
                    help="override a model value by dotted key (repeatable)")
-    p.add_argument("--rate", type=positive_float, default=1000.0, help="loop rate, Hz (default 1000)")
-    p.add_argument("--actuator-delay", type=int, default=1, metavar="STEPS",
+    p.add_argument("--rate", type=hertz, default=1000.0, help="loop rate, Hz (default 1000)")
+    p.add_argument("--actuator-delay", type=whole_number, default=1, metavar="STEPS",
                    help="samples between a measurement and the step its command acts in (>= 1, default 1)")
     p.add_argument("--allow-large", action="store_true",
                    help="lift the budget on the closed loop's size (1,000 states with the actuator delay)")
 
 
 def _scenario_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--road", "-r", default="iso8608_C", help="road name or path (default iso8608_C)")
-    p.add_argument("--realisations", type=int, default=4, help="road realisations (default 4)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the first realisation (default 0; then +1, +2 ...)")
-    p.add_argument("--duration", type=positive_float, default=10.0, help="seconds per realisation (default 10)")
-    p.add_argument("--speed", type=positive_float, default=None, help="vehicle speed, m/s (default: the road's)")
+    p.add_argument("--road", "-r", default="iso8608_C", help=f"shipped road ({names_help('roads')}) or path "
+                                                            "(default iso8608_C)")
+    p.add_argument("--realisations", type=whole_number, default=4, help="road realisations (default 4)")
+    p.add_argument("--seed", type=whole_number, default=0, help="seed of the first realisation (default 0; then +1, +2 ...)")
+    p.add_argument("--duration", type=seconds, default=10.0, help="seconds per realisation (default 10)")
+    p.add_argument("--speed", type=metres_per_second, default=None, help="vehicle speed, m/s (default: the road's)")
     p.add_argument("--fade-in", type=float, default=20.0, metavar="M",
                    help="fade-in of a random road, m (default 20: no kick at t = 0); 0 = none")
     p.add_argument("--target", default="head", help="body (head, seat, ...) or output whose Wk a_w is minimised "
@@ -91,22 +92,26 @@ def _scenario_args(p: argparse.ArgumentParser) -> None:
                    help="peak actuator force limit, N (default: the actuators' force limit)")
     p.add_argument("--max-seat-travel", type=_limit, default=None, metavar="M",
                    help="peak dynamic seat travel limit, m (default: none for optimise, 0.05 for passive)")
-    p.add_argument("--max-evaluations", type=int, default=400, help="budget of candidate evaluations (>= 1, default "
+    p.add_argument("--max-evaluations", type=whole_number, default=400, help="budget of candidate evaluations (>= 1, default "
                                                                     "400)")
     p.add_argument("--no-verify", action="store_true", help="skip the engine.simulate check of the result")
-    p.add_argument("--held-out", type=int, default=8, metavar="N",
+    p.add_argument("--held-out", type=whole_number, default=8, metavar="N",
                    help="check the constraints on N more realisations, seeds after the tuning set, each on its own "
                         "(default 8; 0 = none)")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                    help="evaluate the candidates on an existing Dask cluster (its workers sample the roads); "
                         "same result as in process")
-    p.add_argument("--workers", type=int, metavar="N",
+    p.add_argument("--workers", type=whole_number, metavar="N",
                    help="evaluate the candidates on a local Dask cluster of N worker processes "
                         "(default: neither, in this process one after the other)")
 
 
 def _scenario_keywords(args: argparse.Namespace, model: Model) -> dict[str, Any]:
     """The make_scenario keywords of the tuning set (checked; the road by name, so a worker can sample it)."""
+    from ride_controller.optimise import Limits
+
+    from .. import limits as budget_limits
+
     if args.realisations < 1:
         raise ConfigError("must be >= 1", source="argument", key="--realisations")
     if args.actuator_delay < 1:
@@ -143,6 +148,8 @@ def _candidate_evaluator(args: argparse.Namespace, scheduler: str | None, make_j
 
 
 def _held_out_from_args(args: argparse.Namespace, model: Model, scenario: Scenario) -> Scenario | None:
+    from ride_controller.optimise import make_scenario
+
     n = getattr(args, "held_out", 0)
     if n < 0:
         raise ConfigError("must be >= 0", source="argument", key="--held-out")
@@ -155,6 +162,8 @@ def _held_out_from_args(args: argparse.Namespace, model: Model, scenario: Scenar
 
 
 def _cmd_zn(args: argparse.Namespace) -> int:
+    from ride_controller.ziegler_nichols import ziegler_nichols
+
     if not args.k_min < args.k_max:
         raise ConfigError(f"--k-min {args.k_min:g} must be less than --k-max {args.k_max:g}", source="argument",
                           key="--k-min")
@@ -192,6 +201,10 @@ def _write_target(args: argparse.Namespace, family: str | None = None) -> Path |
     writable; ``tune passive`` does not replace a file without --overwrite; ``tune optimise``
     adds its block to a file the tuner wrote and replaces an earlier block for the same model
     family only with --overwrite."""
+    from ride_controller.controller_file import BLOCK_RE
+
+    from ..paths import output_file
+
     if not args.write:
         return None
     path = output_file(args.write, option="--write", overwrite=args.overwrite, suffixes=(".yaml", ".yml"),
@@ -209,6 +222,12 @@ def _write_target(args: argparse.Namespace, family: str | None = None) -> Path |
 
 
 def _cmd_optimise(args: argparse.Namespace) -> int:
+    from ride_controller.controller_file import pid_yaml_block, result_comments, write_controller_block
+    from ride_controller.loader import build_controller
+    from ride_controller.optimise import check_evaluations, make_scenario, optimise_pid
+
+    from ..paths import write_error
+
     check_evaluations(args.max_evaluations)
     model = _tuned_model(args)
     write = _write_target(args, args.family or model.name)
@@ -246,6 +265,8 @@ def _cmd_optimise(args: argparse.Namespace) -> int:
 
 
 def _parse_params(pairs: Sequence[str] | None, model: Model) -> dict[str, tuple[float, float]] | None:
+    from ride_controller.optimise import current_value
+
     if not pairs:
         return None
     out = {}
@@ -265,6 +286,12 @@ def _parse_params(pairs: Sequence[str] | None, model: Model) -> dict[str, tuple[
 
 
 def _cmd_passive(args: argparse.Namespace) -> int:
+    import yaml
+    from ride_controller.controller_file import result_comments
+    from ride_controller.optimise import check_evaluations, make_scenario, optimise_passive, passive_problem
+
+    from ..paths import write_error, write_text_atomic
+
     check_evaluations(args.max_evaluations)
     model = _tuned_model(args)
     write = _write_target(args)
@@ -318,7 +345,8 @@ def add_tune_commands(subparsers: Any) -> None:
                                     "rate, actuator delay, P-only control on the base controller's measurements), "
                                     "from the spectral radius of the closed loop, and the classic ZN P/PI/PID table.")
     _common_model_args(pz)
-    pz.add_argument("--base", default="pid_seed", help="controller whose loops (measurement, actuators) are used "
+    pz.add_argument("--base", default="pid_seed", help=f"PID controller ({names_help('controllers')}; or a path) "
+                                                       "whose loops (measurement, actuators) are used "
                                                        "(default pid_seed)")
     pz.add_argument("--loop", default=None, help="one loop of the base controller only (default: all loops, same P)")
     pz.add_argument("--measure", default=None, help="instead of --base: the measured output or expression")
@@ -333,7 +361,8 @@ def add_tune_commands(subparsers: Any) -> None:
                                     "realisations, subject to suspension-travel, tyre-load and actuator limits, "
                                     "with a batched linear closed-loop simulation; then check with engine.simulate.")
     _common_model_args(po)
-    po.add_argument("--base", default="pid_seed", help="controller whose loop structure is tuned (default pid_seed)")
+    po.add_argument("--base", default="pid_seed", help=f"PID controller ({names_help('controllers')}; or a path) "
+                                                       "whose loop structure is tuned (default pid_seed)")
     po.add_argument("--measure", default=None, help="instead of --base: the measured output or expression")
     po.add_argument("--actuator", default=None, help="instead of --base: the actuator driven")
     po.add_argument("--tie-loops", action="store_true", help="one set of gains for every loop")
@@ -354,7 +383,8 @@ def add_tune_commands(subparsers: Any) -> None:
     _common_model_args(pp)
     pp.add_argument("--param", action="append", metavar="KEY=LOW:HIGH",
                     help="a model value to tune and its range, e.g. links.seat.stiffness_n_m=5000:100000 (repeatable)")
-    pp.add_argument("--controller", default="passive", help="controller kept in the loop (default passive)")
+    pp.add_argument("--controller", default="passive", help=f"controller kept in the loop ({names_help('controllers')}"
+                                                            "; or a path; default passive)")
     _scenario_args(pp)
     pp.add_argument("--write", metavar="FILE.yaml", help="write the tuned overrides to a YAML file (in a folder that "
                                                          "exists)")
