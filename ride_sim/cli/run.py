@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 from .. import console
 from ..errors import ConfigError
 from ..paths import bag_folder, input_path, output_folder
+from ..ros.domains import choose_domain
 from .common import add_run_arguments, number, positive_float, whole_number
 
 if TYPE_CHECKING:  # imported by the commands when they run: `ride-sim --help` loads none of them
@@ -126,15 +127,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if log is not None:
             output_folder(log, option="--log-dir", create=False)
         reserved += cosim.check_run(config, budget=budget, bag=bag, storage=args.storage, reserved=reserved)
+    domain = choose_domain(args.domain_id, default=None)  # --domain-id, else ROS_DOMAIN_ID, else a free one
     for key in dict.fromkeys(defaults):  # a run without --road must say which road it drives on
         print(f"{key}: {getattr(configs[0], key)} (default; --{key} to choose)", flush=True)
+    if domain.domain_id is not None and not args.quiet:
+        print(f"ride-sim: {domain.describe()}", file=sys.stderr, flush=True)
     outcomes = []
     for config, bag, log in zip(configs, bags, logs):
         if several:
             print(f"running {config.controller} ...", flush=True)
         try:
             outcome = cosim.run(config, bag, storage=args.storage, overwrite=args.overwrite, progress=not args.quiet,
-                          log_dir=log, domain_id=getattr(args, "domain_id", None))
+                          log_dir=log, domain_id=domain.domain_id)
         except cosim.RunInterrupted as exc:
             console.error(f"run: {exc}")
             return 1
@@ -155,8 +159,7 @@ def _cmd_play(args: argparse.Namespace) -> int:
     from ..ros.player import play
 
     input_path(args.bag, option="BAG")
-    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
-        raise ConfigError(f"must be 0-232, got {args.domain_id}", source="argument", key="--domain-id")
+    domain = choose_domain(args.domain_id, default=0)  # --domain-id, else ROS_DOMAIN_ID, else 0
     if args.wait_for_subscribers < 0:
         raise ConfigError(f"must be >= 0, got {args.wait_for_subscribers}", source="argument",
                           key="--wait-for-subscribers")
@@ -165,7 +168,8 @@ def _cmd_play(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.wait_timeout_s) and args.wait_timeout_s > 0):
         raise ConfigError(f"must be a number > 0, got {args.wait_timeout_s:g}", source="argument",
                           key="--wait-timeout-s")
-    return play(args.bag, rate_factor=args.rate_factor, topics=args.topic, domain_id=args.domain_id,
+    print(f"play: {domain.describe()}", file=sys.stderr, flush=True)
+    return play(args.bag, rate_factor=args.rate_factor, topics=args.topic, domain_id=domain.domain_id,
                 wait_for_subscribers=args.wait_for_subscribers, wait_timeout_s=args.wait_timeout_s,
                 discovery_s=args.discovery_s)
 
@@ -196,8 +200,8 @@ def add_run_commands(sub: Any) -> None:
                         "bias: ..., quantisation: ..., lowpass_hz: ..., sample_rate_hz: ...} (SI; repeatable)")
     p.add_argument("--sensor-seed", type=whole_number, default=None, metavar="N", help="seed of the sensor noise (default 0)")
     p.add_argument("--domain-id", type=whole_number, default=None, metavar="N",
-                   help="run in this ROS domain (default: a free one, printed at the start); with --controller "
-                        "external, where your controller waits")
+                   help="run in this ROS domain (default: ROS_DOMAIN_ID when set, else a free one; printed at the "
+                        "start); with --controller external, where your controller waits")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress")
     p.set_defaults(func=_cmd_run, model_default=None)
     # the model and road have defaults when a params file gives them
@@ -216,7 +220,7 @@ def add_run_commands(sub: Any) -> None:
     q.add_argument("bag", help="bag folder")
     q.add_argument("--rate-factor", type=positive_float, default=1.0, help="playback speed (2 = twice as fast)")
     q.add_argument("--topic", action="append", help="only this topic (repeatable; default all)")
-    q.add_argument("--domain-id", type=whole_number, default=None, help="ROS domain to publish in (default ROS_DOMAIN_ID)")
+    q.add_argument("--domain-id", type=whole_number, default=None, help="ROS domain to publish in (default: ROS_DOMAIN_ID when set, else 0; said at the start)")
     q.add_argument("--wait-for-subscribers", type=whole_number, default=0, metavar="N",
                    help="start once every topic has N subscribers (default: half a second after the publishers "
                         "exist)")

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
+from ..ros.domains import choose_domain
 from .common import check_cluster_options, hertz, metres_per_second, names_help, seconds, shipped, whole_number
 
 
@@ -57,6 +58,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
     if args.verify is not None and args.verify < 1:
         raise ConfigError(f"must be >= 1, got {args.verify}", key="--verify")
+    domain = choose_domain(args.domain_id, default=None)  # as `ride-sim run`: the rule of ride_sim.ros.domains
     result = input_path(args.result, option="RESULT", what="file")
     out = output_folder(args.out, option="--out")
     if args.envelope < 0:
@@ -67,9 +69,14 @@ def _cmd_report(args: argparse.Namespace) -> int:
     print(f"{out}: report.html, pareto.png, effects.png, designs.csv: {summary['designs']:,} designs, "
           f"{summary['pareto']} on the Pareto front, {summary['within_limits']:,} within the limits ({limits})")
     if args.verify:
-        from ..cosim import run as run_cosim
+        from ..cosim import run
         from ..sweep.verify import TOLERANCE, verify
 
+        def run_cosim(*a, **kw):
+            return run(*a, **kw, domain_id=domain.domain_id)
+
+        if domain.domain_id is not None:
+            print(f"verify: {domain.describe()}", file=sys.stderr, flush=True)
         failed = 0
         for v in verify(Path(result), args.verify, run_cosim, Path(out) / "verify"):
             state = "equal" if v["ok"] else "**DIFFERENT**"
@@ -152,6 +159,8 @@ def add_sweep_commands(sub: Any) -> None:
     rep.add_argument("--verify", type=whole_number, metavar="K",
                      help="rerun the K cases of lowest head a_w through the ROS co-simulation (lockstep) and check "
                           "that the bag's metrics equal the sweep's to 1e-9 (exit 1 if not)")
+    rep.add_argument("--domain-id", type=whole_number, default=None, metavar="N",
+                     help="with --verify: run in this ROS domain (default: ROS_DOMAIN_ID when set, else a free one)")
     rep.set_defaults(func=_cmd_report)
     e = ssub.add_parser(
         "envelope", help="each controller's distance from the LQ envelope (the best any controller can do)",

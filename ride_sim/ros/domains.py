@@ -20,6 +20,7 @@ import socket
 import tempfile
 import threading
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -174,6 +175,43 @@ def process_domain() -> int:
             _process_lease = reserve_domain()
             _process_lease_pid = os.getpid()
         return _process_lease.domain_id
+
+
+@dataclass(frozen=True)
+class DomainChoice:
+    """The ROS domain a command works in, and where the choice came from."""
+
+    domain_id: int | None  # None: reserve a free isolated one (reserve_domain)
+    source: str  # "--domain-id", "ROS_DOMAIN_ID", "free" or "default"
+
+    def describe(self) -> str:
+        if self.source == "--domain-id":
+            return f"ROS domain {self.domain_id} (--domain-id)"
+        if self.source == "ROS_DOMAIN_ID":
+            return f"ROS domain {self.domain_id} (from ROS_DOMAIN_ID; --domain-id to choose another)"
+        if self.source == "free":
+            return "a free ROS domain of its own (neither --domain-id nor ROS_DOMAIN_ID given)"
+        return f"ROS domain {self.domain_id} (the default: neither --domain-id nor ROS_DOMAIN_ID given)"
+
+
+def choose_domain(given: int | None, *, default: int | None,
+                  environ: Mapping[str, str] | None = None) -> DomainChoice:
+    """The one rule of ``ride-sim run``, ``play`` and ``sweep report --verify``: ``given``
+    (``--domain-id``) when not None, else ``ROS_DOMAIN_ID`` when set (not empty), else ``default``
+    (None: a free isolated domain, reserved by the run; ``play``: 0). A value out of 0..232, or an
+    ``ROS_DOMAIN_ID`` that is not a whole number, is a ConfigError naming where it came from."""
+    if given is not None:
+        if isinstance(given, bool) or not isinstance(given, int) or not 0 <= given <= _DOMAIN_LIMIT:
+            raise ConfigError(f"must be a whole number in 0..{_DOMAIN_LIMIT}, got {given!r}", source="argument",
+                              key="--domain-id")
+        return DomainChoice(given, "--domain-id")
+    text = (os.environ if environ is None else environ).get("ROS_DOMAIN_ID", "").strip()
+    if text:
+        if not text.isdigit() or int(text) > _DOMAIN_LIMIT:
+            raise ConfigError(f"must be a whole number in 0..{_DOMAIN_LIMIT}, got '{text}' (unset it, or give "
+                              "--domain-id)", source="environment", key="ROS_DOMAIN_ID")
+        return DomainChoice(int(text), "ROS_DOMAIN_ID")
+    return DomainChoice(default, "free" if default is None else "default")
 
 
 def _check_domain(domain_id: Any) -> int:

@@ -109,3 +109,55 @@ def test_the_summary_line_names_a_long_wait_for_the_first_answer(tmp_path):
                                             "stepping_s": 1.1, "steps_per_s": 90.0})
     print_outcome(late, file=slow)
     assert "in 4.00 s wall (90.0 steps/s, lockstep; the first answer came 2.9 s after the start)" in slow.getvalue()
+
+
+# -- one domain rule for run, play and verify (ride_sim.ros.domains.choose_domain) -------------
+
+@pytest.mark.parametrize("argv, env, expected", [
+    ([], None, None),                               # a free one, reserved by the run
+    ([], "9", 9),                                   # the exported ROS_DOMAIN_ID (was ignored by run)
+    (["--domain-id", "5"], "9", 5),
+])
+def test_run_takes_the_domain_by_the_rule(capsys, monkeypatch, tmp_path, argv, env, expected):
+    seen = []
+
+    def fake_run(config, bag, **kw):
+        seen.append(kw["domain_id"])
+        raise cosim.RunInterrupted("stop here")
+
+    if env is None:
+        monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
+    else:
+        monkeypatch.setenv("ROS_DOMAIN_ID", env)
+    monkeypatch.setattr(cosim, "run", fake_run)
+    main(["run", "-m", "quarter_car_2dof", "-r", "flat", "--duration", "0.5", "--bag", str(tmp_path / "b"), *argv])
+    assert seen == [expected]
+    err = capsys.readouterr().err
+    assert (f"ROS domain {expected}" in err) == (expected is not None)
+
+
+@pytest.mark.parametrize("argv, env, expected, words", [
+    ([], None, 0, "the default"), ([], "9", 9, "from ROS_DOMAIN_ID"), (["--domain-id", "5"], "9", 5, "--domain-id"),
+])
+def test_play_takes_the_domain_by_the_rule_and_says_which(capsys, monkeypatch, tmp_path, argv, env, expected, words):
+    import ride_sim.ros.player as player
+
+    seen = []
+    monkeypatch.setattr(player, "play", lambda bag, **kw: seen.append(kw["domain_id"]) or 0)
+    if env is None:
+        monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
+    else:
+        monkeypatch.setenv("ROS_DOMAIN_ID", env)
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    assert main(["play", str(bag), *argv]) == 0
+    assert seen == [expected]
+    assert f"play: ROS domain {expected} ({words}" in capsys.readouterr().err
+
+
+def test_a_bad_ros_domain_id_is_one_line(capsys, monkeypatch, tmp_path):
+    monkeypatch.setenv("ROS_DOMAIN_ID", "lots")
+    assert main(["run", "-m", "quarter_car_2dof", "-r", "flat", "--bag", str(tmp_path / "b")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "ROS_DOMAIN_ID" in err and "lots" in err
+    assert not (tmp_path / "b").exists()
