@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -28,12 +29,44 @@ def check_analysis_out(out: str | Path, overwrite: bool) -> Path:
     return output_folder(out, option="--out", create=False)  # created once the bags are read (a refused bag: none)
 
 
+def _is_bag(folder: Path) -> bool:
+    """A rosbag2 bag folder: its metadata.yaml or a storage file (what ride_sim.bagio.reader opens)."""
+    return (folder / "metadata.yaml").is_file() or any(p.suffix in (".mcap", ".db3") and p.is_file()
+                                                       for p in folder.iterdir())
+
+
+def _recorded_at(bag: Path) -> float:
+    meta = bag / "metadata.yaml"  # written when the recorder finishes: runs back to back finish in order
+    return (meta if meta.is_file() else bag).stat().st_mtime
+
+
+def bags_of(paths: list[str]) -> list[str]:
+    """The bags to analyse: each path as given, except a folder that is no bag but holds bags (the
+    folder of a ``run --compare``), which stands for the bags in it, in the order they were recorded
+    (the first is the reference), said on stderr."""
+    out: list[str] = []
+    for text in paths:
+        folder = Path(text)
+        if folder.is_dir() and not _is_bag(folder):
+            inner = sorted((p for p in folder.iterdir() if p.is_dir() and _is_bag(p)),
+                           key=lambda p: (_recorded_at(p), p.name))
+            if inner:
+                print(f"analyse: {text} holds {len(inner)} bag{'s' if len(inner) > 1 else ''}: "
+                      f"{', '.join(p.name for p in inner)} (in the order recorded; the first is the reference: "
+                      "give the bags one by one for another order)", file=sys.stderr, flush=True)
+                out += [str(p) for p in inner]
+                continue
+        out.append(text)
+    return out
+
+
 def _cmd_analyse(args: argparse.Namespace) -> int:
     from .. import report
 
     started = time.perf_counter()
     for bag in args.bags:
         input_path(bag, option="BAG")
+    args.bags = bags_of(args.bags)
     if args.out:
         check_analysis_out(args.out, args.overwrite)
     try:
@@ -101,7 +134,8 @@ def add_analysis_commands(sub: Any) -> None:
                                    "tyre load and lift-off, actuator force and power, pitch/roll; the run's "
                                    "diagnostics. Several bags: side-by-side tables with the % decrease against the "
                                    "first. --out writes Markdown, CSV, PNG figures and an HTML report.")
-    p.add_argument("bags", nargs="+", metavar="BAG", help="bag folder(s) written by ride-sim run (first = reference)")
+    p.add_argument("bags", nargs="+", metavar="BAG", help="bag folder(s) written by ride-sim run (first = reference); "
+                                                          "the folder of a run --compare stands for its bags")
     p.add_argument("--out", "-o", metavar="DIR", help="write analysis.md, analysis.html, *.csv and figures/*.png here "
                                                       "(created if missing)")
     p.add_argument("--overwrite", action="store_true", help="replace an earlier analysis in the --out folder")

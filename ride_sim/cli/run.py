@@ -66,8 +66,11 @@ def print_outcome(outcome: cosim.RunOutcome, file=None) -> None:
               f"commands not in time {p.get('commands_not_in_time')}, measurement-to-command latency "
               f"p50 {p.get('latency_ms_p50', float('nan')):.3f} ms, p99 {p.get('latency_ms_p99', float('nan')):.3f} ms, "
               f"max {p.get('latency_ms_max', float('nan')):.3f} ms", file=file)
-    if p.get("faults"):
-        print(f"  faults: {'; '.join(p['faults'][:5])}" + (" ..." if len(p["faults"]) > 5 else ""), file=file)
+    faults, events = split_faults(p.get("faults") or [])
+    for what, items in (("faults", faults), ("events", events)):
+        if items:
+            print(f"  {what}: {'; '.join(items[:5])}" + (f" ... ({len(items)} in all)" if len(items) > 5 else ""),
+                  file=file)
     total = sum(outcome.recorded.values())
     # only what the line says: the counts of the nodes against the recorder's; any other
     # problem (fail-safe steps, a held road, a node lost) is a line of its own below
@@ -82,6 +85,82 @@ def print_outcome(outcome: cosim.RunOutcome, file=None) -> None:
               "domain)", file=file)
     for problem in outcome.problems:
         print(f"  problem: {problem}", file=file)
+
+
+#: the figure of a --compare run, beside its bags (what ride_sim.analysis.figures.comfort_bars writes)
+COMPARISON_FIGURE = "comfort.png"
+
+
+def split_faults(entries: list[str]) -> tuple[list[str], list[str]]:
+    """The plant summary's ``faults`` (``kind@step: detail``) as (faults, events): an event is what
+    the plant records with level OK (ride_sim.ros.plant_node.publish_faults: its EVENTS, such as
+    which node the commands are taken from, and a ``*_recovered``), not a fault."""
+    from ..ros.plant_node import EVENTS
+
+    faults: list[str] = []
+    events: list[str] = []
+    for entry in entries:
+        kind = str(entry).split("@", 1)[0].split(":", 1)[0].strip()
+        (events if kind in EVENTS or kind.endswith("recovered") else faults).append(str(entry))
+    return faults, events
+
+
+def comfort_lines(segments: list[dict]) -> list[str]:
+    """The ISO 2631-1 summary of a run: each body segment's frequency-weighted a_w and its Annex C
+    comfort class (``segments``: rows of ride_sim.analysis.report_run, keys label, weighting, a_w,
+    unit, comfort)."""
+    if not segments:
+        return []
+    width = max(len(s["label"]) for s in segments)
+    lines = ["  ISO 2631-1: a_w (frequency-weighted r.m.s. acceleration) and comfort (Annex C class of a_w):"]
+    for s in segments:
+        comfort = s.get("comfort") or "(rotation: no comfort class)"
+        lines.append(f"    {s['label']:{width}s}  {s['weighting']} a_w {s['a_w']:8.4g} {s['unit']:8s} {comfort}")
+    return lines
+
+
+def _analyse(outcome: cosim.RunOutcome):
+    """The analysis of the run's bag (ride_sim.analysis.report_run), or None when the bag cannot be
+    analysed (said on a line of its own: the run's own lines said why)."""
+    from ..analysis.report_run import analyse_bag
+
+    try:
+        return analyse_bag(outcome.bag)
+    except (ConfigError, OSError) as exc:
+        print(f"  ISO 2631-1: the bag could not be analysed ({' '.join(str(exc).split())})")
+        return None
+
+
+def _compare(analyses: list, bag_root: Path) -> None:
+    """The comparison of --compare: peak and a_w side by side with the % decrease (the tables of
+    ``ride-sim analyse``), and the comfort figure beside the bags."""
+    from ..analysis import figures
+    from ..analysis.report_run import comparison_tables, unique_labels
+
+    for a, label in zip(analyses, unique_labels([a.run for a in analyses])):
+        a.label = label
+    tables = {t.name: t for t in comparison_tables(analyses)}
+    print()
+    print("\n\n".join(tables[name].markdown() for name in ("compare_peak", "compare_a_w")))
+    try:
+        made = figures.comfort_bars(analyses, bag_root)  # written whole or not at all (ride_sim.paths.atomic_output)
+    except (OSError, ValueError) as exc:
+        console.warning(f"run: the comparison figure could not be written: {' '.join(str(exc).split())}")
+        return
+    for path, caption in made:
+        print(f"\nfigure: {path} ({caption[0].lower() + caption[1:]})")
+
+
+def command_name() -> str:
+    """How to call ride-sim again from here: ``ride-sim`` when that is on the PATH and the program
+    running, else the path it was called by (``make run`` calls .venv/bin/ride-sim)."""
+    import shutil
+
+    called = sys.argv[0] if sys.argv and Path(sys.argv[0]).name == "ride-sim" else None
+    if called is None:
+        return "ride-sim"
+    found = shutil.which("ride-sim")
+    return "ride-sim" if found and Path(found).resolve() == Path(called).resolve() else called
 
 
 def compare_list(text: str | None, default: str) -> list[str]:
@@ -108,7 +187,6 @@ def bag_name(controller: str) -> str:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from .. import cosim, limits
-    from ..report import comparison_table
 
     controllers = compare_list(args.compare, args.controller)
     defaults: list[str] = []
@@ -127,12 +205,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if log is not None:
             output_folder(log, option="--log-dir", create=False)
         reserved += cosim.check_run(config, budget=budget, bag=bag, storage=args.storage, reserved=reserved)
+    if several:  # the comparison figure beside the bags: not replaced without --overwrite either
+        figure = bag_root / COMPARISON_FIGURE
+        if os.path.lexists(figure) and (not figure.is_file() or not args.overwrite):
+            raise ConfigError(f"'{figure}' exists (the comparison figure of an earlier --compare; use --overwrite "
+                              "to replace it)" if figure.is_file() else f"'{figure}' is in the way of the "
+                              "comparison figure (not a file)", source="argument", key="--bag")
     domain = choose_domain(args.domain_id, default=None)  # --domain-id, else ROS_DOMAIN_ID, else a free one
     for key in dict.fromkeys(defaults):  # a run without --road must say which road it drives on
         print(f"{key}: {getattr(configs[0], key)} (default; --{key} to choose)", flush=True)
     if domain.domain_id is not None and not args.quiet:
         print(f"ride-sim: {domain.describe()}", file=sys.stderr, flush=True)
     outcomes = []
+    analyses = []
     for config, bag, log in zip(configs, bags, logs):
         if several:
             print(f"running {config.controller} ...", flush=True)
@@ -143,15 +228,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
             console.error(f"run: {exc}")
             return 1
         print_outcome(outcome)
+        analysis = _analyse(outcome)
+        if analysis is not None:
+            print("\n".join(comfort_lines(analysis.segments)), flush=True)
         outcomes.append(outcome)
+        analyses.append(analysis)
     bad = [o for o in outcomes if not o.complete]
-    if len(outcomes) > 1 or args.compare:
-        print()
-        print(comparison_table([o.bag for o in outcomes]))
+    if several and all(a is not None for a in analyses):
+        _compare(analyses, bag_root)
     if bad:
         console.error(f"run: {len(bad)} run(s) incomplete: {bad[0].problems[0]}")
         return 1
-    print(f"bag{'s' if len(outcomes) > 1 else ''}: " + ", ".join(str(o.bag) for o in outcomes))
+    print(f"\nbag{'s' if several else ''}: " + ", ".join(str(o.bag) for o in outcomes))
+    print(f"next: {command_name()} analyse {bag_root} --out {bag_root.parent / (bag_root.name + '_analysis')}"
+          f"   (every metric{' side by side' if several else ''}, figures and an HTML report)")
     return 0
 
 

@@ -29,15 +29,30 @@ def print_peaks(result: Any, model: Any, file: Any = sys.stdout) -> None:
     """Peak and RMS vertical acceleration of every body (m/s^2)."""
     import numpy as np
 
-    print(f"{'body':24s} {'peak |a| m/s^2':>15s} {'RMS a m/s^2':>13s}", file=file)
-    for body in model.bodies:
-        a = result.output(f"{body.name}.z.acc")
-        print(f"{body.label:24s} {np.max(np.abs(a)):15.4g} {_rms(a):13.4g}", file=file)
-    for body in model.bodies:
-        for coord in body.coordinates[1:]:
-            a = result.output(f"{body.name}.{coord}.acc")
-            print(f"{body.label + ' ' + coord + ' (rad/s^2)':24s} {np.max(np.abs(a)):15.4g} {_rms(a):13.4g}",
-                  file=file)
+    rows = [(body.label, f"{body.name}.z.acc") for body in model.bodies]
+    rows += [(f"{body.label} {coord} (rad/s^2)", f"{body.name}.{coord}.acc") for body in model.bodies
+             for coord in body.coordinates[1:]]
+    width = max([24] + [len(label) for label, _ in rows])
+    print(f"{'body':{width}s} {'peak |a| m/s^2':>15s} {'RMS a m/s^2':>13s}", file=file)
+    for label, name in rows:
+        a = result.output(name)
+        print(f"{label:{width}s} {np.max(np.abs(a)):15.4g} {_rms(a):13.4g}", file=file)
+
+
+def comfort_segments(result: Any, model: Any, rate_hz: float) -> list[dict]:
+    """The ISO 2631-1 a_w and Annex C comfort class of every body segment of an offline run, by
+    ride_sim.analysis.metrics.segment_report with the weightings of ``ride-sim analyse`` (Wk
+    vertical, We rotational): rows for :func:`ride_sim.cli.run.comfort_lines`."""
+    from ..analysis.metrics import segment_report
+    from ..analysis.report_run import weighting_for
+
+    rows = [(f"{body.name}.{coord}", body.label if coord == "z" else f"{body.label} {coord}", coord)
+            for body in model.bodies for coord in body.coordinates]
+    report = segment_report({key: result.output(f"{key}.acc") for key, _, _ in rows}, rate_hz,
+                            weighting={key: weighting_for(coord) for key, _, coord in rows})
+    return [{"label": label, "weighting": report[key]["weighting"], "a_w": report[key]["weighted_rms_m_s2"],
+             "unit": "m/s^2" if coord == "z" else "rad/s^2",
+             "comfort": report[key]["comfort"] if coord == "z" else None} for key, label, coord in rows]
 
 
 def _spec_of(obj) -> object:
@@ -86,6 +101,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                       f"diverged or an input is out of range{'; nothing written' if out is not None else ''}")
         return 1
     print_peaks(result, model)
+    from .run import comfort_lines
+
+    print("\n".join(line[2:] for line in comfort_lines(comfort_segments(result, model, args.rate))))
     if result.meta.get("limited_samples"):
         print(f"actuator force or rate limit reached in {result.meta['limited_samples']} samples")
     if out is not None:
@@ -100,7 +118,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 def add_simulate_commands(sub: Any) -> None:
     p = sub.add_parser("simulate", help="offline run (no ROS) to an .npz file",
                        description="Run the closed (or open) loop offline, print peak and RMS acceleration per "
-                                   "body, and optionally write every named input and output to an .npz file "
+                                   "body and each body segment's ISO 2631-1 weighted a_w and comfort class, and "
+                                   "optionally write every named input and output to an .npz file "
                                    "(array `t` plus one array per name; see README 'Signal names').")
     add_run_arguments(p)
     p.add_argument("--out", "-o", metavar="FILE.npz", help="write the run to this .npz file (in a folder "

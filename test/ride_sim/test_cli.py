@@ -81,6 +81,14 @@ def test_simulate_writes_npz_and_prints_peaks(tmp_path):
                    "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     assert "head" in proc.stdout and "peak |a|" in proc.stdout
+    # and each segment's ISO 2631-1 a_w and comfort class, those of ride_sim.analysis for the run saved
+    from ride_sim.analysis.metrics import segment_report
+
+    data = np.load(out)
+    report = segment_report({"head": data["head.z.acc"], "seat": data["seat.z.acc"]}, 1000.0)
+    for name in ("head", "seat"):
+        row = next(line for line in proc.stdout.splitlines() if line.split()[:3] == [name, "Wk", "a_w"])
+        assert f"{report[name]['weighted_rms_m_s2']:.4g} m/s^2" in row and row.endswith(report[name]["comfort"])
     data = np.load(out)
     assert "t" in data and "head.z.acc" in data and "road.wheel.z" in data
 

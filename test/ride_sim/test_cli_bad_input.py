@@ -619,3 +619,14 @@ def test_a_refused_analysis_leaves_no_out_folder(capsys, tmp_path):
     bag.mkdir()
     refused(capsys, ["analyse", bag, "--out", tmp_path / "analysis"], bag, "not a rosbag2 bag")
     assert not (tmp_path / "analysis").exists()
+
+
+@pytest.mark.parametrize("command", ["simulate", "run"])
+def test_a_semi_active_controller_on_a_model_without_a_semi_active_damper(tmp_path, command):
+    bag = ["--bag", str(tmp_path / "b")] if command == "run" else []
+    proc = cli(command, "--controller", "skyhook_semi_active", "--model", "quarter_car", "--road", "flat",
+               "--duration", "0.1", *bag)
+    assert_one_line_exit_2(proc, "skyhook_semi_active.yaml: semi_active: a semi-active controller needs a "
+                                 "semi-active damper", "quarter_car (suspension)",
+                           "--set actuators.suspension.semi_active=cdc")
+    assert "semi_active: semi_active" not in proc.stderr and not (tmp_path / "b").exists()

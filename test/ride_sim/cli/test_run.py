@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import re
 
 import pytest
 
@@ -161,3 +162,82 @@ def test_a_bad_ros_domain_id_is_one_line(capsys, monkeypatch, tmp_path):
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "ROS_DOMAIN_ID" in err and "lots" in err
     assert not (tmp_path / "b").exists()
+
+
+# -- results where a user looks: a_w and comfort of every segment, events apart from faults ----
+
+def test_normal_events_are_not_faults(tmp_path):
+    base = outcome(tmp_path, [])
+    events = ["command_source@1: commands taken from /controller", "sim_time_on_time@900: back",
+              "watchdog_recovered@50: commands back"]
+    faults = ["watchdog_tripped@40: no command for 3 steps", "command_rejected@7: wrong token"]
+    out = io.StringIO()
+    print_outcome(dataclasses.replace(base, plant={**base.plant, "faults": events[:1]}), file=out)
+    assert "faults:" not in out.getvalue() and "  events: command_source@1: commands taken from" in out.getvalue()
+    out = io.StringIO()
+    print_outcome(dataclasses.replace(base, plant={**base.plant, "faults": faults + events}), file=out)
+    lines = out.getvalue().splitlines()
+    fault_line = next(line for line in lines if line.startswith("  faults: "))
+    event_line = next(line for line in lines if line.startswith("  events: "))
+    assert all(f in fault_line for f in faults) and not any(e in fault_line for e in events)
+    assert all(e in event_line for e in events)
+
+
+def test_the_events_are_the_plants_level_ok_kinds():
+    from ride_sim.cli.run import split_faults
+    from ride_sim.ros.plant_node import EVENTS
+
+    assert split_faults([f"{kind}@3: x" for kind in EVENTS]) == ([], [f"{kind}@3: x" for kind in EVENTS])
+    assert split_faults(["road_missing@3: x"]) == (["road_missing@3: x"], [])
+
+
+def _offline_run(calls):
+    """cosim.run replaced by the offline engine's bag of the same configuration (no ROS)."""
+    from ride_sim.offline_bag import write_offline_bag
+
+    def run(config, bag, **kw):
+        calls.append(kw)
+        write_offline_bag(config, bag)
+        summary = {"steps": config.n_steps, "wall_s": 0.1, "steps_per_s": 1.0,
+                   "faults": ["command_source@1: commands taken from /controller"] if config.has_controller else []}
+        return cosim.RunOutcome(bag, config, summary, {}, {}, bag.parent)
+
+    return run
+
+
+def test_compare_prints_a_w_and_comfort_writes_the_figure_and_the_next_command(capsys, monkeypatch, tmp_path):
+    from ride_sim.analysis.metrics import comfort_reaction
+    from ride_sim.analysis.report_run import analyse_bag
+    from ride_sim.cli.run import COMPARISON_FIGURE
+
+    calls = []
+    monkeypatch.setattr(cosim, "run", _offline_run(calls))
+    root = tmp_path / "bags" / "default"
+    rc = main(["run", "-m", "quarter_car", "-r", "seed_sine_bump", "--duration", "1", "--bag", str(root),
+               "--compare", "passive,skyhook", "--quiet"])
+    out = capsys.readouterr().out
+    assert rc == 0 and len(calls) == 2
+    assert "faults:" not in out and out.count("  events: command_source@1") == 1
+    for name in ("passive", "skyhook"):
+        block = out.split(f"running {name} ...", 1)[1].split("running", 1)[0]
+        assert "ISO 2631-1: a_w" in block
+        for s in analyse_bag(root / name).segments:  # each segment's a_w and class, as analyse gives them
+            line = rf"^    {re.escape(s['label'])} +Wk a_w +{s['a_w']:.4g} m/s\^2 +{re.escape(comfort_reaction(s['a_w']))}$"
+            assert re.search(line, block, re.M), (line, block)
+    assert "Comparison: ISO 2631-1 weighted RMS a_w" in out
+    figure = root / COMPARISON_FIGURE
+    assert figure.stat().st_size > 5_000 and f"figure: {figure}" in out
+    assert not [p for p in root.iterdir() if p.name.startswith(".")]  # no partial file left
+    assert out.rstrip().splitlines()[-1].startswith(f"next: ride-sim analyse {root} --out ")
+    # a second --compare into the folder does not replace the figure without --overwrite
+    rc = main(["run", "-m", "quarter_car", "-r", "flat", "--duration", "1", "--bag", str(root),
+               "--compare", "lqr,groundhook", "--quiet"])
+    assert rc == 2 and "comfort.png' exists" in capsys.readouterr().err and len(calls) == 2
+
+
+def test_a_single_run_prints_its_comfort_too(capsys, monkeypatch, tmp_path):
+    monkeypatch.setattr(cosim, "run", _offline_run([]))
+    assert main(["run", "-m", "quarter_car_2dof", "-r", "seed_sine_bump", "--duration", "0.5", "--bag",
+                 str(tmp_path / "b"), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "vehicle body  Wk a_w" in out and "figure:" not in out and "Comparison" not in out
