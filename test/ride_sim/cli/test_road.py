@@ -124,3 +124,10 @@ def test_export_against_the_real_half_car_model(tmp_path):
     assert header == ["t", *(c.name for c in contacts)]
     z, _ = load_road("seed_sine_bump").sample(data[:, 0], contacts)
     np.testing.assert_allclose(data[:, 1:].T, z, rtol=1e-9, atol=1e-12)
+
+
+def test_the_help_states_ride_roads_psd_minimum():
+    # the command module does not import ride_road at import time (`--help` answers at once): its copy must agree
+    from ride_road.export import MIN_PSD_SAMPLES
+
+    assert road_commands.MIN_PSD_SAMPLES == MIN_PSD_SAMPLES
