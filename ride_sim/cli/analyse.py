@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -43,7 +42,7 @@ def _recorded_at(bag: Path) -> float:
 def bags_of(paths: list[str]) -> list[str]:
     """The bags to analyse: each path as given, except a folder that is no bag but holds bags (the
     folder of a ``run --compare``), which stands for the bags in it, in the order they were recorded
-    (the first is the reference), said on stderr."""
+    (the first is the reference), said first on stdout (stderr keeps an error to its one line)."""
     out: list[str] = []
     for text in paths:
         folder = Path(text)
@@ -53,7 +52,7 @@ def bags_of(paths: list[str]) -> list[str]:
             if inner:
                 print(f"analyse: {text} holds {len(inner)} bag{'s' if len(inner) > 1 else ''}: "
                       f"{', '.join(p.name for p in inner)} (in the order recorded; the first is the reference: "
-                      "give the bags one by one for another order)", file=sys.stderr, flush=True)
+                      "give the bags one by one for another order)", flush=True)
                 out += [str(p) for p in inner]
                 continue
         out.append(text)

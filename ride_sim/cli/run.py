@@ -214,8 +214,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     domain = choose_domain(args.domain_id, default=None)  # --domain-id, else ROS_DOMAIN_ID, else a free one
     for key in dict.fromkeys(defaults):  # a run without --road must say which road it drives on
         print(f"{key}: {getattr(configs[0], key)} (default; --{key} to choose)", flush=True)
-    if domain.domain_id is not None and not args.quiet:
-        print(f"ride-sim: {domain.describe()}", file=sys.stderr, flush=True)
+    if domain.domain_id is not None:  # on stdout: an error after it is still the one line on stderr
+        print(domain.describe(), flush=True)
     outcomes = []
     analyses = []
     for config, bag, log in zip(configs, bags, logs):
@@ -258,7 +258,7 @@ def _cmd_play(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.wait_timeout_s) and args.wait_timeout_s > 0):
         raise ConfigError(f"must be a number > 0, got {args.wait_timeout_s:g}", source="argument",
                           key="--wait-timeout-s")
-    print(f"play: {domain.describe()}", file=sys.stderr, flush=True)
+    print(f"play: {domain.describe()}", flush=True)  # stdout: an error is the one line on stderr
     return play(args.bag, rate_factor=args.rate_factor, topics=args.topic, domain_id=domain.domain_id,
                 wait_for_subscribers=args.wait_for_subscribers, wait_timeout_s=args.wait_timeout_s,
                 discovery_s=args.discovery_s)

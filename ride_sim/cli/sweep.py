@@ -76,7 +76,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
             return run(*a, **kw, domain_id=domain.domain_id)
 
         if domain.domain_id is not None:
-            print(f"verify: {domain.describe()}", file=sys.stderr, flush=True)
+            print(f"verify: {domain.describe()}", flush=True)
         failed = 0
         for v in verify(Path(result), args.verify, run_cosim, Path(out) / "verify"):
             state = "equal" if v["ok"] else "**DIFFERENT**"

@@ -18,7 +18,7 @@ def test_the_folder_of_a_compare_run_stands_for_its_bags(capsys, tmp_path):
     (root / "comfort.png").write_bytes(b"not a bag")  # what run --compare writes beside the bags
     assert main(["analyse", str(root)]) == 0
     captured = capsys.readouterr()
-    assert f"analyse: {root} holds 2 bags: skyhook, passive (in the order recorded" in captured.err
+    assert captured.out.startswith(f"analyse: {root} holds 2 bags: skyhook, passive (in the order recorded")
     assert f"Bags: {root / 'skyhook'}, {root / 'passive'}" in captured.out
     assert "skyhook (without)" in captured.out  # the first recorded is the reference
 

@@ -133,8 +133,8 @@ def test_run_takes_the_domain_by_the_rule(capsys, monkeypatch, tmp_path, argv, e
     monkeypatch.setattr(cosim, "run", fake_run)
     main(["run", "-m", "quarter_car_2dof", "-r", "flat", "--duration", "0.5", "--bag", str(tmp_path / "b"), *argv])
     assert seen == [expected]
-    err = capsys.readouterr().err
-    assert (f"ROS domain {expected}" in err) == (expected is not None)
+    out = capsys.readouterr().out
+    assert (f"ROS domain {expected}" in out) == (expected is not None)
 
 
 @pytest.mark.parametrize("argv, env, expected, words", [
@@ -153,7 +153,7 @@ def test_play_takes_the_domain_by_the_rule_and_says_which(capsys, monkeypatch, t
     bag.mkdir()
     assert main(["play", str(bag), *argv]) == 0
     assert seen == [expected]
-    assert f"play: ROS domain {expected} ({words}" in capsys.readouterr().err
+    assert f"play: ROS domain {expected} ({words}" in capsys.readouterr().out
 
 
 def test_a_bad_ros_domain_id_is_one_line(capsys, monkeypatch, tmp_path):

@@ -31,4 +31,4 @@ def test_verify_runs_in_the_domain_of_the_rule(capsys, monkeypatch, tmp_path, ar
     result.write_bytes(b"")
     assert main(["sweep", "report", str(result), "--out", str(tmp_path / "o"), "--verify", "1", *argv]) == 0
     assert seen == [expected]
-    assert ("verify: ROS domain" in capsys.readouterr().err) == (expected is not None)
+    assert ("verify: ROS domain" in capsys.readouterr().out) == (expected is not None)
