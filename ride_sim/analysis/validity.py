@@ -68,9 +68,6 @@ def print_simulated(result: Any, model: Any, *, tyre_lift_off: bool, file: TextI
     print_lines(simulated_lines(result, model, tyre_lift_off=tyre_lift_off), file)
 
 
-def print_recorded(bag: str | os.PathLike, file: TextIO | None = None) -> None:
-    """``ride-sim run``: the validity warnings of a run, from its bag, under the run's summary."""
-    print_lines(recorded_lines(bag), file, indent="  ")
 
 
 def warn_analysed(analyses: Sequence[Any]) -> None:

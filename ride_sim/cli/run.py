@@ -8,21 +8,26 @@ import math
 import os
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from .. import console, cosim, limits
-from ..config import load_yaml
+from .. import console
 from ..errors import ConfigError
 from ..paths import bag_folder, input_path, output_folder
-from ..report import comparison_table
-from ..runconfig import RunConfig
-from .common import add_run_arguments, positive_float
+from ..ros.domains import choose_domain
+from .common import add_run_arguments, number, positive_float, whole_number
+
+if TYPE_CHECKING:  # imported by the commands when they run: `ride-sim --help` loads none of them
+    from .. import cosim
+    from ..runconfig import RunConfig
 
 
 def config_from_args(args: argparse.Namespace, controller: str | None = None,
                      defaults: list[str] | None = None) -> RunConfig:
     """The RunConfig of the command line over the ``--params-file``; ``defaults`` gets the names of
     the model and road taken by default (given by neither)."""
+    from ..config import load_yaml
+    from ..runconfig import RunConfig
+
     base: dict[str, Any] = {}
     chosen: set[str] = set()  # keys the params file or the command line gives
     if getattr(args, "params_file", None):
@@ -61,8 +66,11 @@ def print_outcome(outcome: cosim.RunOutcome, file=None) -> None:
               f"commands not in time {p.get('commands_not_in_time')}, measurement-to-command latency "
               f"p50 {p.get('latency_ms_p50', float('nan')):.3f} ms, p99 {p.get('latency_ms_p99', float('nan')):.3f} ms, "
               f"max {p.get('latency_ms_max', float('nan')):.3f} ms", file=file)
-    if p.get("faults"):
-        print(f"  faults: {'; '.join(p['faults'][:5])}" + (" ..." if len(p["faults"]) > 5 else ""), file=file)
+    faults, events = split_faults(p.get("faults") or [])
+    for what, items in (("faults", faults), ("events", events)):
+        if items:
+            print(f"  {what}: {'; '.join(items[:5])}" + (f" ... ({len(items)} in all)" if len(items) > 5 else ""),
+                  file=file)
     total = sum(outcome.recorded.values())
     # only what the line says: the counts of the nodes against the recorder's; any other
     # problem (fail-safe steps, a held road, a node lost) is a line of its own below
@@ -77,6 +85,82 @@ def print_outcome(outcome: cosim.RunOutcome, file=None) -> None:
               "domain)", file=file)
     for problem in outcome.problems:
         print(f"  problem: {problem}", file=file)
+
+
+#: the figure of a --compare run, beside its bags (what ride_sim.analysis.figures.comfort_bars writes)
+COMPARISON_FIGURE = "comfort.png"
+
+
+def split_faults(entries: list[str]) -> tuple[list[str], list[str]]:
+    """The plant summary's ``faults`` (``kind@step: detail``) as (faults, events): an event is what
+    the plant records with level OK (ride_sim.ros.plant_node.publish_faults: its EVENTS, such as
+    which node the commands are taken from, and a ``*_recovered``), not a fault."""
+    from ..ros.plant_node import EVENTS
+
+    faults: list[str] = []
+    events: list[str] = []
+    for entry in entries:
+        kind = str(entry).split("@", 1)[0].split(":", 1)[0].strip()
+        (events if kind in EVENTS or kind.endswith("recovered") else faults).append(str(entry))
+    return faults, events
+
+
+def comfort_lines(segments: list[dict]) -> list[str]:
+    """The ISO 2631-1 summary of a run: each body segment's frequency-weighted a_w and its Annex C
+    comfort class (``segments``: rows of ride_sim.analysis.report_run, keys label, weighting, a_w,
+    unit, comfort)."""
+    if not segments:
+        return []
+    width = max(len(s["label"]) for s in segments)
+    lines = ["  ISO 2631-1: a_w (frequency-weighted r.m.s. acceleration) and comfort (Annex C class of a_w):"]
+    for s in segments:
+        comfort = s.get("comfort") or "(rotation: no comfort class)"
+        lines.append(f"    {s['label']:{width}s}  {s['weighting']} a_w {s['a_w']:8.4g} {s['unit']:8s} {comfort}")
+    return lines
+
+
+def _analyse(outcome: cosim.RunOutcome):
+    """The analysis of the run's bag (ride_sim.analysis.report_run), or None when the bag cannot be
+    analysed (said on a line of its own: the run's own lines said why)."""
+    from ..analysis.report_run import analyse_bag
+
+    try:
+        return analyse_bag(outcome.bag)
+    except (ConfigError, OSError) as exc:
+        print(f"  ISO 2631-1: the bag could not be analysed ({' '.join(str(exc).split())})")
+        return None
+
+
+def _compare(analyses: list, bag_root: Path) -> None:
+    """The comparison of --compare: peak and a_w side by side with the % decrease (the tables of
+    ``ride-sim analyse``), and the comfort figure beside the bags."""
+    from ..analysis import figures
+    from ..analysis.report_run import comparison_tables, unique_labels
+
+    for a, label in zip(analyses, unique_labels([a.run for a in analyses])):
+        a.label = label
+    tables = {t.name: t for t in comparison_tables(analyses)}
+    print()
+    print("\n\n".join(tables[name].markdown() for name in ("compare_peak", "compare_a_w")))
+    try:
+        made = figures.comfort_bars(analyses, bag_root)  # written whole or not at all (ride_sim.paths.atomic_output)
+    except (OSError, ValueError) as exc:
+        console.warning(f"run: the comparison figure could not be written: {' '.join(str(exc).split())}")
+        return
+    for path, caption in made:
+        print(f"\nfigure: {path} ({caption[0].lower() + caption[1:]})")
+
+
+def command_name() -> str:
+    """How to call ride-sim again from here: ``ride-sim`` when that is on the PATH and the program
+    running, else the path it was called by (``make run`` calls .venv/bin/ride-sim)."""
+    import shutil
+
+    called = sys.argv[0] if sys.argv and Path(sys.argv[0]).name == "ride-sim" else None
+    if called is None:
+        return "ride-sim"
+    found = shutil.which("ride-sim")
+    return "ride-sim" if found and Path(found).resolve() == Path(called).resolve() else called
 
 
 def compare_list(text: str | None, default: str) -> list[str]:
@@ -102,6 +186,8 @@ def bag_name(controller: str) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from .. import cosim, limits
+
     controllers = compare_list(args.compare, args.controller)
     defaults: list[str] = []
     configs = [config_from_args(args, c, defaults) for c in controllers]
@@ -119,31 +205,47 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if log is not None:
             output_folder(log, option="--log-dir", create=False)
         reserved += cosim.check_run(config, budget=budget, bag=bag, storage=args.storage, reserved=reserved)
+    if several:  # the comparison figure beside the bags: not replaced without --overwrite either
+        figure = bag_root / COMPARISON_FIGURE
+        if os.path.lexists(figure) and (not figure.is_file() or not args.overwrite):
+            raise ConfigError(f"'{figure}' exists (the comparison figure of an earlier --compare; use --overwrite "
+                              "to replace it)" if figure.is_file() else f"'{figure}' is in the way of the "
+                              "comparison figure (not a file)", source="argument", key="--bag")
+    domain = choose_domain(args.domain_id, default=None)  # --domain-id, else ROS_DOMAIN_ID, else a free one
     for key in dict.fromkeys(defaults):  # a run without --road must say which road it drives on
         print(f"{key}: {getattr(configs[0], key)} (default; --{key} to choose)", flush=True)
+    if domain.domain_id is not None:  # on stdout: an error after it is still the one line on stderr
+        print(domain.describe(), flush=True)
     outcomes = []
+    analyses = []
     for config, bag, log in zip(configs, bags, logs):
         if several:
             print(f"running {config.controller} ...", flush=True)
         try:
             outcome = cosim.run(config, bag, storage=args.storage, overwrite=args.overwrite, progress=not args.quiet,
-                          log_dir=log, domain_id=getattr(args, "domain_id", None))
+                          log_dir=log, domain_id=domain.domain_id)
         except cosim.RunInterrupted as exc:
             console.error(f"run: {exc}")
             return 1
         print_outcome(outcome)
-        from ..analysis.validity import print_recorded  # a linear tyre in tension: a validity warning
+        analysis = _analyse(outcome)
+        if analysis is not None:
+            print("\n".join(comfort_lines(analysis.segments)), flush=True)
+            # a linear tyre in tension: a validity warning (from the same analysis of the bag)
+            from ..analysis.validity import print_lines
 
-        print_recorded(outcome.bag)
+            print_lines(analysis.warnings, indent="  ")
         outcomes.append(outcome)
+        analyses.append(analysis)
     bad = [o for o in outcomes if not o.complete]
-    if len(outcomes) > 1 or args.compare:
-        print()
-        print(comparison_table([o.bag for o in outcomes]))
+    if several and all(a is not None for a in analyses):
+        _compare(analyses, bag_root)
     if bad:
         console.error(f"run: {len(bad)} run(s) incomplete: {bad[0].problems[0]}")
         return 1
-    print(f"bag{'s' if len(outcomes) > 1 else ''}: " + ", ".join(str(o.bag) for o in outcomes))
+    print(f"\nbag{'s' if several else ''}: " + ", ".join(str(o.bag) for o in outcomes))
+    print(f"next: {command_name()} analyse {bag_root} --out {bag_root.parent / (bag_root.name + '_analysis')}"
+          f"   (every metric{' side by side' if several else ''}, figures and an HTML report)")
     return 0
 
 
@@ -151,8 +253,7 @@ def _cmd_play(args: argparse.Namespace) -> int:
     from ..ros.player import play
 
     input_path(args.bag, option="BAG")
-    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
-        raise ConfigError(f"must be 0-232, got {args.domain_id}", source="argument", key="--domain-id")
+    domain = choose_domain(args.domain_id, default=0)  # --domain-id, else ROS_DOMAIN_ID, else 0
     if args.wait_for_subscribers < 0:
         raise ConfigError(f"must be >= 0, got {args.wait_for_subscribers}", source="argument",
                           key="--wait-for-subscribers")
@@ -161,7 +262,8 @@ def _cmd_play(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.wait_timeout_s) and args.wait_timeout_s > 0):
         raise ConfigError(f"must be a number > 0, got {args.wait_timeout_s:g}", source="argument",
                           key="--wait-timeout-s")
-    return play(args.bag, rate_factor=args.rate_factor, topics=args.topic, domain_id=args.domain_id,
+    print(f"play: {domain.describe()}", flush=True)  # stdout: an error is the one line on stderr
+    return play(args.bag, rate_factor=args.rate_factor, topics=args.topic, domain_id=domain.domain_id,
                 wait_for_subscribers=args.wait_for_subscribers, wait_timeout_s=args.wait_timeout_s,
                 discovery_s=args.discovery_s)
 
@@ -173,7 +275,7 @@ def add_run_commands(sub: Any) -> None:
                                    "finalise the bag and print where it is. With --compare, run each controller "
                                    "back to back and print the comparison.")
     add_run_arguments(p)
-    p.add_argument("--clock-period", type=int, default=None, metavar="STEPS", dest="clock_period_steps",
+    p.add_argument("--clock-period", type=whole_number, default=None, metavar="STEPS", dest="clock_period_steps",
                    help="publish /clock after every STEPS steps (default 10, and after the last step; 1: every step)")
     p.add_argument("--mode", choices=("lockstep", "realtime"), default=None,
                    help="lockstep: deterministic, as fast as possible (default); realtime: wall-clock rate")
@@ -190,13 +292,15 @@ def add_run_commands(sub: Any) -> None:
     p.add_argument("--sensor-model", action="append", dest="sensor_models", metavar="SENSOR=MODEL",
                    help="a real sensor on a signal: SENSOR=mems_accelerometer|lvdt or SENSOR={noise_density: ..., "
                         "bias: ..., quantisation: ..., lowpass_hz: ..., sample_rate_hz: ...} (SI; repeatable)")
-    p.add_argument("--sensor-seed", type=int, default=None, metavar="N", help="seed of the sensor noise (default 0)")
-    p.add_argument("--domain-id", type=int, default=None, metavar="N",
-                   help="run in this ROS domain (default: a free one, printed at the start); with --controller "
-                        "external, where your controller waits")
+    p.add_argument("--sensor-seed", type=whole_number, default=None, metavar="N", help="seed of the sensor noise (default 0)")
+    p.add_argument("--domain-id", type=whole_number, default=None, metavar="N",
+                   help="run in this ROS domain (default: ROS_DOMAIN_ID when set, else a free one; printed at the "
+                        "start); with --controller external, where your controller waits")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress")
     p.set_defaults(func=_cmd_run, model_default=None)
     # the model and road have defaults when a params file gives them
+    from ..runconfig import RunConfig
+
     defaults = RunConfig()
     for action in p._actions:
         if action.dest in ("model", "road"):
@@ -210,14 +314,14 @@ def add_run_commands(sub: Any) -> None:
     q.add_argument("bag", help="bag folder")
     q.add_argument("--rate-factor", type=positive_float, default=1.0, help="playback speed (2 = twice as fast)")
     q.add_argument("--topic", action="append", help="only this topic (repeatable; default all)")
-    q.add_argument("--domain-id", type=int, default=None, help="ROS domain to publish in (default ROS_DOMAIN_ID)")
-    q.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
+    q.add_argument("--domain-id", type=whole_number, default=None, help="ROS domain to publish in (default: ROS_DOMAIN_ID when set, else 0; said at the start)")
+    q.add_argument("--wait-for-subscribers", type=whole_number, default=0, metavar="N",
                    help="start once every topic has N subscribers (default: half a second after the publishers "
                         "exist)")
-    q.add_argument("--wait-timeout-s", type=float, default=30.0, metavar="S",
+    q.add_argument("--wait-timeout-s", type=number("in s", "30 or 2.5", positive=False), default=30.0, metavar="S",
                    help="give up (exit 2) when the --wait-for-subscribers subscribers have not come within S "
                         "seconds; also how long the last messages may take to be acknowledged (default 30)")
-    q.add_argument("--discovery-s", type=float, default=2.0, metavar="S",
+    q.add_argument("--discovery-s", type=number("in s", "2 or 0.5", positive=False), default=2.0, metavar="S",
                    help="look at the ROS graph for S seconds before publishing, and refuse a domain with a live "
                         "run (default 2; a busy machine may need longer to discover a run's nodes)")
     q.set_defaults(func=_cmd_play)
