@@ -298,9 +298,12 @@ def sensor_forger_main(argv) -> int:
         k = measurement_step(ns, args.rate)
         if k is None:
             return
+        # only once the controller, the recorder and this node's own reader have matched its
+        # publisher: a forgery sent before that reaches nobody, and would be counted as tried
+        if pub.get_subscription_count() < 3:
+            return
         if args.rename:
-            # once, and only once the controller, the recorder and this node's own reader have matched
-            if state["forged"] or k < args.at or pub.get_subscription_count() < 3:
+            if state["forged"] or k < args.at:  # once
                 return
         elif state["seen"] % args.every:
             return

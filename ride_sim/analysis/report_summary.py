@@ -47,8 +47,8 @@ def question(analyses: Sequence[RunAnalysis]) -> str:
         return f"One run: controller {ref.label} on {what}."
     others = ", ".join(a.label for a in analyses[1:])
     unlike = "" if len(models) == 1 and len(roads) == 1 else " WARNING: the runs differ in model or road."
-    return (f"How do the controllers {others} change the ride against {ref.label} (the reference), on {what}?"
-            + unlike)
+    subject = f"does {others}" if len(analyses) == 2 else f"do the controllers {others}"
+    return f"How {subject} change the ride against {ref.label} (the reference), on {what}?" + unlike
 
 
 def _seat_key(a: RunAnalysis) -> tuple[str, str] | None:

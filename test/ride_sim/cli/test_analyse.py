@@ -19,8 +19,10 @@ def test_the_folder_of_a_compare_run_stands_for_its_bags(capsys, tmp_path):
     assert main(["analyse", str(root)]) == 0
     captured = capsys.readouterr()
     assert captured.out.startswith(f"analyse: {root} holds 2 bags: skyhook, passive (in the order recorded")
-    assert f"Bags: {root / 'skyhook'}, {root / 'passive'}" in captured.out
-    assert "skyhook (without)" in captured.out  # the first recorded is the reference
+    # the first recorded is the reference, in the report's summary and in its tables
+    assert f"- reference: skyhook: 500 samples (0.5 s), bag {root / 'skyhook'}" in captured.out
+    assert captured.out.index(f"bag {root / 'skyhook'}") < captured.out.index(f"bag {root / 'passive'}")
+    assert "skyhook (without)" in captured.out
 
 
 def test_a_folder_without_bags_is_still_not_a_bag(capsys, tmp_path):
