@@ -57,29 +57,73 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
     if args.verify is not None and args.verify < 1:
         raise ConfigError(f"must be >= 1, got {args.verify}", key="--verify")
+    if args.domain_id is not None and args.verify is None:
+        raise ConfigError("is for the --verify runs", key="--domain-id")
     result = input_path(args.result, option="RESULT", what="file")
-    out = output_folder(args.out, option="--out")
+    out = output_folder(args.out, option="--out", create=False)  # created with the finished report
     if args.envelope < 0:
         raise ConfigError(f"must be >= 0, got {args.envelope}", key="--envelope")
+    extra, names = None, ()
+    if args.verify:
+        from ..cosim import run as run_cosim
+        from ..sweep.verify import best_case_ids, domain_from, verify
+
+        domain = domain_from(args.domain_id)
+        names = ("verify",)
+
+        def extra(folder: Path, summary: dict) -> list:
+            ids = best_case_ids(summary["designs_obj"], summary["ranking"], args.verify)
+            return verify(Path(result), ids, run_cosim, folder / "verify", domain_id=domain)
+
     summary = write_report(Path(result), Path(out), limit_pairs=args.limit or (), overwrite=args.overwrite,
-                           envelope=args.envelope)
+                           envelope=args.envelope, extra=extra, extra_names=names)
     limits = ", ".join(f"{k} <= {v:g}" for k, v in summary["limits"].items()) or "none"
     print(f"{out}: report.html, pareto.png, effects.png, designs.csv: {summary['designs']:,} designs, "
           f"{summary['pareto']} on the Pareto front, {summary['within_limits']:,} within the limits ({limits})")
+    not_compared = sum(1 for r in summary["envelope"] if r[6] is None)
+    if not_compared:
+        print(f"{out}: {not_compared} of {len(summary['envelope'])} Pareto-front design(s) not compared with the "
+              "envelope (the reason is in report.html and designs.csv)")
     if args.verify:
-        from ..cosim import run as run_cosim
-        from ..sweep.verify import TOLERANCE, verify
+        from ..sweep.verify import TOLERANCE
 
+        checks = summary["extra"] or []
+        if len(checks) < args.verify:
+            print(f"verify: {len(checks)} design(s) within the limits, fewer than the {args.verify} asked for")
         failed = 0
-        for v in verify(Path(result), args.verify, run_cosim, Path(out) / "verify"):
+        for v in checks:
             state = "equal" if v["ok"] else "**DIFFERENT**"
+            bag = Path(out) / "verify" / Path(v["bag"]).name
             print(f"verify case {v['case_id']}: co-simulation bag vs sweep row: {state}, largest relative difference "
                   f"{v['max_difference']:.3g}{' in ' + v['worst_column'] if v.get('worst_column') else ''} "
-                  f"(tolerance {TOLERANCE:g}){'; ' + v['message'] if v['message'] else ''}; bag {v['bag']}")
+                  f"(tolerance {TOLERANCE:g}){'; ' + v['message'] if v['message'] else ''}; bag {bag}")
             failed += not v["ok"]
         if failed:
             sys.stderr.write(f"ride-sim: error: {failed} verified case(s) differ from the sweep\n")
             return 1
+    return 0
+
+
+def _cmd_best(args: argparse.Namespace) -> int:
+    from ..paths import input_path
+    from ..sweep.report import WORST, best_designs, load_designs, within_limits
+
+    if args.count < 1:
+        raise ConfigError(f"must be >= 1, got {args.count}", key="--count")
+    result = input_path(args.result, option="RESULT", what="file")
+    _, _, axes, limits, d = load_designs(Path(result), args.limit or ())
+    ranking = best_designs(d, within_limits(d, limits))
+    limit_text = ", ".join(f"{k} <= {v:g}" for k, v in limits.items()) or "none"
+    print(f"{result}: {len(ranking):,} of {d.n:,} designs within the limits ({limit_text}); the best "
+          f"{min(args.count, len(ranking))} by mean head a_w:")
+    cols = ("head_a_w_m_s2",) + WORST
+    print("| rank | " + " | ".join(axes + list(cols)) + " | cases |")
+    print("|---" * (len(axes) + len(cols) + 2) + "|")
+    for rank, i in enumerate(ranking[:args.count], 1):
+        values = [f"{v:g}" if isinstance(v, float) else str(v) for v in (d.values[a][i] for a in axes)]
+        ids = d.case_ids[i]
+        print(f"| {rank} | " + " | ".join(values + [f"{d.metrics[c][i]:.4g}" for c in cols])
+              + f" | {ids[0]}{f'..{ids[-1]}' if len(ids) > 1 else ''} |")
     return 0
 
 
@@ -150,9 +194,20 @@ def add_sweep_commands(sub: Any) -> None:
     rep.add_argument("--envelope", type=int, default=5, metavar="N",
                      help="compare the N Pareto-front designs of lowest head a_w with the LQ envelope (default 5; 0: none)")
     rep.add_argument("--verify", type=int, metavar="K",
-                     help="rerun the K cases of lowest head a_w through the ROS co-simulation (lockstep) and check "
-                          "that the bag's metrics equal the sweep's to 1e-9 (exit 1 if not)")
+                     help="rerun the K best designs (the report's ranking: within the limits, lowest mean head a_w; "
+                          "each design's first case) through the ROS co-simulation (lockstep) into DIR/verify and "
+                          "check that the bag's metrics equal the sweep's to 1e-9 (exit 1 if not)")
+    rep.add_argument("--domain-id", type=int, metavar="N",
+                     help="--verify: run in this ROS domain (default ROS_DOMAIN_ID when set, else a free one)")
     rep.set_defaults(func=_cmd_report)
+    b = ssub.add_parser("best", help="the best designs of a sweep's result (the report's ranking), as a table",
+                        description="The designs within every limit (the sweep file's limits:, and --limit), lowest "
+                                    "mean head a_w first: the ranking of `sweep report`'s best designs and of "
+                                    "--verify. A Markdown table with each design's worst-road values and cases.")
+    b.add_argument("result", metavar="RESULT", help="a sweep result (.parquet)")
+    b.add_argument("--limit", action="append", metavar="KEY=VALUE", help="as for report (repeatable)")
+    b.add_argument("--count", "-n", type=int, default=10, metavar="N", help="designs to list (default 10)")
+    b.set_defaults(func=_cmd_best)
     e = ssub.add_parser(
         "envelope", help="each controller's distance from the LQ envelope (the best any controller can do)",
         description="The envelope of LQ-optimal full-state feedback (ride_sim/sweep/envelope.py) for a one-contact "

@@ -386,8 +386,12 @@ class Envelope:
         Hq = self.H[:3]
         Q = Hq.T @ np.diag(w[:3] / self.scale ** 2) @ Hq
         R = np.diag(np.full(len(self.actuators), max(w[3], MIN_FORCE_WEIGHT)) / self.force_limits ** 2)
-        P = scipy.linalg.solve_discrete_are(self.A, self.B, Q, R)
-        K = np.linalg.solve(R + self.B.T @ P @ self.B, self.B.T @ P @ self.A)
+        try:
+            P = scipy.linalg.solve_discrete_are(self.A, self.B, Q, R)
+            K = np.linalg.solve(R + self.B.T @ P @ self.B, self.B.T @ P @ self.A)
+        except (ValueError, np.linalg.LinAlgError) as exc:  # scipy: no finite / stabilising solution
+            raise ConfigError(f"the LQ problem of model '{self.model.name}' has no usable Riccati solution at the "
+                              f"weights {', '.join(f'{v:.3g}' for v in w)} ({' '.join(str(exc).split())})") from None
         return stationary_rms(self.A - self.B @ K, self.G, self.H, self.Hv, self.sigma2), K
 
     def grid(self, weights_t: Sequence[float], weights_s: Sequence[float],

@@ -1,6 +1,8 @@
-"""``ride-sim sweep report --verify K``: the K best cases again, through the real ROS co-simulation.
+"""``ride-sim sweep report --verify K``: the K best designs again, through the real ROS co-simulation.
 
-The best cases are the K rows with status ``ok`` of lowest head a_w. Each is run by
+The best designs are the report's first K (:func:`ride_sim.sweep.report.best_designs`: within every
+limit, lowest mean head a_w over the realisations), and of each its first case with status ``ok``
+(its lowest realisation): the design is verified, not the luckiest road. Each case is run by
 :func:`ride_sim.cosim.run` (passed in by ``ride-sim sweep report``: the co-simulation is a layer
 above the sweep) in lockstep (road, plant, controller and recorder nodes over DDS on
 this machine, recorded to a bag) with its scenario: the model with the case's overrides, the road
@@ -17,13 +19,38 @@ import tempfile
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
+from ..errors import ConfigError
+
 TOLERANCE = 1e-9
+DOMAIN_LIMIT = 232  # the largest ROS 2 domain id (ride_sim.ros.domains)
 
 
-def best_case_ids(table: Any, k: int) -> list[int]:
-    rows = [r for r in table.to_pylist() if r["status"] == "ok" and r.get("head_a_w_m_s2") is not None]
-    rows.sort(key=lambda r: (r["head_a_w_m_s2"], r["case_id"]))
-    return [int(r["case_id"]) for r in rows[:k]]
+def best_case_ids(designs: Any, ranking: Sequence[int], k: int) -> list[int]:
+    """The first ok case of each of the first ``k`` designs of the report's ``ranking``."""
+    return [designs.case_ids[i][0] for i in list(ranking)[:k] if designs.case_ids[i]]
+
+
+def domain_from(option: int | None, environ: Any = None) -> int | None:
+    """The ROS domain of the verification runs: ``--domain-id``, else ``ROS_DOMAIN_ID`` when set, else
+    None (a free domain is reserved); ConfigError for a value outside 0..232."""
+    import os
+
+    environ = os.environ if environ is None else environ
+    if option is not None:
+        value, key = option, "--domain-id"
+    else:
+        text = environ.get("ROS_DOMAIN_ID", "").strip()
+        if not text:
+            return None
+        key = "ROS_DOMAIN_ID"
+        try:
+            value = int(text)
+        except ValueError:
+            raise ConfigError(f"expected a whole number 0-232, got '{text}'", source="environment", key=key) from None
+    if not 0 <= value <= DOMAIN_LIMIT:
+        raise ConfigError(f"must be 0-{DOMAIN_LIMIT}, got {value}", source="argument" if option is not None
+                          else "environment", key=key)
+    return value
 
 
 def _controller_file(name: str, settings: Sequence[tuple[str, float]], folder: Path) -> str:
@@ -42,7 +69,8 @@ def _controller_file(name: str, settings: Sequence[tuple[str, float]], folder: P
     return str(out)
 
 
-def verify_case(spec: Any, row: dict[str, Any], run_cosim: Callable[..., Any], work: Path) -> dict[str, Any]:
+def verify_case(spec: Any, row: dict[str, Any], run_cosim: Callable[..., Any], work: Path,
+                domain_id: int | None = None) -> dict[str, Any]:
     """One case through the co-simulation (``run_cosim``: :func:`ride_sim.cosim.run`, given by the
     command line, the layer above): the largest relative difference over the row's metrics."""
     from ..analysis.rundata import load_run
@@ -60,7 +88,7 @@ def verify_case(spec: Any, row: dict[str, Any], run_cosim: Callable[..., Any], w
                        actuator_delay_steps=scn.actuator_delay_steps, tyre_lift_off=scn.tyre_lift_off,
                        bump_stops=scn.bump_stops)
     bag = work / f"case_{row['case_id']}"
-    outcome = run_cosim(config, bag, progress=False)
+    outcome = run_cosim(config, bag, progress=False, domain_id=domain_id)
     if not outcome.complete:
         return {"case_id": row["case_id"], "ok": False, "max_difference": math.inf,
                 "message": f"the co-simulation did not complete: {outcome.problems}", "bag": str(bag)}
@@ -83,8 +111,10 @@ def verify_case(spec: Any, row: dict[str, Any], run_cosim: Callable[..., Any], w
             "bag": str(bag), "message": ""}
 
 
-def verify(result: Path, k: int, run_cosim: Callable[..., Any], work: Path | None = None) -> list[dict[str, Any]]:
-    """:func:`verify_case` for the K best cases of a sweep result."""
+def verify(result: Path, case_ids: Sequence[int], run_cosim: Callable[..., Any], work: Path | None = None,
+           domain_id: int | None = None) -> list[dict[str, Any]]:
+    """:func:`verify_case` for the given cases of a sweep result (:func:`best_case_ids`), in ROS domain
+    ``domain_id`` (None: a free one)."""
     from ..config import safe_load_text
     from .results import read_metadata, read_result
     from .spec import parse_sweep
@@ -93,8 +123,8 @@ def verify(result: Path, k: int, run_cosim: Callable[..., Any], work: Path | Non
     spec = parse_sweep(safe_load_text(meta["ride_sim.sweep"], str(result)) or {}, source=str(result),
                        text=meta["ride_sim.sweep"])
     table = read_result(result)
-    ids = best_case_ids(table, k)
-    rows = {r["case_id"]: r for r in table.to_pylist() if r["case_id"] in set(ids)}
+    wanted = set(case_ids)
+    rows = {r["case_id"]: r for r in table.to_pylist() if r["case_id"] in wanted}
     folder = Path(work) if work else Path(tempfile.mkdtemp(prefix="ride_sim_verify_"))
     folder.mkdir(parents=True, exist_ok=True)
-    return [verify_case(spec, rows[i], run_cosim, folder) for i in ids]
+    return [verify_case(spec, rows[i], run_cosim, folder, domain_id) for i in case_ids]
