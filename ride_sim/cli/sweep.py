@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -128,18 +129,20 @@ def _cmd_best(args: argparse.Namespace) -> int:
 
 
 def _cmd_envelope(args: argparse.Namespace) -> int:
+    from ..config import parse_overrides
     from ..model import load_model
     from ..sweep.envelope import Envelope, controller_distance, road_intensity
 
-    if not args.speed > 0 or not args.rate > 0 or not args.simulate_s > 0:
-        raise ConfigError("--speed, --rate and --simulate-s must be positive", key="--speed")
-    env = Envelope(load_model(args.model), args.rate, road_intensity(args.road), args.speed)
-    sets = {}
-    for pair in args.set or ():
-        key, sep, value = pair.partition("=")
-        if not sep:
-            raise ConfigError(f"expected KEY=VALUE, got '{pair}'", key="--set")
-        sets[key] = value
+    for key, value in (("--speed", args.speed), ("--rate", args.rate), ("--simulate-s", args.simulate_s)):
+        if not (math.isfinite(value) and value > 0):
+            raise ConfigError(f"must be a positive number, got {value:g}", key=key)
+    sets = parse_overrides(args.set)  # VALUE as YAML: 20000 a number, cdc a name
+    if sets:  # every key and value checked on the model before the table starts
+        load_model(args.model, overrides=sets)
+    # the envelope is of the designs' plant with a force actuator: every override but a semi-active damper
+    plant_sets = {k: v for k, v in sets.items() if not k.startswith("actuators.") or ".semi_active" not in k}
+    env = Envelope(load_model(args.model, overrides=plant_sets or None), args.rate, road_intensity(args.road),
+                   args.speed)
     print("| controller | r.m.s. from | head a_w (m/s^2) | tyre load ratio r.m.s. | travel r.m.s. (mm) | force r.m.s. (N) "
           "| envelope's best head a_w (m/s^2) | distance from the envelope |")
     print("|---|---|---|---|---|---|---|---|")
@@ -221,6 +224,7 @@ def add_sweep_commands(sub: Any) -> None:
     e.add_argument("--rate", type=float, default=1000.0, help="loop rate, Hz (default 1000)")
     e.add_argument("--controller", action="append", metavar="NAME", help="repeatable (default: the linear shipped ones)")
     e.add_argument("--set", action="append", metavar="KEY=VALUE", help="model override for the designs, e.g. "
-                   "actuators.suspension.semi_active=cdc")
+                   "links.seat.stiffness_n_m=20000 or actuators.suspension.semi_active=cdc (VALUE read as YAML; "
+                   "the envelope's plant takes every override but a semi-active damper; repeatable)")
     e.add_argument("--simulate-s", type=float, default=120.0, help="length of a simulated run (default 120 s)")
     e.set_defaults(func=_cmd_envelope)

@@ -36,7 +36,9 @@ The quantities (the envelope's axes, all r.m.s. over the stationary response):
 The road height z is a state of the loop. A mode exactly on the unit circle that the road
 cannot excite (the constant offset between an integrator of body velocity and the body's
 displacement) stays at rest and is projected out; one the road excites makes the r.m.s.
-infinite (an error).
+infinite (an error). Excited means a relative coupling above :data:`COUPLING_TOLERANCE`
+(|l G| / (|l| |G|), l the mode's left null vector found by SVD, in balanced coordinates), so
+that rounding (1e-13) is not taken for a road input.
 
 The LQ problem: state X = [x, p_1 .. p_d, z, w] (the plant, the d commands in flight, the road
 height, the Wk filter), decision c_k acting from step k + d (the loop's actuator delay, d = 1 by
@@ -68,6 +70,12 @@ from ..errors import ConfigError
 N0_CYCLES_M = 0.1
 MIN_FORCE_WEIGHT = 1e-9      # per (force / force limit)^2: the Riccati equation needs R > 0
 NEUTRAL_TOLERANCE = 1e-8
+#: A mode on the unit circle is excited by the road when |l G| > COUPLING_TOLERANCE |l| |G| (l its
+#: left null vector, G the road's input column, both in the balanced coordinates the Lyapunov
+#: equation is solved in). Rounding leaves ~1e-13 (quarter_car_2dof with pid_tuned: the offset
+#: between the integral of body velocity and the body's height, 1.3e-13); a mode the road drives
+#: couples at the order of the loop's own states (1e-3 and more).
+COUPLING_TOLERANCE = 1e-9
 CUTOFF_CYCLES_M = 0.011      # n00 of the road's leak: the ISO 8608 band's lower end (module docstring)
 AXES = ("head_a_w_m_s2", "tyre_load_ratio_rms", "suspension_travel_rms_m")
 
@@ -170,16 +178,22 @@ def wk_state_space(rate_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
 
 
 def _neutral_modes(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Right (n, m) and left (m, n) eigenvectors of the eigenvalues within NEUTRAL_TOLERANCE of 1, L R = I."""
-    w, vr = np.linalg.eig(A)
-    idx = np.flatnonzero(np.abs(w - 1.0) < NEUTRAL_TOLERANCE)
-    if idx.size == 0:
-        return np.zeros((A.shape[0], 0)), np.zeros((0, A.shape[0]))
-    R = np.real(vr[:, idx])
-    # left vectors: rows of the inverse eigenvector matrix
-    L = np.real(np.linalg.inv(vr)[idx])
-    L = np.linalg.solve(L @ R, L)
-    return R, L
+    """Right (n, m) and left (m, n) null vectors of A - I for the m eigenvalues within NEUTRAL_TOLERANCE
+    of 1, L R = I. From the SVD of A - I, not from inverting the eigenvector matrix: next to modes
+    just inside the circle (a PID loop has eigenvalues 1 - 1e-7) that inverse is ill-conditioned and
+    its left vector wrong by 1e-5 of its size, enough to make a mode the road cannot reach look excited.
+    ConfigError for a neutral mode whose left and right vectors are orthogonal (a Jordan block: it grows)."""
+    w = np.linalg.eigvals(A)
+    m = int(np.count_nonzero(np.abs(w - 1.0) < NEUTRAL_TOLERANCE))
+    n = A.shape[0]
+    if m == 0:
+        return np.zeros((n, 0)), np.zeros((0, n))
+    U, _, Vt = np.linalg.svd(A - np.eye(n))
+    R, L = Vt[-m:].T, U[:, -m:].T
+    LR = L @ R
+    if not np.linalg.cond(LR) < 1e8:
+        raise ConfigError("the loop has a repeated mode on the unit circle (it grows): no stationary r.m.s.")
+    return R, np.linalg.solve(LR, L)
 
 
 def _quantity_rows(model: Any) -> tuple[str, str, str]:
@@ -221,20 +235,21 @@ def _append_wk(A: np.ndarray, B: np.ndarray, G: np.ndarray, C: np.ndarray, Dv: n
 
 def stationary_rms(A: np.ndarray, G: np.ndarray, H: np.ndarray, Hv: np.ndarray, sigma2: float) -> np.ndarray:
     """r.m.s. of q = H X + Hv v for X_{k+1} = A X_k + G v_k, v white of variance sigma2 (Lyapunov)."""
-    R, L = _neutral_modes(A)
-    if R.shape[1]:
-        # an excited mode has |L G| of the order of |L| |G|; rounding leaves ~1e-9 of it
-        if np.abs(L @ G).max() > 1e-6 * np.abs(L).max() * np.abs(G).max():
-            raise ConfigError("the road excites a mode on the unit circle: no stationary r.m.s.")
-        A = A - R @ L  # at rest from a start at rest: project it out
-    if np.max(np.abs(np.linalg.eigvals(A))) >= 1.0:
-        raise ConfigError("the loop is not stable: no stationary r.m.s.")
     # the states span many orders of magnitude (metres, newtons, filter states): balance by a
     # diagonal similarity first, X = T Xb, so the solver sees entries of one scale
     _, (scale, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
     Ab = A / scale[:, None] * scale[None, :]
     Gb = G / scale[:, None]
     Hb = H * scale[None, :]
+    R, L = _neutral_modes(Ab)
+    if R.shape[1]:
+        coupling = float((np.abs(L @ Gb).max(axis=1) / (np.linalg.norm(L, axis=1) * np.linalg.norm(Gb))).max())
+        if coupling > COUPLING_TOLERANCE:
+            raise ConfigError(f"the road excites a mode on the unit circle (relative coupling {coupling:.2g} > "
+                              f"{COUPLING_TOLERANCE:g}): no stationary r.m.s.")
+        Ab = Ab - R @ L  # at rest from a start at rest: project it out
+    if np.max(np.abs(np.linalg.eigvals(Ab))) >= 1.0:
+        raise ConfigError("the loop is not stable: no stationary r.m.s.")
     S = scipy.linalg.solve_discrete_lyapunov(Ab, sigma2 * (Gb @ Gb.T), method="bilinear")
     S = 0.5 * (S + S.T)
     residual = np.abs(Ab @ S @ Ab.T + sigma2 * (Gb @ Gb.T) - S).max()

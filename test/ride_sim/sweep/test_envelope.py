@@ -63,7 +63,7 @@ def _simulated(model, controller, seconds: float, n: int):
     """a_w of the head, tyre load ratio r.m.s., travel r.m.s. and the force r.m.s., per realisation,
     through engine.simulate_batch on the white-velocity road (the first 5 s dropped)."""
     road = ev.WhiteVelocityRoad(GD_C, SPEED, RATE, seed=0)
-    outs = ["head.z.acc", "tyre.load_ratio", "suspension.deflection", "actuator.suspension.force"]
+    outs = list(ev._quantity_rows(model)) + ["actuator.suspension.force"]  # the head (else the last body) first
     batch = engine.simulate_batch(model, road, n, seed=11, duration_s=seconds + 5.0, rate_hz=RATE,
                                   controller=controller, outputs=outs)
     k = int(5 * RATE)
@@ -86,6 +86,50 @@ def test_lyapunov_rms_equals_a_long_simulation_of_the_same_loop(name):
     for j, (m, e, w) in enumerate(zip(mean, err, want)):
         # a bias of the r.m.s. estimator of 1 % (60 s of a process with ~1 s correlation) is allowed
         assert abs(m - w) <= 4 * e + 0.01 * w, (name, j, m, w, e)
+
+
+def test_a_neutral_mode_the_road_cannot_reach_is_projected_out_pid_tuned_on_the_2dof_car():
+    """pid_tuned integrates body velocity: the offset between that integral and the body's height is a
+    mode exactly on the unit circle, next to modes at 1 - 1e-7. Its coupling to the road is rounding
+    (relative 1e-13): the r.m.s. exists and equals a long simulation of the same loop."""
+    model = load_model("quarter_car_2dof")
+    controller = _controller("pid_tuned", model)
+    exact = ev.closed_loop_rms(model, controller, RATE, GD_C, SPEED)
+    sims = _simulated(model, controller, 60.0, 8)
+    mean, err = sims.mean(axis=0), sims.std(axis=0, ddof=1) / math.sqrt(sims.shape[0])
+    want = [exact.head_a_w_m_s2, exact.tyre_load_ratio_rms, exact.suspension_travel_rms_m, exact.force_rms_n["suspension"]]
+    for j, (m, e, w) in enumerate(zip(mean, err, want)):
+        assert abs(m - w) <= 4 * e + 0.01 * w, (j, m, w, e)
+    env = ev.Envelope(model, RATE, GD_C, SPEED)
+    gap = env.gap(exact)
+    assert 0 < gap["gap"] < 1 and gap["dual_bound_a_w_m_s2"] < exact.head_a_w_m_s2
+
+
+def test_a_neutral_mode_the_road_drives_is_refused_and_the_threshold_is_relative():
+    A = np.diag([1.0, 0.5])
+    H, Hv = np.eye(2), np.zeros(2)
+    for scale in (1.0, 1e-6, 1e6):  # relative: the same verdict at any units of the road input
+        with pytest.raises(ev.ConfigError, match="excites a mode on the unit circle"):
+            ev.stationary_rms(A, scale * np.array([[1e-3], [1.0]]), H, Hv, 1.0)
+        rms = ev.stationary_rms(A, scale * np.array([[ev.COUPLING_TOLERANCE / 10], [1.0]]), H, Hv, 1.0)
+        # the neutral state does not accumulate (only this step's rounding-sized input); the other has
+        # variance scale^2 / (1 - 0.25)
+        assert rms[0] == pytest.approx(scale * ev.COUPLING_TOLERANCE / 10, rel=1e-9) and rms[1] == pytest.approx(scale / math.sqrt(0.75), rel=1e-12)
+
+
+def test_envelope_command_takes_numbers_and_names_in_set(capsys):
+    from ride_sim.cli import main
+
+    assert main(["sweep", "envelope", "--controller", "passive", "--set", "links.seat.stiffness_n_m=20000"]) == 0
+    row = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("| passive")][0]
+    soft = ev.closed_loop_rms(load_model("quarter_car", overrides={"links.seat.stiffness_n_m": 20000}), None, RATE,
+                              GD_C, SPEED)
+    assert float(row.split("|")[3]) == pytest.approx(soft.head_a_w_m_s2, abs=5e-4)
+    assert main(["sweep", "envelope", "--controller", "passive", "--set", "links.seat.nope=1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "links.seat.nope" in err
+    assert main(["sweep", "envelope", "--speed", "inf"]) == 2
+    assert "--speed: must be a positive number" in capsys.readouterr().err
 
 
 def test_lq_closed_loop_rms_equals_its_own_simulation():
