@@ -172,14 +172,40 @@ class ResultStore:
     def has_state(self) -> bool:
         return self.out.exists() or bool(self.part_files())
 
-    def done_case_ids(self) -> set[int]:
-        """Cases already in the result or its parts (each file checked to be of this sweep)."""
+    def _check_columns(self, path: Path) -> None:
+        """Every column of this sweep's schema, of its type (a file of the same sweep written by another
+        version of ride_sim, or edited, may lack some: the merge could not cast it)."""
         import pyarrow.parquet as pq
 
+        schema = pq.read_schema(path)
+        for f in self.schema:
+            i = schema.get_field_index(f.name)
+            if i < 0:
+                raise ConfigError(f"'{path}' has no column '{f.name}' (written by another version of ride_sim, or "
+                                  "edited): --overwrite to start again, or another --out", key="--resume")
+            if schema.field(i).type != f.type:
+                raise ConfigError(f"'{path}': column '{f.name}' is {schema.field(i).type}, not {f.type}: "
+                                  "--overwrite to start again, or another --out", key="--resume")
+
+    def done_case_ids(self) -> set[int]:
+        """Cases already in the result or its parts. Each file is checked to be of this sweep (its
+        digest), to have its columns, and to hold only its case ids 0 .. n-1 (a file whose rows
+        belong to no case of the sweep is not completed: ConfigError, nothing written)."""
+        import pyarrow.parquet as pq
+
+        n = self.spec.n_cases
         done: set[int] = set()
         for path in ([self.out] if self.out.exists() else []) + self.part_files():
             self._check_digest(path)
-            done.update(int(i) for i in pq.read_table(path, columns=["case_id"]).column(0).to_pylist())
+            self._check_columns(path)
+            ids = [int(i) for i in pq.read_table(path, columns=["case_id"]).column(0).to_pylist() if i is not None]
+            foreign = sorted({i for i in ids if not 0 <= i < n})
+            if foreign:
+                shown = ", ".join(f"{i:,}" for i in foreign[:3]) + (", ..." if len(foreign) > 3 else "")
+                raise ConfigError(f"'{path}' holds {len(foreign):,} case id(s) this sweep does not have ({shown}; "
+                                  f"its cases are 0..{n - 1:,}): --overwrite to start again, or another --out",
+                                  key="--resume")
+            done.update(ids)
         return done
 
     def clear(self) -> None:

@@ -158,8 +158,15 @@ def run_sweep(spec: SweepSpec, out: Path, *, scheduler: str | None = None, n_wor
         if on_part is not None:
             on_part(part.n_cases)
 
+    if todo == 0 and not store.part_files() and out.exists():  # --resume of a complete result: nothing to do
+        summary.where = "nothing to compute"
+        summary.rows = summary.already_done
+        summary.wall_s = time.perf_counter() - t0
+        return summary
     try:
-        if serial:
+        if not todo:
+            summary.where = "nothing to compute: the parts merged"
+        elif serial:
             summary.where = "serial, in process"
             store.run_info = {"mode": "serial", "chunk_size": size}
             for chunk in chunks_to_do(spec, done, size):

@@ -334,3 +334,62 @@ def test_an_encoded_part_holds_the_chunks_rows_and_the_sweep_digest(tmp_path):
     assert read_metadata(path)["ride_sim.sweep_digest"] == spec.digest
     reference = ResultStore(tmp_path / "ref.parquet", spec)
     assert comparable(table) == comparable(pq.read_table(reference.write_part(run_chunk(cases))))
+
+
+def _rewrite(path: Path, table) -> None:
+    """``table`` into ``path`` with the metadata ``path`` had (the same sweep digest)."""
+    meta = pq.read_schema(path).metadata
+    pq.write_table(table.replace_schema_metadata(meta), path)
+
+
+def test_resume_of_a_complete_result_computes_nothing_starts_nothing_and_writes_nothing(tmp_path, capsys):
+    path = write(tmp_path, UNSTABLE_COMBINATION)
+    out = tmp_path / "r.parquet"
+    assert main(["sweep", "run", str(path), "--out", str(out), "--serial", "--quiet"]) == 0
+    before, stamp = out.read_bytes(), out.stat().st_mtime_ns
+    capsys.readouterr()
+    # a scheduler nobody listens on: a cluster started (or reached) would be an error
+    assert main(["sweep", "run", str(path), "--out", str(out), "--resume", "--scheduler", "tcp://127.0.0.1:9"]) == 0
+    assert "8 of 8 cases; this run computed 0" in capsys.readouterr().out
+    assert out.read_bytes() == before and out.stat().st_mtime_ns == stamp and not parts_folder(out).exists()
+
+
+@pytest.mark.parametrize("ids, words", [([-1], "-1"), ([500], "500"), ([10**12, 9], "9, 1,000,000,000,000")])
+def test_resume_refuses_rows_of_no_case_of_the_sweep(ids, words, tmp_path, capsys):
+    import pyarrow as pa
+
+    path = write(tmp_path, UNSTABLE_COMBINATION)
+    out = tmp_path / "r.parquet"
+    assert main(["sweep", "run", str(path), "--out", str(out), "--serial", "--quiet"]) == 0
+    table = pq.read_table(out)
+    extra = table.slice(0, len(ids)).set_column(0, table.schema.field(0), pa.array(ids, pa.int64()))
+    _rewrite(out, pa.concat_tables([table.slice(1), extra]))  # case 0 missing, foreign ones added
+    before = out.read_bytes()
+    capsys.readouterr()
+    assert main(["sweep", "run", str(path), "--out", str(out), "--serial", "--resume"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "--resume" in err and words in err and "its cases are 0..7" in err, err
+    assert out.read_bytes() == before and not parts_folder(out).exists()
+
+
+@pytest.mark.parametrize("change", ["drop", "retype"])
+def test_resume_refuses_a_result_of_the_same_sweep_missing_columns_every_time(change, tmp_path, capsys):
+    import pyarrow as pa
+
+    path = write(tmp_path, UNSTABLE_COMBINATION)
+    out = tmp_path / "r.parquet"
+    assert main(["sweep", "run", str(path), "--out", str(out), "--serial", "--quiet"]) == 0
+    table = pq.read_table(out).slice(2)  # two cases to do
+    if change == "drop":
+        table = table.drop_columns(["seg.body.vdv_m_s1_75"])
+    else:
+        i = table.schema.get_field_index("seg.body.vdv_m_s1_75")
+        table = table.set_column(i, "seg.body.vdv_m_s1_75", pa.array([str(v) for v in table.column(i).to_pylist()]))
+    _rewrite(out, table)
+    before = out.read_bytes()
+    for _ in range(2):  # and again: nothing was left behind that changes the answer
+        capsys.readouterr()
+        assert main(["sweep", "run", str(path), "--out", str(out), "--serial", "--resume"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and "seg.body.vdv_m_s1_75" in err and "--overwrite" in err, err
+        assert out.read_bytes() == before and not parts_folder(out).exists()
