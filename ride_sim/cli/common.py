@@ -71,4 +71,11 @@ def check_cluster_options(scheduler: str | None, workers: int | None) -> str | N
     if scheduler is not None and ("://" not in scheduler or not scheduler.split("://", 1)[1]):
         raise ConfigError(f"expected a scheduler address like tcp://127.0.0.1:8786, got '{scheduler}'",
                           key="--scheduler")
+    if scheduler is not None:
+        scheme, rest = scheduler.split("://", 1)
+        if scheme != "tcp":  # tls:// needs certificates (a Security object) ride-sim does not take; ucx:// etc.
+            raise ConfigError(f"only tcp:// scheduler addresses are supported, got '{scheduler}'", key="--scheduler")
+        host, sep, port = rest.rpartition(":") if not rest.endswith("]") else (rest, "", "")
+        if sep and (not host or not port.isdigit() or not 1 <= int(port) <= 65535):
+            raise ConfigError(f"expected HOST:PORT with a port 1-65535, got '{scheduler}'", key="--scheduler")
     return scheduler or None

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
+from .. import console
 from ..errors import ConfigError
 from .common import check_cluster_options
 
@@ -47,7 +49,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if summary.lost:
         for reason in summary.lost_reasons[:5]:
             sys.stderr.write(f"ride-sim: warning: lost {reason}\n")
-        sys.stderr.write(f"ride-sim: error: {summary.lost:,} cases were lost: rerun with --resume\n")
+        why = f"{summary.stopped}: " if summary.stopped else ""
+        sys.stderr.write(f"ride-sim: error: {why}{summary.lost:,} cases were lost: rerun with --resume\n")
         return 1
     return 0
 
@@ -156,6 +159,20 @@ def _cmd_envelope(args: argparse.Namespace) -> int:
     return 0
 
 
+def _in_memory(func: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
+    """``func`` with MemoryError as one line that names what to make smaller (the sweep commands have
+    no --allow-large: the general message's advice does not apply)."""
+    @functools.wraps(func)
+    def wrapper(args: argparse.Namespace) -> int:
+        try:
+            return func(args)
+        except MemoryError:
+            console.error(f"sweep {args.sweep_command}: out of memory: this machine cannot hold the sweep's work "
+                          "(fewer cases or a shorter duration_s; for run also fewer --workers or a smaller --chunk-size)")
+            return 1
+    return wrapper
+
+
 def add_sweep_commands(sub: Any) -> None:
     p = sub.add_parser("sweep", help="design studies over models, roads, speeds, controllers and parameters",
                        description="Design studies from a sweep file (docs/SWEEPS.md), on Dask.")
@@ -165,7 +182,7 @@ def add_sweep_commands(sub: Any) -> None:
                                     "every axis value is applied to the base scenario and its closed loop "
                                     "checked for stability.")
     c.add_argument("file", help="sweep file (YAML)")
-    c.set_defaults(func=_cmd_check)
+    c.set_defaults(func=_in_memory(_cmd_check))
     r = ssub.add_parser(
         "run", help="run a sweep on Dask into one Parquet file",
         description="Run every case of a sweep file: on a distributed.LocalCluster on 127.0.0.1 (one worker "
@@ -183,7 +200,7 @@ def add_sweep_commands(sub: Any) -> None:
     r.add_argument("--resume", action="store_true", help="complete an interrupted run: compute only the missing cases")
     r.add_argument("--overwrite", action="store_true", help="replace an existing result")
     r.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
-    r.set_defaults(func=_cmd_run)
+    r.set_defaults(func=_in_memory(_cmd_run))
     rep = ssub.add_parser(
         "report", help="Pareto front, each axis's effect and the best designs of a sweep's result",
         description="From a sweep's result: the Pareto front of head a_w against tyre load ratio and suspension "
@@ -202,7 +219,7 @@ def add_sweep_commands(sub: Any) -> None:
                           "check that the bag's metrics equal the sweep's to 1e-9 (exit 1 if not)")
     rep.add_argument("--domain-id", type=int, metavar="N",
                      help="--verify: run in this ROS domain (default ROS_DOMAIN_ID when set, else a free one)")
-    rep.set_defaults(func=_cmd_report)
+    rep.set_defaults(func=_in_memory(_cmd_report))
     b = ssub.add_parser("best", help="the best designs of a sweep's result (the report's ranking), as a table",
                         description="The designs within every limit (the sweep file's limits:, and --limit), lowest "
                                     "mean head a_w first: the ranking of `sweep report`'s best designs and of "
@@ -210,7 +227,7 @@ def add_sweep_commands(sub: Any) -> None:
     b.add_argument("result", metavar="RESULT", help="a sweep result (.parquet)")
     b.add_argument("--limit", action="append", metavar="KEY=VALUE", help="as for report (repeatable)")
     b.add_argument("--count", "-n", type=int, default=10, metavar="N", help="designs to list (default 10)")
-    b.set_defaults(func=_cmd_best)
+    b.set_defaults(func=_in_memory(_cmd_best))
     e = ssub.add_parser(
         "envelope", help="each controller's distance from the LQ envelope (the best any controller can do)",
         description="The envelope of LQ-optimal full-state feedback (ride_sim/sweep/envelope.py) for a one-contact "
@@ -227,4 +244,4 @@ def add_sweep_commands(sub: Any) -> None:
                    "links.seat.stiffness_n_m=20000 or actuators.suspension.semi_active=cdc (VALUE read as YAML; "
                    "the envelope's plant takes every override but a semi-active damper; repeatable)")
     e.add_argument("--simulate-s", type=float, default=120.0, help="length of a simulated run (default 120 s)")
-    e.set_defaults(func=_cmd_envelope)
+    e.set_defaults(func=_in_memory(_cmd_envelope))

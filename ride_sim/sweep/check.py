@@ -14,8 +14,9 @@ from .spec import Axis, SweepSpec, parse_sweep
 
 
 def _probe_values(axis: Axis) -> tuple:
-    """The values of an axis checked before any work: every listed value, a range's ends."""
-    return axis.grid_values() if not axis.is_range or axis.count else (axis.low, axis.high)
+    """The values of an axis checked before any work: every listed value, a range's two ends (on a grid
+    too: a range of ``count: 100000`` is two checks, not 100,000)."""
+    return (axis.low, axis.high) if axis.is_range else axis.grid_values()
 
 
 def validate(spec: SweepSpec) -> None:

@@ -30,6 +30,56 @@ LOCAL_CLUSTER_CONFIG = {
 }
 
 
+#: Seconds to reach a scheduler (connect and Dask's handshake) before ``--scheduler`` is refused.
+CONNECT_TIMEOUT_S = 20.0
+#: Seconds a scheduler may have no worker before the run is refused (``dask worker ADDRESS`` joins).
+WORKER_WAIT_S = 60.0
+
+
+def probe_scheduler(address: str, timeout_s: float | None = None) -> None:
+    """Connect to ``address`` and complete Dask's handshake within ``timeout_s`` (CONNECT_TIMEOUT_S), or
+    ConfigError on ``--scheduler``. ``distributed.Client``'s own timeout covers the TCP connect but not
+    the handshake that follows (``distributed.comm.connect`` then reads the peer's reply without a
+    deadline), so a silent listener or an HTTP server held it for good; this deadline covers both."""
+    import asyncio
+
+    from distributed.comm import connect
+
+    limit = CONNECT_TIMEOUT_S if timeout_s is None else float(timeout_s)
+
+    async def handshake() -> None:
+        comm = await connect(address, timeout=limit)
+        await comm.close()
+
+    async def bounded() -> None:
+        await asyncio.wait_for(handshake(), limit)
+
+    try:
+        asyncio.run(bounded())
+    except (asyncio.TimeoutError, TimeoutError):
+        raise ConfigError(f"cannot reach the Dask scheduler at {address}: no Dask handshake within {limit:g} s "
+                          "(is a Dask scheduler listening there?)", key="--scheduler") from None
+    except Exception as exc:  # noqa: BLE001 - whatever the peer sent that is not Dask's handshake
+        detail = " ".join(str(exc).split())[:200] or type(exc).__name__
+        raise ConfigError(f"cannot reach the Dask scheduler at {address} ({detail})", key="--scheduler") from None
+
+
+def wait_for_workers(client: Any, address: str, timeout_s: float | None = None) -> None:
+    """At least one worker within ``timeout_s`` (WORKER_WAIT_S), else ConfigError on ``--scheduler``."""
+    limit = WORKER_WAIT_S if timeout_s is None else float(timeout_s)
+    try:
+        client.wait_for_workers(1, timeout=limit)
+    except (TimeoutError, OSError) as exc:
+        if isinstance(exc, OSError) and not isinstance(exc, TimeoutError):
+            raise SchedulerLost(f"the Dask scheduler at {address} went away ({exc})") from None
+        raise ConfigError(f"the Dask scheduler at {address} has no worker after {limit:g} s (start one with "
+                          f"`dask worker {address}`)", key="--scheduler") from None
+
+
+class SchedulerLost(RuntimeError):
+    """The scheduler stopped answering during a run (killed, its machine gone)."""
+
+
 @dataclass
 class Connection:
     """A connected client and where it computes (for the progress lines)."""
@@ -51,8 +101,9 @@ def dask_client(scheduler: str | None = None, n_workers: int | None = None) -> I
 
     cluster = None
     if scheduler:
+        probe_scheduler(scheduler)
         try:
-            client = Client(scheduler, timeout="20s")
+            client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S:g}s")
         except (OSError, TimeoutError, ValueError) as exc:
             raise ConfigError(f"cannot reach the Dask scheduler at {scheduler} ({exc})", key="--scheduler") from None
         where = f"scheduler {scheduler}"
@@ -74,6 +125,6 @@ def dask_client(scheduler: str | None = None, n_workers: int | None = None) -> I
     try:
         yield Connection(client, where)
     finally:
-        client.close()
+        client.close(timeout=CONNECT_TIMEOUT_S)
         if cluster is not None:
             cluster.close()

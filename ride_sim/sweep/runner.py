@@ -28,8 +28,8 @@ from pathlib import Path
 from typing import Any, Callable, Iterator, TextIO
 
 from .. import console
-from ..errors import ConfigError
-from .cluster import dask_client
+from ..errors import ConfigError, one_line
+from .cluster import SchedulerLost, dask_client, wait_for_workers
 from .evaluate import run_chunk_encoded, warm_up
 from .results import EncodedPart, ResultStore
 from .spec import Case, SweepSpec
@@ -110,6 +110,7 @@ class RunSummary:
     wall_s: float = 0.0
     startup_s: float = 0.0  # of wall_s, before the first task: the cluster's start, the workers' wait
     rows: int = 0
+    stopped: str | None = None  # why the run stopped early (the scheduler went away)
     where: str = ""
     dashboard: str | None = None
 
@@ -173,6 +174,9 @@ def run_sweep(spec: SweepSpec, out: Path, *, scheduler: str | None = None, n_wor
                 take(run_chunk_encoded(chunk, store.schema, spec.digest))
         else:
             _run_dask(spec, done, size, scheduler, n_workers, summary, store, take, stream, progress)
+    except SchedulerLost as exc:  # the parts written so far are kept (merged below): --resume goes on
+        summary.stopped = str(exc)
+        summary.lost = todo - summary.computed
     finally:
         progress.close()
     summary.startup_s = max(0.0, progress.start - t0)
@@ -197,7 +201,7 @@ def _run_on(client: Any, spec: SweepSpec, done: set[int], size: int, summary: Ru
     summary.dashboard = client.dashboard_link
     _note(stream, f"ride-sim: sweep '{spec.name}': {summary.total:,} cases ({summary.already_done:,} done "
                   f"before), {summary.where}; Dask dashboard: {summary.dashboard}")
-    client.wait_for_workers(1, timeout=60)
+    wait_for_workers(client, summary.where.removeprefix("scheduler "))
     # imports and first calls on every worker now, as part of the start-up (a worker that
     # joins later does them in its first task)
     client.run(warm_up)
@@ -222,6 +226,19 @@ def _run_on(client: Any, spec: SweepSpec, done: set[int], size: int, summary: Ru
 
     ready = as_completed([])
     progress.start = time.perf_counter()  # the rate and ETA count from the first task, not the start-up
+    try:
+        _collect(client, ready, pending, window, submit_next, summary, take)
+    except Exception as exc:
+        if client.status in ("running", "connecting", "newly-created"):
+            raise
+        # the client closed itself: the scheduler stopped answering (Dask retried it for its connect timeout)
+        raise SchedulerLost(f"the Dask scheduler at {store.run_info.get('scheduler', '?')} went away during the "
+                            f"run ({type(exc).__name__})") from None
+
+
+def _collect(client: Any, ready: Any, pending: dict[Any, list[Case]], window: int, submit_next: Callable[[], bool],
+             summary: RunSummary, take: Callable[[EncodedPart], None]) -> None:
+    """Submit the first ``window`` chunks, then one more as each finished one is taken."""
     for _ in range(window):
         if not submit_next():
             break
@@ -232,7 +249,7 @@ def _run_on(client: Any, spec: SweepSpec, done: set[int], size: int, summary: Ru
         except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: those cases stay missing
             summary.lost += len(chunk)
             summary.lost_reasons.append(f"cases {chunk[0].case_id}..{chunk[-1].case_id}: "
-                                        f"{type(exc).__name__}: {exc}")
+                                        f"{type(exc).__name__}: {one_line(exc)}")
         else:
             take(part)
         fut.release()

@@ -48,6 +48,7 @@ import numpy as np
 
 from ..config import Section
 from ..errors import ConfigError
+from ..limits import MAX_STEPS
 
 #: Axis kinds besides model and controller dotted keys.
 NAMED_AXES = ("model", "road", "speed_m_s", "controller")
@@ -59,6 +60,10 @@ SCALES = ("linear", "log")
 LIMIT_COLUMNS = ("suspension_travel_peak_m", "tyre_load_ratio_peak", "liftoff_s", "actuator_force_peak_n",
                  "actuator_power_peak_w", "head_a_w_m_s2")
 MAX_CASES = 100_000_000
+MAX_SEED = 2**63 - 1  # road seeds are an int64 column
+#: steps of one case (duration_s x rate_hz): the budget of one `simulate` run (a sweep has no
+#: --allow-large: a case of a study is never larger than one default run)
+MAX_CASE_STEPS = MAX_STEPS
 
 
 @dataclass(frozen=True)
@@ -107,6 +112,11 @@ class Axis:
     @property
     def numeric(self) -> bool:
         return self.kind in ("speed_m_s", "gain", "model_key")
+
+    @property
+    def size(self) -> int:
+        """Values on a grid (``count`` of a range, without building them)."""
+        return len(self.values) if self.values is not None else int(self.count or 0)
 
     def grid_values(self) -> tuple:
         if self.values is not None:
@@ -195,7 +205,7 @@ class SweepSpec:
 
     @property
     def n_designs(self) -> int:
-        n = math.prod(len(a.grid_values()) for a in self.listed_axes())
+        n = math.prod(a.size for a in self.listed_axes())
         return n * (self.samples if self.sampled_axes() else 1)
 
     @property
@@ -373,5 +383,15 @@ def parse_sweep(data: Any, *, source: str, text: str = "") -> SweepSpec:
     root.finish()
     spec = SweepSpec(source, text, name, description, base, axes, realisations, method, samples, seed, limits)
     if spec.n_cases > MAX_CASES:
-        raise ConfigError(f"{spec.n_cases:,} cases, more than {MAX_CASES:,}", source=source, key="axes")
+        raise ConfigError(f"{spec.n_cases:,} cases, more than the limit of {MAX_CASES:,} a sweep", source=source,
+                          key="axes")
+    if base.road_seed + realisations - 1 > MAX_SEED:
+        raise ConfigError(f"with {realisations} realisation(s) the road seeds reach {base.road_seed + realisations - 1:,}, "
+                          f"above {MAX_SEED:,} (the result's 64-bit road_seed column)", source=source,
+                          key="base.road_seed")
+    steps = base.duration_s * base.rate_hz
+    if not steps <= MAX_CASE_STEPS:
+        raise ConfigError(f"{steps:,.0f} steps a case ({base.duration_s:g} s at {base.rate_hz:g} Hz), more than the "
+                          f"limit of {MAX_CASE_STEPS:,} steps a case (each case's outputs are held in memory)",
+                          source=source, key="base.duration_s")
     return spec

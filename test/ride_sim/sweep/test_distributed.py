@@ -62,8 +62,9 @@ class Cluster:
                         for i in range(n_workers)]
         from distributed import Client
 
-        with Client(self.address, timeout="30s") as client:
-            client.wait_for_workers(n_workers, timeout=90)
+        if n_workers:
+            with Client(self.address, timeout="30s") as client:
+                client.wait_for_workers(n_workers, timeout=90)
 
     def _start(self, cmd: list[str], env: dict, name: str) -> subprocess.Popen:
         log = (self.tmp / f"{name}.log").open("w")
@@ -152,3 +153,120 @@ def test_a_worker_killed_mid_sweep_every_case_exactly_once(cluster, sweep, seria
     got = rows(out)
     assert [r["case_id"] for r in got] == list(range(N_CASES))  # every case exactly once
     assert got == serial_rows
+
+
+def test_a_scheduler_killed_mid_sweep_is_one_line_exit_1_and_resume_completes(sweep, serial_rows, tmp_path, capsys,
+                                                                               monkeypatch):
+    (tmp_path / "own").mkdir()
+    own = Cluster(tmp_path / "own", n_workers=1)
+    out = tmp_path / "dist.parquet"
+    seen: list[int] = []
+
+    def kill_scheduler(n: int) -> None:
+        seen.append(n)
+        if len(seen) == 1:
+            own.scheduler.send_signal(signal.SIGKILL)
+            own.scheduler.wait(timeout=10)
+
+    from ride_sim.sweep import runner
+
+    real = runner.run_sweep
+    monkeypatch.setattr(runner, "run_sweep", lambda *a, **k: real(*a, **{**k, "on_part": kill_scheduler}))
+    try:
+        t0 = time.monotonic()
+        code = main(["sweep", "run", str(sweep), "--out", str(out), "--scheduler", own.address, "--chunk-size", "1",
+                     "--quiet"])
+        took = time.monotonic() - t0
+    finally:
+        own.close()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 1 and took < 120, (code, took)
+    assert err and all(line.startswith("ride-sim: ") for line in err) and "Traceback" not in "\n".join(err), err
+    assert any("scheduler" in line and "--resume" in line for line in err), err
+    done = pq.read_table(out).column("case_id").to_pylist() if out.exists() else []
+    assert 1 <= len(seen) and len(done) == len(seen) < N_CASES
+    assert main(["sweep", "run", str(sweep), "--out", str(out), "--serial", "--resume", "--quiet"]) == 0
+    assert rows(out) == serial_rows
+
+
+def _refused_quickly(argv: list[str], capsys, words: str, limit_s: float) -> None:
+    t0 = time.monotonic()
+    assert main(argv) == 2
+    took = time.monotonic() - t0
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and words in err, err
+    assert took < limit_s, took
+
+
+def test_the_stated_scheduler_timeouts():
+    from ride_sim.sweep import cluster as cl
+
+    assert (cl.CONNECT_TIMEOUT_S, cl.WORKER_WAIT_S) == (20.0, 60.0)
+
+
+@pytest.mark.parametrize("server", ["silent", "http"])
+def test_a_scheduler_address_that_is_no_dask_scheduler_is_refused_within_the_timeout(server, sweep, tmp_path, capsys,
+                                                                                       monkeypatch):
+    """A TCP listener that never answers and an HTTP server, both on 127.0.0.1: Dask's own connect
+    timeout does not cover its handshake, which waited for good."""
+    import http.server
+    import socket
+    import threading
+
+    from ride_sim.sweep import cluster as cl
+
+    monkeypatch.setattr(cl, "CONNECT_TIMEOUT_S", 3.0)
+    out = tmp_path / "r.parquet"
+    if server == "silent":
+        listener = socket.socket()
+        listener.bind(("127.0.0.1", 0))
+        listener.listen(8)  # the kernel accepts the connection; nobody ever reads or writes
+        port, stop = listener.getsockname()[1], listener.close
+    else:
+        class Quiet(http.server.BaseHTTPRequestHandler):
+            def log_message(self, *args) -> None:  # not on the test's stderr
+                pass
+
+        httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Quiet)
+        thread = threading.Thread(target=httpd.serve_forever, kwargs={"poll_interval": 0.1}, daemon=True)
+        thread.start()
+        port = httpd.server_address[1]
+
+        def stop() -> None:
+            httpd.shutdown()
+            httpd.server_close()
+            thread.join(timeout=10)
+    try:
+        _refused_quickly(["sweep", "run", str(sweep), "--out", str(out), "--scheduler", f"tcp://127.0.0.1:{port}",
+                          "--quiet"], capsys, "--scheduler: cannot reach the Dask scheduler at", 3.0 + 15.0)
+    finally:
+        stop()
+    assert not out.exists() and not (tmp_path / "r.parquet.parts").exists()
+
+
+def test_a_scheduler_without_workers_is_refused_after_the_wait(sweep, tmp_path, capsys, monkeypatch):
+    from ride_sim.sweep import cluster as cl
+
+    monkeypatch.setattr(cl, "WORKER_WAIT_S", 2.0)
+    (tmp_path / "own").mkdir()
+    own = Cluster(tmp_path / "own", n_workers=0)
+    out = tmp_path / "r.parquet"
+    try:
+        _refused_quickly(["sweep", "run", str(sweep), "--out", str(out), "--scheduler", own.address, "--quiet"],
+                         capsys, f"has no worker after 2 s (start one with `dask worker {own.address}`)", 60.0)
+    finally:
+        own.close()
+    assert not out.exists() and not (tmp_path / "r.parquet.parts").exists()
+
+
+@pytest.mark.parametrize("address, words", [
+    ("tls://127.0.0.1:8786", "only tcp://"),
+    ("ucx://127.0.0.1:8786", "only tcp://"),
+    ("tcp://127.0.0.1:99999", "port"),
+    ("tcp://127.0.0.1:http", "port"),
+    ("tcp://", "expected a scheduler address"),
+])
+def test_a_scheduler_address_of_another_form_is_refused_before_any_connection(address, words, sweep, tmp_path, capsys):
+    out = tmp_path / "r.parquet"
+    _refused_quickly(["sweep", "run", str(sweep), "--out", str(out), "--scheduler", address], capsys, words, 10.0)
+    assert not out.exists()

@@ -393,3 +393,52 @@ def test_resume_refuses_a_result_of_the_same_sweep_missing_columns_every_time(ch
         err = capsys.readouterr().err.strip()
         assert err.count("\n") == 0 and "seg.body.vdv_m_s1_75" in err and "--overwrite" in err, err
         assert out.read_bytes() == before and not parts_folder(out).exists()
+
+
+@pytest.mark.parametrize("text, key, words", [
+    (BASE.replace("controller: skyhook", "road_seed: 1180591620717411303424, controller: skyhook")
+     + "\naxes:\n  speed_m_s: [10]\n", "base.road_seed", "above 9,223,372,036,854,775,807"),
+    (BASE.replace("controller: skyhook", f"road_seed: {2**63 - 2}, controller: skyhook")
+     + "\nrealisations: 3\naxes:\n  speed_m_s: [10]\n", "base.road_seed", "with 3 realisation(s)"),
+    (BASE.replace("duration_s: 2.0", "duration_s: 1.0e6") + "\naxes:\n  speed_m_s: [10]\n", "base.duration_s",
+     "500,000,000 steps a case (1e+06 s at 500 Hz), more than the limit of 10,000,000 steps a case"),
+    (BASE + "\naxes:\n  bodies.body.mass_kg: {min: 300, max: 400, count: 1000000000}\n", "axes",
+     "1,000,000,000 cases, more than the limit of 100,000,000"),
+])
+def test_a_sweep_too_large_or_out_of_range_is_one_line_exit_2_without_work(text, key, words, tmp_path, capsys):
+    import time
+
+    path = write(tmp_path, text)
+    out = tmp_path / "r.parquet"
+    for command in (["sweep", "check", str(path)], ["sweep", "run", str(path), "--out", str(out), "--serial"]):
+        t0 = time.monotonic()
+        assert main(command) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and f"{path}: {key}: " in err and words in err, err
+        assert "--allow-large" not in err and time.monotonic() - t0 < 30
+    assert not out.exists() and not parts_folder(out).exists()
+
+
+def test_check_of_a_long_range_checks_its_ends_only(tmp_path, capsys, monkeypatch):
+    from ride_sim.sweep import check
+
+    probed = []
+    real = check.evaluate.build_system
+    monkeypatch.setattr(check.evaluate, "build_system", lambda scn: probed.append(scn) or real(scn))
+    path = write(tmp_path, BASE + "\naxes:\n  bodies.body.mass_kg: {min: 300, max: 400, count: 100000}\n")
+    assert main(["sweep", "check", str(path)]) == 0
+    assert "100,000 cases" in capsys.readouterr().out
+    masses = sorted(dict(s.model_set).get("bodies.body.mass_kg") for s in probed[1:])
+    assert len(probed) == 3 and masses == [300.0, 400.0]  # the base, then the range's two ends
+
+
+def test_out_of_memory_in_a_sweep_command_does_not_point_at_an_option_it_lacks(tmp_path, capsys, monkeypatch):
+    from ride_sim.sweep import check
+
+    def no_memory(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr(check, "load_sweep", no_memory)
+    assert main(["sweep", "check", str(write(tmp_path, UNSTABLE_COMBINATION))]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "sweep check: out of memory" in err and "--allow-large" not in err, err
