@@ -72,8 +72,10 @@ def wait_for_workers(client: Any, address: str, timeout_s: float | None = None) 
     except (TimeoutError, OSError) as exc:
         if isinstance(exc, OSError) and not isinstance(exc, TimeoutError):
             raise SchedulerLost(f"the Dask scheduler at {address} went away ({exc})") from None
-        raise ConfigError(f"the Dask scheduler at {address} has no worker after {limit:g} s (start one with "
-                          f"`dask worker {address}`)", key="--scheduler") from None
+        if address.startswith("tcp://"):
+            raise ConfigError(f"the Dask scheduler at {address} has no worker after {limit:g} s (start one with "
+                              f"`dask worker {address}`)", key="--scheduler") from None
+        raise ConfigError(f"{address}: no worker started within {limit:g} s", key="--workers") from None
 
 
 class SchedulerLost(RuntimeError):

@@ -24,7 +24,7 @@ from ride_controller.optimise import (Figures, PassiveProblem, Scenario, make_sc
 from ride_controller.pid import PIDController
 
 from ..model import Model
-from .cluster import dask_client
+from .cluster import dask_client, wait_for_workers
 
 
 @dataclass
@@ -97,6 +97,6 @@ def cluster_evaluator(job: TuningJob, *, scheduler: str | None = None,
     """A :class:`ClusterEvaluator` on ``scheduler`` or a new LocalCluster (see
     :func:`ride_sim.sweep.cluster.dask_client`), and where it computes; closed on exit."""
     with dask_client(scheduler, n_workers) as connection:
-        connection.client.wait_for_workers(1, timeout=60)
+        wait_for_workers(connection.client, scheduler or "the local cluster")
         yield ClusterEvaluator(connection.client, job), f"{connection.where}; Dask dashboard: " \
                                                         f"{connection.client.dashboard_link}"
