@@ -257,7 +257,10 @@ def envelope_distances(spec_text: str, source: str, d: Designs, front: np.ndarra
 
     if count <= 0:
         return [], "not computed (--envelope 0)"
-    spec = parse_sweep(safe_load_text(spec_text, source) or {}, source=source, text=spec_text)
+    try:
+        spec = parse_sweep(safe_load_text(spec_text, source) or {}, source=source, text=spec_text)
+    except ConfigError as exc:  # e.g. a result of another version whose sweep file this one no longer reads
+        return [], f"not computed: the result's sweep file cannot be read ({one_line(exc)})"
     order = [int(i) for i in np.flatnonzero(front)[np.argsort(d.metrics["head_a_w_m_s2"][front], kind="stable")]][:count]
     rows = []
     envelopes: dict[Any, Any] = {}
