@@ -29,7 +29,7 @@ from typing import Any, Callable, Iterator, TextIO
 
 from .. import console
 from ..errors import ConfigError, one_line
-from .cluster import SchedulerLost, dask_client, wait_for_workers
+from .cluster import CONNECT_TIMEOUT_S, SchedulerLost, dask_client, wait_for_workers
 from .evaluate import run_chunk_encoded, warm_up
 from .results import EncodedPart, ResultStore
 from .spec import Case, SweepSpec
@@ -41,6 +41,8 @@ from .spec import Case, SweepSpec
 #: 4-5 ms of a worker's: chunks of 16 such cases spent a tenth of the CPU on scheduling.
 DEFAULT_CHUNK_CASES = 64
 MIN_DEFAULT_CHUNKS = 16
+POLL_S = 0.05  # how often the driver takes finished chunks (and looks at the client's connection)
+SCHEDULER_GONE_S = 2 * CONNECT_TIMEOUT_S  # not connected this long: the scheduler is gone
 
 
 def default_chunk_size(spec: SweepSpec) -> int:
@@ -229,7 +231,7 @@ def _run_on(client: Any, spec: SweepSpec, done: set[int], size: int, summary: Ru
     try:
         _collect(client, ready, pending, window, submit_next, summary, take)
     except Exception as exc:
-        if client.status in ("running", "connecting", "newly-created"):
+        if client.status in ("running", "connecting", "newly-created") and not isinstance(exc, SchedulerLost):
             raise
         # the client closed itself: the scheduler stopped answering (Dask retried it for its connect timeout)
         raise SchedulerLost(f"the Dask scheduler at {store.run_info.get('scheduler', '?')} went away during the "
@@ -238,19 +240,37 @@ def _run_on(client: Any, spec: SweepSpec, done: set[int], size: int, summary: Ru
 
 def _collect(client: Any, ready: Any, pending: dict[Any, list[Case]], window: int, submit_next: Callable[[], bool],
              summary: RunSummary, take: Callable[[EncodedPart], None]) -> None:
-    """Submit the first ``window`` chunks, then one more as each finished one is taken."""
+    """Submit the first ``window`` chunks, then one more as each finished one is taken.
+
+    Finished futures are taken without blocking, every POLL_S, so that a scheduler that goes away is
+    noticed: when the client has not been connected for SCHEDULER_GONE_S (Dask reconnects for its own
+    connect timeout, then closes the client; a future it never hears of again would wait for good),
+    :class:`SchedulerLost`.
+    """
     for _ in range(window):
         if not submit_next():
             break
-    for fut in ready:
-        chunk = pending.pop(fut.key)
-        try:
-            part = fut.result()
-        except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: those cases stay missing
-            summary.lost += len(chunk)
-            summary.lost_reasons.append(f"cases {chunk[0].case_id}..{chunk[-1].case_id}: "
-                                        f"{type(exc).__name__}: {one_line(exc)}")
-        else:
-            take(part)
-        fut.release()
-        submit_next()
+    away_since: float | None = None
+    while pending:
+        batch = ready.next_batch(block=False)
+        if not batch:
+            if client.status == "running":
+                away_since = None
+            else:
+                away_since = away_since if away_since is not None else time.monotonic()
+                if client.status in ("closed", "closing") or time.monotonic() - away_since > SCHEDULER_GONE_S:
+                    raise SchedulerLost(f"the Dask scheduler went away during the run (client {client.status})")
+            time.sleep(POLL_S)
+            continue
+        for fut in batch:
+            chunk = pending.pop(fut.key)
+            try:
+                part = fut.result()
+            except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: those cases stay missing
+                summary.lost += len(chunk)
+                summary.lost_reasons.append(f"cases {chunk[0].case_id}..{chunk[-1].case_id}: "
+                                            f"{type(exc).__name__}: {one_line(exc)}")
+            else:
+                take(part)
+            fut.release()
+            submit_next()
