@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import functools
+import math
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
+from .. import console
 from ..errors import ConfigError
 from ..ros.domains import choose_domain
 from .common import check_cluster_options, hertz, metres_per_second, names_help, seconds, shipped, whole_number
@@ -47,7 +50,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if summary.lost:
         for reason in summary.lost_reasons[:5]:
             sys.stderr.write(f"ride-sim: warning: lost {reason}\n")
-        sys.stderr.write(f"ride-sim: error: {summary.lost:,} cases were lost: rerun with --resume\n")
+        why = f"{summary.stopped}: " if summary.stopped else ""
+        sys.stderr.write(f"ride-sim: error: {why}{summary.lost:,} cases were lost: rerun with --resume\n")
         return 1
     return 0
 
@@ -58,31 +62,48 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
     if args.verify is not None and args.verify < 1:
         raise ConfigError(f"must be >= 1, got {args.verify}", key="--verify")
+    if args.domain_id is not None and args.verify is None:
+        raise ConfigError("is for the --verify runs", key="--domain-id")
     domain = choose_domain(args.domain_id, default=None)  # as `ride-sim run`: the rule of ride_sim.ros.domains
     result = input_path(args.result, option="RESULT", what="file")
-    out = output_folder(args.out, option="--out")
+    out = output_folder(args.out, option="--out", create=False)  # created with the finished report
     if args.envelope < 0:
         raise ConfigError(f"must be >= 0, got {args.envelope}", key="--envelope")
+    extra, names = None, ()
+    if args.verify:
+        from ..cosim import run as run_cosim
+        from ..sweep.verify import best_case_ids, verify
+
+        names = ("verify",)
+
+        def extra(folder: Path, summary: dict) -> list:
+            ids = best_case_ids(summary["designs_obj"], summary["ranking"], args.verify)
+            return verify(Path(result), ids, run_cosim, folder / "verify", domain_id=domain.domain_id)
+
     summary = write_report(Path(result), Path(out), limit_pairs=args.limit or (), overwrite=args.overwrite,
-                           envelope=args.envelope)
+                           envelope=args.envelope, extra=extra, extra_names=names)
     limits = ", ".join(f"{k} <= {v:g}" for k, v in summary["limits"].items()) or "none"
     print(f"{out}: report.html, pareto.png, effects.png, designs.csv: {summary['designs']:,} designs, "
           f"{summary['pareto']} on the Pareto front, {summary['within_limits']:,} within the limits ({limits})")
+    not_compared = sum(1 for r in summary["envelope"] if r[6] is None)
+    if not_compared:
+        print(f"{out}: {not_compared} of {len(summary['envelope'])} Pareto-front design(s) not compared with the "
+              "envelope (the reason is in report.html and designs.csv)")
     if args.verify:
-        from ..cosim import run
-        from ..sweep.verify import TOLERANCE, verify
-
-        def run_cosim(*a, **kw):
-            return run(*a, **kw, domain_id=domain.domain_id)
+        from ..sweep.verify import TOLERANCE
 
         if domain.domain_id is not None:
             print(f"verify: {domain.describe()}", flush=True)
+        checks = summary["extra"] or []
+        if len(checks) < args.verify:
+            print(f"verify: {len(checks)} design(s) within the limits, fewer than the {args.verify} asked for")
         failed = 0
-        for v in verify(Path(result), args.verify, run_cosim, Path(out) / "verify"):
+        for v in checks:
             state = "equal" if v["ok"] else "**DIFFERENT**"
+            bag = Path(out) / "verify" / Path(v["bag"]).name
             print(f"verify case {v['case_id']}: co-simulation bag vs sweep row: {state}, largest relative difference "
                   f"{v['max_difference']:.3g}{' in ' + v['worst_column'] if v.get('worst_column') else ''} "
-                  f"(tolerance {TOLERANCE:g}){'; ' + v['message'] if v['message'] else ''}; bag {v['bag']}")
+                  f"(tolerance {TOLERANCE:g}){'; ' + v['message'] if v['message'] else ''}; bag {bag}")
             failed += not v["ok"]
         if failed:
             sys.stderr.write(f"ride-sim: error: {failed} verified case(s) differ from the sweep\n")
@@ -90,19 +111,44 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_best(args: argparse.Namespace) -> int:
+    from ..paths import input_path
+    from ..sweep.report import WORST, best_designs, load_designs, within_limits
+
+    if args.count < 1:
+        raise ConfigError(f"must be >= 1, got {args.count}", key="--count")
+    result = input_path(args.result, option="RESULT", what="file")
+    _, _, axes, limits, d = load_designs(Path(result), args.limit or ())
+    ranking = best_designs(d, within_limits(d, limits))
+    limit_text = ", ".join(f"{k} <= {v:g}" for k, v in limits.items()) or "none"
+    print(f"{result}: {len(ranking):,} of {d.n:,} designs within the limits ({limit_text}); the best "
+          f"{min(args.count, len(ranking))} by mean head a_w:")
+    cols = ("head_a_w_m_s2",) + WORST
+    print("| rank | " + " | ".join(axes + list(cols)) + " | cases |")
+    print("|---" * (len(axes) + len(cols) + 2) + "|")
+    for rank, i in enumerate(ranking[:args.count], 1):
+        values = [f"{v:g}" if isinstance(v, float) else str(v) for v in (d.values[a][i] for a in axes)]
+        ids = d.case_ids[i]
+        print(f"| {rank} | " + " | ".join(values + [f"{d.metrics[c][i]:.4g}" for c in cols])
+              + f" | {ids[0]}{f'..{ids[-1]}' if len(ids) > 1 else ''} |")
+    return 0
+
+
 def _cmd_envelope(args: argparse.Namespace) -> int:
+    from ..config import parse_overrides
     from ..model import load_model
     from ..sweep.envelope import Envelope, controller_distance, road_intensity
 
-    if not args.speed > 0 or not args.rate > 0 or not args.simulate_s > 0:
-        raise ConfigError("--speed, --rate and --simulate-s must be positive", key="--speed")
-    env = Envelope(load_model(args.model), args.rate, road_intensity(args.road), args.speed)
-    sets = {}
-    for pair in args.set or ():
-        key, sep, value = pair.partition("=")
-        if not sep:
-            raise ConfigError(f"expected KEY=VALUE, got '{pair}'", key="--set")
-        sets[key] = value
+    for key, value in (("--speed", args.speed), ("--rate", args.rate), ("--simulate-s", args.simulate_s)):
+        if not (math.isfinite(value) and value > 0):
+            raise ConfigError(f"must be a positive number, got {value:g}", key=key)
+    sets = parse_overrides(args.set)  # VALUE as YAML: 20000 a number, cdc a name
+    if sets:  # every key and value checked on the model before the table starts
+        load_model(args.model, overrides=sets)
+    # the envelope is of the designs' plant with a force actuator: every override but a semi-active damper
+    plant_sets = {k: v for k, v in sets.items() if not k.startswith("actuators.") or ".semi_active" not in k}
+    env = Envelope(load_model(args.model, overrides=plant_sets or None), args.rate, road_intensity(args.road),
+                   args.speed)
     print("| controller | r.m.s. from | head a_w (m/s^2) | tyre load ratio r.m.s. | travel r.m.s. (mm) | force r.m.s. (N) "
           "| envelope's best head a_w (m/s^2) | distance from the envelope |")
     print("|---|---|---|---|---|---|---|---|")
@@ -116,6 +162,20 @@ def _cmd_envelope(args: argparse.Namespace) -> int:
     return 0
 
 
+def _in_memory(func: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
+    """``func`` with MemoryError as one line that names what to make smaller (the sweep commands have
+    no --allow-large: the general message's advice does not apply)."""
+    @functools.wraps(func)
+    def wrapper(args: argparse.Namespace) -> int:
+        try:
+            return func(args)
+        except MemoryError:
+            console.error(f"sweep {args.sweep_command}: out of memory: this machine cannot hold the sweep's work "
+                          "(fewer cases or a shorter duration_s; for run also fewer --workers or a smaller --chunk-size)")
+            return 1
+    return wrapper
+
+
 def add_sweep_commands(sub: Any) -> None:
     p = sub.add_parser("sweep", help="design studies over models, roads, speeds, controllers and parameters",
                        description="Design studies from a sweep file (docs/SWEEPS.md), on Dask.")
@@ -125,7 +185,7 @@ def add_sweep_commands(sub: Any) -> None:
                                     "every axis value is applied to the base scenario and its closed loop "
                                     "checked for stability.")
     c.add_argument("file", help="sweep file (YAML)")
-    c.set_defaults(func=_cmd_check)
+    c.set_defaults(func=_in_memory(_cmd_check))
     r = ssub.add_parser(
         "run", help="run a sweep on Dask into one Parquet file",
         description="Run every case of a sweep file: on a distributed.LocalCluster on 127.0.0.1 (one worker "
@@ -143,7 +203,7 @@ def add_sweep_commands(sub: Any) -> None:
     r.add_argument("--resume", action="store_true", help="complete an interrupted run: compute only the missing cases")
     r.add_argument("--overwrite", action="store_true", help="replace an existing result")
     r.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
-    r.set_defaults(func=_cmd_run)
+    r.set_defaults(func=_in_memory(_cmd_run))
     rep = ssub.add_parser(
         "report", help="Pareto front, each axis's effect and the best designs of a sweep's result",
         description="From a sweep's result: the Pareto front of head a_w against tyre load ratio and suspension "
@@ -157,11 +217,20 @@ def add_sweep_commands(sub: Any) -> None:
     rep.add_argument("--envelope", type=whole_number, default=5, metavar="N",
                      help="compare the N Pareto-front designs of lowest head a_w with the LQ envelope (default 5; 0: none)")
     rep.add_argument("--verify", type=whole_number, metavar="K",
-                     help="rerun the K cases of lowest head a_w through the ROS co-simulation (lockstep) and check "
-                          "that the bag's metrics equal the sweep's to 1e-9 (exit 1 if not)")
-    rep.add_argument("--domain-id", type=whole_number, default=None, metavar="N",
-                     help="with --verify: run in this ROS domain (default: ROS_DOMAIN_ID when set, else a free one)")
-    rep.set_defaults(func=_cmd_report)
+                     help="rerun the K best designs (the report's ranking: within the limits, lowest mean head a_w; "
+                          "each design's first case) through the ROS co-simulation (lockstep) into DIR/verify and "
+                          "check that the bag's metrics equal the sweep's to 1e-9 (exit 1 if not)")
+    rep.add_argument("--domain-id", type=whole_number, metavar="N",
+                     help="--verify: run in this ROS domain (default ROS_DOMAIN_ID when set, else a free one)")
+    rep.set_defaults(func=_in_memory(_cmd_report))
+    b = ssub.add_parser("best", help="the best designs of a sweep's result (the report's ranking), as a table",
+                        description="The designs within every limit (the sweep file's limits:, and --limit), lowest "
+                                    "mean head a_w first: the ranking of `sweep report`'s best designs and of "
+                                    "--verify. A Markdown table with each design's worst-road values and cases.")
+    b.add_argument("result", metavar="RESULT", help="a sweep result (.parquet)")
+    b.add_argument("--limit", action="append", metavar="KEY=VALUE", help="as for report (repeatable)")
+    b.add_argument("--count", "-n", type=whole_number, default=10, metavar="N", help="designs to list (default 10)")
+    b.set_defaults(func=_in_memory(_cmd_best))
     e = ssub.add_parser(
         "envelope", help="each controller's distance from the LQ envelope (the best any controller can do)",
         description="The envelope of LQ-optimal full-state feedback (ride_sim/sweep/envelope.py) for a one-contact "
@@ -180,6 +249,7 @@ def add_sweep_commands(sub: Any) -> None:
                    help=f"shipped controller ({names_help('controllers')}) or path; repeatable (default: the linear "
                         "shipped ones)")
     e.add_argument("--set", action="append", metavar="KEY=VALUE", help="model override for the designs, e.g. "
-                   "actuators.suspension.semi_active=cdc")
+                   "links.seat.stiffness_n_m=20000 or actuators.suspension.semi_active=cdc (VALUE read as YAML; "
+                   "the envelope's plant takes every override but a semi-active damper; repeatable)")
     e.add_argument("--simulate-s", type=seconds, default=120.0, help="length of a simulated run (default 120 s)")
-    e.set_defaults(func=_cmd_envelope)
+    e.set_defaults(func=_in_memory(_cmd_envelope))

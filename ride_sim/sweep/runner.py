@@ -28,8 +28,8 @@ from pathlib import Path
 from typing import Any, Callable, Iterator, TextIO
 
 from .. import console
-from ..errors import ConfigError
-from .cluster import dask_client
+from ..errors import ConfigError, one_line
+from .cluster import CONNECT_TIMEOUT_S, SchedulerLost, dask_client, wait_for_workers
 from .evaluate import run_chunk_encoded, warm_up
 from .results import EncodedPart, ResultStore
 from .spec import Case, SweepSpec
@@ -41,6 +41,8 @@ from .spec import Case, SweepSpec
 #: 4-5 ms of a worker's: chunks of 16 such cases spent a tenth of the CPU on scheduling.
 DEFAULT_CHUNK_CASES = 64
 MIN_DEFAULT_CHUNKS = 16
+POLL_S = 0.05  # how often the driver takes finished chunks (and looks at the client's connection)
+SCHEDULER_GONE_S = 2 * CONNECT_TIMEOUT_S  # not connected this long: the scheduler is gone
 
 
 def default_chunk_size(spec: SweepSpec) -> int:
@@ -110,6 +112,7 @@ class RunSummary:
     wall_s: float = 0.0
     startup_s: float = 0.0  # of wall_s, before the first task: the cluster's start, the workers' wait
     rows: int = 0
+    stopped: str | None = None  # why the run stopped early (the scheduler went away)
     where: str = ""
     dashboard: str | None = None
 
@@ -158,14 +161,24 @@ def run_sweep(spec: SweepSpec, out: Path, *, scheduler: str | None = None, n_wor
         if on_part is not None:
             on_part(part.n_cases)
 
+    if todo == 0 and not store.part_files() and out.exists():  # --resume of a complete result: nothing to do
+        summary.where = "nothing to compute"
+        summary.rows = summary.already_done
+        summary.wall_s = time.perf_counter() - t0
+        return summary
     try:
-        if serial:
+        if not todo:
+            summary.where = "nothing to compute: the parts merged"
+        elif serial:
             summary.where = "serial, in process"
             store.run_info = {"mode": "serial", "chunk_size": size}
             for chunk in chunks_to_do(spec, done, size):
                 take(run_chunk_encoded(chunk, store.schema, spec.digest))
         else:
             _run_dask(spec, done, size, scheduler, n_workers, summary, store, take, stream, progress)
+    except SchedulerLost as exc:  # the parts written so far are kept (merged below): --resume goes on
+        summary.stopped = str(exc)
+        summary.lost = todo - summary.computed
     finally:
         progress.close()
     summary.startup_s = max(0.0, progress.start - t0)
@@ -190,7 +203,7 @@ def _run_on(client: Any, spec: SweepSpec, done: set[int], size: int, summary: Ru
     summary.dashboard = client.dashboard_link
     _note(stream, f"ride-sim: sweep '{spec.name}': {summary.total:,} cases ({summary.already_done:,} done "
                   f"before), {summary.where}; Dask dashboard: {summary.dashboard}")
-    client.wait_for_workers(1, timeout=60)
+    wait_for_workers(client, summary.where.removeprefix("scheduler "))
     # imports and first calls on every worker now, as part of the start-up (a worker that
     # joins later does them in its first task)
     client.run(warm_up)
@@ -215,18 +228,49 @@ def _run_on(client: Any, spec: SweepSpec, done: set[int], size: int, summary: Ru
 
     ready = as_completed([])
     progress.start = time.perf_counter()  # the rate and ETA count from the first task, not the start-up
+    try:
+        _collect(client, ready, pending, window, submit_next, summary, take)
+    except Exception as exc:
+        if client.status in ("running", "connecting", "newly-created") and not isinstance(exc, SchedulerLost):
+            raise
+        # the client closed itself: the scheduler stopped answering (Dask retried it for its connect timeout)
+        raise SchedulerLost(f"the Dask scheduler at {store.run_info.get('scheduler', '?')} went away during the "
+                            f"run ({type(exc).__name__})") from None
+
+
+def _collect(client: Any, ready: Any, pending: dict[Any, list[Case]], window: int, submit_next: Callable[[], bool],
+             summary: RunSummary, take: Callable[[EncodedPart], None]) -> None:
+    """Submit the first ``window`` chunks, then one more as each finished one is taken.
+
+    Finished futures are taken without blocking, every POLL_S, so that a scheduler that goes away is
+    noticed: when the client has not been connected for SCHEDULER_GONE_S (Dask reconnects for its own
+    connect timeout, then closes the client; a future it never hears of again would wait for good),
+    :class:`SchedulerLost`.
+    """
     for _ in range(window):
         if not submit_next():
             break
-    for fut in ready:
-        chunk = pending.pop(fut.key)
-        try:
-            part = fut.result()
-        except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: those cases stay missing
-            summary.lost += len(chunk)
-            summary.lost_reasons.append(f"cases {chunk[0].case_id}..{chunk[-1].case_id}: "
-                                        f"{type(exc).__name__}: {exc}")
-        else:
-            take(part)
-        fut.release()
-        submit_next()
+    away_since: float | None = None
+    while pending:
+        batch = ready.next_batch(block=False)
+        if not batch:
+            if client.status == "running":
+                away_since = None
+            else:
+                away_since = away_since if away_since is not None else time.monotonic()
+                if client.status in ("closed", "closing") or time.monotonic() - away_since > SCHEDULER_GONE_S:
+                    raise SchedulerLost(f"the Dask scheduler went away during the run (client {client.status})")
+            time.sleep(POLL_S)
+            continue
+        for fut in batch:
+            chunk = pending.pop(fut.key)
+            try:
+                part = fut.result()
+            except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: those cases stay missing
+                summary.lost += len(chunk)
+                summary.lost_reasons.append(f"cases {chunk[0].case_id}..{chunk[-1].case_id}: "
+                                            f"{type(exc).__name__}: {one_line(exc)}")
+            else:
+                take(part)
+            fut.release()
+            submit_next()
