@@ -26,7 +26,6 @@ $(STAMP): setup.py setup.cfg requirements-ros.txt requirements-dev.txt
 run: $(STAMP)
 	$(VENV)/bin/ride-sim run --model quarter_car --road seed_sine_bump --duration 5 --rate 1000 \
 		--compare passive,pid_seed,pid_tuned --bag out/bags/default --overwrite
-	@echo "next: $(VENV)/bin/ride-sim analyse out/bags/default/passive out/bags/default/pid_tuned --out out/analysis --overwrite"
 
 # Two workers (pytest-xdist): most of the suite's wall time is node processes starting, DDS
 # discovery and runs paced by the clock, which overlap; tests sharing a costly fixture stay on one

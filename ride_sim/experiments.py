@@ -98,6 +98,10 @@ def _same_run(bag: Path, config) -> bool:
     return mine == dict(want["run"], run_id="") and all(run.document.get(k) == want.get(k) for k in keys)
 
 
+#: what ``report seed`` takes, as measured on a 2-core machine (the README says the same)
+MEASURED_TIME = "the full report took about 10 min on a 2-core machine, --quick about 80 s"
+
+
 def run_experiments(out: Path, options: SeedOptions, *, reuse: bool = False, progress: bool = True,
                     stream=None) -> tuple[dict, list[str]]:
     """Run every experiment x controller through cosim.run; returns ({exp: {controller: bag}}, skipped)."""
@@ -105,6 +109,10 @@ def run_experiments(out: Path, options: SeedOptions, *, reuse: bool = False, pro
     runs: dict[str, dict[str, Path | None]] = {}
     skipped: list[str] = []
     jobs = [(e, c) for e in options.experiments() for c in options.controllers]
+    if progress:
+        simulated = sum(float(e.duration_s) for e, _ in jobs)
+        print(f"report seed: {len(jobs)} co-simulation runs, {simulated:g} s simulated in all; {MEASURED_TIME} "
+              "(progress below, a line a run)", file=stream, flush=True)
     for n, (exp, controller) in enumerate(jobs, 1):
         bag = out / "bags" / exp.key / controller
         runs.setdefault(exp.key, {})[controller] = None
