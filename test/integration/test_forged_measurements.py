@@ -147,7 +147,9 @@ def test_one_measurement_with_an_unknown_signal_does_not_end_the_controller(tmp_
     summary = assert_survived(outcome, run, {"malformed"})
     assert summary["measurements_rejected_by_reason"] == {"malformed": 1}
     detail = next(d["values"]["detail"] for d in run.diagnostics if d["message"] == "measurement_rejected")
-    assert "unknown signal 'forged.signal'" in detail and "/forger" in detail
+    # the sender by name, or by GID while the ROS graph does not name its node yet (a single message
+    # can come before the graph shows the forger's node: the controller does not wait for it)
+    assert "unknown signal 'forged.signal'" in detail and ("/forger" in detail or "an unknown node (gid " in detail)
     assert "measurement rejected (malformed): unknown signal 'forged.signal'" in \
         (tmp_path / "logs" / "controller.stderr.log").read_text()
     assert_equals_offline(config, run)
