@@ -19,9 +19,14 @@ def _cmd_check(args: argparse.Namespace) -> int:
     from ..sweep.check import load_sweep
 
     spec = load_sweep(args.file)
-    axes = ", ".join(f"{a.key} ({len(a.values) if a.values is not None else 'range'})" for a in spec.axes)
+    axes = ", ".join(f"{a.key} ({len(a.values) if a.values is not None else 'range'})" for a in spec.axes) or "none"
     print(f"{args.file}: sweep '{spec.name}' is valid: {spec.n_cases:,} cases = {spec.n_designs:,} designs x "
-          f"{spec.realisations} road realisation(s); sampling {spec.method}; axes {axes}")
+          f"{len(spec.conditions)} condition(s) x {spec.realisations} road realisation(s); sampling {spec.method}; "
+          f"design axes {axes}; aggregate {spec.aggregate}")
+    if spec.legacy_conditions:
+        print(f"{args.file}: note: no conditions: in the file, so the axes {', '.join(spec.legacy_conditions)} are "
+              "taken as operating conditions with equal weights (the report ranks designs over them), not as design "
+              "variables")
     return 0
 
 
@@ -58,7 +63,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _cmd_report(args: argparse.Namespace) -> int:
     from ..paths import input_path, output_folder
-    from ..sweep.report import write_report
+    from ..sweep.report import parse_aggregate, write_report
 
     if args.verify is not None and args.verify < 1:
         raise ConfigError(f"must be >= 1, got {args.verify}", key="--verify")
@@ -69,6 +74,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     out = output_folder(args.out, option="--out", create=False)  # created with the finished report
     if args.envelope < 0:
         raise ConfigError(f"must be >= 0, got {args.envelope}", key="--envelope")
+    how = parse_aggregate(args.aggregate)
     extra, names = None, ()
     if args.verify:
         from ..cosim import run as run_cosim
@@ -81,10 +87,12 @@ def _cmd_report(args: argparse.Namespace) -> int:
             return verify(Path(result), ids, run_cosim, folder / "verify", domain_id=domain.domain_id)
 
     summary = write_report(Path(result), Path(out), limit_pairs=args.limit or (), overwrite=args.overwrite,
-                           envelope=args.envelope, extra=extra, extra_names=names)
+                           envelope=args.envelope, extra=extra, extra_names=names, how=how)
     limits = ", ".join(f"{k} <= {v:g}" for k, v in summary["limits"].items()) or "none"
-    print(f"{out}: report.html, pareto.png, effects.png, designs.csv: {summary['designs']:,} designs, "
-          f"{summary['pareto']} on the Pareto front, {summary['within_limits']:,} within the limits ({limits})")
+    print(f"{out}: report.html, pareto.png, effects.png, designs.csv, conditions.csv: {summary['designs']:,} designs, "
+          f"{summary['pareto']} on the Pareto front, {summary['within_limits']:,} within the limits ({limits}, on the "
+          f"aggregate: {summary['aggregate']})")
+    print(f"{out}: {summary['note']}")
     not_compared = sum(1 for r in summary["envelope"] if r[6] is None)
     if not_compared:
         print(f"{out}: {not_compared} of {len(summary['envelope'])} Pareto-front design(s) not compared with the "
@@ -113,24 +121,43 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 def _cmd_best(args: argparse.Namespace) -> int:
     from ..paths import input_path
-    from ..sweep.report import WORST, best_designs, load_designs, within_limits
+    from ..sweep.report import (LABELS, METRICS, SPREAD, best_designs, conditions_note, load_designs, parse_aggregate,
+                                spread_rows, within_limits)
 
     if args.count < 1:
         raise ConfigError(f"must be >= 1, got {args.count}", key="--count")
+    how = parse_aggregate(args.aggregate)
     result = input_path(args.result, option="RESULT", what="file")
-    _, _, axes, limits, d = load_designs(Path(result), args.limit or ())
+    _, spec, axes, limits, d = load_designs(Path(result), args.limit or (), how)
     ranking = best_designs(d, within_limits(d, limits))
     limit_text = ", ".join(f"{k} <= {v:g}" for k, v in limits.items()) or "none"
+    shown = ranking[:args.count]
     print(f"{result}: {len(ranking):,} of {d.n:,} designs within the limits ({limit_text}); the best "
-          f"{min(args.count, len(ranking))} by mean head a_w:")
-    cols = ("head_a_w_m_s2",) + WORST
-    print("| rank | " + " | ".join(axes + list(cols)) + " | cases |")
-    print("|---" * (len(axes) + len(cols) + 2) + "|")
-    for rank, i in enumerate(ranking[:args.count], 1):
+          f"{len(shown)} by head a_w ({d.aggregate} over {len(d.conditions)} condition(s)):")
+    print(conditions_note(spec, d.aggregate))
+    print()
+    print("| rank | " + " | ".join(axes + list(METRICS)) + " | cases |")
+    print("|---" * (len(axes) + len(METRICS) + 2) + "|")
+    for rank, i in enumerate(shown, 1):
         values = [f"{v:g}" if isinstance(v, float) else str(v) for v in (d.values[a][i] for a in axes)]
         ids = d.case_ids[i]
-        print(f"| {rank} | " + " | ".join(values + [f"{d.metrics[c][i]:.4g}" for c in cols])
+        print(f"| {rank} | " + " | ".join(values + [f"{d.metrics[c][i]:.4g}" for c in METRICS])
               + f" | {ids[0]}{f'..{ids[-1]}' if len(ids) > 1 else ''} |")
+    if shown:
+        print()
+        print("Spread over the road realisations: mean +- half-width of the 95 % confidence interval of the mean "
+              "(t-distribution), per condition:")
+        print()
+        print("| design rank | condition | weight | realisations | " + " | ".join(LABELS[m] for m in SPREAD) + " |")
+        print("|---" * (4 + len(SPREAD)) + "|")
+        rank = {i: r for r, i in enumerate(shown, 1)}
+        for r in spread_rows(d, shown):
+            cells = []
+            for k in range(len(SPREAD)):
+                mean, half = r[4 + 2 * k], r[5 + 2 * k]
+                cells.append("-" if not math.isfinite(mean) else
+                             f"{mean:.4g} +- {half:.2g}" if math.isfinite(half) else f"{mean:.4g}")
+            print(f"| {rank[r[0]]} | {r[1]} | {r[2]:.3g} | {r[3]} | " + " | ".join(cells) + " |")
     return 0
 
 
@@ -206,18 +233,23 @@ def add_sweep_commands(sub: Any) -> None:
     r.set_defaults(func=_in_memory(_cmd_run))
     rep = ssub.add_parser(
         "report", help="Pareto front, each axis's effect and the best designs of a sweep's result",
-        description="From a sweep's result: the Pareto front of head a_w against tyre load ratio and suspension "
-                    "travel, each axis's effect, the best designs under the limits (the sweep file's limits:, "
-                    "and --limit), as PNG figures, a CSV of the designs and one HTML page in DIR.")
+        description="From a sweep's result, per design aggregated over the operating conditions (the sweep file's "
+                    "aggregate:, or --aggregate): the Pareto front of head a_w against r.m.s. tyre load ratio and "
+                    "peak suspension travel, each axis's effect, the best designs under the limits (the sweep file's "
+                    "limits:, and --limit) with their spread over the road realisations, as PNG figures, CSVs of "
+                    "the designs and of each design's conditions, and one HTML page in DIR.")
     rep.add_argument("result", metavar="RESULT", help="a sweep result (.parquet)")
     rep.add_argument("--out", "-o", required=True, metavar="DIR", help="folder for the report (created)")
     rep.add_argument("--limit", action="append", metavar="KEY=VALUE",
-                     help="a limit on a design's worst road, e.g. suspension_travel_peak_m=0.08 (repeatable)")
+                     help="a limit on a design's aggregate over the conditions, e.g. suspension_travel_peak_m=0.08 "
+                          "(repeatable)")
     rep.add_argument("--overwrite", action="store_true", help="replace an earlier report in DIR")
+    rep.add_argument("--aggregate", metavar="HOW", help="over the conditions: mean (weighted), worst or a weighted "
+                                                        "percentile such as p90 (default: the sweep file's aggregate:)")
     rep.add_argument("--envelope", type=whole_number, default=5, metavar="N",
                      help="compare the N Pareto-front designs of lowest head a_w with the LQ envelope (default 5; 0: none)")
     rep.add_argument("--verify", type=whole_number, metavar="K",
-                     help="rerun the K best designs (the report's ranking: within the limits, lowest mean head a_w; "
+                     help="rerun the K best designs (the report's ranking: within the limits, lowest aggregate head a_w; "
                           "each design's first case) through the ROS co-simulation (lockstep) into DIR/verify and "
                           "check that the bag's metrics equal the sweep's to 1e-9 (exit 1 if not)")
     rep.add_argument("--domain-id", type=whole_number, metavar="N",
@@ -225,11 +257,14 @@ def add_sweep_commands(sub: Any) -> None:
     rep.set_defaults(func=_in_memory(_cmd_report))
     b = ssub.add_parser("best", help="the best designs of a sweep's result (the report's ranking), as a table",
                         description="The designs within every limit (the sweep file's limits:, and --limit), lowest "
-                                    "mean head a_w first: the ranking of `sweep report`'s best designs and of "
-                                    "--verify. A Markdown table with each design's worst-road values and cases.")
+                                    "aggregate head a_w over the conditions first: the ranking of `sweep report`'s "
+                                    "best designs and of --verify. Markdown tables: each design's aggregates and "
+                                    "cases, then its spread over the road realisations per condition (95 % "
+                                    "confidence interval of the mean).")
     b.add_argument("result", metavar="RESULT", help="a sweep result (.parquet)")
     b.add_argument("--limit", action="append", metavar="KEY=VALUE", help="as for report (repeatable)")
     b.add_argument("--count", "-n", type=whole_number, default=10, metavar="N", help="designs to list (default 10)")
+    b.add_argument("--aggregate", metavar="HOW", help="as for report: mean, worst or pNN (default: the sweep file's)")
     b.set_defaults(func=_in_memory(_cmd_best))
     e = ssub.add_parser(
         "envelope", help="each controller's distance from the LQ envelope (the best any controller can do)",

@@ -22,7 +22,8 @@ def _probe_values(axis: Axis) -> tuple:
 def validate(spec: SweepSpec) -> None:
     """Build the base scenario and each axis value on it; ConfigError (one line) on the first problem.
 
-    Every listed value (a range: its two ends) is applied alone to the base scenario: the model
+    Every listed value (a range: its two ends) and every condition's road and speed is applied alone
+    to the base scenario, and each condition's start-up window must leave part of the run: the model
     must accept the key, the road and controller must exist, a controller key must exist in every
     controller of the sweep, and the closed loop must be stable. A combination of values that is
     unstable is not an error: that case is recorded with status ``unstable``.
@@ -43,6 +44,20 @@ def validate(spec: SweepSpec) -> None:
                               f"{system.spectral_radius:.6f} >= 1)", source=spec.source, key=where)
 
     check({}, "base")
+    prefix = "axes" if spec.legacy_conditions else "conditions"
+    for key in spec.condition_keys:  # every road and speed of the conditions, alone on the base
+        for value in spec.axis_values(key):
+            if value is not None:
+                check({key: value}, f"{prefix}.{key}")
+    for c, cond in enumerate(spec.conditions):  # and each condition's start-up window
+        scn = spec.scenario_for(spec.condition_values(c), 0)
+        settle = evaluate.settle_of(scn)
+        if not settle < scn.duration_s:
+            given = "settle_s" if scn.settle_s is not None else \
+                f"the default settle_s for an ISO 8608 road that starts at its random height ({cond.road})"
+            raise ConfigError(f"{given} of {settle:g} s leaves nothing of duration_s {scn.duration_s:g} s to measure: "
+                              "give a longer duration_s or a shorter settle_s", source=spec.source,
+                              key="base.settle_s" if scn.settle_s is not None else "base.duration_s")
     controllers = spec.axis_values("controller")
     for axis in spec.axes:
         for value in _probe_values(axis):

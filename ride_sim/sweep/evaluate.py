@@ -20,14 +20,19 @@ Columns of a row (``None`` where a case has no value):
   :func:`ride_sim.analysis.metrics.segment_report`):
   ``seg.b.peak_m_s2`` (raw peak), ``seg.b.a_w_m_s2`` (Wk r.m.s.), ``seg.b.vdv_m_s1_75``,
   ``seg.b.mtvv_m_s2``, ``seg.b.comfort`` (ISO 2631-1 Annex C label);
-- per suspension or seat link: ``link.<name>.travel_peak_m`` (peak |deflection| from static);
-- per tyre: ``tyre.<name>.load_ratio_peak`` (peak |dynamic / static load|),
-  ``tyre.<name>.liftoff_s`` (time with total tyre force <= 0);
+- per suspension or seat link: ``link.<name>.travel_peak_m`` and ``link.<name>.travel_rms_m``
+  (peak and r.m.s. of the deflection from static);
+- per tyre: ``tyre.<name>.load_ratio_peak`` and ``tyre.<name>.load_ratio_rms`` (peak and r.m.s. of
+  dynamic / static load), ``tyre.<name>.liftoff_s`` (time with total tyre force <= 0);
 - per actuator: ``actuator.<name>.force_peak_n`` (peak |applied force|) and
   ``actuator.<name>.power_peak_w`` (peak |force x stroke rate|);
 - summaries: ``head_a_w_m_s2`` (the head's a_w, else the last body's), ``suspension_travel_peak_m``
-  (over suspension links), ``tyre_load_ratio_peak`` and ``liftoff_s`` (worst tyre),
-  ``actuator_force_peak_n`` and ``actuator_power_peak_w`` (over actuators; 0 when passive);
+  and ``suspension_travel_rms_m`` (the largest over suspension links), ``tyre_load_ratio_peak``,
+  ``tyre_load_ratio_rms`` and ``liftoff_s`` (worst tyre), ``actuator_force_peak_n`` and
+  ``actuator_power_peak_w`` (over actuators; 0 when passive);
+- ``settle_s``: the start-up window every metric above skips (:func:`settle_of`): the metrics are
+  of t >= settle_s (the Wk weighting runs over the whole record, from rest, and a_w, VDV and MTVV
+  are of its part after settle_s, so the weighting's own start is skipped too);
 - ``status``: ``ok``; ``unstable`` (closed-loop spectral radius >= 1: not simulated);
   ``non_finite`` (the run diverged); ``error`` (``message`` says why); plus ``engine``
   (``batch`` or ``per_step``), ``spectral_radius``, and the CPU split ``road_s``, ``loop_s``,
@@ -45,7 +50,7 @@ import numpy as np
 
 from ..errors import ConfigError, one_line
 from .results import EncodedPart, encode_part
-from .spec import Case, Scenario
+from .spec import SETTLE_ISO_S, Case, Scenario
 
 _CACHE: dict[Any, Any] = {}
 METRIC_BLOCK = 16  # cases whose metrics are computed together (bounded memory)
@@ -120,6 +125,23 @@ def build_road(scn: Scenario) -> Any:
     return road
 
 
+def settle_of(scn: Scenario) -> float:
+    """The start-up window (s) the metrics of ``scn`` skip: its ``settle_s``, else
+    :data:`~ride_sim.sweep.spec.SETTLE_ISO_S` on an ISO 8608 road that starts at its random height
+    (no fade-in), else 0 (a deterministic road, or one faded in from z = 0, starts at rest)."""
+    if scn.settle_s is not None:
+        return float(scn.settle_s)
+    from ride_road.iso8608 import RandomRoad
+
+    road = build_road(scn)
+    return SETTLE_ISO_S if isinstance(road, RandomRoad) and not road.fade_in_m > 0 else 0.0
+
+
+def settle_samples(settle_s: float, rate_hz: float) -> int:
+    """Samples skipped at the start: those before t = settle_s (sample k is at t = k / rate)."""
+    return int(math.ceil(settle_s * rate_hz - 1e-9))
+
+
 class _Generated:
     """Road realisations generated once; hands the engine the one (``sample``) or the run
     (``sample_batch``) of realisations it asks for."""
@@ -153,15 +175,17 @@ def _limit_threads() -> None:
         _BLAS_LIMITED.append(True)
 
 
-def metrics_rows(system: System, ys: Sequence[np.ndarray], rate_hz: float) -> list[dict[str, Any]]:
-    """The metric columns of cases whose outputs are ``ys`` (each (n_samples, len(system.outputs))).
+def metrics_rows(system: System, ys: Sequence[np.ndarray], rate_hz: float, settle_s: float = 0.0) -> list[dict[str, Any]]:
+    """The metric columns of cases whose outputs are ``ys`` (each (n_samples, len(system.outputs))),
+    of the samples at t >= ``settle_s`` (:func:`settle_samples`; the Wk weighting runs from t = 0).
 
     Only what a row holds, for every case and body at once: the Wk weighting of all the bodies'
     accelerations is one call (:func:`ride_sim.analysis.iso2631.weight` along the last axis, the
     method ``segment_report`` picks), and a_w, VDV and MTVV use the formulas of
     :mod:`ride_sim.analysis.metrics` that ``segment_report`` applies to one signal, so a row equals
-    ``segment_report`` of each body to rounding (tested to 1e-9). What ``segment_report`` adds
-    (settling time, overshoot, crest factor, ratios) is not computed.
+    ``segment_report`` of each body to rounding (tested to 1e-9) when ``settle_s`` is 0. What
+    ``segment_report`` adds (settling time, overshoot, crest factor, ratios) is not computed. The
+    same function computes ``--verify``'s metrics of a bag (:mod:`ride_sim.sweep.verify`).
     """
     from ..analysis.iso2631 import weight
     from ..analysis.metrics import comfort_reaction
@@ -175,7 +199,16 @@ def metrics_rows(system: System, ys: Sequence[np.ndarray], rate_hz: float) -> li
         acc[i] = y[:, acc_cols].T
     # the formulas of metrics.rms, vdv and mtvv (running_rms, tau 1 s) on the weighted signal,
     # in place and without whole-array temporaries (they cost more than the arithmetic)
+    k0 = settle_samples(settle_s, rate_hz)
+    if not 0 <= k0 < n_t or n == 0:
+        if n == 0:
+            return []
+        raise ConfigError(f"settle_s {settle_s:g} s leaves no sample of the {n_t / rate_hz:g} s run", key="settle_s")
     sq = weight(acc, rate_hz, "Wk", "auto")
+    if k0:  # the window: the weighted signal from k0 on, contiguous for the in-place steps below
+        sq = np.ascontiguousarray(sq[..., k0:])
+        acc = acc[..., k0:]
+        n_t -= k0
     np.multiply(sq, sq, out=sq)
     a_w = np.sqrt(np.mean(sq, axis=-1))
     dose = (np.einsum("...i,...i->...", sq, sq) / rate_hz) ** 0.25
@@ -204,18 +237,26 @@ def metrics_rows(system: System, ys: Sequence[np.ndarray], rate_hz: float) -> li
             row[f"seg.{b}.mtvv_m_s2"] = float(max_tv[i, j])
             row[f"seg.{b}.comfort"] = comfort_reaction(float(a_w[i, j]))
         row["head_a_w_m_s2"] = float(a_w[i, head])
-        travel = np.abs(y[:, travel_cols]).max(axis=0)
+        y = y[k0:]
+        deflection = y[:, travel_cols]
+        travel = np.abs(deflection).max(axis=0)
+        travel_rms = np.sqrt(np.mean(deflection * deflection, axis=0))
         for j, x in enumerate(system.travel_links):
             row[f"link.{x}.travel_peak_m"] = float(travel[j])
+            row[f"link.{x}.travel_rms_m"] = float(travel_rms[j])
         row["suspension_travel_peak_m"] = float(travel[susp].max()) if susp else None
+        row["suspension_travel_rms_m"] = float(travel_rms[susp].max()) if susp else None
         ratio = y[:, ratio_cols]
         ratio_peak = np.abs(ratio).max(axis=0)
+        ratio_rms = np.sqrt(np.mean(ratio * ratio, axis=0))
         # total force = static (1 + ratio) <= 0, as ride-sim analyse counts lift-off
         liftoff = np.count_nonzero(ratio <= -1.0, axis=0) / rate_hz
         for j, x in enumerate(system.tyres):
             row[f"tyre.{x}.load_ratio_peak"] = float(ratio_peak[j])
+            row[f"tyre.{x}.load_ratio_rms"] = float(ratio_rms[j])
             row[f"tyre.{x}.liftoff_s"] = float(liftoff[j])
         row["tyre_load_ratio_peak"] = float(ratio_peak.max()) if system.tyres else None
+        row["tyre_load_ratio_rms"] = float(ratio_rms.max()) if system.tyres else None
         row["liftoff_s"] = float(liftoff.max()) if system.tyres else None
         force = y[:, force_cols]
         force_peak = np.abs(force).max(axis=0)
@@ -256,8 +297,10 @@ def _run_group(cases: list[Case]) -> list[dict[str, Any]]:
         system = build_system(scn)
     except ConfigError as exc:  # a combination the per-axis check could not see
         return [{**r, "status": "error", "message": one_line(exc)} for r in rows]
+    settle = settle_of(scn)
     for r in rows:
         r["spectral_radius"] = system.spectral_radius
+        r["settle_s"] = settle
     if system.spectral_radius is not None and not system.spectral_radius < 1.0:
         return [{**r, "status": "unstable",
                  "message": f"closed-loop spectral radius {system.spectral_radius:.6f} >= 1"} for r in rows]
@@ -309,7 +352,7 @@ def _run_group(cases: list[Case]) -> list[dict[str, Any]]:
             r.update(status="non_finite", message="the run turned non-finite (diverged)")
     for start in range(0, len(finite), METRIC_BLOCK):
         block = finite[start:start + METRIC_BLOCK]
-        for i, m in zip(block, metrics_rows(system, [outputs[i] for i in block], scn.rate_hz)):
+        for i, m in zip(block, metrics_rows(system, [outputs[i] for i in block], scn.rate_hz, settle)):
             rows[i].update(m)
             rows[i]["status"] = "ok"
     metrics_s = time.thread_time() - t2

@@ -1,22 +1,28 @@
 """``ride-sim sweep report RESULT --out DIR``: what a sweep's result says about the designs.
 
-A *design* is one combination of axis values; its cases are its road realisations. Per design
-(cases with status ``ok`` only): comfort = the mean head a_w over the realisations
-(``head_a_w_m_s2``, m/s^2), and the worst realisation's suspension travel
-(``suspension_travel_peak_m``, m), tyre load ratio (``tyre_load_ratio_peak``), lift-off time and
-actuator force and power: a design meets a limit only if every road it ran on does.
+A *design* is one combination of the design axes' values; it ran on every operating condition of
+the sweep (road and speed, each with a weight) and on every condition on the same road
+realisations (seeds). Per design and condition (cases with status ``ok`` only): the mean of each
+metric over the realisations, and the 95 % confidence interval of that mean (Student's t with
+n - 1 degrees of freedom: mean +- t(0.975, n - 1) s / sqrt(n); none with one realisation). Per
+design: the sweep file's ``aggregate`` of those means over the conditions (:func:`aggregate`:
+``mean`` the weighted mean, ``worst`` the largest, ``pNN`` the weighted NN-th percentile), for
+every metric of :data:`METRICS`. A design without an ok case in some condition has no aggregate
+(it is listed, but neither ranked nor on the front). Everything below is of the aggregates:
 
-- Pareto front: the designs no other design beats on all three of head a_w, tyre load ratio and
-  suspension travel (lower is better on each);
+- Pareto front: the designs no other design beats on all three of head a_w, r.m.s. tyre load
+  ratio and peak suspension travel (lower is better on each);
 - each axis's effect: the mean of the three over the designs at each value of the axis (a
   sampled axis: in 8 bins of equal count), with the other axes averaged out;
 - the distance of the Pareto-front designs from the physical limit, the LQ envelope
   (:func:`envelope_distances`, ``--envelope N`` designs, default 5);
 - the best designs under limits (the sweep file's ``limits:``, overridden or extended by
-  ``--limit KEY=VALUE``): the 10 with the lowest head a_w among those within every limit.
+  ``--limit KEY=VALUE``, applied to the aggregates): the 10 with the lowest head a_w among those
+  within every limit, with their spread over the realisations per condition.
 
-Written to DIR: ``pareto.png``, ``effects.png``, ``designs.csv`` (every design, with its Pareto
-flag and whether it meets the limits) and ``report.html`` (one page: the figures and tables).
+Written to DIR: ``pareto.png``, ``effects.png``, ``designs.csv`` (every design's aggregates, with its
+Pareto flag and whether it meets the limits), ``conditions.csv`` (every design and condition: mean,
+confidence interval and realisations of each metric) and ``report.html`` (one page).
 """
 
 from __future__ import annotations
@@ -34,63 +40,127 @@ import numpy as np
 from ..config import safe_load_text
 from ..errors import ConfigError, one_line
 from .results import read_metadata, read_result
-from .spec import LIMIT_COLUMNS
+from .spec import LIMIT_COLUMNS, SweepSpec, parse_sweep
 
-OBJECTIVES = ("head_a_w_m_s2", "tyre_load_ratio_peak", "suspension_travel_peak_m")
-WORST = ("suspension_travel_peak_m", "tyre_load_ratio_peak", "liftoff_s", "actuator_force_peak_n",
-         "actuator_power_peak_w")
-LABELS = {"head_a_w_m_s2": "head a_w (m/s^2, mean over roads)",
-          "tyre_load_ratio_peak": "peak |tyre load ratio| (worst road)",
-          "suspension_travel_peak_m": "peak suspension travel (m, worst road)",
-          "liftoff_s": "tyre lift-off time (s, worst road)",
-          "actuator_force_peak_n": "peak actuator force (N, worst road)",
-          "actuator_power_peak_w": "peak actuator power (W, worst road)"}
-FILES = ("report.html", "pareto.png", "effects.png", "designs.csv")
+OBJECTIVES = ("head_a_w_m_s2", "tyre_load_ratio_rms", "suspension_travel_peak_m")
+#: every metric aggregated per design (the ranking, the limits, the tables)
+METRICS = ("head_a_w_m_s2", "tyre_load_ratio_rms", "suspension_travel_rms_m", "tyre_load_ratio_peak",
+           "suspension_travel_peak_m", "liftoff_s", "actuator_force_peak_n", "actuator_power_peak_w")
+#: the metrics of the spread tables (mean +- 95 % CI per condition)
+SPREAD = ("head_a_w_m_s2", "tyre_load_ratio_rms", "suspension_travel_peak_m")
+WORST = METRICS[1:]  # (the name of the older tables' columns after head a_w)
+LABELS = {"head_a_w_m_s2": "head a_w (m/s^2)",
+          "tyre_load_ratio_rms": "r.m.s. tyre load ratio",
+          "suspension_travel_rms_m": "r.m.s. suspension travel (m)",
+          "tyre_load_ratio_peak": "peak |tyre load ratio|",
+          "suspension_travel_peak_m": "peak suspension travel (m)",
+          "liftoff_s": "tyre lift-off time (s)",
+          "actuator_force_peak_n": "peak actuator force (N)",
+          "actuator_power_peak_w": "peak actuator power (W)"}
+FILES = ("report.html", "pareto.png", "effects.png", "designs.csv", "conditions.csv")
 ENVELOPE_DESIGNS = 5  # Pareto-front designs (lowest head a_w first) compared with the envelope by default
 BEST_COUNT = 10
 BINS = 8
+CONFIDENCE = 0.95
 
 
 @dataclass
 class Designs:
-    """One row per design: its axis values and aggregated metrics."""
+    """One row per design: its axis values, its metrics per condition and their aggregates."""
 
     axes: list[str]
     values: dict[str, list]            # axis -> value per design
-    metrics: dict[str, np.ndarray]     # column -> value per design
+    metrics: dict[str, np.ndarray]     # column -> aggregate per design
     cases: np.ndarray                  # ok cases per design
     skipped: dict[str, int]            # status -> number of cases not ok
     case_ids: list[list[int]] = dataclasses.field(default_factory=list)  # ok cases per design, in order
+    conditions: list[str] = dataclasses.field(default_factory=list)      # a label per condition
+    weights: np.ndarray = dataclasses.field(default_factory=lambda: np.ones(1))  # per condition, sum 1
+    aggregate: str = "mean"
+    means: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)  # column -> (designs, conditions)
+    ci95: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)   # half-width of the 95 % CI
+    counts: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 1), dtype=int))  # ok realisations
 
     @property
     def n(self) -> int:
         return int(self.cases.size)
 
 
-def designs_of(table, axes: Sequence[str]) -> Designs:
-    """Aggregate a result table's ``ok`` cases by design (see the module docstring)."""
+def aggregate(values: np.ndarray, weights: np.ndarray, how: str) -> np.ndarray:
+    """The aggregate over conditions (last axis of ``values``; NaN where any condition is NaN):
+    ``mean`` sum(w v), ``worst`` max v, ``pNN`` the weighted NN-th percentile (the smallest v whose
+    conditions at or below it weigh NN % or more: the inverted CDF, numpy's ``inverted_cdf``)."""
+    v = np.asarray(values, dtype=float)
+    w = np.asarray(weights, dtype=float) / np.sum(weights)
+    bad = np.any(~np.isfinite(v), axis=-1)
+    filled = np.where(np.isfinite(v), v, 0.0)
+    if how == "mean":
+        out = filled @ w
+    elif how == "worst":
+        out = filled.max(axis=-1) if v.shape[-1] else np.full(v.shape[:-1], np.nan)
+    elif how.startswith("p"):
+        q = float(how[1:]) / 100.0
+        order = np.argsort(filled, axis=-1, kind="stable")
+        cw = np.cumsum(w[order], axis=-1)
+        first = np.argmax(cw >= q - 1e-12, axis=-1)
+        out = np.take_along_axis(filled, np.take_along_axis(order, first[..., None], axis=-1), axis=-1)[..., 0]
+    else:
+        raise ValueError(f"unknown aggregate {how!r}")
+    return np.where(bad, np.nan, out)
+
+
+def mean_ci(samples: np.ndarray) -> tuple[float, float, int]:
+    """(mean, half-width of its 95 % confidence interval, n) of the finite samples; the half-width is
+    t(0.975, n - 1) s / sqrt(n) with s the sample standard deviation, NaN below two samples."""
+    from scipy import stats
+
+    x = np.asarray(samples, dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return math.nan, math.nan, 0
+    if x.size == 1:
+        return float(x[0]), math.nan, 1
+    half = float(stats.t.ppf(0.5 + CONFIDENCE / 2, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
+    return float(x.mean()), half, int(x.size)
+
+
+def designs_of(table, spec: SweepSpec, how: str | None = None) -> Designs:
+    """A result table's ``ok`` cases by design and condition, aggregated (see the module docstring)."""
+    axes = spec.axis_keys
+    how = how or spec.aggregate
     cols = table.to_pydict()
     status = cols["status"]
+    n_cond = len(spec.conditions)
     skipped: dict[str, int] = {}
     for s in status:
         if s != "ok":
             skipped[s] = skipped.get(s, 0) + 1
-    groups: dict[tuple, list[int]] = {}
+    groups: dict[tuple, list[list[int]]] = {}
+    cond = cols["condition"]
     for i, s in enumerate(status):
         if s == "ok":
-            groups.setdefault(tuple(cols[a][i] for a in axes), []).append(i)
+            groups.setdefault(tuple(cols[a][i] for a in axes), [[] for _ in range(n_cond)])[int(cond[i])].append(i)
     keys = list(groups)
-    metrics: dict[str, np.ndarray] = {}
-    for c in ("head_a_w_m_s2",) + WORST:
+    n = len(keys)
+    weights = np.array([c.weight for c in spec.conditions], dtype=float)
+    metrics, means, ci95 = {}, {}, {}
+    counts = np.zeros((n, n_cond), dtype=int)
+    for c in METRICS:
         col = np.array([np.nan if v is None else v for v in cols[c]], dtype=float)
-        reduce = np.nanmean if c == "head_a_w_m_s2" else np.nanmax
-        with np.errstate(all="ignore"):
-            metrics[c] = np.array([reduce(col[groups[k]]) if np.isfinite(col[groups[k]]).any() else np.nan
-                                   for k in keys])
+        m = np.full((n, n_cond), np.nan)
+        h = np.full((n, n_cond), np.nan)
+        for d, k in enumerate(keys):
+            for j, rows in enumerate(groups[k]):
+                m[d, j], h[d, j], cnt = mean_ci(col[rows])
+                counts[d, j] = max(counts[d, j], cnt)
+        means[c], ci95[c] = m, h
+        metrics[c] = aggregate(m, weights, how) if n else np.zeros(0)
     ids = cols.get("case_id") or list(range(len(status)))
+    labels = [c.label(spec.condition_keys) for c in spec.conditions]
     return Designs(list(axes), {a: [k[j] for k in keys] for j, a in enumerate(axes)}, metrics,
-                   np.array([len(groups[k]) for k in keys], dtype=int), skipped,
-                   [sorted(int(ids[i]) for i in groups[k]) for k in keys])
+                   np.array([sum(len(r) for r in groups[k]) for k in keys], dtype=int), skipped,
+                   [sorted(int(ids[i]) for r in groups[k] for i in r) for k in keys], labels, weights, how,
+                   means, ci95, counts)
 
 
 def pareto_mask(points: np.ndarray) -> np.ndarray:
@@ -179,7 +249,8 @@ def _figures(d: Designs, front: np.ndarray, fit: np.ndarray, effects: dict, out:
         ax.set_ylabel(LABELS["head_a_w_m_s2"])
         ax.grid(alpha=0.3)
     axs[0].legend(fontsize=8)
-    fig.suptitle(f"{d.n} designs: comfort against road holding and travel")
+    fig.suptitle(f"{d.n} designs, {d.aggregate} over {len(d.conditions)} condition(s): comfort against road holding "
+                 "and travel")
     fig.tight_layout()
     fig.savefig(out / "pareto.png", dpi=110)
     plt.close(fig)
@@ -219,7 +290,8 @@ def _envelope_row(spec: Any, values: dict[str, Any], envelopes: dict[Any, Any]) 
     from .envelope import Envelope, closed_loop_rms, road_intensity
     from .evaluate import build_road, build_system
 
-    scn = spec.scenario_for(values, 0)
+    heaviest = int(np.argmax([c.weight for c in spec.conditions]))  # the first of the heaviest conditions
+    scn = spec.scenario_for({**values, **spec.condition_values(heaviest)}, 0)
     system = build_system(scn)
     if scn.nonlinear or not system.linear_controller:
         raise ConfigError("the loop is not linear")
@@ -244,7 +316,7 @@ def _envelope_row(spec: Any, values: dict[str, Any], envelopes: dict[Any, Any]) 
             gap["dual_bound_a_w_m_s2"], gap["gap"]]
 
 
-def envelope_distances(spec_text: str, source: str, d: Designs, front: np.ndarray, count: int,
+def envelope_distances(spec: SweepSpec, d: Designs, front: np.ndarray, count: int,
                        indices: list[int] | None = None) -> tuple[list, str]:
     """Up to ``count`` Pareto-front designs (lowest head a_w first) against the LQ envelope of their own
     model, rate and road (:mod:`ride_sim.sweep.envelope`): their exact r.m.s. values on the envelope's
@@ -253,14 +325,8 @@ def envelope_distances(spec_text: str, source: str, d: Designs, front: np.ndarra
     several contacts, an envelope whose Riccati or Lyapunov equation has no usable solution, ...) is
     a row ``not compared: <reason>``: one design never stops the report. ``indices`` (if given)
     receives the design index of each row."""
-    from .spec import parse_sweep
-
     if count <= 0:
         return [], "not computed (--envelope 0)"
-    try:
-        spec = parse_sweep(safe_load_text(spec_text, source) or {}, source=source, text=spec_text)
-    except ConfigError as exc:  # e.g. a result of another version whose sweep file this one no longer reads
-        return [], f"not computed: the result's sweep file cannot be read ({one_line(exc)})"
     order = [int(i) for i in np.flatnonzero(front)[np.argsort(d.metrics["head_a_w_m_s2"][front], kind="stable")]][:count]
     rows = []
     envelopes: dict[Any, Any] = {}
@@ -275,8 +341,10 @@ def envelope_distances(spec_text: str, source: str, d: Designs, front: np.ndarra
             rows.append([label, f"not compared: {type(exc).__name__}: {one_line(exc)}"] + [None] * 5)
         if indices is not None:
             indices.append(i)
+    heaviest = spec.conditions[int(np.argmax([c.weight for c in spec.conditions]))]
+    on = f" in the condition of most weight ({heaviest.label(spec.condition_keys)})" if len(spec.conditions) > 1 else ""
     note = (f"{len(rows)} Pareto-front design(s), lowest head a_w first, against the envelope of LQ-optimal full-state "
-            "feedback with the same one-sample delay (Hrovat's performance envelope): r.m.s. values on a road of "
+            f"feedback with the same one-sample delay (Hrovat's performance envelope){on}: r.m.s. values on a road of "
             "white road velocity with the class's intensity (not the harmonic road the sweep ran on: see "
             "ride_sim/sweep/envelope.py), exact by Lyapunov equations; best head a_w = the lowest any controller "
             "reaches with no more tyre load ratio, travel and force r.m.s. (force: at least a third of the limit); "
@@ -284,23 +352,55 @@ def envelope_distances(spec_text: str, source: str, d: Designs, front: np.ndarra
     return rows, note
 
 
-def load_designs(result: Path, limit_pairs: Sequence[str] = ()) -> tuple[dict, dict, list[str], dict[str, float], Designs]:
-    """(metadata, sweep file as data, axis keys, limits, designs) of a sweep result; ConfigError if it is
-    not one (no sweep metadata, a column of its sweep file missing)."""
+def load_designs(result: Path, limit_pairs: Sequence[str] = (), how: str | None = None
+                 ) -> tuple[dict, SweepSpec, list[str], dict[str, float], Designs]:
+    """(metadata, sweep file, design axis keys, limits, designs) of a sweep result, aggregated by ``how``
+    (None: the sweep file's ``aggregate``); ConfigError if it is not one (no sweep metadata, a sweep file
+    this version cannot read, a column missing)."""
     meta = read_metadata(result)
     if "ride_sim.sweep" not in meta:
         raise ConfigError(f"'{result}' is not a ride-sim sweep result (no ride_sim.sweep metadata)", key="RESULT")
-    sweep = safe_load_text(meta["ride_sim.sweep"], str(result)) or {}
-    if not isinstance(sweep, dict) or not isinstance(sweep.get("axes") or {}, dict) \
-            or not isinstance(sweep.get("limits") or {}, dict):
-        raise ConfigError(f"'{result}': its ride_sim.sweep metadata is not a sweep file", key="RESULT")
-    axes = [str(k) for k in (sweep.get("axes") or {})]
-    limits = _parse_limits(limit_pairs, {str(k): float(v) for k, v in (sweep.get("limits") or {}).items()})
+    text = meta["ride_sim.sweep"]
+    try:
+        spec = parse_sweep(safe_load_text(text, str(result)) or {}, source=str(result), text=text)
+    except ConfigError as exc:
+        raise ConfigError(f"'{result}': its sweep file cannot be read by this version ({one_line(exc)})",
+                          key="RESULT") from None
+    limits = _parse_limits(limit_pairs, spec.limits)
     table = read_result(result)
-    missing = [c for c in ("case_id", "status", *axes, "head_a_w_m_s2", *WORST) if c not in table.column_names]
+    need = ("case_id", "status", *spec.axis_keys, "condition", *METRICS)
+    missing = [c for c in need if c not in table.column_names]
     if missing:
-        raise ConfigError(f"'{result}' has no column '{missing[0]}': not a result of its own sweep file", key="RESULT")
-    return meta, sweep, axes, limits, designs_of(table, axes)
+        raise ConfigError(f"'{result}' has no column '{missing[0]}': written by another version of ride_sim or not a "
+                          "result of its own sweep file (run the sweep again)", key="RESULT")
+    return meta, spec, spec.axis_keys, limits, designs_of(table, spec, how)
+
+
+def parse_aggregate(value: str | None) -> str | None:
+    """``--aggregate``: mean, worst or pNN (None: the sweep file's)."""
+    from .spec import aggregate_name
+
+    if value is None:
+        return None
+    name = aggregate_name(value)
+    if name is None:
+        raise ConfigError(f"expected mean, worst or a percentile such as p90 (0 < q <= 100), got '{value}'",
+                          key="--aggregate")
+    return name
+
+
+def conditions_note(spec: SweepSpec, how: str) -> str:
+    """The page's and ``sweep best``'s sentence on the conditions and the aggregate."""
+    n = len(spec.conditions)
+    what = {"mean": "the weighted mean over the conditions", "worst": "the worst condition (the largest mean)"}.get(
+        how, f"the weighted {how[1:]}th percentile over the conditions")
+    text = (f"{n} operating condition(s) x {spec.realisations} road realisation(s); per design and condition the "
+            f"mean over the realisations (95 % confidence interval of the mean: t-distribution); per design {what} "
+            f"(aggregate: {how}); limits apply to the aggregate.")
+    if spec.legacy_conditions:
+        text += (f" The sweep file has no conditions: its axes {', '.join(spec.legacy_conditions)} are taken as "
+                 "operating conditions with equal weights, not as design variables.")
+    return text
 
 
 def _publish(tmp: Path, out: Path) -> None:
@@ -338,14 +438,14 @@ def _make_parents(folder: Path) -> list[Path]:
 
 def write_report(result: Path, out: Path, *, limit_pairs: Sequence[str] = (), overwrite: bool = False,
                  envelope: int = ENVELOPE_DESIGNS, extra: Callable[[Path, dict], Any] | None = None,
-                 extra_names: Sequence[str] = ()) -> dict:
+                 extra_names: Sequence[str] = (), how: str | None = None) -> dict:
     """Write the report (see the module docstring); returns a summary dict.
 
     Everything is written into a temporary sibling folder of ``out`` and moved into ``out`` only
     once complete (:func:`_publish`): a report that fails leaves nothing (not even the folder).
     ``extra(folder, summary)`` (``--verify``) writes more into that folder before it is published, and
     ``extra_names`` are the names it writes (refused like the report's files when they exist);
-    its return value is the summary's ``extra``.
+    its return value is the summary's ``extra``. ``how``: the aggregate (None: the sweep file's).
     """
     import os
     import shutil
@@ -357,12 +457,12 @@ def write_report(result: Path, out: Path, *, limit_pairs: Sequence[str] = (), ov
     existing = [f for f in (*FILES, *extra_names) if os.path.lexists(out / f)]
     if existing and not overwrite:
         raise ConfigError(f"'{out / existing[0]}' exists (use --overwrite to replace the report)", key="--out")
-    meta, sweep, axes, limits, d = load_designs(result, limit_pairs)
+    meta, spec, axes, limits, d = load_designs(result, limit_pairs, how)
     made = _make_parents(out)
     tmp = out.with_name(f".{out.name}.tmp-{uuid.uuid4().hex[:8]}")
     tmp.mkdir()
     try:
-        summary = _write_report_files(result, meta, sweep, axes, limits, d, tmp, envelope)
+        summary = _write_report_files(result, meta, spec, axes, limits, d, tmp, envelope)
         summary["extra"] = extra(tmp, summary) if extra is not None else None
         _publish(tmp, out)
     except BaseException:
@@ -376,7 +476,27 @@ def write_report(result: Path, out: Path, *, limit_pairs: Sequence[str] = (), ov
     return summary
 
 
-def _write_report_files(result: Path, meta: dict, sweep: dict, axes: list[str], limits: dict[str, float],
+def spread_rows(d: Designs, designs: Sequence[int], metrics: Sequence[str] = SPREAD) -> list[list]:
+    """Per design (in the order given) and condition: [design index, condition label, weight, realisations,
+    then per metric its mean and the half-width of its 95 % confidence interval]."""
+    rows = []
+    for i in designs:
+        for j, label in enumerate(d.conditions):
+            row: list = [i, label, float(d.weights[j]), int(d.counts[i, j])]
+            for m in metrics:
+                row += [float(d.means[m][i, j]), float(d.ci95[m][i, j])]
+            rows.append(row)
+    return rows
+
+
+def _pm(mean: float, half: float) -> str:
+    """mean +- half-width as text (no interval from one realisation)."""
+    if not math.isfinite(mean):
+        return "-"
+    return f"{mean:.4g} +- {half:.2g}" if math.isfinite(half) else f"{mean:.4g} (1 realisation)"
+
+
+def _write_report_files(result: Path, meta: dict, spec: SweepSpec, axes: list[str], limits: dict[str, float],
                         d: Designs, out: Path, envelope: int) -> dict:
     points = np.column_stack([d.metrics[m] for m in OBJECTIVES]) if d.n else np.zeros((0, len(OBJECTIVES)))
     front = pareto_mask(points)
@@ -384,9 +504,9 @@ def _write_report_files(result: Path, meta: dict, sweep: dict, axes: list[str], 
     effects = axis_effects(d)
     _figures(d, front, fit, effects, out)
     best = best_designs(d, fit)[:BEST_COUNT]
-    metric_cols = ("head_a_w_m_s2",) + WORST
+    metric_cols = METRICS
     env_index: list[int] = []
-    env_rows, env_note = envelope_distances(meta["ride_sim.sweep"], str(result), d, front, envelope, env_index)
+    env_rows, env_note = envelope_distances(spec, d, front, envelope, env_index)
     env_of = dict(zip(env_index, env_rows))
     with (out / "designs.csv").open("w", newline="") as f:
         w = csv.writer(f)
@@ -397,24 +517,42 @@ def _write_report_files(result: Path, meta: dict, sweep: dict, axes: list[str], 
             env_note_i = "" if row is None else ("" if row[6] is not None else row[1])
             w.writerow([d.values[a][i] for a in axes] + [repr(float(d.metrics[c][i])) for c in metric_cols]
                        + [int(d.cases[i]), bool(front[i]), bool(fit[i]), gap, env_note_i])
+    with (out / "conditions.csv").open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(axes + ["condition", "label", "weight", "realisations"]
+                   + [f"{m}{x}" for m in METRICS for x in ("", "_ci95")])
+        for i in range(d.n):
+            for j, label in enumerate(d.conditions):
+                w.writerow([d.values[a][i] for a in axes] + [j, label, repr(float(d.weights[j])), int(d.counts[i, j])]
+                           + [repr(float(a[m][i, j])) for m in METRICS for a in (d.means, d.ci95)])
     best_rows = [[d.values[a][i] for a in axes] + [float(d.metrics[c][i]) for c in metric_cols] for i in best]
     front_rows = [[d.values[a][i] for a in axes] + [float(d.metrics[c][i]) for c in OBJECTIVES]
                   for i in np.flatnonzero(front)[np.argsort(d.metrics["head_a_w_m_s2"][front], kind="stable")]]
+    rank = {i: r for r, i in enumerate(best, 1)}
+    spread = [[rank[r[0]], r[1], r[2], r[3]] + [_pm(r[4 + 2 * k], r[5 + 2 * k]) for k in range(len(SPREAD))]
+              for r in spread_rows(d, best)]
     limit_text = ", ".join(f"{k} <= {v:g}" for k, v in limits.items()) or "none"
     skipped = ", ".join(f"{n} {s}" for s, n in sorted(d.skipped.items())) or "none"
-    parts = [f"<h1>Sweep '{html.escape(str(sweep.get('name', result.stem)))}'</h1>",
-             f"<p>{html.escape(str(sweep.get('description', '')))}</p>",
+    cond_rows = [[j, label, float(d.weights[j])] for j, label in enumerate(d.conditions)]
+    parts = [f"<h1>Sweep '{html.escape(spec.name)}'</h1>",
+             f"<p>{html.escape(spec.description)}</p>",
              f"<p>{d.n} designs from {int(d.cases.sum())} cases with status ok (not used: {html.escape(skipped)}); "
              f"result <code>{html.escape(str(result))}</code>, ride_sim {html.escape(meta.get('ride_sim.version', '?'))}."
-             "</p><p>Per design: head a_w is the mean over its road realisations; travel, tyre load, lift-off, "
-             "actuator force and power are of its worst realisation.</p>"
+             f"</p><p>{html.escape(conditions_note(spec, d.aggregate))} Metrics skip each case's start-up window "
+             "(column settle_s).</p>"
              + ("" if d.n else "<p><b>No case has status ok: there is no design to compare.</b></p>"),
+             "<h2>Operating conditions</h2>", _table(["condition", "road, speed", "weight"], cond_rows),
              "<h2>Comfort against road holding and travel</h2><img src='pareto.png'>",
              f"<h2>Pareto front ({int(front.sum())} designs)</h2>",
              _table(axes + [LABELS[m] for m in OBJECTIVES], front_rows),
-             f"<h2>Best designs under the limits ({html.escape(limit_text)})</h2>",
-             _table(axes + [LABELS.get(c, c) for c in metric_cols], best_rows) if best_rows
-             else "<p>No design meets every limit.</p>",
+             f"<h2>Best designs under the limits ({html.escape(limit_text)}; aggregate: {html.escape(d.aggregate)})</h2>",
+             _table(["rank"] + axes + [LABELS.get(c, c) for c in metric_cols], [[r] + row for r, row in
+                                                                                 enumerate(best_rows, 1)])
+             if best_rows else "<p>No design meets every limit.</p>",
+             "<h3>Their spread over the road realisations (mean +- half-width of the 95 % confidence interval of the "
+             "mean, per condition)</h3>",
+             _table(["rank", "condition", "weight", "realisations"] + [LABELS[m] for m in SPREAD], spread)
+             if spread else "<p>No design meets every limit.</p>",
              "<h2>Each axis's effect (mean over the designs at each value)</h2><img src='effects.png'>"]
     for axis, rows in effects.items():
         parts.append(f"<h3>{html.escape(axis)}</h3>")
@@ -431,5 +569,5 @@ def _write_report_files(result: Path, meta: dict, sweep: dict, axes: list[str], 
     (out / "report.html").write_text(f"<!doctype html><html><head><meta charset='utf-8'><title>sweep report</title>"
                                      f"{style}</head><body>{''.join(parts)}</body></html>")
     return {"designs": d.n, "pareto": int(front.sum()), "within_limits": int(fit.sum()), "best": best,
-            "ranking": best_designs(d, fit),
+            "ranking": best_designs(d, fit), "aggregate": d.aggregate, "note": conditions_note(spec, d.aggregate),
             "envelope": env_rows, "limits": limits, "designs_obj": d, "front": front}

@@ -34,8 +34,8 @@ from .spec import SweepSpec
 
 SEGMENT_METRICS = (("peak_m_s2", "float64"), ("a_w_m_s2", "float64"), ("vdv_m_s1_75", "float64"),
                    ("mtvv_m_s2", "float64"), ("comfort", "string"))
-SUMMARY_COLUMNS = ("head_a_w_m_s2", "suspension_travel_peak_m", "tyre_load_ratio_peak", "liftoff_s",
-                   "actuator_force_peak_n", "actuator_power_peak_w")
+SUMMARY_COLUMNS = ("head_a_w_m_s2", "suspension_travel_peak_m", "suspension_travel_rms_m", "tyre_load_ratio_peak",
+                   "tyre_load_ratio_rms", "liftoff_s", "actuator_force_peak_n", "actuator_power_peak_w")
 TIMING_COLUMNS = ("road_s", "loop_s", "metrics_s")
 
 
@@ -74,8 +74,9 @@ def parts_folder(out: Path) -> Path:
 
 
 def schema_for(spec: SweepSpec):
-    """The columns of ``spec``'s result: axes, then per model structure the metric columns (the
-    union over the sweep's models), summaries, status."""
+    """The columns of ``spec``'s result: design axes, the conditions' keys (``road``, ``speed_m_s``),
+    ``condition`` (its index), ``weight``, ``realisation``, ``road_seed``, ``settle_s``, then per model
+    structure the metric columns (the union over the sweep's models), summaries, status."""
     import pyarrow as pa
 
     from ..model import load_model
@@ -83,7 +84,11 @@ def schema_for(spec: SweepSpec):
     fields: list[Any] = [pa.field("case_id", pa.int64(), nullable=False)]
     for a in spec.axes:
         fields.append(pa.field(a.key, pa.float64() if a.numeric else pa.string()))
-    fields += [pa.field("realisation", pa.int64()), pa.field("road_seed", pa.int64())]
+    for k in spec.condition_keys:
+        fields.append(pa.field(k, pa.float64() if k == "speed_m_s" else pa.string()))
+    fields += [pa.field("condition", pa.int64()), pa.field("weight", pa.float64()),
+               pa.field("realisation", pa.int64()), pa.field("road_seed", pa.int64()),
+               pa.field("settle_s", pa.float64())]
     seen: set[str] = set()
     metric_fields = []
 
@@ -100,9 +105,11 @@ def schema_for(spec: SweepSpec):
         for lk in model.links:
             if lk.kind in ("suspension", "seat"):
                 add(f"link.{lk.name}.travel_peak_m", "float64")
+                add(f"link.{lk.name}.travel_rms_m", "float64")
         for lk in model.links:
             if lk.kind == "tyre":
                 add(f"tyre.{lk.name}.load_ratio_peak", "float64")
+                add(f"tyre.{lk.name}.load_ratio_rms", "float64")
                 add(f"tyre.{lk.name}.liftoff_s", "float64")
         for act in model.actuators:
             add(f"actuator.{act.name}.force_peak_n", "float64")

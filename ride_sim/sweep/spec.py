@@ -17,21 +17,30 @@ Format (``docs/SWEEPS.md`` has the full description)::
       actuator_delay_steps: 1
       tyre_lift_off: false
       bump_stops: false
-    realisations: 4                        # road realisations per design (default 1)
+      settle_s: 2.0                          # start-up window the metrics skip (default: SETTLE_ISO_S on an
+                                             # ISO 8608 road that starts at its random height, else 0)
+    conditions:                            # operating conditions: every design runs on every one
+      road: {C: 0.7, D: 0.3}               # a list (equal weights) or value: weight
+      speed_m_s: [10, 20, 30]              # crossed with the roads; a condition's weight is the product
+      realisations: 4                      # road seeds per condition: road_seed + r (the same for every design)
+    aggregate: mean                        # over conditions: mean (weighted) | worst | p90 (weighted percentile)
     sampling: {method: grid}               # grid | lhs | sobol (with samples:, seed:)
     axes:
       links.seat.stiffness_n_m: [20000, 40000, 80000]            # values
       links.suspension.damping_n_s_m: {min: 500, max: 3000, count: 4, scale: log}  # a range
       controller: [passive, skyhook]
       controller.damping_n_s_m: [1500, 2500]                    # a controller key (every controller)
-      road: [B, C, iso8608_D]                                    # road names or ISO 8608 classes
-      speed_m_s: [10, 20, 30]
       model: [quarter_car, quarter_car_wan_schimmels]
-    limits: {suspension_travel_peak_m: 0.08, tyre_load_ratio_peak: 1.0}   # for the report
+    limits: {suspension_travel_peak_m: 0.08, tyre_load_ratio_rms: 0.35}   # on the aggregate, for the report
 
-Cases are numbered 0 .. n-1 in a fixed order (the axes in file order, a sampled point after
-the listed axes, the realisation innermost), so a case's number names the same design in every
-run of the same file: the results are keyed by it.
+Conditions are not design variables: the report ranks designs on the ``aggregate`` over them. A
+file without ``conditions:`` (the older form) keeps working: ``road`` and ``speed_m_s`` under
+``axes`` are then the conditions, crossed, with equal weights (:attr:`SweepSpec.legacy_conditions`
+names them; the report says so), and ``realisations:`` is a top-level key.
+
+Cases are numbered 0 .. n-1 in a fixed order (the design axes in file order, a sampled point after
+the listed axes, then the condition, the realisation innermost), so a case's number names the same
+design, condition and road in every run of the same file: the results are keyed by it.
 """
 
 from __future__ import annotations
@@ -52,13 +61,27 @@ from ..limits import MAX_STEPS
 
 #: Axis kinds besides model and controller dotted keys.
 NAMED_AXES = ("model", "road", "speed_m_s", "controller")
+#: What a condition sets (not design variables: the report aggregates over them).
+CONDITION_KEYS = ("road", "speed_m_s")
+#: ``aggregate:`` over conditions: a weighted mean, the worst condition, or a weighted percentile pNN.
+AGGREGATES = ("mean", "worst", "pNN")
+#: Default start-up window (s) on an ISO 8608 road that starts at its random height (fade_in_m 0):
+#: the start is a step of the road's random height z(0) under a car at rest on z = 0. On the seed
+#: quarter car its tyre-load peak rides on the wheel-hop mode (9.5 Hz, time constant 0.24 s: 2 s is
+#: 8 of them) and its travel on the lightly damped body mode (0.88 Hz, zeta 0.08, 2.2 s: about one).
+#: Measured (class D, 20 m/s, 8 seeds, the step's response alone): after 2 s the start's tyre-load
+#: transient is at most 8 % of the rest's r.m.s. and moves the peak by 0.6 %, the travel transient at
+#: most 43 % of the r.m.s. and still decaying (about 1 % of the window's r.m.s.); from t = 0 the peak
+#: tyre load was up to 14 % higher (docs/SWEEPS.md). A study of travel r.m.s. on that car sets a
+#: longer settle_s (3 time constants: 6.6 s).
+SETTLE_ISO_S = 2.0
 GAIN_PREFIX = "controller."
 ISO_CLASSES = "ABCDEFGH"
 METHODS = ("grid", "lhs", "sobol")
 SCALES = ("linear", "log")
 #: Result columns a limit may bound (see ride_sim.sweep.evaluate for their definitions).
-LIMIT_COLUMNS = ("suspension_travel_peak_m", "tyre_load_ratio_peak", "liftoff_s", "actuator_force_peak_n",
-                 "actuator_power_peak_w", "head_a_w_m_s2")
+LIMIT_COLUMNS = ("suspension_travel_peak_m", "suspension_travel_rms_m", "tyre_load_ratio_peak", "tyre_load_ratio_rms",
+                 "liftoff_s", "actuator_force_peak_n", "actuator_power_peak_w", "head_a_w_m_s2")
 MAX_CASES = 100_000_000
 MAX_SEED = 2**63 - 1  # road seeds are an int64 column
 #: steps of one case (duration_s x rate_hz): the budget of one `simulate` run (a sweep has no
@@ -82,6 +105,7 @@ class Scenario:
     actuator_delay_steps: int
     tyre_lift_off: bool
     bump_stops: bool
+    settle_s: float | None = None  # None: SETTLE_ISO_S on an ISO 8608 road starting at its height, else 0
 
     @property
     def system_key(self) -> "Scenario":
@@ -135,6 +159,23 @@ class Axis:
 
 
 @dataclass(frozen=True)
+class Condition:
+    """One operating condition: a road and speed (None: the base's), with its weight (the weights of a
+    sweep sum to 1)."""
+
+    road: str
+    speed_m_s: float | None
+    weight: float
+
+    def label(self, keys: tuple[str, ...]) -> str:
+        parts = []
+        for k in keys:
+            v = getattr(self, k)
+            parts.append(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}")
+        return ", ".join(parts) or "base"
+
+
+@dataclass(frozen=True)
 class Case:
     """One case: its number, its axis values (axis key -> value, plus ``realisation``), its scenario."""
 
@@ -158,6 +199,14 @@ class SweepSpec:
     samples: int | None
     sampling_seed: int
     limits: dict[str, float] = field(default_factory=dict)
+    conditions: list[Condition] = field(default_factory=list)
+    condition_keys: tuple[str, ...] = ()     # what the conditions set (columns of the result)
+    aggregate: str = "mean"
+    legacy_conditions: tuple[str, ...] = ()  # axes of an older file taken as conditions
+
+    def __post_init__(self) -> None:
+        if not self.conditions:
+            self.conditions = [Condition(self.base.road, self.base.speed_m_s, 1.0)]
 
     # -- identity ---------------------------------------------------------------------------
     def canonical(self) -> dict:
@@ -168,6 +217,8 @@ class SweepSpec:
                       "low": a.low, "high": a.high, "scale": a.scale, "count": a.count} for a in self.axes],
             "realisations": self.realisations, "method": self.method, "samples": self.samples,
             "sampling_seed": self.sampling_seed,
+            "conditions": [[c.road, c.speed_m_s, c.weight] for c in self.conditions],
+            "condition_keys": list(self.condition_keys),
         }
 
     @property
@@ -210,7 +261,23 @@ class SweepSpec:
 
     @property
     def n_cases(self) -> int:
-        return self.n_designs * self.realisations
+        return self.n_designs * len(self.conditions) * self.realisations
+
+    def condition_values(self, c: int) -> dict[str, Any]:
+        """The values condition ``c`` gives its keys (the result's condition columns)."""
+        cond = self.conditions[c]
+        return {k: getattr(cond, k) for k in self.condition_keys}
+
+    def row_values(self, row: dict[str, Any]) -> dict[str, Any]:
+        """A result row's design and condition values (what :meth:`scenario_for` takes)."""
+        return {k: row[k] for k in self.axis_keys + list(self.condition_keys)}
+
+    def aggregate_note(self) -> str:
+        """How the report combines a design's conditions (one sentence)."""
+        what = {"mean": "the weighted mean over the conditions", "worst": "the worst condition"}.get(
+            self.aggregate, f"the weighted {self.aggregate[1:]}th percentile over the conditions")
+        return (f"Per design and condition: the mean over its {self.realisations} road realisation(s), with the 95 % "
+                f"confidence interval of that mean (t-distribution); per design: {what} (aggregate: {self.aggregate}).")
 
     def scenario_for(self, values: dict[str, Any], realisation: int) -> Scenario:
         """The base scenario with the axis ``values`` applied, for road realisation ``realisation``."""
@@ -225,7 +292,7 @@ class SweepSpec:
             elif kind == "gain":
                 controller_set[key[len(GAIN_PREFIX):]] = float(value)
             elif kind == "speed_m_s":
-                changes["speed_m_s"] = float(value)
+                changes["speed_m_s"] = None if value is None else float(value)
             else:
                 changes[kind] = value
         return replace(s, model_set=tuple(sorted(model_set.items())),
@@ -246,13 +313,21 @@ class SweepSpec:
                 if points is not None:
                     values.update({a.key: float(points[p, j]) for j, a in enumerate(sampled)})
                 ordered = {k: values[k] for k in self.axis_keys}
-                for r in range(self.realisations):
-                    yield Case(case_id, {**ordered, "realisation": r}, self.scenario_for(ordered, r))
-                    case_id += 1
+                for c, cond in enumerate(self.conditions):
+                    at = {**ordered, **self.condition_values(c)}
+                    scn = self.scenario_for(ordered, 0)
+                    scn = replace(scn, road=cond.road, speed_m_s=cond.speed_m_s if cond.speed_m_s is not None
+                                  else scn.speed_m_s)
+                    for r in range(self.realisations):
+                        yield Case(case_id, {**at, "condition": c, "weight": cond.weight, "realisation": r},
+                                   replace(scn, road_seed=self.base.road_seed + r))
+                        case_id += 1
 
     # -- what the sweep touches ---------------------------------------------------------------
     def axis_values(self, kind: str) -> list:
-        """Every value the sweep gives a named axis (its base value when no axis varies it)."""
+        """Every value the sweep gives a named axis or condition key (its base value when none varies it)."""
+        if kind in self.condition_keys:
+            return list(dict.fromkeys(getattr(c, kind) for c in self.conditions))
         for a in self.axes:
             if a.key == kind:
                 return list(a.grid_values())
@@ -282,6 +357,9 @@ def _parse_base(sec: Section) -> Scenario:
     speed = sec.raw("speed_m_s", None)
     if speed is not None:
         speed = sec.positive("speed_m_s")
+    settle = sec.raw("settle_s", None)
+    if settle is not None:
+        settle = sec.non_negative("settle_s")
     return Scenario(
         model=sec.string("model"), model_set=_float_pairs(sec, "set"),
         road=_road_name(sec.raw("road"), sec, "road"), road_seed=sec.integer("road_seed", 1, minimum=0),
@@ -289,7 +367,107 @@ def _parse_base(sec: Section) -> Scenario:
         controller_set=_float_pairs(sec, "controller_set"),
         duration_s=sec.positive("duration_s"), rate_hz=sec.positive("rate_hz", 1000.0),
         actuator_delay_steps=sec.integer("actuator_delay_steps", 1, minimum=1),
-        tyre_lift_off=sec.boolean("tyre_lift_off", False), bump_stops=sec.boolean("bump_stops", False))
+        tyre_lift_off=sec.boolean("tyre_lift_off", False), bump_stops=sec.boolean("bump_stops", False),
+        settle_s=settle)
+
+
+def _weighted_values(raw: Any, sec: Section, key: str) -> list[tuple[Any, float]]:
+    """A condition key's values and weights: a list (equal weights) or a mapping value -> weight."""
+    where = sec.key(key)
+    if isinstance(raw, list):
+        pairs = [(v, 1.0) for v in raw]
+    elif isinstance(raw, dict):
+        pairs = []
+        for v, w in raw.items():
+            if isinstance(w, bool) or not isinstance(w, (int, float)) or not (math.isfinite(w) and w > 0):
+                raise ConfigError(f"the weight of {v!r} must be a positive number, got {w!r}", source=sec.source,
+                                  key=where)
+            pairs.append((v, float(w)))
+    else:
+        raise ConfigError(f"expected a list of values or a mapping value: weight, got {raw!r}", source=sec.source,
+                          key=where)
+    if not pairs:
+        raise ConfigError("empty list of values", source=sec.source, key=where)
+    out = []
+    for v, w in pairs:
+        if key == "road":
+            v = _road_name(v, sec, key)
+        else:
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"speeds must be positive numbers, got {v!r}", source=sec.source, key=where)
+            v = float(v)
+        out.append((v, w))
+    values = [v for v, _ in out]
+    if len(set(values)) != len(values):
+        raise ConfigError(f"repeated value in {values!r}", source=sec.source, key=where)
+    return out
+
+
+def _crossed(base: Scenario, given: dict[str, list[tuple[Any, float]]]) -> list[Condition]:
+    """The conditions of crossed condition keys (road outer, speed inner), weights multiplied and normalised."""
+    roads = given.get("road") or [(base.road, 1.0)]
+    speeds = given.get("speed_m_s") or [(base.speed_m_s, 1.0)]
+    raw = [(r, v, wr * wv) for r, wr in roads for v, wv in speeds]
+    total = sum(w for _, _, w in raw)
+    return [Condition(r, v, w / total) for r, v, w in raw]
+
+
+def _parse_conditions(sec: Section, base: Scenario) -> tuple[list[Condition], tuple[str, ...], int]:
+    """``conditions:``: crossed ``road`` / ``speed_m_s`` (lists or value: weight), or an explicit ``list`` of
+    ``{road, speed_m_s, weight}``; and ``realisations`` (road seeds per condition)."""
+    realisations = sec.integer("realisations", 1, minimum=1)
+    explicit = sec.raw("list", None)
+    given = {k: _weighted_values(sec.raw(k), sec, k) for k in CONDITION_KEYS if sec.has(k)}
+    if explicit is not None:
+        if given:
+            raise sec.error("list", f"give either list: or {', '.join(given)}:, not both")
+        if not isinstance(explicit, list) or not explicit:
+            raise sec.error("list", f"expected a list of {{road:, speed_m_s:, weight:}}, got {explicit!r}")
+        raw, keys = [], set()
+        for i, item in enumerate(explicit):
+            if not isinstance(item, dict):
+                raise sec.error("list", f"item {i}: expected {{road:, speed_m_s:, weight:}}, got {item!r}")
+            one = Section(item, source=sec.source, prefix=f"{sec.key('list')}[{i}]")
+            road = _road_name(one.raw("road"), one, "road") if one.has("road") else base.road
+            speed = one.positive("speed_m_s") if one.has("speed_m_s") else base.speed_m_s
+            keys.update(k for k in CONDITION_KEYS if one.has(k))
+            raw.append((road, speed, one.positive("weight", 1.0)))
+            one.finish()
+        if len({(r, v) for r, v, _ in raw}) != len(raw):
+            raise sec.error("list", "a condition is listed twice")
+        total = sum(w for _, _, w in raw)
+        conditions = [Condition(r, v, w / total) for r, v, w in raw]
+        ordered = tuple(k for k in CONDITION_KEYS if k in keys)
+    else:
+        if not given:
+            raise sec.error(None, "no road: or speed_m_s: (or list:): give the operating conditions")
+        conditions = _crossed(base, given)
+        ordered = tuple(k for k in CONDITION_KEYS if k in given)
+    sec.finish()
+    return conditions, ordered, realisations
+
+
+def aggregate_name(value: Any) -> str | None:
+    """``mean``, ``worst`` or ``pNN`` (0 < NN <= 100, e.g. ``p90``) from a spec or option value; None if not one."""
+    text = value.strip().lower() if isinstance(value, str) else None
+    if text in ("mean", "worst"):
+        return text
+    if text and text.startswith("p"):
+        try:
+            q = float(text[1:])
+        except ValueError:
+            return None
+        if 0 < q <= 100:
+            return f"p{q:g}"
+    return None
+
+
+def _parse_aggregate(root: Section) -> str:
+    value = root.raw("aggregate", "mean")
+    name = aggregate_name(value)
+    if name is None:
+        raise root.error("aggregate", f"expected mean, worst or a percentile such as p90 (0 < q <= 100), got {value!r}")
+    return name
 
 
 def _parse_axis(key: str, raw: Any, axes: Section, method: str) -> Axis:
@@ -352,6 +530,10 @@ def parse_sweep(data: Any, *, source: str, text: str = "") -> SweepSpec:
     description = root.string("description", "")
     base = _parse_base(s := root.section("base"))
     s.finish()
+    aggregate = _parse_aggregate(root)
+    has_conditions = root.has("conditions")
+    if has_conditions and root.has("realisations"):
+        raise root.error("realisations", "with conditions:, give realisations as conditions.realisations")
     realisations = root.integer("realisations", 1, minimum=1)
     sampling = root.section("sampling", {"method": "grid"})
     method = sampling.string("method", "grid", choices=METHODS)
@@ -362,8 +544,8 @@ def parse_sweep(data: Any, *, source: str, text: str = "") -> SweepSpec:
             raise sampling.error("samples", f"sobol needs a power of 2 (balance of the sequence), got {samples}")
     seed = sampling.integer("seed", 0, minimum=0)
     sampling.finish()
-    axes_sec = root.section("axes")
-    if not axes_sec.data:
+    axes_sec = root.section("axes", {} if has_conditions else ...)
+    if not axes_sec.data and not has_conditions:
         raise axes_sec.error(None, "no axes: nothing to sweep")
     axes = [_parse_axis(str(k), v, axes_sec, method) for k, v in axes_sec.data.items()]
     for k in axes_sec.data:
@@ -372,8 +554,30 @@ def parse_sweep(data: Any, *, source: str, text: str = "") -> SweepSpec:
     if method != "grid" and not any(a.is_range for a in axes):
         raise ConfigError(f"sampling {method} needs at least one range axis ({{min:, max:}})", source=source,
                           key="axes")
-    if "realisation" in {a.key for a in axes}:
-        raise ConfigError("'realisation' is not an axis: give realisations: N", source=source, key="axes.realisation")
+    for reserved in ("realisation", "condition", "weight", "settle_s"):
+        if reserved in {a.key for a in axes}:
+            raise ConfigError(f"'{reserved}' is not an axis (a column of the result)", source=source,
+                              key=f"axes.{reserved}")
+    legacy: tuple[str, ...] = ()
+    condition_keys: tuple[str, ...] = ()
+    conditions: list[Condition] = []
+    if has_conditions:
+        conditions, condition_keys, realisations = _parse_conditions(root.section("conditions"), base)
+        for a in axes:
+            if a.key in CONDITION_KEYS:
+                raise ConfigError(f"{a.key} is an operating condition, not a design variable: give it under "
+                                  f"conditions.{a.key}", source=source, key=f"axes.{a.key}")
+    else:  # the older form: road and speed axes are the conditions, crossed, with equal weights
+        moved = [a for a in axes if a.key in CONDITION_KEYS]
+        if moved:
+            legacy = tuple(a.key for a in moved)
+            condition_keys = tuple(k for k in CONDITION_KEYS if k in legacy)
+            for a in moved:
+                if a.is_range and a.count is None:
+                    raise ConfigError(f"{a.key} is an operating condition, not a sampled design variable: give its "
+                                      f"values under conditions.{a.key}", source=source, key=f"axes.{a.key}")
+            conditions = _crossed(base, {a.key: [(v, 1.0) for v in a.grid_values()] for a in moved})
+            axes = [a for a in axes if a.key not in CONDITION_KEYS]
     lim = root.section("limits", {})
     limits = {}
     for k in lim.data:
@@ -381,7 +585,8 @@ def parse_sweep(data: Any, *, source: str, text: str = "") -> SweepSpec:
         if str(k) not in LIMIT_COLUMNS:
             raise lim.error(str(k), f"unknown limit (known: {', '.join(LIMIT_COLUMNS)})")
     root.finish()
-    spec = SweepSpec(source, text, name, description, base, axes, realisations, method, samples, seed, limits)
+    spec = SweepSpec(source, text, name, description, base, axes, realisations, method, samples, seed, limits,
+                     conditions, condition_keys, aggregate, legacy)
     if spec.n_cases > MAX_CASES:
         raise ConfigError(f"{spec.n_cases:,} cases, more than the limit of {MAX_CASES:,} a sweep", source=source,
                           key="axes")

@@ -1,14 +1,15 @@
 """``ride-sim sweep report --verify K``: the K best designs again, through the real ROS co-simulation.
 
 The best designs are the report's first K (:func:`ride_sim.sweep.report.best_designs`: within every
-limit, lowest mean head a_w over the realisations), and of each its first case with status ``ok``
-(its lowest realisation): the design is verified, not the luckiest road. Each case is run by
+limit, lowest aggregate head a_w over the conditions), and of each its first case with status ``ok``
+(its first condition's lowest realisation): the design is verified, not the luckiest road. Each case is run by
 :func:`ride_sim.cosim.run` (passed in by ``ride-sim sweep report``: the co-simulation is a layer
 above the sweep) in lockstep (road, plant, controller and recorder nodes over DDS on
 this machine, recorded to a bag) with its scenario: the model with the case's overrides, the road
 with the case's seed and speed, the controller with the case's gains (written to a controller
 file), the rate, duration, delay and nonlinearities. The bag's outputs go through the same metric
-code as the sweep (:func:`ride_sim.sweep.evaluate.metrics_rows`), and every metric column of the
+code as the sweep (:func:`ride_sim.sweep.evaluate.metrics_rows`, with the row's start-up window
+``settle_s``), and every metric column of the
 row must equal the bag's to ``TOLERANCE`` (relative; absolute for values below 1).
 """
 
@@ -50,10 +51,9 @@ def verify_case(spec: Any, row: dict[str, Any], run_cosim: Callable[..., Any], w
     command line, the layer above): the largest relative difference over the row's metrics."""
     from ..analysis.rundata import load_run
     from ..runconfig import RunConfig
-    from .evaluate import build_system, metrics_rows
+    from .evaluate import build_system, metrics_rows, settle_of
 
-    values = {a.key: row[a.key] for a in spec.axes}
-    scn = spec.scenario_for(values, int(row["realisation"]))
+    scn = spec.scenario_for(spec.row_values(row), int(row["realisation"]))
     assert scn.road_seed == row["road_seed"]
     system = build_system(scn)
     config = RunConfig(model=scn.model, model_set=[f"{k}={v!r}" for k, v in scn.model_set], road=scn.road,
@@ -71,7 +71,8 @@ def verify_case(spec: Any, row: dict[str, Any], run_cosim: Callable[..., Any], w
     import numpy as np
 
     y = np.column_stack([run.output(n) for n in system.outputs])
-    mine = metrics_rows(system, [y], scn.rate_hz)[0]
+    mine = metrics_rows(system, [y], scn.rate_hz, settle_of(scn))[0]  # the sweep's window (row's settle_s)
+    assert settle_of(scn) == row["settle_s"]
     worst, where = 0.0, ""
     for key, value in mine.items():
         want = row.get(key)
