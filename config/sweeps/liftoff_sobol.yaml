@@ -1,5 +1,5 @@
 # Nonlinear study: tyre lift-off and bump stops on a rough class E road (per-step engine),
-# suspension stiffness and damping by a scrambled Sobol sequence (32 designs).
+# suspension stiffness and damping by a scrambled Sobol sequence (32 designs), one realisation.
 name: liftoff_sobol
 description: suspension stiffness and damping on class E with tyre lift-off and bump stops
 base:
@@ -10,6 +10,9 @@ base:
   rate_hz: 1000.0
   tyre_lift_off: true
   bump_stops: true
+conditions:
+  road: [E]
+  realisations: 1          # one road: no confidence interval (give 2 or more for one)
 sampling: {method: sobol, samples: 32, seed: 3}
 axes:
   links.suspension.stiffness_n_m: {min: 8000, max: 40000}            # N/m

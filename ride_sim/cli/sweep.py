@@ -136,12 +136,13 @@ def _cmd_best(args: argparse.Namespace) -> int:
           f"{len(shown)} by head a_w ({d.aggregate} over {len(d.conditions)} condition(s)):")
     print(conditions_note(spec, d.aggregate))
     print()
-    print("| rank | " + " | ".join(axes + list(METRICS)) + " | cases |")
-    print("|---" * (len(axes) + len(METRICS) + 2) + "|")
+    cols = list(METRICS) + [k for k in limits if k not in METRICS]  # and the per-element columns limited
+    print("| rank | " + " | ".join(axes + cols) + " | cases |")
+    print("|---" * (len(axes) + len(cols) + 2) + "|")
     for rank, i in enumerate(shown, 1):
         values = [f"{v:g}" if isinstance(v, float) else str(v) for v in (d.values[a][i] for a in axes)]
         ids = d.case_ids[i]
-        print(f"| {rank} | " + " | ".join(values + [f"{d.metrics[c][i]:.4g}" for c in METRICS])
+        print(f"| {rank} | " + " | ".join(values + [f"{d.metrics[c][i]:.4g}" for c in cols])
               + f" | {ids[0]}{f'..{ids[-1]}' if len(ids) > 1 else ''} |")
     if shown:
         print()

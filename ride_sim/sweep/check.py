@@ -58,6 +58,14 @@ def validate(spec: SweepSpec) -> None:
             raise ConfigError(f"{given} of {settle:g} s leaves nothing of duration_s {scn.duration_s:g} s to measure: "
                               "give a longer duration_s or a shorter settle_s", source=spec.source,
                               key="base.settle_s" if scn.settle_s is not None else "base.duration_s")
+    if spec.limits:  # a per-element limit must name a column of this sweep's result (its models' links, ...)
+        from .results import schema_for
+
+        names = set(schema_for(spec).names)
+        for key in spec.limits:
+            if key not in names:
+                raise ConfigError(f"no column '{key}' in this sweep's result (its models have no such element)",
+                                  source=spec.source, key=f"limits.{key}")
     controllers = spec.axis_values("controller")
     for axis in spec.axes:
         for value in _probe_values(axis):

@@ -40,7 +40,7 @@ import numpy as np
 from ..config import safe_load_text
 from ..errors import ConfigError, one_line
 from .results import read_metadata, read_result
-from .spec import LIMIT_COLUMNS, SweepSpec, parse_sweep
+from .spec import LIMIT_COLUMNS, SweepSpec, is_limit_key, parse_sweep
 
 OBJECTIVES = ("head_a_w_m_s2", "tyre_load_ratio_rms", "suspension_travel_peak_m")
 #: every metric aggregated per design (the ranking, the limits, the tables)
@@ -124,7 +124,7 @@ def mean_ci(samples: np.ndarray) -> tuple[float, float, int]:
     return float(x.mean()), half, int(x.size)
 
 
-def designs_of(table, spec: SweepSpec, how: str | None = None) -> Designs:
+def designs_of(table, spec: SweepSpec, how: str | None = None, extra: Sequence[str] = ()) -> Designs:
     """A result table's ``ok`` cases by design and condition, aggregated (see the module docstring)."""
     axes = spec.axis_keys
     how = how or spec.aggregate
@@ -145,7 +145,7 @@ def designs_of(table, spec: SweepSpec, how: str | None = None) -> Designs:
     weights = np.array([c.weight for c in spec.conditions], dtype=float)
     metrics, means, ci95 = {}, {}, {}
     counts = np.zeros((n, n_cond), dtype=int)
-    for c in METRICS:
+    for c in list(METRICS) + [x for x in extra if x not in METRICS]:  # (extra: per-element columns of limits)
         col = np.array([np.nan if v is None else v for v in cols[c]], dtype=float)
         m = np.full((n, n_cond), np.nan)
         h = np.full((n, n_cond), np.nan)
@@ -220,9 +220,9 @@ def _parse_limits(pairs: Sequence[str], base: dict[str, float]) -> dict[str, flo
     limits = dict(base)
     for pair in pairs:
         key, sep, value = pair.partition("=")
-        if not sep or key not in LIMIT_COLUMNS:
-            raise ConfigError(f"expected KEY=VALUE with KEY one of {', '.join(LIMIT_COLUMNS)}, got '{pair}'",
-                              key="--limit")
+        if not sep or not is_limit_key(key):
+            raise ConfigError(f"expected KEY=VALUE with KEY one of {', '.join(LIMIT_COLUMNS)} or a per-element metric "
+                              f"column (e.g. link.seat.travel_peak_m), got '{pair}'", key="--limit")
         try:
             limits[key] = float(value)
         except ValueError:
@@ -373,7 +373,11 @@ def load_designs(result: Path, limit_pairs: Sequence[str] = (), how: str | None 
     if missing:
         raise ConfigError(f"'{result}' has no column '{missing[0]}': written by another version of ride_sim or not a "
                           "result of its own sweep file (run the sweep again)", key="RESULT")
-    return meta, spec, spec.axis_keys, limits, designs_of(table, spec, how)
+    for key in limits:
+        if key not in table.column_names:
+            raise ConfigError(f"no column '{key}' in '{result}' (its models have no such element)",
+                              key="--limit" if key not in spec.limits else "RESULT")
+    return meta, spec, spec.axis_keys, limits, designs_of(table, spec, how, extra=list(limits))
 
 
 def parse_aggregate(value: str | None) -> str | None:
@@ -504,7 +508,7 @@ def _write_report_files(result: Path, meta: dict, spec: SweepSpec, axes: list[st
     effects = axis_effects(d)
     _figures(d, front, fit, effects, out)
     best = best_designs(d, fit)[:BEST_COUNT]
-    metric_cols = METRICS
+    metric_cols = METRICS + tuple(k for k in limits if k not in METRICS)  # and the per-element columns limited
     env_index: list[int] = []
     env_rows, env_note = envelope_distances(spec, d, front, envelope, env_index)
     env_of = dict(zip(env_index, env_rows))

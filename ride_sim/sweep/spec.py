@@ -49,6 +49,7 @@ import hashlib
 import itertools
 import json
 import math
+import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Iterator
@@ -82,6 +83,11 @@ SCALES = ("linear", "log")
 #: Result columns a limit may bound (see ride_sim.sweep.evaluate for their definitions).
 LIMIT_COLUMNS = ("suspension_travel_peak_m", "suspension_travel_rms_m", "tyre_load_ratio_peak", "tyre_load_ratio_rms",
                  "liftoff_s", "actuator_force_peak_n", "actuator_power_peak_w", "head_a_w_m_s2")
+#: Per-element metric columns a limit may bound too (e.g. ``link.seat.travel_peak_m``); the column must
+#: be one of the sweep's result (checked by ``sweep check`` against its models).
+ELEMENT_LIMIT = re.compile(r"^(link\.[^.]+\.travel_(peak|rms)_m|tyre\.[^.]+\.(load_ratio_(peak|rms)|liftoff_s)"
+                           r"|actuator\.[^.]+\.(force_peak_n|power_peak_w)"
+                           r"|seg\.[^.]+\.(peak_m_s2|a_w_m_s2|vdv_m_s1_75|mtvv_m_s2))$")
 MAX_CASES = 100_000_000
 MAX_SEED = 2**63 - 1  # road seeds are an int64 column
 #: steps of one case (duration_s x rate_hz): the budget of one `simulate` run (a sweep has no
@@ -169,7 +175,7 @@ class Condition:
 
     def label(self, keys: tuple[str, ...]) -> str:
         parts = []
-        for k in keys:
+        for k in (k for k in CONDITION_KEYS if k in keys):  # road first, whatever the file's order
             v = getattr(self, k)
             parts.append(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}")
         return ", ".join(parts) or "base"
@@ -334,6 +340,11 @@ class SweepSpec:
         return [getattr(self.base, kind)]
 
 
+def is_limit_key(key: str) -> bool:
+    """A column a limit may bound: a summary (:data:`LIMIT_COLUMNS`) or a per-element metric (:data:`ELEMENT_LIMIT`)."""
+    return key in LIMIT_COLUMNS or bool(ELEMENT_LIMIT.match(key))
+
+
 def _axis_kind(key: str) -> str:
     if key in NAMED_AXES:
         return key
@@ -404,10 +415,12 @@ def _weighted_values(raw: Any, sec: Section, key: str) -> list[tuple[Any, float]
 
 
 def _crossed(base: Scenario, given: dict[str, list[tuple[Any, float]]]) -> list[Condition]:
-    """The conditions of crossed condition keys (road outer, speed inner), weights multiplied and normalised."""
-    roads = given.get("road") or [(base.road, 1.0)]
-    speeds = given.get("speed_m_s") or [(base.speed_m_s, 1.0)]
-    raw = [(r, v, wr * wv) for r, wr in roads for v, wv in speeds]
+    """The conditions of crossed condition keys (the first key outermost), weights multiplied and normalised."""
+    keys = list(given)
+    raw = []
+    for combo in itertools.product(*(given[k] for k in keys)):
+        at = {k: v for k, (v, _) in zip(keys, combo)}
+        raw.append((at.get("road", base.road), at.get("speed_m_s", base.speed_m_s), math.prod(w for _, w in combo)))
     total = sum(w for _, _, w in raw)
     return [Condition(r, v, w / total) for r, v, w in raw]
 
@@ -570,8 +583,7 @@ def parse_sweep(data: Any, *, source: str, text: str = "") -> SweepSpec:
     else:  # the older form: road and speed axes are the conditions, crossed, with equal weights
         moved = [a for a in axes if a.key in CONDITION_KEYS]
         if moved:
-            legacy = tuple(a.key for a in moved)
-            condition_keys = tuple(k for k in CONDITION_KEYS if k in legacy)
+            legacy = condition_keys = tuple(a.key for a in moved)  # in file order, the first outermost
             for a in moved:
                 if a.is_range and a.count is None:
                     raise ConfigError(f"{a.key} is an operating condition, not a sampled design variable: give its "
@@ -582,8 +594,9 @@ def parse_sweep(data: Any, *, source: str, text: str = "") -> SweepSpec:
     limits = {}
     for k in lim.data:
         limits[str(k)] = lim.non_negative(str(k))
-        if str(k) not in LIMIT_COLUMNS:
-            raise lim.error(str(k), f"unknown limit (known: {', '.join(LIMIT_COLUMNS)})")
+        if not is_limit_key(str(k)):
+            raise lim.error(str(k), f"unknown limit (known: {', '.join(LIMIT_COLUMNS)}, or a per-element metric "
+                                    "column such as link.seat.travel_peak_m)")
     root.finish()
     spec = SweepSpec(source, text, name, description, base, axes, realisations, method, samples, seed, limits,
                      conditions, condition_keys, aggregate, legacy)

@@ -26,7 +26,7 @@ DASK = Path(sys.executable).parent / "dask"
 
 SWEEP = """
 name: distributed
-base: {model: quarter_car_2dof, road: iso8608_C, controller: skyhook, duration_s: 2.0, rate_hz: 500}
+base: {model: quarter_car_2dof, road: iso8608_C, controller: skyhook, duration_s: 2.0, rate_hz: 500, settle_s: 0.5}
 realisations: 3
 axes:
   controller.damping_n_s_m: [800, 3200]

@@ -191,7 +191,7 @@ def test_sweep_report_shows_each_front_design_against_the_envelope(tmp_path, cap
 
     sweep = tmp_path / "s.yaml"
     sweep.write_text("name: env\nbase: {model: quarter_car_2dof, road: iso8608_C, controller: skyhook, "
-                     "duration_s: 1.0, rate_hz: 500, speed_m_s: 20}\naxes:\n  controller.damping_n_s_m: [800, 2500]\n")
+                     "duration_s: 1.0, rate_hz: 500, speed_m_s: 20, settle_s: 0.2}\naxes:\n  controller.damping_n_s_m: [800, 2500]\n")
     result, out = tmp_path / "r.parquet", tmp_path / "rep"
     assert main(["sweep", "run", str(sweep), "--out", str(result), "--serial", "--quiet"]) == 0
     assert main(["sweep", "report", str(result), "--out", str(out), "--envelope", "1"]) == 0

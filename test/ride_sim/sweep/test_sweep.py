@@ -23,7 +23,7 @@ from ride_sim.sweep.runner import DEFAULT_CHUNK_CASES, MIN_DEFAULT_CHUNKS, defau
 ROOT = Path(__file__).resolve().parents[3]
 
 #: 2 s at 500 Hz of the 2-DOF quarter car: a case costs milliseconds.
-BASE = "base: {model: quarter_car_2dof, road: iso8608_C, controller: skyhook, duration_s: 2.0, rate_hz: 500}"
+BASE = "base: {model: quarter_car_2dof, road: iso8608_C, controller: skyhook, duration_s: 2.0, rate_hz: 500, settle_s: 0.5}"
 
 #: Each value alone is stable on the base (skyhook 2500 N s/m, body 375 kg); the combination
 #: 60 kN s/m with a 100 kg body is not (spectral radius 1.089): recorded, not refused.
@@ -88,27 +88,108 @@ def test_an_unstable_base_scenario_is_refused_like_simulate_refuses_it(tmp_path,
 
 
 def test_check_counts_the_cases_of_the_shipped_examples(capsys):
-    expected = {"seat_grid": 36, "controllers_roads": 108, "skyhook_lhs": 64, "liftoff_sobol": 32}
+    expected = {"seat_grid": 648, "controllers_roads": 108, "skyhook_lhs": 128, "liftoff_sobol": 32}
     for name, n in expected.items():
         assert main(["sweep", "check", str(ROOT / "config" / "sweeps" / f"{name}.yaml")]) == 0
         assert f"{n:,} cases" in capsys.readouterr().out
 
 
-def test_grid_order_realisations_innermost_and_seeds(tmp_path):
+def test_grid_order_conditions_then_realisations_innermost_and_seeds(tmp_path):
     spec = load_sweep(write(tmp_path, f"""
         {BASE}
-        realisations: 3
-        axes:
+        conditions:
           speed_m_s: [10, 20]
-          road: [B, iso8608_D]
+          road: {{B: 3, iso8608_D: 1}}
+          realisations: 3
+        axes:
+          controller.damping_n_s_m: [1000, 2000]
         """))
     cases = list(spec.iter_cases())
-    assert spec.n_cases == len(cases) == 12
-    assert [c.case_id for c in cases] == list(range(12))
-    assert [(c.values["speed_m_s"], c.values["road"], c.values["realisation"]) for c in cases[:4]] == [
-        (10.0, "iso8608_B", 0), (10.0, "iso8608_B", 1), (10.0, "iso8608_B", 2), (10.0, "iso8608_D", 0)]
+    assert spec.n_cases == len(cases) == 24 and spec.n_designs == 2 and len(spec.conditions) == 4
+    assert [c.case_id for c in cases] == list(range(24))
+    # road outer, speed inner (CONDITION_KEYS order), the realisation innermost
+    assert [(c.values["controller.damping_n_s_m"], c.values["road"], c.values["speed_m_s"], c.values["condition"],
+             c.values["realisation"]) for c in cases[:4]] == [
+        (1000.0, "iso8608_B", 10.0, 0, 0), (1000.0, "iso8608_B", 10.0, 0, 1), (1000.0, "iso8608_B", 10.0, 0, 2),
+        (1000.0, "iso8608_B", 20.0, 1, 0)]
+    assert [c.values["weight"] for c in cases[::3][:4]] == pytest.approx([3 / 8, 3 / 8, 1 / 8, 1 / 8])
     assert [c.scenario.road_seed for c in cases[:3]] == [1, 2, 3]  # base road_seed 1 + realisation
-    assert cases[-1].scenario.speed_m_s == 20.0 and cases[-1].scenario.road == "iso8608_D"
+    assert cases[11].scenario.speed_m_s == 20.0 and cases[11].scenario.road == "iso8608_D"
+    assert cases[12].values["controller.damping_n_s_m"] == 2000.0 and cases[12].values["condition"] == 0
+
+
+def test_an_older_file_with_road_and_speed_axes_takes_them_as_equally_weighted_conditions(tmp_path, capsys):
+    """Without conditions:, road and speed axes are the conditions (crossed in file order, equal weights): the
+    same cases, rows and ranking as the file written with conditions:, and check and the report say so."""
+    old = write(tmp_path, f"""
+        {BASE}
+        realisations: 2
+        axes:
+          speed_m_s: [10, 20]
+          controller.damping_n_s_m: [1000, 2500]
+          road: [B, D]
+        """, "old.yaml")
+    new = write(tmp_path, f"""
+        {BASE}
+        conditions: {{list: [{{speed_m_s: 10, road: B}}, {{speed_m_s: 10, road: D}}, {{speed_m_s: 20, road: B}},
+                             {{speed_m_s: 20, road: D}}], realisations: 2}}
+        axes:
+          controller.damping_n_s_m: [1000, 2500]
+        """, "new.yaml")
+    a, b = load_sweep(old), load_sweep(new)
+    assert a.legacy_conditions == ("speed_m_s", "road") and b.legacy_conditions == ()
+    assert a.axis_keys == b.axis_keys == ["controller.damping_n_s_m"] and a.n_designs == 2
+    assert [c.weight for c in a.conditions] == [0.25] * 4
+    assert [(c.case_id, c.values, c.scenario) for c in a.iter_cases()] == [(c.case_id, c.values, c.scenario)
+                                                                          for c in b.iter_cases()]
+    assert main(["sweep", "check", str(old)]) == 0
+    out = capsys.readouterr().out
+    assert "2 designs x 4 condition(s) x 2 road realisation(s)" in out
+    assert "the axes speed_m_s, road are taken as operating conditions with equal weights" in out
+    ra, rb = tmp_path / "a.parquet", tmp_path / "b.parquet"
+    for sweep, result in ((old, ra), (new, rb)):
+        assert main(["sweep", "run", str(sweep), "--out", str(result), "--serial", "--quiet"]) == 0
+    assert comparable(pq.read_table(ra).select(pq.read_table(rb).column_names)) == comparable(pq.read_table(rb))
+    capsys.readouterr()
+    tables = []
+    for result in (ra, rb):
+        assert main(["sweep", "best", str(result)]) == 0
+        tables.append(capsys.readouterr().out)
+    assert "taken as operating conditions with equal weights" in tables[0]
+    assert "taken as operating conditions" not in tables[1]
+    assert tables[0].splitlines()[3:] == tables[1].splitlines()[3:]  # the same ranking, aggregates and spread
+
+
+@pytest.mark.parametrize("body, words", [
+    ("conditions: {road: [C]}\naxes:\n  road: [B]", "axes.road: road is an operating condition"),
+    ("realisations: 2\nconditions: {road: [C]}\naxes:\n  speed_m_s: [10]", "realisations: with conditions:"),
+    ("conditions: {road: {C: 0}}", "conditions.road: the weight of 'C' must be a positive number"),
+    ("conditions: {speed_m_s: [10, 10]}", "conditions.speed_m_s: repeated value"),
+    ("conditions: {realisations: 2}", "conditions: no road: or speed_m_s:"),
+    ("conditions: {road: [C], list: [{road: D}]}", "conditions.list: give either list: or road:"),
+    ("conditions: {list: [{road: C, speed: 3}]}", "conditions.list[0].speed: unknown key"),
+    ("conditions: {road: [C]}\naggregate: p0", "aggregate: expected mean, worst or a percentile"),
+    ("conditions: {road: [C]}\naggregate: median", "aggregate: expected mean, worst or a percentile"),
+    ("sampling: {method: lhs, samples: 4}\naxes:\n  speed_m_s: {min: 5, max: 30}\n  bodies.body.mass_kg: {min: 300, max: 400}",
+     "axes.speed_m_s: speed_m_s is an operating condition"),
+])
+def test_bad_conditions_are_one_line_exit_2(body, words, tmp_path, capsys):
+    path = write(tmp_path, f"{BASE}\n{body}\n")
+    assert main(["sweep", "check", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and words in err, err
+
+
+def test_a_settle_window_that_leaves_nothing_to_measure_is_refused(tmp_path, capsys):
+    for base, words in (("duration_s: 2.0, settle_s: 0.5", None),
+                        ("duration_s: 2.0, settle_s: 2.0", "base.settle_s: settle_s of 2 s leaves nothing of duration_s 2 s"),
+                        ("duration_s: 1.5", "base.duration_s: the default settle_s for an ISO 8608 road that starts at "
+                                            "its random height (iso8608_C) of 2 s leaves nothing")):
+        path = write(tmp_path, f"base: {{model: quarter_car_2dof, road: iso8608_C, controller: passive, {base}, "
+                               "rate_hz: 500}\nconditions: {road: [C]}\n")
+        assert main(["sweep", "check", str(path)]) == (0 if words is None else 2)
+        err = capsys.readouterr().err.strip()
+        assert words is None or (err.count("\n") == 0 and words in err), err
 
 
 def test_lhs_is_seeded_stratified_and_in_range(tmp_path):
@@ -135,11 +216,13 @@ def test_lhs_is_seeded_stratified_and_in_range(tmp_path):
 
 
 def test_a_row_equals_the_per_step_engine_and_segment_report(tmp_path):
-    """The sweep's numbers are the engine's: one case recomputed by hand."""
+    """The sweep's numbers are the engine's: one case recomputed by hand, from t = settle_s on (BASE's 0.5 s;
+    the Wk weighting from t = 0, as segment_report weights a whole signal)."""
     from ride_controller import load_controller
     from ride_road import load_road
     from ride_sim import engine
-    from ride_sim.analysis.metrics import segment_report
+    from ride_sim.analysis import metrics
+    from ride_sim.analysis.iso2631 import weight
     from ride_sim.model import load_model
 
     spec = load_sweep(write(tmp_path, f"""
@@ -154,20 +237,27 @@ def test_a_row_equals_the_per_step_engine_and_segment_report(tmp_path):
     model = load_model("quarter_car_2dof")
     ctl_yaml = write(tmp_path, "type: skyhook\ndamping_n_s_m: 1500\n", "sky.yaml")
     ctl = load_controller(str(ctl_yaml), model, 500.0)
+    k = 250  # 0.5 s at 500 Hz
     for row in rows:
+        assert row["settle_s"] == 0.5
         road = load_road("iso8608_C", seed=row["road_seed"], speed_m_s=15.0)
         ref = engine.simulate(model, road, ctl, duration_s=2.0, rate_hz=500.0)
-        rep = segment_report({"body": ref.output("body.z.acc"), "wheel": ref.output("wheel.z.acc")}, 500.0)
         for seg in ("body", "wheel"):
-            assert row[f"seg.{seg}.a_w_m_s2"] == pytest.approx(rep[seg]["weighted_rms_m_s2"], rel=1e-9)
-            assert row[f"seg.{seg}.vdv_m_s1_75"] == pytest.approx(rep[seg]["vdv_m_s1_75"], rel=1e-9)
-            assert row[f"seg.{seg}.mtvv_m_s2"] == pytest.approx(rep[seg]["mtvv_m_s2"], rel=1e-9)
-            assert row[f"seg.{seg}.peak_m_s2"] == pytest.approx(rep[seg]["peak_m_s2"], rel=1e-9)
-            assert row[f"seg.{seg}.comfort"] == rep[seg]["comfort"]
-        travel = np.abs(ref.output("suspension.deflection")).max()
-        assert row["suspension_travel_peak_m"] == pytest.approx(travel, rel=1e-9)
-        assert row["tyre_load_ratio_peak"] == pytest.approx(np.abs(ref.output("tyre.load_ratio")).max(), rel=1e-9)
-        f, v = ref.output("actuator.suspension.force"), ref.output("actuator.suspension.stroke_rate")
+            acc = ref.output(f"{seg}.z.acc")
+            w = weight(acc, 500.0, "Wk", "auto")[k:]
+            assert row[f"seg.{seg}.a_w_m_s2"] == pytest.approx(np.sqrt(np.mean(w ** 2)), rel=1e-9)
+            assert row[f"seg.{seg}.vdv_m_s1_75"] == pytest.approx(metrics.vdv(w, 500.0, weighting=None), rel=1e-9)
+            assert row[f"seg.{seg}.mtvv_m_s2"] == pytest.approx(metrics.mtvv(w, 500.0, weighting=None), rel=1e-9)
+            assert row[f"seg.{seg}.peak_m_s2"] == pytest.approx(np.abs(acc[k:]).max(), rel=1e-9)
+            assert row[f"seg.{seg}.comfort"] == metrics.comfort_reaction(row[f"seg.{seg}.a_w_m_s2"])
+        d, ratio = ref.output("suspension.deflection")[k:], ref.output("tyre.load_ratio")[k:]
+        assert row["suspension_travel_peak_m"] == pytest.approx(np.abs(d).max(), rel=1e-9)
+        assert row["suspension_travel_rms_m"] == pytest.approx(np.sqrt(np.mean(d ** 2)), rel=1e-9)
+        assert row["tyre_load_ratio_peak"] == pytest.approx(np.abs(ratio).max(), rel=1e-9)
+        assert row["tyre_load_ratio_rms"] == pytest.approx(np.sqrt(np.mean(ratio ** 2)), rel=1e-9)
+        assert row["link.suspension.travel_rms_m"] == row["suspension_travel_rms_m"]
+        assert row["tyre.tyre.load_ratio_rms"] == row["tyre_load_ratio_rms"]
+        f, v = ref.output("actuator.suspension.force")[k:], ref.output("actuator.suspension.stroke_rate")[k:]
         assert row["actuator_force_peak_n"] == pytest.approx(np.abs(f).max(), rel=1e-9) and row["actuator_force_peak_n"] > 0
         assert row["actuator_power_peak_w"] == pytest.approx(np.abs(f * v).max(), rel=1e-9)
     assert rows[0]["seg.body.a_w_m_s2"] != rows[1]["seg.body.a_w_m_s2"]  # two different roads
@@ -175,7 +265,7 @@ def test_a_row_equals_the_per_step_engine_and_segment_report(tmp_path):
 
 def test_nonlinear_cases_run_per_step_and_lift_off_is_timed(tmp_path):
     spec = load_sweep(write(tmp_path, """
-        base: {model: quarter_car_2dof, road: iso8608_F, controller: passive, duration_s: 2.0, rate_hz: 500,
+        base: {model: quarter_car_2dof, road: iso8608_F, controller: passive, duration_s: 2.0, rate_hz: 500, settle_s: 0.5,
                tyre_lift_off: true}
         axes:
           speed_m_s: [30]
@@ -265,20 +355,20 @@ def test_report_pareto_front_effects_and_best_designs(tmp_path, capsys):
     assert main(["sweep", "report", str(result), "--out", str(out), "--limit", "tyre_load_ratio_peak=0.6",
                  "--envelope", "0"]) == 0  # the envelope's distances: test_envelope.py
     assert "6 designs" in capsys.readouterr().out
-    for name in ("report.html", "pareto.png", "effects.png", "designs.csv"):
+    for name in ("report.html", "pareto.png", "effects.png", "designs.csv", "conditions.csv"):
         assert (out / name).stat().st_size > 0
     import csv
 
     designs = list(csv.DictReader((out / "designs.csv").open()))
     table = pq.read_table(result).to_pylist()
     assert len(designs) == 6 and all(d["cases"] == "2" for d in designs)
-    for d in designs:  # head a_w: the mean of the two roads; tyre load: the worse of the two
+    for d in designs:  # one condition: every metric is the mean over the two roads (realisations)
         mine = [r for r in table if r["controller.damping_n_s_m"] == float(d["controller.damping_n_s_m"])
                 and r["links.suspension.damping_n_s_m"] == float(d["links.suspension.damping_n_s_m"])]
-        assert float(d["head_a_w_m_s2"]) == pytest.approx(np.mean([r["head_a_w_m_s2"] for r in mine]), rel=1e-12)
-        assert float(d["tyre_load_ratio_peak"]) == max(r["tyre_load_ratio_peak"] for r in mine)
+        for k in ("head_a_w_m_s2", "tyre_load_ratio_peak", "tyre_load_ratio_rms", "suspension_travel_rms_m"):
+            assert float(d[k]) == pytest.approx(np.mean([r[k] for r in mine]), rel=1e-12)
         assert (d["within_limits"] == "True") == (float(d["tyre_load_ratio_peak"]) <= 0.6)
-    pts = np.array([[float(d[k]) for k in ("head_a_w_m_s2", "tyre_load_ratio_peak", "suspension_travel_peak_m")]
+    pts = np.array([[float(d[k]) for k in ("head_a_w_m_s2", "tyre_load_ratio_rms", "suspension_travel_peak_m")]
                     for d in designs])
     for i, d in enumerate(designs):  # on the front exactly when no other design is at least as good on all three
         dominated = any(np.all(pts[j] <= pts[i]) and np.any(pts[j] < pts[i]) for j in range(6) if j != i)

@@ -14,7 +14,7 @@ def test_verify_reruns_the_best_cases_through_the_cosimulation(tmp_path, capsys)
     sweep = tmp_path / "s.yaml"
     # a gain axis (a controller file is written for the run) and a model axis (model_set)
     sweep.write_text("name: verify\nbase: {model: quarter_car_2dof, road: iso8608_C, controller: skyhook, "
-                     "duration_s: 0.5, rate_hz: 500, speed_m_s: 20}\nrealisations: 2\naxes:\n"
+                     "duration_s: 0.5, rate_hz: 500, speed_m_s: 20, settle_s: 0.2}\nrealisations: 2\naxes:\n"
                      "  controller.damping_n_s_m: [900, 3100]\n  links.suspension.damping_n_s_m: [400.5]\n")
     result, out = tmp_path / "r.parquet", tmp_path / "rep"
     assert main(["sweep", "run", str(sweep), "--out", str(result), "--serial", "--quiet"]) == 0
@@ -40,7 +40,7 @@ def test_verify_runs_in_the_domain_given(tmp_path, capsys, monkeypatch):
 
     sweep = tmp_path / "s.yaml"
     sweep.write_text("name: verify\nbase: {model: quarter_car_2dof, road: iso8608_C, controller: passive, "
-                     "duration_s: 0.2, rate_hz: 500, speed_m_s: 20}\naxes:\n  speed_m_s: [10, 20]\n")
+                     "duration_s: 0.2, rate_hz: 500, speed_m_s: 20, settle_s: 0.1}\naxes:\n  speed_m_s: [10, 20]\n")
     result = tmp_path / "r.parquet"
     assert main(["sweep", "run", str(sweep), "--out", str(result), "--serial", "--quiet"]) == 0
     seen = []
