@@ -396,7 +396,7 @@ def parse_aggregate(value: str | None) -> str | None:
 def conditions_note(spec: SweepSpec, how: str) -> str:
     """The page's and ``sweep best``'s sentence on the conditions and the aggregate."""
     n = len(spec.conditions)
-    what = {"mean": "the weighted mean over the conditions", "worst": "the worst condition (the largest mean)"}.get(
+    what = {"mean": "the weighted mean over the conditions", "worst": "the worst condition's mean"}.get(
         how, f"the weighted {how[1:]}th percentile over the conditions")
     text = (f"{n} operating condition(s) x {spec.realisations} road realisation(s); per design and condition the "
             f"mean over the realisations (95 % confidence interval of the mean: t-distribution); per design {what} "

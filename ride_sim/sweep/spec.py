@@ -278,13 +278,6 @@ class SweepSpec:
         """A result row's design and condition values (what :meth:`scenario_for` takes)."""
         return {k: row[k] for k in self.axis_keys + list(self.condition_keys)}
 
-    def aggregate_note(self) -> str:
-        """How the report combines a design's conditions (one sentence)."""
-        what = {"mean": "the weighted mean over the conditions", "worst": "the worst condition"}.get(
-            self.aggregate, f"the weighted {self.aggregate[1:]}th percentile over the conditions")
-        return (f"Per design and condition: the mean over its {self.realisations} road realisation(s), with the 95 % "
-                f"confidence interval of that mean (t-distribution); per design: {what} (aggregate: {self.aggregate}).")
-
     def scenario_for(self, values: dict[str, Any], realisation: int) -> Scenario:
         """The base scenario with the axis ``values`` applied, for road realisation ``realisation``."""
         s = self.base

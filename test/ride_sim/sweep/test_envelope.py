@@ -197,12 +197,11 @@ def test_sweep_report_shows_each_front_design_against_the_envelope(tmp_path, cap
     assert main(["sweep", "report", str(result), "--out", str(out), "--envelope", "1"]) == 0
     html_text = (out / "report.html").read_text()
     assert "Distance from the physical limit" in html_text and "Lyapunov" in html_text
-    from ride_sim.sweep.report import designs_of, envelope_distances, pareto_mask, OBJECTIVES
-    from ride_sim.sweep.results import read_metadata, read_result
+    from ride_sim.sweep.report import envelope_distances, load_designs, pareto_mask, OBJECTIVES
 
-    d = designs_of(read_result(result), ["controller.damping_n_s_m"])
+    _, spec, _, _, d = load_designs(result)
     front = pareto_mask(np.column_stack([d.metrics[m] for m in OBJECTIVES]))
-    rows, _ = envelope_distances(read_metadata(result)["ride_sim.sweep"], str(result), d, front, 1)
+    rows, _ = envelope_distances(spec, d, front, 1)
     best = int(np.flatnonzero(front)[np.argmin(d.metrics["head_a_w_m_s2"][front])])
     # the row is the design's own Lyapunov r.m.s. and its distance from its model's envelope
     model = load_model("quarter_car_2dof")

@@ -12,9 +12,11 @@ pytestmark = pytest.mark.ros
 
 def test_verify_reruns_the_best_cases_through_the_cosimulation(tmp_path, capsys):
     sweep = tmp_path / "s.yaml"
-    # a gain axis (a controller file is written for the run) and a model axis (model_set)
+    # a gain axis (a controller file is written for the run), a model axis (model_set), conditions whose first
+    # (the verified case's) is not the base's road and speed, and a start-up window (the row's settle_s)
     sweep.write_text("name: verify\nbase: {model: quarter_car_2dof, road: iso8608_C, controller: skyhook, "
-                     "duration_s: 0.5, rate_hz: 500, speed_m_s: 20, settle_s: 0.2}\nrealisations: 2\naxes:\n"
+                     "duration_s: 0.5, rate_hz: 500, speed_m_s: 20, settle_s: 0.2}\n"
+                     "conditions: {road: [D, C], speed_m_s: [15], realisations: 2}\naxes:\n"
                      "  controller.damping_n_s_m: [900, 3100]\n  links.suspension.damping_n_s_m: [400.5]\n")
     result, out = tmp_path / "r.parquet", tmp_path / "rep"
     assert main(["sweep", "run", str(sweep), "--out", str(result), "--serial", "--quiet"]) == 0
@@ -32,6 +34,7 @@ def test_verify_reruns_the_best_cases_through_the_cosimulation(tmp_path, capsys)
     assert all(": equal," in ln for ln in lines), lines
     assert all(f"bag {out / 'verify'}" in ln for ln in lines) and (out / "verify").is_dir()
     assert best[0]["engine"] == "batch"  # the sweep's vectorised engine against the ROS nodes
+    assert (best[0]["road"], best[0]["speed_m_s"], best[0]["settle_s"]) == ("iso8608_D", 15.0, 0.2)
 
 
 def test_verify_runs_in_the_domain_given(tmp_path, capsys, monkeypatch):
