@@ -227,7 +227,7 @@ def add_sweep_commands(sub: Any) -> None:
     r.add_argument("--workers", type=whole_number, metavar="N", help="local cluster: N worker processes (default: one per core)")
     r.add_argument("--serial", action="store_true", help="no Dask: every chunk in this process, one after another")
     r.add_argument("--chunk-size", type=whole_number, metavar="N",
-                   help="cases per task (default: up to 64, at least 16 chunks, rounded up to whole designs)")
+                   help="cases per task (default: up to 64, at least 16 chunks, rounded up to all realisations of a condition)")
     r.add_argument("--resume", action="store_true", help="complete an interrupted run: compute only the missing cases")
     r.add_argument("--overwrite", action="store_true", help="replace an existing result")
     r.add_argument("--quiet", "-q", action="store_true", help="no progress bar")

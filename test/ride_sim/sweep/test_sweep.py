@@ -158,6 +158,9 @@ def test_an_older_file_with_road_and_speed_axes_takes_them_as_equally_weighted_c
     assert "taken as operating conditions with equal weights" in tables[0]
     assert "taken as operating conditions" not in tables[1]
     assert tables[0].splitlines()[3:] == tables[1].splitlines()[3:]  # the same ranking, aggregates and spread
+    assert main(["sweep", "report", str(ra), "--out", str(tmp_path / "rep"), "--envelope", "0"]) == 0
+    assert "taken as operating conditions with equal weights" in capsys.readouterr().out
+    assert "taken as operating conditions with equal weights" in (tmp_path / "rep" / "report.html").read_text()
 
 
 @pytest.mark.parametrize("body, words", [
