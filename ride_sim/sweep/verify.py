@@ -71,8 +71,11 @@ def verify_case(spec: Any, row: dict[str, Any], run_cosim: Callable[..., Any], w
     import numpy as np
 
     y = np.column_stack([run.output(n) for n in system.outputs])
-    mine = metrics_rows(system, [y], scn.rate_hz, settle_of(scn))[0]  # the sweep's window (row's settle_s)
-    assert settle_of(scn) == row["settle_s"]
+    settle = settle_of(scn)
+    if settle != row["settle_s"]:
+        return {"case_id": row["case_id"], "ok": False, "max_difference": math.inf, "worst_column": "settle_s",
+                "message": f"the row's settle_s {row['settle_s']} s is not this version's {settle} s", "bag": str(bag)}
+    mine = metrics_rows(system, [y], scn.rate_hz, settle)[0]  # the sweep's window (the row's settle_s)
     worst, where = 0.0, ""
     for key, value in mine.items():
         want = row.get(key)
