@@ -283,8 +283,22 @@ def test_killed_recorder_ends_the_run_and_its_bag_is_repaired_so_it_opens(tmp_pa
     message = str(info.value)
     assert "recorder stopped" in message and "repaired" in message and "finalised" not in message
     assert no_process_left(tmp_path / "logs")
-    run = load_run(tmp_path / "bag")  # opens with rosbags
+    run = load_run(tmp_path / "bag", salvage=False)  # the strict reader: the repaired bag is whole
     assert 0 < run.t_s.size < config.n_steps
+    # and every other reader reads it to its last message: rosbags' AnyReader (in time order, as
+    # ride-sim play reads it) and the mcap library, the same count as the bag's metadata
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([tmp_path / "bag"]) as reader:
+        times = [t for _c, t, _d in reader.messages()]
+        listed = sum(c.msgcount for c in reader.connections)
+    assert times == sorted(times) and len(times) == listed > 0
+    in_mcap = 0
+    for path in (tmp_path / "bag").glob("*.mcap"):
+        with open(path, "rb") as handle:
+            in_mcap += sum(1 for _ in make_reader(handle).iter_messages())
+    assert in_mcap == listed
 
 
 CLOCK_WATCHER = """
