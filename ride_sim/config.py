@@ -123,26 +123,21 @@ def read_text_file(path: str | os.PathLike, *, max_bytes: int = MAX_YAML_BYTES, 
     return text
 
 
-class _LimitedLoader(yaml.SafeLoader):
-    """PyYAML's safe loader that refuses deep nesting and too many aliases while composing."""
+class _Limits:
+    """The checks made while composing, shared by both loaders below: depth, aliases, keys given twice."""
 
-    def __init__(self, stream: str, source: str):
-        super().__init__(stream)
+    _source: str
+
+    def _start_limits(self, source: str) -> None:
         self._source = source
         self._depth = 0
         self._aliases = 0
+        self._nodes = 0  # composed, aliases not counted
 
     def _refuse(self, message: str) -> ConfigError:
         mark = self.peek_event().start_mark if self.check_event() else None
         where = f"line {mark.line + 1}: " if mark is not None else ""
         return ConfigError(f"{where}{message}", source=self._source)
-
-    def fetch_flow_collection_start(self, TokenClass):  # noqa: N803 - PyYAML API
-        # the scanner's work per token grows with the open brackets: refuse them as they are read
-        if self.flow_level >= MAX_YAML_DEPTH:
-            raise ConfigError(f"line {self.line + 1}: nested more than {MAX_YAML_DEPTH} levels deep: refused",
-                              source=self._source)
-        super().fetch_flow_collection_start(TokenClass)
 
     def compose_node(self, parent, index):  # noqa: D401 - PyYAML API
         if self.check_event(yaml.AliasEvent):
@@ -151,6 +146,7 @@ class _LimitedLoader(yaml.SafeLoader):
                 raise self._refuse(f"more than {MAX_YAML_ALIASES} aliases (*name): refused")
             return super().compose_node(parent, index)
         self._depth += 1
+        self._nodes += 1
         try:
             if self._depth > MAX_YAML_DEPTH:
                 raise self._refuse(f"nested more than {MAX_YAML_DEPTH} levels deep: refused")
@@ -174,6 +170,64 @@ class _LimitedLoader(yaml.SafeLoader):
                                   "each key once)", source=self._source)
             seen[key] = line
         return node
+
+    def construct_object(self, node, deep=False):  # noqa: D401 - PyYAML API
+        # a value its tag cannot make (!!int x, a date 2001-13-45) raised ValueError and others: one line
+        try:
+            return super().construct_object(node, deep=deep)
+        except ConfigError:
+            raise
+        except (ValueError, TypeError, KeyError, AttributeError, OverflowError) as exc:
+            what = f"'{node.value}'" if isinstance(node, yaml.ScalarNode) else "this value"
+            why = f" ({exc})" if type(exc) is ValueError else ""
+            raise ConfigError(f"line {node.start_mark.line + 1}: {what} is not a valid {node.tag.rsplit(':', 1)[-1]}{why}",
+                              source=self._source) from None
+
+
+class _LimitedLoader(_Limits, yaml.SafeLoader):
+    """PyYAML's pure-Python safe loader that refuses deep nesting and too many aliases while composing.
+
+    The reference: whatever it refuses is refused with its message, whatever it reads is the document."""
+
+    def __init__(self, stream: str, source: str):
+        super().__init__(stream)
+        self._start_limits(source)
+
+    def fetch_flow_collection_start(self, TokenClass):  # noqa: N803 - PyYAML API
+        # the scanner's work per token grows with the open brackets: refuse them as they are read
+        if self.flow_level >= MAX_YAML_DEPTH:
+            raise ConfigError(f"line {self.line + 1}: nested more than {MAX_YAML_DEPTH} levels deep: refused",
+                              source=self._source)
+        super().fetch_flow_collection_start(TokenClass)
+
+
+try:
+    from yaml.cyaml import CParser as _CParser  # PyYAML built with libyaml (its wheels are)
+except ImportError:
+    _CParser = None
+if _CParser is not None:
+    class _FastLimitedLoader(_Limits, yaml.composer.Composer, _CParser, yaml.constructor.SafeConstructor,
+                             yaml.resolver.Resolver):
+        """libyaml's scanner and parser (in C, 5-10x faster), with PyYAML's composer, constructor and
+        resolver and the checks of :class:`_Limits` on top: the same nodes and documents as the pure
+        loader. Composer comes before CParser so that the nodes are composed in Python, where the
+        checks are. Anything it refuses is read again by the pure loader (:func:`safe_load_text`),
+        so every error is the pure loader's."""
+
+        def __init__(self, stream: str, source: str):
+            _CParser.__init__(self, stream)
+            yaml.composer.Composer.__init__(self)
+            yaml.constructor.SafeConstructor.__init__(self)
+            yaml.resolver.Resolver.__init__(self)
+            self._start_limits(source)
+
+        def get_event(self):
+            event = _CParser.get_event(self)
+            if isinstance(event, yaml.ScalarEvent) and event.style == "":
+                event.style = None  # libyaml says '' for a plain scalar, the pure parser None
+            return event
+else:  # PyYAML without libyaml: the pure loader alone
+    _FastLimitedLoader = None
 
 
 def _check_expansion(root: yaml.Node, source: str) -> None:
@@ -238,11 +292,25 @@ def safe_load_text(text: str, source: str, *, decimal_only: bool = False) -> Any
     """``yaml.safe_load`` with limits (size, depth, aliases, expansion); one-line ConfigError naming ``source``.
 
     ``decimal_only``: numbers must be written in decimal (``--set`` values; see :data:`DECIMAL_FORM`).
+
+    Read with libyaml's parser when PyYAML has it (:class:`_FastLimitedLoader`), and with the
+    pure-Python loader otherwise, or when the fast one refuses the text: what is refused, and
+    every message, is the pure loader's.
     """
     if len(text) > MAX_YAML_BYTES:
         raise ConfigError(f"{len(text):,} characters of YAML: at most {MAX_YAML_BYTES:,} are read", source=source)
+    if _FastLimitedLoader is not None and not yaml.reader.Reader.NON_PRINTABLE.search(text):
+        try:
+            return _read(_FastLimitedLoader, text, source, decimal_only)
+        except Exception:  # refused: the pure loader below says why, in its words
+            pass
+    return _read(_LimitedLoader, text, source, decimal_only)
+
+
+def _read(loader_class: type, text: str, source: str, decimal_only: bool) -> Any:
+    """One document of ``text`` read by one of the two loaders, with the checks after composing."""
     try:
-        loader = _LimitedLoader(text, source)
+        loader = loader_class(text, source)
     except yaml.reader.ReaderError as exc:  # a control character anywhere in the text
         line = text[:exc.position].count("\n") + 1
         raise ConfigError(f"line {line}: character {exc.character:#04x}: {exc.reason}", source=source) from None
@@ -250,7 +318,9 @@ def safe_load_text(text: str, source: str, *, decimal_only: bool = False) -> Any
         node = loader.get_single_node()
         if node is None:
             return None
-        _check_expansion(node, source)
+        if loader._aliases or loader._nodes > MAX_YAML_NODES:
+            # without aliases the nodes are a tree of the nodes composed: nothing to expand
+            _check_expansion(node, source)
         if decimal_only:
             _check_decimal(node, source)
         return loader.construct_document(node)

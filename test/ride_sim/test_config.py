@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import tracemalloc
+from pathlib import Path
 
 import pytest
 import yaml
@@ -128,13 +129,16 @@ def test_text_values_go_through_the_same_limits():
 
 # -- issue 30, item 8: duplicate keys, numbers that are not decimal ------------------------------
 
-@pytest.mark.parametrize("text, line, first, key", [
+TWICE = [
     ("a: 1\nb: 2\na: 3\n", 3, 1, "a"),
     ("bodies:\n  w: {mass_kg: 1}\n  w: {mass_kg: 2}\n", 3, 2, "w"),
     ("x: {p: 1, q: 2, p: 3}\n", 1, 1, "p"),
     ("l:\n  - {k: 1}\n  - k: 1\n    k: 2\n", 4, 3, "k"),
     ("true: 1\nyes: 2\n", 2, 1, "yes"),  # the same key (True) written twice
-])
+]
+
+
+@pytest.mark.parametrize("text, line, first, key", TWICE)
 def test_a_key_given_twice_is_refused_naming_it_and_both_lines(tmp_path, text, line, first, key):
     path = write(tmp_path, "twice.yaml", text)
     with pytest.raises(ConfigError) as err:
@@ -167,3 +171,113 @@ def test_set_decimal_numbers_strings_and_quoted_values_pass():
     assert config.Section({"c": got["c"]}, source="s").number("c") == 1500.0  # 1.5e3 is a number where one is read
     with pytest.raises(ConfigError, match="'a' given twice"):
         config.parse_overrides(["a=1", "a=2"])
+
+
+# -- issue 28, item 4: libyaml's parser under the same checks, the pure loader the reference ----
+
+def typed(value):
+    """A document with the type of every value and the order of every key: 1, 1.0 and True differ."""
+    if isinstance(value, dict):
+        return ("dict", [(typed(k), typed(v)) for k, v in value.items()])
+    if isinstance(value, list):
+        return ("list", [typed(v) for v in value])
+    return (type(value).__name__, value)
+
+
+def read_by(loader, text, *, decimal_only=False):
+    """What one loader alone makes of ``text``: ("doc", typed document) or ("error", message)."""
+    try:
+        return "doc", typed(config._read(loader, text, "f.yaml", decimal_only))
+    except ConfigError as exc:
+        return "error", str(exc)
+
+
+def test_pyyaml_has_libyaml_here():
+    # without it every file is read by the pure-Python loader: right, but 5x slower (model list)
+    assert yaml.__with_libyaml__ and config._FastLimitedLoader is not None
+
+
+def test_both_loaders_read_every_shipped_file_alike():
+    files = sorted(config.config_root().rglob("*.yaml")) + sorted((Path(config.__file__).parent / "data").glob("*.yaml"))
+    assert len(files) > 20
+    for path in files:
+        text = config.read_text_file(path)
+        fast, pure = read_by(config._FastLimitedLoader, text), read_by(config._LimitedLoader, text)
+        assert fast[0] == "doc" and fast == pure, path
+
+
+REFUSED = [text for text, *_ in TWICE] + [
+    alias_bomb(),
+    "x: &x 1\ny: [" + ", ".join(["*x"] * (config.MAX_YAML_ALIASES + 1)) + "]\n",
+    "a: &a [1, *a]\n",
+    "[" * 150 + "]" * 150,  # deeper, libyaml refuses first (its own limit, 1,000 levels): see below
+    "{a: " * 150 + "1" + "}" * 150,
+    "".join("  " * i + f"k{i}:\n" for i in range(150)) + "  " * 150 + "v\n",
+    "*nothing",
+    "a: !!int x\n",
+    "a: 2001-13-45\n",
+    "a: !!bool 3\n",
+    "a: !!timestamp x\n",
+]
+
+
+@pytest.mark.parametrize("text", REFUSED)
+def test_both_loaders_refuse_alike_with_the_same_message(text):
+    fast, pure = read_by(config._FastLimitedLoader, text), read_by(config._LimitedLoader, text)
+    assert pure[0] == "error" and fast == pure
+
+
+@pytest.mark.parametrize("value", ["0x10", "010", ".inf", "{mass_kg: 0x10}", "[1, 0x2]", "1.5e3", "'0x10'", "rigid"])
+def test_both_loaders_read_set_values_alike(value):
+    fast = read_by(config._FastLimitedLoader, value, decimal_only=True)
+    assert fast == read_by(config._LimitedLoader, value, decimal_only=True)
+
+
+@pytest.mark.parametrize("text", ["a: [1, 2\n", "a: b: c\n", "a:\n\tb: 1\n", "- a\nb: 1\n", "a: 1\n---\nb: 2\n",
+                                  "a: 'open\n", "? [1]\n: 2\n",
+                                  "[" * 5000 + "]" * 5000, "{a: " * 5000 + "1" + "}" * 5000])
+def test_a_text_the_fast_loader_refuses_gets_the_pure_loaders_message(text):
+    pure = read_by(config._LimitedLoader, text)
+    assert pure[0] == "error"
+    with pytest.raises(ConfigError) as err:
+        config.safe_load_text(text, "f.yaml")
+    assert str(err.value) == pure[1]
+
+
+def test_the_shipped_files_are_read_by_the_fast_loader_alone(monkeypatch):
+    class Refuse:
+        def __init__(self, *args):
+            raise AssertionError("the pure loader was used")
+
+    monkeypatch.setattr(config, "_LimitedLoader", Refuse)
+    for path in sorted(config.config_root().rglob("*.yaml")):
+        config.load_yaml(path)
+
+
+def test_without_libyaml_the_pure_loader_reads_alone(monkeypatch, tmp_path):
+    path = sorted(config.config_root().rglob("*.yaml"))[0]
+    fast = config.load_yaml(path)
+    monkeypatch.setattr(config, "_FastLimitedLoader", None)
+    assert typed(config.load_yaml(path)) == typed(fast)
+    text, line, first, key = TWICE[0]
+    with pytest.raises(ConfigError, match=f"line {line}: key '{key}' given twice \\(first on line {first}"):
+        config.load_yaml(write(tmp_path, "twice.yaml", text))
+
+
+def test_many_values_without_aliases_are_refused_like_an_alias_bomb():
+    # without aliases the expansion check is skipped unless more nodes were composed than it allows
+    many = "[" + ", ".join(["1"] * config.MAX_YAML_NODES) + "]"
+    with pytest.raises(ConfigError, match="expand to more than 100,000 values"):
+        config.safe_load_text(many, "f.yaml")
+    assert len(config.safe_load_text("[" + ", ".join(["1"] * (config.MAX_YAML_NODES - 1)) + "]", "f.yaml")) \
+        == config.MAX_YAML_NODES - 1
+
+
+@pytest.mark.parametrize("text, words", [("a: 2001-13-45\n", "line 1: '2001-13-45' is not a valid timestamp (month must be in 1..12)"),
+                                         ("a: 1\nb: !!int x\n", "line 2: 'x' is not a valid int (invalid literal"),
+                                         ("a: !!bool 3\n", "line 1: '3' is not a valid bool")])
+def test_a_value_its_tag_cannot_make_is_one_line(tmp_path, text, words):
+    path = write(tmp_path, "m.yaml", text)
+    with pytest.raises(ConfigError) as err:
+        config.load_yaml(path)
+    assert str(err.value).startswith(f"{path}: {words}") and "\n" not in str(err.value)
