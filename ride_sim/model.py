@@ -56,6 +56,7 @@ import numpy as np
 from . import config as cfg
 from .contact import Contact
 from .errors import ConfigError
+from .model_spec import expand_includes
 
 GRAVITY_M_S2 = 9.80665
 LINK_KINDS = ("tyre", "suspension", "seat", "human", "other")
@@ -262,53 +263,6 @@ def _substitute(value: Any, parameters: Mapping[str, float], source: str, key: s
     if isinstance(value, list):
         return [_substitute(v, parameters, source, f"{key}[{i}]") for i, v in enumerate(value)]
     return value
-
-
-def _merge_part(target: dict, part: Mapping, source: str) -> None:
-    for section, content in part.items():
-        if section in ("name", "description"):
-            continue
-        if section not in target:
-            target[section] = copy.deepcopy(content)
-            continue
-        if isinstance(content, Mapping) and isinstance(target[section], Mapping):
-            for name, entry in content.items():
-                if name in target[section]:
-                    raise ConfigError(f"'{name}' is defined twice (again in {source})", source=source,
-                                      key=f"{section}.{name}")
-                target[section][name] = copy.deepcopy(entry)
-        else:
-            raise ConfigError("cannot merge this section from an included part", source=source, key=section)
-
-
-def _expand_includes(data: dict, path: Path | None, depth: int = 0) -> dict:
-    includes = data.get("include") or []
-    if not includes:
-        return data
-    source = str(path) if path else "model"
-    if depth > 8:
-        raise ConfigError("include nesting deeper than 8 (a cycle?)", source=source, key="include")
-    if not isinstance(includes, list) or not all(isinstance(i, str) for i in includes):
-        raise ConfigError("expected a list of part file paths", source=source, key="include")
-    merged: dict = {}
-    for rel in includes:
-        part_path = (path.parent / rel) if path is not None else Path(rel)
-        if not part_path.is_file():
-            raise ConfigError(f"included part '{rel}' not found", source=source, key="include")
-        part = _expand_includes(cfg.load_yaml(part_path), part_path, depth + 1)
-        part.pop("include", None)
-        _merge_part(merged, part, str(part_path))
-    own = {k: v for k, v in data.items() if k != "include"}
-    # The including file may override parameters of its parts; other sections are merged.
-    params = dict(merged.pop("parameters", {}) or {})
-    params.update(own.pop("parameters", {}) or {})
-    _merge_part(merged, own, source)
-    if params:
-        merged["parameters"] = params
-    for key in ("name", "description"):
-        if key in data:
-            merged[key] = data[key]
-    return merged
 
 
 def apply_overrides(data: dict, overrides: Mapping[str, Any] | None, source: str = "override") -> dict:
@@ -935,7 +889,7 @@ class Model:
 def build_model(data: dict, *, source: str = "model", path: Path | None = None,
                 overrides: Mapping[str, Any] | None = None) -> Model:
     """Assemble a model from a description mapping (``include`` resolved relative to ``path``)."""
-    data = _expand_includes(dict(data), path)
+    data = expand_includes(dict(data), path)
     data = apply_overrides(data, overrides, source)
     parsed = _Parser(data, source)
     if not parsed.links:

@@ -11,11 +11,13 @@ from .common import PLOT_SUFFIXES, Parser
 
 
 def _cmd_model_list(args: argparse.Namespace) -> int:
-    from ..model import load_model, shipped_models
+    # read from the files, not assembled: the list answers at once (ride_sim.model_spec)
+    from ..config import shipped_names
+    from ..model_spec import summarise
 
-    for name in shipped_models():
-        model = load_model(name)
-        print(f"{name:30s} {model.n_dof:2d} DOF  {model.description}")
+    for name in shipped_names("models"):
+        summary = summarise(name)
+        print(f"{name:30s} {summary.n_dof:2d} DOF  {summary.description}")
     return 0
 
 
