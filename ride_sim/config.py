@@ -123,12 +123,14 @@ def read_text_file(path: str | os.PathLike, *, max_bytes: int = MAX_YAML_BYTES, 
     return text
 
 
-class _Limits:
-    """The checks made while composing, shared by both loaders below: depth, aliases, keys given twice."""
+class _LimitedLoader(yaml.SafeLoader):
+    """PyYAML's pure-Python safe loader that refuses deep nesting and too many aliases while composing.
 
-    _source: str
+    The reference: what it refuses is refused with its message, what it reads is the document
+    (:func:`_fast_read` reads what it would read, faster)."""
 
-    def _start_limits(self, source: str) -> None:
+    def __init__(self, stream: str, source: str):
+        super().__init__(stream)
         self._source = source
         self._depth = 0
         self._aliases = 0
@@ -183,16 +185,6 @@ class _Limits:
             raise ConfigError(f"line {node.start_mark.line + 1}: {what} is not a valid {node.tag.rsplit(':', 1)[-1]}{why}",
                               source=self._source) from None
 
-
-class _LimitedLoader(_Limits, yaml.SafeLoader):
-    """PyYAML's pure-Python safe loader that refuses deep nesting and too many aliases while composing.
-
-    The reference: whatever it refuses is refused with its message, whatever it reads is the document."""
-
-    def __init__(self, stream: str, source: str):
-        super().__init__(stream)
-        self._start_limits(source)
-
     def fetch_flow_collection_start(self, TokenClass):  # noqa: N803 - PyYAML API
         # the scanner's work per token grows with the open brackets: refuse them as they are read
         if self.flow_level >= MAX_YAML_DEPTH:
@@ -202,32 +194,70 @@ class _LimitedLoader(_Limits, yaml.SafeLoader):
 
 
 try:
-    from yaml.cyaml import CParser as _CParser  # PyYAML built with libyaml (its wheels are)
-except ImportError:
-    _CParser = None
-if _CParser is not None:
-    class _FastLimitedLoader(_Limits, yaml.composer.Composer, _CParser, yaml.constructor.SafeConstructor,
-                             yaml.resolver.Resolver):
-        """libyaml's scanner and parser (in C, 5-10x faster), with PyYAML's composer, constructor and
-        resolver and the checks of :class:`_Limits` on top: the same nodes and documents as the pure
-        loader. Composer comes before CParser so that the nodes are composed in Python, where the
-        checks are. Anything it refuses is read again by the pure loader (:func:`safe_load_text`),
-        so every error is the pure loader's."""
+    from yaml.cyaml import CSafeLoader as _CSafeLoader  # PyYAML built with libyaml (its wheels are)
+except ImportError:  # PyYAML without libyaml: the pure loader alone
+    _CSafeLoader = None
 
-        def __init__(self, stream: str, source: str):
-            _CParser.__init__(self, stream)
-            yaml.composer.Composer.__init__(self)
-            yaml.constructor.SafeConstructor.__init__(self)
-            yaml.resolver.Resolver.__init__(self)
-            self._start_limits(source)
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+_STR_TAG = "tag:yaml.org,2002:str"
 
-        def get_event(self):
-            event = _CParser.get_event(self)
-            if isinstance(event, yaml.ScalarEvent) and event.style == "":
-                event.style = None  # libyaml says '' for a plain scalar, the pure parser None
-            return event
-else:  # PyYAML without libyaml: the pure loader alone
-    _FastLimitedLoader = None
+
+def _fast_read(text: str, source: str, decimal_only: bool) -> Any:
+    """The document of ``text`` as libyaml composes it (scanner, parser and composer in C, 4-5x
+    faster than the pure loader) and PyYAML's constructor builds it, when the pure loader would read
+    it; otherwise ConfigError or another exception, and :func:`safe_load_text` reads the text again
+    with the pure loader, for its message.
+
+    libyaml's composer cannot be hooked, so the checks that :class:`_LimitedLoader` makes while composing
+    (depth, aliases, keys given twice) are made here on the composed nodes, in the order they were
+    composed. An alias is a second reference to its anchor's node, so an alias bomb stays as small
+    as its text, and libyaml refuses more than 1,000 levels of nesting itself.
+    test/ride_sim/test_config.py checks that both loaders read the shipped files alike and that
+    this reads none of the hostile or mistaken documents the pure loader refuses.
+    """
+    loader = _CSafeLoader(text)
+    try:
+        root = loader.get_single_node()
+        if root is None:
+            return None
+        # the composing order (depth first, keys before values, in the document's order): the first
+        # reference to a node is where it was composed, every later one an alias
+        seen: set[int] = set()
+        aliases = nodes = 0
+        stack: list[tuple[yaml.Node, int]] = [(root, 1)]
+        while stack:
+            node, depth = stack.pop()
+            if id(node) in seen:
+                aliases += 1
+                if aliases > MAX_YAML_ALIASES:
+                    raise ConfigError("too many aliases", source=source)
+                continue
+            seen.add(id(node))
+            nodes += 1
+            if depth > MAX_YAML_DEPTH:
+                raise ConfigError("nested too deeply", source=source)
+            if isinstance(node, yaml.MappingNode):
+                keys: set = set()
+                for key_node, _ in node.value:
+                    if key_node.tag == _MERGE_TAG or not isinstance(key_node, yaml.ScalarNode):
+                        continue
+                    key = loader.construct_scalar(key_node) if key_node.tag == _STR_TAG \
+                        else loader.construct_object(key_node, deep=False)
+                    if key in keys:
+                        raise ConfigError("a key given twice", source=source)
+                    keys.add(key)
+                for key_node, value_node in reversed(node.value):
+                    stack.append((value_node, depth + 1))
+                    stack.append((key_node, depth + 1))
+            elif isinstance(node, yaml.SequenceNode):
+                stack.extend((child, depth + 1) for child in reversed(node.value))
+        if aliases or nodes > MAX_YAML_NODES:
+            _check_expansion(root, source)
+        if decimal_only:
+            _check_decimal(root, source)
+        return loader.construct_document(root)
+    finally:
+        loader.dispose()
 
 
 def _check_expansion(root: yaml.Node, source: str) -> None:
@@ -280,7 +310,8 @@ def _check_decimal(node: yaml.Node, source: str) -> None:
     while stack:
         n = stack.pop()
         if isinstance(n, yaml.ScalarNode):
-            if n.style is None and (n.tag in _NUMBER_TAGS or _NUMBER_LIKE.match(n.value)) \
+            # a plain scalar: style None from the pure loader, '' from libyaml
+            if not n.style and (n.tag in _NUMBER_TAGS or _NUMBER_LIKE.match(n.value)) \
                     and not _DECIMAL.match(n.value):
                 raise ConfigError(f"'{n.value}' is not a decimal number ({DECIMAL_FORM}; quote it for a "
                                   "string)", source=source)
@@ -293,15 +324,15 @@ def safe_load_text(text: str, source: str, *, decimal_only: bool = False) -> Any
 
     ``decimal_only``: numbers must be written in decimal (``--set`` values; see :data:`DECIMAL_FORM`).
 
-    Read with libyaml's parser when PyYAML has it (:class:`_FastLimitedLoader`), and with the
+    Read with libyaml when PyYAML has it (:func:`_fast_read`), and with the
     pure-Python loader otherwise, or when the fast one refuses the text: what is refused, and
     every message, is the pure loader's.
     """
     if len(text) > MAX_YAML_BYTES:
         raise ConfigError(f"{len(text):,} characters of YAML: at most {MAX_YAML_BYTES:,} are read", source=source)
-    if _FastLimitedLoader is not None and not yaml.reader.Reader.NON_PRINTABLE.search(text):
+    if _CSafeLoader is not None and not yaml.reader.Reader.NON_PRINTABLE.search(text):
         try:
-            return _read(_FastLimitedLoader, text, source, decimal_only)
+            return _fast_read(text, source, decimal_only)
         except Exception:  # refused: the pure loader below says why, in its words
             pass
     return _read(_LimitedLoader, text, source, decimal_only)

@@ -173,7 +173,7 @@ def test_set_decimal_numbers_strings_and_quoted_values_pass():
         config.parse_overrides(["a=1", "a=2"])
 
 
-# -- issue 28, item 4: libyaml's parser under the same checks, the pure loader the reference ----
+# -- issue 28, item 4: libyaml reads what the pure loader would, the pure loader says what is wrong --
 
 def typed(value):
     """A document with the type of every value and the order of every key: 1, 1.0 and True differ."""
@@ -184,17 +184,33 @@ def typed(value):
     return (type(value).__name__, value)
 
 
-def read_by(loader, text, *, decimal_only=False):
-    """What one loader alone makes of ``text``: ("doc", typed document) or ("error", message)."""
+def pure(text, *, decimal_only=False):
+    """What the pure loader alone makes of ``text``: ("doc", typed document) or ("error", message)."""
     try:
-        return "doc", typed(config._read(loader, text, "f.yaml", decimal_only))
+        return "doc", typed(config._read(config._LimitedLoader, text, "f.yaml", decimal_only))
+    except ConfigError as exc:
+        return "error", str(exc)
+
+
+def fast(text, *, decimal_only=False):
+    """What libyaml's reading alone makes of it: ("doc", typed document) or ("refused", None)."""
+    try:
+        return "doc", typed(config._fast_read(text, "f.yaml", decimal_only))
+    except Exception:  # noqa: BLE001 - any refusal: safe_load_text then asks the pure loader
+        return "refused", None
+
+
+def answer(text, *, decimal_only=False):
+    """What safe_load_text, the function every reader calls, answers."""
+    try:
+        return "doc", typed(config.safe_load_text(text, "f.yaml", decimal_only=decimal_only))
     except ConfigError as exc:
         return "error", str(exc)
 
 
 def test_pyyaml_has_libyaml_here():
     # without it every file is read by the pure-Python loader: right, but 5x slower (model list)
-    assert yaml.__with_libyaml__ and config._FastLimitedLoader is not None
+    assert yaml.__with_libyaml__ and config._CSafeLoader is not None
 
 
 def test_both_loaders_read_every_shipped_file_alike():
@@ -202,46 +218,52 @@ def test_both_loaders_read_every_shipped_file_alike():
     assert len(files) > 20
     for path in files:
         text = config.read_text_file(path)
-        fast, pure = read_by(config._FastLimitedLoader, text), read_by(config._LimitedLoader, text)
-        assert fast[0] == "doc" and fast == pure, path
+        assert fast(text)[0] == "doc" and fast(text) == pure(text) == answer(text), path
 
 
 REFUSED = [text for text, *_ in TWICE] + [
     alias_bomb(),
     "x: &x 1\ny: [" + ", ".join(["*x"] * (config.MAX_YAML_ALIASES + 1)) + "]\n",
     "a: &a [1, *a]\n",
-    "[" * 150 + "]" * 150,  # deeper, libyaml refuses first (its own limit, 1,000 levels): see below
-    "{a: " * 150 + "1" + "}" * 150,
+    "[" * 5000 + "]" * 5000,  # libyaml refuses past 1,000 levels itself
+    "{a: " * 5000 + "1" + "}" * 5000,
+    "[" * 101 + "]" * 101,
+    "a: " + "[" * 99 + "1" + "]" * 99,
+    "a: " + "[" * 97 + "&x [[1]]" + "]" * 97 + "\nb: *x\n",  # too deep where composed, not where its alias is
+    "[" + "[" * 97 + "&x [[1]]" + "]" * 97 + ", *x]",
+    "{a: " * 101 + "1" + "}" * 101,
     "".join("  " * i + f"k{i}:\n" for i in range(150)) + "  " * 150 + "v\n",
+    "".join("  " * i + f"k{i}:\n" for i in range(100)) + "  " * 100 + "v\n",
     "*nothing",
     "a: !!int x\n",
     "a: 2001-13-45\n",
     "a: !!bool 3\n",
     "a: !!timestamp x\n",
+    "a: \x07bell\n",
+    "a: [1, 2\n", "a: b: c\n", "a:\n\tb: 1\n", "- a\nb: 1\n", "a: 1\n---\nb: 2\n", "a: 'open\n", "? [1]\n: 2\n",
 ]
 
 
 @pytest.mark.parametrize("text", REFUSED)
-def test_both_loaders_refuse_alike_with_the_same_message(text):
-    fast, pure = read_by(config._FastLimitedLoader, text), read_by(config._LimitedLoader, text)
-    assert pure[0] == "error" and fast == pure
+def test_what_the_pure_loader_refuses_libyaml_does_not_read_and_the_message_is_the_pure_one(text):
+    refused = pure(text)
+    assert refused[0] == "error" and fast(text) == ("refused", None) and answer(text) == refused
 
 
-@pytest.mark.parametrize("value", ["0x10", "010", ".inf", "{mass_kg: 0x10}", "[1, 0x2]", "1.5e3", "'0x10'", "rigid"])
+@pytest.mark.parametrize("text", ["[" * 99 + "]" * 99, "a: " + "[" * 98 + "1" + "]" * 98,
+                                  "".join("  " * i + f"k{i}:\n" for i in range(99)) + "  " * 99 + "v\n",
+                                  "x: &x 1\ny: [" + ", ".join(["*x"] * config.MAX_YAML_ALIASES) + "]\n",
+                                  "base: &b {m: 1, n: 2}\nnew:\n  <<: *b\n  m: 5\n", "1: a\n'1': b\n",
+                                  "a: &a {b: 1}\nc: [*a, *a]\n", ""])
+def test_what_the_pure_loader_reads_at_its_limits_libyaml_reads_alike(text):
+    assert fast(text)[0] == "doc" and fast(text) == pure(text) == answer(text)
+
+
+@pytest.mark.parametrize("value", ["0x10", "010", ".inf", "{mass_kg: 0x10}", "[1, 0x2]", "1.5e3", "'0x10'", "rigid", "16"])
 def test_both_loaders_read_set_values_alike(value):
-    fast = read_by(config._FastLimitedLoader, value, decimal_only=True)
-    assert fast == read_by(config._LimitedLoader, value, decimal_only=True)
-
-
-@pytest.mark.parametrize("text", ["a: [1, 2\n", "a: b: c\n", "a:\n\tb: 1\n", "- a\nb: 1\n", "a: 1\n---\nb: 2\n",
-                                  "a: 'open\n", "? [1]\n: 2\n",
-                                  "[" * 5000 + "]" * 5000, "{a: " * 5000 + "1" + "}" * 5000])
-def test_a_text_the_fast_loader_refuses_gets_the_pure_loaders_message(text):
-    pure = read_by(config._LimitedLoader, text)
-    assert pure[0] == "error"
-    with pytest.raises(ConfigError) as err:
-        config.safe_load_text(text, "f.yaml")
-    assert str(err.value) == pure[1]
+    expected = pure(value, decimal_only=True)
+    assert answer(value, decimal_only=True) == expected
+    assert fast(value, decimal_only=True) == (expected if expected[0] == "doc" else ("refused", None))
 
 
 def test_the_shipped_files_are_read_by_the_fast_loader_alone(monkeypatch):
@@ -257,7 +279,7 @@ def test_the_shipped_files_are_read_by_the_fast_loader_alone(monkeypatch):
 def test_without_libyaml_the_pure_loader_reads_alone(monkeypatch, tmp_path):
     path = sorted(config.config_root().rglob("*.yaml"))[0]
     fast = config.load_yaml(path)
-    monkeypatch.setattr(config, "_FastLimitedLoader", None)
+    monkeypatch.setattr(config, "_CSafeLoader", None)
     assert typed(config.load_yaml(path)) == typed(fast)
     text, line, first, key = TWICE[0]
     with pytest.raises(ConfigError, match=f"line {line}: key '{key}' given twice \\(first on line {first}"):
