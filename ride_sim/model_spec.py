@@ -21,6 +21,29 @@ from .errors import ConfigError
 ROTATION_KEYS = ("pitch_inertia_kg_m2", "roll_inertia_kg_m2")
 
 
+#: the parts read in this process, by file and its inode, size and modification time: a part that
+#: several models include (the seed's vehicle and humans: 22 reads of 15 files for the 8 shipped
+#: models) is parsed once, and an edited one again. What it holds is never handed out: expand_includes
+#: takes a shallow copy, and merge_part deep-copies every section it merges.
+_PARTS: dict[tuple[str, int, int, int], dict] = {}
+_MAX_PARTS = 256
+
+
+def _load_part(path: Path) -> dict:
+    try:
+        info = path.stat()
+        key = (str(path.resolve()), info.st_ino, info.st_size, info.st_mtime_ns)
+    except OSError:
+        return cfg.load_yaml(path)  # its one-line error
+    part = _PARTS.get(key)
+    if part is None:
+        part = cfg.load_yaml(path)
+        if len(_PARTS) >= _MAX_PARTS:
+            _PARTS.clear()
+        _PARTS[key] = part
+    return dict(part)
+
+
 def merge_part(target: dict, part: Mapping, source: str) -> None:
     """Merge the sections of one included part into ``target``; an entry defined twice is refused."""
     for section, content in part.items():
@@ -54,7 +77,7 @@ def expand_includes(data: dict, path: Path | None, depth: int = 0) -> dict:
         part_path = (path.parent / rel) if path is not None else Path(rel)
         if not part_path.is_file():
             raise ConfigError(f"included part '{rel}' not found", source=source, key="include")
-        part = expand_includes(cfg.load_yaml(part_path), part_path, depth + 1)
+        part = expand_includes(_load_part(part_path), part_path, depth + 1)
         part.pop("include", None)
         merge_part(merged, part, str(part_path))
     own = {k: v for k, v in data.items() if k != "include"}

@@ -58,3 +58,43 @@ def test_an_unknown_name_is_refused_as_load_model_refuses_it():
     with pytest.raises(ConfigError) as model_error:
         load_model("quater_car")
     assert str(summary_error.value) == str(model_error.value)
+
+
+SEAT_PART = "bodies:\n  seat: {mass_kg: 10, group: seat}\n" \
+            "links:\n  seat: {lower: wheel, upper: seat, stiffness_n_m: 5.0e4, damping_n_s_m: 300}\n"
+
+
+def three_part_model(tmp_path):
+    """wheel (its own), seat (a part), head (a part that includes the neck link)"""
+    write(tmp_path, "parts/seat.yaml", SEAT_PART)
+    write(tmp_path, "parts/human.yaml", "include: [neck.yaml]\nbodies:\n  head: {mass_kg: 5, group: human}\n")
+    write(tmp_path, "parts/neck.yaml", "links:\n  neck: {lower: seat, upper: head, stiffness_n_m: 1.0e5, damping_n_s_m: 100}\n")
+    return write(tmp_path, "m.yaml", "include: [parts/human.yaml, parts/seat.yaml]\ncontacts: {c: {}}\n"
+                 "bodies:\n  wheel: {mass_kg: 40}\n"
+                 "links:\n  tyre: {lower: road.c, upper: wheel, stiffness_n_m: 2.0e5, damping_n_s_m: 0, kind: tyre}\n")
+
+
+def masses(model):
+    return {b.name: b.mass_kg for b in model.bodies}
+
+
+def test_a_part_is_read_again_once_it_is_edited(tmp_path):
+    top = three_part_model(tmp_path)
+    assert summarise(str(top)).n_dof == 3 and masses(load_model(str(top)))["seat"] == 10
+    write(tmp_path, "parts/seat.yaml", SEAT_PART.replace("mass_kg: 10,", "mass_kg: 12,").replace(
+        "links:\n", "  cushion: {mass_kg: 2, group: seat}\nlinks:\n  cushion: {lower: seat, upper: cushion, "
+        "stiffness_n_m: 1.0e5, damping_n_s_m: 100}\n"))
+    assert summarise(str(top)).n_dof == 4
+    assert masses(load_model(str(top))) == {"seat": 12.0, "cushion": 2.0, "head": 5.0, "wheel": 40.0}
+
+
+def test_what_one_model_does_with_its_description_leaves_the_next_read_of_its_parts_alone(tmp_path):
+    top = three_part_model(tmp_path)
+    first = load_model(str(top))
+    first.spec["bodies"]["head"]["mass_kg"] = 99.0  # a caller changing what it was given
+    first.spec["bodies"]["seat"]["mass_kg"] = 99.0
+    first.spec["links"].pop("neck")
+    for _ in range(2):
+        again = load_model(str(top))
+        assert masses(again) == {"seat": 10.0, "head": 5.0, "wheel": 40.0}
+        assert sorted(link.name for link in again.links) == ["neck", "seat", "tyre"]
