@@ -124,25 +124,22 @@ def read_text_file(path: str | os.PathLike, *, max_bytes: int = MAX_YAML_BYTES, 
 
 
 class _LimitedLoader(yaml.SafeLoader):
-    """PyYAML's safe loader that refuses deep nesting and too many aliases while composing."""
+    """PyYAML's pure-Python safe loader that refuses deep nesting and too many aliases while composing.
+
+    The reference: what it refuses is refused with its message, what it reads is the document
+    (:func:`_fast_read` reads what it would read, faster)."""
 
     def __init__(self, stream: str, source: str):
         super().__init__(stream)
         self._source = source
         self._depth = 0
         self._aliases = 0
+        self._nodes = 0  # composed, aliases not counted
 
     def _refuse(self, message: str) -> ConfigError:
         mark = self.peek_event().start_mark if self.check_event() else None
         where = f"line {mark.line + 1}: " if mark is not None else ""
         return ConfigError(f"{where}{message}", source=self._source)
-
-    def fetch_flow_collection_start(self, TokenClass):  # noqa: N803 - PyYAML API
-        # the scanner's work per token grows with the open brackets: refuse them as they are read
-        if self.flow_level >= MAX_YAML_DEPTH:
-            raise ConfigError(f"line {self.line + 1}: nested more than {MAX_YAML_DEPTH} levels deep: refused",
-                              source=self._source)
-        super().fetch_flow_collection_start(TokenClass)
 
     def compose_node(self, parent, index):  # noqa: D401 - PyYAML API
         if self.check_event(yaml.AliasEvent):
@@ -151,6 +148,7 @@ class _LimitedLoader(yaml.SafeLoader):
                 raise self._refuse(f"more than {MAX_YAML_ALIASES} aliases (*name): refused")
             return super().compose_node(parent, index)
         self._depth += 1
+        self._nodes += 1
         try:
             if self._depth > MAX_YAML_DEPTH:
                 raise self._refuse(f"nested more than {MAX_YAML_DEPTH} levels deep: refused")
@@ -174,6 +172,92 @@ class _LimitedLoader(yaml.SafeLoader):
                                   "each key once)", source=self._source)
             seen[key] = line
         return node
+
+    def construct_object(self, node, deep=False):  # noqa: D401 - PyYAML API
+        # a value its tag cannot make (!!int x, a date 2001-13-45) raised ValueError and others: one line
+        try:
+            return super().construct_object(node, deep=deep)
+        except ConfigError:
+            raise
+        except (ValueError, TypeError, KeyError, AttributeError, OverflowError) as exc:
+            what = f"'{node.value}'" if isinstance(node, yaml.ScalarNode) else "this value"
+            why = f" ({exc})" if type(exc) is ValueError else ""
+            raise ConfigError(f"line {node.start_mark.line + 1}: {what} is not a valid {node.tag.rsplit(':', 1)[-1]}{why}",
+                              source=self._source) from None
+
+    def fetch_flow_collection_start(self, TokenClass):  # noqa: N803 - PyYAML API
+        # the scanner's work per token grows with the open brackets: refuse them as they are read
+        if self.flow_level >= MAX_YAML_DEPTH:
+            raise ConfigError(f"line {self.line + 1}: nested more than {MAX_YAML_DEPTH} levels deep: refused",
+                              source=self._source)
+        super().fetch_flow_collection_start(TokenClass)
+
+
+try:
+    from yaml.cyaml import CSafeLoader as _CSafeLoader  # PyYAML built with libyaml (its wheels are)
+except ImportError:  # PyYAML without libyaml: the pure loader alone
+    _CSafeLoader = None
+
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+_STR_TAG = "tag:yaml.org,2002:str"
+
+
+def _fast_read(text: str, source: str, decimal_only: bool) -> Any:
+    """The document of ``text`` as libyaml composes it (scanner, parser and composer in C, 4-5x
+    faster than the pure loader) and PyYAML's constructor builds it, when the pure loader would read
+    it; otherwise ConfigError or another exception, and :func:`safe_load_text` reads the text again
+    with the pure loader, for its message.
+
+    libyaml's composer cannot be hooked, so the checks that :class:`_LimitedLoader` makes while composing
+    (depth, aliases, keys given twice) are made here on the composed nodes, in the order they were
+    composed. An alias is a second reference to its anchor's node, so an alias bomb stays as small
+    as its text, and libyaml refuses more than 1,000 levels of nesting itself.
+    test/ride_sim/test_config.py checks that both loaders read the shipped files alike and that
+    this reads none of the hostile or mistaken documents the pure loader refuses.
+    """
+    loader = _CSafeLoader(text)
+    try:
+        root = loader.get_single_node()
+        if root is None:
+            return None
+        # the composing order (depth first, keys before values, in the document's order): the first
+        # reference to a node is where it was composed, every later one an alias
+        seen: set[int] = set()
+        aliases = nodes = 0
+        stack: list[tuple[yaml.Node, int]] = [(root, 1)]
+        while stack:
+            node, depth = stack.pop()
+            if id(node) in seen:
+                aliases += 1
+                if aliases > MAX_YAML_ALIASES:
+                    raise ConfigError("too many aliases", source=source)
+                continue
+            seen.add(id(node))
+            nodes += 1
+            if depth > MAX_YAML_DEPTH:
+                raise ConfigError("nested too deeply", source=source)
+            if isinstance(node, yaml.MappingNode):
+                keys: set = set()
+                for key_node, _ in node.value:
+                    if key_node.tag == _MERGE_TAG or not isinstance(key_node, yaml.ScalarNode):
+                        continue
+                    key = loader.construct_scalar(key_node) if key_node.tag == _STR_TAG \
+                        else loader.construct_object(key_node, deep=False)
+                    if key in keys:
+                        raise ConfigError("a key given twice", source=source)
+                    keys.add(key)
+                for key_node, value_node in reversed(node.value):
+                    stack.append((value_node, depth + 1))
+                    stack.append((key_node, depth + 1))
+            elif isinstance(node, yaml.SequenceNode):
+                stack.extend((child, depth + 1) for child in reversed(node.value))
+        if aliases or nodes > MAX_YAML_NODES:
+            _check_expansion(root, source)
+        if decimal_only:
+            _check_decimal(root, source)
+        return loader.construct_document(root)
+    finally:
+        loader.dispose()
 
 
 def _check_expansion(root: yaml.Node, source: str) -> None:
@@ -226,7 +310,8 @@ def _check_decimal(node: yaml.Node, source: str) -> None:
     while stack:
         n = stack.pop()
         if isinstance(n, yaml.ScalarNode):
-            if n.style is None and (n.tag in _NUMBER_TAGS or _NUMBER_LIKE.match(n.value)) \
+            # a plain scalar: style None from the pure loader, '' from libyaml
+            if not n.style and (n.tag in _NUMBER_TAGS or _NUMBER_LIKE.match(n.value)) \
                     and not _DECIMAL.match(n.value):
                 raise ConfigError(f"'{n.value}' is not a decimal number ({DECIMAL_FORM}; quote it for a "
                                   "string)", source=source)
@@ -238,11 +323,25 @@ def safe_load_text(text: str, source: str, *, decimal_only: bool = False) -> Any
     """``yaml.safe_load`` with limits (size, depth, aliases, expansion); one-line ConfigError naming ``source``.
 
     ``decimal_only``: numbers must be written in decimal (``--set`` values; see :data:`DECIMAL_FORM`).
+
+    Read with libyaml when PyYAML has it (:func:`_fast_read`), and with the
+    pure-Python loader otherwise, or when the fast one refuses the text: what is refused, and
+    every message, is the pure loader's.
     """
     if len(text) > MAX_YAML_BYTES:
         raise ConfigError(f"{len(text):,} characters of YAML: at most {MAX_YAML_BYTES:,} are read", source=source)
+    if _CSafeLoader is not None and not yaml.reader.Reader.NON_PRINTABLE.search(text):
+        try:
+            return _fast_read(text, source, decimal_only)
+        except Exception:  # refused: the pure loader below says why, in its words
+            pass
+    return _read(_LimitedLoader, text, source, decimal_only)
+
+
+def _read(loader_class: type, text: str, source: str, decimal_only: bool) -> Any:
+    """One document of ``text`` read by one of the two loaders, with the checks after composing."""
     try:
-        loader = _LimitedLoader(text, source)
+        loader = loader_class(text, source)
     except yaml.reader.ReaderError as exc:  # a control character anywhere in the text
         line = text[:exc.position].count("\n") + 1
         raise ConfigError(f"line {line}: character {exc.character:#04x}: {exc.reason}", source=source) from None
@@ -250,7 +349,9 @@ def safe_load_text(text: str, source: str, *, decimal_only: bool = False) -> Any
         node = loader.get_single_node()
         if node is None:
             return None
-        _check_expansion(node, source)
+        if loader._aliases or loader._nodes > MAX_YAML_NODES:
+            # without aliases the nodes are a tree of the nodes composed: nothing to expand
+            _check_expansion(node, source)
         if decimal_only:
             _check_decimal(node, source)
         return loader.construct_document(node)
