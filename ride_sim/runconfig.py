@@ -204,8 +204,8 @@ class RunConfig:
         the controller that answers it, the road, which works ``road_ahead_samples`` ahead and
         can wait a little, and the recorder lowest: in realtime no writer waits for it (keep-last
         writers, per-step topics read best effort, ride_sim.ros.qos.recorder_qos), and a recorder
-        that catches up on seconds of messages after a stall must not starve the road (measured:
-        above the road, held road samples right after a 10 s recorder stop). Lockstep: 0
+        that catches up on seconds of messages after a stall must not starve the road
+        (bench/DESIGN_NOTES.md, "A stopped recorder and the realtime loop"). Lockstep: 0
         (SCHED_FIFO made lockstep slower; bench/DESIGN_NOTES.md). While such a run lasts, the
         machine's other processes get what the loop leaves.
         """

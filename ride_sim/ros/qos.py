@@ -94,9 +94,9 @@ def recorder_qos(mode: str, *, latched: bool = False, per_step: bool = False) ->
     that stopped (SIGSTOP, a starved process) has its writers' histories to catch up on when it
     runs again: it asks for thousands of samples at once, and the plant's and controller's
     middleware threads resend them for seconds, at the loop's own priority, while the loop runs
-    late (measured: a 10 s recorder stop in a 1 kHz run gave 800-6,000 held road steps and up to
-    261 fail-safe steps after it came back; best effort, none). What a best-effort recorder misses
-    is lost; the run compares the nodes' published counts with the bag's and reports it.
+    late (bench/DESIGN_NOTES.md, "A stopped recorder and the realtime loop"). What a best-effort
+    recorder misses is lost; the run compares the nodes' published counts with the bag's and
+    reports it.
     """
     if latched:
         return LATCHED_QOS
