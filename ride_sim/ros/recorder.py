@@ -275,7 +275,7 @@ class RecorderNode(Node):
         self._own_timers.append(self.create_timer(p["status_period_s"], self._publish_status, clock=steady))
         #: times it did not run for STALL_REPORT_S or more: {"duration_s", "after_stamp_s"} each
         self.stalls: list[dict] = []
-        self._alive_at = time.monotonic()
+        self._alive_at: float | None = None  # set by the first check: a slow start-up is no stall
         self._stamp_at_check = 0
         self._own_timers.append(self.create_timer(STALL_CHECK_S, self._check_stall, clock=steady))
         if self._inbox is not None:
@@ -548,6 +548,9 @@ class RecorderNode(Node):
     def _check_stall(self) -> None:
         """Note a time this node did not run (a timer of STALL_CHECK_S that fired that late)."""
         now = time.monotonic()
+        if self._alive_at is None:
+            self._alive_at, self._stamp_at_check = now, self._newest_stamp_ns
+            return
         gap, self._alive_at = now - self._alive_at, now
         # (the newest stamp as of the last check: what came in after the stall is taken before this)
         before, self._stamp_at_check = self._stamp_at_check, self._newest_stamp_ns
