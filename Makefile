@@ -36,7 +36,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) bench/run.py --out bench/RESULTS.md
-	$(PY) -m ride_sim.hardware_comparison --check-readme README.md
+	$(PY) -m ride_sim.app.hardware_comparison --check-readme README.md
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

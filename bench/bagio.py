@@ -33,7 +33,7 @@ STATE_NAMES = 7
 
 def make_messages(n: int):
     """(topic, stamps_ns, raw bytes, arrays) for two JointState topics of ``n`` messages each."""
-    from ride_sim.bags import default_typestore
+    from ride_sim.bagio import default_typestore
 
     ts = default_typestore()
     JointState = ts.types["sensor_msgs/msg/JointState"]
@@ -60,7 +60,7 @@ def make_messages(n: int):
 
 
 def write_bagwriter(path: Path, storage: str, messages) -> int:
-    from ride_sim.bags import BagWriter
+    from ride_sim.bagio import BagWriter
 
     if path.exists():
         shutil.rmtree(path)
@@ -79,7 +79,7 @@ def write_bagwriter(path: Path, storage: str, messages) -> int:
 def write_rosbags(path: Path, storage: str, messages) -> int:
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    from ride_sim.bags import default_typestore
+    from ride_sim.bagio import default_typestore
 
     if path.exists():
         shutil.rmtree(path)
@@ -96,7 +96,7 @@ def write_rosbags(path: Path, storage: str, messages) -> int:
 
 
 def read_ours(path: Path, topic: str):
-    from ride_sim.bags import BagReader
+    from ride_sim.bagio import BagReader
 
     with BagReader(path) as bag:
         return bag.read_joint_states(topic)
@@ -105,7 +105,7 @@ def read_ours(path: Path, topic: str):
 def read_rosbags(path: Path, topic: str):
     from rosbags.rosbag2 import Reader
 
-    from ride_sim.bags import default_typestore
+    from ride_sim.bagio import default_typestore
 
     ts = default_typestore()
     rows = []
@@ -143,7 +143,7 @@ def _check_analysis(out: Path, report: dict) -> None:
 
 
 def run(ctx) -> list[Figure]:
-    from ride_sim.bags import BagReader  # noqa: F401 - import cost outside the timings
+    from ride_sim.bagio import BagReader  # noqa: F401 - import cost outside the timings
 
     quick = ctx.quick
     n = 5000 if quick else 60000

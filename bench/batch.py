@@ -47,14 +47,14 @@ _W: dict = {}
 def _init(duration_s: float) -> None:
     from ride_controller import load_controller
     from ride_road import load_road
-    from ride_sim.model import load_model
+    from ride_sim.core.model import load_model
 
     model = load_model("quarter_car")
     _W.update(model=model, road=load_road("iso8608_C"), controller=load_controller(CONTROLLER, model, RATE),
               duration=duration_s,
               outputs=[f"{s}.z.acc" for s in SEGMENTS] + list(EXTRA))
     # warm up (imports of scipy.signal and friends, first calls): part of starting a worker
-    from ride_sim import engine
+    from ride_sim.core import engine
 
     warm = engine.simulate_batch(model, _W["road"], 2, seed=0, duration_s=0.05, rate_hz=RATE,
                                  controller=_W["controller"], outputs=_W["outputs"])
@@ -63,7 +63,8 @@ def _init(duration_s: float) -> None:
 
 def metrics_of(y: np.ndarray, fs: float, sub: int = 10) -> dict[str, np.ndarray]:
     """Every metric of a batch of outputs y (n, N, len(SEGMENTS) + 2), ``sub`` realisations at a time."""
-    from ride_sim.analysis import iso2631, metrics
+    from ride_sim.core import iso2631
+    from ride_sim.analysis import metrics
 
     n = y.shape[0]
     ns = len(SEGMENTS)
@@ -106,7 +107,7 @@ def _task(args) -> dict:
     """One task: the road of ``count`` realisations in one ``sample_batch`` call (its phasors are
     shared by all of them), then ``simulate_batch`` and the metrics ``SUB_BATCH`` realisations at
     a time (smaller arrays: less fresh memory to fault in, which is slow in this VM)."""
-    from ride_sim import engine
+    from ride_sim.core import engine
 
     start, count, keep = args
     model = _W["model"]
@@ -185,9 +186,9 @@ def _check(results: dict, keep: list[int], duration_s: float) -> float:
     """Batch outputs and metrics of the kept realisations against the per-step engine."""
     from ride_controller import load_controller
     from ride_road import load_road
-    from ride_sim import engine
+    from ride_sim.core import engine
     from ride_sim.analysis.metrics import segment_report
-    from ride_sim.model import load_model
+    from ride_sim.core.model import load_model
 
     model = load_model("quarter_car")
     controller = load_controller(CONTROLLER, model, RATE)
@@ -233,8 +234,8 @@ def run(ctx) -> list[Figure]:
     # per-step reference for one realisation, to scale
     from ride_controller import load_controller
     from ride_road import load_road
-    from ride_sim import engine
-    from ride_sim.model import load_model
+    from ride_sim.core import engine
+    from ride_sim.core.model import load_model
 
     model = load_model("quarter_car")
     ctl = load_controller(CONTROLLER, model, RATE)
@@ -303,7 +304,7 @@ The road generation is the largest part: the shipped iso8608_C road is a sum of 
 per sample (the seed's method), evaluated for all realisations of a task as one matrix product
 of the sample phasors (samples x 4,050) by the realisations' weights (4,050 x 2 per
 realisation), about 1.6e11 floating-point operations for the whole batch. The closed loop is
-ride_sim.lti's modal recursion (17 states with pid_seed), the metrics ride_sim.analysis'
+ride_sim.core.lti's modal recursion (17 states with pid_seed), the metrics ride_sim.analysis'
 weighting (SOS Wk filter) and clause 6 metrics on every segment. The batch is the linear model:
 tyre lift-off and bump stops are off (engine.simulate handles them; simulate_batch refuses a run
 that would reach an actuator limit).

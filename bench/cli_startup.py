@@ -63,7 +63,7 @@ def _time(argv: list[str]) -> tuple[float, subprocess.CompletedProcess]:
 
 def measure(rounds: int) -> dict[str, list[float]]:
     """{command text: wall seconds per round}, every command once per round, interleaved."""
-    from ride_sim.model import shipped_models
+    from ride_sim.core.model import shipped_models
 
     exe = ride_sim()
     commands: dict[str, list[str]] = {"python -c pass": [sys.executable, "-c", "pass"],

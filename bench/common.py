@@ -25,7 +25,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ride_sim.comparison import max_relative_error
+from ride_sim.core.comparison import max_relative_error
 
 REPO = Path(__file__).resolve().parent.parent
 CLK_TCK = os.sysconf("SC_CLK_TCK")
@@ -44,12 +44,12 @@ def check(condition: bool, message: str) -> None:
 
 
 # --------------------------------------------------------------------------------------------
-# comparison rule of the test suite (ride_sim.comparison)
+# comparison rule of the test suite (ride_sim.core.comparison)
 # --------------------------------------------------------------------------------------------
 
 def relative_error(model, got: np.ndarray, expected: np.ndarray, columns=None) -> float:
     """Max |got - expected| / scale over the outputs ``columns`` of ``expected`` (all by default),
-    on the test suite's scales: :func:`ride_sim.comparison.max_relative_error`."""
+    on the test suite's scales: :func:`ride_sim.core.comparison.max_relative_error`."""
     return max_relative_error(model, got, expected, columns)
 
 

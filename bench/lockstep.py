@@ -30,6 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from .common import CLK_TCK, REPO, Figure, check, check_close, fmt_rate, load_note, run_json
+from ride_road import road_for_run
+from ride_controller import controller_for_run
 
 TARGET_STEPS = 2500.0
 TARGET_FRACTION = 0.60
@@ -49,7 +51,7 @@ def pingpong(executors=("events", "single"), n: int = 5000, msg: str = "joint_st
 
 
 def config(duration_s: float, executor: str = "events", **kw):
-    from ride_sim.runconfig import RunConfig
+    from ride_sim.core.runconfig import RunConfig
 
     values = dict(model="quarter_car", road="iso8608_C", controller="pid_seed", rate_hz=1000.0,
                   duration_s=duration_s, executor=executor)
@@ -82,7 +84,7 @@ class environ:
 
 def run_cosim(cfg, bag: Path, transport: str | None = None, publication_mode: str | None = None,
               recorder: dict | None = None):
-    from ride_sim import cosim
+    from ride_sim.app import cosim
 
     if bag.exists():
         shutil.rmtree(bag)
@@ -113,10 +115,10 @@ def check_outcome(outcome, cfg, expected=None, model=None) -> float | None:
 
 
 def offline_reference(cfg):
-    from ride_sim.engine import simulate
+    from ride_sim.core.engine import simulate
 
     model = cfg.build_model()
-    ref = simulate(model, cfg.build_road(), cfg.build_controller(model), duration_s=cfg.duration_s,
+    ref = simulate(model, road_for_run(cfg), controller_for_run(cfg, model), duration_s=cfg.duration_s,
                    rate_hz=cfg.rate_hz, actuator_delay_steps=cfg.actuator_delay_steps)
     return model, ref
 
@@ -497,7 +499,7 @@ through shared memory in every run (a capture on lo during a 12 s realtime run s
 UDP datagrams, discovery only, against more than 24,000 loop messages). The "transport shm" and
 "transport udp" rows of runs before 2026-12-24 measured the default configuration again.
 Fewer messages per step is the lever that works (above). Less Python work per message in the nodes (done
-before, ride_sim/cdr.py): the nodes publish pre-serialised CDR bytes and read raw bytes with
+before, ride_sim/wire/cdr.py): the nodes publish pre-serialised CDR bytes and read raw bytes with
 numpy (a deserialised JointState costs about 78 us of CPU to receive against 33 us raw). The
 nodes' OpenBLAS pools are set to one thread (the road's chunk product used to wake a worker that
 then spun on a core). Pinning processes to cores, busy-polling the executor and publishing the

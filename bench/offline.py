@@ -19,7 +19,7 @@ delay z^-1 from command to actuator force, connected by signal name. The per-ste
 ``engine.simulate`` (Plant.step + PIDController.update, the calls the nodes make) is checked too.
 
 Equality: every output within 1e-9 of each reference on its own scale, link deflections on the
-scale of their ends' motion: the rule of ride_sim/comparison.py, which the tests use too.
+scale of their ends' motion: the rule of ride_sim/core/comparison.py, which the tests use too.
 Timings are the minimum over interleaved repetitions (fast, lsim, control, fast, ...).
 """
 
@@ -39,8 +39,8 @@ SPEEDUP_TARGET = 20.0
 
 def _setup(duration: float):
     from ride_road import load_road
-    from ride_sim import engine
-    from ride_sim.model import load_model
+    from ride_sim.core import engine
+    from ride_sim.core.model import load_model
 
     model = load_model("quarter_car")
     road = load_road("iso8608_C", seed=1)
@@ -83,7 +83,7 @@ def run(ctx) -> list[Figure]:
     import scipy.signal
 
     from ride_controller import load_controller
-    from ride_sim import engine, lti
+    from ride_sim.core import engine, lti
 
     quick = ctx.quick
     duration = 2.0 if quick else DURATION
@@ -261,7 +261,7 @@ def _race_main(duration: float, reps: int) -> dict:
     import scipy.signal
 
     from ride_controller import load_controller
-    from ride_sim import engine, lti
+    from ride_sim.core import engine, lti
 
     model, _road, t, u = _setup(duration)
     A, B, C, D = model.state_space()
@@ -343,7 +343,7 @@ with single-threaded BLAS, the lever row shows the ratio near or above 20x; in t
 default process, it is lower. Further speed would need compiled code of our own (a recursion over
 all modes at once), which the stack (numpy and scipy) does not provide.
 
-Changed in this session (ride_sim/lti.py): the lifted (block) form above (blocks of 1, 2, 3, 4,
+Changed in this session (ride_sim/core/lti.py): the lifted (block) form above (blocks of 1, 2, 3, 4,
 6, 8 samples measured: 0.95, 0.65, 0.60, 0.52, 0.57, 0.59 ms for the simulation; a test checks
 any block length against a direct recursion); the matrices are built once per system and output
 selection; the recursion runs in place in sosfilt's compiled loop without its per-call checks (a
@@ -357,7 +357,7 @@ BLAS threads. numpy and scipy each bundle an OpenBLAS with its own worker pool; 
 threaded call (lsim wakes both) the workers spin for a while, and on two cores two spinning
 workers leave the caller half a core: the same call then takes 2-5 ms instead of 1.1. The lever
 row gives the same races in a process with OPENBLAS_NUM_THREADS=1; ride_sim's node processes
-set their pools to one thread (ride_sim.blas); section 6 measures its offline cases that way.
+set their pools to one thread (ride_sim.core.blas); section 6 measures its offline cases that way.
 
 The per-step path (engine.simulate) pays Python per sample: Plant.step (two matrix-vector
 products) and, with pid_seed, PIDController.update (about 20 us of small numpy operations). With

@@ -237,7 +237,7 @@ def _run(tree: Path, bag: Path, work: Path) -> Path:
 def compare_run(old: Path, new: Path, work: Path) -> list[str]:
     import numpy as np
 
-    from ride_sim.bags import BagReader  # (this interpreter's ride_sim reads both bags)
+    from ride_sim.bagio import BagReader  # (this interpreter's ride_sim reads both bags)
 
     bags = {}
     for side, tree in (("old", old), ("new", new)):
@@ -258,14 +258,15 @@ def compare_run(old: Path, new: Path, work: Path) -> list[str]:
 _TIME_STEPS = """
 import json, sys, time
 from ride_sim import engine
-from ride_sim.model import load_model
-from ride_sim.scenario import load_controller_for, load_road_for
+from ride_sim.core.model import load_model
+from ride_controller import controller_named
+from ride_road import load_road
 
 out = {}
 for controller in ("passive", "pid_seed"):
     model = load_model("quarter_car")
-    road = load_road_for("iso8608_C")
-    ctl = load_controller_for(controller, model, 1000.0)
+    road = load_road("iso8608_C")
+    ctl = controller_named(controller, model, 1000.0)
     engine.simulate(model, road, ctl, duration_s=0.2, rate_hz=1000.0)  # warm
     t0 = time.process_time()
     engine.simulate(model, road, ctl, duration_s=5.0, rate_hz=1000.0)

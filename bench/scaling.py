@@ -28,8 +28,8 @@ CONTROLLER = "skyhook"
 def offline_case(model_name: str, rate: float, duration: float, per_step_duration: float, reps: int):
     from ride_controller import load_controller
     from ride_road import load_road
-    from ride_sim import engine, lti
-    from ride_sim.model import load_model
+    from ride_sim.core import engine, lti
+    from ride_sim.core.model import load_model
 
     model = load_model(model_name)
     road = load_road("iso8608_C", seed=1)

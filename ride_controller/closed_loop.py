@@ -1,6 +1,6 @@
 """The discrete closed loop as one LTI system: plant ZOH + actuator delay + linear controller.
 
-It reproduces :func:`ride_sim.engine.simulate` sample for sample while no actuator limit is
+It reproduces :func:`ride_sim.core.engine.simulate` sample for sample while no actuator limit is
 reached (same timing: the command computed from the measurement of step k acts from step
 k + delay), and is what the closed-loop eigenvalues, the stability check, Ziegler-Nichols and
 the fast batched simulation of the tuner use.
@@ -27,9 +27,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ride_sim.errors import ConfigError
-from ride_sim.model import Model
-from ride_sim.plant import discretise
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.model import Model
+from ride_sim.core.plant import discretise
 
 
 @dataclass
@@ -93,7 +93,7 @@ class ClosedLoop:
 
         Returns (n_real, n_outputs, n_t) (or (n_outputs, n_t) for a single realisation), the
         named ``outputs`` (default every plant output) in the order given. ``method``:
-        ``"modal"`` runs the loop mode by mode in C (:class:`ride_sim.lti.DiscreteLTI`, zero
+        ``"modal"`` runs the loop mode by mode in C (:class:`ride_sim.core.lti.DiscreteLTI`, zero
         initial state only), ``"loop"`` steps X_{k+1} = A X_k + B r_k for all realisations at
         once in numpy; ``"auto"`` takes modal unless the initial state is nonzero.
         """
@@ -121,9 +121,9 @@ class ClosedLoop:
         return y[0] if single else y
 
     def lti(self):
-        """The loop as a :class:`ride_sim.lti.DiscreteLTI` (diagonalised once, cached)."""
+        """The loop as a :class:`ride_sim.core.lti.DiscreteLTI` (diagonalised once, cached)."""
         if getattr(self, "_lti", None) is None:
-            from ride_sim.lti import DiscreteLTI
+            from ride_sim.core.lti import DiscreteLTI
 
             self._lti = DiscreteLTI(self.A, self.B, self.Cy, self.Dy)
         return self._lti
@@ -167,10 +167,10 @@ def build_closed_loop(plant: DiscretePlant | Model, controller: Any = None, *, r
                           None, None)
     if not hasattr(controller, "linear_state_space"):
         raise ConfigError(f"controller '{getattr(controller, 'name', controller)}' has no LTI form")
-    from ride_sim.lti import assemble_closed_loop
+    from ride_sim.core.lti import assemble_closed_loop
 
     if actuator_delay_steps == 0:
-        from ride_sim.engine import zero_delay_refusal
+        from ride_sim.core.engine import zero_delay_refusal
 
         reason = zero_delay_refusal(model, controller, plant.rate_hz)
         if reason is not None:

@@ -13,8 +13,8 @@ from typing import Sequence
 
 import numpy as np
 
-from ride_sim.errors import ConfigError
-from ride_sim.model import Model
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.model import Model
 
 
 @dataclass

@@ -7,11 +7,11 @@ import re
 from pathlib import Path
 from typing import Sequence
 
-from ride_sim.errors import ConfigError
-from ride_sim.paths import write_text_atomic
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.files import write_text_atomic
 
-from .optimise import LIMIT_LABELS, OptimisationResult, effective_limit
-from .pid import PIDController
+from ride_controller.optimise import LIMIT_LABELS, OptimisationResult, effective_limit
+from ride_controller.pid import PIDController
 
 BLOCK_RE = re.compile(r"^  # === (?P<family>[A-Za-z0-9_]+):")
 

@@ -20,8 +20,8 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from .common import ActuatorLimits
-from .signals import describe, sensor_matrix
+from ride_controller.common import ActuatorLimits
+from ride_controller.signals import describe, sensor_matrix
 
 
 class StaticGainController:

@@ -63,18 +63,18 @@ import os
 from pathlib import Path
 from typing import Any, Mapping
 
-from ride_sim import config as cfg
-from ride_sim.config import Section
-from ride_sim.controller import PassiveController
-from ride_sim.errors import ConfigError
-from ride_sim.model import Model
+from ride_sim.core import config as cfg
+from ride_sim.core.config import Section
+from ride_sim.core.controller import PASSIVE_NAMES, ExternalController, PassiveController
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.model import Model
 
-from .closed_loop import build_closed_loop, check_stable, describe_controller
-from .common import actuator_limits, allocation, check_actuator, suspension_actuators
-from .hooks import hook_controller
-from .lqr import WEIGHT_GROUPS, expand_weights, lqr_controller
-from .pid import ANTI_WINDUP, DEFAULT_DERIVATIVE_FILTER_S, DERIVATIVE_ON, INTEGRAL_METHODS, PIDController, PIDGains, PIDLoop
-from .signals import measurement
+from ride_controller.closed_loop import build_closed_loop, check_stable, describe_controller
+from ride_controller.common import actuator_limits, allocation, check_actuator, suspension_actuators
+from ride_controller.hooks import hook_controller
+from ride_controller.lqr import WEIGHT_GROUPS, expand_weights, lqr_controller
+from ride_controller.pid import ANTI_WINDUP, DEFAULT_DERIVATIVE_FILTER_S, DERIVATIVE_ON, INTEGRAL_METHODS, PIDController, PIDGains, PIDLoop
+from ride_controller.signals import measurement
 
 TYPES = ("passive", "pid", "skyhook", "groundhook", "lqr")
 STRUCTURAL_FAMILIES = {1: "quarter_car", 2: "half_car", 4: "full_car"}
@@ -225,7 +225,7 @@ def _build_hook(kind: str, s: Section, model: Model, rate_hz: float, name: str):
         if sub is not None and sub.has("measure"):
             return measurement(sub, "measure", model)
         try:
-            from .signals import parse_measurement
+            from ride_controller.signals import parse_measurement
 
             return parse_measurement(f"actuator.{act}.{side}.vel", model)
         except ConfigError as exc:
@@ -334,13 +334,29 @@ def build_controller(data: Mapping[str, Any], model: Model, rate_hz: float, *, s
         check_stable(loop, f"{describe_controller(controller)}", source=source,
                      key=(f"{s.prefix}.loops" if s.prefix else "loops") if kind == "pid" else (s.prefix or None))
     if semi_active:
-        from .semi_active import SemiActiveClip
+        from ride_controller.semi_active import SemiActiveClip
 
         try:
             controller = SemiActiveClip(controller, model)
         except ConfigError as exc:
             raise s.error("semi_active", exc.detail) from None
     return controller
+
+
+def controller_for_run(config, model: Model):
+    """The controller of a run (:class:`ride_sim.core.runconfig.RunConfig`: ``controller``,
+    ``rate_hz``, ``actuator_delay_steps``) for ``model``: :class:`PassiveController` for no control,
+    :class:`ExternalController` for ``controller: external`` (a law ride_sim does not know)."""
+    if config.external_controller:
+        return ExternalController(model)
+    return controller_named(config.controller, model, config.rate_hz, config.actuator_delay_steps)
+
+
+def controller_named(name_or_path: str | os.PathLike | None, model: Model, rate_hz: float, actuator_delay_steps: int = 1):
+    """:func:`load_controller`, with ``None``, ``""``, ``"passive"`` and ``"none"`` meaning no control."""
+    if name_or_path is None or name_or_path in PASSIVE_NAMES:
+        return PassiveController()
+    return load_controller(name_or_path, model, rate_hz, actuator_delay_steps=actuator_delay_steps)
 
 
 def load_controller(name_or_path: str | os.PathLike, model: Model, rate_hz: float, *,

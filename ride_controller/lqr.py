@@ -37,11 +37,11 @@ from typing import Mapping, Sequence
 import numpy as np
 import scipy.linalg
 
-from ride_sim.errors import ConfigError
-from ride_sim.model import Model
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.model import Model
 
-from .closed_loop import DiscretePlant, discrete_plant
-from .common import ActuatorLimits
+from ride_controller.closed_loop import DiscretePlant, discrete_plant
+from ride_controller.common import ActuatorLimits
 
 
 # Semantic weight groups: name -> function(model) -> output names

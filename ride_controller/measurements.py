@@ -1,7 +1,7 @@
 """Which measurements the controller node answers: the checks on what it reads, without ROS.
 
 The plant takes a command only with the run's token, from the run's controller, for a
-measurement it has published (:class:`ride_sim.plant_loop.PlantLoop`); the controller node
+measurement it has published (:class:`ride_sim.core.plant_loop.PlantLoop`); the controller node
 checks what it reads the same way, so that a measurement nobody measured never becomes a
 command. A measurement is answered only when all of these hold, else it is rejected and counted
 by reason (``REJECT_*``):
@@ -28,7 +28,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ride_sim.simtime import measurement_step, stamp_ns
+from ride_sim.core.simtime import measurement_step, stamp_ns
 
 REJECT_MALFORMED = "malformed"  # not a JointState, a signal unknown, twice or missing, a count or value wrong
 REJECT_TOKEN = "token"  # header.frame_id is not the run's token (a replayed bag, another run, a forger)

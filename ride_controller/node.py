@@ -14,7 +14,7 @@ measurement (queue depth 1), as a hardware controller would.
 It answers only what the plant measured, as the plant takes only what the controller commands
 (:mod:`ride_controller.measurements`): measurements from one publisher (of the node named by
 ``plant_node``, /plant by default; the first of its publishers, by GID, from the message's
-MessageInfo and the ROS graph, :class:`ride_sim.ros.sources.PublisherNames` as the plant's
+MessageInfo and the ROS graph, :class:`ride_sim.wire.sources.PublisherNames` as the plant's
 command check), with the run's token, on the step grid and newer than the last answered, naming
 the run's sensor signals. Anything else is rejected, counted by reason, logged (and recorded on
 the diagnostics topic, status ``ride_sim/controller``, ``measurement_rejected``) at the first of
@@ -43,15 +43,16 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from ride_controller.measurements import REJECT_MALFORMED, REJECT_SOURCE, MeasurementGate
-from ride_sim import cdr
-from ride_sim import topics as itf
-from ride_sim.errors import ConfigError, one_line
-from ride_sim.nodeparams import CONTROLLER as PARAMETERS
+from ride_sim.wire import cdr
+from ride_sim.wire import topics as itf
+from ride_sim.core.errors import ConfigError, one_line
+from ride_sim.core.parameters import CONTROLLER as PARAMETERS
 from ride_sim.ros import runtime
 from ride_sim.ros.params import declare_run_parameters, usage
 from ride_sim.ros.qos import STREAM_QOS, controller_input_qos, loop_stream_qos
-from ride_sim.ros.sources import PublisherNames, publisher_gid
-from ride_sim.simtime import measurement_step, stamp_ns
+from ride_sim.wire.sources import PublisherNames, publisher_gid
+from ride_sim.core.simtime import measurement_step, stamp_ns
+from ride_controller import controller_for_run
 
 SUMMARY = "The controller: sensor signals in, actuator force commands out, one per measurement."
 SUMMARY_STATUS = "ride_sim/controller/summary"
@@ -72,7 +73,7 @@ class ControllerNode(Node):
         if self.idle:
             return
         self.model = self.config.build_model()
-        self.controller = self.config.build_controller(self.model)
+        self.controller = controller_for_run(self.config, self.model)
         self.controller.reset()
         self.pub = self.create_publisher(JointState, itf.COMMANDS.name, loop_stream_qos(self.config.mode))
         # created now: a node that publishes on the diagnostics topic owes the recorder a summary
@@ -81,7 +82,7 @@ class ControllerNode(Node):
         # lockstep: a deep queue, every measurement answered; realtime: only the newest (a
         # controller that falls behind skips stale samples instead of answering a backlog)
         qos = controller_input_qos(1 if self.config.mode == "realtime" else 10_000)
-        # raw: read by cdr.JointStateDecoder; commands sent as exact CDR bytes (see ride_sim.cdr).
+        # raw: read by cdr.JointStateDecoder; commands sent as exact CDR bytes (see ride_sim.wire.cdr).
         # With MessageInfo (the publisher's GID): measurements are taken from the plant only;
         # taken by the node's own loop (self.pump), not by the executor (runtime.InfoInbox)
         self.inbox = runtime.InfoInbox(self)

@@ -8,7 +8,7 @@ Optimisation (:func:`optimise_pid`, :func:`optimise_passive`)
     their limits, which is also what makes the fast linear evaluation exact: each candidate is
     simulated as ONE discrete LTI system (plant ZOH + delay + the controller's LTI form,
     :mod:`ride_controller.closed_loop`) for all realisations at once, never by the per-sample
-    Python loop. The best candidate is then re-run through :func:`ride_sim.engine.simulate`
+    Python loop. The best candidate is then re-run through :func:`ride_sim.core.engine.simulate`
     and the two are compared. Constraints enter as penalties,
     J = a_w / a_w,passive + 10 sum v_i + 100 sum v_i^2, v_i = max(0, g_i / limit_i - 1), and
     a closed loop with spectral radius >= 1 (over its non-neutral modes) is refused outright.
@@ -37,24 +37,24 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import scipy.optimize
 
-from ride_sim import config as cfg
-from ride_sim.errors import ConfigError
-from ride_sim.model import Model, build_model
+from ride_sim.core import config as cfg
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.model import Model, build_model
 
-from .closed_loop import DiscretePlant, build_closed_loop, check_stable, discrete_plant, integrating_loops, stability
-from .loader import build_controller
-from .pid import PIDController, PIDGains
-from .ziegler_nichols import with_gains
+from ride_controller.closed_loop import DiscretePlant, build_closed_loop, check_stable, discrete_plant, integrating_loops, stability
+from ride_controller.loader import build_controller
+from ride_controller.pid import PIDController, PIDGains
+from ride_controller.ziegler_nichols import with_gains
 
 Weighting = Callable[[np.ndarray, float], np.ndarray]
 
 
 def wk_weighting() -> Weighting:
-    """ISO 2631-1 Wk along the last axis, from :mod:`ride_sim.analysis.iso2631`."""
+    """ISO 2631-1 Wk along the last axis, from :mod:`ride_sim.core.iso2631`."""
     try:
-        from ride_sim.analysis.iso2631 import weight
+        from ride_sim.core.iso2631 import weight
     except ModuleNotFoundError as exc:  # pragma: no cover - depends on the checkout
-        raise ConfigError("ride_sim.analysis.iso2631 is not available; pass weighting= explicitly") from exc
+        raise ConfigError("ride_sim.core.iso2631 is not available; pass weighting= explicitly") from exc
     return lambda x, fs: weight(x, fs, "Wk")
 
 
@@ -281,8 +281,8 @@ def evaluate_linear(scenario: Scenario, controller: Any = None, *, plant: Discre
 
 
 def evaluate_engine(scenario: Scenario, controller: Any = None, *, model: Model | None = None) -> Figures:
-    """The same figures from :func:`ride_sim.engine.simulate`, one realisation at a time (the check)."""
-    from ride_sim.engine import simulate
+    """The same figures from :func:`ride_sim.core.engine.simulate`, one realisation at a time (the check)."""
+    from ride_sim.core.engine import simulate
 
     model = model or scenario.model
     actuators = list(getattr(controller, "actuator_names", ()) or ())

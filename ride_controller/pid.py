@@ -66,10 +66,10 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from ride_sim.errors import ConfigError
+from ride_sim.core.errors import ConfigError
 
-from .common import ActuatorLimits
-from .signals import describe, sensor_matrix
+from ride_controller.common import ActuatorLimits
+from ride_controller.signals import describe, sensor_matrix
 
 INTEGRAL_METHODS = {"backward_euler": 1.0, "tustin": 0.5}
 ANTI_WINDUP = ("conditional", "back_calculation", "none")
@@ -157,7 +157,7 @@ class _Coefficients:
 
 
 class PIDController:
-    """Discrete PID loops as a :class:`ride_sim.controller.Controller` (see the module docstring).
+    """Discrete PID loops as a :class:`ride_sim.core.controller.Controller` (see the module docstring).
 
     ``force_limit_n`` and ``rate_limit_n_s`` map actuator names to limits (missing: unlimited);
     :func:`ride_controller.loader.build_controller` fills them from the model.

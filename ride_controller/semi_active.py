@@ -1,6 +1,6 @@
 """Controllers for semi-active dampers: any force law, clipped to what the damper can give.
 
-A semi-active damper (``semi_active`` on a model's actuator, see :mod:`ride_sim.model`) gives
+A semi-active damper (``semi_active`` on a model's actuator, see :mod:`ride_sim.core.model`) gives
 only F = -c v, c_min <= c <= c_max, v its stroke rate. :class:`SemiActiveClip` wraps a force
 controller and sends, for each semi-active actuator, the nearest force the damper can give at
 the stroke rate it measures: F = -clip(-F_des / v, c_min, c_max) v (at v = 0: no force). On the
@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from ride_sim.errors import ConfigError
+from ride_sim.core.errors import ConfigError
 
 
 class SemiActiveClip:
@@ -35,7 +35,7 @@ class SemiActiveClip:
         self._semi = [(i, acts[a].semi_active) for i, a in enumerate(self.actuator_names)
                       if acts[a].semi_active is not None]
         if not self._semi:
-            from ride_sim.model import SEMI_ACTIVE_PRESETS
+            from ride_sim.core.model import SEMI_ACTIVE_PRESETS
 
             raise ConfigError(f"a semi-active controller needs a semi-active damper, and none of the actuators it "
                               f"drives on {model.name} ({', '.join(self.actuator_names)}) is one: give one, e.g. "

@@ -23,8 +23,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ride_sim.errors import ConfigError
-from ride_sim.model import Model, Point
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.model import Model, Point
 
 _TOKEN = re.compile(r"\s*(?:(?P<num>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)|(?P<name>[A-Za-z_][A-Za-z0-9_.]*)|(?P<op>[-+*/()]))")
 _QUANTITIES = ("pos", "vel", "acc")
@@ -184,7 +184,7 @@ def parse_measurement(value: Any, model: Model) -> dict[str, float]:
 
 
 def measurement(section: Any, key: str, model: Model, default: Any = ...) -> dict[str, float]:
-    """Read ``key`` of a :class:`ride_sim.config.Section` as a measurement, errors naming file and key."""
+    """Read ``key`` of a :class:`ride_sim.core.config.Section` as a measurement, errors naming file and key."""
     raw = section.raw(key, default)
     try:
         return parse_measurement(raw, model)

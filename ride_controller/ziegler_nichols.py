@@ -22,11 +22,11 @@ from typing import Sequence
 
 import numpy as np
 
-from ride_sim.errors import ConfigError
-from ride_sim.model import Model
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.model import Model
 
-from .closed_loop import DiscretePlant, build_closed_loop, discrete_plant, integrating_loops, stability
-from .pid import PIDController, PIDGains
+from ride_controller.closed_loop import DiscretePlant, build_closed_loop, discrete_plant, integrating_loops, stability
+from ride_controller.pid import PIDController, PIDGains
 
 
 @dataclass

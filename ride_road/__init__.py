@@ -11,10 +11,10 @@ offer ``independent``). See :mod:`ride_road.profile` for the geometry, :mod:`rid
 :mod:`ride_road.iso8608` and :mod:`ride_road.measured` for the road types and their keys.
 """
 
-from ride_sim.contact import Contact
+from ride_sim.core.contact import Contact
 
-from .build import build_road, load_road, shipped_roads
-from .profile import RoadProfile
-from .speed import SpeedProfile
+from ride_road.build import build_road, load_road, road_for_run, shipped_roads
+from ride_road.profile import RoadProfile
+from ride_road.speed import SpeedProfile
 
-__all__ = ["Contact", "RoadProfile", "SpeedProfile", "build_road", "load_road", "shipped_roads"]
+__all__ = ["Contact", "RoadProfile", "SpeedProfile", "build_road", "load_road", "road_for_run", "shipped_roads"]

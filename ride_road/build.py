@@ -18,14 +18,14 @@ from __future__ import annotations
 
 import os
 
-from ride_sim import config
-from ride_sim.config import Section
-from ride_sim.errors import ConfigError
+from ride_sim.core import config
+from ride_sim.core.config import Section
+from ride_sim.core.errors import ConfigError
 
-from . import events, iso8608, measured
-from .common import Common
-from .profile import RoadProfile
-from .speed import parse_speed
+from ride_road import events, iso8608, measured
+from ride_road.common import Common
+from ride_road.profile import RoadProfile
+from ride_road.speed import parse_speed
 
 BUILDERS = {**events.BUILDERS, **iso8608.BUILDERS, **measured.BUILDERS}
 
@@ -59,6 +59,11 @@ def load_road(name_or_path: str | os.PathLike, *, seed: int | None = None,
     """A road by shipped name (``config/roads/<name>.yaml``) or path to a description file."""
     data, path = config.load("roads", name_or_path)
     return build_road(data, source=str(path), seed=seed, speed_m_s=speed_m_s)
+
+
+def road_for_run(config) -> RoadProfile:
+    """The road of a run (:class:`ride_sim.core.runconfig.RunConfig`: ``road``, ``seed``, ``speed``)."""
+    return load_road(config.road, seed=config.seed, speed_m_s=config.speed)
 
 
 def shipped_roads() -> list[str]:

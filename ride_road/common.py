@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .speed import SpeedProfile
+from ride_road.speed import SpeedProfile
 
 
 @dataclass

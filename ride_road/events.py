@@ -47,11 +47,11 @@ import math
 
 import numpy as np
 
-from ride_sim.config import Section
-from ride_sim.contact import Contact
+from ride_sim.core.config import Section
+from ride_sim.core.contact import Contact
 
-from .common import Common
-from .profile import SIDES, RoadProfile, cosine_ramp, on_side
+from ride_road.common import Common
+from ride_road.profile import SIDES, RoadProfile, cosine_ramp, on_side
 
 DEFAULT_START_M = 10.0
 

@@ -9,11 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ride_sim.contact import Contact
-from ride_sim.errors import ConfigError
-from ride_sim.paths import atomic_output
+from ride_sim.core.contact import Contact
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.files import atomic_output
 
-from .profile import RoadProfile
+from ride_road.profile import RoadProfile
 
 
 def sample_times(duration_s: float, rate_hz: float) -> np.ndarray:
@@ -77,7 +77,7 @@ def plot_road(road: RoadProfile, contacts: list[Contact], t_s: np.ndarray, out: 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from . import iso8608
+    from ride_road import iso8608
 
     if t_s.size < MIN_PSD_SAMPLES:
         raise ConfigError(f"{t_s.size} samples are too few for the PSD: at least {MIN_PSD_SAMPLES}",

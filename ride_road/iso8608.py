@@ -58,11 +58,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ride_sim.config import Section
-from ride_sim.contact import Contact
+from ride_sim.core.config import Section
+from ride_sim.core.contact import Contact
 
-from .common import Common
-from .profile import (
+from ride_road.common import Common
+from ride_road.profile import (
     RoadProfile,
     check_contacts,
     check_realisations,

@@ -34,11 +34,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ride_sim.config import Section
-from ride_sim.errors import ConfigError
+from ride_sim.core.config import Section
+from ride_sim.core.errors import ConfigError
 
-from .common import Common
-from .profile import RoadProfile
+from ride_road.common import Common
+from ride_road.profile import RoadProfile
 
 BEYOND = ("hold", "zero")
 _NODE_SNAP_M = 1e-9
@@ -50,7 +50,7 @@ MAX_CSV_BYTES = 100 * 1000**2
 
 def read_profile_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """(distance_m, elevation_m) arrays of a profile CSV; ConfigError naming the line on errors."""
-    from ride_sim.config import read_text_file
+    from ride_sim.core.config import read_text_file
 
     path = Path(path)
     where = str(path)

@@ -15,7 +15,7 @@ received) it publishes its summary on ``/ride_sim/diagnostics``
 (status ``ride_sim/road/summary``: the messages it published per topic, see
 :func:`ride_sim.ros.runtime.node_summary`), so that the recorder waits for road blocks that come
 late, and exits once the recorder holds them. Samples are
-computed in chunks with the offline engine's own sampling (:func:`ride_sim.engine.road_inputs`, a
+computed in chunks with the offline engine's own sampling (:func:`ride_sim.core.engine.road_inputs`, a
 zero-order hold of 1 / rate), a pure function of t, so the values equal the offline engine's bit
 for bit.
 """
@@ -33,15 +33,16 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from trajectory_msgs.msg import JointTrajectory
 
-from ride_sim import cdr
-from ride_sim import topics as itf
-from ride_sim.engine import road_inputs
-from ride_sim.errors import ConfigError
-from ride_sim.nodeparams import ROAD as PARAMETERS
+from ride_sim.wire import cdr
+from ride_sim.wire import topics as itf
+from ride_sim.core.engine import road_inputs
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.parameters import ROAD as PARAMETERS
 from ride_sim.ros import runtime
 from ride_sim.ros.params import declare_run_parameters, usage
 from ride_sim.ros.qos import STREAM_QOS, loop_stream_qos
-from ride_sim.simtime import stamp_ns, step_of
+from ride_sim.core.simtime import stamp_ns, step_of
+from ride_road import road_for_run
 
 # Samples computed at a time (bit-identical whatever the chunk, see ride_road.iso8608). Small,
 # because a chunk is one burst of work that publishes nothing until it is done: 1,000 samples of
@@ -58,7 +59,7 @@ class RoadNode(Node):
         super().__init__("road", context=context, **kwargs)
         self.config, self.extra = declare_run_parameters(self, PARAMETERS)
         self.model = self.config.build_model()
-        self.road = self.config.build_road()
+        self.road = road_for_run(self.config)
         self.contacts = self.model.contacts
         self.rate = self.config.rate_hz
         self.n_steps = self.config.n_steps
@@ -67,7 +68,7 @@ class RoadNode(Node):
         self.pub = self.create_publisher(JointTrajectory, itf.ROAD.name, loop_stream_qos(self.config.mode))
         # created now: a node that publishes on the diagnostics topic owes the recorder a summary
         self.pub_diag = self.create_publisher(DiagnosticArray, itf.DIAGNOSTICS.name, STREAM_QOS)
-        # raw clock in, exact CDR bytes out (see ride_sim.cdr)
+        # raw clock in, exact CDR bytes out (see ride_sim.wire.cdr)
         self.sub = self.create_subscription(ClockMsg, itf.CLOCK.name, runtime.guarded(self.on_clock), STREAM_QOS,
                                             raw=True)
         self.encoder = cdr.RoadBlockEncoder([c.name for c in self.contacts])

@@ -29,9 +29,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ride_sim.contact import Contact
+from ride_sim.core.contact import Contact
 
-from .speed import SpeedProfile
+from ride_road.speed import SpeedProfile
 
 
 def check_times(t_s) -> np.ndarray:

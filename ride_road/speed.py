@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ride_sim.config import Section
-from ride_sim.errors import ConfigError
+from ride_sim.core.config import Section
+from ride_sim.core.errors import ConfigError
 
 
 class SpeedProfile:

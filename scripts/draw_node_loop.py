@@ -2,7 +2,7 @@
 
     python scripts/draw_node_loop.py [--out docs/images/node_loop.png]
 
-The topic names and message types come from ``ride_sim.topics``, so the picture names what the
+The topic names and message types come from ``ride_sim.wire.topics``, so the picture names what the
 nodes use. Which node reads which topic is written here (the topic table lists publishers only):
 the plant reads the road samples and the commands, the controller only the sensors, the road node
 the plant's /clock, and the recorder every topic.
@@ -20,7 +20,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.patches import FancyArrowPatch, FancyBboxPatch  # noqa: E402
 
-from ride_sim import topics  # noqa: E402
+from ride_sim.wire import topics  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 

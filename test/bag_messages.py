@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ride_sim.bags import default_typestore
+from ride_sim.bagio import default_typestore
 
 JS = "sensor_msgs/msg/JointState"
 TS = default_typestore()

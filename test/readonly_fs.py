@@ -2,7 +2,7 @@
 
 Where the test may mount (root in a sandbox), a real read-only bind mount of a fresh folder:
 writes fail with EROFS as on any read-only file system, and a child process sees it too. Where
-it may not, ``ride_sim.paths.read_only`` is made to say so for that folder (in this process
+it may not, ``ride_sim.cli.paths.read_only`` is made to say so for that folder (in this process
 only: ``real`` is False, and subprocess tests skip).
 """
 
@@ -33,7 +33,7 @@ def read_only_folder(base: Path, monkeypatch):
                 probe.unlink()
                 subprocess.run(["umount", str(folder)], capture_output=True, timeout=10)
     if not mounted:
-        import ride_sim.paths as paths
+        import ride_sim.cli.paths as paths
 
         real = paths.read_only
         inside = str(folder.resolve())

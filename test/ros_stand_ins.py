@@ -283,7 +283,7 @@ def sensor_forger_main(argv) -> int:
     from sensor_msgs.msg import JointState
 
     from ride_sim.ros.qos import STREAM_QOS
-    from ride_sim.simtime import measurement_step, stamp_ns
+    from ride_sim.core.simtime import measurement_step, stamp_ns
 
     runtime, context, stop, node, executor = _start_node("forger", ros)
     pub = node.create_publisher(JointState, STREAM, STREAM_QOS)

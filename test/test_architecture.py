@@ -16,30 +16,27 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("ride_sim", "ride_road", "ride_controller")
 
-#: lowest first; a module belongs to the first layer with a matching prefix, scanning from the top
+#: lowest first
 LAYERS = ("core", "libraries", "ros adapters", "application", "cli")
-LAYER_OF_PREFIX = [
-    ("ride_sim.cli", "cli"),
-    ("ride_sim.cosim", "application"),
-    ("ride_sim.experiments", "application"),
-    ("ride_sim.offline_bag", "application"),
-    ("ride_sim.hardware_comparison", "application"),
-    ("ride_sim.report", "application"),
-    ("ride_sim.ros", "ros adapters"),
-    ("ride_road.node", "ros adapters"),
-    ("ride_controller.node", "ros adapters"),
-    ("ride_road", "libraries"),
-    ("ride_controller", "libraries"),
-    ("ride_sim.analysis", "libraries"),
-    ("ride_sim.bagio", "libraries"),
-    ("ride_sim.bags", "libraries"),
-    ("ride_sim.bag_parameters", "libraries"),
-    ("ride_sim.sweep", "libraries"),
-    ("ride_sim.scenario", "libraries"),
-    ("ride_sim.runconfig", "libraries"),
-    ("ride_sim.nodeparams", "libraries"),
-    ("ride_sim", "core"),
-]
+
+#: the folder (a package of the tree) that holds each layer; a module's layer is its folder's
+LAYER_OF_FOLDER = {
+    "ride_sim/core": "core",
+    "ride_sim/wire": "libraries",
+    "ride_sim/bagio": "libraries",
+    "ride_sim/analysis": "libraries",
+    "ride_road": "libraries",
+    "ride_controller": "libraries",
+    "ride_sim/ros": "ros adapters",
+    "ride_sim/app": "application",
+    "ride_sim/sweep": "application",
+    "ride_sim/cli": "cli",
+}
+#: the ROS nodes of the road and controller packages live beside their libraries (the package
+#: promise: ``ride_road/node.py``, ``ride_controller/node.py``) and are ROS adapters
+NODE_MODULES = {"ride_road.node", "ride_controller.node"}
+#: the only module directly in ride_sim/: the package's version
+ROOT_MODULES = {"ride_sim"}
 
 #: top-level names of ROS 2 itself (rclpy, the message and middleware packages)
 ROS_MODULES = {"rclpy", "rcl_interfaces", "rosgraph_msgs", "sensor_msgs", "std_msgs", "diagnostic_msgs",
@@ -47,11 +44,23 @@ ROS_MODULES = {"rclpy", "rcl_interfaces", "rosgraph_msgs", "sensor_msgs", "std_m
                "ament_index_python"}
 
 
+def folder_of(module: str) -> str:
+    """The folder of the tree that holds ``module`` (for a package, the package's own folder)."""
+    path, is_package = MODULES[module]
+    return (path.parent if is_package else path.parent).relative_to(ROOT).as_posix()
+
+
 def layer_of(module: str) -> str:
-    for prefix, layer in LAYER_OF_PREFIX:
-        if module == prefix or module.startswith(prefix + "."):
-            return layer
-    raise AssertionError(f"{module} is in no layer: add it to LAYER_OF_PREFIX and docs/ARCHITECTURE.md")
+    if module in ROOT_MODULES:
+        return "core"
+    if module in NODE_MODULES:
+        return "ros adapters"
+    folder = folder_of(module)
+    while folder not in LAYER_OF_FOLDER and "/" in folder:
+        folder = folder.rpartition("/")[0]
+    assert folder in LAYER_OF_FOLDER, (f"{module} is in the folder {folder_of(module)}, which holds no layer: move it into "
+                                       "one, or add the folder to LAYER_OF_FOLDER and docs/ARCHITECTURE.md")
+    return LAYER_OF_FOLDER[folder]
 
 
 def package_modules() -> dict[str, tuple[Path, bool]]:
@@ -108,6 +117,29 @@ GRAPH = {m: imports_of(m) for m in MODULES}
 def test_every_module_is_in_a_layer():
     for module in MODULES:
         assert layer_of(module) in LAYERS
+
+
+def test_ride_sim_holds_only_layer_folders():
+    """ride_sim/ itself holds no module but its version: every other one lives in a layer's folder."""
+    loose = sorted(m for m in MODULES if folder_of(m) == "ride_sim" and m not in ROOT_MODULES)
+    assert not loose, f"modules directly in ride_sim/: {loose}"
+    folders = {p.name for p in (ROOT / "ride_sim").iterdir() if (p / "__init__.py").exists()}
+    assert folders == {f.partition("/")[2] for f in LAYER_OF_FOLDER if f.startswith("ride_sim/")}
+
+
+def test_road_and_controller_libraries_use_only_the_core():
+    """ride_road and ride_controller sit on ride_sim.core alone (their nodes also on the wire format
+    and the ROS adapters' runtime), so no ride_sim package and theirs import each other."""
+    allowed = {"libraries": ("ride_sim.core", "ride_road", "ride_controller"),
+               "ros adapters": ("ride_sim.core", "ride_sim.wire", "ride_sim.ros", "ride_road", "ride_controller")}
+    wrong = []
+    for module, (ours, _) in GRAPH.items():
+        if module.split(".")[0] not in ("ride_road", "ride_controller"):
+            continue
+        prefixes = allowed[layer_of(module)]
+        wrong += [f"{module} imports {t}" for t in sorted(ours)
+                  if not any(t == p or t.startswith(p + ".") for p in prefixes) and t != "ride_sim"]
+    assert not wrong, "\n".join(wrong)
 
 
 def test_no_module_imports_a_layer_above_its_own():

@@ -1,4 +1,4 @@
-# Every parameter of every ride_sim node, with its default (generated from ride_sim/nodeparams.py;
+# Every parameter of every ride_sim node, with its default (generated from ride_sim/core/parameters.py;
 # test/ride_sim/test_nodeparams.py checks that this file is what it generates). One file for the whole run:
 #   ros2 run ride_sim plant --ros-args --params-file config/run/default.yaml   (and road, controller,
 #   recorder, player), or ride-sim run --params-file config/run/default.yaml --bag out/bags/x

@@ -4,7 +4,7 @@
 the clause 6 evaluation quantities, the seed's transient measures and a per-segment report.
 """
 
-from .iso2631 import (
+from ride_sim.core.iso2631 import (
     METHODS,
     SOS_TOLERANCE,
     SOS_TOLERANCE_ABOVE,
@@ -19,7 +19,7 @@ from .iso2631 import (
     sos_error_above_range,
     weight,
 )
-from .metrics import (
+from ride_sim.analysis.metrics import (
     COMFORT_BANDS,
     COMFORT_FACTORS,
     CREST_FACTOR_LIMIT,

@@ -11,7 +11,7 @@ import html
 from dataclasses import dataclass, field
 from typing import Sequence
 
-from .report_tables import Table, html_figure, html_list, html_page
+from ride_sim.analysis.report_tables import Table, html_figure, html_list, html_page
 
 
 @dataclass

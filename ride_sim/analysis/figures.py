@@ -23,10 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import metrics as mt
-from . import report_transfer as rt
-from .report_run import RunAnalysis
-from .report_tables import Table
+from ride_sim.analysis import metrics as mt
+from ride_sim.analysis import report_transfer as rt
+from ride_sim.analysis.report_run import RunAnalysis
+from ride_sim.analysis.report_tables import Table
 
 DPI = 100
 COLOURS = ["#444444", "#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2"]
@@ -42,7 +42,7 @@ def _plt():
 
 
 def _save(fig, path: Path) -> None:
-    from ..paths import atomic_output
+    from ride_sim.core.files import atomic_output
 
     path.parent.mkdir(parents=True, exist_ok=True)
     try:

@@ -29,9 +29,9 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from scipy import signal as sp_signal
 
-from ride_sim.errors import ConfigError
+from ride_sim.core.errors import ConfigError
 
-from .iso2631 import as_signal, check_rate, weight
+from ride_sim.core.iso2631 import as_signal, check_rate, weight
 
 CREST_FACTOR_LIMIT = 9.0
 """Crest factor up to which the basic (r.m.s.) method suffices."""

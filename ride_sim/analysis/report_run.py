@@ -38,12 +38,12 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError
-from . import metrics as mt
-from . import report_transfer as rt
-from .report_tables import Table, percent_decrease
-from .rundata import CHUNK_MESSAGES, RunChunk, RunData, RunInfo, StampsOutOfOrder, load_run, stream_run
-from .stream import TRACE_BUCKETS, Moments, SegmentStream, Trace, WelchStream
+from ride_sim.core.errors import ConfigError
+from ride_sim.analysis import metrics as mt
+from ride_sim.analysis import report_transfer as rt
+from ride_sim.analysis.report_tables import Table, percent_decrease
+from ride_sim.analysis.rundata import CHUNK_MESSAGES, RunChunk, RunData, RunInfo, StampsOutOfOrder, load_run, stream_run
+from ride_sim.analysis.stream import TRACE_BUCKETS, Moments, SegmentStream, Trace, WelchStream
 
 SETTLE_REL_BAND = mt.SETTLING_REL_BAND
 SETTLE_FLOOR = mt.SETTLING_FLOOR_M_S2

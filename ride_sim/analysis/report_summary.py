@@ -14,10 +14,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from . import metrics as mt
-from .document import Document
-from .report_run import DEFINITIONS, ROTATIONS, RunAnalysis
-from .report_tables import Table, percent_decrease
+from ride_sim.analysis import metrics as mt
+from ride_sim.analysis.document import Document
+from ride_sim.analysis.report_run import DEFINITIONS, ROTATIONS, RunAnalysis
+from ride_sim.analysis.report_tables import Table, percent_decrease
 
 SUMMARY_HEADING = "Summary"
 FIGURES_HEADING = "Figures"

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..paths import write_text_atomic
+from ride_sim.core.files import write_text_atomic
 
 
 @dataclass

@@ -9,7 +9,7 @@ Two ratios per body segment, both of accelerations (dimensionless):
 Model: for a passive run the continuous linear system of ``model.state_space()`` (all tyres on
 the road, no stops): H(s) = C (sI - A)^-1 B u(s) + D u(s) with the road input u = [z_c, s z_c]
 per contact, z_c = e^{-s tau_c}. For an active run with a linear controller, the discrete closed
-loop (:func:`ride_sim.lti.closed_loop`: ZOH plant from the same state space, the controller's
+loop (:func:`ride_sim.core.lti.closed_loop`: ZOH plant from the same state space, the controller's
 discrete state space, the actuator delay) at z = e^{j w T}, with the road samples [z_k, dz/dt_k]
 of a sampled sinusoid.
 
@@ -30,9 +30,9 @@ import numpy as np
 
 from ride_road.profile import on_side
 
-from ..contact import Contact
-from ..errors import ConfigError
-from ..model import Model
+from ride_sim.core.contact import Contact
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.model import Model
 
 
 @dataclass
@@ -124,8 +124,8 @@ def model_transmissibility(model: Model, f_hz: np.ndarray, *, road_spec: dict | 
             x = np.linalg.solve(1j * wk * eye - A, Br @ u[k])
             Y[k] = C @ x + Dr @ u[k]
         return _finish(model, f, Y, "model transfer function (continuous, passive)")
-    from ..engine import actuator_columns, linear_controller_ss, sensor_columns
-    from ..lti import closed_loop
+    from ride_sim.core.engine import actuator_columns, linear_controller_ss, sensor_columns
+    from ride_sim.core.lti import closed_loop
 
     if not rate_hz:
         raise ConfigError("a controller's transfer function needs the loop rate", source="argument", key="rate_hz")

@@ -2,7 +2,7 @@
 
 Signal names are the plant's output names (``head.z.acc``, ``suspension.deflection``, ...) and
 input names (``road.wheel.z``, ``actuator.suspension.force``): the same as the offline engine's
-:class:`~ride_sim.engine.SimResult`, so a bag and an .npz compare name by name.
+:class:`~ride_sim.core.engine.SimResult`, so a bag and an .npz compare name by name.
 
 Two ways to read: :func:`load_run` holds every signal in memory (:class:`RunData`);
 :func:`stream_run` hands the signals to a consumer chunk by chunk (:class:`RunChunk`, state and
@@ -23,15 +23,15 @@ from typing import Protocol, TypeVar
 import numpy as np
 import yaml
 
-from .. import topics
-from ..bagio.layout import RECORDER_STALLS_KEY
-from ..bagio.joint_states import JOINT_TRAJECTORY, concatenate_joint_states
-from ..bagio.reader import CHUNK_MESSAGES
-from ..bags import BagDamagedError, BagReader, JointStates
-from ..errors import ConfigError
-from ..runconfig import load_document
+from ride_sim.wire import topics
+from ride_sim.bagio.layout import RECORDER_STALLS_KEY
+from ride_sim.wire.joint_states import JOINT_TRAJECTORY, concatenate_joint_states
+from ride_sim.bagio.reader import CHUNK_MESSAGES
+from ride_sim.bagio import BagDamagedError, BagReader, JointStates
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.runconfig import load_document
 
-# the topics a run's bag holds (ride_sim.topics is the table)
+# the topics a run's bag holds (ride_sim.wire.topics is the table)
 STATE = topics.STATE.name
 OUTPUTS = topics.OUTPUTS.name
 SENSORS = topics.SENSORS.name
@@ -75,7 +75,7 @@ class RunInfo:
 
     def model(self):
         """The model rebuilt from the specification stored in the bag."""
-        from ..model import build_model
+        from ride_sim.core.model import build_model
 
         return build_model(self.document["model_spec"], source=f"{self.bag} (stored model)")
 
@@ -218,7 +218,7 @@ _PLANT_TOPICS = tuple(t.name for t in topics.TOPICS if t.publisher == "plant")
 
 def recording_problems(path: Path, reader: BagReader, diagnostics: list[dict]) -> list[str]:
     """The faults of the run that the bag itself shows, as a finished run reports them
-    (ride_sim.cosim.summary_problems): the plant's messages that the bag does not hold, steps on a
+    (ride_sim.app.cosim.summary_problems): the plant's messages that the bag does not hold, steps on a
     held road sample, and times the recorder did not run. (Fail-safe steps: see
     ride_sim.analysis.report_run.)"""
     out = []

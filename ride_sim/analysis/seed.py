@@ -6,7 +6,7 @@ cited in CITATION.cff, its text is not part of the repository) reports three exp
 car on a sinusoidal irregularity, the quarter car on a random road, and the half car on the
 sinusoidal irregularity, each passive and "with PID". This module holds the seed's numbers, the
 assumptions read from the specifications stored in bags, the side-by-side tables and the
-disagreements; :mod:`ride_sim.experiments` runs the experiments through the co-simulation and
+disagreements; :mod:`ride_sim.app.experiments` runs the experiments through the co-simulation and
 writes the report. Nothing is adjusted to match the seed.
 """
 
@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .report_tables import Table, percent_decrease
+from ride_sim.analysis.report_tables import Table, percent_decrease
 
 # how the report names the seed: the paper itself (CITATION.cff), not where a copy of its text is kept
 SEED_SOURCE = ("Sandhya Nagamani, Srinivasa Rao, Adinarayana, \"Minimization of Human Body Responses Due to "
@@ -145,8 +145,8 @@ def iso_class_prediction(model, speed_m_s: float, segments: Sequence[str], road_
     """RMS and Wk a_w of segments on every ISO 8608 class (class mean), from the passive transfer function."""
     from ride_road.iso8608 import CLASS_NAMES, DEFAULT_BAND_CYCLES_M, class_gd_n0
 
-    from .iso2631 import analog_response
-    from .report_transfer import model_transmissibility
+    from ride_sim.core.iso2631 import analog_response
+    from ride_sim.analysis.report_transfer import model_transmissibility
 
     n_lo, n_hi = DEFAULT_BAND_CYCLES_M
     f = np.geomspace(n_lo * speed_m_s, n_hi * speed_m_s, 4000)

@@ -5,7 +5,7 @@ the whole-record functions of :mod:`ride_sim.analysis.metrics` on the concatenat
 in a different order: equal to rounding, far inside 1e-9 relative):
 
 - :class:`SegmentStream`: peak and r.m.s. of the raw signal; the ISO 2631-1 weighting as the
-  causal SOS filter of :mod:`~ride_sim.analysis.iso2631` with its state carried from chunk to
+  causal SOS filter of :mod:`~ride_sim.core.iso2631` with its state carried from chunk to
   chunk (``scipy.signal.sosfilt`` ``zi``, starting at rest as ``weight`` does), so the weighted
   signal is the whole-record one sample for sample; a_w, VDV (sum of a_w^4), crest factor and the
   MTVV (1 s running r.m.s.: the running sum of a_w^2 is carried exactly as ``numpy.cumsum`` of the
@@ -31,8 +31,8 @@ import math
 import numpy as np
 from scipy import signal as sp_signal
 
-from . import metrics as mt
-from .iso2631 import auto_method, sos_coefficients, weight
+from ride_sim.analysis import metrics as mt
+from ride_sim.core.iso2631 import auto_method, sos_coefficients, weight
 
 #: Points per plotted time history: buckets of samples, each drawn as its minimum and maximum.
 TRACE_BUCKETS = 5000

@@ -15,11 +15,11 @@ import sys
 from collections.abc import Sequence
 from typing import Any, TextIO
 
-from .metrics import TyreTension, tyre_tensions
+from ride_sim.analysis.metrics import TyreTension, tyre_tensions
 
 
 def simulated_lines(result: Any, model: Any, *, tyre_lift_off: bool) -> list[str]:
-    """The warnings of an offline run (:class:`~ride_sim.engine.SimResult`)."""
+    """The warnings of an offline run (:class:`~ride_sim.core.engine.SimResult`)."""
     if tyre_lift_off:
         return []
     ratios = {link.name: result.output(f"{link.name}.load_ratio") for link in model.links
@@ -44,9 +44,9 @@ class _TensionConsumer:
 def recorded_lines(bag: str | os.PathLike) -> list[str]:
     """The warnings of a recorded run, read from its bag (chunk by chunk); a bag that cannot be
     read gives none here (its problems are the run's own lines)."""
-    from ..bags import BagDamagedError
-    from ..errors import ConfigError
-    from .rundata import StampsOutOfOrder, stream_run
+    from ride_sim.bagio import BagDamagedError
+    from ride_sim.core.errors import ConfigError
+    from ride_sim.analysis.rundata import StampsOutOfOrder, stream_run
 
     try:
         _, consumer = stream_run(bag, _TensionConsumer)
@@ -72,7 +72,7 @@ def print_simulated(result: Any, model: Any, *, tyre_lift_off: bool, file: TextI
 
 def warn_analysed(analyses: Sequence[Any]) -> None:
     """``ride-sim analyse``: each run's validity warnings on stderr (the report has them too)."""
-    from .. import console
+    from ride_sim.core import console
 
     for a in analyses:
         for line in a.warnings:

@@ -16,7 +16,7 @@ import struct
 import zlib
 from io import BytesIO
 
-from .mcap_map import (
+from ride_sim.bagio.mcap_map import (
     MCAP_MAGIC,
     OP_ATTACHMENT,
     OP_CHANNEL,

@@ -14,13 +14,13 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..errors import ConfigError
-from .joint_states import (ARRAY_TYPES, JOINT_TRAJECTORY, JointStates, concatenate_joint_states, decode_joint_states,
+from ride_sim.core.errors import ConfigError
+from ride_sim.wire.joint_states import (ARRAY_TYPES, JOINT_TRAJECTORY, JointStates, concatenate_joint_states, decode_joint_states,
                            decode_trajectory_blocks)
-from .layout import STORAGE_SUFFIX
-from .salvage import Salvage, storage_files
-from .salvage import salvage as salvage_bag
-from .typestore import default_typestore, new_typestore
+from ride_sim.bagio.layout import STORAGE_SUFFIX
+from ride_sim.bagio.salvage import Salvage, storage_files
+from ride_sim.bagio.salvage import salvage as salvage_bag
+from ride_sim.bagio.typestore import default_typestore, new_typestore
 
 
 #: Messages of one topic decoded at once by :meth:`BagReader.iter_joint_states`: bounds what a
@@ -225,7 +225,7 @@ class BagReader:
     def read_joint_states(self, topic: str, *, stamps: str = "header") -> JointStates:
         """A sensor_msgs/msg/JointState topic (a row per message) or a trajectory_msgs/msg/JointTrajectory
         topic of blocks (a row per point: ride_sim's road, state and outputs; see
-        :func:`ride_sim.bagio.joint_states.decode_trajectory_blocks`) as arrays, decoded straight
+        :func:`ride_sim.wire.joint_states.decode_trajectory_blocks`) as arrays, decoded straight
         from the CDR bytes.
 
         ``stamps="header"``: header.stamp in s (sim time in ride_sim); ``"bag"``: bag time in s.

@@ -31,11 +31,11 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import ConfigError, one_line
-from .layout import RESERVE_NAME, STORAGE_SUFFIX, remove_reserve
-from .mcap_map import describe_damage, map_mcap
-from .salvage import settle_sqlite, storage_files
-from .typestore import default_typestore
+from ride_sim.core.errors import ConfigError, one_line
+from ride_sim.bagio.layout import RESERVE_NAME, STORAGE_SUFFIX, remove_reserve
+from ride_sim.bagio.mcap_map import describe_damage, map_mcap
+from ride_sim.bagio.salvage import settle_sqlite, storage_files
+from ride_sim.bagio.typestore import default_typestore
 
 #: The custom_data key of a metadata.yaml that :func:`repair` wrote.
 REPAIRED_KEY = "ride_sim.repaired"
@@ -307,7 +307,7 @@ def _repair_mcap_file(m, result: RepairResult, dry_run: bool) -> None:
     import errno
     import mmap
 
-    from .mcap_rebuild import Rebuilder, sound_prefix
+    from ride_sim.bagio.mcap_rebuild import Rebuilder, sound_prefix
 
     file, name = m.path, m.path.name
     result.problems.extend(describe_damage(m))
@@ -382,7 +382,7 @@ def _in_place(m, buf, keep: int, kept_records: int, schemas, channels, result: R
     it is written anew (from memory: at most IN_PLACE_MAX), after its old bytes were kept aside."""
     from io import BytesIO
 
-    from .mcap_rebuild import Rebuilder
+    from ride_sim.bagio.mcap_rebuild import Rebuilder
 
     file, name = m.path, m.path.name
     out = BytesIO()

@@ -18,8 +18,8 @@ from collections import defaultdict
 from pathlib import Path
 from typing import NamedTuple
 
-from .layout import STORAGE_SUFFIX
-from .mcap_map import MCAP_MAGIC, McapMap, describe_damage, iter_map_messages, map_mcap  # noqa: F401 (MCAP_MAGIC: public here)
+from ride_sim.bagio.layout import STORAGE_SUFFIX
+from ride_sim.bagio.mcap_map import MCAP_MAGIC, McapMap, describe_damage, iter_map_messages, map_mcap  # noqa: F401 (MCAP_MAGIC: public here)
 
 
 class RawMessage(NamedTuple):

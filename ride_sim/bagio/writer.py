@@ -19,9 +19,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError, one_line
-from .layout import RESERVE_NAME, STORAGE_SUFFIX, STORAGES, remove_reserve  # noqa: F401 (STORAGES: public here)
-from .typestore import default_typestore
+from ride_sim.core.errors import ConfigError, one_line
+from ride_sim.bagio.layout import RESERVE_NAME, STORAGE_SUFFIX, STORAGES, remove_reserve  # noqa: F401 (STORAGES: public here)
+from ride_sim.bagio.typestore import default_typestore
 
 RESERVE_BYTES = 1 << 20
 
@@ -268,7 +268,7 @@ class BagWriter:
     # -- failure -------------------------------------------------------------------------------
     def _fail(self, exc: BaseException) -> BagWriteError:
         """Stop the bag after a failed write and make what reached the disk readable."""
-        from .repair import repair
+        from ride_sim.bagio.repair import repair
 
         if self._error is not None:
             return self._error

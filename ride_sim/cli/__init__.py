@@ -7,8 +7,8 @@ libraries below know nothing of argparse. The modules import nothing heavy until
 
 Errors a user can make (a bad file, key, value or argument) print one line
 ``ride-sim: error: ...`` and exit with code 2; nothing prints a traceback for them. Output paths
-are checked before any work (:mod:`ride_sim.paths`), and so are the steps, memory and disk a run
-needs (:mod:`ride_sim.limits`; ``--allow-large`` lifts the budget, never what the machine has).
+are checked before any work (:mod:`ride_sim.cli.paths`), and so are the steps, memory and disk a run
+needs (:mod:`ride_sim.app.limits`; ``--allow-large`` lifts the budget, never what the machine has).
 """
 
 from __future__ import annotations
@@ -18,10 +18,11 @@ import errno
 import sys
 from typing import Callable, Sequence
 
-from .. import __version__, console
-from ..errors import EXIT_USAGE, ConfigError, one_line
-from . import analyse, bag, controller, model, road, run, simulate, sweep, tune
-from .common import Parser
+from ride_sim import __version__
+from ride_sim.core import console
+from ride_sim.core.errors import EXIT_USAGE, ConfigError, one_line
+from ride_sim.cli import analyse, bag, controller, model, road, run, simulate, sweep, tune
+from ride_sim.cli.common import Parser
 
 
 def build_parser() -> argparse.ArgumentParser:

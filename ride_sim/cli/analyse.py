@@ -8,10 +8,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .. import console
-from ..errors import ConfigError
-from ..paths import input_path, output_folder, write_error
-from .common import close_names, positive_float, shipped
+from ride_sim.core import console
+from ride_sim.core.errors import ConfigError
+from ride_sim.cli.paths import input_path, output_folder, write_error
+from ride_sim.cli.common import close_names, positive_float, shipped
 
 ANALYSIS_FILES = ("analysis.md", "analysis.html")
 
@@ -60,7 +60,7 @@ def bags_of(paths: list[str]) -> list[str]:
 
 
 def _cmd_analyse(args: argparse.Namespace) -> int:
-    from .. import report
+    from ride_sim.app import report
 
     started = time.perf_counter()
     for bag in args.bags:
@@ -76,7 +76,7 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
     if args.out:
         print(f"\nwrote {len(result.files)} files to {args.out} (analysis.md, analysis.html, CSVs, "
               f"{len(result.figures)} figures) in {time.perf_counter() - started:.1f} s")
-    from ..analysis.validity import warn_analysed  # a linear tyre in tension: a validity warning
+    from ride_sim.analysis.validity import warn_analysed  # a linear tyre in tension: a validity warning
 
     warn_analysed(result.analyses)
     damaged = [a for a in result.analyses if a.problems]
@@ -107,8 +107,8 @@ def seed_controllers(text: str) -> list[str]:
 
 
 def _cmd_report_seed(args: argparse.Namespace) -> int:
-    from .. import cosim
-    from ..experiments import SeedOptions, report_seed
+    from ride_sim.app import cosim
+    from ride_sim.app.experiments import SeedOptions, report_seed
 
     options = SeedOptions.quick() if args.quick else SeedOptions()
     if args.sine_duration:

@@ -7,7 +7,7 @@ from typing import Any
 
 
 def _cmd_bag_repair(args: argparse.Namespace) -> int:
-    from ..bags import repair
+    from ride_sim.bagio import repair
 
     code = 0
     for bag in args.bag:

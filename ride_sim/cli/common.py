@@ -12,8 +12,8 @@ import math
 import re
 from typing import Callable
 
-from .. import console
-from ..errors import EXIT_USAGE, ConfigError
+from ride_sim.core import console
+from ride_sim.core.errors import EXIT_USAGE, ConfigError
 
 # what matplotlib writes by suffix (``model info --plot``)
 PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg", ".eps", ".ps", ".tif", ".tiff", ".webp")
@@ -73,7 +73,7 @@ metres_per_second = number("in m/s", "20 or 13.9")
 
 def shipped(kind: str) -> list[str]:
     """The shipped names of ``kind`` (``models``, ``roads``, ``controllers``): the files in config/<kind>/."""
-    from ..config import shipped_names
+    from ride_sim.core.config import shipped_names
 
     return shipped_names(kind)
 

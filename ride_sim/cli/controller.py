@@ -5,13 +5,13 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from .common import shipped
+from ride_sim.cli.common import shipped
 
 
 def controller_line(name: str) -> str:
     """What a shipped controller is, from its file: its description, the model families a per-model
     file has gains for, and whether it needs a semi-active damper."""
-    from ..config import load
+    from ride_sim.core.config import load
 
     data, _ = load("controllers", name)
     text = str(data.get("description") or data.get("type") or "")

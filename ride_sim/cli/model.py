@@ -5,15 +5,15 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from ..config import parse_overrides
-from ..errors import ConfigError
-from .common import PLOT_SUFFIXES, Parser
+from ride_sim.core.config import parse_overrides
+from ride_sim.core.errors import ConfigError
+from ride_sim.cli.common import PLOT_SUFFIXES, Parser
 
 
 def _cmd_model_list(args: argparse.Namespace) -> int:
-    # read from the files, not assembled: the list answers at once (ride_sim.model_spec)
-    from ..config import shipped_names
-    from ..model_spec import summarise
+    # read from the files, not assembled: the list answers at once (ride_sim.core.model_spec)
+    from ride_sim.core.config import shipped_names
+    from ride_sim.core.model_spec import summarise
 
     for name in shipped_names("models"):
         summary = summarise(name)
@@ -22,8 +22,8 @@ def _cmd_model_list(args: argparse.Namespace) -> int:
 
 
 def _cmd_model_info(args: argparse.Namespace) -> int:
-    from .. import inspection
-    from ..model import load_model, output_names_doc
+    from ride_sim.cli import inspection
+    from ride_sim.core.model import load_model, output_names_doc
 
     model = load_model(args.model, parse_overrides(args.model_set))
     print(inspection.describe(model))
@@ -33,14 +33,14 @@ def _cmd_model_info(args: argparse.Namespace) -> int:
         for name in model.output_names:
             print(f"    {name}")
     if args.sensors:
-        from ..runconfig import default_sensors
+        from ride_sim.core.runconfig import default_sensors
 
         print("  default sensors (/ride_sim/sensors; the run's `sensors` parameter adds more): "
               + ", ".join(default_sensors(model)))
         print("  actuators (/ride_sim/actuator/commands, effort = force in N): "
               + ", ".join(a.name for a in model.actuators))
     if args.plot:
-        from ..paths import output_file, write_error
+        from ride_sim.cli.paths import output_file, write_error
 
         if not model.human_bodies():
             raise ConfigError(f"model '{model.name}' has no human: nothing to plot", key="--plot")

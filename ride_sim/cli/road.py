@@ -11,15 +11,15 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ..errors import ConfigError
-from .common import names_help, number, shipped, whole_number
+from ride_sim.core.errors import ConfigError
+from ride_sim.cli.common import names_help, number, shipped, whole_number
 
 if TYPE_CHECKING:  # the commands import them when they run: `ride-sim --help` loads none of them
     import numpy as np
 
     from ride_road.profile import RoadProfile
 
-    from ..contact import Contact
+    from ride_sim.core.contact import Contact
 
 # ride_road.export.MIN_PSD_SAMPLES, for the help text (test_road checks that they agree)
 MIN_PSD_SAMPLES = 256
@@ -89,14 +89,14 @@ def run_list(args) -> int:
 
 
 def load_model(name: str):
-    """ride_sim.model.load_model, imported when a command needs it (tests replace this name)."""
-    from ..model import load_model as load
+    """ride_sim.core.model.load_model, imported when a command needs it (tests replace this name)."""
+    from ride_sim.core.model import load_model as load
 
     return load(name)
 
 
 def model_contacts(model: str) -> list[Contact]:
-    """The tyre contacts of a vehicle model, from ride_sim.model.load_model(model).contacts."""
+    """The tyre contacts of a vehicle model, from ride_sim.core.model.load_model(model).contacts."""
     contacts = list(load_model(model).contacts)
     if not contacts:
         raise ConfigError(f"model '{model}' has no tyre contacts", source="argument", key="--model")
@@ -113,9 +113,9 @@ def _prepare(args) -> tuple[RoadProfile, list[Contact], np.ndarray]:
 
 
 def _output(path: str, suffix: str, overwrite: bool = False) -> Path:
-    """The --out file, checked before any work (ride_sim.paths: existing folder, writable, not
+    """The --out file, checked before any work (ride_sim.cli.paths: existing folder, writable, not
     replaced without --overwrite)."""
-    from ..paths import output_file
+    from ride_sim.cli.paths import output_file
 
     return output_file(path, option="--out", overwrite=overwrite, suffixes=(suffix,))
 

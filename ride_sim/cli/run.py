@@ -10,23 +10,23 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .. import console
-from ..errors import ConfigError
-from ..paths import bag_folder, input_path, output_folder
-from ..ros.domains import choose_domain
-from .common import add_run_arguments, number, positive_float, whole_number
+from ride_sim.core import console
+from ride_sim.core.errors import ConfigError
+from ride_sim.cli.paths import bag_folder, input_path, output_folder
+from ride_sim.ros.domains import choose_domain
+from ride_sim.cli.common import add_run_arguments, number, positive_float, whole_number
 
 if TYPE_CHECKING:  # imported by the commands when they run: `ride-sim --help` loads none of them
-    from .. import cosim
-    from ..runconfig import RunConfig
+    from ride_sim.app import cosim
+    from ride_sim.core.runconfig import RunConfig
 
 
 def config_from_args(args: argparse.Namespace, controller: str | None = None,
                      defaults: list[str] | None = None) -> RunConfig:
     """The RunConfig of the command line over the ``--params-file``; ``defaults`` gets the names of
     the model and road taken by default (given by neither)."""
-    from ..config import load_yaml
-    from ..runconfig import RunConfig
+    from ride_sim.core.config import load_yaml
+    from ride_sim.core.runconfig import RunConfig
 
     base: dict[str, Any] = {}
     chosen: set[str] = set()  # keys the params file or the command line gives
@@ -95,7 +95,7 @@ def split_faults(entries: list[str]) -> tuple[list[str], list[str]]:
     """The plant summary's ``faults`` (``kind@step: detail``) as (faults, events): an event is what
     the plant records with level OK (ride_sim.ros.plant_node.publish_faults: its EVENTS, such as
     which node the commands are taken from, and a ``*_recovered``), not a fault."""
-    from ..ros.plant_node import EVENTS
+    from ride_sim.ros.plant_node import EVENTS
 
     faults: list[str] = []
     events: list[str] = []
@@ -122,7 +122,7 @@ def comfort_lines(segments: list[dict]) -> list[str]:
 def _analyse(outcome: cosim.RunOutcome):
     """The analysis of the run's bag (ride_sim.analysis.report_run), or None when the bag cannot be
     analysed (said on a line of its own: the run's own lines said why)."""
-    from ..analysis.report_run import analyse_bag
+    from ride_sim.analysis.report_run import analyse_bag
 
     try:
         return analyse_bag(outcome.bag)
@@ -134,8 +134,8 @@ def _analyse(outcome: cosim.RunOutcome):
 def _compare(analyses: list, bag_root: Path) -> None:
     """The comparison of --compare: peak and a_w side by side with the % decrease (the tables of
     ``ride-sim analyse``), and the comfort figure beside the bags."""
-    from ..analysis import figures
-    from ..analysis.report_run import comparison_tables, unique_labels
+    from ride_sim.analysis import figures
+    from ride_sim.analysis.report_run import comparison_tables, unique_labels
 
     for a, label in zip(analyses, unique_labels([a.run for a in analyses])):
         a.label = label
@@ -143,7 +143,7 @@ def _compare(analyses: list, bag_root: Path) -> None:
     print()
     print("\n\n".join(tables[name].markdown() for name in ("compare_peak", "compare_a_w")))
     try:
-        made = figures.comfort_bars(analyses, bag_root)  # written whole or not at all (ride_sim.paths.atomic_output)
+        made = figures.comfort_bars(analyses, bag_root)  # written whole or not at all (ride_sim.core.files.atomic_output)
     except (OSError, ValueError) as exc:
         console.warning(f"run: the comparison figure could not be written: {' '.join(str(exc).split())}")
         return
@@ -186,7 +186,7 @@ def bag_name(controller: str) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .. import cosim, limits
+    from ride_sim.app import cosim, limits
 
     controllers = compare_list(args.compare, args.controller)
     defaults: list[str] = []
@@ -232,7 +232,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if analysis is not None:
             print("\n".join(comfort_lines(analysis.segments)), flush=True)
             # a linear tyre in tension: a validity warning (from the same analysis of the bag)
-            from ..analysis.validity import print_lines
+            from ride_sim.analysis.validity import print_lines
 
             print_lines(analysis.warnings, indent="  ")
         outcomes.append(outcome)
@@ -250,7 +250,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_play(args: argparse.Namespace) -> int:
-    from ..ros.player import play
+    from ride_sim.ros.player import play
 
     input_path(args.bag, option="BAG")
     domain = choose_domain(args.domain_id, default=0)  # --domain-id, else ROS_DOMAIN_ID, else 0
@@ -299,7 +299,7 @@ def add_run_commands(sub: Any) -> None:
     p.add_argument("--quiet", "-q", action="store_true", help="no progress")
     p.set_defaults(func=_cmd_run, model_default=None)
     # the model and road have defaults when a params file gives them
-    from ..runconfig import RunConfig
+    from ride_sim.core.runconfig import RunConfig
 
     defaults = RunConfig()
     for action in p._actions:

@@ -6,10 +6,10 @@ import argparse
 import sys
 from typing import TYPE_CHECKING, Any
 
-from .. import console
-from ..config import parse_overrides
-from ..errors import ConfigError
-from .common import add_run_arguments
+from ride_sim.core import console
+from ride_sim.core.config import parse_overrides
+from ride_sim.core.errors import ConfigError
+from ride_sim.cli.common import add_run_arguments
 
 if TYPE_CHECKING:
     import numpy as np
@@ -43,8 +43,8 @@ def comfort_segments(result: Any, model: Any, rate_hz: float) -> list[dict]:
     """The ISO 2631-1 a_w and Annex C comfort class of every body segment of an offline run, by
     ride_sim.analysis.metrics.segment_report with the weightings of ``ride-sim analyse`` (Wk
     vertical, We rotational): rows for :func:`ride_sim.cli.run.comfort_lines`."""
-    from ..analysis.metrics import segment_report
-    from ..analysis.report_run import weighting_for
+    from ride_sim.analysis.metrics import segment_report
+    from ride_sim.analysis.report_run import weighting_for
 
     rows = [(f"{body.name}.{coord}", body.label if coord == "z" else f"{body.label} {coord}", coord)
             for body in model.bodies for coord in body.coordinates]
@@ -62,11 +62,12 @@ def _spec_of(obj) -> object:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .. import limits
-    from ..engine import simulate
-    from ..model import load_model
-    from ..paths import output_file, write_error
-    from ..scenario import load_controller_for, load_road_for
+    from ride_sim.app import limits
+    from ride_sim.core.engine import simulate
+    from ride_sim.core.model import load_model
+    from ride_sim.cli.paths import output_file, write_error
+    from ride_controller import controller_named
+    from ride_road import load_road
 
     budget = limits.Budget(allow_large=args.allow_large)
     limits.check_steps(args.duration, args.rate, limits.Budget(allow_large=True))  # countable at all
@@ -81,10 +82,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                                   n_actuators=len(model.actuators), delay_steps=args.actuator_delay, out=out,
                                   budget=budget)
     limits.check_delay_for_model(model, args.controller, args.actuator_delay, steps, budget)
-    road = load_road_for(args.road, seed=args.seed, speed_m_s=args.speed)
-    controller = load_controller_for(args.controller, model, args.rate, args.actuator_delay)
-    from ..engine import check_delay
-    from ..stability import check_closed_loop
+    road = load_road(args.road, seed=args.seed, speed_m_s=args.speed)
+    controller = controller_named(args.controller, model, args.rate, args.actuator_delay)
+    from ride_sim.core.engine import check_delay
+    from ride_sim.core.stability import check_closed_loop
 
     check_delay(model, controller, args.rate, args.actuator_delay)
     check_closed_loop(model, controller, args.rate, args.actuator_delay)
@@ -101,10 +102,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                       f"diverged or an input is out of range{'; nothing written' if out is not None else ''}")
         return 1
     print_peaks(result, model)
-    from .run import comfort_lines
+    from ride_sim.cli.run import comfort_lines
 
     print("\n".join(line[2:] for line in comfort_lines(comfort_segments(result, model, args.rate))))
-    from ..analysis.validity import print_simulated  # a linear tyre in tension: a validity warning
+    from ride_sim.analysis.validity import print_simulated  # a linear tyre in tension: a validity warning
 
     print_simulated(result, model, tyre_lift_off=args.tyre_lift_off)
     if result.meta.get("limited_samples"):

@@ -9,14 +9,14 @@ import sys
 from pathlib import Path
 from typing import Any, Callable
 
-from .. import console
-from ..errors import ConfigError
-from ..ros.domains import choose_domain
-from .common import check_cluster_options, hertz, metres_per_second, names_help, seconds, shipped, whole_number
+from ride_sim.core import console
+from ride_sim.core.errors import ConfigError
+from ride_sim.ros.domains import choose_domain
+from ride_sim.cli.common import check_cluster_options, hertz, metres_per_second, names_help, seconds, shipped, whole_number
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    from ..sweep.check import load_sweep
+    from ride_sim.sweep.check import load_sweep
 
     spec = load_sweep(args.file)
     axes = ", ".join(f"{a.key} ({len(a.values) if a.values is not None else 'range'})" for a in spec.axes) or "none"
@@ -31,9 +31,9 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from ..paths import output_file
-    from ..sweep.check import load_sweep
-    from ..sweep.runner import run_sweep
+    from ride_sim.cli.paths import output_file
+    from ride_sim.sweep.check import load_sweep
+    from ride_sim.sweep.runner import run_sweep
 
     if args.serial and (args.scheduler or args.workers):
         raise ConfigError("--serial runs in this process: no --scheduler or --workers with it", key="--serial")
@@ -62,8 +62,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from ..paths import input_path, output_folder
-    from ..sweep.report import parse_aggregate, write_report
+    from ride_sim.cli.paths import input_path, output_folder
+    from ride_sim.sweep.report import parse_aggregate, write_report
 
     if args.verify is not None and args.verify < 1:
         raise ConfigError(f"must be >= 1, got {args.verify}", key="--verify")
@@ -77,8 +77,8 @@ def _cmd_report(args: argparse.Namespace) -> int:
     how = parse_aggregate(args.aggregate)
     extra, names = None, ()
     if args.verify:
-        from ..cosim import run as run_cosim
-        from ..sweep.verify import best_case_ids, verify
+        from ride_sim.app.cosim import run as run_cosim
+        from ride_sim.sweep.verify import best_case_ids, verify
 
         names = ("verify",)
 
@@ -98,7 +98,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
         print(f"{out}: {not_compared} of {len(summary['envelope'])} Pareto-front design(s) not compared with the "
               "envelope (the reason is in report.html and designs.csv)")
     if args.verify:
-        from ..sweep.verify import TOLERANCE
+        from ride_sim.sweep.verify import TOLERANCE
 
         if domain.domain_id is not None:
             print(f"verify: {domain.describe()}", flush=True)
@@ -120,8 +120,8 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _cmd_best(args: argparse.Namespace) -> int:
-    from ..paths import input_path
-    from ..sweep.report import (LABELS, METRICS, SPREAD, best_designs, conditions_note, load_designs, parse_aggregate,
+    from ride_sim.cli.paths import input_path
+    from ride_sim.sweep.report import (LABELS, METRICS, SPREAD, best_designs, conditions_note, load_designs, parse_aggregate,
                                 spread_rows, within_limits)
 
     if args.count < 1:
@@ -163,9 +163,9 @@ def _cmd_best(args: argparse.Namespace) -> int:
 
 
 def _cmd_envelope(args: argparse.Namespace) -> int:
-    from ..config import parse_overrides
-    from ..model import load_model
-    from ..sweep.envelope import Envelope, controller_distance, road_intensity
+    from ride_sim.core.config import parse_overrides
+    from ride_sim.core.model import load_model
+    from ride_sim.sweep.envelope import Envelope, controller_distance, road_intensity
 
     for key, value in (("--speed", args.speed), ("--rate", args.rate), ("--simulate-s", args.simulate_s)):
         if not (math.isfinite(value) and value > 0):

@@ -11,16 +11,16 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Iterator, Sequence
 
-from .. import config as cfg
-from ..config import parse_overrides
-from ..errors import ConfigError
-from .common import check_cluster_options, hertz, metres_per_second, names_help, positive_float, seconds, whole_number
+from ride_sim.core import config as cfg
+from ride_sim.core.config import parse_overrides
+from ride_sim.core.errors import ConfigError
+from ride_sim.cli.common import check_cluster_options, hertz, metres_per_second, names_help, positive_float, seconds, whole_number
 
 if TYPE_CHECKING:  # the commands import them when they run (ride_controller loads scipy): `--help` needs none
     from ride_controller.optimise import Scenario
     from ride_controller.pid import PIDController
 
-    from ..model import Model
+    from ride_sim.core.model import Model
 
 
 def _limit(text: str) -> float | None:
@@ -31,8 +31,8 @@ def _limit(text: str) -> float | None:
 
 def _tuned_model(args: argparse.Namespace) -> Model:
     """The model of ``--model`` and ``--set``, with the actuator delay checked for it."""
-    from ..limits import Budget, check_delay_for_model
-    from ..model import load_model
+    from ride_sim.app.limits import Budget, check_delay_for_model
+    from ride_sim.core.model import load_model
 
     model = load_model(args.model, parse_overrides(args.model_set) or None)
     if args.actuator_delay < 1:
@@ -110,7 +110,7 @@ def _scenario_keywords(args: argparse.Namespace, model: Model) -> dict[str, Any]
     """The make_scenario keywords of the tuning set (checked; the road by name, so a worker can sample it)."""
     from ride_controller.optimise import Limits
 
-    from .. import limits as budget_limits
+    from ride_sim.app import limits as budget_limits
 
     if args.realisations < 1:
         raise ConfigError("must be >= 1", source="argument", key="--realisations")
@@ -139,7 +139,7 @@ def _candidate_evaluator(args: argparse.Namespace, scheduler: str | None, make_j
     if scheduler is None and args.workers is None:
         yield None
         return
-    from ..sweep.tuning import cluster_evaluator
+    from ride_sim.sweep.tuning import cluster_evaluator
 
     with cluster_evaluator(make_job(), scheduler=scheduler, n_workers=args.workers) as (evaluator, where):
         if not args.quiet:
@@ -203,7 +203,7 @@ def _write_target(args: argparse.Namespace, family: str | None = None) -> Path |
     family only with --overwrite."""
     from ride_controller.controller_file import BLOCK_RE
 
-    from ..paths import output_file
+    from ride_sim.cli.paths import output_file
 
     if not args.write:
         return None
@@ -226,7 +226,7 @@ def _cmd_optimise(args: argparse.Namespace) -> int:
     from ride_controller.loader import build_controller
     from ride_controller.optimise import check_evaluations, make_scenario, optimise_pid
 
-    from ..paths import write_error
+    from ride_sim.cli.paths import write_error
 
     check_evaluations(args.max_evaluations)
     model = _tuned_model(args)
@@ -238,7 +238,7 @@ def _cmd_optimise(args: argparse.Namespace) -> int:
     held_out = _held_out_from_args(args, model, scenario)
 
     def job() -> Any:
-        from ..sweep.tuning import TuningJob
+        from ride_sim.sweep.tuning import TuningJob
 
         return TuningJob("pid", model, keywords, base=base, name=args.name)
 
@@ -290,7 +290,8 @@ def _cmd_passive(args: argparse.Namespace) -> int:
     from ride_controller.controller_file import result_comments
     from ride_controller.optimise import check_evaluations, make_scenario, optimise_passive, passive_problem
 
-    from ..paths import write_error, write_text_atomic
+    from ride_sim.cli.paths import write_error
+    from ride_sim.core.files import write_text_atomic
 
     check_evaluations(args.max_evaluations)
     model = _tuned_model(args)
@@ -306,7 +307,7 @@ def _cmd_passive(args: argparse.Namespace) -> int:
     held_out = _held_out_from_args(args, model, scenario)
 
     def job() -> Any:
-        from ..sweep.tuning import TuningJob
+        from ride_sim.sweep.tuning import TuningJob
 
         return TuningJob("passive", model, keywords, problem=passive_problem(
             args.model, parameters=params, base_overrides=overrides or None, controller_spec=controller_spec))

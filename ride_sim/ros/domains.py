@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
+from ride_sim.core.errors import ConfigError
 
 #: Domain ids handed out by :func:`reserve_domain` (inclusive bounds).
 DOMAIN_MIN = 1

@@ -1,7 +1,7 @@
 """Node parameters: one typed, described descriptor each, read back checked; typos refused.
 
-Every node of a run declares the run parameters (:class:`~ride_sim.runconfig.RunConfig`,
-described in :data:`~ride_sim.runconfig.RUN_PARAMETER_DOCS`), so one ROS 2 parameter file
+Every node of a run declares the run parameters (:class:`~ride_sim.core.runconfig.RunConfig`,
+described in :data:`~ride_sim.core.runconfig.RUN_PARAMETER_DOCS`), so one ROS 2 parameter file
 (``/**:`` section, see ``config/run/default.yaml``) configures them all, plus its own
 (:class:`NodeParameter`, in the file's section named after the node).
 
@@ -26,10 +26,10 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from ..errors import ConfigError
-from ..nodeparams import NodeParameter, run_parameters
-from ..nodeparams import kind as _kind
-from ..runconfig import RunConfig
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.parameters import NodeParameter, run_parameters
+from ride_sim.core.parameters import kind as _kind
+from ride_sim.core.runconfig import RunConfig
 
 # Parameters every rclpy node has, or that ROS tools set on any node.
 ROS_OWN_PARAMETERS = ("use_sim_time", "start_type_description_service", "start_parameter_event_publisher")

@@ -4,11 +4,11 @@
 
 Subscribes to the road (``/ride_sim/road``) and the actuator commands
 (``/ride_sim/actuator/commands``); publishes ``/clock``, the sensor signals (a message a step),
-the full state and every other output (in blocks of ``state_block_samples`` steps, ride_sim.blocks;
+the full state and every other output (in blocks of ``state_block_samples`` steps, ride_sim.wire.blocks;
 the last block, or a run's steps when it is stopped, goes out at the end), diagnostics and
 (latched) the run configuration. All the loop rules (which
-command acts when, the watchdog, road gaps) live in :class:`ride_sim.plant_loop.PlantLoop`; this
-node only moves messages in and out. See :mod:`ride_sim.topics` for the topics.
+command acts when, the watchdog, road gaps) live in :class:`ride_sim.core.plant_loop.PlantLoop`; this
+node only moves messages in and out. See :mod:`ride_sim.wire.topics` for the topics.
 
 lockstep: the node waits until every peer is connected (road, controller, recorder), then
 steps whenever the road sample and the command for the next step are in.
@@ -47,18 +47,20 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
-from .. import cdr
-from .. import topics as itf
-from ..blocks import Block, PlantBlocks
-from ..errors import ConfigError
-from ..nodeparams import PLANT as PARAMETERS
-from ..plant_loop import REJECT_SOURCE, PlantLoop
-from ..runconfig import dump_document
-from ..simtime import measurement_step, stamp_ns, step_of
-from . import runtime
-from .params import declare_run_parameters, usage
-from .qos import LATCHED_QOS, PEER_STREAM_QOS, STREAM_QOS, describe, loop_stream_qos
-from .sources import NAME_WAIT_S, PublisherNames, gid_key
+from ride_sim.wire import cdr
+from ride_sim.wire import topics as itf
+from ride_sim.wire.blocks import Block, PlantBlocks
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.parameters import PLANT as PARAMETERS
+from ride_sim.core.plant_loop import REJECT_SOURCE, PlantLoop
+from ride_sim.core.runconfig import dump_document
+from ride_sim.core.simtime import measurement_step, stamp_ns, step_of
+from ride_sim.ros import runtime
+from ride_sim.ros.params import declare_run_parameters, usage
+from ride_sim.ros.qos import LATCHED_QOS, PEER_STREAM_QOS, STREAM_QOS, describe, loop_stream_qos
+from ride_sim.wire.sources import NAME_WAIT_S, PublisherNames, gid_key
+from ride_road import road_for_run
+from ride_controller import controller_for_run
 
 RESEND_AFTER_S = 0.05  # lockstep: send a measurement again when its answer is this late
 EVENTS = ("command_source", "sim_time_on_time")  # recorded with the faults, but not faults: level OK
@@ -79,8 +81,8 @@ class PlantNode(Node):
         self.extra = extra
         cfg = self.config
         self.model = cfg.build_model()
-        road = cfg.build_road()
-        controller = cfg.build_controller(self.model)
+        road = road_for_run(cfg)
+        controller = controller_for_run(cfg, self.model)
         self.expect_commands = cfg.has_controller and bool(self.model.actuators)
         self.actuators = [a.name for a in self.model.actuators] if self.expect_commands else []
         self.sensor_names = cfg.sensor_names(self.model, controller)
@@ -142,7 +144,7 @@ class PlantNode(Node):
                                              runtime.guarded(self.on_road_with_info))
         self.recorder = runtime.RecorderWatch(self) if self.extra["expect_recorder"] else None
 
-        # the streams as exact CDR bytes, names serialised once (see ride_sim.cdr)
+        # the streams as exact CDR bytes, names serialised once (see ride_sim.wire.cdr)
         self.enc_sensors = cdr.JointStateEncoder(self.sensor_names, ("position",), frame_id=self.token)
         self.blocks = PlantBlocks(self.model, cfg.state_block_samples, self.rate)
         self.decoder = cdr.JointStateDecoder()
@@ -257,7 +259,7 @@ class PlantNode(Node):
         self.on_road(raw, info)
 
     def on_road(self, raw: bytes, info=None) -> None:
-        """A block of road samples (trajectory_msgs/JointTrajectory, see ride_sim.cdr.RoadBlockEncoder)."""
+        """A block of road samples (trajectory_msgs/JointTrajectory, see ride_sim.wire.cdr.RoadBlockEncoder)."""
         self.messages_in += 1
         try:
             block = cdr.decode_road_block(raw, self.road_decoder)
@@ -421,7 +423,7 @@ class PlantNode(Node):
             self.publish_faults(ns)
 
     def publish_block(self, block: Block | None) -> None:
-        """A full (or the last) block of state and outputs (ride_sim.blocks); the blocks are where
+        """A full (or the last) block of state and outputs (ride_sim.wire.blocks); the blocks are where
         non-finite outputs are found (once a block, not once a step)."""
         if block is None:
             return

@@ -16,7 +16,7 @@ play, seen in the ROS graph during the first ``discovery_s`` or while playing. A
 there would mix with the run's own bag. (This reads the graph; it is not access control: see
 the README on what the domain and the run token do and do not protect against.)
 
-Parameters (:data:`ride_sim.bag_parameters.PLAYER`; ``--help`` lists them): the file's
+Parameters (:data:`ride_sim.core.parameters.PLAYER`; ``--help`` lists them): the file's
 ``player:`` section or ``-p``; the run parameters of the ``/**`` section are tolerated.
 """
 
@@ -28,12 +28,12 @@ import sys
 import time
 from typing import Sequence
 
-from .. import topics as itf
-from ..bag_parameters import PLAYER
-from ..bags import BagReader
-from ..errors import ConfigError, one_line
-from . import runtime
-from .qos import LATCHED_QOS, STREAM_QOS
+from ride_sim.wire import topics as itf
+from ride_sim.core.parameters import PLAYER
+from ride_sim.bagio import BagReader
+from ride_sim.core.errors import ConfigError, one_line
+from ride_sim.ros import runtime
+from ride_sim.ros.qos import LATCHED_QOS, STREAM_QOS
 
 SUMMARY = """\
 Republish a rosbag2 bag's topics with their original timing (scaled by rate_factor), as the exact bytes
@@ -48,7 +48,7 @@ class LiveRunError(ConfigError):
 
 def _isolate(domain_id: int | None) -> int:
     """Localhost discovery in ``domain_id`` (default ROS_DOMAIN_ID, else 0), set before rclpy starts."""
-    from .domains import isolated_ros_env
+    from ride_sim.ros.domains import isolated_ros_env
 
     if domain_id is None:
         text = os.environ.get("ROS_DOMAIN_ID", "0") or "0"
@@ -226,7 +226,7 @@ def _play(node, context, stop, reader: BagReader, chosen: list[str], domain: int
 
 
 def usage() -> str:
-    from .params import usage as node_usage
+    from ride_sim.ros.params import usage as node_usage
 
     return node_usage("player", SUMMARY, PLAYER, run=False) + (
         "\nThe run parameters of the file's '/**:' section (model, road, rate_hz, ...) are accepted and not used.")
@@ -237,7 +237,7 @@ def main(args: Sequence[str] | None = None) -> int:
     from rclpy.node import Node
     from rclpy.utilities import remove_ros_args
 
-    from . import params as node_params
+    from ride_sim.ros import params as node_params
 
     argv = list(sys.argv if args is None else args)
     if runtime.wants_help(argv):

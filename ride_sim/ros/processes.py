@@ -27,8 +27,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from ..errors import ConfigError
-from .domains import PARENT_PID_ENV, DomainLease, check_isolated, isolated_ros_env, reserve_domain
+from ride_sim.core.errors import ConfigError
+from ride_sim.ros.domains import PARENT_PID_ENV, DomainLease, check_isolated, isolated_ros_env, reserve_domain
 
 # --------------------------------------------------------------------------------------------
 # Command lines

@@ -6,12 +6,12 @@ As a ROS 2 user runs it, with nothing but the run's parameter file::
 
 it records ride_sim's whole topic table into a new folder ``ride_sim_YYYY_MM_DD-HH_MM_SS``
 (like ``ros2 bag record``) and exits by itself once the run has ended. Its parameters
-(:data:`ride_sim.bag_parameters.RECORDER`, ``--help`` lists them) come from the file's
+(:data:`ride_sim.core.parameters.RECORDER`, ``--help`` lists them) come from the file's
 ``recorder:`` section or ``-p NAME:=VALUE``; the run parameters of the ``/**`` section are
 tolerated (it reads only ``executor`` and ``mode``).
 
 ``topics``: plain names take their type from the topic table
-(:data:`ride_sim.topics.TOPICS`) or, for other names, from the first publisher that
+(:data:`ride_sim.wire.topics.TOPICS`) or, for other names, from the first publisher that
 appears in the graph (its QoS is matched: transient-local and best-effort publishers too).
 ``"TOPIC|pkg/msg/Type"`` and ``"TOPIC|pkg/msg/Type|latched"`` name the type themselves. Latched
 topics are subscribed transient-local (:data:`~ride_sim.ros.qos.LATCHED_QOS`), the others with
@@ -62,7 +62,7 @@ prints one JSON line on stdout (:func:`summary_from_output` reads it)::
 
 ``finalised`` is true only when the bag was closed normally (index, metadata.yaml). A write that
 fails (a full disk) stops the recording at once: the error is logged in one line, the bag keeps
-(readable) what reached the disk before (:class:`~ride_sim.bags.BagWriteError`), ``finalised`` is
+(readable) what reached the disk before (:class:`~ride_sim.bagio.BagWriteError`), ``finalised`` is
 false, and the exit code is 1. Messages go to the ROS logger (console and /rosout); a mistake in
 the parameters is one line ``recorder: error: ...`` and exit code 2.
 """
@@ -83,15 +83,15 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .. import topics as itf
-from ..bag_parameters import RECORDER
-from ..bags import STORAGES, BagWriteError, BagWriter
-from ..bagio.layout import RECORDER_STALLS_KEY
-from ..errors import ConfigError, one_line
-from ..nodeparams import run_parameters
-from . import params as node_params
-from . import runtime
-from .qos import LATCHED_QOS, STREAM_QOS, recorder_qos, to_rosbags_qos
+from ride_sim.wire import topics as itf
+from ride_sim.core.parameters import RECORDER
+from ride_sim.bagio import STORAGES, BagWriteError, BagWriter
+from ride_sim.bagio.layout import RECORDER_STALLS_KEY
+from ride_sim.core.errors import ConfigError, one_line
+from ride_sim.core.parameters import run_parameters
+from ride_sim.ros import params as node_params
+from ride_sim.ros import runtime
+from ride_sim.ros.qos import LATCHED_QOS, STREAM_QOS, recorder_qos, to_rosbags_qos
 
 STAMPS = ("header", "receive")
 STATUS_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"

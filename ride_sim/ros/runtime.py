@@ -26,8 +26,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
-from ..errors import ConfigError
-from .processes import die_with_parent
+from ride_sim.core.errors import ConfigError
+from ride_sim.ros.processes import die_with_parent
 
 EXECUTORS = ("events", "single")
 
@@ -85,7 +85,7 @@ def guarded(callback: Callable[..., Any]) -> Callable[..., Any]:
         try:
             return callback(*args)
         except PublishTimeout as exc:
-            from ..errors import one_line
+            from ride_sim.core.errors import one_line
 
             _fatal.append(one_line(exc))
             if _current_stop is not None:
@@ -298,7 +298,7 @@ class RecorderWatch:
     def __init__(self, node, topic: str = "/recorder/status"):
         from diagnostic_msgs.msg import DiagnosticStatus
 
-        from .qos import LATCHED_QOS
+        from ride_sim.ros.qos import LATCHED_QOS
         self.counts: dict[str, int] = {}
         self.summaries: set[str] = set()
         self.heard = False  # a status came (so a recorder that is no longer there has left)
@@ -344,15 +344,15 @@ def node_main(name: str, make_node: Callable[[Any], Any], body: Callable[[Any, A
     exit code 1, and always shut down."""
     import sys
 
-    from .. import blas
-    from ..errors import one_line
+    from ride_sim.core import blas
+    from ride_sim.core.errors import one_line
 
     argv = list(sys.argv if args is None else args)
     if wants_help(argv):
         print(usage() if callable(usage) else (usage or f"usage: ros2 run ride_sim {name} [--ros-args ...]"))
         return 0
     # the node's products are small; OpenBLAS workers spinning after one would take a core from
-    # the middleware (see ride_sim.blas)
+    # the middleware (see ride_sim.core.blas)
     blas.limit_threads(1)
     context, stop, _ = init(argv)
     node = None
@@ -534,7 +534,7 @@ class InfoInbox:
         except PublishTimeout:
             raise
         except Exception as exc:  # noqa: BLE001 - one line, exit 1
-            from ..errors import one_line
+            from ride_sim.core.errors import one_line
 
             _fatal.append(f"handling a message: {type(exc).__name__}: {one_line(exc)}")
             if _current_stop is not None:

@@ -12,7 +12,7 @@
 The format is documented in ``docs/SWEEPS.md``.
 """
 
-from .check import load_sweep
-from .spec import Case, SweepSpec
+from ride_sim.sweep.check import load_sweep
+from ride_sim.sweep.spec import Case, SweepSpec
 
 __all__ = ["Case", "SweepSpec", "load_sweep"]

@@ -6,11 +6,11 @@ from __future__ import annotations
 import os
 from typing import Any
 
-from .. import config as cfg
-from ..errors import ConfigError
-from ..stability import check_closed_loop
-from . import evaluate
-from .spec import Axis, SweepSpec, parse_sweep
+from ride_sim.core import config as cfg
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.stability import check_closed_loop
+from ride_sim.sweep import evaluate
+from ride_sim.sweep.spec import Axis, SweepSpec, parse_sweep
 
 
 def _probe_values(axis: Axis) -> tuple:
@@ -59,7 +59,7 @@ def validate(spec: SweepSpec) -> None:
                               "give a longer duration_s or a shorter settle_s", source=spec.source,
                               key="base.settle_s" if scn.settle_s is not None else "base.duration_s")
     if spec.limits:  # a per-element limit must name a column of this sweep's result (its models' links, ...)
-        from .results import schema_for
+        from ride_sim.sweep.results import schema_for
 
         names = set(schema_for(spec).names)
         for key in spec.limits:

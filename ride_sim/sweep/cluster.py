@@ -2,7 +2,7 @@
 
 A LocalCluster has one worker process per core (or ``n_workers``), one thread each; Dask's nanny
 sets ``OMP/MKL/OPENBLAS_NUM_THREADS=1`` before a worker starts, and the tasks pin the loaded
-OpenBLAS pools to one thread as well (:func:`ride_sim.blas.limit_threads`), also on workers
+OpenBLAS pools to one thread as well (:func:`ride_sim.core.blas.limit_threads`), also on workers
 started by hand.
 """
 
@@ -12,7 +12,7 @@ import contextlib
 from dataclasses import dataclass
 from typing import Any, Iterator
 
-from ..errors import ConfigError
+from ride_sim.core.errors import ConfigError
 
 
 #: Dask settings of the sweep's own LocalCluster (an existing cluster keeps its own). Dask's

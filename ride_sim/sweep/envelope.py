@@ -27,7 +27,7 @@ are computed exactly (:func:`closed_loop_rms`, a linear loop) or from a long sim
 The quantities (the envelope's axes, all r.m.s. over the stationary response):
 
 - ``head_a_w_m_s2``: the Wk-weighted head acceleration (ISO 2631-1), with the Wk filter the
-  metrics use at this rate (:func:`ride_sim.analysis.iso2631.sos_coefficients`) appended to the
+  metrics use at this rate (:func:`ride_sim.core.iso2631.sos_coefficients`) appended to the
   state, so the Lyapunov r.m.s. is exactly the expected a_w of the simulated signal (without the
   start-up transient);
 - ``tyre_load_ratio_rms``: dynamic / static tyre load;
@@ -73,7 +73,7 @@ from typing import Any, Sequence
 import numpy as np
 import scipy.linalg
 
-from ..errors import ConfigError
+from ride_sim.core.errors import ConfigError
 
 N0_CYCLES_M = 0.1
 MIN_FORCE_WEIGHT = 1e-9      # per (force / force limit)^2: the Riccati equation needs R > 0
@@ -164,7 +164,7 @@ def wk_state_space(rate_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
     in cascade, each by ``scipy.signal.tf2ss``)."""
     from scipy import signal
 
-    from ..analysis.iso2631 import sos_coefficients
+    from ride_sim.core.iso2631 import sos_coefficients
 
     sos = sos_coefficients("Wk", rate_hz)
     A = np.zeros((0, 0))
@@ -284,9 +284,9 @@ class Rms:
 def _loop_on_road(model: Any, controller: Any, rate_hz: float, speed_m_s: float, outputs: Sequence[str],
                   actuator_delay_steps: int, cutoff_cycles_m: float = CUTOFF_CYCLES_M) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(A, G, C, Dv) of a linear loop on the module's road (:func:`with_road`), for the named plant outputs."""
-    from ..engine import actuator_columns, linear_controller_ss, sensor_columns
-    from ..lti import assemble_closed_loop
-    from ..plant import discretise
+    from ride_sim.core.engine import actuator_columns, linear_controller_ss, sensor_columns
+    from ride_sim.core.lti import assemble_closed_loop
+    from ride_sim.core.plant import discretise
 
     _quantity_rows(model)  # one contact
     A, Bfull, C, D = model.state_space()
@@ -328,8 +328,8 @@ def simulated_rms(model: Any, controller: Any, rate_hz: float, gd_n0_m3: float, 
                   duration_s: float, seed: int = 1, actuator_delay_steps: int = 1, settle_s: float = 5.0) -> Rms:
     """r.m.s. of a per-step ``engine.simulate`` run on :class:`WhiteVelocityRoad` (the first ``settle_s``
     dropped: the start-up transient); for loops that are not linear."""
-    from ..analysis.iso2631 import weight
-    from ..engine import simulate
+    from ride_sim.core.iso2631 import weight
+    from ride_sim.core.engine import simulate
 
     rows = _quantity_rows(model)
     road = WhiteVelocityRoad(gd_n0_m3, speed_m_s, rate_hz, seed)
@@ -354,7 +354,7 @@ class Envelope:
 
     def __init__(self, model: Any, rate_hz: float, gd_n0_m3: float, speed_m_s: float, *,
                  actuators: Sequence[str] | None = None, actuator_delay_steps: int = 1):
-        from ..plant import discretise
+        from ride_sim.core.plant import discretise
 
         if actuator_delay_steps < 1:
             raise ConfigError(f"must be >= 1, got {actuator_delay_steps}", key="actuator_delay_steps")
@@ -514,9 +514,9 @@ def controller_distance(env: Envelope, name: str, *, simulate_s: float, seed: in
     the force actuator, which bounds any force across the suspension, a damper's included."""
     from ride_controller.loader import build_controller
 
-    from .. import config as cfg
-    from ..engine import linear_controller_ss
-    from ..model import load_model
+    from ride_sim.core import config as cfg
+    from ride_sim.core.engine import linear_controller_ss
+    from ride_sim.core.model import load_model
 
     model = load_model(env.model.name, overrides=model_set) if model_set else env.model
     data, path = cfg.load("controllers", name)

@@ -48,9 +48,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..errors import ConfigError, one_line
-from .results import EncodedPart, encode_part
-from .spec import SETTLE_ISO_S, Case, Scenario
+from ride_sim.core.errors import ConfigError, one_line
+from ride_sim.sweep.results import EncodedPart, encode_part
+from ride_sim.sweep.spec import SETTLE_ISO_S, Case, Scenario
 
 _CACHE: dict[Any, Any] = {}
 METRIC_BLOCK = 16  # cases whose metrics are computed together (bounded memory)
@@ -83,10 +83,10 @@ def build_system(scn: Scenario) -> System:
         return hit
     from ride_controller.loader import build_controller
 
-    from .. import config as cfg
-    from ..engine import linear_controller_ss
-    from ..model import apply_overrides, load_model
-    from ..stability import closed_loop_spectral_radius
+    from ride_sim.core import config as cfg
+    from ride_sim.core.engine import linear_controller_ss
+    from ride_sim.core.model import apply_overrides, load_model
+    from ride_sim.core.stability import closed_loop_spectral_radius
 
     model = load_model(scn.model, overrides=dict(scn.model_set) or None)
     data, path = cfg.load("controllers", scn.controller)
@@ -169,7 +169,7 @@ class _Generated:
 def _limit_threads() -> None:
     """Single-threaded BLAS in this process, once: one worker per core, threads only fight."""
     if not _BLAS_LIMITED:
-        from ..blas import limit_threads
+        from ride_sim.core.blas import limit_threads
 
         limit_threads(1)
         _BLAS_LIMITED.append(True)
@@ -180,15 +180,15 @@ def metrics_rows(system: System, ys: Sequence[np.ndarray], rate_hz: float, settl
     of the samples at t >= ``settle_s`` (:func:`settle_samples`; the Wk weighting runs from t = 0).
 
     Only what a row holds, for every case and body at once: the Wk weighting of all the bodies'
-    accelerations is one call (:func:`ride_sim.analysis.iso2631.weight` along the last axis, the
+    accelerations is one call (:func:`ride_sim.core.iso2631.weight` along the last axis, the
     method ``segment_report`` picks), and a_w, VDV and MTVV use the formulas of
     :mod:`ride_sim.analysis.metrics` that ``segment_report`` applies to one signal, so a row equals
     ``segment_report`` of each body to rounding (tested to 1e-9) when ``settle_s`` is 0. What
     ``segment_report`` adds (settling time, overshoot, crest factor, ratios) is not computed. The
     same function computes ``--verify``'s metrics of a bag (:mod:`ride_sim.sweep.verify`).
     """
-    from ..analysis.iso2631 import weight
-    from ..analysis.metrics import comfort_reaction
+    from ride_sim.core.iso2631 import weight
+    from ride_sim.analysis.metrics import comfort_reaction
 
     n = len(ys)
     n_t = ys[0].shape[0] if n else 0
@@ -289,7 +289,7 @@ def _base_row(case: Case) -> dict[str, Any]:
 
 def _run_group(cases: list[Case]) -> list[dict[str, Any]]:
     """Cases that share one closed loop, sorted by road seed."""
-    from .. import engine
+    from ride_sim.core import engine
 
     scn = cases[0].scenario
     rows = [_base_row(c) for c in cases]
@@ -367,10 +367,10 @@ def warm_up() -> float:
     time); returns the seconds it took. Run on every worker before the first task."""
     t0 = time.perf_counter()
     _limit_threads()
-    from .. import engine
-    from ..analysis.metrics import segment_report
-    from ..controller import PassiveController
-    from ..model import load_model
+    from ride_sim.core import engine
+    from ride_sim.analysis.metrics import segment_report
+    from ride_sim.core.controller import PassiveController
+    from ride_sim.core.model import load_model
 
     model = load_model("quarter_car_2dof")
     road = build_road(Scenario("quarter_car_2dof", (), "iso8608_C", 1, None, "passive", (), 0.05, 1000.0, 1,

@@ -37,10 +37,10 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ..config import safe_load_text
-from ..errors import ConfigError, one_line
-from .results import read_metadata, read_result
-from .spec import LIMIT_COLUMNS, SweepSpec, is_limit_key, parse_sweep
+from ride_sim.core.config import safe_load_text
+from ride_sim.core.errors import ConfigError, one_line
+from ride_sim.sweep.results import read_metadata, read_result
+from ride_sim.sweep.spec import LIMIT_COLUMNS, SweepSpec, is_limit_key, parse_sweep
 
 OBJECTIVES = ("head_a_w_m_s2", "tyre_load_ratio_rms", "suspension_travel_peak_m")
 #: every metric aggregated per design (the ranking, the limits, the tables)
@@ -287,8 +287,8 @@ def _table(headers: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
 def _envelope_row(spec: Any, values: dict[str, Any], envelopes: dict[Any, Any]) -> list:
     """[how, head a_w r.m.s., tyre load ratio r.m.s., travel r.m.s., envelope's best head a_w, distance] of
     one design; ConfigError (its message is the row's note) where the comparison cannot be made."""
-    from .envelope import Envelope, closed_loop_rms, road_intensity
-    from .evaluate import build_road, build_system
+    from ride_sim.sweep.envelope import Envelope, closed_loop_rms, road_intensity
+    from ride_sim.sweep.evaluate import build_road, build_system
 
     heaviest = int(np.argmax([c.weight for c in spec.conditions]))  # the first of the heaviest conditions
     scn = spec.scenario_for({**values, **spec.condition_values(heaviest)}, 0)
@@ -382,7 +382,7 @@ def load_designs(result: Path, limit_pairs: Sequence[str] = (), how: str | None 
 
 def parse_aggregate(value: str | None) -> str | None:
     """``--aggregate``: mean, worst or pNN (None: the sweep file's)."""
-    from .spec import aggregate_name
+    from ride_sim.sweep.spec import aggregate_name
 
     if value is None:
         return None

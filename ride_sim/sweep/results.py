@@ -28,9 +28,9 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from .. import __version__
-from ..errors import ConfigError
-from .spec import SweepSpec
+from ride_sim import __version__
+from ride_sim.core.errors import ConfigError
+from ride_sim.sweep.spec import SweepSpec
 
 SEGMENT_METRICS = (("peak_m_s2", "float64"), ("a_w_m_s2", "float64"), ("vdv_m_s1_75", "float64"),
                    ("mtvv_m_s2", "float64"), ("comfort", "string"))
@@ -79,7 +79,7 @@ def schema_for(spec: SweepSpec):
     structure the metric columns (the union over the sweep's models), summaries, status."""
     import pyarrow as pa
 
-    from ..model import load_model
+    from ride_sim.core.model import load_model
 
     fields: list[Any] = [pa.field("case_id", pa.int64(), nullable=False)]
     for a in spec.axes:

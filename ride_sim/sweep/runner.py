@@ -27,12 +27,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterator, TextIO
 
-from .. import console
-from ..errors import ConfigError, one_line
-from .cluster import CONNECT_TIMEOUT_S, SchedulerLost, dask_client, wait_for_workers
-from .evaluate import run_chunk_encoded, warm_up
-from .results import EncodedPart, ResultStore
-from .spec import Case, SweepSpec
+from ride_sim.core import console
+from ride_sim.core.errors import ConfigError, one_line
+from ride_sim.sweep.cluster import CONNECT_TIMEOUT_S, SchedulerLost, dask_client, wait_for_workers
+from ride_sim.sweep.evaluate import run_chunk_encoded, warm_up
+from ride_sim.sweep.results import EncodedPart, ResultStore
+from ride_sim.sweep.spec import Case, SweepSpec
 
 #: Default cases per chunk: up to 64, fewer in a small sweep so that it still makes 16 chunks or
 #: more, rounded up to whole groups of realisations (those of one design on one condition in one chunk: their roads are

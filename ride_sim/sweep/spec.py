@@ -56,9 +56,9 @@ from typing import Any, Iterator
 
 import numpy as np
 
-from ..config import Section
-from ..errors import ConfigError
-from ..limits import MAX_STEPS
+from ride_sim.core.config import Section
+from ride_sim.core.errors import ConfigError
+from ride_sim.app.limits import MAX_STEPS
 
 #: Axis kinds besides model and controller dotted keys.
 NAMED_AXES = ("model", "road", "speed_m_s", "controller")

@@ -23,8 +23,8 @@ from ride_controller.optimise import (Figures, PassiveProblem, Scenario, make_sc
                                       pid_candidate_figures)
 from ride_controller.pid import PIDController
 
-from ..model import Model
-from .cluster import dask_client, wait_for_workers
+from ride_sim.core.model import Model
+from ride_sim.sweep.cluster import dask_client, wait_for_workers
 
 
 @dataclass
@@ -55,7 +55,7 @@ _WORKER_SCENARIO: dict[str, tuple[Scenario, DiscretePlant | None]] = {}
 def _scenario_of(job: TuningJob) -> tuple[Scenario, DiscretePlant | None]:
     hit = _WORKER_SCENARIO.get(job.token)
     if hit is None:
-        from ..blas import limit_threads
+        from ride_sim.core.blas import limit_threads
 
         limit_threads(1)  # one BLAS thread per worker thread, also on workers started by hand
         scenario = make_scenario(job.model, **job.scenario_keywords)

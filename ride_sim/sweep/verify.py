@@ -3,7 +3,7 @@
 The best designs are the report's first K (:func:`ride_sim.sweep.report.best_designs`: within every
 limit, lowest aggregate head a_w over the conditions), and of each its first case with status ``ok``
 (its first condition's lowest realisation): the design is verified, not the luckiest road. Each case is run by
-:func:`ride_sim.cosim.run` (passed in by ``ride-sim sweep report``: the co-simulation is a layer
+:func:`ride_sim.app.cosim.run` (passed in by ``ride-sim sweep report``: the co-simulation is a layer
 above the sweep) in lockstep (road, plant, controller and recorder nodes over DDS on
 this machine, recorded to a bag) with its scenario: the model with the case's overrides, the road
 with the case's seed and speed, the controller with the case's gains (written to a controller
@@ -35,8 +35,8 @@ def _controller_file(name: str, settings: Sequence[tuple[str, float]], folder: P
         return name
     import yaml
 
-    from .. import config as cfg
-    from ..model import apply_overrides
+    from ride_sim.core import config as cfg
+    from ride_sim.core.model import apply_overrides
 
     data, path = cfg.load("controllers", name)
     data = apply_overrides(data, dict(settings), source=str(path))
@@ -47,11 +47,11 @@ def _controller_file(name: str, settings: Sequence[tuple[str, float]], folder: P
 
 def verify_case(spec: Any, row: dict[str, Any], run_cosim: Callable[..., Any], work: Path,
                 domain_id: int | None = None) -> dict[str, Any]:
-    """One case through the co-simulation (``run_cosim``: :func:`ride_sim.cosim.run`, given by the
+    """One case through the co-simulation (``run_cosim``: :func:`ride_sim.app.cosim.run`, given by the
     command line, the layer above): the largest relative difference over the row's metrics."""
-    from ..analysis.rundata import load_run
-    from ..runconfig import RunConfig
-    from .evaluate import build_system, metrics_rows, settle_of
+    from ride_sim.analysis.rundata import load_run
+    from ride_sim.core.runconfig import RunConfig
+    from ride_sim.sweep.evaluate import build_system, metrics_rows, settle_of
 
     scn = spec.scenario_for(spec.row_values(row), int(row["realisation"]))
     assert scn.road_seed == row["road_seed"]
@@ -94,9 +94,9 @@ def verify(result: Path, case_ids: Sequence[int], run_cosim: Callable[..., Any],
            domain_id: int | None = None) -> list[dict[str, Any]]:
     """:func:`verify_case` for the given cases of a sweep result (:func:`best_case_ids`), in ROS domain
     ``domain_id`` (None: a free one)."""
-    from ..config import safe_load_text
-    from .results import read_metadata, read_result
-    from .spec import parse_sweep
+    from ride_sim.core.config import safe_load_text
+    from ride_sim.sweep.results import read_metadata, read_result
+    from ride_sim.sweep.spec import parse_sweep
 
     meta = read_metadata(result)
     spec = parse_sweep(safe_load_text(meta["ride_sim.sweep"], str(result)) or {}, source=str(result),

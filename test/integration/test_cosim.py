@@ -18,22 +18,24 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ride_sim import cosim
-from ride_sim import topics as itf
+from ride_sim.app import cosim
+from ride_sim.wire import topics as itf
 from ride_sim.analysis.rundata import load_run
-from ride_sim.bags import BagReader
-from ride_sim.comparison import max_relative_error
-from ride_sim.engine import simulate
-from ride_sim.runconfig import RunConfig
+from ride_sim.bagio import BagReader
+from ride_sim.core.comparison import max_relative_error
+from ride_sim.core.engine import simulate
+from ride_sim.core.runconfig import RunConfig
 from timing import LOCKSTEP_WATCHDOG_S
-from ride_sim.simtime import stamp_ns
+from ride_sim.core.simtime import stamp_ns
+from ride_road import road_for_run
+from ride_controller import controller_for_run
 
 pytestmark = pytest.mark.ros
 
 
 def offline(config: RunConfig):
     model = config.build_model()
-    result = simulate(model, config.build_road(), config.build_controller(model), duration_s=config.duration_s,
+    result = simulate(model, road_for_run(config), controller_for_run(config, model), duration_s=config.duration_s,
                       rate_hz=config.rate_hz, actuator_delay_steps=config.actuator_delay_steps,
                       tyre_lift_off=config.tyre_lift_off, bump_stops=config.bump_stops)
     return model, result
@@ -85,7 +87,7 @@ def test_every_published_message_is_recorded(lockstep_run):
 def test_road_blocks_in_the_bag_hold_every_step_once_as_the_plant_used_it(lockstep_run):
     from rosbags.rosbag2 import Reader
 
-    from ride_sim.cdr import decode_road_block
+    from ride_sim.wire.cdr import decode_road_block
 
     config, outcome = lockstep_run
     steps, z, vz = [], [], []
@@ -157,7 +159,7 @@ def test_bag_alone_reproduces_the_run(lockstep_run):
     run = load_run(outcome.bag)
     config = RunConfig.from_mapping(run.document["run"])
     model = run.model()  # rebuilt from the stored specification, not from config/
-    result = simulate(model, config.build_road(), config.build_controller(model), duration_s=config.duration_s,
+    result = simulate(model, road_for_run(config), controller_for_run(config, model), duration_s=config.duration_s,
                       rate_hz=config.rate_hz)
     assert max_relative_error(model, recorded_outputs(run, model), result.outputs) < 1e-9
 
@@ -190,7 +192,7 @@ def test_clock_every_n_steps_leaves_the_physics_unchanged(tmp_path):
 
 
 def cdr_clock_ns(raw: bytes) -> int:
-    from ride_sim import cdr
+    from ride_sim.wire import cdr
 
     return cdr.clock_stamp_ns(raw)
 
@@ -226,7 +228,7 @@ def test_realtime_run_reports_sane_latency_and_misses(tmp_path):
 
 
 def test_existing_bag_is_not_overwritten(tmp_path):
-    from ride_sim.errors import ConfigError
+    from ride_sim.core.errors import ConfigError
 
     bag = tmp_path / "keep"
     bag.mkdir()
@@ -420,14 +422,14 @@ def test_lockstep_with_sensor_models_equals_the_offline_engine(tmp_path):
     outcome = cosim.run(config, tmp_path / "bag", progress=False)
     assert outcome.complete, outcome.problems
     model = config.build_model()
-    expected = simulate(model, config.build_road(), config.build_controller(model), duration_s=config.duration_s,
+    expected = simulate(model, road_for_run(config), controller_for_run(config, model), duration_s=config.duration_s,
                         rate_hz=config.rate_hz, sensor_models=config.sensor_model_map(),
                         sensor_seed=config.sensor_seed)
     run = load_run(outcome.bag)
     assert max_relative_error(model, recorded_outputs(run, model), expected.outputs) < 1e-9
     assert run.document["sensor_models"]["seed"] == 7
     with BagReader(outcome.bag) as bag:
-        from ride_sim.cdr import JointStateDecoder
+        from ride_sim.wire.cdr import JointStateDecoder
 
         decoder = JointStateDecoder()
         readings = [decoder.decode(m.data) for m in bag.messages([itf.SENSORS.name])]
@@ -458,7 +460,7 @@ def test_lockstep_without_delay_and_with_sensor_models_equals_the_offline_engine
     # a late answer can only be the second answer to a measurement sent again (a busy machine)
     assert outcome.plant["commands_late"] <= outcome.plant["measurements_resent"]
     model = config.build_model()
-    expected = simulate(model, config.build_road(), config.build_controller(model), duration_s=config.duration_s,
+    expected = simulate(model, road_for_run(config), controller_for_run(config, model), duration_s=config.duration_s,
                         rate_hz=config.rate_hz, actuator_delay_steps=0, sensor_models=config.sensor_model_map(),
                         sensor_seed=config.sensor_seed)
     run = load_run(outcome.bag)

@@ -6,12 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ride_sim import cosim
+from ride_sim.app import cosim
 from ride_sim.analysis.rundata import load_run
-from ride_sim.comparison import max_relative_error
-from ride_sim.engine import simulate
-from ride_sim.runconfig import RunConfig
+from ride_sim.core.comparison import max_relative_error
+from ride_sim.core.engine import simulate
+from ride_sim.core.runconfig import RunConfig
 from timing import LOCKSTEP_WATCHDOG_S
+from ride_road import road_for_run
+from ride_controller import controller_for_run
 
 pytestmark = pytest.mark.ros
 
@@ -26,7 +28,7 @@ def test_lockstep_with_hardware_models_equals_offline(tmp_path, model_set, contr
     outcome = cosim.run(config, tmp_path / "bag", progress=False)
     assert outcome.complete, outcome.problems
     model = config.build_model()
-    expected = simulate(model, config.build_road(), config.build_controller(model), duration_s=config.duration_s,
+    expected = simulate(model, road_for_run(config), controller_for_run(config, model), duration_s=config.duration_s,
                         rate_hz=config.rate_hz, actuator_delay_steps=config.actuator_delay_steps)
     run = load_run(outcome.bag)
     got = [run.output(n) for n in model.output_names]

@@ -14,14 +14,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ride_sim import cosim
+from ride_sim.app import cosim
 from ride_sim.analysis.rundata import load_run
-from ride_sim.comparison import max_relative_error
-from ride_sim.engine import simulate
+from ride_sim.core.comparison import max_relative_error
+from ride_sim.core.engine import simulate
 from ride_sim.ros.domains import isolated_ros_env, reserve_domain
 from ride_sim.ros.processes import ProcessGroup
-from ride_sim.runconfig import RunConfig
+from ride_sim.core.runconfig import RunConfig
 from timing import LOCKSTEP_WATCHDOG_S
+from ride_controller import controller_for_run
+from ride_road import road_for_run
 
 pytestmark = pytest.mark.ros
 
@@ -79,7 +81,7 @@ def test_the_example_controller_in_lockstep_equals_the_offline_engine(tmp_path):
     assert outcome.plant["command_source"] == "/external_skyhook"
     assert outcome.plant["commands_rejected"] == 0 and outcome.plant["failsafe_steps"] == 0
     model = config.build_model()
-    expected = simulate(model, config.build_road(), ExampleLaw(3000.0), duration_s=config.duration_s,
+    expected = simulate(model, road_for_run(config), ExampleLaw(3000.0), duration_s=config.duration_s,
                         rate_hz=config.rate_hz)
     recorded = np.column_stack([run.output(n) for n in model.output_names])
     assert max_relative_error(model, recorded, expected.outputs) < 1e-9
@@ -135,7 +137,7 @@ def test_a_second_controller_is_named_and_rejected_and_the_physics_stays_right(t
     assert "/controller" in detail and "/controller2" in detail
     assert p["commands_rejected_by_reason"].get("source", 0) > 0
     model = config.build_model()
-    expected = simulate(model, config.build_road(), config.build_controller(model), duration_s=config.duration_s,
+    expected = simulate(model, road_for_run(config), controller_for_run(config, model), duration_s=config.duration_s,
                         rate_hz=config.rate_hz)
     recorded = np.column_stack([run.output(n) for n in model.output_names])
     assert max_relative_error(model, recorded, expected.outputs) < 1e-9
@@ -234,7 +236,7 @@ def test_forged_commands_are_rejected_counted_and_recorded(tmp_path, mode):
     if mode == "realtime":  # (how much the real controller's commands acted depends on the machine's load)
         return
     model = config.build_model()
-    expected = simulate(model, config.build_road(), config.build_controller(model), duration_s=config.duration_s,
+    expected = simulate(model, road_for_run(config), controller_for_run(config, model), duration_s=config.duration_s,
                         rate_hz=config.rate_hz)
     recorded = np.column_stack([run.output(n) for n in model.output_names])
     assert max_relative_error(model, recorded, expected.outputs) < 1e-9

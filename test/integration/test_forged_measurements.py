@@ -15,16 +15,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ride_sim import cosim
-from ride_sim import topics as itf
+from ride_sim.app import cosim
+from ride_sim.wire import topics as itf
 from ride_sim.analysis.rundata import load_run
-from ride_sim.bags import BagReader
-from ride_sim.comparison import max_relative_error
-from ride_sim.engine import simulate
+from ride_sim.bagio import BagReader
+from ride_sim.core.comparison import max_relative_error
+from ride_sim.core.engine import simulate
 from ride_sim.ros.domains import isolated_ros_env, reserve_domain
-from ride_sim.runconfig import RunConfig
-from ride_sim.simtime import step_of
+from ride_sim.core.runconfig import RunConfig
+from ride_sim.core.simtime import step_of
 from timing import LOCKSTEP_WATCHDOG_S
+from ride_road import road_for_run
+from ride_controller import controller_for_run
 
 pytestmark = pytest.mark.ros
 
@@ -80,7 +82,7 @@ def controller_summary(run) -> dict:
 
 def assert_equals_offline(config: RunConfig, run) -> None:
     model = config.build_model()
-    expected = simulate(model, config.build_road(), config.build_controller(model), duration_s=config.duration_s,
+    expected = simulate(model, road_for_run(config), controller_for_run(config, model), duration_s=config.duration_s,
                         rate_hz=config.rate_hz)
     recorded = np.column_stack([run.output(n) for n in model.output_names])
     assert max_relative_error(model, recorded, expected.outputs) < 1e-9
@@ -170,7 +172,7 @@ def test_in_realtime_a_forger_acts_on_no_step(tmp_path):
     summary = controller_summary(run)
     assert summary["error"] == "" and summary["measurements_rejected"] > 0
     model = config.build_model()
-    controller = config.build_controller(model)
+    controller = controller_for_run(config, model)
     with BagReader(outcome.bag) as bag:
         commands = [(m.data.header.stamp.sec * 10**9 + m.data.header.stamp.nanosec, m.data.header.frame_id,
                      np.array(m.data.name), np.array(m.data.effort))

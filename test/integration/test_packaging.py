@@ -24,7 +24,7 @@ def test_colcon_install_tree_has_executables_and_ament_marker(colcon_install):
 
 def test_installed_package_finds_its_shipped_config(colcon_install):
     site = next((colcon_install / "ride_sim" / "lib").glob("python3*/site-packages"))
-    code = "from ride_sim.config import config_root; print(config_root())"
+    code = "from ride_sim.core.config import config_root; print(config_root())"
     env = dict(os.environ, PYTHONPATH=str(site))
     out = subprocess.run([sys.executable, "-c", code], cwd="/", env=env, capture_output=True, text=True, check=True)
     assert Path(out.stdout.strip()) == colcon_install / "ride_sim" / "share" / "ride_sim" / "config"

@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from ride_sim.topics import markdown_table
+from ride_sim.wire.topics import markdown_table
 
 ROOT = Path(__file__).resolve().parents[2]
 README = (ROOT / "README.md").read_text()

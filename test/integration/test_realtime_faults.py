@@ -9,9 +9,9 @@ import time
 
 import pytest
 
-from ride_sim import cosim
+from ride_sim.app import cosim
 from ride_sim.analysis.rundata import load_run
-from ride_sim.runconfig import RunConfig
+from ride_sim.core.runconfig import RunConfig
 
 pytestmark = pytest.mark.ros
 

@@ -15,13 +15,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ride_sim import cosim
-from ride_sim import topics as itf
+from ride_sim.app import cosim
+from ride_sim.wire import topics as itf
 from ride_sim.analysis.rundata import load_run
-from ride_sim.bags import BagReader
-from ride_sim.errors import ConfigError
+from ride_sim.bagio import BagReader
+from ride_sim.core.errors import ConfigError
 from ride_sim.ros.domains import isolated_ros_env, reserve_domain
-from ride_sim.runconfig import RunConfig
+from ride_sim.core.runconfig import RunConfig
+from ride_controller import controller_for_run
+from ride_road import road_for_run
 
 pytestmark = pytest.mark.ros
 
@@ -222,8 +224,8 @@ class PassiveFrom:
 def test_long_run_controller_killed_equals_offline_run_turning_passive(tmp_path):
     # the case: 30 s, a 5 s watchdog, the controller killed at 10 s; the road must go on
     # (not one held sample) and the bag must equal an offline run that turns passive at the trip
-    from ride_sim.comparison import max_relative_error
-    from ride_sim.engine import simulate
+    from ride_sim.core.comparison import max_relative_error
+    from ride_sim.core.engine import simulate
 
     # (at 500 Hz: the same 30 s, 5 s and 10 s as the case, in half the steps; pid_tuned is tuned at 1 kHz,
     # but any law shows whether the bag equals the offline run)
@@ -243,8 +245,8 @@ def test_long_run_controller_killed_equals_offline_run_turning_passive(tmp_path)
     force = run.output("actuator.suspension.force")
     assert np.abs(force[:trip_step]).max() > 1.0 and np.all(force[trip_step:] == 0.0)  # active, then passive
     model = config.build_model()
-    controller = PassiveFrom(config.build_controller(model), trip_step, config.actuator_delay_steps)
-    expected = simulate(model, config.build_road(), controller, duration_s=config.duration_s, rate_hz=config.rate_hz,
+    controller = PassiveFrom(controller_for_run(config, model), trip_step, config.actuator_delay_steps)
+    expected = simulate(model, road_for_run(config), controller, duration_s=config.duration_s, rate_hz=config.rate_hz,
                         actuator_delay_steps=config.actuator_delay_steps)
     recorded = np.column_stack([run.output(n) for n in model.output_names])
     assert max_relative_error(model, recorded, expected.outputs) < 1e-9

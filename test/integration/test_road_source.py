@@ -12,13 +12,15 @@ import sys
 import numpy as np
 import pytest
 
-from ride_sim import cosim
+from ride_sim.app import cosim
 from ride_sim.analysis.rundata import load_run
-from ride_sim.comparison import max_relative_error
-from ride_sim.engine import simulate
+from ride_sim.core.comparison import max_relative_error
+from ride_sim.core.engine import simulate
 from ride_sim.ros.domains import isolated_ros_env, reserve_domain
-from ride_sim.runconfig import RunConfig
+from ride_sim.core.runconfig import RunConfig
 from timing import LOCKSTEP_WATCHDOG_S
+from ride_controller import controller_for_run
+from ride_road import road_for_run
 
 pytestmark = pytest.mark.ros
 
@@ -89,7 +91,7 @@ def test_a_road_publisher_already_in_the_domain_never_becomes_the_road(tmp_path,
     z = run.output("road.wheel.z")
     assert not np.any(z == FORGED_Z_M)  # no step drove on the forged road
     model = config.build_model()
-    expected = simulate(model, config.build_road(), config.build_controller(model), duration_s=config.duration_s,
+    expected = simulate(model, road_for_run(config), controller_for_run(config, model), duration_s=config.duration_s,
                         rate_hz=config.rate_hz)
     # realtime: the road node's samples arrive in time on a quiet machine, but on a loaded one a
     # sample can be held (ZOH of the previous one): what acted is the real road, held or not

@@ -1,4 +1,4 @@
-"""The closed loop as one LTI system against the engine's per-sample loop, and against ride_sim.lti."""
+"""The closed loop as one LTI system against the engine's per-sample loop, and against ride_sim.core.lti."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ import pytest
 
 from ride_controller import build_controller, load_controller
 from ride_controller.closed_loop import build_closed_loop
-from ride_sim.engine import simulate
-from ride_sim.lti import closed_loop as lti_closed_loop
-from ride_sim.model import load_model
+from ride_sim.core.engine import simulate
+from ride_sim.core.lti import closed_loop as lti_closed_loop
+from ride_sim.core.model import load_model
 
 RATE = 500.0
 

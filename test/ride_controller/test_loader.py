@@ -9,8 +9,8 @@ import pytest
 
 from ride_controller import PassiveController, PIDController, build_controller, load_controller
 from ride_controller.signals import parse_measurement
-from ride_sim.errors import ConfigError
-from ride_sim.model import load_model
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.model import load_model
 
 
 @pytest.fixture(scope="module")

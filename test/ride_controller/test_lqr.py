@@ -8,8 +8,8 @@ import scipy.linalg
 
 from ride_controller import build_controller
 from ride_controller.closed_loop import build_closed_loop
-from ride_sim.engine import simulate
-from ride_sim.model import load_model
+from ride_sim.core.engine import simulate
+from ride_sim.core.model import load_model
 
 RATE = 200.0   # a low rate makes the delay and the cross term matter
 WEIGHTS = {"body.z.acc": 1.0, "suspension.deflection": 2.0e3, "tyre.deflection": 1.0e4}

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from ride_controller.measurements import (REJECT_MALFORMED, REJECT_STAMP, REJECT_TOKEN, MeasurementGate)
-from ride_sim.cdr import JointStateDecoder, JointStateEncoder
-from ride_sim.simtime import stamp_ns
+from ride_sim.wire.cdr import JointStateDecoder, JointStateEncoder
+from ride_sim.core.simtime import stamp_ns
 
 RATE = 1000.0
 SIGNALS = ["body.z.acc", "body.z.vel", "wheel.z.pos"]

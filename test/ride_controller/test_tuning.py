@@ -16,12 +16,12 @@ from ride_controller.controller_file import pid_yaml_block, write_controller_blo
 from ride_controller.optimise import Limits, evaluate_engine, evaluate_linear, make_scenario, optimise_passive, optimise_pid
 from ride_controller.ziegler_nichols import ziegler_nichols
 from ride_road import build_road
-from ride_sim import config as cfg
-from ride_sim.analysis.iso2631 import weight
+from ride_sim.core import config as cfg
+from ride_sim.core.iso2631 import weight
 from ride_sim.cli.tune import add_tune_commands
-from ride_sim.engine import simulate
-from ride_sim.errors import ConfigError
-from ride_sim.model import load_model
+from ride_sim.core.engine import simulate
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.model import load_model
 
 RATE = 1000.0
 P_ONLY = {"type": "pid", "loops": {"body": {"measure": "body.z.vel", "gains": {"p": 1.0}, "actuators": "suspension"}}}

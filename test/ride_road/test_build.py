@@ -9,8 +9,8 @@ import pytest
 import yaml
 
 from ride_road import Contact, RoadProfile, build_road, load_road, shipped_roads
-from ride_sim import config
-from ride_sim.errors import ConfigError
+from ride_sim.core import config
+from ride_sim.core.errors import ConfigError
 
 EXPECTED = {"seed_sine_bump", "half_sine_bump", "haversine_bump", "step", "pothole", "sine", "sine_sweep",
             "iso8608_C_filtered_noise", "measured_example", *(f"iso8608_{c}" for c in "ABCDEFGH")}

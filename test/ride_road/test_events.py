@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from ride_road import Contact, build_road
-from ride_sim.errors import ConfigError
+from ride_sim.core.errors import ConfigError
 
 LEAD = [Contact("wheel")]
 
@@ -178,7 +178,7 @@ def test_bad_event_descriptions_name_the_key(spec, key):
 def test_ideal_step_with_hold_carries_its_rise_in_one_sample():
     """Sum of dz/dt * hold over the run = the jump (the held velocity integrates to z)."""
     from ride_road.build import build_road
-    from ride_sim.contact import Contact
+    from ride_sim.core.contact import Contact
 
     road = build_road({"type": "step", "height_m": 0.04, "rise_length_m": 0.0, "start_m": 1.0005, "speed_m_s": 10.0})
     t = np.arange(400) / 1000.0
@@ -197,7 +197,7 @@ def test_ideal_step_with_hold_carries_its_rise_in_one_sample():
 def test_half_sine_bump_velocity_samples_sum_to_its_net_rise():
     """Both edges carry the bump's own slope (+-A pi V / l), so sum(dz/dt) dt = 0 = net rise."""
     from ride_road.build import build_road
-    from ride_sim.contact import Contact
+    from ride_sim.core.contact import Contact
 
     a, length, v = 0.05, 1.0, 20.0
     road = build_road({"type": "half_sine_bump", "amplitude_m": a, "length_m": length, "start_m": 10.0,

@@ -9,7 +9,7 @@ import pytest
 
 from ride_road import build_road, load_road
 from ride_road.iso8608 import chirp_sum
-from ride_sim.model import load_model
+from ride_sim.core.model import load_model
 
 ROAD = {"type": "iso8608", "class": "D", "harmonics": 2000, "seed": 3}
 

@@ -33,7 +33,7 @@ import pytest
 from scipy.signal import welch
 
 from ride_road import Contact, build_road
-from ride_sim.errors import ConfigError
+from ride_sim.core.errors import ConfigError
 
 CLASSES = "ABCDEFGH"
 N0 = 0.1

@@ -9,7 +9,7 @@ import pytest
 
 from ride_road import Contact, build_road, load_road
 from ride_road.measured import read_profile_csv
-from ride_sim.errors import ConfigError
+from ride_sim.core.errors import ConfigError
 
 
 def write(tmp_path, text, name="road.csv"):

@@ -56,7 +56,7 @@ def test_a_road_publishes_nothing_after_its_summary_counts_are_taken(make_node):
     # a starved road spinning to deliver its last messages still receives late /clock messages:
     # answering them would put road messages in the bag that its summary does not count
     from ride_road.node import RoadNode
-    from ride_sim import cdr
+    from ride_sim.wire import cdr
 
     road = make_node(RoadNode, mode="realtime")
     road.on_clock(cdr.clock_cdr(0))
@@ -78,7 +78,7 @@ def test_a_road_starts_only_once_its_clock_reader_has_matched_the_plants_writer(
     from trajectory_msgs.msg import JointTrajectory
 
     from ride_road.node import RoadNode
-    from ride_sim import topics as itf
+    from ride_sim.wire import topics as itf
     from ride_sim.ros.qos import PEER_STREAM_QOS, STREAM_QOS
 
     road = make_node(RoadNode, mode="lockstep")

@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import quad
 
 from ride_road import build_road
-from ride_sim.errors import ConfigError
+from ride_sim.core.errors import ConfigError
 
 BREAKS = [[0.0, 5.0], [2.0, 25.0], [4.5, 25.0], [6.0, 0.0], [7.0, 3.0]]
 

@@ -1,4 +1,4 @@
-"""ride_sim.blas: the process's OpenBLAS pools can be limited to one thread at run time."""
+"""ride_sim.core.blas: the process's OpenBLAS pools can be limited to one thread at run time."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import subprocess
 import sys
 import textwrap
 
-from ride_sim import blas
+from ride_sim.core import blas
 
 
 def test_limit_threads_sets_every_loaded_pool_and_products_stay_on_the_calling_thread():

@@ -1,11 +1,11 @@
-"""ride_sim.blocks: the plant's state and outputs messages, a block of steps each."""
+"""ride_sim.wire.blocks: the plant's state and outputs messages, a block of steps each."""
 
 import numpy as np
 import pytest
 
-from ride_sim.blocks import PlantBlocks, StateOutputBlocks
-from ride_sim.runconfig import RunConfig
-from ride_sim.topics import outputs_topic_names
+from ride_sim.wire.blocks import PlantBlocks, StateOutputBlocks
+from ride_sim.core.runconfig import RunConfig
+from ride_sim.wire.topics import outputs_topic_names
 
 
 def _model():

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from ride_sim.cdr import (JointStateDecoder, TrajectoryBlockDecoder, JointStateEncoder, RoadBlockEncoder, TrajectoryBlockEncoder, clock_cdr,
+from ride_sim.wire.cdr import (JointStateDecoder, TrajectoryBlockDecoder, JointStateEncoder, RoadBlockEncoder, TrajectoryBlockEncoder, clock_cdr,
                            clock_stamp_ns, decode_road_block, decode_trajectory_block)
 
 STORE = get_typestore(Stores.ROS2_KILTED if hasattr(Stores, "ROS2_KILTED") else Stores.LATEST)

@@ -135,7 +135,7 @@ def _help(capsys, *path):
 @pytest.mark.parametrize("path", [("run",), ("simulate",), ("tune", "optimise"), ("tune", "passive"),
                                   ("road", "export"), ("sweep", "envelope")])
 def test_every_name_option_lists_every_shipped_name(capsys, path):
-    from ride_sim.config import shipped_names
+    from ride_sim.core.config import shipped_names
 
     text = _help(capsys, *path)
     for kind in ("models", "controllers", "roads"):
@@ -148,7 +148,7 @@ def test_every_name_option_lists_every_shipped_name(capsys, path):
 
 
 def test_controller_list_and_road_list_name_every_shipped_one(capsys):
-    from ride_sim.config import shipped_names
+    from ride_sim.core.config import shipped_names
 
     for kind, argv in (("controllers", ["controller", "list"]), ("roads", ["road", "list"])):
         assert main(argv) == 0

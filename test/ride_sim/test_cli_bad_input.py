@@ -104,7 +104,7 @@ import time  # noqa: E402
 from readonly_fs import read_only_folder  # noqa: E402
 from yaml_inputs import alias_bomb  # noqa: E402
 
-from ride_sim import limits  # noqa: E402
+from ride_sim.app import limits  # noqa: E402
 from ride_sim.cli import main  # noqa: E402
 
 
@@ -284,7 +284,7 @@ def test_simulate_and_road_export_do_not_overwrite_without_the_flag(capsys, tmp_
 def test_plot_analysis_and_tuned_gains_are_not_overwritten_without_the_flag(capsys, tmp_path):
     import shutil
 
-    from ride_sim.config import config_root
+    from ride_sim.core.config import config_root
 
     png = tmp_path / "p.png"
     png.write_bytes(b"mine")
@@ -390,7 +390,7 @@ def test_allow_large_lifts_the_budget(capsys, tmp_path, monkeypatch):
     refused(capsys, sim, "500 steps", "limit of 100 steps", "--allow-large")
     assert main(sim + ["--allow-large"]) == 0
 
-    import ride_sim.cosim as cosim
+    import ride_sim.app.cosim as cosim
 
     calls = []
 
@@ -407,7 +407,7 @@ def test_allow_large_lifts_the_budget(capsys, tmp_path, monkeypatch):
 
 # ----------------------------------------------------------------------------------------------
 # issue 30, item 6: half-written outputs. Every file is written to a temporary name beside it and
-# renamed into place when complete (ride_sim.paths.atomic_output): a full disk leaves the old file
+# renamed into place when complete (ride_sim.core.files.atomic_output): a full disk leaves the old file
 # (replaced with --overwrite) intact and no partial file.
 
 def _names(folder):
@@ -445,7 +445,7 @@ def test_every_file_writer_failing_part_way_leaves_the_old_file(capsys, tmp_path
     from matplotlib.figure import Figure
 
     import ride_road.export as road_export
-    from ride_sim import engine
+    from ride_sim.core import engine
 
     old = b"the old file"
     cases = [
@@ -476,7 +476,7 @@ def test_every_file_writer_failing_part_way_leaves_the_old_file(capsys, tmp_path
 def test_tuned_passive_parameters_and_the_analysis_are_written_whole(capsys, tmp_path, monkeypatch):
     import errno
 
-    import ride_sim.paths as paths
+    import ride_sim.cli.paths as paths
 
     real = paths.os.replace
 
@@ -521,7 +521,7 @@ def test_set_values_that_used_to_mislead_or_pass(capsys, tmp_path, setting, word
 
 
 def test_a_whole_body_given_by_set_is_taken():
-    from ride_sim.model import load_model
+    from ride_sim.core.model import load_model
 
     before = load_model("quarter_car")
     after = load_model("quarter_car", {"bodies.body": {"mass_kg": 300, "label": "b", "group": "vehicle"}})
@@ -548,7 +548,7 @@ def test_a_key_given_twice_in_any_file(capsys, tmp_path, kind):
 
 
 def test_run_without_road_says_which_road_and_model_it_takes(capsys, tmp_path, monkeypatch):
-    import ride_sim.cosim as cosim
+    import ride_sim.app.cosim as cosim
 
     calls = []
 
@@ -578,7 +578,7 @@ def test_run_without_road_says_which_road_and_model_it_takes(capsys, tmp_path, m
     (["--clock-period", str(2**63)], ["clock_period_steps"]),
 ])
 def test_bad_run_parameters_are_refused_before_any_node_starts(capsys, tmp_path, monkeypatch, args, words):
-    import ride_sim.cosim as cosim
+    import ride_sim.app.cosim as cosim
 
     def no_nodes(*a, **k):
         raise AssertionError("a node was started")

@@ -1,4 +1,4 @@
-"""ride_sim.config: the one YAML loader every user file goes through, safe against hostile input."""
+"""ride_sim.core.config: the one YAML loader every user file goes through, safe against hostile input."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import pytest
 import yaml
 from yaml_inputs import alias_bomb
 
-from ride_sim import config
-from ride_sim.errors import ConfigError
+from ride_sim.core import config
+from ride_sim.core.errors import ConfigError
 
 
 def write(tmp_path, name, data):

@@ -1,11 +1,11 @@
-"""What a finished run reports (ride_sim.cosim): short and extra topics, the fault lines of either
+"""What a finished run reports (ride_sim.app.cosim): short and extra topics, the fault lines of either
 mode, and why a node ended, without running nodes."""
 
 from __future__ import annotations
 
 import signal
 
-from ride_sim import cosim
+from ride_sim.app import cosim
 
 
 def test_more_messages_than_published_is_extra_not_short():

@@ -1,4 +1,4 @@
-"""ride_sim.cosim's wait for the nodes: a node that has printed its final summary but never
+"""ride_sim.app.cosim's wait for the nodes: a node that has printed its final summary but never
 exits (rclpy's teardown was seen to spin for good, and a Fast DDS deadlock can hold it) is
 stopped, and the run goes on; one stopped before its summary says so is a problem."""
 
@@ -8,9 +8,9 @@ import json
 import sys
 import time
 
-from ride_sim import cosim
+from ride_sim.app import cosim
 from ride_sim.ros.processes import ProcessGroup
-from ride_sim.runconfig import RunConfig
+from ride_sim.core.runconfig import RunConfig
 
 HUNG_AFTER_SUMMARY = f"""
 print({json.dumps({"node": "plant", "counts": {}, "all_delivered": True})!r}, flush=True)

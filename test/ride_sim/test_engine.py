@@ -7,9 +7,9 @@ import pytest
 import scipy.signal
 
 from ride_road import load_road
-from ride_sim.comparison import max_relative_error
-from ride_sim.engine import simulate, simulate_batch
-from ride_sim.model import load_model
+from ride_sim.core.comparison import max_relative_error
+from ride_sim.core.engine import simulate, simulate_batch
+from ride_sim.core.model import load_model
 
 
 def test_npz_holds_time_every_input_and_output(tmp_path):
@@ -78,7 +78,7 @@ def test_batch_equals_single_runs():
 
 
 def test_negative_actuator_delay_is_refused():
-    from ride_sim.errors import ConfigError
+    from ride_sim.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match="actuator_delay_steps.*>= 0"):
         simulate(load_model("quarter_car"), load_road("flat"), duration_s=0.1, rate_hz=100.0, actuator_delay_steps=-1)
@@ -102,7 +102,7 @@ def test_zero_delay_velocity_feedback_acts_in_the_same_step():
 
 def test_zero_delay_refused_with_one_line_on_an_acceleration_sensor():
     from ride_controller.loader import build_controller
-    from ride_sim.errors import ConfigError
+    from ride_sim.core.errors import ConfigError
 
     model = load_model("quarter_car_2dof")
     ctl = build_controller({"name": "acc", "type": "pid", "loops": {"b": {
@@ -132,8 +132,8 @@ def test_batch_engine_keeps_an_ideal_steps_impulse_like_the_per_step_engine():
     one-sample velocity pulse that carries the tyre damper's impulse c * jump is there, and the
     batch equals the per-step engine."""
     from ride_road.build import build_road
-    from ride_sim import engine as eng
-    from ride_sim.model import load_model as load
+    from ride_sim.core import engine as eng
+    from ride_sim.core.model import load_model as load
 
     model = load("quarter_car_2dof")
     road = build_road({"type": "step", "speed_m_s": 20.0, "height_m": 0.03, "rise_length_m": 0.0, "start_m": 10.0,

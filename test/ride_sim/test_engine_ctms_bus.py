@@ -18,10 +18,12 @@ import scipy.signal
 
 from ride_controller.loader import build_controller
 from ride_road.build import build_road
-from ride_sim.engine import simulate
-from ride_sim.errors import ConfigError
-from ride_sim.model import build_model
+from ride_sim.core.engine import simulate
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.model import build_model
 from timing import LOCKSTEP_WATCHDOG_S
+from ride_road import road_for_run
+from ride_controller import controller_for_run
 
 M1, M2, K1, B1, K2, B2 = 2500.0, 320.0, 80_000.0, 350.0, 500_000.0, 15_020.0
 KD, KP, KI = 208_025.0, 832_100.0, 624_075.0
@@ -136,8 +138,8 @@ def test_ideal_step_without_its_impulse_is_11_percent_low():
     """What the issue measured: dropping the b2 * step impulse (no hold) gives about 8.57 mm."""
     model = bus_model()
     road = build_road(STEP_ROAD)
-    from ride_sim.engine import LoopStepper, actuator_columns, sensor_columns
-    from ride_sim.plant import Plant
+    from ride_sim.core.engine import LoopStepper, actuator_columns, sensor_columns
+    from ride_sim.core.plant import Plant
 
     t = np.arange(3000) / RATE_HZ
     z, vz = road.sample(t, model.contacts)  # no hold_s: dz/dt = 0 at the jump
@@ -163,7 +165,7 @@ def test_zero_delay_refused_on_an_acceleration_loop():
 
 def test_zero_delay_batch_equals_the_per_step_loop():
     """The LTI path without delay (state [x, xc]) against the engine's per-step loop."""
-    from ride_sim.engine import simulate_batch
+    from ride_sim.core.engine import simulate_batch
 
     model = bus_model()
     road = build_road({"type": "haversine_bump", "amplitude_m": 0.05, "length_m": 2.0, "start_m": 2.0,
@@ -185,13 +187,13 @@ def test_doubled_gains_without_delay_in_lockstep_equal_the_offline_engine(tmp_pa
     the measured deflection rate)."""
     import yaml
 
-    from ride_sim.comparison import max_relative_error
-    from ride_sim import cosim
+    from ride_sim.core.comparison import max_relative_error
+    from ride_sim.app import cosim
     from ride_sim.analysis.rundata import load_run
-    from ride_sim.bags import BagReader
-    from ride_sim import topics as itf
-    from ride_sim.cdr import JointStateDecoder
-    from ride_sim.runconfig import RunConfig
+    from ride_sim.bagio import BagReader
+    from ride_sim.wire import topics as itf
+    from ride_sim.wire.cdr import JointStateDecoder
+    from ride_sim.core.runconfig import RunConfig
 
     files = {}
     for name, spec in (("model", bus_spec()), ("road", STEP_ROAD), ("controller", pid_spec(2.0))):
@@ -205,7 +207,7 @@ def test_doubled_gains_without_delay_in_lockstep_equal_the_offline_engine(tmp_pa
     # a late answer can only be the second answer to a measurement sent again (a busy machine)
     assert outcome.plant["commands_late"] <= outcome.plant["measurements_resent"]
     model = config.build_model()
-    expected = simulate(model, config.build_road(), config.build_controller(model), duration_s=config.duration_s,
+    expected = simulate(model, road_for_run(config), controller_for_run(config, model), duration_s=config.duration_s,
                         rate_hz=config.rate_hz, actuator_delay_steps=0)
     run = load_run(outcome.bag)
     recorded = np.column_stack([run.output(n) for n in model.output_names])
@@ -224,8 +226,8 @@ def test_zero_delay_in_the_cosimulation_is_refused_where_the_controller_reads_th
     sensor that force moves at once cannot be in it. One line, naming the key and the sensor."""
     import yaml
 
-    from ride_sim import cosim
-    from ride_sim.runconfig import RunConfig
+    from ride_sim.app import cosim
+    from ride_sim.core.runconfig import RunConfig
 
     spec = pid_spec(1.0)
     spec["loops"]["acc"] = {"measure": "body.z.acc", "gains": {"p": 1.0, "i": 0.0, "d": 0.0},

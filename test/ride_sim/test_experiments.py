@@ -10,12 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ride_sim import cli, experiments
+from ride_sim import cli
+from ride_sim.app import experiments
 from ride_sim.analysis import seed
 from ride_sim.analysis.rundata import load_run
-from ride_sim.engine import simulate_batch
-from ride_sim.model import load_model
-from ride_sim.scenario import load_road_for
+from ride_sim.core.engine import simulate_batch
+from ride_sim.core.model import load_model
+from ride_road import load_road
 
 pytestmark = pytest.mark.ros
 
@@ -118,7 +119,7 @@ def test_iso_class_prediction_matches_an_offline_ensemble():
     by_class = {r[0]: r for r in table.rows}
     i = table.columns.index("body RMS a m/s^2")
     assert by_class["B"][i] / by_class["A"][i] == pytest.approx(2.0)  # RMS grows as sqrt(Gd(n0))
-    road = load_road_for("iso8608_C")
+    road = load_road("iso8608_C")
     batch = simulate_batch(model, road, 6, seed=0, duration_s=20.0, rate_hz=500.0, outputs=["body.z.acc", "head.z.acc"])
     for name, col in (("body", i), ("head", table.columns.index("head RMS a m/s^2"))):
         sim = np.sqrt(np.mean(batch.output(f"{name}.z.acc")[:, 1000:] ** 2))
@@ -133,8 +134,8 @@ def test_controllers_must_start_with_passive(tmp_path, capsys):
 
 def test_hardware_table_is_the_functions_output(report):
     """The passive / semi-active / active table in the report: the numbers of
-    ride_sim.hardware_comparison (the README's function), at the report's run length."""
-    from ride_sim.hardware_comparison import hardware_comparison
+    ride_sim.app.hardware_comparison (the README's function), at the report's run length."""
+    from ride_sim.app.hardware_comparison import hardware_comparison
 
     _, out = report
     options = experiments.SeedOptions.quick()

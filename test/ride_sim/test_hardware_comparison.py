@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ride_sim.hardware_comparison import (README_END, README_START, ROADS, VARIANTS, hardware_comparison,
+from ride_sim.app.hardware_comparison import (README_END, README_START, ROADS, VARIANTS, hardware_comparison,
                                           replace_readme_block)
 
 README = (Path(__file__).resolve().parents[2] / "README.md").read_text()
@@ -24,7 +24,7 @@ def comparison():
 def test_readme_table_is_the_functions_output():
     """The README's rows of the linear variants, at the README's run length (10 s), are the
     function's. The whole block, semi-active rows included (minutes of CPU), is checked by
-    ``make bench``: python -m ride_sim.hardware_comparison --check-readme README.md."""
+    ``make bench``: python -m ride_sim.app.hardware_comparison --check-readme README.md."""
     assert README.count(README_START) == 1 and README.count(README_END) == 1
     block = README[README.index(README_START):README.index(README_END)]
     linear = [v for v in VARIANTS if not v.semi_active]
@@ -32,7 +32,7 @@ def test_readme_table_is_the_functions_output():
     rows = hardware_comparison(variants=linear).table().markdown().splitlines()
     for variant in linear:
         row = next(line for line in rows if line.startswith(f"| {variant.label} |"))
-        assert row in block.splitlines(), row  # regenerate: python -m ride_sim.hardware_comparison --write-readme
+        assert row in block.splitlines(), row  # regenerate: python -m ride_sim.app.hardware_comparison --write-readme
 
 
 def test_readme_block_replacement_round_trips(comparison):

@@ -1,4 +1,4 @@
-"""ride_sim.limits: the estimates (steps, memory, disk, bag size) and the refusals, no ROS."""
+"""ride_sim.app.limits: the estimates (steps, memory, disk, bag size) and the refusals, no ROS."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from collections import namedtuple
 import numpy as np
 import pytest
 
-from ride_sim import limits
-from ride_sim.errors import ConfigError
+from ride_sim.app import limits
+from ride_sim.core.errors import ConfigError
 
 DiskUsage = namedtuple("DiskUsage", "total used free")
 
@@ -90,7 +90,7 @@ def test_delay_check_for_a_model_before_its_controller_is_built():
 
 
 def test_topic_sizes_are_the_exact_cdr_sizes():
-    from ride_sim.cdr import JointStateEncoder
+    from ride_sim.wire.cdr import JointStateEncoder
 
     names = ["wheel.z", "body.z", "seat.z"]
     encoder = JointStateEncoder(names, ("position", "velocity", "effort"))
@@ -99,9 +99,9 @@ def test_topic_sizes_are_the_exact_cdr_sizes():
 
 
 def _quarter_car_topics():
-    from ride_sim.model import load_model
-    from ride_sim.runconfig import default_sensors
-    from ride_sim.topics import outputs_topic_names
+    from ride_sim.core.model import load_model
+    from ride_sim.core.runconfig import default_sensors
+    from ride_sim.wire.topics import outputs_topic_names
 
     model = load_model("quarter_car")
     return model, limits.stream_topics(
@@ -111,7 +111,7 @@ def _quarter_car_topics():
 
 def test_bag_estimate_is_close_to_a_written_bag(tmp_path):
     """The estimate against a real mcap bag written with messages of those sizes."""
-    from ride_sim.bags import BagWriter
+    from ride_sim.bagio import BagWriter
 
     _, topics = _quarter_car_topics()
     steps = 2000

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ride_sim.comparison import max_relative_error
-from ride_sim.engine import LoopStepper, road_inputs, simulate, time_vector
-from ride_sim.lti import closed_loop
-from ride_sim.model import load_model
-from ride_sim.plant import Plant
+from ride_sim.core.comparison import max_relative_error
+from ride_sim.core.engine import LoopStepper, road_inputs, simulate, time_vector
+from ride_sim.core.lti import closed_loop
+from ride_sim.core.model import load_model
+from ride_sim.core.plant import Plant
 
 
 class SmoothRoad:
@@ -139,7 +139,7 @@ def test_first_order_section_in_place_equals_scipy_sosfilt():
     """The in-place call behind the fast path is scipy's sosfilt loop: equal bit for bit, real and complex."""
     import scipy.signal
 
-    from ride_sim import lti
+    from ride_sim.core import lti
 
     rng = np.random.default_rng(3)
     for lam, dtype in ((0.93, float), (0.9 + 0.2j, complex)):
@@ -176,7 +176,7 @@ def test_block_form_equals_the_per_sample_recursion_for_any_block_and_length(mon
     as a direct x[k+1] = A x[k] + B u[k] loop (an independent computation), batch axis included.
     Each output is compared on its scale over the whole (long) input: a few samples of it are too
     short to set one."""
-    from ride_sim import lti
+    from ride_sim.core import lti
 
     monkeypatch.setattr(lti, "_BLOCK", block)
     model = load_model("quarter_car")
@@ -194,7 +194,7 @@ def test_block_form_equals_the_per_sample_recursion_for_any_block_and_length(mon
             x = system.A @ x + system.B @ inputs[k]
         return y
 
-    from ride_sim.comparison import output_scales
+    from ride_sim.core.comparison import output_scales
 
     scales = output_scales(model, direct(u_long))
     for r in range(2):

@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from ride_sim.errors import ConfigError
-from ride_sim.inspection import rigid_seat_response
-from ride_sim.model import GRAVITY_M_S2, build_model, load_model, shipped_models
+from ride_sim.core.errors import ConfigError
+from ride_sim.cli.inspection import rigid_seat_response
+from ride_sim.core.model import GRAVITY_M_S2, build_model, load_model, shipped_models
 
 
 def frequency_response(model, f_hz, input_name, output_name):
@@ -231,7 +231,7 @@ def test_every_shipped_model_value_carries_a_provenance_tag():
 
 def test_modes_are_the_closed_form_poles_and_model_info_prints_four_digits():
     """1-DOF m, k, c on the road: lambda = -zeta wn +- i wn sqrt(1 - zeta^2), wn = sqrt(k/m)."""
-    from ride_sim.inspection import describe
+    from ride_sim.cli.inspection import describe
 
     m, k, c = 12.0, 4800.0, 30.0
     model = build_model({"name": "one", "contacts": {"w": {}}, "bodies": {"b": {"mass_kg": m}},

@@ -1,12 +1,12 @@
-"""ride_sim.model_spec: a model's files read and merged without assembling it, and what model list shows."""
+"""ride_sim.core.model_spec: a model's files read and merged without assembling it, and what model list shows."""
 
 from __future__ import annotations
 
 import pytest
 
-from ride_sim.errors import ConfigError
-from ride_sim.model import load_model, shipped_models
-from ride_sim.model_spec import ModelSummary, summarise
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.model import load_model, shipped_models
+from ride_sim.core.model_spec import ModelSummary, summarise
 
 
 def write(tmp_path, name, text):

@@ -6,14 +6,14 @@ from pathlib import Path
 
 import yaml
 
-from ride_sim.nodeparams import (
+from ride_sim.core.parameters import (
     NODE_PARAMETERS,
     ROS_PARAMETERS_IN_FILE,
     markdown_table,
     parameter_file_text,
     run_parameters,
 )
-from ride_sim.runconfig import RUN_PARAMETER_DOCS, RunConfig
+from ride_sim.core.runconfig import RUN_PARAMETER_DOCS, RunConfig
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -25,7 +25,7 @@ def test_every_run_parameter_is_described():
 
 def test_the_shipped_parameter_file_is_the_generated_one():
     shipped = (ROOT / "config" / "run" / "default.yaml").read_text()
-    assert shipped == parameter_file_text(), "regenerate: python -m ride_sim.nodeparams --write"
+    assert shipped == parameter_file_text(), "regenerate: python -m ride_sim.core.parameters --write"
 
 
 def test_the_shipped_file_lists_every_parameter_of_every_node_with_its_default_and_a_comment():

@@ -6,12 +6,14 @@ import numpy as np
 import pytest
 
 from ride_sim.analysis.rundata import load_run
-from ride_sim.bags import BagReader
-from ride_sim.engine import simulate
-from ride_sim.errors import ConfigError
-from ride_sim.offline_bag import write_offline_bag
-from ride_sim.runconfig import RunConfig
-from ride_sim.topics import TOPICS
+from ride_sim.bagio import BagReader
+from ride_sim.core.engine import simulate
+from ride_sim.core.errors import ConfigError
+from ride_sim.app.offline_bag import write_offline_bag
+from ride_sim.core.runconfig import RunConfig
+from ride_sim.wire.topics import TOPICS
+from ride_road import road_for_run
+from ride_controller import controller_for_run
 
 
 def test_the_bag_holds_what_simulate_computes(tmp_path):
@@ -19,7 +21,7 @@ def test_the_bag_holds_what_simulate_computes(tmp_path):
                                      "duration_s": 1.0, "rate_hz": 1000.0})
     bag = write_offline_bag(config, tmp_path / "bag")
     model = config.build_model()
-    expected = simulate(model, config.build_road(), config.build_controller(model), duration_s=1.0, rate_hz=1000.0)
+    expected = simulate(model, road_for_run(config), controller_for_run(config, model), duration_s=1.0, rate_hz=1000.0)
     run = load_run(bag)
     assert not run.problems and run.summary["steps"] == 1000
     np.testing.assert_array_equal(np.round(run.t_s * 1000.0), np.arange(1000))  # header stamps (sec, nanosec)

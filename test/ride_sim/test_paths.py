@@ -1,4 +1,4 @@
-"""ride_sim.paths (output and input paths checked up front) and ride_sim.console (fresh lines)."""
+"""ride_sim.cli.paths (output and input paths checked up front) and ride_sim.core.console (fresh lines)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,9 @@ import os
 import pytest
 from readonly_fs import read_only_folder
 
-from ride_sim import console, paths
-from ride_sim.errors import ConfigError
+from ride_sim.core import console, files
+from ride_sim.cli import paths
+from ride_sim.core.errors import ConfigError
 
 
 def message(fn, *args, **kwargs) -> str:
@@ -110,13 +111,13 @@ def test_atomic_output_renames_a_complete_file_into_place(tmp_path):
     target = tmp_path / "out.csv"
     target.write_text("old\n")
     os.chmod(target, 0o640)
-    with paths.atomic_output(target) as tmp:
+    with files.atomic_output(target) as tmp:
         assert tmp.parent == tmp_path and tmp.suffix == ".csv" and tmp != target
         tmp.write_text("new\n")
         assert target.read_text() == "old\n"  # untouched until the block ends
     assert target.read_text() == "new\n" and sorted(p.name for p in tmp_path.iterdir()) == ["out.csv"]
     assert os.stat(target).st_mode & 0o777 == 0o640  # the replaced file's permissions
-    fresh = paths.write_text_atomic(tmp_path / "fresh.txt", "x")
+    fresh = files.write_text_atomic(tmp_path / "fresh.txt", "x")
     umask = os.umask(0)
     os.umask(umask)
     assert os.stat(fresh).st_mode & 0o777 == 0o666 & ~umask  # not mkstemp's 0600
@@ -128,13 +129,13 @@ def test_atomic_output_that_fails_leaves_the_old_file_and_no_partial_one(tmp_pat
     target = tmp_path / "out.png"
     target.write_bytes(b"old")
     with pytest.raises(OSError) as err:
-        with paths.atomic_output(target) as tmp:
+        with files.atomic_output(target) as tmp:
             tmp.write_bytes(b"half of it")
             raise OSError(errno.ENOSPC, "No space left on device")
     assert err.value.errno == errno.ENOSPC
     assert target.read_bytes() == b"old" and sorted(p.name for p in tmp_path.iterdir()) == ["out.png"]
     with pytest.raises(OSError):
-        with paths.atomic_output(tmp_path / "new.png") as tmp:
+        with files.atomic_output(tmp_path / "new.png") as tmp:
             raise OSError(errno.EIO, "I/O error")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.png"]
 
@@ -143,6 +144,6 @@ def test_atomic_output_on_a_disk_that_really_fills_up(small_disk):
     target = small_disk / "big.bin"
     target.write_bytes(b"old")
     with pytest.raises(OSError) as err:
-        paths.write_bytes_atomic(target, bytes(8 * 1024 * 1024))  # 8 MiB on a 4 MiB tmpfs
+        files.write_bytes_atomic(target, bytes(8 * 1024 * 1024))  # 8 MiB on a 4 MiB tmpfs
     assert err.value.errno == 28  # ENOSPC
     assert target.read_bytes() == b"old" and sorted(p.name for p in small_disk.iterdir()) == ["big.bin"]

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from ride_sim.model import build_model, load_model
-from ride_sim.plant import Plant
+from ride_sim.core.model import build_model, load_model
+from ride_sim.core.plant import Plant
 
 M, K, C = 12.0, 4800.0, 30.0  # 1-DOF: 3.18 Hz, zeta 0.0625
 

@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from ride_sim.engine import simulate
-from ride_sim.errors import ConfigError
-from ride_sim.model import ACTUATOR_PRESETS, load_model
-from ride_sim.plant import Plant
+from ride_sim.core.engine import simulate
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.model import ACTUATOR_PRESETS, load_model
+from ride_sim.core.plant import Plant
 
 RATE_HZ = 1000.0
 FAST = {"actuators.suspension.rate_limit_n_s": 1e12}  # no slew limit on the command: the lag alone
@@ -89,7 +89,7 @@ def test_lqr_and_batch_runs_take_the_actuator_states():
     """The LTI path and the per-step engine agree with the lag in the loop (state feedback includes it)."""
     from ride_controller.loader import load_controller
     from ride_road import build_road
-    from ride_sim.engine import simulate_batch
+    from ride_sim.core.engine import simulate_batch
 
     second_order = {"type": "second_order", "bandwidth_hz": 10.0, "damping_ratio": 0.7}  # two actuator states
     model = load_model("quarter_car_2dof", {"actuators.suspension.dynamics": second_order})

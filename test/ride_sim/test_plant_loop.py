@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ride_sim.model import load_model
-from ride_sim.plant import Plant
-from ride_sim.plant_loop import PlantLoop
-from ride_sim.simtime import stamp_ns, step_of
+from ride_sim.core.model import load_model
+from ride_sim.core.plant import Plant
+from ride_sim.core.plant_loop import PlantLoop
+from ride_sim.core.simtime import stamp_ns, step_of
 
 
 def make_loop(**kwargs):
@@ -74,7 +74,7 @@ def test_commands_from_the_future_or_off_the_step_grid_are_rejected():
 
 
 def test_measurement_step_accepts_only_stamps_on_the_grid():
-    from ride_sim.simtime import measurement_step
+    from ride_sim.core.simtime import measurement_step
 
     assert measurement_step(stamp_ns(42, 1000.0), 1000.0) == 42
     assert measurement_step(stamp_ns(42, 1000.0) + 1, 1000.0) is None

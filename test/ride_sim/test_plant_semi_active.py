@@ -9,9 +9,9 @@ import pytest
 
 from ride_controller.loader import build_controller, load_controller
 from ride_road import build_road
-from ride_sim.engine import simulate, simulate_batch
-from ride_sim.errors import ConfigError
-from ride_sim.model import load_model
+from ride_sim.core.engine import simulate, simulate_batch
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.model import load_model
 
 RATE_HZ = 1000.0
 C_MIN, C_MAX = 300.0, 3000.0
@@ -137,7 +137,7 @@ def test_semi_active_controllers_need_a_semi_active_damper(name):
 # -- the interpolated discretisation (Plant steps a damper of any c without an exponential) ----
 
 def _exact_step(plant, c):
-    from ride_sim.plant import discretise
+    from ride_sim.core.plant import discretise
 
     joints = [j for j, _ in plant._semi]
     mats = plant._continuous(plant.mode, tuple(zip(joints, c)))
@@ -146,7 +146,7 @@ def _exact_step(plant, c):
 
 @pytest.mark.parametrize("name, dampers", [("quarter_car", ["suspension"]), ("half_car", ["front", "rear"])])
 def test_the_interpolated_discretisation_equals_the_matrix_exponential_anywhere_in_range(name, dampers):
-    from ride_sim.plant import Plant
+    from ride_sim.core.plant import Plant
 
     model = load_model(name, {f"actuators.{d}.semi_active": "cdc" for d in dampers})
     plant = Plant(model, RATE_HZ)
@@ -162,7 +162,7 @@ def test_the_interpolated_discretisation_equals_the_matrix_exponential_anywhere_
 
 
 def test_a_run_on_the_interpolant_equals_one_with_an_exponential_every_step(monkeypatch):
-    from ride_sim.plant import Plant
+    from ride_sim.core.plant import Plant
 
     model = load_model("quarter_car", {"actuators.suspension.semi_active": "cdc"})
     j = model.input_index("actuator.suspension.force")
@@ -190,7 +190,7 @@ def test_a_run_on_the_interpolant_equals_one_with_an_exponential_every_step(monk
 
 
 def test_four_dampers_are_stepped_with_the_exponential():
-    from ride_sim.plant import Plant
+    from ride_sim.core.plant import Plant
 
     corners = ["front_left", "front_right", "rear_left", "rear_right"]
     plant = Plant(load_model("full_car", {f"actuators.{d}.semi_active": "cdc" for d in corners}), RATE_HZ)

@@ -14,9 +14,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ride_sim.errors import ConfigError
-from ride_sim.model import build_model, load_model
-from ride_sim.runconfig import RunConfig
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.model import build_model, load_model
+from ride_sim.core.runconfig import RunConfig
 
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

@@ -16,15 +16,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ride_sim import cli, cosim, topics
+from ride_sim import cli
+from ride_sim.app import cosim
+from ride_sim.wire import topics
 from ride_sim.analysis import report_transfer as rt
-from ride_sim.analysis.iso2631 import weight
+from ride_sim.core.iso2631 import weight
 from ride_sim.analysis.report_run import analyse_run
 from ride_sim.analysis.rundata import load_run
-from ride_sim.inspection import rigid_seat_response
-from ride_sim.model import GRAVITY_M_S2
-from ride_sim.report import analyse_bags, comparison_table
-from ride_sim.runconfig import RunConfig
+from ride_sim.cli.inspection import rigid_seat_response
+from ride_sim.core.model import GRAVITY_M_S2
+from ride_sim.app.report import analyse_bags, comparison_table
+from ride_sim.core.runconfig import RunConfig
 
 pytestmark = pytest.mark.ros
 
@@ -256,7 +258,7 @@ def one_line_error(capsys, argv) -> str:
 def test_not_a_bag_and_a_foreign_bag_exit_2_with_one_line(tmp_path, capsys):
     from rosbags.typesys import Stores, get_typestore
 
-    from ride_sim.bags import BagWriter
+    from ride_sim.bagio import BagWriter
 
     folder = tmp_path / "folder"
     folder.mkdir()

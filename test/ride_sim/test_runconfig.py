@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from ride_sim.errors import ConfigError
-from ride_sim.runconfig import RunConfig
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.runconfig import RunConfig
+from ride_controller import controller_for_run
 
 
 @pytest.mark.parametrize("value", [0, -3, 1.5, True, "2"])
@@ -61,11 +62,11 @@ def test_priorities_in_realtime_order_the_loop_first_and_lockstep_has_none():
 
 def test_sensors_add_to_the_default_set_and_model_info_lists_it(capsys):
     from ride_sim.cli import main
-    from ride_sim.runconfig import default_sensors
+    from ride_sim.core.runconfig import default_sensors
 
     config = RunConfig(model="quarter_car", controller="passive", sensors=["body.z.vel"])
     model = config.build_model()
-    names = config.sensor_names(model, config.build_controller(model))
+    names = config.sensor_names(model, controller_for_run(config, model))
     assert names == default_sensors(model) + ["body.z.vel"]
     assert main(["model", "info", "quarter_car", "--sensors"]) == 0
     out = capsys.readouterr().out
@@ -75,7 +76,7 @@ def test_sensors_add_to_the_default_set_and_model_info_lists_it(capsys):
 def test_external_controller_drives_any_actuator_and_reads_the_default_sensors():
     config = RunConfig(model="half_car", controller="external")
     model = config.build_model()
-    controller = config.build_controller(model)
+    controller = controller_for_run(config, model)
     assert config.has_controller and config.external_controller
     assert list(controller.actuator_names) == [a.name for a in model.actuators]
-    assert config.document(model)["controller_name"] == "external"
+    assert config.document(model, None, controller)["controller_name"] == "external"

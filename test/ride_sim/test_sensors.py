@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from ride_sim.errors import ConfigError
-from ride_sim.sensors import LVDT_NOISE_RMS_M, SENSOR_PRESETS, SensorStage, noise_rms
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.sensors import LVDT_NOISE_RMS_M, SENSOR_PRESETS, SensorStage, noise_rms
 
 FS = 1000.0
 
@@ -126,8 +126,8 @@ def test_bad_sensor_models_are_one_line():
 def test_engine_reads_through_the_sensors_and_records_them():
     from ride_controller.loader import load_controller
     from ride_road import build_road
-    from ride_sim.engine import simulate
-    from ride_sim.model import load_model
+    from ride_sim.core.engine import simulate
+    from ride_sim.core.model import load_model
 
     model = load_model("quarter_car_2dof")
     ctl = load_controller("skyhook", model, FS)

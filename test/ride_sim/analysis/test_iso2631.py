@@ -12,8 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from ride_sim.analysis import iso2631
-from ride_sim.analysis.iso2631 import (
+from ride_sim.core import iso2631
+from ride_sim.core.iso2631 import (
     WEIGHTINGS,
     analog_response,
     auto_method,
@@ -21,7 +21,7 @@ from ride_sim.analysis.iso2631 import (
     sos_coefficients,
     weight,
 )
-from ride_sim.errors import ConfigError
+from ride_sim.core.errors import ConfigError
 
 INF = math.inf
 Q = 1.0 / math.sqrt(2.0)

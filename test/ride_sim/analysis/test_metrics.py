@@ -38,7 +38,7 @@ from ride_sim.analysis import (
     weight,
     weighted_rms,
 )
-from ride_sim.errors import ConfigError
+from ride_sim.core.errors import ConfigError
 
 FS = 1000.0
 

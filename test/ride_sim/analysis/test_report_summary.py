@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 
 from ride_sim.analysis import metrics as mt
-from ride_sim.analysis.iso2631 import weight
+from ride_sim.core.iso2631 import weight
 from ride_sim.analysis.report_summary import APPENDIX_HEADING, SUMMARY_HEADING
 from ride_sim.analysis.rundata import load_run
-from ride_sim.offline_bag import write_offline_bag
-from ride_sim.report import analyse_bags
-from ride_sim.runconfig import RunConfig
+from ride_sim.app.offline_bag import write_offline_bag
+from ride_sim.app.report import analyse_bags
+from ride_sim.core.runconfig import RunConfig
 
 #: the key figure must be among the first blocks of the page (title, summary heading, question,
 #: runs, a_w table, verdict heading and list, warnings heading and list, figure: 10)

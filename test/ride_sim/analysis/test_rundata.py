@@ -6,8 +6,8 @@ import pytest
 from rosbags.typesys import Stores, get_typestore
 
 from ride_sim.analysis.rundata import load_run
-from ride_sim.bags import BagWriter
-from ride_sim.errors import ConfigError
+from ride_sim.bagio import BagWriter
+from ride_sim.core.errors import ConfigError
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 
@@ -74,8 +74,8 @@ def test_analyse_reports_held_road_samples_missing_messages_and_recorder_stalls(
 
     from ride_sim.analysis import rundata
     from ride_sim.bagio.layout import RECORDER_STALLS_KEY
-    from ride_sim.offline_bag import write_offline_bag
-    from ride_sim.runconfig import RunConfig
+    from ride_sim.app.offline_bag import write_offline_bag
+    from ride_sim.core.runconfig import RunConfig
 
     bag = write_offline_bag(RunConfig(controller="pid_seed", duration_s=0.2), tmp_path / "bag")
     assert load_run(bag).problems == []  # a complete offline run reports nothing

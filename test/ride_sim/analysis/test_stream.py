@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 
 from ride_sim.analysis import metrics as mt
-from ride_sim.analysis.iso2631 import auto_method, weight
+from ride_sim.core.iso2631 import auto_method, weight
 from ride_sim.analysis.report_run import ROTATIONS, analyse_bag, analyse_run, weighting_for
 from ride_sim.analysis.rundata import load_run
 from ride_sim.analysis.stream import RunningRms, SegmentStream, Settling, Trace, WelchStream
-from ride_sim.bags import BagReader
-from ride_sim.offline_bag import write_offline_bag
-from ride_sim.runconfig import RunConfig
+from ride_sim.bagio import BagReader
+from ride_sim.app.offline_bag import write_offline_bag
+from ride_sim.core.runconfig import RunConfig
 
 REL = 1e-9
 

@@ -9,8 +9,10 @@ import pytest
 from ride_sim.analysis import validity
 from ride_sim.analysis.metrics import TyreTension
 from ride_sim.cli import main
-from ride_sim.engine import simulate
-from ride_sim.runconfig import RunConfig
+from ride_sim.core.engine import simulate
+from ride_sim.core.runconfig import RunConfig
+from ride_road import road_for_run
+from ride_controller import controller_for_run
 
 
 def test_tension_counts_only_a_negative_total_force():
@@ -36,24 +38,24 @@ def bump():
 
 def test_simulated_run_on_the_seed_bump_is_in_tension_as_its_load_ratio_says(bump):
     config, model = bump
-    res = simulate(model, config.build_road(), config.build_controller(model), duration_s=2.0, rate_hz=1000.0)
+    res = simulate(model, road_for_run(config), controller_for_run(config, model), duration_s=2.0, rate_hz=1000.0)
     total = model.static_tyre_load_n("tyre") * (1.0 + res.output("tyre.load_ratio"))
     n = int(np.count_nonzero(total < 0))
     assert n > 0 and total.min() == pytest.approx(-7.95e3, rel=2e-3)  # the issue's -7.95 kN
     lines = validity.simulated_lines(res, model, tyre_lift_off=False)
     assert len(lines) == 1 and "linear tyre 'tyre' in tension" in lines[0]
     assert f"for {n / 1000.0:.3g} s ({100 * n / total.size:.3g} % of the run)" in lines[0]
-    lifted = simulate(model, config.build_road(), config.build_controller(model), duration_s=2.0, rate_hz=1000.0,
+    lifted = simulate(model, road_for_run(config), controller_for_run(config, model), duration_s=2.0, rate_hz=1000.0,
                       tyre_lift_off=True)
     assert validity.simulated_lines(lifted, model, tyre_lift_off=True) == []
 
 
 def test_recorded_run_gives_the_same_line_as_the_offline_one(bump, tmp_path):
-    from ride_sim.offline_bag import write_offline_bag
+    from ride_sim.app.offline_bag import write_offline_bag
 
     config, model = bump
     bag = write_offline_bag(config, tmp_path / "bag")
-    res = simulate(model, config.build_road(), config.build_controller(model), duration_s=2.0, rate_hz=1000.0)
+    res = simulate(model, road_for_run(config), controller_for_run(config, model), duration_s=2.0, rate_hz=1000.0)
     assert validity.recorded_lines(bag) == validity.simulated_lines(res, model, tyre_lift_off=False)
     assert len(validity.recorded_lines(bag)) == 1
     assert validity.recorded_lines(tmp_path / "not_a_bag") == []  # its problems are the run's own lines
@@ -69,7 +71,7 @@ def test_simulate_prints_the_warning_in_its_summary(capsys, lift_off):
 
 
 def test_analyse_warns_on_stderr(bump, tmp_path, capsys):
-    from ride_sim.offline_bag import write_offline_bag
+    from ride_sim.app.offline_bag import write_offline_bag
 
     config, _ = bump
     bag = write_offline_bag(config, tmp_path / "bag")

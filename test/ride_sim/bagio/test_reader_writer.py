@@ -1,4 +1,4 @@
-"""ride_sim.bags: rosbag2 v9 bags from raw CDR, read back by rosbags, the mcap library and the fast path.
+"""ride_sim.bagio: rosbag2 v9 bags from raw CDR, read back by rosbags, the mcap library and the fast path.
 
 No ROS processes here (test/ride_sim/ros/test_recorder.py records real traffic); messages are serialised with
 rosbags' own type store, which writes exact CDR.
@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from bag_messages import JS, TS, T, cdr, joint_state  # noqa: E402
 
-from ride_sim.bags import (
+from ride_sim.bagio import (
     RESERVE_NAME,
     BagDamagedError,
     BagReader,
@@ -24,7 +24,7 @@ from ride_sim.bags import (
     decode_joint_states,
     read_joint_states,
 )
-from ride_sim.errors import ConfigError
+from ride_sim.core.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[3]
 HELPERS = ROOT / "test"
@@ -236,7 +236,7 @@ KILLED_WRITER = textwrap.dedent("""
     sys.path.insert(0, {root!r})
     sys.path.insert(0, {test_dir!r})
     from bag_messages import cdr, joint_state, JS
-    from ride_sim.bags import BagWriter
+    from ride_sim.bagio import BagWriter
     bag = BagWriter({path!r}, {storage!r})
     for i in range(300):
         bag.write("/joint_states", JS, i, cdr(joint_state(i)))
@@ -313,7 +313,7 @@ def test_read_60k_joint_states_faster_than_rosbags_per_message(tmp_path):
 def test_a_topic_of_trajectory_blocks_reads_as_one_row_per_point(tmp_path):
     """ride_sim's state and outputs: JointTrajectory blocks, a row per point stamped header +
     time_from_start (or bag time + time_from_start); a corrupt block is left out only on request."""
-    from ride_sim.blocks import StateOutputBlocks
+    from ride_sim.wire.blocks import StateOutputBlocks
 
     jt = "trajectory_msgs/msg/JointTrajectory"
     blocks = StateOutputBlocks(["body.z"], ["a", "b"], samples=4, rate_hz=1000.0)

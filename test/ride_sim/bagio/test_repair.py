@@ -1,4 +1,4 @@
-"""ride_sim.bags.repair and the writer's full-disk path: every bag that was started opens again.
+"""ride_sim.bagio.repair and the writer's full-disk path: every bag that was started opens again.
 
 No ROS processes here (test/ride_sim/ros/test_recorder.py kills and starves a real recorder). The full disk is
 a small tmpfs mounted for the test where that is permitted (root), and a storage whose writes
@@ -21,7 +21,7 @@ import pytest
 from bag_messages import JS, cdr, joint_state  # noqa: E402
 
 from ride_sim import cli
-from ride_sim.bags import (
+from ride_sim.bagio import (
     RESERVE_NAME,
     BagDamagedError,
     BagReader,
@@ -30,7 +30,7 @@ from ride_sim.bags import (
     ensure_bag_readable,
     repair,
 )
-from ride_sim.errors import ConfigError
+from ride_sim.core.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[3]
 HELPERS = ROOT / "test"
@@ -40,7 +40,7 @@ KILLED_WRITER = textwrap.dedent("""
     sys.path.insert(0, {root!r})
     sys.path.insert(0, {test_dir!r})
     from bag_messages import cdr, joint_state, JS
-    from ride_sim.bags import BagWriter
+    from ride_sim.bagio import BagWriter
     bag = BagWriter({path!r}, {storage!r})
     for i in range({flushed}):
         bag.write("/joint_states", JS, i, cdr(joint_state(i)))
@@ -345,8 +345,8 @@ def analyse_reads(path: Path, capsys) -> None:
 @pytest.fixture(scope="module")
 def run_bag(tmp_path_factory):
     """An offline run of 8 s at 1 kHz: 10 MB in 10 chunks (and its map)."""
-    from ride_sim.offline_bag import write_offline_bag
-    from ride_sim.runconfig import RunConfig
+    from ride_sim.app.offline_bag import write_offline_bag
+    from ride_sim.core.runconfig import RunConfig
 
     path = tmp_path_factory.mktemp("run") / "run"
     write_offline_bag(RunConfig.from_mapping(dict(model="half_car", road="iso8608_C", controller="passive",

@@ -5,8 +5,8 @@ from __future__ import annotations
 import os
 
 from ride_sim.cli import main
-from ride_sim.offline_bag import write_offline_bag
-from ride_sim.runconfig import RunConfig
+from ride_sim.app.offline_bag import write_offline_bag
+from ride_sim.core.runconfig import RunConfig
 
 
 def test_the_folder_of_a_compare_run_stands_for_its_bags(capsys, tmp_path):

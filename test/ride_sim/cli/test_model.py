@@ -6,7 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from ride_sim import model as model_module
+from ride_sim.core import model as model_module
 from ride_sim.cli import main
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -31,7 +31,7 @@ def test_model_list_imports_neither_numpy_nor_the_assembly():
     # a fresh interpreter (this one has both): numpy alone is half of model list's time
     code = ("import io, sys, contextlib; import ride_sim.cli as cli\n"
             "with contextlib.redirect_stdout(io.StringIO()): cli.main(['model', 'list'])\n"
-            "print(sorted({'numpy', 'ride_sim.model'} & set(sys.modules)))")
+            "print(sorted({'numpy', 'ride_sim.core.model'} & set(sys.modules)))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "[]"
@@ -40,7 +40,7 @@ def test_model_list_imports_neither_numpy_nor_the_assembly():
 def test_the_check_above_would_see_the_assembly():
     code = ("import io, sys, contextlib; import ride_sim.cli as cli\n"
             "with contextlib.redirect_stdout(io.StringIO()): cli.main(['model', 'info', 'quarter_car_2dof'])\n"
-            "print(sorted({'numpy', 'ride_sim.model'} & set(sys.modules)))")
+            "print(sorted({'numpy', 'ride_sim.core.model'} & set(sys.modules)))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.strip() == "['numpy', 'ride_sim.model']"
+    assert proc.stdout.strip() == "['numpy', 'ride_sim.core.model']"

@@ -11,7 +11,7 @@ import pytest
 from ride_road import Contact, load_road
 from ride_sim.cli import road as road_commands
 from ride_sim.cli.road import add_road_commands
-from ride_sim.errors import ConfigError
+from ride_sim.core.errors import ConfigError
 
 FAKE_CONTACTS = [Contact("front", 1.25), Contact("rear", -1.25)]     # wheelbase 2.5 m
 
@@ -114,7 +114,7 @@ def test_help_texts(capsys):
 
 
 def test_export_against_the_real_half_car_model(tmp_path):
-    from ride_sim.model import load_model
+    from ride_sim.core.model import load_model
 
     contacts = load_model("half_car").contacts
     out = tmp_path / "half.csv"

@@ -11,11 +11,11 @@ import re
 
 import pytest
 
-import ride_sim.cosim as cosim
-from ride_sim import console
+import ride_sim.app.cosim as cosim
+from ride_sim.core import console
 from ride_sim.cli import main
 from ride_sim.cli.run import bag_name, compare_list, print_outcome
-from ride_sim.runconfig import RunConfig
+from ride_sim.core.runconfig import RunConfig
 
 
 def outcome(tmp_path, problems=(), published=None, recorded=None):
@@ -193,7 +193,7 @@ def test_the_events_are_the_plants_level_ok_kinds():
 
 def _offline_run(calls):
     """cosim.run replaced by the offline engine's bag of the same configuration (no ROS)."""
-    from ride_sim.offline_bag import write_offline_bag
+    from ride_sim.app.offline_bag import write_offline_bag
 
     def run(config, bag, **kw):
         calls.append(kw)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from ride_sim.errors import ConfigError
+from ride_sim.core.errors import ConfigError
 from ride_sim.ros.domains import choose_domain
 
 

@@ -8,8 +8,8 @@ import sys
 
 import pytest
 
-from ride_sim.errors import ConfigError
-from ride_sim.nodeparams import NODE_PARAMETERS, run_parameters
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.parameters import NODE_PARAMETERS, run_parameters
 
 pytestmark = pytest.mark.ros
 
@@ -138,7 +138,7 @@ def test_a_command_line_parameter_that_a_file_overrides_is_named_with_the_rule_t
 def test_the_recorder_warns_when_the_parameter_file_overrides_its_bag_from_the_command_line(tmp_path):
     """`-p bag:=DIR` after the default parameter file: ROS keeps the file's recorder section, so
     the recorder says so on its console, naming `-p recorder:bag:=DIR`."""
-    from ride_sim.nodeparams import parameter_file_text
+    from ride_sim.core.parameters import parameter_file_text
     from ride_sim.ros.domains import isolated_ros_env, reserve_domain
 
     params = tmp_path / "default.yaml"

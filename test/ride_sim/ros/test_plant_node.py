@@ -68,8 +68,8 @@ def test_steps_per_s_is_the_rate_after_the_first_answer_and_the_wait_for_it_is_r
 
     import numpy as np
 
-    from ride_sim.cdr import JointStateEncoder
-    from ride_sim.simtime import stamp_ns
+    from ride_sim.wire.cdr import JointStateEncoder
+    from ride_sim.core.simtime import stamp_ns
 
     loop = plant.loop
     for k in range(loop.n_steps):

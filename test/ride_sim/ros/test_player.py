@@ -19,7 +19,7 @@ from ros_stand_ins import (  # noqa: E402
     wait_for,
 )
 
-from ride_sim.bags import BagReader, BagWriter, default_typestore
+from ride_sim.bagio import BagReader, BagWriter, default_typestore
 from ride_sim.ros.processes import ProcessGroup
 
 pytestmark = pytest.mark.ros

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from ride_sim.errors import ConfigError
+from ride_sim.core.errors import ConfigError
 from ride_sim.ros.domains import DOMAIN_MAX, DOMAIN_MIN, check_isolated, isolate_this_process, isolated_ros_env, reserve_domain
 from ride_sim.ros.processes import NodeProcess, ProcessGroup, format_param, module_command, ros_args
 

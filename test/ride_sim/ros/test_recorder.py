@@ -31,7 +31,7 @@ from ros_stand_ins import (  # noqa: E402
     wait_for,
 )
 
-from ride_sim.bags import BagReader, ensure_bag_readable
+from ride_sim.bagio import BagReader, ensure_bag_readable
 from ride_sim.ros.processes import ProcessGroup
 
 pytestmark = pytest.mark.ros
@@ -187,7 +187,7 @@ def test_from_the_run_parameter_file_alone_it_records_the_run_and_exits_by_itsel
     assert summary["counts"][STREAM] == n and summary["counts"][COMMANDS] == 25
     assert summary["expected"] == {STREAM: n, RUN_CONFIG: 1, DIAGNOSTICS: 1}
     with BagReader(bags[0]) as reader:
-        from ride_sim import topics as itf
+        from ride_sim.wire import topics as itf
 
         assert set(reader.topics) == {t.name for t in itf.TOPICS}  # the whole table, recorded or not
         assert {t: i.count for t, i in reader.topics.items() if i.count} == {
@@ -269,7 +269,7 @@ def test_every_parameter_has_its_own_read_only_descriptor():
     from rclpy.context import Context
     from rclpy.parameter import Parameter
 
-    from ride_sim.bag_parameters import RECORDER
+    from ride_sim.core.parameters import RECORDER
     from ride_sim.ros.domains import isolate_this_process
     from ride_sim.ros.recorder import RecorderNode
 

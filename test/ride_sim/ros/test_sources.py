@@ -1,11 +1,11 @@
-"""ride_sim.ros.sources: naming publishers by GID from the graph (a stand-in graph, no ROS)."""
+"""ride_sim.wire.sources: naming publishers by GID from the graph (a stand-in graph, no ROS)."""
 
 from __future__ import annotations
 
 import time
 from types import SimpleNamespace
 
-from ride_sim.ros.sources import PublisherNames, gid_key, publisher_gid
+from ride_sim.wire.sources import PublisherNames, gid_key, publisher_gid
 
 PLANT = bytes(range(16))
 FORGER = bytes(range(16, 32))

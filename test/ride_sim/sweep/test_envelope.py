@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from ride_sim import engine
-from ride_sim.analysis.iso2631 import weight
-from ride_sim.model import load_model
+from ride_sim.core import engine
+from ride_sim.core.iso2631 import weight
+from ride_sim.core.model import load_model
 from ride_sim.sweep import envelope as ev
 
 GD_C = 256e-6  # class C geometric mean, m^3
@@ -21,7 +21,7 @@ RATE = 1000.0
 def _controller(name: str, model, rate_hz: float = RATE):
     from ride_controller.loader import build_controller
 
-    from ride_sim import config as cfg
+    from ride_sim.core import config as cfg
 
     data, path = cfg.load("controllers", name)
     return build_controller(data, model, rate_hz, source=str(path), actuator_delay_steps=1, check_stability=False)
@@ -179,7 +179,7 @@ def test_more_weight_on_a_quantity_lowers_it():
 
 
 def test_envelope_refuses_a_two_contact_model():
-    from ride_sim.errors import ConfigError
+    from ride_sim.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match="one road contact"):
         ev.Envelope(load_model("half_car"), RATE, GD_C, SPEED)

@@ -14,7 +14,7 @@ from ride_sim.sweep.spec import Scenario
 @pytest.mark.parametrize("rate_hz", [1000.0, 200.0])  # Wk by SOS at 1 kHz, by FFT at 200 Hz (auto)
 def test_metrics_rows_equal_segment_report_for_every_body(rate_hz):
     from ride_road import load_road
-    from ride_sim import engine
+    from ride_sim.core import engine
 
     scn = Scenario("quarter_car", (), "iso8608_C", 1, 20.0, "skyhook", (), 3.0, rate_hz, 1, False, False)
     system = build_system(scn)
@@ -58,7 +58,7 @@ def test_the_settle_window_removes_the_peak_of_an_iso_roads_start(tmp_path):
     those of t >= 2 s of the simulated signal (the per-step engine, computed here independently), lower than
     from t = 0 where the start held the peak, and no longer at the window's first sample."""
     from ride_road import load_road
-    from ride_sim import engine
+    from ride_sim.core import engine
     from ride_sim.sweep import load_sweep
     from ride_sim.sweep.evaluate import run_chunk
     from ride_sim.sweep.spec import SETTLE_ISO_S

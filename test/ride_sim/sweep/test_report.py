@@ -245,8 +245,8 @@ def test_a_design_the_envelope_cannot_compare_is_a_note_and_the_rest_is_reported
 def test_the_envelope_turns_a_riccati_failure_into_one_line(monkeypatch):
     from ride_road.iso8608 import class_gd_n0
 
-    from ride_sim.errors import ConfigError
-    from ride_sim.model import load_model
+    from ride_sim.core.errors import ConfigError
+    from ride_sim.core.model import load_model
     from ride_sim.sweep import envelope
 
     env = envelope.Envelope(load_model("quarter_car_2dof"), 500.0, class_gd_n0("C"), 20.0)

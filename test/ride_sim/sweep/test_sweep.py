@@ -14,7 +14,7 @@ import pytest
 
 from ride_sim import __version__
 from ride_sim.cli import main
-from ride_sim.errors import ConfigError
+from ride_sim.core.errors import ConfigError
 from ride_sim.sweep import load_sweep
 from ride_sim.sweep.evaluate import run_chunk, run_chunk_encoded
 from ride_sim.sweep.results import TIMING_COLUMNS, ResultStore, parts_folder, read_metadata
@@ -223,10 +223,10 @@ def test_a_row_equals_the_per_step_engine_and_segment_report(tmp_path):
     the Wk weighting from t = 0, as segment_report weights a whole signal)."""
     from ride_controller import load_controller
     from ride_road import load_road
-    from ride_sim import engine
+    from ride_sim.core import engine
     from ride_sim.analysis import metrics
-    from ride_sim.analysis.iso2631 import weight
-    from ride_sim.model import load_model
+    from ride_sim.core.iso2631 import weight
+    from ride_sim.core.model import load_model
 
     spec = load_sweep(write(tmp_path, f"""
         {BASE}

@@ -11,9 +11,9 @@ import yaml
 
 from ride_controller.optimise import Limits, make_scenario, optimise_passive, optimise_pid, passive_problem
 from ride_controller.pid import PIDGains
-from ride_sim import config as cfg
+from ride_sim.core import config as cfg
 from ride_sim.cli import main
-from ride_sim.model import load_model
+from ride_sim.core.model import load_model
 from ride_sim.sweep.cluster import dask_client
 from ride_sim.sweep.tuning import ClusterEvaluator, TuningJob
 

@@ -39,7 +39,7 @@ def test_verify_reruns_the_best_cases_through_the_cosimulation(tmp_path, capsys)
 
 def test_verify_runs_in_the_domain_given(tmp_path, capsys, monkeypatch):
     """--domain-id, else ROS_DOMAIN_ID, reaches the co-simulation; a bad one is refused before any work."""
-    from ride_sim import cosim
+    from ride_sim.app import cosim
 
     sweep = tmp_path / "s.yaml"
     sweep.write_text("name: verify\nbase: {model: quarter_car_2dof, road: iso8608_C, controller: passive, "

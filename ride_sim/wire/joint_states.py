@@ -8,13 +8,13 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..cdr import JointStateLayout, decode_trajectory_block, parse_joint_state
-from ..errors import ConfigError
+from ride_sim.wire.cdr import JointStateLayout, decode_trajectory_block, parse_joint_state
+from ride_sim.core.errors import ConfigError
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 JOINT_TRAJECTORY = "trajectory_msgs/msg/JointTrajectory"
 #: what ride_sim reads as named arrays: JointState (a message a row) and JointTrajectory blocks
-#: (a point a row: ride_sim's road, state and outputs topics, see ride_sim.blocks)
+#: (a point a row: ride_sim's road, state and outputs topics, see ride_sim.wire.blocks)
 ARRAY_TYPES = (JOINT_STATE, JOINT_TRAJECTORY)
 
 

@@ -1,7 +1,7 @@
 """Refuse a closed loop that is unstable before anything runs.
 
 The linear plant under a linear controller, at the loop rate and with the actuator delay, is one
-discrete LTI system (:func:`ride_sim.lti.closed_loop`); it is stable when every eigenvalue lies
+discrete LTI system (:func:`ride_sim.core.lti.closed_loop`); it is stable when every eigenvalue lies
 inside the unit circle. Controllers without a state-space form are not checked here.
 """
 
@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from .errors import ConfigError
+from ride_sim.core.errors import ConfigError
 
 
 def closed_loop_spectral_radius(model, controller, rate_hz: float, delay_steps: int = 1) -> float | None:
@@ -20,8 +20,8 @@ def closed_loop_spectral_radius(model, controller, rate_hz: float, delay_steps: 
     of body velocity and the body displacement, exactly on the unit circle) stays at rest in a
     run that starts at equilibrium, so it does not count.
     """
-    from .engine import actuator_columns, linear_controller_ss, sensor_columns
-    from .lti import closed_loop
+    from ride_sim.core.engine import actuator_columns, linear_controller_ss, sensor_columns
+    from ride_sim.core.lti import closed_loop
 
     try:
         ss = linear_controller_ss(controller, rate_hz)

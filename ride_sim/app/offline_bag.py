@@ -1,9 +1,9 @@
 """A run of the offline engine written as the recorder would write its co-simulation: a long bag, fast.
 
-:func:`write_offline_bag` steps the offline engine's loop (:class:`ride_sim.engine.LoopStepper`,
+:func:`write_offline_bag` steps the offline engine's loop (:class:`ride_sim.core.engine.LoopStepper`,
 the same ``Plant.step`` and ``Controller.update`` as the nodes) and writes every step's messages
-with :class:`ride_sim.bags.BagWriter`, encoded by the nodes' own encoders
-(:mod:`ride_sim.cdr`, :mod:`ride_sim.blocks`, no rclpy) into the same messages: the run
+with :class:`ride_sim.bagio.BagWriter`, encoded by the nodes' own encoders
+(:mod:`ride_sim.wire.cdr`, :mod:`ride_sim.wire.blocks`, no rclpy) into the same messages: the run
 configuration, the road's blocks of ``road_block_samples`` (written ``road_ahead_samples`` ahead,
 as the road node publishes them), the sensors, ``/clock`` every ``clock_period_steps``, the state
 and outputs in blocks of ``state_block_samples``, the commands and, at the end, a run summary on
@@ -25,8 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ConfigError
-from .runconfig import RunConfig, dump_document
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.runconfig import RunConfig, dump_document
+from ride_road import road_for_run
+from ride_controller import controller_for_run
 
 #: Steps whose road samples are computed at once.
 ROAD_BLOCK_STEPS = 10_000
@@ -54,12 +56,12 @@ def _summary_cdr(typestore, stamp_ns: int, hardware_id: str, values: dict) -> by
 def write_offline_bag(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap",
                       overwrite: bool = False) -> Path:
     """Run ``config`` (``duration_s`` at ``rate_hz``) through the offline engine into the bag folder ``bag``."""
-    from . import engine
-    from . import topics as itf
-    from .bags import BagWriter, default_typestore
-    from .blocks import PlantBlocks
-    from .cdr import JointStateEncoder, RoadBlockEncoder, clock_cdr
-    from .simtime import stamp_ns
+    from ride_sim.core import engine
+    from ride_sim.wire import topics as itf
+    from ride_sim.bagio import BagWriter, default_typestore
+    from ride_sim.wire.blocks import PlantBlocks
+    from ride_sim.wire.cdr import JointStateEncoder, RoadBlockEncoder, clock_cdr
+    from ride_sim.core.simtime import stamp_ns
 
     if config.sensor_model_map():
         raise ConfigError("the offline bag writer does not apply sensor models", source="argument",
@@ -67,8 +69,8 @@ def write_offline_bag(config: RunConfig, bag: str | os.PathLike, *, storage: str
     if config.external_controller:
         raise ConfigError("an external controller cannot run offline", source="argument", key="controller")
     model = config.build_model()
-    road = config.build_road()
-    controller = config.build_controller(model)
+    road = road_for_run(config)
+    controller = controller_for_run(config, model)
     rate = float(config.rate_hz)
     n = config.n_steps
     document = config.document(model, road, controller)
@@ -115,7 +117,7 @@ def write_offline_bag(config: RunConfig, bag: str | os.PathLike, *, storage: str
         counts[itf.RUN_CONFIG.name] += 1
 
         def write_road_block(k0: int) -> None:
-            # the road node's message: road_block_samples samples from step k0 (ride_sim.topics.ROAD)
+            # the road node's message: road_block_samples samples from step k0 (ride_sim.wire.topics.ROAD)
             steps = range(k0, min(n, k0 + road_samples))
             rows = np.array([road_row(k) for k in steps])
             first = stamp_ns(k0, rate)

@@ -15,12 +15,12 @@ from typing import Any, Mapping
 
 import yaml
 
-from . import __version__
-from .errors import ConfigError
+from ride_sim import __version__
+from ride_sim.core.controller import EXTERNAL
+from ride_sim.core.errors import ConfigError
 
 MODES = ("lockstep", "realtime")
 OVERRUN_POLICIES = ("skip", "catch_up")
-EXTERNAL = "external"  # the controller value for a controller that ride_sim does not start
 PASSIVE_NAMES = ("passive", "none", "")
 INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1  # a ROS 2 integer parameter
 
@@ -81,7 +81,7 @@ class RunConfig:
     tyre_lift_off: bool = False
     bump_stops: bool = False
     sensors: list[str] = field(default_factory=list)  # published besides default_sensors(model) and the controller's
-    sensor_models: list[str] = field(default_factory=list)  # "SENSOR=PRESET" or "SENSOR={yaml mapping}" (ride_sim.sensors)
+    sensor_models: list[str] = field(default_factory=list)  # "SENSOR=PRESET" or "SENSOR={yaml mapping}" (ride_sim.core.sensors)
     sensor_seed: int = 0  # seed of the sensor models' noise
     watchdog_timeout_s: float = 0.0  # fail-safe passive after this long without a command (0: auto)
     road_ahead_samples: int = 200  # how far the road node publishes ahead of the plant
@@ -157,7 +157,7 @@ class RunConfig:
 
     def sensor_model_map(self) -> dict[str, Any]:
         """``sensor_models`` as {sensor name: preset name or mapping} (one-line errors)."""
-        from .config import safe_load_text
+        from ride_sim.core.config import safe_load_text
 
         models: dict[str, Any] = {}
         for entry in self.sensor_models:
@@ -172,7 +172,7 @@ class RunConfig:
 
     def build_sensor_stage(self, sensor_names):
         """The run's sensor models over ``sensor_names`` (None when every sensor is ideal)."""
-        from .sensors import SensorStage
+        from ride_sim.core.sensors import SensorStage
 
         models = self.sensor_model_map()
         return SensorStage(sensor_names, models, self.rate_hz, self.sensor_seed) if models else None
@@ -272,25 +272,13 @@ class RunConfig:
 
     # -- building ------------------------------------------------------------------------------
     def build_model(self):
-        from .config import parse_overrides
-        from .model import load_model
+        from ride_sim.core.config import parse_overrides
+        from ride_sim.core.model import load_model
 
         return load_model(self.model, parse_overrides(self.model_set))
 
-    def build_road(self):
-        from .scenario import load_road_for
-
-        return load_road_for(self.road, seed=self.seed, speed_m_s=self.speed)
-
-    def build_controller(self, model):
-        from .scenario import load_controller_for
-
-        if self.external_controller:
-            return ExternalController(model)
-        return load_controller_for(self.controller, model, self.rate_hz, self.actuator_delay_steps)
-
     def build_plant(self, model):
-        from .plant import Plant
+        from ride_sim.core.plant import Plant
 
         return Plant(model, self.rate_hz, tyre_lift_off=self.tyre_lift_off, bump_stops=self.bump_stops)
 
@@ -333,11 +321,11 @@ class RunConfig:
         rows = np.abs(D[:, cols]) > 0
         return {name: actuators[int(np.argmax(rows[i]))] for i, name in enumerate(model.output_names) if rows[i].any()}
 
-    def document(self, model=None, road=None, controller=None) -> dict[str, Any]:
-        """Everything about the run, resolved: enough to analyse and reproduce it from a bag."""
-        model = model or self.build_model()
-        road = road or self.build_road()
-        controller = controller or self.build_controller(model)
+    def document(self, model, road, controller) -> dict[str, Any]:
+        """Everything about the run, resolved: enough to analyse and reproduce it from a bag.
+
+        ``model``, ``road`` and ``controller`` are the run's, as built once by the caller
+        (:func:`ride_road.road_for_run`, :func:`ride_controller.controller_for_run`)."""
         spec = getattr(controller, "spec", None)
         return {
             "ride_sim_version": __version__,
@@ -359,25 +347,6 @@ class RunConfig:
         }
 
 
-class ExternalController:
-    """What the plant knows of an external controller: it may drive any of the model's actuators
-    and reads the default sensors (plus the run's ``sensors``); ride_sim never calls it."""
-
-    name = EXTERNAL
-    sensor_names: tuple[str, ...] = ()
-
-    def __init__(self, model):
-        self.actuator_names = tuple(a.name for a in model.actuators)
-
-    def reset(self) -> None:
-        pass
-
-    def update(self, sensors):
-        raise RuntimeError("an external controller runs in its own process")
-
-    def spec(self) -> dict:
-        return {"type": EXTERNAL}
-
 
 def default_sensors(model) -> list[str]:
     """What a test vehicle carries: an accelerometer on every body, a gyro per rotation, a
@@ -398,7 +367,7 @@ def dump_document(document: Mapping[str, Any]) -> str:
 
 
 def load_document(text: str, source: str = "run_config") -> dict[str, Any]:
-    from .config import safe_load_text
+    from ride_sim.core.config import safe_load_text
 
     # a bag is input: its run configuration gets the same limits as any file (aliases, depth, size)
     data = safe_load_text(text, source)

@@ -13,7 +13,7 @@ or on a full disk. Two kinds of limit:
   an actuator delay no longer than the run. A refusal states the free space and the reserve.
 
 Everything here is plain arithmetic on sizes (no model, no ROS), so that the command line can
-check before it builds anything expensive. Each check raises :class:`~ride_sim.errors.ConfigError`
+check before it builds anything expensive. Each check raises :class:`~ride_sim.core.errors.ConfigError`
 naming the option and value and giving the estimate.
 """
 
@@ -28,7 +28,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from .errors import ConfigError
+from ride_sim.core.errors import ConfigError
 
 MAX_STEPS = 10_000_000  # 2.8 h at 1 kHz
 MAX_MEMORY_BYTES = 2_000_000_000
@@ -227,7 +227,7 @@ def check_simulate(duration_s: float, rate_hz: float, *, n_inputs: int, n_output
 
 
 def loop_order(n_plant_states: int, n_controller_states: int, n_actuators: int, delay_steps: int) -> int:
-    """States of the closed loop with the commands in flight (``ride_sim.lti.assemble_closed_loop``)."""
+    """States of the closed loop with the commands in flight (``ride_sim.core.lti.assemble_closed_loop``)."""
     if n_actuators == 0:
         return n_plant_states
     return n_plant_states + n_controller_states + n_actuators * delay_steps
@@ -293,7 +293,7 @@ class StreamTopic:
 
 def joint_state_bytes(names: Sequence[str], fields: Iterable[str]) -> int:
     """The exact CDR size of a sensor_msgs/JointState with these names and filled fields."""
-    from .cdr import JointStateEncoder
+    from ride_sim.wire.cdr import JointStateEncoder
 
     return JointStateEncoder(list(names), tuple(fields)).size
 
@@ -302,8 +302,8 @@ def stream_topics(*, dof_names: Sequence[str], outputs_names: Sequence[str], sen
                   contact_names: Sequence[str], actuator_names: Sequence[str],
                   clock_period_steps: int = 1, road_block_samples: int = 1,
                   state_block_samples: int = 1) -> list[StreamTopic]:
-    """The per-step topics of a run (see ``ride_sim.topics``), with their message sizes."""
-    from .cdr import TrajectoryBlockEncoder
+    """The per-step topics of a run (see ``ride_sim.wire.topics``), with their message sizes."""
+    from ride_sim.wire.cdr import TrajectoryBlockEncoder
 
     def block_bytes(names: Sequence[str], fields: tuple[str, ...], samples: int) -> int:
         zeros = np.zeros((samples, len(names)))

@@ -42,7 +42,7 @@ from typing import Callable, Sequence
 import numpy as np
 import scipy.linalg
 
-from .model import Model
+from ride_sim.core.model import Model
 
 
 def discretise(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:

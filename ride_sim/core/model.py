@@ -26,7 +26,7 @@ One schema describes every model ride_sim ships (see ``config/models/`` and the 
     preset, ``cdc`` or ``mr``: :data:`SEMI_ACTIVE_PRESETS`, or ``{c_min_n_s_m, c_max_n_s_m,
     response_time_s}``) makes the actuator a controllable damper, F = -c(t) * stroke rate: the
     linear model (controller design, stability) still sees a force input, and the plant
-    realises the nearest force the damper can give (:class:`ride_sim.plant.Plant`).
+    realises the nearest force the damper can give (:class:`ride_sim.core.plant.Plant`).
 ``outputs``
     ``name: {point: POINT}``: an extra named point whose displacement, velocity and
     acceleration are outputs (for example the floor under the seat).
@@ -53,10 +53,10 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from . import config as cfg
-from .contact import Contact
-from .errors import ConfigError
-from .model_spec import expand_includes
+from ride_sim.core import config as cfg
+from ride_sim.core.contact import Contact
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.model_spec import expand_includes
 
 GRAVITY_M_S2 = 9.80665
 LINK_KINDS = ("tyre", "suspension", "seat", "human", "other")
@@ -192,7 +192,7 @@ class SemiActive:
 
     The command is a force; the plant realises the nearest force the damper can give,
     c_cmd = clip(-F_cmd / stroke rate, c_min, c_max), and c follows c_cmd with the
-    current-to-damping response time (first order) - see :class:`ride_sim.plant.Plant`.
+    current-to-damping response time (first order) - see :class:`ride_sim.core.plant.Plant`.
     """
 
     c_min_n_s_m: float

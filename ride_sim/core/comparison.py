@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from .model import Model
+    from ride_sim.core.model import Model
 
 
 def output_scales(model: Model, outputs: np.ndarray) -> np.ndarray:

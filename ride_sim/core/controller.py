@@ -13,6 +13,13 @@ from typing import Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
+#: the run parameter ``controller`` of a controller that ride_sim does not start (another process
+#: sends the commands)
+EXTERNAL = "external"
+
+#: the run parameter ``controller`` values that mean no control
+PASSIVE_NAMES = ("", "passive", "none")
+
 
 @runtime_checkable
 class Controller(Protocol):
@@ -43,3 +50,23 @@ class PassiveController:
 
     def spec(self) -> dict:
         return {"type": "passive"}
+
+
+class ExternalController:
+    """What the plant knows of an external controller: it may drive any of the model's actuators
+    and reads the default sensors (plus the run's ``sensors``); ride_sim never calls it."""
+
+    name = EXTERNAL
+    sensor_names: tuple[str, ...] = ()
+
+    def __init__(self, model):
+        self.actuator_names = tuple(a.name for a in model.actuators)
+
+    def reset(self) -> None:
+        pass
+
+    def update(self, sensors):
+        raise RuntimeError("an external controller runs in its own process")
+
+    def spec(self) -> dict:
+        return {"type": EXTERNAL}

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from .errors import ConfigError
-from .model import Mode, Model
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.model import Mode, Model
 
 
 @dataclass
@@ -136,7 +136,7 @@ def plot(model: Model, path: str) -> None:
     ax2.set_xlabel("frequency (Hz)")
     ax2.grid(True, alpha=0.3)
     fig.tight_layout()
-    from .paths import atomic_output
+    from ride_sim.core.files import atomic_output
 
     try:
         with atomic_output(path) as tmp:  # whole or not at all

@@ -10,7 +10,7 @@ The loop at sample k (t_k = k / rate):
    k + actuator_delay_steps.
 
 The co-simulation's plant and controller nodes call the same ``Plant.step`` and
-``Controller.update`` with the same values in the same order (see ``ride_sim.cosim``), so the two
+``Controller.update`` with the same values in the same order (see ``ride_sim.app.cosim``), so the two
 agree by construction.
 
 ``actuator_delay_steps: 0`` (the command answering measurement k acts in step k, as in a
@@ -22,7 +22,7 @@ same step. Otherwise it is refused with one line (:func:`zero_delay_refusal`). T
 co-simulation takes 0 too, where the controller's sensors do not depend on the force at all
 (``RunConfig.sensor_names``): its controller can only read a measurement sent before the force.
 
-The timing rule (which command acts in which step) is :class:`ride_sim.plant_loop.PlantLoop`'s,
+The timing rule (which command acts in which step) is :class:`ride_sim.core.plant_loop.PlantLoop`'s,
 which the per-step loop drives here as the plant node does in the co-simulation.
 
 The road is sampled with ``hold_s`` = 1 / rate (see ``RoadProfile.sample``): an ideal step (a
@@ -39,11 +39,11 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from . import __version__
-from .controller import Controller, PassiveController
-from .errors import ConfigError
-from .model import Model
-from .plant import Plant
+from ride_sim import __version__
+from ride_sim.core.controller import Controller, PassiveController
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.model import Model
+from ride_sim.core.plant import Plant
 
 
 @dataclass
@@ -90,7 +90,7 @@ class SimResult:
     def save_npz(self, path: str | Path) -> Path:
         """Write ``t``, one array per input and output name, the name lists and the run metadata."""
         path = Path(path)
-        from .paths import atomic_output
+        from ride_sim.core.files import atomic_output
 
         path.parent.mkdir(parents=True, exist_ok=True)
         with atomic_output(path) as tmp:  # whole or not at all
@@ -199,7 +199,7 @@ def simulate(model: Model, road: Any, controller: Controller | None = None, *, d
              sensor_models: Mapping[str, Any] | None = None, sensor_seed: int = 0) -> SimResult:
     """Run the loop for ``duration_s`` at ``rate_hz`` (see the module docstring).
 
-    ``sensor_models`` ({controller sensor name: preset or mapping}, :mod:`ride_sim.sensors`) puts
+    ``sensor_models`` ({controller sensor name: preset or mapping}, :mod:`ride_sim.core.sensors`) puts
     noise, bias, quantisation, a low-pass and a sample rate between the plant outputs and what the
     controller reads, seeded by ``sensor_seed``; recorded in ``meta['sensor_models']``. None: the
     controller reads the plant outputs themselves.
@@ -221,7 +221,7 @@ def simulate(model: Model, road: Any, controller: Controller | None = None, *, d
     controller.reset()
     stage = None
     if sensor_models:
-        from .sensors import SensorStage
+        from ride_sim.core.sensors import SensorStage
 
         stage = SensorStage(controller.sensor_names, sensor_models, rate_hz, sensor_seed)
     stepper = LoopStepper(plant, act_cols, sens_cols, controller, actuator_delay_steps, sensors=stage)
@@ -276,7 +276,7 @@ class LoopStepper:
 
     def __init__(self, plant: Plant, actuator_cols: Sequence[int], sensor_cols: Sequence[int],
                  controller: Controller, actuator_delay_steps: int = 1, sensors: Any = None):
-        from .plant_loop import PlantLoop
+        from ride_sim.core.plant_loop import PlantLoop
 
         model = plant.model
         self.plant = plant
@@ -362,12 +362,12 @@ def simulate_batch(model: Model, road: Any, n_realisations: int, *, seed: int = 
                    outputs: Sequence[str] | None = None, chunk: int = 64) -> BatchResult:
     """Run ``n_realisations`` road realisations at once through the linear closed loop.
 
-    Vectorised: the loop is one discrete LTI system (:mod:`ride_sim.lti`), so no Python loop
+    Vectorised: the loop is one discrete LTI system (:mod:`ride_sim.core.lti`), so no Python loop
     runs per sample. Realisation i uses the road's realisation i for ``seed`` (see the road's
     ``sample_batch``). Valid while no actuator limit is reached: the forces are checked
     afterwards and a run that would have saturated is refused (use :func:`simulate` instead).
     """
-    from .lti import closed_loop
+    from ride_sim.core.lti import closed_loop
 
     controller = controller or PassiveController()
     check_delay(model, controller, rate_hz, actuator_delay_steps)

@@ -23,9 +23,11 @@ from pathlib import Path
 
 import yaml
 
-from . import console
-from .errors import ConfigError
-from .runconfig import RunConfig
+from ride_sim.core import console
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.runconfig import RunConfig
+from ride_road import road_for_run
+from ride_controller import controller_for_run
 
 NODE_MODULES = {
     "recorder": "ride_sim.ros.recorder",
@@ -145,27 +147,27 @@ def check_run(config: RunConfig, *, budget=None, bag: str | os.PathLike | None =
               reserved: float = 0.0) -> float:
     """Build everything once here, so that configuration errors are one line before any node starts.
 
-    Limits (:mod:`ride_sim.limits`), before anything large is built: always what the machine
+    Limits (:mod:`ride_sim.app.limits`), before anything large is built: always what the machine
     allows (an actuator delay within the run, memory for the loop's check); with ``budget`` (the
     command line) also the budget; with ``bag`` the bag's estimated size against the budget and
     the free disk at its folder (``reserved``: bytes earlier runs of the same command take
     there). Returns the bag estimate in bytes (0 without ``bag``).
     """
-    from . import limits
-    from .stability import check_closed_loop
+    from ride_sim.app import limits
+    from ride_sim.core.stability import check_closed_loop
 
     lifted = limits.Budget(allow_large=True)
     steps = limits.check_steps(config.duration_s, config.rate_hz, lifted)  # countable at all
     model = config.build_model()
     limits.check_delay_for_model(model, config.controller if config.has_controller else None,
                                  config.actuator_delay_steps, steps, budget or lifted, hard_only=budget is None)
-    config.build_road()
-    controller = config.build_controller(model)
+    road_for_run(config)
+    controller = controller_for_run(config, model)
     sensors = config.sensor_names(model, controller)
     config.build_sensor_stage(sensors)  # the sensor models name sensors of this run, with valid settings
     estimate = 0.0
     if bag is not None:
-        from .topics import outputs_topic_names
+        from ride_sim.wire.topics import outputs_topic_names
 
         topics = limits.stream_topics(
             dof_names=list(model.dof_names), outputs_names=outputs_topic_names(model), sensor_names=sensors,
@@ -187,11 +189,11 @@ def check_run(config: RunConfig, *, budget=None, bag: str | os.PathLike | None =
 def attach_lines(config: RunConfig, domain_id: int, params_file: Path) -> list[str]:
     """How to attach an external controller to a run in ``domain_id``: what it reads and writes,
     and the exact shell lines."""
-    from . import topics as itf
-    from .ros.qos import STREAM_QOS, describe
+    from ride_sim.wire import topics as itf
+    from ride_sim.ros.qos import STREAM_QOS, describe
 
     model = config.build_model()
-    sensors = config.sensor_names(model, config.build_controller(model))
+    sensors = config.sensor_names(model, controller_for_run(config, model))
     return [f"read  {itf.SENSORS.name} ({itf.SENSORS.msgtype}, best effort): {', '.join(sensors)}",
             f"write {itf.COMMANDS.name} ({itf.COMMANDS.msgtype}, {describe(STREAM_QOS)}; effort = force in N) "
             f"for any of: {', '.join(a.name for a in model.actuators)}; copy the header of the measurement answered",
@@ -206,7 +208,7 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
         recorder_parameters: dict | None = None) -> RunOutcome:
     """One co-simulation run (see the module docstring).
 
-    ``recorder_parameters`` sets the recorder's own parameters (ride_sim.nodeparams.RECORDER),
+    ``recorder_parameters`` sets the recorder's own parameters (ride_sim.core.parameters.RECORDER),
     e.g. ``{"take_period_s": 0.0}``; bag, storage and topics come from this call.
 
     ``on_started(group)`` is called once every node process is started (tests use it to inject
@@ -214,8 +216,8 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
     a free one (an external controller waits there). With ``controller: external`` no
     controller is started: the plant waits ``startup_timeout_s`` for one.
     """
-    from . import topics as itf
-    from .ros.processes import ProcessGroup, module_command
+    from ride_sim.wire import topics as itf
+    from ride_sim.ros.processes import ProcessGroup, module_command
 
     stream = stream or sys.stderr
     bag = Path(bag)
@@ -329,7 +331,7 @@ def summary_problems(plant_summary: dict, published: dict[str, int], recorded: d
 def _bag_state(bag: Path) -> str:
     """What became of the bag of a run that ended badly, in words; a bag whose recorder died is
     repaired first (metadata rebuilt from the storage file, as ``ros2 bag reindex`` does)."""
-    from .bags import ensure_bag_readable
+    from ride_sim.bagio import ensure_bag_readable
 
     repaired, detail = ensure_bag_readable(bag)
     if detail == "finalised":

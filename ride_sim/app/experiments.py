@@ -1,7 +1,7 @@
 """The seed paper's experiments, rerun through the co-simulation (``ride-sim report seed``).
 
 Each experiment of the seed's Tables 4-6 (:mod:`ride_sim.analysis.seed` holds the seed's numbers
-and how ours are compared with them) runs through :func:`ride_sim.cosim.run` (the real road,
+and how ours are compared with them) runs through :func:`ride_sim.app.cosim.run` (the real road,
 controller, plant and recorder nodes) for passive, the seed's gains (``pid_seed``) and the
 project's own controllers; every number of the report is then read back from the bags by the
 same analysis as ``ride-sim analyse``.
@@ -14,14 +14,14 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import cosim
-from .analysis import figures as fg
-from .analysis.report_run import analyse_run, unique_labels
-from .analysis.document import Document
-from .analysis.report_tables import Table, write_csvs
-from .analysis.report_transfer import road_speed
-from .analysis.rundata import load_run
-from .analysis.seed import (
+from ride_sim.app import cosim
+from ride_sim.analysis import figures as fg
+from ride_sim.analysis.report_run import analyse_run, unique_labels
+from ride_sim.analysis.document import Document
+from ride_sim.analysis.report_tables import Table, write_csvs
+from ride_sim.analysis.report_transfer import road_speed
+from ride_sim.analysis.rundata import load_run
+from ride_sim.analysis.seed import (
     SEED_SOURCE,
     SEED_TABLE_4,
     SEED_TABLE_5,
@@ -34,10 +34,12 @@ from .analysis.seed import (
     road_assumptions,
     seed_comparison_table,
 )
-from .errors import ConfigError, one_line
-from .paths import write_text_atomic
-from .report import analyse_bags
-from .runconfig import RunConfig
+from ride_sim.core.errors import ConfigError, one_line
+from ride_sim.core.files import write_text_atomic
+from ride_sim.app.report import analyse_bags
+from ride_sim.core.runconfig import RunConfig
+from ride_controller import controller_for_run
+from ride_road import road_for_run
 
 DEFAULT_CONTROLLERS = ["passive", "pid_seed", "pid_tuned", "skyhook", "lqr"]
 
@@ -54,7 +56,7 @@ class SeedOptions:
     # as lost. It must outlast a controller node's start on a loaded machine (the automatic 1 s
     # does not), or an active run silently turns passive. The watchdog changes no physics.
     watchdog_s: float = 30.0
-    # the passive / semi-active / active table (ride_sim.hardware_comparison, the README's): its
+    # the passive / semi-active / active table (ride_sim.app.hardware_comparison, the README's): its
     # run length (0: left out); 10 s gives the README's numbers
     hardware_duration_s: float = 10.0
 
@@ -92,7 +94,8 @@ def _same_run(bag: Path, config) -> bool:
         return False
     if run.problems or not run.summary:
         return False
-    want = config.document()
+    model = config.build_model()
+    want = config.document(model, road_for_run(config), controller_for_run(config, model))
     keys = ("model_spec", "road_spec", "controller_spec", "ride_sim_version")
     mine = dict(run.document.get("run", {}), run_id="")
     return mine == dict(want["run"], run_id="") and all(run.document.get(k) == want.get(k) for k in keys)
@@ -237,14 +240,14 @@ def report_seed(out: str | Path, options: SeedOptions | None = None, *, reuse: b
     text = disagreements(results, iso_table, options.random_road)
     hardware = None
     if options.hardware_duration_s > 0:
-        from .hardware_comparison import hardware_comparison
+        from ride_sim.app.hardware_comparison import hardware_comparison
 
         hardware = hardware_comparison(duration_s=options.hardware_duration_s, rate_hz=options.rate_hz).table()
     elapsed = time.monotonic() - started
     # --- write: one document, rendered as Markdown and as HTML
     analysed = [e for e in exps if e.key in results]
     doc = Document("The seed paper's experiments, rerun through the co-simulation")
-    doc.paragraph(f"Seed: {SEED_SOURCE} (Tables 4-6). Every run went through ride_sim.cosim.run (real road, "
+    doc.paragraph(f"Seed: {SEED_SOURCE} (Tables 4-6). Every run went through ride_sim.app.cosim.run (real road, "
                   "controller, plant and recorder nodes, lockstep); every number below is read back from the bags. "
                   "Nothing was adjusted to match the seed.")
     doc.paragraph(f"Controllers: {', '.join(options.controllers)}; bags under {out / 'bags'}; per-experiment analyses "

@@ -17,20 +17,19 @@ through :func:`input_path`. The rules, the same for every command:
   in the same folder, renamed into place once complete. A full disk or any failure part way
   leaves no partial file, and an old file replaced with ``--overwrite`` stays intact until then.
 
-Errors are :class:`~ride_sim.errors.ConfigError` with ``source="argument"`` and the option as the
+Errors are :class:`~ride_sim.core.errors.ConfigError` with ``source="argument"`` and the option as the
 key: ``ride-sim: error: argument: --out: ...``.
 """
 
 from __future__ import annotations
 
-import contextlib
 import errno
 import os
-import tempfile
 from pathlib import Path
-from typing import Iterable, Iterator
+from typing import Iterable
 
-from .errors import ConfigError
+from ride_sim.core.errors import ConfigError
+
 
 OVERWRITE = "--overwrite"
 
@@ -181,64 +180,3 @@ def input_path(path: str | os.PathLike, *, option: str, what: str = "bag") -> Pa
 def write_error(path: str | os.PathLike, exc: OSError) -> ConfigError:
     """An OSError while writing ``path`` as a one-line error naming it."""
     return ConfigError(f"cannot write ({_reason(exc)})", source=os.fspath(path))
-
-
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-@contextlib.contextmanager
-def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
-    """A temporary path beside ``path`` to write the whole file to; renamed to ``path`` when the
-    block ends without an exception (after an fsync), removed when it raises.
-
-    The temporary name keeps the suffix (``.x.csv.partial-k3j2.csv``), so that writers which
-    choose the format by suffix (matplotlib, numpy) write the same format. An existing ``path``
-    is replaced only by the rename, so it is intact until the new file is complete; the new file
-    gets the permissions of the file it replaces, or those a new file gets (the umask).
-
-    >>> import tempfile; folder = Path(tempfile.mkdtemp())
-    >>> with atomic_output(folder / "a.txt") as tmp:
-    ...     _ = tmp.write_text("whole")
-    >>> (folder / "a.txt").read_text(), sorted(p.name for p in folder.iterdir())
-    ('whole', ['a.txt'])
-    """
-    final = Path(path)
-    folder = final.parent
-    fd, name = tempfile.mkstemp(dir=folder if str(folder) else ".", prefix=f".{final.name}.partial-",
-                                suffix=final.suffix)
-    os.close(fd)
-    tmp = Path(name)
-    try:
-        yield tmp
-        fd = os.open(tmp, os.O_RDONLY)
-        try:  # on disk before the rename: a crash leaves the old file or the new one
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        try:
-            mode = os.stat(final).st_mode & 0o7777
-        except OSError:
-            mode = 0o666 & ~_umask()
-        os.chmod(tmp, mode)
-        os.replace(tmp, final)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
-
-
-def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
-    """``Path(path).write_text(text)``, whole or not at all (:func:`atomic_output`)."""
-    with atomic_output(path) as tmp:
-        tmp.write_text(text)
-    return Path(path)
-
-
-def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
-    """``Path(path).write_bytes(data)``, whole or not at all (:func:`atomic_output`)."""
-    with atomic_output(path) as tmp:
-        tmp.write_bytes(data)
-    return Path(path)

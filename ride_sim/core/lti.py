@@ -9,11 +9,11 @@ scipy's compiled ``sosfilt`` loop (real for a real mode, complex for one of each
 counted twice), and every output of every block is one BLAS product of the modal state at the
 block's start and the block's inputs (see ``DiscreteLTI._simulate_diagonal``). A nearly
 defective loop (a delay chain) goes through the complex Schur form instead. The result equals
-the per-step loop of :mod:`ride_sim.engine` to round-off (tests check 1e-9, or about
+the per-step loop of :mod:`ride_sim.core.engine` to round-off (tests check 1e-9, or about
 eps x condition x steps for a loop with a slow mode and a delay chain).
 
 The timing is the engine's: the command computed from the measurement at step k acts at step
-k + delay (delay >= 0; 0 only without an algebraic loop, see :func:`ride_sim.engine.zero_delay_refusal`).
+k + delay (delay >= 0; 0 only without an algebraic loop, see :func:`ride_sim.core.engine.zero_delay_refusal`).
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ from typing import Sequence
 import numpy as np
 import scipy.linalg
 
-from .model import Model
-from .plant import discretise
+from ride_sim.core.model import Model
+from ride_sim.core.plant import discretise
 
 #: Products in simulate() are split in blocks of at most this many multiply-adds, OpenBLAS's
 #: threshold (65536 x 4) below which it computes on the calling thread: a woken worker thread

@@ -1,7 +1,7 @@
 """A model's description as its files give it, before it is assembled: parts included, and a summary.
 
 :func:`expand_includes` merges the part files a model description lists under ``include``
-(:func:`ride_sim.model.build_model` assembles the result). :func:`summarise` reads a model's
+(:func:`ride_sim.core.model.build_model` assembles the result). :func:`summarise` reads a model's
 name, description and DOF count from its files alone, which is what ``ride-sim model list``
 prints: no mass, stiffness or damping matrix is built and numpy is not imported, so the list
 answers about as fast as ``--help`` (bench/RESULTS.md, section 9).
@@ -14,10 +14,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
 
-from . import config as cfg
-from .errors import ConfigError
+from ride_sim.core import config as cfg
+from ride_sim.core.errors import ConfigError
 
-#: the keys of a body that each add a DOF to its vertical one (``z``): see :class:`ride_sim.model.Body`
+#: the keys of a body that each add a DOF to its vertical one (``z``): see :class:`ride_sim.core.model.Body`
 ROTATION_KEYS = ("pitch_inertia_kg_m2", "roll_inertia_kg_m2")
 
 
@@ -106,9 +106,9 @@ def summarise(name_or_path: str | Path) -> ModelSummary:
     """Name, description and DOF count of a shipped model (by name) or a model file (by path).
 
     A body has one DOF (``z``) and one more for each of ``pitch_inertia_kg_m2`` and
-    ``roll_inertia_kg_m2`` it gives: the count :attr:`ride_sim.model.Model.n_dof` of the
+    ``roll_inertia_kg_m2`` it gives: the count :attr:`ride_sim.core.model.Model.n_dof` of the
     assembled model (test/ride_sim/test_model_spec.py checks both agree on every shipped model).
-    The values are not checked here: :func:`ride_sim.model.load_model` does that.
+    The values are not checked here: :func:`ride_sim.core.model.load_model` does that.
     """
     data, path = cfg.load("models", name_or_path)
     data = expand_includes(dict(data), path)

@@ -1,6 +1,6 @@
 """The plant's /ride_sim/state and /ride_sim/outputs messages: consecutive steps in blocks.
 
-A block is a trajectory_msgs/JointTrajectory (:class:`ride_sim.cdr.TrajectoryBlockEncoder`)
+A block is a trajectory_msgs/JointTrajectory (:class:`ride_sim.wire.cdr.TrajectoryBlockEncoder`)
 of ``samples`` steps, the last block of a run possibly shorter: ``header.stamp`` = t_k of its
 first step, one point per step with ``time_from_start`` = that step's t_k minus the stamp. The
 state block's points hold the DOF displacements, velocities and absolute accelerations; the
@@ -17,8 +17,8 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-from .cdr import TrajectoryBlockEncoder
-from .simtime import stamp_ns
+from ride_sim.wire.cdr import TrajectoryBlockEncoder
+from ride_sim.core.simtime import stamp_ns
 
 
 class Block(NamedTuple):
@@ -107,14 +107,14 @@ class PlantBlocks(_StepRows):
 
     A step costs one copy of each vector (:meth:`add`); the columns of the state message (each
     DOF's ``.pos``, ``.vel``, ``.acc``) and of the outputs message (the other outputs, then the
-    road inputs: :func:`ride_sim.topics.outputs_topic_names`) are picked once per block, when
+    road inputs: :func:`ride_sim.wire.topics.outputs_topic_names`) are picked once per block, when
     it is encoded, and the block is checked for non-finite outputs then too
     (:attr:`first_non_finite_step`). The messages are those of :class:`StateOutputBlocks` fed
     the same rows.
     """
 
     def __init__(self, model, samples: int, rate_hz: float):
-        from .topics import outputs_topic_names
+        from ride_sim.wire.topics import outputs_topic_names
 
         out_names = list(model.output_names)
         in_names = list(model.input_names)

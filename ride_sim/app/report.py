@@ -14,8 +14,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import ConfigError
-from .paths import write_text_atomic
+from ride_sim.core.errors import ConfigError
+from ride_sim.core.files import write_text_atomic
 
 
 @dataclass
@@ -30,7 +30,7 @@ class Analysis:
 
 def load_analyses(bags: Sequence[str | Path]):
     """One analysis per bag, each read chunk by chunk (memory bounded whatever the bags' length)."""
-    from .analysis.report_run import analyse_bag, unique_labels
+    from ride_sim.analysis.report_run import analyse_bag, unique_labels
 
     analyses = [analyse_bag(b) for b in bags]
     for a, label in zip(analyses, unique_labels([a.run for a in analyses])):
@@ -40,7 +40,7 @@ def load_analyses(bags: Sequence[str | Path]):
 
 def comparison_table(bags) -> str:
     """Peak and Wk-weighted RMS per body segment side by side, with the % decrease (``run --compare``)."""
-    from .analysis.report_run import comparison_tables, run_tables
+    from ride_sim.analysis.report_run import comparison_tables, run_tables
 
     analyses = load_analyses(bags)
     if len(analyses) < 2:
@@ -51,7 +51,7 @@ def comparison_table(bags) -> str:
 
 def make_figures(analyses, folder: Path, problems: list[str]) -> list[tuple[Path, str]]:
     """Every figure; a figure that fails is reported in ``problems``, never raised."""
-    from .analysis import figures as fg
+    from ride_sim.analysis import figures as fg
 
     out: list[tuple[Path, str]] = []
     jobs = [("time histories", fg.time_histories), ("PSDs", fg.psds), ("road profile", fg.road_profiles),
@@ -72,10 +72,10 @@ def make_figures(analyses, folder: Path, problems: list[str]) -> list[tuple[Path
 
 def analyse_bags(bags: Sequence[str | Path], out: str | Path | None = None, *, figures: bool = True,
                  title: str = "ride-sim analysis") -> Analysis:
-    from .analysis.figures import transmissibility_table
-    from .analysis.report_run import all_tables
-    from .analysis.report_summary import analysis_document
-    from .analysis.report_tables import write_csvs
+    from ride_sim.analysis.figures import transmissibility_table
+    from ride_sim.analysis.report_run import all_tables
+    from ride_sim.analysis.report_summary import analysis_document
+    from ride_sim.analysis.report_tables import write_csvs
 
     if not bags:
         raise ConfigError("give at least one bag", source="argument", key="BAG")

@@ -35,7 +35,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .errors import ConfigError
+from ride_sim.core.errors import ConfigError
 
 G_M_S2 = 9.80665
 

@@ -2,7 +2,7 @@
 
 The plant node is a thin adapter around :class:`PlantLoop`: it feeds it road samples and
 actuator commands as they arrive, asks it whether step k can run, and publishes what a step
-returns. The offline engine (``ride_sim.engine.LoopStepper``) drives the same object with its own
+returns. The offline engine (``ride_sim.core.engine.LoopStepper``) drives the same object with its own
 road samples and controller, so the timing rule below exists once, and the lockstep
 co-simulation calls exactly what the offline engine calls: ``Plant.step`` with the same inputs in
 the same order. Keeping this logic free of rclpy makes it testable sample by sample.
@@ -46,8 +46,8 @@ from typing import Sequence
 
 import numpy as np
 
-from .model import Model
-from .plant import Plant
+from ride_sim.core.model import Model
+from ride_sim.core.plant import Plant
 
 
 @dataclass
@@ -432,7 +432,7 @@ class PlantLoop:
     def measure(self, wall_s: float, forces: np.ndarray | None = None) -> np.ndarray:
         """delay 0: the plant outputs at t_k before step k runs (a new array), with the step's
         forces zero (or ``forces``, ``actuator_names`` order: the offline engine's trial command, see
-        ``ride_sim.engine.LoopStepper``); from now on a command may answer step k. Nothing is
+        ``ride_sim.core.engine.LoopStepper``); from now on a command may answer step k. Nothing is
         stepped or counted; :meth:`step` then runs the step on the same road sample."""
         if self.started_wall_s is None:
             self.started_wall_s = wall_s

@@ -16,7 +16,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import yaml
 
-from .errors import ConfigError
+from ride_sim.core.errors import ConfigError
 
 KINDS = ("models", "roads", "controllers", "run")
 _YAML11_FLOAT = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
@@ -27,7 +27,7 @@ def config_root() -> Path:
     env = os.environ.get("RIDE_SIM_CONFIG_DIR")
     if env:
         return Path(env)
-    here = Path(__file__).resolve().parent
+    here = Path(__file__).resolve().parents[1]  # the ride_sim package folder
     source_tree = here.parent / "config"
     if (source_tree / "models").is_dir():
         return source_tree
@@ -212,7 +212,7 @@ def _fast_read(text: str, source: str, decimal_only: bool) -> Any:
     (depth, aliases, keys given twice) are made here on the composed nodes, in the order they were
     composed. An alias is a second reference to its anchor's node, so an alias bomb stays as small
     as its text, and libyaml refuses more than 1,000 levels of nesting itself.
-    test/ride_sim/test_config.py checks that both loaders read the shipped files alike and that
+    test/ride_sim/core/test_config.py checks that both loaders read the shipped files alike and that
     this reads none of the hostile or mistaken documents the pure loader refuses.
     """
     loader = _CSafeLoader(text)

@@ -2,10 +2,10 @@
 
 The nodes declare these (:mod:`ride_sim.ros.params`), ``--help`` lists them, and the shipped
 parameter file ``config/run/default.yaml`` and the parameter table of docs/PARAMETERS.md are generated from
-them (:func:`parameter_file_text`, :func:`markdown_table`); ``test/ride_sim/test_nodeparams.py`` checks
+them (:func:`parameter_file_text`, :func:`markdown_table`); ``test/ride_sim/core/test_parameters.py`` checks
 that the shipped file and docs/PARAMETERS.md are what these generate.
 
-A ROS 2 parameter file has the run parameters (:data:`~ride_sim.runconfig.RUN_PARAMETER_DOCS`,
+A ROS 2 parameter file has the run parameters (:data:`~ride_sim.core.runconfig.RUN_PARAMETER_DOCS`,
 shared by every node) in its ``/**:`` section, and each node's own in a section named after the
 node.
 """
@@ -15,8 +15,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from .paths import write_text_atomic
-from .runconfig import RUN_PARAMETER_DOCS, RunConfig
+from ride_sim.core.files import write_text_atomic
+from ride_sim.core.runconfig import RUN_PARAMETER_DOCS, RunConfig
 
 
 @dataclass(frozen=True)
@@ -163,8 +163,8 @@ def _section(lines: list[str], header: str, params) -> None:
 def parameter_file_text(nodes: dict[str, tuple[NodeParameter, ...]] | None = None) -> str:
     """The shipped ``config/run/default.yaml``: every parameter of every node with its default."""
     nodes = NODE_PARAMETERS if nodes is None else nodes
-    lines = ["# Every parameter of every ride_sim node, with its default (generated from ride_sim/nodeparams.py;",
-             "# test/ride_sim/test_nodeparams.py checks that this file is what it generates). One file for the whole run:",
+    lines = ["# Every parameter of every ride_sim node, with its default (generated from ride_sim/core/parameters.py;",
+             "# test/ride_sim/core/test_parameters.py checks that this file is what it generates). One file for the whole run:",
              "#   ros2 run ride_sim plant --ros-args --params-file config/run/default.yaml   (and road, controller,",
              "#   recorder, player), or ride-sim run --params-file config/run/default.yaml --bag out/bags/x",
              "# '/**' holds the run parameters, which every node reads (read-only); each node's own follow in",
@@ -192,14 +192,14 @@ def markdown_table(nodes: dict[str, tuple[NodeParameter, ...]] | None = None) ->
 
 
 def main(argv=None) -> int:
-    """``python -m ride_sim.nodeparams [--write]``: print (or write) config/run/default.yaml."""
+    """``python -m ride_sim.core.parameters [--write]``: print (or write) config/run/default.yaml."""
     import sys
     from pathlib import Path
 
     args = sys.argv[1:] if argv is None else argv
     text = parameter_file_text()
     if "--write" in args:
-        path = Path(__file__).resolve().parents[1] / "config" / "run" / "default.yaml"
+        path = Path(__file__).resolve().parents[2] / "config" / "run" / "default.yaml"
         write_text_atomic(path, text)
         print(f"wrote {path}")
     else:

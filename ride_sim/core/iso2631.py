@@ -95,7 +95,7 @@ import numpy as np
 from scipy import fft as sp_fft
 from scipy import signal
 
-from ride_sim.errors import ConfigError
+from ride_sim.core.errors import ConfigError
 
 Q_BAND = 1.0 / math.sqrt(2.0)
 """Q1 = Q2 of the band-limiting filters."""
