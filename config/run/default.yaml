@@ -1,5 +1,5 @@
 # Every parameter of every ride_sim node, with its default (generated from ride_sim/core/parameters.py;
-# test/ride_sim/test_nodeparams.py checks that this file is what it generates). One file for the whole run:
+# test/ride_sim/core/test_parameters.py checks that this file is what it generates). One file for the whole run:
 #   ros2 run ride_sim plant --ros-args --params-file config/run/default.yaml   (and road, controller,
 #   recorder, player), or ride-sim run --params-file config/run/default.yaml --bag out/bags/x
 # '/**' holds the run parameters, which every node reads (read-only); each node's own follow in

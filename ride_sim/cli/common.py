@@ -2,7 +2,7 @@
 
 This module, and every command module at import time, loads nothing heavy (no numpy, scipy,
 matplotlib, rclpy, rosbags, dask, pandas): ``ride-sim --help`` answers at once. The commands
-import what they need inside their functions (test/ride_sim/test_cli.py checks it).
+import what they need inside their functions (test/ride_sim/cli/test_cli.py checks it).
 """
 
 from __future__ import annotations

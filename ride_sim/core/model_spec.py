@@ -107,7 +107,7 @@ def summarise(name_or_path: str | Path) -> ModelSummary:
 
     A body has one DOF (``z``) and one more for each of ``pitch_inertia_kg_m2`` and
     ``roll_inertia_kg_m2`` it gives: the count :attr:`ride_sim.core.model.Model.n_dof` of the
-    assembled model (test/ride_sim/test_model_spec.py checks both agree on every shipped model).
+    assembled model (test/ride_sim/core/test_model_spec.py checks both agree on every shipped model).
     The values are not checked here: :func:`ride_sim.core.model.load_model` does that.
     """
     data, path = cfg.load("models", name_or_path)

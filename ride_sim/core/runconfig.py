@@ -25,7 +25,7 @@ PASSIVE_NAMES = ("passive", "none", "")
 INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1  # a ROS 2 integer parameter
 
 # What each run parameter means (the descriptors' descriptions, --help, the README and the comments of
-# config/run/default.yaml all come from here; test/ride_sim/test_runconfig.py checks that they agree).
+# config/run/default.yaml all come from here; test/ride_sim/core/test_runconfig.py checks that they agree).
 RUN_PARAMETER_DOCS = {
     "model": "shipped model name (config/models) or path to a model YAML",
     "model_set": "KEY=VALUE model overrides by dotted key, e.g. 'parameters.seat_x_m=-0.4' ([''] for none)",

@@ -214,7 +214,7 @@ def test_pyyaml_has_libyaml_here():
 
 
 def test_both_loaders_read_every_shipped_file_alike():
-    files = sorted(config.config_root().rglob("*.yaml")) + sorted((Path(config.__file__).parent / "data").glob("*.yaml"))
+    files = sorted(config.config_root().rglob("*.yaml")) + sorted((Path(config.__file__).parents[1] / "data").glob("*.yaml"))
     assert len(files) > 20
     for path in files:
         text = config.read_text_file(path)

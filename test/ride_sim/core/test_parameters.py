@@ -15,7 +15,7 @@ from ride_sim.core.parameters import (
 )
 from ride_sim.core.runconfig import RUN_PARAMETER_DOCS, RunConfig
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 
 
 def test_every_run_parameter_is_described():

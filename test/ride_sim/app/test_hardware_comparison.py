@@ -11,7 +11,7 @@ import pytest
 from ride_sim.app.hardware_comparison import (README_END, README_START, ROADS, VARIANTS, hardware_comparison,
                                           replace_readme_block)
 
-README = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+README = (Path(__file__).resolve().parents[3] / "README.md").read_text()
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,7 @@ import pytest
 from ride_sim import __version__
 from ride_sim.cli import build_parser, main
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 
 
 def subcommand_paths(parser=None, prefix=()):

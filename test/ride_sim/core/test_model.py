@@ -216,7 +216,7 @@ def test_every_shipped_model_value_carries_a_provenance_tag():
     import re
     from pathlib import Path
 
-    root = Path(__file__).resolve().parents[2] / "config" / "models"
+    root = Path(__file__).resolve().parents[3] / "config" / "models"
     number = re.compile(r":\s*-?\d|[{,]\s*\w+:\s*-?\d")
     missing = []
     for path in sorted(root.rglob("*.yaml")):
