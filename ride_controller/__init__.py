@@ -8,8 +8,24 @@ forces out, once a sample) and, while no actuator limit is reached, exposes its 
 
 from ride_sim.core.controller import Controller, PassiveController
 
-from ride_controller.loader import build_controller, controller_for_run, controller_named, load_controller, shipped_controllers
+from ride_controller.loader import (
+    build_controller,
+    controller_for_run,
+    controller_named,
+    load_controller,
+    shipped_controllers,
+)
 from ride_controller.pid import PIDController, PIDGains, PIDLoop
 
-__all__ = ["Controller", "PassiveController", "PIDController", "PIDGains", "PIDLoop", "build_controller",
-           "controller_for_run", "controller_named", "load_controller", "shipped_controllers"]
+__all__ = [
+    "Controller",
+    "PassiveController",
+    "PIDController",
+    "PIDGains",
+    "PIDLoop",
+    "build_controller",
+    "controller_for_run",
+    "controller_named",
+    "load_controller",
+    "shipped_controllers",
+]

@@ -83,12 +83,20 @@ class ClosedLoop:
         """X_0 for first road samples r0, shape (n_road,) or (n_road, n_real)."""
         r0 = np.asarray(r0, dtype=float)
         X0 = np.zeros((self.A.shape[0],) + r0.shape[1:])
-        if self.n_controller and self.controller is not None and hasattr(self.controller, "linear_initial_state"):
+        if (
+            self.n_controller
+            and self.controller is not None
+            and hasattr(self.controller, "linear_initial_state")
+        ):
             s0 = self._S_road @ r0
-            X0[self.n_plant:self.n_plant + self.n_controller] = self.controller.linear_initial_state(s0)
+            X0[self.n_plant : self.n_plant + self.n_controller] = (
+                self.controller.linear_initial_state(s0)
+            )
         return X0
 
-    def simulate(self, road: np.ndarray, outputs: Sequence[str] | None = None, method: str = "auto") -> np.ndarray:
+    def simulate(
+        self, road: np.ndarray, outputs: Sequence[str] | None = None, method: str = "auto"
+    ) -> np.ndarray:
         """Outputs for road inputs ``road`` (n_real, n_road, n_t) or (n_road, n_t).
 
         Returns (n_real, n_outputs, n_t) (or (n_outputs, n_t) for a single realisation), the
@@ -103,10 +111,15 @@ class ClosedLoop:
             road = road[np.newaxis]
         n_real, n_road, n_t = road.shape
         if n_road != self.B.shape[1]:
-            raise ConfigError(f"road input has {n_road} rows, the model needs {self.B.shape[1]} "
-                              "(z then dz/dt for every contact)")
-        rows = list(range(len(self.output_names))) if outputs is None else \
-            [self.plant.model.output_index(n) for n in outputs]
+            raise ConfigError(
+                f"road input has {n_road} rows, the model needs {self.B.shape[1]} "
+                "(z then dz/dt for every contact)"
+            )
+        rows = (
+            list(range(len(self.output_names)))
+            if outputs is None
+            else [self.plant.model.output_index(n) for n in outputs]
+        )
         X0 = self.initial_state(road[:, :, 0].T)
         if method not in ("auto", "modal", "loop"):
             raise ConfigError(f"unknown method '{method}' (auto, modal, loop)", key="method")
@@ -114,7 +127,9 @@ class ClosedLoop:
             method = "modal" if not np.any(X0) else "loop"
         if method == "modal":
             if np.any(X0):
-                raise ConfigError("the modal method needs a zero initial state (use method='loop')", key="method")
+                raise ConfigError(
+                    "the modal method needs a zero initial state (use method='loop')", key="method"
+                )
             y = self.lti().simulate(np.swapaxes(road, 1, 2), outputs=rows).transpose(0, 2, 1)
         else:
             y = self._simulate_loop(road, rows, X0)
@@ -144,11 +159,18 @@ class ClosedLoop:
             np.dot(A, X, out=nxt)
             nxt += forcing[k]
             X, nxt = nxt, X
-        return np.einsum("oi,tir->rot", Cy, hist, optimize=True) + np.einsum("oj,rjt->rot", Dy, road, optimize=True)
+        return np.einsum("oi,tir->rot", Cy, hist, optimize=True) + np.einsum(
+            "oj,rjt->rot", Dy, road, optimize=True
+        )
 
 
-def build_closed_loop(plant: DiscretePlant | Model, controller: Any = None, *, rate_hz: float | None = None,
-                      actuator_delay_steps: int = 1) -> ClosedLoop:
+def build_closed_loop(
+    plant: DiscretePlant | Model,
+    controller: Any = None,
+    *,
+    rate_hz: float | None = None,
+    actuator_delay_steps: int = 1,
+) -> ClosedLoop:
     """The closed loop of ``plant`` (a DiscretePlant, or a Model with ``rate_hz``) and a linear
     controller (anything with ``linear_state_space``, ``sensor_names``, ``actuator_names``;
     None or no actuators: passive)."""
@@ -163,8 +185,18 @@ def build_closed_loop(plant: DiscretePlant | Model, controller: Any = None, *, r
     nr = plant.n_road
     Bdr, Dr = plant.Bd[:, :nr], plant.D[:, :nr]
     if controller is None or not getattr(controller, "actuator_names", ()):
-        return ClosedLoop(plant, plant.Ad.copy(), Bdr.copy(), plant.C.copy(), Dr.copy(), nx, 0, actuator_delay_steps,
-                          None, None)
+        return ClosedLoop(
+            plant,
+            plant.Ad.copy(),
+            Bdr.copy(),
+            plant.C.copy(),
+            Dr.copy(),
+            nx,
+            0,
+            actuator_delay_steps,
+            None,
+            None,
+        )
     if not hasattr(controller, "linear_state_space"):
         raise ConfigError(f"controller '{getattr(controller, 'name', controller)}' has no LTI form")
     from ride_sim.core.lti import assemble_closed_loop
@@ -178,8 +210,14 @@ def build_closed_loop(plant: DiscretePlant | Model, controller: Any = None, *, r
     ss = controller.linear_state_space(1.0 / plant.rate_hz)
     f_cols = [model.input_index(f"actuator.{a}.force") for a in controller.actuator_names]
     s_rows = [model.output_index(n) for n in controller.sensor_names]
-    A, B, Cy, Dy = assemble_closed_loop((plant.Ad, plant.Bd, plant.C, plant.D), model, controller_ss=ss,
-                                       sensor_cols=s_rows, actuator_cols=f_cols, delay_steps=actuator_delay_steps)
+    A, B, Cy, Dy = assemble_closed_loop(
+        (plant.Ad, plant.Bd, plant.C, plant.D),
+        model,
+        controller_ss=ss,
+        sensor_cols=s_rows,
+        actuator_cols=f_cols,
+        delay_steps=actuator_delay_steps,
+    )
     nc, d = np.atleast_2d(ss[0]).shape[0] if np.size(ss[0]) else 0, actuator_delay_steps
     Dsr = Dr[s_rows]
     return ClosedLoop(plant, A, B, Cy, Dy, nx, nc, d, controller, Dsr)
@@ -216,8 +254,12 @@ def integrating_loops(controller: Any) -> int:
     return sum(1 for lp in loops if getattr(getattr(lp, "gains", None), "i", 0.0) != 0.0)
 
 
-def spectral_radius(model: Model, controller: Any, rate_hz: float, actuator_delay_steps: int = 1) -> float:
-    return build_closed_loop(model, controller, rate_hz=rate_hz, actuator_delay_steps=actuator_delay_steps).spectral_radius()
+def spectral_radius(
+    model: Model, controller: Any, rate_hz: float, actuator_delay_steps: int = 1
+) -> float:
+    return build_closed_loop(
+        model, controller, rate_hz=rate_hz, actuator_delay_steps=actuator_delay_steps
+    ).spectral_radius()
 
 
 def describe_controller(controller: Any) -> str:
@@ -226,13 +268,18 @@ def describe_controller(controller: Any) -> str:
     return getattr(controller, "name", type(controller).__name__)
 
 
-def check_stable(loop: ClosedLoop, what: str | None = None, *, source: str | None = None, key: str | None = None) -> float:
+def check_stable(
+    loop: ClosedLoop, what: str | None = None, *, source: str | None = None, key: str | None = None
+) -> float:
     """The spectral radius over the non-neutral modes (see :func:`stability`); a one-line
     ConfigError naming the gains when it is >= 1."""
     rho, _ = stability(loop, integrating_loops(loop.controller))
     if not rho < 1.0:
         label = what or describe_controller(loop.controller)
-        raise ConfigError(f"unstable closed loop with {label} on {loop.plant.model.name} at {loop.plant.rate_hz:g} Hz, "
-                          f"delay {loop.delay_steps}: spectral radius {rho:.6f} >= 1; refused",
-                          source=source, key=key)
+        raise ConfigError(
+            f"unstable closed loop with {label} on {loop.plant.model.name} at {loop.plant.rate_hz:g} Hz, "
+            f"delay {loop.delay_steps}: spectral radius {rho:.6f} >= 1; refused",
+            source=source,
+            key=key,
+        )
     return rho

@@ -41,23 +41,34 @@ class ActuatorLimits:
         return lo, hi
 
 
-def actuator_limits(model: Model, names: Sequence[str], dt: float, limit_rate: bool = True) -> ActuatorLimits:
+def actuator_limits(
+    model: Model, names: Sequence[str], dt: float, limit_rate: bool = True
+) -> ActuatorLimits:
     by_name = {a.name: a for a in model.actuators}
-    return ActuatorLimits(np.array([by_name[n].force_limit_n for n in names], dtype=float),
-                          np.array([by_name[n].rate_limit_n_s for n in names], dtype=float), float(dt), limit_rate)
+    return ActuatorLimits(
+        np.array([by_name[n].force_limit_n for n in names], dtype=float),
+        np.array([by_name[n].rate_limit_n_s for n in names], dtype=float),
+        float(dt),
+        limit_rate,
+    )
 
 
 def suspension_actuators(model: Model) -> list[str]:
     """Actuators between a wheel body (lower end) and a vehicle body (upper end)."""
     group = {b.name: b.group for b in model.bodies}
-    return [a.name for a in model.actuators
-            if group.get(a.lower.body) == "wheel" and group.get(a.upper.body) == "vehicle"]
+    return [
+        a.name
+        for a in model.actuators
+        if group.get(a.lower.body) == "wheel" and group.get(a.upper.body) == "vehicle"
+    ]
 
 
 def check_actuator(model: Model, name: str) -> str:
     names = [a.name for a in model.actuators]
     if name not in names:
-        raise ConfigError(f"unknown actuator '{name}' (model '{model.name}' has: {', '.join(names) or 'none'})")
+        raise ConfigError(
+            f"unknown actuator '{name}' (model '{model.name}' has: {', '.join(names) or 'none'})"
+        )
     return name
 
 
@@ -79,7 +90,9 @@ def allocation(model: Model, actuator_names: Sequence[str], mode: str) -> np.nda
         check_actuator(model, n)
     bodies = {by_name[n].upper.body for n in actuator_names}
     if len(bodies) != 1:
-        raise ConfigError(f"'{mode}' allocation needs actuators on one body; these act on {', '.join(sorted(map(str, bodies)))}")
+        raise ConfigError(
+            f"'{mode}' allocation needs actuators on one body; these act on {', '.join(sorted(map(str, bodies)))}"
+        )
     (body_name,) = bodies
     body = next(b for b in model.bodies if b.name == body_name)
     coords = list(body.coordinates)
@@ -98,6 +111,8 @@ def allocation(model: Model, actuator_names: Sequence[str], mode: str) -> np.nda
     target[coords.index(dof)] = 1.0
     c = np.linalg.pinv(G) @ target
     if not np.allclose(G @ c, target, atol=1e-9):
-        raise ConfigError(f"actuators {', '.join(actuator_names)} cannot produce a pure {mode} on '{body_name}' "
-                          f"(they give {np.round(G @ c, 6).tolist()} on {coords})")
+        raise ConfigError(
+            f"actuators {', '.join(actuator_names)} cannot produce a pure {mode} on '{body_name}' "
+            f"(they give {np.round(G @ c, 6).tolist()} on {coords})"
+        )
     return c

@@ -58,19 +58,25 @@ def _num(x: float) -> str:
     return text
 
 
-def write_controller_block(path: str | Path, family: str, block: str, *, name: str, description: str) -> Path:
+def write_controller_block(
+    path: str | Path, family: str, block: str, *, name: str, description: str
+) -> Path:
     """Put ``block`` into the ``models:`` map of ``path`` (created if missing), replacing an earlier
     block for the same family and keeping the others."""
     path = Path(path)
-    header = (f"# Controller gains written by `ride-sim tune optimise` (ride_controller.tuning); each model\n"
-              f"# family's block records how its gains were found and what they achieve.\n"
-              f"name: {name}\ndescription: {description}\nmodels:\n")
+    header = (
+        f"# Controller gains written by `ride-sim tune optimise` (ride_controller.tuning); each model\n"
+        f"# family's block records how its gains were found and what they achieve.\n"
+        f"name: {name}\ndescription: {description}\nmodels:\n"
+    )
     blocks: dict[str, str] = {}
     if path.exists():
         text = path.read_text()
         if "\nmodels:\n" not in text and not text.startswith("models:\n"):
-            raise ConfigError("not a file written by the tuner (no 'models:' map); choose another path",
-                              source=str(path))
+            raise ConfigError(
+                "not a file written by the tuner (no 'models:' map); choose another path",
+                source=str(path),
+            )
         head, body = text.split("models:\n", 1)
         header = head + "models:\n"
         current: str | None = None
@@ -81,8 +87,11 @@ def write_controller_block(path: str | Path, family: str, block: str, *, name: s
                 blocks[current] = ""
             if current is None:
                 if line.strip():
-                    raise ConfigError("cannot merge: the models: map has entries the tuner did not write; "
-                                      "choose another path", source=str(path))
+                    raise ConfigError(
+                        "cannot merge: the models: map has entries the tuner did not write; "
+                        "choose another path",
+                        source=str(path),
+                    )
                 continue
             blocks[current] += line
     blocks[family] = block
@@ -95,22 +104,30 @@ def result_comments(res: OptimisationResult, base_label: str) -> list[str]:
     sc = res.scenario
     acts = list(getattr(res.controller, "actuator_names", ()) or ())
     b, p = res.best, res.passive
-    out = [f"model {sc.model.name}; road {sc.describe()}",
-           f"objective: Wk a_w of {sc.target}; structure (measurements, actuators) from {base_label}",
-           f"achieved (batched LTI loop): a_w {sc.target} {b.target_aw:.4f} m/s^2 vs passive {p.target_aw:.4f} "
-           f"({100 * (b.target_aw / p.target_aw - 1):+.1f} %)"]
+    out = [
+        f"model {sc.model.name}; road {sc.describe()}",
+        f"objective: Wk a_w of {sc.target}; structure (measurements, actuators) from {base_label}",
+        f"achieved (batched LTI loop): a_w {sc.target} {b.target_aw:.4f} m/s^2 vs passive {p.target_aw:.4f} "
+        f"({100 * (b.target_aw / p.target_aw - 1):+.1f} %)",
+    ]
     if b.seat_aw is not None:
-        out.append(f"  seat a_w {b.seat_aw:.4f} (passive {p.seat_aw:.4f}); body a_w {b.body_aw:.4f} (passive {p.body_aw:.4f}) m/s^2")
+        out.append(
+            f"  seat a_w {b.seat_aw:.4f} (passive {p.seat_aw:.4f}); body a_w {b.body_aw:.4f} (passive {p.body_aw:.4f}) m/s^2"
+        )
     for key, (label, unit) in LIMIT_LABELS.items():
         lim = effective_limit(sc.limits, key, sc.model, acts)
         val = getattr(b, key)
         pv = getattr(p, key)
         u = f" {unit}" if unit else ""
-        out.append(f"  {label}: {val:.4g}{u} (passive {pv:.4g}; limit {'none' if lim is None else f'{lim:.4g}'})")
+        out.append(
+            f"  {label}: {val:.4g}{u} (passive {pv:.4g}; limit {'none' if lim is None else f'{lim:.4g}'})"
+        )
     out.append(f"  closed-loop spectral radius {b.spectral_radius:.6f}")
     if res.engine is not None:
-        out.append(f"engine.simulate check: a_w {res.engine.target_aw:.4f} m/s^2, limited samples "
-                   f"{getattr(res.engine, 'limited_samples', 0)}")
+        out.append(
+            f"engine.simulate check: a_w {res.engine.target_aw:.4f} m/s^2, limited samples "
+            f"{getattr(res.engine, 'limited_samples', 0)}"
+        )
     if res.held_out is not None:
         out += res.held_out.lines()
     return out

@@ -27,12 +27,21 @@ from ride_controller.signals import describe, sensor_matrix
 class StaticGainController:
     """F = clip(K s): a memoryless linear law on the sensors (skyhook, groundhook, P-only)."""
 
-    def __init__(self, name: str, sensor_names: Sequence[str], actuator_names: Sequence[str], K: np.ndarray,
-                 limits: ActuatorLimits, spec: dict | None = None):
+    def __init__(
+        self,
+        name: str,
+        sensor_names: Sequence[str],
+        actuator_names: Sequence[str],
+        K: np.ndarray,
+        limits: ActuatorLimits,
+        spec: dict | None = None,
+    ):
         self.name = name
         self.sensor_names = tuple(sensor_names)
         self.actuator_names = tuple(actuator_names)
-        self.K = np.asarray(K, dtype=float).reshape(len(self.actuator_names), len(self.sensor_names))
+        self.K = np.asarray(K, dtype=float).reshape(
+            len(self.actuator_names), len(self.sensor_names)
+        )
         self.limits = limits
         self._spec = spec or {"type": "static_gain"}
         self._prev = np.zeros(len(self.actuator_names))
@@ -62,8 +71,12 @@ class StaticGainController:
         return dict(self._spec)
 
 
-def hook_controller(kind: str, terms: Mapping[str, tuple[float, Mapping[str, float]]], limits: ActuatorLimits,
-                    name: str | None = None) -> StaticGainController:
+def hook_controller(
+    kind: str,
+    terms: Mapping[str, tuple[float, Mapping[str, float]]],
+    limits: ActuatorLimits,
+    name: str | None = None,
+) -> StaticGainController:
     """Skyhook (``kind='skyhook'``, F = -c v) or groundhook (``'groundhook'``, F = +c v).
 
     ``terms`` maps each actuator to (damping N s/m, measured velocity {output: weight}).
@@ -72,5 +85,10 @@ def hook_controller(kind: str, terms: Mapping[str, tuple[float, Mapping[str, flo
     actuators = list(terms)
     names, W = sensor_matrix([t[1] for t in terms.values()])
     K = np.array([sign * c for c, _ in terms.values()])[:, np.newaxis] * W
-    spec = {"type": kind, "actuators": {a: {"damping_n_s_m": c, "measure": describe(m)} for a, (c, m) in terms.items()}}
+    spec = {
+        "type": kind,
+        "actuators": {
+            a: {"damping_n_s_m": c, "measure": describe(m)} for a, (c, m) in terms.items()
+        },
+    }
     return StaticGainController(name or kind, names, actuators, K, limits, spec)

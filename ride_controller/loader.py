@@ -73,7 +73,15 @@ from ride_controller.closed_loop import build_closed_loop, check_stable, describ
 from ride_controller.common import actuator_limits, allocation, check_actuator, suspension_actuators
 from ride_controller.hooks import hook_controller
 from ride_controller.lqr import WEIGHT_GROUPS, expand_weights, lqr_controller
-from ride_controller.pid import ANTI_WINDUP, DEFAULT_DERIVATIVE_FILTER_S, DERIVATIVE_ON, INTEGRAL_METHODS, PIDController, PIDGains, PIDLoop
+from ride_controller.pid import (
+    ANTI_WINDUP,
+    DEFAULT_DERIVATIVE_FILTER_S,
+    DERIVATIVE_ON,
+    INTEGRAL_METHODS,
+    PIDController,
+    PIDGains,
+    PIDLoop,
+)
 from ride_controller.signals import measurement
 
 TYPES = ("passive", "pid", "skyhook", "groundhook", "lqr")
@@ -101,8 +109,11 @@ def _select(root: Section, model: Model) -> Section:
     root.finish()
     key = family_key(list(entries), model)
     if key is None:
-        raise root.error("models", f"no entry for model '{model.name}' ({len(model.contacts)} contacts); "
-                                   f"entries: {', '.join(entries) or 'none'}")
+        raise root.error(
+            "models",
+            f"no entry for model '{model.name}' ({len(model.contacts)} contacts); "
+            f"entries: {', '.join(entries) or 'none'}",
+        )
     section = entries[key]
     section.raw("description", None)
     return section
@@ -135,12 +146,16 @@ def _loop_actuators(s: Section, model: Model) -> dict[str, float]:
                 raise ConfigError("an actuator is listed twice")
             if mode == "none":
                 if len(names) != 1:
-                    raise ConfigError("several actuators need allocate: heave | pitch | roll, or a {name: factor} mapping")
+                    raise ConfigError(
+                        "several actuators need allocate: heave | pitch | roll, or a {name: factor} mapping"
+                    )
                 return {names[0]: 1.0}
             return dict(zip(names, allocation(model, names, mode).tolist()))
         if isinstance(raw, Mapping):
             if mode != "none":
-                raise ConfigError("allocate goes with a list of actuators, not a {name: factor} mapping")
+                raise ConfigError(
+                    "allocate goes with a list of actuators, not a {name: factor} mapping"
+                )
             out = {}
             for name, factor in raw.items():
                 check_actuator(model, str(name))
@@ -152,7 +167,9 @@ def _loop_actuators(s: Section, model: Model) -> dict[str, float]:
             return out
     except ConfigError as exc:
         raise s.error("actuators", exc.detail) from None
-    raise s.error("actuators", f"expected an actuator name, a list or a {{name: factor}} mapping, got {raw!r}")
+    raise s.error(
+        "actuators", f"expected an actuator name, a list or a {{name: factor}} mapping, got {raw!r}"
+    )
 
 
 def _filter_settings(s: Section, defaults: dict) -> dict:
@@ -162,7 +179,9 @@ def _filter_settings(s: Section, defaults: dict) -> dict:
     if s.has("derivative_on"):
         out["derivative_on"] = s.string("derivative_on", choices=DERIVATIVE_ON)
     if s.has("derivative_filter_s") and s.has("derivative_filter_n"):
-        raise s.error("derivative_filter_n", "give derivative_filter_s or derivative_filter_n, not both")
+        raise s.error(
+            "derivative_filter_n", "give derivative_filter_s or derivative_filter_n, not both"
+        )
     if s.has("derivative_filter_s"):
         out["derivative_filter_s"] = s.non_negative("derivative_filter_s")
         out["derivative_filter_n"] = None
@@ -177,9 +196,16 @@ def _filter_settings(s: Section, defaults: dict) -> dict:
 def _build_pid(s: Section, model: Model, rate_hz: float, name: str) -> PIDController:
     anti_windup = s.string("anti_windup", "conditional", choices=ANTI_WINDUP)
     limit_rate = _limit_rate(s)
-    defaults = _filter_settings(s, {"integral": "backward_euler", "derivative_on": "measurement",
-                                    "derivative_filter_s": DEFAULT_DERIVATIVE_FILTER_S, "derivative_filter_n": None,
-                                    "tracking_time_s": None})
+    defaults = _filter_settings(
+        s,
+        {
+            "integral": "backward_euler",
+            "derivative_on": "measurement",
+            "derivative_filter_s": DEFAULT_DERIVATIVE_FILTER_S,
+            "derivative_filter_n": None,
+            "tracking_time_s": None,
+        },
+    )
     loops_section = s.sections("loops")
     if not loops_section:
         raise s.error("loops", "at least one loop is needed")
@@ -193,24 +219,39 @@ def _build_pid(s: Section, model: Model, rate_hz: float, name: str) -> PIDContro
         ls.finish()
         try:
             raw_measure = ls.data.get("measure")
-            loop = PIDLoop(loop_name, terms, gains, acts, reference, **settings,
-                           measure_text=raw_measure if isinstance(raw_measure, str) else None)
+            loop = PIDLoop(
+                loop_name,
+                terms,
+                gains,
+                acts,
+                reference,
+                **settings,
+                measure_text=raw_measure if isinstance(raw_measure, str) else None,
+            )
             loop.filter_time_s  # noqa: B018 - validates derivative_filter_n against Kp
         except ConfigError as exc:
             raise ls.error(None, exc.detail) from None
         loops.append(loop)
     s.finish()
     acts = [a.name for a in model.actuators]
-    return PIDController(loops, rate_hz=rate_hz, name=name,
-                         force_limit_n={a.name: a.force_limit_n for a in model.actuators},
-                         rate_limit_n_s={a.name: a.rate_limit_n_s for a in model.actuators},
-                         limit_rate=limit_rate, anti_windup=anti_windup, actuator_order=acts)
+    return PIDController(
+        loops,
+        rate_hz=rate_hz,
+        name=name,
+        force_limit_n={a.name: a.force_limit_n for a in model.actuators},
+        rate_limit_n_s={a.name: a.rate_limit_n_s for a in model.actuators},
+        limit_rate=limit_rate,
+        anti_windup=anti_windup,
+        actuator_order=acts,
+    )
 
 
 def _default_actuators(s: Section, model: Model) -> list[str]:
     names = suspension_actuators(model)
     if not names:
-        raise s.error("actuators", f"model '{model.name}' has no suspension actuator; list the actuators")
+        raise s.error(
+            "actuators", f"model '{model.name}' has no suspension actuator; list the actuators"
+        )
     return names
 
 
@@ -232,7 +273,11 @@ def _build_hook(kind: str, s: Section, model: Model, rate_hz: float, name: str):
             raise holder.error(key, exc.detail) from None
 
     if raw is None or isinstance(raw, (list, str)):
-        names = _default_actuators(s, model) if raw is None else ([raw] if isinstance(raw, str) else list(raw))
+        names = (
+            _default_actuators(s, model)
+            if raw is None
+            else ([raw] if isinstance(raw, str) else list(raw))
+        )
         if default_c is None:
             raise s.error("damping_n_s_m", "missing")
         for a in names:
@@ -247,7 +292,11 @@ def _build_hook(kind: str, s: Section, model: Model, rate_hz: float, name: str):
                 check_actuator(model, a)
             except ConfigError as exc:
                 raise sub.error(None, exc.detail) from None
-            c = sub.non_negative("damping_n_s_m") if (sub.has("damping_n_s_m") or default_c is None) else default_c
+            c = (
+                sub.non_negative("damping_n_s_m")
+                if (sub.has("damping_n_s_m") or default_c is None)
+                else default_c
+            )
             terms[a] = (c, default_measure(a, sub, "measure"))
             sub.raw("measure", None)
             sub.finish()
@@ -276,8 +325,11 @@ def _build_lqr(s: Section, model: Model, rate_hz: float, name: str, delay: int):
         raise s.error("weights", "at least one weight is needed")
     for k in weights:
         if k not in WEIGHT_GROUPS and k not in model.output_names:
-            raise ws.error(k, f"neither a weight group ({', '.join(WEIGHT_GROUPS)}) nor an output of model "
-                              f"'{model.name}'")
+            raise ws.error(
+                k,
+                f"neither a weight group ({', '.join(WEIGHT_GROUPS)}) nor an output of model "
+                f"'{model.name}'",
+            )
     try:
         expand_weights(model, weights)
     except ConfigError as exc:
@@ -293,19 +345,40 @@ def _build_lqr(s: Section, model: Model, rate_hz: float, name: str, delay: int):
     limit_rate = _limit_rate(s)
     s.finish()
     limits = actuator_limits(model, acts, 1.0 / rate_hz, limit_rate)
-    spec = {"type": "lqr", "actuators": acts, "weights": weights, "force_weight": fw,
-            "design_delay_steps": design_delay}
+    spec = {
+        "type": "lqr",
+        "actuators": acts,
+        "weights": weights,
+        "force_weight": fw,
+        "design_delay_steps": design_delay,
+    }
     try:
-        return lqr_controller(model, rate_hz, acts, weights, fw, delay_steps=design_delay, limits=limits,
-                              name=name, spec=spec)
+        return lqr_controller(
+            model,
+            rate_hz,
+            acts,
+            weights,
+            fw,
+            delay_steps=design_delay,
+            limits=limits,
+            name=name,
+            spec=spec,
+        )
     except ConfigError as exc:
         raise ws.error(None, exc.detail) from None
     except (ValueError, __import__("numpy").linalg.LinAlgError) as exc:
         raise s.error(None, f"the Riccati equation has no stabilising solution ({exc})") from None
 
 
-def build_controller(data: Mapping[str, Any], model: Model, rate_hz: float, *, source: str = "controller",
-                     actuator_delay_steps: int = 1, check_stability: bool = True):
+def build_controller(
+    data: Mapping[str, Any],
+    model: Model,
+    rate_hz: float,
+    *,
+    source: str = "controller",
+    actuator_delay_steps: int = 1,
+    check_stability: bool = True,
+):
     """A controller from a description mapping (see the module docstring)."""
     if not rate_hz > 0:
         raise ConfigError(f"must be positive, got {rate_hz!r}", source="argument", key="rate_hz")
@@ -330,9 +403,17 @@ def build_controller(data: Mapping[str, Any], model: Model, rate_hz: float, *, s
     if s is not root:
         root.finish()
     if check_stability:
-        loop = build_closed_loop(model, controller, rate_hz=rate_hz, actuator_delay_steps=actuator_delay_steps)
-        check_stable(loop, f"{describe_controller(controller)}", source=source,
-                     key=(f"{s.prefix}.loops" if s.prefix else "loops") if kind == "pid" else (s.prefix or None))
+        loop = build_closed_loop(
+            model, controller, rate_hz=rate_hz, actuator_delay_steps=actuator_delay_steps
+        )
+        check_stable(
+            loop,
+            f"{describe_controller(controller)}",
+            source=source,
+            key=(f"{s.prefix}.loops" if s.prefix else "loops")
+            if kind == "pid"
+            else (s.prefix or None),
+        )
     if semi_active:
         from ride_controller.semi_active import SemiActiveClip
 
@@ -352,15 +433,26 @@ def controller_for_run(config, model: Model):
     return controller_named(config.controller, model, config.rate_hz, config.actuator_delay_steps)
 
 
-def controller_named(name_or_path: str | os.PathLike | None, model: Model, rate_hz: float, actuator_delay_steps: int = 1):
+def controller_named(
+    name_or_path: str | os.PathLike | None,
+    model: Model,
+    rate_hz: float,
+    actuator_delay_steps: int = 1,
+):
     """:func:`load_controller`, with ``None``, ``""``, ``"passive"`` and ``"none"`` meaning no control."""
     if name_or_path is None or name_or_path in PASSIVE_NAMES:
         return PassiveController()
     return load_controller(name_or_path, model, rate_hz, actuator_delay_steps=actuator_delay_steps)
 
 
-def load_controller(name_or_path: str | os.PathLike, model: Model, rate_hz: float, *,
-                    actuator_delay_steps: int = 1, check_stability: bool = True):
+def load_controller(
+    name_or_path: str | os.PathLike,
+    model: Model,
+    rate_hz: float,
+    *,
+    actuator_delay_steps: int = 1,
+    check_stability: bool = True,
+):
     """A shipped controller by name (``pid_seed``) or a controller file by path, for ``model``.
 
     The closed loop (plant ZOH at ``rate_hz`` + ``actuator_delay_steps`` + the controller's LTI
@@ -368,8 +460,14 @@ def load_controller(name_or_path: str | os.PathLike, model: Model, rate_hz: floa
     one-line ConfigError naming the gains and the spectral radius.
     """
     data, path = cfg.load("controllers", name_or_path)
-    return build_controller(data, model, rate_hz, source=str(path), actuator_delay_steps=actuator_delay_steps,
-                            check_stability=check_stability)
+    return build_controller(
+        data,
+        model,
+        rate_hz,
+        source=str(path),
+        actuator_delay_steps=actuator_delay_steps,
+        check_stability=check_stability,
+    )
 
 
 def shipped_controllers() -> list[str]:

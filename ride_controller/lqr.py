@@ -46,7 +46,11 @@ from ride_controller.common import ActuatorLimits
 
 # Semantic weight groups: name -> function(model) -> output names
 def _vehicle_acc(model: Model, coord: str) -> list[str]:
-    return [f"{b.name}.{coord}.acc" for b in model.bodies if b.group == "vehicle" and coord in b.coordinates]
+    return [
+        f"{b.name}.{coord}.acc"
+        for b in model.bodies
+        if b.group == "vehicle" and coord in b.coordinates
+    ]
 
 
 WEIGHT_GROUPS = {
@@ -54,7 +58,9 @@ WEIGHT_GROUPS = {
     "body_pitch_acceleration": lambda m: _vehicle_acc(m, "pitch"),
     "body_roll_acceleration": lambda m: _vehicle_acc(m, "roll"),
     "seat_acceleration": lambda m: [f"{b.name}.z.acc" for b in m.bodies if b.group == "seat"],
-    "suspension_travel": lambda m: [f"{l.name}.deflection" for l in m.links if l.kind == "suspension"],
+    "suspension_travel": lambda m: [
+        f"{l.name}.deflection" for l in m.links if l.kind == "suspension"
+    ],
     "tyre_deflection": lambda m: [f"{l.name}.deflection" for l in m.links if l.kind == "tyre"],
 }
 
@@ -72,8 +78,10 @@ def expand_weights(model: Model, weights: Mapping[str, float]) -> dict[str, floa
         elif key in model.output_names:
             names = [key]
         else:
-            raise ConfigError(f"'{key}' is neither a weight group ({', '.join(WEIGHT_GROUPS)}) nor an output of "
-                              f"model '{model.name}'")
+            raise ConfigError(
+                f"'{key}' is neither a weight group ({', '.join(WEIGHT_GROUPS)}) nor an output of "
+                f"model '{model.name}'"
+            )
         for n in names:
             out[n] = out.get(n, 0.0) + float(w)
     out = {k: v for k, v in out.items() if v != 0.0}
@@ -86,7 +94,7 @@ def expand_weights(model: Model, weights: Mapping[str, float]) -> dict[str, floa
 class LQRDesign:
     """The gain and the matrices it came from (augmented with the commands in flight when d >= 1)."""
 
-    K: np.ndarray          # (n_act, n_x + d n_act): c = -K [x, p1 .. pd]
+    K: np.ndarray  # (n_act, n_x + d n_act): c = -K [x, p1 .. pd]
     P: np.ndarray
     A: np.ndarray
     B: np.ndarray
@@ -101,8 +109,13 @@ class LQRDesign:
         return np.linalg.eigvals(self.A - self.B @ self.K)
 
 
-def design_lqr(plant: DiscretePlant, actuator_names: Sequence[str], output_weights: Mapping[str, float],
-               force_weight: Sequence[float] | float, delay_steps: int = 1) -> LQRDesign:
+def design_lqr(
+    plant: DiscretePlant,
+    actuator_names: Sequence[str],
+    output_weights: Mapping[str, float],
+    force_weight: Sequence[float] | float,
+    delay_steps: int = 1,
+) -> LQRDesign:
     """Solve the discrete LQR of the module docstring. ``output_weights``: {output name: weight}."""
     model = plant.model
     nx = plant.Ad.shape[0]
@@ -130,14 +143,14 @@ def design_lqr(plant: DiscretePlant, actuator_names: Sequence[str], output_weigh
     n = nx + d * na
     A = np.zeros((n, n))
     A[:nx, :nx] = plant.Ad
-    A[:nx, nx:nx + na] = Bf
+    A[:nx, nx : nx + na] = Bf
     for j in range(d - 1):
-        A[nx + j * na:nx + (j + 1) * na, nx + (j + 1) * na:nx + (j + 2) * na] = np.eye(na)
+        A[nx + j * na : nx + (j + 1) * na, nx + (j + 1) * na : nx + (j + 2) * na] = np.eye(na)
     B = np.zeros((n, na))
-    B[nx + (d - 1) * na:] = np.eye(na)
+    B[nx + (d - 1) * na :] = np.eye(na)
     H = np.zeros((len(rows), n))
     H[:, :nx] = Cz
-    H[:, nx:nx + na] = Dz
+    H[:, nx : nx + na] = Dz
     Q = H.T @ Qz @ H
     N = np.zeros((n, na))
     P = scipy.linalg.solve_discrete_are(A, B, Q, R)
@@ -148,8 +161,15 @@ def design_lqr(plant: DiscretePlant, actuator_names: Sequence[str], output_weigh
 class LQRController:
     """c_k = -Kx x_k - Kp [p1 .. pd] with x read from the state outputs (see module docstring)."""
 
-    def __init__(self, model: Model, design: LQRDesign, actuator_names: Sequence[str], limits: ActuatorLimits,
-                 name: str = "lqr", spec: dict | None = None):
+    def __init__(
+        self,
+        model: Model,
+        design: LQRDesign,
+        actuator_names: Sequence[str],
+        limits: ActuatorLimits,
+        name: str = "lqr",
+        spec: dict | None = None,
+    ):
         self.name = name
         self.design = design
         self.sensor_names = tuple(model.state_names)
@@ -196,10 +216,10 @@ class LQRController:
         n = d * na
         A = np.zeros((n, n))
         for j in range(d - 1):
-            A[j * na:(j + 1) * na, (j + 1) * na:(j + 2) * na] = np.eye(na)
-        A[(d - 1) * na:] -= self.Kp
+            A[j * na : (j + 1) * na, (j + 1) * na : (j + 2) * na] = np.eye(na)
+        A[(d - 1) * na :] -= self.Kp
         B = np.zeros((n, ns))
-        B[(d - 1) * na:] = -self.Kx
+        B[(d - 1) * na :] = -self.Kx
         return A, B, -self.Kp.copy(), -self.Kx.copy()
 
     def linear_initial_state(self, sensors0: np.ndarray) -> np.ndarray:
@@ -212,9 +232,21 @@ class LQRController:
         return f"LQR on {', '.join(self.actuator_names)} (delay {self._d})"
 
 
-def lqr_controller(model: Model, rate_hz: float, actuator_names: Sequence[str], weights: Mapping[str, float],
-                   force_weight: Sequence[float] | float, *, delay_steps: int = 1, limits: ActuatorLimits,
-                   name: str = "lqr", spec: dict | None = None, plant: DiscretePlant | None = None) -> LQRController:
+def lqr_controller(
+    model: Model,
+    rate_hz: float,
+    actuator_names: Sequence[str],
+    weights: Mapping[str, float],
+    force_weight: Sequence[float] | float,
+    *,
+    delay_steps: int = 1,
+    limits: ActuatorLimits,
+    name: str = "lqr",
+    spec: dict | None = None,
+    plant: DiscretePlant | None = None,
+) -> LQRController:
     plant = plant or discrete_plant(model, rate_hz)
-    design = design_lqr(plant, actuator_names, expand_weights(model, weights), force_weight, delay_steps)
+    design = design_lqr(
+        plant, actuator_names, expand_weights(model, weights), force_weight, delay_steps
+    )
     return LQRController(model, design, actuator_names, limits, name, spec)

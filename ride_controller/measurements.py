@@ -30,9 +30,15 @@ import numpy as np
 
 from ride_sim.core.simtime import measurement_step, stamp_ns
 
-REJECT_MALFORMED = "malformed"  # not a JointState, a signal unknown, twice or missing, a count or value wrong
-REJECT_TOKEN = "token"  # header.frame_id is not the run's token (a replayed bag, another run, a forger)
-REJECT_STAMP = "stamp"  # off the step grid, beyond the run, older than the last answered, or a changed repeat
+REJECT_MALFORMED = (
+    "malformed"  # not a JointState, a signal unknown, twice or missing, a count or value wrong
+)
+REJECT_TOKEN = (
+    "token"  # header.frame_id is not the run's token (a replayed bag, another run, a forger)
+)
+REJECT_STAMP = (
+    "stamp"  # off the step grid, beyond the run, older than the last answered, or a changed repeat
+)
 REJECT_SOURCE = "source"  # not from the plant's sensor publisher
 REASONS = (REJECT_MALFORMED, REJECT_TOKEN, REJECT_STAMP, REJECT_SOURCE)
 
@@ -44,7 +50,9 @@ class MeasurementGate:
     controller reads, in its order (:meth:`check` returns their columns in a message).
     """
 
-    def __init__(self, *, signals: Sequence[str], needed: Sequence[str], rate_hz: float, n_steps: int):
+    def __init__(
+        self, *, signals: Sequence[str], needed: Sequence[str], rate_hz: float, n_steps: int
+    ):
         self.signals = frozenset(signals)
         self.needed = tuple(needed)
         self.rate_hz = float(rate_hz)
@@ -54,8 +62,12 @@ class MeasurementGate:
         self.answered_ns: int | None = None  # stamp of the last measurement answered
         self._answered_raw = b""
         self.rejected_by_reason: dict[str, int] = {}
-        self._columns: dict[tuple[str, ...], np.ndarray] = {}  # names of valid measurements -> needed columns
-        self._names: list[str] | None = None  # the names object of the last valid layout (decoder's, reused)
+        self._columns: dict[
+            tuple[str, ...], np.ndarray
+        ] = {}  # names of valid measurements -> needed columns
+        self._names: list[str] | None = (
+            None  # the names object of the last valid layout (decoder's, reused)
+        )
         self._index = np.zeros(0, dtype=int)
 
     @property
@@ -83,15 +95,20 @@ class MeasurementGate:
             missing = [n for n in self.needed if n not in key]
             if missing:
                 return f"the controller's signal '{missing[0]}' is missing (it carries: {', '.join(key)})"
-            if len(self._columns) < 64:  # a forger's endless name sets must not grow it without bound
-                self._columns[key] = index = np.array([key.index(n) for n in self.needed], dtype=int)
+            if (
+                len(self._columns) < 64
+            ):  # a forger's endless name sets must not grow it without bound
+                self._columns[key] = index = np.array(
+                    [key.index(n) for n in self.needed], dtype=int
+                )
             else:
                 index = np.array([key.index(n) for n in self.needed], dtype=int)
         self._names, self._index = names, index
         return index
 
-    def check(self, raw: bytes, stamp: int, names: Sequence[str], values: np.ndarray,
-              token: str) -> tuple[str, str] | np.ndarray:
+    def check(
+        self, raw: bytes, stamp: int, names: Sequence[str], values: np.ndarray, token: str
+    ) -> tuple[str, str] | np.ndarray:
         """Why the measurement must not be answered, as (REJECT_* reason, detail), or the columns of
         the needed signals in ``values`` (then :attr:`is_repeat` says whether to answer it again)."""
         # the layout first: a message that is not a measurement of this run is malformed, whatever
@@ -105,19 +122,29 @@ class MeasurementGate:
             if not math.isfinite(v):
                 return REJECT_MALFORMED, "a non-finite value"
         if self.token is not None and token != self.token:
-            return REJECT_TOKEN, (f"header.frame_id '{str(token)[:40]}' is not this run's token "
-                                  "(a replayed bag, a process of another run, or a forger?)")
+            return REJECT_TOKEN, (
+                f"header.frame_id '{str(token)[:40]}' is not this run's token "
+                "(a replayed bag, a process of another run, or a forger?)"
+            )
         step = measurement_step(stamp, self.rate_hz)
         if step is None:
             return REJECT_STAMP, f"stamp {stamp} ns is no step's (off the step grid, or negative)"
         if step >= self.n_steps:
-            return REJECT_STAMP, f"stamp of step {step}, beyond the run's last step {self.n_steps - 1}"
+            return (
+                REJECT_STAMP,
+                f"stamp of step {step}, beyond the run's last step {self.n_steps - 1}",
+            )
         if self.answered_ns is not None:
             if stamp < self.answered_ns:
-                return REJECT_STAMP, (f"stamp of step {step}, older than step "
-                                      f"{measurement_step(self.answered_ns, self.rate_hz)} already answered")
+                return REJECT_STAMP, (
+                    f"stamp of step {step}, older than step "
+                    f"{measurement_step(self.answered_ns, self.rate_hz)} already answered"
+                )
             if stamp == self.answered_ns and raw != self._answered_raw:
-                return REJECT_STAMP, f"a second, different measurement for step {step}, already answered"
+                return (
+                    REJECT_STAMP,
+                    f"a second, different measurement for step {step}, already answered",
+                )
         return index
 
     def is_repeat(self, stamp: int) -> bool:

@@ -41,7 +41,14 @@ from ride_sim.core import config as cfg
 from ride_sim.core.errors import ConfigError
 from ride_sim.core.model import Model, build_model
 
-from ride_controller.closed_loop import DiscretePlant, build_closed_loop, check_stable, discrete_plant, integrating_loops, stability
+from ride_controller.closed_loop import (
+    DiscretePlant,
+    build_closed_loop,
+    check_stable,
+    discrete_plant,
+    integrating_loops,
+    stability,
+)
 from ride_controller.loader import build_controller
 from ride_controller.pid import PIDController, PIDGains
 from ride_controller.ziegler_nichols import with_gains
@@ -54,7 +61,9 @@ def wk_weighting() -> Weighting:
     try:
         from ride_sim.core.iso2631 import weight
     except ModuleNotFoundError as exc:  # pragma: no cover - depends on the checkout
-        raise ConfigError("ride_sim.core.iso2631 is not available; pass weighting= explicitly") from exc
+        raise ConfigError(
+            "ride_sim.core.iso2631 is not available; pass weighting= explicitly"
+        ) from exc
     return lambda x, fs: weight(x, fs, "Wk")
 
 
@@ -105,8 +114,11 @@ def target_output(model: Model, target: str) -> str:
         seats = [b.name for b in model.bodies if b.group == "seat"]
         if seats:
             return f"{seats[0]}.z.acc"
-    raise ConfigError(f"unknown target '{target}' (a body: {', '.join(bodies)}; or an output name)",
-                      source="argument", key="--target")
+    raise ConfigError(
+        f"unknown target '{target}' (a body: {', '.join(bodies)}; or an output name)",
+        source="argument",
+        key="--target",
+    )
 
 
 @dataclass
@@ -116,7 +128,7 @@ class Scenario:
     model: Model
     rate_hz: float
     duration_s: float
-    road: np.ndarray                # (n_real, 2 n_contacts, n_t): z then dz/dt
+    road: np.ndarray  # (n_real, 2 n_contacts, n_t): z then dz/dt
     road_description: str
     target: str
     limits: Limits
@@ -130,11 +142,15 @@ class Scenario:
 
     def describe(self) -> str:
         seeds = f"seeds {self.seeds[0]}..{self.seeds[-1]}" if self.seeds else ""
-        return (f"{self.road_description}, {self.road.shape[0]} realisation(s) x {self.duration_s:g} s {seeds}, "
-                f"{self.rate_hz:g} Hz, actuator delay {self.actuator_delay_steps}")
+        return (
+            f"{self.road_description}, {self.road.shape[0]} realisation(s) x {self.duration_s:g} s {seeds}, "
+            f"{self.rate_hz:g} Hz, actuator delay {self.actuator_delay_steps}"
+        )
 
 
-def road_batch(road: Any, t_s: np.ndarray, model: Model, n_realisations: int, seed: int) -> np.ndarray:
+def road_batch(
+    road: Any, t_s: np.ndarray, model: Model, n_realisations: int, seed: int
+) -> np.ndarray:
     """(n_real, 2 n_contacts, n_t) road input for ``model``'s contacts."""
     if hasattr(road, "sample_batch"):
         z, vz = road.sample_batch(t_s, model.contacts, n_realisations, seed)
@@ -145,7 +161,9 @@ def road_batch(road: Any, t_s: np.ndarray, model: Model, n_realisations: int, se
     return np.concatenate([z, vz], axis=1)
 
 
-def load_road_with_fade(name_or_path: str, *, fade_in_m: float | None, speed_m_s: float | None) -> Any:
+def load_road_with_fade(
+    name_or_path: str, *, fade_in_m: float | None, speed_m_s: float | None
+) -> Any:
     """A road by name or path; ``fade_in_m`` overrides a random road's fade-in (ISO 8608 roads)."""
     from ride_road import build_road
 
@@ -156,10 +174,21 @@ def load_road_with_fade(name_or_path: str, *, fade_in_m: float | None, speed_m_s
     return build_road(data, source=str(path), speed_m_s=speed_m_s)
 
 
-def make_scenario(model: Model, *, road: str | Any = "iso8608_C", rate_hz: float = 1000.0, duration_s: float = 10.0,
-                  n_realisations: int = 4, seed: int = 0, target: str = "head", limits: Limits | None = None,
-                  weighting: Weighting | None = None, actuator_delay_steps: int = 1, fade_in_m: float | None = 20.0,
-                  speed_m_s: float | None = None) -> Scenario:
+def make_scenario(
+    model: Model,
+    *,
+    road: str | Any = "iso8608_C",
+    rate_hz: float = 1000.0,
+    duration_s: float = 10.0,
+    n_realisations: int = 4,
+    seed: int = 0,
+    target: str = "head",
+    limits: Limits | None = None,
+    weighting: Weighting | None = None,
+    actuator_delay_steps: int = 1,
+    fade_in_m: float | None = 20.0,
+    speed_m_s: float | None = None,
+) -> Scenario:
     """Defaults [A]: ISO 8608 class C (shipped ``iso8608_C``, 20 m/s) with a 20 m fade-in (so the
     plant, which starts at rest on z = 0, is not kicked by the road's random initial elevation),
     4 realisations x 10 s (seeds 0..3), 1 kHz, one-sample actuator delay, target the head."""
@@ -175,16 +204,26 @@ def make_scenario(model: Model, *, road: str | Any = "iso8608_C", rate_hz: float
     limits = limits or Limits()
     if fade_in_m and isinstance(road, str):
         desc += f" (fade-in {fade_in_m:g} m)"
-    return Scenario(model, float(rate_hz), float(duration_s), r, desc, target_output(model, target), limits,
-                    weighting or wk_weighting(), actuator_delay_steps, tuple(range(seed, seed + n_realisations)))
+    return Scenario(
+        model,
+        float(rate_hz),
+        float(duration_s),
+        r,
+        desc,
+        target_output(model, target),
+        limits,
+        weighting or wk_weighting(),
+        actuator_delay_steps,
+        tuple(range(seed, seed + n_realisations)),
+    )
 
 
 @dataclass
 class Figures:
     """What one candidate achieves on a scenario (combined over the realisations)."""
 
-    target_aw: float              # Wk r.m.s. of the target, m/s^2: sqrt(mean over realisations of a_w^2)
-    target_peak: float            # peak |a| of the target (unweighted), m/s^2
+    target_aw: float  # Wk r.m.s. of the target, m/s^2: sqrt(mean over realisations of a_w^2)
+    target_peak: float  # peak |a| of the target (unweighted), m/s^2
     seat_aw: float | None
     body_aw: float | None
     travel_peak_m: float
@@ -196,7 +235,9 @@ class Figures:
     per_realisation_aw: np.ndarray
     seat_travel_peak_m: float = 0.0
 
-    def violations(self, limits: Limits, model: Model, actuators: Sequence[str]) -> dict[str, float]:
+    def violations(
+        self, limits: Limits, model: Model, actuators: Sequence[str]
+    ) -> dict[str, float]:
         """v = max(0, value / limit - 1) for every active limit."""
         out = {}
         for key in LIMIT_LABELS:
@@ -208,7 +249,9 @@ class Figures:
         return out
 
 
-def effective_limit(limits: Limits, key: str, model: Model, actuators: Sequence[str]) -> float | None:
+def effective_limit(
+    limits: Limits, key: str, model: Model, actuators: Sequence[str]
+) -> float | None:
     value = getattr(limits, key)
     if value is not None or key not in ("force_peak_n", "force_rate_n_s"):
         return value
@@ -234,8 +277,9 @@ def _metric_outputs(model: Model, target: str, actuators: Sequence[str]) -> dict
     }
 
 
-def figures_from_outputs(scenario: Scenario, groups: Mapping[str, list[str]], y: Mapping[str, np.ndarray],
-                         rho: float) -> Figures:
+def figures_from_outputs(
+    scenario: Scenario, groups: Mapping[str, list[str]], y: Mapping[str, np.ndarray], rho: float
+) -> Figures:
     """Figures from output arrays y[name] shaped (n_real, n_t)."""
     fs = scenario.rate_hz
     w = scenario.weighting
@@ -243,7 +287,7 @@ def figures_from_outputs(scenario: Scenario, groups: Mapping[str, list[str]], y:
     def aw(name: str) -> tuple[float, np.ndarray]:
         a = w(y[name], fs)
         per = np.sqrt(np.mean(a * a, axis=-1))
-        return float(np.sqrt(np.mean(per ** 2))), per
+        return float(np.sqrt(np.mean(per**2))), per
 
     target_aw, per = aw(groups["target"][0])
     seat_aw = aw(groups["seat"][0])[0] if groups["seat"] else None
@@ -257,12 +301,29 @@ def figures_from_outputs(scenario: Scenario, groups: Mapping[str, list[str]], y:
 
     forces = [y[n] for n in groups["force"]]
     rate = max((float(np.max(np.abs(np.diff(f, axis=-1)))) * fs for f in forces), default=0.0)
-    return Figures(target_aw, peak(groups["target"]), seat_aw, body_aw, peak(groups["travel"]), rms(groups["travel"]),
-                   rms(groups["tyre"]), peak(groups["force"]), rate, rho, per, peak(groups["seat_travel"]))
+    return Figures(
+        target_aw,
+        peak(groups["target"]),
+        seat_aw,
+        body_aw,
+        peak(groups["travel"]),
+        rms(groups["travel"]),
+        rms(groups["tyre"]),
+        peak(groups["force"]),
+        rate,
+        rho,
+        per,
+        peak(groups["seat_travel"]),
+    )
 
 
-def evaluate_linear(scenario: Scenario, controller: Any = None, *, plant: DiscretePlant | None = None,
-                    model: Model | None = None) -> Figures:
+def evaluate_linear(
+    scenario: Scenario,
+    controller: Any = None,
+    *,
+    plant: DiscretePlant | None = None,
+    model: Model | None = None,
+) -> Figures:
     """Figures of a linear controller (or passive) from ONE batched LTI simulation of the loop.
 
     Raises ConfigError when the closed loop is unstable.
@@ -270,8 +331,11 @@ def evaluate_linear(scenario: Scenario, controller: Any = None, *, plant: Discre
     model = model or scenario.model
     plant = plant or discrete_plant(model, scenario.rate_hz)
     loop = build_closed_loop(plant, controller, actuator_delay_steps=scenario.actuator_delay_steps)
-    rho = check_stable(loop) if controller is not None and getattr(controller, "actuator_names", ()) else \
-        stability(loop)[0]
+    rho = (
+        check_stable(loop)
+        if controller is not None and getattr(controller, "actuator_names", ())
+        else stability(loop)[0]
+    )
     actuators = list(getattr(controller, "actuator_names", ()) or ())
     groups = _metric_outputs(model, scenario.target, actuators)
     names = list(dict.fromkeys(n for g in groups.values() for n in g))
@@ -280,7 +344,9 @@ def evaluate_linear(scenario: Scenario, controller: Any = None, *, plant: Discre
     return figures_from_outputs(scenario, groups, y, rho)
 
 
-def evaluate_engine(scenario: Scenario, controller: Any = None, *, model: Model | None = None) -> Figures:
+def evaluate_engine(
+    scenario: Scenario, controller: Any = None, *, model: Model | None = None
+) -> Figures:
     """The same figures from :func:`ride_sim.core.engine.simulate`, one realisation at a time (the check)."""
     from ride_sim.core.engine import simulate
 
@@ -293,14 +359,27 @@ def evaluate_engine(scenario: Scenario, controller: Any = None, *, model: Model 
     limited = 0
     for r in range(scenario.road.shape[0]):
         road = _ArrayRoad(scenario.road[r, :nc], scenario.road[r, nc:])
-        res = simulate(model, road, controller, duration_s=scenario.duration_s, rate_hz=scenario.rate_hz,
-                       actuator_delay_steps=scenario.actuator_delay_steps)
+        res = simulate(
+            model,
+            road,
+            controller,
+            duration_s=scenario.duration_s,
+            rate_hz=scenario.rate_hz,
+            actuator_delay_steps=scenario.actuator_delay_steps,
+        )
         limited += res.meta["limited_samples"]
         for n in names:
             collected[n].append(res.output(n))
     y = {n: np.array(v) for n, v in collected.items()}
-    loop = build_closed_loop(model, controller, rate_hz=scenario.rate_hz, actuator_delay_steps=scenario.actuator_delay_steps)
-    fig = figures_from_outputs(scenario, groups, y, stability(loop, integrating_loops(controller))[0])
+    loop = build_closed_loop(
+        model,
+        controller,
+        rate_hz=scenario.rate_hz,
+        actuator_delay_steps=scenario.actuator_delay_steps,
+    )
+    fig = figures_from_outputs(
+        scenario, groups, y, stability(loop, integrating_loops(controller))[0]
+    )
     fig.limited_samples = limited  # type: ignore[attr-defined]
     return fig
 
@@ -322,39 +401,48 @@ class _ArrayRoad:
 # Optimisation
 
 
-def penalty_cost(fig: Figures, passive: Figures, limits: Limits, model: Model, actuators: Sequence[str]) -> float:
+def penalty_cost(
+    fig: Figures, passive: Figures, limits: Limits, model: Model, actuators: Sequence[str]
+) -> float:
     v = np.array(list(fig.violations(limits, model, actuators).values()) or [0.0])
-    return fig.target_aw / passive.target_aw + 10.0 * float(v.sum()) + 100.0 * float((v ** 2).sum())
+    return fig.target_aw / passive.target_aw + 10.0 * float(v.sum()) + 100.0 * float((v**2).sum())
 
 
 @dataclass
 class OptimisationResult:
-    kind: str                      # "pid" or "passive"
+    kind: str  # "pid" or "passive"
     scenario: Scenario
     passive: Figures
     best: Figures
     engine: Figures | None
-    parameters: dict[str, float]   # flat names -> values
+    parameters: dict[str, float]  # flat names -> values
     controller: Any = None
     evaluations: int = 0
     elapsed_s: float = 0.0
     start_cost: dict[str, float] = field(default_factory=dict)
-    reference: Figures | None = None   # e.g. the base (seed) controller
+    reference: Figures | None = None  # e.g. the base (seed) controller
     reference_label: str = ""
     held_out: "HeldOutCheck | None" = None  # the constraints on realisations not tuned on
 
     @property
     def feasible(self) -> bool:
         acts = list(getattr(self.controller, "actuator_names", ()) or ())
-        return not any(v > 1e-9 for v in self.best.violations(self.scenario.limits, self.scenario.model, acts).values())
+        return not any(
+            v > 1e-9
+            for v in self.best.violations(self.scenario.limits, self.scenario.model, acts).values()
+        )
 
     def lines(self) -> list[str]:
         sc = self.scenario
         acts = list(getattr(self.controller, "actuator_names", ()) or ())
-        out = [f"{self.kind} optimisation on {sc.model.name}: minimise Wk a_w of {sc.target}",
-               f"  road {sc.describe()}",
-               f"  {self.evaluations} evaluations in {self.elapsed_s:.1f} s (batched linear loop)"]
-        out.append("  parameters: " + ", ".join(f"{k} = {v:.6g}" for k, v in self.parameters.items()))
+        out = [
+            f"{self.kind} optimisation on {sc.model.name}: minimise Wk a_w of {sc.target}",
+            f"  road {sc.describe()}",
+            f"  {self.evaluations} evaluations in {self.elapsed_s:.1f} s (batched linear loop)",
+        ]
+        out.append(
+            "  parameters: " + ", ".join(f"{k} = {v:.6g}" for k, v in self.parameters.items())
+        )
         cols = [("passive", self.passive)]
         if self.reference is not None:
             cols.append((self.reference_label, self.reference))
@@ -364,14 +452,19 @@ class OptimisationResult:
         head = f"  {'figure':32s}" + "".join(f"{c:>16s}" for c, _ in cols) + f"{'limit':>12s}"
         out.append(head)
 
-        def row(label: str, key: str, scale: float = 1.0, unit: str = "", lim_key: str | None = None) -> None:
+        def row(
+            label: str, key: str, scale: float = 1.0, unit: str = "", lim_key: str | None = None
+        ) -> None:
             vals = []
             for _, f in cols:
                 v = getattr(f, key)
                 vals.append(f"{v * scale:16.4g}" if v is not None else f"{'-':>16s}")
             lim = effective_limit(sc.limits, lim_key, sc.model, acts) if lim_key else None
-            out.append(f"  {label + (' ' + unit if unit else ''):32s}" + "".join(vals)
-                       + (f"{lim * scale:12.4g}" if lim is not None else f"{'':12s}"))
+            out.append(
+                f"  {label + (' ' + unit if unit else ''):32s}"
+                + "".join(vals)
+                + (f"{lim * scale:12.4g}" if lim is not None else f"{'':12s}")
+            )
 
         row(f"Wk a_w {sc.target}", "target_aw", unit="m/s^2")
         row(f"peak |a| {sc.target}", "target_peak", unit="m/s^2")
@@ -385,12 +478,16 @@ class OptimisationResult:
         row("peak seat travel", "seat_travel_peak_m", 1000.0, "mm", "seat_travel_peak_m")
         row("spectral radius", "spectral_radius")
         change = 100.0 * (self.best.target_aw / self.passive.target_aw - 1.0)
-        out.append(f"  Wk a_w of {sc.target}: {self.best.target_aw:.4g} m/s^2 vs passive {self.passive.target_aw:.4g} "
-                   f"({change:+.1f} %); constraints {'met' if self.feasible else 'NOT met'}")
+        out.append(
+            f"  Wk a_w of {sc.target}: {self.best.target_aw:.4g} m/s^2 vs passive {self.passive.target_aw:.4g} "
+            f"({change:+.1f} %); constraints {'met' if self.feasible else 'NOT met'}"
+        )
         if self.engine is not None:
             dev = abs(self.engine.target_aw / self.best.target_aw - 1.0)
             lim = getattr(self.engine, "limited_samples", 0)
-            out.append(f"  engine.simulate check: a_w differs by {dev:.2e} (relative); limited samples {lim}")
+            out.append(
+                f"  engine.simulate check: a_w differs by {dev:.2e} (relative); limited samples {lim}"
+            )
         if self.held_out is not None:
             out += ["  " + line for line in self.held_out.lines()]
         return out
@@ -405,7 +502,7 @@ class HeldOutCheck:
     constraint reports its range and its worst excess over the limit.
     """
 
-    scenario: Scenario                 # the held-out realisations (seeds after the tuning set)
+    scenario: Scenario  # the held-out realisations (seeds after the tuning set)
     per_realisation: list[Figures]
     actuators: list[str]
 
@@ -427,15 +524,21 @@ class HeldOutCheck:
         sc = self.scenario
         seeds = f"seeds {sc.seeds[0]}..{sc.seeds[-1]}" if sc.seeds else ""
         aw = [f.target_aw for f in self.per_realisation]
-        out = [f"held out: {len(self.per_realisation)} realisation(s) not tuned on ({seeds}); Wk a_w {sc.target} "
-               f"{min(aw):.4g}..{max(aw):.4g} m/s^2"]
+        out = [
+            f"held out: {len(self.per_realisation)} realisation(s) not tuned on ({seeds}); Wk a_w {sc.target} "
+            f"{min(aw):.4g}..{max(aw):.4g} m/s^2"
+        ]
         for key, worst in self.excess().items():
             label, unit = LIMIT_LABELS[key]
             lim = effective_limit(sc.limits, key, sc.model, self.actuators)
             vals = [getattr(f, key) for f in self.per_realisation]
             u = f" {unit}" if unit else ""
-            verdict = "met" if worst <= 1e-9 else f"NOT met, worst {100 * worst:+.1f} % over the limit"
-            out.append(f"  {label}: {min(vals):.4g}..{max(vals):.4g}{u} (limit {lim:.4g}): {verdict}")
+            verdict = (
+                "met" if worst <= 1e-9 else f"NOT met, worst {100 * worst:+.1f} % over the limit"
+            )
+            out.append(
+                f"  {label}: {min(vals):.4g}..{max(vals):.4g}{u} (limit {lim:.4g}): {verdict}"
+            )
         out.append("held-out constraints " + ("met" if self.met else "NOT met"))
         return out
 
@@ -450,8 +553,11 @@ def held_out_check(scenario: Scenario, controller: Any, model: Model | None = No
     figures = []
     plant = discrete_plant(scenario.model, scenario.rate_hz)
     for r in range(scenario.road.shape[0]):
-        one = replace(scenario, road=scenario.road[r:r + 1],
-                      seeds=scenario.seeds[r:r + 1] if scenario.seeds else ())
+        one = replace(
+            scenario,
+            road=scenario.road[r : r + 1],
+            seeds=scenario.seeds[r : r + 1] if scenario.seeds else (),
+        )
         figures.append(evaluate_linear(one, controller, plant=plant))
     return HeldOutCheck(scenario, figures, list(getattr(controller, "actuator_names", ()) or ()))
 
@@ -466,17 +572,30 @@ def _sinh(u: np.ndarray, scale: np.ndarray) -> np.ndarray:
 
 def check_evaluations(max_evaluations: Any) -> int:
     """A budget of candidate evaluations is a whole number >= 1."""
-    if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, (int, np.integer)) or max_evaluations < 1:
-        raise ConfigError(f"must be a whole number >= 1, got {max_evaluations!r}", source="argument",
-                          key="--max-evaluations")
+    if (
+        isinstance(max_evaluations, bool)
+        or not isinstance(max_evaluations, (int, np.integer))
+        or max_evaluations < 1
+    ):
+        raise ConfigError(
+            f"must be a whole number >= 1, got {max_evaluations!r}",
+            source="argument",
+            key="--max-evaluations",
+        )
     return int(max_evaluations)
 
 
 CandidateEvaluator = Callable[[Sequence[Any]], list["Figures | None"]]
 
 
-def pid_candidate_figures(scenario: Scenario, base: PIDController, gains: Sequence[PIDGains], *, name: str,
-                          plant: DiscretePlant | None = None) -> Figures | None:
+def pid_candidate_figures(
+    scenario: Scenario,
+    base: PIDController,
+    gains: Sequence[PIDGains],
+    *,
+    name: str,
+    plant: DiscretePlant | None = None,
+) -> Figures | None:
     """Figures of ``base`` with ``gains`` (one per loop) on ``scenario``; None when the loop is unstable."""
     try:
         return evaluate_linear(scenario, with_gains(base, gains, name=name), plant=plant)
@@ -493,21 +612,33 @@ class PassiveProblem:
     keys: list[str]
     base_overrides: Mapping[str, Any] | None = None
     controller_spec: Mapping | None = None
-    ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)   # key -> (low, high)
-    base_model: Model | None = None                                           # with base_overrides only
+    ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)  # key -> (low, high)
+    base_model: Model | None = None  # with base_overrides only
 
-    def candidate(self, values: Sequence[float], rate_hz: float, actuator_delay_steps: int) -> tuple[Model, Any]:
+    def candidate(
+        self, values: Sequence[float], rate_hz: float, actuator_delay_steps: int
+    ) -> tuple[Model, Any]:
         ov = dict(self.base_overrides or {})
         ov.update({k: float(v) for k, v in zip(self.keys, values)})
-        m = build_model(self.model_data, source=str(self.model_path), path=self.model_path, overrides=ov)
+        m = build_model(
+            self.model_data, source=str(self.model_path), path=self.model_path, overrides=ov
+        )
         ctl = None
         if self.controller_spec is not None:
-            ctl = build_controller(self.controller_spec, m, rate_hz, source="controller",
-                                   actuator_delay_steps=actuator_delay_steps, check_stability=False)
+            ctl = build_controller(
+                self.controller_spec,
+                m,
+                rate_hz,
+                source="controller",
+                actuator_delay_steps=actuator_delay_steps,
+                check_stability=False,
+            )
         return m, ctl
 
 
-def passive_candidate_figures(scenario: Scenario, problem: PassiveProblem, values: Sequence[float]) -> Figures | None:
+def passive_candidate_figures(
+    scenario: Scenario, problem: PassiveProblem, values: Sequence[float]
+) -> Figures | None:
     """Figures of the model with passive parameter ``values`` on ``scenario``; None when unstable."""
     m, ctl = problem.candidate(values, scenario.rate_hz, scenario.actuator_delay_steps)
     try:
@@ -519,15 +650,26 @@ def passive_candidate_figures(scenario: Scenario, problem: PassiveProblem, value
 def _evaluate_one(evaluate_candidates: CandidateEvaluator, candidate: Any) -> Figures | None:
     figures = evaluate_candidates([candidate])
     if len(figures) != 1:
-        raise RuntimeError(f"the candidate evaluator returned {len(figures)} results for 1 candidate")
+        raise RuntimeError(
+            f"the candidate evaluator returned {len(figures)} results for 1 candidate"
+        )
     return figures[0]
 
 
-def optimise_pid(scenario: Scenario, base: PIDController, *, starts: Sequence[Sequence[PIDGains]] | None = None,
-                 tie_loops: bool = False, max_evaluations: int = 400, verify: bool = True,
-                 name: str = "pid_tuned", progress: Callable[[str], None] | None = None,
-                 held_out: Scenario | None = None, evaluate_candidates: CandidateEvaluator | None = None,
-                 parallel_starts: bool = False) -> OptimisationResult:
+def optimise_pid(
+    scenario: Scenario,
+    base: PIDController,
+    *,
+    starts: Sequence[Sequence[PIDGains]] | None = None,
+    tie_loops: bool = False,
+    max_evaluations: int = 400,
+    verify: bool = True,
+    name: str = "pid_tuned",
+    progress: Callable[[str], None] | None = None,
+    held_out: Scenario | None = None,
+    evaluate_candidates: CandidateEvaluator | None = None,
+    parallel_starts: bool = False,
+) -> OptimisationResult:
     """Tune every loop's P, I, D of ``base`` (same measurements and actuators) on ``scenario``;
     with ``held_out``, check the constraints on those realisations too (see :class:`HeldOutCheck`).
 
@@ -542,8 +684,12 @@ def optimise_pid(scenario: Scenario, base: PIDController, *, starts: Sequence[Se
     plant = discrete_plant(model, scenario.rate_hz)
     passive = evaluate_linear(scenario, None, plant=plant)
     if evaluate_candidates is None:
+
         def evaluate_candidates(candidates: Sequence[Any]) -> list[Figures | None]:
-            return [pid_candidate_figures(scenario, base, g, name=name, plant=plant) for g in candidates]
+            return [
+                pid_candidate_figures(scenario, base, g, name=name, plant=plant) for g in candidates
+            ]
+
     n_loops = len(base.loops)
     groups = 1 if tie_loops else n_loops
     actuators = list(base.actuator_names)
@@ -568,16 +714,23 @@ def optimise_pid(scenario: Scenario, base: PIDController, *, starts: Sequence[Se
         def cost(u: np.ndarray) -> float:
             gains = gains_of(u)
             fig = _evaluate_one(evaluate_candidates, gains)
-            c = 1e3 if fig is None else penalty_cost(fig, passive, scenario.limits, model, actuators)
+            c = (
+                1e3
+                if fig is None
+                else penalty_cost(fig, passive, scenario.limits, model, actuators)
+            )
             record.append((c, gains, fig))
             return c
+
         return cost
 
     if starts is None:
         seed_gains = [lp.gains for lp in base.loops]
-        starts = [seed_gains,
-                  [PIDGains(1000.0, 10.0, 10.0)] * n_loops,
-                  [PIDGains(3000.0, 100.0, 1.0)] * n_loops]
+        starts = [
+            seed_gains,
+            [PIDGains(1000.0, 10.0, 10.0)] * n_loops,
+            [PIDGains(3000.0, 100.0, 1.0)] * n_loops,
+        ]
     start_cost = {}
     per_start = max(50, max_evaluations // max(1, len(starts)))
 
@@ -587,8 +740,12 @@ def optimise_pid(scenario: Scenario, base: PIDController, *, starts: Sequence[Se
         u0 = _asinh(np.array([[g.p, g.i, g.d] for g in s]).ravel(), scale)
         cost(u0)
         simplex = np.vstack([u0] + [u0 + np.eye(u0.size)[k] * 1.0 for k in range(u0.size)])
-        scipy.optimize.minimize(cost, u0, method="Nelder-Mead",
-                                options={"maxfev": per_start, "initial_simplex": simplex, "xatol": 1e-3, "fatol": 1e-6})
+        scipy.optimize.minimize(
+            cost,
+            u0,
+            method="Nelder-Mead",
+            options={"maxfev": per_start, "initial_simplex": simplex, "xatol": 1e-3, "fatol": 1e-6},
+        )
         return record
 
     start_points = [list(s)[:groups] if tie_loops else list(s) for s in starts]
@@ -604,17 +761,30 @@ def optimise_pid(scenario: Scenario, base: PIDController, *, starts: Sequence[Se
         start_cost[f"start {i}: " + "; ".join(str(g) for g in s)] = record[0][0]
         take(record)
         if progress:
-            progress(f"start {i}: best cost so far {best['cost']:.6f} after {evaluations} evaluations")
+            progress(
+                f"start {i}: best cost so far {best['cost']:.6f} after {evaluations} evaluations"
+            )
     if "gains" not in best:
-        raise ConfigError("no start point gives a stable closed loop", source="argument", key="--base")
+        raise ConfigError(
+            "no start point gives a stable closed loop", source="argument", key="--base"
+        )
     # polish from the best point
     polish: list = []
     cost = cost_into(polish)
     u_best = _asinh(np.array([[g.p, g.i, g.d] for g in best["gains"][:groups]]).ravel(), scale)
-    scipy.optimize.minimize(cost, u_best, method="Nelder-Mead",
-                            options={"maxfev": per_start, "xatol": 1e-4, "fatol": 1e-7,
-                                     "initial_simplex": np.vstack([u_best] + [u_best + np.eye(u_best.size)[k] * 0.2
-                                                                              for k in range(u_best.size)])})
+    scipy.optimize.minimize(
+        cost,
+        u_best,
+        method="Nelder-Mead",
+        options={
+            "maxfev": per_start,
+            "xatol": 1e-4,
+            "fatol": 1e-7,
+            "initial_simplex": np.vstack(
+                [u_best] + [u_best + np.eye(u_best.size)[k] * 0.2 for k in range(u_best.size)]
+            ),
+        },
+    )
     take(polish)
     ctl = with_gains(base, best["gains"], name=name)
     reference = evaluate_linear(scenario, base, plant=plant)
@@ -623,8 +793,21 @@ def optimise_pid(scenario: Scenario, base: PIDController, *, starts: Sequence[Se
     for lp, g in zip(base.loops, best["gains"]):
         params.update({f"{lp.name}.p": g.p, f"{lp.name}.i": g.i, f"{lp.name}.d": g.d})
     check = held_out_check(held_out, ctl) if held_out is not None else None
-    return OptimisationResult("pid", scenario, passive, best["fig"], engine, params, ctl, evaluations,
-                              time.time() - t0, start_cost, reference, base.name, check)
+    return OptimisationResult(
+        "pid",
+        scenario,
+        passive,
+        best["fig"],
+        engine,
+        params,
+        ctl,
+        evaluations,
+        time.time() - t0,
+        start_cost,
+        reference,
+        base.name,
+        check,
+    )
 
 
 MAX_SEAT_SAG_M = 0.10
@@ -640,11 +823,20 @@ def default_passive_parameters(model: Model) -> dict[str, tuple[float, float]]:
         if link.kind == "seat":
             k_sag = float(model.static_link_forces_n[i]) / MAX_SEAT_SAG_M
             lo = max(0.2 * link.stiffness_n_m, k_sag)
-            out[f"links.{link.name}.stiffness_n_m"] = (min(lo, link.stiffness_n_m), 5.0 * link.stiffness_n_m)
-            out[f"links.{link.name}.damping_n_s_m"] = (0.2 * link.damping_n_s_m, 5.0 * link.damping_n_s_m)
+            out[f"links.{link.name}.stiffness_n_m"] = (
+                min(lo, link.stiffness_n_m),
+                5.0 * link.stiffness_n_m,
+            )
+            out[f"links.{link.name}.damping_n_s_m"] = (
+                0.2 * link.damping_n_s_m,
+                5.0 * link.damping_n_s_m,
+            )
     for link in model.links:
         if link.kind == "suspension":
-            out[f"links.{link.name}.damping_n_s_m"] = (0.2 * link.damping_n_s_m, 5.0 * link.damping_n_s_m)
+            out[f"links.{link.name}.damping_n_s_m"] = (
+                0.2 * link.damping_n_s_m,
+                5.0 * link.damping_n_s_m,
+            )
     return out
 
 
@@ -655,30 +847,48 @@ def current_value(model: Model, dotted: str) -> float:
             raise ConfigError(f"no such model key '{dotted}'", source="argument", key="--param")
         node = node[part]
     if isinstance(node, bool) or not isinstance(node, (int, float)):
-        raise ConfigError(f"model key '{dotted}' is not a number ({node!r})", source="argument", key="--param")
+        raise ConfigError(
+            f"model key '{dotted}' is not a number ({node!r})", source="argument", key="--param"
+        )
     return float(node)
 
 
-def passive_problem(model_name: str, *, parameters: Mapping[str, tuple[float, float]] | None = None,
-                    base_overrides: Mapping[str, Any] | None = None,
-                    controller_spec: Mapping | None = None) -> PassiveProblem:
+def passive_problem(
+    model_name: str,
+    *,
+    parameters: Mapping[str, tuple[float, float]] | None = None,
+    base_overrides: Mapping[str, Any] | None = None,
+    controller_spec: Mapping | None = None,
+) -> PassiveProblem:
     """The :class:`PassiveProblem` of tuning ``parameters`` (default :func:`default_passive_parameters`)
     of the model ``model_name`` with ``base_overrides``."""
     data, path = cfg.load("models", model_name)
     base_model = build_model(data, source=str(path), path=path, overrides=base_overrides)
     ranges = dict(parameters or default_passive_parameters(base_model))
     if not ranges:
-        raise ConfigError(f"model '{base_model.name}' has no seat or suspension link to tune; give --param",
-                          source="argument", key="--param")
-    return PassiveProblem(data, path, list(ranges), base_overrides, controller_spec, ranges, base_model)
+        raise ConfigError(
+            f"model '{base_model.name}' has no seat or suspension link to tune; give --param",
+            source="argument",
+            key="--param",
+        )
+    return PassiveProblem(
+        data, path, list(ranges), base_overrides, controller_spec, ranges, base_model
+    )
 
 
-def optimise_passive(scenario: Scenario, model_name: str, *, parameters: Mapping[str, tuple[float, float]] | None = None,
-                     base_overrides: Mapping[str, Any] | None = None, controller_spec: Mapping | None = None,
-                     max_evaluations: int = 300, verify: bool = True,
-                     progress: Callable[[str], None] | None = None,
-                     held_out: Scenario | None = None,
-                     evaluate_candidates: CandidateEvaluator | None = None) -> OptimisationResult:
+def optimise_passive(
+    scenario: Scenario,
+    model_name: str,
+    *,
+    parameters: Mapping[str, tuple[float, float]] | None = None,
+    base_overrides: Mapping[str, Any] | None = None,
+    controller_spec: Mapping | None = None,
+    max_evaluations: int = 300,
+    verify: bool = True,
+    progress: Callable[[str], None] | None = None,
+    held_out: Scenario | None = None,
+    evaluate_candidates: CandidateEvaluator | None = None,
+) -> OptimisationResult:
     """Tune passive model parameters (``{dotted key: (low, high)}``) on ``scenario``.
 
     ``evaluate_candidates`` takes a list of candidates (each an array of values of the tuned
@@ -690,18 +900,27 @@ def optimise_passive(scenario: Scenario, model_name: str, *, parameters: Mapping
     """
     check_evaluations(max_evaluations)
     t0 = time.time()
-    problem = passive_problem(model_name, parameters=parameters, base_overrides=base_overrides,
-                              controller_spec=controller_spec)
+    problem = passive_problem(
+        model_name,
+        parameters=parameters,
+        base_overrides=base_overrides,
+        controller_spec=controller_spec,
+    )
     parameters, keys = problem.ranges, problem.keys
     base_model = problem.base_model
     lo = np.log(np.array([parameters[k][0] for k in keys], dtype=float))
     hi = np.log(np.array([parameters[k][1] for k in keys], dtype=float))
     x_nominal = np.array([current_value(base_model, k) for k in keys])
     if np.any(~np.isfinite(lo)) or np.any(hi <= lo):
-        raise ConfigError("every --param range must be LOW:HIGH with 0 < LOW < HIGH", source="argument", key="--param")
+        raise ConfigError(
+            "every --param range must be LOW:HIGH with 0 < LOW < HIGH",
+            source="argument",
+            key="--param",
+        )
     evaluations = 0
     best: dict[str, Any] = {"cost": math.inf}
     if evaluate_candidates is None:
+
         def evaluate_candidates(candidates: Sequence[Any]) -> list[Figures | None]:
             return [passive_candidate_figures(scenario, problem, v) for v in candidates]
 
@@ -727,8 +946,17 @@ def optimise_passive(scenario: Scenario, model_name: str, *, parameters: Mapping
 
     u0 = np.clip(np.log(x_nominal), lo, hi)
     simplex = np.vstack([u0] + [u0 + np.eye(u0.size)[k] * 0.5 for k in range(u0.size)])
-    scipy.optimize.minimize(cost, u0, method="Nelder-Mead",
-                            options={"maxfev": max_evaluations, "initial_simplex": simplex, "xatol": 1e-3, "fatol": 1e-6})
+    scipy.optimize.minimize(
+        cost,
+        u0,
+        method="Nelder-Mead",
+        options={
+            "maxfev": max_evaluations,
+            "initial_simplex": simplex,
+            "xatol": 1e-3,
+            "fatol": 1e-6,
+        },
+    )
     if progress:
         progress(f"best cost {best['cost']:.6f} after {evaluations} evaluations")
     params = {k: float(v) for k, v in zip(keys, best["values"])}
@@ -737,7 +965,20 @@ def optimise_passive(scenario: Scenario, model_name: str, *, parameters: Mapping
     if verify:
         engine = evaluate_engine(replace(scenario, model=m_best), ctl_best, model=m_best)
     check = held_out_check(held_out, ctl_best, m_best) if held_out is not None else None
-    res = OptimisationResult("passive", scenario, passive_fig, best["fig"], engine, params, ctl_best, evaluations,
-                             time.time() - t0, {}, None, "", check)
+    res = OptimisationResult(
+        "passive",
+        scenario,
+        passive_fig,
+        best["fig"],
+        engine,
+        params,
+        ctl_best,
+        evaluations,
+        time.time() - t0,
+        {},
+        None,
+        "",
+        check,
+    )
     res.nominal = {k: float(v) for k, v in zip(keys, x_nominal)}  # type: ignore[attr-defined]
     return res

@@ -108,13 +108,17 @@ class PIDLoop:
     derivative_filter_n: float | None = None
     derivative_on: str = "measurement"
     tracking_time_s: float | None = None
-    measure_text: str | None = None     # the measurement as written (kept when a file is written back)
+    measure_text: str | None = None  # the measurement as written (kept when a file is written back)
 
     def __post_init__(self) -> None:
         if self.integral not in INTEGRAL_METHODS:
-            raise ConfigError(f"unknown integral method '{self.integral}' ({', '.join(INTEGRAL_METHODS)})")
+            raise ConfigError(
+                f"unknown integral method '{self.integral}' ({', '.join(INTEGRAL_METHODS)})"
+            )
         if self.derivative_on not in DERIVATIVE_ON:
-            raise ConfigError(f"unknown derivative_on '{self.derivative_on}' ({', '.join(DERIVATIVE_ON)})")
+            raise ConfigError(
+                f"unknown derivative_on '{self.derivative_on}' ({', '.join(DERIVATIVE_ON)})"
+            )
         for k in ("p", "i", "d"):
             if not math.isfinite(getattr(self.gains, k)):
                 raise ConfigError(f"gain {k} of loop '{self.name}' must be finite")
@@ -126,8 +130,10 @@ class PIDLoop:
             if self.gains.d == 0.0:
                 return 0.0
             if self.gains.p == 0.0:
-                raise ConfigError(f"loop '{self.name}': derivative_filter_n needs Td = Kd/Kp, but Kp = 0; "
-                                  "give derivative_filter_s instead")
+                raise ConfigError(
+                    f"loop '{self.name}': derivative_filter_n needs Td = Kd/Kp, but Kp = 0; "
+                    "give derivative_filter_s instead"
+                )
             return abs(self.gains.d / self.gains.p) / self.derivative_filter_n
         return float(self.derivative_filter_s or 0.0)
 
@@ -150,8 +156,8 @@ class _Coefficients:
     kp: np.ndarray
     ki_dt: np.ndarray
     beta: np.ndarray
-    gd: np.ndarray      # Kd / Tf, or Kd / dt for a backward difference
-    a: np.ndarray       # derivative filter pole
+    gd: np.ndarray  # Kd / Tf, or Kd / dt for a backward difference
+    a: np.ndarray  # derivative filter pole
     has_i: np.ndarray
     has_d: np.ndarray
 
@@ -163,10 +169,18 @@ class PIDController:
     :func:`ride_controller.loader.build_controller` fills them from the model.
     """
 
-    def __init__(self, loops: Sequence[PIDLoop], *, rate_hz: float, name: str = "pid",
-                 force_limit_n: Mapping[str, float] | None = None,
-                 rate_limit_n_s: Mapping[str, float] | None = None, limit_rate: bool = True,
-                 anti_windup: str = "conditional", actuator_order: Sequence[str] | None = None):
+    def __init__(
+        self,
+        loops: Sequence[PIDLoop],
+        *,
+        rate_hz: float,
+        name: str = "pid",
+        force_limit_n: Mapping[str, float] | None = None,
+        rate_limit_n_s: Mapping[str, float] | None = None,
+        limit_rate: bool = True,
+        anti_windup: str = "conditional",
+        actuator_order: Sequence[str] | None = None,
+    ):
         if not loops:
             raise ConfigError("a PID controller needs at least one loop")
         if anti_windup not in ANTI_WINDUP:
@@ -186,7 +200,9 @@ class PIDController:
                 if a not in acts:
                     acts.append(a)
         if actuator_order is not None:
-            acts = [a for a in actuator_order if a in acts] + [a for a in acts if a not in actuator_order]
+            acts = [a for a in actuator_order if a in acts] + [
+                a for a in acts if a not in actuator_order
+            ]
         self.actuator_names: tuple[str, ...] = tuple(acts)
         self.G = np.zeros((len(acts), len(self.loops)))
         for j, lp in enumerate(self.loops):
@@ -195,9 +211,12 @@ class PIDController:
         self._G_pinv = np.linalg.pinv(self.G)
         fl = force_limit_n or {}
         rl = rate_limit_n_s or {}
-        self.limits = ActuatorLimits(np.array([fl.get(a, math.inf) for a in acts], dtype=float),
-                                     np.array([rl.get(a, math.inf) for a in acts], dtype=float),
-                                     self.dt, limit_rate)
+        self.limits = ActuatorLimits(
+            np.array([fl.get(a, math.inf) for a in acts], dtype=float),
+            np.array([rl.get(a, math.inf) for a in acts], dtype=float),
+            self.dt,
+            limit_rate,
+        )
         self.reference = np.array([lp.reference for lp in self.loops], dtype=float)
         self._on_measurement = np.array([lp.derivative_on == "measurement" for lp in self.loops])
         self._c = self._coefficients(self.dt)
@@ -233,9 +252,15 @@ class PIDController:
                 gd.append(g.d / dt)
                 a.append(0.0)
         kp_a = np.array(kp)
-        return _Coefficients(kp_a, np.array(ki_dt), np.array(beta), np.array(gd), np.array(a),
-                             np.array([lp.gains.i != 0.0 for lp in self.loops]),
-                             np.array([lp.gains.d != 0.0 for lp in self.loops]))
+        return _Coefficients(
+            kp_a,
+            np.array(ki_dt),
+            np.array(beta),
+            np.array(gd),
+            np.array(a),
+            np.array([lp.gains.i != 0.0 for lp in self.loops]),
+            np.array([lp.gains.d != 0.0 for lp in self.loops]),
+        )
 
     # -- Controller protocol -------------------------------------------------------------------
     def reset(self, forces: Sequence[float] | None = None) -> None:
@@ -251,16 +276,27 @@ class PIDController:
         else:
             f = np.asarray(forces, dtype=float)
             if f.shape != self._prev.shape:
-                raise ConfigError(f"reset expects {len(self.actuator_names)} forces ({', '.join(self.actuator_names)}), "
-                                  f"got shape {f.shape}")
+                raise ConfigError(
+                    f"reset expects {len(self.actuator_names)} forces ({', '.join(self.actuator_names)}), "
+                    f"got shape {f.shape}"
+                )
             self._prev[:] = f
             self._preload = f.copy()
 
     def _scalar_coefficients(self) -> tuple[float, ...]:
         c = self._c
-        return (float(c.kp[0]), float(c.ki_dt[0]), float(c.beta[0]), float(c.gd[0]), float(c.a[0]),
-                bool(c.has_i[0]), float(self.G[0, 0]), float(self._G_pinv[0, 0]), float(self.reference[0]),
-                bool(self._on_measurement[0]))
+        return (
+            float(c.kp[0]),
+            float(c.ki_dt[0]),
+            float(c.beta[0]),
+            float(c.gd[0]),
+            float(c.a[0]),
+            bool(c.has_i[0]),
+            float(self.G[0, 0]),
+            float(self._G_pinv[0, 0]),
+            float(self.reference[0]),
+            bool(self._on_measurement[0]),
+        )
 
     def update(self, sensors: np.ndarray) -> np.ndarray:
         if self._one:
@@ -338,7 +374,9 @@ class PIDController:
         di = c.ki_dt * e
         if self.anti_windup == "conditional":
             push = self.G * di[np.newaxis, :]
-            blocked = (((push > 0) & high[:, np.newaxis]) | ((push < 0) & low[:, np.newaxis])).any(axis=0)
+            blocked = (((push > 0) & high[:, np.newaxis]) | ((push < 0) & low[:, np.newaxis])).any(
+                axis=0
+            )
             di = np.where(blocked, 0.0, di)
         elif self.anti_windup == "back_calculation":
             di = di + np.where(c.has_i, (self.dt / self._tt) * (self._G_pinv @ (Fs - F)), 0.0)
@@ -360,7 +398,12 @@ class PIDController:
         self._tt[j] = self.loops[j].default_tracking_time_s(self.dt)
         if bumpless and not self._first:
             e = self._last_e[j]
-            self._xi[j] += (old.kp[j] + old.beta[j] * old.ki_dt[j] - self._c.kp[j] - self._c.beta[j] * self._c.ki_dt[j]) * e
+            self._xi[j] += (
+                old.kp[j]
+                + old.beta[j] * old.ki_dt[j]
+                - self._c.kp[j]
+                - self._c.beta[j] * self._c.ki_dt[j]
+            ) * e
 
     @property
     def integrator_n(self) -> np.ndarray:
@@ -370,9 +413,13 @@ class PIDController:
     # -- linear form ---------------------------------------------------------------------------
     def _check_linear(self) -> None:
         if np.any(self.reference != 0.0):
-            raise ConfigError("the LTI form needs every loop's reference at 0 (a nonzero reference adds a constant input)")
+            raise ConfigError(
+                "the LTI form needs every loop's reference at 0 (a nonzero reference adds a constant input)"
+            )
 
-    def linear_state_space(self, dt: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def linear_state_space(
+        self, dt: float | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Discrete (Ac, Bc, Cc, Dc), sensors -> forces, valid while no limit is reached.
 
         States per loop: the integrator (when Ki != 0) and the derivative memory (when Kd != 0).
@@ -424,17 +471,30 @@ class PIDController:
     def spec(self) -> dict:
         loops = {}
         for lp in self.loops:
-            entry = {"measure": lp.measurement_text(), "gains": lp.gains.as_dict(),
-                     "actuators": dict(lp.actuators), "reference": lp.reference, "integral": lp.integral,
-                     "derivative_on": lp.derivative_on}
+            entry = {
+                "measure": lp.measurement_text(),
+                "gains": lp.gains.as_dict(),
+                "actuators": dict(lp.actuators),
+                "reference": lp.reference,
+                "integral": lp.integral,
+                "derivative_on": lp.derivative_on,
+            }
             if lp.derivative_filter_n is not None:
                 entry["derivative_filter_n"] = lp.derivative_filter_n
             else:
                 entry["derivative_filter_s"] = lp.filter_time_s
             loops[lp.name] = entry
-        return {"type": "pid", "name": self.name, "anti_windup": self.anti_windup,
-                "limit_rate": self.limits.limit_rate, "loops": loops}
+        return {
+            "type": "pid",
+            "name": self.name,
+            "anti_windup": self.anti_windup,
+            "limit_rate": self.limits.limit_rate,
+            "loops": loops,
+        }
 
     def describe(self) -> str:
-        return "; ".join(f"{lp.name}: {lp.gains} on {lp.measurement_text()} -> "
-                         + ", ".join(f"{c:g}*{a}" for a, c in lp.actuators.items()) for lp in self.loops)
+        return "; ".join(
+            f"{lp.name}: {lp.gains} on {lp.measurement_text()} -> "
+            + ", ".join(f"{c:g}*{a}" for a, c in lp.actuators.items())
+            for lp in self.loops
+        )

@@ -32,18 +32,25 @@ class SemiActiveClip:
         self.name = getattr(inner, "name", "semi_active")
         self.actuator_names = tuple(inner.actuator_names)
         acts = {a.name: a for a in model.actuators}
-        self._semi = [(i, acts[a].semi_active) for i, a in enumerate(self.actuator_names)
-                      if acts[a].semi_active is not None]
+        self._semi = [
+            (i, acts[a].semi_active)
+            for i, a in enumerate(self.actuator_names)
+            if acts[a].semi_active is not None
+        ]
         if not self._semi:
             from ride_sim.core.model import SEMI_ACTIVE_PRESETS
 
-            raise ConfigError(f"a semi-active controller needs a semi-active damper, and none of the actuators it "
-                              f"drives on {model.name} ({', '.join(self.actuator_names)}) is one: give one, e.g. "
-                              f"--set actuators.{self.actuator_names[0]}.semi_active=cdc (presets: "
-                              f"{', '.join(SEMI_ACTIVE_PRESETS)})", key="semi_active")
+            raise ConfigError(
+                f"a semi-active controller needs a semi-active damper, and none of the actuators it "
+                f"drives on {model.name} ({', '.join(self.actuator_names)}) is one: give one, e.g. "
+                f"--set actuators.{self.actuator_names[0]}.semi_active=cdc (presets: "
+                f"{', '.join(SEMI_ACTIVE_PRESETS)})",
+                key="semi_active",
+            )
         self._n_inner = len(inner.sensor_names)
         self.sensor_names = tuple(inner.sensor_names) + tuple(
-            f"actuator.{self.actuator_names[i]}.stroke_rate" for i, _ in self._semi)
+            f"actuator.{self.actuator_names[i]}.stroke_rate" for i, _ in self._semi
+        )
         self.clipped_samples = 0
 
     def reset(self) -> None:
@@ -52,7 +59,7 @@ class SemiActiveClip:
 
     def update(self, sensors: np.ndarray) -> np.ndarray:
         sensors = np.asarray(sensors, dtype=float)
-        force = np.array(self.inner.update(sensors[:self._n_inner]), dtype=float)
+        force = np.array(self.inner.update(sensors[: self._n_inner]), dtype=float)
         clipped = False
         for k, (i, sa) in enumerate(self._semi):
             v = sensors[self._n_inner + k]

@@ -26,7 +26,9 @@ import numpy as np
 from ride_sim.core.errors import ConfigError
 from ride_sim.core.model import Model, Point
 
-_TOKEN = re.compile(r"\s*(?:(?P<num>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)|(?P<name>[A-Za-z_][A-Za-z0-9_.]*)|(?P<op>[-+*/()]))")
+_TOKEN = re.compile(
+    r"\s*(?:(?P<num>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)|(?P<name>[A-Za-z_][A-Za-z0-9_.]*)|(?P<op>[-+*/()]))"
+)
 _QUANTITIES = ("pos", "vel", "acc")
 
 
@@ -45,11 +47,18 @@ def point_terms(model: Model, point: Point, quantity: str) -> dict[str, float]:
 def _virtual(model: Model, name: str) -> dict[str, float] | None:
     """``actuator.<a>.upper|lower.<q>`` expanded, or None when ``name`` is not of that form."""
     parts = name.split(".")
-    if len(parts) != 4 or parts[0] != "actuator" or parts[2] not in ("upper", "lower") or parts[3] not in _QUANTITIES:
+    if (
+        len(parts) != 4
+        or parts[0] != "actuator"
+        or parts[2] not in ("upper", "lower")
+        or parts[3] not in _QUANTITIES
+    ):
         return None
     actuators = {a.name: a for a in model.actuators}
     if parts[1] not in actuators:
-        raise ConfigError(f"unknown actuator '{parts[1]}' in '{name}' (actuators: {', '.join(actuators) or 'none'})")
+        raise ConfigError(
+            f"unknown actuator '{parts[1]}' in '{name}' (actuators: {', '.join(actuators) or 'none'})"
+        )
     act = actuators[parts[1]]
     return point_terms(model, act.upper if parts[2] == "upper" else act.lower, parts[3])
 
@@ -66,7 +75,9 @@ class _Expression:
         while pos < len(text):
             m = _TOKEN.match(text, pos)
             if not m or m.end() == pos:
-                raise ConfigError(f"cannot read '{text[pos:].strip()}' in measurement '{self.text}'")
+                raise ConfigError(
+                    f"cannot read '{text[pos:].strip()}' in measurement '{self.text}'"
+                )
             kind = m.lastgroup
             self.tokens.append((kind, m.group(kind)))
             pos = m.end()
@@ -104,14 +115,18 @@ class _Expression:
             t2, c2 = self.unary()
             if op == "*":
                 if terms and t2:
-                    raise ConfigError(f"measurement '{self.text}' multiplies two signals: it must be linear")
+                    raise ConfigError(
+                        f"measurement '{self.text}' multiplies two signals: it must be linear"
+                    )
                 if t2:
                     terms, const = {k: v * const for k, v in t2.items()}, 0.0
                 else:
                     terms, const = {k: v * c2 for k, v in terms.items()}, const * c2
             else:
                 if t2:
-                    raise ConfigError(f"measurement '{self.text}' divides by a signal: it must be linear")
+                    raise ConfigError(
+                        f"measurement '{self.text}' divides by a signal: it must be linear"
+                    )
                 if c2 == 0.0:
                     raise ConfigError(f"measurement '{self.text}' divides by zero")
                 terms, const = {k: v / c2 for k, v in terms.items()}, const / c2
@@ -148,12 +163,17 @@ def resolve_name(model: Model, name: str) -> dict[str, float]:
     if virtual is not None:
         missing = [n for n in virtual if n not in model.output_names]
         if missing:
-            raise ConfigError(f"'{name}' needs output '{missing[0]}', which the model does not have")
+            raise ConfigError(
+                f"'{name}' needs output '{missing[0]}', which the model does not have"
+            )
         return virtual
     if name not in model.output_names:
         close = [n for n in model.output_names if n.split(".")[0] == name.split(".")[0]]
-        hint = f" (outputs of '{name.split('.')[0]}': {', '.join(close)})" if close else \
-            f" (see `ride-sim model info {model.name} --outputs`)"
+        hint = (
+            f" (outputs of '{name.split('.')[0]}': {', '.join(close)})"
+            if close
+            else f" (see `ride-sim model info {model.name} --outputs`)"
+        )
         raise ConfigError(f"unknown plant output '{name}'{hint}")
     return {name: 1.0}
 
@@ -168,15 +188,23 @@ def parse_measurement(value: Any, model: Model) -> dict[str, float]:
         if not value:
             raise ConfigError("an empty mapping measures nothing")
         for name, weight in value.items():
-            if isinstance(weight, bool) or not isinstance(weight, (int, float)) or not np.isfinite(weight):
+            if (
+                isinstance(weight, bool)
+                or not isinstance(weight, (int, float))
+                or not np.isfinite(weight)
+            ):
                 raise ConfigError(f"weight of '{name}' must be a finite number, got {weight!r}")
             terms = _add(terms, resolve_name(model, str(name)), float(weight))
     elif isinstance(value, str):
         terms, const = _Expression(value, model).parse()
         if const != 0.0:
-            raise ConfigError(f"measurement '{value}' has a constant term ({const:g}); use the loop's reference instead")
+            raise ConfigError(
+                f"measurement '{value}' has a constant term ({const:g}); use the loop's reference instead"
+            )
     else:
-        raise ConfigError(f"expected an output name, a {{name: weight}} mapping or an expression, got {value!r}")
+        raise ConfigError(
+            f"expected an output name, a {{name: weight}} mapping or an expression, got {value!r}"
+        )
     terms = {k: v for k, v in terms.items() if v != 0.0}
     if not terms:
         raise ConfigError(f"measurement {value!r} is identically zero")
@@ -203,7 +231,9 @@ def describe(terms: Mapping[str, float]) -> str:
     return " ".join(parts)
 
 
-def sensor_matrix(rows: Sequence[Mapping[str, float]], extra: Sequence[str] = ()) -> tuple[list[str], np.ndarray]:
+def sensor_matrix(
+    rows: Sequence[Mapping[str, float]], extra: Sequence[str] = ()
+) -> tuple[list[str], np.ndarray]:
     """The union of names (first-seen order, then ``extra``) and W with m = W @ sensors."""
     names: list[str] = []
     for terms in rows:

@@ -25,7 +25,13 @@ import numpy as np
 from ride_sim.core.errors import ConfigError
 from ride_sim.core.model import Model
 
-from ride_controller.closed_loop import DiscretePlant, build_closed_loop, discrete_plant, integrating_loops, stability
+from ride_controller.closed_loop import (
+    DiscretePlant,
+    build_closed_loop,
+    discrete_plant,
+    integrating_loops,
+    stability,
+)
 from ride_controller.pid import PIDController, PIDGains
 
 
@@ -48,68 +54,116 @@ class ZNResult:
     table_rho: dict[str, float] = field(default_factory=dict)
 
     def lines(self) -> list[str]:
-        out = [f"Ziegler-Nichols, {self.model} at {self.rate_hz:g} Hz, actuator delay {self.delay_steps} sample(s), "
-               f"P-only on {self.measurement}"]
+        out = [
+            f"Ziegler-Nichols, {self.model} at {self.rate_hz:g} Hz, actuator delay {self.delay_steps} sample(s), "
+            f"P-only on {self.measurement}"
+        ]
         if self.ku is None:
             out.append(f"  no ultimate gain: {self.note}")
             return out
-        out.append(f"  Ku = {self.ku:.6g} (spectral radius {self.rho_below:.9f} at 0.999 999 Ku, "
-                   f"{self.rho_above:.9f} at 1.000 001 Ku)")
+        out.append(
+            f"  Ku = {self.ku:.6g} (spectral radius {self.rho_below:.9f} at 0.999 999 Ku, "
+            f"{self.rho_above:.9f} at 1.000 001 Ku)"
+        )
         lam = self.critical_eigenvalue
-        out.append(f"  critical eigenvalue {lam.real:.6f}{lam.imag:+.6f}j, |z| = {abs(lam):.9f}, "
-                   f"angle {abs(np.angle(lam)):.6f} rad")
+        out.append(
+            f"  critical eigenvalue {lam.real:.6f}{lam.imag:+.6f}j, |z| = {abs(lam):.9f}, "
+            f"angle {abs(np.angle(lam)):.6f} rad"
+        )
         if self.tu_s is None:
             out.append(f"  no ultimate period: {self.note}")
             return out
         out.append(f"  Tu = {self.tu_s:.6g} s ({1.0 / self.tu_s:.4g} Hz)")
         for kind, g in self.table.items():
             rho = self.table_rho.get(kind)
-            verdict = "" if rho is None else (f"  closed loop rho {rho:.6f}" + ("" if rho < 1 else "  UNSTABLE"))
+            verdict = (
+                ""
+                if rho is None
+                else (f"  closed loop rho {rho:.6f}" + ("" if rho < 1 else "  UNSTABLE"))
+            )
             out.append(f"  {kind:4s} {g}{verdict}")
         return out
 
 
 def p_only(base: PIDController, kp: float, loops: Sequence[int]) -> PIDController:
     chosen = [replace(base.loops[j], gains=PIDGains(kp, 0.0, 0.0)) for j in loops]
-    return PIDController(chosen, rate_hz=base.rate_hz, name="p_only", anti_windup="none",
-                         force_limit_n=dict(zip(base.actuator_names, base.limits.force_limit_n)),
-                         rate_limit_n_s=dict(zip(base.actuator_names, base.limits.rate_limit_n_s)))
+    return PIDController(
+        chosen,
+        rate_hz=base.rate_hz,
+        name="p_only",
+        anti_windup="none",
+        force_limit_n=dict(zip(base.actuator_names, base.limits.force_limit_n)),
+        rate_limit_n_s=dict(zip(base.actuator_names, base.limits.rate_limit_n_s)),
+    )
 
 
-def with_gains(base: PIDController, gains: Sequence[PIDGains], loops: Sequence[int] | None = None,
-                name: str | None = None) -> PIDController:
+def with_gains(
+    base: PIDController,
+    gains: Sequence[PIDGains],
+    loops: Sequence[int] | None = None,
+    name: str | None = None,
+) -> PIDController:
     loops = range(len(base.loops)) if loops is None else loops
     chosen = [replace(base.loops[j], gains=g) for j, g in zip(loops, gains)]
-    return PIDController(chosen, rate_hz=base.rate_hz, name=name or base.name, anti_windup=base.anti_windup,
-                         force_limit_n=dict(zip(base.actuator_names, base.limits.force_limit_n)),
-                         rate_limit_n_s=dict(zip(base.actuator_names, base.limits.rate_limit_n_s)),
-                         limit_rate=base.limits.limit_rate)
+    return PIDController(
+        chosen,
+        rate_hz=base.rate_hz,
+        name=name or base.name,
+        anti_windup=base.anti_windup,
+        force_limit_n=dict(zip(base.actuator_names, base.limits.force_limit_n)),
+        rate_limit_n_s=dict(zip(base.actuator_names, base.limits.rate_limit_n_s)),
+        limit_rate=base.limits.limit_rate,
+    )
 
 
-def ziegler_nichols(model: Model, base: PIDController, *, loop: str | None = None, actuator_delay_steps: int = 1,
-                    k_range: tuple[float, float] = (1e-3, 1e9), sign: float = 1.0,
-                    plant: DiscretePlant | None = None) -> ZNResult:
+def ziegler_nichols(
+    model: Model,
+    base: PIDController,
+    *,
+    loop: str | None = None,
+    actuator_delay_steps: int = 1,
+    k_range: tuple[float, float] = (1e-3, 1e9),
+    sign: float = 1.0,
+    plant: DiscretePlant | None = None,
+) -> ZNResult:
     """Ku, Tu and the ZN table for P-only control on ``base``'s loops (all, or ``loop``)."""
     plant = plant or discrete_plant(model, base.rate_hz)
     dt = 1.0 / base.rate_hz
     names = [lp.name for lp in base.loops]
     if loop is not None and loop not in names:
-        raise ConfigError(f"no loop '{loop}' (loops: {', '.join(names)})", source="argument", key="--loop")
+        raise ConfigError(
+            f"no loop '{loop}' (loops: {', '.join(names)})", source="argument", key="--loop"
+        )
     idx = [names.index(loop)] if loop is not None else list(range(len(names)))
-    measurement = "; ".join(f"{base.loops[j].name}: {base.loops[j].measurement_text()}" for j in idx)
+    measurement = "; ".join(
+        f"{base.loops[j].name}: {base.loops[j].measurement_text()}" for j in idx
+    )
 
     def loop_at(k: float):
-        return build_closed_loop(plant, p_only(base, sign * k, idx), actuator_delay_steps=actuator_delay_steps)
+        return build_closed_loop(
+            plant, p_only(base, sign * k, idx), actuator_delay_steps=actuator_delay_steps
+        )
 
     def rho(k: float) -> float:
         return stability(loop_at(k))[0]
 
-    result = ZNResult(model.name, base.rate_hz, actuator_delay_steps, [names[j] for j in idx], measurement,
-                      None, None, None)
+    result = ZNResult(
+        model.name,
+        base.rate_hz,
+        actuator_delay_steps,
+        [names[j] for j in idx],
+        measurement,
+        None,
+        None,
+        None,
+    )
     lo, hi = k_range
     if not (0 < lo < hi < math.inf):
-        raise ConfigError(f"need 0 < k_min < k_max, got k_min {lo:g}, k_max {hi:g}", source="argument",
-                          key="--k-min/--k-max")
+        raise ConfigError(
+            f"need 0 < k_min < k_max, got k_min {lo:g}, k_max {hi:g}",
+            source="argument",
+            key="--k-min/--k-max",
+        )
     grid = np.logspace(math.log10(lo), math.log10(hi), 241)
     values = np.array([rho(k) for k in grid])
     if values[0] >= 1.0:
@@ -117,8 +171,10 @@ def ziegler_nichols(model: Model, base: PIDController, *, loop: str | None = Non
         return result
     above = np.nonzero(values >= 1.0)[0]
     if not above.size:
-        result.note = (f"the spectral radius stays below 1 for {sign * lo:g} <= Kp <= {sign * hi:g} "
-                       f"(largest {values.max():.9f}): no finite ultimate gain in this range")
+        result.note = (
+            f"the spectral radius stays below 1 for {sign * lo:g} <= Kp <= {sign * hi:g} "
+            f"(largest {values.max():.9f}): no finite ultimate gain in this range"
+        )
         return result
     k_hi = grid[above[0]]
     k_lo = grid[above[0] - 1]
@@ -150,6 +206,8 @@ def ziegler_nichols(model: Model, base: PIDController, *, loop: str | None = Non
     }
     for kind, g in result.table.items():
         ctl = with_gains(base, [g] * len(idx), idx)
-        result.table_rho[kind] = stability(build_closed_loop(plant, ctl, actuator_delay_steps=actuator_delay_steps),
-                                           integrating_loops(ctl))[0]
+        result.table_rho[kind] = stability(
+            build_closed_loop(plant, ctl, actuator_delay_steps=actuator_delay_steps),
+            integrating_loops(ctl),
+        )[0]
     return result

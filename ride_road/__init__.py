@@ -17,4 +17,12 @@ from ride_road.build import build_road, load_road, road_for_run, shipped_roads
 from ride_road.profile import RoadProfile
 from ride_road.speed import SpeedProfile
 
-__all__ = ["Contact", "RoadProfile", "SpeedProfile", "build_road", "load_road", "road_for_run", "shipped_roads"]
+__all__ = [
+    "Contact",
+    "RoadProfile",
+    "SpeedProfile",
+    "build_road",
+    "load_road",
+    "road_for_run",
+    "shipped_roads",
+]

@@ -30,8 +30,9 @@ from ride_road.speed import parse_speed
 BUILDERS = {**events.BUILDERS, **iso8608.BUILDERS, **measured.BUILDERS}
 
 
-def build_road(spec: dict, *, source: str = "road", seed: int | None = None,
-               speed_m_s: float | None = None) -> RoadProfile:
+def build_road(
+    spec: dict, *, source: str = "road", seed: int | None = None, speed_m_s: float | None = None
+) -> RoadProfile:
     """A road profile from a description dict.
 
     ``source`` names the description in errors (a file path; a relative CSV path of a measured
@@ -40,22 +41,26 @@ def build_road(spec: dict, *, source: str = "road", seed: int | None = None,
     constant speed.
     """
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
-        raise ConfigError(f"must be a whole number >= 0, got {seed!r}", source="argument", key="seed")
+        raise ConfigError(
+            f"must be a whole number >= 0, got {seed!r}", source="argument", key="seed"
+        )
     sec = Section(spec, source=source)
     kind = sec.string("type", choices=sorted(BUILDERS))
     speed = parse_speed(sec, override_m_s=speed_m_s)
     user_description = sec.string("description") if sec.has("description") else None
     if user_description is not None and ("\n" in user_description or not user_description.strip()):
         raise sec.error("description", "must be one non-empty line")
-    common = Common(kind=kind, speed=speed, source=source, user_description=user_description,
-                    seed_override=seed)
+    common = Common(
+        kind=kind, speed=speed, source=source, user_description=user_description, seed_override=seed
+    )
     profile = BUILDERS[kind](sec, common)
     sec.finish()
     return profile
 
 
-def load_road(name_or_path: str | os.PathLike, *, seed: int | None = None,
-              speed_m_s: float | None = None) -> RoadProfile:
+def load_road(
+    name_or_path: str | os.PathLike, *, seed: int | None = None, speed_m_s: float | None = None
+) -> RoadProfile:
     """A road by shipped name (``config/roads/<name>.yaml``) or path to a description file."""
     data, path = config.load("roads", name_or_path)
     return build_road(data, source=str(path), seed=seed, speed_m_s=speed_m_s)

@@ -105,9 +105,16 @@ class HalfSineBump(EventProfile):
 class HaversineBump(EventProfile):
     kind = "haversine_bump"
 
-    def __init__(self, *, amplitude_m: float, length_m: float, start_m: float, sign: float = 1.0, **kwargs):
+    def __init__(
+        self, *, amplitude_m: float, length_m: float, start_m: float, sign: float = 1.0, **kwargs
+    ):
         super().__init__(**kwargs)
-        self.amplitude_m, self.length_m, self.start_m, self.sign = amplitude_m, length_m, start_m, sign
+        self.amplitude_m, self.length_m, self.start_m, self.sign = (
+            amplitude_m,
+            length_m,
+            start_m,
+            sign,
+        )
 
     def shape(self, d):
         u = (d - self.start_m) / self.length_m
@@ -130,15 +137,24 @@ class Step(EventProfile):
         return self.height_m * r, self.height_m * dr
 
     def jumps_m(self):
-        return [(self.start_m, self.height_m)] if self.rise_length_m == 0.0 and self.height_m else []
+        return (
+            [(self.start_m, self.height_m)] if self.rise_length_m == 0.0 and self.height_m else []
+        )
 
 
 class FlatPothole(EventProfile):
     kind = "pothole"
 
-    def __init__(self, *, depth_m: float, length_m: float, edge_length_m: float, start_m: float, **kwargs):
+    def __init__(
+        self, *, depth_m: float, length_m: float, edge_length_m: float, start_m: float, **kwargs
+    ):
         super().__init__(**kwargs)
-        self.depth_m, self.length_m, self.edge_length_m, self.start_m = depth_m, length_m, edge_length_m, start_m
+        self.depth_m, self.length_m, self.edge_length_m, self.start_m = (
+            depth_m,
+            length_m,
+            edge_length_m,
+            start_m,
+        )
 
     def shape(self, d):
         e = self.edge_length_m
@@ -180,9 +196,19 @@ class Sine(EventProfile):
 class SineSweep(EventProfile):
     kind = "sine_sweep"
 
-    def __init__(self, *, f0_hz: float, f1_hz: float, duration_s: float, sweep: str,
-                 amplitude_m: float | None, velocity_amplitude_m_s: float | None, taper_s: float,
-                 start_m: float, **kwargs):
+    def __init__(
+        self,
+        *,
+        f0_hz: float,
+        f1_hz: float,
+        duration_s: float,
+        sweep: str,
+        amplitude_m: float | None,
+        velocity_amplitude_m_s: float | None,
+        taper_s: float,
+        start_m: float,
+        **kwargs,
+    ):
         super().__init__(**kwargs)
         self.f0_hz, self.f1_hz, self.duration_s, self.sweep = f0_hz, f1_hz, duration_s, sweep
         self.amplitude_m, self.velocity_amplitude_m_s = amplitude_m, velocity_amplitude_m_s
@@ -198,7 +224,11 @@ class SineSweep(EventProfile):
             f = f0 * growth
             return f, f * ln_k / T, 2.0 * np.pi * f0 * T / ln_k * (growth - 1.0)
         rate = (f1 - f0) / T
-        return f0 + rate * tau_s, np.full_like(tau_s, rate), 2.0 * np.pi * (f0 * tau_s + 0.5 * rate * tau_s * tau_s)
+        return (
+            f0 + rate * tau_s,
+            np.full_like(tau_s, rate),
+            2.0 * np.pi * (f0 * tau_s + 0.5 * rate * tau_s * tau_s),
+        )
 
     def shape(self, d):
         v_nom = self.speed_m_s
@@ -226,6 +256,7 @@ class SineSweep(EventProfile):
 
 # -- builders ------------------------------------------------------------------------------------
 
+
 def _side(sec: Section) -> str:
     return sec.string("side", "both", choices=SIDES)
 
@@ -239,8 +270,11 @@ def _mm(x: float) -> str:
 
 
 def build_flat(sec: Section, common: Common) -> RoadProfile:
-    return Flat(spec=common.spec({}), speed=common.speed,
-                description=common.describe(f"flat road at {common.speed.nominal_m_s:g} m/s"))
+    return Flat(
+        spec=common.spec({}),
+        speed=common.speed,
+        description=common.describe(f"flat road at {common.speed.nominal_m_s:g} m/s"),
+    )
 
 
 def build_half_sine_bump(sec: Section, common: Common) -> RoadProfile:
@@ -249,11 +283,20 @@ def build_half_sine_bump(sec: Section, common: Common) -> RoadProfile:
     start = sec.number("start_m", DEFAULT_START_M)
     side = _side(sec)
     v = common.speed.nominal_m_s
-    auto = (f"half-sine bump {_mm(a)} high, {length:g} m long from {start:g} m ({_where(side)}); at {v:g} m/s omega = {math.pi * v / length:.4g} rad/s "
-            f"for {length / v:.4g} s")
+    auto = (
+        f"half-sine bump {_mm(a)} high, {length:g} m long from {start:g} m ({_where(side)}); at {v:g} m/s omega = {math.pi * v / length:.4g} rad/s "
+        f"for {length / v:.4g} s"
+    )
     params = {"amplitude_m": a, "length_m": length, "start_m": start, "side": side}
-    return HalfSineBump(amplitude_m=a, length_m=length, start_m=start, side=side,
-                        spec=common.spec(params), speed=common.speed, description=common.describe(auto))
+    return HalfSineBump(
+        amplitude_m=a,
+        length_m=length,
+        start_m=start,
+        side=side,
+        spec=common.spec(params),
+        speed=common.speed,
+        description=common.describe(auto),
+    )
 
 
 def build_haversine_bump(sec: Section, common: Common) -> RoadProfile:
@@ -261,11 +304,20 @@ def build_haversine_bump(sec: Section, common: Common) -> RoadProfile:
     length = sec.positive("length_m", 1.0)
     start = sec.number("start_m", DEFAULT_START_M)
     side = _side(sec)
-    auto = (f"haversine bump {_mm(a)} high, {length:g} m long from {start:g} m ({_where(side)}) "
-            f"at {common.speed.nominal_m_s:g} m/s")
+    auto = (
+        f"haversine bump {_mm(a)} high, {length:g} m long from {start:g} m ({_where(side)}) "
+        f"at {common.speed.nominal_m_s:g} m/s"
+    )
     params = {"amplitude_m": a, "length_m": length, "start_m": start, "side": side}
-    return HaversineBump(amplitude_m=a, length_m=length, start_m=start, side=side,
-                         spec=common.spec(params), speed=common.speed, description=common.describe(auto))
+    return HaversineBump(
+        amplitude_m=a,
+        length_m=length,
+        start_m=start,
+        side=side,
+        spec=common.spec(params),
+        speed=common.speed,
+        description=common.describe(auto),
+    )
 
 
 def build_step(sec: Section, common: Common) -> RoadProfile:
@@ -276,8 +328,15 @@ def build_step(sec: Section, common: Common) -> RoadProfile:
     shape = f"over {rise:g} m (half-cosine)" if rise > 0 else "ideal"
     auto = f"step {'up' if h >= 0 else 'down'} {_mm(abs(h))} at {start:g} m, {shape} ({_where(side)}) at {common.speed.nominal_m_s:g} m/s"
     params = {"height_m": h, "rise_length_m": rise, "start_m": start, "side": side}
-    return Step(height_m=h, rise_length_m=rise, start_m=start, side=side,
-                spec=common.spec(params), speed=common.speed, description=common.describe(auto))
+    return Step(
+        height_m=h,
+        rise_length_m=rise,
+        start_m=start,
+        side=side,
+        spec=common.spec(params),
+        speed=common.speed,
+        description=common.describe(auto),
+    )
 
 
 def build_pothole(sec: Section, common: Common) -> RoadProfile:
@@ -291,17 +350,31 @@ def build_pothole(sec: Section, common: Common) -> RoadProfile:
     if shape == "flat":
         edge = sec.non_negative("edge_length_m", 0.05)
         if 2.0 * edge > length:
-            raise sec.error("edge_length_m", f"two edges of {edge:g} m do not fit in length_m {length:g}")
+            raise sec.error(
+                "edge_length_m", f"two edges of {edge:g} m do not fit in length_m {length:g}"
+            )
         params["edge_length_m"] = edge
     elif sec.has("edge_length_m"):
         raise sec.error("edge_length_m", "only applies to shape: flat")
     params.update(start_m=start, side=side)
     auto = f"pothole {_mm(depth)} deep, {length:g} m long ({shape}) from {start:g} m ({_where(side)}) at {v:g} m/s"
-    common_kwargs = {"spec": common.spec(params), "speed": common.speed, "description": common.describe(auto), "side": side}
+    common_kwargs = {
+        "spec": common.spec(params),
+        "speed": common.speed,
+        "description": common.describe(auto),
+        "side": side,
+    }
     if shape == "flat":
-        return FlatPothole(depth_m=depth, length_m=length, edge_length_m=params["edge_length_m"],
-                           start_m=start, **common_kwargs)
-    return HaversinePothole(amplitude_m=depth, length_m=length, start_m=start, sign=-1.0, **common_kwargs)
+        return FlatPothole(
+            depth_m=depth,
+            length_m=length,
+            edge_length_m=params["edge_length_m"],
+            start_m=start,
+            **common_kwargs,
+        )
+    return HaversinePothole(
+        amplitude_m=depth, length_m=length, start_m=start, sign=-1.0, **common_kwargs
+    )
 
 
 def build_sine(sec: Section, common: Common) -> RoadProfile:
@@ -312,8 +385,15 @@ def build_sine(sec: Section, common: Common) -> RoadProfile:
     v = common.speed.nominal_m_s
     auto = f"sine {_mm(a)} amplitude, wavelength {wavelength:g} m from {start:g} m ({_where(side)}); {v / wavelength:.4g} Hz at {v:g} m/s"
     params = {"amplitude_m": a, "wavelength_m": wavelength, "start_m": start, "side": side}
-    return Sine(amplitude_m=a, wavelength_m=wavelength, start_m=start, side=side,
-                spec=common.spec(params), speed=common.speed, description=common.describe(auto))
+    return Sine(
+        amplitude_m=a,
+        wavelength_m=wavelength,
+        start_m=start,
+        side=side,
+        spec=common.spec(params),
+        speed=common.speed,
+        description=common.describe(auto),
+    )
 
 
 def build_sine_sweep(sec: Section, common: Common) -> RoadProfile:
@@ -322,18 +402,28 @@ def build_sine_sweep(sec: Section, common: Common) -> RoadProfile:
     duration = sec.positive("duration_s", 40.0)
     sweep = sec.string("sweep", "logarithmic", choices=("logarithmic", "linear"))
     if sec.has("amplitude_m") and sec.has("velocity_amplitude_m_s"):
-        raise sec.error("velocity_amplitude_m_s", "give either amplitude_m (displacement) or "
-                        "velocity_amplitude_m_s (constant velocity), not both")
+        raise sec.error(
+            "velocity_amplitude_m_s",
+            "give either amplitude_m (displacement) or "
+            "velocity_amplitude_m_s (constant velocity), not both",
+        )
     if sec.has("amplitude_m"):
         amp, vamp = sec.non_negative("amplitude_m"), None
     else:
         amp, vamp = None, sec.non_negative("velocity_amplitude_m_s", 0.05)
     taper = sec.non_negative("taper_s", 0.0)
     if 2.0 * taper > duration:
-        raise sec.error("taper_s", f"fade in and out of {taper:g} s do not fit in duration_s {duration:g}")
+        raise sec.error(
+            "taper_s", f"fade in and out of {taper:g} s do not fit in duration_s {duration:g}"
+        )
     start = sec.number("start_m", DEFAULT_START_M)
     side = _side(sec)
-    params = {"start_frequency_hz": f0, "end_frequency_hz": f1, "duration_s": duration, "sweep": sweep}
+    params = {
+        "start_frequency_hz": f0,
+        "end_frequency_hz": f1,
+        "duration_s": duration,
+        "sweep": sweep,
+    }
     if amp is not None:
         params["amplitude_m"] = amp
         level = f"{_mm(amp)} displacement"
@@ -342,11 +432,24 @@ def build_sine_sweep(sec: Section, common: Common) -> RoadProfile:
         level = f"{vamp:g} m/s velocity"
     params.update(taper_s=taper, start_m=start, side=side)
     v = common.speed.nominal_m_s
-    auto = (f"{sweep} sine sweep {f0:g}-{f1:g} Hz over {duration:g} s, {level} amplitude, "
-            f"from {start:g} m ({_where(side)}) at {v:g} m/s")
-    return SineSweep(f0_hz=f0, f1_hz=f1, duration_s=duration, sweep=sweep, amplitude_m=amp,
-                     velocity_amplitude_m_s=vamp, taper_s=taper, start_m=start, side=side,
-                     spec=common.spec(params), speed=common.speed, description=common.describe(auto))
+    auto = (
+        f"{sweep} sine sweep {f0:g}-{f1:g} Hz over {duration:g} s, {level} amplitude, "
+        f"from {start:g} m ({_where(side)}) at {v:g} m/s"
+    )
+    return SineSweep(
+        f0_hz=f0,
+        f1_hz=f1,
+        duration_s=duration,
+        sweep=sweep,
+        amplitude_m=amp,
+        velocity_amplitude_m_s=vamp,
+        taper_s=taper,
+        start_m=start,
+        side=side,
+        spec=common.spec(params),
+        speed=common.speed,
+        description=common.describe(auto),
+    )
 
 
 BUILDERS = {

@@ -78,9 +78,9 @@ DEFAULT_CUTOFF_CYCLES_M = 0.011
 DEFAULT_GRID_STEP_M = 0.01
 LATERAL_MODES = ("identical", "independent")
 
-_BLOCK_ELEMENTS = 1 << 18          # work-array size of the harmonic evaluation (points x harmonics)
-_GRID_BLOCK = 4096                 # grid points generated per block by the filtered noise
-_NODE_SNAP = 1e-6                  # cells: distance to a grid node treated as on it
+_BLOCK_ELEMENTS = 1 << 18  # work-array size of the harmonic evaluation (points x harmonics)
+_GRID_BLOCK = 4096  # grid points generated per block by the filtered noise
+_NODE_SNAP = 1e-6  # cells: distance to a grid node treated as on it
 
 
 def class_gd_n0(name: str) -> float:
@@ -91,8 +91,8 @@ def class_gd_n0(name: str) -> float:
 def class_limits(name: str) -> tuple[float, float]:
     """(lower, upper) Gd(n0) limits of a class in m^3; A has lower 0, H upper inf."""
     i = CLASS_NAMES.index(name)
-    lower = 0.0 if i == 0 else 8e-6 * 4.0 ** i
-    upper = math.inf if i == len(CLASS_NAMES) - 1 else 32e-6 * 4.0 ** i
+    lower = 0.0 if i == 0 else 8e-6 * 4.0**i
+    upper = math.inf if i == len(CLASS_NAMES) - 1 else 32e-6 * 4.0**i
     return lower, upper
 
 
@@ -106,7 +106,7 @@ def band_variance(gd_n0_m3: float, waviness: float, n_lo: float, n_hi: float) ->
     if waviness == 1.0:
         return gd_n0_m3 * N0_CYCLES_M * math.log(n_hi / n_lo)
     p = 1.0 - waviness
-    return gd_n0_m3 * N0_CYCLES_M ** waviness * (n_hi ** p - n_lo ** p) / p
+    return gd_n0_m3 * N0_CYCLES_M**waviness * (n_hi**p - n_lo**p) / p
 
 
 def _zigzag(m: int) -> int:
@@ -174,6 +174,7 @@ class RandomRoad(RoadProfile):
 
 # -- harmonic superposition ----------------------------------------------------------------------
 
+
 class HarmonicBasis:
     """exp(i k_i d) for the evenly spaced wavenumbers k_i, factorised to save trigonometry.
 
@@ -190,12 +191,12 @@ class HarmonicBasis:
         self.j = -(-count // self.m)
         self.k_base = k0 + np.arange(self.j) * (self.m * dk)
         self.k_offset = np.arange(self.m) * dk
-        self.k = (self.k_base[:, None] + self.k_offset[None, :]).reshape(-1)   # padded, J * M
+        self.k = (self.k_base[:, None] + self.k_offset[None, :]).reshape(-1)  # padded, J * M
         self.block_points = max(1, _BLOCK_ELEMENTS // (self.j * self.m))
 
     def pad(self, values: np.ndarray) -> np.ndarray:
         out = np.zeros(self.j * self.m, dtype=values.dtype)
-        out[:self.count] = values
+        out[: self.count] = values
         return out
 
     @staticmethod
@@ -217,7 +218,7 @@ class HarmonicTrack:
 
     def __init__(self, basis: HarmonicBasis, amplitude: np.ndarray, phase: np.ndarray):
         self.basis = basis
-        self.weight = basis.pad(amplitude * np.exp(1j * phase))     # w_i = A_i exp(i phi_i)
+        self.weight = basis.pad(amplitude * np.exp(1j * phase))  # w_i = A_i exp(i phi_i)
         self.k = basis.k
 
     def evaluate(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -225,19 +226,26 @@ class HarmonicTrack:
         slope = np.empty(d.shape)
         block = self.basis.block_points
         for start in range(0, d.size, block):
-            u = self.basis.phasors(d[start:start + block])
+            u = self.basis.phasors(d[start : start + block])
             u *= self.weight
-            z[start:start + block] = u.real.sum(axis=1)
+            z[start : start + block] = u.real.sum(axis=1)
             # d/dd Re(w exp(i k d)) = -k Im(w exp(i k d))
-            slope[start:start + block] = -(u.imag * self.k).sum(axis=1)
+            slope[start : start + block] = -(u.imag * self.k).sum(axis=1)
         return z, slope
 
 
 class HarmonicIso8608(RandomRoad):
     """ISO 8608 road by harmonic superposition (the seed's method)."""
 
-    def __init__(self, *, gd_n0_m3: float, waviness: float, band_cycles_m: tuple[float, float],
-                 harmonics: int, **kwargs):
+    def __init__(
+        self,
+        *,
+        gd_n0_m3: float,
+        waviness: float,
+        band_cycles_m: tuple[float, float],
+        harmonics: int,
+        **kwargs,
+    ):
         super().__init__(**kwargs)
         self.gd_n0_m3, self.waviness = gd_n0_m3, waviness
         self.band_cycles_m, self.harmonics = band_cycles_m, harmonics
@@ -255,7 +263,7 @@ class HarmonicIso8608(RandomRoad):
     @property
     def variance_m2(self) -> float:
         """Ensemble variance of the elevation, sum A_i^2 / 2."""
-        return float(np.sum(0.5 * self.amplitude ** 2))
+        return float(np.sum(0.5 * self.amplitude**2))
 
     def phases(self, seed: int, lateral_id: int) -> np.ndarray:
         rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(lateral_id,)))
@@ -282,21 +290,27 @@ class HarmonicIso8608(RandomRoad):
             return self.sample_batch_direct(t, contacts, n, seed)
         d = self.contact_distances(t, contacts)
         v = self._speed.speed(t)
-        spacing = self._speed.nominal_m_s * step           # D, m between samples
-        k = 2.0 * np.pi * self.n                           # k_j, rad/m (unpadded)
-        theta = 2.0 * np.pi * self.dn * spacing            # dk D
+        spacing = self._speed.nominal_m_s * step  # D, m between samples
+        k = 2.0 * np.pi * self.n  # k_j, rad/m (unpadded)
+        theta = 2.0 * np.pi * self.dn * spacing  # dk D
         steps = np.arange(t.size, dtype=np.int64)
         # the output chirp of chirp_sum times the carrier exp(i k_0 k D), applied once per sample
-        phase = np.exp(1j * (0.5 * theta * (steps * steps).astype(float) + (k[0] * spacing) * steps))
+        phase = np.exp(
+            1j * (0.5 * theta * (steps * steps).astype(float) + (k[0] * spacing) * steps)
+        )
         z = np.empty((n,) + d.shape)
         zdot = np.empty_like(z)
         weights = {}
         for i, contact in enumerate(contacts):
             lid = self.lateral_id(contact)
             if lid not in weights:
-                weights[lid] = np.stack([self.amplitude * np.exp(1j * self.phases(int(seed) + r, lid))
-                                         for r in range(n)])               # (n, H): w_j
-            c = weights[lid] * np.exp(1j * k * d[i, 0])                    # (n, H): c_j
+                weights[lid] = np.stack(
+                    [
+                        self.amplitude * np.exp(1j * self.phases(int(seed) + r, lid))
+                        for r in range(n)
+                    ]
+                )  # (n, H): w_j
+            c = weights[lid] * np.exp(1j * k * d[i, 0])  # (n, H): c_j
             conv = _chirp_convolution(np.concatenate([c, c * k]), theta, t.size)
             # z = Re sum w exp(i k d); dz/dd = Re sum i k w exp(i k d) = -Im sum k w exp(i k d);
             # only those parts of conv * phase are formed
@@ -320,8 +334,15 @@ class HarmonicIso8608(RandomRoad):
         for contact in contacts:
             lid = self.lateral_id(contact)
             if lid not in weights:
-                w = np.stack([self.basis.pad(self.amplitude * np.exp(1j * self.phases(int(seed) + r, lid)))
-                              for r in range(n)], axis=1)                          # (J M, n)
+                w = np.stack(
+                    [
+                        self.basis.pad(
+                            self.amplitude * np.exp(1j * self.phases(int(seed) + r, lid))
+                        )
+                        for r in range(n)
+                    ],
+                    axis=1,
+                )  # (J M, n)
                 a, b = w.real, w.imag
                 # [Re e, Im e] @ [[a, k b], [-b, k a]] = [z, -slope]
                 weights[lid] = np.block([[a, k[:, None] * b], [-b, k[:, None] * a]])
@@ -333,7 +354,7 @@ class HarmonicIso8608(RandomRoad):
             for start in range(0, t.size, block):
                 sl = slice(start, start + block)
                 e = self.basis.phasors(d[i, sl])
-                out = np.concatenate([e.real, e.imag], axis=1) @ wmat                 # (P, 2 n)
+                out = np.concatenate([e.real, e.imag], axis=1) @ wmat  # (P, 2 n)
                 zi, slope = self._fade(d[i, sl], out[:, :n].T, -out[:, n:].T)
                 z[:, i, sl] = zi
                 zdot[:, i, sl] = slope * v[sl]
@@ -375,15 +396,16 @@ def _chirp_convolution(x: np.ndarray, theta: float, m: int) -> np.ndarray:
     lags = np.arange(-(h - 1), m, dtype=np.int64)
     b = np.exp(-0.5j * theta * (lags * lags).astype(float))
     kernel = np.zeros(length, dtype=complex)
-    kernel[:m] = b[h - 1:]                     # lags 0 .. m - 1
+    kernel[:m] = b[h - 1 :]  # lags 0 .. m - 1
     if h > 1:
-        kernel[length - (h - 1):] = b[:h - 1]  # lags -(h - 1) .. -1, wrapped
+        kernel[length - (h - 1) :] = b[: h - 1]  # lags -(h - 1) .. -1, wrapped
     spectrum = scipy.fft.fft(a, length, axis=-1)
     spectrum *= scipy.fft.fft(kernel)
     return scipy.fft.ifft(spectrum, axis=-1, overwrite_x=True)[..., :m]
 
 
 # -- filtered white noise ------------------------------------------------------------------------
+
 
 class FilteredNoiseTrack:
     """One realisation of the AR(1) grid, extended on demand in fixed, separately seeded blocks."""
@@ -393,10 +415,10 @@ class FilteredNoiseTrack:
     def __init__(self, seed: int, lateral_id: int, *, sigma: float, phi: float, dx: float):
         self.seed, self.lateral_id = int(seed), lateral_id
         self.sigma, self.phi, self.dx = sigma, phi, dx
-        self.gain = sigma * math.sqrt(-math.expm1(2.0 * math.log(phi)))   # sigma sqrt(1 - phi^2)
+        self.gain = sigma * math.sqrt(-math.expm1(2.0 * math.log(phi)))  # sigma sqrt(1 - phi^2)
         z0 = sigma * self._rng(0, 0).standard_normal()
-        self._fw = np.array([z0])           # z_0, z_1, z_2, ...
-        self._bw = np.empty(0)              # z_-1, z_-2, ...
+        self._fw = np.array([z0])  # z_0, z_1, z_2, ...
+        self._bw = np.empty(0)  # z_-1, z_-2, ...
         self._z0 = z0
 
     def _rng(self, direction: int, block: int) -> np.random.Generator:
@@ -415,7 +437,9 @@ class FilteredNoiseTrack:
             block = (have - 1 if direction == self.FORWARD else have) // _GRID_BLOCK
             eps = self._rng(direction, block).standard_normal(_GRID_BLOCK)
             # z_{k+1} = phi z_k + gain eps_k, continued from the last value
-            from scipy.signal import lfilter  # here: importing scipy.signal costs ~1 s at node start
+            from scipy.signal import (
+                lfilter,
+            )  # here: importing scipy.signal costs ~1 s at node start
 
             new, _ = lfilter([self.gain], [1.0, -self.phi], eps, zi=[self.phi * last])
             parts.append(new)
@@ -458,24 +482,30 @@ class FilteredNoiseIso8608(RandomRoad):
         super().__init__(**kwargs)
         self.gd_n0_m3, self.waviness = gd_n0_m3, 2.0
         self.cutoff_cycles_m, self.grid_step_m = cutoff_cycles_m, grid_step_m
-        self.sigma = math.sqrt(math.pi * N0_CYCLES_M ** 2 * gd_n0_m3 / (2.0 * cutoff_cycles_m))
+        self.sigma = math.sqrt(math.pi * N0_CYCLES_M**2 * gd_n0_m3 / (2.0 * cutoff_cycles_m))
         self.phi = math.exp(-2.0 * math.pi * cutoff_cycles_m * grid_step_m)
 
     @property
     def variance_m2(self) -> float:
         """sigma^2 = pi n0^2 Gd(n0) / (2 n00), the process variance."""
-        return self.sigma ** 2
+        return self.sigma**2
 
     def new_track(self, seed, lateral_id):
-        return FilteredNoiseTrack(seed, lateral_id, sigma=self.sigma, phi=self.phi, dx=self.grid_step_m)
+        return FilteredNoiseTrack(
+            seed, lateral_id, sigma=self.sigma, phi=self.phi, dx=self.grid_step_m
+        )
 
 
 # -- builder -------------------------------------------------------------------------------------
 
+
 def _band(sec: Section) -> tuple[float, float]:
     raw = sec.raw("band_cycles_m", list(DEFAULT_BAND_CYCLES_M))
-    if (not isinstance(raw, (list, tuple)) or len(raw) != 2
-            or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in raw)):
+    if (
+        not isinstance(raw, (list, tuple))
+        or len(raw) != 2
+        or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in raw)
+    ):
         raise sec.error("band_cycles_m", f"expected [n_low, n_high] in cycles/m, got {raw!r}")
     lo, hi = float(raw[0]), float(raw[1])
     if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo < hi):
@@ -490,15 +520,21 @@ def _intensity(sec: Section) -> tuple[str | None, float]:
     if sec.has("class"):
         cls = sec.raw("class")
         if not isinstance(cls, str) or cls not in CLASS_NAMES:
-            raise sec.error("class", f"unknown ISO 8608 class {cls!r} (choose from {', '.join(CLASS_NAMES)}, "
-                            "or give gd_n0_m3)")
+            raise sec.error(
+                "class",
+                f"unknown ISO 8608 class {cls!r} (choose from {', '.join(CLASS_NAMES)}, "
+                "or give gd_n0_m3)",
+            )
     if sec.has("gd_n0_m3"):
         value = sec.positive("gd_n0_m3")
         if cls is not None:
             lower, upper = class_limits(cls)
             if not lower <= value <= upper:
-                raise sec.error("gd_n0_m3", f"{value:g} m^3 is outside class {cls} "
-                                f"({lower:g} to {upper:g} m^3, n form at n0 = 0.1 cycles/m)")
+                raise sec.error(
+                    "gd_n0_m3",
+                    f"{value:g} m^3 is outside class {cls} "
+                    f"({lower:g} to {upper:g} m^3, n form at n0 = 0.1 cycles/m)",
+                )
         return cls, value
     return cls, class_gd_n0(cls)
 
@@ -525,27 +561,52 @@ def build_iso8608(sec: Section, common: Common) -> RoadProfile:
         params.update(band_cycles_m=list(band), harmonics=harmonics)
         params.update(seed=seed, lateral=lateral, fade_in_m=fade)
         repeat = harmonics / (band[1] - band[0])
-        auto = (f"{name} (Gd(n0) = {gd_n0_m3:g} m^3, w = {waviness:g}), {harmonics} harmonics over "
-                f"{band[0]:g}-{band[1]:g} cycles/m (repeats every {repeat:.0f} m = {repeat / v:.1f} s), "
-                f"seed {seed}, {lateral} left/right, {v:g} m/s")
-        return HarmonicIso8608(gd_n0_m3=gd_n0_m3, waviness=waviness, band_cycles_m=band, harmonics=harmonics,
-                               spec=common.spec(params), description=common.describe(auto), **shared)
+        auto = (
+            f"{name} (Gd(n0) = {gd_n0_m3:g} m^3, w = {waviness:g}), {harmonics} harmonics over "
+            f"{band[0]:g}-{band[1]:g} cycles/m (repeats every {repeat:.0f} m = {repeat / v:.1f} s), "
+            f"seed {seed}, {lateral} left/right, {v:g} m/s"
+        )
+        return HarmonicIso8608(
+            gd_n0_m3=gd_n0_m3,
+            waviness=waviness,
+            band_cycles_m=band,
+            harmonics=harmonics,
+            spec=common.spec(params),
+            description=common.describe(auto),
+            **shared,
+        )
     if waviness != 2.0:
-        raise sec.error("waviness", f"the filtered_noise generator only produces w = 2 (got {waviness:g}); "
-                        "use generator: harmonic for other waviness")
+        raise sec.error(
+            "waviness",
+            f"the filtered_noise generator only produces w = 2 (got {waviness:g}); "
+            "use generator: harmonic for other waviness",
+        )
     for key in ("band_cycles_m", "harmonics"):
         if sec.has(key):
             raise sec.error(key, "only applies to generator: harmonic")
     cutoff = sec.positive("cutoff_cycles_m", DEFAULT_CUTOFF_CYCLES_M)
     dx = sec.positive("grid_step_m", DEFAULT_GRID_STEP_M)
     if dx * cutoff > 0.05:
-        raise sec.error("grid_step_m", f"{dx:g} m is too coarse for cutoff_cycles_m {cutoff:g} "
-                        "(need grid_step_m * cutoff_cycles_m <= 0.05)")
-    params.update(cutoff_cycles_m=cutoff, grid_step_m=dx, seed=seed, lateral=lateral, fade_in_m=fade)
-    auto = (f"{name} (Gd(n0) = {gd_n0_m3:g} m^3, w = 2), filtered noise n00 = {cutoff:g} cycles/m on a "
-            f"{dx:g} m grid, seed {seed}, {lateral} left/right, {v:g} m/s")
-    return FilteredNoiseIso8608(gd_n0_m3=gd_n0_m3, cutoff_cycles_m=cutoff, grid_step_m=dx,
-                                spec=common.spec(params), description=common.describe(auto), **shared)
+        raise sec.error(
+            "grid_step_m",
+            f"{dx:g} m is too coarse for cutoff_cycles_m {cutoff:g} "
+            "(need grid_step_m * cutoff_cycles_m <= 0.05)",
+        )
+    params.update(
+        cutoff_cycles_m=cutoff, grid_step_m=dx, seed=seed, lateral=lateral, fade_in_m=fade
+    )
+    auto = (
+        f"{name} (Gd(n0) = {gd_n0_m3:g} m^3, w = 2), filtered noise n00 = {cutoff:g} cycles/m on a "
+        f"{dx:g} m grid, seed {seed}, {lateral} left/right, {v:g} m/s"
+    )
+    return FilteredNoiseIso8608(
+        gd_n0_m3=gd_n0_m3,
+        cutoff_cycles_m=cutoff,
+        grid_step_m=dx,
+        spec=common.spec(params),
+        description=common.describe(auto),
+        **shared,
+    )
 
 
 BUILDERS = {"iso8608": build_iso8608}

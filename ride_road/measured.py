@@ -69,35 +69,53 @@ def read_profile_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
                 names = [f.lower() for f in fields]
                 missing = [n for n in ("distance_m", "elevation_m") if n not in names]
                 if missing:
-                    raise ConfigError(f"line {number}: header must name distance_m and elevation_m "
-                                      f"(got {', '.join(fields)})", source=where)
+                    raise ConfigError(
+                        f"line {number}: header must name distance_m and elevation_m "
+                        f"(got {', '.join(fields)})",
+                        source=where,
+                    )
                 columns = (names.index("distance_m"), names.index("elevation_m"))
                 width = len(fields)
                 continue
             columns, width = (0, 1), 2
         if width is not None and len(fields) != width:
-            raise ConfigError(f"line {number}: expected {width} values, got {len(fields)} ({content!r})",
-                              source=where)
+            raise ConfigError(
+                f"line {number}: expected {width} values, got {len(fields)} ({content!r})",
+                source=where,
+            )
         values = []
         for name, col in zip(("distance", "elevation"), columns):
             try:
                 value = float(fields[col])
             except ValueError:
-                raise ConfigError(f"line {number}: {name} {fields[col]!r} is not a number", source=where) from None
+                raise ConfigError(
+                    f"line {number}: {name} {fields[col]!r} is not a number", source=where
+                ) from None
             if not math.isfinite(value):
-                raise ConfigError(f"line {number}: {name} {fields[col]} is not finite", source=where)
+                raise ConfigError(
+                    f"line {number}: {name} {fields[col]} is not finite", source=where
+                )
             limit = MAX_ELEVATION_M if name == "elevation" else MAX_DISTANCE_M
             if abs(value) > limit:
-                raise ConfigError(f"line {number}: {name} {fields[col]} m is not plausible (a road profile in "
-                                  f"metres has |{name}| <= {limit:g} m)", source=where)
+                raise ConfigError(
+                    f"line {number}: {name} {fields[col]} m is not plausible (a road profile in "
+                    f"metres has |{name}| <= {limit:g} m)",
+                    source=where,
+                )
             values.append(value)
         if distance and values[0] <= distance[-1]:
-            raise ConfigError(f"line {number}: distance {values[0]:g} is not greater than the previous "
-                              f"{distance[-1]:g}", source=where)
+            raise ConfigError(
+                f"line {number}: distance {values[0]:g} is not greater than the previous "
+                f"{distance[-1]:g}",
+                source=where,
+            )
         if distance and values[0] - distance[-1] < MIN_SPACING_M:
-            raise ConfigError(f"line {number}: distance {values[0]:.12g} is only {values[0] - distance[-1]:.3g} m "
-                              f"after the previous point (at least {MIN_SPACING_M:g} m apart, or the slope is "
-                              f"meaningless)", source=where)
+            raise ConfigError(
+                f"line {number}: distance {values[0]:.12g} is only {values[0] - distance[-1]:.3g} m "
+                f"after the previous point (at least {MIN_SPACING_M:g} m apart, or the slope is "
+                f"meaningless)",
+                source=where,
+            )
         distance.append(values[0])
         elevation.append(values[1])
     if len(distance) < 2:
@@ -122,8 +140,15 @@ class MeasuredProfile(RoadProfile):
 
     kind = "measured"
 
-    def __init__(self, *, distance_m: np.ndarray, elevation_m: np.ndarray, offset_m: float, beyond: str,
-                 **kwargs):
+    def __init__(
+        self,
+        *,
+        distance_m: np.ndarray,
+        elevation_m: np.ndarray,
+        offset_m: float,
+        beyond: str,
+        **kwargs,
+    ):
         super().__init__(**kwargs)
         self.points_distance_m = distance_m - offset_m
         self.points_elevation_m = elevation_m
@@ -153,7 +178,9 @@ def build_measured(sec: Section, common: Common) -> RoadProfile:
         raise sec.error("file", f"no such file '{path}'")
     offset = sec.number("distance_offset_m", 0.0)
     beyond = sec.string("beyond_ends", "hold", choices=BEYOND)
-    distance, elevation = read_profile_csv(path)  # first: it refuses an unreadable, huge or binary file
+    distance, elevation = read_profile_csv(
+        path
+    )  # first: it refuses an unreadable, huge or binary file
     try:
         digest = file_sha256(path)
     except OSError as exc:
@@ -162,11 +189,25 @@ def build_measured(sec: Section, common: Common) -> RoadProfile:
         expected = sec.string("sha256").lower()
         if expected != digest:
             raise sec.error("sha256", f"{path} has SHA-256 {digest}, not the recorded {expected}")
-    params = {"file": str(path), "distance_offset_m": offset, "beyond_ends": beyond, "sha256": digest}
-    auto = (f"measured profile {path.name}: {distance.size} points over {distance[0]:g}-{distance[-1]:g} m "
-            f"(offset {offset:g} m, {beyond} beyond the ends) at {common.speed.nominal_m_s:g} m/s")
-    return MeasuredProfile(distance_m=distance, elevation_m=elevation, offset_m=offset, beyond=beyond,
-                           spec=common.spec(params), speed=common.speed, description=common.describe(auto))
+    params = {
+        "file": str(path),
+        "distance_offset_m": offset,
+        "beyond_ends": beyond,
+        "sha256": digest,
+    }
+    auto = (
+        f"measured profile {path.name}: {distance.size} points over {distance[0]:g}-{distance[-1]:g} m "
+        f"(offset {offset:g} m, {beyond} beyond the ends) at {common.speed.nominal_m_s:g} m/s"
+    )
+    return MeasuredProfile(
+        distance_m=distance,
+        elevation_m=elevation,
+        offset_m=offset,
+        beyond=beyond,
+        spec=common.spec(params),
+        speed=common.speed,
+        description=common.describe(auto),
+    )
 
 
 BUILDERS = {"measured": build_measured}

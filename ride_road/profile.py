@@ -108,7 +108,9 @@ class RoadProfile:
         return np.stack([s + (float(c.x_m) - lead) for c in contacts])
 
     # -- sampling ----------------------------------------------------------------------------
-    def sample(self, t_s, contacts: Sequence[Contact], hold_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def sample(
+        self, t_s, contacts: Sequence[Contact], hold_s: float | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Elevation z (m) and dz/dt (m/s) at each contact, each shape (n_contacts, n_t).
 
         ``hold_s``: the samples drive a zero-order hold of this period (the loop's 1 / rate).
@@ -158,8 +160,14 @@ class RoadProfile:
         """Whether the jumps lie under ``contact`` (events restricted to one side say no)."""
         return True
 
-    def sample_batch(self, t_s, contacts: Sequence[Contact], n_realisations: int,
-                     seed: int, hold_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def sample_batch(
+        self,
+        t_s,
+        contacts: Sequence[Contact],
+        n_realisations: int,
+        seed: int,
+        hold_s: float | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
         """z and dz/dt for ``n_realisations`` realisations, shape (n_real, n_contacts, n_t).
 
         Realisation i is the road built with seed ``seed + i``. A deterministic road has one
@@ -179,8 +187,11 @@ class RoadProfile:
 
 
 def check_realisations(n_realisations, seed) -> int:
-    if isinstance(n_realisations, bool) or not isinstance(n_realisations, (int, np.integer)) \
-            or n_realisations < 1:
+    if (
+        isinstance(n_realisations, bool)
+        or not isinstance(n_realisations, (int, np.integer))
+        or n_realisations < 1
+    ):
         raise ValueError(f"n_realisations must be a whole number >= 1, got {n_realisations!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a whole number >= 0, got {seed!r}")

@@ -74,8 +74,9 @@ class SpeedProfile:
 DEFAULT_SPEED_M_S = 20.0
 
 
-def parse_speed(section: Section, *, override_m_s: float | None = None,
-                default_m_s: float = DEFAULT_SPEED_M_S) -> SpeedProfile:
+def parse_speed(
+    section: Section, *, override_m_s: float | None = None, default_m_s: float = DEFAULT_SPEED_M_S
+) -> SpeedProfile:
     """Read ``speed_m_s`` and the optional ``speed_profile`` of a road description.
 
     ``speed_profile`` is a list of [t_s, speed_m_s] pairs (t_0 = 0, times strictly increasing,
@@ -92,8 +93,11 @@ def parse_speed(section: Section, *, override_m_s: float | None = None,
             raise section.error(key, "expected a list of at least two [t_s, speed_m_s] pairs")
         rows = []
         for i, row in enumerate(raw):
-            if (not isinstance(row, (list, tuple)) or len(row) != 2
-                    or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in row)):
+            if (
+                not isinstance(row, (list, tuple))
+                or len(row) != 2
+                or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in row)
+            ):
                 raise section.error(f"{key}[{i}]", f"expected [t_s, speed_m_s], got {row!r}")
             t, v = float(row[0]), float(row[1])
             if not (np.isfinite(t) and np.isfinite(v)):
@@ -101,19 +105,33 @@ def parse_speed(section: Section, *, override_m_s: float | None = None,
             if v < 0:
                 raise section.error(f"{key}[{i}]", f"speed must be >= 0, got {v:g}")
             if i == 0 and t != 0.0:
-                raise section.error(f"{key}[0]", f"the first breakpoint must be at t_s = 0, got {t:g}")
+                raise section.error(
+                    f"{key}[0]", f"the first breakpoint must be at t_s = 0, got {t:g}"
+                )
             if i > 0 and t <= rows[-1][0]:
-                raise section.error(f"{key}[{i}]", f"time {t:g} is not greater than the previous {rows[-1][0]:g}")
+                raise section.error(
+                    f"{key}[{i}]", f"time {t:g} is not greater than the previous {rows[-1][0]:g}"
+                )
             rows.append((t, v))
         profile = np.array(rows)
     if override_m_s is not None:
         if profile is not None:
-            raise section.error("speed_profile", "a speed override (speed_m_s argument, --speed) cannot be "
-                                "combined with a speed profile")
-        if isinstance(override_m_s, bool) or not isinstance(override_m_s, (int, float)) \
-                or not np.isfinite(override_m_s) or override_m_s <= 0:
-            raise ConfigError(f"must be a finite speed > 0 m/s, got {override_m_s!r}", source="argument",
-                              key="speed_m_s")
+            raise section.error(
+                "speed_profile",
+                "a speed override (speed_m_s argument, --speed) cannot be "
+                "combined with a speed profile",
+            )
+        if (
+            isinstance(override_m_s, bool)
+            or not isinstance(override_m_s, (int, float))
+            or not np.isfinite(override_m_s)
+            or override_m_s <= 0
+        ):
+            raise ConfigError(
+                f"must be a finite speed > 0 m/s, got {override_m_s!r}",
+                source="argument",
+                key="speed_m_s",
+            )
         section.raw("speed_m_s", None)  # mark as known: the override replaces it
         return SpeedProfile(float(override_m_s))
     if profile is None:
@@ -122,8 +140,13 @@ def parse_speed(section: Section, *, override_m_s: float | None = None,
         nominal = section.positive("speed_m_s")
     else:
         span = profile[-1, 0] - profile[0, 0]
-        nominal = float(np.sum(0.5 * (profile[:-1, 1] + profile[1:, 1]) * np.diff(profile[:, 0])) / span)
+        nominal = float(
+            np.sum(0.5 * (profile[:-1, 1] + profile[1:, 1]) * np.diff(profile[:, 0])) / span
+        )
         if nominal <= 0:
-            raise section.error("speed_profile", "the mean speed of the profile must be > 0 "
-                                "(or give speed_m_s as the nominal speed)")
+            raise section.error(
+                "speed_profile",
+                "the mean speed of the profile must be > 0 "
+                "(or give speed_m_s as the nominal speed)",
+            )
     return SpeedProfile(nominal, profile)

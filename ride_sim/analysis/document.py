@@ -72,7 +72,10 @@ class Links:
         return [self.lead + ", ".join(f"[{text}]({target})" for target, text in self.items), ""]
 
     def html(self) -> str:
-        links = ", ".join(f'<a href="{html.escape(target)}">{html.escape(text)}</a>' for target, text in self.items)
+        links = ", ".join(
+            f'<a href="{html.escape(target)}">{html.escape(text)}</a>'
+            for target, text in self.items
+        )
         return f"<p>{html.escape(self.lead)}{links}</p>"
 
 

@@ -116,12 +116,14 @@ def psds(analyses: Sequence[RunAnalysis], folder: Path) -> list[tuple[Path, str]
         ax.set_ylabel(f"PSD (({unit})^2/Hz)", fontsize=8)
         ax.grid(True, which="both", alpha=0.25)
         ax.tick_params(labelsize=7)
-    for ax in list(axes.flat)[len(keys):]:
+    for ax in list(axes.flat)[len(keys) :]:
         ax.set_visible(False)
     for ax in axes[-1]:
         ax.set_xlabel("frequency (Hz)", fontsize=8)
     axes.flat[0].legend(fontsize=7)
-    fig.suptitle("Acceleration PSD (Welch, Hann, 50 % overlap, segments of min(10 s, record))", fontsize=10)
+    fig.suptitle(
+        "Acceleration PSD (Welch, Hann, 50 % overlap, segments of min(10 s, record))", fontsize=10
+    )
     fig.tight_layout()
     path = folder / "psd.png"
     _save(fig, path)
@@ -142,7 +144,13 @@ def road_profiles(analyses: Sequence[RunAnalysis], folder: Path) -> list[tuple[P
         for j, c in enumerate(a.model.contacts):
             trace = a.traces.get(f"road.{c.name}.z")
             if trace is not None:
-                ax.plot(trace[0], 1000 * trace[1], lw=0.9, color=_colour(j + 1), label=f"contact {c.name}")
+                ax.plot(
+                    trace[0],
+                    1000 * trace[1],
+                    lw=0.9,
+                    color=_colour(j + 1),
+                    label=f"contact {c.name}",
+                )
         ax.set_ylabel("road elevation (mm)")
         ax.set_title(str(a.document.get("road_description"))[:110], fontsize=9)
         ax.grid(True, alpha=0.3)
@@ -174,15 +182,19 @@ def transfer_sets(analyses: Sequence[RunAnalysis], f: np.ndarray, notes: list[st
     return models, measured
 
 
-def transmissibility(analyses: Sequence[RunAnalysis], folder: Path) -> tuple[list[tuple[Path, str]], list[str]]:
+def transmissibility(
+    analyses: Sequence[RunAnalysis], folder: Path
+) -> tuple[list[tuple[Path, str]], list[str]]:
     """Two figures (road- and seat-referenced); and notes on what could not be drawn."""
     plt = _plt()
     f = np.geomspace(0.3, 40.0, 400)
     notes: list[str] = []
     models, measured = transfer_sets(analyses, f, notes)
     out = []
-    for kind, title in (("road", "|a_segment / a_road| (road at the lead contact)"),
-                        ("seat", "|a_segment / a_seat|")):
+    for kind, title in (
+        ("road", "|a_segment / a_road| (road at the lead contact)"),
+        ("seat", "|a_segment / a_seat|"),
+    ):
         names: list[str] = []
         for _, _, tr in models + measured:
             for n in getattr(tr, kind):
@@ -201,26 +213,40 @@ def transmissibility(analyses: Sequence[RunAnalysis], folder: Path) -> tuple[lis
             for label, i, tr in measured:
                 h = getattr(tr, kind).get(name)
                 if h is not None:
-                    ax.loglog(tr.f_hz, np.abs(h), "o", ms=2.5, color=_colour(i), mfc="none",
-                              label=f"{label} (sweep)")
+                    ax.loglog(
+                        tr.f_hz,
+                        np.abs(h),
+                        "o",
+                        ms=2.5,
+                        color=_colour(i),
+                        mfc="none",
+                        label=f"{label} (sweep)",
+                    )
                     ax.axvspan(*tr.band_hz, color=_colour(i), alpha=0.04)
             ax.set_title(name, fontsize=9)
             ax.grid(True, which="both", alpha=0.25)
             ax.tick_params(labelsize=7)
-        for ax in list(axes.flat)[len(names):]:
+        for ax in list(axes.flat)[len(names) :]:
             ax.set_visible(False)
         for ax in axes[-1]:
             ax.set_xlabel("frequency (Hz)", fontsize=8)
         axes.flat[0].legend(fontsize=6)
-        fig.suptitle(f"Transmissibility {title}: lines = transfer function, markers = sine-sweep run", fontsize=10)
+        fig.suptitle(
+            f"Transmissibility {title}: lines = transfer function, markers = sine-sweep run",
+            fontsize=10,
+        )
         fig.tight_layout()
         path = folder / f"transmissibility_{kind}.png"
         _save(fig, path)
-        cap = (f"Transmissibility {title} against frequency: model transfer functions (lines) and sine-sweep "
-               "estimates (markers, shaded band = where the sweep is valid)")
+        cap = (
+            f"Transmissibility {title} against frequency: model transfer functions (lines) and sine-sweep "
+            "estimates (markers, shaded band = where the sweep is valid)"
+        )
         if kind == "seat":
-            cap += ("; the humans hang on the seat only, so a suspension controller cannot change these ratios "
-                    "(only a seat actuator could)")
+            cap += (
+                "; the humans hang on the seat only, so a suspension controller cannot change these ratios "
+                "(only a seat actuator could)"
+            )
         out.append((path, cap))
     return out, notes
 
@@ -244,12 +270,25 @@ def comfort_bars(analyses: Sequence[RunAnalysis], folder: Path) -> list[tuple[Pa
             s = a.segment(f"{name}.z")
             vals.append(s["a_w"] if s else np.nan)
         top = max(top, np.nanmax(vals) if np.any(np.isfinite(vals)) else 0.0)
-        ax.bar(x - 0.4 + (j + 0.5) * width, vals, width, label=label, color=COLOURS[(j + 1) % len(COLOURS)])
+        ax.bar(
+            x - 0.4 + (j + 0.5) * width,
+            vals,
+            width,
+            label=label,
+            color=COLOURS[(j + 1) % len(COLOURS)],
+        )
     for low, _, reaction in mt.COMFORT_BANDS[1:]:
         if low <= max(top * 1.3, 0.4):
             ax.axhline(low, color="#999999", ls="--", lw=0.8)
-            ax.text(len(analyses) - 0.45, low, f" {reaction} >= {low:g}", fontsize=7, va="bottom", ha="right",
-                    color="#555555")
+            ax.text(
+                len(analyses) - 0.45,
+                low,
+                f" {reaction} >= {low:g}",
+                fontsize=7,
+                va="bottom",
+                ha="right",
+                color="#555555",
+            )
     ax.set_xticks(x, [a.label for a in analyses])
     ax.set_ylabel("ISO 2631-1 Wk a_w (m/s^2)")
     ax.set_title("Ride comfort per controller (Annex C bands dashed)")
@@ -258,8 +297,15 @@ def comfort_bars(analyses: Sequence[RunAnalysis], folder: Path) -> list[tuple[Pa
     fig.tight_layout()
     path = folder / "comfort.png"
     _save(fig, path)
-    return [(path, ("Weighted r.m.s. acceleration a_w of the seat and the human segments, per controller, "
-                   "against the ISO 2631-1 Annex C comfort bands"))]
+    return [
+        (
+            path,
+            (
+                "Weighted r.m.s. acceleration a_w of the seat and the human segments, per controller, "
+                "against the ISO 2631-1 Annex C comfort bands"
+            ),
+        )
+    ]
 
 
 def transmissibility_table(analyses: Sequence[RunAnalysis]) -> Table | None:
@@ -269,9 +315,22 @@ def transmissibility_table(analyses: Sequence[RunAnalysis]) -> Table | None:
         return None
     notes: list[str] = []
     _, measured = transfer_sets(sweeps, np.geomspace(0.3, 40.0, 4), notes)
-    table = Table("transmissibility", "Transmissibility: sine-sweep run against the transfer function",
-                  ["run", "ratio", "segment", "TF peak |T|", "TF peak at Hz", "sweep peak |T|", "sweep peak at Hz",
-                   "max rel. error", "median rel. error", "bins"])
+    table = Table(
+        "transmissibility",
+        "Transmissibility: sine-sweep run against the transfer function",
+        [
+            "run",
+            "ratio",
+            "segment",
+            "TF peak |T|",
+            "TF peak at Hz",
+            "sweep peak |T|",
+            "sweep peak at Hz",
+            "max rel. error",
+            "median rel. error",
+            "bins",
+        ],
+    )
     for label, i, tr in measured:
         a = sweeps[i]
         try:
@@ -285,12 +344,23 @@ def transmissibility_table(analyses: Sequence[RunAnalysis]) -> Table | None:
                 r = getattr(ref, kind)[name]
                 e = errors.get(f"{kind}:{name}", {})
                 k_tf, k_sw = int(np.argmax(np.abs(r))), int(np.argmax(np.abs(h)))
-                table.add(label, f"a/a_{kind}", name, float(abs(r[k_tf])), float(tr.f_hz[k_tf]),
-                          float(abs(h[k_sw])), float(tr.f_hz[k_sw]), e.get("max_rel_error"),
-                          e.get("median_rel_error"), e.get("bins"))
+                table.add(
+                    label,
+                    f"a/a_{kind}",
+                    name,
+                    float(abs(r[k_tf])),
+                    float(tr.f_hz[k_tf]),
+                    float(abs(h[k_sw])),
+                    float(tr.f_hz[k_sw]),
+                    e.get("max_rel_error"),
+                    e.get("median_rel_error"),
+                    e.get("bins"),
+                )
         table.notes.append(f"{label}: " + "; ".join(tr.notes) + f"; reference: {ref.source}")
-    table.notes.append("Relative error = | |T_sweep| - |T_TF| | / |T_TF| per log-spaced frequency bin, over the "
-                       "bins where |T_TF| >= 5 % of its largest value in the band; peaks are searched in the "
-                       "sweep's valid band only.")
+    table.notes.append(
+        "Relative error = | |T_sweep| - |T_TF| | / |T_TF| per log-spaced frequency bin, over the "
+        "bins where |T_TF| >= 5 % of its largest value in the band; peaks are searched in the "
+        "sweep's valid band only."
+    )
     table.notes.extend(notes)
     return table

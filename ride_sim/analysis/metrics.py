@@ -76,8 +76,7 @@ def _positive(value: float, key: str) -> float:
     except (TypeError, ValueError):
         raise ConfigError(f"must be a number, got {value!r}", source="argument", key=key) from None
     if not math.isfinite(v) or v <= 0.0:
-        raise ConfigError(f"must be positive and finite, got {value!r}", source="argument",
-                          key=key)
+        raise ConfigError(f"must be positive and finite, got {value!r}", source="argument", key=key)
     return v
 
 
@@ -100,8 +99,9 @@ def weighted_rms(x, fs_hz: float, *, weighting: str | None = "Wk", method: str =
     return rms(_weighted(x, fs_hz, weighting, method))
 
 
-def running_rms(x, fs_hz: float, *, tau_s: float = 1.0, weighting: str | None = "Wk",
-                method: str = "auto") -> np.ndarray:
+def running_rms(
+    x, fs_hz: float, *, tau_s: float = 1.0, weighting: str | None = "Wk", method: str = "auto"
+) -> np.ndarray:
     """ISO 2631-1 running r.m.s., linear integration over the last tau_s (module docstring).
 
     Returns an array of the shape of x: the value of the window that ends at each sample.
@@ -117,11 +117,13 @@ def running_rms(x, fs_hz: float, *, tau_s: float = 1.0, weighting: str | None = 
     return np.sqrt(window / m)
 
 
-def mtvv(x, fs_hz: float, *, tau_s: float = 1.0, weighting: str | None = "Wk",
-         method: str = "auto"):
+def mtvv(
+    x, fs_hz: float, *, tau_s: float = 1.0, weighting: str | None = "Wk", method: str = "auto"
+):
     """Maximum transient vibration value: the maximum of :func:`running_rms`, m/s^2."""
-    return _reduce(np.max(running_rms(x, fs_hz, tau_s=tau_s, weighting=weighting,
-                                      method=method), axis=-1))
+    return _reduce(
+        np.max(running_rms(x, fs_hz, tau_s=tau_s, weighting=weighting, method=method), axis=-1)
+    )
 
 
 def vdv(x, fs_hz: float, *, weighting: str | None = "Wk", method: str = "auto"):
@@ -139,8 +141,9 @@ def crest_factor(x, fs_hz: float, *, weighting: str | None = "Wk", method: str =
         return _reduce(np.asarray(peak_abs(aw) / rms(aw)))
 
 
-def mtvv_ratio(x, fs_hz: float, *, tau_s: float = 1.0, weighting: str | None = "Wk",
-               method: str = "auto"):
+def mtvv_ratio(
+    x, fs_hz: float, *, tau_s: float = 1.0, weighting: str | None = "Wk", method: str = "auto"
+):
     """MTVV / a_w; additional methods are advised above :data:`MTVV_RATIO_LIMIT` (1.5)."""
     aw = _weighted(x, fs_hz, weighting, method)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -153,13 +156,16 @@ def vdv_ratio(x, fs_hz: float, *, weighting: str | None = "Wk", method: str = "a
     aw = _weighted(x, fs, weighting, method)
     duration = aw.shape[-1] / fs
     with np.errstate(invalid="ignore", divide="ignore"):
-        return _reduce(np.asarray(vdv(aw, fs, weighting=None) / (rms(aw) * duration ** 0.25)))
+        return _reduce(np.asarray(vdv(aw, fs, weighting=None) / (rms(aw) * duration**0.25)))
 
 
 def additional_methods_advised(mtvv_to_aw, vdv_to_aw):
     """True where MTVV/a_w > 1.5 or VDV/(a_w T^(1/4)) > 1.75 (the ratios as computed above)."""
-    return _reduce(np.asarray((np.asarray(mtvv_to_aw) > MTVV_RATIO_LIMIT)
-                              | (np.asarray(vdv_to_aw) > VDV_RATIO_LIMIT)))
+    return _reduce(
+        np.asarray(
+            (np.asarray(mtvv_to_aw) > MTVV_RATIO_LIMIT) | (np.asarray(vdv_to_aw) > VDV_RATIO_LIMIT)
+        )
+    )
 
 
 def vibration_total_value(components: Sequence, k: Sequence[float] = COMFORT_FACTORS):
@@ -171,8 +177,9 @@ def vibration_total_value(components: Sequence, k: Sequence[float] = COMFORT_FAC
     comps = [np.asarray(c, dtype=float) for c in components]
     factors = [float(f) for f in k]
     if len(comps) != len(factors) or not comps:
-        raise ConfigError(f"{len(comps)} components but {len(factors)} factors k",
-                          source="argument", key="k")
+        raise ConfigError(
+            f"{len(comps)} components but {len(factors)} factors k", source="argument", key="k"
+        )
     total = sum((f * c) ** 2 for f, c in zip(factors, comps))
     return _reduce(np.sqrt(np.asarray(total)))
 
@@ -190,8 +197,9 @@ def comfort_reaction(a_w: float) -> str:
     try:
         value = float(a_w)
     except (TypeError, ValueError):
-        raise ConfigError(f"a_w must be a number, got {a_w!r}", source="argument",
-                          key="a_w") from None
+        raise ConfigError(
+            f"a_w must be a number, got {a_w!r}", source="argument", key="a_w"
+        ) from None
     if math.isnan(value) or value < 0.0:
         raise ConfigError(f"a_w must be >= 0, got {a_w!r}", source="argument", key="a_w")
     return " / ".join(label for low, high, label in COMFORT_BANDS if low <= value < high)
@@ -209,8 +217,15 @@ def max_overshoot(x, *, final_value: float = 0.0):
     return _reduce(np.max(np.abs(as_signal(x) - float(final_value)), axis=-1))
 
 
-def settling_time(t, x, *, band: float | None = None, rel_band: float = SETTLING_REL_BAND,
-                  abs_floor: float = 0.0, t_start_s: float | None = None):
+def settling_time(
+    t,
+    x,
+    *,
+    band: float | None = None,
+    rel_band: float = SETTLING_REL_BAND,
+    abs_floor: float = 0.0,
+    t_start_s: float | None = None,
+):
     """Time from the start of the excitation until |x| stays within the settling band for good.
 
     For a response that starts at rest and returns to zero after a transient. The band is
@@ -224,8 +239,11 @@ def settling_time(t, x, *, band: float | None = None, rel_band: float = SETTLING
     tt = np.asarray(t, dtype=float)
     xx = as_signal(x, key="x")
     if tt.ndim != 1 or tt.shape[0] != xx.shape[-1]:
-        raise ConfigError(f"t must be 1-D with {xx.shape[-1]} samples, got shape {tt.shape}",
-                          source="argument", key="t")
+        raise ConfigError(
+            f"t must be 1-D with {xx.shape[-1]} samples, got shape {tt.shape}",
+            source="argument",
+            key="t",
+        )
     if not np.all(np.isfinite(tt)) or np.any(np.diff(tt) <= 0.0):
         raise ConfigError("t must be finite and strictly increasing", source="argument", key="t")
     mag = np.abs(xx)
@@ -254,8 +272,15 @@ def settling_time(t, x, *, band: float | None = None, rel_band: float = SETTLING
 # --------------------------------------------------------------------------- spectra
 
 
-def acceleration_psd(x, fs_hz: float, *, segment_s: float = 10.0, overlap: float = 0.5,
-                     window: str = "hann", detrend: str | bool = "constant"):
+def acceleration_psd(
+    x,
+    fs_hz: float,
+    *,
+    segment_s: float = 10.0,
+    overlap: float = 0.5,
+    window: str = "hann",
+    detrend: str | bool = "constant",
+):
     """One-sided Welch PSD along the last axis: (f in Hz, PSD in (m/s^2)^2/Hz).
 
     Segments of segment_s (at most the record), ``overlap`` fraction of a segment, density
@@ -265,29 +290,55 @@ def acceleration_psd(x, fs_hz: float, *, segment_s: float = 10.0, overlap: float
     fs = check_rate(fs_hz)
     seg = _positive(segment_s, "segment_s")
     if not 0.0 <= float(overlap) < 1.0:
-        raise ConfigError(f"overlap must be in [0, 1), got {overlap!r}", source="argument",
-                          key="overlap")
+        raise ConfigError(
+            f"overlap must be in [0, 1), got {overlap!r}", source="argument", key="overlap"
+        )
     nperseg = max(1, min(a.shape[-1], round(seg * fs)))
     noverlap = round(float(overlap) * nperseg)
-    return sp_signal.welch(a, fs=fs, window=window, nperseg=nperseg, noverlap=noverlap,
-                           detrend=detrend, return_onesided=True, scaling="density", axis=-1)
+    return sp_signal.welch(
+        a,
+        fs=fs,
+        window=window,
+        nperseg=nperseg,
+        noverlap=noverlap,
+        detrend=detrend,
+        return_onesided=True,
+        scaling="density",
+        axis=-1,
+    )
 
 
 # --------------------------------------------------------------------------- report
 
 
 REPORT_KEYS = (
-    "weighting", "peak_m_s2", "rms_m_s2", "weighted_rms_m_s2", "vdv_m_s1_75", "mtvv_m_s2",
-    "crest_factor", "mtvv_ratio", "vdv_ratio", "additional_methods_advised", "comfort",
-    "settling_time_s", "overshoot_m_s2",
+    "weighting",
+    "peak_m_s2",
+    "rms_m_s2",
+    "weighted_rms_m_s2",
+    "vdv_m_s1_75",
+    "mtvv_m_s2",
+    "crest_factor",
+    "mtvv_ratio",
+    "vdv_ratio",
+    "additional_methods_advised",
+    "comfort",
+    "settling_time_s",
+    "overshoot_m_s2",
 )
 
 
-def segment_report(accel: Mapping[str, object], fs_hz: float, *,
-                   weighting: str | None | Mapping[str, str | None] = "Wk",
-                   method: str = "auto", excitation_start_s: float = 0.0,
-                   tau_s: float = 1.0, settle_rel_band: float = SETTLING_REL_BAND,
-                   settle_floor: float = SETTLING_FLOOR_M_S2) -> dict[str, dict]:
+def segment_report(
+    accel: Mapping[str, object],
+    fs_hz: float,
+    *,
+    weighting: str | None | Mapping[str, str | None] = "Wk",
+    method: str = "auto",
+    excitation_start_s: float = 0.0,
+    tau_s: float = 1.0,
+    settle_rel_band: float = SETTLING_REL_BAND,
+    settle_floor: float = SETTLING_FLOOR_M_S2,
+) -> dict[str, dict]:
     """Per body segment (name -> 1-D acceleration sampled at fs_hz from t = 0), the metrics:
 
     ``peak_m_s2`` and ``rms_m_s2`` of the raw acceleration; ``weighted_rms_m_s2`` (a_w),
@@ -305,8 +356,11 @@ def segment_report(accel: Mapping[str, object], fs_hz: float, *,
     if isinstance(weighting, Mapping):
         unknown = sorted(set(weighting) - set(accel))
         if unknown:
-            raise ConfigError(f"weighting given for unknown segments {unknown}",
-                              source="argument", key="weighting")
+            raise ConfigError(
+                f"weighting given for unknown segments {unknown}",
+                source="argument",
+                key="weighting",
+            )
         per_name = {name: weighting.get(name, "Wk") for name in accel}
     else:
         per_name = {name: weighting for name in accel}
@@ -314,8 +368,9 @@ def segment_report(accel: Mapping[str, object], fs_hz: float, *,
     for name, values in accel.items():
         x = as_signal(values, key=f"accel.{name}")
         if x.ndim != 1:
-            raise ConfigError(f"must be 1-D, got shape {x.shape}", source="argument",
-                              key=f"accel.{name}")
+            raise ConfigError(
+                f"must be 1-D, got shape {x.shape}", source="argument", key=f"accel.{name}"
+            )
         w = per_name[name]
         aw = weight(x, fs, w, method)
         a_w = float(rms(aw))
@@ -324,7 +379,7 @@ def segment_report(accel: Mapping[str, object], fs_hz: float, *,
         duration = x.shape[-1] / fs
         with np.errstate(invalid="ignore", divide="ignore"):
             r_mtvv = float(np.divide(max_tv, a_w))
-            r_vdv = float(np.divide(dose, a_w * duration ** 0.25))
+            r_vdv = float(np.divide(dose, a_w * duration**0.25))
             crest = float(np.divide(float(peak_abs(aw)), a_w))
         t = np.arange(x.shape[-1]) / fs
         report[name] = {
@@ -339,9 +394,15 @@ def segment_report(accel: Mapping[str, object], fs_hz: float, *,
             "vdv_ratio": r_vdv,
             "additional_methods_advised": bool(additional_methods_advised(r_mtvv, r_vdv)),
             "comfort": comfort_reaction(a_w),
-            "settling_time_s": float(settling_time(t, x, rel_band=settle_rel_band,
-                                                   abs_floor=settle_floor,
-                                                   t_start_s=excitation_start_s)),
+            "settling_time_s": float(
+                settling_time(
+                    t,
+                    x,
+                    rel_band=settle_rel_band,
+                    abs_floor=settle_floor,
+                    t_start_s=excitation_start_s,
+                )
+            ),
             "overshoot_m_s2": float(max_overshoot(x)),
         }
     return report
@@ -386,9 +447,11 @@ class TyreTension:
         """One line when the tyre was in tension, else None."""
         if not self.in_tension:
             return None
-        return (f"linear tyre '{self.tyre}' in tension (total force < 0: it pulls the wheel to the road) "
-                f"for {self.seconds:.3g} s ({self.percent:.3g} % of the run), down to {self.min_total_n / 1e3:.3g} kN; "
-                "a real tyre would have left the road there (--tyre-lift-off models that)")
+        return (
+            f"linear tyre '{self.tyre}' in tension (total force < 0: it pulls the wheel to the road) "
+            f"for {self.seconds:.3g} s ({self.percent:.3g} % of the run), down to {self.min_total_n / 1e3:.3g} kN; "
+            "a real tyre would have left the road there (--tyre-lift-off models that)"
+        )
 
 
 def tyre_tensions(model, load_ratios: Mapping[str, object], rate_hz: float) -> list[TyreTension]:

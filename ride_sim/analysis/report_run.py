@@ -42,7 +42,15 @@ from ride_sim.core.errors import ConfigError
 from ride_sim.analysis import metrics as mt
 from ride_sim.analysis import report_transfer as rt
 from ride_sim.analysis.report_tables import Table, percent_decrease
-from ride_sim.analysis.rundata import CHUNK_MESSAGES, RunChunk, RunData, RunInfo, StampsOutOfOrder, load_run, stream_run
+from ride_sim.analysis.rundata import (
+    CHUNK_MESSAGES,
+    RunChunk,
+    RunData,
+    RunInfo,
+    StampsOutOfOrder,
+    load_run,
+    stream_run,
+)
 from ride_sim.analysis.stream import TRACE_BUCKETS, Moments, SegmentStream, Trace, WelchStream
 
 SETTLE_REL_BAND = mt.SETTLING_REL_BAND
@@ -50,22 +58,32 @@ SETTLE_FLOOR = mt.SETTLING_FLOOR_M_S2
 ROTATIONS = ("pitch", "roll", "yaw")
 
 DEFINITIONS = [
-    ("Segments: vertical acceleration <body>.z.acc in m/s^2; rotational rows (pitch, roll) in rad/s^2. "
-    "ISO 2631-1 weighting Wk vertical, Wd horizontal, We rotational. a_w, VDV (m/s^1.75), MTVV (1 s "
-    "linear running r.m.s., maximum) and crest factor (peak |a_w| / a_w) are of the weighted signal; "
-    "peak |a| and RMS a of the raw signal. Comfort: ISO 2631-1 Annex C label of a_w (translational only). "
-    "The weightings are defined for the seated person; on the wheel and body they are for comparison only."),
-    (f"Settling time: from the start of the excitation (first sample with a non-zero road input) until |a| "
-    f"stays inside the band max({100 * SETTLE_REL_BAND:g} % of peak |a|, {SETTLE_FLOOR:g} m/s^2 or rad/s^2) "
-    "for good (last crossing, linear interpolation); 'not settled' if the record ends outside the band."),
-    ("Maximum overshoot: max |a(t) - a_final| with a_final = 0 (static equilibrium, where every run starts "
-    "and ends): the seed's 'maximum overshoot', equal to the peak |a|."),
-    ("Travel: link deflection from static (upper minus lower end, extension positive), m. Tyres: load ratio = "
-    "dynamic force / static load; total force = static load * (1 + ratio); lift-off event = a run of "
-    "consecutive samples with total force <= 0."),
-    ("Actuators: applied force (after limits), N; P = F * stroke rate, W, positive when the actuator does "
-    "work on the vehicle. 'mean P' is the NET mean (negative = absorbed); 'mean P+' is the mean of the "
-    "positive part max(P, 0), the power a non-regenerative actuator must supply."),
+    (
+        "Segments: vertical acceleration <body>.z.acc in m/s^2; rotational rows (pitch, roll) in rad/s^2. "
+        "ISO 2631-1 weighting Wk vertical, Wd horizontal, We rotational. a_w, VDV (m/s^1.75), MTVV (1 s "
+        "linear running r.m.s., maximum) and crest factor (peak |a_w| / a_w) are of the weighted signal; "
+        "peak |a| and RMS a of the raw signal. Comfort: ISO 2631-1 Annex C label of a_w (translational only). "
+        "The weightings are defined for the seated person; on the wheel and body they are for comparison only."
+    ),
+    (
+        f"Settling time: from the start of the excitation (first sample with a non-zero road input) until |a| "
+        f"stays inside the band max({100 * SETTLE_REL_BAND:g} % of peak |a|, {SETTLE_FLOOR:g} m/s^2 or rad/s^2) "
+        "for good (last crossing, linear interpolation); 'not settled' if the record ends outside the band."
+    ),
+    (
+        "Maximum overshoot: max |a(t) - a_final| with a_final = 0 (static equilibrium, where every run starts "
+        "and ends): the seed's 'maximum overshoot', equal to the peak |a|."
+    ),
+    (
+        "Travel: link deflection from static (upper minus lower end, extension positive), m. Tyres: load ratio = "
+        "dynamic force / static load; total force = static load * (1 + ratio); lift-off event = a run of "
+        "consecutive samples with total force <= 0."
+    ),
+    (
+        "Actuators: applied force (after limits), N; P = F * stroke rate, W, positive when the actuator does "
+        "work on the vehicle. 'mean P' is the NET mean (negative = absorbed); 'mean P+' is the mean of the "
+        "positive part max(P, 0), the power a non-regenerative actuator must supply."
+    ),
 ]
 
 
@@ -219,8 +237,12 @@ class RunAnalyser:
             for coord in body.coordinates:
                 key = f"{body.name}.{coord}"
                 if f"{key}.acc" in names:
-                    self.segments[key] = SegmentStream(self.fs, weighting_for(coord), rel_band=SETTLE_REL_BAND,
-                                                       abs_floor=SETTLE_FLOOR)
+                    self.segments[key] = SegmentStream(
+                        self.fs,
+                        weighting_for(coord),
+                        rel_band=SETTLE_REL_BAND,
+                        abs_floor=SETTLE_FLOOR,
+                    )
                     self.traces[f"{key}.acc"] = Trace(self.bucket)
                     self.welch[key] = WelchStream(self.fs)
                 if coord in ROTATIONS:
@@ -234,7 +256,9 @@ class RunAnalyser:
                 self.moments[f"{link.name}.deflection"] = Moments()
             if link.kind == "tyre" and f"{link.name}.load_ratio" in names:
                 self.tyres[link.name] = _Tyre(model.static_tyre_load_n(link.name))
-                self.tensions[link.name] = mt.TyreTension(link.name, model.static_tyre_load_n(link.name), self.fs)
+                self.tensions[link.name] = mt.TyreTension(
+                    link.name, model.static_tyre_load_n(link.name), self.fs
+                )
         for act in model.actuators:
             if f"actuator.{act.name}.force" in names:
                 self.actuators[act.name] = _Actuator(float(act.force_limit_n))
@@ -283,8 +307,11 @@ class RunAnalyser:
     def result(self, run: RunInfo, label: str | None = None) -> RunAnalysis:
         """The analysis; ``run``: the final :class:`RunInfo` (or the RunData analysed)."""
         if self.n < 2:
-            raise ConfigError(f"only {self.n} sample(s) could be read: nothing to analyse"
-                              + (f" ({'; '.join(run.problems)})" if run.problems else ""), source=str(run.bag))
+            raise ConfigError(
+                f"only {self.n} sample(s) could be read: nothing to analyse"
+                + (f" ({'; '.join(run.problems)})" if run.problems else ""),
+                source=str(run.bag),
+            )
         if self.kept and not isinstance(run, RunData):
             run.signals.update({name: np.concatenate(parts) for name, parts in self.kept.items()})
         model = self.model
@@ -313,28 +340,52 @@ class RunAnalyser:
                     angle = self.moments.get(f"{key}.pos") if have(f"{key}.pos") else None
                     rate = self.moments.get(f"{key}.vel") if have(f"{key}.vel") else None
                     s = out.segments[-1]
-                    out.angular.append({
-                        "key": key, "label": label_,
-                        "angle_peak": angle.peak if angle else None, "angle_rms": angle.rms if angle else None,
-                        "rate_peak": rate.peak if rate else None, "rate_rms": rate.rms if rate else None,
-                        "acc_peak": s["peak"], "acc_rms": s["rms"], "acc_we": s["a_w"],
-                    })
+                    out.angular.append(
+                        {
+                            "key": key,
+                            "label": label_,
+                            "angle_peak": angle.peak if angle else None,
+                            "angle_rms": angle.rms if angle else None,
+                            "rate_peak": rate.peak if rate else None,
+                            "rate_rms": rate.rms if rate else None,
+                            "acc_peak": s["peak"],
+                            "acc_rms": s["rms"],
+                            "acc_we": s["a_w"],
+                        }
+                    )
         for link in model.links:
             if link.kind in ("suspension", "seat"):
                 if not have(f"{link.name}.deflection"):
                     continue
                 d = self.moments[f"{link.name}.deflection"]
-                out.links.append({"key": link.name, "kind": link.kind, "peak": d.peak, "rms": d.rms,
-                                  "max_extension": max(d.max, 0.0), "max_compression": max(-d.min, 0.0)})
+                out.links.append(
+                    {
+                        "key": link.name,
+                        "kind": link.kind,
+                        "peak": d.peak,
+                        "rms": d.rms,
+                        "max_extension": max(d.max, 0.0),
+                        "max_compression": max(-d.min, 0.0),
+                    }
+                )
             if link.kind == "tyre":
                 if not have(f"{link.name}.load_ratio"):
                     continue
                 ty = self.tyres[link.name]
                 tension = self.tensions[link.name]
-                out.tyres.append({"key": link.name, "static_n": ty.static, "ratio_rms": ty.ratio.rms,
-                                  "ratio_peak": ty.ratio.peak, "min_total_n": ty.min_total,
-                                  "liftoff_events": ty.events, "liftoff_s": float(ty.lifted / fs),
-                                  "tension_s": tension.seconds, "tension_percent": tension.percent})
+                out.tyres.append(
+                    {
+                        "key": link.name,
+                        "static_n": ty.static,
+                        "ratio_rms": ty.ratio.rms,
+                        "ratio_peak": ty.ratio.peak,
+                        "min_total_n": ty.min_total,
+                        "liftoff_events": ty.events,
+                        "liftoff_s": float(ty.lifted / fs),
+                        "tension_s": tension.seconds,
+                        "tension_percent": tension.percent,
+                    }
+                )
                 if not (run.document.get("run") or {}).get("tyre_lift_off") and tension.warning():
                     out.warnings.append(tension.warning())
         active = set(run.document.get("actuators") or ())
@@ -346,19 +397,35 @@ class RunAnalyser:
                 missing.append(f"actuator.{act.name}.stroke_rate")
                 continue
             n = acc.force.n
-            out.actuators.append({"key": act.name, "peak": acc.force.peak, "rms": acc.force.rms,
-                                  "limit_n": acc.limit, "at_limit_s": float(acc.at_limit / fs),
-                                  "p_mean": acc.p_sum / n, "p_pos_mean": acc.p_pos_sum / n, "p_peak": acc.p_peak})
+            out.actuators.append(
+                {
+                    "key": act.name,
+                    "peak": acc.force.peak,
+                    "rms": acc.force.rms,
+                    "limit_n": acc.limit,
+                    "at_limit_s": float(acc.at_limit / fs),
+                    "p_mean": acc.p_sum / n,
+                    "p_pos_mean": acc.p_pos_sum / n,
+                    "p_peak": acc.p_peak,
+                }
+            )
         out.summary = dict(run.summary)
         out.faults = list(out.summary.get("faults") or [])
         if not out.faults:
-            out.faults = [f"{d['message']}@{d['values'].get('step', '?')}: {d['values'].get('detail', '')}"
-                          for d in run.diagnostics if d.get("name") == "ride_sim/plant"]
+            out.faults = [
+                f"{d['message']}@{d['values'].get('step', '?')}: {d['values'].get('detail', '')}"
+                for d in run.diagnostics
+                if d.get("name") == "ride_sim/plant"
+            ]
         if not out.summary:
-            out.problems.append("no run summary on the diagnostics topic (the run did not finish, or the bag is cut)")
+            out.problems.append(
+                "no run summary on the diagnostics topic (the run did not finish, or the bag is cut)"
+            )
         elif active and int(out.summary.get("failsafe_steps") or 0) > 0:
-            out.problems.append(f"the controller did not act in {out.summary['failsafe_steps']} of "
-                                f"{out.summary.get('steps')} steps (watchdog fail-safe: zero force)")
+            out.problems.append(
+                f"the controller did not act in {out.summary['failsafe_steps']} of "
+                f"{out.summary.get('steps')} steps (watchdog fail-safe: zero force)"
+            )
         if missing:
             out.problems.append(f"signals missing from the bag: {', '.join(missing)}")
         out.traces = {name: trace.points() for name, trace in self.traces.items()}
@@ -366,19 +433,32 @@ class RunAnalyser:
         return out
 
 
-def _segment_metrics(key: str, label: str, coord: str, seg: SegmentStream, fs: float, start_s: float) -> dict:
+def _segment_metrics(
+    key: str, label: str, coord: str, seg: SegmentStream, fs: float, start_s: float
+) -> dict:
     a_w, peak_w, dose, max_tv = seg.a_w, seg.w_peak, seg.vdv, seg.mtvv
     duration = seg.raw.n / fs
     with np.errstate(invalid="ignore", divide="ignore"):
         crest = float(np.divide(peak_w, a_w))
         r_mtvv = float(np.divide(max_tv, a_w))
-        r_vdv = float(np.divide(dose, a_w * duration ** 0.25))
+        r_vdv = float(np.divide(dose, a_w * duration**0.25))
     rotational = coord in ROTATIONS
     return {
-        "key": key, "label": label, "coord": coord, "unit": "rad/s^2" if rotational else "m/s^2",
-        "weighting": seg.weighting, "peak": seg.raw.peak, "rms": seg.raw.rms, "a_w": a_w, "vdv": dose,
-        "mtvv": max_tv, "crest": crest, "mtvv_ratio": r_mtvv, "vdv_ratio": r_vdv,
-        "advised": bool(mt.additional_methods_advised(r_mtvv, r_vdv)) or crest > mt.CREST_FACTOR_LIMIT,
+        "key": key,
+        "label": label,
+        "coord": coord,
+        "unit": "rad/s^2" if rotational else "m/s^2",
+        "weighting": seg.weighting,
+        "peak": seg.raw.peak,
+        "rms": seg.raw.rms,
+        "a_w": a_w,
+        "vdv": dose,
+        "mtvv": max_tv,
+        "crest": crest,
+        "mtvv_ratio": r_mtvv,
+        "vdv_ratio": r_vdv,
+        "advised": bool(mt.additional_methods_advised(r_mtvv, r_vdv))
+        or crest > mt.CREST_FACTOR_LIMIT,
         "comfort": None if rotational else mt.comfort_reaction(a_w),
         "settling_s": seg.settling.value(start_s),
         "overshoot": seg.raw.peak,  # max |a - 0| (module docstring)
@@ -388,17 +468,28 @@ def _segment_metrics(key: str, label: str, coord: str, seg: SegmentStream, fs: f
 def analyse_run(run: RunData, label: str | None = None) -> RunAnalysis:
     """Every metric of the module docstring for one run held in memory."""
     if run.t_s.size < 2:
-        raise ConfigError(f"only {run.t_s.size} sample(s) could be read: nothing to analyse"
-                          + (f" ({'; '.join(run.problems)})" if run.problems else ""), source=str(run.bag))
+        raise ConfigError(
+            f"only {run.t_s.size} sample(s) could be read: nothing to analyse"
+            + (f" ({'; '.join(run.problems)})" if run.problems else ""),
+            source=str(run.bag),
+        )
     analyser = RunAnalyser(run, run.model())
     for k in range(0, run.t_s.size, CHUNK_MESSAGES):
         window = slice(k, k + CHUNK_MESSAGES)
-        analyser.add(RunChunk(run.t_s[window], {name: v[window] for name, v in run.signals.items()}))
+        analyser.add(
+            RunChunk(run.t_s[window], {name: v[window] for name, v in run.signals.items()})
+        )
     return analyser.result(run, label)
 
 
-def analyse_bag(bag, label: str | None = None, *, chunk_steps: int = CHUNK_MESSAGES,
-                trace_buckets: int = TRACE_BUCKETS, salvage: bool = True) -> RunAnalysis:
+def analyse_bag(
+    bag,
+    label: str | None = None,
+    *,
+    chunk_steps: int = CHUNK_MESSAGES,
+    trace_buckets: int = TRACE_BUCKETS,
+    salvage: bool = True,
+) -> RunAnalysis:
     """Every metric of the module docstring for one bag, read ``chunk_steps`` steps at a time;
     the plotted time histories have at most ``2 * trace_buckets`` points.
 
@@ -406,8 +497,12 @@ def analyse_bag(bag, label: str | None = None, *, chunk_steps: int = CHUNK_MESSA
     writes) is read whole instead (:func:`analyse_run` of :func:`load_run`).
     """
     try:
-        info, analyser = stream_run(bag, lambda info: RunAnalyser(info, info.model(), trace_buckets=trace_buckets),
-                                    chunk_steps=chunk_steps, salvage=salvage)
+        info, analyser = stream_run(
+            bag,
+            lambda info: RunAnalyser(info, info.model(), trace_buckets=trace_buckets),
+            chunk_steps=chunk_steps,
+            salvage=salvage,
+        )
     except StampsOutOfOrder:
         return analyse_run(load_run(bag, salvage=salvage), label)
     return analyser.result(info, label)
@@ -434,64 +529,215 @@ def _controller_text(a: RunAnalysis) -> str:
 
 
 def overview_table(analyses: Sequence[RunAnalysis]) -> Table:
-    t = Table("runs", "Runs", ["run", "bag", "model", "road", "controller", "samples", "duration s", "rate Hz",
-                               "mode", "excitation starts s", "problems"])
+    t = Table(
+        "runs",
+        "Runs",
+        [
+            "run",
+            "bag",
+            "model",
+            "road",
+            "controller",
+            "samples",
+            "duration s",
+            "rate Hz",
+            "mode",
+            "excitation starts s",
+            "problems",
+        ],
+    )
     for a in analyses:
         doc = a.document
         run = doc.get("run", {})
-        t.add(a.label, str(a.run.bag), str(doc.get("model_name")), str(doc.get("road_description") or run.get("road")),
-              f"{doc.get('controller_name')} ({_controller_text(a)})", int(a.samples),
-              float(a.samples / a.fs), float(a.fs), str(run.get("mode")), a.excitation_start_s,
-              "; ".join(a.problems) if a.problems else "none")
+        t.add(
+            a.label,
+            str(a.run.bag),
+            str(doc.get("model_name")),
+            str(doc.get("road_description") or run.get("road")),
+            f"{doc.get('controller_name')} ({_controller_text(a)})",
+            int(a.samples),
+            float(a.samples / a.fs),
+            float(a.fs),
+            str(run.get("mode")),
+            a.excitation_start_s,
+            "; ".join(a.problems) if a.problems else "none",
+        )
     return t
 
 
 def run_tables(analyses: Sequence[RunAnalysis]) -> list[Table]:
     """The per-run tables (one row per run and segment / link / tyre / actuator)."""
-    seg = Table("segments", "Body segments", ["run", "segment", "unit", "weighting", "peak |a|", "RMS a", "a_w",
-                                              "VDV m/s^1.75", "MTVV", "crest factor", "comfort (Annex C)",
-                                              "settling time s", "max overshoot"], inf_text="not settled")
-    seg.notes = [(f"Weighted metrics per the Definitions; settling band max({100 * SETTLE_REL_BAND:g} % of peak |a|, "
-                 f"{SETTLE_FLOOR:g}) from the excitation start; max overshoot = peak |a - 0|.")]
-    if any((a.road_spec.get("type") or "") in ("iso8608", "measured", "sine", "sine_sweep") for a in analyses):
-        seg.notes.append("Settling time and overshoot are transient measures: on a random road, a sine or a sweep "
-                         "the excitation lasts the whole record, so 'not settled' is expected there.")
+    seg = Table(
+        "segments",
+        "Body segments",
+        [
+            "run",
+            "segment",
+            "unit",
+            "weighting",
+            "peak |a|",
+            "RMS a",
+            "a_w",
+            "VDV m/s^1.75",
+            "MTVV",
+            "crest factor",
+            "comfort (Annex C)",
+            "settling time s",
+            "max overshoot",
+        ],
+        inf_text="not settled",
+    )
+    seg.notes = [
+        (
+            f"Weighted metrics per the Definitions; settling band max({100 * SETTLE_REL_BAND:g} % of peak |a|, "
+            f"{SETTLE_FLOOR:g}) from the excitation start; max overshoot = peak |a - 0|."
+        )
+    ]
+    if any(
+        (a.road_spec.get("type") or "") in ("iso8608", "measured", "sine", "sine_sweep")
+        for a in analyses
+    ):
+        seg.notes.append(
+            "Settling time and overshoot are transient measures: on a random road, a sine or a sweep "
+            "the excitation lasts the whole record, so 'not settled' is expected there."
+        )
     advised = []
     for a in analyses:
         for s in a.segments:
-            seg.add(a.label, s["label"], s["unit"], s["weighting"], s["peak"], s["rms"], s["a_w"], s["vdv"],
-                    s["mtvv"], s["crest"], s["comfort"], s["settling_s"], s["overshoot"])
+            seg.add(
+                a.label,
+                s["label"],
+                s["unit"],
+                s["weighting"],
+                s["peak"],
+                s["rms"],
+                s["a_w"],
+                s["vdv"],
+                s["mtvv"],
+                s["crest"],
+                s["comfort"],
+                s["settling_s"],
+                s["overshoot"],
+            )
             if s["advised"]:
                 advised.append(f"{a.label} {s['label']}")
     if advised:
-        seg.notes.append("ISO 2631-1 advises additional methods (crest factor > 9, MTVV/a_w > 1.5 or "
-                         "VDV/(a_w T^1/4) > 1.75) for: " + ", ".join(advised))
-    links = Table("travel", "Suspension and seat travel", ["run", "link", "kind", "peak |travel| m", "RMS travel m",
-                                                           "max extension m", "max compression m"])
-    tyres = Table("tyres", "Tyres", ["run", "tyre", "static load N", "RMS load ratio", "peak |load ratio|",
-                                     "min total force N", "lift-off events", "lift-off time s"])
-    acts = Table("actuators", "Actuators", ["run", "actuator", "peak |F| N", "RMS F N", "force limit N",
-                                            "time at limit s", "mean P (net) W", "mean P+ W", "peak |P| W"])
-    ang = Table("angular", "Pitch and roll", ["run", "axis", "peak |angle| rad", "RMS angle rad", "peak |rate| rad/s",
-                                              "RMS rate rad/s", "peak |acc| rad/s^2", "RMS acc rad/s^2",
-                                              "We a_w rad/s^2"])
+        seg.notes.append(
+            "ISO 2631-1 advises additional methods (crest factor > 9, MTVV/a_w > 1.5 or "
+            "VDV/(a_w T^1/4) > 1.75) for: " + ", ".join(advised)
+        )
+    links = Table(
+        "travel",
+        "Suspension and seat travel",
+        [
+            "run",
+            "link",
+            "kind",
+            "peak |travel| m",
+            "RMS travel m",
+            "max extension m",
+            "max compression m",
+        ],
+    )
+    tyres = Table(
+        "tyres",
+        "Tyres",
+        [
+            "run",
+            "tyre",
+            "static load N",
+            "RMS load ratio",
+            "peak |load ratio|",
+            "min total force N",
+            "lift-off events",
+            "lift-off time s",
+        ],
+    )
+    acts = Table(
+        "actuators",
+        "Actuators",
+        [
+            "run",
+            "actuator",
+            "peak |F| N",
+            "RMS F N",
+            "force limit N",
+            "time at limit s",
+            "mean P (net) W",
+            "mean P+ W",
+            "peak |P| W",
+        ],
+    )
+    ang = Table(
+        "angular",
+        "Pitch and roll",
+        [
+            "run",
+            "axis",
+            "peak |angle| rad",
+            "RMS angle rad",
+            "peak |rate| rad/s",
+            "RMS rate rad/s",
+            "peak |acc| rad/s^2",
+            "RMS acc rad/s^2",
+            "We a_w rad/s^2",
+        ],
+    )
     tyres.notes = ["Lift-off: total tyre force = static load * (1 + load ratio) <= 0."]
     if any(not a.document.get("run", {}).get("tyre_lift_off") for a in analyses):
-        tyres.notes.append("Runs without the tyre_lift_off option keep the tyre linear (it can pull on the road): "
-                           "a lift-off event there marks where a real tyre would have left the road.")
-    acts.notes = ["mean P = net mean of F * stroke rate; mean P+ = mean of its positive part (see Definitions)."]
+        tyres.notes.append(
+            "Runs without the tyre_lift_off option keep the tyre linear (it can pull on the road): "
+            "a lift-off event there marks where a real tyre would have left the road."
+        )
+    acts.notes = [
+        "mean P = net mean of F * stroke rate; mean P+ = mean of its positive part (see Definitions)."
+    ]
     for a in analyses:
         for x in a.links:
-            links.add(a.label, x["key"], x["kind"], x["peak"], x["rms"], x["max_extension"], x["max_compression"])
+            links.add(
+                a.label,
+                x["key"],
+                x["kind"],
+                x["peak"],
+                x["rms"],
+                x["max_extension"],
+                x["max_compression"],
+            )
         for x in a.tyres:
-            tyres.add(a.label, x["key"], x["static_n"], x["ratio_rms"], x["ratio_peak"], x["min_total_n"],
-                      x["liftoff_events"], x["liftoff_s"])
+            tyres.add(
+                a.label,
+                x["key"],
+                x["static_n"],
+                x["ratio_rms"],
+                x["ratio_peak"],
+                x["min_total_n"],
+                x["liftoff_events"],
+                x["liftoff_s"],
+            )
         for x in a.actuators:
-            acts.add(a.label, x["key"], x["peak"], x["rms"], x["limit_n"], x["at_limit_s"], x["p_mean"],
-                     x["p_pos_mean"], x["p_peak"])
+            acts.add(
+                a.label,
+                x["key"],
+                x["peak"],
+                x["rms"],
+                x["limit_n"],
+                x["at_limit_s"],
+                x["p_mean"],
+                x["p_pos_mean"],
+                x["p_peak"],
+            )
         for x in a.angular:
-            ang.add(a.label, x["label"], x["angle_peak"], x["angle_rms"], x["rate_peak"], x["rate_rms"],
-                    x["acc_peak"], x["acc_rms"], x["acc_we"])
+            ang.add(
+                a.label,
+                x["label"],
+                x["angle_peak"],
+                x["angle_rms"],
+                x["rate_peak"],
+                x["rate_rms"],
+                x["acc_peak"],
+                x["acc_rms"],
+                x["acc_we"],
+            )
     passive = [a.label for a in analyses if not a.actuators]
     if passive:
         acts.notes.append(f"no actuator driven in: {', '.join(passive)}")
@@ -504,16 +750,29 @@ def run_tables(analyses: Sequence[RunAnalysis]) -> list[Table]:
 
 def diagnostics_table(analyses: Sequence[RunAnalysis]) -> Table:
     t = Table("diagnostics", "Run diagnostics (plant summary)", ["run", "item", "value"])
-    keys = [("mode", "mode"), ("steps", "steps"), ("n_steps", "steps planned"), ("wall_s", "wall time s"),
-            ("first_answer_wait_s", "wait for the first answer s"), ("stepping_s", "stepping time s"),
-            ("steps_per_s", "steps per s (stepping)"), ("commands_received", "commands received"),
-            ("commands_used", "commands used"), ("commands_rejected", "commands rejected"),
-            ("commands_late", "commands late"), ("failsafe_steps", "fail-safe (passive) steps"),
-            ("road_held_steps", "road samples held"), ("actuator_limited_samples", "actuator limited samples"),
-            ("deadline_misses", "deadline misses"), ("deadline_miss_fraction", "deadline miss fraction"),
-            ("commands_not_in_time", "commands not in time"), ("latency_ms_p50", "latency p50 ms"),
-            ("latency_ms_p99", "latency p99 ms"), ("latency_ms_max", "latency max ms"),
-            ("error", "error")]
+    keys = [
+        ("mode", "mode"),
+        ("steps", "steps"),
+        ("n_steps", "steps planned"),
+        ("wall_s", "wall time s"),
+        ("first_answer_wait_s", "wait for the first answer s"),
+        ("stepping_s", "stepping time s"),
+        ("steps_per_s", "steps per s (stepping)"),
+        ("commands_received", "commands received"),
+        ("commands_used", "commands used"),
+        ("commands_rejected", "commands rejected"),
+        ("commands_late", "commands late"),
+        ("failsafe_steps", "fail-safe (passive) steps"),
+        ("road_held_steps", "road samples held"),
+        ("actuator_limited_samples", "actuator limited samples"),
+        ("deadline_misses", "deadline misses"),
+        ("deadline_miss_fraction", "deadline miss fraction"),
+        ("commands_not_in_time", "commands not in time"),
+        ("latency_ms_p50", "latency p50 ms"),
+        ("latency_ms_p99", "latency p99 ms"),
+        ("latency_ms_max", "latency max ms"),
+        ("error", "error"),
+    ]
     for a in analyses:
         s = a.summary
         if not s:
@@ -524,14 +783,24 @@ def diagnostics_table(analyses: Sequence[RunAnalysis]) -> Table:
                 t.add(a.label, text, float(v) if isinstance(v, float) else v)
         trips = sum(1 for f in a.faults if str(f).startswith("watchdog_tripped"))
         t.add(a.label, "watchdog trips", trips)
-        t.add(a.label, "faults", "; ".join(a.faults[:5]) + (" ..." if len(a.faults) > 5 else "") if a.faults else "none")
+        t.add(
+            a.label,
+            "faults",
+            "; ".join(a.faults[:5]) + (" ..." if len(a.faults) > 5 else "") if a.faults else "none",
+        )
         for p in a.problems:
             t.add(a.label, "problem", p)
     return t
 
 
-def _comparison(name: str, title: str, analyses: Sequence[RunAnalysis], rows: Sequence[tuple[str, Callable]],
-                with_percent: bool = True, first: str = "segment") -> Table:
+def _comparison(
+    name: str,
+    title: str,
+    analyses: Sequence[RunAnalysis],
+    rows: Sequence[tuple[str, Callable]],
+    with_percent: bool = True,
+    first: str = "segment",
+) -> Table:
     base = analyses[0]
     cols = [first, f"{base.label} (without)"]
     for a in analyses[1:]:
@@ -568,14 +837,25 @@ def comparison_tables(analyses: Sequence[RunAnalysis]) -> list[Table]:
     def seg_value(key: str, metric: str):
         return lambda a: (a.segment(key) or {}).get(metric)
 
-    note = (f"Reference (without): {analyses[0].label}. % decrease = 100 * (without - with) / without "
-            "(negative: the run is worse).")
+    note = (
+        f"Reference (without): {analyses[0].label}. % decrease = 100 * (without - with) / without "
+        "(negative: the run is worse)."
+    )
     tables = []
-    for metric, title in (("peak", "peak |a| (m/s^2; rad/s^2 for rotations) - the seed's Tables 4-6 quantity"),
-                          ("rms", "RMS a"), ("a_w", "ISO 2631-1 weighted RMS a_w (Wk; We for rotations)"),
-                          ("vdv", "VDV (m/s^1.75)"), ("mtvv", "MTVV"), ("settling_s", "settling time (s)")):
-        t = _comparison(f"compare_{metric}", f"Comparison: {title}", analyses,
-                        [(lab, seg_value(key, metric)) for key, lab in keys])
+    for metric, title in (
+        ("peak", "peak |a| (m/s^2; rad/s^2 for rotations) - the seed's Tables 4-6 quantity"),
+        ("rms", "RMS a"),
+        ("a_w", "ISO 2631-1 weighted RMS a_w (Wk; We for rotations)"),
+        ("vdv", "VDV (m/s^1.75)"),
+        ("mtvv", "MTVV"),
+        ("settling_s", "settling time (s)"),
+    ):
+        t = _comparison(
+            f"compare_{metric}",
+            f"Comparison: {title}",
+            analyses,
+            [(lab, seg_value(key, metric)) for key, lab in keys],
+        )
         t.notes = [note]
         tables.append(t)
 
@@ -585,6 +865,7 @@ def comparison_tables(analyses: Sequence[RunAnalysis]) -> list[Table]:
                 if x["key"] == key:
                     return x[metric]
             return None
+
         return fn
 
     def all_keys(attr: str) -> list[str]:
@@ -597,35 +878,57 @@ def comparison_tables(analyses: Sequence[RunAnalysis]) -> list[Table]:
 
     rows = []
     for k in all_keys("links"):
-        rows += [(f"{k} peak |travel| m", by_key("links", k, "peak")), (f"{k} RMS travel m", by_key("links", k, "rms"))]
+        rows += [
+            (f"{k} peak |travel| m", by_key("links", k, "peak")),
+            (f"{k} RMS travel m", by_key("links", k, "rms")),
+        ]
     for k in all_keys("tyres"):
-        rows += [(f"{k} RMS load ratio", by_key("tyres", k, "ratio_rms")),
-                 (f"{k} lift-off events", by_key("tyres", k, "liftoff_events"))]
+        rows += [
+            (f"{k} RMS load ratio", by_key("tyres", k, "ratio_rms")),
+            (f"{k} lift-off events", by_key("tyres", k, "liftoff_events")),
+        ]
     for k in all_keys("angular"):
         lab = next(x["label"] for a in analyses for x in a.angular if x["key"] == k)
-        rows += [(f"{lab} peak |angle| rad", by_key("angular", k, "angle_peak")),
-                 (f"{lab} peak |rate| rad/s", by_key("angular", k, "rate_peak")),
-                 (f"{lab} RMS rate rad/s", by_key("angular", k, "rate_rms")),
-                 (f"{lab} We a_w rad/s^2", by_key("angular", k, "acc_we"))]
-    t = _comparison("compare_vehicle", "Comparison: travel, tyres, pitch/roll", analyses, rows, first="quantity")
+        rows += [
+            (f"{lab} peak |angle| rad", by_key("angular", k, "angle_peak")),
+            (f"{lab} peak |rate| rad/s", by_key("angular", k, "rate_peak")),
+            (f"{lab} RMS rate rad/s", by_key("angular", k, "rate_rms")),
+            (f"{lab} We a_w rad/s^2", by_key("angular", k, "acc_we")),
+        ]
+    t = _comparison(
+        "compare_vehicle", "Comparison: travel, tyres, pitch/roll", analyses, rows, first="quantity"
+    )
     t.notes = [note]
     tables.append(t)
     rows = []
     for k in all_keys("actuators"):
-        rows += [(f"{k} RMS F N", by_key("actuators", k, "rms")), (f"{k} peak |F| N", by_key("actuators", k, "peak")),
-                 (f"{k} mean P (net) W", by_key("actuators", k, "p_mean")),
-                 (f"{k} mean P+ W", by_key("actuators", k, "p_pos_mean"))]
+        rows += [
+            (f"{k} RMS F N", by_key("actuators", k, "rms")),
+            (f"{k} peak |F| N", by_key("actuators", k, "peak")),
+            (f"{k} mean P (net) W", by_key("actuators", k, "p_mean")),
+            (f"{k} mean P+ W", by_key("actuators", k, "p_pos_mean")),
+        ]
     if rows:
-        t = _comparison("compare_actuators", "Comparison: actuator effort", analyses, rows, with_percent=False,
-                        first="quantity")
+        t = _comparison(
+            "compare_actuators",
+            "Comparison: actuator effort",
+            analyses,
+            rows,
+            with_percent=False,
+            first="quantity",
+        )
         t.notes = [DEFINITIONS[4], "n/a: the actuator is not driven in that run."]
         tables.append(t)
     roads = {a.document.get("road_description") for a in analyses}
     models = {a.document.get("model_name") for a in analyses}
     if len(roads) > 1 or len(models) > 1:
-        tables[0].notes.append("WARNING: the runs differ in model or road, so the comparison is not like for like: "
-                               + "; ".join(f"{a.label}: {a.document.get('model_name')} on {a.document.get('road_description')}"
-                                           for a in analyses))
+        tables[0].notes.append(
+            "WARNING: the runs differ in model or road, so the comparison is not like for like: "
+            + "; ".join(
+                f"{a.label}: {a.document.get('model_name')} on {a.document.get('road_description')}"
+                for a in analyses
+            )
+        )
     return tables
 
 

@@ -41,12 +41,18 @@ def question(analyses: Sequence[RunAnalysis]) -> str:
     roads = list(dict.fromkeys(_road(a) for a in analyses))
     run = ref.document.get("run") or {}
     tyre = "tyres that can leave the road" if run.get("tyre_lift_off") else "linear tyres"
-    what = (f"model {', '.join(models)} on road {'; '.join(roads)}, {ref.samples / ref.fs:g} s at {ref.fs:g} Hz "
-            f"({run.get('mode') or 'lockstep'}, {tyre})")
+    what = (
+        f"model {', '.join(models)} on road {'; '.join(roads)}, {ref.samples / ref.fs:g} s at {ref.fs:g} Hz "
+        f"({run.get('mode') or 'lockstep'}, {tyre})"
+    )
     if len(analyses) == 1:
         return f"One run: controller {ref.label} on {what}."
     others = ", ".join(a.label for a in analyses[1:])
-    unlike = "" if len(models) == 1 and len(roads) == 1 else " WARNING: the runs differ in model or road."
+    unlike = (
+        ""
+        if len(models) == 1 and len(roads) == 1
+        else " WARNING: the runs differ in model or road."
+    )
     subject = f"does {others}" if len(analyses) == 2 else f"do the controllers {others}"
     return f"How {subject} change the ride against {ref.label} (the reference), on {what}?" + unlike
 
@@ -77,16 +83,24 @@ def a_w_table(analyses: Sequence[RunAnalysis]) -> Table:
     for key, label in keys:
         segs = [a.segment(key) for a in analyses]
         cells: list = [label]
-        body = next((b for a in analyses for b in a.model.bodies if b.name == key.rsplit(".", 1)[0]), None)
+        body = next(
+            (b for a in analyses for b in a.model.bodies if b.name == key.rsplit(".", 1)[0]), None
+        )
         assessed = body is None or body.group != "wheel"
         for i, s in enumerate(segs):
-            comfort = (s["comfort"] if assessed else "not assessed (no person there)") if s else None
+            comfort = (
+                (s["comfort"] if assessed else "not assessed (no person there)") if s else None
+            )
             cells += [s["a_w"] if s else None, comfort]
             if i:
-                cells.append(percent_decrease(segs[0]["a_w"] if segs[0] else None, s["a_w"] if s else None))
+                cells.append(
+                    percent_decrease(segs[0]["a_w"] if segs[0] else None, s["a_w"] if s else None)
+                )
         t.add(*cells)
-    t.notes = ["Comfort: ISO 2631-1 Annex C label of a_w; the weightings are defined for the seated person (on the "
-               "wheel and body: for comparison only). % decrease = 100 (reference - run) / reference."]
+    t.notes = [
+        "Comfort: ISO 2631-1 Annex C label of a_w; the weightings are defined for the seated person (on the "
+        "wheel and body: for comparison only). % decrease = 100 (reference - run) / reference."
+    ]
     return t
 
 
@@ -102,24 +116,42 @@ def verdict(analyses: Sequence[RunAnalysis]) -> list[str]:
         s = a.segment(key)
         line = f"{a.label}: a_w at the {label} {s['a_w']:.3g} m/s^2 - {s['comfort']} (ISO 2631-1 Annex C)"
         if s["advised"]:
-            over = [f"{name} {value:.3g} > {limit:g}" for name, value, limit in
-                    (("crest factor", s["crest"], mt.CREST_FACTOR_LIMIT), ("MTVV/a_w", s["mtvv_ratio"], mt.MTVV_RATIO_LIMIT),
-                     ("VDV/(a_w T^1/4)", s["vdv_ratio"], mt.VDV_RATIO_LIMIT)) if value > limit]
-            line += (f"; {', '.join(over)}: ISO 2631-1 advises the additional methods here (VDV {s['vdv']:.3g} "
-                     f"m/s^1.75, MTVV {s['mtvv']:.3g} m/s^2), as a_w over the record understates a shock")
+            over = [
+                f"{name} {value:.3g} > {limit:g}"
+                for name, value, limit in (
+                    ("crest factor", s["crest"], mt.CREST_FACTOR_LIMIT),
+                    ("MTVV/a_w", s["mtvv_ratio"], mt.MTVV_RATIO_LIMIT),
+                    ("VDV/(a_w T^1/4)", s["vdv_ratio"], mt.VDV_RATIO_LIMIT),
+                )
+                if value > limit
+            ]
+            line += (
+                f"; {', '.join(over)}: ISO 2631-1 advises the additional methods here (VDV {s['vdv']:.3g} "
+                f"m/s^1.75, MTVV {s['mtvv']:.3g} m/s^2), as a_w over the record understates a shock"
+            )
         out.append(line)
     return out
 
 
-def analysis_document(analyses: Sequence[RunAnalysis], tables: Sequence[Table], figures: Sequence[tuple[Path, str]],
-                      problems: Sequence[str], title: str = "ride-sim analysis") -> Document:
+def analysis_document(
+    analyses: Sequence[RunAnalysis],
+    tables: Sequence[Table],
+    figures: Sequence[tuple[Path, str]],
+    problems: Sequence[str],
+    title: str = "ride-sim analysis",
+) -> Document:
     """The report (module docstring); ``figures``: (path, caption) as written under ``figures/``."""
     doc = Document(title)
     doc.heading(SUMMARY_HEADING)
     doc.paragraph("Question: " + question(analyses))
-    doc.bullets([f"{'reference: ' if i == 0 and len(analyses) > 1 else ''}{a.label}: {a.samples} samples "
-                 f"({a.samples / a.fs:g} s), bag {a.run.bag}" + (f"; problems: {'; '.join(a.problems)}" if a.problems else "")
-                 for i, a in enumerate(analyses)])
+    doc.bullets(
+        [
+            f"{'reference: ' if i == 0 and len(analyses) > 1 else ''}{a.label}: {a.samples} samples "
+            f"({a.samples / a.fs:g} s), bag {a.run.bag}"
+            + (f"; problems: {'; '.join(a.problems)}" if a.problems else "")
+            for i, a in enumerate(analyses)
+        ]
+    )
     doc.table(a_w_table(analyses))
     doc.heading("Verdict (ISO 2631-1, at the seat)", 3).bullets(verdict(analyses))
     warnings = [f"{a.label}: {w}" for a in analyses for w in a.warnings]

@@ -31,7 +31,9 @@ class Table:
 
     def add(self, *cells: Any) -> None:
         if len(cells) != len(self.columns):
-            raise ValueError(f"table {self.name}: {len(cells)} cells for {len(self.columns)} columns")
+            raise ValueError(
+                f"table {self.name}: {len(cells)} cells for {len(self.columns)} columns"
+            )
         self.rows.append(list(cells))
 
     def column(self, name: str) -> list[Any]:
@@ -76,7 +78,9 @@ class Table:
         lines = [f"{'#' * level} {self.title}", ""]
         if self.rows:
             lines.append("| " + " | ".join(esc(c) for c in self.columns) + " |")
-            lines.append("|" + "|".join("---" if i == 0 else "--:" for i in range(len(self.columns))) + "|")
+            lines.append(
+                "|" + "|".join("---" if i == 0 else "--:" for i in range(len(self.columns))) + "|"
+            )
             for row in self.rows:
                 lines.append("| " + " | ".join(esc(self.text(v)) for v in row) + " |")
         else:
@@ -98,7 +102,9 @@ class Table:
         out = [f"<h{level}>{html.escape(self.title)}</h{level}>"]
         if self.rows:
             out.append("<table>")
-            out.append("<tr>" + "".join(f"<th>{html.escape(c)}</th>" for c in self.columns) + "</tr>")
+            out.append(
+                "<tr>" + "".join(f"<th>{html.escape(c)}</th>" for c in self.columns) + "</tr>"
+            )
             for row in self.rows:
                 cells = []
                 for i, v in enumerate(row):
@@ -110,7 +116,11 @@ class Table:
         else:
             out.append("<p>(none)</p>")
         if self.notes:
-            out.append("<ul class=\"notes\">" + "".join(f"<li>{html.escape(n)}</li>" for n in self.notes) + "</ul>")
+            out.append(
+                "<ul class=\"notes\">"
+                + "".join(f"<li>{html.escape(n)}</li>" for n in self.notes)
+                + "</ul>"
+            )
         return "\n".join(out)
 
 
@@ -147,9 +157,11 @@ pre { background: #f6f6f6; padding: 0.5em; }
 
 
 def html_page(title: str, body: Sequence[str]) -> str:
-    return ("<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\">"
-            f"<title>{html.escape(title)}</title><style>{HTML_STYLE}</style></head><body>\n"
-            f"<h1>{html.escape(title)}</h1>\n" + "\n".join(body) + "\n</body></html>\n")
+    return (
+        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\">"
+        f"<title>{html.escape(title)}</title><style>{HTML_STYLE}</style></head><body>\n"
+        f"<h1>{html.escape(title)}</h1>\n" + "\n".join(body) + "\n</body></html>\n"
+    )
 
 
 def html_paragraphs(lines: Sequence[str]) -> str:
@@ -161,5 +173,7 @@ def html_list(lines: Sequence[str]) -> str:
 
 
 def html_figure(relpath: str, caption: str) -> str:
-    return (f"<figure><img src=\"{html.escape(relpath)}\" alt=\"{html.escape(caption)}\">"
-            f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+    return (
+        f"<figure><img src=\"{html.escape(relpath)}\" alt=\"{html.escape(caption)}\">"
+        f"<figcaption>{html.escape(caption)}</figcaption></figure>"
+    )

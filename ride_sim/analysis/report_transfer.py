@@ -40,7 +40,9 @@ class Transmissibility:
     f_hz: np.ndarray
     road: dict[str, np.ndarray]  # segment key -> complex a_segment / a_road
     seat: dict[str, np.ndarray]  # segment key -> complex a_segment / a_seat
-    source: str  # "model (continuous, passive)", "model (discrete closed loop, lqr)", "sweep run ..."
+    source: (
+        str  # "model (continuous, passive)", "model (discrete closed loop, lqr)", "sweep run ..."
+    )
     band_hz: tuple[float, float] | None = None  # sweep: where the estimate is valid
     notes: list[str] = field(default_factory=list)
 
@@ -66,12 +68,16 @@ def road_speed(road_spec: dict | None, run_doc: dict | None = None) -> float:
     return 20.0
 
 
-def contact_inputs(model: Model, road_spec: dict | None, speed_m_s: float) -> list[tuple[int, float]]:
+def contact_inputs(
+    model: Model, road_spec: dict | None, speed_m_s: float
+) -> list[tuple[int, float]]:
     """(contact index, delay s behind the lead contact) of the contacts the road track lies under."""
     side = str((road_spec or {}).get("side", "both"))
     if side not in ("both", "left", "right"):
         side = "both"
-    contacts = [c for c in model.contacts if on_side(side, Contact(c.name, c.x_m, c.y_m))] or list(model.contacts)
+    contacts = [c for c in model.contacts if on_side(side, Contact(c.name, c.x_m, c.y_m))] or list(
+        model.contacts
+    )
     lead = max(c.x_m for c in model.contacts)
     index = {c.name: i for i, c in enumerate(model.contacts)}
     return [(index[c.name], (lead - c.x_m) / speed_m_s) for c in contacts]
@@ -104,9 +110,16 @@ def _finish(model: Model, f: np.ndarray, Y: np.ndarray, source: str) -> Transmis
     return Transmissibility(f, road, seat_ratio, source)
 
 
-def model_transmissibility(model: Model, f_hz: np.ndarray, *, road_spec: dict | None = None,
-                           speed_m_s: float | None = None, controller=None, rate_hz: float | None = None,
-                           actuator_delay_steps: int = 1) -> Transmissibility:
+def model_transmissibility(
+    model: Model,
+    f_hz: np.ndarray,
+    *,
+    road_spec: dict | None = None,
+    speed_m_s: float | None = None,
+    controller=None,
+    rate_hz: float | None = None,
+    actuator_delay_steps: int = 1,
+) -> Transmissibility:
     """Transfer-function transmissibility (module docstring); ``controller`` None or passive: open loop."""
     f = np.asarray(f_hz, dtype=float)
     w = 2 * np.pi * f
@@ -116,7 +129,7 @@ def model_transmissibility(model: Model, f_hz: np.ndarray, *, road_spec: dict | 
     active = controller is not None and getattr(controller, "actuator_names", ())
     if not active:
         A, B, C, D = model.state_space()
-        Br, Dr = B[:, :2 * nc], D[:, :2 * nc]
+        Br, Dr = B[:, : 2 * nc], D[:, : 2 * nc]
         n = A.shape[0]
         Y = np.empty((f.size, C.shape[0]), dtype=complex)
         eye = np.eye(n)
@@ -128,10 +141,18 @@ def model_transmissibility(model: Model, f_hz: np.ndarray, *, road_spec: dict | 
     from ride_sim.core.lti import closed_loop
 
     if not rate_hz:
-        raise ConfigError("a controller's transfer function needs the loop rate", source="argument", key="rate_hz")
+        raise ConfigError(
+            "a controller's transfer function needs the loop rate", source="argument", key="rate_hz"
+        )
     ss = linear_controller_ss(controller, rate_hz)
-    system = closed_loop(model, rate_hz, controller_ss=ss, sensor_cols=sensor_columns(model, controller),
-                         actuator_cols=actuator_columns(model, controller), delay_steps=actuator_delay_steps)
+    system = closed_loop(
+        model,
+        rate_hz,
+        controller_ss=ss,
+        sensor_cols=sensor_columns(model, controller),
+        actuator_cols=actuator_columns(model, controller),
+        delay_steps=actuator_delay_steps,
+    )
     T = 1.0 / rate_hz
     n = system.A.shape[0]
     eye = np.eye(n)
@@ -151,18 +172,29 @@ def run_controller(run, model: Model):
         return None
     from ride_controller.loader import build_controller
 
-    return build_controller(spec, model, run.rate_hz, source=f"{run.bag} (stored controller)",
-                            actuator_delay_steps=int(run.document["run"].get("actuator_delay_steps", 1)),
-                            check_stability=False)
+    return build_controller(
+        spec,
+        model,
+        run.rate_hz,
+        source=f"{run.bag} (stored controller)",
+        actuator_delay_steps=int(run.document["run"].get("actuator_delay_steps", 1)),
+        check_stability=False,
+    )
 
 
 def run_model_transmissibility(run, model: Model, f_hz: np.ndarray) -> Transmissibility:
     """The transfer function of the run's own loop (its model, road geometry and controller)."""
     controller = run_controller(run, model)
     road_spec = run.document.get("road_spec") or {}
-    return model_transmissibility(model, f_hz, road_spec=road_spec, speed_m_s=road_speed(road_spec, run.document),
-                                  controller=controller, rate_hz=run.rate_hz,
-                                  actuator_delay_steps=int(run.document["run"].get("actuator_delay_steps", 1)))
+    return model_transmissibility(
+        model,
+        f_hz,
+        road_spec=road_spec,
+        speed_m_s=road_speed(road_spec, run.document),
+        controller=controller,
+        rate_hz=run.rate_hz,
+        actuator_delay_steps=int(run.document["run"].get("actuator_delay_steps", 1)),
+    )
 
 
 def is_sweep(run) -> bool:
@@ -181,7 +213,9 @@ def sweep_band(run, *, ring_down_s: float = 1.0) -> tuple[float, float]:
     tau_lo = taper
     tau_hi = min(T - taper, t_end - t0 - ring_down_s)
     if tau_hi <= tau_lo:
-        raise ConfigError("the record ends before the sweep has covered any frequency", source=str(run.bag))
+        raise ConfigError(
+            "the record ends before the sweep has covered any frequency", source=str(run.bag)
+        )
 
     def freq(tau: float) -> float:
         if spec.get("sweep", "logarithmic") == "logarithmic" and f1 != f0:
@@ -202,15 +236,16 @@ def sweep_transmissibility(run, model: Model, *, n_bins: int = 80) -> Transmissi
     zr = run.output(f"road.{lead}.z")
     n = zr.size
     f = np.fft.rfftfreq(n, 1.0 / fs)
-    Ar = -(2 * np.pi * f) ** 2 * np.fft.rfft(zr)
+    Ar = -((2 * np.pi * f) ** 2) * np.fft.rfft(zr)
     edges = np.geomspace(lo, hi, n_bins + 1)
     which = np.digitize(f, edges) - 1
     keep = (which >= 0) & (which < n_bins)
     bins = which[keep]
 
     def binned(num: np.ndarray, den: np.ndarray) -> np.ndarray:
-        out_num = np.bincount(bins, weights=num[keep].real, minlength=n_bins) \
-            + 1j * np.bincount(bins, weights=num[keep].imag, minlength=n_bins)
+        out_num = np.bincount(bins, weights=num[keep].real, minlength=n_bins) + 1j * np.bincount(
+            bins, weights=num[keep].imag, minlength=n_bins
+        )
         out_den = np.bincount(bins, weights=den[keep], minlength=n_bins)
         with np.errstate(invalid="ignore", divide="ignore"):
             return out_num / out_den
@@ -228,13 +263,19 @@ def sweep_transmissibility(run, model: Model, *, n_bins: int = 80) -> Transmissi
         for b in model.bodies:
             if b.group == "human":
                 seat_ratio[b.name] = binned(spectra[b.name] * np.conj(S), ps)[valid]
-    result = Transmissibility(f_bin[valid], road, seat_ratio, f"sweep run {run.bag.name}", band_hz=(lo, hi))
-    result.notes.append(f"sweep estimate valid {lo:.3g}-{hi:.3g} Hz (between the sweep's fade-in and fade-out, "
-                        "within the record)")
+    result = Transmissibility(
+        f_bin[valid], road, seat_ratio, f"sweep run {run.bag.name}", band_hz=(lo, hi)
+    )
+    result.notes.append(
+        f"sweep estimate valid {lo:.3g}-{hi:.3g} Hz (between the sweep's fade-in and fade-out, "
+        "within the record)"
+    )
     return result
 
 
-def compare(measured: Transmissibility, model_tf: Transmissibility, *, floor: float = 0.05) -> dict[str, dict]:
+def compare(
+    measured: Transmissibility, model_tf: Transmissibility, *, floor: float = 0.05
+) -> dict[str, dict]:
     """Relative magnitude error of the sweep estimate against the transfer function, per ratio and segment.
 
     Bins where the model's |T| is below ``floor`` times its largest value in the band are left out
@@ -249,7 +290,9 @@ def compare(measured: Transmissibility, model_tf: Transmissibility, *, floor: fl
             href = np.interp(measured.f_hz, model_tf.f_hz, np.abs(ref))
             mask = href >= floor * href.max()
             err = np.abs(np.abs(h[mask]) - href[mask]) / href[mask]
-            out[f"{kind}:{name}"] = {"max_rel_error": float(err.max()) if err.size else math.nan,
-                                     "median_rel_error": float(np.median(err)) if err.size else math.nan,
-                                     "bins": int(mask.sum())}
+            out[f"{kind}:{name}"] = {
+                "max_rel_error": float(err.max()) if err.size else math.nan,
+                "median_rel_error": float(np.median(err)) if err.size else math.nan,
+                "bins": int(mask.sum()),
+            }
     return out

@@ -142,8 +142,13 @@ def load_run(path: str | os.PathLike, *, salvage: bool = True) -> RunData:
         return _load(path, BagReader(path, salvage=True), problems)
 
 
-def stream_run(path: str | os.PathLike, consumer: Callable[[RunInfo], Consumer], *,
-               chunk_steps: int = CHUNK_MESSAGES, salvage: bool = True) -> tuple[RunInfo, Consumer]:
+def stream_run(
+    path: str | os.PathLike,
+    consumer: Callable[[RunInfo], Consumer],
+    *,
+    chunk_steps: int = CHUNK_MESSAGES,
+    salvage: bool = True,
+) -> tuple[RunInfo, Consumer]:
     """Read a ride_sim bag chunk by chunk: ``consumer(info)`` makes the consumer, whose ``add`` gets
     every :class:`RunChunk` of at most about ``chunk_steps`` steps, in order; returns the final
     :class:`RunInfo` (length, problems) and the consumer.
@@ -179,22 +184,39 @@ def _header(path: Path, reader: BagReader, problems: list[str]) -> tuple[dict, l
     if absent or empty:
         # a topic can be in the bag with no message (a recorder stopped before the latched
         # run configuration arrived): say so, rather than "missing" next to its name
-        have = ", ".join(f"{t} ({topics[t].count} message{'' if topics[t].count == 1 else 's'})"
-                         for t in sorted(topics)) or "no topics"
-        damage = f"; the bag is damaged: {'; '.join(dict.fromkeys(problems + list(reader.problems)))}" \
-            if problems or reader.problems else ""
-        what = ([f"missing {', '.join(absent)}"] if absent else []) + \
-               ([f"no message on {', '.join(empty)}"] if empty else [])
+        have = (
+            ", ".join(
+                f"{t} ({topics[t].count} message{'' if topics[t].count == 1 else 's'})"
+                for t in sorted(topics)
+            )
+            or "no topics"
+        )
+        damage = (
+            f"; the bag is damaged: {'; '.join(dict.fromkeys(problems + list(reader.problems)))}"
+            if problems or reader.problems
+            else ""
+        )
+        what = ([f"missing {', '.join(absent)}"] if absent else []) + (
+            [f"no message on {', '.join(empty)}"] if empty else []
+        )
         kind = "not a ride_sim run" if absent else "cannot analyse this run"
-        raise ConfigError(f"{kind}: {'; '.join(what)} (the bag has {have}){damage}", source=str(path))
+        raise ConfigError(
+            f"{kind}: {'; '.join(what)} (the bag has {have}){damage}", source=str(path)
+        )
     if doc_text is None:
         for msg in reader.messages([RUN_CONFIG], raw=False):
             doc_text = msg.data.data
     if doc_text is None:
-        damage = f" ({'; '.join(dict.fromkeys(problems + list(reader.problems)))})" \
-            if problems or reader.problems else ""
-        raise ConfigError(f"cannot analyse this run: the message on {RUN_CONFIG} listed in the bag's "
-                          f"metadata could not be read{damage}", source=str(path))
+        damage = (
+            f" ({'; '.join(dict.fromkeys(problems + list(reader.problems)))})"
+            if problems or reader.problems
+            else ""
+        )
+        raise ConfigError(
+            f"cannot analyse this run: the message on {RUN_CONFIG} listed in the bag's "
+            f"metadata could not be read{damage}",
+            source=str(path),
+        )
     document = load_document(doc_text, source=f"{path}:{RUN_CONFIG}")
     diagnostics = []
     if DIAGNOSTICS in topics:
@@ -206,8 +228,15 @@ def _header(path: Path, reader: BagReader, problems: list[str]) -> tuple[dict, l
                         values[kv.key] = json.loads(kv.value)
                     except (ValueError, TypeError):
                         values[kv.key] = kv.value
-                diagnostics.append({"stamp_ns": msg.timestamp_ns, "name": status.name, "message": status.message,
-                                    "level": int(status.level), "values": values})
+                diagnostics.append(
+                    {
+                        "stamp_ns": msg.timestamp_ns,
+                        "name": status.name,
+                        "message": status.message,
+                        "level": int(status.level),
+                        "values": values,
+                    }
+                )
     problems.extend(recording_problems(path, reader, diagnostics))
     return document, diagnostics
 
@@ -222,7 +251,9 @@ def recording_problems(path: Path, reader: BagReader, diagnostics: list[dict]) -
     held road sample, and times the recorder did not run. (Fail-safe steps: see
     ride_sim.analysis.report_run.)"""
     out = []
-    summary = next((d["values"] for d in reversed(diagnostics) if d["name"] == "ride_sim/plant/summary"), None)
+    summary = next(
+        (d["values"] for d in reversed(diagnostics) if d["name"] == "ride_sim/plant/summary"), None
+    )
     if summary is not None:
         published = summary.get("counts") if isinstance(summary.get("counts"), dict) else {}
         held = summary.get("road_held_steps")
@@ -232,17 +263,23 @@ def recording_problems(path: Path, reader: BagReader, diagnostics: list[dict]) -
             if isinstance(n, int) and got < n:
                 out.append(f"{topic}: {n - got} of {n} published messages not in the bag")
         if isinstance(held, int) and held > 0:
-            out.append(f"{held} steps ran on a held road sample (the road's samples came late or not at all)")
+            out.append(
+                f"{held} steps ran on a held road sample (the road's samples came late or not at all)"
+            )
     for stall in _recorder_stalls(path):
-        out.append(f"the recorder did not run for {stall.get('duration_s', 0):.1f} s (after sim time "
-                   f"{stall.get('after_stamp_s', 0):g} s): messages sent meanwhile may be missing")
+        out.append(
+            f"the recorder did not run for {stall.get('duration_s', 0):.1f} s (after sim time "
+            f"{stall.get('after_stamp_s', 0):g} s): messages sent meanwhile may be missing"
+        )
     return out
 
 
 def _recorder_stalls(path: Path) -> list[dict]:
     """What the recorder wrote under RECORDER_STALLS_KEY in metadata.yaml (none: [])."""
     try:
-        info = yaml.safe_load((Path(path) / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        info = yaml.safe_load((Path(path) / "metadata.yaml").read_text())[
+            "rosbag2_bagfile_information"
+        ]
         stalls = json.loads((info.get("custom_data") or {}).get(RECORDER_STALLS_KEY, "[]"))
     except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError):
         return []
@@ -253,7 +290,9 @@ def _corrupt_note(topic: str, left_out: int, messages: int) -> str:
     return f"{topic}: {left_out} of {messages} messages corrupt, left out"
 
 
-def _length_problems(document: dict, rate: float, samples: int, gaps: int, first_gap_s: float) -> list[str]:
+def _length_problems(
+    document: dict, rate: float, samples: int, gaps: int, first_gap_s: float
+) -> list[str]:
     out = []
     expected = int(document["run"].get("duration_s", 0) * rate + 0.5)
     if samples < expected:
@@ -294,10 +333,21 @@ def _load(path: Path, reader: BagReader, problems: list[str]) -> RunData:
         if at.size:
             gaps, first_gap_s = int(at.size), float(t[at[0]])
     problems.extend(_length_problems(document, rate, int(t.size), gaps, first_gap_s))
-    problems = list(dict.fromkeys(problems))  # the open error and the salvage reader report the same damage
-    return RunData(bag=path, document=document, rate_hz=rate, samples=int(t.size),
-                   t_end_s=float(t[-1]) if t.size else 0.0, diagnostics=diagnostics, problems=problems,
-                   signals=signals, t_s=t, commands=commands)
+    problems = list(
+        dict.fromkeys(problems)
+    )  # the open error and the salvage reader report the same damage
+    return RunData(
+        bag=path,
+        document=document,
+        rate_hz=rate,
+        samples=int(t.size),
+        t_end_s=float(t[-1]) if t.size else 0.0,
+        diagnostics=diagnostics,
+        problems=problems,
+        signals=signals,
+        t_s=t,
+        commands=commands,
+    )
 
 
 def _joint_states(reader: BagReader, topic: str, problems: list[str]) -> JointStates:
@@ -356,7 +406,11 @@ class _Pending:
 
     def take(self, upto_ns: int | None) -> None:
         """Drop every row up to ``upto_ns`` (None: all)."""
-        n = self.ns.size if upto_ns is None else int(np.searchsorted(self.ns, upto_ns, side="right"))
+        n = (
+            self.ns.size
+            if upto_ns is None
+            else int(np.searchsorted(self.ns, upto_ns, side="right"))
+        )
         self.ns, self.t, self.values = self.ns[n:], self.t[n:], self.values[:, n:]
 
 
@@ -374,13 +428,21 @@ def _matched(state: _Pending, outputs: _Pending, final: bool) -> RunChunk | None
     if state.names is None or outputs.names is None:
         return None
     horizon = None if final else min(state.last_ns, outputs.last_ns)
-    n_s = state.ns.size if horizon is None else int(np.searchsorted(state.ns, horizon, side="right"))
-    n_o = outputs.ns.size if horizon is None else int(np.searchsorted(outputs.ns, horizon, side="right"))
+    n_s = (
+        state.ns.size if horizon is None else int(np.searchsorted(state.ns, horizon, side="right"))
+    )
+    n_o = (
+        outputs.ns.size
+        if horizon is None
+        else int(np.searchsorted(outputs.ns, horizon, side="right"))
+    )
     if n_s == n_o and np.array_equal(state.ns[:n_s], outputs.ns[:n_o]):
         i_s = i_o = slice(0, n_s)
         count = n_s
     else:
-        _c, i_s, i_o = np.intersect1d(state.ns[:n_s], outputs.ns[:n_o], assume_unique=True, return_indices=True)
+        _c, i_s, i_o = np.intersect1d(
+            state.ns[:n_s], outputs.ns[:n_o], assume_unique=True, return_indices=True
+        )
         count = i_s.size
     chunk = None
     if count:
@@ -394,8 +456,13 @@ def _matched(state: _Pending, outputs: _Pending, final: bool) -> RunChunk | None
     return chunk
 
 
-def _stream(path: Path, reader: BagReader, problems: list[str], make: Callable[[RunInfo], Consumer],
-            chunk_steps: int) -> tuple[RunInfo, Consumer]:
+def _stream(
+    path: Path,
+    reader: BagReader,
+    problems: list[str],
+    make: Callable[[RunInfo], Consumer],
+    chunk_steps: int,
+) -> tuple[RunInfo, Consumer]:
     with reader:
         document, diagnostics = _header(path, reader, problems)
         rate = float(document["run"]["rate_hz"])
@@ -404,8 +471,14 @@ def _stream(path: Path, reader: BagReader, problems: list[str], make: Callable[[
         if reader.topics[STATE].msgtype == JOINT_TRAJECTORY:  # blocks of state_block_samples steps
             per_message = max(1, int(document["run"].get("state_block_samples", 1)))
             listed *= per_message
-        info = RunInfo(bag=path, document=document, rate_hz=rate, samples=listed, diagnostics=diagnostics,
-                       problems=list(problems))
+        info = RunInfo(
+            bag=path,
+            document=document,
+            rate_hz=rate,
+            samples=listed,
+            diagnostics=diagnostics,
+            problems=list(problems),
+        )
         consumer = make(info)
         state, outputs = _Pending(STATE), _Pending(OUTPUTS)
         samples, gaps, first_gap_s = 0, 0, 0.0
@@ -431,8 +504,9 @@ def _stream(path: Path, reader: BagReader, problems: list[str], make: Callable[[
             t_end = float(t[-1])
             consumer.add(chunk)
 
-        stream = reader.iter_joint_states([STATE, OUTPUTS], chunk_messages=max(1, chunk_steps // per_message),
-                                          skip_corrupt=True)
+        stream = reader.iter_joint_states(
+            [STATE, OUTPUTS], chunk_messages=max(1, chunk_steps // per_message), skip_corrupt=True
+        )
         for topic, js in stream:
             if topic == STATE:
                 state.add(js.stamps_s, *_state_rows(js))
@@ -442,7 +516,9 @@ def _stream(path: Path, reader: BagReader, problems: list[str], make: Callable[[
         deliver(_matched(state, outputs, final=True))
         for topic in (STATE, OUTPUTS):
             if stream.left_out[topic]:
-                problems.append(_corrupt_note(topic, stream.left_out[topic], stream.messages[topic]))
+                problems.append(
+                    _corrupt_note(topic, stream.left_out[topic], stream.messages[topic])
+                )
         problems.extend(reader.problems)
     problems.extend(_length_problems(document, rate, samples, gaps, first_gap_s))
     info.samples, info.t_end_s = samples, t_end

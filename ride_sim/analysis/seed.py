@@ -25,16 +25,22 @@ import yaml
 from ride_sim.analysis.report_tables import Table, percent_decrease
 
 # how the report names the seed: the paper itself (CITATION.cff), not where a copy of its text is kept
-SEED_SOURCE = ("Sandhya Nagamani, Srinivasa Rao, Adinarayana, \"Minimization of Human Body Responses Due to "
-               "Automobile Vibrations in Quarter Car and Half Car Models Using PID Controller\"")
+SEED_SOURCE = (
+    "Sandhya Nagamani, Srinivasa Rao, Adinarayana, \"Minimization of Human Body Responses Due to "
+    "Automobile Vibrations in Quarter Car and Half Car Models Using PID Controller\""
+)
 
 # The seed's Tables 4-6 (rows: component as printed, our segment key, without PID, with PID,
 # "% Decrease" as printed) and its PID gains (P, I, D per model), as data: ride_sim/data/seed_tables.yaml.
 _DATA = yaml.safe_load((resources.files("ride_sim") / "data" / "seed_tables.yaml").read_text())
-SEED_TABLE_4 = [tuple(r) for r in _DATA["tables"]["table_4"]["rows"]]  # Quarter Car, Sinusoidal input
+SEED_TABLE_4 = [
+    tuple(r) for r in _DATA["tables"]["table_4"]["rows"]
+]  # Quarter Car, Sinusoidal input
 SEED_TABLE_5 = [tuple(r) for r in _DATA["tables"]["table_5"]["rows"]]  # Quarter Car, Random input
 SEED_TABLE_6 = [tuple(r) for r in _DATA["tables"]["table_6"]["rows"]]  # Half Car, Sinusoidal input
-SEED_GAINS = {model: tuple(gains) for model, gains in _DATA["pid_gains"]["models"].items()}  # section IV.B
+SEED_GAINS = {
+    model: tuple(gains) for model, gains in _DATA["pid_gains"]["models"].items()
+}  # section IV.B
 
 
 @dataclass
@@ -56,13 +62,17 @@ def _point_text(p: Any, parameters: dict | None = None) -> str:
     if isinstance(p, str):
         return p
     if isinstance(p, dict):
+
         def value(v: Any) -> Any:  # "${name}" refers to a model parameter
             if isinstance(v, str) and v.startswith("${") and v.endswith("}"):
                 return (parameters or {}).get(v[2:-1], v)
             return v
 
-        off = ", ".join(f"{k[0]}={value(v):g} m" for k, v in p.items()
-                        if k in ("x_m", "y_m") and isinstance(value(v), (int, float)) and value(v))
+        off = ", ".join(
+            f"{k[0]}={value(v):g} m"
+            for k, v in p.items()
+            if k in ("x_m", "y_m") and isinstance(value(v), (int, float)) and value(v)
+        )
         return f"{p.get('body')}" + (f" at {off}" if off else "")
     return str(p)
 
@@ -73,8 +83,10 @@ def _actuator_location(doc: dict, name: str) -> str:
     if not act:
         return name
     params = spec.get("parameters") or {}
-    return (f"'{name}' between {_point_text(act.get('lower'), params)} (lower) and "
-            f"{_point_text(act.get('upper'), params)} (upper)")
+    return (
+        f"'{name}' between {_point_text(act.get('lower'), params)} (lower) and "
+        f"{_point_text(act.get('upper'), params)} (upper)"
+    )
 
 
 def controller_assumptions(doc: dict) -> list[str]:
@@ -88,20 +100,29 @@ def controller_assumptions(doc: dict) -> list[str]:
         for loop, s in (spec.get("loops") or {}).items():
             g = s.get("gains", {})
             acts = s.get("actuators", {})
-            where = "; ".join(_actuator_location(doc, a) + (f" x {w:g}" if w != 1.0 else "") for a, w in acts.items())
-            lines.append(f"{name} loop '{loop}': measured output {s.get('measure')} (reference {s.get('reference', 0):g}), "
-                         f"gains P = {g.get('p'):g}, I = {g.get('i'):g}, D = {g.get('d'):g} (N per SI unit of the "
-                         f"measurement, e = R - Y), derivative filter {s.get('derivative_filter_s')} s, "
-                         f"{s.get('integral')} integral, derivative on {s.get('derivative_on')}; force on actuator {where}.")
+            where = "; ".join(
+                _actuator_location(doc, a) + (f" x {w:g}" if w != 1.0 else "")
+                for a, w in acts.items()
+            )
+            lines.append(
+                f"{name} loop '{loop}': measured output {s.get('measure')} (reference {s.get('reference', 0):g}), "
+                f"gains P = {g.get('p'):g}, I = {g.get('i'):g}, D = {g.get('d'):g} (N per SI unit of the "
+                f"measurement, e = R - Y), derivative filter {s.get('derivative_filter_s')} s, "
+                f"{s.get('integral')} integral, derivative on {s.get('derivative_on')}; force on actuator {where}."
+            )
     elif kind in ("skyhook", "groundhook"):
         for act, s in (spec.get("actuators") or {}).items():
-            lines.append(f"{name}: F = -{s.get('damping_n_s_m'):g} N s/m x ({s.get('measure')}) on actuator "
-                         f"{_actuator_location(doc, act)}.")
+            lines.append(
+                f"{name}: F = -{s.get('damping_n_s_m'):g} N s/m x ({s.get('measure')}) on actuator "
+                f"{_actuator_location(doc, act)}."
+            )
     elif kind == "lqr":
         acts = "; ".join(_actuator_location(doc, a) for a in spec.get("actuators", []))
-        lines.append(f"{name}: discrete LQR designed with {spec.get('design_delay_steps')} sample(s) of actuator "
-                     f"delay, weights {spec.get('weights')}, force weight {spec.get('force_weight'):g} N^-2; "
-                     f"full state measured; actuators {acts}.")
+        lines.append(
+            f"{name}: discrete LQR designed with {spec.get('design_delay_steps')} sample(s) of actuator "
+            f"delay, weights {spec.get('weights')}, force weight {spec.get('force_weight'):g} N^-2; "
+            f"full state measured; actuators {acts}."
+        )
     else:
         lines.append(f"{name}: {spec}")
     return lines
@@ -113,17 +134,21 @@ def road_assumptions(doc: dict) -> list[str]:
     if spec.get("type") == "half_sine_bump":
         V, l, A = float(spec["speed_m_s"]), float(spec["length_m"]), float(spec["amplitude_m"])
         omega = math.pi * V / l
-        lines.append(f"Seed's sinusoidal irregularity s = A sin(pi V t / l), 0 <= t <= l/V: amplitude A = "
-                     f"{1000 * A:g} mm [assumption, the seed's value is unreadable], length l = {l:g} m, speed V = "
-                     f"{V:g} m/s [assumption] so omega = pi V / l = {omega:.2f} rad/s ({omega / (2 * math.pi):.2f} Hz), "
-                     f"the seed's 62.83 rad/s; the bump starts {float(spec.get('start_m', 0)):g} m ahead of the lead "
-                     f"wheel ({float(spec.get('start_m', 0)) / V:g} s); side: {spec.get('side')}.")
+        lines.append(
+            f"Seed's sinusoidal irregularity s = A sin(pi V t / l), 0 <= t <= l/V: amplitude A = "
+            f"{1000 * A:g} mm [assumption, the seed's value is unreadable], length l = {l:g} m, speed V = "
+            f"{V:g} m/s [assumption] so omega = pi V / l = {omega:.2f} rad/s ({omega / (2 * math.pi):.2f} Hz), "
+            f"the seed's 62.83 rad/s; the bump starts {float(spec.get('start_m', 0)):g} m ahead of the lead "
+            f"wheel ({float(spec.get('start_m', 0)) / V:g} s); side: {spec.get('side')}."
+        )
     elif spec.get("type") == "iso8608":
-        lines.append(f"Random road: ISO 8608 class {spec.get('class')} (Gd(n0) = {spec.get('gd_n0_m3'):g} m^3 at "
-                     f"n0 = 0.1 cycles/m, w = {spec.get('waviness'):g}, one-sided n form), band "
-                     f"{spec.get('band_cycles_m')} cycles/m, generator {spec.get('generator')} (the seed's sum of "
-                     f"sines), {spec.get('harmonics')} harmonics, seed {spec.get('seed')}, speed "
-                     f"{spec.get('speed_m_s'):g} m/s [assumption: the seed states neither class nor speed].")
+        lines.append(
+            f"Random road: ISO 8608 class {spec.get('class')} (Gd(n0) = {spec.get('gd_n0_m3'):g} m^3 at "
+            f"n0 = 0.1 cycles/m, w = {spec.get('waviness'):g}, one-sided n form), band "
+            f"{spec.get('band_cycles_m')} cycles/m, generator {spec.get('generator')} (the seed's sum of "
+            f"sines), {spec.get('harmonics')} harmonics, seed {spec.get('seed')}, speed "
+            f"{spec.get('speed_m_s'):g} m/s [assumption: the seed states neither class nor speed]."
+        )
     return lines
 
 
@@ -132,8 +157,10 @@ def model_assumptions(doc: dict) -> list[str]:
     lines = [f"Model {doc.get('model_name')}: {ms.get('description', '')}."]
     params = ms.get("parameters") or {}
     if "seat_x_m" in params:
-        lines.append(f"Seat at x = {params['seat_x_m']:g} m from the body CG (negative = behind) [assumption, not in "
-                     "the seed].")
+        lines.append(
+            f"Seat at x = {params['seat_x_m']:g} m from the body CG (negative = behind) [assumption, not in "
+            "the seed]."
+        )
     return lines
 
 
@@ -141,7 +168,9 @@ def model_assumptions(doc: dict) -> list[str]:
 # the model's predictions used to explain the random-road disagreement
 
 
-def iso_class_prediction(model, speed_m_s: float, segments: Sequence[str], road_spec: dict | None = None) -> Table:
+def iso_class_prediction(
+    model, speed_m_s: float, segments: Sequence[str], road_spec: dict | None = None
+) -> Table:
     """RMS and Wk a_w of segments on every ISO 8608 class (class mean), from the passive transfer function."""
     from ride_road.iso8608 import CLASS_NAMES, DEFAULT_BAND_CYCLES_M, class_gd_n0
 
@@ -150,26 +179,39 @@ def iso_class_prediction(model, speed_m_s: float, segments: Sequence[str], road_
 
     n_lo, n_hi = DEFAULT_BAND_CYCLES_M
     f = np.geomspace(n_lo * speed_m_s, n_hi * speed_m_s, 4000)
-    tr = model_transmissibility(model, f, road_spec=road_spec or {"side": "both"}, speed_m_s=speed_m_s)
+    tr = model_transmissibility(
+        model, f, road_spec=road_spec or {"side": "both"}, speed_m_s=speed_m_s
+    )
     w2 = (2 * np.pi * f) ** 2
     wk2 = np.abs(analog_response("Wk", f)) ** 2
     n0 = 0.1
     cols = ["ISO 8608 class", "Gd(n0) m^3"]
     for s in segments:
         cols += [f"{s} RMS a m/s^2", f"{s} a_w m/s^2"]
-    t = Table("iso_class_prediction", f"Passive transfer-function prediction on every ISO 8608 class at "
-                                      f"{speed_m_s:g} m/s (class geometric mean, w = 2, {n_lo}-{n_hi} cycles/m)", cols)
+    t = Table(
+        "iso_class_prediction",
+        f"Passive transfer-function prediction on every ISO 8608 class at "
+        f"{speed_m_s:g} m/s (class geometric mean, w = 2, {n_lo}-{n_hi} cycles/m)",
+        cols,
+    )
     for name in CLASS_NAMES:
         gd0 = class_gd_n0(name)
         gz = gd0 * (f / (n0 * speed_m_s)) ** -2.0 / speed_m_s  # displacement PSD in time, m^2/Hz
         row: list[Any] = [name, gd0]
         for s in segments:
-            acc2 = np.abs(tr.road[s]) ** 2 * w2 * w2 * gz  # |a/a_road|^2 |w^2|^2 Gz = acceleration PSD
-            row += [float(np.sqrt(np.trapezoid(acc2, f))), float(np.sqrt(np.trapezoid(acc2 * wk2, f)))]
+            acc2 = (
+                np.abs(tr.road[s]) ** 2 * w2 * w2 * gz
+            )  # |a/a_road|^2 |w^2|^2 Gz = acceleration PSD
+            row += [
+                float(np.sqrt(np.trapezoid(acc2, f))),
+                float(np.sqrt(np.trapezoid(acc2 * wk2, f))),
+            ]
         t.add(*row)
-    t.notes.append("sigma_a^2 = integral |H_a(f)|^2 Gd(n0) (f / (n0 V))^-2 / V df over f = n V in the ISO band, with "
-                   "H_a the road-displacement-to-acceleration transfer function of the passive model; a_w adds "
-                   "|Wk(f)|^2. Peaks of a Gaussian record are typically 3-4 x RMS.")
+    t.notes.append(
+        "sigma_a^2 = integral |H_a(f)|^2 Gd(n0) (f / (n0 V))^-2 / V df over f = n V in the ISO band, with "
+        "H_a the road-displacement-to-acceleration transfer function of the passive model; a_w adds "
+        "|Wk(f)|^2. Peaks of a Gaussian record are typically 3-4 x RMS."
+    )
     return t
 
 
@@ -183,8 +225,9 @@ def _fmt(v: float | None, digits: int = 4) -> str:
     return f"{v:.{digits}g}"
 
 
-def seed_comparison_table(exp: Experiment, analyses: dict, quantity: str = "peak", *,
-                          seed_values: bool = True) -> Table:
+def seed_comparison_table(
+    exp: Experiment, analyses: dict, quantity: str = "peak", *, seed_values: bool = True
+) -> Table:
     """The seed's table next to ours.
 
     ``seed_values``: component | seed without | seed with | seed % (printed, recomputed) | ours passive |
@@ -194,8 +237,16 @@ def seed_comparison_table(exp: Experiment, analyses: dict, quantity: str = "peak
     ctrl = [c for c in analyses if c != "passive"]
     what = {"peak": "peak |a|", "rms": "RMS a", "a_w": "Wk a_w (We for pitch)"}[quantity]
     if seed_values:
-        cols = ["component", "seed: without PID", "seed: with PID", "seed: % decrease (printed)",
-                "seed: % decrease (recomputed)", "ours: passive", "ours: pid_seed", "ours: % decrease pid_seed"]
+        cols = [
+            "component",
+            "seed: without PID",
+            "seed: with PID",
+            "seed: % decrease (printed)",
+            "seed: % decrease (recomputed)",
+            "ours: passive",
+            "ours: pid_seed",
+            "ours: % decrease pid_seed",
+        ]
         cols += [f"ours: % decrease {c}" for c in ctrl if c != "pid_seed"]
         title = f"{exp.table}: {exp.title} - {what}, seed vs ours"
     else:
@@ -214,7 +265,16 @@ def seed_comparison_table(exp: Experiment, analyses: dict, quantity: str = "peak
         p0 = value("passive", key)
         if seed_values:
             p1 = value("pid_seed", key)
-            row = [comp, without, with_, printed, percent_decrease(without, with_), p0, p1, percent_decrease(p0, p1)]
+            row = [
+                comp,
+                without,
+                with_,
+                printed,
+                percent_decrease(without, with_),
+                p0,
+                p1,
+                percent_decrease(p0, p1),
+            ]
             row += [percent_decrease(p0, value(c, key)) for c in ctrl if c != "pid_seed"]
         else:
             row = [comp, printed, p0]
@@ -222,16 +282,28 @@ def seed_comparison_table(exp: Experiment, analyses: dict, quantity: str = "peak
                 row += [value(c, key), percent_decrease(p0, value(c, key))]
         t.add(*row)
     if seed_values:
-        t.notes.append(f"Seed values: {exp.table} of the seed, copied as printed ({SEED_SOURCE}); m/s^2 (Pitch: unit "
-                       "not stated; ours is the body pitch acceleration in rad/s^2).")
-    t.notes.append(f"Ours: {what} of the recorded acceleration over the whole run (m/s^2; pitch rad/s^2). "
-                   "% decrease = 100 (passive - controller) / passive, from the bags.")
+        t.notes.append(
+            f"Seed values: {exp.table} of the seed, copied as printed ({SEED_SOURCE}); m/s^2 (Pitch: unit "
+            "not stated; ours is the body pitch acceleration in rad/s^2)."
+        )
+    t.notes.append(
+        f"Ours: {what} of the recorded acceleration over the whole run (m/s^2; pitch rad/s^2). "
+        "% decrease = 100 (passive - controller) / passive, from the bags."
+    )
     if quantity == "peak":
-        t.notes.append("The seed's quantity is the 'maximum overshoot' / peak of each acceleration response.")
-    bad = [f"{c} (printed {p:g} %, its own numbers give {percent_decrease(a, b):.2f} %)"
-           for c, _, a, b, p in exp.seed_rows if abs(percent_decrease(a, b) - p) > 0.5]
+        t.notes.append(
+            "The seed's quantity is the 'maximum overshoot' / peak of each acceleration response."
+        )
+    bad = [
+        f"{c} (printed {p:g} %, its own numbers give {percent_decrease(a, b):.2f} %)"
+        for c, _, a, b, p in exp.seed_rows
+        if abs(percent_decrease(a, b) - p) > 0.5
+    ]
     if bad and seed_values:
-        t.notes.append("The seed's printed % decrease does not follow from its own values for: " + "; ".join(bad))
+        t.notes.append(
+            "The seed's printed % decrease does not follow from its own values for: "
+            + "; ".join(bad)
+        )
     if "passive" not in analyses:
         t.notes.append("No passive run: no % decrease.")
     missing = [c for c in ("pid_seed",) if c not in analyses]
@@ -258,11 +330,14 @@ def _tyre_peak(results: dict, exp: str, ctrl: str) -> list[float]:
 
 # The text of each disagreement, a template per disagreement: ride_sim/data/seed_disagreements.yaml.
 DISAGREEMENT_TEMPLATES: dict[str, dict] = yaml.safe_load(
-    (resources.files("ride_sim") / "data" / "seed_disagreements.yaml").read_text())
+    (resources.files("ride_sim") / "data" / "seed_disagreements.yaml").read_text()
+)
 ACTUATOR_LIMIT_N = 3000.0  # the "3 kN actuator limit" the PID-effect disagreement compares with
 
 
-def disagreement_numbers(results: dict, iso_table: Table | None, random_road: str) -> list[tuple[str, dict]]:
+def disagreement_numbers(
+    results: dict, iso_table: Table | None, random_road: str
+) -> list[tuple[str, dict]]:
     """The numbers behind each disagreement with the seed that applies, in report order.
 
     Each entry is (template name in seed_disagreements.yaml, numbers). A disagreement whose data are
@@ -282,72 +357,166 @@ def disagreement_numbers(results: dict, iso_table: Table | None, random_road: st
         seed_without = [r[2] for r in rows]
         ours = [seg("quarter_sine", "pid_seed", r[1]) for r in rows]
         ours_p = [seg("quarter_sine", "passive", r[1]) for r in rows]
-        n: dict[str, Any] = dict(seed_with_min=min(seed_with), seed_with_max=max(seed_with),
-                                 seed_with_spread=_spread(seed_with), seed_without_min=min(seed_without),
-                                 seed_without_max=max(seed_without), seed_without_spread=_spread(seed_without))
+        n: dict[str, Any] = dict(
+            seed_with_min=min(seed_with),
+            seed_with_max=max(seed_with),
+            seed_with_spread=_spread(seed_with),
+            seed_without_min=min(seed_without),
+            seed_without_max=max(seed_without),
+            seed_without_spread=_spread(seed_without),
+        )
         if all(v is not None for v in ours):
-            n.update(ours_min=min(ours), ours_max=max(ours), ours_spread=_spread(ours), passive_min=min(ours_p),
-                     passive_max=max(ours_p))
+            n.update(
+                ours_min=min(ours),
+                ours_max=max(ours),
+                ours_spread=_spread(ours),
+                passive_min=min(ours_p),
+                passive_max=max(ours_p),
+            )
         out.append(("table_4_with_pid", n))
-        changes = [percent_decrease(p, q) for p, q in zip(ours_p, ours) if p is not None and q is not None]
+        changes = [
+            percent_decrease(p, q) for p, q in zip(ours_p, ours) if p is not None and q is not None
+        ]
         if changes:
             P, I, D = SEED_GAINS["quarter_car"]
-            n = dict(claimed_min_pct=min(r[4] for r in rows), claimed_max_pct=max(r[4] for r in rows), P=P, I=I, D=D,
-                     ours_min_pct=min(changes), ours_max_pct=max(changes), ours_wheel_pct=changes[0])
+            n = dict(
+                claimed_min_pct=min(r[4] for r in rows),
+                claimed_max_pct=max(r[4] for r in rows),
+                P=P,
+                I=I,
+                D=D,
+                ours_min_pct=min(changes),
+                ours_max_pct=max(changes),
+                ours_wheel_pct=changes[0],
+            )
             force = _actuator_peak(results, "quarter_sine", "pid_seed")
             tyre = _tyre_peak(results, "quarter_sine", "passive")
             if force and tyre:
-                n.update(tyre_force_n=tyre[0], actuator_force_n=force[0], actuator_share_pct=100 * force[0] / tyre[0],
-                         limit_share_pct=100 * ACTUATOR_LIMIT_N / tyre[0])
+                n.update(
+                    tyre_force_n=tyre[0],
+                    actuator_force_n=force[0],
+                    actuator_share_pct=100 * force[0] / tyre[0],
+                    limit_share_pct=100 * ACTUATOR_LIMIT_N / tyre[0],
+                )
             out.append(("pid_effect_size", n))
-        pel, tor = seg("quarter_sine", "passive", "pelvis.z"), seg("quarter_sine", "passive", "torso.z")
-        body, seat = seg("quarter_sine", "passive", "body.z"), seg("quarter_sine", "passive", "seat.z")
+        pel, tor = (
+            seg("quarter_sine", "passive", "pelvis.z"),
+            seg("quarter_sine", "passive", "torso.z"),
+        )
+        body, seat = (
+            seg("quarter_sine", "passive", "body.z"),
+            seg("quarter_sine", "passive", "seat.z"),
+        )
         if pel and tor and body and seat:
             # the seed's Table 1: torso on pelvis by 6.8e6 N/m, torso mass 21.8 kg
-            out.append(("table_4_passive_column", dict(torso_on_pelvis_hz=math.sqrt(6.8e6 / 21.8) / (2 * math.pi),
-                                                       torso_pelvis=tor / pel, seat_body=seat / body)))
+            out.append(
+                (
+                    "table_4_passive_column",
+                    dict(
+                        torso_on_pelvis_hz=math.sqrt(6.8e6 / 21.8) / (2 * math.pi),
+                        torso_pelvis=tor / pel,
+                        seat_body=seat / body,
+                    ),
+                )
+            )
         wheel = seg("quarter_sine", "passive", "wheel.z")
         if wheel and body:
-            out.append(("sine_amplitude", dict(wheel=wheel, body=body, seat=seat,
-                                               head=seg("quarter_sine", "passive", "head.z"))))
+            out.append(
+                (
+                    "sine_amplitude",
+                    dict(
+                        wheel=wheel,
+                        body=body,
+                        seat=seat,
+                        head=seg("quarter_sine", "passive", "head.z"),
+                    ),
+                )
+            )
     if "quarter_random" in results:
         n = {}
         body_p = seg("quarter_random", "passive", "body.z")
         if body_p is not None:
-            n.update(random_road=random_road, body_peak=body_p,
-                     body_rms=seg("quarter_random", "passive", "body.z", "rms"),
-                     head_rms=seg("quarter_random", "passive", "head.z", "rms"))
+            n.update(
+                random_road=random_road,
+                body_peak=body_p,
+                body_rms=seg("quarter_random", "passive", "body.z", "rms"),
+                head_rms=seg("quarter_random", "passive", "head.z", "rms"),
+            )
         if iso_table is not None and iso_table.rows:
             class_a_body = iso_table.rows[0][iso_table.columns.index("body RMS a m/s^2")]
             n.update(class_a_body_rms=class_a_body, class_a_over_seed=class_a_body / 6.85e-3)
         wheel_row, body_row = SEED_TABLE_5[0], SEED_TABLE_5[1]
-        n.update(wheel_printed_pct=wheel_row[4], wheel_values_pct=percent_decrease(wheel_row[2], wheel_row[3]),
-                 body_printed_pct=body_row[4], body_values_pct=percent_decrease(body_row[2], body_row[3]))
+        n.update(
+            wheel_printed_pct=wheel_row[4],
+            wheel_values_pct=percent_decrease(wheel_row[2], wheel_row[3]),
+            body_printed_pct=body_row[4],
+            body_values_pct=percent_decrease(body_row[2], body_row[3]),
+        )
         out.append(("table_5_magnitudes", n))
-        decreases = [dict(component=r[0], decrease_pct=percent_decrease(seg("quarter_random", "passive", r[1]),
-                                                                        seg("quarter_random", "pid_seed", r[1])))
-                     for r in SEED_TABLE_5]
+        decreases = [
+            dict(
+                component=r[0],
+                decrease_pct=percent_decrease(
+                    seg("quarter_random", "passive", r[1]), seg("quarter_random", "pid_seed", r[1])
+                ),
+            )
+            for r in SEED_TABLE_5
+        ]
         if all(d["decrease_pct"] is not None for d in decreases):
             out.append(("table_5_decrease", dict(decreases=decreases)))
     if "half_sine" in results:
-        fw_p, fw_c = seg("half_sine", "passive", "front_axle.z"), seg("half_sine", "pid_seed", "front_axle.z")
-        rw_p, rw_c = seg("half_sine", "passive", "rear_axle.z"), seg("half_sine", "pid_seed", "rear_axle.z")
+        fw_p, fw_c = (
+            seg("half_sine", "passive", "front_axle.z"),
+            seg("half_sine", "pid_seed", "front_axle.z"),
+        )
+        rw_p, rw_c = (
+            seg("half_sine", "passive", "rear_axle.z"),
+            seg("half_sine", "pid_seed", "rear_axle.z"),
+        )
         if None not in (fw_p, fw_c, rw_p, rw_c):
-            n = dict(front_passive=fw_p, front_pid=fw_c, front_decrease_pct=percent_decrease(fw_p, fw_c),
-                     rear_passive=rw_p, rear_pid=rw_c, rear_decrease_pct=percent_decrease(rw_p, rw_c))
+            n = dict(
+                front_passive=fw_p,
+                front_pid=fw_c,
+                front_decrease_pct=percent_decrease(fw_p, fw_c),
+                rear_passive=rw_p,
+                rear_pid=rw_c,
+                rear_decrease_pct=percent_decrease(rw_p, rw_c),
+            )
             force = _actuator_peak(results, "half_sine", "pid_seed")
             tyre = _tyre_peak(results, "half_sine", "passive")
             if force and tyre:
-                n.update(front_tyre_force_n=tyre[0], rear_tyre_force_n=tyre[1], front_actuator_force_n=force[0],
-                         rear_actuator_force_n=force[1])
+                n.update(
+                    front_tyre_force_n=tyre[0],
+                    rear_tyre_force_n=tyre[1],
+                    front_actuator_force_n=force[0],
+                    rear_actuator_force_n=force[1],
+                )
             out.append(("table_6_wheels", n))
-        rows6 = [(r[0], seg("half_sine", "passive", r[1]), seg("half_sine", "pid_seed", r[1])) for r in SEED_TABLE_6]
+        rows6 = [
+            (r[0], seg("half_sine", "passive", r[1]), seg("half_sine", "pid_seed", r[1]))
+            for r in SEED_TABLE_6
+        ]
         if all(p is not None and c is not None for _, p, c in rows6):
-            out.append(("table_6_decrease", dict(decreases=[dict(component=c, decrease_pct=percent_decrease(p, q))
-                                                            for c, p, q in rows6])))
+            out.append(
+                (
+                    "table_6_decrease",
+                    dict(
+                        decreases=[
+                            dict(component=c, decrease_pct=percent_decrease(p, q))
+                            for c, p, q in rows6
+                        ]
+                    ),
+                )
+            )
     if "quarter_sine" in results:
-        settling = [dict(component=r[0], passive_s=seg("quarter_sine", "passive", r[1], "settling_s"),
-                         pid_seed_s=seg("quarter_sine", "pid_seed", r[1], "settling_s")) for r in SEED_TABLE_4]
+        settling = [
+            dict(
+                component=r[0],
+                passive_s=seg("quarter_sine", "passive", r[1], "settling_s"),
+                pid_seed_s=seg("quarter_sine", "pid_seed", r[1], "settling_s"),
+            )
+            for r in SEED_TABLE_4
+        ]
         if all(d["passive_s"] is not None for d in settling):
             out.append(("settling", dict(settling=settling)))
     out.append(("bump_reading", {}))
@@ -374,11 +543,20 @@ def render_disagreement(name: str, numbers: dict) -> str:
     values = dict(numbers)
     for field_name, item in template.get("lists", {}).items():
         if field_name in values:
-            values[field_name] = ", ".join(_ItemFormatter().format(item, **row) for row in values[field_name])
-    parts = [part for i, part in enumerate(template["parts"]) if i == 0 or template_fields(part) <= values.keys()]
+            values[field_name] = ", ".join(
+                _ItemFormatter().format(item, **row) for row in values[field_name]
+            )
+    parts = [
+        part
+        for i, part in enumerate(template["parts"])
+        if i == 0 or template_fields(part) <= values.keys()
+    ]
     return " ".join(part.format(**values) for part in parts)
 
 
 def disagreements(results: dict, iso_table: Table | None, random_road: str) -> list[str]:
     """Each disagreement with the seed, explained with our numbers (the text of the report)."""
-    return [render_disagreement(name, numbers) for name, numbers in disagreement_numbers(results, iso_table, random_road)]
+    return [
+        render_disagreement(name, numbers)
+        for name, numbers in disagreement_numbers(results, iso_table, random_road)
+    ]

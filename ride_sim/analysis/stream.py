@@ -101,8 +101,9 @@ class Settling:
         self.next_t = np.concatenate([self.next_t[keep], new_next_t])
         low = self.mag > max(self.rel_band * self.peak, self.floor)  # the band only widens
         if not low.all():
-            self.mag, self.t, self.next_mag, self.next_t = (a[low] for a in (self.mag, self.t, self.next_mag,
-                                                                              self.next_t))
+            self.mag, self.t, self.next_mag, self.next_t = (
+                a[low] for a in (self.mag, self.t, self.next_mag, self.next_t)
+            )
 
     def value(self, start_s: float) -> float:
         if self.peak <= 0.0:
@@ -136,13 +137,15 @@ class RunningRms:
     def add(self, sq: np.ndarray) -> None:
         if not sq.size:
             return
-        csum = np.cumsum(np.concatenate(([self.total], sq)))[1:]  # the whole record's cumsum, exactly
+        csum = np.cumsum(np.concatenate(([self.total], sq)))[
+            1:
+        ]  # the whole record's cumsum, exactly
         window = csum.copy()
         ext = np.concatenate([self.tail, csum])
         p, n, m = self.tail.size, csum.size, self.m
         j0 = max(0, m - p)  # first sample of the chunk with a full window before it
         if j0 < n:
-            window[j0:] -= ext[p + j0 - m:p + n - m]
+            window[j0:] -= ext[p + j0 - m : p + n - m]
         np.maximum(window, 0.0, out=window)
         self.max = max(self.max, float(np.max(np.sqrt(window / m))))
         self.total = float(csum[-1])
@@ -152,8 +155,15 @@ class RunningRms:
 class SegmentStream:
     """Every segment metric of ``ride-sim analyse`` for one acceleration signal (module docstring)."""
 
-    def __init__(self, fs_hz: float, weighting: str, *, tau_s: float = 1.0,
-                 rel_band: float = mt.SETTLING_REL_BAND, abs_floor: float = mt.SETTLING_FLOOR_M_S2):
+    def __init__(
+        self,
+        fs_hz: float,
+        weighting: str,
+        *,
+        tau_s: float = 1.0,
+        rel_band: float = mt.SETTLING_REL_BAND,
+        abs_floor: float = mt.SETTLING_FLOOR_M_S2,
+    ):
         self.fs = float(fs_hz)
         self.weighting = weighting
         self.raw = Moments()
@@ -269,14 +279,23 @@ class WelchStream:
         buf = np.concatenate([self.buffer, x])
         k = 0 if buf.size < self.nperseg else (buf.size - self.nperseg) // self.step + 1
         if k:
-            segs = np.lib.stride_tricks.sliding_window_view(buf, self.nperseg)[::self.step][:k]
-            f, p = sp_signal.welch(segs, fs=self.fs, window="hann", nperseg=self.nperseg, noverlap=0,
-                                   detrend="constant", return_onesided=True, scaling="density", axis=-1)
+            segs = np.lib.stride_tricks.sliding_window_view(buf, self.nperseg)[:: self.step][:k]
+            f, p = sp_signal.welch(
+                segs,
+                fs=self.fs,
+                window="hann",
+                nperseg=self.nperseg,
+                noverlap=0,
+                detrend="constant",
+                return_onesided=True,
+                scaling="density",
+                axis=-1,
+            )
             total = p.sum(axis=0)
             self.sum = total if self.sum is None else self.sum + total
             self.f = f
             self.segments += k
-            buf = buf[k * self.step:]
+            buf = buf[k * self.step :]
         self.buffer = buf.copy()
 
     def psd(self) -> tuple[np.ndarray, np.ndarray] | None:

@@ -22,8 +22,11 @@ def simulated_lines(result: Any, model: Any, *, tyre_lift_off: bool) -> list[str
     """The warnings of an offline run (:class:`~ride_sim.core.engine.SimResult`)."""
     if tyre_lift_off:
         return []
-    ratios = {link.name: result.output(f"{link.name}.load_ratio") for link in model.links
-              if link.kind == "tyre" and f"{link.name}.load_ratio" in model.output_names}
+    ratios = {
+        link.name: result.output(f"{link.name}.load_ratio")
+        for link in model.links
+        if link.kind == "tyre" and f"{link.name}.load_ratio" in model.output_names
+    }
     return [w for t in tyre_tensions(model, ratios, result.rate_hz) if (w := t.warning())]
 
 
@@ -31,8 +34,11 @@ class _TensionConsumer:
     def __init__(self, info):
         model = info.model()
         self.lift_off = bool((info.document.get("run") or {}).get("tyre_lift_off"))
-        self.tensions = {link.name: TyreTension(link.name, model.static_tyre_load_n(link.name), info.rate_hz)
-                         for link in model.links if link.kind == "tyre"}
+        self.tensions = {
+            link.name: TyreTension(link.name, model.static_tyre_load_n(link.name), info.rate_hz)
+            for link in model.links
+            if link.kind == "tyre"
+        }
 
     def add(self, chunk) -> None:
         for name, tension in self.tensions.items():
@@ -63,11 +69,11 @@ def print_lines(lines: Sequence[str], file: TextIO | None = None, indent: str = 
         print(f"{indent}validity warning: {line}", file=file)
 
 
-def print_simulated(result: Any, model: Any, *, tyre_lift_off: bool, file: TextIO | None = None) -> None:
+def print_simulated(
+    result: Any, model: Any, *, tyre_lift_off: bool, file: TextIO | None = None
+) -> None:
     """``ride-sim simulate``: the validity warnings of its run, one line each."""
     print_lines(simulated_lines(result, model, tyre_lift_off=tyre_lift_off), file)
-
-
 
 
 def warn_analysed(analyses: Sequence[Any]) -> None:

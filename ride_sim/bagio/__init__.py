@@ -42,13 +42,32 @@ Implementation, in the package :mod:`ride_sim.bagio`: :mod:`~ride_sim.bagio.writ
 """
 
 from ride_sim.wire.joint_states import JOINT_STATE, JointStates, decode_joint_states
-from ride_sim.bagio.reader import BagDamagedError, BagMessage, BagReader, TopicInfo, read_joint_states
+from ride_sim.bagio.reader import (
+    BagDamagedError,
+    BagMessage,
+    BagReader,
+    TopicInfo,
+    read_joint_states,
+)
 from ride_sim.bagio.repair import RepairResult, ensure_bag_readable, repair
 from ride_sim.bagio.typestore import default_typestore
 from ride_sim.bagio.writer import RESERVE_NAME, STORAGES, BagWriteError, BagWriter
 
 __all__ = [
-    "JOINT_STATE", "RESERVE_NAME", "STORAGES", "BagDamagedError", "BagMessage", "BagReader", "BagWriteError",
-    "BagWriter", "JointStates", "RepairResult", "TopicInfo", "decode_joint_states", "default_typestore",
-    "ensure_bag_readable", "read_joint_states", "repair",
+    "JOINT_STATE",
+    "RESERVE_NAME",
+    "STORAGES",
+    "BagDamagedError",
+    "BagMessage",
+    "BagReader",
+    "BagWriteError",
+    "BagWriter",
+    "JointStates",
+    "RepairResult",
+    "TopicInfo",
+    "decode_joint_states",
+    "default_typestore",
+    "ensure_bag_readable",
+    "read_joint_states",
+    "repair",
 ]

@@ -19,6 +19,7 @@ def remove_reserve(folder: Path) -> bool:
     except FileNotFoundError:
         return False
 
+
 #: The metadata.yaml ``custom_data`` key under which the recorder lists the times it did not run
 #: (a JSON list of {"duration_s", "after_stamp_s"}); ``ride-sim analyse`` reports them.
 RECORDER_STALLS_KEY = "ride_sim.recorder.stalls"

@@ -31,15 +31,42 @@ from pathlib import Path
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
-OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_MESSAGE_INDEX = 1, 2, 3, 4, 5, 6, 7
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_MESSAGE_INDEX = (
+    1,
+    2,
+    3,
+    4,
+    5,
+    6,
+    7,
+)
 OP_CHUNK_INDEX, OP_ATTACHMENT, OP_ATTACHMENT_INDEX, OP_STATISTICS, OP_METADATA = 8, 9, 10, 11, 12
 OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 13, 14, 15
 
 #: records a data section holds (what a resynchronisation may land on)
-DATA_OPS = frozenset({OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_MESSAGE_INDEX, OP_ATTACHMENT, OP_METADATA,
-                      OP_DATA_END})
-SUMMARY_OPS = frozenset({OP_SCHEMA, OP_CHANNEL, OP_CHUNK_INDEX, OP_ATTACHMENT_INDEX, OP_STATISTICS,
-                         OP_METADATA_INDEX, OP_SUMMARY_OFFSET})
+DATA_OPS = frozenset(
+    {
+        OP_SCHEMA,
+        OP_CHANNEL,
+        OP_MESSAGE,
+        OP_CHUNK,
+        OP_MESSAGE_INDEX,
+        OP_ATTACHMENT,
+        OP_METADATA,
+        OP_DATA_END,
+    }
+)
+SUMMARY_OPS = frozenset(
+    {
+        OP_SCHEMA,
+        OP_CHANNEL,
+        OP_CHUNK_INDEX,
+        OP_ATTACHMENT_INDEX,
+        OP_STATISTICS,
+        OP_METADATA_INDEX,
+        OP_SUMMARY_OFFSET,
+    }
+)
 CHUNK_OPS = frozenset({OP_SCHEMA, OP_CHANNEL, OP_MESSAGE})
 _RESYNC_TOP = re.compile(b"[" + re.escape(bytes(sorted(DATA_OPS))) + b"]")
 _RESYNC_CHUNK = re.compile(b"[" + re.escape(bytes(sorted(CHUNK_OPS))) + b"]")
@@ -132,7 +159,13 @@ class McapMap:
     @property
     def clean(self) -> bool:
         """Nothing damaged, nothing torn, a complete file with an index that matches its data."""
-        return self.is_mcap and not self.damage and self.torn_at is None and self.complete and self.indexed
+        return (
+            self.is_mcap
+            and not self.damage
+            and self.torn_at is None
+            and self.complete
+            and self.indexed
+        )
 
     def chunks(self) -> list[Record]:
         return [r for r in self.records if r.chunk is not None]
@@ -150,6 +183,7 @@ class McapMap:
 # --------------------------------------------------------------------------------------------
 # Record layouts
 # --------------------------------------------------------------------------------------------
+
 
 class _Body:
     """Fields read off a record's body, raising _Bad on anything that does not fit."""
@@ -176,7 +210,7 @@ class _Body:
     def raw(self) -> bytes:
         n = self.u32()
         at = self.take(n)
-        return bytes(self.buf[at:at + n])
+        return bytes(self.buf[at : at + n])
 
     def string(self) -> str:
         try:
@@ -242,8 +276,18 @@ def _check_body(buf, op: int, start: int, end: int) -> None:
     elif op == OP_DATA_END:
         if length != 4:
             raise _Bad("data end length")
-    elif op in (OP_CHUNK_INDEX, OP_ATTACHMENT, OP_ATTACHMENT_INDEX, OP_STATISTICS, OP_METADATA_INDEX,
-                OP_SUMMARY_OFFSET) or op >= 0x80:
+    elif (
+        op
+        in (
+            OP_CHUNK_INDEX,
+            OP_ATTACHMENT,
+            OP_ATTACHMENT_INDEX,
+            OP_STATISTICS,
+            OP_METADATA_INDEX,
+            OP_SUMMARY_OFFSET,
+        )
+        or op >= 0x80
+    ):
         pass  # not needed for the messages: only their length is checked
     else:
         raise _Bad(f"unknown opcode 0x{op:02x}")
@@ -268,13 +312,15 @@ def _chunk_data(buf, chunk: ChunkMap):
     """The chunk's uncompressed records (a memoryview into the file for an uncompressed chunk)."""
     at, n = chunk.records_at, chunk.compressed_size
     if chunk.compression == "":
-        return memoryview(buf)[at:at + n]
-    raw = bytes(buf[at:at + n])
+        return memoryview(buf)[at : at + n]
+    raw = bytes(buf[at : at + n])
     try:
         if chunk.compression == "zstd":
             import zstandard
 
-            data = zstandard.ZstdDecompressor().decompress(raw, max_output_size=chunk.uncompressed_size)
+            data = zstandard.ZstdDecompressor().decompress(
+                raw, max_output_size=chunk.uncompressed_size
+            )
         else:
             import lz4.frame
 
@@ -290,10 +336,20 @@ def _chunk_data(buf, chunk: ChunkMap):
 # Walking
 # --------------------------------------------------------------------------------------------
 
+
 class _Walker:
     """Walks records of one level (the file's data section, or a chunk's records) with resynchronisation."""
 
-    def __init__(self, buf, start: int, end: int, ops: frozenset, pattern, in_chunk: bool, cut_at: int | None = None):
+    def __init__(
+        self,
+        buf,
+        start: int,
+        end: int,
+        ops: frozenset,
+        pattern,
+        in_chunk: bool,
+        cut_at: int | None = None,
+    ):
         self.buf, self.start, self.end, self.ops, self.pattern = buf, start, end, ops, pattern
         self.in_chunk = in_chunk
         #: a chunk cut off by the end of the file: a record running past ``end`` is torn, not damaged
@@ -415,10 +471,12 @@ def map_mcap(path: Path) -> McapMap:
     out = McapMap(path, size)
     name = path.name
     if size < len(MCAP_MAGIC) + 9:
-        out.problems.append(f"{name}: empty file" if size == 0 else f"{name}: not an MCAP file (too short)")
+        out.problems.append(
+            f"{name}: empty file" if size == 0 else f"{name}: not an MCAP file (too short)"
+        )
         return out
     with open(path, "rb") as handle, mmap.mmap(handle.fileno(), 0, access=mmap.ACCESS_READ) as buf:
-        if buf[:len(MCAP_MAGIC)] != MCAP_MAGIC:
+        if buf[: len(MCAP_MAGIC)] != MCAP_MAGIC:
             out.problems.append(f"{name}: not an MCAP file")
             return out
         _map(buf, out)
@@ -459,7 +517,9 @@ def _map(buf, out: McapMap) -> None:
                 records.append(rec)
                 for a, b in torn_chunk.damage:
                     damage.append((torn_chunk.records_at + a, torn_chunk.records_at + b))
-                out.torn_at = torn_chunk.records_at + torn_chunk.damage[-1][0] if torn_chunk.damage else size
+                out.torn_at = (
+                    torn_chunk.records_at + torn_chunk.damage[-1][0] if torn_chunk.damage else size
+                )
                 break
             cut = _cut_here(buf, pos, size)
             nxt = w.resync(pos, chunk_ok)
@@ -496,9 +556,15 @@ def _map(buf, out: McapMap) -> None:
         if chunk is not None:
             chunk.index_end = end
             for a, b in chunk.damage:
-                damage.append((chunk.records_at + a, chunk.records_at + b) if chunk.compression == "" else (pos, end))
+                damage.append(
+                    (chunk.records_at + a, chunk.records_at + b)
+                    if chunk.compression == ""
+                    else (pos, end)
+                )
             pending_chunk = rec
-            _take_definitions(buf if chunk.compression == "" else _chunk_data(buf, chunk), chunk, out)
+            _take_definitions(
+                buf if chunk.compression == "" else _chunk_data(buf, chunk), chunk, out
+            )
         elif op == OP_SCHEMA:
             s = parse_schema(buf, pos + 9, end)
             out.schemas.setdefault(s.id, s)
@@ -526,8 +592,16 @@ def _distrust_before(records: list[Record], damage: list, pos: int) -> tuple[int
     if chunk is None:
         records.pop()
         return last.start, last
-    if chunk.compression or not chunk.records or chunk.damage and chunk.damage[-1][1] == chunk.compressed_size:
-        return pos, None  # a compressed chunk that decompressed whole, or one whose end is damaged already
+    if (
+        chunk.compression
+        or not chunk.records
+        or chunk.damage
+        and chunk.damage[-1][1] == chunk.compressed_size
+    ):
+        return (
+            pos,
+            None,
+        )  # a compressed chunk that decompressed whole, or one whose end is damaged already
     op, start, _end = chunk.records.pop()
     if op == OP_MESSAGE:
         _unindex(chunk, start)
@@ -557,9 +631,11 @@ def _torn_chunk(buf, pos: int, size: int) -> ChunkMap | None:
         return None
     if chunk.compression != "" or chunk.records_at + chunk.compressed_size != pos + 9 + length:
         return None
-    data = memoryview(buf)[chunk.records_at:size]
+    data = memoryview(buf)[chunk.records_at : size]
     _walk_chunk(buf, chunk, data, size - chunk.records_at)
-    chunk.torn = True  # (when its records end where the file does, only bytes past the end are missing)
+    chunk.torn = (
+        True  # (when its records end where the file does, only bytes past the end are missing)
+    )
     chunk.index_end = size
     return chunk
 
@@ -612,8 +688,13 @@ def _summary(buf, pos: int, out: McapMap) -> None:
             summary_start = _U64.unpack_from(buf, pos + 9)[0]
             chunks = {r.start for r in out.records if r.chunk is not None}
             loose = any(r.op == OP_MESSAGE for r in out.records)
-            out.indexed = (bool(summary_start) and stats and chunk_starts == chunks and not loose
-                           and all(r.chunk.indexed for r in out.records if r.chunk is not None))
+            out.indexed = (
+                bool(summary_start)
+                and stats
+                and chunk_starts == chunks
+                and not loose
+                and all(r.chunk.indexed for r in out.records if r.chunk is not None)
+            )
             return
         if op == OP_SCHEMA:
             s = parse_schema(buf, pos + 9, end)
@@ -633,7 +714,10 @@ def iter_map_messages(m: McapMap):
     """The kept messages of a mapped file, in file order: (channel id, log time, data)."""
     if not m.is_mcap:
         return
-    with open(m.path, "rb") as handle, mmap.mmap(handle.fileno(), 0, access=mmap.ACCESS_READ) as buf:
+    with (
+        open(m.path, "rb") as handle,
+        mmap.mmap(handle.fileno(), 0, access=mmap.ACCESS_READ) as buf,
+    ):
         for r in m.records:
             if r.chunk is not None:
                 data = _chunk_data(buf, r.chunk)
@@ -650,7 +734,11 @@ def iter_map_messages(m: McapMap):
 
 
 def _message(data, start: int, end: int) -> tuple[int, int, bytes]:
-    return _U16.unpack_from(data, start + 9)[0], _U64.unpack_from(data, start + 15)[0], bytes(data[start + 31:end])
+    return (
+        _U16.unpack_from(data, start + 9)[0],
+        _U64.unpack_from(data, start + 15)[0],
+        bytes(data[start + 31 : end]),
+    )
 
 
 def describe_damage(m: McapMap) -> list[str]:
@@ -666,4 +754,10 @@ def describe_damage(m: McapMap) -> list[str]:
 
 
 def _size(n: int) -> str:
-    return f"{n} bytes" if n < 10_000 else f"{n / 1024:.0f} KiB" if n < 10_000_000 else f"{n / 2**20:.0f} MiB"
+    return (
+        f"{n} bytes"
+        if n < 10_000
+        else f"{n / 1024:.0f} KiB"
+        if n < 10_000_000
+        else f"{n / 2**20:.0f} MiB"
+    )

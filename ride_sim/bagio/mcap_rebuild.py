@@ -52,13 +52,23 @@ def _record(op: int, body: bytes) -> bytes:
 
 
 def schema_record(s: Schema) -> bytes:
-    return _record(OP_SCHEMA, _U16.pack(s.id) + _string(s.name) + _string(s.encoding) + _U32.pack(len(s.data)) + s.data)
+    return _record(
+        OP_SCHEMA,
+        _U16.pack(s.id) + _string(s.name) + _string(s.encoding) + _U32.pack(len(s.data)) + s.data,
+    )
 
 
 def channel_record(c: Channel) -> bytes:
     meta = b"".join(_string(k) + _string(v) for k, v in c.metadata.items())
-    return _record(OP_CHANNEL, _U16.pack(c.id) + _U16.pack(c.schema_id) + _string(c.topic) + _string(c.message_encoding)
-                   + _U32.pack(len(meta)) + meta)
+    return _record(
+        OP_CHANNEL,
+        _U16.pack(c.id)
+        + _U16.pack(c.schema_id)
+        + _string(c.topic)
+        + _string(c.message_encoding)
+        + _U32.pack(len(meta))
+        + meta,
+    )
 
 
 def sound_prefix(m: McapMap, buf) -> tuple[int, int, set[int], set[int]]:
@@ -89,7 +99,11 @@ def sound_prefix(m: McapMap, buf) -> tuple[int, int, set[int], set[int]]:
             schemas |= inner_s
             channels |= inner_c
             j = i + 1
-            while j < len(records) and records[j].op == OP_MESSAGE_INDEX and records[j].start < chunk.index_end:
+            while (
+                j < len(records)
+                and records[j].op == OP_MESSAGE_INDEX
+                and records[j].start < chunk.index_end
+            ):
                 j += 1
             end = chunk.index_end
             i = j
@@ -106,7 +120,9 @@ def sound_prefix(m: McapMap, buf) -> tuple[int, int, set[int], set[int]]:
 class Rebuilder:
     """Writes the records after the kept prefix, then the summary, to ``out`` (a binary file at ``at``)."""
 
-    def __init__(self, m: McapMap, buf, out, at: int, kept: int, schemas: set[int], channels: set[int]):
+    def __init__(
+        self, m: McapMap, buf, out, at: int, kept: int, schemas: set[int], channels: set[int]
+    ):
         self.m, self.buf, self.out, self.pos = m, buf, out, at
         self.schemas_done, self.channels_done = set(schemas), set(channels)
         self.chunk_indexes: list[bytes] = []
@@ -138,20 +154,44 @@ class Rebuilder:
                 self.counts[cid] = self.counts.get(cid, 0) + len(entries)
                 for t, _o in entries:
                     self._time(t)
-            self.chunk_indexes.append(self._chunk_index(
-                chunk.start_time, chunk.end_time, r.start, r.end - r.start, chunk.index_offsets,
-                chunk.index_end - r.end, chunk.compression, chunk.compressed_size, chunk.uncompressed_size))
+            self.chunk_indexes.append(
+                self._chunk_index(
+                    chunk.start_time,
+                    chunk.end_time,
+                    r.start,
+                    r.end - r.start,
+                    chunk.index_offsets,
+                    chunk.index_end - r.end,
+                    chunk.compression,
+                    chunk.compressed_size,
+                    chunk.uncompressed_size,
+                )
+            )
         elif r.op == OP_METADATA:
             (n,) = _U32.unpack_from(self.buf, r.start + 9)
-            name = bytes(self.buf[r.start + 13:r.start + 13 + n]).decode("utf-8")
+            name = bytes(self.buf[r.start + 13 : r.start + 13 + n]).decode("utf-8")
             self.metadata.append((r.start, r.end - r.start, name))
 
     @staticmethod
-    def _chunk_index(start_time, end_time, offset, length, index_offsets, index_length, compression, csize, usize):
-        offsets = b"".join(_U16.pack(c) + _U64.pack(o) for c, o in sorted(index_offsets.items(), key=lambda x: x[1]))
-        return (_U64.pack(start_time) + _U64.pack(end_time) + _U64.pack(offset) + _U64.pack(length)
-                + _U32.pack(len(offsets)) + offsets + _U64.pack(index_length) + _string(compression)
-                + _U64.pack(csize) + _U64.pack(usize))
+    def _chunk_index(
+        start_time, end_time, offset, length, index_offsets, index_length, compression, csize, usize
+    ):
+        offsets = b"".join(
+            _U16.pack(c) + _U64.pack(o)
+            for c, o in sorted(index_offsets.items(), key=lambda x: x[1])
+        )
+        return (
+            _U64.pack(start_time)
+            + _U64.pack(end_time)
+            + _U64.pack(offset)
+            + _U64.pack(length)
+            + _U32.pack(len(offsets))
+            + offsets
+            + _U64.pack(index_length)
+            + _string(compression)
+            + _U64.pack(csize)
+            + _U64.pack(usize)
+        )
 
     # -- records after the prefix --------------------------------------------------------------
     def add(self, records: list[Record]) -> None:
@@ -168,10 +208,16 @@ class Rebuilder:
                 self._message(buf, r.start, r.end)
             elif r.op in (OP_METADATA, OP_ATTACHMENT):
                 self.flush()
-                at = self._write(bytes(buf[r.start:r.end]))
+                at = self._write(bytes(buf[r.start : r.end]))
                 if r.op == OP_METADATA:
                     (n,) = _U32.unpack_from(buf, r.start + 9)
-                    self.metadata.append((at, r.end - r.start, bytes(buf[r.start + 13:r.start + 13 + n]).decode("utf-8")))
+                    self.metadata.append(
+                        (
+                            at,
+                            r.end - r.start,
+                            bytes(buf[r.start + 13 : r.start + 13 + n]).decode("utf-8"),
+                        )
+                    )
             # schemas and channels are written before their first message; message indexes anew
 
     def _message(self, data, start: int, end: int) -> None:
@@ -179,7 +225,11 @@ class Rebuilder:
         log_time = _U64.unpack_from(data, start + 9 + 6)[0]
         if cid not in self.channels_done:
             channel = self.m.channels.get(cid)
-            schema = self.m.schemas.get(channel.schema_id) if channel is not None and channel.schema_id else None
+            schema = (
+                self.m.schemas.get(channel.schema_id)
+                if channel is not None and channel.schema_id
+                else None
+            )
             if channel is None or (channel.schema_id and schema is None):
                 self.orphans[cid] = self.orphans.get(cid, 0) + 1
                 return
@@ -203,16 +253,40 @@ class Rebuilder:
         if not records:
             return
         t0, t1 = self._times or (0, 0)
-        body = (_U64.pack(t0) + _U64.pack(t1) + _U64.pack(len(records)) + _U32.pack(zlib.crc32(records))
-                + _string("") + _U64.pack(len(records)) + records)
+        body = (
+            _U64.pack(t0)
+            + _U64.pack(t1)
+            + _U64.pack(len(records))
+            + _U32.pack(zlib.crc32(records))
+            + _string("")
+            + _U64.pack(len(records))
+            + records
+        )
         start = self._write(_record(OP_CHUNK, body))
         chunk_end = self.pos
         offsets = {}
         for cid, entries in self._index.items():
-            offsets[cid] = self._write(_record(OP_MESSAGE_INDEX, _U16.pack(cid) + _U32.pack(16 * len(entries))
-                                               + b"".join(_U64.pack(t) + _U64.pack(o) for t, o in entries)))
-        self.chunk_indexes.append(self._chunk_index(t0, t1, start, chunk_end - start, offsets, self.pos - chunk_end,
-                                                    "", len(records), len(records)))
+            offsets[cid] = self._write(
+                _record(
+                    OP_MESSAGE_INDEX,
+                    _U16.pack(cid)
+                    + _U32.pack(16 * len(entries))
+                    + b"".join(_U64.pack(t) + _U64.pack(o) for t, o in entries),
+                )
+            )
+        self.chunk_indexes.append(
+            self._chunk_index(
+                t0,
+                t1,
+                start,
+                chunk_end - start,
+                offsets,
+                self.pos - chunk_end,
+                "",
+                len(records),
+                len(records),
+            )
+        )
         self._body = BytesIO()
         self._index = {}
         self._times = None
@@ -233,20 +307,40 @@ class Rebuilder:
                 groups.append((op, at, self.pos - at))
 
         m = self.m
-        group(OP_SCHEMA, [schema_record(m.schemas[i]) for i in sorted(self.schemas_done) if i in m.schemas])
-        group(OP_CHANNEL, [channel_record(m.channels[i]) for i in sorted(self.channels_done) if i in m.channels])
+        group(
+            OP_SCHEMA,
+            [schema_record(m.schemas[i]) for i in sorted(self.schemas_done) if i in m.schemas],
+        )
+        group(
+            OP_CHANNEL,
+            [channel_record(m.channels[i]) for i in sorted(self.channels_done) if i in m.channels],
+        )
         group(OP_CHUNK_INDEX, [_record(OP_CHUNK_INDEX, c) for c in self.chunk_indexes])
-        group(OP_METADATA_INDEX, [_record(OP_METADATA_INDEX, _U64.pack(o) + _U64.pack(n) + _string(name))
-                                  for o, n, name in self.metadata])
+        group(
+            OP_METADATA_INDEX,
+            [
+                _record(OP_METADATA_INDEX, _U64.pack(o) + _U64.pack(n) + _string(name))
+                for o, n, name in self.metadata
+            ],
+        )
         counts = {c: n for c, n in self.counts.items() if c in self.channels_done}
-        stats = (_U64.pack(sum(counts.values())) + _U16.pack(len(self.schemas_done)) + _U32.pack(len(self.channels_done))
-                 + _U32.pack(0) + _U32.pack(len(self.metadata)) + _U32.pack(len(self.chunk_indexes))
-                 + _U64.pack(self.start_time or 0) + _U64.pack(self.end_time or 0)
-                 + _U32.pack(10 * len(counts)) + b"".join(_U16.pack(c) + _U64.pack(n) for c, n in sorted(counts.items())))
+        stats = (
+            _U64.pack(sum(counts.values()))
+            + _U16.pack(len(self.schemas_done))
+            + _U32.pack(len(self.channels_done))
+            + _U32.pack(0)
+            + _U32.pack(len(self.metadata))
+            + _U32.pack(len(self.chunk_indexes))
+            + _U64.pack(self.start_time or 0)
+            + _U64.pack(self.end_time or 0)
+            + _U32.pack(10 * len(counts))
+            + b"".join(_U16.pack(c) + _U64.pack(n) for c, n in sorted(counts.items()))
+        )
         group(OP_STATISTICS, [_record(OP_STATISTICS, stats)])
         offsets_start = self.pos
         for op, at, n in groups:
             self._write(_record(OP_SUMMARY_OFFSET, bytes([op]) + _U64.pack(at) + _U64.pack(n)))
-        self._write(_record(OP_FOOTER, _U64.pack(summary_start) + _U64.pack(offsets_start) + _U32.pack(0)))
+        self._write(
+            _record(OP_FOOTER, _U64.pack(summary_start) + _U64.pack(offsets_start) + _U32.pack(0))
+        )
         self._write(MCAP_MAGIC)
-

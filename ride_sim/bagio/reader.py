@@ -15,8 +15,14 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ride_sim.core.errors import ConfigError
-from ride_sim.wire.joint_states import (ARRAY_TYPES, JOINT_TRAJECTORY, JointStates, concatenate_joint_states, decode_joint_states,
-                           decode_trajectory_blocks)
+from ride_sim.wire.joint_states import (
+    ARRAY_TYPES,
+    JOINT_TRAJECTORY,
+    JointStates,
+    concatenate_joint_states,
+    decode_joint_states,
+    decode_trajectory_blocks,
+)
 from ride_sim.bagio.layout import STORAGE_SUFFIX
 from ride_sim.bagio.salvage import Salvage, storage_files
 from ride_sim.bagio.salvage import salvage as salvage_bag
@@ -50,11 +56,17 @@ class BagDamagedError(ConfigError):
         self.problems = list(problems)
         self.counts = dict(counts)
         total = sum(self.counts.values())
-        readable = (f"{total} messages on {len(self.counts)} topics readable" if total
-                    else "no messages readable")
-        super().__init__(f"damaged bag: {self.problems[0] if self.problems else 'unreadable'}; "
-                         f"{readable} (`ride-sim bag repair` makes it read in full, keeping all that is readable; "
-                         "BagReader(path, salvage=True) reads them)", source=str(path))
+        readable = (
+            f"{total} messages on {len(self.counts)} topics readable"
+            if total
+            else "no messages readable"
+        )
+        super().__init__(
+            f"damaged bag: {self.problems[0] if self.problems else 'unreadable'}; "
+            f"{readable} (`ride-sim bag repair` makes it read in full, keeping all that is readable; "
+            "BagReader(path, salvage=True) reads them)",
+            source=str(path),
+        )
 
 
 class BagReader:
@@ -79,13 +91,17 @@ class BagReader:
             raise ConfigError("no such bag", source=str(self.path))
         if self.path.is_file():
             if self.path.suffix not in STORAGE_SUFFIX:
-                raise ConfigError("not a rosbag2 bag (expected a bag folder, a .mcap or a .db3 file)",
-                                  source=str(self.path))
+                raise ConfigError(
+                    "not a rosbag2 bag (expected a bag folder, a .mcap or a .db3 file)",
+                    source=str(self.path),
+                )
         else:
             has_meta = (self.path / "metadata.yaml").is_file()
             if not has_meta and not storage_files(self.path):
-                raise ConfigError("not a rosbag2 bag (no metadata.yaml, no .mcap or .db3 file)",
-                                  source=str(self.path))
+                raise ConfigError(
+                    "not a rosbag2 bag (no metadata.yaml, no .mcap or .db3 file)",
+                    source=str(self.path),
+                )
         files = storage_files(self.path)
         self.storage = STORAGE_SUFFIX.get(files[0].suffix, "unknown") if files else "unknown"
 
@@ -132,7 +148,9 @@ class BagReader:
         if self._reader is not None:
             for conn in self._reader.connections:
                 prev = out.get(conn.topic)
-                out[conn.topic] = TopicInfo(conn.topic, conn.msgtype, conn.msgcount + (prev.count if prev else 0))
+                out[conn.topic] = TopicInfo(
+                    conn.topic, conn.msgtype, conn.msgcount + (prev.count if prev else 0)
+                )
         else:
             counts = self._salvaged.counts()
             for topic, msgtype, _def in self._salvaged.connections.values():
@@ -152,8 +170,10 @@ class BagReader:
     def _topic(self, topic: str) -> TopicInfo:
         topics = self.topics
         if topic not in topics:
-            raise ConfigError(f"no topic '{topic}' in the bag (topics: {', '.join(topics) or 'none'})",
-                              source=str(self.path))
+            raise ConfigError(
+                f"no topic '{topic}' in the bag (topics: {', '.join(topics) or 'none'})",
+                source=str(self.path),
+            )
         return topics[topic]
 
     # -- messages ------------------------------------------------------------------------------
@@ -175,8 +195,13 @@ class BagReader:
             except Exception as exc:  # noqa: BLE001 - rosbags/apsw errors on corrupt data
                 salvaged = salvage_bag(self.path)
                 raise BagDamagedError(
-                    self.path, [f"reading stopped after {yielded} messages ({' '.join(str(exc).split())})",
-                                *salvaged.problems], salvaged.counts()) from None
+                    self.path,
+                    [
+                        f"reading stopped after {yielded} messages ({' '.join(str(exc).split())})",
+                        *salvaged.problems,
+                    ],
+                    salvaged.counts(),
+                ) from None
         else:
             conns = self._salvaged.connections
             for raw in self._salvaged.messages:
@@ -184,7 +209,9 @@ class BagReader:
                 if conn is not None and (wanted is None or conn[0] in wanted):
                     yield BagMessage(conn[0], conn[1], raw.timestamp_ns, raw.data)
 
-    def messages(self, topics: Iterable[str] | None = None, *, raw: bool = True) -> Iterator[BagMessage]:
+    def messages(
+        self, topics: Iterable[str] | None = None, *, raw: bool = True
+    ) -> Iterator[BagMessage]:
         """Messages of ``topics`` (default all); ``raw=False`` deserialises them (rosbags)."""
         if raw:
             yield from self.raw_messages(topics)
@@ -199,8 +226,10 @@ class BagReader:
         try:
             return self._typestore.deserialize_cdr(raw_bytes, msgtype)
         except Exception as exc:  # noqa: BLE001 - rosbags raises several types for bad CDR
-            raise ConfigError(f"cannot deserialise a {msgtype} message: {' '.join(str(exc).split())}",
-                              source=str(self.path)) from None
+            raise ConfigError(
+                f"cannot deserialise a {msgtype} message: {' '.join(str(exc).split())}",
+                source=str(self.path),
+            ) from None
 
     def _register(self, msgtype: str) -> None:
         from rosbags.typesys import get_types_from_msg
@@ -215,8 +244,10 @@ class BagReader:
                 if ctype == msgtype and cdef:
                     msgdef = cdef
         if not msgdef or msgdef.startswith("=" * 80 + "\nIDL: "):
-            raise ConfigError(f"message type '{msgtype}' is unknown and the bag has no .msg definition for it",
-                              source=str(self.path))
+            raise ConfigError(
+                f"message type '{msgtype}' is unknown and the bag has no .msg definition for it",
+                source=str(self.path),
+            )
         if not self._own_typestore:
             self._typestore = new_typestore()
             self._own_typestore = True
@@ -232,10 +263,18 @@ class BagReader:
         Joint names must be the same in every message. Decoded chunk by chunk
         (:meth:`iter_joint_states`), so the reader holds the arrays and one chunk of bytes.
         """
-        return concatenate_joint_states([chunk for _topic, chunk in self.iter_joint_states([topic], stamps=stamps)])
+        return concatenate_joint_states(
+            [chunk for _topic, chunk in self.iter_joint_states([topic], stamps=stamps)]
+        )
 
-    def iter_joint_states(self, topics: Iterable[str], *, chunk_messages: int = CHUNK_MESSAGES,
-                          stamps: str = "header", skip_corrupt: bool = False) -> JointStateStream:
+    def iter_joint_states(
+        self,
+        topics: Iterable[str],
+        *,
+        chunk_messages: int = CHUNK_MESSAGES,
+        stamps: str = "header",
+        skip_corrupt: bool = False,
+    ) -> JointStateStream:
         """JointState (or JointTrajectory block) topics read in one pass, as ``(topic, JointStates)``
         of at most ``chunk_messages`` messages.
 
@@ -246,7 +285,9 @@ class BagReader:
         differ from the topic's first good message, is left out (and counted in the stream's
         ``left_out``) instead of raising; a topic with no good message at all still raises.
         """
-        return JointStateStream(self, topics, chunk_messages=chunk_messages, stamps=stamps, skip_corrupt=skip_corrupt)
+        return JointStateStream(
+            self, topics, chunk_messages=chunk_messages, stamps=stamps, skip_corrupt=skip_corrupt
+        )
 
     # -- lifetime ------------------------------------------------------------------------------
     def close(self) -> None:
@@ -262,7 +303,9 @@ class BagReader:
 
     def __repr__(self) -> str:
         state = "complete" if self.complete else "salvaged"
-        return f"BagReader({str(self.path)!r}, {self.storage}, {self.message_count} messages, {state})"
+        return (
+            f"BagReader({str(self.path)!r}, {self.storage}, {self.message_count} messages, {state})"
+        )
 
 
 class _TopicDecoder:
@@ -287,8 +330,10 @@ class _TopicDecoder:
         try:
             chunk = decode_joint_states(raws, source=self.source, first_index=first)
             if self.names is not None and chunk.names != self.names:
-                raise ConfigError(f"joint names change at message {first}: {chunk.names} after {self.names}",
-                                  source=self.source)
+                raise ConfigError(
+                    f"joint names change at message {first}: {chunk.names} after {self.names}",
+                    source=self.source,
+                )
             kept = None
         except ConfigError as exc:
             if not self.skip_corrupt:
@@ -304,20 +349,27 @@ class _TopicDecoder:
             chunk = chunk._replace(stamps_s=(times if kept is None else times[kept]) * 1e-9)
         return chunk
 
-    def _decode_blocks(self, raws: list[bytes], times_ns: list[int], first: int) -> JointStates | None:
+    def _decode_blocks(
+        self, raws: list[bytes], times_ns: list[int], first: int
+    ) -> JointStates | None:
         """JointTrajectory blocks: one row per point (decode_trajectory_blocks)."""
         times = times_ns if self.bag_stamps else None
         try:
-            chunk, kept = decode_trajectory_blocks(raws, source=self.source, first_index=first, times_ns=times)
+            chunk, kept = decode_trajectory_blocks(
+                raws, source=self.source, first_index=first, times_ns=times
+            )
             if self.names is not None and raws and chunk.names != self.names:
-                raise ConfigError(f"joint names change at message {first}: {chunk.names} after {self.names}",
-                                  source=self.source)
+                raise ConfigError(
+                    f"joint names change at message {first}: {chunk.names} after {self.names}",
+                    source=self.source,
+                )
         except ConfigError as exc:
             if not self.skip_corrupt:
                 raise
             self.first_error = self.first_error or exc
-            chunk, kept = decode_trajectory_blocks(raws, source=self.source, first_index=first, times_ns=times,
-                                                   skip_corrupt=True)
+            chunk, kept = decode_trajectory_blocks(
+                raws, source=self.source, first_index=first, times_ns=times, skip_corrupt=True
+            )
             if self.names is not None and kept and chunk.names != self.names:
                 kept = []  # a whole chunk of other names (the first good block decides)
             self.left_out += len(raws) - len(kept)
@@ -349,23 +401,45 @@ class JointStateStream:
     chunks; afterwards ``messages`` and ``left_out`` say per topic how many messages were read and
     how many of them were left out as corrupt."""
 
-    def __init__(self, reader: BagReader, topics: Iterable[str], *, chunk_messages: int, stamps: str,
-                 skip_corrupt: bool):
+    def __init__(
+        self,
+        reader: BagReader,
+        topics: Iterable[str],
+        *,
+        chunk_messages: int,
+        stamps: str,
+        skip_corrupt: bool,
+    ):
         self.topics = list(dict.fromkeys(topics))
         for topic in self.topics:
             info = reader._topic(topic)
             if info.msgtype not in ARRAY_TYPES:
-                raise ConfigError(f"topic '{topic}' is {info.msgtype}, not {' or '.join(ARRAY_TYPES)}",
-                                  source=str(reader.path))
+                raise ConfigError(
+                    f"topic '{topic}' is {info.msgtype}, not {' or '.join(ARRAY_TYPES)}",
+                    source=str(reader.path),
+                )
         if stamps not in ("header", "bag"):
-            raise ConfigError(f"stamps must be 'header' or 'bag', got '{stamps}'", source="argument")
-        if isinstance(chunk_messages, bool) or not isinstance(chunk_messages, int) or chunk_messages < 1:
-            raise ConfigError(f"chunk_messages must be a whole number >= 1, got {chunk_messages!r}",
-                              source="argument", key="chunk_messages")
+            raise ConfigError(
+                f"stamps must be 'header' or 'bag', got '{stamps}'", source="argument"
+            )
+        if (
+            isinstance(chunk_messages, bool)
+            or not isinstance(chunk_messages, int)
+            or chunk_messages < 1
+        ):
+            raise ConfigError(
+                f"chunk_messages must be a whole number >= 1, got {chunk_messages!r}",
+                source="argument",
+                key="chunk_messages",
+            )
         self._reader = reader
         self._chunk = chunk_messages
-        self._decoders = {t: _TopicDecoder(t, f"{reader.path}:{t}", stamps, skip_corrupt, reader._topic(t).msgtype)
-                          for t in self.topics}
+        self._decoders = {
+            t: _TopicDecoder(
+                t, f"{reader.path}:{t}", stamps, skip_corrupt, reader._topic(t).msgtype
+            )
+            for t in self.topics
+        }
 
     @property
     def messages(self) -> dict[str, int]:
@@ -396,7 +470,9 @@ class JointStateStream:
                 raise decoder.first_error  # not one good message on the topic
 
 
-def read_joint_states(path: str | os.PathLike, topic: str, *, stamps: str = "header") -> JointStates:
+def read_joint_states(
+    path: str | os.PathLike, topic: str, *, stamps: str = "header"
+) -> JointStates:
     """:meth:`BagReader.read_joint_states` of one bag, opened and closed here."""
     with BagReader(path) as bag:
         return bag.read_joint_states(topic, stamps=stamps)

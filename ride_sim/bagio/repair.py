@@ -105,15 +105,24 @@ def _opens(path: Path) -> tuple[bool, dict[str, int]]:
 
 def _qos_v9(profiles) -> list[dict]:
     """rosbags Qos objects as rosbag2 version 9 metadata writes them."""
+
     def time(t) -> dict:
         return {"sec": int(t.sec), "nsec": int(t.nsec)}
 
-    return [{
-        "history": q.history.name.lower(), "depth": int(q.depth), "reliability": q.reliability.name.lower(),
-        "durability": q.durability.name.lower(), "deadline": time(q.deadline), "lifespan": time(q.lifespan),
-        "liveliness": q.liveliness.name.lower(), "liveliness_lease_duration": time(q.liveliness_lease_duration),
-        "avoid_ros_namespace_conventions": bool(q.avoid_ros_namespace_conventions),
-    } for q in profiles]
+    return [
+        {
+            "history": q.history.name.lower(),
+            "depth": int(q.depth),
+            "reliability": q.reliability.name.lower(),
+            "durability": q.durability.name.lower(),
+            "deadline": time(q.deadline),
+            "lifespan": time(q.lifespan),
+            "liveliness": q.liveliness.name.lower(),
+            "liveliness_lease_duration": time(q.liveliness_lease_duration),
+            "avoid_ros_namespace_conventions": bool(q.avoid_ros_namespace_conventions),
+        }
+        for q in profiles
+    ]
 
 
 def repair(path: str | os.PathLike, *, dry_run: bool = False) -> RepairResult:
@@ -128,17 +137,24 @@ def repair(path: str | os.PathLike, *, dry_run: bool = False) -> RepairResult:
     if not path.exists():
         raise ConfigError("no such bag", source=str(path))
     if not path.is_dir():
-        raise ConfigError("not a bag folder (repair takes the folder that holds metadata.yaml and the "
-                          "storage files)", source=str(path))
+        raise ConfigError(
+            "not a bag folder (repair takes the folder that holds metadata.yaml and the "
+            "storage files)",
+            source=str(path),
+        )
     try:
         files = storage_files(path)
     except OSError as exc:
-        raise ConfigError(f"cannot read the bag folder ({exc.strerror or exc})", source=str(path)) from None
+        raise ConfigError(
+            f"cannot read the bag folder ({exc.strerror or exc})", source=str(path)
+        ) from None
     if not files:
         raise ConfigError("not a rosbag2 bag (no .mcap or .db3 file)", source=str(path))
     storages = {STORAGE_SUFFIX[f.suffix] for f in files}
     if len(storages) > 1:
-        raise ConfigError("holds both .mcap and .db3 files; a bag has one storage", source=str(path))
+        raise ConfigError(
+            "holds both .mcap and .db3 files; a bag has one storage", source=str(path)
+        )
     storage = storages.pop()
 
     opens, counts = _opens(path)
@@ -157,8 +173,10 @@ def repair(path: str | os.PathLike, *, dry_run: bool = False) -> RepairResult:
     start_ns, end_ns, total = None, None, 0
     for file in files:
         if not os.access(file, os.R_OK | (0 if dry_run else os.W_OK)):
-            raise ConfigError("cannot repair: the file is not " + ("readable" if dry_run else "writable"),
-                              source=str(file))
+            raise ConfigError(
+                "cannot repair: the file is not " + ("readable" if dry_run else "writable"),
+                source=str(file),
+            )
         if storage == "mcap":
             m = maps[file]
             if not m.is_mcap:
@@ -190,13 +208,19 @@ def repair(path: str | os.PathLike, *, dry_run: bool = False) -> RepairResult:
             n_file = 0
             for conn in reader.connections:
                 key = (conn.topic, conn.msgtype)
-                entry = topics.setdefault(key, {
-                    "topic_metadata": {
-                        "name": conn.topic, "type": conn.msgtype,
-                        "serialization_format": conn.ext.serialization_format or "cdr",
-                        "offered_qos_profiles": _qos_v9(conn.ext.offered_qos_profiles),
-                        "type_description_hash": conn.digest or _type_hash(conn.msgtype)},
-                    "message_count": 0})
+                entry = topics.setdefault(
+                    key,
+                    {
+                        "topic_metadata": {
+                            "name": conn.topic,
+                            "type": conn.msgtype,
+                            "serialization_format": conn.ext.serialization_format or "cdr",
+                            "offered_qos_profiles": _qos_v9(conn.ext.offered_qos_profiles),
+                            "type_description_hash": conn.digest or _type_hash(conn.msgtype),
+                        },
+                        "message_count": 0,
+                    },
+                )
                 entry["message_count"] += conn.msgcount
                 n_file += conn.msgcount
             if n_file:
@@ -206,8 +230,14 @@ def repair(path: str | os.PathLike, *, dry_run: bool = False) -> RepairResult:
             else:
                 first = last = 0
             total += n_file
-            file_infos.append({"path": file.name, "starting_time": {"nanoseconds_since_epoch": int(first)},
-                               "duration": {"nanoseconds": int(last - first)}, "message_count": int(n_file)})
+            file_infos.append(
+                {
+                    "path": file.name,
+                    "starting_time": {"nanoseconds_since_epoch": int(first)},
+                    "duration": {"nanoseconds": int(last - first)},
+                    "message_count": int(n_file),
+                }
+            )
         finally:
             reader.close()
 
@@ -219,18 +249,22 @@ def repair(path: str | os.PathLike, *, dry_run: bool = False) -> RepairResult:
         return result
     custom = _old_custom_data(path)
     custom[REPAIRED_KEY] = "metadata.yaml rebuilt from the storage by ride-sim bag repair"
-    metadata = {"rosbag2_bagfile_information": {
-        "version": 9, "storage_identifier": storage,
-        "relative_file_paths": [f["path"] for f in file_infos],
-        "duration": {"nanoseconds": int((end_ns or 0) - (start_ns or 0))},
-        "starting_time": {"nanoseconds_since_epoch": int(start_ns or 0)},
-        "message_count": int(total),
-        "topics_with_message_count": list(topics.values()),
-        "compression_format": "", "compression_mode": "",
-        "files": file_infos,
-        "custom_data": custom,
-        "ros_distro": "rosbags",
-    }}
+    metadata = {
+        "rosbag2_bagfile_information": {
+            "version": 9,
+            "storage_identifier": storage,
+            "relative_file_paths": [f["path"] for f in file_infos],
+            "duration": {"nanoseconds": int((end_ns or 0) - (start_ns or 0))},
+            "starting_time": {"nanoseconds_since_epoch": int(start_ns or 0)},
+            "message_count": int(total),
+            "topics_with_message_count": list(topics.values()),
+            "compression_format": "",
+            "compression_mode": "",
+            "files": file_infos,
+            "custom_data": custom,
+            "ros_distro": "rosbags",
+        }
+    }
     _write_metadata(path, metadata)
     remove_reserve(path)
     result.actions.append("wrote metadata.yaml")
@@ -244,8 +278,10 @@ def repair(path: str | os.PathLike, *, dry_run: bool = False) -> RepairResult:
             result.readable = False
             result.problems.append(problem)
     if listed is not None and listed > result.message_count:
-        result.problems.append(f"{listed - result.message_count} of the {listed} messages the old metadata.yaml "
-                               "listed are lost")
+        result.problems.append(
+            f"{listed - result.message_count} of the {listed} messages the old metadata.yaml "
+            "listed are lost"
+        )
     return result
 
 
@@ -316,8 +352,10 @@ def _repair_mcap_file(m, result: RepairResult, dry_run: bool) -> None:
         keep, kept_records, schemas, channels = sound_prefix(m, buf)
         tail_only = all(a >= keep for a, _b in m.damage)
         if dry_run:
-            result.actions.append(f"rewrite {name} from byte {keep} on with a complete index"
-                                  + (f", leaving out {len(m.damage)} damaged byte range(s)" if m.damage else ""))
+            result.actions.append(
+                f"rewrite {name} from byte {keep} on with a complete index"
+                + (f", leaving out {len(m.damage)} damaged byte range(s)" if m.damage else "")
+            )
             return
         records = m.records[kept_records:]
         tmp = file.with_name(f".{name}.repair-tmp")
@@ -331,8 +369,14 @@ def _repair_mcap_file(m, result: RepairResult, dry_run: bool) -> None:
                 os.fsync(out.fileno())
         except OSError as exc:
             tmp.unlink(missing_ok=True)
-            if exc.errno not in (errno.ENOSPC, errno.EDQUOT) or not tail_only or m.size - keep > IN_PLACE_MAX:
-                result.problems.append(f"{name}: cannot be rewritten ({exc.strerror or exc}); left as it was")
+            if (
+                exc.errno not in (errno.ENOSPC, errno.EDQUOT)
+                or not tail_only
+                or m.size - keep > IN_PLACE_MAX
+            ):
+                result.problems.append(
+                    f"{name}: cannot be rewritten ({exc.strerror or exc}); left as it was"
+                )
                 return
             _in_place(m, buf, keep, kept_records, schemas, channels, result)
             return
@@ -357,8 +401,10 @@ def _repair_mcap_file(m, result: RepairResult, dry_run: bool) -> None:
 
 def _orphans(name: str, rebuilt, result: RepairResult) -> None:
     for cid, n in sorted(rebuilt.orphans.items()):
-        result.problems.append(f"{name}: {n} messages of channel {cid} left out (its channel or schema record "
-                               "was in the damaged bytes)")
+        result.problems.append(
+            f"{name}: {n} messages of channel {cid} left out (its channel or schema record "
+            "was in the damaged bytes)"
+        )
 
 
 def _keep_tail(file: Path, buf, start: int, end: int, result: RepairResult) -> Path | None:
@@ -371,13 +417,17 @@ def _keep_tail(file: Path, buf, start: int, end: int, result: RepairResult) -> P
             os.fsync(handle.fileno())
     except OSError as exc:
         side.unlink(missing_ok=True)
-        result.problems.append(f"{file.name}: its old bytes {start}-{end} could not be kept ({exc.strerror or exc})")
+        result.problems.append(
+            f"{file.name}: its old bytes {start}-{end} could not be kept ({exc.strerror or exc})"
+        )
         return None
     result.kept_aside.append(side)
     return side
 
 
-def _in_place(m, buf, keep: int, kept_records: int, schemas, channels, result: RepairResult) -> None:
+def _in_place(
+    m, buf, keep: int, kept_records: int, schemas, channels, result: RepairResult
+) -> None:
     """No room for a copy (a full disk): the sound prefix stays where it is, and only what follows
     it is written anew (from memory: at most IN_PLACE_MAX), after its old bytes were kept aside."""
     from io import BytesIO
@@ -417,7 +467,13 @@ def _fsync_dir(folder: Path) -> None:
 
 
 def _size(n: int) -> str:
-    return f"{n} bytes" if n < 10_000 else f"{n / 1024:.0f} KiB" if n < 10_000_000 else f"{n / 2**20:.0f} MiB"
+    return (
+        f"{n} bytes"
+        if n < 10_000
+        else f"{n / 1024:.0f} KiB"
+        if n < 10_000_000
+        else f"{n / 2**20:.0f} MiB"
+    )
 
 
 def _rebuilt(path: Path) -> bool:
@@ -450,7 +506,9 @@ def _write_metadata(path: Path, metadata: dict) -> None:
         os.replace(tmp, target)
     except OSError as exc:
         tmp.unlink(missing_ok=True)
-        raise ConfigError(f"cannot write metadata.yaml ({exc.strerror or exc})", source=str(path)) from None
+        raise ConfigError(
+            f"cannot write metadata.yaml ({exc.strerror or exc})", source=str(path)
+        ) from None
 
 
 def ensure_bag_readable(bag: str | os.PathLike) -> tuple[bool, str]:
@@ -468,8 +526,10 @@ def ensure_bag_readable(bag: str | os.PathLike) -> tuple[bool, str]:
     if opens and not (path / RESERVE_NAME).exists():
         if not _rebuilt(path):
             return False, "finalised"
-        return True, (f"readable, rebuilt from its storage when its writer stopped "
-                      f"({sum(counts.values())} messages on {len(counts)} topics)")
+        return True, (
+            f"readable, rebuilt from its storage when its writer stopped "
+            f"({sum(counts.values())} messages on {len(counts)} topics)"
+        )
     try:
         result = repair(path)
     except ConfigError as exc:

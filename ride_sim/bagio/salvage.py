@@ -19,7 +19,13 @@ from pathlib import Path
 from typing import NamedTuple
 
 from ride_sim.bagio.layout import STORAGE_SUFFIX
-from ride_sim.bagio.mcap_map import MCAP_MAGIC, McapMap, describe_damage, iter_map_messages, map_mcap  # noqa: F401 (MCAP_MAGIC: public here)
+from ride_sim.bagio.mcap_map import (
+    MCAP_MAGIC,  # noqa: F401 (public here)
+    McapMap,
+    describe_damage,
+    iter_map_messages,
+    map_mcap,
+)
 
 
 class RawMessage(NamedTuple):
@@ -50,6 +56,7 @@ class Salvage:
 # MCAP
 # --------------------------------------------------------------------------------------------
 
+
 def scan_mcap(path: Path, out: Salvage | None = None, id_offset: int = 0) -> McapMap:
     """Map an MCAP file however it is damaged (:func:`~ride_sim.bagio.mcap_map.map_mcap`); its
     readable messages, channels and schemas go into ``out`` (connection ids offset by
@@ -59,8 +66,14 @@ def scan_mcap(path: Path, out: Salvage | None = None, id_offset: int = 0) -> Mca
         return m
     for cid, channel in m.channels.items():
         schema = m.schemas.get(channel.schema_id)
-        out.connections.setdefault(id_offset + cid, (channel.topic, schema.name if schema else "",
-                                                     schema.data.decode(errors="replace") if schema else ""))
+        out.connections.setdefault(
+            id_offset + cid,
+            (
+                channel.topic,
+                schema.name if schema else "",
+                schema.data.decode(errors="replace") if schema else "",
+            ),
+        )
     for cid, log_time, data in iter_map_messages(m):
         out.messages.append(RawMessage(id_offset + cid, log_time, data))
     out.problems.extend(m.problems)
@@ -73,6 +86,7 @@ def scan_mcap(path: Path, out: Salvage | None = None, id_offset: int = 0) -> Mca
 # --------------------------------------------------------------------------------------------
 # SQLite3
 # --------------------------------------------------------------------------------------------
+
 
 def settle_sqlite(path: Path) -> str | None:
     """Open a SQLite3 bag file read-write once, which rolls back the transaction a killed writer
@@ -128,6 +142,7 @@ def scan_sqlite(path: Path, out: Salvage, id_offset: int) -> None:
 # --------------------------------------------------------------------------------------------
 # A bag folder
 # --------------------------------------------------------------------------------------------
+
 
 def storage_files(path: Path) -> list[Path]:
     """The bag's storage files: those metadata.yaml lists (in its order), then any others."""

@@ -100,22 +100,39 @@ class BagWriter:
     the reason, ``finalised`` stays False) and later calls do nothing but raise it again.
     """
 
-    def __init__(self, path: str | os.PathLike, storage: str = "mcap", overwrite: bool = False, *,
-                 typestore=None, custom_data: Mapping[str, str] | None = None,
-                 reserve_bytes: int = RESERVE_BYTES):
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        storage: str = "mcap",
+        overwrite: bool = False,
+        *,
+        typestore=None,
+        custom_data: Mapping[str, str] | None = None,
+        reserve_bytes: int = RESERVE_BYTES,
+    ):
         from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 
         self.path = Path(path)
         if storage not in STORAGES:
-            raise ConfigError(f"unknown bag storage '{storage}' (choose from {', '.join(STORAGES)})",
-                              source="argument", key="storage")
+            raise ConfigError(
+                f"unknown bag storage '{storage}' (choose from {', '.join(STORAGES)})",
+                source="argument",
+                key="storage",
+            )
         self.storage = storage
         if self.path.exists() or self.path.is_symlink():
             if not overwrite:
-                raise ConfigError("exists already (pass overwrite to replace it)", source=str(self.path))
-            if not self.path.is_dir() or self.path.is_symlink() or not looks_like_bag_folder(self.path):
-                raise ConfigError("exists and is not a bag folder; refusing to replace it",
-                                  source=str(self.path))
+                raise ConfigError(
+                    "exists already (pass overwrite to replace it)", source=str(self.path)
+                )
+            if (
+                not self.path.is_dir()
+                or self.path.is_symlink()
+                or not looks_like_bag_folder(self.path)
+            ):
+                raise ConfigError(
+                    "exists and is not a bag folder; refusing to replace it", source=str(self.path)
+                )
             shutil.rmtree(self.path)
         self._typestore = typestore or default_typestore()
         plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
@@ -135,7 +152,9 @@ class BagWriter:
                 except Exception:  # noqa: BLE001 - the folder goes anyway
                     pass
                 shutil.rmtree(self.path, ignore_errors=True)
-            raise ConfigError(f"cannot create bag ({describe_write_error(exc)})", source=str(self.path)) from None
+            raise ConfigError(
+                f"cannot create bag ({describe_write_error(exc)})", source=str(self.path)
+            ) from None
         self._connections: dict[tuple[str, str], Any] = {}
         self._counts: dict[str, int] = defaultdict(int)
         self._unflushed = 0
@@ -150,8 +169,15 @@ class BagWriter:
         self._error: BagWriteError | None = None
 
     # -- topics --------------------------------------------------------------------------------
-    def add_topic(self, topic: str, msgtype: str, *, qos=None, msgdef: str | None = None,
-                  type_hash: str | None = None) -> None:
+    def add_topic(
+        self,
+        topic: str,
+        msgtype: str,
+        *,
+        qos=None,
+        msgdef: str | None = None,
+        type_hash: str | None = None,
+    ) -> None:
         """Register a topic before its first message (optional: :meth:`write` does it too).
 
         ``qos``: the offered QoS, a ``rosbags.interfaces.Qos`` or a list of them
@@ -164,23 +190,36 @@ class BagWriter:
         if key in self._connections:
             return
         if not topic.startswith("/"):
-            raise ConfigError(f"topic must be absolute (start with '/'), got '{topic}'", source="argument")
+            raise ConfigError(
+                f"topic must be absolute (start with '/'), got '{topic}'", source="argument"
+            )
         if msgdef is None and msgtype not in self._typestore.types:
-            raise ConfigError(f"unknown message type '{msgtype}' (give msgdef= and type_hash=)",
-                              source="argument", key=topic)
+            raise ConfigError(
+                f"unknown message type '{msgtype}' (give msgdef= and type_hash=)",
+                source="argument",
+                key=topic,
+            )
         if msgdef is not None and type_hash is None:
             type_hash = ""
         try:
             connection = self._writer.add_connection(
-                topic, msgtype, typestore=self._typestore, msgdef=msgdef, rihs01=type_hash,
-                serialization_format="cdr", offered_qos_profiles=_qos_list(qos))
+                topic,
+                msgtype,
+                typestore=self._typestore,
+                msgdef=msgdef,
+                rihs01=type_hash,
+                serialization_format="cdr",
+                offered_qos_profiles=_qos_list(qos),
+            )
         except WRITE_ERRORS as exc:
             raise self._fail(exc) from None
         self._connections[key] = connection
         self._counts.setdefault(topic, 0)
 
     # -- messages ------------------------------------------------------------------------------
-    def write(self, topic: str, msgtype: str, timestamp_ns: int, raw_bytes: bytes | bytearray | memoryview) -> None:
+    def write(
+        self, topic: str, msgtype: str, timestamp_ns: int, raw_bytes: bytes | bytearray | memoryview
+    ) -> None:
         """Write one message: exact CDR bytes, bag time ``timestamp_ns`` (int, >= 0)."""
         connection = self._connections.get((topic, msgtype))
         if connection is None:
@@ -189,8 +228,11 @@ class BagWriter:
         if self.closed:
             self._check_open()
         if not isinstance(timestamp_ns, int) or timestamp_ns < 0:
-            raise ConfigError(f"timestamp must be a whole number of ns >= 0, got {timestamp_ns!r}",
-                              source="argument", key=topic)
+            raise ConfigError(
+                f"timestamp must be a whole number of ns >= 0, got {timestamp_ns!r}",
+                source="argument",
+                key=topic,
+            )
         try:
             self._writer.write(connection, timestamp_ns, raw_bytes)
         except WRITE_ERRORS as exc:
@@ -217,7 +259,11 @@ class BagWriter:
         try:
             if self.storage == "mcap":
                 chunk = getattr(storage, "chunk", None)
-                if chunk is not None and getattr(chunk, "msgs", None) and hasattr(storage, "close_chunk"):
+                if (
+                    chunk is not None
+                    and getattr(chunk, "msgs", None)
+                    and hasattr(storage, "close_chunk")
+                ):
                     storage.close_chunk()
                 bio = getattr(storage, "bio", None)
                 if bio is not None:
@@ -284,20 +330,33 @@ class BagWriter:
             result = repair(self.path)
         except Exception as rexc:  # noqa: BLE001 - whatever it is, it goes into the one line
             self.readable = False
-            self.failed = (f"{reason}: the bag stopped after {written} messages and could not "
-                           f"be made readable ({one_line(rexc)}; try `ride-sim bag repair {self.path}` once "
-                           "there is space)")
+            self.failed = (
+                f"{reason}: the bag stopped after {written} messages and could not "
+                f"be made readable ({one_line(rexc)}; try `ride-sim bag repair {self.path}` once "
+                "there is space)"
+            )
         else:
             self.repair_result = result
             self.readable = result.readable
-            self._counts = defaultdict(int, {t: result.counts.get(t, 0) for t in self._counts} | result.counts)
+            self._counts = defaultdict(
+                int, {t: result.counts.get(t, 0) for t in self._counts} | result.counts
+            )
             kept = result.message_count
-            lost = f", the last {written - kept} (not yet on disk) are lost" if written > kept else ""
-            self.failed = (f"{reason}: the bag stopped after {written} messages; the first {kept} are readable"
-                           f"{lost}" if result.readable else
-                           f"{reason}: the bag stopped after {written} messages; {result.line()}")
-        self._error = BagWriteError(f"{self.path}: {self.failed}", path=self.path,
-                                    readable=bool(self.readable), counts=self._counts)
+            lost = (
+                f", the last {written - kept} (not yet on disk) are lost" if written > kept else ""
+            )
+            self.failed = (
+                f"{reason}: the bag stopped after {written} messages; the first {kept} are readable"
+                f"{lost}"
+                if result.readable
+                else f"{reason}: the bag stopped after {written} messages; {result.line()}"
+            )
+        self._error = BagWriteError(
+            f"{self.path}: {self.failed}",
+            path=self.path,
+            readable=bool(self.readable),
+            counts=self._counts,
+        )
         return self._error
 
     def _check_open(self) -> None:

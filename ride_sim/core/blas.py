@@ -11,8 +11,12 @@ from __future__ import annotations
 import ctypes
 
 # the names OpenBLAS builds export: plain, 64-bit-integer, and the scipy-openblas wheels' prefixed ones
-_SETTERS = ("openblas_set_num_threads", "openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
-            "scipy_openblas_set_num_threads64_")
+_SETTERS = (
+    "openblas_set_num_threads",
+    "openblas_set_num_threads64_",
+    "scipy_openblas_set_num_threads",
+    "scipy_openblas_set_num_threads64_",
+)
 
 
 def loaded_openblas() -> list[str]:

@@ -36,8 +36,9 @@ def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
     """
     final = Path(path)
     folder = final.parent
-    fd, name = tempfile.mkstemp(dir=folder if str(folder) else ".", prefix=f".{final.name}.partial-",
-                                suffix=final.suffix)
+    fd, name = tempfile.mkstemp(
+        dir=folder if str(folder) else ".", prefix=f".{final.name}.partial-", suffix=final.suffix
+    )
     os.close(fd)
     tmp = Path(name)
     try:

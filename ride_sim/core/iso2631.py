@@ -181,18 +181,57 @@ class Weighting:
 _RANGE = (0.5, 80.0)
 WEIGHTINGS: Mapping[str, Weighting] = MappingProxyType(
     {
-        "Wk": Weighting("Wk", "vertical (z) seat and body", 0.4, 100.0, 12.5, 12.5, 0.63,
-                        2.37, 0.91, 3.35, 0.91, _RANGE),
-        "Wd": Weighting("Wd", "horizontal (x, y) seat", 0.4, 100.0, 2.0, 2.0, 0.63,
-                        INF, None, INF, None, _RANGE),
-        "Wf": Weighting("Wf", "motion sickness (z)", 0.08, 0.63, INF, 0.25, 0.86,
-                        0.0625, 0.80, 0.10, 0.80, (0.1, 0.5)),
-        "Wc": Weighting("Wc", "seat back x", 0.4, 100.0, 8.0, 8.0, 0.63,
-                        INF, None, INF, None, _RANGE),
-        "We": Weighting("We", "rotational (pitch, roll, yaw)", 0.4, 100.0, 1.0, 1.0, 0.63,
-                        INF, None, INF, None, _RANGE),
-        "Wj": Weighting("Wj", "recumbent head", 0.4, 100.0, INF, INF, None,
-                        3.75, 0.91, 5.32, 0.91, _RANGE),
+        "Wk": Weighting(
+            "Wk",
+            "vertical (z) seat and body",
+            0.4,
+            100.0,
+            12.5,
+            12.5,
+            0.63,
+            2.37,
+            0.91,
+            3.35,
+            0.91,
+            _RANGE,
+        ),
+        "Wd": Weighting(
+            "Wd", "horizontal (x, y) seat", 0.4, 100.0, 2.0, 2.0, 0.63, INF, None, INF, None, _RANGE
+        ),
+        "Wf": Weighting(
+            "Wf",
+            "motion sickness (z)",
+            0.08,
+            0.63,
+            INF,
+            0.25,
+            0.86,
+            0.0625,
+            0.80,
+            0.10,
+            0.80,
+            (0.1, 0.5),
+        ),
+        "Wc": Weighting(
+            "Wc", "seat back x", 0.4, 100.0, 8.0, 8.0, 0.63, INF, None, INF, None, _RANGE
+        ),
+        "We": Weighting(
+            "We",
+            "rotational (pitch, roll, yaw)",
+            0.4,
+            100.0,
+            1.0,
+            1.0,
+            0.63,
+            INF,
+            None,
+            INF,
+            None,
+            _RANGE,
+        ),
+        "Wj": Weighting(
+            "Wj", "recumbent head", 0.4, 100.0, INF, INF, None, 3.75, 0.91, 5.32, 0.91, _RANGE
+        ),
     }
 )
 """ISO 2631-1 Annex A weightings by name. ``range_hz`` is the range the accuracy is checked on."""
@@ -208,8 +247,9 @@ def get_weighting(weighting: str | Weighting, key: str = "weighting") -> Weighti
     if isinstance(weighting, str) and weighting in WEIGHTINGS:
         return WEIGHTINGS[weighting]
     names = ", ".join(WEIGHTINGS)
-    raise ConfigError(f"unknown weighting {weighting!r} (known: {names}, or None)",
-                      source="argument", key=key)
+    raise ConfigError(
+        f"unknown weighting {weighting!r} (known: {names}, or None)", source="argument", key=key
+    )
 
 
 def check_rate(fs_hz: float, key: str = "fs_hz") -> float:
@@ -217,11 +257,13 @@ def check_rate(fs_hz: float, key: str = "fs_hz") -> float:
     try:
         fs = float(fs_hz)
     except (TypeError, ValueError):
-        raise ConfigError(f"sampling rate must be a number, got {fs_hz!r}",
-                          source="argument", key=key) from None
+        raise ConfigError(
+            f"sampling rate must be a number, got {fs_hz!r}", source="argument", key=key
+        ) from None
     if not math.isfinite(fs) or fs <= 0.0:
-        raise ConfigError(f"sampling rate must be positive and finite, got {fs_hz!r}",
-                          source="argument", key=key)
+        raise ConfigError(
+            f"sampling rate must be positive and finite, got {fs_hz!r}", source="argument", key=key
+        )
     return fs
 
 
@@ -230,11 +272,15 @@ def as_signal(x, key: str = "signal") -> np.ndarray:
     try:
         arr = np.asarray(x, dtype=float)
     except (TypeError, ValueError):
-        raise ConfigError("signal must be a real numeric array", source="argument",
-                          key=key) from None
+        raise ConfigError(
+            "signal must be a real numeric array", source="argument", key=key
+        ) from None
     if arr.ndim == 0 or arr.shape[-1] == 0:
-        raise ConfigError(f"signal must have samples along its last axis, got shape {arr.shape}",
-                          source="argument", key=key)
+        raise ConfigError(
+            f"signal must have samples along its last axis, got shape {arr.shape}",
+            source="argument",
+            key=key,
+        )
     if not np.all(np.isfinite(arr)):
         raise ConfigError("signal contains NaN or infinite samples", source="argument", key=key)
     return arr
@@ -302,8 +348,9 @@ def _fit_stage(stage: Stage, fs: float, f: np.ndarray):
     for taps in range(3, _FIT_MAX_TAPS + 1):
         basis = e[:, None] ** np.arange(taps)[None, :] * wt[:, None]
         rhs = target * wt
-        b, *_ = np.linalg.lstsq(np.vstack([basis.real, basis.imag]),
-                                np.concatenate([rhs.real, rhs.imag]), rcond=None)
+        b, *_ = np.linalg.lstsq(
+            np.vstack([basis.real, basis.imag]), np.concatenate([rhs.real, rhs.imag]), rcond=None
+        )
         err = float(np.max(np.abs(np.polyval(b[::-1], e) / target - 1.0)))
         if best is None or err < best[1]:
             best = (b, err)
@@ -369,13 +416,15 @@ def sos_coefficients(weighting: str, fs_hz: float, design: str = "fit") -> np.nd
     w = get_weighting(weighting)
     fs = check_rate(fs_hz)
     if design not in ("fit", "bilinear"):
-        raise ConfigError(f"unknown design {design!r} (fit, bilinear)", source="argument",
-                          key="design")
+        raise ConfigError(
+            f"unknown design {design!r} (fit, bilinear)", source="argument", key="design"
+        )
     return _design(w.name, fs, design).copy()
 
 
-def discrete_response(weighting: str, fs_hz: float, f_hz, method: str = "sos",
-                      design: str = "fit") -> np.ndarray:
+def discrete_response(
+    weighting: str, fs_hz: float, f_hz, method: str = "sos", design: str = "fit"
+) -> np.ndarray:
     """Complex response that ``weight(..., method)`` applies at frequencies f_hz (< fs/2).
 
     ``"sos"``: the SOS frequency response; ``"fft"``: the analog H below Nyquist, 0 above.
@@ -438,8 +487,9 @@ def _weight_fft(x: np.ndarray, fs: float, w: Weighting, pad_s: float | None) -> 
     n = x.shape[-1]
     pad = default_fft_pad_s(w) if pad_s is None else float(pad_s)
     if not math.isfinite(pad) or pad < 0.0:
-        raise ConfigError(f"fft_pad_s must be >= 0, got {pad_s!r}", source="argument",
-                          key="fft_pad_s")
+        raise ConfigError(
+            f"fft_pad_s must be >= 0, got {pad_s!r}", source="argument", key="fft_pad_s"
+        )
     length = n + math.ceil(pad * fs)
     if length > n:
         length = sp_fft.next_fast_len(length, real=True)
@@ -448,8 +498,14 @@ def _weight_fft(x: np.ndarray, fs: float, w: Weighting, pad_s: float | None) -> 
     return sp_fft.irfft(spectrum, n=length, axis=-1)[..., :n]
 
 
-def weight(signal_in, fs_hz: float, weighting: str | None = "Wk", method: str = "auto", *,
-           fft_pad_s: float | None = None) -> np.ndarray:
+def weight(
+    signal_in,
+    fs_hz: float,
+    weighting: str | None = "Wk",
+    method: str = "auto",
+    *,
+    fft_pad_s: float | None = None,
+) -> np.ndarray:
     """Frequency-weighted copy of a signal sampled at fs_hz, along the last axis.
 
     ``weighting`` is a name in :data:`WEIGHTINGS` or None (no weighting: a float copy).
@@ -461,8 +517,9 @@ def weight(signal_in, fs_hz: float, weighting: str | None = "Wk", method: str = 
     x = as_signal(signal_in)
     fs = check_rate(fs_hz)
     if method not in METHODS:
-        raise ConfigError(f"unknown method {method!r} ({', '.join(METHODS)})",
-                          source="argument", key="method")
+        raise ConfigError(
+            f"unknown method {method!r} ({', '.join(METHODS)})", source="argument", key="method"
+        )
     if weighting is None:
         return x.copy()
     w = get_weighting(weighting)

@@ -75,7 +75,9 @@ class DiscreteLTI:
     def spectral_radius(self) -> float:
         return float(np.max(np.abs(self.eigenvalues))) if self.eigenvalues.size else 0.0
 
-    def simulate(self, u: np.ndarray, outputs: Sequence[int] | None = None, chunk: int = 64) -> np.ndarray:
+    def simulate(
+        self, u: np.ndarray, outputs: Sequence[int] | None = None, chunk: int = 64
+    ) -> np.ndarray:
         """Outputs for inputs ``u`` shaped (..., n_samples, n_inputs) -> (..., n_samples, n_outputs).
 
         ``outputs`` selects output rows (all by default). Leading axes are a batch (road
@@ -85,10 +87,15 @@ class DiscreteLTI:
         batch_shape = u.shape[:-2]
         n_samples, n_in = u.shape[-2:]
         flat = u.reshape(-1, n_samples, n_in)
-        rows = np.arange(self.C.shape[0]) if outputs is None else np.atleast_1d(np.asarray(outputs, dtype=int))
+        rows = (
+            np.arange(self.C.shape[0])
+            if outputs is None
+            else np.atleast_1d(np.asarray(outputs, dtype=int))
+        )
         if self._pairs is not None:
             return self._simulate_diagonal(flat, None if outputs is None else rows, chunk).reshape(
-                *batch_shape, n_samples, rows.size)
+                *batch_shape, n_samples, rows.size
+            )
         CV = self.C[rows] @ self._basis
         D = self.D[rows]
         lam = self.eigenvalues
@@ -97,17 +104,19 @@ class DiscreteLTI:
         from scipy.signal import lfilter  # see _first_order: not imported with the module
 
         for start in range(0, flat.shape[0], chunk):
-            block = flat[start:start + chunk]  # (nb, N, m)
+            block = flat[start : start + chunk]  # (nb, N, m)
             drive = np.einsum("im,bkm->bik", self._modal_B, block)  # (nb, n, N) modal inputs
             modes = np.empty_like(drive)
             for i in reversed(range(lam.size)):
                 if self._triangular is not None and i + 1 < lam.size:
                     # coupling to the later (already solved) modes of the triangular form
-                    drive[:, i, :] += np.einsum("j,bjk->bk", self._triangular[i, i + 1:], modes[:, i + 1:, :])
+                    drive[:, i, :] += np.einsum(
+                        "j,bjk->bk", self._triangular[i, i + 1 :], modes[:, i + 1 :, :]
+                    )
                 modes[:, i, :] = lfilter(b, np.array([1.0, -lam[i]]), drive[:, i, :], axis=-1)
             y = np.einsum("oi,bik->bko", CV, modes).real
             y += np.einsum("om,bkm->bko", D, block)
-            result[start:start + chunk] = y
+            result[start : start + chunk] = y
         return result.reshape(*batch_shape, n_samples, rows.size)
 
     def _plan(self, rows: np.ndarray | None) -> "_DiagonalPlan":
@@ -117,13 +126,24 @@ class DiscreteLTI:
         if plan is None:
             C = self.C if rows is None else self.C[np.atleast_1d(np.asarray(rows, dtype=int))]
             D = self.D if rows is None else self.D[np.atleast_1d(np.asarray(rows, dtype=int))]
-            plan = _DiagonalPlan(self.eigenvalues, self._pairs, self._modal_B, C @ self._basis, self.A, self.B, C, D,
-                                 _BLOCK)
+            plan = _DiagonalPlan(
+                self.eigenvalues,
+                self._pairs,
+                self._modal_B,
+                C @ self._basis,
+                self.A,
+                self.B,
+                C,
+                D,
+                _BLOCK,
+            )
             if len(self._plans) < 16:
                 self._plans[key] = plan
         return plan
 
-    def _simulate_diagonal(self, flat: np.ndarray, rows: np.ndarray | None, chunk: int) -> np.ndarray:
+    def _simulate_diagonal(
+        self, flat: np.ndarray, rows: np.ndarray | None, chunk: int
+    ) -> np.ndarray:
         """The diagonal case: modal recursions at block boundaries, the rest one BLAS product.
 
         Lifted (block) form with L = ``_BLOCK`` samples per block: the state at the start of block
@@ -151,25 +171,29 @@ class DiscreteLTI:
         step = max(1, _ONE_THREAD_MNK // (W.shape[0] * W.shape[1]))
         nm = nr + 2 * npair
         for start in range(0, n_batch, chunk):
-            block = flat[start:start + chunk].reshape(-1, nblk, L * m)  # (nb, blocks, L m): a view
+            block = flat[start : start + chunk].reshape(
+                -1, nblk, L * m
+            )  # (nb, blocks, L m): a view
             nb = block.shape[0]
             with _workspace(nm + L * m, nm, npair, nb, nblk) as (F, drive, P):
                 F[nm:] = block.transpose(2, 0, 1)
-                _product(plan.B_in, F[nm:].reshape(L * m, nb * nblk), out=drive.reshape(nm, nb * nblk))
+                _product(
+                    plan.B_in, F[nm:].reshape(L * m, nb * nblk), out=drive.reshape(nm, nb * nblk)
+                )
                 for j in range(nr):
                     F[j] = drive[j]
                     _first_order(plan.sos_real[j], F[j])
                 if npair:
-                    P.real = drive[nr:nr + npair]
-                    P.imag = drive[nr + npair:]
+                    P.real = drive[nr : nr + npair]
+                    P.imag = drive[nr + npair :]
                     for j in range(npair):
                         _first_order(plan.sos_pair[j], P[j])
-                    F[nr:nr + npair] = P.real
-                    F[nr + npair:nm] = P.imag
+                    F[nr : nr + npair] = P.real
+                    F[nr + npair : nm] = P.imag
                 features_T = F.reshape(F.shape[0], nb * nblk).T
-                out = result[start:start + nb].reshape(nb * nblk, L * n_out)
+                out = result[start : start + nb].reshape(nb * nblk, L * n_out)
                 for r0 in range(0, nb * nblk, step):
-                    np.matmul(features_T[r0:r0 + step], W, out=out[r0:r0 + step])
+                    np.matmul(features_T[r0 : r0 + step], W, out=out[r0 : r0 + step])
         return result[:, :n_samples] if nblk * L != n_samples else result
 
 
@@ -181,8 +205,18 @@ class _DiagonalPlan:
     [y[bL]; ...; y[bL + L - 1]], = features^T W.
     """
 
-    def __init__(self, lam: np.ndarray, pairs: tuple, modal_B: np.ndarray, CV: np.ndarray, A: np.ndarray,
-                 B: np.ndarray, C: np.ndarray, D: np.ndarray, block: int):
+    def __init__(
+        self,
+        lam: np.ndarray,
+        pairs: tuple,
+        modal_B: np.ndarray,
+        CV: np.ndarray,
+        A: np.ndarray,
+        B: np.ndarray,
+        C: np.ndarray,
+        D: np.ndarray,
+        block: int,
+    ):
         real_idx, pair_idx = pairs
         L = self.block = int(block)
         nr, npair = self.n_real, self.n_pair = real_idx.size, pair_idx.size
@@ -193,29 +227,39 @@ class _DiagonalPlan:
         back = np.arange(L - 1, -1, -1)
         g_r = (lam_r[:, None] ** back[None, :])[:, :, None] * modal_B[real_idx].real[:, None, :]
         g_p = (lam_p[:, None] ** back[None, :])[:, :, None] * modal_B[pair_idx][:, None, :]
-        self.B_in = np.ascontiguousarray(np.vstack([g_r.reshape(nr, L * m), g_p.real.reshape(npair, L * m),
-                                                    g_p.imag.reshape(npair, L * m)]))
+        self.B_in = np.ascontiguousarray(
+            np.vstack(
+                [
+                    g_r.reshape(nr, L * m),
+                    g_p.real.reshape(npair, L * m),
+                    g_p.imag.reshape(npair, L * m),
+                ]
+            )
+        )
         # weights: modal state -> y[bL + j] through C A^j (= CV lam^j), inputs -> through the
         # Markov parameters (D at i = j, C A^(j-1-i) B before, nothing after)
         W = np.zeros((nr + 2 * npair + L * m, L, n_out))
         ahead = np.arange(L)
-        W[:nr] = (CV[:, real_idx].real.T[:, None, :] * (lam_r[:, None] ** ahead[None, :])[:, :, None])
+        W[:nr] = CV[:, real_idx].real.T[:, None, :] * (lam_r[:, None] ** ahead[None, :])[:, :, None]
         cp = CV[:, pair_idx].T[:, None, :] * (lam_p[:, None] ** ahead[None, :])[:, :, None]
-        W[nr:nr + npair] = 2.0 * cp.real
-        W[nr + npair:nr + 2 * npair] = -2.0 * cp.imag
+        W[nr : nr + npair] = 2.0 * cp.real
+        W[nr + npair : nr + 2 * npair] = -2.0 * cp.imag
         markov = [D]
         CA = C
         for _ in range(L - 1):
             markov.append(CA @ B)
             CA = CA @ A
-        T = W[nr + 2 * npair:].reshape(L, m, L, n_out)
+        T = W[nr + 2 * npair :].reshape(L, m, L, n_out)
         for i in range(L):
             for j in range(i, L):
                 T[i, :, j, :] = markov[j - i].T
         self.W = np.ascontiguousarray(W.reshape(W.shape[0], L * n_out))
         # z[k+1] = a z[k] + drive[k] is the section b = [0, 1, 0], a = [1, -a, 0], here a = lam^L
         self.sos_real = [np.array([[0.0, 1.0, 0.0, 1.0, -(lam_r[j] ** L), 0.0]]) for j in range(nr)]
-        self.sos_pair = [np.array([[0.0, 1.0, 0.0, 1.0, -(lam_p[j] ** L), 0.0]], dtype=complex) for j in range(npair)]
+        self.sos_pair = [
+            np.array([[0.0, 1.0, 0.0, 1.0, -(lam_p[j] ** L), 0.0]], dtype=complex)
+            for j in range(npair)
+        ]
 
 
 _kept_workspace: tuple | None = None
@@ -232,7 +276,11 @@ def _workspace(n_features: int, n_drive: int, n_pair: int, n_batch: int, n_steps
     single-realisation sizes (at most _KEEP_BYTES); a concurrent caller gets its own.
     """
     global _kept_workspace
-    shapes = ((n_features, n_batch, n_steps), (n_drive, n_batch, n_steps), (n_pair, n_batch, n_steps))
+    shapes = (
+        (n_features, n_batch, n_steps),
+        (n_drive, n_batch, n_steps),
+        (n_pair, n_batch, n_steps),
+    )
     with _workspace_lock:
         kept, _kept_workspace = _kept_workspace, None
     if kept is not None and kept[0] == shapes:
@@ -287,7 +335,7 @@ def _product(A: np.ndarray, X: np.ndarray, out: np.ndarray | None = None) -> np.
         out = np.empty((A.shape[0], X.shape[1]), dtype=np.result_type(A, X))
     step = max(1, _ONE_THREAD_MNK // max(1, A.shape[0] * A.shape[1]))
     for c0 in range(0, X.shape[1], step):
-        np.matmul(A, X[:, c0:c0 + step], out=out[:, c0:c0 + step])
+        np.matmul(A, X[:, c0 : c0 + step], out=out[:, c0 : c0 + step])
     return out
 
 
@@ -308,29 +356,50 @@ def _conjugate_pairs(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     return np.array(real_idx, dtype=int), np.array(pair_idx, dtype=int)
 
 
-def plant_discrete(model: Model, rate_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def plant_discrete(
+    model: Model, rate_hz: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The linear plant's exact ZOH matrices (Ad, Bd, C, D) at ``rate_hz``."""
     A, B, C, D = model.state_space()
     Ad, Bd = discretise(A, B, 1.0 / rate_hz)
     return Ad, Bd, C, D
 
 
-def closed_loop(model: Model, rate_hz: float, *, controller_ss: tuple | None = None,
-                sensor_cols: Sequence[int] = (), actuator_cols: Sequence[int] = (),
-                delay_steps: int = 1) -> DiscreteLTI:
+def closed_loop(
+    model: Model,
+    rate_hz: float,
+    *,
+    controller_ss: tuple | None = None,
+    sensor_cols: Sequence[int] = (),
+    actuator_cols: Sequence[int] = (),
+    delay_steps: int = 1,
+) -> DiscreteLTI:
     """The closed loop from road inputs [z per contact, dz/dt per contact] to all plant outputs.
 
     ``controller_ss`` = (Ac, Bc, Cc, Dc), discrete at the same rate, from the sensor values
     (plant outputs ``sensor_cols``) to the forces on inputs ``actuator_cols``. None means passive.
     """
-    return DiscreteLTI(*assemble_closed_loop(plant_discrete(model, rate_hz), model, controller_ss=controller_ss,
-                                             sensor_cols=sensor_cols, actuator_cols=actuator_cols,
-                                             delay_steps=delay_steps))
+    return DiscreteLTI(
+        *assemble_closed_loop(
+            plant_discrete(model, rate_hz),
+            model,
+            controller_ss=controller_ss,
+            sensor_cols=sensor_cols,
+            actuator_cols=actuator_cols,
+            delay_steps=delay_steps,
+        )
+    )
 
 
-def assemble_closed_loop(plant: tuple, model: Model, *, controller_ss: tuple | None = None,
-                         sensor_cols: Sequence[int] = (), actuator_cols: Sequence[int] = (),
-                         delay_steps: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def assemble_closed_loop(
+    plant: tuple,
+    model: Model,
+    *,
+    controller_ss: tuple | None = None,
+    sensor_cols: Sequence[int] = (),
+    actuator_cols: Sequence[int] = (),
+    delay_steps: int = 1,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(A, B, C, D) of the closed loop of the discrete plant (Ad, Bd, C, D) and a controller.
 
     State [x (plant), xc (controller), w_1 .. w_d (commands in flight, w_1 acting now)]:
@@ -364,17 +433,17 @@ def assemble_closed_loop(plant: tuple, model: Model, *, controller_ss: tuple | N
     A[:nx, w1] = Bf
     B[:nx] = Br
     if nxc:
-        A[nx:nx + nxc, :nx] = Bc @ Sx
-        A[nx:nx + nxc, nx:nx + nxc] = Ac
-        A[nx:nx + nxc, w1] = Bc @ Sw
-        B[nx:nx + nxc] = Bc @ Sr
+        A[nx : nx + nxc, :nx] = Bc @ Sx
+        A[nx : nx + nxc, nx : nx + nxc] = Ac
+        A[nx : nx + nxc, w1] = Bc @ Sw
+        B[nx : nx + nxc] = Bc @ Sr
     for j in range(delay_steps - 1):  # shift register: w_j <- w_{j+1}
         dst = slice(nx + nxc + na * j, nx + nxc + na * (j + 1))
         src = slice(nx + nxc + na * (j + 1), nx + nxc + na * (j + 2))
         A[dst, src] = np.eye(na)
     newest = slice(nx + nxc + na * (delay_steps - 1), n)
     if nxc:
-        A[newest, nx:nx + nxc] = Cc
+        A[newest, nx : nx + nxc] = Cc
     A[newest, :nx] += Dc @ Sx
     A[newest, w1] += Dc @ Sw
     B[newest] = Dc @ Sr
@@ -395,8 +464,10 @@ def _assemble_zero_delay(Ad, Br, Bf, Cp, Dr, Df, S, Ac, Bc, Cc, Dc, nxc):
     """
     Sx, Sr, Sw = S @ Cp, S @ Dr, S @ Df
     if np.any(Dc @ Sw != 0.0):
-        raise ValueError("delay_steps 0: the controller's feedthrough times the plant's (Dc Sw) is not zero: "
-                         "an algebraic loop")
+        raise ValueError(
+            "delay_steps 0: the controller's feedthrough times the plant's (Dc Sw) is not zero: "
+            "an algebraic loop"
+        )
     nx = Ad.shape[0]
     n = nx + nxc
     # f_k = Fx x + Fc xc + Fr r

@@ -55,11 +55,16 @@ def merge_part(target: dict, part: Mapping, source: str) -> None:
         if isinstance(content, Mapping) and isinstance(target[section], Mapping):
             for name, entry in content.items():
                 if name in target[section]:
-                    raise ConfigError(f"'{name}' is defined twice (again in {source})", source=source,
-                                      key=f"{section}.{name}")
+                    raise ConfigError(
+                        f"'{name}' is defined twice (again in {source})",
+                        source=source,
+                        key=f"{section}.{name}",
+                    )
                 target[section][name] = copy.deepcopy(entry)
         else:
-            raise ConfigError("cannot merge this section from an included part", source=source, key=section)
+            raise ConfigError(
+                "cannot merge this section from an included part", source=source, key=section
+            )
 
 
 def expand_includes(data: dict, path: Path | None, depth: int = 0) -> dict:

@@ -72,7 +72,11 @@ class DampedDiscretisation:
 
     TOL = 1e-13
 
-    def __init__(self, exact: "Callable[[Sequence[float]], np.ndarray]", bounds: "Sequence[tuple[float, float]]"):
+    def __init__(
+        self,
+        exact: "Callable[[Sequence[float]], np.ndarray]",
+        bounds: "Sequence[tuple[float, float]]",
+    ):
         self.lo = np.array([b[0] for b in bounds], dtype=float)
         self.hi = np.array([b[1] for b in bounds], dtype=float)
         self.dims = len(bounds)
@@ -86,8 +90,8 @@ class DampedDiscretisation:
         k = 8
         while k <= limit:
             self.coefficients = self._fit(exact, k)
-            self._shape = self.coefficients.shape[self.dims:]
-            self._flat = np.ascontiguousarray(self.coefficients.reshape(k ** self.dims, -1))
+            self._shape = self.coefficients.shape[self.dims :]
+            self._flat = np.ascontiguousarray(self.coefficients.reshape(k**self.dims, -1))
             self.nodes = k
             self.max_error = self._check(exact, k)
             if self.max_error <= self.TOL:
@@ -147,7 +151,10 @@ class DampedDiscretisation:
 
     def __call__(self, c: Sequence[float]) -> np.ndarray:
         """[Ad Bd] at the coefficients ``c`` (one per damper, within the range: :meth:`covers`)."""
-        unit = [min(1.0, max(-1.0, (2.0 * v - (hi + lo)) / (hi - lo))) for v, lo, hi in zip(c, self.lo, self.hi)]
+        unit = [
+            min(1.0, max(-1.0, (2.0 * v - (hi + lo)) / (hi - lo)))
+            for v, lo, hi in zip(c, self.lo, self.hi)
+        ]
         return self._evaluate_unit(np.array(unit))
 
 
@@ -159,14 +166,21 @@ class PlantSnapshot:
     step: int
     applied_forces: np.ndarray
     mode: tuple
-    damper_c: tuple = ()        # semi-active dampers: (c now, c commanded) per damper
+    damper_c: tuple = ()  # semi-active dampers: (c now, c commanded) per damper
 
 
 class Plant:
     """A model stepped at ``rate_hz`` (see the module docstring)."""
 
-    def __init__(self, model: Model, rate_hz: float, *, tyre_lift_off: bool = False,
-                 bump_stops: bool = False, substeps: int = 32):
+    def __init__(
+        self,
+        model: Model,
+        rate_hz: float,
+        *,
+        tyre_lift_off: bool = False,
+        bump_stops: bool = False,
+        substeps: int = 32,
+    ):
         if not rate_hz > 0:
             raise ValueError("rate_hz must be positive")
         self.model = model
@@ -187,8 +201,8 @@ class Plant:
         self._z = np.zeros(nx + self.n_input + 1)
         self._z[-1] = 1.0
         self._x = self._z[:nx]
-        self._u = self._z[nx:nx + self.n_input]
-        self._forces = self._z[nx:nx + self.n_input][self._force_slice]
+        self._u = self._z[nx : nx + self.n_input]
+        self._forces = self._z[nx : nx + self.n_input][self._force_slice]
         self._x_next = np.zeros(nx)
         self._y = np.zeros(self.n_output)
         self._previous_forces = np.zeros(len(model.actuators))
@@ -209,24 +223,35 @@ class Plant:
         self.limited_samples = 0
         self.mode_changes = 0
         # semi-active dampers: (actuator index, SemiActive); their stroke-rate rows act on z
-        self._semi = [(j, a.semi_active) for j, a in enumerate(model.actuators) if a.semi_active is not None]
+        self._semi = [
+            (j, a.semi_active) for j, a in enumerate(model.actuators) if a.semi_active is not None
+        ]
         self._damping: tuple = ()
         self._acted = np.zeros(len(model.actuators))
         self.semi_active_clipped = 0
         if self._semi:
-            rows = [model.output_index(f"actuator.{model.actuators[j].name}.stroke_rate") for j, _ in self._semi]
+            rows = [
+                model.output_index(f"actuator.{model.actuators[j].name}.stroke_rate")
+                for j, _ in self._semi
+            ]
             self._stroke_rows = self._output_matrix[rows].copy()
             self._c_now = np.array([sa.c_min_n_s_m for _, sa in self._semi])
             self._c_cmd = self._c_now.copy()
-            self._c_decay = np.array([np.exp(-self.dt / sa.response_time_s) if sa.response_time_s > 0 else 0.0
-                                      for _, sa in self._semi])
+            self._c_decay = np.array(
+                [
+                    np.exp(-self.dt / sa.response_time_s) if sa.response_time_s > 0 else 0.0
+                    for _, sa in self._semi
+                ]
+            )
             self._damping = tuple((j, float(c)) for (j, _), c in zip(self._semi, self._c_now))
 
     # -- matrices ------------------------------------------------------------------------------
     def _mode_key(self, mode: tuple) -> tuple:
         return tuple((element, on) for element, on in zip(self._elements, mode) if on)
 
-    def _mode_matrices(self, mode: tuple, dt: float, damping: tuple = ()) -> tuple[np.ndarray, np.ndarray]:
+    def _mode_matrices(
+        self, mode: tuple, dt: float, damping: tuple = ()
+    ) -> tuple[np.ndarray, np.ndarray]:
         """[Ad Bd] and [C D] acting on z = [x, u, 1] for one mode, step size and set of damper
         coefficients (semi-active dampers)."""
         if damping:
@@ -237,7 +262,9 @@ class Plant:
                 return fitted(c), np.hstack([mats.C, mats.D])
         key = (mode, dt, damping)
         if key not in self._discrete_cache:
-            if damping and len(self._discrete_cache) > 256:  # continuous c: keep the mode matrices only
+            if (
+                damping and len(self._discrete_cache) > 256
+            ):  # continuous c: keep the mode matrices only
                 for k in [k for k in self._discrete_cache if k[2]]:
                     del self._discrete_cache[k]
             mats = self._continuous(mode, damping)
@@ -273,7 +300,9 @@ class Plant:
             zero = self.model.assemble(key, tuple((j, 0.0) for j, _ in damping))
             units = []
             for j, _ in damping:
-                one = self.model.assemble(key, tuple((i, 1.0 if i == j else 0.0) for i, _ in damping))
+                one = self.model.assemble(
+                    key, tuple((i, 1.0 if i == j else 0.0) for i, _ in damping)
+                )
                 units.append((one.A - zero.A, one.C - zero.C))
             parts = self._damper_parts[mode] = (zero, units)
         zero, units = parts
@@ -360,7 +389,9 @@ class Plant:
 
     def snapshot(self) -> PlantSnapshot:
         dampers = (self._c_now.copy(), self._c_cmd.copy()) if self._semi else ()
-        return PlantSnapshot(self._x.copy(), self.steps, self._previous_forces.copy(), self.mode, dampers)
+        return PlantSnapshot(
+            self._x.copy(), self.steps, self._previous_forces.copy(), self.mode, dampers
+        )
 
     def restore(self, snap: PlantSnapshot) -> None:
         self._x[:] = snap.state
@@ -381,8 +412,9 @@ class Plant:
         per-call overhead on arrays that small was most of a co-simulation step's own work.
         """
         out, limited = [], False
-        for f, previous, step, limit in zip(values, self._previous_forces.tolist(), self._rate_steps_n,
-                                            self._force_limits_n):
+        for f, previous, step, limit in zip(
+            values, self._previous_forces.tolist(), self._rate_steps_n, self._force_limits_n
+        ):
             lo = max(previous - step, -limit)
             hi = min(previous + step, limit)
             if f < lo or f > hi:
@@ -437,7 +469,7 @@ class Plant:
         remembered: the loop without delay reads its sensors here before it commands.
         """
         z = self._z.copy()
-        u = z[self.n_state:self.n_state + self.n_input]
+        u = z[self.n_state : self.n_state + self.n_input]
         u[:] = inputs
         forces = u[self._force_slice]
         if forces.size:
@@ -457,7 +489,9 @@ class Plant:
         if self._semi:
             self._realise_dampers(z)
             if not self._elements:
-                self._step_matrix, self._output_matrix = self._mode_matrices(self.mode, self.dt, self._damping)
+                self._step_matrix, self._output_matrix = self._mode_matrices(
+                    self.mode, self.dt, self._damping
+                )
         if self._elements:
             self._step_nonlinear(z)
         else:

@@ -42,10 +42,10 @@ G_M_S2 = 9.80665
 
 @dataclass(frozen=True)
 class SensorModel:
-    noise_density: float = 0.0          # unit / sqrt(Hz), one-sided
-    bias: float = 0.0                   # unit
-    quantisation: float = 0.0           # unit (step); 0: none
-    lowpass_hz: float | None = None     # first-order cut-off; None: none
+    noise_density: float = 0.0  # unit / sqrt(Hz), one-sided
+    bias: float = 0.0  # unit
+    quantisation: float = 0.0  # unit (step); 0: none
+    lowpass_hz: float | None = None  # first-order cut-off; None: none
     sample_rate_hz: float | None = None  # None: the loop rate
     preset: str | None = None
 
@@ -72,10 +72,19 @@ class SensorModel:
 #: over its noise bandwidth of 393 Hz; with the 3.05 um steps a reading's noise is 10.04 um rms).
 LVDT_NOISE_RMS_M = 1e-5  # [A] 0.01 % of 100 mm, r.m.s. after the 250 Hz low-pass
 SENSOR_PRESETS = {
-    "mems_accelerometer": SensorModel(noise_density=75e-6 * G_M_S2, quantisation=G_M_S2 / 51_200,
-                                      lowpass_hz=250.0, sample_rate_hz=1000.0, preset="mems_accelerometer"),
-    "lvdt": SensorModel(noise_density=LVDT_NOISE_RMS_M / math.sqrt(math.pi * 250.0 / 2.0), quantisation=0.2 / 2**16, lowpass_hz=250.0,
-                        preset="lvdt"),
+    "mems_accelerometer": SensorModel(
+        noise_density=75e-6 * G_M_S2,
+        quantisation=G_M_S2 / 51_200,
+        lowpass_hz=250.0,
+        sample_rate_hz=1000.0,
+        preset="mems_accelerometer",
+    ),
+    "lvdt": SensorModel(
+        noise_density=LVDT_NOISE_RMS_M / math.sqrt(math.pi * 250.0 / 2.0),
+        quantisation=0.2 / 2**16,
+        lowpass_hz=250.0,
+        preset="lvdt",
+    ),
 }
 _KEYS = ("noise_density", "bias", "quantisation", "lowpass_hz", "sample_rate_hz")
 
@@ -86,13 +95,17 @@ def parse_sensor_model(value: Any, key: str = "sensors") -> SensorModel:
         return value
     if isinstance(value, str):
         if value not in SENSOR_PRESETS:
-            raise ConfigError(f"unknown sensor preset '{value}' (presets: {', '.join(SENSOR_PRESETS)})", key=key)
+            raise ConfigError(
+                f"unknown sensor preset '{value}' (presets: {', '.join(SENSOR_PRESETS)})", key=key
+            )
         return SENSOR_PRESETS[value]
     if not isinstance(value, Mapping):
         raise ConfigError(f"expected a preset name or a mapping, got {value!r}", key=key)
     unknown = set(value) - set(_KEYS) - {"preset"}
     if unknown:
-        raise ConfigError(f"unknown key '{sorted(unknown)[0]}' (keys: preset, {', '.join(_KEYS)})", key=key)
+        raise ConfigError(
+            f"unknown key '{sorted(unknown)[0]}' (keys: preset, {', '.join(_KEYS)})", key=key
+        )
     base = parse_sensor_model(value["preset"], key) if "preset" in value else SensorModel()
     changes = {}
     for k in _KEYS:
@@ -104,8 +117,11 @@ def parse_sensor_model(value: Any, key: str = "sensors") -> SensorModel:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ConfigError(f"must be a finite number, got {v!r}", key=f"{key}.{k}")
             if k != "bias" and v < 0 or k in ("lowpass_hz", "sample_rate_hz") and not v > 0:
-                raise ConfigError(f"must be {'positive' if k in ('lowpass_hz', 'sample_rate_hz') else '>= 0'}, "
-                                  f"got {v!r}", key=f"{key}.{k}")
+                raise ConfigError(
+                    f"must be {'positive' if k in ('lowpass_hz', 'sample_rate_hz') else '>= 0'}, "
+                    f"got {v!r}",
+                    key=f"{key}.{k}",
+                )
             changes[k] = float(v)
     return replace(base, **changes)
 
@@ -124,16 +140,23 @@ def noise_rms(model: SensorModel) -> float:
 class SensorStage:
     """The sensor models of one run, applied to the sensor values in ``sensor_names`` order."""
 
-    def __init__(self, sensor_names: Sequence[str], models: Mapping[str, Any] | None, rate_hz: float,
-                 seed: int = 0):
+    def __init__(
+        self,
+        sensor_names: Sequence[str],
+        models: Mapping[str, Any] | None,
+        rate_hz: float,
+        seed: int = 0,
+    ):
         self.sensor_names = tuple(sensor_names)
         self.rate_hz = float(rate_hz)
         self.seed = int(seed)
         models = dict(models or {})
         unknown = [n for n in models if n not in self.sensor_names]
         if unknown:
-            raise ConfigError(f"no sensor '{unknown[0]}' in this run (sensors: {', '.join(self.sensor_names)})",
-                              key="sensor_models")
+            raise ConfigError(
+                f"no sensor '{unknown[0]}' in this run (sensors: {', '.join(self.sensor_names)})",
+                key="sensor_models",
+            )
         self.models = {n: parse_sensor_model(m, f"sensor_models.{n}") for n, m in models.items()}
         dt = 1.0 / self.rate_hz
         self._entries = []
@@ -146,8 +169,10 @@ class SensorStage:
                 ratio = self.rate_hz / m.sample_rate_hz
                 hold = int(round(ratio))
                 if hold < 1 or abs(ratio - hold) > 1e-9 * ratio:
-                    raise ConfigError(f"{m.sample_rate_hz:g} Hz does not divide the loop rate {self.rate_hz:g} Hz",
-                                      key=f"sensor_models.{name}.sample_rate_hz")
+                    raise ConfigError(
+                        f"{m.sample_rate_hz:g} Hz does not divide the loop rate {self.rate_hz:g} Hz",
+                        key=f"sensor_models.{name}.sample_rate_hz",
+                    )
             a = math.exp(-2.0 * math.pi * m.lowpass_hz * dt) if m.lowpass_hz else None
             if a is None:
                 sigma = start = m.noise_density * math.sqrt(self.rate_hz / 2.0)  # white to f_s / 2
@@ -178,7 +203,9 @@ class SensorStage:
             if a is not None:
                 if st["filtered"] is None:
                     st["filtered"] = x  # starts settled on the first value (at rest: 0)
-                    st["noise"] = start * st["rng"].standard_normal() if sigma else 0.0  # stationary
+                    st["noise"] = (
+                        start * st["rng"].standard_normal() if sigma else 0.0
+                    )  # stationary
                 reading = st["filtered"] + st["noise"]
                 st["filtered"] = a * st["filtered"] + (1.0 - a) * x
                 if sigma:

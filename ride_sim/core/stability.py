@@ -13,7 +13,9 @@ import scipy.linalg
 from ride_sim.core.errors import ConfigError
 
 
-def closed_loop_spectral_radius(model, controller, rate_hz: float, delay_steps: int = 1) -> float | None:
+def closed_loop_spectral_radius(
+    model, controller, rate_hz: float, delay_steps: int = 1
+) -> float | None:
     """Largest eigenvalue magnitude among the modes the road can excite (None: not linear).
 
     A mode the road input cannot reach (for example the constant offset between an integrator
@@ -27,8 +29,14 @@ def closed_loop_spectral_radius(model, controller, rate_hz: float, delay_steps: 
         ss = linear_controller_ss(controller, rate_hz)
     except ConfigError:
         return None
-    system = closed_loop(model, rate_hz, controller_ss=ss, sensor_cols=sensor_columns(model, controller),
-                         actuator_cols=actuator_columns(model, controller), delay_steps=delay_steps)
+    system = closed_loop(
+        model,
+        rate_hz,
+        controller_ss=ss,
+        sensor_cols=sensor_columns(model, controller),
+        actuator_cols=actuator_columns(model, controller),
+        delay_steps=delay_steps,
+    )
     lam, left = scipy.linalg.eig(system.A, left=True, right=False)
     reach = np.abs(left.conj().T @ system.B).max(axis=1)
     scale = np.abs(system.B).max() * np.linalg.norm(left, axis=0)
@@ -40,13 +48,17 @@ def check_closed_loop(model, controller, rate_hz: float, delay_steps: int = 1) -
     """The spectral radius of the closed loop; ConfigError when it is 1 or more."""
     radius = closed_loop_spectral_radius(model, controller, rate_hz, delay_steps)
     if radius is not None and not radius < 1.0:
-        raise ConfigError(f"controller '{getattr(controller, 'name', controller)}' makes the closed loop of "
-                          f"{model.name} unstable at {rate_hz:g} Hz (largest eigenvalue magnitude {radius:.6f} >= 1)",
-                          source="controller")
+        raise ConfigError(
+            f"controller '{getattr(controller, 'name', controller)}' makes the closed loop of "
+            f"{model.name} unstable at {rate_hz:g} Hz (largest eigenvalue magnitude {radius:.6f} >= 1)",
+            source="controller",
+        )
     fastest = float(np.max(model.natural_frequencies_hz()))
     if rate_hz < 4.0 * fastest:
         import sys
 
-        sys.stderr.write(f"ride-sim: warning: {rate_hz:g} Hz is less than 4 x the fastest mode of {model.name} "
-                         f"({fastest:.1f} Hz): it is poorly resolved\n")
+        sys.stderr.write(
+            f"ride-sim: warning: {rate_hz:g} Hz is less than 4 x the fastest mode of {model.name} "
+            f"({fastest:.1f} Hz): it is poorly resolved\n"
+        )
     return radius

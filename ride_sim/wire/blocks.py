@@ -43,7 +43,9 @@ class _StepRows:
         if i == 0:
             self._first = step
         elif step != self._first + i:
-            raise ValueError(f"step {step} after step {self._first + i - 1}: a block holds consecutive steps")
+            raise ValueError(
+                f"step {step} after step {self._first + i - 1}: a block holds consecutive steps"
+            )
         return i
 
     def _added(self) -> Block | None:
@@ -64,10 +66,14 @@ class StateOutputBlocks(_StepRows):
     """Collects one row per step and hands back a :class:`Block` whenever ``samples`` steps are in
     (:meth:`add`), or what is left at the end (:meth:`flush`)."""
 
-    def __init__(self, dof_names: Sequence[str], outputs_names: Sequence[str], samples: int, rate_hz: float):
+    def __init__(
+        self, dof_names: Sequence[str], outputs_names: Sequence[str], samples: int, rate_hz: float
+    ):
         super().__init__(samples)
         self.rate_hz = float(rate_hz)
-        self._state = TrajectoryBlockEncoder(list(dof_names), ("positions", "velocities", "accelerations"))
+        self._state = TrajectoryBlockEncoder(
+            list(dof_names), ("positions", "velocities", "accelerations")
+        )
         self._outputs = TrajectoryBlockEncoder(list(outputs_names), ("positions",))
         n_dof = len(dof_names)
         self._pos = np.empty((self.samples, n_dof))
@@ -75,8 +81,14 @@ class StateOutputBlocks(_StepRows):
         self._acc = np.empty((self.samples, n_dof))
         self._out = np.empty((self.samples, len(outputs_names)))
 
-    def add(self, step: int, position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
-            outputs: np.ndarray) -> Block | None:
+    def add(
+        self,
+        step: int,
+        position: np.ndarray,
+        velocity: np.ndarray,
+        acceleration: np.ndarray,
+        outputs: np.ndarray,
+    ) -> Block | None:
         """Step ``step``'s row (steps come in order); the block once it is full, else None."""
         i = self._row(step)
         self._pos[i] = position
@@ -92,13 +104,22 @@ class StateOutputBlocks(_StepRows):
             return None
         return self.encode(self._first, self._pos[:n], self._vel[:n], self._acc[:n], self._out[:n])
 
-    def encode(self, first_step: int, position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
-               outputs: np.ndarray) -> Block:
+    def encode(
+        self,
+        first_step: int,
+        position: np.ndarray,
+        velocity: np.ndarray,
+        acceleration: np.ndarray,
+        outputs: np.ndarray,
+    ) -> Block:
         """The block of ``len(position)`` consecutive steps from ``first_step`` (rows: steps)."""
         first = stamp_ns(first_step, self.rate_hz)
         offsets = [stamp_ns(first_step + i, self.rate_hz) - first for i in range(len(position))]
-        return Block(first, self._state.encode(first, offsets, position, velocity, acceleration),
-                     self._outputs.encode(first, offsets, outputs))
+        return Block(
+            first,
+            self._state.encode(first, offsets, position, velocity, acceleration),
+            self._outputs.encode(first, offsets, outputs),
+        )
 
 
 class PlantBlocks(_StepRows):
@@ -124,9 +145,12 @@ class PlantBlocks(_StepRows):
         self._pos = np.array([out_names.index(f"{d}.pos") for d in model.dof_names], dtype=int)
         self._vel = np.array([out_names.index(f"{d}.vel") for d in model.dof_names], dtype=int)
         self._acc = np.array([out_names.index(f"{d}.acc") for d in model.dof_names], dtype=int)
-        self._out_cols = np.array([out_names.index(x) for x in outputs_names if x in out_names], dtype=int)
-        self._road_cols = np.array([in_names.index(x) for x in outputs_names if x.startswith("road.")],
-                                   dtype=int)
+        self._out_cols = np.array(
+            [out_names.index(x) for x in outputs_names if x in out_names], dtype=int
+        )
+        self._road_cols = np.array(
+            [in_names.index(x) for x in outputs_names if x.startswith("road.")], dtype=int
+        )
         self._y = np.empty((self.samples, len(out_names)))
         self._u = np.empty((self.samples, len(in_names)))
         #: the first step whose outputs were not all finite (None: none so far), known once its block is out
@@ -149,4 +173,6 @@ class PlantBlocks(_StepRows):
         if self.first_non_finite_step is None and not finite.all():
             self.first_non_finite_step = self._first + int(np.argmin(finite))
         outputs = np.concatenate([y[:, self._out_cols], self._u[:n, self._road_cols]], axis=1)
-        return self._encoder.encode(self._first, y[:, self._pos], y[:, self._vel], y[:, self._acc], outputs)
+        return self._encoder.encode(
+            self._first, y[:, self._pos], y[:, self._vel], y[:, self._acc], outputs
+        )

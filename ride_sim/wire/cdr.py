@@ -57,7 +57,9 @@ def _header_and_names(frame_id: str, names: Sequence[str]) -> tuple[bytes, int]:
 class JointStateEncoder:
     """JointState CDR bytes for fixed names; ``fields`` says which of position, velocity, effort are filled."""
 
-    def __init__(self, names: Sequence[str], fields: Sequence[str] = ("position",), frame_id: str = ""):
+    def __init__(
+        self, names: Sequence[str], fields: Sequence[str] = ("position",), frame_id: str = ""
+    ):
         unknown = set(fields) - {"position", "velocity", "effort"}
         if unknown:
             raise ValueError(f"unknown JointState fields {sorted(unknown)}")
@@ -141,7 +143,7 @@ def header_frame_id(raw: bytes) -> str:
     (length,) = struct.unpack_from("<I" if raw[1] == 1 else ">I", raw, 12)
     if length == 0 or 16 + length > len(raw):
         raise ValueError("bad frame_id length")
-    return bytes(raw[16:16 + length - 1]).decode()
+    return bytes(raw[16 : 16 + length - 1]).decode()
 
 
 class JointStateDecoder:
@@ -162,7 +164,10 @@ class JointStateDecoder:
                 if raw[start:end] != constant:
                     return self._learn(raw)
             sec, nsec = _STAMP.unpack_from(raw, 4)
-            values = [np.frombuffer(raw, "<f8", count, offset) if count else _EMPTY for offset, count in known.arrays]
+            values = [
+                np.frombuffer(raw, "<f8", count, offset) if count else _EMPTY
+                for offset, count in known.arrays
+            ]
             return Decoded(sec * 1_000_000_000 + nsec, known.names, *values, known.frame_id)
         return self._learn(raw)
 
@@ -173,7 +178,9 @@ class JointStateDecoder:
         frame_id = header_frame_id(raw)
         if raw[1] == 1:
             # the values' bytes: the stamp and the arrays' doubles; every other byte is the layout's
-            variable = [(4, 12)] + [(offset, offset + 8 * count) for offset, count in layout.arrays if count]
+            variable = [(4, 12)] + [
+                (offset, offset + 8 * count) for offset, count in layout.arrays if count
+            ]
             runs, pos = [], 0
             for start, end in variable:
                 if start > pos:
@@ -182,8 +189,14 @@ class JointStateDecoder:
             if pos < len(raw):
                 runs.append((pos, len(raw), bytes(raw[pos:])))
             self._known[len(raw)] = _Known(tuple(runs), layout.arrays, layout.names, frame_id)
-        return Decoded(layout.sec * 1_000_000_000 + layout.nanosec, layout.names, position, velocity, effort,
-                       frame_id)
+        return Decoded(
+            layout.sec * 1_000_000_000 + layout.nanosec,
+            layout.names,
+            position,
+            velocity,
+            effort,
+            frame_id,
+        )
 
 
 class JointStateLayout(NamedTuple):
@@ -224,7 +237,7 @@ def parse_joint_state(buf: bytes) -> tuple[JointStateLayout, np.ndarray, np.ndar
         if n == 0 or pos + n > len(buf):
             raise ValueError("bad string length")
         fixed.append(range(pos, pos + n))
-        s = bytes(buf[pos:pos + n - 1]).decode()
+        s = bytes(buf[pos : pos + n - 1]).decode()
         pos += n
         return s
 
@@ -241,7 +254,9 @@ def parse_joint_state(buf: bytes) -> tuple[JointStateLayout, np.ndarray, np.ndar
         if pos + 8 * count > len(buf):
             raise ValueError("array runs past the end of the message")
         arrays.append((pos, count))
-        values.append(np.frombuffer(buf, dtype=end + "f8", count=count, offset=pos).astype(np.float64))
+        values.append(
+            np.frombuffer(buf, dtype=end + "f8", count=count, offset=pos).astype(np.float64)
+        )
         pos += 8 * count
     fixed_idx = np.fromiter((i for r in fixed for i in r), dtype=np.int64)
     layout = JointStateLayout(sec, nanosec, names, tuple(arrays), fixed_idx)
@@ -263,8 +278,12 @@ class TrajectoryBlockEncoder:
     minus the first one's. The road, state and outputs topics are such blocks.
     """
 
-    def __init__(self, names: Sequence[str], fields: Sequence[str] = ("positions", "velocities"),
-                 frame_id: str = ""):
+    def __init__(
+        self,
+        names: Sequence[str],
+        fields: Sequence[str] = ("positions", "velocities"),
+        frame_id: str = "",
+    ):
         unknown = set(fields) - set(TRAJECTORY_FIELDS)
         if unknown:
             raise ValueError(f"unknown JointTrajectoryPoint fields {sorted(unknown)}")
@@ -331,7 +350,9 @@ class TrajectoryBlockEncoder:
             raise ValueError(f"{len(arrays)} arrays for fields {self.fields}")
         for a in arrays:
             if np.shape(a) != (m, self.n):
-                raise ValueError(f"block array of shape {np.shape(a)} for {m} samples of {self.n} names")
+                raise ValueError(
+                    f"block array of shape {np.shape(a)} for {m} samples of {self.n} names"
+                )
         layout = self._layout(m)
         out = bytearray(layout.template)
         payload_f8 = np.frombuffer(out, dtype="<f8", offset=4, count=(len(out) - 4) // 8)
@@ -399,7 +420,7 @@ def decode_trajectory_block(raw: bytes) -> TrajectoryBlock:
         length, pos = count(pos)
         if length < 1 or pos + length > size:
             raise ValueError("bad string")
-        return bytes(raw[pos:pos + length - 1]).decode(), pos + length
+        return bytes(raw[pos : pos + length - 1]).decode(), pos + length
 
     sec, nsec = struct.unpack_from(end + "iI", raw, 4)
     _, pos = string(12)
@@ -450,7 +471,9 @@ class _KnownBlock(NamedTuple):
     mask: np.ndarray  # the structural bytes: everything but the stamp, the values and the durations
     structure: np.ndarray  # their values
     names: list[str]
-    values: tuple[np.ndarray | None, ...]  # per field of TRAJECTORY_FIELDS: float64 indices, or None
+    values: tuple[
+        np.ndarray | None, ...
+    ]  # per field of TRAJECTORY_FIELDS: float64 indices, or None
     durations: np.ndarray  # (points, 2): int32 indices of sec and nanosec
 
 
@@ -492,25 +515,37 @@ class TrajectoryBlockDecoder:
     def _learn(self, raw: bytes, block: TrajectoryBlock) -> None:
         if raw[1] != 1 or not block.offsets_ns:
             return
-        present = [(f, a) for f, a in zip(TRAJECTORY_FIELDS, (block.positions, block.velocities,
-                                                               block.accelerations)) if a is not None]
+        present = [
+            (f, a)
+            for f, a in zip(
+                TRAJECTORY_FIELDS, (block.positions, block.velocities, block.accelerations)
+            )
+            if a is not None
+        ]
         try:
-            encoder = TrajectoryBlockEncoder(block.names, [f for f, _ in present], frame_id=header_frame_id(raw))
+            encoder = TrajectoryBlockEncoder(
+                block.names, [f for f, _ in present], frame_id=header_frame_id(raw)
+            )
         except ValueError:
             return
         if encoder.encode(block.stamp_ns, block.offsets_ns, *(a for _, a in present)) != bytes(raw):
             return  # another serialiser's padding, effort values, ...: always the careful path
         layout = encoder._layout(len(block.offsets_ns))
         mask = np.ones(len(raw), dtype=bool)
-        mask[4:4 + _STAMP.size] = False
+        mask[4 : 4 + _STAMP.size] = False
         for index in layout.values:
             for start in 4 + 8 * index.reshape(-1):
-                mask[start:start + 8] = False
+                mask[start : start + 8] = False
         for start in 4 + 4 * layout.durations.reshape(-1):
-            mask[start:start + 4] = False
+            mask[start : start + 4] = False
         by_field = dict(zip([f for f, _ in present], layout.values))
-        self._known[len(raw)] = _KnownBlock(mask, np.frombuffer(raw, dtype=np.uint8)[mask].copy(), list(block.names),
-                                            tuple(by_field.get(f) for f in TRAJECTORY_FIELDS), layout.durations)
+        self._known[len(raw)] = _KnownBlock(
+            mask,
+            np.frombuffer(raw, dtype=np.uint8)[mask].copy(),
+            list(block.names),
+            tuple(by_field.get(f) for f in TRAJECTORY_FIELDS),
+            layout.durations,
+        )
 
 
 def decode_road_block(raw: bytes, decoder: TrajectoryBlockDecoder | None = None) -> RoadBlock:
@@ -522,5 +557,10 @@ def decode_road_block(raw: bytes, decoder: TrajectoryBlockDecoder | None = None)
     if m and n and (z is None or vz is None):
         raise ValueError("road points need positions and velocities")
     empty = np.empty((0, n))
-    return RoadBlock(block.stamp_ns, block.names, block.offsets_ns, empty if z is None else z,
-                     empty if vz is None else vz)
+    return RoadBlock(
+        block.stamp_ns,
+        block.names,
+        block.offsets_ns,
+        empty if z is None else z,
+        empty if vz is None else vz,
+    )

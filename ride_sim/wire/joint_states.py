@@ -31,7 +31,9 @@ class JointStates(NamedTuple):
     effort: np.ndarray
 
 
-def decode_joint_states(raws: Sequence[bytes], *, source: str = "message", first_index: int = 0) -> JointStates:
+def decode_joint_states(
+    raws: Sequence[bytes], *, source: str = "message", first_index: int = 0
+) -> JointStates:
     """Decode many sensor_msgs/msg/JointState CDR messages into arrays (see :class:`JointStates`).
 
     Fast path: messages are grouped by length; within a group, those with the group's first
@@ -48,7 +50,9 @@ def decode_joint_states(raws: Sequence[bytes], *, source: str = "message", first
         try:
             return parse_joint_state(raws[i])
         except (ValueError, struct.error) as exc:
-            raise ConfigError(f"message {first_index + i} is not a JointState: {exc}", source=source) from None
+            raise ConfigError(
+                f"message {first_index + i} is not a JointState: {exc}", source=source
+            ) from None
 
     names = parse(0)[0].names
     k = len(names)
@@ -58,12 +62,17 @@ def decode_joint_states(raws: Sequence[bytes], *, source: str = "message", first
 
     def check(i: int, layout: JointStateLayout) -> None:
         if layout.names != names:
-            raise ConfigError(f"joint names change at message {first_index + i}: {layout.names} after {names}",
-                              source=source)
+            raise ConfigError(
+                f"joint names change at message {first_index + i}: {layout.names} after {names}",
+                source=source,
+            )
         for j, (_offset, count) in enumerate(layout.arrays):
             if count not in (0, k):
-                raise ConfigError(f"message {first_index + i}: {('position', 'velocity', 'effort')[j]} has {count} "
-                                  f"values for {k} joints", source=source)
+                raise ConfigError(
+                    f"message {first_index + i}: {('position', 'velocity', 'effort')[j]} has {count} "
+                    f"values for {k} joints",
+                    source=source,
+                )
 
     lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=n)
     unique, first_of = np.unique(lengths, return_index=True)
@@ -73,7 +82,9 @@ def decode_joint_states(raws: Sequence[bytes], *, source: str = "message", first
         if raws[first][1] != 1:  # big-endian: the slow path below
             continue
         rows = np.flatnonzero(lengths == length)
-        block = np.frombuffer(b"".join([raws[i] for i in rows]), dtype=np.uint8).reshape(rows.size, length)
+        block = np.frombuffer(b"".join([raws[i] for i in rows]), dtype=np.uint8).reshape(
+            rows.size, length
+        )
         template = block[rows.searchsorted(first)]
         match = (block[:, layout.fixed] == template[layout.fixed]).all(axis=1)
         rows, good = rows[match], block[match]
@@ -82,7 +93,9 @@ def decode_joint_states(raws: Sequence[bytes], *, source: str = "message", first
         stamps[rows] = sec.astype(np.float64) + nsec.astype(np.float64) * 1e-9
         for j, (offset, count) in enumerate(layout.arrays):
             if count:
-                out[j][rows] = np.ascontiguousarray(good[:, offset:offset + 8 * count]).view("<f8")
+                out[j][rows] = np.ascontiguousarray(good[:, offset : offset + 8 * count]).view(
+                    "<f8"
+                )
         done[rows] = True
     for i in np.flatnonzero(~done).tolist():
         layout, *values = parse(i)
@@ -94,9 +107,14 @@ def decode_joint_states(raws: Sequence[bytes], *, source: str = "message", first
     return JointStates(stamps, list(names), out[0], out[1], out[2])
 
 
-def decode_trajectory_blocks(raws: Sequence[bytes], *, source: str = "message", first_index: int = 0,
-                             times_ns: Sequence[int] | None = None,
-                             skip_corrupt: bool = False) -> tuple[JointStates, list[int]]:
+def decode_trajectory_blocks(
+    raws: Sequence[bytes],
+    *,
+    source: str = "message",
+    first_index: int = 0,
+    times_ns: Sequence[int] | None = None,
+    skip_corrupt: bool = False,
+) -> tuple[JointStates, list[int]]:
     """Decode trajectory_msgs/msg/JointTrajectory blocks into rows, one per point, in the
     :class:`JointStates` layout: ``position``/``velocity``/``effort`` = the points' positions,
     velocities and accelerations (NaN where the points leave that array empty; for ride_sim's
@@ -116,18 +134,25 @@ def decode_trajectory_blocks(raws: Sequence[bytes], *, source: str = "message", 
         except (ValueError, struct.error) as exc:
             if skip_corrupt:
                 continue
-            raise ConfigError(f"message {first_index + i} is not a JointTrajectory block: {exc}", source=source) from None
+            raise ConfigError(
+                f"message {first_index + i} is not a JointTrajectory block: {exc}", source=source
+            ) from None
         if names is None:
             names = block.names
         elif block.names != names:
             if skip_corrupt:
                 continue
-            raise ConfigError(f"joint names change at message {first_index + i}: {block.names} after {names}",
-                              source=source)
+            raise ConfigError(
+                f"joint names change at message {first_index + i}: {block.names} after {names}",
+                source=source,
+            )
         m = len(block.offsets_ns)
         base = block.stamp_ns if times_ns is None else int(times_ns[i])
         ns = base + np.asarray(block.offsets_ns, dtype=np.int64)
-        stamps.append((ns // 1_000_000_000).astype(np.float64) + (ns % 1_000_000_000).astype(np.float64) * 1e-9)
+        stamps.append(
+            (ns // 1_000_000_000).astype(np.float64)
+            + (ns % 1_000_000_000).astype(np.float64) * 1e-9
+        )
         for j, values in enumerate((block.positions, block.velocities, block.accelerations)):
             parts[j].append(values if values is not None else np.full((m, len(names)), np.nan))
         kept.append(i)
@@ -136,7 +161,9 @@ def decode_trajectory_blocks(raws: Sequence[bytes], *, source: str = "message", 
         return JointStates(np.zeros(0), [], empty, empty.copy(), empty.copy()), kept
     k = len(names)
     arrays = [np.concatenate(p) if p else np.zeros((0, k)) for p in parts]
-    return JointStates(np.concatenate(stamps) if stamps else np.zeros(0), list(names), *arrays), kept
+    return JointStates(
+        np.concatenate(stamps) if stamps else np.zeros(0), list(names), *arrays
+    ), kept
 
 
 def concatenate_joint_states(parts: Sequence[JointStates]) -> JointStates:
@@ -145,5 +172,11 @@ def concatenate_joint_states(parts: Sequence[JointStates]) -> JointStates:
         return decode_joint_states([])
     if len(parts) == 1:
         return parts[0]
-    return JointStates(np.concatenate([p.stamps_s for p in parts]), list(parts[0].names),
-                       *(np.concatenate([getattr(p, a) for p in parts]) for a in ("position", "velocity", "effort")))
+    return JointStates(
+        np.concatenate([p.stamps_s for p in parts]),
+        list(parts[0].names),
+        *(
+            np.concatenate([getattr(p, a) for p in parts])
+            for a in ("position", "velocity", "effort")
+        ),
+    )

@@ -17,7 +17,9 @@ from collections.abc import Callable, Sequence
 NAME_WAIT_S = 10.0  # how long a node waits, once per publisher, for the graph to name its node
 # (outside a running realtime loop; the graph can show an endpoint seconds before its node on a
 # loaded machine, and a legitimate peer rejected meanwhile would cost the run steps)
-SOURCE_CHECK_S = 0.5  # how often the graph is asked again (names of new publishers, a source's presence)
+SOURCE_CHECK_S = (
+    0.5  # how often the graph is asked again (names of new publishers, a source's presence)
+)
 
 
 def gid_key(gid) -> bytes:
@@ -41,14 +43,22 @@ class PublisherNames:
     now (False while a wall-clock loop runs).
     """
 
-    def __init__(self, node, topics: str | Sequence[str], allowed_node: str | None, *,
-                 may_wait: Callable[[], bool] = lambda: True):
+    def __init__(
+        self,
+        node,
+        topics: str | Sequence[str],
+        allowed_node: str | None,
+        *,
+        may_wait: Callable[[], bool] = lambda: True,
+    ):
         self._node = node
         self.topics = (topics,) if isinstance(topics, str) else tuple(topics)
         self.allowed_node = allowed_node
         self._may_wait = may_wait
         self.names: dict[bytes, str] = {}  # gid -> node name (from the graph)
-        self._unresolved: set[bytes] = set()  # publishers whose node the graph did not name in NAME_WAIT_S
+        self._unresolved: set[bytes] = (
+            set()
+        )  # publishers whose node the graph did not name in NAME_WAIT_S
         self._names_checked_at = self._present_checked_at = -1e9
         self._present = True
 
@@ -64,7 +74,9 @@ class PublisherNames:
             self._names_checked_at = now
             for topic in self.topics:
                 for endpoint in self._node.get_publishers_info_by_topic(topic):
-                    if endpoint.node_name.startswith("_NODE_"):  # the graph has the endpoint, not yet its node
+                    if endpoint.node_name.startswith(
+                        "_NODE_"
+                    ):  # the graph has the endpoint, not yet its node
                         continue
                     ns = endpoint.node_namespace.rstrip("/")
                     self.names[gid_key(endpoint.endpoint_gid)] = f"{ns}/{endpoint.node_name}"
@@ -97,6 +109,8 @@ class PublisherNames:
         SOURCE_CHECK_S: a second publisher's messages, each of which asks, must not load the loop)."""
         if now - self._present_checked_at >= SOURCE_CHECK_S:
             self._present_checked_at = now
-            self._present = any(gid_key(e.endpoint_gid) == gid
-                                for e in self._node.get_publishers_info_by_topic(self.topics[0]))
+            self._present = any(
+                gid_key(e.endpoint_gid) == gid
+                for e in self._node.get_publishers_info_by_topic(self.topics[0])
+            )
         return self._present

@@ -32,39 +32,73 @@ class Topic:
         return f"{self.name}|{self.msgtype}" + ("|latched" if self.latched else "")
 
 
-CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", "plant",
-              "sim time t_k = k / rate of the step just taken; after every step, or every "
-              "clock_period_steps steps (and after the last)")
-ROAD = Topic("/ride_sim/road", "trajectory_msgs/msg/JointTrajectory", "road",
-             "a block of road_block_samples samples: stamp = t_k of the first; joint_names = contacts (model "
-             "order); one point per sample: positions = road elevation z (m, up), velocities = dz/dt (m/s), "
-             "time_from_start = its t_k minus the stamp; published ahead of the plant")
-SENSORS = Topic("/ride_sim/sensors", "sensor_msgs/msg/JointState", "plant",
-                "stamp t_k; frame_id = the run's token; name = sensor signals (plant output names, e.g. "
-                "body.z.acc); position = measured values in SI units (m, m/s, m/s^2, rad, rad/s, N); the only "
-                "topic the controller reads", per_step=True)
-COMMANDS = Topic("/ride_sim/actuator/commands", "sensor_msgs/msg/JointState", "controller",
-                 "header = the header (stamp and token) of the measurement it answers; name = any of the "
-                 "model's actuators; effort = force (N), positive pushing the actuator's two points apart; what an "
-                 "actuator driver subscribes to", per_step=True)
-STATE = Topic("/ride_sim/state", "trajectory_msgs/msg/JointTrajectory", "plant",
-              "a block of state_block_samples steps (the last may be shorter): stamp = t_k of the first; "
-              "joint_names = DOFs (body.z, body.pitch, ...); one point per step: positions = displacement "
-              "from static equilibrium (m or rad), velocities (m/s or rad/s), accelerations = absolute "
-              "acceleration (m/s^2 or rad/s^2), time_from_start = its t_k minus the stamp")
-OUTPUTS = Topic("/ride_sim/outputs", "trajectory_msgs/msg/JointTrajectory", "plant",
-                "blocks as /ride_sim/state: joint_names = every other plant output (link deflections and "
-                "forces, tyre load ratios, named points, actuator force and stroke) then the inputs that "
-                "acted (road.<contact>.z, road.<contact>.vz); positions = value (SI)")
-DIAGNOSTICS = Topic("/ride_sim/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "plant, road, controller",
-                    "stamp t_k; faults and events as they happen (command source, watchdog, rejected "
-                    "commands, road gaps) and the run summary at the end (counts, deadline misses, latency); "
-                    "at t_n each node's summary (ride_sim/NODE/summary: node, counts = messages it published "
-                    "per topic), what the recorder waits for")
-RUN_CONFIG = Topic("/ride_sim/run_config", "std_msgs/msg/String", "plant",
-                   "YAML of the whole resolved run configuration (model, road, controller, parameters, "
-                   "software version); latched (transient local); no stamp (std_msgs/String has none)",
-                   latched=True)
+CLOCK = Topic(
+    "/clock",
+    "rosgraph_msgs/msg/Clock",
+    "plant",
+    "sim time t_k = k / rate of the step just taken; after every step, or every "
+    "clock_period_steps steps (and after the last)",
+)
+ROAD = Topic(
+    "/ride_sim/road",
+    "trajectory_msgs/msg/JointTrajectory",
+    "road",
+    "a block of road_block_samples samples: stamp = t_k of the first; joint_names = contacts (model "
+    "order); one point per sample: positions = road elevation z (m, up), velocities = dz/dt (m/s), "
+    "time_from_start = its t_k minus the stamp; published ahead of the plant",
+)
+SENSORS = Topic(
+    "/ride_sim/sensors",
+    "sensor_msgs/msg/JointState",
+    "plant",
+    "stamp t_k; frame_id = the run's token; name = sensor signals (plant output names, e.g. "
+    "body.z.acc); position = measured values in SI units (m, m/s, m/s^2, rad, rad/s, N); the only "
+    "topic the controller reads",
+    per_step=True,
+)
+COMMANDS = Topic(
+    "/ride_sim/actuator/commands",
+    "sensor_msgs/msg/JointState",
+    "controller",
+    "header = the header (stamp and token) of the measurement it answers; name = any of the "
+    "model's actuators; effort = force (N), positive pushing the actuator's two points apart; what an "
+    "actuator driver subscribes to",
+    per_step=True,
+)
+STATE = Topic(
+    "/ride_sim/state",
+    "trajectory_msgs/msg/JointTrajectory",
+    "plant",
+    "a block of state_block_samples steps (the last may be shorter): stamp = t_k of the first; "
+    "joint_names = DOFs (body.z, body.pitch, ...); one point per step: positions = displacement "
+    "from static equilibrium (m or rad), velocities (m/s or rad/s), accelerations = absolute "
+    "acceleration (m/s^2 or rad/s^2), time_from_start = its t_k minus the stamp",
+)
+OUTPUTS = Topic(
+    "/ride_sim/outputs",
+    "trajectory_msgs/msg/JointTrajectory",
+    "plant",
+    "blocks as /ride_sim/state: joint_names = every other plant output (link deflections and "
+    "forces, tyre load ratios, named points, actuator force and stroke) then the inputs that "
+    "acted (road.<contact>.z, road.<contact>.vz); positions = value (SI)",
+)
+DIAGNOSTICS = Topic(
+    "/ride_sim/diagnostics",
+    "diagnostic_msgs/msg/DiagnosticArray",
+    "plant, road, controller",
+    "stamp t_k; faults and events as they happen (command source, watchdog, rejected "
+    "commands, road gaps) and the run summary at the end (counts, deadline misses, latency); "
+    "at t_n each node's summary (ride_sim/NODE/summary: node, counts = messages it published "
+    "per topic), what the recorder waits for",
+)
+RUN_CONFIG = Topic(
+    "/ride_sim/run_config",
+    "std_msgs/msg/String",
+    "plant",
+    "YAML of the whole resolved run configuration (model, road, controller, parameters, "
+    "software version); latched (transient local); no stamp (std_msgs/String has none)",
+    latched=True,
+)
 
 TOPICS = (CLOCK, ROAD, SENSORS, COMMANDS, STATE, OUTPUTS, DIAGNOSTICS, RUN_CONFIG)
 
