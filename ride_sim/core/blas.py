@@ -3,14 +3,16 @@
 On a machine with few cores a woken OpenBLAS worker spins for a while after every threaded
 product, competing with whatever runs next: the node's own loop, the middleware's threads, the
 other pool. The nodes' products are small (a matrix-vector step, a road chunk), so the nodes run
-their BLAS on the calling thread (:func:`limit_threads`); measured in bench/RESULTS.md.
+their BLAS on the calling thread (:func:`limit_threads`); measured in bench/RESULTS.md
+(``make bench``).
 """
 
 from __future__ import annotations
 
 import ctypes
 
-# the names OpenBLAS builds export: plain, 64-bit-integer, and the scipy-openblas wheels' prefixed ones
+# the names OpenBLAS builds export: plain, 64-bit-integer, and the scipy-openblas wheels'
+# prefixed ones
 _SETTERS = (
     "openblas_set_num_threads",
     "openblas_set_num_threads64_",

@@ -19,8 +19,17 @@ if TYPE_CHECKING:
 
 
 def output_scales(model: Model, outputs: np.ndarray) -> np.ndarray:
-    """The scale of each output column of ``outputs`` (steps x outputs): its largest magnitude, for a
-    link's deflection (rate) at least that of its ends' displacement (velocity); 1 where all are 0."""
+    """The scale of each output column of ``outputs``, for relative comparisons.
+
+    Args:
+        model: the model whose output names label the columns.
+        outputs: shape (n_steps, n_outputs), SI units.
+
+    Returns:
+        Shape (n_outputs,): each column's largest magnitude; for a link's deflection (rate) at
+        least that of its ends' displacement (velocity), so a near-zero deflection is compared on
+        the scale of the motion it is part of; 1 where a column is all zero.
+    """
     scale = np.abs(outputs).max(axis=0)
     names = model.output_names
     for link in model.links:

@@ -1,9 +1,9 @@
 """Progress lines that other lines never glue onto.
 
-A progress line is rewritten in place (``\\r`` and no newline). Whatever is printed next, an
-error, a warning or the result, must start on a fresh line: :func:`progress` remembers the open
-line and :func:`fresh_line` (called by :func:`error`, :func:`warning` and the command line's
-error path) ends it first.
+A progress line is rewritten in place (a carriage return and no newline). Whatever is printed
+next, an error, a warning or the result, must start on a fresh line: :func:`progress` remembers
+the open line and :func:`fresh_line` (called by :func:`error`, :func:`warning` and the command
+line's error path) ends it first.
 """
 
 from __future__ import annotations
@@ -44,6 +44,11 @@ def error(text: str, stream: TextIO | None = None) -> None:
 
 
 def warning(text: str, stream: TextIO | None = None) -> None:
+    """Write ``ride-sim: warning: TEXT`` as one line to ``stream`` (stderr by default).
+
+    Ends an open progress line first; whitespace in ``text`` (newlines included) collapses to
+    single spaces, so a warning is always one line.
+    """
     fresh_line()
     (stream or sys.stderr).write(f"ride-sim: warning: {' '.join(text.split())}\n")
     (stream or sys.stderr).flush()

@@ -1,6 +1,8 @@
-"""Files written whole or not at all: to a hidden temporary name in the same folder, renamed into
-place once complete. A full disk or any failure part way leaves no partial file, and an old file
-replaced stays intact until then. Every writer of ride_sim goes through :func:`atomic_output`.
+"""Files written whole or not at all (:func:`atomic_output`).
+
+A file is written to a hidden temporary name in the same folder and renamed into place once
+complete: a full disk or any failure part way leaves no partial file, and an old file replaced
+stays intact until then. Every writer of ride_sim goes through :func:`atomic_output`.
 """
 
 from __future__ import annotations
@@ -20,13 +22,19 @@ def _umask() -> int:
 
 @contextlib.contextmanager
 def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
-    """A temporary path beside ``path`` to write the whole file to; renamed to ``path`` when the
-    block ends without an exception (after an fsync), removed when it raises.
+    """Yield a temporary path beside ``path``; rename it to ``path`` when the block succeeds.
 
-    The temporary name keeps the suffix (``.x.csv.partial-k3j2.csv``), so that writers which
-    choose the format by suffix (matplotlib, numpy) write the same format. An existing ``path``
-    is replaced only by the rename, so it is intact until the new file is complete; the new file
-    gets the permissions of the file it replaces, or those a new file gets (the umask).
+    The rename follows an fsync; when the block raises, the temporary file is removed. The
+    temporary name keeps the suffix (``.x.csv.partial-k3j2.csv``), so that writers which choose the
+    format by suffix (matplotlib, numpy) write the same format. An existing ``path`` is replaced
+    only by the rename, so it is intact until the new file is complete; the new file gets the
+    permissions of the file it replaces, or those a new file gets (the umask).
+
+    Args:
+        path: the file to write.
+
+    Yields:
+        The temporary path to write the whole file to.
 
     >>> import tempfile; folder = Path(tempfile.mkdtemp())
     >>> with atomic_output(folder / "a.txt") as tmp:

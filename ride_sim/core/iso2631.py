@@ -9,78 +9,20 @@ w_i = 2 pi f_i and Q1 = Q2 = 1/sqrt(2)::
     Ht = (1 + s/w3) / (1 + s/(Q4 w4) + (s/w4)^2)                     acceleration-velocity
     Hs = (w5/w6)^2 (1 + s/(Q5 w5) + (s/w5)^2) / (1 + s/(Q6 w6) + (s/w6)^2)   upward step
 
-An infinite corner frequency removes its factor (f3 = inf: the numerator of Ht is 1; f4 = inf:
-Ht = 1; f5 = f6 = inf: Hs = 1). :func:`analog_response` evaluates every factor as a ratio of
-polynomials in s (each factor multiplied through by the power of s or w that clears its
-fractions), which is the same function and is finite at f = 0 (where H = 0).
+An infinite corner frequency removes its factor. :func:`analog_response` evaluates H (finite at
+f = 0, where H = 0). ``weight(x, fs_hz, weighting, method)`` filters along the last axis of an
+N-D array (a batch of signals), in m/s^2 or rad/s^2 in, the same unit out:
 
-Discrete implementations, ``weight(x, fs_hz, weighting, method)``:
+- ``"sos"``: a causal IIR in second-order sections, designed stage by stage
+  (:func:`sos_coefficients`), from a record at rest before its start;
+- ``"fft"``: the analog H applied to the spectrum of the record zero-padded by ``fft_pad_s``
+  (:func:`default_fft_pad_s`), exact in magnitude and phase below Nyquist;
+- ``"auto"``: ``"sos"`` when its errors at this rate are within :data:`SOS_TOLERANCE` and
+  :data:`SOS_TOLERANCE_ABOVE` (:func:`auto_method`), else ``"fft"``.
 
-``"sos"``
-    A causal IIR in second-order sections, designed stage by stage (never from the whole
-    8th-order polynomial, which is numerically unstable at high sampling rates):
-
-    - Hh (0.4 Hz, or 0.08 Hz for Wf): bilinear transform pre-warped at f1. It keeps the double
-      zero exactly at z = 1 (the weighted signal has no DC), and warping is negligible that far
-      below the sampling rate.
-    - Hl, Ht, Hs: the plain bilinear transform when it already meets 1e-4 relative error over
-      the fit band (0.2-100 Hz for the 0.5-80 Hz weightings, capped at 0.45 fs; that is the case
-      for every stage of Wf and at high rates). Otherwise poles mapped exactly (matched z:
-      z = exp(p / fs)) and the numerator fitted by weighted linear least squares to the analog
-      stage's complex response (relative error) over the fit band, starting with 3 taps (a
-      biquad) and growing to at most 5 (two extra zeros, one extra FIR section) while the stage
-      misses 1e-4. The fit is kept only if it beats the bilinear stage and its zeros factor
-      accurately. The extra taps remove what a bilinear filter cannot: the frequency warping that
-      makes it read low near 80 Hz at 0.5-1 kHz sampling.
-
-    All zeros and poles are then paired into second-order sections (``scipy.signal.zpk2sos``).
-    Phase is matched together with magnitude (the errors below are complex: |Hd/Ha - 1|).
-    Coefficient rounding in the sections is below 1e-7 up to 48 kHz; ``sos_error`` measures the
-    sections' own response against the analog one, so ``"auto"`` notices if it ever matters.
-
-``"fft"``
-    The spectrum of the zero-padded record is multiplied by the analog H at the FFT bin
-    frequencies and transformed back: exact in magnitude and phase at every frequency below
-    Nyquist, at any sampling rate. The FFT is circular; to make the result equal the causal
-    analog filter applied to a record at rest before its start, the record is zero-padded at the
-    end by ``fft_pad_s`` (default: the time the slowest analog pole needs to decay by 1e7, 9.1 s
-    for the 0.5-80 Hz weightings, 45 s for Wf), so the response that rings on after the end does
-    not wrap onto the start. ``fft_pad_s=0`` gives the purely circular (periodic steady-state)
-    result, exact for a record holding whole periods of a periodic signal. Content above Nyquist
-    is absent, as for any sampled signal; the Nyquist bin (even lengths) keeps only the real part
-    of H there (|H(fs/2)| <= 0.008 for fs >= 500 Hz, except Wj: 0.16 at 500 Hz, 0.04 at 1 kHz).
-
-``"auto"``
-    ``"sos"`` when the SOS design's worst complex relative error over the weighting's frequency
-    range (0.5-80 Hz; 0.1-0.5 Hz for Wf) is within :data:`SOS_TOLERANCE` (1 %) *and* its worst
-    |Hd - Ha| from the top of that range up to Nyquist is within :data:`SOS_TOLERANCE_ABOVE`
-    (3 % of the peak |H|) at that sampling rate, otherwise ``"fft"``. Measured: sos for Wk, Wd,
-    Wc, We at 500 Hz and above (fft at 200 Hz: sos reads Wk 51 % wrong at 80 Hz), Wf at every
-    rate, Wj at 2 kHz and above (at 500 Hz / 1 kHz its flat response up to the 100 Hz band limit
-    cannot be followed to Nyquist: 21 % / 4.4 % of peak above 80 Hz). See :func:`auto_method`.
-
-Measured accuracy of ``"sos"`` (complex relative error |Hd/Ha - 1| in %, Wk; "above" is the
-worst |Hd - Ha| from 80 Hz to Nyquist in % of the peak |H|):
-
-======= ====== ====== ====== ====== ====== ====== ====== ====== ====== ======
-fs Hz   0.5    1      4      8      16     31.5   63     80     worst  above
-======= ====== ====== ====== ====== ====== ====== ====== ====== ====== ======
-500     0.023  0.040  0.145  0.240  0.266  0.115  0.727  0.336  0.727  2.0
-1000    0.001  0.002  0.006  0.011  0.012  0.005  0.040  0.021  0.040  0.25
-2000    0.000  0.000  0.001  0.001  0.001  0.003  0.008  0.012  0.012  0.02
-5000    0.000  0.000  0.000  0.000  0.000  0.001  0.001  0.002  0.002  0.00
-======= ====== ====== ====== ====== ====== ====== ====== ====== ====== ======
-
-Wd, Wc, We: the same within a factor 1.2 at 500 Hz and 1 kHz (worst 0.73 % and 0.044 %), smaller
-above 2 kHz; Wj: worst 0.22 % / 0.018 % / 0.005 % / 0.002 %; Wf: below 0.001 % over 0.1-0.5 Hz
-at every rate from 200 Hz to 5 kHz. ``sos_error`` and ``sos_error_above_range`` recompute these.
-
-For comparison, a plain bilinear transform per stage (``sos_coefficients(..., design=
-"bilinear")``) is 0.34 % low at 31.5 Hz and 1.7 % low at 63 Hz at 1 kHz, 8.7 % and 49 % at 200 Hz
-(the figures in standards.md), and 4.5 % (complex) at 80 Hz at 1 kHz. Never use ``filtfilt``: it
-applies |H|^2 and zero phase.
-
-Everything works along the last axis of an N-D array (a batch of signals).
+Never use ``filtfilt``: it applies |H|^2 and zero phase. How the sections are designed, and the
+measured accuracy of each method per sampling rate: bench/DESIGN_NOTES.md, "ride_sim.core.iso2631:
+the discrete weightings and their accuracy".
 """
 
 from __future__ import annotations
@@ -127,6 +69,7 @@ class Stage:
     den: tuple[float, ...]
 
     def response(self, s: np.ndarray) -> np.ndarray:
+        """The factor's complex response at ``s`` (any shape; rad/s on the imaginary axis)."""
         return np.polyval(self.num, s) / np.polyval(self.den, s)
 
 
@@ -321,7 +264,10 @@ def _bilinear_stage(stage: Stage, fs: float, prewarp_hz: float | None):
 
 
 def _zpk_response(z, p, k, zinv: np.ndarray) -> np.ndarray:
-    """k prod(1 - z_i/z) / prod(1 - p_j/z): the causal form (at least as many zeros as poles)."""
+    """Response k prod(1 - z_i/z) / prod(1 - p_j/z) at the points ``zinv`` = 1/z.
+
+    The causal form: at least as many zeros as poles.
+    """
     assert len(z) >= len(p)
     h = k * np.prod(1.0 - np.outer(zinv, z), axis=1)
     return h / np.prod(1.0 - np.outer(zinv, p), axis=1)
@@ -410,7 +356,8 @@ def stage_hz(stage: Stage) -> float:
 def sos_coefficients(weighting: str, fs_hz: float, design: str = "fit") -> np.ndarray:
     """Second-order sections of the discrete weighting (``scipy.signal.sosfilt`` format).
 
-    ``design="fit"`` is the one :func:`weight` uses (module docstring); ``design="bilinear"`` is
+    ``design="fit"`` is the one :func:`weight` uses (bench/DESIGN_NOTES.md, "ride_sim.core.iso2631:
+    the discrete weightings and their accuracy"); ``design="bilinear"`` is
     a plain bilinear transform of every stage, kept to measure the pitfall it has.
     """
     w = get_weighting(weighting)
@@ -506,13 +453,24 @@ def weight(
     *,
     fft_pad_s: float | None = None,
 ) -> np.ndarray:
-    """Frequency-weighted copy of a signal sampled at fs_hz, along the last axis.
+    """Frequency-weighted copy of a signal sampled at ``fs_hz``, along the last axis.
 
-    ``weighting`` is a name in :data:`WEIGHTINGS` or None (no weighting: a float copy).
-    ``method``: ``"sos"`` (causal IIR, initial rest), ``"fft"`` (analog H applied to the
-    zero-padded spectrum; ``fft_pad_s`` as in the module docstring) or ``"auto"``: ``"sos"`` when
-    its error over the weighting's range is within 1 % at this rate (every weighting at 500 Hz and
-    above), else ``"fft"``. Accuracy per rate: module docstring.
+    Args:
+        signal_in: the signal, any shape (..., n_samples), in its SI unit (m/s^2, rad/s^2).
+        fs_hz: the sampling rate in Hz.
+        weighting: a name in :data:`WEIGHTINGS`, or None (no weighting: a float copy).
+        method: ``"sos"`` (causal IIR, initial rest), ``"fft"`` (analog H applied to the zero-padded
+            spectrum) or ``"auto"``: ``"sos"`` when :func:`auto_method` accepts it at this rate
+            (Wk, Wd, Wc, We at 500 Hz and above; Wf at every rate; Wj at 2 kHz and above), else
+            ``"fft"``.
+        fft_pad_s: zero padding of the ``"fft"`` method in s (None: :func:`default_fft_pad_s`;
+            0: purely circular, the periodic steady state).
+
+    Returns:
+        The weighted signal, the shape of ``signal_in``.
+
+    Raises:
+        ConfigError: an unknown weighting or method, a bad rate, signal or padding.
     """
     x = as_signal(signal_in)
     fs = check_rate(fs_hz)

@@ -1,19 +1,17 @@
 """Fast simulation of a linear closed loop as one discrete LTI system.
 
 A linear plant under a linear controller (no force or rate limit reached, no nonlinear option)
-is itself a discrete LTI system. Its state is [plant x, controller x_c, commands in flight], its
-input the road (z and dz/dt per contact) and its outputs the plant outputs. Instead of a Python
-loop per sample, the system is diagonalised (A = V diag(lambda) V^-1) and lifted to blocks of a
-few samples: every mode is one first-order recursion from block to block, run in place by
-scipy's compiled ``sosfilt`` loop (real for a real mode, complex for one of each conjugate pair,
-counted twice), and every output of every block is one BLAS product of the modal state at the
-block's start and the block's inputs (see ``DiscreteLTI._simulate_diagonal``). A nearly
-defective loop (a delay chain) goes through the complex Schur form instead. The result equals
-the per-step loop of :mod:`ride_sim.core.engine` to round-off (tests check 1e-9, or about
-eps x condition x steps for a loop with a slow mode and a delay chain).
+is itself a discrete LTI system: state [plant x, controller x_c, commands in flight], input the
+road (z and dz/dt per contact, m and m/s), outputs the plant outputs (SI units).
+:class:`DiscreteLTI` diagonalises it (or, when nearly defective, uses the complex Schur form)
+and simulates a batch of inputs without a Python loop per sample; the result equals the per-step
+loop of :mod:`ride_sim.core.engine` to round-off (tests check 1e-9).
 
 The timing is the engine's: the command computed from the measurement at step k acts at step
-k + delay (delay >= 0; 0 only without an algebraic loop, see :func:`ride_sim.core.engine.zero_delay_refusal`).
+k + delay (delay >= 0; 0 only without an algebraic loop, see
+:func:`ride_sim.core.engine.zero_delay_refusal`). How the lifted form is computed and why its
+block and BLAS sizes are what they are: bench/DESIGN_NOTES.md, "ride_sim.core.lti: the lifted
+form and its work arrays".
 """
 
 from __future__ import annotations
@@ -32,18 +30,26 @@ from ride_sim.core.plant import discretise
 #: Products in simulate() are split in blocks of at most this many multiply-adds, OpenBLAS's
 #: threshold (65536 x 4) below which it computes on the calling thread: a woken worker thread
 #: spins after the product and competes with the caller (and with scipy's own OpenBLAS pool).
-#: Only real products (a complex product wakes the pool at any size). Figures: bench/DESIGN_NOTES.md.
+#: Only real products (a complex product wakes the pool at any size). Figures: bench/DESIGN_NOTES.md
+#: ("OpenBLAS blocks").
 _ONE_THREAD_MNK = 1 << 18
 #: Work arrays up to this size are kept between calls (see _workspace).
 _KEEP_BYTES = 16 << 20
 #: Samples per block of the lifted form in _simulate_diagonal: fewer sequential steps against a
-#: larger product; the fastest block measured (bench/DESIGN_NOTES.md).
+#: larger product; the fastest block measured (bench/DESIGN_NOTES.md, "Lifted-form block").
 _BLOCK = 4
 
 
 @dataclass
 class DiscreteLTI:
-    """x[k+1] = A x[k] + B u[k];  y[k] = C x[k] + D u[k], zero initial state."""
+    """x[k+1] = A x[k] + B u[k];  y[k] = C x[k] + D u[k], from a zero initial state.
+
+    Args:
+        A: shape (n, n), the state matrix.
+        B: shape (n, m), the input matrix.
+        C: shape (p, n), the output matrix.
+        D: shape (p, m), the feedthrough matrix.
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -53,6 +59,7 @@ class DiscreteLTI:
     def __post_init__(self) -> None:
         # Balance first (a diagonal similarity; states range from mm to kN): it lowers the
         # eigenvector condition number by orders of magnitude, and so the round-off.
+        """Diagonalise the balanced A (or take its Schur form when nearly defective)."""
         Ab, T = scipy.linalg.matrix_balance(self.A)
         lam, V = np.linalg.eig(Ab)
         self.eigenvalues = lam
@@ -73,15 +80,21 @@ class DiscreteLTI:
 
     @property
     def spectral_radius(self) -> float:
+        """The largest eigenvalue magnitude of A (stable below 1); 0 for an empty A."""
         return float(np.max(np.abs(self.eigenvalues))) if self.eigenvalues.size else 0.0
 
     def simulate(
         self, u: np.ndarray, outputs: Sequence[int] | None = None, chunk: int = 64
     ) -> np.ndarray:
-        """Outputs for inputs ``u`` shaped (..., n_samples, n_inputs) -> (..., n_samples, n_outputs).
+        """Outputs for a batch of input sequences.
 
-        ``outputs`` selects output rows (all by default). Leading axes are a batch (road
-        realisations); they are processed ``chunk`` at a time to bound memory.
+        Args:
+            u: shape (..., n_samples, n_inputs); leading axes are a batch (road realisations).
+            outputs: the output rows to compute (all by default).
+            chunk: batch members processed at a time, to bound memory.
+
+        Returns:
+            Shape (..., n_samples, n_outputs).
         """
         u = np.asarray(u, dtype=float)
         batch_shape = u.shape[:-2]
@@ -150,7 +163,8 @@ class DiscreteLTI:
         b, in modal coordinates, follows z[b+1] = lambda^L z[b] + (the block's L inputs, weighted),
         one first-order recursion per mode over N / L blocks (the only sequential part, run by
         scipy's compiled sosfilt loop). Every output of the block is then linear in that state
-        and the block's inputs: y[bL + j] = C A^j x[b] + sum_{i<j} C A^(j-1-i) B u[bL + i] + D u[bL + j],
+        and the block's inputs,
+        y[bL + j] = C A^j x[b] + sum_{i<j} C A^(j-1-i) B u[bL + i] + D u[bL + j],
         all blocks at once as one product of [modal state; inputs] (one row per block) by one
         weight matrix, in blocks of rows small enough to stay on the calling thread
         (``_ONE_THREAD_MNK``). A is real, so complex modes come in conjugate pairs: one of each
@@ -272,8 +286,9 @@ def _workspace(n_features: int, n_drive: int, n_pair: int, n_batch: int, n_steps
 
     A fresh array of a few MB costs a page fault per 4 kB page whenever the allocator has given
     the memory back to the system in between, which another large computation (scipy's lsim,
-    say) makes it do: on the 2-core VM that was 1.4 ms of a 2.3 ms call. One set is kept, for
-    single-realisation sizes (at most _KEEP_BYTES); a concurrent caller gets its own.
+    say) makes it do (measured: bench/DESIGN_NOTES.md, "ride_sim.core.lti: the lifted form and
+    its work arrays"). One set is kept, for single-realisation sizes (at most _KEEP_BYTES); a
+    concurrent caller gets its own.
     """
     global _kept_workspace
     shapes = (
@@ -299,13 +314,15 @@ def _first_order_public(sos: np.ndarray, x: np.ndarray) -> None:
 
 
 def _scipy_first_order():
-    """scipy's compiled loop behind sosfilt, in place, without sosfilt's per-call checks (~15 us),
-    or the public sosfilt when that private loop is missing or behaves differently."""
+    """Scipy's compiled loop behind sosfilt, run in place without sosfilt's per-call checks.
+
+    Falls back to the public sosfilt when that private loop is missing or behaves differently.
+    """
     try:
         from scipy.signal._sosfilt import _sosfilt as sosfilt_inplace
 
         def first_order(sos: np.ndarray, x: np.ndarray) -> None:
-            """x <- the first-order section ``sos`` applied along the last axis of x (2-D, C-contiguous), in place."""
+            """Apply the first-order section ``sos`` along the last axis of x (2-D), in place."""
             sosfilt_inplace(sos, x, np.zeros((x.shape[0], 1, 2), dtype=x.dtype))
 
         for dtype, lam in ((float, 0.5), (complex, 0.5 + 0.5j)):  # what the fast path calls it with
@@ -314,15 +331,16 @@ def _scipy_first_order():
             if not np.allclose(probe, [[0.0, 1.0, 2.0 + lam]], rtol=0, atol=1e-15):
                 raise ImportError("scipy's _sosfilt behaves differently")
         return first_order
-    except Exception:  # noqa: BLE001 - another scipy, whatever changed: the public function (same loop)
+    except Exception:  # noqa: BLE001 - another scipy, whatever changed: the public function
         return _first_order_public
 
 
 def _first_order(sos: np.ndarray, x: np.ndarray) -> None:
     """The first-order section ``sos`` along the last axis of x, in place.
 
-    scipy.signal is imported on the first call, not with this module: importing it costs each
-    node process (which builds controllers but never runs the fast path) over half a second of CPU.
+    scipy.signal is imported on the first call, not with this module: each node process builds
+    controllers but never runs the fast path, and should not pay for that import (its cost:
+    bench/DESIGN_NOTES.md, "ride_sim.core.lti: the lifted form and its work arrays").
     """
     global _first_order
     _first_order = _scipy_first_order()
@@ -330,7 +348,7 @@ def _first_order(sos: np.ndarray, x: np.ndarray) -> None:
 
 
 def _product(A: np.ndarray, X: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """A @ X for a small A and a wide X, in column blocks that OpenBLAS runs on the calling thread."""
+    """A @ X for a small A and a wide X, in column blocks OpenBLAS runs on the calling thread."""
     if out is None:
         out = np.empty((A.shape[0], X.shape[1]), dtype=np.result_type(A, X))
     step = max(1, _ONE_THREAD_MNK // max(1, A.shape[0] * A.shape[1]))
@@ -340,8 +358,12 @@ def _product(A: np.ndarray, X: np.ndarray, out: np.ndarray | None = None) -> np.
 
 
 def _conjugate_pairs(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """(indices of real eigenvalues, index of the first of each conjugate pair), or None when the
-    eigenvalues are not in LAPACK's real-matrix order (real, or pairs a + bi, a - bi adjacent)."""
+    """Split eigenvalues into real ones and conjugate pairs, in LAPACK's real-matrix order.
+
+    Returns:
+        (indices of the real eigenvalues, index of the first of each conjugate pair), or None when
+        the eigenvalues are not in that order (real, or pairs a + bi, a - bi adjacent).
+    """
     real_idx, pair_idx = [], []
     i = 0
     while i < lam.size:
@@ -359,7 +381,12 @@ def _conjugate_pairs(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
 def plant_discrete(
     model: Model, rate_hz: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The linear plant's exact ZOH matrices (Ad, Bd, C, D) at ``rate_hz``."""
+    """The linear plant's exact zero-order-hold matrices at ``rate_hz``.
+
+    Returns:
+        (Ad, Bd, C, D): Ad (n, n), Bd (n, m), C (p, n), D (p, m), in the model's input and output
+        order.
+    """
     A, B, C, D = model.state_space()
     Ad, Bd = discretise(A, B, 1.0 / rate_hz)
     return Ad, Bd, C, D
@@ -376,8 +403,17 @@ def closed_loop(
 ) -> DiscreteLTI:
     """The closed loop from road inputs [z per contact, dz/dt per contact] to all plant outputs.
 
-    ``controller_ss`` = (Ac, Bc, Cc, Dc), discrete at the same rate, from the sensor values
-    (plant outputs ``sensor_cols``) to the forces on inputs ``actuator_cols``. None means passive.
+    Args:
+        model: the plant model.
+        rate_hz: the loop rate in Hz.
+        controller_ss: (Ac, Bc, Cc, Dc), discrete at the same rate, from the sensor values to the
+            forces; None: passive.
+        sensor_cols: the plant outputs the controller reads.
+        actuator_cols: the plant inputs the controller's forces drive.
+        delay_steps: samples between a measurement and the command computed from it acting.
+
+    Returns:
+        The closed loop as a DiscreteLTI.
     """
     return DiscreteLTI(
         *assemble_closed_loop(

@@ -1,4 +1,4 @@
-"""A model's description as its files give it, before it is assembled: parts included, and a summary.
+"""A model's description as its files give it, before assembly: parts included, and a summary.
 
 :func:`expand_includes` merges the part files a model description lists under ``include``
 (:func:`ride_sim.core.model.build_model` assembles the result). :func:`summarise` reads a model's
@@ -17,14 +17,15 @@ from typing import Mapping
 from ride_sim.core import config as cfg
 from ride_sim.core.errors import ConfigError
 
-#: the keys of a body that each add a DOF to its vertical one (``z``): see :class:`ride_sim.core.model.Body`
+#: the keys of a body that each add a DOF to its vertical one (``z``): see
+#: :class:`ride_sim.core.model.Body`
 ROTATION_KEYS = ("pitch_inertia_kg_m2", "roll_inertia_kg_m2")
 
 
 #: the parts read in this process, by file and its inode, size and modification time: a part that
 #: several models include (the seed's vehicle and humans: 22 reads of 15 files for the 8 shipped
-#: models) is parsed once, and an edited one again. What it holds is never handed out: expand_includes
-#: takes a shallow copy, and merge_part deep-copies every section it merges.
+#: models) is parsed once, and an edited one again. What it holds is never handed out:
+#: expand_includes takes a shallow copy, and merge_part deep-copies every section it merges.
 _PARTS: dict[tuple[str, int, int, int], dict] = {}
 _MAX_PARTS = 256
 
@@ -45,7 +46,7 @@ def _load_part(path: Path) -> dict:
 
 
 def merge_part(target: dict, part: Mapping, source: str) -> None:
-    """Merge the sections of one included part into ``target``; an entry defined twice is refused."""
+    """Merge the sections of one included part into ``target``; refuse an entry defined twice."""
     for section, content in part.items():
         if section in ("name", "description"):
             continue
@@ -112,8 +113,8 @@ def summarise(name_or_path: str | Path) -> ModelSummary:
 
     A body has one DOF (``z``) and one more for each of ``pitch_inertia_kg_m2`` and
     ``roll_inertia_kg_m2`` it gives: the count :attr:`ride_sim.core.model.Model.n_dof` of the
-    assembled model (test/ride_sim/core/test_model_spec.py checks both agree on every shipped model).
-    The values are not checked here: :func:`ride_sim.core.model.load_model` does that.
+    assembled model (test/ride_sim/core/test_model_spec.py checks both agree on every shipped
+    model). The values are not checked here: :func:`ride_sim.core.model.load_model` does that.
     """
     data, path = cfg.load("models", name_or_path)
     data = expand_includes(dict(data), path)

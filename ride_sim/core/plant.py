@@ -1,37 +1,17 @@
 """The discrete plant: exact zero-order-hold stepping of a model at a fixed rate.
 
-``Plant.step(u)`` takes the input vector (road displacement and velocity per contact, actuator
-force commands, in ``model.input_names`` order) held constant over one sample, returns the
-outputs at the start of the step (``model.output_names`` order) and advances the state by one
-sample. The linear model is stepped with the exact ZOH matrices (matrix exponential), so a
+``Plant.step(u)`` takes the input vector (road displacement m and velocity m/s per contact, then
+actuator force commands N, in ``model.input_names`` order) held constant over one sample,
+returns the outputs at the start of the step (``model.output_names`` order, SI units) and
+advances the state by one sample. The linear model is stepped with the exact ZOH matrices, so a
 linear run has no integration error beyond the input hold itself.
 
-Actuators: commanded forces are limited to the actuator's force limit and slew-rate limit before
-they act (``applied_forces``); the number of limited samples is counted.
-
-Semi-active dampers (actuators with ``semi_active``): the command is a force F_cmd; the damper
-can only give F = -c * v (v the stroke rate at the step's start, c_min <= c <= c_max), so it can
-only dissipate. The plant takes c_cmd = clip(-F_cmd / v, c_min, c_max) (at v = 0 the previous
-c_cmd: any c gives no force); a command it cannot give (one that would feed power in, or beyond
-the range) is clipped and counted (``semi_active_clipped``). The coefficient follows c_cmd
-through the current-to-damping response time tau: c_k = c_cmd + (c_{k-1} - c_cmd) e^(-dt / tau),
-and is held over the sample, during which the damper is a linear damper of coefficient c_k in
-the exact ZOH step (so within the sample too F = -c_k v(t): the power c_k v^2 is never negative).
-It starts at c_min. The ZOH matrices of a new c_k come from a Chebyshev interpolant in c of the
-exact ones, fitted once per mode and checked to 1e-13 (:class:`DampedDiscretisation`; one or two
-dampers), instead of a matrix exponential every step; with more dampers, or a c outside the
-range, the exponential is computed.
-
-Optional nonlinearities (off by default):
-
-* ``tyre_lift_off``: a tyre cannot pull on the road. When the total tyre force (static load
-  plus dynamic force) would become negative the tyre link is removed and the wheel flies.
-* ``bump_stops``: links with a ``bump_stop`` get a stiff extra spring beyond their clearances.
-
-Each combination of lifted tyres and engaged stops is an affine system of its own, discretised
-exactly (cached). A step whose mode changes between its start and its end is re-done in
-``substeps`` sub-steps, each in the mode of its start, so a contact or stop event is located to
-dt / substeps; the states stay continuous through the event.
+Commanded forces are limited to each actuator's force and slew-rate limits before they act
+(``applied_forces``; limited samples are counted). A semi-active damper gives only F = -c v,
+c_min <= c <= c_max, following the command through its response time; commands it cannot give
+are clipped and counted (``semi_active_clipped``). Optional nonlinearities (off by default):
+``tyre_lift_off`` and ``bump_stops``; a step whose mode changes is re-done in ``substeps``
+sub-steps. The equations: docs/MODELS.md, "How the plant steps".
 """
 
 from __future__ import annotations
@@ -46,7 +26,11 @@ from ride_sim.core.model import Model
 
 
 def discretise(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation: Ad = e^{A dt}, Bd = int_0^dt e^{A s} ds B."""
+    """Exact zero-order-hold discretisation of dx/dt = A x + B u over ``dt`` seconds.
+
+    Returns:
+        (Ad, Bd): Ad = e^{A dt} (n, n), Bd = int_0^dt e^{A s} ds B (n, m).
+    """
     n, m = B.shape
     block = np.zeros((n + m, n + m))
     block[:n, :n] = A
@@ -58,16 +42,17 @@ def discretise(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.
 class DampedDiscretisation:
     """[Ad Bd] of one mode and step size as a function of the semi-active dampers' coefficients.
 
-    With dampers of coefficients c_i held over a sample, A = A0 + sum c_i dA_i, and [Ad Bd]
-    needs a matrix exponential for every new c: about 100-300 us a step. But [Ad Bd](c) is an
-    entire function of c, smooth over c_min..c_max, so its Chebyshev interpolant converges
-    geometrically. This one samples the exact discretisation at K Chebyshev points of the first
-    kind per damper (a tensor grid for two dampers), doubling K from 8 until the interpolant
-    equals the exact matrices at check points between the nodes to ``tol`` (per column, relative
-    to the column's largest entry; 1e-13, a few hundred units of round-off), and then evaluates
-    it (T_j(x) = cos(j arccos x), one matrix-vector product) in microseconds. When K
-    reaches its limit first (32 for one damper, 16 for two; more dampers are not interpolated),
-    ``ok`` is False and the plant keeps the exact exponential per step.
+    With dampers of coefficients c_i held over a sample, A = A0 + sum c_i dA_i, and [Ad Bd] needs a
+    matrix exponential for every new c. But [Ad Bd](c) is an entire function of c, smooth over
+    c_min..c_max, so its Chebyshev interpolant converges geometrically. This one samples the exact
+    discretisation at K Chebyshev points of the first kind per damper (a tensor grid for two
+    dampers), doubling K from 8 until the interpolant equals the exact matrices at check points
+    between the nodes to ``tol`` (per column, relative to the column's largest entry; 1e-13, a few
+    hundred units of round-off), and then evaluates it (T_j(x) = cos(j arccos x), one
+    matrix-vector product). When K reaches its limit first (32 for one damper, 16 for two; more
+    dampers are not interpolated), ``ok`` is False and the plant keeps the exact exponential per
+    step. The cost of the exponential it saves: bench/DESIGN_NOTES.md, "ride_sim.core.plant: the
+    cost of a damper's discretisation".
     """
 
     TOL = 1e-13
@@ -170,7 +155,18 @@ class PlantSnapshot:
 
 
 class Plant:
-    """A model stepped at ``rate_hz`` (see the module docstring)."""
+    """A model stepped at ``rate_hz`` (see the module docstring).
+
+    Args:
+        model: the assembled model.
+        rate_hz: the loop rate in Hz (positive).
+        tyre_lift_off: a tyre cannot pull on the road (its link is removed while it would).
+        bump_stops: links with a ``bump_stop`` get a stiff extra spring beyond their clearances.
+        substeps: sub-steps of a step whose mode changes, which locate the event to dt / substeps.
+
+    Raises:
+        ValueError: ``rate_hz`` is not positive.
+    """
 
     def __init__(
         self,
@@ -252,8 +248,10 @@ class Plant:
     def _mode_matrices(
         self, mode: tuple, dt: float, damping: tuple = ()
     ) -> tuple[np.ndarray, np.ndarray]:
-        """[Ad Bd] and [C D] acting on z = [x, u, 1] for one mode, step size and set of damper
-        coefficients (semi-active dampers)."""
+        """[Ad Bd] and [C D] acting on z = [x, u, 1] for one mode, step size and damper setting.
+
+        ``damping`` holds (actuator index, coefficient N s/m) of the semi-active dampers.
+        """
         if damping:
             fitted = self._damped_fit(mode, dt)
             c = [value for _, value in damping]
@@ -290,8 +288,11 @@ class Plant:
         return self._damped_fits[key]
 
     def _continuous(self, mode: tuple, damping: tuple):
-        """The model's continuous matrices; with dampers, A, B, C, D are affine in each c, so they
-        are c = 0 plus c times the change per unit c (both assembled once per mode)."""
+        """The model's continuous matrices for one mode and damper setting.
+
+        With dampers, A, B, C, D are affine in each c, so they are c = 0 plus c times the change per
+        unit c (both assembled once per mode).
+        """
         key = self._mode_key(mode)
         if not damping:
             return self.model.assemble(key)
@@ -340,13 +341,14 @@ class Plant:
     # -- state ---------------------------------------------------------------------------------
     @property
     def state(self) -> np.ndarray:
-        """The state x = [q, dq/dt, actuator force states] (``model.state_names``), a read-only view."""
+        """The state x = [q, dq/dt, actuator force states] (``model.state_names``), read-only."""
         view = self._x.view()
         view.flags.writeable = False
         return view
 
     @property
     def time_s(self) -> float:
+        """Sim time in s: steps taken times dt."""
         return self.steps * self.dt
 
     @property
@@ -361,13 +363,19 @@ class Plant:
 
     @property
     def acted_forces(self) -> np.ndarray:
-        """The force each actuator gave at the last step's start: the limited command, or for a
-        semi-active damper -c_k v_k (a view, overwritten by the next step)."""
+        """The force (N) each actuator gave at the last step's start.
+
+        The limited command, or for a semi-active damper -c_k v_k; a view, overwritten by the next
+        step.
+        """
         return self._acted
 
     @property
     def damper_coefficients_n_s_m(self) -> np.ndarray:
-        """c of every semi-active damper during the last step (model order of those actuators)."""
+        """The coefficient c (N s/m) of every semi-active damper during the last step.
+
+        In the model's order of those actuators; empty without semi-active dampers.
+        """
         return self._c_now.copy() if self._semi else np.zeros(0)
 
     def reset(self, state: np.ndarray | None = None) -> None:
@@ -388,12 +396,14 @@ class Plant:
         self._step_matrix, self._output_matrix = self._mode_matrices(self.mode, self.dt)
 
     def snapshot(self) -> PlantSnapshot:
+        """Everything needed to resume this plant exactly (:meth:`restore`), as copies."""
         dampers = (self._c_now.copy(), self._c_cmd.copy()) if self._semi else ()
         return PlantSnapshot(
             self._x.copy(), self.steps, self._previous_forces.copy(), self.mode, dampers
         )
 
     def restore(self, snap: PlantSnapshot) -> None:
+        """Resume exactly from ``snap``, a :meth:`snapshot` of this plant."""
         self._x[:] = snap.state
         self.steps = snap.step
         self._previous_forces[:] = snap.applied_forces
@@ -405,11 +415,17 @@ class Plant:
 
     # -- stepping ------------------------------------------------------------------------------
     def _limited(self, values: list[float]) -> tuple[list[float], bool]:
-        """``values`` (the commanded forces, N) clamped to each actuator's rate and force limits
-        from the forces of the previous sample (see the module docstring), and whether any was.
+        """Clamp commanded forces to each actuator's rate and force limits; report whether any was.
 
-        On Python floats, one actuator after the other: a model has a few actuators, and numpy's
-        per-call overhead on arrays that small was most of a co-simulation step's own work.
+        The limits are taken from the forces of the previous sample. On Python floats, one actuator
+        after the other: a model has a few actuators, and numpy's per-call overhead on arrays that
+        small would dominate a co-simulation step's own work.
+
+        Args:
+            values: the commanded forces in N, in actuator order.
+
+        Returns:
+            (the limited forces, whether any was limited).
         """
         out, limited = [], False
         for f, previous, step, limit in zip(

@@ -15,6 +15,16 @@ def stamp_ns(step: int, rate_hz: float) -> int:
 
 
 def step_of(ns: int, rate_hz: float) -> int:
+    """The step nearest to stamp ``ns`` at ``rate_hz``, rounded (inverse of :func:`stamp_ns`).
+
+    Args:
+        ns: a sim-time stamp in integer nanoseconds.
+        rate_hz: the loop rate in Hz.
+
+    Returns:
+        round(ns * rate / 1e9); use :func:`measurement_step` to know whether ``ns`` is exactly a
+        step's stamp.
+    """
     return int(round(ns * rate_hz / NS_PER_S))
 
 

@@ -50,7 +50,8 @@ def check_closed_loop(model, controller, rate_hz: float, delay_steps: int = 1) -
     if radius is not None and not radius < 1.0:
         raise ConfigError(
             f"controller '{getattr(controller, 'name', controller)}' makes the closed loop of "
-            f"{model.name} unstable at {rate_hz:g} Hz (largest eigenvalue magnitude {radius:.6f} >= 1)",
+            f"{model.name} unstable at {rate_hz:g} Hz "
+            f"(largest eigenvalue magnitude {radius:.6f} >= 1)",
             source="controller",
         )
     fastest = float(np.max(model.natural_frequencies_hz()))
