@@ -1,2 +1,4 @@
-"""What travels between the nodes: topic names and types, the CDR encoding, blocks of steps,
-JointState decoding and publisher identities. No rclpy (docs/ARCHITECTURE.md)."""
+"""What travels between the nodes: topic names and types, CDR, blocks, JointState decoding.
+
+Also the publisher identities. No rclpy (docs/ARCHITECTURE.md).
+"""

@@ -22,6 +22,14 @@ from ride_sim.core.simtime import stamp_ns
 
 
 class Block(NamedTuple):
+    """One block of steps, encoded.
+
+    Attributes:
+        stamp_ns: t_k of the block's first step, ns.
+        state: the /ride_sim/state message (CDR bytes).
+        outputs: the /ride_sim/outputs message (CDR bytes).
+    """
+
     stamp_ns: int  # t_k of the block's first step
     state: bytes  # the /ride_sim/state message (CDR)
     outputs: bytes  # the /ride_sim/outputs message (CDR)
@@ -63,8 +71,16 @@ class _StepRows:
 
 
 class StateOutputBlocks(_StepRows):
-    """Collects one row per step and hands back a :class:`Block` whenever ``samples`` steps are in
-    (:meth:`add`), or what is left at the end (:meth:`flush`)."""
+    """Collect one row per step; hand back a :class:`Block` whenever ``samples`` steps are in.
+
+    :meth:`add` returns the full block; :meth:`flush` returns what is left at the end.
+
+    Args:
+        dof_names: the model's DOF names (the state message's joint names).
+        outputs_names: the outputs message's joint names.
+        samples: steps per block.
+        rate_hz: the loop rate in Hz (the points' time_from_start).
+    """
 
     def __init__(
         self, dof_names: Sequence[str], outputs_names: Sequence[str], samples: int, rate_hz: float
@@ -123,15 +139,19 @@ class StateOutputBlocks(_StepRows):
 
 
 class PlantBlocks(_StepRows):
-    """The plant's blocks built from its output vector y (``model.output_names``) and input
-    vector u (``model.input_names``) of each step.
+    """The plant's blocks, built from its output vector y and input vector u of each step.
 
-    A step costs one copy of each vector (:meth:`add`); the columns of the state message (each
-    DOF's ``.pos``, ``.vel``, ``.acc``) and of the outputs message (the other outputs, then the
-    road inputs: :func:`ride_sim.wire.topics.outputs_topic_names`) are picked once per block, when
-    it is encoded, and the block is checked for non-finite outputs then too
-    (:attr:`first_non_finite_step`). The messages are those of :class:`StateOutputBlocks` fed
-    the same rows.
+    y is in ``model.output_names`` order, u in ``model.input_names`` order. A step costs one copy of
+    each vector (:meth:`add`); the columns of the state message (each DOF's ``.pos``, ``.vel``,
+    ``.acc``) and of the outputs message (the other outputs, then the road inputs:
+    :func:`ride_sim.wire.topics.outputs_topic_names`) are picked once per block, when it is encoded,
+    and the block is checked for non-finite outputs then too (:attr:`first_non_finite_step`). The
+    messages are those of :class:`StateOutputBlocks` fed the same rows.
+
+    Args:
+        model: the plant's model.
+        samples: steps per block.
+        rate_hz: the loop rate in Hz.
     """
 
     def __init__(self, model, samples: int, rate_hz: float):
@@ -153,11 +173,16 @@ class PlantBlocks(_StepRows):
         )
         self._y = np.empty((self.samples, len(out_names)))
         self._u = np.empty((self.samples, len(in_names)))
-        #: the first step whose outputs were not all finite (None: none so far), known once its block is out
+        #: the first step whose outputs were not all finite (None: none so far), known once its
+        #: block is out
         self.first_non_finite_step: int | None = None
 
     def add(self, step: int, outputs: np.ndarray, inputs: np.ndarray) -> Block | None:
-        """Step ``step``'s outputs y and inputs u (steps come in order); the block once it is full, else None."""
+        """Take step ``step``'s outputs y and inputs u (steps come in order).
+
+        Returns:
+            The block once it is full, else None.
+        """
         i = self._row(step)
         self._y[i] = outputs
         self._u[i] = inputs

@@ -1,21 +1,20 @@
-"""sensor_msgs/JointState, trajectory_msgs/JointTrajectory blocks and rosgraph_msgs/Clock as exact
-CDR bytes, both ways, without rclpy.
+"""JointState, JointTrajectory blocks and Clock as exact CDR bytes, both ways, without rclpy.
 
-Why: per message, rclpy converts a Python message to C (one Python string per joint name,
-every time) and serialises it, and a subscription does the mirror image; raw bytes cost a
-fraction of that (bench/DESIGN_NOTES.md has the figures). Every message of a lockstep step
-between the plant, controller and road goes through here. Their names never change,
-so :class:`JointStateEncoder` serialises the names once and per message writes only the stamp and
-the arrays (rclpy publishes ``bytes`` as they are), and :class:`JointStateDecoder` reads raw
-messages of a layout it has seen with ``np.frombuffer``, anything else with the careful parser
-:func:`parse_joint_state` (which the bag reader uses too). The messages on the wire are the same
-standard messages.
+The messages are sensor_msgs/JointState, trajectory_msgs/JointTrajectory (blocks of steps) and
+rosgraph_msgs/Clock. Every message of a lockstep step between the plant, controller and road
+goes through here: :class:`JointStateEncoder` serialises the names once and per message writes
+only the stamp and the arrays (rclpy publishes ``bytes`` as they are), and
+:class:`JointStateDecoder` reads messages of a layout it has seen with ``np.frombuffer``,
+anything else with the careful parser :func:`parse_joint_state` (which the bag reader uses
+too). The messages on the wire are the same standard messages.
 
 Format: XCDR1 little-endian (encapsulation 00 01 00 00), alignment relative to the byte after
 the 4-byte encapsulation header, strings as uint32 length (with the terminating NUL) + bytes +
 NUL, sequences as uint32 count + elements, float64 elements aligned to 8, no trailing padding:
-the exact message (byte for byte what rosbags serialises; bench/lockstep.py checks it), which
-rclpy, rosbags and the mcap library read (test/integration/test_cosim.py reads the bags all three ways).
+byte for byte what rosbags serialises (bench/lockstep.py checks it), which rclpy, rosbags and
+the mcap library read (test/integration/test_cosim.py reads the bags all three ways). Why raw
+bytes, and what they save: bench/DESIGN_NOTES.md, "Raw CDR in the nodes" and "ride_sim.wire.cdr:
+block encoding and decoding by index".
 """
 
 from __future__ import annotations
@@ -40,9 +39,13 @@ def _string(text: str, pos: int) -> tuple[bytes, int]:
 
 
 def _header_and_names(frame_id: str, names: Sequence[str]) -> tuple[bytes, int]:
-    """The constant part after the stamp of a message that starts with a Header and a string
-    sequence (JointState's ``name``, JointTrajectory's ``joint_names``): the bytes and the payload
-    offset after them."""
+    """The constant part after the stamp of a message starting with a Header and a string sequence.
+
+    The sequence is JointState's ``name`` or JointTrajectory's ``joint_names``.
+
+    Returns:
+        (the bytes, the payload offset after them).
+    """
     pos = 8  # after the stamp (payload offsets)
     body, pos = _string(frame_id, pos)
     pad = (-pos) % 4
@@ -55,7 +58,10 @@ def _header_and_names(frame_id: str, names: Sequence[str]) -> tuple[bytes, int]:
 
 
 class JointStateEncoder:
-    """JointState CDR bytes for fixed names; ``fields`` says which of position, velocity, effort are filled."""
+    """JointState CDR bytes for fixed names.
+
+    ``fields`` says which of position, velocity and effort are filled.
+    """
 
     def __init__(
         self, names: Sequence[str], fields: Sequence[str] = ("position",), frame_id: str = ""
@@ -89,7 +95,7 @@ class JointStateEncoder:
         self.size = 4 + pos
 
     def encode(self, stamp_ns: int, *arrays: np.ndarray) -> bytes:
-        """The message with stamp ``stamp_ns`` and one float64 array per field, in ``fields`` order."""
+        """The message with stamp ``stamp_ns`` and one float64 array per field, ``fields`` order."""
         if len(arrays) != len(self.fields):
             raise ValueError(f"{len(arrays)} arrays for fields {self.fields}")
         sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
@@ -119,6 +125,17 @@ def clock_stamp_ns(raw: bytes) -> int:
 
 
 class Decoded(NamedTuple):
+    """One decoded JointState.
+
+    Attributes:
+        stamp_ns: the header stamp, ns.
+        names: the joint names.
+        position: shape (len(names),) or (0,), read-only.
+        velocity: shape (len(names),) or (0,), read-only.
+        effort: shape (len(names),) or (0,), read-only.
+        frame_id: the header's frame_id (ride_sim: the run's token).
+    """
+
     stamp_ns: int
     names: list[str]
     position: np.ndarray
@@ -137,7 +154,7 @@ class _Known(NamedTuple):
 
 
 def header_frame_id(raw: bytes) -> str:
-    """``header.frame_id`` of a CDR message that starts with a std_msgs/Header (either byte order)."""
+    """``header.frame_id`` of a CDR message starting with a std_msgs/Header (either byte order)."""
     if len(raw) < 16 or raw[0] != 0 or raw[1] not in (0, 1):
         raise ValueError("not a CDR message with a header")
     (length,) = struct.unpack_from("<I" if raw[1] == 1 else ">I", raw, 12)
@@ -147,17 +164,22 @@ def header_frame_id(raw: bytes) -> str:
 
 
 class JointStateDecoder:
-    """Reads JointState CDR messages; a layout seen before (same length, names and counts) is
-    read with three ``np.frombuffer`` calls, anything else by :func:`parse_joint_state`, which
-    raises ValueError (or struct.error) for bytes that are not a JointState.
+    """Read JointState CDR messages, a layout seen before by index.
 
-    The arrays returned are read-only (views of the message bytes for a known layout).
+    A layout seen before (same length, names and counts) is read with three ``np.frombuffer``
+    calls, anything else by :func:`parse_joint_state`. The arrays returned are read-only (views of
+    the message bytes for a known layout).
     """
 
     def __init__(self):
         self._known: dict[int, _Known] = {}
 
     def decode(self, raw: bytes) -> Decoded:
+        """Decode one JointState message.
+
+        Raises:
+            ValueError: (or struct.error) bytes that are not a JointState.
+        """
         known = self._known.get(len(raw))
         if known is not None:
             for start, end, constant in known.runs:
@@ -296,11 +318,13 @@ class TrajectoryBlockEncoder:
         self._layouts: dict[int, _BlockLayout] = {}
 
     def _layout(self, m: int) -> "_BlockLayout":
-        """Where everything of an ``m``-point block goes: a template of the message (names, array
-        lengths and padding filled in, values and durations zero) and the indices of the values in
-        its payload as float64 and of the durations as int32 (CDR aligns each float64 array to 8
-        and each Duration to 4 bytes of the payload, so both are whole indices). Made once per
-        block length."""
+        """Where everything of an ``m``-point block goes; made once per block length.
+
+        A template of the message (names, array lengths and padding filled in, values and durations
+        zero) and the indices of the values in its payload as float64 and of the durations as int32
+        (CDR aligns each float64 array to 8 and each Duration to 4 bytes of the payload, so both are
+        whole indices).
+        """
         layout = self._layouts.get(m)
         if layout is not None:
             return layout
@@ -338,13 +362,22 @@ class TrajectoryBlockEncoder:
         return layout
 
     def encode(self, stamp_ns: int, offsets_ns: Sequence[int], *arrays: np.ndarray) -> bytes:
-        """The block: one (samples, names) array per field, in ``fields`` order; ``offsets_ns``
-        per sample.
+        """Encode one block.
 
-        The bytes are the message's template (:meth:`_layout`) with the values and durations
-        written in by index, so a block costs a few numpy calls whatever its length (the
-        per-point Python loop it replaces took 24 us of the plant's step under cProfile; 14 us a
-        block now, measured alone)."""
+        The bytes are the message's template (:meth:`_layout`) with the values and durations written
+        in by index, so a block costs a few numpy calls whatever its length.
+
+        Args:
+            stamp_ns: the header stamp, ns (t_k of the first point).
+            offsets_ns: each point's time_from_start, ns.
+            *arrays: one (samples, names) array per field, in ``fields`` order.
+
+        Returns:
+            The CDR message.
+
+        Raises:
+            ValueError: the wrong number of arrays, or an array of the wrong shape.
+        """
         m = len(offsets_ns)
         if len(arrays) != len(self.fields):
             raise ValueError(f"{len(arrays)} arrays for fields {self.fields}")
@@ -381,6 +414,17 @@ class RoadBlockEncoder(TrajectoryBlockEncoder):
 
 
 class TrajectoryBlock(NamedTuple):
+    """One decoded JointTrajectory block.
+
+    Attributes:
+        stamp_ns: the header stamp, ns.
+        names: the joint names.
+        offsets_ns: each point's time_from_start, ns.
+        positions: shape (samples, names); None where the points leave the array empty.
+        velocities: likewise.
+        accelerations: likewise.
+    """
+
     stamp_ns: int
     names: list[str]
     offsets_ns: list[int]
@@ -390,6 +434,16 @@ class TrajectoryBlock(NamedTuple):
 
 
 class RoadBlock(NamedTuple):
+    """One decoded road block.
+
+    Attributes:
+        stamp_ns: the header stamp, ns (t_k of the first sample).
+        names: the contacts, in model order.
+        offsets_ns: each sample's time_from_start, ns.
+        z: shape (samples, contacts), road elevation in m (up).
+        vz: shape (samples, contacts), dz/dt in m/s.
+    """
+
     stamp_ns: int
     names: list[str]
     offsets_ns: list[int]
@@ -398,9 +452,14 @@ class RoadBlock(NamedTuple):
 
 
 def decode_trajectory_block(raw: bytes) -> TrajectoryBlock:
-    """Read a trajectory_msgs/JointTrajectory CDR message (little or big endian); ValueError (or
-    struct.error) for bytes that are not one, or whose points do not all fill the same arrays with
-    one value per joint name (effort is read past, never kept)."""
+    """Read a trajectory_msgs/JointTrajectory CDR message (little or big endian).
+
+    Effort is read past, never kept.
+
+    Raises:
+        ValueError: (or struct.error) bytes that are not one, or whose points do not all fill the
+            same arrays with one value per joint name.
+    """
     if len(raw) < 12 or raw[0] != 0 or raw[1] not in (0, 1):
         raise ValueError("not a CDR message")
     end = "<" if raw[1] == 1 else ">"
@@ -478,16 +537,17 @@ class _KnownBlock(NamedTuple):
 
 
 class TrajectoryBlockDecoder:
-    """:func:`decode_trajectory_block` with a memory of layouts, for a stream of blocks that all
-    look alike (the road's, to the plant).
+    """:func:`decode_trajectory_block` with a memory of layouts, for blocks that all look alike.
 
-    A message whose every byte outside its stamp, values and durations equals that of a message
-    read before (the same length, frame_id, names, point count and filled arrays) is read by
-    index: a few numpy calls instead of a Python loop per point (20 against 63 us a road block
-    of 10 points, measured alone; about 120 us a block inside the loaded plant). Anything else goes through :func:`decode_trajectory_block`,
-    which raises ValueError for bytes that are not a JointTrajectory. A layout is remembered only
-    when :class:`TrajectoryBlockEncoder` gives exactly the message's bytes for what was decoded,
-    so both paths return the same block.
+    That is the road's stream to the plant. A message whose every byte outside its stamp, values and
+    durations equals that of a message read before (the same length, frame_id, names, point count
+    and filled arrays) is read by index: a few numpy calls instead of a Python loop per point.
+    Anything else goes through :func:`decode_trajectory_block`, which raises ValueError for bytes
+    that are not a JointTrajectory. A layout is remembered only when :class:`TrajectoryBlockEncoder`
+    gives exactly the message's bytes for what was decoded, so both paths return the same block.
+
+    Args:
+        max_layouts: layouts remembered at most.
     """
 
     def __init__(self, max_layouts: int = 16):
@@ -495,6 +555,11 @@ class TrajectoryBlockDecoder:
         self.max_layouts = max_layouts
 
     def decode(self, raw: bytes) -> TrajectoryBlock:
+        """Decode one block, by index when its layout is known.
+
+        Raises:
+            ValueError: (or struct.error) bytes that are not a JointTrajectory block.
+        """
         known = self._known.get(len(raw))
         if known is not None:
             buf = np.frombuffer(raw, dtype=np.uint8)
@@ -549,8 +614,15 @@ class TrajectoryBlockDecoder:
 
 
 def decode_road_block(raw: bytes, decoder: TrajectoryBlockDecoder | None = None) -> RoadBlock:
-    """A road block (:func:`decode_trajectory_block`, or ``decoder``'s, whose points give one
-    position and one velocity per joint name); ValueError otherwise."""
+    """Decode a road block: points with one position and one velocity per joint name.
+
+    Args:
+        raw: the CDR message.
+        decoder: a layout-remembering decoder for the stream (None: decode from scratch).
+
+    Raises:
+        ValueError: not such a block.
+    """
     block = decode_trajectory_block(raw) if decoder is None else decoder.decode(raw)
     m, n = len(block.offsets_ns), len(block.names)
     z, vz = block.positions, block.velocities

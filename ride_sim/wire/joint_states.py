@@ -1,4 +1,4 @@
-"""sensor_msgs/msg/JointState from CDR bytes to arrays, without rclpy: the fast path analysis reads with."""
+"""sensor_msgs/msg/JointState from CDR bytes to arrays, without rclpy (analysis's fast path)."""
 
 from __future__ import annotations
 
@@ -69,8 +69,8 @@ def decode_joint_states(
         for j, (_offset, count) in enumerate(layout.arrays):
             if count not in (0, k):
                 raise ConfigError(
-                    f"message {first_index + i}: {('position', 'velocity', 'effort')[j]} has {count} "
-                    f"values for {k} joints",
+                    f"message {first_index + i}: {('position', 'velocity', 'effort')[j]} has "
+                    f"{count} values for {k} joints",
                     source=source,
                 )
 
@@ -115,14 +115,27 @@ def decode_trajectory_blocks(
     times_ns: Sequence[int] | None = None,
     skip_corrupt: bool = False,
 ) -> tuple[JointStates, list[int]]:
-    """Decode trajectory_msgs/msg/JointTrajectory blocks into rows, one per point, in the
-    :class:`JointStates` layout: ``position``/``velocity``/``effort`` = the points' positions,
-    velocities and accelerations (NaN where the points leave that array empty; for ride_sim's
-    state topic the accelerations are the absolute accelerations, as its JointState used to
-    carry them in effort). A row's stamp is the header stamp (``times_ns``: the message's bag
-    time instead) plus the point's ``time_from_start``. Names must not change (ConfigError).
-    ``skip_corrupt``: a message that is not such a block, or whose names differ from the first
-    good one's, is left out instead; returns the rows and the indices of the messages kept.
+    """Decode trajectory_msgs/msg/JointTrajectory blocks into rows, one per point.
+
+    The rows are in the :class:`JointStates` layout: ``position``/``velocity``/``effort`` = the
+    points' positions, velocities and accelerations (NaN where the points leave that array empty;
+    for ride_sim's state topic the accelerations are the absolute accelerations, as its JointState
+    used to carry them in effort). A row's stamp is the header stamp (``times_ns``: the message's
+    bag time instead) plus the point's ``time_from_start``.
+
+    Args:
+        raws: the CDR messages.
+        source: what errors name (a bag, a topic).
+        first_index: the index of ``raws[0]`` in its stream, for errors.
+        times_ns: the messages' bag times, ns, to stamp rows with instead of the header.
+        skip_corrupt: leave out a message that is not such a block, or whose names differ from the
+            first good one's, instead of raising.
+
+    Returns:
+        (the rows, the indices of the messages kept).
+
+    Raises:
+        ConfigError: a message that is not a block, or names that change (without ``skip_corrupt``).
     """
     names: list[str] | None = None
     stamps: list[np.ndarray] = []

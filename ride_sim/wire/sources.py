@@ -35,12 +35,18 @@ def publisher_gid(info) -> bytes | None:
 
 
 class PublisherNames:
-    """The nodes behind the publishers of ``topics`` (fully qualified names, by publisher GID;
-    GIDs are unique across topics, so one lookup can name the publishers of several).
+    """The nodes behind the publishers of ``topics``, by publisher GID.
 
-    ``allowed_node``: the node whose messages may be taken (None: any); :meth:`present` looks for a
-    publisher on the first topic. ``may_wait()``: whether :meth:`resolve` may wait for the graph
-    now (False while a wall-clock loop runs).
+    Names are fully qualified. GIDs are unique across topics, so one lookup can name the publishers
+    of several.
+
+    Args:
+        node: the rclpy node whose graph is asked.
+        topics: the topic (or topics) whose publishers are named; :meth:`present` looks at the
+            first.
+        allowed_node: the node whose messages may be taken (None: any).
+        may_wait: a callable: whether :meth:`resolve` may wait for the graph now (False while a
+            wall-clock loop runs).
     """
 
     def __init__(
@@ -67,24 +73,28 @@ class PublisherNames:
         self._names_checked_at = -1e9
 
     def name(self, gid: bytes) -> str:
-        """The node that owns publisher ``gid`` (asked of the ROS graph once per new publisher, and
-        at most every SOURCE_CHECK_S for one the graph does not show yet)."""
+        """The node that owns publisher ``gid``; "an unknown node (gid ...)" until the graph has it.
+
+        The graph is asked once per new publisher, and at most every SOURCE_CHECK_S for one it does
+        not show yet.
+        """
         now = time.perf_counter()
         if gid not in self.names and now - self._names_checked_at >= SOURCE_CHECK_S:
             self._names_checked_at = now
             for topic in self.topics:
                 for endpoint in self._node.get_publishers_info_by_topic(topic):
-                    if endpoint.node_name.startswith(
-                        "_NODE_"
-                    ):  # the graph has the endpoint, not yet its node
-                        continue
+                    if endpoint.node_name.startswith("_NODE_"):
+                        continue  # the graph has the endpoint, not yet its node
                     ns = endpoint.node_namespace.rstrip("/")
                     self.names[gid_key(endpoint.endpoint_gid)] = f"{ns}/{endpoint.node_name}"
         return self.names.get(gid, f"an unknown node (gid {gid.hex()})")
 
     def resolve(self, gid: bytes, wait_s: float = NAME_WAIT_S) -> str:
-        """:meth:`name`, waiting up to ``wait_s`` for the graph to show the node of a publisher
-        it does not show yet (its endpoint can come before its node's name). Once per publisher."""
+        """:meth:`name`, waiting up to ``wait_s`` s for the graph to show the publisher's node.
+
+        A publisher's endpoint can come before its node's name. Waits once per publisher, and never
+        while ``may_wait()`` is False.
+        """
         if not self._may_wait():
             wait_s = 0.0  # never stall a wall-clock loop: an unnamed publisher is asked again later
         end = time.perf_counter() + wait_s
@@ -98,15 +108,24 @@ class PublisherNames:
         return self.name(gid)
 
     def allowed(self, gid: bytes | None) -> bool:
-        """Whether publisher ``gid`` is of the node named ``allowed_node`` (anyone without a name,
-        and a message without MessageInfo)."""
+        """Whether publisher ``gid`` is of the node named ``allowed_node``.
+
+        True for anyone when ``allowed_node`` is None, and for a message without MessageInfo (None).
+        """
         if self.allowed_node is None or gid is None:
             return True
         return self.resolve(gid) == self.allowed_node
 
     def present(self, gid: bytes, now: float) -> bool:
-        """Whether publisher ``gid`` is still on the first topic (asked of the graph at most every
-        SOURCE_CHECK_S: a second publisher's messages, each of which asks, must not load the loop)."""
+        """Whether publisher ``gid`` is still on the first topic.
+
+        The graph is asked at most every SOURCE_CHECK_S: a second publisher's messages, each of
+        which asks, must not load the loop.
+
+        Args:
+            gid: the publisher's GID key.
+            now: time.perf_counter() now, s.
+        """
         if now - self._present_checked_at >= SOURCE_CHECK_S:
             self._present_checked_at = now
             self._present = any(

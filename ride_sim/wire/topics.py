@@ -17,6 +17,18 @@ NS_PER_S = 1_000_000_000
 
 @dataclass(frozen=True)
 class Topic:
+    """One topic of the co-simulation: what it carries and who publishes it.
+
+    Attributes:
+        name: the topic name.
+        msgtype: the ROS message type (``pkg/msg/Type``).
+        publisher: the node that publishes it.
+        content: what the message holds (units, stamps), for the docs table.
+        latched: transient local: a late subscriber gets the last message.
+        per_step: one message a step (the loop's measurement and command): in realtime the recorder
+            reads it best effort (see ride_sim.ros.qos.recorder_qos).
+    """
+
     name: str
     msgtype: str
     publisher: str
@@ -43,9 +55,9 @@ ROAD = Topic(
     "/ride_sim/road",
     "trajectory_msgs/msg/JointTrajectory",
     "road",
-    "a block of road_block_samples samples: stamp = t_k of the first; joint_names = contacts (model "
-    "order); one point per sample: positions = road elevation z (m, up), velocities = dz/dt (m/s), "
-    "time_from_start = its t_k minus the stamp; published ahead of the plant",
+    "a block of road_block_samples samples: stamp = t_k of the first; joint_names = contacts "
+    "(model order); one point per sample: positions = road elevation z (m, up), velocities = "
+    "dz/dt (m/s), time_from_start = its t_k minus the stamp; published ahead of the plant",
 )
 SENSORS = Topic(
     "/ride_sim/sensors",
@@ -61,8 +73,8 @@ COMMANDS = Topic(
     "sensor_msgs/msg/JointState",
     "controller",
     "header = the header (stamp and token) of the measurement it answers; name = any of the "
-    "model's actuators; effort = force (N), positive pushing the actuator's two points apart; what an "
-    "actuator driver subscribes to",
+    "model's actuators; effort = force (N), positive pushing the actuator's two points apart; "
+    "what an actuator driver subscribes to",
     per_step=True,
 )
 STATE = Topic(
@@ -104,10 +116,12 @@ TOPICS = (CLOCK, ROAD, SENSORS, COMMANDS, STATE, OUTPUTS, DIAGNOSTICS, RUN_CONFI
 
 
 def stamp_to_ns(stamp) -> int:
+    """A ROS ``builtin_interfaces/Time`` (sec, nanosec) as integer nanoseconds."""
     return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
 
 
 def set_stamp(stamp, ns: int) -> None:
+    """Write integer nanoseconds ``ns`` into a ROS ``builtin_interfaces/Time`` in place."""
     stamp.sec, stamp.nanosec = divmod(int(ns), NS_PER_S)
 
 
@@ -133,6 +147,7 @@ def outputs_topic_names(model) -> list[str]:
 
 
 def markdown_table() -> str:
+    """The topics as a Markdown table (topic, type, publisher, content), for the docs."""
     rows = ["| topic | type | published by | content |", "|---|---|---|---|"]
     for t in TOPICS:
         rows.append(f"| `{t.name}` | `{t.msgtype}` | {t.publisher} | {t.content} |")
