@@ -1,4 +1,4 @@
-"""What a rosbag2 bag folder holds: the storages and their file suffixes, and the writer's disk reserve."""
+"""What a rosbag2 bag folder holds: storages and their file suffixes, the writer's disk reserve."""
 
 from __future__ import annotations
 

@@ -82,6 +82,15 @@ class _Bad(Exception):
 
 @dataclass
 class Schema:
+    """An MCAP Schema record.
+
+    Attributes:
+        id: the schema id (nonzero).
+        name: the message type name.
+        encoding: the schema encoding (``ros2msg``).
+        data: the message definition.
+    """
+
     id: int
     name: str
     encoding: str
@@ -90,6 +99,16 @@ class Schema:
 
 @dataclass
 class Channel:
+    """An MCAP Channel record.
+
+    Attributes:
+        id: the channel id.
+        schema_id: the schema of its messages.
+        topic: the topic name.
+        message_encoding: ``cdr`` for ROS 2.
+        metadata: the channel's metadata (rosbag2: offered QoS, type hash).
+    """
+
     id: int
     schema_id: int
     topic: str
@@ -117,7 +136,8 @@ class ChunkMap:
     damage: list[tuple[int, int]] = field(default_factory=list)
     #: the chunk was cut off by the end of the file (only its complete records are kept)
     torn: bool = False
-    #: channel id -> file offset of the message index records that follow it (when complete and right)
+    #: channel id -> file offset of the message index records that follow it (when complete and
+    #: right)
     index_offsets: dict[int, int] = field(default_factory=dict)
     #: end of those message index records (== the chunk's end when there are none)
     index_end: int = 0
@@ -127,6 +147,15 @@ class ChunkMap:
 
 @dataclass
 class Record:
+    """One sound record of the data section.
+
+    Attributes:
+        op: the MCAP opcode.
+        start: file offset of the record's opcode byte.
+        end: file offset after the record.
+        chunk: what of a chunk's records is sound (None: not a chunk).
+    """
+
     op: int
     start: int
     end: int
@@ -168,9 +197,11 @@ class McapMap:
         )
 
     def chunks(self) -> list[Record]:
+        """The records that are chunks, in file order."""
         return [r for r in self.records if r.chunk is not None]
 
     def message_count(self) -> int:
+        """Messages in the sound records: in chunks (by their index) and outside."""
         n = 0
         for r in self.records:
             if r.chunk is not None:
@@ -233,6 +264,11 @@ class _Body:
 
 
 def parse_schema(buf, start: int, end: int) -> Schema:
+    """Parse a Schema record's body, ``buf[start:end]``.
+
+    Raises:
+        _Bad: (or struct.error) a body that is not a sound Schema, or schema id 0.
+    """
     b = _Body(buf, start, end)
     out = Schema(b.u16(), b.string(), b.string(), b.raw())
     b.done()
@@ -242,6 +278,11 @@ def parse_schema(buf, start: int, end: int) -> Schema:
 
 
 def parse_channel(buf, start: int, end: int) -> Channel:
+    """Parse a Channel record's body, ``buf[start:end]``.
+
+    Raises:
+        _Bad: (or struct.error) a body that is not a sound Channel.
+    """
     b = _Body(buf, start, end)
     out = Channel(b.u16(), b.u16(), b.string(), b.string(), b.str_map())
     b.done()
@@ -249,7 +290,10 @@ def parse_channel(buf, start: int, end: int) -> Channel:
 
 
 def _check_body(buf, op: int, start: int, end: int) -> None:
-    """Raise _Bad unless the body [start, end) has the layout of record ``op`` (chunks: the header fields only)."""
+    """Raise _Bad unless the body [start, end) has the layout of record ``op``.
+
+    Of a chunk, only the header fields are checked.
+    """
     length = end - start
     b = _Body(buf, start, end)
     if op == OP_HEADER:
@@ -294,7 +338,7 @@ def _check_body(buf, op: int, start: int, end: int) -> None:
 
 
 def _chunk_header(buf, start: int, end: int | None, records_end: int) -> ChunkMap:
-    """A chunk's fixed fields; ``end`` None: the record is cut off (only the fields must be there)."""
+    """A chunk's fixed fields; ``end`` None: the record is cut off (only the fields must be in)."""
     b = _Body(buf, start, records_end if end is None else end)
     start_time, end_time, usize, crc = b.u64(), b.u64(), b.u64(), b.u32()
     compression = b.string()
@@ -338,7 +382,10 @@ def _chunk_data(buf, chunk: ChunkMap):
 
 
 class _Walker:
-    """Walks records of one level (the file's data section, or a chunk's records) with resynchronisation."""
+    """Walks the records of one level, with resynchronisation.
+
+    A level is the file's data section, or a chunk's records.
+    """
 
     def __init__(
         self,
@@ -352,7 +399,8 @@ class _Walker:
     ):
         self.buf, self.start, self.end, self.ops, self.pattern = buf, start, end, ops, pattern
         self.in_chunk = in_chunk
-        #: a chunk cut off by the end of the file: a record running past ``end`` is torn, not damaged
+        #: a chunk cut off by the end of the file: a record running past ``end`` is torn, not
+        #: damaged
         self.cut = cut_at is not None
 
     def header(self, pos: int) -> tuple[int, int]:
@@ -362,8 +410,13 @@ class _Walker:
         return op, length
 
     def sound(self, pos: int, ops, private: bool = False) -> tuple[int, int]:
-        """(opcode, end) of a sound record at ``pos`` (chunks: their header fields), else _Bad.
-        ``private``: a record of a private opcode (0x80 and up) is accepted too."""
+        """(opcode, end) of a sound record at ``pos`` (chunks: their header fields checked).
+
+        ``private``: a record of a private opcode (0x80 and up) is accepted too.
+
+        Raises:
+            _Bad: the record at ``pos`` is not sound.
+        """
         op, length = self.header(pos)
         if op not in ops and not (private and op >= 0x80):
             raise _Bad(f"opcode 0x{op:02x}")
@@ -377,8 +430,10 @@ class _Walker:
         return op, end
 
     def resync(self, pos: int, chunk_ok) -> int | None:
-        """The first offset after ``pos`` where a sound record starts (one that the next record also
-        follows soundly, or a chunk whose records all parse); None: nothing sound up to the end."""
+        """The first offset after ``pos`` where a sound record starts; None: none up to the end.
+
+        Sound means the next record also follows soundly, or a chunk whose records all parse.
+        """
         search = self.pattern.search
         q = pos + 1
         while True:
@@ -403,7 +458,10 @@ class _Walker:
 
 
 def _walk_chunk(buf, chunk: ChunkMap, data, cut_end: int | None) -> None:
-    """Fill ``chunk.records``/``index``/``damage`` from its records ``data`` (cut_end: the chunk is torn)."""
+    """Fill ``chunk.records``/``index``/``damage`` from its records ``data``.
+
+    ``cut_end``: the chunk is torn.
+    """
     n = len(data) if cut_end is None else cut_end
     w = _Walker(data, 0, n, CHUNK_OPS, _RESYNC_CHUNK, in_chunk=True, cut_at=cut_end)
     pos = 0
@@ -583,8 +641,11 @@ def _map(buf, out: McapMap) -> None:
 
 
 def _distrust_before(records: list[Record], damage: list, pos: int) -> tuple[int, Record | None]:
-    """Damage found at ``pos``: drop the sound record just before it (its end may be damaged too);
-    returns where the damaged range starts, and the record dropped (a chunk: its last record was)."""
+    """Drop the sound record just before damage found at ``pos``: its end may be damaged too.
+
+    Returns:
+        (where the damaged range starts, the record dropped; for a chunk, its last record was).
+    """
     if not records or records[-1].end != pos or records[-1].op == OP_HEADER:
         return pos, None
     last = records[-1]
@@ -652,8 +713,10 @@ def _take_definitions(data, chunk: ChunkMap, out: McapMap) -> None:
 
 
 def _finish_index(buf, rec: Record | None) -> None:
-    """Set ``indexed``: the message index records right after a sound chunk list exactly its
-    messages (else a repair indexes the chunk anew)."""
+    """Set ``indexed``: the message index records after a sound chunk list exactly its messages.
+
+    Otherwise a repair indexes the chunk anew.
+    """
     if rec is None:
         return
     chunk = rec.chunk
@@ -669,8 +732,11 @@ def _finish_index(buf, rec: Record | None) -> None:
 
 
 def _summary(buf, pos: int, out: McapMap) -> None:
-    """Read the summary after the data end: schemas and channels (definitions the data may have
-    lost), and whether its index matches the data; then the footer."""
+    """Read the summary after the data end, then the footer.
+
+    That is the schemas and channels (definitions the data may have lost), and whether its index
+    matches the data.
+    """
     size = out.size
     w = _Walker(buf, pos, size, SUMMARY_OPS | {OP_FOOTER}, _RESYNC_TOP, in_chunk=False)
     chunk_starts: set[int] = set()

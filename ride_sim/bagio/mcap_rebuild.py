@@ -1,4 +1,4 @@
-"""Write what :func:`~ride_sim.bagio.mcap_map.map_mcap` kept of an MCAP file as a complete MCAP file.
+"""Write what :func:`~ride_sim.bagio.mcap_map.map_mcap` kept of an MCAP file as a complete MCAP.
 
 The sound prefix of the data section (every chunk with its own message indexes, nothing damaged
 before it) stays byte for byte; everything readable after it is written again: its messages go
@@ -52,6 +52,7 @@ def _record(op: int, body: bytes) -> bytes:
 
 
 def schema_record(s: Schema) -> bytes:
+    """A Schema record (opcode, length and body) as bytes."""
     return _record(
         OP_SCHEMA,
         _U16.pack(s.id) + _string(s.name) + _string(s.encoding) + _U32.pack(len(s.data)) + s.data,
@@ -59,6 +60,7 @@ def schema_record(s: Schema) -> bytes:
 
 
 def channel_record(c: Channel) -> bytes:
+    """A Channel record (opcode, length and body) as bytes."""
     meta = b"".join(_string(k) + _string(v) for k, v in c.metadata.items())
     return _record(
         OP_CHANNEL,
@@ -72,8 +74,12 @@ def channel_record(c: Channel) -> bytes:
 
 
 def sound_prefix(m: McapMap, buf) -> tuple[int, int, set[int], set[int]]:
-    """(K, the number of records in it, schema ids and channel ids it defines): the data section's
-    longest run of sound records from the header on that can stay as it is."""
+    """The data section's longest run of sound records from the header on that can stay as it is.
+
+    Returns:
+        (K, its length in bytes; the number of records in it; the schema ids and the channel ids it
+        defines).
+    """
     schemas: set[int] = set()
     channels: set[int] = set()
     records = m.records
@@ -118,7 +124,10 @@ def sound_prefix(m: McapMap, buf) -> tuple[int, int, set[int], set[int]]:
 
 
 class Rebuilder:
-    """Writes the records after the kept prefix, then the summary, to ``out`` (a binary file at ``at``)."""
+    """Writes the records after the kept prefix, then the summary, to ``out``.
+
+    ``out`` is a binary file positioned at ``at``.
+    """
 
     def __init__(
         self, m: McapMap, buf, out, at: int, kept: int, schemas: set[int], channels: set[int]
@@ -195,6 +204,10 @@ class Rebuilder:
 
     # -- records after the prefix --------------------------------------------------------------
     def add(self, records: list[Record]) -> None:
+        """Write ``records`` (sound records after the kept prefix) again.
+
+        Messages go into new chunks (one per original chunk), metadata and attachments are copied.
+        """
         buf = self.buf
         for r in records:
             if r.chunk is not None:

@@ -35,12 +35,29 @@ CHUNK_MESSAGES = 8192
 
 
 class TopicInfo(NamedTuple):
+    """One topic of a bag.
+
+    Attributes:
+        name: the topic name.
+        msgtype: the message type (``pkg/msg/Type``).
+        count: messages that can be read.
+    """
+
     name: str
     msgtype: str
     count: int
 
 
 class BagMessage(NamedTuple):
+    """One message of a bag.
+
+    Attributes:
+        topic: the topic name.
+        msgtype: the message type.
+        timestamp_ns: the bag (receive) time, ns.
+        data: exact CDR bytes (raw=True) or the rosbags message object (raw=False).
+    """
+
     topic: str
     msgtype: str
     timestamp_ns: int
@@ -63,7 +80,8 @@ class BagDamagedError(ConfigError):
         )
         super().__init__(
             f"damaged bag: {self.problems[0] if self.problems else 'unreadable'}; "
-            f"{readable} (`ride-sim bag repair` makes it read in full, keeping all that is readable; "
+            f"{readable} (`ride-sim bag repair` makes it read in full, keeping all that is "
+            "readable; "
             "BagReader(path, salvage=True) reads them)",
             source=str(path),
         )
@@ -72,9 +90,19 @@ class BagDamagedError(ConfigError):
 class BagReader:
     """Read a rosbag2 bag folder (or a single .mcap / .db3 file) written by anybody.
 
-    Opens at once; use as a context manager or call :meth:`close`. See the module docstring
-    for ``salvage``: with it, the bag is also checked record by record (one extra pass), so a
-    bag whose index is intact but whose data is not is read as far as it is sound. ``typestore`` defaults to rosbags' ROS 2 Kilted store.
+    Opens at once; use as a context manager or call :meth:`close`.
+
+    Args:
+        path: the bag folder or storage file.
+        salvage: open a damaged bag anyway and read what is sound (``complete`` is then False and
+            ``problems`` lists what was skipped); the bag is also checked record by record (one
+            extra pass), so a bag whose index is intact but whose data is not is read as far as it
+            is sound.
+        typestore: the rosbags type store (default: rosbags' ROS 2 Kilted store).
+
+    Raises:
+        BagDamagedError: a damaged bag, without ``salvage``.
+        ConfigError: no bag at ``path``.
     """
 
     def __init__(self, path: str | os.PathLike, *, salvage: bool = False, typestore=None):
@@ -158,13 +186,24 @@ class BagReader:
         return dict(sorted(out.items()))
 
     def count(self, topic: str) -> int:
+        """Messages on ``topic`` that can be read.
+
+        Raises:
+            ConfigError: no such topic in the bag.
+        """
         return self._topic(topic).count
 
     def msgtype(self, topic: str) -> str:
+        """The message type of ``topic``.
+
+        Raises:
+            ConfigError: no such topic in the bag.
+        """
         return self._topic(topic).msgtype
 
     @property
     def message_count(self) -> int:
+        """Messages that can be read, all topics."""
         return sum(t.count for t in self.topics.values())
 
     def _topic(self, topic: str) -> TopicInfo:
@@ -254,14 +293,21 @@ class BagReader:
         self._typestore.register(get_types_from_msg(msgdef, msgtype))
 
     def read_joint_states(self, topic: str, *, stamps: str = "header") -> JointStates:
-        """A sensor_msgs/msg/JointState topic (a row per message) or a trajectory_msgs/msg/JointTrajectory
-        topic of blocks (a row per point: ride_sim's road, state and outputs; see
-        :func:`ride_sim.wire.joint_states.decode_trajectory_blocks`) as arrays, decoded straight
-        from the CDR bytes.
+        """A JointState or JointTrajectory-block topic as arrays, decoded straight from CDR.
 
-        ``stamps="header"``: header.stamp in s (sim time in ride_sim); ``"bag"``: bag time in s.
-        Joint names must be the same in every message. Decoded chunk by chunk
-        (:meth:`iter_joint_states`), so the reader holds the arrays and one chunk of bytes.
+        A sensor_msgs/msg/JointState topic gives a row per message; a
+        trajectory_msgs/msg/JointTrajectory topic of blocks a row per point (ride_sim's road, state
+        and outputs; see :func:`ride_sim.wire.joint_states.decode_trajectory_blocks`). Decoded chunk
+        by chunk (:meth:`iter_joint_states`), so the reader holds the arrays and one chunk of bytes.
+
+        Args:
+            topic: the topic.
+            stamps: ``"header"``: header.stamp in s (sim time in ride_sim); ``"bag"``: bag time
+                in s.
+
+        Raises:
+            ConfigError: no such topic, a message that is not of the type, or joint names that
+            change.
         """
         return concatenate_joint_states(
             [chunk for _topic, chunk in self.iter_joint_states([topic], stamps=stamps)]
@@ -275,15 +321,23 @@ class BagReader:
         stamps: str = "header",
         skip_corrupt: bool = False,
     ) -> JointStateStream:
-        """JointState (or JointTrajectory block) topics read in one pass, as ``(topic, JointStates)``
-        of at most ``chunk_messages`` messages.
+        """JointState (or JointTrajectory block) topics read in one pass, in chunks.
 
-        Chunks of one topic come in bag order; chunks of several topics interleave as their
-        messages do (a chunk is yielded when ``chunk_messages`` of its topic have been read). So
-        memory stays bounded whatever the bag's length. Joint names must be the same in every
-        message of a topic. ``skip_corrupt``: a message that is not a JointState, or whose names
-        differ from the topic's first good message, is left out (and counted in the stream's
-        ``left_out``) instead of raising; a topic with no good message at all still raises.
+        Each chunk holds at most ``chunk_messages`` messages. Chunks of one topic come in bag order;
+        chunks of several topics interleave as their messages do (a chunk is yielded when
+        ``chunk_messages`` of its topic have been read), so memory stays bounded whatever the bag's
+        length. Joint names must be the same in every message of a topic.
+
+        Args:
+            topics: the topics to read.
+            chunk_messages: messages per chunk at most.
+            stamps: ``"header"`` (header.stamp in s) or ``"bag"`` (bag time in s).
+            skip_corrupt: leave out (and count in the stream's ``left_out``) a message that is not a
+                JointState, or whose names differ from the topic's first good message, instead of
+                raising; a topic with no good message at all still raises.
+
+        Returns:
+            The stream of chunks (:class:`JointStateStream`).
         """
         return JointStateStream(
             self, topics, chunk_messages=chunk_messages, stamps=stamps, skip_corrupt=skip_corrupt
@@ -291,17 +345,21 @@ class BagReader:
 
     # -- lifetime ------------------------------------------------------------------------------
     def close(self) -> None:
+        """Close the bag's files (idempotent)."""
         reader, self._reader = self._reader, None
         if reader is not None:
             reader.close()
 
     def __enter__(self) -> BagReader:
+        """Return the reader itself, to close on exit."""
         return self
 
     def __exit__(self, *exc) -> None:
+        """Close the reader."""
         self.close()
 
     def __repr__(self) -> str:
+        """The path, storage, message count and whether the bag is complete."""
         state = "complete" if self.complete else "salvaged"
         return (
             f"BagReader({str(self.path)!r}, {self.storage}, {self.message_count} messages, {state})"
@@ -397,9 +455,11 @@ class _TopicDecoder:
 
 
 class JointStateStream:
-    """What :meth:`BagReader.iter_joint_states` returns: iterate it once for ``(topic, JointStates)``
-    chunks; afterwards ``messages`` and ``left_out`` say per topic how many messages were read and
-    how many of them were left out as corrupt."""
+    """What :meth:`BagReader.iter_joint_states` returns: ``(topic, JointStates)`` chunks.
+
+    Iterate it once; afterwards ``messages`` and ``left_out`` say per topic how many messages were
+    read and how many of them were left out as corrupt.
+    """
 
     def __init__(
         self,
@@ -443,13 +503,16 @@ class JointStateStream:
 
     @property
     def messages(self) -> dict[str, int]:
+        """Messages read per topic so far."""
         return {t: d.messages for t, d in self._decoders.items()}
 
     @property
     def left_out(self) -> dict[str, int]:
+        """Messages left out as corrupt per topic so far (``skip_corrupt``)."""
         return {t: d.left_out for t, d in self._decoders.items()}
 
     def __iter__(self) -> Iterator[tuple[str, JointStates]]:
+        """Yield ``(topic, JointStates)`` chunks in bag order, in one pass."""
         pending: dict[str, tuple[list[bytes], list[int]]] = {t: ([], []) for t in self.topics}
         for msg in self._reader.raw_messages(self.topics):
             raws, times = pending[msg.topic]

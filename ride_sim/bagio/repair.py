@@ -1,28 +1,14 @@
-"""Make a bag that was started, or damaged, readable again: ``ride-sim bag repair BAG`` (like ``ros2 bag reindex``).
+"""Make a bag that was started, or damaged, readable again: ``ride-sim bag repair BAG``.
 
-A recorder killed with SIGKILL, or stopped by a full disk, leaves no metadata.yaml, and an MCAP
-file without its summary and footer; a copy can be cut short, or damaged anywhere. :func:`repair`:
-
-* MCAP: maps the file record by record (:func:`~ride_sim.bagio.mcap_map.map_mcap`): damage
-  anywhere is skipped up to the next sound record (or chunk), so everything readable on both
-  sides of it is kept, and each damaged byte range is reported. The file then gets a complete
-  summary (:mod:`~ride_sim.bagio.mcap_rebuild`: chunk indexes, message indexes, statistics),
-  so rosbags, the ``mcap`` library, ``ride-sim play`` and ``ride-sim analyse`` read all of it,
-  in log-time order. The file is written anew under a temporary name (``.<file>.repair-tmp``:
-  its sound prefix copied, the rest rebuilt) and renamed into place only when complete. When
-  something was unreadable, the original bytes are kept next to the file: those from where the
-  rebuilt part starts (``<file>.damaged-bytes-A-B``) when all damage lies there, else the whole
-  original (``<file>.damaged-original``). Only when there is no room for the copy (a full disk)
-  and the damage is all at the end, the sound prefix stays in place and just the end is written
-  anew, after its old bytes were kept aside (as far as there is room for them).
-* SQLite3: opens the database read-write once, which rolls the unfinished transaction back
-  (what was committed, at most one flush period old, stays).
-* Both: opens each storage file with rosbags' public reader, and writes metadata.yaml (rosbag2
-  version 9) from what that reader finds: topics, types, offered QoS, counts, times; then
-  reads every message with it to check. The disk reserve the writer kept
-  (:data:`~ride_sim.bagio.layout.RESERVE_NAME`) is removed.
-
-A bag that rosbags reads completely (its MCAP files are sound and indexed) is left as it is.
+Like ``ros2 bag reindex``. A recorder killed with SIGKILL, or stopped by a full disk, leaves no
+metadata.yaml, and an MCAP file without its summary and footer; a copy can be cut short, or
+damaged anywhere. :func:`repair` keeps everything readable on both sides of any damage, gives an
+MCAP file a complete summary (:mod:`~ride_sim.bagio.mcap_rebuild`), rolls a SQLite3 file's
+unfinished transaction back, writes metadata.yaml (rosbag2 version 9) from what rosbags' reader
+finds, and reads every message to check. Files are replaced only when the new one is complete;
+original bytes that were not kept are kept beside the file. A bag that rosbags reads completely
+is left as it is. What users see: docs/USAGE.md, "Bags"; the steps in full:
+bench/DESIGN_NOTES.md, "ride_sim.bagio.repair: what a repair does".
 """
 
 from __future__ import annotations
@@ -59,11 +45,13 @@ class RepairResult:
     problems: list[str] = field(default_factory=list)
     #: damaged byte ranges left out: (file name, start, end) in the original file
     damaged: list[tuple[str, int, int]] = field(default_factory=list)
-    #: the original bytes that were not kept in the bag, moved aside (files next to the storage file)
+    #: the original bytes that were not kept in the bag, moved aside (files next to the storage
+    #: file)
     kept_aside: list[Path] = field(default_factory=list)
 
     @property
     def message_count(self) -> int:
+        """Messages in the repaired bag, all topics."""
         return sum(self.counts.values())
 
     def line(self) -> str:
@@ -104,7 +92,7 @@ def _opens(path: Path) -> tuple[bool, dict[str, int]]:
 
 
 def _qos_v9(profiles) -> list[dict]:
-    """rosbags Qos objects as rosbag2 version 9 metadata writes them."""
+    """Rosbags Qos objects as rosbag2 version 9 metadata writes them."""
 
     def time(t) -> dict:
         return {"sec": int(t.sec), "nsec": int(t.nsec)}
@@ -339,7 +327,7 @@ def _free_name(path: Path) -> Path:
 
 
 def _repair_mcap_file(m, result: RepairResult, dry_run: bool) -> None:
-    """Give one mapped MCAP file a complete summary, without its damaged bytes (module docstring)."""
+    """Give one mapped MCAP file a complete summary, without its damaged bytes."""
     import errno
     import mmap
 
@@ -428,8 +416,11 @@ def _keep_tail(file: Path, buf, start: int, end: int, result: RepairResult) -> P
 def _in_place(
     m, buf, keep: int, kept_records: int, schemas, channels, result: RepairResult
 ) -> None:
-    """No room for a copy (a full disk): the sound prefix stays where it is, and only what follows
-    it is written anew (from memory: at most IN_PLACE_MAX), after its old bytes were kept aside."""
+    """Repair without room for a copy (a full disk): rewrite only what follows the sound prefix.
+
+    The prefix stays where it is; what follows it is written anew (from memory: at most
+    IN_PLACE_MAX), after its old bytes were kept aside.
+    """
     from io import BytesIO
 
     from ride_sim.bagio.mcap_rebuild import Rebuilder
@@ -440,7 +431,10 @@ def _in_place(
     rebuilt.add(m.records[kept_records:])
     rebuilt.finish()
     _orphans(name, rebuilt, result)
-    what = f"wrote the end of {name} anew from byte {keep} on with a complete index (in place: no room for a copy)"
+    what = (
+        f"wrote the end of {name} anew from byte {keep} on with a complete index "
+        "(in place: no room for a copy)"
+    )
     if m.damage or rebuilt.orphans:
         side = _keep_tail(file, buf, keep, m.size, result)
         what += f" (its old bytes {keep}-{m.size} are kept in {side.name})" if side else ""

@@ -29,6 +29,14 @@ from ride_sim.bagio.mcap_map import (
 
 
 class RawMessage(NamedTuple):
+    """One message read from a damaged file.
+
+    Attributes:
+        conn_id: the connection (channel) id, offset per file.
+        timestamp_ns: the log (bag) time, ns.
+        data: the exact CDR bytes.
+    """
+
     conn_id: int
     timestamp_ns: int
     data: bytes
@@ -43,6 +51,7 @@ class Salvage:
         self.problems: list[str] = []
 
     def counts(self) -> dict[str, int]:
+        """Messages read per topic (topics without any readable message: 0)."""
         out: dict[str, int] = defaultdict(int)
         for topic, _t, _d in self.connections.values():
             out.setdefault(topic, 0)
@@ -58,9 +67,14 @@ class Salvage:
 
 
 def scan_mcap(path: Path, out: Salvage | None = None, id_offset: int = 0) -> McapMap:
-    """Map an MCAP file however it is damaged (:func:`~ride_sim.bagio.mcap_map.map_mcap`); its
-    readable messages, channels and schemas go into ``out`` (connection ids offset by
-    ``id_offset``) when given, what is damaged into ``out.problems``."""
+    """Map an MCAP file however it is damaged (:func:`~ride_sim.bagio.mcap_map.map_mcap`).
+
+    When ``out`` is given, the file's readable messages, channels and schemas go into it
+    (connection ids offset by ``id_offset``), and what is damaged into ``out.problems``.
+
+    Returns:
+        The file's map.
+    """
     m = map_mcap(path)
     if out is None:
         return m
@@ -89,8 +103,13 @@ def scan_mcap(path: Path, out: Salvage | None = None, id_offset: int = 0) -> Mca
 
 
 def settle_sqlite(path: Path) -> str | None:
-    """Open a SQLite3 bag file read-write once, which rolls back the transaction a killed writer
-    left unfinished (its journal); returns a problem (integrity check, not a database) or None."""
+    """Open a SQLite3 bag file read-write once, rolling back what a killed writer left unfinished.
+
+    That is the transaction in its journal.
+
+    Returns:
+        A problem (a failed integrity check, not a database), or None.
+    """
     try:
         conn = sqlite3.connect(path)
         try:

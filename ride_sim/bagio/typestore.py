@@ -14,5 +14,5 @@ def new_typestore():
 
 @lru_cache(maxsize=1)
 def default_typestore():
-    """rosbags' ROS 2 Kilted type store (shared; do not register types into it)."""
+    """Rosbags' ROS 2 Kilted type store (shared: do not register types into it)."""
     return new_typestore()

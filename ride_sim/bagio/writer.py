@@ -30,8 +30,14 @@ WRITE_ERRORS = (OSError, sqlite3.Error)
 
 
 class BagWriteError(RuntimeError):
-    """Writing a bag failed (full disk, I/O error). One line; the bag has been made readable
-    as far as it was written when ``readable`` is True. ``counts``: messages per topic in it."""
+    """Writing a bag failed (full disk, I/O error); the message is one line.
+
+    Args:
+        message: what failed.
+        path: the bag.
+        readable: the bag has been made readable as far as it was written.
+        counts: messages per topic in it.
+    """
 
     def __init__(self, message: str, *, path: Path, readable: bool, counts: Mapping[str, int]):
         super().__init__(" ".join(message.split()))
@@ -248,9 +254,10 @@ class BagWriter:
     def flush(self) -> None:
         """Put everything written so far on disk, so it survives the writer being killed.
 
-        MCAP: closes the pending chunk (normally closed at 1 MiB); SQLite3: commits. rosbags has
-        no public flush, so this calls its storage writers' own methods (rosbags 0.11, the range
-        setup.py allows; test/ride_sim/bagio/test_reader_writer.py checks they are there); a storage without them is left as it is.
+        MCAP: closes the pending chunk (normally closed at 1 MiB); SQLite3: commits. rosbags has no
+        public flush, so this calls its storage writers' own methods (rosbags 0.11, the range
+        setup.py allows; test/ride_sim/bagio/test_reader_writer.py checks they are there); a storage
+        without them is left as it is.
         """
         self._check_open()
         if not self._unflushed:
@@ -283,6 +290,7 @@ class BagWriter:
 
     @property
     def message_count(self) -> int:
+        """Messages written so far, all topics."""
         return sum(self._counts.values())
 
     def close(self) -> None:
@@ -322,7 +330,8 @@ class BagWriter:
         written = self.message_count
         self.closed = True
         try:
-            self._writer.abort()  # no index: MCAP closes its file, SQLite rolls back to the last commit
+            # no index: MCAP closes its file, SQLite rolls back to the last commit
+            self._writer.abort()
         except Exception:  # noqa: BLE001 - e.g. the buffered MCAP tail cannot be written either
             pass
         remove_reserve(self.path)
@@ -366,10 +375,16 @@ class BagWriter:
             raise ConfigError("bag is closed", source=str(self.path))
 
     def __enter__(self) -> BagWriter:
+        """Return the writer itself, to close on exit."""
         return self
 
     def __exit__(self, *exc) -> None:
+        """Close the writer (index and metadata.yaml written)."""
         self.close()
 
     def __repr__(self) -> str:
-        return f"BagWriter({str(self.path)!r}, storage={self.storage!r}, messages={self.message_count})"
+        """The path, storage and message count."""
+        return (
+            f"BagWriter({str(self.path)!r}, storage={self.storage!r}, "
+            f"messages={self.message_count})"
+        )
