@@ -61,6 +61,15 @@ def _colour(i: int) -> str:
 
 
 def time_histories(analyses: Sequence[RunAnalysis], folder: Path) -> list[tuple[Path, str]]:
+    """Plot every segment's acceleration and every rotation's velocity against time, all runs.
+
+    Args:
+        analyses: the analysed runs.
+        folder: where the PNG files go (created; each file whole or not at all).
+
+    Returns:
+        (path, caption) of each figure written.
+    """
     plt = _plt()
     out = []
     keys: list[tuple[str, str, str]] = []
@@ -95,6 +104,15 @@ def time_histories(analyses: Sequence[RunAnalysis], folder: Path) -> list[tuple[
 
 
 def psds(analyses: Sequence[RunAnalysis], folder: Path) -> list[tuple[Path, str]]:
+    """Plot every segment's acceleration PSD, all runs on the same axes.
+
+    Args:
+        analyses: the analysed runs.
+        folder: where the PNG files go (created; each file whole or not at all).
+
+    Returns:
+        (path, caption) of each figure written.
+    """
     plt = _plt()
     keys: list[tuple[str, str, str]] = []
     for a in analyses:
@@ -131,6 +149,15 @@ def psds(analyses: Sequence[RunAnalysis], folder: Path) -> list[tuple[Path, str]
 
 
 def road_profiles(analyses: Sequence[RunAnalysis], folder: Path) -> list[tuple[Path, str]]:
+    """Plot the road under every contact, once per distinct road (as recorded in the bag).
+
+    Args:
+        analyses: the analysed runs.
+        folder: where the PNG files go (created; each file whole or not at all).
+
+    Returns:
+        (path, caption) of each figure written.
+    """
     plt = _plt()
     distinct: list[RunAnalysis] = []
     seen = set()
@@ -239,12 +266,14 @@ def transmissibility(
         path = folder / f"transmissibility_{kind}.png"
         _save(fig, path)
         cap = (
-            f"Transmissibility {title} against frequency: model transfer functions (lines) and sine-sweep "
+            f"Transmissibility {title} against frequency: model transfer functions (lines) and "
+            "sine-sweep "
             "estimates (markers, shaded band = where the sweep is valid)"
         )
         if kind == "seat":
             cap += (
-                "; the humans hang on the seat only, so a suspension controller cannot change these ratios "
+                "; the humans hang on the seat only, so a suspension controller cannot change "
+                "these ratios "
                 "(only a seat actuator could)"
             )
         out.append((path, cap))
@@ -252,6 +281,16 @@ def transmissibility(
 
 
 def comfort_bars(analyses: Sequence[RunAnalysis], folder: Path) -> list[tuple[Path, str]]:
+    """Bar chart of the seat's and the human segments' comfort metrics, run by run.
+
+    Args:
+        analyses: the analysed runs.
+        folder: where the PNG files go (created; each file whole or not at all).
+
+    Returns:
+        (path, caption) of each figure written.
+        Empty when no run has a seat or human segment.
+    """
     plt = _plt()
     names: list[tuple[str, str]] = []
     for a in analyses:
@@ -301,7 +340,8 @@ def comfort_bars(analyses: Sequence[RunAnalysis], folder: Path) -> list[tuple[Pa
         (
             path,
             (
-                "Weighted r.m.s. acceleration a_w of the seat and the human segments, per controller, "
+                "Weighted r.m.s. acceleration a_w of the seat and the human segments, per "
+                "controller, "
                 "against the ISO 2631-1 Annex C comfort bands"
             ),
         )

@@ -339,18 +339,29 @@ def segment_report(
     settle_rel_band: float = SETTLING_REL_BAND,
     settle_floor: float = SETTLING_FLOOR_M_S2,
 ) -> dict[str, dict]:
-    """Per body segment (name -> 1-D acceleration sampled at fs_hz from t = 0), the metrics:
+    """The ride metrics of each body segment.
 
-    ``peak_m_s2`` and ``rms_m_s2`` of the raw acceleration; ``weighted_rms_m_s2`` (a_w),
-    ``vdv_m_s1_75``, ``mtvv_m_s2``, ``crest_factor``, ``mtvv_ratio``, ``vdv_ratio``,
+    Per segment: ``peak_m_s2`` and ``rms_m_s2`` of the raw acceleration; ``weighted_rms_m_s2``
+    (a_w), ``vdv_m_s1_75``, ``mtvv_m_s2``, ``crest_factor``, ``mtvv_ratio``, ``vdv_ratio``,
     ``additional_methods_advised`` and the Annex C ``comfort`` label (of a_w) on the weighted
     acceleration; ``settling_time_s`` (from ``excitation_start_s``, band max(2 % of peak,
     ``settle_floor``)) and ``overshoot_m_s2`` (peak |x|, the seed's "maximum overshoot") of the raw
-    acceleration; and the ``weighting`` used. Values are plain floats / str / bool.
+    acceleration; and the ``weighting`` used. Values are plain floats / str / bool. Rotational
+    signals are in rad/s^2 even where a key says m_s2.
 
-    ``weighting``: one name for every segment (default Wk, vertical), None for no weighting, or a
-    mapping name -> weighting for some segments (others get Wk), e.g. ``{"pitch": "We"}``.
-    Rotational signals are in rad/s^2 even where a key says m_s2.
+    Args:
+        accel: segment name -> 1-D acceleration sampled at ``fs_hz`` from t = 0 (m/s^2, rad/s^2).
+        fs_hz: the sampling rate in Hz.
+        weighting: one name for every segment (default Wk, vertical), None for no weighting, or a
+            mapping name -> weighting for some segments (others get Wk), e.g. ``{"pitch": "We"}``.
+        method: the ISO 2631 filter method (:func:`ride_sim.core.iso2631.weight`).
+        excitation_start_s: when the excitation starts, s (settling is measured from there).
+        tau_s: the MTVV running-r.m.s. integration time, s.
+        settle_rel_band: the settling band as a fraction of the peak.
+        settle_floor: the settling band's floor, m/s^2.
+
+    Returns:
+        Segment name -> its metrics.
     """
     fs = check_rate(fs_hz)
     if isinstance(weighting, Mapping):
@@ -418,6 +429,11 @@ class TyreTension:
     static load, as ``ride-sim analyse`` reads it). A real tyre cannot pull: where the linear one
     does the run is outside its validity (``--tyre-lift-off`` lets the wheel leave the road
     instead). Fed chunk by chunk (:meth:`add`), so a bag streams through it.
+
+    Args:
+        tyre: the tyre link's name.
+        static_n: its static load, N.
+        rate_hz: the sample rate of the load ratio, Hz.
     """
 
     def __init__(self, tyre: str, static_n: float, rate_hz: float):
@@ -429,6 +445,7 @@ class TyreTension:
         self.min_total_n = math.inf
 
     def add(self, load_ratio) -> None:
+        """Take the next chunk of ``<tyre>.load_ratio`` samples (dynamic / static load)."""
         total = self.static_n * (1.0 + np.asarray(load_ratio, dtype=float))
         if total.size:
             self.samples += total.size
@@ -437,10 +454,12 @@ class TyreTension:
 
     @property
     def seconds(self) -> float:
+        """Time the tyre was in tension so far, s."""
         return self.in_tension / self.rate_hz
 
     @property
     def percent(self) -> float:
+        """Share of the samples so far in which the tyre was in tension, %."""
         return 100.0 * self.in_tension / self.samples if self.samples else 0.0
 
     def warning(self) -> str | None:
@@ -448,14 +467,16 @@ class TyreTension:
         if not self.in_tension:
             return None
         return (
-            f"linear tyre '{self.tyre}' in tension (total force < 0: it pulls the wheel to the road) "
-            f"for {self.seconds:.3g} s ({self.percent:.3g} % of the run), down to {self.min_total_n / 1e3:.3g} kN; "
+            f"linear tyre '{self.tyre}' in tension (total force < 0: it pulls the wheel to the "
+            "road) "
+            f"for {self.seconds:.3g} s ({self.percent:.3g} % of the run), down to "
+            f"{self.min_total_n / 1e3:.3g} kN; "
             "a real tyre would have left the road there (--tyre-lift-off models that)"
         )
 
 
 def tyre_tensions(model, load_ratios: Mapping[str, object], rate_hz: float) -> list[TyreTension]:
-    """A :class:`TyreTension` per tyre link of ``model`` whose load ratio is given (name -> array)."""
+    """A :class:`TyreTension` per tyre link of ``model`` whose load ratio (name -> array) is in."""
     out = []
     for link in model.links:
         if link.kind == "tyre" and link.name in load_ratios:

@@ -4,29 +4,10 @@
 and :func:`analyse_run` takes a :class:`~ride_sim.analysis.rundata.RunData` already in memory;
 both feed the same :class:`RunAnalyser` (streaming metrics, :mod:`ride_sim.analysis.stream`) and
 give a :class:`RunAnalysis`, so the memory an analysis needs does not grow with the bag.
-:func:`run_tables` and :func:`comparison_tables` lay one or several of
-them out as :class:`~ride_sim.analysis.report_tables.Table` s. Definitions (printed with the
-tables, see :data:`DEFINITIONS`):
-
-- segments: every body's vertical acceleration ``<body>.z.acc`` (m/s^2), and for a rigid body its
-  pitch / roll acceleration (rad/s^2). ISO 2631-1 weighting Wk on vertical, Wd on horizontal
-  (x, y) and We on rotational axes. a_w, VDV (m/s^1.75), MTVV (1 s linear running r.m.s.) and the
-  crest factor are of the weighted signal; peak and r.m.s. of the raw one. The Annex C comfort
-  label is of a_w (translational axes only). ISO 2631-1 defines the weightings for the seated
-  person; on the wheel and vehicle body they are given for comparison only.
-- settling time: from the start of the excitation (the first sample with a non-zero road input)
-  to the last instant |a| exceeds the band max(2 % of peak |a|, 1e-3 m/s^2 or rad/s^2), found by
-  linear interpolation; "not settled" when the last sample is still outside the band.
-- maximum overshoot: max |a(t) - a_final| with a_final = 0, the static equilibrium every run
-  starts from and returns to: the seed's "maximum overshoot", equal to the peak |a|.
-- suspension / seat travel: the link deflection (upper minus lower end, extension positive) from
-  static, m.
-- tyres: dynamic load ratio = dynamic tyre force / static load; total tyre force = static load *
-  (1 + ratio); a lift-off event is a maximal run of consecutive samples with total force <= 0.
-- actuators: the force the plant applied (after limits), N; power P = F * stroke rate (W), positive
-  when the actuator does work on the vehicle; "mean P" is the net mean over the record (negative:
-  the actuator absorbed energy), "mean P+" the mean of max(P, 0), what an actuator that cannot
-  regenerate has to supply.
+:func:`run_tables` and :func:`comparison_tables` lay one or several of them out as
+:class:`~ride_sim.analysis.report_tables.Table` s. What each metric is (segments and their ISO
+2631-1 weightings, settling time, overshoot, travel, tyre loads, actuator power) is defined in
+:data:`DEFINITIONS`, printed with the tables; docs/ANALYSIS.md has the same for users.
 """
 
 from __future__ import annotations
@@ -59,35 +40,49 @@ ROTATIONS = ("pitch", "roll", "yaw")
 
 DEFINITIONS = [
     (
-        "Segments: vertical acceleration <body>.z.acc in m/s^2; rotational rows (pitch, roll) in rad/s^2. "
-        "ISO 2631-1 weighting Wk vertical, Wd horizontal, We rotational. a_w, VDV (m/s^1.75), MTVV (1 s "
-        "linear running r.m.s., maximum) and crest factor (peak |a_w| / a_w) are of the weighted signal; "
-        "peak |a| and RMS a of the raw signal. Comfort: ISO 2631-1 Annex C label of a_w (translational only). "
-        "The weightings are defined for the seated person; on the wheel and body they are for comparison only."
+        "Segments: vertical acceleration <body>.z.acc in m/s^2; rotational rows (pitch, roll) in "
+        "rad/s^2. "
+        "ISO 2631-1 weighting Wk vertical, Wd horizontal, We rotational. a_w, VDV (m/s^1.75), MTVV "
+        "(1 s "
+        "linear running r.m.s., maximum) and crest factor (peak |a_w| / a_w) are of the weighted "
+        "signal; "
+        "peak |a| and RMS a of the raw signal. Comfort: ISO 2631-1 Annex C label of a_w "
+        "(translational only). "
+        "The weightings are defined for the seated person; on the wheel and body they are for "
+        "comparison only."
     ),
     (
-        f"Settling time: from the start of the excitation (first sample with a non-zero road input) until |a| "
-        f"stays inside the band max({100 * SETTLE_REL_BAND:g} % of peak |a|, {SETTLE_FLOOR:g} m/s^2 or rad/s^2) "
-        "for good (last crossing, linear interpolation); 'not settled' if the record ends outside the band."
+        "Settling time: from the start of the excitation (first sample with a non-zero road "
+        "input) until |a| "
+        f"stays inside the band max({100 * SETTLE_REL_BAND:g} % of peak |a|, {SETTLE_FLOOR:g} "
+        "m/s^2 or rad/s^2) "
+        "for good (last crossing, linear interpolation); 'not settled' if the record ends outside "
+        "the band."
     ),
     (
-        "Maximum overshoot: max |a(t) - a_final| with a_final = 0 (static equilibrium, where every run starts "
+        "Maximum overshoot: max |a(t) - a_final| with a_final = 0 (static equilibrium, where every "
+        "run starts "
         "and ends): the seed's 'maximum overshoot', equal to the peak |a|."
     ),
     (
-        "Travel: link deflection from static (upper minus lower end, extension positive), m. Tyres: load ratio = "
-        "dynamic force / static load; total force = static load * (1 + ratio); lift-off event = a run of "
+        "Travel: link deflection from static (upper minus lower end, extension positive), m. "
+        "Tyres: load ratio = "
+        "dynamic force / static load; total force = static load * (1 + ratio); lift-off event = a "
+        "run of "
         "consecutive samples with total force <= 0."
     ),
     (
-        "Actuators: applied force (after limits), N; P = F * stroke rate, W, positive when the actuator does "
-        "work on the vehicle. 'mean P' is the NET mean (negative = absorbed); 'mean P+' is the mean of the "
+        "Actuators: applied force (after limits), N; P = F * stroke rate, W, positive when the "
+        "actuator does "
+        "work on the vehicle. 'mean P' is the NET mean (negative = absorbed); 'mean P+' is the "
+        "mean of the "
         "positive part max(P, 0), the power a non-regenerative actuator must supply."
     ),
 ]
 
 
 def weighting_for(coord: str) -> str:
+    """The ISO 2631-1 weighting of an axis: Wk for z, Wd for x and y, We for rotations."""
     if coord == "z":
         return "Wk"
     if coord in ("x", "y"):
@@ -97,7 +92,26 @@ def weighting_for(coord: str) -> str:
 
 @dataclass
 class RunAnalysis:
-    run: RunInfo  # a RunData (every signal in memory) when made by analyse_run
+    """What ``ride-sim analyse`` computed for one run (the rows of its tables).
+
+    Attributes:
+        run: the run read back (a RunData, every signal in memory, when made by analyse_run).
+        label: the run's label in the tables.
+        model: the run's model.
+        excitation_start_s: the first sample with a non-zero road input, s.
+        segments: one dict of metrics per body segment
+        (:func:`ride_sim.analysis.metrics.segment_report`).
+        links: one dict per link (travel).
+        tyres: one dict per tyre (load ratio, lift-off).
+        actuators: one dict per actuator (force, power).
+        angular: one dict per rotation (velocity).
+        summary: the plant's summary diagnostic.
+        faults: the run's faults, as the run reported them.
+        problems: what the bag itself shows went wrong.
+        warnings: validity warnings (:mod:`ride_sim.analysis.validity`: a linear tyre in tension).
+    """
+
+    run: RunInfo
     label: str
     model: Any
     excitation_start_s: float
@@ -118,10 +132,12 @@ class RunAnalysis:
 
     @property
     def fs(self) -> float:
+        """The run's sample rate, Hz."""
         return self.run.rate_hz
 
     @property
     def samples(self) -> int:
+        """The number of steps read."""
         return self.run.samples
 
     @property
@@ -131,17 +147,21 @@ class RunAnalysis:
 
     @property
     def document(self) -> dict:
+        """The run's configuration document (from the bag)."""
         return self.run.document
 
     @property
     def road_spec(self) -> dict:
+        """The road's description ({} when the bag has none)."""
         return self.run.document.get("road_spec") or {}
 
     @property
     def controller_spec(self) -> dict:
+        """The controller's description ({} when the bag has none)."""
         return self.run.document.get("controller_spec") or {}
 
     def segment(self, key: str) -> dict | None:
+        """The metrics of segment ``key`` (e.g. ``body.z``), or None."""
         for s in self.segments:
             if s["key"] == key:
                 return s
@@ -204,7 +224,7 @@ class _Actuator:
 
 
 class RunAnalyser:
-    """Every metric of the module docstring, fed chunk by chunk (``add``), then :meth:`result`.
+    """Every metric of :data:`DEFINITIONS`, fed chunk by chunk (``add``), then :meth:`result`.
 
     What it holds does not grow with the record (see :mod:`ride_sim.analysis.stream`), except
     for a sine-sweep run, whose measured transmissibility needs the whole-record spectra of the
@@ -272,6 +292,7 @@ class RunAnalyser:
                     self.kept[name] = []
 
     def add(self, chunk: RunChunk) -> None:
+        """Take the next :class:`~ride_sim.analysis.rundata.RunChunk` (step order)."""
         t, sig = chunk.t_s, chunk.signals
         if not t.size:
             return
@@ -419,7 +440,8 @@ class RunAnalyser:
             ]
         if not out.summary:
             out.problems.append(
-                "no run summary on the diagnostics topic (the run did not finish, or the bag is cut)"
+                "no run summary on the diagnostics topic (the run did not finish, or the bag is "
+                "cut)"
             )
         elif active and int(out.summary.get("failsafe_steps") or 0) > 0:
             out.problems.append(
@@ -461,12 +483,12 @@ def _segment_metrics(
         or crest > mt.CREST_FACTOR_LIMIT,
         "comfort": None if rotational else mt.comfort_reaction(a_w),
         "settling_s": seg.settling.value(start_s),
-        "overshoot": seg.raw.peak,  # max |a - 0| (module docstring)
+        "overshoot": seg.raw.peak,  # max |a - 0| (DEFINITIONS)
     }
 
 
 def analyse_run(run: RunData, label: str | None = None) -> RunAnalysis:
-    """Every metric of the module docstring for one run held in memory."""
+    """Every metric of :data:`DEFINITIONS` for one run held in memory."""
     if run.t_s.size < 2:
         raise ConfigError(
             f"only {run.t_s.size} sample(s) could be read: nothing to analyse"
@@ -490,11 +512,20 @@ def analyse_bag(
     trace_buckets: int = TRACE_BUCKETS,
     salvage: bool = True,
 ) -> RunAnalysis:
-    """Every metric of the module docstring for one bag, read ``chunk_steps`` steps at a time;
-    the plotted time histories have at most ``2 * trace_buckets`` points.
+    """Every metric of :data:`DEFINITIONS` for one bag, read ``chunk_steps`` steps at a time.
 
-    A bag whose state or outputs stamps go back in bag order (which no ride_sim recorder
-    writes) is read whole instead (:func:`analyse_run` of :func:`load_run`).
+    A bag whose state or outputs stamps go back in bag order (which no ride_sim recorder writes)
+    is read whole instead (:func:`analyse_run` of :func:`load_run`).
+
+    Args:
+        bag: the bag folder.
+        label: the run's label (default: its controller's name).
+        chunk_steps: steps per chunk, about.
+        trace_buckets: the plotted time histories have at most ``2 * trace_buckets`` points.
+        salvage: read a damaged bag as far as it is sound.
+
+    Returns:
+        The run's analysis.
     """
     try:
         info, analyser = stream_run(
@@ -529,6 +560,7 @@ def _controller_text(a: RunAnalysis) -> str:
 
 
 def overview_table(analyses: Sequence[RunAnalysis]) -> Table:
+    """The runs table: one row per run (model, road, controller, length, rate, mode)."""
     t = Table(
         "runs",
         "Runs",
@@ -589,7 +621,8 @@ def run_tables(analyses: Sequence[RunAnalysis]) -> list[Table]:
     )
     seg.notes = [
         (
-            f"Weighted metrics per the Definitions; settling band max({100 * SETTLE_REL_BAND:g} % of peak |a|, "
+            f"Weighted metrics per the Definitions; settling band max({100 * SETTLE_REL_BAND:g} % "
+            "of peak |a|, "
             f"{SETTLE_FLOOR:g}) from the excitation start; max overshoot = peak |a - 0|."
         )
     ]
@@ -598,7 +631,8 @@ def run_tables(analyses: Sequence[RunAnalysis]) -> list[Table]:
         for a in analyses
     ):
         seg.notes.append(
-            "Settling time and overshoot are transient measures: on a random road, a sine or a sweep "
+            "Settling time and overshoot are transient measures: on a random road, a sine or a "
+            "sweep "
             "the excitation lasts the whole record, so 'not settled' is expected there."
         )
     advised = []
@@ -690,7 +724,8 @@ def run_tables(analyses: Sequence[RunAnalysis]) -> list[Table]:
             "a lift-off event there marks where a real tyre would have left the road."
         )
     acts.notes = [
-        "mean P = net mean of F * stroke rate; mean P+ = mean of its positive part (see Definitions)."
+        "mean P = net mean of F * stroke rate; mean P+ = mean of its positive part (see "
+        "Definitions)."
     ]
     for a in analyses:
         for x in a.links:
@@ -749,6 +784,7 @@ def run_tables(analyses: Sequence[RunAnalysis]) -> list[Table]:
 
 
 def diagnostics_table(analyses: Sequence[RunAnalysis]) -> Table:
+    """The plant's summary diagnostics, one row per run and item."""
     t = Table("diagnostics", "Run diagnostics (plant summary)", ["run", "item", "value"])
     keys = [
         ("mode", "mode"),
@@ -933,10 +969,12 @@ def comparison_tables(analyses: Sequence[RunAnalysis]) -> list[Table]:
 
 
 def all_tables(analyses: Sequence[RunAnalysis]) -> list[Table]:
+    """The overview, the comparison tables and the per-run tables, in report order."""
     return [overview_table(analyses)] + comparison_tables(analyses) + run_tables(analyses)
 
 
 def fmt(value: float | None, digits: int = 4) -> str:
+    """``value`` to ``digits`` significant digits; "n/a" for None and NaN."""
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "n/a"
     return f"{value:.{digits}g}"

@@ -42,7 +42,8 @@ def question(analyses: Sequence[RunAnalysis]) -> str:
     run = ref.document.get("run") or {}
     tyre = "tyres that can leave the road" if run.get("tyre_lift_off") else "linear tyres"
     what = (
-        f"model {', '.join(models)} on road {'; '.join(roads)}, {ref.samples / ref.fs:g} s at {ref.fs:g} Hz "
+        f"model {', '.join(models)} on road {'; '.join(roads)}, {ref.samples / ref.fs:g} s at "
+        f"{ref.fs:g} Hz "
         f"({run.get('mode') or 'lockstep'}, {tyre})"
     )
     if len(analyses) == 1:
@@ -58,8 +59,10 @@ def question(analyses: Sequence[RunAnalysis]) -> str:
 
 
 def _seat_key(a: RunAnalysis) -> tuple[str, str] | None:
-    """The segment ISO 2631-1 assesses comfort at: the seat (the surface the person sits on), else
-    the first human segment, else the vehicle body."""
+    """The segment ISO 2631-1 assesses comfort at: (key, label), or None.
+
+    The seat (the surface the person sits on), else the first human segment, else the vehicle body.
+    """
     for group in ("seat", "human", "vehicle"):
         for b in a.model.bodies:
             if b.group == group and a.segment(f"{b.name}.z"):
@@ -98,7 +101,8 @@ def a_w_table(analyses: Sequence[RunAnalysis]) -> Table:
                 )
         t.add(*cells)
     t.notes = [
-        "Comfort: ISO 2631-1 Annex C label of a_w; the weightings are defined for the seated person (on the "
+        "Comfort: ISO 2631-1 Annex C label of a_w; the weightings are defined for the seated "
+        "person (on the "
         "wheel and body: for comparison only). % decrease = 100 (reference - run) / reference."
     ]
     return t
@@ -114,7 +118,10 @@ def verdict(analyses: Sequence[RunAnalysis]) -> list[str]:
             continue
         key, label = found
         s = a.segment(key)
-        line = f"{a.label}: a_w at the {label} {s['a_w']:.3g} m/s^2 - {s['comfort']} (ISO 2631-1 Annex C)"
+        line = (
+            f"{a.label}: a_w at the {label} {s['a_w']:.3g} m/s^2 - {s['comfort']} "
+            "(ISO 2631-1 Annex C)"
+        )
         if s["advised"]:
             over = [
                 f"{name} {value:.3g} > {limit:g}"
@@ -126,7 +133,8 @@ def verdict(analyses: Sequence[RunAnalysis]) -> list[str]:
                 if value > limit
             ]
             line += (
-                f"; {', '.join(over)}: ISO 2631-1 advises the additional methods here (VDV {s['vdv']:.3g} "
+                f"; {', '.join(over)}: ISO 2631-1 advises the additional methods here (VDV "
+                f"{s['vdv']:.3g} "
                 f"m/s^1.75, MTVV {s['mtvv']:.3g} m/s^2), as a_w over the record understates a shock"
             )
         out.append(line)
@@ -146,7 +154,8 @@ def analysis_document(
     doc.paragraph("Question: " + question(analyses))
     doc.bullets(
         [
-            f"{'reference: ' if i == 0 and len(analyses) > 1 else ''}{a.label}: {a.samples} samples "
+            f"{'reference: ' if i == 0 and len(analyses) > 1 else ''}{a.label}: {a.samples} "
+            "samples "
             f"({a.samples / a.fs:g} s), bag {a.run.bag}"
             + (f"; problems: {'; '.join(a.problems)}" if a.problems else "")
             for i, a in enumerate(analyses)

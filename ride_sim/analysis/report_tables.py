@@ -22,6 +22,17 @@ from ride_sim.core.files import write_text_atomic
 
 @dataclass
 class Table:
+    """A named table of a report, written as Markdown, HTML and CSV.
+
+    Attributes:
+        name: the file stem of its CSV (no spaces).
+        title: its heading.
+        columns: the column names.
+        rows: one list of cells per row (numbers in SI units, as the column names say).
+        notes: lines printed under it.
+        inf_text: how an infinite value reads (e.g. "not settled").
+    """
+
     name: str  # file stem of the CSV (no spaces)
     title: str
     columns: list[str]
@@ -30,6 +41,11 @@ class Table:
     inf_text: str = "inf"  # how an infinite value reads (e.g. "not settled")
 
     def add(self, *cells: Any) -> None:
+        """Append a row of one cell per column.
+
+        Raises:
+            ValueError: the number of cells differs from the number of columns.
+        """
         if len(cells) != len(self.columns):
             raise ValueError(
                 f"table {self.name}: {len(cells)} cells for {len(self.columns)} columns"
@@ -37,11 +53,16 @@ class Table:
         self.rows.append(list(cells))
 
     def column(self, name: str) -> list[Any]:
+        """The cells of column ``name``, one per row."""
         i = self.columns.index(name)
         return [row[i] for row in self.rows]
 
     # -- cells ---------------------------------------------------------------------------------
     def text(self, value: Any) -> str:
+        """A cell as report text: 4 significant digits, "n/a" for None and NaN, yes/no for booleans.
+
+        An infinite value reads as ``inf_text`` (positive) or "-inf".
+        """
         if value is None:
             return "n/a"
         if isinstance(value, bool):
@@ -58,6 +79,7 @@ class Table:
 
     @staticmethod
     def csv_text(value: Any) -> str:
+        """A cell as CSV text: 9 significant digits, "" for None, 1/0 for booleans, nan, inf."""
         if value is None:
             return ""
         if isinstance(value, bool):
@@ -72,6 +94,8 @@ class Table:
 
     # -- renderings ------------------------------------------------------------------------------
     def markdown(self, level: int = 3) -> str:
+        """The table as Markdown: a heading of ``level``, the rows (or "(none)"), the notes."""
+
         def esc(s: str) -> str:
             return s.replace("|", "\\|")
 
@@ -91,6 +115,7 @@ class Table:
         return "\n".join(lines)
 
     def csv(self) -> str:
+        """The table as CSV text: a header row of the columns, then the rows."""
         buf = io.StringIO()
         writer = csv.writer(buf, lineterminator="\n")
         writer.writerow(self.columns)
@@ -99,6 +124,7 @@ class Table:
         return buf.getvalue()
 
     def html(self, level: int = 3) -> str:
+        """The table as HTML: a heading of ``level``, the rows (or "(none)"), the notes."""
         out = [f"<h{level}>{html.escape(self.title)}</h{level}>"]
         if self.rows:
             out.append("<table>")
@@ -135,6 +161,11 @@ def percent_decrease(without: float | None, with_: float | None) -> float | None
 
 
 def write_csvs(tables: Sequence[Table], folder: Path, prefix: str = "") -> list[Path]:
+    """Write each table as ``folder/<prefix><name>.csv`` (each file whole or not at all).
+
+    Returns:
+        The paths written, in the order of ``tables``.
+    """
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
     for t in tables:
@@ -157,6 +188,7 @@ pre { background: #f6f6f6; padding: 0.5em; }
 
 
 def html_page(title: str, body: Sequence[str]) -> str:
+    """A complete HTML page of ``title`` (also its ``<h1>``) and the ``body`` fragments."""
     return (
         "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\">"
         f"<title>{html.escape(title)}</title><style>{HTML_STYLE}</style></head><body>\n"
@@ -165,14 +197,17 @@ def html_page(title: str, body: Sequence[str]) -> str:
 
 
 def html_paragraphs(lines: Sequence[str]) -> str:
+    """One ``<p>`` per line, escaped."""
     return "\n".join(f"<p>{html.escape(line)}</p>" for line in lines)
 
 
 def html_list(lines: Sequence[str]) -> str:
+    """A ``<ul>`` of the lines, escaped."""
     return "<ul>" + "".join(f"<li>{html.escape(line)}</li>" for line in lines) + "</ul>"
 
 
 def html_figure(relpath: str, caption: str) -> str:
+    """A ``<figure>`` of the image at ``relpath`` with ``caption``, escaped."""
     return (
         f"<figure><img src=\"{html.escape(relpath)}\" alt=\"{html.escape(caption)}\">"
         f"<figcaption>{html.escape(caption)}</figcaption></figure>"

@@ -37,17 +37,28 @@ from ride_sim.core.model import Model
 
 @dataclass
 class Transmissibility:
+    """Acceleration transmissibility of every segment, from the road and from the seat.
+
+    Attributes:
+        f_hz: shape (n_f,), frequencies in Hz.
+        road: segment key -> complex a_segment / a_road, shape (n_f,).
+        seat: segment key -> complex a_segment / a_seat, shape (n_f,).
+        source: where it comes from: "model (continuous, passive)", "model (discrete closed loop,
+            lqr)", "sweep run ...".
+        band_hz: for a sweep run, the band where the estimate is valid, Hz.
+        notes: lines for the report.
+    """
+
     f_hz: np.ndarray
-    road: dict[str, np.ndarray]  # segment key -> complex a_segment / a_road
-    seat: dict[str, np.ndarray]  # segment key -> complex a_segment / a_seat
-    source: (
-        str  # "model (continuous, passive)", "model (discrete closed loop, lqr)", "sweep run ..."
-    )
-    band_hz: tuple[float, float] | None = None  # sweep: where the estimate is valid
+    road: dict[str, np.ndarray]
+    seat: dict[str, np.ndarray]
+    source: str
+    band_hz: tuple[float, float] | None = None
     notes: list[str] = field(default_factory=list)
 
 
 def seat_body(model: Model) -> str | None:
+    """The name of the model's seat body, or None."""
     for b in model.bodies:
         if b.group == "seat":
             return b.name
@@ -60,6 +71,10 @@ def response_segments(model: Model) -> list[str]:
 
 
 def road_speed(road_spec: dict | None, run_doc: dict | None = None) -> float:
+    """The vehicle speed in m/s: the road's ``speed_m_s``, else the run's ``road_speed_m_s``.
+
+    Without either, 20 m/s.
+    """
     for source in (road_spec or {}, (run_doc or {}).get("run", {})):
         for key in ("speed_m_s", "road_speed_m_s"):
             v = source.get(key)
@@ -71,7 +86,7 @@ def road_speed(road_spec: dict | None, run_doc: dict | None = None) -> float:
 def contact_inputs(
     model: Model, road_spec: dict | None, speed_m_s: float
 ) -> list[tuple[int, float]]:
-    """(contact index, delay s behind the lead contact) of the contacts the road track lies under."""
+    """(contact index, delay in s behind the lead contact) of the contacts under the road track."""
     side = str((road_spec or {}).get("side", "both"))
     if side not in ("both", "left", "right"):
         side = "both"
@@ -84,7 +99,10 @@ def contact_inputs(
 
 
 def _road_vector(nc: int, inputs: list[tuple[int, float]], w: np.ndarray) -> np.ndarray:
-    """(n_f, 2 nc) complex road input [z per contact, dz/dt per contact] for a unit lead displacement."""
+    """Complex road input [z per contact, dz/dt per contact] for a unit lead displacement.
+
+    Shape (n_f, 2 nc).
+    """
     u = np.zeros((w.size, 2 * nc), dtype=complex)
     for i, tau in inputs:
         z = np.exp(-1j * w * tau)
@@ -120,7 +138,10 @@ def model_transmissibility(
     rate_hz: float | None = None,
     actuator_delay_steps: int = 1,
 ) -> Transmissibility:
-    """Transfer-function transmissibility (module docstring); ``controller`` None or passive: open loop."""
+    """Transfer-function transmissibility (module docstring).
+
+    ``controller`` None or passive: the open loop.
+    """
     f = np.asarray(f_hz, dtype=float)
     w = 2 * np.pi * f
     V = speed_m_s or road_speed(road_spec)
@@ -198,11 +219,12 @@ def run_model_transmissibility(run, model: Model, f_hz: np.ndarray) -> Transmiss
 
 
 def is_sweep(run) -> bool:
+    """Whether ``run`` was driven by a sine-sweep road."""
     return (run.document.get("road_spec") or {}).get("type") == "sine_sweep"
 
 
 def sweep_band(run, *, ring_down_s: float = 1.0) -> tuple[float, float]:
-    """Frequencies the lead contact was swept through between fade-in and fade-out, within the record."""
+    """Frequencies the lead contact swept through between fade-in and fade-out, in the record."""
     spec = run.document["road_spec"]
     V = road_speed(spec, run.document)
     f0, f1 = float(spec["start_frequency_hz"]), float(spec["end_frequency_hz"])
@@ -276,7 +298,9 @@ def sweep_transmissibility(run, model: Model, *, n_bins: int = 80) -> Transmissi
 def compare(
     measured: Transmissibility, model_tf: Transmissibility, *, floor: float = 0.05
 ) -> dict[str, dict]:
-    """Relative magnitude error of the sweep estimate against the transfer function, per ratio and segment.
+    """Relative magnitude error of the sweep estimate against the transfer function.
+
+    Per ratio and segment.
 
     Bins where the model's |T| is below ``floor`` times its largest value in the band are left out
     (there the ratio of two small numbers is not informative).

@@ -60,6 +60,11 @@ class RunInfo:
     signals: dict[str, np.ndarray] = field(default_factory=dict)
 
     def output(self, name: str) -> np.ndarray:
+        """The signal ``name`` (a plant output or input name), shape (samples,), SI units.
+
+        Raises:
+            ConfigError: the bag has no such signal.
+        """
         try:
             return self.signals[name]
         except KeyError:
@@ -67,10 +72,12 @@ class RunInfo:
 
     @property
     def label(self) -> str:
+        """The run's label: its controller's name."""
         return str(self.document.get("controller_name") or self.document["run"].get("controller"))
 
     @property
     def model_name(self) -> str:
+        """The name of the run's model."""
         return str(self.document.get("model_name"))
 
     def model(self):
@@ -81,6 +88,7 @@ class RunInfo:
 
     @property
     def summary(self) -> dict:
+        """The values of the plant's last summary diagnostic ({} when there is none)."""
         for d in reversed(self.diagnostics):
             if d.get("name") == "ride_sim/plant/summary":
                 return d.get("values", {})
@@ -95,6 +103,7 @@ class RunData(RunInfo):
     commands: dict[str, np.ndarray] = field(default_factory=dict)  # by actuator, with stamps
 
     def output_matrix(self, names) -> np.ndarray:
+        """The signals ``names`` as columns, shape (samples, len(names))."""
         return np.column_stack([self.output(n) for n in names])
 
 
@@ -107,14 +116,17 @@ class RunChunk:
 
 
 class ChunkConsumer(Protocol):
-    def add(self, chunk: RunChunk) -> None: ...
+    """What :func:`stream_run` feeds: anything with ``add(chunk)``."""
+
+    def add(self, chunk: RunChunk) -> None:
+        """Take the next :class:`RunChunk` (chunks come in step order)."""
 
 
 Consumer = TypeVar("Consumer", bound=ChunkConsumer)
 
 
 class StampsOutOfOrder(Exception):
-    """The state or outputs stamps go backwards in bag order: only :func:`load_run` can match them."""
+    """The state or outputs stamps go backwards in bag order: only :func:`load_run` matches them."""
 
 
 def _open(path: Path, salvage: bool) -> tuple[BagReader, list[str]]:
@@ -129,7 +141,10 @@ def _open(path: Path, salvage: bool) -> tuple[BagReader, list[str]]:
 
 
 def load_run(path: str | os.PathLike, *, salvage: bool = True) -> RunData:
-    """Read a ride_sim bag; a damaged bag is read as far as it is sound (``problems`` says what is missing)."""
+    """Read a ride_sim bag; a damaged bag is read as far as it is sound.
+
+    ``problems`` says what is missing.
+    """
     path = Path(path)
     reader, problems = _open(path, salvage)
     try:
@@ -149,15 +164,25 @@ def stream_run(
     chunk_steps: int = CHUNK_MESSAGES,
     salvage: bool = True,
 ) -> tuple[RunInfo, Consumer]:
-    """Read a ride_sim bag chunk by chunk: ``consumer(info)`` makes the consumer, whose ``add`` gets
-    every :class:`RunChunk` of at most about ``chunk_steps`` steps, in order; returns the final
-    :class:`RunInfo` (length, problems) and the consumer.
+    """Read a ride_sim bag chunk by chunk into a consumer.
 
     ``info`` has the configuration, diagnostics and ``samples`` = the steps the bag's metadata
     lists (the final ``samples`` is what was read). Steps present on only one of the state and
     outputs topics are left out, as in :func:`load_run`. When damage is found only while reading,
-    the bag is read again with the salvage reader, into a new consumer. Raises
-    :class:`StampsOutOfOrder` when a topic's stamps go backwards (then use :func:`load_run`).
+    the bag is read again with the salvage reader, into a new consumer.
+
+    Args:
+        path: the bag.
+        consumer: ``consumer(info)`` makes the consumer, whose ``add`` gets every :class:`RunChunk`
+            of at most about ``chunk_steps`` steps, in order.
+        chunk_steps: steps per chunk, about.
+        salvage: read a damaged bag with the salvage reader instead of raising.
+
+    Returns:
+        (the final :class:`RunInfo`: length, problems; the consumer).
+
+    Raises:
+        StampsOutOfOrder: a topic's stamps go backwards (then use :func:`load_run`).
     """
     path = Path(path)
     reader, problems = _open(path, salvage)
@@ -171,7 +196,11 @@ def stream_run(
 
 
 def _header(path: Path, reader: BagReader, problems: list[str]) -> tuple[dict, list[dict]]:
-    """The run document and the diagnostics (ConfigError when the bag is not a run that can be read)."""
+    """The run document and the diagnostics.
+
+    Raises:
+        ConfigError: the bag is not a run that can be read.
+    """
     topics = reader.topics
     absent = [t for t in REQUIRED if t not in topics]
     empty = [t for t in REQUIRED if t in topics and topics[t].count == 0]
@@ -246,10 +275,12 @@ _PLANT_TOPICS = tuple(t.name for t in topics.TOPICS if t.publisher == "plant")
 
 
 def recording_problems(path: Path, reader: BagReader, diagnostics: list[dict]) -> list[str]:
-    """The faults of the run that the bag itself shows, as a finished run reports them
-    (ride_sim.app.cosim.summary_problems): the plant's messages that the bag does not hold, steps on a
-    held road sample, and times the recorder did not run. (Fail-safe steps: see
-    ride_sim.analysis.report_run.)"""
+    """The faults of the run that the bag itself shows, as a finished run reports them.
+
+    As ride_sim.app.cosim.summary_problems does: the plant's messages that the bag does not hold,
+    steps on a held road sample, and times the recorder did not run. (Fail-safe steps: see
+    ride_sim.analysis.report_run.)
+    """
     out = []
     summary = next(
         (d["values"] for d in reversed(diagnostics) if d["name"] == "ride_sim/plant/summary"), None
@@ -264,7 +295,8 @@ def recording_problems(path: Path, reader: BagReader, diagnostics: list[dict]) -
                 out.append(f"{topic}: {n - got} of {n} published messages not in the bag")
         if isinstance(held, int) and held > 0:
             out.append(
-                f"{held} steps ran on a held road sample (the road's samples came late or not at all)"
+                f"{held} steps ran on a held road sample (the road's samples came late or not at "
+                "all)"
             )
     for stall in _recorder_stalls(path):
         out.append(
@@ -351,7 +383,7 @@ def _load(path: Path, reader: BagReader, problems: list[str]) -> RunData:
 
 
 def _joint_states(reader: BagReader, topic: str, problems: list[str]) -> JointStates:
-    """The topic's JointStates; messages whose bytes are corrupt are left out (and counted in problems)."""
+    """The topic's JointStates; corrupt messages are left out (and counted in problems)."""
     stream = reader.iter_joint_states([topic], skip_corrupt=True)
     result = concatenate_joint_states([chunk for _t, chunk in stream])
     if stream.left_out[topic]:
@@ -375,7 +407,10 @@ def _align(t: np.ndarray, signals: dict, outputs) -> tuple[np.ndarray, dict]:
 
 
 class _Pending:
-    """Rows of one topic read but not yet matched: integer stamps (ns), float stamps (s), values (names x rows)."""
+    """Rows of one topic read but not yet matched.
+
+    Integer stamps (ns), float stamps (s), values (names x rows).
+    """
 
     def __init__(self, topic: str):
         self.topic = topic
@@ -386,7 +421,10 @@ class _Pending:
         self.last_ns: int | None = None  # newest stamp seen
 
     def add(self, t_s: np.ndarray, names: list[str], values: np.ndarray) -> None:
-        """``values``: (signals, rows). Duplicated stamps keep their first row; a stamp going back raises."""
+        """Append rows; ``values`` is (signals, rows).
+
+        Duplicated stamps keep their first row; a stamp going back raises.
+        """
         ns = np.round(t_s * 1e9).astype(np.int64)
         if ns.size == 0:
             return

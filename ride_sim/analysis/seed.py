@@ -2,12 +2,12 @@
 
 The seed (M.V.V.K. Sandhya Nagamani, S. Srinivasa Rao, S. Adinarayana, "Minimization of Human Body
 Responses Due to Automobile Vibrations in Quarter Car and Half Car Models Using PID Controller";
-cited in CITATION.cff, its text is not part of the repository) reports three experiments in its Tables 4-6: the quarter
-car on a sinusoidal irregularity, the quarter car on a random road, and the half car on the
-sinusoidal irregularity, each passive and "with PID". This module holds the seed's numbers, the
-assumptions read from the specifications stored in bags, the side-by-side tables and the
-disagreements; :mod:`ride_sim.app.experiments` runs the experiments through the co-simulation and
-writes the report. Nothing is adjusted to match the seed.
+cited in CITATION.cff, its text is not part of the repository) reports three experiments in its
+Tables 4-6: the quarter car on a sinusoidal irregularity, the quarter car on a random road, and the
+half car on the sinusoidal irregularity, each passive and "with PID". This module holds the seed's
+numbers, the assumptions read from the specifications stored in bags, the side-by-side tables and
+the disagreements; :mod:`ride_sim.app.experiments` runs the experiments through the co-simulation
+and writes the report. Nothing is adjusted to match the seed.
 """
 
 from __future__ import annotations
@@ -24,14 +24,16 @@ import yaml
 
 from ride_sim.analysis.report_tables import Table, percent_decrease
 
-# how the report names the seed: the paper itself (CITATION.cff), not where a copy of its text is kept
+# how the report names the seed: the paper itself (CITATION.cff), not where a copy of its text is
+# kept
 SEED_SOURCE = (
     "Sandhya Nagamani, Srinivasa Rao, Adinarayana, \"Minimization of Human Body Responses Due to "
     "Automobile Vibrations in Quarter Car and Half Car Models Using PID Controller\""
 )
 
-# The seed's Tables 4-6 (rows: component as printed, our segment key, without PID, with PID,
-# "% Decrease" as printed) and its PID gains (P, I, D per model), as data: ride_sim/data/seed_tables.yaml.
+# The seed's Tables 4-6 (rows: component as printed, our segment key, without PID, with PID, "%
+# Decrease" as printed) and its PID gains (P, I, D per model), as data:
+# ride_sim/data/seed_tables.yaml.
 _DATA = yaml.safe_load((resources.files("ride_sim") / "data" / "seed_tables.yaml").read_text())
 SEED_TABLE_4 = [
     tuple(r) for r in _DATA["tables"]["table_4"]["rows"]
@@ -45,6 +47,18 @@ SEED_GAINS = {
 
 @dataclass
 class Experiment:
+    """One experiment of the seed paper that ``ride-sim report seed`` reproduces.
+
+    Attributes:
+        key: its short name.
+        table: the seed's table it reproduces.
+        title: its heading.
+        model: the model's name.
+        road: the road's name.
+        duration_s: the run's length, s.
+        seed_rows: the seed's rows of that table.
+    """
+
     key: str
     table: str
     title: str
@@ -90,6 +104,7 @@ def _actuator_location(doc: dict, name: str) -> str:
 
 
 def controller_assumptions(doc: dict) -> list[str]:
+    """What the report states about a run's controller, from its bag's document."""
     spec = doc.get("controller_spec") or {}
     name = doc.get("controller_name")
     kind = spec.get("type", "passive")
@@ -105,10 +120,13 @@ def controller_assumptions(doc: dict) -> list[str]:
                 for a, w in acts.items()
             )
             lines.append(
-                f"{name} loop '{loop}': measured output {s.get('measure')} (reference {s.get('reference', 0):g}), "
-                f"gains P = {g.get('p'):g}, I = {g.get('i'):g}, D = {g.get('d'):g} (N per SI unit of the "
+                f"{name} loop '{loop}': measured output {s.get('measure')} (reference "
+                f"{s.get('reference', 0):g}), "
+                f"gains P = {g.get('p'):g}, I = {g.get('i'):g}, D = {g.get('d'):g} (N per SI unit "
+                "of the "
                 f"measurement, e = R - Y), derivative filter {s.get('derivative_filter_s')} s, "
-                f"{s.get('integral')} integral, derivative on {s.get('derivative_on')}; force on actuator {where}."
+                f"{s.get('integral')} integral, derivative on {s.get('derivative_on')}; force on "
+                f"actuator {where}."
             )
     elif kind in ("skyhook", "groundhook"):
         for act, s in (spec.get("actuators") or {}).items():
@@ -119,8 +137,10 @@ def controller_assumptions(doc: dict) -> list[str]:
     elif kind == "lqr":
         acts = "; ".join(_actuator_location(doc, a) for a in spec.get("actuators", []))
         lines.append(
-            f"{name}: discrete LQR designed with {spec.get('design_delay_steps')} sample(s) of actuator "
-            f"delay, weights {spec.get('weights')}, force weight {spec.get('force_weight'):g} N^-2; "
+            f"{name}: discrete LQR designed with {spec.get('design_delay_steps')} sample(s) of "
+            "actuator "
+            f"delay, weights {spec.get('weights')}, force weight {spec.get('force_weight'):g} "
+            "N^-2; "
             f"full state measured; actuators {acts}."
         )
     else:
@@ -129,6 +149,7 @@ def controller_assumptions(doc: dict) -> list[str]:
 
 
 def road_assumptions(doc: dict) -> list[str]:
+    """What the report states about a run's road (and what is assumed), from its bag."""
     spec = doc.get("road_spec") or {}
     lines = [f"Road as stored in the bag: {doc.get('road_description')}."]
     if spec.get("type") == "half_sine_bump":
@@ -136,16 +157,21 @@ def road_assumptions(doc: dict) -> list[str]:
         omega = math.pi * V / l
         lines.append(
             f"Seed's sinusoidal irregularity s = A sin(pi V t / l), 0 <= t <= l/V: amplitude A = "
-            f"{1000 * A:g} mm [assumption, the seed's value is unreadable], length l = {l:g} m, speed V = "
-            f"{V:g} m/s [assumption] so omega = pi V / l = {omega:.2f} rad/s ({omega / (2 * math.pi):.2f} Hz), "
-            f"the seed's 62.83 rad/s; the bump starts {float(spec.get('start_m', 0)):g} m ahead of the lead "
+            f"{1000 * A:g} mm [assumption, the seed's value is unreadable], length l = {l:g} m, "
+            "speed V = "
+            f"{V:g} m/s [assumption] so omega = pi V / l = {omega:.2f} rad/s "
+            f"({omega / (2 * math.pi):.2f} Hz), "
+            f"the seed's 62.83 rad/s; the bump starts {float(spec.get('start_m', 0)):g} m ahead of "
+            "the lead "
             f"wheel ({float(spec.get('start_m', 0)) / V:g} s); side: {spec.get('side')}."
         )
     elif spec.get("type") == "iso8608":
         lines.append(
-            f"Random road: ISO 8608 class {spec.get('class')} (Gd(n0) = {spec.get('gd_n0_m3'):g} m^3 at "
+            f"Random road: ISO 8608 class {spec.get('class')} (Gd(n0) = {spec.get('gd_n0_m3'):g} "
+            "m^3 at "
             f"n0 = 0.1 cycles/m, w = {spec.get('waviness'):g}, one-sided n form), band "
-            f"{spec.get('band_cycles_m')} cycles/m, generator {spec.get('generator')} (the seed's sum of "
+            f"{spec.get('band_cycles_m')} cycles/m, generator {spec.get('generator')} (the seed's "
+            "sum of "
             f"sines), {spec.get('harmonics')} harmonics, seed {spec.get('seed')}, speed "
             f"{spec.get('speed_m_s'):g} m/s [assumption: the seed states neither class nor speed]."
         )
@@ -153,12 +179,14 @@ def road_assumptions(doc: dict) -> list[str]:
 
 
 def model_assumptions(doc: dict) -> list[str]:
+    """What the report states about a run's model (and what is assumed), from its bag."""
     ms = doc.get("model_spec") or {}
     lines = [f"Model {doc.get('model_name')}: {ms.get('description', '')}."]
     params = ms.get("parameters") or {}
     if "seat_x_m" in params:
         lines.append(
-            f"Seat at x = {params['seat_x_m']:g} m from the body CG (negative = behind) [assumption, not in "
+            f"Seat at x = {params['seat_x_m']:g} m from the body CG (negative = behind) "
+            "[assumption, not in "
             "the seed]."
         )
     return lines
@@ -171,7 +199,7 @@ def model_assumptions(doc: dict) -> list[str]:
 def iso_class_prediction(
     model, speed_m_s: float, segments: Sequence[str], road_spec: dict | None = None
 ) -> Table:
-    """RMS and Wk a_w of segments on every ISO 8608 class (class mean), from the passive transfer function."""
+    """RMS and Wk a_w of segments on each ISO 8608 class (class mean), passive transfer function."""
     from ride_road.iso8608 import CLASS_NAMES, DEFAULT_BAND_CYCLES_M, class_gd_n0
 
     from ride_sim.core.iso2631 import analog_response
@@ -208,8 +236,10 @@ def iso_class_prediction(
             ]
         t.add(*row)
     t.notes.append(
-        "sigma_a^2 = integral |H_a(f)|^2 Gd(n0) (f / (n0 V))^-2 / V df over f = n V in the ISO band, with "
-        "H_a the road-displacement-to-acceleration transfer function of the passive model; a_w adds "
+        "sigma_a^2 = integral |H_a(f)|^2 Gd(n0) (f / (n0 V))^-2 / V df over f = n V in the ISO "
+        "band, with "
+        "H_a the road-displacement-to-acceleration transfer function of the passive model; a_w "
+        "adds "
         "|Wk(f)|^2. Peaks of a Gaussian record are typically 3-4 x RMS."
     )
     return t
@@ -230,9 +260,10 @@ def seed_comparison_table(
 ) -> Table:
     """The seed's table next to ours.
 
-    ``seed_values``: component | seed without | seed with | seed % (printed, recomputed) | ours passive |
-    ours pid_seed | ours % | ours % of the other controllers. Without: component | seed % (printed) |
-    ours passive | then value and % for every controller (for a quantity the seed does not give).
+    ``seed_values``: component | seed without | seed with | seed % (printed, recomputed) | ours
+    passive | ours pid_seed | ours % | ours % of the other controllers. Without: component | seed %
+    (printed) | ours passive | then value and % for every controller (for a quantity the seed does
+    not give).
     """
     ctrl = [c for c in analyses if c != "passive"]
     what = {"peak": "peak |a|", "rms": "RMS a", "a_w": "Wk a_w (We for pitch)"}[quantity]
@@ -283,7 +314,8 @@ def seed_comparison_table(
         t.add(*row)
     if seed_values:
         t.notes.append(
-            f"Seed values: {exp.table} of the seed, copied as printed ({SEED_SOURCE}); m/s^2 (Pitch: unit "
+            f"Seed values: {exp.table} of the seed, copied as printed ({SEED_SOURCE}); m/s^2 "
+            "(Pitch: unit "
             "not stated; ours is the body pitch acceleration in rad/s^2)."
         )
     t.notes.append(

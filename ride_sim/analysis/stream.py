@@ -1,27 +1,19 @@
-"""The metrics of ``ride-sim analyse`` computed chunk by chunk, in memory that does not grow with the record.
+"""The metrics of ``ride-sim analyse`` computed chunk by chunk, in memory that does not grow.
 
 Each accumulator takes consecutive chunks of one signal (``add``) and gives the same numbers as
 the whole-record functions of :mod:`ride_sim.analysis.metrics` on the concatenated signal (sums
 in a different order: equal to rounding, far inside 1e-9 relative):
 
-- :class:`SegmentStream`: peak and r.m.s. of the raw signal; the ISO 2631-1 weighting as the
-  causal SOS filter of :mod:`~ride_sim.core.iso2631` with its state carried from chunk to
-  chunk (``scipy.signal.sosfilt`` ``zi``, starting at rest as ``weight`` does), so the weighted
-  signal is the whole-record one sample for sample; a_w, VDV (sum of a_w^4), crest factor and the
-  MTVV (1 s running r.m.s.: the running sum of a_w^2 is carried exactly as ``numpy.cumsum`` of the
-  whole record computes it, with the last window of it); the settling time and overshoot.
-  Where ``method="auto"`` picks the FFT weighting (rates below 500 Hz, see ``iso2631``), which
-  needs the whole record, the raw signal is kept and weighted at the end: exact, but memory then
-  grows with the record (8 bytes per sample and segment).
-- :class:`Moments`: peak |x|, r.m.s., max, min, count of a signal.
-- :class:`Settling`: the last sample above the settling band max(rel * peak |x|, floor), with
-  the band known only at the end. It keeps the samples larger than every later one and above
-  the band so far (a decreasing staircase): a few dozen for a random signal, the samples of the
-  decay after a transient, never all of a long record.
-- :class:`Trace`: a signal decimated for plotting: per bucket of samples its minimum and maximum
-  in time order (the envelope a line plot of every sample draws), at most ``2 * buckets`` points.
-- :class:`WelchStream`: the Welch PSD of :func:`~ride_sim.analysis.metrics.acceleration_psd`
-  (segments of 10 s, Hann, 50 % overlap, constant detrend), segment by segment.
+- :class:`SegmentStream`: every segment metric (peak, r.m.s., a_w, VDV, crest factor, MTVV,
+  settling time, overshoot);
+- :class:`Moments`: peak |x|, r.m.s., max, min, count of a signal;
+- :class:`Settling`: the settling time, with the band known only at the end;
+- :class:`Trace`: a signal decimated for plotting (per bucket its minimum and maximum);
+- :class:`WelchStream`: the Welch PSD, segment by segment.
+
+Where the ISO 2631 weighting needs the whole record (``method="auto"`` picks the FFT method),
+the raw signal is kept and memory grows with the record. How each accumulator stays exact and
+bounded: bench/DESIGN_NOTES.md, "ride_sim.analysis.stream: exact accumulators".
 """
 
 from __future__ import annotations
@@ -52,6 +44,7 @@ class Moments:
         self.any_nonzero = False
 
     def add(self, x: np.ndarray) -> None:
+        """Take the next chunk of the signal (1-D)."""
         if not x.size:
             return
         self.n += x.size
@@ -63,12 +56,19 @@ class Moments:
 
     @property
     def rms(self) -> float:
+        """The r.m.s. of the samples so far (NaN without any)."""
         return math.sqrt(self.sum_sq / self.n) if self.n else math.nan
 
 
 class Settling:
-    """Settling time of :func:`ride_sim.analysis.metrics.settling_time` (last crossing of the band, linear
-    interpolation, ``inf`` if the last sample is outside it), from chunks of (t, x)."""
+    """Settling time from chunks of (t, x), as :func:`~ride_sim.analysis.metrics.settling_time`.
+
+    The last crossing of the band, linearly interpolated; ``inf`` if the last sample is outside it.
+
+    Args:
+        rel_band: the band as a fraction of the peak |x|.
+        abs_floor: the band's floor, in the signal's unit.
+    """
 
     def __init__(self, rel_band: float, abs_floor: float):
         self.rel_band = float(rel_band)
@@ -82,6 +82,7 @@ class Settling:
         self.next_t = np.zeros(0)
 
     def add(self, t: np.ndarray, x: np.ndarray) -> None:
+        """Take the next chunk: times ``t`` in s and values ``x``, both 1-D."""
         if not x.size:
             return
         mag = np.abs(x)
@@ -106,6 +107,7 @@ class Settling:
             )
 
     def value(self, start_s: float) -> float:
+        """The settling time in s, counted from ``start_s`` (0 when never outside the band)."""
         if self.peak <= 0.0:
             return 0.0
         level = max(self.rel_band * self.peak, self.floor)
@@ -122,11 +124,12 @@ class Settling:
 
     @property
     def held(self) -> int:
+        """How many staircase samples are held (bounded: never all of a long record)."""
         return int(self.mag.size)
 
 
 class RunningRms:
-    """Maximum of the running r.m.s. over ``m`` samples (:func:`ride_sim.analysis.metrics.running_rms`)."""
+    """Maximum running r.m.s. of ``m`` samples (:func:`~ride_sim.analysis.metrics.running_rms`)."""
 
     def __init__(self, m: int):
         self.m = int(m)
@@ -135,11 +138,11 @@ class RunningRms:
         self.max = -math.inf
 
     def add(self, sq: np.ndarray) -> None:
+        """Take the next chunk of squared samples ``sq`` (1-D)."""
         if not sq.size:
             return
-        csum = np.cumsum(np.concatenate(([self.total], sq)))[
-            1:
-        ]  # the whole record's cumsum, exactly
+        # the whole record's cumsum, exactly
+        csum = np.cumsum(np.concatenate(([self.total], sq)))[1:]
         window = csum.copy()
         ext = np.concatenate([self.tail, csum])
         p, n, m = self.tail.size, csum.size, self.m
@@ -153,7 +156,7 @@ class RunningRms:
 
 
 class SegmentStream:
-    """Every segment metric of ``ride-sim analyse`` for one acceleration signal (module docstring)."""
+    """Every segment metric of ``ride-sim analyse`` for one acceleration signal."""
 
     def __init__(
         self,
@@ -183,6 +186,7 @@ class SegmentStream:
         self.running = RunningRms(self.m)
 
     def add(self, t: np.ndarray, x: np.ndarray) -> None:
+        """Take the next chunk: times ``t`` in s and acceleration ``x`` (1-D, SI units)."""
         self.raw.add(x)
         self.settling.add(t, x)
         if self._whole is not None:
@@ -200,25 +204,29 @@ class SegmentStream:
         self.running.add(sq)
 
     def finish(self) -> None:
+        """Weight what was kept for the FFT method, once, after the last chunk."""
         if self._whole is not None:
             whole, self._whole = self._whole, None
             self._weighted(weight(np.concatenate(whole), self.fs, self.weighting, self.method))
 
     @property
     def a_w(self) -> float:
+        """The weighted r.m.s. a_w (ISO 2631-1), m/s^2 (rad/s^2 for a rotation)."""
         return math.sqrt(self.w_sq / self.w_n)
 
     @property
     def vdv(self) -> float:
+        """The vibration dose value, m/s^1.75."""
         return (self.w_4 / self.fs) ** 0.25
 
     @property
     def mtvv(self) -> float:
+        """The maximum transient vibration value (running r.m.s. maximum), m/s^2."""
         return self.running.max
 
 
 class Trace:
-    """A signal decimated for plotting: the minimum and maximum of every ``bucket`` samples, in time order."""
+    """A signal decimated for plotting: minimum and maximum of each ``bucket`` samples, in order."""
 
     def __init__(self, bucket: int):
         self.bucket = max(1, int(bucket))
@@ -228,6 +236,7 @@ class Trace:
         self._rest_y = np.zeros(0)
 
     def add(self, t: np.ndarray, y: np.ndarray) -> None:
+        """Take the next chunk: times ``t`` in s and values ``y``, both 1-D."""
         if self.bucket == 1:
             self._t.append(np.array(t))
             self._y.append(np.array(y))
@@ -262,7 +271,10 @@ class Trace:
 
 
 class WelchStream:
-    """:func:`ride_sim.analysis.metrics.acceleration_psd` with ``segment_s = min(10 s, record)``, segment by segment."""
+    """The Welch PSD of :func:`~ride_sim.analysis.metrics.acceleration_psd`, segment by segment.
+
+    ``segment_s = min(10 s, record)``.
+    """
 
     def __init__(self, fs_hz: float, segment_s: float = PSD_SEGMENT_S):
         self.fs = float(fs_hz)
@@ -275,6 +287,7 @@ class WelchStream:
         self.f: np.ndarray | None = None
 
     def add(self, x: np.ndarray) -> None:
+        """Take the next chunk of the signal (1-D)."""
         self.n += x.size
         buf = np.concatenate([self.buffer, x])
         k = 0 if buf.size < self.nperseg else (buf.size - self.nperseg) // self.step + 1

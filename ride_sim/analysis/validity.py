@@ -48,8 +48,10 @@ class _TensionConsumer:
 
 
 def recorded_lines(bag: str | os.PathLike) -> list[str]:
-    """The warnings of a recorded run, read from its bag (chunk by chunk); a bag that cannot be
-    read gives none here (its problems are the run's own lines)."""
+    """The validity warnings of a recorded run, read from its bag chunk by chunk.
+
+    A bag that cannot be read gives none here (its problems are the run's own lines).
+    """
     from ride_sim.bagio import BagDamagedError
     from ride_sim.core.errors import ConfigError
     from ride_sim.analysis.rundata import StampsOutOfOrder, stream_run
@@ -64,6 +66,7 @@ def recorded_lines(bag: str | os.PathLike) -> list[str]:
 
 
 def print_lines(lines: Sequence[str], file: TextIO | None = None, indent: str = "") -> None:
+    """Print each line as ``<indent>validity warning: <line>`` to ``file`` (stdout)."""
     file = sys.stdout if file is None else file
     for line in lines:
         print(f"{indent}validity warning: {line}", file=file)
