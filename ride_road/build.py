@@ -67,7 +67,7 @@ def load_road(
 
 
 def road_for_run(config) -> RoadProfile:
-    """The road of a run (:class:`ride_sim.core.runconfig.RunConfig`: ``road``, ``seed``, ``speed``)."""
+    """The road of a run: a RunConfig's ``road``, ``seed`` and ``speed``."""
     return load_road(config.road, seed=config.seed, speed_m_s=config.speed)
 
 

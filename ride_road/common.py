@@ -25,4 +25,5 @@ class Common:
         return out
 
     def describe(self, auto: str) -> str:
+        """The user's ``description`` when given, else ``auto`` (the generated one)."""
         return self.user_description if self.user_description is not None else auto

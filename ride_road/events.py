@@ -1,44 +1,12 @@
 """Deterministic roads: flat, isolated bumps, step, pothole, continuous sine and sine sweep.
 
-All parameters are in SI units and geometric (in distance d along the track), except the sine
-sweep, which is defined in time for the lead contact at the nominal speed. Events are EXACTLY zero
-outside their extent and reach their stated peak. Every event starts at ``start_m`` (default
-10 m: 0.5 s of flat road at the default 20 m/s, so a plant settles visibly before it) and can be
-restricted to the wheels of one side with ``side: left|right`` (default ``both``; y > 0 is left).
-
-Types and their keys (defaults in brackets):
-
-- ``flat``: no keys. z = 0.
-- ``half_sine_bump`` (the seed's isolated irregularity): ``amplitude_m`` [0.05],
-  ``length_m`` [1.0], ``start_m`` [10]. z = A sin(pi (d - d0) / l) for d0 <= d < d0 + l, else 0;
-  at speed V the lead wheel sees omega = pi V / l for l / V seconds. The slope jumps at both ends
-  (velocity steps of +-A pi V / l); at both edges dz/dd is the bump's own (inside) value,
-  +A pi / l at d0 and -A pi / l at d0 + l (the closed interval), so the samples of dz/dt are
-  antisymmetric over the bump and sum to its net rise, zero, as z does (with the open interval
-  the trailing sample held 0 and left a net velocity pulse of A pi V / l for one sample).
-- ``haversine_bump``: ``amplitude_m`` [0.05], ``length_m`` [1.0], ``start_m`` [10].
-  z = A (1 - cos(2 pi (d - d0) / l)) / 2 on [d0, d0 + l]: continuous slope, peak A at the middle.
-- ``step``: ``height_m`` [0.05] (negative for a step down), ``rise_length_m`` [0: ideal],
-  ``start_m`` [10]. The rise is a half-cosine ramp (continuous slope). An ideal step
-  (rise 0) jumps at d0. Sampled with ``hold_s`` (the offline engine passes 1 / rate), the sample
-  whose hold interval holds the jump carries dz/dt = height / hold_s, so a damped tyre receives
-  the impulse c * height; without ``hold_s`` dz/dt = 0 there and that impulse is lost (the
-  engine warns when a damped tyre meets a jump).
-- ``pothole``: ``depth_m`` [0.05] (positive, the hole goes down), ``length_m`` [0.5],
-  ``shape`` [haversine] and ``start_m`` [10]. ``haversine``: z = -D (1 - cos(2 pi u)) / 2, deepest
-  (-D) at the middle. ``flat``: a flat bottom at -D with half-cosine edges of
-  ``edge_length_m`` [0.05] (0 gives a sharp rectangular hole; 2 * edge <= length).
-- ``sine``: ``amplitude_m`` [0.01], ``wavelength_m`` [10], ``start_m`` [10].
-  z = A sin(2 pi (d - d0) / lambda) for d >= d0, flat before; f = V / lambda.
-- ``sine_sweep`` (chirp for frequency-response runs): ``start_frequency_hz`` [0.5],
-  ``end_frequency_hz`` [30], ``duration_s`` [40], ``sweep`` [logarithmic | linear], exactly one of
-  ``amplitude_m`` (constant displacement amplitude) or ``velocity_amplitude_m_s`` (constant
-  velocity amplitude: displacement v / (2 pi f)) [velocity_amplitude_m_s 0.05], ``taper_s`` [0]
-  (half-cosine fade in and out of the amplitude), ``start_m`` [10]. The lead contact's
-  instantaneous frequency sweeps f0..f1 over duration_s when the vehicle runs at the nominal
-  speed: f(tau) = f0 + (f1 - f0) tau / T (linear) or f0 (f1 / f0)^(tau / T) (logarithmic),
-  phase 2 pi * integral of f, tau = (d - d0) / V_nominal. The road is geometric, so at another
-  actual speed (speed profile) the frequencies scale with V / V_nominal.
+All parameters are in SI units and geometric (in distance d along the track, m), except the sine
+sweep, which is defined in time for the lead contact at the nominal speed. Events are exactly
+zero outside their extent and reach their stated peak. Every event starts at ``start_m``
+(default 10 m) and can be restricted to the wheels of one side with ``side: left|right``
+(default ``both``; y > 0 is left). Each ``build_<type>`` turns a description section into its
+profile. The keys and defaults: ride_road/README.md, "Description schema"; the exact shapes and
+why their edges are sampled as they are: ride_road/README.md, "Event shapes".
 """
 
 from __future__ import annotations
@@ -80,13 +48,27 @@ class EventProfile(RoadProfile):
 
 
 class Flat(EventProfile):
+    """z = 0 everywhere (``type: flat``)."""
+
     kind = "flat"
 
     def shape(self, d):
+        """Zero elevation and slope."""
         return np.zeros_like(d), np.zeros_like(d)
 
 
 class HalfSineBump(EventProfile):
+    """z = A sin(pi (d - d0) / l) for d0 <= d < d0 + l, else 0 (``type: half_sine_bump``).
+
+    At both edges dz/dd is the bump's own (inside) value, so the sampled dz/dt sums to the bump's
+    net rise, zero.
+
+    Args:
+        amplitude_m: A, m.
+        length_m: l, m.
+        start_m: d0, m.
+    """
+
     kind = "half_sine_bump"
 
     def __init__(self, *, amplitude_m: float, length_m: float, start_m: float, **kwargs):
@@ -94,6 +76,7 @@ class HalfSineBump(EventProfile):
         self.amplitude_m, self.length_m, self.start_m = amplitude_m, length_m, start_m
 
     def shape(self, d):
+        """z(d) and dz/dd of the bump (d in m; shapes of ``d``)."""
         u = (d - self.start_m) / self.length_m
         inside = (d >= self.start_m) & (d <= self.start_m + self.length_m)
         a = self.amplitude_m
@@ -103,6 +86,17 @@ class HalfSineBump(EventProfile):
 
 
 class HaversineBump(EventProfile):
+    """z = A (1 - cos(2 pi (d - d0) / l)) / 2 on [d0, d0 + l], else 0 (``type: haversine_bump``).
+
+    Continuous slope, peak A at the middle; ``sign`` -1 makes it a hole (:class:`HaversinePothole`).
+
+    Args:
+        amplitude_m: A, m.
+        length_m: l, m.
+        start_m: d0, m.
+        sign: +1 (bump) or -1 (hole).
+    """
+
     kind = "haversine_bump"
 
     def __init__(
@@ -117,6 +111,7 @@ class HaversineBump(EventProfile):
         )
 
     def shape(self, d):
+        """z(d) and dz/dd of the bump (d in m; shapes of ``d``)."""
         u = (d - self.start_m) / self.length_m
         inside = (d > self.start_m) & (d < self.start_m + self.length_m)
         a = self.sign * self.amplitude_m
@@ -126,6 +121,17 @@ class HaversineBump(EventProfile):
 
 
 class Step(EventProfile):
+    """A step of ``height_m`` at d0, over a half-cosine rise of ``rise_length_m`` (``type: step``).
+
+    An ideal step (rise 0) jumps at d0: :meth:`jumps_m` lists it, so a sampler with a hold interval
+    can carry its impulse (:meth:`~ride_road.profile.RoadProfile.sample`).
+
+    Args:
+        height_m: the step, m (negative: down).
+        rise_length_m: the rise, m (0: ideal).
+        start_m: d0, m.
+    """
+
     kind = "step"
 
     def __init__(self, *, height_m: float, rise_length_m: float, start_m: float, **kwargs):
@@ -133,16 +139,29 @@ class Step(EventProfile):
         self.height_m, self.rise_length_m, self.start_m = height_m, rise_length_m, start_m
 
     def shape(self, d):
+        """z(d) and dz/dd of the step (d in m; shapes of ``d``)."""
         r, dr = cosine_ramp(d, self.start_m, self.rise_length_m)
         return self.height_m * r, self.height_m * dr
 
     def jumps_m(self):
+        """[(d0, height)] for an ideal step, else []: where z jumps, and by how much (m)."""
         return (
             [(self.start_m, self.height_m)] if self.rise_length_m == 0.0 and self.height_m else []
         )
 
 
 class FlatPothole(EventProfile):
+    """A flat-bottomed hole with half-cosine edges (``type: pothole``, ``shape: flat``).
+
+    Edges of 0 give a sharp rectangular hole, whose two jumps :meth:`jumps_m` lists.
+
+    Args:
+        depth_m: the depth, m (positive: the hole goes down).
+        length_m: its length, m.
+        edge_length_m: each edge's length, m (2 * edge <= length).
+        start_m: d0, m.
+    """
+
     kind = "pothole"
 
     def __init__(
@@ -157,6 +176,7 @@ class FlatPothole(EventProfile):
         )
 
     def shape(self, d):
+        """z(d) and dz/dd of the hole (d in m; shapes of ``d``)."""
         e = self.edge_length_m
         down, ddown = cosine_ramp(d, self.start_m, e)
         up, dup = cosine_ramp(d, self.start_m + self.length_m - e, e)
@@ -166,6 +186,7 @@ class FlatPothole(EventProfile):
         return z, slope
 
     def jumps_m(self):
+        """The two jumps (d, change in z; m) of a sharp hole, else []."""
         if self.edge_length_m or not self.depth_m:
             return []
         return [(self.start_m, -self.depth_m), (self.start_m + self.length_m, self.depth_m)]
@@ -178,6 +199,14 @@ class HaversinePothole(HaversineBump):
 
 
 class Sine(EventProfile):
+    """z = A sin(2 pi (d - d0) / lambda) for d >= d0, flat before (``type: sine``); f = V / lambda.
+
+    Args:
+        amplitude_m: A, m.
+        wavelength_m: lambda, m.
+        start_m: d0, m.
+    """
+
     kind = "sine"
 
     def __init__(self, *, amplitude_m: float, wavelength_m: float, start_m: float, **kwargs):
@@ -185,6 +214,7 @@ class Sine(EventProfile):
         self.amplitude_m, self.wavelength_m, self.start_m = amplitude_m, wavelength_m, start_m
 
     def shape(self, d):
+        """z(d) and dz/dd of the sine (d in m; shapes of ``d``)."""
         k = 2.0 * np.pi / self.wavelength_m
         arg = k * (d - self.start_m)
         after = d >= self.start_m
@@ -194,6 +224,25 @@ class Sine(EventProfile):
 
 
 class SineSweep(EventProfile):
+    """A chirp for frequency-response runs (``type: sine_sweep``), in time at the nominal speed.
+
+    The lead contact's instantaneous frequency sweeps f0..f1 over ``duration_s`` when the vehicle
+    runs at the nominal speed: f(tau) = f0 + (f1 - f0) tau / T (linear) or f0 (f1 / f0)^(tau / T)
+    (logarithmic), phase 2 pi * integral of f, tau = (d - d0) / V_nominal. The road is geometric,
+    so at another actual speed the frequencies scale with V / V_nominal.
+
+    Args:
+        f0_hz: the start frequency, Hz.
+        f1_hz: the end frequency, Hz.
+        duration_s: T, s.
+        sweep: ``logarithmic`` or ``linear``.
+        amplitude_m: a constant displacement amplitude, m (or None).
+        velocity_amplitude_m_s: a constant velocity amplitude, m/s (displacement v / (2 pi f); or
+            None); exactly one of the two is given.
+        taper_s: half-cosine fade in and out of the amplitude, s.
+        start_m: d0, m.
+    """
+
     kind = "sine_sweep"
 
     def __init__(
@@ -231,6 +280,7 @@ class SineSweep(EventProfile):
         )
 
     def shape(self, d):
+        """z(d) and dz/dd of the sweep (d in m; shapes of ``d``)."""
         v_nom = self.speed_m_s
         tau = (d - self.start_m) / v_nom
         inside = (d >= self.start_m) & (d < self.start_m + v_nom * self.duration_s)
@@ -270,6 +320,18 @@ def _mm(x: float) -> str:
 
 
 def build_flat(sec: Section, common: Common) -> RoadProfile:
+    """The flat road of a ``type: flat`` description section.
+
+    Args:
+        sec: the description's keys (unknown keys are refused by the caller).
+        common: the keys every road shares (speed, description, seed).
+
+    Returns:
+        The road profile.
+
+    Raises:
+        ConfigError: a value out of range, naming the file and the key.
+    """
     return Flat(
         spec=common.spec({}),
         speed=common.speed,
@@ -278,13 +340,26 @@ def build_flat(sec: Section, common: Common) -> RoadProfile:
 
 
 def build_half_sine_bump(sec: Section, common: Common) -> RoadProfile:
+    """The half-sine bump of a ``type: half_sine_bump`` description section.
+
+    Args:
+        sec: the description's keys (unknown keys are refused by the caller).
+        common: the keys every road shares (speed, description, seed).
+
+    Returns:
+        The road profile.
+
+    Raises:
+        ConfigError: a value out of range, naming the file and the key.
+    """
     a = sec.non_negative("amplitude_m", 0.05)
     length = sec.positive("length_m", 1.0)
     start = sec.number("start_m", DEFAULT_START_M)
     side = _side(sec)
     v = common.speed.nominal_m_s
     auto = (
-        f"half-sine bump {_mm(a)} high, {length:g} m long from {start:g} m ({_where(side)}); at {v:g} m/s omega = {math.pi * v / length:.4g} rad/s "
+        f"half-sine bump {_mm(a)} high, {length:g} m long from {start:g} m ({_where(side)}); at "
+        f"{v:g} m/s omega = {math.pi * v / length:.4g} rad/s "
         f"for {length / v:.4g} s"
     )
     params = {"amplitude_m": a, "length_m": length, "start_m": start, "side": side}
@@ -300,6 +375,18 @@ def build_half_sine_bump(sec: Section, common: Common) -> RoadProfile:
 
 
 def build_haversine_bump(sec: Section, common: Common) -> RoadProfile:
+    """The haversine bump of a ``type: haversine_bump`` description section.
+
+    Args:
+        sec: the description's keys (unknown keys are refused by the caller).
+        common: the keys every road shares (speed, description, seed).
+
+    Returns:
+        The road profile.
+
+    Raises:
+        ConfigError: a value out of range, naming the file and the key.
+    """
     a = sec.non_negative("amplitude_m", 0.05)
     length = sec.positive("length_m", 1.0)
     start = sec.number("start_m", DEFAULT_START_M)
@@ -321,12 +408,27 @@ def build_haversine_bump(sec: Section, common: Common) -> RoadProfile:
 
 
 def build_step(sec: Section, common: Common) -> RoadProfile:
+    """The step of a ``type: step`` description section.
+
+    Args:
+        sec: the description's keys (unknown keys are refused by the caller).
+        common: the keys every road shares (speed, description, seed).
+
+    Returns:
+        The road profile.
+
+    Raises:
+        ConfigError: a value out of range, naming the file and the key.
+    """
     h = sec.number("height_m", 0.05)
     rise = sec.non_negative("rise_length_m", 0.0)
     start = sec.number("start_m", DEFAULT_START_M)
     side = _side(sec)
     shape = f"over {rise:g} m (half-cosine)" if rise > 0 else "ideal"
-    auto = f"step {'up' if h >= 0 else 'down'} {_mm(abs(h))} at {start:g} m, {shape} ({_where(side)}) at {common.speed.nominal_m_s:g} m/s"
+    auto = (
+        f"step {'up' if h >= 0 else 'down'} {_mm(abs(h))} at {start:g} m, {shape} "
+        f"({_where(side)}) at {common.speed.nominal_m_s:g} m/s"
+    )
     params = {"height_m": h, "rise_length_m": rise, "start_m": start, "side": side}
     return Step(
         height_m=h,
@@ -340,6 +442,18 @@ def build_step(sec: Section, common: Common) -> RoadProfile:
 
 
 def build_pothole(sec: Section, common: Common) -> RoadProfile:
+    """The pothole (haversine or flat) of a ``type: pothole`` description section.
+
+    Args:
+        sec: the description's keys (unknown keys are refused by the caller).
+        common: the keys every road shares (speed, description, seed).
+
+    Returns:
+        The road profile.
+
+    Raises:
+        ConfigError: a value out of range, naming the file and the key.
+    """
     depth = sec.non_negative("depth_m", 0.05)
     length = sec.positive("length_m", 0.5)
     shape = sec.string("shape", "haversine", choices=("haversine", "flat"))
@@ -357,7 +471,10 @@ def build_pothole(sec: Section, common: Common) -> RoadProfile:
     elif sec.has("edge_length_m"):
         raise sec.error("edge_length_m", "only applies to shape: flat")
     params.update(start_m=start, side=side)
-    auto = f"pothole {_mm(depth)} deep, {length:g} m long ({shape}) from {start:g} m ({_where(side)}) at {v:g} m/s"
+    auto = (
+        f"pothole {_mm(depth)} deep, {length:g} m long ({shape}) from {start:g} m "
+        f"({_where(side)}) at {v:g} m/s"
+    )
     common_kwargs = {
         "spec": common.spec(params),
         "speed": common.speed,
@@ -378,12 +495,27 @@ def build_pothole(sec: Section, common: Common) -> RoadProfile:
 
 
 def build_sine(sec: Section, common: Common) -> RoadProfile:
+    """The continuous sine of a ``type: sine`` description section.
+
+    Args:
+        sec: the description's keys (unknown keys are refused by the caller).
+        common: the keys every road shares (speed, description, seed).
+
+    Returns:
+        The road profile.
+
+    Raises:
+        ConfigError: a value out of range, naming the file and the key.
+    """
     a = sec.non_negative("amplitude_m", 0.01)
     wavelength = sec.positive("wavelength_m", 10.0)
     start = sec.number("start_m", DEFAULT_START_M)
     side = _side(sec)
     v = common.speed.nominal_m_s
-    auto = f"sine {_mm(a)} amplitude, wavelength {wavelength:g} m from {start:g} m ({_where(side)}); {v / wavelength:.4g} Hz at {v:g} m/s"
+    auto = (
+        f"sine {_mm(a)} amplitude, wavelength {wavelength:g} m from {start:g} m "
+        f"({_where(side)}); {v / wavelength:.4g} Hz at {v:g} m/s"
+    )
     params = {"amplitude_m": a, "wavelength_m": wavelength, "start_m": start, "side": side}
     return Sine(
         amplitude_m=a,
@@ -397,6 +529,18 @@ def build_sine(sec: Section, common: Common) -> RoadProfile:
 
 
 def build_sine_sweep(sec: Section, common: Common) -> RoadProfile:
+    """The sine sweep of a ``type: sine_sweep`` description section.
+
+    Args:
+        sec: the description's keys (unknown keys are refused by the caller).
+        common: the keys every road shares (speed, description, seed).
+
+    Returns:
+        The road profile.
+
+    Raises:
+        ConfigError: a value out of range, naming the file and the key.
+    """
     f0 = sec.positive("start_frequency_hz", 0.5)
     f1 = sec.positive("end_frequency_hz", 30.0)
     duration = sec.positive("duration_s", 40.0)

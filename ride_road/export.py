@@ -1,6 +1,8 @@
-"""Road profiles under the tyre contacts of a vehicle, as data and as a figure: the CSV of
-``ride-sim road export`` and the plot of ``ride-sim road show`` (time history and spatial PSD
-against the ISO 8608 classes)."""
+"""Road profiles under the tyre contacts, as data and as a figure.
+
+The CSV of ``ride-sim road export`` and the plot of ``ride-sim road show`` (time history and
+spatial PSD against the ISO 8608 classes).
+"""
 
 from __future__ import annotations
 
@@ -39,7 +41,8 @@ def check_psd_samples(duration_s: float, rate_hz: float) -> None:
     count = math.floor(duration_s * rate_hz + 1e-9) + 1
     if count < MIN_PSD_SAMPLES:
         raise ConfigError(
-            f"{count} samples ({duration_s:g} s at {rate_hz:g} Hz) are too few for the PSD: road show "
+            f"{count} samples ({duration_s:g} s at {rate_hz:g} Hz) are too few for the PSD: road "
+            "show "
             f"needs at least {MIN_PSD_SAMPLES} (raise --duration or --rate)",
             source="argument",
             key="--duration x --rate",
@@ -47,6 +50,16 @@ def check_psd_samples(duration_s: float, rate_hz: float) -> None:
 
 
 def export_csv(road: RoadProfile, contacts: list[Contact], t_s: np.ndarray, out: Path) -> None:
+    """Write the elevation under every contact at times ``t_s`` as CSV.
+
+    Columns ``t``, then one per contact.
+
+    Values in s and m; the file is written whole or not at all.
+
+    Raises:
+        ConfigError: contact names that are not unique, hold a comma or are ``t``; a write that
+            fails.
+    """
     names = [c.name for c in contacts]
     if len(set(names)) != len(names) or "t" in names or any("," in n for n in names):
         raise ConfigError(
@@ -82,6 +95,11 @@ def spatial_psd(distance_m: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.n
 
 
 def plot_road(road: RoadProfile, contacts: list[Contact], t_s: np.ndarray, out: Path) -> None:
+    """Plot the elevation under every contact against time, and its spatial PSD against ISO 8608.
+
+    Raises:
+        ConfigError: fewer than MIN_PSD_SAMPLES samples; a write that fails.
+    """
     import matplotlib
 
     matplotlib.use("Agg")

@@ -1,54 +1,19 @@
 """ISO 8608 random road profiles: class PSDs and two generators (harmonic, filtered noise).
 
-PSD. One-sided displacement PSD in spatial frequency n (cycles/m):
-Gd(n) = Gd(n0) (n / n0)^(-w), n0 = 0.1 cycles/m, w = 2 for classification. Parameters use this
-n form (``gd_n0_m3``, m^3); the angular form Gd(Omega0 = 1 rad/m) = 2 pi n0^2 Gd(n0) at w = 2 is
-a different number (class C: 256e-6 in the n form, about 16e-6 in the Omega form) and is not
-accepted here. Classes A-H default to the geometric means 16e-6 * 4^i m^3 (A 16e-6 ... H
-262144e-6); the class limits are 8e-6 * 4^i and 32e-6 * 4^i (A has no lower, H no upper limit).
-In time at speed V: f = n V, Gd(f) = Gd(n) / V.
+One-sided displacement PSD in spatial frequency n (cycles/m): Gd(n) = Gd(n0) (n / n0)^(-w),
+n0 = 0.1 cycles/m, w = 2 for classification. Parameters use this n form (``gd_n0_m3``, m^3; the
+angular Omega form is a different number and is not accepted). Classes A-H default to the
+geometric means 16e-6 * 4^i m^3; the class limits are 8e-6 * 4^i and 32e-6 * 4^i. In time at
+speed V: f = n V, Gd(f) = Gd(n) / V.
 
-Description keys (``type: iso8608``), defaults in brackets:
+- ``generator: harmonic`` (:class:`HarmonicIso8608`, the seed's method): a sum of cosines at
+  the midpoints of N equal bins with random phases; it repeats every 1 / dn metres.
+- ``generator: filtered_noise`` (:class:`FilteredNoiseIso8608`, w = 2 only): the exact discrete
+  first-order recursion on a spatial grid, interpolated linearly, extended on demand.
 
-- ``class`` A-H and/or ``gd_n0_m3`` (at least one; with both, gd_n0_m3 must lie inside the
-  class limits); ``waviness`` w [2];
-- ``generator`` [harmonic] or filtered_noise;
-- ``seed`` [0] (overridden by the ``seed=`` argument), ``lateral`` [identical]: the left and
-  right wheels run on the same track; ``independent`` gives every lateral position y (rounded
-  to 1 mm; y = 0 included) its own realisation;
-- ``fade_in_m`` [0]: half-cosine fade of the elevation over the first metres from d = 0 (the lead
-  contact's start), so a plant starting in equilibrium on z = 0 is not kicked. With 0 the road
-  starts at its random elevation (the seed's method); contacts behind the leader then see the
-  random road at d < 0 too;
-- harmonic only: ``band_cycles_m`` [[0.011, 2.83]], ``harmonics`` [2000];
-- filtered_noise only: ``cutoff_cycles_m`` n00 [0.011], ``grid_step_m`` [0.01].
-
-Harmonic superposition (the seed's method):
-z(d) = sum_i A_i cos(2 pi n_i d + phi_i), n_i at the midpoints of N equal bins of width
-dn = (n_hi - n_lo) / N, A_i = sqrt(2 Gd(n_i) dn), phi_i uniform on [0, 2 pi). The ensemble
-variance is sum Gd(n_i) dn (midpoint rule for the band integral; class C: sigma_z = 15.2 mm).
-Repetition: all n_i lie on a grid of step dn, so the pattern repeats (up to a common phase
-shift) every 1 / dn metres: 709 m with the defaults (35 s at 20 m/s). Keep a run shorter than
-1 / dn or raise ``harmonics``: beyond it the road repeats itself and its spectrum is a set of
-lines, not a continuum. Evaluated in blocks of points (a few MB of work arrays whatever the run
-length).
-
-Filtered white noise (``generator: filtered_noise``, w = 2 only): the exact discrete recursion on
-a spatial grid of step dx,
-z_{k+1} = phi z_k + sigma sqrt(1 - phi^2) eps_k, phi = exp(-2 pi n00 dx),
-sigma^2 = pi n0^2 Gd(n0) / (2 n00), eps_k standard normal, z_0 ~ N(0, sigma^2) (stationary from
-the start). It is the sampled solution of dz/dd = -2 pi n00 z + 2 pi n0 sqrt(Gd(n0)) w(d) with w
-of one-sided PSD 1 (not the doubled "eps / sqrt(dt)" convention), whose PSD is
-Gd(n0) n0^2 / (n00^2 + n^2): equal to ISO (within 1 %) for n > 7 n00 (0.08 cycles/m with the
-default n00), flat below n00, total variance sigma^2 (class C mean: sigma = 19.1 mm), and
-continuing as n^-2 beyond 2.83 cycles/m up to the grid's Nyquist limit 1 / (2 dx). The grid is
-extended on demand in both directions (forward from z_0 and backward, the reversed recursion
-being the same stationary Gauss-Markov process) in fixed blocks, each block drawn from its own
-seeded generator, so values never depend on the order of requests. Between grid points the
-elevation is interpolated linearly and dz/dd is the slope of the segment (times V gives dz/dt;
-at a node, and within 1e-6 cell of it, the slope of the segment ahead):
-with dx = 0.01 m that is 35 grid points per wavelength at 2.83 cycles/m. Since the continuous
-process is not differentiable, its velocity content above 2.83 cycles/m depends on dx.
+Values never depend on the order of requests; a seed gives one realisation per lateral
+position. Keys and defaults: ride_road/README.md, "Description schema"; the generators' equations,
+repetition length and spectra: ride_road/README.md, "ISO 8608 generators in full".
 """
 
 from __future__ import annotations
@@ -169,6 +134,7 @@ class RandomRoad(RoadProfile):
         return z, zdot
 
     def new_track(self, seed: int, lateral_id: int):
+        """A new track (one realisation) for ``seed`` and lateral position ``lateral_id``."""
         raise NotImplementedError
 
 
@@ -195,6 +161,7 @@ class HarmonicBasis:
         self.block_points = max(1, _BLOCK_ELEMENTS // (self.j * self.m))
 
     def pad(self, values: np.ndarray) -> np.ndarray:
+        """``values`` zero-padded to the basis's padded length (j * m)."""
         out = np.zeros(self.j * self.m, dtype=values.dtype)
         out[: self.count] = values
         return out
@@ -222,6 +189,7 @@ class HarmonicTrack:
         self.k = basis.k
 
     def evaluate(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """z(d) and dz/dd of this realisation at distances ``d`` (m), in blocks."""
         z = np.empty(d.shape)
         slope = np.empty(d.shape)
         block = self.basis.block_points
@@ -266,14 +234,16 @@ class HarmonicIso8608(RandomRoad):
         return float(np.sum(0.5 * self.amplitude**2))
 
     def phases(self, seed: int, lateral_id: int) -> np.ndarray:
+        """The harmonics' random phases, uniform on [0, 2 pi), for ``seed`` and ``lateral_id``."""
         rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(lateral_id,)))
         return rng.uniform(0.0, 2.0 * np.pi, self.harmonics)
 
     def new_track(self, seed, lateral_id):
+        """The realisation of ``seed`` at lateral position ``lateral_id``."""
         return HarmonicTrack(self.basis, self.amplitude, self.phases(seed, lateral_id))
 
     def sample_batch(self, t_s, contacts, n_realisations, seed):
-        """Vectorised over realisations; equal to ``sample`` of seed + i to rounding, not bit for bit.
+        """Vectorised over realisations; equal to ``sample`` of seed + i to rounding (not bitwise).
 
         At constant speed on uniformly spaced times the contacts' distances are uniform grids
         d_k = d_0 + k D, and on the uniform wavenumber grid k_j = k_0 + j dk the sum is
@@ -304,12 +274,13 @@ class HarmonicIso8608(RandomRoad):
         for i, contact in enumerate(contacts):
             lid = self.lateral_id(contact)
             if lid not in weights:
+                # (n, H): w_j
                 weights[lid] = np.stack(
                     [
                         self.amplitude * np.exp(1j * self.phases(int(seed) + r, lid))
                         for r in range(n)
                     ]
-                )  # (n, H): w_j
+                )
             c = weights[lid] * np.exp(1j * k * d[i, 0])  # (n, H): c_j
             conv = _chirp_convolution(np.concatenate([c, c * k]), theta, t.size)
             # z = Re sum w exp(i k d); dz/dd = Re sum i k w exp(i k d) = -Im sum k w exp(i k d);
@@ -322,8 +293,10 @@ class HarmonicIso8608(RandomRoad):
         return z, zdot
 
     def sample_batch_direct(self, t_s, contacts, n_realisations, seed):
-        """:meth:`sample_batch` as the direct sum: the phasors exp(i k d) of every sample, then a
-        matrix product by the realisations' weights (any times, any speed profile)."""
+        """:meth:`sample_batch` as the direct sum (any times, any speed profile).
+
+        The phasors exp(i k d) of every sample, then a matrix product by the realisations' weights.
+        """
         n = check_realisations(n_realisations, seed)
         t = check_times(t_s)
         contacts = check_contacts(contacts)
@@ -334,6 +307,7 @@ class HarmonicIso8608(RandomRoad):
         for contact in contacts:
             lid = self.lateral_id(contact)
             if lid not in weights:
+                # (J M, n)
                 w = np.stack(
                     [
                         self.basis.pad(
@@ -342,7 +316,7 @@ class HarmonicIso8608(RandomRoad):
                         for r in range(n)
                     ],
                     axis=1,
-                )  # (J M, n)
+                )
                 a, b = w.real, w.imag
                 # [Re e, Im e] @ [[a, k b], [-b, k a]] = [z, -slope]
                 weights[lid] = np.block([[a, k[:, None] * b], [-b, k[:, None] * a]])
@@ -386,7 +360,7 @@ def chirp_sum(x: np.ndarray, theta: float, m: int) -> np.ndarray:
 
 
 def _chirp_convolution(x: np.ndarray, theta: float, m: int) -> np.ndarray:
-    """The convolution of :func:`chirp_sum` (its result before the output chirp exp(i theta k^2 / 2))."""
+    """The convolution of :func:`chirp_sum`: its result before the chirp exp(i theta k^2 / 2)."""
     import scipy.fft
 
     h = x.shape[-1]
@@ -436,10 +410,10 @@ class FilteredNoiseTrack:
         while have < needed:
             block = (have - 1 if direction == self.FORWARD else have) // _GRID_BLOCK
             eps = self._rng(direction, block).standard_normal(_GRID_BLOCK)
-            # z_{k+1} = phi z_k + gain eps_k, continued from the last value
-            from scipy.signal import (
-                lfilter,
-            )  # here: importing scipy.signal costs ~1 s at node start
+            # z_{k+1} = phi z_k + gain eps_k, continued from the last value; scipy.signal is
+            # imported here, not at node start (its cost: bench/DESIGN_NOTES.md, "ride_road:
+            # measured figures")
+            from scipy.signal import lfilter
 
             new, _ = lfilter([self.gain], [1.0, -self.phi], eps, zi=[self.phi * last])
             parts.append(new)
@@ -451,7 +425,7 @@ class FilteredNoiseTrack:
             self._bw = np.concatenate(parts)
 
     def grid(self, index: np.ndarray) -> np.ndarray:
-        """z at integer grid indices (any sign)."""
+        """Z at integer grid indices (any sign), extending the grid as needed."""
         if index.size == 0:
             return np.empty(0)
         self._extend(self.FORWARD, int(index.max()) + 1)
@@ -463,6 +437,10 @@ class FilteredNoiseTrack:
         return out
 
     def evaluate(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Elevation and dz/dd at distances ``d`` (m), linear between grid points.
+
+        On a node, the slope of the segment ahead.
+        """
         u = d / self.dx
         # A point within 1e-6 of a cell (rounding of V t) counts as on the node, so a node always
         # gets the slope of the segment ahead, never a rounding-dependent pick of either side.
@@ -491,6 +469,7 @@ class FilteredNoiseIso8608(RandomRoad):
         return self.sigma**2
 
     def new_track(self, seed, lateral_id):
+        """The realisation of ``seed`` at lateral position ``lateral_id``."""
         return FilteredNoiseTrack(
             seed, lateral_id, sigma=self.sigma, phi=self.phi, dx=self.grid_step_m
         )
@@ -540,6 +519,19 @@ def _intensity(sec: Section) -> tuple[str | None, float]:
 
 
 def build_iso8608(sec: Section, common: Common) -> RoadProfile:
+    """The random road of a ``type: iso8608`` description section.
+
+    Args:
+        sec: the description's keys.
+        common: the keys every road shares (speed, description, seed override).
+
+    Returns:
+        The road profile.
+
+    Raises:
+        ConfigError: a class or ``gd_n0_m3`` missing or out of the class limits, a value out of
+            range.
+    """
     generator = sec.string("generator", "harmonic", choices=("harmonic", "filtered_noise"))
     cls, gd_n0_m3 = _intensity(sec)
     waviness = sec.positive("waviness", 2.0)
@@ -563,7 +555,8 @@ def build_iso8608(sec: Section, common: Common) -> RoadProfile:
         repeat = harmonics / (band[1] - band[0])
         auto = (
             f"{name} (Gd(n0) = {gd_n0_m3:g} m^3, w = {waviness:g}), {harmonics} harmonics over "
-            f"{band[0]:g}-{band[1]:g} cycles/m (repeats every {repeat:.0f} m = {repeat / v:.1f} s), "
+            f"{band[0]:g}-{band[1]:g} cycles/m (repeats every {repeat:.0f} m = {repeat / v:.1f} "
+            "s), "
             f"seed {seed}, {lateral} left/right, {v:g} m/s"
         )
         return HarmonicIso8608(

@@ -1,29 +1,13 @@
 """Measured road profiles read from a CSV file of distance and elevation.
 
-File format: one ``distance_m, elevation_m`` pair per line (comma separated; spaces around values
-are ignored). A header line naming the columns is optional; when present it must name
-``distance_m`` and ``elevation_m`` (other columns are then ignored). ``#`` starts a comment (a
-whole line or the rest of a line); blank lines are skipped. Distances must be finite and strictly
-increasing, elevations finite; at least two points. Any bad line is refused with its line number.
-So that the road and its slope stay finite numbers a simulation can use, an elevation must lie
-within +-1 km (:data:`MAX_ELEVATION_M`), a distance within +-1e9 m, and two points must be at
-least 1 um apart (:data:`MIN_SPACING_M`). The file must be UTF-8 text of at most 100 MB.
-
-Description keys (``type: measured``), defaults in brackets:
-
-- ``file``: the CSV; a relative path is relative to the folder of the description file (or the
-  current folder when the description has no file);
-- ``distance_offset_m`` [0]: the file distance that lies under the lead contact at t = 0, i.e.
-  road distance d = file distance - offset;
-- ``beyond_ends`` [hold]: elevation outside the measured range: ``hold`` the first / last value
-  (no artificial step when the record does not end at 0) or ``zero``;
-- ``sha256`` [not checked]: when given, the file must have this SHA-256 (``spec`` records it, so
-  a rebuilt road is known to use the same data).
-
-Between points the elevation is interpolated linearly; dz/dd is the slope of the segment (the
-one ahead at a point on a sample, or within 1 nm before it, so that rounding in V t cannot pick
-either side at random), 0 beyond the ends. Left and right wheels see the same
-profile.
+One ``distance_m, elevation_m`` pair per line (an optional header naming those columns; ``#``
+comments; blank lines skipped). Distances must be finite and strictly increasing, elevations
+finite, at least two points; an elevation within +-1 km (:data:`MAX_ELEVATION_M`), a distance
+within +-1e9 m, points at least :data:`MIN_SPACING_M` apart, UTF-8 text of at most 100 MB. Any
+bad line is refused with its line number. Between points the elevation is interpolated
+linearly and dz/dd is the slope of the segment (the one ahead on a point); beyond the ends the
+end values are held or zero. Keys: ride_road/README.md, "Description schema"; the format in
+full: ride_road/README.md, "Measured CSV".
 """
 
 from __future__ import annotations
@@ -111,7 +95,8 @@ def read_profile_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
             )
         if distance and values[0] - distance[-1] < MIN_SPACING_M:
             raise ConfigError(
-                f"line {number}: distance {values[0]:.12g} is only {values[0] - distance[-1]:.3g} m "
+                f"line {number}: distance {values[0]:.12g} is only {values[0] - distance[-1]:.3g} "
+                "m "
                 f"after the previous point (at least {MIN_SPACING_M:g} m apart, or the slope is "
                 f"meaningless)",
                 source=where,
@@ -132,6 +117,7 @@ def _looks_numeric(field: str) -> bool:
 
 
 def file_sha256(path: str | Path) -> str:
+    """The SHA-256 of the file at ``path``, as lowercase hex."""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
@@ -168,6 +154,21 @@ class MeasuredProfile(RoadProfile):
 
 
 def build_measured(sec: Section, common: Common) -> RoadProfile:
+    """The measured road of a ``type: measured`` description section.
+
+    A relative ``file`` is relative to the folder of the description file (or the current folder
+    when the description has no file).
+
+    Args:
+        sec: the description's keys.
+        common: the keys every road shares (speed, description, source).
+
+    Returns:
+        The road profile.
+
+    Raises:
+        ConfigError: no such file, a bad line, a SHA-256 that differs, a value out of range.
+    """
     raw_file = sec.string("file")
     path = Path(raw_file).expanduser()
     if not path.is_absolute():
@@ -178,9 +179,8 @@ def build_measured(sec: Section, common: Common) -> RoadProfile:
         raise sec.error("file", f"no such file '{path}'")
     offset = sec.number("distance_offset_m", 0.0)
     beyond = sec.string("beyond_ends", "hold", choices=BEYOND)
-    distance, elevation = read_profile_csv(
-        path
-    )  # first: it refuses an unreadable, huge or binary file
+    # first: it refuses an unreadable, huge or binary file
+    distance, elevation = read_profile_csv(path)
     try:
         digest = file_sha256(path)
     except OSError as exc:
@@ -196,7 +196,8 @@ def build_measured(sec: Section, common: Common) -> RoadProfile:
         "sha256": digest,
     }
     auto = (
-        f"measured profile {path.name}: {distance.size} points over {distance[0]:g}-{distance[-1]:g} m "
+        f"measured profile {path.name}: {distance.size} points over "
+        f"{distance[0]:g}-{distance[-1]:g} m "
         f"(offset {offset:g} m, {beyond} beyond the ends) at {common.speed.nominal_m_s:g} m/s"
     )
     return MeasuredProfile(

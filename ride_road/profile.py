@@ -47,6 +47,12 @@ def check_times(t_s) -> np.ndarray:
 
 
 def check_contacts(contacts: Sequence[Contact]) -> list[Contact]:
+    """The contacts as a list, checked.
+
+    Raises:
+        ValueError: no contacts.
+        TypeError: an item that is not a :class:`~ride_road.common.Contact`.
+    """
     contacts = list(contacts)
     if not contacts:
         raise ValueError("at least one contact is needed")
@@ -79,6 +85,7 @@ class RoadProfile:
 
     @property
     def speed(self) -> SpeedProfile:
+        """The vehicle's speed profile along the track."""
         return self._speed
 
     @property
@@ -92,6 +99,7 @@ class RoadProfile:
         return copy.deepcopy(self._spec)
 
     def __repr__(self) -> str:
+        """The road's type and description."""
         return f"<{type(self).__name__}: {self._description}>"
 
     # -- geometry ----------------------------------------------------------------------------
@@ -168,7 +176,7 @@ class RoadProfile:
         seed: int,
         hold_s: float | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """z and dz/dt for ``n_realisations`` realisations, shape (n_real, n_contacts, n_t).
+        """Elevation and dz/dt of ``n_realisations`` realisations, shape (n_real, n_contacts, n_t).
 
         Realisation i is the road built with seed ``seed + i``. A deterministic road has one
         realisation, repeated; ``hold_s`` as in :meth:`sample` (a jump's velocity pulse).
@@ -187,6 +195,11 @@ class RoadProfile:
 
 
 def check_realisations(n_realisations, seed) -> int:
+    """``n_realisations`` as int, checked together with ``seed``.
+
+    Raises:
+        ValueError: ``n_realisations`` is not a whole number >= 1, or ``seed`` not one >= 0.
+    """
     if (
         isinstance(n_realisations, bool)
         or not isinstance(n_realisations, (int, np.integer))

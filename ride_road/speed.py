@@ -38,6 +38,7 @@ class SpeedProfile:
 
     @property
     def is_constant(self) -> bool:
+        """Whether the speed is constant (no breakpoints)."""
         return self.breakpoints is None
 
     def speed(self, t_s: np.ndarray) -> np.ndarray:

@@ -365,9 +365,8 @@ def _load(path: Path, reader: BagReader, problems: list[str]) -> RunData:
         if at.size:
             gaps, first_gap_s = int(at.size), float(t[at[0]])
     problems.extend(_length_problems(document, rate, int(t.size), gaps, first_gap_s))
-    problems = list(
-        dict.fromkeys(problems)
-    )  # the open error and the salvage reader report the same damage
+    # the open error and the salvage reader report the same damage
+    problems = list(dict.fromkeys(problems))
     return RunData(
         bag=path,
         document=document,

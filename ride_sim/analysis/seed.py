@@ -227,9 +227,8 @@ def iso_class_prediction(
         gz = gd0 * (f / (n0 * speed_m_s)) ** -2.0 / speed_m_s  # displacement PSD in time, m^2/Hz
         row: list[Any] = [name, gd0]
         for s in segments:
-            acc2 = (
-                np.abs(tr.road[s]) ** 2 * w2 * w2 * gz
-            )  # |a/a_road|^2 |w^2|^2 Gz = acceleration PSD
+            # |a/a_road|^2 |w^2|^2 Gz = acceleration PSD
+            acc2 = np.abs(tr.road[s]) ** 2 * w2 * w2 * gz
             row += [
                 float(np.sqrt(np.trapezoid(acc2, f))),
                 float(np.sqrt(np.trapezoid(acc2 * wk2, f))),

@@ -659,10 +659,11 @@ def _distrust_before(records: list[Record], damage: list, pos: int) -> tuple[int
         or chunk.damage
         and chunk.damage[-1][1] == chunk.compressed_size
     ):
+        # a compressed chunk that decompressed whole, or one whose end is damaged already
         return (
             pos,
             None,
-        )  # a compressed chunk that decompressed whole, or one whose end is damaged already
+        )
     op, start, _end = chunk.records.pop()
     if op == OP_MESSAGE:
         _unindex(chunk, start)

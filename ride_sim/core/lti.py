@@ -185,9 +185,8 @@ class DiscreteLTI:
         step = max(1, _ONE_THREAD_MNK // (W.shape[0] * W.shape[1]))
         nm = nr + 2 * npair
         for start in range(0, n_batch, chunk):
-            block = flat[start : start + chunk].reshape(
-                -1, nblk, L * m
-            )  # (nb, blocks, L m): a view
+            # (nb, blocks, L m): a view
+            block = flat[start : start + chunk].reshape(-1, nblk, L * m)
             nb = block.shape[0]
             with _workspace(nm + L * m, nm, npair, nb, nblk) as (F, drive, P):
                 F[nm:] = block.transpose(2, 0, 1)

@@ -241,9 +241,8 @@ class SensorStage:
             if a is not None:
                 if st["filtered"] is None:
                     st["filtered"] = x  # starts settled on the first value (at rest: 0)
-                    st["noise"] = (
-                        start * st["rng"].standard_normal() if sigma else 0.0
-                    )  # stationary
+                    # the noise starts stationary
+                    st["noise"] = start * st["rng"].standard_normal() if sigma else 0.0
                 reading = st["filtered"] + st["noise"]
                 st["filtered"] = a * st["filtered"] + (1.0 - a) * x
                 if sigma:

@@ -62,9 +62,8 @@ class PublisherNames:
         self.allowed_node = allowed_node
         self._may_wait = may_wait
         self.names: dict[bytes, str] = {}  # gid -> node name (from the graph)
-        self._unresolved: set[bytes] = (
-            set()
-        )  # publishers whose node the graph did not name in NAME_WAIT_S
+        # publishers whose node the graph did not name in NAME_WAIT_S
+        self._unresolved: set[bytes] = set()
         self._names_checked_at = self._present_checked_at = -1e9
         self._present = True
 
