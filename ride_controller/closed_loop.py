@@ -45,10 +45,12 @@ class DiscretePlant:
 
     @property
     def n_road(self) -> int:
+        """The road inputs: z and dz/dt for every contact."""
         return 2 * len(self.model.contacts)
 
 
 def discrete_plant(model: Model, rate_hz: float) -> DiscretePlant:
+    """The model's exact ZOH plant at ``rate_hz`` (Ad, Bd, C, D in the model's orders)."""
     A, B, C, D = model.state_space()
     Ad, Bd = discretise(A, B, 1.0 / rate_hz)
     return DiscretePlant(model, float(rate_hz), Ad, Bd, C, D)
@@ -71,12 +73,15 @@ class ClosedLoop:
 
     @property
     def output_names(self) -> list[str]:
+        """The plant outputs the loop's rows are, in order."""
         return self.plant.model.output_names
 
     def eigenvalues(self) -> np.ndarray:
+        """The eigenvalues of the closed loop's A."""
         return np.linalg.eigvals(self.A)
 
     def spectral_radius(self) -> float:
+        """The largest eigenvalue magnitude of A (stable below 1; 0 when empty)."""
         return float(np.max(np.abs(self.eigenvalues()))) if self.A.size else 0.0
 
     def initial_state(self, r0: np.ndarray) -> np.ndarray:
@@ -171,9 +176,19 @@ def build_closed_loop(
     rate_hz: float | None = None,
     actuator_delay_steps: int = 1,
 ) -> ClosedLoop:
-    """The closed loop of ``plant`` (a DiscretePlant, or a Model with ``rate_hz``) and a linear
-    controller (anything with ``linear_state_space``, ``sensor_names``, ``actuator_names``;
-    None or no actuators: passive)."""
+    """The closed loop of a plant and a linear controller.
+
+    Args:
+        plant: a DiscretePlant, or a Model (then ``rate_hz`` is needed).
+        controller: anything with ``linear_state_space``, ``sensor_names`` and ``actuator_names``;
+            None or no actuators: passive.
+        rate_hz: the loop rate in Hz, for a Model.
+        actuator_delay_steps: samples from a measurement to its command acting.
+
+    Raises:
+        ConfigError: a Model without ``rate_hz``, a negative delay, a controller without an LTI
+            form, or a zero delay with an algebraic loop.
+    """
     if isinstance(plant, Model):
         if rate_hz is None:
             raise ConfigError("build_closed_loop needs rate_hz with a Model")
@@ -257,12 +272,14 @@ def integrating_loops(controller: Any) -> int:
 def spectral_radius(
     model: Model, controller: Any, rate_hz: float, actuator_delay_steps: int = 1
 ) -> float:
+    """The spectral radius of ``controller``'s closed loop on ``model`` at ``rate_hz``."""
     return build_closed_loop(
         model, controller, rate_hz=rate_hz, actuator_delay_steps=actuator_delay_steps
     ).spectral_radius()
 
 
 def describe_controller(controller: Any) -> str:
+    """The controller's own description, else its name, else its type's name."""
     if hasattr(controller, "describe"):
         return controller.describe()
     return getattr(controller, "name", type(controller).__name__)
@@ -271,13 +288,17 @@ def describe_controller(controller: Any) -> str:
 def check_stable(
     loop: ClosedLoop, what: str | None = None, *, source: str | None = None, key: str | None = None
 ) -> float:
-    """The spectral radius over the non-neutral modes (see :func:`stability`); a one-line
-    ConfigError naming the gains when it is >= 1."""
+    """The spectral radius over the non-neutral modes (see :func:`stability`).
+
+    Raises:
+        ConfigError: it is >= 1; one line naming the gains.
+    """
     rho, _ = stability(loop, integrating_loops(loop.controller))
     if not rho < 1.0:
         label = what or describe_controller(loop.controller)
         raise ConfigError(
-            f"unstable closed loop with {label} on {loop.plant.model.name} at {loop.plant.rate_hz:g} Hz, "
+            f"unstable closed loop with {label} on {loop.plant.model.name} at "
+            f"{loop.plant.rate_hz:g} Hz, "
             f"delay {loop.delay_steps}: spectral radius {rho:.6f} >= 1; refused",
             source=source,
             key=key,

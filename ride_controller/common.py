@@ -32,6 +32,10 @@ class ActuatorLimits:
     limit_rate: bool = True
 
     def bounds(self, previous: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The (lower, upper) force bounds in N of this sample, given the previous sample's forces.
+
+        The force limits, and with ``limit_rate`` the slew rate times dt around ``previous``.
+        """
         lo = -self.force_limit_n
         hi = self.force_limit_n
         if self.limit_rate:
@@ -44,6 +48,7 @@ class ActuatorLimits:
 def actuator_limits(
     model: Model, names: Sequence[str], dt: float, limit_rate: bool = True
 ) -> ActuatorLimits:
+    """The force and rate limits of actuators ``names`` of ``model``, at period ``dt`` s."""
     by_name = {a.name: a for a in model.actuators}
     return ActuatorLimits(
         np.array([by_name[n].force_limit_n for n in names], dtype=float),
@@ -64,6 +69,11 @@ def suspension_actuators(model: Model) -> list[str]:
 
 
 def check_actuator(model: Model, name: str) -> str:
+    """``name`` when the model has such an actuator.
+
+    Raises:
+        ConfigError: no actuator of that name (the message lists them).
+    """
     names = [a.name for a in model.actuators]
     if name not in names:
         raise ConfigError(
@@ -76,12 +86,15 @@ ALLOCATIONS = {"heave": "z", "pitch": "pitch", "roll": "roll"}
 
 
 def allocation(model: Model, actuator_names: Sequence[str], mode: str) -> np.ndarray:
-    """Factors c (one per actuator) so that forces c * u give the body a pure heave force u (N),
-    pitch moment u (N m, nose-up positive) or roll moment u (N m, left side up positive).
+    """Factors c, one per actuator, so that forces c * u give the body a pure heave, pitch or roll.
 
-    The actuators must all push on the same rigid body (their upper points); c is the
-    minimum-norm solution of G c = e_dof, G the generalised force of each actuator on that
+    Heave: a force u (N); pitch: a moment u (N m, nose-up positive); roll: a moment u (N m, left
+    side up positive). The actuators must all push on the same rigid body (their upper points); c
+    is the minimum-norm solution of G c = e_dof, G the generalised force of each actuator on that
     body's DOFs (z: 1, pitch: x_m, roll: y_m).
+
+    Raises:
+        ConfigError: an unknown mode, or actuators on several bodies.
     """
     if mode not in ALLOCATIONS:
         raise ConfigError(f"unknown allocation '{mode}' (choose from {', '.join(ALLOCATIONS)})")
@@ -91,7 +104,8 @@ def allocation(model: Model, actuator_names: Sequence[str], mode: str) -> np.nda
     bodies = {by_name[n].upper.body for n in actuator_names}
     if len(bodies) != 1:
         raise ConfigError(
-            f"'{mode}' allocation needs actuators on one body; these act on {', '.join(sorted(map(str, bodies)))}"
+            f"'{mode}' allocation needs actuators on one body; these act on "
+            f"{', '.join(sorted(map(str, bodies)))}"
         )
     (body_name,) = bodies
     body = next(b for b in model.bodies if b.name == body_name)

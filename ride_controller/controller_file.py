@@ -1,5 +1,8 @@
-"""A tuned controller as YAML: the PID block of one model family, added to (or replaced in) a controller file
-the tuner wrote, and the comment lines that say how it was tuned."""
+"""A tuned controller as YAML: one model family's PID block in a controller file the tuner wrote.
+
+The block is added to (or replaces the family's in) the file, with the comment lines that say
+how it was tuned.
+"""
 
 from __future__ import annotations
 
@@ -44,8 +47,10 @@ def pid_yaml_block(family: str, controller: PIDController, comments: Sequence[st
 
 
 def _num(x: float) -> str:
-    """A float that YAML 1.1 reads back as the same float (shortest round-trip repr, with the
-    dot and signed exponent PyYAML needs)."""
+    """A float that YAML 1.1 reads back as the same float.
+
+    The shortest round-trip repr, with the dot and signed exponent PyYAML needs.
+    """
     text = repr(float(x))
     if "e" in text:
         mant, exp = text.split("e")
@@ -61,11 +66,17 @@ def _num(x: float) -> str:
 def write_controller_block(
     path: str | Path, family: str, block: str, *, name: str, description: str
 ) -> Path:
-    """Put ``block`` into the ``models:`` map of ``path`` (created if missing), replacing an earlier
-    block for the same family and keeping the others."""
+    """Put ``block`` into the ``models:`` map of ``path`` (created if missing).
+
+    An earlier block for the same family is replaced; the others are kept.
+
+    Returns:
+        The path written.
+    """
     path = Path(path)
     header = (
-        f"# Controller gains written by `ride-sim tune optimise` (ride_controller.tuning); each model\n"
+        "# Controller gains written by `ride-sim tune optimise` (ride_controller.tuning); each "
+        "model\n"
         f"# family's block records how its gains were found and what they achieve.\n"
         f"name: {name}\ndescription: {description}\nmodels:\n"
     )
@@ -101,18 +112,21 @@ def write_controller_block(
 
 
 def result_comments(res: OptimisationResult, base_label: str) -> list[str]:
+    """The comment lines of a tuned block: scenario, objective, achieved figures, limits."""
     sc = res.scenario
     acts = list(getattr(res.controller, "actuator_names", ()) or ())
     b, p = res.best, res.passive
     out = [
         f"model {sc.model.name}; road {sc.describe()}",
         f"objective: Wk a_w of {sc.target}; structure (measurements, actuators) from {base_label}",
-        f"achieved (batched LTI loop): a_w {sc.target} {b.target_aw:.4f} m/s^2 vs passive {p.target_aw:.4f} "
+        f"achieved (batched LTI loop): a_w {sc.target} {b.target_aw:.4f} m/s^2 vs passive "
+        f"{p.target_aw:.4f} "
         f"({100 * (b.target_aw / p.target_aw - 1):+.1f} %)",
     ]
     if b.seat_aw is not None:
         out.append(
-            f"  seat a_w {b.seat_aw:.4f} (passive {p.seat_aw:.4f}); body a_w {b.body_aw:.4f} (passive {p.body_aw:.4f}) m/s^2"
+            f"  seat a_w {b.seat_aw:.4f} (passive {p.seat_aw:.4f}); body a_w {b.body_aw:.4f} "
+            f"(passive {p.body_aw:.4f}) m/s^2"
         )
     for key, (label, unit) in LIMIT_LABELS.items():
         lim = effective_limit(sc.limits, key, sc.model, acts)
@@ -120,7 +134,8 @@ def result_comments(res: OptimisationResult, base_label: str) -> list[str]:
         pv = getattr(p, key)
         u = f" {unit}" if unit else ""
         out.append(
-            f"  {label}: {val:.4g}{u} (passive {pv:.4g}; limit {'none' if lim is None else f'{lim:.4g}'})"
+            f"  {label}: {val:.4g}{u} (passive {pv:.4g}; limit "
+            f"{'none' if lim is None else f'{lim:.4g}'})"
         )
     out.append(f"  closed-loop spectral radius {b.spectral_radius:.6f}")
     if res.engine is not None:

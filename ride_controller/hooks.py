@@ -48,10 +48,16 @@ class StaticGainController:
         self.saturated_samples = 0
 
     def reset(self) -> None:
+        """Return the controller to its initial state (memory of the previous forces cleared)."""
         self._prev[:] = 0.0
         self.saturated_samples = 0
 
     def update(self, sensors: np.ndarray) -> np.ndarray:
+        """Force commands for one sample's sensor values (SI units, ``sensor_names`` order).
+
+        Returns:
+            Forces in N, ``actuator_names`` order, after the actuators' force (and rate) limits.
+        """
         F = self.K @ np.asarray(sensors, dtype=float)
         lo, hi = self.limits.bounds(self._prev)
         Fs = np.clip(F, lo, hi)
@@ -61,13 +67,16 @@ class StaticGainController:
         return Fs
 
     def linear_state_space(self, dt: float | None = None):
+        """The LTI form: no state, Dc = K (valid while no limit is reached)."""
         ns, na = len(self.sensor_names), len(self.actuator_names)
         return np.zeros((0, 0)), np.zeros((0, ns)), np.zeros((na, 0)), self.K.copy()
 
     def linear_initial_state(self, sensors0: np.ndarray) -> np.ndarray:
+        """No state: an empty initial state of shape (0, ...)."""
         return np.zeros((0,) + np.shape(sensors0)[1:])
 
     def spec(self) -> dict:
+        """The description that rebuilds this controller (a controller file's entry)."""
         return dict(self._spec)
 
 

@@ -1,60 +1,13 @@
 """Controller descriptions (``config/controllers/*.yaml``) -> Controller objects for one model.
 
-Schema (every key is checked; unknown keys are refused with file and key named)::
-
-    name: pid_seed                 # optional, default the file name
-    description: ...               # optional
-    type: passive | pid | skyhook | groundhook | lqr
-    ... type-specific keys (below)
-
-or, when one file serves several model families, a ``models:`` map whose entries are complete
-descriptions of the above form::
-
-    models:
-      quarter_car: {type: pid, loops: ...}
-      half_car: {type: pid, loops: ...}
-
-The entry used for a model is the one named exactly like the model, else the longest key that
-is a prefix of the model name followed by ``_`` (``quarter_car`` serves
-``quarter_car_boileau_rakheja``), else the structural family: ``quarter_car`` for one tyre
-contact, ``half_car`` for two, ``full_car`` for four.
-
-``pid`` (see :mod:`ride_controller.pid` for the discrete law)::
-
-    anti_windup: conditional       # conditional | back_calculation | none
-    limit_rate: true               # also respect the actuators' slew-rate limits
-    integral: backward_euler       # backward_euler | tustin          (default for every loop)
-    derivative_filter_s: 0.01      # Tf of the derivative filter, s; 0 = backward difference
-    # derivative_filter_n: 10      # ... or Tf = Td / N, Td = Kd / Kp  (give one of the two)
-    derivative_on: measurement     # measurement | error
-    loops:
-      body:                        # any loop name
-        measure: body.z.vel        # output name, {name: weight} or expression (ride_controller.signals)
-        gains: {p: 94.205, i: 15.741, d: 51.358}   # N per unit of the measurement (and per unit s, per unit/s)
-        actuators: suspension      # one actuator (factor 1), {name: factor, ...},
-                                   # or a list with allocate: heave | pitch | roll
-        reference: 0.0             # R; e = R - measurement
-        # integral / derivative_filter_s / derivative_filter_n / derivative_on / tracking_time_s may
-        # be set per loop too
-
-``skyhook`` / ``groundhook`` (:mod:`ride_controller.hooks`)::
-
-    damping_n_s_m: 2500            # for every listed actuator
-    actuators: [suspension]        # default: every suspension actuator; or
-                                   # {name: {damping_n_s_m: .., measure: ..}}
-    limit_rate: true
-
-``lqr`` (:mod:`ride_controller.lqr`)::
-
-    actuators: [suspension]        # default: every suspension actuator
-    weights: {body_acceleration: 1.0, suspension_travel: 1.0e4, tyre_deflection: 1.0e5}
-    force_weight: 1.0e-7           # per N^2; a number or {actuator: weight}
-    design_delay_steps: 1          # default: the loop's actuator delay
-    limit_rate: true
-
-Any type but passive also takes ``semi_active: true``: the commands of the model's semi-active
-dampers are clipped to what each can give (semi-active skyhook / groundhook, clipped LQR; see
-:mod:`ride_controller.semi_active`).
+A description has ``type: passive | pid | skyhook | groundhook | lqr`` (plus optional ``name``
+and ``description``) and the keys of its type; every key is checked and an unknown key is
+refused with file and key named. One file may serve several model families with a ``models:``
+map of complete descriptions: the entry used for a model is the one named exactly like the
+model, else the longest key that is a prefix of the model name followed by ``_``, else the
+structural family (``quarter_car``, ``half_car``, ``full_car`` for one, two, four contacts).
+Any type but passive also takes ``semi_active: true`` (:mod:`ride_controller.semi_active`).
+The schema of every type, with its defaults: ride_controller/README.md, "Controller files".
 """
 
 from __future__ import annotations
@@ -147,7 +100,8 @@ def _loop_actuators(s: Section, model: Model) -> dict[str, float]:
             if mode == "none":
                 if len(names) != 1:
                     raise ConfigError(
-                        "several actuators need allocate: heave | pitch | roll, or a {name: factor} mapping"
+                        "several actuators need allocate: heave | pitch | roll, or a {name: "
+                        "factor} mapping"
                     )
                 return {names[0]: 1.0}
             return dict(zip(names, allocation(model, names, mode).tolist()))
@@ -425,9 +379,12 @@ def build_controller(
 
 
 def controller_for_run(config, model: Model):
-    """The controller of a run (:class:`ride_sim.core.runconfig.RunConfig`: ``controller``,
-    ``rate_hz``, ``actuator_delay_steps``) for ``model``: :class:`PassiveController` for no control,
-    :class:`ExternalController` for ``controller: external`` (a law ride_sim does not know)."""
+    """The controller of a run for ``model``.
+
+    Reads a RunConfig's ``controller``, ``rate_hz`` and ``actuator_delay_steps``: a
+    :class:`PassiveController` for no control, an :class:`ExternalController` for ``controller:
+    external`` (a law ride_sim does not know).
+    """
     if config.external_controller:
         return ExternalController(model)
     return controller_named(config.controller, model, config.rate_hz, config.actuator_delay_steps)
@@ -439,7 +396,7 @@ def controller_named(
     rate_hz: float,
     actuator_delay_steps: int = 1,
 ):
-    """:func:`load_controller`, with ``None``, ``""``, ``"passive"`` and ``"none"`` meaning no control."""
+    """:func:`load_controller`; ``None``, ``""``, ``"passive"`` and ``"none"`` mean no control."""
     if name_or_path is None or name_or_path in PASSIVE_NAMES:
         return PassiveController()
     return load_controller(name_or_path, model, rate_hz, actuator_delay_steps=actuator_delay_steps)
@@ -471,4 +428,5 @@ def load_controller(
 
 
 def shipped_controllers() -> list[str]:
+    """The names of the controllers shipped in config/controllers/."""
     return cfg.shipped_names("controllers")

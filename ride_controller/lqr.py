@@ -1,31 +1,15 @@
 """LQR full-state feedback on the suspension (or seat) actuators, designed at the loop rate.
 
-Cost (discrete, at the loop rate):  J = sum_k [ z_k' Q z_k + c_k' R c_k ]  with z the weighted
-plant outputs (body acceleration, suspension travel, tyre deflection, any output by name),
-Q = diag(weights), c the force commands and R = diag(force weight).
-
-Design on the exact ZOH plant (Ad, Bd) at the loop rate with
-``scipy.linalg.solve_discrete_are``, i.e. a discrete design on the sampled cost (the cost is
-evaluated at the samples, which is how every figure of the project is computed), not a
-continuous ARE discretised afterwards.
-
-Acceleration in the cost makes it depend on the force: z = Cz x + Dz f (body acceleration has a
-direct feedthrough from the actuator force). Expanding, z'Qz = x'(Cz'QCz)x + 2 x'(Cz'QDz) f +
-f'(Dz'QDz) f: a state weight, a cross weight N = Cz'QDz and an addition to R. They are all kept:
-
-* ``design_delay_steps`` = d >= 1 (default: the loop's actuator delay, 1): the command computed
-  at step k acts from step k + d. The design augments the state with the d commands in flight,
-  X = [x, p1 .. pd], p1 the force acting now. z_k = Cz x_k + Dz p1_k involves states only, so the
-  cross term lands in the off-diagonal block of the augmented state weight
-  Qa = [Cz Dz 0]' Q [Cz Dz 0]; the decision c_k gets R. The controller knows p1 .. pd (they are
-  its own previous commands, after the same limits the plant applies) and feeds them back
-  too: c_k = -Kx x_k - Kp [p1 .. pd]. This is the exact optimum for the delayed loop.
-* ``design_delay_steps: 0``: the textbook design that assumes the force acts in the same step;
-  DARE with cross weight s = N and R + Dz'QDz, c_k = -K x_k. In the delayed loop that is not
-  optimal (and may even be unstable at low rates); kept for comparison.
-
-The controller's sensors are the full state as plant outputs (every DOF's ``.pos`` and ``.vel``,
-i.e. ``model.state_names``), so it runs through the same sensor interface as any controller.
+Cost (discrete, at the loop rate): J = sum_k [ z_k' Q z_k + c_k' R c_k ], z the weighted plant
+outputs (body acceleration, suspension travel, tyre deflection, any output by name),
+Q = diag(weights), c the force commands (N) and R = diag(force weight). The design solves the
+discrete ARE on the exact ZOH plant (``scipy.linalg.solve_discrete_are``), keeping the cross
+term that an acceleration in the cost brings. With ``design_delay_steps`` d >= 1 (default: the
+loop's actuator delay) the state is augmented with the d commands in flight, which the
+controller knows and feeds back: c_k = -Kx x_k - Kp [p1 .. pd], the exact optimum for the
+delayed loop; ``design_delay_steps: 0`` is the textbook design, kept for comparison. The
+controller's sensors are the full state as plant outputs (``model.state_names``). The design in
+full: ride_controller/README.md, "The LQR design".
 """
 
 from __future__ import annotations
@@ -92,7 +76,7 @@ def expand_weights(model: Model, weights: Mapping[str, float]) -> dict[str, floa
 
 @dataclass
 class LQRDesign:
-    """The gain and the matrices it came from (augmented with the commands in flight when d >= 1)."""
+    """The gain and the matrices it came from (with the commands in flight when d >= 1)."""
 
     K: np.ndarray  # (n_act, n_x + d n_act): c = -K [x, p1 .. pd]
     P: np.ndarray
@@ -106,6 +90,7 @@ class LQRDesign:
 
     @property
     def closed_loop_eigenvalues(self) -> np.ndarray:
+        """The eigenvalues of A - B K of the design's (augmented) system."""
         return np.linalg.eigvals(self.A - self.B @ self.K)
 
 
@@ -187,12 +172,18 @@ class LQRController:
         self.reset()
 
     def reset(self) -> None:
+        """Return the controller to its initial state (memory of the previous forces cleared)."""
         na = len(self.actuator_names)
         self._pending = deque(np.zeros(na) for _ in range(self._d))
         self._prev = np.zeros(na)
         self.saturated_samples = 0
 
     def update(self, sensors: np.ndarray) -> np.ndarray:
+        """Force commands for one sample's sensor values (SI units, ``sensor_names`` order).
+
+        Returns:
+            Forces in N, ``actuator_names`` order, after the actuators' force (and rate) limits.
+        """
         c = -self.Kx @ np.asarray(sensors, dtype=float)
         if self._d:
             c = c - self.Kp @ np.concatenate(self._pending)
@@ -207,7 +198,7 @@ class LQRController:
         return cs
 
     def linear_state_space(self, dt: float | None = None):
-        """xc = [p1 .. pd] (the commands in flight); valid at the design rate only."""
+        """The LTI form, state xc = [p1 .. pd] (the commands in flight); at the design rate only."""
         na = len(self.actuator_names)
         ns = len(self.sensor_names)
         d = self._d
@@ -223,12 +214,15 @@ class LQRController:
         return A, B, -self.Kp.copy(), -self.Kx.copy()
 
     def linear_initial_state(self, sensors0: np.ndarray) -> np.ndarray:
+        """No command in flight at the start: zeros of shape (d n_act, ...)."""
         return np.zeros((self._d * len(self.actuator_names),) + np.shape(sensors0)[1:])
 
     def spec(self) -> dict:
+        """The description that rebuilds this controller (a controller file's entry)."""
         return dict(self._spec)
 
     def describe(self) -> str:
+        """One line: the law and its gains."""
         return f"LQR on {', '.join(self.actuator_names)} (delay {self._d})"
 
 
@@ -245,6 +239,23 @@ def lqr_controller(
     spec: dict | None = None,
     plant: DiscretePlant | None = None,
 ) -> LQRController:
+    """Design an LQR on the exact ZOH plant at ``rate_hz`` and wrap it as a controller.
+
+    Args:
+        model: the plant model.
+        rate_hz: the loop rate in Hz.
+        actuator_names: the actuators it drives.
+        weights: output name (or a named group) -> weight of its square in the cost.
+        force_weight: the weight per N^2 of each command (one number for all).
+        delay_steps: the design delay d (commands in flight).
+        limits: the actuators' limits, applied as the plant applies them.
+        name: the controller's name.
+        spec: the description that rebuilds it.
+        plant: the discrete plant, when already made.
+
+    Returns:
+        The controller.
+    """
     plant = plant or discrete_plant(model, rate_hz)
     design = design_lqr(
         plant, actuator_names, expand_weights(model, weights), force_weight, delay_steps

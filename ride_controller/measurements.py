@@ -72,16 +72,17 @@ class MeasurementGate:
 
     @property
     def rejected(self) -> int:
+        """Measurements refused so far (every reason)."""
         return sum(self.rejected_by_reason.values())
 
     def count(self, reason: str) -> int:
-        """Count one rejection for ``reason``; returns the count so far (1: the first of its reason)."""
+        """Count one rejection for ``reason``; return its count so far (1: the first)."""
         n = self.rejected_by_reason.get(reason, 0) + 1
         self.rejected_by_reason[reason] = n
         return n
 
     def columns(self, names: Sequence[str]) -> np.ndarray | str:
-        """The columns of the needed signals in a message with ``names``, or why the names are wrong."""
+        """The columns of the needed signals in a message with ``names``, or why they are bad."""
         if names is self._names:
             return self._index
         key = tuple(names)
@@ -89,12 +90,18 @@ class MeasurementGate:
         if index is None:
             unknown = [n for n in key if n not in self.signals]
             if unknown:
-                return f"unknown signal '{str(unknown[0])[:60]}' (the run's sensor signals: {', '.join(sorted(self.signals))})"
+                return (
+                    f"unknown signal '{str(unknown[0])[:60]}' "
+                    f"(the run's sensor signals: {', '.join(sorted(self.signals))})"
+                )
             if len(set(key)) != len(key):
                 return f"a signal named twice in {list(key)}"
             missing = [n for n in self.needed if n not in key]
             if missing:
-                return f"the controller's signal '{missing[0]}' is missing (it carries: {', '.join(key)})"
+                return (
+                    f"the controller's signal '{missing[0]}' is missing "
+                    f"(it carries: {', '.join(key)})"
+                )
             if (
                 len(self._columns) < 64
             ):  # a forger's endless name sets must not grow it without bound
@@ -109,8 +116,12 @@ class MeasurementGate:
     def check(
         self, raw: bytes, stamp: int, names: Sequence[str], values: np.ndarray, token: str
     ) -> tuple[str, str] | np.ndarray:
-        """Why the measurement must not be answered, as (REJECT_* reason, detail), or the columns of
-        the needed signals in ``values`` (then :attr:`is_repeat` says whether to answer it again)."""
+        """Whether and how to answer one measurement.
+
+        Returns:
+            Why it must not be answered, as (REJECT_* reason, detail); or the columns of the needed
+            signals in ``values`` (then :attr:`is_repeat` says whether to answer it again).
+        """
         # the layout first: a message that is not a measurement of this run is malformed, whatever
         # its stamp or token, and the reason does not depend on when it arrived
         index = self.columns(names)
@@ -152,8 +163,10 @@ class MeasurementGate:
         return stamp == self.answered_ns
 
     def accept(self, raw: bytes, stamp: int, token: str) -> None:
-        """A measurement that passed every check (the source too) is answered: take its token (the
-        first) and stamp."""
+        """Answer a measurement that passed every check (the source too): take its token and stamp.
+
+        The first accepted token becomes the run's.
+        """
         if self.token is None:
             self.token = token
         self.answered_ns = stamp

@@ -1,30 +1,15 @@
 """Ride-comfort optimisation of PID gains and passive parameters.
 
-Optimisation (:func:`optimise_pid`, :func:`optimise_passive`)
-    Minimise the ISO 2631-1 Wk-weighted r.m.s. acceleration of a target (head by default, seat
-    as an option, or any output) over a set of ISO 8608 road realisations, subject to limits
-    (defaults [A] in :class:`Limits`): peak and r.m.s. suspension travel, r.m.s. dynamic tyre
-    load ratio, peak actuator force and slew rate. The last two keep the actuators inside
-    their limits, which is also what makes the fast linear evaluation exact: each candidate is
-    simulated as ONE discrete LTI system (plant ZOH + delay + the controller's LTI form,
-    :mod:`ride_controller.closed_loop`) for all realisations at once, never by the per-sample
-    Python loop. The best candidate is then re-run through :func:`ride_sim.core.engine.simulate`
-    and the two are compared. Constraints enter as penalties,
-    J = a_w / a_w,passive + 10 sum v_i + 100 sum v_i^2, v_i = max(0, g_i / limit_i - 1), and
-    a closed loop with spectral radius >= 1 (over its non-neutral modes) is refused outright.
-    Nelder-Mead from a few starts, on asinh-scaled gains (sign-preserving, logarithmic for
-    large values). The same machinery tunes passive parameters (seat stiffness and damping,
-    suspension damping; the seed's "optimal seat suspension design") through model overrides.
-
-Every run is seeded: realisation i of the road is its seed ``seed + i``.
-
-Where candidates are evaluated is the caller's choice: both optimisers take an optional
-``evaluate_candidates(candidates) -> [Figures or None]`` (None: an unstable loop), results in
-the order of the candidates; the default evaluates them here, one after the other, through
-:func:`pid_candidate_figures` / :func:`passive_candidate_figures`, which are also what a remote
-evaluator must run so that it gives the same figures. ``parallel_starts`` lets the independent
-starts of :func:`optimise_pid` ask for their candidates at the same time (threads waiting on
-the evaluator); the best point is chosen in the serial order either way.
+:func:`optimise_pid` and :func:`optimise_passive` minimise the ISO 2631-1 Wk-weighted r.m.s.
+acceleration of a target (head by default) over a set of seeded ISO 8608 road realisations
+(realisation i: seed ``seed + i``), subject to the limits of :class:`Limits` entered as
+penalties (:func:`penalty_cost`); a closed loop with spectral radius >= 1 is refused. Each
+candidate is simulated as one discrete LTI system for all realisations at once
+(:mod:`ride_controller.closed_loop`), and the best is re-run through
+:func:`ride_sim.core.engine.simulate` and compared. Where candidates are evaluated is the
+caller's choice (``evaluate_candidates``; the default evaluates them here, in order, through
+:func:`pid_candidate_figures` / :func:`passive_candidate_figures`). The method in full:
+ride_controller/README.md, "Tuning".
 """
 
 from __future__ import annotations
@@ -73,16 +58,17 @@ def wk_weighting() -> Weighting:
 
 @dataclass
 class Limits:
-    """Constraint limits of the optimisation; None = not constrained. Defaults [A]:
+    """Constraint limits of the optimisation (m, N, N/s; None: not constrained). Defaults [A].
 
-    - peak suspension travel 80 mm: the compression clearance to the bump stop of the shipped models;
+    - peak suspension travel 80 mm: the compression clearance to the bump stop of the shipped
+      models;
     - r.m.s. suspension travel 80 / 3 = 26.7 mm: three sigma inside that clearance;
     - r.m.s. dynamic tyre load ratio 1/3: three sigma before a tyre unloads (lift-off);
     - peak actuator force and slew rate: the actuators' own limits (None here = from the model),
       which also keeps the linear evaluation exact;
-    - peak dynamic seat travel (seat link deflection): off by default; ``tune passive`` sets
-      50 mm, a typical suspension-seat stroke, since a seat softened without it "isolates" by
-      travelling (and sagging statically) far more than any seat can.
+    - peak dynamic seat travel (seat link deflection): off by default; ``tune passive`` sets 50 mm,
+      a typical suspension-seat stroke, since a seat softened without it "isolates" by travelling
+      (and sagging statically) far more than any seat can.
     """
 
     travel_peak_m: float | None = 0.08
@@ -104,7 +90,7 @@ LIMIT_LABELS = {
 
 
 def target_output(model: Model, target: str) -> str:
-    """``head`` / ``seat`` / a body name / an output name -> the output whose Wk a_w is minimised."""
+    """The output whose Wk a_w is minimised: ``head``, ``seat``, a body name or an output name."""
     if target in model.output_names:
         return target
     bodies = {b.name: b for b in model.bodies}
@@ -138,12 +124,15 @@ class Scenario:
 
     @property
     def t_s(self) -> np.ndarray:
+        """The sample times, s: shape (n_t,)."""
         return np.arange(self.road.shape[-1]) / self.rate_hz
 
     def describe(self) -> str:
+        """One line: the road, its realisations, seeds, rate and target."""
         seeds = f"seeds {self.seeds[0]}..{self.seeds[-1]}" if self.seeds else ""
         return (
-            f"{self.road_description}, {self.road.shape[0]} realisation(s) x {self.duration_s:g} s {seeds}, "
+            f"{self.road_description}, {self.road.shape[0]} realisation(s) x {self.duration_s:g} s "
+            f"{seeds}, "
             f"{self.rate_hz:g} Hz, actuator delay {self.actuator_delay_steps}"
         )
 
@@ -189,9 +178,15 @@ def make_scenario(
     fade_in_m: float | None = 20.0,
     speed_m_s: float | None = None,
 ) -> Scenario:
-    """Defaults [A]: ISO 8608 class C (shipped ``iso8608_C``, 20 m/s) with a 20 m fade-in (so the
+    """The scenario a tuning run optimises on: a model, its road realisations, target and limits.
+
+    Defaults [A]: ISO 8608 class C (shipped ``iso8608_C``, 20 m/s) with a 20 m fade-in (so the
     plant, which starts at rest on z = 0, is not kicked by the road's random initial elevation),
-    4 realisations x 10 s (seeds 0..3), 1 kHz, one-sample actuator delay, target the head."""
+    4 realisations x 10 s (seeds 0..3), 1 kHz, one-sample actuator delay, target the head.
+
+    Raises:
+        ConfigError: an unknown road or target, a value out of range.
+    """
     if isinstance(road, str):
         desc = f"{road}"
         road_obj = load_road_with_fade(road, fade_in_m=fade_in_m, speed_m_s=speed_m_s)
@@ -238,7 +233,7 @@ class Figures:
     def violations(
         self, limits: Limits, model: Model, actuators: Sequence[str]
     ) -> dict[str, float]:
-        """v = max(0, value / limit - 1) for every active limit."""
+        """V = max(0, value / limit - 1) for every active limit, by limit name."""
         out = {}
         for key in LIMIT_LABELS:
             lim = effective_limit(limits, key, model, actuators)
@@ -252,6 +247,11 @@ class Figures:
 def effective_limit(
     limits: Limits, key: str, model: Model, actuators: Sequence[str]
 ) -> float | None:
+    """Limit ``key`` of ``limits``; for the actuator force and rate, None means the actuators' own.
+
+    Returns:
+        The limit (m, N, N/s), or None: not constrained.
+    """
     value = getattr(limits, key)
     if value is not None or key not in ("force_peak_n", "force_rate_n_s"):
         return value
@@ -347,7 +347,10 @@ def evaluate_linear(
 def evaluate_engine(
     scenario: Scenario, controller: Any = None, *, model: Model | None = None
 ) -> Figures:
-    """The same figures from :func:`ride_sim.core.engine.simulate`, one realisation at a time (the check)."""
+    """The same figures from :func:`ride_sim.core.engine.simulate`, one realisation at a time.
+
+    The check of the batched evaluation.
+    """
     from ride_sim.core.engine import simulate
 
     model = model or scenario.model
@@ -404,12 +407,34 @@ class _ArrayRoad:
 def penalty_cost(
     fig: Figures, passive: Figures, limits: Limits, model: Model, actuators: Sequence[str]
 ) -> float:
+    """The cost J of a candidate: a_w / a_w,passive + 10 sum v_i + 100 sum v_i^2.
+
+    v_i = max(0, g_i / limit_i - 1) over the active limits (:meth:`Figures.violations`).
+    """
     v = np.array(list(fig.violations(limits, model, actuators).values()) or [0.0])
     return fig.target_aw / passive.target_aw + 10.0 * float(v.sum()) + 100.0 * float((v**2).sum())
 
 
 @dataclass
 class OptimisationResult:
+    """What a tuning run found, and how it compares with passive and the engine.
+
+    Attributes:
+        kind: ``"pid"`` or ``"passive"``.
+        scenario: what it was tuned on.
+        passive: the passive vehicle's figures there.
+        best: the best candidate's figures (batched LTI loop).
+        engine: the best candidate re-run through the engine (None: not verified).
+        parameters: flat parameter names -> values found.
+        controller: the tuned controller (PID), or None.
+        evaluations: candidates evaluated.
+        elapsed_s: wall time, s.
+        start_cost: cost of each start, by label.
+        reference: a reference controller's figures (e.g. the base, seed, controller).
+        reference_label: its label.
+        held_out: the constraints on realisations not tuned on.
+    """
+
     kind: str  # "pid" or "passive"
     scenario: Scenario
     passive: Figures
@@ -426,6 +451,7 @@ class OptimisationResult:
 
     @property
     def feasible(self) -> bool:
+        """Whether the best candidate meets every active limit."""
         acts = list(getattr(self.controller, "actuator_names", ()) or ())
         return not any(
             v > 1e-9
@@ -433,6 +459,7 @@ class OptimisationResult:
         )
 
     def lines(self) -> list[str]:
+        """The result as report lines: objective, figures against passive, limits."""
         sc = self.scenario
         acts = list(getattr(self.controller, "actuator_names", ()) or ())
         out = [
@@ -479,14 +506,16 @@ class OptimisationResult:
         row("spectral radius", "spectral_radius")
         change = 100.0 * (self.best.target_aw / self.passive.target_aw - 1.0)
         out.append(
-            f"  Wk a_w of {sc.target}: {self.best.target_aw:.4g} m/s^2 vs passive {self.passive.target_aw:.4g} "
+            f"  Wk a_w of {sc.target}: {self.best.target_aw:.4g} m/s^2 vs passive "
+            f"{self.passive.target_aw:.4g} "
             f"({change:+.1f} %); constraints {'met' if self.feasible else 'NOT met'}"
         )
         if self.engine is not None:
             dev = abs(self.engine.target_aw / self.best.target_aw - 1.0)
             lim = getattr(self.engine, "limited_samples", 0)
             out.append(
-                f"  engine.simulate check: a_w differs by {dev:.2e} (relative); limited samples {lim}"
+                f"  engine.simulate check: a_w differs by {dev:.2e} (relative); limited samples "
+                f"{lim}"
             )
         if self.held_out is not None:
             out += ["  " + line for line in self.held_out.lines()]
@@ -507,7 +536,7 @@ class HeldOutCheck:
     actuators: list[str]
 
     def excess(self) -> dict[str, float]:
-        """Worst value / limit - 1 over the held-out realisations, per active constraint (<= 0: met)."""
+        """Worst value / limit - 1 over the held-out realisations, per active limit (<= 0: met)."""
         out = {}
         for key in LIMIT_LABELS:
             lim = effective_limit(self.scenario.limits, key, self.scenario.model, self.actuators)
@@ -518,14 +547,17 @@ class HeldOutCheck:
 
     @property
     def met(self) -> bool:
+        """Whether every held-out realisation meets every active limit."""
         return all(v <= 1e-9 for v in self.excess().values())
 
     def lines(self) -> list[str]:
+        """The check as report lines, one per realisation."""
         sc = self.scenario
         seeds = f"seeds {sc.seeds[0]}..{sc.seeds[-1]}" if sc.seeds else ""
         aw = [f.target_aw for f in self.per_realisation]
         out = [
-            f"held out: {len(self.per_realisation)} realisation(s) not tuned on ({seeds}); Wk a_w {sc.target} "
+            f"held out: {len(self.per_realisation)} realisation(s) not tuned on ({seeds}); Wk a_w "
+            f"{sc.target} "
             f"{min(aw):.4g}..{max(aw):.4g} m/s^2"
         ]
         for key, worst in self.excess().items():
@@ -544,8 +576,10 @@ class HeldOutCheck:
 
 
 def held_out_check(scenario: Scenario, controller: Any, model: Model | None = None) -> HeldOutCheck:
-    """Figures of ``controller`` on each realisation of ``scenario`` separately (batched LTI loop);
-    ``model`` replaces the scenario's (a tuned passive model)."""
+    """Figures of ``controller`` on each realisation of ``scenario`` separately (batched LTI loop).
+
+    ``model`` replaces the scenario's (a tuned passive model).
+    """
     from dataclasses import replace
 
     if model is not None:
@@ -596,7 +630,7 @@ def pid_candidate_figures(
     name: str,
     plant: DiscretePlant | None = None,
 ) -> Figures | None:
-    """Figures of ``base`` with ``gains`` (one per loop) on ``scenario``; None when the loop is unstable."""
+    """Figures of ``base`` with ``gains`` (one per loop) on ``scenario``; None when unstable."""
     try:
         return evaluate_linear(scenario, with_gains(base, gains, name=name), plant=plant)
     except ConfigError:
@@ -618,6 +652,11 @@ class PassiveProblem:
     def candidate(
         self, values: Sequence[float], rate_hz: float, actuator_delay_steps: int
     ) -> tuple[Model, Any]:
+        """The model with passive parameter ``values`` (in ``names`` order) and its controller.
+
+        Returns:
+            (model, controller) at ``rate_hz`` with ``actuator_delay_steps``.
+        """
         ov = dict(self.base_overrides or {})
         ov.update({k: float(v) for k, v in zip(self.keys, values)})
         m = build_model(
@@ -639,7 +678,7 @@ class PassiveProblem:
 def passive_candidate_figures(
     scenario: Scenario, problem: PassiveProblem, values: Sequence[float]
 ) -> Figures | None:
-    """Figures of the model with passive parameter ``values`` on ``scenario``; None when unstable."""
+    """Figures of the model with passive parameters ``values`` on ``scenario``; None: unstable."""
     m, ctl = problem.candidate(values, scenario.rate_hz, scenario.actuator_delay_steps)
     try:
         return evaluate_linear(scenario, ctl, model=m)
@@ -670,13 +709,28 @@ def optimise_pid(
     evaluate_candidates: CandidateEvaluator | None = None,
     parallel_starts: bool = False,
 ) -> OptimisationResult:
-    """Tune every loop's P, I, D of ``base`` (same measurements and actuators) on ``scenario``;
-    with ``held_out``, check the constraints on those realisations too (see :class:`HeldOutCheck`).
+    """Tune every loop's P, I, D of ``base`` (same measurements and actuators) on ``scenario``.
 
-    ``evaluate_candidates`` takes a list of candidates (each a list of PIDGains, one per loop of
-    ``base``) and returns their :func:`pid_candidate_figures` in order; default: here, serially.
-    ``parallel_starts``: the starts' Nelder-Mead runs wait on the evaluator at the same time
-    (same result: each run depends only on its own costs, the best is picked in start order).
+    Nelder-Mead from a few starts on asinh-scaled gains.
+
+    Args:
+        scenario: what to tune on.
+        base: the controller whose loops are tuned.
+        starts: the starting gains (one list of PIDGains per start; default: from ``base``).
+        tie_loops: tune one set of gains shared by every loop.
+        max_evaluations: candidates evaluated at most.
+        verify: re-run the best through the engine.
+        name: the tuned controller's name.
+        progress: called with a line per start.
+        held_out: check the constraints on those realisations too (see :class:`HeldOutCheck`).
+        evaluate_candidates: takes a list of candidates (each a list of PIDGains, one per loop of
+            ``base``) and returns their :func:`pid_candidate_figures` in order; default: here,
+            serially.
+        parallel_starts: the starts' Nelder-Mead runs wait on the evaluator at the same time (same
+            result: each run depends only on its own costs, the best is picked in start order).
+
+    Returns:
+        The result.
     """
     check_evaluations(max_evaluations)
     t0 = time.time()
@@ -703,7 +757,7 @@ def optimise_pid(
         return per
 
     def take(record: list[tuple[float, list[PIDGains], Figures]]) -> None:
-        """The evaluations of one run, in their order, into the best so far (first strict minimum)."""
+        """Take one run's evaluations, in order, into the best so far (first strict minimum)."""
         nonlocal evaluations
         evaluations += len(record)
         for c, gains, fig in record:
@@ -814,10 +868,13 @@ MAX_SEAT_SAG_M = 0.10
 
 
 def default_passive_parameters(model: Model) -> dict[str, tuple[float, float]]:
-    """[A] The seat link's stiffness and damping and every suspension link's damping, each between
-    0.2x and 5x its value in the model; the seat stiffness also at least the one that lets the
-    seat sag MAX_SEAT_SAG_M (100 mm) under its static load (a softer seat "isolates" by sagging
-    further than any seat can)."""
+    """[A] The passive parameters to tune, with their ranges.
+
+    The seat link's stiffness and damping and every suspension link's damping, each between 0.2x
+    and 5x its value in the model; the seat stiffness also at least the one that lets the seat sag
+    MAX_SEAT_SAG_M (100 mm) under its static load (a softer seat "isolates" by sagging further than
+    any seat can).
+    """
     out = {}
     for i, link in enumerate(model.links):
         if link.kind == "seat":
@@ -841,6 +898,11 @@ def default_passive_parameters(model: Model) -> dict[str, tuple[float, float]]:
 
 
 def current_value(model: Model, dotted: str) -> float:
+    """The model specification's value at ``dotted`` (e.g. ``links.seat.stiffness_n_m``).
+
+    Raises:
+        ConfigError: no number there.
+    """
     node: Any = model.spec
     for part in dotted.split("."):
         if not isinstance(node, Mapping) or part not in node:
@@ -860,8 +922,11 @@ def passive_problem(
     base_overrides: Mapping[str, Any] | None = None,
     controller_spec: Mapping | None = None,
 ) -> PassiveProblem:
-    """The :class:`PassiveProblem` of tuning ``parameters`` (default :func:`default_passive_parameters`)
-    of the model ``model_name`` with ``base_overrides``."""
+    """The :class:`PassiveProblem` of tuning ``parameters`` of the model ``model_name``.
+
+    ``parameters`` default to :func:`default_passive_parameters`; ``base_overrides`` change the
+    model first.
+    """
     data, path = cfg.load("models", model_name)
     base_model = build_model(data, source=str(path), path=path, overrides=base_overrides)
     ranges = dict(parameters or default_passive_parameters(base_model))

@@ -41,7 +41,8 @@ class SemiActiveClip:
             from ride_sim.core.model import SEMI_ACTIVE_PRESETS
 
             raise ConfigError(
-                f"a semi-active controller needs a semi-active damper, and none of the actuators it "
+                "a semi-active controller needs a semi-active damper, and none of the actuators "
+                "it "
                 f"drives on {model.name} ({', '.join(self.actuator_names)}) is one: give one, e.g. "
                 f"--set actuators.{self.actuator_names[0]}.semi_active=cdc (presets: "
                 f"{', '.join(SEMI_ACTIVE_PRESETS)})",
@@ -54,10 +55,16 @@ class SemiActiveClip:
         self.clipped_samples = 0
 
     def reset(self) -> None:
+        """Return the controller to its initial state (memory of the previous forces cleared)."""
         self.inner.reset()
         self.clipped_samples = 0
 
     def update(self, sensors: np.ndarray) -> np.ndarray:
+        """The inner controller's forces, clipped to what each semi-active damper can give now.
+
+        Returns:
+            Forces in N, ``actuator_names`` order.
+        """
         sensors = np.asarray(sensors, dtype=float)
         force = np.array(self.inner.update(sensors[: self._n_inner]), dtype=float)
         clipped = False
@@ -76,9 +83,11 @@ class SemiActiveClip:
         return force
 
     def spec(self) -> dict:
+        """The inner controller's description with ``semi_active: true``."""
         inner = self.inner.spec() if callable(getattr(self.inner, "spec", None)) else {}
         return {**inner, "semi_active": True}
 
     def describe(self) -> str:
+        """The inner controller's description, clipped to the semi-active dampers."""
         inner = self.inner.describe() if hasattr(self.inner, "describe") else self.name
         return f"{inner}, clipped to the semi-active dampers"

@@ -57,7 +57,8 @@ def _virtual(model: Model, name: str) -> dict[str, float] | None:
     actuators = {a.name: a for a in model.actuators}
     if parts[1] not in actuators:
         raise ConfigError(
-            f"unknown actuator '{parts[1]}' in '{name}' (actuators: {', '.join(actuators) or 'none'})"
+            f"unknown actuator '{parts[1]}' in '{name}' (actuators: "
+            f"{', '.join(actuators) or 'none'})"
         )
     act = actuators[parts[1]]
     return point_terms(model, act.upper if parts[2] == "upper" else act.lower, parts[3])
@@ -199,7 +200,8 @@ def parse_measurement(value: Any, model: Model) -> dict[str, float]:
         terms, const = _Expression(value, model).parse()
         if const != 0.0:
             raise ConfigError(
-                f"measurement '{value}' has a constant term ({const:g}); use the loop's reference instead"
+                f"measurement '{value}' has a constant term ({const:g}); use the loop's reference "
+                "instead"
             )
     else:
         raise ConfigError(
@@ -212,7 +214,10 @@ def parse_measurement(value: Any, model: Model) -> dict[str, float]:
 
 
 def measurement(section: Any, key: str, model: Model, default: Any = ...) -> dict[str, float]:
-    """Read ``key`` of a :class:`ride_sim.core.config.Section` as a measurement, errors naming file and key."""
+    """Read ``key`` of a :class:`ride_sim.core.config.Section` as a measurement.
+
+    Errors name the file and the key.
+    """
     raw = section.raw(key, default)
     try:
         return parse_measurement(raw, model)

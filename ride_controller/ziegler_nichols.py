@@ -54,8 +54,10 @@ class ZNResult:
     table_rho: dict[str, float] = field(default_factory=dict)
 
     def lines(self) -> list[str]:
+        """The result as report lines: the ultimate gain and period, and the tuned gains."""
         out = [
-            f"Ziegler-Nichols, {self.model} at {self.rate_hz:g} Hz, actuator delay {self.delay_steps} sample(s), "
+            f"Ziegler-Nichols, {self.model} at {self.rate_hz:g} Hz, actuator delay "
+            f"{self.delay_steps} sample(s), "
             f"P-only on {self.measurement}"
         ]
         if self.ku is None:
@@ -86,6 +88,7 @@ class ZNResult:
 
 
 def p_only(base: PIDController, kp: float, loops: Sequence[int]) -> PIDController:
+    """``base`` with loops ``loops`` P-only at gain ``kp`` (the others as they are)."""
     chosen = [replace(base.loops[j], gains=PIDGains(kp, 0.0, 0.0)) for j in loops]
     return PIDController(
         chosen,
@@ -103,6 +106,7 @@ def with_gains(
     loops: Sequence[int] | None = None,
     name: str | None = None,
 ) -> PIDController:
+    """``base`` with ``gains`` in loops ``loops`` (default: all), renamed ``name``."""
     loops = range(len(base.loops)) if loops is None else loops
     chosen = [replace(base.loops[j], gains=g) for j, g in zip(loops, gains)]
     return PIDController(
@@ -195,7 +199,10 @@ def ziegler_nichols(
     result.rho_above = rho(ku * (1 + 1e-6))
     angle = abs(float(np.angle(crit)))
     if angle < 1e-9:
-        result.note = "the critical eigenvalue is real and positive (non-oscillatory instability); Tu is infinite"
+        result.note = (
+            "the critical eigenvalue is real and positive (non-oscillatory instability); "
+            "Tu is infinite"
+        )
         return result
     result.tu_s = 2.0 * math.pi * dt / angle
     ku_s, tu = result.ku, result.tu_s
