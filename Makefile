@@ -38,8 +38,14 @@ bench: $(STAMP)
 	$(PY) bench/run.py --out bench/RESULTS.md
 	$(PY) -m ride_sim.app.hardware_comparison --check-readme README.md
 
+# ruff has no per-file line length: the folders held to 100 columns (their ruff.toml) ignore E501
+# for the files not yet brought there, which this second pass keeps at the repository's 160.
+LINT_160 = ride_road/node.py ride_controller/node.py \
+	$(addprefix ride_sim/core/,parameters.py runconfig.py config.py model.py engine.py plant_loop.py)
+
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff check --isolated --select E501 --line-length 160 $(LINT_160)
 
 colcon: $(STAMP)
 	. $(VENV)/bin/activate && colcon build --build-base out/colcon/build --install-base out/colcon/install
