@@ -30,15 +30,12 @@ import numpy as np
 
 from ride_sim.core.simtime import measurement_step, stamp_ns
 
-REJECT_MALFORMED = (
-    "malformed"  # not a JointState, a signal unknown, twice or missing, a count or value wrong
-)
-REJECT_TOKEN = (
-    "token"  # header.frame_id is not the run's token (a replayed bag, another run, a forger)
-)
-REJECT_STAMP = (
-    "stamp"  # off the step grid, beyond the run, older than the last answered, or a changed repeat
-)
+# not a JointState, a signal unknown, twice or missing, a count or value wrong
+REJECT_MALFORMED = "malformed"
+# header.frame_id is not the run's token (a replayed bag, another run, a forger)
+REJECT_TOKEN = "token"
+# off the step grid, beyond the run, older than the last answered, or a changed repeat
+REJECT_STAMP = "stamp"
 REJECT_SOURCE = "source"  # not from the plant's sensor publisher
 REASONS = (REJECT_MALFORMED, REJECT_TOKEN, REJECT_STAMP, REJECT_SOURCE)
 
@@ -62,12 +59,10 @@ class MeasurementGate:
         self.answered_ns: int | None = None  # stamp of the last measurement answered
         self._answered_raw = b""
         self.rejected_by_reason: dict[str, int] = {}
-        self._columns: dict[
-            tuple[str, ...], np.ndarray
-        ] = {}  # names of valid measurements -> needed columns
-        self._names: list[str] | None = (
-            None  # the names object of the last valid layout (decoder's, reused)
-        )
+        # names of valid measurements -> needed columns
+        self._columns: dict[tuple[str, ...], np.ndarray] = {}
+        # the names object of the last valid layout (decoder's, reused)
+        self._names: list[str] | None = None
         self._index = np.zeros(0, dtype=int)
 
     @property

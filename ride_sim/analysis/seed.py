@@ -35,14 +35,12 @@ SEED_SOURCE = (
 # Decrease" as printed) and its PID gains (P, I, D per model), as data:
 # ride_sim/data/seed_tables.yaml.
 _DATA = yaml.safe_load((resources.files("ride_sim") / "data" / "seed_tables.yaml").read_text())
-SEED_TABLE_4 = [
-    tuple(r) for r in _DATA["tables"]["table_4"]["rows"]
-]  # Quarter Car, Sinusoidal input
+# Quarter Car, Sinusoidal input
+SEED_TABLE_4 = [tuple(r) for r in _DATA["tables"]["table_4"]["rows"]]
 SEED_TABLE_5 = [tuple(r) for r in _DATA["tables"]["table_5"]["rows"]]  # Quarter Car, Random input
 SEED_TABLE_6 = [tuple(r) for r in _DATA["tables"]["table_6"]["rows"]]  # Half Car, Sinusoidal input
-SEED_GAINS = {
-    model: tuple(gains) for model, gains in _DATA["pid_gains"]["models"].items()
-}  # section IV.B
+# section IV.B
+SEED_GAINS = {model: tuple(gains) for model, gains in _DATA["pid_gains"]["models"].items()}
 
 
 @dataclass

@@ -695,9 +695,8 @@ def _torn_chunk(buf, pos: int, size: int) -> ChunkMap | None:
         return None
     data = memoryview(buf)[chunk.records_at : size]
     _walk_chunk(buf, chunk, data, size - chunk.records_at)
-    chunk.torn = (
-        True  # (when its records end where the file does, only bytes past the end are missing)
-    )
+    # (when its records end where the file does, only bytes past the end are missing)
+    chunk.torn = True
     chunk.index_end = size
     return chunk
 

@@ -530,9 +530,8 @@ class _KnownBlock(NamedTuple):
     mask: np.ndarray  # the structural bytes: everything but the stamp, the values and the durations
     structure: np.ndarray  # their values
     names: list[str]
-    values: tuple[
-        np.ndarray | None, ...
-    ]  # per field of TRAJECTORY_FIELDS: float64 indices, or None
+    # per field of TRAJECTORY_FIELDS: float64 indices, or None
+    values: tuple[np.ndarray | None, ...]
     durations: np.ndarray  # (points, 2): int32 indices of sec and nanosec
 
 

@@ -17,9 +17,8 @@ from collections.abc import Callable, Sequence
 NAME_WAIT_S = 10.0  # how long a node waits, once per publisher, for the graph to name its node
 # (outside a running realtime loop; the graph can show an endpoint seconds before its node on a
 # loaded machine, and a legitimate peer rejected meanwhile would cost the run steps)
-SOURCE_CHECK_S = (
-    0.5  # how often the graph is asked again (names of new publishers, a source's presence)
-)
+# how often the graph is asked again (names of new publishers, a source's presence)
+SOURCE_CHECK_S = 0.5
 
 
 def gid_key(gid) -> bytes:
