@@ -122,61 +122,25 @@ class Weighting:
 
 
 _RANGE = (0.5, 80.0)
+# a table, one weighting a row in Annex A's column order: kept as written
+# fmt: off
 WEIGHTINGS: Mapping[str, Weighting] = MappingProxyType(
     {
-        "Wk": Weighting(
-            "Wk",
-            "vertical (z) seat and body",
-            0.4,
-            100.0,
-            12.5,
-            12.5,
-            0.63,
-            2.37,
-            0.91,
-            3.35,
-            0.91,
-            _RANGE,
-        ),
-        "Wd": Weighting(
-            "Wd", "horizontal (x, y) seat", 0.4, 100.0, 2.0, 2.0, 0.63, INF, None, INF, None, _RANGE
-        ),
-        "Wf": Weighting(
-            "Wf",
-            "motion sickness (z)",
-            0.08,
-            0.63,
-            INF,
-            0.25,
-            0.86,
-            0.0625,
-            0.80,
-            0.10,
-            0.80,
-            (0.1, 0.5),
-        ),
-        "Wc": Weighting(
-            "Wc", "seat back x", 0.4, 100.0, 8.0, 8.0, 0.63, INF, None, INF, None, _RANGE
-        ),
-        "We": Weighting(
-            "We",
-            "rotational (pitch, roll, yaw)",
-            0.4,
-            100.0,
-            1.0,
-            1.0,
-            0.63,
-            INF,
-            None,
-            INF,
-            None,
-            _RANGE,
-        ),
-        "Wj": Weighting(
-            "Wj", "recumbent head", 0.4, 100.0, INF, INF, None, 3.75, 0.91, 5.32, 0.91, _RANGE
-        ),
+        "Wk": Weighting("Wk", "vertical (z) seat and body", 0.4, 100.0, 12.5, 12.5, 0.63,
+                        2.37, 0.91, 3.35, 0.91, _RANGE),
+        "Wd": Weighting("Wd", "horizontal (x, y) seat", 0.4, 100.0, 2.0, 2.0, 0.63,
+                        INF, None, INF, None, _RANGE),
+        "Wf": Weighting("Wf", "motion sickness (z)", 0.08, 0.63, INF, 0.25, 0.86,
+                        0.0625, 0.80, 0.10, 0.80, (0.1, 0.5)),
+        "Wc": Weighting("Wc", "seat back x", 0.4, 100.0, 8.0, 8.0, 0.63,
+                        INF, None, INF, None, _RANGE),
+        "We": Weighting("We", "rotational (pitch, roll, yaw)", 0.4, 100.0, 1.0, 1.0, 0.63,
+                        INF, None, INF, None, _RANGE),
+        "Wj": Weighting("Wj", "recumbent head", 0.4, 100.0, INF, INF, None,
+                        3.75, 0.91, 5.32, 0.91, _RANGE),
     }
 )
+# fmt: on
 """ISO 2631-1 Annex A weightings by name. ``range_hz`` is the range the accuracy is checked on."""
 
 
