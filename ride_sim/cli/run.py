@@ -7,6 +7,7 @@ import argparse
 import math
 import os
 import sys
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -14,34 +15,200 @@ from ride_sim.core import console
 from ride_sim.core.errors import ConfigError
 from ride_sim.cli.paths import bag_folder, input_path, output_folder
 from ride_sim.ros.domains import choose_domain
-from ride_sim.cli.common import add_run_arguments, number, positive_float, whole_number
+from ride_sim.cli.common import add_run_arguments, close_names, number, positive_float, whole_number
 
 if TYPE_CHECKING:  # imported by the commands when they run: `ride-sim --help` loads none of them
     from ride_sim.app import cosim
     from ride_sim.core.runconfig import RunConfig
 
 
-def config_from_args(args: argparse.Namespace, controller: str | None = None,
-                     defaults: list[str] | None = None) -> RunConfig:
-    """The RunConfig of the command line over the ``--params-file``; ``defaults`` gets the names of
-    the model and road taken by default (given by neither)."""
-    from ride_sim.core.config import load_yaml
+#: a parameter file's recorder parameters that ``ride-sim run`` passes to its recorder
+RECORDER_PASSED = ("stamp", "flush_period_s", "take_period_s", "status_period_s", "end_idle_s",
+                   "end_timeout_s", "max_wall_time_s")
+#: a parameter file's node parameters that are the base of a ``ride-sim run`` option (or, for
+#: the start-up timeouts, of the one timeout the run gives every node)
+OPTION_BASES = {("recorder", "bag"): "--bag", ("recorder", "storage"): "--storage",
+                ("recorder", "overwrite"): "--overwrite", ("plant", "startup_timeout_s"): "",
+                ("road", "startup_timeout_s"): "", ("controller", "startup_timeout_s"): ""}
+#: nodes ``ride-sim run`` never starts: their sections are checked, not used
+NOT_STARTED = ("player",)
+
+
+@dataclass
+class ParamsFile:
+    """A ROS 2 parameter file as ``ride-sim run`` takes it.
+
+    Attributes:
+        run: the run parameters of the ``/**`` section (RunConfig names), as written.
+        nodes: each node's own parameters as written ({node: {name: value}}), every name and
+            type checked against ride_sim.core.parameters.NODE_PARAMETERS.
+        source: the file's path, for messages.
+    """
+
+    run: dict[str, Any] = field(default_factory=dict)
+    nodes: dict[str, dict[str, Any]] = field(default_factory=dict)
+    source: str = ""
+
+    def node_value(self, node: str, name: str) -> Any:
+        """The node parameter as the file gives it, else None."""
+        return self.nodes.get(node, {}).get(name)
+
+    def recorder_parameters(self) -> dict[str, Any]:
+        """The recorder parameters of :data:`RECORDER_PASSED` the file gives (s as floats)."""
+        given = self.nodes.get("recorder", {})
+        return {k: float(v) if isinstance(v, int) and not isinstance(v, bool) else v
+                for k, v in given.items() if k in RECORDER_PASSED}
+
+    def startup_timeout_s(self) -> float | None:
+        """The largest ``startup_timeout_s`` the file gives the plant, road or controller (the
+        run gives every node one), else None."""
+        given = [float(v) for node in ("plant", "road", "controller")
+                 if (v := self.node_value(node, "startup_timeout_s")) is not None]
+        return max(given) if given else None
+
+    def check_node_values_run_can_take(self) -> None:
+        """Refuse a node value ``ride-sim run`` cannot honour: one it sets itself (the bag's
+        topics, the peers a node waits for, ...) given other than its default.
+
+        Raises:
+            ConfigError: naming ``node.name`` and the value, for the first such value.
+        """
+        from ride_sim.core.parameters import NODE_PARAMETERS, ROS_PARAMETERS_IN_FILE
+
+        for node, given in self.nodes.items():
+            if node in NOT_STARTED:
+                continue
+            defaults = {p.name: p.default for p in NODE_PARAMETERS[node]}
+            defaults.update({k: v for k, (v, _) in ROS_PARAMETERS_IN_FILE.get(node, {}).items()})
+            for name, value in given.items():
+                if (node, name) in OPTION_BASES or (node == "recorder" and name in RECORDER_PASSED):
+                    continue
+                default = defaults[name]
+                empty = isinstance(default, list) and default == [""] and list(value) in ([], [""])
+                if value != default and not empty:
+                    raise ConfigError(f"{value!r}: ride-sim run sets this itself (it is for ros2 "
+                                      f"run and ros2 launch); remove it from the file or set it "
+                                      f"to {default!r}", source=self.source, key=f"{node}.{name}")
+
+
+def _type_matches(value: Any, default: Any) -> bool:
+    """Whether ``value`` is of the ROS parameter type of ``default`` (an integer is a double)."""
+    from ride_sim.core.parameters import kind
+
+    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+        return True
+    if isinstance(default, list):
+        return isinstance(value, list) and all(isinstance(v, str) for v in value)
+    return kind(value) == kind(default)
+
+
+def read_params_file(path: str | os.PathLike) -> ParamsFile:
+    """Read a ROS 2 parameter file of the shape of config/run/default.yaml.
+
+    The ``/**`` section holds run parameters (every node reads them); a section named after a
+    node (``plant``, ``road``, ``controller``, ``recorder``, ``player``, or with a leading
+    ``/``) holds that node's own. A plain mapping of run parameters (no sections) is taken too.
+    The file is read with the limits of every input YAML (ride_sim.core.config.safe_load_text).
+
+    Args:
+        path: the file.
+
+    Returns:
+        The file's run parameters and node parameters, names and types checked.
+
+    Raises:
+        ConfigError: one line naming the file and the section or ``node.name`` at fault: an
+            unknown section, a section not of the form ``NAME: {ros__parameters: {...}}``, an
+            unknown parameter (with the nearest known name), a value of the wrong type, or a
+            run parameter in a node's section.
+    """
+    from ride_sim.core.config import read_text_file, safe_load_text
+    from ride_sim.core.parameters import NODE_PARAMETERS, ROS_PARAMETERS_IN_FILE, kind
     from ride_sim.core.runconfig import RunConfig
 
-    base: dict[str, Any] = {}
+    source = str(path)
+    data = safe_load_text(read_text_file(path, what="YAML file"), source)
+    if not isinstance(data, dict):
+        raise ConfigError("expected a YAML mapping at the top level (a ROS 2 parameter file: "
+                          "'/**:' and node sections)", source=source)
+    sectioned = "/**" in data or any(isinstance(v, dict) and "ros__parameters" in v
+                                     for v in data.values())
+    if not sectioned:
+        return ParamsFile(run={str(k): v for k, v in data.items()}, source=source)
+    result = ParamsFile(source=source)
+    run_names = set(RunConfig.names())
+    for section, body in data.items():
+        name = str(section)
+        if not (isinstance(body, dict) and set(body) == {"ros__parameters"}
+                and isinstance(body["ros__parameters"], dict)):
+            raise ConfigError("expected a section of the form NAME: {ros__parameters: {...}}",
+                              source=source, key=name)
+        params = {str(k): v for k, v in body["ros__parameters"].items()}
+        if name == "/**":
+            result.run.update(params)
+            continue
+        node = name.removeprefix("/")
+        if node not in NODE_PARAMETERS:
+            raise ConfigError(f"unknown section (a parameter file has '/**' and the sections of "
+                              f"the nodes: {', '.join(NODE_PARAMETERS)})", source=source, key=name)
+        defaults = {p.name: p.default for p in NODE_PARAMETERS[node]}
+        defaults.update({k: v for k, (v, _) in ROS_PARAMETERS_IN_FILE.get(node, {}).items()})
+        for key, value in params.items():
+            where = f"{node}.{key}"
+            if key in run_names:
+                raise ConfigError("a run parameter: put it in the '/**' section (every node "
+                                  "reads it)", source=source, key=where)
+            if key not in defaults:
+                near = close_names(key, list(defaults))
+                raise ConfigError(f"unknown parameter of node {node}; {near}it takes: "
+                                  f"{', '.join(defaults)}", source=source, key=where)
+            if not _type_matches(value, defaults[key]):
+                raise ConfigError(f"expected a {kind(defaults[key])}, got {value!r} "
+                                  f"({kind(value)})", source=source, key=where)
+        result.nodes.setdefault(node, {}).update(params)
+    return result
+
+
+def config_from_args(args: argparse.Namespace, controller: str | None = None,
+                     defaults: list[str] | None = None,
+                     params: ParamsFile | None = None) -> RunConfig:
+    """The run configuration: the parameter file's run parameters as the base, each option
+    given on the command line over it; what neither gives is RunConfig's default.
+
+    Args:
+        args: the parsed command line (an option not given is None).
+        controller: this run's controller (one of --compare), else ``args.controller``.
+        defaults: gets the names of ``model`` and ``road`` when neither gives them (the run
+            says which it takes).
+        params: the ``--params-file``, read (read here from ``args.params_file`` when None).
+
+    Returns:
+        The checked RunConfig.
+
+    Raises:
+        ConfigError: one line naming the file's key or the option at fault.
+    """
+    from ride_sim.core.runconfig import RunConfig
+
+    if params is None and getattr(args, "params_file", None):
+        params = read_params_file(args.params_file)
+    values: dict[str, Any] = {}
     chosen: set[str] = set()  # keys the params file or the command line gives
-    if getattr(args, "params_file", None):
-        data = load_yaml(args.params_file)
-        chosen |= {str(k) for k in data}
-        base.update(RunConfig.from_mapping(data, source=str(args.params_file), strict=True).to_mapping())
-    values = dict(base)
+    if params is not None:
+        chosen |= set(params.run)
+        base = RunConfig.from_mapping(params.run, source=params.source, strict=True)
+        values.update(base.to_mapping())
     given = {
         "model": args.model, "model_set": args.model_set, "road": args.road,
-        "road_seed": args.seed, "road_speed_m_s": args.speed, "controller": controller or args.controller,
-        "rate_hz": args.rate, "duration_s": args.duration, "mode": getattr(args, "mode", None),
+        "road_seed": args.seed, "road_speed_m_s": args.speed,
+        "controller": controller or args.controller, "rate_hz": args.rate,
+        "duration_s": args.duration, "mode": getattr(args, "mode", None),
         "actuator_delay_steps": args.actuator_delay, "tyre_lift_off": args.tyre_lift_off or None,
-        "bump_stops": args.bump_stops or None, "clock_period_steps": getattr(args, "clock_period_steps", None),
-        "sensor_models": getattr(args, "sensor_models", None), "sensor_seed": getattr(args, "sensor_seed", None),
+        "bump_stops": args.bump_stops or None,
+        "clock_period_steps": getattr(args, "clock_period_steps", None),
+        "sensors": getattr(args, "sensors", None),
+        "sensor_models": getattr(args, "sensor_models", None),
+        "sensor_seed": getattr(args, "sensor_seed", None),
     }
     for key, value in given.items():
         if value is not None:
@@ -50,6 +217,15 @@ def config_from_args(args: argparse.Namespace, controller: str | None = None,
     if defaults is not None:
         defaults += [key for key in ("model", "road") if key not in chosen]
     return RunConfig.from_mapping(values, source="argument")
+
+
+def sensor_list(text: str) -> list[str]:
+    """An argparse type: ``NAME[,NAME...]`` as a list of names (refused: an empty name)."""
+    names = [n.strip() for n in text.split(",")]
+    if not all(names):
+        raise argparse.ArgumentTypeError(f"expected NAME[,NAME...], e.g. body.z.vel,seat.z.acc; "
+                                         f"got '{text}'")
+    return names
 
 
 def print_outcome(outcome: cosim.RunOutcome, file=None) -> None:
@@ -163,7 +339,7 @@ def command_name() -> str:
     return "ride-sim" if found and Path(found).resolve() == Path(called).resolve() else called
 
 
-def compare_list(text: str | None, default: str) -> list[str]:
+def compare_list(text: str | None, default: str | None) -> list[str | None]:
     """The controllers of ``--compare C1,C2,...`` (refused: an empty name, one given twice)."""
     if text is None:
         return [default]
@@ -188,13 +364,32 @@ def bag_name(controller: str) -> str:
 def _cmd_run(args: argparse.Namespace) -> int:
     from ride_sim.app import cosim, limits
 
+    params = read_params_file(args.params_file) if args.params_file else ParamsFile()
+    params.check_node_values_run_can_take()
     controllers = compare_list(args.compare, args.controller)
     defaults: list[str] = []
-    configs = [config_from_args(args, c, defaults) for c in controllers]
-    bag_root = Path(args.bag)
+    configs = [config_from_args(args, c, defaults, params) for c in controllers]
+    # the recorder's section is the base of --bag, --storage and --overwrite
+    bag = args.bag or params.node_value("recorder", "bag")
+    if not bag:
+        raise ConfigError("the bag folder to write is required: give --bag DIR (or bag in the "
+                          "recorder section of the --params-file)", source="argument", key="--bag")
+    storage = args.storage or params.node_value("recorder", "storage") or "mcap"
+    if storage not in ("mcap", "sqlite3"):
+        raise ConfigError(f"unknown storage '{storage}' (choose from mcap, sqlite3)",
+                          source=params.source, key="recorder.storage")
+    args.storage = storage
+    args.overwrite = bool(args.overwrite or params.node_value("recorder", "overwrite"))
+    node_options: dict[str, Any] = {}
+    if params.recorder_parameters():
+        node_options["recorder_parameters"] = params.recorder_parameters()
+    if params.startup_timeout_s() is not None:
+        node_options["startup_timeout_s"] = params.startup_timeout_s()
+    bag_root = Path(bag)
     several = len(configs) > 1
-    bags = [bag_root / bag_name(c) if several else bag_root for c in controllers]
-    logs = [Path(args.log_dir) / bag_name(c) for c in controllers] if args.log_dir else [None] * len(controllers)
+    names = [bag_name(c.controller) for c in configs]
+    bags = [bag_root / n if several else bag_root for n in names]
+    logs = [Path(args.log_dir) / n for n in names] if args.log_dir else [None] * len(configs)
     # every path, the budget and the disk, for every run, before the first starts
     budget = limits.Budget(allow_large=args.allow_large)
     if args.log_dir:
@@ -222,8 +417,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if several:
             print(f"running {config.controller} ...", flush=True)
         try:
-            outcome = cosim.run(config, bag, storage=args.storage, overwrite=args.overwrite, progress=not args.quiet,
-                          log_dir=log, domain_id=domain.domain_id)
+            outcome = cosim.run(config, bag, storage=args.storage, overwrite=args.overwrite,
+                                progress=not args.quiet, log_dir=log, domain_id=domain.domain_id,
+                                **node_options)
         except cosim.RunInterrupted as exc:
             console.error(f"run: {exc}")
             return 1
@@ -279,15 +475,24 @@ def add_run_commands(sub: Any) -> None:
                    help="publish /clock after every STEPS steps (default 10, and after the last step; 1: every step)")
     p.add_argument("--mode", choices=("lockstep", "realtime"), default=None,
                    help="lockstep: deterministic, as fast as possible (default); realtime: wall-clock rate")
-    p.add_argument("--bag", "-b", required=True, help="bag folder to write, created with its parents (with --compare: "
-                                                      "one sub-folder each); the disk space it needs is checked "
-                                                      "first")
-    p.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag storage (default mcap)")
+    p.add_argument("--bag", "-b",
+                   help="bag folder to write, created with its parents (with --compare: one "
+                        "sub-folder each); the disk space it needs is checked first (required, "
+                        "unless the --params-file's recorder section names one)")
+    p.add_argument("--storage", choices=("mcap", "sqlite3"), default=None,
+                   help="bag storage (default: the --params-file's, else mcap)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing bag folder")
     p.add_argument("--compare", metavar="C1,C2,...", help="run these controllers back to back and compare (each "
                                                           "once; every bag and limit is checked before the first)")
-    p.add_argument("--params-file", metavar="FILE.yaml", help="ROS 2 parameter file with run parameters "
-                                                              "(command-line options override it)")
+    p.add_argument("--params-file", metavar="FILE.yaml",
+                   help="ROS 2 parameter file of the shape of config/run/default.yaml: the base "
+                        "of the run (its '/**' run parameters, and the recorder's bag, storage "
+                        "and timing); an option given on the command line overrides it, one not "
+                        "given does not")
+    p.add_argument("--sensors", type=sensor_list, default=None, metavar="NAME[,NAME...]",
+                   help="plant outputs published on the sensors topic besides the default set, "
+                        "e.g. body.z.vel for a controller of your own (ride-sim model info M "
+                        "--sensors lists them)")
     p.add_argument("--log-dir", help="keep the nodes' logs here (default: a temporary folder)")
     p.add_argument("--sensor-model", action="append", dest="sensor_models", metavar="SENSOR=MODEL",
                    help="a real sensor on a signal: SENSOR=mems_accelerometer|lvdt or SENSOR={noise_density: ..., "
@@ -297,7 +502,9 @@ def add_run_commands(sub: Any) -> None:
                    help="run in this ROS domain (default: ROS_DOMAIN_ID when set, else a free one; printed at the "
                         "start); with --controller external, where your controller waits")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress")
-    p.set_defaults(func=_cmd_run, model_default=None)
+    # an option not given is None: the --params-file's value, else RunConfig's default, is taken
+    p.set_defaults(func=_cmd_run, model_default=None, controller=None, duration=None, rate=None,
+                   actuator_delay=None)
     # the model and road have defaults when a params file gives them
     from ride_sim.core.runconfig import RunConfig
 

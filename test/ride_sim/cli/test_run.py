@@ -8,8 +8,10 @@ from __future__ import annotations
 import dataclasses
 import io
 import re
+from pathlib import Path
 
 import pytest
+import yaml
 
 import ride_sim.app.cosim as cosim
 from ride_sim.core import console
@@ -241,3 +243,156 @@ def test_a_single_run_prints_its_comfort_too(capsys, monkeypatch, tmp_path):
                  str(tmp_path / "b"), "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "vehicle body  Wk a_w" in out and "figure:" not in out and "Comparison" not in out
+
+
+# -- --params-file: the file is the base, the options given override it ------------------------
+
+SHIPPED_PARAMS = Path(__file__).resolve().parents[3] / "config" / "run" / "default.yaml"
+
+
+def _runs_seen(monkeypatch):
+    """cosim.run replaced by one that records (config, bag, keyword arguments) and stops."""
+    seen = []
+
+    def fake_run(config, bag, **kw):
+        seen.append((config, Path(bag), kw))
+        raise cosim.RunInterrupted("stop here")
+
+    monkeypatch.setattr(cosim, "run", fake_run)
+    return seen
+
+
+def _params_file(tmp_path, run=None, **nodes):
+    """The shipped parameter file with ``run`` changed in '/**' and ``nodes`` in node sections."""
+    data = yaml.safe_load(SHIPPED_PARAMS.read_text())
+    data["/**"]["ros__parameters"].update(run or {})
+    for node, values in nodes.items():
+        data.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update(values)
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def test_the_shipped_parameter_file_is_taken_as_its_header_says(capsys, monkeypatch, tmp_path):
+    # the file's own header: ride-sim run --params-file config/run/default.yaml --bag ...
+    seen = _runs_seen(monkeypatch)
+    argv = ["run", "--params-file", str(SHIPPED_PARAMS), "--bag", str(tmp_path / "b"), "-q"]
+    assert main(argv) == 1  # (the run stopped by the stand-in)
+    assert capsys.readouterr().err.strip() == "ride-sim: error: run: stop here"
+    (config, bag, kw), = seen
+    shipped = yaml.safe_load(SHIPPED_PARAMS.read_text())["/**"]["ros__parameters"]
+    assert config == RunConfig.from_mapping(shipped)  # every run parameter the file's
+    assert bag == tmp_path / "b" and kw["storage"] == "mcap" and "recorder_parameters" not in kw
+
+
+FILE_RUN = {"model": "quarter_car_2dof", "road": "flat", "controller": "skyhook", "rate_hz": 500.0,
+            "duration_s": 2.0, "mode": "lockstep", "actuator_delay_steps": 2,
+            "sensors": ["body.z.vel"], "road_seed": 7, "road_speed_m_s": 12.0,
+            "clock_period_steps": 5, "sensor_seed": 3, "watchdog_timeout_s": 0.5,
+            "tyre_lift_off": True}
+
+
+@pytest.mark.parametrize("option, key, value", [
+    ([], None, None),
+    (["--model", "quarter_car"], "model", "quarter_car"),
+    (["--road", "seed_sine_bump"], "road", "seed_sine_bump"),
+    (["--controller", "lqr"], "controller", "lqr"),
+    (["--rate", "2000"], "rate_hz", 2000.0),
+    (["--duration", "0.5"], "duration_s", 0.5),
+    (["--actuator-delay", "1"], "actuator_delay_steps", 1),
+    (["--sensors", "body.z.acc,body.z.vel"], "sensors", ["body.z.acc", "body.z.vel"]),
+    (["--seed", "1"], "road_seed", 1),
+    (["--speed", "20"], "road_speed_m_s", 20.0),
+    (["--clock-period", "10"], "clock_period_steps", 10),
+    (["--sensor-seed", "9"], "sensor_seed", 9),
+])
+def test_an_option_given_overrides_the_file_and_one_not_given_does_not(monkeypatch, tmp_path,
+                                                                        option, key, value):
+    seen = _runs_seen(monkeypatch)
+    path = _params_file(tmp_path, FILE_RUN)
+    main(["run", "--params-file", str(path), "--bag", str(tmp_path / "b"), "-q", *option])
+    (config, _, _), = seen
+    expected = {**RunConfig().to_mapping(), **FILE_RUN}
+    if key is not None:
+        expected[key] = value
+    assert config.to_mapping() == expected
+
+
+def test_without_a_file_an_option_not_given_is_the_default(monkeypatch, tmp_path):
+    seen = _runs_seen(monkeypatch)
+    main(["run", "-m", "quarter_car", "-r", "flat", "--bag", str(tmp_path / "b"), "-q"])
+    (config, _, _), = seen
+    assert config == RunConfig(model="quarter_car", road="flat")
+
+
+def test_sensors_option_is_what_the_plant_publishes_for_an_outside_controller(monkeypatch,
+                                                                              tmp_path):
+    from ride_controller import controller_for_run
+
+    seen = _runs_seen(monkeypatch)
+    main(["run", "-m", "quarter_car", "-r", "flat", "-c", "external", "--sensors", "body.z.vel",
+          "--bag", str(tmp_path / "b"), "-q"])
+    (config, _, _), = seen
+    model = config.build_model()
+    assert "body.z.vel" in config.sensor_names(model, controller_for_run(config, model))
+
+
+def test_the_recorder_section_is_the_base_of_bag_storage_and_its_timing(monkeypatch, tmp_path):
+    seen = _runs_seen(monkeypatch)
+    recorder = {"bag": str(tmp_path / "from_file"), "storage": "sqlite3", "take_period_s": 0,
+                "end_timeout_s": 5.0}
+    path = _params_file(tmp_path, recorder=recorder, plant={"startup_timeout_s": 30.0})
+    main(["run", "--params-file", str(path), "-q"])
+    main(["run", "--params-file", str(path), "-q", "--bag", str(tmp_path / "given"),
+          "--storage", "mcap"])
+    (_, bag1, kw1), (_, bag2, kw2) = seen
+    assert bag1 == tmp_path / "from_file" and kw1["storage"] == "sqlite3"
+    assert kw1["recorder_parameters"] == {"take_period_s": 0.0, "end_timeout_s": 5.0}
+    assert kw1["startup_timeout_s"] == 30.0
+    assert bag2 == tmp_path / "given" and kw2["storage"] == "mcap"
+
+
+def _section(name, **params):
+    return {name: {"ros__parameters": params}}
+
+
+@pytest.mark.parametrize("edit, words", [
+    (_section("plantt", road_node="/road"), ["plantt", "unknown section"]),
+    (_section("recorder", bagg="x"), ["recorder.bagg", "did you mean 'bag'"]),
+    (_section("plant", model="half_car"), ["plant.model", "'/**'"]),
+    (_section("plant", startup_timeout_s="soon"), ["plant.startup_timeout_s", "expected a double"]),
+    (_section("recorder", topics=["/clock"]), ["recorder.topics", "ride-sim run sets this"]),
+    (_section("plant", road_node=""), ["plant.road_node", "ride-sim run sets this"]),
+    ({"road": "nothing"}, ["road", "ros__parameters"]),
+    (_section("/**", modle="half_car"), ["modle", "unknown key"]),
+    (_section("/**", rate_hz="fast"), ["rate_hz", "fast"]),
+])
+def test_a_bad_parameter_file_is_one_line_naming_the_key(capsys, monkeypatch, tmp_path, edit,
+                                                          words):
+    seen = _runs_seen(monkeypatch)
+    data = yaml.safe_load(SHIPPED_PARAMS.read_text())
+    for section, body in edit.items():
+        if isinstance(body, dict) and section in data:
+            data[section]["ros__parameters"].update(body["ros__parameters"])
+        else:
+            data[section] = body
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    assert main(["run", "--params-file", str(path), "--bag", str(tmp_path / "b"), "-q"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(path) in err and all(w in err for w in words), err
+    assert not seen and not (tmp_path / "b").exists()
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--sensors", "body.z.vel,,seat.z.acc"], ["--sensors", "NAME[,NAME...]"]),
+    (["--sensors", "body.z.vell"], ["body.z.vell"]),
+    ([], ["--bag", "required"]),
+])
+def test_bad_sensors_and_no_bag_are_one_line(capsys, monkeypatch, tmp_path, argv, words):
+    seen = _runs_seen(monkeypatch)
+    bag = [] if not argv else ["--bag", str(tmp_path / "b")]
+    assert main(["run", "-m", "quarter_car", "-r", "flat", "-q", *bag, *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and all(w in err for w in words), err
+    assert not seen and not (tmp_path / "b").exists()
