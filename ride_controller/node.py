@@ -45,6 +45,7 @@ from sensor_msgs.msg import JointState
 from ride_controller.measurements import REJECT_MALFORMED, REJECT_SOURCE, MeasurementGate
 from ride_sim.wire import cdr
 from ride_sim.wire import topics as itf
+from ride_sim.core.controller import EXTERNAL
 from ride_sim.core.errors import ConfigError, one_line
 from ride_sim.core.parameters import CONTROLLER as PARAMETERS
 from ride_sim.ros import runtime
@@ -64,12 +65,9 @@ class ControllerNode(Node):
     def __init__(self, *, context=None, **kwargs):
         super().__init__("controller", context=context, **kwargs)
         self.config, self.extra = declare_run_parameters(self, PARAMETERS)
-        if self.config.external_controller:
-            raise ConfigError("'external' means a controller of your own takes this node's place: start that one "
-                              "instead (docs/CONTROLLER_INTERFACE.md)", source=f"parameters of node {self.get_name()}",
-                              key="controller")
-        # a passive run has nothing to control: the node says so and exits 0 (see _run)
-        self.idle = not self.config.has_controller
+        # a passive run has nothing to control, and with controller 'external' a node of the
+        # user's own takes this one's place: either way the node says so and exits 0 (see _run)
+        self.idle = not self.config.has_controller or self.config.external_controller
         if self.idle:
             return
         self.model = self.config.build_model()
@@ -243,6 +241,10 @@ class ControllerNode(Node):
 
 
 def _run(node: ControllerNode, executor, stop) -> int:
+    if node.idle and node.config.external_controller:
+        node.get_logger().info(f"controller '{EXTERNAL}': start your own controller node in this "
+                               "one's place; the contract is docs/CONTROLLER_INTERFACE.md (exiting)")
+        return 0
     if node.idle:
         node.get_logger().info(f"controller '{node.config.controller}': a passive run has no controller to run; "
                                "exiting (set controller to pid_seed, pid_tuned, skyhook, ... for an active run)")
