@@ -54,16 +54,26 @@ class ParamsFile:
         return self.nodes.get(node, {}).get(name)
 
     def recorder_parameters(self) -> dict[str, Any]:
-        """The recorder parameters of :data:`RECORDER_PASSED` the file gives (s as floats)."""
+        """The recorder parameters of :data:`RECORDER_PASSED` the file sets other than their
+        defaults (s as floats)."""
+        from ride_sim.core.parameters import RECORDER
+
+        defaults = {p.name: p.default for p in RECORDER}
         given = self.nodes.get("recorder", {})
         return {k: float(v) if isinstance(v, int) and not isinstance(v, bool) else v
-                for k, v in given.items() if k in RECORDER_PASSED}
+                for k, v in given.items() if k in RECORDER_PASSED and v != defaults[k]}
 
     def startup_timeout_s(self) -> float | None:
-        """The largest ``startup_timeout_s`` the file gives the plant, road or controller (the
-        run gives every node one), else None."""
-        given = [float(v) for node in ("plant", "road", "controller")
-                 if (v := self.node_value(node, "startup_timeout_s")) is not None]
+        """The run's one start-up timeout for every node, s: the largest ``startup_timeout_s``
+        the file sets other than its default for the plant, road or controller, else None."""
+        from ride_sim.core.parameters import NODE_PARAMETERS
+
+        given = []
+        for node in ("plant", "road", "controller"):
+            default = {p.name: p.default for p in NODE_PARAMETERS[node]}["startup_timeout_s"]
+            value = self.node_value(node, "startup_timeout_s")
+            if value is not None and float(value) != default:
+                given.append(float(value))
         return max(given) if given else None
 
     def check_node_values_run_can_take(self) -> None:
@@ -196,7 +206,12 @@ def config_from_args(args: argparse.Namespace, controller: str | None = None,
     chosen: set[str] = set()  # keys the params file or the command line gives
     if params is not None:
         chosen |= set(params.run)
-        base = RunConfig.from_mapping(params.run, source=params.source, strict=True)
+        try:
+            base = RunConfig.from_mapping(params.run, source=params.source, strict=True)
+        except ConfigError as exc:  # (a value RunConfig's own check refuses names no file)
+            if exc.source != "run":
+                raise
+            raise ConfigError(exc.detail, source=params.source, key=exc.key) from None
         values.update(base.to_mapping())
     given = {
         "model": args.model, "model_set": args.model_set, "road": args.road,

@@ -392,7 +392,11 @@ def test_a_bad_parameter_file_is_one_line_naming_the_key(capsys, monkeypatch, tm
 def test_bad_sensors_and_no_bag_are_one_line(capsys, monkeypatch, tmp_path, argv, words):
     seen = _runs_seen(monkeypatch)
     bag = [] if not argv else ["--bag", str(tmp_path / "b")]
-    assert main(["run", "-m", "quarter_car", "-r", "flat", "-q", *bag, *argv]) == 2
+    try:
+        code = main(["run", "-m", "quarter_car", "-r", "flat", "-q", *bag, *argv])
+    except SystemExit as exc:  # argparse refused the value
+        code = exc.code
+    assert code == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and all(w in err for w in words), err
     assert not seen and not (tmp_path / "b").exists()
