@@ -42,6 +42,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         (os.path.join("share", PACKAGE), ["package.xml"]),
+        # `ros2 launch ride_sim ride_sim.launch.py` finds it in the package's share folder
+        (os.path.join("share", PACKAGE, "launch"), sorted(glob("launch/*.launch.py"))),
         # Launchers for a ros2-run style lookup after a plain `pip install .` (pip ignores
         # setup.cfg's script_dir); colcon installs the console scripts there itself.
         (os.path.join("lib", PACKAGE), sorted(glob("scripts/lib/*"))),
