@@ -64,8 +64,13 @@ def launch(env, work, logs, *arguments: str, timeout_s: float = 300.0):
 
 
 @pytest.fixture
-def launch_env(colcon_install, tmp_path):
-    setup_script()  # skips here, naming the variable, without a harness
+def harness():
+    """The harness's setup.bash; skips, naming the variable, without one (before any build)."""
+    return setup_script()
+
+
+@pytest.fixture
+def launch_env(harness, colcon_install, tmp_path):
     with reserve_domain() as lease:
         yield ros2_env(colcon_install, lease.domain_id, tmp_path / "ros_home")
 

@@ -29,10 +29,15 @@ def absolute(name: str) -> str:
 
 
 @pytest.fixture
-def user(colcon_install, tmp_path):
+def harness():
+    """The harness's setup.bash; skips, naming the variable, without one (before any build)."""
+    return setup_script()
+
+
+@pytest.fixture
+def user(harness, colcon_install, tmp_path):
     """(environment of a shell that sourced the harness and the install, the installed
     parameter file)."""
-    setup_script()  # skips here, naming the variable, without a harness
     with reserve_domain() as lease:
         env = ros2_env(colcon_install, lease.domain_id, tmp_path / "ros_home")
         share = colcon_install / "ride_sim" / "share" / "ride_sim"
