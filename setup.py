@@ -55,6 +55,10 @@ setup(
     install_requires=["numpy", "scipy", "matplotlib", "PyYAML", "rosbags>=0.11.9,<0.12", "mcap>=1.6,<2",
                       "dask>=2026.11.0,<2027", "distributed>=2026.11.0,<2027", "pyarrow>=26,<27",
                       "bokeh>=3.1,<4"],
+    # `ride-sim sweep optimise | sobol | export` (docs/SWEEPS.md; imported only when those commands
+    # run): tested with optuna 5.1.0, SALib 1.6.0, xarray 2026.9.0, pandas 3.1.2; netCDF through
+    # scipy's netCDF-3 writer unless netCDF4 or h5netcdf is installed.
+    extras_require={"studies": ["optuna>=5,<6", "SALib>=1.5,<2", "xarray>=2024.1", "pandas>=2"]},
     python_requires=">=3.10",
     zip_safe=True,
     maintainer="ride_sim developers",
