@@ -190,6 +190,99 @@ def _cmd_envelope(args: argparse.Namespace) -> int:
     return 0
 
 
+def _no_serial_with_a_cluster(args: argparse.Namespace) -> str | None:
+    """``--serial`` alone, or ``--scheduler`` / ``--workers`` well formed; the scheduler address."""
+    if args.serial and (args.scheduler or args.workers):
+        raise ConfigError("--serial runs in this process: no --scheduler or --workers with it",
+                          key="--serial")
+    return check_cluster_options(args.scheduler, args.workers)
+
+
+def _cmd_optimise(args: argparse.Namespace) -> int:
+    from ride_sim.cli.paths import output_file
+    from ride_sim.sweep.check import load_sweep
+    from ride_sim.sweep.optimise import run_optimise, search_space, settings_for
+
+    scheduler = _no_serial_with_a_cluster(args)
+    if args.trials is not None and args.trials < 1:
+        raise ConfigError(f"must be >= 1, got {args.trials}", key="--trials")
+    out = output_file(args.out, option="--out", overwrite=args.overwrite, suffixes=[".parquet"])
+    spec = load_sweep(args.file)  # every problem with the file: one line, exit 2, before any work
+    settings = settings_for(spec, args.trials, args.seed)
+    search_space(spec)  # (no design axes: refused before a cluster starts)
+    summary = run_optimise(spec, Path(out), settings, scheduler=scheduler, n_workers=args.workers,
+                           serial=args.serial, overwrite=args.overwrite,
+                           stream=None if args.quiet else sys.stderr)
+    states = ", ".join(f"{n} {s}" for s, n in sorted(summary.states.items()))
+    limits = ", ".join(f"{k} <= {v:g}" for k, v in spec.limits.items()) or "none"
+    print(f"{out}: {summary.trials} trials ({states}; {summary.repeats} repeated an earlier "
+          f"design), {summary.feasible} within the limits ({limits}); objectives "
+          f"{', '.join(settings.objectives)} ({spec.aggregate} over {len(spec.conditions)} "
+          f"condition(s)), seed {settings.seed}, in {summary.wall_s:.1f} s ({summary.where})")
+    if not summary.best:
+        print(f"{out}: no trial within the limits")
+        return 0
+    what = ("best feasible trial" if len(settings.objectives) == 1
+            else "feasible Pareto-optimal trials")
+    print(f"{out}: {what} (check with `ride-sim sweep report {out} --out DIR --verify K`):")
+    print()
+    print("| trial | " + " | ".join(spec.axis_keys + list(settings.objectives)) + " |")
+    print("|---" * (1 + len(spec.axis_keys) + len(settings.objectives)) + "|")
+    for b in summary.best:
+        cells = [f"{v:.6g}" if isinstance(v, float) else str(v) for v in b["params"].values()]
+        cells += [f"{b['values'][o]:.4g}" for o in settings.objectives]
+        print(f"| {b['trial']} | " + " | ".join(cells) + " |")
+    return 0
+
+
+def _cmd_sobol(args: argparse.Namespace) -> int:
+    from ride_sim.cli.paths import output_folder
+    from ride_sim.sweep.check import load_sweep
+    from ride_sim.sweep.sobol import DEFAULT_SAMPLES, SHOWN, check_samples, inputs_of, run_sobol
+
+    scheduler = _no_serial_with_a_cluster(args)
+    if args.seed < 0:
+        raise ConfigError(f"must be >= 0, got {args.seed}", key="--seed")
+    if args.samples is not None:
+        check_samples(args.samples)
+    out = output_folder(args.out, option="--out", create=False)  # created with the finished files
+    spec = load_sweep(args.file)
+    samples = args.samples
+    if samples is None:
+        samples = spec.samples if spec.method == "sobol" and spec.samples else DEFAULT_SAMPLES
+    check_samples(samples)
+    inputs_of(spec)
+    summary = run_sobol(spec, Path(out), samples=samples, seed=args.seed, scheduler=scheduler,
+                        n_workers=args.workers, serial=args.serial, overwrite=args.overwrite,
+                        stream=None if args.quiet else sys.stderr)
+    print(f"{out}: sobol.csv, sobol.png, cases.parquet: {summary.designs:,} designs x "
+          f"{summary.cases // max(1, summary.designs)} case(s) in {summary.wall_s:.1f} s "
+          f"({summary.where}); indices of the {spec.aggregate} over {len(spec.conditions)} "
+          "condition(s), +- the half-width of the 95 % confidence interval")
+    print()
+    print("| metric | axis | S1 | ST |")
+    print("|---|---|---|---|")
+    for r in (r for r in summary.rows if r["metric"] in SHOWN):
+        text = (f"{r['S1']:.3f} +- {r['S1_conf']:.3f} | {r['ST']:.3f} +- {r['ST_conf']:.3f}"
+                if not r["note"] else f"- | - ({r['note']})")
+        print(f"| {r['metric']} | {r['axis']} | {text} |")
+    return 0
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    from ride_sim.cli.paths import input_path, output_file
+    from ride_sim.sweep.export import netcdf_engine, to_dataset, write_netcdf
+
+    result = input_path(args.result, option="RESULT", what="file")
+    out = output_file(args.out, option="--out", overwrite=args.overwrite, suffixes=[".nc"])
+    engine = netcdf_engine()
+    ds = to_dataset(result)
+    write_netcdf(ds, Path(out), engine)
+    dims = ", ".join(f"{k} {v}" for k, v in ds.sizes.items())
+    print(f"{out}: xarray Dataset as netCDF ({engine}): dimensions {dims}; "
+          f"{len(ds.data_vars)} variables")
+    return 0
+
 def _in_memory(func: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
     """``func`` with MemoryError as one line that names what to make smaller (the sweep commands have
     no --allow-large: the general message's advice does not apply)."""
@@ -267,6 +360,7 @@ def add_sweep_commands(sub: Any) -> None:
     b.add_argument("--count", "-n", type=whole_number, default=10, metavar="N", help="designs to list (default 10)")
     b.add_argument("--aggregate", metavar="HOW", help="as for report: mean, worst or pNN (default: the sweep file's)")
     b.set_defaults(func=_in_memory(_cmd_best))
+    _add_study_commands(ssub)
     e = ssub.add_parser(
         "envelope", help="each controller's distance from the LQ envelope (the best any controller can do)",
         description="The envelope of LQ-optimal full-state feedback (ride_sim/sweep/envelope.py) for a one-contact "
@@ -289,3 +383,65 @@ def add_sweep_commands(sub: Any) -> None:
                    "the envelope's plant takes every override but a semi-active damper; repeatable)")
     e.add_argument("--simulate-s", type=seconds, default=120.0, help="length of a simulated run (default 120 s)")
     e.set_defaults(func=_in_memory(_cmd_envelope))
+
+
+def _add_cluster_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler")
+    p.add_argument("--workers", type=whole_number, metavar="N",
+                   help="local cluster: N worker processes (default: one per core)")
+    p.add_argument("--serial", action="store_true",
+                   help="no Dask: every case in this process (the same results)")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress lines")
+
+
+def _add_study_commands(ssub: Any) -> None:
+    """``sweep optimise``, ``sweep sobol`` and ``sweep export`` (docs/SWEEPS.md)."""
+    o = ssub.add_parser(
+        "optimise", help="Optuna over a sweep file's design axes, on the sweep's Dask cluster",
+        description="Optuna (TPE by default) over the design axes of a sweep file (ranges "
+                    "continuous, lists categorical): each trial is one design on every condition "
+                    "and realisation, its objectives the file's aggregate over the conditions of "
+                    "optimise.objectives (default head_a_w_m_s2; several: multi-objective), the "
+                    "file's limits its constraints. Trials run in batches on a LocalCluster (or "
+                    "--scheduler), told in trial order: the same seed gives the same trials. The "
+                    "result is a sweep result with trial, trial_state and trial_feasible columns "
+                    "(sweep report, best, --verify and export read it). docs/SWEEPS.md.")
+    o.add_argument("file", help="sweep file (YAML)")
+    o.add_argument("--out", "-o", required=True, metavar="RESULT.parquet", help="the result file")
+    o.add_argument("--trials", type=whole_number, metavar="N",
+                   help="trials (default: optimise.trials, else 50)")
+    o.add_argument("--seed", type=whole_number, metavar="S",
+                   help="the sampler's seed (default: optimise.seed, else 0)")
+    o.add_argument("--overwrite", action="store_true", help="replace an existing result")
+    _add_cluster_options(o)
+    o.set_defaults(func=_in_memory(_cmd_optimise))
+    so = ssub.add_parser(
+        "sobol", help="Sobol sensitivity indices (SALib) of a sweep file's range axes",
+        description="First-order and total Sobol indices (SALib, Saltelli's scheme) of each range "
+                    "axis of a sweep file, for the file's aggregate over the conditions of each "
+                    "metric, with 95 % confidence intervals; the designs run on the sweep's Dask "
+                    "cluster. Writes DIR/sobol.csv, sobol.png and cases.parquet (a sweep result). "
+                    "docs/SWEEPS.md.")
+    so.add_argument("file", help="sweep file (YAML)")
+    so.add_argument("--out", "-o", required=True, metavar="DIR",
+                    help="folder for the files (created)")
+    so.add_argument("--samples", type=whole_number, metavar="N",
+                    help="base samples, a power of 2: N x (axes + 2) designs (default: the file's "
+                         "samples: with sampling sobol, else 64)")
+    so.add_argument("--seed", type=whole_number, default=0, metavar="S",
+                    help="seed of the scrambled sequence and of the bootstrap (default 0)")
+    so.add_argument("--overwrite", action="store_true",
+                    help="replace the files of an earlier run in DIR")
+    _add_cluster_options(so)
+    so.set_defaults(func=_in_memory(_cmd_sobol))
+    x = ssub.add_parser(
+        "export", help="a sweep result as an xarray Dataset in a netCDF file",
+        description="A sweep result (sweep run, optimise, or sobol's cases.parquet) as an xarray "
+                    "Dataset: the design axes (a full grid) or a design index, the conditions "
+                    "and the realisations as dimensions, the metrics as variables, each design's "
+                    "aggregate as aggregate.<metric>; written as netCDF (netCDF4, h5netcdf or "
+                    "scipy's netCDF-3, the first installed). docs/SWEEPS.md.")
+    x.add_argument("result", metavar="RESULT", help="a sweep result (.parquet)")
+    x.add_argument("--out", "-o", required=True, metavar="X.nc", help="the netCDF file")
+    x.add_argument("--overwrite", action="store_true", help="replace an existing file")
+    x.set_defaults(func=_in_memory(_cmd_export))

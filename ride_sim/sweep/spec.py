@@ -32,6 +32,7 @@ Format (``docs/SWEEPS.md`` has the full description)::
       controller.damping_n_s_m: [1500, 2500]                    # a controller key (every controller)
       model: [quarter_car, quarter_car_wan_schimmels]
     limits: {suspension_travel_peak_m: 0.08, tyre_load_ratio_rms: 0.35}   # on the aggregate, for the report
+    optimise: {objectives: [head_a_w_m_s2], trials: 50, seed: 0, batch: 4}  # `sweep optimise` only
 
 Conditions are not design variables: the report ranks designs on the ``aggregate`` over them. A
 file without ``conditions:`` (the older form) keeps working: ``road`` and ``speed_m_s`` under
@@ -209,6 +210,7 @@ class SweepSpec:
     condition_keys: tuple[str, ...] = ()     # what the conditions set (columns of the result)
     aggregate: str = "mean"
     legacy_conditions: tuple[str, ...] = ()  # axes of an older file taken as conditions
+    optimise: Any = None  # ``optimise:``, an optimise.OptimiseSettings (not in the digest)
 
     def __post_init__(self) -> None:
         if not self.conditions:
@@ -590,9 +592,14 @@ def parse_sweep(data: Any, *, source: str, text: str = "") -> SweepSpec:
         if not is_limit_key(str(k)):
             raise lim.error(str(k), f"unknown limit (known: {', '.join(LIMIT_COLUMNS)}, or a per-element metric "
                                     "column such as link.seat.travel_peak_m)")
+    optimise = None
+    if root.has("optimise"):  # `sweep optimise`'s settings, checked here: `sweep check` checks them
+        from ride_sim.sweep.optimise import parse_settings
+
+        optimise = parse_settings(root.section("optimise"))
     root.finish()
     spec = SweepSpec(source, text, name, description, base, axes, realisations, method, samples, seed, limits,
-                     conditions, condition_keys, aggregate, legacy)
+                     conditions, condition_keys, aggregate, legacy, optimise)
     if spec.n_cases > MAX_CASES:
         raise ConfigError(f"{spec.n_cases:,} cases, more than the limit of {MAX_CASES:,} a sweep", source=source,
                           key="axes")

@@ -1,0 +1,484 @@
+"""``ride-sim sweep optimise``: Optuna over a sweep file's design axes, on the sweep's Dask cluster.
+
+The search space is the sweep file's design ``axes``: a range axis (``{min:, max:}``, any ``count``
+ignored) is a continuous parameter (log-uniform with ``scale: log``), a listed axis a categorical
+one. A trial is one design: it runs on every operating condition and road realisation of the file,
+exactly as a design of ``sweep run`` (:func:`design_cases`,
+:func:`ride_sim.sweep.evaluate.run_chunk`), and its objectives are the file's ``aggregate`` over
+the conditions of the metrics named in ``optimise.objectives``, computed by the code ``sweep
+report`` and ``sweep best`` rank by (:func:`ride_sim.sweep.report.designs_of`). All objectives
+are minimised; more than one makes the study multi-objective (its answer is a Pareto front).
+The file's ``limits`` are Optuna constraints (``Trial.set_constraint``, Optuna 5's replacement of
+a sampler's ``constraints_func``: aggregate - limit <= 0), so infeasible trials are known to the
+sampler and left out of the best trials.
+
+Execution is ask-and-tell: ``batch`` trials are asked, their cases run as Dask tasks (one per
+trial and condition), and the trials are told in trial order once the batch is done. The trials
+therefore depend on the seed and the batch size only, not on the number of workers, their speed
+or the order in which tasks finish (optuna-integration's DaskStorage would share one study between
+worker processes, each running its own trials: the trials would depend on timing).
+
+The result is a sweep result (:mod:`ride_sim.sweep.results`: the same schema and metadata, so
+``sweep report``, ``sweep best``, ``--verify`` and ``sweep export`` read it) with three more
+columns: ``trial`` (Optuna's trial number), ``trial_state`` (``COMPLETE`` or ``FAIL``: no ok case
+in some condition) and ``trial_feasible`` (within every limit). Trial ``t`` holds cases
+``t * per_trial .. (t + 1) * per_trial - 1`` (conditions, then realisations, in the sweep's
+order). A trial that repeats an earlier trial's design is not run again: the sampler is told the
+earlier values and its rows are copies with ``status`` ``repeat`` (so a report counts each design
+once). The metadata key ``ride_sim.optimise`` (JSON) holds the settings and the best trials.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import sys
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any, Callable, Iterator, Sequence, TextIO
+
+from ride_sim.core.config import Section
+from ride_sim.core.errors import ConfigError
+from ride_sim.sweep.results import ResultStore
+from ride_sim.sweep.spec import LIMIT_COLUMNS, Case, SweepSpec, is_limit_key
+
+#: ``optimise.sampler``: Optuna's TPE (multivariate; multi-objective, constrained) or random search.
+SAMPLERS = ("tpe", "random")
+DEFAULT_OBJECTIVES = ("head_a_w_m_s2",)
+DEFAULT_TRIALS = 50
+DEFAULT_BATCH = 4
+#: A Dask task's result is awaited at most this long (s) before the run is given up.
+TASK_TIMEOUT_S = 3600.0
+
+
+@dataclass(frozen=True)
+class OptimiseSettings:
+    """The ``optimise:`` section of a sweep file.
+
+    Attributes:
+        objectives: result columns aggregated over the conditions and minimised (one: a
+            single-objective study; more: multi-objective).
+        trials: number of trials (designs evaluated).
+        seed: the sampler's seed; the same seed and batch give the same trials.
+        batch: trials asked before any of them is told (run in parallel on the cluster).
+        sampler: ``tpe`` or ``random``.
+    """
+
+    objectives: tuple[str, ...] = DEFAULT_OBJECTIVES
+    trials: int = DEFAULT_TRIALS
+    seed: int = 0
+    batch: int = DEFAULT_BATCH
+    sampler: str = "tpe"
+
+
+def _objective_name(value: Any, sec: Section) -> str:
+    if not isinstance(value, str) or not is_limit_key(value):
+        raise sec.error(
+            "objectives",
+            f"unknown objective {value!r} (known: {', '.join(LIMIT_COLUMNS)}, or a "
+            "per-element metric column such as link.seat.travel_peak_m)",
+        )
+    return value
+
+
+def parse_settings(sec: Section) -> OptimiseSettings:
+    """``optimise: {objectives: [...], trials: N, seed: S, batch: B, sampler: tpe}`` (every key
+    optional); ConfigError naming the key for a bad value.
+
+    Args:
+        sec: the ``optimise`` section of the sweep file.
+
+    Returns:
+        The settings.
+
+    Raises:
+        ConfigError: an unknown key, objective or sampler, a count below 1, a repeated objective.
+    """
+    raw = sec.raw("objectives", list(DEFAULT_OBJECTIVES))
+    items = [raw] if isinstance(raw, str) else raw
+    if not isinstance(items, list) or not items:
+        raise sec.error("objectives", f"expected a metric name or a list of them, got {raw!r}")
+    objectives = tuple(_objective_name(v, sec) for v in items)
+    if len(set(objectives)) != len(objectives):
+        raise sec.error("objectives", f"repeated objective in {list(objectives)!r}")
+    settings = OptimiseSettings(
+        objectives=objectives,
+        trials=sec.integer("trials", DEFAULT_TRIALS, minimum=1),
+        seed=sec.integer("seed", 0, minimum=0),
+        batch=sec.integer("batch", DEFAULT_BATCH, minimum=1),
+        sampler=sec.string("sampler", "tpe", choices=SAMPLERS),
+    )
+    sec.finish()
+    return settings
+
+
+def settings_for(
+    spec: SweepSpec, trials: int | None = None, seed: int | None = None
+) -> OptimiseSettings:
+    """The file's settings (defaults without ``optimise:``) with ``--trials`` / ``--seed`` applied;
+    objectives and limits checked against the result's columns (the sweep's models).
+
+    Raises:
+        ConfigError: ``--trials`` below 1, ``--seed`` below 0, an objective the result has no
+            column for.
+    """
+    base = spec.optimise or OptimiseSettings()
+    if trials is not None and trials < 1:
+        raise ConfigError(f"must be >= 1, got {trials}", key="--trials")
+    if seed is not None and seed < 0:
+        raise ConfigError(f"must be >= 0, got {seed}", key="--seed")
+    settings = replace(
+        base,
+        trials=base.trials if trials is None else int(trials),
+        seed=base.seed if seed is None else int(seed),
+    )
+    from ride_sim.sweep.results import schema_for
+
+    names = set(schema_for(spec).names)
+    for name in settings.objectives:
+        if name not in names:
+            raise ConfigError(
+                f"no column '{name}' in this sweep's result (its models have no such element)",
+                source=spec.source,
+                key="optimise.objectives",
+            )
+    return settings
+
+
+# -- designs on the cluster ------------------------------------------------------------------------
+
+
+def design_cases(spec: SweepSpec, values: dict[str, Any], first_case_id: int) -> list[Case]:
+    """One design on every condition and road realisation of ``spec``, as ``sweep run`` builds its
+    cases (:meth:`SweepSpec.iter_cases`: conditions in order, realisations innermost).
+
+    Args:
+        spec: the sweep file.
+        values: a value for every design axis (axis key -> value).
+        first_case_id: the first case's number; the others follow it.
+
+    Returns:
+        ``len(spec.conditions) * spec.realisations`` cases.
+    """
+    ordered = {k: values[k] for k in spec.axis_keys}
+    cases = []
+    case_id = first_case_id
+    for c, cond in enumerate(spec.conditions):
+        at = {**ordered, **spec.condition_values(c)}
+        scn = spec.scenario_for(ordered, 0)
+        scn = replace(
+            scn,
+            road=cond.road,
+            speed_m_s=cond.speed_m_s if cond.speed_m_s is not None else scn.speed_m_s,
+        )
+        for r in range(spec.realisations):
+            cases.append(
+                Case(
+                    case_id,
+                    {**at, "condition": c, "weight": cond.weight, "realisation": r},
+                    replace(scn, road_seed=spec.base.road_seed + r),
+                )
+            )
+            case_id += 1
+    return cases
+
+
+def cases_per_design(spec: SweepSpec) -> int:
+    return len(spec.conditions) * spec.realisations
+
+
+def aggregate_rows(
+    spec: SweepSpec, rows: list[dict[str, Any]], schema: Any, columns: Sequence[str]
+) -> dict[str, float]:
+    """The aggregate over the conditions of ``columns`` for the rows of one design, by the code of
+    ``sweep report`` (:func:`ride_sim.sweep.report.designs_of`, the file's ``aggregate``); NaN for
+    every column when the design has no ok case in some condition."""
+    import pyarrow as pa
+
+    from ride_sim.sweep.report import METRICS, designs_of
+
+    table = pa.Table.from_pylist(rows, schema=schema)
+    d = designs_of(table, spec, extra=[c for c in columns if c not in METRICS])
+    if d.n != 1:
+        return {c: math.nan for c in columns}
+    return {c: float(d.metrics[c][0]) for c in columns}
+
+
+class DesignRunner:
+    """Runs the cases of designs on a Dask client (one task per design and condition) or in this
+    process; the rows come back in case order whatever order the tasks finish in."""
+
+    def __init__(self, spec: SweepSpec, client: Any | None = None):
+        self.spec, self.client = spec, client
+
+    def run(self, designs: Sequence[tuple[dict[str, Any], int]]) -> list[list[dict[str, Any]]]:
+        """Rows of each design (``(values, first_case_id)``), in the order given."""
+        from ride_sim.sweep.evaluate import run_chunk
+
+        per = self.spec.realisations
+        chunked = []
+        for values, first in designs:
+            cases = design_cases(self.spec, values, first)
+            chunked.append([cases[i : i + per] for i in range(0, len(cases), per)])
+        if self.client is None:
+            return [[row for chunk in chunks for row in run_chunk(chunk)] for chunks in chunked]
+        futures = [
+            [self.client.submit(run_chunk, chunk, pure=False) for chunk in chunks]
+            for chunks in chunked
+        ]
+        try:
+            done = [
+                [row for fut in futs for row in fut.result(timeout=TASK_TIMEOUT_S)]
+                for futs in futures
+            ]
+        finally:
+            for futs in futures:
+                for fut in futs:
+                    fut.release()
+        return done
+
+
+@contextlib.contextmanager
+def design_runner(
+    spec: SweepSpec, *, scheduler: str | None, n_workers: int | None, serial: bool
+) -> Iterator[tuple[DesignRunner, str]]:
+    """A :class:`DesignRunner` on the sweep's cluster (:func:`ride_sim.sweep.cluster.dask_client`:
+    an existing scheduler, or a LocalCluster), or in this process (``serial``); and where it
+    runs."""
+    if serial:
+        yield DesignRunner(spec), "serial, in process"
+        return
+    from ride_sim.sweep.cluster import dask_client, wait_for_workers
+    from ride_sim.sweep.evaluate import warm_up
+
+    with dask_client(scheduler, n_workers) as connection:
+        wait_for_workers(connection.client, connection.where.removeprefix("scheduler "))
+        connection.client.run(warm_up)
+        yield DesignRunner(spec, connection.client), connection.where
+
+
+# -- the study -------------------------------------------------------------------------------------
+
+
+class TrialStore(ResultStore):
+    """A sweep result with the trial columns (and a sample's, for Sobol: ``extra_fields``) and one
+    more metadata entry (``meta_key``: JSON of ``info``)."""
+
+    def __init__(self, out: Path, spec: SweepSpec, extra_fields: Sequence[Any], meta_key: str):
+        super().__init__(out, spec)
+        for f in extra_fields:
+            self.schema = self.schema.append(f)
+        self.meta_key = meta_key
+        self.info: dict[str, Any] = {}
+
+    def metadata(self) -> dict[bytes, bytes]:
+        meta = super().metadata()
+        meta[self.meta_key.encode()] = json.dumps(self.info, sort_keys=True, default=str).encode()
+        return meta
+
+
+def trial_fields() -> list[Any]:
+    import pyarrow as pa
+
+    return [
+        pa.field("trial", pa.int64()),
+        pa.field("trial_state", pa.string()),
+        pa.field("trial_feasible", pa.bool_()),
+    ]
+
+
+def search_space(spec: SweepSpec) -> dict[str, Any]:
+    """Optuna distributions of the design axes: a range continuous (log with ``scale: log``), a list
+    categorical. ConfigError when the file has no design axis."""
+    from optuna.distributions import CategoricalDistribution, FloatDistribution
+
+    if not spec.axes:
+        raise ConfigError("no design axes: nothing to optimise", source=spec.source, key="axes")
+    space: dict[str, Any] = {}
+    for a in spec.axes:
+        if a.is_range:
+            space[a.key] = FloatDistribution(float(a.low), float(a.high), log=a.scale == "log")
+        else:
+            space[a.key] = CategoricalDistribution(list(a.values))
+    return space
+
+
+@dataclass
+class OptimiseSummary:
+    """What one ``sweep optimise`` did."""
+
+    trials: int = 0
+    states: dict[str, int] = field(default_factory=dict)
+    feasible: int = 0
+    repeats: int = 0
+    best: list[dict[str, Any]] = field(default_factory=list)  # feasible Pareto-optimal trials
+    where: str = ""
+    wall_s: float = 0.0
+    rows: int = 0
+
+
+def _sampler(settings: OptimiseSettings) -> Any:
+    """TPE (multivariate; it reads the trials' constraints) or random search, seeded."""
+    import warnings
+
+    import optuna
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        if settings.sampler == "random":
+            return optuna.samplers.RandomSampler(seed=settings.seed)
+        return optuna.samplers.TPESampler(seed=settings.seed, multivariate=True)
+
+
+def run_optimise(spec: SweepSpec, out: Path, settings: OptimiseSettings, *,
+                 scheduler: str | None = None, n_workers: int | None = None,
+                 serial: bool = False, overwrite: bool = False,
+                 stream: TextIO | None = sys.stderr,
+                 on_batch: Callable[[int], None] | None = None) -> OptimiseSummary:
+    """Run the study (see the module docstring) and write its trials' rows to ``out``.
+
+    Args:
+        spec: the checked sweep file (:func:`ride_sim.sweep.check.load_sweep`).
+        out: the result file (``.parquet``); written once the study is done (an interrupted
+            or failed study writes nothing).
+        settings: :func:`settings_for`.
+        scheduler: an existing Dask scheduler (``tcp://HOST:PORT``), else a LocalCluster.
+        n_workers: the LocalCluster's worker processes (default one per core).
+        serial: no Dask: every case in this process (the same trials).
+        overwrite: replace an existing ``out``.
+        stream: progress lines (None: quiet).
+        on_batch: called with the trials done after each batch (tests).
+
+    Returns:
+        The summary: trial states, feasible trials, the best trials.
+
+    Raises:
+        ConfigError: ``out`` exists without ``overwrite``; a file without design axes.
+    """
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    store = TrialStore(out, spec, trial_fields(), "ride_sim.optimise")
+    if store.has_state() and not overwrite:
+        raise ConfigError(f"'{out}' exists (use --overwrite to replace it)", key="--out")
+    study = _Study(spec, settings, store)
+    summary = study.summary
+    t0 = time.perf_counter()
+    store.clear()
+    try:
+        with design_runner(spec, scheduler=scheduler, n_workers=n_workers,
+                           serial=serial) as (runner, where):
+            summary.where = where
+            _say(stream, f"ride-sim: optimise '{spec.name}': {settings.trials} trial(s) of "
+                         f"{study.per} case(s), {len(settings.objectives)} objective(s), "
+                         f"{len(study.limits)} constraint(s), batches of {settings.batch}; {where}")
+            while summary.trials < settings.trials:
+                study.batch(runner, min(settings.batch, settings.trials - summary.trials))
+                _say(stream, f"ride-sim: optimise: {summary.trials}/{settings.trials} trials")
+                if on_batch is not None:
+                    on_batch(summary.trials)
+        summary.best = best_trials(study.study, settings, spec)
+        store.info = {"settings": asdict(settings),
+                      "directions": ["minimize"] * len(settings.objectives),
+                      "constraints": dict(study.limits), "cases_per_trial": study.per,
+                      "states": summary.states, "feasible": summary.feasible,
+                      "best": summary.best, "optuna": optuna.__version__, "where": where}
+        store.run_info = {"mode": "optimise", "where": where,
+                          "wall_s": round(time.perf_counter() - t0, 3)}
+        summary.rows = store.finalise(keep_old=False)
+    except BaseException:
+        store.clear()  # nothing of a study that did not finish
+        raise
+    summary.wall_s = time.perf_counter() - t0
+    return summary
+
+
+def _say(stream: TextIO | None, text: str) -> None:
+    if stream is not None:
+        stream.write(text + "\n")
+        stream.flush()
+
+
+class _Study:
+    """The Optuna study of one ``sweep optimise``: asks a batch, runs it, tells it in order."""
+
+    def __init__(self, spec: SweepSpec, settings: OptimiseSettings, store: TrialStore):
+        import optuna
+
+        self.spec, self.settings, self.store = spec, settings, store
+        self.space = search_space(spec)
+        self.limits = dict(spec.limits)
+        self.columns = list(dict.fromkeys([*settings.objectives, *self.limits]))
+        self.study = optuna.create_study(directions=["minimize"] * len(settings.objectives),
+                                         sampler=_sampler(settings), study_name=spec.name)
+        self.per = cases_per_design(spec)
+        self.summary = OptimiseSummary()
+        # design -> (its first trial, its rows, objective values (None: failed), limit margins)
+        self.seen: dict[tuple, tuple[int, list, list[float] | None, dict[str, float]]] = {}
+
+    def _key(self, trial: Any) -> tuple:
+        return tuple(trial.params[k] for k in self.spec.axis_keys)
+
+    def batch(self, runner: DesignRunner, n: int) -> None:
+        """Ask ``n`` trials, run the designs not run before, tell every trial in trial order."""
+        asked = [self.study.ask(self.space) for _ in range(n)]
+        new: dict[tuple, Any] = {}
+        for trial in asked:
+            if self._key(trial) not in self.seen:
+                new.setdefault(self._key(trial), trial)
+        results = runner.run([({k: t.params[k] for k in self.spec.axis_keys}, t.number * self.per)
+                              for t in new.values()])
+        fresh = dict(zip(new, results))
+        for trial in asked:
+            self._tell(trial, fresh.pop(self._key(trial), None))
+        self.summary.trials += n
+
+    def _tell(self, trial: Any, rows: list[dict[str, Any]] | None) -> None:
+        """Tell ``trial`` its objectives and constraints (``rows``: its cases; None: a repeat of
+        an earlier trial's design) and write its rows."""
+        import optuna
+
+        key = self._key(trial)
+        if rows is not None:
+            agg = aggregate_rows(self.spec, rows, self.store.schema, self.columns)
+            values: list[float] | None = [agg[o] for o in self.settings.objectives]
+            margins = {k: agg[k] - v for k, v in self.limits.items()}  # feasible: all <= 0
+            if not all(math.isfinite(v) for v in [*values, *margins.values()]):
+                values = None
+            self.seen[key] = (trial.number, rows, values, margins)
+            out_rows = rows
+        else:  # told the earlier values; its rows are copies, status `repeat`
+            first, rows, values, margins = self.seen[key]
+            self.summary.repeats += 1
+            out_rows = [{**r, "case_id": trial.number * self.per + i, "status": "repeat",
+                         "message": f"the design of trial {first}"} for i, r in enumerate(rows)]
+        feasible = values is not None and all(m <= 0 for m in margins.values())
+        if values is not None:
+            for k, m in margins.items():  # Optuna's constraints: TPE and best_trials read them
+                trial.set_constraint(k, m)
+            self.study.tell(trial, values)
+            state = "COMPLETE"
+        else:
+            self.study.tell(trial, state=optuna.trial.TrialState.FAIL)
+            state = "FAIL"
+        self.summary.states[state] = self.summary.states.get(state, 0) + 1
+        self.summary.feasible += feasible
+        self.store.write_part([{**r, "trial": trial.number, "trial_state": state,
+                                "trial_feasible": feasible} for r in out_rows])
+
+
+def best_trials(study: Any, settings: OptimiseSettings, spec: SweepSpec) -> list[dict[str, Any]]:
+    """The feasible Pareto-optimal trials (one objective: the best feasible one and its ties), in
+    trial order, each design once (its first trial: later ones are its repeats):
+    ``{"trial", "params", "values"}`` each. Optuna's ``best_trials`` leaves infeasible trials out."""
+    out, designs = [], set()
+    for t in sorted(study.best_trials, key=lambda t: t.number):
+        params = {k: t.params[k] for k in spec.axis_keys}
+        if tuple(params.values()) in designs:
+            continue
+        designs.add(tuple(params.values()))
+        out.append({"trial": t.number, "params": params,
+                    "values": dict(zip(settings.objectives, t.values))})
+    return out

@@ -1,0 +1,277 @@
+"""sweep optimise: Optuna trials over a sweep file's design axes, recorded as a sweep result."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from ride_sim.cli import main
+from ride_sim.sweep import load_sweep
+from ride_sim.sweep.report import load_designs, pareto_mask, within_limits
+from ride_sim.sweep.results import read_metadata
+
+#: 1 s at 500 Hz of the 2-DOF quarter car, passive: a case costs milliseconds.
+BASE = (
+    "base: {model: quarter_car_2dof, road: iso8608_C, controller: passive, duration_s: 1.0, "
+    "rate_hz: 500, "
+    "settle_s: 0.2}"
+)
+SPEC = f"""
+name: opt
+{BASE}
+conditions: {{road: {{C: 0.75, D: 0.25}}, realisations: 2}}
+sampling: {{method: lhs, samples: 4}}
+axes:
+  links.suspension.damping_n_s_m: {{min: 200, max: 4000, scale: log}}
+  links.suspension.stiffness_n_m: {{min: 10000, max: 40000}}
+  bodies.body.mass_kg: [300, 450]
+"""
+TIMING = ("road_s", "loop_s", "metrics_s")
+
+
+def write(tmp_path: Path, text: str, name: str = "opt.yaml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def rows_of(path: Path) -> list[dict]:
+    return [
+        {k: v for k, v in r.items() if k not in TIMING} for r in pq.read_table(path).to_pylist()
+    ]
+
+
+def optimise(spec: Path, out: Path, *extra: str) -> int:
+    return main(["sweep", "optimise", str(spec), "--out", str(out), "--quiet", *extra])
+
+
+def test_trials_are_rows_of_a_sweep_result_with_the_reports_aggregate_as_objective(
+    tmp_path, capsys
+):
+    spec = write(tmp_path, SPEC + "optimise: {trials: 6, seed: 1, batch: 3}\n")
+    out = tmp_path / "o.parquet"
+    assert optimise(spec, out, "--serial") == 0
+    printed = capsys.readouterr().out
+    rows = rows_of(out)
+    per = 2 * 2  # conditions x realisations
+    assert len(rows) == 6 * per
+    assert [r["case_id"] for r in rows] == list(range(6 * per))
+    assert [r["trial"] for r in rows] == [i // per for i in range(6 * per)]
+    assert {r["trial_state"] for r in rows} == {"COMPLETE"} and {r["status"] for r in rows} == {
+        "ok"
+    }
+    # every trial is one design in range, on every condition and realisation of the file
+    for t in range(6):
+        mine = [r for r in rows if r["trial"] == t]
+        assert (
+            len({(r["links.suspension.damping_n_s_m"], r["bodies.body.mass_kg"]) for r in mine})
+            == 1
+        )
+        assert sorted((r["condition"], r["realisation"]) for r in mine) == [
+            (0, 0),
+            (0, 1),
+            (1, 0),
+            (1, 1),
+        ]
+        assert 200 <= mine[0]["links.suspension.damping_n_s_m"] <= 4000
+        assert 10000 <= mine[0]["links.suspension.stiffness_n_m"] <= 40000
+        assert mine[0]["bodies.body.mass_kg"] in (300.0, 450.0)
+    # the objective: the weighted mean over the conditions of the realisations' mean, by hand
+    meta = json.loads(read_metadata(out)["ride_sim.optimise"])
+    by_trial = {}
+    for t in range(6):
+        mine = [r for r in rows if r["trial"] == t]
+        means = [np.mean([r["head_a_w_m_s2"] for r in mine if r["condition"] == c]) for c in (0, 1)]
+        by_trial[t] = 0.75 * means[0] + 0.25 * means[1]
+    best = min(by_trial, key=by_trial.get)
+    assert [b["trial"] for b in meta["best"]] == [best]
+    assert meta["best"][0]["values"]["head_a_w_m_s2"] == pytest.approx(by_trial[best], rel=1e-12)
+    assert f"| {best} |" in printed
+    # sweep report's and best's reading of the same file: one design per trial, the same aggregate
+    _, _, axes, _, d = load_designs(out)
+    assert d.n == 6
+    for i in range(d.n):
+        t = rows[d.case_ids[i][0]]["trial"]
+        assert d.metrics["head_a_w_m_s2"][i] == pytest.approx(by_trial[t], rel=1e-12)
+    assert main(["sweep", "best", str(out), "--count", "2"]) == 0
+    assert (
+        main(["sweep", "report", str(out), "--out", str(tmp_path / "rep"), "--envelope", "0"]) == 0
+    )
+    assert "6 designs" in capsys.readouterr().out
+
+
+def test_the_same_seed_gives_the_same_trials_serially_and_on_the_cluster(tmp_path):
+    spec = write(tmp_path, SPEC + "optimise: {trials: 5, batch: 2}\n")
+    a, b, c, d = (tmp_path / f"{x}.parquet" for x in "abcd")
+    assert optimise(spec, a, "--serial", "--seed", "4") == 0
+    assert optimise(spec, b, "--serial", "--seed", "4") == 0
+    assert (
+        optimise(spec, c, "--workers", "2", "--seed", "4") == 0
+    )  # a LocalCluster: the same trials
+    assert optimise(spec, d, "--serial", "--seed", "5") == 0
+    assert rows_of(a) == rows_of(b) == rows_of(c)
+    assert [r["links.suspension.damping_n_s_m"] for r in rows_of(a)] != [
+        r["links.suspension.damping_n_s_m"] for r in rows_of(d)
+    ]
+    assert json.loads(read_metadata(c)["ride_sim.optimise"])["where"].startswith(
+        "LocalCluster, 2 worker"
+    )
+
+
+def test_limits_are_constraints_and_infeasible_trials_are_known(tmp_path):
+    # a limit the softest suspensions break: the best trial is the best feasible one, not the best
+    text = (
+        SPEC.replace("  bodies.body.mass_kg: [300, 450]\n", "")
+        + "limits: {suspension_travel_peak_m: 0.034}\n"
+    )
+    spec = write(tmp_path, text + "optimise: {trials: 12, seed: 2, sampler: random}\n")
+    out = tmp_path / "o.parquet"
+    assert optimise(spec, out, "--serial") == 0
+    rows = rows_of(out)
+    meta = json.loads(read_metadata(out)["ride_sim.optimise"])
+    _, _, _, limits, d = load_designs(out)
+    fit = within_limits(d, limits)
+    assert 0 < fit.sum() < d.n, "the limit should separate the trials"
+    trial_of = [rows[ids[0]]["trial"] for ids in d.case_ids]
+    feasible = {r["trial"]: r["trial_feasible"] for r in rows}
+    assert [feasible[t] for t in trial_of] == list(fit)  # the same verdict as the report's limits
+    head = d.metrics["head_a_w_m_s2"]
+    best_feasible = trial_of[int(np.argmin(np.where(fit, head, np.inf)))]
+    assert [b["trial"] for b in meta["best"]] == [best_feasible]
+    assert meta["constraints"] == {"suspension_travel_peak_m": 0.034}
+    assert not fit[int(np.argmin(head))], "the best unconstrained trial should break the limit"
+
+
+def test_several_objectives_make_a_pareto_front_of_feasible_trials(tmp_path, capsys):
+    text = SPEC + (
+        "limits: {suspension_travel_peak_m: 0.036}\n"
+        "optimise: {objectives: [head_a_w_m_s2, tyre_load_ratio_rms], trials: 10, seed: 0}\n"
+    )
+    out = tmp_path / "o.parquet"
+    assert optimise(write(tmp_path, text), out, "--serial") == 0
+    assert "feasible Pareto-optimal trials" in capsys.readouterr().out
+    meta = json.loads(read_metadata(out)["ride_sim.optimise"])
+    _, _, _, limits, d = load_designs(out)
+    rows = rows_of(out)
+    fit = within_limits(d, limits)
+    points = np.column_stack([d.metrics["head_a_w_m_s2"], d.metrics["tyre_load_ratio_rms"]])[fit]
+    trials = np.array([rows[ids[0]]["trial"] for ids in d.case_ids])[fit]
+    expected = sorted(int(t) for t in trials[pareto_mask(points)])
+    assert [b["trial"] for b in meta["best"]] == expected and expected
+    assert meta["directions"] == ["minimize", "minimize"]
+
+
+def test_a_repeated_design_is_told_again_not_run_again(tmp_path):
+    # two categorical values, six trials: designs repeat; the report still sees two designs
+    text = (
+        f"name: rep\n{BASE}\nconditions: {{road: [C], realisations: 2}}\naxes:\n"
+        "  links.suspension.damping_n_s_m: [500, 1500]\noptimise: {trials: 6, seed: 0, batch: 2}\n"
+    )
+    out = tmp_path / "o.parquet"
+    assert optimise(write(tmp_path, text), out, "--serial") == 0
+    rows = rows_of(out)
+    repeats = [r for r in rows if r["status"] == "repeat"]
+    assert len(rows) == 12 and len(repeats) >= 8  # at most two trials ran cases
+    key = ("links.suspension.damping_n_s_m", "realisation")
+    first = {tuple(r[k] for k in key): r for r in rows if r["status"] == "ok"}
+    for r in repeats:
+        assert r["head_a_w_m_s2"] == first[tuple(r[k] for k in key)]["head_a_w_m_s2"]
+        assert r["message"].startswith("the design of trial ")
+    _, _, _, _, d = load_designs(out)
+    assert d.n == 2 and list(d.counts.ravel()) == [2, 2]
+    # the best trial once, the first with that design (its repeats tie with it)
+    best = json.loads(read_metadata(out)["ride_sim.optimise"])["best"]
+    assert len(best) == 1 and rows[best[0]["trial"] * 2]["status"] == "ok"
+
+
+@pytest.mark.parametrize(
+    "text, extra, words",
+    [
+        (SPEC, ["--trials", "0"], "--trials: must be >= 1, got 0"),
+        (SPEC + "optimise: {trials: 0}\n", [], "optimise.trials: must be >= 1"),
+        (
+            SPEC + "optimise: {objectives: [comfort]}\n",
+            [],
+            "optimise.objectives: unknown objective 'comfort'",
+        ),
+        (
+            SPEC + "optimise: {objectives: [link.seat.travel_peak_m]}\n",
+            [],
+            "no column 'link.seat.travel_peak_m'",
+        ),
+        (SPEC + "optimise: {objectives: []}\n", [], "optimise.objectives: expected a metric name"),
+        (SPEC + "optimise: {sampler: cmaes}\n", [], "optimise.sampler: unknown value 'cmaes'"),
+        (SPEC + "optimise: {trails: 3}\n", [], "optimise.trails: unknown key"),
+        (SPEC, ["--seed", "-1"], "--seed"),
+        (SPEC, ["--serial", "--workers", "2"], "--serial"),
+        (f"name: none\n{BASE}\nconditions: {{road: [C, D]}}\n", [], "no design axes"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2_and_nothing_written(text, extra, words, tmp_path, capsys):
+    out = tmp_path / "o.parquet"
+    assert optimise(write(tmp_path, text), out, *extra) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and words in err, err
+    assert list(tmp_path.iterdir()) == [tmp_path / "opt.yaml"]
+
+
+def test_an_existing_result_is_kept_without_overwrite(tmp_path, capsys):
+    spec = write(tmp_path, SPEC + "optimise: {trials: 2}\n")
+    out = tmp_path / "o.parquet"
+    out.write_text("keep")
+    assert optimise(spec, out, "--serial") == 2
+    assert "exists" in capsys.readouterr().err and out.read_text() == "keep"
+    assert optimise(spec, out, "--serial", "--overwrite") == 0 and len(rows_of(out)) == 8
+
+
+def test_sweep_check_checks_the_optimise_section_and_its_digest_ignores_it(tmp_path, capsys):
+    plain = load_sweep(write(tmp_path, SPEC, "a.yaml"))
+    withopt = load_sweep(
+        write(tmp_path, SPEC + "optimise: {trials: 7, objectives: tyre_load_ratio_rms}\n", "b.yaml")
+    )
+    assert plain.optimise is None and withopt.optimise.trials == 7
+    assert withopt.optimise.objectives == ("tyre_load_ratio_rms",)
+    assert plain.digest == withopt.digest  # the cases of the file are the same
+    assert (
+        main(["sweep", "check", str(write(tmp_path, SPEC + "optimise: {batch: 0}\n", "c.yaml"))])
+        == 2
+    )
+    assert "optimise.batch: must be >= 1" in capsys.readouterr().err
+
+
+@pytest.mark.ros
+def test_verify_reruns_the_best_trial_through_the_cosimulation(tmp_path, capsys):
+    text = (
+        "name: vopt\nbase: {model: quarter_car_2dof, road: iso8608_C, controller: skyhook, "
+        "duration_s: 0.5, "
+        "rate_hz: 500, speed_m_s: 20, settle_s: 0.2}\nconditions: {road: [D, C], realisations: 1}\n"
+        "axes:\n  controller.damping_n_s_m: {min: 500, max: 4000, count: 2}\n"
+        "optimise: {trials: 3, seed: 0}\n"
+    )
+    out = tmp_path / "o.parquet"
+    assert optimise(write(tmp_path, text), out, "--serial") == 0
+    best = json.loads(read_metadata(out)["ride_sim.optimise"])["best"][0]["trial"]
+    capsys.readouterr()
+    assert (
+        main(
+            [
+                "sweep",
+                "report",
+                str(out),
+                "--out",
+                str(tmp_path / "rep"),
+                "--envelope",
+                "0",
+                "--verify",
+                "1",
+            ]
+        )
+        == 0
+    )
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("verify case")]
+    assert len(lines) == 1 and ": equal," in lines[0], lines
+    assert int(lines[0].split()[2].rstrip(":")) == best * 2  # the best trial's first case
