@@ -7,7 +7,11 @@
 - :mod:`ride_sim.sweep.results`: the Parquet result, written incrementally and keyed by case;
 - :mod:`ride_sim.sweep.runner`: the run on Dask (``distributed.LocalCluster`` or a scheduler);
 - :mod:`ride_sim.sweep.report`: ``ride-sim sweep report`` (Pareto front, axis effects, best designs);
-- the commands ``ride-sim sweep check | run | report`` are in :mod:`ride_sim.cli.sweep`.
+- :mod:`ride_sim.sweep.optimise`: ``ride-sim sweep optimise`` (Optuna ask-and-tell on the cluster);
+- :mod:`ride_sim.sweep.sobol`: ``ride-sim sweep sobol`` (SALib's Sobol indices of the range axes);
+- :mod:`ride_sim.sweep.export`: ``ride-sim sweep export`` (an xarray Dataset, netCDF);
+- the commands ``ride-sim sweep check | run | report | best | optimise | sobol | export`` are in
+  :mod:`ride_sim.cli.sweep`.
 
 The format is documented in ``docs/SWEEPS.md``.
 """

@@ -170,7 +170,7 @@ def _figure(rows: list[dict[str, Any]], axes: Sequence[str], out: Path, title: s
             )
         ax.set_xticks(x)
         ax.set_xticklabels(
-            [a.split(".")[-1] if len(a) > 18 else a for a in axes],
+            [a if len(a) <= 26 else ".".join(a.split(".")[-2:]) for a in axes],
             rotation=30,
             ha="right",
             fontsize=7,
