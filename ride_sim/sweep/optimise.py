@@ -264,7 +264,12 @@ def design_runner(
 
 class TrialStore(ResultStore):
     """A sweep result with the trial columns (and a sample's, for Sobol: ``extra_fields``) and one
-    more metadata entry (``meta_key``: JSON of ``info``)."""
+    more metadata entry (``meta_key``: JSON of ``info``).
+
+    Its ``ride_sim.sweep_digest`` is not the sweep file's: its case ids number trials (or
+    samples), not the file's cases, so ``sweep run --resume`` refuses it as another sweep's
+    result rather than taking its rows for the file's cases of the same numbers.
+    """
 
     def __init__(self, out: Path, spec: SweepSpec, extra_fields: Sequence[Any], meta_key: str):
         super().__init__(out, spec)
@@ -276,7 +281,14 @@ class TrialStore(ResultStore):
     def metadata(self) -> dict[bytes, bytes]:
         meta = super().metadata()
         meta[self.meta_key.encode()] = json.dumps(self.info, sort_keys=True, default=str).encode()
+        meta[b"ride_sim.sweep_digest"] = self.digest().encode()
         return meta
+
+    def digest(self) -> str:
+        """SHA-256 of the sweep file's digest and ``meta_key``."""
+        import hashlib
+
+        return hashlib.sha256(f"{self.spec.digest}:{self.meta_key}".encode()).hexdigest()
 
 
 def trial_fields() -> list[Any]:

@@ -98,6 +98,12 @@ def test_trials_are_rows_of_a_sweep_result_with_the_reports_aggregate_as_objecti
         t = rows[d.case_ids[i][0]]["trial"]
         assert d.metrics["head_a_w_m_s2"][i] == pytest.approx(by_trial[t], rel=1e-12)
     assert main(["sweep", "best", str(out), "--count", "2"]) == 0
+    # its case ids number trials, not the file's cases: `sweep run --resume` does not complete it
+    before = out.read_bytes()
+    capsys.readouterr()
+    assert main(["sweep", "run", str(spec), "--out", str(out), "--resume", "--serial", "-q"]) == 2
+    assert "holds the results of another sweep" in capsys.readouterr().err
+    assert out.read_bytes() == before
     assert (
         main(["sweep", "report", str(out), "--out", str(tmp_path / "rep"), "--envelope", "0"]) == 0
     )
