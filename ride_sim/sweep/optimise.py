@@ -484,7 +484,8 @@ class _Study:
 def best_trials(study: Any, settings: OptimiseSettings, spec: SweepSpec) -> list[dict[str, Any]]:
     """The feasible Pareto-optimal trials (one objective: the best feasible one and its ties), in
     trial order, each design once (its first trial: later ones are its repeats):
-    ``{"trial", "params", "values"}`` each. Optuna's ``best_trials`` leaves infeasible trials out."""
+    ``{"trial", "params", "values"}`` each (Optuna's ``best_trials`` leaves infeasible trials
+    out)."""
     out, designs = [], set()
     for t in sorted(study.best_trials, key=lambda t: t.number):
         params = {k: t.params[k] for k in spec.axis_keys}

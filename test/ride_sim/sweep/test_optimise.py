@@ -194,6 +194,28 @@ def test_a_repeated_design_is_told_again_not_run_again(tmp_path):
     assert len(best) == 1 and rows[best[0]["trial"] * 2]["status"] == "ok"
 
 
+def test_a_design_with_no_ok_case_is_a_failed_trial_never_the_best(tmp_path):
+    # each value alone is stable on the base; skyhook 60 kN s/m on a 100 kg body is not
+    # (test_sweep's UNSTABLE_COMBINATION): that trial's cases are `unstable`, the trial FAIL
+    text = ("name: fail\nbase: {model: quarter_car_2dof, road: iso8608_C, controller: skyhook, "
+            "duration_s: 1.0, rate_hz: 500, settle_s: 0.2}\nconditions: {road: [C], realisations: 2}\n"
+            "axes:\n  controller.damping_n_s_m: [1000, 60000]\n  bodies.body.mass_kg: [375, 100]\n"
+            "optimise: {trials: 8, seed: 1, sampler: random}\n")
+    out = tmp_path / "o.parquet"
+    assert optimise(write(tmp_path, text), out, "--serial") == 0
+    rows = rows_of(out)
+    unstable = {(r["controller.damping_n_s_m"], r["bodies.body.mass_kg"]) for r in rows
+                if r["status"] == "unstable"}
+    assert unstable == {(60000.0, 100.0)}, "the random trials should reach the unstable design"
+    for r in rows:
+        design = (r["controller.damping_n_s_m"], r["bodies.body.mass_kg"])
+        assert (r["trial_state"] == "FAIL") == (design in unstable)
+        assert r["trial_feasible"] == (design not in unstable)
+    meta = json.loads(read_metadata(out)["ride_sim.optimise"])
+    assert meta["states"]["FAIL"] >= 1 and meta["best"]
+    assert all(tuple(b["params"].values()) not in unstable for b in meta["best"])
+
+
 @pytest.mark.parametrize(
     "text, extra, words",
     [
