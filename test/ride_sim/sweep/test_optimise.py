@@ -198,7 +198,8 @@ def test_a_design_with_no_ok_case_is_a_failed_trial_never_the_best(tmp_path):
     # each value alone is stable on the base; skyhook 60 kN s/m on a 100 kg body is not
     # (test_sweep's UNSTABLE_COMBINATION): that trial's cases are `unstable`, the trial FAIL
     text = ("name: fail\nbase: {model: quarter_car_2dof, road: iso8608_C, controller: skyhook, "
-            "duration_s: 1.0, rate_hz: 500, settle_s: 0.2}\nconditions: {road: [C], realisations: 2}\n"
+            "duration_s: 1.0, rate_hz: 500, settle_s: 0.2}\n"
+            "conditions: {road: [C], realisations: 2}\n"
             "axes:\n  controller.damping_n_s_m: [1000, 60000]\n  bodies.body.mass_kg: [375, 100]\n"
             "optimise: {trials: 8, seed: 1, sampler: random}\n")
     out = tmp_path / "o.parquet"
