@@ -133,6 +133,26 @@ def test_sweep_through_the_scheduler_equals_the_serial_run(cluster, sweep, seria
     assert '"threads": 2' in pq.read_schema(dist).metadata[b"ride_sim.run"].decode()  # both workers
 
 
+
+def test_optimise_and_sobol_through_the_scheduler_equal_their_serial_runs(cluster, tmp_path):
+    """sweep optimise and sweep sobol on the user's cluster: the same trials and designs."""
+    spec = tmp_path / "o.yaml"
+    spec.write_text("name: o\nbase: {model: quarter_car_2dof, road: iso8608_C, "
+                    "controller: skyhook, duration_s: 1.0, rate_hz: 500, settle_s: 0.2}\n"
+                    "conditions: {road: [C, D], realisations: 2}\naxes:\n"
+                    "  controller.damping_n_s_m: {min: 500, max: 4000, count: 2}\n"
+                    "optimise: {trials: 4, batch: 2}\n")
+    # 4 trials, and 2 x (1 axis + 2) Saltelli designs, each of 2 conditions x 2 realisations
+    for cmd, name, extra, n in (("optimise", "o.parquet", [], 16),
+                                ("sobol", "s", ["--samples", "2"], 24)):
+        serial, dist = tmp_path / f"serial-{name}", tmp_path / f"dist-{name}"
+        assert main(["sweep", cmd, str(spec), "--out", str(serial), "--serial", "-q", *extra]) == 0
+        assert main(["sweep", cmd, str(spec), "--out", str(dist), "--scheduler", cluster.address,
+                     "-q", *extra]) == 0
+        if cmd == "sobol":
+            serial, dist = serial / "cases.parquet", dist / "cases.parquet"
+        assert rows(dist) == rows(serial) and len(rows(serial)) == n
+
 def test_a_worker_killed_mid_sweep_every_case_exactly_once(cluster, sweep, serial_rows, tmp_path):
     spec = load_sweep(sweep)
     victim = cluster.workers[0]
