@@ -86,14 +86,14 @@ def test_token_and_source_lock():
     road(loop, 0)
     loop.step(0.0)
     assert not loop.on_command(0, ["suspension"], [1.0], 0.0, token="old-run", source="A")
-    assert loop.source is None  # a rejected command does not take the lock
+    assert loop.commands.source is None  # a rejected command does not take the lock
     assert loop.on_command(0, ["suspension"], [1.0], 0.0, token="abc", source="A")
-    assert loop.source == "A"
+    assert loop.commands.source == "A"
     assert not loop.on_command(0, ["suspension"], [2.0], 0.0, token="abc", source="B")
     assert loop.counters.rejected_by_reason == {"token": 1, "source": 1}
     assert loop.release_source() == "A"
     assert loop.on_command(0, ["suspension"], [3.0], 0.0, token="abc", source="B")
-    assert loop.source == "B"
+    assert loop.commands.source == "B"
 
 
 def test_a_passive_run_takes_no_commands_and_never_waits():
@@ -175,7 +175,7 @@ def test_lockstep_goes_on_with_the_last_road_sample_when_the_road_is_lost():
     assert loop.lockstep_ready(0.9)  # the road is lost: hold the last sample
     loop.step(0.9)
     assert loop.counters.road_held_steps == 1
-    assert loop._u[0] == 0.01
+    assert loop.inputs[0] == 0.01
     assert [f.kind for f in loop.counters.faults] == ["road_missing"]
 
 
@@ -256,7 +256,7 @@ def test_a_wait_for_one_peer_never_counts_against_the_other():
     assert not loop.lockstep_ready(9.0)  # waits for the command answering step 1 ...
     assert loop.lockstep_ready(14.1)  # ... for 5 s, then fail-safe
     loop.step(14.1)
-    assert loop.watchdog_tripped and not loop.road_missing
+    assert loop.watchdog_tripped and not loop.roads.missing
     assert not loop.lockstep_ready(14.1)  # road sample 3 is not there: the road was idle, not lost
     road(loop, 3)
     assert loop.lockstep_ready(14.2)
@@ -281,10 +281,10 @@ def test_road_samples_of_a_node_that_is_not_the_road_never_become_the_road():
     domain) is rejected even before the road source is locked, and the real road is taken after it."""
     _, _, loop = make_loop()
     assert not loop.on_road(0, ["wheel"], [0.35], [0.0], source="early", source_allowed=False, source_name="/old_road")
-    assert loop.road_source is None and loop.counters.road_rejected == 1
+    assert loop.roads.source is None and loop.counters.road_rejected == 1
     assert "/old_road" in loop.counters.faults[0].detail
     assert loop.on_road(0, ["wheel"], [0.01], [0.0], source="road")
-    assert loop.road_source == "road"
+    assert loop.roads.source == "road"
     loop.step(0.0)
     assert loop.inputs[0] == 0.01
 
@@ -305,7 +305,7 @@ def test_a_road_block_is_taken_as_its_samples_one_by_one():
         else:
             taken = sum(loop.on_road(k, ["wheel"], zk, vk, source="road") for k, zk, vk in zip(steps, z, vz))
             taken += loop.on_road(4, ["wheel"], z[0], vz[0], source="rogue")
-        results.append((taken, loop.counters.road_rejected, sorted(loop._road), [loop._road[k][0] for k in sorted(loop._road)]))
+        results.append((taken, loop.counters.road_rejected, sorted(loop.roads.samples), [loop.roads.samples[k][0] for k in sorted(loop.roads.samples)]))
     assert results[0] == results[1]
     assert results[0][:3] == (3, 2, [0, 2, 3])
     _, _, loop = make_loop()

@@ -136,7 +136,7 @@ def nodes():
     # no timeouts here: a lost road or controller would (rightly) make the plant run every
     # remaining step at once; this test is about what single messages do
     plant.loop.started_wall_s = time.perf_counter()
-    plant.loop.road_timeout_s = plant.loop.watchdog_timeout_s = plant.loop.first_command_timeout_s = 1e9
+    plant.loop.roads.timeout_s = plant.loop.commands.watchdog_timeout_s = plant.loop.commands.first_command_timeout_s = 1e9
     controller._ready = True  # no plant subscriber to wait for here
     yield plant, controller
     plant.destroy_node()

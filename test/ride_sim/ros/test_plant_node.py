@@ -35,7 +35,7 @@ def diagnostics_published(node, monkeypatch) -> list:
     publish = runtime.publish
 
     def recording_publish(pub, msg, **kwargs):
-        if pub is node.pub_diag:
+        if pub is node.streams.diag:
             sent.append(msg)
         return publish(pub, msg, **kwargs)
 
@@ -73,19 +73,20 @@ def test_steps_per_s_is_the_rate_after_the_first_answer_and_the_wait_for_it_is_r
 
     loop = plant.loop
     for k in range(loop.n_steps):
-        loop.put_road(k, np.zeros(2 * len(loop.contact_names)))
-    plant.wall_start = time.perf_counter() - 3.0  # started 3 s ago: the first answer waited that long
+        loop.put_road(k, np.zeros(2 * len(loop.roads.contact_names)))
+    plant.summary.wall_start = time.perf_counter() - 3.0  # started 3 s ago: the first answer waited that long
     plant.try_step()  # step 0 needs no command (actuator delay 1)
     encoder = JointStateEncoder(["suspension"], ("effort",), frame_id=plant.token)
     answers = 200
     for k in range(answers):
         plant.on_command(encoder.encode(stamp_ns(k, plant.rate), np.array([10.0])))
     plant.finish()
-    s = plant.summary_
+    s = plant.summary.final
     assert s["steps"] == answers + 1 and s["failsafe_steps"] == 0
     assert 3.0 <= s["first_answer_wait_s"] < 3.5
     assert s["wall_s"] >= s["first_answer_wait_s"] + s["stepping_s"] - 1e-6
-    assert 0 < s["stepping_s"] < 1.0
+    # the stepping time excludes the wait (not a wall-clock bound: the machine may be loaded)
+    assert 0 < s["stepping_s"] <= s["wall_s"] - s["first_answer_wait_s"] + 1e-6
     # (steps_per_s is rounded to 0.1 from the unrounded stepping time, stepping_s to 1 us: equal
     # within those two roundings, not to the last digit; one run in many gave 1922.6 against 1922.7)
     rate = answers / s["stepping_s"]
