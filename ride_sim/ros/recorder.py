@@ -70,7 +70,6 @@ the parameters is one line ``recorder: error: ...`` and exit code 2.
 from __future__ import annotations
 
 import json
-import struct
 import sys
 import time
 from collections.abc import Mapping, Sequence
@@ -86,19 +85,20 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from ride_sim.wire import topics as itf
 from ride_sim.core.parameters import RECORDER
 from ride_sim.bagio import STORAGES, BagWriteError, BagWriter
+from ride_sim.bagio.recording import Recording
 from ride_sim.bagio.layout import RECORDER_STALLS_KEY
 from ride_sim.core.errors import ConfigError, one_line
 from ride_sim.core.parameters import run_parameters
 from ride_sim.ros import params as node_params
 from ride_sim.ros import runtime
+from ride_sim.core.stall_watch import StallWatch
 from ride_sim.ros.qos import LATCHED_QOS, STREAM_QOS, recorder_qos, to_rosbags_qos
+from ride_sim.wire.run_end import RUN_END_STATUS, RUN_END_TOPIC, RunEnd
 
 STAMPS = ("header", "receive")
 STATUS_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
-#: The status the plant publishes on the diagnostics topic when its last step is done.
-RUN_END_STATUS = "ride_sim/plant/summary"
-#: Where run summaries come (ride_sim's diagnostics topic).
-RUN_END_TOPIC = itf.DIAGNOSTICS.name
+__all__ = ["RUN_END_STATUS", "RUN_END_TOPIC", "RecorderNode", "TopicSpec", "default_bag_path", "main",
+           "make_status", "parse_topic_spec", "summary_from_output"]
 #: A recorder that did not run for this long (stopped, starved of CPU) reports it, s: in its
 #: summary, in its log and in the bag's metadata (custom_data STALLS_KEY, JSON), where analyse finds it.
 STALL_REPORT_S = 2.0
@@ -113,8 +113,6 @@ whole topic table, into a new folder ride_sim_YYYY_MM_DD-HH_MM_SS here, until th
 plant's summary is in and every topic holds what was published); SIGINT/SIGTERM also finalise the bag.
 Prints one JSON line at the end ("finalised": whether the bag was closed normally)."""
 
-_STAMP_LE = struct.Struct("<iI")
-_STAMP_BE = struct.Struct(">iI")
 
 
 class TopicSpec(NamedTuple):
@@ -198,13 +196,50 @@ def _matching_qos(infos) -> QoSProfile:
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE)
 
 
+def plan_topics(specs: Sequence[TopicSpec], resolve, mode: str) -> tuple[list[tuple], list[str]]:
+    """The subscriptions to make for ``specs``: (planned, pending).
+
+    Args:
+        specs: The topics to record.
+        resolve: The node's ``resolve_topic_name``.
+        mode: The run's mode (realtime: the per-step topics are read best effort).
+
+    Returns:
+        ``planned``: (name, full message type, message class, QoS) per topic of known type;
+        ``pending``: the names whose type comes from the graph.
+
+    Raises:
+        ConfigError: A topic listed twice, or of an unknown type.
+    """
+    planned, pending = [], []
+    seen: set[str] = set()
+    for spec in specs:
+        name = resolve(spec.name)
+        if name in seen:
+            raise ConfigError(f"topic '{name}' listed twice", source="parameter", key="topics")
+        seen.add(name)
+        if spec.msgtype is None and name in _TABLE:
+            spec = TopicSpec(name, _TABLE[name].msgtype, _TABLE[name].latched)
+        per_step = name in _TABLE and _TABLE[name].per_step
+        if spec.msgtype is None:
+            pending.append(name)
+            continue
+        try:
+            cls = runtime.message_class(spec.msgtype)
+        except ConfigError as exc:
+            raise ConfigError(exc.detail, source="parameter", key="topics") from None
+        planned.append((name, _full_type(spec.msgtype), cls, recorder_qos(mode, latched=spec.latched, per_step=per_step)))
+    return planned, pending
+
+
 class RecorderNode(Node):
     """The recorder (see the module docstring): reads its parameters, creates the bag, subscribes.
 
     Give parameters as a ROS user does (a parameter file, ``-p``) or, in Python, as
     ``parameter_overrides=[Parameter("bag", value="out/run1"), ...]``. ``counts`` /
     :meth:`recorded` tell how many messages were recorded; :meth:`run_complete` whether the run
-    has ended and everything is in; :meth:`close` finalises the bag.
+    has ended and everything is in; :meth:`close` finalises the bag. Its parts: the bag side
+    (:class:`Recording`), the end-of-run rules (:class:`RunEnd`), the stall check (:class:`StallWatch`).
     """
 
     def __init__(self, *, node_name: str = "recorder", context=None,
@@ -212,11 +247,7 @@ class RecorderNode(Node):
         super().__init__(node_name, context=context, parameter_overrides=parameter_overrides,
                          automatically_declare_parameters_from_overrides=False, **node_kwargs)
         self.error: str | None = None
-        self.clamped_stamps = 0
-        self._newest_stamp_ns = 0  # the newest header stamp recorded (where a stall is placed in sim time)
         self.closed = False
-        self._bag: BagWriter | None = None
-        self._counts: dict[str, int] = {}
         self._subs = []
         self._own_timers = []
         p = self._read_parameters()
@@ -227,37 +258,15 @@ class RecorderNode(Node):
         self.executor_kind = p["executor"]
         # Check every topic before the bag folder exists, so a mistake leaves nothing behind.
         specs = [_as_spec(t) for t in p["topics"]] if p["topics"] else default_topics()
-        planned, self._pending = [], []
-        seen: set[str] = set()
-        for spec in specs:
-            name = self.resolve_topic_name(spec.name)
-            if name in seen:
-                raise ConfigError(f"topic '{name}' listed twice", source="parameter", key="topics")
-            seen.add(name)
-            if spec.msgtype is None and name in _TABLE:
-                spec = TopicSpec(name, _TABLE[name].msgtype, _TABLE[name].latched)
-            per_step = name in _TABLE and _TABLE[name].per_step
-            if spec.msgtype is None:
-                self._pending.append(name)
-                continue
-            try:
-                cls = runtime.message_class(spec.msgtype)
-            except ConfigError as exc:
-                raise ConfigError(exc.detail, source="parameter", key="topics") from None
-            planned.append((name, _full_type(spec.msgtype), cls,
-                            recorder_qos(p["mode"], latched=spec.latched, per_step=per_step)))
+        planned, self._pending = plan_topics(specs, self.resolve_topic_name, p["mode"])
         self.bag_path = Path(p["bag"]) if p["bag"] else default_bag_path()
-        self._bag = BagWriter(self.bag_path, p["storage"], overwrite=bool(p["overwrite"]))
         # the end of the run: expected counts from the summaries, and when things happened
-        self._expected: dict[str, int] = {}
-        self._summaries: dict[tuple[str, str], dict[str, int]] = {}  # (node, status name) -> counts
-        self._summaries_from: set[str] = set()  # nodes whose summary is in
-        self._plant_node: str | None = None  # the node that sent the run-end summary
-        self._run_end_at: float | None = None
-        self._plant_gone_at: float | None = None
-        self._last_rx: dict[str, float] = {}
-        self._next_check = 0.0
-        self.short: dict[str, str] = {}
+        self.run_end = RunEnd(self, end_idle_s=p["end_idle_s"], end_timeout_s=p["end_timeout_s"])
+        clock = self.get_clock()
+        self.recording = Recording(BagWriter(self.bag_path, p["storage"], overwrite=bool(p["overwrite"])),
+                                   receive_ns=lambda: clock.now().nanoseconds, on_error=self._stop_on,
+                                   last_rx=self.run_end.last_rx)
+        self._counts = self.recording.counts  # (the recording's: messages recorded per topic)
         try:
             for name, msgtype, cls, qos in planned:
                 self._subscribe(name, msgtype, cls, qos)
@@ -267,16 +276,14 @@ class RecorderNode(Node):
                 self._subs.append(self.create_subscription(
                     DiagnosticArray, RUN_END_TOPIC, self._on_diagnostics, STREAM_QOS))
         except BaseException:
-            self._bag.close()
+            self.recording.bag.close()
             raise
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._status_pub = self.create_publisher(_status_class(), "~/status", LATCHED_QOS)
         self._status_sent: tuple | None = None
         self._own_timers.append(self.create_timer(p["status_period_s"], self._publish_status, clock=steady))
-        #: times it did not run for STALL_REPORT_S or more: {"duration_s", "after_stamp_s"} each
-        self.stalls: list[dict] = []
-        self._alive_at: float | None = None  # set by the first check: a slow start-up is no stall
-        self._stamp_at_check = 0
+        #: times it did not run for STALL_REPORT_S or more
+        self.stall_watch = StallWatch(STALL_REPORT_S)
         self._own_timers.append(self.create_timer(STALL_CHECK_S, self._check_stall, clock=steady))
         if self._inbox is not None:
             self._own_timers.append(self.create_timer(p["take_period_s"], self.take, clock=steady))
@@ -318,9 +325,9 @@ class RecorderNode(Node):
 
     # -- recording -----------------------------------------------------------------------------
     def _subscribe(self, name: str, msgtype: str, cls, qos) -> None:
-        self._bag.add_topic(name, msgtype, qos=to_rosbags_qos(qos))
-        self._counts[name] = 0
-        callback = self._make_callback(name, msgtype, self.stamp == "header" and _has_header(cls))
+        callback = self.recording.add_topic(name, msgtype, to_rosbags_qos(qos),
+                                            header=self.stamp == "header" and _has_header(cls),
+                                            watch=self._on_diagnostics_raw if name == RUN_END_TOPIC else None)
         if self._inbox is not None:
             self._subs.append(self._inbox.subscribe(cls, name, qos, lambda raw, _info: callback(raw)))
         else:
@@ -333,44 +340,14 @@ class RecorderNode(Node):
         taken = self._inbox.take_all()
         if runtime._fatal and self.error is None:  # a callback failed (take_all keeps the reason)
             self.error = runtime._fatal[0]
+            self.recording.stop()
             self.get_logger().error(self.error)
         return taken
-
-    def _make_callback(self, topic: str, msgtype: str, header: bool):
-        write = self._bag.write
-        counts = self._counts
-        clock = self.get_clock()
-        last_rx = self._last_rx
-        watch = self._on_diagnostics_raw if topic == RUN_END_TOPIC else None
-
-        def on_message(raw: bytes) -> None:
-            if self.closed or self.error is not None:
-                return
-            if header and len(raw) >= 12:
-                sec, nsec = (_STAMP_LE if raw[1] == 1 else _STAMP_BE).unpack_from(raw, 4)
-                stamp_ns = sec * 1_000_000_000 + nsec
-                if stamp_ns < 0:
-                    self.clamped_stamps += 1
-                    stamp_ns = 0
-                if stamp_ns > self._newest_stamp_ns:
-                    self._newest_stamp_ns = stamp_ns
-            else:
-                stamp_ns = clock.now().nanoseconds
-            try:
-                write(topic, msgtype, stamp_ns, raw)
-            except Exception as exc:  # noqa: BLE001 - a disk error must stop the recording
-                self._stop_on(exc, f"writing {topic}")
-                return
-            counts[topic] += 1
-            last_rx[topic] = time.monotonic()
-            if watch is not None:
-                watch(raw)
-
-        return on_message
 
     def _stop_on(self, exc: BaseException, what: str) -> None:
         if self.error is None:
             self.error = one_line(exc) if isinstance(exc, BagWriteError) else f"{what}: {one_line(exc)}"
+            self.recording.stop()
             self.get_logger().error(self.error)
 
     def _discover(self) -> None:
@@ -406,95 +383,29 @@ class RecorderNode(Node):
             self.get_logger().warning(f"unreadable message on {RUN_END_TOPIC}: {one_line(exc)}")
 
     def _on_diagnostics(self, msg) -> None:
-        for status in msg.status:
-            if not status.name.endswith("/summary"):
-                continue
-            values = {kv.key: kv.value for kv in status.values}
-            try:
-                counts = json.loads(values.get("counts", "{}"))
-                counts = {str(t): int(n) for t, n in counts.items()}
-            except (ValueError, TypeError, AttributeError):
-                self.get_logger().warning(f"{status.name}: counts unreadable ({values.get('counts')!r})")
-                counts = {}
-            sender = values.get(runtime.NODE_KEY, "")
-            if sender:
-                self._summaries_from.add(sender)
-            # one summary per (node, status): a repeated one replaces it; different ones add up
-            # (several nodes publish on the diagnostics topic, each counting its own messages)
-            seen = self._summaries.setdefault((sender, status.name), {})
-            for topic, n in counts.items():
-                seen[topic] = max(seen.get(topic, 0), n)
-            self._expected = {}
-            for per_topic in self._summaries.values():
-                for topic, n in per_topic.items():
-                    self._expected[topic] = self._expected.get(topic, 0) + n
-            if status.name == RUN_END_STATUS and status.message == "finished" and self._run_end_at is None:
-                self._run_end_at = time.monotonic()
-                self._plant_node = sender or None
-                self.get_logger().info("the run has ended (plant summary received); recording until every "
-                                       "topic is complete")
+        self.run_end.on_diagnostics(msg.status)
 
     @property
     def run_ended(self) -> bool:
-        return self._run_end_at is not None
-
-    def _publisher_nodes(self, topic: str) -> set[str]:
-        """Fully qualified names of the nodes publishing ``topic`` now."""
-        return {(i.node_namespace.rstrip("/") + "/" + i.node_name) for i in self.get_publishers_info_by_topic(topic)}
-
-    def owing_summary(self) -> set[str]:
-        """Nodes that publish on the diagnostics topic and have not sent their summary yet."""
-        return self._publisher_nodes(RUN_END_TOPIC) - self._summaries_from - {self.get_fully_qualified_name()}
-
-    def _plant_gone(self) -> bool:
-        if self._plant_node is None:  # a summary that does not name its node: the topic's publishers
-            return self.count_publishers(RUN_END_TOPIC) == 0
-        return self._plant_node not in self._publisher_nodes(RUN_END_TOPIC)
+        return self.run_end.ended
 
     def run_complete(self) -> bool:
         """True once the run has ended and every topic is complete (see the module docstring)."""
-        if self._run_end_at is None:
-            return False
-        now = time.monotonic()
-        if now < self._next_check:
-            return False
-        self._next_check = now + 0.05
-        if self._plant_gone():
-            self._plant_gone_at = self._plant_gone_at or now
-        else:
-            self._plant_gone_at = None
-        gone_for = None if self._plant_gone_at is None else now - self._plant_gone_at
-        idle_s, timeout_s = self.settings["end_idle_s"], self.settings["end_timeout_s"]
-        owing = self.owing_summary()
-        waiting = False
-        for topic in [*self._counts, *self._pending]:
-            # a node still owing its summary may publish more on its topics (a road that fell
-            # behind delivers its last blocks after the plant has left): wait for it
-            late = sorted(owing & self._publisher_nodes(topic)) if owing else []
-            expected = self._expected.get(topic)
-            if not late:
-                if expected is not None and self._counts.get(topic, 0) >= expected:
-                    continue
-                if self.count_publishers(topic) == 0:
-                    continue
-            if gone_for is not None:
-                if not late and expected is None and gone_for >= idle_s and \
-                        now - self._last_rx.get(topic, self._run_end_at) >= idle_s:
-                    continue
-                if timeout_s > 0 and gone_for >= timeout_s:
-                    if late:
-                        self.short[topic] = f"no summary from {', '.join(late)}"
-                    else:
-                        self.short[topic] = "still published" if expected is None else \
-                            f"{self._counts.get(topic, 0)} of {expected} recorded"
-                    continue
-            waiting = True
-        return not waiting
+        return self.run_end.complete(self._counts, [*self._counts, *self._pending])
 
     def missing(self) -> dict[str, int]:
         """Topics holding fewer messages than the summaries say were published: {topic: missing}."""
-        return {t: n - self._counts.get(t, 0) for t, n in self._expected.items()
-                if t in self._counts and self._counts.get(t, 0) < n}
+        return self.run_end.missing(self._counts)
+
+    @property
+    def short(self) -> dict[str, str]:
+        """Topics the recorder stopped waiting for at ``end_timeout_s``, and why."""
+        return self.run_end.short
+
+    @property
+    def stalls(self) -> list[dict]:
+        """Times it did not run for STALL_REPORT_S or more: {"duration_s", "after_stamp_s"} each."""
+        return self.stall_watch.stalls
 
     # -- state ---------------------------------------------------------------------------------
     @property
@@ -505,61 +416,40 @@ class RecorderNode(Node):
     @property
     def expected(self) -> dict[str, int]:
         """What the run summaries say was published, per recorded topic."""
-        return {t: n for t, n in self._expected.items() if t in self._counts}
+        return {t: n for t, n in self.run_end.expected.items() if t in self._counts}
 
     def recorded(self, topic: str) -> int:
         """How many messages of ``topic`` are in the bag so far."""
-        name = topic if topic in self._counts else self.resolve_topic_name(topic)
-        if name not in self._counts:
+        n = self.recording.recorded(topic if topic in self._counts else self.resolve_topic_name(topic))
+        if n is None:
             raise ConfigError(f"not recording '{topic}' (recording: {', '.join(self._counts)})", source="argument")
-        return self._counts[name]
-
-    @property
-    def total(self) -> int:
-        return sum(self._counts.values())
-
-    @property
-    def finalised(self) -> bool:
-        return self._bag is not None and self._bag.finalised
-
-    @property
-    def readable(self) -> bool:
-        """The bag opens (finalised, or rebuilt after a failed write)."""
-        return self.finalised or bool(self._bag is not None and self._bag.readable)
+        return n
 
     def _flush(self) -> None:
         if not self.closed and self.error is None:
             try:
-                self._bag.flush()
+                self.recording.bag.flush()
             except Exception as exc:  # noqa: BLE001
                 self._stop_on(exc, "flushing")
 
     def _publish_status(self, force: bool = False) -> None:
         state = "closed" if self.closed else "recording"
-        key = (state, tuple(self._counts.values()), self.error, len(self._summaries_from))
+        key = (state, tuple(self._counts.values()), self.error, len(self.run_end.summaries_from))
         if not force and key == self._status_sent:
             return
         self._status_sent = key
-        extra = {runtime.SUMMARIES_KEY: json.dumps(sorted(self._summaries_from))}
+        extra = {runtime.SUMMARIES_KEY: json.dumps(sorted(self.run_end.summaries_from))}
         if self.closed:
-            extra["finalised"] = str(self.finalised).lower()
+            extra["finalised"] = str(self.recording.finalised).lower()
         self._status_pub.publish(make_status(self.get_name(), state, self.bag_path, self._counts, self.error, extra))
 
     def _check_stall(self) -> None:
         """Note a time this node did not run (a timer of STALL_CHECK_S that fired that late)."""
-        now = time.monotonic()
-        if self._alive_at is None:
-            self._alive_at, self._stamp_at_check = now, self._newest_stamp_ns
-            return
-        gap, self._alive_at = now - self._alive_at, now
-        # (the newest stamp as of the last check: what came in after the stall is taken before this)
-        before, self._stamp_at_check = self._stamp_at_check, self._newest_stamp_ns
-        if gap < STALL_REPORT_S:
-            return
-        stall = {"duration_s": round(gap, 3), "after_stamp_s": round(before * 1e-9, 6)}
-        self.stalls.append(stall)
-        self.get_logger().warning(f"did not run for {gap:.1f} s (after sim time {stall['after_stamp_s']:g} s; stopped "
-                                  "or starved of CPU): in realtime the messages sent meanwhile may be lost")
+        stall = self.stall_watch.check(time.monotonic(), self.recording.newest_stamp_ns)
+        if stall is not None:
+            self.get_logger().warning(f"did not run for {stall['duration_s']:.1f} s (after sim time "
+                                      f"{stall['after_stamp_s']:g} s; stopped or starved of CPU): in realtime the "
+                                      "messages sent meanwhile may be lost")
 
     def close(self) -> dict[str, int]:
         """Stop recording and finalise the bag; returns the counts. Safe to call twice."""
@@ -567,26 +457,27 @@ class RecorderNode(Node):
             self.take()
             self._check_stall()
             self.closed = True
+            self.recording.stop()
             for timer in self._own_timers:
                 timer.cancel()
-            if self.stalls and not self._bag.failed:
+            bag = self.recording.bag
+            if self.stalls and not bag.failed:
                 try:
-                    self._bag.set_custom_data(STALLS_KEY, json.dumps(self.stalls))
+                    bag.set_custom_data(STALLS_KEY, json.dumps(self.stalls))
                 except Exception:  # noqa: BLE001 - the bag is already broken: its close says why
                     pass
             try:
-                self._bag.close()
+                bag.close()
             except Exception as exc:  # noqa: BLE001 - a full disk at the very end
                 self._stop_on(exc, "finalising the bag")
-            if self._bag.failed:
-                self._counts.update(self._bag.counts)
+            if bag.failed:
+                self._counts.update(bag.counts)
             self._publish_status(force=True)
         return self.counts
 
     def destroy_node(self) -> None:
         try:
-            if self._bag is not None:
-                self.close()
+            self.close()
         finally:
             if self._inbox is not None:
                 self._inbox.close()
@@ -626,13 +517,13 @@ def summary_from_output(stdout: str) -> dict:
 def _drain(executor, node: RecorderNode, *, quiet_s: float = 0.15, limit_s: float = 2.0) -> None:
     """Take what the middleware already holds: spin until no message came for ``quiet_s``."""
     end = time.monotonic() + limit_s
-    last_total, last_change = node.total, time.monotonic()
+    last_total, last_change = node.recording.total, time.monotonic()
     while time.monotonic() < end and node.error is None:
         executor.spin_once(timeout_sec=0.02)
         node.take()
         now = time.monotonic()
-        if node.total != last_total:
-            last_total, last_change = node.total, now
+        if node.recording.total != last_total:
+            last_total, last_change = node.recording.total, now
         elif now - last_change >= quiet_s:
             return
 
@@ -700,13 +591,13 @@ def main(args: Sequence[str] | None = None) -> int:
             for topic, why in node.short.items():
                 node.get_logger().warning(f"{topic}: stopped waiting {node.settings['end_timeout_s']:g} s after the "
                                           f"plant left ({why})")
-        if node.finalised:
+        if node.recording.finalised:
             node.get_logger().info(f"bag {node.bag_path} finalised: {sum(counts.values())} messages")
         print(json.dumps({
             "node": "recorder", "bag": str(node.bag_path), "storage": node.settings["storage"], "counts": counts,
             "expected": node.expected, "missing": missing, "short": node.short, "stopped_by": stopped_by,
-            "finalised": node.finalised, "readable": node.readable, "error": node.error,
-            "clamped_stamps": node.clamped_stamps, "stalls": node.stalls,
+            "finalised": node.recording.finalised, "readable": node.recording.readable, "error": node.error,
+            "clamped_stamps": node.recording.clamped_stamps, "stalls": node.stalls,
             "elapsed_s": round(time.monotonic() - started, 3)}), flush=True)
         return 1 if node.error else 0
     except ConfigError as exc:

@@ -436,3 +436,10 @@ def test_a_node_that_never_sends_its_summary_holds_the_recorder_only_until_end_t
     assert summary["stopped_by"] == "run end" and summary["finalised"] is True
     assert summary["short"] == {t: "no summary from /late" for t in (DIAGNOSTICS, "/joint_states")}
     assert summary["counts"][STREAM] == 200
+
+
+def test_the_run_end_rules_read_the_key_the_nodes_name_themselves_by():
+    from ride_sim.ros import runtime
+    from ride_sim.wire.run_end import NODE_KEY
+
+    assert NODE_KEY == runtime.NODE_KEY
