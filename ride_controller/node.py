@@ -50,6 +50,8 @@ from ride_sim.core.parameters import CONTROLLER as PARAMETERS
 from ride_sim.ros import runtime
 from ride_sim.ros.params import declare_run_parameters, usage
 from ride_sim.ros.qos import STREAM_QOS, controller_input_qos, loop_stream_qos
+from ride_sim.ros.pump import LoopPump
+from ride_sim.wire.source_lock import SourceLock
 from ride_sim.wire.sources import PublisherNames, publisher_gid
 from ride_sim.core.simtime import measurement_step, stamp_ns
 from ride_controller import controller_for_run
@@ -57,7 +59,29 @@ from ride_controller import controller_for_run
 SUMMARY = "The controller: sensor signals in, actuator force commands out, one per measurement."
 SUMMARY_STATUS = "ride_sim/controller/summary"
 REJECTED_STATUS = "ride_sim/controller"  # message measurement_rejected: the first rejection of each reason
-SPIN_PERIOD_S = 0.1  # how often the node's loop lets the executor run (the recorder's status), s
+
+
+class Answers:
+    """A controller node's command messages (JointState, effort = force in N, CDR bytes).
+
+    Each answer carries the ``header.frame_id`` (the run token) of the measurement it answers;
+    the last one is kept, to be sent again for a repeated measurement.
+
+    Args:
+        actuator_names: The actuators, in the order of the forces.
+    """
+
+    def __init__(self, actuator_names):
+        self.actuator_names = list(actuator_names)
+        self._encoder: cdr.JointStateEncoder | None = None  # made for the frame_id of the measurements
+        self.last = b""
+
+    def encode(self, stamp_ns: int, forces: np.ndarray, frame_id: str) -> bytes:
+        """The answer stamped ``stamp_ns`` (the measurement's) with ``forces`` (N); kept as :attr:`last`."""
+        if self._encoder is None or self._encoder.frame_id != frame_id:
+            self._encoder = cdr.JointStateEncoder(self.actuator_names, ("effort",), frame_id=frame_id)
+        self.last = self._encoder.encode(stamp_ns, forces)
+        return self.last
 
 
 class ControllerNode(Node):
@@ -69,11 +93,10 @@ class ControllerNode(Node):
                               "instead (docs/CONTROLLER_INTERFACE.md)", source=f"parameters of node {self.get_name()}",
                               key="controller")
         # a passive run has nothing to control: the node says so and exits 0 (see _run)
-        self.idle = not self.config.has_controller
         if self.idle:
             return
-        self.model = self.config.build_model()
-        self.controller = controller_for_run(self.config, self.model)
+        model = self.config.build_model()
+        self.controller = controller_for_run(self.config, model)
         self.controller.reset()
         self.pub = self.create_publisher(JointState, itf.COMMANDS.name, loop_stream_qos(self.config.mode))
         # created now: a node that publishes on the diagnostics topic owes the recorder a summary
@@ -88,15 +111,11 @@ class ControllerNode(Node):
         self.inbox = runtime.InfoInbox(self)
         self.sub = self.inbox.subscribe(JointState, itf.SENSORS.name, qos, runtime.guarded(self.on_sensors))
         self.decoder = cdr.JointStateDecoder()
-        self.encoder: cdr.JointStateEncoder | None = None  # made for the frame_id (token) of the measurements
-        self.msg = b""
+        self.answers = Answers(self.controller.actuator_names)
         # whose measurements are answered: the plant's ('' : the first publisher whose measurement is valid)
-        self.plant_node: str | None = str(self.extra["plant_node"]).strip() or None
-        self.sensor_sources = PublisherNames(self, itf.SENSORS.name, self.plant_node)
-        self.source: bytes | None = None  # the sensor publisher (GID) the node is locked to
-        self.source_locked = False
-        self.source_name: str | None = None
-        self.gate = MeasurementGate(signals=self.config.sensor_names(self.model, self.controller),
+        plant_node = str(self.extra["plant_node"]).strip() or None
+        self.sources = SourceLock(PublisherNames(self, itf.SENSORS.name, plant_node))
+        self.gate = MeasurementGate(signals=self.config.sensor_names(model, self.controller),
                                     needed=self.controller.sensor_names, rate_hz=self.config.rate_hz,
                                     n_steps=self.config.n_steps)
         self.count = 0
@@ -107,13 +126,18 @@ class ControllerNode(Node):
         # queued samples still arriving while this node delivers) is not answered uncounted
         self.summarised = False
         self._ready = False
-        self._next_spin = 0.0
+        self.pump = LoopPump(self.inbox)  # the node's own loop takes the measurements (see _run)
         self.seen_plant = False
         self.recorder = runtime.RecorderWatch(self) if self.extra["expect_recorder"] else None
         # (a ROS user sees it is up, and a test knows when it can be discovered)
         self.get_logger().info(f"controller '{self.config.controller}': answers {itf.SENSORS.name} "
                                f"({', '.join(self.controller.sensor_names)}) on {itf.COMMANDS.name} "
                                f"({', '.join(self.controller.actuator_names)})")
+
+    @property
+    def idle(self) -> bool:
+        """A passive run: no controller to run."""
+        return not self.config.has_controller
 
     def subscribers_ready(self) -> bool:
         return self.pub.get_subscription_count() >= 1 + (1 if self.extra["expect_recorder"] else 0)
@@ -148,7 +172,7 @@ class ControllerNode(Node):
             self.reject(*index, gid)
             return
         # (the source the node is locked to was allowed when it was taken: no graph lookup a message)
-        if not (self.source_locked and gid == self.source) and not self.take_source(gid):
+        if not self.sources.is_source(gid) and not self.take_source(gid):
             return
         if not self._ready:
             try:
@@ -161,28 +185,21 @@ class ControllerNode(Node):
             self.resent += 1
         else:
             forces = np.asarray(self.controller.update(msg.position[index]), dtype=float)
-            if self.encoder is None or self.encoder.frame_id != msg.frame_id:
-                self.encoder = cdr.JointStateEncoder(list(self.controller.actuator_names), ("effort",),
-                                                     frame_id=msg.frame_id)
-            self.msg = self.encoder.encode(stamp, forces)
+            self.answers.encode(stamp, forces, msg.frame_id)
             self.gate.accept(raw, stamp, msg.frame_id)
-        runtime.publish(self.pub, self.msg)
+        runtime.publish(self.pub, self.answers.last)
         self.count += 1
         self.seen_plant = True
 
     def take_source(self, gid: bytes | None) -> bool:
         """Whether a measurement that passed the gate's checks comes from the plant: the first
         publisher of the node named ``plant_node`` is locked to, any other is rejected."""
-        if self.source_locked:
-            self.reject(REJECT_SOURCE, f"from a second sensor publisher (measurements are taken from "
-                                       f"{self.source_name} only)", gid)
+        why = self.sources.refusal(gid)
+        if why is not None:
+            self.reject(REJECT_SOURCE, why, gid)
             return False
-        if not self.sensor_sources.allowed(gid):
-            self.reject(REJECT_SOURCE, f"not from the plant ({self.plant_node})", gid)
-            return False
-        self.source, self.source_locked = gid, True
-        self.source_name = self.sensor_sources.resolve(gid) if gid is not None else "unknown"
-        self.get_logger().info(f"measurements taken from {self.source_name}"
+        name = self.sources.lock(gid)
+        self.get_logger().info(f"measurements taken from {name}"
                                + ("" if gid is None else f" (publisher gid {gid.hex()})"))
         return True
 
@@ -190,7 +207,7 @@ class ControllerNode(Node):
         """Count a rejected measurement; the first of each reason is logged and recorded."""
         if self.gate.count(reason) > 1:
             return
-        who = "a message without MessageInfo" if gid is None else self.sensor_sources.name(gid)
+        who = "a message without MessageInfo" if gid is None else self.sources.names.name(gid)
         line = f"measurement rejected ({reason}): {detail}; from {who} (further ones are counted only)"
         self.get_logger().warning(line)
         msg = DiagnosticArray()
@@ -204,18 +221,6 @@ class ControllerNode(Node):
                                                    KeyValue(key="detail", value=f"{detail}; from {who}")]))
         runtime.publish(self.pub_diag, msg)
         self.diagnostics_sent += 1
-
-    def pump(self, executor, timeout_s: float) -> None:
-        """Wait up to ``timeout_s`` for measurements and handle every one that is in (in this
-        thread); the executor (the recorder's status) gets a turn every SPIN_PERIOD_S."""
-        now = time.monotonic()
-        if now >= self._next_spin:
-            self._next_spin = now + SPIN_PERIOD_S
-            executor.spin_once(timeout_sec=0.0)
-        wait = min(timeout_s, self._next_spin - now)
-        if self.inbox.take_all() == 0 and wait > 0:
-            if self.inbox.wait(wait):
-                self.inbox.take_all()
 
     def destroy_node(self):
         if not self.idle:
@@ -232,11 +237,12 @@ class ControllerNode(Node):
             return False
         if self.sub.get_publisher_count() == 0:
             return True
-        return self.source is not None and not self.sensor_sources.present(self.source, time.perf_counter())
+        source = self.sources.gid
+        return source is not None and not self.sources.names.present(source, time.perf_counter())
 
     def summary_values(self) -> dict:
         """What the summary adds to the counts: the error, and what was rejected and re-sent."""
-        return {"error": self.error or "", "sensor_source": self.source_name or "",
+        return {"error": self.error or "", "sensor_source": self.sources.name or "",
                 "measurements_rejected": self.gate.rejected,
                 "measurements_rejected_by_reason": dict(self.gate.rejected_by_reason),
                 "answers_resent": self.resent}

@@ -156,6 +156,18 @@ class _Coefficients:
     has_d: np.ndarray
 
 
+@dataclass
+class _Memory:
+    """What a PID controller remembers between samples (one entry per loop, ``prev`` per actuator)."""
+
+    xi: np.ndarray       # integrator, N of loop output
+    xf: np.ndarray       # derivative filter memory
+    prev: np.ndarray     # the forces of the last sample, N
+    last_e: np.ndarray   # the errors of the last sample
+    first: bool = True   # no sample yet: the next one initialises xf (and the preload)
+    preload: np.ndarray | None = None  # forces to start from (bumpless), N
+
+
 class PIDController:
     """Discrete PID loops as a :class:`ride_sim.core.controller.Controller` (see the module docstring).
 
@@ -203,12 +215,7 @@ class PIDController:
         self._c = self._coefficients(self.dt)
         self._tt = np.array([lp.default_tracking_time_s(self.dt) for lp in self.loops])
         n = len(self.loops)
-        self._xi = np.zeros(n)
-        self._xf = np.zeros(n)
-        self._prev = np.zeros(len(acts))
-        self._first = True
-        self._preload: np.ndarray | None = None
-        self._last_e = np.zeros(n)
+        self._mem = _Memory(np.zeros(n), np.zeros(n), np.zeros(len(acts)), np.zeros(n))
         self.saturated_samples = 0
         # one loop on one actuator (a quarter car's): update() on Python floats, see _update_one
         self._one = len(self.loops) == 1 and len(acts) == 1
@@ -240,21 +247,22 @@ class PIDController:
     # -- Controller protocol -------------------------------------------------------------------
     def reset(self, forces: Sequence[float] | None = None) -> None:
         """Initial state; ``forces`` (one per actuator) preloads the integrators (bumpless)."""
-        self._xi[:] = 0.0
-        self._xf[:] = 0.0
-        self._first = True
-        self._last_e[:] = 0.0
+        mem = self._mem
+        mem.xi[:] = 0.0
+        mem.xf[:] = 0.0
+        mem.first = True
+        mem.last_e[:] = 0.0
         self.saturated_samples = 0
         if forces is None:
-            self._prev[:] = 0.0
-            self._preload = None
+            mem.prev[:] = 0.0
+            mem.preload = None
         else:
             f = np.asarray(forces, dtype=float)
-            if f.shape != self._prev.shape:
+            if f.shape != mem.prev.shape:
                 raise ConfigError(f"reset expects {len(self.actuator_names)} forces ({', '.join(self.actuator_names)}), "
                                   f"got shape {f.shape}")
-            self._prev[:] = f
-            self._preload = f.copy()
+            mem.prev[:] = f
+            mem.preload = f.copy()
 
     def _scalar_coefficients(self) -> tuple[float, ...]:
         c = self._c
@@ -275,18 +283,19 @@ class PIDController:
         arrays was 50 us of a 1 kHz co-simulation step.
         """
         kp, ki_dt, beta, gd, a, has_i, g, g_pinv, reference, on_measurement = self._scalars
+        mem = self._mem
         m = float((self.W @ np.asarray(sensors, dtype=float))[0])
         e = reference - m
         d = -m if on_measurement else e
-        if self._first:
-            self._xf[0] = d
-            self._first = False
-            if self._preload is not None:
-                want = g_pinv * float(self._preload[0])
-                self._xi[0] = want - (kp + beta * ki_dt) * e if has_i else 0.0
-                self._preload = None
-        xi = float(self._xi[0])
-        xf = float(self._xf[0])
+        if mem.first:
+            mem.xf[0] = d
+            mem.first = False
+            if mem.preload is not None:
+                want = g_pinv * float(mem.preload[0])
+                mem.xi[0] = want - (kp + beta * ki_dt) * e if has_i else 0.0
+                mem.preload = None
+        xi = float(mem.xi[0])
+        xf = float(mem.xf[0])
         v = kp * e + xi + beta * ki_dt * e + gd * (d - xf)
         f = g * v
         limits = self.limits
@@ -294,7 +303,7 @@ class PIDController:
         lo, hi = -force_limit, force_limit
         if limits.limit_rate:
             step = float(limits.rate_limit_n_s[0]) * limits.dt
-            prev = float(self._prev[0])
+            prev = float(mem.prev[0])
             lo = max(lo, prev - step)
             hi = min(hi, prev + step)
         fs = min(max(f, lo), hi)
@@ -309,27 +318,28 @@ class PIDController:
                 di = 0.0
         elif self.anti_windup == "back_calculation":
             di = di + ((self.dt / float(self._tt[0])) * (g_pinv * (fs - f)) if has_i else 0.0)
-        self._xi[0] = xi + di
-        self._xf[0] = a * xf + (1.0 - a) * d
-        self._prev[0] = fs
-        self._last_e[0] = e
+        mem.xi[0] = xi + di
+        mem.xf[0] = a * xf + (1.0 - a) * d
+        mem.prev[0] = fs
+        mem.last_e[0] = e
         return np.array([fs])
 
     def _update_vector(self, sensors: np.ndarray) -> np.ndarray:
         c = self._c
+        mem = self._mem
         m = self.W @ np.asarray(sensors, dtype=float)
         e = self.reference - m
         d = np.where(self._on_measurement, -m, e)
-        if self._first:
-            self._xf[:] = d
-            self._first = False
-            if self._preload is not None:
-                want = self._G_pinv @ self._preload
-                self._xi[:] = np.where(c.has_i, want - (c.kp + c.beta * c.ki_dt) * e, 0.0)
-                self._preload = None
-        v = c.kp * e + self._xi + c.beta * c.ki_dt * e + c.gd * (d - self._xf)
+        if mem.first:
+            mem.xf[:] = d
+            mem.first = False
+            if mem.preload is not None:
+                want = self._G_pinv @ mem.preload
+                mem.xi[:] = np.where(c.has_i, want - (c.kp + c.beta * c.ki_dt) * e, 0.0)
+                mem.preload = None
+        v = c.kp * e + mem.xi + c.beta * c.ki_dt * e + c.gd * (d - mem.xf)
         F = self.G @ v
-        lo, hi = self.limits.bounds(self._prev)
+        lo, hi = self.limits.bounds(mem.prev)
         Fs = np.clip(F, lo, hi)
         high = F > hi
         low = F < lo
@@ -342,10 +352,10 @@ class PIDController:
             di = np.where(blocked, 0.0, di)
         elif self.anti_windup == "back_calculation":
             di = di + np.where(c.has_i, (self.dt / self._tt) * (self._G_pinv @ (Fs - F)), 0.0)
-        self._xi += di
-        self._xf = c.a * self._xf + (1.0 - c.a) * d
-        self._prev[:] = Fs
-        self._last_e[:] = e
+        mem.xi += di
+        mem.xf = c.a * mem.xf + (1.0 - c.a) * d
+        mem.prev[:] = Fs
+        mem.last_e[:] = e
         return Fs.copy()
 
     # -- online changes ------------------------------------------------------------------------
@@ -358,67 +368,24 @@ class PIDController:
         self._c = self._coefficients(self.dt)
         self._scalars = self._scalar_coefficients()
         self._tt[j] = self.loops[j].default_tracking_time_s(self.dt)
-        if bumpless and not self._first:
-            e = self._last_e[j]
-            self._xi[j] += (old.kp[j] + old.beta[j] * old.ki_dt[j] - self._c.kp[j] - self._c.beta[j] * self._c.ki_dt[j]) * e
+        if bumpless and not self._mem.first:
+            e = self._mem.last_e[j]
+            self._mem.xi[j] += (old.kp[j] + old.beta[j] * old.ki_dt[j] - self._c.kp[j] - self._c.beta[j] * self._c.ki_dt[j]) * e
 
     @property
     def integrator_n(self) -> np.ndarray:
         """The integrator state of every loop (N of loop output)."""
-        return self._xi.copy()
+        return self._mem.xi.copy()
 
     # -- linear form ---------------------------------------------------------------------------
-    def _check_linear(self) -> None:
-        if np.any(self.reference != 0.0):
-            raise ConfigError("the LTI form needs every loop's reference at 0 (a nonzero reference adds a constant input)")
-
     def linear_state_space(self, dt: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Discrete (Ac, Bc, Cc, Dc), sensors -> forces, valid while no limit is reached.
-
-        States per loop: the integrator (when Ki != 0) and the derivative memory (when Kd != 0).
-        ``dt`` defaults to the controller's own period.
-        """
-        self._check_linear()
-        dt = self.dt if dt is None else float(dt)
-        c = self._coefficients(dt)
-        ns = len(self.sensor_names)
-        rows_a, rows_b, cols_c = [], [], []
-        D = np.zeros((len(self.actuator_names), ns))
-        for j in range(len(self.loops)):
-            w = self.W[j]
-            g = self.G[:, j]
-            # v = -(kp + beta ki dt + gd) w.s + xI - gd xf
-            D += np.outer(g, -(c.kp[j] + c.beta[j] * c.ki_dt[j] + c.gd[j]) * w)
-            if c.has_i[j]:
-                rows_a.append(("i", j))
-                rows_b.append(-c.ki_dt[j] * w)
-                cols_c.append(g)
-            if c.has_d[j]:
-                rows_a.append(("d", j))
-                rows_b.append(-(1.0 - c.a[j]) * w)
-                cols_c.append(-c.gd[j] * g)
-        nx = len(rows_a)
-        A = np.zeros((nx, nx))
-        for r, (kind, j) in enumerate(rows_a):
-            A[r, r] = 1.0 if kind == "i" else c.a[j]
-        B = np.array(rows_b).reshape(nx, ns)
-        C = np.array(cols_c).T.reshape(len(self.actuator_names), nx)
-        return A, B, C, D
+        """Discrete (Ac, Bc, Cc, Dc), sensors -> forces, valid while no limit is reached (see
+        :func:`pid_state_space`); ``dt`` defaults to the controller's own period."""
+        return pid_state_space(self, self.dt if dt is None else float(dt))
 
     def linear_initial_state(self, sensors0: np.ndarray) -> np.ndarray:
-        """xc_0 matching the bumpless start for first sensors s_0 (a vector, or columns)."""
-        self._check_linear()
-        s0 = np.asarray(sensors0, dtype=float)
-        m0 = self.W @ s0
-        rows = []
-        for j in range(len(self.loops)):
-            if self._c.has_i[j]:
-                rows.append(np.zeros_like(m0[j]))
-            if self._c.has_d[j]:
-                rows.append(-m0[j])
-        if not rows:
-            return np.zeros((0,) + s0.shape[1:])
-        return np.array(rows)
+        """xc_0 matching the bumpless start for first sensors s_0 (see :func:`pid_initial_state`)."""
+        return pid_initial_state(self, sensors0)
 
     # -- description ---------------------------------------------------------------------------
     def spec(self) -> dict:
@@ -438,3 +405,65 @@ class PIDController:
     def describe(self) -> str:
         return "; ".join(f"{lp.name}: {lp.gains} on {lp.measurement_text()} -> "
                          + ", ".join(f"{c:g}*{a}" for a, c in lp.actuators.items()) for lp in self.loops)
+
+
+def _check_linear(ctl: PIDController) -> None:
+    if np.any(ctl.reference != 0.0):
+        raise ConfigError("the LTI form needs every loop's reference at 0 (a nonzero reference adds a constant input)")
+
+
+def pid_state_space(ctl: PIDController, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Discrete (Ac, Bc, Cc, Dc) of ``ctl`` at step ``dt`` (s), sensors -> forces, valid while no
+    limit is reached.
+
+    States per loop: the integrator (when Ki != 0) and the derivative memory (when Kd != 0).
+
+    Raises:
+        ConfigError: A loop's reference is not 0.
+    """
+    _check_linear(ctl)
+    c = ctl._coefficients(dt)
+    ns = len(ctl.sensor_names)
+    rows_a, rows_b, cols_c = [], [], []
+    D = np.zeros((len(ctl.actuator_names), ns))
+    for j in range(len(ctl.loops)):
+        w = ctl.W[j]
+        g = ctl.G[:, j]
+        # v = -(kp + beta ki dt + gd) w.s + xI - gd xf
+        D += np.outer(g, -(c.kp[j] + c.beta[j] * c.ki_dt[j] + c.gd[j]) * w)
+        if c.has_i[j]:
+            rows_a.append(("i", j))
+            rows_b.append(-c.ki_dt[j] * w)
+            cols_c.append(g)
+        if c.has_d[j]:
+            rows_a.append(("d", j))
+            rows_b.append(-(1.0 - c.a[j]) * w)
+            cols_c.append(-c.gd[j] * g)
+    nx = len(rows_a)
+    A = np.zeros((nx, nx))
+    for r, (kind, j) in enumerate(rows_a):
+        A[r, r] = 1.0 if kind == "i" else c.a[j]
+    B = np.array(rows_b).reshape(nx, ns)
+    C = np.array(cols_c).T.reshape(len(ctl.actuator_names), nx)
+    return A, B, C, D
+
+
+def pid_initial_state(ctl: PIDController, sensors0: np.ndarray) -> np.ndarray:
+    """The state of :func:`pid_state_space` matching ``ctl``'s bumpless start for first sensors
+    s_0 (a vector, or one column per case).
+
+    Raises:
+        ConfigError: A loop's reference is not 0.
+    """
+    _check_linear(ctl)
+    s0 = np.asarray(sensors0, dtype=float)
+    m0 = ctl.W @ s0
+    rows = []
+    for j in range(len(ctl.loops)):
+        if ctl._c.has_i[j]:
+            rows.append(np.zeros_like(m0[j]))
+        if ctl._c.has_d[j]:
+            rows.append(-m0[j])
+    if not rows:
+        return np.zeros((0,) + s0.shape[1:])
+    return np.array(rows)

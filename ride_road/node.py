@@ -60,11 +60,6 @@ class RoadNode(Node):
         self.config, self.extra = declare_run_parameters(self, PARAMETERS)
         self.model = self.config.build_model()
         self.road = road_for_run(self.config)
-        self.contacts = self.model.contacts
-        self.rate = self.config.rate_hz
-        self.n_steps = self.config.n_steps
-        self.ahead = self.config.road_ahead_samples
-        self.block = self.config.road_block_samples
         self.pub = self.create_publisher(JointTrajectory, itf.ROAD.name, loop_stream_qos(self.config.mode))
         # created now: a node that publishes on the diagnostics topic owes the recorder a summary
         self.pub_diag = self.create_publisher(DiagnosticArray, itf.DIAGNOSTICS.name, STREAM_QOS)
@@ -84,6 +79,29 @@ class RoadNode(Node):
         self._chunk_start = 0
         self._z = np.zeros((0, len(self.contacts)))
         self._vz = self._z
+
+    @property
+    def contacts(self):
+        """The model's contacts, in the order of a block's columns."""
+        return self.model.contacts
+
+    @property
+    def rate(self) -> float:
+        return self.config.rate_hz
+
+    @property
+    def n_steps(self) -> int:
+        return self.config.n_steps
+
+    @property
+    def ahead(self) -> int:
+        """How many samples the road keeps ahead of the plant's /clock."""
+        return self.config.road_ahead_samples
+
+    @property
+    def block(self) -> int:
+        """Samples per road message."""
+        return self.config.road_block_samples
 
     def missing_peers(self) -> list[str]:
         """What the road still waits for before its first block (empty: ready).
