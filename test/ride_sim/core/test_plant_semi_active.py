@@ -139,8 +139,8 @@ def test_semi_active_controllers_need_a_semi_active_damper(name):
 def _exact_step(plant, c):
     from ride_sim.core.plant import discretise
 
-    joints = [j for j, _ in plant._semi]
-    mats = plant._continuous(plant.mode, tuple(zip(joints, c)))
+    joints = [j for j, _ in plant.modes.semi]
+    mats = plant.modes.continuous(plant.mode, tuple(zip(joints, c)))
     return np.hstack(discretise(mats.A, mats.B, plant.dt))
 
 
@@ -150,7 +150,7 @@ def test_the_interpolated_discretisation_equals_the_matrix_exponential_anywhere_
 
     model = load_model(name, {f"actuators.{d}.semi_active": "cdc" for d in dampers})
     plant = Plant(model, RATE_HZ)
-    fit = plant._damped_fit(plant.mode, plant.dt)
+    fit = plant.modes.damped_fit(plant.mode, plant.dt)
     assert fit is not None and fit.ok and fit.max_error <= fit.TOL
     rng = np.random.default_rng(7)
     lo, hi = fit.lo, fit.hi
@@ -180,9 +180,9 @@ def test_a_run_on_the_interpolant_equals_one_with_an_exponential_every_step(monk
 
     fast = Plant(model, RATE_HZ)
     y_fast = outputs(fast)
-    assert fast._damped_fits and all(f is not None for f in fast._damped_fits.values())
+    assert fast.modes._damped_fits and all(f is not None for f in fast.modes._damped_fits.values())
     exact = Plant(model, RATE_HZ)
-    monkeypatch.setattr(exact, "_damped_fit", lambda mode, dt: None)
+    monkeypatch.setattr(exact.modes, "damped_fit", lambda mode, dt: None)
     y_exact = outputs(exact)
     assert fast.semi_active_clipped == exact.semi_active_clipped > 0
     scale = np.abs(y_exact).max(axis=0)
@@ -195,4 +195,4 @@ def test_four_dampers_are_stepped_with_the_exponential():
     corners = ["front_left", "front_right", "rear_left", "rear_right"]
     plant = Plant(load_model("full_car", {f"actuators.{d}.semi_active": "cdc" for d in corners}), RATE_HZ)
     plant.step(np.zeros(plant.n_input))
-    assert plant._damped_fit(plant.mode, plant.dt) is None
+    assert plant.modes.damped_fit(plant.mode, plant.dt) is None
