@@ -221,3 +221,63 @@ def test_function_level_imports_are_read_too():
     """An import inside a function is a dependency: the check must see it."""
     ours, _ = GRAPH["ride_sim.cli.sweep"]  # imports the sweep modules inside its command functions
     assert "ride_sim.sweep.check" in ours and "ride_sim.sweep.runner" in ours
+
+
+#: a class does one job: at most this many lines (its whole ``class`` statement) ...
+MAX_CLASS_LINES = 250
+#: ... and this many instance attributes (distinct names assigned as ``self.X = ...``)
+MAX_CLASS_ATTRIBUTES = 20
+#: classes the "params" helper is reworking in the same restructuring step (ride_sim/core/model.py and
+#: runconfig.py are theirs, not touched here); exempt until that work is merged, then removed
+CLASS_SIZE_EXEMPT = {"ride_sim.core.model.Model", "ride_sim.core.runconfig.RunConfig"}
+
+
+def instance_attributes(cls: ast.ClassDef) -> set[str]:
+    """The names ``cls``'s own methods assign as ``self.X = ...`` (plain, annotated or unpacked)."""
+    names: set[str] = set()
+    pending: list[ast.AST] = list(cls.body)
+    while pending:
+        node = pending.pop()
+        if isinstance(node, ast.ClassDef):
+            continue  # a nested class's attributes are its own
+        targets: list[ast.AST] = []
+        if isinstance(node, ast.Assign):
+            targets = node.targets
+        elif isinstance(node, ast.AnnAssign):
+            targets = [node.target]
+        for target in targets:
+            for sub in ast.walk(target):
+                if isinstance(sub, ast.Attribute) and isinstance(sub.ctx, ast.Store) \
+                        and isinstance(sub.value, ast.Name) and sub.value.id == "self":
+                    names.add(sub.attr)
+        pending.extend(ast.iter_child_nodes(node))
+    return names
+
+
+def class_sizes() -> dict[str, tuple[int, int]]:
+    """{dotted class name: (lines, instance attributes)} of every class in the three packages."""
+    sizes = {}
+    for module, (path, _) in MODULES.items():
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.ClassDef):
+                sizes[f"{module}.{node.name}"] = (node.end_lineno - node.lineno + 1, len(instance_attributes(node)))
+    return sizes
+
+
+def test_no_class_does_several_jobs():
+    """No class over MAX_CLASS_LINES lines or MAX_CLASS_ATTRIBUTES instance attributes: a class
+    past either has grown several jobs, each of which belongs in a class of its own."""
+    sizes = class_sizes()
+    assert CLASS_SIZE_EXEMPT <= set(sizes), f"exempt classes that do not exist: {CLASS_SIZE_EXEMPT - set(sizes)}"
+    big = [f"{name}: {lines} lines, {attributes} attributes" for name, (lines, attributes) in sorted(sizes.items())
+           if name not in CLASS_SIZE_EXEMPT and (lines > MAX_CLASS_LINES or attributes > MAX_CLASS_ATTRIBUTES)]
+    assert not big, "classes over the size limits:\n" + "\n".join(big)
+
+
+def test_the_class_size_check_counts_lines_and_self_assignments():
+    source = ("class A:\n    def __init__(self):\n        self.a = self.b = 1\n        self.c: int = 2\n"
+              "        self.d, (self.e, x) = 3, (4, 5)\n        self.a += 1\n        other.f = 6\n"
+              "    class B:\n        def g(self):\n            self.h = 7\n")
+    cls = ast.parse(source).body[0]
+    assert instance_attributes(cls) == {"a", "b", "c", "d", "e"}
+    assert cls.end_lineno - cls.lineno + 1 == 10
