@@ -93,7 +93,7 @@ COMPARISON_FIGURE = "comfort.png"
 
 def split_faults(entries: list[str]) -> tuple[list[str], list[str]]:
     """The plant summary's ``faults`` (``kind@step: detail``) as (faults, events): an event is what
-    the plant records with level OK (ride_sim.ros.plant_node.publish_faults: its EVENTS, such as
+    the plant records with level OK (ride_sim.ros.plant_io.PlantStreams.publish_faults: EVENTS, such as
     which node the commands are taken from, and a ``*_recovered``), not a fault."""
     from ride_sim.ros.plant_node import EVENTS
 
