@@ -1,15 +1,61 @@
 """Discrete PID loops on measured plant outputs, driving suspension or seat actuators.
 
 Each loop measures one signal m (a plant output or a linear combination of outputs, see
-:mod:`ride_controller.signals`), forms the error e = R - m (R the loop's reference, 0 by
-default) and computes v = Kp e + I + D (parallel form, the seed's); the loop's actuator factors
-turn v into forces (N, positive pushing the actuator's points apart); loops sharing actuators
-add. The integral is backward Euler (default) or Tustin, the derivative filtered by a first-order
-lag and discretised step-invariantly. Forces are limited as the plant limits them, with
-conditional integration (default) or back-calculation against windup. ``reset`` starts without
-a derivative kick (``reset(forces)``: bumpless hand-over), and while no limit is reached the
-controller has an LTI form (:meth:`PIDController.linear_state_space`). The law in full, sign
-convention included: ride_controller/README.md, "The discrete PID law".
+:mod:`ride_controller.signals`), forms the error and computes a loop output v; the loop's
+actuator factors turn v into forces. Several loops may share actuators (bounce and pitch loops
+allocated to the front and rear actuators of a half car); their forces add.
+
+Error and sign convention
+    e = R - m (negative feedback), R the loop's reference, 0 by default: regulate the measured
+    signal to its value at static equilibrium (every output is a deviation from it). Forces
+    follow the model's actuator convention: positive pushes the actuator's two points apart,
+    its upper point (the body or the seat) UP. So with e = R - m and positive gains, measuring
+    the body's upward velocity gives a force pushing the body down while it moves up: a
+    stabilising, skyhook-like loop. The seed prints e = Y - R; with the same gains that is the
+    same loop with every gain's sign flipped (or, equivalently, a force positive downward).
+
+Continuous law (parallel form, the seed's): v = Kp e + Ki int(e) dt + Kd de/dt.
+
+Discretisation at the loop period dt (sample k):
+
+* Integral, ``integral: backward_euler`` (default): I_k = I_{k-1} + Ki dt e_k (the new error is
+  used at once, no extra delay). ``tustin``: I_k = I_{k-1} + Ki dt (e_k + e_{k-1}) / 2.
+  The integrator is stored in newtons (it integrates Ki e, not e), so changing Ki online
+  never makes the output jump.
+* Derivative, filtered by a first-order lag of time constant Tf (``derivative_filter_s``, or
+  ``derivative_filter_n``: Tf = Td / N with Td = Kd / Kp): the transfer function
+  Kd s / (Tf s + 1) discretised exactly for a piecewise-constant input (step invariant, the
+  same ZOH the plant uses): D_k = a D_{k-1} + (Kd / Tf)(d_k - d_{k-1}), a = exp(-dt / Tf).
+  Tf = 0 gives the plain backward difference D_k = Kd (d_k - d_{k-1}) / dt. The
+  differentiated signal d is the error (``derivative_on: error``) or minus the measurement
+  (``measurement``, the default: a change of R never kicks the output; with a constant R the
+  two are the same).
+* Output v_k = Kp e_k + I_k + D_k; forces F = G v (G the loops' actuator factors).
+
+Saturation and anti-windup
+    The forces are limited to the actuators' force limits and, with ``limit_rate`` (default),
+    to their slew rates, exactly as the plant limits them, so the controller knows the force
+    that really acts. ``anti_windup: conditional`` (default) is conditional integration
+    (clamping): a loop's integrator does not take this sample's increment when that increment
+    would push a saturated actuator further into its limit. It needs no tuning parameter, the
+    integrator can never grow while saturated, and recovery starts the moment the error changes
+    sign. ``back_calculation`` instead feeds the saturation excess back into the integrator with
+    tracking time Tt (``tracking_time_s``; default sqrt(Ti Td), or Ti without a D term, after
+    Astrom and Hagglund); ``none`` disables anti-windup (for comparison only).
+
+Reset and bumpless start
+    ``reset()`` clears the integrators and marks the next sample as the first: the derivative
+    memory then starts at that sample's value, so the first output has no derivative kick (the
+    signal is taken as having been constant before the controller started).
+    ``reset(forces)`` also preloads the integrators so that the first output equals ``forces``
+    (bumpless hand-over from another controller); ``set_gains`` changes a loop's gains online
+    and moves its integrator so the output does not jump.
+
+LTI form
+    While no limit is reached the controller is linear and time invariant (for R = 0):
+    :meth:`PIDController.linear_state_space` gives discrete (Ac, Bc, Cc, Dc) from the sensor
+    vector to the forces, xc_{k+1} = Ac xc_k + Bc s_k, F_k = Cc xc_k + Dc s_k, with
+    xc_0 = :meth:`linear_initial_state` (s_0) reproducing the bumpless start.
 """
 
 from __future__ import annotations
@@ -35,18 +81,16 @@ DEFAULT_DERIVATIVE_FILTER_S = 0.01
 
 @dataclass(frozen=True)
 class PIDGains:
-    """Parallel-form gains: force per unit error (p), error-second (i) and error rate (d)."""
+    """Parallel-form gains: force per unit error (p), per unit error-second (i), per unit error rate (d)."""
 
     p: float
     i: float = 0.0
     d: float = 0.0
 
     def as_dict(self) -> dict[str, float]:
-        """The gains as ``{p, i, d}``."""
         return {"p": self.p, "i": self.i, "d": self.d}
 
     def __str__(self) -> str:
-        """The gains as ``P=.. I=.. D=..``."""
         return f"P={self.p:.6g} I={self.i:.6g} D={self.d:.6g}"
 
 
@@ -67,11 +111,6 @@ class PIDLoop:
     measure_text: str | None = None  # the measurement as written (kept when a file is written back)
 
     def __post_init__(self) -> None:
-        """Check the loop's options.
-
-        Raises:
-            ConfigError: an unknown integral method or derivative_on, or a gain that is not finite.
-        """
         if self.integral not in INTEGRAL_METHODS:
             raise ConfigError(
                 f"unknown integral method '{self.integral}' ({', '.join(INTEGRAL_METHODS)})"
@@ -99,11 +138,6 @@ class PIDLoop:
         return float(self.derivative_filter_s or 0.0)
 
     def default_tracking_time_s(self, dt: float) -> float:
-        """The back-calculation tracking time Tt in s at period ``dt``.
-
-        ``tracking_time_s`` when given; else sqrt(Ti Td), or Ti without a D term (Astrom and
-        Hagglund); else 10 dt. Never below dt.
-        """
         g = self.gains
         if self.tracking_time_s is not None:
             return self.tracking_time_s
@@ -114,7 +148,6 @@ class PIDLoop:
         return max(10 * dt, dt)
 
     def measurement_text(self) -> str:
-        """The measurement as written (or as described from its terms)."""
         return self.measure_text or describe(self.terms)
 
 
@@ -129,8 +162,20 @@ class _Coefficients:
     has_d: np.ndarray
 
 
+@dataclass
+class _Memory:
+    """What a PID controller remembers between samples (one entry per loop, ``prev`` per actuator)."""
+
+    xi: np.ndarray  # integrator, N of loop output
+    xf: np.ndarray  # derivative filter memory
+    prev: np.ndarray  # the forces of the last sample, N
+    last_e: np.ndarray  # the errors of the last sample
+    first: bool = True  # no sample yet: the next one initialises xf (and the preload)
+    preload: np.ndarray | None = None  # forces to start from (bumpless), N
+
+
 class PIDController:
-    """Discrete PID loops as a :class:`ride_sim.core.controller.Controller` (module docstring).
+    """Discrete PID loops as a :class:`ride_sim.core.controller.Controller` (see the module docstring).
 
     ``force_limit_n`` and ``rate_limit_n_s`` map actuator names to limits (missing: unlimited);
     :func:`ride_controller.loader.build_controller` fills them from the model.
@@ -189,12 +234,7 @@ class PIDController:
         self._c = self._coefficients(self.dt)
         self._tt = np.array([lp.default_tracking_time_s(self.dt) for lp in self.loops])
         n = len(self.loops)
-        self._xi = np.zeros(n)
-        self._xf = np.zeros(n)
-        self._prev = np.zeros(len(acts))
-        self._first = True
-        self._preload: np.ndarray | None = None
-        self._last_e = np.zeros(n)
+        self._mem = _Memory(np.zeros(n), np.zeros(n), np.zeros(len(acts)), np.zeros(n))
         self.saturated_samples = 0
         # one loop on one actuator (a quarter car's): update() on Python floats, see _update_one
         self._one = len(self.loops) == 1 and len(acts) == 1
@@ -232,24 +272,24 @@ class PIDController:
     # -- Controller protocol -------------------------------------------------------------------
     def reset(self, forces: Sequence[float] | None = None) -> None:
         """Initial state; ``forces`` (one per actuator) preloads the integrators (bumpless)."""
-        self._xi[:] = 0.0
-        self._xf[:] = 0.0
-        self._first = True
-        self._last_e[:] = 0.0
+        mem = self._mem
+        mem.xi[:] = 0.0
+        mem.xf[:] = 0.0
+        mem.first = True
+        mem.last_e[:] = 0.0
         self.saturated_samples = 0
         if forces is None:
-            self._prev[:] = 0.0
-            self._preload = None
+            mem.prev[:] = 0.0
+            mem.preload = None
         else:
             f = np.asarray(forces, dtype=float)
-            if f.shape != self._prev.shape:
+            if f.shape != mem.prev.shape:
                 raise ConfigError(
-                    f"reset expects {len(self.actuator_names)} forces "
-                    f"({', '.join(self.actuator_names)}), "
+                    f"reset expects {len(self.actuator_names)} forces ({', '.join(self.actuator_names)}), "
                     f"got shape {f.shape}"
                 )
-            self._prev[:] = f
-            self._preload = f.copy()
+            mem.prev[:] = f
+            mem.preload = f.copy()
 
     def _scalar_coefficients(self) -> tuple[float, ...]:
         c = self._c
@@ -267,11 +307,6 @@ class PIDController:
         )
 
     def update(self, sensors: np.ndarray) -> np.ndarray:
-        """Force commands for one sample's sensor values (SI units, ``sensor_names`` order).
-
-        Returns:
-            Forces in N, ``actuator_names`` order, after the actuators' force (and rate) limits.
-        """
         if self._one:
             return self._update_one(sensors)
         return self._update_vector(sensors)
@@ -280,23 +315,23 @@ class PIDController:
         """:meth:`_update_vector` for one loop on one actuator, on Python floats.
 
         The same operations in the same order, so the same result to the last bit (a test
-        checks it), at a fraction of the cost: numpy's per-call overhead on one-element arrays
-        dominates a co-simulation step (measured: bench/DESIGN_NOTES.md, "ride_controller:
-        measured figures").
+        checks it), at about a fifth of the cost: numpy's per-call overhead on one-element
+        arrays was 50 us of a 1 kHz co-simulation step.
         """
         kp, ki_dt, beta, gd, a, has_i, g, g_pinv, reference, on_measurement = self._scalars
+        mem = self._mem
         m = float((self.W @ np.asarray(sensors, dtype=float))[0])
         e = reference - m
         d = -m if on_measurement else e
-        if self._first:
-            self._xf[0] = d
-            self._first = False
-            if self._preload is not None:
-                want = g_pinv * float(self._preload[0])
-                self._xi[0] = want - (kp + beta * ki_dt) * e if has_i else 0.0
-                self._preload = None
-        xi = float(self._xi[0])
-        xf = float(self._xf[0])
+        if mem.first:
+            mem.xf[0] = d
+            mem.first = False
+            if mem.preload is not None:
+                want = g_pinv * float(mem.preload[0])
+                mem.xi[0] = want - (kp + beta * ki_dt) * e if has_i else 0.0
+                mem.preload = None
+        xi = float(mem.xi[0])
+        xf = float(mem.xf[0])
         v = kp * e + xi + beta * ki_dt * e + gd * (d - xf)
         f = g * v
         limits = self.limits
@@ -304,7 +339,7 @@ class PIDController:
         lo, hi = -force_limit, force_limit
         if limits.limit_rate:
             step = float(limits.rate_limit_n_s[0]) * limits.dt
-            prev = float(self._prev[0])
+            prev = float(mem.prev[0])
             lo = max(lo, prev - step)
             hi = min(hi, prev + step)
         fs = min(max(f, lo), hi)
@@ -319,27 +354,28 @@ class PIDController:
                 di = 0.0
         elif self.anti_windup == "back_calculation":
             di = di + ((self.dt / float(self._tt[0])) * (g_pinv * (fs - f)) if has_i else 0.0)
-        self._xi[0] = xi + di
-        self._xf[0] = a * xf + (1.0 - a) * d
-        self._prev[0] = fs
-        self._last_e[0] = e
+        mem.xi[0] = xi + di
+        mem.xf[0] = a * xf + (1.0 - a) * d
+        mem.prev[0] = fs
+        mem.last_e[0] = e
         return np.array([fs])
 
     def _update_vector(self, sensors: np.ndarray) -> np.ndarray:
         c = self._c
+        mem = self._mem
         m = self.W @ np.asarray(sensors, dtype=float)
         e = self.reference - m
         d = np.where(self._on_measurement, -m, e)
-        if self._first:
-            self._xf[:] = d
-            self._first = False
-            if self._preload is not None:
-                want = self._G_pinv @ self._preload
-                self._xi[:] = np.where(c.has_i, want - (c.kp + c.beta * c.ki_dt) * e, 0.0)
-                self._preload = None
-        v = c.kp * e + self._xi + c.beta * c.ki_dt * e + c.gd * (d - self._xf)
+        if mem.first:
+            mem.xf[:] = d
+            mem.first = False
+            if mem.preload is not None:
+                want = self._G_pinv @ mem.preload
+                mem.xi[:] = np.where(c.has_i, want - (c.kp + c.beta * c.ki_dt) * e, 0.0)
+                mem.preload = None
+        v = c.kp * e + mem.xi + c.beta * c.ki_dt * e + c.gd * (d - mem.xf)
         F = self.G @ v
-        lo, hi = self.limits.bounds(self._prev)
+        lo, hi = self.limits.bounds(mem.prev)
         Fs = np.clip(F, lo, hi)
         high = F > hi
         low = F < lo
@@ -354,28 +390,25 @@ class PIDController:
             di = np.where(blocked, 0.0, di)
         elif self.anti_windup == "back_calculation":
             di = di + np.where(c.has_i, (self.dt / self._tt) * (self._G_pinv @ (Fs - F)), 0.0)
-        self._xi += di
-        self._xf = c.a * self._xf + (1.0 - c.a) * d
-        self._prev[:] = Fs
-        self._last_e[:] = e
+        mem.xi += di
+        mem.xf = c.a * mem.xf + (1.0 - c.a) * d
+        mem.prev[:] = Fs
+        mem.last_e[:] = e
         return Fs.copy()
 
     # -- online changes ------------------------------------------------------------------------
     def set_gains(self, loop: str | int, gains: PIDGains, bumpless: bool = True) -> None:
-        """Change one loop's gains between samples.
-
-        With ``bumpless`` the integrator absorbs the change of the proportional term at the last
-        error, so the output does not jump.
-        """
+        """Change one loop's gains between samples; with ``bumpless`` the integrator absorbs
+        the change of the proportional term at the last error, so the output does not jump."""
         j = loop if isinstance(loop, int) else [lp.name for lp in self.loops].index(loop)
         old = self._c
         self.loops[j] = replace(self.loops[j], gains=gains)
         self._c = self._coefficients(self.dt)
         self._scalars = self._scalar_coefficients()
         self._tt[j] = self.loops[j].default_tracking_time_s(self.dt)
-        if bumpless and not self._first:
-            e = self._last_e[j]
-            self._xi[j] += (
+        if bumpless and not self._mem.first:
+            e = self._mem.last_e[j]
+            self._mem.xi[j] += (
                 old.kp[j]
                 + old.beta[j] * old.ki_dt[j]
                 - self._c.kp[j]
@@ -385,69 +418,22 @@ class PIDController:
     @property
     def integrator_n(self) -> np.ndarray:
         """The integrator state of every loop (N of loop output)."""
-        return self._xi.copy()
+        return self._mem.xi.copy()
 
     # -- linear form ---------------------------------------------------------------------------
-    def _check_linear(self) -> None:
-        if np.any(self.reference != 0.0):
-            raise ConfigError(
-                "the LTI form needs every loop's reference at 0 (a nonzero reference adds a "
-                "constant input)"
-            )
-
     def linear_state_space(
         self, dt: float | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Discrete (Ac, Bc, Cc, Dc), sensors -> forces, valid while no limit is reached.
-
-        States per loop: the integrator (when Ki != 0) and the derivative memory (when Kd != 0).
-        ``dt`` defaults to the controller's own period.
-        """
-        self._check_linear()
-        dt = self.dt if dt is None else float(dt)
-        c = self._coefficients(dt)
-        ns = len(self.sensor_names)
-        rows_a, rows_b, cols_c = [], [], []
-        D = np.zeros((len(self.actuator_names), ns))
-        for j in range(len(self.loops)):
-            w = self.W[j]
-            g = self.G[:, j]
-            # v = -(kp + beta ki dt + gd) w.s + xI - gd xf
-            D += np.outer(g, -(c.kp[j] + c.beta[j] * c.ki_dt[j] + c.gd[j]) * w)
-            if c.has_i[j]:
-                rows_a.append(("i", j))
-                rows_b.append(-c.ki_dt[j] * w)
-                cols_c.append(g)
-            if c.has_d[j]:
-                rows_a.append(("d", j))
-                rows_b.append(-(1.0 - c.a[j]) * w)
-                cols_c.append(-c.gd[j] * g)
-        nx = len(rows_a)
-        A = np.zeros((nx, nx))
-        for r, (kind, j) in enumerate(rows_a):
-            A[r, r] = 1.0 if kind == "i" else c.a[j]
-        B = np.array(rows_b).reshape(nx, ns)
-        C = np.array(cols_c).T.reshape(len(self.actuator_names), nx)
-        return A, B, C, D
+        """Discrete (Ac, Bc, Cc, Dc), sensors -> forces, valid while no limit is reached (see
+        :func:`pid_state_space`); ``dt`` defaults to the controller's own period."""
+        return pid_state_space(self, self.dt if dt is None else float(dt))
 
     def linear_initial_state(self, sensors0: np.ndarray) -> np.ndarray:
-        """xc_0 matching the bumpless start for first sensors s_0 (a vector, or columns)."""
-        self._check_linear()
-        s0 = np.asarray(sensors0, dtype=float)
-        m0 = self.W @ s0
-        rows = []
-        for j in range(len(self.loops)):
-            if self._c.has_i[j]:
-                rows.append(np.zeros_like(m0[j]))
-            if self._c.has_d[j]:
-                rows.append(-m0[j])
-        if not rows:
-            return np.zeros((0,) + s0.shape[1:])
-        return np.array(rows)
+        """xc_0 matching the bumpless start for first sensors s_0 (see :func:`pid_initial_state`)."""
+        return pid_initial_state(self, sensors0)
 
     # -- description ---------------------------------------------------------------------------
     def spec(self) -> dict:
-        """The description that rebuilds this controller (a controller file's entry)."""
         loops = {}
         for lp in self.loops:
             entry = {
@@ -472,9 +458,74 @@ class PIDController:
         }
 
     def describe(self) -> str:
-        """One line per loop: its gains, measurement and actuators."""
         return "; ".join(
             f"{lp.name}: {lp.gains} on {lp.measurement_text()} -> "
             + ", ".join(f"{c:g}*{a}" for a, c in lp.actuators.items())
             for lp in self.loops
         )
+
+
+def _check_linear(ctl: PIDController) -> None:
+    if np.any(ctl.reference != 0.0):
+        raise ConfigError(
+            "the LTI form needs every loop's reference at 0 (a nonzero reference adds a constant input)"
+        )
+
+
+def pid_state_space(
+    ctl: PIDController, dt: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Discrete (Ac, Bc, Cc, Dc) of ``ctl`` at step ``dt`` (s), sensors -> forces, valid while no
+    limit is reached.
+
+    States per loop: the integrator (when Ki != 0) and the derivative memory (when Kd != 0).
+
+    Raises:
+        ConfigError: A loop's reference is not 0.
+    """
+    _check_linear(ctl)
+    c = ctl._coefficients(dt)
+    ns = len(ctl.sensor_names)
+    rows_a, rows_b, cols_c = [], [], []
+    D = np.zeros((len(ctl.actuator_names), ns))
+    for j in range(len(ctl.loops)):
+        w = ctl.W[j]
+        g = ctl.G[:, j]
+        # v = -(kp + beta ki dt + gd) w.s + xI - gd xf
+        D += np.outer(g, -(c.kp[j] + c.beta[j] * c.ki_dt[j] + c.gd[j]) * w)
+        if c.has_i[j]:
+            rows_a.append(("i", j))
+            rows_b.append(-c.ki_dt[j] * w)
+            cols_c.append(g)
+        if c.has_d[j]:
+            rows_a.append(("d", j))
+            rows_b.append(-(1.0 - c.a[j]) * w)
+            cols_c.append(-c.gd[j] * g)
+    nx = len(rows_a)
+    A = np.zeros((nx, nx))
+    for r, (kind, j) in enumerate(rows_a):
+        A[r, r] = 1.0 if kind == "i" else c.a[j]
+    B = np.array(rows_b).reshape(nx, ns)
+    C = np.array(cols_c).T.reshape(len(ctl.actuator_names), nx)
+    return A, B, C, D
+
+
+def pid_initial_state(ctl: PIDController, sensors0: np.ndarray) -> np.ndarray:
+    """The state of :func:`pid_state_space` matching ``ctl``'s bumpless start for first sensors
+    s_0 (a vector, or one column per case).
+
+    Raises:
+        ConfigError: A loop's reference is not 0.
+    """
+    _check_linear(ctl)
+    s0 = np.asarray(sensors0, dtype=float)
+    m0 = ctl.W @ s0
+    rows = []
+    for j in range(len(ctl.loops)):
+        if ctl._c.has_i[j]:
+            rows.append(np.zeros_like(m0[j]))
+        if ctl._c.has_d[j]:
+            rows.append(-m0[j])
+    if not rows:
+        return np.zeros((0,) + s0.shape[1:])
+    return np.array(rows)
