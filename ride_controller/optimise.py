@@ -39,6 +39,7 @@ import scipy.optimize
 
 from ride_sim.core import config as cfg
 from ride_sim.core.errors import ConfigError
+from ride_sim.core.parameters import whole_number
 from ride_sim.core.model import Model, build_model
 
 from ride_controller.closed_loop import DiscretePlant, build_closed_loop, check_stable, discrete_plant, integrating_loops, stability
@@ -466,10 +467,7 @@ def _sinh(u: np.ndarray, scale: np.ndarray) -> np.ndarray:
 
 def check_evaluations(max_evaluations: Any) -> int:
     """A budget of candidate evaluations is a whole number >= 1."""
-    if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, (int, np.integer)) or max_evaluations < 1:
-        raise ConfigError(f"must be a whole number >= 1, got {max_evaluations!r}", source="argument",
-                          key="--max-evaluations")
-    return int(max_evaluations)
+    return whole_number(max_evaluations, "--max-evaluations", source="argument", minimum=1)
 
 
 CandidateEvaluator = Callable[[Sequence[Any]], list["Figures | None"]]

@@ -20,7 +20,7 @@ import os
 
 from ride_sim.core import config
 from ride_sim.core.config import Section
-from ride_sim.core.errors import ConfigError
+from ride_sim.core.parameters import whole_number
 
 from ride_road import events, iso8608, measured
 from ride_road.common import Common
@@ -39,8 +39,8 @@ def build_road(spec: dict, *, source: str = "road", seed: int | None = None,
     description's seed (random roads; ignored by deterministic ones); ``speed_m_s`` overrides its
     constant speed.
     """
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
-        raise ConfigError(f"must be a whole number >= 0, got {seed!r}", source="argument", key="seed")
+    if seed is not None:
+        seed = whole_number(seed, "seed", source="argument", minimum=0)
     sec = Section(spec, source=source)
     kind = sec.string("type", choices=sorted(BUILDERS))
     speed = parse_speed(sec, override_m_s=speed_m_s)

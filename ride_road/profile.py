@@ -30,6 +30,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ride_sim.core.contact import Contact
+from ride_sim.core.parameters import whole_number
 
 from ride_road.speed import SpeedProfile
 
@@ -179,12 +180,9 @@ class RoadProfile:
 
 
 def check_realisations(n_realisations, seed) -> int:
-    if isinstance(n_realisations, bool) or not isinstance(n_realisations, (int, np.integer)) \
-            or n_realisations < 1:
-        raise ValueError(f"n_realisations must be a whole number >= 1, got {n_realisations!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be a whole number >= 0, got {seed!r}")
-    return int(n_realisations)
+    n = whole_number(n_realisations, "n_realisations", minimum=1)
+    whole_number(seed, "seed", minimum=0)
+    return n
 
 
 SIDES = ("both", "left", "right")

@@ -15,6 +15,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ride_sim.core.errors import ConfigError
+from ride_sim.core.parameters import whole_number
 from ride_sim.wire.joint_states import (ARRAY_TYPES, JOINT_TRAJECTORY, JointStates, concatenate_joint_states, decode_joint_states,
                            decode_trajectory_blocks)
 from ride_sim.bagio.layout import STORAGE_SUFFIX
@@ -359,9 +360,7 @@ class JointStateStream:
                                   source=str(reader.path))
         if stamps not in ("header", "bag"):
             raise ConfigError(f"stamps must be 'header' or 'bag', got '{stamps}'", source="argument")
-        if isinstance(chunk_messages, bool) or not isinstance(chunk_messages, int) or chunk_messages < 1:
-            raise ConfigError(f"chunk_messages must be a whole number >= 1, got {chunk_messages!r}",
-                              source="argument", key="chunk_messages")
+        whole_number(chunk_messages, "chunk_messages", source="argument", minimum=1)
         self._reader = reader
         self._chunk = chunk_messages
         self._decoders = {t: _TopicDecoder(t, f"{reader.path}:{t}", stamps, skip_corrupt, reader._topic(t).msgtype)

@@ -14,6 +14,7 @@ from typing import Callable
 
 from ride_sim.core import console
 from ride_sim.core.errors import EXIT_USAGE, ConfigError
+from ride_sim.core.parameters import cli_help
 
 # what matplotlib writes by suffix (``model info --plot``)
 PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg", ".eps", ".ps", ".tif", ".tiff", ".webp")
@@ -91,31 +92,37 @@ def close_names(name: str, known: list[str]) -> str:
     return f"did you mean '{close[0]}'? " if close else ""
 
 
-def add_model_argument(parser: argparse.ArgumentParser, required: bool = True, default: str | None = None) -> None:
+def add_model_argument(parser: argparse.ArgumentParser, required: bool = True,
+                       default: str | None = None) -> None:
+    """``--model`` and ``--set`` (help from the parameter table's ``model`` and ``model_set``)."""
     parser.add_argument("--model", "-m", required=required and default is None, default=default,
-                        help=f"shipped model ({names_help('models')}) or path to a model YAML")
+                        help=f"{cli_help('model', default or '')}; {names_help('models')}")
     parser.add_argument("--set", action="append", metavar="KEY=VALUE", dest="model_set",
-                        help="override a model value by dotted key, e.g. parameters.seat_x_m=-0.4 "
-                             "or links.seat.stiffness_n_m=20000 (repeatable)")
+                        help=f"{cli_help('model_set', 'none')}; e.g. "
+                             "links.seat.stiffness_n_m=20000 (repeatable)")
 
 
 def add_run_arguments(p: argparse.ArgumentParser, *, default_duration: float = 5.0) -> None:
+    """The options every command that runs the loop takes; each sets the run parameter its help
+    names (help texts from ride_sim.core.parameters.RUN)."""
     add_model_argument(p)
-    p.add_argument("--road", "-r", required=True, help=f"shipped road ({names_help('roads')}) or path to a road YAML")
+    p.add_argument("--road", "-r", required=True,
+                   help=f"{cli_help('road', '')}; {names_help('roads')}")
     p.add_argument("--controller", "-c", default="passive",
-                   help=f"shipped controller ({names_help('controllers')}) or path to a controller YAML (default "
-                        "passive); run also takes external: no ride_sim controller, yours attaches "
-                        "(docs/CONTROLLER_INTERFACE.md)")
-    p.add_argument("--duration", type=seconds, default=default_duration, help="simulated time, s")
-    p.add_argument("--rate", type=hertz, default=1000.0, help="loop rate, Hz (default 1000)")
-    p.add_argument("--seed", type=whole_number, default=None, help="random road realisation (overrides the road's "
-                                                                   "seed)")
-    p.add_argument("--speed", type=metres_per_second, default=None, help="vehicle speed, m/s (overrides the road's)")
+                   help=f"{cli_help('controller')}; {names_help('controllers')}; run also takes "
+                        "external (docs/CONTROLLER_INTERFACE.md)")
+    p.add_argument("--duration", type=seconds, default=default_duration,
+                   help=cli_help("duration_s", f"{default_duration:g}"))
+    p.add_argument("--rate", type=hertz, default=1000.0, help=cli_help("rate_hz"))
+    p.add_argument("--seed", type=whole_number, default=None,
+                   help=cli_help("road_seed", "the road's own"))
+    p.add_argument("--speed", type=metres_per_second, default=None,
+                   help=cli_help("road_speed_m_s", "the road's own"))
     p.add_argument("--actuator-delay", type=whole_number, default=1, metavar="STEPS",
-                   help="samples between a measurement and the step its command acts in (default 1; `run` needs >= 1, "
-                        "`simulate` also takes 0 where the loop has no algebraic loop)")
-    p.add_argument("--tyre-lift-off", action="store_true", help="tyres cannot pull on the road (nonlinear)")
-    p.add_argument("--bump-stops", action="store_true", help="engage the links' bump stops (nonlinear)")
+                   help=f"{cli_help('actuator_delay_steps')}; `simulate` also takes 0 where the loop "
+                        "has no algebraic loop")
+    p.add_argument("--tyre-lift-off", action="store_true", help=cli_help("tyre_lift_off"))
+    p.add_argument("--bump-stops", action="store_true", help=cli_help("bump_stops"))
     p.add_argument("--allow-large", action="store_true",
                    help="lift the budget checked before the run starts (10 million steps, 2 GB of memory for "
                         "simulate, a 10 GB bag for run, a closed loop of 1,000 states for the actuator delay); "

@@ -15,6 +15,7 @@ from ride_sim.core.errors import ConfigError
 from ride_sim.cli.paths import bag_folder, input_path, output_folder
 from ride_sim.ros.domains import choose_domain
 from ride_sim.cli.common import add_run_arguments, number, positive_float, whole_number
+from ride_sim.core.parameters import MODES, cli_help
 
 if TYPE_CHECKING:  # imported by the commands when they run: `ride-sim --help` loads none of them
     from ride_sim.app import cosim
@@ -276,9 +277,8 @@ def add_run_commands(sub: Any) -> None:
                                    "back to back and print the comparison.")
     add_run_arguments(p)
     p.add_argument("--clock-period", type=whole_number, default=None, metavar="STEPS", dest="clock_period_steps",
-                   help="publish /clock after every STEPS steps (default 10, and after the last step; 1: every step)")
-    p.add_argument("--mode", choices=("lockstep", "realtime"), default=None,
-                   help="lockstep: deterministic, as fast as possible (default); realtime: wall-clock rate")
+                   help=cli_help("clock_period_steps"))
+    p.add_argument("--mode", choices=MODES, default=None, help=cli_help("mode"))
     p.add_argument("--bag", "-b", required=True, help="bag folder to write, created with its parents (with --compare: "
                                                       "one sub-folder each); the disk space it needs is checked "
                                                       "first")
@@ -290,9 +290,8 @@ def add_run_commands(sub: Any) -> None:
                                                               "(command-line options override it)")
     p.add_argument("--log-dir", help="keep the nodes' logs here (default: a temporary folder)")
     p.add_argument("--sensor-model", action="append", dest="sensor_models", metavar="SENSOR=MODEL",
-                   help="a real sensor on a signal: SENSOR=mems_accelerometer|lvdt or SENSOR={noise_density: ..., "
-                        "bias: ..., quantisation: ..., lowpass_hz: ..., sample_rate_hz: ...} (SI; repeatable)")
-    p.add_argument("--sensor-seed", type=whole_number, default=None, metavar="N", help="seed of the sensor noise (default 0)")
+                   help=f"{cli_help('sensor_models', 'ideal sensors')} (repeatable)")
+    p.add_argument("--sensor-seed", type=whole_number, default=None, metavar="N", help=cli_help("sensor_seed"))
     p.add_argument("--domain-id", type=whole_number, default=None, metavar="N",
                    help="run in this ROS domain (default: ROS_DOMAIN_ID when set, else a free one; printed at the "
                         "start); with --controller external, where your controller waits")

@@ -423,8 +423,7 @@ class Section:
     def number(self, name: str, default: Any = ..., *, minimum: float | None = None,
                exclusive_minimum: float | None = None, maximum: float | None = None) -> float:
         value = self.raw(name, default)
-        if isinstance(value, str) and _YAML11_FLOAT.match(value.strip()):
-            value = float(value)  # PyYAML (YAML 1.1) reads 1.1e3 as a string; it is a number
+        value = yaml11_number(value)  # PyYAML (YAML 1.1) reads 1.1e3 as a string; it is a number
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.error(name, f"expected a number, got {value!r}")
         value = float(value)
@@ -482,6 +481,15 @@ class Section:
         unknown = [k for k in self.data if k not in self._used]
         if unknown:
             raise self.error(str(unknown[0]), f"unknown key (allowed: {', '.join(sorted(self._used)) or 'none'})")
+
+
+def yaml11_number(value: Any) -> Any:
+    """``value``, or the float a string such as ``1.5e3`` stands for (PyYAML, a YAML 1.1 reader,
+    leaves an exponent without a dot or sign as a string; YAML 1.2 and every model key that takes
+    a number read it as one)."""
+    if isinstance(value, str) and _YAML11_FLOAT.match(value.strip()):
+        return float(value)
+    return value
 
 
 def parse_overrides(pairs: Sequence[str] | None) -> dict[str, Any]:

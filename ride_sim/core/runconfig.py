@@ -9,151 +9,49 @@ so that a bag alone is enough to analyse and to reproduce the run.
 
 from __future__ import annotations
 
-import math
-from dataclasses import asdict, dataclass, field, fields
+import copy
+import hashlib
+import json
+from dataclasses import field, make_dataclass
 from typing import Any, Mapping
 
 import yaml
 
 from ride_sim import __version__
+from ride_sim.core import parameters as _table
+from ride_sim.core.config import parse_overrides, yaml11_number
 from ride_sim.core.controller import EXTERNAL
 from ride_sim.core.errors import ConfigError
+from ride_sim.core.parameters import INT64_MAX, INT64_MIN, MODES, OVERRUN_POLICIES  # noqa: F401 (re-exported)
 
-MODES = ("lockstep", "realtime")
-OVERRUN_POLICIES = ("skip", "catch_up")
 PASSIVE_NAMES = ("passive", "none", "")
-INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1  # a ROS 2 integer parameter
 
-# What each run parameter means (the descriptors' descriptions, --help, the README and the comments of
-# config/run/default.yaml all come from here; test/ride_sim/core/test_runconfig.py checks that they agree).
-RUN_PARAMETER_DOCS = {
-    "model": "shipped model name (config/models) or path to a model YAML",
-    "model_set": "KEY=VALUE model overrides by dotted key, e.g. 'parameters.seat_x_m=-0.4' ([''] for none)",
-    "road": "shipped road name (config/roads) or path to a road YAML",
-    "road_seed": "random-road seed; -1: the road file's own seed",
-    "road_speed_m_s": "vehicle speed over the road (m/s); 0: the road file's own speed",
-    "controller": "passive, pid_seed, pid_tuned, skyhook, groundhook, lqr, a controller YAML path, or external "
-                  "(no ride_sim controller: one of your own publishes the commands)",
-    "rate_hz": "loop rate (Hz): one plant step, one measurement and one command per period",
-    "duration_s": "simulated time of the run (s)",
-    "mode": "lockstep (deterministic, as fast as the loop answers) or realtime (wall-clock rate)",
-    "actuator_delay_steps": "the command answering measurement k acts in step k + this (>= 0; 0 only if the "
-                            "controller's sensors do not depend on the force at once)",
-    "tyre_lift_off": "tyres may leave the road (unilateral contact); false: linear tyre",
-    "bump_stops": "suspension bump stops (stiff end stops beyond the free travel)",
-    "sensors": "plant outputs published on /ride_sim/sensors besides the default set (ride-sim model info M "
-               "--sensors) and what the controller reads, e.g. ['body.z.vel'] ([''] for none)",
-    "sensor_models": "sensor models, 'SENSOR=PRESET' (mems_accelerometer, lvdt) or 'SENSOR={noise_density: "
-                     "2e-4, bias: 0.01, quantisation: 0, lowpass_hz: 250, sample_rate_hz: 1000}' (SI units); [''] : "
-                     "ideal sensors",
-    "sensor_seed": "seed of the sensor models' noise (each sensor draws from its own stream)",
-    "watchdog_timeout_s": "fail-safe passive (zero actuator force) after this long without a command (s); 0: "
-                          "5 periods in realtime, 5 s of wall time in lockstep",
-    "road_ahead_samples": "how many samples the road node publishes ahead of the plant",
-    "road_block_samples": "road samples per /ride_sim/road message (<= road_ahead_samples)",
-    "state_block_samples": "steps per /ride_sim/state and /ride_sim/outputs message (blocks; fewer messages "
-                           "per step; the last block may be shorter)",
-    "clock_period_steps": "/clock after every this many steps, and after the last (clock_period_steps + "
-                          "road_block_samples - 1 <= road_ahead_samples)",
-    "overrun_policy": "realtime: what the plant does with ticks whose deadline passed while it was late: skip "
-                      "(take one step now, drop the missed ticks' deadlines and count them; sim time falls "
-                      "behind wall time, and the summary says by how much) or catch_up (take every missed "
-                      "step at once, sim time stays on wall time)",
-    "realtime_priority": "realtime mode: SCHED_FIFO priority of the plant's threads; controller -1, recorder "
-                         "-2, road -3 (0: normal scheduling; needs root or CAP_SYS_NICE)",
-    "executor": "rclpy executor of the nodes: events (EventsExecutor) or single (SingleThreadedExecutor)",
-    "run_id": "a name for the run, recorded in the bag ('' : none)",
-}
+#: what each run parameter means (from the parameter table, ride_sim.core.parameters.RUN)
+RUN_PARAMETER_DOCS = {p.name: p.description for p in _table.RUN}
 
 
-@dataclass
-class RunConfig:
-    model: str = "quarter_car"
-    model_set: list[str] = field(default_factory=list)  # KEY=VALUE overrides of the model
-    road: str = "seed_sine_bump"
-    road_seed: int = -1  # -1: the road's own seed
-    road_speed_m_s: float = 0.0  # 0: the road's own speed
-    controller: str = "passive"
-    rate_hz: float = 1000.0
-    duration_s: float = 5.0
-    mode: str = "lockstep"
-    actuator_delay_steps: int = 1
-    tyre_lift_off: bool = False
-    bump_stops: bool = False
-    sensors: list[str] = field(default_factory=list)  # published besides default_sensors(model) and the controller's
-    sensor_models: list[str] = field(default_factory=list)  # "SENSOR=PRESET" or "SENSOR={yaml mapping}" (ride_sim.core.sensors)
-    sensor_seed: int = 0  # seed of the sensor models' noise
-    watchdog_timeout_s: float = 0.0  # fail-safe passive after this long without a command (0: auto)
-    road_ahead_samples: int = 200  # how far the road node publishes ahead of the plant
-    road_block_samples: int = 50  # road samples per road message (bench section 3: blocks of 50 cost less CPU a step than 10)
-    state_block_samples: int = 50  # steps per state and outputs message (likewise)
-    clock_period_steps: int = 10  # publish /clock after every this many steps (and after the last)
-    overrun_policy: str = "catch_up"  # realtime: skip or catch_up (see RUN_PARAMETER_DOCS)
-    realtime_priority: int = 50  # realtime mode: SCHED_FIFO of the plant; controller -1, recorder -2, road -3 (0: off)
-    executor: str = "events"
-    run_id: str = ""
+class _RunConfigMethods:
+    """What a run configuration does; its fields come from the parameter table (see RunConfig)."""
 
     def __post_init__(self) -> None:
+        for p in _table.RUN:
+            object.__setattr__(self, p.name, _table.normalise_run_value(p, getattr(self, p.name)))
         self.validate()
 
     # -- checks --------------------------------------------------------------------------------
     def validate(self, source: str = "run") -> None:
-        def bad(key: str, message: str) -> ConfigError:
-            return ConfigError(message, source=source, key=key)
+        """Check every field against the parameter table and parse ``model_set`` once.
 
-        if not isinstance(self.watchdog_timeout_s, (int, float)) or not self.watchdog_timeout_s >= 0:
-            raise bad("watchdog_timeout_s", f"must be >= 0 (0: automatic), got {self.watchdog_timeout_s!r}")
-        for name in ("rate_hz", "duration_s"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-                raise bad(name, f"must be a positive number, got {value!r}")
-        if not isinstance(self.road_speed_m_s, (int, float)) or not math.isfinite(self.road_speed_m_s) or self.road_speed_m_s < 0:
-            raise bad("road_speed_m_s", f"must be >= 0 (0: the road's own), got {self.road_speed_m_s!r}")
-        if self.mode not in MODES:
-            raise bad("mode", f"unknown mode '{self.mode}' (choose from {', '.join(MODES)})")
-        if isinstance(self.actuator_delay_steps, bool) or not isinstance(self.actuator_delay_steps, int) \
-                or self.actuator_delay_steps < 0:
-            raise bad("actuator_delay_steps", f"must be a whole number >= 0, got {self.actuator_delay_steps!r}")
-        if isinstance(self.road_ahead_samples, bool) or not isinstance(self.road_ahead_samples, int) \
-                or self.road_ahead_samples < 1:
-            raise bad("road_ahead_samples", f"must be a whole number >= 1, got {self.road_ahead_samples!r}")
-        if isinstance(self.road_block_samples, bool) or not isinstance(self.road_block_samples, int) \
-                or not 1 <= self.road_block_samples <= self.road_ahead_samples:
-            raise bad("road_block_samples", f"must be a whole number 1-{self.road_ahead_samples} (road_ahead_samples), "
-                                            f"got {self.road_block_samples!r}")
-        if self.overrun_policy not in OVERRUN_POLICIES:
-            raise bad("overrun_policy", f"unknown overrun policy '{self.overrun_policy}' (choose from "
-                                        f"{', '.join(OVERRUN_POLICIES)})")
-        if isinstance(self.state_block_samples, bool) or not isinstance(self.state_block_samples, int) \
-                or self.state_block_samples < 1:
-            raise bad("state_block_samples", f"must be a whole number >= 1, got {self.state_block_samples!r}")
-        if isinstance(self.clock_period_steps, bool) or not isinstance(self.clock_period_steps, int) \
-                or self.clock_period_steps < 1:
-            raise bad("clock_period_steps", f"must be a whole number >= 1, got {self.clock_period_steps!r}")
-        if self.clock_period_steps + self.road_block_samples - 1 > self.road_ahead_samples:
-            # the road follows /clock and sends whole blocks only: between two clock messages the
-            # plant takes clock_period_steps steps, all of whose road samples must already be out
-            raise bad("clock_period_steps", f"{self.clock_period_steps} with road_block_samples "
-                                            f"{self.road_block_samples} is more than road_ahead_samples "
-                                            f"({self.road_ahead_samples}) allows (clock_period_steps + "
-                                            "road_block_samples - 1 <= road_ahead_samples): the plant would wait "
-                                            "for the road")
-        if isinstance(self.realtime_priority, bool) or not isinstance(self.realtime_priority, int) \
-                or not (self.realtime_priority == 0 or 4 <= self.realtime_priority <= 99):
-            raise bad("realtime_priority", f"must be 0 (normal scheduling) or 4-99, got {self.realtime_priority!r}")
-        if isinstance(self.sensor_seed, bool) or not isinstance(self.sensor_seed, int) or self.sensor_seed < 0:
-            raise bad("sensor_seed", f"must be a whole number >= 0, got {self.sensor_seed!r}")
-        if isinstance(self.road_seed, bool) or not isinstance(self.road_seed, int) or self.road_seed < -1:
-            raise bad("road_seed", f"must be a whole number >= 0 (-1: the road's own seed), got {self.road_seed!r}")
-        for f in fields(self):  # every node reads them as ROS 2 integer parameters: 64-bit
-            value = getattr(self, f.name)
-            if isinstance(value, int) and not isinstance(value, bool) and not INT64_MIN <= value <= INT64_MAX:
-                raise bad(f.name, f"{value} does not fit a 64-bit integer (at most {INT64_MAX:,} = 2^63 - 1, "
-                                  "what a ROS 2 integer parameter holds)")
-        if self.executor not in ("events", "single"):
-            raise bad("executor", f"unknown executor '{self.executor}' (choose from events, single)")
-        if round(self.duration_s * self.rate_hz) < 1:
-            raise bad("duration_s", f"{self.duration_s} s at {self.rate_hz} Hz is not one step")
+        Raises:
+            ConfigError: One line naming the first bad key and its value.
+        """
+        _table.check_run_values(self.to_mapping(), source)
+        self._model_overrides = parse_overrides(self.model_set)
+
+    @property
+    def model_overrides(self) -> dict[str, Any]:
+        """``model_set`` parsed (once, when the configuration was made): {dotted key: value}."""
+        return dict(self._model_overrides)
 
     def sensor_model_map(self) -> dict[str, Any]:
         """``sensor_models`` as {sensor name: preset name or mapping} (one-line errors)."""
@@ -232,50 +130,92 @@ class RunConfig:
     # -- conversions ---------------------------------------------------------------------------
     @classmethod
     def names(cls) -> list[str]:
-        return [f.name for f in fields(cls)]
+        """The run parameters' names, in table order."""
+        return [p.name for p in _table.RUN]
 
     @classmethod
-    def from_mapping(cls, data: Mapping[str, Any], source: str = "run", *, strict: bool = True) -> "RunConfig":
+    def from_mapping(cls, data: Mapping[str, Any], source: str = "run", *,
+                     strict: bool = True) -> "RunConfig":
+        """A configuration from ``{run parameter: value}`` (missing keys: their defaults).
+
+        Args:
+            data: Run values, as a parameter file, the command line or a bag's document has them.
+            source: Where they come from, for the messages.
+            strict: Refuse a key that is no run parameter (else it is ignored).
+
+        Raises:
+            ConfigError: One line naming the first unknown or bad key and its value.
+        """
         known = set(cls.names())
         unknown = [k for k in data if k not in known]
         if strict and unknown:
-            raise ConfigError(f"unknown key (allowed: {', '.join(sorted(known))})", source=source, key=unknown[0])
-        values = {k: v for k, v in data.items() if k in known}
-        defaults = cls.__dataclass_fields__
-        for key, value in list(values.items()):
-            default = defaults[key].default
-            if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
-                values[key] = float(value)
-            if key in ("model_set", "sensors", "sensor_models"):
-                if value in (None, ""):
-                    values[key] = []
-                elif not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
-                    raise ConfigError(f"expected a list of strings, got {value!r}", source=source, key=key)
-                else:
-                    values[key] = [v for v in value if v]
-        try:
-            config = cls(**values)
-        except TypeError as exc:
-            raise ConfigError(str(exc), source=source) from None
-        config.validate(source)
-        return config
+            raise ConfigError(f"unknown key (allowed: {', '.join(sorted(known))})", source=source,
+                              key=unknown[0])
+        values = {p.name: _table.normalise_run_value(p, data[p.name] if p.name in data else _default(p))
+                  for p in _table.RUN}
+        _table.check_run_values(values, source)
+        return cls(**values)
 
     def to_mapping(self) -> dict[str, Any]:
-        return asdict(self)
+        """``{run parameter: value}`` (lists copied)."""
+        return {p.name: copy.copy(getattr(self, p.name)) for p in _table.RUN}
 
     def ros_parameters(self) -> dict[str, Any]:
         """As ROS parameters (empty lists become [''] so the parameter type stays string array)."""
-        params = self.to_mapping()
-        for key in ("model_set", "sensors", "sensor_models"):
-            params[key] = list(params[key]) or [""]
-        return params
+        return {p.name: _table.ros_value(p.type, getattr(self, p.name)) for p in _table.RUN}
+
+    def physics_values(self) -> dict[str, Any]:
+        """The run values the run's numbers depend on (the table's ``physics`` entries), with
+        ``model_set`` as its parsed mapping (numbers as floats), so that two spellings of one
+        override (``2e5``, ``200000``) compare equal."""
+        values = {name: getattr(self, name) for name in _table.PHYSICS}
+        values["model_set"] = {key: _canonical(value) for key, value in sorted(self._model_overrides.items())}
+        return values
+
+    def physics_hash(self) -> str:
+        """The configuration hash: SHA-256 (hex, 16 digits) of :meth:`physics_values` as canonical
+        JSON. The road and controller nodes compare theirs with the plant's run configuration."""
+        text = json.dumps(self.physics_values(), sort_keys=True, default=repr,
+                          separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    def physics_differences(self, other: "RunConfig") -> list[str]:
+        """The keys of :meth:`physics_values` whose values differ from ``other``'s (table order)."""
+        mine, theirs = self.physics_values(), other.physics_values()
+        return [k for k in mine if mine[k] != theirs[k]]
+
+    def plant_mismatch(self, document_text: str) -> str | None:
+        """Compare this configuration with the plant's (its run_config document, YAML text).
+
+        Args:
+            document_text: The plant's latched run configuration (:func:`dump_document`).
+
+        Returns:
+            None when the document's run has this configuration's :meth:`physics_hash`; else one
+            line naming the keys that differ with both values (or why the document is unreadable).
+        """
+        try:
+            theirs = type(self).from_mapping(load_document(document_text)["run"], strict=False,
+                                             source="the plant's run configuration")
+        except ConfigError as exc:
+            return f"the plant's run configuration cannot be read: {exc}"
+        if theirs.physics_hash() == self.physics_hash():
+            return None
+        mine, plant = self.physics_values(), theirs.physics_values()
+        keys = self.physics_differences(theirs)
+        shown = "; ".join(f"{k}: plant {plant[k]!r}, this node {mine[k]!r}" for k in keys)
+        return (f"the run configuration differs from the plant's (configuration hash "
+                f"{self.physics_hash()}, the plant's {theirs.physics_hash()}) in {', '.join(keys)} "
+                f"({shown}): refusing the run")
 
     # -- building ------------------------------------------------------------------------------
     def build_model(self):
-        from ride_sim.core.config import parse_overrides
+        """The run's model: ``model`` with the ``model_set`` overrides (parsed once, at creation).
+
+        Build it once per process (:class:`ride_sim.app.scenario.Scenario`, or a node's own)."""
         from ride_sim.core.model import load_model
 
-        return load_model(self.model, parse_overrides(self.model_set))
+        return load_model(self.model, self.model_overrides or None)
 
     def build_plant(self, model):
         from ride_sim.core.plant import Plant
@@ -346,6 +286,35 @@ class RunConfig:
             "input_names": model.input_names,
         }
 
+
+
+def _canonical(value: Any) -> Any:
+    """A model override's value for comparing: a number (``1.5e3`` too) as a float, as the model
+    reads it."""
+    value = yaml11_number(value)
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    return value
+
+
+def _default(p: _table.Parameter) -> Any:
+    return list(p.default) if isinstance(p.default, list) else p.default
+
+
+def _field(p: _table.Parameter):
+    python_type = {"bool": bool, "integer": int, "double": float, "string": str, "string array": list}[p.type]
+    if isinstance(p.default, list):
+        return (p.name, python_type, field(default_factory=lambda p=p: list(p.default)))
+    return (p.name, python_type, field(default=p.default))
+
+
+#: The run configuration: one field per run parameter of the table (ride_sim.core.parameters.RUN),
+#: with its default; made and checked against the table (a bad value: one line naming it).
+RunConfig = make_dataclass("RunConfig", [_field(p) for p in _table.RUN], bases=(_RunConfigMethods,),
+                           namespace={"__module__": __name__,
+                                      "__doc__": "The run configuration: one field per run parameter of "
+                                                 "ride_sim.core.parameters.RUN (names, types, defaults and "
+                                                 "checks from there)."})
 
 
 def default_sensors(model) -> list[str]:

@@ -1,13 +1,16 @@
 """Node parameters: one typed, described descriptor each, read back checked; typos refused.
 
-Every node of a run declares the run parameters (:class:`~ride_sim.core.runconfig.RunConfig`,
-described in :data:`~ride_sim.core.runconfig.RUN_PARAMETER_DOCS`), so one ROS 2 parameter file
-(``/**:`` section, see ``config/run/default.yaml``) configures them all, plus its own
-(:class:`NodeParameter`, in the file's section named after the node).
+Every node of a run declares the run parameters (:data:`ride_sim.core.parameters.RUN`, the
+fields of :class:`~ride_sim.core.runconfig.RunConfig`), so one ROS 2 parameter file (``/**:``
+section, see ``config/run/default.yaml``) configures them all, plus its own
+(:data:`ride_sim.core.parameters.NODE_PARAMETERS`, in the file's section named after the node).
 
-* Each parameter gets a descriptor of its own (``ros2 param describe`` reads its name, type
-  and description from it), statically typed; an integer given for a floating-point parameter
-  (``rate_hz:=2000``) is taken as that number.
+* Each parameter gets a descriptor of its own, generated from the parameter table
+  (``ros2 param describe`` reads its name, type, description and constraints from it),
+  statically typed; an integer given for a floating-point parameter (``rate_hz:=2000``) is
+  taken as that number. A node's own parameters are checked against the table's constraint
+  as they are declared, the run parameters by :meth:`RunConfig.from_mapping` (one line naming
+  the key and value).
 * Parameters fixed for the run (all the run parameters, and what a node cannot change while
   it runs) are read-only: ``ros2 param set`` on one is refused.
 * A parameter in the file or on the command line that no node of ride_sim declares (a typo
@@ -24,22 +27,24 @@ from typing import Any, Iterable, Mapping, Sequence
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
+from rclpy.parameter import Parameter as RosParameter
+from std_msgs.msg import String
 
 from ride_sim.core.errors import ConfigError
-from ride_sim.core.parameters import NodeParameter, run_parameters
+from ride_sim.core.parameters import Parameter, check_value, run_parameters
 from ride_sim.core.parameters import kind as _kind
 from ride_sim.core.runconfig import RunConfig
+from ride_sim.ros.qos import LATCHED_QOS
+from ride_sim.wire.topics import RUN_CONFIG
 
 # Parameters every rclpy node has, or that ROS tools set on any node.
 ROS_OWN_PARAMETERS = ("use_sim_time", "start_type_description_service", "start_parameter_event_publisher")
 ROS_OWN_PREFIXES = ("qos_overrides.",)
 
 
-def coerce(parameter: NodeParameter, given: Any, source: str) -> Any:
+def coerce(parameter: Parameter, given: Any, source: str) -> Any:
     """``given`` as a value of the parameter's type, or a one-line ConfigError naming it."""
-    default = parameter.default
-    want = _kind(default)
+    want = parameter.type
     if want == "double" and isinstance(given, int) and not isinstance(given, bool):
         return float(given)
     if want == "string array":
@@ -52,17 +57,37 @@ def coerce(parameter: NodeParameter, given: Any, source: str) -> Any:
     raise ConfigError(f"expected a {want}, got {given!r} ({_kind(given)})", source=source, key=parameter.name)
 
 
-def declare(node: Node, parameters: Iterable[NodeParameter]) -> dict[str, Any]:
+def descriptor(p: Parameter) -> ParameterDescriptor:
+    """The ROS descriptor of a parameter of the table: name, type, description (with its unit),
+    constraint and read-only flag."""
+    unit = f" [{p.unit}]" if p.unit else ""
+    return ParameterDescriptor(
+        name=p.name, description=f"{p.description}{unit}", read_only=p.read_only,
+        type=RosParameter.Type.from_parameter_value(p.ros_default).value,
+        additional_constraints=p.check.text if p.check is not None else "")
+
+
+def declare(node: Node, parameters: Iterable[Parameter], *, check: bool = True) -> dict[str, Any]:
     """Declare ``parameters`` on ``node`` (each with its own descriptor) from the node's overrides
-    (parameter files, ``-p``); returns their values."""
-    overrides: Mapping[str, Parameter] = getattr(node, "_parameter_overrides", {})  # rclpy has no public getter
+    (parameter files, ``-p``); returns their values.
+
+    Args:
+        node: The node.
+        parameters: Entries of the parameter table.
+        check: Check each value against its entry's constraint (a run parameter's constraints
+            may name other run parameters: :func:`declare_run_parameters` checks those whole).
+
+    Raises:
+        ConfigError: One line naming a value of the wrong type or outside its constraint.
+    """
+    overrides: Mapping[str, RosParameter] = getattr(node, "_parameter_overrides", {})  # rclpy has no public getter
     source = f"parameters of node {node.get_name()}"
     values: dict[str, Any] = {}
     for p in parameters:
-        value = coerce(p, overrides[p.name].value, source) if p.name in overrides else p.default
-        descriptor = ParameterDescriptor(name=p.name, description=p.description, read_only=p.read_only,
-                                         type=Parameter.Type.from_parameter_value(p.default).value)
-        node.declare_parameter(p.name, value, descriptor, ignore_override=True)
+        value = coerce(p, overrides[p.name].value, source) if p.name in overrides else p.ros_default
+        if check:
+            check_value(p, value, source)
+        node.declare_parameter(p.name, value, descriptor(p), ignore_override=True)
         values[p.name] = value if not (isinstance(value, list) and value == [""]) else []
     for line in shadowed_command_line_parameters(node.get_name(), overrides, values, sys.argv):
         node.get_logger().warning(line)
@@ -90,7 +115,7 @@ def command_line_parameters(argv: Sequence[str]) -> dict[str, str]:
     return rules
 
 
-def shadowed_command_line_parameters(node_name: str, overrides: Mapping[str, Parameter],
+def shadowed_command_line_parameters(node_name: str, overrides: Mapping[str, RosParameter],
                                      declared: Mapping[str, Any], argv: Sequence[str]) -> list[str]:
     """A warning for each ``-p NAME:=VALUE`` in ``argv`` that did not take effect on this node.
 
@@ -166,34 +191,57 @@ def refuse_unknown_parameters(node: Node, declared: Iterable[str]) -> None:
                           source=f"parameters of node {node.get_name()}", key=name)
 
 
-def declare_run_parameters(node: Node, extra: Sequence[NodeParameter] = ()) -> tuple[RunConfig, dict[str, Any]]:
+def declare_run_parameters(node: Node, extra: Sequence[Parameter] = ()
+                           ) -> tuple[RunConfig, dict[str, Any]]:
     """Declare the run parameters and ``extra`` node-specific ones; return the run
     configuration and the extras' values. Unknown parameters are refused."""
     run = run_parameters()
-    values = declare(node, [*run, *extra])
+    values = declare(node, run, check=False)
+    values.update(declare(node, extra))
     refuse_unknown_parameters(node, [p.name for p in extra])
     source = f"parameters of node {node.get_name()}"
-    run_values = {p.name: values[p.name] for p in run}
-    try:
-        config = RunConfig.from_mapping(run_values, source=source)
-    except ConfigError:
-        raise
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(str(exc), source=source) from None
+    config = RunConfig.from_mapping({p.name: values[p.name] for p in run}, source=source)
     return config, {p.name: values[p.name] for p in extra}
 
 
-def usage(node_name: str, summary: str, extra: Sequence[NodeParameter] = (), run: bool = True) -> str:
+class PlantConfigCheck:
+    """The plant's latched run configuration, compared with this node's (road, controller).
+
+    Subscribes to the run-config topic (latched: a late subscriber gets it too). On its message
+    :attr:`problem` becomes None (the configuration hashes agree,
+    :meth:`RunConfig.physics_hash`) or one line naming the keys that differ; the node then stops
+    with that line and a non-zero exit code (its ``_run``).
+    """
+
+    def __init__(self, node: Node, config: RunConfig):
+        self.config = config
+        self.received = False
+        self.problem: str | None = None
+        self.subscription = node.create_subscription(String, RUN_CONFIG.name, self._on_message,
+                                                     LATCHED_QOS)
+
+    def _on_message(self, msg) -> None:
+        self.received = True
+        self.problem = self.config.plant_mismatch(msg.data)
+
+
+def _usage_line(p: Parameter) -> str:
+    unit = f" {p.unit}" if p.unit else ""
+    valid = f"; {p.check.text}" if p.check is not None else ""
+    return f"  {p.name} ({p.type}{unit}, default {p.ros_default!r}{valid}): {p.description}"
+
+
+def usage(node_name: str, summary: str, extra: Sequence[Parameter] = (), run: bool = True) -> str:
     """``--help`` text of a node: how to start it and every parameter it takes."""
     lines = [f"usage: ros2 run ride_sim {node_name} [--help] [--ros-args --params-file FILE.yaml "
              "[-p NAME:=VALUE ...]]", "", summary.strip(), ""]
     if extra:
         lines.append(f"parameters of {node_name} (section '{node_name}:' of the parameter file):")
-        lines += [f"  {p.name} ({_kind(p.default)}, default {p.default!r}): {p.description}" for p in extra]
+        lines += [_usage_line(p) for p in extra]
         lines.append("")
     if run:
         lines.append("run parameters (section '/**:' of the parameter file, shared by every node; read-only):")
-        lines += [f"  {p.name} ({_kind(p.default)}, default {p.default!r}): {p.description}" for p in run_parameters()]
+        lines += [_usage_line(p) for p in run_parameters()]
         lines.append("")
     lines.append("config/run/default.yaml (installed as share/ride_sim/config/run/default.yaml) lists them all.")
     return "\n".join(lines)

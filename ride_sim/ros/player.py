@@ -29,7 +29,7 @@ import time
 from typing import Sequence
 
 from ride_sim.wire import topics as itf
-from ride_sim.core.parameters import PLAYER
+from ride_sim.core.parameters import PLAYER, check_value
 from ride_sim.bagio import BagReader
 from ride_sim.core.errors import ConfigError, one_line
 from ride_sim.ros import runtime
@@ -122,16 +122,12 @@ def play(bag: str, *, rate_factor: float = 1.0, topics: Sequence[str] | None = N
 
 
 def _check_settings(rate_factor, wait_for_subscribers, wait_timeout_s, discovery_s) -> None:
-    import math
-
-    if not (isinstance(rate_factor, (int, float)) and math.isfinite(rate_factor) and rate_factor > 0):
-        raise ConfigError(f"must be a positive number, got {rate_factor!r}", source="parameter", key="rate_factor")
-    if wait_for_subscribers < 0:
-        raise ConfigError(f"must be >= 0, got {wait_for_subscribers!r}", source="parameter", key="wait_for_subscribers")
-    for key, value in (("wait_timeout_s", wait_timeout_s), ("discovery_s", discovery_s)):
-        if not (math.isfinite(value) and value >= 0):
-            raise ConfigError(f"must be >= 0, got {value!r}", source="parameter", key=key)
-
+    """The playback settings against the parameter table (one line naming a bad one)."""
+    given = {"rate_factor": rate_factor, "wait_for_subscribers": wait_for_subscribers,
+             "wait_timeout_s": wait_timeout_s, "discovery_s": discovery_s}
+    for p in PLAYER:
+        if p.name in given:
+            check_value(p, given[p.name], "parameter")
 
 def _choose(reader: BagReader, topics: Sequence[str] | None, bag) -> list[str]:
     available = reader.topics

@@ -85,7 +85,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ride_sim.wire import topics as itf
 from ride_sim.core.parameters import RECORDER
-from ride_sim.bagio import STORAGES, BagWriteError, BagWriter
+from ride_sim.bagio import BagWriteError, BagWriter
 from ride_sim.bagio.layout import RECORDER_STALLS_KEY
 from ride_sim.core.errors import ConfigError, one_line
 from ride_sim.core.parameters import run_parameters
@@ -93,7 +93,7 @@ from ride_sim.ros import params as node_params
 from ride_sim.ros import runtime
 from ride_sim.ros.qos import LATCHED_QOS, STREAM_QOS, recorder_qos, to_rosbags_qos
 
-STAMPS = ("header", "receive")
+STAMPS = ("header", "receive")  # (the parameter table checks stamp against these)
 STATUS_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
 #: The status the plant publishes on the diagnostics topic when its last step is done.
 RUN_END_STATUS = "ride_sim/plant/summary"
@@ -293,27 +293,7 @@ class RecorderNode(Node):
         own = [*RECORDER, EXECUTOR, MODE]
         values = node_params.declare(self, own)
         node_params.refuse_unknown_parameters(self, [q.name for q in own])
-        where = "parameter"
-        if values["storage"] not in STORAGES:
-            raise ConfigError(f"unknown storage '{values['storage']}' (choose from {', '.join(STORAGES)})",
-                              source=where, key="storage")
-        if values["stamp"] not in STAMPS:
-            raise ConfigError(f"unknown stamp '{values['stamp']}' (choose from {', '.join(STAMPS)})",
-                              source=where, key="stamp")
-        if values["mode"] not in ("lockstep", "realtime"):
-            raise ConfigError(f"unknown mode '{values['mode']}' (choose from lockstep, realtime)", source=where, key="mode")
-        if values["executor"] not in runtime.EXECUTORS:
-            raise ConfigError(f"unknown executor '{values['executor']}' (choose from {', '.join(runtime.EXECUTORS)})",
-                              source=where, key="executor")
-        fifo = values["sched_fifo_priority"]
-        if not 0 <= fifo <= 99:
-            raise ConfigError(f"must be a whole number 0-99 (0: normal scheduling), got {fifo!r}",
-                              source=where, key="sched_fifo_priority")
-        for name in ("flush_period_s", "end_idle_s", "end_timeout_s", "max_wall_time_s", "take_period_s"):
-            if not values[name] >= 0:
-                raise ConfigError(f"must be >= 0, got {values[name]!r}", source=where, key=name)
-        if not values["status_period_s"] > 0:
-            raise ConfigError(f"must be > 0, got {values['status_period_s']!r}", source=where, key="status_period_s")
+        # types and ranges: checked by declare, from the parameter table (ride_sim.core.parameters)
         return values
 
     # -- recording -----------------------------------------------------------------------------

@@ -80,3 +80,55 @@ def test_external_controller_drives_any_actuator_and_reads_the_default_sensors()
     assert config.has_controller and config.external_controller
     assert list(controller.actuator_names) == [a.name for a in model.actuators]
     assert config.document(model, None, controller)["controller_name"] == "external"
+
+
+# -- model overrides, parsed once; the configuration hash ---------------------------------------
+
+def test_model_overrides_are_parsed_once_when_the_configuration_is_made():
+    config = RunConfig(model_set=["links.seat.stiffness_n_m=20000", "parameters.seat_x_m=-0.4"])
+    assert config.model_overrides == {"links.seat.stiffness_n_m": 20000, "parameters.seat_x_m": -0.4}
+    config.model_overrides["x"] = 1  # a copy: the configuration's own stays as parsed
+    assert "x" not in config.model_overrides
+    with pytest.raises(ConfigError, match="--set.*expected KEY=VALUE"):
+        RunConfig(model_set=["links.seat.stiffness_n_m"])
+
+
+def test_the_configuration_hash_covers_exactly_the_physics_parameters():
+    from dataclasses import replace
+
+    from ride_sim.core.parameters import PHYSICS, RUN
+
+    base = RunConfig(controller="pid_seed", duration_s=1.0)
+    changed = {"model": "half_car", "model_set": ["links.tyre.stiffness_n_m=2e5"], "road": "flat", "road_seed": 3,
+               "road_speed_m_s": 12.0, "controller": "skyhook", "rate_hz": 500.0, "duration_s": 2.0,
+               "actuator_delay_steps": 2, "tyre_lift_off": True, "bump_stops": True, "sensors": ["body.z.vel"],
+               "sensor_models": ["body.z.acc=mems_accelerometer"], "sensor_seed": 1,
+               "mode": "realtime", "watchdog_timeout_s": 1.0, "road_ahead_samples": 400, "road_block_samples": 20,
+               "state_block_samples": 10, "clock_period_steps": 5, "overrun_policy": "skip",
+               "realtime_priority": 0, "executor": "single", "run_id": "x"}
+    assert set(changed) == {p.name for p in RUN}
+    for key, value in changed.items():
+        other = replace(base, **{key: value})
+        assert (other.physics_hash() != base.physics_hash()) == (key in PHYSICS), key
+        assert base.physics_differences(other) == ([key] if key in PHYSICS else []), key
+    # two spellings of one override are one configuration
+    a = replace(base, model_set=["links.tyre.stiffness_n_m=200000"])
+    b = replace(base, model_set=["links.tyre.stiffness_n_m=2.0e5"])
+    assert a.physics_hash() == b.physics_hash()
+
+
+def test_a_plants_configuration_that_differs_is_named_key_by_key():
+    from dataclasses import replace
+
+    from ride_sim.core.runconfig import dump_document
+
+    mine = RunConfig(controller="pid_seed", duration_s=1.0)
+    assert mine.plant_mismatch(dump_document({"run": mine.to_mapping()})) is None
+    # what is not physics may differ (the run's name, its blocks)
+    assert mine.plant_mismatch(dump_document({"run": replace(mine, run_id="b", state_block_samples=10).to_mapping()})) is None
+    plant = replace(mine, rate_hz=500.0, model_set=["parameters.seat_x_m=-0.4"])
+    line = mine.plant_mismatch(dump_document({"run": plant.to_mapping()}))
+    assert "\n" not in line and "model_set, rate_hz" in line and "plant 500.0, this node 1000.0" in line
+    assert mine.physics_hash() in line and plant.physics_hash() in line
+    assert "cannot be read" in mine.plant_mismatch("not: [a run")
+    assert "cannot be read" in mine.plant_mismatch(dump_document({"run": {"rate_hz": -1.0}}))

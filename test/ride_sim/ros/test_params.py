@@ -53,10 +53,32 @@ def test_each_node_declares_what_the_table_says_with_its_own_descriptor(context,
         for p in [*run_parameters(), *NODE_PARAMETERS[node_name]]:
             d = node.describe_parameter(p.name)
             assert d.name == p.name  # its own descriptor: `ros2 param describe` shows the right name
-            assert d.description == p.description and d.read_only == p.read_only
-            assert d.type != ParameterType.PARAMETER_NOT_SET and not d.dynamic_typing
+            unit = f" [{p.unit}]" if p.unit else ""
+            assert d.description == p.description + unit and d.read_only == p.read_only
+            assert d.additional_constraints == (p.check.text if p.check is not None else "")
+            kind = {"bool": "BOOL", "integer": "INTEGER", "double": "DOUBLE", "string": "STRING",
+                    "string array": "STRING_ARRAY"}[p.type]
+            assert d.type == getattr(ParameterType, f"PARAMETER_{kind}") and not d.dynamic_typing
     finally:
         node.destroy_node()
+
+
+def test_the_table_checks_what_the_nodes_take():
+    # the table's choices are the ones the nodes can do
+    from ride_sim.bagio import STORAGES
+    from ride_sim.core.parameters import RECORDER, run_parameter
+    from ride_sim.ros import runtime
+    from ride_sim.ros.recorder import STAMPS
+
+    own = {p.name: p for p in RECORDER}
+    assert own["storage"].check.text == f"one of {', '.join(STORAGES)}"
+    assert own["stamp"].check.text == f"one of {', '.join(STAMPS)}"
+    assert run_parameter("executor").check.text == f"one of {', '.join(runtime.EXECUTORS)}"
+
+
+def test_a_nodes_own_parameter_out_of_its_range_is_refused_as_it_is_declared(context):
+    with pytest.raises(ConfigError, match="startup_timeout_s: must be a positive number, got -1.0"):
+        make("road", context, startup_timeout_s=-1.0)
 
 
 def test_run_parameters_are_read_only(context):

@@ -285,7 +285,8 @@ def test_every_parameter_has_its_own_read_only_descriptor():
             try:
                 for p in [*RECORDER]:
                     d = node.describe_parameter(p.name)
-                    assert d.name == p.name and d.description == p.description and d.read_only
+                    unit = f" [{p.unit}]" if p.unit else ""  # the descriptor says the unit
+                    assert d.name == p.name and d.description == p.description + unit and d.read_only
                     assert d.type != 0 and not d.dynamic_typing
                 result = node.set_parameters([Parameter("storage", value="sqlite3")])[0]
                 assert not result.successful and "read-only" in result.reason.lower()
