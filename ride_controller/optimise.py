@@ -314,8 +314,9 @@ class _ArrayRoad:
     def __init__(self, z: np.ndarray, vz: np.ndarray):
         self.z, self.vz = z, vz
 
-    def sample(self, t_s: np.ndarray, contacts: Sequence[Any]) -> tuple[np.ndarray, np.ndarray]:
-        n = np.asarray(t_s).size
+    def sample(self, t_s: np.ndarray, contacts: Sequence[Any], hold_s: float | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
+        n = np.asarray(t_s).size  # (pre-sampled: hold_s was applied, or not, when sampled)
         return self.z[:, :n], self.vz[:, :n]
 
 

@@ -148,8 +148,10 @@ class RandomRoad(RoadProfile):
         r, dr = cosine_ramp(d, 0.0, self.fade_in_m)
         return z * r, slope * r + z * dr
 
-    def sample_batch(self, t_s, contacts: Sequence[Contact], n_realisations: int, seed: int):
-        """Realisation i is the road this description gives with seed ``seed + i``."""
+    def sample_batch(self, t_s, contacts: Sequence[Contact], n_realisations: int, seed: int,
+                     hold_s: float | None = None):
+        """Realisation i is the road this description gives with seed ``seed + i`` (``hold_s``:
+        ignored, a random road has no jumps; :class:`ride_sim.core.road.Road`)."""
         n = check_realisations(n_realisations, seed)
         t = check_times(t_s)
         contacts = check_contacts(contacts)
@@ -264,7 +266,7 @@ class HarmonicIso8608(RandomRoad):
     def new_track(self, seed, lateral_id):
         return HarmonicTrack(self.basis, self.amplitude, self.phases(seed, lateral_id))
 
-    def sample_batch(self, t_s, contacts, n_realisations, seed):
+    def sample_batch(self, t_s, contacts, n_realisations, seed, hold_s=None):
         """Vectorised over realisations; equal to ``sample`` of seed + i to rounding, not bit for bit.
 
         At constant speed on uniformly spaced times the contacts' distances are uniform grids
@@ -307,7 +309,7 @@ class HarmonicIso8608(RandomRoad):
             zdot[:, i] = slope * v
         return z, zdot
 
-    def sample_batch_direct(self, t_s, contacts, n_realisations, seed):
+    def sample_batch_direct(self, t_s, contacts, n_realisations, seed, hold_s=None):
         """:meth:`sample_batch` as the direct sum: the phasors exp(i k d) of every sample, then a
         matrix product by the realisations' weights (any times, any speed profile)."""
         n = check_realisations(n_realisations, seed)

@@ -43,7 +43,9 @@ from ride_sim import __version__
 from ride_sim.core.controller import Controller, PassiveController
 from ride_sim.core.errors import ConfigError
 from ride_sim.core.model import Model
+from ride_sim.core.parameters import whole_number
 from ride_sim.core.plant import Plant
+from ride_sim.core.road import Road
 
 
 @dataclass
@@ -100,46 +102,31 @@ class SimResult:
         return path
 
 
-def road_inputs(model: Model, road: Any, t_s: np.ndarray, rate_hz: float | None = None) -> np.ndarray:
+def road_inputs(model: Model, road: Road, t_s: np.ndarray, rate_hz: float | None = None) -> np.ndarray:
     """Road part of the input matrix, (n_samples, 2 n_contacts): z for every contact, then dz/dt.
 
-    With ``rate_hz`` the road is sampled for a zero-order hold of 1 / rate (a road that supports
-    ``hold_s`` keeps the rise of an ideal step as a one-sample velocity pulse).
+    Args:
+        model: The model whose contacts are sampled.
+        road: The road (:class:`ride_sim.core.road.Road`).
+        t_s: Sample times, s.
+        rate_hz: The loop rate: the road is sampled for a zero-order hold of 1 / rate (an ideal
+            step keeps its rise as a one-sample velocity pulse); None: no hold.
     """
-    if rate_hz is not None and _takes_hold(road):
-        z, vz = road.sample(t_s, model.contacts, hold_s=1.0 / rate_hz)
-    else:
-        z, vz = road.sample(t_s, model.contacts)
+    hold_s = None if rate_hz is None else 1.0 / rate_hz
+    z, vz = road.sample(t_s, model.contacts, hold_s=hold_s)
     return np.ascontiguousarray(np.vstack([z, vz]).T)
 
 
-def batch_road_inputs(road: Any, t_s: np.ndarray, contacts: Sequence, n_realisations: int, seed: int,
+def batch_road_inputs(road: Road, t_s: np.ndarray, contacts: Sequence, n_realisations: int, seed: int,
                       rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
     """z and dz/dt (n_real, n_contacts, n_t) for :func:`simulate_batch`: the road's ``sample_batch``
-    with ``hold_s`` = 1 / rate when it takes one (as :func:`simulate` samples), so a jump of a
-    deterministic road (an ideal step, a sharp pothole edge) keeps its one-sample velocity pulse,
-    the tyre damper's impulse, in the batch too."""
-    import inspect
-
-    try:
-        takes_hold = "hold_s" in inspect.signature(road.sample_batch).parameters
-    except (TypeError, ValueError):
-        takes_hold = False
-    if takes_hold:
-        return road.sample_batch(t_s, contacts, n_realisations, seed, hold_s=1.0 / rate_hz)
-    return road.sample_batch(t_s, contacts, n_realisations, seed)
+    with ``hold_s`` = 1 / rate (as :func:`simulate` samples), so a jump of a deterministic road (an
+    ideal step, a sharp pothole edge) keeps its one-sample velocity pulse, the tyre damper's
+    impulse, in the batch too."""
+    return road.sample_batch(t_s, contacts, n_realisations, seed, hold_s=1.0 / rate_hz)
 
 
-def _takes_hold(road: Any) -> bool:
-    import inspect
-
-    try:
-        return "hold_s" in inspect.signature(road.sample).parameters
-    except (TypeError, ValueError):
-        return False
-
-
-def ideal_step_warning(model: Model, road: Any) -> str | None:
+def ideal_step_warning(model: Model, road: Road) -> str | None:
     """A sentence when a damped tyre meets a road jump (ideal step, sharp pothole), else None."""
     jumps = getattr(road, "jumps_m", None)
     if not callable(jumps) or not jumps():
@@ -193,7 +180,7 @@ def time_vector(duration_s: float, rate_hz: float) -> np.ndarray:
     return np.arange(n) / rate_hz
 
 
-def simulate(model: Model, road: Any, controller: Controller | None = None, *, duration_s: float,
+def simulate(model: Model, road: Road, controller: Controller | None = None, *, duration_s: float,
              rate_hz: float, actuator_delay_steps: int = 1, tyre_lift_off: bool = False,
              bump_stops: bool = False, meta: dict | None = None,
              sensor_models: Mapping[str, Any] | None = None, sensor_seed: int = 0) -> SimResult:
@@ -256,9 +243,8 @@ def _spec_of(controller: Any) -> Any:
 
 def check_delay(model: Model, controller: Controller, rate_hz: float, actuator_delay_steps: int) -> None:
     """ConfigError (one line) for a negative delay, or 0 where it makes an algebraic loop."""
-    if isinstance(actuator_delay_steps, bool) or int(actuator_delay_steps) != actuator_delay_steps \
-            or actuator_delay_steps < 0:
-        raise ConfigError(f"must be a whole number >= 0 (got {actuator_delay_steps})", key="actuator_delay_steps")
+    actuator_delay_steps = whole_number(actuator_delay_steps, "actuator_delay_steps", minimum=0,
+                                        integral_floats=True)
     if actuator_delay_steps == 0:
         reason = zero_delay_refusal(model, controller, rate_hz)
         if reason is not None:
@@ -357,7 +343,7 @@ def linear_controller_ss(controller: Controller, rate_hz: float) -> tuple | None
     return getter(1.0 / rate_hz)
 
 
-def simulate_batch(model: Model, road: Any, n_realisations: int, *, seed: int = 0, duration_s: float,
+def simulate_batch(model: Model, road: Road, n_realisations: int, *, seed: int = 0, duration_s: float,
                    rate_hz: float, controller: Controller | None = None, actuator_delay_steps: int = 1,
                    outputs: Sequence[str] | None = None, chunk: int = 64) -> BatchResult:
     """Run ``n_realisations`` road realisations at once through the linear closed loop.

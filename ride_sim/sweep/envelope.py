@@ -148,7 +148,8 @@ class WhiteVelocityRoad:
         z, v = self._series(self._check(t_s), self.seed)
         return np.tile(z, (len(contacts), 1)), np.tile(v, (len(contacts), 1))
 
-    def sample_batch(self, t_s, contacts: Sequence, n_realisations: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    def sample_batch(self, t_s, contacts: Sequence, n_realisations: int, seed: int,
+                     hold_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         n = self._check(t_s)
         pairs = [self._series(n, seed + i) for i in range(n_realisations)]
         z = np.stack([np.tile(p[0], (len(contacts), 1)) for p in pairs])

@@ -161,7 +161,8 @@ class _Generated:
             return self.road.sample(t_s, contacts, hold_s=hold_s)
         return self.z[self.index], self.vz[self.index]
 
-    def sample_batch(self, t_s: np.ndarray, contacts: Sequence, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    def sample_batch(self, t_s: np.ndarray, contacts: Sequence, n: int, seed: int,
+                     hold_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         i = seed - self.seed0
         return self.z[i:i + n], self.vz[i:i + n]
 

@@ -18,7 +18,7 @@ class Raised:
     """A road that starts 5 mm up (so outputs with road feedthrough are nonzero at k = 0) and
     carries a smooth bump."""
 
-    def sample(self, t, contacts):
+    def sample(self, t, contacts, hold_s=None):  # (the Road protocol; no jumps)
         t = np.asarray(t, dtype=float)
         rows_z, rows_v = [], []
         for c in contacts:

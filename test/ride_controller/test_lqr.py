@@ -94,7 +94,7 @@ def test_lqr_runs_through_the_sensor_interface_and_matches_the_lti_loop(model):
     assert list(ctl.sensor_names) == model.state_names == ["wheel.z.pos", "body.z.pos", "wheel.z.vel", "body.z.vel"]
 
     class Bump:
-        def sample(self, t, contacts):
+        def sample(self, t, contacts, hold_s=None):  # (the Road protocol; no jumps)
             z = np.where((t > 0.2) & (t < 0.4), 0.02 * np.sin(np.pi * (t - 0.2) / 0.2) ** 2, 0.0)
             vz = np.where((t > 0.2) & (t < 0.4), 0.02 * np.pi / 0.2 * np.sin(2 * np.pi * (t - 0.2) / 0.2), 0.0)
             return z[np.newaxis], vz[np.newaxis]

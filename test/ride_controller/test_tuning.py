@@ -61,7 +61,7 @@ def test_zn_ultimate_gain_is_marginally_stable(unlimited, zn):
 class Kick:
     """A 1 mm road step at t = 0.1 s, then a constant road."""
 
-    def sample(self, t, contacts):
+    def sample(self, t, contacts, hold_s=None):  # (the Road protocol; no jumps)
         return (np.where(np.asarray(t) >= 0.1, 1e-3, 0.0)[np.newaxis], np.zeros((1, np.size(t))))
 
 

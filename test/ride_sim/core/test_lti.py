@@ -20,7 +20,7 @@ class SmoothRoad:
     def __init__(self, speed=15.0):
         self.speed = speed
 
-    def sample(self, t, contacts):
+    def sample(self, t, contacts, hold_s=None):  # (the Road protocol; no jumps)
         lead = max(c.x_m for c in contacts)
         z, vz = [], []
         for c in contacts:
