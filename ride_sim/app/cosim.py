@@ -26,8 +26,7 @@ import yaml
 from ride_sim.core import console
 from ride_sim.core.errors import ConfigError
 from ride_sim.core.runconfig import RunConfig
-from ride_road import road_for_run
-from ride_controller import controller_for_run
+from ride_sim.app.scenario import Scenario
 
 NODE_MODULES = {
     "recorder": "ride_sim.ros.recorder",
@@ -145,13 +144,19 @@ def prepare_bag_path(bag: Path, overwrite: bool) -> None:
 
 def check_run(config: RunConfig, *, budget=None, bag: str | os.PathLike | None = None, storage: str = "mcap",
               reserved: float = 0.0) -> float:
-    """Build everything once here, so that configuration errors are one line before any node starts.
+    """:func:`prepare_run`'s checks; returns the bag estimate in bytes (0 without ``bag``)."""
+    return prepare_run(config, budget=budget, bag=bag, storage=storage, reserved=reserved)[1]
+
+
+def prepare_run(config: RunConfig, *, budget=None, bag: str | os.PathLike | None = None, storage: str = "mcap",
+                reserved: float = 0.0) -> tuple[Scenario, float]:
+    """Build the run's scenario once here, so that configuration errors are one line before any node starts.
 
     Limits (:mod:`ride_sim.app.limits`), before anything large is built: always what the machine
     allows (an actuator delay within the run, memory for the loop's check); with ``budget`` (the
     command line) also the budget; with ``bag`` the bag's estimated size against the budget and
     the free disk at its folder (``reserved``: bytes earlier runs of the same command take
-    there). Returns the bag estimate in bytes (0 without ``bag``).
+    there). Returns the scenario (for :func:`run`) and the bag estimate in bytes (0 without ``bag``).
     """
     from ride_sim.app import limits
     from ride_sim.core.stability import check_closed_loop
@@ -159,12 +164,13 @@ def check_run(config: RunConfig, *, budget=None, bag: str | os.PathLike | None =
     lifted = limits.Budget(allow_large=True)
     steps = limits.check_steps(config.duration_s, config.rate_hz, lifted)  # countable at all
     model = config.build_model()
+    # before the controller is built: its stability check forms the closed loop with the delay
     limits.check_delay_for_model(model, config.controller if config.has_controller else None,
                                  config.actuator_delay_steps, steps, budget or lifted, hard_only=budget is None)
-    road_for_run(config)
-    controller = controller_for_run(config, model)
-    sensors = config.sensor_names(model, controller)
-    config.build_sensor_stage(sensors)  # the sensor models name sensors of this run, with valid settings
+    scenario = Scenario.from_config(config, model=model)
+    controller = scenario.controller
+    sensors = scenario.sensor_names
+    scenario.sensor_stage()  # the sensor models name sensors of this run, with valid settings
     estimate = 0.0
     if bag is not None:
         from ride_sim.wire.topics import outputs_topic_names
@@ -183,17 +189,18 @@ def check_run(config: RunConfig, *, budget=None, bag: str | os.PathLike | None =
         limits.check_steps(config.duration_s, config.rate_hz, budget, per_step_bytes=per_step, what="of bag")
     if not config.external_controller:  # an external controller's law is not known here
         check_closed_loop(model, controller, config.rate_hz, config.actuator_delay_steps)
-    return estimate
+    return scenario, estimate
 
 
-def attach_lines(config: RunConfig, domain_id: int, params_file: Path) -> list[str]:
+def attach_lines(config: RunConfig, domain_id: int, params_file: Path,
+                 scenario: Scenario | None = None) -> list[str]:
     """How to attach an external controller to a run in ``domain_id``: what it reads and writes,
-    and the exact shell lines."""
+    and the exact shell lines (``scenario``: the run's, else built here)."""
     from ride_sim.wire import topics as itf
     from ride_sim.ros.qos import STREAM_QOS, describe
 
-    model = config.build_model()
-    sensors = config.sensor_names(model, controller_for_run(config, model))
+    scenario = scenario or Scenario.from_config(config)
+    model, sensors = scenario.model, scenario.sensor_names
     return [f"read  {itf.SENSORS.name} ({itf.SENSORS.msgtype}, best effort): {', '.join(sensors)}",
             f"write {itf.COMMANDS.name} ({itf.COMMANDS.msgtype}, {describe(STREAM_QOS)}; effort = force in N) "
             f"for any of: {', '.join(a.name for a in model.actuators)}; copy the header of the measurement answered",
@@ -205,7 +212,7 @@ def attach_lines(config: RunConfig, domain_id: int, params_file: Path) -> list[s
 def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", overwrite: bool = False,
         log_dir: str | os.PathLike | None = None, progress: bool = True, startup_timeout_s: float = 120.0,
         stream=None, on_started=None, domain_id: int | None = None,
-        recorder_parameters: dict | None = None) -> RunOutcome:
+        recorder_parameters: dict | None = None, scenario: Scenario | None = None) -> RunOutcome:
     """One co-simulation run (see the module docstring).
 
     ``recorder_parameters`` sets the recorder's own parameters (ride_sim.core.parameters.RECORDER),
@@ -214,14 +221,16 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
     ``on_started(group)`` is called once every node process is started (tests use it to inject
     faults into the running processes). ``domain_id``: join this ROS domain instead of reserving
     a free one (an external controller waits there). With ``controller: external`` no
-    controller is started: the plant waits ``startup_timeout_s`` for one.
+    controller is started: the plant waits ``startup_timeout_s`` for one. ``scenario``: the
+    run's (:class:`Scenario`), when the caller has built it; else it is built here, once.
     """
     from ride_sim.wire import topics as itf
     from ride_sim.ros.processes import ProcessGroup, module_command
 
     stream = stream or sys.stderr
     bag = Path(bag)
-    check_run(config)
+    if scenario is None:
+        scenario = prepare_run(config)[0]
     prepare_bag_path(bag, overwrite)
     logs = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix="ride_sim_run_"))
     logs.mkdir(parents=True, exist_ok=True)
@@ -236,7 +245,7 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
     if config.external_controller:
         print(f"ride-sim: external controller: the run waits {startup_timeout_s:g} s for it in ROS domain "
               f"{group.domain_id}; attach it with:", file=stream, flush=True)
-        for line in attach_lines(config, group.domain_id, params):
+        for line in attach_lines(config, group.domain_id, params, scenario):
             print(f"    {line}", file=stream, flush=True)
     elif progress:
         print(f"ride-sim: ROS domain {group.domain_id} (localhost discovery)", file=stream, flush=True)

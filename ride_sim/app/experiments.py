@@ -38,8 +38,7 @@ from ride_sim.core.errors import ConfigError, one_line
 from ride_sim.core.files import write_text_atomic
 from ride_sim.app.report import analyse_bags
 from ride_sim.core.runconfig import RunConfig
-from ride_controller import controller_for_run
-from ride_road import road_for_run
+from ride_sim.app.scenario import Scenario
 
 DEFAULT_CONTROLLERS = ["passive", "pid_seed", "pid_tuned", "skyhook", "lqr"]
 
@@ -94,8 +93,7 @@ def _same_run(bag: Path, config) -> bool:
         return False
     if run.problems or not run.summary:
         return False
-    model = config.build_model()
-    want = config.document(model, road_for_run(config), controller_for_run(config, model))
+    want = Scenario.from_config(config).document()
     keys = ("model_spec", "road_spec", "controller_spec", "ride_sim_version")
     mine = dict(run.document.get("run", {}), run_id="")
     return mine == dict(want["run"], run_id="") and all(run.document.get(k) == want.get(k) for k in keys)

@@ -27,8 +27,7 @@ import numpy as np
 
 from ride_sim.core.errors import ConfigError
 from ride_sim.core.runconfig import RunConfig, dump_document
-from ride_road import road_for_run
-from ride_controller import controller_for_run
+from ride_sim.app.scenario import Scenario
 
 #: Steps whose road samples are computed at once.
 ROAD_BLOCK_STEPS = 10_000
@@ -68,21 +67,19 @@ def write_offline_bag(config: RunConfig, bag: str | os.PathLike, *, storage: str
                           key="sensor_models")
     if config.external_controller:
         raise ConfigError("an external controller cannot run offline", source="argument", key="controller")
-    model = config.build_model()
-    road = road_for_run(config)
-    controller = controller_for_run(config, model)
+    scenario = Scenario.from_config(config)
+    model, road, controller, plant = scenario.model, scenario.road, scenario.controller, scenario.plant
     rate = float(config.rate_hz)
     n = config.n_steps
-    document = config.document(model, road, controller)
+    document = scenario.document()
     document["run_token"] = TOKEN
-    plant = config.build_plant(model)
     stepper = engine.LoopStepper(plant, engine.actuator_columns(model, controller),
                                  engine.sensor_columns(model, controller), controller,
                                  config.actuator_delay_steps)
     controller.reset()
     active = bool(controller.actuator_names)
 
-    sensor_names = config.sensor_names(model, controller)
+    sensor_names = scenario.sensor_names
     sensor_cols = np.array([model.output_index(s) for s in sensor_names], dtype=int)
     enc_sensors = JointStateEncoder(sensor_names, ("position",), frame_id=TOKEN)
     blocks = PlantBlocks(model, config.state_block_samples, rate)

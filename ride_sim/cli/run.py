@@ -201,11 +201,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.log_dir:
         output_folder(args.log_dir, option="--log-dir", create=False)
     reserved = 0.0
+    scenarios = []  # each run's model, road and controller: built once, here
     for config, bag, log in zip(configs, bags, logs):
         bag_folder(bag, option="--bag", overwrite=args.overwrite)
         if log is not None:
             output_folder(log, option="--log-dir", create=False)
-        reserved += cosim.check_run(config, budget=budget, bag=bag, storage=args.storage, reserved=reserved)
+        scenario, estimate = cosim.prepare_run(config, budget=budget, bag=bag, storage=args.storage,
+                                               reserved=reserved)
+        scenarios.append(scenario)
+        reserved += estimate
     if several:  # the comparison figure beside the bags: not replaced without --overwrite either
         figure = bag_root / COMPARISON_FIGURE
         if os.path.lexists(figure) and (not figure.is_file() or not args.overwrite):
@@ -219,12 +223,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(domain.describe(), flush=True)
     outcomes = []
     analyses = []
-    for config, bag, log in zip(configs, bags, logs):
+    for config, bag, log, scenario in zip(configs, bags, logs, scenarios):
         if several:
             print(f"running {config.controller} ...", flush=True)
         try:
             outcome = cosim.run(config, bag, storage=args.storage, overwrite=args.overwrite, progress=not args.quiet,
-                          log_dir=log, domain_id=domain.domain_id)
+                                log_dir=log, domain_id=domain.domain_id, scenario=scenario)
         except cosim.RunInterrupted as exc:
             console.error(f"run: {exc}")
             return 1
