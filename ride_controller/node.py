@@ -48,7 +48,7 @@ from ride_sim.wire import topics as itf
 from ride_sim.core.errors import ConfigError, one_line
 from ride_sim.core.parameters import CONTROLLER as PARAMETERS
 from ride_sim.ros import runtime
-from ride_sim.ros.params import declare_run_parameters, usage
+from ride_sim.ros.params import PlantConfigCheck, declare_run_parameters, usage
 from ride_sim.ros.qos import STREAM_QOS, controller_input_qos, loop_stream_qos
 from ride_sim.wire.sources import PublisherNames, publisher_gid
 from ride_sim.core.simtime import measurement_step, stamp_ns
@@ -72,6 +72,8 @@ class ControllerNode(Node):
         self.idle = not self.config.has_controller
         if self.idle:
             return
+        # the plant's latched run configuration must hash as this node's (else: refused, see _run)
+        self.plant_config = PlantConfigCheck(self, self.config)
         self.model = self.config.build_model()
         self.controller = controller_for_run(self.config, self.model)
         self.controller.reset()
@@ -134,6 +136,8 @@ class ControllerNode(Node):
 
     def on_sensors(self, raw: bytes, info=None) -> None:
         """One measurement (``info``: its MessageInfo; None only when called in-process)."""
+        if self.plant_config.problem is not None and self.error is None:
+            self.error = self.plant_config.problem
         if self.error or self.summarised:  # after the summary's counts, nothing more is sent
             return
         gid = publisher_gid(info)
@@ -253,6 +257,8 @@ def _run(node: ControllerNode, executor, stop) -> int:
             node.get_logger().warning(why)
     while not stop.requested and node.error is None and not node.run_over:
         node.pump(executor, 0.1)
+        if node.plant_config.problem is not None:
+            node.error = node.plant_config.problem
     node.summarised = True
     counts = {itf.COMMANDS.name: node.count, itf.DIAGNOSTICS.name: node.diagnostics_sent + 1}
     end_ns = stamp_ns(node.config.n_steps, node.config.rate_hz)  # t_n, as the plant's summary

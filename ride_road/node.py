@@ -39,7 +39,7 @@ from ride_sim.core.engine import road_inputs
 from ride_sim.core.errors import ConfigError
 from ride_sim.core.parameters import ROAD as PARAMETERS
 from ride_sim.ros import runtime
-from ride_sim.ros.params import declare_run_parameters, usage
+from ride_sim.ros.params import PlantConfigCheck, declare_run_parameters, usage
 from ride_sim.ros.qos import STREAM_QOS, loop_stream_qos
 from ride_sim.core.simtime import stamp_ns, step_of
 from ride_road import road_for_run
@@ -58,6 +58,8 @@ class RoadNode(Node):
     def __init__(self, *, context=None, **kwargs):
         super().__init__("road", context=context, **kwargs)
         self.config, self.extra = declare_run_parameters(self, PARAMETERS)
+        # the plant's latched run configuration must hash as this node's (else: refused, see _run)
+        self.plant_config = PlantConfigCheck(self, self.config)
         self.model = self.config.build_model()
         self.road = road_for_run(self.config)
         self.contacts = self.model.contacts
@@ -143,12 +145,15 @@ class RoadNode(Node):
             return
         self.clocks_received += 1
         self.plant_step = max(self.plant_step, step_of(ns, self.rate))
-        if not self.summarised:
+        if not self.summarised and self.plant_config.problem is None:
             self.publish_ahead()
 
     @property
     def done(self) -> bool:
-        """Every sample is out and the plant has taken its last step, or the plant has left."""
+        """Every sample is out and the plant has taken its last step, or the plant has left, or
+        the plant's run configuration differs from this node's."""
+        if self.plant_config.problem is not None:
+            return True
         if self.next_step >= self.n_steps and self.plant_step >= self.n_steps - 1:
             return True
         return self.plant_step >= 0 and self.sub.get_publisher_count() == 0
@@ -161,14 +166,20 @@ def _run(node: RoadNode, executor, stop) -> int:
         why = runtime.realtime_priority(node.config.priority_of("road"))
         if why:
             node.get_logger().warning(why)
-    if not runtime.spin_until(executor, stop, node.peers_ready, timeout_sec=0.01,
+    def mismatch() -> bool:
+        return node.plant_config.problem is not None
+
+    if not runtime.spin_until(executor, stop, lambda: node.peers_ready() or mismatch(), timeout_sec=0.01,
                               deadline_s=float(node.extra["startup_timeout_s"])):
         if stop.requested:
             return 130
         raise ConfigError(f"the plant (and recorder) did not connect in time: {'; '.join(node.missing_peers())}",
                           source="road")
-    node.publish_ahead()
-    runtime.spin_until(executor, stop, lambda: node.done)
+    if not mismatch():
+        node.publish_ahead()
+        runtime.spin_until(executor, stop, lambda: node.done)
+    if mismatch():
+        raise ConfigError(node.plant_config.problem, source="road")
     # a road that fell behind (starved, stopped) still answers every /clock it has received, so
     # the bag's road topic covers every step the plant announced, held or not
     while not stop.requested:
