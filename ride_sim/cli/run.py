@@ -15,7 +15,7 @@ from ride_sim.core.errors import ConfigError
 from ride_sim.cli.paths import bag_folder, input_path, output_folder
 from ride_sim.ros.domains import choose_domain
 from ride_sim.cli.common import add_run_arguments, number, positive_float, whole_number
-from ride_sim.core.parameters import MODES, cli_help
+from ride_sim.core.parameters import MODES, cli_help, run_parameter
 
 if TYPE_CHECKING:  # imported by the commands when they run: `ride-sim --help` loads none of them
     from ride_sim.app import cosim
@@ -301,14 +301,13 @@ def add_run_commands(sub: Any) -> None:
                         "start); with --controller external, where your controller waits")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress")
     p.set_defaults(func=_cmd_run, model_default=None)
-    # the model and road have defaults when a params file gives them
-    from ride_sim.core.runconfig import RunConfig
-
-    defaults = RunConfig()
+    # the model and road have defaults when a params file gives them (the table's: no RunConfig,
+    # whose import loads numpy, is needed for --help)
     for action in p._actions:
         if action.dest in ("model", "road"):
             action.required = False
-            action.help += f" (default: the --params-file's, else {getattr(defaults, action.dest)}, said at the start)"
+            action.help += (f" (default: the --params-file's, else {run_parameter(action.dest).default}, said "
+                            "at the start)")
     p.set_defaults(model=None, road=None)
 
     q = sub.add_parser("play", help="republish a bag's topics with their original timing",
