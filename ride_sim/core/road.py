@@ -34,8 +34,9 @@ class Road(Protocol):
     @property
     def description(self) -> str: ...
 
-    def sample(self, t_s, contacts: Sequence[Contact], hold_s: float | None = None
-               ) -> tuple[np.ndarray, np.ndarray]:
+    def sample(
+        self, t_s, contacts: Sequence[Contact], hold_s: float | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """z (m) and dz/dt (m/s) at each contact and time.
 
         Args:
@@ -49,8 +50,14 @@ class Road(Protocol):
         """
         ...
 
-    def sample_batch(self, t_s, contacts: Sequence[Contact], n_realisations: int, seed: int,
-                     hold_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def sample_batch(
+        self,
+        t_s,
+        contacts: Sequence[Contact],
+        n_realisations: int,
+        seed: int,
+        hold_s: float | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
         """z and dz/dt of ``n_realisations`` realisations, shape (n_real, n_contacts, n_t).
 
         Realisation i is the road built with seed ``seed + i`` (a deterministic road repeats its

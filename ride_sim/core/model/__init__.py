@@ -72,8 +72,9 @@ from ride_sim.core.model.schema import (
 from ride_sim.core.model.statespace import output_names_doc
 
 __all__ = [
-    "ACTUATOR_PRESETS", "BODY_GROUPS", "DYNAMICS_KINDS", "ELECTROMAGNETIC_BANDWIDTH_HZ", "GRAVITY_M_S2",
-    "LINK_KINDS", "OPTIONAL_ACTUATOR_KEYS", "PLAUSIBLE_RANGES", "SEMI_ACTIVE_PRESETS", "Actuator",
-    "ActuatorDynamics", "Body", "BumpStop", "Kinematics", "Link", "Matrices", "Mode", "Model", "Point",
-    "SemiActive", "apply_overrides", "build_model", "load_model", "output_names_doc", "shipped_models",
+    "ACTUATOR_PRESETS", "BODY_GROUPS", "DYNAMICS_KINDS", "ELECTROMAGNETIC_BANDWIDTH_HZ",
+    "GRAVITY_M_S2", "LINK_KINDS", "OPTIONAL_ACTUATOR_KEYS", "PLAUSIBLE_RANGES",
+    "SEMI_ACTIVE_PRESETS", "Actuator", "ActuatorDynamics", "Body", "BumpStop", "Kinematics", "Link",
+    "Matrices", "Mode", "Model", "Point", "SemiActive", "apply_overrides", "build_model",
+    "load_model", "output_names_doc", "shipped_models",
 ]

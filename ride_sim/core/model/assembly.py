@@ -34,7 +34,8 @@ class Kinematics:
                  actuators: Sequence[Actuator]):
         self.dof_index = {n: i for i, n in enumerate(dof_names)}
         self.contact_index = {c.name: i for i, c in enumerate(contacts)}
-        self.link_rows = [(self.jac(link.upper) - self.jac(link.lower), self.road_row(link.lower)) for link in links]
+        self.link_rows = [(self.jac(link.upper) - self.jac(link.lower), self.road_row(link.lower))
+                          for link in links]
         self.act_rows = [self.jac(a.upper) - self.jac(a.lower) for a in actuators]
 
     def jac(self, point: Point) -> np.ndarray:
@@ -88,7 +89,8 @@ class Model:
         self.input_names = ([f"road.{c.name}.z" for c in self.contacts]
                             + [f"road.{c.name}.vz" for c in self.contacts]
                             + [f"actuator.{a.name}.force" for a in self.actuators])
-        self.state_names = ([f"{d}.pos" for d in self.dof_names] + [f"{d}.vel" for d in self.dof_names]
+        self.state_names = ([f"{d}.pos" for d in self.dof_names]
+                            + [f"{d}.vel" for d in self.dof_names]
                             + [n for a in self.actuators for n in a.state_names])
         self.output_names = output_names_of(self)
         seen: set[str] = set()

@@ -11,15 +11,24 @@ from ride_road import road_for_run
 
 
 def test_a_scenario_is_the_configurations_model_road_and_controller():
-    config = RunConfig(model="quarter_car", road="seed_sine_bump", controller="pid_seed", duration_s=0.5,
-                       model_set=["links.seat.stiffness_n_m=20000"])
+    config = RunConfig(
+        model="quarter_car",
+        road="seed_sine_bump",
+        controller="pid_seed",
+        duration_s=0.5,
+        model_set=["links.seat.stiffness_n_m=20000"],
+    )
     scenario = Scenario.from_config(config)
     assert scenario.model.name == "quarter_car"
     assert next(link for link in scenario.model.links if link.name == "seat").stiffness_n_m == 20000
     assert scenario.road.spec == road_for_run(config).spec
-    assert list(scenario.controller.actuator_names) and scenario.plant is scenario.plant  # built once
+    assert (
+        list(scenario.controller.actuator_names) and scenario.plant is scenario.plant
+    )  # built once
     assert scenario.plant.model is scenario.model
-    assert scenario.document() == config.document(scenario.model, scenario.road, scenario.controller)
+    assert scenario.document() == config.document(
+        scenario.model, scenario.road, scenario.controller
+    )
     assert scenario.sensor_names == config.sensor_names(scenario.model, scenario.controller)
 
 
@@ -43,4 +52,6 @@ def test_the_model_is_built_once_per_run_check(monkeypatch):
 
 def test_a_bad_override_is_one_line_before_anything_is_built():
     with pytest.raises(ConfigError, match="links.nothing"):
-        Scenario.from_config(RunConfig(model="quarter_car", road="flat", model_set=["links.nothing.k=1"]))
+        Scenario.from_config(
+            RunConfig(model="quarter_car", road="flat", model_set=["links.nothing.k=1"])
+        )

@@ -27,11 +27,14 @@ def test_every_shipped_road_is_a_road(name):
 
 
 def test_the_engine_samples_for_its_hold_without_asking_the_road_what_it_takes():
-    # an ideal step keeps its rise as a one-sample velocity pulse: rise / dt in the sample that holds it
+    # an ideal step keeps its rise as a one-sample velocity pulse: rise / dt in the sample
+    # that holds it
     model = load_model("quarter_car")
     from ride_road import build_road
 
-    road = build_road({"type": "step", "height_m": 0.02, "start_m": 1.0, "rise_length_m": 0.0, "speed_m_s": 10.0})
+    road = build_road(
+        {"type": "step", "height_m": 0.02, "start_m": 1.0, "rise_length_m": 0.0, "speed_m_s": 10.0}
+    )
     rate = 1000.0
     t = np.arange(400) / rate
     held = engine.road_inputs(model, road, t, rate)
