@@ -31,6 +31,8 @@ ends the commands topic by its ``end_idle_s``.)
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import json
 import struct
 import sys
@@ -49,7 +51,7 @@ from ride_sim.core.controller import EXTERNAL
 from ride_sim.core.errors import ConfigError, one_line
 from ride_sim.core.parameters import CONTROLLER as PARAMETERS
 from ride_sim.ros import runtime
-from ride_sim.ros.params import declare_run_parameters, usage
+from ride_sim.ros.params import PlantConfigCheck, declare_run_parameters, usage
 from ride_sim.ros.qos import STREAM_QOS, controller_input_qos, loop_stream_qos
 from ride_sim.ros.pump import LoopPump
 from ride_sim.wire.source_lock import SourceLock
@@ -91,6 +93,16 @@ class Answers:
         return self.last
 
 
+@dataclass
+class AnswerTally:
+    """What the controller node has sent, for its summary."""
+
+    answered: int = 0  # commands sent
+    resent: int = 0  # answers sent again for a repeated measurement (the plant's re-send)
+    diagnostics_sent: int = 0  # measurement_rejected records (the summary is counted apart)
+    seen_plant: bool = False  # a measurement of the plant's came
+
+
 class ControllerNode(Node):
     def __init__(self, *, context=None, **kwargs):
         super().__init__("controller", context=context, **kwargs)
@@ -99,6 +111,8 @@ class ControllerNode(Node):
         # user's own takes this one's place: either way the node says so and exits 0 (see _run)
         if self.idle:
             return
+        # the plant's latched run configuration must hash as this node's (else: refused, see _run)
+        self.plant_config = PlantConfigCheck(self, self.config)
         model = self.config.build_model()
         self.controller = controller_for_run(self.config, model)
         self.controller.reset()
@@ -129,16 +143,13 @@ class ControllerNode(Node):
             rate_hz=self.config.rate_hz,
             n_steps=self.config.n_steps,
         )
-        self.count = 0
-        self.resent = 0  # answers sent again for a repeated measurement (the plant's re-send)
-        self.diagnostics_sent = 0  # measurement_rejected records (the summary is counted apart)
+        self.tally = AnswerTally()
         self.error: str | None = None
         # set once the summary's counts are taken: a late measurement (the plant has left, its
         # queued samples still arriving while this node delivers) is not answered uncounted
         self.summarised = False
         self._ready = False
         self.pump = LoopPump(self.inbox)  # the node's own loop takes the measurements (see _run)
-        self.seen_plant = False
         self.recorder = runtime.RecorderWatch(self) if self.extra["expect_recorder"] else None
         # (a ROS user sees it is up, and a test knows when it can be discovered)
         self.get_logger().info(
@@ -173,6 +184,8 @@ class ControllerNode(Node):
 
     def on_sensors(self, raw: bytes, info=None) -> None:
         """One measurement (``info``: its MessageInfo; None only when called in-process)."""
+        if self.plant_config.problem is not None and self.error is None:
+            self.error = self.plant_config.problem
         if self.error or self.summarised:  # after the summary's counts, nothing more is sent
             return
         gid = publisher_gid(info)
@@ -197,14 +210,14 @@ class ControllerNode(Node):
                 return
         if self.gate.is_repeat(stamp):
             # the plant asking again, byte for byte: the same answer, without stepping the law
-            self.resent += 1
+            self.tally.resent += 1
         else:
             forces = np.asarray(self.controller.update(msg.position[index]), dtype=float)
             self.answers.encode(stamp, forces, msg.frame_id)
             self.gate.accept(raw, stamp, msg.frame_id)
         runtime.publish(self.pub, self.answers.last)
-        self.count += 1
-        self.seen_plant = True
+        self.tally.answered += 1
+        self.tally.seen_plant = True
 
     def take_source(self, gid: bytes | None) -> bool:
         """Whether a measurement that passed the gate's checks comes from the plant: the first
@@ -251,7 +264,7 @@ class ControllerNode(Node):
             )
         )
         runtime.publish(self.pub_diag, msg)
-        self.diagnostics_sent += 1
+        self.tally.diagnostics_sent += 1
 
     def destroy_node(self):
         if not self.idle:
@@ -264,7 +277,7 @@ class ControllerNode(Node):
         publisher left on the topic, a forger's, does not keep the node)."""
         if self.gate.run_answered:
             return True
-        if not self.seen_plant:
+        if not self.tally.seen_plant:
             return False
         if self.sub.get_publisher_count() == 0:
             return True
@@ -278,7 +291,7 @@ class ControllerNode(Node):
             "sensor_source": self.sources.name or "",
             "measurements_rejected": self.gate.rejected,
             "measurements_rejected_by_reason": dict(self.gate.rejected_by_reason),
-            "answers_resent": self.resent,
+            "answers_resent": self.tally.resent,
         }
 
 
@@ -301,8 +314,10 @@ def _run(node: ControllerNode, executor, stop) -> int:
             node.get_logger().warning(why)
     while not stop.requested and node.error is None and not node.run_over:
         node.pump(executor, 0.1)
+        if node.plant_config.problem is not None:
+            node.error = node.plant_config.problem
     node.summarised = True
-    counts = {itf.COMMANDS.name: node.count, itf.DIAGNOSTICS.name: node.diagnostics_sent + 1}
+    counts = {itf.COMMANDS.name: node.tally.answered, itf.DIAGNOSTICS.name: node.tally.diagnostics_sent + 1}
     end_ns = stamp_ns(node.config.n_steps, node.config.rate_hz)  # t_n, as the plant's summary
     values = node.summary_values()
     runtime.publish(

@@ -174,6 +174,36 @@ class _Memory:
     preload: np.ndarray | None = None  # forces to start from (bumpless), N
 
 
+def loop_coefficients(loops: Sequence[PIDLoop], dt: float) -> _Coefficients:
+    """The discrete coefficients of every loop at the sample time ``dt`` (s), as arrays over loops."""
+    kp, ki_dt, beta, gd, a = [], [], [], [], []
+    for lp in loops:
+        g = lp.gains
+        kp.append(g.p)
+        ki_dt.append(g.i * dt)
+        beta.append(INTEGRAL_METHODS[lp.integral])
+        tf = lp.filter_time_s
+        if g.d == 0.0:
+            gd.append(0.0)
+            a.append(0.0)
+        elif tf > 0.0:
+            gd.append(g.d / tf)
+            a.append(math.exp(-dt / tf))
+        else:
+            gd.append(g.d / dt)
+            a.append(0.0)
+    kp_a = np.array(kp)
+    return _Coefficients(
+        kp_a,
+        np.array(ki_dt),
+        np.array(beta),
+        np.array(gd),
+        np.array(a),
+        np.array([lp.gains.i != 0.0 for lp in loops]),
+        np.array([lp.gains.d != 0.0 for lp in loops]),
+    )
+
+
 class PIDController:
     """Discrete PID loops as a :class:`ride_sim.core.controller.Controller` (see the module docstring).
 
@@ -231,7 +261,7 @@ class PIDController:
         )
         self.reference = np.array([lp.reference for lp in self.loops], dtype=float)
         self._on_measurement = np.array([lp.derivative_on == "measurement" for lp in self.loops])
-        self._c = self._coefficients(self.dt)
+        self._c = loop_coefficients(self.loops, self.dt)
         self._tt = np.array([lp.default_tracking_time_s(self.dt) for lp in self.loops])
         n = len(self.loops)
         self._mem = _Memory(np.zeros(n), np.zeros(n), np.zeros(len(acts)), np.zeros(n))
@@ -241,34 +271,6 @@ class PIDController:
         self._scalars = self._scalar_coefficients()
 
     # -- coefficients --------------------------------------------------------------------------
-    def _coefficients(self, dt: float) -> _Coefficients:
-        kp, ki_dt, beta, gd, a = [], [], [], [], []
-        for lp in self.loops:
-            g = lp.gains
-            kp.append(g.p)
-            ki_dt.append(g.i * dt)
-            beta.append(INTEGRAL_METHODS[lp.integral])
-            tf = lp.filter_time_s
-            if g.d == 0.0:
-                gd.append(0.0)
-                a.append(0.0)
-            elif tf > 0.0:
-                gd.append(g.d / tf)
-                a.append(math.exp(-dt / tf))
-            else:
-                gd.append(g.d / dt)
-                a.append(0.0)
-        kp_a = np.array(kp)
-        return _Coefficients(
-            kp_a,
-            np.array(ki_dt),
-            np.array(beta),
-            np.array(gd),
-            np.array(a),
-            np.array([lp.gains.i != 0.0 for lp in self.loops]),
-            np.array([lp.gains.d != 0.0 for lp in self.loops]),
-        )
-
     # -- Controller protocol -------------------------------------------------------------------
     def reset(self, forces: Sequence[float] | None = None) -> None:
         """Initial state; ``forces`` (one per actuator) preloads the integrators (bumpless)."""
@@ -403,7 +405,7 @@ class PIDController:
         j = loop if isinstance(loop, int) else [lp.name for lp in self.loops].index(loop)
         old = self._c
         self.loops[j] = replace(self.loops[j], gains=gains)
-        self._c = self._coefficients(self.dt)
+        self._c = loop_coefficients(self.loops, self.dt)
         self._scalars = self._scalar_coefficients()
         self._tt[j] = self.loops[j].default_tracking_time_s(self.dt)
         if bumpless and not self._mem.first:
@@ -484,7 +486,7 @@ def pid_state_space(
         ConfigError: A loop's reference is not 0.
     """
     _check_linear(ctl)
-    c = ctl._coefficients(dt)
+    c = loop_coefficients(ctl.loops, dt)
     ns = len(ctl.sensor_names)
     rows_a, rows_b, cols_c = [], [], []
     D = np.zeros((len(ctl.actuator_names), ns))

@@ -223,13 +223,13 @@ def test_function_level_imports_are_read_too():
     assert "ride_sim.sweep.check" in ours and "ride_sim.sweep.runner" in ours
 
 
-#: a class does one job: at most this many lines (its whole ``class`` statement) ...
+#: a class does one job: at most this many lines of code (its ``class`` statement without blank
+#: lines, comments and docstrings, so documenting a class never counts against it) ...
 MAX_CLASS_LINES = 250
 #: ... and this many instance attributes (distinct names assigned as ``self.X = ...``)
 MAX_CLASS_ATTRIBUTES = 20
-#: classes the "params" helper is reworking in the same restructuring step (ride_sim/core/model.py and
-#: runconfig.py are theirs, not touched here); exempt until that work is merged, then removed
-CLASS_SIZE_EXEMPT = {"ride_sim.core.model.Model", "ride_sim.core.runconfig.RunConfig"}
+#: none: every class is within the limits
+CLASS_SIZE_EXEMPT: set[str] = set()
 
 
 def instance_attributes(cls: ast.ClassDef) -> set[str]:
@@ -254,14 +254,41 @@ def instance_attributes(cls: ast.ClassDef) -> set[str]:
     return names
 
 
+def docstring_lines(tree: ast.AST) -> set[int]:
+    """The line numbers of every docstring (module, class and function) in ``tree``."""
+    lines: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body:
+            first = node.body[0]
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(first.value.value, str):
+                lines.update(range(first.lineno, first.end_lineno + 1))
+    return lines
+
+
+def code_lines(source_lines: list[str], first: int, last: int, docstrings: set[int]) -> int:
+    """Lines ``first``..``last`` (1-based) that hold code: not blank, not a comment, not a docstring."""
+    return sum(1 for n in range(first, last + 1)
+               if n not in docstrings and source_lines[n - 1].strip() and not source_lines[n - 1].lstrip().startswith("#"))
+
+
 def class_sizes() -> dict[str, tuple[int, int]]:
-    """{dotted class name: (lines, instance attributes)} of every class in the three packages."""
+    """{dotted class name: (lines of code, instance attributes)} of every class in the three packages."""
     sizes = {}
     for module, (path, _) in MODULES.items():
-        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        text = path.read_text()
+        tree = ast.parse(text, str(path))
+        lines, docstrings = text.splitlines(), docstring_lines(tree)
+        for node in ast.walk(tree):
             if isinstance(node, ast.ClassDef):
-                sizes[f"{module}.{node.name}"] = (node.end_lineno - node.lineno + 1, len(instance_attributes(node)))
+                sizes[f"{module}.{node.name}"] = (code_lines(lines, node.lineno, node.end_lineno, docstrings),
+                                                  len(instance_attributes(node)))
     return sizes
+
+
+def test_code_lines_leave_out_docstrings_comments_and_blank_lines():
+    text = 'class A:\n    """Doc\n    string."""\n\n    # a comment\n    x = 1\n\n    def f(self):\n        """One."""\n        return 2\n'
+    tree = ast.parse(text)
+    assert code_lines(text.splitlines(), 1, 10, docstring_lines(tree)) == 4  # class, x, def, return
 
 
 def test_no_class_does_several_jobs():

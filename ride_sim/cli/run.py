@@ -16,6 +16,7 @@ from ride_sim.core.errors import ConfigError
 from ride_sim.cli.paths import bag_folder, input_path, output_folder
 from ride_sim.ros.domains import choose_domain
 from ride_sim.cli.common import add_run_arguments, close_names, number, positive_float, whole_number
+from ride_sim.core.parameters import MODES, cli_help, run_parameter
 
 if TYPE_CHECKING:  # imported by the commands when they run: `ride-sim --help` loads none of them
     from ride_sim.app import cosim
@@ -410,11 +411,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.log_dir:
         output_folder(args.log_dir, option="--log-dir", create=False)
     reserved = 0.0
+    scenarios = []  # each run's model, road and controller: built once, here
     for config, bag, log in zip(configs, bags, logs):
         bag_folder(bag, option="--bag", overwrite=args.overwrite)
         if log is not None:
             output_folder(log, option="--log-dir", create=False)
-        reserved += cosim.check_run(config, budget=budget, bag=bag, storage=args.storage, reserved=reserved)
+        scenario, estimate = cosim.prepare_run(config, budget=budget, bag=bag, storage=args.storage,
+                                               reserved=reserved)
+        scenarios.append(scenario)
+        reserved += estimate
     if several:  # the comparison figure beside the bags: not replaced without --overwrite either
         figure = bag_root / COMPARISON_FIGURE
         if os.path.lexists(figure) and (not figure.is_file() or not args.overwrite):
@@ -428,13 +433,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(domain.describe(), flush=True)
     outcomes = []
     analyses = []
-    for config, bag, log in zip(configs, bags, logs):
+    for config, bag, log, scenario in zip(configs, bags, logs, scenarios):
         if several:
             print(f"running {config.controller} ...", flush=True)
         try:
             outcome = cosim.run(config, bag, storage=args.storage, overwrite=args.overwrite,
                                 progress=not args.quiet, log_dir=log, domain_id=domain.domain_id,
-                                **node_options)
+                                scenario=scenario, **node_options)
         except cosim.RunInterrupted as exc:
             console.error(f"run: {exc}")
             return 1
@@ -487,9 +492,8 @@ def add_run_commands(sub: Any) -> None:
                                    "back to back and print the comparison.")
     add_run_arguments(p)
     p.add_argument("--clock-period", type=whole_number, default=None, metavar="STEPS", dest="clock_period_steps",
-                   help="publish /clock after every STEPS steps (default 10, and after the last step; 1: every step)")
-    p.add_argument("--mode", choices=("lockstep", "realtime"), default=None,
-                   help="lockstep: deterministic, as fast as possible (default); realtime: wall-clock rate")
+                   help=cli_help("clock_period_steps"))
+    p.add_argument("--mode", choices=MODES, default=None, help=cli_help("mode"))
     p.add_argument("--bag", "-b",
                    help="bag folder to write, created with its parents (with --compare: one "
                         "sub-folder each); the disk space it needs is checked first (required, "
@@ -510,24 +514,22 @@ def add_run_commands(sub: Any) -> None:
                         "--sensors lists them)")
     p.add_argument("--log-dir", help="keep the nodes' logs here (default: a temporary folder)")
     p.add_argument("--sensor-model", action="append", dest="sensor_models", metavar="SENSOR=MODEL",
-                   help="a real sensor on a signal: SENSOR=mems_accelerometer|lvdt or SENSOR={noise_density: ..., "
-                        "bias: ..., quantisation: ..., lowpass_hz: ..., sample_rate_hz: ...} (SI; repeatable)")
-    p.add_argument("--sensor-seed", type=whole_number, default=None, metavar="N", help="seed of the sensor noise (default 0)")
+                   help=f"{cli_help('sensor_models', 'ideal sensors')} (repeatable)")
+    p.add_argument("--sensor-seed", type=whole_number, default=None, metavar="N", help=cli_help("sensor_seed"))
     p.add_argument("--domain-id", type=whole_number, default=None, metavar="N",
                    help="run in this ROS domain (default: ROS_DOMAIN_ID when set, else a free one; printed at the "
                         "start); with --controller external, where your controller waits")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress")
-    # an option not given is None: the --params-file's value, else RunConfig's default, is taken
+    # an option not given is None: the --params-file's value, else the table's default, is taken
     p.set_defaults(func=_cmd_run, model_default=None, controller=None, duration=None, rate=None,
                    actuator_delay=None)
-    # the model and road have defaults when a params file gives them
-    from ride_sim.core.runconfig import RunConfig
-
-    defaults = RunConfig()
+    # the model and road have defaults when a params file gives them (the table's: no RunConfig,
+    # whose import loads numpy, is needed for --help)
     for action in p._actions:
         if action.dest in ("model", "road"):
             action.required = False
-            action.help += f" (default: the --params-file's, else {getattr(defaults, action.dest)}, said at the start)"
+            action.help += (f" (default: the --params-file's, else {run_parameter(action.dest).default}, said "
+                            "at the start)")
     p.set_defaults(model=None, road=None)
 
     q = sub.add_parser("play", help="republish a bag's topics with their original timing",

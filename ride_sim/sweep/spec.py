@@ -531,6 +531,73 @@ def _parse_axis(key: str, raw: Any, axes: Section, method: str) -> Axis:
     raise ConfigError(f"expected a list of values or a range {{min:, max:}}, got {raw!r}", source=src, key=where)
 
 
+# -- the optimise: section (`sweep optimise`; parsed with the spec, so `sweep check` checks it) --
+#: ``optimise.sampler``: Optuna's TPE (multivariate; multi-objective, constrained) or random search.
+SAMPLERS = ("tpe", "random")
+DEFAULT_OBJECTIVES = ("head_a_w_m_s2",)
+DEFAULT_TRIALS = 50
+DEFAULT_BATCH = 4
+@dataclass(frozen=True)
+class OptimiseSettings:
+    """The ``optimise:`` section of a sweep file.
+
+    Attributes:
+        objectives: result columns aggregated over the conditions and minimised (one: a
+            single-objective study; more: multi-objective).
+        trials: number of trials (designs evaluated).
+        seed: the sampler's seed; the same seed and batch give the same trials.
+        batch: trials asked before any of them is told (run in parallel on the cluster).
+        sampler: ``tpe`` or ``random``.
+    """
+
+    objectives: tuple[str, ...] = DEFAULT_OBJECTIVES
+    trials: int = DEFAULT_TRIALS
+    seed: int = 0
+    batch: int = DEFAULT_BATCH
+    sampler: str = "tpe"
+
+
+def _objective_name(value: Any, sec: Section) -> str:
+    if not isinstance(value, str) or not is_limit_key(value):
+        raise sec.error(
+            "objectives",
+            f"unknown objective {value!r} (known: {', '.join(LIMIT_COLUMNS)}, or a "
+            "per-element metric column such as link.seat.travel_peak_m)",
+        )
+    return value
+
+
+def parse_settings(sec: Section) -> OptimiseSettings:
+    """``optimise: {objectives: [...], trials: N, seed: S, batch: B, sampler: tpe}`` (every key
+    optional); ConfigError naming the key for a bad value.
+
+    Args:
+        sec: the ``optimise`` section of the sweep file.
+
+    Returns:
+        The settings.
+
+    Raises:
+        ConfigError: an unknown key, objective or sampler, a count below 1, a repeated objective.
+    """
+    raw = sec.raw("objectives", list(DEFAULT_OBJECTIVES))
+    items = [raw] if isinstance(raw, str) else raw
+    if not isinstance(items, list) or not items:
+        raise sec.error("objectives", f"expected a metric name or a list of them, got {raw!r}")
+    objectives = tuple(_objective_name(v, sec) for v in items)
+    if len(set(objectives)) != len(objectives):
+        raise sec.error("objectives", f"repeated objective in {list(objectives)!r}")
+    settings = OptimiseSettings(
+        objectives=objectives,
+        trials=sec.integer("trials", DEFAULT_TRIALS, minimum=1),
+        seed=sec.integer("seed", 0, minimum=0),
+        batch=sec.integer("batch", DEFAULT_BATCH, minimum=1),
+        sampler=sec.string("sampler", "tpe", choices=SAMPLERS),
+    )
+    sec.finish()
+    return settings
+
+
 def parse_sweep(data: Any, *, source: str, text: str = "") -> SweepSpec:
     """A :class:`SweepSpec` from the loaded YAML (syntax and ranges only; see :func:`validate`)."""
     root = Section(data, source=source)
@@ -594,8 +661,6 @@ def parse_sweep(data: Any, *, source: str, text: str = "") -> SweepSpec:
                                     "column such as link.seat.travel_peak_m)")
     optimise = None
     if root.has("optimise"):  # `sweep optimise`'s settings, checked here: `sweep check` checks them
-        from ride_sim.sweep.optimise import parse_settings
-
         optimise = parse_settings(root.section("optimise"))
     root.finish()
     spec = SweepSpec(source, text, name, description, base, axes, realisations, method, samples, seed, limits,
