@@ -214,11 +214,3 @@ def run(ctx) -> list[Figure]:
                               if before else ""),
                            "", None, rows[-1][5], "constant per minute = linear in the bag"))
     return figs
-
-
-NOTES = """
-Time is dominated by reading the bag: rosbags parses every MCAP record in Python, those of the
-topics the analysis does not read too (sensors, road, /clock, commands: two thirds of the
-messages). The metrics themselves (SOS filtering with carried state, sums, the running r.m.s.)
-are vectorised per chunk of 8,192 steps.
-"""

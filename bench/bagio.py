@@ -225,13 +225,3 @@ def run(ctx) -> list[Figure]:
         f"the run itself simulates {dur:g} s", "", None, load_note(probe, att),
         "a new process each time (imports included); a_w in segments.csv equals segment_report on the same bag"))
     return figs
-
-
-NOTES = """
-BagWriter adds little to rosbags' own writer (a topic lookup and the counts); both are pure
-Python per message, so the mcap writer sustains roughly 200,000 messages/s here, far more than
-the recorder needs. read_joint_states decodes every message of a topic with one numpy pass per
-message layout instead of deserialising each message into Python objects. ride-sim analyse is
-dominated by its process start (imports of numpy, scipy, matplotlib, rosbags), by reading the
-bag (load_run) and, with figures, by matplotlib; the metrics themselves take milliseconds.
-"""

@@ -297,19 +297,3 @@ def _main() -> int:
 
 if __name__ == "__main__":  # python -m bench.batch (from the repository root), see run_child
     sys.exit(_main())
-
-
-NOTES = """
-The road generation is the largest part: the shipped iso8608_C road is a sum of 2,000 harmonics
-per sample (the seed's method), evaluated for all realisations of a task as one matrix product
-of the sample phasors (samples x 4,050) by the realisations' weights (4,050 x 2 per
-realisation), about 1.6e11 floating-point operations for the whole batch. The closed loop is
-ride_sim.core.lti's modal recursion (17 states with pid_seed), the metrics ride_sim.analysis'
-weighting (SOS Wk filter) and clause 6 metrics on every segment. The batch is the linear model:
-tyre lift-off and bump stops are off (engine.simulate handles them; simulate_batch refuses a run
-that would reach an actuator limit).
-
-The wall time counted against the target starts when the workers are forked from a process that
-has imported the modules and built the model, road and controller once (reported apart, with the
-whole Python process); it ends when every metric of every realisation is in the parent.
-"""

@@ -326,46 +326,6 @@ def _check_nonlinear(model, nl, lin) -> None:
     check(np.all(np.isfinite(nl.outputs)), "non-finite output with the nonlinear options")
 
 
-NOTES = """
-Why the 20x target is not met reliably. In this session's runs the passive ratio (against lsim)
-was 10-16x and the pid_seed one (against dlsim, a slower Python loop) 15-22x. scipy's lsim with
-interp=False is a Python loop over the samples
-(two small matrix products per sample, about 2 us each on this machine), so 10,000 samples cost
-about 20 ms. The fast path has no Python loop per sample: the loop's modes are recursions from
-block to block of 4 samples (2,500 steps per mode in scipy's compiled sosfilt loop, about 5 ns
-per step and complex mode), and every output of every block is one product of 22 features (the
-modal state at the block's start and the block's 8 inputs) by a 22 x 196 weight matrix (about
-0.35 ms for all 49 outputs; lsim computes them too, so the comparison keeps all 49). That is
-0.5-0.65 ms for the simulation itself; the exact discretisation and diagonalisation of the loop
-and the weights cost 0.2 ms more when called again and again, twice that right after another
-library's large call has evicted the caches, which is what the interleaved race measures. Warm,
-with single-threaded BLAS, the lever row shows the ratio near or above 20x; in the race, in a
-default process, it is lower. Further speed would need compiled code of our own (a recursion over
-all modes at once), which the stack (numpy and scipy) does not provide.
-
-Changed in this session (ride_sim/core/lti.py): the lifted (block) form above (blocks of 1, 2, 3, 4,
-6, 8 samples measured: 0.95, 0.65, 0.60, 0.52, 0.57, 0.59 ms for the simulation; a test checks
-any block length against a direct recursion); the matrices are built once per system and output
-selection; the recursion runs in place in sosfilt's compiled loop without its per-call checks (a
-test checks it equals scipy.signal.sosfilt bit for bit; a fallback uses the public function if
-the private one changes); the modal drive is a real product (the complex one woke OpenBLAS's
-worker pool at any size); the work arrays are reused between calls (fresh multi-MB temporaries
-page-faulted after lsim had made the allocator give memory back: 1.4 ms of a 2.3 ms call).
-Passive 10 s in the same race layout: 3.95 ms (6.0x lsim) at the start of the session.
-
-BLAS threads. numpy and scipy each bundle an OpenBLAS with its own worker pool; after a
-threaded call (lsim wakes both) the workers spin for a while, and on two cores two spinning
-workers leave the caller half a core: the same call then takes 2-5 ms instead of 1.1. The lever
-row gives the same races in a process with OPENBLAS_NUM_THREADS=1; ride_sim's node processes
-set their pools to one thread (ride_sim.core.blas); section 6 measures its offline cases that way.
-
-The per-step path (engine.simulate) pays Python per sample: Plant.step (two matrix-vector
-products) and, with pid_seed, PIDController.update (about 20 us of small numpy operations). With
-tyre lift-off and bump stops on, a step checks its guards, and a step in which the mode changes
-is redone in 32 sub-steps, so an event-rich road (iso8608_E) costs about twice a smooth one.
-"""
-
-
 if __name__ == "__main__":  # python -m bench.offline --race DURATION REPS (see single_blas_race)
     if len(sys.argv) == 4 and sys.argv[1] == "--race":
         print(json.dumps(_race_main(float(sys.argv[2]), int(sys.argv[3]))))
