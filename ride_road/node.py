@@ -45,10 +45,10 @@ from ride_sim.core.simtime import stamp_ns, step_of
 from ride_road import road_for_run
 
 # Samples computed at a time (bit-identical whatever the chunk, see ride_road.iso8608). Small,
-# because a chunk is one burst of work that publishes nothing until it is done: 1,000 samples of
-# the ISO 8608 road (2,000 harmonics) took 17-24 ms, longer than the lead the road keeps at 2 kHz
-# once it is starved, and the plant held the road at every 1,000th step; 100 take 1.4 ms, and
-# cost less per sample too (14 us against 17-24: the work arrays stay in the cache).
+# because a chunk is one burst of work that publishes nothing until it is done: it must take less
+# than the lead the road keeps at 2 kHz once it is starved, and smaller chunks cost less per sample
+# too, their work arrays staying in the cache (bench/DESIGN_NOTES.md, "Figures behind constants
+# in the code").
 CHUNK = 100
 SUMMARY_STATUS = "ride_sim/road/summary"
 SUMMARY = "The road: publishes every contact's elevation and vertical velocity, ahead of the plant."
@@ -92,10 +92,8 @@ class RoadNode(Node):
         node's reader of the plant's /clock. Discovery is not symmetric: the plant sees this reader
         before this reader has matched the plant's writer, and a /clock sent in between is lost
         (volatile). The road follows /clock, so after its first blocks it would wait for a /clock
-        that never comes while the plant waits for the road. A lockstep run of the test suite
-        ended that way once: the road published its first 4 blocks (200 samples) and no more, and
-        the plant ran the other 1,800 steps on a held road sample after its 30 s watchdog. This
-        wait is the likely cure (the run's logs were gone before the road's /clock count was read).
+        that never comes while the plant waits for the road (bench/DESIGN_NOTES.md, "Road and
+        plant discovery at start-up"). This wait is the likely cure.
         """
         missing = []
         wanted = 1 + (1 if self.extra["expect_recorder"] else 0)

@@ -387,8 +387,8 @@ def _exit_problem(proc, result) -> str | None:
     0 is a clean exit, and -2 a SIGINT that reached it in its last moments, after its own
     handler was gone. A node that had to be stopped is a problem unless its final summary says
     everything it published was delivered, without an error: then its part of the run is done,
-    and what did not end is the ROS teardown after it (seen once in a hundred runs after many
-    killed nodes: a controller that printed its summary and hung until SIGTERM).
+    and what did not end is the ROS teardown after it (a controller that printed its summary and
+    hung until SIGTERM: bench/DESIGN_NOTES.md, "Fast DDS deadlock at node start-up and teardown").
     """
     code = result.returncode
     if code in (0, None, -signal.SIGINT):
@@ -454,8 +454,8 @@ def _wait_for_plant(group, plant, config: RunConfig, progress: bool, stream, sta
             return
         now = time.monotonic()
         # The plant prints its summary once every subscriber holds all it sent; what is left is
-        # rclpy's teardown. That teardown was seen to spin for good (a fresh-clone test run, in
-        # rclpy's EventHandler.__exit__, holding the GIL): past PLANT_TEARDOWN_S the plant is
+        # rclpy's teardown, which can spin for good holding the GIL (bench/DESIGN_NOTES.md, "Fast
+        # DDS deadlock at node start-up and teardown"): past PLANT_TEARDOWN_S the plant is
         # stopped and the run, complete, goes on.
         if summary_seen is None and _last_json(plant.stdout_path, "all_delivered") is not None:
             summary_seen = now

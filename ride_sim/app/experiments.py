@@ -53,8 +53,10 @@ class SeedOptions:
     rate_hz: float = 1000.0
     figures: bool = True
     # Lockstep waits for every command; the watchdog only decides when a silent controller counts
-    # as lost. It must outlast a controller node's start on a loaded machine (the automatic 1 s
-    # does not), or an active run silently turns passive. The watchdog changes no physics.
+    # as lost. It must outlast a controller node's start on a loaded machine, which the automatic
+    # lockstep watchdog (5 s, RunConfig.watchdog_s) does not always do, or an active run silently
+    # turns passive (bench/DESIGN_NOTES.md, "Figures behind constants in the code"). The
+    # watchdog changes no physics.
     watchdog_s: float = 30.0
     # the passive / semi-active / active table (ride_sim.app.hardware_comparison, the README's): its
     # run length (0: left out); 10 s gives the README's numbers

@@ -40,8 +40,8 @@ RESERVE_RULE = "64 MiB, or a tenth of a smaller file system"
 ALLOW_FLAG = "--allow-large"
 LIFT = f"{ALLOW_FLAG} lifts the limit"
 
-# bag storage overhead per message beyond its CDR bytes (record header, index entries; measured:
-# mcap about 45 bytes, sqlite3 about 60)
+# bag storage overhead per message beyond its CDR bytes (record header, index entries), with a
+# margin over what was measured (bench/DESIGN_NOTES.md, "Figures behind constants in the code")
 STORAGE_OVERHEAD_BYTES = {"mcap": 64, "sqlite3": 96}
 _PYTHON_ARRAY_BYTES = 112  # one small numpy array (a command in flight), empty
 

@@ -129,7 +129,8 @@ def reserve_domain(preferred: int | None = None, *, lock_dir: str | os.PathLike 
         # a slot from the PID, moved on by every reservation of this process: a long-lived process
         # (a test worker) does not put run after run in one domain, where a participant killed
         # in the last run can leave shared-memory ports that the next run's participants, with the
-        # same participant ids, open again (suspected in a plant that received nothing for 120 s)
+        # same participant ids, open again (the "deaf plant": bench/DESIGN_NOTES.md, "Fast DDS
+        # deadlock at node start-up and teardown")
         start = (os.getpid() * 2654435761 + 37 * _reservations) % count
         _reservations += 1
     for step in range(count):

@@ -1,12 +1,13 @@
 """The QoS profiles every ride_sim node uses, so publishers and subscribers always match.
 
-* :data:`STREAM_QOS` - reliable, volatile, KEEP_ALL: lockstep streams (state, command, road)
-  and everything the recorder subscribes to. With reliable KEEP_LAST N a burst faster than the
-  reader loses messages silently as soon as the reader is N behind, whichever side keeps only N
-  (bench/DESIGN_NOTES.md). With KEEP_ALL on both sides nothing is lost: the writer blocks until the reader
-  catches up (back-pressure), and after Fast DDS's max_blocking_time (100 ms) ``publish`` raises
-  ``RCLError: cannot publish data`` for that one message; :func:`ride_sim.ros.runtime.publish`
-  retries it. At lockstep rates (a few thousand per second) neither ever happens.
+* :data:`STREAM_QOS` - reliable, volatile, KEEP_ALL: lockstep streams (state, command, road) and
+  everything the recorder subscribes to. With reliable KEEP_LAST N a burst faster than the reader
+  loses messages silently as soon as the reader is N behind, whichever side keeps only N
+  (bench/DESIGN_NOTES.md, "Figures behind constants in the code"). With KEEP_ALL on both sides
+  nothing is lost: the writer blocks until the reader catches up (back-pressure), and after Fast
+  DDS's max_blocking_time (100 ms) ``publish`` raises ``RCLError: cannot publish data`` for that one
+  message; :func:`ride_sim.ros.runtime.publish` retries it. At lockstep rates (a few thousand per
+  second) neither ever happens.
 * :data:`PEER_STREAM_QOS` - reliable, volatile, keep-last :data:`PEER_STREAM_DEPTH`: the
   streams that nodes outside the recorder read (/ride_sim/sensors, /clock). A KEEP_ALL writer
   waits for every reliable reader, so one controller or road node that hangs or is killed
@@ -73,7 +74,8 @@ def loop_stream_qos(mode: str) -> QoSProfile:
     Lockstep: :data:`STREAM_QOS` (keep-all): a recorder that falls behind slows the loop and
     loses nothing. Realtime: :data:`PEER_STREAM_QOS` (keep-last 10,000), because there a writer
     held back by a starved recorder breaks the loop's timing, and a publish blocked for 10 s ends
-    the node (seen at 2 kHz on two cores: the controller exited). A recorder that falls more than
+    the node (bench/DESIGN_NOTES.md, "Realtime: the 2 kHz loop and the runs that did not
+    complete"). A recorder that falls more than
     10,000 messages behind then misses some; the run compares each node's published counts with
     the bag's and reports it. Both match a reader with either profile.
     """

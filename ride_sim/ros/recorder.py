@@ -19,8 +19,9 @@ topics are subscribed transient-local (:data:`~ride_sim.ros.qos.LATCHED_QOS`), t
 
 ``take_period_s``: how the messages are taken from the middleware. With a period (default 5 ms)
 a timer takes every message that has arrived, all topics, in one batch: the recorder's thread
-wakes this often instead of once per message (in lockstep that is most of its CPU: about half of
-what a message costs it, ``bench/RESULTS.md`` section 3). A message waits at most that long in
+wakes this often instead of once per message, which in lockstep is most of what a message costs
+it (bench/DESIGN_NOTES.md, "Lockstep: what a message costs, and the recorder's batched takes").
+A message waits at most that long in
 the middleware's queue, which holds it (reliable, keep-all): nothing is lost, the bag is the
 same. 0 takes each message as it arrives (a callback per message in the executor).
 

@@ -199,15 +199,14 @@ def middleware_watchdog(seconds: float):
     """End the process (exit code 1, the stack of every thread on stderr, headed
     ``Timeout (H:MM:SS)!``) if the block has not finished within ``seconds``.
 
-    For the calls into the middleware that a Fast DDS deadlock can hold for good: creating
-    endpoints and destroying them. Its receive thread, removing the writer of a participant that
-    left, waits for its event thread, which waits for the discovery mutex the receive thread holds
-    (eProsima/Fast-DDS#6502; seen here in 2 of 300 processes started ten at a time in one domain, the
-    others leaving, on a loaded machine: one while it was being built, one in its teardown). rclpy holds the GIL
-    through those calls, so neither a Python thread nor a signal handler (Ctrl-C, SIGTERM) runs any
-    more; only SIGKILL ends such a process. This uses :mod:`faulthandler`'s watchdog, a C thread
-    that needs no GIL. The block's own timeouts, which are shorter, act first whenever the process
-    can still act.
+    For the calls into the middleware that a Fast DDS deadlock can hold for good: creating endpoints
+    and destroying them. Its receive thread, removing the writer of a participant that left, waits
+    for its event thread, which waits for the discovery mutex the receive thread holds
+    (eProsima/Fast-DDS#6502; bench/DESIGN_NOTES.md, "Fast DDS deadlock at node start-up and
+    teardown"). rclpy holds the GIL through those calls, so neither a Python thread nor a signal
+    handler (Ctrl-C, SIGTERM) runs any more; only SIGKILL ends such a process. This uses
+    :mod:`faulthandler`'s watchdog, a C thread that needs no GIL. The block's own timeouts, which
+    are shorter, act first whenever the process can still act.
     """
     import faulthandler
     import sys
@@ -386,10 +385,11 @@ def freeze_startup_objects() -> None:
     """Move every object made so far (modules, the node, its model) out of the garbage collector's
     sight (``gc.freeze``), once the node is built and before its loop runs.
 
-    A full collection walks every object the collector tracks: about 70,000 once rclpy, numpy
-    and scipy are imported, 33 ms measured here, a pause in the middle of a realtime tick
-    whenever the loop's own allocations set one off. Those objects live as long as the process,
-    so nothing is lost by not scanning them; what the loop makes is still collected.
+    A full collection walks every object the collector tracks, tens of thousands once rclpy, numpy
+    and scipy are imported: a pause longer than a realtime tick whenever the loop's own allocations
+    set one off (bench/DESIGN_NOTES.md, "Lockstep: where a step's time goes"). Those objects live as
+    long as the process, so nothing is lost by not scanning them; what the loop makes is still
+    collected.
     """
     import gc
 

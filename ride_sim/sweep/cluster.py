@@ -18,8 +18,8 @@ from ride_sim.core.errors import ConfigError
 #: Dask settings of the sweep's own LocalCluster (an existing cluster keeps its own). Dask's
 #: defaults poll for an interactive session: every process checks its event loop every 20 ms, each
 #: nanny measures its worker's memory every 100 ms, each worker samples its task's stack every
-#: 10 ms for the dashboard's profile page. On two cores an idle 2-worker cluster drew 0.11 cores
-#: that way, taken from the cases; with these 0.02 (bench/DESIGN_NOTES.md). The memory limits
+#: 10 ms for the dashboard's profile page. On two cores that polling is CPU taken from the cases
+#: (bench/DESIGN_NOTES.md, "The sweep's driver shares its core with the workers"). The memory limits
 #: still act, at most a second late; the dashboard shows the task stream and progress, not the
 #: per-task profile.
 LOCAL_CLUSTER_CONFIG = {
@@ -116,7 +116,8 @@ def dask_client(scheduler: str | None = None, n_workers: int | None = None) -> I
         # Dask's nanny starts workers with MALLOC_TRIM_THRESHOLD_=65536, so that freed memory
         # goes back to the OS at once; a case allocates and frees numpy arrays of megabytes,
         # which then fault their pages in again every time. Workers keep glibc's own (adaptive)
-        # threshold, as a serial run does (measured in bench/DESIGN_NOTES.md).
+        # threshold, as a serial run does (bench/DESIGN_NOTES.md, "Dask workers without Dask's
+        # MALLOC_TRIM_THRESHOLD_").
         environ = {k: v for k, v in dask.config.get("distributed.nanny.pre-spawn-environ", {}).items()
                    if k != "MALLOC_TRIM_THRESHOLD_"}
         with dask.config.set({"distributed.nanny.pre-spawn-environ": environ, **LOCAL_CLUSTER_CONFIG}):

@@ -44,8 +44,8 @@ class EncodedPart:
     """One chunk's rows as the bytes of a Parquet part file, with what the run's summary counts.
 
     Workers return this, not the rows: the Arrow conversion and the Parquet encoding are done
-    where the cases ran, in parallel, and the driver only writes bytes (a chunk of 50 rows of 60
-    columns is about 76 kB as pickled dicts and 4 ms of the driver's CPU as Arrow and Parquet).
+    where the cases ran, in parallel, and the driver only writes bytes (bench/DESIGN_NOTES.md,
+    "The sweep's driver shares its core with the workers").
     """
 
     first_case_id: int

@@ -111,11 +111,11 @@ def test_the_example_controller_in_realtime(tmp_path):
 def test_a_second_controller_is_named_and_rejected_and_the_physics_stays_right(tmp_path):
     # the common lab mistake: the same controller started twice (another node name). The plant
     # does not wait for a second controller, so it is up in the run's domain before the run
-    # starts (started beside the run, a 4 s lockstep run, about 2 s of wall time, once ended
-    # before it had imported rclpy on a loaded machine). A participant that was there first is
-    # found by the run's within one of Fast DDS's participant announcement periods (3 s): seen
-    # here at up to 1.7 s into a run. 16 s of sim time is 6-8 s of wall time on a quiet machine,
-    # and more on a loaded one
+    # starts (started beside the run, a short run can end before it has imported rclpy on a
+    # loaded machine). A participant that was there first is found by the run's within one of
+    # Fast DDS's participant announcement periods (3 s), and the run must last several of them in
+    # wall time, quiet machine or not (bench/DESIGN_NOTES.md, "Timings and incidents behind the
+    # tests' margins")
     config = RunConfig(model="quarter_car", road="seed_sine_bump", controller="pid_seed", duration_s=16.0,
                        watchdog_timeout_s=LOCKSTEP_WATCHDOG_S)
     params = cosim.write_params_file(config, tmp_path / "controller2.yaml")

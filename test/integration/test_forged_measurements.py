@@ -62,7 +62,8 @@ def forger(*args, realtime: bool = False):
 def lockstep_config() -> RunConfig:
     # 10 s of sim time: the bump (0.5 s on) is in, and seconds of wall time, so that the forger,
     # which the run does not wait for, has matched the controller well before the end even on a
-    # loaded machine (with 2.5 s, a lockstep run of about a second was over before that in CI-like load)
+    # loaded machine (a shorter run was over before that: bench/DESIGN_NOTES.md, "Timings and
+    # incidents behind the tests' margins")
     return RunConfig(model="quarter_car", road="seed_sine_bump", controller="pid_seed", duration_s=10.0,
                      watchdog_timeout_s=LOCKSTEP_WATCHDOG_S)
 

@@ -258,7 +258,8 @@ def test_long_run_controller_killed_equals_offline_run_turning_passive(tmp_path)
 def test_long_run_road_killed_plant_holds_the_last_sample_to_the_end(tmp_path):
     # the plant must not die of a blocked /clock publish (the dead road's reader stays matched
     # for a while): it rides the rest of the run on the held sample, as the README says
-    # (killed at 5 s of 20: the plant used to die about 15 s after the kill)
+    # (killed at 5 s of 20: long enough after the kill for a blocked publish to end the plant;
+    # bench/DESIGN_NOTES.md, "Timings and incidents behind the tests' margins")
     config = RunConfig(model="quarter_car", road="iso8608_C", controller="pid_seed", duration_s=20.0, rate_hz=500.0)
     outcome = cosim.run(config, tmp_path / "bag", progress=False, log_dir=tmp_path / "logs",
                         on_started=when_progress(1 / 4, lambda g: g["road"].send_signal(signal.SIGKILL)))
@@ -410,8 +411,9 @@ def test_stalled_node_every_late_message_is_recorded(tmp_path, stalled):
     else:
         # the commands are a per-step topic, which the recorder reads best effort in realtime (a
         # stopped recorder must not hold the loop: ride_sim.ros.qos.recorder_qos): the burst a
-        # resumed controller sends can lose a few (30 of 618 in one of 20 runs), and then the run
-        # says so; the recorder still waited for the controller's summary and its count
+        # resumed controller sends can lose a few (bench/DESIGN_NOTES.md, "Timings and incidents
+        # behind the tests' margins"), and then the run says so; the recorder still waited for the
+        # controller's summary and its count
         lost = published - outcome.recorded[topic]
         assert 0 <= lost and set(outcome.short) <= {topic}
         assert (lost == 0) == (topic not in outcome.short)

@@ -56,8 +56,9 @@ def test_speed_profile_and_uneven_times_take_the_direct_sum():
 
 
 def test_fft_road_is_faster_than_the_direct_sum():
-    """The point of it: O(N log N). 10 s at 1 kHz, 2,000 harmonics, one realisation; measured
-    here 3-30 ms against 0.3-0.9 s (the host is shared); the bound leaves a wide margin."""
+    """The point of it: O(N log N). 10 s at 1 kHz, 2,000 harmonics, one realisation; the bound
+    leaves a wide margin over what a shared host gave (bench/DESIGN_NOTES.md, "Timings and
+    incidents behind the tests' margins")."""
     road = load_road("iso8608_C")
     contacts = load_model("quarter_car").contacts
     t = np.arange(10_000) / 1000.0

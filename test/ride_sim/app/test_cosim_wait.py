@@ -56,7 +56,8 @@ def _ended(tmp_path, source: str, *, by_itself: bool = False, name: str = "contr
 
 def test_a_node_hung_in_teardown_after_a_delivered_summary_is_no_problem(tmp_path):
     """A controller that printed its summary (everything delivered) and then did not end until
-    SIGTERM: its part of the run is done (seen once in a hundred runs after many killed nodes)."""
+    SIGTERM: its part of the run is done (bench/DESIGN_NOTES.md, "Fast DDS deadlock at node
+    start-up and teardown")."""
     problem, result = _ended(tmp_path, _node_after_plant(True))
     assert result.stopped_with == "SIGTERM" and result.returncode == -15
     assert problem is None

@@ -44,7 +44,8 @@ side: both
 """
 # The sweep estimate is compared with the transfer function between the end of the fade-in and the
 # start of the fade-out (1.45-13.8 Hz here), on bins where |T| >= 5 % of its largest value there.
-# A 4 s sweep in a 5.5 s record, 80 log bins: measured worst 2.8 % (road) and 5.2 % (seat).
+# A 4 s sweep in a 5.5 s record, 80 log bins: the tolerances keep a margin over the worst bins
+# measured (bench/DESIGN_NOTES.md, "Timings and incidents behind the tests' margins").
 ROAD_TOLERANCE = 0.05
 SEAT_TOLERANCE = 0.10
 

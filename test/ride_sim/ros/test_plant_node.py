@@ -87,6 +87,7 @@ def test_steps_per_s_is_the_rate_after_the_first_answer_and_the_wait_for_it_is_r
     assert s["wall_s"] >= s["first_answer_wait_s"] + s["stepping_s"] - 1e-6
     assert 0 < s["stepping_s"] < 1.0
     # (steps_per_s is rounded to 0.1 from the unrounded stepping time, stepping_s to 1 us: equal
-    # within those two roundings, not to the last digit; one run in many gave 1922.6 against 1922.7)
+    # within those two roundings, not to the last digit: bench/DESIGN_NOTES.md, "Timings and
+    # incidents behind the tests' margins")
     rate = answers / s["stepping_s"]
     assert abs(s["steps_per_s"] - rate) <= 0.05 + rate * 0.5e-6 / s["stepping_s"] + 1e-9

@@ -294,7 +294,8 @@ def test_interrupted_parent_leaves_no_process_behind(tmp_path, sig):
         os.kill(parent.pid, sig)
         try:
             parent.wait(timeout=60)
-        except subprocess.TimeoutExpired:  # (seen once, fc21 of 2026-12-24): where is it stuck?
+        except subprocess.TimeoutExpired:  # where is it stuck? (bench/DESIGN_NOTES.md, "Timings
+            # and incidents behind the tests' margins")
             os.kill(parent.pid, signal.SIGUSR1)
             time.sleep(1.0)
             parent.kill()

@@ -132,7 +132,8 @@ def test_cli_unreachable_scheduler_is_one_line_and_exit_2(capsys):
 
 def test_the_sweeps_local_cluster_polls_less_than_dasks_interactive_defaults(client):
     # the settings reach the worker processes (the nanny hands its configuration over): on two
-    # cores Dask's 20 ms / 100 ms / 10 ms polling drew 0.11 cores from an idle cluster
+    # cores Dask's 20 ms / 100 ms / 10 ms polling is CPU taken from the cases
+    # (bench/DESIGN_NOTES.md, "The sweep's driver shares its core with the workers")
     import dask
 
     from ride_sim.sweep.cluster import LOCAL_CLUSTER_CONFIG
