@@ -13,9 +13,10 @@ through :func:`input_path`. The rules, the same for every command:
   is expected, nor a file where a folder is;
 - a file's suffix must be one its writer produces (``.npz``, ``.csv``, ``.png`` ...), so that
   the path printed is the path written;
-- every file is written whole or not at all (:func:`atomic_output`): to a hidden temporary name
-  in the same folder, renamed into place once complete. A full disk or any failure part way
-  leaves no partial file, and an old file replaced with ``--overwrite`` stays intact until then.
+- every file is written whole or not at all (:func:`ride_sim.core.files.atomic_output`): to a
+  hidden temporary name in the same folder, renamed into place once complete. A full disk or any
+  failure part way leaves no partial file, and an old file replaced with ``--overwrite`` stays
+  intact until then.
 
 Errors are :class:`~ride_sim.core.errors.ConfigError` with ``source="argument"`` and the option as the
 key: ``ride-sim: error: argument: --out: ...``.
