@@ -332,7 +332,8 @@ def run(ctx) -> list[Figure]:
               ("single", "default", None, {}), ("events", "default", "ASYNCHRONOUS", {})]
     # (no transport lever: under ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, which every run here
     # sets, rmw_fastrtps installs its own shared-memory + UDPv4 transports and
-    # FASTDDS_BUILTIN_TRANSPORTS has no effect; see the Levers paragraph)
+    # FASTDDS_BUILTIN_TRANSPORTS has no effect; bench/DESIGN_NOTES.md, "Lockstep: levers tried
+    # and not kept")
     # the defaults twice more, in the middle and at the end: the host's speed drifts by a quarter
     # within minutes, so the target rows take the median of the three and give the range
     levers[8:8] = [levers[0]]
