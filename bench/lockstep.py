@@ -332,7 +332,8 @@ def run(ctx) -> list[Figure]:
               ("single", "default", None, {}), ("events", "default", "ASYNCHRONOUS", {})]
     # (no transport lever: under ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, which every run here
     # sets, rmw_fastrtps installs its own shared-memory + UDPv4 transports and
-    # FASTDDS_BUILTIN_TRANSPORTS has no effect; see the Levers paragraph)
+    # FASTDDS_BUILTIN_TRANSPORTS has no effect; bench/DESIGN_NOTES.md, "Lockstep: levers tried
+    # and not kept")
     # the defaults twice more, in the middle and at the end: the host's speed drifts by a quarter
     # within minutes, so the target rows take the median of the three and give the range
     levers[8:8] = [levers[0]]
@@ -458,86 +459,3 @@ def run(ctx) -> list[Figure]:
         if text:
             ctx.artifacts["lockstep:text"] = text
     return figs
-
-
-NOTES = """
-The defaults run three times, at the start, in the middle and at the end of the section: the
-host's speed drifts by a quarter within minutes, so the target rows give the median run and the
-notes the range. Steps/s is the plant summary's ``steps_per_s``: the steps after the
-controller's first answer over the time they took (``stepping_s``), as the ping-pong counts its
-round trips after discovery and a warm-up. The wait for that first answer is in the notes
-(``first_answer_wait_s``): a controller holds its first answer until its command publisher has
-matched the plant and the recorder, and in about one run in ten here one of those matches came
-2.9 s late (discovery, not the loop). Counted into the rate, that wait made such a run look like
-1,400-1,600 steps/s, whatever the loop cost. The recorder takes its messages in batches (``take_period_s``, 5 ms): a thread
-woken per message doubled what a message cost it (77-92 against 44-45 us, bench/DESIGN_NOTES.md); the
-lever row ``recorder.take_period_s: 0.0`` wakes it per message again.
-
-Messages per step (issue 17). Before: six publications and ten deliveries per step between four
-processes (the plant's sensors, /clock, state and outputs; the controller's command; the road's
-sample, each road sample a message of its own), and the plant took each command and road sample
-through a watcher thread that handed it to the executor (two more thread wake-ups per message on
-the loop's critical path). Now: the road sends its samples in blocks (``road_block_samples``,
-one trajectory_msgs/JointTrajectory per block), the plant its state and outputs likewise
-(``state_block_samples``), /clock goes out every ``clock_period_steps`` (default 10) steps, and
-the plant takes road blocks and commands with their MessageInfo in its own loop (one rcl wait
-set, no watcher thread, no executor task): with blocks of 10, 4.2 publications and 6.4
-deliveries per step, 10.6 message events against 16. The lever rows above put each change back
-on its own (``road_block_samples: 1``, ``state_block_samples: 1``, ``clock_period_steps: 1``).
-Blocks are 50 steps by default since 2026-12-23: against 10 (the old default, a lever row) they
-cost less CPU a step (596 against 632 us in the run at 21:07, 640 against 784 us in the run at
-21:29). Blocks of 100 were slower in both runs (each block is a burst of encoding and one large
-message). One row takes /clock to 50 steps too: 20 Hz at 1 kHz, too coarse for sim-time
-consumers (users of Gazebo's 10 Hz default for ROS 2 raise it to 100 Hz), so not the default.
-
-Levers, measured above: the EventsExecutor is the right default (the SingleThreadedExecutor's
-per-message Python costs about 5x more); asynchronous publication adds a thread hop per message
-and is slower. The transport is not a lever here: with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-(every run) rmw_fastrtps turns Fast DDS's builtin transports off and installs its own shared
-memory + UDPv4 pair, so ``FASTDDS_BUILTIN_TRANSPORTS`` is ignored, and the loop's samples go
-through shared memory in every run (a capture on lo during a 12 s realtime run saw about 3,000
-UDP datagrams, discovery only, against more than 24,000 loop messages). The "transport shm" and
-"transport udp" rows of runs before 2026-12-24 measured the default configuration again.
-Fewer messages per step is the lever that works (above). Less Python work per message in the nodes (done
-before, ride_sim/wire/cdr.py): the nodes publish pre-serialised CDR bytes and read raw bytes with
-numpy (a deserialised JointState costs about 78 us of CPU to receive against 33 us raw). The
-nodes' OpenBLAS pools are set to one thread (the road's chunk product used to wake a worker that
-then spun on a core). Pinning processes to cores, busy-polling the executor and publishing the
-whole road ahead were tried before issue 17 and made no difference beyond noise.
-
-What the CPU-per-step row means on a shared machine. The CPU time of a process per step is not
-independent of the load: with other processes on the same two cores, each wake-up finds cold
-caches and a busy run queue, and a step costs several times what it costs on a quiet machine
-(the same code measured 1.1 ms per step summed at load 2 on 2026-12-12 and 3.6-5 ms at load
-12-16 on 2026-12-16, the controller's unchanged code 300 us and 750-1,500 us). Compare rows of one
-run, read the load column, and count wake-ups where CPU is too noisy: the plant's voluntary
-context switches per step (all its threads, /proc/PID/task/*/status; the rows above give them
-summed) depend on the messages and threads, hardly on the load: while developing (3 s runs at
-load 12-15, one each) the plant's were 22.7 with the watcher thread and 12.2-12.6 without it,
-and the four processes' summed 36.8 before, 28.0 without the watcher thread, 29.2 with road
-blocks too (with /clock every step) and 23.0 with /clock every 10 steps.
-
-Where a step's time goes, and what would give more margin (2026-12-24). A traced step
-(bench/DESIGN_NOTES.md, last entry) took 295 us: about 200 us in the middleware (two publishes of
-about 40 us, two hops of 55-65 us from a publish to the other side's callback or wait, 28 us to
-take the command with its MessageInfo) and about 100 us of the nodes' own Python (plant 57,
-controller 42), which costs 2-4x on the loop's cores what it costs in a quiet process. Fewer
-message events would cut the middleware's share: state and outputs in one message (one
-publication and one delivery less; both topics are read by the analysis and the player, so the
-bag format changes; not done), the recorder in the plant's process (not a ROS 2 tool any more),
-or the plant's streams as one message to the recorder. Fewer processes on two cores would also
-mean fewer context switches per message.
-
-Why ``clock_period_steps: 10`` gave 2,086 steps/s once and no gain later (issue 17). The 2,086
-(against 1,526 with the default) was measured on 2026-12-12, on a quiet machine (load 2, ping-pong
-4,813-5,422 trips/s), with a plant that read commands in its executor directly. The rerun of
-2026-12-16 (1,323 and 1,362 against 1,342 and 1,197) was on a machine with a third less
-ping-pong (3,273 trips/s) and on the code of that day, whose plant had just gained the watcher
-thread per subscription (MessageInfoSubscription, to tell command publishers apart by GID):
-each command and road sample then crossed two more threads before the plant could step. A
-lockstep step is a chain (plant -> controller -> plant); what limits it is the latency of that
-chain when the cores are not saturated, and /clock is not on it: removing /clock messages saves
-CPU (road and recorder) but not chain latency, so once the chain grew by two thread hops per
-message the saving no longer showed in steps/s. Both the machine and the code changed between
-the two measurements; the lever rows above measure /clock on today's code in the same run.
-"""
