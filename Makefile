@@ -8,7 +8,7 @@ STAMP := $(VENV)/.ride_sim_installed
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export RMW_IMPLEMENTATION := rmw_fastrtps_cpp
 
-.PHONY: setup run test bench lint colcon clean
+.PHONY: setup run test test-fast test-ros test-cluster test-system bench lint colcon clean
 
 setup: $(STAMP)
 
@@ -30,9 +30,26 @@ run: $(STAMP)
 # Two workers (pytest-xdist): most of the suite's wall time is node processes starting, DDS
 # discovery and runs paced by the clock, which overlap; tests sharing a costly fixture stay on one
 # worker (test/conftest.py). TEST_WORKERS=0 runs everything in this process.
+# The tiers (test/README.md): `make test` runs all of them, as CI does; `make test-fast` the unit
+# tests of the core and the libraries (no ROS, no cluster, no system, nothing marked slow), within
+# a minute on two cores; test-ros, test-cluster and test-system one tier each.
 TEST_WORKERS ?= 2
+PYTEST := $(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup
 test: $(STAMP)
-	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup test
+	$(PYTEST) test
+
+test-fast: $(STAMP)
+	$(PYTEST) --ignore=test/ros --ignore=test/cluster --ignore=test/system \
+		-m "not ros and not cluster and not system and not slow" test
+
+test-ros: $(STAMP)
+	$(PYTEST) -m ros test
+
+test-cluster: $(STAMP)
+	$(PYTEST) -m cluster test
+
+test-system: $(STAMP)
+	$(PYTEST) -m system test
 
 bench: $(STAMP)
 	$(PY) bench/run.py --out bench/RESULTS.md

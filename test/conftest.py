@@ -1,7 +1,5 @@
 import os
-import shutil
 import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -18,6 +16,10 @@ import ride_sim  # noqa: E402,F401
 
 # the helpers shared by tests (bag_messages.py, readonly_fs.py, ...) import as plain modules
 sys.path.insert(0, str(Path(__file__).parent))
+# (and the checks among them report a failing assert as a test's own would)
+pytest.register_assert_rewrite("bag_checks", "cli_checks", "process_checks", "ctms_bus")
+
+from tiers import TIER_MODULES, TIERS, missing  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -30,22 +32,50 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
+#: session fixtures every test uses (no reason to keep their tests on one worker)
+_SESSION_AUTOUSE = {"node_logs_in_the_session_temp"}
+
+
+def _tier_of(path: Path) -> str | None:
+    """The tier folder (test/ros, test/cluster, test/system) that holds ``path``, or None."""
+    try:
+        parts = path.resolve().relative_to(Path(__file__).resolve().parent).parts
+    except ValueError:
+        return None
+    return parts[0] if len(parts) > 1 and parts[0] in TIERS else None
+
+
+def _own_conftest(baseid: str) -> bool:
+    """A fixture of one of the suite's conftest.py files (not of a plugin, not of a test file)."""
+    return baseid == "test" or (baseid.startswith("test/") and not baseid.endswith(".py"))
+
+
+@pytest.hookimpl(tryfirst=True)  # the markers are on before -m deselects by them
 def pytest_collection_modifyitems(config, items):
-    """Under pytest-xdist (``make test`` runs two workers), tests that share an expensive fixture
-    run on one worker, so the fixture is built once: a session fixture of this conftest (the
-    colcon build) groups its tests by the fixture's name, a module fixture (a co-simulation run that
-    several tests read) by the module. ``--dist loadgroup`` honours the groups; every other test
-    goes to whichever worker is free."""
+    """Each test of a tier folder gets the tier's marker (``-m "not ros"`` and the like); a test
+    marked ``ros`` or ``cluster`` anywhere skips, saying why, where that tier's packages are not
+    installed (the tier folders themselves skip as a whole: their conftest.py).
+
+    Under pytest-xdist (``make test`` runs two workers), tests that share an expensive fixture
+    run on one worker, so the fixture is built once: a session fixture of a conftest of the suite
+    (the colcon build) groups its tests by the fixture's name, a module fixture (a co-simulation
+    run that several tests read) by the module. ``--dist loadgroup`` honours the groups; every
+    other test goes to whichever worker is free."""
     for item in items:
+        tier = _tier_of(Path(str(item.path)))
+        if tier is not None:
+            item.add_marker(getattr(pytest.mark, tier))
+        for marker in TIER_MODULES:
+            if item.get_closest_marker(marker) is not None and (why := missing(marker)):
+                item.add_marker(pytest.mark.skip(reason=why))
         info = getattr(item, "_fixtureinfo", None)
         if info is None:
             continue
         group = None
         for name in info.names_closure:
             for fixture in info.name2fixturedefs.get(name, ()):
-                if fixture.scope == "session" and Path(fixture.baseid or ".").name in ("test", ""):
-                    if fixture.func.__module__ == __name__ or fixture.baseid == "test":
-                        group = f"session:{name}"
+                if fixture.scope == "session" and _own_conftest(fixture.baseid) and name not in _SESSION_AUTOUSE:
+                    group = f"session:{name}"
                 elif fixture.scope == "module" and group is None:
                     group = f"module:{item.module.__name__}"
         if _runs_sched_fifo_or_needs_the_cpu(item):
@@ -68,7 +98,7 @@ def _runs_sched_fifo_or_needs_the_cpu(item) -> bool:
         return True
     function = getattr(item, "function", None)
     try:
-        return function is not None and "realtime" in inspect.getsource(function) and "ros" in item.keywords
+        return function is not None and "ros" in item.keywords and "realtime" in inspect.getsource(function)
     except (OSError, TypeError):
         return False
 
@@ -198,42 +228,3 @@ def node_logs_in_the_session_temp(tmp_path_factory):
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(tempfile, "mkdtemp", mkdtemp)
         yield base
-
-
-@pytest.fixture(scope="session")
-def colcon_install(tmp_path_factory):
-    """A colcon build of a copy of the package, as a ROS 2 workspace would hold it."""
-    colcon = Path(sys.executable).parent / "colcon"
-    if not colcon.exists():
-        pytest.fail("colcon is not installed in the test environment (make setup installs it)")
-    ws = tmp_path_factory.mktemp("ws")
-    src = ws / "src" / "ride_sim"
-    ignore = shutil.ignore_patterns(".venv", ".git", "out", "build", "install", "log", "__pycache__",
-                                    "*.egg-info", ".pytest_cache", ".hypothesis")
-    shutil.copytree(ROOT, src, ignore=ignore)
-    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
-    proc = subprocess.run([str(colcon), "build", "--base-paths", "src"], cwd=ws, env=env,
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    return ws / "install"
-
-
-
-
-@pytest.fixture
-def small_disk(tmp_path):
-    """A 4 MiB tmpfs (root only): a disk that really fills up. Where mounting is not allowed the
-    test skips; the full-disk path is also covered by injected ENOSPC tests in test/ride_sim/bagio/test_repair.py."""
-    mount = tmp_path / "disk"
-    mount.mkdir()
-    if os.geteuid() != 0 or shutil.which("mount") is None:
-        pytest.skip("mounting a tmpfs needs root (the ENOSPC tests in test/ride_sim/bagio/test_repair.py cover the same path)")
-    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=4m,mode=0755", "tmpfs", str(mount)],
-                          capture_output=True, text=True)
-    if done.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.strip()}")
-    try:
-        yield mount
-    finally:
-        if subprocess.run(["umount", str(mount)]).returncode != 0:
-            subprocess.run(["umount", "-l", str(mount)])

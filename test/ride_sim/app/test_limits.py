@@ -170,10 +170,3 @@ def test_the_disk_reserve_scales_with_a_small_file_system_and_the_refusal_states
     assert limits.disk_reserve_bytes(10**12) == limits.DISK_RESERVE_BYTES
     with pytest.raises(ConfigError, match=r"52.4 MB free in .*, less a reserve of 64 MiB kept free"):
         limits.check_bag(500, topics, tmp_path / "small")  # 50 MiB free, all of it in the reserve
-
-
-def test_a_bag_on_a_real_small_disk(small_disk):
-    _, topics = _quarter_car_topics()  # a 4 MiB tmpfs: 0.4 MiB reserve
-    assert limits.check_bag(500, topics, small_disk / "bag") < 3e6
-    with pytest.raises(ConfigError, match="less a reserve of 419 kB kept free"):
-        limits.check_bag(10_000, topics, small_disk / "bag")

@@ -1,6 +1,6 @@
 """ride_sim.bagio: rosbag2 v9 bags from raw CDR, read back by rosbags, the mcap library and the fast path.
 
-No ROS processes here (test/ride_sim/ros/test_recorder.py records real traffic); messages are serialised with
+No ROS processes here (test/ros/ride_sim/ros/test_recorder.py records real traffic); messages are serialised with
 rosbags' own type store, which writes exact CDR.
 """
 

@@ -1,8 +1,9 @@
 """ride_sim.bagio.repair and the writer's full-disk path: every bag that was started opens again.
 
-No ROS processes here (test/ride_sim/ros/test_recorder.py kills and starves a real recorder). The full disk is
-a small tmpfs mounted for the test where that is permitted (root), and a storage whose writes
-raise ENOSPC / SQLITE_FULL everywhere.
+No ROS processes here (test/ros/ride_sim/bagio/test_repair.py plays repaired bags and kills a real
+recorder; test/ros/ride_sim/ros/test_recorder.py starves one). The full disk here is a storage whose
+writes raise ENOSPC / SQLITE_FULL everywhere; on a real full disk (a small tmpfs):
+test/system/ride_sim/bagio/test_repair.py.
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ import sys
 import textwrap
 from pathlib import Path
 
-import numpy as np
 import pytest
+from bag_checks import assert_prefix, copy_of, fill, read_everywhere, write_run_bag
 from bag_messages import JS, cdr, joint_state  # noqa: E402
 
 from ride_sim import cli
@@ -25,12 +26,10 @@ from ride_sim.bagio import (
     RESERVE_NAME,
     BagDamagedError,
     BagReader,
-    BagWriteError,
     BagWriter,
     ensure_bag_readable,
     repair,
 )
-from ride_sim.core.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[3]
 HELPERS = ROOT / "test"
@@ -66,22 +65,6 @@ def killed_bag(tmp_path, storage, *, flushed=300, torn=False) -> Path:
     assert subprocess.run([sys.executable, "-c", code], timeout=120).returncode == 9
     assert not (path / "metadata.yaml").exists()
     return path
-
-
-def assert_prefix(path: Path, n: int) -> None:
-    """The bag holds messages 0 .. n-1 of /joint_states, in order, none missing, and the mcap
-    library reads the same (for an MCAP bag)."""
-    with BagReader(path) as bag:
-        assert bag.complete and bag.count("/joint_states") == n
-        js = bag.read_joint_states("/joint_states")
-        assert sum(1 for _ in bag.messages(raw=False)) == bag.message_count
-    np.testing.assert_array_equal(js.position[:, 0], np.arange(n))
-    for mcap_file in path.glob("*.mcap"):
-        from mcap.reader import make_reader
-
-        with open(mcap_file, "rb") as handle:
-            got = sum(1 for _ in make_reader(handle).iter_messages(topics=["/joint_states"]))
-        assert got == n
 
 
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
@@ -212,47 +195,6 @@ def test_damage_inside_a_file_is_reported_not_hidden(tmp_path):
 # Full disk
 # --------------------------------------------------------------------------------------------
 
-def fill(bag: BagWriter, flush_every: int = 2000, start: int = 0) -> tuple[int, BagWriteError]:
-    """Write messages start, start + 1, ... until the bag fails; (messages accepted, the error)."""
-    accepted = 0
-    for i in range(start, 10**7):
-        try:
-            bag.write("/joint_states", JS, i, cdr(joint_state(i)))
-            accepted += 1
-            if i % flush_every == flush_every - 1:
-                bag.flush()
-        except BagWriteError as exc:
-            return accepted, exc
-    raise AssertionError("the disk never filled up")
-
-
-@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
-def test_full_disk_stops_the_bag_and_keeps_what_was_written_readable(small_disk, storage):
-    path = small_disk / "bag"
-    bag = BagWriter(path, storage)
-    written, err = fill(bag)
-    message = str(err)
-    assert "\n" not in message and "disk full" in message and str(path) in message, message
-    assert err.readable and bag.readable and not bag.finalised and bag.failed
-    kept = err.counts["/joint_states"]
-    assert 0 < kept <= written and bag.counts == err.counts
-    with pytest.raises(BagWriteError):  # stopped: nothing more goes in, close says why again
-        bag.write("/joint_states", JS, 0, cdr(joint_state(0)))
-    with pytest.raises(BagWriteError):
-        bag.close()
-    assert not (path / RESERVE_NAME).exists()
-    assert_prefix(path, kept)  # what was written before stays readable, without gaps
-    repaired, detail = ensure_bag_readable(path)
-    assert repaired and detail != "finalised" and "rebuilt" in detail
-
-
-def test_too_little_space_to_start_a_bag_is_one_line(small_disk):
-    (small_disk / "ballast").write_bytes(b"\0" * (3 * 2**20 + 512 * 1024))
-    with pytest.raises(ConfigError, match="cannot create bag .*disk full") as err:
-        BagWriter(small_disk / "bag", "mcap")
-    assert "\n" not in str(err.value) and not (small_disk / "bag").exists()
-
-
 class _FullFile:
     """A file object whose writes fail with ENOSPC once ``limit`` bytes have gone through."""
 
@@ -312,26 +254,6 @@ def test_enospc_from_the_storage_stops_the_bag_cleanly(tmp_path, storage):
 # Issue 30: damage in the middle, and every repaired bag read by all four readers
 # --------------------------------------------------------------------------------------------
 
-def read_everywhere(path: Path) -> int:
-    """Every message of the bag, read in full by rosbags' AnyReader (in time order), the mcap
-    library and the strict BagReader: the same count, which is returned."""
-    from mcap.reader import make_reader
-    from rosbags.highlevel import AnyReader
-
-    with AnyReader([path]) as reader:
-        times = [t for _c, t, _d in reader.messages()]
-        listed = sum(c.msgcount for c in reader.connections)
-    assert times == sorted(times) and len(times) == listed
-    got = 0
-    for mcap_file in path.glob("*.mcap"):
-        with open(mcap_file, "rb") as handle:
-            got += sum(1 for _ in make_reader(handle).iter_messages())
-    assert got == len(times) or not list(path.glob("*.mcap"))
-    with BagReader(path) as bag:
-        assert bag.complete and sum(1 for _ in bag.raw_messages()) == len(times)
-    return len(times)
-
-
 def analyse_reads(path: Path, capsys) -> None:
     """`ride-sim analyse` reads the bag with the strict reader (no salvage needed)."""
     from ride_sim.analysis.rundata import load_run
@@ -344,20 +266,7 @@ def analyse_reads(path: Path, capsys) -> None:
 
 @pytest.fixture(scope="module")
 def run_bag(tmp_path_factory):
-    """An offline run of 8 s at 1 kHz: 10 MB in 10 chunks (and its map)."""
-    from ride_sim.app.offline_bag import write_offline_bag
-    from ride_sim.core.runconfig import RunConfig
-
-    path = tmp_path_factory.mktemp("run") / "run"
-    write_offline_bag(RunConfig.from_mapping(dict(model="half_car", road="iso8608_C", controller="passive",
-                                                  duration_s=8.0, rate_hz=1000.0)), path)
-    return path
-
-
-def copy_of(run_bag: Path, dest: Path) -> tuple[Path, Path]:
-    shutil.copytree(run_bag, dest)
-    (mcap_file,) = dest.glob("*.mcap")
-    return dest, mcap_file
+    return write_run_bag(tmp_path_factory.mktemp("run"))
 
 
 def test_a_zeroed_megabyte_in_the_middle_loses_only_what_it_hits(run_bag, tmp_path, capsys):
@@ -414,71 +323,3 @@ def test_a_truncated_run_bag_reads_everywhere_after_repair(run_bag, tmp_path, ca
     assert read_everywhere(path) == readable
     analyse_reads(path, capsys)
     assert repair(path).was_readable
-
-
-def test_a_full_tmpfs_leaves_a_bag_every_reader_reads(small_disk):
-    path = small_disk / "bag"
-    bag = BagWriter(path, "mcap")
-    for i in range(50):  # a second topic, so that the bag is not in log-time order by accident
-        bag.write("/config", "std_msgs/msg/String", 10**9 - i, b"\x00\x01\x00\x00\x03\x00\x00\x00ab\x00")
-    _written, err = fill(bag)
-    assert err.readable
-    assert read_everywhere(path) == sum(err.counts.values())
-    assert repair(path).was_readable
-
-
-def play_reads(path: Path, expected: int) -> None:
-    """`ride-sim play` plays every message of the bag (publishes all of them, exit 0)."""
-    import json
-
-    from ride_sim.ros.processes import ProcessGroup
-
-    with ProcessGroup() as group:
-        group.start("play", [str(Path(sys.executable).parent / "ride-sim"), "play", str(path), "--rate-factor", "50",
-                             "--discovery-s", "0.5"])
-        played = group.wait(["play"], timeout_s=120)["play"]
-    assert played.returncode == 0, played.stderr_tail
-    out = json.loads(played.stdout_tail.strip().splitlines()[-1])
-    assert out["published"] == expected, out
-
-
-@pytest.mark.ros
-def test_repaired_bags_play_in_full(run_bag, tmp_path):
-    """`ride-sim play` of a bag repaired after damage in the middle and after a cut."""
-    zeroed, mcap_file = copy_of(run_bag, tmp_path / "zeroed")
-    with open(mcap_file, "r+b") as handle:
-        handle.seek(mcap_file.stat().st_size // 3)
-        handle.write(b"\0" * 2**20)
-    cut, mcap_file = copy_of(run_bag, tmp_path / "cut")
-    os.truncate(mcap_file, int(mcap_file.stat().st_size * 0.6))
-    (cut / "metadata.yaml").unlink()
-    for path in (zeroed, cut):
-        result = repair(path)
-        assert result.readable, result.line()
-        play_reads(path, result.message_count)
-
-
-@pytest.mark.ros
-def test_a_recorder_killed_mid_run_leaves_a_bag_every_reader_reads(tmp_path):
-    """kill -9 in the middle of a run with several topics (their stamps interleave out of log-time
-    order in the file): repair, then rosbags, the mcap library, play and analyse read all of it."""
-    import signal
-
-    from ros_stand_ins import DIAGNOSTICS, RUN_CONFIG, STREAM, start_recorder, start_script, wait_for
-
-    from ride_sim.ros.processes import ProcessGroup
-
-    bag = tmp_path / "bag"
-    with ProcessGroup() as group:
-        recorder = start_recorder(group, bag, [STREAM, RUN_CONFIG, DIAGNOSTICS], flush_period_s=0.2)
-        start_script(group, "plant", "plant", "-n", 50_000, "--rate", 2000, "--joints", 20, "--wait-s", 1)
-        wait_for(lambda: sum(f.stat().st_size for f in bag.glob("*.mcap")) > 300_000 or not recorder.running,
-                 "the recorder's first data")
-        assert recorder.running, recorder.stderr_tail()
-        recorder.send_signal(signal.SIGKILL)
-        assert recorder.wait(timeout_s=30).returncode == -signal.SIGKILL
-    assert not (bag / "metadata.yaml").exists()
-    result = repair(bag)
-    assert result.readable and result.message_count > 0, result.line()
-    assert read_everywhere(bag) == result.message_count
-    play_reads(bag, result.message_count)

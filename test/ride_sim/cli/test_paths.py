@@ -138,12 +138,3 @@ def test_atomic_output_that_fails_leaves_the_old_file_and_no_partial_one(tmp_pat
         with files.atomic_output(tmp_path / "new.png") as tmp:
             raise OSError(errno.EIO, "I/O error")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.png"]
-
-
-def test_atomic_output_on_a_disk_that_really_fills_up(small_disk):
-    target = small_disk / "big.bin"
-    target.write_bytes(b"old")
-    with pytest.raises(OSError) as err:
-        files.write_bytes_atomic(target, bytes(8 * 1024 * 1024))  # 8 MiB on a 4 MiB tmpfs
-    assert err.value.errno == 28  # ENOSPC
-    assert target.read_bytes() == b"old" and sorted(p.name for p in small_disk.iterdir()) == ["big.bin"]

@@ -14,83 +14,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import scipy.signal
 
 from ride_controller.loader import build_controller
 from ride_road.build import build_road
 from ride_sim.core.engine import simulate
 from ride_sim.core.errors import ConfigError
-from ride_sim.core.model import build_model
-from timing import LOCKSTEP_WATCHDOG_S
-from ride_road import road_for_run
-from ride_controller import controller_for_run
-
-M1, M2, K1, B1, K2, B2 = 2500.0, 320.0, 80_000.0, 350.0, 500_000.0, 15_020.0
-KD, KP, KI = 208_025.0, 832_100.0, 624_075.0
-STEP_M = 0.1
-RATE_HZ = 1000.0
-
-
-def bus_spec() -> dict:
-    return {
-        "name": "ctms_bus",
-        "contacts": {"wheel": {"x_m": 0.0}},
-        "bodies": {"wheel": {"mass_kg": M2, "group": "wheel"}, "body": {"mass_kg": M1}},
-        "links": {"tyre": {"kind": "tyre", "lower": "road.wheel", "upper": "wheel", "stiffness_n_m": K2,
-                           "damping_n_s_m": B2},
-                  "suspension": {"kind": "suspension", "lower": "wheel", "upper": "body", "stiffness_n_m": K1,
-                                 "damping_n_s_m": B1}},
-        "actuators": {"suspension": {"lower": "wheel", "upper": "body", "force_limit_n": 1e12}},
-    }
-
-
-def bus_model():
-    return build_model(bus_spec())
-
-
-STEP_ROAD = {"type": "step", "height_m": STEP_M, "rise_length_m": 0.0, "start_m": 0.0, "speed_m_s": 20.0}
-
-
-def pid(model, scale: float):
-    """The CTMS PID. Its ideal derivative Kd Y' is Kd times the measured deflection rate (a plant
-    output, so exact); P and I act on the deflection (backward-Euler integral). The "within 1 %"
-    holds only so (measured: 9.665 and 5.078 mm at 1 kHz, +0.45 % and +0.53 %). A backward-
-    difference derivative of the deflection instead gives 9.642 and 5.349 mm at 1 kHz (+0.20 % and
-    +5.90 %; 9.624 and 5.052 mm at 10 kHz): the half-sample lag of the difference, not the plant
-    (:func:`test_backward_difference_derivative_is_not_within_one_percent_at_doubled_gains`)."""
-    return build_controller(pid_spec(scale), model, RATE_HZ, actuator_delay_steps=0)
-
-
-def pid_spec(scale: float) -> dict:
-    return {
-        "name": "ctms_pid", "type": "pid", "anti_windup": "none", "integral": "backward_euler",
-        "derivative_filter_s": 0.0,
-        "loops": {"y": {"measure": "suspension.deflection", "gains": {"p": scale * KP, "i": scale * KI, "d": 0.0},
-                        "actuators": "suspension"},
-                  "y_rate": {"measure": "suspension.deflection_rate", "gains": {"p": scale * KD, "i": 0.0, "d": 0.0},
-                             "actuators": "suspension"}},
-    }
-
-
-def continuous_peak_m(scale: float) -> float:
-    """Peak |Y| of the continuous loop for the 0.1 m step (states X1, X2, V1, V2, integral of Y)."""
-    kp, ki, kd = scale * KP, scale * KI, scale * KD
-    A = np.zeros((5, 5))
-    A[0, 2] = A[1, 3] = 1.0
-    A[4, 0], A[4, 1] = 1.0, -1.0
-    # U = -(kp Y + ki I + kd Y'),  Y = X1 - X2
-    u_x = np.array([-kp, kp, -kd, kd, -ki])
-    A[2] = (np.array([-K1, K1, -B1, B1, 0.0]) + u_x) / M1
-    A[3] = (np.array([K1, -(K1 + K2), B1, -(B1 + B2), 0.0]) - u_x) / M2
-    Bw = np.zeros((5, 1))
-    Bw[3, 0] = K2 / M2             # W enters through k2 ...
-    Bwd = np.zeros((5, 1))
-    Bwd[3, 0] = B2 / M2            # ... and W' through b2: for a step, an impulse
-    C = np.array([[1.0, -1.0, 0.0, 0.0, 0.0]])
-    t = np.linspace(0.0, 3.0, 60_001)  # 50 us: the peak to 1e-5
-    _, y_step = scipy.signal.step((A, Bw, C, np.zeros((1, 1))), T=t)
-    _, y_imp = scipy.signal.impulse((A, Bwd, C, np.zeros((1, 1))), T=t)
-    return float(np.max(np.abs(STEP_M * (y_step + y_imp))))
+from ctms_bus import (KD, KI, KP, RATE_HZ, STEP_ROAD, bus_model, bus_spec, continuous_peak_m, pid, pid_spec)
 
 
 def test_open_loop_poles_are_the_ctms_ones():
@@ -178,47 +107,6 @@ def test_zero_delay_batch_equals_the_per_step_loop():
         scale = np.abs(ref.output(name)).max()
         assert scale > 0
         assert np.abs(batch.output(name)[0] - ref.output(name)).max() <= 1e-9 * scale
-
-
-@pytest.mark.ros
-def test_doubled_gains_without_delay_in_lockstep_equal_the_offline_engine(tmp_path):
-    """actuator_delay_steps 0 in the co-simulation: the plant sends measurement k before step k and
-    waits for its answer; the run equals the offline engine bit for bit, peak within 1 % (derivative from
-    the measured deflection rate)."""
-    import yaml
-
-    from ride_sim.core.comparison import max_relative_error
-    from ride_sim.app import cosim
-    from ride_sim.analysis.rundata import load_run
-    from ride_sim.bagio import BagReader
-    from ride_sim.wire import topics as itf
-    from ride_sim.wire.cdr import JointStateDecoder
-    from ride_sim.core.runconfig import RunConfig
-
-    files = {}
-    for name, spec in (("model", bus_spec()), ("road", STEP_ROAD), ("controller", pid_spec(2.0))):
-        files[name] = tmp_path / f"{name}.yaml"
-        files[name].write_text(yaml.safe_dump(spec))
-    config = RunConfig(model=str(files["model"]), road=str(files["road"]), controller=str(files["controller"]),
-                       duration_s=1.0, rate_hz=RATE_HZ, actuator_delay_steps=0, watchdog_timeout_s=LOCKSTEP_WATCHDOG_S)
-    outcome = cosim.run(config, tmp_path / "bag", progress=False)
-    assert outcome.complete, outcome.problems
-    assert outcome.plant["commands_used"] == config.n_steps
-    # a late answer can only be the second answer to a measurement sent again (a busy machine)
-    assert outcome.plant["commands_late"] <= outcome.plant["measurements_resent"]
-    model = config.build_model()
-    expected = simulate(model, road_for_run(config), controller_for_run(config, model), duration_s=config.duration_s,
-                        rate_hz=config.rate_hz, actuator_delay_steps=0)
-    run = load_run(outcome.bag)
-    recorded = np.column_stack([run.output(n) for n in model.output_names])
-    assert max_relative_error(model, recorded, expected.outputs) < 1e-9
-    np.testing.assert_array_equal(recorded, expected.outputs)  # bit for bit
-    peak = float(np.max(np.abs(run.output("suspension.deflection"))))
-    assert peak == pytest.approx(continuous_peak_m(2.0), rel=0.01)
-    # the sensor topic holds what is known before the step's force: no body acceleration
-    with BagReader(outcome.bag) as bag:
-        first = JointStateDecoder().decode(next(iter(bag.messages([itf.SENSORS.name]))).data)
-    assert "body.z.acc" not in first.names and "suspension.deflection" in first.names
 
 
 def test_zero_delay_in_the_cosimulation_is_refused_where_the_controller_reads_the_force(tmp_path):

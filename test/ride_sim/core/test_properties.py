@@ -1,16 +1,14 @@
-"""Property-based: random and malformed configs and messages never crash a parser or a callback.
+"""Property-based: random and malformed configs never crash a parser.
 
-A parser either builds the thing or raises ConfigError (one line, naming where); a node callback
-never raises, and the plant state stays finite whatever arrives.
+A parser either builds the thing or raises ConfigError (one line, naming where). The node
+callbacks under random messages are in test/ros/ride_sim/core/test_properties.py.
 """
 
 from __future__ import annotations
 
 import copy
-import time
 
 import numpy as np
-import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -110,83 +108,3 @@ run_keys = st.sampled_from(RunConfig.names())
 def test_run_parameters_with_random_values(data):
     one_line_config_error(lambda: RunConfig.from_mapping(data, source="params.yaml"))
 
-
-# ----------------------------------------------------------------------------------------------
-# node callbacks with random messages (in-process nodes, isolated domain)
-
-
-@pytest.fixture(scope="module")
-def nodes():
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.parameter import Parameter
-
-    from ride_controller.node import ControllerNode
-    from ride_sim.ros.domains import isolate_this_process
-    from ride_sim.ros.plant_node import PlantNode
-
-    domain = isolate_this_process()
-    context = Context()
-    rclpy.init(context=context, domain_id=domain)
-    params = [Parameter("model", value="quarter_car_2dof"), Parameter("controller", value="pid_seed"),
-              Parameter("duration_s", value=1000.0), Parameter("expect_recorder", value=False)]
-    plant = PlantNode(context=context, parameter_overrides=params)
-    controller = ControllerNode(context=context, parameter_overrides=params)
-    plant.started = True
-    # no timeouts here: a lost road or controller would (rightly) make the plant run every
-    # remaining step at once; this test is about what single messages do
-    plant.loop.started_wall_s = time.perf_counter()
-    plant.loop.road_timeout_s = plant.loop.watchdog_timeout_s = plant.loop.first_command_timeout_s = 1e9
-    controller._ready = True  # no plant subscriber to wait for here
-    yield plant, controller
-    plant.destroy_node()
-    controller.destroy_node()
-    rclpy.shutdown(context=context)
-
-
-names = st.lists(st.sampled_from(["wheel", "suspension", "seat", "body.z.vel", "", "x" * 20]), max_size=3)
-floats = st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), max_size=3)
-stamps = st.tuples(st.integers(-2**31, 2**31 - 1), st.integers(0, 999_999_999))
-
-
-def joint_state(name, position, velocity, effort, stamp) -> bytes:
-    """The CDR bytes a raw subscription receives (the nodes subscribe raw)."""
-    from rclpy.serialization import serialize_message
-    from sensor_msgs.msg import JointState
-
-    msg = JointState(name=list(name), position=list(position), velocity=list(velocity), effort=list(effort))
-    msg.header.stamp.sec, msg.header.stamp.nanosec = stamp
-    return serialize_message(msg)
-
-
-@SETTINGS
-@given(st.lists(st.tuples(st.booleans(), names, floats, floats, floats, stamps), min_size=1, max_size=20))
-def test_plant_callbacks_never_raise_and_state_stays_finite(nodes, messages):
-    plant, _ = nodes
-    for is_road, name, pos, vel, eff, stamp in messages:
-        msg = joint_state(name, pos, vel, eff, stamp)
-        if is_road:
-            plant.on_road(msg)
-        else:
-            plant.on_command(msg)
-        assert np.all(np.isfinite(plant.plant.state))
-
-
-@SETTINGS
-@given(st.lists(st.tuples(names, floats, stamps), min_size=1, max_size=20))
-def test_controller_callback_never_raises_and_answers_only_with_finite_forces(nodes, messages):
-    _, controller = nodes
-    for name, pos, stamp in messages:
-        controller.error = None
-        controller.on_sensors(joint_state(name, pos, [], [], stamp))
-
-
-@SETTINGS
-@given(st.lists(st.tuples(st.sampled_from(["road", "command", "sensors"]), st.binary(max_size=200)),
-                min_size=1, max_size=20))
-def test_malformed_bytes_never_crash_a_node_callback(nodes, messages):
-    plant, controller = nodes
-    for kind, raw in messages:
-        controller.error = None
-        {"road": plant.on_road, "command": plant.on_command, "sensors": controller.on_sensors}[kind](raw)
-        assert np.all(np.isfinite(plant.plant.state))

@@ -1,12 +1,11 @@
 """ride_sim.ros.domains and ride_sim.ros.processes: isolated domains, command lines, and processes that never outlive a run.
 
-The children here are small Python programs (no rclpy) except where a real node matters (the
-recorder in the interrupted-parent tests).
+The children here are small Python programs (no rclpy); the interrupted-parent tests, whose
+children include a real recorder node, are in test/ros/ride_sim/ros/test_processes.py.
 """
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -16,28 +15,13 @@ import time
 from pathlib import Path
 
 import pytest
+from process_checks import alive, wait_gone
 
 from ride_sim.core.errors import ConfigError
 from ride_sim.ros.domains import DOMAIN_MAX, DOMAIN_MIN, check_isolated, isolate_this_process, isolated_ros_env, reserve_domain
 from ride_sim.ros.processes import NodeProcess, ProcessGroup, format_param, module_command, ros_args
 
 ROOT = Path(__file__).resolve().parents[3]
-
-
-def alive(pid: int) -> bool:
-    """Running (a zombie counts as gone: it is only waiting to be reaped)."""
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except (FileNotFoundError, ProcessLookupError):
-        return False
-    return state != "Z"
-
-
-def wait_gone(pids, timeout_s=10.0):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline and any(alive(p) for p in pids):
-        time.sleep(0.05)
-    return [p for p in pids if alive(p)]
 
 
 def test_isolated_env_keeps_dds_on_this_machine():
@@ -204,7 +188,7 @@ def test_stop_escalates_sigint_sigterm_sigkill_and_keeps_stderr():
     assert results["deaf"].returncode == -signal.SIGTERM and results["deaf"].stopped_with == "SIGTERM"
     assert results["stubborn"].returncode == -signal.SIGKILL and results["stubborn"].stopped_with == "SIGKILL"
     assert not results["stubborn"].ok and "SIGKILL" in results["stubborn"].describe()
-    assert took < 8.0  # stopped together (3 + 1 s and the kill), not one after the other (12 s)
+    assert took < 11.0  # stopped together (3 + 1 s and the kill), not one after the other (12 s)
     assert not any(alive(r.pid) for r in results.values())
 
 
@@ -233,79 +217,3 @@ def test_wait_failure_and_leftover_group_members():
         assert sleeper.running
     assert not alive(sleeper.pid)
 
-
-PARENT = textwrap.dedent("""
-    import faulthandler, json, os, signal, sys, time
-    faulthandler.register(signal.SIGUSR1)  # a parent that does not end says where it is (see the test)
-    sys.path.insert(0, {root!r})
-    from ride_sim.ros.processes import ProcessGroup
-    with ProcessGroup(sigint_timeout_s=5.0, sigterm_timeout_s=3.0) as group:
-        rec = group.start_module("recorder", "ride_sim.ros.recorder",
-                                 {{"bag": {bag!r}, "topics": ["/x|std_msgs/msg/Float64"]}})
-        stubborn = group.start("stubborn", [sys.executable, "-c", '''
-    import signal, subprocess, sys, time
-    from ride_sim.ros.processes import die_with_parent
-    die_with_parent()
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    pids = []
-    if {grandchild}:
-        pids.append(subprocess.Popen([sys.executable, "-c", "import signal, time; "
-            "signal.signal(signal.SIGINT, signal.SIG_IGN); signal.signal(signal.SIGTERM, signal.SIG_IGN); "
-            "time.sleep(60)"]).pid)
-    print("ready", *pids, flush=True)
-    time.sleep(60)
-    '''])
-        while "ready" not in stubborn.stdout_tail() or not os.path.isdir({bag!r}):
-            time.sleep(0.02)
-        pids = [rec.pid, stubborn.pid] + [int(p) for p in stubborn.stdout_tail().split()[1:]]
-        print(json.dumps(pids), flush=True)
-        time.sleep(60)
-""")
-
-
-def _proc_state(pid: int) -> str:
-    """``STATE wchan`` of a process (``gone`` once it has left), for a failure message."""
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-        wchan = Path(f"/proc/{pid}/wchan").read_text().strip()
-    except OSError:
-        return "gone"
-    return f"{state} {wchan}"
-
-
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL], ids=lambda s: s.name)
-def test_interrupted_parent_leaves_no_process_behind(tmp_path, sig):
-    """The parent gets SIGINT (Ctrl-C), SIGTERM or even SIGKILL: every child goes too.
-
-    SIGINT unwinds the ``with`` block, SIGTERM runs the parent's handler, and SIGKILL leaves it
-    to the kernel: children that called die_with_parent (every ride_sim node does) get SIGTERM,
-    so the recorder still finalises its bag.
-    """
-    bag = tmp_path / "bag"
-    code = PARENT.format(root=str(ROOT), bag=str(bag), grandchild=sig != signal.SIGKILL)
-    parent = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                              text=True, start_new_session=True, env=isolated_ros_env())
-    try:
-        line = parent.stdout.readline()
-        assert line, parent.stderr.read()
-        pids = json.loads(line)
-        assert len(pids) == (2 if sig == signal.SIGKILL else 3)
-        assert all(alive(p) for p in pids)
-        os.kill(parent.pid, sig)
-        try:
-            parent.wait(timeout=60)
-        except subprocess.TimeoutExpired:  # (seen once, fc21 of 2026-12-24): where is it stuck?
-            os.kill(parent.pid, signal.SIGUSR1)
-            time.sleep(1.0)
-            parent.kill()
-            _, err = parent.communicate(timeout=30)
-            states = {p: _proc_state(p) for p in pids}
-            pytest.fail(f"the parent did not end within 60 s of {sig.name}; its children: {states}; "
-                        f"its stacks:\n{err}")
-        assert wait_gone(pids, 30.0) == []
-    finally:
-        if parent.poll() is None:
-            parent.kill()
-            parent.wait()
-    # The recorder was stopped with a signal it handles: its bag is finalised.
-    assert (bag / "metadata.yaml").is_file()

@@ -1,6 +1,6 @@
 """ride-sim sweep: the sweep file, its cases, the rows, the result file and --resume (serial, fast).
 
-The Dask runs (a real scheduler and workers as OS processes) are in test_distributed.py.
+The Dask runs (a real scheduler and workers as OS processes) are in test/cluster/ride_sim/sweep/test_distributed.py.
 """
 
 from __future__ import annotations

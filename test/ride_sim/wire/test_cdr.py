@@ -1,4 +1,5 @@
-"""The hand-written CDR codec against rosbags' and rclpy's own serialisation."""
+"""The hand-written CDR codec against rosbags' own serialisation (against rclpy's:
+test/ros/ride_sim/wire/test_cdr.py)."""
 
 from __future__ import annotations
 
@@ -34,21 +35,6 @@ def test_encoder_bytes_equal_rosbags_serialisation(names, fields):
     got = JointStateEncoder(names, fields).encode(stamp, *arrays)
     expected = rosbags_joint_state(names, stamp, **dict(zip(fields, arrays)))
     assert got == expected
-
-
-def test_decoder_reads_rclpy_serialised_messages_and_its_own():
-    from rclpy.serialization import serialize_message
-    from sensor_msgs.msg import JointState
-
-    msg = JointState(name=["front", "rear"], position=[0.1, -0.2], velocity=[1.5, 2.5])
-    msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 345_000_000
-    decoder = JointStateDecoder()
-    for raw in (serialize_message(msg), rosbags_joint_state(["front", "rear"], 12_345_000_000, [0.1, -0.2], [1.5, 2.5])):
-        d = decoder.decode(raw)
-        assert d.stamp_ns == 12_345_000_000 and list(d.names) == ["front", "rear"]
-        np.testing.assert_array_equal(d.position, [0.1, -0.2])
-        np.testing.assert_array_equal(d.velocity, [1.5, 2.5])
-        assert len(d.effort) == 0
 
 
 def big_endian_joint_state(names, stamp_ns, position=()):

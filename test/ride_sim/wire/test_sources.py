@@ -49,8 +49,10 @@ def test_a_publisher_the_graph_does_not_name_yet_is_waited_for_once():
     start = time.perf_counter()
     assert "unknown node" in names.resolve(PLANT, wait_s=0.2)
     assert time.perf_counter() - start >= 0.2 and graph.asked > 1  # it asked again meanwhile
-    start = time.perf_counter()
-    assert not names.allowed(PLANT) and time.perf_counter() - start < 0.05  # once per publisher
+    # once per publisher: no second wait, so the graph is asked at most once more (after
+    # SOURCE_CHECK_S), not again and again as while waiting; counted, not timed (a loaded machine)
+    asked = graph.asked
+    assert not names.allowed(PLANT) and graph.asked - asked <= 1
     graph.endpoints = [endpoint(PLANT, "plant")]
     names.ask_again()
     assert names.name(PLANT) == "/plant" and names.allowed(PLANT)
@@ -59,9 +61,8 @@ def test_a_publisher_the_graph_does_not_name_yet_is_waited_for_once():
 def test_no_wait_while_the_owner_may_not_wait():
     graph = Graph()
     names = PublisherNames(graph, "/ride_sim/sensors", "/plant", may_wait=lambda: False)
-    start = time.perf_counter()
     assert not names.allowed(PLANT)
-    assert time.perf_counter() - start < 0.05
+    assert graph.asked <= 1  # asked once, no wait (a wait asks the graph again every few ms)
 
 
 def test_presence_is_asked_of_the_graph_at_most_every_check_period():

@@ -30,7 +30,7 @@ from ride_controller import controller_for_run
 
 pytestmark = pytest.mark.ros
 
-STAND_INS = Path(__file__).resolve().parents[1] / "ros_stand_ins.py"
+STAND_INS = Path(__file__).resolve().parents[3] / "ros_stand_ins.py"
 
 
 @contextmanager

@@ -22,7 +22,6 @@ from ros_stand_ins import (  # noqa: E402
     NAMES,
     RUN_CONFIG,
     STREAM,
-    error_lines,
     expected_position,
     finish,
     start_publisher,
@@ -36,7 +35,7 @@ from ride_sim.ros.processes import ProcessGroup
 
 pytestmark = pytest.mark.ros
 
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = Path(__file__).resolve().parents[4]
 
 
 def bag_bytes(bag: Path) -> int:
@@ -364,30 +363,6 @@ def test_a_recorder_killed_with_sigkill_leaves_a_bag_that_repair_opens(tmp_path,
         js = reader.read_joint_states("/joint_states")
     assert n > 0
     np.testing.assert_array_equal(js.position[:, 0], np.arange(n))  # what was flushed, in order, no gap
-
-
-@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
-def test_a_full_disk_stops_the_recorder_in_one_line_and_the_bag_stays_readable(small_disk, storage):
-    bag = small_disk / "bag"
-    with ProcessGroup() as group:
-        recorder = start_recorder(group, bag, [STREAM, RUN_CONFIG, DIAGNOSTICS], storage=storage, flush_period_s=0.2)
-        plant = start_script(group, "plant", "plant", "-n", 50_000, "--rate", 5000, "--joints", 100, "--wait-s", 1)
-        result = recorder.wait(timeout_s=120)
-        plant.stop()
-    from ride_sim.ros.recorder import summary_from_output
-
-    assert result.returncode == 1, result.stderr_tail
-    assert "Traceback" not in result.stderr_tail
-    errors = error_lines(result.stderr_tail)
-    assert len(errors) == 1 and "disk full" in errors[0] and str(bag) in errors[0], result.stderr_tail
-    summary = summary_from_output(result.stdout_tail)
-    assert summary["finalised"] is False and summary["readable"] is True and summary["stopped_by"] == "error"
-    n = summary["counts"][STREAM]
-    assert n > 0
-    with BagReader(bag) as reader:  # what was written before stays readable, without gaps
-        assert reader.complete and reader.count(STREAM) == n
-        js = reader.read_joint_states(STREAM)
-    np.testing.assert_array_equal(js.position[:, 0], np.arange(n))
 
 
 def test_a_node_that_owes_a_summary_is_waited_for_after_the_plant_has_left(tmp_path):

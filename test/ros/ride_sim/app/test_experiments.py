@@ -20,7 +20,7 @@ from ride_road import load_road
 
 pytestmark = pytest.mark.ros
 
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = Path(__file__).resolve().parents[4]
 SEED_TEXT = ROOT.parent / "shared" / "seed" / "000_17bd344f704fed4d.txt"
 
 

@@ -4,7 +4,7 @@ from pathlib import Path
 
 from ride_sim.wire.topics import markdown_table
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
 USAGE = (ROOT / "docs" / "USAGE.md").read_text()
 

@@ -27,7 +27,7 @@ from ride_road import road_for_run
 
 pytestmark = pytest.mark.ros
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[4]
 
 
 def progress_of(group) -> float:
