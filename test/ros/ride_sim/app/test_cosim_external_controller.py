@@ -108,6 +108,7 @@ def test_the_example_controller_in_realtime(tmp_path):
     assert len(source) == 1 and int(source[0]["values"]["step"]) <= 1  # the loop was closed at the start
 
 
+@pytest.mark.slow  # 16,000 lockstep steps with a second controller
 def test_a_second_controller_is_named_and_rejected_and_the_physics_stays_right(tmp_path):
     # the common lab mistake: the same controller started twice (another node name). The plant
     # does not wait for a second controller, so it is up in the run's domain before the run

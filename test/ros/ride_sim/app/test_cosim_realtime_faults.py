@@ -36,6 +36,7 @@ def stop_for(name: str, seconds: float, after_s: float, record: dict):
     return hook
 
 
+@pytest.mark.slow  # a 14 s realtime run
 def test_a_recorder_stopped_for_10_s_never_holds_the_realtime_loop_and_is_reported(tmp_path):
     # a 50 ms watchdog: a command a few periods late on a busy machine is not what this test is
     # about; a loop held back by the recorder (seconds, as before the fix) would trip it

@@ -221,6 +221,7 @@ class PassiveFrom:
         return forces if acts_at < self.trip_step else np.zeros(len(self.actuator_names))
 
 
+@pytest.mark.slow  # 30,000 lockstep steps and the offline run
 def test_long_run_controller_killed_equals_offline_run_turning_passive(tmp_path):
     # the issue's case: 30 s, a 5 s watchdog, the controller killed at 10 s; the road must go on
     # (not one held sample) and the bag must equal an offline run that turns passive at the trip
@@ -360,6 +361,7 @@ class SimTimeWatcher:
         self.lease.release()
 
 
+@pytest.mark.slow  # an 8 s realtime run with a stall, twice
 @pytest.mark.parametrize("stalled", ["road", "controller"])
 def test_stalled_node_every_late_message_is_recorded(tmp_path, stalled):
     # the realtime failure of issue 17 on a loaded machine: the road (lowest SCHED_FIFO priority)
