@@ -193,7 +193,7 @@ while rclpy.ok() and (not seen or node.count_publishers("/ride_sim/sensors") > 0
 '''
 
 
-@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+@pytest.mark.parametrize("mode", [pytest.param("lockstep", marks=pytest.mark.slow), "realtime"])  # (10,000 steps)
 def test_forged_commands_are_rejected_counted_and_recorded(tmp_path, mode):
     config = RunConfig(model="quarter_car", road="seed_sine_bump", controller="pid_seed",
                        duration_s=10.0 if mode == "lockstep" else 4.0, mode=mode,

@@ -59,6 +59,7 @@ def assert_no_gap(run, config):
     np.testing.assert_array_equal(steps, np.arange(config.n_steps))
 
 
+@pytest.mark.slow  # 10,000 lockstep steps around a controller hung past the watchdog
 def test_hung_controller_trips_the_watchdog_and_control_resumes(tmp_path):
     # long enough that the steps run fail-safe (at full speed, nothing to wait for) while the
     # controller hangs do not reach the end of the run before it comes back
