@@ -177,6 +177,7 @@ def _peak_bytes(fn) -> int:
         tracemalloc.stop()
 
 
+@pytest.mark.slow  # 100 s of offline runs written and analysed under tracemalloc
 def test_what_an_analysis_holds_does_not_grow_with_the_bag(tmp_path):
     """Peak Python allocation of analyse_bag for a bag 4x longer: the extra samples' arrays are not held.
 
