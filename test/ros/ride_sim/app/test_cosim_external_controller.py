@@ -27,7 +27,7 @@ from ride_road import road_for_run
 
 pytestmark = pytest.mark.ros
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[4]
 EXAMPLE = ROOT / "examples" / "external_controller.py"
 
 
@@ -108,6 +108,7 @@ def test_the_example_controller_in_realtime(tmp_path):
     assert len(source) == 1 and int(source[0]["values"]["step"]) <= 1  # the loop was closed at the start
 
 
+@pytest.mark.slow  # 16,000 lockstep steps with a second controller
 def test_a_second_controller_is_named_and_rejected_and_the_physics_stays_right(tmp_path):
     # the common lab mistake: the same controller started twice (another node name). The plant
     # does not wait for a second controller, so it is up in the run's domain before the run
@@ -192,7 +193,7 @@ while rclpy.ok() and (not seen or node.count_publishers("/ride_sim/sensors") > 0
 '''
 
 
-@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+@pytest.mark.parametrize("mode", [pytest.param("lockstep", marks=pytest.mark.slow), "realtime"])  # (10,000 steps)
 def test_forged_commands_are_rejected_counted_and_recorded(tmp_path, mode):
     config = RunConfig(model="quarter_car", road="seed_sine_bump", controller="pid_seed",
                        duration_s=10.0 if mode == "lockstep" else 4.0, mode=mode,

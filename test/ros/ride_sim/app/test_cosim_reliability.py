@@ -27,7 +27,7 @@ from ride_road import road_for_run
 
 pytestmark = pytest.mark.ros
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[4]
 
 
 def progress_of(group) -> float:
@@ -59,6 +59,7 @@ def assert_no_gap(run, config):
     np.testing.assert_array_equal(steps, np.arange(config.n_steps))
 
 
+@pytest.mark.slow  # 10,000 lockstep steps around a controller hung past the watchdog
 def test_hung_controller_trips_the_watchdog_and_control_resumes(tmp_path):
     # long enough that the steps run fail-safe (at full speed, nothing to wait for) while the
     # controller hangs do not reach the end of the run before it comes back
@@ -221,6 +222,7 @@ class PassiveFrom:
         return forces if acts_at < self.trip_step else np.zeros(len(self.actuator_names))
 
 
+@pytest.mark.slow  # 30,000 lockstep steps and the offline run
 def test_long_run_controller_killed_equals_offline_run_turning_passive(tmp_path):
     # the issue's case: 30 s, a 5 s watchdog, the controller killed at 10 s; the road must go on
     # (not one held sample) and the bag must equal an offline run that turns passive at the trip
@@ -361,6 +363,7 @@ class SimTimeWatcher:
         self.lease.release()
 
 
+@pytest.mark.slow  # an 8 s realtime run with a stall, twice
 @pytest.mark.parametrize("stalled", ["road", "controller"])
 def test_stalled_node_every_late_message_is_recorded(tmp_path, stalled):
     # the realtime failure of issue 17 on a loaded machine: the road (lowest SCHED_FIFO priority)
