@@ -47,7 +47,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     spec = load_sweep(args.file)  # every problem with the file: one line, exit 2, before any work
     summary = run_sweep(spec, Path(out), scheduler=scheduler, n_workers=args.workers, serial=args.serial,
                         chunk_size=args.chunk_size, resume=args.resume, overwrite=args.overwrite,
+                        drop_foreign=args.drop_foreign, allow_large=args.allow_large,
                         stream=None if args.quiet else sys.stderr)
+    if summary.dropped:
+        print(f"{out}: dropped {summary.dropped:,} row(s) of the earlier result that are no case of {args.file}")
     statuses = ", ".join(f"{n:,} {s}" for s, n in sorted(summary.statuses.items())) or "none"
     print(f"{out}: {summary.rows:,} of {summary.total:,} cases; this run computed {summary.computed:,} "
           f"({statuses}) in {summary.wall_s:.1f} s ({summary.startup_s:.1f} s start-up; {summary.cases_per_s:.1f} "
@@ -191,8 +194,8 @@ def _cmd_envelope(args: argparse.Namespace) -> int:
 
 
 def _in_memory(func: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
-    """``func`` with MemoryError as one line that names what to make smaller (the sweep commands have
-    no --allow-large: the general message's advice does not apply)."""
+    """``func`` with MemoryError as one line that names what to make smaller (the general message's
+    advice, --allow-large, is not what helps here)."""
     @functools.wraps(func)
     def wrapper(args: argparse.Namespace) -> int:
         try:
@@ -219,7 +222,9 @@ def add_sweep_commands(sub: Any) -> None:
         description="Run every case of a sweep file: on a distributed.LocalCluster on 127.0.0.1 (one worker "
                     "per core, one thread each, single-threaded BLAS) by default, or on an existing Dask "
                     "cluster with --scheduler. One Parquet row per case, written chunk by chunk; an "
-                    "interrupted run is completed with --resume. Exit 0 when every case has a row, 1 when "
+                    "interrupted run is completed, and a grown sweep file's new cases added, with --resume. "
+                    "The estimated result size, memory and time are printed first; a run over the free "
+                    "disk or the memory is refused unless --allow-large. Exit 0 when every case has a row, 1 when "
                     "cases were lost (rerun with --resume), 2 for a bad file or option.")
     r.add_argument("file", help="sweep file (YAML)")
     r.add_argument("--out", "-o", required=True, metavar="RESULT.parquet", help="the result file")
@@ -230,7 +235,12 @@ def add_sweep_commands(sub: Any) -> None:
                    help="cases per task (default: up to 64, at least 16 chunks, rounded up to all realisations of a condition)")
     r.add_argument("--resume", action="store_true", help="complete an interrupted run: compute only the missing cases")
     r.add_argument("--overwrite", action="store_true", help="replace an existing result")
-    r.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    r.add_argument("--drop-foreign", action="store_true",
+                   help="--resume: drop the rows of the existing result that are no case of the sweep file "
+                        "(values or conditions removed from it; refused without this option)")
+    r.add_argument("--allow-large", action="store_true",
+                   help="run even when the estimate is over the free disk at --out or the memory available")
+    r.add_argument("--quiet", "-q", action="store_true", help="no estimate line, no progress bar")
     r.set_defaults(func=_in_memory(_cmd_run))
     rep = ssub.add_parser(
         "report", help="Pareto front, each axis's effect and the best designs of a sweep's result",

@@ -4,7 +4,7 @@
 - :mod:`ride_sim.sweep.check`: :func:`load_sweep`, the file read and checked before any work;
 - :mod:`ride_sim.sweep.evaluate`: one chunk of cases, run where it lands (a Dask worker or this
   process), roads generated there;
-- :mod:`ride_sim.sweep.results`: the Parquet result, written incrementally and keyed by case;
+- :mod:`ride_sim.sweep.results`: the Parquet result, written incrementally, keyed by case content, merged streaming;
 - :mod:`ride_sim.sweep.runner`: the run on Dask (``distributed.LocalCluster`` or a scheduler);
 - :mod:`ride_sim.sweep.report`: ``ride-sim sweep report`` (Pareto front, axis effects, best designs);
 - the commands ``ride-sim sweep check | run | report`` are in :mod:`ride_sim.cli.sweep`.

@@ -4,6 +4,11 @@ A LocalCluster has one worker process per core (or ``n_workers``), one thread ea
 sets ``OMP/MKL/OPENBLAS_NUM_THREADS=1`` before a worker starts, and the tasks pin the loaded
 OpenBLAS pools to one thread as well (:func:`ride_sim.core.blas.limit_threads`), also on workers
 started by hand.
+
+Every client registers :func:`tune_allocator` as a worker setup callback (run on the workers there
+and on every worker that joins later): a worker whose nanny fixed glibc's malloc thresholds
+(``MALLOC_TRIM_THRESHOLD_``, as ``dask worker`` does) gets thresholds that keep a case's arrays in
+the heap (bench/DESIGN_NOTES.md, "Dask workers without Dask's MALLOC_TRIM_THRESHOLD_").
 """
 
 from __future__ import annotations
@@ -78,6 +83,50 @@ def wait_for_workers(client: Any, address: str, timeout_s: float | None = None) 
         raise ConfigError(f"{address}: no worker started within {limit:g} s", key="--workers") from None
 
 
+#: mallopt parameters (glibc's malloc.h).
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3
+#: The largest mmap threshold glibc's dynamic threshold reaches on a 64-bit machine
+#: (DEFAULT_MMAP_THRESHOLD_MAX, bytes); the trim threshold follows it at twice that, as glibc does.
+MMAP_THRESHOLD_MAX = 32 * 1024**2
+#: Variables that make glibc fix its thresholds at process start (its dynamic threshold then stays off).
+MALLOC_VARIABLES = ("MALLOC_TRIM_THRESHOLD_", "MALLOC_MMAP_THRESHOLD_", "MALLOC_TOP_PAD_", "MALLOC_MMAP_MAX_")
+
+
+def tune_allocator() -> bool:
+    """Give this process glibc thresholds that keep a case's arrays in the heap, if they were fixed.
+
+    glibc serves an allocation above its mmap threshold (128 KiB at start) by ``mmap`` and returns
+    it by ``munmap`` on free; by default it raises the threshold to the size of a freed block (up to
+    :data:`MMAP_THRESHOLD_MAX`), so arrays freed and allocated again come from the heap. Any of
+    :data:`MALLOC_VARIABLES` in the environment (Dask's nanny sets ``MALLOC_TRIM_THRESHOLD_=65536``)
+    turns that off: every array of a case above 128 KiB is then mapped, faulted in page by page and
+    unmapped again. This sets the thresholds that adaptation would reach (mmap
+    :data:`MMAP_THRESHOLD_MAX`, trim twice that) with ``mallopt``; a worker keeps at most that much
+    freed memory. Without those variables (the sweep's LocalCluster, ``dask worker --no-nanny``) or
+    without glibc it does nothing.
+
+    Returns:
+        True when the thresholds were set.
+    """
+    import ctypes
+    import os
+
+    if not any(os.environ.get(name) for name in MALLOC_VARIABLES):
+        return False
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):  # not glibc
+        return False
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    return bool(mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD_MAX)) and bool(mallopt(M_TRIM_THRESHOLD,
+                                                                              2 * MMAP_THRESHOLD_MAX))
+
+
+def register_allocator(client: Any) -> None:
+    """Run :func:`tune_allocator` on every worker of ``client``'s cluster, now and when one joins."""
+    client.register_worker_callbacks(setup=tune_allocator)
+
+
 class SchedulerLost(RuntimeError):
     """The scheduler stopped answering during a run (killed, its machine gone)."""
 
@@ -125,6 +174,7 @@ def dask_client(scheduler: str | None = None, n_workers: int | None = None) -> I
         client = Client(cluster)
         where = f"LocalCluster, {workers} worker(s) x 1 thread"
     try:
+        register_allocator(client)
         yield Connection(client, where)
     finally:
         client.close(timeout=CONNECT_TIMEOUT_S)

@@ -15,7 +15,8 @@ one ``sample_batch`` call generates their roads, then
 
 Columns of a row (``None`` where a case has no value):
 
-- ``case_id``, every axis value, ``realisation``, ``road_seed``;
+- ``case_id``, ``case_key`` (:func:`ride_sim.sweep.spec.case_key`), every axis value,
+  ``realisation``, ``road_seed``;
 - per body ``b`` (its vertical acceleration ``b.z.acc``; :func:`metrics_rows`, equal to
   :func:`ride_sim.analysis.metrics.segment_report`):
   ``seg.b.peak_m_s2`` (raw peak), ``seg.b.a_w_m_s2`` (Wk r.m.s.), ``seg.b.vdv_m_s1_75``,
@@ -284,7 +285,7 @@ def _within_limits(system: System, y: np.ndarray, rate_hz: float) -> bool:
 
 
 def _base_row(case: Case) -> dict[str, Any]:
-    return {"case_id": case.case_id, **case.values, "road_seed": case.scenario.road_seed}
+    return {"case_id": case.case_id, "case_key": case.key, **case.values, "road_seed": case.scenario.road_seed}
 
 
 def _run_group(cases: list[Case]) -> list[dict[str, Any]]:

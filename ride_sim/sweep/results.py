@@ -1,16 +1,26 @@
-"""The sweep's result: one Parquet file, one row per case, written incrementally and keyed by case.
+"""The sweep's result: one Parquet file, one row per case, written incrementally and keyed by content.
 
 While a sweep runs, every finished chunk of cases is one small Parquet file in
 ``RESULT.parquet.parts/`` (written under a temporary name, then renamed: a part is whole or
 absent, whatever kills the run). At the end the parts and any earlier ``RESULT.parquet`` are
-merged into ``RESULT.parquet`` (rows sorted by ``case_id``, one per case; written under a
-temporary name and renamed) and the parts folder is removed. An interrupted sweep leaves its
-parts; ``--resume`` reads which cases they and the result hold and computes only the others.
+merged into ``RESULT.parquet`` (rows in case order, one per case; written under a temporary name
+and renamed) and the parts folder is removed. An interrupted sweep leaves its parts; ``--resume``
+reads which cases they and the result hold and computes only the others.
+
+Rows are keyed by ``case_key`` (:func:`ride_sim.sweep.spec.case_key`: the case's scenario and the
+code version), not by their number: a resume with a grown sweep file (axis values, conditions or
+realisations added) keeps every row whose key is a case of the file and computes the others. The
+merge writes each kept row with the file's numbering (``case_id``), design and condition columns
+and weights; a row whose key is no case of the file is refused, or dropped when asked.
+
+The merge streams: it reads the keys of every row (one column), then writes the result one row
+group of :data:`MERGE_ROWS` cases at a time, reading only the row groups those cases are in, so
+the driver holds the keys and a few row groups, never the whole result.
 
 The file's key-value metadata: ``ride_sim.sweep`` (the sweep file's text), ``ride_sim.sweep_source``
-(its path), ``ride_sim.sweep_digest`` (:attr:`SweepSpec.digest`; a resume refuses a result of
-another sweep), ``ride_sim.version``, ``ride_sim.machine`` (JSON: host, platform, CPUs, Python
-and library versions) and ``ride_sim.run`` (JSON: how the last run was executed).
+(its path), ``ride_sim.sweep_digest`` (:attr:`SweepSpec.digest`), ``ride_sim.version``,
+``ride_sim.machine`` (JSON: host, platform, CPUs, Python and library versions) and
+``ride_sim.run`` (JSON: how the last run was executed).
 """
 
 from __future__ import annotations
@@ -37,6 +47,10 @@ SEGMENT_METRICS = (("peak_m_s2", "float64"), ("a_w_m_s2", "float64"), ("vdv_m_s1
 SUMMARY_COLUMNS = ("head_a_w_m_s2", "suspension_travel_peak_m", "suspension_travel_rms_m", "tyre_load_ratio_peak",
                    "tyre_load_ratio_rms", "liftoff_s", "actuator_force_peak_n", "actuator_power_peak_w")
 TIMING_COLUMNS = ("road_s", "loop_s", "metrics_s")
+#: Cases per row group of the merged result (and per step of the streaming merge).
+MERGE_ROWS = 65_536
+#: Parts kept open (read) at once by the merge: the parts of one row group are consecutive.
+_CACHED_GROUPS = 8
 
 
 @dataclass(frozen=True)
@@ -81,7 +95,8 @@ def schema_for(spec: SweepSpec):
 
     from ride_sim.core.model import load_model
 
-    fields: list[Any] = [pa.field("case_id", pa.int64(), nullable=False)]
+    fields: list[Any] = [pa.field("case_id", pa.int64(), nullable=False),
+                         pa.field("case_key", pa.string(), nullable=False)]
     for a in spec.axes:
         fields.append(pa.field(a.key, pa.float64() if a.numeric else pa.string()))
     for k in spec.condition_keys:
@@ -148,6 +163,23 @@ def read_metadata(path: Path) -> dict[str, str]:
     return {k.decode(): v.decode() for k, v in meta.items() if k.startswith(b"ride_sim.")}
 
 
+def identity_columns(spec: SweepSpec) -> list[str]:
+    """The columns a row takes from its case in the sweep file (numbering, design, condition), not
+    from its computation: a merge rewrites them for the file being run."""
+    return ["case_id", "case_key", *spec.axis_keys, *spec.condition_keys, "condition", "weight", "realisation",
+            "road_seed"]
+
+
+@dataclass
+class Scan:
+    """What an existing result and its parts hold, against a sweep file (:meth:`ResultStore.scan`)."""
+
+    done: set[str]          # keys of the file's cases that have a row
+    foreign: int = 0        # rows (distinct keys) that are no case of the file
+    foreign_example: str = ""  # where the first of them is
+    same_sweep: bool = True  # every file was written by this very sweep file (its digest)
+
+
 class ResultStore:
     """Parts and the merged result of one sweep at ``out`` (see the module docstring)."""
 
@@ -166,11 +198,8 @@ class ResultStore:
                 "ride_sim.run": json.dumps(self.run_info, sort_keys=True, default=str)}
         return {k.encode(): v.encode() for k, v in meta.items()}
 
-    def _check_digest(self, path: Path) -> None:
-        digest = read_metadata(path).get("ride_sim.sweep_digest")
-        if digest != self.spec.digest:
-            raise ConfigError(f"'{path}' holds the results of another sweep (digest {str(digest)[:12]}, this file "
-                              f"{self.spec.digest[:12]}): give another --out or --overwrite", key="--resume")
+    def _same_digest(self, path: Path) -> bool:
+        return read_metadata(path).get("ride_sim.sweep_digest") == self.spec.digest
 
     # -- state -------------------------------------------------------------------------------------
     def part_files(self) -> list[Path]:
@@ -179,41 +208,62 @@ class ResultStore:
     def has_state(self) -> bool:
         return self.out.exists() or bool(self.part_files())
 
-    def _check_columns(self, path: Path) -> None:
-        """Every column of this sweep's schema, of its type (a file of the same sweep written by another
-        version of ride_sim, or edited, may lack some: the merge could not cast it)."""
+    def _sources(self, keep_old: bool = True) -> list[Path]:
+        return ([self.out] if keep_old and self.out.exists() else []) + self.part_files()
+
+    def _check_columns(self, path: Path, same_sweep: bool) -> None:
+        """The columns of ``path`` against this sweep's schema, or ConfigError on ``--resume``.
+
+        A column must have its type. It may be missing when the merge can fill it: a design or
+        condition column (taken from the case), or, in a file of another (smaller) sweep file, a
+        metric column of an element its models lack (null). A file of this very sweep file must
+        have every column (one that lacks some was written by another version, or edited).
+        """
         import pyarrow.parquet as pq
 
         schema = pq.read_schema(path)
+        fillable = set(identity_columns(self.spec)) - {"case_id", "case_key"}
         for f in self.schema:
             i = schema.get_field_index(f.name)
             if i < 0:
+                if f.name in fillable or (not same_sweep and f.name.split(".")[0] in ("seg", "link", "tyre",
+                                                                                      "actuator")):
+                    continue
                 raise ConfigError(f"'{path}' has no column '{f.name}' (written by another version of ride_sim, or "
                                   "edited): --overwrite to start again, or another --out", key="--resume")
-            if schema.field(i).type != f.type:
+            if f.name not in fillable and schema.field(i).type != f.type:
                 raise ConfigError(f"'{path}': column '{f.name}' is {schema.field(i).type}, not {f.type}: "
                                   "--overwrite to start again, or another --out", key="--resume")
 
-    def done_case_ids(self) -> set[int]:
-        """Cases already in the result or its parts. Each file is checked to be of this sweep (its
-        digest), to have its columns, and to hold only its case ids 0 .. n-1 (a file whose rows
-        belong to no case of the sweep is not completed: ConfigError, nothing written)."""
+    def scan(self) -> Scan:
+        """Which cases of the sweep the result and its parts hold (by :attr:`Case.key`).
+
+        Returns:
+            A :class:`Scan`: the keys done, and how many rows are no case of the sweep file (a
+            value removed from it, another sweep, another code version). Each file's columns are
+            checked first (ConfigError on ``--resume``, nothing written).
+        """
         import pyarrow.parquet as pq
 
-        n = self.spec.n_cases
-        done: set[int] = set()
-        for path in ([self.out] if self.out.exists() else []) + self.part_files():
-            self._check_digest(path)
-            self._check_columns(path)
-            ids = [int(i) for i in pq.read_table(path, columns=["case_id"]).column(0).to_pylist() if i is not None]
-            foreign = sorted({i for i in ids if not 0 <= i < n})
-            if foreign:
-                shown = ", ".join(f"{i:,}" for i in foreign[:3]) + (", ..." if len(foreign) > 3 else "")
-                raise ConfigError(f"'{path}' holds {len(foreign):,} case id(s) this sweep does not have ({shown}; "
-                                  f"its cases are 0..{n - 1:,}): --overwrite to start again, or another --out",
-                                  key="--resume")
-            done.update(ids)
-        return done
+        existing: set[str] = set()
+        same = True
+        sources = self._sources()
+        for path in sources:
+            this = self._same_digest(path)
+            same = same and this
+            self._check_columns(path, this)
+            existing.update(k for k in pq.read_table(path, columns=["case_key"]).column(0).to_pylist()
+                            if k is not None)
+        done = {k for k in self.spec.iter_keys() if k in existing} if existing else set()
+        scan = Scan(done, len(existing) - len(done), same_sweep=same)
+        del existing
+        for path in sources if scan.foreign else ():
+            table = pq.read_table(path, columns=["case_id", "case_key"])
+            for cid, key in zip(table.column(0).to_pylist(), table.column(1).to_pylist()):
+                if key is not None and key not in done:
+                    scan.foreign_example = f"the first: case_id {cid} in '{path}'"
+                    return scan
+        return scan
 
     def clear(self) -> None:
         """Forget earlier parts (``--overwrite``); the old result is replaced at :meth:`finalise`."""
@@ -234,26 +284,108 @@ class ResultStore:
         os.replace(tmp, final)
         return final
 
-    def finalise(self, *, keep_old: bool = True) -> int:
-        """Merge the old result (``keep_old``) and the parts into ``out``; returns the row count."""
+    def finalise(self, *, keep_old: bool = True, rows_per_group: int = MERGE_ROWS) -> int:
+        """Merge the old result (``keep_old``) and the parts into ``out``, streaming.
+
+        Args:
+            keep_old: keep the rows of the existing result (False: ``--overwrite``).
+            rows_per_group: cases per row group written (and per step of the merge).
+
+        Returns:
+            The rows written: one per case of the sweep file that has a row in a source (the
+            first source holding its key: the old result, then the parts in name order), in case
+            order, with the file's design, condition and numbering columns. Rows of no case of
+            the file are left out. The parts folder is removed after the rename.
+        """
+        import pyarrow as pa
+        import pyarrow.compute as pc
+        import pyarrow.parquet as pq
+
+        files = self._sources(keep_old)
+        # every source row's key, file and row group; the index of a key is its first row
+        keys, where = [], []
+        for s, path in enumerate(files):
+            with pq.ParquetFile(path) as f:
+                for g in range(f.metadata.num_row_groups):
+                    col = f.read_row_group(g, columns=["case_key"]).column(0)
+                    keys.extend(col.chunks)
+                    n = len(col)
+                    where.append(np.column_stack([np.full(n, s, np.int32), np.full(n, g, np.int32),
+                                                  np.arange(n, dtype=np.int32)]))
+        all_keys = pa.chunked_array(keys, pa.string()).combine_chunks() if keys else pa.array([], pa.string())
+        located = np.concatenate(where) if where else np.zeros((0, 3), np.int32)
+        del keys, where
+        identity = identity_columns(self.spec)
+        cache: dict[tuple[int, int], Any] = {}
+        tmp = self.out.with_name("." + self.out.name + ".tmp")
+        written = 0
+        with pq.ParquetWriter(tmp, self.schema.with_metadata(self.metadata())) as writer:
+            for block in _blocks(self.spec.iter_cases(), rows_per_group):
+                block_keys = pa.array([c.key for c in block], pa.string())
+                idx = pc.index_in(block_keys, value_set=all_keys).to_numpy(zero_copy_only=False)
+                have = np.flatnonzero(~np.isnan(idx)) if idx.dtype.kind == "f" else np.arange(len(block))
+                if not len(have):
+                    continue
+                loc = located[idx[have].astype(np.int64)]
+                table = self._take(files, cache, loc)
+                cases = [block[i] for i in have]
+                columns = []
+                for f in self.schema:
+                    if f.name in identity:
+                        columns.append(pa.array([_identity_value(c, f.name) for c in cases], f.type))
+                    elif f.name in table.column_names:
+                        columns.append(table.column(f.name).cast(f.type))
+                    else:
+                        columns.append(pa.nulls(len(cases), f.type))
+                writer.write_table(pa.Table.from_arrays(columns, schema=writer.schema))
+                written += len(cases)
+        del cache, files
+        os.replace(tmp, self.out)
+        self.clear()
+        return written
+
+    @staticmethod
+    def _take(files: list[Path], cache: dict, loc: np.ndarray):
+        """The rows at ``loc`` ((file, row group, row) each) in that order; the row groups read are
+        kept in ``cache`` (at most _CACHED_GROUPS, the oldest dropped)."""
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        tables = []
-        if keep_old and self.out.exists():
-            self._check_digest(self.out)
-            tables.append(pq.read_table(self.out).cast(self.schema))
-        for path in self.part_files():
-            tables.append(pq.read_table(path).cast(self.schema))
-        table = pa.concat_tables(tables) if tables else self.schema.empty_table()
-        ids = np.asarray(table.column("case_id").to_numpy())
-        _, first = np.unique(ids, return_index=True)  # one row per case (sorted by case_id)
-        table = table.take(pa.array(first)).replace_schema_metadata(self.metadata())
-        tmp = self.out.with_name("." + self.out.name + ".tmp")
-        pq.write_table(table, tmp)
-        os.replace(tmp, self.out)
-        self.clear()
-        return table.num_rows
+        pieces, order = [], []
+        groups = loc[:, 0].astype(np.int64) << 32 | loc[:, 1].astype(np.int64)
+        for g in dict.fromkeys(groups.tolist()):
+            s, rg = g >> 32, g & 0xFFFFFFFF
+            if (s, rg) not in cache:
+                if len(cache) >= _CACHED_GROUPS:
+                    cache.pop(next(iter(cache)))
+                with pq.ParquetFile(files[s]) as f:  # opened when read: a sweep has thousands of parts
+                    cache[(s, rg)] = f.read_row_group(rg)
+            at = np.flatnonzero(groups == g)
+            pieces.append(cache[(s, rg)].take(pa.array(loc[at, 2])))
+            order.append(at)
+        table = pa.concat_tables(pieces, promote_options="permissive") if len(pieces) > 1 else pieces[0]
+        return table.take(pa.array(np.argsort(np.concatenate(order), kind="stable")))
+
+
+def _blocks(items: Iterable[Any], size: int) -> Iterable[list[Any]]:
+    block: list[Any] = []
+    for item in items:
+        block.append(item)
+        if len(block) == size:
+            yield block
+            block = []
+    if block:
+        yield block
+
+
+def _identity_value(case: Any, name: str) -> Any:
+    if name == "case_id":
+        return case.case_id
+    if name == "case_key":
+        return case.key
+    if name == "road_seed":
+        return case.scenario.road_seed
+    return case.values.get(name)
 
 
 def read_result(path: str | os.PathLike, columns: Iterable[str] | None = None):

@@ -14,11 +14,19 @@ parallel where the cases ran, not in this driver), and each is written at once
 
 Chunks never depend on the number of workers (only on the chunk size), so a sweep gives the same
 rows serially, on one worker or on many.
+
+Before any case runs, :func:`estimate_run` says what the run will take (result size, disk at the
+merge, the driver's memory, time from a short calibration in this process) and
+:func:`check_estimate` refuses a run over the free disk or the memory unless ``allow_large``. A
+resume keeps the rows whose content key (:attr:`Case.key`) is a case of the sweep file, so a file
+that grew computes only its new cases.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
+import os
 import sys
 import time
 import uuid
@@ -52,11 +60,11 @@ def default_chunk_size(spec: SweepSpec) -> int:
     return r * max(1, math.ceil(target / r))
 
 
-def chunks_to_do(spec: SweepSpec, done: set[int], size: int) -> Iterator[list[Case]]:
-    """The cases not in ``done``, in case order, ``size`` at a time."""
+def chunks_to_do(spec: SweepSpec, done: set[str], size: int) -> Iterator[list[Case]]:
+    """The cases whose key is not in ``done``, in case order, ``size`` at a time."""
     chunk: list[Case] = []
     for case in spec.iter_cases():
-        if case.case_id in done:
+        if case.key in done:
             continue
         chunk.append(case)
         if len(chunk) == size:
@@ -112,6 +120,7 @@ class RunSummary:
     wall_s: float = 0.0
     startup_s: float = 0.0  # of wall_s, before the first task: the cluster's start, the workers' wait
     rows: int = 0
+    dropped: int = 0  # rows of the earlier result that are no case of the sweep file (--drop-foreign)
     stopped: str | None = None  # why the run stopped early (the scheduler went away)
     where: str = ""
     dashboard: str | None = None
@@ -130,26 +139,212 @@ def _note(stream: TextIO | None, text: str) -> None:
         stream.flush()
 
 
+@dataclass(frozen=True)
+class Estimate:
+    """What a run will take, said before it starts (:func:`estimate_run`)."""
+
+    cases: int              # cases to compute
+    total: int              # cases of the sweep file (rows of the merged result)
+    result_bytes: float     # the merged result file
+    disk_bytes: float       # at the end of the run: the parts and the merged file side by side
+    memory_bytes: float     # this (driver) process: now, plus the resume's keys and the merge
+    case_cpu_s: float       # CPU seconds of one case (calibrated)
+    threads: int | None     # worker threads the time is divided among (None: a cluster's, unknown yet)
+    calibration: str        # how case_cpu_s was found
+
+    @property
+    def wall_s(self) -> float | None:
+        return None if self.threads is None else self.cases * self.case_cpu_s / self.threads
+
+    def line(self) -> str:
+        """One line: size, disk, memory and time."""
+        from ride_sim.app.limits import human_bytes
+
+        cpu = self.cases * self.case_cpu_s
+        when = (f"about {_duration(self.wall_s)} on {self.threads} worker thread(s)" if self.wall_s is not None
+                else f"about {_duration(cpu)} of worker CPU, divided among the cluster's threads")
+        return (f"estimate for {self.cases:,} case(s) to compute: result {human_bytes(self.result_bytes)} "
+                f"({human_bytes(self.disk_bytes)} of disk at the merge), driver memory about "
+                f"{human_bytes(self.memory_bytes)}, time {when} ({1e3 * self.case_cpu_s:.2g} ms of CPU a case "
+                f"{self.calibration})")
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+#: Cases and seconds of the calibration run (:func:`calibrate`): the first design's first condition,
+#: at most this many of its realisations, for at most this long (the time is scaled to duration_s).
+CALIBRATION_CASES = 4
+CALIBRATION_S = 1.0
+#: Bytes the driver holds per case of the sweep file while it merges (the key, where its row is,
+#: the key index) and per row found at a resume (a Python set of keys).
+MERGE_BYTES_PER_CASE = 120
+SCAN_BYTES_PER_ROW = 200
+#: Parquet footer bytes per column of one part file (its schema and statistics).
+PART_FOOTER_BYTES_PER_COLUMN = 160
+
+
+def calibrate(spec: SweepSpec) -> tuple[float, str]:
+    """CPU seconds of one case, from a short run of the first cases in this process.
+
+    The first design's first condition, on min(realisations, CALIBRATION_CASES) roads, for
+    min(duration_s, CALIBRATION_S) with no start-up window, run twice (the first builds the loop);
+    the second's thread CPU is scaled to the full duration_s. Other designs (another controller, a
+    nonlinear model) may cost more or less.
+
+    Returns:
+        (seconds of CPU a case, a note saying how it was found).
+    """
+    from dataclasses import replace
+
+    from ride_sim.sweep.evaluate import run_chunk
+
+    first = list(itertools.islice(spec.iter_cases(), min(spec.realisations, CALIBRATION_CASES)))
+    short = min(spec.base.duration_s, CALIBRATION_S)
+    cases = [replace(c, scenario=replace(c.scenario, duration_s=short, settle_s=0.0), key="calibration")
+             for c in first]
+    run_chunk(cases)
+    t0 = time.thread_time()
+    run_chunk(cases)
+    per_case = (time.thread_time() - t0) / len(cases) * spec.base.duration_s / short
+    return per_case, f"from a {short:g} s calibration of {len(cases)} case(s) of the first design in this process"
+
+
+def _row_bytes(schema: Any) -> float:
+    """Bytes of one row in the merged Parquet file: 8 a number, 32 the key, 2 a short string
+    (dictionary-encoded: status, comfort labels, names)."""
+    import pyarrow as pa
+
+    return sum(8 if pa.types.is_integer(f.type) or pa.types.is_floating(f.type) else
+               32 if f.name == "case_key" else 2 for f in schema)
+
+
+def _process_rss() -> float:
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return 0.0
+
+
+def estimate_run(spec: SweepSpec, schema: Any, todo: int, existing_rows: int, chunk_size: int,
+                 threads: int | None) -> Estimate:
+    """The result's size, the disk at the merge, the driver's memory and the time of a run.
+
+    Args:
+        spec: the sweep file.
+        schema: its result's columns (:func:`ride_sim.sweep.results.schema_for`).
+        todo: cases to compute.
+        existing_rows: rows already in the result and its parts (a resume).
+        chunk_size: cases per part file.
+        threads: worker threads (None: a cluster's, not known before it is reached).
+
+    Returns:
+        An :class:`Estimate`. The sizes are of the columns (8 bytes a number), the memory that of
+        the streaming merge (:mod:`ride_sim.sweep.results`): this process now, plus
+        MERGE_BYTES_PER_CASE a case, SCAN_BYTES_PER_ROW a row found by a resume, and four row
+        groups of the merge.
+    """
+    from ride_sim.sweep.results import MERGE_ROWS
+
+    row = _row_bytes(schema)
+    result = spec.n_cases * row
+    parts = todo * row + math.ceil(todo / max(1, chunk_size)) * PART_FOOTER_BYTES_PER_COLUMN * len(schema)
+    memory = (_process_rss() + spec.n_cases * MERGE_BYTES_PER_CASE + existing_rows * SCAN_BYTES_PER_ROW
+              + 4 * min(MERGE_ROWS, spec.n_cases) * 8 * len(schema))
+    cpu, how = calibrate(spec) if todo else (0.0, "")
+    return Estimate(todo, spec.n_cases, result, result + parts, memory, cpu, threads, how)
+
+
+def check_estimate(est: Estimate, out: Path, source: str) -> None:
+    """ConfigError (one line) when the run would not fit the free disk at ``out`` or the memory
+    available now (``--allow-large`` skips this check)."""
+    from ride_sim.app.limits import available_memory_bytes, disk_reserve_bytes, disk_space, human_bytes
+
+    free, total, where = disk_space(out)
+    if free is not None:
+        reserve = disk_reserve_bytes(total)
+        if est.disk_bytes > free - reserve:
+            raise ConfigError(f"{est.cases:,} cases need about {human_bytes(est.disk_bytes)} of disk at the merge "
+                              f"(parts and result), more than the {human_bytes(free)} free in {where} less a reserve "
+                              f"of {human_bytes(reserve)}: free some space, another --out, fewer cases, or "
+                              "--allow-large", key="--out")
+    avail = available_memory_bytes()
+    if avail is not None and est.memory_bytes > avail:
+        raise ConfigError(f"{est.total:,} cases need about {human_bytes(est.memory_bytes)} of this process's memory "
+                          f"for the merge, more than the {human_bytes(avail)} available: fewer cases, or "
+                          "--allow-large", source=source, key="axes")
+
+
 def run_sweep(spec: SweepSpec, out: Path, *, scheduler: str | None = None, n_workers: int | None = None,
               serial: bool = False, chunk_size: int | None = None, resume: bool = False, overwrite: bool = False,
-              stream: TextIO | None = sys.stderr, on_part: Callable[[int], None] | None = None) -> RunSummary:
-    """Compute every case of ``spec`` not yet in ``out`` (see the module docstring).
+              drop_foreign: bool = False, allow_large: bool = False, stream: TextIO | None = sys.stderr,
+              on_part: Callable[[int], None] | None = None,
+              on_estimate: Callable[[Estimate], None] | None = None) -> RunSummary:
+    """Compute every case of ``spec`` that has no row in ``out`` yet (see the module docstring).
 
-    ``serial``: in this process, without Dask (the reference). ``on_part(n_cases)`` is called
-    after each chunk is written (tests use it to interrupt a run).
+    Args:
+        spec: the sweep file.
+        out: the result file (its parts go to ``out.parts/``).
+        scheduler: ``tcp://HOST:PORT`` of a Dask scheduler; None: a LocalCluster.
+        n_workers: the LocalCluster's workers (default one per core).
+        serial: in this process, without Dask (the reference).
+        chunk_size: cases per task (default :func:`default_chunk_size`).
+        resume: keep the rows of ``out`` and its parts that are cases of ``spec`` (by key, so a grown
+            sweep file computes only its new cases) and compute the others.
+        overwrite: start again.
+        drop_foreign: with ``resume``, drop rows that are no case of ``spec`` (else ConfigError).
+        allow_large: skip the disk and memory check of the estimate.
+        stream: where the estimate, notes and progress go (None: nowhere).
+        on_part: called with the case count after each chunk is written (tests interrupt with it).
+        on_estimate: called with the :class:`Estimate` before any case runs.
+
+    Returns:
+        A :class:`RunSummary`.
+
+    Raises:
+        ConfigError: an existing result without ``resume`` / ``overwrite``; a resume whose files lack
+            a column, or hold rows of no case of ``spec`` (without ``drop_foreign``); a run over the
+            disk or memory (without ``allow_large``). Nothing is written then.
     """
     store = ResultStore(out, spec)
     if store.has_state() and not (resume or overwrite):
         what = f"'{out}' exists" if out.exists() else f"the parts of an interrupted sweep are in '{store.parts}'"
         raise ConfigError(f"{what} (use --resume to complete it, or --overwrite)", key="--out")
-    if overwrite:
-        store.clear()
-    done = store.done_case_ids() if resume else set()
+    if drop_foreign and not resume:
+        raise ConfigError("is for --resume: it drops the rows of an existing result that are no case of the "
+                          "sweep file", key="--drop-foreign")
     size = chunk_size or default_chunk_size(spec)
     if size < 1:
         raise ConfigError(f"must be >= 1, got {size}", key="--chunk-size")
-    summary = RunSummary(total=spec.n_cases, already_done=len(done & set(range(spec.n_cases))))
+    scan = store.scan() if resume else None
+    if scan is not None and scan.foreign and not drop_foreign:
+        raise ConfigError(f"'{out}' (and its parts) hold {scan.foreign:,} row(s) that are no case of this sweep file "
+                          f"({scan.foreign_example}; a value or condition removed, another sweep, or another "
+                          "version of ride_sim): --drop-foreign to drop them, --overwrite to start again, or "
+                          "another --out", key="--resume")
+    if overwrite:
+        store.clear()
+    done = scan.done if scan is not None else set()
+    summary = RunSummary(total=spec.n_cases, already_done=len(done), dropped=scan.foreign if scan else 0)
     todo = spec.n_cases - summary.already_done
+    unchanged = scan is not None and scan.same_sweep and not scan.foreign and out.exists()
+    if todo == 0 and not store.part_files() and unchanged:  # --resume of a complete result: nothing to do
+        summary.where = "nothing to compute"
+        summary.rows = summary.already_done
+        return summary
+    threads = 1 if serial else (None if scheduler else (n_workers or os.cpu_count() or 1))
+    est = estimate_run(spec, store.schema, todo, len(done), size, threads)
+    if not allow_large:
+        check_estimate(est, out, spec.source)
+    if on_estimate is not None:
+        on_estimate(est)
+    _note(stream, f"ride-sim: sweep '{spec.name}': {est.line()}")
     t0 = time.perf_counter()
     progress = Progress(todo, stream)
 
@@ -161,14 +356,9 @@ def run_sweep(spec: SweepSpec, out: Path, *, scheduler: str | None = None, n_wor
         if on_part is not None:
             on_part(part.n_cases)
 
-    if todo == 0 and not store.part_files() and out.exists():  # --resume of a complete result: nothing to do
-        summary.where = "nothing to compute"
-        summary.rows = summary.already_done
-        summary.wall_s = time.perf_counter() - t0
-        return summary
     try:
         if not todo:
-            summary.where = "nothing to compute: the parts merged"
+            summary.where = "nothing to compute: the rows merged"
         elif serial:
             summary.where = "serial, in process"
             store.run_info = {"mode": "serial", "chunk_size": size}
@@ -188,7 +378,7 @@ def run_sweep(spec: SweepSpec, out: Path, *, scheduler: str | None = None, n_wor
     return summary
 
 
-def _run_dask(spec: SweepSpec, done: set[int], size: int, scheduler: str | None, n_workers: int | None,
+def _run_dask(spec: SweepSpec, done: set[str], size: int, scheduler: str | None, n_workers: int | None,
               summary: RunSummary, store: ResultStore, take: Callable[[EncodedPart], None],
               stream: TextIO | None, progress: Progress) -> None:
     with dask_client(scheduler, n_workers) as connection:
@@ -196,7 +386,7 @@ def _run_dask(spec: SweepSpec, done: set[int], size: int, scheduler: str | None,
         _run_on(connection.client, spec, done, size, summary, store, take, stream, progress)
 
 
-def _run_on(client: Any, spec: SweepSpec, done: set[int], size: int, summary: RunSummary, store: ResultStore,
+def _run_on(client: Any, spec: SweepSpec, done: set[str], size: int, summary: RunSummary, store: ResultStore,
             take: Callable[[EncodedPart], None], stream: TextIO | None, progress: Progress) -> None:
     from distributed import as_completed
 

@@ -39,8 +39,11 @@ file without ``conditions:`` (the older form) keeps working: ``road`` and ``spee
 names them; the report says so), and ``realisations:`` is a top-level key.
 
 Cases are numbered 0 .. n-1 in a fixed order (the design axes in file order, a sampled point after
-the listed axes, then the condition, the realisation innermost), so a case's number names the same
-design, condition and road in every run of the same file: the results are keyed by it.
+the listed axes, then the condition, the realisation innermost). A case's number depends on the
+whole file (a value added to an axis renumbers the cases after it), so the results are keyed by
+the case's content instead: :func:`case_key` of its scenario (model and overrides, road, seed,
+speed, controller and gains, duration, rate, options, start-up window) and the code version. A
+grown file (more axis values, conditions or realisations) keeps the keys of the cases it had.
 """
 
 from __future__ import annotations
@@ -56,6 +59,7 @@ from typing import Any, Iterator
 
 import numpy as np
 
+from ride_sim import __version__
 from ride_sim.core.config import Section
 from ride_sim.core.errors import ConfigError
 from ride_sim.app.limits import MAX_STEPS
@@ -181,13 +185,39 @@ class Condition:
         return ", ".join(parts) or "base"
 
 
+def _scenario_blob(scn: Scenario) -> bytes:
+    return json.dumps([__version__, *(list(map(list, v)) if isinstance(v, tuple) else v
+                                      for v in scn.__dict__.values())], default=str).encode()
+
+
+def case_key(scn: Scenario) -> str:
+    """The content key of a case: 32 hex digits of BLAKE2b over the code version and ``scn``.
+
+    Args:
+        scn: the case's scenario (every field: the road seed, the start-up window, ...).
+
+    Returns:
+        The same string for the same scenario and ``ride_sim.__version__`` in any sweep file, in
+        any position; a different one when anything that decides the case's row differs.
+    """
+    return hashlib.blake2b(_scenario_blob(scn), digest_size=16).hexdigest()
+
+
 @dataclass(frozen=True)
 class Case:
-    """One case: its number, its axis values (axis key -> value, plus ``realisation``), its scenario."""
+    """One case: its number, its axis values (axis key -> value, plus ``realisation``), its scenario.
+
+    ``key`` is :func:`case_key` of the scenario (computed when not given).
+    """
 
     case_id: int
     values: dict[str, Any]
     scenario: Scenario
+    key: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.key:
+            object.__setattr__(self, "key", case_key(self.scenario))
 
 
 @dataclass
@@ -318,9 +348,15 @@ class SweepSpec:
                     scn = replace(scn, road=cond.road, speed_m_s=cond.speed_m_s if cond.speed_m_s is not None
                                   else scn.speed_m_s)
                     for r in range(self.realisations):
+                        one = replace(scn, road_seed=self.base.road_seed + r)
                         yield Case(case_id, {**at, "condition": c, "weight": cond.weight, "realisation": r},
-                                   replace(scn, road_seed=self.base.road_seed + r))
+                                   one, case_key(one))
                         case_id += 1
+
+    def iter_keys(self) -> Iterator[str]:
+        """:attr:`Case.key` of every case, in case order."""
+        for case in self.iter_cases():
+            yield case.key
 
     # -- what the sweep touches ---------------------------------------------------------------
     def axis_values(self, kind: str) -> list:

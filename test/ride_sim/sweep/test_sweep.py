@@ -300,9 +300,9 @@ def test_metadata_and_refusing_to_overwrite(tmp_path, capsys):
     capsys.readouterr()
     assert main(["sweep", "run", str(path), "--out", str(out), "--serial"]) == 2
     assert "--resume" in capsys.readouterr().err
-    other = write(tmp_path, UNSTABLE_COMBINATION.replace("realisations: 2", "realisations: 3"), "other.yaml")
+    other = write(tmp_path, UNSTABLE_COMBINATION.replace("duration_s: 2.0", "duration_s: 1.5"), "other.yaml")
     assert main(["sweep", "run", str(other), "--out", str(out), "--serial", "--resume"]) == 2
-    assert "another sweep" in capsys.readouterr().err
+    assert "8 row(s) that are no case of this sweep file" in capsys.readouterr().err
 
 
 class Interrupt(Exception):
@@ -447,22 +447,38 @@ def test_resume_of_a_complete_result_computes_nothing_starts_nothing_and_writes_
     assert out.read_bytes() == before and out.stat().st_mtime_ns == stamp and not parts_folder(out).exists()
 
 
-@pytest.mark.parametrize("ids, words", [([-1], "-1"), ([500], "500"), ([10**12, 9], "9, 1,000,000,000,000")])
-def test_resume_refuses_rows_of_no_case_of_the_sweep(ids, words, tmp_path, capsys):
+@pytest.mark.parametrize("keys, words", [(["0" * 32], "1 row(s)"), (["x", "y", "z"], "3 row(s)")])
+def test_resume_refuses_rows_of_no_case_of_the_sweep(keys, words, tmp_path, capsys):
     import pyarrow as pa
 
     path = write(tmp_path, UNSTABLE_COMBINATION)
     out = tmp_path / "r.parquet"
     assert main(["sweep", "run", str(path), "--out", str(out), "--serial", "--quiet"]) == 0
     table = pq.read_table(out)
-    extra = table.slice(0, len(ids)).set_column(0, table.schema.field(0), pa.array(ids, pa.int64()))
-    _rewrite(out, pa.concat_tables([table.slice(1), extra]))  # case 0 missing, foreign ones added
+    i = table.schema.get_field_index("case_key")
+    extra = table.slice(0, len(keys)).set_column(i, table.schema.field(i), pa.array(keys, pa.string()))
+    _rewrite(out, pa.concat_tables([table.slice(1), extra]))  # case 0 missing, rows of no case added
     before = out.read_bytes()
     capsys.readouterr()
     assert main(["sweep", "run", str(path), "--out", str(out), "--serial", "--resume"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.count("\n") == 0 and "--resume" in err and words in err and "its cases are 0..7" in err, err
+    assert err.count("\n") == 0 and "--resume" in err and words in err and "the first: case_id 0" in err, err
     assert out.read_bytes() == before and not parts_folder(out).exists()
+
+
+def test_resume_numbers_rows_by_their_content_and_keeps_one_row_per_case(tmp_path, capsys):
+    import pyarrow as pa
+
+    path = write(tmp_path, UNSTABLE_COMBINATION)
+    out = tmp_path / "r.parquet"
+    assert main(["sweep", "run", str(path), "--out", str(out), "--serial", "--quiet"]) == 0
+    table = pq.read_table(out)
+    wrong = table.set_column(0, table.schema.field(0), pa.array([10**12 + i for i in range(8)], pa.int64()))
+    _rewrite(out, pa.concat_tables([wrong.slice(2), wrong.slice(3, 2)]))  # renumbered, 2 missing, 2 twice
+    assert main(["sweep", "run", str(path), "--out", str(out), "--serial", "--resume", "--quiet"]) == 0
+    assert "8 of 8 cases; this run computed 2" in capsys.readouterr().out
+    merged = pq.read_table(out)
+    assert merged.column("case_id").to_pylist() == list(range(8)) and comparable(merged) == comparable(table)
 
 
 @pytest.mark.parametrize("change", ["drop", "retype"])
