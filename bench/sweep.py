@@ -14,6 +14,10 @@ case (road generation, closed loop, metrics) from the result's own columns. Corr
 results are equal row for row (except the timing columns). Each configuration runs twice, in the
 order serial, 1, 2, 2, 1, serial, and the figures are the means (the host's speed drifts).
 
+In the same section: CPU per case on two user-started ``dask worker`` processes against the
+LocalCluster (:mod:`bench.sweep_workers`), and the final merge of 1,000,000 synthetic cases: the
+driver's peak memory (:mod:`bench.sweep_merge`).
+
 Run it alone: ``python -m bench.sweep --cases 1000`` (prints the figures as Markdown), or as a
 section of ``bench/run.py`` through :func:`run`.
 """
@@ -218,8 +222,12 @@ def run(ctx):  # bench/run.py section interface
     r = run_all(cases, 2.0 if quick else 10.0, repeats=1 if quick else 2)
     if not r["equal"]:
         raise RuntimeError("the serial, 1-worker and 2-worker results differ")
+    from . import sweep_merge, sweep_workers
+
+    workers = sweep_workers.run_all(200 if quick else 2000, 2.0 if quick else 10.0, repeats=1 if quick else 2)
+    merge = sweep_merge.run_all(20_000 if quick else 1_000_000)
     ctx.artifacts["sweep:text"] = markdown(r)
-    return figures(r)
+    return figures(r) + sweep_workers.figures(workers) + sweep_merge.figures(merge)
 
 
 def _main() -> int:
