@@ -50,9 +50,21 @@ def write_parts(spec, store, per_part: int = 64, seed: int = 0) -> int:
         cols = []
         for f in store.schema:
             if f.name in identity:
-                cols.append(pa.array([c.key if f.name == "case_key" else c.case_id if f.name == "case_id" else
-                                      c.scenario.road_seed if f.name == "road_seed" else c.values.get(f.name)
-                                      for c in chunk], f.type))
+                cols.append(
+                    pa.array(
+                        [
+                            c.key
+                            if f.name == "case_key"
+                            else c.case_id
+                            if f.name == "case_id"
+                            else c.scenario.road_seed
+                            if f.name == "road_seed"
+                            else c.values.get(f.name)
+                            for c in chunk
+                        ],
+                        f.type,
+                    )
+                )
             elif f.name == "status":
                 cols.append(pa.array(["ok"] * len(chunk), f.type))
             elif pa.types.is_floating(f.type):
@@ -85,8 +97,12 @@ def _child(sweep: Path, out: Path) -> dict:
     t0 = time.perf_counter()
     rows = store.finalise()
     wall = time.perf_counter() - t0
-    return {"rows": rows, "wall_s": wall, "rss_before": before,
-            "peak_rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}
+    return {
+        "rows": rows,
+        "wall_s": wall,
+        "rss_before": before,
+        "peak_rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+    }
 
 
 def run_all(cases: int) -> dict:
@@ -109,9 +125,14 @@ def run_all(cases: int) -> dict:
         write_s = time.perf_counter() - t0
         parts_bytes = sum(p.stat().st_size for p in store.part_files())
         first = pq.read_table(store.part_files()[0])
-        proc = subprocess.run([sys.executable, "-m", "bench.sweep_merge", "--child", str(sweep), str(out)],
-                              capture_output=True, text=True, cwd=REPO, timeout=7200,
-                              env={**os.environ, "PYTHONPATH": str(REPO)})
+        proc = subprocess.run(
+            [sys.executable, "-m", "bench.sweep_merge", "--child", str(sweep), str(out)],
+            capture_output=True,
+            text=True,
+            cwd=REPO,
+            timeout=7200,
+            env={**os.environ, "PYTHONPATH": str(REPO)},
+        )
         if proc.returncode != 0:
             raise RuntimeError(proc.stderr[-2000:])
         r = json.loads(proc.stdout.strip().splitlines()[-1])
@@ -123,9 +144,16 @@ def run_all(cases: int) -> dict:
         if head != first.to_pylist():
             raise RuntimeError("the merged rows differ from the parts'")
         est = estimate_run(spec, store.schema, 0, 0, 64, None)
-        return {"cases": n, "write_s": write_s, "parts_bytes": parts_bytes, "result_bytes": out.stat().st_size,
-                "row_groups": f.metadata.num_row_groups, **r, "estimate_memory": est.memory_bytes,
-                "estimate_result": est.result_bytes}
+        return {
+            "cases": n,
+            "write_s": write_s,
+            "parts_bytes": parts_bytes,
+            "result_bytes": out.stat().st_size,
+            "row_groups": f.metadata.num_row_groups,
+            **r,
+            "estimate_memory": est.memory_bytes,
+            "estimate_result": est.result_bytes,
+        }
     finally:
         import shutil
 
@@ -138,12 +166,17 @@ def figures(r: dict) -> list:
     mb = 1e6
     sec = "8 sweep"
     return [
-        Figure(sec, f"final merge of {r['cases']:,} synthetic cases: driver peak memory",
-               f"{r['peak_rss'] / mb:.0f} MB ({r['rss_before'] / mb:.0f} MB before the merge: imports)",
-               f"estimate printed by `sweep run` for this file: {r['estimate_memory'] / mb:.0f} MB", "<= 500 MB",
-               r["peak_rss"] <= 500 * mb, "",
-               f"merge {r['wall_s']:.0f} s; {r['parts_bytes'] / mb:.0f} MB of parts into a {r['result_bytes'] / mb:.0f}"
-               f" MB result of {r['row_groups']} row groups (estimate {r['estimate_result'] / mb:.0f} MB)"),
+        Figure(
+            sec,
+            f"final merge of {r['cases']:,} synthetic cases: driver peak memory",
+            f"{r['peak_rss'] / mb:.0f} MB ({r['rss_before'] / mb:.0f} MB before the merge: imports)",
+            f"estimate printed by `sweep run` for this file: {r['estimate_memory'] / mb:.0f} MB",
+            "<= 500 MB",
+            r["peak_rss"] <= 500 * mb,
+            "",
+            f"merge {r['wall_s']:.0f} s; {r['parts_bytes'] / mb:.0f} MB of parts into a {r['result_bytes'] / mb:.0f}"
+            f" MB result of {r['row_groups']} row groups (estimate {r['estimate_result'] / mb:.0f} MB)",
+        ),
     ]
 
 

@@ -52,23 +52,54 @@ def _child(mode: str, sweep: Path, out: Path, scheduler: str | None) -> dict:
     from ride_sim.sweep.runner import run_sweep
 
     if mode == "untuned":
-        cluster.register_allocator = lambda client: None  # the reference: the nanny's thresholds kept
+        cluster.register_allocator = lambda client: (
+            None
+        )  # the reference: the nanny's thresholds kept
     spec = load_sweep(sweep)
-    summary = run_sweep(spec, out, scheduler=scheduler, n_workers=None if scheduler else 2, overwrite=True,
-                        stream=None)
-    cpu = sum(getattr(resource.getrusage(who), f) for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)
-              for f in ("ru_utime", "ru_stime"))
-    return {"computed": summary.computed, "lost": summary.lost, "cpu_s": cpu,
-            "wall_s": summary.wall_s - summary.startup_s}
+    summary = run_sweep(
+        spec,
+        out,
+        scheduler=scheduler,
+        n_workers=None if scheduler else 2,
+        overwrite=True,
+        stream=None,
+    )
+    cpu = sum(
+        getattr(resource.getrusage(who), f)
+        for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)
+        for f in ("ru_utime", "ru_stime")
+    )
+    return {
+        "computed": summary.computed,
+        "lost": summary.lost,
+        "cpu_s": cpu,
+        "wall_s": summary.wall_s - summary.startup_s,
+    }
 
 
 def _start_user_cluster(work: Path, env: dict) -> tuple[list[subprocess.Popen], str]:
     """``dask scheduler`` and two ``dask worker --nthreads 1`` on 127.0.0.1, as a user starts them."""
     dask = str(Path(sys.executable).with_name("dask"))
     file = work / f"scheduler-{time.monotonic_ns()}.json"
-    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-                               "--scheduler-file", str(file)], env=env, cwd=REPO,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    procs = [
+        subprocess.Popen(
+            [
+                dask,
+                "scheduler",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                "0",
+                "--no-dashboard",
+                "--scheduler-file",
+                str(file),
+            ],
+            env=env,
+            cwd=REPO,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+    ]
     deadline = time.monotonic() + 60
     while not file.exists() or not file.read_text().strip():
         if time.monotonic() > deadline:
@@ -76,9 +107,24 @@ def _start_user_cluster(work: Path, env: dict) -> tuple[list[subprocess.Popen], 
         time.sleep(0.2)
     address = json.loads(file.read_text())["address"]
     for _ in range(2):
-        procs.append(subprocess.Popen([dask, "worker", address, "--nthreads", "1", "--no-dashboard",
-                                       "--host", "127.0.0.1"], env=env, cwd=REPO,
-                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        procs.append(
+            subprocess.Popen(
+                [
+                    dask,
+                    "worker",
+                    address,
+                    "--nthreads",
+                    "1",
+                    "--no-dashboard",
+                    "--host",
+                    "127.0.0.1",
+                ],
+                env=env,
+                cwd=REPO,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+        )
     from distributed import Client
 
     with Client(address, timeout="30s") as client:
@@ -114,9 +160,20 @@ def run_all(cases: int, duration_s: float, repeats: int = 2) -> dict:
         procs, address = ([], None) if mode == "local" else _start_user_cluster(work, env)
         try:
             cpu0 = _tree_cpu_s([p.pid for p in procs])
-            cmd = [sys.executable, "-m", "bench.sweep_workers", "--child", mode, "--sweep", str(sweep),
-                   "--result", str(out)] + (["--scheduler", address] if address else [])
-            proc = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=REPO, timeout=3600)
+            cmd = [
+                sys.executable,
+                "-m",
+                "bench.sweep_workers",
+                "--child",
+                mode,
+                "--sweep",
+                str(sweep),
+                "--result",
+                str(out),
+            ] + (["--scheduler", address] if address else [])
+            proc = subprocess.run(
+                cmd, capture_output=True, text=True, env=env, cwd=REPO, timeout=3600
+            )
             cluster_cpu = _tree_cpu_s([p.pid for p in procs]) - cpu0
         finally:
             _stop(procs)
@@ -126,12 +183,20 @@ def run_all(cases: int, duration_s: float, repeats: int = 2) -> dict:
         if one["lost"] or one["computed"] == 0:
             raise RuntimeError(f"{mode}: {one}")
         t = pq.read_table(out, columns=["road_s", "loop_s", "metrics_s", "status"])
-        one["case_cpu_ms"] = 1e3 * sum(sum(t.column(c).to_pylist()) for c in ("road_s", "loop_s", "metrics_s")) \
+        one["case_cpu_ms"] = (
+            1e3
+            * sum(sum(t.column(c).to_pylist()) for c in ("road_s", "loop_s", "metrics_s"))
             / t.num_rows
+        )
         one["total_cpu_ms"] = 1e3 * (one["cpu_s"] + cluster_cpu) / one["computed"]
         runs.setdefault(mode, []).append(one)
-    mean = {m: {k: sum(e[k] for e in each) / len(each) for k in ("case_cpu_ms", "total_cpu_ms", "wall_s")}
-            for m, each in runs.items()}
+    mean = {
+        m: {
+            k: sum(e[k] for e in each) / len(each)
+            for k in ("case_cpu_ms", "total_cpu_ms", "wall_s")
+        }
+        for m, each in runs.items()
+    }
     for m, each in runs.items():
         mean[m]["each"] = [round(e["case_cpu_ms"], 2) for e in each]
     return {"cases": runs["local"][0]["computed"], "mean": mean}
@@ -145,15 +210,20 @@ def figures(r: dict) -> list:
     before = m["untuned"]["case_cpu_ms"] / m["local"]["case_cpu_ms"]
     sec = "8 sweep"
     return [
-        Figure(sec, f"CPU per case on 2 user-started `dask worker` processes / on the LocalCluster ({r['cases']:,} "
-                    "cases each)",
-               f"{ratio:.2f}x ({m['user']['case_cpu_ms']:.2f} against {m['local']['case_cpu_ms']:.2f} ms)",
-               f"user workers with the nanny's thresholds kept: {m['untuned']['case_cpu_ms']:.2f} ms ({before:.2f}x)",
-               "<= 1.2x", ratio <= 1.2, "",
-               f"each run (ms, in order): local {m['local']['each']}, user {m['user']['each']}, not tuned "
-               f"{m['untuned']['each']}; whole configuration (driver, scheduler, nannies, workers) "
-               f"{m['local']['total_cpu_ms']:.2f} / {m['user']['total_cpu_ms']:.2f} / "
-               f"{m['untuned']['total_cpu_ms']:.2f} ms a case"),
+        Figure(
+            sec,
+            f"CPU per case on 2 user-started `dask worker` processes / on the LocalCluster ({r['cases']:,} "
+            "cases each)",
+            f"{ratio:.2f}x ({m['user']['case_cpu_ms']:.2f} against {m['local']['case_cpu_ms']:.2f} ms)",
+            f"user workers with the nanny's thresholds kept: {m['untuned']['case_cpu_ms']:.2f} ms ({before:.2f}x)",
+            "<= 1.2x",
+            ratio <= 1.2,
+            "",
+            f"each run (ms, in order): local {m['local']['each']}, user {m['user']['each']}, not tuned "
+            f"{m['untuned']['each']}; whole configuration (driver, scheduler, nannies, workers) "
+            f"{m['local']['total_cpu_ms']:.2f} / {m['user']['total_cpu_ms']:.2f} / "
+            f"{m['untuned']['total_cpu_ms']:.2f} ms a case",
+        ),
     ]
 
 

@@ -166,16 +166,24 @@ def read_metadata(path: Path) -> dict[str, str]:
 def identity_columns(spec: SweepSpec) -> list[str]:
     """The columns a row takes from its case in the sweep file (numbering, design, condition), not
     from its computation: a merge rewrites them for the file being run."""
-    return ["case_id", "case_key", *spec.axis_keys, *spec.condition_keys, "condition", "weight", "realisation",
-            "road_seed"]
+    return [
+        "case_id",
+        "case_key",
+        *spec.axis_keys,
+        *spec.condition_keys,
+        "condition",
+        "weight",
+        "realisation",
+        "road_seed",
+    ]
 
 
 @dataclass
 class Scan:
     """What an existing result and its parts hold, against a sweep file (:meth:`ResultStore.scan`)."""
 
-    done: set[str]          # keys of the file's cases that have a row
-    foreign: int = 0        # rows (distinct keys) that are no case of the file
+    done: set[str]  # keys of the file's cases that have a row
+    foreign: int = 0  # rows (distinct keys) that are no case of the file
     foreign_example: str = ""  # where the first of them is
     same_sweep: bool = True  # every file was written by this very sweep file (its digest)
 
@@ -192,10 +200,14 @@ class ResultStore:
 
     # -- metadata --------------------------------------------------------------------------------
     def metadata(self) -> dict[bytes, bytes]:
-        meta = {"ride_sim.sweep": self.spec.text, "ride_sim.sweep_source": self.spec.source,
-                "ride_sim.sweep_digest": self.spec.digest, "ride_sim.version": __version__,
-                "ride_sim.machine": json.dumps(machine_info(), sort_keys=True),
-                "ride_sim.run": json.dumps(self.run_info, sort_keys=True, default=str)}
+        meta = {
+            "ride_sim.sweep": self.spec.text,
+            "ride_sim.sweep_source": self.spec.source,
+            "ride_sim.sweep_digest": self.spec.digest,
+            "ride_sim.version": __version__,
+            "ride_sim.machine": json.dumps(machine_info(), sort_keys=True),
+            "ride_sim.run": json.dumps(self.run_info, sort_keys=True, default=str),
+        }
         return {k.encode(): v.encode() for k, v in meta.items()}
 
     def _same_digest(self, path: Path) -> bool:
@@ -226,14 +238,21 @@ class ResultStore:
         for f in self.schema:
             i = schema.get_field_index(f.name)
             if i < 0:
-                if f.name in fillable or (not same_sweep and f.name.split(".")[0] in ("seg", "link", "tyre",
-                                                                                      "actuator")):
+                if f.name in fillable or (
+                    not same_sweep and f.name.split(".")[0] in ("seg", "link", "tyre", "actuator")
+                ):
                     continue
-                raise ConfigError(f"'{path}' has no column '{f.name}' (written by another version of ride_sim, or "
-                                  "edited): --overwrite to start again, or another --out", key="--resume")
+                raise ConfigError(
+                    f"'{path}' has no column '{f.name}' (written by another version of ride_sim, or "
+                    "edited): --overwrite to start again, or another --out",
+                    key="--resume",
+                )
             if f.name not in fillable and schema.field(i).type != f.type:
-                raise ConfigError(f"'{path}': column '{f.name}' is {schema.field(i).type}, not {f.type}: "
-                                  "--overwrite to start again, or another --out", key="--resume")
+                raise ConfigError(
+                    f"'{path}': column '{f.name}' is {schema.field(i).type}, not {f.type}: "
+                    "--overwrite to start again, or another --out",
+                    key="--resume",
+                )
 
     def scan(self) -> Scan:
         """Which cases of the sweep the result and its parts hold (by :attr:`Case.key`).
@@ -252,8 +271,11 @@ class ResultStore:
             this = self._same_digest(path)
             same = same and this
             self._check_columns(path, this)
-            existing.update(k for k in pq.read_table(path, columns=["case_key"]).column(0).to_pylist()
-                            if k is not None)
+            existing.update(
+                k
+                for k in pq.read_table(path, columns=["case_key"]).column(0).to_pylist()
+                if k is not None
+            )
         done = {k for k in self.spec.iter_keys() if k in existing} if existing else set()
         scan = Scan(done, len(existing) - len(done), same_sweep=same)
         del existing
@@ -310,9 +332,20 @@ class ResultStore:
                     col = f.read_row_group(g, columns=["case_key"]).column(0)
                     keys.extend(col.chunks)
                     n = len(col)
-                    where.append(np.column_stack([np.full(n, s, np.int32), np.full(n, g, np.int32),
-                                                  np.arange(n, dtype=np.int32)]))
-        all_keys = pa.chunked_array(keys, pa.string()).combine_chunks() if keys else pa.array([], pa.string())
+                    where.append(
+                        np.column_stack(
+                            [
+                                np.full(n, s, np.int32),
+                                np.full(n, g, np.int32),
+                                np.arange(n, dtype=np.int32),
+                            ]
+                        )
+                    )
+        all_keys = (
+            pa.chunked_array(keys, pa.string()).combine_chunks()
+            if keys
+            else pa.array([], pa.string())
+        )
         located = np.concatenate(where) if where else np.zeros((0, 3), np.int32)
         del keys, where
         identity = identity_columns(self.spec)
@@ -323,7 +356,11 @@ class ResultStore:
             for block in _blocks(self.spec.iter_cases(), rows_per_group):
                 block_keys = pa.array([c.key for c in block], pa.string())
                 idx = pc.index_in(block_keys, value_set=all_keys).to_numpy(zero_copy_only=False)
-                have = np.flatnonzero(~np.isnan(idx)) if idx.dtype.kind == "f" else np.arange(len(block))
+                have = (
+                    np.flatnonzero(~np.isnan(idx))
+                    if idx.dtype.kind == "f"
+                    else np.arange(len(block))
+                )
                 if not len(have):
                     continue
                 loc = located[idx[have].astype(np.int64)]
@@ -332,7 +369,9 @@ class ResultStore:
                 columns = []
                 for f in self.schema:
                     if f.name in identity:
-                        columns.append(pa.array([_identity_value(c, f.name) for c in cases], f.type))
+                        columns.append(
+                            pa.array([_identity_value(c, f.name) for c in cases], f.type)
+                        )
                     elif f.name in table.column_names:
                         columns.append(table.column(f.name).cast(f.type))
                     else:
@@ -358,12 +397,16 @@ class ResultStore:
             if (s, rg) not in cache:
                 if len(cache) >= _CACHED_GROUPS:
                     cache.pop(next(iter(cache)))
-                with pq.ParquetFile(files[s]) as f:  # opened when read: a sweep has thousands of parts
+                with pq.ParquetFile(
+                    files[s]
+                ) as f:  # opened when read: a sweep has thousands of parts
                     cache[(s, rg)] = f.read_row_group(rg)
             at = np.flatnonzero(groups == g)
             pieces.append(cache[(s, rg)].take(pa.array(loc[at, 2])))
             order.append(at)
-        table = pa.concat_tables(pieces, promote_options="permissive") if len(pieces) > 1 else pieces[0]
+        table = (
+            pa.concat_tables(pieces, promote_options="permissive") if len(pieces) > 1 else pieces[0]
+        )
         return table.take(pa.array(np.argsort(np.concatenate(order), kind="stable")))
 
 

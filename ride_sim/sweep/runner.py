@@ -143,14 +143,14 @@ def _note(stream: TextIO | None, text: str) -> None:
 class Estimate:
     """What a run will take, said before it starts (:func:`estimate_run`)."""
 
-    cases: int              # cases to compute
-    total: int              # cases of the sweep file (rows of the merged result)
-    result_bytes: float     # the merged result file
-    disk_bytes: float       # at the end of the run: the parts and the merged file side by side
-    memory_bytes: float     # this (driver) process: now, plus the resume's keys and the merge
-    case_cpu_s: float       # CPU seconds of one case (calibrated)
-    threads: int | None     # worker threads the time is divided among (None: a cluster's, unknown yet)
-    calibration: str        # how case_cpu_s was found
+    cases: int  # cases to compute
+    total: int  # cases of the sweep file (rows of the merged result)
+    result_bytes: float  # the merged result file
+    disk_bytes: float  # at the end of the run: the parts and the merged file side by side
+    memory_bytes: float  # this (driver) process: now, plus the resume's keys and the merge
+    case_cpu_s: float  # CPU seconds of one case (calibrated)
+    threads: int | None  # worker threads the time is divided among (None: a cluster's, unknown yet)
+    calibration: str  # how case_cpu_s was found
 
     @property
     def wall_s(self) -> float | None:
@@ -161,12 +161,17 @@ class Estimate:
         from ride_sim.app.limits import human_bytes
 
         cpu = self.cases * self.case_cpu_s
-        when = (f"about {_duration(self.wall_s)} on {self.threads} worker thread(s)" if self.wall_s is not None
-                else f"about {_duration(cpu)} of worker CPU, divided among the cluster's threads")
-        return (f"estimate for {self.cases:,} case(s) to compute: result {human_bytes(self.result_bytes)} "
-                f"({human_bytes(self.disk_bytes)} of disk at the merge), driver memory about "
-                f"{human_bytes(self.memory_bytes)}, time {when} ({1e3 * self.case_cpu_s:.2g} ms of CPU a case "
-                f"{self.calibration})")
+        when = (
+            f"about {_duration(self.wall_s)} on {self.threads} worker thread(s)"
+            if self.wall_s is not None
+            else f"about {_duration(cpu)} of worker CPU, divided among the cluster's threads"
+        )
+        return (
+            f"estimate for {self.cases:,} case(s) to compute: result {human_bytes(self.result_bytes)} "
+            f"({human_bytes(self.disk_bytes)} of disk at the merge), driver memory about "
+            f"{human_bytes(self.memory_bytes)}, time {when} ({1e3 * self.case_cpu_s:.2g} ms of CPU a case "
+            f"{self.calibration})"
+        )
 
 
 def _duration(seconds: float) -> str:
@@ -206,13 +211,18 @@ def calibrate(spec: SweepSpec) -> tuple[float, str]:
 
     first = list(itertools.islice(spec.iter_cases(), min(spec.realisations, CALIBRATION_CASES)))
     short = min(spec.base.duration_s, CALIBRATION_S)
-    cases = [replace(c, scenario=replace(c.scenario, duration_s=short, settle_s=0.0), key="calibration")
-             for c in first]
+    cases = [
+        replace(c, scenario=replace(c.scenario, duration_s=short, settle_s=0.0), key="calibration")
+        for c in first
+    ]
     run_chunk(cases)
     t0 = time.thread_time()
     run_chunk(cases)
     per_case = (time.thread_time() - t0) / len(cases) * spec.base.duration_s / short
-    return per_case, f"from a {short:g} s calibration of {len(cases)} case(s) of the first design in this process"
+    return (
+        per_case,
+        f"from a {short:g} s calibration of {len(cases)} case(s) of the first design in this process",
+    )
 
 
 def _row_bytes(schema: Any) -> float:
@@ -220,8 +230,14 @@ def _row_bytes(schema: Any) -> float:
     (dictionary-encoded: status, comfort labels, names)."""
     import pyarrow as pa
 
-    return sum(8 if pa.types.is_integer(f.type) or pa.types.is_floating(f.type) else
-               32 if f.name == "case_key" else 2 for f in schema)
+    return sum(
+        8
+        if pa.types.is_integer(f.type) or pa.types.is_floating(f.type)
+        else 32
+        if f.name == "case_key"
+        else 2
+        for f in schema
+    )
 
 
 def _process_rss() -> float:
@@ -232,8 +248,14 @@ def _process_rss() -> float:
         return 0.0
 
 
-def estimate_run(spec: SweepSpec, schema: Any, todo: int, existing_rows: int, chunk_size: int,
-                 threads: int | None) -> Estimate:
+def estimate_run(
+    spec: SweepSpec,
+    schema: Any,
+    todo: int,
+    existing_rows: int,
+    chunk_size: int,
+    threads: int | None,
+) -> Estimate:
     """The result's size, the disk at the merge, the driver's memory and the time of a run.
 
     Args:
@@ -254,9 +276,15 @@ def estimate_run(spec: SweepSpec, schema: Any, todo: int, existing_rows: int, ch
 
     row = _row_bytes(schema)
     result = spec.n_cases * row
-    parts = todo * row + math.ceil(todo / max(1, chunk_size)) * PART_FOOTER_BYTES_PER_COLUMN * len(schema)
-    memory = (_process_rss() + spec.n_cases * MERGE_BYTES_PER_CASE + existing_rows * SCAN_BYTES_PER_ROW
-              + 4 * min(MERGE_ROWS, spec.n_cases) * 8 * len(schema))
+    parts = todo * row + math.ceil(todo / max(1, chunk_size)) * PART_FOOTER_BYTES_PER_COLUMN * len(
+        schema
+    )
+    memory = (
+        _process_rss()
+        + spec.n_cases * MERGE_BYTES_PER_CASE
+        + existing_rows * SCAN_BYTES_PER_ROW
+        + 4 * min(MERGE_ROWS, spec.n_cases) * 8 * len(schema)
+    )
     cpu, how = calibrate(spec) if todo else (0.0, "")
     return Estimate(todo, spec.n_cases, result, result + parts, memory, cpu, threads, how)
 
@@ -264,28 +292,51 @@ def estimate_run(spec: SweepSpec, schema: Any, todo: int, existing_rows: int, ch
 def check_estimate(est: Estimate, out: Path, source: str) -> None:
     """ConfigError (one line) when the run would not fit the free disk at ``out`` or the memory
     available now (``--allow-large`` skips this check)."""
-    from ride_sim.app.limits import available_memory_bytes, disk_reserve_bytes, disk_space, human_bytes
+    from ride_sim.app.limits import (
+        available_memory_bytes,
+        disk_reserve_bytes,
+        disk_space,
+        human_bytes,
+    )
 
     free, total, where = disk_space(out)
     if free is not None:
         reserve = disk_reserve_bytes(total)
         if est.disk_bytes > free - reserve:
-            raise ConfigError(f"{est.cases:,} cases need about {human_bytes(est.disk_bytes)} of disk at the merge "
-                              f"(parts and result), more than the {human_bytes(free)} free in {where} less a reserve "
-                              f"of {human_bytes(reserve)}: free some space, another --out, fewer cases, or "
-                              "--allow-large", key="--out")
+            raise ConfigError(
+                f"{est.cases:,} cases need about {human_bytes(est.disk_bytes)} of disk at the merge "
+                f"(parts and result), more than the {human_bytes(free)} free in {where} less a reserve "
+                f"of {human_bytes(reserve)}: free some space, another --out, fewer cases, or "
+                "--allow-large",
+                key="--out",
+            )
     avail = available_memory_bytes()
     if avail is not None and est.memory_bytes > avail:
-        raise ConfigError(f"{est.total:,} cases need about {human_bytes(est.memory_bytes)} of this process's memory "
-                          f"for the merge, more than the {human_bytes(avail)} available: fewer cases, or "
-                          "--allow-large", source=source, key="axes")
+        raise ConfigError(
+            f"{est.total:,} cases need about {human_bytes(est.memory_bytes)} of this process's memory "
+            f"for the merge, more than the {human_bytes(avail)} available: fewer cases, or "
+            "--allow-large",
+            source=source,
+            key="axes",
+        )
 
 
-def run_sweep(spec: SweepSpec, out: Path, *, scheduler: str | None = None, n_workers: int | None = None,
-              serial: bool = False, chunk_size: int | None = None, resume: bool = False, overwrite: bool = False,
-              drop_foreign: bool = False, allow_large: bool = False, stream: TextIO | None = sys.stderr,
-              on_part: Callable[[int], None] | None = None,
-              on_estimate: Callable[[Estimate], None] | None = None) -> RunSummary:
+def run_sweep(
+    spec: SweepSpec,
+    out: Path,
+    *,
+    scheduler: str | None = None,
+    n_workers: int | None = None,
+    serial: bool = False,
+    chunk_size: int | None = None,
+    resume: bool = False,
+    overwrite: bool = False,
+    drop_foreign: bool = False,
+    allow_large: bool = False,
+    stream: TextIO | None = sys.stderr,
+    on_part: Callable[[int], None] | None = None,
+    on_estimate: Callable[[Estimate], None] | None = None,
+) -> RunSummary:
     """Compute every case of ``spec`` that has no row in ``out`` yet (see the module docstring).
 
     Args:
@@ -314,27 +365,41 @@ def run_sweep(spec: SweepSpec, out: Path, *, scheduler: str | None = None, n_wor
     """
     store = ResultStore(out, spec)
     if store.has_state() and not (resume or overwrite):
-        what = f"'{out}' exists" if out.exists() else f"the parts of an interrupted sweep are in '{store.parts}'"
+        what = (
+            f"'{out}' exists"
+            if out.exists()
+            else f"the parts of an interrupted sweep are in '{store.parts}'"
+        )
         raise ConfigError(f"{what} (use --resume to complete it, or --overwrite)", key="--out")
     if drop_foreign and not resume:
-        raise ConfigError("is for --resume: it drops the rows of an existing result that are no case of the "
-                          "sweep file", key="--drop-foreign")
+        raise ConfigError(
+            "is for --resume: it drops the rows of an existing result that are no case of the "
+            "sweep file",
+            key="--drop-foreign",
+        )
     size = chunk_size or default_chunk_size(spec)
     if size < 1:
         raise ConfigError(f"must be >= 1, got {size}", key="--chunk-size")
     scan = store.scan() if resume else None
     if scan is not None and scan.foreign and not drop_foreign:
-        raise ConfigError(f"'{out}' (and its parts) hold {scan.foreign:,} row(s) that are no case of this sweep file "
-                          f"({scan.foreign_example}; a value or condition removed, another sweep, or another "
-                          "version of ride_sim): --drop-foreign to drop them, --overwrite to start again, or "
-                          "another --out", key="--resume")
+        raise ConfigError(
+            f"'{out}' (and its parts) hold {scan.foreign:,} row(s) that are no case of this sweep file "
+            f"({scan.foreign_example}; a value or condition removed, another sweep, or another "
+            "version of ride_sim): --drop-foreign to drop them, --overwrite to start again, or "
+            "another --out",
+            key="--resume",
+        )
     if overwrite:
         store.clear()
     done = scan.done if scan is not None else set()
-    summary = RunSummary(total=spec.n_cases, already_done=len(done), dropped=scan.foreign if scan else 0)
+    summary = RunSummary(
+        total=spec.n_cases, already_done=len(done), dropped=scan.foreign if scan else 0
+    )
     todo = spec.n_cases - summary.already_done
     unchanged = scan is not None and scan.same_sweep and not scan.foreign and out.exists()
-    if todo == 0 and not store.part_files() and unchanged:  # --resume of a complete result: nothing to do
+    if (
+        todo == 0 and not store.part_files() and unchanged
+    ):  # --resume of a complete result: nothing to do
         summary.where = "nothing to compute"
         summary.rows = summary.already_done
         return summary
@@ -365,42 +430,75 @@ def run_sweep(spec: SweepSpec, out: Path, *, scheduler: str | None = None, n_wor
             for chunk in chunks_to_do(spec, done, size):
                 take(run_chunk_encoded(chunk, store.schema, spec.digest))
         else:
-            _run_dask(spec, done, size, scheduler, n_workers, summary, store, take, stream, progress)
-    except SchedulerLost as exc:  # the parts written so far are kept (merged below): --resume goes on
+            _run_dask(
+                spec, done, size, scheduler, n_workers, summary, store, take, stream, progress
+            )
+    except (
+        SchedulerLost
+    ) as exc:  # the parts written so far are kept (merged below): --resume goes on
         summary.stopped = str(exc)
         summary.lost = todo - summary.computed
     finally:
         progress.close()
     summary.startup_s = max(0.0, progress.start - t0)
-    store.run_info.update(wall_s=round(time.perf_counter() - t0, 3), computed=summary.computed, lost=summary.lost)
+    store.run_info.update(
+        wall_s=round(time.perf_counter() - t0, 3), computed=summary.computed, lost=summary.lost
+    )
     summary.rows = store.finalise(keep_old=not overwrite)
-    summary.wall_s = time.perf_counter() - t0  # the merged result included, as the user waits for it
+    summary.wall_s = (
+        time.perf_counter() - t0
+    )  # the merged result included, as the user waits for it
     return summary
 
 
-def _run_dask(spec: SweepSpec, done: set[str], size: int, scheduler: str | None, n_workers: int | None,
-              summary: RunSummary, store: ResultStore, take: Callable[[EncodedPart], None],
-              stream: TextIO | None, progress: Progress) -> None:
+def _run_dask(
+    spec: SweepSpec,
+    done: set[str],
+    size: int,
+    scheduler: str | None,
+    n_workers: int | None,
+    summary: RunSummary,
+    store: ResultStore,
+    take: Callable[[EncodedPart], None],
+    stream: TextIO | None,
+    progress: Progress,
+) -> None:
     with dask_client(scheduler, n_workers) as connection:
         summary.where = connection.where
         _run_on(connection.client, spec, done, size, summary, store, take, stream, progress)
 
 
-def _run_on(client: Any, spec: SweepSpec, done: set[str], size: int, summary: RunSummary, store: ResultStore,
-            take: Callable[[EncodedPart], None], stream: TextIO | None, progress: Progress) -> None:
+def _run_on(
+    client: Any,
+    spec: SweepSpec,
+    done: set[str],
+    size: int,
+    summary: RunSummary,
+    store: ResultStore,
+    take: Callable[[EncodedPart], None],
+    stream: TextIO | None,
+    progress: Progress,
+) -> None:
     from distributed import as_completed
 
     summary.dashboard = client.dashboard_link
-    _note(stream, f"ride-sim: sweep '{spec.name}': {summary.total:,} cases ({summary.already_done:,} done "
-                  f"before), {summary.where}; Dask dashboard: {summary.dashboard}")
+    _note(
+        stream,
+        f"ride-sim: sweep '{spec.name}': {summary.total:,} cases ({summary.already_done:,} done "
+        f"before), {summary.where}; Dask dashboard: {summary.dashboard}",
+    )
     wait_for_workers(client, summary.where.removeprefix("scheduler "))
     # imports and first calls on every worker now, as part of the start-up (a worker that
     # joins later does them in its first task)
     client.run(warm_up)
     threads = max(1, sum(client.nthreads().values()))
     window = 2 * threads + 2  # chunks in flight: every worker busy, the next ones queued
-    store.run_info = {"mode": "dask", "scheduler": client.scheduler.address, "threads": threads,
-                      "chunk_size": size}
+    store.run_info = {
+        "mode": "dask",
+        "scheduler": client.scheduler.address,
+        "threads": threads,
+        "chunk_size": size,
+    }
     run_id = uuid.uuid4().hex[:8]
     schema = store.schema
     chunks = chunks_to_do(spec, done, size)
@@ -410,26 +508,45 @@ def _run_on(client: Any, spec: SweepSpec, done: set[str], size: int, summary: Ru
         chunk = next(chunks, None)
         if chunk is None:
             return False
-        fut = client.submit(run_chunk_encoded, chunk, schema, spec.digest,
-                            key=f"ride-sim-sweep-{run_id}-{chunk[0].case_id}", pure=False)
+        fut = client.submit(
+            run_chunk_encoded,
+            chunk,
+            schema,
+            spec.digest,
+            key=f"ride-sim-sweep-{run_id}-{chunk[0].case_id}",
+            pure=False,
+        )
         pending[fut.key] = chunk
         ready.add(fut)
         return True
 
     ready = as_completed([])
-    progress.start = time.perf_counter()  # the rate and ETA count from the first task, not the start-up
+    progress.start = (
+        time.perf_counter()
+    )  # the rate and ETA count from the first task, not the start-up
     try:
         _collect(client, ready, pending, window, submit_next, summary, take)
     except Exception as exc:
-        if client.status in ("running", "connecting", "newly-created") and not isinstance(exc, SchedulerLost):
+        if client.status in ("running", "connecting", "newly-created") and not isinstance(
+            exc, SchedulerLost
+        ):
             raise
         # the client closed itself: the scheduler stopped answering (Dask retried it for its connect timeout)
-        raise SchedulerLost(f"the Dask scheduler at {store.run_info.get('scheduler', '?')} went away during the "
-                            f"run ({type(exc).__name__})") from None
+        raise SchedulerLost(
+            f"the Dask scheduler at {store.run_info.get('scheduler', '?')} went away during the "
+            f"run ({type(exc).__name__})"
+        ) from None
 
 
-def _collect(client: Any, ready: Any, pending: dict[Any, list[Case]], window: int, submit_next: Callable[[], bool],
-             summary: RunSummary, take: Callable[[EncodedPart], None]) -> None:
+def _collect(
+    client: Any,
+    ready: Any,
+    pending: dict[Any, list[Case]],
+    window: int,
+    submit_next: Callable[[], bool],
+    summary: RunSummary,
+    take: Callable[[EncodedPart], None],
+) -> None:
     """Submit the first ``window`` chunks, then one more as each finished one is taken.
 
     Finished futures are taken without blocking, every POLL_S, so that a scheduler that goes away is
@@ -448,8 +565,13 @@ def _collect(client: Any, ready: Any, pending: dict[Any, list[Case]], window: in
                 away_since = None
             else:
                 away_since = away_since if away_since is not None else time.monotonic()
-                if client.status in ("closed", "closing") or time.monotonic() - away_since > SCHEDULER_GONE_S:
-                    raise SchedulerLost(f"the Dask scheduler went away during the run (client {client.status})")
+                if (
+                    client.status in ("closed", "closing")
+                    or time.monotonic() - away_since > SCHEDULER_GONE_S
+                ):
+                    raise SchedulerLost(
+                        f"the Dask scheduler went away during the run (client {client.status})"
+                    )
             time.sleep(POLL_S)
             continue
         for fut in batch:
@@ -458,8 +580,10 @@ def _collect(client: Any, ready: Any, pending: dict[Any, list[Case]], window: in
                 part = fut.result()
             except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: those cases stay missing
                 summary.lost += len(chunk)
-                summary.lost_reasons.append(f"cases {chunk[0].case_id}..{chunk[-1].case_id}: "
-                                            f"{type(exc).__name__}: {one_line(exc)}")
+                summary.lost_reasons.append(
+                    f"cases {chunk[0].case_id}..{chunk[-1].case_id}: "
+                    f"{type(exc).__name__}: {one_line(exc)}"
+                )
             else:
                 take(part)
             fut.release()

@@ -49,8 +49,14 @@ def test_tune_allocator_keeps_arrays_in_the_heap_where_the_nanny_fixed_the_thres
     import json
 
     env = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_")}
-    proc = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True, cwd=ROOT,
-                          env={**env, **environ, "PYTHONPATH": str(ROOT)}, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-c", CHILD],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env={**env, **environ, "PYTHONPATH": str(ROOT)},
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     before, tuned, after = json.loads(proc.stdout.strip().splitlines()[-1])
     if environ:  # fixed thresholds: every allocation mapped and faulted in (256 pages a time)
@@ -66,8 +72,17 @@ def _faults_before_and_after_registering() -> tuple[int, int]:
 
     from ride_sim.sweep.cluster import register_allocator
 
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+    with (
+        LocalCluster(
+            n_workers=1,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        ) as cluster,
+        Client(cluster) as client,
+    ):
         env = next(iter(client.run(lambda: dict(os.environ)).values()))
         assert env.get("MALLOC_TRIM_THRESHOLD_") == "65536"  # Dask's nanny default
         client.run(faults_of_reallocation, 5)

@@ -49,13 +49,25 @@ def synthetic_parts(spec, store: ResultStore, per_part: int = 64, seed: int = 0)
     store.parts.mkdir(parents=True, exist_ok=True)
     cases = list(spec.iter_cases())
     for start in range(0, len(cases), per_part):
-        chunk = cases[start:start + per_part]
+        chunk = cases[start : start + per_part]
         cols = []
         for f in store.schema:
             if f.name in identity:
-                cols.append(pa.array([c.key if f.name == "case_key" else c.case_id if f.name == "case_id" else
-                                      c.scenario.road_seed if f.name == "road_seed" else c.values.get(f.name)
-                                      for c in chunk], f.type))
+                cols.append(
+                    pa.array(
+                        [
+                            c.key
+                            if f.name == "case_key"
+                            else c.case_id
+                            if f.name == "case_id"
+                            else c.scenario.road_seed
+                            if f.name == "road_seed"
+                            else c.values.get(f.name)
+                            for c in chunk
+                        ],
+                        f.type,
+                    )
+                )
             elif f.name == "status":
                 cols.append(pa.array(["ok"] * len(chunk), f.type))
             elif pa.types.is_floating(f.type):
@@ -63,7 +75,8 @@ def synthetic_parts(spec, store: ResultStore, per_part: int = 64, seed: int = 0)
             else:
                 cols.append(pa.nulls(len(chunk), f.type))
         table = pa.Table.from_arrays(cols, schema=store.schema).replace_schema_metadata(
-            {b"ride_sim.sweep_digest": spec.digest.encode()})
+            {b"ride_sim.sweep_digest": spec.digest.encode()}
+        )
         pq.write_table(table, store.parts / f"part-{chunk[0].case_id:012d}-synthetic.parquet")
     return len(cases)
 
@@ -76,22 +89,33 @@ def merge_in_child(tmp_path: Path, realisations: int, rows_per_group: int) -> tu
     spec = load_sweep(path, check=False)
     out = folder / "r.parquet"
     n = synthetic_parts(spec, ResultStore(out, spec))
-    expected = pa.concat_tables(pq.read_table(p) for p in sorted(ResultStore(out, spec).part_files()))
-    proc = subprocess.run([sys.executable, "-c", CHILD, str(path), str(out), str(rows_per_group)],
-                          capture_output=True, text=True, cwd=ROOT, timeout=600,
-                          env={**os.environ, "PYTHONPATH": str(ROOT)})
+    expected = pa.concat_tables(
+        pq.read_table(p) for p in sorted(ResultStore(out, spec).part_files())
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", CHILD, str(path), str(out), str(rows_per_group)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=600,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     got = json.loads(proc.stdout.strip().splitlines()[-1])
     merged = pq.read_table(out)
-    assert got["rows"] == n == merged.num_rows and merged.column("case_id").to_pylist() == list(range(n))
-    assert merged.slice(0, 50).to_pylist() == expected.slice(0, 50).to_pylist()  # the rows, in case order
+    assert got["rows"] == n == merged.num_rows and merged.column("case_id").to_pylist() == list(
+        range(n)
+    )
+    assert (
+        merged.slice(0, 50).to_pylist() == expected.slice(0, 50).to_pylist()
+    )  # the rows, in case order
     assert pq.ParquetFile(out).metadata.num_row_groups == -(-n // rows_per_group)
     return got, merged.nbytes
 
 
 def test_the_merge_streams_its_memory_grows_far_less_than_the_rows(tmp_path):
-    small, small_bytes = merge_in_child(tmp_path, 250, 512)    # 2,000 cases
-    large, large_bytes = merge_in_child(tmp_path, 2000, 512)   # 16,000 cases
+    small, small_bytes = merge_in_child(tmp_path, 250, 512)  # 2,000 cases
+    large, large_bytes = merge_in_child(tmp_path, 2000, 512)  # 16,000 cases
     grew = (large["arrow"] + large["python"]) - (small["arrow"] + small["python"])
     # holding the rows would grow by at least their bytes (14,000 rows more); streaming holds keys
     # and a few row groups

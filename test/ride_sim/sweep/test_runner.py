@@ -15,12 +15,18 @@ from ride_sim.cli import main
 from ride_sim.sweep import load_sweep, runner
 from ride_sim.sweep.results import TIMING_COLUMNS, parts_folder, read_metadata
 
-BASE = ("base: {model: quarter_car_2dof, road: iso8608_C, controller: skyhook, duration_s: 2.0, rate_hz: 500, "
-        "settle_s: 0.5}")
+BASE = (
+    "base: {model: quarter_car_2dof, road: iso8608_C, controller: skyhook, duration_s: 2.0, rate_hz: 500, "
+    "settle_s: 0.5}"
+)
 
 
-def study(dampings: str = "[800, 1600]", speeds: str = "[10]", realisations: int = 2,
-          roads: str = "{C: 1}") -> str:
+def study(
+    dampings: str = "[800, 1600]",
+    speeds: str = "[10]",
+    realisations: int = 2,
+    roads: str = "{C: 1}",
+) -> str:
     return textwrap.dedent(f"""\
         name: growing
         {BASE}
@@ -60,13 +66,17 @@ def fresh(tmp_path: Path, text: str, name: str):
     return pq.read_table(out)
 
 
-def test_a_study_grows_by_an_axis_value_a_condition_and_realisations_computing_only_new_cases(tmp_path, counted):
+def test_a_study_grows_by_an_axis_value_a_condition_and_realisations_computing_only_new_cases(
+    tmp_path, counted
+):
     path = tmp_path / "study.yaml"
     out = tmp_path / "study.parquet"
-    steps = [study(),                                         # 2 designs x 1 condition x 2 roads
-             study(dampings="[800, 1200, 1600]"),             # a value inserted: cases renumbered
-             study(dampings="[800, 1200, 1600]", speeds="{10: 1, 25: 3}"),   # a condition
-             study(dampings="[800, 1200, 1600]", speeds="{10: 1, 25: 3}", realisations=3)]
+    steps = [
+        study(),  # 2 designs x 1 condition x 2 roads
+        study(dampings="[800, 1200, 1600]"),  # a value inserted: cases renumbered
+        study(dampings="[800, 1200, 1600]", speeds="{10: 1, 25: 3}"),  # a condition
+        study(dampings="[800, 1200, 1600]", speeds="{10: 1, 25: 3}", realisations=3),
+    ]
     seen: set[str] = set()
     for i, text in enumerate(steps):
         path.write_text(text)
@@ -75,12 +85,15 @@ def test_a_study_grows_by_an_axis_value_a_condition_and_realisations_computing_o
         counted.clear()
         summary = runner.run_sweep(spec, out, serial=True, stream=None, resume=i > 0)
         new = [k for k in keys if k not in seen]
-        assert sorted(counted) == sorted(new) and summary.computed == len(new), i  # only the new cases ran
+        assert sorted(counted) == sorted(new) and summary.computed == len(new), (
+            i
+        )  # only the new cases ran
         assert summary.already_done == len(keys) - len(new) and summary.rows == spec.n_cases
         seen.update(keys)
         grown = pq.read_table(out)
-        assert grown.column("case_key").to_pylist() == keys and grown.column("case_id").to_pylist() == list(
-            range(spec.n_cases))
+        assert grown.column("case_key").to_pylist() == keys and grown.column(
+            "case_id"
+        ).to_pylist() == list(range(spec.n_cases))
         assert comparable(grown) == comparable(fresh(tmp_path, text, f"fresh{i}")), i
         assert read_metadata(out)["ride_sim.sweep_digest"] == spec.digest
     assert len(seen) == 3 * 2 * 3 and not parts_folder(out).exists()
@@ -101,7 +114,9 @@ def test_new_weights_compute_nothing_and_rewrite_the_weights(tmp_path, counted):
     assert comparable(table) == comparable(fresh(tmp_path, text, "fresh"))
 
 
-def test_rows_of_removed_values_are_refused_in_one_line_or_dropped_when_asked(tmp_path, capsys, counted):
+def test_rows_of_removed_values_are_refused_in_one_line_or_dropped_when_asked(
+    tmp_path, capsys, counted
+):
     path = tmp_path / "study.yaml"
     out = tmp_path / "study.parquet"
     path.write_text(study(dampings="[800, 1200, 1600]"))
@@ -113,15 +128,45 @@ def test_rows_of_removed_values_are_refused_in_one_line_or_dropped_when_asked(tm
     counted.clear()
     assert main(["sweep", "run", str(path), "--out", str(out), "--serial", "--resume"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.count("\n") == 0 and "2 row(s) that are no case of this sweep file" in err and "--drop-foreign" in err
+    assert (
+        err.count("\n") == 0
+        and "2 row(s) that are no case of this sweep file" in err
+        and "--drop-foreign" in err
+    )
     assert out.read_bytes() == before and not parts_folder(out).exists() and counted == []
-    assert main(["sweep", "run", str(path), "--out", str(out), "--serial", "--resume", "--drop-foreign",
-                 "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "sweep",
+                "run",
+                str(path),
+                "--out",
+                str(out),
+                "--serial",
+                "--resume",
+                "--drop-foreign",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     assert "dropped 2 row(s)" in capsys.readouterr().out and counted == []
     assert comparable(pq.read_table(out)) == comparable(fresh(tmp_path, text, "fresh"))
     # --drop-foreign is for --resume only
-    assert main(["sweep", "run", str(path), "--out", str(tmp_path / "new.parquet"), "--serial",
-                 "--drop-foreign"]) == 2
+    assert (
+        main(
+            [
+                "sweep",
+                "run",
+                str(path),
+                "--out",
+                str(tmp_path / "new.parquet"),
+                "--serial",
+                "--drop-foreign",
+            ]
+        )
+        == 2
+    )
     assert "--drop-foreign" in capsys.readouterr().err
 
 
@@ -148,7 +193,9 @@ def test_the_estimate_is_printed_before_the_run(tmp_path, capsys):
     err = capsys.readouterr().err
     line = next(x for x in err.splitlines() if "estimate for 4 case(s) to compute" in x)
     assert "result " in line and "driver memory about" in line and "on 1 worker thread(s)" in line
-    assert "calibration" in line and err.index("estimate") < err.index("sweep [")  # before the progress bar
+    assert "calibration" in line and err.index("estimate") < err.index(
+        "sweep ["
+    )  # before the progress bar
 
 
 def test_calibration_is_the_cpu_of_a_case_scaled_to_the_duration(tmp_path):
@@ -160,8 +207,9 @@ def test_calibration_is_the_cpu_of_a_case_scaled_to_the_duration(tmp_path):
 
 
 @pytest.mark.parametrize("what", ["disk", "memory"])
-def test_a_run_over_the_disk_or_memory_is_refused_in_one_line_unless_allow_large(what, tmp_path, capsys,
-                                                                                  monkeypatch):
+def test_a_run_over_the_disk_or_memory_is_refused_in_one_line_unless_allow_large(
+    what, tmp_path, capsys, monkeypatch
+):
     from ride_sim.app import limits
 
     if what == "disk":
@@ -173,9 +221,16 @@ def test_a_run_over_the_disk_or_memory_is_refused_in_one_line_unless_allow_large
     out = tmp_path / "r.parquet"
     assert main(["sweep", "run", str(path), "--out", str(out), "--serial", "--quiet"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.count("\n") == 0 and "--allow-large" in err and ("disk" if what == "disk" else "memory") in err, err
+    assert (
+        err.count("\n") == 0
+        and "--allow-large" in err
+        and ("disk" if what == "disk" else "memory") in err
+    ), err
     assert not out.exists() and not parts_folder(out).exists()
-    assert main(["sweep", "run", str(path), "--out", str(out), "--serial", "--quiet", "--allow-large"]) == 0
+    assert (
+        main(["sweep", "run", str(path), "--out", str(out), "--serial", "--quiet", "--allow-large"])
+        == 0
+    )
     assert pq.read_table(out).num_rows == 4
 
 
