@@ -48,7 +48,7 @@ SUMMARY_COLUMNS = ("head_a_w_m_s2", "suspension_travel_peak_m", "suspension_trav
                    "tyre_load_ratio_rms", "liftoff_s", "actuator_force_peak_n", "actuator_power_peak_w")
 TIMING_COLUMNS = ("road_s", "loop_s", "metrics_s")
 #: Cases per row group of the merged result (and per step of the streaming merge).
-MERGE_ROWS = 65_536
+MERGE_ROWS = 16_384
 #: Parts kept open (read) at once by the merge: the parts of one row group are consecutive.
 _CACHED_GROUPS = 8
 

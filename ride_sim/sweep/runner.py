@@ -190,6 +190,9 @@ CALIBRATION_S = 1.0
 #: the key index) and per row found at a resume (a Python set of keys).
 MERGE_BYTES_PER_CASE = 120
 SCAN_BYTES_PER_ROW = 200
+#: Bytes the merge holds per case of the row group it writes (the cases' objects, the rows read,
+#: taken, cast and encoded; bench/DESIGN_NOTES.md, "The streaming merge").
+MERGE_BYTES_PER_GROUP_ROW = 8_000
 #: Parquet footer bytes per column of one part file (its schema and statistics).
 PART_FOOTER_BYTES_PER_COLUMN = 160
 
@@ -269,8 +272,8 @@ def estimate_run(
     Returns:
         An :class:`Estimate`. The sizes are of the columns (8 bytes a number), the memory that of
         the streaming merge (:mod:`ride_sim.sweep.results`): this process now, plus
-        MERGE_BYTES_PER_CASE a case, SCAN_BYTES_PER_ROW a row found by a resume, and four row
-        groups of the merge.
+        MERGE_BYTES_PER_CASE a case, SCAN_BYTES_PER_ROW a row found by a resume, and
+        MERGE_BYTES_PER_GROUP_ROW a case of one row group of the merge.
     """
     from ride_sim.sweep.results import MERGE_ROWS
 
@@ -283,7 +286,7 @@ def estimate_run(
         _process_rss()
         + spec.n_cases * MERGE_BYTES_PER_CASE
         + existing_rows * SCAN_BYTES_PER_ROW
-        + 4 * min(MERGE_ROWS, spec.n_cases) * 8 * len(schema)
+        + min(MERGE_ROWS, spec.n_cases) * MERGE_BYTES_PER_GROUP_ROW
     )
     cpu, how = calibrate(spec) if todo else (0.0, "")
     return Estimate(todo, spec.n_cases, result, result + parts, memory, cpu, threads, how)
