@@ -33,6 +33,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import os
 import sys
 import time
 from dataclasses import asdict, dataclass, field, replace
@@ -219,6 +220,32 @@ class TrialStore(ResultStore):
         meta[self.meta_key.encode()] = json.dumps(self.info, sort_keys=True, default=str).encode()
         meta[b"ride_sim.sweep_digest"] = self.digest().encode()
         return meta
+
+    def finalise(self, *, keep_old: bool = True, rows_per_group: int = 0) -> int:
+        """Merge the parts into ``out``, one row per case id (trial or sample), in id order.
+
+        The sweep's own merge keeps only rows that are cases of the sweep file (by content key);
+        a trial's design is drawn by the sampler, not one of the file's cases, so its rows are
+        merged by their numbering instead. A study is written whole (no resume): ``keep_old`` and
+        ``rows_per_group`` are accepted for the base class's signature and unused.
+
+        Returns:
+            The rows written.
+        """
+        import numpy as np
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        tables = [pq.read_table(path).cast(self.schema) for path in self.part_files()]
+        table = pa.concat_tables(tables) if tables else self.schema.empty_table()
+        ids = np.asarray(table.column("case_id").to_numpy())
+        _, first = np.unique(ids, return_index=True)  # one row per id, sorted by id
+        table = table.take(pa.array(first)).replace_schema_metadata(self.metadata())
+        tmp = self.out.with_name("." + self.out.name + ".tmp")
+        pq.write_table(table, tmp)
+        os.replace(tmp, self.out)
+        self.clear()
+        return table.num_rows
 
     def digest(self) -> str:
         """SHA-256 of the sweep file's digest and ``meta_key``."""

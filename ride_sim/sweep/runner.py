@@ -383,6 +383,15 @@ def run_sweep(
     size = chunk_size or default_chunk_size(spec)
     if size < 1:
         raise ConfigError(f"must be >= 1, got {size}", key="--chunk-size")
+    if resume and out.exists():
+        study = _study_kind(out)
+        if study:  # its rows number trials or samples, not the file's cases: never cases to keep
+            raise ConfigError(
+                f"'{out}' holds the results of another sweep: a `sweep {study}` study of this file, "
+                "not a `sweep run` (its rows are trials or samples, not the file's cases); "
+                "another --out, or --overwrite to replace it",
+                key="--resume",
+            )
     scan = store.scan() if resume else None
     if scan is not None and scan.foreign and not drop_foreign:
         raise ConfigError(
@@ -591,3 +600,14 @@ def _collect(
                 take(part)
             fut.release()
             submit_next()
+
+
+def _study_kind(path: Path) -> str | None:
+    """``optimise`` or ``sobol`` for a result those commands wrote, else None (from its metadata)."""
+    from ride_sim.sweep.results import read_metadata
+
+    try:
+        meta = read_metadata(path)
+    except (OSError, ValueError):  # not a Parquet file (pyarrow: ArrowInvalid): the scan says so
+        return None
+    return next((kind for kind in ("optimise", "sobol") if f"ride_sim.{kind}" in meta), None)
