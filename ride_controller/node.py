@@ -317,7 +317,10 @@ def _run(node: ControllerNode, executor, stop) -> int:
         if node.plant_config.problem is not None:
             node.error = node.plant_config.problem
     node.summarised = True
-    counts = {itf.COMMANDS.name: node.tally.answered, itf.DIAGNOSTICS.name: node.tally.diagnostics_sent + 1}
+    counts = {
+        itf.COMMANDS.name: node.tally.answered,
+        itf.DIAGNOSTICS.name: node.tally.diagnostics_sent + 1,
+    }
     end_ns = stamp_ns(node.config.n_steps, node.config.rate_hz)  # t_n, as the plant's summary
     values = node.summary_values()
     runtime.publish(

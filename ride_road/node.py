@@ -62,12 +62,15 @@ class RoadNode(Node):
         self.plant_config = PlantConfigCheck(self, self.config)
         self.model = self.config.build_model()
         self.road = road_for_run(self.config)
-        self.pub = self.create_publisher(JointTrajectory, itf.ROAD.name, loop_stream_qos(self.config.mode))
+        self.pub = self.create_publisher(
+            JointTrajectory, itf.ROAD.name, loop_stream_qos(self.config.mode)
+        )
         # created now: a node that publishes on the diagnostics topic owes the recorder a summary
         self.pub_diag = self.create_publisher(DiagnosticArray, itf.DIAGNOSTICS.name, STREAM_QOS)
         # raw clock in, exact CDR bytes out (see ride_sim.wire.cdr)
-        self.sub = self.create_subscription(ClockMsg, itf.CLOCK.name, runtime.guarded(self.on_clock), STREAM_QOS,
-                                            raw=True)
+        self.sub = self.create_subscription(
+            ClockMsg, itf.CLOCK.name, runtime.guarded(self.on_clock), STREAM_QOS, raw=True
+        )
         self.encoder = cdr.RoadBlockEncoder([c.name for c in self.contacts])
         self.recorder = runtime.RecorderWatch(self) if self.extra["expect_recorder"] else None
         self.next_step = 0
@@ -121,8 +124,10 @@ class RoadNode(Node):
         wanted = 1 + (1 if self.extra["expect_recorder"] else 0)
         got = self.pub.get_subscription_count()
         if got < wanted:
-            missing.append(f"{self.pub.topic_name} has {got} of {wanted} subscribers (plant"
-                           + (" and recorder)" if wanted > 1 else ")"))
+            missing.append(
+                f"{self.pub.topic_name} has {got} of {wanted} subscribers (plant"
+                + (" and recorder)" if wanted > 1 else ")")
+            )
         if self.sub.get_publisher_count() < 1:
             missing.append(f"no publisher on {self.sub.topic_name} (plant)")
         return missing
@@ -141,11 +146,13 @@ class RoadNode(Node):
             nc = len(self.contacts)
             self._z, self._vz = inputs[:, :nc], inputs[:, nc:]
         i = k - self._chunk_start
-        return self._z[i:i + m], self._vz[i:i + m]
+        return self._z[i : i + m], self._vz[i : i + m]
 
     def publish_ahead(self) -> None:
         limit = min(self.n_steps, self.plant_step + 1 + self.ahead)
-        while self.next_step < limit and (limit - self.next_step >= self.block or limit == self.n_steps):
+        while self.next_step < limit and (
+            limit - self.next_step >= self.block or limit == self.n_steps
+        ):
             k = self.next_step
             m = min(self.block, limit - k)
             z, vz = self._samples(k, m)
@@ -184,15 +191,23 @@ def _run(node: RoadNode, executor, stop) -> int:
         why = runtime.realtime_priority(node.config.priority_of("road"))
         if why:
             node.get_logger().warning(why)
+
     def mismatch() -> bool:
         return node.plant_config.problem is not None
 
-    if not runtime.spin_until(executor, stop, lambda: node.peers_ready() or mismatch(), timeout_sec=0.01,
-                              deadline_s=float(node.extra["startup_timeout_s"])):
+    if not runtime.spin_until(
+        executor,
+        stop,
+        lambda: node.peers_ready() or mismatch(),
+        timeout_sec=0.01,
+        deadline_s=float(node.extra["startup_timeout_s"]),
+    ):
         if stop.requested:
             return 130
-        raise ConfigError(f"the plant (and recorder) did not connect in time: {'; '.join(node.missing_peers())}",
-                          source="road")
+        raise ConfigError(
+            f"the plant (and recorder) did not connect in time: {'; '.join(node.missing_peers())}",
+            source="road",
+        )
     if not mismatch():
         node.publish_ahead()
         runtime.spin_until(executor, stop, lambda: node.done)
@@ -207,18 +222,42 @@ def _run(node: RoadNode, executor, stop) -> int:
             break
     node.summarised = True
     counts = {itf.ROAD.name: node.messages, itf.DIAGNOSTICS.name: 1}
-    runtime.publish(node.pub_diag, runtime.node_summary(node, SUMMARY_STATUS, stamp_ns(node.n_steps, node.rate), counts,
-                                                        {"samples": node.count}))
-    delivered = runtime.deliver(executor, node.recorder, [node.pub, node.pub_diag], counts,
-                                summary_of=node.get_fully_qualified_name())
-    print(json.dumps({"node": "road", "counts": counts, "samples": node.count, "all_delivered": delivered,
-                      "stopped_by": stop.signal_name}), flush=True)
+    runtime.publish(
+        node.pub_diag,
+        runtime.node_summary(
+            node, SUMMARY_STATUS, stamp_ns(node.n_steps, node.rate), counts, {"samples": node.count}
+        ),
+    )
+    delivered = runtime.deliver(
+        executor,
+        node.recorder,
+        [node.pub, node.pub_diag],
+        counts,
+        summary_of=node.get_fully_qualified_name(),
+    )
+    print(
+        json.dumps(
+            {
+                "node": "road",
+                "counts": counts,
+                "samples": node.count,
+                "all_delivered": delivered,
+                "stopped_by": stop.signal_name,
+            }
+        ),
+        flush=True,
+    )
     return 0
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    return runtime.node_main("road", lambda context: RoadNode(context=context), _run, args,
-                             usage=lambda: usage("road", SUMMARY, PARAMETERS))
+    return runtime.node_main(
+        "road",
+        lambda context: RoadNode(context=context),
+        _run,
+        args,
+        usage=lambda: usage("road", SUMMARY, PARAMETERS),
+    )
 
 
 if __name__ == "__main__":

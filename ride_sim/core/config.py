@@ -51,10 +51,15 @@ def resolve(kind: str, name_or_path: str | os.PathLike) -> Path:
     path = Path(text).expanduser()
     if path.suffix in (".yaml", ".yml") or os.sep in text or path.exists():
         if not path.is_file():
-            what = ("is a folder, not a file" if path.is_dir() else "is not a regular file") if path.exists() \
+            what = (
+                ("is a folder, not a file" if path.is_dir() else "is not a regular file")
+                if path.exists()
                 else "no such file"
-            raise ConfigError(f"'{text}' {what}" if path.exists() else f"{what} '{text}'",
-                              source=kind[:-1] if kind.endswith("s") else kind)
+            )
+            raise ConfigError(
+                f"'{text}' {what}" if path.exists() else f"{what} '{text}'",
+                source=kind[:-1] if kind.endswith("s") else kind,
+            )
         return path
     shipped = config_root() / kind / f"{text}.yaml"
     if shipped.is_file():
@@ -64,8 +69,10 @@ def resolve(kind: str, name_or_path: str | os.PathLike) -> Path:
     known = shipped_names(kind)
     close = get_close_matches(text, known, n=1)
     hint = f": did you mean '{close[0]}'?" if close else ""
-    raise ConfigError(f"unknown {kind[:-1]} '{text}'{hint} (shipped: {', '.join(known) or 'none'}; or give a path "
-                      "to a .yaml file)")
+    raise ConfigError(
+        f"unknown {kind[:-1]} '{text}'{hint} (shipped: {', '.join(known) or 'none'}; or give a path "
+        "to a .yaml file)"
+    )
 
 
 def unwrap_ros_parameters(data: Any) -> Any:
@@ -87,7 +94,9 @@ MAX_YAML_ALIASES = 100
 MAX_YAML_NODES = 100_000  # after expanding every alias
 
 
-def read_text_file(path: str | os.PathLike, *, max_bytes: int = MAX_YAML_BYTES, what: str = "file") -> str:
+def read_text_file(
+    path: str | os.PathLike, *, max_bytes: int = MAX_YAML_BYTES, what: str = "file"
+) -> str:
     """The UTF-8 text of a regular file of at most ``max_bytes``; one-line ConfigError naming the
     file when it cannot be read, is not a regular file, is too large, is binary or not UTF-8."""
     import stat
@@ -101,7 +110,9 @@ def read_text_file(path: str | os.PathLike, *, max_bytes: int = MAX_YAML_BYTES, 
         if not stat.S_ISREG(info.st_mode):
             raise ConfigError(f"not a regular file (a {what} must be one)", source=source)
         if info.st_size > max_bytes:
-            raise ConfigError(f"is {info.st_size:,} bytes: a {what} may have at most {max_bytes:,}", source=source)
+            raise ConfigError(
+                f"is {info.st_size:,} bytes: a {what} may have at most {max_bytes:,}", source=source
+            )
         with open(path, "rb") as f:
             data = f.read(max_bytes + 1)
     except FileNotFoundError:
@@ -111,15 +122,22 @@ def read_text_file(path: str | os.PathLike, *, max_bytes: int = MAX_YAML_BYTES, 
     except OSError as exc:
         raise ConfigError(f"cannot read ({exc.strerror or exc})", source=source) from None
     if len(data) > max_bytes:
-        raise ConfigError(f"is more than {max_bytes:,} bytes: a {what} may have at most {max_bytes:,}", source=source)
+        raise ConfigError(
+            f"is more than {max_bytes:,} bytes: a {what} may have at most {max_bytes:,}",
+            source=source,
+        )
     if b"\x00" in data:
-        raise ConfigError(f"binary data (a NUL byte at offset {data.index(bytes(1))}), not a text {what}",
-                          source=source)
+        raise ConfigError(
+            f"binary data (a NUL byte at offset {data.index(bytes(1))}), not a text {what}",
+            source=source,
+        )
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        line = data[:exc.start].count(b"\n") + 1
-        raise ConfigError(f"line {line}: byte {exc.start} is not UTF-8 text (a binary file?)", source=source) from None
+        line = data[: exc.start].count(b"\n") + 1
+        raise ConfigError(
+            f"line {line}: byte {exc.start} is not UTF-8 text (a binary file?)", source=source
+        ) from None
     return text
 
 
@@ -162,14 +180,22 @@ class _LimitedLoader(yaml.SafeLoader):
         node = super().compose_mapping_node(anchor)
         seen: dict[Any, int] = {}
         for key_node, _ in node.value:
-            if key_node.tag == "tag:yaml.org,2002:merge" or not isinstance(key_node, yaml.ScalarNode):
+            if key_node.tag == "tag:yaml.org,2002:merge" or not isinstance(
+                key_node, yaml.ScalarNode
+            ):
                 continue
-            key = self.construct_scalar(key_node) if key_node.tag == "tag:yaml.org,2002:str" \
+            key = (
+                self.construct_scalar(key_node)
+                if key_node.tag == "tag:yaml.org,2002:str"
                 else self.construct_object(key_node, deep=False)
+            )
             line = key_node.start_mark.line + 1
             if key in seen:
-                raise ConfigError(f"line {line}: key '{key_node.value}' given twice (first on line {seen[key]}; "
-                                  "each key once)", source=self._source)
+                raise ConfigError(
+                    f"line {line}: key '{key_node.value}' given twice (first on line {seen[key]}; "
+                    "each key once)",
+                    source=self._source,
+                )
             seen[key] = line
         return node
 
@@ -182,14 +208,18 @@ class _LimitedLoader(yaml.SafeLoader):
         except (ValueError, TypeError, KeyError, AttributeError, OverflowError) as exc:
             what = f"'{node.value}'" if isinstance(node, yaml.ScalarNode) else "this value"
             why = f" ({exc})" if type(exc) is ValueError else ""
-            raise ConfigError(f"line {node.start_mark.line + 1}: {what} is not a valid {node.tag.rsplit(':', 1)[-1]}{why}",
-                              source=self._source) from None
+            raise ConfigError(
+                f"line {node.start_mark.line + 1}: {what} is not a valid {node.tag.rsplit(':', 1)[-1]}{why}",
+                source=self._source,
+            ) from None
 
     def fetch_flow_collection_start(self, TokenClass):  # noqa: N803 - PyYAML API
         # the scanner's work per token grows with the open brackets: refuse them as they are read
         if self.flow_level >= MAX_YAML_DEPTH:
-            raise ConfigError(f"line {self.line + 1}: nested more than {MAX_YAML_DEPTH} levels deep: refused",
-                              source=self._source)
+            raise ConfigError(
+                f"line {self.line + 1}: nested more than {MAX_YAML_DEPTH} levels deep: refused",
+                source=self._source,
+            )
         super().fetch_flow_collection_start(TokenClass)
 
 
@@ -241,8 +271,11 @@ def _fast_read(text: str, source: str, decimal_only: bool) -> Any:
                 for key_node, _ in node.value:
                     if key_node.tag == _MERGE_TAG or not isinstance(key_node, yaml.ScalarNode):
                         continue
-                    key = loader.construct_scalar(key_node) if key_node.tag == _STR_TAG \
+                    key = (
+                        loader.construct_scalar(key_node)
+                        if key_node.tag == _STR_TAG
                         else loader.construct_object(key_node, deep=False)
+                    )
                     if key in keys:
                         raise ConfigError("a key given twice", source=source)
                     keys.add(key)
@@ -273,14 +306,20 @@ def _check_expansion(root: yaml.Node, source: str) -> None:
             children = _children(node)
             sizes[key] = 1 + sum(sizes[id(c)] for c in children)
             if sizes[key] > MAX_YAML_NODES:
-                raise ConfigError(f"line {node.start_mark.line + 1}: its aliases expand to more than "
-                                  f"{MAX_YAML_NODES:,} values (an alias bomb?): refused", source=source)
+                raise ConfigError(
+                    f"line {node.start_mark.line + 1}: its aliases expand to more than "
+                    f"{MAX_YAML_NODES:,} values (an alias bomb?): refused",
+                    source=source,
+                )
             continue
         if key in sizes:
             continue
         if key in on_path:
-            raise ConfigError(f"line {node.start_mark.line + 1}: an alias refers to the collection it is in: "
-                              f"refused", source=source)
+            raise ConfigError(
+                f"line {node.start_mark.line + 1}: an alias refers to the collection it is in: "
+                f"refused",
+                source=source,
+            )
         on_path.add(key)
         stack.append((node, True))
         stack.extend((c, False) for c in _children(node) if id(c) not in sizes)
@@ -297,8 +336,10 @@ def _children(node: yaml.Node) -> list[yaml.Node]:
 # numbers of a --set value: plain decimal (16, -0.5, 1.5e3). YAML 1.1 also reads 0x10 (16), 010
 # (8), 0b11, 1_000 and 1:30 (90) as numbers, .inf and .nan as floats: a typo must not become a value.
 _DECIMAL = re.compile(r"^[-+]?(?:(?:0|[1-9]\d*)(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?$")
-_NUMBER_LIKE = re.compile(r"^[-+]?(?:0[xob][0-9a-f_]*|\.?inf(?:inity)?|\.?nan|[0-9][0-9_:]*(?:\.[0-9_]*)?(?:e[-+]?[0-9_]+)?)$",
-                          re.IGNORECASE)
+_NUMBER_LIKE = re.compile(
+    r"^[-+]?(?:0[xob][0-9a-f_]*|\.?inf(?:inity)?|\.?nan|[0-9][0-9_:]*(?:\.[0-9_]*)?(?:e[-+]?[0-9_]+)?)$",
+    re.IGNORECASE,
+)
 _NUMBER_TAGS = ("tag:yaml.org,2002:int", "tag:yaml.org,2002:float")
 DECIMAL_FORM = "write numbers in decimal, e.g. 16, -0.5 or 1.5e3"
 
@@ -311,10 +352,15 @@ def _check_decimal(node: yaml.Node, source: str) -> None:
         n = stack.pop()
         if isinstance(n, yaml.ScalarNode):
             # a plain scalar: style None from the pure loader, '' from libyaml
-            if not n.style and (n.tag in _NUMBER_TAGS or _NUMBER_LIKE.match(n.value)) \
-                    and not _DECIMAL.match(n.value):
-                raise ConfigError(f"'{n.value}' is not a decimal number ({DECIMAL_FORM}; quote it for a "
-                                  "string)", source=source)
+            if (
+                not n.style
+                and (n.tag in _NUMBER_TAGS or _NUMBER_LIKE.match(n.value))
+                and not _DECIMAL.match(n.value)
+            ):
+                raise ConfigError(
+                    f"'{n.value}' is not a decimal number ({DECIMAL_FORM}; quote it for a string)",
+                    source=source,
+                )
         else:
             stack.extend(_children(n))
 
@@ -329,7 +375,9 @@ def safe_load_text(text: str, source: str, *, decimal_only: bool = False) -> Any
     every message, is the pure loader's.
     """
     if len(text) > MAX_YAML_BYTES:
-        raise ConfigError(f"{len(text):,} characters of YAML: at most {MAX_YAML_BYTES:,} are read", source=source)
+        raise ConfigError(
+            f"{len(text):,} characters of YAML: at most {MAX_YAML_BYTES:,} are read", source=source
+        )
     if _CSafeLoader is not None and not yaml.reader.Reader.NON_PRINTABLE.search(text):
         try:
             return _fast_read(text, source, decimal_only)
@@ -343,8 +391,10 @@ def _read(loader_class: type, text: str, source: str, decimal_only: bool) -> Any
     try:
         loader = loader_class(text, source)
     except yaml.reader.ReaderError as exc:  # a control character anywhere in the text
-        line = text[:exc.position].count("\n") + 1
-        raise ConfigError(f"line {line}: character {exc.character:#04x}: {exc.reason}", source=source) from None
+        line = text[: exc.position].count("\n") + 1
+        raise ConfigError(
+            f"line {line}: character {exc.character:#04x}: {exc.reason}", source=source
+        ) from None
     try:
         node = loader.get_single_node()
         if node is None:
@@ -361,7 +411,9 @@ def _read(loader_class: type, text: str, source: str, decimal_only: bool) -> Any
         problem = getattr(exc, "problem", None) or getattr(exc, "reason", None) or "invalid YAML"
         raise ConfigError(f"{where}{problem}", source=source) from None
     except RecursionError:  # should not happen below MAX_YAML_DEPTH; never a traceback
-        raise ConfigError(f"nested too deeply (more than {MAX_YAML_DEPTH} levels)", source=source) from None
+        raise ConfigError(
+            f"nested too deeply (more than {MAX_YAML_DEPTH} levels)", source=source
+        ) from None
     finally:
         loader.dispose()
 
@@ -397,7 +449,9 @@ class Section:
 
     def __init__(self, data: Mapping, *, source: str, prefix: str = ""):
         if not isinstance(data, Mapping):
-            raise ConfigError(f"expected a mapping, got {data!r}", source=source, key=prefix or None)
+            raise ConfigError(
+                f"expected a mapping, got {data!r}", source=source, key=prefix or None
+            )
         self.data = data
         self.source = source
         self.prefix = prefix
@@ -407,7 +461,9 @@ class Section:
         return f"{self.prefix}.{name}" if self.prefix else name
 
     def error(self, name: str | None, message: str) -> ConfigError:
-        return ConfigError(message, source=self.source, key=self.key(name) if name else self.prefix or None)
+        return ConfigError(
+            message, source=self.source, key=self.key(name) if name else self.prefix or None
+        )
 
     def has(self, name: str) -> bool:
         return name in self.data
@@ -420,8 +476,15 @@ class Section:
             raise self.error(name, "missing")
         return default
 
-    def number(self, name: str, default: Any = ..., *, minimum: float | None = None,
-               exclusive_minimum: float | None = None, maximum: float | None = None) -> float:
+    def number(
+        self,
+        name: str,
+        default: Any = ...,
+        *,
+        minimum: float | None = None,
+        exclusive_minimum: float | None = None,
+        maximum: float | None = None,
+    ) -> float:
         value = self.raw(name, default)
         value = yaml11_number(value)  # PyYAML (YAML 1.1) reads 1.1e3 as a string; it is a number
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -458,7 +521,9 @@ class Section:
         if choices is not None:
             choices = list(choices)
             if value not in choices:
-                raise self.error(name, f"unknown value '{value}' (choose from {', '.join(choices)})")
+                raise self.error(
+                    name, f"unknown value '{value}' (choose from {', '.join(choices)})"
+                )
         return value
 
     def boolean(self, name: str, default: Any = ...) -> bool:
@@ -469,18 +534,25 @@ class Section:
 
     def section(self, name: str, default: Any = ...) -> "Section":
         value = self.raw(name, default)
-        return Section(value if value is not None else {}, source=self.source, prefix=self.key(name))
+        return Section(
+            value if value is not None else {}, source=self.source, prefix=self.key(name)
+        )
 
     def sections(self, name: str, default: Any = ...) -> dict[str, "Section"]:
         """A mapping of named sub-sections (``bodies: {wheel: {...}, body: {...}}``)."""
         parent = self.section(name, default)
-        return {str(k): Section(v, source=self.source, prefix=parent.key(str(k))) for k, v in parent.data.items()}
+        return {
+            str(k): Section(v, source=self.source, prefix=parent.key(str(k)))
+            for k, v in parent.data.items()
+        }
 
     def finish(self) -> None:
         """Refuse keys nobody asked for (typos must not pass silently)."""
         unknown = [k for k in self.data if k not in self._used]
         if unknown:
-            raise self.error(str(unknown[0]), f"unknown key (allowed: {', '.join(sorted(self._used)) or 'none'})")
+            raise self.error(
+                str(unknown[0]), f"unknown key (allowed: {', '.join(sorted(self._used)) or 'none'})"
+            )
 
 
 def yaml11_number(value: Any) -> Any:
@@ -506,6 +578,10 @@ def parse_overrides(pairs: Sequence[str] | None) -> dict[str, Any]:
         if not key.strip():
             raise ConfigError(f"empty KEY in '{pair}'", source="argument", key="--set")
         if key.strip() in result:
-            raise ConfigError(f"'{key.strip()}' given twice (each key once)", source="argument", key="--set")
-        result[key.strip()] = safe_load_text(value, f"argument: --set {key.strip()}", decimal_only=True)
+            raise ConfigError(
+                f"'{key.strip()}' given twice (each key once)", source="argument", key="--set"
+            )
+        result[key.strip()] = safe_load_text(
+            value, f"argument: --set {key.strip()}", decimal_only=True
+        )
     return result

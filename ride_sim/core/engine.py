@@ -96,13 +96,19 @@ class SimResult:
 
         path.parent.mkdir(parents=True, exist_ok=True)
         with atomic_output(path) as tmp:  # whole or not at all
-            np.savez_compressed(tmp, **self.signals(), input_names=np.array(self.input_names),
-                                output_names=np.array(self.output_names),
-                                meta=np.array(json.dumps(self.meta, default=str)))
+            np.savez_compressed(
+                tmp,
+                **self.signals(),
+                input_names=np.array(self.input_names),
+                output_names=np.array(self.output_names),
+                meta=np.array(json.dumps(self.meta, default=str)),
+            )
         return path
 
 
-def road_inputs(model: Model, road: Road, t_s: np.ndarray, rate_hz: float | None = None) -> np.ndarray:
+def road_inputs(
+    model: Model, road: Road, t_s: np.ndarray, rate_hz: float | None = None
+) -> np.ndarray:
     """Road part of the input matrix, (n_samples, 2 n_contacts): z for every contact, then dz/dt.
 
     Args:
@@ -117,8 +123,9 @@ def road_inputs(model: Model, road: Road, t_s: np.ndarray, rate_hz: float | None
     return np.ascontiguousarray(np.vstack([z, vz]).T)
 
 
-def batch_road_inputs(road: Road, t_s: np.ndarray, contacts: Sequence, n_realisations: int, seed: int,
-                      rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+def batch_road_inputs(
+    road: Road, t_s: np.ndarray, contacts: Sequence, n_realisations: int, seed: int, rate_hz: float
+) -> tuple[np.ndarray, np.ndarray]:
     """z and dz/dt (n_real, n_contacts, n_t) for :func:`simulate_batch`: the road's ``sample_batch``
     with ``hold_s`` = 1 / rate (as :func:`simulate` samples), so a jump of a deterministic road (an
     ideal step, a sharp pothole edge) keeps its one-sample velocity pulse, the tyre damper's
@@ -134,9 +141,11 @@ def ideal_step_warning(model: Model, road: Road) -> str | None:
     damped = [link.name for link in model.tyre_links if link.damping_n_s_m > 0]
     if not damped:
         return None
-    return (f"the road has an ideal jump and tyre '{damped[0]}' is damped: its impulse (damping x jump) is "
-            f"applied as a road-velocity pulse of jump / dt over the one sample that holds the jump (exact "
-            f"impulse, timing to one sample); the ROS road node keeps it only if it samples with hold_s")
+    return (
+        f"the road has an ideal jump and tyre '{damped[0]}' is damped: its impulse (damping x jump) is "
+        f"applied as a road-velocity pulse of jump / dt over the one sample that holds the jump (exact "
+        f"impulse, timing to one sample); the ROS road node keeps it only if it samples with hold_s"
+    )
 
 
 def zero_delay_refusal(model: Model, controller: Controller, rate_hz: float) -> str | None:
@@ -152,14 +161,20 @@ def zero_delay_refusal(model: Model, controller: Controller, rate_hz: float) -> 
     Sw = D[np.ix_(sensor_columns(model, controller), actuator_columns(model, controller))]
     if not np.any(Sw):
         return None
-    ss = linear_controller_ss(controller, rate_hz) if hasattr(controller, "linear_state_space") else None
+    ss = (
+        linear_controller_ss(controller, rate_hz)
+        if hasattr(controller, "linear_state_space")
+        else None
+    )
     if ss is not None:
         Dc = np.atleast_2d(np.asarray(ss[3], dtype=float))
         if not np.any(Dc @ Sw):
             return None
     row, col = np.argwhere(Sw != 0)[0]
-    return (f"0 would make an algebraic loop: the measured '{controller.sensor_names[row]}' depends on the force "
-            f"of actuator '{controller.actuator_names[col]}' in the same step; use 1 or more")
+    return (
+        f"0 would make an algebraic loop: the measured '{controller.sensor_names[row]}' depends on the force "
+        f"of actuator '{controller.actuator_names[col]}' in the same step; use 1 or more"
+    )
 
 
 def actuator_columns(model: Model, controller: Controller) -> list[int]:
@@ -180,10 +195,20 @@ def time_vector(duration_s: float, rate_hz: float) -> np.ndarray:
     return np.arange(n) / rate_hz
 
 
-def simulate(model: Model, road: Road, controller: Controller | None = None, *, duration_s: float,
-             rate_hz: float, actuator_delay_steps: int = 1, tyre_lift_off: bool = False,
-             bump_stops: bool = False, meta: dict | None = None,
-             sensor_models: Mapping[str, Any] | None = None, sensor_seed: int = 0) -> SimResult:
+def simulate(
+    model: Model,
+    road: Road,
+    controller: Controller | None = None,
+    *,
+    duration_s: float,
+    rate_hz: float,
+    actuator_delay_steps: int = 1,
+    tyre_lift_off: bool = False,
+    bump_stops: bool = False,
+    meta: dict | None = None,
+    sensor_models: Mapping[str, Any] | None = None,
+    sensor_seed: int = 0,
+) -> SimResult:
     """Run the loop for ``duration_s`` at ``rate_hz`` (see the module docstring).
 
     ``sensor_models`` ({controller sensor name: preset or mapping}, :mod:`ride_sim.core.sensors`) puts
@@ -211,7 +236,9 @@ def simulate(model: Model, road: Road, controller: Controller | None = None, *, 
         from ride_sim.core.sensors import SensorStage
 
         stage = SensorStage(controller.sensor_names, sensor_models, rate_hz, sensor_seed)
-    stepper = LoopStepper(plant, act_cols, sens_cols, controller, actuator_delay_steps, sensors=stage)
+    stepper = LoopStepper(
+        plant, act_cols, sens_cols, controller, actuator_delay_steps, sensors=stage
+    )
     for k in range(t.size):
         Y[k] = stepper.step(U[k])
         U[k, plant.force_columns] = plant.acted_forces
@@ -241,10 +268,13 @@ def _spec_of(controller: Any) -> Any:
     return spec() if callable(spec) else spec
 
 
-def check_delay(model: Model, controller: Controller, rate_hz: float, actuator_delay_steps: int) -> None:
+def check_delay(
+    model: Model, controller: Controller, rate_hz: float, actuator_delay_steps: int
+) -> None:
     """ConfigError (one line) for a negative delay, or 0 where it makes an algebraic loop."""
-    actuator_delay_steps = whole_number(actuator_delay_steps, "actuator_delay_steps", minimum=0,
-                                        integral_floats=True)
+    actuator_delay_steps = whole_number(
+        actuator_delay_steps, "actuator_delay_steps", minimum=0, integral_floats=True
+    )
     if actuator_delay_steps == 0:
         reason = zero_delay_refusal(model, controller, rate_hz)
         if reason is not None:
@@ -260,8 +290,15 @@ class LoopStepper:
     loop's) and returns the plant outputs at t_k (the plant's buffer).
     """
 
-    def __init__(self, plant: Plant, actuator_cols: Sequence[int], sensor_cols: Sequence[int],
-                 controller: Controller, actuator_delay_steps: int = 1, sensors: Any = None):
+    def __init__(
+        self,
+        plant: Plant,
+        actuator_cols: Sequence[int],
+        sensor_cols: Sequence[int],
+        controller: Controller,
+        actuator_delay_steps: int = 1,
+        sensors: Any = None,
+    ):
         from ride_sim.core.plant_loop import PlantLoop
 
         model = plant.model
@@ -271,10 +308,18 @@ class LoopStepper:
         self.actuator_cols = np.asarray(actuator_cols, dtype=int)
         self.sensor_cols = np.asarray(sensor_cols, dtype=int)
         self.delay = int(actuator_delay_steps)
-        force_names = {model.input_index(f"actuator.{a.name}.force"): a.name for a in model.actuators}
-        self.loop = PlantLoop(model, plant, n_steps=2 ** 62, expect_commands=bool(self.actuator_cols.size),
-                              actuator_delay_steps=self.delay, max_road_ahead=0,
-                              actuator_names=[force_names[int(c)] for c in self.actuator_cols])
+        force_names = {
+            model.input_index(f"actuator.{a.name}.force"): a.name for a in model.actuators
+        }
+        self.loop = PlantLoop(
+            model,
+            plant,
+            n_steps=2**62,
+            expect_commands=bool(self.actuator_cols.size),
+            actuator_delay_steps=self.delay,
+            max_road_ahead=0,
+            actuator_names=[force_names[int(c)] for c in self.actuator_cols],
+        )
         self._n_road = 2 * len(model.contacts)
         self._commands = bool(self.actuator_cols.size)
         #: the command the controller gave in the latest step (N per actuator, in actuator_cols order)
@@ -282,8 +327,11 @@ class LoopStepper:
         # delay 0: do the measured outputs depend on the forces (then the command is found on a
         # copy of the controller first; see zero_delay_refusal for when that is exact)
         D = plant.feedthrough
-        self._sensors_see_forces = bool(self.delay == 0 and self.actuator_cols.size
-                                        and np.any(D[np.ix_(self.sensor_cols, self.actuator_cols)]))
+        self._sensors_see_forces = bool(
+            self.delay == 0
+            and self.actuator_cols.size
+            and np.any(D[np.ix_(self.sensor_cols, self.actuator_cols)])
+        )
 
     def _read(self, values: np.ndarray) -> np.ndarray:
         """What the controller reads: the plant outputs through the sensor models, if any."""
@@ -299,7 +347,9 @@ class LoopStepper:
             self._command_now(k)
             return loop.step(0.0)
         y = loop.step(0.0)
-        self.last_command = np.array(self.controller.update(self._read(y[self.sensor_cols])), dtype=float)
+        self.last_command = np.array(
+            self.controller.update(self._read(y[self.sensor_cols])), dtype=float
+        )
         loop.put_command(k, self.last_command)
         return y
 
@@ -339,13 +389,25 @@ def linear_controller_ss(controller: Controller, rate_hz: float) -> tuple | None
         return None
     getter = getattr(controller, "linear_state_space", None)
     if getter is None:
-        raise ConfigError(f"controller '{controller.name}' is not linear: it has no state-space form for a batch run")
+        raise ConfigError(
+            f"controller '{controller.name}' is not linear: it has no state-space form for a batch run"
+        )
     return getter(1.0 / rate_hz)
 
 
-def simulate_batch(model: Model, road: Road, n_realisations: int, *, seed: int = 0, duration_s: float,
-                   rate_hz: float, controller: Controller | None = None, actuator_delay_steps: int = 1,
-                   outputs: Sequence[str] | None = None, chunk: int = 64) -> BatchResult:
+def simulate_batch(
+    model: Model,
+    road: Road,
+    n_realisations: int,
+    *,
+    seed: int = 0,
+    duration_s: float,
+    rate_hz: float,
+    controller: Controller | None = None,
+    actuator_delay_steps: int = 1,
+    outputs: Sequence[str] | None = None,
+    chunk: int = 64,
+) -> BatchResult:
     """Run ``n_realisations`` road realisations at once through the linear closed loop.
 
     Vectorised: the loop is one discrete LTI system (:mod:`ride_sim.core.lti`), so no Python loop
@@ -359,26 +421,40 @@ def simulate_batch(model: Model, road: Road, n_realisations: int, *, seed: int =
     check_delay(model, controller, rate_hz, actuator_delay_steps)
     semi = [a.name for a in model.actuators if a.semi_active is not None]
     if semi:
-        raise ConfigError(f"actuator '{semi[0]}' is a semi-active damper (c(t) times the stroke rate): the loop is "
-                          f"not linear; use simulate()")
+        raise ConfigError(
+            f"actuator '{semi[0]}' is a semi-active damper (c(t) times the stroke rate): the loop is "
+            f"not linear; use simulate()"
+        )
     t = time_vector(duration_s, rate_hz)
     z, vz = batch_road_inputs(road, t, model.contacts, n_realisations, seed, rate_hz)
     u = np.concatenate([z, vz], axis=1).transpose(0, 2, 1)  # (n, N, 2 nc)
     ss = linear_controller_ss(controller, rate_hz)
-    system = closed_loop(model, rate_hz, controller_ss=ss, sensor_cols=sensor_columns(model, controller),
-                         actuator_cols=actuator_columns(model, controller), delay_steps=actuator_delay_steps)
+    system = closed_loop(
+        model,
+        rate_hz,
+        controller_ss=ss,
+        sensor_cols=sensor_columns(model, controller),
+        actuator_cols=actuator_columns(model, controller),
+        delay_steps=actuator_delay_steps,
+    )
     names = list(outputs) if outputs is not None else list(model.output_names)
     rows = [model.output_index(n) for n in names]
     force_names = [f"actuator.{a}.force" for a in controller.actuator_names]
     check = [model.output_index(n) for n in force_names if n not in names]
     y = system.simulate(u, rows + check, chunk=chunk)
     if controller.actuator_names:
-        limits = np.array([model.actuators[[a.name for a in model.actuators].index(n)].force_limit_n
-                           for n in controller.actuator_names])
+        limits = np.array(
+            [
+                model.actuators[[a.name for a in model.actuators].index(n)].force_limit_n
+                for n in controller.actuator_names
+            ]
+        )
         force_rows = [(rows + check).index(model.output_index(n)) for n in force_names]
         peak = np.abs(y[..., force_rows]).max(axis=(0, 1))
         if np.any(peak > limits):
             i = int(np.argmax(peak / limits))
-            raise ConfigError(f"the batch would reach the force limit of actuator '{controller.actuator_names[i]}' "
-                              f"({peak[i]:.0f} N > {limits[i]:.0f} N): the loop is not linear; use simulate()")
+            raise ConfigError(
+                f"the batch would reach the force limit of actuator '{controller.actuator_names[i]}' "
+                f"({peak[i]:.0f} N > {limits[i]:.0f} N): the loop is not linear; use simulate()"
+            )
     return BatchResult(t, names, y[..., : len(rows)], list(range(seed, seed + n_realisations)))

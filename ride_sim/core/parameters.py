@@ -86,8 +86,9 @@ class Parameter:
         if self.type not in TYPES:
             raise ValueError(f"parameter {self.name}: unknown type {self.type!r}")
         if type_problem(self, self.default) is not None:
-            raise ValueError(f"parameter {self.name}: default {self.default!r} is not a "
-                             f"{self.type}")
+            raise ValueError(
+                f"parameter {self.name}: default {self.default!r} is not a {self.type}"
+            )
 
     @property
     def ros_default(self) -> Any:
@@ -100,8 +101,10 @@ class Parameter:
         if wrong is not None:
             return wrong
         if self.type == "integer" and not INT64_MIN <= value <= INT64_MAX:
-            return (f"{value} does not fit a 64-bit integer (at most {INT64_MAX:,} = 2^63 - 1, "
-                    "what a ROS 2 integer parameter holds)")
+            return (
+                f"{value} does not fit a 64-bit integer (at most {INT64_MAX:,} = 2^63 - 1, "
+                "what a ROS 2 integer parameter holds)"
+            )
         return None if self.check is None else self.check.problem(value, values)
 
 
@@ -179,6 +182,7 @@ def finite_at_least(minimum: float, note: str = "") -> Check:
 
 def positive() -> Check:
     """A finite number > 0."""
+
     def problem(value, values):
         if math.isfinite(value) and value > 0:
             return None
@@ -189,6 +193,7 @@ def positive() -> Check:
 
 def one_of(what: str, choices: tuple[str, ...]) -> Check:
     """One of ``choices`` (``what``: the word for the value in the message, e.g. ``mode``)."""
+
     def problem(value, values):
         if value in choices:
             return None
@@ -212,9 +217,11 @@ def _clock_within_window(value, values):
         return None
     # the road follows /clock and sends whole blocks only: between two clock messages the plant
     # takes clock_period_steps steps, all of whose road samples must already be out
-    return (f"{value} with road_block_samples {block} is more than road_ahead_samples ({ahead}) "
-            "allows (clock_period_steps + road_block_samples - 1 <= road_ahead_samples): the plant "
-            "would wait for the road")
+    return (
+        f"{value} with road_block_samples {block} is more than road_ahead_samples ({ahead}) "
+        "allows (clock_period_steps + road_block_samples - 1 <= road_ahead_samples): the plant "
+        "would wait for the road"
+    )
 
 
 def _priority(value, values):
@@ -234,6 +241,9 @@ WHOLE_AT_LEAST_ONE = at_least(1)
 
 
 # -- the table -------------------------------------------------------------------------------
+# The table is laid out by hand, one parameter per entry; the formatter would split every field
+# onto its own line.
+# fmt: off
 def _run(name, type_, default, unit, description, check=None, *, physics=False) -> Parameter:
     return Parameter(name, type_, default, unit, description, ALL_NODES, True, check, physics)
 
@@ -441,6 +451,7 @@ ROS_PARAMETERS_IN_FILE: dict[str, dict[str, tuple[Any, str]]] = {
 NODE_PARAMETERS: dict[str, tuple[Parameter, ...]] = {
     "plant": PLANT, "road": ROAD, "controller": CONTROLLER, "recorder": RECORDER, "player": PLAYER}
 
+# fmt: on
 RUN_BY_NAME: dict[str, Parameter] = {p.name: p for p in RUN}
 PHYSICS: tuple[str, ...] = tuple(p.name for p in RUN if p.physics)
 
@@ -515,8 +526,16 @@ def cli_help(name: str, default: str | None = None) -> str:
     return f"{p.description} (run parameter {name}{said})".replace("%", "%%")
 
 
-def whole_number(value: Any, key: str, *, source: str | None = None, minimum: int | None = None,
-                 maximum: int | None = None, note: str = "", integral_floats: bool = False) -> int:
+def whole_number(
+    value: Any,
+    key: str,
+    *,
+    source: str | None = None,
+    minimum: int | None = None,
+    maximum: int | None = None,
+    note: str = "",
+    integral_floats: bool = False,
+) -> int:
     """The one whole-number check of ride_sim's inputs: ``value`` as an int, or one line naming it.
 
     Args:
@@ -579,18 +598,20 @@ def _section(lines: list[str], header: str, params) -> None:
 def parameter_file_text(nodes: Mapping[str, tuple[Parameter, ...]] | None = None) -> str:
     """The shipped ``config/run/default.yaml``: every parameter of every node with its default."""
     nodes = NODE_PARAMETERS if nodes is None else nodes
-    lines = ["# Every parameter of every ride_sim node, with its default (generated from "
-             "ride_sim/core/parameters.py;",
-             "# test/ride_sim/core/test_parameters.py checks that this file is what it generates). "
-             "One file for the whole run:",
-             "#   ros2 run ride_sim plant --ros-args --params-file config/run/default.yaml   "
-             "(and road, controller,",
-             "#   recorder, player), or ride-sim run --params-file config/run/default.yaml "
-             "--bag out/bags/x",
-             "# '/**' holds the run parameters, which every node reads (read-only); each node's "
-             "own follow in",
-             "# the section named after it.",
-             ""]
+    lines = [
+        "# Every parameter of every ride_sim node, with its default (generated from "
+        "ride_sim/core/parameters.py;",
+        "# test/ride_sim/core/test_parameters.py checks that this file is what it generates). "
+        "One file for the whole run:",
+        "#   ros2 run ride_sim plant --ros-args --params-file config/run/default.yaml   "
+        "(and road, controller,",
+        "#   recorder, player), or ride-sim run --params-file config/run/default.yaml "
+        "--bag out/bags/x",
+        "# '/**' holds the run parameters, which every node reads (read-only); each node's "
+        "own follow in",
+        "# the section named after it.",
+        "",
+    ]
     _section(lines, "/**:", RUN)
     for node, params in nodes.items():
         if params:
@@ -602,16 +623,20 @@ def parameter_file_text(nodes: Mapping[str, tuple[Parameter, ...]] | None = None
 def _row(node: str, p: Parameter) -> str:
     ro = "" if p.read_only else " (settable while running)"
     constraint = p.check.text if p.check is not None else ""
-    return (f"| {node} | `{p.name}` | {p.type} | `{_yaml_value(p.ros_default)}` | {p.unit} | "
-            f"{constraint} | "
-            f"{p.description}{ro} |")
+    return (
+        f"| {node} | `{p.name}` | {p.type} | `{_yaml_value(p.ros_default)}` | {p.unit} | "
+        f"{constraint} | "
+        f"{p.description}{ro} |"
+    )
 
 
 def markdown_table(nodes: Mapping[str, tuple[Parameter, ...]] | None = None) -> str:
     """The parameter table of docs/PARAMETERS.md: every parameter of every node."""
     nodes = NODE_PARAMETERS if nodes is None else nodes
-    rows = ["| node | parameter | type | default | unit | valid | meaning |",
-            "|---|---|---|---|---|---|---|"]
+    rows = [
+        "| node | parameter | type | default | unit | valid | meaning |",
+        "|---|---|---|---|---|---|---|",
+    ]
     rows += [_row("all (`/**`)", p) for p in RUN]
     for node, params in nodes.items():
         rows += [_row(node, p) for p in params]

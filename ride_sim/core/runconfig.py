@@ -62,8 +62,11 @@ class _RunConfigMethods:
             name, sep, spec = entry.partition("=")
             name, spec = name.strip(), spec.strip()
             if not sep or not name or not spec:
-                raise ConfigError(f"expected SENSOR=PRESET or SENSOR={{mapping}}, got '{entry}'", source="run",
-                                  key="sensor_models")
+                raise ConfigError(
+                    f"expected SENSOR=PRESET or SENSOR={{mapping}}, got '{entry}'",
+                    source="run",
+                    key="sensor_models",
+                )
             value = safe_load_text(spec, f"sensor_models {name}") if spec.startswith("{") else spec
             models[name] = value
         return models
@@ -109,7 +112,9 @@ class _RunConfigMethods:
         """
         if self.mode != "realtime" or self.realtime_priority <= 0:
             return 0
-        return self.realtime_priority - {"plant": 0, "controller": 1, "road": 2, "recorder": 3}[node]
+        return (
+            self.realtime_priority - {"plant": 0, "controller": 1, "road": 2, "recorder": 3}[node]
+        )
 
     def clock_due(self, k: int) -> bool:
         """Whether /clock is published after step k (0-based): every ``clock_period_steps`` steps and after the last."""
@@ -134,8 +139,9 @@ class _RunConfigMethods:
         return [p.name for p in _table.RUN]
 
     @classmethod
-    def from_mapping(cls, data: Mapping[str, Any], source: str = "run", *,
-                     strict: bool = True) -> "RunConfig":
+    def from_mapping(
+        cls, data: Mapping[str, Any], source: str = "run", *, strict: bool = True
+    ) -> "RunConfig":
         """A configuration from ``{run parameter: value}`` (missing keys: their defaults).
 
         Args:
@@ -149,10 +155,13 @@ class _RunConfigMethods:
         known = set(cls.names())
         unknown = [k for k in data if k not in known]
         if strict and unknown:
-            raise ConfigError(f"unknown key (allowed: {', '.join(sorted(known))})", source=source,
-                              key=unknown[0])
-        values = {p.name: _table.normalise_run_value(p, data[p.name] if p.name in data else _default(p))
-                  for p in _table.RUN}
+            raise ConfigError(
+                f"unknown key (allowed: {', '.join(sorted(known))})", source=source, key=unknown[0]
+            )
+        values = {
+            p.name: _table.normalise_run_value(p, data[p.name] if p.name in data else _default(p))
+            for p in _table.RUN
+        }
         _table.check_run_values(values, source)
         return cls(**values)
 
@@ -169,14 +178,17 @@ class _RunConfigMethods:
         ``model_set`` as its parsed mapping (numbers as floats), so that two spellings of one
         override (``2e5``, ``200000``) compare equal."""
         values = {name: getattr(self, name) for name in _table.PHYSICS}
-        values["model_set"] = {key: _canonical(value) for key, value in sorted(self._model_overrides.items())}
+        values["model_set"] = {
+            key: _canonical(value) for key, value in sorted(self._model_overrides.items())
+        }
         return values
 
     def physics_hash(self) -> str:
         """The configuration hash: SHA-256 (hex, 16 digits) of :meth:`physics_values` as canonical
         JSON. The road and controller nodes compare theirs with the plant's run configuration."""
-        text = json.dumps(self.physics_values(), sort_keys=True, default=repr,
-                          separators=(",", ":"))
+        text = json.dumps(
+            self.physics_values(), sort_keys=True, default=repr, separators=(",", ":")
+        )
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def physics_differences(self, other: "RunConfig") -> list[str]:
@@ -195,8 +207,11 @@ class _RunConfigMethods:
             line naming the keys that differ with both values (or why the document is unreadable).
         """
         try:
-            theirs = type(self).from_mapping(load_document(document_text)["run"], strict=False,
-                                             source="the plant's run configuration")
+            theirs = type(self).from_mapping(
+                load_document(document_text)["run"],
+                strict=False,
+                source="the plant's run configuration",
+            )
         except ConfigError as exc:
             return f"the plant's run configuration cannot be read: {exc}"
         if theirs.physics_hash() == self.physics_hash():
@@ -204,9 +219,11 @@ class _RunConfigMethods:
         mine, plant = self.physics_values(), theirs.physics_values()
         keys = self.physics_differences(theirs)
         shown = "; ".join(f"{k}: plant {plant[k]!r}, this node {mine[k]!r}" for k in keys)
-        return (f"the run configuration differs from the plant's (configuration hash "
-                f"{self.physics_hash()}, the plant's {theirs.physics_hash()}) in {', '.join(keys)} "
-                f"({shown}): refusing the run")
+        return (
+            f"the run configuration differs from the plant's (configuration hash "
+            f"{self.physics_hash()}, the plant's {theirs.physics_hash()}) in {', '.join(keys)} "
+            f"({shown}): refusing the run"
+        )
 
     # -- building ------------------------------------------------------------------------------
     def build_model(self):
@@ -220,7 +237,9 @@ class _RunConfigMethods:
     def build_plant(self, model):
         from ride_sim.core.plant import Plant
 
-        return Plant(model, self.rate_hz, tyre_lift_off=self.tyre_lift_off, bump_stops=self.bump_stops)
+        return Plant(
+            model, self.rate_hz, tyre_lift_off=self.tyre_lift_off, bump_stops=self.bump_stops
+        )
 
     def sensor_names(self, model, controller) -> list[str]:
         """What the plant publishes on the sensor topic: the default set, the run's ``sensors`` and
@@ -238,10 +257,18 @@ class _RunConfigMethods:
         for name in [*self.sensors, *controller.sensor_names]:
             model.output_index(name)  # refuse unknown names here, with the list to choose from
             if name in forced:
-                who = "the controller reads" if name in controller.sensor_names else "sensors asks for"
-                raise ConfigError(f"0 in the co-simulation: {who} '{name}', which depends on the force of actuator "
-                                  f"'{forced[name]}' in the same step, and the measurement is sent before that "
-                                  f"force exists; use 1 or more", source="run", key="actuator_delay_steps")
+                who = (
+                    "the controller reads"
+                    if name in controller.sensor_names
+                    else "sensors asks for"
+                )
+                raise ConfigError(
+                    f"0 in the co-simulation: {who} '{name}', which depends on the force of actuator "
+                    f"'{forced[name]}' in the same step, and the measurement is sent before that "
+                    f"force exists; use 1 or more",
+                    source="run",
+                    key="actuator_delay_steps",
+                )
             if name not in names:
                 names.append(name)
         return names
@@ -259,7 +286,11 @@ class _RunConfigMethods:
         if not cols:
             return {}
         rows = np.abs(D[:, cols]) > 0
-        return {name: actuators[int(np.argmax(rows[i]))] for i, name in enumerate(model.output_names) if rows[i].any()}
+        return {
+            name: actuators[int(np.argmax(rows[i]))]
+            for i, name in enumerate(model.output_names)
+            if rows[i].any()
+        }
 
     def document(self, model, road, controller) -> dict[str, Any]:
         """Everything about the run, resolved: enough to analyse and reproduce it from a bag.
@@ -278,14 +309,14 @@ class _RunConfigMethods:
             "controller_name": getattr(controller, "name", self.controller),
             "sensors": self.sensor_names(model, controller),
             "sensor_models": (lambda st: st.config() if st is not None else None)(
-                self.build_sensor_stage(self.sensor_names(model, controller))),
+                self.build_sensor_stage(self.sensor_names(model, controller))
+            ),
             "actuators": list(controller.actuator_names),
             "contacts": [c.name for c in model.contacts],
             "dof_names": model.dof_names,
             "output_names": model.output_names,
             "input_names": model.input_names,
         }
-
 
 
 def _canonical(value: Any) -> Any:
@@ -302,7 +333,13 @@ def _default(p: _table.Parameter) -> Any:
 
 
 def _field(p: _table.Parameter):
-    python_type = {"bool": bool, "integer": int, "double": float, "string": str, "string array": list}[p.type]
+    python_type = {
+        "bool": bool,
+        "integer": int,
+        "double": float,
+        "string": str,
+        "string array": list,
+    }[p.type]
     if isinstance(p.default, list):
         return (p.name, python_type, field(default_factory=lambda p=p: list(p.default)))
     return (p.name, python_type, field(default=p.default))
@@ -310,11 +347,17 @@ def _field(p: _table.Parameter):
 
 #: The run configuration: one field per run parameter of the table (ride_sim.core.parameters.RUN),
 #: with its default; made and checked against the table (a bad value: one line naming it).
-RunConfig = make_dataclass("RunConfig", [_field(p) for p in _table.RUN], bases=(_RunConfigMethods,),
-                           namespace={"__module__": __name__,
-                                      "__doc__": "The run configuration: one field per run parameter of "
-                                                 "ride_sim.core.parameters.RUN (names, types, defaults and "
-                                                 "checks from there)."})
+RunConfig = make_dataclass(
+    "RunConfig",
+    [_field(p) for p in _table.RUN],
+    bases=(_RunConfigMethods,),
+    namespace={
+        "__module__": __name__,
+        "__doc__": "The run configuration: one field per run parameter of "
+        "ride_sim.core.parameters.RUN (names, types, defaults and "
+        "checks from there).",
+    },
+)
 
 
 def default_sensors(model) -> list[str]:

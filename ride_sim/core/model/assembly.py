@@ -30,12 +30,19 @@ class Kinematics:
         act_rows: Per actuator, G: its stroke is G q.
     """
 
-    def __init__(self, dof_names: Sequence[str], contacts: Sequence[Contact], links: Sequence[Link],
-                 actuators: Sequence[Actuator]):
+    def __init__(
+        self,
+        dof_names: Sequence[str],
+        contacts: Sequence[Contact],
+        links: Sequence[Link],
+        actuators: Sequence[Actuator],
+    ):
         self.dof_index = {n: i for i, n in enumerate(dof_names)}
         self.contact_index = {c.name: i for i, c in enumerate(contacts)}
-        self.link_rows = [(self.jac(link.upper) - self.jac(link.lower), self.road_row(link.lower))
-                          for link in links]
+        self.link_rows = [
+            (self.jac(link.upper) - self.jac(link.lower), self.road_row(link.lower))
+            for link in links
+        ]
         self.act_rows = [self.jac(a.upper) - self.jac(a.lower) for a in actuators]
 
     def jac(self, point: Point) -> np.ndarray:
@@ -79,25 +86,37 @@ class Model:
     def __post_init__(self) -> None:
         self.dof_names = [f"{b.name}.{c}" for b in self.bodies for c in b.coordinates]
         self.kinematics = Kinematics(self.dof_names, self.contacts, self.links, self.actuators)
-        self.M = np.diag([getattr(b, key) for b in self.bodies
-                          for key in ("mass_kg", "pitch_inertia_kg_m2", "roll_inertia_kg_m2")
-                          if getattr(b, key) is not None])
+        self.M = np.diag(
+            [
+                getattr(b, key)
+                for b in self.bodies
+                for key in ("mass_kg", "pitch_inertia_kg_m2", "roll_inertia_kg_m2")
+                if getattr(b, key) is not None
+            ]
+        )
         self.K, self.C = self._stiffness_damping(self.links)
         self._check_connected()
         self.static_link_forces_n = self._static_forces()
         self._matrices_cache: dict[tuple, Matrices] = {}
-        self.input_names = ([f"road.{c.name}.z" for c in self.contacts]
-                            + [f"road.{c.name}.vz" for c in self.contacts]
-                            + [f"actuator.{a.name}.force" for a in self.actuators])
-        self.state_names = ([f"{d}.pos" for d in self.dof_names]
-                            + [f"{d}.vel" for d in self.dof_names]
-                            + [n for a in self.actuators for n in a.state_names])
+        self.input_names = (
+            [f"road.{c.name}.z" for c in self.contacts]
+            + [f"road.{c.name}.vz" for c in self.contacts]
+            + [f"actuator.{a.name}.force" for a in self.actuators]
+        )
+        self.state_names = (
+            [f"{d}.pos" for d in self.dof_names]
+            + [f"{d}.vel" for d in self.dof_names]
+            + [n for a in self.actuators for n in a.state_names]
+        )
         self.output_names = output_names_of(self)
         seen: set[str] = set()
         for name in self.output_names:
             if name in seen:
-                raise ConfigError(f"two parts of the model give the output '{name}': rename one",
-                                  source=self.source, key=name.rsplit(".", 1)[0])
+                raise ConfigError(
+                    f"two parts of the model give the output '{name}': rename one",
+                    source=self.source,
+                    key=name.rsplit(".", 1)[0],
+                )
             seen.add(name)
 
     @property
@@ -122,26 +141,41 @@ class Model:
         edges = [(l.lower.body, l.upper.body) for l in self.links if l.lower.body is not None]
         while frontier:
             reached |= frontier
-            frontier = {b for a, c in edges for b in (a, c) if (a in reached or c in reached)} - reached
+            frontier = {
+                b for a, c in edges for b in (a, c) if (a in reached or c in reached)
+            } - reached
         for b in self.bodies:
             if b.name not in reached:
-                raise ConfigError(f"body '{b.name}' is not connected to the road through any chain of links",
-                                  source=self.source, key=f"bodies.{b.name}")
+                raise ConfigError(
+                    f"body '{b.name}' is not connected to the road through any chain of links",
+                    source=self.source,
+                    key=f"bodies.{b.name}",
+                )
         eig = np.linalg.eigvalsh(self.K)
         if eig[0] <= 1e-9 * max(eig[-1], 1.0):
             # the geometry alone (every link 1 N/m) tells a motion no link restrains from stiffnesses
             # so far apart that the matrix is singular to round-off
-            shape = sum((np.outer(G, G) for G, _ in self.kinematics.link_rows), np.zeros_like(self.K))
+            shape = sum(
+                (np.outer(G, G) for G, _ in self.kinematics.link_rows), np.zeros_like(self.K)
+            )
             geo = np.linalg.eigvalsh(shape)
             if geo[0] <= 1e-9 * max(geo[-1], 1.0):
-                raise ConfigError("the links leave a rigid-body motion unrestrained (e.g. a pitch or roll DOF "
-                                  "with every link at the same point)", source=self.source, key="links")
+                raise ConfigError(
+                    "the links leave a rigid-body motion unrestrained (e.g. a pitch or roll DOF "
+                    "with every link at the same point)",
+                    source=self.source,
+                    key="links",
+                )
             soft = min(self.links, key=lambda link: link.stiffness_n_m)
             stiff = max(self.links, key=lambda link: link.stiffness_n_m)
-            raise ConfigError(f"the stiffness matrix is ill-conditioned (smallest eigenvalue {eig[0] / eig[-1]:.1e} of "
-                              f"the largest, limit 1e-09): links.{soft.name}.stiffness_n_m {soft.stiffness_n_m:g} "
-                              f"and links.{stiff.name}.stiffness_n_m {stiff.stiffness_n_m:g} N/m are too far "
-                              "apart to compute with", source=self.source, key="links")
+            raise ConfigError(
+                f"the stiffness matrix is ill-conditioned (smallest eigenvalue {eig[0] / eig[-1]:.1e} of "
+                f"the largest, limit 1e-09): links.{soft.name}.stiffness_n_m {soft.stiffness_n_m:g} "
+                f"and links.{stiff.name}.stiffness_n_m {stiff.stiffness_n_m:g} N/m are too far "
+                "apart to compute with",
+                source=self.source,
+                key="links",
+            )
 
     # -- statics -------------------------------------------------------------------------------
     @property
@@ -188,8 +222,11 @@ class Model:
                 elements.append(("stop", i, "rebound"))
         return elements
 
-    def assemble(self, mode: tuple[tuple[tuple[str, int, str], bool], ...] = (),
-                 damping: tuple[tuple[int, float], ...] = ()) -> Matrices:
+    def assemble(
+        self,
+        mode: tuple[tuple[tuple[str, int, str], bool], ...] = (),
+        damping: tuple[tuple[int, float], ...] = (),
+    ) -> Matrices:
         """Continuous state space for one mode: each element (lifted tyre / engaged stop) flag.
 
         x' = A x + B [u, 1];  y = C x + D [u, 1]. The last input column is a constant 1 that
@@ -215,13 +252,17 @@ class Model:
         try:
             return self.output_names.index(name)
         except ValueError:
-            raise ConfigError(f"unknown plant output '{name}' (see `ride-sim model info {self.name} --outputs`)") from None
+            raise ConfigError(
+                f"unknown plant output '{name}' (see `ride-sim model info {self.name} --outputs`)"
+            ) from None
 
     def input_index(self, name: str) -> int:
         try:
             return self.input_names.index(name)
         except ValueError:
-            raise ConfigError(f"unknown plant input '{name}' (inputs: {', '.join(self.input_names)})") from None
+            raise ConfigError(
+                f"unknown plant input '{name}' (inputs: {', '.join(self.input_names)})"
+            ) from None
 
     @property
     def n_dof(self) -> int:

@@ -44,8 +44,11 @@ def _plausible(s: cfg.Section, name: str) -> float:
     lo, hi, unit = PLAUSIBLE_RANGES[name]
     value = s.number(name)
     if not lo <= value <= hi:
-        raise s.error(name, f"{value:g} {unit} is outside the plausible range {lo:g}-{hi:g} {unit} (a typo or a "
-                            "unit mistake?)")
+        raise s.error(
+            name,
+            f"{value:g} {unit} is outside the plausible range {lo:g}-{hi:g} {unit} (a typo or a "
+            "unit mistake?)",
+        )
     return value
 
 
@@ -59,13 +62,18 @@ def _substitute(value: Any, parameters: Mapping[str, float], source: str, key: s
             return parameters[name]
         return value
     if isinstance(value, Mapping):
-        return {k: _substitute(v, parameters, source, f"{key}.{k}" if key else str(k)) for k, v in value.items()}
+        return {
+            k: _substitute(v, parameters, source, f"{key}.{k}" if key else str(k))
+            for k, v in value.items()
+        }
     if isinstance(value, list):
         return [_substitute(v, parameters, source, f"{key}[{i}]") for i, v in enumerate(value)]
     return value
 
 
-def apply_overrides(data: dict, overrides: Mapping[str, Any] | None, source: str = "override") -> dict:
+def apply_overrides(
+    data: dict, overrides: Mapping[str, Any] | None, source: str = "override"
+) -> dict:
     """Set dotted keys (``links.seat.stiffness_n_m``) in a description; the key must exist."""
     if not overrides:
         return data
@@ -75,10 +83,15 @@ def apply_overrides(data: dict, overrides: Mapping[str, Any] | None, source: str
         node = data
         for i, part in enumerate(parts[:-1]):
             if not isinstance(node, dict) or part not in node:
-                raise ConfigError(f"no such key '{'.'.join(parts[: i + 1])}' to override", source=source, key=dotted)
+                raise ConfigError(
+                    f"no such key '{'.'.join(parts[: i + 1])}' to override",
+                    source=source,
+                    key=dotted,
+                )
             node = node[part]
-        optional = parts[0] == "parameters" or (parts[0] == "actuators" and len(parts) == 3
-                                                 and parts[-1] in OPTIONAL_ACTUATOR_KEYS)
+        optional = parts[0] == "parameters" or (
+            parts[0] == "actuators" and len(parts) == 3 and parts[-1] in OPTIONAL_ACTUATOR_KEYS
+        )
         if not isinstance(node, dict) or (parts[-1] not in node and not optional):
             raise ConfigError("no such key to override", source=source, key=dotted)
         old = node.get(parts[-1])
@@ -87,9 +100,15 @@ def apply_overrides(data: dict, overrides: Mapping[str, Any] | None, source: str
             missing = [str(k) for k in old if k not in value]
             if missing:
                 one = next(iter(value), None)
-                hint = f"--set {dotted}.{one}=..." if one is not None else f"--set {dotted}.KEY=VALUE"
-                raise ConfigError(f"a mapping replaces the whole entry, and this one lacks {', '.join(missing)}: "
-                                  f"give every key, or set one key alone ({hint})", source=source, key=f"--set {dotted}")
+                hint = (
+                    f"--set {dotted}.{one}=..." if one is not None else f"--set {dotted}.KEY=VALUE"
+                )
+                raise ConfigError(
+                    f"a mapping replaces the whole entry, and this one lacks {', '.join(missing)}: "
+                    f"give every key, or set one key alone ({hint})",
+                    source=source,
+                    key=f"--set {dotted}",
+                )
         node[parts[-1]] = value
     return data
 
@@ -102,7 +121,9 @@ class _Parser:
         self.description = root.string("description", "")
         params = root.section("parameters", {})
         self.parameters = {str(p): params.number(str(p)) for p in params.data}
-        resolved = _substitute({k: v for k, v in data.items() if k != "parameters"}, self.parameters, source, "")
+        resolved = _substitute(
+            {k: v for k, v in data.items() if k != "parameters"}, self.parameters, source, ""
+        )
         root = cfg.Section(resolved, source=source)
         for key in ("name", "description", "include"):
             root.raw(key, None)
@@ -142,9 +163,12 @@ class _Parser:
         contact_names = {c.name for c in self.contacts}
         if isinstance(value, str):
             if value.startswith("road."):
-                contact = value[len("road."):]
+                contact = value[len("road.") :]
                 if contact not in contact_names:
-                    raise s.error(key, f"unknown road contact '{contact}' (contacts: {', '.join(sorted(contact_names)) or 'none'})")
+                    raise s.error(
+                        key,
+                        f"unknown road contact '{contact}' (contacts: {', '.join(sorted(contact_names)) or 'none'})",
+                    )
                 return Point(None, contact)
             if value not in body_names:
                 raise s.error(key, f"unknown body '{value}' (bodies: {', '.join(body_names)})")
@@ -158,9 +182,15 @@ class _Parser:
         ps.finish()
         b = body_names[body]
         if x and b.pitch_inertia_kg_m2 is None:
-            raise ps.error("x_m", f"body '{body}' has no pitch DOF, so a longitudinal offset has no effect; remove it or give the body pitch_inertia_kg_m2")
+            raise ps.error(
+                "x_m",
+                f"body '{body}' has no pitch DOF, so a longitudinal offset has no effect; remove it or give the body pitch_inertia_kg_m2",
+            )
         if y and b.roll_inertia_kg_m2 is None:
-            raise ps.error("y_m", f"body '{body}' has no roll DOF, so a lateral offset has no effect; remove it or give the body roll_inertia_kg_m2")
+            raise ps.error(
+                "y_m",
+                f"body '{body}' has no roll DOF, so a lateral offset has no effect; remove it or give the body roll_inertia_kg_m2",
+            )
         return Point(body, None, x, y)
 
     def _links(self, root: cfg.Section) -> list[Link]:
@@ -175,14 +205,19 @@ class _Parser:
             stop = None
             if s.has("bump_stop"):
                 bs = s.section("bump_stop")
-                stop = BumpStop(bs.positive("compression_clearance_m"), bs.positive("rebound_clearance_m"),
-                                _plausible(bs, "stiffness_n_m"))
+                stop = BumpStop(
+                    bs.positive("compression_clearance_m"),
+                    bs.positive("rebound_clearance_m"),
+                    _plausible(bs, "stiffness_n_m"),
+                )
                 bs.finish()
             s.finish()
             if upper.contact is not None:
                 raise s.error("upper", "a road contact can only be the lower end of a link")
             if kind == "tyre" and lower.contact is None:
-                raise s.error("lower", "a tyre link must have a road contact (road.<name>) as its lower end")
+                raise s.error(
+                    "lower", "a tyre link must have a road contact (road.<name>) as its lower end"
+                )
             if lower.contact is None and lower.body == upper.body:
                 raise s.error("upper", "a link must join two different bodies")
             links.append(Link(name, lower, upper, k, c, kind, stop))
@@ -198,8 +233,11 @@ class _Parser:
             dynamics = self._dynamics(s) if s.has("dynamics") else None
             semi = self._semi_active(s) if s.has("semi_active") else None
             if semi is not None and dynamics is not None:
-                raise s.error("dynamics", "a semi-active damper has its own response time (semi_active."
-                                          "response_time_s): remove dynamics")
+                raise s.error(
+                    "dynamics",
+                    "a semi-active damper has its own response time (semi_active."
+                    "response_time_s): remove dynamics",
+                )
             s.finish()
             if lower.contact is not None or upper.contact is not None:
                 raise s.error("lower", "an actuator acts between two bodies, not on the road")
@@ -212,8 +250,11 @@ class _Parser:
             return None
         if isinstance(value, str):
             if value not in SEMI_ACTIVE_PRESETS:
-                raise s.error("semi_active", f"unknown preset '{value}' (presets: {', '.join(SEMI_ACTIVE_PRESETS)}; "
-                                             "or a mapping c_min_n_s_m, c_max_n_s_m, response_time_s)")
+                raise s.error(
+                    "semi_active",
+                    f"unknown preset '{value}' (presets: {', '.join(SEMI_ACTIVE_PRESETS)}; "
+                    "or a mapping c_min_n_s_m, c_max_n_s_m, response_time_s)",
+                )
             return SEMI_ACTIVE_PRESETS[value]
         d = s.section("semi_active")
         lo = d.non_negative("c_min_n_s_m")
@@ -230,8 +271,11 @@ class _Parser:
             if value == "ideal":
                 return None
             if value not in ACTUATOR_PRESETS:
-                raise s.error("dynamics", f"unknown preset '{value}' (presets: ideal, {', '.join(ACTUATOR_PRESETS)}; "
-                                          "or a mapping with type first_order or second_order)")
+                raise s.error(
+                    "dynamics",
+                    f"unknown preset '{value}' (presets: ideal, {', '.join(ACTUATOR_PRESETS)}; "
+                    "or a mapping with type first_order or second_order)",
+                )
             return ACTUATOR_PRESETS[value]
         d = s.section("dynamics")
         kind = d.string("type", choices=DYNAMICS_KINDS)
@@ -241,8 +285,11 @@ class _Parser:
         if kind == "first_order":
             out = ActuatorDynamics(kind, time_constant_s=d.positive("time_constant_s"))
         else:
-            out = ActuatorDynamics(kind, bandwidth_hz=d.positive("bandwidth_hz"),
-                                   damping_ratio=d.positive("damping_ratio"))
+            out = ActuatorDynamics(
+                kind,
+                bandwidth_hz=d.positive("bandwidth_hz"),
+                damping_ratio=d.positive("damping_ratio"),
+            )
         d.finish()
         return out
 
@@ -254,16 +301,30 @@ class _Parser:
         return outputs
 
 
-def build_model(data: dict, *, source: str = "model", path: Path | None = None,
-                overrides: Mapping[str, Any] | None = None) -> Model:
+def build_model(
+    data: dict,
+    *,
+    source: str = "model",
+    path: Path | None = None,
+    overrides: Mapping[str, Any] | None = None,
+) -> Model:
     """Assemble a model from a description mapping (``include`` resolved relative to ``path``)."""
     data = expand_includes(dict(data), path)
     data = apply_overrides(data, overrides, source)
     parsed = _Parser(data, source)
     if not parsed.links:
         raise ConfigError("at least one link is needed", source=source, key="links")
-    return Model(parsed.name, parsed.description, source, parsed.bodies, parsed.contacts, parsed.links,
-                 parsed.actuators, parsed.point_outputs, data)
+    return Model(
+        parsed.name,
+        parsed.description,
+        source,
+        parsed.bodies,
+        parsed.contacts,
+        parsed.links,
+        parsed.actuators,
+        parsed.point_outputs,
+        data,
+    )
 
 
 def load_model(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None) -> Model:

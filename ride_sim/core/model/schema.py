@@ -30,7 +30,6 @@ PLAUSIBLE_RANGES: dict[str, tuple[float, float, str]] = {
 }
 
 
-
 @dataclass(frozen=True)
 class Body:
     name: str
@@ -128,8 +127,11 @@ class ActuatorDynamics:
 ELECTROMAGNETIC_BANDWIDTH_HZ = 92.0
 ACTUATOR_PRESETS = {
     "hydraulic": ActuatorDynamics("first_order", time_constant_s=1.0 / 60.0, preset="hydraulic"),
-    "electromagnetic": ActuatorDynamics("first_order", time_constant_s=1.0 / (2.0 * math.pi * ELECTROMAGNETIC_BANDWIDTH_HZ),
-                                        preset="electromagnetic"),
+    "electromagnetic": ActuatorDynamics(
+        "first_order",
+        time_constant_s=1.0 / (2.0 * math.pi * ELECTROMAGNETIC_BANDWIDTH_HZ),
+        preset="electromagnetic",
+    ),
 }
 DYNAMICS_KINDS = ("ideal", "first_order", "second_order")
 #: actuator keys an override (--set actuators.NAME.KEY=...) may add to a model that lacks them
@@ -172,8 +174,8 @@ class Actuator:
     upper: Point
     force_limit_n: float
     rate_limit_n_s: float
-    dynamics: ActuatorDynamics | None = None   # None: the commanded force acts at once
-    semi_active: SemiActive | None = None      # a controllable damper instead of a force actuator
+    dynamics: ActuatorDynamics | None = None  # None: the commanded force acts at once
+    semi_active: SemiActive | None = None  # a controllable damper instead of a force actuator
 
     @property
     def state_names(self) -> list[str]:

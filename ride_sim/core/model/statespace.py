@@ -58,7 +58,9 @@ def assemble_matrices(model: AssembledModel, mode: tuple, damping: dict[int, flo
         link = model.links[i]
         G, E = kin.link_rows[i]
         stop = link.bump_stop
-        clearance = -stop.compression_clearance_m if side == "compression" else stop.rebound_clearance_m
+        clearance = (
+            -stop.compression_clearance_m if side == "compression" else stop.rebound_clearance_m
+        )
         # extra force on the upper end: -k_stop * (deflection - clearance)
         K += stop.stiffness_n_m * np.outer(G, G)
         Kr -= stop.stiffness_n_m * np.outer(G, E)
@@ -71,21 +73,21 @@ def assemble_matrices(model: AssembledModel, mode: tuple, damping: dict[int, flo
 
     ns = model.n_state
     A = np.zeros((ns, ns))
-    A[:n, n:2 * n] = np.eye(n)
-    A[n:2 * n, :n] = -Minv @ K
-    A[n:2 * n, n:2 * n] = -Minv @ C
+    A[:n, n : 2 * n] = np.eye(n)
+    A[n : 2 * n, :n] = -Minv @ K
+    A[n : 2 * n, n : 2 * n] = -Minv @ C
     B = np.zeros((ns, nu + 1))
-    B[n:2 * n, :nc] = -Minv @ Kr
-    B[n:2 * n, nc:2 * nc] = -Minv @ Cr
-    B[n:2 * n, nu] = Minv @ bias
+    B[n : 2 * n, :nc] = -Minv @ Kr
+    B[n : 2 * n, nc : 2 * nc] = -Minv @ Cr
+    B[n : 2 * n, nu] = Minv @ bias
     row = 2 * n
     for j, act in enumerate(model.actuators):
         fa = Minv @ Fa[:, j]
         dyn = act.dynamics
         if dyn is None:  # the commanded force acts at once
-            B[n:2 * n, 2 * nc + j] = fa
+            B[n : 2 * n, 2 * nc + j] = fa
             continue
-        A[n:2 * n, row] = fa  # the applied force is the state
+        A[n : 2 * n, row] = fa  # the applied force is the state
         if dyn.order == 1:
             A[row, row] = -1.0 / dyn.time_constant_s
             B[row, 2 * nc + j] = 1.0 / dyn.time_constant_s
@@ -112,7 +114,11 @@ def output_names_of(model: AssembledModel) -> list[str]:
         if link.kind == "tyre":
             names.append(f"{link.name}.load_ratio")
     for a in model.actuators:
-        names += [f"actuator.{a.name}.force", f"actuator.{a.name}.stroke", f"actuator.{a.name}.stroke_rate"]
+        names += [
+            f"actuator.{a.name}.force",
+            f"actuator.{a.name}.stroke",
+            f"actuator.{a.name}.stroke_rate",
+        ]
         if a.dynamics is not None:
             names.append(f"actuator.{a.name}.command")
             if a.dynamics.order == 2:
@@ -120,8 +126,14 @@ def output_names_of(model: AssembledModel) -> list[str]:
     return names
 
 
-def output_matrices(model: AssembledModel, A: np.ndarray, B: np.ndarray, lifted: set, stops: list,
-                    damping: Mapping[int, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+def output_matrices(
+    model: AssembledModel,
+    A: np.ndarray,
+    B: np.ndarray,
+    lifted: set,
+    stops: list,
+    damping: Mapping[int, float] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """C and D of every output of ``model`` (:attr:`Model.output_names`, in order) for the
     state space (A, B) of one mode (``lifted`` tyres, engaged ``stops``, ``damping`` as in
     :func:`assemble_matrices`)."""
@@ -147,7 +159,7 @@ def output_matrices(model: AssembledModel, A: np.ndarray, B: np.ndarray, lifted:
         v[n:] = J
         add(z)
         add(v)
-        add(J @ A[n:2 * n], J @ B[n:2 * n])
+        add(J @ A[n : 2 * n], J @ B[n : 2 * n])
 
     for i in range(n):
         J = np.zeros(n)
@@ -161,7 +173,7 @@ def output_matrices(model: AssembledModel, A: np.ndarray, B: np.ndarray, lifted:
         defl_d[:nc] = -E
         rate_c = np.concatenate([np.zeros(n), G])
         rate_d = np.zeros(nu)
-        rate_d[nc:2 * nc] = -E
+        rate_d[nc : 2 * nc] = -E
         add(defl_c, defl_d)
         add(rate_c, rate_d)
         if i in lifted:
