@@ -1,61 +1,15 @@
 """Discrete PID loops on measured plant outputs, driving suspension or seat actuators.
 
 Each loop measures one signal m (a plant output or a linear combination of outputs, see
-:mod:`ride_controller.signals`), forms the error and computes a loop output v; the loop's
-actuator factors turn v into forces. Several loops may share actuators (bounce and pitch loops
-allocated to the front and rear actuators of a half car); their forces add.
-
-Error and sign convention
-    e = R - m (negative feedback), R the loop's reference, 0 by default: regulate the measured
-    signal to its value at static equilibrium (every output is a deviation from it). Forces
-    follow the model's actuator convention: positive pushes the actuator's two points apart,
-    its upper point (the body or the seat) UP. So with e = R - m and positive gains, measuring
-    the body's upward velocity gives a force pushing the body down while it moves up: a
-    stabilising, skyhook-like loop. The seed prints e = Y - R; with the same gains that is the
-    same loop with every gain's sign flipped (or, equivalently, a force positive downward).
-
-Continuous law (parallel form, the seed's): v = Kp e + Ki int(e) dt + Kd de/dt.
-
-Discretisation at the loop period dt (sample k):
-
-* Integral, ``integral: backward_euler`` (default): I_k = I_{k-1} + Ki dt e_k (the new error is
-  used at once, no extra delay). ``tustin``: I_k = I_{k-1} + Ki dt (e_k + e_{k-1}) / 2.
-  The integrator is stored in newtons (it integrates Ki e, not e), so changing Ki online
-  never makes the output jump.
-* Derivative, filtered by a first-order lag of time constant Tf (``derivative_filter_s``, or
-  ``derivative_filter_n``: Tf = Td / N with Td = Kd / Kp): the transfer function
-  Kd s / (Tf s + 1) discretised exactly for a piecewise-constant input (step invariant, the
-  same ZOH the plant uses): D_k = a D_{k-1} + (Kd / Tf)(d_k - d_{k-1}), a = exp(-dt / Tf).
-  Tf = 0 gives the plain backward difference D_k = Kd (d_k - d_{k-1}) / dt. The
-  differentiated signal d is the error (``derivative_on: error``) or minus the measurement
-  (``measurement``, the default: a change of R never kicks the output; with a constant R the
-  two are the same).
-* Output v_k = Kp e_k + I_k + D_k; forces F = G v (G the loops' actuator factors).
-
-Saturation and anti-windup
-    The forces are limited to the actuators' force limits and, with ``limit_rate`` (default),
-    to their slew rates, exactly as the plant limits them, so the controller knows the force
-    that really acts. ``anti_windup: conditional`` (default) is conditional integration
-    (clamping): a loop's integrator does not take this sample's increment when that increment
-    would push a saturated actuator further into its limit. It needs no tuning parameter, the
-    integrator can never grow while saturated, and recovery starts the moment the error changes
-    sign. ``back_calculation`` instead feeds the saturation excess back into the integrator with
-    tracking time Tt (``tracking_time_s``; default sqrt(Ti Td), or Ti without a D term, after
-    Astrom and Hagglund); ``none`` disables anti-windup (for comparison only).
-
-Reset and bumpless start
-    ``reset()`` clears the integrators and marks the next sample as the first: the derivative
-    memory then starts at that sample's value, so the first output has no derivative kick (the
-    signal is taken as having been constant before the controller started).
-    ``reset(forces)`` also preloads the integrators so that the first output equals ``forces``
-    (bumpless hand-over from another controller); ``set_gains`` changes a loop's gains online
-    and moves its integrator so the output does not jump.
-
-LTI form
-    While no limit is reached the controller is linear and time invariant (for R = 0):
-    :meth:`PIDController.linear_state_space` gives discrete (Ac, Bc, Cc, Dc) from the sensor
-    vector to the forces, xc_{k+1} = Ac xc_k + Bc s_k, F_k = Cc xc_k + Dc s_k, with
-    xc_0 = :meth:`linear_initial_state` (s_0) reproducing the bumpless start.
+:mod:`ride_controller.signals`), forms the error e = R - m (R the loop's reference, 0 by
+default) and computes v = Kp e + I + D (parallel form, the seed's); the loop's actuator factors
+turn v into forces (N, positive pushing the actuator's points apart); loops sharing actuators
+add. The integral is backward Euler (default) or Tustin, the derivative filtered by a first-order
+lag and discretised step-invariantly. Forces are limited as the plant limits them, with
+conditional integration (default) or back-calculation against windup. ``reset`` starts without
+a derivative kick (``reset(forces)``: bumpless hand-over), and while no limit is reached the
+controller has an LTI form (:meth:`PIDController.linear_state_space`). The law in full, sign
+convention included: ride_controller/README.md, "The discrete PID law".
 """
 
 from __future__ import annotations
@@ -81,16 +35,18 @@ DEFAULT_DERIVATIVE_FILTER_S = 0.01
 
 @dataclass(frozen=True)
 class PIDGains:
-    """Parallel-form gains: force per unit error (p), per unit error-second (i), per unit error rate (d)."""
+    """Parallel-form gains: force per unit error (p), error-second (i) and error rate (d)."""
 
     p: float
     i: float = 0.0
     d: float = 0.0
 
     def as_dict(self) -> dict[str, float]:
+        """The gains as ``{p, i, d}``."""
         return {"p": self.p, "i": self.i, "d": self.d}
 
     def __str__(self) -> str:
+        """The gains as ``P=.. I=.. D=..``."""
         return f"P={self.p:.6g} I={self.i:.6g} D={self.d:.6g}"
 
 
@@ -111,6 +67,11 @@ class PIDLoop:
     measure_text: str | None = None  # the measurement as written (kept when a file is written back)
 
     def __post_init__(self) -> None:
+        """Check the loop's options.
+
+        Raises:
+            ConfigError: an unknown integral method or derivative_on, or a gain that is not finite.
+        """
         if self.integral not in INTEGRAL_METHODS:
             raise ConfigError(
                 f"unknown integral method '{self.integral}' ({', '.join(INTEGRAL_METHODS)})"
@@ -138,6 +99,11 @@ class PIDLoop:
         return float(self.derivative_filter_s or 0.0)
 
     def default_tracking_time_s(self, dt: float) -> float:
+        """The back-calculation tracking time Tt in s at period ``dt``.
+
+        ``tracking_time_s`` when given; else sqrt(Ti Td), or Ti without a D term (Astrom and
+        Hagglund); else 10 dt. Never below dt.
+        """
         g = self.gains
         if self.tracking_time_s is not None:
             return self.tracking_time_s
@@ -148,6 +114,7 @@ class PIDLoop:
         return max(10 * dt, dt)
 
     def measurement_text(self) -> str:
+        """The measurement as written (or as described from its terms)."""
         return self.measure_text or describe(self.terms)
 
 
@@ -164,7 +131,7 @@ class _Coefficients:
 
 @dataclass
 class _Memory:
-    """What a PID controller remembers between samples (one entry per loop, ``prev`` per actuator)."""
+    """What a PID controller remembers between samples (per loop; ``prev`` per actuator)."""
 
     xi: np.ndarray  # integrator, N of loop output
     xf: np.ndarray  # derivative filter memory
@@ -175,7 +142,7 @@ class _Memory:
 
 
 def loop_coefficients(loops: Sequence[PIDLoop], dt: float) -> _Coefficients:
-    """The discrete coefficients of every loop at the sample time ``dt`` (s), as arrays over loops."""
+    """The discrete coefficients of every loop at the sample time ``dt`` (s), arrays over loops."""
     kp, ki_dt, beta, gd, a = [], [], [], [], []
     for lp in loops:
         g = lp.gains
@@ -205,7 +172,7 @@ def loop_coefficients(loops: Sequence[PIDLoop], dt: float) -> _Coefficients:
 
 
 class PIDController:
-    """Discrete PID loops as a :class:`ride_sim.core.controller.Controller` (see the module docstring).
+    """Discrete PID loops as a :class:`ride_sim.core.controller.Controller` (module docstring).
 
     ``force_limit_n`` and ``rate_limit_n_s`` map actuator names to limits (missing: unlimited);
     :func:`ride_controller.loader.build_controller` fills them from the model.
@@ -287,7 +254,8 @@ class PIDController:
             f = np.asarray(forces, dtype=float)
             if f.shape != mem.prev.shape:
                 raise ConfigError(
-                    f"reset expects {len(self.actuator_names)} forces ({', '.join(self.actuator_names)}), "
+                    f"reset expects {len(self.actuator_names)} forces "
+                    f"({', '.join(self.actuator_names)}), "
                     f"got shape {f.shape}"
                 )
             mem.prev[:] = f
@@ -309,6 +277,11 @@ class PIDController:
         )
 
     def update(self, sensors: np.ndarray) -> np.ndarray:
+        """Force commands for one sample's sensor values (SI units, ``sensor_names`` order).
+
+        Returns:
+            Forces in N, ``actuator_names`` order, after the actuators' force (and rate) limits.
+        """
         if self._one:
             return self._update_one(sensors)
         return self._update_vector(sensors)
@@ -317,8 +290,9 @@ class PIDController:
         """:meth:`_update_vector` for one loop on one actuator, on Python floats.
 
         The same operations in the same order, so the same result to the last bit (a test
-        checks it), at about a fifth of the cost: numpy's per-call overhead on one-element
-        arrays was 50 us of a 1 kHz co-simulation step.
+        checks it), at a fraction of the cost: numpy's per-call overhead on one-element arrays
+        dominates a co-simulation step (measured: bench/DESIGN_NOTES.md, "ride_controller:
+        measured figures").
         """
         kp, ki_dt, beta, gd, a, has_i, g, g_pinv, reference, on_measurement = self._scalars
         mem = self._mem
@@ -400,8 +374,11 @@ class PIDController:
 
     # -- online changes ------------------------------------------------------------------------
     def set_gains(self, loop: str | int, gains: PIDGains, bumpless: bool = True) -> None:
-        """Change one loop's gains between samples; with ``bumpless`` the integrator absorbs
-        the change of the proportional term at the last error, so the output does not jump."""
+        """Change one loop's gains between samples.
+
+        With ``bumpless`` the integrator absorbs the change of the proportional term at the last
+        error, so the output does not jump.
+        """
         j = loop if isinstance(loop, int) else [lp.name for lp in self.loops].index(loop)
         old = self._c
         self.loops[j] = replace(self.loops[j], gains=gains)
@@ -426,16 +403,20 @@ class PIDController:
     def linear_state_space(
         self, dt: float | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Discrete (Ac, Bc, Cc, Dc), sensors -> forces, valid while no limit is reached (see
-        :func:`pid_state_space`); ``dt`` defaults to the controller's own period."""
+        """Discrete (Ac, Bc, Cc, Dc), sensors -> forces, valid while no limit is reached.
+
+        States per loop: the integrator (when Ki != 0) and the derivative memory (when Kd != 0).
+        ``dt`` defaults to the controller's own period.
+        """
         return pid_state_space(self, self.dt if dt is None else float(dt))
 
     def linear_initial_state(self, sensors0: np.ndarray) -> np.ndarray:
-        """xc_0 matching the bumpless start for first sensors s_0 (see :func:`pid_initial_state`)."""
+        """xc_0 matching the bumpless start for first sensors s_0 (a vector, or columns)."""
         return pid_initial_state(self, sensors0)
 
     # -- description ---------------------------------------------------------------------------
     def spec(self) -> dict:
+        """The description that rebuilds this controller (a controller file's entry)."""
         loops = {}
         for lp in self.loops:
             entry = {
@@ -460,6 +441,7 @@ class PIDController:
         }
 
     def describe(self) -> str:
+        """One line per loop: its gains, measurement and actuators."""
         return "; ".join(
             f"{lp.name}: {lp.gains} on {lp.measurement_text()} -> "
             + ", ".join(f"{c:g}*{a}" for a, c in lp.actuators.items())
@@ -470,17 +452,18 @@ class PIDController:
 def _check_linear(ctl: PIDController) -> None:
     if np.any(ctl.reference != 0.0):
         raise ConfigError(
-            "the LTI form needs every loop's reference at 0 (a nonzero reference adds a constant input)"
+            "the LTI form needs every loop's reference at 0 "
+            "(a nonzero reference adds a constant input)"
         )
 
 
 def pid_state_space(
     ctl: PIDController, dt: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Discrete (Ac, Bc, Cc, Dc) of ``ctl`` at step ``dt`` (s), sensors -> forces, valid while no
-    limit is reached.
+    """Discrete (Ac, Bc, Cc, Dc) of ``ctl`` at step ``dt`` (s), sensors -> forces.
 
-    States per loop: the integrator (when Ki != 0) and the derivative memory (when Kd != 0).
+    Valid while no limit is reached. States per loop: the integrator (when Ki != 0) and the
+    derivative memory (when Kd != 0).
 
     Raises:
         ConfigError: A loop's reference is not 0.
@@ -513,8 +496,9 @@ def pid_state_space(
 
 
 def pid_initial_state(ctl: PIDController, sensors0: np.ndarray) -> np.ndarray:
-    """The state of :func:`pid_state_space` matching ``ctl``'s bumpless start for first sensors
-    s_0 (a vector, or one column per case).
+    """The state of :func:`pid_state_space` matching ``ctl``'s bumpless start.
+
+    ``sensors0`` holds the first sensors s_0: a vector, or one column per case.
 
     Raises:
         ConfigError: A loop's reference is not 0.
