@@ -71,11 +71,17 @@ class ActuatorStage:
         self.damping = tuple((j, float(c)) for (j, _), c in zip(self.semi, self.c_now))
 
     def limited(self, values: list[float]) -> tuple[list[float], bool]:
-        """``values`` (the commanded forces, N) clamped to each actuator's rate and force limits
-        from the forces of the previous sample (see the module docstring), and whether any was.
+        """Clamp commanded forces to each actuator's rate and force limits; report whether any was.
 
-        On Python floats, one actuator after the other: a model has a few actuators, and numpy's
-        per-call overhead on arrays that small was most of a co-simulation step's own work.
+        The limits are taken from the forces of the previous sample. On Python floats, one actuator
+        after the other: a model has a few actuators, and numpy's per-call overhead on arrays that
+        small would dominate a co-simulation step's own work.
+
+        Args:
+            values: the commanded forces in N, in actuator order.
+
+        Returns:
+            (the limited forces, whether any was limited).
         """
         out, limited = [], False
         for f, previous, step, limit in zip(
@@ -90,7 +96,7 @@ class ActuatorStage:
         return out, limited
 
     def limit(self, forces: np.ndarray) -> None:
-        """Clamp the commanded ``forces`` in place (:meth:`limited`), counting a limited sample."""
+        """Clamp the commanded ``forces`` (N) in place (:meth:`limited`); count a limited sample."""
         if not forces.size:
             return
         values, limited = self.limited(forces.tolist())
@@ -101,8 +107,13 @@ class ActuatorStage:
         self.acted[:] = values
 
     def realise_dampers(self, z: np.ndarray, forces: np.ndarray) -> None:
-        """Each semi-active damper's c for this step from its command in ``forces`` (N), at the
-        state z = [x, u, 1] (see the module docstring of :mod:`ride_sim.core.plant`)."""
+        """Set each semi-active damper's c for this step from its command.
+
+        Args:
+            z: the state at the step's start, z = [x, u, 1].
+            forces: the limited commands in N, actuator order (read only; the force a damper
+                gives, -c v, goes to ``acted``).
+        """
         v = self._stroke_rows @ z
         clipped = False
         for i, (j, sa) in enumerate(self.semi):

@@ -1,37 +1,17 @@
 """The discrete plant: exact zero-order-hold stepping of a model at a fixed rate.
 
-``Plant.step(u)`` takes the input vector (road displacement and velocity per contact, actuator
-force commands, in ``model.input_names`` order) held constant over one sample, returns the
-outputs at the start of the step (``model.output_names`` order) and advances the state by one
-sample. The linear model is stepped with the exact ZOH matrices (matrix exponential), so a
+``Plant.step(u)`` takes the input vector (road displacement m and velocity m/s per contact, then
+actuator force commands N, in ``model.input_names`` order) held constant over one sample,
+returns the outputs at the start of the step (``model.output_names`` order, SI units) and
+advances the state by one sample. The linear model is stepped with the exact ZOH matrices, so a
 linear run has no integration error beyond the input hold itself.
 
-Actuators: commanded forces are limited to the actuator's force limit and slew-rate limit before
-they act (``applied_forces``); the number of limited samples is counted.
-
-Semi-active dampers (actuators with ``semi_active``): the command is a force F_cmd; the damper
-can only give F = -c * v (v the stroke rate at the step's start, c_min <= c <= c_max), so it can
-only dissipate. The plant takes c_cmd = clip(-F_cmd / v, c_min, c_max) (at v = 0 the previous
-c_cmd: any c gives no force); a command it cannot give (one that would feed power in, or beyond
-the range) is clipped and counted (``semi_active_clipped``). The coefficient follows c_cmd
-through the current-to-damping response time tau: c_k = c_cmd + (c_{k-1} - c_cmd) e^(-dt / tau),
-and is held over the sample, during which the damper is a linear damper of coefficient c_k in
-the exact ZOH step (so within the sample too F = -c_k v(t): the power c_k v^2 is never negative).
-It starts at c_min. The ZOH matrices of a new c_k come from a Chebyshev interpolant in c of the
-exact ones, fitted once per mode and checked to 1e-13 (:class:`DampedDiscretisation`; one or two
-dampers), instead of a matrix exponential every step; with more dampers, or a c outside the
-range, the exponential is computed.
-
-Optional nonlinearities (off by default):
-
-* ``tyre_lift_off``: a tyre cannot pull on the road. When the total tyre force (static load
-  plus dynamic force) would become negative the tyre link is removed and the wheel flies.
-* ``bump_stops``: links with a ``bump_stop`` get a stiff extra spring beyond their clearances.
-
-Each combination of lifted tyres and engaged stops is an affine system of its own, discretised
-exactly (cached). A step whose mode changes between its start and its end is re-done in
-``substeps`` sub-steps, each in the mode of its start, so a contact or stop event is located to
-dt / substeps; the states stay continuous through the event.
+Commanded forces are limited to each actuator's force and slew-rate limits before they act
+(``applied_forces``; limited samples are counted). A semi-active damper gives only F = -c v,
+c_min <= c <= c_max, following the command through its response time; commands it cannot give
+are clipped and counted (``semi_active_clipped``). Optional nonlinearities (off by default):
+``tyre_lift_off`` and ``bump_stops``; a step whose mode changes is re-done in ``substeps``
+sub-steps. The equations: docs/MODELS.md, "How the plant steps".
 """
 
 from __future__ import annotations
@@ -68,8 +48,18 @@ class PlantSnapshot:
 class Plant:
     """A model stepped at ``rate_hz`` (see the module docstring).
 
+    Args:
+        model: the assembled model.
+        rate_hz: the loop rate in Hz (positive).
+        tyre_lift_off: a tyre cannot pull on the road (its link is removed while it would).
+        bump_stops: links with a ``bump_stop`` get a stiff extra spring beyond their clearances.
+        substeps: sub-steps of a step whose mode changes, which locate the event to dt / substeps.
+
     Its discrete matrices are :attr:`modes` (:class:`ModeMatrices`), its actuators' limits and
     dampers :attr:`actuators` (:class:`ActuatorStage`).
+
+    Raises:
+        ValueError: ``rate_hz`` is not positive.
     """
 
     def __init__(
@@ -115,34 +105,42 @@ class Plant:
     # -- sizes and settings --------------------------------------------------------------------
     @property
     def n_state(self) -> int:
+        """Length of the state vector (``model.state_names``)."""
         return self.model.n_state
 
     @property
     def n_input(self) -> int:
+        """Length of the input vector (``model.input_names``)."""
         return self._u.size
 
     @property
     def n_output(self) -> int:
+        """Length of the output vector (``model.output_names``)."""
         return self._y.size
 
     @property
     def tyre_lift_off(self) -> bool:
+        """Whether a tyre may leave the road."""
         return self.modes.tyre_lift_off
 
     @property
     def bump_stops(self) -> bool:
+        """Whether links with a ``bump_stop`` get their stops."""
         return self.modes.bump_stops
 
     @property
     def linear_mode(self) -> tuple:
+        """The mode with every nonlinear element off (no tyre lifted, no stop engaged)."""
         return self.modes.linear_mode
 
     @property
     def force_limit_n(self) -> np.ndarray:
+        """Each actuator's force limit, N: |F| <= this, in actuator order."""
         return self.actuators.force_limit_n
 
     @property
     def rate_limit_n_s(self) -> np.ndarray:
+        """Each actuator's slew-rate limit, N/s (inf: none), in actuator order."""
         return self.actuators.rate_limit_n_s
 
     @property
@@ -158,13 +156,14 @@ class Plant:
     # -- state ---------------------------------------------------------------------------------
     @property
     def state(self) -> np.ndarray:
-        """The state x = [q, dq/dt, actuator force states] (``model.state_names``), a read-only view."""
+        """The state x = [q, dq/dt, actuator force states] (``model.state_names``), read-only."""
         view = self._x.view()
         view.flags.writeable = False
         return view
 
     @property
     def time_s(self) -> float:
+        """Sim time in s: steps taken times dt."""
         return self.steps * self.dt
 
     @property
@@ -179,13 +178,19 @@ class Plant:
 
     @property
     def acted_forces(self) -> np.ndarray:
-        """The force each actuator gave at the last step's start: the limited command, or for a
-        semi-active damper -c_k v_k (a view, overwritten by the next step)."""
+        """The force (N) each actuator gave at the last step's start.
+
+        The limited command, or for a semi-active damper -c_k v_k; a view, overwritten by the next
+        step.
+        """
         return self.actuators.acted
 
     @property
     def damper_coefficients_n_s_m(self) -> np.ndarray:
-        """c of every semi-active damper during the last step (model order of those actuators)."""
+        """The coefficient c (N s/m) of every semi-active damper during the last step.
+
+        In the model's order of those actuators; empty without semi-active dampers.
+        """
         return self.actuators.c_now.copy() if self.actuators.semi else np.zeros(0)
 
     def reset(self, state: np.ndarray | None = None) -> None:
@@ -199,11 +204,13 @@ class Plant:
         self._step_matrix, self._output_matrix = self.modes.matrices(self.mode, self.dt)
 
     def snapshot(self) -> PlantSnapshot:
+        """Everything needed to resume this plant exactly (:meth:`restore`), as copies."""
         stage = self.actuators
         dampers = (stage.c_now.copy(), stage.c_cmd.copy()) if stage.semi else ()
         return PlantSnapshot(self._x.copy(), self.steps, stage.previous.copy(), self.mode, dampers)
 
     def restore(self, snap: PlantSnapshot) -> None:
+        """Resume exactly from ``snap``, a :meth:`snapshot` of this plant."""
         self._x[:] = snap.state
         self.steps = snap.step
         self.actuators.previous[:] = snap.applied_forces

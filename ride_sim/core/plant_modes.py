@@ -16,7 +16,11 @@ from ride_sim.core.model import Model
 
 
 def discretise(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation: Ad = e^{A dt}, Bd = int_0^dt e^{A s} ds B."""
+    """Exact zero-order-hold discretisation of dx/dt = A x + B u over ``dt`` seconds.
+
+    Returns:
+        (Ad, Bd): Ad = e^{A dt} (n, n), Bd = int_0^dt e^{A s} ds B (n, m).
+    """
     n, m = B.shape
     block = np.zeros((n + m, n + m))
     block[:n, :n] = A
@@ -28,16 +32,17 @@ def discretise(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.
 class DampedDiscretisation:
     """[Ad Bd] of one mode and step size as a function of the semi-active dampers' coefficients.
 
-    With dampers of coefficients c_i held over a sample, A = A0 + sum c_i dA_i, and [Ad Bd]
-    needs a matrix exponential for every new c: about 100-300 us a step. But [Ad Bd](c) is an
-    entire function of c, smooth over c_min..c_max, so its Chebyshev interpolant converges
-    geometrically. This one samples the exact discretisation at K Chebyshev points of the first
-    kind per damper (a tensor grid for two dampers), doubling K from 8 until the interpolant
-    equals the exact matrices at check points between the nodes to ``tol`` (per column, relative
-    to the column's largest entry; 1e-13, a few hundred units of round-off), and then evaluates
-    it (T_j(x) = cos(j arccos x), one matrix-vector product) in microseconds. When K
-    reaches its limit first (32 for one damper, 16 for two; more dampers are not interpolated),
-    ``ok`` is False and the plant keeps the exact exponential per step.
+    With dampers of coefficients c_i held over a sample, A = A0 + sum c_i dA_i, and [Ad Bd] needs a
+    matrix exponential for every new c. But [Ad Bd](c) is an entire function of c, smooth over
+    c_min..c_max, so its Chebyshev interpolant converges geometrically. This one samples the exact
+    discretisation at K Chebyshev points of the first kind per damper (a tensor grid for two
+    dampers), doubling K from 8 until the interpolant equals the exact matrices at check points
+    between the nodes to ``tol`` (per column, relative to the column's largest entry; 1e-13, a few
+    hundred units of round-off), and then evaluates it (T_j(x) = cos(j arccos x), one
+    matrix-vector product). When K reaches its limit first (32 for one damper, 16 for two; more
+    dampers are not interpolated), ``ok`` is False and the plant keeps the exact exponential per
+    step. The cost of the exponential it saves: bench/DESIGN_NOTES.md, "ride_sim.core.plant: the
+    cost of a damper's discretisation".
     """
 
     TOL = 1e-13
@@ -129,8 +134,9 @@ class DampedDiscretisation:
 
 
 class ModeMatrices:
-    """[Ad Bd] and [C D] acting on z = [x, u, 1], per mode, step size and damper coefficients,
-    built on first use; and the guards that tell the mode of a z.
+    """[Ad Bd] and [C D] on z = [x, u, 1] per mode, step size and damper setting, cached.
+
+    The matrices are built on first use; the guards tell the mode of a z.
 
     Args:
         model: The model.
@@ -162,8 +168,10 @@ class ModeMatrices:
     def matrices(
         self, mode: tuple, dt: float, damping: tuple = ()
     ) -> tuple[np.ndarray, np.ndarray]:
-        """[Ad Bd] and [C D] acting on z = [x, u, 1] for one mode, step size and set of damper
-        coefficients (semi-active dampers)."""
+        """[Ad Bd] and [C D] acting on z = [x, u, 1] for one mode, step size and damper setting.
+
+        ``damping`` holds (actuator index, coefficient N s/m) of the semi-active dampers.
+        """
         if damping:
             fitted = self.damped_fit(mode, dt)
             c = [value for _, value in damping]
@@ -172,9 +180,8 @@ class ModeMatrices:
                 return fitted(c), np.hstack([mats.C, mats.D])
         key = (mode, dt, damping)
         if key not in self._discrete_cache:
-            if (
-                damping and len(self._discrete_cache) > 256
-            ):  # continuous c: keep the mode matrices only
+            # continuous c: keep the mode matrices only
+            if damping and len(self._discrete_cache) > 256:
                 for k in [k for k in self._discrete_cache if k[2]]:
                     del self._discrete_cache[k]
             mats = self.continuous(mode, damping)
@@ -200,8 +207,11 @@ class ModeMatrices:
         return self._damped_fits[key]
 
     def continuous(self, mode: tuple, damping: tuple):
-        """The model's continuous matrices; with dampers, A, B, C, D are affine in each c, so they
-        are c = 0 plus c times the change per unit c (both assembled once per mode)."""
+        """The model's continuous matrices for one mode and damper setting.
+
+        With dampers, A, B, C, D are affine in each c, so they are c = 0 plus c times the change per
+        unit c (both assembled once per mode).
+        """
         key = self.key(mode)
         if not damping:
             return self.model.assemble(key)
