@@ -216,8 +216,10 @@ class CommandBuffer:
         self.pending[answered_step] = forces
 
     def take(self, wanted: int) -> np.ndarray | None:
-        """The command to act now, answering measurement ``wanted`` (realtime: the newest one that
-        answers a measurement old enough); None if there is none. A command taken is held."""
+        """The command (forces, N) to act now, answering measurement ``wanted``; None if none.
+
+        Realtime: the newest one that answers a measurement old enough. A command taken is held.
+        """
         if self.realtime:
             ready = [s for s in self.pending if s <= wanted]
             command = self.pending.pop(ready[0]) if ready else None

@@ -22,6 +22,8 @@ class Fault:
 
 @dataclass
 class LoopCounters:
+    """What the plant loop counts over a run: steps, commands, failsafe steps, road samples."""
+
     steps: int = 0
     commands_received: int = 0
     commands_used: int = 0

@@ -61,8 +61,13 @@ class RealtimePacer:
         return self.start_s + (k - 1 + self.ticks_skipped) * self.period_s
 
     def begin_step(self, k: int, wall_s: float) -> float:
-        """Step ``k`` starts at ``wall_s``: its lateness is kept, a miss counted (and, with
-        ``skip``, the deadlines passed dropped). Returns the lateness, s."""
+        """Record that step ``k`` starts at wall time ``wall_s`` (s).
+
+        Its lateness is kept, a miss counted (and, with ``skip``, the deadlines passed dropped).
+
+        Returns:
+            The step's lateness, s.
+        """
         period = self.period_s
         late = wall_s - self.deadline(k)
         self.lateness_s.append(late)

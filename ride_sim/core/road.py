@@ -29,15 +29,19 @@ class Road(Protocol):
     """
 
     @property
-    def spec(self) -> dict: ...
+    def spec(self) -> dict:
+        """The resolved description that rebuilds this road."""
+        ...
 
     @property
-    def description(self) -> str: ...
+    def description(self) -> str:
+        """One line for logs and plot titles."""
+        ...
 
     def sample(
         self, t_s, contacts: Sequence[Contact], hold_s: float | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
-        """z (m) and dz/dt (m/s) at each contact and time.
+        """The elevation z (m) and dz/dt (m/s) at each contact and time.
 
         Args:
             t_s: Times, s, 1-D.
@@ -58,7 +62,9 @@ class Road(Protocol):
         seed: int,
         hold_s: float | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """z and dz/dt of ``n_realisations`` realisations, shape (n_real, n_contacts, n_t).
+        """The z (m) and dz/dt (m/s) of ``n_realisations`` realisations.
+
+        Each of shape (n_realisations, n_contacts, n_t).
 
         Realisation i is the road built with seed ``seed + i`` (a deterministic road repeats its
         one realisation); ``hold_s`` as in :meth:`sample`.

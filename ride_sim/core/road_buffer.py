@@ -102,12 +102,12 @@ class RoadBuffer:
         source_allowed: bool = True,
         source_name: str | None = None,
     ) -> int:
-        """Take road samples for ``steps``; the checks that hold for the whole block (its names
-        and shape, which samples are finite) run once, not once per sample.
+        """Take road samples for ``steps``.
 
-        A publisher with ``source_allowed`` False (known not to be the run's road node) has its
-        samples rejected, counted and recorded, and never becomes the source, however early it
-        publishes.
+        The checks that hold for the whole block (its names and shape, which samples are finite)
+        run once, not once per sample. A publisher with ``source_allowed`` False (known not to be
+        the run's road node) has its samples rejected, counted and recorded, and never becomes the
+        source, however early it publishes.
 
         Args:
             k: The loop's current step (older samples, and those beyond ``max_ahead``, are ignored).
@@ -176,8 +176,11 @@ class RoadBuffer:
         return k in self.samples or self.loaded == k
 
     def expired(self, wall_s: float) -> bool:
-        """lockstep: whether the road is lost (declared earlier, or the current step has waited
-        longer than ``timeout_s`` for its sample, by wall time ``wall_s``)."""
+        """Lockstep: whether the road is lost by wall time ``wall_s`` (s).
+
+        Lost: declared earlier, or the current step has waited longer than ``timeout_s`` for its
+        sample.
+        """
         if self.missing:
             return True
         since = self.wait_since

@@ -43,8 +43,10 @@ class PlantRunSummary:
         self.final: dict | None = None  # the summary as published (see document)
 
     def loop_closed(self, wall_s: float, steps: int) -> None:
-        """The controller's first accepted answer came at ``wall_s``, after ``steps`` steps
-        (the first call only counts)."""
+        """Record that the controller's first accepted answer came at ``wall_s`` (s).
+
+        ``steps``: the steps run before it. Only the first call counts.
+        """
         if self.loop_closed_wall is None:
             self.loop_closed_wall, self.steps_before_loop_closed = wall_s, steps
 

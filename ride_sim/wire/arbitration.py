@@ -19,15 +19,25 @@ from ride_sim.core.plant_loop import PlantLoop
 class PublisherLookup(Protocol):
     """The node behind a publisher GID (:class:`ride_sim.wire.sources.PublisherNames`)."""
 
-    def name(self, gid: bytes) -> str: ...
+    def name(self, gid: bytes) -> str:
+        """The node that owns publisher ``gid`` ("an unknown node (gid ...)" until known)."""
+        ...
 
-    def resolve(self, gid: bytes) -> str: ...
+    def resolve(self, gid: bytes) -> str:
+        """:meth:`name`, waiting a moment for the graph to show the publisher's node."""
+        ...
 
-    def allowed(self, gid: bytes | None) -> bool: ...
+    def allowed(self, gid: bytes | None) -> bool:
+        """Whether publisher ``gid`` is of the allowed node (None: no MessageInfo, allowed)."""
+        ...
 
-    def present(self, gid: bytes, now: float) -> bool: ...
+    def present(self, gid: bytes, now: float) -> bool:
+        """Whether publisher ``gid`` is still on the topic (``now``: time.perf_counter(), s)."""
+        ...
 
-    def ask_again(self) -> None: ...
+    def ask_again(self) -> None:
+        """Let the next :meth:`name` ask the graph at once (the name may have come meanwhile)."""
+        ...
 
 
 class SourceArbiter:
@@ -140,8 +150,10 @@ class SourceArbiter:
         return accepted
 
     def final_source_name(self) -> str | None:
-        """The node of the command source at the end of the run, asked of the graph again (its
-        name may not have been in the graph yet when the lock was taken)."""
+        """The node of the command source at the end of the run, asked of the graph again.
+
+        Its name may not have been in the graph yet when the lock was taken.
+        """
         source = self.loop.commands.source
         if source is not None and isinstance(source, bytes):
             self.names.ask_again()

@@ -115,8 +115,9 @@ class RunEnd:
         return self.plant_node not in self.publisher_nodes(RUN_END_TOPIC)
 
     def complete(self, counts: Mapping[str, int], topics: Sequence[str]) -> bool:
-        """Whether the run has ended and every one of ``topics`` is complete (checked at most
-        every 50 ms; False in between).
+        """Whether the run has ended and every one of ``topics`` is complete.
+
+        Checked at most every 50 ms; False in between.
 
         Args:
             counts: Messages recorded per topic.

@@ -7,8 +7,9 @@ from __future__ import annotations
 
 
 class SourceLock:
-    """Takes messages from the first publisher allowed by ``names`` (``names.allowed``) and
-    refuses every other once it is locked.
+    """Takes messages from the first publisher allowed by ``names``; refuses others once locked.
+
+    ``names.allowed`` says which publishers may be taken.
 
     Args:
         names: The node of each publisher (:class:`ride_sim.wire.sources.PublisherNames`); its
