@@ -2,31 +2,15 @@
 
 ``ros2 run ride_sim controller --ros-args --params-file config/run/default.yaml``
 
-Subscribes to ``/ride_sim/sensors`` only (sensor_msgs/JointState, values in ``position``),
-picks the signals its controller needs by name, and answers every measurement with one
-``/ride_sim/actuator/commands`` message (sensor_msgs/JointState: name = actuators, effort =
-force in N) carrying the header (stamp and frame_id, the run's token) of the measurement it
-answers (docs/CONTROLLER_INTERFACE.md). It is purely reactive: no timers,
-so it runs the same in lockstep and realtime, and a real actuator driver or another controller
-can take its place on the same two topics. In realtime mode it keeps only the newest
-measurement (queue depth 1), as a hardware controller would.
-
-It answers only what the plant measured, as the plant takes only what the controller commands
-(:mod:`ride_controller.measurements`): measurements from one publisher (of the node named by
-``plant_node``, /plant by default; the first of its publishers, by GID, from the message's
-MessageInfo and the ROS graph, :class:`ride_sim.wire.sources.PublisherNames` as the plant's
-command check), with the run's token, on the step grid and newer than the last answered, naming
-the run's sensor signals. Anything else is rejected, counted by reason, logged (and recorded on
-the diagnostics topic, status ``ride_sim/controller``, ``measurement_rejected``) at the first of
-each reason, and never answered; a repeated stamp is answered again, with the stored command,
-only for a byte-identical repeat from the plant (its lockstep re-send).
-
-It exits by itself once it has answered the run's last measurement, or once the plant has left,
-after publishing its summary on ``/ride_sim/diagnostics`` (status ``ride_sim/controller/summary``:
-the messages it published per topic, see :func:`ride_sim.ros.runtime.node_summary`, and the
-measurements it rejected, by reason; the recorder waits for late commands by it) and once the
-recorder holds them. (A controller of your own need not publish a summary: the recorder then
-ends the commands topic by its ``end_idle_s``.)
+It answers every valid measurement on ``/ride_sim/sensors`` (sensor_msgs/JointState, values in
+``position``) with one ``/ride_sim/actuator/commands`` message (name = actuators, effort = force
+in N) carrying the measurement's header. It has no timers, so it runs the same in lockstep and
+realtime (where it keeps only the newest measurement), and a controller of your own can take its
+place on the same two topics: the contract is docs/CONTROLLER_INTERFACE.md, which also says
+which measurements it answers (:mod:`ride_controller.measurements`). When the run's last
+measurement is answered, or the plant has left, it publishes its summary on
+``/ride_sim/diagnostics`` (status ``ride_sim/controller/summary``) and exits once the recorder
+holds its messages.
 """
 
 from __future__ import annotations
@@ -61,9 +45,8 @@ from ride_controller import controller_for_run
 
 SUMMARY = "The controller: sensor signals in, actuator force commands out, one per measurement."
 SUMMARY_STATUS = "ride_sim/controller/summary"
-REJECTED_STATUS = (
-    "ride_sim/controller"  # message measurement_rejected: the first rejection of each reason
-)
+# message measurement_rejected: the first rejection of each reason
+REJECTED_STATUS = "ride_sim/controller"
 
 
 class Answers:
@@ -78,13 +61,18 @@ class Answers:
 
     def __init__(self, actuator_names):
         self.actuator_names = list(actuator_names)
-        self._encoder: cdr.JointStateEncoder | None = (
-            None  # made for the frame_id of the measurements
-        )
+        # made for the frame_id of the measurements
+        self._encoder: cdr.JointStateEncoder | None = None
         self.last = b""
 
     def encode(self, stamp_ns: int, forces: np.ndarray, frame_id: str) -> bytes:
-        """The answer stamped ``stamp_ns`` (the measurement's) with ``forces`` (N); kept as :attr:`last`."""
+        """The answer to one measurement, as CDR bytes; also kept as :attr:`last`.
+
+        Args:
+            stamp_ns: the measurement's stamp, ns of sim time.
+            forces: the forces in N, in ``actuator_names`` order.
+            frame_id: the measurement's ``header.frame_id`` (the run token).
+        """
         if self._encoder is None or self._encoder.frame_id != frame_id:
             self._encoder = cdr.JointStateEncoder(
                 self.actuator_names, ("effort",), frame_id=frame_id
@@ -104,6 +92,16 @@ class AnswerTally:
 
 
 class ControllerNode(Node):
+    """The ``controller`` node: the run's controller answering the plant's measurements.
+
+    Its parameters are the run parameters and :data:`ride_sim.core.parameters.CONTROLLER`. A
+    passive run, or ``controller: external``, makes an idle node that says so and exits 0.
+
+    Args:
+        context: the rclpy context to create the node in (None: the default one).
+        **kwargs: passed on to :class:`rclpy.node.Node`.
+    """
+
     def __init__(self, *, context=None, **kwargs):
         super().__init__("controller", context=context, **kwargs)
         self.config, self.extra = declare_run_parameters(self, PARAMETERS)
@@ -125,7 +123,7 @@ class ControllerNode(Node):
         # lockstep: a deep queue, every measurement answered; realtime: only the newest (a
         # controller that falls behind skips stale samples instead of answering a backlog)
         qos = controller_input_qos(1 if self.config.mode == "realtime" else 10_000)
-        # raw: read by cdr.JointStateDecoder; commands sent as exact CDR bytes (see ride_sim.wire.cdr).
+        # raw: read by cdr.JointStateDecoder; commands sent as exact CDR bytes (ride_sim.wire.cdr).
         # With MessageInfo (the publisher's GID): measurements are taken from the plant only;
         # taken by the node's own loop (self.pump), not by the executor (runtime.InfoInbox)
         self.inbox = runtime.InfoInbox(self)
@@ -134,7 +132,8 @@ class ControllerNode(Node):
         )
         self.decoder = cdr.JointStateDecoder()
         self.answers = Answers(self.controller.actuator_names)
-        # whose measurements are answered: the plant's ('' : the first publisher whose measurement is valid)
+        # whose measurements are answered: the plant's ('': the first publisher whose measurement
+        # is valid)
         plant_node = str(self.extra["plant_node"]).strip() or None
         self.sources = SourceLock(PublisherNames(self, itf.SENSORS.name, plant_node))
         self.gate = MeasurementGate(
@@ -160,10 +159,11 @@ class ControllerNode(Node):
 
     @property
     def idle(self) -> bool:
-        """No controller to run here: a passive run, or ``controller: external`` (the user's own)."""
+        """No controller to run here: a passive run, or ``controller: external`` (the user's)."""
         return not self.config.has_controller or self.config.external_controller
 
     def subscribers_ready(self) -> bool:
+        """Whether the plant (and the recorder, when expected) subscribe to the commands."""
         return self.pub.get_subscription_count() >= 1 + (1 if self.extra["expect_recorder"] else 0)
 
     def wait_for_subscribers(self) -> None:
@@ -183,7 +183,12 @@ class ControllerNode(Node):
         self._ready = True
 
     def on_sensors(self, raw: bytes, info=None) -> None:
-        """One measurement (``info``: its MessageInfo; None only when called in-process)."""
+        """Answer one measurement, or reject it (counted by reason).
+
+        Args:
+            raw: the CDR bytes of the sensor_msgs/JointState.
+            info: its MessageInfo (the publisher's GID); None only when called in-process.
+        """
         if self.plant_config.problem is not None and self.error is None:
             self.error = self.plant_config.problem
         if self.error or self.summarised:  # after the summary's counts, nothing more is sent
@@ -199,7 +204,8 @@ class ControllerNode(Node):
         if isinstance(index, tuple):
             self.reject(*index, gid)
             return
-        # (the source the node is locked to was allowed when it was taken: no graph lookup a message)
+        # (the source the node is locked to was allowed when it was taken: no graph lookup per
+        # message)
         if not self.sources.is_source(gid) and not self.take_source(gid):
             return
         if not self._ready:
@@ -220,8 +226,10 @@ class ControllerNode(Node):
         self.tally.seen_plant = True
 
     def take_source(self, gid: bytes | None) -> bool:
-        """Whether a measurement that passed the gate's checks comes from the plant: the first
-        publisher of the node named ``plant_node`` is locked to, any other is rejected."""
+        """Whether a measurement that passed the gate's checks comes from the plant.
+
+        The first publisher of the node named ``plant_node`` is locked to, any other is rejected.
+        """
         why = self.sources.refusal(gid)
         if why is not None:
             self.reject(REJECT_SOURCE, why, gid)
@@ -267,14 +275,18 @@ class ControllerNode(Node):
         self.tally.diagnostics_sent += 1
 
     def destroy_node(self):
+        """Close the measurement inbox, then destroy the node as rclpy does."""
         if not self.idle:
             self.inbox.close()
         return super().destroy_node()
 
     @property
     def run_over(self) -> bool:
-        """The last measurement is answered, or the plant has left after the run started (a
-        publisher left on the topic, a forger's, does not keep the node)."""
+        """Whether the run is over for this node.
+
+        True when the last measurement is answered, or when the plant has left after the run
+        started (a publisher left on the topic, a forger's, does not keep the node).
+        """
         if self.gate.run_answered:
             return True
         if not self.tally.seen_plant:
@@ -353,6 +365,16 @@ def _run(node: ControllerNode, executor, stop) -> int:
 
 
 def main(args: Sequence[str] | None = None) -> int:
+    """The ``controller`` console script: run the node until the run ends.
+
+    Args:
+        args: the command line (None: ``sys.argv``), ROS arguments included.
+
+    Returns:
+        The exit status (:func:`ride_sim.ros.runtime.node_main`): 0 when done (or idle), 2 for a
+        refused configuration or a run error (one line on stderr), 1 on another failure, 130
+        when stopped by a signal.
+    """
     return runtime.node_main(
         "controller",
         lambda context: ControllerNode(context=context),

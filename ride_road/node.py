@@ -2,22 +2,13 @@
 
 ``ros2 run ride_sim road --ros-args --params-file config/run/default.yaml``
 
-It evaluates the run's road (the ``road`` parameter, with ``road_seed`` and ``road_speed_m_s``)
-for the model's contacts at t_k = k / rate and publishes ``/ride_sim/road`` in blocks of
-``road_block_samples`` samples (trajectory_msgs/JointTrajectory: joint_names = contacts, one
-point per sample with positions = z in m, velocities = dz/dt in m/s and time_from_start = t_k
-minus the block's stamp, header stamp = the block's first t_k). It follows the plant's
-``/clock`` and stays at most ``road_ahead_samples`` samples ahead of it, so the plant never
-waits for the road and the road never floods the plant; a block goes out once it fits in that
-window whole (the last one may be shorter). When it is done (every sample out and the plant's
-last step taken, or the plant gone; a road that fell behind first answers every /clock it has
-received) it publishes its summary on ``/ride_sim/diagnostics``
-(status ``ride_sim/road/summary``: the messages it published per topic, see
-:func:`ride_sim.ros.runtime.node_summary`), so that the recorder waits for road blocks that come
-late, and exits once the recorder holds them. Samples are
-computed in chunks with the offline engine's own sampling (:func:`ride_sim.core.engine.road_inputs`, a
-zero-order hold of 1 / rate), a pure function of t, so the values equal the offline engine's bit
-for bit.
+It samples the run's road (``road``, ``road_seed``, ``road_speed_m_s``) under the model's
+contacts at t_k = k / rate (z in m, dz/dt in m/s) and publishes ``/ride_sim/road`` in blocks of
+``road_block_samples`` samples (the layout: docs/USAGE.md, the topic table), at most
+``road_ahead_samples`` ahead of the plant's ``/clock``. The samples are the offline engine's
+(:func:`ride_sim.core.engine.road_inputs`), bit for bit. When done it publishes its summary on
+``/ride_sim/diagnostics`` (status ``ride_sim/road/summary``) and exits once the recorder holds
+its messages.
 """
 
 from __future__ import annotations
@@ -45,16 +36,23 @@ from ride_sim.core.simtime import stamp_ns, step_of
 from ride_road import road_for_run
 
 # Samples computed at a time (bit-identical whatever the chunk, see ride_road.iso8608). Small,
-# because a chunk is one burst of work that publishes nothing until it is done: 1,000 samples of
-# the ISO 8608 road (2,000 harmonics) took 17-24 ms, longer than the lead the road keeps at 2 kHz
-# once it is starved, and the plant held the road at every 1,000th step; 100 take 1.4 ms, and
-# cost less per sample too (14 us against 17-24: the work arrays stay in the cache).
+# because a chunk is one burst of work that publishes nothing until it is done; why 100:
+# bench/DESIGN_NOTES.md, "ride_road.node: the sampling chunk".
 CHUNK = 100
 SUMMARY_STATUS = "ride_sim/road/summary"
 SUMMARY = "The road: publishes every contact's elevation and vertical velocity, ahead of the plant."
 
 
 class RoadNode(Node):
+    """The ``road`` node: the run's road samples, published ahead of the plant's ``/clock``.
+
+    Its parameters are the run parameters and :data:`ride_sim.core.parameters.ROAD`.
+
+    Args:
+        context: the rclpy context to create the node in (None: the default one).
+        **kwargs: passed on to :class:`rclpy.node.Node`.
+    """
+
     def __init__(self, *, context=None, **kwargs):
         super().__init__("road", context=context, **kwargs)
         self.config, self.extra = declare_run_parameters(self, PARAMETERS)
@@ -92,10 +90,12 @@ class RoadNode(Node):
 
     @property
     def rate(self) -> float:
+        """The loop rate, Hz."""
         return self.config.rate_hz
 
     @property
     def n_steps(self) -> int:
+        """Steps of the run: samples the road publishes in all."""
         return self.config.n_steps
 
     @property
@@ -115,10 +115,8 @@ class RoadNode(Node):
         node's reader of the plant's /clock. Discovery is not symmetric: the plant sees this reader
         before this reader has matched the plant's writer, and a /clock sent in between is lost
         (volatile). The road follows /clock, so after its first blocks it would wait for a /clock
-        that never comes while the plant waits for the road. A lockstep run of the test suite
-        ended that way once: the road published its first 4 blocks (200 samples) and no more, and
-        the plant ran the other 1,800 steps on a held road sample after its 30 s watchdog. This
-        wait is the likely cure (the run's logs were gone before the road's /clock count was read).
+        that never comes while the plant waits for the road (bench/DESIGN_NOTES.md,
+        "ride_road.node: waiting for both sides of discovery").
         """
         missing = []
         wanted = 1 + (1 if self.extra["expect_recorder"] else 0)
@@ -133,10 +131,11 @@ class RoadNode(Node):
         return missing
 
     def peers_ready(self) -> bool:
+        """Whether :meth:`missing_peers` is empty."""
         return not self.missing_peers()
 
     def _samples(self, k: int, m: int) -> tuple[np.ndarray, np.ndarray]:
-        """z and dz/dt of samples k .. k + m - 1, shape (m, contacts)."""
+        """The elevation z (m) and dz/dt (m/s) of samples k .. k + m - 1, each (m, contacts)."""
         if k < self._chunk_start or k + m > self._chunk_start + self._z.shape[0]:
             self._chunk_start = k
             t = np.arange(k, min(k + max(CHUNK, m), self.n_steps)) / self.rate
@@ -149,6 +148,10 @@ class RoadNode(Node):
         return self._z[i : i + m], self._vz[i : i + m]
 
     def publish_ahead(self) -> None:
+        """Publish every whole block that fits within ``road_ahead_samples`` of the plant's step.
+
+        The last block of the run may be shorter.
+        """
         limit = min(self.n_steps, self.plant_step + 1 + self.ahead)
         while self.next_step < limit and (
             limit - self.next_step >= self.block or limit == self.n_steps
@@ -164,6 +167,11 @@ class RoadNode(Node):
             self.next_step += m
 
     def on_clock(self, raw: bytes) -> None:
+        """Take the plant's step from a raw /clock message and publish what it lets out.
+
+        Args:
+            raw: the CDR bytes of a rosgraph_msgs/Clock (anything else is dropped).
+        """
         try:
             ns = cdr.clock_stamp_ns(raw)
         except (ValueError, struct.error):  # not a Clock: dropped, as rclpy would
@@ -175,8 +183,11 @@ class RoadNode(Node):
 
     @property
     def done(self) -> bool:
-        """Every sample is out and the plant has taken its last step, or the plant has left, or
-        the plant's run configuration differs from this node's."""
+        """Whether the road is done.
+
+        True when every sample is out and the plant has taken its last step, when the plant has
+        left, or when the plant's run configuration differs from this node's.
+        """
         if self.plant_config.problem is not None:
             return True
         if self.next_step >= self.n_steps and self.plant_step >= self.n_steps - 1:
@@ -251,6 +262,15 @@ def _run(node: RoadNode, executor, stop) -> int:
 
 
 def main(args: Sequence[str] | None = None) -> int:
+    """The ``road`` console script: run the node until the run ends.
+
+    Args:
+        args: the command line (None: ``sys.argv``), ROS arguments included.
+
+    Returns:
+        The exit status (:func:`ride_sim.ros.runtime.node_main`): 0 when done, 2 for a refused
+        configuration (one line on stderr), 1 on another failure, 130 when stopped by a signal.
+    """
     return runtime.node_main(
         "road",
         lambda context: RoadNode(context=context),
