@@ -83,6 +83,11 @@ class Parameter:
     physics: bool = False
 
     def __post_init__(self) -> None:
+        """Check the entry itself.
+
+        Raises:
+            ValueError: an unknown type, or a default that is not of the type (a bug in the table).
+        """
         if self.type not in TYPES:
             raise ValueError(f"parameter {self.name}: unknown type {self.type!r}")
         if type_problem(self, self.default) is not None:
@@ -109,8 +114,7 @@ class Parameter:
 
 
 def ros_value(kind: str, value: Any) -> Any:
-    """``value`` of a parameter of type ``kind`` as ROS holds it (an empty string array is
-    ``['']``)."""
+    """``value`` of a parameter of type ``kind`` as ROS holds it (empty string array: ``['']``)."""
     return (list(value) or [""]) if kind == "string array" else value
 
 
@@ -153,8 +157,10 @@ def kind(value: Any) -> str:
 
 # -- checks ----------------------------------------------------------------------------------
 def at_least(minimum: float, note: str = "") -> Check:
-    """A number or whole number ``>= minimum`` (``note``: what the bound means, e.g.
-    ``0: automatic``)."""
+    """A number or whole number ``>= minimum``.
+
+    ``note`` says what the bound means, e.g. ``0: automatic``.
+    """
     text = f">= {minimum:g}" + (f" ({note})" if note else "")
 
     def problem(value, values):
@@ -470,8 +476,11 @@ def run_parameter(name: str) -> Parameter:
 
 
 def normalise_run_value(parameter: Parameter, value: Any) -> Any:
-    """A run value in its field's form: an int for a double as a float; a string array as a list
-    without empty strings (ROS's ``['']``, None and ``''`` mean none). Other values unchanged."""
+    """A run value in its field's form.
+
+    An int for a double becomes a float; a string array a list without empty strings (ROS's
+    ``['']``, None and ``''`` mean none). Other values are returned unchanged.
+    """
     if parameter.type == "double" and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     if parameter.type == "string array":
@@ -546,6 +555,7 @@ def whole_number(
         minimum: The least value allowed (None: no bound).
         maximum: The largest value allowed (None: no bound).
         note: What a bound means, e.g. "-1: the road's own seed", shown after it.
+        integral_floats: Whether a float that is a whole number is taken too.
 
     Returns:
         The value as a Python int.
@@ -644,8 +654,13 @@ def markdown_table(nodes: Mapping[str, tuple[Parameter, ...]] | None = None) -> 
 
 
 def main(argv=None) -> int:
-    """``python -m ride_sim.core.parameters [--write]``: print (or write) config/run/default.yaml
-    (with ``--write`` also the table of docs/PARAMETERS.md, between its markers)."""
+    """``python -m ride_sim.core.parameters [--write]``: print (or write) config/run/default.yaml.
+
+    With ``--write`` it also writes the table of docs/PARAMETERS.md, between its markers.
+
+    Returns:
+        The exit status, 0.
+    """
     import sys
     from pathlib import Path
 

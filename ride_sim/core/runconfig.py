@@ -85,15 +85,18 @@ class _RunConfigMethods:
 
     @property
     def external_controller(self) -> bool:
-        """``controller: external``: ride_sim starts no controller; another process sends the commands."""
+        """``controller: external``: ride_sim starts no controller; another process commands."""
         return self.controller == EXTERNAL
 
     @property
     def watchdog_s(self) -> float:
-        """The watchdog timeout in force: as set, or automatic (0): five periods in realtime;
-        five seconds of wall time in lockstep, where no wall-clock rate exists and a busy machine
-        (stalls over 1 s were seen on a loaded 2-core one) must not be mistaken for a lost
-        controller: lockstep is about determinism."""
+        """The watchdog timeout in force, s: as set, or automatic (``watchdog_timeout_s`` 0).
+
+        Automatic: five periods in realtime; five seconds of wall time in lockstep, where no
+        wall-clock rate exists and a busy machine must not be mistaken for a lost controller:
+        lockstep is about determinism (bench/DESIGN_NOTES.md, "ride_sim.core.runconfig: the
+        lockstep watchdog").
+        """
         if self.watchdog_timeout_s > 0:
             return float(self.watchdog_timeout_s)
         return 5.0 / self.rate_hz if self.mode == "realtime" else 5.0
@@ -117,7 +120,10 @@ class _RunConfigMethods:
         )
 
     def clock_due(self, k: int) -> bool:
-        """Whether /clock is published after step k (0-based): every ``clock_period_steps`` steps and after the last."""
+        """Whether /clock is published after step k (0-based).
+
+        After every ``clock_period_steps`` steps, and after the last.
+        """
         return (k + 1) % self.clock_period_steps == 0 or k + 1 >= self.n_steps
 
     @property
@@ -174,9 +180,11 @@ class _RunConfigMethods:
         return {p.name: _table.ros_value(p.type, getattr(self, p.name)) for p in _table.RUN}
 
     def physics_values(self) -> dict[str, Any]:
-        """The run values the run's numbers depend on (the table's ``physics`` entries), with
-        ``model_set`` as its parsed mapping (numbers as floats), so that two spellings of one
-        override (``2e5``, ``200000``) compare equal."""
+        """The run values the run's numbers depend on (the table's ``physics`` entries).
+
+        ``model_set`` is given as its parsed mapping (numbers as floats), so that two spellings of
+        one override (``2e5``, ``200000``) compare equal.
+        """
         values = {name: getattr(self, name) for name in _table.PHYSICS}
         values["model_set"] = {
             key: _canonical(value) for key, value in sorted(self._model_overrides.items())
@@ -184,8 +192,11 @@ class _RunConfigMethods:
         return values
 
     def physics_hash(self) -> str:
-        """The configuration hash: SHA-256 (hex, 16 digits) of :meth:`physics_values` as canonical
-        JSON. The road and controller nodes compare theirs with the plant's run configuration."""
+        """The configuration hash: SHA-256 (16 hex digits) of :meth:`physics_values` as JSON.
+
+        The JSON is canonical (sorted keys, no spaces). The road and controller nodes compare
+        theirs with the plant's run configuration.
+        """
         text = json.dumps(
             self.physics_values(), sort_keys=True, default=repr, separators=(",", ":")
         )
@@ -229,12 +240,14 @@ class _RunConfigMethods:
     def build_model(self):
         """The run's model: ``model`` with the ``model_set`` overrides (parsed once, at creation).
 
-        Build it once per process (:class:`ride_sim.app.scenario.Scenario`, or a node's own)."""
+        Build it once per process (:class:`ride_sim.app.scenario.Scenario`, or a node's own).
+        """
         from ride_sim.core.model import load_model
 
         return load_model(self.model, self.model_overrides or None)
 
     def build_plant(self, model):
+        """The run's :class:`~ride_sim.core.plant.Plant` of ``model`` at ``rate_hz``."""
         from ride_sim.core.plant import Plant
 
         return Plant(
@@ -242,15 +255,18 @@ class _RunConfigMethods:
         )
 
     def sensor_names(self, model, controller) -> list[str]:
-        """What the plant publishes on the sensor topic: the default set, the run's ``sensors`` and
-        the controller's.
+        """What the plant publishes on the sensor topic.
 
-        ``actuator_delay_steps: 0`` with a controller: the measurement is sent before the step's
+        The default set, the run's ``sensors`` and the controller's. With
+        ``actuator_delay_steps: 0`` and a controller the measurement is sent before the step's
         force exists (``PlantLoop.measure``), so it holds only signals that do not depend on that
         force (plant feedthrough zero): default sensors that do (a body's acceleration) are left
-        out (they stay on the state and outputs topics); a controller or ``sensors`` entry that
-        does is refused with one line (the offline engine takes some of those, see
-        ``engine.zero_delay_refusal``; a controller in another process cannot).
+        out (they stay on the state and outputs topics).
+
+        Raises:
+            ConfigError: an unknown name, or a controller or ``sensors`` entry that depends on the
+                force in the same step with delay 0 (the offline engine takes some of those, see
+                ``engine.zero_delay_refusal``; a controller in another process cannot).
         """
         forced = self.force_dependent_sensors(model, controller)
         names = [n for n in default_sensors(model) if n not in forced]
@@ -263,9 +279,9 @@ class _RunConfigMethods:
                     else "sensors asks for"
                 )
                 raise ConfigError(
-                    f"0 in the co-simulation: {who} '{name}', which depends on the force of actuator "
-                    f"'{forced[name]}' in the same step, and the measurement is sent before that "
-                    f"force exists; use 1 or more",
+                    f"0 in the co-simulation: {who} '{name}', which depends on the force of "
+                    f"actuator '{forced[name]}' in the same step, and the measurement is sent "
+                    f"before that force exists; use 1 or more",
                     source="run",
                     key="actuator_delay_steps",
                 )
@@ -274,8 +290,11 @@ class _RunConfigMethods:
         return names
 
     def force_dependent_sensors(self, model, controller) -> dict[str, str]:
-        """With delay 0 and a controller: {output name: actuator} for every output that depends on
-        the force of an actuator the controller commands in the same step (empty otherwise)."""
+        """Outputs that depend on a commanded force in the same step: {output name: actuator}.
+
+        Only with ``actuator_delay_steps`` 0 and a controller (empty otherwise): every output
+        that depends on the force of an actuator the controller commands.
+        """
         if self.actuator_delay_steps != 0 or not self.has_controller or not model.actuators:
             return {}
         import numpy as np
@@ -296,7 +315,8 @@ class _RunConfigMethods:
         """Everything about the run, resolved: enough to analyse and reproduce it from a bag.
 
         ``model``, ``road`` and ``controller`` are the run's, as built once by the caller
-        (:func:`ride_road.road_for_run`, :func:`ride_controller.controller_for_run`)."""
+        (:func:`ride_road.road_for_run`, :func:`ride_controller.controller_for_run`).
+        """
         spec = getattr(controller, "spec", None)
         return {
             "ride_sim_version": __version__,
@@ -320,8 +340,7 @@ class _RunConfigMethods:
 
 
 def _canonical(value: Any) -> Any:
-    """A model override's value for comparing: a number (``1.5e3`` too) as a float, as the model
-    reads it."""
+    """A model override's value for comparing: a number (``1.5e3`` too) as a float, as read."""
     value = yaml11_number(value)
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         return float(value)
@@ -361,8 +380,11 @@ RunConfig = make_dataclass(
 
 
 def default_sensors(model) -> list[str]:
-    """What a test vehicle carries: an accelerometer on every body, a gyro per rotation, a
-    travel sensor on every suspension and seat link."""
+    """The default sensors: what a test vehicle carries.
+
+    An accelerometer on every body, a gyro per rotation, a travel sensor on every suspension and
+    seat link.
+    """
     names = []
     for body in model.bodies:
         names.append(f"{body.name}.z.acc")
@@ -375,10 +397,22 @@ def default_sensors(model) -> list[str]:
 
 
 def dump_document(document: Mapping[str, Any]) -> str:
+    """A run document (:meth:`RunConfig.document`) as YAML text, keys in their order."""
     return yaml.safe_dump(dict(document), sort_keys=False, default_flow_style=None, width=120)
 
 
 def load_document(text: str, source: str = "run_config") -> dict[str, Any]:
+    """A run document from YAML text (a bag's run configuration, say).
+
+    Read with the limits of every ride_sim file (size, depth, aliases).
+
+    Args:
+        text: the YAML text.
+        source: where it came from, for messages.
+
+    Raises:
+        ConfigError: the text is not valid YAML, or not a run document (no ``run`` key).
+    """
     from ride_sim.core.config import safe_load_text
 
     # a bag is input: its run configuration gets the same limits as any file (aliases, depth, size)
