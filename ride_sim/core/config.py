@@ -70,8 +70,8 @@ def resolve(kind: str, name_or_path: str | os.PathLike) -> Path:
     close = get_close_matches(text, known, n=1)
     hint = f": did you mean '{close[0]}'?" if close else ""
     raise ConfigError(
-        f"unknown {kind[:-1]} '{text}'{hint} (shipped: {', '.join(known) or 'none'}; or give a path "
-        "to a .yaml file)"
+        f"unknown {kind[:-1]} '{text}'{hint} (shipped: {', '.join(known) or 'none'}; "
+        "or give a path to a .yaml file)"
     )
 
 
@@ -97,8 +97,17 @@ MAX_YAML_NODES = 100_000  # after expanding every alias
 def read_text_file(
     path: str | os.PathLike, *, max_bytes: int = MAX_YAML_BYTES, what: str = "file"
 ) -> str:
-    """The UTF-8 text of a regular file of at most ``max_bytes``; one-line ConfigError naming the
-    file when it cannot be read, is not a regular file, is too large, is binary or not UTF-8."""
+    """The UTF-8 text of a regular file of at most ``max_bytes``.
+
+    Args:
+        path: the file.
+        max_bytes: the largest size taken, bytes.
+        what: what the file is, for messages ("file", "model file", ...).
+
+    Raises:
+        ConfigError: one line naming the file when it cannot be read, is not a regular file, is
+            too large, is binary or not UTF-8.
+    """
     import stat
 
     path = Path(path)
@@ -142,10 +151,11 @@ def read_text_file(
 
 
 class _LimitedLoader(yaml.SafeLoader):
-    """PyYAML's pure-Python safe loader that refuses deep nesting and too many aliases while composing.
+    """PyYAML's pure-Python safe loader, refusing deep nesting and too many aliases as it composes.
 
     The reference: what it refuses is refused with its message, what it reads is the document
-    (:func:`_fast_read` reads what it would read, faster)."""
+    (:func:`_fast_read` reads what it would read, faster).
+    """
 
     def __init__(self, stream: str, source: str):
         super().__init__(stream)
@@ -200,7 +210,8 @@ class _LimitedLoader(yaml.SafeLoader):
         return node
 
     def construct_object(self, node, deep=False):  # noqa: D401 - PyYAML API
-        # a value its tag cannot make (!!int x, a date 2001-13-45) raised ValueError and others: one line
+        # a value its tag cannot make (!!int x, a date 2001-13-45) raised ValueError and others:
+        # one line
         try:
             return super().construct_object(node, deep=deep)
         except ConfigError:
@@ -209,7 +220,8 @@ class _LimitedLoader(yaml.SafeLoader):
             what = f"'{node.value}'" if isinstance(node, yaml.ScalarNode) else "this value"
             why = f" ({exc})" if type(exc) is ValueError else ""
             raise ConfigError(
-                f"line {node.start_mark.line + 1}: {what} is not a valid {node.tag.rsplit(':', 1)[-1]}{why}",
+                f"line {node.start_mark.line + 1}: {what} is not a valid "
+                f"{node.tag.rsplit(':', 1)[-1]}{why}",
                 source=self._source,
             ) from None
 
@@ -233,17 +245,20 @@ _STR_TAG = "tag:yaml.org,2002:str"
 
 
 def _fast_read(text: str, source: str, decimal_only: bool) -> Any:
-    """The document of ``text`` as libyaml composes it (scanner, parser and composer in C, 4-5x
-    faster than the pure loader) and PyYAML's constructor builds it, when the pure loader would read
-    it; otherwise ConfigError or another exception, and :func:`safe_load_text` reads the text again
-    with the pure loader, for its message.
+    """The document of ``text`` as libyaml composes it and PyYAML's constructor builds it.
 
-    libyaml's composer cannot be hooked, so the checks that :class:`_LimitedLoader` makes while composing
-    (depth, aliases, keys given twice) are made here on the composed nodes, in the order they were
-    composed. An alias is a second reference to its anchor's node, so an alias bomb stays as small
-    as its text, and libyaml refuses more than 1,000 levels of nesting itself.
-    test/ride_sim/core/test_config.py checks that both loaders read the shipped files alike and that
-    this reads none of the hostile or mistaken documents the pure loader refuses.
+    libyaml's scanner, parser and composer run in C, several times faster than the pure loader
+    (bench/DESIGN_NOTES.md, "ride_sim.core.config: the libyaml fast path"). The document is
+    returned when the pure loader would read it; otherwise ConfigError or another exception is
+    raised, and :func:`safe_load_text` reads the text again with the pure loader, for its
+    message.
+
+    libyaml's composer cannot be hooked, so the checks that :class:`_LimitedLoader` makes while
+    composing (depth, aliases, keys given twice) are made here on the composed nodes, in the order
+    they were composed. An alias is a second reference to its anchor's node, so an alias bomb
+    stays as small as its text, and libyaml refuses more than 1,000 levels of nesting itself.
+    test/ride_sim/core/test_config.py checks that both loaders read the shipped files alike and
+    that this reads none of the hostile or mistaken documents the pure loader refuses.
     """
     loader = _CSafeLoader(text)
     try:
@@ -294,7 +309,7 @@ def _fast_read(text: str, source: str, decimal_only: bool) -> Any:
 
 
 def _check_expansion(root: yaml.Node, source: str) -> None:
-    """Refuse a document whose aliases expand to more than MAX_YAML_NODES nodes, or that refers to itself."""
+    """Refuse a document whose aliases expand to over MAX_YAML_NODES nodes, or that holds itself."""
     sizes: dict[int, int] = {}
     on_path: set[int] = set()
     stack: list[tuple[yaml.Node, bool]] = [(root, False)]
@@ -334,7 +349,8 @@ def _children(node: yaml.Node) -> list[yaml.Node]:
 
 
 # numbers of a --set value: plain decimal (16, -0.5, 1.5e3). YAML 1.1 also reads 0x10 (16), 010
-# (8), 0b11, 1_000 and 1:30 (90) as numbers, .inf and .nan as floats: a typo must not become a value.
+# (8), 0b11, 1_000 and 1:30 (90) as numbers, .inf and .nan as floats: a typo must not become a
+# value.
 _DECIMAL = re.compile(r"^[-+]?(?:(?:0|[1-9]\d*)(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?$")
 _NUMBER_LIKE = re.compile(
     r"^[-+]?(?:0[xob][0-9a-f_]*|\.?inf(?:inity)?|\.?nan|[0-9][0-9_:]*(?:\.[0-9_]*)?(?:e[-+]?[0-9_]+)?)$",
@@ -345,8 +361,10 @@ DECIMAL_FORM = "write numbers in decimal, e.g. 16, -0.5 or 1.5e3"
 
 
 def _check_decimal(node: yaml.Node, source: str) -> None:
-    """Refuse a plain scalar that YAML reads as a number but is not written in decimal (or looks
-    like a number and is not one: 0o17, inf)."""
+    """Refuse a plain scalar that YAML reads as a number but is not written in decimal.
+
+    Also one that looks like a number and is not one (0o17, inf).
+    """
     stack = [node]
     while stack:
         n = stack.pop()
@@ -366,13 +384,23 @@ def _check_decimal(node: yaml.Node, source: str) -> None:
 
 
 def safe_load_text(text: str, source: str, *, decimal_only: bool = False) -> Any:
-    """``yaml.safe_load`` with limits (size, depth, aliases, expansion); one-line ConfigError naming ``source``.
+    """``yaml.safe_load`` with limits (size, depth, aliases, expansion).
 
-    ``decimal_only``: numbers must be written in decimal (``--set`` values; see :data:`DECIMAL_FORM`).
+    Read with libyaml when PyYAML has it (:func:`_fast_read`), and with the pure-Python loader
+    otherwise, or when the fast one refuses the text: what is refused, and every message, is the
+    pure loader's.
 
-    Read with libyaml when PyYAML has it (:func:`_fast_read`), and with the
-    pure-Python loader otherwise, or when the fast one refuses the text: what is refused, and
-    every message, is the pure loader's.
+    Args:
+        text: the YAML text.
+        source: where it came from, for messages.
+        decimal_only: numbers must be written in decimal (``--set`` values; see
+            :data:`DECIMAL_FORM`).
+
+    Returns:
+        The document (None for an empty one).
+
+    Raises:
+        ConfigError: one line naming ``source`` (and the line) for anything refused.
     """
     if len(text) > MAX_YAML_BYTES:
         raise ConfigError(
@@ -442,9 +470,21 @@ def load(kind: str, name_or_path: str | os.PathLike) -> tuple[dict, Path]:
 class Section:
     """Strict, typed access to one mapping of a config file, with errors naming file and key.
 
+    Every accessor raises a one-line :class:`ConfigError` naming the file and the dotted key when
+    the key is missing (and has no default) or its value is not what is asked for; ``default``
+    ``...`` means the key is required.
+
     >>> s = Section({"mass_kg": 60}, source="car.yaml", prefix="bodies.wheel")
     >>> s.positive("mass_kg")
     60.0
+
+    Args:
+        data: the mapping.
+        source: the file (or other origin) for messages.
+        prefix: the dotted key of this mapping in the file ("" at the top).
+
+    Raises:
+        ConfigError: ``data`` is not a mapping.
     """
 
     def __init__(self, data: Mapping, *, source: str, prefix: str = ""):
@@ -458,17 +498,21 @@ class Section:
         self._used: set[str] = set()
 
     def key(self, name: str) -> str:
+        """The dotted key of ``name`` in the file."""
         return f"{self.prefix}.{name}" if self.prefix else name
 
     def error(self, name: str | None, message: str) -> ConfigError:
+        """A ConfigError naming the file and key ``name`` (None: this section's own key)."""
         return ConfigError(
             message, source=self.source, key=self.key(name) if name else self.prefix or None
         )
 
     def has(self, name: str) -> bool:
+        """Whether the key is given (it is not marked as used)."""
         return name in self.data
 
     def raw(self, name: str, default: Any = ...) -> Any:
+        """The value as read, or ``default``; the key is marked as used (see :meth:`finish`)."""
         self._used.add(name)
         if name in self.data:
             return self.data[name]
@@ -485,6 +529,7 @@ class Section:
         exclusive_minimum: float | None = None,
         maximum: float | None = None,
     ) -> float:
+        """A finite number as a float (``1.5e3`` written without a dot too), within the bounds."""
         value = self.raw(name, default)
         value = yaml11_number(value)  # PyYAML (YAML 1.1) reads 1.1e3 as a string; it is a number
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -501,12 +546,15 @@ class Section:
         return value
 
     def positive(self, name: str, default: Any = ...) -> float:
+        """A finite number > 0."""
         return self.number(name, default, exclusive_minimum=0.0)
 
     def non_negative(self, name: str, default: Any = ...) -> float:
+        """A finite number >= 0."""
         return self.number(name, default, minimum=0.0)
 
     def integer(self, name: str, default: Any = ..., *, minimum: int | None = None) -> int:
+        """A whole number (an int, not a bool or float), at least ``minimum``."""
         value = self.raw(name, default)
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.error(name, f"expected a whole number, got {value!r}")
@@ -515,6 +563,7 @@ class Section:
         return value
 
     def string(self, name: str, default: Any = ..., *, choices: Iterable[str] | None = None) -> str:
+        """A string, one of ``choices`` when given."""
         value = self.raw(name, default)
         if not isinstance(value, str):
             raise self.error(name, f"expected a string, got {value!r}")
@@ -527,12 +576,14 @@ class Section:
         return value
 
     def boolean(self, name: str, default: Any = ...) -> bool:
+        """``true`` or ``false``."""
         value = self.raw(name, default)
         if not isinstance(value, bool):
             raise self.error(name, f"expected true or false, got {value!r}")
         return value
 
     def section(self, name: str, default: Any = ...) -> "Section":
+        """A sub-mapping as a Section of its own (an empty one for a null value)."""
         value = self.raw(name, default)
         return Section(
             value if value is not None else {}, source=self.source, prefix=self.key(name)
@@ -556,9 +607,11 @@ class Section:
 
 
 def yaml11_number(value: Any) -> Any:
-    """``value``, or the float a string such as ``1.5e3`` stands for (PyYAML, a YAML 1.1 reader,
-    leaves an exponent without a dot or sign as a string; YAML 1.2 and every model key that takes
-    a number read it as one)."""
+    """``value``, or the float a string such as ``1.5e3`` stands for.
+
+    PyYAML, a YAML 1.1 reader, leaves an exponent without a dot or sign as a string; YAML 1.2
+    and every model key that takes a number read it as one.
+    """
     if isinstance(value, str) and _YAML11_FLOAT.match(value.strip()):
         return float(value)
     return value
