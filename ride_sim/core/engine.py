@@ -9,25 +9,13 @@ The loop at sample k (t_k = k / rate):
 4. the controller reads its sensors from y_k and computes the command for step
    k + actuator_delay_steps.
 
-The co-simulation's plant and controller nodes call the same ``Plant.step`` and
-``Controller.update`` with the same values in the same order (see ``ride_sim.app.cosim``), so the two
-agree by construction.
-
-``actuator_delay_steps: 0`` (the command answering measurement k acts in step k, as in a
-continuous-time textbook loop) is allowed where it makes no algebraic loop: the controller's
-feedthrough times the plant's feedthrough from the forces to the measured outputs is zero (a
-loop on displacements or velocities; not on an acceleration the force itself changes). Then the
-controller reads y_k before the plant steps (``PlantLoop.measure``) and its command acts in the
-same step. Otherwise it is refused with one line (:func:`zero_delay_refusal`). The ROS 2
-co-simulation takes 0 too, where the controller's sensors do not depend on the force at all
-(``RunConfig.sensor_names``): its controller can only read a measurement sent before the force.
-
-The timing rule (which command acts in which step) is :class:`ride_sim.core.plant_loop.PlantLoop`'s,
-which the per-step loop drives here as the plant node does in the co-simulation.
-
-The road is sampled with ``hold_s`` = 1 / rate (see ``RoadProfile.sample``): an ideal step (a
-jump of the road) puts its rise into the road velocity of the sample whose hold interval holds
-the jump, so the impulse b * dz a damped tyre passes on is kept.
+The timing rule (which command acts in which step) is
+:class:`ride_sim.core.plant_loop.PlantLoop`'s, driven here as the plant node drives it in the
+co-simulation, whose nodes call the same ``Plant.step`` and ``Controller.update`` with the same
+values in the same order (``ride_sim.app.cosim``): the two agree by construction.
+``actuator_delay_steps: 0`` is taken where it makes no algebraic loop
+(:func:`zero_delay_refusal`). The road is sampled for a zero-order hold of 1 / rate
+(:class:`ride_sim.core.road.Road`), so a road jump keeps the impulse a damped tyre passes on.
 """
 
 from __future__ import annotations
@@ -61,15 +49,22 @@ class SimResult:
     meta: dict = field(default_factory=dict)
 
     def input(self, name: str) -> np.ndarray:
+        """The input ``name`` over time, (n_samples,), SI units (forces: after the limits)."""
         return self.inputs[:, self.input_names.index(name)]
 
     def output(self, name: str) -> np.ndarray:
+        """The output ``name`` over time, (n_samples,), SI units.
+
+        Raises:
+            KeyError: no output of that name.
+        """
         try:
             return self.outputs[:, self.output_names.index(name)]
         except ValueError:
             raise KeyError(f"no output '{name}'") from None
 
     def signals(self) -> dict[str, np.ndarray]:
+        """``t`` and every input and output by name, each (n_samples,)."""
         out = {"t": self.t_s}
         out.update({n: self.inputs[:, i] for i, n in enumerate(self.input_names)})
         out.update({n: self.outputs[:, i] for i, n in enumerate(self.output_names)})
@@ -126,10 +121,12 @@ def road_inputs(
 def batch_road_inputs(
     road: Road, t_s: np.ndarray, contacts: Sequence, n_realisations: int, seed: int, rate_hz: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """z and dz/dt (n_real, n_contacts, n_t) for :func:`simulate_batch`: the road's ``sample_batch``
-    with ``hold_s`` = 1 / rate (as :func:`simulate` samples), so a jump of a deterministic road (an
-    ideal step, a sharp pothole edge) keeps its one-sample velocity pulse, the tyre damper's
-    impulse, in the batch too."""
+    """The road's z (m) and dz/dt (m/s) for :func:`simulate_batch`, each (n_real, n_contacts, n_t).
+
+    The road's ``sample_batch`` with ``hold_s`` = 1 / rate (as :func:`simulate` samples), so a
+    jump of a deterministic road (an ideal step, a sharp pothole edge) keeps its one-sample
+    velocity pulse, the tyre damper's impulse, in the batch too.
+    """
     return road.sample_batch(t_s, contacts, n_realisations, seed, hold_s=1.0 / rate_hz)
 
 
@@ -142,9 +139,10 @@ def ideal_step_warning(model: Model, road: Road) -> str | None:
     if not damped:
         return None
     return (
-        f"the road has an ideal jump and tyre '{damped[0]}' is damped: its impulse (damping x jump) is "
-        f"applied as a road-velocity pulse of jump / dt over the one sample that holds the jump (exact "
-        f"impulse, timing to one sample); the ROS road node keeps it only if it samples with hold_s"
+        f"the road has an ideal jump and tyre '{damped[0]}' is damped: its impulse "
+        f"(damping x jump) is applied as a road-velocity pulse of jump / dt over the one sample "
+        f"that holds the jump (exact impulse, timing to one sample); the ROS road node keeps it "
+        f"only if it samples with hold_s"
     )
 
 
@@ -172,8 +170,9 @@ def zero_delay_refusal(model: Model, controller: Controller, rate_hz: float) -> 
             return None
     row, col = np.argwhere(Sw != 0)[0]
     return (
-        f"0 would make an algebraic loop: the measured '{controller.sensor_names[row]}' depends on the force "
-        f"of actuator '{controller.actuator_names[col]}' in the same step; use 1 or more"
+        f"0 would make an algebraic loop: the measured '{controller.sensor_names[row]}' depends "
+        f"on the force of actuator '{controller.actuator_names[col]}' in the same step; "
+        f"use 1 or more"
     )
 
 
@@ -183,10 +182,16 @@ def actuator_columns(model: Model, controller: Controller) -> list[int]:
 
 
 def sensor_columns(model: Model, controller: Controller) -> list[int]:
+    """Output columns of the signals a controller reads (its sensor names, in order)."""
     return [model.output_index(name) for name in controller.sensor_names]
 
 
 def time_vector(duration_s: float, rate_hz: float) -> np.ndarray:
+    """The sample times t_k = k / rate_hz, s, of a run of ``duration_s`` (round(duration * rate)).
+
+    Raises:
+        ConfigError: a duration or rate that is not positive.
+    """
     if not duration_s > 0:
         raise ConfigError(f"must be positive, got {duration_s!r}", key="duration")
     if not rate_hz > 0:
@@ -211,10 +216,28 @@ def simulate(
 ) -> SimResult:
     """Run the loop for ``duration_s`` at ``rate_hz`` (see the module docstring).
 
-    ``sensor_models`` ({controller sensor name: preset or mapping}, :mod:`ride_sim.core.sensors`) puts
-    noise, bias, quantisation, a low-pass and a sample rate between the plant outputs and what the
-    controller reads, seeded by ``sensor_seed``; recorded in ``meta['sensor_models']``. None: the
-    controller reads the plant outputs themselves.
+    Args:
+        model: the model.
+        road: the road under its contacts.
+        controller: the controller (None: passive, no forces).
+        duration_s: simulated time, s.
+        rate_hz: the loop rate, Hz.
+        actuator_delay_steps: the command answering measurement k acts in step k + this (>= 0).
+        tyre_lift_off: tyres may leave the road.
+        bump_stops: links with a ``bump_stop`` get their stops.
+        meta: extra entries of the result's ``meta`` (a callable value is called at the end).
+        sensor_models: {controller sensor name: preset or mapping} (:mod:`ride_sim.core.sensors`):
+            noise, bias, quantisation, a low-pass and a sample rate between the plant outputs and
+            what the controller reads; recorded in ``meta['sensor_models']``. None: the
+            controller reads the plant outputs themselves.
+        sensor_seed: the seed of the sensor models' noise.
+
+    Returns:
+        The run, sample by sample (inputs as they acted, outputs at t_k).
+
+    Raises:
+        ConfigError: a bad delay (negative, or 0 where it makes an algebraic loop), duration or
+            rate.
     """
     controller = controller or PassiveController()
     check_delay(model, controller, rate_hz, actuator_delay_steps)
@@ -282,12 +305,20 @@ def check_delay(
 
 
 class LoopStepper:
-    """One sample of the closed loop, the offline engine's: the controller side (sensor models,
-    ``Controller.update``) around the co-simulation plant's own :class:`PlantLoop`, which holds
-    the commands in flight and decides which one acts in which step (the rule exists once).
+    """One sample of the offline engine's closed loop.
 
-    ``step(inputs)`` takes one row of the input matrix (its road part is used; the forces are the
-    loop's) and returns the plant outputs at t_k (the plant's buffer).
+    The controller side (sensor models, ``Controller.update``) around the co-simulation plant's
+    own :class:`PlantLoop`, which holds the commands in flight and decides which one acts in
+    which step (the rule exists once).
+
+    Args:
+        plant: the plant.
+        actuator_cols: input columns of the forces the controller commands.
+        sensor_cols: output columns of the signals it reads.
+        controller: the controller.
+        actuator_delay_steps: the command answering measurement k acts in step k + this.
+        sensors: a :class:`ride_sim.core.sensors.SensorStage` between outputs and controller, or
+            None.
     """
 
     def __init__(
@@ -322,7 +353,7 @@ class LoopStepper:
         )
         self._n_road = 2 * len(model.contacts)
         self._commands = bool(self.actuator_cols.size)
-        #: the command the controller gave in the latest step (N per actuator, in actuator_cols order)
+        #: the command the controller gave in the latest step (N per actuator, actuator_cols order)
         self.last_command = np.zeros(self.actuator_cols.size)
         # delay 0: do the measured outputs depend on the forces (then the command is found on a
         # copy of the controller first; see zero_delay_refusal for when that is exact)
@@ -338,6 +369,14 @@ class LoopStepper:
         return values if self.sensors is None else self.sensors.apply(values)
 
     def step(self, inputs: np.ndarray) -> np.ndarray:
+        """Run one sample.
+
+        Args:
+            inputs: one row of the input matrix; its road part is used, the forces are the loop's.
+
+        Returns:
+            The plant outputs at t_k (the plant's buffer, overwritten by the next step).
+        """
         loop = self.loop
         k = loop.k
         loop.put_road(k, inputs[: self._n_road])
@@ -380,6 +419,7 @@ class BatchResult:
     seeds: list[int]
 
     def output(self, name: str) -> np.ndarray:
+        """The output ``name`` of every realisation, (n_realisations, n_samples)."""
         return self.outputs[..., self.output_names.index(name)]
 
 
@@ -390,7 +430,8 @@ def linear_controller_ss(controller: Controller, rate_hz: float) -> tuple | None
     getter = getattr(controller, "linear_state_space", None)
     if getter is None:
         raise ConfigError(
-            f"controller '{controller.name}' is not linear: it has no state-space form for a batch run"
+            f"controller '{controller.name}' is not linear: it has no state-space form for a "
+            f"batch run"
         )
     return getter(1.0 / rate_hz)
 
@@ -422,8 +463,8 @@ def simulate_batch(
     semi = [a.name for a in model.actuators if a.semi_active is not None]
     if semi:
         raise ConfigError(
-            f"actuator '{semi[0]}' is a semi-active damper (c(t) times the stroke rate): the loop is "
-            f"not linear; use simulate()"
+            f"actuator '{semi[0]}' is a semi-active damper (c(t) times the stroke rate): the loop "
+            f"is not linear; use simulate()"
         )
     t = time_vector(duration_s, rate_hz)
     z, vz = batch_road_inputs(road, t, model.contacts, n_realisations, seed, rate_hz)
@@ -454,7 +495,8 @@ def simulate_batch(
         if np.any(peak > limits):
             i = int(np.argmax(peak / limits))
             raise ConfigError(
-                f"the batch would reach the force limit of actuator '{controller.actuator_names[i]}' "
-                f"({peak[i]:.0f} N > {limits[i]:.0f} N): the loop is not linear; use simulate()"
+                f"the batch would reach the force limit of actuator "
+                f"'{controller.actuator_names[i]}' ({peak[i]:.0f} N > {limits[i]:.0f} N): the loop "
+                f"is not linear; use simulate()"
             )
     return BatchResult(t, names, y[..., : len(rows)], list(range(seed, seed + n_realisations)))
