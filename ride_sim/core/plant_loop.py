@@ -1,41 +1,18 @@
 """The plant side of the co-simulation loop, without ROS: what to step, when, and with what.
 
-The plant node is a thin adapter around :class:`PlantLoop`: it feeds it road samples and
-actuator commands as they arrive, asks it whether step k can run, and publishes what a step
-returns. The offline engine (``ride_sim.core.engine.LoopStepper``) drives the same object with
-its own road samples and controller, so the timing rule below exists once, and the lockstep
-co-simulation calls exactly what the offline engine calls: ``Plant.step`` with the same inputs in
-the same order. Keeping this logic free of rclpy makes it testable sample by sample.
+The plant node feeds :class:`PlantLoop` road samples and actuator commands as they arrive, asks
+it whether step k can run, and publishes what a step returns; the offline engine
+(``ride_sim.core.engine.LoopStepper``) drives the same object with its own road samples and
+controller, so the timing rule exists once and is testable sample by sample without rclpy.
 
-Timing (every mode): the command answering the measurement of step k (stamped t_k) acts in step
-k + actuator_delay_steps; before any command can exist the force is zero.
-
-``actuator_delay_steps: 0`` (with commands): the measurement of step k is taken before the step,
-with the step's forces not yet known (:meth:`PlantLoop.measure`, the plant outputs at t_k for
-zero force), and step k waits for the command answering it (lockstep), or for up to one period
-(realtime: the command for the same tick; if it is late the newest one is held). That is exact
-where the measured outputs do not depend on the force in the same step (``Plant.feedthrough``
-from the forces to the sensors zero); the run configuration refuses 0 otherwise
-(``RunConfig.sensor_names``).
-
-lockstep
-    step k runs once the road sample k and the command answering step k - delay are there.
-    If the plant has waited ``watchdog_timeout_s`` (wall clock) for that command, the step runs
-    fail-safe passive (zero force) and a fault is recorded; the run never hangs. If it has
-    waited ``road_timeout_s`` for the road sample, the road is lost: the plant holds the last
-    sample to the end and a fault is recorded (and another if samples return). A wait counts
-    only while the plant waits for that peer: a stall of one is never taken for the loss of
-    the other. Before the first command the plant waits ``first_command_timeout_s``.
-realtime
-    step k runs on the wall-clock tick; the newest command received is held (zero-order hold)
-    and the road sample k is used, or the last one held if it is missing. The watchdog trips
-    when no valid command has come for ``watchdog_timeout_s``.
-
-Watchdog (both modes): forces go to zero (fail-safe passive) until commands return. Commands
-are checked (see :class:`PlantLoop`: names, values, stamp window, run token, one source);
-rejected ones are counted by reason. Forces beyond the actuator limits are clamped by the
-plant's actuator stage and counted there, as are commands a semi-active damper cannot give
-(clipped); both are recorded as faults too (once a second of sim time at most).
+The rule: the command answering the measurement of step k (stamped t_k) acts in step
+k + actuator_delay_steps; before any command can exist the force is zero. Lockstep: step k runs
+once road sample k and that command are in; after ``watchdog_timeout_s`` of waiting for the
+command it runs fail-safe passive (zero force), after ``road_timeout_s`` of waiting for the road
+on the last sample held, each recorded as a fault (a wait counts only while the plant waits for
+that peer). Realtime: step k runs on the wall-clock tick with the newest command held. What a
+user's controller sees of this (delay 0, the watchdog, which commands are taken):
+docs/CONTROLLER_INTERFACE.md, "Timing", "The watchdog" and "Which commands are taken".
 """
 
 from __future__ import annotations
@@ -134,8 +111,12 @@ class PlantLoop:
     def on_command(self, answered_step: int | None, names: Sequence[str], forces: Sequence[float],
                    wall_s: float, *, token: str | None = None, source: object | None = None,
                    source_allowed: bool = True) -> bool:
-        """A command answering measurement ``answered_step`` (None: its stamp is no step's);
-        False when rejected or, in lockstep, late (see :class:`CommandBuffer`)."""
+        """Take a command answering measurement ``answered_step`` (None: its stamp is no step's).
+
+        Returns:
+            Whether it was kept: False when rejected or, in lockstep, late (see
+            :class:`CommandBuffer`).
+        """
         self.counters.commands_received += 1
         commands = self.commands
         why = commands.check(answered_step, names, forces, published=self.published, token=token,
@@ -158,8 +139,10 @@ class PlantLoop:
         self.roads.put(step, values)
 
     def put_command(self, answered_step: int, forces: np.ndarray) -> None:
-        """The offline engine's own command answering ``answered_step`` (one force per actuator
-        name; kept, not copied), unchecked."""
+        """Keep the offline engine's own command answering ``answered_step``, unchecked.
+
+        ``forces``: one force (N) per actuator name, kept, not copied.
+        """
         self.commands.put(answered_step, forces)
 
     def release_source(self) -> object | None:
@@ -169,12 +152,15 @@ class PlantLoop:
     # -- stepping ------------------------------------------------------------------------------
     @property
     def done(self) -> bool:
+        """Whether every step of the run has been taken."""
         return self.k >= self.n_steps
 
     def road_ready(self) -> bool:
+        """Whether road sample k is in."""
         return self.roads.ready(self.k)
 
     def command_needed(self) -> bool:
+        """Whether step k needs a command (the run has a controller and k >= the delay)."""
         return self.expect_commands and self.k - self.delay >= 0
 
     def has_answer(self, step: int) -> bool:
@@ -182,6 +168,7 @@ class PlantLoop:
         return self.commands.has_answer(step)
 
     def command_ready(self) -> bool:
+        """Whether step k has its command (or needs none)."""
         return not self.command_needed() or (self.k - self.delay) in self.commands.pending
 
     def awaiting_answer(self) -> bool:
@@ -190,7 +177,7 @@ class PlantLoop:
                 and self.published >= self.k - self.delay)
 
     def measurement_due(self, wall_s: float) -> bool:
-        """delay 0 (lockstep): whether step k's measurement is due now (road sample in, or lost)."""
+        """Delay 0 (lockstep): whether step k's measurement is due now (road sample in, or lost)."""
         return (self.measures_before_step and self.published < self.k
                 and (self.road_ready() or self.road_expired(wall_s)))
 
@@ -213,14 +200,17 @@ class PlantLoop:
         return since is not None and wall_s - since > commands.timeout_s()
 
     def road_expired(self, wall_s: float) -> bool:
-        """lockstep: whether the road is lost (see :meth:`RoadBuffer.expired`)."""
+        """Lockstep: whether the road is lost (see :meth:`RoadBuffer.expired`)."""
         return self.roads.expired(wall_s)
 
     def lockstep_ready(self, wall_s: float) -> bool:
-        """Whether step k may run now in lockstep: its road sample and the command answering
-        step k - delay are in; or the road is lost (the step runs on the last sample held); or
-        the command is overdue (the watchdog trips and the step runs fail-safe, as every step
-        after it does at once until a command comes back)."""
+        """Whether step k may run now in lockstep.
+
+        It may when its road sample and the command answering step k - delay are in; or when the
+        road is lost (the step runs on the last sample held); or when the command is overdue (the
+        watchdog trips and the step runs fail-safe, as every step after it does at once until a
+        command comes back).
+        """
         if self.started_wall_s is None:
             self.started_wall_s = wall_s
         roads = self.roads
@@ -238,10 +228,13 @@ class PlantLoop:
         return self.watchdog_expired(wall_s)
 
     def measure(self, wall_s: float, forces: np.ndarray | None = None) -> np.ndarray:
-        """delay 0: the plant outputs at t_k before step k runs (a new array), with the step's
-        forces zero (or ``forces``, ``actuator_names`` order: the offline engine's trial command,
-        see ``ride_sim.core.engine.LoopStepper``); from now on a command may answer step k.
-        Nothing is stepped or counted; :meth:`step` then runs the step on the same road sample."""
+        """Delay 0: the plant outputs at t_k before step k runs (a new array, SI units).
+
+        The step's forces are taken as zero (or ``forces``, N in ``actuator_names`` order: the
+        offline engine's trial command, see ``ride_sim.core.engine.LoopStepper``); from now on a
+        command may answer step k. Nothing is stepped or counted; :meth:`step` then runs the step
+        on the same road sample.
+        """
         if self.started_wall_s is None:
             self.started_wall_s = wall_s
         k = self.k
@@ -309,6 +302,11 @@ class PlantLoop:
 
 
 def duration_steps(duration_s: float, rate_hz: float) -> int:
+    """Steps of a run of ``duration_s`` at ``rate_hz``: round(duration * rate).
+
+    Raises:
+        ValueError: fewer than one step.
+    """
     n = int(round(duration_s * rate_hz))
     if n < 1 or not math.isfinite(duration_s):
         raise ValueError("duration too short for one step")
