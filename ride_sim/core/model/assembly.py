@@ -84,6 +84,12 @@ class Model:
     C: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
+        """Assemble M, K and C and check the model can be computed with.
+
+        Raises:
+            ConfigError: a body not connected to the road, a rigid-body motion no link restrains,
+                or stiffnesses too far apart for a well-conditioned stiffness matrix.
+        """
         self.dof_names = [f"{b.name}.{c}" for b in self.bodies for c in b.coordinates]
         self.kinematics = Kinematics(self.dof_names, self.contacts, self.links, self.actuators)
         self.M = np.diag(
@@ -153,8 +159,8 @@ class Model:
                 )
         eig = np.linalg.eigvalsh(self.K)
         if eig[0] <= 1e-9 * max(eig[-1], 1.0):
-            # the geometry alone (every link 1 N/m) tells a motion no link restrains from stiffnesses
-            # so far apart that the matrix is singular to round-off
+            # the geometry alone (every link 1 N/m) tells a motion no link restrains from
+            # stiffnesses so far apart that the matrix is singular to round-off
             shape = sum(
                 (np.outer(G, G) for G, _ in self.kinematics.link_rows), np.zeros_like(self.K)
             )
@@ -169,8 +175,9 @@ class Model:
             soft = min(self.links, key=lambda link: link.stiffness_n_m)
             stiff = max(self.links, key=lambda link: link.stiffness_n_m)
             raise ConfigError(
-                f"the stiffness matrix is ill-conditioned (smallest eigenvalue {eig[0] / eig[-1]:.1e} of "
-                f"the largest, limit 1e-09): links.{soft.name}.stiffness_n_m {soft.stiffness_n_m:g} "
+                f"the stiffness matrix is ill-conditioned (smallest eigenvalue "
+                f"{eig[0] / eig[-1]:.1e} of the largest, limit 1e-09): "
+                f"links.{soft.name}.stiffness_n_m {soft.stiffness_n_m:g} "
                 f"and links.{stiff.name}.stiffness_n_m {stiff.stiffness_n_m:g} N/m are too far "
                 "apart to compute with",
                 source=self.source,
@@ -201,13 +208,16 @@ class Model:
 
     @property
     def total_weight_n(self) -> float:
+        """The weight of every body together, N."""
         return sum(b.mass_kg for b in self.bodies) * GRAVITY_M_S2
 
     @property
     def tyre_links(self) -> list[Link]:
+        """The links of kind ``tyre``, in model order."""
         return [l for l in self.links if l.kind == "tyre"]
 
     def static_tyre_load_n(self, link_name: str) -> float:
+        """The compressive force in link ``link_name`` at static equilibrium, N."""
         return float(self.static_link_forces_n[[l.name for l in self.links].index(link_name)])
 
     # -- modes (nonlinear elements) -------------------------------------------------------------
@@ -249,6 +259,11 @@ class Model:
         return m.A, m.B[:, :-1], m.C, m.D[:, :-1]
 
     def output_index(self, name: str) -> int:
+        """The column of output ``name`` in :attr:`output_names`.
+
+        Raises:
+            ConfigError: no output of that name (the message says how to list them).
+        """
         try:
             return self.output_names.index(name)
         except ValueError:
@@ -257,6 +272,11 @@ class Model:
             ) from None
 
     def input_index(self, name: str) -> int:
+        """The column of input ``name`` in :attr:`input_names`.
+
+        Raises:
+            ConfigError: no input of that name (the message lists them).
+        """
         try:
             return self.input_names.index(name)
         except ValueError:
@@ -266,6 +286,7 @@ class Model:
 
     @property
     def n_dof(self) -> int:
+        """The number of mechanical DOFs (bodies' z, pitch and roll)."""
         return len(self.dof_names)
 
     def natural_frequencies_hz(self) -> np.ndarray:
@@ -301,4 +322,5 @@ class Model:
         return [b for b in self.bodies if b.group in ("seat", "human")]
 
     def human_bodies(self) -> list[Body]:
+        """The bodies of group ``human``."""
         return [b for b in self.bodies if b.group == "human"]

@@ -40,7 +40,7 @@ _PARAM_RE = re.compile(r"^\$\{([A-Za-z_][A-Za-z0-9_]*)\}$")
 
 
 def _plausible(s: cfg.Section, name: str) -> float:
-    """A physical value of the model within :data:`PLAUSIBLE_RANGES` (one line naming key and value)."""
+    """A physical value of the model within :data:`PLAUSIBLE_RANGES` (else one line naming it)."""
     lo, hi, unit = PLAUSIBLE_RANGES[name]
     value = s.number(name)
     if not lo <= value <= hi:
@@ -167,7 +167,8 @@ class _Parser:
                 if contact not in contact_names:
                     raise s.error(
                         key,
-                        f"unknown road contact '{contact}' (contacts: {', '.join(sorted(contact_names)) or 'none'})",
+                        f"unknown road contact '{contact}' "
+                        f"(contacts: {', '.join(sorted(contact_names)) or 'none'})",
                     )
                 return Point(None, contact)
             if value not in body_names:
@@ -184,12 +185,14 @@ class _Parser:
         if x and b.pitch_inertia_kg_m2 is None:
             raise ps.error(
                 "x_m",
-                f"body '{body}' has no pitch DOF, so a longitudinal offset has no effect; remove it or give the body pitch_inertia_kg_m2",
+                f"body '{body}' has no pitch DOF, so a longitudinal offset has no effect; "
+                f"remove it or give the body pitch_inertia_kg_m2",
             )
         if y and b.roll_inertia_kg_m2 is None:
             raise ps.error(
                 "y_m",
-                f"body '{body}' has no roll DOF, so a lateral offset has no effect; remove it or give the body roll_inertia_kg_m2",
+                f"body '{body}' has no roll DOF, so a lateral offset has no effect; "
+                f"remove it or give the body roll_inertia_kg_m2",
             )
         return Point(body, None, x, y)
 
@@ -328,10 +331,20 @@ def build_model(
 
 
 def load_model(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None) -> Model:
-    """A shipped model by name (``quarter_car``) or a model file by path."""
+    """A shipped model by name (``quarter_car``) or a model file by path.
+
+    Args:
+        name_or_path: a name of ``config/models/`` or a path to a model YAML.
+        overrides: {dotted key: value} applied to the description before it is built
+            (``parameters.seat_x_m``, say); None: none.
+
+    Raises:
+        ConfigError: one line naming the file and key of anything wrong.
+    """
     data, path = cfg.load("models", name_or_path)
     return build_model(data, source=str(path), path=path, overrides=overrides)
 
 
 def shipped_models() -> list[str]:
+    """The names of the shipped models (``config/models/*.yaml``), sorted."""
     return cfg.shipped_names("models")

@@ -1,8 +1,8 @@
 """The model description's objects: what a parsed model YAML holds (schema of ride_sim's models).
 
-The keys of a model file, and what each object below stands for, are described in
-:mod:`ride_sim.core.model` (the package's docstring). These are plain frozen records; parsing
-is :mod:`ride_sim.core.model.loading`, the assembled model :mod:`ride_sim.core.model.assembly`.
+The keys of a model file, and what each object below stands for: docs/MODELS.md, "The model
+file schema". These are plain frozen records; parsing is :mod:`ride_sim.core.model.loading`, the
+assembled model :mod:`ride_sim.core.model.assembly`.
 """
 
 from __future__ import annotations
@@ -32,6 +32,11 @@ PLAUSIBLE_RANGES: dict[str, tuple[float, float, str]] = {
 
 @dataclass(frozen=True)
 class Body:
+    """A point mass (one DOF, ``name.z``) or a rigid body (with pitch and/or roll), SI units.
+
+    ``group`` is one of :data:`BODY_GROUPS`, ``label`` the name shown in reports.
+    """
+
     name: str
     mass_kg: float
     pitch_inertia_kg_m2: float | None
@@ -41,6 +46,7 @@ class Body:
 
     @property
     def coordinates(self) -> tuple[str, ...]:
+        """The body's DOFs: ``z``, then ``pitch`` and ``roll`` where it has their inertia."""
         coords = ["z"]
         if self.pitch_inertia_kg_m2 is not None:
             coords.append("pitch")
@@ -59,6 +65,7 @@ class Point:
     y_m: float = 0.0
 
     def describe(self) -> str:
+        """The point in messages: ``road.<contact>``, ``body@(x=.., y=..)`` or ``body``."""
         if self.contact is not None:
             return f"road.{self.contact}"
         if self.x_m or self.y_m:
@@ -81,6 +88,11 @@ class BumpStop:
 
 @dataclass(frozen=True)
 class Link:
+    """A linear spring (N/m) and viscous damper (N s/m) in parallel between two points.
+
+    ``kind`` is one of :data:`LINK_KINDS`; a tyre's lower point is a road contact.
+    """
+
     name: str
     lower: Point
     upper: Point
@@ -107,6 +119,7 @@ class ActuatorDynamics:
 
     @property
     def order(self) -> int:
+        """The number of states the lag adds: 1 (first order) or 2."""
         return 1 if self.kind == "first_order" else 2
 
 
@@ -169,6 +182,11 @@ SEMI_ACTIVE_PRESETS = {
 
 @dataclass(frozen=True)
 class Actuator:
+    """A force between two points, positive pushing them apart; limits in N and N/s.
+
+    ``rate_limit_n_s`` is inf when the model gives none.
+    """
+
     name: str
     lower: Point
     upper: Point
@@ -179,6 +197,7 @@ class Actuator:
 
     @property
     def state_names(self) -> list[str]:
+        """The states its dynamics add (applied force, and its rate for a second-order lag)."""
         if self.dynamics is None:
             return []
         names = [f"actuator.{self.name}.force"]
@@ -199,19 +218,23 @@ class Mode:
 
     @property
     def undamped_hz(self) -> float:
+        """The undamped natural frequency w_n / 2 pi, Hz."""
         return abs(self.pole) / (2 * math.pi)
 
     @property
     def damped_hz(self) -> float:
+        """The damped frequency w_d / 2 pi, Hz (0 for a real pole)."""
         return abs(self.pole.imag) / (2 * math.pi)
 
     @property
     def zeta(self) -> float:
+        """The damping ratio (1 for a pole at the origin)."""
         wn = abs(self.pole)
         return -self.pole.real / wn if wn > 0 else 1.0
 
     @property
     def real(self) -> bool:
+        """Whether the pole is real."""
         return self.pole.imag == 0.0
 
 

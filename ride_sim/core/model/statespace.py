@@ -134,9 +134,11 @@ def output_matrices(
     stops: list,
     damping: Mapping[int, float] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """C and D of every output of ``model`` (:attr:`Model.output_names`, in order) for the
-    state space (A, B) of one mode (``lifted`` tyres, engaged ``stops``, ``damping`` as in
-    :func:`assemble_matrices`)."""
+    """C and D of every output of ``model`` for the state space (A, B) of one mode.
+
+    Rows in :attr:`Model.output_names` order; the mode is ``lifted`` tyres, engaged ``stops``
+    and ``damping`` as in :func:`assemble_matrices`.
+    """
     damping = damping or {}
     kin = model.kinematics
     n = len(model.dof_names)
@@ -213,8 +215,9 @@ def output_matrices(
 def output_names_doc() -> str:
     """How output names are formed (for the README and ``--help``)."""
     return (
-        "<body>.z|pitch|roll.pos|vel|acc  displacement (m, rad), velocity, absolute acceleration of every DOF; "
-        "<point>.pos|vel|acc  named points; <link>.deflection|deflection_rate  upper minus lower end (m, m/s; "
-        "extension positive); <link>.force  dynamic compressive force (N); <tyre>.load_ratio  dynamic tyre "
-        "force / static load; actuator.<name>.force|stroke|stroke_rate"
+        "<body>.z|pitch|roll.pos|vel|acc  displacement (m, rad), velocity, absolute acceleration "
+        "of every DOF; <point>.pos|vel|acc  named points; <link>.deflection|deflection_rate  upper "
+        "minus lower end (m, m/s; extension positive); <link>.force  dynamic compressive force "
+        "(N); <tyre>.load_ratio  dynamic tyre force / static load; "
+        "actuator.<name>.force|stroke|stroke_rate"
     )
