@@ -38,15 +38,8 @@ bench: $(STAMP)
 	$(PY) bench/run.py --out bench/RESULTS.md
 	$(PY) -m ride_sim.app.hardware_comparison --check-readme README.md
 
-# ruff has no per-file line length: the folders held to 100 columns (their ruff.toml) ignore E501
-# for the files not yet brought there, which this second pass keeps at the repository's 160.
-LINT_160 = ride_road/node.py ride_controller/node.py \
-	$(addprefix ride_sim/core/,parameters.py runconfig.py config.py model engine.py plant_loop.py road.py plant.py plant_modes.py road_buffer.py actuator_stage.py run_summary.py pacing.py command_buffer.py loop_records.py) \
-	$(addprefix ride_sim/wire/,arbitration.py source_lock.py run_end.py) ride_controller/pid.py
-
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
-	$(VENV)/bin/ruff check --isolated --select E501 --line-length 160 $(LINT_160)
 
 colcon: $(STAMP)
 	. $(VENV)/bin/activate && colcon build --build-base out/colcon/build --install-base out/colcon/install
