@@ -2,22 +2,13 @@
 
 ``ros2 run ride_sim road --ros-args --params-file config/run/default.yaml``
 
-It evaluates the run's road (the ``road`` parameter, with ``road_seed`` and ``road_speed_m_s``)
-for the model's contacts at t_k = k / rate and publishes ``/ride_sim/road`` in blocks of
-``road_block_samples`` samples (trajectory_msgs/JointTrajectory: joint_names = contacts, one
-point per sample with positions = z in m, velocities = dz/dt in m/s and time_from_start = t_k
-minus the block's stamp, header stamp = the block's first t_k). It follows the plant's
-``/clock`` and stays at most ``road_ahead_samples`` samples ahead of it, so the plant never
-waits for the road and the road never floods the plant; a block goes out once it fits in that
-window whole (the last one may be shorter). When it is done (every sample out and the plant's
-last step taken, or the plant gone; a road that fell behind first answers every /clock it has
-received) it publishes its summary on ``/ride_sim/diagnostics``
-(status ``ride_sim/road/summary``: the messages it published per topic, see
-:func:`ride_sim.ros.runtime.node_summary`), so that the recorder waits for road blocks that come
-late, and exits once the recorder holds them. Samples are
-computed in chunks with the offline engine's own sampling (:func:`ride_sim.core.engine.road_inputs`, a
-zero-order hold of 1 / rate), a pure function of t, so the values equal the offline engine's bit
-for bit.
+It samples the run's road (``road``, ``road_seed``, ``road_speed_m_s``) under the model's
+contacts at t_k = k / rate (z in m, dz/dt in m/s) and publishes ``/ride_sim/road`` in blocks of
+``road_block_samples`` samples (the layout: docs/USAGE.md, the topic table), at most
+``road_ahead_samples`` ahead of the plant's ``/clock``. The samples are the offline engine's
+(:func:`ride_sim.core.engine.road_inputs`), bit for bit. When done it publishes its summary on
+``/ride_sim/diagnostics`` (status ``ride_sim/road/summary``) and exits once the recorder holds
+its messages.
 """
 
 from __future__ import annotations
@@ -55,6 +46,15 @@ SUMMARY = "The road: publishes every contact's elevation and vertical velocity, 
 
 
 class RoadNode(Node):
+    """The ``road`` node: the run's road samples, published ahead of the plant's ``/clock``.
+
+    Its parameters are the run parameters and :data:`ride_sim.core.parameters.ROAD`.
+
+    Args:
+        context: the rclpy context to create the node in (None: the default one).
+        **kwargs: passed on to :class:`rclpy.node.Node`.
+    """
+
     def __init__(self, *, context=None, **kwargs):
         super().__init__("road", context=context, **kwargs)
         self.config, self.extra = declare_run_parameters(self, PARAMETERS)
@@ -62,12 +62,15 @@ class RoadNode(Node):
         self.plant_config = PlantConfigCheck(self, self.config)
         self.model = self.config.build_model()
         self.road = road_for_run(self.config)
-        self.pub = self.create_publisher(JointTrajectory, itf.ROAD.name, loop_stream_qos(self.config.mode))
+        self.pub = self.create_publisher(
+            JointTrajectory, itf.ROAD.name, loop_stream_qos(self.config.mode)
+        )
         # created now: a node that publishes on the diagnostics topic owes the recorder a summary
         self.pub_diag = self.create_publisher(DiagnosticArray, itf.DIAGNOSTICS.name, STREAM_QOS)
         # raw clock in, exact CDR bytes out (see ride_sim.wire.cdr)
-        self.sub = self.create_subscription(ClockMsg, itf.CLOCK.name, runtime.guarded(self.on_clock), STREAM_QOS,
-                                            raw=True)
+        self.sub = self.create_subscription(
+            ClockMsg, itf.CLOCK.name, runtime.guarded(self.on_clock), STREAM_QOS, raw=True
+        )
         self.encoder = cdr.RoadBlockEncoder([c.name for c in self.contacts])
         self.recorder = runtime.RecorderWatch(self) if self.extra["expect_recorder"] else None
         self.next_step = 0
@@ -89,10 +92,12 @@ class RoadNode(Node):
 
     @property
     def rate(self) -> float:
+        """The loop rate, Hz."""
         return self.config.rate_hz
 
     @property
     def n_steps(self) -> int:
+        """Steps of the run: samples the road publishes in all."""
         return self.config.n_steps
 
     @property
@@ -119,17 +124,20 @@ class RoadNode(Node):
         wanted = 1 + (1 if self.extra["expect_recorder"] else 0)
         got = self.pub.get_subscription_count()
         if got < wanted:
-            missing.append(f"{self.pub.topic_name} has {got} of {wanted} subscribers (plant"
-                           + (" and recorder)" if wanted > 1 else ")"))
+            missing.append(
+                f"{self.pub.topic_name} has {got} of {wanted} subscribers (plant"
+                + (" and recorder)" if wanted > 1 else ")")
+            )
         if self.sub.get_publisher_count() < 1:
             missing.append(f"no publisher on {self.sub.topic_name} (plant)")
         return missing
 
     def peers_ready(self) -> bool:
+        """Whether :meth:`missing_peers` is empty."""
         return not self.missing_peers()
 
     def _samples(self, k: int, m: int) -> tuple[np.ndarray, np.ndarray]:
-        """z and dz/dt of samples k .. k + m - 1, shape (m, contacts)."""
+        """The elevation z (m) and dz/dt (m/s) of samples k .. k + m - 1, each (m, contacts)."""
         if k < self._chunk_start or k + m > self._chunk_start + self._z.shape[0]:
             self._chunk_start = k
             t = np.arange(k, min(k + max(CHUNK, m), self.n_steps)) / self.rate
@@ -139,11 +147,17 @@ class RoadNode(Node):
             nc = len(self.contacts)
             self._z, self._vz = inputs[:, :nc], inputs[:, nc:]
         i = k - self._chunk_start
-        return self._z[i:i + m], self._vz[i:i + m]
+        return self._z[i : i + m], self._vz[i : i + m]
 
     def publish_ahead(self) -> None:
+        """Publish every whole block that fits within ``road_ahead_samples`` of the plant's step.
+
+        The last block of the run may be shorter.
+        """
         limit = min(self.n_steps, self.plant_step + 1 + self.ahead)
-        while self.next_step < limit and (limit - self.next_step >= self.block or limit == self.n_steps):
+        while self.next_step < limit and (
+            limit - self.next_step >= self.block or limit == self.n_steps
+        ):
             k = self.next_step
             m = min(self.block, limit - k)
             z, vz = self._samples(k, m)
@@ -155,6 +169,11 @@ class RoadNode(Node):
             self.next_step += m
 
     def on_clock(self, raw: bytes) -> None:
+        """Take the plant's step from a raw /clock message and publish what it lets out.
+
+        Args:
+            raw: the CDR bytes of a rosgraph_msgs/Clock (anything else is dropped).
+        """
         try:
             ns = cdr.clock_stamp_ns(raw)
         except (ValueError, struct.error):  # not a Clock: dropped, as rclpy would
@@ -166,8 +185,11 @@ class RoadNode(Node):
 
     @property
     def done(self) -> bool:
-        """Every sample is out and the plant has taken its last step, or the plant has left, or
-        the plant's run configuration differs from this node's."""
+        """Whether the road is done.
+
+        True when every sample is out and the plant has taken its last step, when the plant has
+        left, or when the plant's run configuration differs from this node's.
+        """
         if self.plant_config.problem is not None:
             return True
         if self.next_step >= self.n_steps and self.plant_step >= self.n_steps - 1:
@@ -182,15 +204,23 @@ def _run(node: RoadNode, executor, stop) -> int:
         why = runtime.realtime_priority(node.config.priority_of("road"))
         if why:
             node.get_logger().warning(why)
+
     def mismatch() -> bool:
         return node.plant_config.problem is not None
 
-    if not runtime.spin_until(executor, stop, lambda: node.peers_ready() or mismatch(), timeout_sec=0.01,
-                              deadline_s=float(node.extra["startup_timeout_s"])):
+    if not runtime.spin_until(
+        executor,
+        stop,
+        lambda: node.peers_ready() or mismatch(),
+        timeout_sec=0.01,
+        deadline_s=float(node.extra["startup_timeout_s"]),
+    ):
         if stop.requested:
             return 130
-        raise ConfigError(f"the plant (and recorder) did not connect in time: {'; '.join(node.missing_peers())}",
-                          source="road")
+        raise ConfigError(
+            f"the plant (and recorder) did not connect in time: {'; '.join(node.missing_peers())}",
+            source="road",
+        )
     if not mismatch():
         node.publish_ahead()
         runtime.spin_until(executor, stop, lambda: node.done)
@@ -205,18 +235,51 @@ def _run(node: RoadNode, executor, stop) -> int:
             break
     node.summarised = True
     counts = {itf.ROAD.name: node.messages, itf.DIAGNOSTICS.name: 1}
-    runtime.publish(node.pub_diag, runtime.node_summary(node, SUMMARY_STATUS, stamp_ns(node.n_steps, node.rate), counts,
-                                                        {"samples": node.count}))
-    delivered = runtime.deliver(executor, node.recorder, [node.pub, node.pub_diag], counts,
-                                summary_of=node.get_fully_qualified_name())
-    print(json.dumps({"node": "road", "counts": counts, "samples": node.count, "all_delivered": delivered,
-                      "stopped_by": stop.signal_name}), flush=True)
+    runtime.publish(
+        node.pub_diag,
+        runtime.node_summary(
+            node, SUMMARY_STATUS, stamp_ns(node.n_steps, node.rate), counts, {"samples": node.count}
+        ),
+    )
+    delivered = runtime.deliver(
+        executor,
+        node.recorder,
+        [node.pub, node.pub_diag],
+        counts,
+        summary_of=node.get_fully_qualified_name(),
+    )
+    print(
+        json.dumps(
+            {
+                "node": "road",
+                "counts": counts,
+                "samples": node.count,
+                "all_delivered": delivered,
+                "stopped_by": stop.signal_name,
+            }
+        ),
+        flush=True,
+    )
     return 0
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    return runtime.node_main("road", lambda context: RoadNode(context=context), _run, args,
-                             usage=lambda: usage("road", SUMMARY, PARAMETERS))
+    """The ``road`` console script: run the node until the run ends.
+
+    Args:
+        args: the command line (None: ``sys.argv``), ROS arguments included.
+
+    Returns:
+        The exit status (:func:`ride_sim.ros.runtime.node_main`): 0 when done, 2 for a refused
+        configuration (one line on stderr), 1 on another failure, 130 when stopped by a signal.
+    """
+    return runtime.node_main(
+        "road",
+        lambda context: RoadNode(context=context),
+        _run,
+        args,
+        usage=lambda: usage("road", SUMMARY, PARAMETERS),
+    )
 
 
 if __name__ == "__main__":

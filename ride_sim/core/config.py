@@ -51,10 +51,15 @@ def resolve(kind: str, name_or_path: str | os.PathLike) -> Path:
     path = Path(text).expanduser()
     if path.suffix in (".yaml", ".yml") or os.sep in text or path.exists():
         if not path.is_file():
-            what = ("is a folder, not a file" if path.is_dir() else "is not a regular file") if path.exists() \
+            what = (
+                ("is a folder, not a file" if path.is_dir() else "is not a regular file")
+                if path.exists()
                 else "no such file"
-            raise ConfigError(f"'{text}' {what}" if path.exists() else f"{what} '{text}'",
-                              source=kind[:-1] if kind.endswith("s") else kind)
+            )
+            raise ConfigError(
+                f"'{text}' {what}" if path.exists() else f"{what} '{text}'",
+                source=kind[:-1] if kind.endswith("s") else kind,
+            )
         return path
     shipped = config_root() / kind / f"{text}.yaml"
     if shipped.is_file():
@@ -64,8 +69,10 @@ def resolve(kind: str, name_or_path: str | os.PathLike) -> Path:
     known = shipped_names(kind)
     close = get_close_matches(text, known, n=1)
     hint = f": did you mean '{close[0]}'?" if close else ""
-    raise ConfigError(f"unknown {kind[:-1]} '{text}'{hint} (shipped: {', '.join(known) or 'none'}; or give a path "
-                      "to a .yaml file)")
+    raise ConfigError(
+        f"unknown {kind[:-1]} '{text}'{hint} (shipped: {', '.join(known) or 'none'}; "
+        "or give a path to a .yaml file)"
+    )
 
 
 def unwrap_ros_parameters(data: Any) -> Any:
@@ -87,9 +94,20 @@ MAX_YAML_ALIASES = 100
 MAX_YAML_NODES = 100_000  # after expanding every alias
 
 
-def read_text_file(path: str | os.PathLike, *, max_bytes: int = MAX_YAML_BYTES, what: str = "file") -> str:
-    """The UTF-8 text of a regular file of at most ``max_bytes``; one-line ConfigError naming the
-    file when it cannot be read, is not a regular file, is too large, is binary or not UTF-8."""
+def read_text_file(
+    path: str | os.PathLike, *, max_bytes: int = MAX_YAML_BYTES, what: str = "file"
+) -> str:
+    """The UTF-8 text of a regular file of at most ``max_bytes``.
+
+    Args:
+        path: the file.
+        max_bytes: the largest size taken, bytes.
+        what: what the file is, for messages ("file", "model file", ...).
+
+    Raises:
+        ConfigError: one line naming the file when it cannot be read, is not a regular file, is
+            too large, is binary or not UTF-8.
+    """
     import stat
 
     path = Path(path)
@@ -101,7 +119,9 @@ def read_text_file(path: str | os.PathLike, *, max_bytes: int = MAX_YAML_BYTES, 
         if not stat.S_ISREG(info.st_mode):
             raise ConfigError(f"not a regular file (a {what} must be one)", source=source)
         if info.st_size > max_bytes:
-            raise ConfigError(f"is {info.st_size:,} bytes: a {what} may have at most {max_bytes:,}", source=source)
+            raise ConfigError(
+                f"is {info.st_size:,} bytes: a {what} may have at most {max_bytes:,}", source=source
+            )
         with open(path, "rb") as f:
             data = f.read(max_bytes + 1)
     except FileNotFoundError:
@@ -111,23 +131,31 @@ def read_text_file(path: str | os.PathLike, *, max_bytes: int = MAX_YAML_BYTES, 
     except OSError as exc:
         raise ConfigError(f"cannot read ({exc.strerror or exc})", source=source) from None
     if len(data) > max_bytes:
-        raise ConfigError(f"is more than {max_bytes:,} bytes: a {what} may have at most {max_bytes:,}", source=source)
+        raise ConfigError(
+            f"is more than {max_bytes:,} bytes: a {what} may have at most {max_bytes:,}",
+            source=source,
+        )
     if b"\x00" in data:
-        raise ConfigError(f"binary data (a NUL byte at offset {data.index(bytes(1))}), not a text {what}",
-                          source=source)
+        raise ConfigError(
+            f"binary data (a NUL byte at offset {data.index(bytes(1))}), not a text {what}",
+            source=source,
+        )
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        line = data[:exc.start].count(b"\n") + 1
-        raise ConfigError(f"line {line}: byte {exc.start} is not UTF-8 text (a binary file?)", source=source) from None
+        line = data[: exc.start].count(b"\n") + 1
+        raise ConfigError(
+            f"line {line}: byte {exc.start} is not UTF-8 text (a binary file?)", source=source
+        ) from None
     return text
 
 
 class _LimitedLoader(yaml.SafeLoader):
-    """PyYAML's pure-Python safe loader that refuses deep nesting and too many aliases while composing.
+    """PyYAML's pure-Python safe loader, refusing deep nesting and too many aliases as it composes.
 
     The reference: what it refuses is refused with its message, what it reads is the document
-    (:func:`_fast_read` reads what it would read, faster)."""
+    (:func:`_fast_read` reads what it would read, faster).
+    """
 
     def __init__(self, stream: str, source: str):
         super().__init__(stream)
@@ -162,19 +190,28 @@ class _LimitedLoader(yaml.SafeLoader):
         node = super().compose_mapping_node(anchor)
         seen: dict[Any, int] = {}
         for key_node, _ in node.value:
-            if key_node.tag == "tag:yaml.org,2002:merge" or not isinstance(key_node, yaml.ScalarNode):
+            if key_node.tag == "tag:yaml.org,2002:merge" or not isinstance(
+                key_node, yaml.ScalarNode
+            ):
                 continue
-            key = self.construct_scalar(key_node) if key_node.tag == "tag:yaml.org,2002:str" \
+            key = (
+                self.construct_scalar(key_node)
+                if key_node.tag == "tag:yaml.org,2002:str"
                 else self.construct_object(key_node, deep=False)
+            )
             line = key_node.start_mark.line + 1
             if key in seen:
-                raise ConfigError(f"line {line}: key '{key_node.value}' given twice (first on line {seen[key]}; "
-                                  "each key once)", source=self._source)
+                raise ConfigError(
+                    f"line {line}: key '{key_node.value}' given twice (first on line {seen[key]}; "
+                    "each key once)",
+                    source=self._source,
+                )
             seen[key] = line
         return node
 
     def construct_object(self, node, deep=False):  # noqa: D401 - PyYAML API
-        # a value its tag cannot make (!!int x, a date 2001-13-45) raised ValueError and others: one line
+        # a value its tag cannot make (!!int x, a date 2001-13-45) raised ValueError and others:
+        # one line
         try:
             return super().construct_object(node, deep=deep)
         except ConfigError:
@@ -182,14 +219,19 @@ class _LimitedLoader(yaml.SafeLoader):
         except (ValueError, TypeError, KeyError, AttributeError, OverflowError) as exc:
             what = f"'{node.value}'" if isinstance(node, yaml.ScalarNode) else "this value"
             why = f" ({exc})" if type(exc) is ValueError else ""
-            raise ConfigError(f"line {node.start_mark.line + 1}: {what} is not a valid {node.tag.rsplit(':', 1)[-1]}{why}",
-                              source=self._source) from None
+            raise ConfigError(
+                f"line {node.start_mark.line + 1}: {what} is not a valid "
+                f"{node.tag.rsplit(':', 1)[-1]}{why}",
+                source=self._source,
+            ) from None
 
     def fetch_flow_collection_start(self, TokenClass):  # noqa: N803 - PyYAML API
         # the scanner's work per token grows with the open brackets: refuse them as they are read
         if self.flow_level >= MAX_YAML_DEPTH:
-            raise ConfigError(f"line {self.line + 1}: nested more than {MAX_YAML_DEPTH} levels deep: refused",
-                              source=self._source)
+            raise ConfigError(
+                f"line {self.line + 1}: nested more than {MAX_YAML_DEPTH} levels deep: refused",
+                source=self._source,
+            )
         super().fetch_flow_collection_start(TokenClass)
 
 
@@ -203,17 +245,20 @@ _STR_TAG = "tag:yaml.org,2002:str"
 
 
 def _fast_read(text: str, source: str, decimal_only: bool) -> Any:
-    """The document of ``text`` as libyaml composes it (scanner, parser and composer in C, 4-5x
-    faster than the pure loader) and PyYAML's constructor builds it, when the pure loader would read
-    it; otherwise ConfigError or another exception, and :func:`safe_load_text` reads the text again
-    with the pure loader, for its message.
+    """The document of ``text`` as libyaml composes it and PyYAML's constructor builds it.
 
-    libyaml's composer cannot be hooked, so the checks that :class:`_LimitedLoader` makes while composing
-    (depth, aliases, keys given twice) are made here on the composed nodes, in the order they were
-    composed. An alias is a second reference to its anchor's node, so an alias bomb stays as small
-    as its text, and libyaml refuses more than 1,000 levels of nesting itself.
-    test/ride_sim/core/test_config.py checks that both loaders read the shipped files alike and that
-    this reads none of the hostile or mistaken documents the pure loader refuses.
+    libyaml's scanner, parser and composer run in C, several times faster than the pure loader
+    (bench/DESIGN_NOTES.md, "ride_sim.core.config: the libyaml fast path"). The document is
+    returned when the pure loader would read it; otherwise ConfigError or another exception is
+    raised, and :func:`safe_load_text` reads the text again with the pure loader, for its
+    message.
+
+    libyaml's composer cannot be hooked, so the checks that :class:`_LimitedLoader` makes while
+    composing (depth, aliases, keys given twice) are made here on the composed nodes, in the order
+    they were composed. An alias is a second reference to its anchor's node, so an alias bomb
+    stays as small as its text, and libyaml refuses more than 1,000 levels of nesting itself.
+    test/ride_sim/core/test_config.py checks that both loaders read the shipped files alike and
+    that this reads none of the hostile or mistaken documents the pure loader refuses.
     """
     loader = _CSafeLoader(text)
     try:
@@ -241,8 +286,11 @@ def _fast_read(text: str, source: str, decimal_only: bool) -> Any:
                 for key_node, _ in node.value:
                     if key_node.tag == _MERGE_TAG or not isinstance(key_node, yaml.ScalarNode):
                         continue
-                    key = loader.construct_scalar(key_node) if key_node.tag == _STR_TAG \
+                    key = (
+                        loader.construct_scalar(key_node)
+                        if key_node.tag == _STR_TAG
                         else loader.construct_object(key_node, deep=False)
+                    )
                     if key in keys:
                         raise ConfigError("a key given twice", source=source)
                     keys.add(key)
@@ -261,7 +309,7 @@ def _fast_read(text: str, source: str, decimal_only: bool) -> Any:
 
 
 def _check_expansion(root: yaml.Node, source: str) -> None:
-    """Refuse a document whose aliases expand to more than MAX_YAML_NODES nodes, or that refers to itself."""
+    """Refuse a document whose aliases expand to over MAX_YAML_NODES nodes, or that holds itself."""
     sizes: dict[int, int] = {}
     on_path: set[int] = set()
     stack: list[tuple[yaml.Node, bool]] = [(root, False)]
@@ -273,14 +321,20 @@ def _check_expansion(root: yaml.Node, source: str) -> None:
             children = _children(node)
             sizes[key] = 1 + sum(sizes[id(c)] for c in children)
             if sizes[key] > MAX_YAML_NODES:
-                raise ConfigError(f"line {node.start_mark.line + 1}: its aliases expand to more than "
-                                  f"{MAX_YAML_NODES:,} values (an alias bomb?): refused", source=source)
+                raise ConfigError(
+                    f"line {node.start_mark.line + 1}: its aliases expand to more than "
+                    f"{MAX_YAML_NODES:,} values (an alias bomb?): refused",
+                    source=source,
+                )
             continue
         if key in sizes:
             continue
         if key in on_path:
-            raise ConfigError(f"line {node.start_mark.line + 1}: an alias refers to the collection it is in: "
-                              f"refused", source=source)
+            raise ConfigError(
+                f"line {node.start_mark.line + 1}: an alias refers to the collection it is in: "
+                f"refused",
+                source=source,
+            )
         on_path.add(key)
         stack.append((node, True))
         stack.extend((c, False) for c in _children(node) if id(c) not in sizes)
@@ -295,41 +349,63 @@ def _children(node: yaml.Node) -> list[yaml.Node]:
 
 
 # numbers of a --set value: plain decimal (16, -0.5, 1.5e3). YAML 1.1 also reads 0x10 (16), 010
-# (8), 0b11, 1_000 and 1:30 (90) as numbers, .inf and .nan as floats: a typo must not become a value.
+# (8), 0b11, 1_000 and 1:30 (90) as numbers, .inf and .nan as floats: a typo must not become a
+# value.
 _DECIMAL = re.compile(r"^[-+]?(?:(?:0|[1-9]\d*)(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?$")
-_NUMBER_LIKE = re.compile(r"^[-+]?(?:0[xob][0-9a-f_]*|\.?inf(?:inity)?|\.?nan|[0-9][0-9_:]*(?:\.[0-9_]*)?(?:e[-+]?[0-9_]+)?)$",
-                          re.IGNORECASE)
+_NUMBER_LIKE = re.compile(
+    r"^[-+]?(?:0[xob][0-9a-f_]*|\.?inf(?:inity)?|\.?nan|[0-9][0-9_:]*(?:\.[0-9_]*)?(?:e[-+]?[0-9_]+)?)$",
+    re.IGNORECASE,
+)
 _NUMBER_TAGS = ("tag:yaml.org,2002:int", "tag:yaml.org,2002:float")
 DECIMAL_FORM = "write numbers in decimal, e.g. 16, -0.5 or 1.5e3"
 
 
 def _check_decimal(node: yaml.Node, source: str) -> None:
-    """Refuse a plain scalar that YAML reads as a number but is not written in decimal (or looks
-    like a number and is not one: 0o17, inf)."""
+    """Refuse a plain scalar that YAML reads as a number but is not written in decimal.
+
+    Also one that looks like a number and is not one (0o17, inf).
+    """
     stack = [node]
     while stack:
         n = stack.pop()
         if isinstance(n, yaml.ScalarNode):
             # a plain scalar: style None from the pure loader, '' from libyaml
-            if not n.style and (n.tag in _NUMBER_TAGS or _NUMBER_LIKE.match(n.value)) \
-                    and not _DECIMAL.match(n.value):
-                raise ConfigError(f"'{n.value}' is not a decimal number ({DECIMAL_FORM}; quote it for a "
-                                  "string)", source=source)
+            if (
+                not n.style
+                and (n.tag in _NUMBER_TAGS or _NUMBER_LIKE.match(n.value))
+                and not _DECIMAL.match(n.value)
+            ):
+                raise ConfigError(
+                    f"'{n.value}' is not a decimal number ({DECIMAL_FORM}; quote it for a string)",
+                    source=source,
+                )
         else:
             stack.extend(_children(n))
 
 
 def safe_load_text(text: str, source: str, *, decimal_only: bool = False) -> Any:
-    """``yaml.safe_load`` with limits (size, depth, aliases, expansion); one-line ConfigError naming ``source``.
+    """``yaml.safe_load`` with limits (size, depth, aliases, expansion).
 
-    ``decimal_only``: numbers must be written in decimal (``--set`` values; see :data:`DECIMAL_FORM`).
+    Read with libyaml when PyYAML has it (:func:`_fast_read`), and with the pure-Python loader
+    otherwise, or when the fast one refuses the text: what is refused, and every message, is the
+    pure loader's.
 
-    Read with libyaml when PyYAML has it (:func:`_fast_read`), and with the
-    pure-Python loader otherwise, or when the fast one refuses the text: what is refused, and
-    every message, is the pure loader's.
+    Args:
+        text: the YAML text.
+        source: where it came from, for messages.
+        decimal_only: numbers must be written in decimal (``--set`` values; see
+            :data:`DECIMAL_FORM`).
+
+    Returns:
+        The document (None for an empty one).
+
+    Raises:
+        ConfigError: one line naming ``source`` (and the line) for anything refused.
     """
     if len(text) > MAX_YAML_BYTES:
-        raise ConfigError(f"{len(text):,} characters of YAML: at most {MAX_YAML_BYTES:,} are read", source=source)
+        raise ConfigError(
+            f"{len(text):,} characters of YAML: at most {MAX_YAML_BYTES:,} are read", source=source
+        )
     if _CSafeLoader is not None and not yaml.reader.Reader.NON_PRINTABLE.search(text):
         try:
             return _fast_read(text, source, decimal_only)
@@ -343,8 +419,10 @@ def _read(loader_class: type, text: str, source: str, decimal_only: bool) -> Any
     try:
         loader = loader_class(text, source)
     except yaml.reader.ReaderError as exc:  # a control character anywhere in the text
-        line = text[:exc.position].count("\n") + 1
-        raise ConfigError(f"line {line}: character {exc.character:#04x}: {exc.reason}", source=source) from None
+        line = text[: exc.position].count("\n") + 1
+        raise ConfigError(
+            f"line {line}: character {exc.character:#04x}: {exc.reason}", source=source
+        ) from None
     try:
         node = loader.get_single_node()
         if node is None:
@@ -361,7 +439,9 @@ def _read(loader_class: type, text: str, source: str, decimal_only: bool) -> Any
         problem = getattr(exc, "problem", None) or getattr(exc, "reason", None) or "invalid YAML"
         raise ConfigError(f"{where}{problem}", source=source) from None
     except RecursionError:  # should not happen below MAX_YAML_DEPTH; never a traceback
-        raise ConfigError(f"nested too deeply (more than {MAX_YAML_DEPTH} levels)", source=source) from None
+        raise ConfigError(
+            f"nested too deeply (more than {MAX_YAML_DEPTH} levels)", source=source
+        ) from None
     finally:
         loader.dispose()
 
@@ -390,29 +470,49 @@ def load(kind: str, name_or_path: str | os.PathLike) -> tuple[dict, Path]:
 class Section:
     """Strict, typed access to one mapping of a config file, with errors naming file and key.
 
+    Every accessor raises a one-line :class:`ConfigError` naming the file and the dotted key when
+    the key is missing (and has no default) or its value is not what is asked for; ``default``
+    ``...`` means the key is required.
+
     >>> s = Section({"mass_kg": 60}, source="car.yaml", prefix="bodies.wheel")
     >>> s.positive("mass_kg")
     60.0
+
+    Args:
+        data: the mapping.
+        source: the file (or other origin) for messages.
+        prefix: the dotted key of this mapping in the file ("" at the top).
+
+    Raises:
+        ConfigError: ``data`` is not a mapping.
     """
 
     def __init__(self, data: Mapping, *, source: str, prefix: str = ""):
         if not isinstance(data, Mapping):
-            raise ConfigError(f"expected a mapping, got {data!r}", source=source, key=prefix or None)
+            raise ConfigError(
+                f"expected a mapping, got {data!r}", source=source, key=prefix or None
+            )
         self.data = data
         self.source = source
         self.prefix = prefix
         self._used: set[str] = set()
 
     def key(self, name: str) -> str:
+        """The dotted key of ``name`` in the file."""
         return f"{self.prefix}.{name}" if self.prefix else name
 
     def error(self, name: str | None, message: str) -> ConfigError:
-        return ConfigError(message, source=self.source, key=self.key(name) if name else self.prefix or None)
+        """A ConfigError naming the file and key ``name`` (None: this section's own key)."""
+        return ConfigError(
+            message, source=self.source, key=self.key(name) if name else self.prefix or None
+        )
 
     def has(self, name: str) -> bool:
+        """Whether the key is given (it is not marked as used)."""
         return name in self.data
 
     def raw(self, name: str, default: Any = ...) -> Any:
+        """The value as read, or ``default``; the key is marked as used (see :meth:`finish`)."""
         self._used.add(name)
         if name in self.data:
             return self.data[name]
@@ -420,8 +520,16 @@ class Section:
             raise self.error(name, "missing")
         return default
 
-    def number(self, name: str, default: Any = ..., *, minimum: float | None = None,
-               exclusive_minimum: float | None = None, maximum: float | None = None) -> float:
+    def number(
+        self,
+        name: str,
+        default: Any = ...,
+        *,
+        minimum: float | None = None,
+        exclusive_minimum: float | None = None,
+        maximum: float | None = None,
+    ) -> float:
+        """A finite number as a float (``1.5e3`` written without a dot too), within the bounds."""
         value = self.raw(name, default)
         value = yaml11_number(value)  # PyYAML (YAML 1.1) reads 1.1e3 as a string; it is a number
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -438,12 +546,15 @@ class Section:
         return value
 
     def positive(self, name: str, default: Any = ...) -> float:
+        """A finite number > 0."""
         return self.number(name, default, exclusive_minimum=0.0)
 
     def non_negative(self, name: str, default: Any = ...) -> float:
+        """A finite number >= 0."""
         return self.number(name, default, minimum=0.0)
 
     def integer(self, name: str, default: Any = ..., *, minimum: int | None = None) -> int:
+        """A whole number (an int, not a bool or float), at least ``minimum``."""
         value = self.raw(name, default)
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.error(name, f"expected a whole number, got {value!r}")
@@ -452,41 +563,55 @@ class Section:
         return value
 
     def string(self, name: str, default: Any = ..., *, choices: Iterable[str] | None = None) -> str:
+        """A string, one of ``choices`` when given."""
         value = self.raw(name, default)
         if not isinstance(value, str):
             raise self.error(name, f"expected a string, got {value!r}")
         if choices is not None:
             choices = list(choices)
             if value not in choices:
-                raise self.error(name, f"unknown value '{value}' (choose from {', '.join(choices)})")
+                raise self.error(
+                    name, f"unknown value '{value}' (choose from {', '.join(choices)})"
+                )
         return value
 
     def boolean(self, name: str, default: Any = ...) -> bool:
+        """``true`` or ``false``."""
         value = self.raw(name, default)
         if not isinstance(value, bool):
             raise self.error(name, f"expected true or false, got {value!r}")
         return value
 
     def section(self, name: str, default: Any = ...) -> "Section":
+        """A sub-mapping as a Section of its own (an empty one for a null value)."""
         value = self.raw(name, default)
-        return Section(value if value is not None else {}, source=self.source, prefix=self.key(name))
+        return Section(
+            value if value is not None else {}, source=self.source, prefix=self.key(name)
+        )
 
     def sections(self, name: str, default: Any = ...) -> dict[str, "Section"]:
         """A mapping of named sub-sections (``bodies: {wheel: {...}, body: {...}}``)."""
         parent = self.section(name, default)
-        return {str(k): Section(v, source=self.source, prefix=parent.key(str(k))) for k, v in parent.data.items()}
+        return {
+            str(k): Section(v, source=self.source, prefix=parent.key(str(k)))
+            for k, v in parent.data.items()
+        }
 
     def finish(self) -> None:
         """Refuse keys nobody asked for (typos must not pass silently)."""
         unknown = [k for k in self.data if k not in self._used]
         if unknown:
-            raise self.error(str(unknown[0]), f"unknown key (allowed: {', '.join(sorted(self._used)) or 'none'})")
+            raise self.error(
+                str(unknown[0]), f"unknown key (allowed: {', '.join(sorted(self._used)) or 'none'})"
+            )
 
 
 def yaml11_number(value: Any) -> Any:
-    """``value``, or the float a string such as ``1.5e3`` stands for (PyYAML, a YAML 1.1 reader,
-    leaves an exponent without a dot or sign as a string; YAML 1.2 and every model key that takes
-    a number read it as one)."""
+    """``value``, or the float a string such as ``1.5e3`` stands for.
+
+    PyYAML, a YAML 1.1 reader, leaves an exponent without a dot or sign as a string; YAML 1.2
+    and every model key that takes a number read it as one.
+    """
     if isinstance(value, str) and _YAML11_FLOAT.match(value.strip()):
         return float(value)
     return value
@@ -506,6 +631,10 @@ def parse_overrides(pairs: Sequence[str] | None) -> dict[str, Any]:
         if not key.strip():
             raise ConfigError(f"empty KEY in '{pair}'", source="argument", key="--set")
         if key.strip() in result:
-            raise ConfigError(f"'{key.strip()}' given twice (each key once)", source="argument", key="--set")
-        result[key.strip()] = safe_load_text(value, f"argument: --set {key.strip()}", decimal_only=True)
+            raise ConfigError(
+                f"'{key.strip()}' given twice (each key once)", source="argument", key="--set"
+            )
+        result[key.strip()] = safe_load_text(
+            value, f"argument: --set {key.strip()}", decimal_only=True
+        )
     return result

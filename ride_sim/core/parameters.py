@@ -83,11 +83,17 @@ class Parameter:
     physics: bool = False
 
     def __post_init__(self) -> None:
+        """Check the entry itself.
+
+        Raises:
+            ValueError: an unknown type, or a default that is not of the type (a bug in the table).
+        """
         if self.type not in TYPES:
             raise ValueError(f"parameter {self.name}: unknown type {self.type!r}")
         if type_problem(self, self.default) is not None:
-            raise ValueError(f"parameter {self.name}: default {self.default!r} is not a "
-                             f"{self.type}")
+            raise ValueError(
+                f"parameter {self.name}: default {self.default!r} is not a {self.type}"
+            )
 
     @property
     def ros_default(self) -> Any:
@@ -100,14 +106,15 @@ class Parameter:
         if wrong is not None:
             return wrong
         if self.type == "integer" and not INT64_MIN <= value <= INT64_MAX:
-            return (f"{value} does not fit a 64-bit integer (at most {INT64_MAX:,} = 2^63 - 1, "
-                    "what a ROS 2 integer parameter holds)")
+            return (
+                f"{value} does not fit a 64-bit integer (at most {INT64_MAX:,} = 2^63 - 1, "
+                "what a ROS 2 integer parameter holds)"
+            )
         return None if self.check is None else self.check.problem(value, values)
 
 
 def ros_value(kind: str, value: Any) -> Any:
-    """``value`` of a parameter of type ``kind`` as ROS holds it (an empty string array is
-    ``['']``)."""
+    """``value`` of a parameter of type ``kind`` as ROS holds it (empty string array: ``['']``)."""
     return (list(value) or [""]) if kind == "string array" else value
 
 
@@ -150,8 +157,10 @@ def kind(value: Any) -> str:
 
 # -- checks ----------------------------------------------------------------------------------
 def at_least(minimum: float, note: str = "") -> Check:
-    """A number or whole number ``>= minimum`` (``note``: what the bound means, e.g.
-    ``0: automatic``)."""
+    """A number or whole number ``>= minimum``.
+
+    ``note`` says what the bound means, e.g. ``0: automatic``.
+    """
     text = f">= {minimum:g}" + (f" ({note})" if note else "")
 
     def problem(value, values):
@@ -179,6 +188,7 @@ def finite_at_least(minimum: float, note: str = "") -> Check:
 
 def positive() -> Check:
     """A finite number > 0."""
+
     def problem(value, values):
         if math.isfinite(value) and value > 0:
             return None
@@ -189,6 +199,7 @@ def positive() -> Check:
 
 def one_of(what: str, choices: tuple[str, ...]) -> Check:
     """One of ``choices`` (``what``: the word for the value in the message, e.g. ``mode``)."""
+
     def problem(value, values):
         if value in choices:
             return None
@@ -212,9 +223,11 @@ def _clock_within_window(value, values):
         return None
     # the road follows /clock and sends whole blocks only: between two clock messages the plant
     # takes clock_period_steps steps, all of whose road samples must already be out
-    return (f"{value} with road_block_samples {block} is more than road_ahead_samples ({ahead}) "
-            "allows (clock_period_steps + road_block_samples - 1 <= road_ahead_samples): the plant "
-            "would wait for the road")
+    return (
+        f"{value} with road_block_samples {block} is more than road_ahead_samples ({ahead}) "
+        "allows (clock_period_steps + road_block_samples - 1 <= road_ahead_samples): the plant "
+        "would wait for the road"
+    )
 
 
 def _priority(value, values):
@@ -234,6 +247,9 @@ WHOLE_AT_LEAST_ONE = at_least(1)
 
 
 # -- the table -------------------------------------------------------------------------------
+# The table is laid out by hand, one parameter per entry; the formatter would split every field
+# onto its own line.
+# fmt: off
 def _run(name, type_, default, unit, description, check=None, *, physics=False) -> Parameter:
     return Parameter(name, type_, default, unit, description, ALL_NODES, True, check, physics)
 
@@ -441,6 +457,7 @@ ROS_PARAMETERS_IN_FILE: dict[str, dict[str, tuple[Any, str]]] = {
 NODE_PARAMETERS: dict[str, tuple[Parameter, ...]] = {
     "plant": PLANT, "road": ROAD, "controller": CONTROLLER, "recorder": RECORDER, "player": PLAYER}
 
+# fmt: on
 RUN_BY_NAME: dict[str, Parameter] = {p.name: p for p in RUN}
 PHYSICS: tuple[str, ...] = tuple(p.name for p in RUN if p.physics)
 
@@ -459,8 +476,11 @@ def run_parameter(name: str) -> Parameter:
 
 
 def normalise_run_value(parameter: Parameter, value: Any) -> Any:
-    """A run value in its field's form: an int for a double as a float; a string array as a list
-    without empty strings (ROS's ``['']``, None and ``''`` mean none). Other values unchanged."""
+    """A run value in its field's form.
+
+    An int for a double becomes a float; a string array a list without empty strings (ROS's
+    ``['']``, None and ``''`` mean none). Other values are returned unchanged.
+    """
     if parameter.type == "double" and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     if parameter.type == "string array":
@@ -515,8 +535,16 @@ def cli_help(name: str, default: str | None = None) -> str:
     return f"{p.description} (run parameter {name}{said})".replace("%", "%%")
 
 
-def whole_number(value: Any, key: str, *, source: str | None = None, minimum: int | None = None,
-                 maximum: int | None = None, note: str = "", integral_floats: bool = False) -> int:
+def whole_number(
+    value: Any,
+    key: str,
+    *,
+    source: str | None = None,
+    minimum: int | None = None,
+    maximum: int | None = None,
+    note: str = "",
+    integral_floats: bool = False,
+) -> int:
     """The one whole-number check of ride_sim's inputs: ``value`` as an int, or one line naming it.
 
     Args:
@@ -527,6 +555,7 @@ def whole_number(value: Any, key: str, *, source: str | None = None, minimum: in
         minimum: The least value allowed (None: no bound).
         maximum: The largest value allowed (None: no bound).
         note: What a bound means, e.g. "-1: the road's own seed", shown after it.
+        integral_floats: Whether a float that is a whole number is taken too.
 
     Returns:
         The value as a Python int.
@@ -579,18 +608,20 @@ def _section(lines: list[str], header: str, params) -> None:
 def parameter_file_text(nodes: Mapping[str, tuple[Parameter, ...]] | None = None) -> str:
     """The shipped ``config/run/default.yaml``: every parameter of every node with its default."""
     nodes = NODE_PARAMETERS if nodes is None else nodes
-    lines = ["# Every parameter of every ride_sim node, with its default (generated from "
-             "ride_sim/core/parameters.py;",
-             "# test/ride_sim/core/test_parameters.py checks that this file is what it generates). "
-             "One file for the whole run:",
-             "#   ros2 run ride_sim plant --ros-args --params-file config/run/default.yaml   "
-             "(and road, controller,",
-             "#   recorder, player), or ride-sim run --params-file config/run/default.yaml "
-             "--bag out/bags/x",
-             "# '/**' holds the run parameters, which every node reads (read-only); each node's "
-             "own follow in",
-             "# the section named after it.",
-             ""]
+    lines = [
+        "# Every parameter of every ride_sim node, with its default (generated from "
+        "ride_sim/core/parameters.py;",
+        "# test/ride_sim/core/test_parameters.py checks that this file is what it generates). "
+        "One file for the whole run:",
+        "#   ros2 run ride_sim plant --ros-args --params-file config/run/default.yaml   "
+        "(and road, controller,",
+        "#   recorder, player), or ride-sim run --params-file config/run/default.yaml "
+        "--bag out/bags/x",
+        "# '/**' holds the run parameters, which every node reads (read-only); each node's "
+        "own follow in",
+        "# the section named after it.",
+        "",
+    ]
     _section(lines, "/**:", RUN)
     for node, params in nodes.items():
         if params:
@@ -602,16 +633,20 @@ def parameter_file_text(nodes: Mapping[str, tuple[Parameter, ...]] | None = None
 def _row(node: str, p: Parameter) -> str:
     ro = "" if p.read_only else " (settable while running)"
     constraint = p.check.text if p.check is not None else ""
-    return (f"| {node} | `{p.name}` | {p.type} | `{_yaml_value(p.ros_default)}` | {p.unit} | "
-            f"{constraint} | "
-            f"{p.description}{ro} |")
+    return (
+        f"| {node} | `{p.name}` | {p.type} | `{_yaml_value(p.ros_default)}` | {p.unit} | "
+        f"{constraint} | "
+        f"{p.description}{ro} |"
+    )
 
 
 def markdown_table(nodes: Mapping[str, tuple[Parameter, ...]] | None = None) -> str:
     """The parameter table of docs/PARAMETERS.md: every parameter of every node."""
     nodes = NODE_PARAMETERS if nodes is None else nodes
-    rows = ["| node | parameter | type | default | unit | valid | meaning |",
-            "|---|---|---|---|---|---|---|"]
+    rows = [
+        "| node | parameter | type | default | unit | valid | meaning |",
+        "|---|---|---|---|---|---|---|",
+    ]
     rows += [_row("all (`/**`)", p) for p in RUN]
     for node, params in nodes.items():
         rows += [_row(node, p) for p in params]
@@ -619,8 +654,13 @@ def markdown_table(nodes: Mapping[str, tuple[Parameter, ...]] | None = None) -> 
 
 
 def main(argv=None) -> int:
-    """``python -m ride_sim.core.parameters [--write]``: print (or write) config/run/default.yaml
-    (with ``--write`` also the table of docs/PARAMETERS.md, between its markers)."""
+    """``python -m ride_sim.core.parameters [--write]``: print (or write) config/run/default.yaml.
+
+    With ``--write`` it also writes the table of docs/PARAMETERS.md, between its markers.
+
+    Returns:
+        The exit status, 0.
+    """
     import sys
     from pathlib import Path
 

@@ -62,8 +62,11 @@ class _RunConfigMethods:
             name, sep, spec = entry.partition("=")
             name, spec = name.strip(), spec.strip()
             if not sep or not name or not spec:
-                raise ConfigError(f"expected SENSOR=PRESET or SENSOR={{mapping}}, got '{entry}'", source="run",
-                                  key="sensor_models")
+                raise ConfigError(
+                    f"expected SENSOR=PRESET or SENSOR={{mapping}}, got '{entry}'",
+                    source="run",
+                    key="sensor_models",
+                )
             value = safe_load_text(spec, f"sensor_models {name}") if spec.startswith("{") else spec
             models[name] = value
         return models
@@ -82,15 +85,18 @@ class _RunConfigMethods:
 
     @property
     def external_controller(self) -> bool:
-        """``controller: external``: ride_sim starts no controller; another process sends the commands."""
+        """``controller: external``: ride_sim starts no controller; another process commands."""
         return self.controller == EXTERNAL
 
     @property
     def watchdog_s(self) -> float:
-        """The watchdog timeout in force: as set, or automatic (0): five periods in realtime;
-        five seconds of wall time in lockstep, where no wall-clock rate exists and a busy machine
-        (stalls over 1 s were seen on a loaded 2-core one) must not be mistaken for a lost
-        controller: lockstep is about determinism."""
+        """The watchdog timeout in force, s: as set, or automatic (``watchdog_timeout_s`` 0).
+
+        Automatic: five periods in realtime; five seconds of wall time in lockstep, where no
+        wall-clock rate exists and a busy machine must not be mistaken for a lost controller:
+        lockstep is about determinism (bench/DESIGN_NOTES.md, "ride_sim.core.runconfig: the
+        lockstep watchdog").
+        """
         if self.watchdog_timeout_s > 0:
             return float(self.watchdog_timeout_s)
         return 5.0 / self.rate_hz if self.mode == "realtime" else 5.0
@@ -109,10 +115,15 @@ class _RunConfigMethods:
         """
         if self.mode != "realtime" or self.realtime_priority <= 0:
             return 0
-        return self.realtime_priority - {"plant": 0, "controller": 1, "road": 2, "recorder": 3}[node]
+        return (
+            self.realtime_priority - {"plant": 0, "controller": 1, "road": 2, "recorder": 3}[node]
+        )
 
     def clock_due(self, k: int) -> bool:
-        """Whether /clock is published after step k (0-based): every ``clock_period_steps`` steps and after the last."""
+        """Whether /clock is published after step k (0-based).
+
+        After every ``clock_period_steps`` steps, and after the last.
+        """
         return (k + 1) % self.clock_period_steps == 0 or k + 1 >= self.n_steps
 
     @property
@@ -134,8 +145,9 @@ class _RunConfigMethods:
         return [p.name for p in _table.RUN]
 
     @classmethod
-    def from_mapping(cls, data: Mapping[str, Any], source: str = "run", *,
-                     strict: bool = True) -> "RunConfig":
+    def from_mapping(
+        cls, data: Mapping[str, Any], source: str = "run", *, strict: bool = True
+    ) -> "RunConfig":
         """A configuration from ``{run parameter: value}`` (missing keys: their defaults).
 
         Args:
@@ -149,10 +161,13 @@ class _RunConfigMethods:
         known = set(cls.names())
         unknown = [k for k in data if k not in known]
         if strict and unknown:
-            raise ConfigError(f"unknown key (allowed: {', '.join(sorted(known))})", source=source,
-                              key=unknown[0])
-        values = {p.name: _table.normalise_run_value(p, data[p.name] if p.name in data else _default(p))
-                  for p in _table.RUN}
+            raise ConfigError(
+                f"unknown key (allowed: {', '.join(sorted(known))})", source=source, key=unknown[0]
+            )
+        values = {
+            p.name: _table.normalise_run_value(p, data[p.name] if p.name in data else _default(p))
+            for p in _table.RUN
+        }
         _table.check_run_values(values, source)
         return cls(**values)
 
@@ -165,18 +180,26 @@ class _RunConfigMethods:
         return {p.name: _table.ros_value(p.type, getattr(self, p.name)) for p in _table.RUN}
 
     def physics_values(self) -> dict[str, Any]:
-        """The run values the run's numbers depend on (the table's ``physics`` entries), with
-        ``model_set`` as its parsed mapping (numbers as floats), so that two spellings of one
-        override (``2e5``, ``200000``) compare equal."""
+        """The run values the run's numbers depend on (the table's ``physics`` entries).
+
+        ``model_set`` is given as its parsed mapping (numbers as floats), so that two spellings of
+        one override (``2e5``, ``200000``) compare equal.
+        """
         values = {name: getattr(self, name) for name in _table.PHYSICS}
-        values["model_set"] = {key: _canonical(value) for key, value in sorted(self._model_overrides.items())}
+        values["model_set"] = {
+            key: _canonical(value) for key, value in sorted(self._model_overrides.items())
+        }
         return values
 
     def physics_hash(self) -> str:
-        """The configuration hash: SHA-256 (hex, 16 digits) of :meth:`physics_values` as canonical
-        JSON. The road and controller nodes compare theirs with the plant's run configuration."""
-        text = json.dumps(self.physics_values(), sort_keys=True, default=repr,
-                          separators=(",", ":"))
+        """The configuration hash: SHA-256 (16 hex digits) of :meth:`physics_values` as JSON.
+
+        The JSON is canonical (sorted keys, no spaces). The road and controller nodes compare
+        theirs with the plant's run configuration.
+        """
+        text = json.dumps(
+            self.physics_values(), sort_keys=True, default=repr, separators=(",", ":")
+        )
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def physics_differences(self, other: "RunConfig") -> list[str]:
@@ -195,8 +218,11 @@ class _RunConfigMethods:
             line naming the keys that differ with both values (or why the document is unreadable).
         """
         try:
-            theirs = type(self).from_mapping(load_document(document_text)["run"], strict=False,
-                                             source="the plant's run configuration")
+            theirs = type(self).from_mapping(
+                load_document(document_text)["run"],
+                strict=False,
+                source="the plant's run configuration",
+            )
         except ConfigError as exc:
             return f"the plant's run configuration cannot be read: {exc}"
         if theirs.physics_hash() == self.physics_hash():
@@ -204,51 +230,71 @@ class _RunConfigMethods:
         mine, plant = self.physics_values(), theirs.physics_values()
         keys = self.physics_differences(theirs)
         shown = "; ".join(f"{k}: plant {plant[k]!r}, this node {mine[k]!r}" for k in keys)
-        return (f"the run configuration differs from the plant's (configuration hash "
-                f"{self.physics_hash()}, the plant's {theirs.physics_hash()}) in {', '.join(keys)} "
-                f"({shown}): refusing the run")
+        return (
+            f"the run configuration differs from the plant's (configuration hash "
+            f"{self.physics_hash()}, the plant's {theirs.physics_hash()}) in {', '.join(keys)} "
+            f"({shown}): refusing the run"
+        )
 
     # -- building ------------------------------------------------------------------------------
     def build_model(self):
         """The run's model: ``model`` with the ``model_set`` overrides (parsed once, at creation).
 
-        Build it once per process (:class:`ride_sim.app.scenario.Scenario`, or a node's own)."""
+        Build it once per process (:class:`ride_sim.app.scenario.Scenario`, or a node's own).
+        """
         from ride_sim.core.model import load_model
 
         return load_model(self.model, self.model_overrides or None)
 
     def build_plant(self, model):
+        """The run's :class:`~ride_sim.core.plant.Plant` of ``model`` at ``rate_hz``."""
         from ride_sim.core.plant import Plant
 
-        return Plant(model, self.rate_hz, tyre_lift_off=self.tyre_lift_off, bump_stops=self.bump_stops)
+        return Plant(
+            model, self.rate_hz, tyre_lift_off=self.tyre_lift_off, bump_stops=self.bump_stops
+        )
 
     def sensor_names(self, model, controller) -> list[str]:
-        """What the plant publishes on the sensor topic: the default set, the run's ``sensors`` and
-        the controller's.
+        """What the plant publishes on the sensor topic.
 
-        ``actuator_delay_steps: 0`` with a controller: the measurement is sent before the step's
+        The default set, the run's ``sensors`` and the controller's. With
+        ``actuator_delay_steps: 0`` and a controller the measurement is sent before the step's
         force exists (``PlantLoop.measure``), so it holds only signals that do not depend on that
         force (plant feedthrough zero): default sensors that do (a body's acceleration) are left
-        out (they stay on the state and outputs topics); a controller or ``sensors`` entry that
-        does is refused with one line (the offline engine takes some of those, see
-        ``engine.zero_delay_refusal``; a controller in another process cannot).
+        out (they stay on the state and outputs topics).
+
+        Raises:
+            ConfigError: an unknown name, or a controller or ``sensors`` entry that depends on the
+                force in the same step with delay 0 (the offline engine takes some of those, see
+                ``engine.zero_delay_refusal``; a controller in another process cannot).
         """
         forced = self.force_dependent_sensors(model, controller)
         names = [n for n in default_sensors(model) if n not in forced]
         for name in [*self.sensors, *controller.sensor_names]:
             model.output_index(name)  # refuse unknown names here, with the list to choose from
             if name in forced:
-                who = "the controller reads" if name in controller.sensor_names else "sensors asks for"
-                raise ConfigError(f"0 in the co-simulation: {who} '{name}', which depends on the force of actuator "
-                                  f"'{forced[name]}' in the same step, and the measurement is sent before that "
-                                  f"force exists; use 1 or more", source="run", key="actuator_delay_steps")
+                who = (
+                    "the controller reads"
+                    if name in controller.sensor_names
+                    else "sensors asks for"
+                )
+                raise ConfigError(
+                    f"0 in the co-simulation: {who} '{name}', which depends on the force of "
+                    f"actuator '{forced[name]}' in the same step, and the measurement is sent "
+                    f"before that force exists; use 1 or more",
+                    source="run",
+                    key="actuator_delay_steps",
+                )
             if name not in names:
                 names.append(name)
         return names
 
     def force_dependent_sensors(self, model, controller) -> dict[str, str]:
-        """With delay 0 and a controller: {output name: actuator} for every output that depends on
-        the force of an actuator the controller commands in the same step (empty otherwise)."""
+        """Outputs that depend on a commanded force in the same step: {output name: actuator}.
+
+        Only with ``actuator_delay_steps`` 0 and a controller (empty otherwise): every output
+        that depends on the force of an actuator the controller commands.
+        """
         if self.actuator_delay_steps != 0 or not self.has_controller or not model.actuators:
             return {}
         import numpy as np
@@ -259,13 +305,18 @@ class _RunConfigMethods:
         if not cols:
             return {}
         rows = np.abs(D[:, cols]) > 0
-        return {name: actuators[int(np.argmax(rows[i]))] for i, name in enumerate(model.output_names) if rows[i].any()}
+        return {
+            name: actuators[int(np.argmax(rows[i]))]
+            for i, name in enumerate(model.output_names)
+            if rows[i].any()
+        }
 
     def document(self, model, road, controller) -> dict[str, Any]:
         """Everything about the run, resolved: enough to analyse and reproduce it from a bag.
 
         ``model``, ``road`` and ``controller`` are the run's, as built once by the caller
-        (:func:`ride_road.road_for_run`, :func:`ride_controller.controller_for_run`)."""
+        (:func:`ride_road.road_for_run`, :func:`ride_controller.controller_for_run`).
+        """
         spec = getattr(controller, "spec", None)
         return {
             "ride_sim_version": __version__,
@@ -278,7 +329,8 @@ class _RunConfigMethods:
             "controller_name": getattr(controller, "name", self.controller),
             "sensors": self.sensor_names(model, controller),
             "sensor_models": (lambda st: st.config() if st is not None else None)(
-                self.build_sensor_stage(self.sensor_names(model, controller))),
+                self.build_sensor_stage(self.sensor_names(model, controller))
+            ),
             "actuators": list(controller.actuator_names),
             "contacts": [c.name for c in model.contacts],
             "dof_names": model.dof_names,
@@ -287,10 +339,8 @@ class _RunConfigMethods:
         }
 
 
-
 def _canonical(value: Any) -> Any:
-    """A model override's value for comparing: a number (``1.5e3`` too) as a float, as the model
-    reads it."""
+    """A model override's value for comparing: a number (``1.5e3`` too) as a float, as read."""
     value = yaml11_number(value)
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         return float(value)
@@ -302,7 +352,13 @@ def _default(p: _table.Parameter) -> Any:
 
 
 def _field(p: _table.Parameter):
-    python_type = {"bool": bool, "integer": int, "double": float, "string": str, "string array": list}[p.type]
+    python_type = {
+        "bool": bool,
+        "integer": int,
+        "double": float,
+        "string": str,
+        "string array": list,
+    }[p.type]
     if isinstance(p.default, list):
         return (p.name, python_type, field(default_factory=lambda p=p: list(p.default)))
     return (p.name, python_type, field(default=p.default))
@@ -310,16 +366,25 @@ def _field(p: _table.Parameter):
 
 #: The run configuration: one field per run parameter of the table (ride_sim.core.parameters.RUN),
 #: with its default; made and checked against the table (a bad value: one line naming it).
-RunConfig = make_dataclass("RunConfig", [_field(p) for p in _table.RUN], bases=(_RunConfigMethods,),
-                           namespace={"__module__": __name__,
-                                      "__doc__": "The run configuration: one field per run parameter of "
-                                                 "ride_sim.core.parameters.RUN (names, types, defaults and "
-                                                 "checks from there)."})
+RunConfig = make_dataclass(
+    "RunConfig",
+    [_field(p) for p in _table.RUN],
+    bases=(_RunConfigMethods,),
+    namespace={
+        "__module__": __name__,
+        "__doc__": "The run configuration: one field per run parameter of "
+        "ride_sim.core.parameters.RUN (names, types, defaults and "
+        "checks from there).",
+    },
+)
 
 
 def default_sensors(model) -> list[str]:
-    """What a test vehicle carries: an accelerometer on every body, a gyro per rotation, a
-    travel sensor on every suspension and seat link."""
+    """The default sensors: what a test vehicle carries.
+
+    An accelerometer on every body, a gyro per rotation, a travel sensor on every suspension and
+    seat link.
+    """
     names = []
     for body in model.bodies:
         names.append(f"{body.name}.z.acc")
@@ -332,10 +397,22 @@ def default_sensors(model) -> list[str]:
 
 
 def dump_document(document: Mapping[str, Any]) -> str:
+    """A run document (:meth:`RunConfig.document`) as YAML text, keys in their order."""
     return yaml.safe_dump(dict(document), sort_keys=False, default_flow_style=None, width=120)
 
 
 def load_document(text: str, source: str = "run_config") -> dict[str, Any]:
+    """A run document from YAML text (a bag's run configuration, say).
+
+    Read with the limits of every ride_sim file (size, depth, aliases).
+
+    Args:
+        text: the YAML text.
+        source: where it came from, for messages.
+
+    Raises:
+        ConfigError: the text is not valid YAML, or not a run document (no ``run`` key).
+    """
     from ride_sim.core.config import safe_load_text
 
     # a bag is input: its run configuration gets the same limits as any file (aliases, depth, size)
