@@ -38,9 +38,11 @@ PYTEST := $(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup
 test: $(STAMP)
 	$(PYTEST) test
 
+# the core and the libraries only: the app, CLI, sweep and adapter unit tests run in `make test`
+FAST_TESTS := test/ride_sim/core test/ride_sim/wire test/ride_sim/bagio test/ride_sim/analysis \
+	test/ride_road test/ride_controller test/test_architecture.py
 test-fast: $(STAMP)
-	$(PYTEST) --ignore=test/ros --ignore=test/cluster --ignore=test/system \
-		-m "not ros and not cluster and not system and not slow" test
+	$(PYTEST) -m "not ros and not cluster and not system and not slow" $(FAST_TESTS)
 
 test-ros: $(STAMP)
 	$(PYTEST) -m ros test
