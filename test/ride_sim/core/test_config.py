@@ -286,13 +286,21 @@ def test_without_libyaml_the_pure_loader_reads_alone(monkeypatch, tmp_path):
         config.load_yaml(write(tmp_path, "twice.yaml", text))
 
 
-def test_many_values_without_aliases_are_refused_like_an_alias_bomb():
-    # without aliases the expansion check is skipped unless more nodes were composed than it allows
-    many = "[" + ", ".join(["1"] * config.MAX_YAML_NODES) + "]"
-    with pytest.raises(ConfigError, match="expand to more than 100,000 values"):
+def test_many_values_without_aliases_are_refused_like_an_alias_bomb(monkeypatch):
+    # without aliases the expansion check is skipped unless more nodes were composed than it allows.
+    # At the shipped limit a document one value too large is read a second time by the pure-Python
+    # loader (for its message), seconds of work; the count and both loaders' checks are the same at
+    # a limit of 1,000, which both loaders read from the module at every call
+    assert config.MAX_YAML_NODES == 100_000  # what load_yaml's docstring promises
+    # and no other limit comes first: the largest list allowed fits in the largest text read
+    assert len("[" + ", ".join(["1"] * (config.MAX_YAML_NODES - 1)) + "]") < config.MAX_YAML_BYTES
+    monkeypatch.setattr(config, "MAX_YAML_NODES", 1000)
+    many = "[" + ", ".join(["1"] * 1000) + "]"  # 1,001 nodes with the list itself
+    with pytest.raises(ConfigError, match="expand to more than 1,000 values"):
         config.safe_load_text(many, "f.yaml")
-    assert len(config.safe_load_text("[" + ", ".join(["1"] * (config.MAX_YAML_NODES - 1)) + "]", "f.yaml")) \
-        == config.MAX_YAML_NODES - 1
+    with pytest.raises(ConfigError, match="expand to more than 1,000 values"):  # the pure loader alone
+        config._read(config._LimitedLoader, many, "f.yaml", False)
+    assert len(config.safe_load_text("[" + ", ".join(["1"] * 999) + "]", "f.yaml")) == 999
 
 
 @pytest.mark.parametrize("text, words", [("a: 2001-13-45\n", "line 1: '2001-13-45' is not a valid timestamp (month must be in 1..12)"),
