@@ -97,23 +97,49 @@ def test_harmonic_psd_matches_iso(cls):
     assert abs(err[worst]) < 0.10, f"class {cls}: {err[worst]:+.1%} at n = {n[worst]:.3f} cycles/m"
 
 
+# The filtered noise of a class is the same noise scaled by sqrt(Gd(n0)): seed for seed, class X is
+# 2^(i - i_C) times class C, to rounding (test_a_filtered_noise_class_is_class_c_scaled_exactly). Its
+# spectrum and variance are checked on one ensemble, class C's (192 x 700 m at 0.02 m: the costly
+# part of this file), and every class is checked to be that ensemble's exact multiple.
+FILTERED_CLASS = "C"
+#: the tests of that ensemble run on one pytest-xdist worker, which builds it once (functools.cache)
+on_the_ensembles_worker = pytest.mark.xdist_group("iso8608_filtered_noise_ensemble")
+
+
 @pytest.mark.parametrize("cls", list(CLASSES))
-def test_filtered_noise_psd_matches_iso_above_its_cutoff(cls):
+def test_a_filtered_noise_class_is_class_c_scaled_exactly(cls):
+    def sample(c):
+        road = build_road({"type": "iso8608", "generator": "filtered_noise", "class": c, "speed_m_s": SPEED})
+        d = np.arange(round(50.0 / STEP_M["filtered_noise"])) * STEP_M["filtered_noise"]
+        return road.sample_batch(d / SPEED, [Contact("wheel")], 4, seed=77)
+
+    (z, zd), (zc, zcd) = sample(cls), sample(FILTERED_CLASS)
+    scale = math.sqrt(gd_mean(cls) / gd_mean(FILTERED_CLASS))  # a power of 2: exact in binary
+    assert np.std(zc) > 1e-4  # a real road, not zeros
+    np.testing.assert_allclose(z, scale * zc, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(zd, scale * zcd, rtol=1e-12, atol=0)
+
+
+@on_the_ensembles_worker
+def test_filtered_noise_psd_matches_iso_above_its_cutoff():
+    cls = FILTERED_CLASS
     n, err = relative_errors("filtered_noise", cls, iso_psd, 0.1, 2.5)
     worst = np.argmax(np.abs(err))
     assert abs(err[worst]) < 0.10, f"class {cls}: {err[worst]:+.1%} at n = {n[worst]:.3f} cycles/m"
 
 
-@pytest.mark.parametrize("cls", list(CLASSES))
-def test_filtered_noise_psd_matches_its_first_order_closed_form(cls):
+@on_the_ensembles_worker
+def test_filtered_noise_psd_matches_its_first_order_closed_form():
+    cls = FILTERED_CLASS
     n, err = relative_errors("filtered_noise", cls, filtered_psd, 0.05, 2.5)
     worst = np.argmax(np.abs(err))
     assert abs(err[worst]) < 0.10, f"class {cls}: {err[worst]:+.1%} at n = {n[worst]:.3f} cycles/m"
 
 
+@on_the_ensembles_worker
 def test_filtered_noise_level_is_not_doubled():
     """The w(t) = eps / sqrt(dt) convention doubles the PSD; the band-mean ratio must be 1."""
-    _n, err = relative_errors("filtered_noise", "C", iso_psd, 0.1, 2.5)
+    _n, err = relative_errors("filtered_noise", FILTERED_CLASS, iso_psd, 0.1, 2.5)
     ratio = float(np.mean(err + 1.0))
     assert abs(ratio - 1.0) < 0.03, ratio
 
@@ -130,8 +156,9 @@ def test_class_c_sigma_is_the_standards_15_2_mm():
     assert math.sqrt(np.mean(z ** 2)) == pytest.approx(15.2e-3, rel=0.01)
 
 
-@pytest.mark.parametrize("cls", list(CLASSES))
-def test_filtered_noise_variance_is_its_closed_form(cls):
+@on_the_ensembles_worker
+def test_filtered_noise_variance_is_its_closed_form():
+    cls = FILTERED_CLASS
     z, _ = ensemble("filtered_noise", cls)
     expected = math.pi * N0 ** 2 * gd_mean(cls) / (2.0 * N00)
     # 192 records of 700 m, correlation length 1 / (2 pi n00) = 14.5 m: relative s.e. about 1.5 %
