@@ -3,6 +3,8 @@ model, the PID, the road step and the continuous-time reference its tests share.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import scipy.signal
 
@@ -13,6 +15,10 @@ M1, M2, K1, B1, K2, B2 = 2500.0, 320.0, 80_000.0, 350.0, 500_000.0, 15_020.0
 KD, KP, KI = 208_025.0, 832_100.0, 624_075.0
 STEP_M = 0.1
 RATE_HZ = 1000.0
+#: the simulated time of the step tests: |Y| peaks about 55 ms after the step and stays below a
+#: third of its peak over the window's second half, on both gain scales (checked by
+#: :func:`continuous_peak_m`)
+PEAK_WINDOW_S = 1.0
 
 
 def bus_spec() -> dict:
@@ -56,8 +62,11 @@ def pid_spec(scale: float) -> dict:
     }
 
 
+@functools.cache
 def continuous_peak_m(scale: float) -> float:
-    """Peak |Y| of the continuous loop for the 0.1 m step (states X1, X2, V1, V2, integral of Y)."""
+    """Peak |Y| of the continuous loop for the 0.1 m step (states X1, X2, V1, V2, integral of Y),
+    over PEAK_WINDOW_S; asserted to have decayed to under a third of it over the window's second
+    half (the loop is stable: no larger peak can follow)."""
     kp, ki, kd = scale * KP, scale * KI, scale * KD
     A = np.zeros((5, 5))
     A[0, 2] = A[1, 3] = 1.0
@@ -71,7 +80,10 @@ def continuous_peak_m(scale: float) -> float:
     Bwd = np.zeros((5, 1))
     Bwd[3, 0] = B2 / M2            # ... and W' through b2: for a step, an impulse
     C = np.array([[1.0, -1.0, 0.0, 0.0, 0.0]])
-    t = np.linspace(0.0, 3.0, 60_001)  # 50 us: the peak to 1e-5
+    assert np.all(np.linalg.eigvals(A).real < 0)  # a stable loop: the response decays
+    t = np.linspace(0.0, PEAK_WINDOW_S, round(PEAK_WINDOW_S * 20_000) + 1)  # 50 us: the peak to 1e-5
     _, y_step = scipy.signal.step((A, Bw, C, np.zeros((1, 1))), T=t)
     _, y_imp = scipy.signal.impulse((A, Bwd, C, np.zeros((1, 1))), T=t)
-    return float(np.max(np.abs(STEP_M * (y_step + y_imp))))
+    y = np.abs(STEP_M * (y_step + y_imp))
+    assert y[t >= PEAK_WINDOW_S / 2].max() < y.max() / 3, "the window ends before the response has settled"
+    return float(y.max())

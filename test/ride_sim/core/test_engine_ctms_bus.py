@@ -19,7 +19,8 @@ from ride_controller.loader import build_controller
 from ride_road.build import build_road
 from ride_sim.core.engine import simulate
 from ride_sim.core.errors import ConfigError
-from ctms_bus import (KD, KI, KP, RATE_HZ, STEP_ROAD, bus_model, bus_spec, continuous_peak_m, pid, pid_spec)
+from ctms_bus import (KD, KI, KP, PEAK_WINDOW_S, RATE_HZ, STEP_ROAD, bus_model, bus_spec, continuous_peak_m, pid,
+                      pid_spec)
 
 
 def test_open_loop_poles_are_the_ctms_ones():
@@ -36,7 +37,8 @@ def test_step_peak_within_one_percent_at_1khz(scale, quoted_mm):
     assert reference * 1e3 == pytest.approx(quoted_mm, abs=0.006)  # our own solution gives the quoted figure
     model = bus_model()
     road = build_road(STEP_ROAD)
-    res = simulate(model, road, pid(model, scale), duration_s=3.0, rate_hz=RATE_HZ, actuator_delay_steps=0)
+    res = simulate(model, road, pid(model, scale), duration_s=PEAK_WINDOW_S, rate_hz=RATE_HZ,
+                   actuator_delay_steps=0)
     peak = float(np.max(np.abs(res.output("suspension.deflection"))))
     assert peak == pytest.approx(reference, rel=0.01)
 
@@ -57,7 +59,7 @@ def test_backward_difference_derivative_is_not_within_one_percent_at_doubled_gai
     A backward-difference derivative misses by +5.9 % at doubled gains at 1 kHz (its half-sample
     lag), and is within 1 % again at 10 kHz."""
     model = bus_model()
-    res = simulate(model, build_road(STEP_ROAD), backward_difference_pid(model, scale, rate_hz), duration_s=3.0,
+    res = simulate(model, build_road(STEP_ROAD), backward_difference_pid(model, scale, rate_hz), duration_s=PEAK_WINDOW_S,
                    rate_hz=rate_hz, actuator_delay_steps=0)
     peak = float(np.max(np.abs(res.output("suspension.deflection"))))
     assert 100 * (peak / continuous_peak_m(scale) - 1) == pytest.approx(error_percent, abs=0.02)
@@ -70,7 +72,7 @@ def test_ideal_step_without_its_impulse_is_11_percent_low():
     from ride_sim.core.engine import LoopStepper, actuator_columns, sensor_columns
     from ride_sim.core.plant import Plant
 
-    t = np.arange(3000) / RATE_HZ
+    t = np.arange(round(PEAK_WINDOW_S * RATE_HZ)) / RATE_HZ
     z, vz = road.sample(t, model.contacts)  # no hold_s: dz/dt = 0 at the jump
     assert not vz.any()
     plant = Plant(model, RATE_HZ)
