@@ -19,7 +19,7 @@ from ride_road import build_road
 from ride_sim.core import config as cfg
 from ride_sim.core.iso2631 import weight
 from ride_sim.cli.tune import add_tune_commands
-from ride_sim.core.engine import simulate
+from ride_sim.core.engine import simulate, simulate_batch
 from ride_sim.core.errors import ConfigError
 from ride_sim.core.model import load_model
 
@@ -132,38 +132,63 @@ def aw(x):
     return float(np.sqrt(np.mean(a * a)))
 
 
+def assert_never_clamped(model, controller, batch):
+    """No force of ``batch`` (simulate_batch: the linear loop, which never clamps) exceeds its
+    actuator's force limit or changes faster than its rate limit, from 0 at the start: the engine's
+    actuator stage, which clamps a command beyond either, would have passed every command through
+    (limited_samples 0), so the batch is the engine's run."""
+    for a in model.actuators:
+        if a.name not in controller.actuator_names:
+            continue
+        f = batch.output(f"actuator.{a.name}.force")
+        assert np.abs(f).max() <= a.force_limit_n, a.name
+        steps = np.abs(np.diff(f, axis=1, prepend=0.0)).max()
+        assert steps <= a.rate_limit_n_s / RATE, (a.name, steps)
+
+
 @pytest.mark.parametrize("model_name", ["quarter_car", "half_car"])
 def test_shipped_tuned_pid_beats_passive_on_iso_c_within_its_limits(model_name):
+    # The realisations run at once through the linear loop (simulate_batch, realisation i is the
+    # road of seed i); the first is run again through the engine, which must agree and clamp nothing
     model = load_model(model_name)
     tuned = load_controller("pid_tuned", model, RATE)
     limits = Limits()
     force_limit = min(a.force_limit_n for a in model.actuators if a.name in tuned.actuator_names)
     susp = [f"{l.name}.deflection" for l in model.links if l.kind == "suspension"]
     tyres = [f"{l.name}.load_ratio" for l in model.links if l.kind == "tyre"]
-    ms_p = ms_t = 0.0
-    travel_ms = {n: 0.0 for n in susp}
-    tyre_ms = {n: 0.0 for n in tyres}
     seeds = [0, 1, 2, 3]                # the realisations it was tuned on (its limits are active there)
-    for seed in seeds:
-        passive = simulate(model, iso_c_road(seed), None, duration_s=10.0, rate_hz=RATE)
-        run = simulate(model, iso_c_road(seed), tuned, duration_s=10.0, rate_hz=RATE)
-        assert run.meta["limited_samples"] == 0
-        ms_p += aw(passive.output("head.z.acc")) ** 2 / len(seeds)
-        ms_t += aw(run.output("head.z.acc")) ** 2 / len(seeds)
-        for n in susp:
-            assert np.abs(run.output(n)).max() <= limits.travel_peak_m
-            travel_ms[n] += np.mean(run.output(n) ** 2) / len(seeds)
-        for n in tyres:
-            tyre_ms[n] += np.mean(run.output(n) ** 2) / len(seeds)
-        for a in tuned.actuator_names:
-            assert np.abs(run.output(f"actuator.{a}.force")).max() <= force_limit
+
+    def batch(controller, first, n):
+        return simulate_batch(model, iso_c_road(first), n, seed=first, duration_s=10.0, rate_hz=RATE,
+                              controller=controller)
+
+    passive = batch(None, seeds[0], len(seeds))
+    runs = batch(tuned, seeds[0], len(seeds))
+    assert runs.seeds == seeds
+    assert_never_clamped(model, tuned, runs)
+    engine = simulate(model, iso_c_road(seeds[0]), load_controller("pid_tuned", model, RATE), duration_s=10.0,
+                      rate_hz=RATE)
+    assert engine.meta["limited_samples"] == 0
+    for name in ["head.z.acc", *susp, *tyres]:
+        scale = np.abs(engine.output(name)).max()
+        np.testing.assert_allclose(runs.output(name)[0], engine.output(name), rtol=0, atol=1e-9 * scale)
+
+    def ms(result, name):  # mean square over the realisations
+        return float(np.mean(result.output(name) ** 2))
+
+    ms_p = np.mean([aw(x) ** 2 for x in passive.output("head.z.acc")])
+    ms_t = np.mean([aw(x) ** 2 for x in runs.output("head.z.acc")])
+    for n in susp:
+        assert np.abs(runs.output(n)).max() <= limits.travel_peak_m
+    for a in tuned.actuator_names:
+        assert np.abs(runs.output(f"actuator.{a}.force")).max() <= force_limit
     assert math.sqrt(ms_t) < 0.75 * math.sqrt(ms_p)
-    assert max(math.sqrt(v) for v in travel_ms.values()) <= limits.travel_rms_m
-    assert max(math.sqrt(v) for v in tyre_ms.values()) <= limits.tyre_load_rms * (1 + 1e-6)
+    assert max(math.sqrt(ms(runs, n)) for n in susp) <= limits.travel_rms_m
+    assert max(math.sqrt(ms(runs, n)) for n in tyres) <= limits.tyre_load_rms * (1 + 1e-6)
     # and on a realisation it never saw, it still beats passive
-    fresh_p = simulate(model, iso_c_road(17), None, duration_s=10.0, rate_hz=RATE)
-    fresh_t = simulate(model, iso_c_road(17), tuned, duration_s=10.0, rate_hz=RATE)
-    assert aw(fresh_t.output("head.z.acc")) < aw(fresh_p.output("head.z.acc"))
+    fresh_p, fresh_t = batch(None, 17, 1), batch(tuned, 17, 1)
+    assert_never_clamped(model, tuned, fresh_t)
+    assert aw(fresh_t.output("head.z.acc")[0]) < aw(fresh_p.output("head.z.acc")[0])
 
 
 def small_scenario(model, **kw):
