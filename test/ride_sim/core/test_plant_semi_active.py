@@ -168,14 +168,21 @@ def test_a_run_on_the_interpolant_equals_one_with_an_exponential_every_step(monk
     j = model.input_index("actuator.suspension.force")
     road = build_road(ROAD)
 
+    # 1 s: the commands (periods of 134 and 483 steps) take c over the damper's whole range, from
+    # its minimum to within 1 % of its maximum, and clip it, in each plant (asserted)
+    steps = 1000
+    z_all, vz_all = road.sample(np.arange(steps) / RATE_HZ, model.contacts)
+    semi = next(a.semi_active for a in model.actuators if a.name == "suspension")
+
     def outputs(plant):
         u = np.zeros(plant.n_input)
-        ys = []
-        for k in range(3000):
-            z, vz = road.sample(np.array([k / RATE_HZ]), model.contacts)
-            u[:2 * len(model.contacts)] = np.concatenate([z.ravel(), vz.ravel()])
+        ys, cs = [], []
+        for k in range(steps):
+            u[:2 * len(model.contacts)] = np.concatenate([z_all[:, k], vz_all[:, k]])
             u[j] = 2000.0 * math.sin(0.013 * k) - 800.0 * math.cos(0.047 * k)
             ys.append(plant.step(u).copy())
+            cs.append(float(plant.actuators.c_now[0]))
+        assert min(cs) == semi.c_min_n_s_m and max(cs) > 0.99 * semi.c_max_n_s_m, (min(cs), max(cs))
         return np.array(ys)
 
     fast = Plant(model, RATE_HZ)
