@@ -59,11 +59,13 @@ def assert_no_gap(run, config):
     np.testing.assert_array_equal(steps, np.arange(config.n_steps))
 
 
-@pytest.mark.slow  # 10,000 lockstep steps around a controller hung past the watchdog
+@pytest.mark.slow  # 5,000 lockstep steps around a controller hung past the watchdog
 def test_hung_controller_trips_the_watchdog_and_control_resumes(tmp_path):
     # long enough that the steps run fail-safe (at full speed, nothing to wait for) while the
-    # controller hangs do not reach the end of the run before it comes back
-    config = RunConfig(controller="pid_seed", duration_s=10.0, watchdog_timeout_s=0.3)
+    # controller hangs do not reach the end of the run before it comes back: the hang starts at
+    # step 500 and leaves 4,500 steps, where the road's samples ahead bound the fail-safe steps to
+    # a few hundred (the assertions below need only some steps after the recovery)
+    config = RunConfig(controller="pid_seed", duration_s=5.0, watchdog_timeout_s=0.3)
 
     def tripped(group) -> bool:
         return "watchdog_tripped" in group["plant"].stderr_tail()  # the plant logs each fault
@@ -99,6 +101,7 @@ def test_hung_controller_trips_the_watchdog_and_control_resumes(tmp_path):
     force = run.output("actuator.suspension.force")
     assert np.abs(force[recovered:]).max() > 0.0  # active control is back
     assert outcome.plant["failsafe_steps"] > 0
+    assert recovered < config.n_steps - 100, (recovered, outcome.plant["failsafe_steps"])  # control did resume
 
 
 def run_cli_and_signal(tmp_path, sig, extra=()):
