@@ -366,7 +366,7 @@ class SimTimeWatcher:
         self.lease.release()
 
 
-@pytest.mark.slow  # an 8 s realtime run with a stall, twice
+@pytest.mark.slow  # a 4 s realtime run with a stall, twice
 @pytest.mark.parametrize("stalled", ["road", "controller"])
 def test_stalled_node_every_late_message_is_recorded(tmp_path, stalled):
     # the realtime failure of issue 17 on a loaded machine: the road (lowest SCHED_FIFO priority)
@@ -377,8 +377,10 @@ def test_stalled_node_every_late_message_is_recorded(tmp_path, stalled):
     # (the controller the same: its late commands)
     # (SCHED_FIFO off under pytest-xdist, as in test_cosim: a FIFO loop would starve the tests
     # running beside it; the stall here is a SIGSTOP, not a priority)
+    # (4 s: the stall starts once the watcher, up before the run, has seen 1 s of sim time; the
+    # rest of the run only has to outlast that, what is checked happens after the plant has left)
     config = RunConfig(model="quarter_car", road="iso8608_C", controller="passive" if stalled == "road" else "pid_seed",
-                       duration_s=8.0, rate_hz=500.0, mode="realtime",
+                       duration_s=4.0, rate_hz=500.0, mode="realtime",
                        **({"realtime_priority": 0} if "PYTEST_XDIST_WORKER" in os.environ else {}))
     resumed = threading.Event()
 
