@@ -59,11 +59,13 @@ def assert_no_gap(run, config):
     np.testing.assert_array_equal(steps, np.arange(config.n_steps))
 
 
-@pytest.mark.slow  # 10,000 lockstep steps around a controller hung past the watchdog
+@pytest.mark.slow  # 5,000 lockstep steps around a controller hung past the watchdog
 def test_hung_controller_trips_the_watchdog_and_control_resumes(tmp_path):
     # long enough that the steps run fail-safe (at full speed, nothing to wait for) while the
-    # controller hangs do not reach the end of the run before it comes back
-    config = RunConfig(controller="pid_seed", duration_s=10.0, watchdog_timeout_s=0.3)
+    # controller hangs do not reach the end of the run before it comes back: the hang starts at
+    # step 500 and leaves 4,500 steps, where the road's samples ahead bound the fail-safe steps to
+    # a few hundred (the assertions below need only some steps after the recovery)
+    config = RunConfig(controller="pid_seed", duration_s=5.0, watchdog_timeout_s=0.3)
 
     def tripped(group) -> bool:
         return "watchdog_tripped" in group["plant"].stderr_tail()  # the plant logs each fault
@@ -99,6 +101,7 @@ def test_hung_controller_trips_the_watchdog_and_control_resumes(tmp_path):
     force = run.output("actuator.suspension.force")
     assert np.abs(force[recovered:]).max() > 0.0  # active control is back
     assert outcome.plant["failsafe_steps"] > 0
+    assert recovered < config.n_steps - 100, (recovered, outcome.plant["failsafe_steps"])  # control did resume
 
 
 def run_cli_and_signal(tmp_path, sig, extra=()):
@@ -363,7 +366,7 @@ class SimTimeWatcher:
         self.lease.release()
 
 
-@pytest.mark.slow  # an 8 s realtime run with a stall, twice
+@pytest.mark.slow  # a 4 s realtime run with a stall, twice
 @pytest.mark.parametrize("stalled", ["road", "controller"])
 def test_stalled_node_every_late_message_is_recorded(tmp_path, stalled):
     # the realtime failure of issue 17 on a loaded machine: the road (lowest SCHED_FIFO priority)
@@ -374,8 +377,10 @@ def test_stalled_node_every_late_message_is_recorded(tmp_path, stalled):
     # (the controller the same: its late commands)
     # (SCHED_FIFO off under pytest-xdist, as in test_cosim: a FIFO loop would starve the tests
     # running beside it; the stall here is a SIGSTOP, not a priority)
+    # (4 s: the stall starts once the watcher, up before the run, has seen 1 s of sim time; the
+    # rest of the run only has to outlast that, what is checked happens after the plant has left)
     config = RunConfig(model="quarter_car", road="iso8608_C", controller="passive" if stalled == "road" else "pid_seed",
-                       duration_s=8.0, rate_hz=500.0, mode="realtime",
+                       duration_s=4.0, rate_hz=500.0, mode="realtime",
                        **({"realtime_priority": 0} if "PYTEST_XDIST_WORKER" in os.environ else {}))
     resumed = threading.Event()
 
