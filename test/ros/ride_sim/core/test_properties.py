@@ -124,7 +124,7 @@ def test_controller_callback_never_raises_and_answers_only_with_finite_forces(no
         controller.gate = MeasurementGate(signals=old.signals, needed=old.needed, rate_hz=old.rate_hz,
                                           n_steps=old.n_steps)
         law.reset()
-        controller.error, controller.count, controller.resent = None, 0, 0
+        controller.error, controller.tally = None, type(controller.tally)()  # a fresh count
         wire = controller.pub = _Wire(old_pub.topic_name)
         for name, pos, stamp in messages:
             raw = joint_state(name, pos, [], [], stamp)
@@ -140,7 +140,7 @@ def test_controller_callback_never_raises_and_answers_only_with_finite_forces(no
             assert len(command.effort) == len(actuators) and np.all(np.isfinite(command.effort)), command.effort
             assert (command.header.stamp.sec, command.header.stamp.nanosec) == stamp
             assert command.header.frame_id == ""  # the measurement's (this test's run token)
-        assert controller.count == len(wire.sent)
+        assert controller.tally.answered == len(wire.sent)
         answered.append(len(wire.sent))
 
     old_pub = controller.pub
