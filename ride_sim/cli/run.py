@@ -285,15 +285,15 @@ COMPARISON_FIGURE = "comfort.png"
 
 def split_faults(entries: list[str]) -> tuple[list[str], list[str]]:
     """The plant summary's ``faults`` (``kind@step: detail``) as (faults, events): an event is what
-    the plant records with level OK (ride_sim.ros.plant_io.PlantStreams.publish_faults: EVENTS, such as
+    the plant records with level OK (ride_sim.core.loop_records.EVENTS, such as
     which node the commands are taken from, and a ``*_recovered``), not a fault."""
-    from ride_sim.ros.plant_node import EVENTS
+    from ride_sim.core.loop_records import is_event
 
     faults: list[str] = []
     events: list[str] = []
     for entry in entries:
         kind = str(entry).split("@", 1)[0].split(":", 1)[0].strip()
-        (events if kind in EVENTS or kind.endswith("recovered") else faults).append(str(entry))
+        (events if is_event(kind) else faults).append(str(entry))
     return faults, events
 
 
@@ -466,8 +466,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_play(args: argparse.Namespace) -> int:
-    from ride_sim.ros.player import play
-
     input_path(args.bag, option="BAG")
     domain = choose_domain(args.domain_id, default=0)  # --domain-id, else ROS_DOMAIN_ID, else 0
     if args.wait_for_subscribers < 0:
@@ -478,6 +476,11 @@ def _cmd_play(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.wait_timeout_s) and args.wait_timeout_s > 0):
         raise ConfigError(f"must be a number > 0, got {args.wait_timeout_s:g}", source="argument",
                           key="--wait-timeout-s")
+    try:  # after the arguments: those are checked the same with or without ROS 2
+        from ride_sim.ros.player import play
+    except ImportError as exc:  # the ROS 2 wheels (requirements-ros.txt) are not installed
+        raise ConfigError(f"needs ROS 2 (rclpy) to publish, which this Python cannot import ({exc}); "
+                          "install requirements-ros.txt (make setup does)", source="play") from None
     print(f"play: {domain.describe()}", flush=True)  # stdout: an error is the one line on stderr
     return play(args.bag, rate_factor=args.rate_factor, topics=args.topic, domain_id=domain.domain_id,
                 wait_for_subscribers=args.wait_for_subscribers, wait_timeout_s=args.wait_timeout_s,

@@ -39,6 +39,16 @@ class LoopCounters:
 
 
 # Why a command was rejected (the keys of LoopCounters.rejected_by_reason).
+#: record kinds that are events, not faults: the plant publishes them with level OK, and a run that
+#: has them ran as it should (as have the ``*recovered`` kinds)
+EVENTS = ("command_source", "sim_time_on_time")
+
+
+def is_event(kind: str) -> bool:
+    """Whether a record of ``kind`` is an event (level OK), not a fault (level WARN)."""
+    return kind in EVENTS or kind.endswith("recovered")
+
+
 REJECT_MALFORMED = (
     "malformed"  # unknown actuator name, a name twice, wrong length, non-finite force
 )

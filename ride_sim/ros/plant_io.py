@@ -20,9 +20,9 @@ from ride_sim.core.loop_records import Fault
 from ride_sim.ros import runtime
 from ride_sim.ros.qos import LATCHED_QOS, PEER_STREAM_QOS, STREAM_QOS, describe, loop_stream_qos
 from ride_sim.wire import topics as itf
+from ride_sim.core.loop_records import is_event
 
 #: recorded with the faults, but not faults: published with level OK
-EVENTS = ("command_source", "sim_time_on_time")
 
 
 def startup_lines(sensor_names: Sequence[str], actuator_names: Sequence[str] | None) -> list[str]:
@@ -160,14 +160,14 @@ class PlantStreams:
     def publish_faults(self, faults: Sequence[Fault], stamp_ns: int, hardware_id: str) -> None:
         """Publish the records of ``faults`` not yet sent, as one DiagnosticArray stamped
         ``stamp_ns``; on the console (and /rosout) too, as a ROS user watches a run. Events
-        (:data:`EVENTS`, ``*recovered``) have level OK, faults WARN."""
+        (:func:`ride_sim.core.loop_records.is_event`) have level OK, faults WARN."""
         new = faults[self._faults_sent :]
         self._faults_sent = len(faults)
         msg = DiagnosticArray()
         itf.set_stamp(msg.header.stamp, stamp_ns)
         log = self._node.get_logger()
         for fault in new:
-            ok = fault.kind in EVENTS or fault.kind.endswith("recovered")
+            ok = is_event(fault.kind)
             line = f"{fault.kind} at step {fault.step}: {fault.detail}"
             if ok:  # (rclpy fixes a call site's severity: one call per level)
                 log.info(line)

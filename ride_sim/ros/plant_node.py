@@ -62,7 +62,8 @@ from ride_sim.core.runconfig import dump_document
 from ride_sim.core.simtime import measurement_step, stamp_ns, step_of
 from ride_sim.ros import runtime
 from ride_sim.ros.params import declare_run_parameters, usage
-from ride_sim.ros.plant_io import EVENTS, PlantStreams, startup_lines
+from ride_sim.core.loop_records import EVENTS
+from ride_sim.ros.plant_io import PlantStreams, startup_lines
 from ride_sim.ros.plant_realtime import RESEND_AFTER_S, RealtimeRun
 from ride_sim.ros.pump import LoopPump
 from ride_sim.wire import cdr

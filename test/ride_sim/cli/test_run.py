@@ -93,6 +93,17 @@ def test_play_arguments(capsys, tmp_path):
         assert len(err.strip().splitlines()) == 1 and words in err
 
 
+def test_play_without_ros_2_says_so_in_one_line(capsys, monkeypatch, tmp_path):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "ride_sim.ros.player", None)  # as without rclpy: the import fails
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    assert main(["play", str(bag)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "needs ROS 2 (rclpy)" in err and "requirements-ros.txt" in err
+
+
 def test_check_run_alone_checks_only_what_the_machine_cannot_do():
     # a library call (no budget): 2e7 steps is allowed, a delay longer than the run is not
     assert cosim.check_run(RunConfig(model="quarter_car_2dof", road="flat", duration_s=0.5)) == 0.0
@@ -142,6 +153,7 @@ def test_run_takes_the_domain_by_the_rule(capsys, monkeypatch, tmp_path, argv, e
 @pytest.mark.parametrize("argv, env, expected, words", [
     ([], None, 0, "the default"), ([], "9", 9, "from ROS_DOMAIN_ID"), (["--domain-id", "5"], "9", 5, "--domain-id"),
 ])
+@pytest.mark.ros
 def test_play_takes_the_domain_by_the_rule_and_says_which(capsys, monkeypatch, tmp_path, argv, env, expected, words):
     import ride_sim.ros.player as player
 
@@ -187,7 +199,7 @@ def test_normal_events_are_not_faults(tmp_path):
 
 def test_the_events_are_the_plants_level_ok_kinds():
     from ride_sim.cli.run import split_faults
-    from ride_sim.ros.plant_node import EVENTS
+    from ride_sim.core.loop_records import EVENTS
 
     assert split_faults([f"{kind}@3: x" for kind in EVENTS]) == ([], [f"{kind}@3: x" for kind in EVENTS])
     assert split_faults(["road_missing@3: x"]) == (["road_missing@3: x"], [])
