@@ -2,8 +2,9 @@
 
 :func:`isolated_ros_env` gives an environment whose DDS traffic stays on localhost
 (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, no static peers, no discovery server, no Fast DDS
-profile file that could add peers) in a ``ROS_DOMAIN_ID`` that no other concurrent ride_sim run
-uses. Domains are reserved with an advisory lock file per domain (``$RIDE_SIM_DOMAIN_LOCK_DIR`` or
+profile file of the user's that could add peers: only ride_sim's own, :func:`fastdds_profile`) in a
+``ROS_DOMAIN_ID`` that no other concurrent ride_sim run uses. Domains are reserved with an
+advisory lock file per domain (``$RIDE_SIM_DOMAIN_LOCK_DIR`` or
 ``/tmp/ride_sim_ros_domains/<id>.lock``, ``flock``); the kernel drops the lock when its holder
 dies, so a crashed run never leaves a domain taken. Parallel pytest-xdist workers are separate
 processes and so get separate domains. The node processes themselves: :mod:`ride_sim.ros.processes`.
@@ -35,6 +36,10 @@ _DOMAIN_LIMIT = 232
 LOCK_DIR_ENV = "RIDE_SIM_DOMAIN_LOCK_DIR"
 _reservations = 0  # reserve_domain calls without a preferred domain in this process so far
 PARENT_PID_ENV = "RIDE_SIM_PARENT_PID"
+#: Names the Fast DDS profile file the node processes get instead of ride_sim's; empty: none.
+FASTDDS_PROFILE_ENV = "RIDE_SIM_FASTDDS_PROFILE"
+#: ride_sim's Fast DDS profile, relative to the config folder (config/ or share/ride_sim/config/).
+FASTDDS_PROFILE_NAME = Path("dds") / "fastdds_ride_sim.xml"
 
 #: Variables that could send DDS traffic elsewhere or change the middleware; removed.
 _STRIPPED_VARIABLES = (
@@ -221,17 +226,62 @@ def _check_domain(domain_id: Any) -> int:
     return domain_id
 
 
+def fastdds_profile(environ: Mapping[str, str] | None = None) -> Path | None:
+    """The Fast DDS XML profile file every ride_sim node process loads, or None for none.
+
+    ride_sim's own profile (``config/dds/fastdds_ride_sim.xml``, installed to
+    ``share/ride_sim/config/dds/``) keeps Fast DDS's default transports and only deepens their
+    receive queues, so that a reader process not scheduled for a few seconds loses no best-effort
+    sample in the transport (bench/DESIGN_NOTES.md, "Transport queues and a reader that is not
+    scheduled"). ``$RIDE_SIM_FASTDDS_PROFILE`` replaces it with another file (an empty value:
+    no profile, Fast DDS's defaults).
+
+    Args:
+        environ: The environment to read ``RIDE_SIM_FASTDDS_PROFILE`` from (default
+            ``os.environ``).
+
+    Returns:
+        The profile's path, or None when ``RIDE_SIM_FASTDDS_PROFILE`` is set and empty.
+
+    Raises:
+        ConfigError: The named file, or the shipped profile, does not exist.
+    """
+    from ride_sim.core.config import config_root
+
+    text = (os.environ if environ is None else environ).get(FASTDDS_PROFILE_ENV)
+    if text is not None:
+        if not text.strip():
+            return None
+        path = Path(text).expanduser()
+        if not path.is_file():
+            raise ConfigError(f"no such Fast DDS profile file: '{text}'", source="environment",
+                              key=FASTDDS_PROFILE_ENV)
+        return path.resolve()
+    # the shipped file, also when $RIDE_SIM_CONFIG_DIR names a config folder without one
+    for root in (config_root(), Path(__file__).resolve().parents[2] / "config"):
+        if (root / FASTDDS_PROFILE_NAME).is_file():
+            return (root / FASTDDS_PROFILE_NAME).resolve()
+    raise ConfigError(f"ride_sim's Fast DDS profile {FASTDDS_PROFILE_NAME} is not installed under "
+                      f"{config_root()} (reinstall ride_sim, or set {FASTDDS_PROFILE_ENV})",
+                      source="environment")
+
+
 def isolated_ros_env(base_env: Mapping[str, str] | None = None, domain_id: int | None = None) -> dict[str, str]:
     """An environment for ROS 2 processes whose traffic stays on this machine.
 
     ``base_env`` defaults to ``os.environ``. ``domain_id`` defaults to :func:`process_domain`
     (one reserved domain per parent process); pass :meth:`reserve_domain`'s id for a fresh one.
     Sets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, ROS_DOMAIN_ID and
-    RMW_IMPLEMENTATION=rmw_fastrtps_cpp, and removes variables that add peers or profiles.
+    RMW_IMPLEMENTATION=rmw_fastrtps_cpp, and removes variables that add peers or profiles;
+    then sets FASTDDS_DEFAULT_PROFILES_FILE to :func:`fastdds_profile` (read from ``base_env``),
+    unless that is None.
     """
     env = dict(os.environ if base_env is None else base_env)
+    profile = fastdds_profile(env)
     for name in _STRIPPED_VARIABLES:
         env.pop(name, None)
+    if profile is not None:
+        env["FASTDDS_DEFAULT_PROFILES_FILE"] = str(profile)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["ROS_DOMAIN_ID"] = str(process_domain() if domain_id is None else _check_domain(domain_id))
     env["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp"
@@ -247,8 +297,10 @@ def isolate_this_process(domain_id: int | None = None) -> int:
     env = isolated_ros_env(domain_id=domain_id)
     for name in _STRIPPED_VARIABLES:
         os.environ.pop(name, None)
-    for name in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID", "RMW_IMPLEMENTATION"):
-        os.environ[name] = env[name]
+    for name in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID", "RMW_IMPLEMENTATION",
+                 "FASTDDS_DEFAULT_PROFILES_FILE"):
+        if name in env:
+            os.environ[name] = env[name]
     return int(env["ROS_DOMAIN_ID"])
 
 

@@ -1,12 +1,24 @@
 """The domain rule shared by ``ride-sim run``, ``play`` and ``sweep report --verify``
-(ride_sim.ros.domains.choose_domain)."""
+(ride_sim.ros.domains.choose_domain), and the Fast DDS profile every node process loads."""
 
 from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+from xml.etree import ElementTree
 
 import pytest
 
 from ride_sim.core.errors import ConfigError
-from ride_sim.ros.domains import choose_domain
+from ride_sim.ros.domains import (
+    FASTDDS_PROFILE_ENV,
+    choose_domain,
+    fastdds_profile,
+    isolated_ros_env,
+    reserve_domain,
+)
 
 
 @pytest.mark.parametrize("given, env, default, expected", [
@@ -42,3 +54,141 @@ def test_bad_domains_name_where_they_came_from(given, env, key):
     with pytest.raises(ConfigError) as info:
         choose_domain(given, default=0, environ=env)
     assert info.value.key == key and "0..232" in str(info.value)
+
+
+# --------------------------------------------------------------------------------------------
+# ride_sim's Fast DDS profile (ride_sim.ros.domains.fastdds_profile)
+# --------------------------------------------------------------------------------------------
+
+def _profile_values(path) -> dict[str, int]:
+    root = ElementTree.parse(path).getroot()
+    ns = {"d": "http://www.eprosima.com"}
+    shm = [t for t in root.iterfind(".//d:transport_descriptor", ns)
+           if t.findtext("d:type", namespaces=ns) == "SHM"]
+    assert len(shm) == 1
+    return {tag: int(shm[0].findtext(f"d:{tag}", namespaces=ns))
+            for tag in ("segment_size", "port_queue_capacity", "healthy_check_timeout_ms")}
+
+
+def test_the_shipped_profile_holds_two_seconds_of_a_1_khz_run():
+    values = _profile_values(fastdds_profile({}))
+    # a 1 kHz run sends a recorder about 1.4 samples a step (sensors, commands, /clock every 10th,
+    # batched state, outputs and road): 2 s is under 3,000 queued samples, and the plant's
+    # segment holds 2 s of its own samples (about 0.8 MB/s at 1 kHz) with room to spare
+    assert values["port_queue_capacity"] >= 2 * 1000 * 2
+    assert values["segment_size"] >= 4 * 2 * 800_000
+    # the writers' port watchdog looks once a second: a reader stopped for 2 s must not look dead
+    assert values["healthy_check_timeout_ms"] >= 2000 + 1000
+
+
+def test_node_environments_load_ride_sims_profile_instead_of_the_users(tmp_path):
+    base = {"PATH": "/usr/bin", "FASTDDS_DEFAULT_PROFILES_FILE": "/x.xml",
+            "FASTRTPS_DEFAULT_PROFILES_FILE": "/y.xml"}
+    env = isolated_ros_env(base, domain_id=5)
+    assert env["FASTDDS_DEFAULT_PROFILES_FILE"] == str(fastdds_profile({}))
+    assert "FASTRTPS_DEFAULT_PROFILES_FILE" not in env
+    assert Path(env["FASTDDS_DEFAULT_PROFILES_FILE"]).name == "fastdds_ride_sim.xml"
+    own = tmp_path / "mine.xml"
+    own.write_text("<dds/>")
+    env = isolated_ros_env({**base, FASTDDS_PROFILE_ENV: str(own)}, domain_id=5)
+    assert env["FASTDDS_DEFAULT_PROFILES_FILE"] == str(own.resolve())
+    env = isolated_ros_env({**base, FASTDDS_PROFILE_ENV: ""}, domain_id=5)  # empty: defaults
+    assert "FASTDDS_DEFAULT_PROFILES_FILE" not in env
+    with pytest.raises(ConfigError, match=f"{FASTDDS_PROFILE_ENV}.*no such .* file: '/nope.xml'"):
+        isolated_ros_env({**base, FASTDDS_PROFILE_ENV: "/nope.xml"}, domain_id=5)
+
+
+def test_the_profile_is_found_when_the_config_folder_is_the_users(monkeypatch, tmp_path):
+    monkeypatch.setenv("RIDE_SIM_CONFIG_DIR", str(tmp_path))  # a config folder without dds/
+    assert fastdds_profile({}).is_file()
+
+
+_PARTICIPANT = """
+import sys, time, rclpy
+from std_msgs.msg import String
+rclpy.init()
+node = rclpy.create_node(sys.argv[1])
+if sys.argv[1] == "talker":
+    pub = node.create_publisher(String, "/ride_sim_interop", 10)
+    end = time.monotonic() + 60
+    while time.monotonic() < end:
+        pub.publish(String(data="hello"))
+        rclpy.spin_once(node, timeout_sec=0.05)
+else:
+    got = []
+    node.create_subscription(String, "/ride_sim_interop", lambda m: got.append(m.data), 10)
+    end = time.monotonic() + 60
+    while not got and time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.1)
+    print(got[0] if got else "nothing", flush=True)
+"""
+
+
+def _mapped_fastdds_sizes(pid: int) -> dict[str, int]:
+    """Sizes of the Fast DDS shared-memory files (segments and ports) that process ``pid`` maps."""
+    sizes = {}
+    for line in Path(f"/proc/{pid}/maps").read_text().splitlines():
+        path = line.split()[-1]
+        if path.startswith("/dev/shm/fastdds_") and not path.endswith("_el"):
+            try:
+                sizes[path] = os.stat(path).st_size
+            except FileNotFoundError:
+                pass
+    return sizes
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("profile", ["shipped", "none"])
+def test_node_processes_really_use_the_profile(monkeypatch, profile):
+    # the observable: the size of the node's own shared-memory segment (segment_size) and of its
+    # listening ports (port_queue_capacity), as mapped into the node process; alone in its domain
+    # a node maps only its own
+    from ride_sim.ros.processes import ProcessGroup
+
+    if profile == "none":
+        monkeypatch.setenv(FASTDDS_PROFILE_ENV, "")
+    with ProcessGroup() as group:
+        proc = group.start("listener", [sys.executable, "-c", _PARTICIPANT, "listener"])
+        end = time.monotonic() + 60
+        sizes = {}
+        while time.monotonic() < end and proc.running:
+            sizes = _mapped_fastdds_sizes(proc.pid)
+            if sum(1 for p in sizes if "_port" in p) >= 2:  # its unicast ports are open
+                break
+            time.sleep(0.1)
+        assert sizes, proc.stderr_tail()
+    values = _profile_values(fastdds_profile({}))
+    if profile == "shipped":
+        assert max(sizes.values()) >= values["segment_size"]
+        assert min(s for p, s in sizes.items() if "_port" in p) >= values["port_queue_capacity"] * 8
+    else:
+        assert max(sizes.values()) < values["segment_size"] // 4
+        assert max(s for p, s in sizes.items() if "_port" in p) < values["port_queue_capacity"] * 8
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("talker_has_profile", [True, False],
+                         ids=["profile-to-plain", "plain-to-profile"])
+def test_a_node_with_the_profile_talks_to_one_without(talker_has_profile):
+    # a plain rclpy node (default QoS, Fast DDS defaults, as `ros2 topic echo`) and a node with
+    # ride_sim's profile, in one domain, both ways
+    import subprocess
+
+    lease = reserve_domain()
+    try:
+        with_profile = isolated_ros_env(domain_id=lease.domain_id)
+        plain = isolated_ros_env({**os.environ, FASTDDS_PROFILE_ENV: ""}, domain_id=lease.domain_id)
+        assert "FASTDDS_DEFAULT_PROFILES_FILE" not in plain
+        talker_env, listener_env = ((with_profile, plain) if talker_has_profile
+                                    else (plain, with_profile))
+        talker = subprocess.Popen([sys.executable, "-c", _PARTICIPANT, "talker"], env=talker_env,
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        try:
+            listener = subprocess.run([sys.executable, "-c", _PARTICIPANT, "listener"],
+                                      env=listener_env, capture_output=True, text=True, timeout=120)
+        finally:
+            talker.kill()
+            talker.communicate(timeout=30)
+        assert listener.stdout.strip() == "hello", listener.stderr[-2000:]
+    finally:
+        lease.release()

@@ -48,8 +48,9 @@ def test_isolated_env_keeps_dds_on_this_machine():
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert env["RMW_IMPLEMENTATION"] == "rmw_fastrtps_cpp"
     assert DOMAIN_MIN <= int(env["ROS_DOMAIN_ID"]) <= DOMAIN_MAX
-    for gone in ("ROS_STATIC_PEERS", "ROS_LOCALHOST_ONLY", "ROS_DISCOVERY_SERVER", "FASTDDS_DEFAULT_PROFILES_FILE"):
+    for gone in ("ROS_STATIC_PEERS", "ROS_LOCALHOST_ONLY", "ROS_DISCOVERY_SERVER"):
         assert gone not in env
+    assert env["FASTDDS_DEFAULT_PROFILES_FILE"] != "/x.xml"  # ride_sim's own (test_domains.py)
     assert env["PATH"] == "/usr/bin" and base["ROS_STATIC_PEERS"] == "192.0.2.1"  # base untouched
     assert isolated_ros_env(base)["ROS_DOMAIN_ID"] == env["ROS_DOMAIN_ID"]  # one per process
     assert isolated_ros_env(base, domain_id=77)["ROS_DOMAIN_ID"] == "77"

@@ -1,0 +1,44 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<!--
+  Fast DDS profile of every ride_sim node process (ride_sim.ros.domains.isolated_ros_env sets
+  FASTDDS_DEFAULT_PROFILES_FILE to this file). It keeps Fast DDS's two default transports,
+  shared memory and UDPv4, and only makes their receive queues deep enough that a reader process
+  not scheduled for a few seconds loses nothing at 1 kHz: best-effort samples that overflow a
+  reader's queue in the transport are dropped there, before any reader history sees them.
+  Why and how much: bench/DESIGN_NOTES.md, "Transport queues and a reader that is not scheduled".
+  Discovery, locators and QoS stay the middleware's defaults, so a node without this profile
+  (plain rclpy, ros2 topic echo) still talks to one with it.
+-->
+<dds xmlns="http://www.eprosima.com">
+  <profiles>
+    <transport_descriptors>
+      <transport_descriptor>
+        <transport_id>ride_sim_shm</transport_id>
+        <type>SHM</type>
+        <!-- bytes of samples a writer participant can have in flight (default 512 KiB) -->
+        <segment_size>16777216</segment_size>
+        <!-- samples waiting for one reader participant (default 512) -->
+        <port_queue_capacity>32768</port_queue_capacity>
+        <!-- how long a reader may not take from its queue before writers drop the whole queue
+             as a dead reader's (default 1000 ms; checked once a second) -->
+        <healthy_check_timeout_ms>5000</healthy_check_timeout_ms>
+      </transport_descriptor>
+      <transport_descriptor>
+        <transport_id>ride_sim_udp</transport_id>
+        <type>UDPv4</type>
+        <!-- socket buffers in bytes; Linux caps them at net.core.rmem_max / wmem_max -->
+        <receiveBufferSize>4194304</receiveBufferSize>
+        <sendBufferSize>4194304</sendBufferSize>
+      </transport_descriptor>
+    </transport_descriptors>
+    <participant profile_name="ride_sim_participant" is_default_profile="true">
+      <rtps>
+        <useBuiltinTransports>false</useBuiltinTransports>
+        <userTransports>
+          <transport_id>ride_sim_shm</transport_id>
+          <transport_id>ride_sim_udp</transport_id>
+        </userTransports>
+      </rtps>
+    </participant>
+  </profiles>
+</dds>
