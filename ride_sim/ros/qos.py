@@ -94,9 +94,11 @@ def recorder_qos(mode: str, *, latched: bool = False, per_step: bool = False) ->
     that stopped (SIGSTOP, a starved process) has its writers' histories to catch up on when it
     runs again: it asks for thousands of samples at once, and the plant's and controller's
     middleware threads resend them for seconds, at the loop's own priority, while the loop runs
-    late (bench/DESIGN_NOTES.md, "A stopped recorder and the realtime loop"). What a best-effort
-    recorder misses is lost; the run compares the nodes' published counts with the bag's and
-    reports it.
+    late (bench/DESIGN_NOTES.md, "A stopped recorder and the realtime loop"). While it does not
+    run, its samples wait in the transport's queues, which ride_sim's Fast DDS profile makes deep
+    enough for a few seconds (:func:`ride_sim.ros.domains.fastdds_profile`); what a best-effort
+    recorder misses beyond that is lost; the run compares the nodes' published counts with the
+    bag's and reports it.
     """
     if latched:
         return LATCHED_QOS

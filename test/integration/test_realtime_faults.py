@@ -1,8 +1,10 @@
 """Faults of a realtime run with the real node processes: a stopped recorder never holds the
-wall-clock loop back, and a stopped road is reported, by the run and by ``analyse`` of its bag."""
+wall-clock loop back, one stopped for a few seconds loses nothing, and a stopped road is
+reported, by the run and by ``analyse`` of its bag."""
 
 from __future__ import annotations
 
+import os
 import signal
 import threading
 import time
@@ -12,6 +14,7 @@ import pytest
 from ride_sim.app import cosim
 from ride_sim.analysis.rundata import load_run
 from ride_sim.core.runconfig import RunConfig
+from ride_sim.ros.domains import FASTDDS_PROFILE_ENV
 
 pytestmark = pytest.mark.ros
 
@@ -76,3 +79,31 @@ def test_a_road_stopped_in_a_realtime_run_is_a_problem_of_the_run_and_of_its_bag
     run = load_run(outcome.bag)
     assert any(f"{p['road_held_steps']} steps ran on a held road sample" in problem for problem in run.problems), \
         run.problems
+
+
+@pytest.mark.parametrize("profile", ["shipped", "fastdds-defaults"])
+def test_a_recorder_not_scheduled_for_3_s_loses_nothing_with_ride_sims_transport_profile(
+        tmp_path, monkeypatch, profile):
+    # the recorder reads the per-step topics best effort in realtime: what overflows its queues in
+    # the transport is lost. Fast DDS's shared-memory defaults (512 KiB writer segments, a port
+    # watchdog that drops the queue of a reader silent for 1 s) lose seconds of a 1 kHz run;
+    # ride_sim's profile (config/dds/fastdds_ride_sim.xml, bench/DESIGN_NOTES.md "Transport
+    # queues and a reader that is not scheduled") keeps them. The defaults run is the control: it
+    # shows the stop is long enough to lose messages without the profile.
+    if profile != "shipped":
+        monkeypatch.setenv(FASTDDS_PROFILE_ENV, "")
+    config = RunConfig(controller="pid_seed", duration_s=6.0, mode="realtime", watchdog_timeout_s=0.05,
+                       **({"realtime_priority": 0} if "PYTEST_XDIST_WORKER" in os.environ else {}))
+    record: dict = {}
+    outcome = cosim.run(config, tmp_path / "bag", progress=False, log_dir=tmp_path / "logs",
+                        on_started=stop_for("recorder", 3.0, 1.0, record))
+    assert "resumed" in record, "the recorder was never stopped"
+    assert outcome.plant["steps"] == config.n_steps
+    sensors = "/ride_sim/sensors"
+    assert outcome.published[sensors] == config.n_steps
+    if profile == "shipped":
+        assert not outcome.short, outcome.short
+        assert outcome.recorded[sensors] == config.n_steps
+    else:
+        # 3,000 sensor messages were sent while it was stopped
+        assert outcome.recorded[sensors] < config.n_steps - 100, outcome.short
