@@ -2,9 +2,10 @@
 <!--
   Fast DDS profile of every ride_sim node process (ride_sim.ros.domains.isolated_ros_env sets
   FASTDDS_DEFAULT_PROFILES_FILE to this file). It keeps Fast DDS's two default transports,
-  shared memory and UDPv4, and only makes their receive queues deep enough that a reader process
-  not scheduled for a few seconds loses nothing at 1 kHz: best-effort samples that overflow a
-  reader's queue in the transport are dropped there, before any reader history sees them.
+  shared memory and UDPv4, and only makes the shared-memory queues deeper and its dead-reader
+  check slower, so that a reader process not scheduled for a few seconds loses nothing at 1 kHz:
+  best-effort samples that overflow a reader's queue in the transport, or that wait in the queue
+  of a reader taken for dead, are dropped there, before any reader history sees them.
   Why and how much: bench/DESIGN_NOTES.md, "Transport queues and a reader that is not scheduled".
   Discovery, locators and QoS stay the middleware's defaults, so a node without this profile
   (plain rclpy, ros2 topic echo) still talks to one with it.

@@ -72,10 +72,10 @@ def _profile_values(path) -> dict[str, int]:
 
 def test_the_shipped_profile_holds_two_seconds_of_a_1_khz_run():
     values = _profile_values(fastdds_profile({}))
-    # a 1 kHz run sends a recorder about 1.4 samples a step (sensors, commands, /clock every 10th,
-    # batched state, outputs and road): 2 s is under 3,000 queued samples, and the plant's
-    # segment holds 2 s of its own samples (about 0.8 MB/s at 1 kHz) with room to spare
-    assert values["port_queue_capacity"] >= 2 * 1000 * 2
+    # a 1 kHz run sends a recorder at most about 2.2 samples a step (sensors, commands, /clock
+    # every 10th, state, outputs and road in blocks of 50): 2 s is under 4,400 queued samples,
+    # and the plant's segment holds 2 s of its own samples (about 0.8 MB/s at 1 kHz) 4 times
+    assert values["port_queue_capacity"] >= 2 * 1000 * 3
     assert values["segment_size"] >= 4 * 2 * 800_000
     # the writers' port watchdog looks once a second: a reader stopped for 2 s must not look dead
     assert values["healthy_check_timeout_ms"] >= 2000 + 1000
