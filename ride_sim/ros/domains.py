@@ -231,8 +231,8 @@ def fastdds_profile(environ: Mapping[str, str] | None = None) -> Path | None:
 
     ride_sim's own profile (``config/dds/fastdds_ride_sim.xml``, installed to
     ``share/ride_sim/config/dds/``) keeps Fast DDS's default transports and only deepens their
-    receive queues, so that a reader process not scheduled for a few seconds loses no best-effort
-    sample in the transport (bench/DESIGN_NOTES.md, "Transport queues and a reader that is not
+    shared-memory queues and slows the check for dead readers, so that a reader process not
+    scheduled for a few seconds loses no best-effort sample in the transport (bench/DESIGN_NOTES.md, "Transport queues and a reader that is not
     scheduled"). ``$RIDE_SIM_FASTDDS_PROFILE`` replaces it with another file (an empty value:
     no profile, Fast DDS's defaults).
 
