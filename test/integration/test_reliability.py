@@ -413,7 +413,11 @@ def test_stalled_node_every_late_message_is_recorded(tmp_path, stalled):
         # resumed controller sends can lose a few (30 of 618 in one of 20 runs), and then the run
         # says so; the recorder still waited for the controller's summary and its count
         lost = published - outcome.recorded[topic]
-        assert 0 <= lost and set(outcome.short) <= {topic}
+        # (a plant about 1,000 ms behind wall time once: a Fast DDS shared-memory lock held by the
+        # stopped node timed out, bench/DESIGN_NOTES.md "Transport queues and a reader that is not
+        # scheduled")
+        assert 0 <= lost and set(outcome.short) <= {topic}, (
+            outcome.short, f"plant behind wall time at most {outcome.plant.get('sim_behind_wall_ms_max')} ms")
         assert (lost == 0) == (topic not in outcome.short)
         assert lost == 0 or f"{topic}: published {published}, recorded {outcome.recorded[topic]}" in outcome.problems
     with BagReader(outcome.bag) as bag:
