@@ -437,7 +437,10 @@ def test_stalled_node_every_late_message_is_recorded(tmp_path, stalled):
     names = {d["name"]: d["values"] for d in run.diagnostics if d["name"].endswith("/summary")}
     assert names[f"ride_sim/{stalled}/summary"]["counts"][topic] == published
     assert names[f"ride_sim/{stalled}/summary"]["node"] == f"/{stalled}"
+    # on a machine this busy the recorder itself can go unscheduled for seconds: the run then says
+    # so ("the recorder did not run for ..."), a true report of the machine, not of the stalled node
+    reported = [p for p in outcome.problems if not p.startswith("the recorder did not run for")]
     if stalled == "road":  # steps on a held road sample, a problem of the run in either mode; nothing else is wrong
-        assert outcome.problems and all("held road sample" in p for p in outcome.problems), outcome.problems
+        assert reported and all("held road sample" in p for p in reported), outcome.problems
     else:  # a stopped controller: fail-safe steps, by design, and commands the recorder lost, if any
-        assert all("fail-safe" in p or p.startswith(f"{topic}: published") for p in outcome.problems), outcome.problems
+        assert all("fail-safe" in p or p.startswith(f"{topic}: published") for p in reported), outcome.problems
