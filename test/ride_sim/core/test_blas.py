@@ -16,7 +16,7 @@ def test_limit_threads_sets_every_loaded_pool_and_products_stay_on_the_calling_t
     code = textwrap.dedent("""
         import ctypes, json, os, time
         import numpy as np
-        from ride_sim import blas
+        from ride_sim.core import blas
         changed = blas.limit_threads(1)
         getters = []
         for path in changed:
