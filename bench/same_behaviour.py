@@ -257,7 +257,7 @@ def compare_run(old: Path, new: Path, work: Path) -> list[str]:
 
 _TIME_STEPS = """
 import json, sys, time
-from ride_sim import engine
+from ride_sim.core import engine
 from ride_sim.core.model import load_model
 from ride_controller import controller_named
 from ride_road import load_road
