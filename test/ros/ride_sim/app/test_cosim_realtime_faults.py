@@ -101,10 +101,13 @@ def test_a_recorder_not_scheduled_for_3_s_loses_nothing_with_ride_sims_transport
     assert "resumed" in record, "the recorder was never stopped"
     assert outcome.plant["steps"] == config.n_steps
     sensors = "/ride_sim/sensors"
-    assert outcome.published[sensors] == config.n_steps
+    # a measurement whose answer is overdue is sent again (the plant's re-send), so a loaded machine
+    # publishes more than one a step; the recorder must hold every one that was published
+    published = outcome.published[sensors]
+    assert published >= config.n_steps
     if profile == "shipped":
         assert not outcome.short, outcome.short
-        assert outcome.recorded[sensors] == config.n_steps
+        assert outcome.recorded[sensors] == published
     else:
         # 3,000 sensor messages were sent while it was stopped
-        assert outcome.recorded[sensors] < config.n_steps - 100, outcome.short
+        assert outcome.recorded[sensors] < published - 100, outcome.short
