@@ -43,7 +43,7 @@ CHILD = inspect.getsource(faults_of_reallocation) + textwrap.dedent("""\
     """)
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the allocator callback calls glibc's mallopt, which only Linux has")
 @pytest.mark.parametrize("environ", [{"MALLOC_TRIM_THRESHOLD_": "65536"}, {}])
 def test_tune_allocator_keeps_arrays_in_the_heap_where_the_nanny_fixed_the_thresholds(environ):
     import json
