@@ -21,8 +21,9 @@
         <!-- samples waiting for one reader participant (default 512) -->
         <port_queue_capacity>32768</port_queue_capacity>
         <!-- how long a reader may not take from its queue before writers drop the whole queue
-             as a dead reader's (default 1000 ms; checked once a second) -->
-        <healthy_check_timeout_ms>5000</healthy_check_timeout_ms>
+             as a dead reader's, and send it nothing more (default 1000 ms; checked once a
+             second): as long as the queue above holds, about 15 s of the recorder's input -->
+        <healthy_check_timeout_ms>15000</healthy_check_timeout_ms>
       </transport_descriptor>
       <transport_descriptor>
         <transport_id>ride_sim_udp</transport_id>

@@ -270,29 +270,39 @@ def _header(path: Path, reader: BagReader, problems: list[str]) -> tuple[dict, l
     return document, diagnostics
 
 
-#: the topics only the plant publishes (the diagnostics topic has several publishers)
-_PLANT_TOPICS = tuple(t.name for t in topics.TOPICS if t.publisher == "plant")
+#: {node: the topics only it publishes} (the diagnostics topic has several publishers)
+_SOLE_PUBLISHER_TOPICS = {
+    node: tuple(t.name for t in topics.TOPICS if t.publisher == node)
+    for node in ("plant", "road", "controller")
+}
+
+
+def _last_summary(diagnostics: list[dict], node: str) -> dict | None:
+    """The values of the last ``ride_sim/<node>/summary`` status in ``diagnostics``, or None."""
+    name = f"ride_sim/{node}/summary"
+    return next((d["values"] for d in reversed(diagnostics) if d["name"] == name), None)
 
 
 def recording_problems(path: Path, reader: BagReader, diagnostics: list[dict]) -> list[str]:
     """The faults of the run that the bag itself shows, as a finished run reports them.
 
-    As ride_sim.app.cosim.summary_problems does: the plant's messages that the bag does not hold,
-    steps on a held road sample, and times the recorder did not run. (Fail-safe steps: see
+    As ride_sim.app.cosim.summary_problems does: the messages the plant, the road and the
+    controller say they published (their summaries' ``counts``) that the bag does not hold, steps
+    on a held road sample, and times the recorder did not run. (Fail-safe steps: see
     ride_sim.analysis.report_run.)
     """
     out = []
-    summary = next(
-        (d["values"] for d in reversed(diagnostics) if d["name"] == "ride_sim/plant/summary"), None
-    )
-    if summary is not None:
-        published = summary.get("counts") if isinstance(summary.get("counts"), dict) else {}
-        held = summary.get("road_held_steps")
-        for topic in _PLANT_TOPICS:
+    for node, node_topics in _SOLE_PUBLISHER_TOPICS.items():
+        counts = (_last_summary(diagnostics, node) or {}).get("counts")
+        published = counts if isinstance(counts, dict) else {}
+        for topic in node_topics:
             n = published.get(topic)
             got = reader.topics[topic].count if topic in reader.topics else 0
             if isinstance(n, int) and got < n:
                 out.append(f"{topic}: {n - got} of {n} published messages not in the bag")
+    summary = _last_summary(diagnostics, "plant")
+    if summary is not None:
+        held = summary.get("road_held_steps")
         if isinstance(held, int) and held > 0:
             out.append(
                 f"{held} steps ran on a held road sample (the road's samples came late or not at "

@@ -82,9 +82,10 @@ def loop_stream_qos(mode: str) -> QoSProfile:
     return PEER_STREAM_QOS if mode == "realtime" else STREAM_QOS
 
 
-#: How many messages of a per-step topic the recorder's best-effort reader keeps (realtime), a
-#: margin for a recorder whose take timer runs late: ten seconds of a 1 kHz loop.
-RECORDER_REALTIME_DEPTH = 10_000
+#: How many messages of a per-step topic the recorder's best-effort reader keeps (realtime): as
+#: many as the transport queues for a recorder that did not run (ride_sim's Fast DDS profile, about
+#: 15 s of a 1 kHz loop), which it delivers at once when the recorder runs again.
+RECORDER_REALTIME_DEPTH = 30_000
 
 
 def recorder_qos(mode: str, *, latched: bool = False, per_step: bool = False) -> QoSProfile:

@@ -88,6 +88,10 @@ def test_analyse_reports_held_road_samples_missing_messages_and_recorder_stalls(
         summary = next(d["values"] for d in diagnostics if d["name"] == "ride_sim/plant/summary")
         summary["road_held_steps"] = 7
         summary["counts"] = dict(summary["counts"], **{"/ride_sim/sensors": summary["counts"]["/ride_sim/sensors"] + 5})
+        # and whose controller (its own summary) published 3 commands more than the bag holds
+        commands = reader.topics["/ride_sim/actuator/commands"].count
+        diagnostics.append({"stamp_ns": 0, "name": "ride_sim/controller/summary", "message": "finished", "level": 0,
+                            "values": {"counts": {"/ride_sim/actuator/commands": commands + 3}}})
         problems.extend(rundata.recording_problems(path, reader, diagnostics))
         return document, diagnostics
 
@@ -100,4 +104,5 @@ def test_analyse_reports_held_road_samples_missing_messages_and_recorder_stalls(
     problems = load_run(bag).problems
     assert "7 steps ran on a held road sample (the road's samples came late or not at all)" in problems
     assert "/ride_sim/sensors: 5 of 205 published messages not in the bag" in problems
+    assert any(p.startswith("/ride_sim/actuator/commands: 3 of ") for p in problems), problems
     assert any(p.startswith("the recorder did not run for 10.1 s (after sim time 0.05 s)") for p in problems)

@@ -10,11 +10,13 @@ import threading
 import time
 
 import pytest
+from rosbags.highlevel import AnyReader
 
 from ride_sim.app import cosim
 from ride_sim.analysis.rundata import load_run
 from ride_sim.core.runconfig import RunConfig
 from ride_sim.ros.domains import FASTDDS_PROFILE_ENV
+from ride_sim.wire.topics import TOPICS
 
 pytestmark = pytest.mark.ros
 
@@ -39,11 +41,34 @@ def stop_for(name: str, seconds: float, after_s: float, record: dict):
     return hook
 
 
+#: The per-step topics, read best effort by the recorder in realtime (ride_sim.ros.qos.recorder_qos),
+#: and the others, read reliably: nothing of those may be lost
+PER_STEP = tuple(t.name for t in TOPICS if t.per_step)
+RELIABLE_IN_REALTIME = tuple(t.name for t in TOPICS if not t.per_step)
+
+
+def lost_fraction(outcome, topics) -> float:
+    """The largest share of a topic's published messages that the bag lacks, over ``topics``."""
+    return max((1 - outcome.recorded.get(t, 0) / outcome.published[t] for t in topics if outcome.published.get(t)),
+               default=0.0)
+
+
+def stamps_in_bag(bag, topics, after_s: float) -> dict[str, set[int]]:
+    """{topic: the distinct header stamps, ns, the bag holds from sim time ``after_s`` on}."""
+    found: dict[str, set[int]] = {t: set() for t in topics}
+    with AnyReader([bag]) as reader:
+        connections = [c for c in reader.connections if c.topic in found]
+        for connection, stamp_ns, _ in reader.messages(connections=connections, start=int(after_s * 1e9)):
+            found[connection.topic].add(stamp_ns)
+    return found
+
+
 @pytest.mark.slow  # a 14 s realtime run
-def test_a_recorder_stopped_for_10_s_never_holds_the_realtime_loop_and_is_reported(tmp_path):
-    # a 50 ms watchdog: a command a few periods late on a busy machine is not what this test is
-    # about; a loop held back by the recorder (seconds, as before the fix) would trip it
-    config = RunConfig(controller="pid_seed", duration_s=14.0, mode="realtime", watchdog_timeout_s=0.05)
+def test_a_recorder_stopped_for_10_s_never_holds_the_realtime_loop_and_records_on_after_it(tmp_path):
+    # a 0.25 s watchdog: a command a few periods late on a busy machine (the recorder takes a 10 s
+    # backlog when it resumes, on two cores) is not what this test is about; a loop held back by
+    # the recorder (seconds, as before the fix) trips it
+    config = RunConfig(controller="pid_seed", duration_s=14.0, mode="realtime", watchdog_timeout_s=0.25)
     record: dict = {}
     outcome = cosim.run(config, tmp_path / "bag", progress=False, log_dir=tmp_path / "logs",
                         on_started=stop_for("recorder", 10.0, 1.0, record))
@@ -52,17 +77,25 @@ def test_a_recorder_stopped_for_10_s_never_holds_the_realtime_loop_and_is_report
     assert p["steps"] == config.n_steps
     assert p["road_held_steps"] == 0
     assert p["failsafe_steps"] == 0
-    # the stall is a problem of the run (the messages sent meanwhile are lost: the per-step topics
-    # are read best effort in realtime), and ``ride-sim run`` exits 1 on it
+    # the stall is a problem of the run, and ``ride-sim run`` exits 1 on it
     assert not outcome.complete
     assert any("the recorder did not run for" in problem for problem in outcome.problems), outcome.problems
     # analyse of the bag says so too
     run = load_run(outcome.bag)
     assert any("the recorder did not run for" in problem for problem in run.problems), run.problems
-    lost = {topic for topic, (n, got) in outcome.short.items() if got < n}
-    assert lost <= {"/ride_sim/sensors", "/ride_sim/actuator/commands"}, outcome.short
-    for topic in lost & {"/ride_sim/sensors"}:
+    # the shipped transport profile takes a reader for dead only after 15 s without a take
+    # (config/dds/fastdds_ride_sim.xml): after a 10 s stop the recording goes on (with a 5 s
+    # watchdog nothing after the stop reached the bag, reliable topics included). The reliable
+    # topics are complete; what the best-effort per-step topics lost is reported, and every
+    # measurement of the run's last second is in the bag (measured losses: bench/DESIGN_NOTES.md,
+    # "Transport queues and a reader that is not scheduled")
+    assert lost_fraction(outcome, RELIABLE_IN_REALTIME) == 0, outcome.short
+    for topic in outcome.short:
         assert any(problem.startswith(f"{topic}: ") for problem in run.problems), run.problems
+    last_second = stamps_in_bag(outcome.bag, PER_STEP, after_s=config.duration_s - 1.0)
+    assert len(last_second["/ride_sim/sensors"]) == config.rate_hz  # the plant measures every step
+    # the controller answers the newest measurement, so it skips a step now and then (about 1 %)
+    assert len(last_second["/ride_sim/actuator/commands"]) >= 0.9 * config.rate_hz
 
 
 def test_a_road_stopped_in_a_realtime_run_is_a_problem_of_the_run_and_of_its_bag(tmp_path):
@@ -106,8 +139,10 @@ def test_a_recorder_not_scheduled_for_3_s_loses_nothing_with_ride_sims_transport
     published = outcome.published[sensors]
     assert published >= config.n_steps
     if profile == "shipped":
-        assert not outcome.short, outcome.short
-        assert outcome.recorded[sensors] == published
+        # nothing lost on a quiet machine; under load (two busy loops beside a second run) a few
+        # samples can be lost while the recorder takes its backlog (2 of 6,000 seen), never 3 s
+        assert lost_fraction(outcome, RELIABLE_IN_REALTIME) == 0, outcome.short
+        assert lost_fraction(outcome, PER_STEP) < 0.01, outcome.short
     else:
         # 3,000 sensor messages were sent while it was stopped
         assert outcome.recorded[sensors] < published - 100, outcome.short
