@@ -5,9 +5,11 @@
   shared memory and UDPv4, and only makes the shared-memory queues deeper and its dead-reader
   check slower, so that a reader process not scheduled for a few seconds loses nothing at 1 kHz:
   best-effort samples that overflow a reader's queue in the transport, or that wait in the queue
-  of a reader taken for dead, are dropped there, before any reader history sees them.
+  of a reader taken for dead, are dropped there, before any reader history sees them. It also
+  announces each participant more often in its first seconds, so that nodes started a second
+  apart find each other at once.
   Why and how much: bench/DESIGN_NOTES.md, "Transport queues and a reader that is not scheduled".
-  Discovery, locators and QoS stay the middleware's defaults, so a node without this profile
+  Discovery protocol, locators and QoS stay the middleware's defaults, so a node without this profile
   (plain rclpy, ros2 topic echo) still talks to one with it.
 -->
 <dds xmlns="http://www.eprosima.com">
@@ -35,6 +37,18 @@
     </transport_descriptors>
     <participant profile_name="ride_sim_participant" is_default_profile="true">
       <rtps>
+        <builtin>
+          <discovery_config>
+            <!-- announce the participant every 100 ms for its first 3 s (default: 5 times in
+                 0.5 s, then every 3 s): the run's nodes start up to a few seconds apart, and one
+                 that missed the others' first announcements otherwise waits for their next
+                 periodic one (2.5-2.7 s of each run's start-up) -->
+            <initialAnnouncements>
+              <count>30</count>
+              <period><sec>0</sec><nanosec>100000000</nanosec></period>
+            </initialAnnouncements>
+          </discovery_config>
+        </builtin>
         <useBuiltinTransports>false</useBuiltinTransports>
         <userTransports>
           <transport_id>ride_sim_shm</transport_id>

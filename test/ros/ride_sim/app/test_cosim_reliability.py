@@ -443,4 +443,12 @@ def test_stalled_node_every_late_message_is_recorded(tmp_path, stalled):
     if stalled == "road":  # steps on a held road sample, a problem of the run in either mode; nothing else is wrong
         assert reported and all("held road sample" in p for p in reported), outcome.problems
     else:  # a stopped controller: fail-safe steps, by design, and commands the recorder lost, if any
-        assert all("fail-safe" in p or p.startswith(f"{topic}: published") for p in reported), outcome.problems
+        # (a controller stopped inside a Fast DDS shared-memory push holds the plant's writer for
+        # the middleware's 1 s lock timeout; the plant then catches up faster than the road can
+        # follow and rides on held samples for a while: reported, and allowed only with that
+        # signature, the plant about 1 s behind wall time, bench/DESIGN_NOTES.md "Transport
+        # queues and a reader that is not scheduled")
+        held_by_lock = outcome.plant.get("sim_behind_wall_ms_max", 0) >= 900
+        assert all("fail-safe" in p or p.startswith(f"{topic}: published")
+                   or (held_by_lock and "held road sample" in p) for p in reported), (
+            outcome.problems, f"plant behind wall time at most {outcome.plant.get('sim_behind_wall_ms_max')} ms")
