@@ -378,10 +378,18 @@ def _stderr_line(proc, code: int | None = None) -> str:
     return tail[-1] if tail else "(no message)"
 
 
+#: After SIGINT, how long the nodes get before SIGTERM once the recorder is gone: ending the loop
+#: and printing the summary takes well under this; what they would wait for after it, the
+#: recorder's confirmation, will not come (SIGTERM ends that wait, ride_sim.ros.runtime.deliver).
+NO_RECORDER_GRACE_S = 2.0
+
+
 def _stop_in_order(group) -> None:
     """Plant, road and controller first, the recorder last (so it records what they sent)."""
+    recorder_gone = "recorder" in group.processes and group["recorder"].returncode is not None
     try:
-        group.stop([n for n in ("plant", "road", "controller") if n in group.processes])
+        group.stop([n for n in ("plant", "road", "controller") if n in group.processes],
+                   sigint_timeout_s=NO_RECORDER_GRACE_S if recorder_gone else None)
     finally:
         if "recorder" in group.processes:
             group.stop(["recorder"])

@@ -511,11 +511,14 @@ class ProcessGroup:
         if failed:
             raise ProcessFailed(failed[0])
 
-    def stop(self, names: Sequence[str] | None = None) -> dict[str, ProcessResult]:
-        """Stop the named processes (default all) together; returns every selected result."""
+    def stop(self, names: Sequence[str] | None = None, *,
+             sigint_timeout_s: float | None = None) -> dict[str, ProcessResult]:
+        """Stop the named processes (default all) together; returns every selected result.
+
+        ``sigint_timeout_s``: how long they get after SIGINT before SIGTERM (default the group's)."""
         procs = [p for p in self._select(names) if p.started]
-        results = stop_processes(procs, sigint_timeout_s=self.sigint_timeout_s,
-                                 sigterm_timeout_s=self.sigterm_timeout_s)
+        grace = self.sigint_timeout_s if sigint_timeout_s is None else sigint_timeout_s
+        results = stop_processes(procs, sigint_timeout_s=grace, sigterm_timeout_s=self.sigterm_timeout_s)
         return {r.name: r for r in results}
 
     @property

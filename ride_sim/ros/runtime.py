@@ -32,6 +32,10 @@ from ride_sim.ros.processes import die_with_parent
 EXECUTORS = ("events", "single")
 
 
+#: Signals after which a node no longer waits for the recorder to confirm what it published.
+PROMPT_EXIT_SIGNALS = ("SIGTERM", "SIGKILL")
+
+
 class StopFlag:
     """Set by SIGINT/SIGTERM (installed from the main thread); ``signal_name`` tells which."""
 
@@ -317,7 +321,7 @@ class RecorderWatch:
              summary_of: str | None = None) -> bool:
         end = time.monotonic() + timeout_s
         while not self.has(published, summary_of):
-            if time.monotonic() >= end or (stop is not None and stop.requested and stop.signal_name == "SIGKILL"):
+            if time.monotonic() >= end or (stop is not None and stop.signal_name in PROMPT_EXIT_SIGNALS):
                 return False
             if self.heard and self._sub.get_publisher_count() == 0:
                 executor.spin_once(timeout_sec=0.02)  # its last status may still be in
@@ -423,9 +427,14 @@ def deliver(executor, recorder: RecorderWatch | None, publishers: Sequence[Any],
             timeout_s: float = 15.0, summary_of: str | None = None) -> bool:
     """Before exiting: wait until the recorder holds what was published, and the summary of the
     node ``summary_of`` (its fully qualified name) when given (or, without a recorder, until
-    every subscriber acknowledged it)."""
+    every subscriber acknowledged it).
+
+    SIGINT (Ctrl-C) lets the node end its run and still wait up to ``timeout_s`` for the recorder;
+    SIGTERM (at any time, also after a SIGINT) ends that wait at once: the node exits without the
+    recorder's confirmation (a recorder that was killed stays in the graph for its DDS lease and
+    would hold every node for the whole ``timeout_s``)."""
     if recorder is not None:
-        return recorder.wait(executor, None, published, timeout_s, summary_of=summary_of)
+        return recorder.wait(executor, _current_stop, published, timeout_s, summary_of=summary_of)
     from rclpy.duration import Duration
 
     return all([pub.wait_for_all_acked(Duration(seconds=timeout_s)) for pub in publishers])

@@ -177,6 +177,12 @@ def test_a_worker_killed_mid_sweep_every_case_exactly_once(cluster, sweep, seria
 
 def test_a_scheduler_killed_mid_sweep_is_one_line_exit_1_and_resume_completes(sweep, serial_rows, tmp_path, capsys,
                                                                                monkeypatch):
+    from ride_sim.sweep import cluster as sweep_cluster
+    from ride_sim.sweep import runner
+
+    # the client gives a lost scheduler its connect timeout (20 s) to come back: 4 s here, the same path
+    monkeypatch.setattr(sweep_cluster, "CONNECT_TIMEOUT_S", 4.0)
+    monkeypatch.setattr(runner, "SCHEDULER_GONE_S", 8.0)
     (tmp_path / "own").mkdir()
     own = Cluster(tmp_path / "own", n_workers=1)
     out = tmp_path / "dist.parquet"
@@ -187,8 +193,6 @@ def test_a_scheduler_killed_mid_sweep_is_one_line_exit_1_and_resume_completes(sw
         if len(seen) == 1:
             own.scheduler.send_signal(signal.SIGKILL)
             own.scheduler.wait(timeout=10)
-
-    from ride_sim.sweep import runner
 
     real = runner.run_sweep
     monkeypatch.setattr(runner, "run_sweep", lambda *a, **k: real(*a, **{**k, "on_part": kill_scheduler}))

@@ -121,7 +121,11 @@ def test_cli_bad_cluster_options_are_one_line_and_exit_2(command, extra, message
     assert message in err and "\n" not in err and "Traceback" not in err
 
 
-def test_cli_unreachable_scheduler_is_one_line_and_exit_2(capsys):
+def test_cli_unreachable_scheduler_is_one_line_and_exit_2(capsys, monkeypatch):
+    from ride_sim.sweep import cluster
+
+    # Dask retries a refused connection until the deadline: a shorter one, the same path
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT_S", 3.0)
     with socket.socket() as s:   # a port nobody listens on
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]

@@ -291,6 +291,12 @@ def test_killed_recorder_ends_the_run_and_its_bag_is_repaired_so_it_opens(tmp_pa
     message = str(info.value)
     assert "recorder stopped" in message and "repaired" in message and "finalised" not in message
     assert no_process_left(tmp_path / "logs")
+    # the other nodes ended by themselves (SIGINT, then SIGTERM, which ends their wait for the dead
+    # recorder's confirmation), each with its final summary, not SIGKILLed after the grace periods
+    for name in ("plant", "road", "controller"):
+        lines = (tmp_path / "logs" / f"{name}.stdout.log").read_text().strip().splitlines()
+        final = json.loads(lines[-1]) if lines else {}
+        assert final.get("all_delivered") is False, (name, lines[-1:])
     run = load_run(tmp_path / "bag", salvage=False)  # the strict reader: the repaired bag is whole
     assert 0 < run.t_s.size < config.n_steps
     # and every other reader reads it to its last message: rosbags' AnyReader (in time order, as
