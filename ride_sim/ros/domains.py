@@ -207,10 +207,7 @@ def choose_domain(given: int | None, *, default: int | None,
     (None: a free isolated domain, reserved by the run; ``play``: 0). A value out of 0..232, or an
     ``ROS_DOMAIN_ID`` that is not a whole number, is a ConfigError naming where it came from."""
     if given is not None:
-        if isinstance(given, bool) or not isinstance(given, int) or not 0 <= given <= _DOMAIN_LIMIT:
-            raise ConfigError(f"must be a whole number in 0..{_DOMAIN_LIMIT}, got {given!r}", source="argument",
-                              key="--domain-id")
-        return DomainChoice(given, "--domain-id")
+        return DomainChoice(_check_domain(given, key="--domain-id"), "--domain-id")
     text = (os.environ if environ is None else environ).get("ROS_DOMAIN_ID", "").strip()
     if text:
         if not text.isdigit() or int(text) > _DOMAIN_LIMIT:
@@ -220,10 +217,11 @@ def choose_domain(given: int | None, *, default: int | None,
     return DomainChoice(default, "free" if default is None else "default")
 
 
-def _check_domain(domain_id: Any) -> int:
+def _check_domain(domain_id: Any, key: str = "domain_id") -> int:
+    """``domain_id`` if it is a ROS domain id (a whole number in 0..232), else ConfigError on ``key``."""
     if isinstance(domain_id, bool) or not isinstance(domain_id, int) or not 0 <= domain_id <= _DOMAIN_LIMIT:
-        raise ConfigError(f"ROS domain id must be a whole number in 0..{_DOMAIN_LIMIT}, got {domain_id!r}",
-                          source="argument", key="domain_id")
+        raise ConfigError(f"must be a whole number in 0..{_DOMAIN_LIMIT}, got {domain_id!r}",
+                          source="argument", key=key)
     return domain_id
 
 

@@ -48,14 +48,9 @@ class LiveRunError(ConfigError):
 
 def _isolate(domain_id: int | None) -> int:
     """Localhost discovery in ``domain_id`` (default ROS_DOMAIN_ID, else 0), set before rclpy starts."""
-    from ride_sim.ros.domains import isolated_ros_env
+    from ride_sim.ros.domains import choose_domain, isolated_ros_env
 
-    if domain_id is None:
-        text = os.environ.get("ROS_DOMAIN_ID", "0") or "0"
-        if not text.isdigit():
-            raise ConfigError(f"must be a whole number, got '{text}'", source="environment", key="ROS_DOMAIN_ID")
-        domain_id = int(text)
-    env = isolated_ros_env(domain_id=domain_id)
+    env = isolated_ros_env(domain_id=choose_domain(domain_id, default=0).domain_id)
     os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID", "RMW_IMPLEMENTATION")})
     for name in ("ROS_STATIC_PEERS", "ROS_DISCOVERY_SERVER", "ROS_LOCALHOST_ONLY"):
         os.environ.pop(name, None)

@@ -133,3 +133,13 @@ def test_player_mistakes_are_one_line(tmp_path):
     for name, (_, text) in cases.items():
         assert results[name].returncode == 2, (name, results[name].stderr_tail)
         assert text in one_error_line(results[name], "player: error:"), name
+
+
+@pytest.mark.parametrize("text", ["x", "300", "-1"])
+def test_a_bad_ros_domain_id_is_refused_by_the_rule_every_command_shares(monkeypatch, text):
+    from ride_sim.core.errors import ConfigError
+    from ride_sim.ros import player
+
+    monkeypatch.setenv("ROS_DOMAIN_ID", text)
+    with pytest.raises(ConfigError, match=r"ROS_DOMAIN_ID: must be a whole number in 0\.\.232"):
+        player._isolate(None)
