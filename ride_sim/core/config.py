@@ -554,13 +554,12 @@ class Section:
         return self.number(name, default, minimum=0.0)
 
     def integer(self, name: str, default: Any = ..., *, minimum: int | None = None) -> int:
-        """A whole number (an int, not a bool or float), at least ``minimum``."""
+        """A whole number (an int, not a bool or float), at least ``minimum``: the parameter
+        table's rule (:func:`ride_sim.core.parameters.whole_number`)."""
+        from ride_sim.core.parameters import whole_number
+
         value = self.raw(name, default)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise self.error(name, f"expected a whole number, got {value!r}")
-        if minimum is not None and value < minimum:
-            raise self.error(name, f"must be >= {minimum}, got {value}")
-        return value
+        return whole_number(value, source=self.source, key=self.key(name), minimum=minimum)
 
     def string(self, name: str, default: Any = ..., *, choices: Iterable[str] | None = None) -> str:
         """A string, one of ``choices`` when given."""

@@ -221,7 +221,7 @@ def test_a_design_with_no_ok_case_is_a_failed_trial_never_the_best(tmp_path):
     "text, extra, words",
     [
         (SPEC, ["--trials", "0"], "--trials: must be >= 1, got 0"),
-        (SPEC + "optimise: {trials: 0}\n", [], "optimise.trials: must be >= 1"),
+        (SPEC + "optimise: {trials: 0}\n", [], "optimise.trials: must be a whole number >= 1, got 0"),
         (
             SPEC + "optimise: {objectives: [comfort]}\n",
             [],
@@ -269,7 +269,7 @@ def test_sweep_check_checks_the_optimise_section_and_its_digest_ignores_it(tmp_p
         main(["sweep", "check", str(write(tmp_path, SPEC + "optimise: {batch: 0}\n", "c.yaml"))])
         == 2
     )
-    assert "optimise.batch: must be >= 1" in capsys.readouterr().err
+    assert "optimise.batch: must be a whole number >= 1, got 0" in capsys.readouterr().err
 
 
 @pytest.mark.ros
