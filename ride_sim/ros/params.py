@@ -22,9 +22,12 @@ section, see ``config/run/default.yaml``) configures them all, plus its own
 from __future__ import annotations
 
 import difflib
+import math
+import re
 import sys
 from typing import Any, Iterable, Mapping, Sequence
 
+import yaml
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter as RosParameter
@@ -82,6 +85,8 @@ def declare(node: Node, parameters: Iterable[Parameter], *, check: bool = True) 
     """
     overrides: Mapping[str, RosParameter] = getattr(node, "_parameter_overrides", {})  # rclpy has no public getter
     source = f"parameters of node {node.get_name()}"
+    parameters = list(parameters)
+    command_line_values(node, parameters, sys.argv, check=check)  # before the file's: see there
     values: dict[str, Any] = {}
     for p in parameters:
         value = coerce(p, overrides[p.name].value, source) if p.name in overrides else p.ros_default
@@ -115,6 +120,127 @@ def command_line_parameters(argv: Sequence[str]) -> dict[str, str]:
     return rules
 
 
+# How rcl types a plain (unquoted) scalar of a parameter value (rcl_yaml_param_parser's
+# get_value): these words are booleans, then what C's strtol reads whole is an integer, then
+# what strtod reads whole is a double, else a string. A quoted scalar is always a string.
+_RCL_TRUE = frozenset("Y y yes Yes YES true True TRUE on On ON".split())
+_RCL_FALSE = frozenset("N n no No NO false False FALSE off Off OFF".split())
+_RCL_SPECIAL = {f"{sign}.{word}": float(f"{sign or '+'}{word.lower()}")
+                for sign in ("", "+", "-") for word in ("inf", "Inf", "INF")}
+_RCL_SPECIAL.update({f".{word}": float("nan") for word in ("nan", "NaN", "NAN")})
+_STRTOL = re.compile(r"\s*([+-]?)(0[xX][0-9a-fA-F]+|0[0-7]*|[1-9][0-9]*)")
+_STRTOD = re.compile(r"\s*[+-]?((\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|inf(inity)?|nan)",
+                     re.IGNORECASE)
+
+
+def rcl_scalar(text: str, quoted: bool = False) -> Any:
+    """One scalar of a parameter value typed as rcl types it.
+
+    Args:
+        text: The scalar's text.
+        quoted: Whether it was single- or double-quoted (then it is a string).
+
+    Returns:
+        A bool, int, float or str: what the node receives for it.
+    """
+    if quoted:
+        return text
+    if text in _RCL_TRUE or text in _RCL_FALSE:
+        return text in _RCL_TRUE
+    whole = _STRTOL.fullmatch(text)
+    if whole:
+        digits = whole.group(2)
+        base = 16 if digits[:2] in ("0x", "0X") else 8 if len(digits) > 1 and digits[0] == "0" else 10
+        value = int(whole.group(1) + digits, base)
+        if -(2 ** 63) <= value < 2 ** 63:  # strtol's range; past it, strtod's turn
+            return value
+    if text in _RCL_SPECIAL:
+        return _RCL_SPECIAL[text]
+    if _STRTOD.fullmatch(text):
+        value = float(text)
+        if math.isfinite(value) or "inf" in text.lower() or "nan" in text.lower():
+            return value  # (an overflow is ERANGE for strtod: rcl keeps the text)
+    return text
+
+
+def rcl_value(text: str) -> Any:
+    """The value of ``-p NAME:=VALUE`` as the node receives it: ``VALUE`` read as YAML by rcl,
+    scalars typed by :func:`rcl_scalar`, a flow sequence (``[a, b]``) as a list of them."""
+    try:
+        node = yaml.compose(text)
+    except yaml.YAMLError:
+        return text
+    if isinstance(node, yaml.ScalarNode):
+        return rcl_scalar(node.value, quoted=node.style in ("'", '"'))
+    if isinstance(node, yaml.SequenceNode) and all(isinstance(n, yaml.ScalarNode) for n in node.value):
+        return [rcl_scalar(n.value, quoted=n.style in ("'", '"')) for n in node.value]
+    return text
+
+
+def node_command_line_rules(node_names: Iterable[str], argv: Sequence[str]
+                            ) -> dict[str, list[str]]:
+    """The ``-p [NODE:]NAME:=VALUE`` rules of the ROS arguments in ``argv`` that reach a node:
+    those naming no node and those naming one of ``node_names`` (its name, its fully qualified
+    name); {NAME: [VALUE as written, ...]} in their order on the command line."""
+    names = set(node_names)
+    rules: dict[str, list[str]] = {}
+    in_ros = False
+    i = 0
+    while i < len(argv):
+        arg = argv[i]
+        if arg == "--ros-args":
+            in_ros = True
+        elif arg == "--":
+            in_ros = False
+        elif in_ros and arg in ("-p", "--param") and i + 1 < len(argv):
+            i += 1
+            target, sep, value = argv[i].partition(":=")
+            who, colon, name = target.rpartition(":")
+            if sep and (not colon or who in names):
+                rules.setdefault(name, []).append(value)
+        i += 1
+    return rules
+
+
+def command_line_values(node: Node, parameters: Sequence[Parameter], argv: Sequence[str], *,
+                        check: bool = True) -> dict[str, Any]:
+    """The values that ``-p`` rules in ``argv`` give ``parameters`` of ``node``, checked.
+
+    rcl drops a ``-p NAME:=VALUE`` of another type than a parameter file's entry of that name
+    without a word (the file's value stays), so a wrong value on the command line must be
+    found here, from the arguments, not from what the node received.
+
+    Args:
+        node: The node (its name and fully qualified name select the rules that reach it).
+        parameters: Entries of the parameter table.
+        argv: The process's arguments.
+        check: Also check each value against its entry's constraint (a run parameter's may
+            name other run parameters: :func:`declare_run_parameters` checks those).
+
+    Returns:
+        {name: value} of the parameters a rule gives (the last rule of a name), in the
+        parameter's type.
+
+    Raises:
+        ConfigError: One line naming the parameter and the value given: of the wrong type, out
+            of range or not one of its choices.
+    """
+    rules = node_command_line_rules((node.get_name(), node.get_fully_qualified_name()), argv)
+    values: dict[str, Any] = {}
+    for p in parameters:
+        for text in rules.get(p.name, ()):  # every one: rcl does not say which one it kept
+            source = _rule_source(node, p.name, text)
+            value = coerce(p, rcl_value(text), source)
+            if check:
+                check_value(p, value, source)
+            values[p.name] = value
+    return values
+
+
+def _rule_source(node: Node, name: str, text: str) -> str:
+    return f"command line of node {node.get_name()} (-p {name}:={text})"
+
+
 def shadowed_command_line_parameters(node_name: str, overrides: Mapping[str, RosParameter],
                                      declared: Mapping[str, Any], argv: Sequence[str]) -> list[str]:
     """A warning for each ``-p NAME:=VALUE`` in ``argv`` that did not take effect on this node.
@@ -125,22 +251,15 @@ def shadowed_command_line_parameters(node_name: str, overrides: Mapping[str, Ros
     ``-p NODE:NAME:=VALUE`` after the file names the node and wins. So ``-p bag:=DIR`` with the
     default parameter file would record to the default folder, without a word.
     """
-    import yaml
-
     lines = []
     for name, text in command_line_parameters(argv).items():
         if name not in declared or name not in overrides:
             continue
-        try:
-            wanted = yaml.safe_load(text) if text.strip() else ""
-        except yaml.YAMLError:
-            continue
+        wanted = rcl_value(text)
         got = overrides[name].value
         if isinstance(got, (int, float)) and not isinstance(got, bool):
-            try:  # (rcl reads 1e-3 as a number, YAML 1.1 as a string)
-                same = float(got) == float(wanted)
-            except (TypeError, ValueError):
-                same = False
+            same = isinstance(wanted, (int, float)) and not isinstance(wanted, bool) \
+                and float(got) == float(wanted)
         else:
             same = (list(got) if isinstance(got, (list, tuple)) else got) == wanted
         if not same:
@@ -189,6 +308,13 @@ def refuse_unknown_parameters(node: Node, declared: Iterable[str]) -> None:
         raise ConfigError(f"unknown parameter{hint}; besides the run parameters (config/run/default.yaml) node "
                           f"{node.get_name()} takes: {', '.join(own) or 'none'}",
                           source=f"parameters of node {node.get_name()}", key=name)
+    # the run parameters a node takes without using them (the recorder's, the player's): a bad
+    # value is refused all the same, as the nodes that use it refuse it
+    unused = [p for p in run_parameters() if p.name not in set(declared)]
+    source = f"parameters of node {node.get_name()}"
+    given = {p.name: coerce(p, overrides[p.name].value, source) for p in unused if p.name in overrides}
+    check_run_rules(node, unused, given)
+    RunConfig.from_mapping(given, source=source)
 
 
 def declare_run_parameters(node: Node, extra: Sequence[Parameter] = ()
@@ -200,8 +326,28 @@ def declare_run_parameters(node: Node, extra: Sequence[Parameter] = ()
     values.update(declare(node, extra))
     refuse_unknown_parameters(node, [p.name for p in extra])
     source = f"parameters of node {node.get_name()}"
-    config = RunConfig.from_mapping({p.name: values[p.name] for p in run}, source=source)
+    run_values = {p.name: values[p.name] for p in run}
+    check_run_rules(node, run, run_values)
+    config = RunConfig.from_mapping(run_values, source=source)
     return config, {p.name: values[p.name] for p in extra}
+
+
+def check_run_rules(node: Node, parameters: Sequence[Parameter], run_values: Mapping[str, Any]
+                    ) -> None:
+    """Check each ``-p`` rule of ``argv`` for a run parameter among ``parameters``, whether or not
+    it took effect (see :func:`command_line_values`), with the run's other values
+    ``run_values`` (what the node holds; missing ones: their defaults), as the table's checks of
+    one run parameter may name others.
+
+    Raises:
+        ConfigError: One line naming the parameter and the value given.
+    """
+    rules = node_command_line_rules((node.get_name(), node.get_fully_qualified_name()), sys.argv)
+    for p in parameters:
+        for text in rules.get(p.name, ()):
+            source = _rule_source(node, p.name, text)
+            value = coerce(p, rcl_value(text), source)
+            RunConfig.from_mapping({**run_values, p.name: value}, source=source)
 
 
 class PlantConfigCheck:

@@ -175,3 +175,67 @@ def test_the_recorder_warns_when_the_parameter_file_overrides_its_bag_from_the_c
     assert f"-p bag:={wanted} does not apply to node recorder" in proc.stderr, proc.stderr[-2000:]
     assert f"-p recorder:bag:={wanted} after --params-file" in proc.stderr
     assert not wanted.exists()
+
+
+@pytest.mark.parametrize("text, value", [
+    ("abc", "abc"), ("1000", 1000), ("-5", -5), ("0x10", 16), ("010", 8), ("2.5", 2.5),
+    ("1e-3", 1e-3), (".5", 0.5), ("5.", 5.0), ("true", True), ("on", True), ("N", False),
+    ("'true'", "true"), ('"12"', "12"), ("1e999", "1e999"), ("[/clock, '/a']", ["/clock", "/a"]),
+    ("9223372036854775808", 9223372036854775808.0),  # past int64: strtod's
+])
+def test_a_command_line_value_is_typed_as_rcl_types_it(text, value):
+    from ride_sim.ros.params import rcl_value
+
+    got = rcl_value(text)
+    assert got == value and type(got) is type(value)
+
+
+def test_the_rules_that_reach_a_node_are_the_plain_ones_and_its_own_in_order():
+    from ride_sim.ros.params import node_command_line_rules
+
+    argv = ["road", "--ros-args", "-p", "rate_hz:=abc", "-p", "road:rate_hz:=2000.0", "-p",
+            "plant:rate_hz:=1.0", "-p", "/road:mode:=realtime", "--", "-p", "mode:=x"]
+    assert node_command_line_rules(("road", "/road"), argv) == {
+        "rate_hz": ["abc", "2000.0"], "mode": ["realtime"]}
+
+
+def _bad_value_run(module, rule, tmp_path):
+    """``module`` started as ``ros2 run`` starts it, with the shipped parameter file and ``rule``."""
+    from ride_sim.core.parameters import parameter_file_text
+    from ride_sim.ros.domains import isolated_ros_env, reserve_domain
+
+    params = tmp_path / "default.yaml"
+    params.write_text(parameter_file_text())  # config/run/default.yaml
+    with reserve_domain() as lease:
+        return subprocess.run([sys.executable, "-m", module, "--ros-args", "--params-file", str(params),
+                               "-p", rule], capture_output=True, text=True, timeout=120, cwd=tmp_path,
+                              env=isolated_ros_env(domain_id=lease.domain_id))
+
+
+NODE_MODULES = {"plant": "ride_sim.ros.plant_node", "road": "ride_road.node",
+                "controller": "ride_controller.node", "recorder": "ride_sim.ros.recorder",
+                "player": "ride_sim.ros.player"}
+
+
+@pytest.mark.parametrize("node, rule, words", [
+    # a wrong type after a parameter file: rcl drops it without a word (the file's value stays)
+    ("plant", "rate_hz:=abc", ["rate_hz", "'abc'", "expected a double"]),
+    ("road", "duration_s:=fast", ["duration_s", "'fast'", "expected a double"]),
+    ("controller", "sensor_seed:=1.5", ["sensor_seed", "1.5"]),
+    ("recorder", "rate_hz:=abc", ["rate_hz", "'abc'"]),  # a run parameter it takes, unused
+    ("player", "rate_factor:=fast", ["rate_factor", "'fast'"]),
+    # out of range, and a choice that does not exist, as a node's own and a run parameter
+    ("plant", "plant:startup_timeout_s:=-1.0", ["startup_timeout_s", "-1.0"]),
+    ("road", "rate_hz:=-5", ["rate_hz", "-5"]),
+    ("controller", "mode:=fast", ["mode", "'fast'", "lockstep, realtime"]),
+    ("recorder", "recorder:storage:=zip", ["storage", "'zip'", "mcap, sqlite3"]),
+    ("player", "player:wait_timeout_s:=-2.0", ["wait_timeout_s", "-2.0"]),
+])
+def test_a_bad_command_line_value_on_any_node_is_one_line_and_exit_2(node, rule, words, tmp_path):
+    proc = _bad_value_run(NODE_MODULES[node], rule, tmp_path)
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert len(lines) == 1 and lines[0].startswith(f"{node}: error: "), proc.stderr[-2000:]
+    assert f"-p {rule.rpartition(':=')[0].rpartition(':')[2]}:=" in lines[0]
+    assert all(w in lines[0] for w in words), lines[0]
+    assert "Traceback" not in proc.stderr and list(tmp_path.iterdir()) == [tmp_path / "default.yaml"]
