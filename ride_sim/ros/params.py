@@ -11,8 +11,8 @@ section, see ``config/run/default.yaml``) configures them all, plus its own
   taken as that number. A node's own parameters are checked against the table's constraint
   as they are declared, the run parameters by :meth:`RunConfig.from_mapping` (one line naming
   the key and value).
-* Parameters fixed for the run (all the run parameters, and what a node cannot change while
-  it runs) are read-only: ``ros2 param set`` on one is refused.
+* Parameters fixed for the run (all the run parameters, what a node cannot change while it
+  runs, and ROS's own ``use_sim_time``) are read-only: ``ros2 param set`` on one is refused.
 * A parameter in the file or on the command line that no node of ride_sim declares (a typo
   such as ``modle``) stops the node with one line naming it and the nearest known name
   (:func:`refuse_unknown_parameters`, exit code 2). ROS's own parameters (``use_sim_time``,
@@ -28,7 +28,7 @@ import sys
 from typing import Any, Iterable, Mapping, Sequence
 
 import yaml
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter as RosParameter
 from std_msgs.msg import String
@@ -317,11 +317,34 @@ def refuse_unknown_parameters(node: Node, declared: Iterable[str]) -> None:
     RunConfig.from_mapping(given, source=source)
 
 
+#: Why a node refuses to change ``use_sim_time`` (``ros2 param set NODE use_sim_time ...``).
+USE_SIM_TIME_FIXED = ("use_sim_time is read-only: a ride_sim node keeps the time base it started "
+                      "with for the whole run (give it at the start: -p use_sim_time:=true or the "
+                      "parameter file)")
+
+
+def lock_use_sim_time(node: Node) -> None:
+    """Make ROS's own ``use_sim_time`` of ``node`` read-only: a SetParameters request for it (any
+    value) is refused with :data:`USE_SIM_TIME_FIXED` as the reason.
+
+    rclpy declares it on every node, changeable; a node whose clock switched between wall and
+    sim time mid-run would stamp one run on two time bases.
+    """
+    def refuse(parameters):
+        if any(p.name == "use_sim_time" for p in parameters):
+            return SetParametersResult(successful=False, reason=USE_SIM_TIME_FIXED)
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(refuse)
+
+
 def declare_run_parameters(node: Node, extra: Sequence[Parameter] = ()
                            ) -> tuple[RunConfig, dict[str, Any]]:
     """Declare the run parameters and ``extra`` node-specific ones; return the run
-    configuration and the extras' values. Unknown parameters are refused."""
+    configuration and the extras' values. Unknown parameters are refused, and ``use_sim_time``
+    made read-only (:func:`lock_use_sim_time`)."""
     run = run_parameters()
+    lock_use_sim_time(node)
     values = declare(node, run, check=False)
     values.update(declare(node, extra))
     refuse_unknown_parameters(node, [p.name for p in extra])

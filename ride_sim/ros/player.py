@@ -251,6 +251,7 @@ def main(args: Sequence[str] | None = None) -> int:
         context, stop, _ = runtime.init(argv, domain_id=domain)
         with runtime.middleware_watchdog(runtime.STARTUP_WATCHDOG_S):
             node = Node("player", context=context, automatically_declare_parameters_from_overrides=False)
+            node_params.lock_use_sim_time(node)
             values = node_params.declare(node, PLAYER)
             node_params.refuse_unknown_parameters(node, [p.name for p in PLAYER])
             if not values["bag"]:

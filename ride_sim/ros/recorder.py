@@ -299,6 +299,7 @@ class RecorderNode(Node):
     # -- parameters ----------------------------------------------------------------------------
     def _read_parameters(self) -> dict:
         own = [*RECORDER, EXECUTOR, MODE]
+        node_params.lock_use_sim_time(self)
         values = node_params.declare(self, own)
         node_params.refuse_unknown_parameters(self, [q.name for q in own])
         # types and ranges: checked by declare, from the parameter table (ride_sim.core.parameters)

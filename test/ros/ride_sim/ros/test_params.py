@@ -239,3 +239,51 @@ def test_a_bad_command_line_value_on_any_node_is_one_line_and_exit_2(node, rule,
     assert f"-p {rule.rpartition(':=')[0].rpartition(':')[2]}:=" in lines[0]
     assert all(w in lines[0] for w in words), lines[0]
     assert "Traceback" not in proc.stderr and list(tmp_path.iterdir()) == [tmp_path / "default.yaml"]
+
+
+@pytest.mark.parametrize("node, params", [
+    ("plant", {"plant:startup_timeout_s": 60.0}),
+    ("road", {"road:startup_timeout_s": 60.0}),
+    ("recorder", {"recorder:max_wall_time_s": 60.0}),
+])
+def test_use_sim_time_is_read_only_on_a_running_node(node, params, tmp_path):
+    # what `ros2 param set /plant use_sim_time true` sends: a SetParameters request to the node's
+    # service, here from rclpy's parameter client against the node spinning in its own process
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    from ride_sim.ros.params import USE_SIM_TIME_FIXED
+    from ride_sim.ros.processes import ProcessGroup
+
+    if node == "recorder":
+        params = {**params, "bag": str(tmp_path / "bag")}
+    with ProcessGroup(log_dir=tmp_path / "logs") as group:
+        group.start_module(node, NODE_MODULES[node], params)
+        context = Context()
+        rclpy.init(context=context, domain_id=group.domain_id)
+        client_node = Node("param_client", context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(client_node)
+        try:
+            client = AsyncParameterClient(client_node, f"/{node}")
+            assert client.wait_for_services(timeout_sec=60.0), group[node].stderr_tail()
+
+            def answer(future):
+                executor.spin_until_future_complete(future, timeout_sec=30.0)
+                assert future.done(), f"no answer from /{node}"
+                return future.result()
+
+            for value in (True, False):  # a change, and its present value: both refused
+                result = answer(client.set_parameters([Parameter("use_sim_time", value=value)]))
+                assert [r.successful for r in result.results] == [False]
+                assert result.results[0].reason == USE_SIM_TIME_FIXED
+            got = answer(client.get_parameters(["use_sim_time"]))
+            assert [v.bool_value for v in got.values] == [False]
+        finally:
+            executor.shutdown()
+            client_node.destroy_node()
+            rclpy.shutdown(context=context)
