@@ -25,6 +25,7 @@ import yaml
 
 from ride_sim.core import console
 from ride_sim.core.errors import ConfigError
+from ride_sim.core.run_summary import EXIT_FAULTS
 from ride_sim.core.runconfig import RunConfig
 from ride_sim.app.scenario import Scenario
 
@@ -49,7 +50,14 @@ def _wait_quietly(group, names, timeout_s: float) -> None:
 
 
 class RunInterrupted(Exception):
-    """Ctrl-C, SIGTERM, or a node that crashed: the run stopped before its end."""
+    """Ctrl-C, SIGTERM, or a node that crashed: the run stopped before its end.
+
+    ``by_signal``: Ctrl-C or SIGTERM stopped it (exit code EXIT_INTERRUPTED), not a fault.
+    """
+
+    def __init__(self, message: str, *, by_signal: bool = False):
+        super().__init__(message)
+        self.by_signal = by_signal
 
 
 @dataclass
@@ -253,7 +261,7 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
 
     def on_sigterm(signum, frame):
         interrupted.append("SIGTERM")
-        raise RunInterrupted("stopped by SIGTERM")
+        raise RunInterrupted("stopped by SIGTERM", by_signal=True)
 
     previous = signal.signal(signal.SIGTERM, on_sigterm) if _main_thread() else None
     problems: list[str] = []
@@ -304,7 +312,9 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
     except (KeyboardInterrupt, RunInterrupted) as exc:
         reason = "interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt) else str(exc)
         _stop_in_order(group)
-        raise RunInterrupted(f"{reason}; the nodes were stopped and {_bag_state(bag)}") from None
+        by_signal = isinstance(exc, KeyboardInterrupt) or exc.by_signal
+        raise RunInterrupted(f"{reason}; the nodes were stopped and {_bag_state(bag)}",
+                             by_signal=by_signal) from None
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
@@ -454,7 +464,10 @@ def _wait_for_plant(group, plant, config: RunConfig, progress: bool, stream, sta
                 console.warning(f"the {name} node died (exit code {code}); the plant goes on {what}", stream)
         code = plant.returncode
         if code is not None:
-            if code != 0:
+            # EXIT_FAULTS after its final summary: the run ended, its faults are in the summary
+            # (summary_problems); any other non-zero code stopped the run
+            finished = code == EXIT_FAULTS and _last_json(plant.stdout_path, "all_delivered") is not None
+            if code != 0 and not finished:
                 _stop_in_order(group)
                 raise RunInterrupted(f"the plant node stopped (exit code {code}: {_stderr_line(plant, code)})")
             if progress and long_run:

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 from ride_sim.core import console
 from ride_sim.core.errors import ConfigError
+from ride_sim.core.run_summary import EXIT_FAULTS, EXIT_INTERRUPTED
 from ride_sim.cli.paths import bag_folder, input_path, output_folder
 from ride_sim.ros.domains import choose_domain
 from ride_sim.cli.common import add_run_arguments, close_names, number, positive_float, whole_number
@@ -442,7 +443,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                                 scenario=scenario, **node_options)
         except cosim.RunInterrupted as exc:
             console.error(f"run: {exc}")
-            return 1
+            return EXIT_INTERRUPTED if exc.by_signal else EXIT_FAULTS
         print_outcome(outcome)
         analysis = _analyse(outcome)
         if analysis is not None:
@@ -458,7 +459,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         _compare(analyses, bag_root)
     if bad:
         console.error(f"run: {len(bad)} run(s) incomplete: {bad[0].problems[0]}")
-        return 1
+        return EXIT_FAULTS
     print(f"\nbag{'s' if several else ''}: " + ", ".join(str(o.bag) for o in outcomes))
     print(f"next: {command_name()} analyse {bag_root} --out {bag_root.parent / (bag_root.name + '_analysis')}"
           f"   (every metric{' side by side' if several else ''}, figures and an HTML report)")

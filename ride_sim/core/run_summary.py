@@ -9,7 +9,63 @@ from __future__ import annotations
 
 import json
 
+from ride_sim.core.errors import EXIT_USAGE
 from ride_sim.core.loop_records import LoopCounters
+
+#: A node's and ``ride-sim run``'s exit codes, one meaning each (docs/USAGE.md, "Exit codes").
+EXIT_COMPLETE = 0
+EXIT_FAULTS = 1
+EXIT_CONFIG = EXIT_USAGE
+EXIT_INTERRUPTED = 130
+EXIT_CODES = (
+    (EXIT_COMPLETE, "the run completed: every step, no fault, every message delivered"),
+    (EXIT_FAULTS, "the run ended with faults or failed: fail-safe steps, held road samples, "
+                  "messages not delivered, an error (the summary's level and lines say which)"),
+    (EXIT_CONFIG, "bad configuration: a parameter, file or peer refused, one line; no run"),
+    (EXIT_INTERRUPTED, "interrupted (Ctrl-C, SIGINT or SIGTERM) before the run's end"),
+)
+
+#: The summary's diagnostic levels (diagnostic_msgs/DiagnosticStatus: OK 0, WARN 1, ERROR 2).
+LEVEL_OK, LEVEL_WARN, LEVEL_ERROR = 0, 1, 2
+
+
+def exit_codes_text(indent: str = "  ") -> str:
+    """:data:`EXIT_CODES` as lines of text (a node's ``--help``)."""
+    return "\n".join(f"{indent}{code:<4d}{meaning}" for code, meaning in EXIT_CODES)
+
+
+def summary_level(summary: dict) -> int:
+    """The diagnostic level of a plant run summary (:meth:`PlantRunSummary.document`).
+
+    Returns:
+        :data:`LEVEL_ERROR` when the run failed (an error, or it stopped before its last step),
+        :data:`LEVEL_WARN` when it ran through faults (fail-safe steps, steps on a held road
+        sample), else :data:`LEVEL_OK`.
+    """
+    if summary.get("error") or summary.get("steps", 0) < summary.get("n_steps", 0):
+        return LEVEL_ERROR
+    if summary.get("failsafe_steps") or summary.get("road_held_steps"):
+        return LEVEL_WARN
+    return LEVEL_OK
+
+
+def exit_code(summary: dict, *, delivered: bool, interrupted: bool = False) -> int:
+    """A node's exit code from its run summary (see :data:`EXIT_CODES`).
+
+    Args:
+        summary: The plant's summary (:func:`summary_level` reads it).
+        delivered: Whether every subscriber (the recorder) holds what the node published.
+        interrupted: Whether a signal stopped the node before the run's end.
+
+    Returns:
+        :data:`EXIT_INTERRUPTED`, :data:`EXIT_FAULTS` (a level other than OK, or messages not
+        delivered) or :data:`EXIT_COMPLETE`.
+    """
+    if interrupted:
+        return EXIT_INTERRUPTED
+    if summary_level(summary) != LEVEL_OK or not delivered:
+        return EXIT_FAULTS
+    return EXIT_COMPLETE
 
 
 def key_values(summary: dict) -> list[tuple[str, str]]:

@@ -188,10 +188,11 @@ class PlantStreams:
         self.publish(self.diag, msg)
 
     def publish_summary(
-        self, values: Sequence[tuple[str, str]], stamp_ns: int, *, ok: bool, hardware_id: str
+        self, values: Sequence[tuple[str, str]], stamp_ns: int, *, level: int, hardware_id: str
     ) -> None:
-        """Publish the run summary (key/value strings) as the ``ride_sim/plant/summary`` status,
-        naming this node (the recorder tells the plant's leaving from the other nodes' by it).
+        """Publish the run summary (key/value strings) as the ``ride_sim/plant/summary`` status of
+        ``level`` (DiagnosticStatus OK, WARN or ERROR), naming this node (the recorder tells the
+        plant's leaving from the other nodes' by it).
         Not counted: the caller counts it before the summary, which holds the counts."""
         msg = DiagnosticArray()
         itf.set_stamp(msg.header.stamp, stamp_ns)
@@ -199,7 +200,7 @@ class PlantStreams:
         kv.append(KeyValue(key=runtime.NODE_KEY, value=self._node.get_fully_qualified_name()))
         msg.status.append(
             DiagnosticStatus(
-                level=DiagnosticStatus.OK if ok else DiagnosticStatus.ERROR,
+                level=bytes([level]),
                 name="ride_sim/plant/summary",
                 message="finished",
                 hardware_id=hardware_id,

@@ -34,8 +34,10 @@ measurement's header; a controller copies the header of the measurement it answe
 with the stamp of a measurement already published. Every rejection is counted by reason and
 recorded on the diagnostics topic, naming the publishing node.
 
-At the end it publishes the run summary on the diagnostics topic, waits until every subscriber
-has acknowledged every message, prints the summary as one JSON line and exits 0.
+At the end it publishes the run summary on the diagnostics topic (level OK, WARN for fail-safe
+steps or held road samples, ERROR for a failed run: :func:`ride_sim.core.run_summary.summary_level`),
+waits until every subscriber has acknowledged every message, prints the summary as one JSON line
+and exits with the code of :data:`ride_sim.core.run_summary.EXIT_CODES` (0 only for a clean run).
 """
 
 from __future__ import annotations
@@ -57,7 +59,8 @@ from ride_sim.core.errors import ConfigError
 from ride_sim.core.pacing import RealtimePacer
 from ride_sim.core.parameters import PLANT as PARAMETERS
 from ride_sim.core.plant_loop import PlantLoop
-from ride_sim.core.run_summary import PlantRunSummary, key_values
+from ride_sim.core.run_summary import (EXIT_INTERRUPTED, PlantRunSummary, exit_code,
+                                       exit_codes_text, key_values, summary_level)
 from ride_sim.core.runconfig import dump_document
 from ride_sim.core.simtime import measurement_step, stamp_ns, step_of
 from ride_sim.ros import runtime
@@ -317,7 +320,7 @@ class PlantNode(Node):
             actuator_limited=self.plant.limited_samples,
             semi_active_clipped=getattr(self.plant, "semi_active_clipped", 0),
             realtime=self.pacer.figures(steps) if self.realtime else None)
-        streams.publish_summary(key_values(document), ns, ok=not self.summary.error,
+        streams.publish_summary(key_values(document), ns, level=summary_level(document),
                                 hardware_id=self.model.name)
 
 
@@ -329,7 +332,7 @@ def _run(node: PlantNode, executor, stop) -> int:
                             deadline_s=float(node.extra["startup_timeout_s"]))
     if not ready:
         if stop.requested:
-            return 130
+            return EXIT_INTERRUPTED
         raise ConfigError(f"peers did not connect within {node.extra['startup_timeout_s']} s "
                           f"({'; '.join(node.missing_peers()) or 'they came just now'}; "
                           "road, controller and recorder running in the same ROS domain?)",
@@ -344,7 +347,7 @@ def _run(node: PlantNode, executor, stop) -> int:
     timeout = float(node.extra["startup_timeout_s"])
     if not node.pump.until(executor, stop, node.run_config_recorded, deadline_s=timeout):
         if stop.requested:
-            return 130
+            return EXIT_INTERRUPTED
         raise ConfigError(f"the recorder did not confirm {itf.RUN_CONFIG.name} "
                           f"within {timeout:g} s "
                           "(its status on /recorder/status shows no message on that topic): "
@@ -372,14 +375,14 @@ def _run(node: PlantNode, executor, stop) -> int:
                                              streams.counts,
                                              summary_of=node.get_fully_qualified_name())
     print(json.dumps(final), flush=True)
-    if stop.requested and node.loop.k < node.config.n_steps:
-        return 1
-    return 0 if not node.summary.error else 1
+    interrupted = stop.requested and node.loop.k < node.config.n_steps
+    return exit_code(final, delivered=final["all_delivered"], interrupted=interrupted)
 
 
 def main(args: Sequence[str] | None = None) -> int:
     return runtime.node_main("plant", lambda context: PlantNode(context=context), _run, args,
-                             usage=lambda: usage("plant", SUMMARY, PARAMETERS))
+                             usage=lambda: usage("plant", SUMMARY, PARAMETERS)
+                             + f"\n\nexit codes:\n{exit_codes_text()}")
 
 
 if __name__ == "__main__":

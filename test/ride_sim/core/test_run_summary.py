@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from ride_sim.core.loop_records import Fault, LoopCounters
 from ride_sim.core.run_summary import PlantRunSummary, key_values
 
@@ -66,3 +68,38 @@ def test_key_values_keep_strings_and_encode_the_rest_as_json():
     pairs = dict(key_values({"node": "plant", "steps": 3, "error": None, "counts": {"/clock": 1}}))
     assert pairs["node"] == "plant" and json.loads(pairs["steps"]) == 3
     assert pairs["error"] == "null" and json.loads(pairs["counts"]) == {"/clock": 1}
+
+
+def _summary(**changes) -> dict:
+    clean = {"steps": 100, "n_steps": 100, "failsafe_steps": 0, "road_held_steps": 0, "error": None}
+    return {**clean, **changes}
+
+
+@pytest.mark.parametrize("changes, level", [
+    ({}, "OK"),
+    ({"failsafe_steps": 3}, "WARN"),
+    ({"road_held_steps": 1}, "WARN"),
+    ({"error": "non-finite plant output at step 7"}, "ERROR"),
+    ({"steps": 60}, "ERROR"),  # stopped before its last step
+    ({"steps": 60, "failsafe_steps": 3}, "ERROR"),  # the worse of the two
+])
+def test_the_summary_level_is_ok_only_for_a_clean_run(changes, level):
+    from ride_sim.core import run_summary as rs
+
+    levels = {rs.LEVEL_OK: "OK", rs.LEVEL_WARN: "WARN", rs.LEVEL_ERROR: "ERROR"}
+    assert levels[rs.summary_level(_summary(**changes))] == level
+
+
+def test_the_exit_code_is_0_only_for_a_clean_delivered_run():
+    from ride_sim.core import run_summary as rs
+
+    assert rs.exit_code(_summary(), delivered=True) == rs.EXIT_COMPLETE == 0
+    assert rs.exit_code(_summary(), delivered=False) == rs.EXIT_FAULTS == 1
+    assert rs.exit_code(_summary(failsafe_steps=1), delivered=True) == rs.EXIT_FAULTS
+    assert rs.exit_code(_summary(error="x"), delivered=True) == rs.EXIT_FAULTS
+    assert rs.exit_code(_summary(steps=5), delivered=True, interrupted=True) == rs.EXIT_INTERRUPTED == 130
+    # one meaning per code, the bad configuration's too (ride-sim's exit code for it)
+    from ride_sim.core.errors import EXIT_USAGE
+
+    codes = [code for code, _ in rs.EXIT_CODES]
+    assert codes == sorted(set(codes)) and rs.EXIT_CONFIG == EXIT_USAGE in codes

@@ -92,3 +92,67 @@ def test_steps_per_s_is_the_rate_after_the_first_answer_and_the_wait_for_it_is_r
     # incidents behind the tests' margins")
     rate = answers / s["stepping_s"]
     assert abs(s["steps_per_s"] - rate) <= 0.05 + rate * 0.5e-6 / s["stepping_s"] + 1e-9
+
+
+def _plant_on_its_own(tmp_path, controller: str) -> tuple[int, list[int], dict]:
+    """The plant and road started as ``ros2 run`` starts them (no recorder, no controller node),
+    0.2 s of lockstep; the plant's exit code, the levels of its summary statuses as a subscriber
+    of the diagnostics topic got them, and its final JSON line."""
+    import json
+    import time
+
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from ride_sim.ros.processes import ProcessGroup
+    from ride_sim.ros.qos import STREAM_QOS
+    from ride_sim.wire import topics as itf
+
+    run = {"model": "quarter_car", "road": "seed_sine_bump", "controller": controller,
+           "duration_s": 0.2}
+    levels: list[int] = []
+    with ProcessGroup(log_dir=tmp_path) as group:
+        context = Context()
+        rclpy.init(context=context, domain_id=group.domain_id)
+        node = Node("summary_watch", context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        node.create_subscription(DiagnosticArray, itf.DIAGNOSTICS.name, lambda msg: levels.extend(
+            s.level[0] for s in msg.status if s.name == "ride_sim/plant/summary"), STREAM_QOS)
+        try:
+            group.start_module("road", "ride_road.node", {**run, "road:expect_recorder": False})
+            # no controller answers: after the first command's timeout every step is fail-safe
+            plant = group.start_module("plant", "ride_sim.ros.plant_node", {
+                **run, "plant:expect_recorder": False, "plant:expect_controller": False,
+                "plant:startup_timeout_s": 3.0})
+            end = time.monotonic() + 180
+            while plant.returncode is None and time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.05)
+            code = plant.wait(timeout_s=30).returncode
+            final = json.loads(plant.stdout_tail().strip().splitlines()[-1])
+        finally:
+            executor.shutdown()
+            node.destroy_node()
+            rclpy.shutdown(context=context)
+    return code, levels, final
+
+
+def test_a_plant_on_its_own_whose_run_went_fail_safe_exits_1_with_a_warn_summary(tmp_path):
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    code, levels, final = _plant_on_its_own(tmp_path, "pid_seed")
+    assert final["steps"] == final["n_steps"] and final["failsafe_steps"] > 0, final
+    assert code == 1, final
+    assert levels == [DiagnosticStatus.WARN[0]]
+
+
+def test_a_clean_run_of_a_plant_on_its_own_exits_0_with_an_ok_summary(tmp_path):
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    code, levels, final = _plant_on_its_own(tmp_path, "passive")
+    assert final["steps"] == final["n_steps"] and final["failsafe_steps"] == 0, final
+    assert final["all_delivered"] is True and code == 0, final
+    assert levels == [DiagnosticStatus.OK[0]]
