@@ -336,7 +336,8 @@ def _run(node: ControllerNode, executor, stop) -> int:
     end_ns = stamp_ns(node.config.n_steps, node.config.rate_hz)  # t_n, as the plant's summary
     values = node.summary_values()
     runtime.publish(
-        node.pub_diag, runtime.node_summary(node, SUMMARY_STATUS, end_ns, counts, values)
+        node.pub_diag,
+        runtime.node_summary(node, SUMMARY_STATUS, end_ns, counts, values, failed=bool(node.error)),
     )
     delivered = runtime.deliver(
         executor,

@@ -263,13 +263,15 @@ def summaries_from_status(status) -> set[str]:
     return set()
 
 
-def node_summary(node, name: str, stamp_ns: int, counts: dict[str, int], extra: dict[str, Any] | None = None):
+def node_summary(node, name: str, stamp_ns: int, counts: dict[str, int], extra: dict[str, Any] | None = None,
+                 *, failed: bool = False):
     """The run summary a node publishes on ride_sim's diagnostics topic when it finishes: a
     DiagnosticArray stamped ``stamp_ns`` (sim time: the end of the run, t_n, as the plant's summary)
     with one status ``name`` (ending in ``/summary``), message ``finished``, values
     ``node`` (its fully qualified name), ``counts`` (JSON: messages published per topic, this one
     included: count it in ``counts`` before calling) and ``extra`` (JSON unless a string). The
-    recorder waits until it holds what the counts say (:mod:`ride_sim.ros.recorder`)."""
+    recorder waits until it holds what the counts say (:mod:`ride_sim.ros.recorder`). Its level
+    is ERROR when ``failed`` (the node could not do its part: see its ``error``), else OK."""
     import json
 
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -277,7 +279,8 @@ def node_summary(node, name: str, stamp_ns: int, counts: dict[str, int], extra: 
     values = {NODE_KEY: node.get_fully_qualified_name(), "counts": counts, **(extra or {})}
     msg = DiagnosticArray()
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
-    msg.status.append(DiagnosticStatus(level=DiagnosticStatus.OK, name=name, message="finished",
+    level = DiagnosticStatus.ERROR if failed else DiagnosticStatus.OK
+    msg.status.append(DiagnosticStatus(level=level, name=name, message="finished",
                                        hardware_id="ride_sim", values=[
                                            KeyValue(key=k, value=v if isinstance(v, str) else json.dumps(v))
                                            for k, v in values.items()]))

@@ -137,7 +137,7 @@ def no_process_left(logs: Path) -> bool:
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_signal_to_ride_sim_run_stops_everything_and_finalises_the_bag(tmp_path, sig):
     code, out, err, bag, logs = run_cli_and_signal(tmp_path, sig)
-    assert code != 0
+    assert code == 130  # interrupted (docs/USAGE.md, "Exit codes"), not a fault of the run
     lines = [l for l in err.strip().splitlines() if l.strip()]
     assert len(lines) == 1 and "Traceback" not in err, err
     assert "stopped" in lines[0] or "interrupted" in lines[0]
