@@ -21,6 +21,12 @@ from ride_sim.core.loop_records import (
     LoopCounters,
 )
 
+#: What a controller refused for its token or stamp must do (docs/CONTROLLER_INTERFACE.md).
+HEADER_FIX = (
+    "copy the measurement's header (stamp and frame_id) into the command "
+    "(docs/CONTROLLER_INTERFACE.md)"
+)
+
 
 class CommandBuffer:
     """Commands in flight, keyed by the step whose measurement they answer, and the one held.
@@ -82,6 +88,7 @@ class CommandBuffer:
         self.source: object | None = None  # the command source the buffer is locked to
         self.last_wall_s: float | None = None  # wall time of the latest valid command, s
         self.wait_since: float | None = None  # lockstep: since when the current step waits, s
+        self.last_rejection: tuple[str, str] | None = None  # (reason, detail) of the latest
 
     def check(
         self,
@@ -114,19 +121,22 @@ class CommandBuffer:
                 "this run has no controller (passive): commands are not taken",
             )
         if self.token is not None and token != self.token:
+            if not token:
+                return REJECT_TOKEN, f"header.frame_id is empty, not this run's token: {HEADER_FIX}"
             return REJECT_TOKEN, (
-                f"header.frame_id '{str(token)[:40]}' is not this run's token "
-                "(a replayed bag or a process of another run?)"
+                f"header.frame_id '{str(token)[:40]}' is not this run's token (a controller "
+                f"that does not copy the header, a replayed bag or a process of another run): "
+                f"{HEADER_FIX}"
             )
         if answered_step is None:
-            return (
-                REJECT_STAMP,
-                "stamp is not the stamp of any measurement (off the step grid, or negative)",
+            return REJECT_STAMP, (
+                "stamp is not the stamp of any measurement (off the step grid, or negative): "
+                f"{HEADER_FIX}"
             )
         if answered_step > published:
             return REJECT_STAMP, (
                 f"stamp of step {answered_step}, whose measurement is not published yet "
-                f"(the newest is step {published})"
+                f"(the newest is step {published}): {HEADER_FIX}"
             )
         key = tuple(names)
         if key not in self._columns:  # names not seen in a valid command before: check them
@@ -155,8 +165,12 @@ class CommandBuffer:
         return None
 
     def reject(self, k: int, reason: str, detail: str) -> None:
-        """Count a rejected command at step ``k``; record it (once per reason and sim second)."""
+        """Count a rejected command at step ``k``; record it (once per reason and sim second).
+
+        The latest rejection is kept as ``last_rejection`` (reason, detail).
+        """
         c = self.counters
+        self.last_rejection = (reason, detail)
         c.commands_rejected += 1
         c.rejected_by_reason[reason] = c.rejected_by_reason.get(reason, 0) + 1
         if self.log.due(f"command_rejected:{reason}", k):

@@ -29,10 +29,12 @@ misses and measurement-to-command latency are counted and reported.
 (realtime), and the state and outputs are published after it.
 
 Commands (docs/CONTROLLER_INTERFACE.md): taken from one publisher only (the first whose command
-is valid), only with this run's token in ``header.frame_id`` (the plant sends it in every
-measurement's header; a controller copies the header of the measurement it answers) and only
-with the stamp of a measurement already published. Every rejection is counted by reason and
-recorded on the diagnostics topic, naming the publishing node.
+is valid; another once it has fallen silent or left: a restarted controller), only with this
+run's token in ``header.frame_id`` (the plant sends it in every measurement's header; a
+controller copies the header of the measurement it answers) and only with the stamp of a
+measurement already published. Every rejection is counted by reason and recorded on the
+diagnostics topic, naming the publishing node; one refused for its token, stamp or content is
+also logged at once, naming the fix (then at most a line every few seconds).
 
 At the end it publishes the run summary on the diagnostics topic, waits until every subscriber
 has acknowledged every message, prints the summary as one JSON line and exits 0.
@@ -120,8 +122,11 @@ class PlantNode(Node):
         # the road's publishers too: GIDs are unique across topics
         names = PublisherNames(self, (itf.COMMANDS.name, itf.ROAD.name), command_node,
                                may_wait=lambda: not self.pacer.running)
+        # refused commands are logged at once (a loop waiting for its first command takes no
+        # step, and its records go out with steps)
         self.arbiter = SourceArbiter(names, self.loop, command_node=command_node,
-                                     road_node=str(extra["road_node"]).strip() or None)
+                                     road_node=str(extra["road_node"]).strip() or None,
+                                     log=lambda line: self.get_logger().warning(line))
         self.streams = PlantStreams(self, cfg.mode, self.on_command, self.on_road)
         self.recorder = runtime.RecorderWatch(self) if extra["expect_recorder"] else None
         self.blocks = PlantBlocks(self.model, cfg.state_block_samples, cfg.rate_hz)

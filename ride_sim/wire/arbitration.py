@@ -4,16 +4,31 @@ The plant loop locks onto one command source and one road source
 (:class:`ride_sim.core.command_buffer.CommandBuffer`,
 :class:`ride_sim.core.road_buffer.RoadBuffer`);
 :class:`SourceArbiter` decides, from the publishers' node names, which publishers may become
-those sources, hands the loop over to a new command source when the old one has left, and
-records each decision on the loop (docs/CONTROLLER_INTERFACE.md).
+those sources, hands the loop over to a new command source when the old one has fallen silent
+or left, records each decision on the loop and logs refused commands at once
+(docs/CONTROLLER_INTERFACE.md).
 """
 
 from __future__ import annotations
 
-from typing import Protocol, Sequence
+from typing import Callable, Protocol, Sequence
 
-from ride_sim.core.loop_records import REJECT_SOURCE
+from ride_sim.core.loop_records import REJECT_MALFORMED, REJECT_SOURCE, REJECT_STAMP, REJECT_TOKEN
 from ride_sim.core.plant_loop import PlantLoop
+
+#: How long the command source may send nothing before a valid command of another allowed
+#: publisher takes its place, s of wall time. A killed controller stays matched, and in the ROS
+#: graph, until its participant's lease runs out (Fast DDS: 20 s); DDS liveliness would need a
+#: finite lease offered by every controller's writer. The command stream is the source's
+#: heartbeat instead: a live controller answers every measurement (bench/DESIGN_NOTES.md,
+#: "A restarted controller: why silence, not the graph").
+SOURCE_SILENT_S = 0.5
+
+#: Refusals that :class:`SourceArbiter` logs at once (a source refusal has its own record).
+LOGGED_REASONS = (REJECT_TOKEN, REJECT_STAMP, REJECT_MALFORMED)
+
+#: After the first logged refusal of a reason, at most one more line per this many s (wall).
+REFUSAL_LOG_S = 5.0
 
 
 class PublisherLookup(Protocol):
@@ -44,17 +59,27 @@ class SourceArbiter:
     """The source rules of the plant's commands and road samples.
 
     Commands are taken from the node named ``command_node`` (any node when None: an external
-    controller without a name), from its first publisher whose command is valid. When that
-    publisher leaves the graph, the next valid one takes over (``command_source_lost``). The
-    first command taken is recorded (``command_source``, naming the node); the first command of
-    every other publisher too (``second_command_publisher``). Road samples are taken from the
-    node named ``road_node`` (any when None).
+    controller without a name), from its first publisher whose command is valid. Exactly one
+    publisher is the source at a time; another one takes over only once the source is gone
+    (``command_source_lost``): it has sent nothing for :data:`SOURCE_SILENT_S` while the
+    other's valid commands come (a crashed or restarted controller; a live controller answers
+    every measurement), or it has left the ROS graph. The first command taken is recorded
+    (``command_source``, naming the node and the publisher GID); the first command of every
+    other publisher too (``second_command_publisher``, naming both publishers, by GID as well
+    when they share a node name). Road samples are taken from the node named ``road_node``
+    (any when None).
+
+    Refusals for token, stamp or malformed content are logged through ``log`` at once, one
+    line naming the publisher, the reason and the fix, then at most one line per reason every
+    :data:`REFUSAL_LOG_S` (the loop's records reach the diagnostics topic with the next step,
+    and a loop waiting for its first valid command takes none).
 
     Args:
         names: The node of each publisher; its ``allowed`` must use ``command_node``.
         loop: The plant loop whose sources are decided.
         command_node: The node whose commands are taken (fully qualified; None: any).
         road_node: The node whose road samples are taken (fully qualified; None: any).
+        log: Called with each refusal line (a warning logger); None: not logged.
     """
 
     def __init__(
@@ -64,13 +89,18 @@ class SourceArbiter:
         *,
         command_node: str | None,
         road_node: str | None,
+        log: Callable[[str], None] | None = None,
     ):
         self.names = names
         self.loop = loop
         self.command_node = command_node
         self.road_node = road_node
+        self.log = log
         self.command_source_name: str | None = None  # the node whose commands were taken first
         self._noted: set[bytes | None] = set()  # second publishers already named in a record
+        self._source_seen: float | None = None  # wall time of the source's latest message, s
+        # reason -> [wall time of its latest line (s), refusals since that line]
+        self._refusals: dict[str, list] = {}
 
     def road_allowed(self, source: bytes | None) -> tuple[bool, str | None]:
         """Whether road samples of publisher ``source`` may be taken, and (if not) its node.
@@ -84,6 +114,29 @@ class SourceArbiter:
             or self.names.resolve(source) == self.road_node
         )
         return allowed, None if allowed else self.names.name(source)
+
+    def describe(self, gid: bytes | None) -> str:
+        """A publisher in words: its node and its GID (None: a call without MessageInfo)."""
+        if gid is None:
+            return "a publisher without MessageInfo"
+        return f"{self.names.name(gid)} (publisher gid {gid.hex()})"
+
+    def source_gone(self, now: float) -> str | None:
+        """Why the command source counts as gone at wall time ``now`` (s), or None: it is live.
+
+        Gone: silent for :data:`SOURCE_SILENT_S` (no message since), or no longer in the graph.
+        """
+        source = self.loop.commands.source
+        if source is None:
+            return None
+        if self._source_seen is not None and now - self._source_seen >= SOURCE_SILENT_S:
+            return (
+                f"has sent no command for {now - self._source_seen:.2f} s "
+                "(crashed or restarted?)"
+            )
+        if isinstance(source, bytes) and not self.names.present(source, now):
+            return "has left the ROS graph"
+        return None
 
     def take_command(
         self,
@@ -101,7 +154,7 @@ class SourceArbiter:
             answered: The step whose measurement it answers (None: its stamp is no step's).
             names: The actuators it names.
             forces: One force per name, N.
-            now: Its wall time of arrival, s.
+            now: Its wall time of arrival, s (time.perf_counter()).
             token: Its ``header.frame_id``.
             source: Its publisher GID (None: no MessageInfo, an in-process call).
 
@@ -110,24 +163,25 @@ class SourceArbiter:
         """
         loop = self.loop
         commands = loop.commands
-        if (
-            source is not None
-            and commands.source is not None
-            and source != commands.source
-            and not self.names.present(commands.source, now)
-        ):
-            old = loop.release_source()
-            loop.record(
-                "command_source_lost", f"{self.names.name(old)} no longer publishes commands"
-            )
-        before = loop.counters.rejected_by_reason.get(REJECT_SOURCE, 0)
-        had_source = commands.source is not None
+        is_source = commands.source is not None and source == commands.source
         # (the source the loop is locked to was allowed when it was taken: no graph lookup a step)
-        allowed = (source is not None and source == commands.source) or self.names.allowed(source)
+        allowed = is_source or self.names.allowed(source)
+        if is_source:
+            self._source_seen = now
+        elif source is not None and commands.source is not None and allowed:
+            why = self.source_gone(now)
+            if why is not None:
+                old = loop.release_source()
+                loop.record("command_source_lost", f"{self.describe(old)} {why}")
+        counters = loop.counters
+        before = counters.rejected_by_reason.get(REJECT_SOURCE, 0)
+        rejected_before = counters.commands_rejected
+        had_source = commands.source is not None
         accepted = loop.on_command(
             answered, names, forces, now, token=token, source=source, source_allowed=allowed
         )
         if accepted and not had_source:
+            self._source_seen = now
             self.command_source_name = (
                 self.names.resolve(source) if source is not None else "unknown"
             )
@@ -136,18 +190,52 @@ class SourceArbiter:
                 f"commands taken from {self.command_source_name}"
                 + ("" if source is None else f" (publisher gid {source.hex()})"),
             )
-        elif (
-            loop.counters.rejected_by_reason.get(REJECT_SOURCE, 0) > before
-            and source not in self._noted
-        ):
-            self._noted.add(source)
-            taken = self.command_source_name or self.command_node
-            loop.record(
-                "second_command_publisher",
-                f"{self.names.name(source)} also publishes commands: "
-                f"rejected; commands are taken from {taken}",
-            )
+        elif counters.rejected_by_reason.get(REJECT_SOURCE, 0) > before:
+            if source not in self._noted:
+                self._noted.add(source)
+                loop.record("second_command_publisher", self._second_publisher(source))
+        elif counters.commands_rejected > rejected_before and commands.last_rejection:
+            self._log_refusal(*commands.last_rejection, source, now)
         return accepted
+
+    def _second_publisher(self, gid: bytes | None) -> str:
+        """The ``second_command_publisher`` record of publisher ``gid``: it, and whose are taken.
+
+        Publishers of one node name are told apart by their GIDs.
+        """
+        source = self.loop.commands.source
+        if isinstance(source, bytes) and gid is not None:
+            new, taken = self.names.name(gid), self.names.name(source)
+            if new == taken:
+                return (
+                    f"a second publisher of {new} (publisher gid {gid.hex()}) also publishes "
+                    f"commands: rejected; commands are taken from its publisher gid "
+                    f"{source.hex()} (one node name started twice?)"
+                )
+            return f"{new} also publishes commands: rejected; commands are taken from {taken}"
+        who = self.describe(gid) if gid is None else self.names.name(gid)
+        if source is not None or self.command_node is None:
+            taken = self.command_source_name or "the first publisher whose command is valid"
+        else:
+            taken = f"{self.command_node} only"
+        return f"{who} also publishes commands: rejected; commands are taken from {taken}"
+
+    def _log_refusal(self, reason: str, detail: str, source: bytes | None, now: float) -> None:
+        """Log a refusal of ``reason`` at once, then at most once per :data:`REFUSAL_LOG_S`."""
+        if self.log is None or reason not in LOGGED_REASONS:
+            return
+        entry = self._refusals.setdefault(reason, [None, 0])
+        entry[1] += 1
+        if entry[0] is not None and now - entry[0] < REFUSAL_LOG_S:
+            return
+        total = self.loop.counters.rejected_by_reason.get(reason, 0)
+        since = "" if entry[0] is None else f", {entry[1]} since the last line"
+        entry[0], entry[1] = now, 0
+        self.log(
+            f"command of {self.describe(source)} refused ({reason}): {detail} "
+            f"[{total} refused for this reason so far{since}; "
+            f"next line in {REFUSAL_LOG_S:g} s at the earliest]"
+        )
 
     def final_source_name(self) -> str | None:
         """The node of the command source at the end of the run, asked of the graph again.

@@ -104,3 +104,19 @@ def test_the_watchdog_timeout_is_the_first_commands_until_one_came():
     assert b.timeout_s() == 2.0
     b.accept(["front", "rear"], [0.0, 0.0], 1.0, None)
     assert b.timeout_s() == 0.05
+
+
+def test_a_token_or_stamp_refusal_names_the_fix_and_is_kept_as_the_last_rejection():
+    b = make()
+    empty = b.check(0, ["front"], [1.0], published=0, token="")
+    other = b.check(0, ["front"], [1.0], published=0, token="0123456789abcdef")
+    future = b.check(5, ["front"], [1.0], published=0, token="run")
+    off_grid = b.check(None, ["front"], [1.0], published=0, token="run")
+    fix = "copy the measurement's header (stamp and frame_id) into the command"
+    assert empty[0] == other[0] == REJECT_TOKEN and future[0] == off_grid[0] == REJECT_STAMP
+    for why in (empty, other, future, off_grid):
+        assert fix in why[1], why
+    assert "is empty" in empty[1] and "'0123456789abcdef'" in other[1]
+    assert b.last_rejection is None
+    b.reject(0, *future)
+    assert b.last_rejection == future

@@ -7,7 +7,7 @@ import pytest
 from ride_sim.core.model import load_model
 from ride_sim.core.plant import Plant
 from ride_sim.core.plant_loop import PlantLoop
-from ride_sim.wire.arbitration import SourceArbiter
+from ride_sim.wire.arbitration import REFUSAL_LOG_S, SOURCE_SILENT_S, SourceArbiter
 
 CONTROLLER = b"c" * 16
 SECOND = b"s" * 16
@@ -113,3 +113,67 @@ def test_the_final_source_name_is_asked_of_the_graph_again(setup):
     command(arbiter, CONTROLLER)
     names.nodes[CONTROLLER] = "/renamed"
     assert arbiter.final_source_name() == "/renamed" and names.asked_again == 1
+
+
+def at(arbiter, source, now, answered=0, token=None):
+    return arbiter.take_command(answered, ["suspension"], [1.0], now, token=token, source=source)
+
+
+def test_a_silent_source_is_replaced_by_the_restarted_publisher_of_its_node(setup):
+    # a controller killed and started again: its old publisher stays in the graph (the names
+    # stand-in never drops it) but sends nothing; the new one, of the same node, takes over
+    loop, _, arbiter = setup
+    assert at(arbiter, CONTROLLER, 10.0)
+    early = SOURCE_SILENT_S / 2
+    assert not at(arbiter, SECOND, 10.0 + early)  # the source may only be slow: still rejected
+    second = [f.detail for f in loop.counters.faults if f.kind == "second_command_publisher"]
+    assert len(second) == 1 and "a second publisher of /controller" in second[0]
+    assert SECOND.hex() in second[0] and CONTROLLER.hex() in second[0]
+    assert at(arbiter, SECOND, 10.0 + SOURCE_SILENT_S)
+    assert loop.commands.source == SECOND
+    assert kinds(loop)[-2:] == ["command_source_lost", "command_source"]
+    lost, taken = loop.counters.faults[-2].detail, loop.counters.faults[-1].detail
+    assert CONTROLLER.hex() in lost and "has sent no command for" in lost
+    assert SECOND.hex() in taken
+    assert not at(arbiter, CONTROLLER, 10.0 + SOURCE_SILENT_S + 0.01)  # the old one, if it were live
+
+
+def test_a_live_source_keeps_its_place_however_long_a_second_publisher_sends(setup):
+    loop, _, arbiter = setup
+    step = SOURCE_SILENT_S * 0.9
+    for i in range(20):
+        assert at(arbiter, CONTROLLER, i * step)
+        assert not at(arbiter, SECOND, i * step + step / 2)
+    assert loop.commands.source == CONTROLLER and "command_source_lost" not in kinds(loop)
+    assert loop.counters.rejected_by_reason == {"source": 20}
+
+
+def test_a_publisher_that_may_not_command_never_unlocks_a_silent_source(setup):
+    loop, _, arbiter = setup
+    assert at(arbiter, CONTROLLER, 0.0)
+    assert not at(arbiter, ROGUE, 100 * SOURCE_SILENT_S)
+    assert loop.commands.source == CONTROLLER and "command_source_lost" not in kinds(loop)
+
+
+def test_refusals_for_token_and_stamp_are_logged_at_once_then_rate_limited():
+    model = load_model("quarter_car_2dof")
+    loop = PlantLoop(model, Plant(model, 1000.0), n_steps=100, token="run")
+    loop.on_road(0, ["wheel"], [0.0], [0.0], source=ROAD)
+    loop.step(0.0)
+    lines = []
+    names = Names({CONTROLLER: "/outsider", ROAD: "/road"}, None)
+    arbiter = SourceArbiter(names, loop, command_node=None, road_node=None, log=lines.append)
+    # 1,000 commands a second without the token, for twice the log period
+    n = int(2 * REFUSAL_LOG_S * 1000)
+    for i in range(n):
+        assert not at(arbiter, CONTROLLER, i / 1000, token="")
+    assert loop.counters.rejected_by_reason == {"token": n}
+    assert 2 <= len(lines) <= 3  # the first at once, then one a period
+    fix = "copy the measurement's header (stamp and frame_id) into the command"
+    assert "/outsider" in lines[0] and "(token)" in lines[0] and fix in lines[0]
+    assert "1 refused for this reason so far" in lines[0]
+    assert f"{int(REFUSAL_LOG_S * 1000)} since the last line" in lines[1]
+    assert not at(arbiter, CONTROLLER, n / 1000, answered=7, token="run")  # a future stamp
+    assert "(stamp)" in lines[-1] and fix in lines[-1]  # another reason: at once too
+    assert at(arbiter, CONTROLLER, n / 1000, token="run")
+    assert len([ln for ln in lines if "(stamp)" in ln]) == 1
