@@ -30,6 +30,9 @@ LOGGED_REASONS = (REJECT_TOKEN, REJECT_STAMP, REJECT_MALFORMED)
 #: After the first logged refusal of a reason, at most one more line per this many s (wall).
 REFUSAL_LOG_S = 5.0
 
+#: How many publishers' first command times are kept (a flood of new GIDs must not grow memory).
+MAX_TRACKED = 256
+
 
 class PublisherLookup(Protocol):
     """The node behind a publisher GID (:class:`ride_sim.wire.sources.PublisherNames`)."""
@@ -64,10 +67,10 @@ class SourceArbiter:
     (``command_source_lost``): it has sent nothing for :data:`SOURCE_SILENT_S` while the
     other's valid commands come (a crashed or restarted controller; a live controller answers
     every measurement), or it has left the ROS graph. The first command taken is recorded
-    (``command_source``, naming the node and the publisher GID); the first command of every
-    other publisher too (``second_command_publisher``, naming both publishers, by GID as well
-    when they share a node name). Road samples are taken from the node named ``road_node``
-    (any when None).
+    (``command_source``, naming the node, the publisher GID and how long after that publisher's
+    first command it was taken); the first command of every other publisher too
+    (``second_command_publisher``, naming both publishers, by GID as well when they share a node
+    name). Road samples are taken from the node named ``road_node`` (any when None).
 
     Refusals for token, stamp or malformed content are logged through ``log`` at once, one
     line naming the publisher, the reason and the fix, then at most one line per reason every
@@ -101,6 +104,8 @@ class SourceArbiter:
         self._source_seen: float | None = None  # wall time of the source's latest message, s
         # reason -> [wall time of its latest line (s), refusals since that line]
         self._refusals: dict[str, list] = {}
+        # publishers not (yet) the source -> wall time of their first command, s (bounded)
+        self._first_seen: dict[bytes, float] = {}
 
     def road_allowed(self, source: bytes | None) -> tuple[bool, str | None]:
         """Whether road samples of publisher ``source`` may be taken, and (if not) its node.
@@ -168,7 +173,9 @@ class SourceArbiter:
         allowed = is_source or self.names.allowed(source)
         if is_source:
             self._source_seen = now
-        elif source is not None and commands.source is not None and allowed:
+        elif source is not None and len(self._first_seen) < MAX_TRACKED:
+            self._first_seen.setdefault(source, now)
+        if not is_source and source is not None and commands.source is not None and allowed:
             why = self.source_gone(now)
             if why is not None:
                 old = loop.release_source()
@@ -185,11 +192,12 @@ class SourceArbiter:
             self.command_source_name = (
                 self.names.resolve(source) if source is not None else "unknown"
             )
-            loop.record(
-                "command_source",
-                f"commands taken from {self.command_source_name}"
-                + ("" if source is None else f" (publisher gid {source.hex()})"),
-            )
+            if source is None:
+                where = ""
+            else:
+                waited = now - self._first_seen.pop(source, now)
+                where = f" (publisher gid {source.hex()}; {waited:.3f} s after its first command)"
+            loop.record("command_source", f"commands taken from {self.command_source_name}{where}")
         elif counters.rejected_by_reason.get(REJECT_SOURCE, 0) > before:
             if source not in self._noted:
                 self._noted.add(source)

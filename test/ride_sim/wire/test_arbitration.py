@@ -134,7 +134,7 @@ def test_a_silent_source_is_replaced_by_the_restarted_publisher_of_its_node(setu
     assert kinds(loop)[-2:] == ["command_source_lost", "command_source"]
     lost, taken = loop.counters.faults[-2].detail, loop.counters.faults[-1].detail
     assert CONTROLLER.hex() in lost and "has sent no command for" in lost
-    assert SECOND.hex() in taken
+    assert SECOND.hex() in taken and f"{SOURCE_SILENT_S / 2:.3f} s after its first command" in taken
     assert not at(arbiter, CONTROLLER, 10.0 + SOURCE_SILENT_S + 0.01)  # the old one, if it were live
 
 
