@@ -135,7 +135,7 @@ def test_a_silent_source_is_replaced_by_the_restarted_publisher_of_its_node(setu
     lost, taken = loop.counters.faults[-2].detail, loop.counters.faults[-1].detail
     assert CONTROLLER.hex() in lost and "has sent no command for" in lost
     assert SECOND.hex() in taken and f"{SOURCE_SILENT_S / 2:.3f} s after its first command" in taken
-    assert not at(arbiter, CONTROLLER, 10.0 + SOURCE_SILENT_S + 0.01)  # the old one, if it were live
+    assert not at(arbiter, CONTROLLER, 10.0 + SOURCE_SILENT_S + 0.01)  # old, if live
 
 
 def test_a_live_source_keeps_its_place_however_long_a_second_publisher_sends(setup):

@@ -33,11 +33,15 @@ def log_lines(path, text):
 
 
 def progress_of(group) -> float:
-    lines = [ln for ln in group["plant"].stderr_tail(50).splitlines() if ln.startswith('{"progress"')]
+    lines = [
+        ln for ln in group["plant"].stderr_tail(50).splitlines() if ln.startswith('{"progress"')
+    ]
     return float(lines[-1].split(":")[1].rstrip("}")) if lines else 0.0
 
 
-def test_a_controller_killed_and_restarted_is_taken_within_a_second_of_its_first_command(tmp_path, monkeypatch):
+def test_a_controller_killed_and_restarted_is_taken_within_a_second_of_its_first_command(
+    tmp_path, monkeypatch
+):
     # The killed process stays in the ROS graph, and matched, for its participant's lease (20 s):
     # the plant must not wait for that. The plant waits for the step's answer (a minute's
     # watchdog: no step runs fail-safe while the new process starts on a loaded machine).
@@ -46,8 +50,14 @@ def test_a_controller_killed_and_restarted_is_taken_within_a_second_of_its_first
     # would not tell the graph's drop-out from the plant's own rule (bench/DESIGN_NOTES.md,
     # "A restarted controller: why silence, not the graph")
     monkeypatch.setenv("RIDE_SIM_FASTDDS_PROFILE", "")
-    config = RunConfig(model="quarter_car", road="seed_sine_bump", controller="pid_seed", duration_s=8.0,
-                       rate_hz=500.0, watchdog_timeout_s=LOCKSTEP_WATCHDOG_S)
+    config = RunConfig(
+        model="quarter_car",
+        road="seed_sine_bump",
+        controller="pid_seed",
+        duration_s=8.0,
+        rate_hz=500.0,
+        watchdog_timeout_s=LOCKSTEP_WATCHDOG_S,
+    )
     logs = tmp_path / "logs"
     restarted = []
 
@@ -60,8 +70,19 @@ def test_a_controller_killed_and_restarted_is_taken_within_a_second_of_its_first
         while old.returncode is None and time.monotonic() < end:
             time.sleep(0.01)
         # the same node (/controller), from the same parameter file, as the run started it
-        restarted.append(group.start("controller2", [sys.executable, "-m", "ride_controller.node", "--ros-args",
-                                                     "--params-file", str(logs / "params.yaml")]))
+        restarted.append(
+            group.start(
+                "controller2",
+                [
+                    sys.executable,
+                    "-m",
+                    "ride_controller.node",
+                    "--ros-args",
+                    "--params-file",
+                    str(logs / "params.yaml"),
+                ],
+            )
+        )
 
     def hook(group):
         import threading
@@ -90,7 +111,11 @@ def test_a_controller_killed_and_restarted_is_taken_within_a_second_of_its_first
     # and across the processes' clocks: the new controller logs its lock onto the plant's
     # measurements just before its first answer; the plant logs the record when it steps on it
     first = log_lines(logs / "controller2.stderr.log", "measurements taken from")
-    taken = [t for t, line in log_lines(logs / "plant.stderr.log", "command_source at step") if new_gid in line]
+    taken = [
+        t
+        for t, line in log_lines(logs / "plant.stderr.log", "command_source at step")
+        if new_gid in line
+    ]
     assert first and taken
     assert 0.0 <= taken[0] - first[0][0] < 1.0, (first, taken)
     # a second publisher of the same node, if the restart was quick enough to be refused first,
@@ -102,7 +127,7 @@ def test_a_controller_killed_and_restarted_is_taken_within_a_second_of_its_first
             assert f"taken from its publisher gid {old_gid}" in detail
 
 
-OUTSIDER = r'''
+OUTSIDER = r"""
 import sys, time, rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
@@ -124,25 +149,46 @@ node.create_subscription(JointState, "/ride_sim/sensors", on_sensors,
 end = time.monotonic() + 120
 while rclpy.ok() and time.monotonic() < end and (not sent or node.count_publishers("/ride_sim/sensors") > 0):
     rclpy.spin_once(node, timeout_sec=0.1)
-'''
+"""
 
 
-def test_a_controller_that_does_not_copy_the_frame_id_is_told_at_once_and_not_once_a_message(tmp_path):
+def test_a_controller_that_does_not_copy_the_frame_id_is_told_at_once_and_not_once_a_message(
+    tmp_path,
+):
     # the plant waits its start-up timeout for a valid first command; the refusals must be
     # logged from the first one on, naming the fix, not after that timeout
-    config = RunConfig(model="quarter_car", road="seed_sine_bump", controller="external", duration_s=0.5,
-                       sensors=["body.z.vel"], watchdog_timeout_s=1.0)
+    config = RunConfig(
+        model="quarter_car",
+        road="seed_sine_bump",
+        controller="external",
+        duration_s=0.5,
+        sensors=["body.z.vel"],
+        watchdog_timeout_s=1.0,
+    )
     logs = tmp_path / "logs"
-    outcome = cosim.run(config, tmp_path / "bag", progress=False, log_dir=logs, startup_timeout_s=12.0,
-                        on_started=lambda g: g.start("outsider", [sys.executable, "-c", OUTSIDER]))
+    outcome = cosim.run(
+        config,
+        tmp_path / "bag",
+        progress=False,
+        log_dir=logs,
+        startup_timeout_s=12.0,
+        on_started=lambda g: g.start("outsider", [sys.executable, "-c", OUTSIDER]),
+    )
     p = outcome.plant
     assert p["commands_used"] == 0 and p["commands_rejected_by_reason"].get("token", 0) > 10
-    first = [float(line.split()[1]) for line in (logs / "outsider.stdout.log").read_text().splitlines()
-             if line.startswith("first ")]
+    first = [
+        float(line.split()[1])
+        for line in (logs / "outsider.stdout.log").read_text().splitlines()
+        if line.startswith("first ")
+    ]
     refused = log_lines(logs / "plant.stderr.log", "refused (token)")
     assert first and refused, (logs / "plant.stderr.log").read_text()[-3000:]
     assert 0.0 <= refused[0][0] - first[0] < 1.0, (first, refused[0])
-    assert FIX in refused[0][1] and "/outsider" in refused[0][1] and "header.frame_id is empty" in refused[0][1]
+    assert (
+        FIX in refused[0][1]
+        and "/outsider" in refused[0][1]
+        and "header.frame_id is empty" in refused[0][1]
+    )
     # rate-limited: one line at once, then at most one per 5 s, for hundreds of refused commands
     span = refused[-1][0] - refused[0][0]
     assert len(refused) <= 2 + span / 5.0, [line for _, line in refused]
