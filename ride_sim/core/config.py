@@ -554,8 +554,10 @@ class Section:
         return self.number(name, default, minimum=0.0)
 
     def integer(self, name: str, default: Any = ..., *, minimum: int | None = None) -> int:
-        """A whole number (an int, not a bool or float), at least ``minimum``: the parameter
-        table's rule (:func:`ride_sim.core.parameters.whole_number`)."""
+        """A whole number (an int, not a bool or float), at least ``minimum``.
+
+        The parameter table's rule (:func:`ride_sim.core.parameters.whole_number`).
+        """
         from ride_sim.core.parameters import whole_number
 
         value = self.raw(name, default)

@@ -38,7 +38,7 @@ def test_isolated_env_keeps_dds_on_this_machine():
     assert env["PATH"] == "/usr/bin" and base["ROS_STATIC_PEERS"] == "192.0.2.1"  # base untouched
     assert isolated_ros_env(base)["ROS_DOMAIN_ID"] == env["ROS_DOMAIN_ID"]  # one per process
     assert isolated_ros_env(base, domain_id=77)["ROS_DOMAIN_ID"] == "77"
-    with pytest.raises(ConfigError, match="domain id"):
+    with pytest.raises(ConfigError, match=r"domain_id: must be a whole number in 0\.\.232"):
         isolated_ros_env(base, domain_id=300)
     check_isolated(env)
     with pytest.raises(ConfigError, match="not isolated"):
