@@ -204,22 +204,38 @@ def _no_serial_with_a_cluster(args: argparse.Namespace) -> str | None:
 def _cmd_optimise(args: argparse.Namespace) -> int:
     from ride_sim.cli.paths import output_file
     from ride_sim.sweep.check import load_sweep
-    from ride_sim.sweep.optimise import run_optimise, search_space, settings_for
+    from ride_sim.sweep.optimise import (
+        StudyInterrupted, StudyStopped, run_optimise, search_space, settings_for,
+    )
 
     scheduler = _no_serial_with_a_cluster(args)
     if args.trials is not None and args.trials < 1:
         raise ConfigError(f"must be >= 1, got {args.trials}", key="--trials")
-    out = output_file(args.out, option="--out", overwrite=args.overwrite, suffixes=[".parquet"])
+    if args.resume and args.overwrite:
+        raise ConfigError("--resume completes the study, --overwrite replaces it: give one",
+                          key="--resume")
+    # an existing result or parts are refused by run_optimise unless --resume or --overwrite
+    out = output_file(args.out, option="--out", overwrite=args.overwrite, suffixes=[".parquet"],
+                      replaceable=True)
     spec = load_sweep(args.file)  # every problem with the file: one line, exit 2, before any work
     settings = settings_for(spec, args.trials, args.seed)
     search_space(spec)  # (no design axes: refused before a cluster starts)
-    summary = run_optimise(spec, Path(out), settings, scheduler=scheduler, n_workers=args.workers,
-                           serial=args.serial, overwrite=args.overwrite,
-                           stream=None if args.quiet else sys.stderr)
+    try:
+        summary = run_optimise(spec, Path(out), settings, scheduler=scheduler,
+                               n_workers=args.workers, serial=args.serial, resume=args.resume,
+                               overwrite=args.overwrite, stream=None if args.quiet else sys.stderr)
+    except StudyInterrupted as exc:  # the trials done are kept: --resume completes the study
+        console.fresh_line()
+        sys.stderr.write(f"ride-sim: {exc}\n")
+        return 130
+    except StudyStopped as exc:
+        console.error(str(exc))
+        return 1
     states = ", ".join(f"{n} {s}" for s, n in sorted(summary.states.items()))
     limits = ", ".join(f"{k} <= {v:g}" for k, v in spec.limits.items()) or "none"
-    print(f"{out}: {summary.trials} trials ({states}; {summary.repeats} repeated an earlier "
-          f"design), {summary.feasible} within the limits ({limits}); objectives "
+    resumed = f", {summary.resumed} of them from the earlier run" if summary.resumed else ""
+    print(f"{out}: {summary.trials} trials{resumed} ({states}; {summary.repeats} repeated an "
+          f"earlier design), {summary.feasible} within the limits ({limits}); objectives "
           f"{', '.join(settings.objectives)} ({spec.aggregate} over {len(spec.conditions)} "
           f"condition(s)), seed {settings.seed}, in {summary.wall_s:.1f} s ({summary.where})")
     if not summary.best:
@@ -415,13 +431,20 @@ def _add_study_commands(ssub: Any) -> None:
                     "file's limits its constraints. Trials run in batches on a LocalCluster (or "
                     "--scheduler), told in trial order: the same seed gives the same trials. The "
                     "result is a sweep result with trial, trial_state and trial_feasible columns "
-                    "(sweep report, best, --verify and export read it). docs/SWEEPS.md.")
+                    "(sweep report, best, --verify and export read it). An interrupted or "
+                    "failed study keeps its trials' rows: --resume completes it, equal to an "
+                    "uninterrupted run. Exit 0 when done, 1 when stopped by an error, 130 when "
+                    "interrupted, 2 for a bad file or option. docs/SWEEPS.md.")
     o.add_argument("file", help="sweep file (YAML)")
     o.add_argument("--out", "-o", required=True, metavar="RESULT.parquet", help="the result file")
     o.add_argument("--trials", type=whole_number, metavar="N",
                    help="trials (default: optimise.trials, else 50)")
     o.add_argument("--seed", type=whole_number, metavar="S",
                    help="the sampler's seed (default: optimise.seed, else 0)")
+    o.add_argument("--resume", action="store_true",
+                   help="complete an interrupted study (or extend a finished one to more "
+                        "--trials): the same seed asks the same trials again, those already "
+                        "done are taken from their rows, only the others run")
     o.add_argument("--overwrite", action="store_true", help="replace an existing result")
     _add_cluster_options(o)
     o.set_defaults(func=_in_memory(_cmd_optimise))
