@@ -373,12 +373,20 @@ def stored_trials(store: TrialStore, per: int, trials: int) -> dict[int, StoredT
     out = store.out
     found: dict[int, StoredTrial] = {}
     for path in store._sources(keep_old=True):
-        digest = read_metadata(path).get("ride_sim.sweep_digest")
-        if digest != (store.digest() if path == out else store.spec.digest):
-            what = "a `sweep optimise` study" if path == out else "an interrupted study"
-            raise _refuse(out, f"'{path}' is not the result of {what} of this sweep file (another "
-                               "sweep file, or another command's result)")
-        store._check_columns(path, True)
+        meta = read_metadata(path)
+        if path == out and "ride_sim.optimise" not in meta:
+            raise _refuse(out, "it is not the result of a `sweep optimise` study (another "
+                               "command's result)")
+        if meta.get("ride_sim.sweep_digest") != (store.digest() if path == out
+                                                 else store.spec.digest):
+            names = pq.read_schema(path).names
+            numbers = (pq.read_table(path, columns=["trial"]).column(0).to_pylist()
+                       if "trial" in names else [])
+            first = min((t for t in numbers if t is not None), default=None)
+            which = f"trial {first}" if first is not None else "the first trial"
+            raise _refuse(out, f"{which} of the earlier run ('{path}') is of another sweep file "
+                               "(its base, axes, conditions or realisations differ)")
+        store._check_columns(path, True)  # (a part of `sweep run` has no trial column)
         mine: dict[int, list[dict[str, Any]]] = {}
         for row in pq.read_table(path).cast(store.schema).to_pylist():
             mine.setdefault(row["trial"], []).append(row)

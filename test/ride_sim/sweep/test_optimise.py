@@ -304,3 +304,186 @@ def test_verify_reruns_the_best_trial_through_the_cosimulation(tmp_path, capsys)
     lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("verify case")]
     assert len(lines) == 1 and ": equal," in lines[0], lines
     assert int(lines[0].split()[2].rstrip(":")) == best * 2  # the best trial's first case
+
+
+# -- an interrupted study, resumed -------------------------------------------------------------
+
+#: Three studies a replay must get right: TPE beyond its 10 random start-up trials (the told
+#: values steer the asks), a small categorical space (repeats of stored trials, across the
+#: interruption), constraints with two objectives (states and feasibility told again).
+RESUMED = {
+    "tpe": SPEC + "optimise: {trials: 13, seed: 1, batch: 3}\n",
+    "repeats": (
+        f"name: rep\n{BASE}\nconditions: {{road: [C], realisations: 2}}\naxes:\n"
+        "  links.suspension.damping_n_s_m: [500, 1500]\noptimise: {trials: 7, seed: 0, batch: 2}\n"
+    ),
+    "constrained": SPEC + (
+        "limits: {suspension_travel_peak_m: 0.036}\n"
+        "optimise: {objectives: [head_a_w_m_s2, tyre_load_ratio_rms], trials: 8, seed: 3, "
+        "batch: 3, sampler: random}\n"
+    ),
+}
+
+
+def study_of(path: Path) -> dict:
+    """What must not change between an interrupted-and-resumed study and an uninterrupted one
+    (the metadata's ``where`` and the run's wall time aside)."""
+    meta = json.loads(read_metadata(path)["ride_sim.optimise"])
+    return {k: v for k, v in meta.items() if k != "where"}
+
+
+def interrupt_after_first_batch(spec: Path, out: Path, **options) -> None:
+    """run_optimise stopped by SIGINT's KeyboardInterrupt once its first batch is told."""
+    from ride_sim.sweep.optimise import run_optimise, settings_for
+
+    s = load_sweep(spec)
+
+    def stop(done: int) -> None:
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt, match="--resume to complete the study"):
+        run_optimise(s, out, settings_for(s), stream=None, on_batch=stop, **options)
+
+
+def parts_of(out: Path) -> dict[str, bytes]:
+    folder = out.with_name(out.name + ".parts")
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())} if folder.is_dir() else {}
+
+
+@pytest.mark.parametrize("kind", sorted(RESUMED))
+def test_an_interrupted_study_keeps_its_trials_and_resume_completes_it_identically(
+    kind, tmp_path
+):
+    spec = write(tmp_path, RESUMED[kind])
+    settings = load_sweep(spec).optimise
+    whole, cut = tmp_path / "whole.parquet", tmp_path / "cut.parquet"
+    assert optimise(spec, whole, "--serial") == 0
+    interrupt_after_first_batch(spec, cut, serial=True)
+    assert not cut.exists()
+    kept = parts_of(cut)
+    assert len(kept) == settings.batch  # one part a trial, the first batch's
+    first = pq.read_table(cut.with_name(cut.name + ".parts")).to_pylist()
+    assert sorted({r["trial"] for r in first}) == list(range(settings.batch))
+    assert optimise(spec, cut, "--serial") == 2  # parts and no --resume: refused, kept
+    assert parts_of(cut) == kept
+    assert optimise(spec, cut, "--serial", "--resume") == 0
+    assert not cut.with_name(cut.name + ".parts").exists()
+    # the same trials, designs, rows (the timing columns aside) and best trials
+    assert rows_of(cut) == rows_of(whole)
+    assert study_of(cut) == study_of(whole)
+    # the first batch's rows are the stored ones, wall times and all: not run again
+    resumed = {r["case_id"]: r for r in pq.read_table(cut).to_pylist()}
+    assert all(resumed[r["case_id"]] == r for r in first)
+    assert json.loads(read_metadata(cut)["ride_sim.run"])["resumed"] == settings.batch
+
+
+@pytest.mark.parametrize("error, code", [(RuntimeError("a worker was lost"), 1),
+                                         (KeyboardInterrupt(), 130)])
+def test_a_study_stopped_in_its_second_batch_says_resume_in_one_line(
+    error, code, tmp_path, capsys, monkeypatch
+):
+    from ride_sim.sweep import optimise as mod
+
+    spec = write(tmp_path, RESUMED["tpe"])
+    out, whole = tmp_path / "o.parquet", tmp_path / "whole.parquet"
+    real = mod.DesignRunner.run
+    calls = []
+
+    def failing(self, designs):
+        calls.append(len(designs))
+        if len(calls) == 2:
+            raise error
+        return real(self, designs)
+
+    monkeypatch.setattr(mod.DesignRunner, "run", failing)
+    assert optimise(spec, out, "--serial") == code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "after 3 of 13 trials" in err[0], err
+    assert "rerun with --resume to complete the study" in err[0]
+    assert (type(error).__name__ in err[0]) == (code == 1)
+    assert len(parts_of(out)) == 3 and not out.exists()
+    monkeypatch.setattr(mod.DesignRunner, "run", real)
+    assert optimise(spec, out, "--serial", "--resume") == 0
+    assert optimise(spec, whole, "--serial") == 0
+    assert rows_of(out) == rows_of(whole) and study_of(out) == study_of(whole)
+
+
+def test_resume_refuses_another_seed_or_another_sweep_file_and_deletes_nothing(
+    tmp_path, capsys
+):
+    spec = write(tmp_path, RESUMED["tpe"])
+    out = tmp_path / "o.parquet"
+    interrupt_after_first_batch(spec, out, serial=True)
+    kept = parts_of(out)
+    capsys.readouterr()
+    other_base = write(tmp_path, RESUMED["tpe"].replace("duration_s: 1.0", "duration_s: 1.2"),
+                       "other.yaml")
+    other_axis = write(tmp_path, RESUMED["tpe"].replace("max: 4000", "max: 5000"), "axis.yaml")
+    for file, extra, words in [
+        (spec, ["--seed", "2"], "trial 0 of the earlier run has links.suspension.damping_n_s_m"),
+        (other_base, [], "trial 0 of the earlier run"),
+        (other_axis, [], "trial 0 of the earlier run"),
+    ]:
+        assert optimise(file, out, "--serial", "--resume", *extra) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and words in err and "--overwrite" in err, err
+        assert parts_of(out) == kept and not out.exists()
+    # a larger batch asks the same random start-up trials: it is not refused, and the result
+    # is the uninterrupted result of the larger batch
+    bigger = write(tmp_path, RESUMED["tpe"].replace("batch: 3", "batch: 4"), "bigger.yaml")
+    assert optimise(bigger, out, "--serial", "--resume") == 0
+    assert optimise(bigger, tmp_path / "b.parquet", "--serial") == 0
+    assert rows_of(out) == rows_of(tmp_path / "b.parquet")
+
+
+def test_resume_refuses_stored_trials_the_study_would_tell_otherwise(tmp_path, capsys):
+    # the same cases (one digest), another limit: trial 0 is stored feasible, replayed not
+    spec = write(tmp_path, RESUMED["constrained"])
+    out = tmp_path / "o.parquet"
+    interrupt_after_first_batch(spec, out, serial=True)
+    kept = parts_of(out)
+    stricter = write(tmp_path, RESUMED["constrained"].replace("0.036", "0.001"), "strict.yaml")
+    capsys.readouterr()
+    assert optimise(stricter, out, "--serial", "--resume") == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "trial 0 of the earlier run has state COMPLETE" in err, err
+    assert parts_of(out) == kept
+
+
+def test_resume_without_parts_runs_and_extends_a_finished_study_to_more_trials(
+    tmp_path, capsys
+):
+    spec = write(tmp_path, SPEC + "optimise: {trials: 4, seed: 1, batch: 3}\n")
+    out, whole = tmp_path / "o.parquet", tmp_path / "whole.parquet"
+    assert optimise(spec, out, "--serial", "--resume") == 0  # nothing to resume: a plain run
+    assert optimise(spec, whole, "--serial") == 0
+    assert rows_of(out) == rows_of(whole)
+    capsys.readouterr()
+    assert optimise(spec, out, "--serial") == 2
+    assert "exists (use --resume to complete it, or --overwrite)" in capsys.readouterr().err
+    before = out.read_bytes()
+    assert optimise(spec, out, "--serial", "--resume") == 0  # complete: nothing run, not written
+    assert out.read_bytes() == before
+    assert optimise(spec, out, "--serial", "--resume", "--trials", "3") == 2
+    assert "holds 4 trials, more than the 3 of this study" in capsys.readouterr().err
+    assert optimise(spec, out, "--serial", "--resume", "--trials", "8") == 0
+    assert "8 trials, 4 of them from the earlier run" in capsys.readouterr().out
+    assert optimise(spec, whole, "--serial", "--overwrite", "--trials", "8") == 0
+    assert rows_of(out) == rows_of(whole) and study_of(out) == study_of(whole)
+
+
+def test_a_study_interrupted_on_the_local_cluster_resumes_there_identically(tmp_path):
+    spec = write(tmp_path, RESUMED["tpe"])
+    out, whole = tmp_path / "o.parquet", tmp_path / "whole.parquet"
+    interrupt_after_first_batch(spec, out, n_workers=1)
+    assert len(parts_of(out)) == 3
+    assert optimise(spec, out, "--workers", "1", "--resume") == 0
+    assert optimise(spec, whole, "--serial") == 0
+    assert rows_of(out) == rows_of(whole) and study_of(out) == study_of(whole)
+    assert json.loads(read_metadata(out)["ride_sim.optimise"])["where"].startswith("LocalCluster")
+
+
+def test_help_names_resume(capsys):
+    with pytest.raises(SystemExit):
+        main(["sweep", "optimise", "--help"])
+    assert "--resume" in capsys.readouterr().out
