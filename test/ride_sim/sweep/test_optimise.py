@@ -237,6 +237,7 @@ def test_a_design_with_no_ok_case_is_a_failed_trial_never_the_best(tmp_path):
         (SPEC + "optimise: {trails: 3}\n", [], "optimise.trails: unknown key"),
         (SPEC, ["--seed", "-1"], "--seed"),
         (SPEC, ["--serial", "--workers", "2"], "--serial"),
+        (SPEC, ["--resume", "--overwrite"], "--resume: --resume completes the study"),
         (f"name: none\n{BASE}\nconditions: {{road: [C, D]}}\n", [], "no design axes"),
     ],
 )
@@ -428,6 +429,14 @@ def test_resume_refuses_another_seed_or_another_sweep_file_and_deletes_nothing(
         err = capsys.readouterr().err.strip()
         assert err.count("\n") == 0 and words in err and "--overwrite" in err, err
         assert parts_of(out) == kept and not out.exists()
+    # a `sweep run` result is no study to resume
+    ran = tmp_path / "ran.parquet"
+    assert main(["sweep", "run", str(spec), "--out", str(ran), "--serial", "-q"]) == 0
+    before = ran.read_bytes()
+    capsys.readouterr()
+    assert optimise(spec, ran, "--serial", "--resume") == 2
+    assert "is not the result of a `sweep optimise` study" in capsys.readouterr().err
+    assert ran.read_bytes() == before
     # a larger batch asks the same random start-up trials: it is not refused, and the result
     # is the uninterrupted result of the larger batch
     bigger = write(tmp_path, RESUMED["tpe"].replace("batch: 3", "batch: 4"), "bigger.yaml")
