@@ -348,7 +348,9 @@ def start_recorder(group: ProcessGroup, bag: Path | None, topics=None, *, cwd=No
     ros = ros_args(params)
     if params_file is not None:
         ros[1:1] = ["--params-file", str(params_file)]
-    return group.start("recorder", argv + ros, cwd=cwd)
+    from ride_sim.ros.domains import recorder_profile_env
+
+    return group.start("recorder", argv + ros, cwd=cwd, env_overrides=recorder_profile_env())
 
 
 def finish(group, publisher, recorder, timeout_s=90):

@@ -1,11 +1,11 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!--
-  Fast DDS profile of every ride_sim node process (ride_sim.ros.domains.isolated_ros_env sets
-  FASTDDS_DEFAULT_PROFILES_FILE to this file). It keeps Fast DDS's two default transports,
-  shared memory and UDPv4, and only makes the shared-memory queues deeper and its dead-reader
-  check slower, so that a reader process not scheduled for a few seconds loses nothing at 1 kHz:
-  best-effort samples that overflow a reader's queue in the transport, or that wait in the queue
-  of a reader taken for dead, are dropped there, before any reader history sees them. It also
+  Fast DDS profile of every ride_sim node process but the recorder (ride_sim.ros.domains.isolated_ros_env
+  sets FASTDDS_DEFAULT_PROFILES_FILE to this file; the recorder's is fastdds_ride_sim_recorder.xml).
+  It keeps Fast DDS's two default transports, shared memory and UDPv4, and only makes the
+  shared-memory queues deeper, so that a burst a reader takes late does not overflow them at
+  1 kHz: best-effort samples that overflow a reader's queue in the transport, or that wait in the
+  queue of a reader taken for dead, are dropped there, before any reader history sees them. It also
   announces each participant more often in its first seconds, so that nodes started a second
   apart find each other at once.
   Why and how much: bench/DESIGN_NOTES.md, "Transport queues and a reader that is not scheduled".
@@ -22,10 +22,11 @@
         <segment_size>16777216</segment_size>
         <!-- samples waiting for one reader participant (default 512) -->
         <port_queue_capacity>32768</port_queue_capacity>
-        <!-- how long a reader may not take from its queue before writers drop the whole queue
-             as a dead reader's, and send it nothing more (default 1000 ms; checked once a
-             second): as long as the queue above holds, about 15 s of the recorder's input -->
-        <healthy_check_timeout_ms>15000</healthy_check_timeout_ms>
+        <!-- healthy_check_timeout_ms: Fast DDS's default (1000 ms) for the loop nodes. A
+             reader's port carries its creator's check, and a node killed and started again
+             reuses its port: with a long check the writers keep sending into the dead one's
+             queue, and the new process hears nothing for that long (24 s with 15 s). The
+             recorder's profile (fastdds_ride_sim_recorder.xml) has 15 s. -->
       </transport_descriptor>
       <transport_descriptor>
         <transport_id>ride_sim_udp</transport_id>

@@ -233,6 +233,7 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
     run's (:class:`Scenario`), when the caller has built it; else it is built here, once.
     """
     from ride_sim.wire import topics as itf
+    from ride_sim.ros.domains import recorder_profile_env
     from ride_sim.ros.processes import ProcessGroup, module_command
 
     stream = stream or sys.stderr
@@ -271,7 +272,8 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
             # time on the same time base as the streams
             "bag": str(bag), "storage": storage, "topics": topics, "use_sim_time": True, "mode": config.mode,
             # realtime: SCHED_FIFO just below the loop's nodes (RunConfig.priority_of)
-            "sched_fifo_priority": config.priority_of("recorder"), **(recorder_parameters or {})}))
+            "sched_fifo_priority": config.priority_of("recorder"), **(recorder_parameters or {})}),
+            env_overrides=recorder_profile_env())
         if start_controller:
             group.start("controller", [sys.executable, "-m", NODE_MODULES["controller"], *ros_params])
         group.start("road", [sys.executable, "-m", NODE_MODULES["road"], *ros_params])

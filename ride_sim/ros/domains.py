@@ -40,6 +40,8 @@ PARENT_PID_ENV = "RIDE_SIM_PARENT_PID"
 FASTDDS_PROFILE_ENV = "RIDE_SIM_FASTDDS_PROFILE"
 #: ride_sim's Fast DDS profile, relative to the config folder (config/ or share/ride_sim/config/).
 FASTDDS_PROFILE_NAME = Path("dds") / "fastdds_ride_sim.xml"
+#: The recorder's profile: the same with a 15 s dead-reader check of its own port.
+FASTDDS_RECORDER_PROFILE_NAME = Path("dds") / "fastdds_ride_sim_recorder.xml"
 
 #: Variables that could send DDS traffic elsewhere or change the middleware; removed.
 _STRIPPED_VARIABLES = (
@@ -225,19 +227,22 @@ def _check_domain(domain_id: Any, key: str = "domain_id") -> int:
     return domain_id
 
 
-def fastdds_profile(environ: Mapping[str, str] | None = None) -> Path | None:
-    """The Fast DDS XML profile file every ride_sim node process loads, or None for none.
+def fastdds_profile(environ: Mapping[str, str] | None = None, *, recorder: bool = False) -> Path | None:
+    """The Fast DDS XML profile file a ride_sim node process loads, or None for none.
 
-    ride_sim's own profile (``config/dds/fastdds_ride_sim.xml``, installed to
-    ``share/ride_sim/config/dds/``) keeps Fast DDS's default transports and only deepens their
-    shared-memory queues and slows the check for dead readers, so that a reader process not
-    scheduled for a few seconds loses no best-effort sample in the transport (bench/DESIGN_NOTES.md, "Transport queues and a reader that is not
-    scheduled"). ``$RIDE_SIM_FASTDDS_PROFILE`` replaces it with another file (an empty value:
-    no profile, Fast DDS's defaults).
+    ride_sim's own profiles (``config/dds/``, installed to ``share/ride_sim/config/dds/``) keep
+    Fast DDS's default transports and deepen their shared-memory queues; the recorder's
+    (``fastdds_ride_sim_recorder.xml``) also slows the check for a dead reader of its own port to
+    15 s, so that a recorder not scheduled for seconds loses no best-effort sample in the
+    transport; the other nodes' (``fastdds_ride_sim.xml``) keep Fast DDS's 1 s, so that a node
+    killed and started again is sent its messages at once (bench/DESIGN_NOTES.md, "Transport
+    queues and a reader that is not scheduled"). ``$RIDE_SIM_FASTDDS_PROFILE`` replaces both with
+    another file (an empty value: no profile, Fast DDS's defaults).
 
     Args:
         environ: The environment to read ``RIDE_SIM_FASTDDS_PROFILE`` from (default
             ``os.environ``).
+        recorder: The recorder's profile instead of the other nodes'.
 
     Returns:
         The profile's path, or None when ``RIDE_SIM_FASTDDS_PROFILE`` is set and empty.
@@ -257,12 +262,23 @@ def fastdds_profile(environ: Mapping[str, str] | None = None) -> Path | None:
                               key=FASTDDS_PROFILE_ENV)
         return path.resolve()
     # the shipped file, also when $RIDE_SIM_CONFIG_DIR names a config folder without one
+    name = FASTDDS_RECORDER_PROFILE_NAME if recorder else FASTDDS_PROFILE_NAME
     for root in (config_root(), Path(__file__).resolve().parents[2] / "config"):
-        if (root / FASTDDS_PROFILE_NAME).is_file():
-            return (root / FASTDDS_PROFILE_NAME).resolve()
-    raise ConfigError(f"ride_sim's Fast DDS profile {FASTDDS_PROFILE_NAME} is not installed under "
+        if (root / name).is_file():
+            return (root / name).resolve()
+    raise ConfigError(f"ride_sim's Fast DDS profile {name} is not installed under "
                       f"{config_root()} (reinstall ride_sim, or set {FASTDDS_PROFILE_ENV})",
                       source="environment")
+
+
+def recorder_profile_env(environ: Mapping[str, str] | None = None) -> dict[str, str]:
+    """What the recorder's environment changes in :func:`isolated_ros_env`'s: its own Fast DDS
+    profile (:func:`fastdds_profile` with ``recorder=True``), unless ``$RIDE_SIM_FASTDDS_PROFILE``
+    (read from ``environ``, default ``os.environ``) chose one profile, or none, for every node."""
+    env = os.environ if environ is None else environ
+    if env.get(FASTDDS_PROFILE_ENV) is not None:
+        return {}
+    return {"FASTDDS_DEFAULT_PROFILES_FILE": str(fastdds_profile(env, recorder=True))}
 
 
 def isolated_ros_env(base_env: Mapping[str, str] | None = None, domain_id: int | None = None) -> dict[str, str]:

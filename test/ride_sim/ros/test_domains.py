@@ -17,6 +17,7 @@ from ride_sim.ros.domains import (
     choose_domain,
     fastdds_profile,
     isolated_ros_env,
+    recorder_profile_env,
     reserve_domain,
 )
 
@@ -66,19 +67,37 @@ def _profile_values(path) -> dict[str, int]:
     shm = [t for t in root.iterfind(".//d:transport_descriptor", ns)
            if t.findtext("d:type", namespaces=ns) == "SHM"]
     assert len(shm) == 1
-    return {tag: int(shm[0].findtext(f"d:{tag}", namespaces=ns))
+    return {tag: int(shm[0].findtext(f"d:{tag}", namespaces=ns, default="1000"))
             for tag in ("segment_size", "port_queue_capacity", "healthy_check_timeout_ms")}
 
 
-def test_the_shipped_profile_holds_two_seconds_of_a_1_khz_run():
-    values = _profile_values(fastdds_profile({}))
+def test_the_recorders_profile_holds_ten_seconds_of_a_1_khz_run():
+    values = _profile_values(fastdds_profile({}, recorder=True))
     # a 1 kHz run sends a recorder at most about 2.2 samples a step (sensors, commands, /clock
-    # every 10th, state, outputs and road in blocks of 50): 2 s is under 4,400 queued samples,
-    # and the plant's segment holds 2 s of its own samples (about 0.8 MB/s at 1 kHz) 4 times
-    assert values["port_queue_capacity"] >= 2 * 1000 * 3
-    assert values["segment_size"] >= 4 * 2 * 800_000
-    # the writers' port watchdog looks once a second: a reader stopped for 2 s must not look dead
-    assert values["healthy_check_timeout_ms"] >= 2000 + 1000
+    # every 10th, state, outputs and road in blocks of 50): 10 s is under 22,000 queued samples,
+    # and the plant's segment holds 10 s of its own samples (about 0.8 MB/s at 1 kHz)
+    assert values["port_queue_capacity"] >= 10 * 1000 * 2.2
+    assert values["segment_size"] >= 10 * 800_000
+    # the writers' port watchdog looks once a second: a recorder stopped for 10 s must not look dead
+    assert values["healthy_check_timeout_ms"] >= 10_000 + 1000
+
+
+def test_the_other_nodes_profile_keeps_fast_ddss_dead_reader_check():
+    # a node killed and started again reuses its port: the writers must take the dead one's for
+    # dead within about a second, or the new process hears nothing for as long
+    loop, recorder = _profile_values(fastdds_profile({})), _profile_values(fastdds_profile({}, recorder=True))
+    assert loop["healthy_check_timeout_ms"] == 1000
+    assert {k: v for k, v in loop.items() if k != "healthy_check_timeout_ms"} == \
+        {k: v for k, v in recorder.items() if k != "healthy_check_timeout_ms"}
+
+
+def test_the_recorder_is_given_its_own_profile_unless_one_is_chosen_for_every_node(tmp_path):
+    assert recorder_profile_env({}) == {"FASTDDS_DEFAULT_PROFILES_FILE": str(fastdds_profile({}, recorder=True))}
+    assert Path(recorder_profile_env({})["FASTDDS_DEFAULT_PROFILES_FILE"]).name == "fastdds_ride_sim_recorder.xml"
+    own = tmp_path / "mine.xml"
+    own.write_text("<dds/>")
+    assert recorder_profile_env({FASTDDS_PROFILE_ENV: str(own)}) == {}  # isolated_ros_env set that one
+    assert recorder_profile_env({FASTDDS_PROFILE_ENV: ""}) == {}  # Fast DDS's defaults for all
 
 
 def test_node_environments_load_ride_sims_profile_instead_of_the_users(tmp_path):

@@ -40,16 +40,16 @@ def progress_of(group) -> float:
 
 
 def test_a_controller_killed_and_restarted_is_taken_within_a_second_of_its_first_command(
-    tmp_path, monkeypatch
+    tmp_path
 ):
     # The killed process stays in the ROS graph, and matched, for its participant's lease (20 s):
     # the plant must not wait for that. The plant waits for the step's answer (a minute's
     # watchdog: no step runs fail-safe while the new process starts on a loaded machine).
-    # Fast DDS's own transport settings: with ride_sim's profile (a 15 s dead-reader check) the
-    # restarted process receives no measurement for about 30 s, past the lease, and the test
-    # would not tell the graph's drop-out from the plant's own rule (bench/DESIGN_NOTES.md,
-    # "A restarted controller: why silence, not the graph")
-    monkeypatch.setenv("RIDE_SIM_FASTDDS_PROFILE", "")
+    # ride_sim's shipped profiles: the controller's keeps Fast DDS's 1 s dead-reader check, so
+    # the restarted process, which reuses the dead one's port, is sent measurements at once
+    # (with a 15 s check it heard nothing for about 30 s, past the lease, and the graph's
+    # drop-out could not be told from the plant's own rule: bench/DESIGN_NOTES.md, "A restarted
+    # controller: why silence, not the graph")
     config = RunConfig(
         model="quarter_car",
         road="seed_sine_bump",
