@@ -115,10 +115,10 @@ class ControllerNode(Node):
         self.controller = controller_for_run(self.config, model)
         self.controller.reset()
         self.pub = self.create_publisher(
-            JointState, itf.COMMANDS.name, loop_stream_qos(self.config.mode)
+            JointState, itf.COMMANDS.relative, loop_stream_qos(self.config.mode)
         )
         # created now: a node that publishes on the diagnostics topic owes the recorder a summary
-        self.pub_diag = self.create_publisher(DiagnosticArray, itf.DIAGNOSTICS.name, STREAM_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, itf.DIAGNOSTICS.relative, STREAM_QOS)
         # best effort, so that a hung controller cannot block the plant (see controller_input_qos);
         # lockstep: a deep queue, every measurement answered; realtime: only the newest (a
         # controller that falls behind skips stale samples instead of answering a backlog)
@@ -127,15 +127,17 @@ class ControllerNode(Node):
         # With MessageInfo (the publisher's GID): measurements are taken from the plant only;
         # taken by the node's own loop (self.pump), not by the executor (runtime.InfoInbox)
         self.inbox = runtime.InfoInbox(self)
+        self.sensors_topic = self.resolve_topic_name(itf.SENSORS.relative)
         self.sub = self.inbox.subscribe(
-            JointState, itf.SENSORS.name, qos, runtime.guarded(self.on_sensors)
+            JointState, itf.SENSORS.relative, qos, runtime.guarded(self.on_sensors)
         )
         self.decoder = cdr.JointStateDecoder()
         self.answers = Answers(self.controller.actuator_names)
         # whose measurements are answered: the plant's ('': the first publisher whose measurement
-        # is valid)
-        plant_node = str(self.extra["plant_node"]).strip() or None
-        self.sources = SourceLock(PublisherNames(self, itf.SENSORS.name, plant_node))
+        # is valid; a relative name is in this node's namespace: each vehicle has its own plant)
+        plant_node = itf.qualified_node_name(str(self.extra["plant_node"]),
+                                             self.get_namespace()) or None
+        self.sources = SourceLock(PublisherNames(self, self.sensors_topic, plant_node))
         self.gate = MeasurementGate(
             signals=self.config.sensor_names(model, self.controller),
             needed=self.controller.sensor_names,
@@ -152,8 +154,8 @@ class ControllerNode(Node):
         self.recorder = runtime.RecorderWatch(self) if self.extra["expect_recorder"] else None
         # (a ROS user sees it is up, and a test knows when it can be discovered)
         self.get_logger().info(
-            f"controller '{self.config.controller}': answers {itf.SENSORS.name} "
-            f"({', '.join(self.controller.sensor_names)}) on {itf.COMMANDS.name} "
+            f"controller '{self.config.controller}': answers {self.sensors_topic} "
+            f"({', '.join(self.controller.sensor_names)}) on {self.pub.topic_name} "
             f"({', '.join(self.controller.actuator_names)})"
         )
 

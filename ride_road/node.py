@@ -63,13 +63,13 @@ class RoadNode(Node):
         self.model = self.config.build_model()
         self.road = road_for_run(self.config)
         self.pub = self.create_publisher(
-            JointTrajectory, itf.ROAD.name, loop_stream_qos(self.config.mode)
+            JointTrajectory, itf.ROAD.relative, loop_stream_qos(self.config.mode)
         )
         # created now: a node that publishes on the diagnostics topic owes the recorder a summary
-        self.pub_diag = self.create_publisher(DiagnosticArray, itf.DIAGNOSTICS.name, STREAM_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, itf.DIAGNOSTICS.relative, STREAM_QOS)
         # raw clock in, exact CDR bytes out (see ride_sim.wire.cdr)
         self.sub = self.create_subscription(
-            ClockMsg, itf.CLOCK.name, runtime.guarded(self.on_clock), STREAM_QOS, raw=True
+            ClockMsg, itf.CLOCK.relative, runtime.guarded(self.on_clock), STREAM_QOS, raw=True
         )
         self.encoder = cdr.RoadBlockEncoder([c.name for c in self.contacts])
         self.recorder = runtime.RecorderWatch(self) if self.extra["expect_recorder"] else None

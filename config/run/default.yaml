@@ -38,8 +38,8 @@ plant:
     expect_controller: true   # wait for a publisher on the commands topic before the first step (only when the run has a controller)
     startup_timeout_s: 120.0  # give up (exit 2, naming what is missing) if the peers do not connect within this (s); also how long the first command may take
     progress_period_s: 1.0    # print {"progress": fraction} to stderr this often (s; 0: never)
-    command_node: ''          # fully qualified name of the node whose commands are taken, e.g. /my_controller ('': /controller for a ride_sim controller; for an external one, the first publisher whose command is valid)
-    road_node: /road          # fully qualified name of the node whose road samples are taken ('': the first publisher whose sample fits; any other publisher is rejected, so a road publisher already in the domain cannot become the run's road)
+    command_node: ''          # name of the node whose commands are taken, e.g. /my_controller (a relative name is in the plant's namespace; '': controller, the run's, for a ride_sim controller; for an external one, the first publisher whose command is valid)
+    road_node: road           # name of the node whose road samples are taken (a relative name, as the default, is in the plant's namespace; '': the first publisher whose sample fits; any other publisher is rejected, so a road publisher already in the domain cannot become the run's road)
 
 road:
   ros__parameters:
@@ -50,7 +50,7 @@ controller:
   ros__parameters:
     expect_recorder: true     # before exiting, wait until a recorder holds every command sent
     startup_timeout_s: 120.0  # give up if the plant (and recorder) do not subscribe to the commands within this (s)
-    plant_node: /plant        # fully qualified name of the node whose measurements are answered (the run's plant; '': the first publisher whose measurement is valid)
+    plant_node: plant         # name of the node whose measurements are answered (the run's plant; a relative name, as the default, is in the controller's namespace; '': the first publisher whose measurement is valid)
 
 recorder:
   ros__parameters:

@@ -122,12 +122,24 @@ def _last_json(path: Path | None, key: str | None = None) -> dict | None:
     return lines[-1] if lines else None
 
 
-def write_params_file(config: RunConfig, path: Path, node_params: dict[str, dict] | None = None) -> Path:
-    """The ROS 2 parameter file every node of the run reads: the run parameters in ``/**`` (all
-    nodes), each node's own in the section named after it."""
+def write_params_file(config: RunConfig, path: Path, node_params: dict[str, dict] | None = None,
+                      namespace: str = "/") -> Path:
+    """The ROS 2 parameter file every node of the run reads.
+
+    Args:
+        config: The run parameters, written in ``/**`` (all nodes).
+        path: The file to write.
+        node_params: Each node's own parameters, in the section named after it (its fully
+            qualified name in ``namespace``: a section ``plant`` is only ``/plant``'s).
+        namespace: The run's namespace (``/car1``; ``/`` for the root).
+
+    Returns:
+        ``path``.
+    """
     document = {"/**": {"ros__parameters": config.ros_parameters()}}
+    prefix = "" if namespace in ("", "/") else namespace + "/"
     for node, params in (node_params or {}).items():
-        document[node] = {"ros__parameters": dict(params)}
+        document[prefix + node] = {"ros__parameters": dict(params)}
     path.write_text(yaml.safe_dump(document, sort_keys=False))
     return path
 
@@ -193,26 +205,31 @@ def prepare_run(config: RunConfig, *, budget=None, bag: str | os.PathLike | None
 
 
 def attach_lines(config: RunConfig, domain_id: int, params_file: Path,
-                 scenario: Scenario | None = None) -> list[str]:
+                 scenario: Scenario | None = None, namespace: str = "/") -> list[str]:
     """How to attach an external controller to a run in ``domain_id``: what it reads and writes,
-    and the exact shell lines (``scenario``: the run's, else built here)."""
+    and the exact shell lines (``scenario``: the run's, else built here; ``namespace``: the
+    run's, ``/`` for the root)."""
     from ride_sim.wire import topics as itf
     from ride_sim.ros.qos import STREAM_QOS, describe
 
     scenario = scenario or Scenario.from_config(config)
     model, sensors = scenario.model, scenario.sensor_names
-    return [f"read  {itf.SENSORS.name} ({itf.SENSORS.msgtype}, best effort): {', '.join(sensors)}",
-            f"write {itf.COMMANDS.name} ({itf.COMMANDS.msgtype}, {describe(STREAM_QOS)}; effort = force in N) "
+    prefix = "" if namespace in ("", "/") else namespace
+    remaps = "".join(f" {a}" for a in itf.namespace_ros_args(namespace))
+    return [f"read  {prefix}{itf.SENSORS.name} ({itf.SENSORS.msgtype}, best effort): {', '.join(sensors)}",
+            f"write {prefix}{itf.COMMANDS.name} ({itf.COMMANDS.msgtype}, {describe(STREAM_QOS)}; "
+            "effort = force in N) "
             f"for any of: {', '.join(a.name for a in model.actuators)}; copy the header of the measurement answered",
             "contract: docs/CONTROLLER_INTERFACE.md; an example:",
             f"export ROS_DOMAIN_ID={domain_id} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST",
-            f"python examples/external_controller.py --ros-args --params-file {params_file}"]
+            f"python examples/external_controller.py --ros-args --params-file {params_file}{remaps}"]
 
 
 def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", overwrite: bool = False,
         log_dir: str | os.PathLike | None = None, progress: bool = True, startup_timeout_s: float = 120.0,
         stream=None, on_started=None, domain_id: int | None = None,
-        recorder_parameters: dict | None = None, scenario: Scenario | None = None) -> RunOutcome:
+        recorder_parameters: dict | None = None, scenario: Scenario | None = None,
+        namespace: str = "") -> RunOutcome:
     """One co-simulation run (see the module docstring).
 
     ``recorder_parameters`` sets the recorder's own parameters (ride_sim.core.parameters.RECORDER),
@@ -223,12 +240,18 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
     a free one (an external controller waits there). With ``controller: external`` no
     controller is started: the plant waits ``startup_timeout_s`` for one. ``scenario``: the
     run's (:class:`Scenario`), when the caller has built it; else it is built here, once.
+
+    ``namespace`` (``car1``): every node runs in it (``-r __ns:=/car1``, and ``/clock`` remapped
+    to ``/car1/clock``: ride_sim.wire.topics.namespace_ros_args), so several runs can share one
+    ROS domain (``domain_id``), each recording only its own vehicle; the bag reads as one of a
+    run without a namespace (its topics are stored relative to the namespace).
     """
     from ride_sim.wire import topics as itf
     from ride_sim.ros.processes import ProcessGroup, module_command
 
     stream = stream or sys.stderr
     bag = Path(bag)
+    namespace = itf.check_namespace(namespace, key="--namespace")
     if scenario is None:
         scenario = prepare_run(config)[0]
     prepare_bag_path(bag, overwrite)
@@ -238,17 +261,20 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
     peers = {"expect_recorder": True, "startup_timeout_s": float(startup_timeout_s)}
     params = write_params_file(config, logs / "params.yaml", {
         "plant": {**peers, "expect_controller": config.has_controller, "progress_period_s": 0.2},
-        "road": peers, "controller": peers})
-    ros_params = ["--ros-args", "--params-file", str(params)]
+        "road": peers, "controller": peers}, namespace=namespace)
+    in_namespace = itf.namespace_ros_args(namespace)
+    ros_params = ["--ros-args", "--params-file", str(params), *in_namespace]
     topics = [t.spec for t in itf.TOPICS]
     group = ProcessGroup(log_dir=logs, sigint_timeout_s=10.0, sigterm_timeout_s=3.0, domain_id=domain_id)
     if config.external_controller:
         print(f"ride-sim: external controller: the run waits {startup_timeout_s:g} s for it in ROS domain "
               f"{group.domain_id}; attach it with:", file=stream, flush=True)
-        for line in attach_lines(config, group.domain_id, params, scenario):
+        for line in attach_lines(config, group.domain_id, params, scenario, namespace):
             print(f"    {line}", file=stream, flush=True)
     elif progress:
-        print(f"ride-sim: ROS domain {group.domain_id} (localhost discovery)", file=stream, flush=True)
+        where = "" if namespace == "/" else f", namespace {namespace}"
+        print(f"ride-sim: ROS domain {group.domain_id} (localhost discovery){where}", file=stream,
+              flush=True)
     interrupted: list[str] = []
 
     def on_sigterm(signum, frame):
@@ -263,7 +289,8 @@ def run(config: RunConfig, bag: str | os.PathLike, *, storage: str = "mcap", ove
             # time on the same time base as the streams
             "bag": str(bag), "storage": storage, "topics": topics, "use_sim_time": True, "mode": config.mode,
             # realtime: SCHED_FIFO just below the loop's nodes (RunConfig.priority_of)
-            "sched_fifo_priority": config.priority_of("recorder"), **(recorder_parameters or {})}))
+            "sched_fifo_priority": config.priority_of("recorder"), **(recorder_parameters or {})})
+            + in_namespace)
         if start_controller:
             group.start("controller", [sys.executable, "-m", NODE_MODULES["controller"], *ros_params])
         group.start("road", [sys.executable, "-m", NODE_MODULES["road"], *ros_params])

@@ -23,3 +23,6 @@ def remove_reserve(folder: Path) -> bool:
 #: The metadata.yaml ``custom_data`` key under which the recorder lists the times it did not run
 #: (a JSON list of {"duration_s", "after_stamp_s"}); ``ride-sim analyse`` reports them.
 RECORDER_STALLS_KEY = "ride_sim.recorder.stalls"
+#: The metadata.yaml ``custom_data`` key holding the recorder's namespace (``/`` for the root):
+#: the bag's topics are named relative to it (ride_sim.wire.topics.bag_name).
+NAMESPACE_KEY = "ride_sim.namespace"

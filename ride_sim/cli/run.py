@@ -377,6 +377,20 @@ def bag_name(controller: str) -> str:
     return Path(controller).stem if controller.endswith((".yaml", ".yml")) or os.sep in controller else controller
 
 
+def namespace_option(text: str) -> str:
+    """An argparse type: a ROS namespace (``car1``, ``/fleet/car1``), as ``/car1``.
+
+    Raises:
+        argparse.ArgumentTypeError: Not a valid ROS namespace (the reason in one line).
+    """
+    from ride_sim.wire.topics import check_namespace
+
+    try:
+        return check_namespace(text, key="--namespace")
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(exc.detail) from None
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from ride_sim.app import cosim, limits
 
@@ -439,7 +453,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         try:
             outcome = cosim.run(config, bag, storage=args.storage, overwrite=args.overwrite,
                                 progress=not args.quiet, log_dir=log, domain_id=domain.domain_id,
-                                scenario=scenario, **node_options)
+                                scenario=scenario, namespace=args.namespace, **node_options)
         except cosim.RunInterrupted as exc:
             console.error(f"run: {exc}")
             return 1
@@ -522,6 +536,10 @@ def add_run_commands(sub: Any) -> None:
     p.add_argument("--domain-id", type=whole_number, default=None, metavar="N",
                    help="run in this ROS domain (default: ROS_DOMAIN_ID when set, else a free one; printed at the "
                         "start); with --controller external, where your controller waits")
+    p.add_argument("--namespace", type=namespace_option, default="/", metavar="NAME",
+                   help="run every node in this ROS namespace (-r __ns:=/NAME; /clock remapped to "
+                        "/NAME/clock), so that several runs share one ROS domain (--domain-id), "
+                        "each recording only its own vehicle (default: none)")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress")
     # an option not given is None: the --params-file's value, else the table's default, is taken
     p.set_defaults(func=_cmd_run, model_default=None, controller=None, duration=None, rate=None,

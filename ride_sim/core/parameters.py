@@ -352,13 +352,13 @@ PLANT = (
          'print {"progress": fraction} to stderr this often (s; 0: never)',
          _non_negative_s("0: never")),
     _own("plant", "command_node", "string", "", "",
-         "fully qualified name of the node whose commands are taken, e.g. /my_controller ('': "
-         "/controller for a ride_sim controller; for an external one, the first publisher whose "
-         "command is valid)"),
-    _own("plant", "road_node", "string", "/road", "",
-         "fully qualified name of the node whose road samples are taken ('': the first publisher "
-         "whose sample fits; any other publisher is rejected, so a road publisher already in the "
-         "domain cannot become the run's road)"),
+         "name of the node whose commands are taken, e.g. /my_controller (a relative name is in "
+         "the plant's namespace; '': controller, the run's, for a ride_sim controller; for an "
+         "external one, the first publisher whose command is valid)"),
+    _own("plant", "road_node", "string", "road", "",
+         "name of the node whose road samples are taken (a relative name, as the default, is in "
+         "the plant's namespace; '': the first publisher whose sample fits; any other publisher "
+         "is rejected, so a road publisher already in the domain cannot become the run's road)"),
 )
 ROAD = (
     _own("road", "expect_recorder", "bool", True, "",
@@ -374,9 +374,10 @@ CONTROLLER = (
     _own("controller", "startup_timeout_s", "double", 120.0, "s",
          "give up if the plant (and recorder) do not subscribe to the commands within this (s)",
          positive()),
-    _own("controller", "plant_node", "string", "/plant", "",
-         "fully qualified name of the node whose measurements are answered (the run's plant; '': "
-         "the first publisher whose measurement is valid)"),
+    _own("controller", "plant_node", "string", "plant", "",
+         "name of the node whose measurements are answered (the run's plant; a relative name, as "
+         "the default, is in the controller's namespace; '': the first publisher whose "
+         "measurement is valid)"),
 )
 
 # The recorder and the player also read the run parameter ``executor`` (recorder) and tolerate

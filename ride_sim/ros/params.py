@@ -217,7 +217,7 @@ class PlantConfigCheck:
         self.config = config
         self.received = False
         self.problem: str | None = None
-        self.subscription = node.create_subscription(String, RUN_CONFIG.name, self._on_message,
+        self.subscription = node.create_subscription(String, RUN_CONFIG.relative, self._on_message,
                                                      LATCHED_QOS)
 
     def _on_message(self, msg) -> None:

@@ -25,22 +25,28 @@ from ride_sim.core.loop_records import is_event
 #: recorded with the faults, but not faults: published with level OK
 
 
-def startup_lines(sensor_names: Sequence[str], actuator_names: Sequence[str] | None) -> list[str]:
+def startup_lines(sensor_names: Sequence[str], actuator_names: Sequence[str] | None,
+                  resolve: Callable[[str], str] | None = None) -> list[str]:
     """What the plant tells a user at start-up: the sensors, and how to attach a controller.
 
     Args:
         sensor_names: The signals of the sensor messages, in order.
         actuator_names: The actuators commands are taken for (None: a passive run).
+        resolve: The node's ``resolve_topic_name``, so the lines name the topics as the graph
+            does (in the node's namespace, remapped); None: the root-namespace names.
     """
+    sensors, commands = (
+        (itf.SENSORS.name, itf.COMMANDS.name) if resolve is None
+        else (resolve(itf.SENSORS.relative), resolve(itf.COMMANDS.relative)))
     lines = [
-        f"sensors on {itf.SENSORS.name} ({itf.SENSORS.msgtype}, position, SI units): "
+        f"sensors on {sensors} ({itf.SENSORS.msgtype}, position, SI units): "
         + ", ".join(sensor_names)
     ]
     if actuator_names is None:
         lines.append("passive run: no commands are taken")
     else:
         lines.append(
-            f"waiting for commands on {itf.COMMANDS.name} ({itf.COMMANDS.msgtype}, "
+            f"waiting for commands on {commands} ({itf.COMMANDS.msgtype}, "
             f"effort = force in N; QoS {describe(STREAM_QOS)}; "
             f"actuators: {', '.join(actuator_names)}; "
             "header copied from the measurement answered; see docs/CONTROLLER_INTERFACE.md)"
@@ -72,13 +78,13 @@ class PlantStreams:
     ):
         self._node = node
         # sensors first: it is on the loop's critical path
-        self.sensors = node.create_publisher(JointState, itf.SENSORS.name, PEER_STREAM_QOS)
-        self.clock = node.create_publisher(ClockMsg, itf.CLOCK.name, PEER_STREAM_QOS)
+        self.sensors = node.create_publisher(JointState, itf.SENSORS.relative, PEER_STREAM_QOS)
+        self.clock = node.create_publisher(ClockMsg, itf.CLOCK.relative, PEER_STREAM_QOS)
         recorder_qos = loop_stream_qos(mode)
-        self.state = node.create_publisher(JointTrajectory, itf.STATE.name, recorder_qos)
-        self.outputs = node.create_publisher(JointTrajectory, itf.OUTPUTS.name, recorder_qos)
-        self.diag = node.create_publisher(DiagnosticArray, itf.DIAGNOSTICS.name, recorder_qos)
-        self.config = node.create_publisher(String, itf.RUN_CONFIG.name, LATCHED_QOS)
+        self.state = node.create_publisher(JointTrajectory, itf.STATE.relative, recorder_qos)
+        self.outputs = node.create_publisher(JointTrajectory, itf.OUTPUTS.relative, recorder_qos)
+        self.diag = node.create_publisher(DiagnosticArray, itf.DIAGNOSTICS.relative, recorder_qos)
+        self.config = node.create_publisher(String, itf.RUN_CONFIG.relative, LATCHED_QOS)
         self.publishers = [
             self.sensors,
             self.clock,
@@ -100,16 +106,17 @@ class PlantStreams:
                 ),
             )
         )
-        self.counts = {name: 0 for name in self._topic.values()}  # messages sent, per topic
+        # messages sent, per topic, by root-namespace name (the bag's; ride_sim.wire.topics)
+        self.counts = {name: 0 for name in self._topic.values()}
         # raw, with MessageInfo (the publisher's GID: commands and road samples are taken from one
         # publisher only), taken by the plant's own loop; commands first (the inbox takes in this
         # order, and a command a step is on the loop's critical path, a road block is not)
         self.inbox = runtime.InfoInbox(node)
         self.commands = self.inbox.subscribe(
-            JointState, itf.COMMANDS.name, STREAM_QOS, runtime.guarded(on_command)
+            JointState, itf.COMMANDS.relative, STREAM_QOS, runtime.guarded(on_command)
         )
         self.road = self.inbox.subscribe(
-            JointTrajectory, itf.ROAD.name, STREAM_QOS, runtime.guarded(on_road)
+            JointTrajectory, itf.ROAD.relative, STREAM_QOS, runtime.guarded(on_road)
         )
         self._faults_sent = 0
 

@@ -99,6 +99,7 @@ class PlantNode(Node):
         token = secrets.token_hex(8)  # run-unique: measurements carry it, commands carry it back
         self.document = cfg.document(self.model, road, controller)
         self.document["run_token"] = token
+        self.document["namespace"] = self.get_namespace()  # (its topics are under it)
         startup = float(extra["startup_timeout_s"])
         self.loop = PlantLoop(
             self.model, cfg.build_plant(self.model), n_steps=cfg.n_steps, realtime=realtime,
@@ -115,13 +116,18 @@ class PlantNode(Node):
         self.summary = PlantRunSummary(cfg.mode, cfg.n_steps)
         # whose commands are taken: by node name (ride_sim's: /controller), else the first;
         # whose road samples: by node name (the run's road node is /road), '': the first
-        command_node = (str(extra["command_node"]).strip()
-                        or (None if cfg.external_controller else "/controller"))
+        # (names relative to this node's namespace: each vehicle of a domain has its own)
+        namespace = self.get_namespace()
+        command_node = itf.qualified_node_name(
+            str(extra["command_node"]).strip()
+            or ("" if cfg.external_controller else "controller"), namespace) or None
+        road_node = itf.qualified_node_name(str(extra["road_node"]), namespace) or None
         # the road's publishers too: GIDs are unique across topics
-        names = PublisherNames(self, (itf.COMMANDS.name, itf.ROAD.name), command_node,
+        names = PublisherNames(self, (self.resolve_topic_name(itf.COMMANDS.relative),
+                                      self.resolve_topic_name(itf.ROAD.relative)), command_node,
                                may_wait=lambda: not self.pacer.running)
         self.arbiter = SourceArbiter(names, self.loop, command_node=command_node,
-                                     road_node=str(extra["road_node"]).strip() or None)
+                                     road_node=road_node)
         self.streams = PlantStreams(self, cfg.mode, self.on_command, self.on_road)
         self.recorder = runtime.RecorderWatch(self) if extra["expect_recorder"] else None
         self.blocks = PlantBlocks(self.model, cfg.state_block_samples, cfg.rate_hz)
@@ -323,7 +329,7 @@ class PlantNode(Node):
 
 def _run(node: PlantNode, executor, stop) -> int:
     actuators = node.loop.commands.actuator_names if node.expect_commands else None
-    for line in startup_lines(node.sensors.names, actuators):
+    for line in startup_lines(node.sensors.names, actuators, node.resolve_topic_name):
         node.get_logger().info(line)
     ready = node.pump.until(executor, stop, node.peers_ready,
                             deadline_s=float(node.extra["startup_timeout_s"]))
@@ -347,7 +353,8 @@ def _run(node: PlantNode, executor, stop) -> int:
             return 130
         raise ConfigError(f"the recorder did not confirm {itf.RUN_CONFIG.name} "
                           f"within {timeout:g} s "
-                          "(its status on /recorder/status shows no message on that topic): "
+                          f"(its status on {node.recorder.topic} shows no message on that "
+                          "topic): "
                           "the run would have no description",
                           source="plant")
     node.start()

@@ -10,8 +10,13 @@ machine, in the caller's ROS domain (``ROS_DOMAIN_ID``; ``ride-sim play --domain
 topics (the run configuration) are re-offered transient-local. Other tools or a new controller
 can listen. The player exits by itself (code 0) once the last message is delivered.
 
-It refuses (one line, exit code 2) to publish into a domain where a live run is: a node named
-``plant``, another publisher of /ride_sim/run_config, or another publisher on a topic it would
+Each bag topic is published in the player's namespace, as the recorder stored it relative to
+its own (:func:`ride_sim.wire.topics.bag_name`): ``/ride_sim/sensors`` of a bag is
+``/ride_sim/sensors`` played in the root namespace and ``/car1/ride_sim/sensors`` played with
+``-r __ns:=/car1`` (``/clock`` is ``/car1/clock`` there, as in a namespaced run).
+
+It refuses (one line, exit code 2) to publish where a live run is: a node named ``plant`` in its
+namespace, another publisher of the run configuration, or another publisher on a topic it would
 play, seen in the ROS graph during the first ``discovery_s`` or while playing. A played bag
 there would mix with the run's own bag. (This reads the graph; it is not access control: see
 the README on what the domain and the run token do and do not protect against.)
@@ -62,23 +67,34 @@ def _isolate(domain_id: int | None) -> int:
     return int(env["ROS_DOMAIN_ID"])
 
 
+def played_name(bag_topic: str) -> str:
+    """The name a bag topic is published under: relative, so in the player's namespace."""
+    return bag_topic.lstrip("/")
+
+
 def live_run(node, topics: Sequence[str], own: Sequence[str] = ()) -> str | None:
-    """Why the domain looks like it has a live run, or None. ``own``: the topics this node
-    publishes itself (one publisher each, not counted)."""
+    """Why the player's namespace looks like it has a live run, or None.
+
+    Args:
+        node: The player node.
+        topics: The resolved names it publishes (or would).
+        own: The resolved names this node publishes itself (one publisher each, not counted).
+    """
     mine = set(own)
 
     def others(topic: str) -> int:
         return node.count_publishers(topic) - (1 if topic in mine else 0)
 
     for name, namespace in node.get_node_names_and_namespaces():
-        if name == PLANT_NODE:
+        if name == PLANT_NODE and namespace == node.get_namespace():
             return f"a plant node ({namespace.rstrip('/')}/{name}) is running"
-    if others(itf.RUN_CONFIG.name) > 0:
+    run_config = node.resolve_topic_name(itf.RUN_CONFIG.relative)
+    if others(run_config) > 0:
         # (DDS can show an endpoint before the name of its node: then the name is "unknown")
         who = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}"
-                      for i in node.get_publishers_info_by_topic(itf.RUN_CONFIG.name)
+                      for i in node.get_publishers_info_by_topic(run_config)
                       if "UNKNOWN" not in i.node_name and i.node_name != node.get_name()})
-        return f"{itf.RUN_CONFIG.name} has another publisher" + (f" ({', '.join(who)})" if who else "")
+        return f"{run_config} has another publisher" + (f" ({', '.join(who)})" if who else "")
     for topic in topics:
         if others(topic) > 0:
             return f"{topic} has another publisher"
@@ -148,9 +164,10 @@ def _play(node, context, stop, reader: BagReader, chosen: list[str], domain: int
     executor.add_node(node)
     # look at the graph before publishing anything
     refused: list[str] = []
+    resolved = [node.resolve_topic_name(played_name(name)) for name in chosen]
 
     def look() -> bool:
-        why = live_run(node, chosen)
+        why = live_run(node, resolved)
         if why:
             refused.append(why)
         return bool(why)
@@ -163,10 +180,10 @@ def _play(node, context, stop, reader: BagReader, chosen: list[str], domain: int
     for name in chosen:
         cls = runtime.message_class(available[name].msgtype)
         qos = LATCHED_QOS if name == itf.RUN_CONFIG.name or name.endswith("run_config") else STREAM_QOS
-        pubs[name] = node.create_publisher(cls, name, qos)
+        pubs[name] = node.create_publisher(cls, played_name(name), qos)
 
     def look_again() -> bool:
-        why = live_run(node, chosen, own=chosen)
+        why = live_run(node, resolved, own=resolved)
         if why:
             refused.append(why)
         return bool(why)

@@ -13,6 +13,12 @@ tolerated (it reads only ``executor`` and ``mode``).
 ``topics``: plain names take their type from the topic table
 (:data:`ride_sim.wire.topics.TOPICS`) or, for other names, from the first publisher that
 appears in the graph (its QoS is matched: transient-local and best-effort publishers too).
+Names are resolved as any node's are (relative ones in the recorder's namespace, remaps
+applied); a topic is stored in the bag under its name relative to the recorder's namespace
+(:func:`ride_sim.wire.topics.bag_name`): ``/car1/ride_sim/sensors`` recorded in ``/car1`` is
+``/ride_sim/sensors`` in the bag, as in a run without a namespace, and the namespace is in the
+bag's metadata (custom_data :data:`~ride_sim.bagio.layout.NAMESPACE_KEY`). Counts, the status
+and the summary use those bag names too.
 ``"TOPIC|pkg/msg/Type"`` and ``"TOPIC|pkg/msg/Type|latched"`` name the type themselves. Latched
 topics are subscribed transient-local (:data:`~ride_sim.ros.qos.LATCHED_QOS`), the others with
 :data:`~ride_sim.ros.qos.STREAM_QOS` (reliable, keep-all).
@@ -87,7 +93,7 @@ from ride_sim.wire import topics as itf
 from ride_sim.core.parameters import RECORDER
 from ride_sim.bagio import BagWriteError, BagWriter
 from ride_sim.bagio.recording import Recording
-from ride_sim.bagio.layout import RECORDER_STALLS_KEY
+from ride_sim.bagio.layout import NAMESPACE_KEY, RECORDER_STALLS_KEY
 from ride_sim.core.errors import ConfigError, one_line
 from ride_sim.core.parameters import run_parameters
 from ride_sim.ros import params as node_params
@@ -143,7 +149,7 @@ def parse_topic_spec(text: str) -> TopicSpec:
         raise ConfigError(f"expected 'TOPIC', 'TOPIC|pkg/msg/Type' or 'TOPIC|pkg/msg/Type|latched', got '{text}'",
                           source="parameter", key="topics")
     if len(parts) == 1:
-        known = _TABLE.get(parts[0])
+        known = _TABLE.get(parts[0]) or _TABLE.get("/" + parts[0])  # (a relative name too)
         return TopicSpec(parts[0], known.msgtype, known.latched) if known else TopicSpec(parts[0], None)
     return TopicSpec(parts[0], parts[1], len(parts) == 3)
 
@@ -159,8 +165,8 @@ def _as_spec(item) -> TopicSpec:
 
 
 def default_topics() -> list[TopicSpec]:
-    """ride_sim's whole topic table."""
-    return [TopicSpec(t.name, t.msgtype, t.latched) for t in itf.TOPICS]
+    """ride_sim's whole topic table, by the names nodes use (relative to the namespace)."""
+    return [TopicSpec(t.relative, t.msgtype, t.latched) for t in itf.TOPICS]
 
 
 def default_bag_path(folder: str | Path = ".", now: datetime | None = None) -> Path:
@@ -197,40 +203,72 @@ def _matching_qos(infos) -> QoSProfile:
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE)
 
 
-def plan_topics(specs: Sequence[TopicSpec], resolve, mode: str) -> tuple[list[tuple], list[str]]:
+def plan_topics(specs: Sequence[TopicSpec], resolve, mode: str,
+                namespace: str = "/") -> tuple[list[tuple], dict[str, str]]:
     """The subscriptions to make for ``specs``: (planned, pending).
 
     Args:
         specs: The topics to record.
-        resolve: The node's ``resolve_topic_name``.
+        resolve: The node's ``resolve_topic_name`` (expands in its namespace, applies remaps).
         mode: The run's mode (realtime: the per-step topics are read best effort).
+        namespace: The recorder's namespace: bag names are relative to it
+            (:func:`ride_sim.wire.topics.bag_name`).
 
     Returns:
-        ``planned``: (name, full message type, message class, QoS) per topic of known type;
-        ``pending``: the names whose type comes from the graph.
+        ``planned``: (resolved name, bag name, full message type, message class, QoS) per topic
+        of known type; ``pending``: resolved name -> bag name of the topics whose type comes
+        from the graph.
 
     Raises:
         ConfigError: A topic listed twice, or of an unknown type.
     """
-    planned, pending = [], []
+    planned, pending = [], {}
     seen: set[str] = set()
     for spec in specs:
         name = resolve(spec.name)
-        if name in seen:
+        stored = itf.bag_name(name, namespace)
+        if name in seen or stored in seen:
             raise ConfigError(f"topic '{name}' listed twice", source="parameter", key="topics")
-        seen.add(name)
-        if spec.msgtype is None and name in _TABLE:
-            spec = TopicSpec(name, _TABLE[name].msgtype, _TABLE[name].latched)
-        per_step = name in _TABLE and _TABLE[name].per_step
+        seen.update((name, stored))
+        known = _TABLE.get(stored)
+        if spec.msgtype is None and known is not None:
+            spec = TopicSpec(name, known.msgtype, known.latched)
+        per_step = known is not None and known.per_step
         if spec.msgtype is None:
-            pending.append(name)
+            pending[name] = stored
             continue
         try:
             cls = runtime.message_class(spec.msgtype)
         except ConfigError as exc:
             raise ConfigError(exc.detail, source="parameter", key="topics") from None
-        planned.append((name, _full_type(spec.msgtype), cls, recorder_qos(mode, latched=spec.latched, per_step=per_step)))
+        qos = recorder_qos(mode, latched=spec.latched, per_step=per_step)
+        planned.append((name, stored, _full_type(spec.msgtype), cls, qos))
     return planned, pending
+
+
+class _BagNamedGraph:
+    """The recorder's graph as :class:`RunEnd` asks it: by bag names, answered for the resolved
+    names the bag names stand for (a namespaced recorder's ``/ride_sim/road`` is
+    ``/car1/ride_sim/road`` in the graph)."""
+
+    def __init__(self, node, resolved: dict[str, str]):
+        self._node = node
+        self.resolved = resolved  # bag name -> resolved name
+
+    def _name(self, topic: str) -> str:
+        return self.resolved.get(topic, topic)
+
+    def get_publishers_info_by_topic(self, topic: str):
+        return self._node.get_publishers_info_by_topic(self._name(topic))
+
+    def count_publishers(self, topic: str) -> int:
+        return self._node.count_publishers(self._name(topic))
+
+    def get_logger(self):
+        return self._node.get_logger()
+
+    def get_fully_qualified_name(self) -> str:
+        return self._node.get_fully_qualified_name()
 
 
 class RecorderNode(Node):
@@ -259,23 +297,31 @@ class RecorderNode(Node):
         self.executor_kind = p["executor"]
         # Check every topic before the bag folder exists, so a mistake leaves nothing behind.
         specs = [_as_spec(t) for t in p["topics"]] if p["topics"] else default_topics()
-        planned, self._pending = plan_topics(specs, self.resolve_topic_name, p["mode"])
+        namespace = self.get_namespace()
+        planned, self._pending = plan_topics(specs, self.resolve_topic_name, p["mode"], namespace)
         self.bag_path = Path(p["bag"]) if p["bag"] else default_bag_path()
+        # bag name -> resolved name: the graph is asked by resolved names
+        self._graph = _BagNamedGraph(self, {stored: name for name, stored, *_ in planned})
+        self._graph.resolved.update({stored: name for name, stored in self._pending.items()})
+        self._graph.resolved.setdefault(RUN_END_TOPIC, self.resolve_topic_name(itf.DIAGNOSTICS.relative))
         # the end of the run: expected counts from the summaries, and when things happened
-        self.run_end = RunEnd(self, end_idle_s=p["end_idle_s"], end_timeout_s=p["end_timeout_s"])
+        self.run_end = RunEnd(self._graph, end_idle_s=p["end_idle_s"], end_timeout_s=p["end_timeout_s"])
         clock = self.get_clock()
-        self.recording = Recording(BagWriter(self.bag_path, p["storage"], overwrite=bool(p["overwrite"])),
+        bag = BagWriter(self.bag_path, p["storage"], overwrite=bool(p["overwrite"]),
+                        custom_data={NAMESPACE_KEY: namespace})
+        self.recording = Recording(bag,
                                    receive_ns=lambda: clock.now().nanoseconds, on_error=self._stop_on,
                                    last_rx=self.run_end.last_rx)
         self._counts = self.recording.counts  # (the recording's: messages recorded per topic)
         try:
-            for name, msgtype, cls, qos in planned:
-                self._subscribe(name, msgtype, cls, qos)
+            for name, stored, msgtype, cls, qos in planned:
+                self._subscribe(name, stored, msgtype, cls, qos)
             if RUN_END_TOPIC not in self._counts:  # not recorded: watched all the same
                 from diagnostic_msgs.msg import DiagnosticArray
 
                 self._subs.append(self.create_subscription(
-                    DiagnosticArray, RUN_END_TOPIC, self._on_diagnostics, STREAM_QOS))
+                    DiagnosticArray, self._graph.resolved[RUN_END_TOPIC], self._on_diagnostics,
+                    STREAM_QOS))
         except BaseException:
             self.recording.bag.close()
             raise
@@ -293,7 +339,8 @@ class RecorderNode(Node):
         if self._pending:
             self._own_timers.append(self.create_timer(0.2, self._discover, clock=steady))
         self._publish_status()
-        what = ", ".join(list(self._counts) + [f"{n} (type from the graph)" for n in self._pending])
+        what = ", ".join([self._graph.resolved.get(n, n) for n in self._counts]
+                         + [f"{n} (type from the graph)" for n in self._pending])
         self.get_logger().info(f"recording to {self.bag_path} ({p['storage']}): {what}")
 
     # -- parameters ----------------------------------------------------------------------------
@@ -305,10 +352,12 @@ class RecorderNode(Node):
         return values
 
     # -- recording -----------------------------------------------------------------------------
-    def _subscribe(self, name: str, msgtype: str, cls, qos) -> None:
-        callback = self.recording.add_topic(name, msgtype, to_rosbags_qos(qos),
+    def _subscribe(self, name: str, stored: str, msgtype: str, cls, qos) -> None:
+        """Subscribe to the resolved ``name``; its messages go to the bag as ``stored``."""
+        watch = self._on_diagnostics_raw if stored == RUN_END_TOPIC else None
+        callback = self.recording.add_topic(stored, msgtype, to_rosbags_qos(qos),
                                             header=self.stamp == "header" and _has_header(cls),
-                                            watch=self._on_diagnostics_raw if name == RUN_END_TOPIC else None)
+                                            watch=watch)
         if self._inbox is not None:
             self._subs.append(self._inbox.subscribe(cls, name, qos, lambda raw, _info: callback(raw)))
         else:
@@ -333,18 +382,18 @@ class RecorderNode(Node):
 
     def _discover(self) -> None:
         """Subscribe to plain-named topics once a publisher shows their type (as ros2 bag record)."""
-        for name in list(self._pending):
+        for name, stored in list(self._pending.items()):
             infos = self.get_publishers_info_by_topic(name)
             if not infos:
                 continue
             types = sorted({i.topic_type for i in infos})
-            self._pending.remove(name)
+            del self._pending[name]
             if len(types) > 1:
                 self.get_logger().warning(f"{name} is published with several types ({', '.join(types)}); "
                                           f"recording {types[0]}")
             try:
                 cls = runtime.message_class(types[0])
-                self._subscribe(name, _full_type(types[0]), cls, _matching_qos(infos))
+                self._subscribe(name, stored, _full_type(types[0]), cls, _matching_qos(infos))
             except ConfigError as exc:
                 self.get_logger().warning(f"not recording {name}: {exc.detail}")
                 continue
@@ -372,7 +421,7 @@ class RecorderNode(Node):
 
     def run_complete(self) -> bool:
         """True once the run has ended and every topic is complete (see the module docstring)."""
-        return self.run_end.complete(self._counts, [*self._counts, *self._pending])
+        return self.run_end.complete(self._counts, [*self._counts, *self._pending.values()])
 
     def missing(self) -> dict[str, int]:
         """Topics holding fewer messages than the summaries say were published: {topic: missing}."""
@@ -391,7 +440,7 @@ class RecorderNode(Node):
     # -- state ---------------------------------------------------------------------------------
     @property
     def counts(self) -> dict[str, int]:
-        """Messages recorded per topic (resolved names)."""
+        """Messages recorded per topic (bag names: relative to the recorder's namespace)."""
         return dict(self._counts)
 
     @property
@@ -401,7 +450,9 @@ class RecorderNode(Node):
 
     def recorded(self, topic: str) -> int:
         """How many messages of ``topic`` are in the bag so far."""
-        n = self.recording.recorded(topic if topic in self._counts else self.resolve_topic_name(topic))
+        if topic not in self._counts:
+            topic = itf.bag_name(self.resolve_topic_name(topic), self.get_namespace())
+        n = self.recording.recorded(topic)
         if n is None:
             raise ConfigError(f"not recording '{topic}' (recording: {', '.join(self._counts)})", source="argument")
         return n

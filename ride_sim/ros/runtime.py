@@ -285,7 +285,8 @@ def node_summary(node, name: str, stamp_ns: int, counts: dict[str, int], extra: 
 
 
 class RecorderWatch:
-    """What the recorder says it has recorded, from its latched ``/recorder/status``.
+    """What the recorder says it has recorded, from its latched ``recorder/status`` (in the
+    node's own namespace: each vehicle of a domain has its own recorder).
 
     A node that is done waits with :meth:`wait` until the recorder holds everything it
     published (and, with ``summary_of``, the summary of that node: on a topic that several
@@ -294,7 +295,7 @@ class RecorderWatch:
     about 3 s, even when all has arrived.)
     """
 
-    def __init__(self, node, topic: str = "/recorder/status"):
+    def __init__(self, node, topic: str = "recorder/status"):
         from diagnostic_msgs.msg import DiagnosticStatus
 
         from ride_sim.ros.qos import LATCHED_QOS
@@ -308,6 +309,7 @@ class RecorderWatch:
             self.heard = True
 
         self._sub = node.create_subscription(DiagnosticStatus, topic, on_status, LATCHED_QOS)
+        self.topic = self._sub.topic_name  # resolved, for messages
 
     def has(self, published: dict[str, int], summary_of: str | None = None) -> bool:
         return all(self.counts.get(topic, 0) >= n for topic, n in published.items()) and \

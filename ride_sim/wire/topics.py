@@ -3,6 +3,14 @@
 Only standard message types are used, so a bag opens in any ROS 2 tool without this package.
 Named arrays travel as sensor_msgs/JointState (a header with the sim-time stamp, names, and
 parallel float64 arrays). The topic table of docs/USAGE.md is generated from :data:`TOPICS`.
+
+Namespaces (docs/USAGE.md, "Several vehicles in one domain"): a node creates its endpoints with
+:attr:`Topic.relative`, so ``--ros-args -r __ns:=/car1`` puts them under ``/car1``
+(``/car1/ride_sim/sensors``). ``/clock`` stays absolute, as rclpy's time source reads it: a
+namespaced run remaps it for every node (``-r /clock:=clock``, giving ``/car1/clock``).
+:attr:`Topic.name` is the name in the root namespace; it is the name in a bag (the recorder
+stores each topic under its name relative to its own namespace, :func:`bag_name`) and the key of
+every node's message counts, so a bag of a namespaced run reads as any other.
 """
 
 from __future__ import annotations
@@ -20,7 +28,8 @@ class Topic:
     """One topic of the co-simulation: what it carries and who publishes it.
 
     Attributes:
-        name: the topic name.
+        name: the topic's name in the root namespace, absolute (``/ride_sim/sensors``): the name
+            in a bag and in the nodes' message counts.
         msgtype: the ROS message type (``pkg/msg/Type``).
         publisher: the node that publishes it.
         content: what the message holds (units, stamps), for the docs table.
@@ -39,13 +48,25 @@ class Topic:
     per_step: bool = False
 
     @property
+    def relative(self) -> str:
+        """The name a node creates its endpoint with, relative to the node's namespace.
+
+        ``ride_sim/sensors``; ``/clock`` stays absolute by ROS convention (a namespaced run
+        remaps it).
+        """
+        return self.name if self.name == CLOCK_NAME else self.name.lstrip("/")
+
+    @property
     def spec(self) -> str:
-        """``name|type[|latched]``, the recorder's topic parameter format."""
-        return f"{self.name}|{self.msgtype}" + ("|latched" if self.latched else "")
+        """``name|type[|latched]`` with the relative name: the recorder's topic parameter format."""
+        return f"{self.relative}|{self.msgtype}" + ("|latched" if self.latched else "")
+
+
+CLOCK_NAME = "/clock"
 
 
 CLOCK = Topic(
-    "/clock",
+    CLOCK_NAME,
     "rosgraph_msgs/msg/Clock",
     "plant",
     "sim time t_k = k / rate of the step just taken; after every step, or every "
@@ -113,6 +134,79 @@ RUN_CONFIG = Topic(
 )
 
 TOPICS = (CLOCK, ROAD, SENSORS, COMMANDS, STATE, OUTPUTS, DIAGNOSTICS, RUN_CONFIG)
+
+
+def bag_name(resolved: str, namespace: str) -> str:
+    """The name a topic is recorded under: ``resolved`` relative to ``namespace``, made absolute.
+
+    Args:
+        resolved: The fully resolved topic name (``/car1/ride_sim/sensors``).
+        namespace: The recording node's namespace (``/car1``; ``/`` for the root).
+
+    Returns:
+        ``/ride_sim/sensors`` for ``/car1/ride_sim/sensors`` in ``/car1`` (and ``/clock`` for
+        ``/car1/clock``); a name outside the namespace (``/rosout``) as it is.
+    """
+    prefix = namespace.rstrip("/") + "/"
+    if prefix != "/" and resolved.startswith(prefix):
+        return "/" + resolved[len(prefix):]
+    return resolved
+
+
+def check_namespace(text: str, *, key: str = "namespace") -> str:
+    """A run's namespace as ROS names it: ``car1`` or ``/car1`` is ``/car1``, ``''`` the root.
+
+    Args:
+        text: The namespace given (tokens of letters, digits and ``_``, not starting with a
+            digit, separated by ``/``).
+        key: The option or parameter it came from, for the error.
+
+    Returns:
+        The absolute namespace without a trailing ``/`` (``/`` for the root).
+
+    Raises:
+        ConfigError: Not a valid ROS namespace, naming ``key`` and the value.
+    """
+    from ride_sim.core.errors import ConfigError
+
+    tokens = text.strip().strip("/").split("/") if text.strip().strip("/") else []
+    for token in tokens:
+        ok = bool(token) and not token[0].isdigit() and all(
+            c == "_" or (c.isascii() and c.isalnum()) for c in token)
+        if not ok or "__" in token:
+            raise ConfigError(f"'{text}' is not a ROS namespace (names of letters, digits and _, "
+                              "not starting with a digit, separated by /, e.g. car1)",
+                              source="argument", key=key)
+    return "/" + "/".join(tokens)
+
+
+def namespace_ros_args(namespace: str) -> list[str]:
+    """The ``--ros-args`` remaps that put a node of a run in ``namespace`` (``/car1``).
+
+    Every topic of the table is relative, so ``__ns`` moves it; ``/clock`` is absolute (rclpy's
+    time source reads ``/clock``) and is remapped to ``<namespace>/clock``, so that two
+    sim-time runs in one domain keep their clocks apart. Empty for the root namespace.
+    """
+    if namespace in ("", "/"):
+        return []
+    return ["-r", f"__ns:={namespace}", "-r", f"{CLOCK_NAME}:={namespace}{CLOCK_NAME}"]
+
+
+def qualified_node_name(name: str, namespace: str) -> str:
+    """A node name as a fully qualified one: a relative name (``road``) is in ``namespace``.
+
+    Args:
+        name: ``''`` (kept: "any node"), a fully qualified name (``/road``, kept) or a relative
+            one (``road``).
+        namespace: The asking node's namespace (``/car1``; ``/`` for the root).
+
+    Returns:
+        ``/car1/road`` for ``road`` in ``/car1``, ``/road`` in the root.
+    """
+    name = name.strip()
+    if not name or name.startswith("/"):
+        return name
+    return namespace.rstrip("/") + "/" + name
 
 
 def stamp_to_ns(stamp) -> int:
