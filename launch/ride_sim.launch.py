@@ -8,8 +8,11 @@ over it:
     ros2 launch ride_sim ride_sim.launch.py controller:=pid_seed duration:=2 bag:=out/bags/run1
 
 model, road, controller, mode and duration (``duration_s``, s) are run parameters (every node
-reads them); bag is the recorder's folder; namespace puts every node in that namespace. An
-argument left empty keeps the parameter file's value. Values are read as YAML, as ``-p
+reads them); bag is the recorder's folder; namespace puts every node in that namespace, with
+``/clock`` remapped to ``/NAMESPACE/clock`` (every topic but ``/clock`` is relative, so several
+vehicles can share one ROS domain, each launched with a namespace of its own; the bag holds its
+vehicle's topics under their root-namespace names). An argument left empty keeps the parameter
+file's value. Values are read as YAML, as ``-p
 name:=value`` reads them (``duration:=2`` is a number). Every node exits by itself once the
 run is over, and the launch with them; a node that exits with an error (a bad value: one line,
 exit code 2) ends the launch, so the others do not wait for it until their start-up timeout.
@@ -66,7 +69,9 @@ def _nodes(context):
     """The run's Node actions, from the launch arguments as given (evaluated at launch time)."""
     given = {name: _argument(context, name) for name in (*RUN_ARGUMENTS, "bag")}
     params_file = _argument(context, "params_file") or installed_parameter_file()
-    namespace = _argument(context, "namespace")
+    namespace = "/" + _argument(context, "namespace").strip("/")
+    # rclpy's time source reads the absolute /clock: each vehicle's clock is its own
+    remappings = [("/clock", namespace + "/clock")] if namespace != "/" else []
     run = {param: _value(given[arg]) for arg, (param, _) in RUN_ARGUMENTS.items() if given[arg]}
     actions = []
     for name in NODES:
@@ -77,8 +82,8 @@ def _nodes(context):
         # (a namespace always given, "/" for none: launch_ros then writes the node's own values
         # under its fully qualified name, which wins over the file's sections; under '/**',
         # where it writes them otherwise, the file's node sections would win)
-        node = Node(package=PACKAGE, executable=name, name=name, namespace=namespace or "/",
-                    output="screen", parameters=parameters)
+        node = Node(package=PACKAGE, executable=name, name=name, namespace=namespace,
+                    output="screen", parameters=parameters, remappings=remappings)
         actions.append(node)
         actions.append(RegisterEventHandler(OnProcessExit(target_action=node,
                                                           on_exit=_end_on_error)))
@@ -103,7 +108,8 @@ def generate_launch_description() -> LaunchDescription:
                   for name, (_, what) in RUN_ARGUMENTS.items()]
     arguments += [
         DeclareLaunchArgument("namespace", default_value="",
-                              description="namespace of every node of the run"),
+                              description="namespace of every node of the run ('': none); "
+                                          "/clock is remapped into it"),
         DeclareLaunchArgument("bag", default_value="",
                               description="bag folder the recorder creates ('': the parameter "
                                           "file's; its default is a new "

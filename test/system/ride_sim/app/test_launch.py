@@ -11,16 +11,19 @@ import time
 
 import numpy as np
 import pytest
+import yaml
 
 from ride_controller import controller_for_run
 from ride_road import road_for_run
 from ride_sim.analysis.rundata import load_run
 from ride_sim.bagio import BagReader
+from ride_sim.bagio.layout import NAMESPACE_KEY
 from ride_sim.core.comparison import max_relative_error
 from ride_sim.core.engine import simulate
 from ride_sim.core.runconfig import RunConfig
 from ride_sim.ros.domains import reserve_domain
 from ride_sim.ros.processes import ProcessGroup
+from ride_sim.wire import topics as itf
 from ros2cli_harness import ROS2, ros2_env, setup_script
 
 pytestmark = pytest.mark.ros
@@ -108,6 +111,31 @@ def test_ros2_launch_runs_the_four_nodes_and_the_bag_equals_the_offline_run(laun
     assert max_relative_error(model, recorded, expected.outputs) < 1e-9
     force = run.output("actuator.suspension.force")  # the controller acted: not a passive run
     assert np.abs(force).max() > 1.0
+
+
+def test_ros2_launch_in_a_namespace_records_that_vehicle_under_the_plain_names(launch_env,
+                                                                              tmp_path):
+    # namespace:=car1: every node in /car1, /clock remapped to /car1/clock; the bag reads as any
+    bag = tmp_path / "bags" / "car1"
+    work = tmp_path / "work"
+    work.mkdir()
+    result, text, _ = launch(launch_env, work, tmp_path / "logs", "controller:=pid_seed",
+                             "duration:=1", "namespace:=car1", f"bag:={bag}")
+    assert result.returncode == 0, text[-4000:]
+    assert "/car1/ride_sim/sensors" in text, text[-4000:]  # the plant's log names its topics
+    summary = json_lines(text, "plant")[-1]
+    assert summary["failsafe_steps"] == 0 and summary["all_delivered"], summary
+    assert summary["command_source"] == "/car1/controller", summary
+    with BagReader(bag) as reader:
+        assert set(reader.topics) == {t.name for t in itf.TOPICS}
+    metadata = yaml.safe_load((bag / "metadata.yaml").read_text())
+    assert metadata["rosbag2_bagfile_information"]["custom_data"][NAMESPACE_KEY] == "/car1"
+    config = RunConfig(controller="pid_seed", duration_s=1.0)
+    run = load_run(bag)
+    assert not run.problems and run.document["namespace"] == "/car1"
+    model, expected = offline_outputs(config)
+    recorded = np.column_stack([run.output(n) for n in model.output_names])
+    assert max_relative_error(model, recorded, expected.outputs) < 1e-9
 
 
 def test_a_node_that_fails_ends_the_launch_and_says_why(launch_env, tmp_path):
