@@ -419,3 +419,44 @@ def test_the_run_end_rules_read_the_key_the_nodes_name_themselves_by():
     from ride_sim.wire.run_end import NODE_KEY
 
     assert NODE_KEY == runtime.NODE_KEY
+
+
+def test_a_namespaced_recorder_subscribes_in_its_namespace_and_stores_the_plain_names(tmp_path):
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+
+    from ride_sim.bagio.layout import NAMESPACE_KEY
+    from ride_sim.ros.domains import isolate_this_process
+    from ride_sim.ros.recorder import RecorderNode
+    from ride_sim.wire import topics as itf
+
+    domain = isolate_this_process()
+    context = Context()
+    # as `ride-sim run --namespace car1` starts it: in /car1, /clock remapped into it
+    rclpy.init(args=["recorder", "--ros-args", *itf.namespace_ros_args("/car1")], context=context,
+               domain_id=domain)
+    bag = tmp_path / "bag"
+    try:
+        node = RecorderNode(context=context, parameter_overrides=[
+            Parameter("bag", value=str(bag)),
+            Parameter("topics", value=[t.spec for t in itf.TOPICS] + ["/other|std_msgs/msg/String"])])
+        try:
+            assert node.get_fully_qualified_name() == "/car1/recorder"
+            # what the graph says it subscribes to: every topic of the table in /car1, /clock too
+            subscribed = {name for name, _types in
+                          node.get_subscriber_names_and_types_by_node("recorder", "/car1")}
+            assert {"/car1" + t.name for t in itf.TOPICS} | {"/other"} <= subscribed, subscribed
+            assert not {t.name for t in itf.TOPICS} & subscribed, subscribed
+            assert set(node.counts) == {t.name for t in itf.TOPICS} | {"/other"}
+            assert node.recorded("ride_sim/sensors") == 0 == node.recorded("/ride_sim/sensors")
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+    import yaml
+
+    with BagReader(bag) as reader:  # stored under the root-namespace names
+        assert set(reader.topics) == {t.name for t in itf.TOPICS} | {"/other"}
+    metadata = yaml.safe_load((bag / "metadata.yaml").read_text())
+    assert metadata["rosbag2_bagfile_information"]["custom_data"][NAMESPACE_KEY] == "/car1"
