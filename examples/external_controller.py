@@ -22,8 +22,10 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-SENSORS = "/ride_sim/sensors"
-COMMANDS = "/ride_sim/actuator/commands"
+# relative: in the node's namespace (/ride_sim/... in the root; /car1/ride_sim/... with
+# --ros-args -r __ns:=/car1, the namespace of a run started with ride-sim run --namespace car1)
+SENSORS = "ride_sim/sensors"
+COMMANDS = "ride_sim/actuator/commands"
 
 
 def skyhook_force(body_velocity_m_s: float, gain_n_s_m: float) -> float:
