@@ -93,6 +93,18 @@ def test_play_arguments(capsys, tmp_path):
         assert len(err.strip().splitlines()) == 1 and words in err
 
 
+@pytest.mark.parametrize("namespace", ["1car", "car-1", "a//b"])
+def test_run_refuses_a_namespace_ros_refuses_in_one_line_writing_nothing(capsys, tmp_path,
+                                                                          namespace):
+    bag = tmp_path / "bag"
+    with pytest.raises(SystemExit) as exited:  # (refused by argparse, as every bad option)
+        main(["run", "--namespace", namespace, "--duration", "0.1", "--bag", str(bag)])
+    assert exited.value.code == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "--namespace" in err and namespace in err
+    assert not bag.exists()
+
+
 def test_play_without_ros_2_says_so_in_one_line(capsys, monkeypatch, tmp_path):
     import sys
 
