@@ -99,3 +99,54 @@ def test_ros2_run_controller_with_controller_external_says_what_to_do_and_exits_
     assert "error" not in text.lower(), text
     said = [line for line in text.splitlines() if "start your own controller node" in line]
     assert len(said) == 1 and "docs/CONTROLLER_INTERFACE.md" in said[0], text
+
+
+def test_ros2_run_two_vehicles_in_one_domain_each_in_its_namespace(user, tmp_path):
+    # as docs/USAGE.md says a user does it: every node of a vehicle with -r __ns:=/carN and its
+    # clock remapped into the namespace; two long runs, up together while the tools look
+    env, params = user
+    cars = {"car1": "pid_seed", "car2": "skyhook"}
+    work = tmp_path / "work"
+    work.mkdir()
+    with ProcessGroup(env=env, log_dir=tmp_path / "logs") as group:
+        for car, controller in cars.items():
+            run = ["--ros-args", "--params-file", str(params), "-p", f"controller:={controller}",
+                   "-p", "duration_s:=300.0", *itf.namespace_ros_args(f"/{car}")]
+            for name in NODES:
+                own = ["-p", f"bag:={tmp_path / car}"] if name == "recorder" else []
+                group.start(f"{car}_{name}", [*ROS2, "run", "ride_sim", name, *run, *own],
+                            cwd=work)
+        wanted = {f"/{car}{t.name}" for car in cars for t in itf.TOPICS}
+        deadline = time.monotonic() + 180
+        while True:  # the nodes take a while to start on a loaded machine
+            listed = ros2(env, "topic", "list", *SPIN)
+            topics = set(listed.stdout.split())
+            if wanted <= topics or time.monotonic() > deadline:
+                break
+            assert all(p.running for p in group.processes.values()), {
+                n: p.stderr_tail() for n, p in group.processes.items() if not p.running}
+            time.sleep(1.0)
+        assert listed.returncode == 0 and wanted <= topics, (listed.stdout, listed.stderr)
+        # nothing of either vehicle in the root namespace
+        assert not {t.name for t in itf.TOPICS} & topics, listed.stdout
+        wanted_nodes = {f"/{car}/{n}" for car in cars for n in NODES}
+        for _ in range(5):  # (a tool's look at the graph can miss a node: it looks again)
+            nodes = set(ros2(env, "node", "list", *SPIN).stdout.split())
+            if wanted_nodes <= nodes:
+                break
+        assert wanted_nodes <= nodes, nodes
+        assert all(p.running for p in group.processes.values())
+        loops = [f"{car}_{n}" for car in cars for n in ("plant", "road", "controller")]
+        results = group.stop(loops)  # Ctrl-C, as a user stops a run
+        group.wait([f"{car}_recorder" for car in cars], timeout_s=120)
+    assert all(r.stopped_with in (None, "SIGINT") for r in results.values()), results
+    for car, controller in cars.items():
+        with BagReader(tmp_path / car) as reader:
+            assert set(reader.topics) == {t.name for t in itf.TOPICS}, reader.topics
+            configs = [m.data.data for m in reader.messages([itf.RUN_CONFIG.name], raw=False)]
+            counts = {name: info.count for name, info in reader.topics.items()}
+        # one run configuration, its own: the other vehicle's never reached this bag
+        assert len(configs) == 1 and f"namespace: /{car}" in configs[0], configs
+        assert f"controller: {controller}" in configs[0]
+        # one command a measurement (give or take the step the stop cut): not both cars'
+        assert abs(counts[itf.SENSORS.name] - counts[itf.COMMANDS.name]) <= 2, counts
