@@ -114,6 +114,37 @@ def test_player_refuses_a_domain_with_a_live_run(tmp_path):
     assert results["cli_player"].returncode == 2 and "has a live run" in line
 
 
+def test_player_plays_into_its_namespace_beside_a_live_run_of_another(tmp_path):
+    # a live run in the root namespace; a player and a recorder in /car3: the player is not
+    # refused (nothing it publishes reaches the run), and /car3's recorder gets exactly the bag
+    original = recorded_run(tmp_path / "original")
+    again = tmp_path / "again"
+    car3 = ["-r", "__ns:=/car3", "-r", "/clock:=/car3/clock"]
+    with ProcessGroup() as group:
+        plant = start_script(group, "plant", "plant", "-n", 10, "--wait-s", 1)
+        wait_for(lambda: "up" in plant.stdout_tail() or not plant.running, "the plant")
+        recorder = group.start("recorder", [
+            sys.executable, "-m", "ride_sim.ros.recorder", "--ros-args", "-p", f"bag:={again}",
+            "-p", f"topics:=['{STREAM.lstrip('/')}', '{RUN_CONFIG.lstrip('/')}', "
+                  f"'{DIAGNOSTICS.lstrip('/')}']", *car3])
+        wait_for(lambda: "recording to" in recorder.stderr_tail() or not recorder.running,
+                 "the recorder")
+        player = group.start("player", [
+            sys.executable, "-m", "ride_sim.ros.player", "--ros-args", "-p", f"bag:={original}",
+            "-p", "rate_factor:=4.0", "-p", "wait_for_subscribers:=1", "-p", "wait_timeout_s:=120.0",
+            "-p", "discovery_s:=3.0", *car3])
+        played = player.wait(timeout_s=120)
+        recorded = recorder.wait(timeout_s=90)  # the played summary ends the recording
+        assert plant.running  # (the live run was up all along)
+    assert played.returncode == 0, played.stderr_tail
+    assert recorded.returncode == 0, recorded.stderr_tail
+    assert "/car3/ride_sim/sensors" in recorded.stderr_tail  # it subscribed in /car3
+    with BagReader(original) as a, BagReader(again) as b:
+        assert {t: i.count for t, i in a.topics.items()} == {t: i.count for t, i in b.topics.items()}
+        np.testing.assert_array_equal(a.read_joint_states(STREAM).position,
+                                      b.read_joint_states(STREAM).position)
+
+
 def test_player_mistakes_are_one_line(tmp_path):
     bag = recorded_run(tmp_path / "bag")
     (tmp_path / "cut").mkdir()
