@@ -139,3 +139,40 @@ def test_each_bag_holds_only_its_own_car_and_equals_its_offline_run(two_cars, na
     assert max_relative_error(model, got, expected.outputs) < 1e-9
     force = run.output("actuator.suspension.force")  # the controller acted
     assert np.abs(force).max() > 1.0
+
+
+def test_a_namespaced_runs_parameter_file_reaches_each_nodes_own_section(tmp_path):
+    # rcl matches a section `plant:` to /plant only: a namespaced run's file names /car1/plant
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+
+    from ride_sim.ros.domains import isolate_this_process
+
+    params = cosim.write_params_file(CARS["car1"], tmp_path / "params.yaml",
+                                     {"plant": {"startup_timeout_s": 7.0}}, namespace="/car1")
+    domain = isolate_this_process()
+    context = Context()
+    rclpy.init(args=["plant", "--ros-args", "--params-file", str(params),
+                     *itf.namespace_ros_args("/car1")], context=context, domain_id=domain)
+    try:
+        node = Node("plant", context=context, automatically_declare_parameters_from_overrides=True)
+        try:
+            assert node.get_fully_qualified_name() == "/car1/plant"
+            assert node.get_parameter("startup_timeout_s").value == 7.0  # its own section
+            assert node.get_parameter("controller").value == "pid_seed"  # the run's, /**
+            assert node.resolve_topic_name(itf.CLOCK.relative) == "/car1/clock"
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+
+
+def test_an_external_controller_is_told_the_namespaced_names_and_remaps(tmp_path):
+    config = RunConfig(controller="external", duration_s=0.5)
+    lines = cosim.attach_lines(config, 42, tmp_path / "params.yaml", namespace="/car1")
+    assert lines[0].startswith("read  /car1/ride_sim/sensors ")
+    assert lines[1].startswith("write /car1/ride_sim/actuator/commands ")
+    assert lines[-1].endswith("-r __ns:=/car1 -r /clock:=/car1/clock")
+    root = cosim.attach_lines(config, 42, tmp_path / "params.yaml")
+    assert root[0].startswith("read  /ride_sim/sensors ") and "__ns" not in root[-1]
