@@ -10,7 +10,6 @@ from __future__ import annotations
 import time
 
 from ride_sim.core.errors import ConfigError
-from ride_sim.wire import topics as itf
 
 RESEND_AFTER_S = 0.05  # send a measurement again when its answer is this late, s
 
@@ -110,7 +109,7 @@ class RealtimeRun:
                 return False
             if time.monotonic() > end:
                 raise ConfigError(
-                    f"no answer to the first measurement on {itf.COMMANDS.name} "
+                    f"no answer to the first measurement on {node.streams.commands.topic_name} "
                     f"within {timeout:g} s "
                     "(is the controller running, and does it copy the measurement's header?)",
                     source="plant",
