@@ -27,7 +27,7 @@ from ride_controller import controller_for_run
 from ride_road import road_for_run
 from timing import LOCKSTEP_WATCHDOG_S
 
-pytestmark = [pytest.mark.ros, pytest.mark.slow]
+pytestmark = pytest.mark.ros
 
 CARS = {
     # different controllers and roads: the two cars' messages differ in every stream
