@@ -109,7 +109,10 @@ def test_a_controller_killed_and_restarted_is_taken_within_a_second_of_its_first
     waited = float(re.search(r"; (\d+\.\d+) s after its first command", sources[1]).group(1))
     assert waited < 1.0, sources[1]
     # and across the processes' clocks: the new controller logs its lock onto the plant's
-    # measurements just before its first answer; the plant logs the record when it steps on it
+    # measurements just before its first answer; the plant logs the record when it steps on it.
+    # That span also holds the answer's delivery and two processes' scheduling (1.2 s once, with
+    # a second run beside it on two cores), so it is bounded far below the lease's 20 s, which
+    # the old rule waited for, not at the plant's own 1 s above
     first = log_lines(logs / "controller2.stderr.log", "measurements taken from")
     taken = [
         t
@@ -117,7 +120,7 @@ def test_a_controller_killed_and_restarted_is_taken_within_a_second_of_its_first
         if new_gid in line
     ]
     assert first and taken
-    assert 0.0 <= taken[0] - first[0][0] < 1.0, (first, taken)
+    assert 0.0 <= taken[0] - first[0][0] < 5.0, (first, taken)
     # a second publisher of the same node, if the restart was quick enough to be refused first,
     # is told apart from the source by GID
     for d in records:
