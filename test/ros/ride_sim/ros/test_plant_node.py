@@ -124,10 +124,15 @@ def _plant_on_its_own(tmp_path, controller: str) -> tuple[int, list[int], dict]:
             s.level[0] for s in msg.status if s.name == "ride_sim/plant/summary"), STREAM_QOS)
         try:
             group.start_module("road", "ride_road.node", {**run, "road:expect_recorder": False})
+            # the road up first: the plant's startup_timeout_s, short here, also bounds its
+            # wait for its peers (a busy machine can take longer to start a node than that)
+            up = time.monotonic() + 120
+            while node.count_publishers(itf.ROAD.name) == 0 and time.monotonic() < up:
+                executor.spin_once(timeout_sec=0.05)
             # no controller answers: after the first command's timeout every step is fail-safe
             plant = group.start_module("plant", "ride_sim.ros.plant_node", {
                 **run, "plant:expect_recorder": False, "plant:expect_controller": False,
-                "plant:startup_timeout_s": 3.0})
+                "plant:startup_timeout_s": 5.0})
             end = time.monotonic() + 180
             while plant.returncode is None and time.monotonic() < end:
                 executor.spin_once(timeout_sec=0.05)
