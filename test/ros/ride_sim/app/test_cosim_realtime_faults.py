@@ -83,8 +83,8 @@ def test_a_recorder_stopped_for_10_s_never_holds_the_realtime_loop_and_records_o
     # analyse of the bag says so too
     run = load_run(outcome.bag)
     assert any("the recorder did not run for" in problem for problem in run.problems), run.problems
-    # the shipped transport profile takes a reader for dead only after 15 s without a take
-    # (config/dds/fastdds_ride_sim.xml): after a 10 s stop the recording goes on (with a 5 s
+    # the recorder's transport profile (config/dds/fastdds_ride_sim_recorder.xml) takes it for
+    # dead only after 15 s without a take: after a 10 s stop the recording goes on (with a 5 s
     # watchdog nothing after the stop reached the bag, reliable topics included). The reliable
     # topics are complete; what the best-effort per-step topics lost is reported, and every
     # measurement of the run's last second is in the bag (measured losses: bench/DESIGN_NOTES.md,
@@ -121,7 +121,7 @@ def test_a_recorder_not_scheduled_for_3_s_loses_nothing_with_ride_sims_transport
     # the recorder reads the per-step topics best effort in realtime: what overflows its queues in
     # the transport is lost. Fast DDS's shared-memory defaults (512 KiB writer segments, a port
     # watchdog that drops the queue of a reader silent for 1 s) lose seconds of a 1 kHz run;
-    # ride_sim's profile (config/dds/fastdds_ride_sim.xml, bench/DESIGN_NOTES.md "Transport
+    # ride_sim's profile (config/dds/fastdds_ride_sim_recorder.xml, bench/DESIGN_NOTES.md "Transport
     # queues and a reader that is not scheduled") keeps them. The defaults run is the control: it
     # shows the stop is long enough to lose messages without the profile.
     if profile != "shipped":
