@@ -25,7 +25,7 @@ import difflib
 import math
 import re
 import sys
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Iterable, Iterator, Mapping, Sequence
 
 import yaml
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -99,10 +99,9 @@ def declare(node: Node, parameters: Iterable[Parameter], *, check: bool = True) 
     return values
 
 
-def command_line_parameters(argv: Sequence[str]) -> dict[str, str]:
-    """The ``-p NAME:=VALUE`` (``--param``) rules of the ROS arguments in ``argv`` that name no
-    node, which ROS applies to every node: {NAME: VALUE as written}, the last one of a name."""
-    rules: dict[str, str] = {}
+def _param_rules(argv: Sequence[str]) -> Iterator[tuple[str, str]]:
+    """Each ``-p TARGET:=VALUE`` (``--param``) rule inside ``--ros-args`` of ``argv``, in order:
+    (TARGET as written, ``NAME`` or ``NODE:NAME``; VALUE as written)."""
     in_ros = False
     i = 0
     while i < len(argv):
@@ -113,11 +112,16 @@ def command_line_parameters(argv: Sequence[str]) -> dict[str, str]:
             in_ros = False
         elif in_ros and arg in ("-p", "--param") and i + 1 < len(argv):
             i += 1
-            name, sep, value = argv[i].partition(":=")
-            if sep and ":" not in name:
-                rules[name] = value
+            target, sep, value = argv[i].partition(":=")
+            if sep:
+                yield target, value
         i += 1
-    return rules
+
+
+def command_line_parameters(argv: Sequence[str]) -> dict[str, str]:
+    """The ``-p NAME:=VALUE`` (``--param``) rules of the ROS arguments in ``argv`` that name no
+    node, which ROS applies to every node: {NAME: VALUE as written}, the last one of a name."""
+    return {name: value for name, value in _param_rules(argv) if ":" not in name}
 
 
 # How rcl types a plain (unquoted) scalar of a parameter value (rcl_yaml_param_parser's
@@ -184,21 +188,10 @@ def node_command_line_rules(node_names: Iterable[str], argv: Sequence[str]
     name); {NAME: [VALUE as written, ...]} in their order on the command line."""
     names = set(node_names)
     rules: dict[str, list[str]] = {}
-    in_ros = False
-    i = 0
-    while i < len(argv):
-        arg = argv[i]
-        if arg == "--ros-args":
-            in_ros = True
-        elif arg == "--":
-            in_ros = False
-        elif in_ros and arg in ("-p", "--param") and i + 1 < len(argv):
-            i += 1
-            target, sep, value = argv[i].partition(":=")
-            who, colon, name = target.rpartition(":")
-            if sep and (not colon or who in names):
-                rules.setdefault(name, []).append(value)
-        i += 1
+    for target, value in _param_rules(argv):
+        who, colon, name = target.rpartition(":")
+        if not colon or who in names:
+            rules.setdefault(name, []).append(value)
     return rules
 
 
