@@ -17,7 +17,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import json
 import struct
 import sys
 import time
@@ -337,29 +336,9 @@ def _run(node: ControllerNode, executor, stop) -> int:
     }
     end_ns = stamp_ns(node.config.n_steps, node.config.rate_hz)  # t_n, as the plant's summary
     values = node.summary_values()
-    runtime.publish(
-        node.pub_diag,
-        runtime.node_summary(node, SUMMARY_STATUS, end_ns, counts, values, failed=bool(node.error)),
-    )
-    delivered = runtime.deliver(
-        executor,
-        node.recorder,
-        [node.pub, node.pub_diag],
-        counts,
-        summary_of=node.get_fully_qualified_name(),
-    )
-    print(
-        json.dumps(
-            {
-                "node": "controller",
-                "counts": counts,
-                "all_delivered": delivered,
-                "stopped_by": stop.signal_name,
-                **values,
-                "error": node.error,
-            }
-        ),
-        flush=True,
+    runtime.finish_with_summary(
+        node, executor, stop, "controller", SUMMARY_STATUS, end_ns, counts, values,
+        printed={**values, "error": node.error}, failed=bool(node.error),
     )
     if node.error:
         print(f"controller: error: {node.error}", file=sys.stderr, flush=True)

@@ -13,7 +13,6 @@ its messages.
 
 from __future__ import annotations
 
-import json
 import struct
 import sys
 from typing import Sequence
@@ -235,30 +234,9 @@ def _run(node: RoadNode, executor, stop) -> int:
             break
     node.summarised = True
     counts = {itf.ROAD.name: node.messages, itf.DIAGNOSTICS.name: 1}
-    runtime.publish(
-        node.pub_diag,
-        runtime.node_summary(
-            node, SUMMARY_STATUS, stamp_ns(node.n_steps, node.rate), counts, {"samples": node.count}
-        ),
-    )
-    delivered = runtime.deliver(
-        executor,
-        node.recorder,
-        [node.pub, node.pub_diag],
-        counts,
-        summary_of=node.get_fully_qualified_name(),
-    )
-    print(
-        json.dumps(
-            {
-                "node": "road",
-                "counts": counts,
-                "samples": node.count,
-                "all_delivered": delivered,
-                "stopped_by": stop.signal_name,
-            }
-        ),
-        flush=True,
+    runtime.finish_with_summary(
+        node, executor, stop, "road", SUMMARY_STATUS, stamp_ns(node.n_steps, node.rate), counts,
+        {"samples": node.count}, printed={"samples": node.count},
     )
     return 0
 

@@ -428,6 +428,23 @@ def report_error(name: str, node, message: str) -> None:
         pass
 
 
+def finish_with_summary(node, executor, stop: StopFlag, label: str, status_name: str, stamp_ns: int,
+                        counts: dict[str, int], extra: dict[str, Any], *, printed: dict[str, Any],
+                        failed: bool = False) -> bool:
+    """What a loop node (road, controller) does at its end: publish its run summary
+    (:func:`node_summary`), wait for the recorder to confirm it (:func:`deliver`), and print its
+    final JSON line ``{"node": label, "counts", "all_delivered", "stopped_by", **printed}``.
+    Returns whether everything was delivered."""
+    import json
+
+    publish(node.pub_diag, node_summary(node, status_name, stamp_ns, counts, extra, failed=failed))
+    delivered = deliver(executor, node.recorder, [node.pub, node.pub_diag], counts,
+                        summary_of=node.get_fully_qualified_name())
+    print(json.dumps({"node": label, "counts": counts, "all_delivered": delivered,
+                      "stopped_by": stop.signal_name, **printed}), flush=True)
+    return delivered
+
+
 def deliver(executor, recorder: RecorderWatch | None, publishers: Sequence[Any], published: dict[str, int],
             timeout_s: float = 15.0, summary_of: str | None = None) -> bool:
     """Before exiting: wait until the recorder holds what was published, and the summary of the
